@@ -1,8 +1,9 @@
 """The per-sample loop of the MCA: washout filters, kinematics and the high-level unit.
 
-One source, two executions: `run` (= `build_kernel(identity)`) is the plain Python loop (the
-reference and the baseline of the benchmarks); `build_kernel(numba.njit)` is the same code
-compiled. The state is carried in an array, read into scalars at the start of a block and
+One source, two executions: `run` (= `build_kernel(identity)`) is the loop interpreted by
+Python, `build_kernel(numba.njit)` the same code compiled; the tests hold the two to each
+other (the compilation) and the compiled one to `reference.py`, a second implementation
+written the straightforward way (the algorithm), which is also the benchmarks' baseline. The state is carried in an array, read into scalars at the start of a block and
 written back at its end, so a drive processed in blocks gives exactly the result of one piece.
 
 Filters are continuous state-space systems in physical coordinates (position, velocity)
@@ -162,8 +163,12 @@ def safe_box(excursion, velocity, scale, filt) -> tuple[float, float, float]:
 
 
 def bilinear(table, i, tx, j, ty):
-    return ((1.0 - tx) * (1.0 - ty) * table[i, j] + tx * (1.0 - ty) * table[i + 1, j]
-            + (1.0 - tx) * ty * table[i, j + 1] + tx * ty * table[i + 1, j + 1])
+    """Two linear steps, each a + t·(b − a), as ScaleMap.lookup: a plateau of the map (equal
+    corners) gives its value exactly, with or without fused multiply-adds, so that equal
+    factors tie (see the critical actuator)."""
+    lo = table[i, j] + tx * (table[i + 1, j] - table[i, j])
+    hi = table[i, j + 1] + tx * (table[i + 1, j + 1] - table[i, j + 1])
+    return lo + ty * (hi - lo)
 
 
 def soft_limit(u, inv_lim):

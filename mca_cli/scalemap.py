@@ -49,8 +49,10 @@ def _bilinear(xa, ya, table, x, y):
     j = np.clip(np.searchsorted(ya, y, side="right") - 1, 0, len(ya) - 2)
     tx = (x - xa[i]) / (xa[i + 1] - xa[i])
     ty = (y - ya[j]) / (ya[j + 1] - ya[j])
-    return ((1 - tx) * (1 - ty) * table[i, j] + tx * (1 - ty) * table[i + 1, j]
-            + (1 - tx) * ty * table[i, j + 1] + tx * ty * table[i + 1, j + 1])
+    # two linear steps, each a + t·(b − a): exact on a plateau (equal corners give their value)
+    lo = table[i, j] + tx * (table[i + 1, j] - table[i, j])
+    hi = table[i, j + 1] + tx * (table[i + 1, j + 1] - table[i, j + 1])
+    return lo + ty * (hi - lo)
 
 
 def corridor_excursion(smap: ScaleMap, velocity_toward: float) -> float:
