@@ -1,0 +1,105 @@
+"""The compiled kernel against the straightforward per-sample reference (mca_cli/reference.py),
+a second implementation of the MCA: same traces to 1e-9 and the same critical actuator, on a
+real-track lap and on the adaptive unit's variants. The reference's filters are held to
+scipy's bilinear transform of their transfer functions."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from mca_cli import reference
+from mca_cli.drive import read_drive, resample_drive
+from mca_cli.engine import Engine
+from mca_cli.setup import load_setup
+from mca_cli.synthetic import synthetic_motion
+
+ROOT = Path(__file__).resolve().parents[1]
+FIELDS = ("pose", "lengths_m", "velocities_mps", "scale", "filter_factor", "sim_f_mps2", "sim_w_radps")
+
+
+def both(setup, acc, om, *, adaptive, start=(1.0, 1.0), blocks=1):
+    eng = Engine(setup.geometry, setup.washout, setup.map, adaptive=adaptive, scale=start[0],
+                 filter_factor=start[1])
+    n = acc.shape[0]
+    cuts = np.linspace(0, n, blocks + 1).astype(int)
+    parts = [eng.step_block(acc[a:b], om[a:b]) for a, b in zip(cuts[:-1], cuts[1:])]
+    fast = {f: np.concatenate([getattr(p, f) for p in parts]) for f in FIELDS + ("critical",)}
+    ref, latched = reference.replay(setup.geometry, setup.washout, setup.map, acc, om, adaptive=adaptive,
+                                    scale=start[0], filter_factor=start[1])
+    return fast, ref, eng.latched, latched
+
+
+def assert_same(fast, ref, latched_fast, latched_ref):
+    for f in FIELDS:
+        np.testing.assert_allclose(fast[f], getattr(ref, f), rtol=0, atol=1e-9, err_msg=f)
+    np.testing.assert_array_equal(fast["critical"], ref.critical)
+    np.testing.assert_allclose(latched_fast, latched_ref, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("adaptive", [True, False])
+def test_monza_lap_equals_reference(adaptive):
+    """The whole Monza lap: classical leaves the stroke, adaptive latches (issue 3)."""
+    setup = load_setup()
+    d = resample_drive(read_drive(ROOT / "sample_drives" / "monza_qss_lap.csv"), setup.washout.rate_hz)
+    fast, ref, lf, lr = both(setup, d.accel_mps2, d.omega_radps, adaptive=adaptive, blocks=3)
+    if adaptive:
+        assert ref.scale.min() < 0.5 and np.unique(ref.critical).size > 1  # the unit acted
+    else:
+        assert np.abs(ref.lengths_m - setup.geometry.mid_length_m).max() > 0.5 * setup.geometry.stroke_m
+    assert_same(fast, ref, lf, lr)
+
+
+VARIANTS = {
+    "restore": dict(mode="restore", factor_rate_up_per_s=0.5),
+    "all_filters": dict(filter_translation=True, filter_rotation=True, filter_tilt=True),
+    "translation_only": dict(scale_tilt=False, scale_rotation=False, filter_translation=False),
+}
+
+
+@pytest.mark.parametrize("variant", VARIANTS)
+def test_adaptive_variants_equal_reference(variant):
+    setup = load_setup(rate_hz=200.0)
+    wash = setup.washout
+    wash = replace(wash, adaptive=replace(wash.adaptive, **VARIANTS[variant]),
+                   translation=replace(wash.translation, first_order_cutoff_hz=0.0 if variant == "restore" else 0.1))
+    setup = replace(setup, washout=wash)
+    m = synthetic_motion(0, 3000, 200.0, seed=11)
+    m[:, 1:3] *= 2.5   # hard enough that the unit acts
+    m[:, 4:7] *= 3.0
+    fast, ref, lf, lr = both(setup, m[:, 1:4], m[:, 4:7], adaptive=True, start=(0.9, 0.95), blocks=2)
+    assert ref.scale.min() < 0.85
+    if variant == "restore":
+        assert np.any(np.diff(ref.scale) > 0)  # it came back up
+    assert_same(fast, ref, lf, lr)
+
+
+def _tustin_filter(num, den, u, dt):
+    b, a, _ = signal.cont2discrete((num, den), dt, method="bilinear")
+    return signal.lfilter(np.ravel(b), a, u)
+
+
+@pytest.mark.parametrize("name", ["translation", "tilt", "rotation"])
+def test_reference_filters_are_the_bilinear_transform(name):
+    """Each (A, B, C, D) of the reference, stepped by trapezoidal_step, equals scipy's
+    bilinear discretisation of the washout's transfer function run through lfilter."""
+    dt, w, zeta, wb = 0.01, 2 * np.pi * 0.6, 0.8, 2 * np.pi * 0.1
+    system, num, den = {
+        "translation": (reference.translation_filter(w, zeta, wb), [1.0, 0.0, 0.0, 0.0],
+                        np.polymul([1.0, wb], [1.0, 2 * zeta * w, w * w])),
+        "tilt": (reference.tilt_filter(w, zeta), [w * w], [1.0, 2 * zeta * w, w * w]),
+        "rotation": (reference.rotation_filter(w, zeta), [1.0, 0.0, 0.0], [1.0, 2 * zeta * w, w * w]),
+    }[name]
+    rng = np.random.default_rng(2)
+    u = np.convolve(rng.normal(0, 2.0, 2000), np.ones(9) / 9, mode="same")
+    x = np.zeros((1, system[0].shape[0]))
+    y = np.empty_like(u)
+    prev = np.zeros(1)
+    for k in range(u.size):
+        x, out = reference.trapezoidal_step(system, x, prev, u[k:k + 1], dt / 2)
+        y[k], prev = out[0], u[k:k + 1]
+    np.testing.assert_allclose(y, _tustin_filter(num, den, u, dt), rtol=0, atol=1e-9 * np.abs(u).max())
