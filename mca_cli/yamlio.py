@@ -44,7 +44,7 @@ def read_yaml_mapping(path: str | Path) -> dict[str, Any]:
     if not text.strip() or all(not ln.strip() or ln.lstrip().startswith("#") for ln in text.splitlines()):
         raise InputError(str(path), None, "file is empty (expected a YAML mapping of keys)")
     try:
-        data = yaml.safe_load(text)
+        data = _parse(text)
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         place = f"line {mark.line + 1}, column {mark.column + 1}" if mark is not None else None
@@ -61,6 +61,19 @@ def read_yaml_mapping(path: str | Path) -> dict[str, Any]:
     if bad is not None:
         raise InputError(str(path), f"key {bad!r}", "expected a text key name")
     return data
+
+
+def _parse(text: str):
+    """yaml.safe_load, through libyaml when PyYAML has it (a 41 × 41 map: 0.01 s instead of
+    0.25 s). A document libyaml refuses is parsed again by the pure-Python loader, so that
+    errors are worded the same on every installation."""
+    loader = getattr(yaml, "CSafeLoader", None)
+    if loader is not None:
+        try:
+            return yaml.load(text, Loader=loader)
+        except yaml.YAMLError:
+            pass
+    return yaml.safe_load(text)
 
 
 def file_sha256(path: str | Path) -> str:

@@ -219,3 +219,20 @@ def test_generate_map_rejects_bad_settings():
         generate_map(GEOMETRY, scale_floor=0.0)
     with pytest.raises(InputError):
         generate_map(GEOMETRY, a_stop_mps2=-1.0)
+
+
+def test_libyaml_and_pure_python_loaders_read_the_same(monkeypatch):
+    """The shipped configs read through libyaml (when PyYAML has it) equal the pure-Python
+    loader's reading; a document libyaml refuses gets the pure-Python loader's error."""
+    from mca_cli import defaults, yamlio
+
+    paths = (defaults.map_path(), defaults.geometry_path(), defaults.washout_path())
+    fast = [yamlio.read_yaml_mapping(p) for p in paths]
+    monkeypatch.delattr(yaml, "CSafeLoader", raising=False)
+    assert [yamlio.read_yaml_mapping(p) for p in paths] == fast
+    with pytest.raises(yaml.YAMLError) as pure:
+        yamlio._parse("a: [1, 2\nb: 3\n")
+    monkeypatch.undo()
+    with pytest.raises(yaml.YAMLError) as either:
+        yamlio._parse("a: [1, 2\nb: 3\n")
+    assert str(either.value) == str(pure.value)
