@@ -4,8 +4,12 @@
     python benchmarks/bench.py --long-hours 10 # the 10-hour memory run (a ~3 GB CSV in a temp dir)
 
 All figures are measured in this one run on the same synthetic 1 kHz drive
-(mca_cli.synthetic); the plain per-sample Python loop is timed on a subset (--plain-samples)
-and its rate extrapolated, as said in the output.
+(mca_cli.synthetic). The baseline of issue 6, "a straightforward per-sample Python loop of the
+same algorithm", is mca_cli/reference.py (numpy, one sample at a time; the tests hold the
+compiled kernel to it to 1e-9). The kernel's own source run by the Python interpreter, a
+scalar loop written for the compiler, is timed too and its ratios printed beside. Both slow
+loops are timed on the drive's first samples (--reference-samples, --plain-samples) and their
+rates extrapolated, as the output says.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mca_cli import reference
 from mca_cli.engine import BLOCK_SAMPLES, Engine, empty_block, run_drive
 from mca_cli.setup import load_setup
 from mca_cli.synthetic import synthetic_motion, write_synthetic_csv
@@ -73,6 +78,7 @@ def run_wall(args, env=None) -> tuple[float, int]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--hours", type=float, default=1.0, help="drive length of the throughput runs")
+    ap.add_argument("--reference-samples", type=int, default=5_000)
     ap.add_argument("--plain-samples", type=int, default=20_000)
     ap.add_argument("--long-hours", type=float, default=3.0, help="second streaming-memory run (10 for the issue's case)")
     ap.add_argument("--skip-memory", action="store_true")
@@ -88,9 +94,17 @@ def main() -> None:
     mk = lambda adaptive, k=None: Engine(setup.geometry, setup.washout, setup.map, adaptive=adaptive, kernel_name=k)  # noqa: E731
     mk(True).step_block(acc[:10], om[:10])  # load the compiled kernel (cached on disk)
 
+    q = a.reference_samples
+    t0 = time.perf_counter()
+    ref_block, _ = reference.replay(setup.geometry, setup.washout, setup.map, acc[:q], om[:q], adaptive=True)
+    ref_ns = (time.perf_counter() - t0) / q * 1e9
+    fast_block = mk(True).step_block(acc[:q], om[:q])
+    agree = max(float(np.abs(getattr(fast_block, f) - getattr(ref_block, f)).max()) for f in
+                ("pose", "lengths_m", "velocities_mps", "scale", "filter_factor", "sim_f_mps2", "sim_w_radps"))
     p = a.plain_samples
-    t_plain = best_of(1, lambda: (lambda e: (time.perf_counter(), e.step_block(acc[:p], om[:p]), time.perf_counter()))(mk(True, "plain")))
-    plain_ns = (t_plain[2] - t_plain[0]) / p * 1e9
+    t0 = time.perf_counter()
+    mk(True, "plain").step_block(acc[:p], om[:p])
+    plain_ns = (time.perf_counter() - t0) / p * 1e9
     t_ad = best_of(3, lambda: streamed(mk(True), acc, om))
     t_cl = best_of(3, lambda: streamed(mk(False), acc, om))
     t0 = time.perf_counter()
@@ -101,7 +115,8 @@ def main() -> None:
     g = setup.geometry
     t_ik = best_of(3, lambda: (lambda t: (bare_leg_lengths(poses, g.base_joints_m, g.platform_joints_m, g.neutral_height_m), time.perf_counter() - t)[1])(time.perf_counter()))
 
-    rows = [("plain Python loop, adaptive (%d samples)" % p, plain_ns),
+    rows = [("reference loop (numpy per sample), adaptive (%d samples)" % q, ref_ns),
+            ("kernel source interpreted, adaptive (%d samples)" % p, plain_ns),
             ("compiled, adaptive latch, streamed blocks", t_ad / n * 1e9),
             ("compiled, classical, streamed blocks", t_cl / n * 1e9),
             ("compiled, adaptive, run_drive (whole arrays kept)", t_whole / n * 1e9),
@@ -109,9 +124,13 @@ def main() -> None:
     print(f"\nthroughput on a {a.hours:g} h 1 kHz synthetic drive ({n} samples):")
     for name, ns in rows:
         print(f"  {name:52s} {1e9 / ns / 1e6:8.3f} M samples/s  ({ns:9.1f} ns/sample)")
-    print(f"  ratio plain / compiled adaptive      {plain_ns / (t_ad / n * 1e9):7.0f}x   (target >= 300x)")
-    print(f"  ratio plain / compiled classical     {plain_ns / (t_cl / n * 1e9):7.0f}x")
-    print(f"  ratio compiled adaptive / bare IK    {t_ad / t_ik:7.2f}x   (target <= 4x)")
+    ad_ns, cl_ns = t_ad / n * 1e9, t_cl / n * 1e9
+    print(f"  compiled vs reference on the first {q} samples: max |difference| {agree:.1e} (tests: <= 1e-9)")
+    print(f"  ratio reference / compiled adaptive          {ref_ns / ad_ns:7.0f}x   (target >= 300x)")
+    print(f"  ratio reference / compiled classical         {ref_ns / cl_ns:7.0f}x   (target >= the adaptive's)")
+    print(f"  ratio interpreted kernel / compiled adaptive {plain_ns / ad_ns:7.0f}x")
+    print(f"  ratio interpreted kernel / compiled classical {plain_ns / cl_ns:6.0f}x")
+    print(f"  ratio compiled adaptive / bare IK            {t_ad / t_ik:7.2f}x   (target <= 4x)")
     del poses
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -128,11 +147,13 @@ def main() -> None:
         ten = tmp / "ten_minutes.csv"
         n10 = write_synthetic_csv(ten, 600.0, RATE)
         t_e2e, rss = run_wall(MCA + ["replay", ten, "--algorithm", "adaptive", "--rate-hz", "1000", "--out", tmp / "e2e", "-q"])
-        plain_600k = plain_ns * 1e-9 * n10
+        ref_600k, plain_600k = ref_ns * 1e-9 * n10, plain_ns * 1e-9 * n10
         print(f"\nend to end: mca replay --algorithm adaptive of a 10-min 1 kHz CSV ({n10} samples, default outputs: "
               f"{', '.join(sorted(p.name for p in (tmp / 'e2e').iterdir()))}): {t_e2e:.2f} s wall, {rss} MB peak")
-        print(f"  plain loop computation for {n10} samples (extrapolated from the rate above): {plain_600k:.0f} s")
-        print(f"  ratio {plain_600k / t_e2e:.0f}x   (target >= 30x)")
+        print(f"  computation alone for {n10} samples (extrapolated from the rates above): reference loop "
+              f"{ref_600k:.0f} s, interpreted kernel {plain_600k:.0f} s")
+        print(f"  ratio reference computation / end to end          {ref_600k / t_e2e:5.0f}x   (target >= 30x)")
+        print(f"  ratio interpreted-kernel computation / end to end {plain_600k / t_e2e:5.0f}x")
 
         if not a.skip_memory:
             print("\nstreaming memory (mca replay --algorithm adaptive --rate-hz 1000 --no-plots, traces decimated 10x):")

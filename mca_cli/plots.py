@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .conventions import G
+
 COLOURS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b"]
 MAX_POINTS = 4000  # per line; longer traces are drawn as a min/max envelope per bucket
 
@@ -102,7 +104,9 @@ def plot_actuators(path: Path, time_s, lengths_m, velocities_mps, geometry, *, t
         ax.set_ylabel("scale factor [-]")
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("time [s]")
-    fig.tight_layout()
+    # fixed margins, not tight_layout: that draws the figure once more only to measure it
+    # (~0.12 s of a short replay's ~1 s)
+    fig.subplots_adjust(left=0.075, right=0.985, top=0.955, bottom=0.055 if rows == 3 else 0.07, hspace=0.07)
     _save(fig, path)
     plt.close(fig)
 
@@ -180,7 +184,7 @@ def plot_specific_force(path: Path, time_s, veh_f, sims: dict, *, title: str) ->
     """Vehicle vs simulator specific force per axis (x, y, and z − g) for several configs."""
     plt = _pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(11, 8.5), sharex=True)
-    offsets = (0.0, 0.0, 9.80665)
+    offsets = (0.0, 0.0, G)
     styles = ["#d62728", "#ff7f0e", "#1f77b4", "#2ca02c", "#9467bd"]
     for i, (ax, label) in enumerate(zip(axes, ("f_x", "f_y", "f_z − g"))):
         ax.plot(*envelope(time_s, veh_f[:, i] - offsets[i]), color="k", lw=1.6, label="vehicle")
