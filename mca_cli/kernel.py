@@ -419,6 +419,7 @@ def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
             ldot[k, i] = ld
             e = (li - lmid) * inv_half
             ae = abs(e)
+            aq = math.floor(ae * 1e12)
             f = 2.0
             ff = 2.0
             if adapt:
@@ -426,8 +427,7 @@ def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
                 # excursion, both compared on a 1e-12 grid: legs within that of each other
                 # (symmetric poses, a plateau of the map) tie, and a tie goes to the first
                 # leg, whatever the rounding of the last bits (fused multiply-adds or not).
-                # Classical: the largest excursion.
-                aq = math.floor(ae * 1e12)
+                # Classical: the largest excursion, on the same grid.
                 toward = ld * inv_vmax if e >= 0.0 else -ld * inv_vmax
                 if ae <= safe_e and toward >= safe_vlo and toward <= safe_vhi:
                     f = 1.0   # inside the map's safe box: every corner is 1.0
@@ -441,7 +441,6 @@ def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
                     fq = math.floor(f * 1e12)
                 better = (fq < fqmin) | ((fq == fqmin) & (aq > emax))
             else:
-                aq = ae
                 fq = f
                 better = aq > emax
             # The critical actuator flips often between near-equal ones: selects, not

@@ -64,12 +64,12 @@ def toward_limit(excursion, velocity_mps, max_velocity_mps):
 
 
 def critical_actuator(factor, excursion_abs, adaptive):
-    """Adaptive: the actuator of the lowest factor, then of the largest |e|, compared on a
-    1e-12 grid, first on a tie (as kernel.py); classical: the largest |e|."""
+    """Adaptive: the actuator of the lowest factor, then of the largest |e|; classical: of the
+    largest |e|. Compared on a 1e-12 grid, first on a tie (as kernel.py)."""
+    grid_e = np.floor(excursion_abs * 1e12)
     if not adaptive:
-        return int(np.argmax(excursion_abs))
-    keys = list(zip(np.floor(factor * 1e12), -np.floor(excursion_abs * 1e12)))
-    return min(range(len(keys)), key=lambda i: keys[i])
+        return int(np.argmax(grid_e))
+    return int(np.lexsort((-grid_e, np.floor(factor * 1e12)))[0])
 
 
 def rate_follow(current, target, step_down, step_up):
@@ -90,6 +90,10 @@ def replay(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, accel_mps
     h = 0.5 * dt
     two_pi = 2.0 * math.pi
     latch = ad.mode == "latch"
+    t_scale, t_limit = np.asarray(tr.scale), np.asarray(tr.limit_mps2)
+    k_scale = np.asarray(ti.scale)
+    r_scale, r_limit = np.asarray(ro.scale), np.asarray(ro.limit_radps)
+    tilt_sign = np.array([-1.0, 1.0])            # pitch = −asin(f_x/g), roll = +asin(f_y/g)
     out = empty_block(n)
 
     x_t = np.zeros((3, 3))           # translation states (q, p, v) per axis x, y, z
@@ -112,17 +116,17 @@ def replay(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, accel_mps
         acc, om = accel_mps2[k], omega_radps[k]
 
         # Translational path: scaled, soft-limited acceleration through the high-passes.
-        u = s_t * soft_limit(np.asarray(tr.scale) * acc, np.asarray(tr.limit_mps2))
+        u = s_t * soft_limit(t_scale * acc, t_limit)
         system = translation_filter(two_pi * tr.cutoff_hz / c_t, tr.damping, two_pi * tr.first_order_cutoff_hz / c_t)
         x_t, platform_accel = trapezoidal_step(system, x_t, u_t, u, h)
         u_t = u
         position, velocity = x_t[:, 1], x_t[:, 2]
 
         # Tilt coordination: low-passed scaled f_x, f_y → pitch −asin(f_x/g), roll asin(f_y/g).
-        u = s_k * np.asarray(ti.scale) * acc[:2]
+        u = s_k * k_scale * acc[:2]
         x_k, low = trapezoidal_step(tilt_filter(two_pi * ti.cutoff_hz / c_k, ti.damping), x_k, u_k, u, h)
         u_k = u
-        target = np.arcsin(np.clip(low / G, -1.0, 1.0)) * np.array([-1.0, 1.0])
+        target = np.arcsin(np.clip(low / G, -1.0, 1.0)) * tilt_sign
         target = np.clip(target, -ti.angle_limit_rad, ti.angle_limit_rad)
         step = ti.rate_limit_radps * dt
         new_tilt = tilt + np.clip(target - tilt, -step, step)
@@ -130,7 +134,7 @@ def replay(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, accel_mps
         tilt = new_tilt
 
         # Rotational path: high-passed scaled body rates → Euler rates → angles.
-        u = s_r * soft_limit(np.asarray(ro.scale) * om, np.asarray(ro.limit_radps))
+        u = s_r * soft_limit(r_scale * om, r_limit)
         x_r, w_hp = trapezoidal_step(rotation_filter(two_pi * ro.cutoff_hz / c_r, ro.damping), x_r, u_r, u, h)
         u_r = u
         phi, theta = euler[0], euler[1]
@@ -162,9 +166,11 @@ def replay(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, accel_mps
         out.filter_factor[k] = c
 
         # The high-level unit: every actuator looked up in the map; the lowest factor wins.
-        factor, filt = smap.lookup(np.abs(e), toward_limit(e, ldot, geometry.max_velocity_mps))
-        out.critical[k] = critical_actuator(factor, np.abs(e), adaptive)
-        if adaptive:
+        if not adaptive:
+            out.critical[k] = critical_actuator(None, np.abs(e), False)
+        else:
+            factor, filt = smap.lookup(np.abs(e), toward_limit(e, ldot, geometry.max_velocity_mps))
+            out.critical[k] = critical_actuator(factor, np.abs(e), True)
             if latch:
                 s_target, c_target = min(s_target, factor.min()), min(c_target, filt.min())
             else:

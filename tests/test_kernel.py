@@ -334,7 +334,14 @@ def test_adaptation_off_keeps_the_start_value(start):
 def test_classical_critical_is_largest_excursion():
     res, _ = replay(CFG, adaptive=False, seconds=15.0)
     e = np.abs(res.block.lengths_m - 1.25) / 0.2
-    np.testing.assert_array_equal(res.block.critical, np.argmax(e, axis=1))
+    # the largest |e|, legs within 1e-12 of each other tying to the first (at rest all six do)
+    chosen = e[np.arange(e.shape[0]), res.block.critical]
+    assert np.all(chosen >= e.max(axis=1) - 1e-12)
+    ahead = np.arange(6)[None, :] < res.block.critical[:, None]
+    assert not np.any(ahead & (e >= chosen[:, None] + 1e-12))
+    moving = e.max(axis=1) - np.sort(e, axis=1)[:, -2] > 1e-9   # one clear largest
+    assert moving.mean() > 0.75   # the drive's start is at rest
+    np.testing.assert_array_equal(res.block.critical[moving], np.argmax(e, axis=1)[moving])
 
 
 def test_latched_start_scales_the_cues():

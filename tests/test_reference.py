@@ -58,6 +58,12 @@ VARIANTS = {
     "restore": dict(mode="restore", factor_rate_up_per_s=0.5),
     "all_filters": dict(filter_translation=True, filter_rotation=True, filter_tilt=True),
     "translation_only": dict(scale_tilt=False, scale_rotation=False, filter_translation=False),
+    # each flag alone: the parameter vector orders the scale flags (translation, tilt,
+    # rotation) and the filter flags (translation, rotation, tilt) differently
+    "scale_tilt_filter_rotation": dict(scale_translation=False, scale_rotation=False,
+                                       filter_translation=False, filter_rotation=True),
+    "scale_rotation_filter_tilt": dict(scale_translation=False, scale_tilt=False,
+                                       filter_translation=False, filter_tilt=True),
 }
 
 
@@ -75,6 +81,16 @@ def test_adaptive_variants_equal_reference(variant):
     assert ref.scale.min() < 0.85
     if variant == "restore":
         assert np.any(np.diff(ref.scale) > 0)  # it came back up
+    assert_same(fast, ref, lf, lr)
+
+
+def test_classical_with_latched_factors_equals_reference():
+    """Replay with run-in factors and adaptation off (`mca replay --params`)."""
+    setup = load_setup(rate_hz=200.0)
+    m = synthetic_motion(0, 3000, 200.0, seed=5)
+    m[:, 1:3] *= 2.0
+    fast, ref, lf, lr = both(setup, m[:, 1:4], m[:, 4:7], adaptive=False, start=(0.7, 0.8), blocks=2)
+    assert np.all(ref.scale == 0.7) and np.all(ref.filter_factor == 0.8)
     assert_same(fast, ref, lf, lr)
 
 
