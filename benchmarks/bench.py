@@ -1,15 +1,17 @@
 """Throughput, end-to-end time, start-up and streaming memory of mca (issue 6).
 
     python benchmarks/bench.py                 # ~2-3 min on 2 cores; 1 h vs 3 h memory
-    python benchmarks/bench.py --long-hours 10 # the 10-hour memory run (a ~3 GB CSV in a temp dir)
+    python benchmarks/bench.py --long-hours 10 # the 10-hour memory run (a 4.7 GB CSV in a temp dir)
 
 All figures are measured in this one run on the same synthetic 1 kHz drive
-(mca_cli.synthetic). The baseline of issue 6, "a straightforward per-sample Python loop of the
-same algorithm", is mca_cli/reference.py (numpy, one sample at a time; the tests hold the
-compiled kernel to it to 1e-9). The kernel's own source run by the Python interpreter, a
-scalar loop written for the compiler, is timed too and its ratios printed beside. Both slow
-loops are timed on the drive's first samples (--reference-samples, --plain-samples) and their
-rates extrapolated, as the output says.
+(mca_cli.synthetic). The ratios of issue 6 are taken against mca_cli/reference.py, which we
+read as its "straightforward per-sample Python loop of the same algorithm": numpy, one sample
+at a time, the filters as state-space systems stepped by a linear solve (the tests hold the
+compiled kernel to it to 1e-9). It is not the fastest Python: the kernel's own source run by
+the interpreter, a scalar loop written for the compiler, is ~8x faster, and the same ratios
+against it are printed beside, with whether the targets would be met. Both slow loops are
+timed on the drive's first samples (--reference-samples, --plain-samples), best of 3 like
+every path, and their rates extrapolated, as the output says.
 """
 
 from __future__ import annotations
@@ -58,6 +60,16 @@ def streamed(engine: Engine, acc: np.ndarray, om: np.ndarray) -> float:
     return time.perf_counter() - t0
 
 
+def timed(fn) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def verdict(ok: bool) -> str:
+    return "met" if ok else "NOT met"
+
+
 def best_of(k, fn):
     return min(fn() for _ in range(k))
 
@@ -94,17 +106,16 @@ def main() -> None:
     mk = lambda adaptive, k=None: Engine(setup.geometry, setup.washout, setup.map, adaptive=adaptive, kernel_name=k)  # noqa: E731
     mk(True).step_block(acc[:10], om[:10])  # load the compiled kernel (cached on disk)
 
+    # every path best of 3, the slow loops included (noise only ever adds time)
     q = a.reference_samples
-    t0 = time.perf_counter()
     ref_block, _ = reference.replay(setup.geometry, setup.washout, setup.map, acc[:q], om[:q], adaptive=True)
-    ref_ns = (time.perf_counter() - t0) / q * 1e9
+    ref_ns = best_of(3, lambda: timed(lambda: reference.replay(setup.geometry, setup.washout, setup.map, acc[:q],
+                                                                 om[:q], adaptive=True))) / q * 1e9
     fast_block = mk(True).step_block(acc[:q], om[:q])
     agree = max(float(np.abs(getattr(fast_block, f) - getattr(ref_block, f)).max()) for f in
                 ("pose", "lengths_m", "velocities_mps", "scale", "filter_factor", "sim_f_mps2", "sim_w_radps"))
     p = a.plain_samples
-    t0 = time.perf_counter()
-    mk(True, "plain").step_block(acc[:p], om[:p])
-    plain_ns = (time.perf_counter() - t0) / p * 1e9
+    plain_ns = best_of(3, lambda: timed(lambda: mk(True, "plain").step_block(acc[:p], om[:p]))) / p * 1e9
     t_ad = best_of(3, lambda: streamed(mk(True), acc, om))
     t_cl = best_of(3, lambda: streamed(mk(False), acc, om))
     t0 = time.perf_counter()
@@ -126,11 +137,13 @@ def main() -> None:
         print(f"  {name:52s} {1e9 / ns / 1e6:8.3f} M samples/s  ({ns:9.1f} ns/sample)")
     ad_ns, cl_ns = t_ad / n * 1e9, t_cl / n * 1e9
     print(f"  compiled vs reference on the first {q} samples: max |difference| {agree:.1e} (tests: <= 1e-9)")
-    print(f"  ratio reference / compiled adaptive          {ref_ns / ad_ns:7.0f}x   (target >= 300x)")
-    print(f"  ratio reference / compiled classical         {ref_ns / cl_ns:7.0f}x   (target >= the adaptive's)")
-    print(f"  ratio interpreted kernel / compiled adaptive {plain_ns / ad_ns:7.0f}x")
-    print(f"  ratio interpreted kernel / compiled classical {plain_ns / cl_ns:6.0f}x")
-    print(f"  ratio compiled adaptive / bare IK            {t_ad / t_ik:7.2f}x   (target <= 4x)")
+    print(f"  ratio reference / compiled adaptive           {ref_ns / ad_ns:7.0f}x   target >= 300x: "
+          f"{verdict(ref_ns / ad_ns >= 300)}")
+    print(f"  ratio interpreted kernel / compiled adaptive  {plain_ns / ad_ns:7.0f}x   against this loop: "
+          f"{verdict(plain_ns / ad_ns >= 300)}")
+    print(f"  compiled classical / compiled adaptive time   {cl_ns / ad_ns:7.2f}    target <= 1 (classical at least "
+          f"as fast): {verdict(cl_ns <= ad_ns)}")
+    print(f"  ratio compiled adaptive / bare IK             {t_ad / t_ik:7.2f}x   target <= 4x: {verdict(t_ad <= 4 * t_ik)}")
     del poses
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -152,8 +165,10 @@ def main() -> None:
               f"{', '.join(sorted(p.name for p in (tmp / 'e2e').iterdir()))}): {t_e2e:.2f} s wall, {rss} MB peak")
         print(f"  computation alone for {n10} samples (extrapolated from the rates above): reference loop "
               f"{ref_600k:.0f} s, interpreted kernel {plain_600k:.0f} s")
-        print(f"  ratio reference computation / end to end          {ref_600k / t_e2e:5.0f}x   (target >= 30x)")
-        print(f"  ratio interpreted-kernel computation / end to end {plain_600k / t_e2e:5.0f}x")
+        print(f"  ratio reference computation / end to end          {ref_600k / t_e2e:5.0f}x   target >= 30x: "
+              f"{verdict(ref_600k >= 30 * t_e2e)}")
+        print(f"  ratio interpreted-kernel computation / end to end {plain_600k / t_e2e:5.0f}x   against this loop: "
+              f"{verdict(plain_600k >= 30 * t_e2e)}")
 
         if not a.skip_memory:
             print("\nstreaming memory (mca replay --algorithm adaptive --rate-hz 1000 --no-plots, traces decimated 10x):")
