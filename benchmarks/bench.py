@@ -171,13 +171,16 @@ def main() -> None:
               f"{verdict(plain_600k >= 30 * t_e2e)}")
 
         if not a.skip_memory:
-            print("\nstreaming memory (mca replay --algorithm adaptive --rate-hz 1000 --no-plots, traces decimated 10x):")
+            print("\nstreaming memory (mca replay --algorithm adaptive of a 1 kHz log, plot included, peak RSS of a process):")
+            print("  MCA at 1 kHz (--rate-hz 1000, traces decimated 10x) | at the default 100 Hz (the log box-averaged)")
             for hours in (1.0, a.long_hours):
                 path = tmp / f"{hours:g}h.csv"
                 k = write_synthetic_csv(path, hours * 3600, RATE)
-                wall, rss = run_wall(MCA + ["replay", path, "--algorithm", "adaptive", "--rate-hz", "1000", "--out",
-                                            tmp / f"m{hours:g}", "-q", "--decimate", "10"])
-                print(f"  {hours:5.1f} h ({k} samples, {path.stat().st_size / 1e9:.2f} GB CSV): peak RSS {rss} MB, {wall:.1f} s")
+                base = MCA + ["replay", path, "--algorithm", "adaptive", "-q"]
+                wall, rss = run_wall(base + ["--rate-hz", "1000", "--decimate", "10", "--out", tmp / f"m{hours:g}"])
+                wall_d, rss_d = run_wall(base + ["--out", tmp / f"d{hours:g}"])
+                print(f"  {hours:5.1f} h ({k} samples, {path.stat().st_size / 1e9:.2f} GB CSV): {rss} MB, {wall:.1f} s"
+                      f" | {rss_d} MB, {wall_d:.1f} s")
                 path.unlink()
 
 

@@ -2,12 +2,15 @@
 memory that does not grow with it (DESIGN §2, issue 6).
 
 `file_blocks` reads a default-form CSV log in chunks with pyarrow's streaming CSV reader and
-resamples each chunk onto the grid t0 + k/rate_hz, carrying the last sample of the chunk
-before (linear interpolation needs only its two neighbours, so the values are those of the
-whole drive). It is a fast path for clean logs only: on anything the validating reader
-(`mca_cli.drive.read_drive`) would have to report or repair — a parse problem, a value out
-of range, time not increasing, a gap, gravity included, a drive too short, a log whose
-sampling turns irregular after a uniform start — it raises `NotStreamable`, and the caller
+resamples each chunk onto the grid t0 + k/rate_hz as `drive.resample_drive` does the whole
+drive, to the bit: linear interpolation carrying the last sample of the chunk before, or,
+for a log at least twice the MCA rate, the box average of `BoxAverage`, carrying the
+running integral and the few samples the next windows reach. It is a fast path for clean
+logs only: on anything the validating reader (`mca_cli.drive.read_drive`) would have to
+report or repair — a parse problem, a value out of range, time not increasing, a gap,
+gravity included, a drive too short, a log whose sampling turns irregular after a uniform
+start, or whose whole mean rate decides between averaging and interpolating otherwise than
+its first chunk's — it raises `NotStreamable`, and the caller
 replays the drive through `setup.load_drive` instead, which reports the exact problem (or
 resamples the whole drive in memory). Logs read through a profile take that path too.
 """
@@ -121,10 +124,12 @@ def _resampled(reader, raw, rate_hz: float, out: Blocks, block_samples: int):
     if not np.all(dt0 > 0):
         raise NotStreamable("time not increasing")
     median = float(np.median(dt0))
-    if median * DOWNSAMPLE_FACTOR <= step:
-        # a log much faster than the MCA is averaged (anti-alias), which read_drive does
-        raise NotStreamable("log rate at least DOWNSAMPLE_FACTOR x the MCA rate")
     uniform = bool(np.max(np.abs(dt0 - step)) <= UNIFORM_JITTER * step)
+    # resample_drive averages a log at least DOWNSAMPLE_FACTOR times faster than the MCA
+    # (anti-alias) and interpolates a slower one, by the whole drive's mean rate: decided
+    # here on the first chunk's and checked at the end
+    averaging = not uniform and dt0.size / float(raw[0][-1] - t0) >= DOWNSAMPLE_FACTOR * rate_hz
+    box = BoxAverage(step) if averaging else None
     prev = None          # last raw sample (t, a, w) of the chunk before
     k_next = 0           # next grid index to emit
     n_raw, dt_min, dt_max, sum_az = 0, np.inf, -np.inf, 0.0
@@ -151,6 +156,9 @@ def _resampled(reader, raw, rate_hz: float, out: Blocks, block_samples: int):
         sum_az += float(a[:, 2].sum())
         if uniform:
             bt, ba, bw = t, a, w
+        elif averaging:
+            bt, x = box.push(t, np.hstack([a, w]))
+            ba, bw = x[:, :3], x[:, 3:]
         else:
             ta = tt
             aa = a if prev is None else np.vstack([prev[1], a])
@@ -180,7 +188,15 @@ def _resampled(reader, raw, rate_hz: float, out: Blocks, block_samples: int):
             raise NotStreamable(str(err)) from None
 
     t_end = prev[0]
-    if not uniform:
+    if not uniform and ((n_raw - 1) / t_end >= DOWNSAMPLE_FACTOR * rate_hz) != averaging:
+        raise NotStreamable("the whole log's rate decides otherwise than its first chunk's")
+    if averaging:
+        grid, x = box.finish()
+        pending_t.append(grid)
+        pending_a.append(x[:, :3])
+        pending_w.append(x[:, 3:])
+        have += grid.shape[0]
+    elif not uniform:
         n_out = int(np.floor(t_end * rate_hz * (1 + 1e-12) + 1e-9)) + 1
         if n_out > k_next:  # the final grid point(s), at or just before the last stamp
             _, _, _, ta, aa, wa = prev
@@ -199,7 +215,75 @@ def _resampled(reader, raw, rate_hz: float, out: Blocks, block_samples: int):
         mean_rate = (n_raw - 1) / t_end
         kind = ("regular" if (dt_max - dt_min) <= UNIFORM_JITTER * t_end / (n_raw - 1)
                 else f"irregular, {dt_min * 1e3:.3g}-{dt_max * 1e3:.3g} ms steps")
-        out.notes.append(f"resampled {mean_rate:.1f} Hz ({kind}) -> {rate_hz:g} Hz, linear")
+        how = f"averaged over each {step * 1e3:.3g} ms step (anti-alias box filter)" if averaging else "linear"
+        out.notes.append(f"resampled {mean_rate:.1f} Hz ({kind}) -> {rate_hz:g} Hz, {how}")
+
+
+class BoxAverage:
+    """`drive._box_average` over a log that arrives in chunks, to the bit: each grid point
+    k·step is the mean of the piecewise-linear signal over [g − step/2, g + step/2] (shrunk
+    at the drive's ends), from the running integral, which is carried across chunks and
+    summed in the same order as over the whole drive. A grid point is computed once the
+    log has gone past its window; the raw samples it may still need are kept (a few)."""
+
+    def __init__(self, step: float):
+        self.step = step
+        self.t = np.empty(0)           # kept raw times, values (m, c) and integrals (m, c)
+        self.x = None
+        self.area = None
+        self.k = 0                     # next grid index
+
+    def push(self, t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The next raw samples (times from 0, increasing) → the grid points now complete."""
+        if self.x is None:
+            self.t, self.x = t, x
+            inc = 0.5 * (x[1:] + x[:-1]) * np.diff(t)[:, None]
+            self.area = np.cumsum(np.vstack([np.zeros((1, x.shape[1])), inc]), axis=0)
+        else:
+            tt, xx = np.concatenate([self.t[-1:], t]), np.vstack([self.x[-1:], x])
+            inc = 0.5 * (xx[1:] + xx[:-1]) * np.diff(tt)[:, None]
+            area = np.cumsum(np.vstack([self.area[-1:], inc]), axis=0)[1:]
+            self.t, self.x = np.concatenate([self.t, t]), np.vstack([self.x, x])
+            self.area = np.vstack([self.area, area])
+        # points whose window ends before the last sample (not at it: there the whole
+        # drive's look-up takes the segment after it)
+        k_stop = max(self.k, int(np.ceil((self.t[-1] - 0.5 * self.step) / self.step)))
+        while k_stop > self.k and (k_stop - 1) * self.step + 0.5 * self.step >= self.t[-1]:
+            k_stop -= 1
+        return self._emit(k_stop, np.inf)
+
+    def finish(self) -> tuple[np.ndarray, np.ndarray]:
+        """The grid points left at the end of the log (its last time is the drive's end)."""
+        t_end = float(self.t[-1])
+        n_out = int(np.floor(t_end / self.step * (1 + 1e-12) + 1e-9)) + 1
+        return self._emit(n_out, t_end)
+
+    def _emit(self, k_stop: int, t_end: float) -> tuple[np.ndarray, np.ndarray]:
+        grid = np.arange(self.k, k_stop) * self.step
+        self.k = max(self.k, k_stop)
+        t, x, area = self.t, self.x, self.area
+        if grid.size:
+            half = np.minimum(0.5 * self.step, np.minimum(grid, t_end - grid))
+            last = t[-1] if np.isfinite(t_end) else np.inf
+
+            def integral(tau):
+                tau = np.clip(tau, 0.0, last)
+                i = np.clip(np.searchsorted(t, tau, side="right") - 1, 0, t.size - 2)
+                d = (tau - t[i])[:, None]
+                slope = (x[i + 1] - x[i]) / (t[i + 1] - t[i])[:, None]
+                return area[i] + x[i] * d + 0.5 * slope * d * d
+
+            point = half <= 1e-12 * t[-1] if np.isfinite(t_end) else half == 0.0
+            width = np.where(point, 1.0, 2.0 * half)[:, None]
+            mean = (integral(grid + half) - integral(grid - half)) / width
+            at = np.column_stack([np.interp(grid, t, x[:, c]) for c in range(x.shape[1])])
+            values = np.where(point[:, None], at, mean)
+        else:
+            values = np.empty((0, x.shape[1]))
+        # keep the samples the next windows can reach: from the one at or before k·step − step/2
+        keep = max(0, int(np.searchsorted(t, self.k * self.step - 0.5 * self.step, side="right")) - 2)
+        self.t, self.x, self.area = t[keep:], x[keep:], area[keep:]
+        return grid, values
 
 
 def _take(pt: list, pa_: list, pw: list, n: int):

@@ -55,11 +55,12 @@ def assert_reports_equal(a, b, tol=1e-9):
             assert x == y, (k, x, y)
 
 
-@pytest.mark.parametrize("jitter", [0.0, 0.3])  # uniform (passed through) and resampled logs
-def test_streamed_replay_equals_whole(tmp_path, jitter, monkeypatch):
+# uniform (passed through), resampled linearly, and a 1 kHz log averaged to the MCA rate
+@pytest.mark.parametrize("jitter, log_rate", [(0.0, RATE), (0.3, RATE), (0.0, 1000.0), (0.3, 1000.0)])
+def test_streamed_replay_equals_whole(tmp_path, jitter, log_rate, monkeypatch):
     setup = load_setup(rate_hz=RATE)
     path = tmp_path / "synthetic.csv"
-    write_drive_csv(_drive(jitter=jitter), path)
+    write_drive_csv(_drive(n=int(30 * log_rate), rate=log_rate, jitter=jitter), path)
     monkeypatch.setattr("mca_cli.stream.READ_BLOCK_BYTES", 4096)  # many small reader chunks
     opts = pipeline.TraceOptions(fmt="csv", plots=False)
     blocks = file_blocks(path, RATE, block_samples=97)   # and engine blocks not aligned to them
@@ -73,6 +74,48 @@ def test_streamed_replay_equals_whole(tmp_path, jitter, monkeypatch):
     assert ts.num_rows == tw.num_rows == whole.n
     for c in tw.column_names:
         np.testing.assert_allclose(ts[c].to_numpy(), tw[c].to_numpy(), rtol=0, atol=1e-12, err_msg=c)
+
+
+@pytest.mark.parametrize("log_rate, mca_rate, start_s", [(1000.0, 100.0, 0.0), (1000.0, 200.0, 12.345),
+                                                        (997.0, 100.0, -3.0), (250.0, 100.0, 0.0)])
+def test_averaged_blocks_equal_resample_drive_to_the_bit(tmp_path, log_rate, mca_rate, start_s, monkeypatch):
+    """A log at least twice the MCA rate, box-averaged chunk by chunk (the running integral
+    carried), gives exactly the whole drive's resample_drive, notes included."""
+    from mca_cli.drive import read_drive, resample_drive
+
+    d = _drive(n=int(40 * log_rate), rate=log_rate, jitter=0.2, seed=4)
+    d = Drive(d.time_s + start_s, d.accel_mps2, d.omega_radps, d.source)
+    path = tmp_path / "fast.csv"
+    write_drive_csv(d, path)
+    whole = resample_drive(read_drive(path), mca_rate)
+    monkeypatch.setattr("mca_cli.stream.READ_BLOCK_BYTES", 1 << 15)
+    blocks = file_blocks(path, mca_rate, block_samples=333)
+    parts = list(blocks)
+    assert len(parts) > 5
+    for i, want in enumerate((whole.time_s, whole.accel_mps2, whole.omega_radps)):
+        np.testing.assert_array_equal(np.concatenate([p[i] for p in parts]), want)
+    assert blocks.notes == list(whole.notes) and "averaged over each" in whole.notes[-1]
+
+
+def test_a_log_whose_rate_falls_after_its_first_chunk_falls_back(tmp_path, monkeypatch):
+    """The first chunk at 1 kHz (averaging), the rest at 120 Hz: the whole log's mean rate is
+    below twice the MCA's, so resample_drive interpolates; the stream gives way to it."""
+    from mca_cli.stream import NotStreamable
+
+    fast = np.arange(0, 2.0, 0.001)
+    slow = 2.0 + np.arange(1, 40 * 120) / 120.0
+    t = np.concatenate([fast, slow])
+    m = synthetic_motion(0, t.size, 1000.0, 2)
+    path = tmp_path / "mixed.csv"
+    write_drive_csv(Drive(t, m[:, 1:4], m[:, 4:7], "mixed.csv"), path)
+    monkeypatch.setattr("mca_cli.stream.READ_BLOCK_BYTES", 1 << 15)
+    with pytest.raises(NotStreamable, match="whole log's rate"):
+        list(file_blocks(path, RATE))
+    # and the replay of it is the whole-drive path's
+    setup = load_setup(rate_hz=RATE)
+    opts = pipeline.TraceOptions(fmt="csv", plots=False)
+    rep = pipeline.replay_file(setup, path, tmp_path / "out", algorithm="classical", options=opts)
+    assert rep["inputs"]["drive"] == "mixed.csv" and any("linear" in n for n in rep["notes"])
 
 
 def test_not_streamable_falls_back_to_the_validating_reader(tmp_path):
