@@ -145,7 +145,7 @@ def replay(drive: Drive, out: Annotated[Path, typer.Option("--out", help="Output
 
 
 @app.command()
-def runin(drives: Annotated[list[Path], typer.Argument(help="Drives replayed in sequence.")],
+def runin(drives: Annotated[list[Path], typer.Argument(help="Drives replayed in sequence (a folder: its *.csv, sorted).")],
           out: Annotated[Path, typer.Option("--out", help="Latched parameters YAML to write.")],
           geometry: Geometry = None, washout: Washout = None, map: MapOpt = None, params: Params = None,
           force_params: ForceParams = False, profile: Profile = None, rate_hz: Rate = None,
@@ -159,6 +159,7 @@ def runin(drives: Annotated[list[Path], typer.Argument(help="Drives replayed in 
     check_out_file(out)
     repair = _repair(repair_nan_gap, drop_duplicate_times)
     setup = load_setup(geometry, washout, map, params, rate_hz, "latch", force_params)
+    drives = _drive_files(drives)
     ds = [load_drive(p, profile, setup.washout.rate_hz, repair) for p in drives]
     from . import pipeline
     (scale, filt), records = pipeline.runin(setup, ds, progress=_Progress("run-in", quiet))
@@ -361,6 +362,7 @@ def map_generate(out: Annotated[Path, typer.Option("--out", help="Map YAML to wr
                  a_stop: Annotated[Optional[float], typer.Option("--a-stop", help="Stopping deceleration [m/s²] (default: the geometry's max_acceleration).")] = None,
                  trigger: Annotated[float, typer.Option(help="Predicted |e| where downscaling starts.")] = None,
                  full: Annotated[float, typer.Option(help="Predicted |e| where the factors reach their floors.")] = None,
+                 velocity_trigger: Annotated[float, typer.Option(help="|v|/max_velocity where downscaling starts at any excursion (below 1).")] = None,
                  scale_floor: Annotated[float, typer.Option(help="Smallest scale factor.")] = None,
                  filter_floor: Annotated[float, typer.Option(help="Smallest filter factor.")] = None):
     """Derive a scale map from a geometry's actuator limits (stopping distance vs remaining stroke)."""
@@ -370,7 +372,7 @@ def map_generate(out: Annotated[Path, typer.Option("--out", help="Map YAML to wr
 
     gp = geometry or defaults.geometry_path()
     smap = write_generated_map(load_geometry(gp), gp, out, a_stop=a_stop, trigger=trigger, full=full,
-                               scale_floor=scale_floor, filter_floor=filter_floor)
+                               velocity_trigger=velocity_trigger, scale_floor=scale_floor, filter_floor=filter_floor)
     typer.echo(f"map '{smap.name}' ({smap.excursion.size}x{smap.velocity.size}), corridor |e| = "
                f"{smap.trigger_excursion:.3f} at rest -> {out}")
 

@@ -106,6 +106,18 @@ def test_runin_then_params_replay_and_geometry_check(tmp_path, capsys):
     text = lat.read_text()
     for key in ("scale:", "filter_factor:", "made_with:", "sha256:", "monza_qss_lap.csv", "comma2k19_highway.csv"):
         assert key in text
+    # a folder stands for its *.csv drives, sorted, as for the other commands
+    folder = tmp_path / "drives"
+    folder.mkdir()
+    for src in (HIGHWAY, LAP):
+        (folder / src.name).write_bytes(src.read_bytes())
+    lat_f = tmp_path / "latched_folder.yaml"
+    assert mca("runin", folder, "--out", lat_f, "-q") == 0
+    import yaml
+
+    by_folder = yaml.safe_load(lat_f.read_text())
+    assert [d["file"] for d in by_folder["drives"]] == ["comma2k19_highway.csv", "monza_qss_lap.csv"]
+    assert by_folder["scale"] == pytest.approx(yaml.safe_load(text)["scale"], abs=1e-12)  # the lap decides
     assert mca("replay", HIGHWAY, "--params", lat, "--out", tmp_path / "r", "-q", "--no-plots") == 0
     rep = json.loads((tmp_path / "r" / "report.json").read_text())
     import yaml
@@ -134,6 +146,12 @@ def test_map_generate_and_show(tmp_path):
     assert smap.trigger_excursion == pytest.approx(0.5, abs=0.03)
     assert mca("map", "show", m, "--out", tmp_path / "m.png") == 0
     assert (tmp_path / "m.png").stat().st_size > 20_000
+    # --velocity-trigger: at rest-level excursion (|e| = 0), the factor falls only above it
+    assert mca("map", "generate", "--out", m, "--velocity-trigger", "0.9") == 0
+    smap = load_map(m)
+    row = smap.scale[0]
+    assert np.all(row[np.abs(smap.velocity) <= 0.9] == 1.0) and row[-1] == pytest.approx(0.3)
+    assert "velocity_trigger=0.9" in smap.rule
 
 
 def test_version_help_and_usage_errors(capsys):
