@@ -57,6 +57,8 @@ FmtOpt = Annotated[Fmt, typer.Option("--format", help="Trace file format; auto: 
 Decimate = Annotated[int, typer.Option("--decimate", min=1, help="Write every N-th sample of the traces.")]
 Columns = Annotated[Optional[str], typer.Option("--columns", help="Comma-separated trace columns to write (time always).")]
 NoPlots = Annotated[bool, typer.Option("--no-plots", help="Skip the plots.")]
+PlotFormat = Annotated[str, typer.Option("--plot-format", metavar="SUFFIX",
+                                         help="The plots' file format: png, svg, pdf, eps, jpg, tiff or webp.")]
 RepairGap = Annotated[Optional[float], typer.Option(
     "--repair-nan-gap", metavar="MAX_S",
     help="Fill runs of missing (NaN/empty) cells bridging at most MAX_S seconds by linear interpolation "
@@ -104,11 +106,21 @@ class _Progress:
             sys.stderr.flush()
 
 
-def _options(fmt: Fmt, decimate: int, columns: Optional[str], no_plots: bool):
+def _plot_format(value: str) -> str:
+    from .errors import InputError
+    from .outputs import PLOT_FORMATS
+
+    suffix = value.strip().lower().lstrip(".")
+    if suffix not in PLOT_FORMATS:
+        raise InputError(None, "--plot-format", f"expected one of {', '.join(PLOT_FORMATS)}, got {value!r}")
+    return suffix
+
+
+def _options(fmt: Fmt, decimate: int, columns: Optional[str], no_plots: bool, plot_format: str = "png"):
     from .pipeline import TraceOptions
 
     cols = tuple(c.strip() for c in columns.split(",") if c.strip()) if columns else ()
-    return TraceOptions(fmt.value, decimate, cols, not no_plots)
+    return TraceOptions(fmt.value, decimate, cols, not no_plots, _plot_format(plot_format))
 
 
 def _say(quiet: bool, text: str) -> None:
@@ -122,7 +134,7 @@ def replay(drive: Drive, out: Annotated[Path, typer.Option("--out", help="Output
            geometry: Geometry = None, washout: Washout = None, map: MapOpt = None, params: Params = None,
            force_params: ForceParams = False, profile: Profile = None, rate_hz: Rate = None,
            mode: ModeOpt = None, fail_on_violation: FailOn = False, fmt: FmtOpt = Fmt.auto,
-           decimate: Decimate = 1, columns: Columns = None, no_plots: NoPlots = False, quiet: Quiet = False,
+           decimate: Decimate = 1, columns: Columns = None, no_plots: NoPlots = False, plot_format: PlotFormat = "png", quiet: Quiet = False,
            repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False):
     """Replay a drive: traces, report.json, report.md and actuators.png in --out."""
     from .outputs import check_out_dir
@@ -134,7 +146,7 @@ def replay(drive: Drive, out: Annotated[Path, typer.Option("--out", help="Output
     from . import pipeline  # after the configs are validated: bad configs fail without the heavy imports
     # streamed when the log is clean; otherwise read whole, which reports the problem
     rep = pipeline.replay_file(setup, drive, out, algorithm=algorithm.value, profile=profile, repair=repair,
-                               options=_options(fmt, decimate, columns, no_plots),
+                               options=_options(fmt, decimate, columns, no_plots, plot_format),
                                progress=_Progress(f"replay {drive.name}", quiet))
     v = rep["violations"]
     _say(quiet, f"{drive.name}: {algorithm.value}, {rep['samples']} samples, max |e| {rep['max_excursion']:.3f}, "
@@ -180,7 +192,7 @@ def compare(drive: Drive, out: Annotated[Path, typer.Option("--out", help="Outpu
             mode: ModeOpt = None, fail_on_violation: Annotated[bool, typer.Option(
                 "--fail-on-violation", help="Exit 1 when the adaptive run violates a limit.")] = False,
             fmt: FmtOpt = Fmt.auto, decimate: Decimate = 1, columns: Columns = None,
-            no_plots: NoPlots = False, quiet: Quiet = False,
+            no_plots: NoPlots = False, plot_format: PlotFormat = "png", quiet: Quiet = False,
             repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False):
     """Classical vs adaptive on one drive: figure5.png, comparison.md/json and both traces."""
     from .outputs import check_out_dir
@@ -191,7 +203,7 @@ def compare(drive: Drive, out: Annotated[Path, typer.Option("--out", help="Outpu
     setup = load_setup(geometry, washout, map, params, rate_hz, mode.value if mode else None, force_params)
     d = load_drive(drive, profile, setup.washout.rate_hz, repair)
     from . import pipeline
-    c = pipeline.compare(setup, d, out, options=_options(fmt, decimate, columns, no_plots),
+    c = pipeline.compare(setup, d, out, options=_options(fmt, decimate, columns, no_plots, plot_format),
                          progress=_Progress(f"compare {drive.name}", quiet))
     rc, ra = c["rows"]["classical"], c["rows"]["adaptive"]
     _say(quiet, f"{drive.name}: classical {rc['length_violation_samples']} length / {rc['velocity_violation_samples']} "
@@ -250,7 +262,7 @@ def tune(drives: Annotated[list[Path], typer.Argument(help="Drives (or folders o
 def study(drives: Annotated[list[Path], typer.Argument(help="Drives (or folders of *.csv).")],
           out: Annotated[Path, typer.Option("--out", help="Output directory.")],
           geometry: Geometry = None, washout: Washout = None, map: MapOpt = None, profile: Profile = None,
-          rate_hz: Rate = None, no_plots: NoPlots = False, quiet: Quiet = False):
+          rate_hz: Rate = None, no_plots: NoPlots = False, plot_format: PlotFormat = "png", quiet: Quiet = False):
     """Study table: classical default, classical worst-case tuned, adaptive fresh, adaptive after run-in."""
     import json
 
@@ -258,6 +270,7 @@ def study(drives: Annotated[list[Path], typer.Argument(help="Drives (or folders 
     from .setup import load_drive, load_setup
     from .study import CONFIGS, study as run_study, study_markdown
 
+    suffix = _plot_format(plot_format)
     setup = load_setup(geometry, washout, map, None, rate_hz, "latch")
     files = _drive_files(drives)
     ds = [load_drive(p, profile, setup.washout.rate_hz) for p in files]
@@ -271,7 +284,7 @@ def study(drives: Annotated[list[Path], typer.Argument(help="Drives (or folders 
             for d in ds:
                 res = traces[d.source]
                 first = res[CONFIGS[0]]
-                plot_specific_force(stage.path(f"specific_force_{Path(d.source).stem}.png"), first.time_s,
+                plot_specific_force(stage.path(f"specific_force_{Path(d.source).stem}.{suffix}"), first.time_s,
                                     first.veh_f_mps2, {k: r.block.sim_f_mps2 for k, r in res.items()},
                                     title=f"{d.source}: vehicle vs simulator specific force")
     tot = {r["config"]: r for r in table["totals"]}
@@ -330,7 +343,7 @@ def batch(drives: Annotated[list[Path], typer.Argument(help="Drives (or folders 
           geometry: Geometry = None, washout: Washout = None, map: MapOpt = None, params: Params = None,
           force_params: ForceParams = False, profile: Profile = None, rate_hz: Rate = None,
           mode: ModeOpt = None, fail_on_violation: FailOn = False, fmt: FmtOpt = Fmt.auto,
-          decimate: Decimate = 1, columns: Columns = None, no_plots: NoPlots = False, quiet: Quiet = False):
+          decimate: Decimate = 1, columns: Columns = None, no_plots: NoPlots = False, plot_format: PlotFormat = "png", quiet: Quiet = False):
     """Many drives in parallel processes: each drive's outputs in its own folder, a summary table.
 
     Exit 2 if any drive had bad input (the others still run and are written), 1 with
@@ -343,7 +356,7 @@ def batch(drives: Annotated[list[Path], typer.Argument(help="Drives (or folders 
     setup = load_setup(geometry, washout, map, params, rate_hz, mode.value if mode else None, force_params)
     files = _drive_files(drives)
     rows = run_batch(setup, files, out, command=command.value, algorithm=algorithm.value, profile=profile,
-                     options=_options(fmt, decimate, columns, no_plots), jobs=jobs,
+                     options=_options(fmt, decimate, columns, no_plots, plot_format), jobs=jobs,
                      progress=_Progress("batch", quiet, "drives"))
     bad = [r for r in rows if r["status"] != "ok"]
     hit = [r for r in rows if r["status"] == "ok" and (r["length_violation_samples"] or r["velocity_violation_samples"])]

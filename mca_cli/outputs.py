@@ -19,13 +19,16 @@ from pathlib import Path
 from .errors import InputError
 
 # Every file name a command of this package writes into --out (for removing stale ones).
+# The plot formats (--plot-format): what matplotlib's Agg, PDF, PS and SVG backends write,
+# by file suffix, listed so that the CLI checks the option without importing matplotlib.
+PLOT_FORMATS = ("png", "svg", "svgz", "pdf", "ps", "eps", "jpg", "jpeg", "tif", "tiff", "webp")
 KNOWN_OUTPUTS = (
-    "traces.csv", "traces.parquet", "report.json", "report.md", "actuators.png",
+    "traces.csv", "traces.parquet", "report.json", "report.md",
     "classical_traces.csv", "adaptive_traces.csv", "classical_traces.parquet", "adaptive_traces.parquet",
-    "comparison.json", "comparison.md", "figure5.png", "specific_force.png",
-    "study.json", "study.md", "summary.csv", "summary.md",
-)
-KNOWN_OUTPUT_PATTERN = "specific_force_*.png"  # one per drive, written by `mca study`
+    "comparison.json", "comparison.md", "study.json", "study.md", "summary.csv", "summary.md",
+) + tuple(f"{name}.{ext}" for name in ("actuators", "figure5", "specific_force") for ext in PLOT_FORMATS)
+# one per drive, written by `mca study`
+KNOWN_OUTPUT_PATTERNS = tuple(f"specific_force_*.{ext}" for ext in PLOT_FORMATS)
 
 
 def check_out_dir(out_dir: str | Path, option: str = "--out") -> Path:
@@ -114,9 +117,10 @@ class Staging:
             for stale in KNOWN_OUTPUTS:
                 if stale not in self.names:
                     (self.out_dir / stale).unlink(missing_ok=True)
-            for stale in self.out_dir.glob(KNOWN_OUTPUT_PATTERN):
-                if stale.name not in self.names:
-                    stale.unlink(missing_ok=True)
+            for pattern in KNOWN_OUTPUT_PATTERNS:
+                for stale in self.out_dir.glob(pattern):
+                    if stale.name not in self.names:
+                        stale.unlink(missing_ok=True)
             for name in self.names:
                 src = self.dir / name
                 if src.exists():

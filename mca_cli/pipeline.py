@@ -41,6 +41,7 @@ class TraceOptions:
     decimate: int = 1
     columns: tuple[str, ...] = ()
     plots: bool = True
+    plot_format: str = "png"   # the plots' file suffix, any of outputs.PLOT_FORMATS
 
 
 def replay(setup: Setup, drive: Drive, out_dir: Path, *, algorithm: str, options: TraceOptions = TraceOptions(),
@@ -128,7 +129,7 @@ def replay_blocks(setup: Setup, blocks: Blocks, out_dir: Path, *, algorithm: str
                     progress(blocks.samples, blocks.samples)
                 if plotter is not None:
                     te, ye = env.arrays()
-                    plotter.draw(plots.plot_actuators, stage.path("actuators.png"), te, ye[:, :6], ye[:, 6:12],
+                    plotter.draw(plots.plot_actuators, stage.path(f"actuators.{options.plot_format}"), te, ye[:, :6], ye[:, 6:12],
                                  setup.geometry, title=f"{blocks.source} — {algorithm} — {setup.geometry.name}",
                                  scale=ye[:, 12] if adaptive else None)
                 rep = json_safe(sums.report(eng.latched, algorithm=algorithm,
@@ -185,6 +186,7 @@ def compare(setup: Setup, drive: Drive, out_dir: Path, *, options: TraceOptions 
     exc_a = normalised_excursion(adaptive.block.lengths_m, setup.geometry)
     actuator = int(np.argmax(np.abs(exc_c).max(axis=0)))
     comparison = {"drive": drive.source, "inputs": inputs, "notes": list(notes),
+                  "figure5_file": f"figure5.{options.plot_format}" if options.plots else None,
                   "figure5_actuator": actuator + 1, "trigger_excursion": setup.map.trigger_excursion,
                   "rows": {name: _summary(rep) for name, rep in reps.items()}, "reports": reps}
     with staged_output(out_dir) as stage:
@@ -197,7 +199,7 @@ def compare(setup: Setup, drive: Drive, out_dir: Path, *, options: TraceOptions 
         if options.plots:
             from .plots import plot_figure5
 
-            plot_figure5(stage.path("figure5.png"), drive.time_s, exc_c[:, actuator], exc_a[:, actuator],
+            plot_figure5(stage.path(f"figure5.{options.plot_format}"), drive.time_s, exc_c[:, actuator], exc_a[:, actuator],
                          adaptive.block.scale, adaptive.block.filter_factor,
                          trigger=setup.map.trigger_excursion, actuator=actuator + 1,
                          title=f"{drive.source}: actuator {actuator + 1}, classical vs adaptive "
@@ -242,7 +244,7 @@ def comparison_markdown(c: dict) -> str:
             ("angular rate RMSE [rad/s]", "w_rmse_mean_radps", "{:.4f}")]
     for label, key, fmt in spec:
         lines.append(f"| {label} | {_cell(rows['classical'][key], fmt)} | {_cell(rows['adaptive'][key], fmt)} |")
-    lines += ["", f"Figure 5 (figure5.png) shows actuator {c['figure5_actuator']}, the one with the largest "
+    lines += ["", f"Figure 5 ({c.get('figure5_file') or 'not drawn: --no-plots'}) shows actuator {c['figure5_actuator']}, the one with the largest "
               f"classical excursion; the dashed corridor is |e| = {c['trigger_excursion']:.3f}, where the map "
               "starts to scale down an actuator at rest.", ""]
     return "\n".join(lines)

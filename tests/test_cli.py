@@ -208,3 +208,27 @@ def test_reports_name_a_map_or_latched_file_made_for_other_inputs(tmp_path):
     assert mca("replay", TRACK, "--params", lat, "--washout", wash, "--out", tmp_path / "c", "-q", "--no-plots") == 0
     notes = json.loads((tmp_path / "c" / "report.json").read_text())["notes"]
     assert any("made with another washout than w.yaml" in n for n in notes)
+
+
+def test_plot_format_picks_the_plots_suffix(tmp_path, capsys):
+    """--plot-format writes the plots in that format (DESIGN §5: any format matplotlib writes,
+    by suffix); a later run in another format leaves no stale plot; a bad one is refused."""
+    out = tmp_path / "c"
+    assert mca("compare", LAP, "--out", out, "-q", "--plot-format", "svg") == 0
+    svg = (out / "figure5.svg").read_text()
+    assert svg.lstrip().startswith("<?xml") and "<svg" in svg
+    assert "figure5.svg" in (out / "comparison.md").read_text()
+    assert json.loads((out / "comparison.json").read_text())["figure5_file"] == "figure5.svg"
+    assert mca("compare", LAP, "--out", out, "-q", "--plot-format", "PDF") == 0
+    assert (out / "figure5.pdf").read_bytes().startswith(b"%PDF") and not (out / "figure5.svg").exists()
+    r = tmp_path / "r"
+    assert mca("replay", HIGHWAY, "--out", r, "-q", "--plot-format", "jpg") == 0
+    assert (r / "actuators.jpg").read_bytes()[:2] == b"\xff\xd8" and not (r / "actuators.png").exists()
+    s = tmp_path / "s"
+    assert mca("study", HIGHWAY, "--out", s, "-q", "--plot-format", "eps") == 0
+    assert (s / "specific_force_comma2k19_highway.eps").read_bytes().startswith(b"%!PS")
+    capsys.readouterr()
+    assert mca("replay", HIGHWAY, "--out", tmp_path / "x", "-q", "--plot-format", "gif") == 2
+    err = capsys.readouterr().err
+    assert "--plot-format" in err and "gif" in err and err.count("\n") == 1
+    assert not (tmp_path / "x").exists()
