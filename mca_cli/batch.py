@@ -16,6 +16,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
+from .drive import Repair
 from .errors import MCAError
 from .outputs import staged_output
 from .pipeline import TraceOptions
@@ -36,6 +37,7 @@ class Job:
     setup: Setup
     profile: Path | None
     options: TraceOptions
+    repair: Repair | None = None   # the --repair-* options, or None: no repairs
 
 
 def _row(drive: str, algorithm: str, rep: dict) -> dict:
@@ -59,9 +61,9 @@ def run_job(job: Job) -> list[dict]:
     try:
         if job.command == "replay":
             rep = pipeline.replay_file(job.setup, job.drive, job.out, algorithm=job.algorithm,
-                                       profile=job.profile, options=job.options)
+                                       profile=job.profile, repair=job.repair, options=job.options)
             return [_row(name, job.algorithm, rep)]
-        drive = load_drive(job.drive, job.profile, job.setup.washout.rate_hz)
+        drive = load_drive(job.drive, job.profile, job.setup.washout.rate_hz, job.repair)
         c = pipeline.compare(job.setup, drive, job.out, options=job.options)
         return [_row(name, alg, c["reports"][alg]) for alg in ("classical", "adaptive")]
     except MCAError as err:
@@ -82,12 +84,12 @@ def _folder_names(drives: list[Path]) -> list[str]:
 
 def run_batch(setup: Setup, drives: list[Path], out_dir: Path, *, command: str = "replay",
               algorithm: str = "adaptive", profile: Path | None = None, options: TraceOptions = TraceOptions(),
-              jobs: int | None = None, progress=None) -> list[dict]:
+              jobs: int | None = None, progress=None, repair: Repair | None = None) -> list[dict]:
     """Every drive through `command` in up to `jobs` processes; returns the summary rows."""
     jobs = max(1, jobs or os.cpu_count() or 1)
     rows_by_drive: dict[int, list[dict]] = {}
     with staged_output(out_dir) as stage:
-        work = [Job(command, d, stage.dir / name, algorithm, setup, profile, options)
+        work = [Job(command, d, stage.dir / name, algorithm, setup, profile, options, repair)
                 for d, name in zip(drives, _folder_names(drives))]
         if jobs == 1 or len(work) == 1:
             for i, job in enumerate(work):

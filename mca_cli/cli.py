@@ -234,7 +234,7 @@ def tune(drives: Annotated[list[Path], typer.Argument(help="Drives (or folders o
          out: Annotated[Path, typer.Option("--out", help="Tuned washout YAML to write.")],
          geometry: Geometry = None, washout: Washout = None, profile: Profile = None, rate_hz: Rate = None,
          cutoff_shift: Annotated[float, typer.Option("--cutoff-shift", help="Multiply the high-pass cut-offs by this before tuning.")] = 1.0,
-         quiet: Quiet = False):
+         quiet: Quiet = False, repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False):
     """Worst-case tuning: the largest uniform classical scale that keeps every drive inside the limits."""
     import yaml
 
@@ -245,7 +245,8 @@ def tune(drives: Annotated[list[Path], typer.Argument(help="Drives (or folders o
 
     setup = load_setup(geometry, washout, None, None, rate_hz)
     files = _drive_files(drives)
-    ds = [load_drive(p, profile, setup.washout.rate_hz) for p in files]
+    repair = _repair(repair_nan_gap, drop_duplicate_times)
+    ds = [load_drive(p, profile, setup.washout.rate_hz, repair) for p in files]
     res = worst_case_tune(setup, ds, cutoff_shift=cutoff_shift)
     header = (f"# Worst-case tuned classical washout written by `mca tune`: every input scale of\n"
               f"# {setup.washout_path.name} times {res.factor:.4f} (bisection, {len(res.evaluations)} trials)"
@@ -262,7 +263,8 @@ def tune(drives: Annotated[list[Path], typer.Argument(help="Drives (or folders o
 def study(drives: Annotated[list[Path], typer.Argument(help="Drives (or folders of *.csv).")],
           out: Annotated[Path, typer.Option("--out", help="Output directory.")],
           geometry: Geometry = None, washout: Washout = None, map: MapOpt = None, profile: Profile = None,
-          rate_hz: Rate = None, no_plots: NoPlots = False, plot_format: PlotFormat = "png", quiet: Quiet = False):
+          rate_hz: Rate = None, no_plots: NoPlots = False, plot_format: PlotFormat = "png", quiet: Quiet = False,
+          repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False):
     """Study table: classical default, classical worst-case tuned, adaptive fresh, adaptive after run-in."""
     import json
 
@@ -273,7 +275,8 @@ def study(drives: Annotated[list[Path], typer.Argument(help="Drives (or folders 
     suffix = _plot_format(plot_format)
     setup = load_setup(geometry, washout, map, None, rate_hz, "latch")
     files = _drive_files(drives)
-    ds = [load_drive(p, profile, setup.washout.rate_hz) for p in files]
+    repair = _repair(repair_nan_gap, drop_duplicate_times)
+    ds = [load_drive(p, profile, setup.washout.rate_hz, repair) for p in files]
     table, traces = run_study(setup, ds, progress=_Progress("study", quiet))
     with staged_output(out) as stage:
         stage.path("study.json").write_text(json.dumps(table, indent=2) + "\n", encoding="utf-8")
@@ -297,7 +300,8 @@ def regress(drives: Annotated[list[Path], typer.Argument(help="Drives (or folder
             baseline: Annotated[Path, typer.Option("--baseline", help="Baseline JSON of metrics and tolerances.")],
             update: Annotated[bool, typer.Option("--update", help="Rewrite the baseline from this run.")] = False,
             geometry: Geometry = None, washout: Washout = None, map: MapOpt = None, profile: Profile = None,
-            rate_hz: Rate = None, quiet: Quiet = False):
+            rate_hz: Rate = None, quiet: Quiet = False, repair_nan_gap: RepairGap = None,
+            drop_duplicate_times: DropDup = False):
     """Regression check: replay, compare with the baseline, exit 1 on a new violation or a fidelity loss."""
     import json
 
@@ -307,7 +311,8 @@ def regress(drives: Annotated[list[Path], typer.Argument(help="Drives (or folder
 
     setup = load_setup(geometry, washout, map, None, rate_hz)
     files = _drive_files(drives)
-    ds = [load_drive(p, profile, setup.washout.rate_hz) for p in files]
+    repair = _repair(repair_nan_gap, drop_duplicate_times)
+    ds = [load_drive(p, profile, setup.washout.rate_hz, repair) for p in files]
     old = None if update and not baseline.exists() else load_baseline(baseline)
     current = measure(setup, ds, progress=_Progress("regress", quiet))
     if update:
@@ -343,7 +348,8 @@ def batch(drives: Annotated[list[Path], typer.Argument(help="Drives (or folders 
           geometry: Geometry = None, washout: Washout = None, map: MapOpt = None, params: Params = None,
           force_params: ForceParams = False, profile: Profile = None, rate_hz: Rate = None,
           mode: ModeOpt = None, fail_on_violation: FailOn = False, fmt: FmtOpt = Fmt.auto,
-          decimate: Decimate = 1, columns: Columns = None, no_plots: NoPlots = False, plot_format: PlotFormat = "png", quiet: Quiet = False):
+          decimate: Decimate = 1, columns: Columns = None, no_plots: NoPlots = False, plot_format: PlotFormat = "png", quiet: Quiet = False,
+          repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False):
     """Many drives in parallel processes: each drive's outputs in its own folder, a summary table.
 
     Exit 2 if any drive had bad input (the others still run and are written), 1 with
@@ -356,6 +362,7 @@ def batch(drives: Annotated[list[Path], typer.Argument(help="Drives (or folders 
     setup = load_setup(geometry, washout, map, params, rate_hz, mode.value if mode else None, force_params)
     files = _drive_files(drives)
     rows = run_batch(setup, files, out, command=command.value, algorithm=algorithm.value, profile=profile,
+                     repair=_repair(repair_nan_gap, drop_duplicate_times),
                      options=_options(fmt, decimate, columns, no_plots, plot_format), jobs=jobs,
                      progress=_Progress("batch", quiet, "drives"))
     bad = [r for r in rows if r["status"] != "ok"]

@@ -232,3 +232,22 @@ def test_plot_format_picks_the_plots_suffix(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "--plot-format" in err and "gif" in err and err.count("\n") == 1
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.parametrize("command", ["batch", "study", "tune", "regress"])
+def test_repair_options_on_every_command_that_reads_drives(tmp_path, command, capsys):
+    """A log with a repeated time stamp is refused (exit 2) unless --drop-duplicate-times."""
+    lines = HIGHWAY.read_text().splitlines(keepends=True)
+    faulty = tmp_path / "dup.csv"
+    faulty.write_text("".join(lines[:100] + [lines[99]] + lines[100:]))
+    out = tmp_path / "out"
+    tail = {"batch": ["--out", out, "-j", "1", "--no-plots"], "study": ["--out", out, "--no-plots"],
+            "tune": ["--out", tmp_path / "tuned.yaml"],
+            "regress": ["--baseline", tmp_path / "base.json", "--update"]}[command]
+    capsys.readouterr()
+    assert mca(command, faulty, *tail, "-q") == 2
+    assert "dup.csv" in capsys.readouterr().err
+    assert mca(command, faulty, *tail, "-q", "--drop-duplicate-times") == 0
+    if command == "batch":
+        rep = json.loads((out / "dup" / "report.json").read_text())
+        assert any("duplicate" in n for n in rep["notes"])
