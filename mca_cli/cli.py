@@ -58,7 +58,7 @@ Decimate = Annotated[int, typer.Option("--decimate", min=1, help="Write every N-
 Columns = Annotated[Optional[str], typer.Option("--columns", help="Comma-separated trace columns to write (time always).")]
 NoPlots = Annotated[bool, typer.Option("--no-plots", help="Skip the plots.")]
 PlotFormat = Annotated[str, typer.Option("--plot-format", metavar="SUFFIX",
-                                         help="The plots' file format: png, svg, pdf, eps, jpg, tiff or webp.")]
+                                         help="The plots' file format: png, svg, pdf, eps, jpg, tiff, webp or gif.")]
 RepairGap = Annotated[Optional[float], typer.Option(
     "--repair-nan-gap", metavar="MAX_S",
     help="Fill runs of missing (NaN/empty) cells bridging at most MAX_S seconds by linear interpolation "
@@ -106,13 +106,13 @@ class _Progress:
             sys.stderr.flush()
 
 
-def _plot_format(value: str) -> str:
+def _plot_format(value: str, option: str = "--plot-format") -> str:
     from .errors import InputError
     from .outputs import PLOT_FORMATS
 
     suffix = value.strip().lower().lstrip(".")
     if suffix not in PLOT_FORMATS:
-        raise InputError(None, "--plot-format", f"expected one of {', '.join(PLOT_FORMATS)}, got {value!r}")
+        raise InputError(None, option, f"expected a plot format, one of {', '.join(PLOT_FORMATS)}; got {value!r}")
     return suffix
 
 
@@ -406,6 +406,8 @@ def map_show(map_file: Annotated[Optional[Path], typer.Argument(help="Map YAML (
     from .plots import plot_map
     from .scalemap import load_map
 
+    if out.suffix:
+        _plot_format(out.suffix, "--out")   # a suffix matplotlib cannot write: a usage error, before any work
     smap = load_map(map_file or defaults.map_path())
     with staged_file(out) as tmp:
         plot_map(tmp, smap)

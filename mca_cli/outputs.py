@@ -21,7 +21,7 @@ from .errors import InputError
 # Every file name a command of this package writes into --out (for removing stale ones).
 # The plot formats (--plot-format): what matplotlib's Agg, PDF, PS and SVG backends write,
 # by file suffix, listed so that the CLI checks the option without importing matplotlib.
-PLOT_FORMATS = ("png", "svg", "svgz", "pdf", "ps", "eps", "jpg", "jpeg", "tif", "tiff", "webp")
+PLOT_FORMATS = ("png", "svg", "svgz", "pdf", "ps", "eps", "jpg", "jpeg", "tif", "tiff", "webp", "gif")
 KNOWN_OUTPUTS = (
     "traces.csv", "traces.parquet", "report.json", "report.md",
     "classical_traces.csv", "adaptive_traces.csv", "classical_traces.parquet", "adaptive_traces.parquet",

@@ -160,6 +160,12 @@ def load_washout(path: str | Path) -> WashoutConfig:
     return washout_from_mapping(read_yaml_mapping(path), str(path))
 
 
+def _degrees(rad: float) -> float:
+    """Degrees for the YAML, rounded to 1e-12 so that 6° read in is written as 6.0, not as the
+    6.000000000000001 of the round trip through radians."""
+    return round(math.degrees(rad), 12)
+
+
 def washout_to_mapping(cfg: WashoutConfig) -> dict:
     """The YAML form of a config (inverse of washout_from_mapping); used by `mca tune`."""
     t, k, r, a = cfg.translation, cfg.tilt, cfg.rotation, cfg.adaptive
@@ -169,9 +175,9 @@ def washout_to_mapping(cfg: WashoutConfig) -> dict:
         "translation": {"scale": list(t.scale), "limit_mps2": list(t.limit_mps2), "cutoff_hz": t.cutoff_hz,
                         "damping": t.damping, "first_order_cutoff_hz": t.first_order_cutoff_hz},
         "tilt": {"scale": list(k.scale), "cutoff_hz": k.cutoff_hz, "damping": k.damping,
-                 "rate_limit_degps": math.degrees(k.rate_limit_radps),
-                 "angle_limit_deg": math.degrees(k.angle_limit_rad)},
-        "rotation": {"scale": list(r.scale), "limit_degps": [math.degrees(v) for v in r.limit_radps],
+                 "rate_limit_degps": _degrees(k.rate_limit_radps),
+                 "angle_limit_deg": _degrees(k.angle_limit_rad)},
+        "rotation": {"scale": list(r.scale), "limit_degps": [_degrees(v) for v in r.limit_radps],
                      "cutoff_hz": r.cutoff_hz, "damping": r.damping},
         "adaptive": {"mode": a.mode, "scale_translation": a.scale_translation, "scale_tilt": a.scale_tilt,
                      "scale_rotation": a.scale_rotation, "filter_translation": a.filter_translation,

@@ -228,10 +228,16 @@ def test_plot_format_picks_the_plots_suffix(tmp_path, capsys):
     assert mca("study", HIGHWAY, "--out", s, "-q", "--plot-format", "eps") == 0
     assert (s / "specific_force_comma2k19_highway.eps").read_bytes().startswith(b"%!PS")
     capsys.readouterr()
-    assert mca("replay", HIGHWAY, "--out", tmp_path / "x", "-q", "--plot-format", "gif") == 2
+    assert mca("replay", HIGHWAY, "--out", tmp_path / "x", "-q", "--plot-format", "bmp") == 2
     err = capsys.readouterr().err
-    assert "--plot-format" in err and "gif" in err and err.count("\n") == 1
+    assert "--plot-format" in err and "bmp" in err and err.count("\n") == 1
     assert not (tmp_path / "x").exists()
+    # map show: the --out suffix picks the format; one matplotlib cannot write is a usage error
+    assert mca("map", "show", "--out", tmp_path / "m.xyz") == 2
+    err = capsys.readouterr().err
+    assert "--out" in err and ".xyz" in err and err.count("\n") == 1 and not (tmp_path / "m.xyz").exists()
+    assert mca("map", "show", "--out", tmp_path / "m.gif") == 0
+    assert (tmp_path / "m.gif").read_bytes()[:4] == b"GIF8"
 
 
 @pytest.mark.parametrize("command", ["batch", "study", "tune", "regress"])

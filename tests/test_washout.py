@@ -314,3 +314,14 @@ def test_tilt_rate_and_angle_never_exceed_limits(tilt_scale):
         assert np.max(rate) == pytest.approx(K_RATE, rel=1e-9)
         assert np.max(np.abs(ang)) == pytest.approx(K_ANGLE, rel=1e-9)
     assert np.all(np.isfinite(res.block.sim_f_mps2))
+
+
+def test_washout_yaml_round_trip_keeps_round_degrees():
+    """What `mca tune` writes reads back as the same config, with 6° written as 6.0."""
+    from mca_cli.washout import WashoutConfig, washout_from_mapping, washout_to_mapping
+
+    cfg = WashoutConfig()
+    data = washout_to_mapping(cfg)
+    assert data["tilt"]["rate_limit_degps"] == 6.0 and data["rotation"]["limit_degps"] == [20.0] * 3
+    back = washout_from_mapping(data, "round-trip")
+    assert back.tilt == cfg.tilt and back.rotation == cfg.rotation and back.translation == cfg.translation
