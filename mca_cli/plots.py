@@ -83,7 +83,8 @@ def plot_actuators(path: Path, time_s, lengths_m, velocities_mps, geometry, *, t
     ax.axhline(geometry.mid_length_m, color="grey", lw=0.6, ls=":")
     ax.set_ylabel("actuator length [m]")
     ax.set_title(title)
-    ax.legend(ncol=7, fontsize=8, loc="upper right")
+    # legends beside the axes, not on them: the peaks near the limits are what matters
+    ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.005, 1.0), borderaxespad=0.0)
     ax.grid(alpha=0.3)
 
     ax = axes[1]
@@ -96,7 +97,7 @@ def plot_actuators(path: Path, time_s, lengths_m, velocities_mps, geometry, *, t
     ax.set_ylabel("actuator velocity [m/s]")
     ax.grid(alpha=0.3)
     if out_vel.any():
-        ax.legend(fontsize=8, loc="upper right")
+        ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.005, 1.0), borderaxespad=0.0)
     if scale is not None:
         ax = axes[2]
         ax.plot(*envelope(time_s, scale), color="k", lw=1.2)
@@ -106,7 +107,7 @@ def plot_actuators(path: Path, time_s, lengths_m, velocities_mps, geometry, *, t
     axes[-1].set_xlabel("time [s]")
     # fixed margins, not tight_layout: that draws the figure once more only to measure it
     # (~0.12 s of a short replay's ~1 s)
-    fig.subplots_adjust(left=0.075, right=0.985, top=0.955, bottom=0.055 if rows == 3 else 0.07, hspace=0.07)
+    fig.subplots_adjust(left=0.075, right=0.87, top=0.955, bottom=0.055 if rows == 3 else 0.07, hspace=0.07)
     _save(fig, path)
     plt.close(fig)
 
@@ -193,9 +194,9 @@ def plot_specific_force(path: Path, time_s, veh_f, sims: dict, *, title: str) ->
         ax.set_ylabel(f"{label} [m/s²]")
         ax.grid(alpha=0.3)
     axes[0].set_title(title)
-    axes[0].legend(ncol=len(sims) + 1, fontsize=8, loc="upper right")
+    axes[0].legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.005, 1.0), borderaxespad=0.0)
     axes[-1].set_xlabel("time [s]")
-    fig.tight_layout()
+    fig.tight_layout(rect=(0.0, 0.0, 0.84, 1.0))   # the legend's column on the right
     _save(fig, path)
     plt.close(fig)
 
