@@ -19,7 +19,7 @@ from pathlib import Path
 from .drive import Repair
 from .errors import MCAError
 from .outputs import staged_output
-from .pipeline import TraceOptions
+from .pipeline import TraceOptions, table_cell
 from .setup import Setup
 
 COMMANDS = ("replay", "compare")
@@ -126,10 +126,6 @@ def summary_csv(rows: list[dict]) -> str:
     return buf.getvalue()
 
 
-def _cell(v, fmt):
-    return "–" if v is None else fmt.format(v)
-
-
 def summary_markdown(rows: list[dict], command: str) -> str:
     ok = [r for r in rows if r["status"] == "ok"]
     bad = [r for r in rows if r["status"] != "ok"]
@@ -138,13 +134,13 @@ def summary_markdown(rows: list[dict], command: str) -> str:
              f"{sum(1 for r in ok if r['length_violation_samples'] or r['velocity_violation_samples'])} "
              "run(s) left a limit.", "",
              "| drive | algorithm | length viol. | velocity viol. | first [s] | max \\|e\\| | scale | filter "
-             "| f RMSE x,y [m/s²] | ω RMSE [rad/s] |",
+             "| f RMSE x,y [m/s²] | ω RMSE [deg/s] |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for r in ok:
         lines.append(f"| {r['drive']} | {r['algorithm']} | {r['length_violation_samples']} | "
-                     f"{r['velocity_violation_samples']} | {_cell(r['first_violation_s'], '{:.2f}')} | "
+                     f"{r['velocity_violation_samples']} | {table_cell(r['first_violation_s'], '{:.2f}')} | "
                      f"{r['max_excursion']:.3f} | {r['scale_final']:.3f} | {r['filter_factor_final']:.3f} | "
-                     f"{_cell(r['sf_rmse_mean_mps2'], '{:.3f}')} | {_cell(r['w_rmse_mean_radps'], '{:.4f}')} |")
+                     f"{table_cell(r['sf_rmse_mean_mps2'], '{:.3f}')} | {table_cell(r['w_rmse_mean_radps'], 'deg')} |")
     if bad:
         lines += ["", "## Bad input", ""]
         lines += [f"- {r['error']}" for r in bad]

@@ -220,8 +220,11 @@ def _summary(rep: dict) -> dict:
             "sf_rmse_mean_mps2": fid.get("sf_rmse_mean"), "w_rmse_mean_radps": fid.get("w_rmse_mean")}
 
 
-def _cell(v, fmt="{:.3f}"):
-    return "–" if v is None else fmt.format(v)
+def table_cell(v, fmt="{:.3f}"):
+    """A table cell; fmt "deg" shows radians in degrees (as the reports and `mca study` do)."""
+    if v is None:
+        return "–"
+    return f"{np.degrees(v):.2f}" if fmt == "deg" else fmt.format(v)
 
 
 def comparison_markdown(c: dict) -> str:
@@ -241,9 +244,9 @@ def comparison_markdown(c: dict) -> str:
             ("final scale factor [-]", "scale_final", "{:.3f}"),
             ("final filter factor [-]", "filter_factor_final", "{:.3f}"),
             ("specific force RMSE x,y [m/s²]", "sf_rmse_mean_mps2", "{:.3f}"),
-            ("angular rate RMSE [rad/s]", "w_rmse_mean_radps", "{:.4f}")]
+            ("angular rate RMSE [deg/s]", "w_rmse_mean_radps", "deg")]
     for label, key, fmt in spec:
-        lines.append(f"| {label} | {_cell(rows['classical'][key], fmt)} | {_cell(rows['adaptive'][key], fmt)} |")
+        lines.append(f"| {label} | {table_cell(rows['classical'][key], fmt)} | {table_cell(rows['adaptive'][key], fmt)} |")
     lines += ["", f"Figure 5 ({c.get('figure5_file') or 'not drawn: --no-plots'}) shows actuator {c['figure5_actuator']}, the one with the largest "
               f"classical excursion; the dashed corridor is |e| = {c['trigger_excursion']:.3f}, where the map "
               "starts to scale down an actuator at rest.", ""]

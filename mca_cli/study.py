@@ -58,7 +58,11 @@ def study(setup: Setup, drives: list[Drive], progress=None) -> tuple[dict, dict]
         traces[d.source] = results
         for name, res in results.items():
             rep = replay_report(res, setup.geometry, algorithm=name, inputs={})
-            rows.append({"drive": d.source, "config": name, **_row(rep)})
+            row = _row(rep)
+            # the input scale at the end relative to the default washout's: the adaptive factor,
+            # times the uniform factor the worst-case tuning put into the washout itself
+            row["input_scale_final"] = row["scale_final"] * (tuned.factor if name == "classical-worst-case" else 1.0)
+            rows.append({"drive": d.source, "config": name, **row})
         if progress:
             progress(i + 1, len(drives))
     means = []
@@ -80,7 +84,7 @@ def study(setup: Setup, drives: list[Drive], progress=None) -> tuple[dict, dict]
 
 
 COLUMNS = [("length viol.", "length_violation_samples", "{}"), ("velocity viol.", "velocity_violation_samples", "{}"),
-           ("max \\|e\\|", "max_excursion", "{:.3f}"), ("scale", "scale_final", "{:.3f}"),
+           ("max \\|e\\|", "max_excursion", "{:.3f}"), ("scale vs default", "input_scale_final", "{:.3f}"),
            ("f RMSE x,y [m/s²]", "sf_rmse_mean_mps2", "{:.3f}"),
            ("r x", "sf_pearson_x", "{:.3f}"), ("r y", "sf_pearson_y", "{:.3f}"),
            ("gain x", "sf_gain_x", "{:.3f}"), ("gain y", "sf_gain_y", "{:.3f}"),
@@ -112,7 +116,9 @@ def study_markdown(table: dict) -> str:
               "|---|---|" + "---|" * len(COLUMNS)]
     for r in table["rows"]:
         lines.append(f"| {r['drive']} | {r['config']} | " + " | ".join(_fmt(r[k], f) for _, k, f in COLUMNS) + " |")
-    lines += ["", "f: specific force (vehicle vs simulator, platform frame); r: Pearson correlation; gain: least "
+    lines += ["", "scale vs default: the input scale at the end of the drive as a multiple of the default "
+              "washout's (the adaptive factor, or the worst-case tuning's uniform factor); "
+              "f: specific force (vehicle vs simulator, platform frame); r: Pearson correlation; gain: least "
               "squares simulator ≈ gain·vehicle; false cues: time the simulator cue exceeds the perception "
               "threshold with the opposite sign (docs/fidelity.md).", ""]
     return "\n".join(lines)
