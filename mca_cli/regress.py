@@ -120,9 +120,21 @@ def load_baseline(path: Path) -> dict:
     return data
 
 
+def _rounded(value, digits: int = 10):
+    """Metrics to `digits` significant digits: far finer than any tolerance, and a rounding
+    change in the last bits of a float does not rewrite the baseline on `--update`."""
+    if isinstance(value, dict):
+        return {k: _rounded(v, digits) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_rounded(v, digits) for v in value]
+    if isinstance(value, float):
+        return float(f"{value:.{digits}g}")
+    return value
+
+
 def baseline_document(current: dict, setup: Setup, tolerances: dict | None = None) -> dict:
     return {"kind": "mca-regress-baseline", "inputs": setup.inputs(),
-            "tolerances": tolerances or DEFAULT_TOLERANCES, "drives": current}
+            "tolerances": tolerances or DEFAULT_TOLERANCES, "drives": _rounded(current)}
 
 
 def changes_text(changes: list[Change]) -> str:

@@ -144,3 +144,15 @@ def test_regress_refuses_a_baseline_of_other_drives(capsys):
                  "--profile", str(ROOT / "configs" / "profiles" / "racekeeper_mettet_r8.yaml"),
                  "--baseline", str(BASELINE), "-q"]) == 2
     assert "none of the drives" in capsys.readouterr().err
+
+
+def test_baseline_written_rounded_so_last_bit_changes_do_not_rewrite_it(setup):
+    """--update writes metrics to 10 significant digits: a change in a float's last bits (a
+    different rounding order, fused multiply-adds) leaves the baseline file as it was."""
+    from mca_cli.regress import baseline_document
+
+    current = json.loads(BASELINE.read_text())["drives"]
+    nudged = json.loads(json.dumps(current), parse_float=lambda s: float(s) * (1 + 3e-16))
+    assert nudged != current
+    assert baseline_document(nudged, setup) == baseline_document(current, setup)
+    assert baseline_document(current, setup)["drives"] == current   # the shipped file is written so
