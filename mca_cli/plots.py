@@ -158,8 +158,8 @@ def plot_map(path: Path, smap, *, velocity_scale_mps: float | None = None) -> No
     ax.plot(corridor_e, corridor_v, np.ones_like(corridor_v) + 0.01, color="red", lw=2.5,
             label="trigger corridor", zorder=10)
     ax.legend(loc="upper left", fontsize=8)
-    ax.set_xlabel("excursion |e| [-]")
-    ax.set_ylabel(vlabel)
+    ax.set_xlabel("excursion |e| [-]", labelpad=6)
+    ax.set_ylabel(vlabel, labelpad=14)   # clear of the tick numbers at this view angle
     ax.set_zlabel("adaptive scale factor [-]")
     ax.set_zlim(0, 1.05)
     ax.view_init(elev=30, azim=-120)
@@ -169,12 +169,13 @@ def plot_map(path: Path, smap, *, velocity_scale_mps: float | None = None) -> No
     cs = ax.contourf(e, v, smap.scale, levels=np.linspace(0, 1, 11), cmap="viridis", vmin=0, vmax=1)
     fig.colorbar(cs, ax=ax, label="adaptive scale factor [-]")
     cl = ax.contour(e, v, smap.filter, levels=np.linspace(0.1, 0.9, 9), colors="w", linewidths=0.7)
-    ax.clabel(cl, fontsize=7, fmt="%.1f")
+    ax.clabel(cl, fontsize=7, fmt="%.1f", inline_spacing=2)
     ax.plot(corridor_e, corridor_v, color="red", lw=2.5, label="trigger corridor (factor < 1 outside it)")
     ax.plot([], [], color="w", lw=0.7, label="filter factor contours")
     ax.set_xlabel("excursion |e| [-] (1 = stroke limit)")
     ax.set_ylabel(vlabel)
-    ax.legend(loc="upper right", fontsize=8, facecolor="0.85")
+    # the legend below the axes: on them it covered contour labels
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2, fontsize=8, facecolor="0.7")
     ax.set_title("top view", fontsize=10)
     fig.tight_layout()
     _save(fig, path)
