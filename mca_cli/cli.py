@@ -194,17 +194,17 @@ def compare(drive: Drive, out: Annotated[Path, typer.Option("--out", help="Outpu
             fmt: FmtOpt = Fmt.auto, decimate: Decimate = 1, columns: Columns = None,
             no_plots: NoPlots = False, plot_format: PlotFormat = "png", quiet: Quiet = False,
             repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False):
-    """Classical vs adaptive on one drive: figure5.png, comparison.md/json and both traces."""
+    """Classical vs adaptive on one drive: Figure 5 (figure5.png), comparison.md/json and both traces."""
     from .outputs import check_out_dir
     from .setup import load_drive, load_setup
 
     check_out_dir(out)
+    options = _options(fmt, decimate, columns, no_plots, plot_format)   # checked before the drive is read
     repair = _repair(repair_nan_gap, drop_duplicate_times)
     setup = load_setup(geometry, washout, map, params, rate_hz, mode.value if mode else None, force_params)
     d = load_drive(drive, profile, setup.washout.rate_hz, repair)
     from . import pipeline
-    c = pipeline.compare(setup, d, out, options=_options(fmt, decimate, columns, no_plots, plot_format),
-                         progress=_Progress(f"compare {drive.name}", quiet))
+    c = pipeline.compare(setup, d, out, options=options, progress=_Progress(f"compare {drive.name}", quiet))
     rc, ra = c["rows"]["classical"], c["rows"]["adaptive"]
     _say(quiet, f"{drive.name}: classical {rc['length_violation_samples']} length / {rc['velocity_violation_samples']} "
                 f"velocity violations, max |e| {rc['max_excursion']:.3f}; adaptive {ra['length_violation_samples']} / "
@@ -406,8 +406,8 @@ def map_show(map_file: Annotated[Optional[Path], typer.Argument(help="Map YAML (
     from .plots import plot_map
     from .scalemap import load_map
 
-    if out.suffix:
-        _plot_format(out.suffix, "--out")   # a suffix matplotlib cannot write: a usage error, before any work
+    # the suffix picks the format: one matplotlib cannot write, or none, is a usage error
+    _plot_format(out.suffix or "(no suffix)", "--out")
     smap = load_map(map_file or defaults.map_path())
     with staged_file(out) as tmp:
         plot_map(tmp, smap)

@@ -114,13 +114,16 @@ class Staging:
                                  "a file or nothing there)")
         with _no_interrupt():
             self.out_dir.mkdir(parents=True, exist_ok=True)
-            for stale in KNOWN_OUTPUTS:
-                if stale not in self.names:
-                    (self.out_dir / stale).unlink(missing_ok=True)
-            for pattern in KNOWN_OUTPUT_PATTERNS:
-                for stale in self.out_dir.glob(pattern):
-                    if stale.name not in self.names:
-                        stale.unlink(missing_ok=True)
+            # in --out and in every folder of it this run writes into (mca batch: one per
+            # drive), outputs of an earlier run that this one does not write are removed
+            written = set(self.names)
+            for folder in sorted({Path(n).parent for n in self.names} | {Path(".")}):
+                here = self.out_dir / folder
+                stale = [here / name for name in KNOWN_OUTPUTS]
+                stale += [p for pattern in KNOWN_OUTPUT_PATTERNS for p in here.glob(pattern)]
+                for path in stale:
+                    if (folder / path.name).as_posix() not in written and path.is_file():
+                        path.unlink()
             for name in self.names:
                 src = self.dir / name
                 if src.exists():

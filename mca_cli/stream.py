@@ -129,7 +129,7 @@ def _resampled(reader, raw, rate_hz: float, out: Blocks, block_samples: int):
     # (anti-alias) and interpolates a slower one, by the whole drive's mean rate: decided
     # here on the first chunk's and checked at the end
     averaging = not uniform and dt0.size / float(raw[0][-1] - t0) >= DOWNSAMPLE_FACTOR * rate_hz
-    box = BoxAverage(step) if averaging else None
+    box = BoxAverage(rate_hz) if averaging else None
     prev = None          # last raw sample (t, a, w) of the chunk before
     k_next = 0           # next grid index to emit
     n_raw, dt_min, dt_max, sum_az = 0, np.inf, -np.inf, 0.0
@@ -154,6 +154,7 @@ def _resampled(reader, raw, rate_hz: float, out: Blocks, block_samples: int):
             raise NotStreamable("sampling turns irregular after a uniform start")
         n_raw += t.shape[0]
         sum_az += float(a[:, 2].sum())
+        ta = aa = wa = None  # the chunk with the sample before it (linear interpolation)
         if uniform:
             bt, ba, bw = t, a, w
         elif averaging:
@@ -172,7 +173,7 @@ def _resampled(reader, raw, rate_hz: float, out: Blocks, block_samples: int):
             bt = grid
             ba = np.column_stack([np.interp(grid, ta, aa[:, i]) for i in range(3)])
             bw = np.column_stack([np.interp(grid, ta, wa[:, i]) for i in range(3)])
-        prev = (t[-1], a[-1].copy(), w[-1].copy(), tt, a, w)
+        prev = (t[-1], a[-1].copy(), w[-1].copy(), ta, aa, wa)
         pending_t.append(bt)
         pending_a.append(ba)
         pending_w.append(bw)
@@ -190,6 +191,12 @@ def _resampled(reader, raw, rate_hz: float, out: Blocks, block_samples: int):
     t_end = prev[0]
     if not uniform and ((n_raw - 1) / t_end >= DOWNSAMPLE_FACTOR * rate_hz) != averaging:
         raise NotStreamable("the whole log's rate decides otherwise than its first chunk's")
+    # read_drive calls a step above GAP_FACTOR x the whole log's median a gap; the chunks were
+    # checked against the first chunk's median only. The median is at least the smallest
+    # step, so steps within GAP_FACTOR x of it are no gap whatever the median is; otherwise
+    # the validating reader decides.
+    if dt_max > GAP_FACTOR * dt_min:
+        raise NotStreamable("steps differ by more than the gap factor: the whole log's median decides")
     if averaging:
         grid, x = box.finish()
         pending_t.append(grid)
@@ -226,8 +233,9 @@ class BoxAverage:
     summed in the same order as over the whole drive. A grid point is computed once the
     log has gone past its window; the raw samples it may still need are kept (a few)."""
 
-    def __init__(self, step: float):
-        self.step = step
+    def __init__(self, rate_hz: float):
+        self.rate_hz = float(rate_hz)
+        self.step = 1.0 / self.rate_hz
         self.t = np.empty(0)           # kept raw times, values (m, c) and integrals (m, c)
         self.x = None
         self.area = None
@@ -255,7 +263,7 @@ class BoxAverage:
     def finish(self) -> tuple[np.ndarray, np.ndarray]:
         """The grid points left at the end of the log (its last time is the drive's end)."""
         t_end = float(self.t[-1])
-        n_out = int(np.floor(t_end / self.step * (1 + 1e-12) + 1e-9)) + 1
+        n_out = int(np.floor(t_end * self.rate_hz * (1 + 1e-12) + 1e-9)) + 1   # as resample_drive
         return self._emit(n_out, t_end)
 
     def _emit(self, k_stop: int, t_end: float) -> tuple[np.ndarray, np.ndarray]:

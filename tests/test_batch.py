@@ -56,3 +56,18 @@ def test_batch_fail_on_violation(tmp_path):
     assert main(["batch", str(lap), "--algorithm", "classical", "--fail-on-violation", "--out",
                  str(tmp_path / "o"), "-q", "--no-plots"]) == 1
     assert main(["batch", str(lap), "--fail-on-violation", "--out", str(tmp_path / "a"), "-q", "--no-plots"]) == 0
+
+
+def test_batch_rerun_leaves_no_stale_plot_in_a_drive_folder(tmp_path):
+    """A second batch into the same --out in another plot format, then without plots: each
+    drive's folder holds what the last run wrote, and a file of the user's stays."""
+    out = tmp_path / "out"
+    base = ["batch", str(HIGHWAY), "--out", str(out), "-q", "-j", "1"]
+    assert main(base) == 0
+    (out / "comma2k19_highway" / "notes.txt").write_text("mine")
+    assert main(base + ["--plot-format", "svg"]) == 0
+    assert sorted(p.name for p in (out / "comma2k19_highway").iterdir()) == [
+        "actuators.svg", "notes.txt", "report.json", "report.md", "traces.csv"]
+    assert main(base + ["--no-plots"]) == 0
+    assert sorted(p.name for p in (out / "comma2k19_highway").iterdir()) == [
+        "notes.txt", "report.json", "report.md", "traces.csv"]

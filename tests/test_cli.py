@@ -236,6 +236,8 @@ def test_plot_format_picks_the_plots_suffix(tmp_path, capsys):
     assert mca("map", "show", "--out", tmp_path / "m.xyz") == 2
     err = capsys.readouterr().err
     assert "--out" in err and ".xyz" in err and err.count("\n") == 1 and not (tmp_path / "m.xyz").exists()
+    assert mca("map", "show", "--out", tmp_path / "m") == 2          # no suffix: no format
+    assert "--out" in capsys.readouterr().err and not (tmp_path / "m").exists()
     assert mca("map", "show", "--out", tmp_path / "m.gif") == 0
     assert (tmp_path / "m.gif").read_bytes()[:4] == b"GIF8"
 

@@ -206,3 +206,60 @@ def test_envelope_keeps_extremes():
     assert te.size <= 4100 and np.all(np.diff(te) >= 0)
     np.testing.assert_array_equal(ye.max(axis=0), y.max(axis=0))
     np.testing.assert_array_equal(ye.min(axis=0), y.min(axis=0))
+
+
+def _stream_equals_whole(path, rate, monkeypatch, chunk_bytes):
+    from mca_cli.drive import read_drive, resample_drive
+
+    whole = resample_drive(read_drive(path), rate)
+    monkeypatch.setattr("mca_cli.stream.READ_BLOCK_BYTES", chunk_bytes)
+    blocks = file_blocks(path, rate, block_samples=97)
+    parts = list(blocks)
+    assert len(parts) >= 2
+    for i, want in enumerate((whole.time_s, whole.accel_mps2, whole.omega_radps)):
+        np.testing.assert_array_equal(np.concatenate([p[i] for p in parts]), want)
+    assert blocks.notes == list(whole.notes)
+
+
+@pytest.mark.parametrize("log_rate", [50.0, 150.0])
+def test_slow_log_ending_on_a_grid_point_streams(tmp_path, log_rate, monkeypatch):
+    """A log slower than twice the MCA rate whose last stamp is a grid point (a 50 Hz log at
+    100 Hz always is): the final point interpolates in the last chunk with its carried sample."""
+    n = int(30 * log_rate) + 1
+    m = synthetic_motion(0, n, log_rate, 3)
+    path = tmp_path / "slow.csv"
+    write_drive_csv(Drive(np.arange(n) / log_rate, m[:, 1:4], m[:, 4:7], "slow.csv"), path)
+    _stream_equals_whole(path, RATE, monkeypatch, 2000)
+
+
+def test_box_average_counts_grid_points_as_resample_drive(tmp_path, monkeypatch):
+    """The last stamp just below a grid point (1.1999999999887998 s at 100 Hz): the number of
+    output samples is resample_drive's, from the same expression."""
+    t = np.arange(1201) / 1000.0
+    t[-1] = 1.1999999999887998   # t/step and t*rate floor to different counts here
+    m = synthetic_motion(0, t.size, 1000.0, 5)
+    rows = ["time,ax,ay,az,wx,wy,wz"] + [f"{float(ti)!r}," + ",".join(f"{v:.7g}" for v in r)
+                                           for ti, r in zip(t, m[:, 1:7])]
+    path = tmp_path / "edge.csv"
+    path.write_text("\n".join(rows) + "\n")
+    _stream_equals_whole(path, RATE, monkeypatch, 4000)
+
+
+def test_a_gap_after_the_first_chunk_is_the_validating_readers_call(tmp_path, monkeypatch):
+    """2 s at 250 Hz, then 1 kHz with a 31 ms hole: by the whole log's median (1 ms) a gap,
+    though not by the first chunk's (4 ms). The stream gives way; the reader reports it."""
+    from mca_cli.errors import InputError
+    from mca_cli.stream import NotStreamable
+
+    t = np.concatenate([np.arange(0, 2.0, 0.004), 2.031 + np.arange(0, 20.0, 0.001)])
+    m = synthetic_motion(0, t.size, 1000.0, 6)
+    path = tmp_path / "gap.csv"
+    write_drive_csv(Drive(t, m[:, 1:4], m[:, 4:7], "gap.csv"), path)
+    monkeypatch.setattr("mca_cli.stream.READ_BLOCK_BYTES", 2000)
+    with pytest.raises(NotStreamable):
+        list(file_blocks(path, RATE))
+    setup = load_setup(rate_hz=RATE)
+    with pytest.raises(InputError, match="gap"):
+        pipeline.replay_file(setup, path, tmp_path / "out", algorithm="classical",
+                             options=pipeline.TraceOptions(plots=False))
+    assert not (tmp_path / "out").exists()
