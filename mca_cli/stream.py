@@ -133,6 +133,7 @@ def _resampled(reader, raw, rate_hz: float, out: Blocks, block_samples: int):
     prev = None          # last raw sample (t, a, w) of the chunk before
     k_next = 0           # next grid index to emit
     n_raw, dt_min, dt_max, sum_az = 0, np.inf, -np.inf, 0.0
+    steps = StepHistogram()
     pending_t, pending_a, pending_w = [], [], []
     have = 0
 
@@ -150,6 +151,7 @@ def _resampled(reader, raw, rate_hz: float, out: Blocks, block_samples: int):
             raise NotStreamable("time not increasing, or a gap")
         if dt.size:
             dt_min, dt_max = min(dt_min, float(dt.min())), max(dt_max, float(dt.max()))
+            steps.add(dt)
         if uniform and dt.size and np.max(np.abs(dt - step)) > UNIFORM_JITTER * step:
             raise NotStreamable("sampling turns irregular after a uniform start")
         n_raw += t.shape[0]
@@ -192,11 +194,12 @@ def _resampled(reader, raw, rate_hz: float, out: Blocks, block_samples: int):
     if not uniform and ((n_raw - 1) / t_end >= DOWNSAMPLE_FACTOR * rate_hz) != averaging:
         raise NotStreamable("the whole log's rate decides otherwise than its first chunk's")
     # read_drive calls a step above GAP_FACTOR x the whole log's median a gap; the chunks were
-    # checked against the first chunk's median only. The median is at least the smallest
-    # step, so steps within GAP_FACTOR x of it are no gap whatever the median is; otherwise
-    # the validating reader decides.
-    if dt_max > GAP_FACTOR * dt_min:
-        raise NotStreamable("steps differ by more than the gap factor: the whole log's median decides")
+    # checked against the first chunk's median only. The whole log's median lies in a known
+    # histogram bin: when the largest step is within GAP_FACTOR x of that bin's lower edge
+    # there is no gap, whatever the median is inside it; otherwise the validating reader
+    # decides (and reports the gap).
+    if dt_max > GAP_FACTOR * steps.median_lower_bound():
+        raise NotStreamable("a step may be a gap by the whole log's median")
     if averaging:
         grid, x = box.finish()
         pending_t.append(grid)
@@ -224,6 +227,27 @@ def _resampled(reader, raw, rate_hz: float, out: Blocks, block_samples: int):
                 else f"irregular, {dt_min * 1e3:.3g}-{dt_max * 1e3:.3g} ms steps")
         how = f"averaged over each {step * 1e3:.3g} ms step (anti-alias box filter)" if averaging else "linear"
         out.notes.append(f"resampled {mean_rate:.1f} Hz ({kind}) -> {rate_hz:g} Hz, {how}")
+
+
+class StepHistogram:
+    """Counts of time steps in log-spaced bins (1 % wide, 1 ns … 1000 s), enough to bound the
+    median of all the steps of a log of any length from below to within a bin."""
+
+    EDGES = np.geomspace(1e-9, 1e3, 12 * 230 + 1)
+
+    def __init__(self):
+        self.counts = np.zeros(self.EDGES.size + 1, dtype=np.int64)   # below, bins…, above
+
+    def add(self, dt: np.ndarray) -> None:
+        self.counts += np.bincount(np.searchsorted(self.EDGES, dt, side="right"), minlength=self.counts.size)
+
+    def median_lower_bound(self) -> float:
+        """A value ≤ np.median of every step added (0 when nothing, or a step < 1 ns, is below it)."""
+        n = int(self.counts.sum())
+        if n == 0:
+            return 0.0
+        k = int(np.searchsorted(np.cumsum(self.counts), (n - 1) // 2 + 1))   # bin of the lower middle
+        return 0.0 if k == 0 else float(self.EDGES[k - 1])
 
 
 class BoxAverage:

@@ -263,3 +263,35 @@ def test_a_gap_after_the_first_chunk_is_the_validating_readers_call(tmp_path, mo
         pipeline.replay_file(setup, path, tmp_path / "out", algorithm="classical",
                              options=pipeline.TraceOptions(plots=False))
     assert not (tmp_path / "out").exists()
+
+
+def test_step_histogram_bounds_the_median_from_below_within_a_bin():
+    """The stream judges gaps by a lower bound of the whole log's median step (np.median, as
+    read_drive): never above it, and within a 1 % bin of the lower middle step."""
+    from mca_cli.stream import StepHistogram
+
+    rng = np.random.default_rng(1)
+    for _ in range(500):
+        dt = np.exp(rng.normal(np.log(1e-3), rng.uniform(0, 2), rng.integers(1, 400)))
+        h = StepHistogram()
+        for part in np.array_split(dt, rng.integers(1, 5)):
+            h.add(part)
+        bound = h.median_lower_bound()
+        lower_middle = np.sort(dt)[(dt.size - 1) // 2]
+        assert bound <= np.median(dt) and bound <= lower_middle < bound * 1.0102
+    assert StepHistogram().median_lower_bound() == 0.0
+
+
+def test_a_jittery_log_without_gaps_still_streams(tmp_path, monkeypatch):
+    """Stamps jittered so that the smallest and largest steps differ 20-fold but no step is 10x
+    the median: still streamed, equal to the whole-drive result."""
+    rng = np.random.default_rng(8)
+    t = np.arange(40000) / 1000.0 + rng.uniform(-0.00045, 0.00045, 40000)
+    t[0] = 0.0
+    t = np.sort(t)
+    m = synthetic_motion(0, t.size, 1000.0, 9)
+    path = tmp_path / "jitter.csv"
+    write_drive_csv(Drive(t, m[:, 1:4], m[:, 4:7], "jitter.csv"), path)
+    dt = np.diff(np.round(t, 9))
+    assert dt.max() > 10 * dt.min() and dt.max() < 10 * np.median(dt)
+    _stream_equals_whole(path, RATE, monkeypatch, 1 << 16)
