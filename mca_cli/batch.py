@@ -76,7 +76,8 @@ def _folder_names(drives: list[Path]) -> list[str]:
     seen: dict[str, int] = {}
     names = []
     for d in drives:
-        stem = d.stem or "drive"
+        # a folder name, never a path: "..", "." or an empty stem would leave --out
+        stem = d.stem if d.stem.strip(".") and "/" not in d.stem and "\\" not in d.stem else "drive"
         seen[stem] = seen.get(stem, 0) + 1
         names.append(stem if seen[stem] == 1 else f"{stem}-{seen[stem]}")
     return names
@@ -108,6 +109,7 @@ def run_batch(setup: Setup, drives: list[Path], out_dir: Path, *, command: str =
                         progress(done, len(work))
         rows = [r for i in range(len(work)) for r in rows_by_drive[i]]
         for job in work:  # register what the workers wrote, so the commit moves it in
+            stage.claim_folder(job.out.name)   # a drive that failed: its old outputs go too
             if job.out.is_dir():
                 for f in sorted(job.out.rglob("*")):
                     if f.is_file():

@@ -97,6 +97,12 @@ class Staging:
             _remove_created(self.created)
             raise
         self.names: list[str] = []
+        self.folders: set[Path] = {Path(".")}   # folders of --out whose stale outputs go
+
+    def claim_folder(self, name: str) -> None:
+        """Clear stale outputs in this subfolder of --out at commit even if nothing is written
+        into it (a batch drive that failed this time)."""
+        self.folders.add(Path(name))
 
     def path(self, name: str) -> Path:
         if name not in self.names:
@@ -107,18 +113,26 @@ class Staging:
 
     def commit(self) -> None:
         check_out_dir(self.out_dir)
+        folders = self.folders | {Path(n).parent for n in self.names}
         for name in self.names:
             dest = self.out_dir / name
             if dest.is_dir():
                 raise InputError(str(dest), "--out", "an output name is taken by a directory (expected "
                                  "a file or nothing there)")
+        for folder in folders:  # checked before anything is removed: all or nothing
+            for up in [folder, *folder.parents][:-1]:
+                if (self.out_dir / up).exists() and not (self.out_dir / up).is_dir():
+                    raise InputError(str(self.out_dir / up), "--out", "an output folder name is taken by "
+                                     "a file (expected a folder or nothing there)")
         with _no_interrupt():
             self.out_dir.mkdir(parents=True, exist_ok=True)
             # in --out and in every folder of it this run writes into (mca batch: one per
             # drive), outputs of an earlier run that this one does not write are removed
             written = set(self.names)
-            for folder in sorted({Path(n).parent for n in self.names} | {Path(".")}):
+            for folder in sorted(folders):
                 here = self.out_dir / folder
+                if not here.is_dir() or here.is_symlink():
+                    continue
                 stale = [here / name for name in KNOWN_OUTPUTS]
                 stale += [p for pattern in KNOWN_OUTPUT_PATTERNS for p in here.glob(pattern)]
                 for path in stale:

@@ -17,6 +17,7 @@ resamples the whole drive in memory). Logs read through a profile take that path
 
 from __future__ import annotations
 
+import io
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterator
@@ -72,6 +73,7 @@ def file_blocks(path: Path, rate_hz: float, block_samples: int = BLOCK_SAMPLES) 
     path = Path(path)
     try:
         size = path.stat().st_size
+        _check_header(path)
         reader = _open(path)
         first = reader.read_next_batch()
     except Exception as err:  # any reading problem: the validating reader words it
@@ -87,17 +89,52 @@ def file_blocks(path: Path, rate_hz: float, block_samples: int = BLOCK_SAMPLES) 
     median_step = float(np.median(np.diff(raw[0])))
     if not (np.isfinite(median_step) and median_step > 0):  # NaN or non-increasing time: the reader says so
         raise NotStreamable("time not increasing in the first chunk")
-    expected = int(rows_total * median_step * rate_hz)
+    expected = rows_total * median_step * rate_hz
+    if not expected < 1e15:  # absurd time stamps: the validating reader says what is wrong
+        raise NotStreamable("time stamps out of range")
+    expected = int(expected)
     out = Blocks(path.name, rate_hz, iter(()), expected)
     out.blocks = _resampled(reader, raw, rate_hz, out, block_samples)
     return out
+
+
+def _check_header(path: Path) -> None:
+    """What pyarrow lets pass and read_drive refuses, in the header: a blank first line, a
+    column named twice."""
+    with open(path, "rb") as fh:
+        line = fh.readline(1 << 16)
+    names = [n.strip() for n in line.lstrip(b"\xef\xbb\xbf").decode("utf-8", "replace").strip("\r\n").split(",")]
+    if not any(names) or len(set(names)) != len(names):
+        raise NotStreamable("blank first line, or a column named twice")
+
+
+class _NulGuard(io.RawIOBase):
+    """The log's bytes for pyarrow, refusing a NUL byte anywhere (read_drive refuses such a
+    file as not text; pyarrow would pass one in a column it skips)."""
+
+    def __init__(self, path: Path):
+        self._fh = open(path, "rb")
+
+    def readable(self) -> bool:
+        return True
+
+    def readinto(self, buf) -> int:
+        n = self._fh.readinto(buf)
+        if n and memoryview(buf)[:n].tobytes().find(b"\x00") >= 0:
+            raise ValueError("contains a NUL byte")
+        return n
+
+    def close(self) -> None:
+        self._fh.close()
+        super().close()
 
 
 def _open(path: Path):
     import pyarrow as pa
     import pyarrow.csv as pacsv
 
-    return pacsv.open_csv(path, read_options=pacsv.ReadOptions(block_size=READ_BLOCK_BYTES),
+    return pacsv.open_csv(io.BufferedReader(_NulGuard(path), 1 << 20),
+                          read_options=pacsv.ReadOptions(block_size=READ_BLOCK_BYTES),
                           convert_options=pacsv.ConvertOptions(
                               include_columns=list(DEFAULT_COLUMNS),
                               column_types={c: pa.float64() for c in DEFAULT_COLUMNS}))
@@ -215,8 +252,10 @@ def _resampled(reader, raw, rate_hz: float, out: Blocks, block_samples: int):
             pending_a.append(np.column_stack([np.interp(grid, ta, aa[:, i]) for i in range(3)]))
             pending_w.append(np.column_stack([np.interp(grid, ta, wa[:, i]) for i in range(3)]))
             have += grid.shape[0]
-    if t_end < MIN_DURATION_S or abs(sum_az / n_raw) > 0.5 * G:
-        raise NotStreamable("too short, or gravity included")
+    # the gravity check of read_drive sums the column in another order: within rounding of
+    # its threshold, let it decide
+    if t_end < MIN_DURATION_S or abs(sum_az / n_raw) > 0.5 * G * (1 - 1e-9):
+        raise NotStreamable("too short, or gravity included (or within rounding of it)")
     if have:
         yield _take(pending_t, pending_a, pending_w, have)
     if t0 != 0:

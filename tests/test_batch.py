@@ -71,3 +71,37 @@ def test_batch_rerun_leaves_no_stale_plot_in_a_drive_folder(tmp_path):
     assert main(base + ["--no-plots"]) == 0
     assert sorted(p.name for p in (out / "comma2k19_highway").iterdir()) == [
         "notes.txt", "report.json", "report.md", "traces.csv"]
+
+
+def test_batch_folders_stay_inside_out_and_a_failed_drive_leaves_no_stale_outputs(tmp_path):
+    """A drive named "...csv" (stem "..") gets a folder inside --out; a drive that fails on a
+    rerun loses its earlier outputs, so its folder does not contradict the summary."""
+    parent = tmp_path / "parent"
+    parent.mkdir()
+    (parent / "report.md").write_text("mine")
+    odd = tmp_path / "...csv"
+    odd.write_bytes(HIGHWAY.read_bytes())
+    out = parent / "out"
+    assert main(["batch", str(odd), "--out", str(out), "-q", "-j", "1", "--no-plots"]) == 0
+    assert (parent / "report.md").read_text() == "mine"
+    assert (out / "drive" / "report.json").exists()
+    odd.write_text("time,ax,ay,az,wx,wy,wz\n0,0,0,x,0,0,0\n")   # broken now
+    assert main(["batch", str(odd), "--out", str(out), "-q", "-j", "1", "--no-plots"]) == 2
+    assert not (out / "drive").exists() or not any((out / "drive").iterdir())
+    assert "bad input" in (out / "summary.csv").read_text()
+
+
+def test_an_output_folder_name_taken_by_a_file_changes_nothing(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["batch", str(HIGHWAY), "--out", str(out), "-q", "-j", "1", "--no-plots"]) == 0
+    before = {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    import shutil
+
+    shutil.rmtree(out / "comma2k19_highway")
+    (out / "comma2k19_highway").write_text("a file where the drive's folder goes")
+    (out / "report.md").write_text("an earlier run's")   # a known output this run would clear
+    before = {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    capsys.readouterr()
+    assert main(["batch", str(HIGHWAY), "--out", str(out), "-q", "-j", "1", "--no-plots"]) == 2
+    assert "comma2k19_highway" in capsys.readouterr().err
+    assert {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()} == before

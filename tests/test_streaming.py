@@ -295,3 +295,48 @@ def test_a_jittery_log_without_gaps_still_streams(tmp_path, monkeypatch):
     dt = np.diff(np.round(t, 9))
     assert dt.max() > 10 * dt.min() and dt.max() < 10 * np.median(dt)
     _stream_equals_whole(path, RATE, monkeypatch, 1 << 16)
+
+
+def _clean_rows(n=151, rate=150.0, az=0.0):
+    return [f"{k / rate!r},0,0,{az!r},0,0,0" for k in range(n)]
+
+
+@pytest.mark.parametrize("case", ["blank_line_first", "column_twice", "nul_in_extra_column"])
+def test_what_read_drive_refuses_is_not_streamed(tmp_path, case):
+    """pyarrow lets these pass; read_drive refuses them, so the stream gives way to it."""
+    from mca_cli.drive import read_drive
+    from mca_cli.errors import InputError
+    from mca_cli.stream import NotStreamable
+
+    head, rows = "time,ax,ay,az,wx,wy,wz", _clean_rows()
+    text = {"blank_line_first": "\n" + head + "\n" + "\n".join(rows),
+            "column_twice": head + ",ax\n" + "\n".join(r + ",0" for r in rows),
+            "nul_in_extra_column": head + ",note\n" + "\n".join(r + (",a\x00b" if i == 120 else ",x")
+                                                              for i, r in enumerate(rows))}[case]
+    path = tmp_path / f"{case}.csv"
+    path.write_text(text + "\n")
+    with pytest.raises(InputError):
+        read_drive(path)
+    with pytest.raises(NotStreamable):
+        list(file_blocks(path, RATE))
+
+
+def test_gravity_at_the_threshold_is_the_readers_call(tmp_path, monkeypatch):
+    """Mean az within rounding of 0.5 g, summed chunk by chunk: the stream does not decide."""
+    from mca_cli.conventions import G
+    from mca_cli.stream import NotStreamable
+
+    path = tmp_path / "g.csv"
+    path.write_text("time,ax,ay,az,wx,wy,wz\n" + "\n".join(_clean_rows(231, 100.0, 0.5 * G)) + "\n")
+    monkeypatch.setattr("mca_cli.stream.READ_BLOCK_BYTES", 200)
+    with pytest.raises(NotStreamable):
+        list(file_blocks(path, RATE))
+
+
+def test_absurd_time_stamps_are_not_streamable(tmp_path):
+    from mca_cli.stream import NotStreamable
+
+    path = tmp_path / "t.csv"
+    path.write_text("time,ax,ay,az,wx,wy,wz\n0,0,0,0,0,0,0\n1e306,0,0,0,0,0,0\n2e306,0,0,0,0,0,0\n")
+    with pytest.raises(NotStreamable):
+        file_blocks(path, RATE)
