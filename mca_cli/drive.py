@@ -550,19 +550,35 @@ def _box_average(grid: np.ndarray, t: np.ndarray, x: np.ndarray) -> np.ndarray:
     shrinks symmetrically (to the sample itself at the first and last grid point), so the
     average stays centred."""
     half = np.minimum(0.5 * (grid[1] - grid[0]), np.minimum(grid - t[0], t[-1] - grid))
-    area = np.concatenate([[0.0], np.cumsum(0.5 * (x[1:] + x[:-1]) * np.diff(t))])
+    x2 = x[:, None]
+    area = running_integral(t, x2, np.zeros((1, 1)))
+    point = half <= 1e-12 * (t[-1] - t[0])
+    return window_means(grid, half, point, t, x2, area, t[0], t[-1])[:, 0]
 
+
+def running_integral(t: np.ndarray, x: np.ndarray, start: np.ndarray) -> np.ndarray:
+    """∫x dt of the piecewise-linear (t, x (m, c)) from t[0], plus start (1, c): (m, c), summed
+    in time order (so a log integrated in chunks, each started from the last value of the one
+    before, gives the whole log's integral to the bit)."""
+    inc = 0.5 * (x[1:] + x[:-1]) * np.diff(t)[:, None]
+    return np.cumsum(np.vstack([start, inc]), axis=0)
+
+
+def window_means(grid, half, point, t, x, area, t_lo, t_hi) -> np.ndarray:
+    """For each g of grid, the mean of the piecewise-linear (t, x (m, c)) over [g − half,
+    g + half] from its running integral `area` (m, c), times clipped to [t_lo, t_hi]; where
+    `point`, the value at g itself. The core of `_box_average` and of `stream.BoxAverage`."""
     def integral(tau):
-        tau = np.clip(tau, t[0], t[-1])
+        tau = np.clip(tau, t_lo, t_hi)
         i = np.clip(np.searchsorted(t, tau, side="right") - 1, 0, t.size - 2)
-        d = tau - t[i]
-        slope = (x[i + 1] - x[i]) / (t[i + 1] - t[i])
+        d = (tau - t[i])[:, None]
+        slope = (x[i + 1] - x[i]) / (t[i + 1] - t[i])[:, None]
         return area[i] + x[i] * d + 0.5 * slope * d * d
 
-    point = half <= 1e-12 * (t[-1] - t[0])
-    width = np.where(point, 1.0, 2.0 * half)
+    width = np.where(point, 1.0, 2.0 * half)[:, None]
     mean = (integral(grid + half) - integral(grid - half)) / width
-    return np.where(point, np.interp(grid, t, x), mean)
+    at = np.column_stack([np.interp(grid, t, x[:, c]) for c in range(x.shape[1])])
+    return np.where(point[:, None], at, mean)
 
 
 def _ms(seconds: float) -> str:

@@ -26,7 +26,7 @@ import numpy as np
 
 from .conventions import G
 from .drive import (DEFAULT_COLUMNS, DOWNSAMPLE_FACTOR, GAP_FACTOR, MAX_ABS_ACCEL_MPS2, MAX_ABS_RATE_RADPS, UNIFORM_JITTER,
-                    Drive)
+                    Drive, running_integral, window_means)
 from .engine import BLOCK_SAMPLES
 
 READ_BLOCK_BYTES = 4 << 20
@@ -290,7 +290,7 @@ class StepHistogram:
 
 
 class BoxAverage:
-    """`drive._box_average` over a log that arrives in chunks, to the bit: each grid point
+    """`drive._box_average` (the same `drive.window_means`) over a log that arrives in chunks, to the bit: each grid point
     k·step is the mean of the piecewise-linear signal over [g − step/2, g + step/2] (shrunk
     at the drive's ends), from the running integral, which is carried across chunks and
     summed in the same order as over the whole drive. A grid point is computed once the
@@ -308,12 +308,10 @@ class BoxAverage:
         """The next raw samples (times from 0, increasing) → the grid points now complete."""
         if self.x is None:
             self.t, self.x = t, x
-            inc = 0.5 * (x[1:] + x[:-1]) * np.diff(t)[:, None]
-            self.area = np.cumsum(np.vstack([np.zeros((1, x.shape[1])), inc]), axis=0)
-        else:
-            tt, xx = np.concatenate([self.t[-1:], t]), np.vstack([self.x[-1:], x])
-            inc = 0.5 * (xx[1:] + xx[:-1]) * np.diff(tt)[:, None]
-            area = np.cumsum(np.vstack([self.area[-1:], inc]), axis=0)[1:]
+            self.area = running_integral(t, x, np.zeros((1, x.shape[1])))
+        else:  # on from the last kept sample
+            area = running_integral(np.concatenate([self.t[-1:], t]), np.vstack([self.x[-1:], x]),
+                                    self.area[-1:])[1:]
             self.t, self.x = np.concatenate([self.t, t]), np.vstack([self.x, x])
             self.area = np.vstack([self.area, area])
         # points whose window ends before the last sample (not at it: there the whole
@@ -335,20 +333,8 @@ class BoxAverage:
         t, x, area = self.t, self.x, self.area
         if grid.size:
             half = np.minimum(0.5 * self.step, np.minimum(grid, t_end - grid))
-            last = t[-1] if np.isfinite(t_end) else np.inf
-
-            def integral(tau):
-                tau = np.clip(tau, 0.0, last)
-                i = np.clip(np.searchsorted(t, tau, side="right") - 1, 0, t.size - 2)
-                d = (tau - t[i])[:, None]
-                slope = (x[i + 1] - x[i]) / (t[i + 1] - t[i])[:, None]
-                return area[i] + x[i] * d + 0.5 * slope * d * d
-
             point = half <= 1e-12 * t[-1] if np.isfinite(t_end) else half == 0.0
-            width = np.where(point, 1.0, 2.0 * half)[:, None]
-            mean = (integral(grid + half) - integral(grid - half)) / width
-            at = np.column_stack([np.interp(grid, t, x[:, c]) for c in range(x.shape[1])])
-            values = np.where(point[:, None], at, mean)
+            values = window_means(grid, half, point, t, x, area, 0.0, t[-1] if np.isfinite(t_end) else np.inf)
         else:
             values = np.empty((0, x.shape[1]))
         # keep the samples the next windows can reach: from the one at or before k·step − step/2
