@@ -12,7 +12,7 @@ from dataclasses import replace
 import numpy as np
 
 from .drive import Drive
-from .pipeline import run, runin
+from .pipeline import run, runin, table_cell
 from .report import json_safe, replay_report
 from .setup import Setup
 from .tune import worst_case_tune
@@ -93,14 +93,6 @@ COLUMNS = [("length viol.", "length_violation_samples", "{}"), ("velocity viol."
            ("perceived f RMSE [m/s²]", "perceived_sf_rmse_mean_mps2", "{:.3f}")]
 
 
-def _fmt(v, fmt):
-    if v is None:
-        return "–"
-    if fmt == "deg":
-        return f"{np.degrees(v):.2f}"
-    return fmt.format(v)
-
-
 def study_markdown(table: dict) -> str:
     lines = ["# mca study", "",
              f"Drives: {', '.join(table['drives'])}. Worst-case tuned classical: uniform scale factor "
@@ -111,11 +103,11 @@ def study_markdown(table: dict) -> str:
     sep = "|---|" + "---|" * len(COLUMNS)
     lines += [head, sep]
     for r in table["totals"]:
-        lines.append(f"| {r['config']} | " + " | ".join(_fmt(r[k], f) for _, k, f in COLUMNS) + " |")
+        lines.append(f"| {r['config']} | " + " | ".join(table_cell(r[k], f) for _, k, f in COLUMNS) + " |")
     lines += ["", "## Per drive", "", "| drive | config | " + " | ".join(c[0] for c in COLUMNS) + " |",
               "|---|---|" + "---|" * len(COLUMNS)]
     for r in table["rows"]:
-        lines.append(f"| {r['drive']} | {r['config']} | " + " | ".join(_fmt(r[k], f) for _, k, f in COLUMNS) + " |")
+        lines.append(f"| {r['drive']} | {r['config']} | " + " | ".join(table_cell(r[k], f) for _, k, f in COLUMNS) + " |")
     lines += ["", "scale vs default: the input scale at the end of the drive as a multiple of the default "
               "washout's (the adaptive factor, or the worst-case tuning's uniform factor); "
               "f: specific force (vehicle vs simulator, platform frame); r: Pearson correlation; gain: least "
