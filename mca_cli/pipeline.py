@@ -79,72 +79,67 @@ def replay_blocks(setup: Setup, blocks: Blocks, out_dir: Path, *, algorithm: str
     from concurrent.futures import ThreadPoolExecutor
 
     adaptive = algorithm == "adaptive"
-    plotter = None
-    if options.plots:
-        from . import plots
-        from .plots import EnvelopeSums, PlotProcess
+    with staged_output(out_dir) as stage:
+        plotter = None
+        if options.plots:
+            from . import plots
+            from .plots import EnvelopeSums, PlotProcess
 
-        plotter = PlotProcess()
-    try:
-        scale, filt = setup.start_factors
-        eng = Engine(setup.geometry, setup.washout, setup.map, adaptive=adaptive, scale=scale,
-                     filter_factor=filt)
-        sums = ReportSums(setup.geometry, setup.washout.rate_hz)
-        # two buffers: the engine fills one while the writer thread still reads the other
-        bufs = (empty_block(BLOCK_SAMPLES), empty_block(BLOCK_SAMPLES))
-        env = EnvelopeSums(blocks.expected_samples) if plotter is not None else None
-        with staged_output(out_dir) as stage:
-            # the plot process writes into the staging folder: on any failure or interrupt it
-            # is ended here, before the folder is discarded, so that nothing it writes late
-            # is left behind
-            try:
-                fmt = resolve_format(options.fmt, blocks.expected_samples, options.decimate)
-                # the pools close first: a write still running ends before the file is closed.
-                # One thread writes each block's traces, another adds it into the report's sums
-                # (in block order) while the engine runs the next block (the kernel, the
-                # perception filters and pyarrow release the GIL).
-                with TraceWriter(stage.path(f"traces.{fmt}"), fmt, options.decimate,
-                                 list(options.columns) or None) as writer, \
-                        ThreadPoolExecutor(1) as pool, ThreadPoolExecutor(1) as sum_pool:
-                    pending = [[], []]
+            plotter = PlotProcess()
+        # the plot process writes into the staging folder: on any failure or interrupt it is
+        # ended here, before the folder is discarded, so that nothing it writes late is left
+        try:
+            scale, filt = setup.start_factors
+            eng = Engine(setup.geometry, setup.washout, setup.map, adaptive=adaptive, scale=scale,
+                         filter_factor=filt)
+            sums = ReportSums(setup.geometry, setup.washout.rate_hz)
+            # two buffers: the engine fills one while the writer thread still reads the other
+            bufs = (empty_block(BLOCK_SAMPLES), empty_block(BLOCK_SAMPLES))
+            env = EnvelopeSums(blocks.expected_samples) if plotter is not None else None
+            fmt = resolve_format(options.fmt, blocks.expected_samples, options.decimate)
+            # the pools close first: a write still running ends before the file is closed.
+            # One thread writes each block's traces, another adds it into the report's sums
+            # (in block order) while the engine runs the next block (the kernel, the
+            # perception filters and pyarrow release the GIL).
+            with TraceWriter(stage.path(f"traces.{fmt}"), fmt, options.decimate,
+                             list(options.columns) or None) as writer, \
+                    ThreadPoolExecutor(1) as pool, ThreadPoolExecutor(1) as sum_pool:
+                pending = [[], []]
 
-                    def add_sums(t, b, veh_f, om):
-                        sums.add(t, b, veh_f, om)
-                        if env is not None:
-                            env.add(t, np.hstack([b.lengths_m, b.velocities_mps, b.scale[:, None]]))
+                def add_sums(t, b, veh_f, om):
+                    sums.add(t, b, veh_f, om)
+                    if env is not None:
+                        env.add(t, np.hstack([b.lengths_m, b.velocities_mps, b.scale[:, None]]))
 
-                    for k, (t, acc, om) in enumerate(blocks):
-                        for f in pending[k % 2]:
-                            f.result()
-                        b = eng.step_block(acc, om, out=bufs[k % 2])
-                        veh_f = specific_force(acc)
-                        pending[k % 2] = [pool.submit(writer.write, block_columns(t, b, veh_f, om)),
-                                          sum_pool.submit(add_sums, t, b, veh_f, om)]
-                        if progress is not None:
-                            progress(min(blocks.samples, blocks.expected_samples), blocks.expected_samples)
-                    for fs in pending:
-                        for f in fs:
-                            f.result()
-                if progress is not None:
-                    progress(blocks.samples, blocks.samples)
-                if plotter is not None:
-                    te, ye = env.arrays()
-                    plotter.draw(plots.plot_actuators, stage.path(f"actuators.{options.plot_format}"), te, ye[:, :6], ye[:, 6:12],
-                                 setup.geometry, title=f"{blocks.source} — {algorithm} — {setup.geometry.name}",
-                                 scale=ye[:, 12] if adaptive else None)
-                rep = json_safe(sums.report(eng.latched, algorithm=algorithm,
-                                            inputs={"drive": blocks.source, **setup.inputs()},
-                                            notes=tuple(blocks.notes) + setup.notes))
-                stage.path("report.json").write_text(json.dumps(rep, indent=2) + "\n", encoding="utf-8")
-                stage.path("report.md").write_text(report_markdown(rep, f"mca replay — {blocks.source}"), encoding="utf-8")
-                if plotter is not None:
-                    plotter.wait()
-            finally:
-                if plotter is not None:
-                    plotter.close()
-    finally:  # a failure before the staging folder exists
-        if plotter is not None:
-            plotter.close()
+                for k, (t, acc, om) in enumerate(blocks):
+                    for f in pending[k % 2]:
+                        f.result()
+                    b = eng.step_block(acc, om, out=bufs[k % 2])
+                    veh_f = specific_force(acc)
+                    pending[k % 2] = [pool.submit(writer.write, block_columns(t, b, veh_f, om)),
+                                      sum_pool.submit(add_sums, t, b, veh_f, om)]
+                    if progress is not None:
+                        progress(min(blocks.samples, blocks.expected_samples), blocks.expected_samples)
+                for fs in pending:
+                    for f in fs:
+                        f.result()
+            if progress is not None:
+                progress(blocks.samples, blocks.samples)
+            if plotter is not None:
+                te, ye = env.arrays()
+                plotter.draw(plots.plot_actuators, stage.path(f"actuators.{options.plot_format}"), te, ye[:, :6], ye[:, 6:12],
+                             setup.geometry, title=f"{blocks.source} — {algorithm} — {setup.geometry.name}",
+                             scale=ye[:, 12] if adaptive else None)
+            rep = json_safe(sums.report(eng.latched, algorithm=algorithm,
+                                        inputs={"drive": blocks.source, **setup.inputs()},
+                                        notes=tuple(blocks.notes) + setup.notes))
+            stage.path("report.json").write_text(json.dumps(rep, indent=2) + "\n", encoding="utf-8")
+            stage.path("report.md").write_text(report_markdown(rep, f"mca replay — {blocks.source}"), encoding="utf-8")
+            if plotter is not None:
+                plotter.wait()
+        finally:
+            if plotter is not None:
+                plotter.close()
     return rep
 
 
