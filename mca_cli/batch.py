@@ -76,8 +76,7 @@ def _folder_names(drives: list[Path]) -> list[str]:
     seen: dict[str, int] = {}
     names = []
     for d in drives:
-        # a folder name, never a path: "..", "." or an empty stem would leave --out
-        stem = d.stem if d.stem.strip(".") and "/" not in d.stem and "\\" not in d.stem else "drive"
+        stem = d.stem if d.stem.strip(".") else "drive"   # "..", "." or "" would not be a folder of --out
         seen[stem] = seen.get(stem, 0) + 1
         names.append(stem if seen[stem] == 1 else f"{stem}-{seen[stem]}")
     return names
