@@ -4,7 +4,7 @@
     python benchmarks/bench.py --long-hours 10 # the 10-hour memory run (a 4.7 GB CSV in a temp dir)
 
 All figures are measured in this one run on the same synthetic 1 kHz drive
-(mca_cli.synthetic). The ratios of issue 6 are taken against mca_cli/reference.py, which we
+(benchmarks/synthetic.py). The ratios of issue 6 are taken against tests/reference.py, which we
 read as its "straightforward per-sample Python loop of the same algorithm": numpy, one sample
 at a time, the filters as state-space systems stepped by a linear solve (the tests hold the
 compiled kernel to it to 1e-9). It is not the fastest Python: the kernel's own source run by
@@ -27,10 +27,12 @@ from pathlib import Path
 
 import numpy as np
 
-from mca_cli import reference
-from mca_cli.engine import BLOCK_SAMPLES, Engine, empty_block, run_drive
-from mca_cli.setup import load_setup
-from mca_cli.synthetic import synthetic_motion, write_synthetic_csv
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # the reference loop
+
+import reference  # noqa: E402
+from mca_cli.core.engine import BLOCK_SAMPLES, Engine, empty_block, run_drive
+from mca_cli.config.setup import load_setup
+from synthetic import synthetic_motion, write_synthetic_csv
 
 RATE = 1000.0
 MCA = [sys.executable, "-m", "mca_cli"]

@@ -1,5 +1,5 @@
 # Default washout parameters for car driving (DESIGN §3). The same values are the defaults
-# in mca_cli/washout.py; a key left out of a file takes that default.
+# in mca_cli/config/washout.py; a key left out of a file takes that default.
 name: car-default
 rate_hz: 100.0              # MCA sample rate [Hz]; logs are resampled onto it
 

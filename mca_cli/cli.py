@@ -1,4 +1,4 @@
-"""The `mca` command line: a thin Typer layer over mca_cli.pipeline.
+"""The `mca` command line: a thin Typer layer over mca_cli.commands.pipeline.
 
 Each command parses its options, calls one plain function and maps the outcome to an exit
 code here and only here: 0 success, 1 limits violated with --fail-on-violation, 2 bad input
@@ -15,8 +15,8 @@ from typing import Annotated, Optional
 
 import typer
 
-from . import __version__
-from .errors import MCAError
+from mca_cli import __version__
+from mca_cli.errors import MCAError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   rich_markup_mode=None, context_settings={"help_option_names": ["-h", "--help"]},
@@ -69,7 +69,7 @@ DropDup = Annotated[bool, typer.Option(
 
 
 def _repair(nan_gap: Optional[float], drop_duplicates: bool):
-    from .drive import Repair
+    from mca_cli.io.drive import Repair
 
     return Repair(nan_gap, drop_duplicates)
 
@@ -107,8 +107,8 @@ class _Progress:
 
 
 def _plot_format(value: str, option: str = "--plot-format") -> str:
-    from .errors import InputError
-    from .outputs import PLOT_FORMATS
+    from mca_cli.errors import InputError
+    from mca_cli.io.outputs import PLOT_FORMATS
 
     suffix = value.strip().lower().lstrip(".")
     if suffix not in PLOT_FORMATS:
@@ -117,7 +117,7 @@ def _plot_format(value: str, option: str = "--plot-format") -> str:
 
 
 def _options(fmt: Fmt, decimate: int, columns: Optional[str], no_plots: bool, plot_format: str = "png"):
-    from .pipeline import TraceOptions
+    from mca_cli.commands.pipeline import TraceOptions
 
     cols = tuple(c.strip() for c in columns.split(",") if c.strip()) if columns else ()
     return TraceOptions(fmt.value, decimate, cols, not no_plots, _plot_format(plot_format))
@@ -137,13 +137,13 @@ def replay(drive: Drive, out: Annotated[Path, typer.Option("--out", help="Output
            decimate: Decimate = 1, columns: Columns = None, no_plots: NoPlots = False, plot_format: PlotFormat = "png", quiet: Quiet = False,
            repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False):
     """Replay a drive: traces, report.json, report.md and actuators.png in --out."""
-    from .outputs import check_out_dir
-    from .setup import load_setup
+    from mca_cli.io.outputs import check_out_dir
+    from mca_cli.config.setup import load_setup
 
     check_out_dir(out)
     repair = _repair(repair_nan_gap, drop_duplicate_times)
     setup = load_setup(geometry, washout, map, params, rate_hz, mode.value if mode else None, force_params)
-    from . import pipeline  # after the configs are validated: bad configs fail without the heavy imports
+    from mca_cli.commands import pipeline  # after the configs are validated: bad configs fail without the heavy imports
     # streamed when the log is clean; otherwise read whole, which reports the problem
     rep = pipeline.replay_file(setup, drive, out, algorithm=algorithm.value, profile=profile, repair=repair,
                                options=_options(fmt, decimate, columns, no_plots, plot_format),
@@ -163,17 +163,17 @@ def runin(drives: Annotated[list[Path], typer.Argument(help="Drives replayed in 
           force_params: ForceParams = False, profile: Profile = None, rate_hz: Rate = None,
           quiet: Quiet = False, repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False):
     """Run-in: adaptive (latch) over the drives in sequence; write the latched factors."""
-    from .latched import Latched, latched_to_mapping, write_latched
-    from .outputs import check_out_file
-    from .setup import load_drive, load_setup
-    from .yamlio import file_sha256
+    from mca_cli.config.latched import Latched, latched_to_mapping, write_latched
+    from mca_cli.io.outputs import check_out_file
+    from mca_cli.config.setup import load_drive, load_setup
+    from mca_cli.config.yamlio import file_sha256
 
     check_out_file(out)
     repair = _repair(repair_nan_gap, drop_duplicate_times)
     setup = load_setup(geometry, washout, map, params, rate_hz, "latch", force_params)
     drives = _drive_files(drives)
     ds = [load_drive(p, profile, setup.washout.rate_hz, repair) for p in drives]
-    from . import pipeline
+    import mca_cli.commands.pipeline as pipeline
     (scale, filt), records = pipeline.runin(setup, ds, progress=_Progress("run-in", quiet))
     for rec, p in zip(records, drives):
         rec["file"] = p.name
@@ -195,15 +195,15 @@ def compare(drive: Drive, out: Annotated[Path, typer.Option("--out", help="Outpu
             no_plots: NoPlots = False, plot_format: PlotFormat = "png", quiet: Quiet = False,
             repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False):
     """Classical vs adaptive on one drive: Figure 5 (figure5.png), comparison.md/json and both traces."""
-    from .outputs import check_out_dir
-    from .setup import load_drive, load_setup
+    from mca_cli.io.outputs import check_out_dir
+    from mca_cli.config.setup import load_drive, load_setup
 
     check_out_dir(out)
     options = _options(fmt, decimate, columns, no_plots, plot_format)   # checked before the drive is read
     repair = _repair(repair_nan_gap, drop_duplicate_times)
     setup = load_setup(geometry, washout, map, params, rate_hz, mode.value if mode else None, force_params)
     d = load_drive(drive, profile, setup.washout.rate_hz, repair)
-    from . import pipeline
+    import mca_cli.commands.pipeline as pipeline
     c = pipeline.compare(setup, d, out, options=options, progress=_Progress(f"compare {drive.name}", quiet))
     rc, ra = c["rows"]["classical"], c["rows"]["adaptive"]
     _say(quiet, f"{drive.name}: classical {rc['length_violation_samples']} length / {rc['velocity_violation_samples']} "
@@ -215,7 +215,7 @@ def compare(drive: Drive, out: Annotated[Path, typer.Option("--out", help="Outpu
 
 def _drive_files(paths: list[Path]) -> list[Path]:
     """Drive paths, with a folder standing for the *.csv files directly in it (sorted)."""
-    from .errors import InputError
+    from mca_cli.errors import InputError
 
     out = []
     for p in paths:
@@ -238,10 +238,10 @@ def tune(drives: Annotated[list[Path], typer.Argument(help="Drives (or folders o
     """Worst-case tuning: the largest uniform classical scale that keeps every drive inside the limits."""
     import yaml
 
-    from .outputs import staged_file
-    from .setup import load_drive, load_setup
-    from .tune import worst_case_tune
-    from .washout import washout_to_mapping
+    from mca_cli.io.outputs import staged_file
+    from mca_cli.config.setup import load_drive, load_setup
+    from mca_cli.commands.tune import worst_case_tune
+    from mca_cli.config.washout import washout_to_mapping
 
     setup = load_setup(geometry, washout, None, None, rate_hz)
     files = _drive_files(drives)
@@ -268,9 +268,9 @@ def study(drives: Annotated[list[Path], typer.Argument(help="Drives (or folders 
     """Study table: classical default, classical worst-case tuned, adaptive fresh, adaptive after run-in."""
     import json
 
-    from .outputs import staged_output
-    from .setup import load_drive, load_setup
-    from .study import CONFIGS, study as run_study, study_markdown
+    from mca_cli.io.outputs import staged_output
+    from mca_cli.config.setup import load_drive, load_setup
+    from mca_cli.commands.study import CONFIGS, study as run_study, study_markdown
 
     suffix = _plot_format(plot_format)
     setup = load_setup(geometry, washout, map, None, rate_hz, "latch")
@@ -282,7 +282,7 @@ def study(drives: Annotated[list[Path], typer.Argument(help="Drives (or folders 
         stage.path("study.json").write_text(json.dumps(table, indent=2) + "\n", encoding="utf-8")
         stage.path("study.md").write_text(study_markdown(table), encoding="utf-8")
         if not no_plots:
-            from .plots import plot_specific_force
+            from mca_cli.render.plots import plot_specific_force
 
             for d in ds:
                 res = traces[d.source]
@@ -305,9 +305,9 @@ def regress(drives: Annotated[list[Path], typer.Argument(help="Drives (or folder
     """Regression check: replay, compare with the baseline, exit 1 on a new violation or a fidelity loss."""
     import json
 
-    from .outputs import staged_file
-    from .regress import baseline_document, changes_text, compare_with_baseline, load_baseline, measure
-    from .setup import load_drive, load_setup
+    from mca_cli.io.outputs import staged_file
+    from mca_cli.commands.regress import baseline_document, changes_text, compare_with_baseline, load_baseline, measure
+    from mca_cli.config.setup import load_drive, load_setup
 
     setup = load_setup(geometry, washout, map, None, rate_hz)
     files = _drive_files(drives)
@@ -322,7 +322,7 @@ def regress(drives: Annotated[list[Path], typer.Argument(help="Drives (or folder
         _say(quiet, f"baseline of {len(files)} drive(s) written -> {baseline}")
         return
     if not set(current) & set(old["drives"]):
-        from .errors import InputError
+        from mca_cli.errors import InputError
 
         raise InputError(str(baseline), "key 'drives'", "holds none of the drives replayed (expected a baseline "
                          "of these drives; write one with --update)")
@@ -354,9 +354,9 @@ def batch(drives: Annotated[list[Path], typer.Argument(help="Drives (or folders 
 
     Exit 2 if any drive had bad input (the others still run and are written), 1 with
     --fail-on-violation if any run left a limit."""
-    from .batch import run_batch
-    from .outputs import check_out_dir
-    from .setup import load_setup
+    from mca_cli.commands.batch import run_batch
+    from mca_cli.io.outputs import check_out_dir
+    from mca_cli.config.setup import load_setup
 
     check_out_dir(out)
     setup = load_setup(geometry, washout, map, params, rate_hz, mode.value if mode else None, force_params)
@@ -386,9 +386,9 @@ def map_generate(out: Annotated[Path, typer.Option("--out", help="Map YAML to wr
                  scale_floor: Annotated[float, typer.Option(help="Smallest scale factor.")] = None,
                  filter_floor: Annotated[float, typer.Option(help="Smallest filter factor.")] = None):
     """Derive a scale map from a geometry's actuator limits (stopping distance vs remaining stroke)."""
-    from . import defaults
-    from .geometry import load_geometry
-    from .maptools import write_generated_map
+    import mca_cli.config.defaults as defaults
+    from mca_cli.config.geometry import load_geometry
+    from mca_cli.commands.maptools import write_generated_map
 
     gp = geometry or defaults.geometry_path()
     smap = write_generated_map(load_geometry(gp), gp, out, a_stop=a_stop, trigger=trigger, full=full,
@@ -401,10 +401,10 @@ def map_generate(out: Annotated[Path, typer.Option("--out", help="Map YAML to wr
 def map_show(map_file: Annotated[Optional[Path], typer.Argument(help="Map YAML (default: shipped map).")] = None,
              out: Annotated[Path, typer.Option("--out", help="Image to write (suffix picks the format).")] = Path("map.png")):
     """Draw a map as a surface (the paper's Figure 4) with the trigger corridor marked."""
-    from . import defaults
-    from .outputs import staged_file
-    from .plots import plot_map
-    from .scalemap import load_map
+    import mca_cli.config.defaults as defaults
+    from mca_cli.io.outputs import staged_file
+    from mca_cli.render.plots import plot_map
+    from mca_cli.config.scalemap import load_map
 
     # the suffix picks the format: one matplotlib cannot write, or none, is a usage error
     _plot_format(out.suffix or "(no suffix)", "--out")
@@ -471,7 +471,7 @@ def _main(argv: list[str] | None = None) -> int:
     except (_Stop, KeyboardInterrupt, typer.Abort) as err:
         import signal
 
-        from .outputs import stopped_after_commit
+        from mca_cli.io.outputs import stopped_after_commit
 
         signum = err.signum if isinstance(err, _Stop) else signal.SIGINT
         what = "terminated" if signum == signal.SIGTERM else "interrupted"

@@ -23,9 +23,9 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(ROOT))
 
-from mca_cli.drive import read_drive, write_drive_csv  # noqa: E402
-from mca_cli.profile import load_profile  # noqa: E402
-from mca_cli.tracklap import CarLimits, qss_lap, read_raceline  # noqa: E402
+from mca_cli.io.drive import read_drive, write_drive_csv  # noqa: E402
+from mca_cli.config.profile import load_profile  # noqa: E402
+from tracklap import CarLimits, qss_lap, read_raceline  # noqa: E402
 
 PROFILES = ROOT / "configs" / "profiles"
 LAPS = ("Monza", "Spielberg")

@@ -12,12 +12,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mca_cli import defaults
-from mca_cli.drive import read_drive, resample_drive
-from mca_cli.geometry import load_geometry
-from mca_cli.pipeline import run, runin
-from mca_cli.scalemap import generate_map
-from mca_cli.setup import load_setup
+from mca_cli.config import defaults
+from mca_cli.io.drive import read_drive, resample_drive
+from mca_cli.config.geometry import load_geometry
+from mca_cli.commands.pipeline import run, runin
+from mca_cli.config.scalemap import generate_map
+from mca_cli.config.setup import load_setup
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLES = sorted((ROOT / "sample_drives").glob("*.csv"))
@@ -111,7 +111,7 @@ def test_smaller_generated_hexapod_keeps_limits(tmp_path, setup, drives):
 
 def test_shipped_map_is_what_generate_writes(setup):
     """maps/default.yaml is reproducible from the default geometry with the documented settings."""
-    from mca_cli.maptools import DEFAULT_SETTINGS
+    from mca_cli.commands.maptools import DEFAULT_SETTINGS
 
     smap = generate_map(load_geometry(defaults.geometry_path()), **DEFAULT_SETTINGS)
     np.testing.assert_allclose(setup.map.scale, smap.scale, atol=1e-6)

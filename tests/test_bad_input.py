@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 import yaml
 
-from mca_cli import defaults
+from mca_cli.config import defaults
 
 ROOT = Path(__file__).resolve().parents[1]
 HEADER = "time,ax,ay,az,wx,wy,wz\n"
@@ -423,7 +423,7 @@ def test_repairs_are_explicit_applied_and_recorded(tmp_path):
 
 
 def test_nan_repair_interpolates_linearly(tmp_path):
-    from mca_cli.drive import Repair, read_drive
+    from mca_cli.io.drive import Repair, read_drive
 
     text = HEADER + rows(cell=lambda k, j: "nan" if (j == 6 and 10 <= k < 14) else
                          (f"{k * 0.1:.4f}" if j == 6 else None))

@@ -16,7 +16,7 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from mca_cli import defaults
+from mca_cli.config import defaults
 from mca_cli.cli import main
 
 HEADER = "time,ax,ay,az,wx,wy,wz"

@@ -13,10 +13,10 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from mca_cli import defaults
+from mca_cli.config import defaults
 from mca_cli.cli import main
-from mca_cli.engine import TRACE_COLUMNS
-from mca_cli.geometry import load_geometry
+from mca_cli.core.engine import TRACE_COLUMNS
+from mca_cli.config.geometry import load_geometry
 
 ROOT = Path(__file__).resolve().parents[1]
 LAP = ROOT / "sample_drives" / "monza_qss_lap.csv"
@@ -140,7 +140,7 @@ def test_runin_then_params_replay_and_geometry_check(tmp_path, capsys):
 def test_map_generate_and_show(tmp_path):
     m = tmp_path / "m.yaml"
     assert mca("map", "generate", "--out", m, "--trigger", "0.5", "--full", "0.95") == 0
-    from mca_cli.scalemap import load_map
+    from mca_cli.config.scalemap import load_map
 
     smap = load_map(m)
     assert smap.trigger_excursion == pytest.approx(0.5, abs=0.03)

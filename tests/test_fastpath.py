@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mca_cli import kernel as K
-from mca_cli.engine import Engine
-from mca_cli.setup import load_setup
-from mca_cli.synthetic import synthetic_motion
+from mca_cli.core import kernel as K
+from mca_cli.core.engine import Engine
+from mca_cli.config.setup import load_setup
+from synthetic import synthetic_motion
 
 
 @pytest.mark.parametrize("adaptive", [True, False])
@@ -78,7 +78,7 @@ def test_perception_filters_equal_scipy(rate):
     """The numpy design and the compiled section loop against scipy.signal (the oracle)."""
     from scipy import signal
 
-    from mca_cli import perception as P
+    from mca_cli.analysis import perception as P
 
     o, c = P.OTOLITH_TELBAN_2005, P.CANAL_TELBAN_2005
     cases = [(P.otolith_sos(rate), [-1 / o.tau_a_s], [-1 / o.tau_l_s, -1 / o.tau_s_s],
@@ -97,7 +97,7 @@ def test_perception_filters_equal_scipy(rate):
 
 def test_block_sums_equal_numpy():
     """The one-pass compiled block sums of AxisSums against their numpy definitions."""
-    from mca_cli import fidelity as F
+    from mca_cli.analysis import fidelity as F
 
     rng = np.random.default_rng(11)
     veh = rng.standard_normal((5000, 6))

@@ -10,7 +10,7 @@ import pytest
 from scipy import signal
 
 from mca_cli.errors import InputError
-from mca_cli.fidelity import axis_metrics, fidelity, fidelity_table_md
+from mca_cli.analysis.fidelity import axis_metrics, fidelity, fidelity_table_md
 
 G = 9.80665
 

@@ -11,7 +11,7 @@ import pytest
 import yaml
 
 from mca_cli.errors import InputError
-from mca_cli.geometry import geometry_from_mapping, load_geometry
+from mca_cli.config.geometry import geometry_from_mapping, load_geometry
 
 REPO = Path(__file__).resolve().parent.parent
 SHIPPED = REPO / "configs" / "geometry.yaml"

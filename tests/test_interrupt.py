@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mca_cli.drive import Drive, write_drive_csv
+from mca_cli.io.drive import Drive, write_drive_csv
 
 ROOT = Path(__file__).resolve().parents[1]
 LAP = ROOT / "sample_drives" / "monza_qss_lap.csv"
@@ -120,8 +120,9 @@ def test_sigint_on_runin_keeps_the_old_latched_file(tmp_path, long_drive):
 # --- failures mid-way (Python API) ----------------------------------------------------------
 
 def test_a_failure_while_plotting_leaves_out_as_it_was(tmp_path, monkeypatch):
-    from mca_cli import pipeline, plots
-    from mca_cli.setup import load_drive, load_setup
+    from mca_cli.commands import pipeline
+    from mca_cli.render import plots
+    from mca_cli.config.setup import load_drive, load_setup
 
     setup = load_setup()
     drive = load_drive(LAP, None, setup.washout.rate_hz)
@@ -149,7 +150,7 @@ def test_a_failure_while_plotting_leaves_out_as_it_was(tmp_path, monkeypatch):
 
 def test_a_failure_while_writing_traces_via_the_cli_writes_nothing(tmp_path, monkeypatch, capsys):
     """An unexpected error is an internal error (exit 3), and still leaves nothing behind."""
-    from mca_cli import traces
+    from mca_cli.io import traces
     from mca_cli.cli import main
 
     def broken(*args, **kwargs):
@@ -158,7 +159,7 @@ def test_a_failure_while_writing_traces_via_the_cli_writes_nothing(tmp_path, mon
     for name in ("write_traces", "TraceWriter"):
         if hasattr(traces, name):
             monkeypatch.setattr(traces, name, broken)
-    import mca_cli.pipeline as pipeline
+    import mca_cli.commands.pipeline as pipeline
 
     for name in ("write_traces", "TraceWriter"):
         if hasattr(pipeline, name):

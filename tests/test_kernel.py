@@ -13,10 +13,10 @@ from scipy.interpolate import RegularGridInterpolator
 from scipy.spatial.transform import Rotation
 
 from mca_cli.conventions import body_rate_from_euler_rate
-from mca_cli.engine import Engine, run_drive
-from mca_cli.kinematics import leg_lengths, leg_velocities
-from mca_cli.scalemap import ScaleMap
-from mca_cli.washout import (AdaptiveParams, RotationParams, TiltParams, TranslationParams,
+from mca_cli.core.engine import Engine, run_drive
+from mca_cli.core.kinematics import leg_lengths, leg_velocities
+from mca_cli.config.scalemap import ScaleMap
+from mca_cli.config.washout import (AdaptiveParams, RotationParams, TiltParams, TranslationParams,
                              WashoutConfig)
 from testdata import GEOMETRY
 

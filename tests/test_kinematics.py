@@ -10,8 +10,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from mca_cli.conventions import base_from_platform, body_rate_from_euler_rate
-from mca_cli.geometry import geometry_from_mapping
-from mca_cli.kinematics import leg_lengths, leg_vectors, leg_velocities, normalised_excursion
+from mca_cli.config.geometry import geometry_from_mapping
+from mca_cli.core.kinematics import leg_lengths, leg_vectors, leg_velocities, normalised_excursion
 
 BASE_DEG = [350, 10, 110, 130, 230, 250]
 PLAT_DEG = [310, 50, 70, 170, 190, 290]

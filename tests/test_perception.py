@@ -12,7 +12,7 @@ import pytest
 from scipy import signal
 
 from mca_cli.errors import InputError
-from mca_cli.perception import (
+from mca_cli.analysis.perception import (
     canal_sos,
     otolith_sos,
     perceived_angular_rate,

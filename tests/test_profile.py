@@ -8,9 +8,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mca_cli.drive import read_drive
+from mca_cli.io.drive import read_drive
 from mca_cli.errors import InputError
-from mca_cli.profile import levelling_rotation, load_profile
+from mca_cli.config.profile import levelling_rotation, load_profile
 
 ROOT = Path(__file__).resolve().parents[1]
 PROFILES = ROOT / "configs" / "profiles"

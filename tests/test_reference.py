@@ -1,4 +1,4 @@
-"""The compiled kernel against the straightforward per-sample reference (mca_cli/reference.py),
+"""The compiled kernel against the straightforward per-sample reference (tests/reference.py),
 a second implementation of the MCA: same traces to 1e-9 and the same critical actuator, on a
 real-track lap and on the adaptive unit's variants. The reference's filters are held to
 scipy's bilinear transform of their transfer functions."""
@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from mca_cli import reference
-from mca_cli.drive import read_drive, resample_drive
-from mca_cli.engine import Engine
-from mca_cli.setup import load_setup
-from mca_cli.synthetic import synthetic_motion
+import reference
+from mca_cli.io.drive import read_drive, resample_drive
+from mca_cli.core.engine import Engine
+from mca_cli.config.setup import load_setup
+from synthetic import synthetic_motion
 
 ROOT = Path(__file__).resolve().parents[1]
 FIELDS = ("pose", "lengths_m", "velocities_mps", "scale", "filter_factor", "sim_f_mps2", "sim_w_radps")

@@ -11,12 +11,12 @@ import pytest
 import yaml
 
 from mca_cli.cli import main
-from mca_cli.drive import read_drive, resample_drive
-from mca_cli.pipeline import run
-from mca_cli.setup import load_setup
-from mca_cli.study import study
-from mca_cli.tune import worst_case_tune
-from mca_cli.washout import load_washout, scaled_uniformly
+from mca_cli.io.drive import read_drive, resample_drive
+from mca_cli.commands.pipeline import run
+from mca_cli.config.setup import load_setup
+from mca_cli.commands.study import study
+from mca_cli.commands.tune import worst_case_tune
+from mca_cli.config.washout import load_washout, scaled_uniformly
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLES = ROOT / "sample_drives"
@@ -149,7 +149,7 @@ def test_regress_refuses_a_baseline_of_other_drives(capsys):
 def test_baseline_written_rounded_so_last_bit_changes_do_not_rewrite_it(setup):
     """--update writes metrics to 10 significant digits: a change in a float's last bits (a
     different rounding order, fused multiply-adds) leaves the baseline file as it was."""
-    from mca_cli.regress import baseline_document
+    from mca_cli.commands.regress import baseline_document
 
     current = json.loads(BASELINE.read_text())["drives"]
     nudged = json.loads(json.dumps(current), parse_float=lambda s: float(s) * (1 + 3e-16))

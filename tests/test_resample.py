@@ -8,7 +8,7 @@ import json
 import numpy as np
 
 from mca_cli.cli import main
-from mca_cli.drive import Drive, _box_average, resample_drive, write_drive_csv
+from mca_cli.io.drive import Drive, _box_average, resample_drive, write_drive_csv
 
 
 def test_box_average_of_a_line_is_its_centre_value():

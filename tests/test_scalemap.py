@@ -12,8 +12,8 @@ import yaml
 from scipy.interpolate import RegularGridInterpolator
 
 from mca_cli.errors import InputError
-from mca_cli.geometry import geometry_from_mapping
-from mca_cli.scalemap import ScaleMap, generate_map, load_map, map_from_mapping
+from mca_cli.config.geometry import geometry_from_mapping
+from mca_cli.config.scalemap import ScaleMap, generate_map, load_map, map_from_mapping
 
 E3 = [0.0, 0.5, 1.0]
 V3 = [0.0, 0.5, 1.0]
@@ -224,7 +224,8 @@ def test_generate_map_rejects_bad_settings():
 def test_libyaml_and_pure_python_loaders_read_the_same(monkeypatch):
     """The shipped configs read through libyaml (when PyYAML has it) equal the pure-Python
     loader's reading; a document libyaml refuses gets the pure-Python loader's error."""
-    from mca_cli import defaults, yamlio
+    from mca_cli.config import defaults
+    from mca_cli.config import yamlio
 
     paths = (defaults.map_path(), defaults.geometry_path(), defaults.washout_path())
     fast = [yamlio.read_yaml_mapping(p) for p in paths]

@@ -9,17 +9,17 @@ import numpy as np
 import pyarrow.csv as pacsv
 import pytest
 
-from mca_cli import pipeline
-from mca_cli.drive import Drive, write_drive_csv
-from mca_cli.engine import Engine, run_drive
-from mca_cli.fidelity import FidelitySums, fidelity
-from mca_cli.plots import EnvelopeSums
-from mca_cli.report import ReportSums, replay_report
-from mca_cli.setup import load_drive, load_setup
-from mca_cli.stream import file_blocks
-from mca_cli.synthetic import synthetic_motion
-from mca_cli.traces import TraceWriter
-from mca_cli.violations import ViolationCounter, violations
+from mca_cli.commands import pipeline
+from mca_cli.io.drive import Drive, write_drive_csv
+from mca_cli.core.engine import Engine, run_drive
+from mca_cli.analysis.fidelity import FidelitySums, fidelity
+from mca_cli.render.plots import EnvelopeSums
+from mca_cli.analysis.report import ReportSums, replay_report
+from mca_cli.config.setup import load_drive, load_setup
+from mca_cli.io.stream import file_blocks
+from synthetic import synthetic_motion
+from mca_cli.io.traces import TraceWriter
+from mca_cli.analysis.violations import ViolationCounter, violations
 
 RATE = 100.0
 
@@ -61,7 +61,7 @@ def test_streamed_replay_equals_whole(tmp_path, jitter, log_rate, monkeypatch):
     setup = load_setup(rate_hz=RATE)
     path = tmp_path / "synthetic.csv"
     write_drive_csv(_drive(n=int(30 * log_rate), rate=log_rate, jitter=jitter), path)
-    monkeypatch.setattr("mca_cli.stream.READ_BLOCK_BYTES", 4096)  # many small reader chunks
+    monkeypatch.setattr("mca_cli.io.stream.READ_BLOCK_BYTES", 4096)  # many small reader chunks
     opts = pipeline.TraceOptions(fmt="csv", plots=False)
     blocks = file_blocks(path, RATE, block_samples=97)   # and engine blocks not aligned to them
     rep_s = pipeline.replay_blocks(setup, blocks, tmp_path / "stream", algorithm="adaptive", options=opts)
@@ -81,14 +81,14 @@ def test_streamed_replay_equals_whole(tmp_path, jitter, log_rate, monkeypatch):
 def test_averaged_blocks_equal_resample_drive_to_the_bit(tmp_path, log_rate, mca_rate, start_s, monkeypatch):
     """A log at least twice the MCA rate, box-averaged chunk by chunk (the running integral
     carried), gives exactly the whole drive's resample_drive, notes included."""
-    from mca_cli.drive import read_drive, resample_drive
+    from mca_cli.io.drive import read_drive, resample_drive
 
     d = _drive(n=int(40 * log_rate), rate=log_rate, jitter=0.2, seed=4)
     d = Drive(d.time_s + start_s, d.accel_mps2, d.omega_radps, d.source)
     path = tmp_path / "fast.csv"
     write_drive_csv(d, path)
     whole = resample_drive(read_drive(path), mca_rate)
-    monkeypatch.setattr("mca_cli.stream.READ_BLOCK_BYTES", 1 << 15)
+    monkeypatch.setattr("mca_cli.io.stream.READ_BLOCK_BYTES", 1 << 15)
     blocks = file_blocks(path, mca_rate, block_samples=333)
     parts = list(blocks)
     assert len(parts) > 5
@@ -100,7 +100,7 @@ def test_averaged_blocks_equal_resample_drive_to_the_bit(tmp_path, log_rate, mca
 def test_a_log_whose_rate_falls_after_its_first_chunk_falls_back(tmp_path, monkeypatch):
     """The first chunk at 1 kHz (averaging), the rest at 120 Hz: the whole log's mean rate is
     below twice the MCA's, so resample_drive interpolates; the stream gives way to it."""
-    from mca_cli.stream import NotStreamable
+    from mca_cli.io.stream import NotStreamable
 
     fast = np.arange(0, 2.0, 0.001)
     slow = 2.0 + np.arange(1, 40 * 120) / 120.0
@@ -108,7 +108,7 @@ def test_a_log_whose_rate_falls_after_its_first_chunk_falls_back(tmp_path, monke
     m = synthetic_motion(0, t.size, 1000.0, 2)
     path = tmp_path / "mixed.csv"
     write_drive_csv(Drive(t, m[:, 1:4], m[:, 4:7], "mixed.csv"), path)
-    monkeypatch.setattr("mca_cli.stream.READ_BLOCK_BYTES", 1 << 15)
+    monkeypatch.setattr("mca_cli.io.stream.READ_BLOCK_BYTES", 1 << 15)
     with pytest.raises(NotStreamable, match="whole log's rate"):
         list(file_blocks(path, RATE))
     # and the replay of it is the whole-drive path's
@@ -183,7 +183,7 @@ def test_violation_counter_over_blocks_equals_whole():
 
 def test_trace_writer_decimates_across_blocks(tmp_path):
     n = 1000
-    cols = {c: np.arange(n, dtype=float) for c in __import__("mca_cli.engine", fromlist=["x"]).TRACE_COLUMNS}
+    cols = {c: np.arange(n, dtype=float) for c in __import__("mca_cli.core.engine", fromlist=["x"]).TRACE_COLUMNS}
     cols["critical"] = np.arange(n)
     with TraceWriter(tmp_path / "t.parquet", "parquet", decimate=7, columns=["l1"]) as w:
         for a in range(0, n, 33):
@@ -209,10 +209,10 @@ def test_envelope_keeps_extremes():
 
 
 def _stream_equals_whole(path, rate, monkeypatch, chunk_bytes):
-    from mca_cli.drive import read_drive, resample_drive
+    from mca_cli.io.drive import read_drive, resample_drive
 
     whole = resample_drive(read_drive(path), rate)
-    monkeypatch.setattr("mca_cli.stream.READ_BLOCK_BYTES", chunk_bytes)
+    monkeypatch.setattr("mca_cli.io.stream.READ_BLOCK_BYTES", chunk_bytes)
     blocks = file_blocks(path, rate, block_samples=97)
     parts = list(blocks)
     assert len(parts) >= 2
@@ -249,13 +249,13 @@ def test_a_gap_after_the_first_chunk_is_the_validating_readers_call(tmp_path, mo
     """2 s at 250 Hz, then 1 kHz with a 31 ms hole: by the whole log's median (1 ms) a gap,
     though not by the first chunk's (4 ms). The stream gives way; the reader reports it."""
     from mca_cli.errors import InputError
-    from mca_cli.stream import NotStreamable
+    from mca_cli.io.stream import NotStreamable
 
     t = np.concatenate([np.arange(0, 2.0, 0.004), 2.031 + np.arange(0, 20.0, 0.001)])
     m = synthetic_motion(0, t.size, 1000.0, 6)
     path = tmp_path / "gap.csv"
     write_drive_csv(Drive(t, m[:, 1:4], m[:, 4:7], "gap.csv"), path)
-    monkeypatch.setattr("mca_cli.stream.READ_BLOCK_BYTES", 2000)
+    monkeypatch.setattr("mca_cli.io.stream.READ_BLOCK_BYTES", 2000)
     with pytest.raises(NotStreamable):
         list(file_blocks(path, RATE))
     setup = load_setup(rate_hz=RATE)
@@ -268,7 +268,7 @@ def test_a_gap_after_the_first_chunk_is_the_validating_readers_call(tmp_path, mo
 def test_step_histogram_bounds_the_median_from_below_within_a_bin():
     """The stream judges gaps by a lower bound of the whole log's median step (np.median, as
     read_drive): never above it, and within a 1 % bin of the lower middle step."""
-    from mca_cli.stream import StepHistogram
+    from mca_cli.io.stream import StepHistogram
 
     rng = np.random.default_rng(1)
     for _ in range(500):
@@ -304,9 +304,9 @@ def _clean_rows(n=151, rate=150.0, az=0.0):
 @pytest.mark.parametrize("case", ["blank_line_first", "column_twice", "nul_in_extra_column"])
 def test_what_read_drive_refuses_is_not_streamed(tmp_path, case):
     """pyarrow lets these pass; read_drive refuses them, so the stream gives way to it."""
-    from mca_cli.drive import read_drive
+    from mca_cli.io.drive import read_drive
     from mca_cli.errors import InputError
-    from mca_cli.stream import NotStreamable
+    from mca_cli.io.stream import NotStreamable
 
     head, rows = "time,ax,ay,az,wx,wy,wz", _clean_rows()
     text = {"blank_line_first": "\n" + head + "\n" + "\n".join(rows),
@@ -324,17 +324,17 @@ def test_what_read_drive_refuses_is_not_streamed(tmp_path, case):
 def test_gravity_at_the_threshold_is_the_readers_call(tmp_path, monkeypatch):
     """Mean az within rounding of 0.5 g, summed chunk by chunk: the stream does not decide."""
     from mca_cli.conventions import G
-    from mca_cli.stream import NotStreamable
+    from mca_cli.io.stream import NotStreamable
 
     path = tmp_path / "g.csv"
     path.write_text("time,ax,ay,az,wx,wy,wz\n" + "\n".join(_clean_rows(231, 100.0, 0.5 * G)) + "\n")
-    monkeypatch.setattr("mca_cli.stream.READ_BLOCK_BYTES", 200)
+    monkeypatch.setattr("mca_cli.io.stream.READ_BLOCK_BYTES", 200)
     with pytest.raises(NotStreamable):
         list(file_blocks(path, RATE))
 
 
 def test_absurd_time_stamps_are_not_streamable(tmp_path):
-    from mca_cli.stream import NotStreamable
+    from mca_cli.io.stream import NotStreamable
 
     path = tmp_path / "t.csv"
     path.write_text("time,ax,ay,az,wx,wy,wz\n0,0,0,0,0,0,0\n1e306,0,0,0,0,0,0\n2e306,0,0,0,0,0,0\n")

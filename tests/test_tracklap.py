@@ -7,9 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mca_cli.drive import read_drive
+from mca_cli.io.drive import read_drive
 from mca_cli.errors import InputError
-from mca_cli.tracklap import CarLimits, curvature_along, lap_drive, qss_lap, read_raceline
+from tracklap import CarLimits, curvature_along, lap_drive, qss_lap, read_raceline
 
 G = 9.80665
 SAMPLES = Path(__file__).resolve().parents[1] / "sample_drives"

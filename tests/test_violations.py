@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from mca_cli.violations import violations
+from mca_cli.analysis.violations import violations
 from testdata import GEOMETRY
 
 
@@ -86,7 +86,7 @@ def test_no_violations_and_json_shape():
 
 
 def test_counter_over_blocks_gives_the_numbers_of_the_whole():
-    from mca_cli.violations import ViolationCounter
+    from mca_cli.analysis.violations import ViolationCounter
 
     lengths, vel = _hand_built()
     counter = ViolationCounter(GEOMETRY, DT)

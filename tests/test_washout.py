@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from mca_cli.engine import Engine, run_drive
-from mca_cli.scalemap import ScaleMap
-from mca_cli.washout import (AdaptiveParams, RotationParams, TiltParams, TranslationParams,
+from mca_cli.core.engine import Engine, run_drive
+from mca_cli.config.scalemap import ScaleMap
+from mca_cli.config.washout import (AdaptiveParams, RotationParams, TiltParams, TranslationParams,
                              WashoutConfig)
 from testdata import GEOMETRY
 
@@ -318,7 +318,7 @@ def test_tilt_rate_and_angle_never_exceed_limits(tilt_scale):
 
 def test_washout_yaml_round_trip_keeps_round_degrees():
     """What `mca tune` writes reads back as the same config, with 6° written as 6.0."""
-    from mca_cli.washout import WashoutConfig, washout_from_mapping, washout_to_mapping
+    from mca_cli.config.washout import WashoutConfig, washout_from_mapping, washout_to_mapping
 
     cfg = WashoutConfig()
     data = washout_to_mapping(cfg)

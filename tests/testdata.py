@@ -1,7 +1,7 @@
 """Fixtures shared by the numeric tests, written out here rather than read from configs/,
 so that a change of the shipped defaults does not move the tests' reference cases."""
 
-from mca_cli.geometry import geometry_from_mapping
+from mca_cli.config.geometry import geometry_from_mapping
 
 # The design contract's hexapod with the neutral pose at mid-stroke (legs 1.250 m).
 GEOMETRY = geometry_from_mapping({

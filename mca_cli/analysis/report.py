@@ -1,0 +1,115 @@
+"""report.json and report.md of a replay (DESIGN §5): violations, excursion, factors, fidelity."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mca_cli.core.engine import Block, ReplayResult
+from mca_cli.analysis.fidelity import FidelitySums, fidelity_table_md
+from mca_cli.config.geometry import Geometry
+from mca_cli.core.kinematics import normalised_excursion
+from mca_cli.analysis.violations import ViolationCounter
+
+
+class ReportSums:
+    """The numbers of a replay report accumulated block by block, so that a streamed drive
+    gets the report of the whole; `replay_report` is this over one block."""
+
+    def __init__(self, geometry: Geometry, rate_hz: float):
+        self.geometry, self.rate_hz = geometry, float(rate_hz)
+        self.n = 0
+        self.violations = ViolationCounter(geometry, 1.0 / rate_hz)
+        self.exc_max = np.zeros(6)
+        self.scale_min = math.inf
+        self.fidelity = FidelitySums(rate_hz)
+
+    def add(self, time_s: np.ndarray, block: Block, veh_f_mps2: np.ndarray, veh_w_radps: np.ndarray) -> None:
+        """The next block of a replay: time (n,), the engine's block, the vehicle's cues (n, 3)."""
+        if time_s.shape[0] == 0:
+            return
+        self.n += time_s.shape[0]
+        self.violations.add(time_s, block.lengths_m, block.velocities_mps)
+        exc = np.abs(normalised_excursion(block.lengths_m, self.geometry))
+        self.exc_max = np.maximum(self.exc_max, exc.max(axis=0))
+        self.scale_min = min(self.scale_min, float(block.scale.min()))
+        self.fidelity.add(veh_f_mps2, veh_w_radps, block.sim_f_mps2, block.sim_w_radps)
+
+    def report(self, latched: tuple[float, float], *, algorithm: str, inputs: dict,
+               notes: tuple[str, ...] = ()) -> dict:
+        scale_latched, filter_latched = latched
+        per_act = self.exc_max
+        return {
+            "algorithm": algorithm,
+            "inputs": inputs,
+            "notes": list(notes),
+            "rate_hz": self.rate_hz,
+            "samples": self.n,
+            "duration_s": self.n / self.rate_hz,
+            "violations": self.violations.result(),
+            "max_excursion": float(per_act.max()),
+            "max_excursion_per_actuator": [float(v) for v in per_act],
+            "critical_actuator": int(np.argmax(per_act)) + 1,
+            "scale_final": scale_latched,
+            "filter_factor_final": filter_latched,
+            "scale_min": self.scale_min if self.n else scale_latched,
+            "fidelity": self.fidelity.result(),
+        }
+
+
+def replay_report(result: ReplayResult, geometry: Geometry, *, algorithm: str, inputs: dict,
+                  notes: tuple[str, ...] = ()) -> dict:
+    """The report of one replay; `inputs` names the files it was made with."""
+    sums = ReportSums(geometry, result.rate_hz)
+    sums.add(result.time_s, result.block, result.veh_f_mps2, result.veh_w_radps)
+    return sums.report(result.latched, algorithm=algorithm, inputs=inputs, notes=notes)
+
+
+def _fmt_time(t) -> str:
+    return "–" if t is None else f"{t:.2f} s"
+
+
+def report_markdown(rep: dict, title: str) -> str:
+    v = rep["violations"]
+    lines = [f"# {title}", ""]
+    lines.append(f"Algorithm **{rep['algorithm']}**, {rep['samples']} samples at {rep['rate_hz']:g} Hz "
+                 f"({rep['duration_s']:.1f} s).")
+    for key, value in rep["inputs"].items():
+        lines.append(f"- {key}: `{value}`")
+    for note in rep["notes"]:
+        lines.append(f"- note: {note}")
+    lines.append("")
+    ok = v["length"]["samples"] == 0 and v["velocity"]["samples"] == 0
+    lines.append("**All actuators stayed inside their length and velocity limits.**" if ok else
+                 f"**Limits violated:** length on {v['length']['samples']} samples "
+                 f"({v['length']['duration_s']:.2f} s, first at {_fmt_time(v['length']['first_time_s'])}), "
+                 f"velocity on {v['velocity']['samples']} samples "
+                 f"({v['velocity']['duration_s']:.2f} s, first at {_fmt_time(v['velocity']['first_time_s'])}).")
+    lines += ["", f"Largest normalised excursion |e| = {rep['max_excursion']:.3f} (1 = stroke limit), "
+              f"actuator {rep['critical_actuator']}. Final latched factors: scale {rep['scale_final']:.3f}, "
+              f"filter {rep['filter_factor_final']:.3f}.", ""]
+    lines += ["## Violations per actuator", "",
+              "| actuator | max \\|e\\| | length samples | length time | first | overshoot [mm] "
+              "| velocity samples | velocity time | first | overshoot [m/s] |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
+    for i, (pl, pv) in enumerate(zip(v["length"]["per_actuator"], v["velocity"]["per_actuator"])):
+        lines.append(
+            f"| {i + 1} | {rep['max_excursion_per_actuator'][i]:.3f} | {pl['samples']} | {pl['duration_s']:.2f} s | "
+            f"{_fmt_time(pl['first_time_s'])} | {1000 * pl['max_overshoot_m']:.1f} | {pv['samples']} | "
+            f"{pv['duration_s']:.2f} s | {_fmt_time(pv['first_time_s'])} | {pv['max_overshoot_mps']:.3f} |")
+    lines += ["", "## Cue fidelity", "", fidelity_table_md(rep["fidelity"]), ""]
+    return "\n".join(lines)
+
+
+def json_safe(obj):
+    """Replace NaN/inf by None recursively (JSON has no NaN)."""
+    if isinstance(obj, dict):
+        return {k: json_safe(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [json_safe(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, np.generic):
+        return json_safe(obj.item())
+    return obj

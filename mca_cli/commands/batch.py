@@ -1,0 +1,148 @@
+"""`mca batch`: many drives, each replayed (or compared) in its own process.
+
+Each drive's outputs go to a folder of its own inside --out, beside a summary table
+(summary.csv, summary.md: one row per drive and algorithm). The batch is staged as a whole:
+nothing appears in --out until every drive has run. A drive with bad input does not stop
+the others; its row carries the error.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import multiprocessing
+import os
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+
+from mca_cli.io.drive import Repair
+from mca_cli.errors import MCAError
+from mca_cli.io.outputs import staged_output
+from mca_cli.commands.pipeline import TraceOptions, table_cell
+from mca_cli.config.setup import Setup
+
+COMMANDS = ("replay", "compare")
+SUMMARY_COLUMNS = ["drive", "algorithm", "status", "length_violation_samples", "velocity_violation_samples",
+                   "first_violation_s", "max_excursion", "scale_final", "filter_factor_final",
+                   "sf_rmse_mean_mps2", "w_rmse_mean_radps", "perceived_sf_rmse_mean_mps2", "error"]
+
+
+@dataclass(frozen=True)
+class Job:
+    command: str
+    drive: Path
+    out: Path
+    algorithm: str
+    setup: Setup
+    profile: Path | None
+    options: TraceOptions
+    repair: Repair | None = None   # the --repair-* options, or None: no repairs
+
+
+def _row(drive: str, algorithm: str, rep: dict) -> dict:
+    v = rep["violations"]
+    s = rep["fidelity"]["summary"]
+    firsts = [t for t in (v["length"]["first_time_s"], v["velocity"]["first_time_s"]) if t is not None]
+    return {"drive": drive, "algorithm": algorithm, "status": "ok",
+            "length_violation_samples": v["length"]["samples"], "velocity_violation_samples": v["velocity"]["samples"],
+            "first_violation_s": min(firsts) if firsts else None, "max_excursion": rep["max_excursion"],
+            "scale_final": rep["scale_final"], "filter_factor_final": rep["filter_factor_final"],
+            "sf_rmse_mean_mps2": s["sf_rmse_mean"], "w_rmse_mean_radps": s["w_rmse_mean"],
+            "perceived_sf_rmse_mean_mps2": s.get("perceived_sf_rmse_mean"), "error": None}
+
+
+def run_job(job: Job) -> list[dict]:
+    """One drive (in a worker process): its rows for the summary."""
+    import mca_cli.commands.pipeline as pipeline
+    from mca_cli.config.setup import load_drive
+
+    name = job.drive.name
+    try:
+        if job.command == "replay":
+            rep = pipeline.replay_file(job.setup, job.drive, job.out, algorithm=job.algorithm,
+                                       profile=job.profile, repair=job.repair, options=job.options)
+            return [_row(name, job.algorithm, rep)]
+        drive = load_drive(job.drive, job.profile, job.setup.washout.rate_hz, job.repair)
+        c = pipeline.compare(job.setup, drive, job.out, options=job.options)
+        return [_row(name, alg, c["reports"][alg]) for alg in ("classical", "adaptive")]
+    except MCAError as err:
+        return [{**{k: None for k in SUMMARY_COLUMNS}, "drive": name, "algorithm": job.algorithm,
+                 "status": "bad input", "error": str(err)}]
+
+
+def _folder_names(drives: list[Path]) -> list[str]:
+    """One output folder per drive: the file stem, made unique when two drives share it."""
+    seen: dict[str, int] = {}
+    names = []
+    for d in drives:
+        stem = d.stem if d.stem.strip(".") else "drive"   # "..", "." or "" would not be a folder of --out
+        seen[stem] = seen.get(stem, 0) + 1
+        names.append(stem if seen[stem] == 1 else f"{stem}-{seen[stem]}")
+    return names
+
+
+def run_batch(setup: Setup, drives: list[Path], out_dir: Path, *, command: str = "replay",
+              algorithm: str = "adaptive", profile: Path | None = None, options: TraceOptions = TraceOptions(),
+              jobs: int | None = None, progress=None, repair: Repair | None = None) -> list[dict]:
+    """Every drive through `command` in up to `jobs` processes; returns the summary rows."""
+    jobs = max(1, jobs or os.cpu_count() or 1)
+    rows_by_drive: dict[int, list[dict]] = {}
+    with staged_output(out_dir) as stage:
+        work = [Job(command, d, stage.dir / name, algorithm, setup, profile, options, repair)
+                for d, name in zip(drives, _folder_names(drives))]
+        if jobs == 1 or len(work) == 1:
+            for i, job in enumerate(work):
+                rows_by_drive[i] = run_job(job)
+                if progress:
+                    progress(i + 1, len(work))
+        else:
+            # fork keeps the parent's compiled kernel; elsewhere spawn (each worker loads it once)
+            method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+            with ProcessPoolExecutor(max_workers=min(jobs, len(work)),
+                                     mp_context=multiprocessing.get_context(method)) as pool:
+                futures = {pool.submit(run_job, job): i for i, job in enumerate(work)}
+                for done, fut in enumerate(as_completed(futures), 1):
+                    rows_by_drive[futures[fut]] = fut.result()
+                    if progress:
+                        progress(done, len(work))
+        rows = [r for i in range(len(work)) for r in rows_by_drive[i]]
+        for job in work:  # register what the workers wrote, so the commit moves it in
+            stage.claim_folder(job.out.name)   # a drive that failed: its old outputs go too
+            if job.out.is_dir():
+                for f in sorted(job.out.rglob("*")):
+                    if f.is_file():
+                        stage.path(str(f.relative_to(stage.dir)))
+        stage.path("summary.csv").write_text(summary_csv(rows), encoding="utf-8")
+        stage.path("summary.md").write_text(summary_markdown(rows, command), encoding="utf-8")
+    return rows
+
+
+def summary_csv(rows: list[dict]) -> str:
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=SUMMARY_COLUMNS, lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: ("" if r.get(k) is None else r[k]) for k in SUMMARY_COLUMNS})
+    return buf.getvalue()
+
+
+def summary_markdown(rows: list[dict], command: str) -> str:
+    ok = [r for r in rows if r["status"] == "ok"]
+    bad = [r for r in rows if r["status"] != "ok"]
+    lines = [f"# mca batch ({command})", "",
+             f"{len({r['drive'] for r in rows})} drive(s); {len(bad)} with bad input; "
+             f"{sum(1 for r in ok if r['length_violation_samples'] or r['velocity_violation_samples'])} "
+             "run(s) left a limit.", "",
+             "| drive | algorithm | length viol. | velocity viol. | first [s] | max \\|e\\| | scale | filter "
+             "| f RMSE x,y [m/s²] | ω RMSE [deg/s] |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in ok:
+        lines.append(f"| {r['drive']} | {r['algorithm']} | {r['length_violation_samples']} | "
+                     f"{r['velocity_violation_samples']} | {table_cell(r['first_violation_s'], '{:.2f}')} | "
+                     f"{r['max_excursion']:.3f} | {r['scale_final']:.3f} | {r['filter_factor_final']:.3f} | "
+                     f"{table_cell(r['sf_rmse_mean_mps2'], '{:.3f}')} | {table_cell(r['w_rmse_mean_radps'], 'deg')} |")
+    if bad:
+        lines += ["", "## Bad input", ""]
+        lines += [f"- {r['error']}" for r in bad]
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,148 @@
+"""Regression check (`mca regress`): replay drives, compare their metrics with a baseline.
+
+The baseline is a JSON file of per-drive, per-algorithm metrics and the tolerances they are
+held to. A run fails (exit 1) on a new or grown violation, or on a fidelity loss beyond the
+tolerance; `--update` rewrites the baseline from the current run.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from mca_cli.io.drive import Drive
+from mca_cli.errors import InputError
+from mca_cli.commands.pipeline import run
+from mca_cli.analysis.report import json_safe, replay_report
+from mca_cli.config.setup import Setup
+
+ALGORITHMS = ("classical", "adaptive")
+# Default tolerances: a metric may worsen by abs + rel·|baseline| before it counts as a loss.
+DEFAULT_TOLERANCES = {
+    "sf_rmse_mean_mps2": {"abs": 0.005, "rel": 0.02},
+    "w_rmse_mean_radps": {"abs": 0.0005, "rel": 0.02},
+    "perceived_sf_rmse_mean_mps2": {"abs": 0.005, "rel": 0.02},
+    "max_excursion": {"abs": 0.02, "rel": 0.0},
+    "scale_final": {"abs": 0.02, "rel": 0.0},
+}
+# How each metric worsens: +1 when larger is worse, -1 when smaller is worse.
+DIRECTION = {"sf_rmse_mean_mps2": 1, "w_rmse_mean_radps": 1, "perceived_sf_rmse_mean_mps2": 1,
+             "max_excursion": 1, "scale_final": -1}
+VIOLATIONS = ("length_violation_samples", "velocity_violation_samples")
+
+
+def metrics(rep: dict) -> dict:
+    s = rep["fidelity"]["summary"]
+    v = rep["violations"]
+    return {"length_violation_samples": v["length"]["samples"],
+            "velocity_violation_samples": v["velocity"]["samples"],
+            "max_excursion": rep["max_excursion"], "scale_final": rep["scale_final"],
+            "sf_rmse_mean_mps2": s["sf_rmse_mean"], "w_rmse_mean_radps": s["w_rmse_mean"],
+            "perceived_sf_rmse_mean_mps2": s.get("perceived_sf_rmse_mean")}
+
+
+def measure(setup: Setup, drives: list[Drive], progress=None) -> dict:
+    out = {}
+    for i, d in enumerate(drives):
+        out[d.source] = {}
+        for alg in ALGORITHMS:
+            res = run(setup, d, adaptive=alg == "adaptive")
+            out[d.source][alg] = json_safe(metrics(replay_report(res, setup.geometry, algorithm=alg, inputs={})))
+        if progress:
+            progress(i + 1, len(drives))
+    return out
+
+
+@dataclass(frozen=True)
+class Change:
+    drive: str
+    algorithm: str
+    metric: str
+    baseline: float | None
+    current: float | None
+    failed: bool
+    why: str
+
+
+def compare_with_baseline(current: dict, baseline: dict, inputs: dict | None = None) -> list[Change]:
+    """Every metric that moved, with whether it fails the check (`inputs`: the files used now)."""
+    tol = {**DEFAULT_TOLERANCES, **baseline.get("tolerances", {})}
+    base = baseline["drives"]
+    changes = []
+    for key, was in (baseline.get("inputs") or {}).items():
+        now = (inputs or {}).get(key)
+        if now is not None and now != was:
+            changes.append(Change("-", "-", key, None, None, False, f"baseline made with {was}, now {now}"))
+    for drive, algs in current.items():
+        if drive not in base:
+            changes.append(Change(drive, "-", "drive", None, None, False, "not in the baseline (new drive)"))
+            continue
+        for alg, now in algs.items():
+            was = base[drive].get(alg, {})
+            for key in VIOLATIONS:
+                b, c = was.get(key, 0), now[key]
+                if c > b:
+                    changes.append(Change(drive, alg, key, b, c, True,
+                                          "new violation" if b == 0 else "more violating samples"))
+                elif c < b:
+                    changes.append(Change(drive, alg, key, b, c, False, "fewer violating samples"))
+            for key, direction in DIRECTION.items():
+                b, c = was.get(key), now.get(key)
+                if b is None or c is None or b == c:
+                    continue
+                allowed = tol[key]["abs"] + tol[key]["rel"] * abs(b)
+                worse = (c - b) * direction
+                if worse > allowed:
+                    changes.append(Change(drive, alg, key, b, c, True, f"worse by {abs(c - b):.4g} (tolerance {allowed:.4g})"))
+                elif abs(c - b) > 1e-9:
+                    changes.append(Change(drive, alg, key, b, c, False,
+                                          "better" if worse < 0 else f"worse within tolerance {allowed:.4g}"))
+    for drive in base:
+        if drive not in current:
+            changes.append(Change(drive, "-", "drive", None, None, False, "in the baseline but not replayed"))
+    return changes
+
+
+def load_baseline(path: Path) -> dict:
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(str(path), None, "baseline not found (create it with --update)") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise InputError(str(path), None, f"not a JSON baseline ({err})") from None
+    if not isinstance(data, dict) or not isinstance(data.get("drives"), dict):
+        raise InputError(str(path), "key 'drives'", "expected a baseline written by `mca regress --update`")
+    for key, value in data.get("tolerances", {}).items():
+        if key not in DEFAULT_TOLERANCES or not isinstance(value, dict) or set(value) - {"abs", "rel"}:
+            raise InputError(str(path), f"key 'tolerances.{key}'",
+                             f"expected one of {', '.join(DEFAULT_TOLERANCES)} with abs/rel numbers")
+    return data
+
+
+def _rounded(value, digits: int = 10):
+    """Metrics to `digits` significant digits: far finer than any tolerance, and a rounding
+    change in the last bits of a float does not rewrite the baseline on `--update`."""
+    if isinstance(value, dict):
+        return {k: _rounded(v, digits) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_rounded(v, digits) for v in value]
+    if isinstance(value, float):
+        return float(f"{value:.{digits}g}")
+    return value
+
+
+def baseline_document(current: dict, setup: Setup, tolerances: dict | None = None) -> dict:
+    return {"kind": "mca-regress-baseline", "inputs": setup.inputs(),
+            "tolerances": tolerances or DEFAULT_TOLERANCES, "drives": _rounded(current)}
+
+
+def changes_text(changes: list[Change]) -> str:
+    if not changes:
+        return "no metric changed"
+    lines = []
+    for c in changes:
+        mark = "FAIL" if c.failed else "ok  "
+        vals = "" if c.baseline is None and c.current is None else f": {c.baseline} -> {c.current}"
+        lines.append(f"{mark} {c.drive} [{c.algorithm}] {c.metric}{vals} ({c.why})")
+    return "\n".join(lines)

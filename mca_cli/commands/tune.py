@@ -1,0 +1,81 @@
+"""Worst-case tuning (`mca tune`): the conventional baseline the paper argues against.
+
+The largest uniform factor k on every classical input scale (translation, tilt, rotation)
+that keeps all given drives inside the actuator length and velocity limits, found by
+bisection. Optionally the washout high-pass cut-offs are shifted by a fixed factor first.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+from mca_cli.io.drive import Drive
+from mca_cli.errors import InputError
+from mca_cli.config.setup import Setup
+from mca_cli.config.washout import WashoutConfig, scaled_uniformly
+
+
+@dataclass(frozen=True)
+class TuneResult:
+    factor: float                 # the largest feasible uniform scale factor found
+    washout: WashoutConfig        # the tuned config (classical scales × factor)
+    evaluations: list[dict]       # every factor tried: {"factor", "feasible", "worst_drive"}
+
+
+def shifted_cutoffs(cfg: WashoutConfig, shift: float) -> WashoutConfig:
+    """High-pass cut-offs (translation, its 1st-order corner, rotation) multiplied by `shift`."""
+    if not shift > 0:
+        raise InputError(None, "--cutoff-shift", f"expected a positive factor, got {shift:g}")
+    t, r = cfg.translation, cfg.rotation
+    return replace(cfg, translation=replace(t, cutoff_hz=t.cutoff_hz * shift,
+                                            first_order_cutoff_hz=t.first_order_cutoff_hz * shift),
+                   rotation=replace(r, cutoff_hz=r.cutoff_hz * shift))
+
+
+def _first_violating(setup: Setup, washout: WashoutConfig, drives: list[Drive]) -> str | None:
+    """Name of the first drive whose classical run leaves a limit, or None if all stay inside."""
+    from mca_cli.commands.pipeline import run
+    from mca_cli.analysis.violations import violations
+
+    trial = replace(setup, washout=washout, latched=None)
+    for d in drives:
+        res = run(trial, d, adaptive=False)
+        v = violations(res.time_s, res.block.lengths_m, res.block.velocities_mps, setup.geometry,
+                       1.0 / washout.rate_hz)
+        if v["length"]["samples"] or v["velocity"]["samples"]:
+            return d.source
+    return None
+
+
+def worst_case_tune(setup: Setup, drives: list[Drive], *, cutoff_shift: float = 1.0,
+                    tolerance: float = 0.005, max_factor: float = 4.0) -> TuneResult:
+    """Bisection on k ∈ [0, max_factor] for the largest k with no violation on any drive.
+
+    k = 0 (no motion) is always feasible; feasibility is taken as monotone in k, which holds
+    for this washout (the soft input limits are monotone, the tilt is rate- and angle-limited).
+    """
+    if not drives:
+        raise InputError(None, "mca tune", "expected at least one drive")
+    base = shifted_cutoffs(setup.washout, cutoff_shift) if cutoff_shift != 1.0 else setup.washout
+    evaluations = []
+
+    def feasible(k: float) -> bool:
+        worst = _first_violating(setup, scaled_uniformly(base, k), drives)
+        evaluations.append({"factor": k, "feasible": worst is None, "worst_drive": worst})
+        return worst is None
+
+    lo, hi = 0.0, 1.0
+    while feasible(hi):
+        lo = hi
+        if hi >= max_factor:
+            break
+        hi = min(2.0 * hi, max_factor)
+    else:
+        while hi - lo > tolerance:
+            mid = 0.5 * (lo + hi)
+            if feasible(mid):
+                lo = mid
+            else:
+                hi = mid
+    tuned = replace(scaled_uniformly(base, lo), name=f"{setup.washout.name}-worst-case")
+    return TuneResult(lo, tuned, evaluations)

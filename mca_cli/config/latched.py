@@ -1,0 +1,83 @@
+"""Latched parameters (DESIGN §2): what `mca runin` writes and `--params` reads."""
+
+from __future__ import annotations
+
+import datetime as _dt
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+from mca_cli import __version__
+from mca_cli.errors import InputError
+from mca_cli.config.yamlio import Keys, file_sha256, read_yaml_mapping
+
+
+@dataclass(frozen=True)
+class Latched:
+    scale: float
+    filter_factor: float
+    geometry_name: str
+    geometry_sha256: str
+    washout_sha256: str
+    map_sha256: str
+    drives: tuple[str, ...]
+    source: str = ""
+
+
+def latched_to_mapping(lat: Latched, *, geometry_path, washout_path, map_path, drives: list[dict]) -> dict:
+    return {
+        "kind": "mca-latched-parameters",
+        "mca_version": __version__,
+        "created": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds"),
+        "scale": round(lat.scale, 9),
+        "filter_factor": round(lat.filter_factor, 9),
+        "made_with": {
+            "geometry": {"file": Path(geometry_path).name, "name": lat.geometry_name, "sha256": lat.geometry_sha256},
+            "washout": {"file": Path(washout_path).name, "sha256": lat.washout_sha256},
+            "map": {"file": Path(map_path).name, "sha256": lat.map_sha256},
+        },
+        "drives": drives,
+    }
+
+
+def write_latched(path: Path, data: dict) -> None:
+    from mca_cli.io.outputs import staged_file
+
+    with staged_file(path) as tmp:
+        tmp.write_text("# Latched adaptive factors written by `mca runin`; read with `mca replay --params`.\n"
+                       + yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
+
+
+def load_latched(path: str | Path, *, geometry_path, force: bool = False) -> Latched:
+    """Read a latched file; refuse one made for another geometry unless `force`."""
+    src = str(path)
+    keys = Keys(read_yaml_mapping(path), src)
+    kind = keys.raw("kind", None)
+    if kind != "mca-latched-parameters":
+        got = "missing" if kind is None else f"got {kind!r}"
+        raise keys.error("kind", f"{got}; expected 'mca-latched-parameters' (a file written by mca runin)")
+    for k in ("mca_version", "created"):
+        keys.raw(k, None)
+    drive_list = keys.raw("drives", None)
+    if drive_list is None:
+        drive_list = []
+    if not isinstance(drive_list, list):
+        raise keys.error("drives", f"expected a list of the run-in drives, got {drive_list!r}")
+    scale = keys.number("scale", lo=1e-6, hi=1.0)
+    filt = keys.number("filter_factor", lo=1e-6, hi=1.0)
+    made = keys.section("made_with")
+    geo = made.section("geometry")
+    geo.raw("file", None)
+    gname = geo.text("name", "?")
+    gsha = geo.text("sha256")
+    wsha = made.section("washout").text("sha256")
+    msha = made.section("map").text("sha256")
+    keys.reject_unknown()
+    actual = file_sha256(geometry_path)
+    if gsha != actual and not force:
+        raise InputError(src, "key 'made_with.geometry.sha256'",
+                         f"made for another geometry ('{gname}'), not for {Path(geometry_path).name}; "
+                         "run `mca runin` again for this geometry, or pass --force-params")
+    drives = tuple(str(d.get("file", d)) if isinstance(d, dict) else str(d) for d in drive_list)
+    return Latched(scale, filt, gname, gsha, wsha, msha, drives, src)

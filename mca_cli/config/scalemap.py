@@ -1,0 +1,175 @@
+"""The adaptive scale map (DESIGN §2, §4; the paper's Figure 4).
+
+Two tables over normalised actuator excursion |e| (0 at mid-stroke, 1 at the stroke
+limit) and normalised velocity toward the nearer limit (v / max_velocity, negative when moving
+away): the adaptive scale factor and the filter factor, each in (0, 1]. The high-level unit
+looks every actuator up every sample; the smallest value over the six is the critical one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from mca_cli.errors import InputError
+from mca_cli.config.geometry import Geometry
+from mca_cli.config.yamlio import Keys, read_yaml_mapping
+
+
+@dataclass(frozen=True)
+class ScaleMap:
+    """excursion : (ne,) and velocity : (nv,) strictly increasing [-];
+    scale, filter : (ne, nv) factors in (0, 1], rows over excursion."""
+
+    name: str
+    excursion: np.ndarray
+    velocity: np.ndarray
+    scale: np.ndarray
+    filter: np.ndarray
+    rule: str = ""
+    geometry_sha256: str = ""  # of the geometry file `mca map generate` derived it from, if known
+
+    @property
+    def trigger_excursion(self) -> float:
+        """|e| at which downscaling starts for an actuator at rest (the corridor of Figure 5)."""
+        return corridor_excursion(self, 0.0)
+
+    def lookup(self, excursion_abs: np.ndarray, velocity_toward: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Bilinear interpolation, clamped to the table's edges → (scale, filter)."""
+        return (_bilinear(self.excursion, self.velocity, self.scale, excursion_abs, velocity_toward),
+                _bilinear(self.excursion, self.velocity, self.filter, excursion_abs, velocity_toward))
+
+
+def _bilinear(xa, ya, table, x, y):
+    x = np.clip(np.asarray(x, dtype=float), xa[0], xa[-1])
+    y = np.clip(np.asarray(y, dtype=float), ya[0], ya[-1])
+    i = np.clip(np.searchsorted(xa, x, side="right") - 1, 0, len(xa) - 2)
+    j = np.clip(np.searchsorted(ya, y, side="right") - 1, 0, len(ya) - 2)
+    tx = (x - xa[i]) / (xa[i + 1] - xa[i])
+    ty = (y - ya[j]) / (ya[j + 1] - ya[j])
+    # two linear steps, each a + t·(b − a): exact on a plateau (equal corners give their value)
+    lo = table[i, j] + tx * (table[i + 1, j] - table[i, j])
+    hi = table[i, j + 1] + tx * (table[i + 1, j + 1] - table[i, j + 1])
+    return lo + ty * (hi - lo)
+
+
+def corridor_excursion(smap: ScaleMap, velocity_toward: float) -> float:
+    """Smallest |e| where the scale falls below 1 at the given velocity (1.0 if never,
+    the axis start if already below 1 there)."""
+    e = np.linspace(smap.excursion[0], smap.excursion[-1], 2001)
+    s = _bilinear(smap.excursion, smap.velocity, smap.scale, e, np.full_like(e, velocity_toward))
+    below = np.flatnonzero(s < 1.0 - 1e-9)
+    return float(e[below[0] - 1]) if below.size and below[0] > 0 else (float(e[0]) if below.size else 1.0)
+
+
+def _axis(keys: Keys, key: str) -> np.ndarray:
+    value = keys.raw(key)
+    arr = _number_array(keys, key, value, 1)
+    if arr.size < 2:
+        raise keys.error(key, "expected at least 2 points")
+    if np.any(np.diff(arr) <= 0):
+        i = int(np.flatnonzero(np.diff(arr) <= 0)[0])
+        raise keys.error(key, f"axis not strictly increasing at index {i + 1} ({arr[i]:g} -> {arr[i + 1]:g})")
+    if key == "excursion" and arr[0] < 0:
+        raise keys.error(key, f"expected values >= 0, got {arr[0]:g}")
+    return arr
+
+
+def _number_array(keys: Keys, key: str, value, ndim: int) -> np.ndarray:
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise keys.error(key, f"expected {'a list' if ndim == 1 else 'a list of rows'} of numbers") from None
+    if arr.ndim != ndim or not np.all(np.isfinite(arr)):
+        raise keys.error(key, f"expected {'a list' if ndim == 1 else 'a list of equal-length rows'} of finite numbers")
+    return arr
+
+
+def _table(keys: Keys, key: str, shape: tuple[int, int]) -> np.ndarray:
+    arr = _number_array(keys, key, keys.raw(key), 2)
+    if arr.shape != shape:
+        raise keys.error(key, f"expected {shape[0]} rows (excursion) of {shape[1]} values (velocity), got shape {arr.shape}")
+    bad = np.argwhere((arr <= 0) | (arr > 1))
+    if bad.size:
+        i, j = bad[0]
+        raise keys.error(f"{key}[{i}][{j}]", f"expected a factor in (0, 1], got {arr[i, j]:g}")
+    return arr
+
+
+def map_from_mapping(data: dict, source: str) -> ScaleMap:
+    keys = Keys(data, source)
+    name = keys.text("name", Path(source).stem)
+    e = _axis(keys, "excursion")
+    v = _axis(keys, "velocity")
+    scale = _table(keys, "scale", (e.size, v.size))
+    filt = _table(keys, "filter", (e.size, v.size)) if keys.has("filter") else np.ones_like(scale)
+    rule = keys.raw("rule", "")
+    made = keys.raw("generated_from", None)
+    keys.reject_unknown()
+    geometry_sha = made.get("geometry_sha256", "") if isinstance(made, dict) else ""
+    if not isinstance(rule, str):
+        raise keys.error("rule", "expected a text")
+    for arr in (e, v, scale, filt):
+        arr.setflags(write=False)
+    return ScaleMap(name, e, v, scale, filt, rule, geometry_sha if isinstance(geometry_sha, str) else "")
+
+
+def load_map(path: str | Path) -> ScaleMap:
+    return map_from_mapping(read_yaml_mapping(path), str(path))
+
+
+def map_to_mapping(smap: ScaleMap, generated_from: dict | None = None) -> dict:
+    out = {"name": smap.name, "rule": smap.rule,
+           "excursion": [round(float(x), 6) for x in smap.excursion],
+           "velocity": [round(float(x), 6) for x in smap.velocity],
+           "scale": [[round(float(x), 6) for x in row] for row in smap.scale],
+           "filter": [[round(float(x), 6) for x in row] for row in smap.filter]}
+    if generated_from:
+        out["generated_from"] = generated_from
+    return out
+
+
+RULE = (
+    "stopping distance against remaining stroke, and velocity against its limit: an actuator "
+    "at normalised excursion e moving toward its nearer limit at v [m/s] would come to rest "
+    "after v^2/(2 a_stop); its predicted excursion is e + v^2/(2 a_stop)/(stroke/2). The "
+    "factor is 1 while the predicted excursion stays below trigger and |v|/v_max below "
+    "velocity_trigger, and falls linearly to its floor where either reaches full (resp. 1)."
+)
+
+
+def generate_map(geometry: Geometry, *, a_stop_mps2: float | None = None, trigger: float = 0.6,
+                 full: float = 1.0, velocity_trigger: float = 0.7, scale_floor: float = 0.3,
+                 filter_floor: float = 0.4, n_excursion: int = 41, n_velocity: int = 41) -> ScaleMap:
+    """A map derived from a geometry's actuator limits (the rule is in RULE).
+
+    a_stop_mps2 defaults to the geometry's max_acceleration. The velocity axis spans
+    −1 … 1 of max_velocity (negative: moving away from the nearer limit), the excursion
+    axis 0 … 1 of half the stroke.
+    """
+    if not 0 < trigger < full <= 1.2:
+        raise InputError(None, "map generate", f"expected 0 < trigger < full <= 1.2, got {trigger:g}, {full:g}")
+    if not 0 < velocity_trigger < 1:
+        raise InputError(None, "map generate", f"expected 0 < velocity trigger < 1, got {velocity_trigger:g}")
+    for label, f in (("scale floor", scale_floor), ("filter floor", filter_floor)):
+        if not 0 < f <= 1:
+            raise InputError(None, "map generate", f"expected a {label} in (0, 1], got {f:g}")
+    a_stop = geometry.max_acceleration_mps2 if a_stop_mps2 is None else a_stop_mps2
+    if not a_stop > 0:
+        raise InputError(None, "map generate", f"expected a positive stopping deceleration, got {a_stop:g}")
+    e = np.linspace(0.0, 1.0, n_excursion)
+    v = np.linspace(-1.0, 1.0, n_velocity)
+    half = 0.5 * geometry.stroke_m
+    stop_n = (np.maximum(v, 0.0) * geometry.max_velocity_mps) ** 2 / (2 * a_stop) / half
+    predicted = e[:, None] + stop_n[None, :]
+    w_stroke = np.clip((predicted - trigger) / (full - trigger), 0.0, 1.0)
+    w_vel = np.clip((np.abs(v) - velocity_trigger) / (1.0 - velocity_trigger), 0.0, 1.0)
+    w = np.maximum(w_stroke, w_vel[None, :])
+    scale = 1.0 - w * (1.0 - scale_floor)
+    filt = 1.0 - w * (1.0 - filter_floor)
+    name = f"{geometry.name}-generated"
+    return ScaleMap(name, e, v, scale, filt, RULE + f" trigger={trigger:g}, full={full:g}, "
+                    f"velocity_trigger={velocity_trigger:g}, a_stop={a_stop:g} m/s^2, "
+                    f"scale floor={scale_floor:g}, filter floor={filter_floor:g}.")

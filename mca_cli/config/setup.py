@@ -1,0 +1,104 @@
+"""Loading what a run needs — geometry, washout, map, latched start, drive — with the defaults."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import mca_cli.config.defaults as defaults
+from mca_cli.io.drive import Drive, Repair, read_drive, resample_drive
+from mca_cli.errors import InputError
+from mca_cli.config.geometry import Geometry, load_geometry
+from mca_cli.config.latched import Latched, load_latched
+from mca_cli.config.scalemap import ScaleMap, load_map
+from mca_cli.config.washout import WashoutConfig, load_washout, slow_cutoff
+
+
+@dataclass(frozen=True)
+class Setup:
+    geometry: Geometry
+    washout: WashoutConfig
+    map: ScaleMap
+    geometry_path: Path
+    washout_path: Path
+    map_path: Path
+    latched: Latched | None = None
+    notes: tuple[str, ...] = ()  # what the reports should say about these inputs
+
+    @property
+    def start_factors(self) -> tuple[float, float]:
+        return (self.latched.scale, self.latched.filter_factor) if self.latched else (1.0, 1.0)
+
+    def inputs(self) -> dict:
+        out = {"geometry": self.geometry_path.name, "washout": self.washout_path.name, "map": self.map_path.name}
+        if self.latched:
+            out["params"] = Path(self.latched.source).name
+        return out
+
+
+def load_setup(geometry: Path | None = None, washout: Path | None = None, smap: Path | None = None,
+               params: Path | None = None, rate_hz: float | None = None, mode: str | None = None,
+               force_params: bool = False) -> Setup:
+    gp = Path(geometry) if geometry else defaults.geometry_path()
+    wp = Path(washout) if washout else defaults.washout_path()
+    mp = Path(smap) if smap else defaults.map_path()
+    geo = load_geometry(gp)
+    wash = load_washout(wp)
+    if rate_hz is not None:
+        if isinstance(rate_hz, bool) or not isinstance(rate_hz, (int, float)) or not (0 < rate_hz < float("inf")):
+            raise InputError(None, "--rate-hz", f"expected a positive, finite rate in Hz, got {rate_hz!r}")
+        if rate_hz > MAX_RATE_HZ:
+            raise InputError(None, "--rate-hz", f"expected at most {MAX_RATE_HZ:g} Hz, got {rate_hz:g}")
+        wash = wash.with_rate(rate_hz)
+        bad = slow_cutoff(wash)
+        if bad:
+            key, hz = bad
+            raise InputError(None, "--rate-hz", f"{rate_hz:g} Hz is too slow for {key} = {hz:g} Hz of "
+                             f"{wp.name} (expected a rate above 10 x every cut-off, > {10 * hz:g} Hz)")
+    if mode is not None:
+        wash = replace(wash, adaptive=replace(wash.adaptive, mode=mode))
+    the_map = load_map(mp)
+    lat = load_latched(params, geometry_path=gp, force=force_params) if params else None
+    return Setup(geo, wash, the_map, gp, wp, mp, lat, _input_notes(gp, wp, mp, the_map, lat))
+
+
+def _input_notes(gp: Path, wp: Path, mp: Path, the_map: ScaleMap, lat: Latched | None) -> tuple[str, ...]:
+    """Mismatches worth a line in the report, though not an error: the map and the latched
+    factors are in normalised units, so they apply to any geometry, but were tuned on another."""
+    from mca_cli.config.yamlio import file_sha256
+
+    notes = []
+    geo_sha = file_sha256(gp)
+    if the_map.geometry_sha256 and the_map.geometry_sha256 != geo_sha:
+        notes.append(f"map {mp.name} was generated from another geometry than {gp.name} "
+                     "(its corridor was not derived from this simulator's limits)")
+    if lat is not None:
+        if lat.geometry_sha256 != geo_sha:
+            notes.append(f"latched parameters {Path(lat.source).name} were made for another geometry "
+                         "(accepted with --force-params)")
+        if lat.washout_sha256 != file_sha256(wp):
+            notes.append(f"latched parameters {Path(lat.source).name} were made with another washout than {wp.name}")
+        if lat.map_sha256 != file_sha256(mp):
+            notes.append(f"latched parameters {Path(lat.source).name} were made with another map than {mp.name}")
+    return tuple(notes)
+
+
+MIN_DURATION_S = 1.0
+MAX_RATE_HZ = 100_000.0
+
+
+def load_drive(path: Path, profile: Path | None, rate_hz: float, repair: Repair | None = None) -> Drive:
+    """Read (through a profile if given) and resample onto the MCA grid.
+
+    repair : the explicit repairs the user asked for (--repair-nan-gap, --drop-duplicate-times);
+    each one applied is noted in the drive's notes, which every report carries.
+    """
+    from mca_cli.config.profile import load_profile
+
+    prof = load_profile(profile) if profile else None
+    drive = read_drive(path, prof, repair)
+    if drive.duration_s < MIN_DURATION_S:
+        raise InputError(Path(path).name, None,
+                         f"drive lasts {drive.duration_s:.3f} s, expected at least {MIN_DURATION_S:g} s "
+                         "(the washout filters need seconds to act)")
+    return resample_drive(drive, rate_hz)

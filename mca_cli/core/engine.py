@@ -1,0 +1,231 @@
+"""The one engine every command runs: a drive through the MCA, block by block.
+
+Classical washout is this engine with the high-level unit switched off; adaptive switches it
+on. State is carried from block to block (and, for run-in, from drive to drive).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+import mca_cli.core.kernel as K
+from mca_cli.conventions import specific_force
+from mca_cli.config.geometry import Geometry
+from mca_cli.config.scalemap import ScaleMap
+from mca_cli.config.washout import WashoutConfig
+
+BLOCK_SAMPLES = 65536
+TRACE_COLUMNS = (
+    ["time", "x", "y", "z", "roll", "pitch", "yaw"]
+    + [f"l{i}" for i in range(1, 7)] + [f"ldot{i}" for i in range(1, 7)]
+    + ["scale", "filter_factor", "critical"]
+    + ["sim_fx", "sim_fy", "sim_fz", "sim_wx", "sim_wy", "sim_wz"]
+    + ["veh_fx", "veh_fy", "veh_fz", "veh_wx", "veh_wy", "veh_wz"]
+)
+
+
+@lru_cache(maxsize=None)
+def _compiled_kernel():
+    numba = K.import_numba()
+
+    # nogil: the report's sums and the trace writer run beside it in other threads.
+    # fastmath "contract" only: fused multiply-adds (~8 % faster), no reassociation and no
+    # approximations; the plain loop agrees to ~1e-13, and the critical actuator compares
+    # on a 1e-12 grid (kernel.py), so rounding does not change it.
+    return K.build_kernel(numba.njit(cache=True, nogil=True, fastmath={"contract"}, error_model="numpy"))
+
+
+def kernel(name: str | None = None):
+    """'fast' (numba, the default) or 'plain' (the same loop in Python; MCA_KERNEL=plain)."""
+    name = name or os.environ.get("MCA_KERNEL", "fast")
+    if name == "plain":
+        return K.run_plain
+    if name == "fast":
+        return _compiled_kernel()
+    raise ValueError(f"unknown kernel {name!r}")
+
+
+def pack_params(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, adaptive: bool) -> np.ndarray:
+    t, k, r, a = washout.translation, washout.tilt, washout.rotation, washout.adaptive
+    p = np.zeros(K.N_PARAMS)
+    two_pi = 2.0 * np.pi
+    p[K.P_DT] = 1.0 / washout.rate_hz
+    p[K.P_T_SCALE:K.P_T_SCALE + 3] = t.scale
+    p[K.P_T_LIMIT:K.P_T_LIMIT + 3] = t.limit_mps2
+    p[K.P_T_W] = two_pi * t.cutoff_hz
+    p[K.P_T_ZETA] = t.damping
+    p[K.P_T_WB] = two_pi * t.first_order_cutoff_hz
+    p[K.P_K_SCALE:K.P_K_SCALE + 2] = k.scale
+    p[K.P_K_W] = two_pi * k.cutoff_hz
+    p[K.P_K_ZETA] = k.damping
+    p[K.P_K_RATE] = k.rate_limit_radps
+    p[K.P_K_ANGLE] = k.angle_limit_rad
+    p[K.P_R_SCALE:K.P_R_SCALE + 3] = r.scale
+    p[K.P_R_LIMIT:K.P_R_LIMIT + 3] = r.limit_radps
+    p[K.P_R_W] = two_pi * r.cutoff_hz
+    p[K.P_R_ZETA] = r.damping
+    p[K.P_ADAPT] = 1.0 if adaptive else 0.0
+    p[K.P_LATCH] = 1.0 if a.mode == "latch" else 0.0
+    p[K.P_SCALE_ON:K.P_SCALE_ON + 3] = (a.scale_translation, a.scale_tilt, a.scale_rotation)
+    p[K.P_FILTER_ON:K.P_FILTER_ON + 3] = (a.filter_translation, a.filter_rotation, a.filter_tilt)
+    p[K.P_RATE_DOWN] = a.factor_rate_down_per_s
+    p[K.P_RATE_UP] = a.factor_rate_up_per_s
+    p[K.P_H0] = geometry.neutral_height_m
+    p[K.P_LMID] = geometry.mid_length_m
+    p[K.P_HALF] = 0.5 * geometry.stroke_m
+    p[K.P_VMAX] = geometry.max_velocity_mps
+    p[K.P_SAFE_E:K.P_SAFE_E + 3] = K.safe_box(smap.excursion, smap.velocity, smap.scale, smap.filter)
+    return p
+
+
+def initial_state(scale: float = 1.0, filter_factor: float = 1.0) -> np.ndarray:
+    """The platform at neutral and at rest, factors at their starting values."""
+    st = np.zeros(K.N_STATE)
+    st[[K.S_SCALE, K.S_SCALE_TGT, K.S_SCALE_BASE]] = scale
+    st[[K.S_FILTER, K.S_FILTER_TGT, K.S_FILTER_BASE]] = filter_factor
+    return st
+
+
+@dataclass(frozen=True)
+class Block:
+    """The engine's output for n samples (arrays in SI units, platform frame for sim_*)."""
+
+    pose: np.ndarray          # (n, 6) x, y, z [m], roll, pitch, yaw [rad]
+    lengths_m: np.ndarray     # (n, 6)
+    velocities_mps: np.ndarray  # (n, 6)
+    scale: np.ndarray         # (n,) applied adaptive scale factor
+    filter_factor: np.ndarray  # (n,)
+    critical: np.ndarray      # (n,) 0-based index of the critical actuator
+    sim_f_mps2: np.ndarray    # (n, 3) simulator specific force at the MRP
+    sim_w_radps: np.ndarray   # (n, 3) simulator angular rate
+
+    @property
+    def n(self) -> int:
+        return int(self.scale.shape[0])
+
+    def rows(self, start: int, stop: int) -> "Block":
+        """Rows start…stop−1 (views)."""
+        return Block(*(getattr(self, f)[start:stop] for f in Block.__dataclass_fields__))
+
+
+class Engine:
+    """Runs blocks of a drive through the MCA with its state carried between calls."""
+
+    def __init__(self, geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, *,
+                 adaptive: bool, scale: float = 1.0, filter_factor: float = 1.0,
+                 kernel_name: str | None = None):
+        self.geometry, self.washout, self.map, self.adaptive = geometry, washout, smap, adaptive
+        self.params = pack_params(geometry, washout, smap, adaptive)
+        self.state = initial_state(scale, filter_factor)
+        self._run = kernel(kernel_name)
+        self._arrays = tuple(np.ascontiguousarray(a, dtype=float) for a in (
+            geometry.base_joints_m, geometry.platform_joints_m,
+            smap.excursion, smap.velocity, smap.scale, smap.filter))
+
+    @property
+    def scale(self) -> float:
+        """The applied scale factor for the next sample."""
+        return float(self.state[K.S_SCALE])
+
+    @property
+    def filter_factor(self) -> float:
+        return float(self.state[K.S_FILTER])
+
+    @property
+    def latched(self) -> tuple[float, float]:
+        """The factors the high-level unit holds (latch target) — what run-in writes."""
+        return float(self.state[K.S_SCALE_TGT]), float(self.state[K.S_FILTER_TGT])
+
+    def step_block(self, accel_mps2: np.ndarray, omega_radps: np.ndarray, out: Block | None = None) -> Block:
+        """accel (n, 3) [m/s², gravity excluded], omega (n, 3) [rad/s], vehicle frame.
+
+        out: arrays of at least n rows to write into (reused buffers when streaming, or a
+        slice of whole-drive arrays); the Block returned views their first n rows.
+        """
+        acc = np.ascontiguousarray(accel_mps2, dtype=float)
+        om = np.ascontiguousarray(omega_radps, dtype=float)
+        n = acc.shape[0]
+        out = empty_block(n) if out is None else out.rows(0, n)
+        base, plat, me, mv, ms, mf = self._arrays
+        self._run(acc, om, self.params, base, plat, me, mv, ms, mf, self.state,
+                  out.pose, out.lengths_m, out.velocities_mps, out.scale, out.filter_factor,
+                  out.critical, out.sim_f_mps2, out.sim_w_radps)
+        return out
+
+
+def empty_block(n: int) -> Block:
+    return Block(np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6)), np.empty(n), np.empty(n),
+                 np.empty(n, dtype=np.int64), np.empty((n, 3)), np.empty((n, 3)))
+
+
+@dataclass(frozen=True)
+class ReplayResult:
+    """A whole drive through the engine. Arrays (n, ...) as in Block, plus the vehicle's cues."""
+
+    rate_hz: float
+    time_s: np.ndarray
+    block: Block
+    veh_f_mps2: np.ndarray    # (n, 3) vehicle specific force f = a − g_vec (rest: 0, 0, +g)
+    veh_w_radps: np.ndarray   # (n, 3)
+    scale_final: float
+    filter_factor_final: float
+    latched: tuple[float, float]
+
+    @property
+    def n(self) -> int:
+        return int(self.time_s.shape[0])
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """The traces.csv columns (DESIGN §5); `critical` is 1-based like l1…l6."""
+        return block_columns(self.time_s, self.block, self.veh_f_mps2, self.veh_w_radps)
+
+    def to_pandas(self):
+        import pandas as pd
+
+        return pd.DataFrame(self.columns(), columns=TRACE_COLUMNS)
+
+
+def block_columns(time_s: np.ndarray, b: Block, veh_f: np.ndarray, veh_w: np.ndarray) -> dict[str, np.ndarray]:
+    """The traces.csv columns (DESIGN §5) of a block; `critical` is 1-based like l1…l6."""
+    cols = {"time": time_s}
+    for i, name in enumerate(("x", "y", "z", "roll", "pitch", "yaw")):
+        cols[name] = b.pose[:, i]
+    for i in range(6):
+        cols[f"l{i + 1}"] = b.lengths_m[:, i]
+    for i in range(6):
+        cols[f"ldot{i + 1}"] = b.velocities_mps[:, i]
+    cols["scale"] = b.scale
+    cols["filter_factor"] = b.filter_factor
+    cols["critical"] = b.critical + 1
+    for i, a in enumerate("xyz"):
+        cols[f"sim_f{a}"] = b.sim_f_mps2[:, i]
+    for i, a in enumerate("xyz"):
+        cols[f"sim_w{a}"] = b.sim_w_radps[:, i]
+    for i, a in enumerate("xyz"):
+        cols[f"veh_f{a}"] = veh_f[:, i]
+    for i, a in enumerate("xyz"):
+        cols[f"veh_w{a}"] = veh_w[:, i]
+    return cols
+
+
+def run_drive(engine: Engine, time_s: np.ndarray, accel_mps2: np.ndarray, omega_radps: np.ndarray,
+              block_samples: int = BLOCK_SAMPLES, progress=None) -> ReplayResult:
+    """A uniformly sampled drive through `engine`, in blocks; progress(done, total) if given.
+
+    The blocks are written straight into whole-drive arrays (no concatenation); for drives
+    too long to hold, stream them instead (mca_cli.io.stream).
+    """
+    n = accel_mps2.shape[0]
+    whole = empty_block(n)
+    for start in range(0, n, block_samples):
+        stop = min(n, start + block_samples)
+        engine.step_block(accel_mps2[start:stop], omega_radps[start:stop], out=whole.rows(start, stop))
+        if progress is not None:
+            progress(stop, n)
+    return ReplayResult(engine.washout.rate_hz, np.asarray(time_s, dtype=float), whole,
+                        specific_force(accel_mps2), np.asarray(omega_radps, dtype=float), engine.scale,
+                        engine.filter_factor, engine.latched)

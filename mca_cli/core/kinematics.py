@@ -1,0 +1,52 @@
+"""Kinematics reference model of the hexapod (paper eq. 1–2, DESIGN §4).
+
+Vectorised over any number of poses. A pose is (x, y, z, roll, pitch, yaw): the MRP's
+displacement from neutral [m] and the platform attitude [rad]; r_IS = (x, y, h0 + z).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mca_cli.conventions import base_from_platform
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:  # a type only: the geometry's own checks need none of this module
+    from mca_cli.config.geometry import Geometry
+
+
+def _rotated_and_legs(poses: np.ndarray, geometry: Geometry) -> tuple[np.ndarray, np.ndarray]:
+    """R·s_o,i and l_i (eq. 1) for poses (n, 6) → two (n, 6, 3) arrays [m], base frame."""
+    poses = np.atleast_2d(np.asarray(poses, dtype=float))
+    r = base_from_platform(poses[:, 3], poses[:, 4], poses[:, 5])
+    r_is = poses[:, :3].copy()
+    r_is[:, 2] += geometry.neutral_height_m
+    rotated = np.einsum("nij,kj->nki", r, geometry.platform_joints_m)
+    return rotated, rotated + r_is[:, None, :] - geometry.base_joints_m[None, :, :]
+
+
+def leg_vectors(poses: np.ndarray, geometry: Geometry) -> np.ndarray:
+    """l_i = −s_u,i + r_IS + R·s_o,i (eq. 1). poses (n, 6) → (n, 6, 3) [m], base frame."""
+    return _rotated_and_legs(poses, geometry)[1]
+
+
+def leg_lengths(poses: np.ndarray, geometry: Geometry) -> np.ndarray:
+    """|l_i| (eq. 2). poses (n, 6) → (n, 6) [m]."""
+    return np.linalg.norm(leg_vectors(poses, geometry), axis=2)
+
+
+def leg_velocities(poses: np.ndarray, velocity_mps: np.ndarray, omega_base_radps: np.ndarray,
+                   geometry: Geometry) -> np.ndarray:
+    """d|l_i|/dt = l̂_i · (ṙ_IS + ω × R·s_o,i).
+
+    velocity_mps : (n, 3) MRP velocity, base frame; omega_base_radps : (n, 3) platform angular
+    velocity in the base frame → (n, 6) [m/s].
+    """
+    rotated, legs = _rotated_and_legs(poses, geometry)
+    joint_velocity = velocity_mps[:, None, :] + np.cross(omega_base_radps[:, None, :], rotated)
+    return np.einsum("nki,nki->nk", legs, joint_velocity) / np.linalg.norm(legs, axis=2)
+
+
+def normalised_excursion(lengths_m: np.ndarray, geometry: Geometry) -> np.ndarray:
+    """e_i = (|l_i| − l_mid)/(stroke/2): ±1 at the stroke limits (DESIGN §4)."""
+    return (lengths_m - geometry.mid_length_m) / (0.5 * geometry.stroke_m)

@@ -1,0 +1,224 @@
+"""All-or-nothing output directories (DESIGN §5).
+
+Files are written into a staging folder beside `--out` and moved into place only when the
+whole command has succeeded, with Ctrl-C held off during the move. A failure or an interrupt
+before that leaves `--out` exactly as it was; outputs of an older run that this run does not
+write again are removed, so no stale report stands beside new traces.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import tempfile
+import threading
+from contextlib import contextmanager
+from pathlib import Path
+
+from mca_cli.errors import InputError
+
+# Every file name a command of this package writes into --out (for removing stale ones).
+# The plot formats (--plot-format): what matplotlib's Agg, PDF, PS and SVG backends write,
+# by file suffix, listed so that the CLI checks the option without importing matplotlib.
+PLOT_FORMATS = ("png", "svg", "svgz", "pdf", "ps", "eps", "jpg", "jpeg", "tif", "tiff", "webp", "gif")
+KNOWN_OUTPUTS = (
+    "traces.csv", "traces.parquet", "report.json", "report.md",
+    "classical_traces.csv", "adaptive_traces.csv", "classical_traces.parquet", "adaptive_traces.parquet",
+    "comparison.json", "comparison.md", "study.json", "study.md", "summary.csv", "summary.md",
+) + tuple(f"{name}.{ext}" for name in ("actuators", "figure5", "specific_force") for ext in PLOT_FORMATS)
+# one per drive, written by `mca study`
+KNOWN_OUTPUT_PATTERNS = tuple(f"specific_force_*.{ext}" for ext in PLOT_FORMATS)
+
+
+def check_out_dir(out_dir: str | Path, option: str = "--out") -> Path:
+    """InputError unless out_dir is an existing directory or can be created as one.
+
+    Commands call this before the work so that a bad --out fails at once, not after it."""
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError(str(out_dir), option, "is an existing file (expected a directory for the outputs)")
+    _check_parents(out_dir, option)
+    return out_dir
+
+
+def check_out_file(path: str | Path, option: str = "--out") -> Path:
+    """InputError unless path can be written as a file (not a directory, parent creatable)."""
+    path = Path(path)
+    if path.is_dir():
+        raise InputError(str(path), option, "is a directory (expected a file name to write)")
+    _check_parents(path, option)
+    return path
+
+
+def _check_parents(path: Path, option: str) -> None:
+    for anc in path.absolute().parents:
+        if anc.exists():
+            if not anc.is_dir():
+                raise InputError(str(path), option, f"'{anc}' is a file, not a directory (expected a path "
+                                 "whose folders are directories)")
+            if not os.access(anc, os.W_OK | os.X_OK):
+                raise InputError(str(path), option, f"folder '{anc}' is not writable (expected a writable "
+                                 "location)")
+            return
+
+
+def _make_parents(folder: Path) -> list[Path]:
+    """mkdir -p folder; returns the folders it created, deepest last (for cleaning up)."""
+    missing = []
+    p = folder.absolute()
+    while not p.exists():
+        missing.append(p)
+        if p.parent == p:
+            break
+        p = p.parent
+    folder.mkdir(parents=True, exist_ok=True)
+    return list(reversed(missing))
+
+
+def _remove_created(created: list[Path]) -> None:
+    for d in reversed(created):
+        try:
+            d.rmdir()
+        except OSError:
+            break
+
+
+class Staging:
+    """A staging folder; `path(name)` is where a command writes output `name`."""
+
+    def __init__(self, out_dir: Path):
+        self.out_dir = out_dir = check_out_dir(out_dir)
+        parent = out_dir.parent
+        self.created = _make_parents(parent)
+        try:
+            self.dir = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.staging-", dir=parent))
+        except BaseException:
+            _remove_created(self.created)
+            raise
+        self.names: list[str] = []
+        self.folders: set[Path] = {Path(".")}   # folders of --out whose stale outputs go
+
+    def claim_folder(self, name: str) -> None:
+        """Clear stale outputs in this subfolder of --out at commit even if nothing is written
+        into it (a batch drive that failed this time)."""
+        self.folders.add(Path(name))
+
+    def path(self, name: str) -> Path:
+        if name not in self.names:
+            self.names.append(name)
+        p = self.dir / name
+        p.parent.mkdir(parents=True, exist_ok=True)
+        return p
+
+    def commit(self) -> None:
+        check_out_dir(self.out_dir)
+        folders = self.folders | {Path(n).parent for n in self.names}
+        for name in self.names:
+            dest = self.out_dir / name
+            if dest.is_dir():
+                raise InputError(str(dest), "--out", "an output name is taken by a directory (expected "
+                                 "a file or nothing there)")
+        for folder in folders:  # checked before anything is removed: all or nothing
+            for up in [folder, *folder.parents][:-1]:
+                if (self.out_dir / up).exists() and not (self.out_dir / up).is_dir():
+                    raise InputError(str(self.out_dir / up), "--out", "an output folder name is taken by "
+                                     "a file (expected a folder or nothing there)")
+        with _no_interrupt():
+            self.out_dir.mkdir(parents=True, exist_ok=True)
+            # in --out and in every folder of it this run writes into (mca batch: one per
+            # drive), outputs of an earlier run that this one does not write are removed
+            written = set(self.names)
+            for folder in sorted(folders):
+                here = self.out_dir / folder
+                if not here.is_dir() or here.is_symlink():
+                    continue
+                stale = [here / name for name in KNOWN_OUTPUTS]
+                stale += [p for pattern in KNOWN_OUTPUT_PATTERNS for p in here.glob(pattern)]
+                for path in stale:
+                    if (folder / path.name).as_posix() not in written and path.is_file():
+                        path.unlink()
+            for name in self.names:
+                src = self.dir / name
+                if src.exists():
+                    dest = self.out_dir / name
+                    dest.parent.mkdir(parents=True, exist_ok=True)
+                    os.replace(src, dest)
+            shutil.rmtree(self.dir, ignore_errors=True)
+
+    def discard(self) -> None:
+        shutil.rmtree(self.dir, ignore_errors=True)
+        _remove_created(self.created)
+
+
+@contextmanager
+def staged_output(out_dir: str | Path):
+    """with staged_output(out) as stage: write to stage.path(name) … → moved in on success."""
+    stage = Staging(Path(out_dir))
+    try:
+        yield stage
+    except BaseException:
+        stage.discard()
+        raise
+    try:
+        stage.commit()
+    except BaseException:
+        stage.discard()
+        raise
+
+
+@contextmanager
+def staged_file(path: str | Path):
+    """A single file written under a temporary name in its folder, renamed on success."""
+    path = check_out_file(path)
+    created = _make_parents(path.parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}", dir=path.parent)
+        os.close(fd)
+    except BaseException:
+        _remove_created(created)
+        raise
+    try:
+        yield Path(tmp)
+        check_out_file(path)
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)  # mkstemp makes 0600; give the usual permissions
+        with _no_interrupt():
+            os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        _remove_created(created)
+        raise
+
+
+_STOPPED_AFTER_COMMIT = []
+
+
+def stopped_after_commit() -> bool:
+    """True (once) when the last stop signal came while outputs were being moved into place,
+    i.e. after they were complete."""
+    hit = bool(_STOPPED_AFTER_COMMIT)
+    _STOPPED_AFTER_COMMIT.clear()
+    return hit
+
+
+@contextmanager
+def _no_interrupt():
+    """Hold SIGINT/SIGTERM while files are moved, so the move is never left half done; a
+    signal that came meanwhile is delivered again afterwards, to the handler in place."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    received = []
+    handlers = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        handlers[sig] = signal.signal(sig, lambda s, f: received.append(s))
+    try:
+        yield
+    finally:
+        for sig, h in handlers.items():
+            signal.signal(sig, h)
+        if received:
+            _STOPPED_AFTER_COMMIT.append(received[0])
+            signal.raise_signal(received[0])

@@ -1,0 +1,180 @@
+"""The MCA written the straightforward way: one sample at a time, with numpy and the
+package's own vectorised building blocks (kinematics, attitude, the map's look-up).
+
+It is a second implementation of the algorithm, independent of `kernel.py` in how it is
+written — each washout filter is a continuous state-space system (A, B, C, D) stepped with
+the trapezoidal rule by a linear solve, (I − hA)·x₁ = (I + hA)·x₀ + hB·(u₀ + u₁), where the
+kernel has the same rule solved by hand axis by axis — so the tests hold the compiled kernel
+to it (to 1e-9), and the benchmarks time it as the per-sample Python loop of issue 6.
+Nothing here is tuned for speed; use the engine for real work.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from mca_cli.conventions import G, base_from_platform, body_rate_from_euler_rate
+from mca_cli.core.engine import Block, empty_block
+from mca_cli.config.geometry import Geometry
+from mca_cli.core.kinematics import normalised_excursion
+from mca_cli.config.scalemap import ScaleMap
+from mca_cli.config.washout import WashoutConfig
+
+
+def soft_limit(u, limit):
+    """u/√(1 + (u/L)²): linear for small u, approaching ±L (input limiting)."""
+    return u / np.sqrt(1.0 + (u / limit) ** 2)
+
+
+def translation_filter(w, zeta, wb):
+    """s/(s + w_b) · s²/(s² + 2ζws + w²) as (A, B, C, D), states (q, p, v): q of the
+    first-order high-pass, p and v the platform position and velocity; output p̈."""
+    a = np.array([[-wb, 0.0, 0.0],
+                  [0.0, 0.0, 1.0],
+                  [-wb, -w * w, -2.0 * zeta * w]])
+    return a, np.array([1.0, 0.0, 1.0]), a[2], 1.0
+
+
+def tilt_filter(w, zeta):
+    """w²/(s² + 2ζws + w²), states (y, ẏ); output y."""
+    return (np.array([[0.0, 1.0], [-w * w, -2.0 * zeta * w]]), np.array([0.0, w * w]),
+            np.array([1.0, 0.0]), 0.0)
+
+
+def rotation_filter(w, zeta):
+    """s²/(s² + 2ζws + w²), states (z, ż); output z̈."""
+    a = np.array([[0.0, 1.0], [-w * w, -2.0 * zeta * w]])
+    return a, np.array([0.0, 1.0]), a[1], 1.0
+
+
+def trapezoidal_step(system, x0, u0, u1, h):
+    """x₁ of ẋ = Ax + Bu over one step for each row of x0 (one row per axis), and y₁."""
+    a, b, c, d = system
+    eye = np.eye(a.shape[0])
+    rhs = (eye + h * a) @ x0.T + h * np.outer(b, u0 + u1)
+    x1 = np.linalg.solve(eye - h * a, rhs).T
+    return x1, x1 @ c + d * u1
+
+
+def toward_limit(excursion, velocity_mps, max_velocity_mps):
+    """Velocity toward the nearer stroke limit, normalised (negative: moving away)."""
+    return np.where(excursion >= 0.0, 1.0, -1.0) * velocity_mps / max_velocity_mps
+
+
+def critical_actuator(factor, excursion_abs, adaptive):
+    """Adaptive: the actuator of the lowest factor, then of the largest |e|; classical: of the
+    largest |e|. Compared on a 1e-12 grid, first on a tie (as kernel.py)."""
+    grid_e = np.floor(excursion_abs * 1e12)
+    if not adaptive:
+        return int(np.argmax(grid_e))
+    return int(np.lexsort((-grid_e, np.floor(factor * 1e12)))[0])
+
+
+def rate_follow(current, target, step_down, step_up):
+    if target < current:
+        return max(target, current - step_down)
+    return min(target, current + step_up)
+
+
+def replay(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, accel_mps2, omega_radps, *,
+           adaptive: bool, scale: float = 1.0, filter_factor: float = 1.0) -> tuple[Block, tuple[float, float]]:
+    """A drive (accel (n, 3) without gravity, omega (n, 3)) through the MCA, sample by sample.
+    Returns the engine's Block and the latched (scale, filter factor)."""
+    accel_mps2 = np.asarray(accel_mps2, dtype=float)
+    omega_radps = np.asarray(omega_radps, dtype=float)
+    n = accel_mps2.shape[0]
+    tr, ti, ro, ad = washout.translation, washout.tilt, washout.rotation, washout.adaptive
+    dt = 1.0 / washout.rate_hz
+    h = 0.5 * dt
+    two_pi = 2.0 * math.pi
+    latch = ad.mode == "latch"
+    t_scale, t_limit = np.asarray(tr.scale), np.asarray(tr.limit_mps2)
+    k_scale = np.asarray(ti.scale)
+    r_scale, r_limit = np.asarray(ro.scale), np.asarray(ro.limit_radps)
+    tilt_sign = np.array([-1.0, 1.0])            # pitch = −asin(f_x/g), roll = +asin(f_y/g)
+    out = empty_block(n)
+
+    x_t = np.zeros((3, 3))           # translation states (q, p, v) per axis x, y, z
+    x_k = np.zeros((2, 2))           # tilt low-pass states per channel (pitch from f_x, roll from f_y)
+    x_r = np.zeros((3, 2))           # rotation high-pass states per axis
+    u_t, u_k, u_r = np.zeros(3), np.zeros(2), np.zeros(3)   # previous inputs
+    tilt = np.zeros(2)               # tilt (pitch, roll) after angle and rate limits [rad]
+    euler = np.zeros(3)              # rotation-path Euler angles [rad]
+    euler_rate = np.zeros(3)         # their previous rates [rad/s]
+    s, c = scale, filter_factor      # applied factors
+    s_target, c_target = scale, filter_factor
+
+    for k in range(n):
+        c_t = c if ad.filter_translation else 1.0
+        c_k = c if ad.filter_tilt else 1.0
+        c_r = c if ad.filter_rotation else 1.0
+        s_t = s if ad.scale_translation else 1.0
+        s_k = s if ad.scale_tilt else 1.0
+        s_r = s if ad.scale_rotation else 1.0
+        acc, om = accel_mps2[k], omega_radps[k]
+
+        # Translational path: scaled, soft-limited acceleration through the high-passes.
+        u = s_t * soft_limit(t_scale * acc, t_limit)
+        system = translation_filter(two_pi * tr.cutoff_hz / c_t, tr.damping, two_pi * tr.first_order_cutoff_hz / c_t)
+        x_t, platform_accel = trapezoidal_step(system, x_t, u_t, u, h)
+        u_t = u
+        position, velocity = x_t[:, 1], x_t[:, 2]
+
+        # Tilt coordination: low-passed scaled f_x, f_y → pitch −asin(f_x/g), roll asin(f_y/g).
+        u = s_k * k_scale * acc[:2]
+        x_k, low = trapezoidal_step(tilt_filter(two_pi * ti.cutoff_hz / c_k, ti.damping), x_k, u_k, u, h)
+        u_k = u
+        target = np.arcsin(np.clip(low / G, -1.0, 1.0)) * tilt_sign
+        target = np.clip(target, -ti.angle_limit_rad, ti.angle_limit_rad)
+        step = ti.rate_limit_radps * dt
+        new_tilt = tilt + np.clip(target - tilt, -step, step)
+        tilt_rate = (new_tilt - tilt) / dt
+        tilt = new_tilt
+
+        # Rotational path: high-passed scaled body rates → Euler rates → angles.
+        u = s_r * soft_limit(r_scale * om, r_limit)
+        x_r, w_hp = trapezoidal_step(rotation_filter(two_pi * ro.cutoff_hz / c_r, ro.damping), x_r, u_r, u, h)
+        u_r = u
+        phi, theta = euler[0], euler[1]
+        qs = w_hp[1] * math.sin(phi) + w_hp[2] * math.cos(phi)
+        rate = np.array([w_hp[0] + qs * math.tan(theta),
+                         w_hp[1] * math.cos(phi) - w_hp[2] * math.sin(phi),
+                         qs / math.cos(theta)])
+        euler = euler + h * (euler_rate + rate)
+        euler_rate = rate
+
+        # Pose, the simulator's cues and the kinematics reference model (eq. 1–2).
+        attitude = euler + np.array([tilt[1], tilt[0], 0.0])
+        attitude_rate = rate + np.array([tilt_rate[1], tilt_rate[0], 0.0])
+        rot = base_from_platform(attitude[0], attitude[1], attitude[2])[0]
+        body_rate = body_rate_from_euler_rate(attitude[:1], attitude[1:2], attitude_rate[None, :])[0]
+        rotated = geometry.platform_joints_m @ rot.T                  # R·s_o,i
+        legs = rotated + position + [0.0, 0.0, geometry.neutral_height_m] - geometry.base_joints_m  # eq. 1
+        lengths = np.linalg.norm(legs, axis=1)                            # eq. 2
+        joint_velocity = velocity + np.cross(rot @ body_rate, rotated)
+        ldot = np.sum(legs * joint_velocity, axis=1) / lengths
+        e = normalised_excursion(lengths, geometry)
+
+        out.pose[k, :3], out.pose[k, 3:] = position, attitude
+        out.lengths_m[k] = lengths
+        out.velocities_mps[k] = ldot
+        out.sim_f_mps2[k] = rot.T @ (platform_accel + np.array([0.0, 0.0, G]))
+        out.sim_w_radps[k] = body_rate
+        out.scale[k] = s
+        out.filter_factor[k] = c
+
+        # The high-level unit: every actuator looked up in the map; the lowest factor wins.
+        if not adaptive:
+            out.critical[k] = critical_actuator(None, np.abs(e), False)
+        else:
+            factor, filt = smap.lookup(np.abs(e), toward_limit(e, ldot, geometry.max_velocity_mps))
+            out.critical[k] = critical_actuator(factor, np.abs(e), True)
+            if latch:
+                s_target, c_target = min(s_target, factor.min()), min(c_target, filt.min())
+            else:
+                s_target, c_target = min(scale, factor.min()), min(filter_factor, filt.min())
+            s = rate_follow(s, s_target, ad.factor_rate_down_per_s * dt, ad.factor_rate_up_per_s * dt)
+            c = rate_follow(c, c_target, ad.factor_rate_down_per_s * dt, ad.factor_rate_up_per_s * dt)
+    return out, (float(s_target), float(c_target))
