@@ -15,7 +15,8 @@ import pytest
 from mca_cli.config import defaults
 from mca_cli.io.drive import read_drive, resample_drive
 from mca_cli.config.geometry import load_geometry
-from mca_cli.commands.pipeline import run, runin
+from mca_cli.commands.pipeline import run
+from mca_cli.commands.runin import runin_drives
 from mca_cli.config.scalemap import generate_map
 from mca_cli.config.setup import load_setup
 
@@ -81,7 +82,7 @@ def test_factor_drop_puts_no_step_in_specific_force(setup, drives, lap):
 
 def test_runin_then_classical_replay_with_latched_factors_inside_limits(setup, drives):
     ds = [drives[p.name] for p in SAMPLES]
-    (scale, filt), records = runin(setup, ds)
+    (scale, filt), records = runin_drives(setup, ds)
     assert 0.3 < scale < 1.0 and 0.3 < filt <= 1.0
     # latched state carried across: the factor after each drive never rises
     after = [r["scale_after"] for r in records]

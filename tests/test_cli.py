@@ -38,7 +38,7 @@ def independent_violations(traces: pd.DataFrame) -> tuple[int, int]:
 
 def test_replay_writes_traces_report_and_plot(tmp_path, capsys):
     out = tmp_path / "out"
-    assert mca("replay", LAP, "--out", out, "--quiet") == 0
+    assert mca("replay", LAP, "--out", out, "--algorithm", "classical", "--quiet") == 0
     assert sorted(p.name for p in out.iterdir()) == ["actuators.png", "report.json", "report.md", "traces.csv"]
     traces = pd.read_csv(out / "traces.csv")
     assert list(traces.columns) == TRACE_COLUMNS
@@ -67,7 +67,8 @@ def test_replay_writes_traces_report_and_plot(tmp_path, capsys):
 
 
 def test_fail_on_violation_exit_codes(tmp_path):
-    assert mca("replay", LAP, "--out", tmp_path / "c", "--fail-on-violation", "-q", "--no-plots") == 1
+    assert mca("replay", LAP, "--out", tmp_path / "c", "--algorithm", "classical", "--fail-on-violation",
+               "-q", "--no-plots") == 1
     assert (tmp_path / "c" / "report.json").exists(), "outputs are complete even when exiting 1"
     assert mca("replay", LAP, "--out", tmp_path / "a", "--algorithm", "adaptive", "--fail-on-violation",
                "-q", "--no-plots") == 0

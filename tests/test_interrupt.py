@@ -121,6 +121,7 @@ def test_sigint_on_runin_keeps_the_old_latched_file(tmp_path, long_drive):
 
 def test_a_failure_while_plotting_leaves_out_as_it_was(tmp_path, monkeypatch):
     from mca_cli.commands import pipeline
+    from mca_cli.commands.compare import compare_drive
     from mca_cli.render import plots
     from mca_cli.config.setup import load_drive, load_setup
 
@@ -140,11 +141,11 @@ def test_a_failure_while_plotting_leaves_out_as_it_was(tmp_path, monkeypatch):
         pipeline.replay(setup, drive, out, algorithm="adaptive")
     assert snapshot(tmp_path) == before
     with pytest.raises(RuntimeError, match="disk on fire"):
-        pipeline.compare(setup, drive, out)
+        compare_drive(setup, drive, out)
     assert snapshot(tmp_path) == before
     fresh = tmp_path / "fresh"
     with pytest.raises(RuntimeError):
-        pipeline.compare(setup, drive, fresh)
+        compare_drive(setup, drive, fresh)
     assert not fresh.exists() and snapshot(tmp_path) == before
 
 

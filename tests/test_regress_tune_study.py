@@ -14,7 +14,7 @@ from mca_cli.cli import main
 from mca_cli.io.drive import read_drive, resample_drive
 from mca_cli.commands.pipeline import run
 from mca_cli.config.setup import load_setup
-from mca_cli.commands.study import study
+from mca_cli.commands.study import study_table
 from mca_cli.commands.tune import worst_case_tune
 from mca_cli.config.washout import load_washout, scaled_uniformly
 
@@ -64,7 +64,7 @@ def test_tune_command_writes_a_loadable_washout(tmp_path):
 def test_study_over_the_sample_drives(setup, tmp_path):
     files = sorted(SAMPLES.glob("*.csv"))
     ds = [drive(p.name, setup) for p in files]
-    table, traces = study(setup, ds)
+    table, traces = study_table(setup, ds)
     totals = {r["config"]: r for r in table["totals"]}
     assert totals["classical-default"]["length_violation_samples"] > 0
     for cfg in ("classical-worst-case", "adaptive-fresh", "adaptive-after-runin"):

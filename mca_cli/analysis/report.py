@@ -70,10 +70,11 @@ def _fmt_time(t) -> str:
     return "–" if t is None else f"{t:.2f} s"
 
 
-def report_markdown(rep: dict, title: str) -> str:
+def report_markdown(rep: dict, title: str, label: str | None = None) -> str:
+    """report.md; `label` names the algorithm as run (default: the report's algorithm)."""
     v = rep["violations"]
     lines = [f"# {title}", ""]
-    lines.append(f"Algorithm **{rep['algorithm']}**, {rep['samples']} samples at {rep['rate_hz']:g} Hz "
+    lines.append(f"Algorithm **{label or rep['algorithm']}**, {rep['samples']} samples at {rep['rate_hz']:g} Hz "
                  f"({rep['duration_s']:.1f} s).")
     for key, value in rep["inputs"].items():
         lines.append(f"- {key}: `{value}`")

@@ -16,8 +16,10 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 
+from mca_cli.commands.common import (DEFAULT_ALGORITHM, Outcome, check_algorithm, drive_files, repair_from,
+                                     setup_from, trace_options)
 from mca_cli.io.drive import Repair
-from mca_cli.errors import MCAError
+from mca_cli.errors import InputError, MCAError
 from mca_cli.io.outputs import staged_output
 from mca_cli.commands.pipeline import TraceOptions, table_cell
 from mca_cli.config.setup import Setup
@@ -26,6 +28,36 @@ COMMANDS = ("replay", "compare")
 SUMMARY_COLUMNS = ["drive", "algorithm", "status", "length_violation_samples", "velocity_violation_samples",
                    "first_violation_s", "max_excursion", "scale_final", "filter_factor_final",
                    "sf_rmse_mean_mps2", "w_rmse_mean_radps", "perceived_sf_rmse_mean_mps2", "error"]
+
+
+def batch(drives, out, *, command: str = "replay", jobs: int | None = None, algorithm: str = DEFAULT_ALGORITHM,
+          geometry=None, washout=None, map=None, params=None, force_params: bool = False, profile=None,
+          rate_hz: float | None = None, mode=None, fmt="auto", decimate: int = 1, columns=None,
+          no_plots: bool = False, plot_format: str = "png", repair_nan_gap: float | None = None,
+          drop_duplicate_times: bool = False, progress=None) -> Outcome:
+    """`command` (replay or compare) on every drive (a folder: its *.csv) in up to `jobs`
+    processes, into a folder per drive inside `out` beside summary.csv/.md. `Outcome.result`
+    is the summary rows; exit code 2 when a drive had bad input (the others are written),
+    `violated` when a run left a limit."""
+    from mca_cli.io.outputs import check_out_dir
+
+    command = getattr(command, "value", command)
+    if command not in COMMANDS:
+        raise InputError(None, "--command", f"expected one of {', '.join(COMMANDS)}, got {command!r}")
+    algorithm = check_algorithm(getattr(algorithm, "value", algorithm))
+    out = Path(out)
+    check_out_dir(out)
+    setup = setup_from(geometry, washout, map, params, rate_hz, mode, force_params)
+    files = drive_files(drives)
+    rows = run_batch(setup, files, out, command=command, algorithm=algorithm,
+                     profile=None if profile is None else Path(profile),
+                     repair=repair_from(repair_nan_gap, drop_duplicate_times),
+                     options=trace_options(fmt, decimate, columns, no_plots, plot_format), jobs=jobs,
+                     progress=progress)
+    bad = [r for r in rows if r["status"] != "ok"]
+    hit = [r for r in rows if r["status"] == "ok" and (r["length_violation_samples"] or r["velocity_violation_samples"])]
+    return Outcome(rows, f"batch: {len(files)} drive(s), {len(bad)} with bad input, {len(hit)} run(s) left a limit -> {out}",
+                   violated=bool(hit), exit_code=2 if bad else 0, errors=tuple(r["error"] for r in bad))
 
 
 @dataclass(frozen=True)
@@ -55,6 +87,7 @@ def _row(drive: str, algorithm: str, rep: dict) -> dict:
 def run_job(job: Job) -> list[dict]:
     """One drive (in a worker process): its rows for the summary."""
     import mca_cli.commands.pipeline as pipeline
+    from mca_cli.commands.compare import compare_drive
     from mca_cli.config.setup import load_drive
 
     name = job.drive.name
@@ -64,7 +97,7 @@ def run_job(job: Job) -> list[dict]:
                                        profile=job.profile, repair=job.repair, options=job.options)
             return [_row(name, job.algorithm, rep)]
         drive = load_drive(job.drive, job.profile, job.setup.washout.rate_hz, job.repair)
-        c = pipeline.compare(job.setup, drive, job.out, options=job.options)
+        c = compare_drive(job.setup, drive, job.out, options=job.options)
         return [_row(name, alg, c["reports"][alg]) for alg in ("classical", "adaptive")]
     except MCAError as err:
         return [{**{k: None for k in SUMMARY_COLUMNS}, "drive": name, "algorithm": job.algorithm,
@@ -83,7 +116,7 @@ def _folder_names(drives: list[Path]) -> list[str]:
 
 
 def run_batch(setup: Setup, drives: list[Path], out_dir: Path, *, command: str = "replay",
-              algorithm: str = "adaptive", profile: Path | None = None, options: TraceOptions = TraceOptions(),
+              algorithm: str = DEFAULT_ALGORITHM, profile: Path | None = None, options: TraceOptions = TraceOptions(),
               jobs: int | None = None, progress=None, repair: Repair | None = None) -> list[dict]:
     """Every drive through `command` in up to `jobs` processes; returns the summary rows."""
     jobs = max(1, jobs or os.cpu_count() or 1)

@@ -11,6 +11,7 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
+from mca_cli.commands.common import Outcome, drive_files, load_drives, repair_from, setup_from
 from mca_cli.io.drive import Drive
 from mca_cli.errors import InputError
 from mca_cli.commands.pipeline import run
@@ -30,6 +31,34 @@ DEFAULT_TOLERANCES = {
 DIRECTION = {"sf_rmse_mean_mps2": 1, "w_rmse_mean_radps": 1, "perceived_sf_rmse_mean_mps2": 1,
              "max_excursion": 1, "scale_final": -1}
 VIOLATIONS = ("length_violation_samples", "velocity_violation_samples")
+
+
+def regress(drives, baseline, *, update: bool = False, geometry=None, washout=None, map=None, profile=None,
+            rate_hz: float | None = None, repair_nan_gap: float | None = None, drop_duplicate_times: bool = False,
+            progress=None) -> Outcome:
+    """Replay `drives` (a folder: its *.csv) and check them against the `baseline` JSON, or with
+    `update` rewrite it. `Outcome.result`: the changes (a list of Change), or the baseline
+    document written; exit code 1 when a change fails the check."""
+    from mca_cli.io.outputs import staged_file
+
+    baseline = Path(baseline)
+    setup = setup_from(geometry, washout, map, None, rate_hz)
+    files = drive_files(drives)
+    ds = load_drives(files, profile, setup.washout.rate_hz, repair_from(repair_nan_gap, drop_duplicate_times))
+    old = None if update and not baseline.exists() else load_baseline(baseline)
+    current = measure(setup, ds, progress=progress)
+    if update:
+        doc = baseline_document(current, setup, old.get("tolerances") if old else None)
+        with staged_file(baseline) as tmp:
+            tmp.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+        return Outcome(doc, f"baseline of {len(files)} drive(s) written -> {baseline}")
+    if not set(current) & set(old["drives"]):
+        raise InputError(str(baseline), "key 'drives'", "holds none of the drives replayed (expected a baseline "
+                         "of these drives; write one with --update)")
+    changes = compare_with_baseline(current, old, setup.inputs())
+    failed = [c for c in changes if c.failed]
+    summary = f"regress: {len(files)} drive(s), {len(changes)} change(s), {len(failed)} failing"
+    return Outcome(changes, "", exit_code=1 if failed else 0, details=f"{changes_text(changes)}\n{summary}")
 
 
 def metrics(rep: dict) -> dict:

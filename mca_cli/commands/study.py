@@ -7,17 +7,52 @@ over the set (starting from the latched factors, adaptation still on).
 
 from __future__ import annotations
 
+import json
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
 from mca_cli.io.drive import Drive
-from mca_cli.commands.pipeline import run, runin, table_cell
+from mca_cli.commands.common import Outcome, drive_files, load_drives, plot_format as check_plot_format, repair_from, setup_from
+from mca_cli.commands.pipeline import run, table_cell
+from mca_cli.commands.runin import runin_drives
 from mca_cli.analysis.report import json_safe, replay_report
 from mca_cli.config.setup import Setup
 from mca_cli.commands.tune import worst_case_tune
 
 CONFIGS = ("classical-default", "classical-worst-case", "adaptive-fresh", "adaptive-after-runin")
+
+
+def study(drives, out, *, geometry=None, washout=None, map=None, profile=None, rate_hz: float | None = None,
+          no_plots: bool = False, plot_format: str = "png", repair_nan_gap: float | None = None,
+          drop_duplicate_times: bool = False, progress=None) -> Outcome:
+    """The study over `drives` (a folder: its *.csv) into the folder `out`: study.json, study.md
+    and a specific-force plot per drive. `Outcome.result` is the table (study.json's content)."""
+    from mca_cli.io.outputs import staged_output
+
+    out = Path(out)
+    suffix = check_plot_format(plot_format)
+    setup = setup_from(geometry, washout, map, None, rate_hz, "latch")
+    files = drive_files(drives)
+    ds = load_drives(files, profile, setup.washout.rate_hz, repair_from(repair_nan_gap, drop_duplicate_times))
+    table, traces = study_table(setup, ds, progress=progress)
+    with staged_output(out) as stage:
+        stage.path("study.json").write_text(json.dumps(table, indent=2) + "\n", encoding="utf-8")
+        stage.path("study.md").write_text(study_markdown(table), encoding="utf-8")
+        if not no_plots:
+            from mca_cli.render.plots import plot_specific_force
+
+            for d in ds:
+                res = traces[d.source]
+                first = res[CONFIGS[0]]
+                plot_specific_force(stage.path(f"specific_force_{Path(d.source).stem}.{suffix}"), first.time_s,
+                                    first.veh_f_mps2, {k: r.block.sim_f_mps2 for k, r in res.items()},
+                                    title=f"{d.source}: vehicle vs simulator specific force")
+    tot = {r["config"]: r for r in table["totals"]}
+    message = " | ".join(f"{k}: {tot[k]['length_violation_samples']}+{tot[k]['velocity_violation_samples']} viol., "
+                         f"f RMSE {tot[k]['sf_rmse_mean_mps2']:.3f}" for k in CONFIGS) + f" -> {out}"
+    return Outcome(table, message)
 
 
 def _row(rep: dict) -> dict:
@@ -42,10 +77,10 @@ def _row(rep: dict) -> dict:
     }
 
 
-def study(setup: Setup, drives: list[Drive], progress=None) -> tuple[dict, dict]:
+def study_table(setup: Setup, drives: list[Drive], progress=None) -> tuple[dict, dict]:
     """Returns (table, traces): table is JSON-ready; traces[drive][config] = ReplayResult."""
     tuned = worst_case_tune(setup, drives)
-    (lat_s, lat_f), runin_records = runin(setup, drives)
+    (lat_s, lat_f), runin_records = runin_drives(setup, drives)
     tuned_setup = replace(setup, washout=tuned.washout, latched=None)
     rows, traces = [], {}
     for i, d in enumerate(drives):

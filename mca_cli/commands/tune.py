@@ -9,10 +9,38 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
+from pathlib import Path
+
+from mca_cli.commands.common import Outcome, drive_files, load_drives, repair_from, setup_from
 from mca_cli.io.drive import Drive
 from mca_cli.errors import InputError
 from mca_cli.config.setup import Setup
 from mca_cli.config.washout import WashoutConfig, scaled_uniformly
+
+
+def tune(drives, out, *, geometry=None, washout=None, profile=None, rate_hz: float | None = None,
+         cutoff_shift: float = 1.0, repair_nan_gap: float | None = None, drop_duplicate_times: bool = False) -> Outcome:
+    """Worst-case tune the washout over `drives` (a folder: its *.csv) and write it as YAML to
+    `out`, headed by how it was made. `Outcome.result` is the TuneResult."""
+    import yaml
+
+    from mca_cli.config.washout import washout_to_mapping
+    from mca_cli.io.outputs import staged_file
+
+    out = Path(out)
+    setup = setup_from(geometry, washout, None, None, rate_hz)
+    files = drive_files(drives)
+    ds = load_drives(files, profile, setup.washout.rate_hz, repair_from(repair_nan_gap, drop_duplicate_times))
+    res = worst_case_tune(setup, ds, cutoff_shift=cutoff_shift)
+    header = (f"# Worst-case tuned classical washout written by `mca tune`: every input scale of\n"
+              f"# {setup.washout_path.name} times {res.factor:.4f} (bisection, {len(res.evaluations)} trials)"
+              f"{f', high-pass cut-offs x {cutoff_shift:g}' if cutoff_shift != 1.0 else ''},\n"
+              f"# the largest that keeps these drives inside the limits of {setup.geometry_path.name}:\n"
+              + "".join(f"#   {p.name}\n" for p in files))
+    with staged_file(out) as tmp:
+        tmp.write_text(header + yaml.safe_dump(washout_to_mapping(res.washout), sort_keys=False,
+                                               default_flow_style=None), encoding="utf-8")
+    return Outcome(res, f"worst-case factor {res.factor:.4f} over {len(files)} drive(s) -> {out}")
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,117 @@
+"""`mca compare`: classical and adaptive on one drive; Figure 5 (the paper's), comparison.md/json
+and both traces in the output folder."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from mca_cli.analysis.report import json_safe, replay_report
+from mca_cli.commands.common import (Outcome, Progress, load_drives, repair_from, setup_from,
+                                     trace_options)
+from mca_cli.commands.pipeline import TraceOptions, run, table_cell, violated
+from mca_cli.config.setup import Setup
+from mca_cli.core.kinematics import normalised_excursion
+from mca_cli.io.drive import Drive
+from mca_cli.io.outputs import staged_output
+from mca_cli.io.traces import resolve_format, write_traces
+
+
+def compare(drive, out, *, geometry=None, washout=None, map=None, params=None, force_params: bool = False,
+            profile=None, rate_hz: float | None = None, mode=None, fmt="auto", decimate: int = 1, columns=None,
+            no_plots: bool = False, plot_format: str = "png", repair_nan_gap: float | None = None,
+            drop_duplicate_times: bool = False, progress: Progress = None) -> Outcome:
+    """Compare classical and adaptive on `drive` into the folder `out`. `Outcome.result` is the
+    comparison (comparison.json's content); `Outcome.violated`: the adaptive run left a limit."""
+    from mca_cli.io.outputs import check_out_dir
+
+    drive, out = Path(drive), Path(out)
+    check_out_dir(out)
+    options = trace_options(fmt, decimate, columns, no_plots, plot_format)   # checked before the drive is read
+    repair = repair_from(repair_nan_gap, drop_duplicate_times)
+    setup = setup_from(geometry, washout, map, params, rate_hz, mode, force_params)
+    [d] = load_drives([drive], profile, setup.washout.rate_hz, repair)
+    c = compare_drive(setup, d, out, options=options, progress=progress)
+    rc, ra = c["rows"]["classical"], c["rows"]["adaptive"]
+    message = (f"{drive.name}: classical {rc['length_violation_samples']} length / {rc['velocity_violation_samples']} "
+               f"velocity violations, max |e| {rc['max_excursion']:.3f}; adaptive {ra['length_violation_samples']} / "
+               f"{ra['velocity_violation_samples']}, max |e| {ra['max_excursion']:.3f}, scale {ra['scale_final']:.3f} -> {out}")
+    return Outcome(c, message, violated=violated(c["reports"]["adaptive"]))
+
+
+def compare_drive(setup: Setup, drive: Drive, out_dir: Path, *, options: TraceOptions = TraceOptions(),
+                  progress: Progress = None) -> dict:
+    """Classical and adaptive on one loaded drive: both traces, Figure 5, comparison.json/.md
+    in out_dir. Returns the comparison (comparison.json's content)."""
+    # The classical baseline is the washout as configured; latched parameters (--params) set
+    # where the adaptive run starts.
+    classical = run(setup, drive, adaptive=False, start=(1.0, 1.0), progress=progress)
+    adaptive = run(setup, drive, adaptive=True, progress=progress)
+    inputs = {"drive": drive.source, **setup.inputs()}
+    notes = drive.notes + setup.notes
+    reps = {name: json_safe(replay_report(r, setup.geometry, algorithm=name, inputs=inputs, notes=notes))
+            for name, r in (("classical", classical), ("adaptive", adaptive))}
+    exc_c = normalised_excursion(classical.block.lengths_m, setup.geometry)
+    exc_a = normalised_excursion(adaptive.block.lengths_m, setup.geometry)
+    actuator = int(np.argmax(np.abs(exc_c).max(axis=0)))
+    comparison = {"drive": drive.source, "inputs": inputs, "notes": list(notes),
+                  "figure5_file": f"figure5.{options.plot_format}" if options.plots else None,
+                  "figure5_actuator": actuator + 1, "trigger_excursion": setup.map.trigger_excursion,
+                  "rows": {name: _summary(rep) for name, rep in reps.items()}, "reports": reps}
+    with staged_output(out_dir) as stage:
+        fmt = resolve_format(options.fmt, classical.n, options.decimate)
+        for name, r in (("classical", classical), ("adaptive", adaptive)):
+            write_traces(r, stage.path(f"{name}_traces.{fmt}"), fmt, options.decimate,
+                         list(options.columns) or None)
+        stage.path("comparison.json").write_text(json.dumps(comparison, indent=2) + "\n", encoding="utf-8")
+        stage.path("comparison.md").write_text(comparison_markdown(comparison), encoding="utf-8")
+        if options.plots:
+            from mca_cli.render.plots import plot_figure5
+
+            plot_figure5(stage.path(f"figure5.{options.plot_format}"), drive.time_s, exc_c[:, actuator], exc_a[:, actuator],
+                         adaptive.block.scale, adaptive.block.filter_factor,
+                         trigger=setup.map.trigger_excursion, actuator=actuator + 1,
+                         title=f"{drive.source}: actuator {actuator + 1}, classical vs adaptive "
+                               f"({setup.geometry.name})")
+    return comparison
+
+
+def _summary(rep: dict) -> dict:
+    v = rep["violations"]
+    fid = rep["fidelity"]["summary"]
+    return {"length_violation_samples": v["length"]["samples"],
+            "length_violation_s": v["length"]["duration_s"],
+            "first_length_violation_s": v["length"]["first_time_s"],
+            "velocity_violation_samples": v["velocity"]["samples"],
+            "first_velocity_violation_s": v["velocity"]["first_time_s"],
+            "max_excursion": rep["max_excursion"],
+            "scale_final": rep["scale_final"], "filter_factor_final": rep["filter_factor_final"],
+            "sf_rmse_mean_mps2": fid.get("sf_rmse_mean"), "w_rmse_mean_radps": fid.get("w_rmse_mean")}
+
+
+def comparison_markdown(c: dict) -> str:
+    lines = [f"# mca compare — {c['drive']}", ""]
+    for k, v in c["inputs"].items():
+        lines.append(f"- {k}: `{v}`")
+    for note in c["notes"]:
+        lines.append(f"- note: {note}")
+    lines += ["", "| | classical | adaptive |", "|---|---|---|"]
+    rows = c["rows"]
+    spec = [("length violations [samples]", "length_violation_samples", "{}"),
+            ("length violation time [s]", "length_violation_s", "{:.2f}"),
+            ("first length violation [s]", "first_length_violation_s", "{:.2f}"),
+            ("velocity violations [samples]", "velocity_violation_samples", "{}"),
+            ("first velocity violation [s]", "first_velocity_violation_s", "{:.2f}"),
+            ("largest excursion \\|e\\| [-]", "max_excursion", "{:.3f}"),
+            ("final scale factor [-]", "scale_final", "{:.3f}"),
+            ("final filter factor [-]", "filter_factor_final", "{:.3f}"),
+            ("specific force RMSE x,y [m/s²]", "sf_rmse_mean_mps2", "{:.3f}"),
+            ("angular rate RMSE [deg/s]", "w_rmse_mean_radps", "deg")]
+    for label, key, fmt in spec:
+        lines.append(f"| {label} | {table_cell(rows['classical'][key], fmt)} | {table_cell(rows['adaptive'][key], fmt)} |")
+    lines += ["", f"Figure 5 ({c.get('figure5_file') or 'not drawn: --no-plots'}) shows actuator {c['figure5_actuator']}, the one with the largest "
+              f"classical excursion; the dashed corridor is |e| = {c['trigger_excursion']:.3f}, where the map "
+              "starts to scale down an actuator at rest.", ""]
+    return "\n".join(lines)

@@ -1,0 +1,41 @@
+"""`mca map generate` and `mca map show`: a scale map derived from a geometry's limits, and a
+map drawn as a surface (the paper's Figure 4)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from mca_cli.commands.common import Outcome, plot_format
+
+
+def generate(out, *, geometry=None, a_stop: float | None = None, trigger: float | None = None,
+             full: float | None = None, velocity_trigger: float | None = None, scale_floor: float | None = None,
+             filter_floor: float | None = None) -> Outcome:
+    """Derive a map from `geometry` (default: the shipped one) and write it to `out`;
+    `Outcome.result` is the ScaleMap. Settings left None take the shipped map's."""
+    import mca_cli.config.defaults as defaults
+    from mca_cli.commands.maptools import write_generated_map
+    from mca_cli.config.geometry import load_geometry
+
+    gp = Path(geometry) if geometry is not None else defaults.geometry_path()
+    smap = write_generated_map(load_geometry(gp), gp, Path(out), a_stop=a_stop, trigger=trigger, full=full,
+                               velocity_trigger=velocity_trigger, scale_floor=scale_floor, filter_floor=filter_floor)
+    return Outcome(smap, f"map '{smap.name}' ({smap.excursion.size}x{smap.velocity.size}), corridor |e| = "
+                         f"{smap.trigger_excursion:.3f} at rest -> {out}")
+
+
+def show(map_file=None, out="map.png") -> Outcome:
+    """Draw `map_file` (default: the shipped map) into the image `out`, whose suffix picks the
+    format; `Outcome.result` is the ScaleMap."""
+    import mca_cli.config.defaults as defaults
+    from mca_cli.config.scalemap import load_map
+    from mca_cli.io.outputs import staged_file
+
+    out = Path(out)
+    plot_format(out.suffix or "(no suffix)", "--out")   # one matplotlib cannot write, or none, is a usage error
+    smap = load_map(Path(map_file) if map_file is not None else defaults.map_path())
+    from mca_cli.render.plots import plot_map
+
+    with staged_file(out) as tmp:
+        plot_map(tmp, smap)
+    return Outcome(smap, f"{smap.name} -> {out}")

@@ -1,0 +1,60 @@
+"""`mca runin`: the adaptive MCA in latch mode over drives in sequence; the latched factors,
+with the hashes of everything they were made with, written to a YAML file (config/latched.py)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from mca_cli.analysis.report import replay_report
+from mca_cli.commands.common import Outcome, Progress, drive_files, load_drives, repair_from, setup_from
+from mca_cli.commands.pipeline import run
+from mca_cli.config.setup import Setup
+from mca_cli.io.drive import Drive
+
+
+def runin(drives, out, *, geometry=None, washout=None, map=None, params=None, force_params: bool = False,
+          profile=None, rate_hz: float | None = None, repair_nan_gap: float | None = None,
+          drop_duplicate_times: bool = False, progress: Progress = None) -> Outcome:
+    """Run-in over `drives` (paths; a folder stands for its *.csv, sorted) and write the latched
+    file `out`. `Outcome.result` is the mapping written (config/latched.py's form)."""
+    from mca_cli.config.latched import Latched, latched_to_mapping, write_latched
+    from mca_cli.config.yamlio import file_sha256
+    from mca_cli.io.outputs import check_out_file
+
+    out = Path(out)
+    check_out_file(out)
+    repair = repair_from(repair_nan_gap, drop_duplicate_times)
+    setup = setup_from(geometry, washout, map, params, rate_hz, "latch", force_params)
+    files = drive_files(drives)
+    ds = load_drives(files, profile, setup.washout.rate_hz, repair)
+    (scale, filt), records = runin_drives(setup, ds, progress=progress)
+    for rec, p in zip(records, files):
+        rec["file"] = p.name
+        rec["sha256"] = file_sha256(p)
+    lat = Latched(scale, filt, setup.geometry.name, file_sha256(setup.geometry_path),
+                  file_sha256(setup.washout_path), file_sha256(setup.map_path), tuple(p.name for p in files))
+    data = latched_to_mapping(lat, geometry_path=setup.geometry_path, washout_path=setup.washout_path,
+                              map_path=setup.map_path, drives=records)
+    write_latched(out, data)
+    return Outcome(data, f"run-in over {len(files)} drive(s): latched scale {scale:.3f}, "
+                         f"filter factor {filt:.3f} -> {out}")
+
+
+def runin_drives(setup: Setup, drives: list[Drive], progress: Progress = None) -> tuple[tuple[float, float], list[dict]]:
+    """Drives in sequence through the adaptive MCA in latch mode, latched state carried across.
+
+    Returns the final latched (scale, filter factor) and a record per drive.
+    """
+    start = setup.start_factors
+    records = []
+    for d in drives:
+        res = run(setup, d, adaptive=True, start=start, progress=progress)
+        rep = replay_report(res, setup.geometry, algorithm="adaptive", inputs={})
+        records.append({"file": d.source, "samples": res.n, "scale_after": round(res.latched[0], 9),
+                        "filter_factor_after": round(res.latched[1], 9),
+                        "length_violation_samples": rep["violations"]["length"]["samples"],
+                        "velocity_violation_samples": rep["violations"]["velocity"]["samples"]})
+        start = res.latched
+    return start, records
+
+
