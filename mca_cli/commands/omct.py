@@ -1,0 +1,181 @@
+"""`mca omct`: the frequency-response test of one or more MCA runs, written as omct.json,
+omct.md and a Bode figure (docs/omct.md).
+
+load → amplitudes (washout's linear range, fitted to the platform) → run every test → write.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..core import kernel as K
+from ..analysis.omct import (Cues, OmctRun, Responder, display_gain, fit_to_platform, linear_amplitudes,
+                             run_omct, wrap_deg)
+from ..core.engine import Engine, initial_state
+from ..errors import InputError
+from ..core.kinematics import normalised_excursion
+from ..io.outputs import staged_output
+from ..analysis.report import json_safe
+from ..config.setup import Setup
+
+ALGORITHMS = ("classical", "adaptive")
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One curve of the figure: an algorithm on a setup at a multiple of the linear amplitudes."""
+
+    setup: Setup
+    algorithm: str
+    amplitude_scale: float = 1.0
+    label: str = ""
+
+
+def engine_responder(setup: Setup, *, adaptive: bool) -> Responder:
+    """Each call replays one test signal through the compiled engine from the neutral pose at
+    rest, the factors at 1 (a fresh state, the same parameters)."""
+    geo = setup.geometry
+    eng = Engine(geo, setup.washout, setup.map, adaptive=adaptive)
+
+    def respond(accel_mps2: np.ndarray, omega_radps: np.ndarray) -> Cues:
+        eng.state = initial_state()
+        b = eng.step_block(accel_mps2, omega_radps)
+        return Cues(b.pose, b.sim_f_mps2, b.sim_w_radps, normalised_excursion(b.lengths_m, geo),
+                    b.velocities_mps / geo.max_velocity_mps, b.scale, b.filter_factor)
+
+    return respond
+
+
+def responder(setup: Setup, algorithm: str) -> Responder:
+    if algorithm in ("classical", "adaptive"):
+        return engine_responder(setup, adaptive=algorithm == "adaptive")
+    raise InputError(None, "--algorithm", f"expected one of {', '.join(ALGORITHMS)}, got {algorithm!r}")
+
+
+def omct_amplitudes(setup: Setup) -> dict[str, float]:
+    """The washout's linear-range amplitudes, lowered where the platform needs it (both from
+    the classical engine, so every algorithm on a setup is tested at the same amplitudes)."""
+    e_safe, v_lo, v_hi = K.safe_box(setup.map.excursion, setup.map.velocity, setup.map.scale, setup.map.filter)
+    e_neutral = float(np.max(np.abs(normalised_excursion(setup.geometry.neutral_leg_lengths_m(), setup.geometry))))
+    return fit_to_platform(engine_responder(setup, adaptive=False), setup.washout,
+                           linear_amplitudes(setup.washout), e_safe - e_neutral, min(-v_lo, v_hi))
+
+
+def labels(specs: list[RunSpec]) -> list[str]:
+    """What tells the runs apart: the washout file, the algorithm, the amplitude scale."""
+    def part(spec, what):
+        return {"washout": spec.setup.washout_path.name, "algorithm": spec.algorithm,
+                "amplitude": f"{spec.amplitude_scale:g}x amplitude"}[what]
+
+    varying = [w for w in ("algorithm", "washout", "amplitude")
+               if len({part(s, w) for s in specs}) > 1] or ["algorithm", "washout"]
+    return [s.label or ", ".join(part(s, w) for w in varying) for s in specs]
+
+
+def run(specs: list[RunSpec], progress=None) -> list[OmctRun]:
+    amplitudes: dict[int, dict[str, float]] = {}
+    runs = []
+    for k, (spec, label) in enumerate(zip(specs, labels(specs))):
+        step = None if progress is None else (lambda done, total, k=k: progress(k * total + done, len(specs) * total))
+        key = id(spec.setup)
+        if key not in amplitudes:
+            amplitudes[key] = omct_amplitudes(spec.setup)
+        r = run_omct(responder(spec.setup, spec.algorithm), spec.setup.washout, amplitudes[key], label=label,
+                     algorithm=spec.algorithm, amplitude_scale=spec.amplitude_scale,
+                     linear_model=spec.algorithm in ("classical", "adaptive"), progress=step)
+        r.inputs = spec.setup.inputs()
+        runs.append(r)
+    return runs
+
+
+def omct(specs: list[RunSpec], out_dir: Path, *, plot_format: str = "png", plots: bool = True,
+         progress=None) -> dict:
+    """Run the test for every spec and write omct.json, omct.md and omct.<plot_format> into
+    out_dir (all or nothing). Returns the JSON document."""
+    runs = run(specs, progress)
+    doc = json_safe({"tests": runs[0].to_dict()["tests"], "runs": [r.to_dict() for r in runs]})
+    with staged_output(out_dir) as stage:
+        stage.path("omct.json").write_text(json.dumps(doc, indent=1) + "\n")
+        stage.path("omct.md").write_text(markdown(runs))
+        if plots:
+            from ..render.bode import plot_bode
+
+            plot_bode(stage.path(f"omct.{plot_format}"), runs)
+    return doc
+
+
+# --- omct.md -------------------------------------------------------------------------------
+
+def _cell(v, fmt):
+    return "–" if v is None or not math.isfinite(v) else fmt.format(v)
+
+
+def markdown(runs: list[OmctRun]) -> str:
+    lines = ["# Objective motion cueing test (frequency response)", "",
+             "Gain (output per input) and phase (output's lead over the input) of each test, "
+             "measured from the simulator cues; definitions in docs/omct.md.", ""]
+    for r in runs:
+        lines += [f"## {r.label}", "",
+                  f"Algorithm `{r.algorithm}`; inputs " + ", ".join(f"{k} `{v}`" for k, v in r.inputs.items())
+                  + f"; MCA rate {r.washout.rate_hz:g} Hz; each frequency replayed from rest, fitted after "
+                  f"{r.settle_s:.1f} s (12 time constants of the slowest washout pole) on whole periods.", ""]
+        lines += ["Input amplitudes: " + ", ".join(
+            f"{dof} {_amp(dof, a * r.amplitude_scale)}" for dof, a in r.amplitudes.items())
+            + (f" ({r.amplitude_scale:g} x the linear-range amplitudes)" if r.amplitude_scale != 1 else "")
+            + ".", ""]
+        names = list(r.tests)
+        freqs = r.tests[names[0]].frequency_radps
+        for title, key, fmt in (("Gain", "gain", "{:.4g}"), ("Phase [deg]", "phase_deg", "{:.1f}")):
+            head = [f"{n}" + (f" [{display_gain(n)[0]}]" if key == "gain" else "") for n in names]
+            lines += [f"### {title}", "", "| ω [rad/s] | " + " | ".join(head) + " |",
+                      "|---" * (len(names) + 1) + "|"]
+            for i, w in enumerate(freqs):
+                row = []
+                for n in names:
+                    v = getattr(r.tests[n], key)[i]
+                    row.append(_cell(v * display_gain(n)[1] if key == "gain" else v, fmt))
+                lines.append(f"| {w:.3f} | " + " | ".join(row) + " |")
+            lines.append("")
+        lines += _linear_check(r) + _limits(r)
+    return "\n".join(lines) + "\n"
+
+
+def _amp(dof: str, a: float) -> str:
+    return f"{a:.3g} m/s²" if dof in ("surge", "sway", "heave") else f"{math.degrees(a):.3g} deg/s"
+
+
+def _linear_check(r: OmctRun) -> list[str]:
+    """The largest deviation of each test from the linearised washout's transfer function."""
+    rows = []
+    for n, t in r.tests.items():
+        if t.linear_gain is None:
+            continue
+        g, lg = np.asarray(t.gain), np.asarray(t.linear_gain)
+        ok = lg > 0
+        dg = float(np.max(np.abs(g[ok] / lg[ok] - 1.0))) * 100 if ok.any() else float("nan")
+        dp = float(np.nanmax(np.abs(wrap_deg(np.asarray(t.phase_deg) - np.asarray(t.linear_phase_deg))))) \
+            if ok.any() else float("nan")
+        rows.append(f"| {n} | {_cell(dg, '{:.2f}')} | {_cell(dp, '{:.2f}')} |")
+    if not rows:
+        return []
+    return ["### Against the washout's transfer functions", "",
+            "Largest deviation over the frequencies from the continuous, linearised washout "
+            "(docs/omct.md).", "", "| test | gain [%] | phase [deg] |", "|---|---|---|", *rows, ""]
+
+
+def _limits(r: OmctRun) -> list[str]:
+    rows = []
+    for n, t in r.tests.items():
+        hit = {name for a in t.active_limits for name in a}
+        if hit:
+            freqs = [f"{w:.3g}" for w, a in zip(t.frequency_radps, t.active_limits) if a]
+            rows.append(f"- {n}: {', '.join(sorted(hit))} at ω = {', '.join(freqs)} rad/s")
+    if not rows:
+        return ["No soft limit, tilt limit, actuator limit or adaptive factor acted: the response is "
+                "the linear one.", ""]
+    return ["### Where limits acted (a describing function there, not the linear response)", "", *rows, ""]

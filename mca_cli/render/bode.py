@@ -1,0 +1,127 @@
+"""The OMCT Bode figure: gain and phase of every test against frequency, runs overlaid.
+
+matplotlib is imported inside the function only (the CLI starts without it).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..analysis.omct import OmctRun, align_branch, display_gain, unwrap_phase_deg, washout_response
+
+COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf"]
+TITLES = {
+    "surge": "surge  f_x → f_x", "sway": "sway  f_y → f_y", "heave": "heave  f_z → f_z",
+    "roll": "roll  p → p", "pitch": "pitch  q → q", "yaw": "yaw  r → r",
+    "surge_to_pitch": "surge → pitch  f_x → θ", "sway_to_roll": "sway → roll  f_y → φ",
+    "pitch_to_surge": "pitch → surge  q → f_x", "roll_to_sway": "roll → sway  p → f_y",
+}
+DIRECT = ("surge", "sway", "heave", "roll", "pitch", "yaw")
+CROSS = ("surge_to_pitch", "sway_to_roll", "pitch_to_surge", "roll_to_sway")
+
+
+def _model_curve(run: OmctRun, name: str, dense: np.ndarray, measured_top_deg: float):
+    """The linearised washout on a dense grid, its phase on the measured points' branch."""
+    h = washout_response(run.washout, name, dense)
+    phase = unwrap_phase_deg(np.angle(h))
+    phase += 360.0 * np.round((measured_top_deg - phase[-1]) / 360.0)
+    return np.abs(h), phase
+
+
+def plot_bode(path: Path, runs: list[OmctRun]) -> None:
+    """Direct tests in the upper block, cross-coupling below; each test a gain panel over a
+    phase panel; one colour per run; dashed: the linearised washout of that run's config;
+    open markers: a limit or the adaptive unit acted at that frequency."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+    from matplotlib.ticker import FuncFormatter, LogLocator, MultipleLocator, NullFormatter, NullLocator
+
+    plain = FuncFormatter(lambda v, _: f"{v:g}")  # 0.1, 1, 10: faster to draw than mathtext
+
+    fig = plt.figure(figsize=(19, 11.5))
+    top, bottom = fig.subfigures(2, 1, hspace=0.04)
+    blocks = ((top, DIRECT, "Direct: vehicle motion → the same simulator cue"),
+              (bottom, CROSS, "Cross-coupling: tilt coordination and the gravity false cue"))
+    freqs = np.asarray(runs[0].tests[next(iter(runs[0].tests))].frequency_radps)
+    dense = np.logspace(np.log10(freqs[0]) - 0.1, np.log10(freqs[-1]) + 0.1, 300)
+    legend_ax = None
+    for sub, names, title in blocks:
+        axes = sub.subplots(2, 6, sharex=True, gridspec_kw={"height_ratios": [1.15, 1.0]})
+        sub.subplots_adjust(left=0.045, right=0.99, top=0.89, bottom=0.11, wspace=0.42, hspace=0.08)
+        sub.suptitle(title, fontsize=13, fontweight="bold", x=0.01, ha="left")
+        for col in range(len(names), 6):
+            axes[0, col].set_visible(False)
+            axes[1, col].set_visible(False)
+            legend_ax = axes[0, col] if legend_ax is None else legend_ax
+        for col, name in enumerate(names):
+            ga, pa = axes[0, col], axes[1, col]
+            unit, factor = display_gain(name)
+            modelled, reference = set(), None
+            for k, run in enumerate(runs):
+                res = run.tests.get(name)
+                if res is None:
+                    continue
+                colour = COLOURS[k % len(COLOURS)]
+                gain = np.asarray(res.gain) * factor
+                phase = np.asarray(res.phase_deg, dtype=float)
+                if reference is None:
+                    reference = phase
+                else:  # every run on the first run's 360° branch
+                    phase = align_branch(phase, reference)
+                hit = np.array([bool(a) for a in res.active_limits])
+                if res.linear_gain is not None and id(run.washout) not in modelled:
+                    modelled.add(id(run.washout))
+                    mg, mp = _model_curve(run, name, dense, phase[-1] if np.isfinite(phase[-1]) else 0.0)
+                    ga.plot(dense, mg * factor, color=colour, lw=1.0, ls="--", alpha=0.8)
+                    pa.plot(dense, mp, color=colour, lw=1.0, ls="--", alpha=0.8)
+                shown = gain > 0
+                ga.plot(freqs[shown], gain[shown], color=colour, lw=1.3)
+                pa.plot(freqs, phase, color=colour, lw=1.3)
+                for ax, y in ((ga, np.where(shown, gain, np.nan)), (pa, phase)):
+                    ax.plot(freqs[~hit], y[~hit], "o", color=colour, ms=4)
+                    ax.plot(freqs[hit], y[hit], "o", mfc="white", mec=colour, ms=5, mew=1.3)
+            ga.set_xscale("log")
+            ga.set_yscale("log")
+            ga.set_title(TITLES[name], fontsize=10.5)
+            ga.set_ylabel(f"gain [{unit}]" if unit != "–" else "gain [–]", fontsize=9)
+            pa.set_ylabel("phase [deg]", fontsize=9)
+            pa.set_xlabel("ω [rad/s]", fontsize=9)
+            lo, hi = pa.get_ylim()
+            pa.yaxis.set_major_locator(MultipleLocator(45.0 if hi - lo <= 200 else 90.0 if hi - lo <= 540 else 180.0))
+            shown_gains = [g for g in ga.get_lines()[0].get_ydata() if g > 0] if ga.get_lines() else []
+            wide = bool(shown_gains) and max(shown_gains) > 100.0 * min(shown_gains)
+            ga.yaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0,) if wide else (1.0, 2.0, 5.0), numticks=8))
+            ga.yaxis.set_minor_locator(NullLocator())
+            # few tick objects: creating them is most of the drawing time of 20 log axes
+            ga.xaxis.set_minor_locator(LogLocator(base=10.0, subs=(2.0, 5.0), numticks=6))
+            for ax in (ga, pa):
+                ax.xaxis.set_major_formatter(plain)
+                ax.xaxis.set_minor_formatter(NullFormatter())
+            ga.yaxis.set_major_formatter(plain)
+            ga.yaxis.set_minor_formatter(NullFormatter())
+            for ax in (ga, pa):
+                ax.grid(True, which="major", color="0.82", lw=0.7)
+                ax.grid(True, which="minor", color="0.93", lw=0.5)
+                ax.tick_params(labelsize=8.5)
+            pa.set_xlim(dense[0], dense[-1])
+    handles = [Line2D([], [], color=COLOURS[k % len(COLOURS)], marker="o", ms=4, lw=1.3, label=run.label)
+               for k, run in enumerate(runs)]
+    handles += [Line2D([], [], color="0.3", ls="--", lw=1.0, label="linearised washout (config)"),
+                Line2D([], [], color="0.3", ls="", marker="o", mfc="white", mec="0.3", ms=5,
+                       label="a limit or the adaptive unit acted")]
+    legend_ax.set_visible(True)
+    legend_ax.axis("off")
+    legend_ax.legend(handles=handles, loc="upper left", fontsize=9.5, frameon=False, borderaxespad=0.0)
+    amp = runs[0]
+    note = ("gain: output per input; phase: the output's lead\n"
+            "p, q, r: roll, pitch, yaw rate; θ, φ: platform\npitch, roll angle (pitch > 0 nose down)\n"
+            f"MCA at {amp.washout.rate_hz:g} Hz; fit after {amp.settle_s:.0f} s, whole periods")
+    legend_ax.text(0.0, 0.3, note, transform=legend_ax.transAxes, fontsize=9, va="top", color="0.25")
+    fmt = Path(path).suffix.lstrip(".") or "png"
+    fig.savefig(path, dpi=110, format=fmt)
+    plt.close(fig)
