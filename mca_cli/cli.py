@@ -249,13 +249,15 @@ class OmctAlgorithm(str, Enum):
 @app.command()
 def omct(out: Annotated[Path, typer.Option("--out", help="Output directory: omct.json, omct.md, omct.png.")],
          algorithm: Annotated[Optional[list[OmctAlgorithm]], typer.Option(
-             "--algorithm", help="MCA to test (repeat to overlay several; default classical).")] = None,
+             "--algorithm", metavar="classical|adaptive",
+             help="MCA to test (repeat to overlay several; default classical).")] = None,
          geometry: Geometry = None,
          washout: Annotated[Optional[list[Path]], typer.Option(
-             "--washout", help="Washout parameters YAML (repeat to overlay several tunings; default: shipped).")] = None,
+             "--washout", metavar="<path>",
+             help="Washout parameters YAML (repeat to overlay several tunings; default: shipped).")] = None,
          map: MapOpt = None, rate_hz: Rate = None,
          amplitude_scale: Annotated[Optional[list[float]], typer.Option(
-             "--amplitude-scale", help="Multiple of the linear-range input amplitudes (repeat to overlay; "
+             "--amplitude-scale", metavar="K", help="Multiple of the linear-range input amplitudes (repeat to overlay; "
                                        "above 1 the limits and the adaptive unit bend the response).")] = None,
          no_plots: NoPlots = False, plot_format: PlotFormat = "png", quiet: Quiet = False):
     """Frequency response (OMCT-style): gain and phase of ten tests at twelve frequencies, Bode plot.

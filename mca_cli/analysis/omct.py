@@ -309,7 +309,7 @@ class OmctRun:
     def to_dict(self) -> dict:
         return {"label": self.label, "algorithm": self.algorithm, "inputs": self.inputs,
                 "rate_hz": self.washout.rate_hz, "amplitude_scale": self.amplitude_scale,
-                "settle_s": self.settle_s, "amplitudes": self.amplitudes,
+                "settle_s": self.settle_s, "linear_amplitudes": self.amplitudes,
                 "tests": {name: r.to_dict() for name, r in self.tests.items()}}
 
 

@@ -80,11 +80,13 @@ def plot_bode(path: Path, runs: list[OmctRun]) -> None:
                     ga.plot(dense, mg * factor, color=colour, lw=1.0, ls="--", alpha=0.8)
                     pa.plot(dense, mp, color=colour, lw=1.0, ls="--", alpha=0.8)
                 shown = gain > 0
-                ga.plot(freqs[shown], gain[shown], color=colour, lw=1.3)
-                pa.plot(freqs, phase, color=colour, lw=1.3)
+                # earlier runs drawn wider, so that a run equal to a later one still shows
+                lw, ms = max(1.0, 3.0 - 0.55 * k), max(3.0, 7.5 - 1.1 * k)
+                ga.plot(freqs[shown], gain[shown], color=colour, lw=lw)
+                pa.plot(freqs, phase, color=colour, lw=lw)
                 for ax, y in ((ga, np.where(shown, gain, np.nan)), (pa, phase)):
-                    ax.plot(freqs[~hit], y[~hit], "o", color=colour, ms=4)
-                    ax.plot(freqs[hit], y[hit], "o", mfc="white", mec=colour, ms=5, mew=1.3)
+                    ax.plot(freqs[~hit], y[~hit], "o", color=colour, ms=ms)
+                    ax.plot(freqs[hit], y[hit], "o", mfc="white", mec=colour, ms=ms, mew=1.3)
             ga.set_xscale("log")
             ga.set_yscale("log")
             ga.set_title(TITLES[name], fontsize=10.5)
@@ -109,8 +111,8 @@ def plot_bode(path: Path, runs: list[OmctRun]) -> None:
                 ax.grid(True, which="minor", color="0.93", lw=0.5)
                 ax.tick_params(labelsize=8.5)
             pa.set_xlim(dense[0], dense[-1])
-    handles = [Line2D([], [], color=COLOURS[k % len(COLOURS)], marker="o", ms=4, lw=1.3, label=run.label)
-               for k, run in enumerate(runs)]
+    handles = [Line2D([], [], color=COLOURS[k % len(COLOURS)], marker="o", ms=max(3.0, 7.5 - 1.1 * k),
+                      lw=max(1.0, 3.0 - 0.55 * k), label=run.label) for k, run in enumerate(runs)]
     handles += [Line2D([], [], color="0.3", ls="--", lw=1.0, label="linearised washout (config)"),
                 Line2D([], [], color="0.3", ls="", marker="o", mfc="white", mec="0.3", ms=5,
                        label="a limit or the adaptive unit acted")]
