@@ -241,16 +241,12 @@ def batch(drives: Annotated[list[Path], typer.Argument(help="Drives (or folders 
                 progress=_Progress("batch", quiet, "drives")), quiet, fail_on_violation)
 
 
-class OmctAlgorithm(str, Enum):
-    classical = "classical"
-    adaptive = "adaptive"
-
-
 @app.command()
 def omct(out: Annotated[Path, typer.Option("--out", help="Output directory: omct.json, omct.md, omct.png.")],
-         algorithm: Annotated[Optional[list[OmctAlgorithm]], typer.Option(
+         algorithm: Annotated[Optional[list[Algorithm]], typer.Option(
              "--algorithm", metavar="classical|adaptive",
-             help="MCA to test (repeat to overlay several; default classical).")] = None,
+             help="MCA to test; repeat to overlay several (default: classical and adaptive, equal at the "
+                  "test amplitudes).")] = None,
          geometry: Geometry = None,
          washout: Annotated[Optional[list[Path]], typer.Option(
              "--washout", metavar="<path>",
@@ -258,28 +254,17 @@ def omct(out: Annotated[Path, typer.Option("--out", help="Output directory: omct
          map: MapOpt = None, rate_hz: Rate = None,
          amplitude_scale: Annotated[Optional[list[float]], typer.Option(
              "--amplitude-scale", metavar="K", help="Multiple of the linear-range input amplitudes (repeat to overlay; "
-                                       "above 1 the limits and the adaptive unit bend the response).")] = None,
+                                                   "above 1 the limits and the adaptive unit bend the response).")] = None,
          no_plots: NoPlots = False, plot_format: PlotFormat = "png", quiet: Quiet = False):
     """Frequency response (OMCT-style): gain and phase of ten tests at twelve frequencies, Bode plot.
 
     Every combination of the --washout, --algorithm and --amplitude-scale given is one run,
     overlaid in one figure (docs/omct.md)."""
-    from .errors import InputError
-    from .io.outputs import check_out_dir
-    from .config.setup import load_setup
+    from mca_cli.commands.omct import omct as run
 
-    check_out_dir(out)
-    fmt = _plot_format(plot_format)
-    scales = amplitude_scale or [1.0]
-    for k in scales:
-        if not (0.0 < k < float("inf")):
-            raise InputError(None, "--amplitude-scale", f"expected a positive, finite multiple, got {k!r}")
-    setups = [load_setup(geometry, w, map, rate_hz=rate_hz) for w in (washout or [None])]
-    from .commands.omct import RunSpec, omct as run_omct
-
-    specs = [RunSpec(s, a.value, k) for s in setups for a in (algorithm or [OmctAlgorithm.classical]) for k in scales]
-    run_omct(specs, out, plot_format=fmt, plots=not no_plots, progress=_Progress("omct", quiet, "replays"))
-    _say(quiet, f"omct: {len(specs)} run(s) x 10 tests x 12 frequencies -> {out}")
+    _finish(run(out, algorithm=algorithm, geometry=geometry, washout=washout, map=map, rate_hz=rate_hz,
+                amplitude_scale=amplitude_scale, no_plots=no_plots, plot_format=plot_format,
+                progress=_Progress("omct", quiet, "replays")), quiet)
 
 
 @map_app.command("generate")

@@ -275,6 +275,9 @@ def test_command_writes_three_files_with_the_ten_tests(tmp_path):
     assert main(["omct", "--out", str(out), "--quiet"]) == 0
     assert sorted(p.name for p in out.iterdir()) == ["omct.json", "omct.md", "omct.png"]
     doc = json.loads((out / "omct.json").read_text())
+    # by default classical (the top-level "tests") and adaptive, equal at the test amplitudes
+    assert [r["algorithm"] for r in doc["runs"]] == ["classical", "adaptive"]
+    assert doc["runs"][1]["tests"]["surge"]["gain"] == doc["tests"]["surge"]["gain"]
     assert set(doc["tests"]) == set(TESTS)
     for name, t in doc["tests"].items():
         for key in ("input", "output", "frequency_radps", "gain", "phase_deg", "amplitude"):
@@ -283,6 +286,17 @@ def test_command_writes_three_files_with_the_ten_tests(tmp_path):
     assert doc["tests"]["surge"]["input"] == "veh_fx" and doc["tests"]["surge_to_pitch"]["output"] == "pitch"
     md = (out / "omct.md").read_text()
     assert "surge_to_pitch" in md and "Phase [deg]" in md
+
+
+def test_python_function_writes_what_the_command_writes(tmp_path):
+    from mca_cli.commands.omct import omct
+
+    outcome = omct(tmp_path / "api", algorithm="classical", amplitude_scale=[1.0, 20.0], no_plots=True)
+    assert main(["omct", "--out", str(tmp_path / "cli"), "--algorithm", "classical", "--amplitude-scale", "1",
+                 "--amplitude-scale", "20", "--no-plots", "--quiet"]) == 0
+    for name in ("omct.json", "omct.md"):
+        assert (tmp_path / "api" / name).read_bytes() == (tmp_path / "cli" / name).read_bytes(), name
+    assert [r["label"] for r in outcome.result["runs"]] == ["1x amplitude", "20x amplitude"]
 
 
 def test_overlay_runs_and_the_time_budget(tmp_path):

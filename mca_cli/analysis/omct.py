@@ -14,8 +14,8 @@ from typing import Callable
 
 import numpy as np
 
-from ..conventions import G
-from ..config.washout import WashoutConfig
+from mca_cli.conventions import G
+from mca_cli.config.washout import WashoutConfig
 
 # The OMCT's twelve frequencies, log-spaced at 0.2 decade from 0.1 rad/s.
 FREQUENCIES_RADPS = tuple(round(10.0 ** (-1.0 + 0.2 * k), 3) for k in range(12))

@@ -13,17 +13,20 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core import kernel as K
-from ..analysis.omct import (Cues, OmctRun, Responder, display_gain, fit_to_platform, linear_amplitudes,
-                             run_omct, wrap_deg)
-from ..core.engine import Engine, initial_state
-from ..errors import InputError
-from ..core.kinematics import normalised_excursion
-from ..io.outputs import staged_output
-from ..analysis.report import json_safe
-from ..config.setup import Setup
+from mca_cli.analysis.omct import (Cues, OmctRun, Responder, display_gain, fit_to_platform, linear_amplitudes,
+                                   run_omct, wrap_deg)
+from mca_cli.analysis.report import json_safe
+from mca_cli.commands.common import ALGORITHMS, Outcome, Progress, check_algorithm, plot_format as check_plot_format, setup_from
+from mca_cli.config.setup import Setup
+from mca_cli.core import kernel as K
+from mca_cli.core.engine import Engine, initial_state
+from mca_cli.core.kinematics import normalised_excursion
+from mca_cli.errors import InputError
+from mca_cli.io.outputs import check_out_dir, staged_output
 
-ALGORITHMS = ("classical", "adaptive")
+# With no --algorithm both run: adaptive, the tool's default, and classical beside it, the
+# washout the linear model describes (at the test amplitudes the two are equal).
+DEFAULT_ALGORITHMS = ("classical", "adaptive")
 
 
 @dataclass(frozen=True)
@@ -52,6 +55,7 @@ def engine_responder(setup: Setup, *, adaptive: bool) -> Responder:
 
 
 def responder(setup: Setup, algorithm: str) -> Responder:
+    """The algorithm as a function of the test signal (a new algorithm is one entry here)."""
     if algorithm in ("classical", "adaptive"):
         return engine_responder(setup, adaptive=algorithm == "adaptive")
     raise InputError(None, "--algorithm", f"expected one of {', '.join(ALGORITHMS)}, got {algorithm!r}")
@@ -93,8 +97,34 @@ def run(specs: list[RunSpec], progress=None) -> list[OmctRun]:
     return runs
 
 
-def omct(specs: list[RunSpec], out_dir: Path, *, plot_format: str = "png", plots: bool = True,
-         progress=None) -> dict:
+def omct(out, *, algorithm=None, geometry=None, washout=None, map=None, rate_hz: float | None = None,
+         amplitude_scale=None, no_plots: bool = False, plot_format: str = "png",
+         progress: Progress = None) -> Outcome:
+    """`mca omct`: every combination of the algorithms, washouts and amplitude scales given
+    (each a value or a list; defaults classical and adaptive, the shipped washout, 1) is one
+    run; writes omct.json, omct.md and omct.<plot_format> into `out`. `Outcome.result` is
+    omct.json's content."""
+    out = check_out_dir(Path(out))
+    fmt = check_plot_format(plot_format)
+    algorithms = [check_algorithm(getattr(a, "value", a)) for a in _listed(algorithm, DEFAULT_ALGORITHMS)]
+    scales = [float(k) for k in _listed(amplitude_scale, (1.0,))]
+    for k in scales:
+        if not (0.0 < k < math.inf):
+            raise InputError(None, "--amplitude-scale", f"expected a positive, finite multiple, got {k!r}")
+    setups = [setup_from(geometry, w, map, rate_hz=rate_hz) for w in _listed(washout, (None,))]
+    specs = [RunSpec(s, a, k) for s in setups for a in algorithms for k in scales]
+    doc = write_omct(specs, out, plot_format=fmt, plots=not no_plots, progress=progress)
+    return Outcome(doc, f"omct: {len(specs)} run(s), 10 tests at 12 frequencies each -> {out}")
+
+
+def _listed(value, default) -> list:
+    if value is None or (isinstance(value, (list, tuple)) and not value):
+        return list(default)
+    return list(value) if isinstance(value, (list, tuple)) else [value]
+
+
+def write_omct(specs: list[RunSpec], out_dir: Path, *, plot_format: str = "png", plots: bool = True,
+               progress: Progress = None) -> dict:
     """Run the test for every spec and write omct.json, omct.md and omct.<plot_format> into
     out_dir (all or nothing). Returns the JSON document."""
     runs = run(specs, progress)
@@ -103,7 +133,7 @@ def omct(specs: list[RunSpec], out_dir: Path, *, plot_format: str = "png", plots
         stage.path("omct.json").write_text(json.dumps(doc, indent=1) + "\n")
         stage.path("omct.md").write_text(markdown(runs))
         if plots:
-            from ..render.bode import plot_bode
+            from mca_cli.render.bode import plot_bode
 
             plot_bode(stage.path(f"omct.{plot_format}"), runs)
     return doc

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..analysis.omct import OmctRun, align_branch, display_gain, unwrap_phase_deg, washout_response
+from mca_cli.analysis.omct import OmctRun, align_branch, display_gain, unwrap_phase_deg, washout_response
 
 COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf"]
 TITLES = {
