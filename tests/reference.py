@@ -85,6 +85,8 @@ def replay(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, accel_mps
     accel_mps2 = np.asarray(accel_mps2, dtype=float)
     omega_radps = np.asarray(omega_radps, dtype=float)
     n = accel_mps2.shape[0]
+    if adaptive:  # the map's path limits act with the high-level unit
+        washout = smap.limit_paths(washout)
     tr, ti, ro, ad = washout.translation, washout.tilt, washout.rotation, washout.adaptive
     dt = 1.0 / washout.rate_hz
     h = 0.5 * dt

@@ -30,6 +30,33 @@ class ScaleMap:
     filter: np.ndarray
     rule: str = ""
     geometry_sha256: str = ""  # of the geometry file `mca map generate` derived it from, if known
+    washout_sha256: str = ""   # of the washout file it was derived for, if known
+    # Path limits the map derives for its geometry and washout (None: the washout's own). They
+    # act with the high-level unit: the tilt the platform can hold with a stroke reserve.
+    tilt_angle_limit_rad: float | None = None
+    tilt_rate_limit_radps: float | None = None
+    translation_limit_mps2: tuple[float, float, float] | None = None  # soft limits of the translation input
+    rotation_limit_radps: tuple[float, float, float] | None = None    # soft limits of the rotation input
+
+    def limit_paths(self, washout):
+        """The washout with this map's path limits applied (the tighter of the two), as the
+        adaptive MCA runs it; classical runs the washout as it is."""
+        from dataclasses import replace
+
+        tilt, trans, rot = washout.tilt, washout.translation, washout.rotation
+
+        def tighter(own, mine):
+            return own if mine is None else type(own)(np.minimum(own, mine).tolist()) if isinstance(own, tuple) \
+                else min(own, mine)
+
+        angle = tighter(tilt.angle_limit_rad, self.tilt_angle_limit_rad)
+        rate = tighter(tilt.rate_limit_radps, self.tilt_rate_limit_radps)
+        t_lim = tighter(trans.limit_mps2, self.translation_limit_mps2)
+        r_lim = tighter(rot.limit_radps, self.rotation_limit_radps)
+        if (angle, rate, t_lim, r_lim) == (tilt.angle_limit_rad, tilt.rate_limit_radps, trans.limit_mps2, rot.limit_radps):
+            return washout
+        return replace(washout, tilt=replace(tilt, angle_limit_rad=angle, rate_limit_radps=rate),
+                       translation=replace(trans, limit_mps2=t_lim), rotation=replace(rot, limit_radps=r_lim))
 
     @property
     def trigger_excursion(self) -> float:
@@ -98,6 +125,14 @@ def _table(keys: Keys, key: str, shape: tuple[int, int]) -> np.ndarray:
     return arr
 
 
+def _positive_triple(keys: Keys, key: str, to_si: float) -> tuple[float, float, float]:
+    value = keys.raw(key)
+    if not (isinstance(value, list) and len(value) == 3 and all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) and 0 < x < float("inf") for x in value)):
+        raise keys.error(key, f"expected 3 positive numbers, got {value!r}")
+    return tuple(float(x) * to_si for x in value)
+
+
 def map_from_mapping(data: dict, source: str) -> ScaleMap:
     keys = Keys(data, source)
     name = keys.text("name", Path(source).stem)
@@ -107,27 +142,48 @@ def map_from_mapping(data: dict, source: str) -> ScaleMap:
     filt = _table(keys, "filter", (e.size, v.size)) if keys.has("filter") else np.ones_like(scale)
     rule = keys.raw("rule", "")
     made = keys.raw("generated_from", None)
+    keys.raw("derivation", None)  # the numbers `mca map generate` derived, for the reader
+    tilt_angle = tilt_rate = trans_limit = rot_limit = None
+    if keys.has("path_limits"):
+        lim = keys.section("path_limits")
+        tilt_angle = np.radians(lim.number("tilt_angle_limit_deg", positive=True, hi=60.0))
+        tilt_rate = np.radians(lim.number("tilt_rate_limit_degps", positive=True))
+        trans_limit = _positive_triple(lim, "translation_limit_mps2", 1.0)
+        rot_limit = _positive_triple(lim, "rotation_limit_degps", np.pi / 180)
+        lim.reject_unknown()
     keys.reject_unknown()
-    geometry_sha = made.get("geometry_sha256", "") if isinstance(made, dict) else ""
+    made = made if isinstance(made, dict) else {}
     if not isinstance(rule, str):
         raise keys.error("rule", "expected a text")
     for arr in (e, v, scale, filt):
         arr.setflags(write=False)
-    return ScaleMap(name, e, v, scale, filt, rule, geometry_sha if isinstance(geometry_sha, str) else "")
+    sha = [made.get(k, "") for k in ("geometry_sha256", "washout_sha256")]
+    return ScaleMap(name, e, v, scale, filt, rule, *(x if isinstance(x, str) else "" for x in sha),
+                    tilt_angle_limit_rad=None if tilt_angle is None else float(tilt_angle),
+                    tilt_rate_limit_radps=None if tilt_rate is None else float(tilt_rate),
+                    translation_limit_mps2=trans_limit, rotation_limit_radps=rot_limit)
 
 
 def load_map(path: str | Path) -> ScaleMap:
     return map_from_mapping(read_yaml_mapping(path), str(path))
 
 
-def map_to_mapping(smap: ScaleMap, generated_from: dict | None = None) -> dict:
-    out = {"name": smap.name, "rule": smap.rule,
+def map_to_mapping(smap: ScaleMap, generated_from: dict | None = None, derivation: dict | None = None) -> dict:
+    out = {"name": smap.name, "rule": smap.rule}
+    if generated_from:
+        out["generated_from"] = generated_from
+    if derivation:
+        out["derivation"] = derivation
+    if smap.tilt_angle_limit_rad is not None:
+        out["path_limits"] = {"tilt_angle_limit_deg": round(float(np.degrees(smap.tilt_angle_limit_rad)), 4),
+                              "tilt_rate_limit_degps": round(float(np.degrees(smap.tilt_rate_limit_radps)), 4),
+                              "translation_limit_mps2": [round(float(x), 4) for x in smap.translation_limit_mps2],
+                              "rotation_limit_degps": [round(float(np.degrees(x)), 4) for x in smap.rotation_limit_radps]}
+    out |= {
            "excursion": [round(float(x), 6) for x in smap.excursion],
            "velocity": [round(float(x), 6) for x in smap.velocity],
            "scale": [[round(float(x), 6) for x in row] for row in smap.scale],
            "filter": [[round(float(x), 6) for x in row] for row in smap.filter]}
-    if generated_from:
-        out["generated_from"] = generated_from
     return out
 
 

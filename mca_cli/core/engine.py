@@ -50,6 +50,8 @@ def kernel(name: str | None = None):
 
 
 def pack_params(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, adaptive: bool) -> np.ndarray:
+    if adaptive:  # the high-level unit brings the map's path limits (the tilt the platform can hold)
+        washout = smap.limit_paths(washout)
     t, k, r, a = washout.translation, washout.tilt, washout.rotation, washout.adaptive
     p = np.zeros(K.N_PARAMS)
     two_pi = 2.0 * np.pi

@@ -1,0 +1,277 @@
+"""A scale map derived from a hexapod's workspace and a washout's worst-case response.
+
+The rule (docs/algorithm.md, "How the map is derived"):
+
+1. **Tilt path limit.** Tilt coordination holds its angle whatever the adaptive factor (its
+   input is a sustained force, not bounded by a soft limit), so the tilt must fit on its own:
+   the tilt angle limit becomes the smaller of the washout's and the combined tilt the platform
+   can hold keeping `tilt_reserve` of every leg's half-stroke free (|roll|, |pitch| ≤ T at
+   once). The tilt rate is limited likewise to what keeps the legs within `tilt_speed_share`
+   of max_velocity.
+2. **Floors.** At a held factor s (and the filter factor at its floor) every other path is
+   bounded by its soft limit times the L1 norm of its impulse response (core/washout_bounds):
+   the commanded pose stays in a box B(s). The scale floor is the largest s whose box, tilt
+   included, keeps every leg within `hold_excursion` of the half-stroke and within
+   `hold_excursion` of max_velocity, for any input (the kinematics over the box:
+   core/workspace). Once the factor has latched at its floor, no input can push a leg past
+   that (beyond the decay of what was stored before).
+3. **Trigger corridor.** How early downscaling must start so that the motion stored while the
+   factor falls does not reach the end stops depends on the filters, the factor's rate and the
+   geometry together: it is calibrated by simulation, on the worst-case battery of
+   core/manoeuvres, as the most sensitive (highest) trigger excursion, and then the highest
+   velocity trigger, with which the adaptive MCA keeps every leg within `margin` of the stroke
+   and of max_velocity on every manoeuvre.
+
+A floor below `TOKEN_FLOOR` names the platform as one that can give only a token cue; no
+safe map exists when the floor falls below `MIN_FLOOR` or no trigger passes the battery.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from mca_cli.config.geometry import Geometry
+from mca_cli.config.scalemap import ScaleMap, generate_map
+from mca_cli.config.washout import WashoutConfig
+from mca_cli.core import workspace as W
+from mca_cli.core.manoeuvres import battery, fidelity_drives
+from mca_cli.core.washout_bounds import path_bounds, translation_step_speed
+from mca_cli.errors import InputError
+
+TOKEN_FLOOR = 0.1    # below this scale floor the platform can give only a token cue
+MIN_FLOOR = 0.02     # below this no map is offered: 2 % of the cue is no cue
+TRIGGERS = (0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2)   # predicted |e| where downscaling starts
+VELOCITY_TRIGGERS = (0.95, 0.85, 0.75, 0.65, 0.55)      # |v|/v_max where it starts at any excursion
+FULLS = (1.0, 0.9)
+SCORE_TOLERANCE = 0.002
+DWELL_S = 0.0  # a new low latches once it has held this long: jolts and sensor noise do not  # predicted |e| where the factors reach their floors
+
+
+@dataclass(frozen=True)
+class Derivation:
+    """What the derivation found: the numbers the map is made of and why."""
+
+    held_tilt_rad: float         # the combined tilt the platform holds with the reserve
+    tilt_angle_limit_rad: float  # the tilt path limit (≤ the washout's)
+    tilt_rate_limit_radps: float
+    translation_limit_mps2: tuple[float, float, float]  # the translation input's soft limits (≤ the washout's)
+    rotation_limit_radps: tuple[float, float, float]    # the rotation input's soft limits (≤ the washout's)
+    scale_floor: float
+    filter_floor: float
+    trigger: float               # predicted |e| where downscaling starts
+    velocity_trigger: float      # |v|/v_max where downscaling starts at any excursion
+    full: float                  # predicted |e| where the factors reach their floors
+    floor_box_excursion: float   # the worst-case |e| over B(floor)
+    battery_max_excursion: float  # the largest |e| of the adaptive MCA on the battery
+    battery_max_speed: float      # the largest |v|/v_max on the battery
+    battery_worst: str            # the manoeuvre that came nearest a limit
+    token: bool                   # the floor is below TOKEN_FLOOR
+    fidelity_score: float         # mean normalised specific-force RMSE on fidelity_drives (lower is better)
+
+    def to_mapping(self) -> dict:
+        deg = np.degrees
+        return {"held_tilt_deg": round(float(deg(self.held_tilt_rad)), 3),
+                "tilt_angle_limit_deg": round(float(deg(self.tilt_angle_limit_rad)), 3),
+                "tilt_rate_limit_degps": round(float(deg(self.tilt_rate_limit_radps)), 3),
+                "translation_limit_mps2": [round(float(x), 4) for x in self.translation_limit_mps2],
+                "rotation_limit_degps": [round(float(deg(x)), 3) for x in self.rotation_limit_radps],
+                "scale_floor": round(self.scale_floor, 4), "filter_floor": round(self.filter_floor, 4),
+                "trigger": self.trigger, "full": self.full, "velocity_trigger": self.velocity_trigger,
+                "floor_worst_case_excursion": round(self.floor_box_excursion, 4),
+                "battery_max_excursion": round(self.battery_max_excursion, 4),
+                "battery_max_velocity_ratio": round(self.battery_max_speed, 4),
+                "battery_worst_manoeuvre": self.battery_worst, "token_cue": self.token,
+                "fidelity_score": round(self.fidelity_score, 5)}
+
+
+def _largest(ok, lo: float, hi: float, tol: float = 1e-4) -> float:
+    """The largest x in [lo, hi] with ok(x), for ok monotone (true below, false above); lo if none."""
+    if ok(hi):
+        return hi
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+    return lo
+
+
+def battery_extremes(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, manoeuvres,
+                     stop_above: float = np.inf) -> tuple[float, float, str]:
+    """(largest |e|, largest |v|/v_max, the manoeuvre nearest a limit) of the adaptive MCA over
+    the manoeuvres, each from rest at factor 1; stops early once a value passes stop_above."""
+    from mca_cli.core.engine import Engine, initial_state
+
+    engine = Engine(geometry, washout, smap, adaptive=True)
+    half, mid, vmax = 0.5 * geometry.stroke_m, geometry.mid_length_m, geometry.max_velocity_mps
+    worst_e = worst_v = 0.0
+    worst = ""
+    for name, acc, om in manoeuvres:
+        engine.state = initial_state()
+        b = engine.step_block(acc, om)
+        e = float(np.abs(b.lengths_m - mid).max() / half)
+        v = float(np.abs(b.velocities_mps).max() / vmax)
+        if max(e, v) > max(worst_e, worst_v):
+            worst = name
+        worst_e, worst_v = max(worst_e, e), max(worst_v, v)
+        if max(worst_e, worst_v) > stop_above:
+            break
+    return worst_e, worst_v, worst
+
+
+@dataclass(frozen=True)
+class PathLimits:
+    """The limits the map puts on the washout's paths (each the tighter of the two)."""
+
+    tilt_angle_rad: float
+    tilt_rate_radps: float
+    translation_mps2: tuple[float, float, float]   # soft limits of the translation input
+    rotation_radps: tuple[float, float, float]     # soft limits of the rotation input
+
+    def applied(self, washout: WashoutConfig) -> WashoutConfig:
+        return replace(washout, tilt=replace(washout.tilt, angle_limit_rad=self.tilt_angle_rad,
+                                             rate_limit_radps=self.tilt_rate_radps),
+                       translation=replace(washout.translation, limit_mps2=self.translation_mps2),
+                       rotation=replace(washout.rotation, limit_radps=self.rotation_radps))
+
+    def narrowed(self, washout: WashoutConfig, kappa: float) -> "PathLimits":
+        """The instant parts narrowed by kappa: the rotation feedthrough and the translation
+        input's onset. Not the tilt rate: it sets how fast the sustained cue builds, which
+        costs fidelity on every corner."""
+        return replace(self, translation_mps2=tuple(kappa * x for x in self.translation_mps2),
+                       rotation_radps=tuple(kappa * x for x in self.rotation_radps))
+
+
+def path_limits(geometry: Geometry, washout: WashoutConfig, *, tilt_reserve: float,
+                tilt_speed_share: float, instant_speed_share: float, source: str) -> tuple[float, PathLimits]:
+    """(held tilt, the path limits): what must hold whatever the adaptive factor, because the
+    high-level unit cannot act on it in time (docs/algorithm.md)."""
+    held = W.held_tilt_limit(geometry, excursion=1.0 - tilt_reserve)
+    tilt = min(washout.tilt.angle_limit_rad, held)
+    if tilt < np.radians(0.5):
+        raise InputError(None, source, f"no safe map: the platform cannot hold even 0.5° of tilt with "
+                         f"{tilt_reserve:.0%} of its stroke in reserve (held tilt {np.degrees(held):.2f}°)")
+    vmax = geometry.max_velocity_mps
+    tilt_box = ((0, 0, 0), (tilt, tilt, 0))
+    # Leg speed is linear in the rates: the tilt rate gets its share of max_velocity.
+    unit = W.box_leg_speed(geometry, *tilt_box, (0, 0, 0, 1.0, 1.0, 0))
+    tilt_rate = min(washout.tilt.rate_limit_radps, tilt_speed_share * vmax / unit)
+    room = instant_speed_share * vmax - W.box_leg_speed(geometry, *tilt_box, (0, 0, 0, tilt_rate, tilt_rate, 0))
+    # The rotation path passes a step of its input straight through (a high-pass), before the
+    # high-level unit can act; a held rate that reverses is a step of twice the limit. A step
+    # of the translation input (braking from a straight) builds its velocity within tenths of
+    # a second, faster than the factor can fall. Each axis's soft limit is narrowed until that
+    # keeps the legs within instant_speed_share of max_velocity, tilt rate included; axes
+    # together are left to the high-level unit and checked on the battery.
+    t = washout.translation
+    step_speed = translation_step_speed(2 * np.pi * t.cutoff_hz, t.damping, 2 * np.pi * t.first_order_cutoff_hz,
+                                        washout.rate_hz)
+    kappa = np.ones(6)
+    for d in range(6):
+        rates = np.zeros(6)
+        rates[d] = step_speed * t.limit_mps2[d] if d < 3 else 2.0 * washout.rotation.limit_radps[d - 3]
+        speed = W.box_leg_speed(geometry, *tilt_box, rates)
+        if speed > 0:
+            kappa[d] = float(np.clip(room / speed, 0.0, 1.0))
+    return held, PathLimits(float(tilt), float(tilt_rate),
+                            tuple(float(x) for x in kappa[:3] * np.asarray(t.limit_mps2)),
+                            tuple(float(x) for x in kappa[3:] * np.asarray(washout.rotation.limit_radps)))
+
+
+def fidelity_score(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, drives) -> float:
+    """Weighted mean over the drives of the adaptive MCA's specific-force RMSE (x and y) divided
+    by the drive's own RMS specific force (x and y): 0 is a perfect cue, 1 no cue at all."""
+    from mca_cli.core.engine import Engine, initial_state
+
+    engine = Engine(geometry, washout, smap, adaptive=True)
+    total = weights = 0.0
+    for name, acc, om in drives:
+        engine.state = initial_state()
+        b = engine.step_block(acc, om)
+        err = b.sim_f_mps2[:, :2] - acc[:, :2]
+        # ordinary driving weighs as much as all racing: sensitivity there is the point
+        w = len(drives) - 1.0 if name == "road" else 1.0
+        total += w * float(np.sqrt(np.mean(err ** 2)) / np.sqrt(np.mean(acc[:, :2] ** 2)))
+        weights += w
+    return total / weights
+
+
+def derive_map(geometry: Geometry, washout: WashoutConfig, *, tilt_reserve: float = 0.2,
+               tilt_speed_share: float = 0.25, instant_speed_share: float = 0.9, hold_excursion: float = 0.9,
+               margin: float = 0.92, filter_floor: float = 0.4, a_stop_mps2: float | None = None,
+               source: str = "map generate") -> tuple[ScaleMap, Derivation]:
+    """The map for this geometry and washout, and how it was derived (see the module's rule)."""
+    held, limits0 = path_limits(geometry, washout, tilt_reserve=tilt_reserve, tilt_speed_share=tilt_speed_share,
+                                instant_speed_share=instant_speed_share, source=source)
+    manoeuvres = battery(washout)
+    floors = {}
+
+    def candidate(trigger, vtrig, full, n):
+        """The map of a trigger pair with the instant paths narrowed n times by 15 %."""
+        limits = limits0.narrowed(washout, 0.85 ** n)
+        if n not in floors:
+            floors[n] = _floor(geometry, limits.applied(washout), filter_floor, hold_excursion)
+        floor = floors[n][0]
+        if floor < MIN_FLOOR:
+            raise InputError(None, source, f"no safe map: at a factor of {MIN_FLOOR:g} the washout's worst case "
+                             f"still reaches |e| = {floors[n][1]:.2f} on this platform (expected <= "
+                             f"{hold_excursion:g}); reduce the washout's soft limits or gains")
+        return _map(geometry, trigger, vtrig, full, floor, filter_floor, limits, a_stop_mps2), limits, floor
+
+    # Of the maps that keep the battery within the margin, the most faithful one: three knobs
+    # trade cue for safety (the trigger and where the factors reach their floors, the velocity
+    # trigger, narrower instant paths), and no fixed order of them is best on every platform,
+    # so each safe candidate is scored by its specific-force error on racing and road drives
+    # (fidelity_drives) and the best is taken. For each setting of the other knobs the highest
+    # safe trigger and the one below it are scored (a lower trigger only drops earlier).
+    fidelity_set = fidelity_drives(washout)
+    best = last = None
+    for n in range(4):
+        for full in FULLS:
+            for vtrig in VELOCITY_TRIGGERS:
+                scored = 0
+                for trigger in (t for t in TRIGGERS if t < full):
+                    smap, limits, floor = candidate(trigger, vtrig, full, n)
+                    e, v, worst = battery_extremes(geometry, washout, smap, manoeuvres, stop_above=margin)
+                    last = (e, v, worst)
+                    if e > margin or v > margin:
+                        continue
+                    score = fidelity_score(geometry, washout, smap, fidelity_set)
+                    # a gain under SCORE_TOLERANCE is no reason to narrow a path or lower a trigger
+                    if best is None or score < best[0] - SCORE_TOLERANCE:
+                        best = (score, smap, Derivation(
+                            held, limits.tilt_angle_rad, limits.tilt_rate_radps, limits.translation_mps2,
+                            limits.rotation_radps, floor, filter_floor, float(trigger), float(vtrig), float(full),
+                            floors[n][1], e, v, worst, floor < TOKEN_FLOOR, score))
+                    scored += 1
+                    if scored == 2:
+                        break
+    if best is not None:
+        return best[1], best[2]
+    e, v, worst = last
+    raise InputError(None, source, f"no safe map: even the most cautious map reaches |e| = {e:.2f} or "
+                     f"|v|/v_max = {v:.2f} on the worst-case manoeuvre '{worst}' (expected <= {margin:g})")
+
+
+def _floor(geometry: Geometry, limited: WashoutConfig, filter_floor: float, hold_excursion: float) -> tuple[float, float]:
+    """(scale floor, worst-case |e| over its box): the largest held factor whose worst-case box
+    of poses and rates keeps every leg within hold_excursion (stroke and max_velocity)."""
+    bounds = path_bounds(limited, filter_factor=filter_floor)
+    vmax = geometry.max_velocity_mps
+
+    def fits(s: float) -> bool:
+        th, rh = bounds.pose_half(s)
+        return (W.box_excursion(geometry, th, rh) <= hold_excursion
+                and W.box_leg_speed(geometry, th, rh, bounds.rate_half(s)) <= hold_excursion * vmax)
+
+    floor = _largest(fits, 0.0, 1.0)
+    th, rh = bounds.pose_half(max(floor, MIN_FLOOR))
+    return floor, W.box_excursion(geometry, th, rh)
+
+
+def _map(geometry, trigger, vtrig, full, floor, filter_floor, limits: PathLimits, a_stop) -> ScaleMap:
+    smap = generate_map(geometry, a_stop_mps2=a_stop, trigger=float(trigger), full=float(full),
+                        velocity_trigger=float(vtrig), scale_floor=max(floor, 1e-6),
+                        filter_floor=filter_floor)
+    return replace(smap, tilt_angle_limit_rad=limits.tilt_angle_rad, tilt_rate_limit_radps=limits.tilt_rate_radps,
+                   translation_limit_mps2=limits.translation_mps2, rotation_limit_radps=limits.rotation_radps)

@@ -1,0 +1,135 @@
+"""The washout's worst-case response: how far and how fast each path can move the platform.
+
+Every path input is bounded: the translation input by its soft limit L (|u| < s·L after the
+adaptive factor s), the rotation input likewise, and the tilt by its angle and rate limits.
+For a linear filter with impulse response h, |y(t)| ≤ max|u|·Σ|h[k]| for every input history,
+and the bound is reached by the input sign(h[t − k]) (the L1 norm is the exact worst case).
+The norms are taken of the discrete filters the kernel runs (its own step functions, a unit
+sample in), so they hold for the MCA as computed, not just for its continuous model.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from mca_cli.config.washout import WashoutConfig
+from mca_cli.core import kernel as K
+
+
+@dataclass(frozen=True)
+class PathBounds:
+    """Worst-case motion per unit adaptive factor (tilt: absolute), platform pose DOFs.
+
+    position_m, velocity_mps : (3,) translation |x|, |y|, |z| and their rates per unit factor;
+    rotation_rad, rotation_rate_radps : (3,) rotation-path roll, pitch, yaw and their rates
+        per unit factor;
+    tilt_rad, tilt_rate_radps : the tilt path's angle and rate limits (they hold whatever the
+        factor);
+    filter_factor : the filter factor the translation bounds were computed at.
+    """
+
+    position_m: np.ndarray
+    velocity_mps: np.ndarray
+    rotation_rad: np.ndarray
+    rotation_rate_radps: np.ndarray
+    tilt_rad: float
+    tilt_rate_radps: float
+    filter_factor: float
+    scaled_translation: bool = True   # whether the adaptive factor scales the path (adaptive.scale_*)
+    scaled_rotation: bool = True
+
+    def _factors(self, scale: float) -> tuple[float, float]:
+        return (scale if self.scaled_translation else 1.0), (scale if self.scaled_rotation else 1.0)
+
+    def pose_half(self, scale: float, tilt_rad: float | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(translation, attitude) half-widths of the box of poses the MCA can command at a
+        held factor `scale`: translation and rotation paths scaled, tilt added to roll/pitch."""
+        tilt = self.tilt_rad if tilt_rad is None else tilt_rad
+        st, sr = self._factors(scale)
+        return st * self.position_m, sr * self.rotation_rad + np.array([tilt, tilt, 0.0])
+
+    def rate_half(self, scale: float, tilt_rate_radps: float | None = None) -> np.ndarray:
+        """(6,) half-widths of the pose rates at a held factor `scale`."""
+        tr = self.tilt_rate_radps if tilt_rate_radps is None else tilt_rate_radps
+        st, sr = self._factors(scale)
+        return np.concatenate([st * self.velocity_mps, sr * self.rotation_rate_radps + np.array([tr, tr, 0.0])])
+
+
+def _samples(rate_hz: float, slowest_radps: float) -> int:
+    # until the slowest mode has decayed below 1e-9 of its start (e^-21), at least 10 s
+    return int(min(max(21.0 / slowest_radps, 10.0) * rate_hz, 2_000_000))
+
+
+def translation_l1(w_radps: float, zeta: float, wb_radps: float, rate_hz: float) -> tuple[float, float]:
+    """Σ|h| of the translation path's position and velocity for a unit-sample input."""
+    sp, sv, _ = _translation_responses(w_radps, zeta, wb_radps, rate_hz)
+    return sp, sv
+
+
+def translation_step_speed(w_radps: float, zeta: float, wb_radps: float, rate_hz: float) -> float:
+    """The largest |velocity| of the translation path after a unit step of its input [m/s per m/s²]."""
+    return _translation_responses(w_radps, zeta, wb_radps, rate_hz)[2]
+
+
+def _translation_responses(w_radps, zeta, wb_radps, rate_hz) -> tuple[float, float, float]:
+    """(Σ|p|, Σ|v|) for a unit sample in, and max|v| for a unit step in (the step response is
+    the running sum of the sample response: the filter is linear and time-invariant)."""
+    h = 0.5 / rate_hz
+    ca, cb, cc = K.second_order_coeffs(w_radps, zeta, h)
+    qa, qb = (1.0 - h * wb_radps) / (1.0 + h * wb_radps), 2.0 * h / (1.0 + h * wb_radps)
+    kv, kp = 2.0 * zeta * w_radps, w_radps * w_radps
+    p = v = q = u_prev = 0.0
+    sp = sv = step_v = step_peak = 0.0
+    for k in range(_samples(rate_hz, min(w_radps * zeta, wb_radps) if wb_radps > 0 else w_radps * zeta)):
+        u = 1.0 if k == 0 else 0.0
+        p, v, q, _ = K.translation_step(p, v, q, u_prev, u, qa, qb, wb_radps, ca, cb, cc, kv, kp, h)
+        u_prev = u
+        sp += abs(p)
+        sv += abs(v)
+        step_v += v
+        step_peak = max(step_peak, abs(step_v))
+    return sp, sv, step_peak
+
+
+def rotation_l1(w_radps: float, zeta: float, rate_hz: float) -> tuple[float, float]:
+    """Σ|h| of the rotation path's angle (the high-passed rate integrated, trapezoidal) and of
+    its rate for a unit-sample input."""
+    h = 0.5 / rate_hz
+    ca, cb, cc = K.second_order_coeffs(w_radps, zeta, h)
+    kv, kp = 2.0 * zeta * w_radps, w_radps * w_radps
+    z = zd = u_prev = rate_prev = angle = 0.0
+    sa = sr = 0.0
+    for k in range(_samples(rate_hz, w_radps * zeta)):
+        u = 1.0 if k == 0 else 0.0
+        z, zd, rate = K.rotation_step(z, zd, u_prev, u, ca, cb, cc, kv, kp, h)
+        u_prev = u
+        angle += h * (rate_prev + rate)
+        rate_prev = rate
+        sa += abs(angle)
+        sr += abs(rate)
+    return sa, sr
+
+
+def path_bounds(washout: WashoutConfig, *, filter_factor: float = 1.0,
+                tilt_rad: float | None = None, tilt_rate_radps: float | None = None) -> PathBounds:
+    """The worst-case bounds of `washout` with its cut-offs divided by `filter_factor` on the
+    paths the filter factor acts on (adaptive.filter_*)."""
+    t, r, a = washout.translation, washout.rotation, washout.adaptive
+    ct = filter_factor if a.filter_translation else 1.0
+    cr = filter_factor if a.filter_rotation else 1.0
+    two_pi = 2.0 * math.pi
+    sp, sv = translation_l1(two_pi * t.cutoff_hz / ct, t.damping, two_pi * t.first_order_cutoff_hz / ct,
+                            washout.rate_hz)
+    sa, sr = rotation_l1(two_pi * r.cutoff_hz / cr, r.damping, washout.rate_hz)
+    # a channel with input scale 0 carries nothing; the others are bounded by their soft limit
+    lim_t = np.asarray(t.limit_mps2, dtype=float) * (np.asarray(t.scale) > 0)
+    lim_r = np.asarray(r.limit_radps, dtype=float) * (np.asarray(r.scale) > 0)
+    return PathBounds(
+        position_m=lim_t * sp, velocity_mps=lim_t * sv,
+        rotation_rad=lim_r * sa, rotation_rate_radps=lim_r * sr,
+        tilt_rad=washout.tilt.angle_limit_rad if tilt_rad is None else tilt_rad,
+        tilt_rate_radps=washout.tilt.rate_limit_radps if tilt_rate_radps is None else tilt_rate_radps,
+        filter_factor=filter_factor, scaled_translation=a.scale_translation, scaled_rotation=a.scale_rotation)
