@@ -275,12 +275,27 @@ def map_generate(out: Annotated[Path, typer.Option("--out", help="Map YAML to wr
                  full: Annotated[Optional[float], typer.Option(help="Predicted |e| where the factors reach their floors.")] = None,
                  velocity_trigger: Annotated[Optional[float], typer.Option(help="|v|/max_velocity where downscaling starts at any excursion (below 1).")] = None,
                  scale_floor: Annotated[Optional[float], typer.Option(help="Smallest scale factor.")] = None,
-                 filter_floor: Annotated[Optional[float], typer.Option(help="Smallest filter factor.")] = None):
-    """Derive a scale map from a geometry's actuator limits (stopping distance vs remaining stroke)."""
+                 filter_floor: Annotated[Optional[float], typer.Option(help="Smallest filter factor.")] = None,
+                 washout: Washout = None):
+    """Derive a scale map for a geometry and a washout: path limits, floors and trigger corridor
+    from the platform's workspace and the washout's worst case (docs/algorithm.md). Giving
+    --trigger, --full, --velocity-trigger or --scale-floor writes the plain stopping-distance
+    map with those settings instead."""
     from mca_cli.commands.map import generate
 
-    _finish(generate(out, geometry=geometry, a_stop=a_stop, trigger=trigger, full=full,
+    _finish(generate(out, geometry=geometry, washout=washout, a_stop=a_stop, trigger=trigger, full=full,
                      velocity_trigger=velocity_trigger, scale_floor=scale_floor, filter_floor=filter_floor))
+
+
+@app.command()
+def workspace(out: Annotated[Path, typer.Option("--out", help="Output directory.")],
+              geometry: Geometry = None,
+              plot_format: Annotated[str, typer.Option("--plot-format", help="The plot's file format.")] = "png"):
+    """The platform's datasheet: single-DOF excursions and velocities from neutral, and the tilt it
+    holds with a stroke reserve (workspace.md, workspace.json, workspace.png)."""
+    from mca_cli.commands.workspace import workspace as run
+
+    _finish(run(out, geometry=geometry, plot_format=plot_format))
 
 
 @map_app.command("show")
@@ -307,6 +322,9 @@ class _Stop(BaseException):
         self.signum = signum
 
 
+_show_warning = None  # Python's own warning printer, for warnings that are not the package's
+
+
 def _on_signal(signum, frame):
     raise _Stop(signum)
 
@@ -330,8 +348,24 @@ def main(argv: list[str] | None = None) -> int:
             signal.signal(sig, handler)
 
 
+def _warn(message, category, filename, lineno, file=None, line=None):
+    """The package's warnings as one line on stderr; others as Python shows them."""
+    from mca_cli.errors import MCAWarning
+
+    if issubclass(category, MCAWarning):
+        sys.stderr.write(f"mca: warning: {' '.join(str(message).split())}\n")
+    else:
+        _show_warning(message, category, filename, lineno, file, line)
+
+
 def _main(argv: list[str] | None = None) -> int:
+    import warnings
+
     args = sys.argv[1:] if argv is None else argv
+    if warnings.showwarning is not _warn:
+        global _show_warning
+        _show_warning = warnings.showwarning
+        warnings.showwarning = _warn
     try:
         result = app(args=args, prog_name="mca", standalone_mode=False)
     except MCAError as err:

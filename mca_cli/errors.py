@@ -24,3 +24,9 @@ class InputError(MCAError, ValueError):
         self.problem = problem
         parts = [p for p in (source, place, problem) if p]
         super().__init__(": ".join(parts))
+
+
+class MCAWarning(UserWarning):
+    """Something worth one line on stderr that does not stop the run (the CLI prints
+    ``mca: warning: …``): a map derived for another simulator, a platform that can give only
+    a token cue."""

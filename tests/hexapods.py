@@ -115,3 +115,17 @@ def severe_drives(rate_hz: float = 100.0, seed: int = 0) -> dict[str, tuple[np.n
     acc[:, 2] = rng.normal(0, 0.5, t.size)
     out["random racing sequence"] = (acc, om)
     return out
+
+
+def leg_lengths_independent(geometry, poses: np.ndarray) -> np.ndarray:
+    """Leg lengths (n, 6) [m] of poses (n, 6), written out here apart from the package's
+    kinematics: R = Rz(ψ)·Ry(θ)·Rx(φ), l_i = r_IS + R·s_o,i − s_u,i."""
+    poses = np.atleast_2d(poses)
+    phi, th, psi = poses[:, 3], poses[:, 4], poses[:, 5]
+    cf, sf, ct, st, cp, sp = np.cos(phi), np.sin(phi), np.cos(th), np.sin(th), np.cos(psi), np.sin(psi)
+    r = np.stack([np.stack([cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf], -1),
+                  np.stack([sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf], -1),
+                  np.stack([-st, ct * sf, ct * cf], -1)], 1)
+    centre = poses[:, :3] + np.array([0.0, 0.0, geometry.neutral_height_m])
+    joints = np.einsum("nij,kj->nki", r, geometry.platform_joints_m) + centre[:, None, :]
+    return np.linalg.norm(joints - geometry.base_joints_m[None], axis=2)

@@ -17,7 +17,7 @@ from mca_cli.io.drive import read_drive, resample_drive
 from mca_cli.config.geometry import load_geometry
 from mca_cli.commands.pipeline import run
 from mca_cli.commands.runin import runin_drives
-from mca_cli.config.scalemap import generate_map
+from mca_cli.core.map_derivation import derive_map
 from mca_cli.config.setup import load_setup
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -95,7 +95,7 @@ def test_runin_then_classical_replay_with_latched_factors_inside_limits(setup, d
 
 
 def test_smaller_generated_hexapod_keeps_limits(tmp_path, setup, drives):
-    """A smaller hexapod with a map from `generate_map`: adaptive keeps every limit on every drive."""
+    """A smaller hexapod with the map derived for it: adaptive keeps every limit on every drive."""
     geo_file = tmp_path / "small.yaml"
     geo_file.write_text(
         "name: small-hexapod\n"
@@ -104,17 +104,19 @@ def test_smaller_generated_hexapod_keeps_limits(tmp_path, setup, drives):
         "neutral_height: 0.62\n"
         "actuator: {min_length: 0.62, max_length: 0.86, max_velocity: 0.35, max_acceleration: 4.0}\n")
     geo = load_geometry(geo_file)
-    small = replace(setup, geometry=geo, map=generate_map(geo))
+    small = replace(setup, geometry=geo, map=derive_map(geo, setup.washout)[0])
     for name, d in drives.items():
         res = run(small, d, adaptive=True)
         assert outside_limits(res, geo) == (0, 0), name
 
 
 def test_shipped_map_is_what_generate_writes(setup):
-    """maps/default.yaml is reproducible from the default geometry with the documented settings."""
-    from mca_cli.commands.maptools import DEFAULT_SETTINGS
-
-    smap = generate_map(load_geometry(defaults.geometry_path()), **DEFAULT_SETTINGS)
+    """maps/default.yaml is what the derivation gives for the default geometry and washout."""
+    smap, derivation = derive_map(load_geometry(defaults.geometry_path()), setup.washout)
     np.testing.assert_allclose(setup.map.scale, smap.scale, atol=1e-6)
     np.testing.assert_allclose(setup.map.filter, smap.filter, atol=1e-6)
     np.testing.assert_allclose(setup.map.velocity, smap.velocity, atol=1e-6)
+    assert setup.map.tilt_angle_limit_rad == pytest.approx(smap.tilt_angle_limit_rad, abs=1e-6)
+    np.testing.assert_allclose(setup.map.translation_limit_mps2, smap.translation_limit_mps2, atol=1e-4)
+    np.testing.assert_allclose(setup.map.rotation_limit_radps, smap.rotation_limit_radps, atol=1e-5)
+    assert not derivation.token

@@ -8,20 +8,33 @@ from pathlib import Path
 from mca_cli.commands.common import Outcome, plot_format
 
 
-def generate(out, *, geometry=None, a_stop: float | None = None, trigger: float | None = None,
+def generate(out, *, geometry=None, washout=None, a_stop: float | None = None, trigger: float | None = None,
              full: float | None = None, velocity_trigger: float | None = None, scale_floor: float | None = None,
              filter_floor: float | None = None) -> Outcome:
-    """Derive a map from `geometry` (default: the shipped one) and write it to `out`;
-    `Outcome.result` is the ScaleMap. Settings left None take the shipped map's."""
+    """Derive a map for `geometry` and `washout` (default: the shipped ones) and write it to
+    `out`; `Outcome.result` is the ScaleMap. Any of trigger, full, velocity_trigger or
+    scale_floor given: the plain stopping-distance rule with those settings instead."""
     import mca_cli.config.defaults as defaults
     from mca_cli.commands.maptools import write_generated_map
     from mca_cli.config.geometry import load_geometry
+    from mca_cli.config.washout import load_washout
+    from mca_cli.io.outputs import check_out_file
 
+    out = check_out_file(Path(out))
     gp = Path(geometry) if geometry is not None else defaults.geometry_path()
-    smap = write_generated_map(load_geometry(gp), gp, Path(out), a_stop=a_stop, trigger=trigger, full=full,
-                               velocity_trigger=velocity_trigger, scale_floor=scale_floor, filter_floor=filter_floor)
-    return Outcome(smap, f"map '{smap.name}' ({smap.excursion.size}x{smap.velocity.size}), corridor |e| = "
-                         f"{smap.trigger_excursion:.3f} at rest -> {out}")
+    wp = Path(washout) if washout is not None else defaults.washout_path()
+    geo, wash = load_geometry(gp), load_washout(wp)
+    smap, derivation = write_generated_map(geo, gp, wash, wp, out, a_stop=a_stop, trigger=trigger, full=full,
+                                           velocity_trigger=velocity_trigger, scale_floor=scale_floor,
+                                           filter_floor=filter_floor)
+    if derivation is None:
+        return Outcome(smap, f"map '{smap.name}' ({smap.excursion.size}x{smap.velocity.size}), corridor |e| = "
+                             f"{smap.trigger_excursion:.3f} at rest -> {out}")
+    d = derivation.to_mapping()
+    return Outcome(smap, f"map '{smap.name}': tilt limit {d['tilt_angle_limit_deg']:.2f}°, scale floor "
+                         f"{d['scale_floor']:.3f}, trigger |e| {d['trigger']:g} (full {d['full']:g}), velocity "
+                         f"trigger {d['velocity_trigger']:g}; worst case on the battery |e| "
+                         f"{d['battery_max_excursion']:.3f}, |v|/v_max {d['battery_max_velocity_ratio']:.3f} -> {out}")
 
 
 def show(map_file=None, out="map.png") -> Outcome:

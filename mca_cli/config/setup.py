@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import mca_cli.config.defaults as defaults
 from mca_cli.io.drive import Drive, Repair, read_drive, resample_drive
-from mca_cli.errors import InputError
+from mca_cli.errors import InputError, MCAWarning
 from mca_cli.config.geometry import Geometry, load_geometry
 from mca_cli.config.latched import Latched, load_latched
 from mca_cli.config.scalemap import ScaleMap, load_map
@@ -72,6 +73,11 @@ def _input_notes(gp: Path, wp: Path, mp: Path, the_map: ScaleMap, lat: Latched |
     if the_map.geometry_sha256 and the_map.geometry_sha256 != geo_sha:
         notes.append(f"map {mp.name} was generated from another geometry than {gp.name} "
                      "(its corridor was not derived from this simulator's limits)")
+    if the_map.washout_sha256 and the_map.washout_sha256 != file_sha256(wp):
+        notes.append(f"map {mp.name} was derived for another washout than {wp.name} "
+                     "(its path limits, floors and corridor were not derived for these gains)")
+    for line in notes:  # the user may mean it: a line on stderr, not an error
+        warnings.warn(MCAWarning(line), stacklevel=3)
     if lat is not None:
         if lat.geometry_sha256 != geo_sha:
             notes.append(f"latched parameters {Path(lat.source).name} were made for another geometry "

@@ -40,6 +40,13 @@ from mca_cli.core.manoeuvres import battery, fidelity_drives
 from mca_cli.core.washout_bounds import path_bounds, translation_step_speed
 from mca_cli.errors import InputError
 
+RULE = ("derived for the geometry and the washout (docs/algorithm.md): the tilt the platform holds with a "
+        "stroke reserve and the soft limits of what the high-level unit cannot catch as path limits; the scale "
+        "floor where the washout's worst case (soft limits times the L1 norms of the paths) fits the stroke; "
+        "the trigger corridor calibrated on worst-case manoeuvres and chosen for fidelity. The factor is 1 "
+        "while the predicted excursion e + v^2/(2 a_stop)/(stroke/2) stays below trigger and |v|/v_max below "
+        "velocity_trigger, and falls linearly to its floor where either reaches full (resp. 1).")
+TILT_RESERVE = 0.2   # of every leg's half-stroke kept free of the held tilt
 TOKEN_FLOOR = 0.1    # below this scale floor the platform can give only a token cue
 MIN_FLOOR = 0.02     # below this no map is offered: 2 % of the cue is no cue
 TRIGGERS = (0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2)   # predicted |e| where downscaling starts
@@ -196,7 +203,7 @@ def fidelity_score(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, d
     return total / weights
 
 
-def derive_map(geometry: Geometry, washout: WashoutConfig, *, tilt_reserve: float = 0.2,
+def derive_map(geometry: Geometry, washout: WashoutConfig, *, tilt_reserve: float = TILT_RESERVE,
                tilt_speed_share: float = 0.25, instant_speed_share: float = 0.9, hold_excursion: float = 0.9,
                margin: float = 0.92, filter_floor: float = 0.4, a_stop_mps2: float | None = None,
                source: str = "map generate") -> tuple[ScaleMap, Derivation]:
@@ -226,7 +233,9 @@ def derive_map(geometry: Geometry, washout: WashoutConfig, *, tilt_reserve: floa
     # safe trigger and the one below it are scored (a lower trigger only drops earlier).
     fidelity_set = fidelity_drives(washout)
     best = last = None
-    for n in range(4):
+    for n in range(12):
+        if n >= 4 and best is not None:
+            break  # narrower paths are scored only while nothing wider is safe
         for full in FULLS:
             for vtrig in VELOCITY_TRIGGERS:
                 scored = 0

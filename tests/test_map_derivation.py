@@ -1,0 +1,210 @@
+"""The derived map: its bounds, its guarantee on hexapods and drives it was not derived on, and
+the sensitivity it keeps (issue 10).
+
+Limits are checked with leg lengths computed in these tests from the commanded pose
+(hexapods.leg_lengths_independent), not with the kernel's own lengths.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from hexapods import hexapod_mapping, leg_lengths_independent, random_hexapod, severe_drives
+from mca_cli.cli import main
+from mca_cli.commands.pipeline import run
+from mca_cli.config import defaults
+from mca_cli.config.scalemap import load_map, map_from_mapping, map_to_mapping
+from mca_cli.config.setup import load_setup
+from mca_cli.conventions import G
+from mca_cli.core.engine import Engine
+from mca_cli.core.map_derivation import derive_map
+from mca_cli.core.washout_bounds import path_bounds
+from mca_cli.io.drive import read_drive, resample_drive
+from tracklap import CarLimits, lap_drive
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def setup():
+    return load_setup()
+
+
+def outside(geo, block, rate_hz):
+    """(length, velocity) samples outside the limits, from the pose: lengths by the independent
+    IK, velocities by central differences of those lengths."""
+    lengths = leg_lengths_independent(geo, block.pose)
+    n_len = int(np.count_nonzero(((lengths > geo.max_length_m) | (lengths < geo.min_length_m)).any(axis=1)))
+    speed = np.abs(np.diff(lengths, axis=0)) * rate_hz
+    n_vel = int(np.count_nonzero((speed > geo.max_velocity_mps).any(axis=1)))
+    return n_len, n_vel
+
+
+def test_translation_bound_is_reached_by_its_worst_input(setup):
+    """|x| ≤ L·Σ|h|, and the input sign(h) reversed reaches it: the bound is exact."""
+    w = setup.washout
+    b = path_bounds(w)
+    t = w.translation
+    n = 3000
+    h = np.zeros(n)
+    for_pattern = Engine(setup.geometry, w, setup.map, adaptive=False)
+    unit = np.zeros((n, 3))
+    unit[0, 0] = 1e-6  # a tiny unit sample: the soft limit is linear there
+    h = for_pattern.step_block(unit, np.zeros((n, 3))).pose[:, 0] / (1e-6 * t.scale[0])
+    acc = np.zeros((n, 3))
+    acc[:, 0] = 1e7 * np.sign(h[::-1] + 1e-300)  # far past the soft limit: |u| → L
+    x = Engine(setup.geometry, w, setup.map, adaptive=False).step_block(acc, np.zeros((n, 3))).pose[:, 0]
+    assert abs(x[-1]) == pytest.approx(b.position_m[0], rel=1e-4)
+    assert np.abs(x).max() <= b.position_m[0] * (1 + 1e-9)
+
+
+def test_bounds_agree_with_the_continuous_filters(setup):
+    """The discrete L1 norms are those of the continuous transfer functions (Tustin is close
+    below a tenth of the rate): within 3 %."""
+    w = setup.washout
+    b = path_bounds(w)
+    wt, z, wb = 2 * math.pi * w.translation.cutoff_hz, w.translation.damping, 2 * math.pi * w.translation.first_order_cutoff_hz
+    tt = np.linspace(0, 80, 400001)
+    _, hp = signal.impulse(signal.lti([1, 0], np.polymul([1, 2 * z * wt, wt * wt], [1, wb])), T=tt)
+    assert b.position_m[0] == pytest.approx(w.translation.limit_mps2[0] * np.trapezoid(np.abs(hp), tt), rel=0.03)
+    wr, zr = 2 * math.pi * w.rotation.cutoff_hz, w.rotation.damping
+    _, ha = signal.impulse(signal.lti([1, 0], [1, 2 * zr * wr, wr * wr]), T=tt)
+    assert b.rotation_rad[2] == pytest.approx(w.rotation.limit_radps[2] * np.trapezoid(np.abs(ha), tt), rel=0.03)
+
+
+def test_map_file_round_trip_keeps_path_limits_and_provenance(setup, tmp_path):
+    smap = setup.map
+    assert smap.tilt_angle_limit_rad is not None and smap.washout_sha256 and smap.geometry_sha256
+    again = map_from_mapping(map_to_mapping(smap), "x.yaml")
+    assert again.tilt_angle_limit_rad == pytest.approx(smap.tilt_angle_limit_rad, abs=1e-6)
+    np.testing.assert_allclose(again.rotation_limit_radps, smap.rotation_limit_radps, atol=1e-6)
+    np.testing.assert_allclose(again.translation_limit_mps2, smap.translation_limit_mps2, atol=1e-4)
+    # the adaptive engine runs the washout with them, classical without
+    limited = smap.limit_paths(setup.washout)
+    assert limited.tilt.angle_limit_rad <= setup.washout.tilt.angle_limit_rad
+    assert max(limited.translation.limit_mps2) <= max(setup.washout.translation.limit_mps2)
+
+
+DRIVE_SEEDS = [11, 12, 13]
+
+
+@pytest.fixture(scope="module")
+def test_drives():
+    out = severe_drives(100.0, seed=7)
+    for line, mu in (("Spielberg", 1.75), ("Monza", 1.0)):
+        d = lap_drive(ROOT / "sample_drives" / "racelines" / f"{line}.csv", CarLimits(mu=mu), 100.0)
+        out[f"{line} {mu:g} g"] = (d.accel_mps2, d.omega_radps)
+    n = 120 * 100  # inputs held at the soft limits for two minutes: braking in a 2 g corner
+    acc = np.zeros((n, 3))
+    acc[100:, 0], acc[100:, 1] = -2.0 * G, 2.0 * G
+    out["held 2 g braking corner"] = (acc, np.zeros((n, 3)))
+    return out
+
+
+def test_derived_map_keeps_every_limit_on_random_hexapods(setup, test_drives):
+    """Hexapods of the family, each with its derived map, on drives other than the derivation's
+    battery: no sample leaves a limit; the classical washout leaves them on some."""
+    classical_out = 0
+    for seed in DRIVE_SEEDS:
+        geo = random_hexapod(np.random.default_rng(seed))
+        smap, derivation = derive_map(geo, setup.washout)
+        for name, (acc, om) in test_drives.items():
+            block = Engine(geo, setup.washout, smap, adaptive=True).step_block(acc, om)
+            assert outside(geo, block, 100.0) == (0, 0), (seed, name, derivation.to_mapping())
+            assert np.all(np.diff(block.scale) <= 0.0), "latch: the factor never rises"
+            classical = Engine(geo, setup.washout, smap, adaptive=False).step_block(acc, om)
+            classical_out += sum(outside(geo, classical, 100.0))
+    assert classical_out > 0, "the drives must be hard enough that classical leaves a limit"
+
+
+def test_wide_and_compact_platforms(setup, test_drives):
+    """The two shapes the old fixed map failed on: a wide platform (1 m radius on 0.3 m of
+    stroke) and a compact rig (0.12 m of stroke)."""
+    rng = np.random.default_rng(5)
+    for fixed in ({"stroke": 0.3, "base_radius": 1.0, "platform_ratio": 1.0},
+                  {"stroke": 0.12, "base_radius": 0.5, "platform_ratio": 0.6}):
+        geo = random_hexapod(rng, **fixed)
+        smap, _ = derive_map(geo, setup.washout)
+        for name, (acc, om) in test_drives.items():
+            block = Engine(geo, setup.washout, smap, adaptive=True).step_block(acc, om)
+            assert outside(geo, block, 100.0) == (0, 0), (fixed, name)
+
+
+def test_token_platform_is_named_and_impossible_one_refused(tmp_path):
+    import yaml
+
+    tiny = hexapod_mapping(np.random.default_rng(0), stroke=0.1, max_velocity=0.3, base_radius=1.0, platform_ratio=0.8)
+    (tmp_path / "tiny.yaml").write_text(yaml.safe_dump(tiny))
+    import subprocess
+    import sys
+
+    res = subprocess.run([sys.executable, "-m", "mca_cli", "map", "generate", "--geometry", str(tmp_path / "tiny.yaml"),
+                          "--out", str(tmp_path / "tiny_map.yaml")], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 0, res.stderr
+    assert "token cue" in res.stderr and res.stderr.count("\n") == 1
+    assert (tmp_path / "tiny_map.yaml").exists()
+    flat = hexapod_mapping(np.random.default_rng(0), stroke=0.01, base_radius=1.5, platform_ratio=1.0)
+    (tmp_path / "flat.yaml").write_text(yaml.safe_dump(flat))
+    res = subprocess.run([sys.executable, "-m", "mca_cli", "map", "generate", "--geometry", str(tmp_path / "flat.yaml"),
+                          "--out", str(tmp_path / "flat_map.yaml")], capture_output=True, text=True, timeout=300)
+    assert res.returncode == 2
+    assert res.stderr.startswith("mca: error:") and "no safe map" in res.stderr and res.stderr.count("\n") == 1
+    assert not (tmp_path / "flat_map.yaml").exists()
+
+
+def test_map_for_another_geometry_or_washout_warns_once(tmp_path, capsys):
+    import yaml
+
+    other = hexapod_mapping(np.random.default_rng(3), stroke=0.4)
+    (tmp_path / "other.yaml").write_text(yaml.safe_dump(other))
+    drive = ROOT / "sample_drives" / "racekeeper_mettet_r8.csv"
+    assert main(["replay", str(drive), "--geometry", str(tmp_path / "other.yaml"), "--out", str(tmp_path / "a"),
+                 "--no-plots", "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert err.count("mca: warning:") == 1 and "another geometry" in err
+    washout = yaml.safe_load(defaults.washout_path().read_text())
+    washout["tilt"]["angle_limit_deg"] = 8.0
+    (tmp_path / "w.yaml").write_text(yaml.safe_dump(washout))
+    assert main(["replay", str(drive), "--washout", str(tmp_path / "w.yaml"), "--out", str(tmp_path / "b"),
+                 "--no-plots", "--quiet"]) == 0
+    err = capsys.readouterr().err
+    assert err.count("mca: warning:") == 1 and "another washout" in err
+    assert main(["replay", str(drive), "--out", str(tmp_path / "c"), "--no-plots", "--quiet"]) == 0
+    assert "warning" not in capsys.readouterr().err
+
+
+def test_sensitivity_on_the_sample_drives(setup):
+    """Issue 10's figures: Monza keeps 0 violations and an RMSE within 2 % of the previous map's
+    5.4648 m/s² (the golden baseline before the derivation); on logs where classical stays
+    inside, adaptive gives up at most 2 % of specific-force RMSE; the highway keeps >= 0.95."""
+    from mca_cli.analysis.report import replay_report
+
+    def report(path, adaptive):
+        d = resample_drive(read_drive(ROOT / "sample_drives" / path), setup.washout.rate_hz)
+        return replay_report(run(setup, d, adaptive=adaptive, start=(1.0, 1.0)), setup.geometry,
+                             algorithm="x", inputs={})
+
+    monza = report("monza_qss_lap.csv", True)
+    assert monza["violations"]["length"]["samples"] == monza["violations"]["velocity"]["samples"] == 0
+    assert monza["fidelity"]["summary"]["sf_rmse_mean"] <= 1.02 * 5.464787799
+    for log in ("comma2k19_highway.csv", "racekeeper_mettet_r8.csv"):
+        c, a = report(log, False), report(log, True)
+        assert c["violations"]["length"]["samples"] == 0
+        assert a["fidelity"]["summary"]["sf_rmse_mean"] <= 1.02 * c["fidelity"]["summary"]["sf_rmse_mean"], log
+    assert report("comma2k19_highway.csv", True)["scale_final"] >= 0.95
+
+
+def test_shipped_map_derivation_numbers(setup):
+    """The shipped map was derived for the shipped geometry and washout (hashes match)."""
+    from mca_cli.config.yamlio import file_sha256
+
+    smap = load_map(defaults.map_path())
+    assert smap.geometry_sha256 == file_sha256(defaults.geometry_path())
+    assert smap.washout_sha256 == file_sha256(defaults.washout_path())
+    assert 0.1 <= smap.scale.min() < 1.0
