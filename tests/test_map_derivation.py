@@ -208,3 +208,20 @@ def test_shipped_map_derivation_numbers(setup):
     assert smap.geometry_sha256 == file_sha256(defaults.geometry_path())
     assert smap.washout_sha256 == file_sha256(defaults.washout_path())
     assert 0.1 <= smap.scale.min() < 1.0
+
+
+def test_a_jolt_does_not_latch_the_factor(setup):
+    """A pothole in an ordinary drive (4 g for 50 ms, lateral and vertical, with a roll-rate
+    spike) must not lower the factor for the rest of the drive."""
+    from mca_cli.io.drive import Drive
+
+    rate = setup.washout.rate_hz
+    t = np.arange(int(120 * rate)) / rate
+    acc, om = np.zeros((t.size, 3)), np.zeros((t.size, 3))
+    acc[:, 1] = 0.2 * G * np.sin(2 * math.pi * 0.05 * t)
+    om[:, 2] = acc[:, 1] / 15
+    k = int(60 * rate)
+    acc[k:k + 5, 1:] += 40.0
+    om[k:k + 5, 0] += 2.0
+    res = run(setup, Drive(t, acc, om, "jolt"), adaptive=True, start=(1.0, 1.0))
+    assert res.latched[0] == 1.0
