@@ -141,7 +141,7 @@ class PathLimits:
                        translation=replace(washout.translation, limit_mps2=self.translation_mps2),
                        rotation=replace(washout.rotation, limit_radps=self.rotation_radps))
 
-    def narrowed(self, washout: WashoutConfig, kappa: float) -> "PathLimits":
+    def narrowed(self, kappa: float) -> "PathLimits":
         """The instant parts narrowed by kappa: the rotation feedthrough and the translation
         input's onset. Not the tilt rate: it sets how fast the sustained cue builds, which
         costs fidelity on every corner."""
@@ -215,7 +215,7 @@ def derive_map(geometry: Geometry, washout: WashoutConfig, *, tilt_reserve: floa
 
     def candidate(trigger, vtrig, full, n):
         """The map of a trigger pair with the instant paths narrowed n times by 15 %."""
-        limits = limits0.narrowed(washout, 0.85 ** n)
+        limits = limits0.narrowed(0.85 ** n)
         if n not in floors:
             floors[n] = _floor(geometry, limits.applied(washout), filter_floor, hold_excursion)
         floor = floors[n][0]
