@@ -30,6 +30,7 @@ app.add_typer(map_app, name="map")
 class Algorithm(str, Enum):
     classical = "classical"
     adaptive = "adaptive"
+    optimal = "optimal"
 
 
 class Mode(str, Enum):
@@ -45,7 +46,8 @@ class Fmt(str, Enum):
 
 AlgorithmOpt = Annotated[Algorithm, typer.Option(
     "--algorithm", help="adaptive (the paper's self-adapting MCA: the high-level unit scales the cues down "
-                        "before a limit; the default of every command), or classical (fixed scale).")]
+                        "before a limit; the default of every command), classical (fixed scale), or optimal "
+                        "(offline trajectory optimisation within the limits: the fidelity bound, docs/optimal.md).")]
 Drive = Annotated[Path, typer.Argument(help="Drive log (default CSV form, or any log with --profile).")]
 Geometry = Annotated[Optional[Path], typer.Option("--geometry", help="Simulator geometry YAML (default: shipped generic hexapod).")]
 Washout = Annotated[Optional[Path], typer.Option("--washout", help="Washout parameters YAML (default: shipped car defaults).")]
@@ -158,14 +160,18 @@ def compare(drive: Drive, out: Annotated[Path, typer.Option("--out", help="Outpu
                 "--fail-on-violation", help="Exit 1 when the adaptive run violates a limit.")] = False,
             fmt: FmtOpt = Fmt.auto, decimate: Decimate = 1, columns: Columns = None,
             no_plots: NoPlots = False, plot_format: PlotFormat = "png", quiet: Quiet = False,
-            repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False):
+            repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False,
+            algorithm: Annotated[Optional[list[Algorithm]], typer.Option(
+                "--algorithm", help="Also run this algorithm (repeatable): optimal adds the fidelity bound to "
+                                    "the report and Figure 5; classical and adaptive always run.")] = None):
     """Classical vs adaptive on one drive: Figure 5 (figure5.png), comparison.md/json and both traces."""
     from mca_cli.commands.compare import compare as run
 
     _finish(run(drive, out, geometry=geometry, washout=washout, map=map, params=params, force_params=force_params,
                 profile=profile, rate_hz=rate_hz, mode=mode, fmt=fmt.value, decimate=decimate, columns=columns,
                 no_plots=no_plots, plot_format=plot_format, repair_nan_gap=repair_nan_gap,
-                drop_duplicate_times=drop_duplicate_times, progress=_Progress(f"compare {drive.name}", quiet)),
+                drop_duplicate_times=drop_duplicate_times, progress=_Progress(f"compare {drive.name}", quiet),
+                algorithms=tuple(a.value for a in algorithm or ())),
             quiet, fail_on_violation)
 
 
@@ -186,15 +192,20 @@ def tune(drives: Annotated[list[Path], typer.Argument(help="Drives (or folders o
 @app.command()
 def study(drives: Annotated[list[Path], typer.Argument(help="Drives (or folders of *.csv).")],
           out: Annotated[Path, typer.Option("--out", help="Output directory.")],
-          geometry: Geometry = None, washout: Washout = None, map: MapOpt = None, profile: Profile = None,
+          geometry: Annotated[Optional[list[Path]], typer.Option(
+              "--geometry", help="Simulator geometry YAML (default: shipped generic hexapod); repeat it to "
+                                 "compare platforms (hardware sizing).")] = None,
+          washout: Washout = None, map: MapOpt = None, profile: Profile = None,
           rate_hz: Rate = None, no_plots: NoPlots = False, plot_format: PlotFormat = "png", quiet: Quiet = False,
-          repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False):
+          repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False,
+          optimal: Annotated[bool, typer.Option("--optimal", help="Add the optimal-cueing bound and each MCA's share "
+                                                "of the achievable gain (slow: minutes on long drives).")] = False):
     """Study table: classical default, classical worst-case tuned, adaptive fresh, adaptive after run-in."""
     from mca_cli.commands.study import study as run
 
-    _finish(run(drives, out, geometry=geometry, washout=washout, map=map, profile=profile, rate_hz=rate_hz,
+    _finish(run(drives, out, geometry=geometry or None, washout=washout, map=map, profile=profile, rate_hz=rate_hz,
                 no_plots=no_plots, plot_format=plot_format, repair_nan_gap=repair_nan_gap,
-                drop_duplicate_times=drop_duplicate_times, progress=_Progress("study", quiet)), quiet)
+                drop_duplicate_times=drop_duplicate_times, progress=_Progress("study", quiet), optimal=optimal), quiet)
 
 
 @app.command()

@@ -30,3 +30,7 @@ class MCAWarning(UserWarning):
     """Something worth one line on stderr that does not stop the run (the CLI prints
     ``mca: warning: …``): a map derived for another simulator, a platform that can give only
     a token cue."""
+
+
+class SolveError(MCAError):
+    """The optimal cueing could not solve a window of a drive (names the drive and window)."""

@@ -63,7 +63,10 @@ def replay_report(result: ReplayResult, geometry: Geometry, *, algorithm: str, i
     """The report of one replay; `inputs` names the files it was made with."""
     sums = ReportSums(geometry, result.rate_hz)
     sums.add(result.time_s, result.block, result.veh_f_mps2, result.veh_w_radps)
-    return sums.report(result.latched, algorithm=algorithm, inputs=inputs, notes=notes)
+    rep = sums.report(result.latched, algorithm=algorithm, inputs=inputs, notes=notes)
+    if result.solver is not None:
+        rep["optimal"] = result.solver
+    return rep
 
 
 def _fmt_time(t) -> str:
@@ -90,6 +93,12 @@ def report_markdown(rep: dict, title: str, label: str | None = None) -> str:
     lines += ["", f"Largest normalised excursion |e| = {rep['max_excursion']:.3f} (1 = stroke limit), "
               f"actuator {rep['critical_actuator']}. Final latched factors: scale {rep['scale_final']:.3f}, "
               f"filter {rep['filter_factor_final']:.3f}.", ""]
+    if rep.get("optimal"):
+        o = rep["optimal"]
+        lines += [f"Optimal cueing: solver {o['solver']}, status **{o['status']}**, {o['windows']} windows, "
+                  f"{o['qp_solves']} QP solves (at most {o['linearisations_max']} linearisations in a window), "
+                  f"{o['tightenings']} tightenings after the exact check, smallest fine-part gain "
+                  f"{o['fine_gain_min']:.2f} (docs/optimal.md).", ""]
     lines += ["## Violations per actuator", "",
               "| actuator | max \\|e\\| | length samples | length time | first | overshoot [mm] "
               "| velocity samples | velocity time | first | overshoot [m/s] |",

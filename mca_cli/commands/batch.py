@@ -98,7 +98,7 @@ def run_job(job: Job) -> list[dict]:
             return [_row(name, job.algorithm, rep)]
         drive = load_drive(job.drive, job.profile, job.setup.washout.rate_hz, job.repair)
         c = compare_drive(job.setup, drive, job.out, options=job.options)
-        return [_row(name, alg, c["reports"][alg]) for alg in ("classical", "adaptive")]
+        return [_row(name, alg, c["reports"][alg]) for alg in c["reports"]]
     except MCAError as err:
         return [{**{k: None for k in SUMMARY_COLUMNS}, "drive": name, "algorithm": job.algorithm,
                  "status": "bad input", "error": str(err)}]

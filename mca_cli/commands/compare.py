@@ -9,9 +9,9 @@ from pathlib import Path
 import numpy as np
 
 from mca_cli.analysis.report import json_safe, replay_report
-from mca_cli.commands.common import (Outcome, Progress, load_drives, repair_from, setup_from,
+from mca_cli.commands.common import (Outcome, Progress, check_algorithm, load_drives, repair_from, setup_from,
                                      trace_options)
-from mca_cli.commands.pipeline import TraceOptions, run, table_cell, violated
+from mca_cli.commands.pipeline import TraceOptions, run, run_algorithm, table_cell, violated
 from mca_cli.config.setup import Setup
 from mca_cli.core.kinematics import normalised_excursion
 from mca_cli.io.drive import Drive
@@ -22,9 +22,10 @@ from mca_cli.io.traces import resolve_format, write_traces
 def compare(drive, out, *, geometry=None, washout=None, map=None, params=None, force_params: bool = False,
             profile=None, rate_hz: float | None = None, mode=None, fmt="auto", decimate: int = 1, columns=None,
             no_plots: bool = False, plot_format: str = "png", repair_nan_gap: float | None = None,
-            drop_duplicate_times: bool = False, progress: Progress = None) -> Outcome:
+            drop_duplicate_times: bool = False, progress: Progress = None, algorithms=()) -> Outcome:
     """Compare classical and adaptive on `drive` into the folder `out`. `Outcome.result` is the
-    comparison (comparison.json's content); `Outcome.violated`: the adaptive run left a limit."""
+    comparison (comparison.json's content); `Outcome.violated`: the adaptive run left a limit.
+    `algorithms`: more to run beside them (optimal: the fidelity bound, also in Figure 5)."""
     from mca_cli.io.outputs import check_out_dir
 
     drive, out = Path(drive), Path(out)
@@ -32,8 +33,9 @@ def compare(drive, out, *, geometry=None, washout=None, map=None, params=None, f
     options = trace_options(fmt, decimate, columns, no_plots, plot_format)   # checked before the drive is read
     repair = repair_from(repair_nan_gap, drop_duplicate_times)
     setup = setup_from(geometry, washout, map, params, rate_hz, mode, force_params)
+    extra = tuple(check_algorithm(getattr(a, "value", a)) for a in algorithms)
     [d] = load_drives([drive], profile, setup.washout.rate_hz, repair)
-    c = compare_drive(setup, d, out, options=options, progress=progress)
+    c = compare_drive(setup, d, out, options=options, progress=progress, extra=extra)
     rc, ra = c["rows"]["classical"], c["rows"]["adaptive"]
     message = (f"{drive.name}: classical {rc['length_violation_samples']} length / {rc['velocity_violation_samples']} "
                f"velocity violations, max |e| {rc['max_excursion']:.3f}; adaptive {ra['length_violation_samples']} / "
@@ -42,17 +44,21 @@ def compare(drive, out, *, geometry=None, washout=None, map=None, params=None, f
 
 
 def compare_drive(setup: Setup, drive: Drive, out_dir: Path, *, options: TraceOptions = TraceOptions(),
-                  progress: Progress = None) -> dict:
-    """Classical and adaptive on one loaded drive: both traces, Figure 5, comparison.json/.md
-    in out_dir. Returns the comparison (comparison.json's content)."""
+                  progress: Progress = None, extra: tuple[str, ...] = ()) -> dict:
+    """Classical and adaptive (and the `extra` algorithms) on one loaded drive: the traces,
+    Figure 5, comparison.json/.md in out_dir. Returns the comparison (comparison.json's content)."""
     # The classical baseline is the washout as configured; latched parameters (--params) set
     # where the adaptive run starts.
     classical = run(setup, drive, adaptive=False, start=(1.0, 1.0), progress=progress)
     adaptive = run(setup, drive, adaptive=True, progress=progress)
+    results = {"classical": classical, "adaptive": adaptive}
+    for name in extra:
+        if name not in results:
+            results[name] = run_algorithm(setup, drive, name, progress=progress)
     inputs = {"drive": drive.source, **setup.inputs()}
     notes = drive.notes + setup.notes
     reps = {name: json_safe(replay_report(r, setup.geometry, algorithm=name, inputs=inputs, notes=notes))
-            for name, r in (("classical", classical), ("adaptive", adaptive))}
+            for name, r in results.items()}
     exc_c = normalised_excursion(classical.block.lengths_m, setup.geometry)
     exc_a = normalised_excursion(adaptive.block.lengths_m, setup.geometry)
     actuator = int(np.argmax(np.abs(exc_c).max(axis=0)))
@@ -62,7 +68,7 @@ def compare_drive(setup: Setup, drive: Drive, out_dir: Path, *, options: TraceOp
                   "rows": {name: _summary(rep) for name, rep in reps.items()}, "reports": reps}
     with staged_output(out_dir) as stage:
         fmt = resolve_format(options.fmt, classical.n, options.decimate)
-        for name, r in (("classical", classical), ("adaptive", adaptive)):
+        for name, r in results.items():
             write_traces(r, stage.path(f"{name}_traces.{fmt}"), fmt, options.decimate,
                          list(options.columns) or None)
         stage.path("comparison.json").write_text(json.dumps(comparison, indent=2) + "\n", encoding="utf-8")
@@ -73,8 +79,10 @@ def compare_drive(setup: Setup, drive: Drive, out_dir: Path, *, options: TraceOp
             plot_figure5(stage.path(f"figure5.{options.plot_format}"), drive.time_s, exc_c[:, actuator], exc_a[:, actuator],
                          adaptive.block.scale, adaptive.block.filter_factor,
                          trigger=setup.map.trigger_excursion, actuator=actuator + 1,
-                         title=f"{drive.source}: actuator {actuator + 1}, classical vs adaptive "
-                               f"({setup.geometry.name})")
+                         title=f"{drive.source}: actuator {actuator + 1}, {' vs '.join(results)} "
+                               f"({setup.geometry.name})",
+                         others={name: normalised_excursion(r.block.lengths_m, setup.geometry)[:, actuator]
+                                 for name, r in results.items() if name not in ("classical", "adaptive")})
     return comparison
 
 
@@ -97,7 +105,8 @@ def comparison_markdown(c: dict) -> str:
         lines.append(f"- {k}: `{v}`")
     for note in c["notes"]:
         lines.append(f"- note: {note}")
-    lines += ["", "| | classical | adaptive |", "|---|---|---|"]
+    names = list(c["rows"])
+    lines += ["", "| | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
     rows = c["rows"]
     spec = [("length violations [samples]", "length_violation_samples", "{}"),
             ("length violation time [s]", "length_violation_s", "{:.2f}"),
@@ -110,7 +119,7 @@ def comparison_markdown(c: dict) -> str:
             ("specific force RMSE x,y [m/s²]", "sf_rmse_mean_mps2", "{:.3f}"),
             ("angular rate RMSE [deg/s]", "w_rmse_mean_radps", "deg")]
     for label, key, fmt in spec:
-        lines.append(f"| {label} | {table_cell(rows['classical'][key], fmt)} | {table_cell(rows['adaptive'][key], fmt)} |")
+        lines.append(f"| {label} | " + " | ".join(table_cell(rows[n][key], fmt) for n in names) + " |")
     lines += ["", f"Figure 5 ({c.get('figure5_file') or 'not drawn: --no-plots'}) shows actuator {c['figure5_actuator']}, the one with the largest "
               f"classical excursion; the dashed corridor is |e| = {c['trigger_excursion']:.3f}, where the map "
               "starts to scale down an actuator at rest.", ""]

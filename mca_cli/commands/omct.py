@@ -58,7 +58,8 @@ def responder(setup: Setup, algorithm: str) -> Responder:
     """The algorithm as a function of the test signal (a new algorithm is one entry here)."""
     if algorithm in ("classical", "adaptive"):
         return engine_responder(setup, adaptive=algorithm == "adaptive")
-    raise InputError(None, "--algorithm", f"expected one of {', '.join(ALGORITHMS)}, got {algorithm!r}")
+    raise InputError(None, "--algorithm", f"expected classical or adaptive (optimal cueing is offline and has no "
+                     f"frequency response here), got {algorithm!r}")
 
 
 def omct_amplitudes(setup: Setup) -> dict[str, float]:

@@ -36,6 +36,58 @@ def run(setup: Setup, drive: Drive, *, adaptive: bool, start: tuple[float, float
     return run_drive(eng, drive.time_s, drive.accel_mps2, drive.omega_radps, progress=progress)
 
 
+def run_algorithm(setup: Setup, drive: Drive, algorithm: str, *, start: tuple[float, float] | None = None,
+                  progress: Progress = None) -> ReplayResult:
+    """One drive through `algorithm` (classical, adaptive or optimal), whole arrays kept."""
+    if algorithm != "optimal":
+        return run(setup, drive, adaptive=algorithm == "adaptive", start=start, progress=progress)
+    from mca_cli.core.optimal import OptimalSolveError, optimal_trajectory
+
+    try:
+        block, info = optimal_trajectory(setup.geometry, setup.washout.rate_hz, drive.accel_mps2, drive.omega_radps,
+                                         optimal_settings(setup), progress=progress, start_poses=_start_poses(setup))
+    except OptimalSolveError as err:
+        raise _solve_error(drive.source, err) from None
+    return ReplayResult(setup.washout.rate_hz, np.asarray(drive.time_s, dtype=float), block,
+                        specific_force(drive.accel_mps2), np.asarray(drive.omega_radps, dtype=float),
+                        1.0, 1.0, (1.0, 1.0), info.as_dict())
+
+
+def optimal_settings(setup: Setup):
+    """The optimiser's settings for a setup: the false rotation is limited to the washout's tilt rate."""
+    from mca_cli.core.optimal import OptimalSettings
+
+    return OptimalSettings(false_rate_limit_radps=setup.washout.tilt.rate_limit_radps)
+
+
+def _start_poses(setup: Setup):
+    """The adaptive MCA's poses, block by block: the feasible trajectory the optimisation starts from."""
+    eng = Engine(setup.geometry, setup.washout, setup.map, adaptive=True)
+    return lambda acc, om: eng.step_block(acc, om).pose.copy()
+
+
+def _solve_error(source: str, err):
+    from mca_cli.errors import SolveError
+
+    return SolveError(f"{source}: optimal cueing failed in {err} (docs/optimal.md)")
+
+
+def _optimal_stream(setup: Setup, blocks: Blocks, solver: dict, progress: Progress):
+    """(time, accel, omega, Block) of a drive given as blocks, through the optimal cueing, window
+    by window; `solver` receives what the optimiser did."""
+    from mca_cli.core.optimal import OptimalCueing, OptimalSolveError
+
+    oc = OptimalCueing(setup.geometry, setup.washout.rate_hz, optimal_settings(setup), progress=progress,
+                       expected_samples=blocks.expected_samples, start_poses=_start_poses(setup))
+    try:
+        for t, acc, om in blocks:
+            yield from oc.feed(t, acc, om)
+        yield from oc.finish()
+    except OptimalSolveError as err:
+        raise _solve_error(blocks.source, err) from None
+    solver.update(oc.info.as_dict())
+
+
 def replay(setup: Setup, drive: Drive, out_dir: Path, *, algorithm: str, options: TraceOptions = TraceOptions(),
            progress: Progress = None) -> dict:
     """`mca replay`: traces, report.json, report.md and actuators.png in out_dir. Returns the report."""
@@ -104,14 +156,18 @@ def replay_blocks(setup: Setup, blocks: Blocks, out_dir: Path, *, algorithm: str
                     if env is not None:
                         env.add(t, np.hstack([b.lengths_m, b.velocities_mps, b.scale[:, None]]))
 
-                for k, (t, acc, om) in enumerate(blocks):
+                solver: dict = {}
+                source = (_optimal_stream(setup, blocks, solver, progress) if algorithm == "optimal" else
+                          ((t, acc, om, None) for t, acc, om in blocks))
+                for k, (t, acc, om, b) in enumerate(source):
                     for f in pending[k % 2]:
                         f.result()
-                    b = eng.step_block(acc, om, out=bufs[k % 2])
+                    if b is None:
+                        b = eng.step_block(acc, om, out=bufs[k % 2])
                     veh_f = specific_force(acc)
                     pending[k % 2] = [pool.submit(writer.write, block_columns(t, b, veh_f, om)),
                                       sum_pool.submit(add_sums, t, b, veh_f, om)]
-                    if progress is not None:
+                    if progress is not None and algorithm != "optimal":   # the optimiser reports its own
                         progress(min(blocks.samples, blocks.expected_samples), blocks.expected_samples)
                 for fs in pending:
                     for f in fs:
@@ -123,9 +179,11 @@ def replay_blocks(setup: Setup, blocks: Blocks, out_dir: Path, *, algorithm: str
                 plotter.draw(plots.plot_actuators, stage.path(f"actuators.{options.plot_format}"), te, ye[:, :6], ye[:, 6:12],
                              setup.geometry, title=f"{blocks.source} — {label} — {setup.geometry.name}",
                              scale=ye[:, 12] if adaptive else None)
-            rep = json_safe(sums.report(eng.latched, algorithm=algorithm,
-                                        inputs={"drive": blocks.source, **setup.inputs()},
-                                        notes=tuple(blocks.notes) + setup.notes))
+            rep = sums.report(eng.latched, algorithm=algorithm, inputs={"drive": blocks.source, **setup.inputs()},
+                              notes=tuple(blocks.notes) + setup.notes)
+            if algorithm == "optimal":
+                rep["optimal"] = solver
+            rep = json_safe(rep)
             stage.path("report.json").write_text(json.dumps(rep, indent=2) + "\n", encoding="utf-8")
             stage.path("report.md").write_text(report_markdown(rep, f"mca replay — {blocks.source}", label), encoding="utf-8")
             if plotter is not None:

@@ -15,44 +15,74 @@ import numpy as np
 
 from mca_cli.io.drive import Drive
 from mca_cli.commands.common import Outcome, drive_files, load_drives, plot_format as check_plot_format, repair_from, setup_from
-from mca_cli.commands.pipeline import run, table_cell
+from mca_cli.commands.pipeline import run, run_algorithm, table_cell
 from mca_cli.commands.runin import runin_drives
 from mca_cli.analysis.report import json_safe, replay_report
 from mca_cli.config.setup import Setup
 from mca_cli.commands.tune import worst_case_tune
 
 CONFIGS = ("classical-default", "classical-worst-case", "adaptive-fresh", "adaptive-after-runin")
+CAUSAL = ("classical-default", "adaptive-fresh", "adaptive-after-runin")   # measured against the bound
+
+
+def configs(optimal: bool) -> tuple[str, ...]:
+    return CONFIGS + (("optimal",) if optimal else ())
+
+
+def gain_share(rmse_worst: float | None, rmse_mca: float | None, rmse_optimal: float | None) -> float | None:
+    """The share of the achievable improvement an MCA captures:
+    (RMSE_worst-case − RMSE_MCA) / (RMSE_worst-case − RMSE_optimal); None when the bound is
+    not better than the worst case (no improvement to share)."""
+    if None in (rmse_worst, rmse_mca, rmse_optimal) or rmse_worst - rmse_optimal <= 1e-12:
+        return None
+    return (rmse_worst - rmse_mca) / (rmse_worst - rmse_optimal)
 
 
 def study(drives, out, *, geometry=None, washout=None, map=None, profile=None, rate_hz: float | None = None,
           no_plots: bool = False, plot_format: str = "png", repair_nan_gap: float | None = None,
-          drop_duplicate_times: bool = False, progress=None) -> Outcome:
+          drop_duplicate_times: bool = False, progress=None, optimal: bool = False) -> Outcome:
     """The study over `drives` (a folder: its *.csv) into the folder `out`: study.json, study.md
-    and a specific-force plot per drive. `Outcome.result` is the table (study.json's content)."""
+    and a specific-force plot per drive. `Outcome.result` is the table (study.json's content).
+
+    optimal: add the optimal-cueing bound and each causal MCA's share of the achievable gain.
+    geometry: one file, or a list of them (hardware sizing): the study on each platform, a
+    table comparing them first in study.md, study.json {"geometries": [...], "studies": [...]}."""
     from mca_cli.io.outputs import staged_output
 
     out = Path(out)
     suffix = check_plot_format(plot_format)
-    setup = setup_from(geometry, washout, map, None, rate_hz, "latch")
+    geometries = list(geometry) if isinstance(geometry, (list, tuple)) else [geometry]
+    setups = [setup_from(g, washout, map, None, rate_hz, "latch") for g in (geometries or [None])]
     files = drive_files(drives)
-    ds = load_drives(files, profile, setup.washout.rate_hz, repair_from(repair_nan_gap, drop_duplicate_times))
-    table, traces = study_table(setup, ds, progress=progress)
+    ds = load_drives(files, profile, setups[0].washout.rate_hz, repair_from(repair_nan_gap, drop_duplicate_times))
+    runs = [study_table(setup, ds, progress=progress, optimal=optimal) for setup in setups]
+    several = len(setups) > 1
+    if several:
+        doc = {"geometries": [s.geometry_path.name for s in setups], "studies": [t for t, _ in runs]}
+        md = sizing_markdown([t for t, _ in runs]) + "\n" + "\n".join(study_markdown(t) for t, _ in runs)
+    else:
+        doc, md = runs[0][0], study_markdown(runs[0][0])
     with staged_output(out) as stage:
-        stage.path("study.json").write_text(json.dumps(table, indent=2) + "\n", encoding="utf-8")
-        stage.path("study.md").write_text(study_markdown(table), encoding="utf-8")
+        stage.path("study.json").write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+        stage.path("study.md").write_text(md, encoding="utf-8")
         if not no_plots:
             from mca_cli.render.plots import plot_specific_force
 
-            for d in ds:
-                res = traces[d.source]
-                first = res[CONFIGS[0]]
-                plot_specific_force(stage.path(f"specific_force_{Path(d.source).stem}.{suffix}"), first.time_s,
-                                    first.veh_f_mps2, {k: r.block.sim_f_mps2 for k, r in res.items()},
-                                    title=f"{d.source}: vehicle vs simulator specific force")
-    tot = {r["config"]: r for r in table["totals"]}
-    message = " | ".join(f"{k}: {tot[k]['length_violation_samples']}+{tot[k]['velocity_violation_samples']} viol., "
-                         f"f RMSE {tot[k]['sf_rmse_mean_mps2']:.3f}" for k in CONFIGS) + f" -> {out}"
-    return Outcome(table, message)
+            for setup, (_, traces) in zip(setups, runs):
+                tag = f"_{Path(setup.geometry_path).stem}" if several else ""
+                for d in ds:
+                    res = traces[d.source]
+                    first = res[CONFIGS[0]]
+                    plot_specific_force(stage.path(f"specific_force_{Path(d.source).stem}{tag}.{suffix}"),
+                                        first.time_s, first.veh_f_mps2, {k: r.block.sim_f_mps2 for k, r in res.items()},
+                                        title=f"{d.source}: vehicle vs simulator specific force ({setup.geometry.name})")
+    lines = []
+    for setup, (table, _) in zip(setups, runs):
+        tot = {r["config"]: r for r in table["totals"]}
+        lines.append((f"{setup.geometry.name}: " if several else "")
+                     + " | ".join(f"{k}: {tot[k]['length_violation_samples']}+{tot[k]['velocity_violation_samples']} "
+                                  f"viol., f RMSE {tot[k]['sf_rmse_mean_mps2']:.3f}" for k in configs(optimal)))
+    return Outcome(doc, "\n".join(lines) + f" -> {out}")
 
 
 def _row(rep: dict) -> dict:
@@ -77,7 +107,7 @@ def _row(rep: dict) -> dict:
     }
 
 
-def study_table(setup: Setup, drives: list[Drive], progress=None) -> tuple[dict, dict]:
+def study_table(setup: Setup, drives: list[Drive], progress=None, optimal: bool = False) -> tuple[dict, dict]:
     """Returns (table, traces): table is JSON-ready; traces[drive][config] = ReplayResult."""
     tuned = worst_case_tune(setup, drives)
     (lat_s, lat_f), runin_records = runin_drives(setup, drives)
@@ -90,6 +120,8 @@ def study_table(setup: Setup, drives: list[Drive], progress=None) -> tuple[dict,
             "adaptive-fresh": run(setup, d, adaptive=True, start=(1.0, 1.0)),
             "adaptive-after-runin": run(setup, d, adaptive=True, start=(lat_s, lat_f)),
         }
+        if optimal:
+            results["optimal"] = run_algorithm(setup, d, "optimal")
         traces[d.source] = results
         for name, res in results.items():
             rep = replay_report(res, setup.geometry, algorithm=name, inputs={})
@@ -98,10 +130,11 @@ def study_table(setup: Setup, drives: list[Drive], progress=None) -> tuple[dict,
             # times the uniform factor the worst-case tuning put into the washout itself
             row["input_scale_final"] = row["scale_final"] * (tuned.factor if name == "classical-worst-case" else 1.0)
             rows.append({"drive": d.source, "config": name, **row})
+        _add_gain_shares(rows[-len(results):])
         if progress:
             progress(i + 1, len(drives))
     means = []
-    for name in CONFIGS:
+    for name in configs(optimal):
         sel = [r for r in rows if r["config"] == name]
         m = {"drive": "mean", "config": name}
         for key in sel[0]:
@@ -112,10 +145,36 @@ def study_table(setup: Setup, drives: list[Drive], progress=None) -> tuple[dict,
         m["length_violation_samples"] = int(sum(r["length_violation_samples"] for r in sel))
         m["velocity_violation_samples"] = int(sum(r["velocity_violation_samples"] for r in sel))
         means.append(m)
-    table = {"drives": [d.source for d in drives], "inputs": setup.inputs(),
+    _add_gain_shares(means)   # of the mean RMSEs (not the mean of the shares)
+    table = {"drives": [d.source for d in drives], "inputs": setup.inputs(), "geometry": setup.geometry.name,
              "worst_case_factor": tuned.factor, "runin_latched": {"scale": lat_s, "filter_factor": lat_f},
              "runin": runin_records, "rows": rows, "totals": means}
     return json_safe(table), traces
+
+
+def _add_gain_shares(rows: list[dict]) -> None:
+    """Each row's share of the achievable gain in f RMSE x,y, against the rows of the same drive."""
+    by = {r["config"]: r for r in rows}
+    opt = by.get("optimal")
+    for r in rows:
+        r["gain_share"] = (gain_share(by["classical-worst-case"]["sf_rmse_mean_mps2"], r["sf_rmse_mean_mps2"],
+                                      opt["sf_rmse_mean_mps2"]) if opt is not None and r["config"] in CAUSAL else None)
+
+
+def sizing_markdown(tables: list[dict]) -> str:
+    """Hardware sizing: each platform's mean f RMSE x,y per configuration, the bound included."""
+    names = list(dict.fromkeys(r["config"] for t in tables for r in t["totals"]))
+    lines = ["# mca study — platforms compared", "",
+             "Mean specific-force RMSE x,y [m/s²] over the drives (violating samples in brackets); "
+             "the optimal row is the bound any MCA could reach on that platform.", "",
+             "| geometry | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
+    for t in tables:
+        tot = {r["config"]: r for r in t["totals"]}
+        cells = [f"{table_cell(tot[n]['sf_rmse_mean_mps2'])} "
+                 f"({tot[n]['length_violation_samples'] + tot[n]['velocity_violation_samples']})" if n in tot else "–"
+                 for n in names]
+        lines.append(f"| {t['geometry']} ({t['inputs']['geometry']}) | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
 
 
 COLUMNS = [("length viol.", "length_violation_samples", "{}"), ("velocity viol.", "velocity_violation_samples", "{}"),
@@ -125,11 +184,12 @@ COLUMNS = [("length viol.", "length_violation_samples", "{}"), ("velocity viol."
            ("gain x", "sf_gain_x", "{:.3f}"), ("gain y", "sf_gain_y", "{:.3f}"),
            ("false cues f [s]", "sf_false_cue_s", "{:.2f}"),
            ("ω RMSE [deg/s]", "w_rmse_mean_radps", "deg"),
-           ("perceived f RMSE [m/s²]", "perceived_sf_rmse_mean_mps2", "{:.3f}")]
+           ("perceived f RMSE [m/s²]", "perceived_sf_rmse_mean_mps2", "{:.3f}"),
+           ("share of achievable gain", "gain_share", "{:.2f}")]
 
 
 def study_markdown(table: dict) -> str:
-    lines = ["# mca study", "",
+    lines = [f"# mca study — {table['geometry']}" if "geometry" in table else "# mca study", "",
              f"Drives: {', '.join(table['drives'])}. Worst-case tuned classical: uniform scale factor "
              f"**{table['worst_case_factor']:.3f}** on the default washout. Run-in over the set latched scale "
              f"**{table['runin_latched']['scale']:.3f}**, filter factor {table['runin_latched']['filter_factor']:.3f}.",
@@ -147,5 +207,6 @@ def study_markdown(table: dict) -> str:
               "washout's (the adaptive factor, or the worst-case tuning's uniform factor); "
               "f: specific force (vehicle vs simulator, platform frame); r: Pearson correlation; gain: least "
               "squares simulator ≈ gain·vehicle; false cues: time the simulator cue exceeds the perception "
-              "threshold with the opposite sign (docs/fidelity.md).", ""]
+              "threshold with the opposite sign (docs/fidelity.md); share of achievable gain (with --optimal): "
+              "(RMSE_worst-case − RMSE) / (RMSE_worst-case − RMSE_optimal) of f RMSE x,y (docs/optimal.md).", ""]
     return "\n".join(lines)

@@ -176,6 +176,7 @@ class ReplayResult:
     scale_final: float
     filter_factor_final: float
     latched: tuple[float, float]
+    solver: dict | None = None   # what the optimiser did (--algorithm optimal), else None
 
     @property
     def n(self) -> int:

@@ -113,16 +113,20 @@ def plot_actuators(path: Path, time_s, lengths_m, velocities_mps, geometry, *, t
 
 
 def plot_figure5(path: Path, time_s, exc_classical, exc_adaptive, scale_adaptive, filter_adaptive, *,
-                 trigger: float, actuator: int, title: str) -> None:
-    """The paper's Figure 5: one actuator's normalised excursion, classical vs adaptive."""
+                 trigger: float, actuator: int, title: str, others: dict | None = None) -> None:
+    """The paper's Figure 5: one actuator's normalised excursion, classical vs adaptive (and
+    `others`: name → the same actuator's excursion, e.g. optimal)."""
     plt = _pyplot()
     fig, (ax, axf) = plt.subplots(2, 1, figsize=(11, 6.5), sharex=True, gridspec_kw={"height_ratios": [3, 1.3]})
     ax.plot(*envelope(time_s, exc_classical), color="#d62728", lw=1.0, label="classical")
     ax.plot(*envelope(time_s, exc_adaptive), color="#1f77b4", lw=1.2, label="adaptive")
+    for (name, exc), color in zip((others or {}).items(), ("#2ca02c", "#9467bd", "#8c564b")):
+        ax.plot(*envelope(time_s, exc), color=color, lw=1.0, label=name)
     for sgn in (1, -1):
         ax.axhline(sgn * trigger, color="k", ls="--", lw=1.0, label="trigger corridor" if sgn > 0 else None)
         ax.axhline(sgn * 1.0, color="k", lw=1.6, label="stroke limit" if sgn > 0 else None)
-    lim = max(1.15, float(np.nanmax(np.abs(np.concatenate([exc_classical, exc_adaptive])))) * 1.05)
+    lim = max(1.15, float(np.nanmax(np.abs(np.concatenate([exc_classical, exc_adaptive,
+                                                            *(others or {}).values()])))) * 1.05)
     ax.set_ylim(-lim, lim)
     ax.set_ylabel(f"actuator {actuator} excursion e [-]\n(±1 = stroke limit)")
     ax.set_title(title)

@@ -1,0 +1,160 @@
+"""Issue 13: offline optimal cueing (the fidelity bound), held to independent checks."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from mca_cli.cli import main
+from mca_cli.commands.pipeline import run, run_algorithm
+from mca_cli.commands.study import gain_share
+from mca_cli.config.setup import load_setup
+from mca_cli.conventions import G, specific_force
+from mca_cli.core import optimal as O
+from mca_cli.io.drive import Drive
+
+RATE_HZ = 100.0
+
+
+def gentle_drive(duration_s: float, seed: int = 1) -> Drive:
+    """Small sinusoidal accelerations and rates (0.3–1.7 Hz), faded in over 2 s: a drive that
+    fits in the default hexapod's workspace."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(duration_s * RATE_HZ)) / RATE_HZ
+    acc = np.zeros((t.size, 3))
+    om = np.zeros((t.size, 3))
+    for j in range(3):
+        for f in (0.3, 0.8, 1.7):
+            acc[:, j] += 0.2 * np.sin(2 * np.pi * f * t + rng.uniform(0, 2 * np.pi))
+    om[:, 0] = 0.01 * np.sin(2 * np.pi * 1.1 * t)
+    om[:, 2] = 0.03 * np.sin(2 * np.pi * 0.4 * t)
+    fade = np.clip(t / 2.0, 0.0, 1.0)[:, None]
+    return Drive(t, acc * fade, om * fade, f"gentle-{seed}.csv")
+
+
+@pytest.fixture(scope="module")
+def setup():
+    return load_setup()
+
+
+@pytest.fixture(scope="module")
+def gentle(setup):
+    d = gentle_drive(24.0)
+    return d, run_algorithm(setup, d, "optimal")
+
+
+def independent_leg_lengths(pose: np.ndarray, geo) -> np.ndarray:
+    """|−s_u + r + R·s_o| with R = Rz·Ry·Rx written out here, not taken from the package."""
+    out = np.empty((pose.shape[0], 6))
+    for k, (x, y, z, f, t, p) in enumerate(pose):
+        rx = np.array([[1, 0, 0], [0, math.cos(f), -math.sin(f)], [0, math.sin(f), math.cos(f)]])
+        ry = np.array([[math.cos(t), 0, math.sin(t)], [0, 1, 0], [-math.sin(t), 0, math.cos(t)]])
+        rz = np.array([[math.cos(p), -math.sin(p), 0], [math.sin(p), math.cos(p), 0], [0, 0, 1]])
+        r = rz @ ry @ rx
+        legs = (r @ geo.platform_joints_m.T).T + np.array([x, y, geo.neutral_height_m + z]) - geo.base_joints_m
+        out[k] = np.sqrt((legs ** 2).sum(axis=1))
+    return out
+
+
+def test_gentle_drive_is_reproduced(gentle):
+    d, res = gentle
+    veh = specific_force(d.accel_mps2)
+    rmse = np.sqrt(np.mean((res.block.sim_f_mps2 - veh) ** 2, axis=0))
+    rms = np.sqrt(np.mean(d.accel_mps2 ** 2, axis=0))   # the drive's own RMS (heave without g)
+    assert np.all(rmse <= 0.05 * rms), (rmse, rms)
+    assert res.solver["status"] == "solved" and res.solver["windows"] >= 2
+
+
+def test_no_sample_leaves_a_limit_independent_ik(setup, gentle):
+    geo = setup.geometry
+    _, res = gentle
+    lengths = independent_leg_lengths(res.block.pose, geo)
+    np.testing.assert_allclose(lengths, res.block.lengths_m, atol=1e-9)
+    assert lengths.min() >= geo.min_length_m and lengths.max() <= geo.max_length_m
+    # the legs' speed between samples, from the independent lengths, and the reported one
+    assert np.abs(np.diff(lengths, axis=0)).max() * RATE_HZ <= geo.max_velocity_mps
+    assert np.abs(res.block.velocities_mps).max() <= geo.max_velocity_mps
+    # the reported leg velocity is the derivative of the reported lengths (central difference)
+    central = (lengths[2:] - lengths[:-2]) * RATE_HZ / 2
+    np.testing.assert_allclose(res.block.velocities_mps[1:-1], central, atol=2e-3)
+
+
+def test_cues_are_those_of_the_pose(gentle):
+    """sim_f and sim_w recomputed from the pose trajectory by differences (DESIGN conventions)."""
+    _, res = gentle
+    q = res.block.pose
+    h = 1.0 / RATE_HZ
+    acc = (q[2:, :3] - 2 * q[1:-1, :3] + q[:-2, :3]) / h ** 2
+    mid = q[1:-1]
+    f_expected = np.empty_like(acc)
+    for k, (f, t, p) in enumerate(mid[:, 3:]):
+        rx = np.array([[1, 0, 0], [0, math.cos(f), -math.sin(f)], [0, math.sin(f), math.cos(f)]])
+        ry = np.array([[math.cos(t), 0, math.sin(t)], [0, 1, 0], [-math.sin(t), 0, math.cos(t)]])
+        rz = np.array([[math.cos(p), -math.sin(p), 0], [math.sin(p), math.cos(p), 0], [0, 0, 1]])
+        f_expected[k] = (rz @ ry @ rx).T @ (acc[k] + np.array([0, 0, G]))
+    np.testing.assert_allclose(res.block.sim_f_mps2[1:-1], f_expected, atol=0.02)
+
+
+def test_optimum_beats_classical_and_adaptive_on_its_cost(setup, gentle):
+    d, res = gentle
+    veh_f, veh_w = specific_force(d.accel_mps2), d.omega_radps
+    settings = O.OptimalSettings(false_rate_limit_radps=setup.washout.tilt.rate_limit_radps)
+    best = O.cue_cost(res.block.sim_f_mps2, res.block.sim_w_radps, veh_f, veh_w, settings)
+    for adaptive in (False, True):
+        other = run(setup, d, adaptive=adaptive, start=(1.0, 1.0))
+        # a feasible point: inside every limit
+        assert other.block.lengths_m.max() <= setup.geometry.max_length_m
+        assert np.abs(other.block.velocities_mps).max() <= setup.geometry.max_velocity_mps
+        cost = O.cue_cost(other.block.sim_f_mps2, other.block.sim_w_radps, veh_f, veh_w, settings)
+        assert best < cost, (adaptive, best, cost)
+
+
+def test_deterministic_and_continuous_across_windows(setup):
+    d = gentle_drive(9.0, seed=2)
+    settings = O.OptimalSettings(window_s=4.0, keep_s=2.0)
+    a, _ = O.optimal_trajectory(setup.geometry, RATE_HZ, d.accel_mps2, d.omega_radps, settings)
+    b, info = O.optimal_trajectory(setup.geometry, RATE_HZ, d.accel_mps2, d.omega_radps, settings)
+    for f in ("pose", "lengths_m", "velocities_mps", "sim_f_mps2", "sim_w_radps"):
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
+    assert a.pose.shape == (d.n, 6) and info.windows >= 4
+    # windows join without a jump: the second difference of the pose stays that of a smooth path
+    acc = np.abs(np.diff(a.pose[:, :3], 2, axis=0)) * RATE_HZ ** 2
+    assert acc.max() < 5.0
+
+
+def test_gain_share():
+    assert gain_share(5.0, 4.0, 3.0) == pytest.approx(0.5)
+    assert gain_share(5.0, 5.0, 3.0) == pytest.approx(0.0)
+    assert gain_share(5.0, 3.0, 3.0) == pytest.approx(1.0)
+    assert gain_share(5.0, 4.0, 5.0) is None
+
+
+def _write(d: Drive, path):
+    rows = np.column_stack([d.time_s, d.accel_mps2, d.omega_radps])
+    np.savetxt(path, rows, delimiter=",", header="time,ax,ay,az,wx,wy,wz", comments="", fmt="%.9g")
+
+
+def test_replay_optimal_command(tmp_path):
+    drive = tmp_path / "short.csv"
+    _write(gentle_drive(6.0, seed=3), drive)
+    out = tmp_path / "out"
+    assert main(["replay", str(drive), "--algorithm", "optimal", "--out", str(out), "-q", "--no-plots"]) == 0
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["algorithm"] == "optimal" and rep["optimal"]["status"] == "solved"
+    assert rep["samples"] == 600 and rep["violations"]["length"]["samples"] == 0
+    assert "Optimal cueing: solver clarabel" in (out / "report.md").read_text()
+    assert (out / "traces.csv").read_text().count("\n") == 601
+
+
+def test_failed_solve_names_drive_and_window(tmp_path, monkeypatch, capsys):
+    drive = tmp_path / "short.csv"
+    _write(gentle_drive(3.0, seed=4), drive)
+    monkeypatch.setattr(O, "_solve_qp", lambda *a: (np.full(a[0].shape[0], np.nan), "PrimalInfeasible"))
+    out = tmp_path / "out"
+    assert main(["replay", str(drive), "--algorithm", "optimal", "--out", str(out), "-q", "--no-plots"]) == 2
+    err = capsys.readouterr().err
+    assert "short.csv" in err and "window 1" in err and "PrimalInfeasible" in err
+    assert not out.exists()
