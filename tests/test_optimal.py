@@ -158,3 +158,37 @@ def test_failed_solve_names_drive_and_window(tmp_path, monkeypatch, capsys):
     err = capsys.readouterr().err
     assert "short.csv" in err and "window 1" in err and "PrimalInfeasible" in err
     assert not out.exists()
+
+
+SMALL_HEXAPOD = (
+    "name: small-hexapod\n"
+    "base_joints: {radius: 0.7, angles_deg: [345, 15, 105, 135, 225, 255], z: 0.0}\n"
+    "platform_joints: {radius: 0.45, angles_deg: [305, 55, 65, 175, 185, 295], z: 0.0}\n"
+    "neutral_height: 0.62\n"
+    "actuator: {min_length: 0.62, max_length: 0.86, max_velocity: 0.35, max_acceleration: 4.0}\n")
+
+
+def test_compare_and_study_show_the_bound(tmp_path):
+    drive = tmp_path / "short.csv"
+    _write(gentle_drive(5.0, seed=5), drive)
+    out = tmp_path / "cmp"
+    assert main(["compare", str(drive), "--algorithm", "optimal", "--out", str(out), "-q"]) == 0
+    c = json.loads((out / "comparison.json").read_text())
+    assert list(c["rows"]) == ["classical", "adaptive", "optimal"] and (out / "optimal_traces.csv").exists()
+    assert (out / "figure5.png").stat().st_size > 0
+    assert "| | classical | adaptive | optimal |" in (out / "comparison.md").read_text()
+    small = tmp_path / "small.yaml"
+    small.write_text(SMALL_HEXAPOD)
+    out = tmp_path / "study"
+    assert main(["study", str(drive), "--optimal", "--geometry", str(small), "--geometry",
+                 str(load_setup().geometry_path), "--out", str(out), "-q", "--no-plots"]) == 0
+    doc = json.loads((out / "study.json").read_text())
+    assert doc["geometries"] == ["small.yaml", "geometry.yaml"]
+    for table in doc["studies"]:
+        rows = {r["config"]: r for r in table["rows"]}
+        assert rows["optimal"]["length_violation_samples"] == rows["optimal"]["velocity_violation_samples"] == 0
+        wc, opt = rows["classical-worst-case"]["sf_rmse_mean_mps2"], rows["optimal"]["sf_rmse_mean_mps2"]
+        for name in ("classical-default", "adaptive-fresh"):
+            assert rows[name]["gain_share"] == pytest.approx(gain_share(wc, rows[name]["sf_rmse_mean_mps2"], opt))
+        assert rows["optimal"]["gain_share"] is None
+    assert "platforms compared" in (out / "study.md").read_text()
