@@ -16,7 +16,7 @@ import numpy as np
 from mca_cli.analysis.omct import (Cues, OmctRun, Responder, display_gain, fit_to_platform, linear_amplitudes,
                                    run_omct, wrap_deg)
 from mca_cli.analysis.report import json_safe
-from mca_cli.commands.common import ALGORITHMS, Outcome, Progress, check_algorithm, plot_format as check_plot_format, setup_from
+from mca_cli.commands.common import Outcome, Progress, check_algorithm, plot_format as check_plot_format, setup_from
 from mca_cli.config.setup import Setup
 from mca_cli.core import kernel as K
 from mca_cli.core.engine import Engine, initial_state

@@ -200,7 +200,7 @@ class _Window:
         self.B = spline_basis(segments, per, h)
         self.Bfree = [b[:, 3:].tocsr() for b in self.B]
         self.veh_f, self.veh_w, self.fixed = veh_f, veh_w, fixed
-        stride = max(1, per // 4)
+        stride = max(1, per // 2)   # the limits in the QP every half knot; every sample in the exact check
         # sample 0 is set by the fixed control points alone (and was checked by the last window)
         self.check_rows = np.union1d(np.arange(stride, self.n, stride), [self.n - 1])
         nc = self.check_rows.size
@@ -236,6 +236,9 @@ class _Window:
                      + self.s.false_rate_weight * excess.sum())
 
     def _screen(self, e: np.ndarray, ldot: np.ndarray) -> None:
+        """Rows beyond 60 % of the way from mid-stroke to a limit, or 50 % of max_velocity, join
+        the QP; a row once in stays in for the window (rows coming and going would make the
+        linearisations alternate)."""
         act, vlim = self.active, self.geometry.max_velocity_mps
         act[0] |= e > 0.6
         act[1] |= e < -0.6
@@ -303,7 +306,7 @@ class _Window:
         nv_pose = J.shape[1]
 
         # constraints at the check rows: leg lengths and velocities (only the sides that can
-        # become active: beyond 20 % of the way from the middle to a limit), false rate
+        # become active, see _screen), false rate
         rows_c = self.check_rows
         length, jac = legs_and_jacobian(q[rows_c], geo)
         ldot = np.einsum("nkj,nj->nk", jac, dq[rows_c])
@@ -311,9 +314,6 @@ class _Window:
         e = (length - geo.mid_length_m) / half
         A_parts, b_parts = [], []
         Bc0, Bc1 = B0[rows_c], B1[rows_c]
-        vlim = geo.max_velocity_mps
-        # a row once near stays in the window's QPs (rows coming and going would make the
-        # linearisations alternate)
         # the first segment is set almost entirely by the fixed control points: there the bounds
         # never ask more than the inherited state allows
         first = (rows_c < self.per) | relax
