@@ -72,6 +72,11 @@ RepairGap = Annotated[Optional[float], typer.Option(
 DropDup = Annotated[bool, typer.Option(
     "--drop-duplicate-times", help="Drop rows repeating the previous time stamp, keeping the first "
                                    "(noted in the report). Default: a duplicated stamp is an error.")]
+Scheduler = Annotated[Optional[str], typer.Option(
+    "--scheduler", metavar="ADDRESS",
+    help="Run the per-drive work on a Dask cluster: tcp://host:8786, tls://host:8786 (certificates from the "
+         "Dask configuration), or 'local' for a LocalCluster on this machine. Needs the [dask] extra; drives and "
+         "outputs on a file system every worker sees (docs/scaling.md).")]
 
 
 def _version(value: bool):
@@ -180,13 +185,14 @@ def tune(drives: Annotated[list[Path], typer.Argument(help="Drives (or folders o
          out: Annotated[Path, typer.Option("--out", help="Tuned washout YAML to write.")],
          geometry: Geometry = None, washout: Washout = None, profile: Profile = None, rate_hz: Rate = None,
          cutoff_shift: Annotated[float, typer.Option("--cutoff-shift", help="Multiply the high-pass cut-offs by this before tuning.")] = 1.0,
-         quiet: Quiet = False, repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False):
+         quiet: Quiet = False, repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False,
+         scheduler: Scheduler = None):
     """Worst-case tuning: the largest uniform classical scale that keeps every drive inside the limits."""
     from mca_cli.commands.tune import tune as run
 
     _finish(run(drives, out, geometry=geometry, washout=washout, profile=profile, rate_hz=rate_hz,
                 cutoff_shift=cutoff_shift, repair_nan_gap=repair_nan_gap,
-                drop_duplicate_times=drop_duplicate_times), quiet)
+                drop_duplicate_times=drop_duplicate_times, scheduler=scheduler), quiet)
 
 
 @app.command()
@@ -199,13 +205,15 @@ def study(drives: Annotated[list[Path], typer.Argument(help="Drives (or folders 
           rate_hz: Rate = None, no_plots: NoPlots = False, plot_format: PlotFormat = "png", quiet: Quiet = False,
           repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False,
           optimal: Annotated[bool, typer.Option("--optimal", help="Add the optimal-cueing bound and each MCA's share "
-                                                "of the achievable gain (slow: minutes on long drives).")] = False):
+                                                "of the achievable gain (slow: minutes on long drives).")] = False,
+          scheduler: Scheduler = None):
     """Study table: classical default, classical worst-case tuned, adaptive fresh, adaptive after run-in."""
     from mca_cli.commands.study import study as run
 
     _finish(run(drives, out, geometry=geometry or None, washout=washout, map=map, profile=profile, rate_hz=rate_hz,
                 no_plots=no_plots, plot_format=plot_format, repair_nan_gap=repair_nan_gap,
-                drop_duplicate_times=drop_duplicate_times, progress=_Progress("study", quiet), optimal=optimal), quiet)
+                drop_duplicate_times=drop_duplicate_times, progress=_Progress("study", quiet), optimal=optimal,
+                scheduler=scheduler), quiet)
 
 
 @app.command()
@@ -214,13 +222,13 @@ def regress(drives: Annotated[list[Path], typer.Argument(help="Drives (or folder
             update: Annotated[bool, typer.Option("--update", help="Rewrite the baseline from this run.")] = False,
             geometry: Geometry = None, washout: Washout = None, map: MapOpt = None, profile: Profile = None,
             rate_hz: Rate = None, quiet: Quiet = False, repair_nan_gap: RepairGap = None,
-            drop_duplicate_times: DropDup = False):
+            drop_duplicate_times: DropDup = False, scheduler: Scheduler = None):
     """Regression check: replay (classical and adaptive), compare with the baseline, exit 1 on a new violation or a fidelity loss."""
     from mca_cli.commands.regress import regress as run
 
     _finish(run(drives, baseline, update=update, geometry=geometry, washout=washout, map=map, profile=profile,
                 rate_hz=rate_hz, repair_nan_gap=repair_nan_gap, drop_duplicate_times=drop_duplicate_times,
-                progress=_Progress("regress", quiet)), quiet)
+                progress=_Progress("regress", quiet), scheduler=scheduler), quiet)
 
 
 class BatchCommand(str, Enum):
@@ -238,8 +246,8 @@ def batch(drives: Annotated[list[Path], typer.Argument(help="Drives (or folders 
           force_params: ForceParams = False, profile: Profile = None, rate_hz: Rate = None,
           mode: ModeOpt = None, fail_on_violation: FailOn = False, fmt: FmtOpt = Fmt.auto,
           decimate: Decimate = 1, columns: Columns = None, no_plots: NoPlots = False, plot_format: PlotFormat = "png", quiet: Quiet = False,
-          repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False):
-    """Many drives in parallel processes: each drive's outputs in its own folder, a summary table.
+          repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False, scheduler: Scheduler = None):
+    """Many drives in parallel processes (or on a Dask cluster): each drive's outputs in its own folder, a summary table.
 
     Exit 2 if any drive had bad input (the others still run and are written), 1 with
     --fail-on-violation if any run left a limit."""
@@ -249,7 +257,7 @@ def batch(drives: Annotated[list[Path], typer.Argument(help="Drives (or folders 
                 washout=washout, map=map, params=params, force_params=force_params, profile=profile,
                 rate_hz=rate_hz, mode=mode, fmt=fmt.value, decimate=decimate, columns=columns, no_plots=no_plots,
                 plot_format=plot_format, repair_nan_gap=repair_nan_gap, drop_duplicate_times=drop_duplicate_times,
-                progress=_Progress("batch", quiet, "drives")), quiet, fail_on_violation)
+                progress=_Progress("batch", quiet, "drives"), scheduler=scheduler), quiet, fail_on_violation)
 
 
 @app.command()

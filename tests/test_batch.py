@@ -105,3 +105,49 @@ def test_an_output_folder_name_taken_by_a_file_changes_nothing(tmp_path, capsys)
     assert main(["batch", str(HIGHWAY), "--out", str(out), "-q", "-j", "1", "--no-plots"]) == 2
     assert "comma2k19_highway" in capsys.readouterr().err
     assert {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
+
+
+def _job(tmp_path: Path):
+    from mca_cli.commands.batch import Job
+    from mca_cli.commands.common import TraceOptions
+    from mca_cli.config.setup import load_setup
+
+    return Job(0, "replay", TRACK, "racekeeper_mettet_r8", "adaptive", load_setup(), None, TraceOptions(plots=False))
+
+
+def test_a_second_attempt_at_a_drive_is_dropped_and_the_first_stands(tmp_path):
+    """A cluster may run a task twice (a worker it lost, that still finished): the drive's
+    folder is the first complete attempt's, the second leaves nothing, both rows are equal."""
+    from mca_cli.commands.batch import run_job
+
+    stage, attempts = tmp_path / "stage", tmp_path / "attempts"
+    stage.mkdir()
+    attempts.mkdir()
+    job = _job(tmp_path)
+    first = run_job(job, stage, attempts)
+    folder = stage / job.folder
+    before = {p.name: (p.stat().st_ino, p.read_bytes()) for p in folder.iterdir()}
+    assert set(before) == {"traces.csv", "report.json", "report.md"}
+    assert run_job(job, stage, attempts) == first
+    assert {p.name: (p.stat().st_ino, p.read_bytes()) for p in folder.iterdir()} == before
+    assert [p.name for p in stage.iterdir()] == [job.folder] and list(attempts.iterdir()) == []
+
+
+def test_a_task_of_a_batch_given_up_writes_nothing(tmp_path):
+    """Once the batch's scratch folder is gone (Ctrl-C on the client), a task still to run
+    stops at once, and a staging folder removed under a writer is not made again."""
+    import pytest
+
+    from mca_cli.commands.batch import Abandoned, run_job
+    from mca_cli.io.outputs import Staging, remove_tree
+
+    stage = tmp_path / "stage"
+    stage.mkdir()
+    with pytest.raises(Abandoned):
+        run_job(_job(tmp_path), stage, tmp_path / "gone")
+    assert [p.name for p in tmp_path.iterdir()] == ["stage"] and list(stage.iterdir()) == []
+    st = Staging(tmp_path / "out")
+    remove_tree(st.dir)
+    with pytest.raises(FileNotFoundError):
+        st.path("drive/report.json")
+    assert [p.name for p in tmp_path.iterdir()] == ["stage"]

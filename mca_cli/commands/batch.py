@@ -1,18 +1,26 @@
-"""`mca batch`: many drives, each replayed (or compared) in its own process.
+"""`mca batch`: many drives, each replayed (or compared) by a task of its own, in local
+processes or on a Dask cluster (`--scheduler`): one task function, either executor.
 
 Each drive's outputs go to a folder of its own inside --out, beside a summary table
-(summary.csv, summary.md: one row per drive and algorithm). The batch is staged as a whole:
-nothing appears in --out until every drive has run. A drive with bad input does not stop
-the others; its row carries the error.
+(summary.csv, summary.md: one row per drive and algorithm, in the order of the drives). The
+batch is staged as a whole: nothing appears in --out until every drive has run. A drive
+with bad input does not stop the others; its row carries the error.
+
+A task may run more than once (a cluster reruns the tasks of a worker it lost), so a task
+writes its drive into a folder made for this attempt alone and renames the complete folder
+into the batch's staging folder; the first attempt to finish stands, a later one is
+dropped, and a lost attempt leaves only its own folder, removed with the batch's scratch.
+The summary is made from the tasks' results, one per drive.
 """
 
 from __future__ import annotations
 
 import csv
+import errno
 import io
-import multiprocessing
 import os
-from concurrent.futures import ProcessPoolExecutor, as_completed
+import tempfile
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,8 +28,10 @@ from mca_cli.commands.common import (DEFAULT_ALGORITHM, Outcome, check_algorithm
                                      setup_from, trace_options)
 from mca_cli.io.drive import Repair
 from mca_cli.errors import InputError, MCAError
-from mca_cli.io.outputs import staged_output
+from mca_cli.io.outputs import remove_tree, staged_output
+from mca_cli.commands.executors import open_executor
 from mca_cli.commands.pipeline import TraceOptions, table_cell
+from mca_cli.config.profile import InputProfile
 from mca_cli.config.setup import Setup
 
 COMMANDS = ("replay", "compare")
@@ -34,9 +44,11 @@ def batch(drives, out, *, command: str = "replay", jobs: int | None = None, algo
           geometry=None, washout=None, map=None, params=None, force_params: bool = False, profile=None,
           rate_hz: float | None = None, mode=None, fmt="auto", decimate: int = 1, columns=None,
           no_plots: bool = False, plot_format: str = "png", repair_nan_gap: float | None = None,
-          drop_duplicate_times: bool = False, progress=None) -> Outcome:
+          drop_duplicate_times: bool = False, progress=None, scheduler: str | None = None,
+          security=None) -> Outcome:
     """`command` (replay or compare) on every drive (a folder: its *.csv) in up to `jobs`
-    processes, into a folder per drive inside `out` beside summary.csv/.md. `Outcome.result`
+    processes, or on the Dask cluster `scheduler` (with `security`, a distributed.Security;
+    docs/scaling.md), into a folder per drive inside `out` beside summary.csv/.md. `Outcome.result`
     is the summary rows; exit code 2 when a drive had bad input (the others are written),
     `violated` when a run left a limit."""
     from mca_cli.io.outputs import check_out_dir
@@ -53,7 +65,7 @@ def batch(drives, out, *, command: str = "replay", jobs: int | None = None, algo
                      profile=None if profile is None else Path(profile),
                      repair=repair_from(repair_nan_gap, drop_duplicate_times),
                      options=trace_options(fmt, decimate, columns, no_plots, plot_format), jobs=jobs,
-                     progress=progress)
+                     progress=progress, scheduler=scheduler, security=security)
     bad = [r for r in rows if r["status"] != "ok"]
     hit = [r for r in rows if r["status"] == "ok" and (r["length_violation_samples"] or r["velocity_violation_samples"])]
     return Outcome(rows, f"batch: {len(files)} drive(s), {len(bad)} with bad input, {len(hit)} run(s) left a limit -> {out}",
@@ -62,14 +74,20 @@ def batch(drives, out, *, command: str = "replay", jobs: int | None = None, algo
 
 @dataclass(frozen=True)
 class Job:
+    """Everything one drive's task needs; pickled and sent with it."""
+    index: int                     # the drive's place in the batch
     command: str
-    drive: Path
-    out: Path
+    drive: Path                    # absolute: a worker may run in another folder
+    folder: str                    # its output folder's name inside --out
     algorithm: str
     setup: Setup
-    profile: Path | None
+    profile: InputProfile | None   # loaded once, by the command
     options: TraceOptions
     repair: Repair | None = None   # the --repair-* options, or None: no repairs
+
+
+class Abandoned(Exception):
+    """The batch this task belongs to was given up (Ctrl-C): its staging folder is gone."""
 
 
 def _row(drive: str, algorithm: str, rep: dict) -> dict:
@@ -84,8 +102,38 @@ def _row(drive: str, algorithm: str, rep: dict) -> dict:
             "perceived_sf_rmse_mean_mps2": s.get("perceived_sf_rmse_mean"), "error": None}
 
 
-def run_job(job: Job) -> list[dict]:
-    """One drive (in a worker process): its rows for the summary."""
+def run_job(job: Job, stage_dir: Path, attempts_dir: Path) -> list[dict]:
+    """One drive, in whichever process or worker runs it: its outputs into
+    stage_dir/<job.folder> (whole, or not at all); returns its rows for the summary."""
+    # mkdtemp fails once the batch's scratch folder is gone (a batch given up): nothing is
+    # made again in a folder the command has removed
+    try:
+        attempt = Path(tempfile.mkdtemp(prefix=f"drive-{job.index}-", dir=attempts_dir))
+    except FileNotFoundError:
+        raise Abandoned(str(attempts_dir)) from None
+    try:
+        rows = _run_drive(job, attempt, _abandon_check(attempts_dir))
+        if rows[0]["status"] == "ok":
+            try:
+                os.rename(attempt, stage_dir / job.folder)
+            except OSError as err:   # another attempt at this drive finished first: it stands
+                if err.errno not in (errno.EEXIST, errno.ENOTEMPTY):
+                    raise
+        return rows
+    finally:
+        if attempt.exists():
+            remove_tree(attempt)
+
+
+def _abandon_check(attempts_dir: Path):
+    """A progress callback (called after each block) that stops a task whose batch is gone."""
+    def check(done: int, total: int) -> None:
+        if not attempts_dir.is_dir():
+            raise Abandoned(str(attempts_dir))
+    return check
+
+
+def _run_drive(job: Job, out: Path, progress) -> list[dict]:
     import mca_cli.commands.pipeline as pipeline
     from mca_cli.commands.compare import compare_drive
     from mca_cli.config.setup import load_drive
@@ -93,11 +141,11 @@ def run_job(job: Job) -> list[dict]:
     name = job.drive.name
     try:
         if job.command == "replay":
-            rep = pipeline.replay_file(job.setup, job.drive, job.out, algorithm=job.algorithm,
-                                       profile=job.profile, repair=job.repair, options=job.options)
+            rep = pipeline.replay_file(job.setup, job.drive, out, algorithm=job.algorithm, profile=job.profile,
+                                       repair=job.repair, options=job.options, progress=progress)
             return [_row(name, job.algorithm, rep)]
         drive = load_drive(job.drive, job.profile, job.setup.washout.rate_hz, job.repair)
-        c = compare_drive(job.setup, drive, job.out, options=job.options)
+        c = compare_drive(job.setup, drive, out, options=job.options, progress=progress)
         return [_row(name, alg, c["reports"][alg]) for alg in c["reports"]]
     except MCAError as err:
         return [{**{k: None for k in SUMMARY_COLUMNS}, "drive": name, "algorithm": job.algorithm,
@@ -115,35 +163,37 @@ def _folder_names(drives: list[Path]) -> list[str]:
     return names
 
 
+@contextmanager
+def _scratch_beside(folder: Path):
+    """A hidden folder beside `folder` (so on its file system) for the tasks' attempts."""
+    scratch = Path(tempfile.mkdtemp(prefix=f"{folder.name}.attempts-", dir=folder.parent))
+    try:
+        yield scratch
+    finally:
+        remove_tree(scratch)
+
+
 def run_batch(setup: Setup, drives: list[Path], out_dir: Path, *, command: str = "replay",
               algorithm: str = DEFAULT_ALGORITHM, profile: Path | None = None, options: TraceOptions = TraceOptions(),
-              jobs: int | None = None, progress=None, repair: Repair | None = None) -> list[dict]:
-    """Every drive through `command` in up to `jobs` processes; returns the summary rows."""
-    jobs = max(1, jobs or os.cpu_count() or 1)
-    rows_by_drive: dict[int, list[dict]] = {}
-    with staged_output(out_dir) as stage:
-        work = [Job(command, d, stage.dir / name, algorithm, setup, profile, options, repair)
-                for d, name in zip(drives, _folder_names(drives))]
-        if jobs == 1 or len(work) == 1:
-            for i, job in enumerate(work):
-                rows_by_drive[i] = run_job(job)
-                if progress:
-                    progress(i + 1, len(work))
-        else:
-            # fork keeps the parent's compiled kernel; elsewhere spawn (each worker loads it once)
-            method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
-            with ProcessPoolExecutor(max_workers=min(jobs, len(work)),
-                                     mp_context=multiprocessing.get_context(method)) as pool:
-                futures = {pool.submit(run_job, job): i for i, job in enumerate(work)}
-                for done, fut in enumerate(as_completed(futures), 1):
-                    rows_by_drive[futures[fut]] = fut.result()
-                    if progress:
-                        progress(done, len(work))
-        rows = [r for i in range(len(work)) for r in rows_by_drive[i]]
-        for job in work:  # register what the workers wrote, so the commit moves it in
-            stage.claim_folder(job.out.name)   # a drive that failed: its old outputs go too
-            if job.out.is_dir():
-                for f in sorted(job.out.rglob("*")):
+              jobs: int | None = None, progress=None, repair: Repair | None = None,
+              scheduler: str | None = None, security=None) -> list[dict]:
+    """Every drive through `command`, in up to `jobs` local processes or, with `scheduler`,
+    on a Dask cluster (executors.open_executor); returns the summary rows."""
+    from mca_cli.config.profile import load_profile
+
+    prof = load_profile(profile) if profile else None
+    with staged_output(out_dir) as stage, _scratch_beside(stage.dir.absolute()) as attempts:
+        stage_dir = stage.dir.absolute()
+        work = [Job(i, command, Path(d).absolute(), name, algorithm, setup, prof, options, repair)
+                for i, (d, name) in enumerate(zip(drives, _folder_names(drives)))]
+        with open_executor(scheduler, jobs, len(work), security) as ex:
+            results = ex.map(run_job, [(job, stage_dir, attempts) for job in work], progress)
+        rows = [r for rs in results for r in rs]
+        for job in work:  # register what the tasks wrote, so the commit moves it in
+            stage.claim_folder(job.folder)   # a drive that failed: its old outputs go too
+            done = stage.dir / job.folder
+            if done.is_dir():
+                for f in sorted(done.rglob("*")):
                     if f.is_file():
                         stage.path(str(f.relative_to(stage.dir)))
         stage.path("summary.csv").write_text(summary_csv(rows), encoding="utf-8")

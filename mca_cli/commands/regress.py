@@ -35,10 +35,11 @@ VIOLATIONS = ("length_violation_samples", "velocity_violation_samples")
 
 def regress(drives, baseline, *, update: bool = False, geometry=None, washout=None, map=None, profile=None,
             rate_hz: float | None = None, repair_nan_gap: float | None = None, drop_duplicate_times: bool = False,
-            progress=None) -> Outcome:
+            progress=None, scheduler: str | None = None, security=None) -> Outcome:
     """Replay `drives` (a folder: its *.csv) and check them against the `baseline` JSON, or with
     `update` rewrite it. `Outcome.result`: the changes (a list of Change), or the baseline
-    document written; exit code 1 when a change fails the check."""
+    document written; exit code 1 when a change fails the check. `scheduler`: the drives as
+    tasks on a Dask cluster (executors.open_executor)."""
     from mca_cli.io.outputs import staged_file
 
     baseline = Path(baseline)
@@ -46,7 +47,10 @@ def regress(drives, baseline, *, update: bool = False, geometry=None, washout=No
     files = drive_files(drives)
     ds = load_drives(files, profile, setup.washout.rate_hz, repair_from(repair_nan_gap, drop_duplicate_times))
     old = None if update and not baseline.exists() else load_baseline(baseline)
-    current = measure(setup, ds, progress=progress)
+    from mca_cli.commands.executors import open_executor
+
+    with open_executor(scheduler, security=security) as ex:
+        current = measure(setup, ds, progress=progress, executor=ex)
     if update:
         doc = baseline_document(current, setup, old.get("tolerances") if old else None)
         with staged_file(baseline) as tmp:
@@ -71,16 +75,22 @@ def metrics(rep: dict) -> dict:
             "perceived_sf_rmse_mean_mps2": s.get("perceived_sf_rmse_mean")}
 
 
-def measure(setup: Setup, drives: list[Drive], progress=None) -> dict:
+def measure_drive(setup: Setup, drive: Drive) -> dict:
+    """One drive's metrics per algorithm (a task of its own: drives are independent)."""
     out = {}
-    for i, d in enumerate(drives):
-        out[d.source] = {}
-        for alg in ALGORITHMS:
-            res = run(setup, d, adaptive=alg == "adaptive")
-            out[d.source][alg] = json_safe(metrics(replay_report(res, setup.geometry, algorithm=alg, inputs={})))
-        if progress:
-            progress(i + 1, len(drives))
+    for alg in ALGORITHMS:
+        res = run(setup, drive, adaptive=alg == "adaptive")
+        out[alg] = json_safe(metrics(replay_report(res, setup.geometry, algorithm=alg, inputs={})))
     return out
+
+
+def measure(setup: Setup, drives: list[Drive], progress=None, executor=None) -> dict:
+    """Every drive's metrics, keyed by drive, the drives run by `executor` (executors.py;
+    default: one after another here)."""
+    from mca_cli.commands.executors import Inline
+
+    results = (executor or Inline()).map(measure_drive, [(setup, d) for d in drives], progress)
+    return {d.source: r for d, r in zip(drives, results)}
 
 
 @dataclass(frozen=True)

@@ -40,13 +40,15 @@ def gain_share(rmse_worst: float | None, rmse_mca: float | None, rmse_optimal: f
 
 def study(drives, out, *, geometry=None, washout=None, map=None, profile=None, rate_hz: float | None = None,
           no_plots: bool = False, plot_format: str = "png", repair_nan_gap: float | None = None,
-          drop_duplicate_times: bool = False, progress=None, optimal: bool = False) -> Outcome:
+          drop_duplicate_times: bool = False, progress=None, optimal: bool = False,
+          scheduler: str | None = None, security=None) -> Outcome:
     """The study over `drives` (a folder: its *.csv) into the folder `out`: study.json, study.md
     and a specific-force plot per drive. `Outcome.result` is the table (study.json's content).
 
     optimal: add the optimal-cueing bound and each causal MCA's share of the achievable gain.
     geometry: one file, or a list of them (hardware sizing): the study on each platform, a
-    table comparing them first in study.md, study.json {"geometries": [...], "studies": [...]}."""
+    table comparing them first in study.md, study.json {"geometries": [...], "studies": [...]}.
+    scheduler: a Dask cluster runs the independent work (executors.open_executor)."""
     from mca_cli.io.outputs import staged_output
 
     out = Path(out)
@@ -55,7 +57,10 @@ def study(drives, out, *, geometry=None, washout=None, map=None, profile=None, r
     setups = [setup_from(g, washout, map, None, rate_hz, "latch") for g in (geometries or [None])]
     files = drive_files(drives)
     ds = load_drives(files, profile, setups[0].washout.rate_hz, repair_from(repair_nan_gap, drop_duplicate_times))
-    runs = [study_table(setup, ds, progress=progress, optimal=optimal) for setup in setups]
+    from mca_cli.commands.executors import open_executor
+
+    with open_executor(scheduler, security=security) as ex:
+        runs = [study_table(setup, ds, progress=progress, optimal=optimal, executor=ex) for setup in setups]
     several = len(setups) > 1
     if several:
         doc = {"geometries": [s.geometry_path.name for s in setups], "studies": [t for t, _ in runs]}
@@ -107,32 +112,47 @@ def _row(rep: dict) -> dict:
     }
 
 
-def study_table(setup: Setup, drives: list[Drive], progress=None, optimal: bool = False) -> tuple[dict, dict]:
-    """Returns (table, traces): table is JSON-ready; traces[drive][config] = ReplayResult."""
-    tuned = worst_case_tune(setup, drives)
+def study_drive(setup: Setup, tuned_setup: Setup, tuned_factor: float, latched: tuple[float, float],
+                drive: Drive, optimal: bool = False) -> tuple[list[dict], dict]:
+    """One drive's runs (a task of its own): its table rows and its ReplayResults."""
+    results = {
+        "classical-default": run(setup, drive, adaptive=False, start=(1.0, 1.0)),
+        "classical-worst-case": run(tuned_setup, drive, adaptive=False, start=(1.0, 1.0)),
+        "adaptive-fresh": run(setup, drive, adaptive=True, start=(1.0, 1.0)),
+        "adaptive-after-runin": run(setup, drive, adaptive=True, start=latched),
+    }
+    if optimal:
+        results["optimal"] = run_algorithm(setup, drive, "optimal")
+    rows = []
+    for name, res in results.items():
+        rep = replay_report(res, setup.geometry, algorithm=name, inputs={})
+        row = _row(rep)
+        # the input scale at the end relative to the default washout's: the adaptive factor,
+        # times the uniform factor the worst-case tuning put into the washout itself
+        row["input_scale_final"] = row["scale_final"] * (tuned_factor if name == "classical-worst-case" else 1.0)
+        rows.append({"drive": drive.source, "config": name, **row})
+    _add_gain_shares(rows)
+    return rows, results
+
+
+def study_table(setup: Setup, drives: list[Drive], progress=None, optimal: bool = False,
+                executor=None) -> tuple[dict, dict]:
+    """Returns (table, traces): table is JSON-ready; traces[drive][config] = ReplayResult.
+
+    The tuning's steps and the per-drive runs are independent tasks of `executor`
+    (executors.py; default: one after another here); the run-in is sequential by nature."""
+    from mca_cli.commands.executors import Inline
+
+    executor = executor or Inline()
+    tuned = worst_case_tune(setup, drives, executor=executor)
     (lat_s, lat_f), runin_records = runin_drives(setup, drives)
     tuned_setup = replace(setup, washout=tuned.washout, latched=None)
+    per_drive = executor.map(study_drive, [(setup, tuned_setup, tuned.factor, (lat_s, lat_f), d, optimal)
+                                           for d in executor.share(list(drives))], progress)
     rows, traces = [], {}
-    for i, d in enumerate(drives):
-        results = {
-            "classical-default": run(setup, d, adaptive=False, start=(1.0, 1.0)),
-            "classical-worst-case": run(tuned_setup, d, adaptive=False, start=(1.0, 1.0)),
-            "adaptive-fresh": run(setup, d, adaptive=True, start=(1.0, 1.0)),
-            "adaptive-after-runin": run(setup, d, adaptive=True, start=(lat_s, lat_f)),
-        }
-        if optimal:
-            results["optimal"] = run_algorithm(setup, d, "optimal")
+    for d, (drive_rows, results) in zip(drives, per_drive):
+        rows += drive_rows
         traces[d.source] = results
-        for name, res in results.items():
-            rep = replay_report(res, setup.geometry, algorithm=name, inputs={})
-            row = _row(rep)
-            # the input scale at the end relative to the default washout's: the adaptive factor,
-            # times the uniform factor the worst-case tuning put into the washout itself
-            row["input_scale_final"] = row["scale_final"] * (tuned.factor if name == "classical-worst-case" else 1.0)
-            rows.append({"drive": d.source, "config": name, **row})
-        _add_gain_shares(rows[-len(results):])
-        if progress:
-            progress(i + 1, len(drives))
     means = []
     for name in configs(optimal):
         sel = [r for r in rows if r["config"] == name]

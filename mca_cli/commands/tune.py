@@ -19,9 +19,11 @@ from mca_cli.config.washout import WashoutConfig, scaled_uniformly
 
 
 def tune(drives, out, *, geometry=None, washout=None, profile=None, rate_hz: float | None = None,
-         cutoff_shift: float = 1.0, repair_nan_gap: float | None = None, drop_duplicate_times: bool = False) -> Outcome:
+         cutoff_shift: float = 1.0, repair_nan_gap: float | None = None, drop_duplicate_times: bool = False,
+         scheduler: str | None = None, security=None) -> Outcome:
     """Worst-case tune the washout over `drives` (a folder: its *.csv) and write it as YAML to
-    `out`, headed by how it was made. `Outcome.result` is the TuneResult."""
+    `out`, headed by how it was made. `Outcome.result` is the TuneResult. `scheduler`: each
+    bisection step's drives as tasks on a Dask cluster (executors.open_executor)."""
     import yaml
 
     from mca_cli.config.washout import washout_to_mapping
@@ -31,7 +33,10 @@ def tune(drives, out, *, geometry=None, washout=None, profile=None, rate_hz: flo
     setup = setup_from(geometry, washout, None, None, rate_hz)
     files = drive_files(drives)
     ds = load_drives(files, profile, setup.washout.rate_hz, repair_from(repair_nan_gap, drop_duplicate_times))
-    res = worst_case_tune(setup, ds, cutoff_shift=cutoff_shift)
+    from mca_cli.commands.executors import open_executor
+
+    with open_executor(scheduler, security=security) as ex:
+        res = worst_case_tune(setup, ds, cutoff_shift=cutoff_shift, executor=ex)
     header = (f"# Worst-case tuned classical washout written by `mca tune`: every input scale of\n"
               f"# {setup.washout_path.name} times {res.factor:.4f} (bisection, {len(res.evaluations)} trials)"
               f"{f', high-pass cut-offs x {cutoff_shift:g}' if cutoff_shift != 1.0 else ''},\n"
@@ -60,35 +65,45 @@ def shifted_cutoffs(cfg: WashoutConfig, shift: float) -> WashoutConfig:
                    rotation=replace(r, cutoff_hz=r.cutoff_hz * shift))
 
 
-def _first_violating(setup: Setup, washout: WashoutConfig, drives: list[Drive]) -> str | None:
-    """Name of the first drive whose classical run leaves a limit, or None if all stay inside."""
+def violates(setup: Setup, drive: Drive) -> bool:
+    """Whether the classical run of one drive leaves a limit (a task of one bisection step)."""
     from mca_cli.commands.pipeline import run
     from mca_cli.analysis.violations import violations
 
+    res = run(setup, drive, adaptive=False)
+    v = violations(res.time_s, res.block.lengths_m, res.block.velocities_mps, setup.geometry,
+                   1.0 / setup.washout.rate_hz)
+    return bool(v["length"]["samples"] or v["velocity"]["samples"])
+
+
+def _first_violating(setup: Setup, washout: WashoutConfig, drives: list, names: list[str], executor) -> str | None:
+    """Name of the first drive (in their order) whose classical run leaves a limit, or None if
+    all stay inside; the drives are evaluated as independent tasks of `executor`."""
     trial = replace(setup, washout=washout, latched=None)
-    for d in drives:
-        res = run(trial, d, adaptive=False)
-        v = violations(res.time_s, res.block.lengths_m, res.block.velocities_mps, setup.geometry,
-                       1.0 / washout.rate_hz)
-        if v["length"]["samples"] or v["velocity"]["samples"]:
-            return d.source
-    return None
+    hits = executor.map(violates, [(trial, d) for d in drives])
+    return next((name for name, hit in zip(names, hits) if hit), None)
 
 
 def worst_case_tune(setup: Setup, drives: list[Drive], *, cutoff_shift: float = 1.0,
-                    tolerance: float = 0.005, max_factor: float = 4.0) -> TuneResult:
+                    tolerance: float = 0.005, max_factor: float = 4.0, executor=None) -> TuneResult:
     """Bisection on k ∈ [0, max_factor] for the largest k with no violation on any drive.
 
     k = 0 (no motion) is always feasible; feasibility is taken as monotone in k, which holds
     for this washout (the soft input limits are monotone, the tilt is rate- and angle-limited).
+    Each step's drives are replayed as independent tasks of `executor` (executors.py; default:
+    one after another here), the drives sent to it once for all steps.
     """
+    from mca_cli.commands.executors import Inline
+
     if not drives:
         raise InputError(None, "mca tune", "expected at least one drive")
     base = shifted_cutoffs(setup.washout, cutoff_shift) if cutoff_shift != 1.0 else setup.washout
+    executor = executor or Inline()
+    shared, names = executor.share(list(drives)), [d.source for d in drives]
     evaluations = []
 
     def feasible(k: float) -> bool:
-        worst = _first_violating(setup, scaled_uniformly(base, k), drives)
+        worst = _first_violating(setup, scaled_uniformly(base, k), shared, names, executor)
         evaluations.append({"factor": k, "feasible": worst is None, "worst_drive": worst})
         return worst is None
 

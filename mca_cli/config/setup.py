@@ -93,15 +93,17 @@ MIN_DURATION_S = 1.0
 MAX_RATE_HZ = 100_000.0
 
 
-def load_drive(path: Path, profile: Path | None, rate_hz: float, repair: Repair | None = None) -> Drive:
-    """Read (through a profile if given) and resample onto the MCA grid.
+def load_drive(path: Path, profile: "Path | InputProfile | None", rate_hz: float,
+               repair: Repair | None = None) -> Drive:
+    """Read (through a profile if given: its file, or the profile loaded) and resample onto
+    the MCA grid.
 
     repair : the explicit repairs the user asked for (--repair-nan-gap, --drop-duplicate-times);
     each one applied is noted in the drive's notes, which every report carries.
     """
     from mca_cli.config.profile import load_profile
 
-    prof = load_profile(profile) if profile else None
+    prof = load_profile(profile) if isinstance(profile, (str, Path)) else profile
     drive = read_drive(path, prof, repair)
     if drive.duration_s < MIN_DURATION_S:
         raise InputError(Path(path).name, None,

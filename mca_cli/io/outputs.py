@@ -13,6 +13,7 @@ import shutil
 import signal
 import tempfile
 import threading
+import uuid
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -109,7 +110,7 @@ class Staging:
         if name not in self.names:
             self.names.append(name)
         p = self.dir / name
-        p.parent.mkdir(parents=True, exist_ok=True)
+        make_below(self.dir, p.parent)
         return p
 
     def commit(self) -> None:
@@ -126,7 +127,9 @@ class Staging:
                     raise InputError(str(self.out_dir / up), "--out", "an output folder name is taken by "
                                      "a file (expected a folder or nothing there)")
         with _no_interrupt():
-            self.out_dir.mkdir(parents=True, exist_ok=True)
+            # its parents were made when the staging began: a folder removed since is not made
+            # again (a batch task whose batch was given up must not bring its folders back)
+            self.out_dir.mkdir(exist_ok=True)
             # in --out and in every folder of it this run writes into (mca batch: one per
             # drive), outputs of an earlier run that this one does not write are removed
             written = set(self.names)
@@ -143,13 +146,39 @@ class Staging:
                 src = self.dir / name
                 if src.exists():
                     dest = self.out_dir / name
-                    dest.parent.mkdir(parents=True, exist_ok=True)
+                    make_below(self.out_dir, dest.parent)
                     os.replace(src, dest)
-            shutil.rmtree(self.dir, ignore_errors=True)
+            remove_tree(self.dir)
 
     def discard(self) -> None:
-        shutil.rmtree(self.dir, ignore_errors=True)
+        remove_tree(self.dir)
         _remove_created(self.created)
+
+
+def make_below(root: Path, folder: Path) -> None:
+    """mkdir -p of folder, a folder inside root, that never makes root itself: once root
+    is gone (a staging folder discarded while a batch task still writes), this fails."""
+    here = root
+    for part in folder.relative_to(root).parts:
+        here = here / part
+        try:
+            here.mkdir()
+        except FileExistsError:
+            if not here.is_dir():
+                raise
+
+
+def remove_tree(folder: Path) -> None:
+    """Remove a staging folder: renamed away first, so that a writer still holding its
+    old path (a batch task on another machine) finds nothing there instead of filling a
+    folder that is half removed."""
+    folder = Path(folder)
+    gone = folder.with_name(f"{folder.name}.removing-{uuid.uuid4().hex[:12]}")
+    try:
+        os.rename(folder, gone)
+    except OSError:   # not there (any more), or not movable: removed where it is
+        gone = folder
+    shutil.rmtree(gone, ignore_errors=True)
 
 
 @contextmanager

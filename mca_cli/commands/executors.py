@@ -1,0 +1,88 @@
+"""Where independent per-drive work runs: in this process, in a pool of local processes, or
+on a Dask cluster (`--scheduler`). The task function is the same whichever runs it, so the
+results are too.
+
+An executor's `map(fn, calls, progress)` runs fn(*args) for every args tuple of `calls` and
+returns the results in the order of `calls`; progress(done, total) is called as each task
+completes, in whatever order they complete. `share(value)` stands for a value that many
+tasks take (a drive every bisection step of `mca tune` replays): on a cluster it is sent
+once and the tasks refer to it. dask is imported only when a scheduler is named
+(mca_cli.commands.cluster), so `mca --help` and every local run stay free of it.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from typing import Any, Callable, Iterable, Sequence
+
+from mca_cli.commands.common import Progress
+
+
+class Inline:
+    """One task after another in this process."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        return None
+
+    def share(self, value: Any) -> Any:
+        return value
+
+    def map(self, fn: Callable, calls: Iterable[Sequence], progress: Progress = None) -> list:
+        calls = list(calls)
+        results = []
+        for args in calls:
+            results.append(fn(*args))
+            if progress:
+                progress(len(results), len(calls))
+        return results
+
+
+class ProcessPool:
+    """Up to `jobs` local processes; forked where the system can (they keep this process's
+    compiled kernels), spawned elsewhere (each loads them once)."""
+
+    def __init__(self, jobs: int):
+        self.jobs = jobs
+        self.pool: ProcessPoolExecutor | None = None
+
+    def __enter__(self):
+        method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+        self.pool = ProcessPoolExecutor(max_workers=self.jobs, mp_context=multiprocessing.get_context(method))
+        return self
+
+    def __exit__(self, exc_type, *exc) -> None:
+        # on an error or Ctrl-C the tasks not yet started are dropped; running ones end first
+        self.pool.shutdown(wait=True, cancel_futures=exc_type is not None)
+
+    def share(self, value: Any) -> Any:
+        return value
+
+    def map(self, fn: Callable, calls: Iterable[Sequence], progress: Progress = None) -> list:
+        futures = {self.pool.submit(fn, *args): i for i, args in enumerate(calls)}
+        results: list = [None] * len(futures)
+        for done, fut in enumerate(as_completed(futures), 1):
+            results[futures[fut]] = fut.result()
+            if progress:
+                progress(done, len(futures))
+        return results
+
+
+def open_executor(scheduler: str | None = None, jobs: int | None = 1, tasks: int | None = None,
+                  security=None):
+    """The executor for a command: a Dask cluster when `scheduler` is given (an address such
+    as tcp://host:8786 or tls://host:8786, or "local" for a LocalCluster on this machine),
+    else `jobs` local processes (None: one per core), inline when one process would do.
+    `security`: a distributed.Security (default: the Dask configuration's)."""
+    if scheduler:
+        from mca_cli.commands.cluster import DaskExecutor
+
+        return DaskExecutor(scheduler, security=security)
+    jobs = max(1, jobs or os.cpu_count() or 1)
+    if tasks is not None:
+        jobs = min(jobs, tasks)
+    return Inline() if jobs == 1 else ProcessPool(jobs)
