@@ -139,7 +139,7 @@ def test_a_task_of_a_batch_given_up_writes_nothing(tmp_path):
     import pytest
 
     from mca_cli.commands.batch import Abandoned, run_job
-    from mca_cli.io.outputs import Staging, remove_tree
+    from mca_cli.io.outputs import Staging, existing_parents_only, remove_tree
 
     stage = tmp_path / "stage"
     stage.mkdir()
@@ -150,4 +150,7 @@ def test_a_task_of_a_batch_given_up_writes_nothing(tmp_path):
     remove_tree(st.dir)
     with pytest.raises(FileNotFoundError):
         st.path("drive/report.json")
+    assert [p.name for p in tmp_path.iterdir()] == ["stage"]
+    with existing_parents_only(), pytest.raises(FileNotFoundError):   # as inside a task
+        Staging(tmp_path / "scratch-gone" / "attempt")
     assert [p.name for p in tmp_path.iterdir()] == ["stage"]

@@ -28,7 +28,7 @@ from mca_cli.commands.common import (DEFAULT_ALGORITHM, Outcome, check_algorithm
                                      setup_from, trace_options)
 from mca_cli.io.drive import Repair
 from mca_cli.errors import InputError, MCAError
-from mca_cli.io.outputs import remove_tree, staged_output
+from mca_cli.io.outputs import existing_parents_only, remove_tree, staged_output
 from mca_cli.commands.executors import open_executor
 from mca_cli.commands.pipeline import TraceOptions, table_cell
 from mca_cli.config.profile import InputProfile
@@ -112,7 +112,8 @@ def run_job(job: Job, stage_dir: Path, attempts_dir: Path) -> list[dict]:
     except FileNotFoundError:
         raise Abandoned(str(attempts_dir)) from None
     try:
-        rows = _run_drive(job, attempt, _abandon_check(attempts_dir))
+        with existing_parents_only():
+            rows = _run_drive(job, attempt, _abandon_check(attempts_dir))
         if rows[0]["status"] == "ok":
             try:
                 os.rename(attempt, stage_dir / job.folder)

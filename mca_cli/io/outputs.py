@@ -8,6 +8,7 @@ write again are removed, so no stale report stands beside new traces.
 
 from __future__ import annotations
 
+import contextvars
 import os
 import shutil
 import signal
@@ -92,7 +93,9 @@ class Staging:
     def __init__(self, out_dir: Path):
         self.out_dir = out_dir = check_out_dir(out_dir)
         parent = out_dir.parent
-        self.created = _make_parents(parent)
+        # inside a batch task (existing_parents_only) a missing parent is not made: it is a
+        # folder the batch removed (given up), and tempfile.mkdtemp below fails instead
+        self.created = _make_parents(parent) if _MAKE_PARENTS.get() else []
         try:
             self.dir = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.staging-", dir=parent))
         except BaseException:
@@ -153,6 +156,20 @@ class Staging:
     def discard(self) -> None:
         remove_tree(self.dir)
         _remove_created(self.created)
+
+
+_MAKE_PARENTS = contextvars.ContextVar("mca_make_parents", default=True)
+
+
+@contextmanager
+def existing_parents_only():
+    """Within this block (in this thread), staging never makes the folders above --out: a
+    batch task writes only where its batch's folders still exist."""
+    token = _MAKE_PARENTS.set(False)
+    try:
+        yield
+    finally:
+        _MAKE_PARENTS.reset(token)
 
 
 def make_below(root: Path, folder: Path) -> None:
