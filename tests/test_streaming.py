@@ -61,7 +61,7 @@ def test_streamed_replay_equals_whole(tmp_path, jitter, log_rate, monkeypatch):
     setup = load_setup(rate_hz=RATE)
     path = tmp_path / "synthetic.csv"
     write_drive_csv(_drive(n=int(30 * log_rate), rate=log_rate, jitter=jitter), path)
-    monkeypatch.setattr("mca_cli.io.stream.READ_BLOCK_BYTES", 4096)  # many small reader chunks
+    monkeypatch.setattr("mca_cli.io.csv_reader.READ_BLOCK_BYTES", 4096)  # many small reader chunks
     opts = pipeline.TraceOptions(fmt="csv", plots=False)
     blocks = file_blocks(path, RATE, block_samples=97)   # and engine blocks not aligned to them
     rep_s = pipeline.replay_blocks(setup, blocks, tmp_path / "stream", algorithm="adaptive", options=opts)
@@ -88,7 +88,7 @@ def test_averaged_blocks_equal_resample_drive_to_the_bit(tmp_path, log_rate, mca
     path = tmp_path / "fast.csv"
     write_drive_csv(d, path)
     whole = resample_drive(read_drive(path), mca_rate)
-    monkeypatch.setattr("mca_cli.io.stream.READ_BLOCK_BYTES", 1 << 15)
+    monkeypatch.setattr("mca_cli.io.csv_reader.READ_BLOCK_BYTES", 1 << 15)
     blocks = file_blocks(path, mca_rate, block_samples=333)
     parts = list(blocks)
     assert len(parts) > 5
@@ -97,10 +97,11 @@ def test_averaged_blocks_equal_resample_drive_to_the_bit(tmp_path, log_rate, mca
     assert blocks.notes == list(whole.notes) and "averaged over each" in whole.notes[-1]
 
 
-def test_a_log_whose_rate_falls_after_its_first_chunk_falls_back(tmp_path, monkeypatch):
+def test_a_log_whose_rate_falls_after_its_first_chunk_streams_as_the_whole(tmp_path, monkeypatch):
     """The first chunk at 1 kHz (averaging), the rest at 120 Hz: the whole log's mean rate is
-    below twice the MCA's, so resample_drive interpolates; the stream gives way to it."""
-    from mca_cli.io.stream import NotStreamable
+    below twice the MCA's, so resample_drive interpolates; the stream, which knows the whole
+    log's rate from its first pass, does the same to the bit."""
+    from mca_cli.io.drive import read_drive, resample_drive
 
     fast = np.arange(0, 2.0, 0.001)
     slow = 2.0 + np.arange(1, 40 * 120) / 120.0
@@ -108,17 +109,18 @@ def test_a_log_whose_rate_falls_after_its_first_chunk_falls_back(tmp_path, monke
     m = synthetic_motion(0, t.size, 1000.0, 2)
     path = tmp_path / "mixed.csv"
     write_drive_csv(Drive(t, m[:, 1:4], m[:, 4:7], "mixed.csv"), path)
-    monkeypatch.setattr("mca_cli.io.stream.READ_BLOCK_BYTES", 1 << 15)
-    with pytest.raises(NotStreamable, match="whole log's rate"):
-        list(file_blocks(path, RATE))
-    # and the replay of it is the whole-drive path's
+    monkeypatch.setattr("mca_cli.io.csv_reader.READ_BLOCK_BYTES", 1 << 15)
+    whole = resample_drive(read_drive(path), RATE)
+    parts = list(file_blocks(path, RATE, block_samples=333))
+    for i, want in enumerate((whole.time_s, whole.accel_mps2, whole.omega_radps)):
+        np.testing.assert_array_equal(np.concatenate([p[i] for p in parts]), want)
     setup = load_setup(rate_hz=RATE)
     opts = pipeline.TraceOptions(fmt="csv", plots=False)
     rep = pipeline.replay_file(setup, path, tmp_path / "out", algorithm="classical", options=opts)
     assert rep["inputs"]["drive"] == "mixed.csv" and any("linear" in n for n in rep["notes"])
 
 
-def test_not_streamable_falls_back_to_the_validating_reader(tmp_path):
+def test_a_bad_cell_is_refused_before_anything_is_written(tmp_path):
     setup = load_setup(rate_hz=RATE)
     path = tmp_path / "bad.csv"
     path.write_text("time,ax,ay,az,wx,wy,wz\n0,0,0,0,0,0,0\n0.01,0,0,x,0,0,0\n")
@@ -212,7 +214,7 @@ def _stream_equals_whole(path, rate, monkeypatch, chunk_bytes):
     from mca_cli.io.drive import read_drive, resample_drive
 
     whole = resample_drive(read_drive(path), rate)
-    monkeypatch.setattr("mca_cli.io.stream.READ_BLOCK_BYTES", chunk_bytes)
+    monkeypatch.setattr("mca_cli.io.csv_reader.READ_BLOCK_BYTES", chunk_bytes)
     blocks = file_blocks(path, rate, block_samples=97)
     parts = list(blocks)
     assert len(parts) >= 2
@@ -245,19 +247,19 @@ def test_box_average_counts_grid_points_as_resample_drive(tmp_path, monkeypatch)
     _stream_equals_whole(path, RATE, monkeypatch, 4000)
 
 
-def test_a_gap_after_the_first_chunk_is_the_validating_readers_call(tmp_path, monkeypatch):
+def test_a_gap_after_the_first_chunk_is_reported_by_the_stream(tmp_path, monkeypatch):
     """2 s at 250 Hz, then 1 kHz with a 31 ms hole: by the whole log's median (1 ms) a gap,
-    though not by the first chunk's (4 ms). The stream gives way; the reader reports it."""
+    though not by the first chunk's (4 ms). The stream's first pass reports it, with its row;
+    nothing is written."""
     from mca_cli.errors import InputError
-    from mca_cli.io.stream import NotStreamable
 
     t = np.concatenate([np.arange(0, 2.0, 0.004), 2.031 + np.arange(0, 20.0, 0.001)])
     m = synthetic_motion(0, t.size, 1000.0, 6)
     path = tmp_path / "gap.csv"
     write_drive_csv(Drive(t, m[:, 1:4], m[:, 4:7], "gap.csv"), path)
-    monkeypatch.setattr("mca_cli.io.stream.READ_BLOCK_BYTES", 2000)
-    with pytest.raises(NotStreamable):
-        list(file_blocks(path, RATE))
+    monkeypatch.setattr("mca_cli.io.csv_reader.READ_BLOCK_BYTES", 2000)
+    with pytest.raises(InputError, match="row 502, column 'time': gap"):
+        file_blocks(path, RATE)
     setup = load_setup(rate_hz=RATE)
     with pytest.raises(InputError, match="gap"):
         pipeline.replay_file(setup, path, tmp_path / "out", algorithm="classical",
@@ -302,11 +304,11 @@ def _clean_rows(n=151, rate=150.0, az=0.0):
 
 
 @pytest.mark.parametrize("case", ["blank_line_first", "column_twice", "nul_in_extra_column"])
-def test_what_read_drive_refuses_is_not_streamed(tmp_path, case):
-    """pyarrow lets these pass; read_drive refuses them, so the stream gives way to it."""
+def test_the_stream_refuses_what_read_drive_refuses(tmp_path, case):
+    """pyarrow alone would let these pass; the one set of reading rules refuses them, with the
+    same line whether the log is streamed or read whole."""
     from mca_cli.io.drive import read_drive
     from mca_cli.errors import InputError
-    from mca_cli.io.stream import NotStreamable
 
     head, rows = "time,ax,ay,az,wx,wy,wz", _clean_rows()
     text = {"blank_line_first": "\n" + head + "\n" + "\n".join(rows),
@@ -315,28 +317,31 @@ def test_what_read_drive_refuses_is_not_streamed(tmp_path, case):
                                                               for i, r in enumerate(rows))}[case]
     path = tmp_path / f"{case}.csv"
     path.write_text(text + "\n")
-    with pytest.raises(InputError):
+    with pytest.raises(InputError) as whole:
         read_drive(path)
-    with pytest.raises(NotStreamable):
+    with pytest.raises(InputError) as streamed:
         list(file_blocks(path, RATE))
+    assert str(streamed.value) == str(whole.value)
 
 
-def test_gravity_at_the_threshold_is_the_readers_call(tmp_path, monkeypatch):
-    """Mean az within rounding of 0.5 g, summed chunk by chunk: the stream does not decide."""
+def test_gravity_at_the_threshold_is_decided_once(tmp_path, monkeypatch):
+    """Mean az within rounding of 0.5 g, summed chunk by chunk: the stream and the whole read
+    are one pipeline, so they agree (here: accepted, as 0.5 g is not above 0.5 g)."""
     from mca_cli.conventions import G
-    from mca_cli.io.stream import NotStreamable
+    from mca_cli.io.drive import read_drive
 
     path = tmp_path / "g.csv"
     path.write_text("time,ax,ay,az,wx,wy,wz\n" + "\n".join(_clean_rows(231, 100.0, 0.5 * G)) + "\n")
-    monkeypatch.setattr("mca_cli.io.stream.READ_BLOCK_BYTES", 200)
-    with pytest.raises(NotStreamable):
-        list(file_blocks(path, RATE))
+    monkeypatch.setattr("mca_cli.io.csv_reader.READ_BLOCK_BYTES", 200)
+    d = read_drive(path)
+    parts = list(file_blocks(path, RATE))
+    np.testing.assert_array_equal(np.concatenate([p[1] for p in parts]), d.accel_mps2)
 
 
-def test_absurd_time_stamps_are_not_streamable(tmp_path):
-    from mca_cli.io.stream import NotStreamable
+def test_absurd_time_stamps_are_refused_as_implausible(tmp_path):
+    from mca_cli.errors import InputError
 
     path = tmp_path / "t.csv"
     path.write_text("time,ax,ay,az,wx,wy,wz\n0,0,0,0,0,0,0\n1e306,0,0,0,0,0,0\n2e306,0,0,0,0,0,0\n")
-    with pytest.raises(NotStreamable):
+    with pytest.raises(InputError, match="time step .* longer than a motion logger's"):
         file_blocks(path, RATE)

@@ -20,8 +20,8 @@ from mca_cli.core.engine import BLOCK_SAMPLES, Engine, ReplayResult, block_colum
 from mca_cli.io.outputs import staged_output
 from mca_cli.commands.common import TraceOptions, algorithm_label
 from mca_cli.analysis.report import ReportSums, json_safe, report_markdown
-from mca_cli.config.setup import Setup, load_drive
-from mca_cli.io.stream import Blocks, NotStreamable, drive_blocks, file_blocks
+from mca_cli.config.setup import Setup, as_profile
+from mca_cli.io.stream import Blocks, drive_blocks, file_blocks
 from mca_cli.io.traces import TraceWriter, resolve_format
 
 Progress = Callable[[int, int], None] | None
@@ -95,21 +95,13 @@ def replay(setup: Setup, drive: Drive, out_dir: Path, *, algorithm: str, options
                          progress=progress)
 
 
-def replay_file(setup: Setup, path: Path, out_dir: Path, *, algorithm: str, profile: Path | None = None,
+def replay_file(setup: Setup, path: Path, out_dir: Path, *, algorithm: str, profile=None,
                 repair=None, options: TraceOptions = TraceOptions(), progress: Progress = None) -> dict:
-    """`mca replay` of a log file: streamed block by block when it is a clean default-form log
-    (memory independent of its length), otherwise read whole through the validating reader,
-    which reports the problem or applies the `repair`s asked for (a clean log needs none).
-    A log replayed with repair options goes through that reader too, so that its report
-    records the options, as every other report does."""
-    if profile is None and not (repair is not None and repair.any):
-        try:
-            return replay_blocks(setup, file_blocks(path, setup.washout.rate_hz), out_dir, algorithm=algorithm,
-                                 options=options, progress=progress)
-        except NotStreamable:
-            pass
-    drive = load_drive(path, profile, setup.washout.rate_hz, repair)
-    return replay(setup, drive, out_dir, algorithm=algorithm, options=options, progress=progress)
+    """`mca replay` of a log file, streamed block by block whatever its form (default, a
+    profile, repairs): memory independent of its length. A bad log is refused by the first
+    reading pass, before anything is written."""
+    blocks = file_blocks(path, setup.washout.rate_hz, profile=as_profile(profile), repair=repair)
+    return replay_blocks(setup, blocks, out_dir, algorithm=algorithm, options=options, progress=progress)
 
 
 def replay_blocks(setup: Setup, blocks: Blocks, out_dir: Path, *, algorithm: str,

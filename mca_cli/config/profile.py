@@ -18,48 +18,45 @@ import numpy as np
 from mca_cli.conventions import G
 from mca_cli.errors import InputError
 from mca_cli.config.yamlio import Keys, read_yaml_mapping
+from mca_cli.io.csv_reader import CsvLayout
 
 AXES = ("x", "y", "z")
 ACCEL_NAMES = ("ax", "ay", "az")
 GYRO_NAMES = ("wx", "wy", "wz")
 
 # Unit name -> factor to SI, per kind of quantity. Names are matched exactly.
-TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6}
+TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6, "ns": 1e-9}
 ACCEL_UNITS = {"m/s^2": 1.0, "m/s²": 1.0, "m/s2": 1.0, "g": G, "G": G}
 GYRO_UNITS = {"rad/s": 1.0, "deg/s": np.pi / 180.0, "°/s": np.pi / 180.0}
 # Units of a column that is differentiated to give the channel (``differentiate: true``).
 ANGLE_UNITS = {"rad": 1.0, "deg": np.pi / 180.0, "°": np.pi / 180.0}
-SPEED_UNITS = {"m/s": 1.0, "km/h": 1.0 / 3.6}
+SPEED_UNITS = {"m/s": 1.0, "km/h": 1.0 / 3.6, "mph": 0.44704}
 LEVEL_METHODS = ("none", "mean_gravity")
-
-
-@dataclass(frozen=True)
-class CsvLayout:
-    """Where the names row and the data are, and how cells are separated.
-
-    header_line : 1-based line number of the column-names row.
-    skip_lines : further 1-based line numbers to skip (e.g. a units row); blank lines are
-        always skipped.
-    """
-
-    header_line: int = 1
-    skip_lines: tuple[int, ...] = ()
-    delimiter: str = ","
-    quotechar: str = '"'
-    encoding: str = "utf-8"
+FRAMES = ("vehicle", "earth")
+HEADING_CONVENTIONS = ("yaw", "compass")
+GROUPS = ("accel", "gyro", "speed", "orientation")   # what `files` may place in a file of its own
 
 
 @dataclass(frozen=True)
 class TimeSpec:
+    """The time stamps of a file: column, unit (or a date-time format), scale and offset.
+
+    factor : stamp -> s (the unit's factor times `scale`); fmt : None for numbers, 'iso' or
+    a strptime pattern for date-time text (then unit and scale do not apply)."""
+
     column: str = "time"
     unit: str = "s"
     factor: float = 1.0          # unit -> s
     offset: float | None = None  # None: subtract the first stamp; else this value [column unit]
+    fmt: str | None = None
+    scale: float = 1.0
 
 
 @dataclass(frozen=True)
 class ChannelSpec:
-    """One vehicle-frame channel: value = sign · scale · factor · column (or its time derivative)."""
+    """One vehicle-frame channel: value = sign · scale · factor · column (or its time derivative).
+
+    file : the `files` group the column is read from (None: the log itself)."""
 
     column: str
     unit: str
@@ -68,15 +65,50 @@ class ChannelSpec:
     scale: float = 1.0
     differentiate: bool = False
     key: str = ""              # YAML key, e.g. 'gyro.z', for messages
+    file: str | None = None
 
     @property
     def gain(self) -> float:
         return self.sign * self.scale * self.factor
 
+    @property
+    def source(self) -> tuple[str | None, str]:
+        return (self.file, self.column)
+
+
+@dataclass(frozen=True)
+class FileSpec:
+    """A source file of its own for one channel group (`files.<group>`), relative to the log."""
+
+    group: str
+    name: str
+    time: TimeSpec
+
+
+@dataclass(frozen=True)
+class Orientation:
+    """Earth-frame input: the vehicle's attitude, from a heading or a quaternion (vehicle -> earth).
+
+    heading : the yaw column (ISO 8855: counter-clockwise about +z from the earth x axis) or a
+    compass heading (clockwise from north, the earth frame x east, y north); quaternion : the
+    (w, x, y, z) columns, scalar first."""
+
+    heading: ChannelSpec | None = None
+    convention: str = "yaw"
+    quaternion: tuple[ChannelSpec, ...] = ()
+
+    def specs(self) -> tuple[ChannelSpec, ...]:
+        return ((self.heading,) if self.heading else ()) + self.quaternion
+
 
 @dataclass(frozen=True)
 class InputProfile:
-    """A validated input profile. ``accel``/``gyro`` hold one ChannelSpec or None per axis x, y, z."""
+    """A validated input profile. ``accel``/``gyro`` hold one ChannelSpec or None per axis x, y, z.
+
+    mount_rad : (roll, pitch, yaw) [rad] of the logger in the vehicle (sensor -> vehicle
+    rotation Rz(yaw)·Ry(pitch)·Rx(roll)); frame : 'vehicle' (the axes map onto the vehicle's)
+    or 'earth' (rotated into the vehicle frame by `orientation`); lowpass_hz : the input
+    low-pass corner of the accel and gyro groups (None: none)."""
 
     name: str
     source: str                                   # the profile file, for messages
@@ -87,14 +119,31 @@ class InputProfile:
     gyro: tuple[ChannelSpec | None, ...] = (None, None, None)
     gravity_included: bool = False
     level: str = "none"
+    speed: ChannelSpec | None = None
+    files: tuple[FileSpec, ...] = ()
+    mount_rad: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    frame: str = "vehicle"
+    orientation: Orientation | None = None
+    lowpass_hz: tuple[float | None, float | None] = (None, None)
+    lowpass_order: int = 2
 
-    def columns(self) -> dict[str, str]:
-        """Source column -> the profile key that uses it (time first)."""
-        used = {self.time.column: "time.column"}
-        for spec in (*self.accel, *self.gyro):
-            if spec is not None:
+    def specs(self) -> tuple[ChannelSpec, ...]:
+        """Every channel the profile reads (accel, gyro, speed, orientation)."""
+        out = [s for s in (*self.accel, *self.gyro, self.speed) if s is not None]
+        return tuple(out) + (self.orientation.specs() if self.orientation else ())
+
+    def columns(self, file: str | None = None) -> dict[str, str]:
+        """Source column of one file -> the profile key that uses it (time first)."""
+        fs = next((f for f in self.files if f.group == file), None)
+        used = {(fs.time if fs else self.time).column: "time.column"}
+        for spec in self.specs():
+            if spec.file == file:
                 used.setdefault(spec.column, spec.key)
         return used
+
+    def time_of(self, file: str | None) -> TimeSpec:
+        fs = next((f for f in self.files if f.group == file), None)
+        return fs.time if fs else self.time
 
 
 def load_profile(path) -> InputProfile:
@@ -109,31 +158,112 @@ def load_profile(path) -> InputProfile:
 
     csv = _csv_layout(keys.section("csv", {}))
     time = _time_spec(keys.section("time", {}))
+    files = _files(keys.section("files", {}), time)
+    placed = {f.group for f in files}
+
+    def file_of(group):
+        return group if group in placed else None
 
     acc = keys.section("accel", {})
     acc_unit = _unit(acc, "unit", ACCEL_UNITS, "m/s^2")
     gravity = acc.boolean("gravity_included", False)
     level = acc.choice("level", LEVEL_METHODS, "none")
-    accel = tuple(_channel(acc, axis, acc_unit, ACCEL_UNITS, SPEED_UNITS) for axis in AXES)
+    acc_lp = _lowpass(acc)
+    accel = tuple(_channel(acc, axis, acc_unit, ACCEL_UNITS, SPEED_UNITS, file_of("accel")) for axis in AXES)
     acc.reject_unknown()
 
     gyr = keys.section("gyro", {})
     gyro_unit = _unit(gyr, "unit", GYRO_UNITS, "rad/s")
-    gyro = tuple(_channel(gyr, axis, gyro_unit, GYRO_UNITS, ANGLE_UNITS) for axis in AXES)
+    gyro_lp = _lowpass(gyr)
+    gyro = tuple(_channel(gyr, axis, gyro_unit, GYRO_UNITS, ANGLE_UNITS, file_of("gyro")) for axis in AXES)
     gyr.reject_unknown()
+
+    speed = None
+    if keys.has("speed"):
+        sp = keys.section("speed")
+        speed = _channel_mapping(sp, "speed", _unit(sp, "unit", SPEED_UNITS, "m/s"), SPEED_UNITS, file_of("speed"))
+
+    mount = (0.0, 0.0, 0.0)
+    if keys.has("mount"):
+        m = keys.section("mount")
+        mount = tuple(float(np.radians(m.number(k, 0.0))) for k in ("roll_deg", "pitch_deg", "yaw_deg"))
+        m.reject_unknown()
+    frame = keys.choice("frame", FRAMES, "vehicle")
+    orientation = _orientation(keys.section("orientation"), file_of("orientation")) if keys.has("orientation") else None
     keys.reject_unknown()
 
+    if not any(s is not None for s in (*accel, *gyro)):
+        raise InputError(src, None, "maps no channel: every vehicle channel would be 0 (expected at least "
+                         "one of accel.x, accel.y, accel.z, gyro.x, gyro.y, gyro.z naming a column)")
+    if frame == "earth" and orientation is None:
+        raise keys.error("frame", "frame: earth needs an 'orientation' section (a heading column or quaternion "
+                         "columns) to rotate the input into the vehicle frame")
+    if orientation is not None and frame != "earth":
+        raise keys.error("orientation", "orientation is used with frame: earth only (set frame: earth)")
+    for f in files:
+        if f.group == "speed" and speed is None or f.group == "orientation" and orientation is None or \
+                f.group == "accel" and not any(accel) or f.group == "gyro" and not any(gyro):
+            raise keys.error(f"files.{f.group}", f"names a file for '{f.group}', but the profile maps no "
+                             f"{f.group} channel")
     if level == "mean_gravity":
         if not gravity:
             raise acc.error("level", "levelling by the mean gravity direction needs "
                             "gravity_included: true (the gravity vector is what it measures)")
         if any(spec is None or spec.differentiate for spec in accel):
             raise acc.error("level", "levelling needs all three accelerometer axes x, y, z as columns")
+        if frame == "earth":
+            raise acc.error("level", "levelling does not apply to earth-frame input (its z is already up)")
     if gravity and (accel[2] is None or accel[2].differentiate):
         raise acc.error("z", "gravity_included: true needs the vertical accelerometer column "
                         "(gravity is removed along it)")
     return InputProfile(name=name, source=src, description=description, csv=csv, time=time,
-                        accel=accel, gyro=gyro, gravity_included=gravity, level=level)
+                        accel=accel, gyro=gyro, gravity_included=gravity, level=level, speed=speed,
+                        files=files, mount_rad=mount, frame=frame, orientation=orientation,
+                        lowpass_hz=(acc_lp, gyro_lp))
+
+
+def _lowpass(k: Keys) -> float | None:
+    if not k.has("lowpass_hz"):
+        return None
+    return k.number("lowpass_hz", positive=True)
+
+
+def _files(k: Keys, time: TimeSpec) -> tuple[FileSpec, ...]:
+    out = []
+    for group in list(k.data):
+        if group not in GROUPS:
+            continue
+        value = k.raw(group)
+        if isinstance(value, str) and value.strip():
+            out.append(FileSpec(group, value.strip(), time))
+            continue
+        if not isinstance(value, dict):
+            raise k.error(group, f"expected a file name or a mapping with 'file' (and 'time'), got {value!r}")
+        f = k.section(group)
+        fname = _column_name(f, "file")
+        t = _time_spec(f.section("time"), time) if f.has("time") else time
+        f.reject_unknown()
+        out.append(FileSpec(group, fname, t))
+    k.reject_unknown()
+    return tuple(out)
+
+
+def _orientation(k: Keys, file: str | None) -> Orientation:
+    heading = quat = None
+    if k.has("heading"):
+        unit = _unit(k, "unit", ANGLE_UNITS, "deg")
+        heading = _channel(k, "heading", unit, ANGLE_UNITS, ANGLE_UNITS, file)
+    convention = k.choice("convention", HEADING_CONVENTIONS, "yaw")
+    if k.has("quaternion"):
+        names = k.raw("quaternion")
+        if not (isinstance(names, list) and len(names) == 4 and all(isinstance(n, str) and n.strip() for n in names)):
+            raise k.error("quaternion", f"expected a list of 4 column names [w, x, y, z], got {names!r}")
+        quat = tuple(ChannelSpec(n.strip(), "-", 1.0, 1.0, 1.0, False, f"{k.prefix}quaternion[{i}]", file)
+                     for i, n in enumerate(names))
+    k.reject_unknown()
+    if (heading is None) == (quat is None):
+        raise k.error("heading", "expected exactly one of 'heading' (a column) or 'quaternion' (4 columns)")
+    return Orientation(heading, convention, quat or ())
 
 
 def _csv_layout(k: Keys) -> CsvLayout:
@@ -160,22 +290,35 @@ def _csv_layout(k: Keys) -> CsvLayout:
         "".encode(encoding)
     except LookupError:
         raise k.error("encoding", f"unknown text encoding {encoding!r} (expected e.g. utf-8, latin-1)") from None
+    decimal = k.raw("decimal", ".")
+    if decimal not in (".", ","):
+        raise k.error("decimal", f"expected '.' or ',', got {decimal!r}")
+    if decimal == "," and delimiter == ",":
+        raise k.error("decimal", "a decimal comma needs another csv.delimiter than ',' (e.g. ';')")
     k.reject_unknown()
-    return CsvLayout(header, tuple(sorted(set(skip))), delimiter, quote, encoding)
+    return CsvLayout(header, tuple(sorted(set(skip))), delimiter, quote, encoding, decimal)
 
 
-def _time_spec(k: Keys) -> TimeSpec:
-    column = _column_name(k, "column", "time")
-    unit = _unit(k, "unit", TIME_UNITS, "s")
-    offset = k.raw("offset", "first")
+def _time_spec(k: Keys, base: TimeSpec | None = None) -> TimeSpec:
+    """`time` (or a file's own `time`, whose missing keys come from `base`)."""
+    base = base or TimeSpec()
+    column = _column_name(k, "column", base.column)
+    unit = _unit(k, "unit", TIME_UNITS, base.unit)
+    scale = k.number("scale", base.scale, positive=True)
+    fmt = k.raw("format", base.fmt)
+    if fmt is not None and not (isinstance(fmt, str) and fmt.strip()):
+        raise k.error("format", f"expected 'iso' or a strptime pattern such as '%Y-%m-%d %H:%M:%S.%f', got {fmt!r}")
+    if isinstance(fmt, str) and fmt != "iso" and "%" not in fmt:
+        raise k.error("format", f"expected 'iso' or a strptime pattern with % fields, got {fmt!r}")
+    offset = k.raw("offset", "first" if base.offset is None else base.offset)
     if offset == "first":
         offset_value = None
-    elif isinstance(offset, (int, float)) and not isinstance(offset, bool) and np.isfinite(offset):
+    elif isinstance(offset, (int, float)) and not isinstance(offset, bool) and np.isfinite(offset) and fmt is None:
         offset_value = float(offset)
     else:
         raise k.error("offset", f"expected 'first' or a number in {unit}, got {offset!r}")
     k.reject_unknown()
-    return TimeSpec(column, unit, TIME_UNITS[unit], offset_value)
+    return TimeSpec(column, unit, TIME_UNITS[unit] * scale, offset_value, fmt, scale)
 
 
 def _column_name(k: Keys, key: str, default: Any = ...) -> str:
@@ -193,7 +336,7 @@ def _unit(k: Keys, key: str, table: dict[str, float], default: str) -> str:
 
 
 def _channel(group: Keys, axis: str, group_unit: str, units: dict[str, float],
-             derivative_units: dict[str, float]) -> ChannelSpec | None:
+             derivative_units: dict[str, float], file: str | None = None) -> ChannelSpec | None:
     """One axis of 'accel' or 'gyro': absent/null, '[-]column', or a mapping."""
     key = f"{group.prefix}{axis}"
     value = group.raw(axis, None)
@@ -208,73 +351,28 @@ def _channel(group: Keys, axis: str, group_unit: str, units: dict[str, float],
             name = name[1:].strip()
         if not name:
             raise group.error(axis, f"expected a column name, optionally with a leading '-', got {value!r}")
-        return ChannelSpec(name, group_unit, units[group_unit], sign, 1.0, False, key)
+        return ChannelSpec(name, group_unit, units[group_unit], sign, 1.0, False, key, file)
     if not isinstance(value, dict):
         raise group.error(axis, f"expected a column name or a mapping with 'column', got {value!r}")
-    c = group.section(axis)
+    return _channel_mapping(group.section(axis), key, group_unit, units, file, derivative_units)
+
+
+def _channel_mapping(c: Keys, key: str, group_unit: str, units: dict[str, float], file: str | None,
+                     derivative_units: dict[str, float] | None = None) -> ChannelSpec:
     column = _column_name(c, "column")
     sign = c.raw("sign", 1)
     if sign not in (1, -1) or isinstance(sign, bool):
         raise c.error("sign", f"expected 1 or -1, got {sign!r}")
     scale = c.number("scale", 1.0, positive=True)
-    differentiate = c.boolean("differentiate", False)
+    differentiate = c.boolean("differentiate", False) if derivative_units is not None else False
     table = derivative_units if differentiate else units
     # A differentiated column has a unit of its own kind (deg, km/h...): no default for it.
     unit = _unit(c, "unit", table, ... if differentiate else group_unit)
     c.reject_unknown()
-    return ChannelSpec(column, unit, table[unit], float(sign), scale, differentiate, key)
+    return ChannelSpec(column, unit, table[unit], float(sign), scale, differentiate, key, file)
 
 
-# --- applying a profile -------------------------------------------------------------------
-
-def vehicle_channels(profile: InputProfile, time_s: np.ndarray, columns: dict[str, np.ndarray],
-                     drive_source: str) -> tuple[np.ndarray, np.ndarray, list[str]]:
-    """Map validated source columns onto (accel (n, 3) [m/s², gravity excluded], omega (n, 3) [rad/s]).
-
-    time_s : (n,) [s] strictly increasing; columns : source column -> (n,) float values in
-    the file's units. Returns accel, omega and processing notes.
-    """
-    n = time_s.size
-    notes: list[str] = []
-    accel = np.zeros((n, 3))
-    omega = np.zeros((n, 3))
-    for out, specs, names in ((accel, profile.accel, ACCEL_NAMES), (omega, profile.gyro, GYRO_NAMES)):
-        for i, spec in enumerate(specs):
-            if spec is None:
-                continue
-            values = columns[spec.column] * spec.gain
-            if spec.differentiate:
-                if spec.unit in ANGLE_UNITS:
-                    values = np.unwrap(values)
-                values = np.gradient(values, time_s)
-                notes.append(f"{names[i]} = {'-' if spec.sign < 0 else ''}d/dt of column "
-                             f"'{spec.column}' [{spec.unit}] (central differences)")
-            out[:, i] = values
-    missing = [name for specs, group in ((profile.accel, ACCEL_NAMES), (profile.gyro, GYRO_NAMES))
-               for name, spec in zip(group, specs) if spec is None]
-    if missing:
-        notes.append(f"no {', '.join(missing)} channel in the log: set to 0")
-
-    if profile.level == "mean_gravity":
-        rot, angle_deg, mean_f = levelling_rotation(accel)
-        accel = accel @ rot.T
-        omega = omega @ rot.T
-        notes.append(f"levelled by the mean gravity direction: rotated {angle_deg:.2f} deg so the mean "
-                     f"specific force ({mean_f[0]:.3f}, {mean_f[1]:.3f}, {mean_f[2]:.3f}) m/s² points "
-                     f"along +z (assumes the drive's mean longitudinal and lateral acceleration are "
-                     f"near zero; mount yaw cannot be corrected this way)")
-    if profile.gravity_included:
-        mean_up = float(np.mean(accel[:, 2]))
-        if mean_up < 0.5 * G:
-            raise InputError(drive_source, f"column '{profile.accel[2].column}' ({profile.accel[2].key})",
-                             f"with gravity included the mean vertical specific force after mapping is "
-                             f"{mean_up:.2f} m/s²; expected about +{G:.2f} along +z (up): check the "
-                             f"sign of {profile.accel[2].key} in profile {profile.source}")
-        accel[:, 2] -= G
-        notes.append(f"gravity removed: g = {G} m/s² subtracted from az (mean vertical specific "
-                     f"force was {mean_up:.3f} m/s², so az keeps a mean of {mean_up - G:+.3f} m/s²)")
-    return accel, omega, notes
-
+# --- the rotations a profile applies (pure) ------------------------------------------------
 
 def levelling_rotation(specific_force: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
     """The smallest rotation taking the mean of specific_force (n, 3) onto +z.
@@ -282,15 +380,18 @@ def levelling_rotation(specific_force: np.ndarray) -> tuple[np.ndarray, float, n
     Returns (R (3, 3) with R @ mean ∥ +z, rotation angle [deg], the mean (3,) [m/s²]).
     """
     mean_f = specific_force.mean(axis=0)
+    rot, angle = rotation_onto_z(mean_f)
+    return rot, angle, mean_f
+
+
+def rotation_onto_z(mean_f: np.ndarray) -> tuple[np.ndarray, float]:
+    """The smallest rotation taking the vector mean_f (3,) onto +z: (R (3, 3), angle [deg])."""
     u = mean_f / np.linalg.norm(mean_f)
     z = np.array([0.0, 0.0, 1.0])
     axis = np.cross(u, z)
     s, c = np.linalg.norm(axis), float(np.dot(u, z))
     if s < 1e-12:
-        if c > 0:
-            return np.eye(3), 0.0, mean_f
-        return np.diag([1.0, -1.0, -1.0]), 180.0, mean_f
+        return (np.eye(3), 0.0) if c > 0 else (np.diag([1.0, -1.0, -1.0]), 180.0)
     k = axis / s
     kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    rot = np.eye(3) + s * kx + (1 - c) * (kx @ kx)  # Rodrigues
-    return rot, float(np.degrees(np.arctan2(s, c))), mean_f
+    return np.eye(3) + s * kx + (1 - c) * (kx @ kx), float(np.degrees(np.arctan2(s, c)))  # Rodrigues

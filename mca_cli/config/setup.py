@@ -7,7 +7,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import mca_cli.config.defaults as defaults
-from mca_cli.io.drive import Drive, Repair, read_drive, resample_drive
+from mca_cli.io.drive import Drive, Repair
 from mca_cli.errors import InputError, MCAWarning
 from mca_cli.config.geometry import Geometry, load_geometry
 from mca_cli.config.latched import Latched, load_latched
@@ -89,24 +89,26 @@ def _input_notes(gp: Path, wp: Path, mp: Path, the_map: ScaleMap, lat: Latched |
     return tuple(notes)
 
 
-MIN_DURATION_S = 1.0
 MAX_RATE_HZ = 100_000.0
 
 
-def load_drive(path: Path, profile: "Path | InputProfile | None", rate_hz: float,
-               repair: Repair | None = None) -> Drive:
-    """Read (through a profile if given: its file, or the profile loaded) and resample onto
-    the MCA grid.
+def load_drive(path: Path, profile, rate_hz: float, repair: Repair | None = None) -> Drive:
+    """Read (through a profile if given: a path or a loaded InputProfile) onto the MCA grid.
 
-    repair : the explicit repairs the user asked for (--repair-nan-gap, --drop-duplicate-times);
-    each one applied is noted in the drive's notes, which every report carries.
+    The log is streamed (`stream.file_blocks`): what is held is the drive at the MCA rate,
+    never the raw log. repair : the explicit repairs the user asked for (--repair-nan-gap,
+    --drop-duplicate-times); each one applied is noted in the drive's notes, which every
+    report carries.
     """
-    from mca_cli.config.profile import load_profile
+    from mca_cli.io.stream import file_blocks
 
-    prof = load_profile(profile) if isinstance(profile, (str, Path)) else profile
-    drive = read_drive(path, prof, repair)
-    if drive.duration_s < MIN_DURATION_S:
-        raise InputError(Path(path).name, None,
-                         f"drive lasts {drive.duration_s:.3f} s, expected at least {MIN_DURATION_S:g} s "
-                         "(the washout filters need seconds to act)")
-    return resample_drive(drive, rate_hz)
+    return file_blocks(path, rate_hz, 1 << 16, profile=as_profile(profile), repair=repair).to_drive()
+
+
+def as_profile(profile):
+    """A profile path loaded (None and loaded profiles pass through)."""
+    from mca_cli.config.profile import InputProfile, load_profile
+
+    if profile is None or isinstance(profile, InputProfile):
+        return profile
+    return load_profile(profile)

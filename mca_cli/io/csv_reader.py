@@ -1,0 +1,397 @@
+"""Reading a CSV log in chunks: the named columns as float arrays with each row's file line.
+
+The file is read in blocks of whole lines (READ_BLOCK_BYTES), so memory does not grow with
+the log. A block is parsed by pyarrow when it is plainly clean (no quote character, no
+blank or skipped line, every cell a number); any other block is parsed by Python's csv
+module, which finds the exact line and cell of a problem. Both give the same floats (both
+round correctly). Row numbers in messages are line numbers of the file as an editor shows
+them (the header of a default-form file is line 1).
+"""
+
+from __future__ import annotations
+
+import codecs
+import csv
+import io
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterator, Mapping
+
+import numpy as np
+
+from mca_cli.errors import InputError
+
+READ_BLOCK_BYTES = 4 << 20
+NL = b"\n"
+MISSING_CELLS = ("", "nan", "NaN", "NAN", "NA", "N/A", "null", "NULL", "None")  # what --repair-nan-gap fills
+
+
+@dataclass(frozen=True)
+class CsvLayout:
+    """Where the names row and the data are, and how cells are separated.
+
+    header_line : 1-based line number of the column-names row.
+    skip_lines : further 1-based line numbers to skip (e.g. a units row); blank lines are
+        always skipped.
+    decimal : the decimal mark of the numbers ('.' or ',').
+    """
+
+    header_line: int = 1
+    skip_lines: tuple[int, ...] = ()
+    delimiter: str = ","
+    quotechar: str = '"'
+    encoding: str = "utf-8"
+    decimal: str = "."
+
+
+@dataclass
+class Chunk:
+    """Consecutive rows of a log: column -> (n,) float values, and each row's place (file line)."""
+
+    columns: dict[str, np.ndarray]
+    lines: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return int(self.lines.size)
+
+    def subset(self, keep) -> "Chunk":
+        return Chunk({k: v[keep] for k, v in self.columns.items()}, self.lines[keep])
+
+
+@dataclass
+class CsvSource:
+    """One CSV file. wanted : column -> the profile key that needs it (None: the default form).
+
+    time_column : its cells are parsed by `parse_time` (text -> float seconds) when given,
+    else as numbers. allow_missing : missing cells in other columns become NaN (for
+    --repair-nan-gap) instead of an error. expected : what the file should be, for messages."""
+
+    path: Path
+    layout: CsvLayout
+    wanted: Mapping[str, str | None]
+    time_column: str = "time"
+    parse_time: object = None
+    allow_missing: bool = False
+    expected: str = "a header row time,ax,ay,az,wx,wy,wz and data rows"
+    profile_source: str | None = None
+    header: list[str] = field(default_factory=list)
+
+    @property
+    def src(self) -> str:
+        return self.path.name
+
+    # --- the file and its header ----------------------------------------------------------
+
+    def _open(self):
+        path = self.path
+        if path.is_dir():
+            raise InputError(str(path), None, "is a directory (expected a CSV drive log)")
+        try:
+            return open(path, "rb")
+        except FileNotFoundError:
+            raise InputError(str(path), None, "file not found (expected an existing CSV drive log)") from None
+        except IsADirectoryError:
+            raise InputError(str(path), None, "is a directory (expected a CSV drive log)") from None
+        except OSError as err:
+            raise InputError(str(path), None, f"cannot be read ({err.strerror or err}; expected a readable "
+                             "CSV drive log)") from None
+
+    def _utf8(self) -> bool:
+        return self.layout.encoding.lower().replace("-", "").replace("_", "") in ("utf8", "utf8sig")
+
+    def _blocks(self, fh) -> Iterator[tuple[str, bytes | None, int, InputError | None]]:
+        """Text blocks of whole lines: (text, the same as UTF-8 bytes when they are the file's
+        own, first line number, the decode error in it)."""
+        src, enc = self.src, self.layout.encoding
+        utf8 = self._utf8()
+        decoder = None if utf8 else codecs.getincrementaldecoder(enc)(errors="surrogateescape")
+        line = 1
+        rest = b""
+        text_rest = ""
+        first = True
+        while True:
+            data = fh.read(READ_BLOCK_BYTES)
+            eof = not data
+            if first:
+                first = False
+                if not data.strip() and len(data) < READ_BLOCK_BYTES:
+                    raise InputError(src, None, f"file is empty; expected {self.expected}")
+                if utf8:
+                    bom = next((name for mark, name in ((b"\xff\xfe\x00\x00", "UTF-32"), (b"\x00\x00\xfe\xff", "UTF-32"),
+                                                        (b"\xff\xfe", "UTF-16"), (b"\xfe\xff", "UTF-16"))
+                                if data.startswith(mark)), None)
+                    if bom is not None:
+                        raise InputError(src, "line 1", f"the file is {bom} text (it starts with a {bom} byte-order "
+                                         f"mark); expected UTF-8 (re-save it as UTF-8, or set csv.encoding: "
+                                         f"{bom.lower()} in a profile)")
+                    if data.startswith(b"\xef\xbb\xbf"):
+                        data = data[3:]
+            if utf8:
+                buf = rest + data
+                cut = len(buf) if eof else buf.rfind(b"\n") + 1
+                if cut == 0 and not eof:
+                    rest = buf
+                    continue
+                raw, rest = buf[:cut], buf[cut:]
+                if not raw:
+                    return
+                k = raw.find(b"\x00")
+                if k >= 0:
+                    raise InputError(src, f"line {line + raw[:k].count(NL)}", "contains a NUL byte: not a text "
+                                     "file (expected a UTF-8 text CSV drive log)")
+                err = None
+                try:
+                    text = raw.decode(enc)
+                except UnicodeDecodeError as e:
+                    err = InputError(src, f"line {line + raw[:e.start].count(NL)}",
+                                     f"byte 0x{raw[e.start]:02x} is not {enc} text; expected a UTF-8 text CSV "
+                                     f"file (re-save it as UTF-8, or set csv.encoding in a profile)")
+                    text, raw = raw.decode(enc, errors="surrogateescape"), None
+                yield text, raw, line, err
+                line += text.count("\n")
+            else:
+                try:
+                    buf = text_rest + decoder.decode(data, final=eof)
+                except (UnicodeDecodeError, LookupError) as e:
+                    raise InputError(src, None, f"not {enc} text ({e}); expected a text CSV file") from None
+                cut = len(buf) if eof else buf.rfind("\n") + 1
+                text, text_rest = buf[:cut], buf[cut:]
+                if text:
+                    bad = any("\udc80" <= ch <= "\udcff" for ch in text)
+                    err = None
+                    if bad:
+                        k = next(i for i, ch in enumerate(text) if "\udc80" <= ch <= "\udcff")
+                        err = InputError(src, f"line {line + text[:k].count(chr(10))}",
+                                         f"a byte is not {enc} text; expected a text CSV file in {enc}")
+                    yield text, (None if bad else text.encode("utf-8")), line, err
+                    line += text.count("\n")
+            if eof:
+                return
+
+    def chunks(self) -> Iterator[Chunk]:
+        """The wanted columns, chunk by chunk (InputError on the first problem)."""
+        lay = self.layout
+        src = self.src
+        with self._open() as fh:
+            blocks = self._blocks(fh)
+            header = None
+            pending: list[str] = []        # lines of the first block(s) until the header
+            n_rows = 0
+            first_rows: list[int] = []
+            last_line = 0
+            for text, raw, line, err in blocks:
+                if header is None:
+                    lines = text.splitlines(keepends=True)
+                    if line + len(lines) - 1 < lay.header_line and not (len(lines) and not lines[-1].endswith("\n")):
+                        pending += lines
+                        continue
+                    lines = pending + lines
+                    last_line = len(lines)
+                    if len(lines) < lay.header_line:
+                        raise InputError(src, f"line {lay.header_line}", f"expected the header row, but the file "
+                                         f"has only {len(lines)} lines")
+                    head_text = lines[lay.header_line - 1]
+                    header_err = err if err is not None and _not_text(head_text) else None
+                    record = next(csv.reader([head_text.rstrip("\r\n")], delimiter=lay.delimiter,
+                                             quotechar=lay.quotechar), [])
+                    if not any(f.strip() for f in record):
+                        raise InputError(src, f"line {lay.header_line}", "expected the header row of column names, "
+                                         "found a blank line")
+                    header = [f.strip() for f in record]
+                    self._index = self._header_index(header, header_err or err)
+                    self.header = header
+                    text = "".join(lines[lay.header_line:])
+                    line = lay.header_line + 1
+                    err = err if _not_text(text) else None
+                    raw = text.encode("utf-8") if err is None else None
+                if not text:
+                    continue
+                chunk = self._parse(text, raw, line, err)
+                last_line = line + text.count("\n")
+                if chunk.n:
+                    if n_rows < 2:
+                        first_rows += list(chunk.lines[:2])
+                    n_rows += chunk.n
+                    yield chunk
+            if header is None:
+                raise InputError(src, f"line {lay.header_line}", f"expected the header row, but the file has only "
+                                 f"{max(len(pending), last_line)} lines")
+            if n_rows == 0:
+                raise InputError(src, None, f"no data rows after the header (line {lay.header_line}); expected "
+                                 f"at least 2")
+            if n_rows < 2:
+                raise InputError(src, f"row {first_rows[0]}", "expected at least 2 data rows, got 1")
+
+    def _header_index(self, header: list[str], decode_error) -> dict[str, int]:
+        src, lay, wanted = self.src, self.layout, self.wanted
+        default = self.profile_source is None
+        where = f"header (line {lay.header_line})"
+        if header and all(_is_number(f) for f in header if f):
+            raise InputError(src, where, f"the header row holds numbers ({', '.join(header[:3])}, ...), so the "
+                             f"column names are missing; expected {self.expected}")
+        index: dict[str, int] = {}
+        for i, name in enumerate(header):
+            if not name:
+                continue
+            if name in index and (default or name in wanted):
+                raise InputError(src, where, f"column '{name}' appears twice (columns {index[name] + 1} "
+                                 f"and {i + 1}); expected unique column names")
+            index.setdefault(name, i)
+        missing = [c for c in wanted if c not in index]
+        if decode_error is not None and missing:
+            raise decode_error
+        if missing:
+            if len(header) == 1 and lay.delimiter not in header[0]:
+                found = next((d for d in (";", "\t", "|", " ") if d in header[0]), None)
+                if found is not None:
+                    sep = {"\t": "tab", " ": "space"}.get(found, f"'{found}'")
+                    want = "comma-separated" if lay.delimiter == "," else f"'{lay.delimiter}'-separated"
+                    raise InputError(src, where, f"the header is one column split by {sep}; expected "
+                                     f"{want} columns (for another delimiter use a profile's csv.delimiter)")
+            shown = ", ".join(repr(h) for h in header[:15]) + (", ..." if len(header) > 15 else "")
+            if default:
+                raise InputError(src, where, f"missing column '{missing[0]}'; expected columns "
+                                 f"{', '.join(wanted)} (found {shown})")
+            raise InputError(src, where, f"no column '{missing[0]}' (needed by {wanted[missing[0]]} of "
+                             f"profile {self.profile_source}); found {shown}")
+        return index
+
+    # --- a block of rows -------------------------------------------------------------------
+
+    def _parse(self, text: str, raw: bytes | None, line: int, err) -> Chunk:
+        if raw is not None and err is None:
+            got = self._fast(raw, line, text.count("\n") + (0 if text.endswith("\n") else 1))
+            if got is not None:
+                return got
+        return self._exact(text, line, err)
+
+    def _fast(self, raw: bytes, line: int, n_lines: int) -> Chunk | None:
+        """pyarrow on a plainly clean block, else None (the exact parser decides)."""
+        import pyarrow as pa
+        import pyarrow.csv as pacsv
+
+        lay = self.layout
+        if lay.quotechar.encode() in raw or raw.count(b"\r") not in (0, raw.count(b"\r\n")):
+            return None
+        last = line + n_lines - 1
+        if any(line <= s <= last for s in lay.skip_lines):
+            return None
+        names = [h if self._index.get(h) == i else f"\x00{i}" for i, h in enumerate(self.header)]
+        types = {c: (pa.string() if (c == self.time_column and self.parse_time is not None) else pa.float64())
+                 for c in self.wanted}
+        try:
+            table = pacsv.read_csv(io.BytesIO(raw),
+                                   read_options=pacsv.ReadOptions(column_names=names, use_threads=False,
+                                                                  block_size=max(len(raw), 1 << 16) + 1),
+                                   parse_options=pacsv.ParseOptions(delimiter=lay.delimiter, quote_char=False,
+                                                                    ignore_empty_lines=False),
+                                   convert_options=pacsv.ConvertOptions(include_columns=list(self.wanted),
+                                                                        column_types=types,
+                                                                        decimal_point=lay.decimal,
+                                                                        strings_can_be_null=False,
+                                                                        quoted_strings_can_be_null=False))
+        except (pa.ArrowInvalid, pa.ArrowNotImplementedError, ValueError):
+            return None
+        if table.num_rows != n_lines:
+            return None
+        cols = {}
+        for c in self.wanted:
+            arr = table.column(c).combine_chunks() if table.column(c).num_chunks != 1 else table.column(c).chunk(0)
+            if arr.null_count:
+                return None
+            if c == self.time_column and self.parse_time is not None:
+                cols[c] = self.parse_time(arr.to_pylist(), None, self.src)
+                if cols[c] is None:
+                    return None
+            else:
+                values = np.frombuffer(arr.buffers()[1], dtype=np.float64, count=len(arr),
+                                       offset=8 * arr.offset)
+                if not np.all(np.isfinite(values)):   # the exact parser quotes the cell
+                    return None
+                cols[c] = values
+        return Chunk(cols, np.arange(line, line + n_lines, dtype=np.int64))
+
+    def _exact(self, text: str, line0: int, decode_error) -> Chunk:
+        """Python's csv module on the block: the exact line and cell of any problem."""
+        src, lay = self.src, self.layout
+        reader = csv.reader(io.StringIO(text, newline=""), delimiter=lay.delimiter, quotechar=lay.quotechar)
+        skip = set(lay.skip_lines)
+        rows: list[list[str]] = []
+        lines: list[int] = []
+        start = line0
+        try:
+            for record in reader:
+                line, start = start, line0 + reader.line_num
+                if line in skip or not any(f.strip() for f in record):
+                    continue
+                rows.append(record)
+                lines.append(line)
+        except csv.Error as e:
+            raise InputError(src, f"line {start}", f"not readable as CSV ({e})") from None
+        width = len(self.header)
+        for record, line in zip(rows, lines):
+            if len(record) != width and not (len(record) > width and not any(f.strip() for f in record[width:])):
+                if len(record) < width:
+                    raise InputError(src, f"row {line}", f"expected {width} fields as in the header, got "
+                                     f"{len(record)}")
+                raise InputError(src, f"row {line}", f"expected {width} fields as in the header, got "
+                                 f"{len(record)} (is a decimal comma splitting numbers?)")
+        columns: dict[str, np.ndarray] = {}
+        hint = "" if self.allow_missing else "; a short gap of missing values can be filled with --repair-nan-gap MAX_S"
+        comma = lay.decimal == ","
+        for name in self.wanted:
+            j = self._index[name]
+            cells = [r[j] if j < len(r) else "" for r in rows]
+            if name == self.time_column and self.parse_time is not None:
+                columns[name] = self.parse_time(cells, lines, src)
+                continue
+            fill = self.allow_missing and name != self.time_column
+            if fill:
+                cells = ["nan" if c.strip() in MISSING_CELLS else c for c in cells]
+            if comma:
+                cells = [c.replace(",", ".") for c in cells]
+            try:
+                values = np.array(cells, dtype=float)
+            except ValueError:
+                values = None
+            if values is None:
+                values = np.empty(len(cells))
+                for k, (cell, line) in enumerate(zip(cells, lines)):
+                    try:
+                        values[k] = float(cell)
+                    except ValueError:
+                        if decode_error is not None and _not_text(cell):
+                            byte = next(ord(ch) - 0xDC00 for ch in cell if "\udc80" <= ch <= "\udcff")
+                            raise InputError(src, f"line {line}, column '{name}'", f"byte 0x{byte:02x} is not "
+                                             f"{lay.encoding} text; expected a UTF-8 text CSV file (re-save "
+                                             "it as UTF-8, or set csv.encoding in a profile)") from None
+                        got = "an empty cell" if not cell.strip() else repr(cell)
+                        extra = hint if (not cell.strip() and name != self.time_column) else ""
+                        if "," in cell and not comma and _is_number(cell.replace(",", ".")):
+                            extra += " (a decimal comma? set csv.decimal: \",\" in a profile)"
+                        raise InputError(src, f"row {line}, column '{name}'",
+                                         f"expected a number, got {got}{extra}") from None
+            bad = ~np.isfinite(values)
+            if fill:
+                bad &= ~np.isnan(values)
+            if np.any(bad):
+                k = int(np.argmax(bad))
+                extra = hint if (np.isnan(values[k]) and name != self.time_column) else ""
+                raise InputError(src, f"row {lines[k]}, column '{name}'",
+                                 f"expected a finite number, got {cells[k].strip()!r}{extra}")
+            columns[name] = values
+        return Chunk(columns, np.asarray(lines, dtype=np.int64))
+
+
+def _not_text(text: str) -> bool:
+    """True when text holds surrogate escapes of undecodable bytes."""
+    return any("\udc80" <= ch <= "\udcff" for ch in text)
+
+
+def _is_number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True

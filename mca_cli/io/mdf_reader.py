@@ -1,0 +1,85 @@
+"""Reading an ASAM MDF4 log (.mf4: CANape, INCA, Vector loggers) through `asammdf`, in
+chunks of records. Channels are picked by name; each channel group has its own master
+(time) channel, so channels of different groups are read as separate sources and merged on
+their own time stamps (`log.merged`). Each row's place is its 1-based record number."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator, Mapping
+
+import numpy as np
+
+from mca_cli.errors import InputError
+from mca_cli.io.csv_reader import Chunk
+
+CHUNK_RECORDS = 1 << 18
+MASTER = "time"   # the name the master channel goes by in a profile (time.column)
+
+
+def open_mdf(path: Path):
+    try:
+        from asammdf import MDF
+    except ImportError:
+        raise InputError(str(path), None, "reading MDF4 needs the asammdf package (pip install 'mca_cli[mdf]')") from None
+    if path.is_dir():
+        raise InputError(str(path), None, "is a directory (expected an MDF4 drive log)")
+    if not path.exists():
+        raise InputError(str(path), None, "file not found (expected an existing MDF4 drive log)")
+    try:
+        return MDF(path)
+    except Exception as err:  # asammdf's errors for a file that is not MDF
+        raise InputError(path.name, None, f"not readable as MDF ({' '.join(str(err).split())[:200]}); "
+                         "expected an ASAM MDF4 drive log") from None
+
+
+def channel_groups(mdf, names, src: str, profile_source: str | None) -> dict[int, list[str]]:
+    """The channel group of each named channel: group index -> names (in the given order)."""
+    groups: dict[int, list[str]] = {}
+    for name in names:
+        where = mdf.channels_db.get(name)
+        if not where:
+            need = f"of profile {profile_source}" if profile_source else "(the default names ax … wz)"
+            known = ", ".join(repr(n) for n in list(mdf.channels_db)[:15])
+            raise InputError(src, "channels", f"no channel '{name}' {need}; found {known}")
+        groups.setdefault(where[0][0], []).append(name)
+    return groups
+
+
+@dataclass
+class MdfSource:
+    """The named channels of one channel group, with its master channel as `time_column`."""
+
+    path: Path
+    mdf: object
+    group: int
+    wanted: Mapping[str, str | None]      # channel names (time_column: the master)
+    time_column: str = MASTER
+    allow_missing: bool = False
+
+    @property
+    def src(self) -> str:
+        return self.path.name
+
+    def chunks(self) -> Iterator[Chunk]:
+        names = [c for c in self.wanted if c != self.time_column]
+        total = self.mdf.groups[self.group].channel_group.cycles_nr
+        if total < 2:
+            raise InputError(self.src, f"channel group {self.group}", f"expected at least 2 records, got {total}")
+        for start in range(0, total, CHUNK_RECORDS):
+            count = min(CHUNK_RECORDS, total - start)
+            cols = {}
+            master = None
+            for name in names:
+                sig = self.mdf.get(name, group=self.group, index=self.mdf.channels_db[name][0][1]
+                                   if self.mdf.channels_db[name][0][0] == self.group else None,
+                                   record_offset=start, record_count=count)
+                try:
+                    cols[name] = np.asarray(sig.samples, dtype=float)
+                except (TypeError, ValueError):
+                    raise InputError(self.src, f"channel '{name}'", f"holds {sig.samples.dtype} values; "
+                                     "expected numbers") from None
+                master = np.asarray(sig.timestamps, dtype=float)
+            cols[self.time_column] = master
+            yield Chunk(cols, np.arange(start + 1, start + 1 + master.size, dtype=np.int64))

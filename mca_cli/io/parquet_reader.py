@@ -1,0 +1,81 @@
+"""Reading a Parquet log in chunks (row groups / record batches): the named columns as float
+arrays, each row's place its 1-based row number. The default column names are those of the
+CSV form (time, ax … wz)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator, Mapping
+
+import numpy as np
+
+from mca_cli.errors import InputError
+from mca_cli.io.csv_reader import Chunk
+
+BATCH_ROWS = 1 << 18
+
+
+@dataclass
+class ParquetSource:
+    path: Path
+    wanted: Mapping[str, str | None]
+    time_column: str = "time"
+    parse_time: object = None
+    allow_missing: bool = False
+    profile_source: str | None = None
+
+    @property
+    def src(self) -> str:
+        return self.path.name
+
+    def _file(self):
+        import pyarrow.parquet as pq
+
+        if self.path.is_dir():
+            raise InputError(str(self.path), None, "is a directory (expected a Parquet drive log)")
+        if not self.path.exists():
+            raise InputError(str(self.path), None, "file not found (expected an existing Parquet drive log)")
+        try:
+            return pq.ParquetFile(self.path)
+        except Exception as err:  # pyarrow's errors for a file that is not Parquet
+            raise InputError(self.src, None, f"not readable as Parquet ({' '.join(str(err).split())[:200]}); "
+                             "expected a Parquet drive log") from None
+
+    def chunks(self) -> Iterator[Chunk]:
+        import pyarrow as pa
+
+        f = self._file()
+        names = f.schema_arrow.names
+        missing = [c for c in self.wanted if c not in names]
+        if missing:
+            shown = ", ".join(repr(n) for n in names[:15])
+            need = (f"needed by {self.wanted[missing[0]]} of profile {self.profile_source}"
+                    if self.profile_source else f"expected columns {', '.join(self.wanted)}")
+            raise InputError(self.src, "columns", f"no column '{missing[0]}' ({need}); found {shown}")
+        if f.metadata.num_rows < 2:
+            raise InputError(self.src, None, f"expected at least 2 data rows, got {f.metadata.num_rows}")
+        row = 1
+        for batch in f.iter_batches(batch_size=BATCH_ROWS, columns=list(self.wanted)):
+            n = batch.num_rows
+            lines = np.arange(row, row + n, dtype=np.int64)
+            cols = {}
+            for c in self.wanted:
+                arr = batch.column(c)
+                if c == self.time_column and self.parse_time is not None:
+                    if pa.types.is_timestamp(arr.type):
+                        ns = arr.cast(pa.timestamp("ns")).cast(pa.int64())
+                        cols[c] = self.parse_time.from_ns(np.asarray(ns.to_numpy(zero_copy_only=False)), lines, self.src, c)
+                    else:
+                        cols[c] = self.parse_time([str(v) for v in arr.to_pylist()], lines, self.src)
+                    continue
+                try:
+                    values = np.asarray(arr.cast(pa.float64()).to_numpy(zero_copy_only=False), dtype=float)
+                except (pa.ArrowInvalid, pa.ArrowNotImplementedError, TypeError):
+                    raise InputError(self.src, f"column '{c}'", f"holds {arr.type} values; expected numbers") from None
+                if arr.null_count:
+                    values = values.copy()
+                    values[np.asarray(arr.is_null().to_numpy(zero_copy_only=False))] = np.nan
+                cols[c] = values
+            row += n
+            yield Chunk(cols, lines)

@@ -1,0 +1,318 @@
+"""The reading rules of every drive log, as pure chunk-wise checks (docs/errors.md).
+
+Every reader (CSV, Parquet, MDF4, several files merged) hands its rows here in chunks, in
+file order; a rule raises `InputError(file, place, expected)` on the first row that breaks
+it, as soon as that row is read. The few rules that need the whole log (a gap is judged by
+the whole log's median step; gravity by the mean vertical reading; plausibility by the
+duration and the typical step) are accumulators with flat memory that decide in `finish`.
+The streamed replay and the whole-drive reader use the same rules, so they cannot disagree.
+
+Nothing here reads a file or knows a format: arrays and row places in, errors out.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mca_cli.conventions import G
+from mca_cli.errors import InputError
+
+GAP_FACTOR = 10.0           # a step above GAP_FACTOR x the median step is a gap in the recording
+UNIFORM_JITTER = 1e-6       # relative step deviation still counted as uniform
+DOWNSAMPLE_FACTOR = 2.0     # a log this many times faster than the MCA rate is averaged, not sampled
+MIN_DURATION_S = 1.0        # the washout filters need seconds to act
+# Values beyond these are not vehicle motion but a broken log (and would overflow the
+# filters): 1000 g and 1000 rad/s. A 10 g crash pulse or a 6 g kerb strike is far inside.
+MAX_ABS_ACCEL_MPS2 = 1000.0 * G
+MAX_ABS_RATE_RADPS = 1000.0
+
+# Plausibility (docs/errors.md): the median time step of a motion log, once its time unit is
+# applied, lies between 10 µs (100 kHz) and 1 s (1 Hz); a speed-only source may be as slow
+# as one sample every 10 s. A drive longer than 48 h is a wrong time unit, not a drive (a
+# millisecond log read as seconds lasts 1000 times its length: beyond 48 h after 173 s).
+MIN_STEP_S = 1e-5
+MAX_STEP_S = 1.0
+MAX_SPEED_STEP_S = 10.0
+MAX_DURATION_S = 48 * 3600.0
+# Warnings: a vehicle does not sustain (mean |value| over SUSTAIN_S) more than these.
+SUSTAIN_S = 1.0
+SUSTAINED_ACCEL_MPS2 = 7.0 * G      # beyond a race car's sustained cornering, braking or bump load
+SUSTAINED_RATE_RADPS = 6.0          # 344 deg/s: beyond a spinning car's yaw rate
+
+
+def grid_size(duration_s: float, rate_hz: float) -> int:
+    """Samples of the MCA grid t0 + k / rate_hz within a drive of duration_s (the last grid
+    point within a relative 1e-12 of the drive's end counts as inside it)."""
+    return int(np.floor(duration_s * rate_hz * (1 + 1e-12) + 1e-9)) + 1
+
+
+def is_uniform(dt_min: float, dt_max: float, step: float) -> bool:
+    """Every step within UNIFORM_JITTER (relative) of `step`."""
+    return max(abs(dt_max - step), abs(step - dt_min)) <= UNIFORM_JITTER * step
+
+
+def row_place(line, column: str | None = None) -> str:
+    return f"row {line}" + (f", column '{column}'" if column else "")
+
+
+# --- values -------------------------------------------------------------------------------
+
+def check_finite(values: np.ndarray, lines: np.ndarray, src: str, column: str, *,
+                 allow_nan: bool = False, hint: str = "") -> None:
+    """Every value finite (NaN allowed where a repair fills it); else the first bad row."""
+    bad = ~np.isfinite(values)
+    if allow_nan:
+        bad &= ~np.isnan(values)
+    if np.any(bad):
+        k = int(np.argmax(bad))
+        extra = hint if np.isnan(values[k]) else ""
+        raise InputError(src, row_place(lines[k], column),
+                         f"expected a finite number, got {_text(values[k])!r}{extra}")
+
+
+def _text(v: float) -> str:
+    return {np.inf: "inf", -np.inf: "-inf"}.get(float(v), "nan" if np.isnan(v) else f"{v:g}")
+
+
+def check_range(accel: np.ndarray, omega: np.ndarray, lines: np.ndarray, src: str, places) -> None:
+    """Refuse values no vehicle produces (a broken log, or a wrong unit in a profile).
+
+    places : the six channels' names for messages (ax, ay, az, wx, wy, wz order)."""
+    for arr, names, limit, unit in ((accel, places[:3], MAX_ABS_ACCEL_MPS2, "m/s²"),
+                                    (omega, places[3:], MAX_ABS_RATE_RADPS, "rad/s")):
+        bad = ~(np.abs(arr) <= limit)
+        if np.any(bad):
+            k, i = np.argwhere(bad)[0]
+            raise InputError(src, f"row {lines[k]}, {names[i]}",
+                             f"value {arr[k, i]:.6g} {unit} is beyond any vehicle motion (expected "
+                             f"|value| <= {limit:g} {unit}; check the log and the units)")
+
+
+# --- time ---------------------------------------------------------------------------------
+
+class StepHistogram:
+    """Counts of time steps in log-spaced bins (1 % wide, 1 ns … 1000 s), enough to bound the
+    median of all the steps of a log of any length from below to within a bin. Bin b holds
+    the steps in [EDGES[b-1], EDGES[b]); 230 bins make a factor of 10."""
+
+    EDGES = np.geomspace(1e-9, 1e3, 12 * 230 + 1)
+    PER_DECADE = 230
+
+    def __init__(self):
+        self.counts = np.zeros(self.EDGES.size + 1, dtype=np.int64)   # below, bins…, above
+        # the first step seen in each bin: its row, the row before it, its value
+        self.first_line = np.full(self.counts.size, -1, dtype=np.int64)
+        self.first_prev = np.zeros(self.counts.size, dtype=np.int64)
+        self.first_dt = np.zeros(self.counts.size)
+
+    def add(self, dt: np.ndarray, lines: np.ndarray | None = None, prev_lines: np.ndarray | None = None) -> None:
+        b = np.searchsorted(self.EDGES, dt, side="right")
+        self.counts += np.bincount(b, minlength=self.counts.size)
+        if lines is not None:
+            bins, first = np.unique(b, return_index=True)
+            new = self.first_line[bins] < 0
+            bins, first = bins[new], first[new]
+            self.first_line[bins] = lines[first]
+            self.first_prev[bins] = prev_lines[first]
+            self.first_dt[bins] = dt[first]
+
+    def median_bin(self) -> int:
+        """The bin of the lower middle step (0 when nothing was added)."""
+        n = int(self.counts.sum())
+        if n == 0:
+            return 0
+        return int(np.searchsorted(np.cumsum(self.counts), (n - 1) // 2 + 1))
+
+    def median_lower_bound(self) -> float:
+        """A value ≤ np.median of every step added (0 when nothing, or a step < 1 ns, is below it)."""
+        k = self.median_bin()
+        return 0.0 if k == 0 else float(self.EDGES[k - 1])
+
+    def first_at_or_above(self, b: int):
+        """(row, row before, step) of the first step in bin b or above, or None."""
+        lines = self.first_line[b:]
+        seen = np.flatnonzero(lines >= 0)
+        if not seen.size:
+            return None
+        j = b + int(seen[np.argmin(lines[seen])])
+        return int(self.first_line[j]), int(self.first_prev[j]), float(self.first_dt[j])
+
+
+@dataclass
+class TimeRules:
+    """Time stamps [s] of one source, chunk by chunk: finite and strictly increasing (checked
+    as each row is read), continuous (no step GAP_FACTOR x the median step or more: judged
+    at the end, from the step histogram), a plausible rate and duration (at the end)."""
+
+    src: str
+    column: str
+    speed_only: bool = False            # a source feeding only the speed channel may be slow
+    unit_key: str = "time.unit"         # the profile key to name in hints
+    n: int = 0
+    t_first: float = np.nan
+    t_last: float = np.nan
+    line_last: int = 0
+    steps: StepHistogram = field(default_factory=StepHistogram)
+
+    def add(self, t: np.ndarray, lines: np.ndarray) -> None:
+        if not t.size:
+            return
+        check_finite(t, lines, self.src, self.column)
+        if self.n:
+            tt = np.concatenate([[self.t_last], t])
+            ll = np.concatenate([[self.line_last], lines])
+        else:
+            tt, ll = t, lines
+            self.t_first = float(t[0])
+        dt = np.diff(tt)
+        bad = np.flatnonzero(dt <= 0)
+        if bad.size:
+            k = int(bad[0])
+            if dt[k] == 0:
+                raise InputError(self.src, row_place(ll[k + 1], self.column),
+                                 f"duplicated time stamp {tt[k + 1]:.10g} (same as row {ll[k]}); "
+                                 f"expected strictly increasing time (or pass --drop-duplicate-times "
+                                 f"to keep the first)")
+            raise InputError(self.src, row_place(ll[k + 1], self.column),
+                             f"time goes backwards ({tt[k + 1]:.10g} after {tt[k]:.10g} on row {ll[k]}); "
+                             f"expected strictly increasing time")
+        self.steps.add(dt, ll[1:], ll[:-1])
+        self.n += t.size
+        self.t_last = float(t[-1])
+        self.line_last = int(lines[-1])
+
+    def finish(self) -> None:
+        """The whole-log rules: plausible step and duration, then no gap."""
+        if self.n < 2:
+            return
+        k = self.steps.median_bin()
+        edges = self.steps.EDGES
+        low, high = float(edges[max(k - 1, 0)]), float(edges[min(k, edges.size - 1)])   # the median is in [low, high)
+        median = self.median_step_s
+        lo, hi = MIN_STEP_S, MAX_SPEED_STEP_S if self.speed_only else MAX_STEP_S
+        if low > hi * (1 + 1e-12) or high < lo:
+            raise InputError(self.src, f"column '{self.column}'",
+                             f"time step {median:.3g} s (median) is {'longer' if median > hi else 'shorter'} "
+                             f"than a motion logger's ({lo:g} s to {hi:g} s){_unit_hint(median, self.unit_key)}")
+        duration = self.t_last - self.t_first
+        if duration > MAX_DURATION_S:
+            raise InputError(self.src, f"column '{self.column}'",
+                             f"the log lasts {duration:.4g} s ({duration / 86400:.3g} days), beyond any drive "
+                             f"(expected at most {MAX_DURATION_S / 3600:g} h; check {self.unit_key})")
+        gap_bin = k + self.steps.PER_DECADE   # steps >= 10 x the median's bin's lower edge
+        hit = self.steps.first_at_or_above(gap_bin) if k > 0 else None
+        if hit is not None:
+            line, prev, dt = hit
+            raise InputError(self.src, row_place(line, self.column),
+                             f"gap in the recording: a step of {dt:.6g} s after row {prev}, more "
+                             f"than {GAP_FACTOR:g}x the median step of {median:.2g} s; expected continuous "
+                             f"sampling (split the log at the gap)")
+
+    @property
+    def median_step_s(self) -> float:
+        k = self.steps.median_bin()
+        return float(np.sqrt(self.steps.EDGES[max(k - 1, 0)] * self.steps.EDGES[min(k, self.steps.EDGES.size - 1)]))
+
+
+def _unit_hint(step_s: float, key: str) -> str:
+    """The time unit that would make a step of step_s (read in s) a plausible one."""
+    for unit, factor in (("ms", 1e-3), ("us", 1e-6), ("ns", 1e-9)):
+        if step_s > MAX_STEP_S and MIN_STEP_S <= step_s * factor <= MAX_STEP_S:
+            name = {"ms": "milliseconds", "us": "microseconds", "ns": "nanoseconds"}[unit]
+            return f" — {name}? set {key}: {unit} (or time.scale)"
+    if step_s < MIN_STEP_S:
+        return f"; expected stamps in seconds after {key} (or time.scale) is applied"
+    return f"; check {key} and time.scale"
+
+
+# --- whole-log channel statistics --------------------------------------------------------
+
+@dataclass
+class ChannelSums:
+    """Count, sum, min and max per channel (c,), over chunks (n, c)."""
+
+    c: int
+    n: int = 0
+    total: np.ndarray = None
+    lo: np.ndarray = None
+    hi: np.ndarray = None
+
+    def __post_init__(self):
+        self.total = np.zeros(self.c)
+        self.lo = np.full(self.c, np.inf)
+        self.hi = np.full(self.c, -np.inf)
+
+    def add(self, x: np.ndarray) -> None:
+        if not x.shape[0]:
+            return
+        self.n += x.shape[0]
+        self.total += x.sum(axis=0)
+        self.lo = np.minimum(self.lo, x.min(axis=0))
+        self.hi = np.maximum(self.hi, x.max(axis=0))
+
+    @property
+    def mean(self) -> np.ndarray:
+        return self.total / max(self.n, 1)
+
+
+class Sustained:
+    """The largest mean |value| per channel over consecutive windows of SUSTAIN_S (by time
+    stamp), chunk by chunk; `warnings` names every channel beyond what a vehicle sustains."""
+
+    def __init__(self, names: tuple[str, ...], limits: tuple[float, ...], units: tuple[str, ...],
+                 hints: tuple[str, ...]):
+        self.names, self.limits, self.units, self.hints = names, np.asarray(limits), units, hints
+        c = len(names)
+        self.window = None           # index of the open window
+        self.sum = np.zeros(c)
+        self.count = 0
+        self.worst = np.zeros(c)
+        self.worst_t = np.zeros(c)
+
+    def add(self, t: np.ndarray, x: np.ndarray) -> None:
+        if not t.size:
+            return
+        w = np.floor(t / SUSTAIN_S).astype(np.int64)
+        edges = np.flatnonzero(np.diff(w)) + 1
+        starts = np.concatenate([[0], edges])
+        sums = np.add.reduceat(np.abs(x), starts, axis=0)
+        counts = np.diff(np.concatenate([starts, [t.size]]))
+        for j, (s, cnt) in enumerate(zip(starts, counts)):
+            if self.window is not None and w[s] != self.window:
+                self._close()
+            if self.window is None or w[s] != self.window:
+                self.window, self.sum, self.count = int(w[s]), np.zeros(len(self.names)), 0
+            self.sum = self.sum + sums[j]
+            self.count += int(cnt)
+
+    def _close(self) -> None:
+        if self.count:
+            mean = self.sum / self.count
+            better = mean > self.worst
+            self.worst = np.where(better, mean, self.worst)
+            self.worst_t = np.where(better, self.window * SUSTAIN_S, self.worst_t)
+        self.count = 0
+
+    def warnings(self) -> list[str]:
+        if self.window is not None:
+            self._close()
+            self.window = None
+        out = []
+        for name, lim, unit, hint, worst, t in zip(self.names, self.limits, self.units, self.hints,
+                                                    self.worst, self.worst_t):
+            if worst > lim:
+                out.append(f"warning: channel {name}: |value| averages {worst:.4g} {unit} over "
+                           f"{SUSTAIN_S:g} s from t = {t:.6g} s, beyond what a vehicle sustains "
+                           f"({lim:.4g} {unit}){hint}")
+        return out
+
+
+def motion_warnings() -> Sustained:
+    """The sustained-motion check of the six vehicle channels (ax … wz)."""
+    acc_hint = "; check accel.unit (g read as m/s²?) and the mapping"
+    rate_hint = "; deg/s read as rad/s? check gyro.unit"
+    return Sustained(("ax", "ay", "az", "wx", "wy", "wz"),
+                     (SUSTAINED_ACCEL_MPS2,) * 3 + (SUSTAINED_RATE_RADPS,) * 3,
+                     ("m/s²",) * 3 + ("rad/s",) * 3, (acc_hint,) * 3 + (rate_hint,) * 3)
