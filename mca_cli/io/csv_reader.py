@@ -13,6 +13,7 @@ from __future__ import annotations
 import codecs
 import csv
 import io
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterator, Mapping
@@ -100,9 +101,9 @@ class CsvSource:
     def _utf8(self) -> bool:
         return self.layout.encoding.lower().replace("-", "").replace("_", "") in ("utf8", "utf8sig")
 
-    def _blocks(self, fh) -> Iterator[tuple[str, bytes | None, int, InputError | None]]:
-        """Text blocks of whole lines: (text, the same as UTF-8 bytes when they are the file's
-        own, first line number, the decode error in it)."""
+    def _blocks(self, fh) -> Iterator[tuple[str, bytes | None, int, InputError | None, int]]:
+        """Text blocks of whole lines: (text, the same as UTF-8 bytes, first line number, the
+        decode error in it, its number of newlines)."""
         src, enc = self.src, self.layout.encoding
         utf8 = self._utf8()
         decoder = None if utf8 else codecs.getincrementaldecoder(enc)(errors="surrogateescape")
@@ -148,8 +149,9 @@ class CsvSource:
                                      f"byte 0x{raw[e.start]:02x} is not {enc} text; expected a UTF-8 text CSV "
                                      f"file (re-save it as UTF-8, or set csv.encoding in a profile)")
                     text, raw = raw.decode(enc, errors="surrogateescape"), None
-                yield text, raw, line, err
-                line += text.count("\n")
+                nl = _newlines(raw) if raw is not None else text.count("\n")
+                yield text, raw, line, err, nl
+                line += nl
             else:
                 try:
                     buf = text_rest + decoder.decode(data, final=eof)
@@ -164,8 +166,9 @@ class CsvSource:
                         k = next(i for i, ch in enumerate(text) if "\udc80" <= ch <= "\udcff")
                         err = InputError(src, f"line {line + text[:k].count(chr(10))}",
                                          f"a byte is not {enc} text; expected a text CSV file in {enc}")
-                    yield text, (None if bad else text.encode("utf-8")), line, err
-                    line += text.count("\n")
+                    nl = text.count("\n")
+                    yield text, (None if bad else text.encode("utf-8")), line, err, nl
+                    line += nl
             if eof:
                 return
 
@@ -180,7 +183,7 @@ class CsvSource:
             n_rows = 0
             first_rows: list[int] = []
             last_line = 0
-            for text, raw, line, err in blocks:
+            for text, raw, line, err, newlines in blocks:
                 if header is None:
                     lines = text.splitlines(keepends=True)
                     if line + len(lines) - 1 < lay.header_line and not (len(lines) and not lines[-1].endswith("\n")):
@@ -203,12 +206,14 @@ class CsvSource:
                     self.header = header
                     text = "".join(lines[lay.header_line:])
                     line = lay.header_line + 1
-                    err = err if _not_text(text) else None
+                    if err is not None and not _not_text(text):
+                        err = None
                     raw = text.encode("utf-8") if err is None else None
+                    newlines = text.count("\n")
                 if not text:
                     continue
-                chunk = self._parse(text, raw, line, err)
-                last_line = line + text.count("\n")
+                chunk = self._parse(text, raw, line, err, newlines)
+                last_line = line + newlines
                 if chunk.n:
                     if n_rows < 2:
                         first_rows += list(chunk.lines[:2])
@@ -259,9 +264,9 @@ class CsvSource:
 
     # --- a block of rows -------------------------------------------------------------------
 
-    def _parse(self, text: str, raw: bytes | None, line: int, err) -> Chunk:
+    def _parse(self, text: str, raw: bytes | None, line: int, err, newlines: int) -> Chunk:
         if raw is not None and err is None:
-            got = self._fast(raw, line, text.count("\n") + (0 if text.endswith("\n") else 1))
+            got = self._fast(raw, line, newlines + (0 if text.endswith("\n") else 1))
             if got is not None:
                 return got
         return self._exact(text, line, err)
@@ -272,7 +277,7 @@ class CsvSource:
         import pyarrow.csv as pacsv
 
         lay = self.layout
-        if lay.quotechar.encode() in raw or raw.count(b"\r") not in (0, raw.count(b"\r\n")):
+        if lay.quotechar.encode() in raw or (b"\r" in raw and raw.count(b"\r") != raw.count(b"\r\n")):
             return None
         last = line + n_lines - 1
         if any(line <= s <= last for s in lay.skip_lines):
@@ -282,7 +287,7 @@ class CsvSource:
                  for c in self.wanted}
         try:
             table = pacsv.read_csv(io.BytesIO(raw),
-                                   read_options=pacsv.ReadOptions(column_names=names, use_threads=False,
+                                   read_options=pacsv.ReadOptions(column_names=names, use_threads=True,
                                                                   block_size=max(len(raw), 1 << 16) + 1),
                                    parse_options=pacsv.ParseOptions(delimiter=lay.delimiter, quote_char=False,
                                                                     ignore_empty_lines=False),
@@ -384,9 +389,16 @@ class CsvSource:
         return Chunk(columns, np.asarray(lines, dtype=np.int64))
 
 
+_SURROGATE = re.compile("[\udc80-\udcff]")
+
+
 def _not_text(text: str) -> bool:
     """True when text holds surrogate escapes of undecodable bytes."""
-    return any("\udc80" <= ch <= "\udcff" for ch in text)
+    return _SURROGATE.search(text) is not None
+
+
+def _newlines(raw: bytes) -> int:
+    return int(np.count_nonzero(np.frombuffer(raw, dtype=np.uint8) == 10))
 
 
 def _is_number(text: str) -> bool:

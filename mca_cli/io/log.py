@@ -511,7 +511,8 @@ class DriveLog:
         n, t_start, t_end, dt_min, dt_max = 0, np.nan, np.nan, np.inf, -np.inf
         last_t = None
         has_speed = False
-        for t, acc, om, speed, lines in self._rows(notes):
+        self._spool = _Spool()
+        for t, acc, om, speed, lines in self._spool.recording(self._rows(notes)):
             if last_t is None:
                 t_start = float(t[0])
                 dt = np.diff(t)
@@ -594,7 +595,9 @@ class DriveLog:
             rate = 1.0 / scan.mean_step_s
             filters = [(_LowPass(hz, rate, p.lowpass_order) if hz is not None else None) for hz in p.lowpass_hz]
         warn = rules.motion_warnings()
-        for t, acc, om, speed, lines in self._rows([]):
+        spool = getattr(self, "_spool", None)
+        rows = spool.replay() if spool is not None and spool.complete else self._rows([])
+        for t, acc, om, speed, lines in rows:
             if rot is not None:
                 acc = acc @ rot.T
                 om = om @ rot.T
@@ -609,6 +612,54 @@ class DriveLog:
             warn.add(t, np.hstack([acc, om]))
             yield Piece(t, acc, om, speed, lines)
         scan.notes.extend(w for w in warn.warnings() if w not in scan.notes)
+
+
+class _Spool:
+    """The rows of the first pass, kept in a temporary file of 64-bit floats, so that the
+    second pass reads them back instead of parsing the log again (flat memory: a chunk at a
+    time). If the file cannot be written, the second pass reads the log again."""
+
+    def __init__(self):
+        self.fh = None
+        self.complete = False
+        self.has_speed = False
+
+    def recording(self, rows):
+        import tempfile
+
+        try:
+            self.fh = tempfile.TemporaryFile(prefix="mca-log-")
+        except OSError:
+            self.fh = None
+        for row in rows:
+            if self.fh is not None:
+                t, acc, om, speed, lines = row
+                self.has_speed = speed is not None
+                block = np.column_stack([t, acc, om, lines.astype(float)] + ([speed] if self.has_speed else []))
+                try:
+                    self.fh.write(np.int64(block.shape[0]).tobytes() + np.int64(block.shape[1]).tobytes())
+                    self.fh.write(np.ascontiguousarray(block).tobytes())
+                except OSError:
+                    self.fh.close()
+                    self.fh = None
+            yield row
+        self.complete = self.fh is not None
+
+    def replay(self):
+        fh = self.fh
+        fh.seek(0)
+        while True:
+            head = fh.read(16)
+            if len(head) < 16:
+                return
+            n, c = (int(v) for v in np.frombuffer(head, dtype=np.int64))
+            block = np.frombuffer(fh.read(8 * n * c), dtype=np.float64).reshape(n, c)
+            yield (block[:, 0], block[:, 1:4], block[:, 4:7], block[:, 8] if c > 8 else None,
+                   block[:, 7].astype(np.int64))
+
+    def __del__(self):
+        if self.fh is not None:
+            self.fh.close()
 
 
 def _group_of(spec) -> str:
