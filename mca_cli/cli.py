@@ -48,7 +48,7 @@ AlgorithmOpt = Annotated[Algorithm, typer.Option(
     "--algorithm", help="adaptive (the paper's self-adapting MCA: the high-level unit scales the cues down "
                         "before a limit; the default of every command), classical (fixed scale), or optimal "
                         "(offline trajectory optimisation within the limits: the fidelity bound, docs/optimal.md).")]
-Drive = Annotated[Path, typer.Argument(help="Drive log (default CSV form, or any log with --profile).")]
+Drive = Annotated[Path, typer.Argument(help="Drive log: default form CSV, Parquet or MDF4, or any log with --profile.")]
 Geometry = Annotated[Optional[Path], typer.Option("--geometry", help="Simulator geometry YAML (default: shipped generic hexapod).")]
 Washout = Annotated[Optional[Path], typer.Option("--washout", help="Washout parameters YAML (default: shipped car defaults).")]
 MapOpt = Annotated[Optional[Path], typer.Option("--map", help="Adaptive scale map YAML (default: shipped map).")]
@@ -144,7 +144,7 @@ def replay(drive: Drive, out: Annotated[Path, typer.Option("--out", help="Output
 
 
 @app.command()
-def runin(drives: Annotated[list[Path], typer.Argument(help="Drives replayed in sequence (a folder: its *.csv, sorted).")],
+def runin(drives: Annotated[list[Path], typer.Argument(help="Drives replayed in sequence (a folder: its logs, sorted; a drive list YAML: a profile per drive).")],
           out: Annotated[Path, typer.Option("--out", help="Latched parameters YAML to write.")],
           geometry: Geometry = None, washout: Washout = None, map: MapOpt = None, params: Params = None,
           force_params: ForceParams = False, profile: Profile = None, rate_hz: Rate = None,
@@ -181,7 +181,7 @@ def compare(drive: Drive, out: Annotated[Path, typer.Option("--out", help="Outpu
 
 
 @app.command()
-def tune(drives: Annotated[list[Path], typer.Argument(help="Drives (or folders of *.csv) the tuning must fit.")],
+def tune(drives: Annotated[list[Path], typer.Argument(help="Drives (logs, folders, drive lists) the tuning must fit.")],
          out: Annotated[Path, typer.Option("--out", help="Tuned washout YAML to write.")],
          geometry: Geometry = None, washout: Washout = None, profile: Profile = None, rate_hz: Rate = None,
          cutoff_shift: Annotated[float, typer.Option("--cutoff-shift", help="Multiply the high-pass cut-offs by this before tuning.")] = 1.0,
@@ -196,7 +196,7 @@ def tune(drives: Annotated[list[Path], typer.Argument(help="Drives (or folders o
 
 
 @app.command()
-def study(drives: Annotated[list[Path], typer.Argument(help="Drives (or folders of *.csv).")],
+def study(drives: Annotated[list[Path], typer.Argument(help="Drives (logs, folders of logs, drive lists with a profile per drive).")],
           out: Annotated[Path, typer.Option("--out", help="Output directory.")],
           geometry: Annotated[Optional[list[Path]], typer.Option(
               "--geometry", help="Simulator geometry YAML (default: shipped generic hexapod); repeat it to "
@@ -217,7 +217,7 @@ def study(drives: Annotated[list[Path], typer.Argument(help="Drives (or folders 
 
 
 @app.command()
-def regress(drives: Annotated[list[Path], typer.Argument(help="Drives (or folders of *.csv) to replay.")],
+def regress(drives: Annotated[list[Path], typer.Argument(help="Drives (logs, folders, drive lists) to replay.")],
             baseline: Annotated[Path, typer.Option("--baseline", help="Baseline JSON of metrics and tolerances.")],
             update: Annotated[bool, typer.Option("--update", help="Rewrite the baseline from this run.")] = False,
             geometry: Geometry = None, washout: Washout = None, map: MapOpt = None, profile: Profile = None,
@@ -237,7 +237,7 @@ class BatchCommand(str, Enum):
 
 
 @app.command()
-def batch(drives: Annotated[list[Path], typer.Argument(help="Drives (or folders of *.csv).")],
+def batch(drives: Annotated[list[Path], typer.Argument(help="Drives (logs, folders of logs, drive lists with a profile per drive).")],
           out: Annotated[Path, typer.Option("--out", help="Output directory: a folder per drive and summary.csv/.md.")],
           command: Annotated[BatchCommand, typer.Option("--command", help="What to run on each drive.")] = BatchCommand.replay,
           jobs: Annotated[Optional[int], typer.Option("--jobs", "-j", min=1, help="Parallel processes (default: the number of cores).")] = None,
@@ -284,6 +284,28 @@ def omct(out: Annotated[Path, typer.Option("--out", help="Output directory: omct
     _finish(run(out, algorithm=algorithm, geometry=geometry, washout=washout, map=map, rate_hz=rate_hz,
                 amplitude_scale=amplitude_scale, no_plots=no_plots, plot_format=plot_format,
                 progress=_Progress("omct", quiet, "replays")), quiet)
+
+
+@app.command()
+def check(log: Drive, profile: Profile = None, rate_hz: Rate = None, washout: Washout = None,
+          repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False):
+    """Dry run: read the log as a replay would and print its rate, duration, channels, sign checks
+    and warnings; writes nothing. Exit 0 if it would replay, 2 if not."""
+    from mca_cli.commands.check import check as run
+
+    _finish(run(log, profile=profile, rate_hz=rate_hz, washout=washout, repair_nan_gap=repair_nan_gap,
+                drop_duplicate_times=drop_duplicate_times))
+
+
+@app.command()
+def convert(log: Drive, out: Annotated[Path, typer.Option("--out", help="Default-form file to write: .csv or .parquet.")],
+            profile: Profile = None, repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False,
+            quiet: Quiet = False):
+    """Write a log in the default form (time, ax … wz [, speed]) at its own rate, read through --profile."""
+    from mca_cli.commands.convert import convert as run
+
+    _finish(run(log, out, profile=profile, repair_nan_gap=repair_nan_gap,
+                drop_duplicate_times=drop_duplicate_times), quiet)
 
 
 @map_app.command("generate")

@@ -27,3 +27,4 @@ gyro:
   x: gyro_fwd_radps
   y: -gyro_right_radps
   z: -gyro_down_radps
+speed: {column: can_speed_interp_mps, unit: m/s}

@@ -28,3 +28,4 @@ accel:
 gyro:
   unit: deg/s
   z: -YawVel
+speed: {column: Speed, unit: km/h}

@@ -32,3 +32,4 @@ gyro:
     unit: deg
     differentiate: true
     sign: -1
+speed: {column: "speed (m/s)", unit: m/s}

@@ -24,7 +24,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
-from mca_cli.commands.common import (DEFAULT_ALGORITHM, Outcome, check_algorithm, drive_files, repair_from,
+from mca_cli.commands.common import (DEFAULT_ALGORITHM, Outcome, check_algorithm, drive_specs, repair_from,
                                      setup_from, trace_options)
 from mca_cli.io.drive import Repair
 from mca_cli.errors import InputError, MCAError
@@ -60,9 +60,9 @@ def batch(drives, out, *, command: str = "replay", jobs: int | None = None, algo
     out = Path(out)
     check_out_dir(out)
     setup = setup_from(geometry, washout, map, params, rate_hz, mode, force_params)
-    files = drive_files(drives)
-    rows = run_batch(setup, files, out, command=command, algorithm=algorithm,
-                     profile=None if profile is None else Path(profile),
+    specs = drive_specs(drives, profile)
+    files = [s.log for s in specs]
+    rows = run_batch(setup, files, out, command=command, algorithm=algorithm, profiles=[s.profile for s in specs],
                      repair=repair_from(repair_nan_gap, drop_duplicate_times),
                      options=trace_options(fmt, decimate, columns, no_plots, plot_format), jobs=jobs,
                      progress=progress, scheduler=scheduler, security=security)
@@ -177,16 +177,19 @@ def _scratch_beside(folder: Path):
 def run_batch(setup: Setup, drives: list[Path], out_dir: Path, *, command: str = "replay",
               algorithm: str = DEFAULT_ALGORITHM, profile: Path | None = None, options: TraceOptions = TraceOptions(),
               jobs: int | None = None, progress=None, repair: Repair | None = None,
-              scheduler: str | None = None, security=None) -> list[dict]:
+              scheduler: str | None = None, security=None, profiles: list | None = None) -> list[dict]:
     """Every drive through `command`, in up to `jobs` local processes or, with `scheduler`,
-    on a Dask cluster (executors.open_executor); returns the summary rows."""
-    from mca_cli.config.profile import load_profile
+    on a Dask cluster (executors.open_executor); returns the summary rows.
 
-    prof = load_profile(profile) if profile else None
+    profiles : a profile per drive (a drive list's; paths or loaded), else `profile` for all."""
+    from mca_cli.config.profile import as_profile
+
+    prof = as_profile(profile)
+    profs = [as_profile(p) for p in profiles] if profiles is not None else [prof] * len(drives)
     with staged_output(out_dir) as stage, _scratch_beside(stage.dir.absolute()) as attempts:
         stage_dir = stage.dir.absolute()
-        work = [Job(i, command, Path(d).absolute(), name, algorithm, setup, prof, options, repair)
-                for i, (d, name) in enumerate(zip(drives, _folder_names(drives)))]
+        work = [Job(i, command, Path(d).absolute(), name, algorithm, setup, pr, options, repair)
+                for i, (d, name, pr) in enumerate(zip(drives, _folder_names(drives), profs))]
         with open_executor(scheduler, jobs, len(work), security) as ex:
             results = ex.map(run_job, [(job, stage_dir, attempts) for job in work], progress)
         rows = [r for rs in results for r in rs]

@@ -36,6 +36,7 @@ class Outcome:
     exit_code: int = 0
     errors: tuple[str, ...] = ()
     details: str | None = None      # printed before the message, even with --quiet (regress)
+    warnings: tuple[str, ...] = ()  # the reading's warnings (implausible sustained motion), for stderr
 
 
 @dataclass(frozen=True)
@@ -81,25 +82,33 @@ def repair_from(repair_nan_gap: float | None = None, drop_duplicate_times: bool 
     return Repair(repair_nan_gap, drop_duplicate_times)
 
 
+def drive_specs(paths, profile=None) -> list:
+    """The drives of a command (config/drivelist.py): logs, folders (the logs in them, sorted)
+    and drive lists (a YAML file naming each log with its own profile); `profile` (--profile)
+    for the drives not given one."""
+    from mca_cli.config.drivelist import drive_specs as specs
+
+    return specs([paths] if isinstance(paths, (str, Path)) else list(paths), _path(profile))
+
+
 def drive_files(paths) -> list[Path]:
-    """Drive paths, with a folder standing for the *.csv files directly in it (sorted)."""
-    out = []
-    for p in ([paths] if isinstance(paths, (str, Path)) else paths):
-        p = Path(p)
-        if p.is_dir():
-            found = sorted(p.glob("*.csv"))
-            if not found:
-                raise InputError(str(p), None, "folder holds no *.csv drive")
-            out += found
-        else:
-            out.append(p)
-    return out
+    """The drive logs of a command (see drive_specs), without their profiles."""
+    return [s.log for s in drive_specs(paths)]
 
 
-def load_drives(files: list[Path], profile, rate_hz: float, repair) -> list:
+def load_drives(files: list, profile, rate_hz: float, repair) -> list:
+    """Each drive on the MCA grid, streamed (the raw logs are never held whole). `files`:
+    paths (read with `profile`) or drive_specs (each with its own)."""
+    from mca_cli.config.drivelist import DriveSpec
     from mca_cli.config.setup import load_drive
 
-    return [load_drive(p, _path(profile), rate_hz, repair) for p in files]
+    return [load_drive(f.log, f.profile, rate_hz, repair) if isinstance(f, DriveSpec)
+            else load_drive(f, _path(profile), rate_hz, repair) for f in files]
+
+
+def warnings_of(notes, source: str | None = None) -> tuple[str, ...]:
+    """The warning lines among a drive's notes (stderr: `mca: warning: ...`)."""
+    return tuple((f"{source}: " if source else "") + n[len("warning: "):] for n in notes if n.startswith("warning:"))
 
 
 def plot_format(value: str, option: str = "--plot-format") -> str:

@@ -11,7 +11,7 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from mca_cli.commands.common import Outcome, drive_files, load_drives, repair_from, setup_from
+from mca_cli.commands.common import Outcome, drive_specs, load_drives, repair_from, setup_from
 from mca_cli.io.drive import Drive
 from mca_cli.errors import InputError
 from mca_cli.commands.pipeline import run
@@ -36,7 +36,7 @@ VIOLATIONS = ("length_violation_samples", "velocity_violation_samples")
 def regress(drives, baseline, *, update: bool = False, geometry=None, washout=None, map=None, profile=None,
             rate_hz: float | None = None, repair_nan_gap: float | None = None, drop_duplicate_times: bool = False,
             progress=None, scheduler: str | None = None, security=None) -> Outcome:
-    """Replay `drives` (a folder: its *.csv) and check them against the `baseline` JSON, or with
+    """Replay `drives` (a folder: its logs; a drive list: a profile per drive) and check them against the `baseline` JSON, or with
     `update` rewrite it. `Outcome.result`: the changes (a list of Change), or the baseline
     document written; exit code 1 when a change fails the check. `scheduler`: the drives as
     tasks on a Dask cluster (executors.open_executor)."""
@@ -44,8 +44,9 @@ def regress(drives, baseline, *, update: bool = False, geometry=None, washout=No
 
     baseline = Path(baseline)
     setup = setup_from(geometry, washout, map, None, rate_hz)
-    files = drive_files(drives)
-    ds = load_drives(files, profile, setup.washout.rate_hz, repair_from(repair_nan_gap, drop_duplicate_times))
+    specs = drive_specs(drives, profile)
+    files = [s.log for s in specs]
+    ds = load_drives(specs, None, setup.washout.rate_hz, repair_from(repair_nan_gap, drop_duplicate_times))
     old = None if update and not baseline.exists() else load_baseline(baseline)
     from mca_cli.commands.executors import open_executor
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from mca_cli.commands.common import (DEFAULT_ALGORITHM, Outcome, Progress, algorithm_label, check_algorithm,
-                                     repair_from, setup_from, trace_options)
+                                     repair_from, setup_from, trace_options, warnings_of)
 
 
 def replay(drive, out, *, algorithm: str = DEFAULT_ALGORITHM, geometry=None, washout=None, map=None,
@@ -16,8 +16,8 @@ def replay(drive, out, *, algorithm: str = DEFAULT_ALGORITHM, geometry=None, was
            progress: Progress = None) -> Outcome:
     """Replay `drive` into the folder `out`; `Outcome.result` is the report (report.json's content).
 
-    Streamed block by block when the log is clean and in the default form (memory independent
-    of its length), otherwise read whole through the validating reader."""
+    Streamed block by block whatever the log's form (memory independent of its length); a bad
+    log is refused before anything is written."""
     from mca_cli.io.outputs import check_out_dir
 
     drive, out = Path(drive), Path(out)
@@ -34,4 +34,4 @@ def replay(drive, out, *, algorithm: str = DEFAULT_ALGORITHM, geometry=None, was
     message = (f"{drive.name}: {algorithm_label(algorithm, setup)}, {rep['samples']} samples, "
                f"max |e| {rep['max_excursion']:.3f}, length violations {v['length']['samples']}, "
                f"velocity violations {v['velocity']['samples']}, scale {rep['scale_final']:.3f} -> {out}")
-    return Outcome(rep, message, violated=pipeline.violated(rep))
+    return Outcome(rep, message, violated=pipeline.violated(rep), warnings=warnings_of(rep["notes"]))

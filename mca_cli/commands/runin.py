@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from mca_cli.analysis.report import replay_report
-from mca_cli.commands.common import Outcome, Progress, drive_files, load_drives, repair_from, setup_from
+from mca_cli.commands.common import Outcome, Progress, drive_specs, load_drives, warnings_of, repair_from, setup_from
 from mca_cli.commands.pipeline import run
 from mca_cli.config.setup import Setup
 from mca_cli.io.drive import Drive
@@ -15,7 +15,7 @@ from mca_cli.io.drive import Drive
 def runin(drives, out, *, geometry=None, washout=None, map=None, params=None, force_params: bool = False,
           profile=None, rate_hz: float | None = None, repair_nan_gap: float | None = None,
           drop_duplicate_times: bool = False, progress: Progress = None) -> Outcome:
-    """Run-in over `drives` (paths; a folder stands for its *.csv, sorted) and write the latched
+    """Run-in over `drives` (paths; a folder stands for its logs, sorted; a drive list gives each its profile) and write the latched
     file `out`. `Outcome.result` is the mapping written (config/latched.py's form)."""
     from mca_cli.config.latched import Latched, latched_to_mapping, write_latched
     from mca_cli.config.yamlio import file_sha256
@@ -25,8 +25,9 @@ def runin(drives, out, *, geometry=None, washout=None, map=None, params=None, fo
     check_out_file(out)
     repair = repair_from(repair_nan_gap, drop_duplicate_times)
     setup = setup_from(geometry, washout, map, params, rate_hz, "latch", force_params)
-    files = drive_files(drives)
-    ds = load_drives(files, profile, setup.washout.rate_hz, repair)
+    specs = drive_specs(drives, profile)
+    files = [s.log for s in specs]
+    ds = load_drives(specs, None, setup.washout.rate_hz, repair)
     (scale, filt), records = runin_drives(setup, ds, progress=progress)
     for rec, p in zip(records, files):
         rec["file"] = p.name
@@ -37,7 +38,7 @@ def runin(drives, out, *, geometry=None, washout=None, map=None, params=None, fo
                               map_path=setup.map_path, drives=records)
     write_latched(out, data)
     return Outcome(data, f"run-in over {len(files)} drive(s): latched scale {scale:.3f}, "
-                         f"filter factor {filt:.3f} -> {out}")
+                         f"filter factor {filt:.3f} -> {out}", warnings=_warn(ds))
 
 
 def runin_drives(setup: Setup, drives: list[Drive], progress: Progress = None) -> tuple[tuple[float, float], list[dict]]:
@@ -58,3 +59,7 @@ def runin_drives(setup: Setup, drives: list[Drive], progress: Progress = None) -
     return start, records
 
 
+
+
+def _warn(ds) -> tuple[str, ...]:
+    return sum((warnings_of(d.notes, d.source) for d in ds), ())

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from mca_cli.io.drive import Drive
-from mca_cli.commands.common import Outcome, drive_files, load_drives, plot_format as check_plot_format, repair_from, setup_from
+from mca_cli.commands.common import Outcome, drive_specs, load_drives, plot_format as check_plot_format, repair_from, setup_from
 from mca_cli.commands.pipeline import run, run_algorithm, table_cell
 from mca_cli.commands.runin import runin_drives
 from mca_cli.analysis.report import json_safe, replay_report
@@ -42,7 +42,7 @@ def study(drives, out, *, geometry=None, washout=None, map=None, profile=None, r
           no_plots: bool = False, plot_format: str = "png", repair_nan_gap: float | None = None,
           drop_duplicate_times: bool = False, progress=None, optimal: bool = False,
           scheduler: str | None = None, security=None) -> Outcome:
-    """The study over `drives` (a folder: its *.csv) into the folder `out`: study.json, study.md
+    """The study over `drives` (a folder: its logs; a drive list: a profile per drive) into the folder `out`: study.json, study.md
     and a specific-force plot per drive. `Outcome.result` is the table (study.json's content).
 
     optimal: add the optimal-cueing bound and each causal MCA's share of the achievable gain.
@@ -55,8 +55,9 @@ def study(drives, out, *, geometry=None, washout=None, map=None, profile=None, r
     suffix = check_plot_format(plot_format)
     geometries = list(geometry) if isinstance(geometry, (list, tuple)) else [geometry]
     setups = [setup_from(g, washout, map, None, rate_hz, "latch") for g in (geometries or [None])]
-    files = drive_files(drives)
-    ds = load_drives(files, profile, setups[0].washout.rate_hz, repair_from(repair_nan_gap, drop_duplicate_times))
+    specs = drive_specs(drives, profile)
+    files = [s.log for s in specs]
+    ds = load_drives(specs, None, setups[0].washout.rate_hz, repair_from(repair_nan_gap, drop_duplicate_times))
     from mca_cli.commands.executors import open_executor
 
     with open_executor(scheduler, security=security) as ex:

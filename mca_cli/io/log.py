@@ -454,7 +454,7 @@ class DriveLog:
         for f in self.files:
             for source in _open(f, layout, p, self.repair, clock):
                 streams.append((f.key, _timed(source, f, self.repair, notes, f.time.fmt is None)))
-                names.append(source.src)
+                names.append(getattr(source, "label", source.src))
         mapper = self._mapper = _Mapper(p, self.group_key, self.src)
         spec = self.files[0].time
         t0 = None

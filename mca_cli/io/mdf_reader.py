@@ -62,6 +62,10 @@ class MdfSource:
     def src(self) -> str:
         return self.path.name
 
+    @property
+    def label(self) -> str:
+        return f"{self.path.name} channel group {self.group}"
+
     def chunks(self) -> Iterator[Chunk]:
         names = [c for c in self.wanted if c != self.time_column]
         total = self.mdf.groups[self.group].channel_group.cycles_nr
@@ -72,9 +76,8 @@ class MdfSource:
             cols = {}
             master = None
             for name in names:
-                sig = self.mdf.get(name, group=self.group, index=self.mdf.channels_db[name][0][1]
-                                   if self.mdf.channels_db[name][0][0] == self.group else None,
-                                   record_offset=start, record_count=count)
+                index = next(i for g, i in self.mdf.channels_db[name] if g == self.group)
+                sig = self.mdf.get(name, group=self.group, index=index, record_offset=start, record_count=count)
                 try:
                     cols[name] = np.asarray(sig.samples, dtype=float)
                 except (TypeError, ValueError):

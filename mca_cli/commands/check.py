@@ -1,0 +1,133 @@
+"""`mca check`: a dry run of reading a log — every rule a replay applies, then the log's rate
+and regularity, duration, channel ranges and means, levelling and gravity, the sign checks
+of docs/input-profiles.md and the warnings. Writes nothing; InputError (exit 2) when the
+log would not replay."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from mca_cli.errors import InputError
+
+from mca_cli.commands.common import Outcome, repair_from
+from mca_cli.io.log import DriveLog
+
+CHECK_RATE_HZ = 10.0    # the sign checks compare signals averaged to this rate (vibration out)
+
+
+def check(log, *, profile=None, rate_hz: float | None = None, washout=None, repair_nan_gap: float | None = None,
+          drop_duplicate_times: bool = False) -> Outcome:
+    """`mca check`; `Outcome.result` is the CheckResult, its text the details printed."""
+    from mca_cli.config.setup import load_setup
+
+    rate = rate_hz if rate_hz is not None else load_setup(None, None if washout is None else Path(washout)).washout.rate_hz
+    res = check_log(Path(log), profile, repair_from(repair_nan_gap, drop_duplicate_times), rate)
+    return Outcome(res, "", details=res.text())
+
+
+CHANNELS = ("ax", "ay", "az", "wx", "wy", "wz")
+UNITS = ("m/s²",) * 3 + ("rad/s",) * 3
+
+
+@dataclass
+class CheckResult:
+    """What `mca check` found: the log's time base, channel statistics, sign checks, notes."""
+
+    source: str
+    samples: int
+    duration_s: float
+    mean_rate_hz: float
+    dt_min_s: float
+    dt_max_s: float
+    dt_std_s: float
+    mca_rate_hz: float
+    resampling: str | None
+    channels: dict = field(default_factory=dict)     # name -> (min, max, mean)
+    corr_ay_vwz: float | None = None
+    corr_ax_dvdt: float | None = None
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def warnings(self) -> list[str]:
+        return [n for n in self.notes if n.startswith("warning:")]
+
+    def text(self) -> str:
+        lines = [f"{self.source}: would replay",
+                 f"  samples {self.samples}, duration {self.duration_s:.3f} s",
+                 f"  rate {self.mean_rate_hz:.4g} Hz (mean); steps {self.dt_min_s * 1e3:.4g} … "
+                 f"{self.dt_max_s * 1e3:.4g} ms, std {self.dt_std_s * 1e3:.3g} ms "
+                 f"({'regular' if self.dt_max_s - self.dt_min_s <= 1e-6 * self.duration_s / max(self.samples - 1, 1) else 'irregular'})",
+                 f"  MCA grid {self.mca_rate_hz:g} Hz: {self.resampling or 'uniform at that rate, used as is'}",
+                 "  channel       min        max       mean"]
+        for name, (lo, hi, mean) in self.channels.items():
+            unit = dict(zip(CHANNELS, UNITS)).get(name, "m/s")
+            lines.append(f"  {name:<6} {lo:10.4g} {hi:10.4g} {mean:10.4g}  [{unit}]")
+        reading = [n for n in self.notes if not n.startswith("warning:")]
+        lines += [f"  note: {n}" for n in reading]
+        if self.corr_ay_vwz is not None:
+            lines.append(f"  sign check corr(ay, v*wz) = {self.corr_ay_vwz:+.3f} (expected near +1; strongly "
+                         f"negative: one of ay, wz has the wrong sign)")
+            lines.append(f"  sign check corr(ax, dv/dt) = {self.corr_ax_dvdt:+.3f} (expected near +1)")
+        else:
+            lines.append("  sign checks: no speed channel (map one with a profile's 'speed' to check "
+                         "corr(ay, v*wz) and corr(ax, dv/dt))")
+        lines += [f"  {w}" for w in self.warnings]
+        return "\n".join(lines)
+
+
+def check_log(log: Path, profile=None, repair=None, rate_hz: float = 100.0) -> CheckResult:
+    """The dry run of `mca check`: every reading rule, as a replay at rate_hz would apply
+    them (InputError when it would not replay), then the log's statistics. Writes nothing.
+    Streamed: what it holds beyond a chunk is the sign checks' 10 Hz series."""
+    from mca_cli.config.drivelist import as_profile
+    from mca_cli.io.resample import GridPlan, Resampler
+    from mca_cli.io.rules import MIN_DURATION_S, ChannelSums
+
+    dl = DriveLog(log, as_profile(profile), repair)
+    scan = dl.scan()
+    if scan.duration_s < MIN_DURATION_S:
+        raise InputError(dl.src, None, f"drive lasts {scan.duration_s:.3f} s, expected at least "
+                         f"{MIN_DURATION_S:g} s (the washout filters need seconds to act)")
+    plan = scan.grid(rate_hz)
+    plan.check(dl.src)
+    sums = ChannelSums(7)
+    step_sum = step_sq = 0.0
+    last_t = None
+    slow = Resampler(GridPlan(CHECK_RATE_HZ, *scan.plan_t[:2], scan.samples, *scan.plan_t[3:])) if scan.has_speed else None
+    series = []
+    for piece in dl.pieces(scan):
+        t = piece.time_s
+        dt = np.diff(t if last_t is None else np.concatenate([[last_t], t]))
+        step_sum += float(dt.sum())
+        step_sq += float((dt * dt).sum())
+        last_t = t[-1]
+        v = piece.speed_mps if piece.speed_mps is not None else np.zeros(t.size)
+        x = np.column_stack([piece.accel_mps2, piece.omega_radps, v])
+        sums.add(x)
+        if slow is not None:
+            series.append(slow.push(t, x[:, [0, 1, 5, 6]]))
+    n_steps = scan.samples - 1
+    mean_dt = step_sum / n_steps
+    res = CheckResult(dl.src, scan.samples, scan.duration_s, n_steps / scan.duration_s, scan.plan_t[3],
+                      scan.plan_t[4], float(np.sqrt(max(step_sq / n_steps - mean_dt ** 2, 0.0))), rate_hz,
+                      plan.note(), notes=list(scan.notes))
+    names = CHANNELS + (("speed",) if scan.has_speed else ())
+    res.channels = {n: (float(sums.lo[i]), float(sums.hi[i]), float(sums.mean[i])) for i, n in enumerate(names)}
+    if slow is not None:
+        series.append(slow.finish())
+        g = np.concatenate([s[0] for s in series])
+        xs = np.vstack([s[1] for s in series])
+        if g.size >= 3:
+            ax, ay, wz, v = xs.T
+            res.corr_ay_vwz = _corr(ay, v * wz)
+            res.corr_ax_dvdt = _corr(ax, np.gradient(v, g))
+    return res
+
+
+def _corr(a: np.ndarray, b: np.ndarray) -> float | None:
+    a, b = a - a.mean(), b - b.mean()
+    den = float(np.sqrt((a * a).sum() * (b * b).sum()))
+    return float((a * b).sum() / den) if den > 0 else None

@@ -1,0 +1,94 @@
+"""Drive lists: one YAML file naming each drive log with the input profile it is read
+through, accepted wherever a command takes several drives (docs/input-profiles.md)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from mca_cli.errors import InputError
+
+DRIVE_LIST_SUFFIXES = (".yaml", ".yml")
+LOG_SUFFIXES = (".csv", ".txt", ".parquet", ".pq", ".mf4", ".mdf")
+
+
+@dataclass(frozen=True)
+class DriveSpec:
+    """One drive of a command: the log and the profile it is read through (None: default form)."""
+
+    log: Path
+    profile: object = None       # a loaded InputProfile or None
+
+    @property
+    def name(self) -> str:
+        return self.log.name
+
+
+def drive_specs(paths: list[Path], profile: Path | None = None) -> list[DriveSpec]:
+    """The drives named on a command line: logs, folders (their logs, sorted) and drive lists
+    (YAML: `drives:` a list of `{log: FILE, profile: FILE}` or plain file names, relative to
+    the list). `profile` (--profile) applies to every drive not given its own."""
+    default = as_profile(profile)
+    out: list[DriveSpec] = []
+    for p in paths:
+        p = Path(p)
+        if p.is_dir():
+            found = sorted(f for f in p.iterdir() if f.is_file() and f.suffix.lower() in LOG_SUFFIXES)
+            if not found:
+                raise InputError(str(p), None, f"folder holds no drive log ({', '.join('*' + s for s in LOG_SUFFIXES)})")
+            out += [DriveSpec(f, default) for f in found]
+        elif p.suffix.lower() in DRIVE_LIST_SUFFIXES:
+            out += read_drive_list(p, default)
+        else:
+            out.append(DriveSpec(p, default))
+    return out
+
+
+def read_drive_list(path: Path, default=None) -> list[DriveSpec]:
+    """A drive list file; InputError naming the file and the entry on any problem."""
+    from mca_cli.config.profile import load_profile
+    from mca_cli.config.yamlio import read_yaml_mapping
+
+    data = read_yaml_mapping(path)
+    drives = data.get("drives")
+    unknown = [k for k in data if k not in ("drives", "description")]
+    if unknown:
+        raise InputError(str(path), f"key '{unknown[0]}'", "unknown key (expected 'drives' and optionally 'description')")
+    if not isinstance(drives, list) or not drives:
+        raise InputError(str(path), "key 'drives'", "expected a list of drives ({log: FILE, profile: FILE} "
+                         "or a file name)")
+    base = path.parent
+    profiles: dict[Path, object] = {}
+    out = []
+    for i, entry in enumerate(drives):
+        where = f"key 'drives[{i}]'"
+        sub = lambda k: f"key 'drives[{i}].{k}'"  # noqa: E731
+        if isinstance(entry, str):
+            entry = {"log": entry}
+        if not isinstance(entry, dict) or not isinstance(entry.get("log"), str) or not entry["log"].strip():
+            raise InputError(str(path), where, f"expected a mapping with 'log' (and 'profile'), got {entry!r}")
+        extra = [k for k in entry if k not in ("log", "profile")]
+        if extra:
+            raise InputError(str(path), sub(extra[0]), "unknown key (expected 'log' and 'profile')")
+        log = base / entry["log"]
+        prof = default
+        if entry.get("profile") is not None:
+            if not isinstance(entry["profile"], str):
+                raise InputError(str(path), sub("profile"), f"expected a profile file name, got {entry['profile']!r}")
+            pp = base / entry["profile"]
+            if pp not in profiles:
+                profiles[pp] = load_profile(pp)
+            prof = profiles[pp]
+        out.append(DriveSpec(log, prof))
+    return out
+
+
+
+
+def as_profile(profile):
+    """A profile path loaded (None and loaded profiles pass through)."""
+    from mca_cli.config.profile import InputProfile, load_profile
+
+    if profile is None or isinstance(profile, InputProfile):
+        return profile
+    return load_profile(profile)
