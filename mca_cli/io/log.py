@@ -195,7 +195,7 @@ def _timed(source, f: _File, repair: Repair, notes: list[str], numeric_time: boo
     and the NaN-gap repair."""
     col = f.time.column
     src = source.src
-    tr = rules.TimeRules(src, col, speed_only=f.speed_only)
+    tr = rules.TimeRules(src, col, speed_only=f.speed_only, factor=f.time.factor if numeric_time else 1.0)
     filler = _GapFiller(repair.nan_gap_s, src, col) if repair.nan_gap_s is not None else None
     last = None
     dropped, dropped_lines = 0, []

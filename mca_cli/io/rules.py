@@ -93,11 +93,11 @@ def check_range(accel: np.ndarray, omega: np.ndarray, lines: np.ndarray, src: st
 # --- time ---------------------------------------------------------------------------------
 
 class StepHistogram:
-    """Counts of time steps in log-spaced bins (1 % wide, 1 ns … 1000 s), enough to bound the
+    """Counts of time steps in log-spaced bins (1 % wide, 1 ns … 1e12 s), enough to bound the
     median of all the steps of a log of any length from below to within a bin. Bin b holds
     the steps in [EDGES[b-1], EDGES[b]); 230 bins make a factor of 10."""
 
-    EDGES = np.geomspace(1e-9, 1e3, 12 * 230 + 1)
+    EDGES = np.geomspace(1e-9, 1e12, 21 * 230 + 1)
     PER_DECADE = 230
 
     def __init__(self):
@@ -150,6 +150,7 @@ class TimeRules:
     column: str
     speed_only: bool = False            # a source feeding only the speed channel may be slow
     unit_key: str = "time.unit"         # the profile key to name in hints
+    factor: float = 1.0                 # the stamps' unit -> s (as read), for the hints
     n: int = 0
     t_first: float = np.nan
     t_last: float = np.nan
@@ -194,8 +195,9 @@ class TimeRules:
         lo, hi = MIN_STEP_S, MAX_SPEED_STEP_S if self.speed_only else MAX_STEP_S
         if low > hi * (1 + 1e-12) or high < lo:
             raise InputError(self.src, f"column '{self.column}'",
-                             f"time step {median:.3g} s (median) is {'longer' if median > hi else 'shorter'} "
-                             f"than a motion logger's ({lo:g} s to {hi:g} s){_unit_hint(median, self.unit_key)}")
+                             f"time step {median:.2g} s (median) is {'longer' if median > hi else 'shorter'} "
+                             f"than a motion logger's ({lo:g} s to {hi:g} s)"
+                             f"{_unit_hint(median, self.unit_key, self.factor, hi)}")
         duration = self.t_last - self.t_first
         if duration > MAX_DURATION_S:
             raise InputError(self.src, f"column '{self.column}'",
@@ -216,14 +218,18 @@ class TimeRules:
         return float(np.sqrt(self.steps.EDGES[max(k - 1, 0)] * self.steps.EDGES[min(k, self.steps.EDGES.size - 1)]))
 
 
-def _unit_hint(step_s: float, key: str) -> str:
-    """The time unit that would make a step of step_s (read in s) a plausible one."""
-    for unit, factor in (("ms", 1e-3), ("us", 1e-6), ("ns", 1e-9)):
-        if step_s > MAX_STEP_S and MIN_STEP_S <= step_s * factor <= MAX_STEP_S:
-            name = {"ms": "milliseconds", "us": "microseconds", "ns": "nanoseconds"}[unit]
-            return f" — {name}? set {key}: {unit} (or time.scale)"
-    if step_s < MIN_STEP_S:
-        return f"; expected stamps in seconds after {key} (or time.scale) is applied"
+UNIT_NAMES = {"s": "seconds", "ms": "milliseconds", "us": "microseconds", "ns": "nanoseconds"}
+
+
+def _unit_hint(step_s: float, key: str, factor: float, hi: float) -> str:
+    """The time unit that would make a step of step_s (read with `factor`) a plausible one:
+    of those that would, the one nearest a 10 ms step."""
+    raw = step_s / factor
+    fits = [(abs(np.log10(raw * f / 0.01)), u) for u, f in (("s", 1.0), ("ms", 1e-3), ("us", 1e-6), ("ns", 1e-9))
+            if MIN_STEP_S <= raw * f <= hi and not np.isclose(f, factor)]
+    if fits:
+        unit = min(fits)[1]
+        return f" — {UNIT_NAMES[unit]}? set {key}: {unit} (or time.scale)"
     return f"; check {key} and time.scale"
 
 
