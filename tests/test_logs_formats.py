@@ -1,0 +1,233 @@
+"""Issue 12, items 4-6: Parquet and MDF4 input, `mca convert`, drive lists with a profile per
+drive, and the `mca check` dry run (its sign checks against hand-made signals)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mca_cli.cli import main
+from mca_cli.config.profile import load_profile
+from mca_cli.io.drive import Drive, read_drive, write_drive_csv
+from synthetic import synthetic_motion
+
+FOREIGN_PROFILE = """\
+time: {column: t_ms, unit: ms}
+accel: {unit: g, x: AccX, y: -AccRight, z: -AccDown, gravity_included: true}
+gyro: {unit: deg/s, x: RollRate, y: -PitchRateRight, z: -YawRateDown}
+"""
+
+
+def _drive(n=2500, rate=100.0, seed=4):
+    m = synthetic_motion(0, n, rate, seed)
+    return Drive(m[:, 0], m[:, 1:4], m[:, 4:7], "truth")
+
+
+def _foreign_columns(d: Drive) -> dict[str, np.ndarray]:
+    a, w = d.accel_mps2 / 9.80665, np.degrees(d.omega_radps)
+    return {"t_ms": 1.7e12 + d.time_s * 1e3, "AccX": a[:, 0], "AccRight": -a[:, 1], "AccDown": -(a[:, 2] + 1.0),
+            "RollRate": w[:, 0], "PitchRateRight": -w[:, 1], "YawRateDown": -w[:, 2]}
+
+
+def run_cli(argv, capsys):
+    code = main([str(a) for a in argv])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+# --- Parquet ---------------------------------------------------------------------------------
+
+def test_parquet_with_default_names_reads_as_the_csv(tmp_path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    d = _drive()
+    cols = {"time": d.time_s, "ax": d.accel_mps2[:, 0], "ay": d.accel_mps2[:, 1], "az": d.accel_mps2[:, 2],
+            "wx": d.omega_radps[:, 0], "wy": d.omega_radps[:, 1], "wz": d.omega_radps[:, 2], "extra": d.time_s}
+    pq.write_table(pa.table(cols), tmp_path / "d.parquet", row_group_size=700)
+    got = read_drive(tmp_path / "d.parquet")
+    np.testing.assert_array_equal(got.accel_mps2, d.accel_mps2)
+    np.testing.assert_array_equal(got.omega_radps, d.omega_radps)
+
+
+def test_parquet_through_a_profile_and_its_errors(tmp_path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from mca_cli.errors import InputError
+
+    d = _drive()
+    pq.write_table(pa.table(_foreign_columns(d)), tmp_path / "f.parquet")
+    (tmp_path / "p.yaml").write_text(FOREIGN_PROFILE)
+    got = read_drive(tmp_path / "f.parquet", load_profile(tmp_path / "p.yaml"))
+    np.testing.assert_allclose(got.accel_mps2, d.accel_mps2, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(got.omega_radps, d.omega_radps, rtol=0, atol=1e-12)
+    with pytest.raises(InputError, match="f.parquet: columns: no column 'time'"):
+        read_drive(tmp_path / "f.parquet")
+    (tmp_path / "x.parquet").write_bytes(b"PAR1 not really")
+    with pytest.raises(InputError, match="x.parquet: not readable as Parquet"):
+        read_drive(tmp_path / "x.parquet")
+    cols = _foreign_columns(d)
+    cols["AccX"] = np.where(np.arange(d.n) == 1234, np.nan, cols["AccX"])
+    pq.write_table(pa.table(cols), tmp_path / "nan.parquet")
+    with pytest.raises(InputError, match="nan.parquet: row 1235, column 'AccX': expected a finite number"):
+        read_drive(tmp_path / "nan.parquet", load_profile(tmp_path / "p.yaml"))
+
+
+# --- MDF4 --------------------------------------------------------------------------------------
+
+def _mdf(path: Path, groups: list[tuple[np.ndarray, dict[str, np.ndarray]]]):
+    from asammdf import MDF, Signal
+
+    m = MDF(version="4.10")
+    for t, chans in groups:
+        m.append([Signal(v, t, name=name) for name, v in chans.items()])
+    m.save(path, overwrite=True)
+    m.close()
+    return path
+
+
+def test_mdf4_with_default_names_reads_without_a_profile(tmp_path):
+    d = _drive()
+    path = _mdf(tmp_path / "d.mf4", [(d.time_s, {n: d.accel_mps2[:, i] for i, n in enumerate(("ax", "ay", "az"))}),
+                                     (d.time_s, {n: d.omega_radps[:, i] for i, n in enumerate(("wx", "wy", "wz"))})])
+    got = read_drive(path)
+    np.testing.assert_array_equal(got.accel_mps2, d.accel_mps2)
+    np.testing.assert_array_equal(got.omega_radps, d.omega_radps)
+
+
+def test_mdf4_channels_by_name_in_groups_at_their_own_rates(tmp_path, monkeypatch):
+    """Accelerometer channels in a 200 Hz group, gyro channels in a 100 Hz group (each with
+    its master channel): merged on the accelerometer's stamps, read in small record chunks."""
+    d = _drive(n=4000, rate=200.0)
+    f = _foreign_columns(d)
+    t = d.time_s
+    slow = slice(None, None, 2)
+    path = _mdf(tmp_path / "car.mf4", [(t, {k: f[k] for k in ("AccX", "AccRight", "AccDown")}),
+                                       (t[slow], {k: f[k][slow] for k in ("RollRate", "PitchRateRight", "YawRateDown")})])
+    prof = tmp_path / "p.yaml"
+    prof.write_text(FOREIGN_PROFILE.replace("{column: t_ms, unit: ms}", "{column: time, unit: s}"))
+    monkeypatch.setattr("mca_cli.io.mdf_reader.CHUNK_RECORDS", 333)
+    got = read_drive(path, load_profile(prof))
+    np.testing.assert_allclose(got.accel_mps2, d.accel_mps2[: got.n], rtol=0, atol=1e-9)
+    w_true = np.column_stack([np.interp(t[: got.n], t[slow], d.omega_radps[slow, i]) for i in range(3)])
+    np.testing.assert_allclose(got.omega_radps, w_true, rtol=0, atol=1e-12)
+    assert any("channel group 1" in n for n in got.notes)
+    from mca_cli.errors import InputError
+
+    prof.write_text(FOREIGN_PROFILE.replace("AccX", "LongAcc"))
+    with pytest.raises(InputError, match="car.mf4: channels: no channel 'LongAcc'"):
+        read_drive(path, load_profile(prof))
+
+
+# --- convert -----------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("suffix", [".csv", ".parquet"])
+def test_convert_writes_the_default_form(tmp_path, capsys, suffix):
+    d = _drive()
+    cols = _foreign_columns(d)
+    header = list(cols)
+    data = np.column_stack([cols[k] for k in header])
+    with open(tmp_path / "f.csv", "w") as fh:
+        fh.write(",".join(header) + "\n")
+        np.savetxt(fh, data, fmt="%.17g", delimiter=",")
+    (tmp_path / "p.yaml").write_text(FOREIGN_PROFILE)
+    out = tmp_path / f"drive{suffix}"
+    code, text, err = run_cli(["convert", tmp_path / "f.csv", "--profile", tmp_path / "p.yaml", "--out", out], capsys)
+    assert code == 0, err
+    back = read_drive(out)
+    via = read_drive(tmp_path / "f.csv", load_profile(tmp_path / "p.yaml"))
+    tol = 1e-6 if suffix == ".csv" else 0.0         # CSV keeps 7 significant digits
+    np.testing.assert_allclose(back.accel_mps2, via.accel_mps2, rtol=tol, atol=tol)
+    np.testing.assert_allclose(back.omega_radps, via.omega_radps, rtol=tol, atol=tol)
+    np.testing.assert_allclose(back.time_s, via.time_s, rtol=0, atol=1e-9)
+    code, text, err = run_cli(["convert", tmp_path / "f.csv", "--profile", tmp_path / "p.yaml",
+                               "--out", tmp_path / "x.txt"], capsys)
+    assert code == 2 and "expected a file name ending in .csv or .parquet" in err
+
+
+# --- drive lists -----------------------------------------------------------------------------
+
+def test_a_drive_list_gives_each_drive_its_own_profile(tmp_path, capsys):
+    """runin over [default-form log, foreign log + its profile] latches exactly as runin over
+    the two default-form logs; batch takes the same list."""
+    a, b = _drive(seed=5), _drive(seed=6)
+    b = Drive(b.time_s, 2.5 * b.accel_mps2, b.omega_radps, "b")
+    write_drive_csv(a, tmp_path / "a.csv")
+    write_drive_csv(b, tmp_path / "b.csv")
+    cols = _foreign_columns(b)
+    with open(tmp_path / "b_foreign.csv", "w") as fh:
+        fh.write(",".join(cols) + "\n")
+        np.savetxt(fh, np.column_stack(list(cols.values())), fmt="%.17g", delimiter=",")
+    (tmp_path / "foreign.yaml").write_text(FOREIGN_PROFILE)
+    (tmp_path / "drives.yaml").write_text("drives:\n  - a.csv\n  - {log: b_foreign.csv, profile: foreign.yaml}\n")
+    code, _, err = run_cli(["runin", tmp_path / "drives.yaml", "--out", tmp_path / "l1.yaml", "--quiet"], capsys)
+    assert code == 0, err
+    code, _, err = run_cli(["runin", tmp_path / "a.csv", tmp_path / "b.csv", "--out", tmp_path / "l2.yaml", "--quiet"], capsys)
+    assert code == 0, err
+    import yaml
+
+    l1, l2 = (yaml.safe_load((tmp_path / f).read_text()) for f in ("l1.yaml", "l2.yaml"))
+    assert l1["scale"] < 1.0
+    assert abs(l1["scale"] - l2["scale"]) < 1e-4 and abs(l1["filter_factor"] - l2["filter_factor"]) < 1e-4
+    code, _, err = run_cli(["batch", tmp_path / "drives.yaml", "--out", tmp_path / "batch", "--jobs", "1",
+                            "--no-plots", "--quiet"], capsys)
+    assert code == 0, err
+    assert {"a", "b_foreign"} <= {p.name for p in (tmp_path / "batch").iterdir()}
+    (tmp_path / "bad.yaml").write_text("drives:\n  - {log: a.csv, profle: foreign.yaml}\n")
+    code, _, err = run_cli(["runin", tmp_path / "bad.yaml", "--out", tmp_path / "l3.yaml"], capsys)
+    assert code == 2 and "key 'drives[0].profle': unknown key" in err
+
+
+# --- check -------------------------------------------------------------------------------------
+
+def _speed_log(path: Path, flip_wz: bool = False):
+    """A drive whose ay = v·wz and ax = dv/dt exactly, with its speed column."""
+    t = np.arange(0, 60.0, 0.01)
+    v = 20 + 5 * np.sin(2 * np.pi * t / 15)
+    ax = np.gradient(v, t)
+    wz = 0.2 * np.sin(2 * np.pi * t / 7)
+    ay = v * wz
+    rows = np.column_stack([t, ax, ay, 0 * t, 0 * t, 0 * t, -wz if flip_wz else wz, v])
+    with open(path, "w") as fh:
+        fh.write("time,ax,ay,az,wx,wy,wz,v\n")
+        np.savetxt(fh, rows, fmt="%.10g", delimiter=",")
+    prof = path.with_suffix(".yaml")
+    prof.write_text("accel: {x: ax, y: ay, z: az}\ngyro: {x: wx, y: wy, z: wz}\nspeed: {column: v}\n")
+    return path, prof
+
+
+def test_check_reports_and_signs(tmp_path, capsys):
+    log, prof = _speed_log(tmp_path / "s.csv")
+    code, out, err = run_cli(["check", log, "--profile", prof], capsys)
+    assert code == 0, err
+    assert "s.csv: would replay" in out and "samples 6000, duration 59.990 s" in out and "rate 100 Hz" in out
+    assert "corr(ay, v*wz) = +1.000" in out and "corr(ax, dv/dt) = +1.000" in out
+    assert not list(tmp_path.glob("*out*"))   # writes nothing
+    log2, prof2 = _speed_log(tmp_path / "f.csv", flip_wz=True)
+    code, out, err = run_cli(["check", log2, "--profile", prof2], capsys)
+    assert code == 0 and "corr(ay, v*wz) = -1.000" in out
+
+
+def test_check_channel_statistics_by_hand(tmp_path):
+    from mca_cli.commands.logtools import check
+
+    d = _drive()
+    write_drive_csv(d, tmp_path / "d.csv")
+    res = check(tmp_path / "d.csv")
+    back = read_drive(tmp_path / "d.csv")
+    x = np.hstack([back.accel_mps2, back.omega_radps])
+    for i, name in enumerate(("ax", "ay", "az", "wx", "wy", "wz")):
+        lo, hi, mean = res.channels[name]
+        assert lo == x[:, i].min() and hi == x[:, i].max()
+        np.testing.assert_allclose(mean, x[:, i].mean(), rtol=1e-12, atol=1e-15)
+    assert res.samples == d.n and abs(res.mean_rate_hz - 100.0) < 1e-6
+
+
+def test_check_exit_2_when_it_would_not_replay(tmp_path, capsys):
+    (tmp_path / "d.csv").write_text("time,ax,ay,az,wx,wy,wz\n0,0,0,0,0,0,0\n0.01,0,0,0,0,0,0\n")
+    code, out, err = run_cli(["check", tmp_path / "d.csv"], capsys)
+    assert code == 2 and "expected at least 1 s" in err and out == ""
