@@ -3,7 +3,7 @@ and with a bad last row, for 1 h and 4 h at 1 kHz.
 
 Each case runs in a fresh process that streams the log onto the 100 Hz MCA grid
 (`stream.file_blocks`, what `mca replay` reads through) and reports its peak RSS
-(getrusage ru_maxrss) and wall time. Usage:
+(VmHWM of /proc/self/status) and wall time. Usage:
 
     python benchmarks/bench_reading.py [--hours 1 4] [--dir /tmp/bench_logs] [--keep]
 
@@ -85,7 +85,12 @@ try:
 except InputError as err:
     out["error"] = str(err)[:160]
 out["wall_s"] = round(time.perf_counter() - t0, 2)
-out["peak_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)
+# VmHWM: this process's own peak (ru_maxrss would carry the parent's peak over the exec)
+try:
+    hwm = next(int(l.split()[1]) for l in open("/proc/self/status") if l.startswith("VmHWM:"))
+except (OSError, StopIteration):
+    hwm = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+out["peak_rss_mb"] = round(hwm / 1024, 1)
 print(json.dumps(out))
 """
 
