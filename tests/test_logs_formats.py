@@ -213,7 +213,7 @@ def test_check_reports_and_signs(tmp_path, capsys):
 
 
 def test_check_channel_statistics_by_hand(tmp_path):
-    from mca_cli.commands.logtools import check
+    from mca_cli.commands.check import check_log as check
 
     d = _drive()
     write_drive_csv(d, tmp_path / "d.csv")

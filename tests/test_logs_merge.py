@@ -85,7 +85,7 @@ def test_merged_replay_equals_the_original_within_resampling_error(tmp_path, see
 
 
 def test_the_speed_file_feeds_the_sign_checks(tmp_path):
-    from mca_cli.commands.logtools import check
+    from mca_cli.commands.check import check_log as check
 
     _split(tmp_path / "log", 3)
     res = check(tmp_path / "log", load_profile(tmp_path / "log" / "phone.yaml"))

@@ -82,7 +82,7 @@ def check_log(log: Path, profile=None, repair=None, rate_hz: float = 100.0) -> C
     """The dry run of `mca check`: every reading rule, as a replay at rate_hz would apply
     them (InputError when it would not replay), then the log's statistics. Writes nothing.
     Streamed: what it holds beyond a chunk is the sign checks' 10 Hz series."""
-    from mca_cli.config.drivelist import as_profile
+    from mca_cli.config.profile import as_profile
     from mca_cli.io.resample import GridPlan, Resampler
     from mca_cli.io.rules import MIN_DURATION_S, ChannelSums
 

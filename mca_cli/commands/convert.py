@@ -26,7 +26,7 @@ def convert_log(log: Path, out: Path, profile=None, repair=None) -> dict:
     """The log read through its profile, written in the default form at its own rate: CSV
     (time, ax … wz, and speed when the profile maps one) or Parquet by the suffix of `out`.
     Streamed chunk by chunk into a staged file; returns what was written."""
-    from mca_cli.config.drivelist import as_profile
+    from mca_cli.config.profile import as_profile
     from mca_cli.io.outputs import staged_file
 
     out = Path(out)

@@ -20,7 +20,8 @@ from mca_cli.core.engine import BLOCK_SAMPLES, Engine, ReplayResult, block_colum
 from mca_cli.io.outputs import staged_output
 from mca_cli.commands.common import TraceOptions, algorithm_label
 from mca_cli.analysis.report import ReportSums, json_safe, report_markdown
-from mca_cli.config.setup import Setup, as_profile
+from mca_cli.config.profile import as_profile
+from mca_cli.config.setup import Setup
 from mca_cli.io.stream import Blocks, drive_blocks, file_blocks
 from mca_cli.io.traces import TraceWriter, resolve_format
 

@@ -28,6 +28,8 @@ def drive_specs(paths: list[Path], profile: Path | None = None) -> list[DriveSpe
     """The drives named on a command line: logs, folders (their logs, sorted) and drive lists
     (YAML: `drives:` a list of `{log: FILE, profile: FILE}` or plain file names, relative to
     the list). `profile` (--profile) applies to every drive not given its own."""
+    from mca_cli.config.profile import as_profile
+
     default = as_profile(profile)
     out: list[DriveSpec] = []
     for p in paths:
@@ -83,12 +85,3 @@ def read_drive_list(path: Path, default=None) -> list[DriveSpec]:
     return out
 
 
-
-
-def as_profile(profile):
-    """A profile path loaded (None and loaded profiles pass through)."""
-    from mca_cli.config.profile import InputProfile, load_profile
-
-    if profile is None or isinstance(profile, InputProfile):
-        return profile
-    return load_profile(profile)

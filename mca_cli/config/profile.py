@@ -146,6 +146,13 @@ class InputProfile:
         return fs.time if fs else self.time
 
 
+def as_profile(profile) -> InputProfile | None:
+    """A profile path loaded (None and loaded profiles pass through)."""
+    if profile is None or isinstance(profile, InputProfile):
+        return profile
+    return load_profile(profile)
+
+
 def load_profile(path) -> InputProfile:
     """Read and validate a profile YAML file; InputError naming file and key on any problem."""
     path = Path(path)

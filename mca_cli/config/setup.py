@@ -100,15 +100,7 @@ def load_drive(path: Path, profile, rate_hz: float, repair: Repair | None = None
     --drop-duplicate-times); each one applied is noted in the drive's notes, which every
     report carries.
     """
+    from mca_cli.config.profile import as_profile
     from mca_cli.io.stream import file_blocks
 
     return file_blocks(path, rate_hz, 1 << 16, profile=as_profile(profile), repair=repair).to_drive()
-
-
-def as_profile(profile):
-    """A profile path loaded (None and loaded profiles pass through)."""
-    from mca_cli.config.profile import InputProfile, load_profile
-
-    if profile is None or isinstance(profile, InputProfile):
-        return profile
-    return load_profile(profile)

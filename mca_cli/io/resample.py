@@ -92,8 +92,6 @@ def resample_drive(drive, rate_hz: float):
     """The drive on the uniform grid t0 + k / rate_hz (k = 0, 1, ...) within the drive (see
     the module docstring). A drive already uniform at that rate (steps within 1e-6 relative)
     is returned unchanged; otherwise a note says what was done."""
-    from mca_cli.io.drive import Drive
-
     rate = check_rate(rate_hz)
     t = drive.time_s
     dt = np.diff(t)
@@ -106,7 +104,7 @@ def resample_drive(drive, rate_hz: float):
     g1, x1 = r.push(t, x)
     g2, x2 = r.finish()
     grid, xs = np.concatenate([g1, g2]), np.vstack([x1, x2])
-    return Drive(grid, xs[:, :3], xs[:, 3:], drive.source, drive.notes + (plan.note(),))
+    return type(drive)(grid, xs[:, :3], xs[:, 3:], drive.source, drive.notes + (plan.note(),))
 
 
 class Resampler:
