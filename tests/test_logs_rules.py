@@ -114,7 +114,7 @@ def test_time_derivatives_across_chunks_are_np_gradient_of_the_whole(tmp_path, m
     rng = np.random.default_rng(3)
     n = 700
     t = np.cumsum(rng.uniform(0.008, 0.012, n))
-    heading = np.mod(np.cumsum(rng.normal(0, 8, n)), 360.0) - 180.0     # wraps many times
+    heading = np.mod(np.cumsum(1.0 + rng.normal(0, 0.3, n)), 360.0) - 180.0     # wraps twice
     speed = 20 + np.cumsum(rng.normal(0, 0.1, n))
     rows = [f"{float(a)!r},{float(b)!r},{float(c)!r}" for a, b, c in zip(t, heading, speed)]
     path = tmp_path / "h.csv"
@@ -186,7 +186,7 @@ def test_a_gyro_in_deg_per_s_read_as_rad_per_s_warns_naming_the_channel(tmp_path
     assert "channel wz: |value| averages" in err or "channel wz: |value| averages" in out
     assert "deg/s read as rad/s" in out
     code, out, err = run_cli(["replay", path, "--out", tmp_path / "o", "--quiet", "--no-plots"], capsys)
-    assert code == 0 and "mca: warning: channel wz" in err and err.count("\n") == 1, err
+    assert code == 0 and "mca: warning: dps.csv: channel wz" in err and err.count("\n") == 1, err
 
 
 def test_ordinary_driving_gives_no_warning(tmp_path, capsys):

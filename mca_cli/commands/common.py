@@ -36,7 +36,6 @@ class Outcome:
     exit_code: int = 0
     errors: tuple[str, ...] = ()
     details: str | None = None      # printed before the message, even with --quiet (regress)
-    warnings: tuple[str, ...] = ()  # the reading's warnings (implausible sustained motion), for stderr
 
 
 @dataclass(frozen=True)
@@ -104,11 +103,6 @@ def load_drives(files: list, profile, rate_hz: float, repair) -> list:
 
     return [load_drive(f.log, f.profile, rate_hz, repair) if isinstance(f, DriveSpec)
             else load_drive(f, _path(profile), rate_hz, repair) for f in files]
-
-
-def warnings_of(notes, source: str | None = None) -> tuple[str, ...]:
-    """The warning lines among a drive's notes (stderr: `mca: warning: ...`)."""
-    return tuple((f"{source}: " if source else "") + n[len("warning: "):] for n in notes if n.startswith("warning:"))
 
 
 def plot_format(value: str, option: str = "--plot-format") -> str:

@@ -18,8 +18,7 @@ def convert(log, out, *, profile=None, repair_nan_gap: float | None = None,
             drop_duplicate_times: bool = False) -> Outcome:
     """Write `log` in the default form to `out`; `Outcome.result`: rows, columns, notes."""
     got = convert_log(Path(log), Path(out), profile, repair_from(repair_nan_gap, drop_duplicate_times))
-    return Outcome(got, f"{Path(log).name}: {got['rows']} rows ({', '.join(got['columns'])}) -> {out}",
-                   warnings=tuple(n for n in got["notes"] if n.startswith("warning:")))
+    return Outcome(got, f"{Path(log).name}: {got['rows']} rows ({', '.join(got['columns'])}) -> {out}")
 
 
 def convert_log(log: Path, out: Path, profile=None, repair=None) -> dict:

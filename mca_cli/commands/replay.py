@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from mca_cli.commands.common import (DEFAULT_ALGORITHM, Outcome, Progress, algorithm_label, check_algorithm,
-                                     repair_from, setup_from, trace_options, warnings_of)
+                                     repair_from, setup_from, trace_options)
 
 
 def replay(drive, out, *, algorithm: str = DEFAULT_ALGORITHM, geometry=None, washout=None, map=None,
@@ -34,4 +34,4 @@ def replay(drive, out, *, algorithm: str = DEFAULT_ALGORITHM, geometry=None, was
     message = (f"{drive.name}: {algorithm_label(algorithm, setup)}, {rep['samples']} samples, "
                f"max |e| {rep['max_excursion']:.3f}, length violations {v['length']['samples']}, "
                f"velocity violations {v['velocity']['samples']}, scale {rep['scale_final']:.3f} -> {out}")
-    return Outcome(rep, message, violated=pipeline.violated(rep), warnings=warnings_of(rep["notes"]))
+    return Outcome(rep, message, violated=pipeline.violated(rep))

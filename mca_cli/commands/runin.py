@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from mca_cli.analysis.report import replay_report
-from mca_cli.commands.common import Outcome, Progress, drive_specs, load_drives, warnings_of, repair_from, setup_from
+from mca_cli.commands.common import Outcome, Progress, drive_specs, load_drives, repair_from, setup_from
 from mca_cli.commands.pipeline import run
 from mca_cli.config.setup import Setup
 from mca_cli.io.drive import Drive
@@ -38,7 +38,7 @@ def runin(drives, out, *, geometry=None, washout=None, map=None, params=None, fo
                               map_path=setup.map_path, drives=records)
     write_latched(out, data)
     return Outcome(data, f"run-in over {len(files)} drive(s): latched scale {scale:.3f}, "
-                         f"filter factor {filt:.3f} -> {out}", warnings=_warn(ds))
+                         f"filter factor {filt:.3f} -> {out}")
 
 
 def runin_drives(setup: Setup, drives: list[Drive], progress: Progress = None) -> tuple[tuple[float, float], list[dict]]:
@@ -59,7 +59,3 @@ def runin_drives(setup: Setup, drives: list[Drive], progress: Progress = None) -
     return start, records
 
 
-
-
-def _warn(ds) -> tuple[str, ...]:
-    return sum((warnings_of(d.notes, d.source) for d in ds), ())

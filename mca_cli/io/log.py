@@ -611,7 +611,10 @@ class DriveLog:
                     om = filters[1].push(om)
             warn.add(t, np.hstack([acc, om]))
             yield Piece(t, acc, om, speed, lines)
-        scan.notes.extend(w for w in warn.warnings() if w not in scan.notes)
+        for w in warn.warnings():
+            if w not in scan.notes:
+                scan.notes.append(w)
+                _warn(f"{self.src}: {w[len('warning: '):]}")
 
 
 class _Spool:
@@ -660,6 +663,17 @@ class _Spool:
     def __del__(self):
         if self.fh is not None:
             self.fh.close()
+
+
+def _warn(text: str) -> None:
+    """One line on stderr through the CLI (`mca: warning: ...`), every time it is raised."""
+    import warnings
+
+    from mca_cli.errors import MCAWarning
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("always", MCAWarning)
+        warnings.warn(MCAWarning(text), stacklevel=3)
 
 
 def _group_of(spec) -> str:
