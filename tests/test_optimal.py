@@ -192,3 +192,6 @@ def test_compare_and_study_show_the_bound(tmp_path):
             assert rows[name]["gain_share"] == pytest.approx(gain_share(wc, rows[name]["sf_rmse_mean_mps2"], opt))
         assert rows["optimal"]["gain_share"] is None
     assert "platforms compared" in (out / "study.md").read_text()
+    out = tmp_path / "batch"
+    assert main(["batch", str(drive), "--algorithm", "optimal", "--out", str(out), "-q", "-j", "1", "--no-plots"]) == 0
+    assert "| short.csv | optimal | 0 | 0 |" in (out / "summary.md").read_text()

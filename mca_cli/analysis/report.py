@@ -95,7 +95,7 @@ def report_markdown(rep: dict, title: str, label: str | None = None) -> str:
               f"filter {rep['filter_factor_final']:.3f}.", ""]
     if rep.get("optimal"):
         o = rep["optimal"]
-        lines += [f"Optimal cueing: solver {o['solver']}, status **{o['status']}**, {o['windows']} windows, "
+        lines += [f"Optimal cueing: solver {o['solver']}, status **{o['status']}**, {o['windows']} window(s), "
                   f"{o['qp_solves']} QP solves (at most {o['linearisations_max']} linearisations in a window), "
                   f"{o['tightenings']} tightenings after the exact check, smallest fine-part gain "
                   f"{o['fine_gain_min']:.2f} (docs/optimal.md).", ""]
