@@ -89,6 +89,7 @@ class SolveInfo:
     qp_solves: int = 0
     linearisations_max: int = 0
     tightenings: int = 0
+    fallbacks: int = 0   # windows that ended on a plan inside the true limits but not its own bounds
     fine_gain_min: float = 1.0
     statuses: dict = field(default_factory=dict)
 
@@ -98,6 +99,7 @@ class SolveInfo:
         return {"solver": f"{SOLVER} {getattr(clarabel, '__version__', '')}".strip(), "status": "solved",
                 "windows": self.windows, "qp_solves": self.qp_solves,
                 "linearisations_max": self.linearisations_max, "tightenings": self.tightenings,
+                "fallbacks": self.fallbacks,
                 "fine_gain_min": self.fine_gain_min, "qp_statuses": dict(self.statuses)}
 
 
@@ -447,6 +449,7 @@ def solve_window(win: _Window, C0: np.ndarray, info: SolveInfo, index: int, t0: 
             info.statuses[status] = info.statuses.get(status, 0) + 1
             if status not in ("Solved", "AlmostSolved") or not np.all(np.isfinite(x)):
                 if tightened and win.within_limits(best):
+                    info.fallbacks += 1
                     return best   # the tightened bounds conflict; the last plan keeps the true limits
                 raise OptimalSolveError(index, t0, t1, f"the QP solver ({SOLVER}) ended with status {status}")
             full = (x * scale)[:nv].reshape(-1, 6)
@@ -488,14 +491,24 @@ def solve_window(win: _Window, C0: np.ndarray, info: SolveInfo, index: int, t0: 
                 amount = over[k, i] + (s.length_margin_m if fix == "len" else
                                        s.velocity_margin * win.geometry.max_velocity_mps)
                 j = near[k]
+                # never tighter than a quarter of the stroke or half the velocity: an overshoot
+                # that large is a linearisation far from its point, not a margin to keep
+                g = win.geometry
                 if fix == "vel":
-                    win.vel_lim[j, i] -= amount
+                    win.vel_lim[j, i] = max(win.vel_lim[j, i] - amount, 0.5 * g.max_velocity_mps)
                 elif hi_side[k, i]:
-                    win.len_hi[j, i] -= amount
+                    win.len_hi[j, i] = max(win.len_hi[j, i] - amount, g.max_length_m - 0.25 * g.stroke_m)
                 else:
-                    win.len_lo[j, i] += amount
-    if win.within_limits(best):
-        return best
+                    win.len_lo[j, i] = min(win.len_lo[j, i] + amount, g.min_length_m + 0.25 * g.stroke_m)
+    # the last resort: back along the way from the start trajectory (the last window's tail and
+    # the causal MCA's poses) to the plan, as far as the true limits allow
+    start = C0.copy()
+    start[:3] = win.fixed
+    for alpha in (1.0, 0.75, 0.5, 0.25, 0.0):
+        trial = start + alpha * (best - start)
+        if win.within_limits(trial):
+            info.fallbacks += 1
+            return trial
     raise OptimalSolveError(index, t0, t1, f"the limits still failed the exact check after "
                             f"{s.max_tightenings} tightenings")
 
@@ -595,13 +608,18 @@ class OptimalCueing:
         C0[:3] = self._fixed
         g = min(self._guess.shape[0], seg)
         C0[3:3 + g] = self._guess[:g]
-        if self.start_poses is not None:   # the new part: the causal MCA's poses, as a spline
+        C0[3 + g:] = C0[2 + g]
+        if self.start_poses is not None:
+            # the new part: the causal MCA's poses as a spline, shifted to meet the last window's
+            # tail where the new control points begin and drawn back to them over a second
             start = self._start[:n]
             if pad:
                 start = np.vstack([start, np.repeat(start[-1:], pad, axis=0)])
-            C0[3 + g:] = fit_spline(win, start, C0[:3 + g])
-        else:
-            C0[3 + g:] = C0[2 + g]
+            held = win.B[0] @ C0
+            j0 = min(g * self.per, n - 1)
+            fade = np.clip(1.0 - (np.arange(n) - j0) * self.h / 1.0, 0.0, 1.0)[:, None]
+            target = np.where(np.arange(n)[:, None] < j0, held, start + (held[j0] - start[j0]) * fade)
+            C0[3 + g:] = fit_spline(win, target, C0[:3 + g])
         self.info.windows += 1
         C = solve_window(win, C0, self.info, self.info.windows, float(self._t[0]))
         nk = keep * self.per - pad
