@@ -195,3 +195,31 @@ def test_compare_and_study_show_the_bound(tmp_path):
     out = tmp_path / "batch"
     assert main(["batch", str(drive), "--algorithm", "optimal", "--out", str(out), "-q", "-j", "1", "--no-plots"]) == 0
     assert "| short.csv | optimal | 0 | 0 |" in (out / "summary.md").read_text()
+
+
+@pytest.mark.parametrize("seed", [11, 12])
+def test_limits_kept_on_random_hard_drives_on_a_small_hexapod(tmp_path, seed):
+    """Random drives far beyond the small platform's workspace (±6 m/s², ±0.5 rad/s): every
+    sample inside the limits (independent IK), the solver's status in the result."""
+    from dataclasses import replace
+
+    from mca_cli.config.geometry import load_geometry
+
+    small = tmp_path / "small.yaml"
+    small.write_text(SMALL_HEXAPOD)
+    geo = load_geometry(small)
+    setup = replace(load_setup(), geometry=geo)
+    rng = np.random.default_rng(seed)
+    t = np.arange(800) / RATE_HZ
+    acc = np.zeros((t.size, 3))
+    om = np.zeros((t.size, 3))
+    for j in range(3):
+        f = rng.uniform(0.05, 2.0, 3)
+        acc[:, j] = (2.0 * np.sin(2 * np.pi * f[:, None] * t + rng.uniform(0, 6, (3, 1)))).sum(axis=0)
+        om[:, j] = (0.15 * np.sin(2 * np.pi * f[:, None] * t + rng.uniform(0, 6, (3, 1)))).sum(axis=0)
+    res = run_algorithm(setup, Drive(t, acc, om, f"hard-{seed}.csv"), "optimal")
+    lengths = independent_leg_lengths(res.block.pose, geo)
+    assert lengths.min() >= geo.min_length_m and lengths.max() <= geo.max_length_m
+    assert np.abs(res.block.velocities_mps).max() <= geo.max_velocity_mps
+    assert np.abs(np.diff(lengths, axis=0)).max() * RATE_HZ <= geo.max_velocity_mps
+    assert res.solver["status"] == "solved"
