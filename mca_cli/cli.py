@@ -65,6 +65,17 @@ Columns = Annotated[Optional[str], typer.Option("--columns", help="Comma-separat
 NoPlots = Annotated[bool, typer.Option("--no-plots", help="Skip the plots.")]
 PlotFormat = Annotated[str, typer.Option("--plot-format", metavar="SUFFIX",
                                          help="The plots' file format: png, svg, pdf, eps, jpg, tiff, webp or gif.")]
+Dpi = Annotated[int, typer.Option("--dpi", min=20, max=600, help="The plots' resolution [dots per inch].")]
+Title = Annotated[Optional[str], typer.Option("--title", help="A title put before the automatic one of each plot and of report.html.")]
+Lowpass = Annotated[float, typer.Option(
+    "--display-lowpass-hz", min=0.0, metavar="HZ",
+    help="Draw noisy signals (specific force) low-passed, -3 dB at HZ, the raw signal faint; 0: off. "
+         "Display only: every reported number uses the raw signal.")]
+ZoomBeyond = Annotated[float, typer.Option(
+    "--zoom-beyond", min=0.0, metavar="S",
+    help="Drives longer than S seconds get zoom panels around their events (first violation, largest "
+         "excursion, the factor's latch, largest cue error).")]
+NoHtml = Annotated[bool, typer.Option("--no-html", help="Skip report.html.")]
 RepairGap = Annotated[Optional[float], typer.Option(
     "--repair-nan-gap", metavar="MAX_S",
     help="Fill runs of missing (NaN/empty) cells bridging at most MAX_S seconds by linear interpolation "
@@ -131,15 +142,21 @@ def replay(drive: Drive, out: Annotated[Path, typer.Option("--out", help="Output
            geometry: Geometry = None, washout: Washout = None, map: MapOpt = None, params: Params = None,
            force_params: ForceParams = False, profile: Profile = None, rate_hz: Rate = None,
            mode: ModeOpt = None, fail_on_violation: FailOn = False, fmt: FmtOpt = Fmt.auto,
-           decimate: Decimate = 1, columns: Columns = None, no_plots: NoPlots = False, plot_format: PlotFormat = "png", quiet: Quiet = False,
+           decimate: Decimate = 1, columns: Columns = None, no_plots: NoPlots = False, plot_format: PlotFormat = "png",
+           dpi: Dpi = 120, title: Title = None, display_lowpass_hz: Lowpass = 2.0, zoom_beyond: ZoomBeyond = 90.0,
+           actuator_plots: Annotated[bool, typer.Option(
+               "--actuator-plots", help="Also actuators_each.png: one row per actuator, its length and velocity "
+                                        "against the limits.")] = False,
+           no_html: NoHtml = False, quiet: Quiet = False,
            repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False):
-    """Replay a drive: traces, report.json, report.md and actuators.png in --out."""
+    """Replay a drive: traces, report.json, report.md, report.html and actuators.png in --out."""
     from mca_cli.commands.replay import replay as run
 
     _finish(run(drive, out, algorithm=algorithm.value, geometry=geometry, washout=washout, map=map, params=params,
                 force_params=force_params, profile=profile, rate_hz=rate_hz, mode=mode, fmt=fmt.value,
-                decimate=decimate, columns=columns, no_plots=no_plots, plot_format=plot_format,
-                repair_nan_gap=repair_nan_gap, drop_duplicate_times=drop_duplicate_times,
+                decimate=decimate, columns=columns, no_plots=no_plots, plot_format=plot_format, dpi=dpi, title=title,
+                display_lowpass_hz=display_lowpass_hz, zoom_beyond=zoom_beyond, actuator_plots=actuator_plots,
+                no_html=no_html, repair_nan_gap=repair_nan_gap, drop_duplicate_times=drop_duplicate_times,
                 progress=_Progress(f"replay {drive.name}", quiet)), quiet, fail_on_violation)
 
 
@@ -164,17 +181,20 @@ def compare(drive: Drive, out: Annotated[Path, typer.Option("--out", help="Outpu
             mode: ModeOpt = None, fail_on_violation: Annotated[bool, typer.Option(
                 "--fail-on-violation", help="Exit 1 when the adaptive run violates a limit.")] = False,
             fmt: FmtOpt = Fmt.auto, decimate: Decimate = 1, columns: Columns = None,
-            no_plots: NoPlots = False, plot_format: PlotFormat = "png", quiet: Quiet = False,
-            repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False,
+            no_plots: NoPlots = False, plot_format: PlotFormat = "png", dpi: Dpi = 120, title: Title = None,
+            display_lowpass_hz: Lowpass = 2.0, zoom_beyond: ZoomBeyond = 90.0, no_html: NoHtml = False,
+            quiet: Quiet = False, repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False,
             algorithm: Annotated[Optional[list[Algorithm]], typer.Option(
                 "--algorithm", help="Also run this algorithm (repeatable): optimal adds the fidelity bound to "
                                     "the report and Figure 5; classical and adaptive always run.")] = None):
-    """Classical vs adaptive on one drive: Figure 5 (figure5.png), comparison.md/json and both traces."""
+    """Classical vs adaptive on one drive: Figure 5 (figure5.png), comparison.md/json, report.html and both traces."""
     from mca_cli.commands.compare import compare as run
 
     _finish(run(drive, out, geometry=geometry, washout=washout, map=map, params=params, force_params=force_params,
                 profile=profile, rate_hz=rate_hz, mode=mode, fmt=fmt.value, decimate=decimate, columns=columns,
-                no_plots=no_plots, plot_format=plot_format, repair_nan_gap=repair_nan_gap,
+                no_plots=no_plots, plot_format=plot_format, dpi=dpi, title=title,
+                display_lowpass_hz=display_lowpass_hz, zoom_beyond=zoom_beyond, no_html=no_html,
+                repair_nan_gap=repair_nan_gap,
                 drop_duplicate_times=drop_duplicate_times, progress=_Progress(f"compare {drive.name}", quiet),
                 algorithms=tuple(a.value for a in algorithm or ())),
             quiet, fail_on_violation)
@@ -202,7 +222,9 @@ def study(drives: Annotated[list[Path], typer.Argument(help="Drives (logs, folde
               "--geometry", help="Simulator geometry YAML (default: shipped generic hexapod); repeat it to "
                                  "compare platforms (hardware sizing).")] = None,
           washout: Washout = None, map: MapOpt = None, profile: Profile = None,
-          rate_hz: Rate = None, no_plots: NoPlots = False, plot_format: PlotFormat = "png", quiet: Quiet = False,
+          rate_hz: Rate = None, no_plots: NoPlots = False, plot_format: PlotFormat = "png", dpi: Dpi = 120,
+          title: Title = None, display_lowpass_hz: Lowpass = 2.0, zoom_beyond: ZoomBeyond = 90.0,
+          no_html: NoHtml = False, quiet: Quiet = False,
           repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False,
           optimal: Annotated[bool, typer.Option("--optimal", help="Add the optimal-cueing bound and each MCA's share "
                                                 "of the achievable gain (slow: minutes on long drives).")] = False,
@@ -211,9 +233,10 @@ def study(drives: Annotated[list[Path], typer.Argument(help="Drives (logs, folde
     from mca_cli.commands.study import study as run
 
     _finish(run(drives, out, geometry=geometry or None, washout=washout, map=map, profile=profile, rate_hz=rate_hz,
-                no_plots=no_plots, plot_format=plot_format, repair_nan_gap=repair_nan_gap,
-                drop_duplicate_times=drop_duplicate_times, progress=_Progress("study", quiet), optimal=optimal,
-                scheduler=scheduler), quiet)
+                no_plots=no_plots, plot_format=plot_format, dpi=dpi, title=title,
+                display_lowpass_hz=display_lowpass_hz, zoom_beyond=zoom_beyond, no_html=no_html,
+                repair_nan_gap=repair_nan_gap, drop_duplicate_times=drop_duplicate_times,
+                progress=_Progress("study", quiet), optimal=optimal, scheduler=scheduler), quiet)
 
 
 @app.command()
@@ -245,7 +268,9 @@ def batch(drives: Annotated[list[Path], typer.Argument(help="Drives (logs, folde
           geometry: Geometry = None, washout: Washout = None, map: MapOpt = None, params: Params = None,
           force_params: ForceParams = False, profile: Profile = None, rate_hz: Rate = None,
           mode: ModeOpt = None, fail_on_violation: FailOn = False, fmt: FmtOpt = Fmt.auto,
-          decimate: Decimate = 1, columns: Columns = None, no_plots: NoPlots = False, plot_format: PlotFormat = "png", quiet: Quiet = False,
+          decimate: Decimate = 1, columns: Columns = None, no_plots: NoPlots = False, plot_format: PlotFormat = "png",
+          dpi: Dpi = 120, title: Title = None, display_lowpass_hz: Lowpass = 2.0, zoom_beyond: ZoomBeyond = 90.0,
+          no_html: NoHtml = False, quiet: Quiet = False,
           repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False, scheduler: Scheduler = None):
     """Many drives in parallel processes (or on a Dask cluster): each drive's outputs in its own folder, a summary table.
 
@@ -256,12 +281,14 @@ def batch(drives: Annotated[list[Path], typer.Argument(help="Drives (logs, folde
     _finish(run(drives, out, command=command.value, jobs=jobs, algorithm=algorithm.value, geometry=geometry,
                 washout=washout, map=map, params=params, force_params=force_params, profile=profile,
                 rate_hz=rate_hz, mode=mode, fmt=fmt.value, decimate=decimate, columns=columns, no_plots=no_plots,
-                plot_format=plot_format, repair_nan_gap=repair_nan_gap, drop_duplicate_times=drop_duplicate_times,
-                progress=_Progress("batch", quiet, "drives"), scheduler=scheduler), quiet, fail_on_violation)
+                plot_format=plot_format, dpi=dpi, title=title, display_lowpass_hz=display_lowpass_hz,
+                zoom_beyond=zoom_beyond, no_html=no_html, repair_nan_gap=repair_nan_gap,
+                drop_duplicate_times=drop_duplicate_times, progress=_Progress("batch", quiet, "drives"),
+                scheduler=scheduler), quiet, fail_on_violation)
 
 
 @app.command()
-def omct(out: Annotated[Path, typer.Option("--out", help="Output directory: omct.json, omct.md, omct.png.")],
+def omct(out: Annotated[Path, typer.Option("--out", help="Output directory: omct.json, omct.md, report.html, omct.png.")],
          algorithm: Annotated[Optional[list[Algorithm]], typer.Option(
              "--algorithm", metavar="classical|adaptive",
              help="MCA to test; repeat to overlay several (default: classical and adaptive, equal at the "
@@ -274,7 +301,9 @@ def omct(out: Annotated[Path, typer.Option("--out", help="Output directory: omct
          amplitude_scale: Annotated[Optional[list[float]], typer.Option(
              "--amplitude-scale", metavar="K", help="Multiple of the linear-range input amplitudes (repeat to overlay; "
                                                    "above 1 the limits and the adaptive unit bend the response).")] = None,
-         no_plots: NoPlots = False, plot_format: PlotFormat = "png", quiet: Quiet = False):
+         no_plots: NoPlots = False, plot_format: PlotFormat = "png",
+         dpi: Annotated[int, typer.Option("--dpi", min=20, max=600, help="The plot's resolution [dots per inch].")] = 110,
+         title: Title = None, no_html: NoHtml = False, quiet: Quiet = False):
     """Frequency response (OMCT-style): gain and phase of ten tests at twelve frequencies, Bode plot.
 
     Every combination of the --washout, --algorithm and --amplitude-scale given is one run,
@@ -282,8 +311,8 @@ def omct(out: Annotated[Path, typer.Option("--out", help="Output directory: omct
     from mca_cli.commands.omct import omct as run
 
     _finish(run(out, algorithm=algorithm, geometry=geometry, washout=washout, map=map, rate_hz=rate_hz,
-                amplitude_scale=amplitude_scale, no_plots=no_plots, plot_format=plot_format,
-                progress=_Progress("omct", quiet, "replays")), quiet)
+                amplitude_scale=amplitude_scale, no_plots=no_plots, plot_format=plot_format, dpi=dpi, title=title,
+                no_html=no_html, progress=_Progress("omct", quiet, "replays")), quiet)
 
 
 @app.command()
@@ -341,11 +370,12 @@ def workspace(out: Annotated[Path, typer.Option("--out", help="Output directory.
 
 @map_app.command("show")
 def map_show(map_file: Annotated[Optional[Path], typer.Argument(help="Map YAML (default: shipped map).")] = None,
-             out: Annotated[Path, typer.Option("--out", help="Image to write (suffix picks the format).")] = Path("map.png")):
+             out: Annotated[Path, typer.Option("--out", help="Image to write (suffix picks the format).")] = Path("map.png"),
+             dpi: Dpi = 120, title: Title = None):
     """Draw a map as a surface (the paper's Figure 4) with the trigger corridor marked."""
     from mca_cli.commands.map import show
 
-    _finish(show(map_file, out))
+    _finish(show(map_file, out, dpi=dpi, title=title))
 
 
 # Typer's usage error class (click's, or the copy newer Typer vendors), found without

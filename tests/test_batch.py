@@ -67,8 +67,8 @@ def test_batch_rerun_leaves_no_stale_plot_in_a_drive_folder(tmp_path):
     (out / "comma2k19_highway" / "notes.txt").write_text("mine")
     assert main(base + ["--plot-format", "svg"]) == 0
     assert sorted(p.name for p in (out / "comma2k19_highway").iterdir()) == [
-        "actuators.svg", "notes.txt", "report.json", "report.md", "traces.csv"]
-    assert main(base + ["--no-plots"]) == 0
+        "actuators.svg", "notes.txt", "report.html", "report.json", "report.md", "traces.csv"]
+    assert main(base + ["--no-plots", "--no-html"]) == 0
     assert sorted(p.name for p in (out / "comma2k19_highway").iterdir()) == [
         "notes.txt", "report.json", "report.md", "traces.csv"]
 

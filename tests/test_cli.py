@@ -39,7 +39,7 @@ def independent_violations(traces: pd.DataFrame) -> tuple[int, int]:
 def test_replay_writes_traces_report_and_plot(tmp_path, capsys):
     out = tmp_path / "out"
     assert mca("replay", LAP, "--out", out, "--algorithm", "classical", "--quiet") == 0
-    assert sorted(p.name for p in out.iterdir()) == ["actuators.png", "report.json", "report.md", "traces.csv"]
+    assert sorted(p.name for p in out.iterdir()) == ["actuators.png", "report.html", "report.json", "report.md", "traces.csv"]
     traces = pd.read_csv(out / "traces.csv")
     assert list(traces.columns) == TRACE_COLUMNS
     rep = json.loads((out / "report.json").read_text())
@@ -91,7 +91,8 @@ def test_compare_writes_figure5_and_comparison(tmp_path):
     out = tmp_path / "cmp"
     assert mca("compare", LAP, "--out", out, "-q") == 0
     names = sorted(p.name for p in out.iterdir())
-    assert names == ["adaptive_traces.csv", "classical_traces.csv", "comparison.json", "comparison.md", "figure5.png"]
+    assert names == ["adaptive_traces.csv", "classical_traces.csv", "comparison.json", "comparison.md", "figure5.png",
+                     "report.html"]
     c = json.loads((out / "comparison.json").read_text())
     assert c["rows"]["classical"]["length_violation_samples"] == independent_violations(
         pd.read_csv(out / "classical_traces.csv"))[0] > 0

@@ -122,7 +122,7 @@ def test_sigint_on_runin_keeps_the_old_latched_file(tmp_path, long_drive):
 def test_a_failure_while_plotting_leaves_out_as_it_was(tmp_path, monkeypatch):
     from mca_cli.commands import pipeline
     from mca_cli.commands.compare import compare_drive
-    from mca_cli.render import plots
+    from mca_cli.render import timeplots
     from mca_cli.config.setup import load_drive, load_setup
 
     setup = load_setup()
@@ -135,8 +135,8 @@ def test_a_failure_while_plotting_leaves_out_as_it_was(tmp_path, monkeypatch):
         Path(args[0]).write_bytes(b"half a png")  # something half-written in the staging folder
         raise RuntimeError("disk on fire")
 
-    monkeypatch.setattr(plots, "plot_actuators", broken)
-    monkeypatch.setattr(plots, "plot_figure5", broken)
+    monkeypatch.setattr(timeplots, "plot_actuators", broken)
+    monkeypatch.setattr(timeplots, "plot_figure5", broken)
     with pytest.raises(RuntimeError, match="disk on fire"):
         pipeline.replay(setup, drive, out, algorithm="adaptive")
     assert snapshot(tmp_path) == before
@@ -180,9 +180,9 @@ def test_an_older_runs_files_never_stand_beside_new_ones(tmp_path, capsys):
     assert main(["compare", str(LAP), "--out", str(out), "--quiet"]) == 0
     assert {"comparison.json", "figure5.png", "classical_traces.csv"} <= {p.name for p in out.iterdir()}
     assert main(["replay", str(LAP), "--out", str(out), "--quiet", "--no-plots"]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["report.json", "report.md", "traces.csv"]
+    assert sorted(p.name for p in out.iterdir()) == ["report.html", "report.json", "report.md", "traces.csv"]
     assert main(["replay", str(LAP), "--out", str(out), "--quiet", "--no-plots", "--format", "parquet",
-                 "--algorithm", "adaptive"]) == 0
+                 "--algorithm", "adaptive", "--no-html"]) == 0
     assert sorted(p.name for p in out.iterdir()) == ["report.json", "report.md", "traces.parquet"]
     assert json.loads((out / "report.json").read_text())["algorithm"] == "adaptive"
     # a failed run afterwards changes nothing

@@ -94,7 +94,7 @@ def test_study_command_writes_table_and_plots(tmp_path):
             "--out", str(out), "-q"]
     assert main(args) == 0
     names = sorted(p.name for p in out.iterdir())
-    assert names == ["specific_force_comma2k19_highway.png", "specific_force_racekeeper_mettet_r8.png",
+    assert names == ["report.html", "specific_force_comma2k19_highway.png", "specific_force_racekeeper_mettet_r8.png",
                      "study.json", "study.md"]
     table = json.loads((out / "study.json").read_text())
     assert {r["config"] for r in table["rows"]} == {"classical-default", "classical-worst-case",

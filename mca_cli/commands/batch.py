@@ -24,8 +24,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
-from mca_cli.commands.common import (DEFAULT_ALGORITHM, Outcome, check_algorithm, drive_specs, repair_from,
-                                     setup_from, trace_options)
+from mca_cli.commands.common import (DEFAULT_ALGORITHM, Outcome, check_algorithm, drive_specs, figure_style,
+                                     repair_from, setup_from, trace_options)
 from mca_cli.io.drive import Repair
 from mca_cli.errors import InputError, MCAError
 from mca_cli.io.outputs import existing_parents_only, remove_tree, staged_output
@@ -43,9 +43,10 @@ SUMMARY_COLUMNS = ["drive", "algorithm", "status", "length_violation_samples", "
 def batch(drives, out, *, command: str = "replay", jobs: int | None = None, algorithm: str = DEFAULT_ALGORITHM,
           geometry=None, washout=None, map=None, params=None, force_params: bool = False, profile=None,
           rate_hz: float | None = None, mode=None, fmt="auto", decimate: int = 1, columns=None,
-          no_plots: bool = False, plot_format: str = "png", repair_nan_gap: float | None = None,
-          drop_duplicate_times: bool = False, progress=None, scheduler: str | None = None,
-          security=None) -> Outcome:
+          no_plots: bool = False, plot_format: str = "png", dpi: int = 120, title: str | None = None,
+          display_lowpass_hz: float = 2.0, zoom_beyond: float = 90.0, no_html: bool = False,
+          repair_nan_gap: float | None = None, drop_duplicate_times: bool = False, progress=None,
+          scheduler: str | None = None, security=None) -> Outcome:
     """`command` (replay or compare) on every drive (a folder: its *.csv) in up to `jobs`
     processes, or on the Dask cluster `scheduler` (with `security`, a distributed.Security;
     docs/scaling.md), into a folder per drive inside `out` beside summary.csv/.md. `Outcome.result`
@@ -64,8 +65,9 @@ def batch(drives, out, *, command: str = "replay", jobs: int | None = None, algo
     files = [s.log for s in specs]
     rows = run_batch(setup, files, out, command=command, algorithm=algorithm, profiles=[s.profile for s in specs],
                      repair=repair_from(repair_nan_gap, drop_duplicate_times),
-                     options=trace_options(fmt, decimate, columns, no_plots, plot_format), jobs=jobs,
-                     progress=progress, scheduler=scheduler, security=security)
+                     options=trace_options(fmt, decimate, columns, no_plots, plot_format,
+                                           figure_style(dpi, title, display_lowpass_hz, zoom_beyond), no_html),
+                     jobs=jobs, progress=progress, scheduler=scheduler, security=security)
     bad = [r for r in rows if r["status"] != "ok"]
     hit = [r for r in rows if r["status"] == "ok" and (r["length_violation_samples"] or r["velocity_violation_samples"])]
     return Outcome(rows, f"batch: {len(files)} drive(s), {len(bad)} with bad input, {len(hit)} run(s) left a limit -> {out}",
@@ -146,7 +148,7 @@ def _run_drive(job: Job, out: Path, progress) -> list[dict]:
                                        repair=job.repair, options=job.options, progress=progress)
             return [_row(name, job.algorithm, rep)]
         drive = load_drive(job.drive, job.profile, job.setup.washout.rate_hz, job.repair)
-        c = compare_drive(job.setup, drive, out, options=job.options, progress=progress)
+        c = compare_drive(job.setup, drive, out, options=job.options, progress=progress, profile=job.profile)
         return [_row(name, alg, c["reports"][alg]) for alg in c["reports"]]
     except MCAError as err:
         return [{**{k: None for k in SUMMARY_COLUMNS}, "drive": name, "algorithm": job.algorithm,

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from mca_cli.errors import InputError
+from mca_cli.render.style import FigureStyle
 
 # The tool's centre is the self-adapting MCA: every command that runs one algorithm runs it
 # unless told otherwise (`--algorithm classical`).
@@ -46,6 +47,9 @@ class TraceOptions:
     columns: tuple[str, ...] = ()
     plots: bool = True
     plot_format: str = "png"   # the plots' file suffix, any of io/outputs.PLOT_FORMATS
+    style: FigureStyle = FigureStyle()   # --dpi, --title, display low-pass, zooms
+    html: bool = True          # report.html beside the Markdown report
+    actuator_plots: bool = False   # replay: actuators_each.png, one row per actuator
 
 
 def check_algorithm(algorithm: str) -> str:
@@ -115,8 +119,26 @@ def plot_format(value: str, option: str = "--plot-format") -> str:
     return suffix
 
 
-def trace_options(fmt="auto", decimate: int = 1, columns=None, no_plots: bool = False, plot_format_: str = "png"):
-    """TraceOptions from the CLI's --format, --decimate, --columns, --no-plots, --plot-format."""
+DPI_RANGE = (20, 600)
+
+
+def figure_style(dpi: int = 120, title: str | None = None, display_lowpass_hz: float = 2.0,
+                 zoom_beyond: float = 90.0) -> FigureStyle:
+    """FigureStyle from the CLI's --dpi, --title, --display-lowpass-hz, --zoom-beyond, checked."""
+    if isinstance(dpi, bool) or not isinstance(dpi, int) or not DPI_RANGE[0] <= dpi <= DPI_RANGE[1]:
+        raise InputError(None, "--dpi", f"expected a whole number from {DPI_RANGE[0]} to {DPI_RANGE[1]}, got {dpi!r}")
+    for option, value in (("--display-lowpass-hz", display_lowpass_hz), ("--zoom-beyond", zoom_beyond)):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= value < float("inf"):
+            raise InputError(None, option, f"expected a finite number >= 0, got {value!r}")
+    title = title.strip() if isinstance(title, str) else None
+    return FigureStyle(dpi=dpi, title=title or None, lowpass_hz=float(display_lowpass_hz),
+                       zoom_beyond_s=float(zoom_beyond))
+
+
+def trace_options(fmt="auto", decimate: int = 1, columns=None, no_plots: bool = False, plot_format_: str = "png",
+                  style: FigureStyle | None = None, no_html: bool = False, actuator_plots: bool = False):
+    """TraceOptions from the CLI's --format, --decimate, --columns, --no-plots, --plot-format,
+    the figure style (figure_style), --no-html and --actuator-plots."""
     fmt = getattr(fmt, "value", fmt)
     if isinstance(columns, str):
         cols = tuple(c.strip() for c in columns.split(",") if c.strip())
@@ -124,4 +146,5 @@ def trace_options(fmt="auto", decimate: int = 1, columns=None, no_plots: bool = 
         cols = tuple(columns or ())
     if isinstance(decimate, bool) or not isinstance(decimate, int) or decimate < 1:
         raise InputError(None, "--decimate", f"expected a whole number >= 1, got {decimate!r}")
-    return TraceOptions(fmt, decimate, cols, not no_plots, plot_format(plot_format_))
+    return TraceOptions(fmt, decimate, cols, not no_plots, plot_format(plot_format_), style or FigureStyle(),
+                        not no_html, bool(actuator_plots))

@@ -1,5 +1,5 @@
-"""`mca compare`: classical and adaptive on one drive; Figure 5 (the paper's), comparison.md/json
-and both traces in the output folder."""
+"""`mca compare`: classical and adaptive on one drive; Figure 5 (the paper's), comparison.md/json,
+report.html and both traces in the output folder."""
 
 from __future__ import annotations
 
@@ -9,8 +9,9 @@ from pathlib import Path
 import numpy as np
 
 from mca_cli.analysis.report import json_safe, replay_report
-from mca_cli.commands.common import (Outcome, Progress, check_algorithm, load_drives, repair_from, setup_from,
-                                     trace_options)
+from mca_cli.commands.common import (Outcome, Progress, check_algorithm, figure_style, load_drives, repair_from,
+                                     setup_from, trace_options)
+from mca_cli.commands.htmlreport import HTML_NAME, html_image, write_report_html
 from mca_cli.commands.pipeline import TraceOptions, run, run_algorithm, table_cell, violated
 from mca_cli.config.setup import Setup
 from mca_cli.core.kinematics import normalised_excursion
@@ -21,8 +22,10 @@ from mca_cli.io.traces import resolve_format, write_traces
 
 def compare(drive, out, *, geometry=None, washout=None, map=None, params=None, force_params: bool = False,
             profile=None, rate_hz: float | None = None, mode=None, fmt="auto", decimate: int = 1, columns=None,
-            no_plots: bool = False, plot_format: str = "png", repair_nan_gap: float | None = None,
-            drop_duplicate_times: bool = False, progress: Progress = None, algorithms=()) -> Outcome:
+            no_plots: bool = False, plot_format: str = "png", dpi: int = 120, title: str | None = None,
+            display_lowpass_hz: float = 2.0, zoom_beyond: float = 90.0, no_html: bool = False,
+            repair_nan_gap: float | None = None, drop_duplicate_times: bool = False, progress: Progress = None,
+            algorithms=()) -> Outcome:
     """Compare classical and adaptive on `drive` into the folder `out`. `Outcome.result` is the
     comparison (comparison.json's content); `Outcome.violated`: the adaptive run left a limit.
     `algorithms`: more to run beside them (optimal: the fidelity bound, also in Figure 5)."""
@@ -30,12 +33,13 @@ def compare(drive, out, *, geometry=None, washout=None, map=None, params=None, f
 
     drive, out = Path(drive), Path(out)
     check_out_dir(out)
-    options = trace_options(fmt, decimate, columns, no_plots, plot_format)   # checked before the drive is read
+    options = trace_options(fmt, decimate, columns, no_plots, plot_format,   # checked before the drive is read
+                            figure_style(dpi, title, display_lowpass_hz, zoom_beyond), no_html)
     repair = repair_from(repair_nan_gap, drop_duplicate_times)
     setup = setup_from(geometry, washout, map, params, rate_hz, mode, force_params)
     extra = tuple(check_algorithm(getattr(a, "value", a)) for a in algorithms)
     [d] = load_drives([drive], profile, setup.washout.rate_hz, repair)
-    c = compare_drive(setup, d, out, options=options, progress=progress, extra=extra)
+    c = compare_drive(setup, d, out, options=options, progress=progress, extra=extra, profile=profile)
     rc, ra = c["rows"]["classical"], c["rows"]["adaptive"]
     message = (f"{drive.name}: classical {rc['length_violation_samples']} length / {rc['velocity_violation_samples']} "
                f"velocity violations, max |e| {rc['max_excursion']:.3f}; adaptive {ra['length_violation_samples']} / "
@@ -44,9 +48,11 @@ def compare(drive, out, *, geometry=None, washout=None, map=None, params=None, f
 
 
 def compare_drive(setup: Setup, drive: Drive, out_dir: Path, *, options: TraceOptions = TraceOptions(),
-                  progress: Progress = None, extra: tuple[str, ...] = ()) -> dict:
+                  progress: Progress = None, extra: tuple[str, ...] = (), profile=None) -> dict:
     """Classical and adaptive (and the `extra` algorithms) on one loaded drive: the traces,
-    Figure 5, comparison.json/.md in out_dir. Returns the comparison (comparison.json's content)."""
+    Figure 5, comparison.json/.md and report.html in out_dir. Returns the comparison
+    (comparison.json's content). profile: the input profile the drive was read with (named in
+    report.html)."""
     # The classical baseline is the washout as configured; latched parameters (--params) set
     # where the adaptive run starts.
     classical = run(setup, drive, adaptive=False, start=(1.0, 1.0), progress=progress)
@@ -60,7 +66,6 @@ def compare_drive(setup: Setup, drive: Drive, out_dir: Path, *, options: TraceOp
     reps = {name: json_safe(replay_report(r, setup.geometry, algorithm=name, inputs=inputs, notes=notes))
             for name, r in results.items()}
     exc_c = normalised_excursion(classical.block.lengths_m, setup.geometry)
-    exc_a = normalised_excursion(adaptive.block.lengths_m, setup.geometry)
     actuator = int(np.argmax(np.abs(exc_c).max(axis=0)))
     comparison = {"drive": drive.source, "inputs": inputs, "notes": list(notes),
                   "figure5_file": f"figure5.{options.plot_format}" if options.plots else None,
@@ -72,17 +77,26 @@ def compare_drive(setup: Setup, drive: Drive, out_dir: Path, *, options: TraceOp
             write_traces(r, stage.path(f"{name}_traces.{fmt}"), fmt, options.decimate,
                          list(options.columns) or None)
         stage.path("comparison.json").write_text(json.dumps(comparison, indent=2) + "\n", encoding="utf-8")
-        stage.path("comparison.md").write_text(comparison_markdown(comparison), encoding="utf-8")
+        md = comparison_markdown(comparison)
+        stage.path("comparison.md").write_text(md, encoding="utf-8")
+        figures = []
         if options.plots:
-            from mca_cli.render.plots import plot_figure5
+            import mca_cli.render.timeplots as timeplots
+            from mca_cli.render.figuredata import figure5_data
 
-            plot_figure5(stage.path(f"figure5.{options.plot_format}"), drive.time_s, exc_c[:, actuator], exc_a[:, actuator],
-                         adaptive.block.scale, adaptive.block.filter_factor,
-                         trigger=setup.map.trigger_excursion, actuator=actuator + 1,
-                         title=f"{drive.source}: actuator {actuator + 1}, {' vs '.join(results)} "
-                               f"({setup.geometry.name})",
-                         others={name: normalised_excursion(r.block.lengths_m, setup.geometry)[:, actuator]
-                                 for name, r in results.items() if name not in ("classical", "adaptive")})
+            path = stage.path(f"figure5.{options.plot_format}")
+            shown, extra_png = html_image(path)
+            others = {name: r.block for name, r in results.items() if name not in ("classical", "adaptive")}
+            data = figure5_data(drive.time_s, setup.washout.rate_hz, classical.block, adaptive.block, setup.geometry,
+                                actuator, setup.start_factors[0], options.style, others=others)
+            auto = f"{drive.source}: actuator {actuator + 1}, {' vs '.join(results)} ({setup.geometry.name})"
+            timeplots.plot_figure5(path, data, trigger=setup.map.trigger_excursion, actuator=actuator + 1,
+                                   title=options.style.titled(auto), style=options.style, also_png=extra_png)
+            figures.append((f"the paper's Figure 5: actuator {actuator + 1}'s excursion, {' vs '.join(results)}, "
+                            "and the adaptive factors", shown))
+        if options.html:
+            write_report_html(stage.path(HTML_NAME), options.style.titled(f"mca compare — {drive.source}"), md,
+                              figures, setup, profile)
     return comparison
 
 

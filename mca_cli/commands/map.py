@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from mca_cli.commands.common import Outcome, plot_format
+from mca_cli.commands.common import Outcome, figure_style, plot_format
 
 
 def generate(out, *, geometry=None, washout=None, a_stop: float | None = None, trigger: float | None = None,
@@ -37,18 +37,19 @@ def generate(out, *, geometry=None, washout=None, a_stop: float | None = None, t
                          f"{d['battery_max_excursion']:.3f}, |v|/v_max {d['battery_max_velocity_ratio']:.3f} -> {out}")
 
 
-def show(map_file=None, out="map.png") -> Outcome:
+def show(map_file=None, out="map.png", *, dpi: int = 120, title: str | None = None) -> Outcome:
     """Draw `map_file` (default: the shipped map) into the image `out`, whose suffix picks the
-    format; `Outcome.result` is the ScaleMap."""
+    format, at `dpi`, with `title` above it; `Outcome.result` is the ScaleMap."""
     import mca_cli.config.defaults as defaults
     from mca_cli.config.scalemap import load_map
     from mca_cli.io.outputs import staged_file
 
     out = Path(out)
     plot_format(out.suffix or "(no suffix)", "--out")   # one matplotlib cannot write, or none, is a usage error
+    style = figure_style(dpi, title)
     smap = load_map(Path(map_file) if map_file is not None else defaults.map_path())
     from mca_cli.render.plots import plot_map
 
     with staged_file(out) as tmp:
-        plot_map(tmp, smap)
+        plot_map(tmp, smap, dpi=style.dpi, title=style.title)
     return Outcome(smap, f"{smap.name} -> {out}")

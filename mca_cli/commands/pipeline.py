@@ -24,6 +24,8 @@ from mca_cli.config.profile import as_profile
 from mca_cli.config.setup import Setup
 from mca_cli.io.stream import Blocks, drive_blocks, file_blocks
 from mca_cli.io.traces import TraceWriter, resolve_format
+from mca_cli.commands.htmlreport import HTML_NAME, html_image, write_report_html
+from mca_cli.render.figuredata import replay_reducer
 
 Progress = Callable[[int, int], None] | None
 
@@ -90,10 +92,11 @@ def _optimal_stream(setup: Setup, blocks: Blocks, solver: dict, progress: Progre
 
 
 def replay(setup: Setup, drive: Drive, out_dir: Path, *, algorithm: str, options: TraceOptions = TraceOptions(),
-           progress: Progress = None) -> dict:
-    """`mca replay`: traces, report.json, report.md and actuators.png in out_dir. Returns the report."""
+           progress: Progress = None, profile: Path | None = None) -> dict:
+    """`mca replay`: traces, report.json, report.md, report.html and actuators.png in out_dir.
+    Returns the report. profile: the input profile the drive was read with (named in report.html)."""
     return replay_blocks(setup, drive_blocks(drive), out_dir, algorithm=algorithm, options=options,
-                         progress=progress)
+                         progress=progress, profile=profile)
 
 
 def replay_file(setup: Setup, path: Path, out_dir: Path, *, algorithm: str, profile=None,
@@ -102,11 +105,13 @@ def replay_file(setup: Setup, path: Path, out_dir: Path, *, algorithm: str, prof
     profile, repairs): memory independent of its length. A bad log is refused by the first
     reading pass, before anything is written."""
     blocks = file_blocks(path, setup.washout.rate_hz, profile=as_profile(profile), repair=repair)
-    return replay_blocks(setup, blocks, out_dir, algorithm=algorithm, options=options, progress=progress)
+    return replay_blocks(setup, blocks, out_dir, algorithm=algorithm, options=options, progress=progress,
+                         profile=profile)
 
 
 def replay_blocks(setup: Setup, blocks: Blocks, out_dir: Path, *, algorithm: str,
-                  options: TraceOptions = TraceOptions(), progress: Progress = None) -> dict:
+                  options: TraceOptions = TraceOptions(), progress: Progress = None,
+                  profile: Path | None = None) -> dict:
     """A drive given as blocks through the engine; each block is written, counted into the
     report and into the plot's envelope, then dropped, so memory stays that of a few blocks.
 
@@ -120,8 +125,8 @@ def replay_blocks(setup: Setup, blocks: Blocks, out_dir: Path, *, algorithm: str
     with staged_output(out_dir) as stage:
         plotter = None
         if options.plots:
-            import mca_cli.render.plots as plots
-            from mca_cli.render.plots import EnvelopeSums, PlotProcess
+            import mca_cli.render.timeplots as timeplots
+            from mca_cli.render.plots import PlotProcess
 
             plotter = PlotProcess()
         # the plot process writes into the staging folder: on any failure or interrupt it is
@@ -133,7 +138,8 @@ def replay_blocks(setup: Setup, blocks: Blocks, out_dir: Path, *, algorithm: str
             sums = ReportSums(setup.geometry, setup.washout.rate_hz)
             # two buffers: the engine fills one while the writer thread still reads the other
             bufs = (empty_block(BLOCK_SAMPLES), empty_block(BLOCK_SAMPLES))
-            env = EnvelopeSums(blocks.expected_samples) if plotter is not None else None
+            figure = (replay_reducer(setup.geometry, blocks.expected_samples, blocks.rate_hz, adaptive, scale,
+                                     options.style) if plotter is not None else None)
             fmt = resolve_format(options.fmt, blocks.expected_samples, options.decimate)
             # the pools close first: a write still running ends before the file is closed.
             # One thread writes each block's traces, another adds it into the report's sums
@@ -146,8 +152,8 @@ def replay_blocks(setup: Setup, blocks: Blocks, out_dir: Path, *, algorithm: str
 
                 def add_sums(t, b, veh_f, om):
                     sums.add(t, b, veh_f, om)
-                    if env is not None:
-                        env.add(t, np.hstack([b.lengths_m, b.velocities_mps, b.scale[:, None]]))
+                    if figure is not None:
+                        figure.add(t, np.hstack([b.lengths_m, b.velocities_mps, b.scale[:, None]]))
 
                 solver: dict = {}
                 source = (_optimal_stream(setup, blocks, solver, progress) if algorithm == "optimal" else
@@ -167,20 +173,38 @@ def replay_blocks(setup: Setup, blocks: Blocks, out_dir: Path, *, algorithm: str
                         f.result()
             if progress is not None:
                 progress(blocks.samples, blocks.samples)
-            if plotter is not None:
-                te, ye = env.arrays()
-                plotter.draw(plots.plot_actuators, stage.path(f"actuators.{options.plot_format}"), te, ye[:, :6], ye[:, 6:12],
-                             setup.geometry, title=f"{blocks.source} — {label} — {setup.geometry.name}",
-                             scale=ye[:, 12] if adaptive else None)
             rep = sums.report(eng.latched, algorithm=algorithm, inputs={"drive": blocks.source, **setup.inputs()},
                               notes=tuple(blocks.notes) + setup.notes)
             if algorithm == "optimal":
                 rep["optimal"] = solver
             rep = json_safe(rep)
+            title = f"mca replay — {blocks.source}"
+            figures, jobs = [], []   # (caption, file report.html embeds); (fn, path, args, kwargs) to draw
+
+            def figure_job(name, caption, fn, *args, **kw):
+                path = stage.path(f"{name}.{options.plot_format}")
+                shown, extra = html_image(path)
+                auto = f"{blocks.source} — {label} — {setup.geometry.name}"
+                jobs.append((fn, path, args, {"title": options.style.titled(auto), "style": options.style,
+                                              "also_png": extra, **kw}))
+                figures.append((caption, shown))
+
+            if plotter is not None:
+                data = figure.finish()
+                figure_job("actuators", "actuator lengths and velocities against their limits"
+                           + (", the adaptive scale factor" if adaptive else ""), timeplots.plot_actuators, data,
+                           setup.geometry, adaptive=adaptive)
+                if options.actuator_plots:
+                    figure_job("actuators_each", "each actuator's length and velocity against its limits",
+                               timeplots.plot_actuator_multiples, data, setup.geometry, rep)
+                plotter.draw_many(jobs)
             stage.path("report.json").write_text(json.dumps(rep, indent=2) + "\n", encoding="utf-8")
-            stage.path("report.md").write_text(report_markdown(rep, f"mca replay — {blocks.source}", label), encoding="utf-8")
+            md = report_markdown(rep, title, label)
+            stage.path("report.md").write_text(md, encoding="utf-8")
             if plotter is not None:
                 plotter.wait()
+            if options.html:
+                write_report_html(stage.path(HTML_NAME), options.style.titled(title), md, figures, setup, profile)
         finally:
             if plotter is not None:
                 plotter.close()

@@ -14,7 +14,8 @@ from pathlib import Path
 import numpy as np
 
 from mca_cli.io.drive import Drive
-from mca_cli.commands.common import Outcome, drive_specs, load_drives, plot_format as check_plot_format, repair_from, setup_from
+from mca_cli.commands.common import (Outcome, TraceOptions, drive_specs, figure_style, load_drives, repair_from,
+                                     setup_from, trace_options)
 from mca_cli.commands.pipeline import run, run_algorithm, table_cell
 from mca_cli.commands.runin import runin_drives
 from mca_cli.analysis.report import json_safe, replay_report
@@ -39,20 +40,21 @@ def gain_share(rmse_worst: float | None, rmse_mca: float | None, rmse_optimal: f
 
 
 def study(drives, out, *, geometry=None, washout=None, map=None, profile=None, rate_hz: float | None = None,
-          no_plots: bool = False, plot_format: str = "png", repair_nan_gap: float | None = None,
-          drop_duplicate_times: bool = False, progress=None, optimal: bool = False,
-          scheduler: str | None = None, security=None) -> Outcome:
-    """The study over `drives` (a folder: its logs; a drive list: a profile per drive) into the folder `out`: study.json, study.md
-    and a specific-force plot per drive. `Outcome.result` is the table (study.json's content).
+          no_plots: bool = False, plot_format: str = "png", dpi: int = 120, title: str | None = None,
+          display_lowpass_hz: float = 2.0, zoom_beyond: float = 90.0, no_html: bool = False,
+          repair_nan_gap: float | None = None, drop_duplicate_times: bool = False, progress=None,
+          optimal: bool = False, scheduler: str | None = None, security=None) -> Outcome:
+    """The study over `drives` (a folder: its logs; a drive list: a profile per drive) into the
+    folder `out`: study.json, study.md, report.html and a specific-force plot per drive.
+    `Outcome.result` is the table (study.json's content).
 
     optimal: add the optimal-cueing bound and each causal MCA's share of the achievable gain.
     geometry: one file, or a list of them (hardware sizing): the study on each platform, a
     table comparing them first in study.md, study.json {"geometries": [...], "studies": [...]}.
     scheduler: a Dask cluster runs the independent work (executors.open_executor)."""
-    from mca_cli.io.outputs import staged_output
-
     out = Path(out)
-    suffix = check_plot_format(plot_format)
+    options = trace_options(no_plots=no_plots, plot_format_=plot_format,
+                            style=figure_style(dpi, title, display_lowpass_hz, zoom_beyond), no_html=no_html)
     geometries = list(geometry) if isinstance(geometry, (list, tuple)) else [geometry]
     setups = [setup_from(g, washout, map, None, rate_hz, "latch") for g in (geometries or [None])]
     specs = drive_specs(drives, profile)
@@ -68,20 +70,7 @@ def study(drives, out, *, geometry=None, washout=None, map=None, profile=None, r
         md = sizing_markdown([t for t, _ in runs]) + "\n" + "\n".join(study_markdown(t) for t, _ in runs)
     else:
         doc, md = runs[0][0], study_markdown(runs[0][0])
-    with staged_output(out) as stage:
-        stage.path("study.json").write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
-        stage.path("study.md").write_text(md, encoding="utf-8")
-        if not no_plots:
-            from mca_cli.render.plots import plot_specific_force
-
-            for setup, (_, traces) in zip(setups, runs):
-                tag = f"_{Path(setup.geometry_path).stem}" if several else ""
-                for d in ds:
-                    res = traces[d.source]
-                    first = res[CONFIGS[0]]
-                    plot_specific_force(stage.path(f"specific_force_{Path(d.source).stem}{tag}.{suffix}"),
-                                        first.time_s, first.veh_f_mps2, {k: r.block.sim_f_mps2 for k, r in res.items()},
-                                        title=f"{d.source}: vehicle vs simulator specific force ({setup.geometry.name})")
+    write_study(setups, ds, runs, doc, md, out, options, profile)
     lines = []
     for setup, (table, _) in zip(setups, runs):
         tot = {r["config"]: r for r in table["totals"]}
@@ -89,6 +78,40 @@ def study(drives, out, *, geometry=None, washout=None, map=None, profile=None, r
                      + " | ".join(f"{k}: {tot[k]['length_violation_samples']}+{tot[k]['velocity_violation_samples']} "
                                   f"viol., f RMSE {tot[k]['sf_rmse_mean_mps2']:.3f}" for k in configs(optimal)))
     return Outcome(doc, "\n".join(lines) + f" -> {out}")
+
+
+def write_study(setups: list[Setup], drives: list[Drive], runs: list[tuple[dict, dict]], doc: dict, md: str,
+                out_dir: Path, options: TraceOptions = TraceOptions(), profile: Path | None = None) -> None:
+    """study.json (doc), study.md (md), report.html and a specific-force figure per drive (and
+    platform, when several) in out_dir; runs: (table, traces) per setup, as study_table returns."""
+    from mca_cli.commands.htmlreport import HTML_NAME, html_image, write_report_html
+    from mca_cli.io.outputs import staged_output
+
+    style, several = options.style, len(setups) > 1
+    with staged_output(out_dir) as stage:
+        stage.path("study.json").write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+        stage.path("study.md").write_text(md, encoding="utf-8")
+        figures = []
+        if options.plots:
+            import mca_cli.render.timeplots as timeplots
+            from mca_cli.render.figuredata import specific_force_data
+
+            for setup, (_, traces) in zip(setups, runs):
+                tag = f"_{Path(setup.geometry_path).stem}" if several else ""
+                for d in drives:
+                    res = traces[d.source]
+                    first = res[CONFIGS[0]]
+                    data = specific_force_data(first.time_s, first.rate_hz, first.veh_f_mps2, res, setup.geometry,
+                                               style, adaptive_config="adaptive-fresh")
+                    path = stage.path(f"specific_force_{Path(d.source).stem}{tag}.{options.plot_format}")
+                    shown, extra = html_image(path)
+                    auto = f"{d.source}: vehicle vs simulator specific force ({setup.geometry.name})"
+                    timeplots.plot_specific_force(path, data, list(res), style=style, also_png=extra,
+                                                  title=style.titled(auto))
+                    figures.append((f"{d.source} on {setup.geometry.name}: vehicle vs simulator specific force, "
+                                    "each configuration", shown))
+        if options.html:
+            write_report_html(stage.path(HTML_NAME), style.titled("mca study"), md, figures, setups, profile)
 
 
 def _row(rep: dict) -> dict:

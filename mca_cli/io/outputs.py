@@ -28,8 +28,9 @@ KNOWN_OUTPUTS = (
     "traces.csv", "traces.parquet", "report.json", "report.md",
     "classical_traces.csv", "adaptive_traces.csv", "classical_traces.parquet", "adaptive_traces.parquet",
     "comparison.json", "comparison.md", "study.json", "study.md", "summary.csv", "summary.md",
-    "omct.json", "omct.md",
-) + tuple(f"{name}.{ext}" for name in ("actuators", "figure5", "specific_force", "omct") for ext in PLOT_FORMATS)
+    "omct.json", "omct.md", "report.html",
+) + tuple(f"{name}.{ext}" for name in ("actuators", "actuators_each", "figure5", "specific_force", "omct")
+          for ext in PLOT_FORMATS)
 # one per drive, written by `mca study`
 KNOWN_OUTPUT_PATTERNS = tuple(f"specific_force_*.{ext}" for ext in PLOT_FORMATS)
 

@@ -1,0 +1,305 @@
+"""The figures' machinery (docs/plots.md): the display low-pass, the streamed events and zoom
+windows, coinciding configurations, report.html — each held to an independent computation —
+and the plotting options through the CLI, on the Monza lap and a generated noisy road log."""
+
+from __future__ import annotations
+
+import base64
+import json
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mca_cli.cli import main
+from mca_cli.render.lowpass import CentredLowpass, centred_lowpass, cutoff_hz_of, gain, samples_for_cutoff, triangle_taps
+from mca_cli.render.overview import (FigureStyle, OverviewReducer, coinciding_groups, max_abs_difference,
+                                     reduce_arrays)
+from mca_cli.render.zoom import EventSpec, ZoomTracker
+from noisy_road import write_noisy_road_log
+
+ROOT = Path(__file__).resolve().parents[1]
+LAP = ROOT / "sample_drives" / "monza_qss_lap.csv"
+HIGHWAY = ROOT / "sample_drives" / "comma2k19_highway.csv"
+
+
+def _splits(rng, n):
+    """Random block boundaries of 0..n (blocks of 1 to ~n/3 samples, some tiny)."""
+    cuts = np.sort(rng.choice(np.arange(1, n), size=rng.integers(1, 12), replace=False))
+    return [0, *cuts.tolist(), n]
+
+
+# --- display low-pass ------------------------------------------------------------------------
+
+@pytest.mark.parametrize("seed", range(6))
+def test_streamed_lowpass_is_the_whole_array_filter_whatever_the_blocks(seed):
+    rng = np.random.default_rng(seed)
+    n_box = int(rng.integers(1, 40))
+    m = int(rng.integers(5, 400))
+    x = rng.normal(size=(m, 4)).cumsum(axis=0)
+    t = np.arange(m) * 0.01
+    lp = CentredLowpass(n_box, (0, 2))
+    outs = []
+    cuts = _splits(rng, m) if m > 2 else [0, m]
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        outs.append(lp.push(t[a:b], x[a:b]))
+    outs.append(lp.finish())
+    t_out = np.concatenate([o[0] for o in outs])
+    raw = np.concatenate([o[1] for o in outs])
+    filt = np.concatenate([o[2] for o in outs])
+    np.testing.assert_array_equal(t_out, t)
+    np.testing.assert_array_equal(raw, x)
+    np.testing.assert_allclose(filt, centred_lowpass(x[:, [0, 2]], n_box), rtol=0, atol=1e-12)
+
+
+def test_lowpass_is_two_moving_averages_with_held_edges():
+    """A second implementation: two passes of an n-sample mean by cumulative sums, the
+    signal's ends repeated."""
+    rng = np.random.default_rng(3)
+    x = rng.normal(size=500)
+    for n in (1, 2, 7, 20):
+        pad = np.concatenate([np.full(n - 1, x[0]), x, np.full(n - 1, x[-1])])
+        for _ in range(2):
+            c = np.concatenate([[0.0], np.cumsum(pad)])
+            pad = (c[n:] - c[:-n]) / n   # mean of pad[k : k + n]: the second pass centres the first
+        np.testing.assert_allclose(centred_lowpass(x, n), pad, atol=1e-12)
+
+
+@pytest.mark.parametrize("rate_hz, cutoff_hz", [(100.0, 2.0), (100.0, 0.5), (51.0, 3.0), (1000.0, 2.0)])
+def test_the_stated_cutoff_is_where_a_sine_loses_3_dB(rate_hz, cutoff_hz):
+    """The cutoff on the figure is the filter's: a sine at the stated frequency, measured in the
+    time domain away from the edges, comes out at 1/√2 of its amplitude."""
+    n = samples_for_cutoff(cutoff_hz, rate_hz)
+    f3 = cutoff_hz_of(n, rate_hz)
+    assert abs(f3 - cutoff_hz) / cutoff_hz < 0.2      # the nearest integer box
+    t = np.arange(int(40 * rate_hz / f3)) / rate_hz
+    y = centred_lowpass(np.sin(2 * np.pi * f3 * t), n)
+    mid = slice(len(t) // 4, 3 * len(t) // 4)
+    assert np.max(np.abs(y[mid])) == pytest.approx(2 ** -0.5, abs=0.01)
+    assert gain(triangle_taps(n), f3, rate_hz)[0] == pytest.approx(2 ** -0.5, abs=1e-9)
+
+
+def test_lowpass_tames_a_vibration_band_and_keeps_a_manoeuvre():
+    """8–20 Hz vibration at 100 Hz drops by > 20 dB at a 2 Hz cutoff; a 0.2 Hz manoeuvre passes."""
+    rate = 100.0
+    n = samples_for_cutoff(2.0, rate)
+    g = gain(triangle_taps(n), np.linspace(8.0, 20.0, 200), rate)
+    assert g.max() < 0.1
+    assert gain(triangle_taps(n), 0.2, rate)[0] > 0.99
+
+
+# --- events and zoom windows -----------------------------------------------------------------
+
+SPECS = [EventSpec("first", "first hit", "first"), EventSpec("peak", "peak", "max"),
+         EventSpec("late", "never", "first")]
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_streamed_events_and_windows_equal_the_whole_arrays(seed):
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(300, 5000))
+    rate, width = 50.0, float(rng.uniform(0.5, 8.0))
+    t = np.arange(n) / rate
+    rows = rng.normal(size=(n, 3))
+    hits = rng.random(n) < 0.002
+    scores = {"first": hits.astype(float), "peak": np.abs(rows[:, 0]), "late": np.zeros(n)}
+    tr = ZoomTracker(SPECS, rate, width)
+    cuts = _splits(rng, n)
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        tr.add(t[a:b], rows[a:b], {k: v[a:b] for k, v in scores.items()})
+    events = {e.key: e for e in tr.events()}
+    # independent: first index and argmax of the whole arrays
+    assert "late" not in events
+    k_peak = int(np.argmax(scores["peak"]))
+    assert events["peak"].time_s == t[k_peak] and events["peak"].value == scores["peak"][k_peak]
+    if hits.any():
+        assert events["first"].time_s == t[int(np.argmax(hits))]
+    else:
+        assert "first" not in events
+    half = int(round(0.5 * width * rate))
+    for z in tr.zooms():
+        keys = [e.key for e in z.events]
+        idx = [int(np.searchsorted(t, e.time_s)) for e in z.events]
+        lo, hi = max(0, min(idx) - half), min(n, max(idx) + half + 1)
+        np.testing.assert_array_equal(z.time_s, t[lo:hi])      # every row of the window, once
+        np.testing.assert_array_equal(z.rows, rows[lo:hi])
+        assert z.start_s <= min(e.time_s for e in z.events) <= z.stop_s
+        assert keys
+    letters = [z.letter for z in tr.zooms()]
+    assert letters == [chr(ord("A") + i) for i in range(len(letters))]
+    starts = [z.start_s for z in tr.zooms()]
+    assert starts == sorted(starts)
+
+
+def test_the_tracker_keeps_a_few_windows_whatever_the_drive_length():
+    """Memory flat in the drive's length: after a million samples the tracker holds at most
+    the ring and one window per event."""
+    rate, width = 100.0, 4.0
+    tr = ZoomTracker(SPECS, rate, width)
+    rng = np.random.default_rng(0)
+    for k in range(100):
+        n = 10_000
+        t = (k * n + np.arange(n)) / rate
+        rows = rng.normal(size=(n, 2))
+        tr.add(t, rows, {"first": (rows[:, 1] > 4.5).astype(float), "peak": np.abs(rows[:, 0]), "late": np.zeros(n)})
+    half = int(0.5 * width * rate)
+    held = tr._hist_t.size + sum(sum(a.shape[0] for a in c.t) for c in tr._caps.values())
+    assert held <= half + len(SPECS) * (2 * half + 1)
+
+
+def test_zooms_only_beyond_the_chosen_length():
+    t = np.arange(0, 60.0, 0.01)
+    rows = np.column_stack([np.sin(t), np.cos(t)])
+    spec = [EventSpec("peak", "peak", "max")]
+    score = lambda raw, filt: {"peak": np.abs(raw[:, 0])}  # noqa: E731
+    short = reduce_arrays(t, rows, 100.0, FigureStyle(zoom_beyond_s=90.0), specs=spec, score_fn=score).finish()
+    long = reduce_arrays(t, rows, 100.0, FigureStyle(zoom_beyond_s=30.0), specs=spec, score_fn=score).finish()
+    assert short.zooms == [] and len(short.events) == 1
+    assert len(long.zooms) == 1 and long.zooms[0].events[0].time_s == pytest.approx(t[np.argmax(np.abs(rows[:, 0]))])
+
+
+def test_reducer_filtered_columns_are_appended_and_the_raw_kept():
+    rng = np.random.default_rng(5)
+    t = np.arange(3000) / 100.0
+    x = rng.normal(size=(3000, 3))
+    red = OverviewReducer(3000, 100.0, FigureStyle(lowpass_hz=2.0), filtered=(1,))
+    for a in range(0, 3000, 700):
+        red.add(t[a:a + 700], x[a:a + 700])
+    data = red.finish()
+    n = samples_for_cutoff(2.0, 100.0)
+    # 3000 samples < the envelope's 4000 points: every row kept
+    np.testing.assert_array_equal(data.rows[:, :3], x)
+    np.testing.assert_allclose(data.rows[:, data.col(1)], centred_lowpass(x[:, 1], n), atol=1e-12)
+    assert data.col(0) == 0 and data.lowpass.on and "2 Hz" in data.lowpass.note()
+
+
+def test_coinciding_configurations_are_grouped():
+    rng = np.random.default_rng(1)
+    a = rng.normal(size=(500, 3))
+    series = {"p": a, "q": a.copy(), "r": a + 0.01, "s": a + 2e-4}
+    groups = coinciding_groups(["p", "q", "r", "s"], series, 1e-3)
+    assert groups == [["p", "q", "s"], ["r"]]
+    assert max_abs_difference(a, a + 0.01) == pytest.approx(0.01)
+
+
+def test_violation_codes_name_the_first_limit_left():
+    from mca_cli.config.defaults import geometry_path
+    from mca_cli.config.geometry import load_geometry
+    from mca_cli.render.figuredata import violation_flags
+
+    g = load_geometry(geometry_path())
+    mid = g.mid_length_m
+    lengths = np.full((4, 6), mid)
+    vel = np.zeros((4, 6))
+    lengths[1, 3] = g.max_length_m + 1e-3                  # l4 out of stroke
+    vel[2, 4] = -1.1 * g.max_velocity_mps                 # l5 too fast
+    lengths[3, 5], vel[3, 0] = g.min_length_m - 1e-3, 2.0  # l6 stroke wins over l1 velocity
+    np.testing.assert_array_equal(violation_flags(lengths, vel, g), [0, 4, 15, 6])
+
+
+# --- report.html -------------------------------------------------------------------------------
+
+def external_references(page: str) -> list[str]:
+    """Every src/href/url() of the page that is not inline data or a fragment."""
+    refs = re.findall(r"""(?:src|href)\s*=\s*["']([^"']*)["']""", page)
+    refs += re.findall(r"url\(\s*['\"]?([^'\")]*)", page)
+    return [r for r in refs if not (r.startswith("data:") or r.startswith("#"))]
+
+
+def test_markdown_tables_and_text_become_html():
+    from mca_cli.render.html import markdown_to_html
+
+    md = ("# Title\n\nA **bold** `code` line\ngoes on.\n\n- one\n- two `x|y`\n\n| a | b \\| c |\n|---|---|\n"
+          "| 1 | <2> |\n| 3 | 4 |\n")
+    out = markdown_to_html(md)
+    assert "<h1>Title</h1>" in out
+    assert "<p>A <strong>bold</strong> <code>code</code> line goes on.</p>" in out
+    assert "<ul><li>one</li><li>two <code>x|y</code></li></ul>" in out
+    assert "<th>b | c</th>" in out and "<td>&lt;2&gt;</td>" in out and out.count("<tr>") == 3
+
+
+def test_replay_report_html_is_self_contained(tmp_path):
+    out = tmp_path / "r"
+    assert main(["replay", str(LAP), "--out", str(out), "-q", "--title", "Lab <3> run", "--actuator-plots"]) == 0
+    page = (out / "report.html").read_text(encoding="utf-8")
+    assert external_references(page) == []
+    assert "<script" not in page.lower() and "@import" not in page
+    imgs = re.findall(r'src="data:image/png;base64,([^"]+)"', page)
+    assert [base64.b64decode(i) for i in imgs] == [(out / "actuators.png").read_bytes(),
+                                                   (out / "actuators_each.png").read_bytes()]
+    assert "<title>Lab &lt;3&gt; run — mca replay — monza_qss_lap.csv</title>" in page
+    # the report's numbers and the configuration with hashes
+    rep = json.loads((out / "report.json").read_text())
+    assert f"{rep['max_excursion']:.3f}" in page and "Violations per actuator" in page
+    from mca_cli.config.defaults import geometry_path, map_path, washout_path
+    from mca_cli.config.yamlio import file_sha256
+
+    for p in (geometry_path(), washout_path(), map_path()):
+        assert file_sha256(p) in page and p.name in page
+
+
+def test_reports_in_a_format_browsers_do_not_show_embed_a_png_copy(tmp_path):
+    out = tmp_path / "c"
+    assert main(["compare", str(HIGHWAY), "--out", str(out), "-q", "--plot-format", "pdf"]) == 0
+    assert sorted(p.name for p in out.iterdir() if p.suffix in (".pdf", ".png", ".html")) == [
+        "figure5.pdf", "report.html"]
+    page = (out / "report.html").read_text(encoding="utf-8")
+    png = base64.b64decode(re.findall(r'src="data:image/png;base64,([^"]+)"', page)[0])
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and external_references(page) == []
+    out2 = tmp_path / "s"
+    assert main(["compare", str(HIGHWAY), "--out", str(out2), "-q", "--plot-format", "svg"]) == 0
+    page = (out2 / "report.html").read_text(encoding="utf-8")
+    assert "<svg" in page and "<?xml" not in page and external_references(page) == []
+
+
+# --- options through the CLI ----------------------------------------------------------------------
+
+def _png_size(path: Path) -> tuple[int, int]:
+    head = path.read_bytes()[:24]
+    return int.from_bytes(head[16:20], "big"), int.from_bytes(head[20:24], "big")
+
+
+def test_dpi_sets_the_resolution_of_every_plotting_command(tmp_path):
+    """A 12-inch-wide figure is 12·dpi pixels wide: --dpi reaches every plotting command."""
+    assert main(["replay", str(HIGHWAY), "--out", str(tmp_path / "r"), "-q", "--dpi", "50", "--no-html"]) == 0
+    assert _png_size(tmp_path / "r" / "actuators.png")[0] == 600
+    assert main(["batch", str(HIGHWAY), "--out", str(tmp_path / "b"), "-q", "-j", "1", "--dpi", "40"]) == 0
+    assert _png_size(tmp_path / "b" / "comma2k19_highway" / "actuators.png")[0] == 480
+    assert main(["map", "show", "--out", str(tmp_path / "m.png"), "--dpi", "30", "--title", "my map"]) == 0
+    assert _png_size(tmp_path / "m.png")[0] == 13 * 30
+    assert main(["replay", str(HIGHWAY), "--out", str(tmp_path / "x"), "-q", "--dpi", "5000"]) == 2
+
+
+def test_display_lowpass_never_changes_a_reported_number(tmp_path):
+    """Reports come from the raw signals: the display low-pass and the zooms leave them alone."""
+    road = write_noisy_road_log(tmp_path / "road.csv", duration_s=120.0)
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert main(["compare", str(road), "--out", str(a), "-q", "--display-lowpass-hz", "0", "--zoom-beyond", "1000"]) == 0
+    assert main(["compare", str(road), "--out", str(b), "-q", "--display-lowpass-hz", "0.7", "--zoom-beyond", "10"]) == 0
+    assert json.loads((a / "comparison.json").read_text()) == json.loads((b / "comparison.json").read_text())
+
+
+def test_noisy_road_log_figures_have_zooms_and_name_their_events(tmp_path):
+    """On a noisy road log longer than --zoom-beyond, the events' zooms are drawn: checked
+    through the figure data the plots are drawn from (the PNGs themselves are looked at by
+    eye, docs/plots.md)."""
+    from mca_cli.commands import pipeline
+    from mca_cli.config.setup import load_drive, load_setup
+    from mca_cli.render import timeplots
+    from mca_cli.render.figuredata import figure5_data
+
+    road = write_noisy_road_log(tmp_path / "road.csv", duration_s=150.0)
+    setup = load_setup()
+    drive = load_drive(road, None, setup.washout.rate_hz)
+    classical = pipeline.run(setup, drive, adaptive=False, start=(1.0, 1.0))
+    adaptive = pipeline.run(setup, drive, adaptive=True)
+    style = FigureStyle(zoom_beyond_s=60.0)
+    data = figure5_data(drive.time_s, 100.0, classical.block, adaptive.block, setup.geometry, 0, 1.0, style)
+    keys = {e.key for z in data.zooms for e in z.events}
+    assert {"largest_excursion", "latch"} <= keys
+    latch = next(e for e in data.events if e.key == "latch")
+    assert latch.time_s == drive.time_s[np.argmax(adaptive.block.scale < 1.0 - 1e-9)]
+    assert not data.extra["identical"]
+    timeplots.plot_figure5(tmp_path / "f5.png", data, trigger=0.6, actuator=1, title="t", style=style)
+    assert (tmp_path / "f5.png").stat().st_size > 20_000
