@@ -303,3 +303,16 @@ def test_noisy_road_log_figures_have_zooms_and_name_their_events(tmp_path):
     assert not data.extra["identical"]
     timeplots.plot_figure5(tmp_path / "f5.png", data, trigger=0.6, actuator=1, title="t", style=style)
     assert (tmp_path / "f5.png").stat().st_size > 20_000
+
+
+def test_the_python_api_checks_the_figure_options(tmp_path):
+    """The command functions check --dpi, --display-lowpass-hz and --zoom-beyond as the CLI does
+    (one clear InputError naming the option), before any work."""
+    from mca_cli.commands.replay import replay
+    from mca_cli.errors import InputError
+
+    for kw, option in (({"dpi": 5000}, "--dpi"), ({"dpi": 1.5}, "--dpi"), ({"display_lowpass_hz": -1.0},
+                       "--display-lowpass-hz"), ({"zoom_beyond": float("nan")}, "--zoom-beyond")):
+        with pytest.raises(InputError, match=option):
+            replay(HIGHWAY, tmp_path / "o", **kw)
+    assert not (tmp_path / "o").exists()
