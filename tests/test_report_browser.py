@@ -34,7 +34,7 @@ def chromium() -> str:
     pytest.skip("Chromium is not installed (apt-get install chromium); CI runs this check")
 
 
-def load(page: Path, tmp_path: Path, width=1280, height=1400) -> tuple[list[str], np.ndarray]:
+def load(page: Path, tmp_path: Path, width=1280, height=1800) -> tuple[list[str], np.ndarray]:
     """The console messages (every level) and the screenshot (h, w, 3 in 0..255) of a page."""
     import matplotlib.image as mpimg
 
@@ -65,13 +65,13 @@ def test_the_browser_check_sees_console_errors_and_missing_figures(tmp_path):
 
 def test_replay_report_html_loads_clean_and_shows_the_first_figure(tmp_path):
     out = tmp_path / "r"
-    assert main(["replay", str(LAP), "--out", str(out), "-q"]) == 0
+    assert main(["replay", str(LAP), "--out", str(out), "-q", "--algorithm", "classical"]) == 0
     page = out / "report.html"
     console, img = load(page, tmp_path)
     assert console == []
     blue = colour_pixels(img, TRACE_BLUE)
-    # the first figure, actuators.png, follows the summary: its l1 trace is in the first screenful
-    assert blue.sum() > 200, blue.sum()
+    # the first figure, actuators.png, follows the summary: its l1 trace is in the first screen
+    assert blue.sum() > 300, blue.sum()
     # the same page with the figure's data taken out shows no trace: the pixels were the figure's
     text = page.read_text(encoding="utf-8")
     stripped = tmp_path / "stripped.html"
