@@ -274,10 +274,10 @@ def test_small_hexapod_amplitudes_keep_the_adaptive_unit_off(tmp_path, shipped):
 
 # --- the command ----------------------------------------------------------------------------
 
-def test_command_writes_three_files_with_the_ten_tests(tmp_path):
+def test_command_writes_its_files_with_the_ten_tests(tmp_path):
     out = tmp_path / "omct"
     assert main(["omct", "--out", str(out), "--quiet"]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["omct.json", "omct.md", "omct.png"]
+    assert sorted(p.name for p in out.iterdir()) == ["omct.json", "omct.md", "omct.png", "report.html"]
     doc = json.loads((out / "omct.json").read_text())
     # by default classical (the top-level "tests") and adaptive, equal at the test amplitudes
     assert [r["algorithm"] for r in doc["runs"]] == ["classical", "adaptive"]

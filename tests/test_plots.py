@@ -316,3 +316,14 @@ def test_the_python_api_checks_the_figure_options(tmp_path):
         with pytest.raises(InputError, match=option):
             replay(HIGHWAY, tmp_path / "o", **kw)
     assert not (tmp_path / "o").exists()
+
+
+def test_omct_writes_report_html_and_takes_dpi_and_title(tmp_path):
+    out = tmp_path / "o"
+    assert main(["omct", "--out", str(out), "-q", "--algorithm", "classical", "--dpi", "40", "--title", "Lab 3"]) == 0
+    assert _png_size(out / "omct.png")[0] == 19 * 40   # the Bode figure is 19 in wide
+    page = (out / "report.html").read_text(encoding="utf-8")
+    assert external_references(page) == [] and "<script" not in page.lower()
+    png = base64.b64decode(re.findall(r'src="data:image/png;base64,([^"]+)"', page)[0])
+    assert png == (out / "omct.png").read_bytes()
+    assert "<title>Lab 3 — mca omct</title>" in page and "Configuration used" in page

@@ -1,4 +1,4 @@
-"""report.html of a command (replay, compare, study): its Markdown report, its figures and the
+"""report.html of a command (replay, compare, study, omct): its Markdown report, its figures and the
 configuration files it ran with, as one self-contained page (render/html.py)."""
 
 from __future__ import annotations
@@ -12,15 +12,23 @@ from mca_cli.render.html import BROWSER_FORMATS, ConfigFile, Figure, report_html
 HTML_NAME = "report.html"
 
 
-def config_files(setup: Setup, profile: Path | None = None) -> list[ConfigFile]:
-    """The files a run used, with their hashes: geometry, washout, map, and the profile and
-    latched parameters when given."""
-    files = [("geometry", setup.geometry_path), ("washout", setup.washout_path), ("map", setup.map_path)]
+def config_files(setups: Setup | list[Setup], profile: Path | None = None) -> list[ConfigFile]:
+    """The files the runs used, with their hashes: geometry, washout, map, and the profile and
+    latched parameters when given; each file once (omct overlays several washouts)."""
+    files = []
+    for setup in ([setups] if isinstance(setups, Setup) else setups):
+        files += [("geometry", setup.geometry_path), ("washout", setup.washout_path), ("map", setup.map_path)]
+        if setup.latched is not None:
+            files.append(("params", Path(setup.latched.source)))
     if isinstance(profile, (str, Path)):   # a profile file (not one built in code)
         files.append(("profile", Path(profile)))
-    if setup.latched is not None:
-        files.append(("params", Path(setup.latched.source)))
-    return [ConfigFile(role, Path(p), file_sha256(p)) for role, p in files]
+    seen, out = set(), []
+    for role, p in files:
+        key = Path(p).resolve()
+        if key not in seen:
+            seen.add(key)
+            out.append(ConfigFile(role, Path(p), file_sha256(p)))
+    return out
 
 
 def html_image(path: Path) -> tuple[Path, Path | None]:
@@ -33,8 +41,8 @@ def html_image(path: Path) -> tuple[Path, Path | None]:
     return extra, extra
 
 
-def write_report_html(path: Path, title: str, markdown: str, figures: list[tuple[str, Path]], setup: Setup,
-                      profile: Path | None = None, notes: list[str] = ()) -> None:
+def write_report_html(path: Path, title: str, markdown: str, figures: list[tuple[str, Path]],
+                      setup: Setup | list[Setup], profile: Path | None = None, notes: list[str] = ()) -> None:
     page = report_html(title, markdown, [Figure(c, p) for c, p in figures if p.exists()],
                        config_files(setup, profile), list(notes))
     path.write_text(page, encoding="utf-8")

@@ -16,7 +16,9 @@ import numpy as np
 from mca_cli.analysis.omct import (Cues, OmctRun, Responder, display_gain, fit_to_platform, linear_amplitudes,
                                    run_omct, wrap_deg)
 from mca_cli.analysis.report import json_safe
-from mca_cli.commands.common import Outcome, Progress, check_algorithm, plot_format as check_plot_format, setup_from
+from mca_cli.commands.common import (Outcome, Progress, check_algorithm, figure_style,
+                                     plot_format as check_plot_format, setup_from)
+from mca_cli.render.style import FigureStyle
 from mca_cli.config.setup import Setup
 from mca_cli.core import kernel as K
 from mca_cli.core.engine import Engine, initial_state
@@ -99,14 +101,15 @@ def run(specs: list[RunSpec], progress=None) -> list[OmctRun]:
 
 
 def omct(out, *, algorithm=None, geometry=None, washout=None, map=None, rate_hz: float | None = None,
-         amplitude_scale=None, no_plots: bool = False, plot_format: str = "png",
-         progress: Progress = None) -> Outcome:
+         amplitude_scale=None, no_plots: bool = False, plot_format: str = "png", dpi: int = 110,
+         title: str | None = None, no_html: bool = False, progress: Progress = None) -> Outcome:
     """`mca omct`: every combination of the algorithms, washouts and amplitude scales given
     (each a value or a list; defaults classical and adaptive, the shipped washout, 1) is one
-    run; writes omct.json, omct.md and omct.<plot_format> into `out`. `Outcome.result` is
-    omct.json's content."""
+    run; writes omct.json, omct.md, report.html and omct.<plot_format> into `out`.
+    `Outcome.result` is omct.json's content."""
     out = check_out_dir(Path(out))
     fmt = check_plot_format(plot_format)
+    style = figure_style(dpi, title)
     algorithms = [check_algorithm(getattr(a, "value", a)) for a in _listed(algorithm, DEFAULT_ALGORITHMS)]
     scales = [float(k) for k in _listed(amplitude_scale, (1.0,))]
     for k in scales:
@@ -114,7 +117,8 @@ def omct(out, *, algorithm=None, geometry=None, washout=None, map=None, rate_hz:
             raise InputError(None, "--amplitude-scale", f"expected a positive, finite multiple, got {k!r}")
     setups = [setup_from(geometry, w, map, rate_hz=rate_hz) for w in _listed(washout, (None,))]
     specs = [RunSpec(s, a, k) for s in setups for a in algorithms for k in scales]
-    doc = write_omct(specs, out, plot_format=fmt, plots=not no_plots, progress=progress)
+    doc = write_omct(specs, out, plot_format=fmt, plots=not no_plots, progress=progress, style=style,
+                     html=not no_html)
     return Outcome(doc, f"omct: {len(specs)} run(s), 10 tests at 12 frequencies each -> {out}")
 
 
@@ -125,18 +129,29 @@ def _listed(value, default) -> list:
 
 
 def write_omct(specs: list[RunSpec], out_dir: Path, *, plot_format: str = "png", plots: bool = True,
-               progress: Progress = None) -> dict:
-    """Run the test for every spec and write omct.json, omct.md and omct.<plot_format> into
-    out_dir (all or nothing). Returns the JSON document."""
+               progress: Progress = None, style: FigureStyle = FigureStyle(dpi=110), html: bool = True) -> dict:
+    """Run the test for every spec and write omct.json, omct.md, report.html and
+    omct.<plot_format> into out_dir (all or nothing). Returns the JSON document."""
     runs = run(specs, progress)
     doc = json_safe({"tests": runs[0].to_dict()["tests"], "runs": [r.to_dict() for r in runs]})
     with staged_output(out_dir) as stage:
         stage.path("omct.json").write_text(json.dumps(doc, indent=1) + "\n")
-        stage.path("omct.md").write_text(markdown(runs))
+        md = markdown(runs)
+        stage.path("omct.md").write_text(md)
+        figures = []
         if plots:
+            from mca_cli.commands.htmlreport import html_image
             from mca_cli.render.bode import plot_bode
 
-            plot_bode(stage.path(f"omct.{plot_format}"), runs)
+            path = stage.path(f"omct.{plot_format}")
+            shown, extra = html_image(path)
+            plot_bode(path, runs, dpi=style.dpi, title=style.title, also_png=extra)
+            figures.append(("gain and phase of every test, the runs overlaid (Bode)", shown))
+        if html:
+            from mca_cli.commands.htmlreport import HTML_NAME, write_report_html
+
+            write_report_html(stage.path(HTML_NAME), style.titled("mca omct"), md, figures,
+                              [spec.setup for spec in specs])
     return doc
 
 

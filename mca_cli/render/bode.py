@@ -30,10 +30,12 @@ def _model_curve(run: OmctRun, name: str, dense: np.ndarray, measured_top_deg: f
     return np.abs(h), phase
 
 
-def plot_bode(path: Path, runs: list[OmctRun]) -> None:
+def plot_bode(path: Path, runs: list[OmctRun], *, dpi: int = 110, title: str | None = None,
+              also_png: Path | None = None) -> None:
     """Direct tests in the upper block, cross-coupling below; each test a gain panel over a
     phase panel; one colour per run; dashed: the linearised washout of that run's config;
-    open markers: a limit or the adaptive unit acted at that frequency."""
+    open markers: a limit or the adaptive unit acted at that frequency. title: put before the
+    upper block's heading; also_png: the figure drawn there as PNG too (for report.html)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -50,10 +52,11 @@ def plot_bode(path: Path, runs: list[OmctRun]) -> None:
     freqs = np.asarray(runs[0].tests[next(iter(runs[0].tests))].frequency_radps)
     dense = np.logspace(np.log10(freqs[0]) - 0.1, np.log10(freqs[-1]) + 0.1, 300)
     legend_ax = None
-    for sub, names, title in blocks:
+    for sub, names, block_title in blocks:
         axes = sub.subplots(2, 6, sharex=True, gridspec_kw={"height_ratios": [1.15, 1.0]})
         sub.subplots_adjust(left=0.045, right=0.99, top=0.89, bottom=0.11, wspace=0.42, hspace=0.08)
-        sub.suptitle(title, fontsize=13, fontweight="bold", x=0.01, ha="left")
+        heading = f"{title} — {block_title}" if (title and sub is top) else block_title
+        sub.suptitle(heading, fontsize=13, fontweight="bold", x=0.01, ha="left")
         for col in range(len(names), 6):
             axes[0, col].set_visible(False)
             axes[1, col].set_visible(False)
@@ -124,6 +127,7 @@ def plot_bode(path: Path, runs: list[OmctRun]) -> None:
             "p, q, r: roll, pitch, yaw rate; θ, φ: platform\npitch, roll angle (pitch > 0 nose down)\n"
             f"MCA at {amp.washout.rate_hz:g} Hz; fit after {amp.settle_s:.0f} s, whole periods")
     legend_ax.text(0.0, 0.3, note, transform=legend_ax.transAxes, fontsize=9, va="top", color="0.25")
-    fmt = Path(path).suffix.lstrip(".") or "png"
-    fig.savefig(path, dpi=110, format=fmt)
+    for p in (path, also_png):
+        if p is not None:
+            fig.savefig(p, dpi=dpi, format=Path(p).suffix.lstrip(".") or "png")
     plt.close(fig)
