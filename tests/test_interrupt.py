@@ -194,3 +194,25 @@ def test_an_older_runs_files_never_stand_beside_new_ones(tmp_path, capsys):
     (out / "notes.txt").write_text("mine", encoding="utf-8")
     assert main(["replay", str(LAP), "--out", str(out), "--quiet", "--no-plots"]) == 0
     assert (out / "notes.txt").read_text(encoding="utf-8") == "mine"
+
+
+def test_a_stop_just_after_the_staging_folder_is_made_leaves_nothing(tmp_path, monkeypatch):
+    """Ctrl-C arriving the instant the staging folder exists (before it is named): the folder
+    still goes, and the stop is delivered."""
+    import tempfile
+
+    from mca_cli.io import outputs
+
+    real = tempfile.mkdtemp
+
+    def mkdtemp_then_sigint(*args, **kwargs):
+        made = real(*args, **kwargs)
+        signal.raise_signal(signal.SIGINT)
+        return made
+
+    monkeypatch.setattr(outputs.tempfile, "mkdtemp", mkdtemp_then_sigint)
+    with pytest.raises(KeyboardInterrupt):
+        with outputs.staged_output(tmp_path / "out") as stage:
+            stage.path("report.md").write_text("x")
+    assert list(tmp_path.iterdir()) == []
+    assert not outputs.stopped_after_commit()

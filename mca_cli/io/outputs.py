@@ -202,11 +202,17 @@ def remove_tree(folder: Path) -> None:
 @contextmanager
 def staged_output(out_dir: str | Path):
     """with staged_output(out) as stage: write to stage.path(name) … → moved in on success."""
-    stage = Staging(Path(out_dir))
+    stage = None
     try:
+        # Ctrl-C held while the staging folder is made and named: one arriving just after
+        # mkdtemp would otherwise leave the folder behind, unnamed; it is delivered here, inside
+        # the try, once `stage` can discard the folder
+        with _no_interrupt(committing=False):
+            stage = Staging(Path(out_dir))
         yield stage
     except BaseException:
-        stage.discard()
+        if stage is not None:
+            stage.discard()
         raise
     try:
         stage.commit()
@@ -252,7 +258,7 @@ def stopped_after_commit() -> bool:
 
 
 @contextmanager
-def _no_interrupt():
+def _no_interrupt(committing: bool = True):
     """Hold SIGINT/SIGTERM while files are moved, so the move is never left half done; a
     signal that came meanwhile is delivered again afterwards, to the handler in place."""
     if threading.current_thread() is not threading.main_thread():
@@ -268,5 +274,6 @@ def _no_interrupt():
         for sig, h in handlers.items():
             signal.signal(sig, h)
         if received:
-            _STOPPED_AFTER_COMMIT.append(received[0])
+            if committing:   # the outputs were complete: the stop message says so
+                _STOPPED_AFTER_COMMIT.append(received[0])
             signal.raise_signal(received[0])
