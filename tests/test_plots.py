@@ -327,3 +327,15 @@ def test_omct_writes_report_html_and_takes_dpi_and_title(tmp_path):
     png = base64.b64decode(re.findall(r'src="data:image/png;base64,([^"]+)"', page)[0])
     assert png == (out / "omct.png").read_bytes()
     assert "<title>Lab 3 — mca omct</title>" in page and "Configuration used" in page
+
+
+def test_nearly_coinciding_configurations_are_named_once():
+    from mca_cli.render.figuredata import near_groups
+
+    rng = np.random.default_rng(2)
+    a = rng.normal(size=(2000, 3))
+    series = {"p": a, "q": a + 0.02 * rng.normal(size=a.shape), "r": a + 1.0}
+    near = near_groups([["p"], ["q"], ["r"]], series, 0.05)
+    d = series["p"] - series["q"]
+    assert set(near) == {"p"} and near["p"][0] == "q"
+    assert near["p"][1] == pytest.approx(np.sqrt(np.mean(d ** 2))) and near["p"][2] == pytest.approx(np.abs(d).max())

@@ -27,6 +27,9 @@ LATCH_TOLERANCE = 1e-9
 # configurations coincide when their simulator specific force never differs by more than this
 # on any sample and axis: 1 mm/s², some 50 times below the smallest perception threshold
 COINCIDE_MPS2 = 1e-3
+# configurations this close in RMS over the drive are drawn nearly on top of each other: the
+# legend names the one each nearly hides (and the thinner line is drawn on top)
+NEAR_RMS_MPS2 = 0.05
 
 
 def violation_flags(lengths_m: np.ndarray, velocities_mps: np.ndarray, geometry) -> np.ndarray:
@@ -108,5 +111,28 @@ def specific_force_data(time_s, rate_hz: float, veh_f, results: dict, geometry, 
         specs.append(replace(LATCH, label=f"factor latches ({adaptive_config})"))
     specs.append(LARGEST_CUE_ERROR)
     red = reduce_arrays(time_s, rows, rate_hz, style, filtered=filtered, specs=specs, score_fn=scores)
-    groups = coinciding_groups(names, {n: results[n].block.sim_f_mps2 for n in names}, COINCIDE_MPS2)
-    return red.finish(groups=groups, tolerance_mps2=COINCIDE_MPS2)
+    sim = {n: results[n].block.sim_f_mps2 for n in names}
+    groups = coinciding_groups(names, sim, COINCIDE_MPS2)
+    return red.finish(groups=groups, tolerance_mps2=COINCIDE_MPS2, near=near_groups(groups, sim, NEAR_RMS_MPS2),
+                      near_rms_mps2=NEAR_RMS_MPS2)
+
+
+def near_groups(groups: list[list[str]], series: dict[str, np.ndarray], rms_tol: float) -> dict:
+    """For each group (by its first name) the nearest other group when their RMS difference over
+    the drive (all axes) is below rms_tol: {name: (other, rms, max |difference|)}; a pair is
+    named once, at the group named first."""
+    out = {}
+    for g in groups:
+        if any(other == g[0] for other, _, _ in out.values()):
+            continue
+        best = None
+        for h in groups:
+            if h is g:
+                continue
+            d = series[g[0]] - series[h[0]]
+            rms = float(np.sqrt(np.mean(d * d))) if d.size else 0.0
+            if rms < rms_tol and (best is None or rms < best[1]):
+                best = (h[0], rms, float(np.max(np.abs(d))))
+        if best is not None:
+            out[g[0]] = best
+    return out

@@ -300,12 +300,16 @@ def plot_specific_force(path: Path, data: FigureData, configs: list[str], *, tit
     plt = _pyplot()
     groups = data.extra.get("groups") or [[c] for c in configs]
     tol = data.extra.get("tolerance_mps2", 0.0)
+    near = data.extra.get("near") or {}
     lp = data.lowpass
     notes = []
     if lp.on:
         notes.append("Simulator and vehicle " + lp.note() + " (raw: vehicle only).")
     if any(len(g) > 1 for g in groups):
         notes.append(f"Coincide: simulator specific force within {tol:g} m/s² on every sample and axis.")
+    if near:
+        notes.append(f"≈: closer than {data.extra.get('near_rms_mps2', 0.0):g} m/s² RMS over the drive (all axes), "
+                     "so nearly on top of each other; the one marked ≈ is drawn above its partner.")
     fig, over, zaxes = _layout(plt, data, [2.2, 2.2, 1.6], [2.0, 2.0], note_lines=len(notes))
     offsets = (0.0, 0.0, G)
     styles = {}
@@ -322,8 +326,14 @@ def plot_specific_force(path: Path, data: FigureData, configs: list[str], *, tit
             j = 3 + 3 * configs.index(g[0]) + axis
             colour, ls = styles[g[0]]
             label = "\n= ".join(g) + ("\n(coincide)" if len(g) > 1 else "")
-            ax.plot(tt, rows[:, data.col(j)] - offsets[axis], color=colour, ls=ls, lw=1.3 if len(g) == 1 else 2.2,
-                    label=label if labels else None)
+            if g[0] in near:
+                other, rms, _ = near[g[0]]
+                label += f"\n≈ {other}\n(RMS Δf {rms:.3f} m/s²)"
+            # coinciding groups thick and below, single configurations thin above them, and the one
+            # the legend says is nearly another's on top (its partner is under it)
+            z = 2.3 if g[0] in near else (2.2 if len(g) == 1 else 2.1)
+            ax.plot(tt, rows[:, data.col(j)] - offsets[axis], color=colour, ls=ls, lw=1.3 if len(g) == 1 else 2.6,
+                    zorder=z, label=label if labels else None)
         if lp.on:   # the scale of the drawn, low-passed cues: the raw band may run off the panel
             drawn = [rows[:, data.col(axis)]] + [rows[:, data.col(3 + 3 * configs.index(g[0]) + axis)] for g in groups]
             _ylim_with(ax, np.concatenate(drawn) - offsets[axis], -1.0, 1.0, pad=0.15)
