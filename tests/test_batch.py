@@ -127,7 +127,7 @@ def test_a_second_attempt_at_a_drive_is_dropped_and_the_first_stands(tmp_path):
     first = run_job(job, stage, attempts)
     folder = stage / job.folder
     before = {p.name: (p.stat().st_ino, p.read_bytes()) for p in folder.iterdir()}
-    assert set(before) == {"traces.csv", "report.json", "report.md"}
+    assert set(before) == {"traces.csv", "report.json", "report.md", "report.html"}
     assert run_job(job, stage, attempts) == first
     assert {p.name: (p.stat().st_ino, p.read_bytes()) for p in folder.iterdir()} == before
     assert [p.name for p in stage.iterdir()] == [job.folder] and list(attempts.iterdir()) == []

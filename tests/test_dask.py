@@ -289,7 +289,9 @@ def test_tls_cluster_with_the_dask_security_configuration(drives, local_run, tmp
         assert run.returncode == 0, run.stderr
         local = local_run[1]
         for name in ("racekeeper_mettet_r8", "kart_40s"):
-            assert tree(tmp_path / "b" / name) == {k: v for k, v in tree(local / name).items() if k != "actuators.png"}
+            # --no-plots here: no actuators.png, and report.html without its figure
+            mine = {k: v for k, v in tree(tmp_path / "b" / name).items() if k != "report.html"}
+            assert mine == {k: v for k, v in tree(local / name).items() if k not in ("actuators.png", "report.html")}
         # without a client certificate, and with one the scheduler does not trust: refused
         no_cert = {k: v for k, v in env.items() if "__TLS__CLIENT" not in k}
         other = distributed.Security.temporary()
