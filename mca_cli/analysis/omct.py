@@ -261,6 +261,8 @@ class Cues:
         return self.pose[:, ("x", "y", "z", "roll", "pitch", "yaw").index(name)]
 
 
+ZERO_GAIN = 1e-10   # [SI] below this a fitted response is rounding, not a cue
+
 Responder = Callable[[np.ndarray, np.ndarray], Cues]   # (accel, omega) → cues, fresh state each call
 
 
@@ -374,15 +376,16 @@ def run_omct(respond: Responder, washout: WashoutConfig, amplitudes: dict[str, f
                 progress(done, total)
     for t in chosen:
         res, p = results[t.name], np.asarray(phasors[t.name])
+        # a response at rounding level is none (a channel scaled by 0): gain 0, no phase
+        p = np.where(np.abs(p) < ZERO_GAIN, 0.0, p)
         res.gain = [float(v) for v in np.abs(p)]
         phase = unwrap_phase_deg(np.angle(p))
         if linear_model:
             h = washout_response(washout, t.name, freqs)
-            model = unwrap_phase_deg(np.angle(h))
+            model = unwrap_phase_deg(np.angle(h)) if np.all(h != 0) else np.full(len(freqs), np.nan)
             res.linear_gain = [float(v) for v in np.abs(h)]
             res.linear_phase_deg = [float(v) for v in model]
             phase = align_branch(phase, model)
-        # a zero response (a channel scaled by 0) has no phase
         res.phase_deg = [float(v) if g > 0 else float("nan") for v, g in zip(phase, res.gain)]
     return OmctRun(label, algorithm, washout, amplitude_scale, settle, dict(amplitudes), results)
 

@@ -202,10 +202,11 @@ def _linear_check(r: OmctRun) -> list[str]:
         if t.linear_gain is None:
             continue
         g, lg = np.asarray(t.gain), np.asarray(t.linear_gain)
-        ok = lg > 0
-        dg = float(np.max(np.abs(g[ok] / lg[ok] - 1.0))) * 100 if ok.any() else float("nan")
-        dp = float(np.nanmax(np.abs(wrap_deg(np.asarray(t.phase_deg) - np.asarray(t.linear_phase_deg))))) \
-            if ok.any() else float("nan")
+        if not np.all(lg > 0):  # a channel scaled by 0: the model is no response
+            rows.append(f"| {n} | none modelled, {'none' if not g.any() else 'some'} measured | – |")
+            continue
+        dg = float(np.max(np.abs(g / lg - 1.0))) * 100
+        dp = float(np.nanmax(np.abs(wrap_deg(np.asarray(t.phase_deg) - np.asarray(t.linear_phase_deg)))))
         rows.append(f"| {n} | {_cell(dg, '{:.2f}')} | {_cell(dp, '{:.2f}')} |")
     if not rows:
         return []

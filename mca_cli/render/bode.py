@@ -30,6 +30,21 @@ def _model_curve(run: OmctRun, name: str, dense: np.ndarray, measured_top_deg: f
     return np.abs(h), phase
 
 
+def _same(a: OmctRun, b: OmctRun) -> bool:
+    """Equal responses (an adaptive run whose unit never acted, beside classical)."""
+    return a.tests.keys() == b.tests.keys() and all(
+        np.allclose(a.tests[n].gain, b.tests[n].gain, rtol=1e-9, atol=0)
+        and np.allclose(a.tests[n].phase_deg, b.tests[n].phase_deg, atol=1e-6, equal_nan=True) for n in a.tests)
+
+
+def _legend_label(runs: list[OmctRun], k: int) -> str:
+    """The run's label, saying so when it equals an earlier run (drawn over it)."""
+    for j in range(k):
+        if _same(runs[j], runs[k]):
+            return f"{runs[k].label} (= {runs[j].label})"
+    return runs[k].label
+
+
 def plot_bode(path: Path, runs: list[OmctRun], *, dpi: int = 110, title: str | None = None,
               also_png: Path | None = None) -> None:
     """Direct tests in the upper block, cross-coupling below; each test a gain panel over a
@@ -64,7 +79,7 @@ def plot_bode(path: Path, runs: list[OmctRun], *, dpi: int = 110, title: str | N
         for col, name in enumerate(names):
             ga, pa = axes[0, col], axes[1, col]
             unit, factor = display_gain(name)
-            modelled, reference = set(), None
+            modelled, reference, silent = set(), None, []
             for k, run in enumerate(runs):
                 res = run.tests.get(name)
                 if res is None:
@@ -77,12 +92,15 @@ def plot_bode(path: Path, runs: list[OmctRun], *, dpi: int = 110, title: str | N
                 else:  # every run on the first run's 360° branch
                     phase = align_branch(phase, reference)
                 hit = np.array([bool(a) for a in res.active_limits])
-                if res.linear_gain is not None and id(run.washout) not in modelled:
+                if (res.linear_gain is not None and id(run.washout) not in modelled
+                        and min(res.linear_gain) > 0):
                     modelled.add(id(run.washout))
                     mg, mp = _model_curve(run, name, dense, phase[-1] if np.isfinite(phase[-1]) else 0.0)
                     ga.plot(dense, mg * factor, color=colour, lw=1.0, ls="--", alpha=0.8)
                     pa.plot(dense, mp, color=colour, lw=1.0, ls="--", alpha=0.8)
                 shown = gain > 0
+                if not shown.any():
+                    silent.append(run.label)
                 # earlier runs drawn wider, so that a run equal to a later one still shows
                 lw, ms = max(1.0, 3.0 - 0.55 * k), max(3.0, 7.5 - 1.1 * k)
                 ga.plot(freqs[shown], gain[shown], color=colour, lw=lw)
@@ -90,6 +108,11 @@ def plot_bode(path: Path, runs: list[OmctRun], *, dpi: int = 110, title: str | N
                 for ax, y in ((ga, np.where(shown, gain, np.nan)), (pa, phase)):
                     ax.plot(freqs[~hit], y[~hit], "o", color=colour, ms=ms)
                     ax.plot(freqs[hit], y[hit], "o", mfc="white", mec=colour, ms=ms, mew=1.3)
+            if silent:  # in the corner the other runs' curve leaves free
+                drawn = [line.get_ydata() for line in ga.get_lines() if np.isfinite(line.get_ydata()).sum() > 1]
+                rising = bool(drawn) and np.nanmean(drawn[-1][-3:]) > np.nanmean(drawn[-1][:3])
+                ga.text(0.97, 0.04 if rising else 0.96, "no response:\n" + "\n".join(silent), transform=ga.transAxes,
+                        fontsize=7.5, color="0.35", ha="right", va="bottom" if rising else "top")
             ga.set_xscale("log")
             ga.set_yscale("log")
             ga.set_title(TITLES[name], fontsize=10.5)
@@ -98,7 +121,7 @@ def plot_bode(path: Path, runs: list[OmctRun], *, dpi: int = 110, title: str | N
             pa.set_xlabel("ω [rad/s]", fontsize=9)
             lo, hi = pa.get_ylim()
             pa.yaxis.set_major_locator(MultipleLocator(45.0 if hi - lo <= 200 else 90.0 if hi - lo <= 540 else 180.0))
-            shown_gains = [g for g in ga.get_lines()[0].get_ydata() if g > 0] if ga.get_lines() else []
+            shown_gains = [g for line in ga.get_lines() for g in line.get_ydata() if np.isfinite(g) and g > 0]
             wide = bool(shown_gains) and max(shown_gains) > 100.0 * min(shown_gains)
             ga.yaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0,) if wide else (1.0, 2.0, 5.0), numticks=8))
             ga.yaxis.set_minor_locator(NullLocator())
@@ -115,17 +138,19 @@ def plot_bode(path: Path, runs: list[OmctRun], *, dpi: int = 110, title: str | N
                 ax.tick_params(labelsize=8.5)
             pa.set_xlim(dense[0], dense[-1])
     handles = [Line2D([], [], color=COLOURS[k % len(COLOURS)], marker="o", ms=max(3.0, 7.5 - 1.1 * k),
-                      lw=max(1.0, 3.0 - 0.55 * k), label=run.label) for k, run in enumerate(runs)]
+                      lw=max(1.0, 3.0 - 0.55 * k), label=_legend_label(runs, k)) for k in range(len(runs))]
     handles += [Line2D([], [], color="0.3", ls="--", lw=1.0, label="linearised washout (config)"),
                 Line2D([], [], color="0.3", ls="", marker="o", mfc="white", mec="0.3", ms=5,
                        label="a limit or the adaptive unit acted")]
     legend_ax.set_visible(True)
     legend_ax.axis("off")
     legend_ax.legend(handles=handles, loc="upper left", fontsize=9.5, frameon=False, borderaxespad=0.0)
-    amp = runs[0]
+    rates = {r.washout.rate_hz for r in runs}
+    settles = {round(r.settle_s) for r in runs}
+    timing = (f"MCA at {rates.pop():g} Hz; fit after {settles.pop():.0f} s, whole periods"
+              if len(rates) == 1 and len(settles) == 1 else "MCA rate and settle time per run: omct.json")
     note = ("gain: output per input; phase: the output's lead\n"
-            "p, q, r: roll, pitch, yaw rate; θ, φ: platform\npitch, roll angle (pitch > 0 nose down)\n"
-            f"MCA at {amp.washout.rate_hz:g} Hz; fit after {amp.settle_s:.0f} s, whole periods")
+            "p, q, r: roll, pitch, yaw rate; θ, φ: platform\npitch, roll angle (pitch > 0 nose down)\n" + timing)
     legend_ax.text(0.0, 0.3, note, transform=legend_ax.transAxes, fontsize=9, va="top", color="0.25")
     for p in (path, also_png):
         if p is not None:
