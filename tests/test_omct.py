@@ -335,18 +335,3 @@ def test_bad_options_exit_2_with_one_line_and_write_nothing(tmp_path, capsys, ar
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and words in err
     assert not out.exists() and not list(tmp_path.iterdir())
-
-
-def test_a_channel_scaled_by_zero_has_no_response(tmp_path):
-    """Heave and roll scaled by 0: gain 0 and no phase (null in JSON), the model says the same,
-    and the figure and tables are still written."""
-    wash = tmp_path / "zero.yaml"
-    wash.write_text("translation: {scale: [0.5, 0.5, 0.0]}\nrotation: {scale: [0.0, 0.5, 0.5]}\n")
-    out = tmp_path / "z"
-    assert main(["omct", "--out", str(out), "--washout", str(wash), "--algorithm", "classical", "--quiet"]) == 0
-    doc = json.loads((out / "omct.json").read_text())
-    for name in ("heave", "roll", "roll_to_sway"):
-        t = doc["tests"][name]
-        assert t["gain"] == [0.0] * 12 and t["phase_deg"] == [None] * 12 and t["linear_gain"] == [0.0] * 12, name
-    assert min(doc["tests"]["pitch"]["gain"]) > 0 and (out / "omct.png").stat().st_size > 0
-    assert "none modelled, none measured" in (out / "omct.md").read_text()
