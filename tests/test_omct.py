@@ -177,9 +177,10 @@ def test_adaptive_equals_classical_at_small_amplitudes(shipped_runs):
     classical, adaptive = shipped_runs
     for name in TESTS:
         c, a = classical.tests[name], adaptive.tests[name]
-        # the shipped map's path limits narrow the soft limits the adaptive MCA runs with, whose
-        # curvature bends even these small inputs a little: equal to 0.5 % and 0.1°
-        assert np.allclose(a.gain, c.gain, rtol=5e-3) and np.allclose(a.phase_deg, c.phase_deg, atol=0.1)
+        # the shipped map's path limits narrow the soft limits the adaptive MCA runs with; the
+        # amplitudes keep the input within 5 % of the narrower ones, so each soft limit bends
+        # the fundamental by at most 0.1 %: equal to 0.2 % and 0.05° (measured 0.09 %, 0.04°)
+        assert np.allclose(a.gain, c.gain, rtol=2e-3) and np.allclose(a.phase_deg, c.phase_deg, atol=0.05)
         assert all(s == 1.0 for s in a.scale_min) and not any(a.active_limits)
 
 
@@ -281,7 +282,7 @@ def test_command_writes_its_files_with_the_ten_tests(tmp_path):
     doc = json.loads((out / "omct.json").read_text())
     # by default classical (the top-level "tests") and adaptive, equal at the test amplitudes
     assert [r["algorithm"] for r in doc["runs"]] == ["classical", "adaptive"]
-    assert doc["runs"][1]["tests"]["surge"]["gain"] == pytest.approx(doc["tests"]["surge"]["gain"], rel=5e-3)
+    assert doc["runs"][1]["tests"]["surge"]["gain"] == pytest.approx(doc["tests"]["surge"]["gain"], rel=2e-3)
     assert set(doc["tests"]) == set(TESTS)
     for name, t in doc["tests"].items():
         for key in ("input", "output", "frequency_radps", "gain", "phase_deg", "amplitude"):

@@ -123,6 +123,13 @@ def washout_response(washout: WashoutConfig, test: str, omega_radps, *, discrete
     return np.asarray(responses[test], dtype=complex) * np.ones_like(s)
 
 
+def linear_model_key(washout: WashoutConfig) -> tuple:
+    """What the linearised washout depends on (two configs with equal keys have one model)."""
+    t, k, r = washout.translation, washout.tilt, washout.rotation
+    return (washout.rate_hz, t.scale, t.cutoff_hz, t.damping, t.first_order_cutoff_hz, k.scale, k.cutoff_hz,
+            k.damping, r.scale, r.cutoff_hz, r.damping)
+
+
 def slowest_decay_radps(washout: WashoutConfig) -> float:
     """The smallest decay rate −Re(p) over the washout filters' poles [1/s]."""
     two_pi = 2.0 * math.pi

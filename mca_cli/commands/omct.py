@@ -65,12 +65,14 @@ def responder(setup: Setup, algorithm: str) -> Responder:
 
 
 def omct_amplitudes(setup: Setup) -> dict[str, float]:
-    """The washout's linear-range amplitudes, lowered where the platform needs it (both from
-    the classical engine, so every algorithm on a setup is tested at the same amplitudes)."""
+    """The linear-range amplitudes of the tighter of the two washouts, classical's and the
+    adaptive MCA's (the map's path limits applied, docs/algorithm.md), lowered where the
+    platform needs it: every algorithm on a setup is tested at the same amplitudes."""
     e_safe, v_lo, v_hi = K.safe_box(setup.map.excursion, setup.map.velocity, setup.map.scale, setup.map.filter)
     e_neutral = float(np.max(np.abs(normalised_excursion(setup.geometry.neutral_leg_lengths_m(), setup.geometry))))
     return fit_to_platform(engine_responder(setup, adaptive=False), setup.washout,
-                           linear_amplitudes(setup.washout), e_safe - e_neutral, min(-v_lo, v_hi))
+                           linear_amplitudes(setup.map.limit_paths(setup.washout)), e_safe - e_neutral,
+                           min(-v_lo, v_hi))
 
 
 def labels(specs: list[RunSpec]) -> list[str]:
@@ -92,7 +94,9 @@ def run(specs: list[RunSpec], progress=None) -> list[OmctRun]:
         key = id(spec.setup)
         if key not in amplitudes:
             amplitudes[key] = omct_amplitudes(spec.setup)
-        r = run_omct(responder(spec.setup, spec.algorithm), spec.setup.washout, amplitudes[key], label=label,
+        # the washout as the algorithm runs it: its limits decide what `active_limits` reports
+        washout = spec.setup.map.limit_paths(spec.setup.washout) if spec.algorithm == "adaptive" else spec.setup.washout
+        r = run_omct(responder(spec.setup, spec.algorithm), washout, amplitudes[key], label=label,
                      algorithm=spec.algorithm, amplitude_scale=spec.amplitude_scale,
                      linear_model=spec.algorithm in ("classical", "adaptive"), progress=step)
         r.inputs = spec.setup.inputs()

@@ -9,7 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mca_cli.analysis.omct import OmctRun, align_branch, display_gain, unwrap_phase_deg, washout_response
+from mca_cli.analysis.omct import (OmctRun, align_branch, display_gain, linear_model_key, unwrap_phase_deg,
+                                   washout_response)
 
 COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf"]
 TITLES = {
@@ -92,9 +93,9 @@ def plot_bode(path: Path, runs: list[OmctRun], *, dpi: int = 110, title: str | N
                 else:  # every run on the first run's 360° branch
                     phase = align_branch(phase, reference)
                 hit = np.array([bool(a) for a in res.active_limits])
-                if (res.linear_gain is not None and id(run.washout) not in modelled
+                if (res.linear_gain is not None and linear_model_key(run.washout) not in modelled
                         and min(res.linear_gain) > 0):
-                    modelled.add(id(run.washout))
+                    modelled.add(linear_model_key(run.washout))
                     mg, mp = _model_curve(run, name, dense, phase[-1] if np.isfinite(phase[-1]) else 0.0)
                     ga.plot(dense, mg * factor, color=colour, lw=1.0, ls="--", alpha=0.8)
                     pa.plot(dense, mp, color=colour, lw=1.0, ls="--", alpha=0.8)
