@@ -290,9 +290,9 @@ def batch(drives: Annotated[list[Path], typer.Argument(help="Drives (logs, folde
 @app.command()
 def omct(out: Annotated[Path, typer.Option("--out", help="Output directory: omct.json, omct.md, report.html, omct.png.")],
          algorithm: Annotated[Optional[list[Algorithm]], typer.Option(
-             "--algorithm", metavar="classical|adaptive",
-             help="MCA to test; repeat to overlay several (default: classical and adaptive, equal at the "
-                  "test amplitudes).")] = None,
+             "--algorithm", metavar="classical|adaptive|optimal",
+             help="MCA to test; repeat to overlay several (default: classical and adaptive, within 0.1 % "
+                  "of each other at the test amplitudes; optimal solves 72 offline problems, minutes).")] = None,
          geometry: Geometry = None,
          washout: Annotated[Optional[list[Path]], typer.Option(
              "--washout", metavar="<path>",

@@ -212,6 +212,23 @@ def test_gain_falls_where_limits_act(shipped):
     assert np.allclose(np.asarray(a.gain)[~hit], np.asarray(c.gain)[~hit], rtol=1e-12)
 
 
+def test_optimal_cueing_reproduces_small_sinusoids(shipped):
+    """The offline optimum (docs/optimal.md), non-causal, reproduces a small surge force and yaw
+    rate that fit the workspace almost exactly, where the washout passes half or less."""
+    from mca_cli.commands.omct import optimal_responder
+
+    w = (0.631, 3.981)
+    opt = run_omct(optimal_responder(shipped), shipped.washout, omct_amplitudes(shipped), label="", algorithm="optimal",
+                   linear_model=False, frequencies_radps=w, tests=("surge", "yaw"))
+    classical = run_omct(engine_responder(shipped, adaptive=False), shipped.washout, omct_amplitudes(shipped),
+                         label="", algorithm="classical", frequencies_radps=w, tests=("surge", "yaw"))
+    for name in ("surge", "yaw"):
+        o, c = opt.tests[name], classical.tests[name]
+        assert np.allclose(o.gain, 1.0, atol=0.05) and np.all(np.abs(wrap_deg(o.phase_deg)) < 5.0), (name, o.gain)
+        assert np.all(np.abs(np.asarray(o.gain) - 1) < np.abs(np.asarray(c.gain) - 1)), name
+        assert o.linear_gain is None and o.scale_min == [None, None] and not any(o.active_limits)
+
+
 # --- any washout, any platform --------------------------------------------------------------
 
 def random_washout(rng) -> WashoutConfig:

@@ -322,11 +322,24 @@ class OmctRun:
                 "tests": {name: r.to_dict() for name, r in self.tests.items()}}
 
 
-def active_limits(sig: SineInput, cues: Cues, dof: str, washout: WashoutConfig) -> list[str]:
+def active_limits(sig: SineInput, cues: Cues, dof: str, washout: WashoutConfig | None) -> list[str]:
     """Which nonlinear parts acted on this replay: soft_limit (scaled input beyond 10 % of its
     limit), tilt_rate / tilt_angle (surge, sway: the pose's tilt within 0.1 % of the limit),
     stroke / velocity (an actuator beyond ±1 of its excursion or velocity), adaptive (a factor
-    below its start)."""
+    below its start). washout None: an algorithm without one (only the actuator limits)."""
+    active = []
+    if washout is not None:
+        active += _washout_limits(sig, cues, dof, washout)
+    if np.max(np.abs(cues.excursion)) > 1.0:
+        active.append("stroke")
+    if np.max(np.abs(cues.velocity_ratio)) > 1.0:
+        active.append("velocity")
+    if cues.scale is not None and (np.min(cues.scale) < cues.scale[0] or np.min(cues.filter_factor) < cues.filter_factor[0]):
+        active.append("adaptive")
+    return active
+
+
+def _washout_limits(sig: SineInput, cues: Cues, dof: str, washout: WashoutConfig) -> list[str]:
     kind, axis = DOFS[dof]
     t, k, r = washout.translation, washout.tilt, washout.rotation
     peak = float(np.max(np.abs((sig.accel_mps2 if kind == "accel" else sig.omega_radps)[:, axis])))
@@ -340,12 +353,6 @@ def active_limits(sig: SineInput, cues: Cues, dof: str, washout: WashoutConfig) 
             active.append("tilt_rate")
         if np.max(np.abs(tilt)) >= 0.999 * k.angle_limit_rad:
             active.append("tilt_angle")
-    if np.max(np.abs(cues.excursion)) > 1.0:
-        active.append("stroke")
-    if np.max(np.abs(cues.velocity_ratio)) > 1.0:
-        active.append("velocity")
-    if cues.scale is not None and (np.min(cues.scale) < cues.scale[0] or np.min(cues.filter_factor) < cues.filter_factor[0]):
-        active.append("adaptive")
     return active
 
 
@@ -367,7 +374,7 @@ def run_omct(respond: Responder, washout: WashoutConfig, amplitudes: dict[str, f
             sig = sine_input(dof, amp, w, washout.rate_hz, settle)
             cues = respond(sig.accel_mps2, sig.omega_radps)
             window = slice(sig.fit_start, None)
-            active = active_limits(sig, cues, dof, washout)
+            active = active_limits(sig, cues, dof, washout if linear_model else None)
             for t in chosen:
                 if t.dof != dof:
                     continue

@@ -56,12 +56,30 @@ def engine_responder(setup: Setup, *, adaptive: bool) -> Responder:
     return respond
 
 
+def optimal_responder(setup: Setup) -> Responder:
+    """Each call solves the offline optimal cueing (docs/optimal.md) for one test signal, from
+    the neutral pose at rest, as `mca replay --algorithm optimal` would."""
+    from mca_cli.commands.pipeline import run_algorithm
+    from mca_cli.io.drive import Drive
+
+    geo, rate = setup.geometry, setup.washout.rate_hz
+
+    def respond(accel_mps2: np.ndarray, omega_radps: np.ndarray) -> Cues:
+        t = np.arange(accel_mps2.shape[0]) / rate
+        b = run_algorithm(setup, Drive(t, accel_mps2, omega_radps, "omct test signal"), "optimal").block
+        return Cues(b.pose, b.sim_f_mps2, b.sim_w_radps, normalised_excursion(b.lengths_m, geo),
+                    b.velocities_mps / geo.max_velocity_mps)
+
+    return respond
+
+
 def responder(setup: Setup, algorithm: str) -> Responder:
     """The algorithm as a function of the test signal (a new algorithm is one entry here)."""
     if algorithm in ("classical", "adaptive"):
         return engine_responder(setup, adaptive=algorithm == "adaptive")
-    raise InputError(None, "--algorithm", f"expected classical or adaptive (optimal cueing is offline and has no "
-                     f"frequency response here), got {algorithm!r}")
+    if algorithm == "optimal":
+        return optimal_responder(setup)
+    raise InputError(None, "--algorithm", f"expected classical, adaptive or optimal, got {algorithm!r}")
 
 
 def omct_amplitudes(setup: Setup) -> dict[str, float]:
