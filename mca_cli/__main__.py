@@ -1,5 +1,3 @@
-import sys
+from mca_cli.cli import run
 
-from mca_cli.cli import main
-
-sys.exit(main())
+run()

@@ -400,6 +400,22 @@ def _on_signal(signum, frame):
     raise _Stop(signum)
 
 
+def run() -> None:
+    """The `mca` console script and `python -m mca_cli`: main(), then the process ends at once
+    with its exit code. Once the command is done, every output is in place and the streams are
+    flushed; ending the process there skips C++ static destructors, where a native thread pool
+    (pyarrow's) torn down late could abort a finished run ("terminate called without an active
+    exception", exit 134 instead of the command's code). A Dask client's cleanup runs as usual."""
+    import os
+
+    code = main()
+    if "distributed" in sys.modules:
+        sys.exit(code)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Console entry point: one line and exit 2 for bad input, never a traceback.
 
