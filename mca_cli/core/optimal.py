@@ -70,6 +70,7 @@ class OptimalSettings:
     fine_margin_m: float = 0.004         # stroke left to the fine part
     fine_velocity_share: float = 0.06    # share of max_velocity left to the fine part
     fine_cutoff_hz: float = 4.0          # the fine part's band-pass corner
+    fine_input_limit_mps2: float = 1.0   # soft limit of the fine part's input, per axis
     window_s: float = 10.0
     keep_s: float = 7.0
     max_iterations: int = 12             # linearisations per window
@@ -635,14 +636,29 @@ class OptimalCueing:
             self.progress(self._done, max(self.expected or 0, self._done))
         return t, a, w, block
 
+    def _faded(self, xva):
+        x, v, a = xva
+        b, b1, b2 = _fade(x.shape[0], self.h)
+        return b * x, b * v + b1 * x, b * a + 2 * b1 * v + b2 * x
+
     def _with_fine(self, q, dq, ddq, veh_f, veh_w, t0):
         """Add the fine part to the plan's kept samples and make the engine's Block."""
         geo = self.geometry
         f_plan, _ = cues(q, dq, ddq)
         r = base_from_platform(q[:, 3], q[:, 4], q[:, 5])
         u = np.einsum("nij,nj->ni", r, veh_f - f_plan)   # the plan's error, base frame
-        for gain in (1.0, 0.5, 0.25, 0.0):
-            x, v, a = self.fine.run(gain * u, commit=False)
+        # soft-limited: the fine part is for what the spline cannot follow, not for the
+        # sustained error the plan leaves where the platform cannot give more (its transient
+        # would take stroke the fine part does not have)
+        lim = self.s.fine_input_limit_mps2
+        u = u / np.sqrt(1.0 + (u / lim) ** 2)
+        for gain in (1.0, 0.5, 0.25, 0.0, None):
+            if gain is None:
+                # the motion still stored in the fine part faded out over the block's first
+                # half second (smoothly, so position and velocity stay continuous), its state cleared
+                x, v, a = self._faded(self.fine.run(0.0 * u, commit=False))
+            else:
+                x, v, a = self.fine.run(gain * u, commit=False)
             pose, rate, accel = q.copy(), dq.copy(), ddq.copy()
             pose[:, :3] += x
             rate[:, :3] += v
@@ -656,12 +672,27 @@ class OptimalCueing:
         else:
             raise OptimalSolveError(self.info.windows, t0, t0 + q.shape[0] * self.h,
                                     "the plan and its fine part left a limit")
-        self.fine.run(gain * u, commit=True)
+        if gain is None:
+            self.fine.state = [np.zeros_like(z) for z in self.fine.state]
+            gain = 0.0
+        else:
+            self.fine.run(gain * u, commit=True)
         self.info.fine_gain_min = min(self.info.fine_gain_min, gain)
         f, w = cues(pose, rate, accel)
         crit = np.argmax(np.abs(length - geo.mid_length_m), axis=1).astype(np.int64)
         n = pose.shape[0]
         return Block(pose, length, ldot, np.ones(n), np.ones(n), crit, f, w)
+
+
+def _fade(n: int, h: float, span_s: float = 0.5):
+    """β(t) = 1 − smoothstep(t / span) and its first two time derivatives over n samples."""
+    span = max(min(span_s, n * h), h)
+    tau = np.clip(np.arange(n) * h / span, 0.0, 1.0)
+    inside = (tau < 1.0).astype(float)
+    beta = 1.0 - (3 * tau ** 2 - 2 * tau ** 3)
+    d1 = -(6 * tau - 6 * tau ** 2) / span * inside
+    d2 = -(6 - 12 * tau) / span ** 2 * inside
+    return beta[:, None], d1[:, None], d2[:, None]
 
 
 def fit_spline(win: _Window, poses: np.ndarray, known: np.ndarray) -> np.ndarray:
