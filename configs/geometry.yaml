@@ -5,7 +5,7 @@
 # circle, a 0.8 m platform circle with joint pairs 40 deg apart, and 0.4 m of actuator stroke
 # at 0.5 m/s are of the order of electric hexapods that carry a seat mock-up. The neutral
 # height is chosen so that every leg sits at mid-stroke (1.250 m) in the neutral pose.
-# Replace it with your simulator's own numbers (DESIGN §2 gives the format).
+# Replace it with your simulator's own numbers (docs/conventions.md gives the format).
 name: generic-hexapod
 base_joints:              # s_u,i: base frame, relative to P0 [m]
   radius: 1.2

@@ -1,4 +1,4 @@
-# Default washout parameters for car driving (DESIGN §3). The same values are the defaults
+# Default washout parameters for car driving (docs/algorithm.md). The same values are the defaults
 # in mca_cli/config/washout.py; a key left out of a file takes that default.
 name: car-default
 rate_hz: 100.0              # MCA sample rate [Hz]; logs are resampled onto it

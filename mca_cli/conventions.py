@@ -1,4 +1,4 @@
-"""Frames, attitude and gravity (DESIGN §1), as array functions.
+"""Frames, attitude and gravity (docs/conventions.md), as array functions.
 
 ISO 8855 frames: x forward, y left, z up. Attitude (roll φ, pitch θ, yaw ψ) with
 R = Rz(ψ)·Ry(θ)·Rx(φ) mapping platform-frame vectors into the base frame. Positive

@@ -1,4 +1,4 @@
-"""Bad input through the real `mca` command (DESIGN §7, docs/errors.md).
+"""Bad input through the real `mca` command (README.md, docs/errors.md).
 
 Every malformed file or option value must give exit code 2, exactly one line on stderr of
 the form ``mca: error: FILE: PLACE: PROBLEM (expected ...)`` (or ``mca CMD: error: ...`` for

@@ -1,5 +1,5 @@
 """The `mca` commands end to end: files written, their content checked against the traces,
-exit codes (DESIGN §5, §7)."""
+exit codes (docs/conventions.md, README.md)."""
 
 from __future__ import annotations
 
@@ -213,7 +213,7 @@ def test_reports_name_a_map_or_latched_file_made_for_other_inputs(tmp_path):
 
 
 def test_plot_format_picks_the_plots_suffix(tmp_path, capsys):
-    """--plot-format writes the plots in that format (DESIGN §5: any format matplotlib writes,
+    """--plot-format writes the plots in that format (docs/conventions.md: any format matplotlib writes,
     by suffix); a later run in another format leaves no stale plot; a bad one is refused."""
     out = tmp_path / "c"
     assert mca("compare", LAP, "--out", out, "-q", "--plot-format", "svg") == 0

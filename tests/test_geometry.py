@@ -1,4 +1,4 @@
-"""Geometry loading and validation (DESIGN §2)."""
+"""Geometry loading and validation (docs/conventions.md)."""
 
 from __future__ import annotations
 

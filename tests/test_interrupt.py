@@ -1,4 +1,4 @@
-"""Nothing lost or half-written (DESIGN §5): an interrupted or failing run leaves --out as it
+"""Nothing lost or half-written (docs/conventions.md): an interrupted or failing run leaves --out as it
 was (or complete), never a truncated file, a staging folder, or an old report beside new
 traces."""
 

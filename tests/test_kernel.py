@@ -1,5 +1,5 @@
 """The per-sample loop through the engine: blocks vs whole, plain vs compiled, simulator cues
-against finite differences of the pose, and the adaptive high-level unit (DESIGN §3–§5)
+against finite differences of the pose, and the adaptive high-level unit (docs/algorithm.md, docs/conventions.md)
 against an independent re-computation of the map look-ups (scipy) and of the factor rules."""
 
 from __future__ import annotations
@@ -95,7 +95,7 @@ LOOKUP_S, LOOKUP_F = _rgi(MAP_S), _rgi(MAP_F)
 
 def factors_from_outputs(block):
     """Per-sample, per-actuator map factors from the reported lengths and velocities,
-    following DESIGN §4: e = (l − l_mid)/(stroke/2), velocity toward the nearer limit."""
+    following docs/algorithm.md: e = (l − l_mid)/(stroke/2), velocity toward the nearer limit."""
     e = (block.lengths_m - 1.25) / 0.2
     toward = np.where(e >= 0, block.velocities_mps, -block.velocities_mps) / 0.5
     return LOOKUP_S(np.abs(e), toward), LOOKUP_F(np.abs(e), toward), np.abs(e)
@@ -103,7 +103,7 @@ def factors_from_outputs(block):
 
 def follow(targets_fn, start, n, down, up):
     """The applied factor following its target at limited rates (an independent re-statement
-    of DESIGN §4 + the documented factor_rate_*_per_s)."""
+    of docs/algorithm.md + the documented factor_rate_*_per_s)."""
     applied = np.empty(n)
     cur = tgt = start
     for k in range(n):
@@ -399,7 +399,7 @@ def test_filter_factor_divides_the_translation_cutoffs(freq):
 
 
 def test_rotation_path_reproduces_the_high_passed_body_rate():
-    # DESIGN §3.4: the scaled, limited body rate is high-passed, then turned into Euler rates
+    # docs/algorithm.md, rotational path: the scaled, limited body rate is high-passed, then turned into Euler rates
     # and integrated; the platform's body rate must therefore be the high-passed rate itself
     # (scipy's bilinear s²/(s²+2ζωs+ω²) here), even at large angles where Euler rates and
     # body rates differ. The kernel evaluates the Euler-rate transform at the previous

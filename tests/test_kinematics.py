@@ -1,4 +1,4 @@
-"""Kinematics reference model (DESIGN §1, §4) against a published test vector, hand
+"""Kinematics reference model (docs/conventions.md, docs/algorithm.md) against a published test vector, hand
 computation, scipy's rotations and finite differences."""
 
 from __future__ import annotations

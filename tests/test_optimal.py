@@ -83,7 +83,7 @@ def test_no_sample_leaves_a_limit_independent_ik(setup, gentle):
 
 
 def test_cues_are_those_of_the_pose(gentle):
-    """sim_f and sim_w recomputed from the pose trajectory by differences (DESIGN conventions)."""
+    """sim_f and sim_w recomputed from the pose trajectory by differences (docs/conventions.md)."""
     _, res = gentle
     q = res.block.pose
     h = 1.0 / RATE_HZ

@@ -1,4 +1,4 @@
-"""The adaptive scale map (DESIGN §2, §4): bilinear look-up by hand and against scipy,
+"""The adaptive scale map (docs/conventions.md, docs/algorithm.md): bilinear look-up by hand and against scipy,
 validation at load, and the map generated from the actuator limits."""
 
 from __future__ import annotations

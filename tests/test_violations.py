@@ -1,4 +1,4 @@
-"""Limit violations (DESIGN §5) against a hand-built array."""
+"""Limit violations (docs/conventions.md) against a hand-built array."""
 
 from __future__ import annotations
 

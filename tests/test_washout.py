@@ -1,6 +1,6 @@
-"""The classical washout (DESIGN §3) through the engine, against the continuous transfer
+"""The classical washout (docs/algorithm.md) through the engine, against the continuous transfer
 functions, their bilinear (Tustin) discretisation computed by scipy, and steady states
-derived by hand from the conventions of DESIGN §1."""
+derived by hand from the conventions of docs/conventions.md."""
 
 from __future__ import annotations
 
@@ -54,7 +54,7 @@ def replay(acc, om=None, cfg=CFG, kernel_name=None):
 
 
 def soft(u, lim):
-    """DESIGN / configs: the soft limit u/sqrt(1+(u/L)²) of a scaled input."""
+    """docs/algorithm.md: the soft limit u/sqrt(1+(u/L)²) of a scaled input."""
     return u / np.sqrt(1.0 + (u / lim) ** 2)
 
 

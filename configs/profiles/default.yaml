@@ -1,4 +1,4 @@
-# The default drive form (DESIGN §2), written out as an input profile.
+# The default drive form (docs/conventions.md), written out as an input profile.
 # Reading a default-form CSV with this profile gives the same drive as reading it with no
 # profile at all. Copy it as the starting point of a profile for another log; every key is
 # explained in docs/input-profiles.md.

@@ -1,4 +1,4 @@
-"""Cue-fidelity metrics (DESIGN §6): how well the simulator's cues follow the vehicle's.
+"""Cue-fidelity metrics (docs/fidelity.md): how well the simulator's cues follow the vehicle's.
 
 Every metric is defined, with formula, unit and sign convention, in ``docs/fidelity.md``.
 All functions are pure: arrays in, plain ``float``/``int``/``None`` out (JSON-ready).

@@ -1,4 +1,4 @@
-"""report.json and report.md of a replay (DESIGN §5): violations, excursion, factors, fidelity."""
+"""report.json and report.md of a replay (docs/conventions.md): violations, excursion, factors, fidelity."""
 
 from __future__ import annotations
 

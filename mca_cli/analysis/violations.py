@@ -1,4 +1,4 @@
-"""Limit violations (DESIGN §5): samples outside the actuator limits, their duration,
+"""Limit violations (docs/conventions.md): samples outside the actuator limits, their duration,
 first time and largest overshoot, per actuator and in total.
 
 Counted block by block (`ViolationCounter`), so that a drive streamed in pieces gives the

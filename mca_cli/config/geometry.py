@@ -1,4 +1,4 @@
-"""Simulator geometry (DESIGN §2): the hexapod's joints and actuator limits, validated once."""
+"""Simulator geometry (docs/conventions.md): the hexapod's joints and actuator limits, validated once."""
 
 from __future__ import annotations
 

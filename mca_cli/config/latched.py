@@ -1,4 +1,4 @@
-"""Latched parameters (DESIGN §2): what `mca runin` writes and `--params` reads."""
+"""Latched parameters (docs/conventions.md): what `mca runin` writes and `--params` reads."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Input profiles: how a foreign drive log maps onto the default drive form (DESIGN §2).
+"""Input profiles: how a foreign drive log maps onto the default drive form (docs/conventions.md).
 
 A profile is a YAML file (see docs/input-profiles.md) that names, for one kind of log, the
 CSV layout, the time column and its unit, and for each vehicle-frame channel (ax, ay, az,

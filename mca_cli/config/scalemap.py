@@ -1,4 +1,4 @@
-"""The adaptive scale map (DESIGN §2, §4; the paper's Figure 4).
+"""The adaptive scale map (docs/conventions.md, docs/algorithm.md; the paper's Figure 4).
 
 Two tables over normalised actuator excursion |e| (0 at mid-stroke, 1 at the stroke
 limit) and normalised velocity toward the nearer limit (v / max_velocity, negative when moving

@@ -1,4 +1,4 @@
-"""Washout parameters (DESIGN §2–3): the validated, typed form of a washout YAML.
+"""Washout parameters (docs/conventions.md, docs/algorithm.md): the validated, typed form of a washout YAML.
 
 Every parameter has a unit in its name and a documented default (configs/washout.yaml
 repeats them with comments). Angles are degrees in YAML and radians here.

@@ -183,7 +183,7 @@ class ReplayResult:
         return int(self.time_s.shape[0])
 
     def columns(self) -> dict[str, np.ndarray]:
-        """The traces.csv columns (DESIGN §5); `critical` is 1-based like l1…l6."""
+        """The traces.csv columns (docs/traces.md); `critical` is 1-based like l1…l6."""
         return block_columns(self.time_s, self.block, self.veh_f_mps2, self.veh_w_radps)
 
     def to_pandas(self):
@@ -193,7 +193,7 @@ class ReplayResult:
 
 
 def block_columns(time_s: np.ndarray, b: Block, veh_f: np.ndarray, veh_w: np.ndarray) -> dict[str, np.ndarray]:
-    """The traces.csv columns (DESIGN §5) of a block; `critical` is 1-based like l1…l6."""
+    """The traces.csv columns (docs/traces.md) of a block; `critical` is 1-based like l1…l6."""
     cols = {"time": time_s}
     for i, name in enumerate(("x", "y", "z", "roll", "pitch", "yaw")):
         cols[name] = b.pose[:, i]

@@ -1,4 +1,4 @@
-"""Kinematics reference model of the hexapod (paper eq. 1–2, DESIGN §4).
+"""Kinematics reference model of the hexapod (paper eq. 1–2, docs/algorithm.md).
 
 Vectorised over any number of poses. A pose is (x, y, z, roll, pitch, yaw): the MRP's
 displacement from neutral [m] and the platform attitude [rad]; r_IS = (x, y, h0 + z).
@@ -48,5 +48,5 @@ def leg_velocities(poses: np.ndarray, velocity_mps: np.ndarray, omega_base_radps
 
 
 def normalised_excursion(lengths_m: np.ndarray, geometry: Geometry) -> np.ndarray:
-    """e_i = (|l_i| − l_mid)/(stroke/2): ±1 at the stroke limits (DESIGN §4)."""
+    """e_i = (|l_i| − l_mid)/(stroke/2): ±1 at the stroke limits (docs/algorithm.md)."""
     return (lengths_m - geometry.mid_length_m) / (0.5 * geometry.stroke_m)

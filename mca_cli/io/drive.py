@@ -78,7 +78,7 @@ class Drive:
 
     @property
     def specific_force_mps2(self) -> np.ndarray:
-        """(n, 3) [m/s²] f = a − g_vec (DESIGN §1)."""
+        """(n, 3) [m/s²] f = a − g_vec (docs/conventions.md)."""
         return specific_force(self.accel_mps2)
 
     def with_notes(self, *notes: str) -> "Drive":

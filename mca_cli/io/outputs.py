@@ -1,4 +1,4 @@
-"""All-or-nothing output directories (DESIGN §5).
+"""All-or-nothing output directories (docs/conventions.md).
 
 Files are written into a staging folder beside `--out` and moved into place only when the
 whole command has succeeded, with Ctrl-C held off during the move. A failure or an interrupt

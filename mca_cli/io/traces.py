@@ -1,4 +1,4 @@
-"""Writing traces (DESIGN §5): CSV by default, Parquet (--format parquet) for large drives.
+"""Writing traces (docs/traces.md): CSV by default, Parquet (--format parquet) for large drives.
 
 Traces are written block by block (`TraceWriter`), so that a long drive never has to be held
 in memory: CSV through pyarrow's CSV writer, Parquet as one row group per block (zstd).
