@@ -208,3 +208,24 @@ def test_sustained_window_means_by_hand():
         s.add(t[part], x[part])
     w = s.warnings()
     assert len(w) == 1 and "channel a: |value| averages 1.25 u over 1 s from t = 1 s" in w[0]
+
+
+def test_the_first_problem_in_row_order_is_reported(tmp_path):
+    """A bad cell in a later column but an earlier row, and a ragged row after both: the
+    earliest row's problem is the one named."""
+    t, m = _motion(400, 100.0)
+    path = _write(tmp_path / "d.csv", t, m)
+    lines = path.read_text().splitlines()
+    lines[300] = lines[300].replace(lines[300].split(",")[1], "bad_ax", 1)   # row 301, column ax
+    parts = lines[120].split(",")
+    parts[6] = "bad_wz"                                                      # row 121, column wz
+    lines[120] = ",".join(parts)
+    lines[350] = "3.5,1,2"                                                   # row 351, ragged
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(InputError, match="row 121, column 'wz'"):
+        read_drive(path)
+    lines[120] = ",".join(parts[:6] + ["0"])
+    lines[300] = "3.0,1"
+    path.write_text("\n".join(lines) + "\n")
+    with pytest.raises(InputError, match="row 301: expected 7 fields"):
+        read_drive(path)

@@ -335,13 +335,16 @@ class CsvSource:
         except csv.Error as e:
             raise InputError(src, f"line {start}", f"not readable as CSV ({e})") from None
         width = len(self.header)
-        for record, line in zip(rows, lines):
+        # the first problem in row order is reported: a ragged row, or the first bad cell before it
+        ragged = None
+        for k, (record, line) in enumerate(zip(rows, lines)):
             if len(record) != width and not (len(record) > width and not any(f.strip() for f in record[width:])):
-                if len(record) < width:
-                    raise InputError(src, f"row {line}", f"expected {width} fields as in the header, got "
-                                     f"{len(record)}")
-                raise InputError(src, f"row {line}", f"expected {width} fields as in the header, got "
-                                 f"{len(record)} (is a decimal comma splitting numbers?)")
+                extra = "" if len(record) < width else " (is a decimal comma splitting numbers?)"
+                ragged = InputError(src, f"row {line}", f"expected {width} fields as in the header, got "
+                                    f"{len(record)}{extra}")
+                rows, lines = rows[:k], lines[:k]
+                break
+        first_bad: list[tuple[int, InputError]] = []
         columns: dict[str, np.ndarray] = {}
         hint = "" if self.allow_missing else "; a short gap of missing values can be filled with --repair-nan-gap MAX_S"
         comma = lay.decimal == ","
@@ -349,7 +352,10 @@ class CsvSource:
             j = self._index[name]
             cells = [r[j] if j < len(r) else "" for r in rows]
             if name == self.time_column and self.parse_time is not None:
-                columns[name] = self.parse_time(cells, lines, src)
+                try:
+                    columns[name] = self.parse_time(cells, lines, src)
+                except InputError as err:
+                    first_bad.append((-1, err))
                 continue
             fill = self.allow_missing and name != self.time_column
             if fill:
@@ -368,24 +374,33 @@ class CsvSource:
                     except ValueError:
                         if decode_error is not None and _not_text(cell):
                             byte = next(ord(ch) - 0xDC00 for ch in cell if "\udc80" <= ch <= "\udcff")
-                            raise InputError(src, f"line {line}, column '{name}'", f"byte 0x{byte:02x} is not "
-                                             f"{lay.encoding} text; expected a UTF-8 text CSV file (re-save "
-                                             "it as UTF-8, or set csv.encoding in a profile)") from None
+                            first_bad.append((k, InputError(src, f"line {line}, column '{name}'", f"byte 0x{byte:02x} "
+                                              f"is not {lay.encoding} text; expected a UTF-8 text CSV file (re-save "
+                                              "it as UTF-8, or set csv.encoding in a profile)")))
+                            break
                         got = "an empty cell" if not cell.strip() else repr(cell)
                         extra = hint if (not cell.strip() and name != self.time_column) else ""
                         if "," in cell and not comma and _is_number(cell.replace(",", ".")):
                             extra += " (a decimal comma? set csv.decimal: \",\" in a profile)"
-                        raise InputError(src, f"row {line}, column '{name}'",
-                                         f"expected a number, got {got}{extra}") from None
+                        first_bad.append((k, InputError(src, f"row {line}, column '{name}'",
+                                                        f"expected a number, got {got}{extra}")))
+                        break
+                if first_bad and first_bad[-1][1].place.endswith(f"column '{name}'"):
+                    continue
             bad = ~np.isfinite(values)
             if fill:
                 bad &= ~np.isnan(values)
             if np.any(bad):
                 k = int(np.argmax(bad))
                 extra = hint if (np.isnan(values[k]) and name != self.time_column) else ""
-                raise InputError(src, f"row {lines[k]}, column '{name}'",
-                                 f"expected a finite number, got {cells[k].strip()!r}{extra}")
+                first_bad.append((k, InputError(src, f"row {lines[k]}, column '{name}'",
+                                                f"expected a finite number, got {cells[k].strip()!r}{extra}")))
+                continue
             columns[name] = values
+        if first_bad:
+            raise min(first_bad, key=lambda e: e[0])[1]
+        if ragged is not None:
+            raise ragged
         return Chunk(columns, np.asarray(lines, dtype=np.int64))
 
 
