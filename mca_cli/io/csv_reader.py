@@ -287,7 +287,7 @@ class CsvSource:
                  for c in self.wanted}
         try:
             table = pacsv.read_csv(io.BytesIO(raw),
-                                   read_options=pacsv.ReadOptions(column_names=names, use_threads=True,
+                                   read_options=pacsv.ReadOptions(column_names=names, use_threads=False,
                                                                   block_size=max(len(raw), 1 << 16) + 1),
                                    parse_options=pacsv.ParseOptions(delimiter=lay.delimiter, quote_char=False,
                                                                     ignore_empty_lines=False),
