@@ -397,6 +397,9 @@ _show_warning = None  # Python's own warning printer, for warnings that are not 
 
 
 def _on_signal(signum, frame):
+    from mca_cli.io.outputs import note_stop
+
+    note_stop(signum)
     raise _Stop(signum)
 
 
@@ -448,6 +451,9 @@ def _warn(message, category, filename, lineno, file=None, line=None):
 def _main(argv: list[str] | None = None) -> int:
     import warnings
 
+    from mca_cli.io.outputs import clear_stop
+
+    clear_stop()   # a stop of an earlier in-process call is not this command's
     args = sys.argv[1:] if argv is None else argv
     if warnings.showwarning is not _warn:
         global _show_warning
@@ -470,7 +476,9 @@ def _main(argv: list[str] | None = None) -> int:
     except (_Stop, KeyboardInterrupt, typer.Abort) as err:
         import signal
 
-        from mca_cli.io.outputs import stopped_after_commit
+        from mca_cli.io.outputs import clear_stop, stopped_after_commit
+
+        clear_stop()
 
         signum = err.signum if isinstance(err, _Stop) else signal.SIGINT
         what = "terminated" if signum == signal.SIGTERM else "interrupted"

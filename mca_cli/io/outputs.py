@@ -118,6 +118,7 @@ class Staging:
         return p
 
     def commit(self) -> None:
+        _deliver_pending_stop()
         check_out_dir(self.out_dir)
         folders = self.folders | {Path(n).parent for n in self.names}
         for name in self.names:
@@ -238,6 +239,7 @@ def staged_file(path: str | Path):
         mask = os.umask(0)
         os.umask(mask)
         os.chmod(tmp, 0o666 & ~mask)  # mkstemp makes 0600; give the usual permissions
+        _deliver_pending_stop()
         with _no_interrupt():
             os.replace(tmp, path)
     except BaseException:
@@ -247,6 +249,28 @@ def staged_file(path: str | Path):
 
 
 _STOPPED_AFTER_COMMIT = []
+_PENDING_STOP: list[int] = []
+
+
+def note_stop(signum: int) -> None:
+    """The CLI's signal handler records each stop signal here before it raises: a raise that
+    lands inside a C callback (numba compiling through ctypes) is swallowed there, and the run
+    would go on to put its outputs in place."""
+    _PENDING_STOP.append(signum)
+
+
+def clear_stop() -> None:
+    """The stop has been handled (the CLI is exiting with its code)."""
+    _PENDING_STOP.clear()
+
+
+def _deliver_pending_stop() -> None:
+    """Before anything is moved into place: a stop signal that was swallowed is delivered
+    again, now in plain Python, so that the staged outputs are discarded as for any stop."""
+    if _PENDING_STOP and threading.current_thread() is threading.main_thread():
+        signum = _PENDING_STOP[-1]
+        _PENDING_STOP.clear()
+        signal.raise_signal(signum)
 
 
 def stopped_after_commit() -> bool:
