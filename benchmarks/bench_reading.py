@@ -5,7 +5,7 @@ Each case runs in a fresh process that streams the log onto the 100 Hz MCA grid
 (`stream.file_blocks`, what `mca replay` reads through) and reports its peak RSS
 (VmHWM of /proc/self/status) and wall time. Usage:
 
-    python benchmarks/bench_reading.py [--hours 1 4] [--dir /tmp/bench_logs] [--keep]
+    python benchmarks/bench_reading.py [--hours 1 4] [--dir DIR] [--keep]
 
 The logs are written with pyarrow (about 70 bytes a row: 1 h at 1 kHz is 0.25 GB).
 """
@@ -13,6 +13,7 @@ The logs are written with pyarrow (about 70 bytes a row: 1 h at 1 kHz is 0.25 GB
 from __future__ import annotations
 
 import argparse
+import tempfile
 import json
 import subprocess
 import sys
@@ -106,7 +107,8 @@ def run_case(path: Path, profile: Path | None) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--hours", type=float, nargs="+", default=[1.0, 4.0])
-    ap.add_argument("--dir", type=Path, default=Path("/tmp/mca_bench_logs"))
+    ap.add_argument("--dir", type=Path, default=Path(tempfile.gettempdir()) / "mca_bench_logs",
+                    help="where the generated logs go (default: the system temporary folder)")
     ap.add_argument("--keep", action="store_true", help="keep the generated logs")
     args = ap.parse_args(argv)
     rows = []
