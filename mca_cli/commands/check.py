@@ -10,7 +10,6 @@ from pathlib import Path
 
 import numpy as np
 
-from mca_cli.errors import InputError
 
 from mca_cli.commands.common import Outcome, repair_from
 from mca_cli.io.log import DriveLog
@@ -84,15 +83,11 @@ def check_log(log: Path, profile=None, repair=None, rate_hz: float = 100.0) -> C
     Streamed: what it holds beyond a chunk is the sign checks' 10 Hz series."""
     from mca_cli.config.profile import as_profile
     from mca_cli.io.resample import GridPlan, Resampler
-    from mca_cli.io.rules import MIN_DURATION_S, ChannelSums
+    from mca_cli.io.rules import ChannelSums
 
     dl = DriveLog(log, as_profile(profile), repair)
     scan = dl.scan()
-    if scan.duration_s < MIN_DURATION_S:
-        raise InputError(dl.src, None, f"drive lasts {scan.duration_s:.3f} s, expected at least "
-                         f"{MIN_DURATION_S:g} s (the washout filters need seconds to act)")
-    plan = scan.grid(rate_hz)
-    plan.check(dl.src)
+    plan = scan.replay_grid(rate_hz)
     sums = ChannelSums(7)
     step_sum = step_sq = 0.0
     last_t = None

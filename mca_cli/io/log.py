@@ -101,6 +101,15 @@ class LogScan:
         t0, t1, n, lo, hi = self.plan_t
         return GridPlan(float(rate_hz), t0, t1, n, lo, hi)
 
+    def replay_grid(self, rate_hz: float) -> GridPlan:
+        """The MCA grid of a log that can be replayed: long enough, and a grid it fits."""
+        if self.duration_s < rules.MIN_DURATION_S:
+            raise InputError(self.source, None, f"drive lasts {self.duration_s:.3f} s, expected at least "
+                             f"{rules.MIN_DURATION_S:g} s (the washout filters need seconds to act)")
+        plan = self.grid(rate_hz)
+        plan.check(self.source)
+        return plan
+
     @property
     def duration_s(self) -> float:
         return self.plan_t[1] - self.plan_t[0]

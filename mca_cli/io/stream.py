@@ -21,7 +21,6 @@ from mca_cli.io.drive import Drive
 from mca_cli.io.log import DriveLog, Repair
 from mca_cli.io.resample import Resampler, check_rate
 from mca_cli.io.rules import MIN_DURATION_S, StepHistogram  # noqa: F401 (part of the streaming API)
-from mca_cli.errors import InputError
 
 
 @dataclass
@@ -72,11 +71,7 @@ def file_blocks(path: Path, rate_hz: float, block_samples: int | None = None, pr
     block_samples = block_samples or _engine_block()
     log = DriveLog(path, profile, repair)
     scan = log.scan()
-    if scan.duration_s < MIN_DURATION_S:
-        raise InputError(log.src, None, f"drive lasts {scan.duration_s:.3f} s, expected at least "
-                         f"{MIN_DURATION_S:g} s (the washout filters need seconds to act)")
-    plan = scan.grid(rate)
-    plan.check(log.src)
+    plan = scan.replay_grid(rate)
     out = Blocks(log.src, rate, iter(()), plan.samples, scan.notes)
     out.blocks = _resampled(log, scan, plan, block_samples, out)
     return out
