@@ -4,6 +4,7 @@ made from (names and hashes) and the numbers of its derivation."""
 from __future__ import annotations
 
 import warnings
+from dataclasses import replace
 from pathlib import Path
 
 import yaml
@@ -40,8 +41,6 @@ def write_generated_map(geometry: Geometry, geometry_path: Path, washout: Washou
                                       filter_floor=settings.get("filter_floor") or 0.4)
         smap = _named(smap, geometry, washout)
         data = map_to_mapping(smap, made, derivation.to_mapping())
-    from dataclasses import replace
-
     smap = replace(smap, geometry_sha256=made["geometry_sha256"], washout_sha256=made["washout_sha256"])
     with staged_file(out) as tmp:
         tmp.write_text("# Adaptive scale map written by `mca map generate` (rows: excursion |e|, columns:\n"
@@ -58,8 +57,6 @@ def write_generated_map(geometry: Geometry, geometry_path: Path, washout: Washou
 
 
 def _named(smap: ScaleMap, geometry: Geometry, washout: WashoutConfig) -> ScaleMap:
-    from dataclasses import replace
-
     from mca_cli.core.map_derivation import RULE
 
     return replace(smap, name=f"{geometry.name}-{washout.name}-derived", rule=RULE)
