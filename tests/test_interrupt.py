@@ -46,14 +46,29 @@ def long_drive(tmp_path_factory) -> Path:
     return path
 
 
+def _reading(proc: subprocess.Popen, path: Path) -> bool:
+    """True while the process holds `path` open: it is reading that log (Linux /proc)."""
+    try:
+        fds = list(Path(f"/proc/{proc.pid}/fd").iterdir())
+    except OSError:
+        return False
+    for fd in fds:
+        try:
+            if Path(fd.readlink()) == path.resolve():
+                return True
+        except OSError:
+            continue
+    return False
+
+
 def _interrupt(args, cwd: Path, when, sig=signal.SIGINT, timeout=120) -> subprocess.CompletedProcess:
-    """Start `mca args`, wait until when() is true (or the process ends), send sig."""
+    """Start `mca args`, wait until when(proc) is true (or the process ends), send sig."""
     proc = subprocess.Popen([*mca_command(), *map(str, args)], cwd=cwd, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + timeout
     sent = False
     while proc.poll() is None and time.monotonic() < deadline:
-        if when():
+        if when(proc):
             proc.send_signal(sig)
             sent = True
             break
@@ -77,10 +92,9 @@ def test_sigint_leaves_the_previous_complete_run_untouched(tmp_path, long_drive,
     assert {"traces.csv", "report.json", "report.md", "actuators.png"} <= set(snapshot(out))
 
     if phase == "while reading":
-        start = time.monotonic()
-        when = lambda: time.monotonic() - start > 0.9  # noqa: E731  (imports done, parsing the log)
+        when = lambda proc: _reading(proc, long_drive)  # noqa: E731  (the log is open: parsing it)
     else:
-        when = lambda: bool(_staging_in(tmp_path))  # noqa: E731  (the staging folder exists: writing)
+        when = lambda proc: bool(_staging_in(tmp_path))  # noqa: E731  (the staging folder exists: writing)
     res, sent = _interrupt(["compare", long_drive, "--out", out, "--quiet"], tmp_path, when)
     assert sent, f"the run ended before it could be interrupted: {res.stderr}"
     assert res.returncode == 130, (res.returncode, res.stderr)
@@ -92,7 +106,7 @@ def test_sigint_leaves_the_previous_complete_run_untouched(tmp_path, long_drive,
 def test_sigint_into_a_new_folder_leaves_nothing(tmp_path, long_drive):
     out = tmp_path / "deep" / "er" / "out"
     res, sent = _interrupt(["replay", long_drive, "--out", out, "--quiet"], tmp_path,
-                           lambda: bool(list(tmp_path.rglob("*.staging-*"))))
+                           lambda proc: bool(list(tmp_path.rglob("*.staging-*"))))
     assert sent and res.returncode == 130, (res.returncode, res.stderr)
     assert list(tmp_path.iterdir()) == [], "created folders or staging left behind"
 
@@ -100,7 +114,7 @@ def test_sigint_into_a_new_folder_leaves_nothing(tmp_path, long_drive):
 def test_sigterm_is_a_clean_stop_too(tmp_path, long_drive):
     out = tmp_path / "out"
     res, sent = _interrupt(["replay", long_drive, "--out", out, "--quiet"], tmp_path,
-                           lambda: bool(_staging_in(tmp_path)), sig=signal.SIGTERM)
+                           lambda proc: bool(_staging_in(tmp_path)), sig=signal.SIGTERM)
     assert sent and res.returncode == 143, (res.returncode, res.stderr)
     assert "Traceback" not in res.stderr and "terminated" in res.stderr
     assert list(tmp_path.iterdir()) == []
@@ -109,9 +123,9 @@ def test_sigterm_is_a_clean_stop_too(tmp_path, long_drive):
 def test_sigint_on_runin_keeps_the_old_latched_file(tmp_path, long_drive):
     lat = tmp_path / "latched.yaml"
     lat.write_text("# an older run-in\n", encoding="utf-8")
-    start = time.monotonic()
-    res, sent = _interrupt(["runin", LAP, long_drive, "--out", lat, "--quiet"], tmp_path,
-                           lambda: time.monotonic() - start > 1.0)
+    # the long drive four times: when the first is being read, three more are still to come
+    res, sent = _interrupt(["runin", LAP, *[long_drive] * 4, "--out", lat, "--quiet"], tmp_path,
+                           lambda proc: _reading(proc, long_drive))
     assert sent and res.returncode == 130, (res.returncode, res.stderr)
     assert lat.read_text(encoding="utf-8") == "# an older run-in\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["latched.yaml"]
