@@ -226,10 +226,11 @@ def study(drives: Annotated[list[Path], typer.Argument(help="Drives (logs, folde
           title: Title = None, display_lowpass_hz: Lowpass = 2.0, zoom_beyond: ZoomBeyond = 90.0,
           no_html: NoHtml = False, quiet: Quiet = False,
           repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False,
-          optimal: Annotated[bool, typer.Option("--optimal", help="Add the optimal-cueing bound and each MCA's share "
-                                                "of the achievable gain (slow: minutes on long drives).")] = False,
+          optimal: Annotated[bool, typer.Option("--optimal/--no-optimal", help="The optimal-cueing bound and each MCA's "
+                                                "share of the achievable gain; --no-optimal leaves them out and saves "
+                                                "the bound's solve, the slowest part (docs/optimal.md).")] = True,
           scheduler: Scheduler = None):
-    """Study table: classical default, classical worst-case tuned, adaptive fresh, adaptive after run-in."""
+    """Study table: classical default, classical worst-case tuned, adaptive fresh, adaptive after run-in, and the optimal bound."""
     from mca_cli.commands.study import study as run
 
     _finish(run(drives, out, geometry=geometry or None, washout=washout, map=map, profile=profile, rate_hz=rate_hz,

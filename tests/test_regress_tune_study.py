@@ -97,8 +97,16 @@ def test_study_command_writes_table_and_plots(tmp_path):
     assert names == ["report.html", "specific_force_comma2k19_highway.png", "specific_force_racekeeper_mettet_r8.png",
                      "study.json", "study.md"]
     table = json.loads((out / "study.json").read_text())
-    assert {r["config"] for r in table["rows"]} == {"classical-default", "classical-worst-case",
-                                                   "adaptive-fresh", "adaptive-after-runin"}
+    # the optimal bound is in by default, and each causal MCA's share of the gain beside it
+    assert [r["config"] for r in table["rows"]] == 2 * ["classical-default", "classical-worst-case",
+                                                        "adaptive-fresh", "adaptive-after-runin", "optimal"]
+    for drive_rows in (table["rows"][:5], table["rows"][5:]):
+        by = {r["config"]: r for r in drive_rows}
+        worst, best = by["classical-worst-case"]["sf_rmse_mean_mps2"], by["optimal"]["sf_rmse_mean_mps2"]
+        share = (worst - by["adaptive-fresh"]["sf_rmse_mean_mps2"]) / (worst - best) if worst > best else None
+        assert by["adaptive-fresh"]["gain_share"] == pytest.approx(share)
+        assert by["optimal"]["gain_share"] is None and by["classical-worst-case"]["gain_share"] is None
+    assert "share of achievable gain" in (out / "study.md").read_text()
     assert "worst-case" in (out / "study.md").read_text()
 
 

@@ -1,8 +1,9 @@
 """The study table (`mca study`): the honest comparison over a set of drives.
 
-For each drive four rows: classical with the defaults, classical tuned for the worst case
-over the whole set (`mca tune`), adaptive fresh on each drive, and adaptive after a run-in
-over the set (starting from the latched factors, adaptation still on).
+For each drive five rows: classical with the defaults, classical tuned for the worst case
+over the whole set (`mca tune`), adaptive fresh on each drive, adaptive after a run-in
+over the set (starting from the latched factors, adaptation still on), and the optimal-cueing
+bound (docs/optimal.md), against which each causal MCA's share of the achievable gain is given.
 """
 
 from __future__ import annotations
@@ -43,12 +44,13 @@ def study(drives, out, *, geometry=None, washout=None, map=None, profile=None, r
           no_plots: bool = False, plot_format: str = "png", dpi: int = 120, title: str | None = None,
           display_lowpass_hz: float = 2.0, zoom_beyond: float = 90.0, no_html: bool = False,
           repair_nan_gap: float | None = None, drop_duplicate_times: bool = False, progress=None,
-          optimal: bool = False, scheduler: str | None = None, security=None) -> Outcome:
+          optimal: bool = True, scheduler: str | None = None, security=None) -> Outcome:
     """The study over `drives` (a folder: its logs; a drive list: a profile per drive) into the
     folder `out`: study.json, study.md, report.html and a specific-force plot per drive.
     `Outcome.result` is the table (study.json's content).
 
-    optimal: add the optimal-cueing bound and each causal MCA's share of the achievable gain.
+    optimal: the optimal-cueing bound and each causal MCA's share of the achievable gain (the
+    default; False leaves the bound out, which saves its solve time on long drives).
     geometry: one file, or a list of them (hardware sizing): the study on each platform, a
     table comparing them first in study.md, study.json {"geometries": [...], "studies": [...]}.
     scheduler: a Dask cluster runs the independent work (executors.open_executor)."""
@@ -251,6 +253,6 @@ def study_markdown(table: dict) -> str:
               "washout's (the adaptive factor, or the worst-case tuning's uniform factor); "
               "f: specific force (vehicle vs simulator, platform frame); r: Pearson correlation; gain: least "
               "squares simulator ≈ gain·vehicle; false cues: time the simulator cue exceeds the perception "
-              "threshold with the opposite sign (docs/fidelity.md); share of achievable gain (with --optimal): "
+              "threshold with the opposite sign (docs/fidelity.md); share of achievable gain: "
               "(RMSE_worst-case − RMSE) / (RMSE_worst-case − RMSE_optimal) of f RMSE x,y (docs/optimal.md).", ""]
     return "\n".join(lines)
