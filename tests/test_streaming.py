@@ -13,7 +13,7 @@ from mca_cli.commands import pipeline
 from mca_cli.io.drive import Drive, write_drive_csv
 from mca_cli.core.engine import Engine, run_drive
 from mca_cli.analysis.fidelity import FidelitySums, fidelity
-from mca_cli.render.plots import EnvelopeSums
+from mca_cli.render.envelope import EnvelopeSums
 from mca_cli.analysis.report import ReportSums, replay_report
 from mca_cli.config.setup import load_drive, load_setup
 from mca_cli.io.stream import file_blocks

@@ -48,7 +48,7 @@ def show(map_file=None, out="map.png", *, dpi: int = 120, title: str | None = No
     plot_format(out.suffix or "(no suffix)", "--out")   # one matplotlib cannot write, or none, is a usage error
     style = figure_style(dpi, title)
     smap = load_map(Path(map_file) if map_file is not None else defaults.map_path())
-    from mca_cli.render.plots import plot_map
+    from mca_cli.render.map_plot import plot_map
 
     with staged_file(out) as tmp:
         plot_map(tmp, smap, dpi=style.dpi, title=style.title)

@@ -126,7 +126,7 @@ def replay_blocks(setup: Setup, blocks: Blocks, out_dir: Path, *, algorithm: str
         plotter = None
         if options.plots:
             import mca_cli.render.timeplots as timeplots
-            from mca_cli.render.plots import PlotProcess
+            from mca_cli.render.plot_process import PlotProcess
 
             plotter = PlotProcess()
         # the plot process writes into the staging folder: on any failure or interrupt it is

@@ -18,7 +18,7 @@ import numpy as np
 
 from mca_cli.render.lowpass import CentredLowpass, cutoff_hz_of, samples_for_cutoff
 from mca_cli.render.style import FigureStyle
-from mca_cli.render.plots import EnvelopeSums
+from mca_cli.render.envelope import EnvelopeSums
 from mca_cli.render.zoom import Event, EventSpec, Zoom, ZoomTracker
 
 FEED_SAMPLES = 65536   # whole arrays are fed in blocks of this many rows, as a stream is

@@ -7,7 +7,7 @@ data; zoom windows shaded and lettered on the overview, the letter and the event
 zoom's title; noisy signals low-passed for display with the cutoff stated, the raw signal
 faint; configurations that coincide drawn once and named together in the legend.
 
-matplotlib is imported inside the functions only (render/plots.py: `_pyplot`).
+matplotlib is imported inside the functions only (render/mpl.py: `pyplot`).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import numpy as np
 
 from mca_cli.conventions import G
 from mca_cli.render.overview import FigureData, FigureStyle
-from mca_cli.render.plots import COLOURS, _pyplot
+from mca_cli.render.mpl import COLOURS, pyplot
 
 WINDOW_COLOUR = "#f2c14e"
 LEGEND = {"fontsize": 8, "loc": "upper left", "bbox_to_anchor": (1.005, 1.0), "borderaxespad": 0.0}
@@ -148,7 +148,7 @@ def plot_actuators(path: Path, data: FigureData, geometry, *, title: str, adapti
                    style: FigureStyle = FigureStyle(), also_png: Path | None = None) -> None:
     """Six actuator lengths with their limits, velocities with ±max, the factor if adaptive;
     zoom panels of lengths and velocities. data columns: l1..l6, ldot1..ldot6, scale."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, over, zaxes = _layout(plt, data, [3, 2] + ([1] if adaptive else []), [2.2, 1.6])
     t, y = data.time_s, data.rows
     lengths, vel = y[:, :6], y[:, 6:12]
@@ -197,7 +197,7 @@ def plot_actuator_multiples(path: Path, data: FigureData, geometry, report: dict
                             style: FigureStyle = FigureStyle(), also_png: Path | None = None) -> None:
     """One row per actuator: its length against the stroke limits and its velocity against
     ±max, with its own numbers from the report (raw samples). data columns as plot_actuators."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(6, 2, figsize=(12, 12.5), sharex=True)
     t, y = data.time_s, data.rows
     lo, hi, vmax = geometry.min_length_m, geometry.max_length_m, geometry.max_velocity_mps
@@ -242,7 +242,7 @@ def plot_figure5(path: Path, data: FigureData, *, trigger: float, actuator: int,
     e classical, e adaptive, scale, filter factor, (a violation code), then the e of each of
     data.extra['others'] (e.g. optimal). data.extra['identical']: classical and adaptive are the
     same on this drive (the factor never dropped)."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, over, zaxes = _layout(plt, data, [3, 1.3], [2.2])
     identical = bool(data.extra.get("identical"))
     others = data.extra.get("others") or []
@@ -297,7 +297,7 @@ def plot_specific_force(path: Path, data: FigureData, configs: list[str], *, tit
     data columns: vehicle f x, y, z, then each configuration's f x, y, z (all low-passed
     copies appended). data.extra['groups']: configurations that coincide, drawn once and named
     together; data.extra['tolerance_mps2']: how close "coincide" is."""
-    plt = _pyplot()
+    plt = pyplot()
     groups = data.extra.get("groups") or [[c] for c in configs]
     tol = data.extra.get("tolerance_mps2", 0.0)
     near = data.extra.get("near") or {}

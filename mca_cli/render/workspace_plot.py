@@ -6,12 +6,12 @@ from pathlib import Path
 
 import numpy as np
 
-from mca_cli.render.plots import _pyplot, _save
+from mca_cli.render.mpl import pyplot, save_figure
 
 
 def plot_workspace(path: Path, ws, *, title: str) -> None:
     """ws: core.workspace.Workspace. Translations in mm, rotations in degrees."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), gridspec_kw={"hspace": 0.45, "wspace": 0.3})
     names_t, names_r = ["surge x", "sway y", "heave z"], ["roll", "pitch", "yaw"]
     groups = ((axes[0, 0], names_t, -1e3 * ws.excursion_neg[:3], 1e3 * ws.excursion_pos[:3], "excursion [mm]"),
@@ -52,5 +52,5 @@ def plot_workspace(path: Path, ws, *, title: str) -> None:
         ax.grid(axis="x", alpha=0.3)
     fig.suptitle(title, fontsize=11)
     fig.subplots_adjust(left=0.09, right=0.97, top=0.9, bottom=0.1)
-    _save(fig, path)
+    save_figure(fig, path)
     plt.close(fig)

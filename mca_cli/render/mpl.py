@@ -1,0 +1,25 @@
+"""matplotlib for every figure: imported inside the functions only, so that the CLI starts
+fast; any format matplotlib writes is chosen by the file suffix."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+COLOURS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b"]
+
+
+def pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def save_figure(fig, path: Path, dpi: int = 120) -> None:
+    fmt = Path(path).suffix.lstrip(".") or "png"
+    # PNG: zlib level 1 instead of 6 encodes ~0.1 s faster (lossless either way; the file is
+    # ~1.5x larger)
+    kw = {"pil_kwargs": {"compress_level": 1}} if fmt == "png" else {}
+    fig.savefig(path, dpi=dpi, format=fmt, **kw)

@@ -1,0 +1,76 @@
+"""The plot worker: a second Python process that draws figures while the replay runs."""
+
+from __future__ import annotations
+
+import pickle
+import subprocess
+import sys
+from pathlib import Path
+
+from mca_cli.render.mpl import pyplot
+
+
+class PlotProcess:
+    """A plot drawn by a second Python process, started before the replay it plots: matplotlib's
+    import (~0.35 s) and the drawing (~0.4 s) then run on another core while this process
+    replays. `draw(fn, path, *args, **kw)` sends it a plot function and its arguments;
+    `wait()` returns once the file is written, or raises with the worker's error; `close()`
+    ends it if it is still running (an error or an interrupt)."""
+
+    def __init__(self):
+        root = str(Path(__file__).resolve().parents[2])
+        code = f"import sys; sys.path.insert(0, {root!r}); from mca_cli.render.plot_process import _serve; _serve()"
+        self._proc = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE,
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+
+    def draw(self, fn, path: Path, *args, **kwargs) -> None:
+        """fn(path, *args, **kwargs) in the worker; here, if fn cannot be sent (pickled by name)."""
+        self.draw_many([(fn, path, args, kwargs)])
+
+    def draw_many(self, jobs: list[tuple]) -> None:
+        """Several figures, jobs of (fn, path, args, kwargs), drawn one after the other."""
+        jobs = [(fn, str(path), tuple(args), dict(kwargs)) for fn, path, args, kwargs in jobs]
+        try:
+            payload = pickle.dumps(jobs, protocol=pickle.HIGHEST_PROTOCOL)
+        except (pickle.PicklingError, AttributeError, TypeError):
+            self.close()
+            self._proc = None
+            _draw(jobs)
+            return
+        try:
+            self._proc.stdin.write(payload)
+            self._proc.stdin.close()
+        except BrokenPipeError:
+            pass  # the worker failed early; wait() reports why
+
+    def wait(self) -> None:
+        if self._proc is None:
+            return
+        err = self._proc.stderr.read().decode(errors="replace")
+        if self._proc.wait() != 0:
+            raise RuntimeError(f"plotting failed: {err.strip().splitlines()[-1] if err.strip() else self._proc.returncode}")
+
+    def close(self) -> None:
+        if self._proc is None:
+            return
+        if self._proc.poll() is None:
+            self._proc.kill()
+            self._proc.wait()
+        for f in (self._proc.stdin, self._proc.stderr):
+            if f is not None and not f.closed:
+                f.close()
+
+
+def _serve() -> None:
+    """The worker of PlotProcess: import matplotlib first, then draw what arrives on stdin."""
+    pyplot()
+    try:
+        jobs = pickle.load(sys.stdin.buffer)
+    except EOFError:  # the replay ended without a plot (an error): nothing to draw
+        return
+    _draw(jobs)
+
+
+def _draw(jobs: list[tuple]) -> None:
+    for fn, path, args, kwargs in jobs:
+        fn(Path(path), *args, **kwargs)
