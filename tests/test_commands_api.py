@@ -111,7 +111,7 @@ def test_regress_check_fails_alike(drives, tmp_path, capsys):
 
 def test_one_default_algorithm_and_it_is_said_in_help(drives, tmp_path, capsys):
     """replay and batch both default to the adaptive MCA, and --help says so."""
-    assert replay.replay(drives[1], tmp_path / "r", no_plots=True).result["algorithm"] == "adaptive"
+    assert replay.replay(drives[1], tmp_path / "r", no_plots=True).result.algorithm == "adaptive"
     rows = batch.batch([drives[1]], tmp_path / "b", jobs=1, no_plots=True).result
     assert [r["algorithm"] for r in rows] == ["adaptive"]
     assert main(["replay", str(drives[1]), "--out", str(tmp_path / "c"), "-q", "--no-plots"]) == 0
@@ -128,7 +128,7 @@ def test_a_classical_replay_from_latched_factors_says_so(drives, tmp_path):
     assert scale < 1.0
     outcome = replay.replay(drives[1], tmp_path / "r", algorithm="classical", params=lat, no_plots=True)
     label = f"classical from latched factors (scale {scale:.3f})"
-    assert outcome.result["scale_final"] == pytest.approx(scale)
+    assert outcome.result.scale_final == pytest.approx(scale)
     assert f"Algorithm **{label}**" in (tmp_path / "r" / "report.md").read_text()
     assert label in outcome.message
     fresh = replay.replay(drives[1], tmp_path / "f", algorithm="classical", no_plots=True)

@@ -130,15 +130,15 @@ def _story(res) -> str:
 def _check(name, t, a, w):
     res_c, rep_c = _run(t, a, w, adaptive=False)
     n_l, n_v, o_l, o_v = independent_counts(res_c.block.lengths_m, res_c.block.velocities_mps)
-    v = rep_c["violations"]
-    assert (v["length"]["samples"], v["velocity"]["samples"]) == (n_l, n_v)
-    assert v["length"]["max_overshoot_m"] == pytest.approx(max(o_l, 0.0), abs=1e-12)
-    assert v["velocity"]["max_overshoot_mps"] == pytest.approx(max(o_v, 0.0), abs=1e-12)
+    v = rep_c.violations
+    assert (v.length.samples, v.velocity.samples) == (n_l, n_v)
+    assert v.length.max_overshoot_m == pytest.approx(max(o_l, 0.0), abs=1e-12)
+    assert v.velocity.max_overshoot_mps == pytest.approx(max(o_v, 0.0), abs=1e-12)
 
     res_a, rep_a = _run(t, a, w, adaptive=True)
     assert np.all(np.isfinite(res_a.block.lengths_m))
-    va = rep_a["violations"]
-    assert va["length"]["samples"] == 0 and va["velocity"]["samples"] == 0, f"{name}: adaptive {_story(res_a)}"
+    va = rep_a.violations
+    assert va.length.samples == 0 and va.velocity.samples == 0, f"{name}: adaptive {_story(res_a)}"
     assert independent_counts(res_a.block.lengths_m, res_a.block.velocities_mps)[:2] == (0, 0)
 
 

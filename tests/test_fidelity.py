@@ -11,6 +11,7 @@ from scipy import signal
 
 from mca_cli.errors import InputError
 from mca_cli.analysis.fidelity import axis_metrics, fidelity, fidelity_table_md
+from mca_cli.analysis.replay_report import Fidelity
 
 G = 9.80665
 
@@ -205,13 +206,13 @@ def test_table_md_units_and_conversion():
     t = np.arange(n) / 100.0
     w = np.c_[np.sin(t), np.sin(t), np.sin(t)] * 0.1
     sim_w = w + math.radians(1.0)  # 1 deg/s offset -> RMSE exactly 1 deg/s
-    md = fidelity_table_md(fidelity(f, w, f, sim_w, 100.0))
+    md = fidelity_table_md(Fidelity.from_json(fidelity(f, w, f, sim_w, 100.0)))
     assert "RMSE [m/s²]" in md and "RMSE [deg/s]" in md and "delay [ms]" in md
     rate_rows = md.split("**Angular rate**")[1].splitlines()
     x_row = next(r for r in rate_rows if r.startswith("| x |"))
     assert x_row.split("|")[2].strip() == "1.000"
     assert md.count("| perceived ") == 6
-    assert "—" in md  # gain of an all-zero vehicle signal
+    assert "| – |" in md and "—" not in md  # gain of an all-zero vehicle signal: the one dash of render/tables
 
 
 def test_fidelity_gains_on_a_long_input():

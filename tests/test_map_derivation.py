@@ -191,13 +191,13 @@ def test_sensitivity_on_the_sample_drives(setup):
                              algorithm="x", inputs={})
 
     monza = report("monza_qss_lap.csv", True)
-    assert monza["violations"]["length"]["samples"] == monza["violations"]["velocity"]["samples"] == 0
-    assert monza["fidelity"]["summary"]["sf_rmse_mean"] <= 1.02 * 5.464787799
+    assert monza.violations.length.samples == monza.violations.velocity.samples == 0
+    assert monza.fidelity.summary.sf_rmse_mean <= 1.02 * 5.464787799
     for log in ("comma2k19_highway.csv", "racekeeper_mettet_r8.csv"):
         c, a = report(log, False), report(log, True)
-        assert c["violations"]["length"]["samples"] == 0
-        assert a["fidelity"]["summary"]["sf_rmse_mean"] <= 1.02 * c["fidelity"]["summary"]["sf_rmse_mean"], log
-    assert report("comma2k19_highway.csv", True)["scale_final"] >= 0.95
+        assert c.violations.length.samples == 0
+        assert a.fidelity.summary.sf_rmse_mean <= 1.02 * c.fidelity.summary.sf_rmse_mean, log
+    assert report("comma2k19_highway.csv", True).scale_final >= 0.95
 
 
 def test_shipped_map_derivation_numbers(setup):

@@ -67,8 +67,8 @@ def test_streamed_replay_equals_whole(tmp_path, jitter, log_rate, monkeypatch):
     rep_s = pipeline.replay_blocks(setup, blocks, tmp_path / "stream", algorithm="adaptive", options=opts)
     whole = load_drive(path, None, RATE)
     rep_w = pipeline.replay(setup, whole, tmp_path / "whole", algorithm="adaptive", options=opts)
-    assert rep_s["scale_final"] < 0.99
-    assert_reports_equal(rep_s, rep_w)
+    assert rep_s.scale_final < 0.99
+    assert_reports_equal(rep_s.to_json(), rep_w.to_json())
     ts = pacsv.read_csv(tmp_path / "stream" / "traces.csv")
     tw = pacsv.read_csv(tmp_path / "whole" / "traces.csv")
     assert ts.num_rows == tw.num_rows == whole.n
@@ -117,7 +117,7 @@ def test_a_log_whose_rate_falls_after_its_first_chunk_streams_as_the_whole(tmp_p
     setup = load_setup(rate_hz=RATE)
     opts = pipeline.TraceOptions(fmt="csv", plots=False)
     rep = pipeline.replay_file(setup, path, tmp_path / "out", algorithm="classical", options=opts)
-    assert rep["inputs"]["drive"] == "mixed.csv" and any("linear" in n for n in rep["notes"])
+    assert rep.inputs["drive"] == "mixed.csv" and any("linear" in n for n in rep.notes)
 
 
 def test_a_bad_cell_is_refused_before_anything_is_written(tmp_path):
@@ -139,7 +139,7 @@ def test_report_sums_over_blocks_equal_whole():
     for a in range(0, res.n, 333):
         sl = slice(a, a + 333)
         sums.add(res.time_s[sl], res.block.rows(a, a + 333), res.veh_f_mps2[sl], res.veh_w_radps[sl])
-    assert_reports_equal(sums.report(res.latched, algorithm="adaptive", inputs={}), whole)
+    assert_reports_equal(sums.report(res.latched, algorithm="adaptive", inputs={}).to_json(), whole.to_json())
 
 
 def _xcorr_delay_direct(veh, sim, max_lag):

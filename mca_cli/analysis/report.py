@@ -11,6 +11,8 @@ from mca_cli.analysis.fidelity import FidelitySums, fidelity_table_md
 from mca_cli.config.geometry import Geometry
 from mca_cli.core.kinematics import normalised_excursion
 from mca_cli.analysis.violations import ViolationCounter
+from mca_cli.analysis.replay_report import ReplayReport
+from mca_cli.render.tables import cell, seconds, table
 
 
 class ReportSums:
@@ -37,10 +39,11 @@ class ReportSums:
         self.fidelity.add(veh_f_mps2, veh_w_radps, block.sim_f_mps2, block.sim_w_radps)
 
     def report(self, latched: tuple[float, float], *, algorithm: str, inputs: dict,
-               notes: tuple[str, ...] = ()) -> dict:
+               notes: tuple[str, ...] = (), solver: dict | None = None) -> ReplayReport:
+        """The report so far; `solver`: what the optimal cueing's solver did (its `optimal` block)."""
         scale_latched, filter_latched = latched
         per_act = self.exc_max
-        return {
+        doc = {
             "algorithm": algorithm,
             "inputs": inputs,
             "notes": list(notes),
@@ -56,59 +59,55 @@ class ReportSums:
             "scale_min": self.scale_min if self.n else scale_latched,
             "fidelity": self.fidelity.result(),
         }
+        if solver is not None:
+            doc["optimal"] = solver
+        # the typed report holds what report.json holds: a non-finite number is None
+        return ReplayReport.from_json(json_safe(doc))
 
 
 def replay_report(result: ReplayResult, geometry: Geometry, *, algorithm: str, inputs: dict,
-                  notes: tuple[str, ...] = ()) -> dict:
+                  notes: tuple[str, ...] = ()) -> ReplayReport:
     """The report of one replay; `inputs` names the files it was made with."""
     sums = ReportSums(geometry, result.rate_hz)
     sums.add(result.time_s, result.block, result.veh_f_mps2, result.veh_w_radps)
-    rep = sums.report(result.latched, algorithm=algorithm, inputs=inputs, notes=notes)
-    if result.solver is not None:
-        rep["optimal"] = result.solver
-    return rep
+    return sums.report(result.latched, algorithm=algorithm, inputs=inputs, notes=notes, solver=result.solver)
 
 
-def _fmt_time(t) -> str:
-    return "–" if t is None else f"{t:.2f} s"
+def _limit_sentence(kind: str, v) -> str:
+    return f"{kind} on {v.samples} samples ({seconds(v.duration_s)}, first at {seconds(v.first_time_s)})"
 
 
-def report_markdown(rep: dict, title: str, label: str | None = None) -> str:
+def report_markdown(rep: ReplayReport, title: str, label: str | None = None) -> str:
     """report.md; `label` names the algorithm as run (default: the report's algorithm)."""
-    v = rep["violations"]
+    v = rep.violations
     lines = [f"# {title}", ""]
-    lines.append(f"Algorithm **{label or rep['algorithm']}**, {rep['samples']} samples at {rep['rate_hz']:g} Hz "
-                 f"({rep['duration_s']:.1f} s).")
-    for key, value in rep["inputs"].items():
+    lines.append(f"Algorithm **{label or rep.algorithm}**, {rep.samples} samples at {rep.rate_hz:g} Hz "
+                 f"({cell(rep.duration_s, 1)} s).")
+    for key, value in rep.inputs.items():
         lines.append(f"- {key}: `{value}`")
-    for note in rep["notes"]:
+    for note in rep.notes:
         lines.append(f"- note: {note}")
     lines.append("")
-    ok = v["length"]["samples"] == 0 and v["velocity"]["samples"] == 0
-    lines.append("**All actuators stayed inside their length and velocity limits.**" if ok else
-                 f"**Limits violated:** length on {v['length']['samples']} samples "
-                 f"({v['length']['duration_s']:.2f} s, first at {_fmt_time(v['length']['first_time_s'])}), "
-                 f"velocity on {v['velocity']['samples']} samples "
-                 f"({v['velocity']['duration_s']:.2f} s, first at {_fmt_time(v['velocity']['first_time_s'])}).")
-    lines += ["", f"Largest normalised excursion |e| = {rep['max_excursion']:.3f} (1 = stroke limit), "
-              f"actuator {rep['critical_actuator']}. Final latched factors: scale {rep['scale_final']:.3f}, "
-              f"filter {rep['filter_factor_final']:.3f}.", ""]
-    if rep.get("optimal"):
-        o = rep["optimal"]
-        lines += [f"Optimal cueing: solver {o['solver']}, status **{o['status']}**, {o['windows']} window(s), "
-                  f"{o['qp_solves']} QP solves (at most {o['linearisations_max']} linearisations in a window), "
-                  f"{o['tightenings']} tightenings after the exact check, smallest fine-part gain "
-                  f"{o['fine_gain_min']:.2f} (docs/optimal.md).", ""]
-    lines += ["## Violations per actuator", "",
-              "| actuator | max \\|e\\| | length samples | length time | first | overshoot [mm] "
-              "| velocity samples | velocity time | first | overshoot [m/s] |",
-              "|---|---|---|---|---|---|---|---|---|---|"]
-    for i, (pl, pv) in enumerate(zip(v["length"]["per_actuator"], v["velocity"]["per_actuator"])):
-        lines.append(
-            f"| {i + 1} | {rep['max_excursion_per_actuator'][i]:.3f} | {pl['samples']} | {pl['duration_s']:.2f} s | "
-            f"{_fmt_time(pl['first_time_s'])} | {1000 * pl['max_overshoot_m']:.1f} | {pv['samples']} | "
-            f"{pv['duration_s']:.2f} s | {_fmt_time(pv['first_time_s'])} | {pv['max_overshoot_mps']:.3f} |")
-    lines += ["", "## Cue fidelity", "", fidelity_table_md(rep["fidelity"]), ""]
+    lines.append("**All actuators stayed inside their length and velocity limits.**" if not v.violated else
+                 f"**Limits violated:** {_limit_sentence('length', v.length)}, "
+                 f"{_limit_sentence('velocity', v.velocity)}.")
+    lines += ["", f"Largest normalised excursion |e| = {cell(rep.max_excursion)} (1 = stroke limit), "
+              f"actuator {rep.critical_actuator}. Final latched factors: scale {cell(rep.scale_final)}, "
+              f"filter {cell(rep.filter_factor_final)}.", ""]
+    if rep.optimal:
+        o = rep.optimal
+        lines += [f"Optimal cueing: solver {o.solver}, status **{o.status}**, {o.windows} window(s), "
+                  f"{o.qp_solves} QP solves (at most {o.linearisations_max} linearisations in a window), "
+                  f"{o.tightenings} tightenings after the exact check, smallest fine-part gain "
+                  f"{cell(o.fine_gain_min, 2)} (docs/optimal.md).", ""]
+    header = ["actuator", "max \\|e\\|", "length samples", "length time", "first", "overshoot [mm]",
+              "velocity samples", "velocity time", "first", "overshoot [m/s]"]
+    rows = [[i + 1, cell(rep.max_excursion_per_actuator[i]), pl.samples, seconds(pl.duration_s),
+             seconds(pl.first_time_s), cell(pl.max_overshoot_m, 1, scale=1000.0), pv.samples,
+             seconds(pv.duration_s), seconds(pv.first_time_s), cell(pv.max_overshoot_mps)]
+            for i, (pl, pv) in enumerate(zip(v.length.per_actuator, v.velocity.per_actuator))]
+    lines += ["## Violations per actuator", "", *table(header, rows)]
+    lines += ["", "## Cue fidelity", "", fidelity_table_md(rep.fidelity), ""]
     return "\n".join(lines)
 
 

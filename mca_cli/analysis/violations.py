@@ -63,8 +63,13 @@ class ViolationCounter:
         self.length.add(time_s, np.maximum(lengths_m - g.max_length_m, g.min_length_m - lengths_m))
         self.velocity.add(time_s, np.abs(velocities_mps) - g.max_velocity_mps)
 
+    @property
+    def violated(self) -> bool:
+        """Some sample so far left a limit."""
+        return bool(self.length.any_samples or self.velocity.any_samples)
+
     def result(self) -> dict:
-        """The report's `violations` object."""
+        """The report's `violations` object (JSON-ready; typed: replay_report.Violations)."""
         return {"length": self.length.result(self.dt_s), "velocity": self.velocity.result(self.dt_s)}
 
 

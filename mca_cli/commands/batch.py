@@ -26,13 +26,15 @@ from pathlib import Path
 
 from mca_cli.commands.common import (DEFAULT_ALGORITHM, Outcome, check_algorithm, drive_specs, figure_style,
                                      repair_from, setup_from, trace_options)
+from mca_cli.analysis.replay_report import ReplayReport
 from mca_cli.io.drive import Repair
 from mca_cli.errors import InputError, MCAError
 from mca_cli.io.outputs import existing_parents_only, remove_tree, staged_output
 from mca_cli.commands.executors import open_executor
-from mca_cli.commands.pipeline import TraceOptions, table_cell
+from mca_cli.commands.pipeline import TraceOptions
 from mca_cli.config.profile import InputProfile
 from mca_cli.config.setup import Setup
+from mca_cli.render.tables import cell, degrees, table
 
 COMMANDS = ("replay", "compare")
 SUMMARY_COLUMNS = ["drive", "algorithm", "status", "length_violation_samples", "velocity_violation_samples",
@@ -92,16 +94,14 @@ class Abandoned(Exception):
     """The batch this task belongs to was given up (Ctrl-C): its staging folder is gone."""
 
 
-def _row(drive: str, algorithm: str, rep: dict) -> dict:
-    v = rep["violations"]
-    s = rep["fidelity"]["summary"]
-    firsts = [t for t in (v["length"]["first_time_s"], v["velocity"]["first_time_s"]) if t is not None]
+def _row(drive: str, algorithm: str, rep: ReplayReport) -> dict:
+    v, s = rep.violations, rep.fidelity.summary
     return {"drive": drive, "algorithm": algorithm, "status": "ok",
-            "length_violation_samples": v["length"]["samples"], "velocity_violation_samples": v["velocity"]["samples"],
-            "first_violation_s": min(firsts) if firsts else None, "max_excursion": rep["max_excursion"],
-            "scale_final": rep["scale_final"], "filter_factor_final": rep["filter_factor_final"],
-            "sf_rmse_mean_mps2": s["sf_rmse_mean"], "w_rmse_mean_radps": s["w_rmse_mean"],
-            "perceived_sf_rmse_mean_mps2": s.get("perceived_sf_rmse_mean"), "error": None}
+            "length_violation_samples": v.length.samples, "velocity_violation_samples": v.velocity.samples,
+            "first_violation_s": v.first_time_s, "max_excursion": rep.max_excursion,
+            "scale_final": rep.scale_final, "filter_factor_final": rep.filter_factor_final,
+            "sf_rmse_mean_mps2": s.sf_rmse_mean, "w_rmse_mean_radps": s.w_rmse_mean,
+            "perceived_sf_rmse_mean_mps2": s.perceived_sf_rmse_mean, "error": None}
 
 
 def run_job(job: Job, stage_dir: Path, attempts_dir: Path) -> list[dict]:
@@ -149,7 +149,7 @@ def _run_drive(job: Job, out: Path, progress) -> list[dict]:
             return [_row(name, job.algorithm, rep)]
         drive = load_drive(job.drive, job.profile, job.setup.washout.rate_hz, job.repair)
         c = compare_drive(job.setup, drive, out, options=job.options, progress=progress, profile=job.profile)
-        return [_row(name, alg, c["reports"][alg]) for alg in c["reports"]]
+        return [_row(name, alg, rep) for alg, rep in c.reports.items()]
     except MCAError as err:
         return [{**{k: None for k in SUMMARY_COLUMNS}, "drive": name, "algorithm": job.algorithm,
                  "status": "bad input", "error": str(err)}]
@@ -222,15 +222,13 @@ def summary_markdown(rows: list[dict], command: str) -> str:
     lines = [f"# mca batch ({command})", "",
              f"{len({r['drive'] for r in rows})} drive(s); {len(bad)} with bad input; "
              f"{sum(1 for r in ok if r['length_violation_samples'] or r['velocity_violation_samples'])} "
-             "run(s) left a limit.", "",
-             "| drive | algorithm | length viol. | velocity viol. | first [s] | max \\|e\\| | scale | filter "
-             "| f RMSE x,y [m/s²] | ω RMSE [deg/s] |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
-    for r in ok:
-        lines.append(f"| {r['drive']} | {r['algorithm']} | {r['length_violation_samples']} | "
-                     f"{r['velocity_violation_samples']} | {table_cell(r['first_violation_s'], '{:.2f}')} | "
-                     f"{r['max_excursion']:.3f} | {r['scale_final']:.3f} | {r['filter_factor_final']:.3f} | "
-                     f"{table_cell(r['sf_rmse_mean_mps2'], '{:.3f}')} | {table_cell(r['w_rmse_mean_radps'], 'deg')} |")
+             "run(s) left a limit.", ""]
+    lines += table(["drive", "algorithm", "length viol.", "velocity viol.", "first [s]", "max \\|e\\|", "scale",
+                    "filter", "f RMSE x,y [m/s²]", "ω RMSE [deg/s]"],
+                   [[r["drive"], r["algorithm"], r["length_violation_samples"], r["velocity_violation_samples"],
+                     cell(r["first_violation_s"], 2), cell(r["max_excursion"]), cell(r["scale_final"]),
+                     cell(r["filter_factor_final"]), cell(r["sf_rmse_mean_mps2"]), degrees(r["w_rmse_mean_radps"])]
+                    for r in ok])
     if bad:
         lines += ["", "## Bad input", ""]
         lines += [f"- {r['error']}" for r in bad]

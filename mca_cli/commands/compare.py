@@ -4,20 +4,23 @@ report.html and both traces in the output folder."""
 from __future__ import annotations
 
 import json
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from mca_cli.analysis.report import json_safe, replay_report
+from mca_cli.analysis.replay_report import ReplayReport
+from mca_cli.analysis.report import replay_report
 from mca_cli.commands.common import (Outcome, Progress, check_algorithm, figure_style, load_drives, repair_from,
                                      setup_from, trace_options)
 from mca_cli.commands.htmlreport import HTML_NAME, html_image, write_report_html
-from mca_cli.commands.pipeline import TraceOptions, run, run_algorithm, table_cell, violated
+from mca_cli.commands.pipeline import TraceOptions, run, run_algorithm
 from mca_cli.config.setup import Setup
 from mca_cli.core.kinematics import normalised_excursion
 from mca_cli.io.drive import Drive
 from mca_cli.io.outputs import staged_output
 from mca_cli.io.traces import resolve_format, write_traces
+from mca_cli.render.tables import cell, degrees, formatter, table
 
 
 def compare(drive, out, *, geometry=None, washout=None, map=None, params=None, force_params: bool = False,
@@ -27,7 +30,7 @@ def compare(drive, out, *, geometry=None, washout=None, map=None, params=None, f
             repair_nan_gap: float | None = None, drop_duplicate_times: bool = False, progress: Progress = None,
             algorithms=()) -> Outcome:
     """Compare classical and adaptive on `drive` into the folder `out`. `Outcome.result` is the
-    comparison (comparison.json's content); `Outcome.violated`: the adaptive run left a limit.
+    Comparison (`.to_json()` is comparison.json's content); `Outcome.violated`: the adaptive run left a limit.
     `algorithms`: more to run beside them (optimal: the fidelity bound, also in Figure 5)."""
     from mca_cli.io.outputs import check_out_dir
 
@@ -40,18 +43,18 @@ def compare(drive, out, *, geometry=None, washout=None, map=None, params=None, f
     extra = tuple(check_algorithm(getattr(a, "value", a)) for a in algorithms)
     [d] = load_drives([drive], profile, setup.washout.rate_hz, repair)
     c = compare_drive(setup, d, out, options=options, progress=progress, extra=extra, profile=profile)
-    rc, ra = c["rows"]["classical"], c["rows"]["adaptive"]
+    rc, ra = c.rows["classical"], c.rows["adaptive"]
     message = (f"{drive.name}: classical {rc['length_violation_samples']} length / {rc['velocity_violation_samples']} "
                f"velocity violations, max |e| {rc['max_excursion']:.3f}; adaptive {ra['length_violation_samples']} / "
                f"{ra['velocity_violation_samples']}, max |e| {ra['max_excursion']:.3f}, scale {ra['scale_final']:.3f} -> {out}")
-    return Outcome(c, message, violated=violated(c["reports"]["adaptive"]))
+    return Outcome(c, message, violated=c.reports["adaptive"].violated)
 
 
 def compare_drive(setup: Setup, drive: Drive, out_dir: Path, *, options: TraceOptions = TraceOptions(),
-                  progress: Progress = None, extra: tuple[str, ...] = (), profile=None) -> dict:
+                  progress: Progress = None, extra: tuple[str, ...] = (), profile=None) -> Comparison:
     """Classical and adaptive (and the `extra` algorithms) on one loaded drive: the traces,
-    Figure 5, comparison.json/.md and report.html in out_dir. Returns the comparison
-    (comparison.json's content). profile: the input profile the drive was read with (named in
+    Figure 5, comparison.json/.md and report.html in out_dir. Returns the Comparison
+    (`.to_json()` is comparison.json's content). profile: the input profile the drive was read with (named in
     report.html)."""
     # The classical baseline is the washout as configured; latched parameters (--params) set
     # where the adaptive run starts.
@@ -63,20 +66,20 @@ def compare_drive(setup: Setup, drive: Drive, out_dir: Path, *, options: TraceOp
             results[name] = run_algorithm(setup, drive, name, progress=progress)
     inputs = {"drive": drive.source, **setup.inputs()}
     notes = drive.notes + setup.notes
-    reps = {name: json_safe(replay_report(r, setup.geometry, algorithm=name, inputs=inputs, notes=notes))
+    reps = {name: replay_report(r, setup.geometry, algorithm=name, inputs=inputs, notes=notes)
             for name, r in results.items()}
     exc_c = normalised_excursion(classical.block.lengths_m, setup.geometry)
     actuator = int(np.argmax(np.abs(exc_c).max(axis=0)))
-    comparison = {"drive": drive.source, "inputs": inputs, "notes": list(notes),
-                  "figure5_file": f"figure5.{options.plot_format}" if options.plots else None,
-                  "figure5_actuator": actuator + 1, "trigger_excursion": setup.map.trigger_excursion,
-                  "rows": {name: _summary(rep) for name, rep in reps.items()}, "reports": reps}
+    comparison = Comparison(drive.source, inputs, tuple(notes),
+                            f"figure5.{options.plot_format}" if options.plots else None, actuator + 1,
+                            setup.map.trigger_excursion, {name: _summary(rep) for name, rep in reps.items()}, reps)
     with staged_output(out_dir) as stage:
         fmt = resolve_format(options.fmt, classical.n, options.decimate)
         for name, r in results.items():
             write_traces(r, stage.path(f"{name}_traces.{fmt}"), fmt, options.decimate,
                          list(options.columns) or None)
-        stage.path("comparison.json").write_text(json.dumps(comparison, indent=2) + "\n", encoding="utf-8")
+        stage.path("comparison.json").write_text(json.dumps(comparison.to_json(), indent=2) + "\n",
+                                                 encoding="utf-8")
         md = comparison_markdown(comparison)
         stage.path("comparison.md").write_text(md, encoding="utf-8")
         figures = []
@@ -100,41 +103,62 @@ def compare_drive(setup: Setup, drive: Drive, out_dir: Path, *, options: TraceOp
     return comparison
 
 
-def _summary(rep: dict) -> dict:
-    v = rep["violations"]
-    fid = rep["fidelity"]["summary"]
-    return {"length_violation_samples": v["length"]["samples"],
-            "length_violation_s": v["length"]["duration_s"],
-            "first_length_violation_s": v["length"]["first_time_s"],
-            "velocity_violation_samples": v["velocity"]["samples"],
-            "first_velocity_violation_s": v["velocity"]["first_time_s"],
-            "max_excursion": rep["max_excursion"],
-            "scale_final": rep["scale_final"], "filter_factor_final": rep["filter_factor_final"],
-            "sf_rmse_mean_mps2": fid.get("sf_rmse_mean"), "w_rmse_mean_radps": fid.get("w_rmse_mean")}
+@dataclass(frozen=True)
+class Comparison:
+    """What `mca compare` found (comparison.json): the drive and inputs, Figure 5's file (None
+    with --no-plots) and actuator (1..6), the map's trigger |e|, a row of metrics per
+    algorithm (`_summary`) and each algorithm's full report."""
+    drive: str
+    inputs: dict[str, str]
+    notes: tuple[str, ...]
+    figure5_file: str | None
+    figure5_actuator: int
+    trigger_excursion: float
+    rows: dict[str, dict]
+    reports: dict[str, ReplayReport]
+
+    def to_json(self) -> dict:
+        """comparison.json's content."""
+        return {"drive": self.drive, "inputs": self.inputs, "notes": list(self.notes),
+                "figure5_file": self.figure5_file, "figure5_actuator": self.figure5_actuator,
+                "trigger_excursion": self.trigger_excursion, "rows": self.rows,
+                "reports": {name: rep.to_json() for name, rep in self.reports.items()}}
 
 
-def comparison_markdown(c: dict) -> str:
-    lines = [f"# mca compare — {c['drive']}", ""]
-    for k, v in c["inputs"].items():
+def _summary(rep: ReplayReport) -> dict:
+    v, fid = rep.violations, rep.fidelity.summary
+    return {"length_violation_samples": v.length.samples,
+            "length_violation_s": v.length.duration_s,
+            "first_length_violation_s": v.length.first_time_s,
+            "velocity_violation_samples": v.velocity.samples,
+            "first_velocity_violation_s": v.velocity.first_time_s,
+            "max_excursion": rep.max_excursion,
+            "scale_final": rep.scale_final, "filter_factor_final": rep.filter_factor_final,
+            "sf_rmse_mean_mps2": fid.sf_rmse_mean, "w_rmse_mean_radps": fid.w_rmse_mean}
+
+
+# comparison.md, a line per metric: its label, its key in the rows, its cell
+SPEC = [("length violations [samples]", "length_violation_samples", formatter(None)),
+        ("length violation time [s]", "length_violation_s", formatter(2)),
+        ("first length violation [s]", "first_length_violation_s", formatter(2)),
+        ("velocity violations [samples]", "velocity_violation_samples", formatter(None)),
+        ("first velocity violation [s]", "first_velocity_violation_s", formatter(2)),
+        ("largest excursion \\|e\\| [-]", "max_excursion", cell),
+        ("final scale factor [-]", "scale_final", cell),
+        ("final filter factor [-]", "filter_factor_final", cell),
+        ("specific force RMSE x,y [m/s²]", "sf_rmse_mean_mps2", cell),
+        ("angular rate RMSE [deg/s]", "w_rmse_mean_radps", degrees)]
+
+
+def comparison_markdown(c: Comparison) -> str:
+    lines = [f"# mca compare — {c.drive}", ""]
+    for k, v in c.inputs.items():
         lines.append(f"- {k}: `{v}`")
-    for note in c["notes"]:
+    for note in c.notes:
         lines.append(f"- note: {note}")
-    names = list(c["rows"])
-    lines += ["", "| | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
-    rows = c["rows"]
-    spec = [("length violations [samples]", "length_violation_samples", "{}"),
-            ("length violation time [s]", "length_violation_s", "{:.2f}"),
-            ("first length violation [s]", "first_length_violation_s", "{:.2f}"),
-            ("velocity violations [samples]", "velocity_violation_samples", "{}"),
-            ("first velocity violation [s]", "first_velocity_violation_s", "{:.2f}"),
-            ("largest excursion \\|e\\| [-]", "max_excursion", "{:.3f}"),
-            ("final scale factor [-]", "scale_final", "{:.3f}"),
-            ("final filter factor [-]", "filter_factor_final", "{:.3f}"),
-            ("specific force RMSE x,y [m/s²]", "sf_rmse_mean_mps2", "{:.3f}"),
-            ("angular rate RMSE [deg/s]", "w_rmse_mean_radps", "deg")]
-    for label, key, fmt in spec:
-        lines.append(f"| {label} | " + " | ".join(table_cell(rows[n][key], fmt) for n in names) + " |")
-    lines += ["", f"Figure 5 ({c.get('figure5_file') or 'not drawn: --no-plots'}) shows actuator {c['figure5_actuator']}, the one with the largest "
-              f"classical excursion; the dashed corridor is |e| = {c['trigger_excursion']:.3f}, where the map "
-              "starts to scale down an actuator at rest.", ""]
+    names = list(c.rows)
+    lines += ["", *table(["", *names], [[label, *(fmt(c.rows[n][key]) for n in names)] for label, key, fmt in SPEC])]
+    lines += ["", f"Figure 5 ({c.figure5_file or 'not drawn: --no-plots'}) shows actuator {c.figure5_actuator}, "
+              f"the one with the largest classical excursion; the dashed corridor is |e| = "
+              f"{c.trigger_excursion:.3f}, where the map starts to scale down an actuator at rest.", ""]
     return "\n".join(lines)

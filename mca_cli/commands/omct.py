@@ -19,6 +19,7 @@ from mca_cli.analysis.report import json_safe
 from mca_cli.commands.common import (Outcome, Progress, check_algorithm, figure_style,
                                      plot_format as check_plot_format, setup_from)
 from mca_cli.render.style import FigureStyle
+from mca_cli.render.tables import MISSING, cell, formatter, table
 from mca_cli.config.setup import Setup
 from mca_cli.core import kernel as K
 from mca_cli.core.engine import Engine, initial_state
@@ -179,10 +180,6 @@ def write_omct(specs: list[RunSpec], out_dir: Path, *, plot_format: str = "png",
 
 # --- omct.md -------------------------------------------------------------------------------
 
-def _cell(v, fmt):
-    return "–" if v is None or not math.isfinite(v) else fmt.format(v)
-
-
 def markdown(runs: list[OmctRun]) -> str:
     lines = ["# Objective motion cueing test (frequency response)", "",
              "Gain (output per input) and phase (output's lead over the input) of each test, "
@@ -198,19 +195,18 @@ def markdown(runs: list[OmctRun]) -> str:
             + ".", ""]
         names = list(r.tests)
         freqs = r.tests[names[0]].frequency_radps
-        for title, key, fmt in (("Gain", "gain", "{:.4g}"), ("Phase [deg]", "phase_deg", "{:.1f}")):
+        for title, key, fmt in (("Gain", "gain", formatter(significant=4)), ("Phase [deg]", "phase_deg", formatter(1))):
             head = [f"{n}" + (f" [{display_gain(n)[0]}]" if key == "gain" else "") for n in names]
-            lines += [f"### {title}", "", "| ω [rad/s] | " + " | ".join(head) + " |",
-                      "|---" * (len(names) + 1) + "|"]
-            for i, w in enumerate(freqs):
-                row = []
-                for n in names:
-                    v = getattr(r.tests[n], key)[i]
-                    row.append(_cell(v * display_gain(n)[1] if key == "gain" else v, fmt))
-                lines.append(f"| {w:.3f} | " + " | ".join(row) + " |")
-            lines.append("")
+            rows = [[cell(w), *(fmt(_shown(r.tests[n], n, key, i)) for n in names)] for i, w in enumerate(freqs)]
+            lines += [f"### {title}", "", *table(["ω [rad/s]", *head], rows), ""]
         lines += _linear_check(r) + _limits(r)
     return "\n".join(lines) + "\n"
+
+
+def _shown(test, name: str, key: str, i: int):
+    """A test's gain (in its display unit) or phase at the i-th frequency."""
+    v = getattr(test, key)[i]
+    return v * display_gain(name)[1] if key == "gain" else v
 
 
 def _amp(dof: str, a: float) -> str:
@@ -225,16 +221,16 @@ def _linear_check(r: OmctRun) -> list[str]:
             continue
         g, lg = np.asarray(t.gain), np.asarray(t.linear_gain)
         if not np.all(lg > 0):  # a channel scaled by 0: the model is no response
-            rows.append(f"| {n} | none modelled, {'none' if not g.any() else 'some'} measured | – |")
+            rows.append([n, f"none modelled, {'none' if not g.any() else 'some'} measured", MISSING])
             continue
         dg = float(np.max(np.abs(g / lg - 1.0))) * 100
         dp = float(np.nanmax(np.abs(wrap_deg(np.asarray(t.phase_deg) - np.asarray(t.linear_phase_deg)))))
-        rows.append(f"| {n} | {_cell(dg, '{:.2f}')} | {_cell(dp, '{:.2f}')} |")
+        rows.append([n, cell(dg, 2), cell(dp, 2)])
     if not rows:
         return []
     return ["### Against the washout's transfer functions", "",
             "Largest deviation over the frequencies from the continuous, linearised washout "
-            "(docs/omct.md).", "", "| test | gain [%] | phase [deg] |", "|---|---|---|", *rows, ""]
+            "(docs/omct.md).", "", *table(["test", "gain [%]", "phase [deg]"], rows), ""]
 
 
 def _limits(r: OmctRun) -> list[str]:

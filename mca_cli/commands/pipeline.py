@@ -19,7 +19,8 @@ from mca_cli.io.drive import Drive
 from mca_cli.core.engine import BLOCK_SAMPLES, Engine, ReplayResult, block_columns, empty_block, run_drive
 from mca_cli.io.outputs import staged_output
 from mca_cli.commands.common import TraceOptions, algorithm_label
-from mca_cli.analysis.report import ReportSums, json_safe, report_markdown
+from mca_cli.analysis.replay_report import ReplayReport
+from mca_cli.analysis.report import ReportSums, report_markdown
 from mca_cli.config.profile import as_profile
 from mca_cli.config.setup import Setup
 from mca_cli.io.stream import Blocks, drive_blocks, file_blocks
@@ -92,7 +93,7 @@ def _optimal_stream(setup: Setup, blocks: Blocks, solver: dict, progress: Progre
 
 
 def replay(setup: Setup, drive: Drive, out_dir: Path, *, algorithm: str, options: TraceOptions = TraceOptions(),
-           progress: Progress = None, profile: Path | None = None) -> dict:
+           progress: Progress = None, profile: Path | None = None) -> ReplayReport:
     """`mca replay`: traces, report.json, report.md, report.html and actuators.png in out_dir.
     Returns the report. profile: the input profile the drive was read with (named in report.html)."""
     return replay_blocks(setup, drive_blocks(drive), out_dir, algorithm=algorithm, options=options,
@@ -100,7 +101,7 @@ def replay(setup: Setup, drive: Drive, out_dir: Path, *, algorithm: str, options
 
 
 def replay_file(setup: Setup, path: Path, out_dir: Path, *, algorithm: str, profile=None,
-                repair=None, options: TraceOptions = TraceOptions(), progress: Progress = None) -> dict:
+                repair=None, options: TraceOptions = TraceOptions(), progress: Progress = None) -> ReplayReport:
     """`mca replay` of a log file, streamed block by block whatever its form (default, a
     profile, repairs): memory independent of its length. A bad log is refused by the first
     reading pass, before anything is written."""
@@ -111,7 +112,7 @@ def replay_file(setup: Setup, path: Path, out_dir: Path, *, algorithm: str, prof
 
 def replay_blocks(setup: Setup, blocks: Blocks, out_dir: Path, *, algorithm: str,
                   options: TraceOptions = TraceOptions(), progress: Progress = None,
-                  profile: Path | None = None) -> dict:
+                  profile: Path | None = None) -> ReplayReport:
     """A drive given as blocks through the engine; each block is written, counted into the
     report and into the plot's envelope, then dropped, so memory stays that of a few blocks.
 
@@ -174,10 +175,8 @@ def replay_blocks(setup: Setup, blocks: Blocks, out_dir: Path, *, algorithm: str
             if progress is not None:
                 progress(blocks.samples, blocks.samples)
             rep = sums.report(eng.latched, algorithm=algorithm, inputs={"drive": blocks.source, **setup.inputs()},
-                              notes=tuple(blocks.notes) + setup.notes)
-            if algorithm == "optimal":
-                rep["optimal"] = solver
-            rep = json_safe(rep)
+                              notes=tuple(blocks.notes) + setup.notes,
+                              solver=solver if algorithm == "optimal" else None)
             title = f"mca replay — {blocks.source}"
             figures, jobs = [], []   # (caption, file report.html embeds); (fn, path, args, kwargs) to draw
 
@@ -198,7 +197,7 @@ def replay_blocks(setup: Setup, blocks: Blocks, out_dir: Path, *, algorithm: str
                     figure_job("actuators_each", "each actuator's length and velocity against its limits",
                                timeplots.plot_actuator_multiples, data, setup.geometry, rep)
                 plotter.draw_many(jobs)
-            stage.path("report.json").write_text(json.dumps(rep, indent=2) + "\n", encoding="utf-8")
+            stage.path("report.json").write_text(json.dumps(rep.to_json(), indent=2) + "\n", encoding="utf-8")
             md = report_markdown(rep, title, label)
             stage.path("report.md").write_text(md, encoding="utf-8")
             if plotter is not None:
@@ -209,15 +208,3 @@ def replay_blocks(setup: Setup, blocks: Blocks, out_dir: Path, *, algorithm: str
             if plotter is not None:
                 plotter.close()
     return rep
-
-
-def violated(rep: dict) -> bool:
-    v = rep["violations"]
-    return v["length"]["samples"] > 0 or v["velocity"]["samples"] > 0
-
-
-def table_cell(v, fmt="{:.3f}"):
-    """A table cell; fmt "deg" shows radians in degrees (as the reports and `mca study` do)."""
-    if v is None:
-        return "–"
-    return f"{np.degrees(v):.2f}" if fmt == "deg" else fmt.format(v)

@@ -15,7 +15,8 @@ from mca_cli.commands.common import Outcome, drive_specs, load_drives, repair_fr
 from mca_cli.io.drive import Drive
 from mca_cli.errors import InputError
 from mca_cli.commands.pipeline import run
-from mca_cli.analysis.report import json_safe, replay_report
+from mca_cli.analysis.replay_report import ReplayReport
+from mca_cli.analysis.report import replay_report
 from mca_cli.config.setup import Setup
 
 ALGORITHMS = ("classical", "adaptive")
@@ -66,14 +67,14 @@ def regress(drives, baseline, *, update: bool = False, geometry=None, washout=No
     return Outcome(changes, "", exit_code=1 if failed else 0, details=f"{changes_text(changes)}\n{summary}")
 
 
-def metrics(rep: dict) -> dict:
-    s = rep["fidelity"]["summary"]
-    v = rep["violations"]
-    return {"length_violation_samples": v["length"]["samples"],
-            "velocity_violation_samples": v["velocity"]["samples"],
-            "max_excursion": rep["max_excursion"], "scale_final": rep["scale_final"],
-            "sf_rmse_mean_mps2": s["sf_rmse_mean"], "w_rmse_mean_radps": s["w_rmse_mean"],
-            "perceived_sf_rmse_mean_mps2": s.get("perceived_sf_rmse_mean")}
+def metrics(rep: ReplayReport) -> dict:
+    """The metrics a baseline holds of one report (JSON-ready: the report's numbers are)."""
+    s, v = rep.fidelity.summary, rep.violations
+    return {"length_violation_samples": v.length.samples,
+            "velocity_violation_samples": v.velocity.samples,
+            "max_excursion": rep.max_excursion, "scale_final": rep.scale_final,
+            "sf_rmse_mean_mps2": s.sf_rmse_mean, "w_rmse_mean_radps": s.w_rmse_mean,
+            "perceived_sf_rmse_mean_mps2": s.perceived_sf_rmse_mean}
 
 
 def measure_drive(setup: Setup, drive: Drive) -> dict:
@@ -81,7 +82,7 @@ def measure_drive(setup: Setup, drive: Drive) -> dict:
     out = {}
     for alg in ALGORITHMS:
         res = run(setup, drive, adaptive=alg == "adaptive")
-        out[alg] = json_safe(metrics(replay_report(res, setup.geometry, algorithm=alg, inputs={})))
+        out[alg] = metrics(replay_report(res, setup.geometry, algorithm=alg, inputs={}))
     return out
 
 

@@ -15,7 +15,8 @@ def replay(drive, out, *, algorithm: str = DEFAULT_ALGORITHM, geometry=None, was
            dpi: int = 120, title: str | None = None, display_lowpass_hz: float = 2.0, zoom_beyond: float = 90.0,
            actuator_plots: bool = False, no_html: bool = False, repair_nan_gap: float | None = None, drop_duplicate_times: bool = False,
            progress: Progress = None) -> Outcome:
-    """Replay `drive` into the folder `out`; `Outcome.result` is the report (report.json's content).
+    """Replay `drive` into the folder `out`; `Outcome.result` is the report, a ReplayReport
+    (analysis/replay_report.py; `.to_json()` is report.json's content).
 
     Streamed block by block whatever the log's form (memory independent of its length); a bad
     log is refused before anything is written."""
@@ -32,8 +33,8 @@ def replay(drive, out, *, algorithm: str = DEFAULT_ALGORITHM, geometry=None, was
 
     rep = pipeline.replay_file(setup, drive, out, algorithm=algorithm, profile=profile, repair=repair,
                                options=options, progress=progress)
-    v = rep["violations"]
-    message = (f"{drive.name}: {algorithm_label(algorithm, setup)}, {rep['samples']} samples, "
-               f"max |e| {rep['max_excursion']:.3f}, length violations {v['length']['samples']}, "
-               f"velocity violations {v['velocity']['samples']}, scale {rep['scale_final']:.3f} -> {out}")
-    return Outcome(rep, message, violated=pipeline.violated(rep))
+    v = rep.violations
+    message = (f"{drive.name}: {algorithm_label(algorithm, setup)}, {rep.samples} samples, "
+               f"max |e| {rep.max_excursion:.3f}, length violations {v.length.samples}, "
+               f"velocity violations {v.velocity.samples}, scale {rep.scale_final:.3f} -> {out}")
+    return Outcome(rep, message, violated=rep.violated)

@@ -53,8 +53,8 @@ def runin_drives(setup: Setup, drives: list[Drive], progress: Progress = None) -
         rep = replay_report(res, setup.geometry, algorithm="adaptive", inputs={})
         records.append({"file": d.source, "samples": res.n, "scale_after": round(res.latched[0], 9),
                         "filter_factor_after": round(res.latched[1], 9),
-                        "length_violation_samples": rep["violations"]["length"]["samples"],
-                        "velocity_violation_samples": rep["violations"]["velocity"]["samples"]})
+                        "length_violation_samples": rep.violations.length.samples,
+                        "velocity_violation_samples": rep.violations.velocity.samples})
         start = res.latched
     return start, records
 

@@ -17,11 +17,13 @@ import numpy as np
 from mca_cli.io.drive import Drive
 from mca_cli.commands.common import (Outcome, TraceOptions, drive_specs, figure_style, load_drives, repair_from,
                                      setup_from, trace_options)
-from mca_cli.commands.pipeline import run, run_algorithm, table_cell
+from mca_cli.commands.pipeline import run, run_algorithm
 from mca_cli.commands.runin import runin_drives
+from mca_cli.analysis.replay_report import ReplayReport
 from mca_cli.analysis.report import json_safe, replay_report
 from mca_cli.config.setup import Setup
 from mca_cli.commands.tune import worst_case_tune
+from mca_cli.render.tables import MISSING, cell, degrees, formatter, table as md_table
 
 CONFIGS = ("classical-default", "classical-worst-case", "adaptive-fresh", "adaptive-after-runin")
 CAUSAL = ("classical-default", "adaptive-fresh", "adaptive-after-runin")   # measured against the bound
@@ -116,24 +118,24 @@ def write_study(setups: list[Setup], drives: list[Drive], runs: list[tuple[dict,
             write_report_html(stage.path(HTML_NAME), style.titled("mca study"), md, figures, setups, profile)
 
 
-def _row(rep: dict) -> dict:
-    v = rep["violations"]
-    f = rep["fidelity"]
-    sf = f["specific_force"]
-    per = f.get("perceived") or {}
+def _row(rep: ReplayReport) -> dict:
+    v = rep.violations
+    f = rep.fidelity
+    sf = f.specific_force
+    per = f.perceived
     return {
-        "length_violation_samples": v["length"]["samples"],
-        "velocity_violation_samples": v["velocity"]["samples"],
-        "max_excursion": rep["max_excursion"],
-        "scale_final": rep["scale_final"],
-        "sf_rmse_mean_mps2": f["summary"]["sf_rmse_mean"],
-        "sf_rmse_x_mps2": sf["x"]["rmse"], "sf_rmse_y_mps2": sf["y"]["rmse"],
-        "sf_pearson_x": sf["x"]["pearson"], "sf_pearson_y": sf["y"]["pearson"],
-        "sf_gain_x": sf["x"]["gain"], "sf_gain_y": sf["y"]["gain"],
-        "sf_false_cue_s": sum(sf[a]["false_cue_duration_s"] for a in "xyz"),
-        "w_rmse_mean_radps": f["summary"]["w_rmse_mean"],
-        "perceived_sf_rmse_mean_mps2": f["summary"].get("perceived_sf_rmse_mean"),
-        "perceived_sf_false_cue_s": (sum(per["specific_force"][a]["false_cue_duration_s"] for a in "xyz")
+        "length_violation_samples": v.length.samples,
+        "velocity_violation_samples": v.velocity.samples,
+        "max_excursion": rep.max_excursion,
+        "scale_final": rep.scale_final,
+        "sf_rmse_mean_mps2": f.summary.sf_rmse_mean,
+        "sf_rmse_x_mps2": sf.x.rmse, "sf_rmse_y_mps2": sf.y.rmse,
+        "sf_pearson_x": sf.x.pearson, "sf_pearson_y": sf.y.pearson,
+        "sf_gain_x": sf.x.gain, "sf_gain_y": sf.y.gain,
+        "sf_false_cue_s": sum(sf.axis(a).false_cue_duration_s for a in "xyz"),
+        "w_rmse_mean_radps": f.summary.w_rmse_mean,
+        "perceived_sf_rmse_mean_mps2": f.summary.perceived_sf_rmse_mean,
+        "perceived_sf_false_cue_s": (sum(per.specific_force.axis(a).false_cue_duration_s for a in "xyz")
                                      if per else None),
     }
 
@@ -213,25 +215,28 @@ def sizing_markdown(tables: list[dict]) -> str:
     lines = ["# mca study — platforms compared", "",
              "Mean specific-force RMSE x,y [m/s²] over the drives (violating samples in brackets); "
              "the optimal row is the bound any MCA could reach on that platform.", "",
-             "| geometry | " + " | ".join(names) + " |", "|---|" + "---|" * len(names)]
-    for t in tables:
-        tot = {r["config"]: r for r in t["totals"]}
-        cells = [f"{table_cell(tot[n]['sf_rmse_mean_mps2'])} "
-                 f"({tot[n]['length_violation_samples'] + tot[n]['velocity_violation_samples']})" if n in tot else "–"
-                 for n in names]
-        lines.append(f"| {t['geometry']} ({t['inputs']['geometry']}) | " + " | ".join(cells) + " |")
+             *md_table(["geometry", *names], [[f"{t['geometry']} ({t['inputs']['geometry']})", *_sizing_cells(t, names)]
+                                           for t in tables])]
     return "\n".join(lines) + "\n"
 
 
-COLUMNS = [("length viol.", "length_violation_samples", "{}"), ("velocity viol.", "velocity_violation_samples", "{}"),
-           ("max \\|e\\|", "max_excursion", "{:.3f}"), ("scale vs default", "input_scale_final", "{:.3f}"),
-           ("f RMSE x,y [m/s²]", "sf_rmse_mean_mps2", "{:.3f}"),
-           ("r x", "sf_pearson_x", "{:.3f}"), ("r y", "sf_pearson_y", "{:.3f}"),
-           ("gain x", "sf_gain_x", "{:.3f}"), ("gain y", "sf_gain_y", "{:.3f}"),
-           ("false cues f [s]", "sf_false_cue_s", "{:.2f}"),
-           ("ω RMSE [deg/s]", "w_rmse_mean_radps", "deg"),
-           ("perceived f RMSE [m/s²]", "perceived_sf_rmse_mean_mps2", "{:.3f}"),
-           ("share of achievable gain", "gain_share", "{:.2f}")]
+def _sizing_cells(t: dict, names: list[str]) -> list[str]:
+    tot = {r["config"]: r for r in t["totals"]}
+    return [f"{cell(tot[n]['sf_rmse_mean_mps2'])} "
+            f"({tot[n]['length_violation_samples'] + tot[n]['velocity_violation_samples']})" if n in tot else MISSING
+            for n in names]
+
+
+COLUMNS = [("length viol.", "length_violation_samples", formatter(None)),
+           ("velocity viol.", "velocity_violation_samples", formatter(None)),
+           ("max \\|e\\|", "max_excursion", cell), ("scale vs default", "input_scale_final", cell),
+           ("f RMSE x,y [m/s²]", "sf_rmse_mean_mps2", cell),
+           ("r x", "sf_pearson_x", cell), ("r y", "sf_pearson_y", cell),
+           ("gain x", "sf_gain_x", cell), ("gain y", "sf_gain_y", cell),
+           ("false cues f [s]", "sf_false_cue_s", formatter(2)),
+           ("ω RMSE [deg/s]", "w_rmse_mean_radps", degrees),
+           ("perceived f RMSE [m/s²]", "perceived_sf_rmse_mean_mps2", cell),
+           ("share of achievable gain", "gain_share", formatter(2))]
 
 
 def study_markdown(table: dict) -> str:
@@ -240,15 +245,11 @@ def study_markdown(table: dict) -> str:
              f"**{table['worst_case_factor']:.3f}** on the default washout. Run-in over the set latched scale "
              f"**{table['runin_latched']['scale']:.3f}**, filter factor {table['runin_latched']['filter_factor']:.3f}.",
              "", "## Totals (violations summed, metrics averaged over the drives)", ""]
-    head = "| config | " + " | ".join(c[0] for c in COLUMNS) + " |"
-    sep = "|---|" + "---|" * len(COLUMNS)
-    lines += [head, sep]
-    for r in table["totals"]:
-        lines.append(f"| {r['config']} | " + " | ".join(table_cell(r[k], f) for _, k, f in COLUMNS) + " |")
-    lines += ["", "## Per drive", "", "| drive | config | " + " | ".join(c[0] for c in COLUMNS) + " |",
-              "|---|---|" + "---|" * len(COLUMNS)]
-    for r in table["rows"]:
-        lines.append(f"| {r['drive']} | {r['config']} | " + " | ".join(table_cell(r[k], f) for _, k, f in COLUMNS) + " |")
+    labels = [c[0] for c in COLUMNS]
+    lines += md_table(["config", *labels], [[r["config"], *(f(r[k]) for _, k, f in COLUMNS)] for r in table["totals"]])
+    lines += ["", "## Per drive", "",
+              *md_table(["drive", "config", *labels],
+                        [[r["drive"], r["config"], *(f(r[k]) for _, k, f in COLUMNS)] for r in table["rows"]])]
     lines += ["", "scale vs default: the input scale at the end of the drive as a multiple of the default "
               "washout's (the adaptive factor, or the worst-case tuning's uniform factor); "
               "f: specific force (vehicle vs simulator, platform frame); r: Pearson correlation; gain: least "

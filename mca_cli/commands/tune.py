@@ -69,12 +69,12 @@ def shifted_cutoffs(cfg: WashoutConfig, shift: float) -> WashoutConfig:
 def violates(setup: Setup, drive: Drive) -> bool:
     """Whether the classical run of one drive leaves a limit (a task of one bisection step)."""
     from mca_cli.commands.pipeline import run
-    from mca_cli.analysis.violations import violations
+    from mca_cli.analysis.violations import ViolationCounter
 
     res = run(setup, drive, adaptive=False)
-    v = violations(res.time_s, res.block.lengths_m, res.block.velocities_mps, setup.geometry,
-                   1.0 / setup.washout.rate_hz)
-    return bool(v["length"]["samples"] or v["velocity"]["samples"])
+    counter = ViolationCounter(setup.geometry, 1.0 / setup.washout.rate_hz)
+    counter.add(res.time_s, res.block.lengths_m, res.block.velocities_mps)
+    return counter.violated
 
 
 def _first_violating(setup: Setup, washout: WashoutConfig, drives: list, names: list[str], executor) -> str | None:

@@ -9,6 +9,7 @@ import numpy as np
 
 from mca_cli.commands.common import Outcome, plot_format as check_plot_format
 from mca_cli.core.map_derivation import TILT_RESERVE
+from mca_cli.render.tables import cell, table
 
 ROWS = (("surge", "mm", 1e3), ("sway", "mm", 1e3), ("heave", "mm", 1e3),
         ("roll", "deg", 180 / np.pi), ("pitch", "deg", 180 / np.pi), ("yaw", "deg", 180 / np.pi))
@@ -31,12 +32,11 @@ def workspace_markdown(data: dict) -> str:
     lines = [f"# Workspace of {data['geometry']}", "",
              f"Stroke {data['stroke_mm']:.0f} mm, actuator velocity limit {data['max_velocity_mps']:g} m/s. "
              "Each degree of freedom alone from the neutral pose, the others held at neutral; velocities at "
-             "neutral with every actuator within its limit.", "",
-             "| DOF | negative | positive | velocity |", "|---|---:|---:|---:|"]
-    for name, unit, _ in ROWS:
-        row = data["dof"][name]
-        lines.append(f"| {name} | {row[f'negative_{unit}']:.1f} {unit} | +{row[f'positive_{unit}']:.1f} {unit} | "
-                     f"{row[f'velocity_{unit}ps']:.0f} {unit}/s |")
+             "neutral with every actuator within its limit.", ""]
+    rows = [[name, cell(data["dof"][name][f"negative_{unit}"], 1, unit=unit),
+             "+" + cell(data["dof"][name][f"positive_{unit}"], 1, unit=unit),
+             cell(data["dof"][name][f"velocity_{unit}ps"], 0, unit=f"{unit}/s")] for name, unit, _ in ROWS]
+    lines += table(["DOF", "negative", "positive", "velocity"], rows, align=["l", "r", "r", "r"])
     lines += ["", f"Combined tilt held (roll and pitch both up to it) with {data['held_tilt_stroke_reserve']:.0%} "
               f"of every actuator's half-stroke in reserve: ±{data['held_tilt_deg']:.2f}°.", ""]
     return "\n".join(lines)

@@ -193,15 +193,16 @@ def plot_actuators(path: Path, data: FigureData, geometry, *, title: str, adapti
     plt.close(fig)
 
 
-def plot_actuator_multiples(path: Path, data: FigureData, geometry, report: dict, *, title: str,
+def plot_actuator_multiples(path: Path, data: FigureData, geometry, report, *, title: str,
                             style: FigureStyle = FigureStyle(), also_png: Path | None = None) -> None:
     """One row per actuator: its length against the stroke limits and its velocity against
-    ±max, with its own numbers from the report (raw samples). data columns as plot_actuators."""
+    ±max, with its own numbers from the report (a ReplayReport; raw samples). data columns as
+    plot_actuators."""
     plt = pyplot()
     fig, axes = plt.subplots(6, 2, figsize=(12, 12.5), sharex=True)
     t, y = data.time_s, data.rows
     lo, hi, vmax = geometry.min_length_m, geometry.max_length_m, geometry.max_velocity_mps
-    vl, vv = report["violations"]["length"]["per_actuator"], report["violations"]["velocity"]["per_actuator"]
+    vl, vv = report.violations.length.per_actuator, report.violations.velocity.per_actuator
     for i in range(6):
         axl, axv = axes[i]
         li, vi = y[:, i], y[:, 6 + i]
@@ -211,7 +212,7 @@ def plot_actuator_multiples(path: Path, data: FigureData, geometry, report: dict
         axl.axhline(geometry.mid_length_m, color="grey", lw=0.6, ls=":")
         _ylim_with(axl, y[:, :6], lo, hi)   # one scale for all six: legs compare at a glance
         axl.set_ylabel(f"l{i + 1} [m]")
-        axl.set_title(f"l{i + 1}: max |e| {report['max_excursion_per_actuator'][i]:.2f}, {vl[i]['samples']} samples "
+        axl.set_title(f"l{i + 1}: max |e| {report.max_excursion_per_actuator[i]:.2f}, {vl[i].samples} samples "
                       "outside the stroke", fontsize=8, loc="left")
         _shade(axv, t, np.abs(vi) > vmax, "red", None)
         axv.plot(t, vi, color=COLOURS[i], lw=0.8)
@@ -219,7 +220,7 @@ def plot_actuator_multiples(path: Path, data: FigureData, geometry, report: dict
         _ylim_with(axv, y[:, 6:12], -vmax, vmax)
         axv.set_ylabel(f"l̇{i + 1} [m/s]")
         axv.set_title(f"l̇{i + 1}: max |v| {float(np.nanmax(np.abs(vi))) if vi.size else 0.0:.2f} m/s, "
-                      f"{vv[i]['samples']} samples over ±{vmax:g} m/s", fontsize=8, loc="left")
+                      f"{vv[i].samples} samples over ±{vmax:g} m/s", fontsize=8, loc="left")
         for ax in (axl, axv):
             ax.grid(alpha=0.3)
     for ax in axes[-1]:
