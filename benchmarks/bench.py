@@ -31,7 +31,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # the re
 
 import reference  # noqa: E402
 from mca_cli.core.engine import BLOCK_SAMPLES, Engine, empty_block, run_drive
-from mca_cli.config.setup import load_setup
+from mca_cli.config.loaded_setup import load_setup
 from synthetic import synthetic_motion, write_synthetic_csv
 
 RATE = 1000.0

@@ -18,7 +18,7 @@ from mca_cli.config.geometry import load_geometry
 from mca_cli.commands.pipeline import run
 from mca_cli.commands.runin import runin_drives
 from mca_cli.core.map_derivation import derive_map
-from mca_cli.config.setup import load_setup
+from mca_cli.config.loaded_setup import load_setup
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLES = sorted((ROOT / "sample_drives").glob("*.csv"))

@@ -15,7 +15,7 @@ import pytest
 
 from mca_cli.config import defaults
 from mca_cli.cli import main
-from mca_cli.core.engine import TRACE_COLUMNS
+from mca_cli.io.traces import TRACE_COLUMNS
 from mca_cli.config.geometry import load_geometry
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -164,7 +164,7 @@ def test_cluster_batch_equals_the_local_batch_file_for_file(cluster, drives, loc
 def test_compare_on_the_cluster_equals_local_and_the_progress_follows_the_tasks(cluster, drives, tmp_path):
     from mca_cli.commands.batch import run_batch
     from mca_cli.commands.common import TraceOptions
-    from mca_cli.config.setup import load_setup
+    from mca_cli.config.loaded_setup import load_setup
 
     picked = [drives / "racekeeper_mettet_r8.csv", drives / "kart_40s.csv", drives / "highway_20s.csv"]
     setup, opts = load_setup(), TraceOptions(plots=False)

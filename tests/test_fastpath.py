@@ -8,7 +8,7 @@ import pytest
 
 from mca_cli.core import kernel as K
 from mca_cli.core.engine import Engine
-from mca_cli.config.setup import load_setup
+from mca_cli.config.loaded_setup import load_setup
 from synthetic import synthetic_motion
 
 

@@ -137,7 +137,8 @@ def test_a_failure_while_plotting_leaves_out_as_it_was(tmp_path, monkeypatch):
     from mca_cli.commands import pipeline
     from mca_cli.commands.compare import compare_drive
     from mca_cli.render import timeplots
-    from mca_cli.config.setup import load_drive, load_setup
+    from mca_cli.config.loaded_setup import load_setup
+    from mca_cli.io.stream import load_drive
 
     setup = load_setup()
     drive = load_drive(LAP, None, setup.washout.rate_hz)

@@ -12,7 +12,8 @@ import pytest
 
 from mca_cli.commands import pipeline
 from mca_cli.config.profile import load_profile
-from mca_cli.config.setup import load_drive, load_setup
+from mca_cli.config.loaded_setup import load_setup
+from mca_cli.io.stream import load_drive
 from mca_cli.io.drive import read_drive
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -20,7 +20,7 @@ from mca_cli.cli import main
 from mca_cli.commands.pipeline import run
 from mca_cli.config import defaults
 from mca_cli.config.scalemap import load_map, map_from_mapping, map_to_mapping
-from mca_cli.config.setup import load_setup
+from mca_cli.config.loaded_setup import load_setup
 from mca_cli.conventions import G
 from mca_cli.core.engine import Engine
 from mca_cli.core.map_derivation import derive_map

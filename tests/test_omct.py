@@ -24,7 +24,7 @@ from mca_cli.cli import main
 from mca_cli.commands.omct import RunSpec, engine_responder, run, omct_amplitudes
 from mca_cli.config.geometry import load_geometry
 from mca_cli.config.scalemap import generate_map
-from mca_cli.config.setup import load_setup
+from mca_cli.config.loaded_setup import load_setup
 from mca_cli.config.washout import RotationParams, TiltParams, TranslationParams, WashoutConfig
 
 ROOT = Path(__file__).resolve().parents[1]

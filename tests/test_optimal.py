@@ -11,7 +11,7 @@ import pytest
 from mca_cli.cli import main
 from mca_cli.commands.pipeline import run, run_algorithm
 from mca_cli.commands.study import gain_share
-from mca_cli.config.setup import load_setup
+from mca_cli.config.loaded_setup import load_setup
 from mca_cli.conventions import G, specific_force
 from mca_cli.core import optimal as O
 from mca_cli.io.drive import Drive

@@ -285,7 +285,8 @@ def test_noisy_road_log_figures_have_zooms_and_name_their_events(tmp_path):
     through the figure data the plots are drawn from (the PNGs themselves are looked at by
     eye, docs/plots.md)."""
     from mca_cli.commands import pipeline
-    from mca_cli.config.setup import load_drive, load_setup
+    from mca_cli.config.loaded_setup import load_setup
+    from mca_cli.io.stream import load_drive
     from mca_cli.render import timeplots
     from mca_cli.render.figuredata import figure5_data
 

@@ -15,7 +15,7 @@ from scipy import signal
 import reference
 from mca_cli.io.drive import read_drive, resample_drive
 from mca_cli.core.engine import Engine
-from mca_cli.config.setup import load_setup
+from mca_cli.config.loaded_setup import load_setup
 from synthetic import synthetic_motion
 
 ROOT = Path(__file__).resolve().parents[1]

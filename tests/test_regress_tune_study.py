@@ -13,7 +13,7 @@ import yaml
 from mca_cli.cli import main
 from mca_cli.io.drive import read_drive, resample_drive
 from mca_cli.commands.pipeline import run
-from mca_cli.config.setup import load_setup
+from mca_cli.config.loaded_setup import load_setup
 from mca_cli.commands.study import study_table
 from mca_cli.commands.tune import worst_case_tune
 from mca_cli.config.washout import load_washout, scaled_uniformly

@@ -106,7 +106,7 @@ def test_solver_block_reads_back_in_its_order():
 
 def test_violations_from_a_counter_with_nothing_out():
     from mca_cli.analysis.violations import violations
-    from mca_cli.config.setup import load_setup
+    from mca_cli.config.loaded_setup import load_setup
 
     g = load_setup().geometry
     n = 50

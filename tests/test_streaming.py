@@ -15,7 +15,8 @@ from mca_cli.core.engine import Engine, run_drive
 from mca_cli.analysis.fidelity import FidelitySums, fidelity
 from mca_cli.render.envelope import EnvelopeSums
 from mca_cli.analysis.report import ReportSums, replay_report
-from mca_cli.config.setup import load_drive, load_setup
+from mca_cli.config.loaded_setup import load_setup
+from mca_cli.io.stream import load_drive
 from mca_cli.io.stream import file_blocks
 from synthetic import synthetic_motion
 from mca_cli.io.traces import TraceWriter
@@ -185,7 +186,7 @@ def test_violation_counter_over_blocks_equals_whole():
 
 def test_trace_writer_decimates_across_blocks(tmp_path):
     n = 1000
-    cols = {c: np.arange(n, dtype=float) for c in __import__("mca_cli.core.engine", fromlist=["x"]).TRACE_COLUMNS}
+    cols = {c: np.arange(n, dtype=float) for c in __import__("mca_cli.io.traces", fromlist=["x"]).TRACE_COLUMNS}
     cols["critical"] = np.arange(n)
     with TraceWriter(tmp_path / "t.parquet", "parquet", decimate=7, columns=["l1"]) as w:
         for a in range(0, n, 33):

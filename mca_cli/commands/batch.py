@@ -33,7 +33,7 @@ from mca_cli.io.outputs import existing_parents_only, remove_tree, staged_output
 from mca_cli.commands.executors import open_executor
 from mca_cli.commands.pipeline import TraceOptions
 from mca_cli.config.profile import InputProfile
-from mca_cli.config.setup import Setup
+from mca_cli.config.loaded_setup import Setup
 from mca_cli.render.tables import cell, degrees, table
 
 COMMANDS = ("replay", "compare")
@@ -139,7 +139,7 @@ def _abandon_check(attempts_dir: Path):
 def _run_drive(job: Job, out: Path, progress) -> list[dict]:
     import mca_cli.commands.pipeline as pipeline
     from mca_cli.commands.compare import compare_drive
-    from mca_cli.config.setup import load_drive
+    from mca_cli.io.stream import load_drive
 
     name = job.drive.name
     try:

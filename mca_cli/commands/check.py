@@ -20,7 +20,7 @@ CHECK_RATE_HZ = 10.0    # the sign checks compare signals averaged to this rate 
 def check(log, *, profile=None, rate_hz: float | None = None, washout=None, repair_nan_gap: float | None = None,
           drop_duplicate_times: bool = False) -> Outcome:
     """`mca check`; `Outcome.result` is the CheckResult, its text the details printed."""
-    from mca_cli.config.setup import load_setup
+    from mca_cli.config.loaded_setup import load_setup
 
     rate = rate_hz if rate_hz is not None else load_setup(None, None if washout is None else Path(washout)).washout.rate_hz
     res = check_log(Path(log), profile, repair_from(repair_nan_gap, drop_duplicate_times), rate)

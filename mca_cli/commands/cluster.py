@@ -34,7 +34,7 @@ def warm_kernels() -> None:
 
     from mca_cli.analysis.report import replay_report
     from mca_cli.commands.pipeline import run
-    from mca_cli.config.setup import load_setup
+    from mca_cli.config.loaded_setup import load_setup
     from mca_cli.io.drive import Drive
 
     setup = load_setup()

@@ -68,8 +68,8 @@ def algorithm_label(algorithm: str, setup) -> str:
 
 def setup_from(geometry=None, washout=None, map=None, params=None, rate_hz=None, mode=None,
                force_params: bool = False):
-    """The loaded setup (config/setup.py) from the CLI's file options; `mode` may be an Enum."""
-    from mca_cli.config.setup import load_setup
+    """The loaded setup (config/loaded_setup.py) from the CLI's file options; `mode` may be an Enum."""
+    from mca_cli.config.loaded_setup import load_setup
 
     mode = getattr(mode, "value", mode)
     return load_setup(_path(geometry), _path(washout), _path(map), _path(params), rate_hz, mode, force_params)
@@ -103,7 +103,7 @@ def load_drives(files: list, profile, rate_hz: float, repair) -> list:
     """Each drive on the MCA grid, streamed (the raw logs are never held whole). `files`:
     paths (read with `profile`) or drive_specs (each with its own)."""
     from mca_cli.config.drivelist import DriveSpec
-    from mca_cli.config.setup import load_drive
+    from mca_cli.io.stream import load_drive
 
     return [load_drive(f.log, f.profile, rate_hz, repair) if isinstance(f, DriveSpec)
             else load_drive(f, _path(profile), rate_hz, repair) for f in files]

@@ -15,7 +15,7 @@ from mca_cli.commands.common import (Outcome, Progress, check_algorithm, figure_
                                      setup_from, trace_options)
 from mca_cli.commands.htmlreport import HTML_NAME, html_image, write_report_html
 from mca_cli.commands.pipeline import TraceOptions, run, run_algorithm
-from mca_cli.config.setup import Setup
+from mca_cli.config.loaded_setup import Setup
 from mca_cli.core.kinematics import normalised_excursion
 from mca_cli.io.drive import Drive
 from mca_cli.io.outputs import staged_output

@@ -3,7 +3,6 @@ Parquet by the file's suffix) at its own rate, chunk by chunk into a staged file
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np

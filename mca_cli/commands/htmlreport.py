@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from mca_cli.config.setup import Setup
+from mca_cli.config.loaded_setup import Setup
 from mca_cli.config.yamlio import file_sha256
 from mca_cli.render.html import BROWSER_FORMATS, ConfigFile, Figure, report_html
 

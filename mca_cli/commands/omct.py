@@ -20,7 +20,7 @@ from mca_cli.commands.common import (Outcome, Progress, check_algorithm, figure_
                                      plot_format as check_plot_format, setup_from)
 from mca_cli.render.style import FigureStyle
 from mca_cli.render.tables import MISSING, cell, formatter, table
-from mca_cli.config.setup import Setup
+from mca_cli.config.loaded_setup import Setup
 from mca_cli.core import kernel as K
 from mca_cli.core.engine import Engine, initial_state
 from mca_cli.core.kinematics import normalised_excursion

@@ -17,7 +17,7 @@ from mca_cli.errors import InputError
 from mca_cli.commands.pipeline import run
 from mca_cli.analysis.replay_report import ReplayReport
 from mca_cli.analysis.report import replay_report
-from mca_cli.config.setup import Setup
+from mca_cli.config.loaded_setup import Setup
 
 ALGORITHMS = ("classical", "adaptive")
 # Default tolerances: a metric may worsen by abs + rel·|baseline| before it counts as a loss.

@@ -8,7 +8,7 @@ from pathlib import Path
 from mca_cli.analysis.report import replay_report
 from mca_cli.commands.common import Outcome, Progress, drive_specs, load_drives, repair_from, setup_from
 from mca_cli.commands.pipeline import run
-from mca_cli.config.setup import Setup
+from mca_cli.config.loaded_setup import Setup
 from mca_cli.io.drive import Drive
 
 

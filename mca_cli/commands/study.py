@@ -21,7 +21,7 @@ from mca_cli.commands.pipeline import run, run_algorithm
 from mca_cli.commands.runin import runin_drives
 from mca_cli.analysis.replay_report import ReplayReport
 from mca_cli.analysis.report import json_safe, replay_report
-from mca_cli.config.setup import Setup
+from mca_cli.config.loaded_setup import Setup
 from mca_cli.commands.tune import worst_case_tune
 from mca_cli.render.tables import MISSING, cell, degrees, formatter, table as md_table
 
@@ -62,7 +62,6 @@ def study(drives, out, *, geometry=None, washout=None, map=None, profile=None, r
     geometries = list(geometry) if isinstance(geometry, (list, tuple)) else [geometry]
     setups = [setup_from(g, washout, map, None, rate_hz, "latch") for g in (geometries or [None])]
     specs = drive_specs(drives, profile)
-    files = [s.log for s in specs]
     ds = load_drives(specs, None, setups[0].washout.rate_hz, repair_from(repair_nan_gap, drop_duplicate_times))
     from mca_cli.commands.executors import open_executor
 

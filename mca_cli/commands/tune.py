@@ -14,7 +14,7 @@ from pathlib import Path
 from mca_cli.commands.common import Outcome, drive_specs, load_drives, repair_from, setup_from
 from mca_cli.io.drive import Drive
 from mca_cli.errors import InputError
-from mca_cli.config.setup import Setup
+from mca_cli.config.loaded_setup import Setup
 from mca_cli.config.washout import WashoutConfig, scaled_uniformly
 
 

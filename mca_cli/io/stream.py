@@ -115,3 +115,16 @@ def _take(pending: list, n: int):
     x = np.vstack([p[1] for p in pending])
     pending[:] = [(t[n:], x[n:])] if t.size > n else []
     return t[:n], x[:n]
+
+
+def load_drive(path: Path, profile, rate_hz: float, repair: Repair | None = None) -> Drive:
+    """Read (through a profile if given: a path or a loaded InputProfile) onto the MCA grid.
+
+    The log is streamed (`stream.file_blocks`): what is held is the drive at the MCA rate,
+    never the raw log. repair : the explicit repairs the user asked for (--repair-nan-gap,
+    --drop-duplicate-times); each one applied is noted in the drive's notes, which every
+    report carries.
+    """
+    from mca_cli.config.profile import as_profile
+
+    return file_blocks(path, rate_hz, 1 << 16, profile=as_profile(profile), repair=repair).to_drive()

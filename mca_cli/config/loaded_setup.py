@@ -1,4 +1,6 @@
-"""Loading what a run needs — geometry, washout, map, latched start, drive — with the defaults."""
+"""The loaded setup: what a run needs — geometry, washout, map, latched start — with the defaults.
+
+The drive itself is read by `mca_cli.io.stream.load_drive`."""
 
 from __future__ import annotations
 
@@ -7,7 +9,6 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 
 import mca_cli.config.defaults as defaults
-from mca_cli.io.drive import Drive, Repair
 from mca_cli.errors import InputError, MCAWarning
 from mca_cli.config.geometry import Geometry, load_geometry
 from mca_cli.config.latched import Latched, load_latched
@@ -90,17 +91,3 @@ def _input_notes(gp: Path, wp: Path, mp: Path, the_map: ScaleMap, lat: Latched |
 
 
 MAX_RATE_HZ = 100_000.0
-
-
-def load_drive(path: Path, profile, rate_hz: float, repair: Repair | None = None) -> Drive:
-    """Read (through a profile if given: a path or a loaded InputProfile) onto the MCA grid.
-
-    The log is streamed (`stream.file_blocks`): what is held is the drive at the MCA rate,
-    never the raw log. repair : the explicit repairs the user asked for (--repair-nan-gap,
-    --drop-duplicate-times); each one applied is noted in the drive's notes, which every
-    report carries.
-    """
-    from mca_cli.config.profile import as_profile
-    from mca_cli.io.stream import file_blocks
-
-    return file_blocks(path, rate_hz, 1 << 16, profile=as_profile(profile), repair=repair).to_drive()
