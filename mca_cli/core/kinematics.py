@@ -1,10 +1,14 @@
 """Kinematics reference model of the hexapod (paper eq. 1–2, docs/algorithm.md).
 
-Vectorised over any number of poses. A pose is (x, y, z, roll, pitch, yaw): the MRP's
-displacement from neutral [m] and the platform attitude [rad]; r_IS = (x, y, h0 + z).
+Vectorised over any number of poses, and (`rotation_of`, `leg_step`) one pose at a time
+for the kernel's loop, which numba compiles where it calls them (kernel.build_kernel). A pose
+is (x, y, z, roll, pitch, yaw): the MRP's displacement from neutral [m] and the platform
+attitude [rad]; r_IS = (x, y, h0 + z).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
@@ -50,3 +54,41 @@ def leg_velocities(poses: np.ndarray, velocity_mps: np.ndarray, omega_base_radps
 def normalised_excursion(lengths_m: np.ndarray, geometry: Geometry) -> np.ndarray:
     """e_i = (|l_i| − l_mid)/(stroke/2): ±1 at the stroke limits (docs/algorithm.md)."""
     return (lengths_m - geometry.mid_length_m) / (0.5 * geometry.stroke_m)
+
+
+# --- one pose, for the kernel's loop (scalars and tuples; the same equations as above) ----
+
+def rotation_of(roll, pitch, yaw):
+    """R = Rz·Ry·Rx of one pose (conventions.base_from_platform) as its nine entries, row
+    by row."""
+    cf, sf = math.cos(roll), math.sin(roll)
+    ct, stt = math.cos(pitch), math.sin(pitch)
+    cps, sps = math.cos(yaw), math.sin(yaw)
+    return (cps * ct, cps * stt * sf - sps * cf, cps * stt * cf + sps * sf,
+            sps * ct, sps * stt * sf + cps * cf, sps * stt * cf - cps * sf,
+            -stt, ct * sf, ct * cf)
+
+
+def leg_step(rot, pos, vel, omega, plat, base, h0, i):
+    """(|l_i|, d|l_i|/dt) of leg i of one pose (eq. 1–2).
+
+    rot: `rotation_of`; pos, vel: the MRP's displacement [m] and velocity [m/s]; omega: the
+    platform's angular velocity in the base frame [rad/s]; plat, base (6, 3) the joints [m];
+    h0 the neutral height [m]."""
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = rot
+    wx, wy, wz = omega
+    px, py, pz = plat[i, 0], plat[i, 1], plat[i, 2]
+    rs0 = r00 * px + r01 * py + r02 * pz
+    rs1 = r10 * px + r11 * py + r12 * pz
+    rs2 = r20 * px + r21 * py + r22 * pz
+    leg0 = rs0 + pos[0] - base[i, 0]
+    leg1 = rs1 + pos[1] - base[i, 1]
+    leg2 = rs2 + pos[2] + h0 - base[i, 2]
+    li = math.sqrt(leg0 * leg0 + leg1 * leg1 + leg2 * leg2)
+    jv0 = vel[0] + wy * rs2 - wz * rs1
+    jv1 = vel[1] + wz * rs0 - wx * rs2
+    jv2 = vel[2] + wx * rs1 - wy * rs0
+    return li, (leg0 * jv0 + leg1 * jv1 + leg2 * jv2) / li
+
+
+STEPS = (rotation_of, leg_step)

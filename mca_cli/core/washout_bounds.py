@@ -4,7 +4,7 @@ Every path input is bounded: the translation input by its soft limit L (|u| < s�
 adaptive factor s), the rotation input likewise, and the tilt by its angle and rate limits.
 For a linear filter with impulse response h, |y(t)| ≤ max|u|·Σ|h[k]| for every input history,
 and the bound is reached by the input sign(h[t − k]) (the L1 norm is the exact worst case).
-The norms are taken of the discrete filters the kernel runs (its own step functions, a unit
+The norms are taken of the discrete filters the kernel runs (its own steps, filters.py, a unit
 sample in), so they hold for the MCA as computed, not just for its continuous model.
 """
 
@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mca_cli.config.washout import WashoutConfig
-from mca_cli.core import kernel as K
+from mca_cli.core import filters
 
 
 @dataclass(frozen=True)
@@ -78,14 +78,14 @@ def _translation_responses(w_radps, zeta, wb_radps, rate_hz) -> tuple[float, flo
     """(Σ|p|, Σ|v|) for a unit sample in, and max|v| for a unit step in (the step response is
     the running sum of the sample response: the filter is linear and time-invariant)."""
     h = 0.5 / rate_hz
-    ca, cb, cc = K.second_order_coeffs(w_radps, zeta, h)
+    ca, cb, cc = filters.second_order_coeffs(w_radps, zeta, h)
     qa, qb = (1.0 - h * wb_radps) / (1.0 + h * wb_radps), 2.0 * h / (1.0 + h * wb_radps)
     kv, kp = 2.0 * zeta * w_radps, w_radps * w_radps
     p = v = q = u_prev = 0.0
     sp = sv = step_v = step_peak = 0.0
     for k in range(_samples(rate_hz, min(w_radps * zeta, wb_radps) if wb_radps > 0 else w_radps * zeta)):
         u = 1.0 if k == 0 else 0.0
-        p, v, q, _ = K.translation_step(p, v, q, u_prev, u, qa, qb, wb_radps, ca, cb, cc, kv, kp, h)
+        p, v, q, _ = filters.translation_step(p, v, q, u_prev, u, qa, qb, wb_radps, ca, cb, cc, kv, kp, h)
         u_prev = u
         sp += abs(p)
         sv += abs(v)
@@ -98,13 +98,13 @@ def rotation_l1(w_radps: float, zeta: float, rate_hz: float) -> tuple[float, flo
     """Σ|h| of the rotation path's angle (the high-passed rate integrated, trapezoidal) and of
     its rate for a unit-sample input."""
     h = 0.5 / rate_hz
-    ca, cb, cc = K.second_order_coeffs(w_radps, zeta, h)
+    ca, cb, cc = filters.second_order_coeffs(w_radps, zeta, h)
     kv, kp = 2.0 * zeta * w_radps, w_radps * w_radps
     z = zd = u_prev = rate_prev = angle = 0.0
     sa = sr = 0.0
     for k in range(_samples(rate_hz, w_radps * zeta)):
         u = 1.0 if k == 0 else 0.0
-        z, zd, rate = K.rotation_step(z, zd, u_prev, u, ca, cb, cc, kv, kp, h)
+        z, zd, rate = filters.rotation_step(z, zd, u_prev, u, ca, cb, cc, kv, kp, h)
         u_prev = u
         angle += h * (rate_prev + rate)
         rate_prev = rate
