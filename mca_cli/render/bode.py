@@ -57,7 +57,7 @@ def plot_bode(path: Path, runs: list[OmctRun], *, dpi: int = 110, title: str | N
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.lines import Line2D
-    from matplotlib.ticker import FuncFormatter, LogLocator, MultipleLocator, NullFormatter, NullLocator
+    from matplotlib.ticker import FuncFormatter
 
     plain = FuncFormatter(lambda v, _: f"{v:g}")  # 0.1, 1, 10: faster to draw than mathtext
 
@@ -114,30 +114,7 @@ def plot_bode(path: Path, runs: list[OmctRun], *, dpi: int = 110, title: str | N
                 rising = bool(drawn) and np.nanmean(drawn[-1][-3:]) > np.nanmean(drawn[-1][:3])
                 ga.text(0.97, 0.04 if rising else 0.96, "no response:\n" + "\n".join(silent), transform=ga.transAxes,
                         fontsize=7.5, color="0.35", ha="right", va="bottom" if rising else "top")
-            ga.set_xscale("log")
-            ga.set_yscale("log")
-            ga.set_title(TITLES[name], fontsize=10.5)
-            ga.set_ylabel(f"gain [{unit}]" if unit != "–" else "gain [–]", fontsize=9)
-            pa.set_ylabel("phase [deg]", fontsize=9)
-            pa.set_xlabel("ω [rad/s]", fontsize=9)
-            lo, hi = pa.get_ylim()
-            pa.yaxis.set_major_locator(MultipleLocator(45.0 if hi - lo <= 200 else 90.0 if hi - lo <= 540 else 180.0))
-            shown_gains = [g for line in ga.get_lines() for g in line.get_ydata() if np.isfinite(g) and g > 0]
-            wide = bool(shown_gains) and max(shown_gains) > 100.0 * min(shown_gains)
-            ga.yaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0,) if wide else (1.0, 2.0, 5.0), numticks=8))
-            ga.yaxis.set_minor_locator(NullLocator())
-            # few tick objects: creating them is most of the drawing time of 20 log axes
-            ga.xaxis.set_minor_locator(LogLocator(base=10.0, subs=(2.0, 5.0), numticks=6))
-            for ax in (ga, pa):
-                ax.xaxis.set_major_formatter(plain)
-                ax.xaxis.set_minor_formatter(NullFormatter())
-            ga.yaxis.set_major_formatter(plain)
-            ga.yaxis.set_minor_formatter(NullFormatter())
-            for ax in (ga, pa):
-                ax.grid(True, which="major", color="0.82", lw=0.7)
-                ax.grid(True, which="minor", color="0.93", lw=0.5)
-                ax.tick_params(labelsize=8.5)
-            pa.set_xlim(dense[0], dense[-1])
+            _style_axes(ga, pa, name, unit, (dense[0], dense[-1]), plain)
     handles = [Line2D([], [], color=COLOURS[k % len(COLOURS)], marker="o", ms=max(3.0, 7.5 - 1.1 * k),
                       lw=max(1.0, 3.0 - 0.55 * k), label=_legend_label(runs, k)) for k in range(len(runs))]
     handles += [Line2D([], [], color="0.3", ls="--", lw=1.0, label="linearised washout (config)"),
@@ -157,3 +134,34 @@ def plot_bode(path: Path, runs: list[OmctRun], *, dpi: int = 110, title: str | N
         if p is not None:
             fig.savefig(p, dpi=dpi, format=Path(p).suffix.lstrip(".") or "png")
     plt.close(fig)
+
+
+def _style_axes(ga, pa, name, unit, xlim, plain):
+    """Scales, labels, ticks and grid of one test's gain (ga) and phase (pa) panels, once
+    their curves are drawn; plain: the tick label formatter."""
+    from matplotlib.ticker import LogLocator, MultipleLocator, NullFormatter, NullLocator
+
+    ga.set_xscale("log")
+    ga.set_yscale("log")
+    ga.set_title(TITLES[name], fontsize=10.5)
+    ga.set_ylabel(f"gain [{unit}]" if unit != "–" else "gain [–]", fontsize=9)
+    pa.set_ylabel("phase [deg]", fontsize=9)
+    pa.set_xlabel("ω [rad/s]", fontsize=9)
+    lo, hi = pa.get_ylim()
+    pa.yaxis.set_major_locator(MultipleLocator(45.0 if hi - lo <= 200 else 90.0 if hi - lo <= 540 else 180.0))
+    shown_gains = [g for line in ga.get_lines() for g in line.get_ydata() if np.isfinite(g) and g > 0]
+    wide = bool(shown_gains) and max(shown_gains) > 100.0 * min(shown_gains)
+    ga.yaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0,) if wide else (1.0, 2.0, 5.0), numticks=8))
+    ga.yaxis.set_minor_locator(NullLocator())
+    # few tick objects: creating them is most of the drawing time of 20 log axes
+    ga.xaxis.set_minor_locator(LogLocator(base=10.0, subs=(2.0, 5.0), numticks=6))
+    for ax in (ga, pa):
+        ax.xaxis.set_major_formatter(plain)
+        ax.xaxis.set_minor_formatter(NullFormatter())
+    ga.yaxis.set_major_formatter(plain)
+    ga.yaxis.set_minor_formatter(NullFormatter())
+    for ax in (ga, pa):
+        ax.grid(True, which="major", color="0.82", lw=0.7)
+        ax.grid(True, which="minor", color="0.93", lw=0.5)
+        ax.tick_params(labelsize=8.5)
+    pa.set_xlim(*xlim)
