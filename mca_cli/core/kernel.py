@@ -311,9 +311,12 @@ class _StampedLocator:
 
 
 def _cache_impl():
+    """numba's cache implementation class (renamed in numba 0.60), or None if this numba has
+    no list of locators to extend: the loop's own stamp is then the only one checked."""
     from numba.core import caching
 
-    return getattr(caching, "CacheImpl", None) or caching._CacheImpl   # renamed in numba 0.60
+    impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)
+    return impl if isinstance(getattr(impl, "_locator_classes", None), list) else None
 
 
 def build_kernel(jit):
@@ -321,8 +324,9 @@ def build_kernel(jit):
     if jit is not identity:
         from numba.extending import register_jitable
 
-        if _StampedLocator not in _cache_impl()._locator_classes:
-            _cache_impl()._locator_classes.insert(0, _StampedLocator)
+        impl = _cache_impl()
+        if impl is not None and _StampedLocator not in impl._locator_classes:
+            impl._locator_classes.insert(0, _StampedLocator)
         for fn in HELPERS:
             register_jitable(inline="always" if fn in INLINE else "never")(fn)
     return jit(run)
