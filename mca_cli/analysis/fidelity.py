@@ -235,7 +235,7 @@ def block_sums(veh, sim, shift_v, shift_s, thr, sums, v, s):
 
 @lru_cache(maxsize=None)
 def _compiled_block_sums():
-    from mca_cli.core.kernel import import_numba
+    from mca_cli.core.jit import import_numba
 
     return import_numba().njit(cache=True, nogil=True, error_model="numpy")(block_sums)
 

@@ -185,7 +185,7 @@ def sosfilt_into(sos, x, zi, y):
 
 @lru_cache(maxsize=None)
 def _compiled_sosfilt():
-    from mca_cli.core.kernel import import_numba
+    from mca_cli.core.jit import import_numba
 
     return import_numba().njit(cache=True, nogil=True, error_model="numpy")(sosfilt_into)
 

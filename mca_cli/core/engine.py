@@ -13,6 +13,7 @@ from functools import lru_cache
 import numpy as np
 
 import mca_cli.core.kernel as K
+from mca_cli.core.jit import import_numba
 from mca_cli.conventions import specific_force
 from mca_cli.config.geometry import Geometry
 from mca_cli.config.scalemap import ScaleMap
@@ -23,7 +24,7 @@ BLOCK_SAMPLES = 65536
 
 @lru_cache(maxsize=None)
 def _compiled_kernel():
-    numba = K.import_numba()
+    numba = import_numba()
 
     # nogil: the report's sums and the trace writer run beside it in other threads.
     # fastmath "contract" only: fused multiply-adds (~8 % faster), no reassociation and no
