@@ -106,28 +106,20 @@ class SolveInfo:
 
 # --- rotation, Euler-rate matrix and leg kinematics with their partial derivatives --------
 
-def _rot3(c, s, axis: int, derivative: bool) -> np.ndarray:
-    n = c.shape[0]
-    m = np.zeros((n, 3, 3))
-    i, j = [(1, 2), (2, 0), (0, 1)][axis]
-    m[:, i, i] = c
-    m[:, j, j] = c
-    m[:, j, i] = s
-    m[:, i, j] = -s
-    if not derivative:
-        m[:, axis, axis] = 1.0
-    return m
-
-
 def rotation_and_partials(angles: np.ndarray) -> np.ndarray:
     """R = Rz(ψ)·Ry(θ)·Rx(φ) and ∂R/∂φ, ∂R/∂θ, ∂R/∂ψ for angles (n, 3) → (4, n, 3, 3)."""
-    out = []
-    mats = [(_rot3(np.cos(a), np.sin(a), ax, False), _rot3(-np.sin(a), np.cos(a), ax, True))
-            for ax, a in enumerate(angles.T)]
-    (X, dX), (Y, dY), (Z, dZ) = mats
-    zy = Z @ Y
-    out = [zy @ X, zy @ dX, Z @ dY @ X, dZ @ Y @ X]
-    return np.stack(out)
+    (cf, ct, cp), (sf, st, sp) = np.cos(angles).T, np.sin(angles).T
+    out = np.zeros((4, angles.shape[0], 3, 3))
+    R, dF, dT, dP = out
+    R[:, 0, 0], R[:, 0, 1], R[:, 0, 2] = cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf
+    R[:, 1, 0], R[:, 1, 1], R[:, 1, 2] = sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf
+    R[:, 2, 0], R[:, 2, 1], R[:, 2, 2] = -st, ct * sf, ct * cf
+    dF[:, :, 1], dF[:, :, 2] = R[:, :, 2], -R[:, :, 1]          # R·∂Rx/∂φ: columns 1, 2 turned
+    dT[:, 0, 0], dT[:, 0, 1], dT[:, 0, 2] = -cp * st, cp * ct * sf, cp * ct * cf
+    dT[:, 1, 0], dT[:, 1, 1], dT[:, 1, 2] = -sp * st, sp * ct * sf, sp * ct * cf
+    dT[:, 2, 0], dT[:, 2, 1], dT[:, 2, 2] = -ct, -st * sf, -st * cf
+    dP[:, 0], dP[:, 1] = -R[:, 1], R[:, 0]                      # ∂Rz/∂ψ·…: rows 0, 1 turned
+    return out
 
 
 def euler_matrix_and_partials(roll: np.ndarray, pitch: np.ndarray) -> np.ndarray:
@@ -143,15 +135,14 @@ def euler_matrix_and_partials(roll: np.ndarray, pitch: np.ndarray) -> np.ndarray
 
 def legs_and_jacobian(poses: np.ndarray, geometry: Geometry):
     """|l_i| (n, 6) and ∂|l_i|/∂pose (n, 6, 6) for poses (n, 6)."""
-    rot = rotation_and_partials(poses[:, 3:])
-    r_is = poses[:, :3] + np.array([0.0, 0.0, geometry.neutral_height_m])
-    legs = np.einsum("nij,kj->nki", rot[0], geometry.platform_joints_m) + r_is[:, None, :] - geometry.base_joints_m
-    length = np.linalg.norm(legs, axis=2)
-    unit = legs / length[..., None]
+    rp = rotation_and_partials(poses[:, 3:]) @ geometry.platform_joints_m.T   # R·p_i and ∂: (4, n, 3, 6)
+    legs = rp[0] + (poses[:, :3] + np.array([0.0, 0.0, geometry.neutral_height_m]))[:, :, None]
+    legs -= geometry.base_joints_m.T
+    length = np.sqrt(np.einsum("nik,nik->nk", legs, legs))
+    unit = legs / length[:, None, :]
     jac = np.empty(length.shape + (6,))
-    jac[..., :3] = unit
-    for j in range(3):
-        jac[..., 3 + j] = np.einsum("nki,nij,kj->nk", unit, rot[1 + j], geometry.platform_joints_m)
+    jac[..., :3] = unit.transpose(0, 2, 1)
+    jac[..., 3:] = np.einsum("nik,jnik->nkj", unit, rp[1:])
     return length, jac
 
 
@@ -165,43 +156,41 @@ def cues(pose: np.ndarray, rate: np.ndarray, accel: np.ndarray) -> tuple[np.ndar
 
 # --- the spline ----------------------------------------------------------------------------
 
-def spline_basis(segments: int, per_segment: int, dt_s: float):
-    """Uniform cubic B-spline: sample values, first and second time derivatives as sparse
-    (segments·per_segment, segments + 3) matrices of the control points."""
+def local_basis(per_segment: int, dt_s: float) -> list[np.ndarray]:
+    """Uniform cubic B-spline inside one segment: the weights (per_segment, 4) of its four
+    control points for the value and its first and second time derivatives at each sample."""
     s = np.arange(per_segment) / per_segment
     b = np.stack([(1 - s) ** 3, 3 * s ** 3 - 6 * s ** 2 + 4, -3 * s ** 3 + 3 * s ** 2 + 3 * s + 1, s ** 3], 1) / 6
     d1 = np.stack([-(1 - s) ** 2, 3 * s ** 2 - 4 * s, -3 * s ** 2 + 2 * s + 1, s ** 2], 1) / 2
     d2 = np.stack([1 - s, 3 * s - 2, 1 - 3 * s, s], 1)
     span = per_segment * dt_s
+    return [m / span ** k for k, m in enumerate((b, d1, d2))]
+
+
+def spline_basis(segments: int, per_segment: int, dt_s: float):
+    """Uniform cubic B-spline: sample values, first and second time derivatives as sparse
+    (segments·per_segment, segments + 3) matrices of the control points."""
     n = segments * per_segment
     rows = np.repeat(np.arange(n), 4)
     cols = (np.repeat(np.arange(segments), per_segment)[:, None] + np.arange(4)).reshape(-1)
-    shape = (n, segments + 3)
-    return [sp.csr_matrix((np.tile(m, (segments, 1)).reshape(-1) / span ** k, (rows, cols)), shape=shape)
-            for k, m in enumerate((b, d1, d2))]
-
-
-def _expand(B: sp.csr_matrix, coef: np.ndarray) -> sp.csr_matrix:
-    """Rows Σ_j coef[:, j]·B[:, c]·(coordinate j of control point c) over 6 pose coordinates:
-    B (n, M), coef (n, 6) → (n, 6M) with variable index 6c + j."""
-    Bc = B.tocoo()
-    rows = np.repeat(Bc.row, 6)
-    cols = (6 * Bc.col[:, None] + np.arange(6)).reshape(-1)
-    vals = (Bc.data[:, None] * coef[Bc.row]).reshape(-1)
-    return sp.csr_matrix((vals, (rows, cols)), shape=(B.shape[0], 6 * B.shape[1]))
+    return [sp.csr_matrix((np.tile(m, (segments, 1)).reshape(-1), (rows, cols)), shape=(n, segments + 3))
+            for m in local_basis(per_segment, dt_s)]
 
 
 # --- one window --------------------------------------------------------------------------
 
 class _Window:
-    """A window: `segments` spline segments of `per` samples; control points 0–2 fixed."""
+    """A window: `segments` spline segments of `per` samples; control points 0–2 fixed.
+
+    Sample k lies in segment k // per and depends on control points σ … σ + 3 only, so every
+    row of the linearised problem is a dense 24-vector (4 points × 6 coordinates) at known
+    columns: the QP is assembled from such rows with numpy, no sparse products per row."""
 
     def __init__(self, segments: int, per: int, h: float, geometry: Geometry, s: OptimalSettings,
                  veh_f: np.ndarray, veh_w: np.ndarray, fixed: np.ndarray):
         self.nseg, self.per, self.h, self.geometry, self.s = segments, per, h, geometry, s
         self.n = segments * per
         self.B = spline_basis(segments, per, h)
-        self.Bfree = [b[:, 3:].tocsr() for b in self.B]
         self.veh_f, self.veh_w, self.fixed = veh_f, veh_w, fixed
         stride = max(1, per // 2)   # the limits in the QP every half knot; every sample in the exact check
         # sample 0 is set by the fixed control points alone (and was checked by the last window)
@@ -215,18 +204,42 @@ class _Window:
         self.rate_active = np.zeros((nc, 2), dtype=bool)
         self.wf = 1.0 / np.array(s.sf_threshold_mps2)
         self.ww = 1.0 / np.array(s.w_threshold_radps)
-        # regularisation on the free control points: jerk of every segment, and the pose
-        span = per * h
-        d3 = sp.diags([-1.0, 3.0, -3.0, 1.0], [0, 1, 2, 3], shape=(segments, segments + 3)) / span ** 3
+        self._structure()
+
+    def _structure(self) -> None:
+        """What is the same for every QP of the window: the local basis at each sample, each
+        sample's 24 columns, the regularisation's 24×24 block per segment, the variables' scale
+        and the pattern of P's upper triangle."""
+        s, per, span = self.s, self.per, self.per * self.h
+        self.seg = np.repeat(np.arange(self.nseg), per)
+        self.bk = [np.tile(m, (self.nseg, 1)) for m in local_basis(per, self.h)]   # (n, 4) each
+        # column of (control point σ + a, coordinate j) among the free variables; < 0: fixed
+        self.cols = (6 * (self.seg[:, None] + np.arange(4)) - 18)[:, :, None] + np.arange(6)
+        self.cols = self.cols.reshape(self.n, 24)
+        self.nv = 6 * (self.nseg + 3) - 18
+        # regularisation: ½ Σ_σ C_σᵀ K C_σ with C_σ = control points σ … σ + 3 — the jerk of each
+        # segment (held for `per` samples) and the pose at each sample
+        d3 = np.array([-1.0, 3.0, -3.0, 1.0]) / span ** 3
         jscale = np.array([s.jerk_scale_mps3] * 3 + [s.angular_jerk_scale] * 3)
-        wseg = math.sqrt(per)   # a segment's jerk holds for `per` samples
-        self.Rj = _expand(d3.tocsr(), np.tile(wseg / jscale, (segments, 1)))
-        self.Rp = _expand(self.B[0], np.full((self.n, 6), 1.0 / s.pose_scale))
-        self.Rj_free = self.Rj[:, 18:]
-        self.Rp_free = self.Rp[:, 18:]
+        b0 = local_basis(per, self.h)[0]
+        self.K = (np.kron(np.outer(d3, d3) * per, np.diag(1.0 / jscale ** 2))
+                  + np.kron(b0.T @ b0, np.eye(6)) / s.pose_scale ** 2)
+        # variables scaled so that a unit step moves the cues by about one threshold
+        thr = s.sf_threshold_mps2[0]
+        self.unit = np.tile([span * span * thr] * 3 + [thr / G] * 3, 4)   # per column of a 24-row
+        self.slack_unit = s.w_threshold_radps[0]
+        pc = self.cols[::per]   # (nseg, 24): the columns of each segment
+        keep = (pc[:, :, None] >= 0) & (pc[:, None, :] >= 0) & (pc[:, :, None] <= pc[:, None, :])
+        self._pmask = keep
+        self._prow = np.broadcast_to(pc[:, :, None], keep.shape)[keep]
+        self._pcol = np.broadcast_to(pc[:, None, :], keep.shape)[keep]
 
     def trajectory(self, C: np.ndarray):
         return tuple(b @ C for b in self.B)
+
+    def _segments(self, C: np.ndarray) -> np.ndarray:
+        """(nseg, 24): each segment's four control points."""
+        return np.stack([C[a:a + self.nseg] for a in range(4)], axis=1).reshape(self.nseg, 24)
 
     def cost(self, C: np.ndarray) -> float:
         q, dq, ddq = self.trajectory(C)
@@ -234,9 +247,9 @@ class _Window:
         ef = (f - self.veh_f) * self.wf
         ew = (w - self.veh_w) * self.ww
         excess = np.maximum(np.abs(w[:, :2] - self.veh_w[:, :2]) - self.s.false_rate_limit_radps, 0.0)
-        rj, rp = self.Rj @ C.reshape(-1), self.Rp @ C.reshape(-1)
-        return float(0.5 * (np.sum(ef ** 2) + np.sum(ew ** 2) + rj @ rj + rp @ rp)
-                     + self.s.false_rate_weight * excess.sum())
+        cs = self._segments(C)
+        reg = np.einsum("sx,xy,sy->", cs, self.K, cs)
+        return float(0.5 * (np.sum(ef ** 2) + np.sum(ew ** 2) + reg) + self.s.false_rate_weight * excess.sum())
 
     def _screen(self, e: np.ndarray, ldot: np.ndarray) -> None:
         """Rows beyond 60 % of the way from mid-stroke to a limit, or 50 % of max_velocity, join
@@ -269,123 +282,126 @@ class _Window:
         over_len, over_vel, _, _ = self.violations(C)
         return self.cost(C) + self.s.merit_penalty * (np.maximum(over_len, 0).sum() + np.maximum(over_vel, 0).sum())
 
-    def qp(self, C: np.ndarray, trust: float = 1.0, relax: bool = False):
-        """The QP for the step δ of the free control points at C: min ½δᵀPδ + cᵀδ, Aδ ≤ b."""
-        s, geo = self.s, self.geometry
-        q, dq, ddq = self.trajectory(C)
+    def _cue_rows(self, q, dq, ddq):
+        """The cues at the current spline and their derivatives by the window's free variables:
+        f, w (n, 3) and Lf, Lw (n, 3, 24) — row i of sample k over its 24 columns."""
         rot = rotation_and_partials(q[:, 3:])
         ag = ddq[:, :3] + _GZ
         f = np.einsum("nji,nj->ni", rot[0], ag)
         E = euler_matrix_and_partials(q[:, 3], q[:, 4])
         er = dq[:, 3:]
         w = np.einsum("nij,nj->ni", E[0], er)
-        B0, B1, B2 = self.Bfree
         n = self.n
-        blocks, res = [], []
-        for i in range(3):
-            c0 = np.zeros((n, 6))   # ∂f_i/∂pose
-            c2 = np.zeros((n, 6))   # ∂f_i/∂pose acceleration
-            c2[:, :3] = rot[0][:, :, i]
-            for a in range(3):
-                c0[:, 3 + a] = np.einsum("nj,nj->n", rot[1 + a][:, :, i], ag)
-            blocks.append((_expand(B0, c0) + _expand(B2, c2)) * self.wf[i])
-            res.append((f[:, i] - self.veh_f[:, i]) * self.wf[i])
-        jw = []
-        for i in range(3):
-            c0 = np.zeros((n, 6))
-            c1 = np.zeros((n, 6))
-            c1[:, 3:] = E[0][:, i, :]
-            c0[:, 3] = np.einsum("nj,nj->n", E[1][:, i, :], er)
-            c0[:, 4] = np.einsum("nj,nj->n", E[2][:, i, :], er)
-            Ji = _expand(B0, c0) + _expand(B1, c1)
-            jw.append(Ji)
-            blocks.append(Ji * self.ww[i])
-            res.append((w[:, i] - self.veh_w[:, i]) * self.ww[i])
-        Cv = C.reshape(-1)
-        blocks += [self.Rj_free, self.Rp_free]
-        res += [self.Rj @ Cv, self.Rp @ Cv]
-        J = sp.vstack(blocks).tocsr()
-        r = np.concatenate(res)
-        nv_pose = J.shape[1]
+        b0, b1, b2 = (b[:, None, :, None] for b in self.bk)   # (n, 1, 4, 1)
+        pos_f = np.zeros((n, 3, 6))       # ∂f_i/∂pose: the angles
+        pos_f[:, :, 3:] = np.einsum("anji,nj->nia", rot[1:], ag)
+        acc_f = np.zeros((n, 3, 6))       # ∂f_i/∂pose acceleration: the translation
+        acc_f[:, :, :3] = rot[0].transpose(0, 2, 1)
+        pos_w = np.zeros((n, 3, 6))       # ∂ω_i/∂(roll, pitch)
+        pos_w[:, :, 3:5] = np.einsum("anij,nj->nia", E[1:], er)
+        rate_w = np.zeros((n, 3, 6))      # ∂ω_i/∂Euler rate
+        rate_w[:, :, 3:] = E[0]
+        Lf = (b0 * pos_f[:, :, None, :] + b2 * acc_f[:, :, None, :]).reshape(n, 3, 24)
+        Lw = (b0 * pos_w[:, :, None, :] + b1 * rate_w[:, :, None, :]).reshape(n, 3, 24)
+        return f, w, Lf, Lw
 
-        # constraints at the check rows: leg lengths and velocities (only the sides that can
-        # become active, see _screen), false rate
-        rows_c = self.check_rows
+    def _objective(self, C, f, w, Lf, Lw):
+        """½xᵀPx + cᵀx of the pose variables (scaled): the linearised cue errors in least
+        squares and the regularisation, summed per segment into 24×24 blocks."""
+        L = np.concatenate([Lf * self.wf[:, None], Lw * self.ww[:, None]], axis=1) * self.unit
+        r = np.concatenate([(f - self.veh_f) * self.wf, (w - self.veh_w) * self.ww], axis=1)
+        Ls = L.reshape(self.nseg, self.per * 6, 24)
+        K = self.K * np.outer(self.unit, self.unit)
+        G = np.matmul(Ls.transpose(0, 2, 1), Ls) + K
+        g = np.einsum("srx,sr->sx", Ls, r.reshape(self.nseg, self.per * 6)) + self._segments(C) @ self.K * self.unit
+        P = sp.coo_matrix((G[self._pmask], (self._prow, self._pcol)), shape=(self.nv, self.nv)).tocsc()
+        P.sum_duplicates()
+        c = np.bincount(self.cols[::self.per][self.cols[::self.per] >= 0],
+                        g[self.cols[::self.per] >= 0], minlength=self.nv)
+        return P, c
+
+    def _limit_rows(self, q, dq, relax: bool):
+        """The linearised leg-length and leg-velocity rows Jδ ≤ b at the check rows, only the
+        sides that can become active (see _screen): values (m, 24), sample of each row, b."""
+        geo, rows_c = self.geometry, self.check_rows
         length, jac = legs_and_jacobian(q[rows_c], geo)
         ldot = np.einsum("nkj,nj->nk", jac, dq[rows_c])
-        half = 0.5 * geo.stroke_m
-        e = (length - geo.mid_length_m) / half
-        A_parts, b_parts = [], []
-        Bc0, Bc1 = B0[rows_c], B1[rows_c]
         # the first segment is set almost entirely by the fixed control points: there the bounds
         # never ask more than the inherited state allows
-        first = (rows_c < self.per) | relax
-        hi_b = np.where(first[:, None], np.maximum(self.len_hi, length + 1e-6), self.len_hi)
-        lo_b = np.where(first[:, None], np.minimum(self.len_lo, length - 1e-6), self.len_lo)
-        vl_b = np.where(first[:, None], np.maximum(self.vel_lim, np.abs(ldot) + 1e-6), self.vel_lim)
-        act = self.active
-        self._screen(e, ldot)
-        # ∂l̇/∂pose at fixed pose rate (l̇ = J(pose)·rate), by forward differences of J
+        first = ((rows_c < self.per) | relax)[:, None]
+        hi_b = np.where(first, np.maximum(self.len_hi, length + 1e-6), self.len_hi)
+        lo_b = np.where(first, np.minimum(self.len_lo, length - 1e-6), self.len_lo)
+        vl_b = np.where(first, np.maximum(self.vel_lim, np.abs(ldot) + 1e-6), self.vel_lim)
+        self._screen((length - geo.mid_length_m) / (0.5 * geo.stroke_m), ldot)
+        # ∂l̇/∂pose at fixed pose rate (l̇ = J(pose)·rate), by forward differences of J, where a
+        # velocity row is in the QP
         eps = 1e-6
-        dldq = np.empty_like(jac)
+        dldq = np.zeros_like(jac)
+        vr = np.flatnonzero((self.active[2] | self.active[3]).any(axis=1))
         for j in range(6):
-            qe = q[rows_c].copy()
+            qe = q[rows_c[vr]].copy()
             qe[:, j] += eps
-            dldq[:, :, j] = (np.einsum("nkj,nj->nk", legs_and_jacobian(qe, geo)[1], dq[rows_c]) - ldot) / eps
-        for leg in range(6):
-            Jl = _expand(Bc0, jac[:, leg, :])
-            Jv = _expand(Bc1, jac[:, leg, :]) + _expand(Bc0, dldq[:, leg, :])
-            for sel, Am, bm in (
-                    (act[0][:, leg], Jl, hi_b[:, leg] - length[:, leg]),
-                    (act[1][:, leg], -Jl, length[:, leg] - lo_b[:, leg]),
-                    (act[2][:, leg], Jv, vl_b[:, leg] - ldot[:, leg]),
-                    (act[3][:, leg], -Jv, vl_b[:, leg] + ldot[:, leg])):
-                if sel.any():
-                    A_parts.append(Am[np.flatnonzero(sel)])
-                    b_parts.append(bm[sel])
-        # false rate in roll and pitch: |ω + Jδ − ω_veh| ≤ limit + slack, slack ≥ 0
-        lim = s.false_rate_limit_radps
-        slack_rows = []
+            dldq[vr, :, j] = (np.einsum("nkj,nj->nk", legs_and_jacobian(qe, geo)[1], dq[rows_c[vr]]) - ldot[vr]) / eps
+        b0, b1 = (b[rows_c][:, None, :, None] for b in self.bk[:2])
+        Jl = (b0 * jac[:, :, None, :]).reshape(-1, 6, 24)
+        Jv = (b1 * jac[:, :, None, :] + b0 * dldq[:, :, None, :]).reshape(-1, 6, 24)
+        vals, at, bound = [], [], []
+        for sel, Jm, bm in ((self.active[0], Jl, hi_b - length), (self.active[1], -Jl, length - lo_b),
+                            (self.active[2], Jv, vl_b - ldot), (self.active[3], -Jv, vl_b + ldot)):
+            k, leg = np.nonzero(sel)
+            vals.append(Jm[k, leg])
+            at.append(rows_c[k])
+            bound.append(bm[k, leg])
+        return np.concatenate(vals), np.concatenate(at), np.concatenate(bound)
+
+    def _rate_rows(self, w, Lw):
+        """False rate in roll and pitch, |ω + Jδ − ω_veh| ≤ limit + slack, at the check rows
+        where it can matter: values (m, 24), sample, b and the slack of each row."""
+        lim, rows_c = self.s.false_rate_limit_radps, self.check_rows
+        vals, at, bound, slack = [], [], [], []
+        k0 = 0
         for ax in range(2):
             dev = w[rows_c, ax] - self.veh_w[rows_c, ax]
             self.rate_active[:, ax] |= np.abs(dev) > 0.5 * lim
             near = np.flatnonzero(self.rate_active[:, ax])
-            if near.size:
-                Jr = jw[ax][rows_c[near]]
-                for sign in (1.0, -1.0):
-                    A_parts.append(sign * Jr)
-                    b_parts.append(lim - sign * dev[near])
-                    slack_rows.append(near.size)
-        nslack_pairs = sum(slack_rows[::2])
-        A = sp.vstack(A_parts).tocsr() if A_parts else sp.csr_matrix((0, nv_pose))
-        b = np.concatenate(b_parts) if b_parts else np.zeros(0)
-        nrow = A.shape[0]
-        # slack columns: each false-rate pair (upper, lower) shares one slack
-        rows_s, cols_s = [], []
-        r0, k = nrow - 2 * nslack_pairs, 0
-        for cnt in slack_rows[::2]:   # per axis: cnt upper rows, then cnt lower rows
-            j = np.arange(cnt)
-            rows_s += [r0 + j, r0 + cnt + j]
-            cols_s += [k + j, k + j]
-            r0, k = r0 + 2 * cnt, k + cnt
-        S = sp.csr_matrix((-np.ones(2 * nslack_pairs), (np.concatenate(rows_s or [np.zeros(0, int)]),
-                                                        np.concatenate(cols_s or [np.zeros(0, int)]))),
-                          shape=(nrow, nslack_pairs))
-        A = sp.hstack([A, S]).tocsr()
-        # slack ≥ 0, and a trust region on the step (the linearisation holds near C)
-        parts = [A, sp.hstack([sp.csr_matrix((nslack_pairs, nv_pose)), -sp.identity(nslack_pairs)])]
-        bounds = [b, np.zeros(nslack_pairs)]
-        if True:   # a trust region: the linearisation holds near C
-            box = trust * np.tile([s.trust_m] * 3 + [s.trust_rad] * 3, nv_pose // 6)
-            parts += [sp.hstack([sp.identity(nv_pose), sp.csr_matrix((nv_pose, nslack_pairs))]),
-                      sp.hstack([-sp.identity(nv_pose), sp.csr_matrix((nv_pose, nslack_pairs))])]
-            bounds += [box, box]
-        A = sp.vstack(parts).tocsc()
-        b = np.concatenate(bounds)
-        P = (J.T @ J).tocsc()
-        P = sp.block_diag([P, sp.csc_matrix((nslack_pairs, nslack_pairs))], format="csc")
-        c = np.concatenate([J.T @ r, np.full(nslack_pairs, s.false_rate_weight)])
-        return P, c, A, b, nv_pose
+            for sign in (1.0, -1.0):   # each pair (upper, lower) shares one slack
+                vals.append(sign * Lw[rows_c[near], ax])
+                at.append(rows_c[near])
+                bound.append(lim - sign * dev[near])
+                slack.append(k0 + np.arange(near.size))
+            k0 += near.size
+        return np.concatenate(vals), np.concatenate(at), np.concatenate(bound), np.concatenate(slack), k0
+
+    def qp(self, C: np.ndarray, trust: float = 1.0, relax: bool = False):
+        """The QP for the step of the free control points at C, in scaled variables (a unit
+        step moves the cues by about one threshold): min ½xᵀPx + cᵀx, Ax ≤ b, P its upper
+        triangle. Returns P, c, A, b, the number of pose variables and the variables' scale."""
+        s = self.s
+        q, dq, ddq = self.trajectory(C)
+        f, w, Lf, Lw = self._cue_rows(q, dq, ddq)
+        P, c = self._objective(C, f, w, Lf, Lw)
+        lv, lat, lb = self._limit_rows(q, dq, relax)
+        rv, rat, rb, rslack, ns = self._rate_rows(w, Lw)
+        vals, at = np.concatenate([lv, rv]) * self.unit, np.concatenate([lat, rat])
+        m, nv = vals.shape[0], self.nv
+        cols = self.cols[at]
+        ok = cols >= 0
+        rows = np.broadcast_to(np.arange(m)[:, None], cols.shape)[ok]
+        # the slack of each false-rate row; slack ≥ 0; a trust region on the step (the
+        # linearisation holds near C)
+        srow = lv.shape[0] + np.arange(rv.shape[0])
+        box = trust * np.tile([s.trust_m] * 3 + [s.trust_rad] * 3, nv // 6) / np.tile(self.unit[:6], nv // 6)
+        eye_v, eye_s = np.arange(nv), np.arange(ns)
+        A = sp.coo_matrix((np.concatenate([vals[ok], np.full(srow.size, -self.slack_unit), -np.ones(ns), np.ones(nv), -np.ones(nv)]),
+                           (np.concatenate([rows, srow, m + eye_s, m + ns + eye_v, m + ns + nv + eye_v]),
+                            np.concatenate([cols[ok], nv + rslack, nv + eye_s, eye_v, eye_v]))),
+                          shape=(m + ns + 2 * nv, nv + ns)).tocsc()
+        b = np.concatenate([lb, rb, np.zeros(ns), box, box])
+        P = sp.csc_matrix((P.data, P.indices, np.concatenate([P.indptr, np.full(ns, P.indptr[-1])])),
+                          shape=(nv + ns, nv + ns))   # the slacks cost linearly only
+        c = np.concatenate([c, np.full(ns, s.false_rate_weight * self.slack_unit)])
+        scale = np.concatenate([np.tile(self.unit[:6], nv // 6), np.full(ns, self.slack_unit)])
+        return P, c, A, b, nv, scale
 
     def violations(self, C: np.ndarray):
         """Exact check of the plan against its own bounds at every sample: the overshoot (n, 6)
@@ -409,16 +425,46 @@ class _Window:
                 length > self.geometry.mid_length_m, near)
 
 
-def _solve_qp(P, c, A, b):
+def _solve_qp(P, c, A, b, refine=False):
+    """min ½xᵀPx + cᵀx subject to Ax ≤ b, P given by its upper triangle.
+
+    Without Clarabel's iterative refinement of each Newton step it takes half the time and
+    ends with the same steps on these (scaled, well-conditioned) QPs; `refine` turns it on,
+    for a QP that did not solve without it (docs/optimal.md)."""
     import clarabel
 
     st = clarabel.DefaultSettings()
     st.verbose = False
     st.tol_gap_abs = st.tol_gap_rel = QP_TOL
     st.tol_feas = 0.1 * QP_TOL
+    st.iterative_refinement_enable = refine
     cones = [clarabel.NonnegativeConeT(b.size)] if b.size else []
-    r = clarabel.DefaultSolver(sp.triu(P, format="csc"), c, A, b, cones, st).solve()
+    r = clarabel.DefaultSolver(P, c, A, b, cones, st).solve()
     return np.asarray(r.x), str(r.status)
+
+
+_SOLVED = ("Solved", "AlmostSolved")
+
+
+def _qp_step(win: _Window, C: np.ndarray, trust: float, info: SolveInfo):
+    """The QP's step of the free control points at C, (M − 3, 6), or None; and the status."""
+    P, c, A, b, nv, scale = win.qp(C, trust)
+    x, status = _solve_qp(P, c, A, b)
+    if status not in _SOLVED:
+        x, status = _solve_qp(P, c, A, b, True)
+        info.qp_solves += 1
+    if status not in _SOLVED:
+        # bounds the current point already breaks by more than a step within the trust region
+        # can mend: asked no more than the current point allows (the step δ = 0 is then
+        # feasible); the exact check afterwards tightens them again
+        P, c, A, b, nv, scale = win.qp(C, trust, relax=True)
+        x, status = _solve_qp(P, c, A, b, True)
+        info.qp_solves += 1
+    info.qp_solves += 1
+    info.statuses[status] = info.statuses.get(status, 0) + 1
+    if status not in _SOLVED or not np.all(np.isfinite(x)):
+        return None, status
+    return (x * scale)[:nv].reshape(-1, 6), status
 
 
 def solve_window(win: _Window, C0: np.ndarray, info: SolveInfo, index: int, t0: float) -> np.ndarray:
@@ -432,28 +478,12 @@ def solve_window(win: _Window, C0: np.ndarray, info: SolveInfo, index: int, t0: 
         merit = win.merit(C)
         accepted_last = True
         for it in range(s.max_iterations):
-            P, c, A, b, nv = win.qp(C, trust)
-            # variables scaled so that a unit step moves the cues by about one threshold
-            unit = np.tile([win.h * win.per * win.h * win.per * s.sf_threshold_mps2[0]] * 3
-                           + [s.sf_threshold_mps2[0] / G] * 3, nv // 6)
-            scale = np.concatenate([unit, np.full(P.shape[0] - nv, s.w_threshold_radps[0])])
-            D = sp.diags(scale)
-            x, status = _solve_qp((D @ P @ D).tocsc(), scale * c, (A @ D).tocsc(), b)
-            if status not in ("Solved", "AlmostSolved"):
-                # bounds the current point already breaks by more than a step within the trust
-                # region can mend: asked no more than the current point allows (the step δ = 0
-                # is then feasible); the exact check afterwards tightens them again
-                P, c, A, b, nv = win.qp(C, trust, relax=True)
-                x, status = _solve_qp((D @ P @ D).tocsc(), scale * c, (A @ D).tocsc(), b)
-                info.qp_solves += 1
-            info.qp_solves += 1
-            info.statuses[status] = info.statuses.get(status, 0) + 1
-            if status not in ("Solved", "AlmostSolved") or not np.all(np.isfinite(x)):
+            full, status = _qp_step(win, C, trust, info)
+            if full is None:
                 if tightened and win.within_limits(best):
                     info.fallbacks += 1
                     return best   # the tightened bounds conflict; the last plan keeps the true limits
                 raise OptimalSolveError(index, t0, t1, f"the QP solver ({SOLVER}) ended with status {status}")
-            full = (x * scale)[:nv].reshape(-1, 6)
             # backtracking along the QP's step (merit evaluations are cheap, QP solves are not)
             for alpha in (1.0, 0.5, 0.25):
                 step = alpha * full
@@ -516,32 +546,62 @@ def solve_window(win: _Window, C0: np.ndarray, info: SolveInfo, index: int, t0: 
 
 # --- the fine part ---------------------------------------------------------------------------
 
+def bilinear(num, den, fs: float):
+    """H(s) = num(s)/den(s), coefficients highest power first, → (b, a) in powers of z⁻¹ by
+    the bilinear transform s = 2·fs·(z − 1)/(z + 1), a[0] = 1 (as scipy.signal.bilinear; not
+    imported: scipy.signal alone takes ~2 s to import)."""
+    order = len(den) - 1
+
+    def in_z(coef):
+        coef = np.concatenate([np.zeros(order + 1 - len(coef)), np.asarray(coef, dtype=float)])
+        out = np.zeros(order + 1)
+        for i, ci in enumerate(coef):   # ci·s^p → ci·(2fs)^p (z − 1)^p (z + 1)^(order − p)
+            p = order - i
+            term = np.array([ci * (2.0 * fs) ** p])
+            for root, times in ((-1.0, p), (1.0, order - p)):
+                for _ in range(times):
+                    term = np.convolve(term, [1.0, root])
+            out += term
+        return out
+
+    bz, az = in_z(num), in_z(den)
+    return bz / az[0], az / az[0]
+
+
 class _FineChannel:
     """Displacement, velocity and acceleration of x = u·s/((s² + 2ωs + ω²)(s + ω/10)), per axis,
-    discretised by the bilinear transform, state carried between blocks."""
+    discretised by the bilinear transform, state carried between blocks.
+
+    The three share the denominator: one direct-form-II-transposed state z (order, 9) for the
+    3 outputs × 3 axes, z' = A·z + B·u, y = z[0] + D·u (scipy.signal.lfilter's recursion)."""
 
     def __init__(self, cutoff_hz: float, h: float):
-        from scipy.signal import bilinear
-
         w = 2 * math.pi * cutoff_hz
         den = np.polymul([1.0, 2 * w, w * w], [1.0, 0.1 * w])
-        self.filters = []
+        bs = []
         for num in ([1.0, 0.0], [1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]):
-            bz, az = bilinear(num, den, fs=1.0 / h)
-            self.filters.append((bz, az))
-        self.state = [np.zeros((3, len(az) - 1)) for _, az in self.filters]
+            bz, az = bilinear(num, den, 1.0 / h)
+            bs.append(bz)
+        bs = np.array(bs)                              # (3 outputs, order + 1)
+        order = az.size - 1
+        self.A = np.eye(order, k=1)
+        self.A[:, 0] = -az[1:]
+        self.Bm = (bs[:, 1:] - az[1:] * bs[:, :1]).T   # (order, 3 outputs)
+        self.D = bs[:, 0]
+        self.state = np.zeros((order, 9))
 
     def run(self, u: np.ndarray, commit: bool):
-        from scipy.signal import lfilter
-
-        out, new = [], []
-        for (bz, az), zi in zip(self.filters, self.state):
-            y, zf = lfilter(bz, az, u, axis=0, zi=zi.T)
-            out.append(y)
-            new.append(zf.T)
+        n = u.shape[0]
+        drive = (self.Bm[None, :, :, None] * u[:, None, None, :]).reshape(n, -1, 9)
+        z = self.state.copy()
+        y = np.empty((n, 9))
+        for k in range(n):
+            y[k] = z[0]
+            z = self.A @ z + drive[k]
+        y = y.reshape(n, 3, 3) + self.D[None, :, None] * u[:, None, :]
         if commit:
-            self.state = new
-        return out
+            self.state = z
+        return [y[:, i] for i in range(3)]
 
 
 # --- the whole drive, streamed -----------------------------------------------------------
@@ -673,7 +733,7 @@ class OptimalCueing:
             raise OptimalSolveError(self.info.windows, t0, t0 + q.shape[0] * self.h,
                                     "the plan and its fine part left a limit")
         if gain is None:
-            self.fine.state = [np.zeros_like(z) for z in self.fine.state]
+            self.fine.state = np.zeros_like(self.fine.state)
             gain = 0.0
         else:
             self.fine.run(gain * u, commit=True)
