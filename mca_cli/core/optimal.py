@@ -71,12 +71,13 @@ class OptimalSettings:
     fine_velocity_share: float = 0.06    # share of max_velocity left to the fine part
     fine_cutoff_hz: float = 4.0          # the fine part's band-pass corner
     fine_input_limit_mps2: float = 1.0   # soft limit of the fine part's input, per axis
-    window_s: float = 10.0
-    keep_s: float = 7.0
+    window_s: float = 16.0
+    keep_s: float = 13.0
     max_iterations: int = 12             # linearisations per window
     max_tightenings: int = 8             # re-solves after the exact check per window
     tol_pose: float = 2e-4               # [m], [rad]: the linearisation has converged ...
-    tol_merit: float = 1e-3              # ... or the merit changes by less than this share
+    tol_merit: float = 1e-3              # ... or the merit changes by less than this share ...
+    tol_merit_step: float = 0.02         # ... or by less than this with a whole step inside the trust region
     merit_penalty: float = 1e5           # merit: cost + this per m (m/s) of exact overshoot, summed
     trust_m: float = 0.1                # largest step of a control point per linearisation [m] ...
     trust_rad: float = 0.1              # ... [rad]
@@ -228,6 +229,7 @@ class _Window:
         thr = s.sf_threshold_mps2[0]
         self.unit = np.tile([span * span * thr] * 3 + [thr / G] * 3, 4)   # per column of a 24-row
         self.slack_unit = s.w_threshold_radps[0]
+        self.trust_box = np.array([s.trust_m] * 3 + [s.trust_rad] * 3)   # at trust 1
         pc = self.cols[::per]   # (nseg, 24): the columns of each segment
         keep = (pc[:, :, None] >= 0) & (pc[:, None, :] >= 0) & (pc[:, :, None] <= pc[:, None, :])
         self._pmask = keep
@@ -390,7 +392,7 @@ class _Window:
         # the slack of each false-rate row; slack ≥ 0; a trust region on the step (the
         # linearisation holds near C)
         srow = lv.shape[0] + np.arange(rv.shape[0])
-        box = trust * np.tile([s.trust_m] * 3 + [s.trust_rad] * 3, nv // 6) / np.tile(self.unit[:6], nv // 6)
+        box = trust * np.tile(self.trust_box / self.unit[:6], nv // 6)
         eye_v, eye_s = np.arange(nv), np.arange(ns)
         A = sp.coo_matrix((np.concatenate([vals[ok], np.full(srow.size, -self.slack_unit), -np.ones(ns), np.ones(nv), -np.ones(nv)]),
                            (np.concatenate([rows, srow, m + eye_s, m + ns + eye_v, m + ns + nv + eye_v]),
@@ -504,12 +506,18 @@ def solve_window(win: _Window, C0: np.ndarray, info: SolveInfo, index: int, t0: 
                 trust *= 0.5
                 accepted_last = False
                 continue
+            # a whole step inside the trust region: the linearisation held over it, and the next
+            # one gains a small share of what this one did (Gauss–Newton near its optimum)
+            settled = (alpha == 1.0 and merit - m_new < s.tol_merit_step * abs(merit)
+                       and np.all(np.abs(full) < 0.99 * trust * win.trust_box))
             merit = m_new
             trust = min(1.0, 1.5 * trust) if accepted_last else trust
             accepted_last = True
             C = trial
             info.linearisations_max = max(info.linearisations_max, it + 1)
             if np.max(np.abs(win.B[0][:, 3:] @ step)) < s.tol_pose:
+                break
+            if settled:
                 break
         over_len, over_vel, hi_side, near = win.violations(C)
         if over_len.max() <= 0.0 and over_vel.max() <= 0.0:
