@@ -223,3 +223,54 @@ def test_limits_kept_on_random_hard_drives_on_a_small_hexapod(tmp_path, seed):
     assert np.abs(res.block.velocities_mps).max() <= geo.max_velocity_mps
     assert np.abs(np.diff(lengths, axis=0)).max() * RATE_HZ <= geo.max_velocity_mps
     assert res.solver["status"] == "solved"
+
+
+def _band_noise(n: int, rms: float, seed: int) -> np.ndarray:
+    """(n, 3) noise of 5–20 Hz at 100 Hz with `rms` per axis: road texture and engine."""
+    rng = np.random.default_rng(seed)
+    spec = np.fft.rfft(rng.standard_normal((n, 3)), axis=0)
+    f = np.fft.rfftfreq(n, 1.0 / RATE_HZ)
+    spec[(f < 5.0) | (f > 20.0)] = 0.0
+    x = np.fft.irfft(spec, n, axis=0)
+    return x / x.std(axis=0) * rms
+
+
+@pytest.mark.parametrize("kind", ["racetrack", "road"])
+def test_bound_beats_the_causal_mcas_on_a_generated_drive(setup, kind):
+    """The issue's acceptance criterion on a drive made here (the race line's QSS lap with the
+    sports car, or a road-style drive on it with vibration): optimal keeps every limit
+    (independent IK) and its specific-force RMSE (mean of x, y, from the traces) is at most
+    0.9 × the better of adaptive and worst-case classical (tuned on this drive, as `mca study`)."""
+    from dataclasses import replace
+    from pathlib import Path
+
+    from tracklap import CarLimits, lap_drive
+
+    from mca_cli.commands.tune import worst_case_tune
+
+    line = Path(__file__).resolve().parents[1] / "sample_drives" / "racelines" / "Spielberg.csv"
+    car = CarLimits() if kind == "racetrack" else CarLimits(mu=0.35, accel_max_mps2=2.0, brake_max_mps2=3.0,
+                                                              v_max_mps=25.0)
+    lap = lap_drive(line, car)
+    n = 3000   # 30 s
+    acc = lap.accel_mps2[:n] + (_band_noise(n, 0.3, seed=8) if kind == "road" else 0.0)
+    d = Drive(lap.time_s[:n], acc, lap.omega_radps[:n], f"spielberg-{kind}.csv")
+    geo = setup.geometry
+    tuned = worst_case_tune(setup, [d])
+    worst = run(replace(setup, washout=tuned.washout, latched=None), d, adaptive=False, start=(1.0, 1.0))
+    adaptive = run(setup, d, adaptive=True, start=(1.0, 1.0))
+    opt = run_algorithm(setup, d, "optimal")
+    veh = specific_force(d.accel_mps2)
+
+    def rmse_xy(res):
+        return float(np.mean(np.sqrt(np.mean((res.block.sim_f_mps2[:, :2] - veh[:, :2]) ** 2, axis=0))))
+
+    lengths = independent_leg_lengths(opt.block.pose, geo)
+    assert lengths.min() >= geo.min_length_m and lengths.max() <= geo.max_length_m
+    assert np.abs(opt.block.velocities_mps).max() <= geo.max_velocity_mps
+    assert np.abs(np.diff(lengths, axis=0)).max() * RATE_HZ <= geo.max_velocity_mps
+    for causal in (worst, adaptive):   # the references are feasible too: the comparison is fair
+        assert causal.block.lengths_m.max() <= geo.max_length_m and causal.block.lengths_m.min() >= geo.min_length_m
+        assert np.abs(causal.block.velocities_mps).max() <= geo.max_velocity_mps
+    better = min(rmse_xy(worst), rmse_xy(adaptive))
+    assert rmse_xy(opt) <= 0.9 * better, (rmse_xy(opt), rmse_xy(worst), rmse_xy(adaptive))
