@@ -274,3 +274,23 @@ def test_bound_beats_the_causal_mcas_on_a_generated_drive(setup, kind):
         assert np.abs(causal.block.velocities_mps).max() <= geo.max_velocity_mps
     better = min(rmse_xy(worst), rmse_xy(adaptive))
     assert rmse_xy(opt) <= 0.9 * better, (rmse_xy(opt), rmse_xy(worst), rmse_xy(adaptive))
+
+
+def test_fine_channel_is_scipys_bilinear_filter():
+    """The fine part's filter, written out to spare scipy.signal's import, against
+    scipy.signal.bilinear + lfilter over a signal cut into two blocks (state carried)."""
+    from scipy.signal import bilinear, lfilter
+
+    w = 2 * math.pi * 4.0
+    den = np.polymul([1.0, 2 * w, w * w], [1.0, 0.1 * w])
+    u = np.random.default_rng(3).standard_normal((900, 3))
+    ch = O._FineChannel(4.0, 1.0 / RATE_HZ)
+    parts = [ch.run(u[:400], commit=True), ch.run(u[400:], commit=True)]
+    for i, num in enumerate(([1.0, 0.0], [1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0])):
+        b_ref, a_ref = bilinear(num, den, fs=RATE_HZ)
+        b, a = O.bilinear(num, den, RATE_HZ)
+        np.testing.assert_allclose(b, b_ref, rtol=1e-12, atol=1e-15)
+        np.testing.assert_allclose(a, a_ref, rtol=1e-12)
+        ref = lfilter(b_ref, a_ref, u, axis=0)
+        got = np.concatenate([parts[0][i], parts[1][i]])
+        np.testing.assert_allclose(got, ref, rtol=1e-9, atol=1e-12 * np.abs(ref).max())
