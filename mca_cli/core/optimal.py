@@ -405,6 +405,24 @@ class _Window:
         scale = np.concatenate([np.tile(self.unit[:6], nv // 6), np.full(ns, self.slack_unit)])
         return P, c, A, b, nv, scale
 
+    def tighten(self, over_len, over_vel, hi_side, near) -> None:
+        """Each bound the exact check found broken (see `violations`) moved in by the overshoot
+        and the plan's margin, at its nearest check row."""
+        s, g = self.s, self.geometry
+        for over, fix in ((over_len, "len"), (over_vel, "vel")):
+            idx, leg = np.nonzero(over > 0.0)
+            for k, i in zip(idx, leg):
+                amount = over[k, i] + (s.length_margin_m if fix == "len" else s.velocity_margin * g.max_velocity_mps)
+                j = near[k]
+                # never tighter than a quarter of the stroke or half the velocity: an overshoot
+                # that large is a linearisation far from its point, not a margin to keep
+                if fix == "vel":
+                    self.vel_lim[j, i] = max(self.vel_lim[j, i] - amount, 0.5 * g.max_velocity_mps)
+                elif hi_side[k, i]:
+                    self.len_hi[j, i] = max(self.len_hi[j, i] - amount, g.max_length_m - 0.25 * g.stroke_m)
+                else:
+                    self.len_lo[j, i] = min(self.len_lo[j, i] + amount, g.min_length_m + 0.25 * g.stroke_m)
+
     def violations(self, C: np.ndarray):
         """Exact check of the plan against its own bounds at every sample: the overshoot (n, 6)
         of lengths and of velocities (≤ 0 inside)."""
@@ -524,21 +542,7 @@ def solve_window(win: _Window, C0: np.ndarray, info: SolveInfo, index: int, t0: 
             return C
         best = C.copy()
         info.tightenings += 1
-        for over, fix in ((over_len, "len"), (over_vel, "vel")):
-            idx, leg = np.nonzero(over > 0.0)
-            for k, i in zip(idx, leg):
-                amount = over[k, i] + (s.length_margin_m if fix == "len" else
-                                       s.velocity_margin * win.geometry.max_velocity_mps)
-                j = near[k]
-                # never tighter than a quarter of the stroke or half the velocity: an overshoot
-                # that large is a linearisation far from its point, not a margin to keep
-                g = win.geometry
-                if fix == "vel":
-                    win.vel_lim[j, i] = max(win.vel_lim[j, i] - amount, 0.5 * g.max_velocity_mps)
-                elif hi_side[k, i]:
-                    win.len_hi[j, i] = max(win.len_hi[j, i] - amount, g.max_length_m - 0.25 * g.stroke_m)
-                else:
-                    win.len_lo[j, i] = min(win.len_lo[j, i] + amount, g.min_length_m + 0.25 * g.stroke_m)
+        win.tighten(over_len, over_vel, hi_side, near)
     # the last resort: back along the way from the start trajectory (the last window's tail and
     # the causal MCA's poses) to the plan, as far as the true limits allow
     start = C0.copy()
