@@ -83,3 +83,21 @@ def test_help_imports_no_numeric_library():
             "print(sorted(m for m in ('numpy', 'pandas', 'matplotlib', 'numba', 'scipy', 'pyarrow') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip().splitlines()[-1] == "[]"
+
+
+def function_lengths() -> list[tuple[int, str]]:
+    """(lines, module:function) of every function in the package, nested ones included."""
+    out = []
+    for path in PACKAGE.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                out.append((node.end_lineno - node.lineno + 1, f"{module_name(path)}:{node.name}"))
+    return out
+
+
+def test_no_function_over_100_lines_but_the_kernel_loop_under_150():
+    """Functions a reader can hold: the compiled per-sample loop calls its step functions."""
+    lengths = dict((name, n) for n, name in function_lengths())
+    assert lengths["mca_cli.core.kernel:run"] < 150
+    long = sorted((n, name) for name, n in lengths.items() if n > 100 and name != "mca_cli.core.kernel:run")
+    assert long == []
