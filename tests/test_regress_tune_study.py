@@ -106,6 +106,7 @@ def test_study_command_writes_table_and_plots(tmp_path):
         share = (worst - by["adaptive-fresh"]["sf_rmse_mean_mps2"]) / (worst - best) if worst > best else None
         assert by["adaptive-fresh"]["gain_share"] == pytest.approx(share)
         assert by["optimal"]["gain_share"] is None and by["classical-worst-case"]["gain_share"] is None
+        assert by["optimal"]["scale_final"] is None and by["optimal"]["input_scale_final"] is None  # no washout
     assert "share of achievable gain" in (out / "study.md").read_text()
     assert "worst-case" in (out / "study.md").read_text()
 

@@ -157,6 +157,8 @@ def study_drive(setup: Setup, tuned_setup: Setup, tuned_factor: float, latched: 
         # the input scale at the end relative to the default washout's: the adaptive factor,
         # times the uniform factor the worst-case tuning put into the washout itself
         row["input_scale_final"] = row["scale_final"] * (tuned_factor if name == "classical-worst-case" else 1.0)
+        if name == "optimal":   # no washout and no scale: the optimiser chooses the poses themselves
+            row["scale_final"] = row["input_scale_final"] = None
         rows.append({"drive": drive.source, "config": name, **row})
     _add_gain_shares(rows)
     return rows, results
