@@ -276,21 +276,45 @@ def test_bound_beats_the_causal_mcas_on_a_generated_drive(setup, kind):
     assert rmse_xy(opt) <= 0.9 * better, (rmse_xy(opt), rmse_xy(worst), rmse_xy(adaptive))
 
 
-def test_fine_channel_is_scipys_bilinear_filter():
-    """The fine part's filter, written out to spare scipy.signal's import, against
-    scipy.signal.bilinear + lfilter over a signal cut into two blocks (state carried)."""
-    from scipy.signal import bilinear, lfilter
+def _band_rms(x: np.ndarray, lo: float, hi: float) -> np.ndarray:
+    spec = np.fft.rfft(x, axis=0)
+    f = np.fft.rfftfreq(x.shape[0], 1.0 / RATE_HZ)
+    spec[(f < lo) | (f > hi)] = 0.0
+    return np.sqrt(np.mean(np.fft.irfft(spec, x.shape[0], axis=0) ** 2, axis=0))
 
-    w = 2 * math.pi * 4.0
-    den = np.polymul([1.0, 2 * w, w * w], [1.0, 0.1 * w])
-    u = np.random.default_rng(3).standard_normal((900, 3))
-    ch = O._FineChannel(4.0, 1.0 / RATE_HZ)
-    parts = [ch.run(u[:400], commit=True), ch.run(u[400:], commit=True)]
-    for i, num in enumerate(([1.0, 0.0], [1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0])):
-        b_ref, a_ref = bilinear(num, den, fs=RATE_HZ)
-        b, a = O.bilinear(num, den, RATE_HZ)
-        np.testing.assert_allclose(b, b_ref, rtol=1e-12, atol=1e-15)
-        np.testing.assert_allclose(a, a_ref, rtol=1e-12)
-        ref = lfilter(b_ref, a_ref, u, axis=0)
-        got = np.concatenate([parts[0][i], parts[1][i]])
-        np.testing.assert_allclose(got, ref, rtol=1e-9, atol=1e-12 * np.abs(ref).max())
+
+def test_fine_part_is_zero_phase_double_integration():
+    """The fine part's displacement of a 10 Hz sine is −u/(2π·10)² (times the high-pass's
+    1/(1 + (2/10)⁴)), in phase; its velocity is the derivative of that, its acceleration u."""
+    h = 1.0 / RATE_HZ
+    t = np.arange(1200) * h
+    u = np.zeros((t.size, 3))
+    u[:, 1] = 0.3 * np.sin(2 * np.pi * 10.0 * t) * np.sin(np.pi * t / t[-1]) ** 2   # tapered at the ends
+    x, v, a = O.zero_phase_fine(u, h, 2.0)
+    mid = slice(400, 800)
+    hp = 1.0 / (1.0 + (2.0 / 10.0) ** 4)
+    ref = -u[:, 1] * hp / (2 * np.pi * 10.0) ** 2
+    np.testing.assert_allclose(x[mid, 1], ref[mid], atol=0.01 * np.abs(ref).max())
+    np.testing.assert_allclose(a[mid, 1], u[mid, 1] * hp, atol=0.01 * 0.3)
+    w, T = 2 * np.pi * 10.0, t[-1]   # du/dt written out
+    du = 0.3 * (w * np.cos(w * t) * np.sin(np.pi * t / T) ** 2 + np.sin(w * t) * np.pi / T * np.sin(2 * np.pi * t / T))
+    np.testing.assert_allclose(v[mid, 1], -du[mid] * hp / w ** 2, atol=0.01 * np.abs(v).max())
+    assert np.abs(x[:, [0, 2]]).max() < 1e-12
+
+
+def test_vibration_is_reproduced(setup):
+    """A 10 Hz, 0.3 m/s² lateral vibration on top of the gentle drive: the optimal's lateral
+    specific-force error in 8–12 Hz is under 15 % of the vibration's RMS there (a causal
+    double integration with washout leads in phase there and reproduces about half of it)."""
+    d = gentle_drive(30.0, seed=4)
+    vib = 0.3 * np.sin(2 * np.pi * 10.0 * d.time_s) * np.clip(d.time_s / 2.0, 0.0, 1.0)
+    acc = d.accel_mps2.copy()
+    acc[:, 1] += vib
+    drive = Drive(d.time_s, acc, d.omega_radps, "vibration.csv")
+    res = run_algorithm(setup, drive, "optimal")
+    err = res.block.sim_f_mps2 - specific_force(acc)
+    vib_rms = _band_rms(vib[:, None], 8.0, 12.0)[0]
+    err_rms = _band_rms(err, 8.0, 12.0)
+    assert err_rms[1] <= 0.15 * vib_rms, (err_rms, vib_rms)
+    lengths = independent_leg_lengths(res.block.pose, setup.geometry)
+    assert lengths.min() >= setup.geometry.min_length_m and lengths.max() <= setup.geometry.max_length_m

@@ -14,7 +14,7 @@ The trajectory has two parts:
   leg lengths and velocities are checked at every sample, and where one left its limit the
   constraint there is tightened by the overshoot and the window solved again;
 - a **fine part**: the plan's remaining specific-force error above the spline's band, fed
-  through a translational band-pass (double integration with washout, `fine_cutoff_hz`),
+  double-integrated without phase (a zero-phase high-pass at `fine_cutoff_hz`, the drive ahead known),
   inside a small share of the stroke and velocity (`fine_margin_m`, `fine_velocity_share`)
   that the plan leaves free. Where the sum would still leave a limit the fine part's gain is
   lowered for that block.
@@ -69,8 +69,10 @@ class OptimalSettings:
     velocity_margin: float = 0.01        # ... and this share of max_velocity
     fine_margin_m: float = 0.004         # stroke left to the fine part
     fine_velocity_share: float = 0.06    # share of max_velocity left to the fine part
-    fine_cutoff_hz: float = 4.0          # the fine part's band-pass corner
-    fine_input_limit_mps2: float = 1.0   # soft limit of the fine part's input, per axis
+    fine_cutoff_hz: float = 2.0          # the fine part's zero-phase high-pass corner
+    fine_input_limit_mps2: float = 1.0   # soft limit of the fine part's input below fine_split_hz ...
+    fine_split_hz: float = 5.0
+    fine_high_limit_mps2: float = 10.0   # ... and above it, per axis
     window_s: float = 16.0
     keep_s: float = 13.0
     max_iterations: int = 12             # linearisations per window
@@ -558,62 +560,92 @@ def solve_window(win: _Window, C0: np.ndarray, info: SolveInfo, index: int, t0: 
 
 # --- the fine part ---------------------------------------------------------------------------
 
-def bilinear(num, den, fs: float):
-    """H(s) = num(s)/den(s), coefficients highest power first, → (b, a) in powers of z⁻¹ by
-    the bilinear transform s = 2·fs·(z − 1)/(z + 1), a[0] = 1 (as scipy.signal.bilinear; not
-    imported: scipy.signal alone takes ~2 s to import)."""
-    order = len(den) - 1
+def _spectrum(u: np.ndarray, h: float):
+    nfft = 1 << max(1, int(2 * u.shape[0] - 1).bit_length())
+    return np.fft.rfft(u, nfft, axis=0), np.fft.rfftfreq(nfft, h), nfft
 
-    def in_z(coef):
-        coef = np.concatenate([np.zeros(order + 1 - len(coef)), np.asarray(coef, dtype=float)])
-        out = np.zeros(order + 1)
-        for i, ci in enumerate(coef):   # ci·s^p → ci·(2fs)^p (z − 1)^p (z + 1)^(order − p)
-            p = order - i
-            term = np.array([ci * (2.0 * fs) ** p])
-            for root, times in ((-1.0, p), (1.0, order - p)):
-                for _ in range(times):
-                    term = np.convolve(term, [1.0, root])
-            out += term
-        return out
 
-    bz, az = in_z(num), in_z(den)
-    return bz / az[0], az / az[0]
+def _high_pass(f: np.ndarray, cutoff_hz: float, order: int = 2) -> np.ndarray:
+    r = (f / cutoff_hz) ** (2 * order)
+    return (r / (1.0 + r))[:, None]
+
+
+def split_soft_limited(u: np.ndarray, h: float, split_hz: float, lim_low: float, lim_high: float):
+    """u (n, 3) split without phase at split_hz, each part soft-limited per axis (v/√(1 + (v/L)²))
+    and summed: the sustained error is held small, the vibration above split_hz passes."""
+    spec, f, nfft = _spectrum(u, h)
+    high = np.fft.irfft(spec * _high_pass(f, split_hz), nfft, axis=0)[:u.shape[0]]
+    low = u - high
+    return low / np.sqrt(1.0 + (low / lim_low) ** 2) + high / np.sqrt(1.0 + (high / lim_high) ** 2)
+
+
+def zero_phase_fine(u: np.ndarray, h: float, cutoff_hz: float, order: int = 2):
+    """Displacement, velocity and acceleration (n, 3) whose acceleration is u (n, 3) high-passed
+    without phase: A = U·HP, X = −A/(2πf)², V = j2πf·X, HP = r^2k/(1 + r^2k), r = f/cutoff (a
+    Butterworth magnitude squared, as a forward-backward Butterworth of order k). Zero-padded to
+    twice the length, so that the FFT's wrap-around stays outside the segment."""
+    n = u.shape[0]
+    spec, f, nfft = _spectrum(u, h)
+    w = 2 * math.pi * f
+    acc = spec * _high_pass(f, cutoff_hz, order)
+    inv = np.zeros_like(w)
+    inv[1:] = -1.0 / w[1:] ** 2
+    pos = acc * inv[:, None]
+    vel = pos * (1j * w)[:, None]
+    return [np.fft.irfft(z, nfft, axis=0)[:n] for z in (pos, vel, acc)]
+
+
+def _taper(n: int, rise: int, fall: int) -> np.ndarray:
+    """1 with raised-cosine ramps over the first `rise` and the last `fall` of n samples."""
+    w = np.ones(n)
+    if rise:
+        w[:rise] = 0.5 - 0.5 * np.cos(np.pi * (np.arange(rise) + 0.5) / rise)
+    if fall:
+        w[n - fall:] = 0.5 + 0.5 * np.cos(np.pi * (np.arange(fall) + 0.5) / fall)
+    return w[:, None]
 
 
 class _FineChannel:
-    """Displacement, velocity and acceleration of x = u·s/((s² + 2ωs + ω²)(s + ω/10)), per axis,
-    discretised by the bilinear transform, state carried between blocks.
+    """The fine part block by block (docs/optimal.md, "The fine part"): zero-phase over the kept
+    block with margins on both sides — the last `tail_s` of the previous block's input and the
+    window's look-ahead — and joined to the previous block's solution, extended into this one,
+    over `blend_s`. Memory: the tail and the extension, whatever the drive's length."""
 
-    The three share the denominator: one direct-form-II-transposed state z (order, 9) for the
-    3 outputs × 3 axes, z' = A·z + B·u, y = z[0] + D·u (scipy.signal.lfilter's recursion)."""
+    def __init__(self, settings: OptimalSettings, h: float, tail_s: float = 2.0, blend_s: float = 0.4):
+        self.s, self.h = settings, h
+        self.n_tail = max(1, int(round(tail_s / h)))
+        self.n_blend = max(1, int(round(blend_s / h)))
+        self.tail = np.zeros((0, 3))
+        self.ext = [np.zeros((0, 3))] * 3   # the previous block's solution over this block's start
 
-    def __init__(self, cutoff_hz: float, h: float):
-        w = 2 * math.pi * cutoff_hz
-        den = np.polymul([1.0, 2 * w, w * w], [1.0, 0.1 * w])
-        bs = []
-        for num in ([1.0, 0.0], [1.0, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]):
-            bz, az = bilinear(num, den, 1.0 / h)
-            bs.append(bz)
-        bs = np.array(bs)                              # (3 outputs, order + 1)
-        order = az.size - 1
-        self.A = np.eye(order, k=1)
-        self.A[:, 0] = -az[1:]
-        self.Bm = (bs[:, 1:] - az[1:] * bs[:, :1]).T   # (order, 3 outputs)
-        self.D = bs[:, 0]
-        self.state = np.zeros((order, 9))
+    def solve(self, u: np.ndarray, nk: int):
+        """u (n, 3): the input over the kept block (first nk) and the look-ahead. → the block's
+        x, v, a at gain 1 (kept samples) and the same over the following blend span."""
+        s = self.s
+        nt, ahead = self.tail.shape[0], u.shape[0] - nk
+        seg = split_soft_limited(np.vstack([self.tail, u]), self.h, s.fine_split_hz,
+                                 s.fine_input_limit_mps2, s.fine_high_limit_mps2)
+        seg = seg * _taper(nt + u.shape[0], nt // 2, ahead // 2)
+        out = zero_phase_fine(seg, self.h, s.fine_cutoff_hz)
+        m = min(self.n_blend, ahead)
+        return [z[nt:nt + nk] for z in out], [z[nt + nk:nt + nk + m] for z in out]
 
-    def run(self, u: np.ndarray, commit: bool):
-        n = u.shape[0]
-        drive = (self.Bm[None, :, :, None] * u[:, None, None, :]).reshape(n, -1, 9)
-        z = self.state.copy()
-        y = np.empty((n, 9))
-        for k in range(n):
-            y[k] = z[0]
-            z = self.A @ z + drive[k]
-        y = y.reshape(n, 3, 3) + self.D[None, :, None] * u[:, None, :]
-        if commit:
-            self.state = z
-        return [y[:, i] for i in range(3)]
+    def joined(self, xva, gain: float | None):
+        """gain·xva (None: 0), blended from the previous block's extension over the first
+        blend span by β = 1 − smoothstep, its derivative terms in v and a exactly."""
+        n = xva[0].shape[0]
+        g = 0.0 if gain is None else gain
+        x, v, a = (g * z for z in xva)
+        b, b1, b2 = _fade(n, self.h, self.n_blend * self.h)
+        m = min(self.ext[0].shape[0], n)
+        xp, vp, ap = (np.vstack([e[:m], np.zeros((n - m, 3))]) for e in self.ext)
+        dx, dv, da = xp - x, vp - v, ap - a
+        return x + b * dx, v + b * dv + b1 * dx, a + b * da + 2 * b1 * dv + b2 * dx
+
+    def commit(self, u_kept: np.ndarray, ext, gain: float | None):
+        self.tail = np.vstack([self.tail, u_kept])[-self.n_tail:]
+        g = 0.0 if gain is None else gain
+        self.ext = [g * z for z in ext]
 
 
 # --- the whole drive, streamed -----------------------------------------------------------
@@ -636,7 +668,7 @@ class OptimalCueing:
         self.win_seg = max(4, int(round(settings.window_s / (self.per * self.h))))
         self.keep_seg = max(1, min(self.win_seg - 2, int(round(settings.keep_s / (self.per * self.h)))))
         self.info = SolveInfo()
-        self.fine = _FineChannel(settings.fine_cutoff_hz, self.h)
+        self.fine = _FineChannel(settings, self.h)
         self._t = np.empty(0)
         self._acc = np.empty((0, 3))
         self._om = np.empty((0, 3))
@@ -696,8 +728,8 @@ class OptimalCueing:
         self.info.windows += 1
         C = solve_window(win, C0, self.info, self.info.windows, float(self._t[0]))
         nk = keep * self.per - pad
-        q, dq, ddq = (m[:nk] for m in win.trajectory(C))
-        block = self._with_fine(q, dq, ddq, specific_force(acc[:nk]), om[:nk], float(self._t[0]))
+        q, dq, ddq = (m[:n - pad] for m in win.trajectory(C))   # kept, then the look-ahead
+        block = self._with_fine(q, dq, ddq, specific_force(acc[:n - pad]), nk, float(self._t[0]))
         t, a, w = self._t[:nk], self._acc[:nk], self._om[:nk]
         self._fixed = C[keep:keep + 3].copy()
         self._guess = C[keep + 3:].copy()
@@ -708,29 +740,19 @@ class OptimalCueing:
             self.progress(self._done, max(self.expected or 0, self._done))
         return t, a, w, block
 
-    def _faded(self, xva):
-        x, v, a = xva
-        b, b1, b2 = _fade(x.shape[0], self.h)
-        return b * x, b * v + b1 * x, b * a + 2 * b1 * v + b2 * x
-
-    def _with_fine(self, q, dq, ddq, veh_f, veh_w, t0):
-        """Add the fine part to the plan's kept samples and make the engine's Block."""
+    def _with_fine(self, q, dq, ddq, veh_f, nk, t0):
+        """Add the fine part to the plan's first nk samples (the rest: the window's look-ahead,
+        which the fine part sees but does not output) and make the engine's Block."""
         geo = self.geometry
         f_plan, _ = cues(q, dq, ddq)
         r = base_from_platform(q[:, 3], q[:, 4], q[:, 5])
         u = np.einsum("nij,nj->ni", r, veh_f - f_plan)   # the plan's error, base frame
-        # soft-limited: the fine part is for what the spline cannot follow, not for the
-        # sustained error the plan leaves where the platform cannot give more (its transient
-        # would take stroke the fine part does not have)
-        lim = self.s.fine_input_limit_mps2
-        u = u / np.sqrt(1.0 + (u / lim) ** 2)
+        xva, ext = self.fine.solve(u, nk)
+        q, dq, ddq = q[:nk], dq[:nk], ddq[:nk]
         for gain in (1.0, 0.5, 0.25, 0.0, None):
-            if gain is None:
-                # the motion still stored in the fine part faded out over the block's first
-                # half second (smoothly, so position and velocity stay continuous), its state cleared
-                x, v, a = self._faded(self.fine.run(0.0 * u, commit=False))
-            else:
-                x, v, a = self.fine.run(gain * u, commit=False)
+            # None: the previous block's extension faded out alone (smoothly, so position and
+            # velocity stay continuous) and nothing carried into the next block
+            x, v, a = self.fine.joined(xva, gain)
             pose, rate, accel = q.copy(), dq.copy(), ddq.copy()
             pose[:, :3] += x
             rate[:, :3] += v
@@ -744,12 +766,8 @@ class OptimalCueing:
         else:
             raise OptimalSolveError(self.info.windows, t0, t0 + q.shape[0] * self.h,
                                     "the plan and its fine part left a limit")
-        if gain is None:
-            self.fine.state = np.zeros_like(self.fine.state)
-            gain = 0.0
-        else:
-            self.fine.run(gain * u, commit=True)
-        self.info.fine_gain_min = min(self.info.fine_gain_min, gain)
+        self.fine.commit(u[:nk], ext, gain)
+        self.info.fine_gain_min = min(self.info.fine_gain_min, 0.0 if gain is None else gain)
         f, w = cues(pose, rate, accel)
         crit = np.argmax(np.abs(length - geo.mid_length_m), axis=1).astype(np.int64)
         n = pose.shape[0]
