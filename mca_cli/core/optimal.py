@@ -13,8 +13,8 @@ The trajectory has two parts:
   and the linearisation is repeated at the new spline until it stops moving; then the exact
   leg lengths and velocities are checked at every sample, and where one left its limit the
   constraint there is tightened by the overshoot and the window solved again;
-- a **fine part**: the plan's remaining specific-force error above the spline's band, fed
-  double-integrated without phase (a zero-phase high-pass at `fine_cutoff_hz`, the drive ahead known),
+- a **fine part**: the plan's remaining specific-force error above the spline's band,
+  double-integrated without phase (a zero-phase high-pass at `fine_cutoff_hz`: the drive ahead is known),
   inside a small share of the stroke and velocity (`fine_margin_m`, `fine_velocity_share`)
   that the plan leaves free. Where the sum would still leave a limit the fine part's gain is
   lowered for that block.
@@ -749,7 +749,7 @@ class OptimalCueing:
         u = np.einsum("nij,nj->ni", r, veh_f - f_plan)   # the plan's error, base frame
         xva, ext = self.fine.solve(u, nk)
         q, dq, ddq = q[:nk], dq[:nk], ddq[:nk]
-        for gain in (1.0, 0.5, 0.25, 0.0, None):
+        for gain in (1.0, 0.7, 0.5, 0.35, 0.25, 0.12, 0.0, None):
             # None: the previous block's extension faded out alone (smoothly, so position and
             # velocity stay continuous) and nothing carried into the next block
             x, v, a = self.fine.joined(xva, gain)
