@@ -1,12 +1,12 @@
 """Regenerate every sample drive in this folder from its sources.
 
-    python sample_drives/make_samples.py [--data ../shared/data]
+    python sample_drives/make_samples.py [--data DIR]
 
---data is the folder of public source data (real/ logs and tracks/ race lines), relative
-to the repository root unless absolute. The race lines and licence files are copied from
-it into this folder; if it is missing, the racetrack laps are still regenerated from the
-copied race lines and the converted real logs are left as they are.
-The committed samples do not need the data folder.
+Without --data everything is regenerated from the repository's own copies: the race lines in
+racelines/ and the raw real logs in tests/data/raw/ (each with its source and licence).
+--data names a folder of the public source data laid out as real/<log folder>/ and
+tracks/<race line>.csv (relative to the repository root unless absolute): the race lines and
+licence files are copied from it first, and the real logs read from it.
 """
 
 from __future__ import annotations
@@ -67,14 +67,15 @@ def summary(path: Path) -> str:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--data", default="../shared/data", help="source data folder (default ../shared/data)")
+    parser.add_argument("--data", default=None, help="source data folder (default: the repository's copies)")
     args = parser.parse_args(argv)
-    data = Path(args.data)
-    if not data.is_absolute():
+    data = None if args.data is None else Path(args.data)
+    if data is not None and not data.is_absolute():
         data = (ROOT / data).resolve()
+    real = ROOT / "tests" / "data" / "raw" if data is None else data / "real"
 
-    tracks = data / "tracks"
-    if tracks.is_dir():
+    tracks = None if data is None else data / "tracks"
+    if tracks is not None and tracks.is_dir():
         for name in LAPS:
             copy(tracks / f"{name}.csv", HERE / "racelines" / f"{name}.csv")
         copy(tracks / "LICENSE.racetrack-database", HERE / "racelines" / "LICENSE.racetrack-database")
@@ -88,7 +89,7 @@ def main(argv=None) -> int:
         print(summary(out))
 
     for name, (folder, file, profile, licence) in REAL.items():
-        log = data / "real" / folder / file
+        log = real / folder / file
         if not log.is_file():
             print(f"skipped {name}: {log} not found", file=sys.stderr)
             continue
