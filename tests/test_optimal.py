@@ -168,13 +168,18 @@ SMALL_HEXAPOD = (
     "actuator: {min_length: 0.62, max_length: 0.86, max_velocity: 0.35, max_acceleration: 4.0}\n")
 
 
-def test_compare_and_study_show_the_bound(tmp_path):
+def test_compare_and_study_show_the_bound(tmp_path, capsys):
     drive = tmp_path / "short.csv"
     _write(gentle_drive(5.0, seed=5), drive)
     out = tmp_path / "cmp"
-    assert main(["compare", str(drive), "--algorithm", "optimal", "--out", str(out), "-q"]) == 0
+    capsys.readouterr()
+    assert main(["compare", str(drive), "--algorithm", "optimal", "--out", str(out)]) == 0
     c = json.loads((out / "comparison.json").read_text())
     assert list(c["rows"]) == ["classical", "adaptive", "optimal"] and (out / "optimal_traces.csv").exists()
+    opt = c["rows"]["optimal"]
+    assert opt["scale_final"] is None and opt["filter_factor_final"] is None   # it runs no washout
+    assert (f"; optimal {opt['length_violation_samples']} / {opt['velocity_violation_samples']}, "
+            f"max |e| {opt['max_excursion']:.3f} -> ") in capsys.readouterr().out
     assert (out / "figure5.png").stat().st_size > 0
     assert "| | classical | adaptive | optimal |" in (out / "comparison.md").read_text()
     small = tmp_path / "small.yaml"

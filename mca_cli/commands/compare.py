@@ -46,7 +46,11 @@ def compare(drive, out, *, geometry=None, washout=None, map=None, params=None, f
     rc, ra = c.rows["classical"], c.rows["adaptive"]
     message = (f"{drive.name}: classical {rc['length_violation_samples']} length / {rc['velocity_violation_samples']} "
                f"velocity violations, max |e| {rc['max_excursion']:.3f}; adaptive {ra['length_violation_samples']} / "
-               f"{ra['velocity_violation_samples']}, max |e| {ra['max_excursion']:.3f}, scale {ra['scale_final']:.3f} -> {out}")
+               f"{ra['velocity_violation_samples']}, max |e| {ra['max_excursion']:.3f}, scale {ra['scale_final']:.3f}"
+               + "".join(f"; {name} {r['length_violation_samples']} / {r['velocity_violation_samples']}, "
+                         f"max |e| {r['max_excursion']:.3f}" for name, r in c.rows.items()
+                         if name not in ("classical", "adaptive"))
+               + f" -> {out}")
     return Outcome(c, message, violated=c.reports["adaptive"].violated)
 
 
@@ -133,7 +137,9 @@ def _summary(rep: ReplayReport) -> dict:
             "velocity_violation_samples": v.velocity.samples,
             "first_velocity_violation_s": v.velocity.first_time_s,
             "max_excursion": rep.max_excursion,
-            "scale_final": rep.scale_final, "filter_factor_final": rep.filter_factor_final,
+            # the optimal trajectory runs no washout: it has no factors
+            "scale_final": None if rep.algorithm == "optimal" else rep.scale_final,
+            "filter_factor_final": None if rep.algorithm == "optimal" else rep.filter_factor_final,
             "sf_rmse_mean_mps2": fid.sf_rmse_mean, "w_rmse_mean_radps": fid.w_rmse_mean}
 
 
