@@ -144,7 +144,7 @@ def _style_axes(ga, pa, name, unit, xlim, plain):
     ga.set_xscale("log")
     ga.set_yscale("log")
     ga.set_title(TITLES[name], fontsize=10.5)
-    ga.set_ylabel(f"gain [{unit}]" if unit != "–" else "gain [–]", fontsize=9)
+    ga.set_ylabel(f"gain [{unit}]", fontsize=9)
     pa.set_ylabel("phase [deg]", fontsize=9)
     pa.set_xlabel("ω [rad/s]", fontsize=9)
     lo, hi = pa.get_ylim()
