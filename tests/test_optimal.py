@@ -192,9 +192,9 @@ def test_compare_and_study_show_the_bound(tmp_path, capsys):
     for table in doc["studies"]:
         rows = {r["config"]: r for r in table["rows"]}
         assert rows["optimal"]["length_violation_samples"] == rows["optimal"]["velocity_violation_samples"] == 0
-        wc, opt = rows["classical-worst-case"]["sf_rmse_mean_mps2"], rows["optimal"]["sf_rmse_mean_mps2"]
+        wc, opt = rows["classical-worst-case"]["cost_per_s"], rows["optimal"]["cost_per_s"]
         for name in ("classical-default", "adaptive-fresh"):
-            assert rows[name]["gain_share"] == pytest.approx(gain_share(wc, rows[name]["sf_rmse_mean_mps2"], opt))
+            assert rows[name]["gain_share"] == pytest.approx(gain_share(wc, rows[name]["cost_per_s"], opt))
         assert rows["optimal"]["gain_share"] is None
     assert "platforms compared" in (out / "study.md").read_text()
     out = tmp_path / "batch"

@@ -102,8 +102,9 @@ def test_study_command_writes_table_and_plots(tmp_path):
                                                         "adaptive-fresh", "adaptive-after-runin", "optimal"]
     for drive_rows in (table["rows"][:5], table["rows"][5:]):
         by = {r["config"]: r for r in drive_rows}
-        worst, best = by["classical-worst-case"]["sf_rmse_mean_mps2"], by["optimal"]["sf_rmse_mean_mps2"]
-        share = (worst - by["adaptive-fresh"]["sf_rmse_mean_mps2"]) / (worst - best) if worst > best else None
+        # the share of the achievable gain is on the cue cost
+        worst, best = by["classical-worst-case"]["cost_per_s"], by["optimal"]["cost_per_s"]
+        share = (worst - by["adaptive-fresh"]["cost_per_s"]) / (worst - best) if worst > best else None
         assert by["adaptive-fresh"]["gain_share"] == pytest.approx(share)
         assert by["optimal"]["gain_share"] is None and by["classical-worst-case"]["gain_share"] is None
         assert by["optimal"]["scale_final"] is None and by["optimal"]["input_scale_final"] is None  # no washout

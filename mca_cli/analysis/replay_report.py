@@ -228,6 +228,21 @@ class Fidelity(_Part):
                    FidelityThresholds.from_json(d["thresholds"]), FidelitySummary.from_json(d["summary"]))
 
 
+# --- the cue cost (core/cue_cost.py, docs/fidelity.md) ---------------------------------------
+
+@dataclass(frozen=True)
+class CostReport(_Part):
+    """The cue cost per second of drive: in total and per term (f_x, f_y, f_z (z − g), w_x, w_y,
+    w_z, false_rotation), over `samples` samples."""
+    per_second: float | None
+    per_cue: dict[str, float | None]
+    samples: int
+
+    @classmethod
+    def from_json(cls, d: dict) -> CostReport:
+        return cls(d["per_second"], dict(d["per_cue"]), d["samples"])
+
+
 # --- optimal cueing (docs/optimal.md) ------------------------------------------------------
 
 @dataclass(frozen=True)
@@ -256,7 +271,8 @@ class ReplayReport(_Part):
 
     `max_excursion*` are normalised excursions |e| (1 = the stroke limit); `critical_actuator`
     is 1..6; `scale_final`, `filter_factor_final` the latched factors at the end, `scale_min`
-    the smallest scale factor during the drive; `optimal` only for the optimal cueing."""
+    the smallest scale factor during the drive; `cost` the cue cost (None only in a report
+    written before it existed); `optimal` only for the optimal cueing."""
     algorithm: str
     inputs: dict[str, str]
     notes: tuple[str, ...]
@@ -271,6 +287,7 @@ class ReplayReport(_Part):
     filter_factor_final: float | None
     scale_min: float | None
     fidelity: Fidelity
+    cost: CostReport | None = field(default=None, metadata={"omit_if_none": True})
     optimal: SolverInfo | None = field(default=None, metadata={"omit_if_none": True})
 
     @property
@@ -285,6 +302,7 @@ class ReplayReport(_Part):
                    d["duration_s"], Violations.from_json(d["violations"]), d["max_excursion"],
                    tuple(d["max_excursion_per_actuator"]), d["critical_actuator"], d["scale_final"],
                    d["filter_factor_final"], d["scale_min"], Fidelity.from_json(d["fidelity"]),
+                   CostReport.from_json(d["cost"]) if d.get("cost") is not None else None,
                    SolverInfo.from_json(d["optimal"]) if d.get("optimal") is not None else None)
 
     def to_pandas(self):

@@ -8,7 +8,9 @@ import numpy as np
 
 from mca_cli.core.engine import Block, ReplayResult
 from mca_cli.analysis.fidelity import FidelitySums, fidelity_table_md
+from mca_cli.config.cost import DEFAULT_COST, CostConfig
 from mca_cli.config.geometry import Geometry
+from mca_cli.core.cue_cost import TERMS, CueCostSums
 from mca_cli.core.kinematics import normalised_excursion
 from mca_cli.analysis.violations import ViolationCounter
 from mca_cli.analysis.replay_report import ReplayReport
@@ -19,13 +21,14 @@ class ReportSums:
     """The numbers of a replay report accumulated block by block, so that a streamed drive
     gets the report of the whole; `replay_report` is this over one block."""
 
-    def __init__(self, geometry: Geometry, rate_hz: float):
+    def __init__(self, geometry: Geometry, rate_hz: float, cost: CostConfig = DEFAULT_COST):
         self.geometry, self.rate_hz = geometry, float(rate_hz)
         self.n = 0
         self.violations = ViolationCounter(geometry, 1.0 / rate_hz)
         self.exc_max = np.zeros(6)
         self.scale_min = math.inf
         self.fidelity = FidelitySums(rate_hz)
+        self.cost = CueCostSums(cost)
 
     def add(self, time_s: np.ndarray, block: Block, veh_f_mps2: np.ndarray, veh_w_radps: np.ndarray) -> None:
         """The next block of a replay: time (n,), the engine's block, the vehicle's cues (n, 3)."""
@@ -37,6 +40,7 @@ class ReportSums:
         self.exc_max = np.maximum(self.exc_max, exc.max(axis=0))
         self.scale_min = min(self.scale_min, float(block.scale.min()))
         self.fidelity.add(veh_f_mps2, veh_w_radps, block.sim_f_mps2, block.sim_w_radps)
+        self.cost.add(veh_f_mps2, veh_w_radps, block.sim_f_mps2, block.sim_w_radps)
 
     def report(self, latched: tuple[float, float], *, algorithm: str, inputs: dict,
                notes: tuple[str, ...] = (), solver: dict | None = None) -> ReplayReport:
@@ -58,6 +62,7 @@ class ReportSums:
             "filter_factor_final": filter_latched,
             "scale_min": self.scale_min if self.n else scale_latched,
             "fidelity": self.fidelity.result(),
+            "cost": self.cost.finish().as_dict(),
         }
         if solver is not None:
             doc["optimal"] = solver
@@ -66,9 +71,9 @@ class ReportSums:
 
 
 def replay_report(result: ReplayResult, geometry: Geometry, *, algorithm: str, inputs: dict,
-                  notes: tuple[str, ...] = ()) -> ReplayReport:
-    """The report of one replay; `inputs` names the files it was made with."""
-    sums = ReportSums(geometry, result.rate_hz)
+                  notes: tuple[str, ...] = (), cost: CostConfig = DEFAULT_COST) -> ReplayReport:
+    """The report of one replay; `inputs` names the files it was made with, `cost` weighs its cue cost."""
+    sums = ReportSums(geometry, result.rate_hz, cost)
     sums.add(result.time_s, result.block, result.veh_f_mps2, result.veh_w_radps)
     return sums.report(result.latched, algorithm=algorithm, inputs=inputs, notes=notes, solver=result.solver)
 
@@ -107,8 +112,21 @@ def report_markdown(rep: ReplayReport, title: str, label: str | None = None) -> 
              seconds(pv.duration_s), seconds(pv.first_time_s), cell(pv.max_overshoot_mps)]
             for i, (pl, pv) in enumerate(zip(v.length.per_actuator, v.velocity.per_actuator))]
     lines += ["## Violations per actuator", "", *table(header, rows)]
-    lines += ["", "## Cue fidelity", "", fidelity_table_md(rep.fidelity), ""]
+    lines += ["", "## Cue fidelity", "", cost_line(rep), "", fidelity_table_md(rep.fidelity), ""]
     return "\n".join(lines)
+
+
+_TERM_LABELS = {"f_x": "f x", "f_y": "f y", "f_z": "f z − g", "w_x": "roll rate", "w_y": "pitch rate",
+                "w_z": "yaw rate", "false_rotation": "false rotation"}
+
+
+def cost_line(rep: ReplayReport) -> str:
+    """The cue cost per second of drive, in total and per cue (docs/fidelity.md)."""
+    c = rep.cost
+    if c is None:
+        return "Cue cost: not computed."
+    parts = ", ".join(f"{_TERM_LABELS[k]} {cell(c.per_cue[k])}" for k in TERMS)
+    return f"**Cue cost {cell(c.per_second)} per second of drive** ({parts}; docs/fidelity.md)."
 
 
 def json_safe(obj):

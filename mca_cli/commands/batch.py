@@ -39,7 +39,7 @@ from mca_cli.render.tables import cell, degrees, table
 COMMANDS = ("replay", "compare")
 SUMMARY_COLUMNS = ["drive", "algorithm", "status", "length_violation_samples", "velocity_violation_samples",
                    "first_violation_s", "max_excursion", "scale_final", "filter_factor_final",
-                   "sf_rmse_mean_mps2", "w_rmse_mean_radps", "perceived_sf_rmse_mean_mps2", "error"]
+                   "sf_rmse_mean_mps2", "w_rmse_mean_radps", "perceived_sf_rmse_mean_mps2", "cost_per_s", "error"]
 
 
 def batch(drives, out, *, command: str = "replay", jobs: int | None = None, algorithm: str = DEFAULT_ALGORITHM,
@@ -48,7 +48,7 @@ def batch(drives, out, *, command: str = "replay", jobs: int | None = None, algo
           no_plots: bool = False, plot_format: str = "png", dpi: int = 120, title: str | None = None,
           display_lowpass_hz: float = 2.0, zoom_beyond: float = 90.0, no_html: bool = False,
           repair_nan_gap: float | None = None, drop_duplicate_times: bool = False, progress=None,
-          scheduler: str | None = None, security=None) -> Outcome:
+          scheduler: str | None = None, security=None, cost=None) -> Outcome:
     """`command` (replay or compare) on every drive (a folder: its *.csv) in up to `jobs`
     processes, or on the Dask cluster `scheduler` (with `security`, a distributed.Security;
     docs/scaling.md), into a folder per drive inside `out` beside summary.csv/.md. `Outcome.result`
@@ -62,7 +62,7 @@ def batch(drives, out, *, command: str = "replay", jobs: int | None = None, algo
     algorithm = check_algorithm(getattr(algorithm, "value", algorithm))
     out = Path(out)
     check_out_dir(out)
-    setup = setup_from(geometry, washout, map, params, rate_hz, mode, force_params)
+    setup = setup_from(geometry, washout, map, params, rate_hz, mode, force_params, cost)
     specs = drive_specs(drives, profile)
     files = [s.log for s in specs]
     rows = run_batch(setup, files, out, command=command, algorithm=algorithm, profiles=[s.profile for s in specs],
@@ -101,7 +101,8 @@ def _row(drive: str, algorithm: str, rep: ReplayReport) -> dict:
             "first_violation_s": v.first_time_s, "max_excursion": rep.max_excursion,
             "scale_final": rep.scale_final, "filter_factor_final": rep.filter_factor_final,
             "sf_rmse_mean_mps2": s.sf_rmse_mean, "w_rmse_mean_radps": s.w_rmse_mean,
-            "perceived_sf_rmse_mean_mps2": s.perceived_sf_rmse_mean, "error": None}
+            "perceived_sf_rmse_mean_mps2": s.perceived_sf_rmse_mean,
+            "cost_per_s": rep.cost.per_second if rep.cost else None, "error": None}
 
 
 def run_job(job: Job, stage_dir: Path, attempts_dir: Path) -> list[dict]:
@@ -224,10 +225,11 @@ def summary_markdown(rows: list[dict], command: str) -> str:
              f"{sum(1 for r in ok if r['length_violation_samples'] or r['velocity_violation_samples'])} "
              "run(s) left a limit.", ""]
     lines += table(["drive", "algorithm", "length viol.", "velocity viol.", "first [s]", "max \\|e\\|", "scale",
-                    "filter", "f RMSE x,y [m/s²]", "ω RMSE [deg/s]"],
+                    "filter", "f RMSE x,y [m/s²]", "ω RMSE [deg/s]", "cue cost [per s]"],
                    [[r["drive"], r["algorithm"], r["length_violation_samples"], r["velocity_violation_samples"],
                      cell(r["first_violation_s"], 2), cell(r["max_excursion"]), cell(r["scale_final"]),
-                     cell(r["filter_factor_final"]), cell(r["sf_rmse_mean_mps2"]), degrees(r["w_rmse_mean_radps"])]
+                     cell(r["filter_factor_final"]), cell(r["sf_rmse_mean_mps2"]), degrees(r["w_rmse_mean_radps"]),
+                     cell(r.get("cost_per_s"))]
                     for r in ok])
     if bad:
         lines += ["", "## Bad input", ""]

@@ -67,12 +67,13 @@ def algorithm_label(algorithm: str, setup) -> str:
 
 
 def setup_from(geometry=None, washout=None, map=None, params=None, rate_hz=None, mode=None,
-               force_params: bool = False):
+               force_params: bool = False, cost=None):
     """The loaded setup (config/loaded_setup.py) from the CLI's file options; `mode` may be an Enum."""
     from mca_cli.config.loaded_setup import load_setup
 
     mode = getattr(mode, "value", mode)
-    return load_setup(_path(geometry), _path(washout), _path(map), _path(params), rate_hz, mode, force_params)
+    return load_setup(_path(geometry), _path(washout), _path(map), _path(params), rate_hz, mode, force_params,
+                      _path(cost))
 
 
 def _path(p) -> Path | None:

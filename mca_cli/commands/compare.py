@@ -28,7 +28,7 @@ def compare(drive, out, *, geometry=None, washout=None, map=None, params=None, f
             no_plots: bool = False, plot_format: str = "png", dpi: int = 120, title: str | None = None,
             display_lowpass_hz: float = 2.0, zoom_beyond: float = 90.0, no_html: bool = False,
             repair_nan_gap: float | None = None, drop_duplicate_times: bool = False, progress: Progress = None,
-            algorithms=()) -> Outcome:
+            algorithms=(), cost=None) -> Outcome:
     """Compare classical and adaptive on `drive` into the folder `out`. `Outcome.result` is the
     Comparison (`.to_json()` is comparison.json's content); `Outcome.violated`: the adaptive run left a limit.
     `algorithms`: more to run beside them (optimal: the fidelity bound, also in Figure 5)."""
@@ -39,7 +39,7 @@ def compare(drive, out, *, geometry=None, washout=None, map=None, params=None, f
     options = trace_options(fmt, decimate, columns, no_plots, plot_format,   # checked before the drive is read
                             figure_style(dpi, title, display_lowpass_hz, zoom_beyond), no_html)
     repair = repair_from(repair_nan_gap, drop_duplicate_times)
-    setup = setup_from(geometry, washout, map, params, rate_hz, mode, force_params)
+    setup = setup_from(geometry, washout, map, params, rate_hz, mode, force_params, cost)
     extra = tuple(check_algorithm(getattr(a, "value", a)) for a in algorithms)
     [d] = load_drives([drive], profile, setup.washout.rate_hz, repair)
     c = compare_drive(setup, d, out, options=options, progress=progress, extra=extra, profile=profile)
@@ -70,7 +70,7 @@ def compare_drive(setup: Setup, drive: Drive, out_dir: Path, *, options: TraceOp
             results[name] = run_algorithm(setup, drive, name, progress=progress)
     inputs = {"drive": drive.source, **setup.inputs()}
     notes = drive.notes + setup.notes
-    reps = {name: replay_report(r, setup.geometry, algorithm=name, inputs=inputs, notes=notes)
+    reps = {name: replay_report(r, setup.geometry, algorithm=name, inputs=inputs, notes=notes, cost=setup.cost)
             for name, r in results.items()}
     exc_c = normalised_excursion(classical.block.lengths_m, setup.geometry)
     actuator = int(np.argmax(np.abs(exc_c).max(axis=0)))
@@ -140,7 +140,8 @@ def _summary(rep: ReplayReport) -> dict:
             # the optimal trajectory runs no washout: it has no factors
             "scale_final": None if rep.algorithm == "optimal" else rep.scale_final,
             "filter_factor_final": None if rep.algorithm == "optimal" else rep.filter_factor_final,
-            "sf_rmse_mean_mps2": fid.sf_rmse_mean, "w_rmse_mean_radps": fid.w_rmse_mean}
+            "sf_rmse_mean_mps2": fid.sf_rmse_mean, "w_rmse_mean_radps": fid.w_rmse_mean,
+            "cost_per_s": rep.cost.per_second if rep.cost else None}
 
 
 # comparison.md, a line per metric: its label, its key in the rows, its cell
@@ -153,7 +154,8 @@ SPEC = [("length violations [samples]", "length_violation_samples", formatter(No
         ("final scale factor [-]", "scale_final", cell),
         ("final filter factor [-]", "filter_factor_final", cell),
         ("specific force RMSE x,y [m/s²]", "sf_rmse_mean_mps2", cell),
-        ("angular rate RMSE [deg/s]", "w_rmse_mean_radps", degrees)]
+        ("angular rate RMSE [deg/s]", "w_rmse_mean_radps", degrees),
+        ("cue cost [per s of drive]", "cost_per_s", cell)]
 
 
 def comparison_markdown(c: Comparison) -> str:

@@ -136,7 +136,7 @@ def replay_blocks(setup: Setup, blocks: Blocks, out_dir: Path, *, algorithm: str
             scale, filt = setup.start_factors
             eng = Engine(setup.geometry, setup.washout, setup.map, adaptive=adaptive, scale=scale,
                          filter_factor=filt)
-            sums = ReportSums(setup.geometry, setup.washout.rate_hz)
+            sums = ReportSums(setup.geometry, setup.washout.rate_hz, setup.cost)
             # two buffers: the engine fills one while the writer thread still reads the other
             bufs = (empty_block(BLOCK_SAMPLES), empty_block(BLOCK_SAMPLES))
             figure = (replay_reducer(setup.geometry, blocks.expected_samples, blocks.rate_hz, adaptive, scale,

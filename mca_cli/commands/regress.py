@@ -82,7 +82,7 @@ def measure_drive(setup: Setup, drive: Drive) -> dict:
     out = {}
     for alg in ALGORITHMS:
         res = run(setup, drive, adaptive=alg == "adaptive")
-        out[alg] = metrics(replay_report(res, setup.geometry, algorithm=alg, inputs={}))
+        out[alg] = metrics(replay_report(res, setup.geometry, algorithm=alg, inputs={}, cost=setup.cost))
     return out
 
 

@@ -14,7 +14,7 @@ def replay(drive, out, *, algorithm: str = DEFAULT_ALGORITHM, geometry=None, was
            fmt="auto", decimate: int = 1, columns=None, no_plots: bool = False, plot_format: str = "png",
            dpi: int = 120, title: str | None = None, display_lowpass_hz: float = 2.0, zoom_beyond: float = 90.0,
            actuator_plots: bool = False, no_html: bool = False, repair_nan_gap: float | None = None, drop_duplicate_times: bool = False,
-           progress: Progress = None) -> Outcome:
+           progress: Progress = None, cost=None) -> Outcome:
     """Replay `drive` into the folder `out`; `Outcome.result` is the report, a ReplayReport
     (analysis/replay_report.py; `.to_json()` is report.json's content).
 
@@ -26,7 +26,7 @@ def replay(drive, out, *, algorithm: str = DEFAULT_ALGORITHM, geometry=None, was
     algorithm = check_algorithm(getattr(algorithm, "value", algorithm))
     check_out_dir(out)
     repair = repair_from(repair_nan_gap, drop_duplicate_times)
-    setup = setup_from(geometry, washout, map, params, rate_hz, mode, force_params)
+    setup = setup_from(geometry, washout, map, params, rate_hz, mode, force_params, cost)
     options = trace_options(fmt, decimate, columns, no_plots, plot_format,
                             figure_style(dpi, title, display_lowpass_hz, zoom_beyond), no_html, actuator_plots)
     from mca_cli.commands import pipeline  # after the configs are validated: bad configs fail without the heavy imports

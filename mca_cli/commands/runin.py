@@ -50,7 +50,7 @@ def runin_drives(setup: Setup, drives: list[Drive], progress: Progress = None) -
     records = []
     for d in drives:
         res = run(setup, d, adaptive=True, start=start, progress=progress)
-        rep = replay_report(res, setup.geometry, algorithm="adaptive", inputs={})
+        rep = replay_report(res, setup.geometry, algorithm="adaptive", inputs={}, cost=setup.cost)
         records.append({"file": d.source, "samples": res.n, "scale_after": round(res.latched[0], 9),
                         "filter_factor_after": round(res.latched[1], 9),
                         "length_violation_samples": rep.violations.length.samples,

@@ -33,20 +33,20 @@ def configs(optimal: bool) -> tuple[str, ...]:
     return CONFIGS + (("optimal",) if optimal else ())
 
 
-def gain_share(rmse_worst: float | None, rmse_mca: float | None, rmse_optimal: float | None) -> float | None:
-    """The share of the achievable improvement an MCA captures:
-    (RMSE_worst-case − RMSE_MCA) / (RMSE_worst-case − RMSE_optimal); None when the bound is
-    not better than the worst case (no improvement to share)."""
-    if None in (rmse_worst, rmse_mca, rmse_optimal) or rmse_worst - rmse_optimal <= 1e-12:
+def gain_share(c_baseline: float | None, c_mca: float | None, c_optimal: float | None) -> float | None:
+    """The share of the achievable improvement an MCA captures on the cue cost:
+    (C_baseline − C_MCA) / (C_baseline − C_optimal), the baseline the worst-case tuned classical;
+    None when the bound is not better than the baseline (no improvement to share)."""
+    if None in (c_baseline, c_mca, c_optimal) or c_baseline - c_optimal <= 1e-12 * max(abs(c_baseline), 1.0):
         return None
-    return (rmse_worst - rmse_mca) / (rmse_worst - rmse_optimal)
+    return (c_baseline - c_mca) / (c_baseline - c_optimal)
 
 
 def study(drives, out, *, geometry=None, washout=None, map=None, profile=None, rate_hz: float | None = None,
           no_plots: bool = False, plot_format: str = "png", dpi: int = 120, title: str | None = None,
           display_lowpass_hz: float = 2.0, zoom_beyond: float = 90.0, no_html: bool = False,
           repair_nan_gap: float | None = None, drop_duplicate_times: bool = False, progress=None,
-          optimal: bool = True, scheduler: str | None = None, security=None) -> Outcome:
+          optimal: bool = True, scheduler: str | None = None, security=None, cost=None) -> Outcome:
     """The study over `drives` (a folder: its logs; a drive list: a profile per drive) into the
     folder `out`: study.json, study.md, report.html and a specific-force plot per drive.
     `Outcome.result` is the table (study.json's content).
@@ -60,7 +60,7 @@ def study(drives, out, *, geometry=None, washout=None, map=None, profile=None, r
     options = trace_options(no_plots=no_plots, plot_format_=plot_format,
                             style=figure_style(dpi, title, display_lowpass_hz, zoom_beyond), no_html=no_html)
     geometries = list(geometry) if isinstance(geometry, (list, tuple)) else [geometry]
-    setups = [setup_from(g, washout, map, None, rate_hz, "latch") for g in (geometries or [None])]
+    setups = [setup_from(g, washout, map, None, rate_hz, "latch", cost=cost) for g in (geometries or [None])]
     specs = drive_specs(drives, profile)
     ds = load_drives(specs, None, setups[0].washout.rate_hz, repair_from(repair_nan_gap, drop_duplicate_times))
     from mca_cli.commands.executors import open_executor
@@ -133,6 +133,7 @@ def _row(rep: ReplayReport) -> dict:
         "sf_gain_x": sf.x.gain, "sf_gain_y": sf.y.gain,
         "sf_false_cue_s": sum(sf.axis(a).false_cue_duration_s for a in "xyz"),
         "w_rmse_mean_radps": f.summary.w_rmse_mean,
+        "cost_per_s": rep.cost.per_second if rep.cost else None,
         "perceived_sf_rmse_mean_mps2": f.summary.perceived_sf_rmse_mean,
         "perceived_sf_false_cue_s": (sum(per.specific_force.axis(a).false_cue_duration_s for a in "xyz")
                                      if per else None),
@@ -152,7 +153,7 @@ def study_drive(setup: Setup, tuned_setup: Setup, tuned_factor: float, latched: 
         results["optimal"] = run_algorithm(setup, drive, "optimal")
     rows = []
     for name, res in results.items():
-        rep = replay_report(res, setup.geometry, algorithm=name, inputs={})
+        rep = replay_report(res, setup.geometry, algorithm=name, inputs={}, cost=setup.cost)
         row = _row(rep)
         # the input scale at the end relative to the default washout's: the adaptive factor,
         # times the uniform factor the worst-case tuning put into the washout itself
@@ -194,7 +195,7 @@ def study_table(setup: Setup, drives: list[Drive], progress=None, optimal: bool 
         m["length_violation_samples"] = int(sum(r["length_violation_samples"] for r in sel))
         m["velocity_violation_samples"] = int(sum(r["velocity_violation_samples"] for r in sel))
         means.append(m)
-    _add_gain_shares(means)   # of the mean RMSEs (not the mean of the shares)
+    _add_gain_shares(means)   # of the mean costs (not the mean of the shares)
     table = {"drives": [d.source for d in drives], "inputs": setup.inputs(), "geometry": setup.geometry.name,
              "worst_case_factor": tuned.factor, "runin_latched": {"scale": lat_s, "filter_factor": lat_f},
              "runin": runin_records, "rows": rows, "totals": means}
@@ -202,12 +203,12 @@ def study_table(setup: Setup, drives: list[Drive], progress=None, optimal: bool 
 
 
 def _add_gain_shares(rows: list[dict]) -> None:
-    """Each row's share of the achievable gain in f RMSE x,y, against the rows of the same drive."""
+    """Each row's share of the achievable gain in cue cost, against the rows of the same drive."""
     by = {r["config"]: r for r in rows}
     opt = by.get("optimal")
     for r in rows:
-        r["gain_share"] = (gain_share(by["classical-worst-case"]["sf_rmse_mean_mps2"], r["sf_rmse_mean_mps2"],
-                                      opt["sf_rmse_mean_mps2"]) if opt is not None and r["config"] in CAUSAL else None)
+        r["gain_share"] = (gain_share(by["classical-worst-case"]["cost_per_s"], r["cost_per_s"],
+                                      opt["cost_per_s"]) if opt is not None and r["config"] in CAUSAL else None)
 
 
 def sizing_markdown(tables: list[dict]) -> str:
@@ -237,6 +238,7 @@ COLUMNS = [("length viol.", "length_violation_samples", formatter(None)),
            ("false cues f [s]", "sf_false_cue_s", formatter(2)),
            ("ω RMSE [deg/s]", "w_rmse_mean_radps", degrees),
            ("perceived f RMSE [m/s²]", "perceived_sf_rmse_mean_mps2", cell),
+           ("cue cost [per s]", "cost_per_s", cell),
            ("share of achievable gain", "gain_share", formatter(2))]
 
 
@@ -255,6 +257,7 @@ def study_markdown(table: dict) -> str:
               "washout's (the adaptive factor, or the worst-case tuning's uniform factor); "
               "f: specific force (vehicle vs simulator, platform frame); r: Pearson correlation; gain: least "
               "squares simulator ≈ gain·vehicle; false cues: time the simulator cue exceeds the perception "
-              "threshold with the opposite sign (docs/fidelity.md); share of achievable gain: "
-              "(RMSE_worst-case − RMSE) / (RMSE_worst-case − RMSE_optimal) of f RMSE x,y (docs/optimal.md).", ""]
+              "threshold with the opposite sign (docs/fidelity.md); cue cost: per second of drive, the six cues' "
+              "threshold-normalised squared errors and the false rotation (docs/fidelity.md); share of achievable "
+              "gain: (C_worst-case − C) / (C_worst-case − C_optimal) of the cue cost (docs/optimal.md).", ""]
     return "\n".join(lines)

@@ -29,3 +29,7 @@ def washout_path() -> Path:
 def map_path() -> Path:
     return shipped_dir("maps") / "default.yaml"
 
+
+
+def cost_path() -> Path:
+    return shipped_dir("configs") / "cost.yaml"

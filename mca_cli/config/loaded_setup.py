@@ -10,6 +10,7 @@ from pathlib import Path
 
 import mca_cli.config.defaults as defaults
 from mca_cli.errors import InputError, MCAWarning
+from mca_cli.config.cost import DEFAULT_COST, CostConfig, load_cost
 from mca_cli.config.geometry import Geometry, load_geometry
 from mca_cli.config.latched import Latched, load_latched
 from mca_cli.config.scalemap import ScaleMap, load_map
@@ -26,6 +27,8 @@ class Setup:
     map_path: Path
     latched: Latched | None = None
     notes: tuple[str, ...] = ()  # what the reports should say about these inputs
+    cost: CostConfig = DEFAULT_COST   # the cue cost every report gives and the optimisers minimise
+    cost_path: Path | None = None
 
     @property
     def start_factors(self) -> tuple[float, float]:
@@ -35,12 +38,15 @@ class Setup:
         out = {"geometry": self.geometry_path.name, "washout": self.washout_path.name, "map": self.map_path.name}
         if self.latched:
             out["params"] = Path(self.latched.source).name
+        if self.cost_path is not None:
+            out["cost"] = self.cost_path.name
         return out
 
 
 def load_setup(geometry: Path | None = None, washout: Path | None = None, smap: Path | None = None,
                params: Path | None = None, rate_hz: float | None = None, mode: str | None = None,
-               force_params: bool = False) -> Setup:
+               force_params: bool = False, cost: Path | None = None) -> Setup:
+    """Every file of a run loaded and validated; None: the shipped default (the cost: configs/cost.yaml)."""
     gp = Path(geometry) if geometry else defaults.geometry_path()
     wp = Path(washout) if washout else defaults.washout_path()
     mp = Path(smap) if smap else defaults.map_path()
@@ -61,7 +67,8 @@ def load_setup(geometry: Path | None = None, washout: Path | None = None, smap: 
         wash = replace(wash, adaptive=replace(wash.adaptive, mode=mode))
     the_map = load_map(mp)
     lat = load_latched(params, geometry_path=gp, force=force_params) if params else None
-    return Setup(geo, wash, the_map, gp, wp, mp, lat, _input_notes(gp, wp, mp, the_map, lat))
+    cp = Path(cost) if cost else defaults.cost_path()
+    return Setup(geo, wash, the_map, gp, wp, mp, lat, _input_notes(gp, wp, mp, the_map, lat), load_cost(cp), cp)
 
 
 def _input_notes(gp: Path, wp: Path, mp: Path, the_map: ScaleMap, lat: Latched | None) -> tuple[str, ...]:
