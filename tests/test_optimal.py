@@ -14,6 +14,9 @@ from mca_cli.commands.study import gain_share
 from mca_cli.config.loaded_setup import load_setup
 from mca_cli.conventions import G, specific_force
 from mca_cli.core import optimal as O
+from mca_cli.core import optimal_solve
+from mca_cli.core.optimal_fine import zero_phase_fine
+from mca_cli.core.cue_cost import cue_cost
 from mca_cli.io.drive import Drive
 
 RATE_HZ = 100.0
@@ -101,14 +104,14 @@ def test_cues_are_those_of_the_pose(gentle):
 def test_optimum_beats_classical_and_adaptive_on_its_cost(setup, gentle):
     d, res = gentle
     veh_f, veh_w = specific_force(d.accel_mps2), d.omega_radps
-    settings = O.OptimalSettings(false_rate_limit_radps=setup.washout.tilt.rate_limit_radps)
-    best = O.cue_cost(res.block.sim_f_mps2, res.block.sim_w_radps, veh_f, veh_w, settings)
+    # the cue cost it minimises (docs/fidelity.md), recomputed here from the traces
+    best = cue_cost(veh_f, veh_w, res.block.sim_f_mps2, res.block.sim_w_radps, setup.cost).per_second
     for adaptive in (False, True):
         other = run(setup, d, adaptive=adaptive, start=(1.0, 1.0))
         # a feasible point: inside every limit
         assert other.block.lengths_m.max() <= setup.geometry.max_length_m
         assert np.abs(other.block.velocities_mps).max() <= setup.geometry.max_velocity_mps
-        cost = O.cue_cost(other.block.sim_f_mps2, other.block.sim_w_radps, veh_f, veh_w, settings)
+        cost = cue_cost(veh_f, veh_w, other.block.sim_f_mps2, other.block.sim_w_radps, setup.cost).per_second
         assert best < cost, (adaptive, best, cost)
 
 
@@ -152,7 +155,7 @@ def test_replay_optimal_command(tmp_path):
 def test_failed_solve_names_drive_and_window(tmp_path, monkeypatch, capsys):
     drive = tmp_path / "short.csv"
     _write(gentle_drive(3.0, seed=4), drive)
-    monkeypatch.setattr(O, "_solve_qp", lambda *a: (np.full(a[0].shape[0], np.nan), "PrimalInfeasible"))
+    monkeypatch.setattr(optimal_solve, "_solve_qp", lambda *a: (np.full(a[0].shape[0], np.nan), "PrimalInfeasible"))
     out = tmp_path / "out"
     assert main(["replay", str(drive), "--algorithm", "optimal", "--out", str(out), "-q", "--no-plots"]) == 2
     err = capsys.readouterr().err
@@ -295,7 +298,7 @@ def test_fine_part_is_zero_phase_double_integration():
     t = np.arange(1200) * h
     u = np.zeros((t.size, 3))
     u[:, 1] = 0.3 * np.sin(2 * np.pi * 10.0 * t) * np.sin(np.pi * t / t[-1]) ** 2   # tapered at the ends
-    x, v, a = O.zero_phase_fine(u, h, 2.0)
+    x, v, a = zero_phase_fine(u, h, 2.0)
     mid = slice(400, 800)
     hp = 1.0 / (1.0 + (2.0 / 10.0) ** 4)
     ref = -u[:, 1] * hp / (2 * np.pi * 10.0) ** 2

@@ -58,10 +58,10 @@ def run_algorithm(setup: Setup, drive: Drive, algorithm: str, *, start: tuple[fl
 
 
 def optimal_settings(setup: Setup):
-    """The optimiser's settings for a setup: the false rotation is limited to the washout's tilt rate."""
+    """The optimiser's settings for a setup: it minimises the setup's cue cost (config/cost.py)."""
     from mca_cli.core.optimal import OptimalSettings
 
-    return OptimalSettings(false_rate_limit_radps=setup.washout.tilt.rate_limit_radps)
+    return OptimalSettings(cost=setup.cost)
 
 
 def _start_poses(setup: Setup):
