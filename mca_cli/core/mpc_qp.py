@@ -1,0 +1,163 @@
+"""One step's quadratic programme of the model-predictive cueing (docs/mpc.md, "One QP per
+step"): the cue cost over the horizon, linearised about the reference plan (the last plan,
+shifted), with the leg-length and leg-velocity limits linearised at the intervals' midpoints
+and ends, the false rotation as slack variables (the cost's exact L1 penalty) and the terminal
+condition (at rest at the horizon's end). Solved by DAQP (a dual active-set solver for dense
+QPs). Pure numpy + daqp.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mca_cli.config.cost import CostConfig
+from mca_cli.config.geometry import Geometry
+from mca_cli.config.mpc import MpcConfig
+from mca_cli.core.mpc_grid import Grid, PointMaps
+from mca_cli.core.pose_partials import GZ, euler_matrix_and_partials, legs_and_jacobian, rotation_and_partials
+
+SOLVER = "daqp"
+_INF = 1e30
+_EQUALITY = 5   # DAQP's sense of an equality row
+_ACTIVE = 1     # DAQP's sense of an inequality row to start active (warm start)
+_RATE_SCREEN = 0.5   # false-rotation rows where the reference's deviation exceeds this share of the limit
+
+
+@dataclass
+class StepQP:
+    """min ½xᵀHx + fᵀx, bl ≤ [x; Ax] ≤ bu (the first rows simple bounds), `sense` per row;
+    x = [δu / unit (6N), slack / slack_unit (2N)]."""
+    H: np.ndarray
+    f: np.ndarray
+    A: np.ndarray
+    bu: np.ndarray
+    bl: np.ndarray
+    sense: np.ndarray
+    unit: np.ndarray
+    nu: int
+    slack_at: np.ndarray    # the (point, axis) of each slack
+    n_limit: int            # limit rows, after the simple bounds
+
+    def warm(self, row_codes: np.ndarray, slack_codes: np.ndarray, active: tuple | None) -> None:
+        """Start DAQP from the last step's active set: the limit rows and the slacks at zero
+        whose codes (kind, absolute time and leg or axis, from the step) were active then."""
+        if active is None:
+            return
+        nb = self.nu + self.slack_at.size
+        rows = self.sense[nb:nb + self.n_limit]
+        rows[np.isin(row_codes, active[0]) & (rows == 0)] = _ACTIVE
+        if self.slack_at.size:
+            at_zero = self.sense[self.nu:nb]
+            at_zero[np.isin(slack_codes[self.slack_at], active[1])] = _ACTIVE
+
+    def active(self, lam: np.ndarray, row_codes: np.ndarray, slack_codes: np.ndarray) -> tuple:
+        """The codes of the active limit rows and slacks at zero of a solution."""
+        nb = self.nu + self.slack_at.size
+        return row_codes[lam[nb:nb + self.n_limit] != 0.0], slack_codes[self.slack_at][lam[self.nu:nb] != 0.0]
+
+
+def _cue_jacobians(maps: PointMaps, q, v, a):
+    """Cues f, ω (K, 3) at the points and their Jacobians by u, (K, 3, N, 6) each (exact
+    partials of f = Rᵀ(a − g_vec) and ω = E(φ, θ)·Euler rate)."""
+    rot = rotation_and_partials(q[:, 3:])
+    ag = a[:, :3] + GZ
+    f = np.einsum("nji,nj->ni", rot[0], ag)
+    E = euler_matrix_and_partials(q[:, 3], q[:, 4])
+    er = v[:, 3:]
+    w = np.einsum("nij,nj->ni", E[0], er)
+    k = q.shape[0]
+    pos_f, acc_f = np.zeros((k, 3, 6)), np.zeros((k, 3, 6))
+    pos_f[:, :, 3:] = np.einsum("anji,nj->nia", rot[1:], ag)
+    acc_f[:, :, :3] = rot[0].transpose(0, 2, 1)
+    pos_w, rate_w = np.zeros((k, 3, 6)), np.zeros((k, 3, 6))
+    pos_w[:, :, 3:5] = np.einsum("anij,nj->nia", E[1:], er)
+    rate_w[:, :, 3:] = E[0]
+    P, V, S = (m[:, None, :, None] for m in (maps.P, maps.V, maps.S))
+    Jf = pos_f[:, :, None, :] * P + acc_f[:, :, None, :] * S
+    Jw = pos_w[:, :, None, :] * P + rate_w[:, :, None, :] * V
+    return f, w, Jf, Jw
+
+
+def _limit_rows(maps: PointMaps, q, v, geo: Geometry, cfg: MpcConfig):
+    """Leg lengths and velocities at the points, linearised: rows (2·6K, 6N) and their bounds
+    on the step, relaxed to hold at the reference (the step 0 is always feasible)."""
+    length, jac = legs_and_jacobian(q, geo)
+    ldot = np.einsum("kld,kd->kl", jac, v)
+    k, eps = q.shape[0], 1e-6
+    qe = np.repeat(q[None], 6, axis=0)
+    qe[np.arange(6), :, np.arange(6)] += eps
+    jac_e = legs_and_jacobian(qe.reshape(-1, 6), geo)[1].reshape(6, k, 6, 6)
+    dldq = (np.einsum("dkle,ke->kld", jac_e, v) - ldot[:, :, None]) / eps   # ∂l̇/∂pose at fixed rate
+    P, V = maps.P[:, None, :, None], maps.V[:, None, :, None]
+    Jl = (jac[:, :, None, :] * P).reshape(6 * k, -1)
+    Jv = (jac[:, :, None, :] * V + dldq[:, :, None, :] * P).reshape(6 * k, -1)
+    vmax = geo.max_velocity_mps * (1.0 - cfg.velocity_margin)
+    margin = cfg.length_margin_m
+    hi_l = np.maximum(geo.max_length_m - margin - length, 0.0).reshape(-1)
+    lo_l = np.minimum(geo.min_length_m + margin - length, 0.0).reshape(-1)
+    hi_v = np.maximum(vmax - ldot, 0.0).reshape(-1)
+    lo_v = np.minimum(-vmax - ldot, 0.0).reshape(-1)
+    return np.vstack([Jl, Jv]), np.concatenate([lo_l, lo_v]), np.concatenate([hi_l, hi_v])
+
+
+def build_qp(grid: Grid, mid: PointMaps, limits: PointMaps, state, u_ref: np.ndarray, veh_mid: np.ndarray,
+             geo: Geometry, cost: CostConfig, cfg: MpcConfig) -> StepQP:
+    """The step's QP. state: (q0, v0, a_prev) (6,) each; u_ref (N, 6) the reference plan;
+    veh_mid (N, 6) the predicted vehicle specific force and angular rate over each interval."""
+    q0, v0, a_prev = state
+    n, T = grid.n, grid.durations_s
+    q, v, a = mid.evaluate(q0, v0, u_ref)
+    f, w, Jf, Jw = _cue_jacobians(mid, q, v, a)
+    # least-squares rows: the cues (threshold-normalised, weighted by each interval's time),
+    # the jerk between intervals and the pull toward neutral
+    wt = np.sqrt(T)[:, None] * np.sqrt(np.array(cost.weights)) / np.array(cost.thresholds)
+    r_cue = np.hstack([f - veh_mid[:, :3], w - veh_mid[:, 3:]]) * wt
+    J_cue = np.concatenate([Jf, Jw], axis=1) * wt[:, :, None, None]
+    jscale = np.array([cost.jerk_scale_mps3] * 3 + [cost.angular_jerk_scale_radps3] * 3)
+    wj = (1.0 / (np.sqrt(T)[:, None] * jscale))                      # (Δu/T)²·T / scale²
+    du = np.diff(np.vstack([a_prev, u_ref]), axis=0)
+    D = (np.eye(n) - np.eye(n, k=-1))[:, None, :, None] * np.eye(6)[None, :, None, :] * wj[:, :, None, None]
+    pull = np.sqrt(T)[:, None] / np.array([cfg.neutral_pull_m] * 3 + [cfg.neutral_pull_rad] * 3)
+    Jp = mid.P[:, None, :, None] * np.eye(6)[None, :, None, :] * pull[:, :, None, None]
+    rows = np.vstack([J_cue.reshape(6 * n, 6 * n), D.reshape(6 * n, 6 * n), Jp.reshape(6 * n, 6 * n)])
+    resid = np.concatenate([r_cue.reshape(-1), (du * wj).reshape(-1), (q * pull).reshape(-1)])
+    Hu = 2.0 * rows.T @ rows
+    unit = 1.0 / np.sqrt(np.maximum(np.diag(Hu), 1e-12))   # Jacobi scaling of the step
+    # false rotation in roll and pitch: |ω − ω̂| ≤ limit + slack, slack ≥ 0 at penalty·T each,
+    # where it can matter (the reference beyond half the limit); elsewhere no row
+    lim, slack_unit = cost.false_rotation_limit_radps, cost.w_threshold_radps[0]
+    dev = (w - veh_mid[:, 3:])[:, :2].reshape(-1)
+    near = np.flatnonzero(np.abs(dev) > _RATE_SCREEN * lim)
+    ns = near.size
+    Jr = Jw[:, :2].reshape(2 * n, 6 * n)[near] * unit
+    eye = np.eye(ns) * slack_unit
+    A_rate = np.block([[Jr, -eye], [-Jr, -eye]])
+    bu_rate = np.concatenate([lim - dev[near], lim + dev[near]])
+    A_lim, lo_lim, hi_lim = _limit_rows(limits, *limits.evaluate(q0, v0, u_ref)[:2], geo, cfg)
+    # the terminal condition: at rest at the horizon's end, Σ T_j u_j = −v0
+    A_end = np.kron(T[None, :], np.eye(6)) * unit
+    end = -v0 - T @ u_ref
+    A = np.vstack([np.hstack([A_lim * unit, np.zeros((A_lim.shape[0], ns))]), A_rate,
+                   np.hstack([A_end, np.zeros((6, ns))])])
+    bu = np.concatenate([np.full(6 * n, _INF), np.full(ns, _INF), hi_lim, bu_rate, end])
+    bl = np.concatenate([np.full(6 * n, -_INF), np.zeros(ns), lo_lim, np.full(2 * ns, -_INF), end])
+    sense = np.zeros(bu.size, dtype=np.int32)
+    sense[-6:] = _EQUALITY
+    H = np.zeros((6 * n + ns, 6 * n + ns))
+    H[:6 * n, :6 * n] = Hu * np.outer(unit, unit)
+    H[6 * n:, 6 * n:] = np.eye(ns) * 1e-9   # the slacks cost linearly; DAQP needs H > 0
+    fvec = np.concatenate([2.0 * (rows.T @ resid) * unit,
+                           cost.false_rotation_penalty_per_radps * np.repeat(T, 2)[near] * slack_unit])
+    return StepQP(H, fvec, A, bu, bl, sense, unit, 6 * n, near, A_lim.shape[0])
+
+
+def solve_qp(qp: StepQP):
+    """δu (N, 6) of the step's QP, or None; DAQP's exit flag (1: optimal) and its multipliers."""
+    import daqp
+
+    x, _, flag, info = daqp.solve(qp.H, qp.f, qp.A, qp.bu, qp.bl, qp.sense)
+    if flag < 1 or not np.all(np.isfinite(x)):
+        return None, int(flag), None
+    return (np.asarray(x[:qp.nu]) * qp.unit).reshape(-1, 6), int(flag), np.asarray(info["lam"])
