@@ -1,22 +1,28 @@
 """The `mca` command line: a thin Typer layer over mca_cli.commands.
 
-Each command parses its options, calls the one function of commands/<command>.py that does
-all of its work (the Python API does what the CLI does) and maps the outcome to an exit code
-here and only here: 0 success, 1 limits violated with --fail-on-violation (or a failing
-`regress`), 2 bad input or usage (one line on stderr, nothing written).
+Each option is declared once here (`Annotated[...]`) and shared by the commands that take it;
+the shared groups (setup files, repairs, traces and figures) are built into the typed objects
+of commands/options.py in one place (`_options`), so a command here receives those objects and
+calls the one function of commands/<command>.py that does all of its work with them (the
+Python API takes the same objects and does what the CLI does). Outcomes map to exit codes here
+and only here: 0 success, 1 limits violated with --fail-on-violation (or a failing `regress`),
+2 bad input or usage (one line on stderr, nothing written).
 """
 
 from __future__ import annotations
 
+import inspect
 import os
 import sys
-from enum import Enum
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated, Optional, get_type_hints
 
 import typer
 
 from mca_cli import __version__
+from mca_cli.cli_options import (PLOTS, REPAIR, REPLAY_TRACES, SETUP, STYLE, TRACES, Algorithm, AlgorithmOpt,
+                                 BatchCommand, Drive, Drives, FailOn, Geometry, OptionGroup, OutDir, Profile, Quiet,
+                                 Scheduler)
 from mca_cli.errors import MCAError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
@@ -27,67 +33,27 @@ map_app = typer.Typer(no_args_is_help=True, help="Generate and draw adaptive sca
 app.add_typer(map_app, name="map")
 
 
-class Algorithm(str, Enum):
-    classical = "classical"
-    adaptive = "adaptive"
-    optimal = "optimal"
+def _options(*groups: OptionGroup):
+    """A command taking each group's object (its `param`) as a Typer command taking the group's
+    options: they are added to the signature Typer reads, and built into the object per call."""
+    def wrap(fn):
+        hints = get_type_hints(fn, include_extras=True)   # the groups' parameters carry none
+        own = [p.replace(annotation=hints[p.name], kind=p.KEYWORD_ONLY)
+               for p in inspect.signature(fn).parameters.values() if p.name not in {g.param for g in groups}]
+        added = [inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=default, annotation=decl)
+                 for g in groups for name, (decl, default) in g.options.items()]
 
+        def command(**values):
+            for g in groups:
+                values[g.param] = g.build({name: values.pop(name) for name in g.options})
+            return fn(**values)
 
-class Mode(str, Enum):
-    latch = "latch"
-    restore = "restore"
-
-
-class Fmt(str, Enum):
-    auto = "auto"
-    csv = "csv"
-    parquet = "parquet"
-
-
-AlgorithmOpt = Annotated[Algorithm, typer.Option(
-    "--algorithm", help="adaptive (the paper's self-adapting MCA: the high-level unit scales the cues down "
-                        "before a limit; the default of every command), classical (fixed scale), or optimal "
-                        "(offline trajectory optimisation within the limits: the fidelity bound, docs/optimal.md).")]
-Drive = Annotated[Path, typer.Argument(help="Drive log: default form CSV, Parquet or MDF4, or any log with --profile.")]
-Geometry = Annotated[Optional[Path], typer.Option("--geometry", help="Simulator geometry YAML (default: shipped generic hexapod).")]
-Washout = Annotated[Optional[Path], typer.Option("--washout", help="Washout parameters YAML (default: shipped car defaults).")]
-MapOpt = Annotated[Optional[Path], typer.Option("--map", help="Adaptive scale map YAML (default: shipped map).")]
-Params = Annotated[Optional[Path], typer.Option("--params", help="Latched parameters from `mca runin` to start from.")]
-ForceParams = Annotated[bool, typer.Option("--force-params", help="Accept a latched file made for another geometry.")]
-Profile = Annotated[Optional[Path], typer.Option("--profile", help="Input profile YAML mapping the log onto the default form.")]
-Rate = Annotated[Optional[float], typer.Option("--rate-hz", help="MCA rate [Hz], overrides the washout config.")]
-ModeOpt = Annotated[Optional[Mode], typer.Option("--mode", help="Adaptive mode, overrides the washout config.")]
-Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="No progress output.")]
-FailOn = Annotated[bool, typer.Option("--fail-on-violation", help="Exit 1 when any actuator limit is violated.")]
-FmtOpt = Annotated[Fmt, typer.Option("--format", help="Trace file format; auto: CSV up to 100 000 written rows, Parquet above.")]
-Decimate = Annotated[int, typer.Option("--decimate", min=1, help="Write every N-th sample of the traces.")]
-Columns = Annotated[Optional[str], typer.Option("--columns", help="Comma-separated trace columns to write (time always).")]
-NoPlots = Annotated[bool, typer.Option("--no-plots", help="Skip the plots.")]
-PlotFormat = Annotated[str, typer.Option("--plot-format", metavar="SUFFIX",
-                                         help="The plots' file format: png, svg, pdf, eps, jpg, tiff, webp or gif.")]
-Dpi = Annotated[int, typer.Option("--dpi", min=20, max=600, help="The plots' resolution [dots per inch].")]
-Title = Annotated[Optional[str], typer.Option("--title", help="A title put before the automatic one of each plot and of report.html.")]
-Lowpass = Annotated[float, typer.Option(
-    "--display-lowpass-hz", min=0.0, metavar="HZ",
-    help="Draw noisy signals (specific force) low-passed, -3 dB at HZ, the raw signal faint; 0: off. "
-         "Display only: every reported number uses the raw signal.")]
-ZoomBeyond = Annotated[float, typer.Option(
-    "--zoom-beyond", min=0.0, metavar="S",
-    help="Drives longer than S seconds get zoom panels around their events (first violation, largest "
-         "excursion, the factor's latch, largest cue error).")]
-NoHtml = Annotated[bool, typer.Option("--no-html", help="Skip report.html.")]
-RepairGap = Annotated[Optional[float], typer.Option(
-    "--repair-nan-gap", metavar="MAX_S",
-    help="Fill runs of missing (NaN/empty) cells bridging at most MAX_S seconds by linear interpolation "
-         "(noted in the report). Default: every missing cell is an error.")]
-DropDup = Annotated[bool, typer.Option(
-    "--drop-duplicate-times", help="Drop rows repeating the previous time stamp, keeping the first "
-                                   "(noted in the report). Default: a duplicated stamp is an error.")]
-Scheduler = Annotated[Optional[str], typer.Option(
-    "--scheduler", metavar="ADDRESS",
-    help="Run the per-drive work on a Dask cluster: tcp://host:8786, tls://host:8786 (certificates from the "
-         "Dask configuration), or 'local' for a LocalCluster on this machine. Needs the [dask] extra; drives and "
-         "outputs on a file system every worker sees (docs/scaling.md).")]
+        params = own + added
+        command.__name__, command.__doc__, command.__module__ = fn.__name__, fn.__doc__, fn.__module__
+        command.__signature__ = inspect.Signature(params)
+        command.__annotations__ = {p.name: p.annotation for p in params}
+        return command
+    return wrap
 
 
 def _version(value: bool):
@@ -136,231 +102,176 @@ def _finish(outcome, quiet: bool = False, fail_on_violation: bool = False) -> No
         raise typer.Exit(1)
 
 
+# --- the commands ------------------------------------------------------------------------------
+
 @app.command()
-def replay(drive: Drive, out: Annotated[Path, typer.Option("--out", help="Output directory.")],
-           algorithm: AlgorithmOpt = Algorithm.adaptive,
-           geometry: Geometry = None, washout: Washout = None, map: MapOpt = None, params: Params = None,
-           force_params: ForceParams = False, profile: Profile = None, rate_hz: Rate = None,
-           mode: ModeOpt = None, fail_on_violation: FailOn = False, fmt: FmtOpt = Fmt.auto,
-           decimate: Decimate = 1, columns: Columns = None, no_plots: NoPlots = False, plot_format: PlotFormat = "png",
-           dpi: Dpi = 120, title: Title = None, display_lowpass_hz: Lowpass = 2.0, zoom_beyond: ZoomBeyond = 90.0,
-           actuator_plots: Annotated[bool, typer.Option(
-               "--actuator-plots", help="Also actuators_each.png: one row per actuator, its length and velocity "
-                                        "against the limits.")] = False,
-           no_html: NoHtml = False, quiet: Quiet = False,
-           repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False):
+@_options(SETUP, REPAIR, REPLAY_TRACES)
+def replay(drive: Drive, out: OutDir, setup, repair, traces, algorithm: AlgorithmOpt = Algorithm.adaptive,
+           profile: Profile = None, fail_on_violation: FailOn = False, quiet: Quiet = False):
     """Replay a drive: traces, report.json, report.md, report.html and actuators.png in --out."""
     from mca_cli.commands.replay import replay as run
 
-    _finish(run(drive, out, algorithm=algorithm.value, geometry=geometry, washout=washout, map=map, params=params,
-                force_params=force_params, profile=profile, rate_hz=rate_hz, mode=mode, fmt=fmt.value,
-                decimate=decimate, columns=columns, no_plots=no_plots, plot_format=plot_format, dpi=dpi, title=title,
-                display_lowpass_hz=display_lowpass_hz, zoom_beyond=zoom_beyond, actuator_plots=actuator_plots,
-                no_html=no_html, repair_nan_gap=repair_nan_gap, drop_duplicate_times=drop_duplicate_times,
+    _finish(run(drive, out, algorithm=algorithm.value, setup=setup, profile=profile, repair=repair, traces=traces,
                 progress=_Progress(f"replay {drive.name}", quiet)), quiet, fail_on_violation)
 
 
 @app.command()
-def runin(drives: Annotated[list[Path], typer.Argument(help="Drives replayed in sequence (a folder: its logs, sorted; a drive list YAML: a profile per drive).")],
-          out: Annotated[Path, typer.Option("--out", help="Latched parameters YAML to write.")],
-          geometry: Geometry = None, washout: Washout = None, map: MapOpt = None, params: Params = None,
-          force_params: ForceParams = False, profile: Profile = None, rate_hz: Rate = None,
-          quiet: Quiet = False, repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False):
+@_options(SETUP.but("mode"), REPAIR)
+def runin(drives: Drives, out: Annotated[Path, typer.Option("--out", help="Latched parameters YAML to write.")],
+          setup, repair, profile: Profile = None, quiet: Quiet = False):
     """Run-in: adaptive (latch) over the drives in sequence; write the latched factors."""
     from mca_cli.commands.runin import runin as run
 
-    _finish(run(drives, out, geometry=geometry, washout=washout, map=map, params=params, force_params=force_params,
-                profile=profile, rate_hz=rate_hz, repair_nan_gap=repair_nan_gap,
-                drop_duplicate_times=drop_duplicate_times, progress=_Progress("run-in", quiet)), quiet)
+    _finish(run(drives, out, setup=setup, profile=profile, repair=repair, progress=_Progress("run-in", quiet)), quiet)
 
 
 @app.command()
-def compare(drive: Drive, out: Annotated[Path, typer.Option("--out", help="Output directory.")],
-            geometry: Geometry = None, washout: Washout = None, map: MapOpt = None, params: Params = None,
-            force_params: ForceParams = False, profile: Profile = None, rate_hz: Rate = None,
-            mode: ModeOpt = None, fail_on_violation: Annotated[bool, typer.Option(
-                "--fail-on-violation", help="Exit 1 when the adaptive run violates a limit.")] = False,
-            fmt: FmtOpt = Fmt.auto, decimate: Decimate = 1, columns: Columns = None,
-            no_plots: NoPlots = False, plot_format: PlotFormat = "png", dpi: Dpi = 120, title: Title = None,
-            display_lowpass_hz: Lowpass = 2.0, zoom_beyond: ZoomBeyond = 90.0, no_html: NoHtml = False,
-            quiet: Quiet = False, repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False,
+@_options(SETUP, REPAIR, TRACES)
+def compare(drive: Drive, out: OutDir, setup, repair, traces, profile: Profile = None,
             algorithm: Annotated[Optional[list[Algorithm]], typer.Option(
                 "--algorithm", help="Also run this algorithm (repeatable): optimal adds the fidelity bound to "
-                                    "the report and Figure 5; classical and adaptive always run.")] = None):
+                                    "the report and Figure 5; classical and adaptive always run.")] = None,
+            fail_on_violation: Annotated[bool, typer.Option(
+                "--fail-on-violation", help="Exit 1 when the adaptive run violates a limit.")] = False,
+            quiet: Quiet = False):
     """Classical vs adaptive on one drive: Figure 5 (figure5.png), comparison.md/json, report.html and both traces."""
     from mca_cli.commands.compare import compare as run
 
-    _finish(run(drive, out, geometry=geometry, washout=washout, map=map, params=params, force_params=force_params,
-                profile=profile, rate_hz=rate_hz, mode=mode, fmt=fmt.value, decimate=decimate, columns=columns,
-                no_plots=no_plots, plot_format=plot_format, dpi=dpi, title=title,
-                display_lowpass_hz=display_lowpass_hz, zoom_beyond=zoom_beyond, no_html=no_html,
-                repair_nan_gap=repair_nan_gap,
-                drop_duplicate_times=drop_duplicate_times, progress=_Progress(f"compare {drive.name}", quiet),
-                algorithms=tuple(a.value for a in algorithm or ())),
+    _finish(run(drive, out, setup=setup, profile=profile, repair=repair, traces=traces,
+                algorithms=tuple(a.value for a in algorithm or ()), progress=_Progress(f"compare {drive.name}", quiet)),
             quiet, fail_on_violation)
 
 
 @app.command()
-def tune(drives: Annotated[list[Path], typer.Argument(help="Drives (logs, folders, drive lists) the tuning must fit.")],
-         out: Annotated[Path, typer.Option("--out", help="Tuned washout YAML to write.")],
-         geometry: Geometry = None, washout: Washout = None, profile: Profile = None, rate_hz: Rate = None,
+@_options(SETUP.only("geometry", "washout", "rate_hz"), REPAIR)
+def tune(drives: Drives, out: Annotated[Path, typer.Option("--out", help="Tuned washout YAML to write.")],
+         setup, repair, profile: Profile = None,
          cutoff_shift: Annotated[float, typer.Option("--cutoff-shift", help="Multiply the high-pass cut-offs by this before tuning.")] = 1.0,
-         quiet: Quiet = False, repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False,
-         scheduler: Scheduler = None):
+         scheduler: Scheduler = None, quiet: Quiet = False):
     """Worst-case tuning: the largest uniform classical scale that keeps every drive inside the limits."""
     from mca_cli.commands.tune import tune as run
 
-    _finish(run(drives, out, geometry=geometry, washout=washout, profile=profile, rate_hz=rate_hz,
-                cutoff_shift=cutoff_shift, repair_nan_gap=repair_nan_gap,
-                drop_duplicate_times=drop_duplicate_times, scheduler=scheduler), quiet)
+    _finish(run(drives, out, setup=setup, profile=profile, repair=repair, cutoff_shift=cutoff_shift,
+                scheduler=scheduler), quiet)
 
 
 @app.command()
-def study(drives: Annotated[list[Path], typer.Argument(help="Drives (logs, folders of logs, drive lists with a profile per drive).")],
-          out: Annotated[Path, typer.Option("--out", help="Output directory.")],
+@_options(SETUP.only("washout", "scale_map", "rate_hz"), REPAIR, PLOTS)
+def study(drives: Drives, out: OutDir, setup, repair, traces,
           geometry: Annotated[Optional[list[Path]], typer.Option(
               "--geometry", help="Simulator geometry YAML (default: shipped generic hexapod); repeat it to "
                                  "compare platforms (hardware sizing).")] = None,
-          washout: Washout = None, map: MapOpt = None, profile: Profile = None,
-          rate_hz: Rate = None, no_plots: NoPlots = False, plot_format: PlotFormat = "png", dpi: Dpi = 120,
-          title: Title = None, display_lowpass_hz: Lowpass = 2.0, zoom_beyond: ZoomBeyond = 90.0,
-          no_html: NoHtml = False, quiet: Quiet = False,
-          repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False,
+          profile: Profile = None,
           optimal: Annotated[bool, typer.Option("--optimal/--no-optimal", help="The optimal-cueing bound and each MCA's "
                                                 "share of the achievable gain; --no-optimal leaves them out and saves "
                                                 "the bound's solve, the slowest part (docs/optimal.md).")] = True,
-          scheduler: Scheduler = None):
+          scheduler: Scheduler = None, quiet: Quiet = False):
     """Study table: classical default, classical worst-case tuned, adaptive fresh, adaptive after run-in, and the optimal bound."""
     from mca_cli.commands.study import study as run
 
-    _finish(run(drives, out, geometry=geometry or None, washout=washout, map=map, profile=profile, rate_hz=rate_hz,
-                no_plots=no_plots, plot_format=plot_format, dpi=dpi, title=title,
-                display_lowpass_hz=display_lowpass_hz, zoom_beyond=zoom_beyond, no_html=no_html,
-                repair_nan_gap=repair_nan_gap, drop_duplicate_times=drop_duplicate_times,
-                progress=_Progress("study", quiet), optimal=optimal, scheduler=scheduler), quiet)
+    _finish(run(drives, out, setup=setup, geometries=list(geometry or ()), profile=profile, repair=repair,
+                traces=traces, optimal=optimal, progress=_Progress("study", quiet), scheduler=scheduler), quiet)
 
 
 @app.command()
-def regress(drives: Annotated[list[Path], typer.Argument(help="Drives (logs, folders, drive lists) to replay.")],
-            baseline: Annotated[Path, typer.Option("--baseline", help="Baseline JSON of metrics and tolerances.")],
-            update: Annotated[bool, typer.Option("--update", help="Rewrite the baseline from this run.")] = False,
-            geometry: Geometry = None, washout: Washout = None, map: MapOpt = None, profile: Profile = None,
-            rate_hz: Rate = None, quiet: Quiet = False, repair_nan_gap: RepairGap = None,
-            drop_duplicate_times: DropDup = False, scheduler: Scheduler = None):
+@_options(SETUP.only("geometry", "washout", "scale_map", "rate_hz"), REPAIR)
+def regress(drives: Drives, baseline: Annotated[Path, typer.Option("--baseline", help="Baseline JSON of metrics and tolerances.")],
+            setup, repair, update: Annotated[bool, typer.Option("--update", help="Rewrite the baseline from this run.")] = False,
+            profile: Profile = None, scheduler: Scheduler = None, quiet: Quiet = False):
     """Regression check: replay (classical and adaptive), compare with the baseline, exit 1 on a new violation or a fidelity loss."""
     from mca_cli.commands.regress import regress as run
 
-    _finish(run(drives, baseline, update=update, geometry=geometry, washout=washout, map=map, profile=profile,
-                rate_hz=rate_hz, repair_nan_gap=repair_nan_gap, drop_duplicate_times=drop_duplicate_times,
+    _finish(run(drives, baseline, update=update, setup=setup, profile=profile, repair=repair,
                 progress=_Progress("regress", quiet), scheduler=scheduler), quiet)
 
 
-class BatchCommand(str, Enum):
-    replay = "replay"
-    compare = "compare"
-
-
 @app.command()
-def batch(drives: Annotated[list[Path], typer.Argument(help="Drives (logs, folders of logs, drive lists with a profile per drive).")],
+@_options(SETUP, REPAIR, TRACES)
+def batch(drives: Drives,
           out: Annotated[Path, typer.Option("--out", help="Output directory: a folder per drive and summary.csv/.md.")],
+          setup, repair, traces,
           command: Annotated[BatchCommand, typer.Option("--command", help="What to run on each drive.")] = BatchCommand.replay,
           jobs: Annotated[Optional[int], typer.Option("--jobs", "-j", min=1, help="Parallel processes (default: the number of cores).")] = None,
-          algorithm: AlgorithmOpt = Algorithm.adaptive,
-          geometry: Geometry = None, washout: Washout = None, map: MapOpt = None, params: Params = None,
-          force_params: ForceParams = False, profile: Profile = None, rate_hz: Rate = None,
-          mode: ModeOpt = None, fail_on_violation: FailOn = False, fmt: FmtOpt = Fmt.auto,
-          decimate: Decimate = 1, columns: Columns = None, no_plots: NoPlots = False, plot_format: PlotFormat = "png",
-          dpi: Dpi = 120, title: Title = None, display_lowpass_hz: Lowpass = 2.0, zoom_beyond: ZoomBeyond = 90.0,
-          no_html: NoHtml = False, quiet: Quiet = False,
-          repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False, scheduler: Scheduler = None):
+          algorithm: AlgorithmOpt = Algorithm.adaptive, profile: Profile = None, fail_on_violation: FailOn = False,
+          scheduler: Scheduler = None, quiet: Quiet = False):
     """Many drives in parallel processes (or on a Dask cluster): each drive's outputs in its own folder, a summary table.
 
     Exit 2 if any drive had bad input (the others still run and are written), 1 with
     --fail-on-violation if any run left a limit."""
     from mca_cli.commands.batch import batch as run
 
-    _finish(run(drives, out, command=command.value, jobs=jobs, algorithm=algorithm.value, geometry=geometry,
-                washout=washout, map=map, params=params, force_params=force_params, profile=profile,
-                rate_hz=rate_hz, mode=mode, fmt=fmt.value, decimate=decimate, columns=columns, no_plots=no_plots,
-                plot_format=plot_format, dpi=dpi, title=title, display_lowpass_hz=display_lowpass_hz,
-                zoom_beyond=zoom_beyond, no_html=no_html, repair_nan_gap=repair_nan_gap,
-                drop_duplicate_times=drop_duplicate_times, progress=_Progress("batch", quiet, "drives"),
-                scheduler=scheduler), quiet, fail_on_violation)
+    _finish(run(drives, out, command=command.value, jobs=jobs, algorithm=algorithm.value, setup=setup, profile=profile,
+                repair=repair, traces=traces, progress=_Progress("batch", quiet, "drives"), scheduler=scheduler),
+            quiet, fail_on_violation)
 
 
 @app.command()
+@_options(SETUP.only("geometry", "scale_map", "rate_hz"), PLOTS.only("no_plots", "plot_format", "dpi", "title", "no_html",
+                                                                     dpi=110))
 def omct(out: Annotated[Path, typer.Option("--out", help="Output directory: omct.json, omct.md, report.html, omct.png.")],
+         setup, traces,
          algorithm: Annotated[Optional[list[Algorithm]], typer.Option(
              "--algorithm", metavar="classical|adaptive|optimal",
              help="MCA to test; repeat to overlay several (default: classical and adaptive, within 0.1 % "
                   "of each other at the test amplitudes; optimal solves 72 offline problems, minutes).")] = None,
-         geometry: Geometry = None,
          washout: Annotated[Optional[list[Path]], typer.Option(
              "--washout", metavar="<path>",
              help="Washout parameters YAML (repeat to overlay several tunings; default: shipped).")] = None,
-         map: MapOpt = None, rate_hz: Rate = None,
          amplitude_scale: Annotated[Optional[list[float]], typer.Option(
              "--amplitude-scale", metavar="K", help="Multiple of the linear-range input amplitudes (repeat to overlay; "
                                                    "above 1 the limits and the adaptive unit bend the response).")] = None,
-         no_plots: NoPlots = False, plot_format: PlotFormat = "png",
-         dpi: Annotated[int, typer.Option("--dpi", min=20, max=600, help="The plot's resolution [dots per inch].")] = 110,
-         title: Title = None, no_html: NoHtml = False, quiet: Quiet = False):
+         quiet: Quiet = False):
     """Frequency response (OMCT-style): gain and phase of ten tests at twelve frequencies, Bode plot.
 
     Every combination of the --washout, --algorithm and --amplitude-scale given is one run,
     overlaid in one figure (docs/omct.md)."""
     from mca_cli.commands.omct import omct as run
 
-    _finish(run(out, algorithm=algorithm, geometry=geometry, washout=washout, map=map, rate_hz=rate_hz,
-                amplitude_scale=amplitude_scale, no_plots=no_plots, plot_format=plot_format, dpi=dpi, title=title,
-                no_html=no_html, progress=_Progress("omct", quiet, "replays")), quiet)
+    _finish(run(out, algorithm=[a.value for a in algorithm or ()] or None, setup=setup, washouts=list(washout or ()),
+                amplitude_scale=amplitude_scale, traces=traces, progress=_Progress("omct", quiet, "replays")), quiet)
 
 
 @app.command()
-def check(log: Drive, profile: Profile = None, rate_hz: Rate = None, washout: Washout = None,
-          repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False):
+@_options(SETUP.only("washout", "rate_hz"), REPAIR)
+def check(log: Drive, setup, repair, profile: Profile = None):
     """Dry run: read the log as a replay would and print its rate, duration, channels, sign checks
     and warnings; writes nothing. Exit 0 if it would replay, 2 if not."""
     from mca_cli.commands.check import check as run
 
-    _finish(run(log, profile=profile, rate_hz=rate_hz, washout=washout, repair_nan_gap=repair_nan_gap,
-                drop_duplicate_times=drop_duplicate_times))
+    _finish(run(log, profile=profile, setup=setup, repair=repair))
 
 
 @app.command()
+@_options(REPAIR)
 def convert(log: Drive, out: Annotated[Path, typer.Option("--out", help="Default-form file to write: .csv or .parquet.")],
-            profile: Profile = None, repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False,
-            quiet: Quiet = False):
+            repair, profile: Profile = None, quiet: Quiet = False):
     """Write a log in the default form (time, ax … wz [, speed]) at its own rate, read through --profile."""
     from mca_cli.commands.convert import convert as run
 
-    _finish(run(log, out, profile=profile, repair_nan_gap=repair_nan_gap,
-                drop_duplicate_times=drop_duplicate_times), quiet)
+    _finish(run(log, out, profile=profile, repair=repair), quiet)
 
 
 @map_app.command("generate")
-def map_generate(out: Annotated[Path, typer.Option("--out", help="Map YAML to write.")],
-                 geometry: Geometry = None,
+@_options(SETUP.only("geometry", "washout"))
+def map_generate(out: Annotated[Path, typer.Option("--out", help="Map YAML to write.")], setup,
                  a_stop: Annotated[Optional[float], typer.Option("--a-stop", help="Stopping deceleration [m/s²] (default: the geometry's max_acceleration).")] = None,
                  trigger: Annotated[Optional[float], typer.Option(help="Predicted |e| where downscaling starts.")] = None,
                  full: Annotated[Optional[float], typer.Option(help="Predicted |e| where the factors reach their floors.")] = None,
                  velocity_trigger: Annotated[Optional[float], typer.Option(help="|v|/max_velocity where downscaling starts at any excursion (below 1).")] = None,
                  scale_floor: Annotated[Optional[float], typer.Option(help="Smallest scale factor.")] = None,
-                 filter_floor: Annotated[Optional[float], typer.Option(help="Smallest filter factor.")] = None,
-                 washout: Washout = None):
+                 filter_floor: Annotated[Optional[float], typer.Option(help="Smallest filter factor.")] = None):
     """Derive a scale map for a geometry and a washout: path limits, floors and trigger corridor
     from the platform's workspace and the washout's worst case (docs/algorithm.md). Giving
     --trigger, --full, --velocity-trigger or --scale-floor writes the plain stopping-distance
     map with those settings instead."""
     from mca_cli.commands.map import generate
 
-    _finish(generate(out, geometry=geometry, washout=washout, a_stop=a_stop, trigger=trigger, full=full,
-                     velocity_trigger=velocity_trigger, scale_floor=scale_floor, filter_floor=filter_floor))
+    _finish(generate(out, setup=setup, a_stop=a_stop, trigger=trigger, full=full, velocity_trigger=velocity_trigger,
+                     scale_floor=scale_floor, filter_floor=filter_floor))
 
 
 @app.command()
-def workspace(out: Annotated[Path, typer.Option("--out", help="Output directory.")],
-              geometry: Geometry = None,
+def workspace(out: OutDir, geometry: Geometry = None,
               plot_format: Annotated[str, typer.Option("--plot-format", help="The plot's file format.")] = "png"):
     """The platform's datasheet: single-DOF excursions and velocities from neutral, and the tilt it
     holds with a stroke reserve (workspace.md, workspace.json, workspace.png)."""
@@ -370,13 +281,13 @@ def workspace(out: Annotated[Path, typer.Option("--out", help="Output directory.
 
 
 @map_app.command("show")
-def map_show(map_file: Annotated[Optional[Path], typer.Argument(help="Map YAML (default: shipped map).")] = None,
-             out: Annotated[Path, typer.Option("--out", help="Image to write (suffix picks the format).")] = Path("map.png"),
-             dpi: Dpi = 120, title: Title = None):
+@_options(STYLE)
+def map_show(style, map_file: Annotated[Optional[Path], typer.Argument(help="Map YAML (default: shipped map).")] = None,
+             out: Annotated[Path, typer.Option("--out", help="Image to write (suffix picks the format).")] = Path("map.png")):
     """Draw a map as a surface (the paper's Figure 4) with the trigger corridor marked."""
     from mca_cli.commands.map import show
 
-    _finish(show(map_file, out, dpi=dpi, title=title))
+    _finish(show(map_file, out, style=style))
 
 
 # Typer's usage error class (click's, or the copy newer Typer vendors), found without

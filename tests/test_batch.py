@@ -109,7 +109,7 @@ def test_an_output_folder_name_taken_by_a_file_changes_nothing(tmp_path, capsys)
 
 def _job(tmp_path: Path):
     from mca_cli.commands.batch import Job
-    from mca_cli.commands.common import TraceOptions
+    from mca_cli.commands.options import TraceOptions
     from mca_cli.config.loaded_setup import load_setup
 
     return Job(0, "replay", TRACK, "racekeeper_mettet_r8", "adaptive", load_setup(), None, TraceOptions(plots=False))

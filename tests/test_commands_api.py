@@ -10,6 +10,9 @@ import pytest
 
 from mca_cli.cli import main
 from mca_cli.commands import batch, compare, map as map_cmd, regress, replay, runin, study, tune
+from mca_cli.commands.options import SetupOptions, TraceOptions
+
+NO_PLOTS = TraceOptions(plots=False)
 
 ROOT = Path(__file__).resolve().parents[1]
 LAP = ROOT / "sample_drives" / "monza_qss_lap.csv"
@@ -55,20 +58,21 @@ CASES = {
                lambda d, o: replay.replay(d[0], o)),
     "replay-classical-csv": (lambda d, o: ["replay", d[1], "--out", o, "--algorithm", "classical", "--no-plots",
                                            "--decimate", "3", "--columns", "l1,scale", "--format", "csv"],
-                             lambda d, o: replay.replay(d[1], o, algorithm="classical", no_plots=True, decimate=3,
-                                                        columns="l1,scale", fmt="csv")),
+                             lambda d, o: replay.replay(d[1], o, algorithm="classical",
+                                                        traces=TraceOptions(fmt="csv", decimate=3, columns="l1,scale",
+                                                                            plots=False))),
     "compare": (lambda d, o: ["compare", d[1], "--out", o, "--no-plots"],
-                lambda d, o: compare.compare(d[1], o, no_plots=True)),
+                lambda d, o: compare.compare(d[1], o, traces=NO_PLOTS)),
     "runin": (lambda d, o: ["runin", d[0], d[1], "--out", o / "latched.yaml"],
               lambda d, o: runin.runin([d[0], d[1]], o / "latched.yaml")),
     "tune": (lambda d, o: ["tune", d[1], "--out", o / "tuned.yaml", "--cutoff-shift", "1.5"],
              lambda d, o: tune.tune([d[1]], o / "tuned.yaml", cutoff_shift=1.5)),
     "study": (lambda d, o: ["study", d[1], "--out", o, "--plot-format", "jpg"],
-              lambda d, o: study.study([d[1]], o, plot_format="jpg")),
+              lambda d, o: study.study([d[1]], o, traces=TraceOptions(plot_format="jpg"))),
     "regress-update": (lambda d, o: ["regress", d[1], "--baseline", o / "base.json", "--update"],
                        lambda d, o: regress.regress([d[1]], o / "base.json", update=True)),
     "batch": (lambda d, o: ["batch", d[0], d[1], "--out", o, "-j", "1", "--no-plots", "--command", "compare"],
-              lambda d, o: batch.batch([d[0], d[1]], o, jobs=1, no_plots=True, command="compare")),
+              lambda d, o: batch.batch([d[0], d[1]], o, jobs=1, traces=NO_PLOTS, command="compare")),
     "map-generate": (lambda d, o: ["map", "generate", "--out", o / "m.yaml", "--trigger", "0.5"],
                      lambda d, o: map_cmd.generate(o / "m.yaml", trigger=0.5)),
     "map-show": (lambda d, o: ["map", "show", "--out", o / "m.png"],
@@ -111,8 +115,8 @@ def test_regress_check_fails_alike(drives, tmp_path, capsys):
 
 def test_one_default_algorithm_and_it_is_said_in_help(drives, tmp_path, capsys):
     """replay and batch both default to the adaptive MCA, and --help says so."""
-    assert replay.replay(drives[1], tmp_path / "r", no_plots=True).result.algorithm == "adaptive"
-    rows = batch.batch([drives[1]], tmp_path / "b", jobs=1, no_plots=True).result
+    assert replay.replay(drives[1], tmp_path / "r", traces=NO_PLOTS).result.algorithm == "adaptive"
+    rows = batch.batch([drives[1]], tmp_path / "b", jobs=1, traces=NO_PLOTS).result
     assert [r["algorithm"] for r in rows] == ["adaptive"]
     assert main(["replay", str(drives[1]), "--out", str(tmp_path / "c"), "-q", "--no-plots"]) == 0
     assert json.loads((tmp_path / "c" / "report.json").read_text())["algorithm"] == "adaptive"
@@ -126,11 +130,51 @@ def test_a_classical_replay_from_latched_factors_says_so(drives, tmp_path):
     lat = tmp_path / "latched.yaml"
     scale = runin.runin([drives[0]], lat).result["scale"]
     assert scale < 1.0
-    outcome = replay.replay(drives[1], tmp_path / "r", algorithm="classical", params=lat, no_plots=True)
+    outcome = replay.replay(drives[1], tmp_path / "r", algorithm="classical", setup=SetupOptions(params=lat),
+                            traces=NO_PLOTS)
     label = f"classical from latched factors (scale {scale:.3f})"
     assert outcome.result.scale_final == pytest.approx(scale)
     assert f"Algorithm **{label}**" in (tmp_path / "r" / "report.md").read_text()
     assert label in outcome.message
-    fresh = replay.replay(drives[1], tmp_path / "f", algorithm="classical", no_plots=True)
+    fresh = replay.replay(drives[1], tmp_path / "f", algorithm="classical", traces=NO_PLOTS)
     assert "Algorithm **classical**," in (tmp_path / "f" / "report.md").read_text()
     assert "latched" not in fresh.message
+
+
+def test_the_python_api_is_typed_and_shadows_no_builtin():
+    """Every parameter of every command function has a type hint, none is named after a
+    builtin (`map` was), and the shared options are the typed objects of commands/options.py."""
+    import builtins
+    import inspect
+    from typing import get_type_hints
+
+    from mca_cli.commands import check, convert, omct, workspace
+    from mca_cli.commands.options import Repair
+
+    functions = [replay.replay, compare.compare, runin.runin, tune.tune, study.study, regress.regress,
+                 batch.batch, omct.omct, check.check, convert.convert, map_cmd.generate, map_cmd.show,
+                 workspace.workspace]
+    for fn in functions:
+        hints = get_type_hints(fn)
+        for name in inspect.signature(fn).parameters:
+            assert name in hints, f"{fn.__module__}.{fn.__name__}: {name} has no type hint"
+            assert not hasattr(builtins, name), f"{fn.__module__}.{fn.__name__}: {name} shadows a builtin"
+        for name, kind in (("setup", SetupOptions), ("repair", Repair), ("traces", TraceOptions)):
+            if name in hints:
+                assert hints[name] is kind, (fn.__name__, name)
+
+
+def test_an_option_a_command_would_ignore_is_refused(drives, tmp_path):
+    """SetupOptions carries every setup option; a command that takes fewer says which one it
+    does not take, instead of running without it."""
+    from mca_cli.errors import InputError
+
+    with pytest.raises(InputError, match="--params: not an option of mca tune"):
+        tune.tune([drives[1]], tmp_path / "t.yaml", setup=SetupOptions(params=tmp_path / "lat.yaml"))
+    with pytest.raises(InputError, match="--mode: not an option of mca runin"):
+        runin.runin([drives[1]], tmp_path / "l.yaml", setup=SetupOptions(mode="restore"))
+    with pytest.raises(InputError, match="--mode"):
+        SetupOptions(mode="sometimes")
+    with pytest.raises(InputError, match="--format"):
+        TraceOptions(fmt="xls")
+    assert TraceOptions(columns=" l1, scale ,").columns == ("l1", "scale")

@@ -163,7 +163,7 @@ def test_cluster_batch_equals_the_local_batch_file_for_file(cluster, drives, loc
 
 def test_compare_on_the_cluster_equals_local_and_the_progress_follows_the_tasks(cluster, drives, tmp_path):
     from mca_cli.commands.batch import run_batch
-    from mca_cli.commands.common import TraceOptions
+    from mca_cli.commands.options import TraceOptions
     from mca_cli.config.loaded_setup import load_setup
 
     picked = [drives / "racekeeper_mettet_r8.csv", drives / "kart_40s.csv", drives / "highway_20s.csv"]

@@ -312,8 +312,9 @@ def test_command_writes_its_files_with_the_ten_tests(tmp_path):
 
 def test_python_function_writes_what_the_command_writes(tmp_path):
     from mca_cli.commands.omct import omct
+    from mca_cli.commands.options import TraceOptions
 
-    outcome = omct(tmp_path / "api", algorithm="classical", amplitude_scale=[1.0, 20.0], no_plots=True)
+    outcome = omct(tmp_path / "api", algorithm="classical", amplitude_scale=[1.0, 20.0], traces=TraceOptions(plots=False))
     assert main(["omct", "--out", str(tmp_path / "cli"), "--algorithm", "classical", "--amplitude-scale", "1",
                  "--amplitude-scale", "20", "--no-plots", "--quiet"]) == 0
     for name in ("omct.json", "omct.md"):

@@ -307,16 +307,16 @@ def test_noisy_road_log_figures_have_zooms_and_name_their_events(tmp_path):
 
 
 def test_the_python_api_checks_the_figure_options(tmp_path):
-    """The command functions check --dpi, --display-lowpass-hz and --zoom-beyond as the CLI does
-    (one clear InputError naming the option), before any work."""
-    from mca_cli.commands.replay import replay
+    """The figure options are checked as the CLI does (one clear InputError naming the option)
+    when the Python API's FigureStyle is made, before any work."""
+    from mca_cli.commands.options import FigureStyle
     from mca_cli.errors import InputError
 
-    for kw, option in (({"dpi": 5000}, "--dpi"), ({"dpi": 1.5}, "--dpi"), ({"display_lowpass_hz": -1.0},
-                       "--display-lowpass-hz"), ({"zoom_beyond": float("nan")}, "--zoom-beyond")):
+    for kw, option in (({"dpi": 5000}, "--dpi"), ({"dpi": 1.5}, "--dpi"), ({"lowpass_hz": -1.0},
+                       "--display-lowpass-hz"), ({"zoom_beyond_s": float("nan")}, "--zoom-beyond")):
         with pytest.raises(InputError, match=option):
-            replay(HIGHWAY, tmp_path / "o", **kw)
-    assert not (tmp_path / "o").exists()
+            FigureStyle(**kw)
+    assert FigureStyle(title="  ").title is None and FigureStyle(title=" Lab ").title == "Lab"
 
 
 def test_omct_writes_report_html_and_takes_dpi_and_title(tmp_path):

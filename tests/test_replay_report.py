@@ -14,6 +14,7 @@ import pytest
 from mca_cli.analysis.replay_report import ReplayReport, SolverInfo, Violations
 from mca_cli.cli import main
 from mca_cli.commands import replay
+from mca_cli.commands.options import TraceOptions
 from mca_cli.render.tables import MISSING, cell, degrees, seconds, table
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -24,7 +25,7 @@ KART = ROOT / "sample_drives" / "krp_kart_essay.csv"   # short, and classical le
 def written(tmp_path_factory) -> tuple[ReplayReport, Path]:
     """A classical replay through the Python API (it violates: every part of the report is filled)."""
     out = tmp_path_factory.mktemp("rep") / "out"
-    rep = replay.replay(KART, out, algorithm="classical", no_plots=True, no_html=True).result
+    rep = replay.replay(KART, out, algorithm="classical", traces=TraceOptions(plots=False, html=False)).result
     return rep, out / "report.json"
 
 

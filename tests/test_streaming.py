@@ -10,6 +10,7 @@ import pyarrow.csv as pacsv
 import pytest
 
 from mca_cli.commands import pipeline
+from mca_cli.commands.options import TraceOptions
 from mca_cli.io.drive import Drive, write_drive_csv
 from mca_cli.core.engine import Engine, run_drive
 from mca_cli.analysis.fidelity import FidelitySums, fidelity
@@ -63,7 +64,7 @@ def test_streamed_replay_equals_whole(tmp_path, jitter, log_rate, monkeypatch):
     path = tmp_path / "synthetic.csv"
     write_drive_csv(_drive(n=int(30 * log_rate), rate=log_rate, jitter=jitter), path)
     monkeypatch.setattr("mca_cli.io.csv_reader.READ_BLOCK_BYTES", 4096)  # many small reader chunks
-    opts = pipeline.TraceOptions(fmt="csv", plots=False)
+    opts = TraceOptions(fmt="csv", plots=False)
     blocks = file_blocks(path, RATE, block_samples=97)   # and engine blocks not aligned to them
     rep_s = pipeline.replay_blocks(setup, blocks, tmp_path / "stream", algorithm="adaptive", options=opts)
     whole = load_drive(path, None, RATE)
@@ -116,7 +117,7 @@ def test_a_log_whose_rate_falls_after_its_first_chunk_streams_as_the_whole(tmp_p
     for i, want in enumerate((whole.time_s, whole.accel_mps2, whole.omega_radps)):
         np.testing.assert_array_equal(np.concatenate([p[i] for p in parts]), want)
     setup = load_setup(rate_hz=RATE)
-    opts = pipeline.TraceOptions(fmt="csv", plots=False)
+    opts = TraceOptions(fmt="csv", plots=False)
     rep = pipeline.replay_file(setup, path, tmp_path / "out", algorithm="classical", options=opts)
     assert rep.inputs["drive"] == "mixed.csv" and any("linear" in n for n in rep.notes)
 
@@ -264,7 +265,7 @@ def test_a_gap_after_the_first_chunk_is_reported_by_the_stream(tmp_path, monkeyp
     setup = load_setup(rate_hz=RATE)
     with pytest.raises(InputError, match="gap"):
         pipeline.replay_file(setup, path, tmp_path / "out", algorithm="classical",
-                             options=pipeline.TraceOptions(plots=False))
+                             options=TraceOptions(plots=False))
     assert not (tmp_path / "out").exists()
 
 

@@ -24,14 +24,13 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
-from mca_cli.commands.common import (DEFAULT_ALGORITHM, Outcome, check_algorithm, drive_specs, figure_style,
-                                     repair_from, setup_from, trace_options)
+from mca_cli.commands.common import DEFAULT_ALGORITHM, Outcome, Progress, check_algorithm, drive_specs
+from mca_cli.commands.options import SetupOptions, TraceOptions
 from mca_cli.analysis.replay_report import ReplayReport
 from mca_cli.io.drive import Repair
 from mca_cli.errors import InputError, MCAError
 from mca_cli.io.outputs import existing_parents_only, remove_tree, staged_output
 from mca_cli.commands.executors import open_executor
-from mca_cli.commands.pipeline import TraceOptions
 from mca_cli.config.profile import InputProfile
 from mca_cli.config.loaded_setup import Setup
 from mca_cli.render.tables import cell, degrees, table
@@ -42,18 +41,15 @@ SUMMARY_COLUMNS = ["drive", "algorithm", "status", "length_violation_samples", "
                    "sf_rmse_mean_mps2", "w_rmse_mean_radps", "perceived_sf_rmse_mean_mps2", "error"]
 
 
-def batch(drives, out, *, command: str = "replay", jobs: int | None = None, algorithm: str = DEFAULT_ALGORITHM,
-          geometry=None, washout=None, map=None, params=None, force_params: bool = False, profile=None,
-          rate_hz: float | None = None, mode=None, fmt="auto", decimate: int = 1, columns=None,
-          no_plots: bool = False, plot_format: str = "png", dpi: int = 120, title: str | None = None,
-          display_lowpass_hz: float = 2.0, zoom_beyond: float = 90.0, no_html: bool = False,
-          repair_nan_gap: float | None = None, drop_duplicate_times: bool = False, progress=None,
-          scheduler: str | None = None, security=None) -> Outcome:
+def batch(drives: str | Path | list, out: str | Path, *, command: str = "replay", jobs: int | None = None,
+          algorithm: str = DEFAULT_ALGORITHM, setup: SetupOptions = SetupOptions(),
+          profile: str | Path | None = None, repair: Repair = Repair(), traces: TraceOptions = TraceOptions(),
+          progress: Progress = None, scheduler: str | None = None, security: object | None = None) -> Outcome:
     """`command` (replay or compare) on every drive (a folder: its *.csv) in up to `jobs`
     processes, or on the Dask cluster `scheduler` (with `security`, a distributed.Security;
     docs/scaling.md), into a folder per drive inside `out` beside summary.csv/.md. `Outcome.result`
     is the summary rows; exit code 2 when a drive had bad input (the others are written),
-    `violated` when a run left a limit."""
+    `violated` when a run left a limit. setup, profile, repair, traces: as for replay."""
     from mca_cli.io.outputs import check_out_dir
 
     command = getattr(command, "value", command)
@@ -62,14 +58,11 @@ def batch(drives, out, *, command: str = "replay", jobs: int | None = None, algo
     algorithm = check_algorithm(getattr(algorithm, "value", algorithm))
     out = Path(out)
     check_out_dir(out)
-    setup = setup_from(geometry, washout, map, params, rate_hz, mode, force_params)
+    loaded = setup.load()
     specs = drive_specs(drives, profile)
     files = [s.log for s in specs]
-    rows = run_batch(setup, files, out, command=command, algorithm=algorithm, profiles=[s.profile for s in specs],
-                     repair=repair_from(repair_nan_gap, drop_duplicate_times),
-                     options=trace_options(fmt, decimate, columns, no_plots, plot_format,
-                                           figure_style(dpi, title, display_lowpass_hz, zoom_beyond), no_html),
-                     jobs=jobs, progress=progress, scheduler=scheduler, security=security)
+    rows = run_batch(loaded, files, out, command=command, algorithm=algorithm, profiles=[s.profile for s in specs],
+                     repair=repair, options=traces, jobs=jobs, progress=progress, scheduler=scheduler, security=security)
     bad = [r for r in rows if r["status"] != "ok"]
     hit = [r for r in rows if r["status"] == "ok" and (r["length_violation_samples"] or r["velocity_violation_samples"])]
     return Outcome(rows, f"batch: {len(files)} drive(s), {len(bad)} with bad input, {len(hit)} run(s) left a limit -> {out}",

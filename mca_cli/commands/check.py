@@ -11,19 +11,20 @@ from pathlib import Path
 import numpy as np
 
 
-from mca_cli.commands.common import Outcome, repair_from
+from mca_cli.commands.common import Outcome
+from mca_cli.commands.options import Repair, SetupOptions
 from mca_cli.io.log import DriveLog
 
 CHECK_RATE_HZ = 10.0    # the sign checks compare signals averaged to this rate (vibration out)
 
 
-def check(log, *, profile=None, rate_hz: float | None = None, washout=None, repair_nan_gap: float | None = None,
-          drop_duplicate_times: bool = False) -> Outcome:
-    """`mca check`; `Outcome.result` is the CheckResult, its text the details printed."""
-    from mca_cli.config.loaded_setup import load_setup
-
-    rate = rate_hz if rate_hz is not None else load_setup(None, None if washout is None else Path(washout)).washout.rate_hz
-    res = check_log(Path(log), profile, repair_from(repair_nan_gap, drop_duplicate_times), rate)
+def check(log: str | Path, *, profile: str | Path | None = None, setup: SetupOptions = SetupOptions(),
+          repair: Repair = Repair()) -> Outcome:
+    """`mca check`; `Outcome.result` is the CheckResult, its text the details printed. The log
+    is read onto the MCA grid of `setup` (its rate_hz, else its washout's)."""
+    setup = setup.only("check", "washout", "rate_hz")
+    rate = setup.rate_hz if setup.rate_hz is not None else setup.load().washout.rate_hz
+    res = check_log(Path(log), profile, repair, rate)
     return Outcome(res, "", details=res.text())
 
 

@@ -1,9 +1,10 @@
-"""What every command shares: the default algorithm, the setup and drives it loads, the trace
-options it checks, and the outcome it hands back to the CLI.
+"""What every command shares: the default algorithm, the drives it reads, and the outcome it
+hands back to the CLI.
 
-A command function (commands/<name>.py) takes the CLI's options as keyword arguments, does
-all of the command's work (loading, running, writing) and returns an `Outcome`; the CLI prints
-its message and maps it to an exit code, so the Python API and `mca` do the same.
+A command function (commands/<name>.py) takes the CLI's options as keyword arguments, the
+shared ones as the typed objects of commands/options.py, does all of the command's work
+(loading, running, writing) and returns an `Outcome`; the CLI prints its message and maps it
+to an exit code, so the Python API and `mca` do the same.
 """
 
 from __future__ import annotations
@@ -13,7 +14,6 @@ from pathlib import Path
 from typing import Any, Callable
 
 from mca_cli.errors import InputError
-from mca_cli.render.style import FigureStyle
 
 # The tool's centre is the self-adapting MCA: every command that runs one algorithm runs it
 # unless told otherwise (`--algorithm classical`).
@@ -39,19 +39,6 @@ class Outcome:
     details: str | None = None      # printed before the message, even with --quiet (regress)
 
 
-@dataclass(frozen=True)
-class TraceOptions:
-    """What a replay writes besides its report: traces and plots."""
-    fmt: str = "auto"    # csv, parquet, or auto (io/traces.resolve_format)
-    decimate: int = 1
-    columns: tuple[str, ...] = ()
-    plots: bool = True
-    plot_format: str = "png"   # the plots' file suffix, any of io/outputs.PLOT_FORMATS
-    style: FigureStyle = FigureStyle()   # --dpi, --title, display low-pass, zooms
-    html: bool = True          # report.html beside the Markdown report
-    actuator_plots: bool = False   # replay: actuators_each.png, one row per actuator
-
-
 def check_algorithm(algorithm: str) -> str:
     if algorithm not in ALGORITHMS:
         raise InputError(None, "--algorithm", f"expected one of {', '.join(ALGORITHMS)}, got {algorithm!r}")
@@ -66,23 +53,8 @@ def algorithm_label(algorithm: str, setup) -> str:
     return algorithm
 
 
-def setup_from(geometry=None, washout=None, map=None, params=None, rate_hz=None, mode=None,
-               force_params: bool = False):
-    """The loaded setup (config/loaded_setup.py) from the CLI's file options; `mode` may be an Enum."""
-    from mca_cli.config.loaded_setup import load_setup
-
-    mode = getattr(mode, "value", mode)
-    return load_setup(_path(geometry), _path(washout), _path(map), _path(params), rate_hz, mode, force_params)
-
-
 def _path(p) -> Path | None:
     return None if p is None else Path(p)
-
-
-def repair_from(repair_nan_gap: float | None = None, drop_duplicate_times: bool = False):
-    from mca_cli.io.drive import Repair
-
-    return Repair(repair_nan_gap, drop_duplicate_times)
 
 
 def drive_specs(paths, profile=None) -> list:
@@ -107,44 +79,3 @@ def load_drives(files: list, profile, rate_hz: float, repair) -> list:
 
     return [load_drive(f.log, f.profile, rate_hz, repair) if isinstance(f, DriveSpec)
             else load_drive(f, _path(profile), rate_hz, repair) for f in files]
-
-
-def plot_format(value: str, option: str = "--plot-format") -> str:
-    """The plots' file suffix, checked: one matplotlib cannot write is a usage error."""
-    from mca_cli.io.outputs import PLOT_FORMATS
-
-    suffix = value.strip().lower().lstrip(".")
-    if suffix not in PLOT_FORMATS:
-        raise InputError(None, option, f"expected a plot format, one of {', '.join(PLOT_FORMATS)}; got {value!r}")
-    return suffix
-
-
-DPI_RANGE = (20, 600)
-
-
-def figure_style(dpi: int = 120, title: str | None = None, display_lowpass_hz: float = 2.0,
-                 zoom_beyond: float = 90.0) -> FigureStyle:
-    """FigureStyle from the CLI's --dpi, --title, --display-lowpass-hz, --zoom-beyond, checked."""
-    if isinstance(dpi, bool) or not isinstance(dpi, int) or not DPI_RANGE[0] <= dpi <= DPI_RANGE[1]:
-        raise InputError(None, "--dpi", f"expected a whole number from {DPI_RANGE[0]} to {DPI_RANGE[1]}, got {dpi!r}")
-    for option, value in (("--display-lowpass-hz", display_lowpass_hz), ("--zoom-beyond", zoom_beyond)):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= value < float("inf"):
-            raise InputError(None, option, f"expected a finite number >= 0, got {value!r}")
-    title = title.strip() if isinstance(title, str) else None
-    return FigureStyle(dpi=dpi, title=title or None, lowpass_hz=float(display_lowpass_hz),
-                       zoom_beyond_s=float(zoom_beyond))
-
-
-def trace_options(fmt="auto", decimate: int = 1, columns=None, no_plots: bool = False, plot_format_: str = "png",
-                  style: FigureStyle | None = None, no_html: bool = False, actuator_plots: bool = False):
-    """TraceOptions from the CLI's --format, --decimate, --columns, --no-plots, --plot-format,
-    the figure style (figure_style), --no-html and --actuator-plots."""
-    fmt = getattr(fmt, "value", fmt)
-    if isinstance(columns, str):
-        cols = tuple(c.strip() for c in columns.split(",") if c.strip())
-    else:
-        cols = tuple(columns or ())
-    if isinstance(decimate, bool) or not isinstance(decimate, int) or decimate < 1:
-        raise InputError(None, "--decimate", f"expected a whole number >= 1, got {decimate!r}")
-    return TraceOptions(fmt, decimate, cols, not no_plots, plot_format(plot_format_), style or FigureStyle(),
-                        not no_html, bool(actuator_plots))

@@ -11,10 +11,10 @@ import numpy as np
 
 from mca_cli.analysis.replay_report import ReplayReport
 from mca_cli.analysis.report import replay_report
-from mca_cli.commands.common import (Outcome, Progress, check_algorithm, figure_style, load_drives, repair_from,
-                                     setup_from, trace_options)
+from mca_cli.commands.common import Outcome, Progress, check_algorithm, load_drives
+from mca_cli.commands.options import Repair, SetupOptions, TraceOptions
 from mca_cli.commands.htmlreport import HTML_NAME, html_image, write_report_html
-from mca_cli.commands.pipeline import TraceOptions, run, run_algorithm
+from mca_cli.commands.pipeline import run, run_algorithm
 from mca_cli.config.loaded_setup import Setup
 from mca_cli.core.kinematics import normalised_excursion
 from mca_cli.io.drive import Drive
@@ -23,26 +23,21 @@ from mca_cli.io.traces import resolve_format, write_traces
 from mca_cli.render.tables import cell, degrees, formatter, table
 
 
-def compare(drive, out, *, geometry=None, washout=None, map=None, params=None, force_params: bool = False,
-            profile=None, rate_hz: float | None = None, mode=None, fmt="auto", decimate: int = 1, columns=None,
-            no_plots: bool = False, plot_format: str = "png", dpi: int = 120, title: str | None = None,
-            display_lowpass_hz: float = 2.0, zoom_beyond: float = 90.0, no_html: bool = False,
-            repair_nan_gap: float | None = None, drop_duplicate_times: bool = False, progress: Progress = None,
-            algorithms=()) -> Outcome:
+def compare(drive: str | Path, out: str | Path, *, setup: SetupOptions = SetupOptions(),
+            profile: str | Path | None = None, repair: Repair = Repair(), traces: TraceOptions = TraceOptions(),
+            algorithms: tuple[str, ...] = (), progress: Progress = None) -> Outcome:
     """Compare classical and adaptive on `drive` into the folder `out`. `Outcome.result` is the
     Comparison (`.to_json()` is comparison.json's content); `Outcome.violated`: the adaptive run left a limit.
-    `algorithms`: more to run beside them (optimal: the fidelity bound, also in Figure 5)."""
+    `algorithms`: more to run beside them (optimal: the fidelity bound, also in Figure 5);
+    setup, profile, repair, traces: as for replay (commands/options.py)."""
     from mca_cli.io.outputs import check_out_dir
 
     drive, out = Path(drive), Path(out)
     check_out_dir(out)
-    options = trace_options(fmt, decimate, columns, no_plots, plot_format,   # checked before the drive is read
-                            figure_style(dpi, title, display_lowpass_hz, zoom_beyond), no_html)
-    repair = repair_from(repair_nan_gap, drop_duplicate_times)
-    setup = setup_from(geometry, washout, map, params, rate_hz, mode, force_params)
+    loaded = setup.load()
     extra = tuple(check_algorithm(getattr(a, "value", a)) for a in algorithms)
-    [d] = load_drives([drive], profile, setup.washout.rate_hz, repair)
-    c = compare_drive(setup, d, out, options=options, progress=progress, extra=extra, profile=profile)
+    [d] = load_drives([drive], profile, loaded.washout.rate_hz, repair)
+    c = compare_drive(loaded, d, out, options=traces, progress=progress, extra=extra, profile=profile)
     rc, ra = c.rows["classical"], c.rows["adaptive"]
     message = (f"{drive.name}: classical {rc['length_violation_samples']} length / {rc['velocity_violation_samples']} "
                f"velocity violations, max |e| {rc['max_excursion']:.3f}; adaptive {ra['length_violation_samples']} / "

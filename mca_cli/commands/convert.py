@@ -9,14 +9,15 @@ import numpy as np
 
 from mca_cli.errors import InputError
 
-from mca_cli.commands.common import Outcome, repair_from
+from mca_cli.commands.common import Outcome
+from mca_cli.commands.options import Repair
 from mca_cli.io.log import DriveLog
 
 
-def convert(log, out, *, profile=None, repair_nan_gap: float | None = None,
-            drop_duplicate_times: bool = False) -> Outcome:
+def convert(log: str | Path, out: str | Path, *, profile: str | Path | None = None,
+            repair: Repair = Repair()) -> Outcome:
     """Write `log` in the default form to `out`; `Outcome.result`: rows, columns, notes."""
-    got = convert_log(Path(log), Path(out), profile, repair_from(repair_nan_gap, drop_duplicate_times))
+    got = convert_log(Path(log), Path(out), profile, repair)
     return Outcome(got, f"{Path(log).name}: {got['rows']} rows ({', '.join(got['columns'])}) -> {out}")
 
 

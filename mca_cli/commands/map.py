@@ -5,13 +5,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from mca_cli.commands.common import Outcome, figure_style, plot_format
+from mca_cli.commands.common import Outcome
+from mca_cli.commands.options import FigureStyle, SetupOptions, check_plot_format
 
 
-def generate(out, *, geometry=None, washout=None, a_stop: float | None = None, trigger: float | None = None,
-             full: float | None = None, velocity_trigger: float | None = None, scale_floor: float | None = None,
-             filter_floor: float | None = None) -> Outcome:
-    """Derive a map for `geometry` and `washout` (default: the shipped ones) and write it to
+def generate(out: str | Path, *, setup: SetupOptions = SetupOptions(), a_stop: float | None = None,
+             trigger: float | None = None, full: float | None = None, velocity_trigger: float | None = None,
+             scale_floor: float | None = None, filter_floor: float | None = None) -> Outcome:
+    """Derive a map for setup's geometry and washout (default: the shipped ones) and write it to
     `out`; `Outcome.result` is the ScaleMap. Any of trigger, full, velocity_trigger or
     scale_floor given: the plain stopping-distance rule with those settings instead."""
     import mca_cli.config.defaults as defaults
@@ -21,8 +22,9 @@ def generate(out, *, geometry=None, washout=None, a_stop: float | None = None, t
     from mca_cli.io.outputs import check_out_file
 
     out = check_out_file(Path(out))
-    gp = Path(geometry) if geometry is not None else defaults.geometry_path()
-    wp = Path(washout) if washout is not None else defaults.washout_path()
+    setup = setup.only("map generate", "geometry", "washout")
+    gp = setup.geometry if setup.geometry is not None else defaults.geometry_path()
+    wp = setup.washout if setup.washout is not None else defaults.washout_path()
     geo, wash = load_geometry(gp), load_washout(wp)
     smap, derivation = write_generated_map(geo, gp, wash, wp, out, a_stop=a_stop, trigger=trigger, full=full,
                                            velocity_trigger=velocity_trigger, scale_floor=scale_floor,
@@ -37,16 +39,16 @@ def generate(out, *, geometry=None, washout=None, a_stop: float | None = None, t
                          f"{d['battery_max_excursion']:.3f}, |v|/v_max {d['battery_max_velocity_ratio']:.3f} -> {out}")
 
 
-def show(map_file=None, out="map.png", *, dpi: int = 120, title: str | None = None) -> Outcome:
+def show(map_file: str | Path | None = None, out: str | Path = "map.png", *,
+         style: FigureStyle = FigureStyle()) -> Outcome:
     """Draw `map_file` (default: the shipped map) into the image `out`, whose suffix picks the
-    format, at `dpi`, with `title` above it; `Outcome.result` is the ScaleMap."""
+    format, at style's dpi, with its title above it; `Outcome.result` is the ScaleMap."""
     import mca_cli.config.defaults as defaults
     from mca_cli.config.scalemap import load_map
     from mca_cli.io.outputs import staged_file
 
     out = Path(out)
-    plot_format(out.suffix or "(no suffix)", "--out")   # one matplotlib cannot write, or none, is a usage error
-    style = figure_style(dpi, title)
+    check_plot_format(out.suffix or "(no suffix)", "--out")   # one matplotlib cannot write, or none: usage error
     smap = load_map(Path(map_file) if map_file is not None else defaults.map_path())
     from mca_cli.render.map_plot import plot_map
 

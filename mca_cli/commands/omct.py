@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -16,8 +16,8 @@ import numpy as np
 from mca_cli.analysis.omct import (Cues, OmctRun, Responder, display_gain, fit_to_platform, linear_amplitudes,
                                    run_omct, wrap_deg)
 from mca_cli.analysis.report import json_safe
-from mca_cli.commands.common import (Outcome, Progress, check_algorithm, figure_style,
-                                     plot_format as check_plot_format, setup_from)
+from mca_cli.commands.common import Outcome, Progress, check_algorithm
+from mca_cli.commands.options import SetupOptions, TraceOptions
 from mca_cli.render.style import FigureStyle
 from mca_cli.render.tables import MISSING, cell, formatter, table
 from mca_cli.config.loaded_setup import Setup
@@ -123,25 +123,24 @@ def run(specs: list[RunSpec], progress=None) -> list[OmctRun]:
     return runs
 
 
-def omct(out, *, algorithm=None, geometry=None, washout=None, map=None, rate_hz: float | None = None,
-         amplitude_scale=None, no_plots: bool = False, plot_format: str = "png", dpi: int = 110,
-         title: str | None = None, no_html: bool = False, progress: Progress = None) -> Outcome:
+def omct(out: str | Path, *, algorithm: str | list[str] | None = None, setup: SetupOptions = SetupOptions(),
+         washouts: list[str | Path] = (), amplitude_scale: float | list[float] | None = None,
+         traces: TraceOptions = TraceOptions(style=FigureStyle(dpi=110)), progress: Progress = None) -> Outcome:
     """`mca omct`: every combination of the algorithms, washouts and amplitude scales given
-    (each a value or a list; defaults classical and adaptive, the shipped washout, 1) is one
-    run; writes omct.json, omct.md, report.html and omct.<plot_format> into `out`.
-    `Outcome.result` is omct.json's content."""
+    (each a value or a list; defaults classical and adaptive, setup's washout (the shipped one),
+    1) is one run; writes omct.json, omct.md, report.html and omct.<plot_format> into `out`.
+    traces: its plot and report.html. `Outcome.result` is omct.json's content."""
     out = check_out_dir(Path(out))
-    fmt = check_plot_format(plot_format)
-    style = figure_style(dpi, title)
+    setup = setup.only("omct", "geometry", "washout", "scale_map", "rate_hz")
     algorithms = [check_algorithm(getattr(a, "value", a)) for a in _listed(algorithm, DEFAULT_ALGORITHMS)]
     scales = [float(k) for k in _listed(amplitude_scale, (1.0,))]
     for k in scales:
         if not (0.0 < k < math.inf):
             raise InputError(None, "--amplitude-scale", f"expected a positive, finite multiple, got {k!r}")
-    setups = [setup_from(geometry, w, map, rate_hz=rate_hz) for w in _listed(washout, (None,))]
+    setups = [replace(setup, washout=Path(w)).load() for w in washouts] or [setup.load()]
     specs = [RunSpec(s, a, k) for s in setups for a in algorithms for k in scales]
-    doc = write_omct(specs, out, plot_format=fmt, plots=not no_plots, progress=progress, style=style,
-                     html=not no_html)
+    doc = write_omct(specs, out, plot_format=traces.plot_format, plots=traces.plots, progress=progress,
+                     style=traces.style, html=traces.html)
     return Outcome(doc, f"omct: {len(specs)} run(s), 10 tests at 12 frequencies each -> {out}")
 
 

@@ -18,7 +18,8 @@ from mca_cli.conventions import specific_force
 from mca_cli.io.drive import Drive
 from mca_cli.core.engine import BLOCK_SAMPLES, Engine, ReplayResult, empty_block, run_drive
 from mca_cli.io.outputs import staged_output
-from mca_cli.commands.common import TraceOptions, algorithm_label
+from mca_cli.commands.common import algorithm_label
+from mca_cli.commands.options import TraceOptions
 from mca_cli.analysis.replay_report import ReplayReport
 from mca_cli.analysis.report import ReportSums, report_markdown
 from mca_cli.config.profile import as_profile

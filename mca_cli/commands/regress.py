@@ -11,7 +11,8 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from mca_cli.commands.common import Outcome, drive_specs, load_drives, repair_from, setup_from
+from mca_cli.commands.common import Outcome, Progress, drive_specs, load_drives
+from mca_cli.commands.options import Repair, SetupOptions
 from mca_cli.io.drive import Drive
 from mca_cli.errors import InputError
 from mca_cli.commands.pipeline import run
@@ -34,9 +35,9 @@ DIRECTION = {"sf_rmse_mean_mps2": 1, "w_rmse_mean_radps": 1, "perceived_sf_rmse_
 VIOLATIONS = ("length_violation_samples", "velocity_violation_samples")
 
 
-def regress(drives, baseline, *, update: bool = False, geometry=None, washout=None, map=None, profile=None,
-            rate_hz: float | None = None, repair_nan_gap: float | None = None, drop_duplicate_times: bool = False,
-            progress=None, scheduler: str | None = None, security=None) -> Outcome:
+def regress(drives: str | Path | list, baseline: str | Path, *, update: bool = False,
+            setup: SetupOptions = SetupOptions(), profile: str | Path | None = None, repair: Repair = Repair(),
+            progress: Progress = None, scheduler: str | None = None, security: object | None = None) -> Outcome:
     """Replay `drives` (a folder: its logs; a drive list: a profile per drive) and check them against the `baseline` JSON, or with
     `update` rewrite it. `Outcome.result`: the changes (a list of Change), or the baseline
     document written; exit code 1 when a change fails the check. `scheduler`: the drives as
@@ -44,10 +45,10 @@ def regress(drives, baseline, *, update: bool = False, geometry=None, washout=No
     from mca_cli.io.outputs import staged_file
 
     baseline = Path(baseline)
-    setup = setup_from(geometry, washout, map, None, rate_hz)
+    setup = setup.only("regress", "geometry", "washout", "scale_map", "rate_hz").load()
     specs = drive_specs(drives, profile)
     files = [s.log for s in specs]
-    ds = load_drives(specs, None, setup.washout.rate_hz, repair_from(repair_nan_gap, drop_duplicate_times))
+    ds = load_drives(specs, None, setup.washout.rate_hz, repair)
     old = None if update and not baseline.exists() else load_baseline(baseline)
     from mca_cli.commands.executors import open_executor
 

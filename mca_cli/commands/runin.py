@@ -6,25 +6,26 @@ from __future__ import annotations
 from pathlib import Path
 
 from mca_cli.analysis.report import replay_report
-from mca_cli.commands.common import Outcome, Progress, drive_specs, load_drives, repair_from, setup_from
+from mca_cli.commands.common import Outcome, Progress, drive_specs, load_drives
+from mca_cli.commands.options import Repair, SetupOptions
 from mca_cli.commands.pipeline import run
 from mca_cli.config.loaded_setup import Setup
 from mca_cli.io.drive import Drive
 
 
-def runin(drives, out, *, geometry=None, washout=None, map=None, params=None, force_params: bool = False,
-          profile=None, rate_hz: float | None = None, repair_nan_gap: float | None = None,
-          drop_duplicate_times: bool = False, progress: Progress = None) -> Outcome:
-    """Run-in over `drives` (paths; a folder stands for its logs, sorted; a drive list gives each its profile) and write the latched
-    file `out`. `Outcome.result` is the mapping written (config/latched.py's form)."""
+def runin(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = SetupOptions(),
+          profile: str | Path | None = None, repair: Repair = Repair(), progress: Progress = None) -> Outcome:
+    """Run-in over `drives` (paths; a folder stands for its logs, sorted; a drive list gives each
+    its profile) and write the latched file `out`. `Outcome.result` is the mapping written
+    (config/latched.py's form). The run-in always latches: `setup.mode` is not an option of it."""
     from mca_cli.config.latched import Latched, latched_to_mapping, write_latched
     from mca_cli.config.yamlio import file_sha256
     from mca_cli.io.outputs import check_out_file
 
     out = Path(out)
     check_out_file(out)
-    repair = repair_from(repair_nan_gap, drop_duplicate_times)
-    setup = setup_from(geometry, washout, map, params, rate_hz, "latch", force_params)
+    setup = setup.only("runin", "geometry", "washout", "scale_map", "params", "force_params", "rate_hz").load(
+        mode="latch")
     specs = drive_specs(drives, profile)
     files = [s.log for s in specs]
     ds = load_drives(specs, None, setup.washout.rate_hz, repair)

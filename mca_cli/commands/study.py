@@ -15,8 +15,8 @@ from pathlib import Path
 import numpy as np
 
 from mca_cli.io.drive import Drive
-from mca_cli.commands.common import (Outcome, TraceOptions, drive_specs, figure_style, load_drives, repair_from,
-                                     setup_from, trace_options)
+from mca_cli.commands.common import Outcome, Progress, drive_specs, load_drives
+from mca_cli.commands.options import Repair, SetupOptions, TraceOptions
 from mca_cli.commands.pipeline import run, run_algorithm
 from mca_cli.commands.runin import runin_drives
 from mca_cli.analysis.replay_report import ReplayReport
@@ -42,27 +42,25 @@ def gain_share(rmse_worst: float | None, rmse_mca: float | None, rmse_optimal: f
     return (rmse_worst - rmse_mca) / (rmse_worst - rmse_optimal)
 
 
-def study(drives, out, *, geometry=None, washout=None, map=None, profile=None, rate_hz: float | None = None,
-          no_plots: bool = False, plot_format: str = "png", dpi: int = 120, title: str | None = None,
-          display_lowpass_hz: float = 2.0, zoom_beyond: float = 90.0, no_html: bool = False,
-          repair_nan_gap: float | None = None, drop_duplicate_times: bool = False, progress=None,
-          optimal: bool = True, scheduler: str | None = None, security=None) -> Outcome:
+def study(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = SetupOptions(),
+          geometries: list[str | Path] = (), profile: str | Path | None = None, repair: Repair = Repair(),
+          traces: TraceOptions = TraceOptions(), optimal: bool = True, progress: Progress = None,
+          scheduler: str | None = None, security: object | None = None) -> Outcome:
     """The study over `drives` (a folder: its logs; a drive list: a profile per drive) into the
     folder `out`: study.json, study.md, report.html and a specific-force plot per drive.
     `Outcome.result` is the table (study.json's content).
 
     optimal: the optimal-cueing bound and each causal MCA's share of the achievable gain (the
     default; False leaves the bound out, which saves its solve time on long drives).
-    geometry: one file, or a list of them (hardware sizing): the study on each platform, a
-    table comparing them first in study.md, study.json {"geometries": [...], "studies": [...]}.
+    geometries: several geometry files (hardware sizing; else setup.geometry): the study on
+    each platform, a table comparing them first in study.md, study.json {"geometries": [...],
+    "studies": [...]}. traces: its plots and report.html (no traces are written).
     scheduler: a Dask cluster runs the independent work (executors.open_executor)."""
     out = Path(out)
-    options = trace_options(no_plots=no_plots, plot_format_=plot_format,
-                            style=figure_style(dpi, title, display_lowpass_hz, zoom_beyond), no_html=no_html)
-    geometries = list(geometry) if isinstance(geometry, (list, tuple)) else [geometry]
-    setups = [setup_from(g, washout, map, None, rate_hz, "latch") for g in (geometries or [None])]
+    setup = setup.only("study", "geometry", "washout", "scale_map", "rate_hz")
+    setups = [setup.with_geometry(g).load(mode="latch") for g in geometries] or [setup.load(mode="latch")]
     specs = drive_specs(drives, profile)
-    ds = load_drives(specs, None, setups[0].washout.rate_hz, repair_from(repair_nan_gap, drop_duplicate_times))
+    ds = load_drives(specs, None, setups[0].washout.rate_hz, repair)
     from mca_cli.commands.executors import open_executor
 
     with open_executor(scheduler, security=security) as ex:
@@ -73,7 +71,7 @@ def study(drives, out, *, geometry=None, washout=None, map=None, profile=None, r
         md = sizing_markdown([t for t, _ in runs]) + "\n" + "\n".join(study_markdown(t) for t, _ in runs)
     else:
         doc, md = runs[0][0], study_markdown(runs[0][0])
-    write_study(setups, ds, runs, doc, md, out, options, profile)
+    write_study(setups, ds, runs, doc, md, out, traces, profile)
     lines = []
     for setup, (table, _) in zip(setups, runs):
         tot = {r["config"]: r for r in table["totals"]}

@@ -11,16 +11,17 @@ from dataclasses import dataclass, replace
 
 from pathlib import Path
 
-from mca_cli.commands.common import Outcome, drive_specs, load_drives, repair_from, setup_from
+from mca_cli.commands.common import Outcome, drive_specs, load_drives
+from mca_cli.commands.options import Repair, SetupOptions
 from mca_cli.io.drive import Drive
 from mca_cli.errors import InputError
 from mca_cli.config.loaded_setup import Setup
 from mca_cli.config.washout import WashoutConfig, scaled_uniformly
 
 
-def tune(drives, out, *, geometry=None, washout=None, profile=None, rate_hz: float | None = None,
-         cutoff_shift: float = 1.0, repair_nan_gap: float | None = None, drop_duplicate_times: bool = False,
-         scheduler: str | None = None, security=None) -> Outcome:
+def tune(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = SetupOptions(),
+         profile: str | Path | None = None, repair: Repair = Repair(), cutoff_shift: float = 1.0,
+         scheduler: str | None = None, security: object | None = None) -> Outcome:
     """Worst-case tune the washout over `drives` (a folder: its logs; a drive list: a profile per drive) and write it as YAML to
     `out`, headed by how it was made. `Outcome.result` is the TuneResult. `scheduler`: each
     bisection step's drives as tasks on a Dask cluster (executors.open_executor)."""
@@ -30,10 +31,10 @@ def tune(drives, out, *, geometry=None, washout=None, profile=None, rate_hz: flo
     from mca_cli.io.outputs import staged_file
 
     out = Path(out)
-    setup = setup_from(geometry, washout, None, None, rate_hz)
+    setup = setup.only("tune", "geometry", "washout", "rate_hz").load()
     specs = drive_specs(drives, profile)
     files = [s.log for s in specs]
-    ds = load_drives(specs, None, setup.washout.rate_hz, repair_from(repair_nan_gap, drop_duplicate_times))
+    ds = load_drives(specs, None, setup.washout.rate_hz, repair)
     from mca_cli.commands.executors import open_executor
 
     with open_executor(scheduler, security=security) as ex:

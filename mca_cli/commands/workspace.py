@@ -7,7 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mca_cli.commands.common import Outcome, plot_format as check_plot_format
+from mca_cli.commands.common import Outcome
+from mca_cli.commands.options import check_plot_format
 from mca_cli.core.map_derivation import TILT_RESERVE
 from mca_cli.render.tables import cell, table
 
@@ -42,7 +43,8 @@ def workspace_markdown(data: dict) -> str:
     return "\n".join(lines)
 
 
-def workspace(out, *, geometry=None, plot_format: str = "png", tilt_reserve: float = TILT_RESERVE) -> Outcome:
+def workspace(out: str | Path, *, geometry: str | Path | None = None, plot_format: str = "png",
+              tilt_reserve: float = TILT_RESERVE) -> Outcome:
     """Write workspace.md, workspace.json and workspace.<plot_format> into `out`;
     `Outcome.result` is workspace.json's content."""
     import mca_cli.config.defaults as defaults

@@ -1,0 +1,158 @@
+"""The command line's options, each declared once (`Annotated[...]`), and the groups of them
+that become the typed option objects of commands/options.py (setup files, repairs, traces and
+figures). cli.py adds a group's options to each command that takes it and builds its object
+per call (`cli._options`). Light on purpose: `mca --help` imports it; the option objects are
+imported when a command runs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from enum import Enum
+from pathlib import Path
+from typing import Annotated, Any, Callable, Optional
+
+import typer
+
+
+class Algorithm(str, Enum):
+    classical = "classical"
+    adaptive = "adaptive"
+    optimal = "optimal"
+
+
+class Mode(str, Enum):
+    latch = "latch"
+    restore = "restore"
+
+
+class Fmt(str, Enum):
+    auto = "auto"
+    csv = "csv"
+    parquet = "parquet"
+
+
+class BatchCommand(str, Enum):
+    replay = "replay"
+    compare = "compare"
+
+
+# --- every option, declared once -------------------------------------------------------------
+
+AlgorithmOpt = Annotated[Algorithm, typer.Option(
+    "--algorithm", help="adaptive (the paper's self-adapting MCA: the high-level unit scales the cues down "
+                        "before a limit; the default of every command), classical (fixed scale), or optimal "
+                        "(offline trajectory optimisation within the limits: the fidelity bound, docs/optimal.md).")]
+Drive = Annotated[Path, typer.Argument(help="Drive log: default form CSV, Parquet or MDF4, or any log with --profile.")]
+Drives = Annotated[list[Path], typer.Argument(
+    help="Drives: logs, folders of logs (sorted), drive lists (YAML) with a profile per drive.")]
+OutDir = Annotated[Path, typer.Option("--out", help="Output directory.")]
+Profile = Annotated[Optional[Path], typer.Option("--profile", help="Input profile YAML mapping the log onto the default form.")]
+Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="No progress output.")]
+FailOn = Annotated[bool, typer.Option("--fail-on-violation", help="Exit 1 when any actuator limit is violated.")]
+Dpi = Annotated[int, typer.Option("--dpi", min=20, max=600, help="The plots' resolution [dots per inch].")]
+Title = Annotated[Optional[str], typer.Option("--title", help="A title put before the automatic one of each plot and of report.html.")]
+Scheduler = Annotated[Optional[str], typer.Option(
+    "--scheduler", metavar="ADDRESS",
+    help="Run the per-drive work on a Dask cluster: tcp://host:8786, tls://host:8786 (certificates from the "
+         "Dask configuration), or 'local' for a LocalCluster on this machine. Needs the [dask] extra; drives and "
+         "outputs on a file system every worker sees (docs/scaling.md).")]
+Geometry = Annotated[Optional[Path], typer.Option("--geometry", help="Simulator geometry YAML (default: shipped generic hexapod).")]
+Washout = Annotated[Optional[Path], typer.Option("--washout", help="Washout parameters YAML (default: shipped car defaults).")]
+
+# the option groups: parameter name -> (declaration, default)
+SETUP_OPTIONS = {
+    "geometry": (Geometry, None),
+    "washout": (Washout, None),
+    "scale_map": (Annotated[Optional[Path], typer.Option("--map", help="Adaptive scale map YAML (default: shipped map).")], None),
+    "params": (Annotated[Optional[Path], typer.Option("--params", help="Latched parameters from `mca runin` to start from.")], None),
+    "force_params": (Annotated[bool, typer.Option("--force-params", help="Accept a latched file made for another geometry.")], False),
+    "rate_hz": (Annotated[Optional[float], typer.Option("--rate-hz", help="MCA rate [Hz], overrides the washout config.")], None),
+    "mode": (Annotated[Optional[Mode], typer.Option("--mode", help="Adaptive mode, overrides the washout config.")], None),
+}
+REPAIR_OPTIONS = {
+    "repair_nan_gap": (Annotated[Optional[float], typer.Option(
+        "--repair-nan-gap", metavar="MAX_S",
+        help="Fill runs of missing (NaN/empty) cells bridging at most MAX_S seconds by linear interpolation "
+             "(noted in the report). Default: every missing cell is an error.")], None),
+    "drop_duplicate_times": (Annotated[bool, typer.Option(
+        "--drop-duplicate-times", help="Drop rows repeating the previous time stamp, keeping the first "
+                                       "(noted in the report). Default: a duplicated stamp is an error.")], False),
+}
+TRACE_OPTIONS = {
+    "fmt": (Annotated[Fmt, typer.Option("--format", help="Trace file format; auto: CSV up to 100 000 written rows, "
+                                                         "Parquet above.")], Fmt.auto),
+    "decimate": (Annotated[int, typer.Option("--decimate", min=1, help="Write every N-th sample of the traces.")], 1),
+    "columns": (Annotated[Optional[str], typer.Option("--columns", help="Comma-separated trace columns to write "
+                                                                         "(time always).")], None),
+    "no_plots": (Annotated[bool, typer.Option("--no-plots", help="Skip the plots.")], False),
+    "plot_format": (Annotated[str, typer.Option("--plot-format", metavar="SUFFIX", help="The plots' file format: png, "
+                                                "svg, pdf, eps, jpg, tiff, webp or gif.")], "png"),
+    "dpi": (Dpi, 120),
+    "title": (Title, None),
+    "display_lowpass_hz": (Annotated[float, typer.Option(
+        "--display-lowpass-hz", min=0.0, metavar="HZ",
+        help="Draw noisy signals (specific force) low-passed, -3 dB at HZ, the raw signal faint; 0: off. "
+             "Display only: every reported number uses the raw signal.")], 2.0),
+    "zoom_beyond": (Annotated[float, typer.Option(
+        "--zoom-beyond", min=0.0, metavar="S",
+        help="Drives longer than S seconds get zoom panels around their events (first violation, largest "
+             "excursion, the factor's latch, largest cue error).")], 90.0),
+    "no_html": (Annotated[bool, typer.Option("--no-html", help="Skip report.html.")], False),
+    "actuator_plots": (Annotated[bool, typer.Option(
+        "--actuator-plots", help="Also actuators_each.png: one row per actuator, its length and velocity "
+                                 "against the limits.")], False),
+}
+
+
+def _setup(values: dict):
+    from mca_cli.commands.options import SetupOptions
+
+    return SetupOptions(**values)
+
+
+def _repair(values: dict):
+    from mca_cli.commands.options import Repair
+
+    return Repair(values.get("repair_nan_gap"), values.get("drop_duplicate_times", False))
+
+
+def _traces(values: dict):
+    from mca_cli.commands.options import FigureStyle, TraceOptions
+
+    v = {k: default for k, (_, default) in TRACE_OPTIONS.items()} | values
+    style = FigureStyle(dpi=v["dpi"], title=v["title"], lowpass_hz=v["display_lowpass_hz"],
+                        zoom_beyond_s=v["zoom_beyond"])
+    return TraceOptions(v["fmt"], v["decimate"], v["columns"] or (), not v["no_plots"], v["plot_format"], style,
+                        not v["no_html"], v["actuator_plots"])
+
+
+def _style(values: dict):
+    from mca_cli.commands.options import FigureStyle
+
+    return FigureStyle(dpi=values.get("dpi", 120), title=values.get("title"))
+
+
+@dataclass(frozen=True)
+class OptionGroup:
+    """Options that become one object: `param`, the command's parameter that receives it, built
+    by `build` from the options' values."""
+    param: str
+    options: dict[str, tuple[Any, Any]]
+    build: Callable[[dict], Any]
+
+    def only(self, *names: str, **defaults) -> OptionGroup:
+        """The group with these options alone (and other defaults)."""
+        return OptionGroup(self.param, {n: (self.options[n][0], defaults.get(n, self.options[n][1])) for n in names},
+                      self.build)
+
+    def but(self, *names: str) -> OptionGroup:
+        return self.only(*(n for n in self.options if n not in names))
+
+
+SETUP = OptionGroup("setup", SETUP_OPTIONS, _setup)
+REPAIR = OptionGroup("repair", REPAIR_OPTIONS, _repair)
+REPLAY_TRACES = OptionGroup("traces", TRACE_OPTIONS, _traces)
+TRACES = REPLAY_TRACES.but("actuator_plots")
+PLOTS = TRACES.only("no_plots", "plot_format", "dpi", "title", "display_lowpass_hz", "zoom_beyond", "no_html")
+STYLE = OptionGroup("style", {"dpi": (Dpi, 120), "title": (Title, None)}, _style)
