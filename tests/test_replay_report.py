@@ -122,3 +122,27 @@ def test_one_cell_formatter_and_one_dash():
     assert degrees(math.pi) == "180.00" and cell(123456.0, significant=4) == "1.235e+05"
     assert table(["", "a", "b"], [["x", 1, cell(None)]], align=["l", "r", "r"]) == [
         "| | a | b |", "|---|---:|---:|", "| x | 1 | – |"]
+
+
+def test_a_replay_result_to_pandas_is_its_traces(written, tmp_path):
+    """ReplayResult.to_pandas() (beside the report's): one row per sample, the columns of
+    traces.csv, each the engine's array, the critical actuator 1-based; the file written from
+    the same run reads back as the same frame."""
+    import pandas as pd
+
+    from mca_cli.commands.pipeline import run
+    from mca_cli.config.loaded_setup import load_setup
+    from mca_cli.io.stream import load_drive
+    from mca_cli.io.traces import TRACE_COLUMNS, write_traces
+
+    setup = load_setup()
+    res = run(setup, load_drive(KART, None, setup.washout.rate_hz), adaptive=True)
+    df = res.to_pandas()
+    assert list(df.columns) == list(TRACE_COLUMNS) and len(df) == res.n
+    np.testing.assert_array_equal(df[[f"l{i}" for i in range(1, 7)]].to_numpy(), res.block.lengths_m)
+    np.testing.assert_array_equal(df["critical"].to_numpy(), res.block.critical + 1)
+    np.testing.assert_array_equal(df[["veh_fx", "veh_fy", "veh_fz"]].to_numpy(), res.veh_f_mps2)
+    np.testing.assert_array_equal(df["yaw"].to_numpy(), res.block.pose[:, 5])
+    write_traces(res, tmp_path / "t.csv")
+    back = pd.read_csv(tmp_path / "t.csv")
+    pd.testing.assert_frame_equal(back, df, check_exact=False, rtol=1e-12, check_dtype=False)   # a column of 0s reads as int

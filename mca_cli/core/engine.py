@@ -176,6 +176,44 @@ class ReplayResult:
     def n(self) -> int:
         return int(self.time_s.shape[0])
 
+    def columns(self) -> dict[str, np.ndarray]:
+        """The trace columns of the whole replay (TRACE_COLUMNS, docs/traces.md)."""
+        return block_columns(self.time_s, self.block, self.veh_f_mps2, self.veh_w_radps)
+
+    def to_pandas(self):
+        """The replay as a pandas DataFrame, one row per sample, the columns of traces.csv."""
+        import pandas as pd
+
+        return pd.DataFrame(self.columns(), columns=TRACE_COLUMNS)
+
+
+# the trace columns (docs/traces.md: each with its unit, frame and sign)
+TRACE_COLUMNS = (
+    ["time", "x", "y", "z", "roll", "pitch", "yaw"]
+    + [f"l{i}" for i in range(1, 7)] + [f"ldot{i}" for i in range(1, 7)]
+    + ["scale", "filter_factor", "critical"]
+    + ["sim_fx", "sim_fy", "sim_fz", "sim_wx", "sim_wy", "sim_wz"]
+    + ["veh_fx", "veh_fy", "veh_fz", "veh_wx", "veh_wy", "veh_wz"]
+)
+
+
+def block_columns(time_s: np.ndarray, b: Block, veh_f: np.ndarray, veh_w: np.ndarray) -> dict[str, np.ndarray]:
+    """The trace columns of a block (views); `critical` is 1-based like l1…l6."""
+    cols = {"time": time_s}
+    for i, name in enumerate(("x", "y", "z", "roll", "pitch", "yaw")):
+        cols[name] = b.pose[:, i]
+    for i in range(6):
+        cols[f"l{i + 1}"] = b.lengths_m[:, i]
+    for i in range(6):
+        cols[f"ldot{i + 1}"] = b.velocities_mps[:, i]
+    cols["scale"] = b.scale
+    cols["filter_factor"] = b.filter_factor
+    cols["critical"] = b.critical + 1
+    for prefix, arr in (("sim_f", b.sim_f_mps2), ("sim_w", b.sim_w_radps), ("veh_f", veh_f), ("veh_w", veh_w)):
+        for i, a in enumerate("xyz"):
+            cols[f"{prefix}{a}"] = arr[:, i]
+    return cols
+
 
 
 def run_drive(engine: Engine, time_s: np.ndarray, accel_mps2: np.ndarray, omega_radps: np.ndarray,

@@ -12,56 +12,13 @@ from pathlib import Path
 
 import numpy as np
 
-from mca_cli.core.engine import Block, ReplayResult
+from mca_cli.core.engine import TRACE_COLUMNS, ReplayResult, block_columns
 from mca_cli.errors import InputError
 
-# the trace columns (docs/traces.md: each with its unit, frame and sign)
-TRACE_COLUMNS = (
-    ["time", "x", "y", "z", "roll", "pitch", "yaw"]
-    + [f"l{i}" for i in range(1, 7)] + [f"ldot{i}" for i in range(1, 7)]
-    + ["scale", "filter_factor", "critical"]
-    + ["sim_fx", "sim_fy", "sim_fz", "sim_wx", "sim_wy", "sim_wz"]
-    + ["veh_fx", "veh_fy", "veh_fz", "veh_wx", "veh_wy", "veh_wz"]
-)
 FORMATS = ("csv", "parquet")
 # --format auto: CSV (readable anywhere) up to this many written rows, Parquet above, where
 # CSV text would take most of a replay's time and ~650 bytes a row on disk.
 AUTO_CSV_MAX_ROWS = 100_000
-
-
-def block_columns(time_s: np.ndarray, b: Block, veh_f: np.ndarray, veh_w: np.ndarray) -> dict[str, np.ndarray]:
-    """The traces.csv columns (docs/traces.md) of a block; `critical` is 1-based like l1…l6."""
-    cols = {"time": time_s}
-    for i, name in enumerate(("x", "y", "z", "roll", "pitch", "yaw")):
-        cols[name] = b.pose[:, i]
-    for i in range(6):
-        cols[f"l{i + 1}"] = b.lengths_m[:, i]
-    for i in range(6):
-        cols[f"ldot{i + 1}"] = b.velocities_mps[:, i]
-    cols["scale"] = b.scale
-    cols["filter_factor"] = b.filter_factor
-    cols["critical"] = b.critical + 1
-    for i, a in enumerate("xyz"):
-        cols[f"sim_f{a}"] = b.sim_f_mps2[:, i]
-    for i, a in enumerate("xyz"):
-        cols[f"sim_w{a}"] = b.sim_w_radps[:, i]
-    for i, a in enumerate("xyz"):
-        cols[f"veh_f{a}"] = veh_f[:, i]
-    for i, a in enumerate("xyz"):
-        cols[f"veh_w{a}"] = veh_w[:, i]
-    return cols
-
-
-def result_columns(result: ReplayResult) -> dict[str, np.ndarray]:
-    """The trace columns of a whole replay."""
-    return block_columns(result.time_s, result.block, result.veh_f_mps2, result.veh_w_radps)
-
-
-def traces_frame(result: ReplayResult):
-    """The traces of a replay as a pandas DataFrame, the columns of traces.csv."""
-    import pandas as pd
-
-    return pd.DataFrame(result_columns(result), columns=TRACE_COLUMNS)
 
 
 def resolve_format(fmt: str, samples: int, decimate: int = 1) -> str:
@@ -146,4 +103,4 @@ def arrow_table(cols: dict[str, np.ndarray], schema):
 def write_traces(result: ReplayResult, path: Path, fmt: str = "csv", decimate: int = 1,
                  columns: list[str] | None = None) -> None:
     with TraceWriter(path, fmt, decimate, columns) as writer:
-        writer.write(result_columns(result))
+        writer.write(result.columns())
