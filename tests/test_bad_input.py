@@ -423,7 +423,8 @@ def test_repairs_are_explicit_applied_and_recorded(tmp_path):
 
 
 def test_nan_repair_interpolates_linearly(tmp_path):
-    from mca_cli.io.drive import Repair, read_drive
+    from mca_cli.io.drive import read_drive
+    from mca_cli.io.repair import Repair
 
     text = HEADER + rows(cell=lambda k, j: "nan" if (j == 6 and 10 <= k < 14) else
                          (f"{k * 0.1:.4f}" if j == 6 else None))

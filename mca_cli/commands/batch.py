@@ -27,7 +27,7 @@ from pathlib import Path
 from mca_cli.commands.common import (DEFAULT_ALGORITHM, Outcome, check_algorithm, drive_specs, figure_style,
                                      repair_from, setup_from, trace_options)
 from mca_cli.analysis.replay_report import ReplayReport
-from mca_cli.io.drive import Repair
+from mca_cli.io.repair import Repair
 from mca_cli.errors import InputError, MCAError
 from mca_cli.io.outputs import existing_parents_only, remove_tree, staged_output
 from mca_cli.commands.executors import open_executor

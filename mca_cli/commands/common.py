@@ -80,7 +80,7 @@ def _path(p) -> Path | None:
 
 
 def repair_from(repair_nan_gap: float | None = None, drop_duplicate_times: bool = False):
-    from mca_cli.io.drive import Repair
+    from mca_cli.io.repair import Repair
 
     return Repair(repair_nan_gap, drop_duplicate_times)
 

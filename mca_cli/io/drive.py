@@ -17,10 +17,12 @@ from typing import TYPE_CHECKING, Mapping
 import numpy as np
 
 from mca_cli.conventions import specific_force
-from mca_cli.io.log import ACCEL_AXES, DEFAULT_COLUMNS, RATE_AXES, DriveLog, Repair  # noqa: F401 (the API)
+from mca_cli.io.log import DriveLog
+from mca_cli.io.repair import Repair
 from mca_cli.io.resample import _box_average, resample_drive, running_integral, window_means  # noqa: F401
 from mca_cli.io.rules import (DOWNSAMPLE_FACTOR, GAP_FACTOR, MAX_ABS_ACCEL_MPS2, MAX_ABS_RATE_RADPS,  # noqa: F401
                               UNIFORM_JITTER)
+from mca_cli.io.sources import DEFAULT_COLUMNS
 
 if TYPE_CHECKING:
     from mca_cli.config.profile import InputProfile

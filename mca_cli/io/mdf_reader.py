@@ -1,7 +1,7 @@
 """Reading an ASAM MDF4 log (.mf4: CANape, INCA, Vector loggers) through `asammdf`, in
 chunks of records. Channels are picked by name; each channel group has its own master
 (time) channel, so channels of different groups are read as separate sources and merged on
-their own time stamps (`log.merged`). Each row's place is its 1-based record number."""
+their own time stamps (`merge.merged`). Each row's place is its 1-based record number."""
 
 from __future__ import annotations
 

@@ -18,7 +18,8 @@ from typing import Iterator
 import numpy as np
 
 from mca_cli.io.drive import Drive
-from mca_cli.io.log import DriveLog, Repair
+from mca_cli.io.log import DriveLog
+from mca_cli.io.repair import Repair
 from mca_cli.io.resample import Resampler, check_rate
 from mca_cli.io.rules import MIN_DURATION_S, StepHistogram  # noqa: F401 (part of the streaming API)
 

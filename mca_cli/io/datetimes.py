@@ -1,0 +1,54 @@
+"""Date-time time stamps of a log (ISO 8601, or a strptime pattern) as seconds since a clock
+shared by the log's files (docs/input-profiles.md, `time.format`)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mca_cli.errors import InputError
+from mca_cli.io import rules
+
+
+class Clock:
+    """The reference of a log's date-time stamps, shared by its files: the first stamp read, to
+    the second, so that seconds since it in 64-bit floats keep sub-µs steps."""
+
+    ref_ns: int | None = None
+
+
+class DateTimes:
+    """Date-time text (ISO 8601, or a strptime pattern) of one file -> seconds since its clock."""
+
+    def __init__(self, fmt: str, column: str, clock: Clock):
+        self.fmt, self.column, self.clock = fmt, column, clock
+
+    def __call__(self, cells, lines, src):
+        import pandas as pd
+
+        try:
+            values = pd.to_datetime(pd.Series(cells, dtype=object), format="ISO8601" if self.fmt == "iso" else self.fmt)
+            if values.isna().any():
+                raise ValueError("a missing stamp")
+            if getattr(values.dt, "tz", None) is not None:
+                values = values.dt.tz_convert("UTC").dt.tz_localize(None)
+            ns = values.to_numpy(dtype="datetime64[ns]").astype(np.int64)
+        except (ValueError, TypeError, OverflowError):
+            if lines is None:
+                return None
+            for cell, line in zip(cells, lines):
+                try:
+                    v = pd.to_datetime(cell, format="ISO8601" if self.fmt == "iso" else self.fmt)
+                    if pd.isna(v):
+                        raise ValueError
+                except (ValueError, TypeError, OverflowError):
+                    want = "an ISO 8601 date-time such as 2024-05-01T12:00:00.125" if self.fmt == "iso" \
+                        else f"a date-time in time.format {self.fmt!r}"
+                    raise InputError(src, rules.row_place(line, self.column), f"expected {want}, got {cell!r}") from None
+            raise InputError(src, f"column '{self.column}'", "expected date-time stamps of one form "
+                             "(check time.format)") from None
+        return self.from_ns(ns, lines, src, self.column)
+
+    def from_ns(self, ns: np.ndarray, lines, src, column):
+        if self.clock.ref_ns is None and ns.size:
+            self.clock.ref_ns = int(ns[0]) - int(ns[0]) % 1_000_000_000
+        return (ns - self.clock.ref_ns) / 1e9

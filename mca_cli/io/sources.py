@@ -1,0 +1,104 @@
+"""The source files of a drive log, the reader each one needs (CSV, Parquet, MDF4), and the
+pass over one source that gives it its time: dropped duplicate time stamps, the time rules
+(`rules.TimeRules`), the NaN-gap repair; and the columns of the default form
+(docs/input-profiles.md)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+
+from mca_cli.errors import InputError
+from mca_cli.io import rules
+from mca_cli.io.csv_reader import CsvLayout, CsvSource
+from mca_cli.io.datetimes import Clock, DateTimes
+from mca_cli.io.repair import GapFiller, Repair
+
+DEFAULT_COLUMNS = ("time", "ax", "ay", "az", "wx", "wy", "wz")
+ACCEL_AXES = ("ax", "ay", "az")
+RATE_AXES = ("wx", "wy", "wz")
+PARQUET_SUFFIXES = (".parquet", ".pq")
+MDF_SUFFIXES = (".mf4", ".mdf")
+
+
+@dataclass
+class SourceFile:
+    key: str                   # the resolved path, keying its columns after the merge
+    path: Path
+    time: object               # profile.TimeSpec
+    wanted: dict
+    speed_only: bool = False
+
+
+def open_sources(f: SourceFile, layout: CsvLayout, profile, repair: Repair, clock: Clock):
+    allow = repair.nan_gap_s is not None
+    parse = DateTimes(f.time.fmt, f.time.column, clock) if f.time.fmt is not None else None
+    suffix = f.path.suffix.lower()
+    psrc = profile.source if profile is not None else None
+    if suffix in PARQUET_SUFFIXES:
+        from mca_cli.io.parquet_reader import ParquetSource
+
+        return [ParquetSource(f.path, f.wanted, f.time.column, parse, allow, psrc)]
+    if suffix in MDF_SUFFIXES:
+        from mca_cli.io.mdf_reader import MdfSource, channel_groups, open_mdf
+
+        mdf = open_mdf(f.path)
+        names = [c for c in f.wanted if c != f.time.column]
+        groups = channel_groups(mdf, names, f.path.name, psrc)
+        return [MdfSource(f.path, mdf, g, {f.time.column: "time", **{c: f.wanted[c] for c in cs}},
+                          f.time.column, allow) for g, cs in groups.items()]
+    expected = ("a header row time,ax,ay,az,wx,wy,wz and data rows" if profile is None
+                else f"the layout of profile {profile.source}")
+    return [CsvSource(f.path, layout, f.wanted, f.time.column, parse, allow, expected, psrc)]
+
+
+def timed(source, f: SourceFile, repair: Repair, notes: list[str], numeric_time: bool) -> Iterator[tuple]:
+    """(t [s] (n,), Chunk) of one source, through the duplicate-time repair, the time rules
+    and the NaN-gap repair."""
+    col = f.time.column
+    src = source.src
+    tr = rules.TimeRules(src, col, speed_only=f.speed_only, factor=f.time.factor if numeric_time else 1.0)
+    filler = GapFiller(repair.nan_gap_s, src, col) if repair.nan_gap_s is not None else None
+    last = None
+    dropped, dropped_lines = 0, []
+    for chunk in source.chunks():
+        raw = chunk.columns[col]
+        if repair.drop_duplicate_times and chunk.n:
+            prev = np.concatenate([[np.nan if last is None else last], raw[:-1]])
+            dup = raw == prev
+            if dup.any():
+                dropped += int(dup.sum())
+                dropped_lines += list(chunk.lines[dup][: max(0, 6 - len(dropped_lines))])
+                chunk = chunk.subset(~dup)
+                raw = chunk.columns[col]
+            if raw.size:
+                last = raw[-1]
+        t = raw * f.time.factor if numeric_time else raw
+        tr.add(t, chunk.lines)
+        if filler is None:
+            for name, v in chunk.columns.items():
+                if name != col:
+                    rules.check_finite(v, chunk.lines, src, name,
+                                       hint="; a short gap of missing values can be filled with --repair-nan-gap MAX_S")
+            yield t, chunk
+        else:
+            for name, v in chunk.columns.items():
+                if name != col:
+                    rules.check_finite(v, chunk.lines, src, name, allow_nan=True)
+            yield from filler.push(t, chunk)
+    if repair.drop_duplicate_times:
+        if dropped:
+            shown = ", ".join(str(r) for r in dropped_lines[:5]) + (", ..." if dropped > 5 else "")
+            notes.append(f"--drop-duplicate-times: dropped {dropped} row(s) repeating the previous row's time "
+                         f"stamp, kept the first (file lines {shown})")
+        else:
+            notes.append("--drop-duplicate-times: no duplicated time stamps found")
+        if tr.n < 2:
+            raise InputError(src, f"column '{col}'", "expected at least 2 rows with distinct time stamps")
+    tr.finish()
+    if filler is not None:
+        yield from filler.finish()
+        notes.append(filler.note())
