@@ -116,7 +116,7 @@ def replay(drive: Drive, out: OutDir, setup, repair, traces, algorithm: Algorith
 
 
 @app.command()
-@_options(SETUP.but("mode"), REPAIR)
+@_options(SETUP.but("mode", "cost"), REPAIR)
 def runin(drives: Drives, out: Annotated[Path, typer.Option("--out", help="Latched parameters YAML to write.")],
           setup, repair, profile: Profile = None, quiet: Quiet = False):
     """Run-in: adaptive (latch) over the drives in sequence; write the latched factors."""
@@ -156,7 +156,7 @@ def tune(drives: Drives, out: Annotated[Path, typer.Option("--out", help="Tuned 
 
 
 @app.command()
-@_options(SETUP.only("washout", "scale_map", "rate_hz"), REPAIR, PLOTS)
+@_options(SETUP.only("washout", "scale_map", "rate_hz", "cost"), REPAIR, PLOTS)
 def study(drives: Drives, out: OutDir, setup, repair, traces,
           geometry: Annotated[Optional[list[Path]], typer.Option(
               "--geometry", help="Simulator geometry YAML (default: shipped generic hexapod); repeat it to "

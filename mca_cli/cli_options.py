@@ -69,6 +69,9 @@ SETUP_OPTIONS = {
     "force_params": (Annotated[bool, typer.Option("--force-params", help="Accept a latched file made for another geometry.")], False),
     "rate_hz": (Annotated[Optional[float], typer.Option("--rate-hz", help="MCA rate [Hz], overrides the washout config.")], None),
     "mode": (Annotated[Optional[Mode], typer.Option("--mode", help="Adaptive mode, overrides the washout config.")], None),
+    "cost": (Annotated[Optional[Path], typer.Option("--cost", help="Cue cost YAML: thresholds and weights of the "
+                                                        "cost every fidelity judgement uses (default: shipped "
+                                                        "configs/cost.yaml, docs/fidelity.md).")], None),
 }
 REPAIR_OPTIONS = {
     "repair_nan_gap": (Annotated[Optional[float], typer.Option(

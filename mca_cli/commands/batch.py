@@ -27,7 +27,7 @@ from pathlib import Path
 from mca_cli.commands.common import DEFAULT_ALGORITHM, Outcome, Progress, check_algorithm, drive_specs
 from mca_cli.commands.options import SetupOptions, TraceOptions
 from mca_cli.analysis.replay_report import ReplayReport
-from mca_cli.io.drive import Repair
+from mca_cli.io.repair import Repair
 from mca_cli.errors import InputError, MCAError
 from mca_cli.io.outputs import existing_parents_only, remove_tree, staged_output
 from mca_cli.commands.executors import open_executor
@@ -38,7 +38,7 @@ from mca_cli.render.tables import cell, degrees, table
 COMMANDS = ("replay", "compare")
 SUMMARY_COLUMNS = ["drive", "algorithm", "status", "length_violation_samples", "velocity_violation_samples",
                    "first_violation_s", "max_excursion", "scale_final", "filter_factor_final",
-                   "sf_rmse_mean_mps2", "w_rmse_mean_radps", "perceived_sf_rmse_mean_mps2", "error"]
+                   "sf_rmse_mean_mps2", "w_rmse_mean_radps", "perceived_sf_rmse_mean_mps2", "cost_per_s", "error"]
 
 
 def batch(drives: str | Path | list, out: str | Path, *, command: str = "replay", jobs: int | None = None,
@@ -94,7 +94,8 @@ def _row(drive: str, algorithm: str, rep: ReplayReport) -> dict:
             "first_violation_s": v.first_time_s, "max_excursion": rep.max_excursion,
             "scale_final": rep.scale_final, "filter_factor_final": rep.filter_factor_final,
             "sf_rmse_mean_mps2": s.sf_rmse_mean, "w_rmse_mean_radps": s.w_rmse_mean,
-            "perceived_sf_rmse_mean_mps2": s.perceived_sf_rmse_mean, "error": None}
+            "perceived_sf_rmse_mean_mps2": s.perceived_sf_rmse_mean,
+            "cost_per_s": rep.cost.per_second if rep.cost else None, "error": None}
 
 
 def run_job(job: Job, stage_dir: Path, attempts_dir: Path) -> list[dict]:
@@ -217,10 +218,11 @@ def summary_markdown(rows: list[dict], command: str) -> str:
              f"{sum(1 for r in ok if r['length_violation_samples'] or r['velocity_violation_samples'])} "
              "run(s) left a limit.", ""]
     lines += table(["drive", "algorithm", "length viol.", "velocity viol.", "first [s]", "max \\|e\\|", "scale",
-                    "filter", "f RMSE x,y [m/s²]", "ω RMSE [deg/s]"],
+                    "filter", "f RMSE x,y [m/s²]", "ω RMSE [deg/s]", "cue cost [per s]"],
                    [[r["drive"], r["algorithm"], r["length_violation_samples"], r["velocity_violation_samples"],
                      cell(r["first_violation_s"], 2), cell(r["max_excursion"]), cell(r["scale_final"]),
-                     cell(r["filter_factor_final"]), cell(r["sf_rmse_mean_mps2"]), degrees(r["w_rmse_mean_radps"])]
+                     cell(r["filter_factor_final"]), cell(r["sf_rmse_mean_mps2"]), degrees(r["w_rmse_mean_radps"]),
+                     cell(r.get("cost_per_s"))]
                     for r in ok])
     if bad:
         lines += ["", "## Bad input", ""]

@@ -65,7 +65,7 @@ def compare_drive(setup: Setup, drive: Drive, out_dir: Path, *, options: TraceOp
             results[name] = run_algorithm(setup, drive, name, progress=progress)
     inputs = {"drive": drive.source, **setup.inputs()}
     notes = drive.notes + setup.notes
-    reps = {name: replay_report(r, setup.geometry, algorithm=name, inputs=inputs, notes=notes)
+    reps = {name: replay_report(r, setup.geometry, algorithm=name, inputs=inputs, notes=notes, cost=setup.cost)
             for name, r in results.items()}
     exc_c = normalised_excursion(classical.block.lengths_m, setup.geometry)
     actuator = int(np.argmax(np.abs(exc_c).max(axis=0)))
@@ -135,7 +135,8 @@ def _summary(rep: ReplayReport) -> dict:
             # the optimal trajectory runs no washout: it has no factors
             "scale_final": None if rep.algorithm == "optimal" else rep.scale_final,
             "filter_factor_final": None if rep.algorithm == "optimal" else rep.filter_factor_final,
-            "sf_rmse_mean_mps2": fid.sf_rmse_mean, "w_rmse_mean_radps": fid.w_rmse_mean}
+            "sf_rmse_mean_mps2": fid.sf_rmse_mean, "w_rmse_mean_radps": fid.w_rmse_mean,
+            "cost_per_s": rep.cost.per_second if rep.cost else None}
 
 
 # comparison.md, a line per metric: its label, its key in the rows, its cell
@@ -148,7 +149,8 @@ SPEC = [("length violations [samples]", "length_violation_samples", formatter(No
         ("final scale factor [-]", "scale_final", cell),
         ("final filter factor [-]", "filter_factor_final", cell),
         ("specific force RMSE x,y [m/s²]", "sf_rmse_mean_mps2", cell),
-        ("angular rate RMSE [deg/s]", "w_rmse_mean_radps", degrees)]
+        ("angular rate RMSE [deg/s]", "w_rmse_mean_radps", degrees),
+        ("cue cost [per s of drive]", "cost_per_s", cell)]
 
 
 def comparison_markdown(c: Comparison) -> str:

@@ -12,12 +12,12 @@ same objects, so both check a value the same way, when the object is made:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 from mca_cli.config.loaded_setup import Setup, load_setup
 from mca_cli.errors import InputError
-from mca_cli.io.drive import Repair
+from mca_cli.io.repair import Repair
 from mca_cli.io.outputs import PLOT_FORMATS
 from mca_cli.render.style import FigureStyle
 
@@ -27,7 +27,7 @@ MODES = ("latch", "restore")
 TRACE_FORMATS = ("auto", "csv", "parquet")
 # SetupOptions' fields by the command-line option that sets them
 SETUP_FLAGS = {"geometry": "--geometry", "washout": "--washout", "scale_map": "--map", "params": "--params",
-               "force_params": "--force-params", "rate_hz": "--rate-hz", "mode": "--mode"}
+               "force_params": "--force-params", "rate_hz": "--rate-hz", "mode": "--mode", "cost": "--cost"}
 
 
 def _optional_path(value) -> Path | None:
@@ -44,6 +44,7 @@ class SetupOptions:
         a latched file made for another geometry
     rate_hz : the MCA rate [Hz] (--rate-hz), overriding the washout's
     mode : 'latch' or 'restore' (--mode), overriding the washout's adaptive mode
+    cost : the cue cost's YAML (--cost; default configs/cost.yaml, docs/fidelity.md)
     """
     geometry: Path | None = None
     washout: Path | None = None
@@ -52,9 +53,10 @@ class SetupOptions:
     force_params: bool = False
     rate_hz: float | None = None
     mode: str | None = None
+    cost: Path | None = None
 
     def __post_init__(self):
-        for name in ("geometry", "washout", "scale_map", "params"):
+        for name in ("geometry", "washout", "scale_map", "params", "cost"):
             object.__setattr__(self, name, _optional_path(getattr(self, name)))
         mode = getattr(self.mode, "value", self.mode)   # the CLI's Enum
         if mode is not None and mode not in MODES:
@@ -64,7 +66,7 @@ class SetupOptions:
     def load(self, *, mode: str | None = None) -> Setup:
         """The loaded, validated setup; `mode`: forced by the command (run-in latches)."""
         return load_setup(self.geometry, self.washout, self.scale_map, self.params, self.rate_hz,
-                          mode or self.mode, self.force_params)
+                          mode or self.mode, self.force_params, self.cost)
 
     def only(self, command: str, *names: str) -> SetupOptions:
         """These options, checked to set only the fields `names` the command takes: a value it
@@ -76,8 +78,7 @@ class SetupOptions:
 
     def with_geometry(self, geometry: Path | None) -> SetupOptions:
         """The same options on another geometry file (mca study --geometry A --geometry B)."""
-        return SetupOptions(geometry, self.washout, self.scale_map, self.params, self.force_params,
-                            self.rate_hz, self.mode)
+        return replace(self, geometry=geometry)
 
 
 def check_plot_format(value: str, option: str = "--plot-format") -> str:
