@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import hashlib
+import re
+import reprlib
 from pathlib import Path
 from typing import Any, Mapping
 
 import yaml
 
+from mca_cli.config.inputs import read_bounded
 from mca_cli.errors import InputError
 
 
@@ -15,20 +18,20 @@ _YAML_TYPES = {"list": "a list", "str": "a single text value", "int": "a single 
                "float": "a single number", "bool": "a single true/false value"}
 
 
+# Bounds of every config read (docs/errors.md): the largest config a user writes is a scale
+# map (201 x 201 factors, twice, is 0.8 MB) or a drive list of 10 000 drives (1 MB).
+MAX_CONFIG_BYTES = 4 << 20
+MAX_DEPTH = 32                 # nesting of mappings and lists; the deepest shipped config has 4
+MAX_NODES = 250_000            # values with every alias expanded ("billion laughs" is 1e9); a 201 x 201 map has 81 000
+
+
 def read_yaml_mapping(path: str | Path) -> dict[str, Any]:
-    """The top-level mapping of a YAML file; InputError for a missing, unreadable or non-mapping file."""
+    """The top-level mapping of a YAML file; InputError for a missing, unreadable or non-mapping
+    file, a file that is not a regular one (a device, a FIFO), over MAX_CONFIG_BYTES, nested
+    deeper than MAX_DEPTH, expanding (through aliases) to more than MAX_NODES values, or
+    repeating a key."""
+    raw = read_bounded(path, "YAML file", MAX_CONFIG_BYTES)
     path = Path(path)
-    if path.is_dir():
-        raise InputError(str(path), None, "is a directory (expected a YAML file)")
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise InputError(str(path), None, "file not found (expected an existing YAML file)") from None
-    except IsADirectoryError:
-        raise InputError(str(path), None, "is a directory (expected a YAML file)") from None
-    except OSError as err:
-        raise InputError(str(path), None, f"cannot be read ({err.strerror or err}; expected a readable "
-                         "YAML file)") from None
     if raw.startswith(b"\xef\xbb\xbf"):
         raw = raw[3:]
     try:
@@ -45,13 +48,15 @@ def read_yaml_mapping(path: str | Path) -> dict[str, Any]:
         raise InputError(str(path), None, "file is empty (expected a YAML mapping of keys)")
     try:
         data = _parse(text)
+    except _Refused as err:
+        raise InputError(str(path), f"line {err.line}", err.problem) from None
     except yaml.YAMLError as err:
         mark = getattr(err, "problem_mark", None)
         place = f"line {mark.line + 1}, column {mark.column + 1}" if mark is not None else None
         problem = " ".join(str(getattr(err, "problem", None) or "invalid YAML").split())
         raise InputError(str(path), place, f"invalid YAML ({problem})") from None
     except (ValueError, TypeError, OverflowError, RecursionError) as err:  # e.g. a bad timestamp value
-        raise InputError(str(path), None, f"invalid YAML ({' '.join(str(err).split())})") from None
+        raise InputError(str(path), None, f"invalid YAML ({shown(' '.join(str(err).split()), 200)[1:-1]})") from None
     if data is None:
         raise InputError(str(path), None, "file is empty (expected a YAML mapping of keys)")
     if not isinstance(data, dict):
@@ -59,26 +64,123 @@ def read_yaml_mapping(path: str | Path) -> dict[str, Any]:
         raise InputError(str(path), "top level", f"expected a YAML mapping of keys, got {got}")
     bad = next((k for k in data if not isinstance(k, str)), None)
     if bad is not None:
-        raise InputError(str(path), f"key {bad!r}", "expected a text key name")
+        raise InputError(str(path), f"key {shown(bad)}", "expected a text key name")
     return data
 
 
+class _Refused(Exception):
+    """A document refused by the bounds or the duplicate-key rule: its line and why."""
+
+    def __init__(self, line: int, problem: str):
+        super().__init__(problem)
+        self.line, self.problem = line, problem
+
+
+# YAML 1.1 (PyYAML) reads 1e2 and 1.0e7 as text: only 1.0e+7 is a float there. Numbers in
+# configs are written the way every other language writes them, so these are floats too.
+_EXPONENT_FLOAT = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9][0-9_]*)[eE][-+]?[0-9]+$")
+
+
+class _Checked:
+    """Loader behaviour added to PyYAML's safe loaders: a repeated key in a mapping is refused
+    (the last one would silently win), with the lines of both."""
+
+    def construct_mapping(self, node, deep=False):
+        if isinstance(node, yaml.MappingNode):
+            seen: dict[Any, int] = {}
+            for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge" or not isinstance(key_node, yaml.ScalarNode):
+                    continue
+                key = self.construct_object(key_node)
+                line = key_node.start_mark.line + 1
+                if key in seen:
+                    raise _Refused(line, f"key {shown(key)} appears twice (first on line {seen[key]}; "
+                                   "expected each key once in a mapping)")
+                seen[key] = line
+        return super().construct_mapping(node, deep=deep)
+
+
+class _PyLoader(_Checked, yaml.SafeLoader):
+    pass
+
+
+_PyLoader.add_implicit_resolver("tag:yaml.org,2002:float", _EXPONENT_FLOAT, list("-+0123456789."))
+_LOADERS = [_PyLoader]
+if getattr(yaml, "CSafeLoader", None) is not None:
+    class _CLoader(_Checked, yaml.CSafeLoader):
+        pass
+
+    _CLoader.add_implicit_resolver("tag:yaml.org,2002:float", _EXPONENT_FLOAT, list("-+0123456789."))
+    _LOADERS.insert(0, _CLoader)
+
+
+def _check_bounds(text: str, loader) -> None:
+    """Walk the document's events (the parser holds no tree) and refuse it before it is built
+    when it nests deeper than MAX_DEPTH or expands to more than MAX_NODES values: an alias
+    counts as every value of the node it names, so a few lines of anchors that would expand
+    to 1e9 values are refused at the line where the count passes the bound."""
+    depth, nodes, aliased = 0, 0, False
+    started: list[tuple[str | None, int]] = []    # open collections: (anchor, nodes before it)
+    size: dict[str, int] = {}                     # anchor -> values of its node, expanded
+    for ev in yaml.parse(text, Loader=loader):
+        if isinstance(ev, yaml.AliasEvent):
+            nodes += size.get(ev.anchor, 1)
+            aliased = True
+        elif isinstance(ev, yaml.ScalarEvent):
+            nodes += 1
+            if ev.anchor is not None:
+                size[ev.anchor] = 1
+        elif isinstance(ev, (yaml.SequenceStartEvent, yaml.MappingStartEvent)):
+            depth += 1
+            nodes += 1
+            started.append((ev.anchor, nodes - 1))
+            if depth > MAX_DEPTH:
+                raise _Refused(ev.start_mark.line + 1, f"nested more than {MAX_DEPTH} levels deep (expected a "
+                               f"config of at most {MAX_DEPTH} levels of mappings and lists)")
+        elif isinstance(ev, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
+            depth -= 1
+            anchor, before = started.pop()
+            if anchor is not None:
+                size[anchor] = nodes - before
+        if nodes > MAX_NODES:
+            how = "expands, through its aliases (*name), to" if aliased else "holds"
+            raise _Refused(ev.start_mark.line + 1, f"{how} more than {MAX_NODES:,} values (expected a config "
+                           "of at most that many)")
+
+
 def _parse(text: str):
-    """yaml.safe_load, through libyaml when PyYAML has it (a 41 × 41 map: 0.01 s instead of
-    0.25 s). A document libyaml refuses is parsed again by the pure-Python loader, so that
-    errors are worded the same on every installation."""
-    loader = getattr(yaml, "CSafeLoader", None)
-    if loader is not None:
+    """The document, through libyaml when PyYAML has it (a 41 × 41 map: 0.01 s instead of
+    0.25 s), bounds checked first (_check_bounds). A document libyaml refuses is parsed again
+    by the pure-Python loader, so that errors are worded the same on every installation."""
+    for loader in _LOADERS:
         try:
+            _check_bounds(text, loader)
             return yaml.load(text, Loader=loader)
         except yaml.YAMLError:
-            pass
-    return yaml.safe_load(text)
+            if loader is _LOADERS[-1]:
+                raise
+    return None
 
 
 def file_sha256(path: str | Path) -> str:
     """Hex SHA-256 of a file's bytes (recorded in latched-parameter files)."""
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    digest = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def shown(value: Any, limit: int = 80) -> str:
+    """repr(value) for a message, bounded: at most `limit` characters, built without formatting
+    a huge value whole (a long text, a list of a million items)."""
+    text = _REPR.repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxlist, _REPR.maxtuple, _REPR.maxdict = 2, 8, 8, 4
+_REPR.maxstring, _REPR.maxother, _REPR.maxlong = 60, 60, 40
 
 
 class Keys:
@@ -109,10 +211,10 @@ class Keys:
                nonnegative: bool = False, lo: float | None = None, hi: float | None = None) -> float:
         value = self.raw(key, default)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise self.error(key, f"expected a number, got {value!r}")
+            raise self.error(key, f"expected a number, got {shown(value)}")
         value = float(value)
         if not np_isfinite(value):
-            raise self.error(key, f"expected a finite number, got {value!r}")
+            raise self.error(key, f"expected a finite number, got {shown(value)}")
         if positive and value <= 0:
             raise self.error(key, f"expected a positive number, got {value:g}")
         if nonnegative and value < 0:
@@ -126,19 +228,19 @@ class Keys:
     def boolean(self, key: str, default: Any = ...) -> bool:
         value = self.raw(key, default)
         if not isinstance(value, bool):
-            raise self.error(key, f"expected true or false, got {value!r}")
+            raise self.error(key, f"expected true or false, got {shown(value)}")
         return value
 
     def choice(self, key: str, choices: tuple[str, ...], default: Any = ...) -> str:
         value = self.raw(key, default)
         if value not in choices:
-            raise self.error(key, f"expected one of {', '.join(choices)}, got {value!r}")
+            raise self.error(key, f"expected one of {', '.join(choices)}, got {shown(value)}")
         return value
 
     def text(self, key: str, default: Any = ...) -> str:
         value = self.raw(key, default)
         if not isinstance(value, str) or not value:
-            raise self.error(key, f"expected a non-empty string, got {value!r}")
+            raise self.error(key, f"expected a non-empty string, got {shown(value)}")
         return value
 
     def section(self, key: str, default: Any = ...) -> "Keys":
@@ -147,12 +249,14 @@ class Keys:
             raise self.error(key, f"expected a mapping, got {type(value).__name__}")
         return Keys(value, self.source, f"{self.prefix}{key}.")
 
-    def reject_unknown(self) -> None:
-        """Unknown keys are typos more often than not: refuse them."""
-        unknown = [k for k in self.data if k not in self._used]
+    def reject_unknown(self, known: tuple[str, ...] = ()) -> None:
+        """Unknown keys are typos more often than not: refuse them. `known`: keys this
+        mapping may hold besides those read."""
+        unknown = [k for k in self.data if k not in self._used and k not in known]
         if unknown:
-            raise InputError(self.source, self._where(str(unknown[0])),
-                             f"unknown key (expected one of {', '.join(sorted(self._used))})")
+            names = sorted({str(k) for k in self._used} | set(known))
+            expected = f"expected one of {', '.join(names)}" if names else "expected no keys here"
+            raise InputError(self.source, self._where(shown(str(unknown[0]))[1:-1]), f"unknown key ({expected})")
 
 
 def np_isfinite(value: float) -> bool:
