@@ -132,15 +132,22 @@ def linear_model_key(washout: WashoutConfig) -> tuple:
 
 def slowest_decay_radps(washout: WashoutConfig) -> float:
     """The smallest decay rate −Re(p) over the washout filters' poles [1/s]."""
+    return slowest_pole(washout)[1]
+
+
+def slowest_pole(washout: WashoutConfig) -> tuple[str, float]:
+    """The washout key whose filter has the slowest pole, and that pole's decay rate −Re(p) [1/s]."""
     two_pi = 2.0 * math.pi
     t, k, r = washout.translation, washout.tilt, washout.rotation
     rates = []
-    for w, zeta in ((two_pi * t.cutoff_hz, t.damping), (two_pi * k.cutoff_hz, k.damping),
-                    (two_pi * r.cutoff_hz, r.damping)):
-        rates.extend(-np.roots([1.0, 2.0 * zeta * w, w * w]).real)
+    for key, w, zeta in (("translation", two_pi * t.cutoff_hz, t.damping), ("tilt", two_pi * k.cutoff_hz, k.damping),
+                         ("rotation", two_pi * r.cutoff_hz, r.damping)):
+        # the slower root of s² + 2ζωs + ω²: ζω when complex, else ω(ζ − √(ζ² − 1)), written
+        # ω / (ζ + √(ζ² − 1)) to keep it from rounding to 0 for a large ζ
+        rates.append((key, zeta * w if zeta < 1.0 else w / (zeta + math.sqrt(zeta * zeta - 1.0))))
     if t.first_order_cutoff_hz > 0:
-        rates.append(two_pi * t.first_order_cutoff_hz)
-    return float(min(rates))
+        rates.append(("translation.first_order_cutoff_hz", two_pi * t.first_order_cutoff_hz))
+    return min(rates, key=lambda kr: kr[1])
 
 
 # The transient of the slowest pole, t·e^(−σt) for a double pole, is below 1e-4 of its start
@@ -153,6 +160,30 @@ MIN_FIT_PERIODS = 2    # at least this many whole periods
 def settle_time_s(washout: WashoutConfig) -> float:
     """How long each test runs before its fit window: 12 time constants of the slowest pole."""
     return SETTLE_TIME_CONSTANTS / slowest_decay_radps(washout)
+
+
+# Caps of the test's work (docs/omct.md), checked before it runs: the settling of the slowest
+# pole (the shipped washout: 19 s) and the samples of one test, settling and fit window, at
+# the MCA rate (the shipped washout at 100 Hz: 14 500; inputs and traces of 4e6 samples are
+# about 0.5 GB).
+MAX_SETTLE_S = 600.0
+MAX_TEST_SAMPLES = 4_000_000
+
+
+def work_problem(washout: WashoutConfig, frequencies_radps=FREQUENCIES_RADPS) -> tuple[str, str] | None:
+    """(washout key, problem) when the test of this washout would pass a cap; else None."""
+    key, rate = slowest_pole(washout)
+    settle = SETTLE_TIME_CONSTANTS / rate
+    if not settle <= MAX_SETTLE_S:
+        return key, (f"its slowest pole decays at {rate:.3g} 1/s: the test would settle {settle:.3g} s before each "
+                     f"fit (expected at most {MAX_SETTLE_S:g} s, i.e. a decay rate of at least "
+                     f"{SETTLE_TIME_CONSTANTS / MAX_SETTLE_S:g} 1/s; check cutoff_hz and damping)")
+    w = min(frequencies_radps)
+    n = math.ceil(settle * washout.rate_hz) + round(fit_periods(w) * 2.0 * math.pi / w * washout.rate_hz)
+    if n > MAX_TEST_SAMPLES:
+        return "rate_hz", (f"the test at {w:g} rad/s would run {n:,} samples at {washout.rate_hz:g} Hz (expected at "
+                           f"most {MAX_TEST_SAMPLES:,}; a lower MCA rate)")
+    return None
 
 
 def fit_periods(omega_radps: float) -> int:

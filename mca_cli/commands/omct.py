@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from mca_cli.analysis.omct import (Cues, OmctRun, Responder, display_gain, fit_to_platform, linear_amplitudes,
-                                   run_omct, wrap_deg)
+                                   run_omct, wrap_deg, work_problem)
 from mca_cli.analysis.report import json_safe
 from mca_cli.commands.common import (Outcome, Progress, check_algorithm, figure_style,
                                      plot_format as check_plot_format, setup_from)
@@ -136,13 +136,26 @@ def omct(out, *, algorithm=None, geometry=None, washout=None, map=None, rate_hz:
     algorithms = [check_algorithm(getattr(a, "value", a)) for a in _listed(algorithm, DEFAULT_ALGORITHMS)]
     scales = [float(k) for k in _listed(amplitude_scale, (1.0,))]
     for k in scales:
-        if not (0.0 < k < math.inf):
-            raise InputError(None, "--amplitude-scale", f"expected a positive, finite multiple, got {k!r}")
+        if not (0.0 < k <= MAX_AMPLITUDE_SCALE):
+            raise InputError(None, "--amplitude-scale", f"expected a positive multiple of at most "
+                             f"{MAX_AMPLITUDE_SCALE:g} (of the linear-range amplitudes), got {k!r}")
     setups = [setup_from(geometry, w, map, rate_hz=rate_hz) for w in _listed(washout, (None,))]
+    for s in setups:
+        problem = work_problem(s.washout)
+        if problem is not None:
+            key, text = problem
+            if key == "rate_hz" and rate_hz is not None:
+                raise InputError(None, "--rate-hz", text)
+            raise InputError(str(s.washout_path), f"key '{key}'", text)
     specs = [RunSpec(s, a, k) for s in setups for a in algorithms for k in scales]
     doc = write_omct(specs, out, plot_format=fmt, plots=not no_plots, progress=progress, style=style,
                      html=not no_html)
     return Outcome(doc, f"omct: {len(specs)} run(s), 10 tests at 12 frequencies each -> {out}")
+
+
+# --amplitude-scale multiplies the linear-range amplitudes (a fraction of g or of 1 rad/s): at
+# 1000 x they pass any vehicle's motion, and far beyond, the kernel's arithmetic overflows
+MAX_AMPLITUDE_SCALE = 1000.0
 
 
 def _listed(value, default) -> list:

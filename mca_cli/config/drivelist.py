@@ -49,7 +49,7 @@ def drive_specs(paths: list[Path], profile: Path | None = None) -> list[DriveSpe
 def read_drive_list(path: Path, default=None) -> list[DriveSpec]:
     """A drive list file; InputError naming the file and the entry on any problem."""
     from mca_cli.config.profile import load_profile
-    from mca_cli.config.yamlio import read_yaml_mapping
+    from mca_cli.config.yamlio import read_yaml_mapping, shown
 
     data = read_yaml_mapping(path)
     drives = data.get("drives")
@@ -68,7 +68,7 @@ def read_drive_list(path: Path, default=None) -> list[DriveSpec]:
         if isinstance(entry, str):
             entry = {"log": entry}
         if not isinstance(entry, dict) or not isinstance(entry.get("log"), str) or not entry["log"].strip():
-            raise InputError(str(path), where, f"expected a mapping with 'log' (and 'profile'), got {entry!r}")
+            raise InputError(str(path), where, f"expected a mapping with 'log' (and 'profile'), got {shown(entry)}")
         extra = [k for k in entry if k not in ("log", "profile")]
         if extra:
             raise InputError(str(path), sub(extra[0]), "unknown key (expected 'log' and 'profile')")
@@ -76,7 +76,7 @@ def read_drive_list(path: Path, default=None) -> list[DriveSpec]:
         prof = default
         if entry.get("profile") is not None:
             if not isinstance(entry["profile"], str):
-                raise InputError(str(path), sub("profile"), f"expected a profile file name, got {entry['profile']!r}")
+                raise InputError(str(path), sub("profile"), f"expected a profile file name, got {shown(entry['profile'])}")
             pp = base / entry["profile"]
             if pp not in profiles:
                 profiles[pp] = load_profile(pp)

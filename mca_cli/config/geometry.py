@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from mca_cli.errors import InputError
-from mca_cli.config.yamlio import Keys, read_yaml_mapping
+from mca_cli.config.yamlio import Keys, read_yaml_mapping, shown
 
 
 @dataclass(frozen=True)
@@ -42,6 +42,33 @@ class Geometry:
         return np.linalg.norm(self.platform_joints_m + r_is - self.base_joints_m, axis=1)
 
 
+# Bounds of a geometry (docs/conventions.md). Beyond them no driving simulator is built, and
+# the squares of the kinematics would overflow long before: joints and legs within 1 km,
+# actuators at most 100 m/s and 1000 m/s² (100 g).
+MAX_SIZE_M = 1000.0
+MAX_VELOCITY_MPS = 100.0
+MAX_ACCELERATION_MPS2 = 1000.0
+# The leg Jacobian at neutral (d|l|/dt from the platform's twist, rotations scaled by the
+# platform joints' radius): its condition number κ is how much more leg force, and leg
+# accuracy, the platform's weakest direction needs than its strongest. Built hexapods have κ
+# of 1.5–25 (the shipped one 1.8; tests/hexapods.py spans compact rigs to full-size
+# platforms). Above MAX_CONDITION a direction needs 50× the legs' strength: legs nearly in
+# one plane (κ ≈ 1/sin θ for legs inclined θ to the base: θ < 1.2°), or parallel (κ = ∞).
+MAX_CONDITION = 50.0
+
+
+def leg_jacobian_condition(geo: "Geometry") -> float:
+    """κ = σ_max/σ_min of the (6, 6) map from the platform's twist (v [m/s], ω·r_p [m/s]) to
+    the legs' rates at neutral, row i = [l̂_i, (s_o,i × l̂_i)/r_p]; r_p is the RMS distance of
+    the platform joints from the MRP. ∞ for a singular platform."""
+    p = np.asarray(geo.platform_joints_m, dtype=float)
+    legs = p + np.array([0.0, 0.0, geo.neutral_height_m]) - geo.base_joints_m
+    unit = legs / np.linalg.norm(legs, axis=1)[:, None]
+    radius = float(np.sqrt(np.mean(np.sum(p * p, axis=1)))) or 1.0
+    sv = np.linalg.svd(np.hstack([unit, np.cross(p, unit) / radius]), compute_uv=False)
+    return float(sv[0] / sv[-1]) if sv[-1] > sv[0] * 1e-15 else float("inf")
+
+
 def joints_from_circle(radius_m: float, angles_deg, z_m: float) -> np.ndarray:
     a = np.radians(np.asarray(angles_deg, dtype=float))
     return np.stack([radius_m * np.cos(a), radius_m * np.sin(a), np.full(a.shape, z_m)], axis=1)
@@ -51,12 +78,12 @@ def _joints(keys: Keys, key: str) -> np.ndarray:
     value = keys.raw(key)
     if isinstance(value, dict):
         sec = keys.section(key)
-        radius = sec.number("radius", positive=True)
+        radius = sec.number("radius", positive=True, hi=MAX_SIZE_M)
         angles = sec.raw("angles_deg")
         if not isinstance(angles, list) or len(angles) != 6 or not all(
             isinstance(a, (int, float)) and not isinstance(a, bool) for a in angles
         ):
-            raise sec.error("angles_deg", f"expected a list of 6 angles [deg], got {angles!r}")
+            raise sec.error("angles_deg", f"expected a list of 6 angles [deg], got {shown(angles)}")
         z = sec.number("z", 0.0)
         sec.reject_unknown()
         pts = joints_from_circle(radius, angles, z)
@@ -67,12 +94,12 @@ def _joints(keys: Keys, key: str) -> np.ndarray:
             if not (isinstance(row, list) and len(row) == 3 and all(
                 isinstance(c, (int, float)) and not isinstance(c, bool) for c in row
             )):
-                raise keys.error(f"{key}[{i}]", f"expected [x, y, z] in metres, got {row!r}")
+                raise keys.error(f"{key}[{i}]", f"expected [x, y, z] in metres, got {shown(row)}")
         pts = np.asarray(value, dtype=float)
     else:
         raise keys.error(key, "expected a circle {radius, angles_deg, z} or a list of 6 [x, y, z] points")
-    if not np.all(np.isfinite(pts)):
-        raise keys.error(key, "expected finite coordinates")
+    if not np.all(np.abs(pts) <= MAX_SIZE_M):
+        raise keys.error(key, f"expected finite coordinates within {MAX_SIZE_M:g} m of the origin")
     if np.min(np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=2) + np.eye(6)) < 1e-6:
         raise keys.error(key, "two joints coincide (expected 6 distinct points)")
     pts.setflags(write=False)
@@ -84,12 +111,12 @@ def geometry_from_mapping(data: dict, source: str) -> Geometry:
     name = keys.text("name", Path(source).stem)
     base = _joints(keys, "base_joints")
     plat = _joints(keys, "platform_joints")
-    height = keys.number("neutral_height", positive=True)
+    height = keys.number("neutral_height", positive=True, hi=MAX_SIZE_M)
     act = keys.section("actuator")
-    lmin = act.number("min_length", positive=True)
-    lmax = act.number("max_length", positive=True)
-    vmax = act.number("max_velocity", positive=True)
-    amax = act.number("max_acceleration", 5.0, positive=True)
+    lmin = act.number("min_length", positive=True, hi=MAX_SIZE_M)
+    lmax = act.number("max_length", positive=True, hi=MAX_SIZE_M)
+    vmax = act.number("max_velocity", positive=True, hi=MAX_VELOCITY_MPS)
+    amax = act.number("max_acceleration", 5.0, positive=True, hi=MAX_ACCELERATION_MPS2)
     act.reject_unknown()
     keys.reject_unknown()
     if lmin >= lmax:
@@ -108,6 +135,12 @@ def geometry_from_mapping(data: dict, source: str) -> Geometry:
             f"neutral pose unreachable: leg {i + 1} is {legs[i]:.4f} m, expected within "
             f"min_length {lmin:g} and max_length {lmax:g} m",
         )
+    kappa = leg_jacobian_condition(geo)
+    if not kappa <= MAX_CONDITION:
+        raise InputError(source, None,
+                         f"the platform cannot hold a pose: its leg Jacobian at neutral has condition number "
+                         f"{kappa:.3g} (expected at most {MAX_CONDITION:g}; legs nearly in one plane or parallel, "
+                         "docs/conventions.md)")
     return geo
 
 

@@ -10,7 +10,7 @@ import yaml
 
 from mca_cli import __version__
 from mca_cli.errors import InputError
-from mca_cli.config.yamlio import Keys, file_sha256, read_yaml_mapping
+from mca_cli.config.yamlio import Keys, file_sha256, read_yaml_mapping, shown
 
 
 @dataclass(frozen=True)
@@ -55,7 +55,7 @@ def load_latched(path: str | Path, *, geometry_path, force: bool = False) -> Lat
     keys = Keys(read_yaml_mapping(path), src)
     kind = keys.raw("kind", None)
     if kind != "mca-latched-parameters":
-        got = "missing" if kind is None else f"got {kind!r}"
+        got = "missing" if kind is None else f"got {shown(kind)}"
         raise keys.error("kind", f"{got}; expected 'mca-latched-parameters' (a file written by mca runin)")
     for k in ("mca_version", "created"):
         keys.raw(k, None)
@@ -63,7 +63,7 @@ def load_latched(path: str | Path, *, geometry_path, force: bool = False) -> Lat
     if drive_list is None:
         drive_list = []
     if not isinstance(drive_list, list):
-        raise keys.error("drives", f"expected a list of the run-in drives, got {drive_list!r}")
+        raise keys.error("drives", f"expected a list of the run-in drives, got {shown(drive_list)}")
     scale = keys.number("scale", lo=1e-6, hi=1.0)
     filt = keys.number("filter_factor", lo=1e-6, hi=1.0)
     made = keys.section("made_with")

@@ -13,7 +13,7 @@ from mca_cli.errors import InputError, MCAWarning
 from mca_cli.config.geometry import Geometry, load_geometry
 from mca_cli.config.latched import Latched, load_latched
 from mca_cli.config.scalemap import ScaleMap, load_map
-from mca_cli.config.washout import WashoutConfig, load_washout, slow_cutoff
+from mca_cli.config.washout import MAX_RATE_HZ, WashoutConfig, load_washout, slow_cutoff
 
 
 @dataclass(frozen=True)
@@ -89,5 +89,3 @@ def _input_notes(gp: Path, wp: Path, mp: Path, the_map: ScaleMap, lat: Latched |
             notes.append(f"latched parameters {Path(lat.source).name} were made with another map than {mp.name}")
     return tuple(notes)
 
-
-MAX_RATE_HZ = 100_000.0

@@ -17,7 +17,7 @@ import numpy as np
 
 from mca_cli.conventions import G
 from mca_cli.errors import InputError
-from mca_cli.config.yamlio import Keys, read_yaml_mapping
+from mca_cli.config.yamlio import Keys, read_yaml_mapping, shown
 from mca_cli.io.csv_reader import CsvLayout
 
 AXES = ("x", "y", "z")
@@ -161,7 +161,7 @@ def load_profile(path) -> InputProfile:
     name = keys.text("name", path.stem)
     description = keys.raw("description", "")
     if not isinstance(description, str):
-        raise keys.error("description", f"expected a string, got {description!r}")
+        raise keys.error("description", f"expected a string, got {shown(description)}")
 
     csv = _csv_layout(keys.section("csv", {}))
     time = _time_spec(keys.section("time", {}))
@@ -245,7 +245,7 @@ def _files(k: Keys, time: TimeSpec) -> tuple[FileSpec, ...]:
             out.append(FileSpec(group, value.strip(), time))
             continue
         if not isinstance(value, dict):
-            raise k.error(group, f"expected a file name or a mapping with 'file' (and 'time'), got {value!r}")
+            raise k.error(group, f"expected a file name or a mapping with 'file' (and 'time'), got {shown(value)}")
         f = k.section(group)
         fname = _column_name(f, "file")
         t = _time_spec(f.section("time"), time) if f.has("time") else time
@@ -264,7 +264,7 @@ def _orientation(k: Keys, file: str | None) -> Orientation:
     if k.has("quaternion"):
         names = k.raw("quaternion")
         if not (isinstance(names, list) and len(names) == 4 and all(isinstance(n, str) and n.strip() for n in names)):
-            raise k.error("quaternion", f"expected a list of 4 column names [w, x, y, z], got {names!r}")
+            raise k.error("quaternion", f"expected a list of 4 column names [w, x, y, z], got {shown(names)}")
         quat = tuple(ChannelSpec(n.strip(), "-", 1.0, 1.0, 1.0, False, f"{k.prefix}quaternion[{i}]", file)
                      for i, n in enumerate(names))
     k.reject_unknown()
@@ -276,30 +276,30 @@ def _orientation(k: Keys, file: str | None) -> Orientation:
 def _csv_layout(k: Keys) -> CsvLayout:
     header = k.raw("header_line", 1)
     if isinstance(header, bool) or not isinstance(header, int) or header < 1:
-        raise k.error("header_line", f"expected a line number >= 1, got {header!r}")
+        raise k.error("header_line", f"expected a line number >= 1, got {shown(header)}")
     skip = k.raw("skip_lines", [])
     if isinstance(skip, int) and not isinstance(skip, bool):
         skip = [skip]
     if not isinstance(skip, list) or not all(isinstance(s, int) and not isinstance(s, bool)
                                              and s > header for s in skip):
         raise k.error("skip_lines", f"expected a list of line numbers after the header line "
-                      f"{header}, got {skip!r}")
+                      f"{header}, got {shown(skip)}")
     delimiter = k.raw("delimiter", ",")
     if delimiter == "\\t":
         delimiter = "\t"
     if not isinstance(delimiter, str) or len(delimiter) != 1:
-        raise k.error("delimiter", f"expected one character such as ',' ';' or '\\t', got {delimiter!r}")
+        raise k.error("delimiter", f"expected one character such as ',' ';' or '\\t', got {shown(delimiter)}")
     quote = k.raw("quotechar", '"')
     if not isinstance(quote, str) or len(quote) != 1:
-        raise k.error("quotechar", f"expected one character, got {quote!r}")
+        raise k.error("quotechar", f"expected one character, got {shown(quote)}")
     encoding = k.text("encoding", "utf-8")
     try:
         "".encode(encoding)
     except LookupError:
-        raise k.error("encoding", f"unknown text encoding {encoding!r} (expected e.g. utf-8, latin-1)") from None
+        raise k.error("encoding", f"unknown text encoding {shown(encoding)} (expected e.g. utf-8, latin-1)") from None
     decimal = k.raw("decimal", ".")
     if decimal not in (".", ","):
-        raise k.error("decimal", f"expected '.' or ',', got {decimal!r}")
+        raise k.error("decimal", f"expected '.' or ',', got {shown(decimal)}")
     if decimal == "," and delimiter == ",":
         raise k.error("decimal", "a decimal comma needs another csv.delimiter than ',' (e.g. ';')")
     k.reject_unknown()
@@ -314,16 +314,16 @@ def _time_spec(k: Keys, base: TimeSpec | None = None) -> TimeSpec:
     scale = k.number("scale", base.scale, positive=True)
     fmt = k.raw("format", base.fmt)
     if fmt is not None and not (isinstance(fmt, str) and fmt.strip()):
-        raise k.error("format", f"expected 'iso' or a strptime pattern such as '%Y-%m-%d %H:%M:%S.%f', got {fmt!r}")
+        raise k.error("format", f"expected 'iso' or a strptime pattern such as '%Y-%m-%d %H:%M:%S.%f', got {shown(fmt)}")
     if isinstance(fmt, str) and fmt != "iso" and "%" not in fmt:
-        raise k.error("format", f"expected 'iso' or a strptime pattern with % fields, got {fmt!r}")
+        raise k.error("format", f"expected 'iso' or a strptime pattern with % fields, got {shown(fmt)}")
     offset = k.raw("offset", "first" if base.offset is None else base.offset)
     if offset == "first":
         offset_value = None
     elif isinstance(offset, (int, float)) and not isinstance(offset, bool) and np.isfinite(offset) and fmt is None:
         offset_value = float(offset)
     else:
-        raise k.error("offset", f"expected 'first' or a number in {unit}, got {offset!r}")
+        raise k.error("offset", f"expected 'first' or a number in {unit}, got {shown(offset)}")
     k.reject_unknown()
     return TimeSpec(column, unit, TIME_UNITS[unit] * scale, offset_value, fmt, scale)
 
@@ -331,14 +331,14 @@ def _time_spec(k: Keys, base: TimeSpec | None = None) -> TimeSpec:
 def _column_name(k: Keys, key: str, default: Any = ...) -> str:
     value = k.raw(key, default)
     if not isinstance(value, str) or not value.strip():
-        raise k.error(key, f"expected a column name, got {value!r}")
+        raise k.error(key, f"expected a column name, got {shown(value)}")
     return value.strip()
 
 
 def _unit(k: Keys, key: str, table: dict[str, float], default: str) -> str:
     unit = k.raw(key, default)
-    if unit not in table:
-        raise k.error(key, f"unknown unit {unit!r} (expected one of {', '.join(table)})")
+    if not isinstance(unit, str) or unit not in table:
+        raise k.error(key, f"unknown unit {shown(unit)} (expected one of {', '.join(table)})")
     return unit
 
 
@@ -357,10 +357,10 @@ def _channel(group: Keys, axis: str, group_unit: str, units: dict[str, float],
         elif name.startswith("+"):
             name = name[1:].strip()
         if not name:
-            raise group.error(axis, f"expected a column name, optionally with a leading '-', got {value!r}")
+            raise group.error(axis, f"expected a column name, optionally with a leading '-', got {shown(value)}")
         return ChannelSpec(name, group_unit, units[group_unit], sign, 1.0, False, key, file)
     if not isinstance(value, dict):
-        raise group.error(axis, f"expected a column name or a mapping with 'column', got {value!r}")
+        raise group.error(axis, f"expected a column name or a mapping with 'column', got {shown(value)}")
     return _channel_mapping(group.section(axis), key, group_unit, units, file, derivative_units)
 
 
@@ -369,7 +369,7 @@ def _channel_mapping(c: Keys, key: str, group_unit: str, units: dict[str, float]
     column = _column_name(c, "column")
     sign = c.raw("sign", 1)
     if sign not in (1, -1) or isinstance(sign, bool):
-        raise c.error("sign", f"expected 1 or -1, got {sign!r}")
+        raise c.error("sign", f"expected 1 or -1, got {shown(sign)}")
     scale = c.number("scale", 1.0, positive=True)
     differentiate = c.boolean("differentiate", False) if derivative_units is not None else False
     table = derivative_units if differentiate else units

@@ -15,7 +15,7 @@ import numpy as np
 
 from mca_cli.errors import InputError
 from mca_cli.config.geometry import Geometry
-from mca_cli.config.yamlio import Keys, read_yaml_mapping
+from mca_cli.config.yamlio import Keys, read_yaml_mapping, shown
 
 
 @dataclass(frozen=True)
@@ -129,7 +129,7 @@ def _positive_triple(keys: Keys, key: str, to_si: float) -> tuple[float, float, 
     value = keys.raw(key)
     if not (isinstance(value, list) and len(value) == 3 and all(
             isinstance(x, (int, float)) and not isinstance(x, bool) and 0 < x < float("inf") for x in value)):
-        raise keys.error(key, f"expected 3 positive numbers, got {value!r}")
+        raise keys.error(key, f"expected 3 positive numbers, got {shown(value)}")
     return tuple(float(x) * to_si for x in value)
 
 

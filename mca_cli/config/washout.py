@@ -12,7 +12,11 @@ from pathlib import Path
 
 import numpy as np
 
-from mca_cli.config.yamlio import Keys, read_yaml_mapping
+from mca_cli.config.yamlio import Keys, read_yaml_mapping, shown
+
+# The fastest MCA rate (--rate-hz or rate_hz): 100 kHz, the fastest motion logger's rate
+# (io/rules.MIN_STEP_S); every sample costs memory and time, so a rate is capped at load.
+MAX_RATE_HZ = 100_000.0
 
 
 @dataclass(frozen=True)
@@ -74,11 +78,11 @@ def _triple(keys: Keys, key: str, n: int, default, *, positive=False, nonnegativ
     if not (isinstance(value, (list, tuple)) and len(value) == n and all(
         isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value
     )):
-        raise keys.error(key, f"expected a number or a list of {n} numbers, got {value!r}")
+        raise keys.error(key, f"expected a number or a list of {n} numbers, got {shown(value)}")
     if positive and min(value) <= 0:
-        raise keys.error(key, f"expected positive numbers, got {value!r}")
+        raise keys.error(key, f"expected positive numbers, got {shown(value)}")
     if nonnegative and min(value) < 0:
-        raise keys.error(key, f"expected numbers >= 0, got {value!r}")
+        raise keys.error(key, f"expected numbers >= 0, got {shown(value)}")
     return tuple(float(v) for v in value)
 
 
@@ -86,7 +90,7 @@ def washout_from_mapping(data: dict, source: str) -> WashoutConfig:
     keys = Keys(data, source)
     d = WashoutConfig()
     name = keys.text("name", Path(source).stem)
-    rate = keys.number("rate_hz", d.rate_hz, positive=True)
+    rate = keys.number("rate_hz", d.rate_hz, positive=True, hi=MAX_RATE_HZ)
 
     t = keys.section("translation", {})
     trans = TranslationParams(
