@@ -452,9 +452,11 @@ def _warn(message, category, filename, lineno, file=None, line=None):
 def _main(argv: list[str] | None = None) -> int:
     import warnings
 
+    from mca_cli.config.inputs import clear_inputs
     from mca_cli.io.outputs import clear_stop
 
     clear_stop()   # a stop of an earlier in-process call is not this command's
+    clear_inputs()   # nor are its inputs (no output may replace an input of this run)
     args = sys.argv[1:] if argv is None else argv
     if warnings.showwarning is not _warn:
         global _show_warning

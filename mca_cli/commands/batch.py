@@ -29,7 +29,7 @@ from mca_cli.commands.common import (DEFAULT_ALGORITHM, Outcome, check_algorithm
 from mca_cli.analysis.replay_report import ReplayReport
 from mca_cli.io.drive import Repair
 from mca_cli.errors import InputError, MCAError
-from mca_cli.io.outputs import existing_parents_only, remove_tree, staged_output
+from mca_cli.io.outputs import KNOWN_OUTPUTS, existing_parents_only, remove_tree, staged_output
 from mca_cli.commands.executors import open_executor
 from mca_cli.commands.pipeline import TraceOptions
 from mca_cli.config.profile import InputProfile
@@ -156,12 +156,15 @@ def _run_drive(job: Job, out: Path, progress) -> list[dict]:
 
 
 def _folder_names(drives: list[Path]) -> list[str]:
-    """One output folder per drive: the file stem, made unique when two drives share it."""
+    """One output folder per drive: the file stem, made unique when two drives share it, or
+    when it is the name of a file the batch writes beside them (a drive summary.csv.csv gets
+    the folder summary.csv-2: the name is settled before the work, never clashes after it)."""
+    taken = {name.lower() for name in KNOWN_OUTPUTS}   # lower: a case-blind file system too
     seen: dict[str, int] = {}
     names = []
     for d in drives:
         stem = d.stem if d.stem.strip(".") else "drive"   # "..", "." or "" would not be a folder of --out
-        seen[stem] = seen.get(stem, 0) + 1
+        seen[stem] = seen.get(stem, 1 if stem.lower() in taken else 0) + 1
         names.append(stem if seen[stem] == 1 else f"{stem}-{seen[stem]}")
     return names
 

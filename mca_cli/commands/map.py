@@ -21,6 +21,10 @@ def generate(out, *, geometry=None, washout=None, a_stop: float | None = None, t
     from mca_cli.io.outputs import check_out_file
 
     out = check_out_file(Path(out))
+    if a_stop is not None and not 0.0 < a_stop < float("inf"):
+        from mca_cli.errors import InputError
+
+        raise InputError(None, "--a-stop", f"expected a positive, finite deceleration [m/s²], got {a_stop!r}")
     gp = Path(geometry) if geometry is not None else defaults.geometry_path()
     wp = Path(washout) if washout is not None else defaults.washout_path()
     geo, wash = load_geometry(gp), load_washout(wp)

@@ -17,6 +17,7 @@ import numpy as np
 from mca_cli.conventions import specific_force
 from mca_cli.io.drive import Drive
 from mca_cli.core.engine import BLOCK_SAMPLES, Engine, ReplayResult, empty_block, run_drive
+from mca_cli.config.inputs import note_input
 from mca_cli.io.outputs import staged_output
 from mca_cli.commands.common import TraceOptions, algorithm_label
 from mca_cli.analysis.replay_report import ReplayReport
@@ -105,6 +106,7 @@ def replay_file(setup: Setup, path: Path, out_dir: Path, *, algorithm: str, prof
     """`mca replay` of a log file, streamed block by block whatever its form (default, a
     profile, repairs): memory independent of its length. A bad log is refused by the first
     reading pass, before anything is written."""
+    note_input(path)   # before the outputs are staged: none of them may replace it
     blocks = file_blocks(path, setup.washout.rate_hz, profile=as_profile(profile), repair=repair)
     return replay_blocks(setup, blocks, out_dir, algorithm=algorithm, options=options, progress=progress,
                          profile=profile)

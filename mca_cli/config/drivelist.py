@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from mca_cli.config.inputs import note_input
 from mca_cli.errors import InputError
 
 DRIVE_LIST_SUFFIXES = (".yaml", ".yml")
@@ -43,6 +44,8 @@ def drive_specs(paths: list[Path], profile: Path | None = None) -> list[DriveSpe
             out += read_drive_list(p, default)
         else:
             out.append(DriveSpec(p, default))
+    for spec in out:   # noted before any is read: no output of this run may replace one
+        note_input(spec.log)
     return out
 
 

@@ -9,6 +9,7 @@ a profile (``vehicle_channels``) is pure array work and is called by ``drive.rea
 
 from __future__ import annotations
 
+import codecs
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -297,6 +298,11 @@ def _csv_layout(k: Keys) -> CsvLayout:
         "".encode(encoding)
     except LookupError:
         raise k.error("encoding", f"unknown text encoding {shown(encoding)} (expected e.g. utf-8, latin-1)") from None
+    try:   # what the reader does with it: a codec of domain names (idna) or bytes (hex) is no file's
+        codecs.getincrementaldecoder(encoding)(errors="surrogateescape").decode("t,ax\n".encode(encoding), final=True)
+    except (UnicodeError, LookupError, TypeError, ValueError):
+        raise k.error("encoding", f"{shown(encoding)} is not a text encoding of files (expected e.g. utf-8, "
+                      "latin-1, utf-16)") from None
     decimal = k.raw("decimal", ".")
     if decimal not in (".", ","):
         raise k.error("decimal", f"expected '.' or ',', got {shown(decimal)}")

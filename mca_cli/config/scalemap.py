@@ -101,10 +101,22 @@ def _axis(keys: Keys, key: str) -> np.ndarray:
         raise keys.error(key, f"axis not strictly increasing at index {i + 1} ({arr[i]:g} -> {arr[i + 1]:g})")
     if key == "excursion" and arr[0] < 0:
         raise keys.error(key, f"expected values >= 0, got {arr[0]:g}")
+    if np.max(np.abs(arr)) > MAX_AXIS:
+        raise keys.error(key, f"expected normalised values within ±{MAX_AXIS:g} (1 is the stroke or velocity "
+                         f"limit), got {arr[np.argmax(np.abs(arr))]:g}")
     return arr
 
 
+# The axes are normalised (1: the stroke limit, the velocity limit): no actuator goes 10 times
+# beyond them, and an axis spread wider only hides the table in its first cell.
+MAX_AXIS = 10.0
+
+
 def _number_array(keys: Keys, key: str, value, ndim: int) -> np.ndarray:
+    rows = value if ndim == 2 and isinstance(value, list) else [value]
+    if not all(isinstance(row, list) and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in row)
+               for row in rows):   # np.asarray would read '1' and true as numbers
+        raise keys.error(key, f"expected {'a list' if ndim == 1 else 'a list of rows'} of numbers")
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -213,8 +225,8 @@ def generate_map(geometry: Geometry, *, a_stop_mps2: float | None = None, trigge
         if not 0 < f <= 1:
             raise InputError(None, "map generate", f"expected a {label} in (0, 1], got {f:g}")
     a_stop = geometry.max_acceleration_mps2 if a_stop_mps2 is None else a_stop_mps2
-    if not a_stop > 0:
-        raise InputError(None, "map generate", f"expected a positive stopping deceleration, got {a_stop:g}")
+    if not 0 < a_stop < float("inf"):
+        raise InputError(None, "map generate", f"expected a positive, finite stopping deceleration, got {a_stop:g}")
     e = np.linspace(0.0, 1.0, n_excursion)
     v = np.linspace(-1.0, 1.0, n_velocity)
     half = 0.5 * geometry.stroke_m

@@ -20,6 +20,7 @@ from typing import Iterator, Mapping
 
 import numpy as np
 
+from mca_cli.config.inputs import note_input
 from mca_cli.errors import InputError
 
 READ_BLOCK_BYTES = 4 << 20
@@ -88,6 +89,7 @@ class CsvSource:
         path = self.path
         if path.is_dir():
             raise InputError(str(path), None, "is a directory (expected a CSV drive log)")
+        note_input(path)   # no output of this run may replace it
         try:
             return open(path, "rb")
         except FileNotFoundError:
@@ -155,8 +157,9 @@ class CsvSource:
             else:
                 try:
                     buf = text_rest + decoder.decode(data, final=eof)
-                except (UnicodeDecodeError, LookupError) as e:
-                    raise InputError(src, None, f"not {enc} text ({e}); expected a text CSV file") from None
+                except (UnicodeError, LookupError) as e:   # UnicodeError: utf-16 without a byte-order mark
+                    raise InputError(src, None, f"not {enc} text ({' '.join(str(e).split())[:200]}); expected a "
+                                     "text CSV file") from None
                 cut = len(buf) if eof else buf.rfind("\n") + 1
                 text, text_rest = buf[:cut], buf[cut:]
                 if text:
@@ -363,14 +366,14 @@ class CsvSource:
             if comma:
                 cells = [c.replace(",", ".") for c in cells]
             try:
-                values = np.array(cells, dtype=float)
+                values = np.array(cells, dtype=float) if all(map(_NUMBER.match, cells)) else None
             except ValueError:
                 values = None
             if values is None:
                 values = np.empty(len(cells))
                 for k, (cell, line) in enumerate(zip(cells, lines)):
                     try:
-                        values[k] = float(cell)
+                        values[k] = _number(cell)
                     except ValueError:
                         if decode_error is not None and _not_text(cell):
                             byte = next(ord(ch) - 0xDC00 for ch in cell if "\udc80" <= ch <= "\udcff")
@@ -416,9 +419,18 @@ def _newlines(raw: bytes) -> int:
     return int(np.count_nonzero(np.frombuffer(raw, dtype=np.uint8) == 10))
 
 
+# A number cell: what a logger writes (ASCII digits, a point, an exponent, inf, nan). Python's
+# float() reads more: '1_000', Arabic-Indic or full-width digits, which are no logger's numbers.
+_NUMBER = re.compile(r"\s*[-+]?(?:(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?|inf(?:inity)?|nan)\s*\Z",
+                     re.ASCII | re.IGNORECASE)
+
+
+def _number(text: str) -> float:
+    """float(text) for a number cell (_NUMBER); ValueError for anything else."""
+    if not _NUMBER.match(text):
+        raise ValueError(text)
+    return float(text)
+
+
 def _is_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
+    return _NUMBER.match(text) is not None

@@ -11,6 +11,7 @@ from typing import Iterator, Mapping
 
 import numpy as np
 
+from mca_cli.config.inputs import open_regular
 from mca_cli.errors import InputError
 from mca_cli.io.csv_reader import Chunk
 
@@ -23,10 +24,8 @@ def open_mdf(path: Path):
         from asammdf import MDF
     except ImportError:
         raise InputError(str(path), None, "reading MDF4 needs the asammdf package (pip install 'mca_cli[mdf]')") from None
-    if path.is_dir():
-        raise InputError(str(path), None, "is a directory (expected an MDF4 drive log)")
-    if not path.exists():
-        raise InputError(str(path), None, "file not found (expected an existing MDF4 drive log)")
+    # a regular file (a device or a FIFO is refused without reading it), noted as an input
+    open_regular(path, "MDF4 drive log").close()
     try:
         return MDF(path)
     except Exception as err:  # asammdf's errors for a file that is not MDF
@@ -43,6 +42,9 @@ def channel_groups(mdf, names, src: str, profile_source: str | None) -> dict[int
             need = f"of profile {profile_source}" if profile_source else "(the default names ax … wz)"
             known = ", ".join(repr(n) for n in list(mdf.channels_db)[:15])
             raise InputError(src, "channels", f"no channel '{name}' {need}; found {known}")
+        if len(where) > 1:   # asammdf would read the first one, silently
+            raise InputError(src, "channels", f"channel '{name}' appears {len(where)} times (channel groups "
+                             f"{', '.join(str(g) for g, _ in where[:5])}); expected unique channel names")
         groups.setdefault(where[0][0], []).append(name)
     return groups
 

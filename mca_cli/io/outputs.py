@@ -18,6 +18,7 @@ import uuid
 from contextlib import contextmanager
 from pathlib import Path
 
+from mca_cli.config.inputs import input_at
 from mca_cli.errors import InputError
 
 # Every file name a command of this package writes into --out (for removing stale ones).
@@ -36,23 +37,45 @@ KNOWN_OUTPUT_PATTERNS = tuple(f"specific_force_*.{ext}" for ext in PLOT_FORMATS)
 
 
 def check_out_dir(out_dir: str | Path, option: str = "--out") -> Path:
-    """InputError unless out_dir is an existing directory or can be created as one.
+    """InputError unless out_dir is an existing directory or can be created as one, and
+    holds no input of this run under an output's name (it would be replaced or removed).
 
     Commands call this before the work so that a bad --out fails at once, not after it."""
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise InputError(str(out_dir), option, "is an existing file (expected a directory for the outputs)")
     _check_parents(out_dir, option)
+    if out_dir.is_dir():
+        for path in _known_outputs(out_dir):
+            refuse_input(path, option)
     return out_dir
 
 
 def check_out_file(path: str | Path, option: str = "--out") -> Path:
-    """InputError unless path can be written as a file (not a directory, parent creatable)."""
+    """InputError unless path can be written as a file (not a directory, parent creatable,
+    not an input of this run)."""
     path = Path(path)
     if path.is_dir():
         raise InputError(str(path), option, "is a directory (expected a file name to write)")
     _check_parents(path, option)
+    refuse_input(path, option)
     return path
+
+
+def refuse_input(path: Path, option: str = "--out") -> None:
+    """InputError when `path` is a file this run reads (config/inputs.py: by device and inode,
+    so through any symlink or hard link): an output never replaces or removes an input."""
+    name = input_at(path)
+    if name is not None:
+        same = "" if os.path.abspath(name) == os.path.abspath(path) else f" (the same file as the input {name})"
+        raise InputError(str(path), option, f"is an input of this run{same}: writing the outputs would replace "
+                         "or remove it (expected an output location that holds none of the inputs)")
+
+
+def _known_outputs(folder: Path) -> list[Path]:
+    """The files in `folder` named as an output of this package (what a commit replaces or removes)."""
+    return [p for p in [folder / name for name in KNOWN_OUTPUTS]
+            + [p for pattern in KNOWN_OUTPUT_PATTERNS for p in folder.glob(pattern)] if p.is_file()]
 
 
 def _check_parents(path: Path, option: str) -> None:
@@ -112,6 +135,7 @@ class Staging:
 
     def path(self, name: str) -> Path:
         if name not in self.names:
+            refuse_input(self.out_dir / name)
             self.names.append(name)
         p = self.dir / name
         make_below(self.dir, p.parent)
@@ -131,6 +155,12 @@ class Staging:
                 if (self.out_dir / up).exists() and not (self.out_dir / up).is_dir():
                     raise InputError(str(self.out_dir / up), "--out", "an output folder name is taken by "
                                      "a file (expected a folder or nothing there)")
+            here = self.out_dir / folder
+            if here.is_dir() and not here.is_symlink():
+                for path in _known_outputs(here):
+                    refuse_input(path)
+        for name in self.names:
+            refuse_input(self.out_dir / name)
         with _no_interrupt():
             # its parents were made when the staging began: a folder removed since is not made
             # again (a batch task whose batch was given up must not bring its folders back)
@@ -142,10 +172,8 @@ class Staging:
                 here = self.out_dir / folder
                 if not here.is_dir() or here.is_symlink():
                     continue
-                stale = [here / name for name in KNOWN_OUTPUTS]
-                stale += [p for pattern in KNOWN_OUTPUT_PATTERNS for p in here.glob(pattern)]
-                for path in stale:
-                    if (folder / path.name).as_posix() not in written and path.is_file():
+                for path in _known_outputs(here):
+                    if (folder / path.name).as_posix() not in written:
                         path.unlink()
             for name in self.names:
                 src = self.dir / name
@@ -235,7 +263,7 @@ def staged_file(path: str | Path):
         raise
     try:
         yield Path(tmp)
-        check_out_file(path)
+        check_out_file(path)   # the inputs read meanwhile included
         mask = os.umask(0)
         os.umask(mask)
         os.chmod(tmp, 0o666 & ~mask)  # mkstemp makes 0600; give the usual permissions

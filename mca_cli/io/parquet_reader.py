@@ -10,6 +10,7 @@ from typing import Iterator, Mapping
 
 import numpy as np
 
+from mca_cli.config.inputs import open_regular
 from mca_cli.errors import InputError
 from mca_cli.io.csv_reader import Chunk
 
@@ -32,10 +33,8 @@ class ParquetSource:
     def _file(self):
         import pyarrow.parquet as pq
 
-        if self.path.is_dir():
-            raise InputError(str(self.path), None, "is a directory (expected a Parquet drive log)")
-        if not self.path.exists():
-            raise InputError(str(self.path), None, "file not found (expected an existing Parquet drive log)")
+        # a regular file (a device or a FIFO is refused without reading it), noted as an input
+        open_regular(self.path, "Parquet drive log").close()
         try:
             return pq.ParquetFile(self.path)
         except Exception as err:  # pyarrow's errors for a file that is not Parquet
@@ -53,6 +52,10 @@ class ParquetSource:
             need = (f"needed by {self.wanted[missing[0]]} of profile {self.profile_source}"
                     if self.profile_source else f"expected columns {', '.join(self.wanted)}")
             raise InputError(self.src, "columns", f"no column '{missing[0]}' ({need}); found {shown}")
+        twice = next((c for c in self.wanted if names.count(c) > 1), None)
+        if twice is not None:
+            raise InputError(self.src, "columns", f"column '{twice}' appears {names.count(twice)} times; expected "
+                             "unique column names")
         if f.metadata.num_rows < 2:
             raise InputError(self.src, None, f"expected at least 2 data rows, got {f.metadata.num_rows}")
         row = 1
@@ -69,6 +72,8 @@ class ParquetSource:
                     else:
                         cols[c] = self.parse_time([str(v) for v in arr.to_pylist()], lines, self.src)
                     continue
+                if pa.types.is_boolean(arr.type):   # cast would read true as 1.0
+                    raise InputError(self.src, f"column '{c}'", f"holds {arr.type} values; expected numbers")
                 try:
                     values = np.asarray(arr.cast(pa.float64()).to_numpy(zero_copy_only=False), dtype=float)
                 except (pa.ArrowInvalid, pa.ArrowNotImplementedError, TypeError):
