@@ -13,7 +13,11 @@ batch.run_job). A `tls://` address uses the Dask configuration's certificates
 from __future__ import annotations
 
 import asyncio
+import ipaddress
 import os
+import socket
+import struct
+import time
 from typing import Any, Callable, Iterable, Sequence
 
 from mca_cli import __version__
@@ -21,10 +25,22 @@ from mca_cli.commands.common import Progress
 from mca_cli.errors import InputError
 
 try:
-    from distributed import Client, LocalCluster, WorkerPlugin, as_completed
+    from distributed import Client, LocalCluster, WorkerPlugin, wait
 except ImportError:   # the [dask] extra is not installed: the executor says so when opened
-    Client = LocalCluster = as_completed = None
+    Client = LocalCluster = wait = None
     WorkerPlugin = object
+
+# Bounded waits (docs/scaling.md): for the scheduler's first message, for a worker to join
+# (and each worker to answer the version check), and between two checks for new workers
+# while the tasks run. None of them can leave a run waiting for ever.
+GREETING_S = 10.0
+WORKER_WAIT_S = 60.0
+POLL_S = 2.0
+# A Dask scheduler greets a client with one message framed as (total length: uint64, frame
+# count: uint64, ...): a handshake of a few hundred bytes. Anything else is another server,
+# whose bytes Dask would read as a length and try to allocate (3 EiB for an SSH banner).
+MAX_GREETING_BYTES = 1 << 26
+MAX_GREETING_FRAMES = 1 << 10
 
 
 def warm_kernels() -> None:
@@ -73,23 +89,95 @@ def worker_version() -> str:
     return __version__
 
 
+def host_port(address: str) -> tuple[str, str, int | None]:
+    """(scheme, host, port) of a Dask address: tcp://h:p, tls://h:p, h:p (tcp), [v6]:p."""
+    scheme, _, rest = address.rpartition("://")
+    rest = rest.split("/", 1)[0]
+    if rest.startswith("["):
+        host, _, port = rest[1:].partition("]")
+        port = port.lstrip(":")
+    else:
+        host, _, port = rest.rpartition(":") if rest.count(":") == 1 else (rest, "", "")
+    return scheme or "tcp", host, int(port) if port.isdigit() else None
+
+
+def is_loopback(host: str) -> bool:
+    """This machine only: localhost or a loopback address (names are not resolved)."""
+    if host.lower() in ("localhost", "localhost.localdomain", "ip6-localhost"):
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def check_address(address: str, insecure: bool) -> None:
+    """Refuse an address that is not one: a plain (unencrypted, unauthenticated) connection to
+    another machine unless `insecure`: whoever can reach that scheduler can send code to run."""
+    if not address.strip():
+        raise InputError(repr(address), "--scheduler", "is empty (expected tcp://host:8786, tls://host:8786 or "
+                         "local)")
+    scheme, host, _ = host_port(address)
+    if scheme != "tls" and not is_loopback(host) and not insecure:
+        raise InputError(address, "--scheduler", f"a plain {scheme}:// connection to another machine: anyone "
+                         "who can reach its scheduler can run code on its workers (expected tls:// with "
+                         "certificates, docs/scaling.md, or --insecure on a network you trust)")
+
+
+def check_greeting(address: str, timeout_s: float = GREETING_S) -> None:
+    """Over plain TCP, the first bytes of the server at `address` are read and judged before
+    Dask reads them: a server that is not a Dask scheduler (or sends nothing) is one line."""
+    scheme, host, port = host_port(address)
+    if scheme != "tcp" or port is None:
+        return
+    try:
+        with socket.create_connection((host, port), timeout=timeout_s) as sock:
+            head = b""
+            deadline = time.monotonic() + timeout_s
+            while len(head) < 16 and time.monotonic() < deadline:
+                sock.settimeout(max(deadline - time.monotonic(), 0.01))
+                got = sock.recv(16 - len(head))
+                if not got:
+                    break
+                head += got
+    except socket.timeout:
+        head = None
+    except OSError as err:
+        raise InputError(address, "--scheduler", f"no Dask scheduler answered ({err.strerror or err}) (expected "
+                         "the address of a running scheduler, e.g. tcp://host:8786)") from None
+    if not head:
+        raise InputError(address, "--scheduler", f"the server there sent no Dask greeting within {timeout_s:g} s "
+                         "(expected a Dask scheduler's address, e.g. tcp://host:8786)")
+    if len(head) < 16 or not (0 < struct.unpack("<Q", head[:8])[0] <= MAX_GREETING_BYTES
+                              and 0 < struct.unpack("<Q", head[8:])[0] <= MAX_GREETING_FRAMES):
+        shown = head[:16].decode("ascii", "replace").translate({i: "?" for i in range(32)})
+        raise InputError(address, "--scheduler", f"the server there is not a Dask scheduler (it sent {shown!r}; "
+                         "expected the address of a Dask scheduler)")
+
+
 class DaskExecutor:
     """Tasks on the cluster at `address` ("local": a LocalCluster of one single-threaded
     worker process per core, on 127.0.0.1)."""
 
-    def __init__(self, address: str, security=None):
+    def __init__(self, address: str, security=None, insecure: bool = False):
         self.address = address
         self.security = security
+        self.insecure = insecure
         self.cluster = None
         self.client = None
+        self.checked: set[str] = set()   # workers that answered the version check
 
     def __enter__(self):
         if Client is None:
             raise InputError(None, "--scheduler", "needs dask.distributed (expected the [dask] extra: "
                              "pip install \"mca_cli[dask]\")")
+        if self.address != "local":
+            check_address(self.address, self.insecure)
         if self.address.startswith("tls://") and self.security is None:
             self.security = _configured_tls(self.address)
         try:
+            if self.address != "local":
+                check_greeting(self.address)
             if self.address == "local":
                 self.cluster = LocalCluster(n_workers=os.cpu_count() or 1, threads_per_worker=1, processes=True,
                                             host="127.0.0.1", dashboard_address=None, security=self.security,
@@ -97,7 +185,7 @@ class DaskExecutor:
                 self.client = Client(self.cluster, security=self.security)
             else:
                 self.client = Client(self.address, security=self.security)
-        except (OSError, TimeoutError, ValueError) as err:
+        except (OSError, TimeoutError, ValueError, MemoryError) as err:
             self.__exit__(None, None, None)
             raise InputError(self.address, "--scheduler", f"no Dask scheduler answered ({' '.join(str(err).split())}) "
                              "(expected the address of a running scheduler, e.g. tcp://host:8786)") from None
@@ -113,18 +201,41 @@ class DaskExecutor:
         return self
 
     def _check_workers(self) -> None:
-        """Every worker runs this version of mca (a task pickles functions by name)."""
+        """Every worker runs this version of mca (a task pickles functions by name); at least one
+        joins within WORKER_WAIT_S."""
         try:
-            versions = self.client.run(worker_version)
-        except Exception as err:
-            raise InputError(self.address, "--scheduler", f"a worker cannot run mca ({type(err).__name__}: "
-                             f"{' '.join(str(err).split())}) (expected mca_cli {__version__} installed on "
-                             "every worker)") from None
-        other = {w: v for w, v in versions.items() if v != __version__}
-        if other:
-            w, v = next(iter(other.items()))
-            raise InputError(self.address, "--scheduler", f"worker {w} runs mca_cli {v} (expected {__version__} "
-                             "on every worker, as here)")
+            self.client.wait_for_workers(1, timeout=WORKER_WAIT_S)
+        except (TimeoutError, OSError):
+            raise InputError(self.address, "--scheduler", f"no worker joined the scheduler within {WORKER_WAIT_S:g} s "
+                             "(expected at least one running worker with mca installed)") from None
+        self._check_new_workers()
+
+    def _check_new_workers(self) -> None:
+        """The version check on each worker not checked yet, each bounded by WORKER_WAIT_S: a worker
+        without mca, with another version, or one that does not answer (a dead worker the
+        scheduler still lists) is one line."""
+        workers = [w for w in self.client.scheduler_info(n_workers=-1).get("workers", {}) if w not in self.checked]
+        if not workers:
+            return
+        futures = {w: self.client.submit(worker_version, workers=[w], allow_other_workers=False, pure=False)
+                   for w in workers}
+        try:
+            wait(list(futures.values()), timeout=WORKER_WAIT_S)
+        except TimeoutError:
+            late = next(w for w, f in futures.items() if not f.done())
+            self.client.cancel(list(futures.values()))
+            raise InputError(self.address, "--scheduler", f"worker {late} did not answer within {WORKER_WAIT_S:g} s "
+                             "(expected every worker the scheduler lists to be running)") from None
+        for w, fut in futures.items():
+            err = fut.exception()
+            if err is not None:
+                raise InputError(self.address, "--scheduler", f"worker {w} cannot run mca ({type(err).__name__}: "
+                                 f"{' '.join(str(err).split())[:200]}) (expected mca_cli {__version__} installed on "
+                                 "every worker)") from None
+            if fut.result() != __version__:
+                raise InputError(self.address, "--scheduler", f"worker {w} runs mca_cli {fut.result()} (expected "
+                                 f"{__version__} on every worker, as here)")
+            self.checked.add(w)
 
     def __exit__(self, *exc) -> None:
         if self.client is not None:
@@ -143,13 +254,34 @@ class DaskExecutor:
         futures = [self.client.submit(fn, *args, pure=False) for args in calls]
         index = {f.key: i for i, f in enumerate(futures)}
         results: list = [None] * len(futures)
+        pending, done = set(futures), 0
+        alone_since = None   # when the scheduler was last seen without a worker
         try:
-            for done, fut in enumerate(as_completed(futures), 1):
-                results[index[fut.key]] = fut.result()
-                if progress:
-                    progress(done, len(futures))
+            while pending:
+                try:   # wakes every POLL_S to check the workers that joined meanwhile
+                    finished, pending = wait(list(pending), timeout=POLL_S, return_when="FIRST_COMPLETED")
+                except TimeoutError:
+                    finished = set()
+                for fut in finished:
+                    results[index[fut.key]] = fut.result()
+                    done += 1
+                    if progress:
+                        progress(done, len(futures))
+                if pending:
+                    alone_since = self._watch_workers(alone_since)
         except BaseException:   # an error, or Ctrl-C: nothing more is started for this run
             self.client.cancel(futures)
             raise
         return results
 
+    def _watch_workers(self, alone_since: float | None) -> float | None:
+        """While tasks wait: workers that joined are checked; no worker for WORKER_WAIT_S ends
+        the run with one line instead of a wait for ever."""
+        if not self.client.scheduler_info(n_workers=-1).get("workers"):
+            now = time.monotonic()
+            if alone_since is not None and now - alone_since > WORKER_WAIT_S:
+                raise InputError(self.address, "--scheduler", f"no worker left on the scheduler for "
+                                 f"{WORKER_WAIT_S:g} s (expected running workers until the tasks are done)")
+            return alone_since if alone_since is not None else now
+        self._check_new_workers()
+        return None
