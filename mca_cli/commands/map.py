@@ -22,6 +22,10 @@ def generate(out: str | Path, *, setup: SetupOptions = SetupOptions(), a_stop: f
     from mca_cli.io.outputs import check_out_file
 
     out = check_out_file(Path(out))
+    if a_stop is not None and not 0.0 < a_stop < float("inf"):
+        from mca_cli.errors import InputError
+
+        raise InputError(None, "--a-stop", f"expected a positive, finite deceleration [m/s²], got {a_stop!r}")
     setup = setup.only("map generate", "geometry", "washout")
     gp = setup.geometry if setup.geometry is not None else defaults.geometry_path()
     wp = setup.washout if setup.washout is not None else defaults.washout_path()
