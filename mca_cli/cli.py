@@ -129,8 +129,9 @@ def runin(drives: Drives, out: Annotated[Path, typer.Option("--out", help="Latch
 @_options(SETUP, REPAIR, TRACES)
 def compare(drive: Drive, out: OutDir, setup, repair, traces, profile: Profile = None,
             algorithm: Annotated[Optional[list[Algorithm]], typer.Option(
-                "--algorithm", help="Also run this algorithm (repeatable): optimal adds the fidelity bound to "
-                                    "the report and Figure 5; classical and adaptive always run.")] = None,
+                "--algorithm", help="Also run this algorithm (repeatable): optimal adds the fidelity bound, mpc the "
+                                    "model-predictive cueing, to the report and Figure 5; classical and adaptive "
+                                    "always run.")] = None,
             fail_on_violation: Annotated[bool, typer.Option(
                 "--fail-on-violation", help="Exit 1 when the adaptive run violates a limit.")] = False,
             quiet: Quiet = False):
@@ -165,12 +166,16 @@ def study(drives: Drives, out: OutDir, setup, repair, traces,
           optimal: Annotated[bool, typer.Option("--optimal/--no-optimal", help="The optimal-cueing bound and each MCA's "
                                                 "share of the achievable gain; --no-optimal leaves them out and saves "
                                                 "the bound's solve, the slowest part (docs/optimal.md).")] = True,
+          preview: Annotated[Optional[list[float]], typer.Option(
+              "--preview", metavar="S", help="Add a model-predictive cueing row with S seconds of preview; repeat "
+                                             "it to see the worth of each preview in one table (docs/mpc.md).")] = None,
           scheduler: Scheduler = None, quiet: Quiet = False):
     """Study table: classical default, classical worst-case tuned, adaptive fresh, adaptive after run-in, and the optimal bound."""
     from mca_cli.commands.study import study as run
 
     _finish(run(drives, out, setup=setup, geometries=list(geometry or ()), profile=profile, repair=repair,
-                traces=traces, optimal=optimal, progress=_Progress("study", quiet), scheduler=scheduler), quiet)
+                traces=traces, optimal=optimal, progress=_Progress("study", quiet), scheduler=scheduler,
+                previews=tuple(preview or ())), quiet)
 
 
 @app.command()
@@ -211,7 +216,7 @@ def batch(drives: Drives,
 def omct(out: Annotated[Path, typer.Option("--out", help="Output directory: omct.json, omct.md, report.html, omct.png.")],
          setup, traces,
          algorithm: Annotated[Optional[list[Algorithm]], typer.Option(
-             "--algorithm", metavar="classical|adaptive|optimal",
+             "--algorithm", metavar="classical|adaptive|optimal|mpc",
              help="MCA to test; repeat to overlay several (default: classical and adaptive, within 0.1 % "
                   "of each other at the test amplitudes; optimal solves 72 offline problems, minutes).")] = None,
          washout: Annotated[Optional[list[Path]], typer.Option(

@@ -19,6 +19,7 @@ class Algorithm(str, Enum):
     classical = "classical"
     adaptive = "adaptive"
     optimal = "optimal"
+    mpc = "mpc"
 
 
 class Mode(str, Enum):
@@ -42,7 +43,8 @@ class BatchCommand(str, Enum):
 AlgorithmOpt = Annotated[Algorithm, typer.Option(
     "--algorithm", help="adaptive (the paper's self-adapting MCA: the high-level unit scales the cues down "
                         "before a limit; the default of every command), classical (fixed scale), or optimal "
-                        "(offline trajectory optimisation within the limits: the fidelity bound, docs/optimal.md).")]
+                        "(offline trajectory optimisation within the limits: the fidelity bound, docs/optimal.md), or mpc "
+                        "(model-predictive cueing with --preview, docs/mpc.md).")]
 Drive = Annotated[Path, typer.Argument(help="Drive log: default form CSV, Parquet or MDF4, or any log with --profile.")]
 Drives = Annotated[list[Path], typer.Argument(
     help="Drives: logs, folders of logs (sorted), drive lists (YAML) with a profile per drive.")]
@@ -72,6 +74,12 @@ SETUP_OPTIONS = {
     "cost": (Annotated[Optional[Path], typer.Option("--cost", help="Cue cost YAML: thresholds and weights of the "
                                                         "cost every fidelity judgement uses (default: shipped "
                                                         "configs/cost.yaml, docs/fidelity.md).")], None),
+    "preview_s": (Annotated[Optional[float], typer.Option(
+        "--preview", metavar="S", help="--algorithm mpc: S seconds of the log's future known to the controller "
+                                       "(default 0: causal, the prediction decays toward zero; docs/mpc.md).")], None),
+    "preview_error": (Annotated[Optional[float], typer.Option(
+        "--preview-error", metavar="RATE", help="--algorithm mpc: the preview's error grows RATE m/s² (and the "
+                                                "matching rad/s) per second of lead, seeded (docs/mpc.md).")], None),
 }
 REPAIR_OPTIONS = {
     "repair_nan_gap": (Annotated[Optional[float], typer.Option(

@@ -263,6 +263,31 @@ class SolverInfo(_Part):
         return cls(**{**d, "qp_statuses": dict(d["qp_statuses"])})
 
 
+# --- model-predictive cueing (docs/mpc.md) ------------------------------------------------
+
+@dataclass(frozen=True)
+class MpcReport(_Part):
+    """What the model-predictive cueing did (core/mpc.py MpcInfo.as_dict): its settings, the
+    preview, the steps and fallbacks, the step time [ms] and the real-time factor (drive
+    duration ÷ the controller's wall time)."""
+    solver: str
+    controller_rate_hz: float
+    horizon_s: float
+    intervals: int
+    preview_s: float
+    preview_error_mps2_per_s: float
+    seed: int
+    steps: int
+    fallbacks: int
+    qp_statuses: dict[str, int]
+    step_time_ms: dict[str, float]
+    real_time_factor: float | None
+
+    @classmethod
+    def from_json(cls, d: dict) -> MpcReport:
+        return cls(**{**d, "qp_statuses": dict(d["qp_statuses"]), "step_time_ms": dict(d["step_time_ms"])})
+
+
 # --- the report ----------------------------------------------------------------------------
 
 @dataclass(frozen=True)
@@ -289,6 +314,7 @@ class ReplayReport(_Part):
     fidelity: Fidelity
     cost: CostReport | None = field(default=None, metadata={"omit_if_none": True})
     optimal: SolverInfo | None = field(default=None, metadata={"omit_if_none": True})
+    mpc: MpcReport | None = field(default=None, metadata={"omit_if_none": True})
 
     @property
     def violated(self) -> bool:
@@ -303,7 +329,8 @@ class ReplayReport(_Part):
                    tuple(d["max_excursion_per_actuator"]), d["critical_actuator"], d["scale_final"],
                    d["filter_factor_final"], d["scale_min"], Fidelity.from_json(d["fidelity"]),
                    CostReport.from_json(d["cost"]) if d.get("cost") is not None else None,
-                   SolverInfo.from_json(d["optimal"]) if d.get("optimal") is not None else None)
+                   SolverInfo.from_json(d["optimal"]) if d.get("optimal") is not None else None,
+                   MpcReport.from_json(d["mpc"]) if d.get("mpc") is not None else None)
 
     def to_pandas(self):
         """The report's numbers as a one-row pandas DataFrame (so that reports concatenate).

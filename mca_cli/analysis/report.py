@@ -43,8 +43,9 @@ class ReportSums:
         self.cost.add(veh_f_mps2, veh_w_radps, block.sim_f_mps2, block.sim_w_radps)
 
     def report(self, latched: tuple[float, float], *, algorithm: str, inputs: dict,
-               notes: tuple[str, ...] = (), solver: dict | None = None) -> ReplayReport:
-        """The report so far; `solver`: what the optimal cueing's solver did (its `optimal` block)."""
+               notes: tuple[str, ...] = (), solver: dict | None = None, mpc: dict | None = None) -> ReplayReport:
+        """The report so far; `solver`: what the optimal cueing's solver did (its `optimal` block),
+        `mpc`: what the model-predictive cueing did (its `mpc` block)."""
         scale_latched, filter_latched = latched
         per_act = self.exc_max
         doc = {
@@ -66,6 +67,8 @@ class ReportSums:
         }
         if solver is not None:
             doc["optimal"] = solver
+        if mpc is not None:
+            doc["mpc"] = mpc
         # the typed report holds what report.json holds: a non-finite number is None
         return ReplayReport.from_json(json_safe(doc))
 
@@ -75,7 +78,9 @@ def replay_report(result: ReplayResult, geometry: Geometry, *, algorithm: str, i
     """The report of one replay; `inputs` names the files it was made with, `cost` weighs its cue cost."""
     sums = ReportSums(geometry, result.rate_hz, cost)
     sums.add(result.time_s, result.block, result.veh_f_mps2, result.veh_w_radps)
-    return sums.report(result.latched, algorithm=algorithm, inputs=inputs, notes=notes, solver=result.solver)
+    mpc = algorithm.startswith("mpc") and result.solver is not None
+    return sums.report(result.latched, algorithm=algorithm, inputs=inputs, notes=notes,
+                       solver=None if mpc else result.solver, mpc=result.solver if mpc else None)
 
 
 def _limit_sentence(kind: str, v) -> str:
@@ -105,6 +110,8 @@ def report_markdown(rep: ReplayReport, title: str, label: str | None = None) -> 
                   f"{o.qp_solves} QP solves (at most {o.linearisations_max} linearisations in a window), "
                   f"{o.tightenings} tightenings after the exact check, smallest fine-part gain "
                   f"{cell(o.fine_gain_min, 2)} (docs/optimal.md).", ""]
+    if rep.mpc:
+        lines += [mpc_line(rep.mpc), ""]
     header = ["actuator", "max \\|e\\|", "length samples", "length time", "first", "overshoot [mm]",
               "velocity samples", "velocity time", "first", "overshoot [m/s]"]
     rows = [[i + 1, cell(rep.max_excursion_per_actuator[i]), pl.samples, seconds(pl.duration_s),
@@ -118,6 +125,20 @@ def report_markdown(rep: ReplayReport, title: str, label: str | None = None) -> 
 
 _TERM_LABELS = {"f_x": "f x", "f_y": "f y", "f_z": "f z − g", "w_x": "roll rate", "w_y": "pitch rate",
                 "w_z": "yaw rate", "false_rotation": "false rotation"}
+
+
+def mpc_line(m) -> str:
+    """What the model-predictive cueing did, its preview named (docs/mpc.md)."""
+    preview = (f"preview **{m.preview_s:g} s**" + (f" with an error growing {m.preview_error_mps2_per_s:g} m/s² per "
+                                                  f"second of lead (seed {m.seed})" if m.preview_error_mps2_per_s else
+                                                  " (exact)")
+               if m.preview_s else "no preview (**causal**: the prediction decays toward zero)")
+    t = m.step_time_ms
+    rtf = "–" if m.real_time_factor is None else f"{m.real_time_factor:.2f}"
+    return (f"Model-predictive cueing: {preview}; controller {m.controller_rate_hz:g} Hz, horizon "
+            f"{m.horizon_s:g} s in {m.intervals} intervals, solver {m.solver}; {m.steps} steps, {m.fallbacks} went on "
+            f"with the last plan; step time median {t['median']:.1f} ms, p99 {t['p99']:.1f} ms, max "
+            f"{t['max']:.1f} ms; real-time factor {rtf} (docs/mpc.md).")
 
 
 def cost_line(rep: ReplayReport) -> str:

@@ -18,7 +18,7 @@ from mca_cli.errors import InputError
 # The tool's centre is the self-adapting MCA: every command that runs one algorithm runs it
 # unless told otherwise (`--algorithm classical`).
 DEFAULT_ALGORITHM = "adaptive"
-ALGORITHMS = ("classical", "adaptive", "optimal")   # optimal: offline, the fidelity bound (docs/optimal.md)
+ALGORITHMS = ("classical", "adaptive", "optimal", "mpc")   # optimal: offline, the fidelity bound (docs/optimal.md)
 
 Progress = Callable[[int, int], None] | None
 

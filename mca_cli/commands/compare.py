@@ -132,9 +132,9 @@ def _summary(rep: ReplayReport) -> dict:
             "velocity_violation_samples": v.velocity.samples,
             "first_velocity_violation_s": v.velocity.first_time_s,
             "max_excursion": rep.max_excursion,
-            # the optimal trajectory runs no washout: it has no factors
-            "scale_final": None if rep.algorithm == "optimal" else rep.scale_final,
-            "filter_factor_final": None if rep.algorithm == "optimal" else rep.filter_factor_final,
+            # the optimal trajectory and the mpc run no washout: they have no factors
+            "scale_final": None if rep.algorithm in ("optimal", "mpc") else rep.scale_final,
+            "filter_factor_final": None if rep.algorithm in ("optimal", "mpc") else rep.filter_factor_final,
             "sf_rmse_mean_mps2": fid.sf_rmse_mean, "w_rmse_mean_radps": fid.w_rmse_mean,
             "cost_per_s": rep.cost.per_second if rep.cost else None}
 

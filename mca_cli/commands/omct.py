@@ -57,9 +57,10 @@ def engine_responder(setup: Setup, *, adaptive: bool) -> Responder:
     return respond
 
 
-def optimal_responder(setup: Setup) -> Responder:
-    """Each call solves the offline optimal cueing (docs/optimal.md) for one test signal, from
-    the neutral pose at rest, as `mca replay --algorithm optimal` would."""
+def optimal_responder(setup: Setup, algorithm: str = "optimal") -> Responder:
+    """Each call solves the offline optimal cueing (docs/optimal.md), or runs the model-predictive
+    cueing (docs/mpc.md), on one test signal, from the neutral pose at rest, as `mca replay
+    --algorithm optimal` (or mpc) would."""
     from mca_cli.commands.pipeline import run_algorithm
     from mca_cli.io.drive import Drive
 
@@ -67,7 +68,7 @@ def optimal_responder(setup: Setup) -> Responder:
 
     def respond(accel_mps2: np.ndarray, omega_radps: np.ndarray) -> Cues:
         t = np.arange(accel_mps2.shape[0]) / rate
-        b = run_algorithm(setup, Drive(t, accel_mps2, omega_radps, "omct test signal"), "optimal").block
+        b = run_algorithm(setup, Drive(t, accel_mps2, omega_radps, "omct test signal"), algorithm).block
         return Cues(b.pose, b.sim_f_mps2, b.sim_w_radps, normalised_excursion(b.lengths_m, geo),
                     b.velocities_mps / geo.max_velocity_mps)
 
@@ -78,9 +79,9 @@ def responder(setup: Setup, algorithm: str) -> Responder:
     """The algorithm as a function of the test signal (a new algorithm is one entry here)."""
     if algorithm in ("classical", "adaptive"):
         return engine_responder(setup, adaptive=algorithm == "adaptive")
-    if algorithm == "optimal":
-        return optimal_responder(setup)
-    raise InputError(None, "--algorithm", f"expected classical, adaptive or optimal, got {algorithm!r}")
+    if algorithm in ("optimal", "mpc"):
+        return optimal_responder(setup, algorithm)
+    raise InputError(None, "--algorithm", f"expected classical, adaptive, optimal or mpc, got {algorithm!r}")
 
 
 def omct_amplitudes(setup: Setup) -> dict[str, float]:

@@ -27,7 +27,8 @@ MODES = ("latch", "restore")
 TRACE_FORMATS = ("auto", "csv", "parquet")
 # SetupOptions' fields by the command-line option that sets them
 SETUP_FLAGS = {"geometry": "--geometry", "washout": "--washout", "scale_map": "--map", "params": "--params",
-               "force_params": "--force-params", "rate_hz": "--rate-hz", "mode": "--mode", "cost": "--cost"}
+               "force_params": "--force-params", "rate_hz": "--rate-hz", "mode": "--mode", "cost": "--cost",
+               "preview_s": "--preview", "preview_error": "--preview-error"}
 
 
 def _optional_path(value) -> Path | None:
@@ -45,6 +46,8 @@ class SetupOptions:
     rate_hz : the MCA rate [Hz] (--rate-hz), overriding the washout's
     mode : 'latch' or 'restore' (--mode), overriding the washout's adaptive mode
     cost : the cue cost's YAML (--cost; default configs/cost.yaml, docs/fidelity.md)
+    preview_s, preview_error : --algorithm mpc's preview [s] and its error's growth [m/s² per s
+        of lead] (--preview, --preview-error; docs/mpc.md), overriding the washout's `mpc` section
     """
     geometry: Path | None = None
     washout: Path | None = None
@@ -54,6 +57,8 @@ class SetupOptions:
     rate_hz: float | None = None
     mode: str | None = None
     cost: Path | None = None
+    preview_s: float | None = None
+    preview_error: float | None = None
 
     def __post_init__(self):
         for name in ("geometry", "washout", "scale_map", "params", "cost"):
@@ -66,7 +71,7 @@ class SetupOptions:
     def load(self, *, mode: str | None = None) -> Setup:
         """The loaded, validated setup; `mode`: forced by the command (run-in latches)."""
         return load_setup(self.geometry, self.washout, self.scale_map, self.params, self.rate_hz,
-                          mode or self.mode, self.force_params, self.cost)
+                          mode or self.mode, self.force_params, self.cost, self.preview_s, self.preview_error)
 
     def only(self, command: str, *names: str) -> SetupOptions:
         """These options, checked to set only the fields `names` the command takes: a value it

@@ -44,7 +44,15 @@ def run(setup: Setup, drive: Drive, *, adaptive: bool, start: tuple[float, float
 
 def run_algorithm(setup: Setup, drive: Drive, algorithm: str, *, start: tuple[float, float] | None = None,
                   progress: Progress = None) -> ReplayResult:
-    """One drive through `algorithm` (classical, adaptive or optimal), whole arrays kept."""
+    """One drive through `algorithm` (classical, adaptive, optimal or mpc), whole arrays kept."""
+    if algorithm == "mpc":
+        from mca_cli.core.mpc import mpc_trajectory
+
+        block, info = mpc_trajectory(setup.geometry, setup.washout.rate_hz, drive.accel_mps2, drive.omega_radps,
+                                     setup.washout.mpc, setup.cost, progress=progress)
+        return ReplayResult(setup.washout.rate_hz, np.asarray(drive.time_s, dtype=float), block,
+                            specific_force(drive.accel_mps2), np.asarray(drive.omega_radps, dtype=float),
+                            1.0, 1.0, (1.0, 1.0), info.as_dict())
     if algorithm != "optimal":
         return run(setup, drive, adaptive=algorithm == "adaptive", start=start, progress=progress)
     from mca_cli.core.optimal import OptimalSolveError, optimal_trajectory
@@ -92,6 +100,22 @@ def _optimal_stream(setup: Setup, blocks: Blocks, solver: dict, progress: Progre
     except OptimalSolveError as err:
         raise _solve_error(blocks.source, err) from None
     solver.update(oc.info.as_dict())
+
+
+def _mpc_stream(setup: Setup, blocks: Blocks, solver: dict, progress: Progress):
+    """(time, accel, omega, Block) of a drive given as blocks, through the model-predictive
+    cueing, step by step; `solver` receives what the controller did."""
+    from mca_cli.core.mpc import MpcCueing
+
+    mc = MpcCueing(setup.geometry, setup.washout.rate_hz, setup.washout.mpc, setup.cost, progress=progress,
+                   expected_samples=blocks.expected_samples)
+    for t, acc, om in blocks:
+        yield from mc.feed(t, acc, om)
+    yield from mc.finish()
+    solver.update(mc.info.as_dict())
+
+
+OWN_STREAMS = {"optimal": _optimal_stream, "mpc": _mpc_stream}   # the algorithms that are not the engine
 
 
 def replay(setup: Setup, drive: Drive, out_dir: Path, *, algorithm: str, options: TraceOptions = TraceOptions(),
@@ -160,7 +184,7 @@ def replay_blocks(setup: Setup, blocks: Blocks, out_dir: Path, *, algorithm: str
                         figure.add(t, np.hstack([b.lengths_m, b.velocities_mps, b.scale[:, None]]))
 
                 solver: dict = {}
-                source = (_optimal_stream(setup, blocks, solver, progress) if algorithm == "optimal" else
+                source = (OWN_STREAMS[algorithm](setup, blocks, solver, progress) if algorithm in OWN_STREAMS else
                           ((t, acc, om, None) for t, acc, om in blocks))
                 for k, (t, acc, om, b) in enumerate(source):
                     for f in pending[k % 2]:
@@ -170,7 +194,7 @@ def replay_blocks(setup: Setup, blocks: Blocks, out_dir: Path, *, algorithm: str
                     veh_f = specific_force(acc)
                     pending[k % 2] = [pool.submit(writer.write, block_columns(t, b, veh_f, om)),
                                       sum_pool.submit(add_sums, t, b, veh_f, om)]
-                    if progress is not None and algorithm != "optimal":   # the optimiser reports its own
+                    if progress is not None and algorithm not in OWN_STREAMS:   # those report their own
                         progress(min(blocks.samples, blocks.expected_samples), blocks.expected_samples)
                 for fs in pending:
                     for f in fs:
@@ -179,7 +203,8 @@ def replay_blocks(setup: Setup, blocks: Blocks, out_dir: Path, *, algorithm: str
                 progress(blocks.samples, blocks.samples)
             rep = sums.report(eng.latched, algorithm=algorithm, inputs={"drive": blocks.source, **setup.inputs()},
                               notes=tuple(blocks.notes) + setup.notes,
-                              solver=solver if algorithm == "optimal" else None)
+                              solver=solver if algorithm == "optimal" else None,
+                              mpc=solver if algorithm == "mpc" else None)
             title = f"mca replay — {blocks.source}"
             figures, jobs = [], []   # (caption, file report.html embeds); (fn, path, args, kwargs) to draw
 

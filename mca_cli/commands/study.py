@@ -21,7 +21,8 @@ from mca_cli.commands.pipeline import run, run_algorithm
 from mca_cli.commands.runin import runin_drives
 from mca_cli.analysis.replay_report import ReplayReport
 from mca_cli.analysis.report import json_safe, replay_report
-from mca_cli.config.loaded_setup import Setup
+from mca_cli.config.loaded_setup import MAX_PREVIEW_S, Setup, with_preview
+from mca_cli.errors import InputError
 from mca_cli.commands.tune import worst_case_tune
 from mca_cli.render.tables import MISSING, cell, degrees, formatter, table as md_table
 
@@ -29,8 +30,13 @@ CONFIGS = ("classical-default", "classical-worst-case", "adaptive-fresh", "adapt
 CAUSAL = ("classical-default", "adaptive-fresh", "adaptive-after-runin")   # measured against the bound
 
 
-def configs(optimal: bool) -> tuple[str, ...]:
-    return CONFIGS + (("optimal",) if optimal else ())
+def mpc_config(preview_s: float) -> str:
+    """The study's name of the model-predictive cueing at a preview."""
+    return f"mpc-preview-{preview_s:g}s"
+
+
+def configs(optimal: bool, previews: tuple[float, ...] = ()) -> tuple[str, ...]:
+    return CONFIGS + tuple(mpc_config(p) for p in previews) + (("optimal",) if optimal else ())
 
 
 def gain_share(c_baseline: float | None, c_mca: float | None, c_optimal: float | None) -> float | None:
@@ -45,7 +51,7 @@ def gain_share(c_baseline: float | None, c_mca: float | None, c_optimal: float |
 def study(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = SetupOptions(),
           geometries: list[str | Path] = (), profile: str | Path | None = None, repair: Repair = Repair(),
           traces: TraceOptions = TraceOptions(), optimal: bool = True, progress: Progress = None,
-          scheduler: str | None = None, security: object | None = None) -> Outcome:
+          scheduler: str | None = None, security: object | None = None, previews: tuple[float, ...] = ()) -> Outcome:
     """The study over `drives` (a folder: its logs; a drive list: a profile per drive) into the
     folder `out`: study.json, study.md, report.html and a specific-force plot per drive.
     `Outcome.result` is the table (study.json's content).
@@ -55,16 +61,20 @@ def study(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = S
     geometries: several geometry files (hardware sizing; else setup.geometry): the study on
     each platform, a table comparing them first in study.md, study.json {"geometries": [...],
     "studies": [...]}. traces: its plots and report.html (no traces are written).
-    scheduler: a Dask cluster runs the independent work (executors.open_executor)."""
+    scheduler: a Dask cluster runs the independent work (executors.open_executor).
+    previews: a model-predictive cueing row per preview [s] (docs/mpc.md), side by side: the
+    worth of each preview is one table."""
     out = Path(out)
     setup = setup.only("study", "geometry", "washout", "scale_map", "rate_hz", "cost")
+    previews = tuple(check_previews(previews))
     setups = [setup.with_geometry(g).load(mode="latch") for g in geometries] or [setup.load(mode="latch")]
     specs = drive_specs(drives, profile)
     ds = load_drives(specs, None, setups[0].washout.rate_hz, repair)
     from mca_cli.commands.executors import open_executor
 
     with open_executor(scheduler, security=security) as ex:
-        runs = [study_table(setup, ds, progress=progress, optimal=optimal, executor=ex) for setup in setups]
+        runs = [study_table(setup, ds, progress=progress, optimal=optimal, executor=ex, previews=previews)
+                for setup in setups]
     several = len(setups) > 1
     if several:
         doc = {"geometries": [s.geometry_path.name for s in setups], "studies": [t for t, _ in runs]}
@@ -77,7 +87,7 @@ def study(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = S
         tot = {r["config"]: r for r in table["totals"]}
         lines.append((f"{setup.geometry.name}: " if several else "")
                      + " | ".join(f"{k}: {tot[k]['length_violation_samples']}+{tot[k]['velocity_violation_samples']} "
-                                  f"viol., f RMSE {tot[k]['sf_rmse_mean_mps2']:.3f}" for k in configs(optimal)))
+                                  f"viol., f RMSE {tot[k]['sf_rmse_mean_mps2']:.3f}" for k in configs(optimal, previews)))
     return Outcome(doc, "\n".join(lines) + f" -> {out}")
 
 
@@ -139,7 +149,7 @@ def _row(rep: ReplayReport) -> dict:
 
 
 def study_drive(setup: Setup, tuned_setup: Setup, tuned_factor: float, latched: tuple[float, float],
-                drive: Drive, optimal: bool = False) -> tuple[list[dict], dict]:
+                drive: Drive, optimal: bool = False, previews: tuple[float, ...] = ()) -> tuple[list[dict], dict]:
     """One drive's runs (a task of its own): its table rows and its ReplayResults."""
     results = {
         "classical-default": run(setup, drive, adaptive=False, start=(1.0, 1.0)),
@@ -147,6 +157,8 @@ def study_drive(setup: Setup, tuned_setup: Setup, tuned_factor: float, latched: 
         "adaptive-fresh": run(setup, drive, adaptive=True, start=(1.0, 1.0)),
         "adaptive-after-runin": run(setup, drive, adaptive=True, start=latched),
     }
+    for p in previews:
+        results[mpc_config(p)] = run_algorithm(with_preview_setup(setup, p), drive, "mpc")
     if optimal:
         results["optimal"] = run_algorithm(setup, drive, "optimal")
     rows = []
@@ -156,15 +168,16 @@ def study_drive(setup: Setup, tuned_setup: Setup, tuned_factor: float, latched: 
         # the input scale at the end relative to the default washout's: the adaptive factor,
         # times the uniform factor the worst-case tuning put into the washout itself
         row["input_scale_final"] = row["scale_final"] * (tuned_factor if name == "classical-worst-case" else 1.0)
-        if name == "optimal":   # no washout and no scale: the optimiser chooses the poses themselves
+        if name == "optimal" or name.startswith("mpc"):   # no washout and no scale: they choose the poses
             row["scale_final"] = row["input_scale_final"] = None
+        row["real_time_factor"] = rep.mpc.real_time_factor if rep.mpc else None
         rows.append({"drive": drive.source, "config": name, **row})
     _add_gain_shares(rows)
     return rows, results
 
 
 def study_table(setup: Setup, drives: list[Drive], progress=None, optimal: bool = False,
-                executor=None) -> tuple[dict, dict]:
+                executor=None, previews: tuple[float, ...] = ()) -> tuple[dict, dict]:
     """Returns (table, traces): table is JSON-ready; traces[drive][config] = ReplayResult.
 
     The tuning's steps and the per-drive runs are independent tasks of `executor`
@@ -175,14 +188,14 @@ def study_table(setup: Setup, drives: list[Drive], progress=None, optimal: bool 
     tuned = worst_case_tune(setup, drives, executor=executor)
     (lat_s, lat_f), runin_records = runin_drives(setup, drives)
     tuned_setup = replace(setup, washout=tuned.washout, latched=None)
-    per_drive = executor.map(study_drive, [(setup, tuned_setup, tuned.factor, (lat_s, lat_f), d, optimal)
+    per_drive = executor.map(study_drive, [(setup, tuned_setup, tuned.factor, (lat_s, lat_f), d, optimal, previews)
                                            for d in executor.share(list(drives))], progress)
     rows, traces = [], {}
     for d, (drive_rows, results) in zip(drives, per_drive):
         rows += drive_rows
         traces[d.source] = results
     means = []
-    for name in configs(optimal):
+    for name in configs(optimal, previews):
         sel = [r for r in rows if r["config"] == name]
         m = {"drive": "mean", "config": name}
         for key in sel[0]:
@@ -200,13 +213,31 @@ def study_table(setup: Setup, drives: list[Drive], progress=None, optimal: bool 
     return json_safe(table), traces
 
 
+def check_previews(previews) -> list[float]:
+    """The study's previews [s], checked (finite, 0 to 30 s, none twice)."""
+    out = []
+    for p in previews:
+        if isinstance(p, bool) or not isinstance(p, (int, float)) or not 0.0 <= p <= MAX_PREVIEW_S:
+            raise InputError(None, "--preview", f"expected a number from 0 to {MAX_PREVIEW_S:g}, got {p!r}")
+        if float(p) in out:
+            raise InputError(None, "--preview", f"{p:g} given twice")
+        out.append(float(p))
+    return out
+
+
+def with_preview_setup(setup: Setup, preview_s: float) -> Setup:
+    """The setup with the model-predictive cueing's preview set."""
+    return replace(setup, washout=with_preview(setup.washout, preview_s, None))
+
+
 def _add_gain_shares(rows: list[dict]) -> None:
     """Each row's share of the achievable gain in cue cost, against the rows of the same drive."""
     by = {r["config"]: r for r in rows}
     opt = by.get("optimal")
     for r in rows:
         r["gain_share"] = (gain_share(by["classical-worst-case"]["cost_per_s"], r["cost_per_s"],
-                                      opt["cost_per_s"]) if opt is not None and r["config"] in CAUSAL else None)
+                                      opt["cost_per_s"]) if opt is not None and (r["config"] in CAUSAL or r["config"].startswith("mpc"))
+                           else None)
 
 
 def sizing_markdown(tables: list[dict]) -> str:
@@ -240,6 +271,20 @@ COLUMNS = [("length viol.", "length_violation_samples", formatter(None)),
            ("share of achievable gain", "gain_share", formatter(2))]
 
 
+def preview_markdown(table: dict) -> list[str]:
+    """The worth of each preview: the mpc rows' mean cost, share of the achievable gain,
+    violations and real-time factor, beside adaptive and the bound (empty without mpc rows)."""
+    tot = [r for r in table["totals"] if r["config"].startswith("mpc")]
+    if not tot:
+        return []
+    rows = [[r["config"].removeprefix("mpc-preview-"), cell(r["cost_per_s"]), formatter(2)(r["gain_share"]),
+             r["length_violation_samples"] + r["velocity_violation_samples"], formatter(2)(r["real_time_factor"])]
+            for r in tot]
+    return ["", "## What preview is worth (model-predictive cueing, docs/mpc.md)", "",
+            *md_table(["preview", "cue cost [per s]", "share of achievable gain", "violating samples",
+                       "real-time factor"], rows)]
+
+
 def study_markdown(table: dict) -> str:
     lines = [f"# mca study — {table['geometry']}" if "geometry" in table else "# mca study", "",
              f"Drives: {', '.join(table['drives'])}. Worst-case tuned classical: uniform scale factor "
@@ -248,6 +293,7 @@ def study_markdown(table: dict) -> str:
              "", "## Totals (violations summed, metrics averaged over the drives)", ""]
     labels = [c[0] for c in COLUMNS]
     lines += md_table(["config", *labels], [[r["config"], *(f(r[k]) for _, k, f in COLUMNS)] for r in table["totals"]])
+    lines += preview_markdown(table)
     lines += ["", "## Per drive", "",
               *md_table(["drive", "config", *labels],
                         [[r["drive"], r["config"], *(f(r[k]) for _, k, f in COLUMNS)] for r in table["rows"]])]

@@ -45,8 +45,11 @@ class Setup:
 
 def load_setup(geometry: Path | None = None, washout: Path | None = None, smap: Path | None = None,
                params: Path | None = None, rate_hz: float | None = None, mode: str | None = None,
-               force_params: bool = False, cost: Path | None = None) -> Setup:
-    """Every file of a run loaded and validated; None: the shipped default (the cost: configs/cost.yaml)."""
+               force_params: bool = False, cost: Path | None = None, preview_s: float | None = None,
+               preview_error: float | None = None) -> Setup:
+    """Every file of a run loaded and validated; None: the shipped default (the cost: configs/cost.yaml).
+    preview_s, preview_error: the model-predictive cueing's preview [s] and its error's growth
+    [m/s² per s of lead] (--preview, --preview-error), overriding the washout's `mpc` section."""
     gp = Path(geometry) if geometry else defaults.geometry_path()
     wp = Path(washout) if washout else defaults.washout_path()
     mp = Path(smap) if smap else defaults.map_path()
@@ -65,6 +68,7 @@ def load_setup(geometry: Path | None = None, washout: Path | None = None, smap: 
                              f"{wp.name} (expected a rate above 10 x every cut-off, > {10 * hz:g} Hz)")
     if mode is not None:
         wash = replace(wash, adaptive=replace(wash.adaptive, mode=mode))
+    wash = with_preview(wash, preview_s, preview_error)
     the_map = load_map(mp)
     lat = load_latched(params, geometry_path=gp, force=force_params) if params else None
     cp = Path(cost) if cost else defaults.cost_path()
@@ -96,3 +100,19 @@ def _input_notes(gp: Path, wp: Path, mp: Path, the_map: ScaleMap, lat: Latched |
             notes.append(f"latched parameters {Path(lat.source).name} were made with another map than {mp.name}")
     return tuple(notes)
 
+
+
+MAX_PREVIEW_S = 30.0
+
+
+def with_preview(wash: WashoutConfig, preview_s: float | None, preview_error: float | None) -> WashoutConfig:
+    """The washout with its mpc preview replaced where given (checked: finite, 0 to the maximum)."""
+    changes = {}
+    for option, key, value, hi in (("--preview", "preview_s", preview_s, MAX_PREVIEW_S),
+                                   ("--preview-error", "preview_error_mps2_per_s", preview_error, 1000.0)):
+        if value is None:
+            continue
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= value <= hi:
+            raise InputError(None, option, f"expected a number from 0 to {hi:g}, got {value!r}")
+        changes[key] = float(value)
+    return replace(wash, mpc=replace(wash.mpc, **changes)) if changes else wash

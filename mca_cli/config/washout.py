@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mca_cli.config.mpc import DEFAULT_MPC, MpcConfig, mpc_from_keys, mpc_to_mapping
 from mca_cli.config.yamlio import Keys, read_yaml_mapping, shown
 
 # The fastest MCA rate (--rate-hz or rate_hz): 100 kHz, the fastest motion logger's rate
@@ -66,6 +67,7 @@ class WashoutConfig:
     rotation: RotationParams = RotationParams()
     adaptive: AdaptiveParams = AdaptiveParams()
     name: str = "washout"
+    mpc: MpcConfig = DEFAULT_MPC   # --algorithm mpc (config/mpc.py, docs/mpc.md)
 
     def with_rate(self, rate_hz: float) -> "WashoutConfig":
         return replace(self, rate_hz=float(rate_hz))
@@ -139,9 +141,10 @@ def washout_from_mapping(data: dict, source: str) -> WashoutConfig:
         factor_rate_up_per_s=a.number("factor_rate_up_per_s", da.factor_rate_up_per_s, positive=True),
     )
     a.reject_unknown()
+    mpc = mpc_from_keys(keys.section("mpc", {}))
     keys.reject_unknown()
 
-    cfg = WashoutConfig(rate, trans, tilt, rot, adapt, name)
+    cfg = WashoutConfig(rate, trans, tilt, rot, adapt, name, mpc)
     bad = slow_cutoff(cfg)
     if bad:
         key, hz = bad
@@ -188,6 +191,7 @@ def washout_to_mapping(cfg: WashoutConfig) -> dict:
                      "filter_rotation": a.filter_rotation, "filter_tilt": a.filter_tilt,
                      "factor_rate_down_per_s": a.factor_rate_down_per_s,
                      "factor_rate_up_per_s": a.factor_rate_up_per_s},
+        **({"mpc": mpc_to_mapping(cfg.mpc)} if cfg.mpc != DEFAULT_MPC else {}),
     }
 
 
