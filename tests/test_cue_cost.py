@@ -143,10 +143,11 @@ def test_report_cost_is_the_cost_of_its_traces(tmp_path):
     import pandas as pd
 
     from mca_cli.commands import replay
+    from mca_cli.commands.options import TraceOptions
 
     out = tmp_path / "out"
-    rep = replay.replay(ROOT / "sample_drives" / "krp_kart_essay.csv", out, algorithm="classical", no_plots=True,
-                        no_html=True, fmt="csv").result
+    rep = replay.replay(ROOT / "sample_drives" / "krp_kart_essay.csv", out, algorithm="classical",
+                        traces=TraceOptions(fmt="csv", plots=False, html=False)).result
     tr = pd.read_csv(out / "traces.csv")
     cols = lambda p: tr[[f"{p}{a}" for a in "xyz"]].to_numpy()
     total, per = _by_hand(cols("veh_f"), cols("veh_w"), cols("sim_f"), cols("sim_w"), (0.17, 0.17, 0.28),

@@ -58,18 +58,15 @@ def make_grid(cfg: MpcConfig, rate_hz: float, phase: int = 0) -> Grid:
     h = 1.0 / float(rate_hz)
     sizes = block_sizes(cfg, rate_hz)
     horizon = max(sizes[0], int(round(cfg.horizon_s / h)))
+    final = -(-(phase + horizon) // sizes[-1]) * sizes[-1]   # the plan ends on a multiple of the largest
     lengths, pos, nominal = [], phase, phase
     for j, b in enumerate(sizes):
         nominal += cfg.blocks_per_level * b
-        last = j == len(sizes) - 1
-        nxt = sizes[-1] if last else sizes[j + 1]
-        end = max(phase + horizon, pos) if last else nominal
-        end = -(-end // nxt) * nxt   # up to the next multiple of the next level's length
-        if not last and end > phase + horizon:
-            end = -(-(phase + horizon) // nxt) * nxt
+        nxt = sizes[min(j + 1, len(sizes) - 1)]
+        end = final if j == len(sizes) - 1 else min(-(-nominal // nxt) * nxt, final)
         lengths += [b] * ((end - pos) // b)
         pos = end
-        if pos >= phase + horizon:
+        if pos >= final:
             break
     lengths = np.array(lengths, dtype=np.int64)
     starts = np.concatenate([[0], np.cumsum(lengths)[:-1]])

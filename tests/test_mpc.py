@@ -1,0 +1,188 @@
+"""Model-predictive cueing (core/mpc*.py, docs/mpc.md): the limits hold at every sample (an
+independent inverse kinematics), the ordering optimal < mpc < adaptive on the cue cost of a
+short generated drive, the preview predictor, the move-blocked grids, the fallback, streaming
+and the configuration."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from mca_cli.cli import main
+from mca_cli.commands.pipeline import run_algorithm
+from mca_cli.config.cost import DEFAULT_COST
+from mca_cli.config.loaded_setup import load_setup, with_preview
+from mca_cli.config.mpc import MpcConfig
+from mca_cli.config.washout import washout_from_mapping
+from mca_cli.conventions import specific_force
+from mca_cli.core import mpc as M
+from mca_cli.core.cue_cost import cue_cost
+from mca_cli.core.mpc_grid import block_sizes, make_grid
+from mca_cli.core.mpc_predict import Predictor
+from mca_cli.errors import InputError
+from mca_cli.io.drive import Drive
+
+RATE_HZ = 100.0
+FAST = MpcConfig(controller_rate_hz=25.0, horizon_s=3.0)   # a light controller for the tests
+
+
+def braking_turn(duration_s: float = 5.0) -> Drive:
+    """A hard stop into a turn: 1 s cruise, braking at 6 m/s², then 5 m/s² to the left with the
+    yaw rate of a 30 m curve, each ramped over 0.3 s (more than the platform can give)."""
+    t = np.arange(int(duration_s * RATE_HZ)) / RATE_HZ
+    ramp = lambda t0: np.clip((t - t0) / 0.3, 0.0, 1.0)   # noqa: E731
+    acc = np.zeros((t.size, 3))
+    om = np.zeros((t.size, 3))
+    acc[:, 0] = -6.0 * (ramp(1.0) - ramp(2.5))
+    acc[:, 1] = 5.0 * ramp(2.5)
+    om[:, 2] = math.sqrt(5.0 / 30.0) * ramp(2.5)
+    return Drive(t, acc, om, "braking-turn.csv")
+
+
+def independent_leg_lengths(pose: np.ndarray, geo) -> np.ndarray:
+    """|−s_u + r + R·s_o| with R = Rz·Ry·Rx written out here, not taken from the package."""
+    out = np.empty((pose.shape[0], 6))
+    for k, (x, y, z, f, t, p) in enumerate(pose):
+        rx = np.array([[1, 0, 0], [0, math.cos(f), -math.sin(f)], [0, math.sin(f), math.cos(f)]])
+        ry = np.array([[math.cos(t), 0, math.sin(t)], [0, 1, 0], [-math.sin(t), 0, math.cos(t)]])
+        rz = np.array([[math.cos(p), -math.sin(p), 0], [math.sin(p), math.cos(p), 0], [0, 0, 1]])
+        legs = (rz @ ry @ rx @ geo.platform_joints_m.T).T + np.array([x, y, geo.neutral_height_m + z]) - geo.base_joints_m
+        out[k] = np.sqrt((legs ** 2).sum(axis=1))
+    return out
+
+
+@pytest.fixture(scope="module")
+def setup():
+    s = load_setup()
+    return replace(s, washout=replace(s.washout, mpc=FAST))
+
+
+@pytest.fixture(scope="module")
+def runs(setup):
+    d = braking_turn()
+    return d, {name: run_algorithm(setup, d, name) for name in ("adaptive", "mpc", "optimal")}
+
+
+def test_no_sample_leaves_a_limit_and_the_cost_is_between_the_bound_and_adaptive(setup, runs):
+    d, res = runs
+    geo = setup.geometry
+    b = res["mpc"].block
+    lengths = independent_leg_lengths(b.pose, geo)
+    assert lengths.min() >= geo.min_length_m and lengths.max() <= geo.max_length_m
+    np.testing.assert_allclose(b.lengths_m, lengths, atol=1e-9)
+    assert np.abs(b.velocities_mps).max() <= geo.max_velocity_mps
+    assert np.abs(np.diff(lengths, axis=0)).max() * RATE_HZ <= geo.max_velocity_mps * 1.01
+    # the platform is used: the drive asks more than it can give
+    assert np.abs(lengths - geo.mid_length_m).max() > 0.5 * 0.5 * geo.stroke_m
+    veh_f = specific_force(d.accel_mps2)
+    cost = {n: cue_cost(veh_f, d.omega_radps, r.block.sim_f_mps2, r.block.sim_w_radps, setup.cost).per_second
+            for n, r in res.items()}
+    assert cost["optimal"] < cost["mpc"] < cost["adaptive"], cost
+
+
+def test_cues_are_those_of_the_pose(runs):
+    """The reported specific force is Rᵀ(a − g_vec) of the pose differenced twice (a second computation)."""
+    _, res = runs
+    q = res["mpc"].block.pose
+    h = 1.0 / RATE_HZ
+    acc = (q[2:, :3] - 2 * q[1:-1, :3] + q[:-2, :3]) / h ** 2
+    f_expected = np.empty_like(acc)
+    for k, (f, t, p) in enumerate(q[1:-1, 3:]):
+        rx = np.array([[1, 0, 0], [0, math.cos(f), -math.sin(f)], [0, math.sin(f), math.cos(f)]])
+        ry = np.array([[math.cos(t), 0, math.sin(t)], [0, 1, 0], [-math.sin(t), 0, math.cos(t)]])
+        rz = np.array([[math.cos(p), -math.sin(p), 0], [math.sin(p), math.cos(p), 0], [0, 0, 1]])
+        f_expected[k] = (rz @ ry @ rx).T @ (acc[k] + np.array([0, 0, 9.80665]))
+    # piecewise-constant acceleration: the central difference straddles its steps (a few samples)
+    err = np.abs(res["mpc"].block.sim_f_mps2[1:-1] - f_expected).max(axis=1)
+    assert np.median(err) < 1e-6 and np.mean(err < 1e-6) > 0.7
+
+
+def test_report_block(runs):
+    info = runs[1]["mpc"].solver
+    assert info["solver"] == "daqp" and info["controller_rate_hz"] == 25.0 and info["preview_s"] == 0.0
+    assert info["steps"] == 125 and 0 <= info["fallbacks"] <= info["steps"]
+    t = info["step_time_ms"]
+    assert 0 < t["median"] <= t["p99"] <= t["max"] and info["real_time_factor"] > 0
+
+
+def test_a_failing_solver_keeps_the_last_plan(setup, monkeypatch):
+    """Every QP failing: every step goes on with the last plan, which is rest at neutral."""
+    monkeypatch.setattr(M, "solve_qp", lambda qp: (None, -1, None))
+    d = braking_turn(1.5)
+    b, info = M.mpc_trajectory(setup.geometry, RATE_HZ, d.accel_mps2, d.omega_radps, FAST, DEFAULT_COST)
+    assert info.fallbacks == info.steps > 0
+    np.testing.assert_array_equal(b.pose, 0.0)
+
+
+def test_streamed_in_any_blocks_is_the_whole(setup):
+    d = braking_turn(1.2)
+    whole, _ = M.mpc_trajectory(setup.geometry, RATE_HZ, d.accel_mps2, d.omega_radps, replace(FAST, preview_s=0.5))
+    mc = M.MpcCueing(setup.geometry, RATE_HZ, replace(FAST, preview_s=0.5))
+    parts, at = [], 0
+    for size in (7, 1, 30, 33):
+        parts += mc.feed(d.time_s[at:at + size], d.accel_mps2[at:at + size], d.omega_radps[at:at + size])
+        at += size
+    parts += mc.feed(d.time_s[at:], d.accel_mps2[at:], d.omega_radps[at:]) + mc.finish()
+    pose = np.concatenate([p[3].pose for p in parts])
+    np.testing.assert_array_equal(np.concatenate([p[0] for p in parts]), d.time_s)
+    np.testing.assert_allclose(pose, whole.pose, atol=1e-12)
+
+
+def test_predictor_preview_decay_and_error():
+    cfg = replace(MpcConfig(), preview_s=0.05, prediction_decay_s=0.5)
+    known = np.arange(60, dtype=float).reshape(10, 6) + 1.0
+    p = Predictor(cfg, DEFAULT_COST, 0.01, 2, 20).predict(known)
+    np.testing.assert_array_equal(p[:6], known[:6])                     # 0.05 s ahead known exactly
+    np.testing.assert_allclose(p[6:], known[5] * np.exp(-np.arange(1, 15) * 0.01 / 0.5)[:, None])
+    causal = Predictor(MpcConfig(), DEFAULT_COST, 0.01, 2, 5).predict(known)
+    np.testing.assert_allclose(causal[1], known[0] * math.exp(-0.01))   # only the present is known
+    noisy = replace(cfg, preview_error_mps2_per_s=2.0, seed=3)
+    a, b = (Predictor(noisy, DEFAULT_COST, 0.01, 2, 20) for _ in range(2))
+    pa, pb = a.predict(known), b.predict(known)
+    np.testing.assert_array_equal(pa, pb)                               # seeded: reproducible
+    err = pa[:6] - known[:6]
+    assert np.all(err[0] == 0.0)                                        # no error at zero lead
+    ratio = err[5, 3:] / err[5, :3]                                     # rad/s per m/s²: thresholds' ratio
+    thr = np.array(DEFAULT_COST.thresholds)
+    np.testing.assert_allclose(np.abs(err[5]), 2.0 * 0.05 * thr / thr[0] * np.abs(a.xi), rtol=1e-12)
+    assert np.all(np.isfinite(ratio))
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.sampled_from([50.0, 100.0, 200.0]), st.floats(20.0, 100.0), st.floats(0.5, 6.0),
+       st.integers(1, 4), st.floats(0.05, 0.8))
+def test_each_grid_refines_the_last(rate, ctrl, horizon, blocks, top_s):
+    """The grid one step later keeps every boundary of this one inside their overlap, and
+    reaches at least as far: the last plan, shifted, is exactly a plan of the next step."""
+    cfg = MpcConfig(controller_rate_hz=ctrl, horizon_s=horizon, blocks_per_level=blocks, max_block_s=top_s)
+    sizes = block_sizes(cfg, rate)
+    k, top = sizes[0], sizes[-1]
+    prev = None
+    for start in range(0, 2 * top + k, k):
+        g = make_grid(cfg, rate, start % top)
+        assert np.all(np.isin(g.lengths, sizes)) and g.total * g.h >= horizon - g.h
+        bounds = set((start + np.concatenate([g.starts, [g.total]])).tolist())
+        if prev is not None:
+            assert {b for b in prev if b >= start} <= bounds
+            assert max(bounds) >= max(prev)
+        prev = bounds
+
+
+def test_mpc_section_and_preview_options_are_checked(tmp_path, capsys):
+    cfg = washout_from_mapping({"mpc": {"controller_rate_hz": 40, "horizon_s": 3.0}}, "w.yaml")
+    assert cfg.mpc.controller_rate_hz == 40.0 and cfg.mpc.horizon_s == 3.0
+    for bad, key in (({"controller_rate_hz": 200}, "mpc.controller_rate_hz"), ({"horizon": 3}, "mpc.horizon"),
+                     ({"blocks_per_level": 2.5}, "mpc.blocks_per_level")):
+        with pytest.raises(InputError, match=key.replace(".", r"\.")):
+            washout_from_mapping({"mpc": bad}, "w.yaml")
+    with pytest.raises(InputError, match="--preview"):
+        with_preview(cfg, -1.0, None)
+    assert with_preview(cfg, 2.0, 0.5).mpc.preview_s == 2.0
+    drive = tmp_path / "d.csv"
+    drive.write_text("time,ax,ay,az,wx,wy,wz\n0,0,0,0,0,0,0\n0.01,0,0,0,0,0,0\n")
+    assert main(["replay", str(drive), "--algorithm", "mpc", "--preview", "-2", "--out", str(tmp_path / "o")]) == 2
+    assert "--preview" in capsys.readouterr().err and not (tmp_path / "o").exists()
