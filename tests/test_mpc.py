@@ -50,7 +50,8 @@ def independent_leg_lengths(pose: np.ndarray, geo) -> np.ndarray:
         rx = np.array([[1, 0, 0], [0, math.cos(f), -math.sin(f)], [0, math.sin(f), math.cos(f)]])
         ry = np.array([[math.cos(t), 0, math.sin(t)], [0, 1, 0], [-math.sin(t), 0, math.cos(t)]])
         rz = np.array([[math.cos(p), -math.sin(p), 0], [math.sin(p), math.cos(p), 0], [0, 0, 1]])
-        legs = (rz @ ry @ rx @ geo.platform_joints_m.T).T + np.array([x, y, geo.neutral_height_m + z]) - geo.base_joints_m
+        r = np.array([x, y, geo.neutral_height_m + z])
+        legs = (rz @ ry @ rx @ geo.platform_joints_m.T).T + r - geo.base_joints_m
         out[k] = np.sqrt((legs ** 2).sum(axis=1))
     return out
 

@@ -17,11 +17,11 @@ class MpcConfig:
     horizon_s: float = 4.0               # how far each plan looks ahead [s]
     blocks_per_level: int = 2            # move blocking: this many intervals of 1, 2, 4, … controller steps ...
     max_block_s: float = 0.4             # ... up to this length [s], repeated to the horizon
-    prediction_decay_s: float = 1.0      # beyond the preview the prediction decays toward zero with this time constant [s]
+    prediction_decay_s: float = 1.0      # beyond the preview the prediction decays toward zero so fast [s]
     neutral_pull_m: float = 0.25         # the plan is drawn toward neutral: (position / this)² per second [m] ...
     neutral_pull_rad: float = 0.5        # ... and (angle / this)² [rad]
-    length_margin_m: float = 0.002       # the QP keeps this from each stroke limit ...
-    velocity_margin: float = 0.03        # ... and this share of max_velocity (the exact check keeps the limits themselves)
+    length_margin_m: float = 0.006       # the QP keeps this from each stroke limit ...
+    velocity_margin: float = 0.03        # ... and this share of max_velocity (the exact check: the limits)
     preview_s: float = 0.0               # that much of the future known to the controller [s]; 0: causal
     preview_error_mps2_per_s: float = 0.0   # the preview's error grows this much per second of lead [m/s² per s]
     preview_error_correlation_s: float = 1.0   # the error's correlation time [s]

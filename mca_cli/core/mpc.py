@@ -28,6 +28,12 @@ from mca_cli.core.mpc_qp import SOLVER, build_qp, solve_qp
 from mca_cli.core.pose_partials import cues, legs_and_jacobian
 
 
+# the share of the QP's step tried, in order, until one keeps every limit: the linearisation
+# holds near the last plan, so a shorter step keeps it where the whole one did not (and the
+# plan still moves toward the optimum, step after step)
+STEP_FRACTIONS = (1.0, 0.5, 0.25, 0.1)
+
+
 @dataclass
 class MpcInfo:
     """What the controller did over a drive (the report's `mpc` block)."""
@@ -83,13 +89,13 @@ class MpcCueing:
         self.plan = [np.zeros((1, 6)) for _ in range(3)]
         self._sample = 0   # the absolute sample the next step starts at
         self._t, self._in = np.empty(0), np.empty((0, 6))
-        self._active = None   # the last QP's active set, by row codes (DAQP's warm start)
         self.progress, self.expected, self._done = progress, expected_samples, 0
 
     def feed(self, time_s, accel_mps2, omega_radps) -> list:
         start = time.perf_counter()
         self._t = np.concatenate([self._t, np.asarray(time_s, dtype=float)])
-        self._in = np.concatenate([self._in, np.hstack([np.asarray(accel_mps2, float), np.asarray(omega_radps, float)])])
+        new = np.hstack([np.asarray(accel_mps2, float), np.asarray(omega_radps, float)])
+        self._in = np.concatenate([self._in, new])
         out = self._run(self.predictor.known + self.per_step)
         self.info.wall_s += time.perf_counter() - start
         return out
@@ -135,14 +141,11 @@ class MpcCueing:
         a_prev = self.plan[2][0]
         u_ref = self._reference(g)
         qp = build_qp(g, mid, limits, (q0, v0, a_prev), u_ref, veh, self.geo, self.cost, self.cfg)
-        rows, slacks = self._codes(g, mid, limits)
-        qp.warm(rows, slacks, self._active)
-        du, flag, lam = solve_qp(qp)
-        self._active = None if lam is None else qp.active(lam, rows, slacks)
+        du, flag, _ = solve_qp(qp)
         info.statuses[str(flag)] = info.statuses.get(str(flag), 0) + 1
         accepted = False
         if du is not None:
-            for alpha in (1.0, 0.5):
+            for alpha in STEP_FRACTIONS:
                 trial = self._trajectory(g, samples, q0, v0, u_ref + alpha * du)
                 if self._within_limits(trial):
                     self.plan, accepted = trial, True
@@ -150,16 +153,6 @@ class MpcCueing:
         info.fallbacks += not accepted   # the last plan, shifted: checked when it was accepted
         info.steps += 1
         info.step_times_s.append(time.perf_counter() - t0)
-
-    def _codes(self, g, mid, limits):
-        """Each limit row's and slack's code: kind, absolute time (half samples) and leg or axis,
-        so that a row of this step is found again in the next (whose grid refines this one)."""
-        half = np.rint(2.0 * limits.s / g.h).astype(np.int64) + 2 * self._sample
-        kind = np.repeat([0, 1], half.size * 6)
-        rows = (kind * (1 << 40) + np.tile(np.repeat(half, 6), 2)) * 8 + np.tile(np.arange(6), 2 * half.size)
-        mhalf = np.rint(2.0 * mid.s / g.h).astype(np.int64) + 2 * self._sample
-        slacks = np.repeat(mhalf, 2) * 8 + np.tile([6, 7], mhalf.size)
-        return rows, slacks
 
     def _grid(self, phase: int):
         """The grid of a step at `phase` and its maps (made once per phase)."""

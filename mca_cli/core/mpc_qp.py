@@ -21,7 +21,7 @@ from mca_cli.core.pose_partials import GZ, euler_matrix_and_partials, legs_and_j
 SOLVER = "daqp"
 _INF = 1e30
 _EQUALITY = 5   # DAQP's sense of an equality row
-_ACTIVE = 1     # DAQP's sense of an inequality row to start active (warm start)
+SLACK_CURVATURE = 1e-2   # ½·this·(slack in thresholds)²: keeps the active-set iterations well conditioned
 _RATE_SCREEN = 0.5   # false-rotation rows where the reference's deviation exceeds this share of the limit
 
 
@@ -39,23 +39,6 @@ class StepQP:
     nu: int
     slack_at: np.ndarray    # the (point, axis) of each slack
     n_limit: int            # limit rows, after the simple bounds
-
-    def warm(self, row_codes: np.ndarray, slack_codes: np.ndarray, active: tuple | None) -> None:
-        """Start DAQP from the last step's active set: the limit rows and the slacks at zero
-        whose codes (kind, absolute time and leg or axis, from the step) were active then."""
-        if active is None:
-            return
-        nb = self.nu + self.slack_at.size
-        rows = self.sense[nb:nb + self.n_limit]
-        rows[np.isin(row_codes, active[0]) & (rows == 0)] = _ACTIVE
-        if self.slack_at.size:
-            at_zero = self.sense[self.nu:nb]
-            at_zero[np.isin(slack_codes[self.slack_at], active[1])] = _ACTIVE
-
-    def active(self, lam: np.ndarray, row_codes: np.ndarray, slack_codes: np.ndarray) -> tuple:
-        """The codes of the active limit rows and slacks at zero of a solution."""
-        nb = self.nu + self.slack_at.size
-        return row_codes[lam[nb:nb + self.n_limit] != 0.0], slack_codes[self.slack_at][lam[self.nu:nb] != 0.0]
 
 
 def _cue_jacobians(maps: PointMaps, q, v, a):
@@ -147,7 +130,7 @@ def build_qp(grid: Grid, mid: PointMaps, limits: PointMaps, state, u_ref: np.nda
     sense[-6:] = _EQUALITY
     H = np.zeros((6 * n + ns, 6 * n + ns))
     H[:6 * n, :6 * n] = Hu * np.outer(unit, unit)
-    H[6 * n:, 6 * n:] = np.eye(ns) * 1e-9   # the slacks cost linearly; DAQP needs H > 0
+    H[6 * n:, 6 * n:] = np.eye(ns) * SLACK_CURVATURE   # the slacks cost linearly; DAQP needs H > 0
     fvec = np.concatenate([2.0 * (rows.T @ resid) * unit,
                            cost.false_rotation_penalty_per_radps * np.repeat(T, 2)[near] * slack_unit])
     return StepQP(H, fvec, A, bu, bl, sense, unit, 6 * n, near, A_lim.shape[0])
