@@ -132,8 +132,7 @@ def _abandon_check(attempts_dir: Path):
 
 def _run_drive(job: Job, out: Path, progress) -> list[dict]:
     import mca_cli.commands.pipeline as pipeline
-    from mca_cli.commands.compare import compare_drive
-    from mca_cli.io.stream import load_drive
+    from mca_cli.commands.compare import compare_file
 
     name = job.drive.name
     try:
@@ -141,8 +140,8 @@ def _run_drive(job: Job, out: Path, progress) -> list[dict]:
             rep = pipeline.replay_file(job.setup, job.drive, out, algorithm=job.algorithm, profile=job.profile,
                                        repair=job.repair, options=job.options, progress=progress)
             return [_row(name, job.algorithm, rep)]
-        drive = load_drive(job.drive, job.profile, job.setup.washout.rate_hz, job.repair)
-        c = compare_drive(job.setup, drive, out, options=job.options, progress=progress, profile=job.profile)
+        c = compare_file(job.setup, job.drive, out, profile=job.profile, repair=job.repair, options=job.options,
+                         progress=progress)
         return [_row(name, alg, rep) for alg, rep in c.reports.items()]
     except MCAError as err:
         return [{**{k: None for k in SUMMARY_COLUMNS}, "drive": name, "algorithm": job.algorithm,

@@ -71,11 +71,13 @@ def drive_files(paths) -> list[Path]:
     return [s.log for s in drive_specs(paths)]
 
 
-def load_drives(files: list, profile, rate_hz: float, repair) -> list:
-    """Each drive on the MCA grid, streamed (the raw logs are never held whole). `files`:
-    paths (read with `profile`) or drive_specs (each with its own)."""
-    from mca_cli.config.drivelist import DriveSpec
-    from mca_cli.io.stream import load_drive
+def spool_drives(specs: list, rate_hz: float, repair, folder: Path) -> list:
+    """Each drive of `specs` (drive_specs) read once onto the MCA grid into a spool in `folder`
+    (io/drive_spool.py), which every run of the command replays as blocks: memory independent
+    of the drives' lengths. A bad log is refused as it is read, before anything is written."""
+    from mca_cli.config.profile import as_profile
+    from mca_cli.io.drive_spool import spool_drive
+    from mca_cli.io.stream import file_blocks
 
-    return [load_drive(f.log, f.profile, rate_hz, repair) if isinstance(f, DriveSpec)
-            else load_drive(f, _path(profile), rate_hz, repair) for f in files]
+    return [spool_drive(file_blocks(s.log, rate_hz, profile=as_profile(s.profile), repair=repair), folder)
+            for s in specs]

@@ -4,22 +4,24 @@ report.html and both traces in the output folder."""
 from __future__ import annotations
 
 import json
+from contextlib import ExitStack, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from mca_cli.analysis.replay_report import ReplayReport
-from mca_cli.analysis.report import replay_report
-from mca_cli.commands.common import Outcome, Progress, check_algorithm, load_drives
-from mca_cli.commands.options import Repair, SetupOptions, TraceOptions
+from mca_cli.commands.common import Outcome, Progress, check_algorithm
 from mca_cli.commands.htmlreport import HTML_NAME, html_image, write_report_html
-from mca_cli.commands.pipeline import run, run_algorithm
+from mca_cli.commands.options import Repair, SetupOptions, TraceOptions
+from mca_cli.commands.pipeline import (ReportSink, SpoolSink, TraceSink, blocks_of, engine_stage, spooled_block,
+                                       stream)
 from mca_cli.config.loaded_setup import Setup
-from mca_cli.core.kinematics import normalised_excursion
-from mca_cli.io.drive import Drive
+from mca_cli.config.profile import as_profile
+from mca_cli.io.drive_spool import scratch_folder, spool_drive, spool_path
 from mca_cli.io.outputs import staged_output
-from mca_cli.io.traces import resolve_format, write_traces
+from mca_cli.io.stream import file_blocks
+from mca_cli.io.traces import resolve_format
 from mca_cli.render.tables import cell, degrees, formatter, table
 
 
@@ -36,8 +38,8 @@ def compare(drive: str | Path, out: str | Path, *, setup: SetupOptions = SetupOp
     check_out_dir(out)
     loaded = setup.load()
     extra = tuple(check_algorithm(getattr(a, "value", a)) for a in algorithms)
-    [d] = load_drives([drive], profile, loaded.washout.rate_hz, repair)
-    c = compare_drive(loaded, d, out, options=traces, progress=progress, extra=extra, profile=profile)
+    c = compare_file(loaded, drive, out, profile=profile, repair=repair, options=traces, progress=progress,
+                     extra=extra)
     rc, ra = c.rows["classical"], c.rows["adaptive"]
     message = (f"{drive.name}: classical {rc['length_violation_samples']} length / {rc['velocity_violation_samples']} "
                f"velocity violations, max |e| {rc['max_excursion']:.3f}; adaptive {ra['length_violation_samples']} / "
@@ -49,57 +51,98 @@ def compare(drive: str | Path, out: str | Path, *, setup: SetupOptions = SetupOp
     return Outcome(c, message, violated=c.reports["adaptive"].violated)
 
 
-def compare_drive(setup: Setup, drive: Drive, out_dir: Path, *, options: TraceOptions = TraceOptions(),
-                  progress: Progress = None, extra: tuple[str, ...] = (), profile=None) -> Comparison:
-    """Classical and adaptive (and the `extra` algorithms) on one loaded drive: the traces,
-    Figure 5, comparison.json/.md and report.html in out_dir. Returns the Comparison
-    (`.to_json()` is comparison.json's content). profile: the input profile the drive was read with (named in
+def compare_file(setup: Setup, path: Path, out_dir: Path, *, profile=None, repair: Repair | None = None,
+                 options: TraceOptions = TraceOptions(), progress: Progress = None,
+                 extra: tuple[str, ...] = ()) -> Comparison:
+    """compare_drive of a log file: read once (a bad log is refused before anything is
+    written) into a spool on the MCA grid that each algorithm's run replays."""
+    blocks = file_blocks(Path(path), setup.washout.rate_hz, profile=as_profile(profile), repair=repair)
+    with scratch_folder() as scratch:
+        drive = spool_drive(blocks, scratch)
+        return compare_drive(setup, drive, out_dir, options=options, progress=progress, extra=extra,
+                             profile=profile, scratch=scratch)
+
+
+def compare_drive(setup: Setup, drive, out_dir: Path, *, options: TraceOptions = TraceOptions(),
+                  progress: Progress = None, extra: tuple[str, ...] = (), profile=None,
+                  scratch: Path | None = None) -> Comparison:
+    """Classical and adaptive (and the `extra` algorithms) on one drive (a spooled drive or a
+    Drive in memory), each streamed: its traces, its report, and the columns Figure 5 needs
+    kept on disk in `scratch` until the critical actuator is known; then Figure 5,
+    comparison.json/.md and report.html in out_dir. Returns the Comparison (`.to_json()` is
+    comparison.json's content). profile: the input profile the drive was read with (named in
     report.html)."""
-    # The classical baseline is the washout as configured; latched parameters (--params) set
-    # where the adaptive run starts.
-    classical = run(setup, drive, adaptive=False, start=(1.0, 1.0), progress=progress)
-    adaptive = run(setup, drive, adaptive=True, progress=progress)
-    results = {"classical": classical, "adaptive": adaptive}
-    for name in extra:
-        if name not in results:
-            results[name] = run_algorithm(setup, drive, name, progress=progress)
-    inputs = {"drive": drive.source, **setup.inputs()}
-    notes = drive.notes + setup.notes
-    reps = {name: replay_report(r, setup.geometry, algorithm=name, inputs=inputs, notes=notes, cost=setup.cost)
-            for name, r in results.items()}
-    exc_c = normalised_excursion(classical.block.lengths_m, setup.geometry)
-    actuator = int(np.argmax(np.abs(exc_c).max(axis=0)))
-    comparison = Comparison(drive.source, inputs, tuple(notes),
-                            f"figure5.{options.plot_format}" if options.plots else None, actuator + 1,
-                            setup.map.trigger_excursion, {name: _summary(rep) for name, rep in reps.items()}, reps)
-    with staged_output(out_dir) as stage:
-        fmt = resolve_format(options.fmt, classical.n, options.decimate)
-        for name, r in results.items():
-            write_traces(r, stage.path(f"{name}_traces.{fmt}"), fmt, options.decimate,
-                         list(options.columns) or None)
+    names = ["classical", "adaptive", *dict.fromkeys(e for e in extra if e not in ("classical", "adaptive"))]
+    with staged_output(out_dir) as stage, (nullcontext(scratch) if scratch else scratch_folder()) as folder:
+        runs, reports, notes = _compare_runs(setup, drive, names, stage, folder, options, progress)
+        inputs = {"drive": reports["classical"].inputs["drive"], **setup.inputs()}
+        # the figure's actuator: the largest classical excursion (the report's, exactly)
+        actuator = int(np.argmax(runs["classical"].results[0].exc_max))
+        comparison = Comparison(inputs["drive"], inputs, notes,
+                                f"figure5.{options.plot_format}" if options.plots else None, actuator + 1,
+                                setup.map.trigger_excursion, {name: _summary(rep) for name, rep in reports.items()},
+                                reports)
         stage.path("comparison.json").write_text(json.dumps(comparison.to_json(), indent=2) + "\n",
                                                  encoding="utf-8")
         md = comparison_markdown(comparison)
         stage.path("comparison.md").write_text(md, encoding="utf-8")
         figures = []
         if options.plots:
-            import mca_cli.render.timeplots as timeplots
-            from mca_cli.render.figuredata import figure5_data
-
-            path = stage.path(f"figure5.{options.plot_format}")
-            shown, extra_png = html_image(path)
-            others = {name: r.block for name, r in results.items() if name not in ("classical", "adaptive")}
-            data = figure5_data(drive.time_s, setup.washout.rate_hz, classical.block, adaptive.block, setup.geometry,
-                                actuator, setup.start_factors[0], options.style, others=others)
-            auto = f"{drive.source}: actuator {actuator + 1}, {' vs '.join(results)} ({setup.geometry.name})"
-            timeplots.plot_figure5(path, data, trigger=setup.map.trigger_excursion, actuator=actuator + 1,
-                                   title=options.style.titled(auto), style=options.style, also_png=extra_png)
-            figures.append((f"the paper's Figure 5: actuator {actuator + 1}'s excursion, {' vs '.join(results)}, "
-                            "and the adaptive factors", shown))
+            figures.append(_figure5(stage, setup, drive, runs, actuator, options))
         if options.html:
-            write_report_html(stage.path(HTML_NAME), options.style.titled(f"mca compare — {drive.source}"), md,
+            write_report_html(stage.path(HTML_NAME), options.style.titled(f"mca compare — {comparison.drive}"), md,
                               figures, setup, profile)
     return comparison
+
+
+def _compare_runs(setup: Setup, drive, names: list[str], stage, folder: Path, options: TraceOptions,
+                  progress: Progress):
+    """Each algorithm streamed into its report's sums, its traces and (with plots) a spool of
+    Figure 5's columns. The classical baseline is the washout as configured; latched
+    parameters (--params) set where the adaptive run starts."""
+    runs, reports = {}, {}
+    for name in names:
+        blocks = blocks_of(drive)
+        fmt = resolve_format(options.fmt, blocks.expected_samples, options.decimate)
+        sinks = [ReportSink(setup), TraceSink(stage.path(f"{name}_traces.{fmt}"), fmt, options.decimate,
+                                              options.columns)]
+        if options.plots:
+            sinks.append(SpoolSink(spool_path(folder, name)))
+        start = (1.0, 1.0) if name in ("classical", "optimal") else None
+        runs[name] = stream(blocks, engine_stage(setup, name, start=start, expected_samples=blocks.expected_samples,
+                                                 progress=progress), sinks, progress)
+        notes = tuple(blocks.notes) + setup.notes
+        r = runs[name]
+        reports[name] = r.results[0].report(r.latched, algorithm=name, inputs={"drive": blocks.source, **setup.inputs()},
+                                            notes=notes, solver=r.solver)
+    return runs, reports, notes
+
+
+def _figure5(stage, setup: Setup, drive, runs: dict, actuator: int, options: TraceOptions) -> tuple[str, Path]:
+    """figure5.<format> from the runs' spools, read side by side; (caption, file report.html embeds)."""
+    import mca_cli.render.timeplots as timeplots
+    from mca_cli.render.figuredata import figure5_reducer, figure5_rows
+
+    spools = {name: r.results[2] for name, r in runs.items()}
+    blocks = blocks_of(drive)
+    red = figure5_reducer(blocks.expected_samples, setup.washout.rate_hz, actuator, setup.start_factors[0],
+                          options.style)
+    others = [n for n in runs if n not in ("classical", "adaptive")]
+    identical = True
+    with ExitStack() as files:
+        takes = {n: files.enter_context(spools[n].reader()) for n in runs}
+        for t, _, _ in blocks:   # each run's rows of the drive's block, side by side
+            b = {n: spooled_block(take(t.shape[0])) for n, take in takes.items()}
+            identical = identical and bool(np.array_equal(b["classical"].lengths_m, b["adaptive"].lengths_m))
+            red.add(t, figure5_rows(b["classical"], b["adaptive"], [b[n] for n in others], setup.geometry, actuator))
+    data = red.finish(identical=identical, others=others)
+    path = stage.path(f"figure5.{options.plot_format}")
+    shown, extra_png = html_image(path)
+    auto = f"{blocks.source}: actuator {actuator + 1}, {' vs '.join(runs)} ({setup.geometry.name})"
+    timeplots.plot_figure5(path, data, trigger=setup.map.trigger_excursion, actuator=actuator + 1,
+                           title=options.style.titled(auto), style=options.style, also_png=extra_png)
+    return (f"the paper's Figure 5: actuator {actuator + 1}'s excursion, {' vs '.join(runs)}, "
+            "and the adaptive factors", shown)
 
 
 @dataclass(frozen=True)

@@ -11,13 +11,11 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from mca_cli.commands.common import Outcome, Progress, drive_specs, load_drives
+from mca_cli.commands.common import Outcome, Progress, drive_specs, spool_drives
 from mca_cli.commands.options import Repair, SetupOptions
-from mca_cli.io.drive import Drive
 from mca_cli.errors import InputError
-from mca_cli.commands.pipeline import run
+from mca_cli.commands.pipeline import report_run
 from mca_cli.analysis.replay_report import ReplayReport
-from mca_cli.analysis.report import replay_report
 from mca_cli.config.loaded_setup import Setup
 
 ALGORITHMS = ("classical", "adaptive")
@@ -48,11 +46,12 @@ def regress(drives: str | Path | list, baseline: str | Path, *, update: bool = F
     setup = setup.only("regress", "geometry", "washout", "scale_map", "rate_hz").load()
     specs = drive_specs(drives, profile)
     files = [s.log for s in specs]
-    ds = load_drives(specs, None, setup.washout.rate_hz, repair)
     old = None if update and not baseline.exists() else load_baseline(baseline)
     from mca_cli.commands.executors import open_executor
+    from mca_cli.io.drive_spool import scratch_folder
 
-    with open_executor(scheduler, security=security) as ex:
+    with scratch_folder(baseline if scheduler else None) as scratch, open_executor(scheduler, security=security) as ex:
+        ds = spool_drives(specs, setup.washout.rate_hz, repair, scratch)
         current = measure(setup, ds, progress=progress, executor=ex)
     if update:
         doc = baseline_document(current, setup, old.get("tolerances") if old else None)
@@ -78,16 +77,13 @@ def metrics(rep: ReplayReport) -> dict:
             "perceived_sf_rmse_mean_mps2": s.perceived_sf_rmse_mean}
 
 
-def measure_drive(setup: Setup, drive: Drive) -> dict:
-    """One drive's metrics per algorithm (a task of its own: drives are independent)."""
-    out = {}
-    for alg in ALGORITHMS:
-        res = run(setup, drive, adaptive=alg == "adaptive")
-        out[alg] = metrics(replay_report(res, setup.geometry, algorithm=alg, inputs={}, cost=setup.cost))
-    return out
+def measure_drive(setup: Setup, drive) -> dict:
+    """One drive's metrics per algorithm (a task of its own: drives are independent), each
+    streamed from the drive (spooled, or a Drive in memory)."""
+    return {alg: metrics(report_run(setup, drive, alg)[0]) for alg in ALGORITHMS}
 
 
-def measure(setup: Setup, drives: list[Drive], progress=None, executor=None) -> dict:
+def measure(setup: Setup, drives: list, progress=None, executor=None) -> dict:
     """Every drive's metrics, keyed by drive, the drives run by `executor` (executors.py;
     default: one after another here)."""
     from mca_cli.commands.executors import Inline

@@ -5,12 +5,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from mca_cli.analysis.report import replay_report
-from mca_cli.commands.common import Outcome, Progress, drive_specs, load_drives
+from mca_cli.commands.common import Outcome, Progress, drive_specs
 from mca_cli.commands.options import Repair, SetupOptions
-from mca_cli.commands.pipeline import run
+from mca_cli.commands.pipeline import MCAStage, ViolationSink, blocks_of, stream
 from mca_cli.config.loaded_setup import Setup
-from mca_cli.io.drive import Drive
+from mca_cli.config.profile import as_profile
+from mca_cli.io.stream import Blocks, file_blocks
 
 
 def runin(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = SetupOptions(),
@@ -28,8 +28,9 @@ def runin(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = S
         mode="latch")
     specs = drive_specs(drives, profile)
     files = [s.log for s in specs]
-    ds = load_drives(specs, None, setup.washout.rate_hz, repair)
-    (scale, filt), records = runin_drives(setup, ds, progress=progress)
+    # each log read once, block by block, as it is run
+    logs = (file_blocks(s.log, setup.washout.rate_hz, profile=as_profile(s.profile), repair=repair) for s in specs)
+    (scale, filt), records = runin_drives(setup, logs, progress=progress)
     for rec, p in zip(records, files):
         rec["file"] = p.name
         rec["sha256"] = file_sha256(p)
@@ -42,21 +43,21 @@ def runin(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = S
                          f"filter factor {filt:.3f} -> {out}")
 
 
-def runin_drives(setup: Setup, drives: list[Drive], progress: Progress = None) -> tuple[tuple[float, float], list[dict]]:
-    """Drives in sequence through the adaptive MCA in latch mode, latched state carried across.
+def runin_drives(setup: Setup, drives, progress: Progress = None) -> tuple[tuple[float, float], list[dict]]:
+    """Drives in sequence through the adaptive MCA in latch mode, latched state carried across;
+    each drive streamed (Blocks, a spooled drive or a Drive in memory: pipeline.blocks_of).
 
     Returns the final latched (scale, filter factor) and a record per drive.
     """
     start = setup.start_factors
     records = []
     for d in drives:
-        res = run(setup, d, adaptive=True, start=start, progress=progress)
-        rep = replay_report(res, setup.geometry, algorithm="adaptive", inputs={}, cost=setup.cost)
-        records.append({"file": d.source, "samples": res.n, "scale_after": round(res.latched[0], 9),
-                        "filter_factor_after": round(res.latched[1], 9),
-                        "length_violation_samples": rep.violations.length.samples,
-                        "velocity_violation_samples": rep.violations.velocity.samples})
-        start = res.latched
+        blocks = d if isinstance(d, Blocks) else blocks_of(d)
+        run_ = stream(blocks, MCAStage(setup, adaptive=True, start=start), [ViolationSink(setup)], progress)
+        v = run_.results[0].result()
+        records.append({"file": blocks.source, "samples": run_.samples, "scale_after": round(run_.latched[0], 9),
+                        "filter_factor_after": round(run_.latched[1], 9),
+                        "length_violation_samples": v["length"]["samples"],
+                        "velocity_violation_samples": v["velocity"]["samples"]})
+        start = run_.latched
     return start, records
-
-

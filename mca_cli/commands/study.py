@@ -9,18 +9,20 @@ bound (docs/optimal.md), against which each causal MCA's share of the achievable
 from __future__ import annotations
 
 import json
+from contextlib import ExitStack
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
-from mca_cli.io.drive import Drive
-from mca_cli.commands.common import Outcome, Progress, drive_specs, load_drives
+from mca_cli.commands.common import Outcome, Progress, drive_specs, spool_drives
 from mca_cli.commands.options import Repair, SetupOptions, TraceOptions
-from mca_cli.commands.pipeline import run, run_algorithm
+from mca_cli.commands.pipeline import ReportSink, SpoolSink, blocks_of, engine_stage, spooled_block, stream
 from mca_cli.commands.runin import runin_drives
 from mca_cli.analysis.replay_report import ReplayReport
-from mca_cli.analysis.report import json_safe, replay_report
+from mca_cli.analysis.report import json_safe
+from mca_cli.conventions import specific_force
+from mca_cli.io.drive_spool import spool_path
 from mca_cli.config.loaded_setup import Setup
 from mca_cli.commands.tune import worst_case_tune
 from mca_cli.render.tables import MISSING, cell, degrees, formatter, table as md_table
@@ -60,18 +62,22 @@ def study(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = S
     setup = setup.only("study", "geometry", "washout", "scale_map", "rate_hz", "cost")
     setups = [setup.with_geometry(g).load(mode="latch") for g in geometries] or [setup.load(mode="latch")]
     specs = drive_specs(drives, profile)
-    ds = load_drives(specs, None, setups[0].washout.rate_hz, repair)
     from mca_cli.commands.executors import open_executor
+    from mca_cli.io.drive_spool import scratch_folder
 
-    with open_executor(scheduler, security=security) as ex:
-        runs = [study_table(setup, ds, progress=progress, optimal=optimal, executor=ex) for setup in setups]
-    several = len(setups) > 1
-    if several:
-        doc = {"geometries": [s.geometry_path.name for s in setups], "studies": [t for t, _ in runs]}
-        md = sizing_markdown([t for t, _ in runs]) + "\n" + "\n".join(study_markdown(t) for t, _ in runs)
-    else:
-        doc, md = runs[0][0], study_markdown(runs[0][0])
-    write_study(setups, ds, runs, doc, md, out, traces, profile)
+    # each drive read once into a spool every run replays, each run's figure columns spooled
+    # beside it (beside the output for a cluster)
+    with scratch_folder(out if scheduler else None) as scratch, open_executor(scheduler, security=security) as ex:
+        ds = spool_drives(specs, setups[0].washout.rate_hz, repair, scratch)
+        runs = [study_table(setup, ds, progress=progress, optimal=optimal, executor=ex,
+                            figures=scratch if traces.plots else None) for setup in setups]
+        several = len(setups) > 1
+        if several:
+            doc = {"geometries": [s.geometry_path.name for s in setups], "studies": [t for t, _ in runs]}
+            md = sizing_markdown([t for t, _ in runs]) + "\n" + "\n".join(study_markdown(t) for t, _ in runs)
+        else:
+            doc, md = runs[0][0], study_markdown(runs[0][0])
+        write_study(setups, ds, runs, doc, md, out, traces, profile)
     lines = []
     for setup, (table, _) in zip(setups, runs):
         tot = {r["config"]: r for r in table["totals"]}
@@ -81,10 +87,10 @@ def study(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = S
     return Outcome(doc, "\n".join(lines) + f" -> {out}")
 
 
-def write_study(setups: list[Setup], drives: list[Drive], runs: list[tuple[dict, dict]], doc: dict, md: str,
+def write_study(setups: list[Setup], drives: list, runs: list[tuple[dict, dict]], doc: dict, md: str,
                 out_dir: Path, options: TraceOptions = TraceOptions(), profile: Path | None = None) -> None:
     """study.json (doc), study.md (md), report.html and a specific-force figure per drive (and
-    platform, when several) in out_dir; runs: (table, traces) per setup, as study_table returns."""
+    platform, when several) in out_dir; runs: (table, spools) per setup, as study_table returns."""
     from mca_cli.commands.htmlreport import HTML_NAME, html_image, write_report_html
     from mca_cli.io.outputs import staged_output
 
@@ -95,24 +101,41 @@ def write_study(setups: list[Setup], drives: list[Drive], runs: list[tuple[dict,
         figures = []
         if options.plots:
             import mca_cli.render.timeplots as timeplots
-            from mca_cli.render.figuredata import specific_force_data
 
-            for setup, (_, traces) in zip(setups, runs):
+            for setup, (_, spools) in zip(setups, runs):
                 tag = f"_{Path(setup.geometry_path).stem}" if several else ""
                 for d in drives:
-                    res = traces[d.source]
-                    first = res[CONFIGS[0]]
-                    data = specific_force_data(first.time_s, first.rate_hz, first.veh_f_mps2, res, setup.geometry,
-                                               style, adaptive_config="adaptive-fresh")
+                    data = specific_force_figure(setup, d, spools[d.source], style)
                     path = stage.path(f"specific_force_{Path(d.source).stem}{tag}.{options.plot_format}")
                     shown, extra = html_image(path)
                     auto = f"{d.source}: vehicle vs simulator specific force ({setup.geometry.name})"
-                    timeplots.plot_specific_force(path, data, list(res), style=style, also_png=extra,
+                    timeplots.plot_specific_force(path, data, list(spools[d.source]), style=style, also_png=extra,
                                                   title=style.titled(auto))
                     figures.append((f"{d.source} on {setup.geometry.name}: vehicle vs simulator specific force, "
                                     "each configuration", shown))
         if options.html:
             write_report_html(stage.path(HTML_NAME), style.titled("mca study"), md, figures, setups, profile)
+
+
+def specific_force_figure(setup: Setup, drive, spools: dict, style):
+    """One drive's specific-force FigureData from the drive and each configuration's spooled
+    columns (study_drive), read side by side block by block."""
+    from mca_cli.render.figuredata import (PairDifferences, specific_force_finish, specific_force_reducer,
+                                           specific_force_rows)
+
+    names = list(spools)
+    blocks = blocks_of(drive)
+    red = specific_force_reducer(blocks.expected_samples, setup.washout.rate_hz, names, style,
+                                 adaptive_config="adaptive-fresh")
+    diffs = PairDifferences(names)
+    with ExitStack() as files:
+        takes = [files.enter_context(spools[n].reader()) for n in names]
+        for t, acc, _ in blocks:   # each run's rows of the drive's block, side by side
+            parts = [spooled_block(take(t.shape[0])) for take in takes]
+            red.add(t, specific_force_rows(specific_force(acc), parts, setup.geometry,
+                                           parts[names.index("adaptive-fresh")]))
+            diffs.add({n: p.sim_f_mps2 for n, p in zip(names, parts)})
+    return specific_force_finish(red, names, diffs)
 
 
 def _row(rep: ReplayReport) -> dict:
@@ -139,19 +162,26 @@ def _row(rep: ReplayReport) -> dict:
 
 
 def study_drive(setup: Setup, tuned_setup: Setup, tuned_factor: float, latched: tuple[float, float],
-                drive: Drive, optimal: bool = False) -> tuple[list[dict], dict]:
-    """One drive's runs (a task of its own): its table rows and its ReplayResults."""
-    results = {
-        "classical-default": run(setup, drive, adaptive=False, start=(1.0, 1.0)),
-        "classical-worst-case": run(tuned_setup, drive, adaptive=False, start=(1.0, 1.0)),
-        "adaptive-fresh": run(setup, drive, adaptive=True, start=(1.0, 1.0)),
-        "adaptive-after-runin": run(setup, drive, adaptive=True, start=latched),
-    }
+                drive, optimal: bool = False, figures: Path | None = None) -> tuple[list[dict], dict]:
+    """One drive's runs (a task of its own), each streamed from the drive (spooled, or a Drive
+    in memory): its table rows, and with `figures` (a folder) each run's figure columns
+    spooled there ({config: ColumnSpool}, for specific_force_figure)."""
+    configs_ = {"classical-default": (setup, "classical", (1.0, 1.0)),
+                "classical-worst-case": (tuned_setup, "classical", (1.0, 1.0)),
+                "adaptive-fresh": (setup, "adaptive", (1.0, 1.0)),
+                "adaptive-after-runin": (setup, "adaptive", latched)}
     if optimal:
-        results["optimal"] = run_algorithm(setup, drive, "optimal")
+        configs_["optimal"] = (setup, "optimal", None)
+    reports, spools = {}, {}
+    for name, (s, algorithm, start) in configs_.items():
+        blocks = blocks_of(drive)
+        sinks = [ReportSink(s)] + ([SpoolSink(spool_path(figures, name))] if figures is not None else [])
+        r = stream(blocks, engine_stage(s, algorithm, start=start, expected_samples=blocks.expected_samples), sinks)
+        reports[name] = r.results[0].report(r.latched, algorithm=name, inputs={}, solver=r.solver)
+        if figures is not None:
+            spools[name] = r.results[1]
     rows = []
-    for name, res in results.items():
-        rep = replay_report(res, setup.geometry, algorithm=name, inputs={}, cost=setup.cost)
+    for name, rep in reports.items():
         row = _row(rep)
         # the input scale at the end relative to the default washout's: the adaptive factor,
         # times the uniform factor the worst-case tuning put into the washout itself
@@ -160,12 +190,13 @@ def study_drive(setup: Setup, tuned_setup: Setup, tuned_factor: float, latched: 
             row["scale_final"] = row["input_scale_final"] = None
         rows.append({"drive": drive.source, "config": name, **row})
     _add_gain_shares(rows)
-    return rows, results
+    return rows, spools
 
 
-def study_table(setup: Setup, drives: list[Drive], progress=None, optimal: bool = False,
-                executor=None) -> tuple[dict, dict]:
-    """Returns (table, traces): table is JSON-ready; traces[drive][config] = ReplayResult.
+def study_table(setup: Setup, drives: list, progress=None, optimal: bool = False,
+                executor=None, figures: Path | None = None) -> tuple[dict, dict]:
+    """Returns (table, spools): table is JSON-ready; spools[drive][config]: the run's figure
+    columns (with `figures`, the folder they are spooled to; else empty).
 
     The tuning's steps and the per-drive runs are independent tasks of `executor`
     (executors.py; default: one after another here); the run-in is sequential by nature."""
@@ -175,7 +206,7 @@ def study_table(setup: Setup, drives: list[Drive], progress=None, optimal: bool 
     tuned = worst_case_tune(setup, drives, executor=executor)
     (lat_s, lat_f), runin_records = runin_drives(setup, drives)
     tuned_setup = replace(setup, washout=tuned.washout, latched=None)
-    per_drive = executor.map(study_drive, [(setup, tuned_setup, tuned.factor, (lat_s, lat_f), d, optimal)
+    per_drive = executor.map(study_drive, [(setup, tuned_setup, tuned.factor, (lat_s, lat_f), d, optimal, figures)
                                            for d in executor.share(list(drives))], progress)
     rows, traces = [], {}
     for d, (drive_rows, results) in zip(drives, per_drive):

@@ -11,7 +11,7 @@ from dataclasses import dataclass, replace
 
 from pathlib import Path
 
-from mca_cli.commands.common import Outcome, drive_specs, load_drives
+from mca_cli.commands.common import Outcome, drive_specs, spool_drives
 from mca_cli.commands.options import Repair, SetupOptions
 from mca_cli.io.drive import Drive
 from mca_cli.errors import InputError
@@ -34,10 +34,12 @@ def tune(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = Se
     setup = setup.only("tune", "geometry", "washout", "rate_hz").load()
     specs = drive_specs(drives, profile)
     files = [s.log for s in specs]
-    ds = load_drives(specs, None, setup.washout.rate_hz, repair)
     from mca_cli.commands.executors import open_executor
+    from mca_cli.io.drive_spool import scratch_folder
 
-    with open_executor(scheduler, security=security) as ex:
+    # each drive read once into a spool that every trial replays (beside the output for a cluster)
+    with scratch_folder(out if scheduler else None) as scratch, open_executor(scheduler, security=security) as ex:
+        ds = spool_drives(specs, setup.washout.rate_hz, repair, scratch)
         res = worst_case_tune(setup, ds, cutoff_shift=cutoff_shift, executor=ex)
     header = (f"# Worst-case tuned classical washout written by `mca tune`: every input scale of\n"
               f"# {setup.washout_path.name} times {res.factor:.4f} (bisection, {len(res.evaluations)} trials)"
@@ -68,14 +70,11 @@ def shifted_cutoffs(cfg: WashoutConfig, shift: float) -> WashoutConfig:
 
 
 def violates(setup: Setup, drive: Drive) -> bool:
-    """Whether the classical run of one drive leaves a limit (a task of one bisection step)."""
-    from mca_cli.commands.pipeline import run
-    from mca_cli.analysis.violations import ViolationCounter
+    """Whether the classical run of one drive (spooled, or a Drive) leaves a limit (a task of
+    one bisection step), streamed."""
+    from mca_cli.commands.pipeline import violated
 
-    res = run(setup, drive, adaptive=False)
-    counter = ViolationCounter(setup.geometry, 1.0 / setup.washout.rate_hz)
-    counter.add(res.time_s, res.block.lengths_m, res.block.velocities_mps)
-    return counter.violated
+    return violated(setup, drive, adaptive=False)
 
 
 def _first_violating(setup: Setup, washout: WashoutConfig, drives: list, names: list[str], executor) -> str | None:

@@ -19,8 +19,8 @@ from dataclasses import replace
 import numpy as np
 
 from mca_cli.core.kinematics import normalised_excursion
-from mca_cli.render.overview import (FIRST_VIOLATION, LARGEST_CUE_ERROR, LARGEST_EXCURSION, LATCH, FigureData,
-                                     FigureStyle, OverviewReducer, coinciding_groups, reduce_arrays)
+from mca_cli.render.overview import (FEED_SAMPLES, FIRST_VIOLATION, LARGEST_CUE_ERROR, LARGEST_EXCURSION, LATCH,
+                                     FigureData, FigureStyle, OverviewReducer, coinciding_groups, reduce_arrays)
 
 # the factor has latched once it is below its start by more than rounding
 LATCH_TOLERANCE = 1e-9
@@ -59,42 +59,49 @@ def replay_reducer(geometry, expected_samples: int, rate_hz: float, adaptive: bo
     return OverviewReducer(expected_samples, rate_hz, style, specs=specs, score_fn=scores)
 
 
-def figure5_data(time_s, rate_hz: float, classical, adaptive, geometry, actuator: int, start_scale: float,
-                 style: FigureStyle, others: dict | None = None) -> FigureData:
-    """FigureData of Figure 5 from the two whole runs' blocks (and `others`: name -> block of
-    more algorithms, e.g. optimal); actuator 0-based. Columns: e classical, e adaptive, scale,
-    filter factor, classical's violation code, then each other's e (extra['others'] names them)."""
-    others = others or {}
-    exc_c = normalised_excursion(classical.lengths_m, geometry)[:, actuator]
-    exc_a = normalised_excursion(adaptive.lengths_m, geometry)[:, actuator]
-    flags = violation_flags(classical.lengths_m, classical.velocities_mps, geometry)
-    rows = np.column_stack([exc_c, exc_a, adaptive.scale, adaptive.filter_factor, flags]
-                           + [normalised_excursion(b.lengths_m, geometry)[:, actuator] for b in others.values()])
-
+def figure5_reducer(expected_samples: int, rate_hz: float, actuator: int, start_scale: float,
+                    style: FigureStyle) -> OverviewReducer:
+    """The streamed reducer of Figure 5 (actuator 0-based); add figure5_rows of each block.
+    finish(identical=classical and adaptive lengths equal on every sample, others=their names)."""
     def scores(raw, filt):
         return {"first_violation": raw[:, 4], "largest_excursion": np.abs(raw[:, 0]),
                 "latch": (raw[:, 2] < start_scale - LATCH_TOLERANCE).astype(float)}
 
     specs = [replace(FIRST_VIOLATION, label="first violation (classical)"),
              replace(LARGEST_EXCURSION, label=f"largest excursion (classical, l{actuator + 1})"), LATCH]
-    red = reduce_arrays(time_s, rows, rate_hz, style, specs=specs, score_fn=scores)
+    return OverviewReducer(expected_samples, rate_hz, style, specs=specs, score_fn=scores)
+
+
+def figure5_rows(classical, adaptive, others: list, geometry, actuator: int) -> np.ndarray:
+    """Figure 5's columns of the same rows of each run (objects with lengths_m, velocities_mps,
+    scale, filter_factor: Blocks or spooled rows): e classical, e adaptive, scale, filter
+    factor, classical's violation code, then each other's e."""
+    exc_c = normalised_excursion(classical.lengths_m, geometry)[:, actuator]
+    exc_a = normalised_excursion(adaptive.lengths_m, geometry)[:, actuator]
+    flags = violation_flags(classical.lengths_m, classical.velocities_mps, geometry)
+    return np.column_stack([exc_c, exc_a, adaptive.scale, adaptive.filter_factor, flags]
+                           + [normalised_excursion(b.lengths_m, geometry)[:, actuator] for b in others])
+
+
+def figure5_data(time_s, rate_hz: float, classical, adaptive, geometry, actuator: int, start_scale: float,
+                 style: FigureStyle, others: dict | None = None) -> FigureData:
+    """FigureData of Figure 5 from the two whole runs' blocks (and `others`: name -> block of
+    more algorithms, e.g. optimal); actuator 0-based (columns: figure5_rows)."""
+    others = others or {}
+    red = figure5_reducer(len(time_s), rate_hz, actuator, start_scale, style)
+    for a in range(0, len(time_s), FEED_SAMPLES):
+        b = min(len(time_s), a + FEED_SAMPLES)
+        red.add(time_s[a:b], figure5_rows(classical.rows(a, b), adaptive.rows(a, b),
+                                          [o.rows(a, b) for o in others.values()], geometry, actuator))
     identical = bool(np.array_equal(classical.lengths_m, adaptive.lengths_m))
     return red.finish(identical=identical, others=list(others))
 
 
-def specific_force_data(time_s, rate_hz: float, veh_f, results: dict, geometry, style: FigureStyle,
-                        adaptive_config: str | None = None, start_scale: float = 1.0) -> FigureData:
-    """FigureData of one drive's specific-force figure; results[config] = ReplayResult (whole),
-    adaptive_config: the configuration whose latch is an event (it starts at start_scale)."""
-    names = list(results)
-    first = results[names[0]].block
-    adaptive = results[adaptive_config].block if adaptive_config else None
-    cols = [veh_f] + [results[n].block.sim_f_mps2 for n in names]
-    rows = np.column_stack(cols + [violation_flags(first.lengths_m, first.velocities_mps, geometry),
-                                   np.abs(normalised_excursion(first.lengths_m, geometry)).max(axis=1),
-                                   adaptive.scale if adaptive is not None else np.ones(len(time_s))])
+def specific_force_reducer(expected_samples: int, rate_hz: float, names: list[str], style: FigureStyle,
+                           adaptive_config: str | None = None, start_scale: float = 1.0) -> OverviewReducer:
+    """The streamed reducer of one drive's specific-force figure, configurations `names` in
+    order; add specific_force_rows of each block, finish with specific_force_finish."""
     n_f = 3 * (1 + len(names))
-    filtered = tuple(range(n_f))
 
     def scores(raw, filt):
         veh = filt[:, :2]
@@ -107,20 +114,88 @@ def specific_force_data(time_s, rate_hz: float, veh_f, results: dict, geometry, 
 
     specs = [replace(FIRST_VIOLATION, label=f"first violation ({names[0]})"),
              replace(LARGEST_EXCURSION, label=f"largest excursion ({names[0]})")]
-    if adaptive is not None:
+    if adaptive_config is not None:
         specs.append(replace(LATCH, label=f"factor latches ({adaptive_config})"))
     specs.append(LARGEST_CUE_ERROR)
-    red = reduce_arrays(time_s, rows, rate_hz, style, filtered=filtered, specs=specs, score_fn=scores)
-    sim = {n: results[n].block.sim_f_mps2 for n in names}
-    groups = coinciding_groups(names, sim, COINCIDE_MPS2)
-    return red.finish(groups=groups, tolerance_mps2=COINCIDE_MPS2, near=near_groups(groups, sim, NEAR_RMS_MPS2),
-                      near_rms_mps2=NEAR_RMS_MPS2)
+    return OverviewReducer(expected_samples, rate_hz, style, filtered=tuple(range(n_f)), specs=specs, score_fn=scores)
 
 
-def near_groups(groups: list[list[str]], series: dict[str, np.ndarray], rms_tol: float) -> dict:
+def specific_force_rows(veh_f, runs: list, geometry, adaptive=None) -> np.ndarray:
+    """The figure's columns of the same rows of each configuration's run (objects with
+    lengths_m, velocities_mps, scale, sim_f_mps2, in the reducer's order): vehicle f, each
+    configuration's f, the first's violation code and largest |e|, the adaptive one's scale."""
+    first = runs[0]
+    return np.column_stack([veh_f] + [b.sim_f_mps2 for b in runs]
+                           + [violation_flags(first.lengths_m, first.velocities_mps, geometry),
+                              np.abs(normalised_excursion(first.lengths_m, geometry)).max(axis=1),
+                              adaptive.scale if adaptive is not None else np.ones(len(veh_f))])
+
+
+class PairDifferences:
+    """For each pair of configurations, over the blocks of a drive: the largest |a − b| and the
+    RMS of a − b of their series (n, k), all samples and axes."""
+
+    def __init__(self, names: list[str]):
+        self.names = list(names)
+        self.largest: dict[tuple[str, str], float] = {}
+        self.squares: dict[tuple[str, str], float] = {}
+        self.count = 0
+
+    def add(self, series: dict[str, np.ndarray]) -> None:
+        for i, a in enumerate(self.names):
+            for b in self.names[i + 1:]:
+                d = series[a] - series[b]
+                if not d.size:
+                    continue
+                m = float(np.max(np.abs(d)))
+                self.largest[a, b] = m if (a, b) not in self.largest else float(np.maximum(self.largest[a, b], m))
+                self.squares[a, b] = self.squares.get((a, b), 0.0) + float(np.sum(d * d))
+        self.count += series[self.names[0]].size
+
+    def _key(self, a: str, b: str) -> tuple[str, str]:
+        return (a, b) if self.names.index(a) < self.names.index(b) else (b, a)
+
+    def max_abs(self, a: str, b: str) -> float:
+        return self.largest.get(self._key(a, b), 0.0) if a != b else 0.0
+
+    def stats(self, a: str, b: str) -> tuple[float, float]:
+        """(RMS of a − b, largest |a − b|)."""
+        if not self.count or a == b:
+            return 0.0, 0.0
+        return float(np.sqrt(self.squares[self._key(a, b)] / self.count)), self.max_abs(a, b)
+
+
+def specific_force_finish(reducer: OverviewReducer, names: list[str], diffs: PairDifferences) -> FigureData:
+    """The figure's FigureData: the reducer's, with the configurations that coincide (and those
+    nearly on top of each other) from the pairs' differences of specific force."""
+    groups = coinciding_groups(names, None, COINCIDE_MPS2, diffs.max_abs)
+    return reducer.finish(groups=groups, tolerance_mps2=COINCIDE_MPS2,
+                          near=near_groups(groups, None, NEAR_RMS_MPS2, diffs.stats), near_rms_mps2=NEAR_RMS_MPS2)
+
+
+def specific_force_data(time_s, rate_hz: float, veh_f, results: dict, geometry, style: FigureStyle,
+                        adaptive_config: str | None = None, start_scale: float = 1.0) -> FigureData:
+    """FigureData of one drive's specific-force figure; results[config] = ReplayResult (whole),
+    adaptive_config: the configuration whose latch is an event (it starts at start_scale)."""
+    names = list(results)
+    red = specific_force_reducer(len(time_s), rate_hz, names, style, adaptive_config, start_scale)
+    diffs = PairDifferences(names)
+    for a in range(0, len(time_s), FEED_SAMPLES):
+        b = min(len(time_s), a + FEED_SAMPLES)
+        runs = [results[n].block.rows(a, b) for n in names]
+        red.add(time_s[a:b], specific_force_rows(veh_f[a:b], runs, geometry,
+                                                 runs[names.index(adaptive_config)] if adaptive_config else None))
+        diffs.add({n: r.sim_f_mps2 for n, r in zip(names, runs)})
+    return specific_force_finish(red, names, diffs)
+
+
+def near_groups(groups: list[list[str]], series: dict[str, np.ndarray] | None, rms_tol: float,
+                stats=None) -> dict:
     """For each group (by its first name) the nearest other group when their RMS difference over
     the drive (all axes) is below rms_tol: {name: (other, rms, max |difference|)}; a pair is
-    named once, at the group named first."""
+    named once, at the group named first. stats(a, b): (rms, max |a − b|) (default: from the
+    whole `series`)."""
+    stats = stats or (lambda a, b: _rms_max(series[a] - series[b]))
     out = {}
     for g in groups:
         if any(other == g[0] for other, _, _ in out.values()):
@@ -129,10 +204,13 @@ def near_groups(groups: list[list[str]], series: dict[str, np.ndarray], rms_tol:
         for h in groups:
             if h is g:
                 continue
-            d = series[g[0]] - series[h[0]]
-            rms = float(np.sqrt(np.mean(d * d))) if d.size else 0.0
+            rms, largest = stats(g[0], h[0])
             if rms < rms_tol and (best is None or rms < best[1]):
-                best = (h[0], rms, float(np.max(np.abs(d))))
+                best = (h[0], rms, largest)
         if best is not None:
             out[g[0]] = best
     return out
+
+
+def _rms_max(d: np.ndarray) -> tuple[float, float]:
+    return (float(np.sqrt(np.mean(d * d))), float(np.max(np.abs(d)))) if d.size else (0.0, 0.0)

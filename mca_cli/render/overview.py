@@ -115,13 +115,16 @@ def max_abs_difference(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.max(np.abs(a - b))) if a.size else 0.0
 
 
-def coinciding_groups(names: list[str], series: dict[str, np.ndarray], tol: float) -> list[list[str]]:
+def coinciding_groups(names: list[str], series: dict[str, np.ndarray] | None, tol: float,
+                      difference: Callable[[str, str], float] | None = None) -> list[list[str]]:
     """Configurations whose series never differ by more than tol, grouped in the order named
-    (each with the first one it coincides with); a group of one is a configuration on its own."""
+    (each with the first one it coincides with); a group of one is a configuration on its own.
+    difference(a, b): their largest |a − b| (default: from the whole `series`)."""
+    difference = difference or (lambda a, b: max_abs_difference(series[a], series[b]))
     groups: list[list[str]] = []
     for name in names:
         for g in groups:
-            if max_abs_difference(series[g[0]], series[name]) <= tol:
+            if difference(g[0], name) <= tol:
                 g.append(name)
                 break
         else:
