@@ -60,7 +60,7 @@ def main() -> None:
             n = write_synthetic_csv(logs[minutes], minutes * 60.0, 1000.0)
             print(f"{minutes:g} min: {n} samples, {logs[minutes].stat().st_size / 1e6:.0f} MB CSV")
         # the kernel compiled (numba, cached on disk) before anything is measured
-        run_wall(command_args("replay", logs[a.minutes[0]], tmp / "warm") + ["--no-plots"])
+        run_wall(MCA + command_args("replay", logs[a.minutes[0]], tmp / "warm") + ["--no-plots"])
         for command in a.commands:
             peaks = []
             for minutes in a.minutes:
