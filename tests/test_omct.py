@@ -18,8 +18,8 @@ import yaml
 from scipy import signal
 
 from mca_cli.config import defaults
-from mca_cli.analysis.omct import (FREQUENCIES_RADPS, TESTS, fit_sinusoid, linear_amplitudes, run_omct,
-                                   unwrap_phase_deg, washout_response, wrap_deg)
+from mca_cli.analysis.omct import (FREQUENCIES_RADPS, TESTS, fit_sinusoid, linear_amplitudes, principal_phase_deg,
+                                   run_omct, soft_limit_acting_ratio, soft_limit_gain, washout_response, wrap_deg)
 from mca_cli.cli import main
 from mca_cli.commands.omct import RunSpec, engine_responder, run, omct_amplitudes
 from mca_cli.config.geometry import load_geometry
@@ -104,14 +104,41 @@ def test_fit_recovers_gain_phase_and_offset_on_any_window():
         assert c == pytest.approx(offset, abs=1e-8) and rms < 1e-8
 
 
-def test_phase_unwrap_is_continuous_and_anchored_at_the_top():
+def test_every_phase_is_reported_in_one_wrapping():
+    """(−180°, 180°] at every frequency (docs/omct.md), whatever branch a phase came on."""
     rng = np.random.default_rng(3)
-    for _ in range(100):
-        true = np.cumsum(rng.uniform(-170, 170, 12))
-        got = unwrap_phase_deg(np.radians(true))
-        assert np.all(np.abs(np.diff(got)) < 180)
-        assert np.allclose(wrap_deg(got - true), 0.0, atol=1e-9)
-        assert -180 < got[-1] <= 180
+    true = rng.uniform(-2000.0, 2000.0, 500)
+    got = principal_phase_deg(true)
+    assert np.all((got > -180.0) & (got <= 180.0))
+    assert np.allclose(np.cos(np.radians(got - true)), 1.0, atol=1e-12)
+    assert principal_phase_deg(np.array([180.0, -180.0, 540.0, 356.3]))[:3].tolist() == [180.0, 180.0, 180.0]
+    assert principal_phase_deg(np.array([356.3]))[0] == pytest.approx(-3.7)
+
+
+def test_soft_limit_acts_where_its_describing_function_loses_two_percent():
+    """The describing function of u/√(1+(u/L)²) against a direct fit of the fundamental of the
+    clipped sine, and the "acted" ratio where it is 0.98 (small-amplitude series 1 − 3r²/8 beside)."""
+    t = np.linspace(0.0, 2 * np.pi, 20001)[:-1]
+    for r in (0.05, 0.2349, 0.5, 2.0):
+        y = r * np.sin(t) / np.sqrt(1.0 + (r * np.sin(t)) ** 2)
+        fundamental = 2.0 * np.mean(y * np.sin(t)) / r
+        assert soft_limit_gain(r) == pytest.approx(fundamental, rel=1e-9)
+    assert soft_limit_gain(0.05) == pytest.approx(1 - 3 * 0.05 ** 2 / 8, abs=1e-5)
+    r = soft_limit_acting_ratio()
+    assert soft_limit_gain(r) == pytest.approx(0.98, abs=1e-9) and 0.2 < r < 0.25
+
+
+def test_the_limit_marker_is_not_on_every_point_at_four_times_the_amplitude(shipped):
+    """At 4× the linear amplitudes the soft limits bend the gains by < 2 %: only the tilt-rate
+    limit of surge marks points, so the marker tells where a limit changed the response."""
+    classical = run_omct(engine_responder(shipped, adaptive=False), shipped.washout, omct_amplitudes(shipped), label="",
+                         algorithm="classical", amplitude_scale=4.0, tests=("surge", "heave", "roll"))
+    acted = {n: [bool(a) for a in r.active_limits] for n, r in classical.tests.items()}
+    assert not any(acted["heave"]) and not any(acted["roll"])
+    assert 0 < sum(acted["surge"]) < len(FREQUENCIES_RADPS)
+    for n, r in classical.tests.items():   # what is not marked is within 2 % of the linear gain
+        quiet = ~np.array(acted[n])
+        assert np.all(np.abs(np.asarray(r.gain)[quiet] / np.asarray(r.linear_gain)[quiet] - 1) < 0.02), n
 
 
 def test_analytic_module_equals_scipy_from_the_yaml():
@@ -180,7 +207,8 @@ def test_adaptive_equals_classical_at_small_amplitudes(shipped_runs):
         # the shipped map's path limits narrow the soft limits the adaptive MCA runs with; the
         # amplitudes keep the input within 5 % of the narrower ones, so each soft limit bends
         # the fundamental by at most 0.1 %: equal to 0.2 % and 0.05° (measured 0.09 %, 0.04°)
-        assert np.allclose(a.gain, c.gain, rtol=2e-3) and np.allclose(a.phase_deg, c.phase_deg, atol=0.05)
+        assert np.allclose(a.gain, c.gain, rtol=2e-3)
+        assert np.allclose(wrap_deg(np.asarray(a.phase_deg) - np.asarray(c.phase_deg)), 0.0, atol=0.05)
         assert all(s == 1.0 for s in a.scale_min) and not any(a.active_limits)
 
 

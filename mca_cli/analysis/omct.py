@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Callable
 
 import numpy as np
@@ -193,29 +194,42 @@ def fit_sinusoid(time_s: np.ndarray, y: np.ndarray, omega_radps: float) -> tuple
     return complex(coef[0], coef[1]), float(coef[2]), float(np.sqrt(np.mean(resid * resid)))
 
 
-def unwrap_phase_deg(phase_rad: np.ndarray) -> np.ndarray:
-    """Phases over increasing frequency, continuous (steps below 180°), with the highest
-    frequency's in (−180°, 180°]: high-pass filters lead at low frequency, so a 3rd-order
-    high-pass reads +270° there rather than −90°."""
-    p = np.asarray(phase_rad, dtype=float)
-    up = np.unwrap(p[::-1])[::-1]
-    top = math.remainder(up[-1], 2.0 * math.pi)
-    return np.degrees(up + (top - up[-1]))
-
-
-def align_branch(phase_deg, reference_deg) -> np.ndarray:
-    """phase_deg shifted by the multiple of 360° that brings it closest, on average, to
-    reference_deg (a run beside the linear model, or beside another run in a figure)."""
-    p, ref = np.asarray(phase_deg, dtype=float), np.asarray(reference_deg, dtype=float)
-    ok = np.isfinite(p) & np.isfinite(ref)
-    if not ok.any():
-        return p
-    return p + 360.0 * np.round(np.mean(ref[ok] - p[ok]) / 360.0)
+def principal_phase_deg(phase_deg) -> np.ndarray:
+    """Into (−180°, 180°]: the one wrapping of every reported phase (docs/omct.md), so that a
+    near-zero lag reads near 0° in every test (surge −3.7°, sway → roll −3.6° at 0.1 rad/s)."""
+    p = np.asarray(phase_deg, dtype=float)
+    return p - 360.0 * np.ceil((p - 180.0) / 360.0)
 
 
 def wrap_deg(phase_deg) -> np.ndarray:
-    """Into [−180°, 180°)."""
+    """Into [−180°, 180°) (a difference of two phases)."""
     return (np.asarray(phase_deg, dtype=float) + 180.0) % 360.0 - 180.0
+
+
+# the soft limit u/√(1+(u/L)²) "acts" on a test when it lowers the fundamental's gain by more
+# than this share (its describing function): below it, two gain curves are one on the figure's
+# log axis (2 % is 0.009 of a decade)
+SOFT_LIMIT_ACTS = 0.02
+
+
+def soft_limit_gain(ratio: float) -> float:
+    """The describing function of u/√(1+(u/L)²) for a sine of amplitude ratio·L: the
+    fundamental's amplitude over ratio·L, (2/π)∫₀^π sin²θ/√(1 + ratio² sin²θ) dθ (midpoint rule on
+    2000 points: exact to 1e-9 for this smooth periodic integrand)."""
+    theta = (np.arange(2000) + 0.5) * (math.pi / 2000)
+    s2 = np.sin(theta) ** 2
+    return float(2.0 / math.pi * np.sum(s2 / np.sqrt(1.0 + ratio * ratio * s2)) * (math.pi / 2000))
+
+
+@lru_cache(maxsize=None)
+def soft_limit_acting_ratio(share: float = SOFT_LIMIT_ACTS) -> float:
+    """The amplitude ratio u/L above which the soft limit lowers the fundamental by more than
+    `share` (bisection on the monotone soft_limit_gain; 0.2349 for 2 %)."""
+    lo, hi = 0.0, 10.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if soft_limit_gain(mid) > 1.0 - share else (lo, mid)
+    return 0.5 * (lo + hi)
 
 
 # --- amplitudes: the linear range of the washout ------------------------------------------
@@ -323,8 +337,8 @@ class OmctRun:
 
 
 def active_limits(sig: SineInput, cues: Cues, dof: str, washout: WashoutConfig | None) -> list[str]:
-    """Which nonlinear parts acted on this replay: soft_limit (scaled input beyond 10 % of its
-    limit), tilt_rate / tilt_angle (surge, sway: the pose's tilt within 0.1 % of the limit),
+    """Which nonlinear parts acted on this replay: soft_limit (the scaled input large enough for
+    the limit to lower the fundamental by more than SOFT_LIMIT_ACTS, 2 %), tilt_rate / tilt_angle (surge, sway: the pose's tilt within 0.1 % of the limit),
     stroke / velocity (an actuator beyond ±1 of its excursion or velocity), adaptive (a factor
     below its start). washout None: an algorithm without one (only the actuator limits)."""
     active = []
@@ -345,7 +359,7 @@ def _washout_limits(sig: SineInput, cues: Cues, dof: str, washout: WashoutConfig
     peak = float(np.max(np.abs((sig.accel_mps2 if kind == "accel" else sig.omega_radps)[:, axis])))
     scale, limit = (t.scale[axis], t.limit_mps2[axis]) if kind == "accel" else (r.scale[axis], r.limit_radps[axis])
     active = []
-    if scale * peak > 0.1 * limit:
+    if scale * peak > soft_limit_acting_ratio() * limit:
         active.append("soft_limit")
     if dof in ("surge", "sway"):
         tilt = cues.pose[:, 4 if dof == "surge" else 3]
@@ -393,13 +407,12 @@ def run_omct(respond: Responder, washout: WashoutConfig, amplitudes: dict[str, f
         # a response at rounding level is none (a channel scaled by 0): gain 0, no phase
         p = np.where(np.abs(p) < ZERO_GAIN, 0.0, p)
         res.gain = [float(v) for v in np.abs(p)]
-        phase = unwrap_phase_deg(np.angle(p))
+        phase = principal_phase_deg(np.degrees(np.angle(p)))
         if linear_model:
             h = washout_response(washout, t.name, freqs)
-            model = unwrap_phase_deg(np.angle(h)) if np.all(h != 0) else np.full(len(freqs), np.nan)
+            model = principal_phase_deg(np.degrees(np.angle(h))) if np.all(h != 0) else np.full(len(freqs), np.nan)
             res.linear_gain = [float(v) for v in np.abs(h)]
             res.linear_phase_deg = [float(v) for v in model]
-            phase = align_branch(phase, model)
         res.phase_deg = [float(v) if g > 0 else float("nan") for v, g in zip(phase, res.gain)]
     return OmctRun(label, algorithm, washout, amplitude_scale, settle, dict(amplitudes), results)
 

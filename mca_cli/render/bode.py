@@ -9,8 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mca_cli.analysis.omct import (OmctRun, align_branch, display_gain, linear_model_key, unwrap_phase_deg,
-                                   washout_response)
+from mca_cli.analysis.omct import OmctRun, display_gain, linear_model_key, principal_phase_deg, washout_response
 
 COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf"]
 TITLES = {
@@ -23,26 +22,56 @@ DIRECT = ("surge", "sway", "heave", "roll", "pitch", "yaw")
 CROSS = ("surge_to_pitch", "sway_to_roll", "pitch_to_surge", "roll_to_sway")
 
 
-def _model_curve(run: OmctRun, name: str, dense: np.ndarray, measured_top_deg: float):
-    """The linearised washout on a dense grid, its phase on the measured points' branch."""
+# a run is drawn as nearly another (≈ in the legend) when every gain is within this share and
+# every phase within this many degrees of it: closer than the figure can show
+NEAR_GAIN, NEAR_PHASE_DEG = 0.01, 1.0
+
+
+def _with_breaks(x: np.ndarray, phase_deg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(x, phase) with a NaN put between two neighbours more than 180° apart, so that a curve in
+    (−180°, 180°] crossing ±180° is drawn as two pieces, not as a line across the panel."""
+    p = np.asarray(phase_deg, dtype=float)
+    jumps = np.flatnonzero(np.abs(np.diff(p)) > 180.0) + 1
+    return np.insert(np.asarray(x, dtype=float), jumps, np.nan), np.insert(p, jumps, np.nan)
+
+
+def _model_curve(run: OmctRun, name: str, dense: np.ndarray):
+    """The linearised washout on a dense grid: gain, and phase in (−180°, 180°]."""
     h = washout_response(run.washout, name, dense)
-    phase = unwrap_phase_deg(np.angle(h))
-    phase += 360.0 * np.round((measured_top_deg - phase[-1]) / 360.0)
-    return np.abs(h), phase
+    return np.abs(h), principal_phase_deg(np.degrees(np.angle(h)))
 
 
-def _same(a: OmctRun, b: OmctRun) -> bool:
-    """Equal responses (an adaptive run whose unit never acted, beside classical)."""
-    return a.tests.keys() == b.tests.keys() and all(
-        np.allclose(a.tests[n].gain, b.tests[n].gain, rtol=1e-9, atol=0)
-        and np.allclose(a.tests[n].phase_deg, b.tests[n].phase_deg, atol=1e-6, equal_nan=True) for n in a.tests)
+def _difference(a: OmctRun, b: OmctRun) -> tuple[float, float] | None:
+    """(largest relative gain difference, largest phase difference [deg]) of two runs over every
+    test and frequency, or None when they do not hold the same tests."""
+    if a.tests.keys() != b.tests.keys():
+        return None
+    dg, dp = 0.0, 0.0
+    for n in a.tests:
+        ga, gb = np.asarray(a.tests[n].gain), np.asarray(b.tests[n].gain)
+        both = (ga > 0) & (gb > 0)
+        if np.any((ga > 0) != (gb > 0)):
+            return None
+        if both.any():
+            dg = max(dg, float(np.max(np.abs(ga[both] / gb[both] - 1.0))))
+            d = (np.asarray(a.tests[n].phase_deg)[both] - np.asarray(b.tests[n].phase_deg)[both] + 180.0) % 360.0
+            dp = max(dp, float(np.max(np.abs(d - 180.0))))
+    return dg, dp
 
 
-def _legend_label(runs: list[OmctRun], k: int) -> str:
-    """The run's label, saying so when it equals an earlier run (drawn over it)."""
+def legend_label(runs: list[OmctRun], k: int) -> str:
+    """The run's label, saying so when it equals an earlier run ("=", within rounding: drawn over
+    it) or nearly does ("≈", with how near: it hides that run)."""
     for j in range(k):
-        if _same(runs[j], runs[k]):
+        diff = _difference(runs[k], runs[j])
+        if diff is None:
+            continue
+        dg, dp = diff
+        if dg <= 1e-9 and dp <= 1e-6:
             return f"{runs[k].label} (= {runs[j].label})"
+        if dg <= NEAR_GAIN and dp <= NEAR_PHASE_DEG:
+            return (f"{runs[k].label} (≈ {runs[j].label}: gain within {100 * dg:.2g} %,\n"
+                    f"phase within {dp:.2g}°, drawn over it)")
     return runs[k].label
 
 
@@ -80,7 +109,7 @@ def plot_bode(path: Path, runs: list[OmctRun], *, dpi: int = 110, title: str | N
         for col, name in enumerate(names):
             ga, pa = axes[0, col], axes[1, col]
             unit, factor = display_gain(name)
-            modelled, reference, silent = set(), None, []
+            modelled, silent = set(), []
             for k, run in enumerate(runs):
                 res = run.tests.get(name)
                 if res is None:
@@ -88,24 +117,20 @@ def plot_bode(path: Path, runs: list[OmctRun], *, dpi: int = 110, title: str | N
                 colour = COLOURS[k % len(COLOURS)]
                 gain = np.asarray(res.gain) * factor
                 phase = np.asarray(res.phase_deg, dtype=float)
-                if reference is None:
-                    reference = phase
-                else:  # every run on the first run's 360° branch
-                    phase = align_branch(phase, reference)
                 hit = np.array([bool(a) for a in res.active_limits])
                 if (res.linear_gain is not None and linear_model_key(run.washout) not in modelled
                         and min(res.linear_gain) > 0):
                     modelled.add(linear_model_key(run.washout))
-                    mg, mp = _model_curve(run, name, dense, phase[-1] if np.isfinite(phase[-1]) else 0.0)
+                    mg, mp = _model_curve(run, name, dense)
                     ga.plot(dense, mg * factor, color=colour, lw=1.0, ls="--", alpha=0.8)
-                    pa.plot(dense, mp, color=colour, lw=1.0, ls="--", alpha=0.8)
+                    pa.plot(*_with_breaks(dense, mp), color=colour, lw=1.0, ls="--", alpha=0.8)
                 shown = gain > 0
                 if not shown.any():
                     silent.append(run.label)
                 # earlier runs drawn wider, so that a run equal to a later one still shows
                 lw, ms = max(1.0, 3.0 - 0.55 * k), max(3.0, 7.5 - 1.1 * k)
                 ga.plot(freqs[shown], gain[shown], color=colour, lw=lw)
-                pa.plot(freqs, phase, color=colour, lw=lw)
+                pa.plot(*_with_breaks(freqs, phase), color=colour, lw=lw)
                 for ax, y in ((ga, np.where(shown, gain, np.nan)), (pa, phase)):
                     ax.plot(freqs[~hit], y[~hit], "o", color=colour, ms=ms)
                     ax.plot(freqs[hit], y[hit], "o", mfc="white", mec=colour, ms=ms, mew=1.3)
@@ -116,10 +141,10 @@ def plot_bode(path: Path, runs: list[OmctRun], *, dpi: int = 110, title: str | N
                         fontsize=7.5, color="0.35", ha="right", va="bottom" if rising else "top")
             _style_axes(ga, pa, name, unit, (dense[0], dense[-1]), plain)
     handles = [Line2D([], [], color=COLOURS[k % len(COLOURS)], marker="o", ms=max(3.0, 7.5 - 1.1 * k),
-                      lw=max(1.0, 3.0 - 0.55 * k), label=_legend_label(runs, k)) for k in range(len(runs))]
+                      lw=max(1.0, 3.0 - 0.55 * k), label=legend_label(runs, k)) for k in range(len(runs))]
     handles += [Line2D([], [], color="0.3", ls="--", lw=1.0, label="linearised washout (config)"),
                 Line2D([], [], color="0.3", ls="", marker="o", mfc="white", mec="0.3", ms=5,
-                       label="a limit or the adaptive unit acted")]
+                       label="a limit bent the response (omct.json:\nactive_limits; soft limit: > 2 % gain)")]
     legend_ax.set_visible(True)
     legend_ax.axis("off")
     legend_ax.legend(handles=handles, loc="upper left", fontsize=9.5, frameon=False, borderaxespad=0.0)
@@ -127,7 +152,7 @@ def plot_bode(path: Path, runs: list[OmctRun], *, dpi: int = 110, title: str | N
     settles = {round(r.settle_s) for r in runs}
     timing = (f"MCA at {rates.pop():g} Hz; fit after {settles.pop():.0f} s, whole periods"
               if len(rates) == 1 and len(settles) == 1 else "MCA rate and settle time per run: omct.json")
-    note = ("gain: output per input; phase: the output's lead\n"
+    note = ("gain: output per input; phase: the output's lead,\nin (−180°, 180°] at every frequency\n"
             "p, q, r: roll, pitch, yaw rate; θ, φ: platform\npitch, roll angle (pitch > 0 nose down)\n" + timing)
     legend_ax.text(0.0, 0.3, note, transform=legend_ax.transAxes, fontsize=9, va="top", color="0.25")
     for p in (path, also_png):
@@ -148,7 +173,8 @@ def _style_axes(ga, pa, name, unit, xlim, plain):
     pa.set_ylabel("phase [deg]", fontsize=9)
     pa.set_xlabel("ω [rad/s]", fontsize=9)
     lo, hi = pa.get_ylim()
-    pa.yaxis.set_major_locator(MultipleLocator(45.0 if hi - lo <= 200 else 90.0 if hi - lo <= 540 else 180.0))
+    pa.set_ylim(max(lo, -190.0), min(hi, 190.0))
+    pa.yaxis.set_major_locator(MultipleLocator(45.0 if hi - lo <= 200 else 90.0))
     shown_gains = [g for line in ga.get_lines() for g in line.get_ydata() if np.isfinite(g) and g > 0]
     wide = bool(shown_gains) and max(shown_gains) > 100.0 * min(shown_gains)
     ga.yaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0,) if wide else (1.0, 2.0, 5.0), numticks=8))

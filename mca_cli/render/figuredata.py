@@ -63,13 +63,18 @@ def figure5_data(time_s, rate_hz: float, classical, adaptive, geometry, actuator
                  style: FigureStyle, others: dict | None = None) -> FigureData:
     """FigureData of Figure 5 from the two whole runs' blocks (and `others`: name -> block of
     more algorithms, e.g. optimal); actuator 0-based. Columns: e classical, e adaptive, scale,
-    filter factor, classical's violation code, then each other's e (extra['others'] names them)."""
+    filter factor, classical's violation code, then each other's e (extra['others'] names them),
+    then e of actuators 1..6 classical and 1..6 adaptive (from extra['every_e_column'])."""
     others = others or {}
     exc_c = normalised_excursion(classical.lengths_m, geometry)[:, actuator]
     exc_a = normalised_excursion(adaptive.lengths_m, geometry)[:, actuator]
     flags = violation_flags(classical.lengths_m, classical.velocities_mps, geometry)
+    # every actuator's e, classical then adaptive: a zoom whose event is on another actuator
+    # draws that one too
+    every = [normalised_excursion(classical.lengths_m, geometry), normalised_excursion(adaptive.lengths_m, geometry)]
     rows = np.column_stack([exc_c, exc_a, adaptive.scale, adaptive.filter_factor, flags]
-                           + [normalised_excursion(b.lengths_m, geometry)[:, actuator] for b in others.values()])
+                           + [normalised_excursion(b.lengths_m, geometry)[:, actuator] for b in others.values()]
+                           + every)
 
     def scores(raw, filt):
         return {"first_violation": raw[:, 4], "largest_excursion": np.abs(raw[:, 0]),
@@ -79,7 +84,7 @@ def figure5_data(time_s, rate_hz: float, classical, adaptive, geometry, actuator
              replace(LARGEST_EXCURSION, label=f"largest excursion (classical, l{actuator + 1})"), LATCH]
     red = reduce_arrays(time_s, rows, rate_hz, style, specs=specs, score_fn=scores)
     identical = bool(np.array_equal(classical.lengths_m, adaptive.lengths_m))
-    return red.finish(identical=identical, others=list(others))
+    return red.finish(identical=identical, others=list(others), every_e_column=5 + len(others))
 
 
 def specific_force_data(time_s, rate_hz: float, veh_f, results: dict, geometry, style: FigureStyle,

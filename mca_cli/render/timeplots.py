@@ -20,7 +20,13 @@ from mca_cli.conventions import G
 from mca_cli.render.overview import FigureData, FigureStyle
 from mca_cli.render.mpl import COLOURS, pyplot
 
-WINDOW_COLOUR = "#f2c14e"
+# zoom windows: a grey frame and a faint grey fill, so that a red violation span inside one stays red
+WINDOW_EDGE, WINDOW_FILL = "0.35", "0.55"
+# each event's line in its zoom: a colour and a dash of its own (none is a data line's), and a tag
+EVENT_STYLES = {"first_violation": ("#e7298a", (0, (5, 2)), "1st violation"),
+                "largest_excursion": ("0.1", (0, (6, 2, 1, 2)), "largest |e|"),
+                "latch": ("#bcbd22", (0, (1, 1.2)), "latch"),
+                "largest_cue_error": ("#7f7f7f", (0, (3, 1, 1, 1, 1, 1)), "largest cue error")}
 LEGEND = {"fontsize": 8, "loc": "upper left", "bbox_to_anchor": (1.005, 1.0), "borderaxespad": 0.0}
 RIGHT = 0.84   # the axes end here; the legends' column is to the right
 CONFIG_STYLES = {"classical-default": ("#d62728", "-"), "classical-worst-case": ("#ff7f0e", "--"),
@@ -41,12 +47,19 @@ def save(fig, path: Path, style: FigureStyle, also_png: Path | None = None) -> N
         fig.savefig(p, dpi=style.dpi, format=fmt, **kw)
 
 
+def event_actuator(ev) -> int | None:
+    """The actuator (1..6) a first-violation event is on (figuredata.violation_flags' code), else None."""
+    if ev.key.endswith("violation") and ev.value >= 1:
+        return int(ev.value) if ev.value < 10 else int(ev.value) - 10
+    return None
+
+
 def event_text(ev) -> str:
     if ev.key == "largest_excursion":
         return f"{ev.label.replace('largest excursion', 'largest |e|')} = {ev.value:.2f} at {ev.time_s:.1f} s"
-    if ev.key.endswith("violation") and ev.value >= 1:   # the code of figuredata.violation_flags
-        what = f"l{int(ev.value)} stroke" if ev.value < 10 else f"l{int(ev.value) - 10} velocity"
-        return f"{ev.label}: {what} at {ev.time_s:.1f} s"
+    k = event_actuator(ev)
+    if k is not None:
+        return f"{ev.label}: l{k} {'stroke' if ev.value < 10 else 'velocity'} at {ev.time_s:.1f} s"
     if ev.key == "largest_cue_error":
         return f"largest cue error {ev.value:.2f} m/s² at {ev.time_s:.1f} s"
     return f"{ev.label} at {ev.time_s:.1f} s"
@@ -88,21 +101,36 @@ def _layout(plt, data: FigureData, over_ratios: list[float], zoom_ratios: list[f
                 row[c].set_xlim(z.start_s, z.stop_s)
                 row[c].grid(alpha=0.3)
                 for e in z.events:
-                    row[c].axvline(e.time_s, color="0.35", lw=0.8, ls=":")
+                    _event_line(row[c], e, tag=row is zaxes[0])
     over[-1].set_xlabel("time [s]")
     if data.time_s.size:
         over[0].set_xlim(data.time_s[0], data.time_s[-1])
     return fig, over, zaxes
 
 
+def _event_line(ax, ev, tag: bool) -> None:
+    """An event's vertical line in its zoom, in the event's own colour and dash; with tag, its
+    name written at the top of the line (in the same colour)."""
+    import matplotlib.transforms as mtransforms
+
+    colour, dash, name = EVENT_STYLES.get(ev.key, ("0.35", ":", ev.label))
+    ax.axvline(ev.time_s, color=colour, lw=1.3, ls=dash, zorder=1.5)
+    if tag:
+        trans = mtransforms.blended_transform_factory(ax.transData, ax.transAxes)
+        ax.text(ev.time_s, 0.985, f" {name}", transform=trans, color=colour, fontsize=7, ha="left", va="top",
+                bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.7, "pad": 0.5}, zorder=5)
+
+
 def _mark_windows(over_axes, zooms) -> None:
-    """Each zoom window shaded on every overview axis and lettered above the first."""
+    """Each zoom window framed and faintly shaded grey on every overview axis (grey under a red
+    violation span stays red) and lettered above the first."""
     import matplotlib.transforms as mtransforms
 
     for k, ax in enumerate(over_axes):
         for z in zooms:
-            ax.axvspan(z.start_s, z.stop_s, color=WINDOW_COLOUR, alpha=0.3, lw=0,
+            ax.axvspan(z.start_s, z.stop_s, facecolor=WINDOW_FILL, alpha=0.12, lw=0, zorder=0.5,
                        label="zoom window" if (k == 0 and z is zooms[0]) else None)
+            ax.axvspan(z.start_s, z.stop_s, fill=False, edgecolor=WINDOW_EDGE, lw=0.9, zorder=0.6)
     top = over_axes[0]
     trans = mtransforms.blended_transform_factory(top.transData, top.transAxes)
     for z in zooms:
@@ -283,10 +311,32 @@ def plot_figure5(path: Path, data: FigureData, *, trigger: float, actuator: int,
         a.legend(**LEGEND)
     for c, z in enumerate(data.zooms):
         draw(zaxes[0][c], z.time_s, z.rows, False)
+        _draw_event_actuators(zaxes[0][c], z, actuator, data.extra.get("every_e_column"), identical)
     if data.zooms:
-        zaxes[0][0].set_ylabel("excursion e [-]")
+        zaxes[0][0].set_ylabel(f"actuator {actuator} e [-]")
     save(fig, path, style, also_png)
     plt.close(fig)
+
+
+def _draw_event_actuators(ax, zoom, shown: int, first_col: int | None, identical: bool) -> None:
+    """In a Figure 5 zoom whose event is on another actuator than the one drawn: that actuator's
+    e too (dashed, classical red, adaptive blue), named in a legend of the zoom."""
+    if first_col is None:
+        return
+    extra = sorted({k for k in map(event_actuator, zoom.events) if k is not None and k != shown})
+    if not extra:
+        return
+    ax.plot([], [], color="#d62728", lw=1.0, label=f"l{shown}" + (" (classical = adaptive)" if identical else ""))
+    for k in extra:
+        ax.plot(zoom.time_s, zoom.rows[:, first_col + k - 1], color="#d62728", lw=1.0, ls="--",
+                label=f"l{k}, classical (the event's actuator)")
+        if not identical:
+            ax.plot(zoom.time_s, zoom.rows[:, first_col + 6 + k - 1], color="#1f77b4", lw=1.0, ls="--",
+                    label=f"l{k}, adaptive")
+    drawn = zoom.rows[:, [first_col + k - 1 for k in extra] + [first_col + 5 + k for k in extra]]
+    lim = max(abs(ax.get_ylim()[0]), float(np.nanmax(np.abs(drawn))) * 1.05 if drawn.size else 0.0)
+    ax.set_ylim(-lim, lim)
+    ax.legend(fontsize=7, loc="lower left", framealpha=0.85)
 
 
 # --- study ----------------------------------------------------------------------------------
