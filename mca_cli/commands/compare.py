@@ -99,8 +99,8 @@ def compare_drive(setup: Setup, drive: Drive, out_dir: Path, *, options: TraceOp
             auto = f"{drive.source}: actuator {actuator + 1}, {' vs '.join(results)} ({setup.geometry.name})"
             timeplots.plot_figure5(path, data, trigger=setup.map.trigger_excursion, actuator=actuator + 1,
                                    title=options.style.titled(auto), style=options.style, also_png=extra_png)
-            figures.append((f"the paper's Figure 5: actuator {actuator + 1}'s excursion, {' vs '.join(results)}, "
-                            "and the adaptive factors", shown))
+            figures.append((f"actuator {actuator + 1}'s excursion, {' vs '.join(results)}, and the adaptive factors "
+                            "(as the paper's Figure 5)", shown))
         if options.html:
             write_report_html(stage.path(HTML_NAME), options.style.titled(f"mca compare — {drive.source}"), md,
                               figures, setup, profile)

@@ -29,7 +29,7 @@ th, td { border: 1px solid #bbb; padding: 0.2em 0.55em; text-align: right; }
 th:first-child, td:first-child { text-align: left; }
 thead th { background: #eee; }
 code { background: #f3f3f3; padding: 0 0.2em; }
-figure { margin: 1em 0; } figure img, figure svg { max-width: 100%; height: auto; border: 1px solid #ddd; }
+figure { margin: 1em 0; } figure h3 { font-size: 1em; margin: 0.3em 0; } figure img, figure svg { max-width: 100%; height: auto; border: 1px solid #ddd; }
 figcaption { font-size: 0.9em; color: #444; }
 details { margin: 0.4em 0; } pre { background: #f6f6f6; padding: 0.6em; overflow-x: auto; font-size: 0.8em; }
 """
@@ -105,35 +105,58 @@ def markdown_to_html(md: str) -> str:
     return "\n".join(out)
 
 
-def _figure_html(fig: Figure, number: int) -> str:
+def figure_anchor(fig: Figure) -> str:
+    """The figure's id in the page: its file's stem ("figure5", "specific_force_monza_qss_lap")."""
+    stem = re.sub(r"[^A-Za-z0-9_-]+", "-", fig.path.stem.lstrip(".").removeprefix("html-")) or "figure"
+    return f"fig-{stem}"
+
+
+def _figure_name(fig: Figure) -> str:
+    """The figure's name: the file as the command wrote it (a PDF's PNG copy named as the PDF)."""
+    return fig.path.name.lstrip(".").removeprefix("html-")
+
+
+def _figure_html(fig: Figure) -> str:
     fmt = fig.path.suffix.lstrip(".").lower()
-    cap = f"<figcaption>Figure {number}: {_inline(fig.caption)}</figcaption>"
+    anchor = figure_anchor(fig)
+    head = f'<h3><a href="#{anchor}">{html.escape(_figure_name(fig))}</a></h3>'
+    cap = f"<figcaption>{_inline(fig.caption)}</figcaption>"
     if fmt == "svg":
         svg = fig.path.read_text(encoding="utf-8")
         svg = svg[svg.index("<svg"):]   # drop the XML declaration and doctype
-        return f'<figure id="figure-{number}">{svg}{cap}</figure>'
+        return f'<figure id="{anchor}">{head}{svg}{cap}</figure>'
     data = base64.b64encode(fig.path.read_bytes()).decode("ascii")
     alt = html.escape(fig.caption, quote=True)
-    return (f'<figure id="figure-{number}"><img alt="{alt}" src="data:{IMAGE_TYPES[fmt]};base64,{data}">'
+    return (f'<figure id="{anchor}">{head}<img alt="{alt}" src="data:{IMAGE_TYPES[fmt]};base64,{data}">'
             f"{cap}</figure>")
+
+
+def _contents(figures: list[Figure]) -> str:
+    """The list of figures, each a link to its anchor further down."""
+    if not figures:
+        return ""
+    items = "".join(f'<li><a href="#{figure_anchor(f)}">{html.escape(_figure_name(f))}</a>: {_inline(f.caption)}</li>'
+                    for f in figures)
+    return f'<nav id="contents"><p><strong>Figures</strong> (below the report):</p><ul>{items}</ul></nav>'
 
 
 def report_html(title: str, markdown: str, figures: list[Figure], configs: list[ConfigFile],
                 notes: list[str] = ()) -> str:
-    """The page: title, the report's summary, the figures, the report's sections and notes,
-    then the configuration files."""
+    """The page: title, the report's summary, a list of the figures (links), the report's
+    sections and tables, the notes, then the figures (each named by its file, with an anchor),
+    then the configuration files: the numbers come before the megabytes of images."""
     body = markdown_to_html(markdown)
     # the report's own first heading repeats the title
     body = re.sub(r"^<h1>.*?</h1>\n?", "", body, count=1)
-    # its summary (what comes before the first section) above the figures, the sections below
     cut = body.find("<h2>")
     intro, rest = (body, "") if cut < 0 else (body[:cut], body[cut:])
-    parts = [f"<h1>{_inline(title)}</h1>", '<section id="summary">' + intro + "</section>"]
-    for k, fig in enumerate(figures, 1):
-        parts.append(_figure_html(fig, k))
-    parts.append('<section id="report">' + rest + "</section>")
+    parts = [f"<h1>{_inline(title)}</h1>", '<section id="summary">' + intro + "</section>", _contents(figures),
+             '<section id="report">' + rest + "</section>"]
     if notes:
         parts.append("<h2>Notes</h2><ul>" + "".join(f"<li>{_inline(n)}</li>" for n in notes) + "</ul>")
+    if figures:
+        parts.append('<section id="figures"><h2>Figures</h2>' + "".join(_figure_html(f) for f in figures)
+                     + "</section>")
     if configs:
         parts.append("<h2>Configuration used</h2><table><thead><tr><th>role</th><th>file</th><th>SHA-256</th>"
                      "</tr></thead><tbody>"

@@ -29,10 +29,23 @@ EVENT_STYLES = {"first_violation": ("#e7298a", (0, (5, 2)), "1st violation"),
                 "largest_cue_error": ("#7f7f7f", (0, (3, 1, 1, 1, 1, 1)), "largest cue error")}
 LEGEND = {"fontsize": 8, "loc": "upper left", "bbox_to_anchor": (1.005, 1.0), "borderaxespad": 0.0}
 RIGHT = 0.84   # the axes end here; the legends' column is to the right
-CONFIG_STYLES = {"classical-default": ("#d62728", "-"), "classical-worst-case": ("#ff7f0e", "--"),
-                 "adaptive-fresh": ("#1f77b4", "-"), "adaptive-after-runin": ("#2ca02c", ":"),
-                 "optimal": ("#9467bd", "-.")}
-FALLBACK_STYLES = [("#9467bd", "-."), ("#8c564b", "-"), ("#e377c2", "--")]
+# one style per configuration, told apart by colour (Okabe-Ito: distinct also to colour-blind
+# eyes), dash and a marker of its own, so that lines lying on each other still show which is which
+CONFIG_STYLES = {"classical-default": {"color": "#D55E00", "ls": "-", "marker": "o"},
+                 "classical-worst-case": {"color": "#E69F00", "ls": (0, (6, 3)), "marker": "s"},
+                 "adaptive-fresh": {"color": "#0072B2", "ls": "-", "marker": "^"},
+                 "adaptive-after-runin": {"color": "#009E73", "ls": (0, (1.5, 1.5)), "marker": "v"},
+                 "optimal": {"color": "#CC79A7", "ls": "-.", "marker": "D"}}
+FALLBACK_STYLES = [{"color": "#56B4E9", "ls": (0, (4, 1, 1, 1)), "marker": "P"},
+                   {"color": "#8c564b", "ls": "-", "marker": "X"}, {"color": "#999999", "ls": "--", "marker": "*"}]
+
+
+def config_style(name: str, k: int) -> dict:
+    """Plot keywords of configuration `name` (the k-th drawn): colour, dash and a sparse marker,
+    each configuration's markers offset along the curve so that they do not sit on each other."""
+    style = dict(CONFIG_STYLES.get(name, FALLBACK_STYLES[k % len(FALLBACK_STYLES)]))
+    order = list(CONFIG_STYLES).index(name) if name in CONFIG_STYLES else len(CONFIG_STYLES) + k
+    return {**style, "ms": 4.0, "mfc": "white", "markevery": (0.012 * (order % 5), 0.06)}
 
 
 def save(fig, path: Path, style: FigureStyle, also_png: Path | None = None) -> None:
@@ -100,24 +113,26 @@ def _layout(plt, data: FigureData, over_ratios: list[float], zoom_ratios: list[f
             for row in zaxes:
                 row[c].set_xlim(z.start_s, z.stop_s)
                 row[c].grid(alpha=0.3)
-                for e in z.events:
-                    _event_line(row[c], e, tag=row is zaxes[0])
+                for k, e in enumerate(z.events):
+                    _event_line(row[c], e, tag_row=k if row is zaxes[0] else None)
     over[-1].set_xlabel("time [s]")
     if data.time_s.size:
         over[0].set_xlim(data.time_s[0], data.time_s[-1])
     return fig, over, zaxes
 
 
-def _event_line(ax, ev, tag: bool) -> None:
-    """An event's vertical line in its zoom, in the event's own colour and dash; with tag, its
-    name written at the top of the line (in the same colour)."""
+def _event_line(ax, ev, tag_row: int | None) -> None:
+    """An event's vertical line in its zoom, in the event's own colour and dash; with tag_row, its
+    name written beside the line near the top, in the same colour (row k of the zoom's events one
+    line lower, so that the names of close events do not cover each other)."""
     import matplotlib.transforms as mtransforms
 
     colour, dash, name = EVENT_STYLES.get(ev.key, ("0.35", ":", ev.label))
-    ax.axvline(ev.time_s, color=colour, lw=1.3, ls=dash, zorder=1.5)
-    if tag:
+    ax.axvline(ev.time_s, color=colour, lw=1.5, ls=dash, zorder=1.5)
+    if tag_row is not None:
         trans = mtransforms.blended_transform_factory(ax.transData, ax.transAxes)
-        ax.text(ev.time_s, 0.985, f" {name}", transform=trans, color=colour, fontsize=7, ha="left", va="top",
+        ax.text(ev.time_s, 0.985 - 0.085 * tag_row, f" {name}", transform=trans, color=colour, fontsize=7,
+                ha="left", va="top",
                 bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.7, "pad": 0.5}, zorder=5)
 
 
@@ -283,8 +298,7 @@ def plot_figure5(path: Path, data: FigureData, *, trigger: float, actuator: int,
         if not identical:
             ax.plot(tt, rows[:, 1], color="#1f77b4", lw=1.2, label="adaptive" if labels else None)
         for k, name in enumerate(others):   # more algorithms (optimal: the fidelity bound)
-            colour, ls = CONFIG_STYLES.get(name, FALLBACK_STYLES[k % len(FALLBACK_STYLES)])
-            ax.plot(tt, rows[:, 5 + k], color=colour, ls=ls, lw=1.1, label=name if labels else None)
+            ax.plot(tt, rows[:, 5 + k], lw=1.1, label=name if labels else None, **config_style(name, k))
         for sgn in (1, -1):
             ax.axhline(sgn * trigger, color="k", ls="--", lw=1.0,
                        label=f"trigger corridor ±{trigger:.2f}" if (labels and sgn > 0) else None)
@@ -365,7 +379,7 @@ def plot_specific_force(path: Path, data: FigureData, configs: list[str], *, tit
     offsets = (0.0, 0.0, G)
     styles = {}
     for k, g in enumerate(groups):
-        styles[g[0]] = CONFIG_STYLES.get(g[0], FALLBACK_STYLES[k % len(FALLBACK_STYLES)])
+        styles[g[0]] = config_style(g[0], k)
 
     def draw(ax, tt, rows, axis, labels):
         raw_v = rows[:, axis] - offsets[axis]
@@ -375,7 +389,6 @@ def plot_specific_force(path: Path, data: FigureData, configs: list[str], *, tit
                 label=("vehicle, low-passed" if lp.on else "vehicle") if labels else None)
         for g in groups:
             j = 3 + 3 * configs.index(g[0]) + axis
-            colour, ls = styles[g[0]]
             label = "\n= ".join(g) + ("\n(coincide)" if len(g) > 1 else "")
             if g[0] in near:
                 other, rms, _ = near[g[0]]
@@ -383,8 +396,8 @@ def plot_specific_force(path: Path, data: FigureData, configs: list[str], *, tit
             # coinciding groups thick and below, single configurations thin above them, and the one
             # the legend says is nearly another's on top (its partner is under it)
             z = 2.3 if g[0] in near else (2.2 if len(g) == 1 else 2.1)
-            ax.plot(tt, rows[:, data.col(j)] - offsets[axis], color=colour, ls=ls, lw=1.3 if len(g) == 1 else 2.6,
-                    zorder=z, label=label if labels else None)
+            ax.plot(tt, rows[:, data.col(j)] - offsets[axis], lw=1.3 if len(g) == 1 else 2.6,
+                    zorder=z, label=label if labels else None, **styles[g[0]])
         if lp.on:   # the scale of the drawn, low-passed cues: the raw band may run off the panel
             drawn = [rows[:, data.col(axis)]] + [rows[:, data.col(3 + 3 * configs.index(g[0]) + axis)] for g in groups]
             _ylim_with(ax, np.concatenate(drawn) - offsets[axis], -1.0, 1.0, pad=0.15)
