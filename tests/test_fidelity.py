@@ -112,7 +112,7 @@ def _drive(n=3000, rate=100.0, seed=0):
     rng = np.random.default_rng(seed)
     b, a = signal.butter(2, 1.0 / (rate / 2))
     f = signal.lfilter(b, a, rng.normal(size=(n, 3)), axis=0)
-    w = 0.1 * signal.lfilter(b, a, rng.normal(size=(n, 3)), axis=0)
+    w = signal.lfilter(b, a, rng.normal(size=(n, 3)), axis=0)
     f[:, 2] += G
     return f, w
 
@@ -221,7 +221,7 @@ def test_fidelity_gains_on_a_long_input():
     rate = 1000.0
     t = np.arange(n) / rate
     vf = np.c_[np.sin(0.5 * t), np.cos(0.3 * t), G + 0.1 * np.sin(t)]
-    vw = 0.1 * np.c_[np.sin(0.2 * t), np.sin(0.7 * t), np.cos(0.4 * t)]
+    vw = 0.5 * np.c_[np.sin(0.2 * t), np.sin(0.7 * t), np.cos(0.4 * t)]
     fid = fidelity(vf, vw, vf * 0.5, vw * 0.6, rate)
     assert fid["angular_rate"]["y"]["gain"] == pytest.approx(0.6)
     assert fid["specific_force"]["x"]["gain"] == pytest.approx(0.5)

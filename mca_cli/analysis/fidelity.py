@@ -25,7 +25,7 @@ import numpy as np
 from mca_cli.conventions import G
 from mca_cli.errors import InputError
 from mca_cli.analysis.replay_report import Fidelity
-from mca_cli.render.tables import DEG_PER_RAD, cell, table
+from mca_cli.render.tables import DEG_PER_RAD, MISSING, cell, table
 from mca_cli.analysis.perception import CANAL_TELBAN_2005, OTOLITH_TELBAN_2005, SosStream, canal_sos, otolith_sos
 
 __all__ = ["G", "DEFAULT_THRESHOLDS", "AxisSums", "FidelitySums", "axis_metrics", "fidelity",
@@ -141,22 +141,28 @@ class AxisSums:
         delays = self._delays()
         for i in range(self.m):
             const = bool(self.vmax[i] - self.vmin[i] <= ZERO_TOL or self.smax[i] - self.smin[i] <= ZERO_TOL)
-            if const:
+            # a cue that never exceeds its perception threshold gives no shape to correlate, scale
+            # or delay: its r, gain and delay would describe noise (docs/fidelity.md)
+            silent = bool(max(-self.vmin[i], self.vmax[i]) <= self.thr[i]
+                          or max(-self.smin[i], self.smax[i]) <= self.thr[i])
+            if const or silent:
                 pearson = None
             else:
                 cov = self.ssv[i] - self.sv[i] * self.ss[i] / n
                 var_v = self.svv[i] - self.sv[i] ** 2 / n
                 var_s = self.sss[i] - self.ss[i] ** 2 / n
                 pearson = max(-1.0, min(1.0, float(cov / math.sqrt(var_v * var_s))))
-            gain = None if self.vabs[i] <= ZERO_TOL else float(self.dot_sv[i] / self.dot_vv[i])
+            gain = None if (self.vabs[i] <= ZERO_TOL or silent) else float(self.dot_sv[i] / self.dot_vv[i])
+            lag, peak = delays[i]
+            # no lag at which the simulator follows the vehicle (best correlation <= 0): no delay
+            delay = None if (const or silent or not peak > 0.0) else lag / self.rate_hz
             k = int(self.false[i])
-            out.append({"rmse": float(rmse[i]), "pearson": pearson, "gain": gain,
-                        "delay_s": None if const else delays[i] / self.rate_hz,
+            out.append({"rmse": float(rmse[i]), "pearson": pearson, "gain": gain, "delay_s": delay,
                         "false_cue_samples": k, "false_cue_duration_s": k / self.rate_hz})
         return out
 
-    def _delays(self) -> list[int]:
-        """Per axis, the lag (samples) of the peak of the normalised cross-correlation:
+    def _delays(self) -> list[tuple[int, float]]:
+        """Per axis, (the lag (samples) of the peak of the normalised cross-correlation, the peak):
         ρ[k] is the Pearson r of the overlapping parts of sim[n + k] and veh[n], so ρ[k] = 1
         where sim is a delayed, scaled copy of veh and a shrinking overlap pulls the peak
         neither toward nor away from zero lag. Ties (within 1e-12) go to the smallest |k|,
@@ -185,7 +191,7 @@ class AxisSums:
                 rho = np.where(den > 0, cov / den, -np.inf)
             best = rho.max()
             cand = lags[rho >= best - 1e-12]
-            out.append(int(cand[np.argmin(np.abs(cand) * 2 + (cand > 0))]))
+            out.append((int(cand[np.argmin(np.abs(cand) * 2 + (cand > 0))]), float(best)))
         return out
 
 
@@ -292,11 +298,14 @@ def axis_metrics(
     "false_cue_duration_s"}:
 
     - rmse = sqrt(mean((sim − veh)²)).
-    - pearson: Pearson r of sim and veh; None when either is constant.
-    - gain: least-squares g of sim ≈ g·veh, g = Σ sim·veh / Σ veh²; None if veh ≡ 0.
+    - pearson: Pearson r of sim and veh; None when either is constant or "silent" (its largest
+      |value| not above the threshold: no perceptible cue to correlate, docs/fidelity.md).
+    - gain: least-squares g of sim ≈ g·veh, g = Σ sim·veh / Σ veh²; None if veh ≡ 0 or either
+      is silent.
     - delay_s: lag of the peak of the normalised cross-correlation of the mean-removed
       signals (Pearson r over the overlap at each lag), positive = simulator lags vehicle
-      (sim[n] ≈ veh[n − k]); None when either is constant.
+      (sim[n] ≈ veh[n − k]); None when either is constant or silent, or when the peak
+      correlation is not positive (at no lag does the simulator follow the vehicle).
     - false cues: samples with |sim| > threshold and sign(sim) = −sign(veh) ≠ 0. Where
       veh is exactly 0 there is no vehicle direction to oppose and the sample is not a false
       cue; duration = samples / rate_hz [s].
@@ -461,7 +470,12 @@ def _table(fid: Fidelity, quantity: str) -> list[str]:
     rows = [[f"{label}{ax}", cell(m.rmse, scale=scale), cell(m.pearson), cell(m.gain),
              cell(m.delay_s, 0, scale=1000.0), m.false_cue_samples, cell(m.false_cue_duration_s, 2)]
             for label, block in blocks for ax in AXES for m in [block.axis(ax)]]
-    return [f"**{title}**", "", *table(header, rows)]
+    out = [f"**{title}**", "", *table(header, rows)]
+    if any(MISSING in (r[2], r[3], r[4]) for r in rows):
+        out += ["", "–: undefined (docs/fidelity.md): on that axis the vehicle's or the simulator's cue never "
+                    "exceeds its perception threshold, so there is no shape to correlate, scale or delay; a delay "
+                    "also where no lag correlates positively."]
+    return out
 
 
 def fidelity_table_md(fid: Fidelity) -> str:

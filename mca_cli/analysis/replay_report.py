@@ -289,6 +289,9 @@ class ReplayReport(_Part):
     fidelity: Fidelity
     cost: CostReport | None = field(default=None, metadata={"omit_if_none": True})
     optimal: SolverInfo | None = field(default=None, metadata={"omit_if_none": True})
+    # adaptive runs on a map with path limits: {limit that acted: samples it acted on}
+    # (analysis/path_limits.py); empty when none did
+    path_limits_acted: dict[str, int] | None = field(default=None, metadata={"omit_if_none": True})
 
     @property
     def violated(self) -> bool:
@@ -303,7 +306,8 @@ class ReplayReport(_Part):
                    tuple(d["max_excursion_per_actuator"]), d["critical_actuator"], d["scale_final"],
                    d["filter_factor_final"], d["scale_min"], Fidelity.from_json(d["fidelity"]),
                    CostReport.from_json(d["cost"]) if d.get("cost") is not None else None,
-                   SolverInfo.from_json(d["optimal"]) if d.get("optimal") is not None else None)
+                   SolverInfo.from_json(d["optimal"]) if d.get("optimal") is not None else None,
+                   dict(d["path_limits_acted"]) if d.get("path_limits_acted") is not None else None)
 
     def to_pandas(self):
         """The report's numbers as a one-row pandas DataFrame (so that reports concatenate).

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 
+from mca_cli.conventions import G
 from mca_cli.core.engine import Block, ReplayResult
 from mca_cli.analysis.fidelity import FidelitySums, fidelity_table_md
 from mca_cli.config.cost import DEFAULT_COST, CostConfig
@@ -13,6 +14,7 @@ from mca_cli.config.geometry import Geometry
 from mca_cli.core.cue_cost import TERMS, CueCostSums
 from mca_cli.core.kinematics import normalised_excursion
 from mca_cli.analysis.violations import ViolationCounter
+from mca_cli.analysis.path_limits import PathLimitWatch
 from mca_cli.analysis.replay_report import ReplayReport
 from mca_cli.render.tables import cell, seconds, table
 
@@ -21,8 +23,11 @@ class ReportSums:
     """The numbers of a replay report accumulated block by block, so that a streamed drive
     gets the report of the whole; `replay_report` is this over one block."""
 
-    def __init__(self, geometry: Geometry, rate_hz: float, cost: CostConfig = DEFAULT_COST):
+    def __init__(self, geometry: Geometry, rate_hz: float, cost: CostConfig = DEFAULT_COST,
+                 paths: PathLimitWatch | None = None):
+        """paths: an adaptive run's watch of the map's path limits (analysis/path_limits.py)."""
         self.geometry, self.rate_hz = geometry, float(rate_hz)
+        self.paths = paths
         self.n = 0
         self.violations = ViolationCounter(geometry, 1.0 / rate_hz)
         self.exc_max = np.zeros(6)
@@ -41,6 +46,8 @@ class ReportSums:
         self.scale_min = min(self.scale_min, float(block.scale.min()))
         self.fidelity.add(veh_f_mps2, veh_w_radps, block.sim_f_mps2, block.sim_w_radps)
         self.cost.add(veh_f_mps2, veh_w_radps, block.sim_f_mps2, block.sim_w_radps)
+        if self.paths is not None:
+            self.paths.add(veh_f_mps2 - np.array([0.0, 0.0, G]), veh_w_radps, block.pose)
 
     def report(self, latched: tuple[float, float], *, algorithm: str, inputs: dict,
                notes: tuple[str, ...] = (), solver: dict | None = None) -> ReplayReport:
@@ -66,14 +73,18 @@ class ReportSums:
         }
         if solver is not None:
             doc["optimal"] = solver
+        if self.paths is not None:
+            doc["path_limits_acted"] = self.paths.acted()
         # the typed report holds what report.json holds: a non-finite number is None
         return ReplayReport.from_json(json_safe(doc))
 
 
 def replay_report(result: ReplayResult, geometry: Geometry, *, algorithm: str, inputs: dict,
-                  notes: tuple[str, ...] = (), cost: CostConfig = DEFAULT_COST) -> ReplayReport:
-    """The report of one replay; `inputs` names the files it was made with, `cost` weighs its cue cost."""
-    sums = ReportSums(geometry, result.rate_hz, cost)
+                  notes: tuple[str, ...] = (), cost: CostConfig = DEFAULT_COST,
+                  paths: PathLimitWatch | None = None) -> ReplayReport:
+    """The report of one replay; `inputs` names the files it was made with, `cost` weighs its cue
+    cost, `paths` watches an adaptive run's path limits (analysis/path_limits.py)."""
+    sums = ReportSums(geometry, result.rate_hz, cost, paths)
     sums.add(result.time_s, result.block, result.veh_f_mps2, result.veh_w_radps)
     return sums.report(result.latched, algorithm=algorithm, inputs=inputs, notes=notes, solver=result.solver)
 
@@ -97,8 +108,7 @@ def report_markdown(rep: ReplayReport, title: str, label: str | None = None) -> 
                  f"**Limits violated:** {_limit_sentence('length', v.length)}, "
                  f"{_limit_sentence('velocity', v.velocity)}.")
     lines += ["", f"Largest normalised excursion |e| = {cell(rep.max_excursion)} (1 = stroke limit), "
-              f"actuator {rep.critical_actuator}. Final latched factors: scale {cell(rep.scale_final)}, "
-              f"filter {cell(rep.filter_factor_final)}.", ""]
+              f"actuator {rep.critical_actuator}. {factor_sentence(rep)}", ""]
     if rep.optimal:
         o = rep.optimal
         lines += [f"Optimal cueing: solver {o.solver}, status **{o.status}**, {o.windows} window(s), "
@@ -114,6 +124,25 @@ def report_markdown(rep: ReplayReport, title: str, label: str | None = None) -> 
     lines += ["## Violations per actuator", "", *table(header, rows)]
     lines += ["", "## Cue fidelity", "", cost_line(rep), "", fidelity_table_md(rep.fidelity), ""]
     return "\n".join(lines)
+
+
+def factor_sentence(rep: ReplayReport) -> str:
+    """What report.md says of the factors: none for the optimal cueing (it runs no washout), fixed
+    ones for classical, the latched ones for adaptive, and whether the map's path limits acted
+    (so that an adaptive run whose factors stayed at 1 is not taken for classical)."""
+    if rep.algorithm == "optimal":
+        return "The optimal cueing runs no washout: it has no scale or filter factor."
+    factors = f"scale {cell(rep.scale_final)}, filter {cell(rep.filter_factor_final)}"
+    if rep.algorithm != "adaptive":
+        return f"Fixed factors (no adaptation): {factors}."
+    text = f"Final latched factors: {factors} (smallest scale during the drive {cell(rep.scale_min)})."
+    if rep.path_limits_acted:
+        text += (f" The map's path limits acted ({', '.join(f'{k} on {n} samples' for k, n in rep.path_limits_acted.items())}): narrower than the washout's "
+                 "own, they change the motion even while the factors stay at 1, so this run is not classical's "
+                 "(docs/algorithm.md).")
+    elif rep.path_limits_acted is not None:
+        text += " The map's path limits did not act."
+    return text
 
 
 _TERM_LABELS = {"f_x": "f x", "f_y": "f y", "f_z": "f z − g", "w_x": "roll rate", "w_y": "pitch rate",

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from mca_cli.analysis.path_limits import path_limit_watch
 from mca_cli.analysis.replay_report import ReplayReport
 from mca_cli.analysis.report import replay_report
 from mca_cli.commands.common import (Outcome, Progress, check_algorithm, figure_style, load_drives, repair_from,
@@ -70,7 +71,8 @@ def compare_drive(setup: Setup, drive: Drive, out_dir: Path, *, options: TraceOp
             results[name] = run_algorithm(setup, drive, name, progress=progress)
     inputs = {"drive": drive.source, **setup.inputs()}
     notes = drive.notes + setup.notes
-    reps = {name: replay_report(r, setup.geometry, algorithm=name, inputs=inputs, notes=notes, cost=setup.cost)
+    reps = {name: replay_report(r, setup.geometry, algorithm=name, inputs=inputs, notes=notes, cost=setup.cost,
+                                paths=path_limit_watch(setup.washout, setup.map) if name == "adaptive" else None)
             for name, r in results.items()}
     exc_c = normalised_excursion(classical.block.lengths_m, setup.geometry)
     actuator = int(np.argmax(np.abs(exc_c).max(axis=0)))
@@ -169,4 +171,9 @@ def comparison_markdown(c: Comparison) -> str:
     lines += ["", f"Figure 5 ({c.figure5_file or 'not drawn: --no-plots'}) shows actuator {c.figure5_actuator}, "
               f"the one with the largest classical excursion; the dashed corridor is |e| = "
               f"{c.trigger_excursion:.3f}, where the map starts to scale down an actuator at rest.", ""]
+    acted = c.reports["adaptive"].path_limits_acted if "adaptive" in c.reports else None
+    if acted:
+        lines += [f"The map's path limits acted on the adaptive run ({', '.join(f'{k} on {n} samples' for k, n in acted.items())}): narrower than the "
+                  "washout's own, they make it differ from classical even where its factors stay at 1 "
+                  "(docs/algorithm.md).", ""]
     return "\n".join(lines)

@@ -19,6 +19,7 @@ from mca_cli.io.drive import Drive
 from mca_cli.core.engine import BLOCK_SAMPLES, Engine, ReplayResult, empty_block, run_drive
 from mca_cli.io.outputs import staged_output
 from mca_cli.commands.common import TraceOptions, algorithm_label
+from mca_cli.analysis.path_limits import path_limit_watch
 from mca_cli.analysis.replay_report import ReplayReport
 from mca_cli.analysis.report import ReportSums, report_markdown
 from mca_cli.config.profile import as_profile
@@ -136,7 +137,8 @@ def replay_blocks(setup: Setup, blocks: Blocks, out_dir: Path, *, algorithm: str
             scale, filt = setup.start_factors
             eng = Engine(setup.geometry, setup.washout, setup.map, adaptive=adaptive, scale=scale,
                          filter_factor=filt)
-            sums = ReportSums(setup.geometry, setup.washout.rate_hz, setup.cost)
+            sums = ReportSums(setup.geometry, setup.washout.rate_hz, setup.cost,
+                              path_limit_watch(setup.washout, setup.map) if adaptive else None)
             # two buffers: the engine fills one while the writer thread still reads the other
             bufs = (empty_block(BLOCK_SAMPLES), empty_block(BLOCK_SAMPLES))
             figure = (replay_reducer(setup.geometry, blocks.expected_samples, blocks.rate_hz, adaptive, scale,

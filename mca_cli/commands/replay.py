@@ -36,5 +36,16 @@ def replay(drive, out, *, algorithm: str = DEFAULT_ALGORITHM, geometry=None, was
     v = rep.violations
     message = (f"{drive.name}: {algorithm_label(algorithm, setup)}, {rep.samples} samples, "
                f"max |e| {rep.max_excursion:.3f}, length violations {v.length.samples}, "
-               f"velocity violations {v.velocity.samples}, scale {rep.scale_final:.3f} -> {out}")
+               f"velocity violations {v.velocity.samples}{_factor_note(rep)} -> {out}")
     return Outcome(rep, message, violated=rep.violated)
+
+
+def _factor_note(rep) -> str:
+    """The replay line's factors: the latched scale of adaptive (and whether the map's path limits
+    acted), the fixed one of classical when it is not 1; none for the optimal cueing (no washout)."""
+    if rep.algorithm == "adaptive":
+        acted = ", path limits acted" if rep.path_limits_acted else ""
+        return f", latched scale {rep.scale_final:.3f}{acted}"
+    if rep.algorithm == "classical" and rep.scale_final != 1.0:
+        return f", fixed scale {rep.scale_final:.3f}"
+    return ""
