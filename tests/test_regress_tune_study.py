@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -81,6 +82,13 @@ def test_study_over_the_sample_drives(setup, tmp_path):
             assert res.block.scale[-1] == 1.0
             tuned_scale = tuned_scale * table["worst_case_factor"]
         assert row["input_scale_final"] == pytest.approx(float(tuned_scale), rel=1e-12)
+    # the totals' max |e| is the largest excursion of any drive's traces (not a mean of maxima)
+    for cfg, tot in totals.items():
+        legs = [traces[d.source][cfg].block.lengths_m for d in ds]
+        e_max = max(float(np.max(np.abs(ll - setup.geometry.mid_length_m))) / (0.5 * setup.geometry.stroke_m)
+                    for ll in legs)
+        assert tot["max_excursion"] == pytest.approx(e_max, rel=1e-9), cfg
+        assert tot["drive"] == "all"
     # The figure the README quotes: adaptive (fresh on each drive) against worst-case classical.
     assert totals["adaptive-fresh"]["sf_rmse_mean_mps2"] < totals["classical-worst-case"]["sf_rmse_mean_mps2"]
     # on the ordinary drive the adaptive MCA keeps full sensitivity; the worst-case tuning cannot
@@ -139,6 +147,11 @@ def test_regress_fails_on_fidelity_loss_alone(tmp_path, capsys):
                  "--washout", str(weak), "-q"]) == 1
     out = capsys.readouterr().out
     assert "sf_rmse_mean_mps2" in out and "FAIL" in out and "new violation" not in out
+    # the other washout file is a warning, listed first; values at 4 significant digits
+    lines = [ln for ln in out.splitlines() if ln.startswith(("FAIL", "WARN", "ok"))]
+    assert lines[0].startswith("WARN - [-] washout") and "weak.yaml" in lines[0]
+    assert not any(ln.startswith("ok") and "washout" in ln.split("]")[0] for ln in lines)
+    assert not re.search(r"\d\.\d{5,}", out), out
 
 
 def test_regress_update_round_trip(tmp_path):

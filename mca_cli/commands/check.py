@@ -66,15 +66,37 @@ class CheckResult:
             lines.append(f"  {name:<6} {lo:10.4g} {hi:10.4g} {mean:10.4g}  [{unit}]")
         reading = [n for n in self.notes if not n.startswith("warning:")]
         lines += [f"  note: {n}" for n in reading]
-        if self.corr_ay_vwz is not None:
-            lines.append(f"  sign check corr(ay, v*wz) = {self.corr_ay_vwz:+.3f} (expected near +1; strongly "
-                         f"negative: one of ay, wz has the wrong sign)")
-            lines.append(f"  sign check corr(ax, dv/dt) = {self.corr_ax_dvdt:+.3f} (expected near +1)")
+        if self.corr_ay_vwz is not None or self.corr_ax_dvdt is not None:
+            lines.append(f"  sign check corr(ay, v*wz) = {_shown(self.corr_ay_vwz)}: "
+                         + sign_verdict(self.corr_ay_vwz, "ay follows v*wz", "one of ay, wz has the wrong sign"))
+            lines.append(f"  sign check corr(ax, dv/dt) = {_shown(self.corr_ax_dvdt)}: "
+                         + sign_verdict(self.corr_ax_dvdt, "ax follows dv/dt", "ax has the wrong sign"))
         else:
             lines.append("  sign checks: no speed channel (map one with a profile's 'speed' to check "
                          "corr(ay, v*wz) and corr(ax, dv/dt))")
         lines += [f"  {w}" for w in self.warnings]
         return "\n".join(lines)
+
+
+# a sign check's correlation reads as agreement from +0.5, as a wrong sign from −0.5; between,
+# the log has too little of the manoeuvre (or too much noise) for the check to tell
+SIGN_CLEAR = 0.5
+
+
+def sign_verdict(r: float | None, agrees: str, wrong: str) -> str:
+    """What a sign check's correlation r says, in words that match its value."""
+    if r is None:
+        return "undefined (a constant signal), the check cannot tell"
+    if r >= SIGN_CLEAR:
+        return f"consistent ({agrees}; expected near +1)"
+    if r <= -SIGN_CLEAR:
+        return f"strongly negative: {wrong}"
+    return (f"weak (|r| < {SIGN_CLEAR:g}: too little of the manoeuvre or too much noise for the check to tell; "
+            "expected near +1)")
+
+
+def _shown(r: float | None) -> str:
+    return "–" if r is None else f"{r:+.3f}"
 
 
 def check_log(log: Path, profile=None, repair=None, rate_hz: float = 100.0) -> CheckResult:

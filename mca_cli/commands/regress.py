@@ -104,6 +104,7 @@ class Change:
     current: float | None
     failed: bool
     why: str
+    warning: bool = False   # not a failure, but the comparison may not mean what it says (other inputs)
 
 
 def compare_with_baseline(current: dict, baseline: dict, inputs: dict | None = None) -> list[Change]:
@@ -114,7 +115,9 @@ def compare_with_baseline(current: dict, baseline: dict, inputs: dict | None = N
     for key, was in (baseline.get("inputs") or {}).items():
         now = (inputs or {}).get(key)
         if now is not None and now != was:
-            changes.append(Change("-", "-", key, None, None, False, f"baseline made with {was}, now {now}"))
+            changes.append(Change("-", "-", key, None, None, False,
+                                  f"baseline made with {was}, now {now}: the metrics below compare different inputs",
+                                  warning=True))
     for drive, algs in current.items():
         if drive not in base:
             changes.append(Change(drive, "-", "drive", None, None, False, "not in the baseline (new drive)"))
@@ -182,8 +185,17 @@ def changes_text(changes: list[Change]) -> str:
     if not changes:
         return "no metric changed"
     lines = []
-    for c in changes:
-        mark = "FAIL" if c.failed else "ok  "
-        vals = "" if c.baseline is None and c.current is None else f": {c.baseline} -> {c.current}"
+    for c in sorted(changes, key=lambda c: not c.warning):   # the warnings first: they qualify the rest
+        mark = "FAIL" if c.failed else "WARN" if c.warning else "ok  "
+        vals = "" if c.baseline is None and c.current is None else f": {_shown(c.baseline)} -> {_shown(c.current)}"
         lines.append(f"{mark} {c.drive} [{c.algorithm}] {c.metric}{vals} ({c.why})")
     return "\n".join(lines)
+
+
+def _shown(value) -> str:
+    """A metric as the text shows it: 4 significant digits (the tolerances are coarser), counts whole."""
+    if value is None:
+        return "–"
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return str(value)

@@ -186,12 +186,15 @@ def study_table(setup: Setup, drives: list[Drive], progress=None, optimal: bool 
     means = []
     for name in configs(optimal):
         sel = [r for r in rows if r["config"] == name]
-        m = {"drive": "mean", "config": name}
+        m = {"drive": "all", "config": name}
         for key in sel[0]:
             if key in ("drive", "config"):
                 continue
             vals = [r[key] for r in sel if r[key] is not None]
             m[key] = float(np.mean(vals)) if vals else None
+        # a maximum over the drives is the largest of theirs (a mean of maxima is no excursion anyone saw)
+        excursions = [r["max_excursion"] for r in sel if r["max_excursion"] is not None]
+        m["max_excursion"] = max(excursions) if excursions else None
         m["length_violation_samples"] = int(sum(r["length_violation_samples"] for r in sel))
         m["velocity_violation_samples"] = int(sum(r["velocity_violation_samples"] for r in sel))
         means.append(m)
@@ -247,7 +250,8 @@ def study_markdown(table: dict) -> str:
              f"Drives: {', '.join(table['drives'])}. Worst-case tuned classical: uniform scale factor "
              f"**{table['worst_case_factor']:.3f}** on the default washout. Run-in over the set latched scale "
              f"**{table['runin_latched']['scale']:.3f}**, filter factor {table['runin_latched']['filter_factor']:.3f}.",
-             "", "## Totals (violations summed, metrics averaged over the drives)", ""]
+             "", "## Totals (violations summed, max \\|e\\| the largest of any drive, the other metrics averaged over "
+             "the drives)", ""]
     labels = [c[0] for c in COLUMNS]
     lines += md_table(["config", *labels], [[r["config"], *(f(r[k]) for _, k, f in COLUMNS)] for r in table["totals"]])
     lines += ["", "## Per drive", "",
