@@ -151,7 +151,7 @@ def test_regress_fails_on_fidelity_loss_alone(tmp_path, capsys):
     lines = [ln for ln in out.splitlines() if ln.startswith(("FAIL", "WARN", "ok"))]
     assert lines[0].startswith("WARN - [-] washout") and "weak.yaml" in lines[0]
     assert not any(ln.startswith("ok") and "washout" in ln.split("]")[0] for ln in lines)
-    assert not re.search(r"\d\.\d{5,}", out), out
+    assert all(len(x.replace(".", "").lstrip("0")) <= 4 for x in re.findall(r"\d+\.\d+", out)), out
 
 
 def test_regress_update_round_trip(tmp_path):

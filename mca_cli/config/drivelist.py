@@ -10,6 +10,17 @@ from mca_cli.errors import InputError
 
 DRIVE_LIST_SUFFIXES = (".yaml", ".yml")
 LOG_SUFFIXES = (".csv", ".txt", ".parquet", ".pq", ".mf4", ".mdf")
+# a log may be compressed whole: its own suffix stands before one of these (io/compression.py)
+COMPRESSION_SUFFIXES = {".gz": "gzip", ".bz2": "bzip2", ".xz": "xz", ".zst": "zstd"}
+
+
+def log_suffix(path: Path) -> str:
+    """The log format's suffix, lower case, under a compression suffix: ".csv" of "lap.csv.gz"."""
+    path = Path(path)
+    suffixes = [s.lower() for s in path.suffixes]
+    if len(suffixes) >= 2 and suffixes[-1] in COMPRESSION_SUFFIXES:
+        return suffixes[-2]
+    return path.suffix.lower()
 
 
 @dataclass(frozen=True)
@@ -35,9 +46,10 @@ def drive_specs(paths: list[Path], profile: Path | None = None) -> list[DriveSpe
     for p in paths:
         p = Path(p)
         if p.is_dir():
-            found = sorted(f for f in p.iterdir() if f.is_file() and f.suffix.lower() in LOG_SUFFIXES)
+            found = sorted(f for f in p.iterdir() if f.is_file() and log_suffix(f) in LOG_SUFFIXES)
             if not found:
-                raise InputError(str(p), None, f"folder holds no drive log ({', '.join('*' + s for s in LOG_SUFFIXES)})")
+                raise InputError(str(p), None, f"folder holds no drive log ({', '.join('*' + s for s in LOG_SUFFIXES)}, "
+                                 f"also compressed: {', '.join(COMPRESSION_SUFFIXES)})")
             out += [DriveSpec(f, default) for f in found]
         elif p.suffix.lower() in DRIVE_LIST_SUFFIXES:
             out += read_drive_list(p, default)

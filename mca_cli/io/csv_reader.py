@@ -20,6 +20,7 @@ from typing import Iterator, Mapping
 
 import numpy as np
 
+from mca_cli.io.compression import open_binary
 from mca_cli.errors import InputError
 
 READ_BLOCK_BYTES = 4 << 20
@@ -89,7 +90,7 @@ class CsvSource:
         if path.is_dir():
             raise InputError(str(path), None, "is a directory (expected a CSV drive log)")
         try:
-            return open(path, "rb")
+            return open_binary(path)   # a compressed log decompressed as it is read (io/compression.py)
         except FileNotFoundError:
             raise InputError(str(path), None, "file not found (expected an existing CSV drive log)") from None
         except IsADirectoryError:

@@ -11,6 +11,7 @@ from typing import Iterator, Mapping
 
 import numpy as np
 
+from mca_cli.io.compression import seekable_path
 from mca_cli.errors import InputError
 from mca_cli.io.csv_reader import Chunk
 
@@ -28,7 +29,9 @@ def open_mdf(path: Path):
     if not path.exists():
         raise InputError(str(path), None, "file not found (expected an existing MDF4 drive log)")
     try:
-        return MDF(path)
+        return MDF(seekable_path(path))   # a compressed file decompressed first (io/compression.py)
+    except InputError:
+        raise
     except Exception as err:  # asammdf's errors for a file that is not MDF
         raise InputError(path.name, None, f"not readable as MDF ({' '.join(str(err).split())[:200]}); "
                          "expected an ASAM MDF4 drive log") from None

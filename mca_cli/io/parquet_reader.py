@@ -10,6 +10,7 @@ from typing import Iterator, Mapping
 
 import numpy as np
 
+from mca_cli.io.compression import seekable_path
 from mca_cli.errors import InputError
 from mca_cli.io.csv_reader import Chunk
 
@@ -37,7 +38,7 @@ class ParquetSource:
         if not self.path.exists():
             raise InputError(str(self.path), None, "file not found (expected an existing Parquet drive log)")
         try:
-            return pq.ParquetFile(self.path)
+            return pq.ParquetFile(seekable_path(self.path))   # a compressed file decompressed first
         except Exception as err:  # pyarrow's errors for a file that is not Parquet
             raise InputError(self.src, None, f"not readable as Parquet ({' '.join(str(err).split())[:200]}); "
                              "expected a Parquet drive log") from None

@@ -315,10 +315,108 @@ class Sustained:
         return out
 
 
-def motion_warnings() -> Sustained:
-    """The sustained-motion check of the six vehicle channels (ax … wz)."""
+# A road car's body (docs/errors.md, "Plausibility warnings"): what it can do, on 0.25 s means of
+# the signed channels (a 0.25 s mean has its first zero at 4 Hz: vibration and a phone's
+# rattle average out, the body's motion, its modes at 1-2 Hz, stays, at >= 0.78 of its peak).
+BODY_WINDOW_S = 0.25
+ROAD_MU = 1.5                 # tyre grip: road tyres reach 1.1-1.2, racing slicks (no aero) ~1.5
+BODY_MODE_HZ = 1.5            # body roll, pitch and heave modes of road cars: 1-1.5 Hz
+ROLL_TRAVEL_DEG = 6.0         # body roll at 1.2 g with a 5 deg/g roll gradient
+PITCH_TRAVEL_DEG = 4.0        # dive under braking at the grip limit
+HEAVE_TRAVEL_M = 0.1          # suspension travel to the bump stop
+MIN_TURN_RADIUS_M = 5.0       # the tightest turning circle of a car
+# peak rate of a travel oscillating at the body mode: travel · 2π·f; yaw: r = v/R with v·r <= μg
+# at best sqrt(μg/R); heave: travel · (2π·f)²
+ROAD_HORIZONTAL_MPS2 = ROAD_MU * G                                                    # 14.7 m/s²
+ROAD_VERTICAL_MPS2 = HEAVE_TRAVEL_M * (2 * np.pi * BODY_MODE_HZ) ** 2                 # 8.9 m/s²
+ROAD_ROLL_RADPS = np.radians(ROLL_TRAVEL_DEG) * 2 * np.pi * BODY_MODE_HZ             # 56.5 deg/s
+ROAD_PITCH_RADPS = np.radians(PITCH_TRAVEL_DEG) * 2 * np.pi * BODY_MODE_HZ           # 37.7 deg/s
+ROAD_YAW_RADPS = float(np.sqrt(ROAD_MU * G / MIN_TURN_RADIUS_M))                      # 98.1 deg/s
+
+
+class RoadCarBody:
+    """Windows of BODY_WINDOW_S (by time stamp) of the six channels, chunk by chunk: per check
+    (horizontal |(ax, ay)|, |az|, |wx|, |wy|, |wz| of the window means) the worst window, its
+    time and how many windows were beyond what a road car's body can do; `warnings` names each."""
+
+    CHECKS = (("ax, ay", "horizontal acceleration", ROAD_HORIZONTAL_MPS2, "m/s²", 1.0,
+               f"{ROAD_MU:g} g: the grip of any tyre without aero"),
+              ("az", "vertical acceleration", ROAD_VERTICAL_MPS2, "m/s²", 1.0,
+               f"{HEAVE_TRAVEL_M:g} m of suspension travel at its {BODY_MODE_HZ:g} Hz mode"),
+              ("wx", "roll rate", ROAD_ROLL_RADPS, "deg/s", np.degrees(1.0),
+               f"{ROLL_TRAVEL_DEG:g}° of body roll at its {BODY_MODE_HZ:g} Hz mode"),
+              ("wy", "pitch rate", ROAD_PITCH_RADPS, "deg/s", np.degrees(1.0),
+               f"{PITCH_TRAVEL_DEG:g}° of body pitch at its {BODY_MODE_HZ:g} Hz mode"),
+              ("wz", "yaw rate", ROAD_YAW_RADPS, "deg/s", np.degrees(1.0),
+               f"√(μg/R) at a {MIN_TURN_RADIUS_M:g} m turning radius"))
+
+    def __init__(self):
+        self.window = None
+        self.sum, self.count = np.zeros(6), 0
+        k = len(self.CHECKS)
+        self.worst, self.worst_t, self.beyond = np.zeros(k), np.zeros(k), np.zeros(k, dtype=np.int64)
+
+    def add(self, t: np.ndarray, x: np.ndarray) -> None:
+        """t (n,) [s], x (n, 6) ax, ay, az [m/s², gravity excluded], wx, wy, wz [rad/s]."""
+        if not t.size:
+            return
+        w = np.floor(t / BODY_WINDOW_S).astype(np.int64)
+        starts = np.concatenate([[0], np.flatnonzero(np.diff(w)) + 1])
+        sums = np.add.reduceat(x, starts, axis=0)
+        counts = np.diff(np.concatenate([starts, [t.size]]))
+        for j, s in enumerate(starts):
+            if self.window is not None and w[s] != self.window:
+                self._close()
+            if self.window is None:
+                self.window, self.sum, self.count = int(w[s]), np.zeros(6), 0
+            self.sum = self.sum + sums[j]
+            self.count += int(counts[j])
+
+    def _close(self) -> None:
+        if self.count:
+            m = self.sum / self.count
+            values = np.array([np.hypot(m[0], m[1]), abs(m[2]), abs(m[3]), abs(m[4]), abs(m[5])])
+            limits = np.array([c[2] for c in self.CHECKS])
+            self.beyond += values > limits
+            better = values > self.worst
+            self.worst = np.where(better, values, self.worst)
+            self.worst_t = np.where(better, self.window * BODY_WINDOW_S, self.worst_t)
+        self.window, self.count = None, 0
+
+    def warnings(self) -> list[str]:
+        if self.window is not None:
+            self._close()
+        out = []
+        for (chan, what, lim, unit, to_unit, why), worst, t, n in zip(self.CHECKS, self.worst, self.worst_t,
+                                                                   self.beyond):
+            if n:
+                out.append(f"warning: channel {chan}: {what} {worst * to_unit:.4g} {unit} ({BODY_WINDOW_S:g} s mean) "
+                           f"at t = {t:.6g} s ({n} window(s) beyond), more than a road car can have "
+                           f"({lim * to_unit:.3g} {unit}: {why}); a race car or kart may, a phone loose in its "
+                           "mount or a wrong axis mapping does")
+        return out
+
+
+class MotionWarnings:
+    """Both motion checks of the six vehicle channels (ax … wz): what no vehicle sustains
+    (`Sustained`) and what a road car's body cannot do (`RoadCarBody`)."""
+
+    def __init__(self, *checks):
+        self.checks = checks
+
+    def add(self, t: np.ndarray, x: np.ndarray) -> None:
+        for c in self.checks:
+            c.add(t, x)
+
+    def warnings(self) -> list[str]:
+        return [w for c in self.checks for w in c.warnings()]
+
+
+def motion_warnings() -> MotionWarnings:
+    """The motion checks of the six vehicle channels (ax … wz)."""
     acc_hint = "; check accel.unit (g read as m/s²?) and the mapping"
     rate_hint = "; deg/s read as rad/s? check gyro.unit"
-    return Sustained(("ax", "ay", "az", "wx", "wy", "wz"),
-                     (SUSTAINED_ACCEL_MPS2,) * 3 + (SUSTAINED_RATE_RADPS,) * 3,
-                     ("m/s²",) * 3 + ("rad/s",) * 3, (acc_hint,) * 3 + (rate_hint,) * 3)
+    return MotionWarnings(Sustained(("ax", "ay", "az", "wx", "wy", "wz"),
+                                    (SUSTAINED_ACCEL_MPS2,) * 3 + (SUSTAINED_RATE_RADPS,) * 3,
+                                    ("m/s²",) * 3 + ("rad/s",) * 3, (acc_hint,) * 3 + (rate_hint,) * 3),
+                          RoadCarBody())

@@ -1,0 +1,142 @@
+"""Compressed logs, read as the plain file would be (docs/input-profiles.md): gzip (.gz), bzip2
+(.bz2), xz (.xz) and zstd (.zst), known by their magic bytes (a suffix that disagrees with the
+content is not trusted) and decompressed as a stream, so memory stays flat in the log's length.
+
+CSV is read straight from the decompressing stream. Parquet and MDF4 readers need to seek, so a
+compressed one is first decompressed, streamed, into a temporary file beside the system's other
+temporary files (removed when the reading ends or the process exits).
+
+A compression mca does not read (lz4, zip, 7z, rar, compress .Z, lzma-alone, brotli) is named in
+one clear line, with the four it does read.
+"""
+
+from __future__ import annotations
+
+import atexit
+import bz2
+import gzip
+import lzma
+import shutil
+import tempfile
+from pathlib import Path
+from typing import BinaryIO
+
+from mca_cli.config.drivelist import COMPRESSION_SUFFIXES
+from mca_cli.errors import InputError
+
+MAGIC = ((b"\x1f\x8b", "gzip"), (b"BZh", "bzip2"), (b"\xfd7zXZ\x00", "xz"), (b"\x28\xb5\x2f\xfd", "zstd"))
+# what is recognised to be named, not read
+UNSUPPORTED_MAGIC = ((b"\x04\x22\x4d\x18", "lz4"), (b"PK\x03\x04", "zip"), (b"7z\xbc\xaf\x27\x1c", "7z"),
+                     (b"Rar!\x1a\x07", "rar"), (b"\x1f\x9d", "compress (.Z)"), (b"\x5d\x00\x00", "lzma (alone)"))
+UNSUPPORTED_SUFFIXES = {".lz4": "lz4", ".zip": "zip", ".7z": "7z", ".rar": "rar", ".z": "compress (.Z)",
+                        ".lzma": "lzma (alone)", ".br": "brotli", ".tgz": "tar+gzip", ".tar": "tar"}
+READ = "gzip (.gz), bzip2 (.bz2), xz (.xz) and zstd (.zst)"
+COPY_BUFFER = 1 << 20   # bytes per step of a streamed copy
+
+
+def compression_of(path: Path, head: bytes) -> str | None:
+    """The compression of a file from its first bytes (None: not compressed); InputError for one
+    that is recognised but not read."""
+    for magic, name in MAGIC:
+        if head.startswith(magic):
+            return name
+    for magic, name in UNSUPPORTED_MAGIC:
+        if head.startswith(magic):
+            raise _unsupported(path, name)
+    suffix = Path(path).suffix.lower()
+    if suffix in UNSUPPORTED_SUFFIXES:
+        raise _unsupported(path, UNSUPPORTED_SUFFIXES[suffix])
+    if suffix in COMPRESSION_SUFFIXES:
+        raise InputError(str(path), None, f"named {suffix} but not {COMPRESSION_SUFFIXES[suffix]}-compressed "
+                         "(its first bytes are not that format's)")
+    return None
+
+
+def _unsupported(path: Path, name: str) -> InputError:
+    return InputError(str(path), None, f"is compressed with {name}, which mca does not read (it reads {READ}): "
+                      "decompress it first")
+
+
+def open_binary(path: Path) -> BinaryIO:
+    """The file's bytes, decompressed as they are read if the file is compressed. Raises OSError
+    as open() does (the readers turn it into their messages)."""
+    raw = open(path, "rb")
+    try:
+        head = raw.read(8)
+        raw.seek(0)
+        kind = compression_of(path, head)
+    except BaseException:
+        raw.close()
+        raise
+    if kind is None:
+        return raw
+    return _Decompressed(path, raw, kind)
+
+
+class _Decompressed:
+    """A read-only binary stream over a compressed file; a corrupt or truncated file is one
+    InputError naming the file and the compression."""
+
+    def __init__(self, path: Path, raw: BinaryIO, kind: str):
+        self.path, self.raw, self.kind = path, raw, kind
+        if kind == "gzip":
+            self.stream = gzip.GzipFile(fileobj=raw, mode="rb")
+        elif kind == "bzip2":
+            self.stream = bz2.BZ2File(raw, mode="rb")
+        elif kind == "xz":
+            self.stream = lzma.LZMAFile(raw, mode="rb")
+        else:
+            import zstandard
+
+            # read_across_frames: a file of several frames (appended logs) reads to its end
+            self.stream = zstandard.ZstdDecompressor().stream_reader(raw, read_across_frames=True)
+
+    def read(self, n: int = -1) -> bytes:
+        try:
+            return self.stream.read(n)
+        except (OSError, EOFError, lzma.LZMAError, ValueError) as err:
+            raise self._corrupt(err) from None
+        except Exception as err:   # zstandard.ZstdError is not an OSError
+            if type(err).__name__ == "ZstdError":
+                raise self._corrupt(err) from None
+            raise
+
+    def readinto(self, buf) -> int:
+        data = self.read(len(buf))
+        buf[:len(data)] = data
+        return len(data)
+
+    def _corrupt(self, err) -> InputError:
+        return InputError(str(self.path), None, f"{self.kind} data is corrupt or truncated ({err})")
+
+    def close(self) -> None:
+        try:
+            self.stream.close()
+        finally:
+            self.raw.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+
+_TEMP: list[tempfile.TemporaryDirectory] = []
+
+
+def seekable_path(path: Path) -> Path:
+    """A path a seeking reader (Parquet, MDF4) can open: the file itself if it is not compressed,
+    else its content decompressed, streamed, into a temporary file (removed at exit)."""
+    with open(path, "rb") as fh:
+        kind = compression_of(path, fh.read(8))
+    if kind is None:
+        return Path(path)
+    if not _TEMP:
+        _TEMP.append(tempfile.TemporaryDirectory(prefix="mca-decompressed-"))
+        atexit.register(_TEMP[0].cleanup)
+    name = Path(path).name
+    out = Path(tempfile.mkdtemp(dir=_TEMP[0].name)) / name[: -len(Path(name).suffix)]
+    with open_binary(path) as src, open(out, "wb") as dst:
+        shutil.copyfileobj(src, dst, COPY_BUFFER)
+    return out

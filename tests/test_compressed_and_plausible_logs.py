@@ -1,0 +1,175 @@
+"""Compressed logs read as the plain file would (docs/input-profiles.md) — byte for byte the same
+traces and report, in replay, check and convert, through CSV and Parquet — and a compression
+mca does not read named; the road-car plausibility warnings (docs/errors.md) against window
+means computed here."""
+
+from __future__ import annotations
+
+import bz2
+import gzip
+import json
+import lzma
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import zstandard
+
+from mca_cli.cli import main
+from mca_cli.io import rules
+
+ROOT = Path(__file__).resolve().parents[1]
+HIGHWAY = ROOT / "sample_drives" / "comma2k19_highway.csv"
+SHORT = ROOT / "sample_drives" / "racekeeper_mettet_r8.csv"
+RAW = ROOT / "tests" / "data" / "raw" / "racekeeper_mettet_r8" / "sample_output.csv"
+RAW_PROFILE = ROOT / "configs" / "profiles" / "racekeeper_mettet_r8.yaml"
+
+WRITERS = {".gz": lambda b: gzip.compress(b), ".bz2": lambda b: bz2.compress(b), ".xz": lambda b: lzma.compress(b),
+           # two zstd frames, as an appended log has
+           ".zst": lambda b: (zstandard.ZstdCompressor().compress(b[: len(b) // 2])
+                              + zstandard.ZstdCompressor().compress(b[len(b) // 2:]))}
+
+
+def compressed(src: Path, folder: Path, suffix: str) -> Path:
+    out = folder / (src.name + suffix)
+    out.write_bytes(WRITERS[suffix](src.read_bytes()))
+    return out
+
+
+def _without_drive_name(report: dict) -> dict:
+    """report.json without the drive's file name (which says .gz where the file is .gz)."""
+    return {**report, "inputs": {k: v for k, v in report["inputs"].items() if k != "drive"}}
+
+
+@pytest.mark.parametrize("suffix", [".gz", ".zst"])
+def test_a_compressed_log_replays_exactly_like_the_plain_file(tmp_path, suffix):
+    plain_out, packed_out = tmp_path / "plain", tmp_path / "packed"
+    packed = compressed(SHORT, tmp_path, suffix)
+    for log, out in ((SHORT, plain_out), (packed, packed_out)):
+        assert main(["replay", str(log), "--out", str(out), "--no-plots", "--no-html", "-q"]) == 0
+    assert (packed_out / "traces.csv").read_bytes() == (plain_out / "traces.csv").read_bytes()
+    a, b = (json.loads((o / "report.json").read_text()) for o in (plain_out, packed_out))
+    assert b["inputs"]["drive"] == packed.name
+    assert _without_drive_name(a) == _without_drive_name(b)
+
+
+def test_check_and_convert_read_a_compressed_raw_log(tmp_path, capsys):
+    texts = []
+    for log in (RAW, *(compressed(RAW, tmp_path, suffix) for suffix in WRITERS)):
+        assert main(["check", str(log), "--profile", str(RAW_PROFILE)]) == 0
+        texts.append(capsys.readouterr().out.replace(log.name, "LOG"))
+    assert all(t == texts[0] for t in texts[1:])
+    packed = tmp_path / (RAW.name + ".gz")
+    for log, out in ((RAW, tmp_path / "a.csv"), (packed, tmp_path / "b.csv")):
+        assert main(["convert", str(log), "--profile", str(RAW_PROFILE), "--out", str(out)]) == 0
+    assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()
+
+
+def test_a_compressed_parquet_log_reads_as_the_plain_one(tmp_path):
+    from mca_cli.io.drive import read_drive
+
+    assert main(["convert", str(RAW), "--profile", str(RAW_PROFILE), "--out", str(tmp_path / "d.parquet")]) == 0
+    packed = compressed(tmp_path / "d.parquet", tmp_path, ".zst")
+    a, b = read_drive(tmp_path / "d.parquet"), read_drive(packed)
+    np.testing.assert_array_equal(a.accel_mps2, b.accel_mps2)
+    np.testing.assert_array_equal(a.time_s, b.time_s)
+
+
+def test_a_folder_holds_its_compressed_logs(tmp_path):
+    from mca_cli.config.drivelist import drive_specs, log_suffix
+
+    shutil.copy(HIGHWAY, tmp_path / "a.csv")
+    compressed(HIGHWAY, tmp_path, ".xz")
+    (tmp_path / "notes.gz").write_bytes(gzip.compress(b"x"))
+    assert [s.log.name for s in drive_specs([tmp_path])] == ["a.csv", HIGHWAY.name + ".xz"]
+    assert log_suffix(Path("lap.CSV.GZ")) == ".csv" and log_suffix(Path("lap.parquet")) == ".parquet"
+
+
+@pytest.mark.parametrize("content, name, says", [
+    (b"\x04\x22\x4d\x18" + b"0" * 40, "d.csv.lz4", "compressed with lz4, which mca does not read"),
+    (None, "d.zip", "compressed with zip, which mca does not read"),
+    (b"time,ax\n0,0\n", "d.csv.gz", "named .gz but not gzip-compressed"),
+    ("truncated", "d.csv.gz", "gzip data is corrupt or truncated"),
+])
+def test_a_compression_mca_does_not_read_is_named(tmp_path, capsys, content, name, says):
+    path = tmp_path / name
+    if content is None:
+        import zipfile
+
+        with zipfile.ZipFile(path, "w") as z:
+            z.write(HIGHWAY, HIGHWAY.name)
+    elif content == "truncated":
+        path.write_bytes(gzip.compress(HIGHWAY.read_bytes())[:20_000])
+    else:
+        path.write_bytes(content)
+    out = tmp_path / "o"
+    assert main(["replay", str(path), "--out", str(out), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert says in err and err.count("\n") == 1 and "Traceback" not in err
+    assert "gzip (.gz), bzip2 (.bz2), xz (.xz) and zstd (.zst)" in err or "gzip" in says
+    assert not out.exists()
+
+
+# --- plausibility: a road car's body ------------------------------------------------------------
+
+def _window_means(t, x, width):
+    """The 0.25 s windows' means, computed with pandas (an independent grouping)."""
+    return pd.DataFrame(x).groupby(np.floor(t / width).astype(int)).mean()
+
+
+def test_road_car_windows_equal_an_independent_grouping_whatever_the_chunks():
+    rng = np.random.default_rng(5)
+    n, rate = 12_000, 200.0
+    t = np.arange(n) / rate + 0.013
+    x = np.column_stack([rng.normal(0, 9, n), rng.normal(0, 9, n), rng.normal(0, 6, n),
+                         rng.normal(0, 0.8, n), rng.normal(0, 0.6, n), rng.normal(0, 1.5, n)])
+    body = rules.RoadCarBody()
+    cuts = np.sort(rng.choice(np.arange(1, n), 30, replace=False))
+    for a, b in zip([0, *cuts], [*cuts, n]):
+        body.add(t[a:b], x[a:b])
+    warnings = {w.split(":")[1].strip().removeprefix("channel "): w for w in body.warnings()}
+    m = _window_means(t, x, rules.BODY_WINDOW_S)
+    values = {"ax, ay": np.hypot(m[0], m[1]), "az": m[2].abs(), "wx": m[3].abs(), "wy": m[4].abs(), "wz": m[5].abs()}
+    for chan, _, lim, unit, to_unit, _ in rules.RoadCarBody.CHECKS:
+        v = values[chan]
+        beyond = int((v > lim).sum())
+        if beyond:
+            k = int(v.idxmax())
+            w = warnings[chan]
+            assert f"{v.max() * to_unit:.4g} {unit} (0.25 s mean) at t = {k * rules.BODY_WINDOW_S:.6g} s" in w
+            assert f"({beyond} window(s) beyond)" in w
+        else:
+            assert chan not in warnings
+
+
+def test_the_bounds_are_the_derivations_of_docs_errors():
+    g = 9.80665
+    assert rules.ROAD_HORIZONTAL_MPS2 == pytest.approx(1.5 * g)
+    assert rules.ROAD_VERTICAL_MPS2 == pytest.approx(0.1 * (2 * np.pi * 1.5) ** 2)
+    assert np.degrees(rules.ROAD_ROLL_RADPS) == pytest.approx(6.0 * 2 * np.pi * 1.5)
+    assert np.degrees(rules.ROAD_PITCH_RADPS) == pytest.approx(4.0 * 2 * np.pi * 1.5)
+    # yaw: max over v of min(v / R, μg / v) is reached where v / R = μg / v
+    v = np.linspace(0.1, 60, 200_001)
+    assert rules.ROAD_YAW_RADPS == pytest.approx(np.max(np.minimum(v / 5.0, 1.5 * g / v)), rel=1e-5)
+
+
+def test_a_loose_phone_warns_with_channel_and_time_and_a_road_drive_does_not(tmp_path, capsys):
+    rate = 100.0
+    t = np.arange(0, 30, 1 / rate)
+    a = np.zeros((t.size, 3))
+    w = np.zeros((t.size, 3))
+    rattle = (t >= 12.5) & (t < 13.0)                 # a loose phone: 70 deg/s of roll for 0.5 s
+    w[rattle, 0] = np.radians(70.0)
+    a[:, 0] = 1.0 * np.sin(0.3 * t)
+    log = tmp_path / "phone.csv"
+    pd.DataFrame({"time": t, "ax": a[:, 0], "ay": a[:, 1], "az": a[:, 2], "wx": w[:, 0], "wy": w[:, 1],
+                  "wz": w[:, 2]}).to_csv(log, index=False)
+    assert main(["check", str(log)]) == 0
+    out = capsys.readouterr().out
+    line = next(ln for ln in out.splitlines() if "roll rate" in ln)
+    assert "channel wx: roll rate 70 deg/s (0.25 s mean) at t = 12.5 s (2 window(s) beyond)" in line
+    assert "56.5 deg/s" in line and "ax, ay" not in out
+    assert main(["check", str(HIGHWAY)]) == 0
+    assert "road car" not in capsys.readouterr().out
