@@ -173,3 +173,38 @@ def test_a_loose_phone_warns_with_channel_and_time_and_a_road_drive_does_not(tmp
     assert "56.5 deg/s" in line and "ax, ay" not in out
     assert main(["check", str(HIGHWAY)]) == 0
     assert "road car" not in capsys.readouterr().out
+
+
+# --- the speed channel, one name -----------------------------------------------------------------
+
+def test_the_speed_convert_writes_is_the_one_check_reads(tmp_path, capsys):
+    out = tmp_path / "d.csv"
+    assert main(["convert", str(RAW), "--profile", str(RAW_PROFILE), "--out", str(out)]) == 0
+    assert out.read_text().splitlines()[0] == "time,ax,ay,az,wx,wy,wz,speed_mps"
+    capsys.readouterr()
+    for log in (out, SHORT):   # convert's output, and a sample drive (its own speed_mps column)
+        assert main(["check", str(log)]) == 0
+        text = capsys.readouterr().out
+        assert "no speed channel" not in text and "sign check corr(ay, v*wz) = +" in text
+        assert "speed_mps" in text
+    raw = pd.read_csv(RAW)
+    conv = pd.read_csv(out)
+    np.testing.assert_allclose(conv["speed_mps"], raw["speed (m/s)"].iloc[: len(conv)], rtol=1e-6)
+
+
+# --- a raw log without --profile -----------------------------------------------------------------
+
+@pytest.mark.parametrize("name", ["comma2k19_highway", "krp_kart_essay", "racekeeper_mettet_r8"])
+def test_a_raw_log_names_the_shipped_profile_that_fits_it(capsys, name):
+    log = next((ROOT / "tests" / "data" / "raw" / name).glob("*.csv"))
+    assert main(["check", str(log)]) == 2
+    err = capsys.readouterr().err
+    assert f"--profile F: the shipped one that fits this log is configs/profiles/{name}.yaml" in err
+    assert err.count("\n") == 1
+
+
+def test_a_header_no_shipped_profile_fits_says_so(tmp_path, capsys):
+    log = tmp_path / "x.csv.gz"
+    log.write_bytes(gzip.compress(b"stamp,accX,accY\n0,1,2\n0.1,1,2\n"))
+    assert main(["check", str(log)]) == 2
+    assert "none of the shipped profiles fits this header: write one, docs/input-profiles.md" in capsys.readouterr().err

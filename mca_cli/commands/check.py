@@ -13,6 +13,7 @@ import numpy as np
 
 from mca_cli.commands.common import Outcome, repair_from
 from mca_cli.io.log import DriveLog
+from mca_cli.io.sources import SPEED_COLUMN
 
 CHECK_RATE_HZ = 10.0    # the sign checks compare signals averaged to this rate (vibration out)
 
@@ -72,8 +73,8 @@ class CheckResult:
             lines.append(f"  sign check corr(ax, dv/dt) = {_shown(self.corr_ax_dvdt)}: "
                          + sign_verdict(self.corr_ax_dvdt, "ax follows dv/dt", "ax has the wrong sign"))
         else:
-            lines.append("  sign checks: no speed channel (map one with a profile's 'speed' to check "
-                         "corr(ay, v*wz) and corr(ax, dv/dt))")
+            lines.append(f"  sign checks: no speed channel (a {SPEED_COLUMN} column [m/s] in the default form, or a "
+                         "profile's 'speed', gives corr(ay, v*wz) and corr(ax, dv/dt))")
         lines += [f"  {w}" for w in self.warnings]
         return "\n".join(lines)
 
@@ -131,7 +132,7 @@ def check_log(log: Path, profile=None, repair=None, rate_hz: float = 100.0) -> C
     res = CheckResult(dl.src, scan.samples, scan.duration_s, n_steps / scan.duration_s, scan.plan_t[3],
                       scan.plan_t[4], float(np.sqrt(max(step_sq / n_steps - mean_dt ** 2, 0.0))), rate_hz,
                       plan.note(), notes=list(scan.notes))
-    names = CHANNELS + (("speed",) if scan.has_speed else ())
+    names = CHANNELS + ((SPEED_COLUMN,) if scan.has_speed else ())
     res.channels = {n: (float(sums.lo[i]), float(sums.hi[i]), float(sums.mean[i])) for i, n in enumerate(names)}
     if slow is not None:
         series.append(slow.finish())

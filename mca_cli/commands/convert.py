@@ -11,6 +11,7 @@ from mca_cli.errors import InputError
 
 from mca_cli.commands.common import Outcome, repair_from
 from mca_cli.io.log import DriveLog
+from mca_cli.io.sources import DEFAULT_COLUMNS, SPEED_COLUMN
 
 
 def convert(log, out, *, profile=None, repair_nan_gap: float | None = None,
@@ -22,7 +23,7 @@ def convert(log, out, *, profile=None, repair_nan_gap: float | None = None,
 
 def convert_log(log: Path, out: Path, profile=None, repair=None) -> dict:
     """The log read through its profile, written in the default form at its own rate: CSV
-    (time, ax … wz, and speed when the profile maps one) or Parquet by the suffix of `out`.
+    (time, ax … wz, and speed_mps when the log has a speed channel) or Parquet by the suffix of `out`.
     Streamed chunk by chunk into a staged file; returns what was written."""
     from mca_cli.config.profile import as_profile
     from mca_cli.io.outputs import staged_file
@@ -33,7 +34,7 @@ def convert_log(log: Path, out: Path, profile=None, repair=None) -> dict:
         raise InputError(str(out), "--out", "expected a file name ending in .csv or .parquet")
     dl = DriveLog(log, as_profile(profile), repair)
     scan = dl.scan()
-    names = ["time", "ax", "ay", "az", "wx", "wy", "wz"] + (["speed"] if scan.has_speed else [])
+    names = list(DEFAULT_COLUMNS) + ([SPEED_COLUMN] if scan.has_speed else [])   # the names the default form reads
     rows = 0
     with staged_file(out) as tmp:
         if kind == "csv":

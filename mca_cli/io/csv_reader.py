@@ -25,6 +25,9 @@ from mca_cli.errors import InputError
 
 READ_BLOCK_BYTES = 4 << 20
 NL = b"\n"
+# a wanted column whose value is this is read when the file has it and skipped when not (the
+# default form's speed_mps); every other wanted column is required
+OPTIONAL_COLUMN = "optional"
 MISSING_CELLS = ("", "nan", "NaN", "NAN", "NA", "N/A", "null", "NULL", "None")  # what --repair-nan-gap fills
 
 
@@ -78,6 +81,8 @@ class CsvSource:
     expected: str = "a header row time,ax,ay,az,wx,wy,wz and data rows"
     profile_source: str | None = None
     header: list[str] = field(default_factory=list)
+    # the default form's missing-column message ends with this of the header (a profile to try)
+    missing_hint: object = None
 
     @property
     def src(self) -> str:
@@ -244,6 +249,7 @@ class CsvSource:
                 raise InputError(src, where, f"column '{name}' appears twice (columns {index[name] + 1} "
                                  f"and {i + 1}); expected unique column names")
             index.setdefault(name, i)
+        self.wanted = wanted = {c: v for c, v in wanted.items() if c in index or v != OPTIONAL_COLUMN}
         missing = [c for c in wanted if c not in index]
         if decode_error is not None and missing:
             raise decode_error
@@ -257,8 +263,9 @@ class CsvSource:
                                      f"{want} columns (for another delimiter use a profile's csv.delimiter)")
             shown = ", ".join(repr(h) for h in header[:15]) + (", ..." if len(header) > 15 else "")
             if default:
+                hint = self.missing_hint(header) if self.missing_hint is not None else ""
                 raise InputError(src, where, f"missing column '{missing[0]}'; expected columns "
-                                 f"{', '.join(wanted)} (found {shown})")
+                                 f"{', '.join(wanted)} (found {shown}){hint}")
             raise InputError(src, where, f"no column '{missing[0]}' (needed by {wanted[missing[0]]} of "
                              f"profile {self.profile_source}); found {shown}")
         return index

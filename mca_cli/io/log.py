@@ -39,7 +39,8 @@ from mca_cli.io.mapping import Mapper
 from mca_cli.io.merge import merged
 from mca_cli.io.repair import Repair
 from mca_cli.io.resample import GridPlan
-from mca_cli.io.sources import DEFAULT_COLUMNS, SourceFile, open_sources, timed
+from mca_cli.io.csv_reader import OPTIONAL_COLUMN
+from mca_cli.io.sources import DEFAULT_COLUMNS, SPEED_COLUMN, SourceFile, open_sources, timed
 from mca_cli.io.spool import Spool
 
 
@@ -103,7 +104,8 @@ class DriveLog:
         self.src = self.path.name
         p = profile
         if p is None:
-            self.files = [SourceFile(str(self.path), self.path, TimeSpec(), {c: None for c in DEFAULT_COLUMNS})]
+            self.files = [SourceFile(str(self.path), self.path, TimeSpec(),
+                                     {**{c: None for c in DEFAULT_COLUMNS}, SPEED_COLUMN: OPTIONAL_COLUMN})]
             self.group_key = {None: str(self.path)}
             return
         base = self.path if self.path.is_dir() else self.path.parent

@@ -10,7 +10,7 @@ from mca_cli.conventions import G, base_from_platform
 from mca_cli.config.profile import ANGLE_UNITS
 from mca_cli.io import rules
 from mca_cli.io.frames import earth_to_vehicle
-from mca_cli.io.sources import ACCEL_AXES, DEFAULT_COLUMNS, RATE_AXES
+from mca_cli.io.sources import ACCEL_AXES, DEFAULT_COLUMNS, RATE_AXES, SPEED_COLUMN
 
 
 class Mapper:
@@ -67,7 +67,7 @@ class Mapper:
             acc = np.column_stack([cols[(key, c)] for c in ACCEL_AXES])
             om = np.column_stack([cols[(key, c)] for c in RATE_AXES])
             rules.check_range(acc, om, lines, self.src, [f"column '{c}'" for c in DEFAULT_COLUMNS[1:]])
-            yield t, acc, om, None, lines
+            yield t, acc, om, cols.get((key, SPEED_COLUMN)), lines
             return
         vals = self._values(cols)
         if not self.lag:

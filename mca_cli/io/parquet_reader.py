@@ -12,7 +12,7 @@ import numpy as np
 
 from mca_cli.io.compression import seekable_path
 from mca_cli.errors import InputError
-from mca_cli.io.csv_reader import Chunk
+from mca_cli.io.csv_reader import OPTIONAL_COLUMN, Chunk
 
 BATCH_ROWS = 1 << 18
 
@@ -25,6 +25,7 @@ class ParquetSource:
     parse_time: object = None
     allow_missing: bool = False
     profile_source: str | None = None
+    missing_hint: object = None   # as CsvSource's
 
     @property
     def src(self) -> str:
@@ -48,12 +49,14 @@ class ParquetSource:
 
         f = self._file()
         names = f.schema_arrow.names
+        self.wanted = {c: v for c, v in self.wanted.items() if c in names or v != OPTIONAL_COLUMN}
         missing = [c for c in self.wanted if c not in names]
         if missing:
             shown = ", ".join(repr(n) for n in names[:15])
             need = (f"needed by {self.wanted[missing[0]]} of profile {self.profile_source}"
                     if self.profile_source else f"expected columns {', '.join(self.wanted)}")
-            raise InputError(self.src, "columns", f"no column '{missing[0]}' ({need}); found {shown}")
+            hint = self.missing_hint(names) if (self.missing_hint is not None and not self.profile_source) else ""
+            raise InputError(self.src, "columns", f"no column '{missing[0]}' ({need}); found {shown}{hint}")
         if f.metadata.num_rows < 2:
             raise InputError(self.src, None, f"expected at least 2 data rows, got {f.metadata.num_rows}")
         row = 1

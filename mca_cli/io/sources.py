@@ -11,13 +11,17 @@ from typing import Iterator
 
 import numpy as np
 
+from mca_cli.config.drivelist import log_suffix
 from mca_cli.errors import InputError
+from mca_cli.io.compression import open_binary
 from mca_cli.io import rules
-from mca_cli.io.csv_reader import CsvLayout, CsvSource
+from mca_cli.io.csv_reader import OPTIONAL_COLUMN, CsvLayout, CsvSource
 from mca_cli.io.datetimes import Clock, DateTimes
 from mca_cli.io.repair import GapFiller, Repair
 
 DEFAULT_COLUMNS = ("time", "ax", "ay", "az", "wx", "wy", "wz")
+# the default form's optional speed column [m/s]: read by check's sign checks, written by convert
+SPEED_COLUMN = "speed_mps"
 ACCEL_AXES = ("ax", "ay", "az")
 RATE_AXES = ("wx", "wy", "wz")
 PARQUET_SUFFIXES = (".parquet", ".pq")
@@ -36,23 +40,26 @@ class SourceFile:
 def open_sources(f: SourceFile, layout: CsvLayout, profile, repair: Repair, clock: Clock):
     allow = repair.nan_gap_s is not None
     parse = DateTimes(f.time.fmt, f.time.column, clock) if f.time.fmt is not None else None
-    suffix = f.path.suffix.lower()
+    suffix = log_suffix(f.path)   # the format under a compression suffix (io/compression.py)
     psrc = profile.source if profile is not None else None
     if suffix in PARQUET_SUFFIXES:
         from mca_cli.io.parquet_reader import ParquetSource
 
-        return [ParquetSource(f.path, f.wanted, f.time.column, parse, allow, psrc)]
+        return [ParquetSource(f.path, f.wanted, f.time.column, parse, allow, psrc,
+                              (lambda names: profile_hint(f.path, names)) if profile is None else None)]
     if suffix in MDF_SUFFIXES:
         from mca_cli.io.mdf_reader import MdfSource, channel_groups, open_mdf
 
         mdf = open_mdf(f.path)
-        names = [c for c in f.wanted if c != f.time.column]
+        names = [c for c in f.wanted if c != f.time.column
+                 and (f.wanted[c] != OPTIONAL_COLUMN or c in mdf.channels_db)]
         groups = channel_groups(mdf, names, f.path.name, psrc)
         return [MdfSource(f.path, mdf, g, {f.time.column: "time", **{c: f.wanted[c] for c in cs}},
                           f.time.column, allow) for g, cs in groups.items()]
     expected = ("a header row time,ax,ay,az,wx,wy,wz and data rows" if profile is None
                 else f"the layout of profile {profile.source}")
-    return [CsvSource(f.path, layout, f.wanted, f.time.column, parse, allow, expected, psrc)]
+    return [CsvSource(f.path, layout, f.wanted, f.time.column, parse, allow, expected, psrc,
+                      missing_hint=(lambda names: profile_hint(f.path, names)) if profile is None else None)]
 
 
 def timed(source, f: SourceFile, repair: Repair, notes: list[str], numeric_time: bool) -> Iterator[tuple]:
@@ -102,3 +109,57 @@ def timed(source, f: SourceFile, repair: Repair, notes: list[str], numeric_time:
     if filler is not None:
         yield from filler.finish()
         notes.append(filler.note())
+
+
+# --- a log not in the default form: the shipped profiles that fit it --------------------------
+
+HEADER_BYTES = 1 << 16   # the most of a file read to find a profile's header row
+
+
+def fitting_profiles(path: Path, header: list[str]) -> list[Path]:
+    """The shipped profiles (configs/profiles/) that can read this log: every column they read
+    from the log itself is in its header row, found where each profile says (csv.header_line,
+    its delimiter and encoding). `header`: the first line's names (CSV) or the columns (Parquet).
+    The default form's own profile is left out: a header that fits it needs no profile."""
+    from mca_cli.config.defaults import shipped_dir
+    from mca_cli.config.profile import load_profile
+
+    try:
+        with open_binary(path) as fh:
+            head = fh.read(HEADER_BYTES)
+    except (OSError, InputError):
+        head = b""
+    out = []
+    for shipped in sorted(shipped_dir("configs").joinpath("profiles").glob("*.yaml")):
+        try:
+            prof = load_profile(shipped)
+        except (InputError, OSError):   # a shipped file that does not load is no suggestion
+            continue
+        if prof.name == "default":
+            continue
+        names = set(header) if prof.csv.header_line == 1 else _header_row(head, prof.csv)
+        if names and set(prof.columns(None)) <= {n.strip() for n in names}:
+            out.append(shipped)
+    return out
+
+
+def _header_row(head: bytes, layout: CsvLayout) -> set[str]:
+    import csv
+
+    lines = head.decode(layout.encoding, errors="replace").splitlines()
+    if len(lines) < layout.header_line:
+        return set()
+    row = next(csv.reader([lines[layout.header_line - 1]], delimiter=layout.delimiter, quotechar=layout.quotechar))
+    return {c.strip() for c in row}
+
+
+def profile_hint(path: Path, header: list[str]) -> str:
+    """What a log that is not in the default form should try: --profile, with the shipped
+    profiles that fit it."""
+    fits = fitting_profiles(path, header)
+    if fits:
+        return ("; a raw log? read it through an input profile, --profile F: the shipped "
+                + ("one that fits this log is " if len(fits) == 1 else "ones that fit this log are ")
+                + ", ".join(f"configs/profiles/{p.name}" for p in fits))
+    return ("; a raw log? read it through an input profile, --profile F (none of the shipped profiles fits "
+            "this header: write one, docs/input-profiles.md)")
