@@ -84,7 +84,9 @@ def figure5_data(time_s, rate_hz: float, classical, adaptive, geometry, actuator
              replace(LARGEST_EXCURSION, label=f"largest excursion (classical, l{actuator + 1})"), LATCH]
     red = reduce_arrays(time_s, rows, rate_hz, style, specs=specs, score_fn=scores)
     identical = bool(np.array_equal(classical.lengths_m, adaptive.lengths_m))
-    return red.finish(identical=identical, others=list(others), every_e_column=5 + len(others))
+    max_abs_de = float(np.max(np.abs(exc_c - exc_a))) if exc_c.size else 0.0
+    return red.finish(identical=identical, others=list(others), every_e_column=5 + len(others),
+                      max_abs_de=max_abs_de)
 
 
 def specific_force_data(time_s, rate_hz: float, veh_f, results: dict, geometry, style: FigureStyle,

@@ -29,6 +29,7 @@ EVENT_STYLES = {"first_violation": ("#e7298a", (0, (5, 2)), "1st violation"),
                 "largest_cue_error": ("#7f7f7f", (0, (3, 1, 1, 1, 1, 1)), "largest cue error")}
 LEGEND = {"fontsize": 8, "loc": "upper left", "bbox_to_anchor": (1.005, 1.0), "borderaxespad": 0.0}
 RIGHT = 0.84   # the axes end here; the legends' column is to the right
+NEAR_E = 0.02  # Figure 5: adaptive within this |Δe| of classical everywhere lies on it (≈ in the legend)
 # one style per configuration, told apart by colour (Okabe-Ito: distinct also to colour-blind
 # eyes), dash and a marker of its own, so that lines lying on each other still show which is which
 CONFIG_STYLES = {"classical-default": {"color": "#D55E00", "ls": "-", "marker": "o"},
@@ -131,8 +132,10 @@ def _event_line(ax, ev, tag_row: int | None) -> None:
     ax.axvline(ev.time_s, color=colour, lw=1.5, ls=dash, zorder=1.5)
     if tag_row is not None:
         trans = mtransforms.blended_transform_factory(ax.transData, ax.transAxes)
-        ax.text(ev.time_s, 0.985 - 0.085 * tag_row, f" {name}", transform=trans, color=colour, fontsize=7,
-                ha="left", va="top",
+        lo, hi = ax.get_xlim()
+        right = ev.time_s > lo + 0.75 * (hi - lo)   # near the right edge the name goes left of the line
+        ax.text(ev.time_s, 0.985 - 0.085 * tag_row, f"{name} " if right else f" {name}", transform=trans,
+                color=colour, fontsize=7, ha="right" if right else "left", va="top",
                 bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.7, "pad": 0.5}, zorder=5)
 
 
@@ -296,7 +299,10 @@ def plot_figure5(path: Path, data: FigureData, *, trigger: float, actuator: int,
                 label=("classical = adaptive\n(identical: the factor\nnever dropped)" if identical else "classical")
                 if labels else None)
         if not identical:
-            ax.plot(tt, rows[:, 1], color="#1f77b4", lw=1.2, label="adaptive" if labels else None)
+            near = data.extra.get("max_abs_de")
+            label = ("adaptive" if near is None or near > NEAR_E else
+                     f"adaptive\n(≈ classical: |Δe| ≤ {near:.2g},\ndrawn over it)")
+            ax.plot(tt, rows[:, 1], color="#1f77b4", lw=1.2, label=label if labels else None)
         for k, name in enumerate(others):   # more algorithms (optimal: the fidelity bound)
             ax.plot(tt, rows[:, 5 + k], lw=1.1, label=name if labels else None, **config_style(name, k))
         for sgn in (1, -1):
