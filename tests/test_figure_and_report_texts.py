@@ -268,3 +268,48 @@ def test_check_prints_one_verdict_per_sign_check(tmp_path):
     line = next(ln for ln in text.splitlines() if "corr(ay, v*wz)" in ln)
     assert re.search(r"= \+0\.387: weak", line) and "strongly" not in line
     assert "corr(ax, dv/dt) = +0.950: consistent" in text
+
+
+# --- a geometry off mid-stroke at neutral -----------------------------------------------------------
+
+GEOMETRY = """\
+name: hand
+base_joints: {radius: 1.0, angles_deg: [0, 60, 120, 180, 240, 300], z: 0.0}
+platform_joints: {radius: 0.6, angles_deg: [0, 60, 120, 180, 240, 300], z: 0.0}
+neutral_height: 0.8
+actuator: {min_length: 1.05, max_length: 1.45, max_velocity: 0.5}
+"""
+
+
+def test_an_unreachable_neutral_pose_gives_the_mid_stroke_height(tmp_path, capsys):
+    """Joints straight above each other 0.4 m apart horizontally: every leg is √(0.4² + h²),
+    at mid-stroke 1.25 m for h = √(1.25² − 0.4²) = 1.18427 m (by hand)."""
+    path = tmp_path / "g.yaml"
+    path.write_text(GEOMETRY)
+    assert main(["workspace", "--geometry", str(path), "--out", str(tmp_path / "w")]) == 2
+    err = capsys.readouterr().err
+    assert "leg 1 is 0.8944 m" in err and "neutral_height 1.1843 m puts the legs at mid-stroke (1.25 m)" in err
+    assert f"{np.sqrt(1.25 ** 2 - 0.4 ** 2):.4f}" == "1.1843"
+
+
+def test_the_mid_stroke_height_balances_the_longest_and_shortest_leg():
+    """Random hexapods: at the height found, the longest leg is as far above mid-stroke as the
+    shortest is below (the smallest largest |deviation|, checked against a scan of heights)."""
+    from mca_cli.config.geometry import mid_stroke_height_m
+
+    rng = np.random.default_rng(8)
+    for _ in range(40):
+        base = np.c_[rng.uniform(-1.2, 1.2, (6, 2)), rng.uniform(-0.1, 0.1, 6)]
+        plat = np.c_[rng.uniform(-0.7, 0.7, (6, 2)), rng.uniform(-0.2, 0.0, 6)]
+        mid = rng.uniform(1.0, 2.0)
+        h = mid_stroke_height_m(base, plat, mid)
+        d = plat - base
+        if np.any(np.hypot(d[:, 0], d[:, 1]) >= mid):
+            assert h is None
+            continue
+        legs = lambda hh: np.hypot(np.hypot(d[:, 0], d[:, 1]), d[:, 2] + hh)  # noqa: E731
+        ll = legs(h)
+        assert ll.max() - mid == pytest.approx(mid - ll.min(), abs=1e-9)
+        scan = np.linspace(max(-d[:, 2].max(), 0.0), 3.0, 30001)
+        worst = np.abs(np.hypot(np.hypot(d[:, 0], d[:, 1])[None, :], d[None, :, 2] + scan[:, None]) - mid).max(axis=1)
+        assert np.max(np.abs(ll - mid)) <= worst.min() + 1e-4

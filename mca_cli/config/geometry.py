@@ -42,6 +42,39 @@ class Geometry:
         return np.linalg.norm(self.platform_joints_m + r_is - self.base_joints_m, axis=1)
 
 
+def mid_stroke_height_m(base_joints_m: np.ndarray, platform_joints_m: np.ndarray, mid_length_m: float) -> float | None:
+    """The neutral height that puts the legs at mid-stroke in the neutral pose (R = I): each leg
+    is √(|d_xy,i|² + (d_z,i + h)²) with d_i = s_o,i − s_u,i, rising with h; the h where the
+    longest leg is as far above mid_length_m as the shortest is below it (all at mid-stroke when
+    the legs are alike). None when some leg's horizontal offset alone is longer than mid-stroke
+    (no height brings it there)."""
+    d = np.asarray(platform_joints_m, dtype=float) - np.asarray(base_joints_m, dtype=float)
+    flat = np.hypot(d[:, 0], d[:, 1])
+    if np.any(flat >= mid_length_m):
+        return None
+
+    def legs(h):
+        return np.hypot(flat, d[:, 2] + h)
+
+    # platform joints above the base ones: h from where the highest d_z + h is 0 upwards
+    lo = float(np.max(-d[:, 2]))
+    hi = lo + 2.0 * mid_length_m
+    for _ in range(100):   # bisection: max + min of the legs rises with h
+        mid = 0.5 * (lo + hi)
+        ll = legs(mid)
+        lo, hi = (mid, hi) if ll.max() + ll.min() < 2.0 * mid_length_m else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+def mid_stroke_advice(geo) -> str:
+    """'; neutral_height H m puts the legs at mid-stroke' (or why no height does), for messages."""
+    h = mid_stroke_height_m(geo.base_joints_m, geo.platform_joints_m, geo.mid_length_m)
+    if h is None:
+        return ("; no neutral_height brings every leg to mid-stroke: a leg's horizontal reach alone exceeds "
+                f"{geo.mid_length_m:g} m")
+    return f"; neutral_height {h:.4f} m puts the legs at mid-stroke ({geo.mid_length_m:g} m)"
+
+
 def joints_from_circle(radius_m: float, angles_deg, z_m: float) -> np.ndarray:
     a = np.radians(np.asarray(angles_deg, dtype=float))
     return np.stack([radius_m * np.cos(a), radius_m * np.sin(a), np.full(a.shape, z_m)], axis=1)
@@ -106,7 +139,7 @@ def geometry_from_mapping(data: dict, source: str) -> Geometry:
         raise InputError(
             source, "key 'neutral_height'",
             f"neutral pose unreachable: leg {i + 1} is {legs[i]:.4f} m, expected within "
-            f"min_length {lmin:g} and max_length {lmax:g} m",
+            f"min_length {lmin:g} and max_length {lmax:g} m" + mid_stroke_advice(geo),
         )
     return geo
 

@@ -32,7 +32,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from mca_cli.config.geometry import Geometry
+from mca_cli.config.geometry import Geometry, mid_stroke_advice
 from mca_cli.config.scalemap import ScaleMap, generate_map
 from mca_cli.config.washout import WashoutConfig
 from mca_cli.core import workspace as W
@@ -149,6 +149,19 @@ class PathLimits:
                        rotation_radps=tuple(kappa * x for x in self.rotation_radps))
 
 
+OFF_MID_STROKE = 0.05   # neutral legs further than this |e| from mid-stroke waste stroke on one side
+
+
+def off_mid_stroke(geometry: Geometry) -> str:
+    """For a "no safe map" message: when the neutral legs are off mid-stroke (stroke lost on one
+    side), how far, and the neutral height that centres them; else nothing."""
+    e = (geometry.neutral_leg_lengths_m() - geometry.mid_length_m) / (0.5 * geometry.stroke_m)
+    if np.max(np.abs(e)) <= OFF_MID_STROKE:
+        return ""
+    return (f"; at neutral the legs are off mid-stroke (e {e.min():+.2f} … {e.max():+.2f})"
+            + mid_stroke_advice(geometry))
+
+
 def path_limits(geometry: Geometry, washout: WashoutConfig, *, tilt_reserve: float,
                 tilt_speed_share: float, instant_speed_share: float, source: str) -> tuple[float, PathLimits]:
     """(held tilt, the path limits): what must hold whatever the adaptive factor, because the
@@ -157,7 +170,8 @@ def path_limits(geometry: Geometry, washout: WashoutConfig, *, tilt_reserve: flo
     tilt = min(washout.tilt.angle_limit_rad, held)
     if tilt < np.radians(0.5):
         raise InputError(None, source, f"no safe map: the platform cannot hold even 0.5° of tilt with "
-                         f"{tilt_reserve:.0%} of its stroke in reserve (held tilt {np.degrees(held):.2f}°)")
+                         f"{tilt_reserve:.0%} of its stroke in reserve (held tilt {np.degrees(held):.2f}°)"
+                         + off_mid_stroke(geometry))
     vmax = geometry.max_velocity_mps
     tilt_box = ((0, 0, 0), (tilt, tilt, 0))
     # Leg speed is linear in the rates: the tilt rate gets its share of max_velocity.
@@ -222,7 +236,7 @@ def derive_map(geometry: Geometry, washout: WashoutConfig, *, tilt_reserve: floa
         if floor < MIN_FLOOR:
             raise InputError(None, source, f"no safe map: at a factor of {MIN_FLOOR:g} the washout's worst case "
                              f"still reaches |e| = {floors[n][1]:.2f} on this platform (expected <= "
-                             f"{hold_excursion:g}); reduce the washout's soft limits or gains")
+                             f"{hold_excursion:g}); reduce the washout's soft limits or gains" + off_mid_stroke(geometry))
         return _map(geometry, trigger, vtrig, full, floor, filter_floor, limits, a_stop_mps2), limits, floor
 
     # Of the maps that keep the battery within the margin, the most faithful one: three knobs
@@ -259,7 +273,8 @@ def derive_map(geometry: Geometry, washout: WashoutConfig, *, tilt_reserve: floa
         return best[1], best[2]
     e, v, worst = last
     raise InputError(None, source, f"no safe map: even the most cautious map reaches |e| = {e:.2f} or "
-                     f"|v|/v_max = {v:.2f} on the worst-case manoeuvre '{worst}' (expected <= {margin:g})")
+                     f"|v|/v_max = {v:.2f} on the worst-case manoeuvre '{worst}' (expected <= {margin:g})"
+                     + off_mid_stroke(geometry))
 
 
 def _floor(geometry: Geometry, limited: WashoutConfig, filter_floor: float, hold_excursion: float) -> tuple[float, float]:
