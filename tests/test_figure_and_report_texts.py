@@ -313,3 +313,14 @@ def test_the_mid_stroke_height_balances_the_longest_and_shortest_leg():
         scan = np.linspace(max(-d[:, 2].max(), 0.0), 3.0, 30001)
         worst = np.abs(np.hypot(np.hypot(d[:, 0], d[:, 1])[None, :], d[None, :, 2] + scan[:, None]) - mid).max(axis=1)
         assert np.max(np.abs(ll - mid)) <= worst.min() + 1e-4
+
+
+def test_map_generate_summary_writes_each_kind_of_number_one_way():
+    from mca_cli.commands.map import generate_summary
+
+    d = {"tilt_angle_limit_deg": 9.7712, "scale_floor": 0.0912, "trigger": 0.7, "full": 1.0,
+         "velocity_trigger": 0.95, "battery_max_excursion": 0.9051, "battery_max_velocity_ratio": 0.9}
+    text = generate_summary("m", d)
+    assert "trigger |e| 0.700 (full 1.000)" in text and "velocity trigger |v|/v_max 0.950" in text
+    numbers = re.findall(r"(?<![\w.])\d+\.\d+", text.replace("9.77°", ""))
+    assert numbers and all(len(x.split(".")[1]) == 3 for x in numbers), numbers

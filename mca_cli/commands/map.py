@@ -31,10 +31,16 @@ def generate(out, *, geometry=None, washout=None, a_stop: float | None = None, t
         return Outcome(smap, f"map '{smap.name}' ({smap.excursion.size}x{smap.velocity.size}), corridor |e| = "
                              f"{smap.trigger_excursion:.3f} at rest -> {out}")
     d = derivation.to_mapping()
-    return Outcome(smap, f"map '{smap.name}': tilt limit {d['tilt_angle_limit_deg']:.2f}°, scale floor "
-                         f"{d['scale_floor']:.3f}, trigger |e| {d['trigger']:g} (full {d['full']:g}), velocity "
-                         f"trigger {d['velocity_trigger']:g}; worst case on the battery |e| "
-                         f"{d['battery_max_excursion']:.3f}, |v|/v_max {d['battery_max_velocity_ratio']:.3f} -> {out}")
+    return Outcome(smap, generate_summary(smap.name, d) + f" -> {out}")
+
+
+def generate_summary(name: str, d: dict) -> str:
+    """map generate's line: every |e|, |v|/v_max and factor with 3 decimals, the tilt in degrees
+    with 2 (one format for each kind of number)."""
+    return (f"map '{name}': tilt limit {d['tilt_angle_limit_deg']:.2f}°, scale floor {d['scale_floor']:.3f}, "
+            f"trigger |e| {d['trigger']:.3f} (full {d['full']:.3f}), velocity trigger |v|/v_max "
+            f"{d['velocity_trigger']:.3f}; worst case on the battery |e| {d['battery_max_excursion']:.3f}, "
+            f"|v|/v_max {d['battery_max_velocity_ratio']:.3f}")
 
 
 def show(map_file=None, out="map.png", *, dpi: int = 120, title: str | None = None) -> Outcome:
