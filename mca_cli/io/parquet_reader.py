@@ -11,8 +11,9 @@ from typing import Iterator, Mapping
 import numpy as np
 
 from mca_cli.config.inputs import open_regular
+from mca_cli.io.compression import seekable_path
 from mca_cli.errors import InputError
-from mca_cli.io.csv_reader import Chunk
+from mca_cli.io.csv_reader import OPTIONAL_COLUMN, Chunk
 
 BATCH_ROWS = 1 << 18
 
@@ -25,6 +26,7 @@ class ParquetSource:
     parse_time: object = None
     allow_missing: bool = False
     profile_source: str | None = None
+    missing_hint: object = None   # as CsvSource's
 
     @property
     def src(self) -> str:
@@ -36,7 +38,7 @@ class ParquetSource:
         # a regular file (a device or a FIFO is refused without reading it), noted as an input
         open_regular(self.path, "Parquet drive log").close()
         try:
-            return pq.ParquetFile(self.path)
+            return pq.ParquetFile(seekable_path(self.path))   # a compressed file decompressed first
         except Exception as err:  # pyarrow's errors for a file that is not Parquet
             raise InputError(self.src, None, f"not readable as Parquet ({' '.join(str(err).split())[:200]}); "
                              "expected a Parquet drive log") from None
@@ -46,12 +48,14 @@ class ParquetSource:
 
         f = self._file()
         names = f.schema_arrow.names
+        self.wanted = {c: v for c, v in self.wanted.items() if c in names or v != OPTIONAL_COLUMN}
         missing = [c for c in self.wanted if c not in names]
         if missing:
             shown = ", ".join(repr(n) for n in names[:15])
             need = (f"needed by {self.wanted[missing[0]]} of profile {self.profile_source}"
                     if self.profile_source else f"expected columns {', '.join(self.wanted)}")
-            raise InputError(self.src, "columns", f"no column '{missing[0]}' ({need}); found {shown}")
+            hint = self.missing_hint(names) if (self.missing_hint is not None and not self.profile_source) else ""
+            raise InputError(self.src, "columns", f"no column '{missing[0]}' ({need}); found {shown}{hint}")
         twice = next((c for c in self.wanted if names.count(c) > 1), None)
         if twice is not None:
             raise InputError(self.src, "columns", f"column '{twice}' appears {names.count(twice)} times; expected "
