@@ -10,6 +10,7 @@ import tracemalloc
 import numpy as np
 import pytest
 
+from mca_cli.analysis.path_limits import path_limit_watch
 from mca_cli.analysis.report import replay_report
 from mca_cli.commands import pipeline
 from mca_cli.commands.compare import compare_drive
@@ -88,8 +89,9 @@ def test_compare_streamed_equals_whole_arrays(tmp_path, monkeypatch):
     classical = pipeline.run(SETUP, drive, adaptive=False, start=(1.0, 1.0))
     adaptive = pipeline.run(SETUP, drive, adaptive=True)
     for name, res in (("classical", classical), ("adaptive", adaptive)):
+        paths = path_limit_watch(SETUP.washout, SETUP.map) if name == "adaptive" else None
         want = replay_report(res, SETUP.geometry, algorithm=name, inputs={"drive": "synthetic.csv", **SETUP.inputs()},
-                             notes=drive.notes)
+                             notes=drive.notes, cost=SETUP.cost, paths=paths)
         assert_reports_equal(c.reports[name].to_json(), want.to_json())
     assert c.reports["classical"].violated and c.reports["adaptive"].scale_final < 0.99
     exc = np.abs(classical.block.lengths_m - SETUP.geometry.mid_length_m).max(axis=0)

@@ -104,8 +104,8 @@ def _compare_runs(setup: Setup, drive, names: list[str], stage, folder: Path, op
     for name in names:
         blocks = blocks_of(drive)
         fmt = resolve_format(options.fmt, blocks.expected_samples, options.decimate)
-        sinks = [ReportSink(setup), TraceSink(stage.path(f"{name}_traces.{fmt}"), fmt, options.decimate,
-                                              options.columns)]
+        sinks = [ReportSink(setup, name == "adaptive"),
+                 TraceSink(stage.path(f"{name}_traces.{fmt}"), fmt, options.decimate, options.columns)]
         if options.plots:
             sinks.append(SpoolSink(spool_path(folder, name)))
         start = (1.0, 1.0) if name in ("classical", "optimal") else None
@@ -121,28 +121,30 @@ def _compare_runs(setup: Setup, drive, names: list[str], stage, folder: Path, op
 def _figure5(stage, setup: Setup, drive, runs: dict, actuator: int, options: TraceOptions) -> tuple[str, Path]:
     """figure5.<format> from the runs' spools, read side by side; (caption, file report.html embeds)."""
     import mca_cli.render.timeplots as timeplots
-    from mca_cli.render.figuredata import figure5_reducer, figure5_rows
+    from mca_cli.render.figuredata import Figure5Agreement, figure5_reducer, figure5_rows
 
     spools = {name: r.results[2] for name, r in runs.items()}
     blocks = blocks_of(drive)
     red = figure5_reducer(blocks.expected_samples, setup.washout.rate_hz, actuator, setup.start_factors[0],
                           options.style)
     others = [n for n in runs if n not in ("classical", "adaptive")]
-    identical = True
+    agree = Figure5Agreement(setup.geometry, actuator)
     with ExitStack() as files:
         takes = {n: files.enter_context(spools[n].reader()) for n in runs}
         for t, _, _ in blocks:   # each run's rows of the drive's block, side by side
             b = {n: spooled_block(take(t.shape[0])) for n, take in takes.items()}
-            identical = identical and bool(np.array_equal(b["classical"].lengths_m, b["adaptive"].lengths_m))
+            agree.add(b["classical"], b["adaptive"])
             red.add(t, figure5_rows(b["classical"], b["adaptive"], [b[n] for n in others], setup.geometry, actuator))
-    data = red.finish(identical=identical, others=others)
+    agreed = agree.finish()
+    data = red.finish(identical=agreed["identical"], others=others, every_e_column=5 + len(others),
+                      max_abs_de=agreed["max_abs_de"])
     path = stage.path(f"figure5.{options.plot_format}")
     shown, extra_png = html_image(path)
     auto = f"{blocks.source}: actuator {actuator + 1}, {' vs '.join(runs)} ({setup.geometry.name})"
     timeplots.plot_figure5(path, data, trigger=setup.map.trigger_excursion, actuator=actuator + 1,
                            title=options.style.titled(auto), style=options.style, also_png=extra_png)
-    return (f"the paper's Figure 5: actuator {actuator + 1}'s excursion, {' vs '.join(runs)}, "
-            "and the adaptive factors", shown)
+    return (f"actuator {actuator + 1}'s excursion, {' vs '.join(runs)}, and the adaptive factors "
+            "(as the paper's Figure 5)", shown)
 
 
 @dataclass(frozen=True)
@@ -207,4 +209,9 @@ def comparison_markdown(c: Comparison) -> str:
     lines += ["", f"Figure 5 ({c.figure5_file or 'not drawn: --no-plots'}) shows actuator {c.figure5_actuator}, "
               f"the one with the largest classical excursion; the dashed corridor is |e| = "
               f"{c.trigger_excursion:.3f}, where the map starts to scale down an actuator at rest.", ""]
+    acted = c.reports["adaptive"].path_limits_acted if "adaptive" in c.reports else None
+    if acted:
+        lines += [f"The map's path limits acted on the adaptive run ({', '.join(f'{k} on {n} samples' for k, n in acted.items())}): narrower than the "
+                  "washout's own, they make it differ from classical even where its factors stay at 1 "
+                  "(docs/algorithm.md).", ""]
     return "\n".join(lines)

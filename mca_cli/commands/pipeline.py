@@ -31,12 +31,14 @@ from typing import Any, Callable, Iterator, Protocol
 
 import numpy as np
 
+from mca_cli.analysis.path_limits import path_limit_watch
 from mca_cli.analysis.replay_report import ReplayReport
 from mca_cli.analysis.report import ReportSums, report_markdown
 from mca_cli.analysis.violations import ViolationCounter
 from mca_cli.commands.common import algorithm_label
 from mca_cli.commands.htmlreport import HTML_NAME, html_image, write_report_html
 from mca_cli.commands.options import TraceOptions
+from mca_cli.config.inputs import note_input
 from mca_cli.config.loaded_setup import Setup
 from mca_cli.config.profile import as_profile
 from mca_cli.conventions import specific_force
@@ -229,10 +231,12 @@ def violated(setup: Setup, drive, *, adaptive: bool = False, start: tuple[float,
 # --- the sinks -------------------------------------------------------------------------------
 
 class ReportSink:
-    """The report's sums (analysis/report.py); finish() gives them (`.report(...)`)."""
+    """The report's sums (analysis/report.py); finish() gives them (`.report(...)`). adaptive:
+    the run is the adaptive MCA's, whose report says whether the map's path limits acted."""
 
-    def __init__(self, setup: Setup):
-        self.sums = ReportSums(setup.geometry, setup.washout.rate_hz, setup.cost)
+    def __init__(self, setup: Setup, adaptive: bool = False):
+        paths = path_limit_watch(setup.washout, setup.map) if adaptive else None
+        self.sums = ReportSums(setup.geometry, setup.washout.rate_hz, setup.cost, paths)
 
     def add(self, s: Samples) -> None:
         self.sums.add(s.time_s, s.block, s.veh_f_mps2, s.veh_w_radps)
@@ -330,6 +334,7 @@ def replay_file(setup: Setup, path: Path, out_dir: Path, *, algorithm: str, prof
     """`mca replay` of a log file, streamed block by block whatever its form (default, a
     profile, repairs): memory independent of its length. A bad log is refused by the first
     reading pass, before anything is written."""
+    note_input(path)   # before the outputs are staged: none of them may replace it
     blocks = file_blocks(path, setup.washout.rate_hz, profile=as_profile(profile), repair=repair)
     return replay_blocks(setup, blocks, out_dir, algorithm=algorithm, options=options, progress=progress,
                          profile=profile)
@@ -358,7 +363,8 @@ def replay_blocks(setup: Setup, blocks: Blocks, out_dir: Path, *, algorithm: str
 def replay_sinks(setup: Setup, blocks: Blocks, stage, algorithm: str, options: TraceOptions) -> list:
     """The report's sums, the trace file and (with plots) the actuator figure's reducer."""
     fmt = resolve_format(options.fmt, blocks.expected_samples, options.decimate)
-    sinks = [ReportSink(setup), TraceSink(stage.path(f"traces.{fmt}"), fmt, options.decimate, options.columns)]
+    sinks = [ReportSink(setup, algorithm == "adaptive"),
+             TraceSink(stage.path(f"traces.{fmt}"), fmt, options.decimate, options.columns)]
     if options.plots:
         reducer = replay_reducer(setup.geometry, blocks.expected_samples, blocks.rate_hz, algorithm == "adaptive",
                                  setup.start_factors[0], options.style)

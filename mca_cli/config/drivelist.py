@@ -6,10 +6,22 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from mca_cli.config.inputs import note_input
 from mca_cli.errors import InputError
 
 DRIVE_LIST_SUFFIXES = (".yaml", ".yml")
 LOG_SUFFIXES = (".csv", ".txt", ".parquet", ".pq", ".mf4", ".mdf")
+# a log may be compressed whole: its own suffix stands before one of these (io/compression.py)
+COMPRESSION_SUFFIXES = {".gz": "gzip", ".bz2": "bzip2", ".xz": "xz", ".zst": "zstd"}
+
+
+def log_suffix(path: Path) -> str:
+    """The log format's suffix, lower case, under a compression suffix: ".csv" of "lap.csv.gz"."""
+    path = Path(path)
+    suffixes = [s.lower() for s in path.suffixes]
+    if len(suffixes) >= 2 and suffixes[-1] in COMPRESSION_SUFFIXES:
+        return suffixes[-2]
+    return path.suffix.lower()
 
 
 @dataclass(frozen=True)
@@ -35,21 +47,24 @@ def drive_specs(paths: list[Path], profile: Path | None = None) -> list[DriveSpe
     for p in paths:
         p = Path(p)
         if p.is_dir():
-            found = sorted(f for f in p.iterdir() if f.is_file() and f.suffix.lower() in LOG_SUFFIXES)
+            found = sorted(f for f in p.iterdir() if f.is_file() and log_suffix(f) in LOG_SUFFIXES)
             if not found:
-                raise InputError(str(p), None, f"folder holds no drive log ({', '.join('*' + s for s in LOG_SUFFIXES)})")
+                raise InputError(str(p), None, f"folder holds no drive log ({', '.join('*' + s for s in LOG_SUFFIXES)}, "
+                                 f"also compressed: {', '.join(COMPRESSION_SUFFIXES)})")
             out += [DriveSpec(f, default) for f in found]
         elif p.suffix.lower() in DRIVE_LIST_SUFFIXES:
             out += read_drive_list(p, default)
         else:
             out.append(DriveSpec(p, default))
+    for spec in out:   # noted before any is read: no output of this run may replace one
+        note_input(spec.log)
     return out
 
 
 def read_drive_list(path: Path, default=None) -> list[DriveSpec]:
     """A drive list file; InputError naming the file and the entry on any problem."""
     from mca_cli.config.profile import load_profile
-    from mca_cli.config.yamlio import read_yaml_mapping
+    from mca_cli.config.yamlio import read_yaml_mapping, shown
 
     data = read_yaml_mapping(path)
     drives = data.get("drives")
@@ -68,7 +83,7 @@ def read_drive_list(path: Path, default=None) -> list[DriveSpec]:
         if isinstance(entry, str):
             entry = {"log": entry}
         if not isinstance(entry, dict) or not isinstance(entry.get("log"), str) or not entry["log"].strip():
-            raise InputError(str(path), where, f"expected a mapping with 'log' (and 'profile'), got {entry!r}")
+            raise InputError(str(path), where, f"expected a mapping with 'log' (and 'profile'), got {shown(entry)}")
         extra = [k for k in entry if k not in ("log", "profile")]
         if extra:
             raise InputError(str(path), sub(extra[0]), "unknown key (expected 'log' and 'profile')")
@@ -76,7 +91,7 @@ def read_drive_list(path: Path, default=None) -> list[DriveSpec]:
         prof = default
         if entry.get("profile") is not None:
             if not isinstance(entry["profile"], str):
-                raise InputError(str(path), sub("profile"), f"expected a profile file name, got {entry['profile']!r}")
+                raise InputError(str(path), sub("profile"), f"expected a profile file name, got {shown(entry['profile'])}")
             pp = base / entry["profile"]
             if pp not in profiles:
                 profiles[pp] = load_profile(pp)

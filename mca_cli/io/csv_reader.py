@@ -20,10 +20,15 @@ from typing import Iterator, Mapping
 
 import numpy as np
 
+from mca_cli.config.inputs import note_input
+from mca_cli.io.compression import open_binary
 from mca_cli.errors import InputError
 
 READ_BLOCK_BYTES = 4 << 20
 NL = b"\n"
+# a wanted column whose value is this is read when the file has it and skipped when not (the
+# default form's speed_mps); every other wanted column is required
+OPTIONAL_COLUMN = "optional"
 MISSING_CELLS = ("", "nan", "NaN", "NAN", "NA", "N/A", "null", "NULL", "None")  # what --repair-nan-gap fills
 
 
@@ -77,6 +82,8 @@ class CsvSource:
     expected: str = "a header row time,ax,ay,az,wx,wy,wz and data rows"
     profile_source: str | None = None
     header: list[str] = field(default_factory=list)
+    # the default form's missing-column message ends with this of the header (a profile to try)
+    missing_hint: object = None
 
     @property
     def src(self) -> str:
@@ -88,8 +95,9 @@ class CsvSource:
         path = self.path
         if path.is_dir():
             raise InputError(str(path), None, "is a directory (expected a CSV drive log)")
+        note_input(path)   # no output of this run may replace it
         try:
-            return open(path, "rb")
+            return open_binary(path)   # a compressed log decompressed as it is read (io/compression.py)
         except FileNotFoundError:
             raise InputError(str(path), None, "file not found (expected an existing CSV drive log)") from None
         except IsADirectoryError:
@@ -155,8 +163,9 @@ class CsvSource:
             else:
                 try:
                     buf = text_rest + decoder.decode(data, final=eof)
-                except (UnicodeDecodeError, LookupError) as e:
-                    raise InputError(src, None, f"not {enc} text ({e}); expected a text CSV file") from None
+                except (UnicodeError, LookupError) as e:   # UnicodeError: utf-16 without a byte-order mark
+                    raise InputError(src, None, f"not {enc} text ({' '.join(str(e).split())[:200]}); expected a "
+                                     "text CSV file") from None
                 cut = len(buf) if eof else buf.rfind("\n") + 1
                 text, text_rest = buf[:cut], buf[cut:]
                 if text:
@@ -243,6 +252,7 @@ class CsvSource:
                 raise InputError(src, where, f"column '{name}' appears twice (columns {index[name] + 1} "
                                  f"and {i + 1}); expected unique column names")
             index.setdefault(name, i)
+        self.wanted = wanted = {c: v for c, v in wanted.items() if c in index or v != OPTIONAL_COLUMN}
         missing = [c for c in wanted if c not in index]
         if decode_error is not None and missing:
             raise decode_error
@@ -256,8 +266,9 @@ class CsvSource:
                                      f"{want} columns (for another delimiter use a profile's csv.delimiter)")
             shown = ", ".join(repr(h) for h in header[:15]) + (", ..." if len(header) > 15 else "")
             if default:
+                hint = self.missing_hint(header) if self.missing_hint is not None else ""
                 raise InputError(src, where, f"missing column '{missing[0]}'; expected columns "
-                                 f"{', '.join(wanted)} (found {shown})")
+                                 f"{', '.join(wanted)} (found {shown}){hint}")
             raise InputError(src, where, f"no column '{missing[0]}' (needed by {wanted[missing[0]]} of "
                              f"profile {self.profile_source}); found {shown}")
         return index
@@ -363,14 +374,14 @@ class CsvSource:
             if comma:
                 cells = [c.replace(",", ".") for c in cells]
             try:
-                values = np.array(cells, dtype=float)
+                values = np.array(cells, dtype=float) if all(map(_NUMBER.match, cells)) else None
             except ValueError:
                 values = None
             if values is None:
                 values = np.empty(len(cells))
                 for k, (cell, line) in enumerate(zip(cells, lines)):
                     try:
-                        values[k] = float(cell)
+                        values[k] = _number(cell)
                     except ValueError:
                         if decode_error is not None and _not_text(cell):
                             byte = next(ord(ch) - 0xDC00 for ch in cell if "\udc80" <= ch <= "\udcff")
@@ -416,9 +427,18 @@ def _newlines(raw: bytes) -> int:
     return int(np.count_nonzero(np.frombuffer(raw, dtype=np.uint8) == 10))
 
 
+# A number cell: what a logger writes (ASCII digits, a point, an exponent, inf, nan). Python's
+# float() reads more: '1_000', Arabic-Indic or full-width digits, which are no logger's numbers.
+_NUMBER = re.compile(r"\s*[-+]?(?:(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?|inf(?:inity)?|nan)\s*\Z",
+                     re.ASCII | re.IGNORECASE)
+
+
+def _number(text: str) -> float:
+    """float(text) for a number cell (_NUMBER); ValueError for anything else."""
+    if not _NUMBER.match(text):
+        raise ValueError(text)
+    return float(text)
+
+
 def _is_number(text: str) -> bool:
-    try:
-        float(text)
-    except ValueError:
-        return False
-    return True
+    return _NUMBER.match(text) is not None

@@ -10,8 +10,10 @@ from typing import Iterator, Mapping
 
 import numpy as np
 
+from mca_cli.config.inputs import open_regular
+from mca_cli.io.compression import seekable_path
 from mca_cli.errors import InputError
-from mca_cli.io.csv_reader import Chunk
+from mca_cli.io.csv_reader import OPTIONAL_COLUMN, Chunk
 
 BATCH_ROWS = 1 << 18
 
@@ -24,6 +26,7 @@ class ParquetSource:
     parse_time: object = None
     allow_missing: bool = False
     profile_source: str | None = None
+    missing_hint: object = None   # as CsvSource's
 
     @property
     def src(self) -> str:
@@ -32,12 +35,10 @@ class ParquetSource:
     def _file(self):
         import pyarrow.parquet as pq
 
-        if self.path.is_dir():
-            raise InputError(str(self.path), None, "is a directory (expected a Parquet drive log)")
-        if not self.path.exists():
-            raise InputError(str(self.path), None, "file not found (expected an existing Parquet drive log)")
+        # a regular file (a device or a FIFO is refused without reading it), noted as an input
+        open_regular(self.path, "Parquet drive log").close()
         try:
-            return pq.ParquetFile(self.path)
+            return pq.ParquetFile(seekable_path(self.path))   # a compressed file decompressed first
         except Exception as err:  # pyarrow's errors for a file that is not Parquet
             raise InputError(self.src, None, f"not readable as Parquet ({' '.join(str(err).split())[:200]}); "
                              "expected a Parquet drive log") from None
@@ -47,12 +48,18 @@ class ParquetSource:
 
         f = self._file()
         names = f.schema_arrow.names
+        self.wanted = {c: v for c, v in self.wanted.items() if c in names or v != OPTIONAL_COLUMN}
         missing = [c for c in self.wanted if c not in names]
         if missing:
             shown = ", ".join(repr(n) for n in names[:15])
             need = (f"needed by {self.wanted[missing[0]]} of profile {self.profile_source}"
                     if self.profile_source else f"expected columns {', '.join(self.wanted)}")
-            raise InputError(self.src, "columns", f"no column '{missing[0]}' ({need}); found {shown}")
+            hint = self.missing_hint(names) if (self.missing_hint is not None and not self.profile_source) else ""
+            raise InputError(self.src, "columns", f"no column '{missing[0]}' ({need}); found {shown}{hint}")
+        twice = next((c for c in self.wanted if names.count(c) > 1), None)
+        if twice is not None:
+            raise InputError(self.src, "columns", f"column '{twice}' appears {names.count(twice)} times; expected "
+                             "unique column names")
         if f.metadata.num_rows < 2:
             raise InputError(self.src, None, f"expected at least 2 data rows, got {f.metadata.num_rows}")
         row = 1
@@ -69,6 +76,8 @@ class ParquetSource:
                     else:
                         cols[c] = self.parse_time([str(v) for v in arr.to_pylist()], lines, self.src)
                     continue
+                if pa.types.is_boolean(arr.type):   # cast would read true as 1.0
+                    raise InputError(self.src, f"column '{c}'", f"holds {arr.type} values; expected numbers")
                 try:
                     values = np.asarray(arr.cast(pa.float64()).to_numpy(zero_copy_only=False), dtype=float)
                 except (pa.ArrowInvalid, pa.ArrowNotImplementedError, TypeError):

@@ -75,26 +75,56 @@ def figure5_reducer(expected_samples: int, rate_hz: float, actuator: int, start_
 def figure5_rows(classical, adaptive, others: list, geometry, actuator: int) -> np.ndarray:
     """Figure 5's columns of the same rows of each run (objects with lengths_m, velocities_mps,
     scale, filter_factor: Blocks or spooled rows): e classical, e adaptive, scale, filter
-    factor, classical's violation code, then each other's e."""
-    exc_c = normalised_excursion(classical.lengths_m, geometry)[:, actuator]
-    exc_a = normalised_excursion(adaptive.lengths_m, geometry)[:, actuator]
+    factor, classical's violation code, then each other's e, then e of actuators 1..6 classical
+    and 1..6 adaptive (a zoom whose event is on another actuator draws that one too)."""
+    every_c = normalised_excursion(classical.lengths_m, geometry)
+    every_a = normalised_excursion(adaptive.lengths_m, geometry)
     flags = violation_flags(classical.lengths_m, classical.velocities_mps, geometry)
-    return np.column_stack([exc_c, exc_a, adaptive.scale, adaptive.filter_factor, flags]
-                           + [normalised_excursion(b.lengths_m, geometry)[:, actuator] for b in others])
+    return np.column_stack([every_c[:, actuator], every_a[:, actuator], adaptive.scale, adaptive.filter_factor, flags]
+                           + [normalised_excursion(b.lengths_m, geometry)[:, actuator] for b in others]
+                           + [every_c, every_a])
+
+
+class Figure5Agreement:
+    """How far classical and adaptive agree over the drive, block by block: `identical` (the
+    same lengths on every sample) and `max_abs_de` (the largest |e classical − e adaptive| of
+    the figure's actuator), as Figure 5's legend says."""
+
+    def __init__(self, geometry, actuator: int):
+        self.geometry, self.actuator = geometry, actuator
+        self.identical, self.max_abs_de = True, 0.0
+        self._seen = False
+
+    def add(self, classical, adaptive) -> None:
+        if not classical.lengths_m.shape[0]:
+            return
+        self.identical = self.identical and bool(np.array_equal(classical.lengths_m, adaptive.lengths_m))
+        de = float(np.max(np.abs(normalised_excursion(classical.lengths_m, self.geometry)[:, self.actuator]
+                                 - normalised_excursion(adaptive.lengths_m, self.geometry)[:, self.actuator])))
+        self.max_abs_de = de if not self._seen else float(np.maximum(self.max_abs_de, de))
+        self._seen = True
+
+    def finish(self) -> dict:
+        return {"identical": self.identical, "max_abs_de": self.max_abs_de}
 
 
 def figure5_data(time_s, rate_hz: float, classical, adaptive, geometry, actuator: int, start_scale: float,
                  style: FigureStyle, others: dict | None = None) -> FigureData:
     """FigureData of Figure 5 from the two whole runs' blocks (and `others`: name -> block of
-    more algorithms, e.g. optimal); actuator 0-based (columns: figure5_rows)."""
+    more algorithms, e.g. optimal); actuator 0-based (columns: figure5_rows;
+    extra['every_e_column']: where the e of every actuator starts)."""
     others = others or {}
     red = figure5_reducer(len(time_s), rate_hz, actuator, start_scale, style)
+    agree = Figure5Agreement(geometry, actuator)
     for a in range(0, len(time_s), FEED_SAMPLES):
         b = min(len(time_s), a + FEED_SAMPLES)
-        red.add(time_s[a:b], figure5_rows(classical.rows(a, b), adaptive.rows(a, b),
-                                          [o.rows(a, b) for o in others.values()], geometry, actuator))
-    identical = bool(np.array_equal(classical.lengths_m, adaptive.lengths_m))
-    return red.finish(identical=identical, others=list(others))
+        c_rows, a_rows = classical.rows(a, b), adaptive.rows(a, b)
+        agree.add(c_rows, a_rows)
+        red.add(time_s[a:b], figure5_rows(c_rows, a_rows, [o.rows(a, b) for o in others.values()], geometry,
+                                          actuator))
+    agreed = agree.finish()
+    return red.finish(identical=agreed["identical"], others=list(others), every_e_column=5 + len(others),
+                      max_abs_de=agreed["max_abs_de"])
 
 
 def specific_force_reducer(expected_samples: int, rate_hz: float, names: list[str], style: FigureStyle,
