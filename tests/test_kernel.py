@@ -422,24 +422,3 @@ def test_rotation_path_reproduces_the_high_passed_body_rate():
     ref = np.stack([signal.lfilter(np.ravel(num), np.ravel(den), u[:, i]) for i in range(3)], axis=1)
     assert np.max(np.abs(b.pose[:, 3:5])) > 0.15     # angles where Euler ≠ body rates by ~2 %
     np.testing.assert_allclose(b.sim_w_radps, ref, rtol=0, atol=2e-3)
-
-
-def test_the_cached_loop_is_stale_when_a_step_module_changes():
-    """numba stamps a cached function with its own file only; the loop's locator adds the step
-    modules' stamps, so an edit of filters.py alone recompiles the loop."""
-    import os
-
-    from mca_cli.core import filters, high_level, kernel, kinematics
-
-    class Inner:
-        def get_source_stamp(self):
-            return "kernel.py's stamp"
-
-    own, steps = kernel._StampedLocator(Inner()).get_source_stamp()
-    assert own == "kernel.py's stamp"
-    assert steps == tuple((os.stat(m.__file__).st_mtime, os.stat(m.__file__).st_size)
-                          for m in (filters, kinematics, high_level))
-    assert kernel._StampedLocator.from_function(filters.soft_limit, filters.__file__) is None
-    if kernel._cache_impl() is not None:   # this numba's cache takes the locator: it wraps numba's own
-        loc = kernel._StampedLocator.from_function(kernel.run, kernel.__file__)
-        assert isinstance(loc, kernel._StampedLocator) and not isinstance(loc._inner, kernel._StampedLocator)

@@ -235,9 +235,10 @@ def block_sums(veh, sim, shift_v, shift_s, thr, sums, v, s):
 
 @lru_cache(maxsize=None)
 def _compiled_block_sums():
-    from mca_cli.core.jit import import_numba
+    from mca_cli.core.jit import compile_loop
 
-    return import_numba().njit(cache=True, nogil=True, error_model="numpy")(block_sums)
+    return compile_loop(block_sums, ("in f8 2", "in f8 2", "in f8 1", "in f8 1", "in f8 1", "out f8 2", "out f8 2",
+                                     "out f8 2"), nogil=True, error_model="numpy")
 
 
 def _edge(x: np.ndarray, m: int) -> np.ndarray:

@@ -185,9 +185,10 @@ def sosfilt_into(sos, x, zi, y):
 
 @lru_cache(maxsize=None)
 def _compiled_sosfilt():
-    from mca_cli.core.jit import import_numba
+    from mca_cli.core.jit import compile_loop
 
-    return import_numba().njit(cache=True, nogil=True, error_model="numpy")(sosfilt_into)
+    return compile_loop(sosfilt_into, ("in f8 2", "in f8 2", "out f8 3", "out f8 2"), nogil=True,
+                        error_model="numpy")
 
 
 class SosStream:
@@ -201,7 +202,7 @@ class SosStream:
     def __call__(self, x: np.ndarray) -> np.ndarray:
         """x (n,) or (n, c), the next block → the filtered block, same shape."""
         x = np.asarray(x, dtype=float)
-        x2 = x.reshape(x.shape[0], -1)
+        x2 = np.ascontiguousarray(x.reshape(x.shape[0], -1))
         if self.zi is None:
             self.zi = np.ascontiguousarray(sosfilt_zi(self.sos)[:, :, None] * x2[0][None, None, :])
         y = np.empty(x2.shape)

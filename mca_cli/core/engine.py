@@ -13,7 +13,6 @@ from functools import lru_cache
 import numpy as np
 
 import mca_cli.core.kernel as K
-from mca_cli.core.jit import import_numba
 from mca_cli.conventions import specific_force
 from mca_cli.config.geometry import Geometry
 from mca_cli.config.scalemap import ScaleMap
@@ -24,13 +23,17 @@ BLOCK_SAMPLES = 65536
 
 @lru_cache(maxsize=None)
 def _compiled_kernel():
-    numba = import_numba()
+    """The one compiled kernel of every command and algorithm (classical is the same loop with
+    the high-level unit off), for the one signature kernel.ARGS: loaded from numba's cache in
+    a process after the first."""
+    from mca_cli.core.jit import compile_loop
 
     # nogil: the report's sums and the trace writer run beside it in other threads.
     # fastmath "contract" only: fused multiply-adds (~8 % faster), no reassociation and no
     # approximations; the plain loop agrees to ~1e-13, and the critical actuator compares
     # on a 1e-12 grid (kernel.py), so rounding does not change it.
-    return K.build_kernel(numba.njit(cache=True, nogil=True, fastmath={"contract"}, error_model="numpy"))
+    return K.build_kernel(lambda run: compile_loop(run, K.ARGS, K.SOURCES, nogil=True, fastmath={"contract"},
+                                                   error_model="numpy"))
 
 
 def kernel(name: str | None = None):

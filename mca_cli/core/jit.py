@@ -1,8 +1,14 @@
-"""numba for every compiled loop of mca, imported the one way that keeps the CLI's start fast."""
+"""numba for every compiled loop of mca: imported the one way that keeps the CLI's start fast,
+each loop compiled for one signature and cached on disk under a stamp of its sources' contents
+(docs/performance.md, "Compiling")."""
 
 from __future__ import annotations
 
+import hashlib
+import os
 import sys
+
+_SOURCES: dict[object, tuple[str, ...]] = {}   # a compiled loop's function -> the files it is made of
 
 
 class _NoScipy:
@@ -30,3 +36,95 @@ def import_numba():
     finally:
         sys.meta_path.remove(blocker)
     return numba
+
+
+def array_type(spec: str):
+    """numba's type of one argument, from "in f8 2" (read-only float64, 2-D, C order) or
+    "out i8 1" (writable int64, 1-D): inputs are read-only so that read-only arrays (a frozen
+    geometry's joints, a drive's columns) and writable ones call the same compiled loop."""
+    from numba import types
+
+    role, dtype, ndim = spec.split()
+    return types.Array({"f8": types.float64, "i8": types.int64}[dtype], int(ndim), "C",
+                       readonly=role == "in")
+
+
+def compile_loop(py_func, args: tuple[str, ...], sources=(), **options):
+    """py_func compiled by numba for the one signature `args` (`array_type` specs, returning
+    nothing), cached on disk: loaded, not compiled, by every later process, whichever command
+    or algorithm it runs. sources: the other files py_func's compiled code is made of (the
+    functions it calls, the constants it reads); an edit of any of them recompiles it.
+    Compilation is then disabled: a call of another signature is an error, not a silent
+    second compile."""
+    numba = import_numba()
+    _install_locator()
+    _SOURCES[py_func] = (py_func.__code__.co_filename, *sources)
+    sig = numba.types.void(*(array_type(a) for a in args))
+    return numba.njit(sig, cache=True, **options)(py_func)
+
+
+def _digest(files: tuple[str, ...]) -> str:
+    h = hashlib.sha256()
+    for path in files:
+        with open(path, "rb") as f:
+            h.update(hashlib.sha256(f.read()).digest())
+    return h.hexdigest()
+
+
+class SourceLocator:
+    """numba's cache locator for mca's loops: the stamp is the contents of every source file
+    of the loop (numba checks the function's own file only, so an edit of filters.py alone
+    would load the kernel compiled before it). With NUMBA_CACHE_DIR set, the folder is named
+    by that stamp, not by the file's path, so the source tree and an installed copy of the
+    same code (the tests' in-process runs and their `mca` subprocesses) share one compile."""
+
+    def __init__(self, inner, py_func, files: tuple[str, ...]):
+        from numba.core import config
+
+        self._inner, self._lineno = inner, py_func.__code__.co_firstlineno
+        self._stamp = _digest(files)
+        self._path = (os.path.join(config.CACHE_DIR, "mca-" + self._stamp[:16]) if config.CACHE_DIR
+                      else inner.get_cache_path())
+
+    def ensure_cache_path(self):
+        os.makedirs(self._path, exist_ok=True)
+
+    def get_cache_path(self):
+        return self._path
+
+    def get_source_stamp(self):
+        return self._stamp
+
+    def get_disambiguator(self):
+        return str(self._lineno)
+
+    @classmethod
+    def from_function(cls, py_func, py_file):
+        files = _SOURCES.get(py_func)
+        if files is None:
+            return None
+        for other in _cache_impl()._locator_classes:
+            inner = None if other is cls else other.from_function(py_func, py_file)
+            if inner is not None:
+                try:
+                    located = cls(inner, py_func, files)
+                    located.ensure_cache_path()
+                except OSError:
+                    return inner
+                return located
+        return None
+
+
+def _cache_impl():
+    """numba's cache implementation class (renamed in numba 0.60), or None if this numba has
+    no list of locators to extend: its own locators (the function's file stamp) are then used."""
+    from numba.core import caching
+
+    impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)
+    return impl if isinstance(getattr(impl, "_locator_classes", None), list) else None
+
+
+def _install_locator() -> None:
+    impl = _cache_impl()
+    if impl is not None and SourceLocator not in impl._locator_classes:
+        impl._locator_classes.insert(0, SourceLocator)

@@ -15,8 +15,8 @@ written back at its end, so a drive processed in blocks gives exactly the result
 from __future__ import annotations
 
 import math
-import os
 
+from mca_cli import conventions
 from mca_cli.conventions import G
 from mca_cli.core import filters, high_level, kinematics
 from mca_cli.core.filters import (rotation_coeffs, rotation_path, tilt_coeffs, tilt_path,
@@ -255,40 +255,12 @@ INLINE = (filters.second_order, filters.second_order_coeffs, filters.soft_limit,
           store_state, cues)
 
 
-class _StampedLocator:
-    """numba's cache locator for `run`, whose stamp (when the compiled loop is stale) also
-    covers the step modules: numba checks only the compiled function's own file, so an edit
-    of filters.py alone would otherwise load the loop compiled before it."""
-
-    def __init__(self, inner):
-        self._inner = inner
-
-    def __getattr__(self, name):
-        return getattr(self._inner, name)
-
-    def get_source_stamp(self):
-        steps = tuple((os.stat(m.__file__).st_mtime, os.stat(m.__file__).st_size)
-                      for m in (filters, kinematics, high_level))
-        return (self._inner.get_source_stamp(), steps)
-
-    @classmethod
-    def from_function(cls, py_func, py_file):
-        if py_func is not run:
-            return None
-        for other in _cache_impl()._locator_classes:
-            inner = None if other is cls else other.from_function(py_func, py_file)
-            if inner is not None:
-                return cls(inner)
-        return None
-
-
-def _cache_impl():
-    """numba's cache implementation class (renamed in numba 0.60), or None if this numba has
-    no list of locators to extend: the loop's own stamp is then the only one checked."""
-    from numba.core import caching
-
-    impl = getattr(caching, "CacheImpl", None) or getattr(caching, "_CacheImpl", None)
-    return impl if isinstance(getattr(impl, "_locator_classes", None), list) else None
+# The loop's signature (jit.array_type): acc, om, prm, base, plat, the map's axes and tables
+# (read-only), then the carried state and the outputs (written).
+ARGS = (("in f8 2",) * 2 + ("in f8 1",) + ("in f8 2",) * 2 + ("in f8 1",) * 2 + ("in f8 2",) * 2
+        + ("out f8 1",) + ("out f8 2",) * 3 + ("out f8 1",) * 2 + ("out i8 1",) + ("out f8 2",) * 2)
+# The files the compiled loop is made of: its steps, and the constants they read (G).
+SOURCES = tuple(m.__file__ for m in (filters, kinematics, high_level, conventions))
 
 
 def build_kernel(jit):
@@ -296,9 +268,6 @@ def build_kernel(jit):
     if jit is not identity:
         from numba.extending import register_jitable
 
-        impl = _cache_impl()
-        if impl is not None and _StampedLocator not in impl._locator_classes:
-            impl._locator_classes.insert(0, _StampedLocator)
         for fn in HELPERS:
             register_jitable(inline="always" if fn in INLINE else "never")(fn)
     return jit(run)

@@ -1,0 +1,91 @@
+"""The compiled loops: one signature each, so every command and algorithm runs the same compiled
+kernel (docs/performance.md), and a cache stamped with the contents of every file the loop is
+made of, shared by two copies of the same source."""
+
+from __future__ import annotations
+
+import shutil
+import sys
+
+import numpy as np
+import pytest
+
+from mca_cli.core import engine, jit, kernel
+
+LOOP = '''
+from helper_consts import GAIN
+
+def scale_into(x, y):
+    for i in range(x.shape[0]):
+        y[i] = GAIN * x[i]
+'''
+
+
+def _load_copy(folder, name, gain):
+    """A module `name` with a loop that reads a constant from a second file, in folder."""
+    folder.mkdir()
+    (folder / f"{name}.py").write_text(LOOP)
+    (folder / "helper_consts.py").write_text(f"GAIN = {gain}\n")
+    sys.path.insert(0, str(folder))
+    try:
+        for mod in (name, "helper_consts"):
+            sys.modules.pop(mod, None)
+        module = __import__(name)
+    finally:
+        sys.path.remove(str(folder))
+    return module, (str(folder / "helper_consts.py"),)
+
+
+def test_the_stamp_covers_every_source_and_two_copies_share_a_folder(tmp_path, monkeypatch):
+    numba = jit.import_numba()
+    monkeypatch.setattr(numba.core.config, "CACHE_DIR", str(tmp_path / "cache"))
+    a, a_src = _load_copy(tmp_path / "a", "loop_a", 2.0)
+    jit._SOURCES[a.scale_into] = (a.scale_into.__code__.co_filename, *a_src)
+    b, b_src = _load_copy(tmp_path / "b", "loop_b", 2.0)   # the same code in another folder
+    jit._SOURCES[b.scale_into] = (b.scale_into.__code__.co_filename, *b_src)
+    shutil.copy(tmp_path / "a" / "loop_a.py", tmp_path / "b" / "loop_b.py")
+    la = jit.SourceLocator.from_function(a.scale_into, a.__file__)
+    lb = jit.SourceLocator.from_function(b.scale_into, b.__file__)
+    assert isinstance(la, jit.SourceLocator)
+    assert la.get_cache_path() == lb.get_cache_path() and la.get_source_stamp() == lb.get_source_stamp()
+    assert la.get_cache_path().startswith(str(tmp_path / "cache"))
+    # an edit of the constants' file alone makes the loop's cache stale
+    (tmp_path / "b" / "helper_consts.py").write_text("GAIN = 3.0\n")
+    lb2 = jit.SourceLocator.from_function(b.scale_into, b.__file__)
+    assert lb2.get_source_stamp() != la.get_source_stamp() and lb2.get_cache_path() != la.get_cache_path()
+    # a function that is not one of mca's loops keeps numba's own locators
+    assert jit.SourceLocator.from_function(_load_copy, __file__) is None
+
+
+def test_a_compiled_loop_has_one_signature_and_refuses_another():
+    loop = engine.kernel("fast")
+    assert len(loop.signatures) == 1
+    setup = pytest.importorskip("mca_cli.config.loaded_setup").load_setup()
+    eng = engine.Engine(setup.geometry, setup.washout, setup.map, adaptive=True)
+    acc = np.zeros((5, 3))
+    acc.flags.writeable = False                  # a drive's read-only columns
+    eng.step_block(acc, np.zeros((5, 3)))        # the same compiled loop as writable ones
+    eng.step_block(np.zeros((5, 3)), np.zeros((5, 3)))
+    assert len(loop.signatures) == 1
+    with pytest.raises(TypeError):               # no silent second compile
+        loop(*([np.zeros(3, dtype=np.int32)] * len(kernel.ARGS)))
+
+
+def test_every_command_and_algorithm_runs_the_one_kernel(tmp_path, capsys):
+    """replay (adaptive, classical), compare, runin and tune in one process: the compiled
+    loops keep their one signature each (a second variant would be a second compile)."""
+    from mca_cli.analysis import fidelity, perception
+    from mca_cli.cli import main
+
+    drive = tmp_path / "d.csv"
+    t = np.arange(0, 5, 0.01)
+    rows = "\n".join(f"{x:.2f},{np.sin(x):.4f},{0.3 * np.cos(x):.4f},0,0,0,{0.05 * np.sin(x):.4f}" for x in t)
+    drive.write_text("time,ax,ay,az,wx,wy,wz\n" + rows + "\n")
+    for argv in (["replay", str(drive), "--out", str(tmp_path / "r"), "--no-plots"],
+                 ["replay", str(drive), "--out", str(tmp_path / "c"), "--no-plots", "--algorithm", "classical"],
+                 ["compare", str(drive), "--out", str(tmp_path / "cmp"), "--no-plots"],
+                 ["runin", str(drive), "--out", str(tmp_path / "l.yaml")],
+                 ["tune", str(drive), "--out", str(tmp_path / "w.yaml")]):
+        assert main([*argv, "--quiet"]) == 0, capsys.readouterr().err
+    for loop in (engine.kernel("fast"), fidelity._compiled_block_sums(), perception._compiled_sosfilt()):
+        assert len(loop.signatures) == 1, loop.py_func.__name__
