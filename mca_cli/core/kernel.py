@@ -242,17 +242,17 @@ def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
 
 HELPERS = (filters.STEPS + kinematics.STEPS + high_level.STEPS
            + (path_inputs, path_coeffs, load_state, store_state, cues))
-# Inlined by numba into the loop before LLVM sees it: the compiled loop is then the one it was
-# with the steps written inline (bit for bit the same traces, the same speed). The others,
-# each small or called once per block, LLVM inlines or calls; inlined by numba, `cell`,
-# `tilt_step` and `path_coeffs` make it warn (its SSA checks), and `interpolate` would need
-# reference counts of the map's arrays.
+# Inlined by numba into the loop before LLVM sees it: the steps of a path and of a leg, called
+# several times a sample. The three paths and the per-sample helpers around them are compiled
+# as functions of their own, which LLVM then inlines into the loop: numba's own inlining of
+# those (type inference over the whole loop again for each) doubled the compile time (about
+# 15 s against 7 s of CPU) for the same speed. Inlined by numba, `cell`, `tilt_step` and
+# `path_coeffs` make it warn (its SSA checks), and `interpolate` would need reference counts
+# of the map's arrays.
 INLINE = (filters.second_order, filters.second_order_coeffs, filters.soft_limit,
           filters.translation_step, filters.rotation_step, filters.translation_coeffs,
-          filters.tilt_coeffs, filters.rotation_coeffs, filters.translation_path,
-          filters.tilt_path, filters.rotation_path, rotation_of, leg_step, high_level.rate_follow,
-          leg_excursion, select_leg, factor_update, in_safe_box, path_inputs, load_state,
-          store_state, cues)
+          filters.tilt_coeffs, filters.rotation_coeffs, rotation_of, leg_step, high_level.rate_follow,
+          leg_excursion, select_leg, factor_update, in_safe_box)
 
 
 # The loop's signature (jit.array_type): acc, om, prm, base, plat, the map's axes and tables
