@@ -5,7 +5,8 @@
 A change may not slow the kernel by more than 5 %. The revision's package is exported with
 `git archive` into a temporary folder; each round runs one timing process per tree, in
 alternating order, each timing the adaptive and the classical engine streamed over the same
-synthetic drive at 1 kHz (benchmarks/synthetic.py), best of 3 after a warm-up. The ratio
+synthetic drive at 1 kHz (benchmarks/synthetic.py), best of 3 after a warm-up, in CPU time (the kernel runs in one thread; on a shared machine the
+wall clock also counts the time the process waited for a core). The ratio
 printed is the median over the rounds of new / old ns per sample: below 1.05 is within the
 limit. Alternating the trees spreads the machine's other load over both.
 """
@@ -46,10 +47,10 @@ for name, adaptive in (("adaptive", True), ("classical", False)):
     best = float("inf")
     for _ in range(3):
         eng, buf = make(), empty_block(BLOCK_SAMPLES)
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         for a in range(0, n, BLOCK_SAMPLES):
             eng.step_block(acc[a:a + BLOCK_SAMPLES], om[a:a + BLOCK_SAMPLES], out=buf)
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, time.process_time() - t0)
     out[name] = best / n * 1e9
 print(json.dumps(out))
 """

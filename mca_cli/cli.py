@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import sys
 from enum import Enum
+from functools import lru_cache
 from pathlib import Path
 from typing import Annotated, Optional
 
@@ -449,6 +450,13 @@ def _warn(message, category, filename, lineno, file=None, line=None):
         _show_warning(message, category, filename, lineno, file, line)
 
 
+@lru_cache(maxsize=1)
+def _command():
+    """The Click command Typer builds from `app` (about 0.15 s of introspection of every
+    command's options): built once in a process that calls main() many times (the tests)."""
+    return typer.main.get_command(app)
+
+
 def _main(argv: list[str] | None = None) -> int:
     import warnings
 
@@ -461,7 +469,7 @@ def _main(argv: list[str] | None = None) -> int:
         _show_warning = warnings.showwarning
         warnings.showwarning = _warn
     try:
-        result = app(args=args, prog_name="mca", standalone_mode=False)
+        result = _command()(args=args, prog_name="mca", standalone_mode=False)
     except MCAError as err:
         sys.stderr.write(f"mca: error: {' '.join(str(err).splitlines())}\n")
         return 2

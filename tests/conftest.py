@@ -8,3 +8,17 @@ _ROOT = Path(__file__).resolve().parents[1]
 for folder in ("benchmarks", "sample_drives"):
     if str(_ROOT / folder) not in sys.path:
         sys.path.insert(0, str(_ROOT / folder))
+
+
+def pytest_configure(config):
+    """The compiled loops, compiled (or loaded from numba's cache) once here, before the test
+    workers of `-n` start: each worker and each `mca` subprocess then loads them instead of
+    compiling them again side by side (docs/performance.md, "The test suite")."""
+    if hasattr(config, "workerinput"):   # a worker: the controller has compiled them
+        return
+    from mca_cli.analysis import fidelity, perception
+    from mca_cli.core import engine
+
+    engine.kernel("fast")
+    fidelity._compiled_block_sums()
+    perception._compiled_sosfilt()

@@ -5,8 +5,8 @@ the form ``mca: error: FILE: PLACE: PROBLEM (expected ...)`` (or ``mca CMD: erro
 a usage error), no traceback, and no file written anywhere. The explicit repair options
 (--repair-nan-gap, --drop-duplicate-times) fix what they say and the report records it.
 
-The commands run as real subprocesses (the installed `mca` console script), several at a
-time so the battery stays quick.
+Every case runs through `mca_cli.cli.main` in process, and a few of each kind also through
+the real installed `mca` console script in subprocesses, several at a time.
 """
 
 from __future__ import annotations
@@ -42,6 +42,24 @@ def run_mca(args, cwd: Path, timeout: float = 120) -> subprocess.CompletedProces
     env.pop("MCA_DEBUG", None)
     return subprocess.run([*mca_command(), *map(str, args)], cwd=cwd, capture_output=True, text=True,
                           timeout=timeout, env=env)
+
+
+def main_in(args, cwd: Path) -> subprocess.CompletedProcess:
+    """`mca args` run in this process (mca_cli.cli.main) from the folder cwd: its exit code and
+    what it wrote to stdout and stderr, as run_mca gives them."""
+    import contextlib
+    import io
+
+    from mca_cli.cli import main
+
+    out, err, here = io.StringIO(), io.StringIO(), os.getcwd()
+    os.chdir(cwd)
+    try:
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            code = main([str(a) for a in args])
+    finally:
+        os.chdir(here)
+    return subprocess.CompletedProcess(args, code, out.getvalue(), err.getvalue())
 
 
 def rows(n: int = 300, dt: float = 0.01, cell=None) -> str:
@@ -289,15 +307,12 @@ CASES = {
                                  ["odir: --out: is a directory (expected a file name"]),
 }
 
-# Variants of the cases above run in-process (mca_cli.cli.main) to keep the battery quick;
-# everything else runs through the real command in a subprocess.
-IN_PROCESS = {"blank_lines_only", "one_row", "minus_inf", "clock_time", "tabs", "gzip", "latin1_cell",
-              "unterminated_quote", "backwards_not_repaired", "profile_bad_sign", "profile_is_list",
-              "geometry_negative_velocity", "geometry_is_directory", "washout_tab_yaml", "washout_typo",
-              "washout_cutoff_high", "map_negative_factor", "map_factor_zero", "latched_scale_zero",
-              "latched_wrong_kind", "latched_drives_not_list", "rate_negative", "rate_inf", "decimate_zero",
-              "unknown_option", "out_under_a_file", "map_show_bad", "nan_at_start", "huge_value"}
-SUBPROCESS = [name for name in CASES if name not in IN_PROCESS]
+# Every case runs in process (mca_cli.cli.main, the console script's own function), which
+# keeps the battery quick; these also run through the real installed command in a
+# subprocess, one of each kind (a log, a YAML config, an option value, a usage error, an
+# output path, each command that reads input).
+SUBPROCESS = ["binary", "bad_drive_in_compare", "bad_drive_in_runin", "washout_bad_yaml", "map_show_bad",
+              "geometry_in_map_generate", "rate_nan", "unknown_option", "out_is_a_file"]
 
 FOLDER_COMMANDS = ("replay", "compare")
 
@@ -342,7 +357,7 @@ def test_bad_input_exits_2_with_one_clear_line_and_writes_nothing(battery, name)
     check_refused(name, res.returncode, res.stdout, res.stderr, before, after)
 
 
-@pytest.mark.parametrize("name", sorted(IN_PROCESS))
+@pytest.mark.parametrize("name", sorted(CASES))
 def test_bad_input_in_process(tmp_path, monkeypatch, capsys, name):
     from mca_cli.cli import main
 
@@ -389,7 +404,8 @@ def test_odd_but_valid_files_just_work(tmp_path):
         folder = tmp_path / name
         folder.mkdir()
         (folder / "d.csv").write_bytes(data)
-        res = run_mca(["replay", "d.csv", "--out", "out", "--no-plots", "--quiet"], cwd=folder)
+        run = run_mca if name == "bom" else main_in   # one through the real command
+        res = run(["replay", "d.csv", "--out", "out", "--no-plots", "--quiet"], cwd=folder)
         assert res.returncode == 0, (name, res.stderr)
         assert res.stderr == ""
         traces = (folder / "out" / "traces.csv").read_bytes()
@@ -405,12 +421,12 @@ def test_repairs_are_explicit_applied_and_recorded(tmp_path):
                                               "1.4900" if (j == 0 and k == 150) else None))
     (tmp_path / "d.csv").write_text(text, encoding="utf-8")
     # without the options: refused, nothing written
-    res = run_mca(["replay", "d.csv", "--out", "out", "--quiet"], cwd=tmp_path)
+    res = main_in(["replay", "d.csv", "--out", "out", "--quiet"], cwd=tmp_path)
     assert res.returncode == 2 and "--repair-nan-gap" in res.stderr and not (tmp_path / "out").exists()
-    res = run_mca(["replay", "d.csv", "--out", "out", "--quiet", "--repair-nan-gap", "0.05"], cwd=tmp_path)
+    res = main_in(["replay", "d.csv", "--out", "out", "--quiet", "--repair-nan-gap", "0.05"], cwd=tmp_path)
     assert res.returncode == 2 and "--drop-duplicate-times" in res.stderr and not (tmp_path / "out").exists()
     # with both: the run goes through and the report says what was done
-    res = run_mca(["replay", "d.csv", "--out", "out", "--quiet", "--no-plots", "--repair-nan-gap", "0.05",
+    res = main_in(["replay", "d.csv", "--out", "out", "--quiet", "--no-plots", "--repair-nan-gap", "0.05",
                    "--drop-duplicate-times"], cwd=tmp_path)
     assert res.returncode == 0, res.stderr
     rep = json.loads((tmp_path / "out" / "report.json").read_text())
@@ -438,12 +454,12 @@ def test_nan_repair_interpolates_linearly(tmp_path):
 
 def test_repair_options_reach_compare_and_runin(tmp_path):
     (tmp_path / "d.csv").write_text(NAN_RUN, encoding="utf-8")
-    res = run_mca(["compare", "d.csv", "--out", "out", "--quiet", "--no-plots", "--repair-nan-gap", "0.2"],
+    res = main_in(["compare", "d.csv", "--out", "out", "--quiet", "--no-plots", "--repair-nan-gap", "0.2"],
                   cwd=tmp_path)
     assert res.returncode == 0, res.stderr
     comp = json.loads((tmp_path / "out" / "comparison.json").read_text())
     assert any("filled 10 missing value(s)" in n for n in comp["notes"])
-    res = run_mca(["runin", "d.csv", "--out", "lat.yaml", "--quiet", "--repair-nan-gap", "0.2"], cwd=tmp_path)
+    res = main_in(["runin", "d.csv", "--out", "lat.yaml", "--quiet", "--repair-nan-gap", "0.2"], cwd=tmp_path)
     assert res.returncode == 0, res.stderr
     assert (tmp_path / "lat.yaml").exists()
 
@@ -451,7 +467,7 @@ def test_repair_options_reach_compare_and_runin(tmp_path):
 def test_force_params_accepts_another_geometry(tmp_path):
     (tmp_path / "d.csv").write_text(GOOD, encoding="utf-8")
     (tmp_path / "l.yaml").write_text(other_geometry_latched(), encoding="utf-8")
-    res = run_mca(["replay", "d.csv", "--params", "l.yaml", "--force-params", "--algorithm", "adaptive",
+    res = main_in(["replay", "d.csv", "--params", "l.yaml", "--force-params", "--algorithm", "adaptive",
                    "--out", "out", "--quiet", "--no-plots"], cwd=tmp_path)
     assert res.returncode == 0, res.stderr
     rep = json.loads((tmp_path / "out" / "report.json").read_text())
@@ -460,7 +476,7 @@ def test_force_params_accepts_another_geometry(tmp_path):
 
 def test_nested_out_is_not_left_behind_on_error(tmp_path):
     """A failing run with --out a/b/c creates no a/ or a/b/."""
-    res = run_mca(["replay", str(ROOT / "sample_drives" / "monza_qss_lap.csv"), "--out", "a/b/c",
+    res = main_in(["replay", str(ROOT / "sample_drives" / "monza_qss_lap.csv"), "--out", "a/b/c",
                    "--columns", "nosuch", "--quiet", "--no-plots"], cwd=tmp_path)
     assert res.returncode == 2 and "--columns" in res.stderr
     assert list(tmp_path.iterdir()) == []
