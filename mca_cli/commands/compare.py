@@ -11,10 +11,10 @@ import numpy as np
 
 from mca_cli.analysis.replay_report import ReplayReport
 from mca_cli.analysis.report import replay_report
-from mca_cli.commands.common import (Outcome, Progress, check_algorithm, figure_style, load_drives, repair_from,
-                                     setup_from, trace_options)
+from mca_cli.commands.common import Outcome, Progress, check_algorithm, load_drives
+from mca_cli.commands.options import Repair, SetupOptions, TraceOptions
 from mca_cli.commands.htmlreport import HTML_NAME, html_image, write_report_html
-from mca_cli.commands.pipeline import TraceOptions, run, run_algorithm
+from mca_cli.commands.pipeline import run, run_algorithm
 from mca_cli.config.loaded_setup import Setup
 from mca_cli.core.kinematics import normalised_excursion
 from mca_cli.io.drive import Drive
@@ -23,26 +23,21 @@ from mca_cli.io.traces import resolve_format, write_traces
 from mca_cli.render.tables import cell, degrees, formatter, table
 
 
-def compare(drive, out, *, geometry=None, washout=None, map=None, params=None, force_params: bool = False,
-            profile=None, rate_hz: float | None = None, mode=None, fmt="auto", decimate: int = 1, columns=None,
-            no_plots: bool = False, plot_format: str = "png", dpi: int = 120, title: str | None = None,
-            display_lowpass_hz: float = 2.0, zoom_beyond: float = 90.0, no_html: bool = False,
-            repair_nan_gap: float | None = None, drop_duplicate_times: bool = False, progress: Progress = None,
-            algorithms=()) -> Outcome:
+def compare(drive: str | Path, out: str | Path, *, setup: SetupOptions = SetupOptions(),
+            profile: str | Path | None = None, repair: Repair = Repair(), traces: TraceOptions = TraceOptions(),
+            algorithms: tuple[str, ...] = (), progress: Progress = None) -> Outcome:
     """Compare classical and adaptive on `drive` into the folder `out`. `Outcome.result` is the
     Comparison (`.to_json()` is comparison.json's content); `Outcome.violated`: the adaptive run left a limit.
-    `algorithms`: more to run beside them (optimal: the fidelity bound, also in Figure 5)."""
+    `algorithms`: more to run beside them (optimal: the fidelity bound, also in Figure 5);
+    setup, profile, repair, traces: as for replay (commands/options.py)."""
     from mca_cli.io.outputs import check_out_dir
 
     drive, out = Path(drive), Path(out)
     check_out_dir(out)
-    options = trace_options(fmt, decimate, columns, no_plots, plot_format,   # checked before the drive is read
-                            figure_style(dpi, title, display_lowpass_hz, zoom_beyond), no_html)
-    repair = repair_from(repair_nan_gap, drop_duplicate_times)
-    setup = setup_from(geometry, washout, map, params, rate_hz, mode, force_params)
+    loaded = setup.load()
     extra = tuple(check_algorithm(getattr(a, "value", a)) for a in algorithms)
-    [d] = load_drives([drive], profile, setup.washout.rate_hz, repair)
-    c = compare_drive(setup, d, out, options=options, progress=progress, extra=extra, profile=profile)
+    [d] = load_drives([drive], profile, loaded.washout.rate_hz, repair)
+    c = compare_drive(loaded, d, out, options=traces, progress=progress, extra=extra, profile=profile)
     rc, ra = c.rows["classical"], c.rows["adaptive"]
     message = (f"{drive.name}: classical {rc['length_violation_samples']} length / {rc['velocity_violation_samples']} "
                f"velocity violations, max |e| {rc['max_excursion']:.3f}; adaptive {ra['length_violation_samples']} / "
@@ -70,7 +65,7 @@ def compare_drive(setup: Setup, drive: Drive, out_dir: Path, *, options: TraceOp
             results[name] = run_algorithm(setup, drive, name, progress=progress)
     inputs = {"drive": drive.source, **setup.inputs()}
     notes = drive.notes + setup.notes
-    reps = {name: replay_report(r, setup.geometry, algorithm=name, inputs=inputs, notes=notes)
+    reps = {name: replay_report(r, setup.geometry, algorithm=name, inputs=inputs, notes=notes, cost=setup.cost)
             for name, r in results.items()}
     exc_c = normalised_excursion(classical.block.lengths_m, setup.geometry)
     actuator = int(np.argmax(np.abs(exc_c).max(axis=0)))
@@ -140,7 +135,8 @@ def _summary(rep: ReplayReport) -> dict:
             # the optimal trajectory runs no washout: it has no factors
             "scale_final": None if rep.algorithm == "optimal" else rep.scale_final,
             "filter_factor_final": None if rep.algorithm == "optimal" else rep.filter_factor_final,
-            "sf_rmse_mean_mps2": fid.sf_rmse_mean, "w_rmse_mean_radps": fid.w_rmse_mean}
+            "sf_rmse_mean_mps2": fid.sf_rmse_mean, "w_rmse_mean_radps": fid.w_rmse_mean,
+            "cost_per_s": rep.cost.per_second if rep.cost else None}
 
 
 # comparison.md, a line per metric: its label, its key in the rows, its cell
@@ -153,7 +149,8 @@ SPEC = [("length violations [samples]", "length_violation_samples", formatter(No
         ("final scale factor [-]", "scale_final", cell),
         ("final filter factor [-]", "filter_factor_final", cell),
         ("specific force RMSE x,y [m/s²]", "sf_rmse_mean_mps2", cell),
-        ("angular rate RMSE [deg/s]", "w_rmse_mean_radps", degrees)]
+        ("angular rate RMSE [deg/s]", "w_rmse_mean_radps", degrees),
+        ("cue cost [per s of drive]", "cost_per_s", cell)]
 
 
 def comparison_markdown(c: Comparison) -> str:

@@ -17,8 +17,10 @@ import numpy as np
 from mca_cli.conventions import specific_force
 from mca_cli.io.drive import Drive
 from mca_cli.core.engine import BLOCK_SAMPLES, Engine, ReplayResult, empty_block, run_drive
+from mca_cli.config.inputs import note_input
 from mca_cli.io.outputs import staged_output
-from mca_cli.commands.common import TraceOptions, algorithm_label
+from mca_cli.commands.common import algorithm_label
+from mca_cli.commands.options import TraceOptions
 from mca_cli.analysis.replay_report import ReplayReport
 from mca_cli.analysis.report import ReportSums, report_markdown
 from mca_cli.config.profile import as_profile
@@ -105,6 +107,7 @@ def replay_file(setup: Setup, path: Path, out_dir: Path, *, algorithm: str, prof
     """`mca replay` of a log file, streamed block by block whatever its form (default, a
     profile, repairs): memory independent of its length. A bad log is refused by the first
     reading pass, before anything is written."""
+    note_input(path)   # before the outputs are staged: none of them may replace it
     blocks = file_blocks(path, setup.washout.rate_hz, profile=as_profile(profile), repair=repair)
     return replay_blocks(setup, blocks, out_dir, algorithm=algorithm, options=options, progress=progress,
                          profile=profile)
@@ -136,7 +139,7 @@ def replay_blocks(setup: Setup, blocks: Blocks, out_dir: Path, *, algorithm: str
             scale, filt = setup.start_factors
             eng = Engine(setup.geometry, setup.washout, setup.map, adaptive=adaptive, scale=scale,
                          filter_factor=filt)
-            sums = ReportSums(setup.geometry, setup.washout.rate_hz)
+            sums = ReportSums(setup.geometry, setup.washout.rate_hz, setup.cost)
             # two buffers: the engine fills one while the writer thread still reads the other
             bufs = (empty_block(BLOCK_SAMPLES), empty_block(BLOCK_SAMPLES))
             figure = (replay_reducer(setup.geometry, blocks.expected_samples, blocks.rate_hz, adaptive, scale,
