@@ -186,6 +186,19 @@ def mca_command() -> list[str]:
     return [str(exe)] if exe.exists() else [sys.executable, "-m", "mca_cli"]
 
 
+def _in_process(argv) -> subprocess.CompletedProcess:
+    """`mca argv` through mca_cli.cli.main in this process, as subprocess.run reports it."""
+    import contextlib
+    import io
+
+    from mca_cli.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(argv)
+    return subprocess.CompletedProcess(argv, code, out.getvalue(), err.getvalue())
+
+
 @pytest.mark.parametrize("name", ["kerbs", "crash", "lateral_2g", "yaw_spin"])
 def test_extreme_drives_through_mca_replay(tmp_path, name):
     duration, fill = EXTREMES[name]
@@ -194,9 +207,10 @@ def test_extreme_drives_through_mca_replay(tmp_path, name):
     write_drive_csv(Drive(t, a, w, name), path)
     for algorithm in ("classical", "adaptive"):
         out = tmp_path / algorithm
-        res = subprocess.run([*mca_command(), "replay", str(path), "--algorithm", algorithm, "--out", str(out),
-                              "--quiet", "--no-plots", "--fail-on-violation"], capture_output=True, text=True,
-                             timeout=120)
+        argv = ["replay", str(path), "--algorithm", algorithm, "--out", str(out), "--quiet", "--no-plots",
+                "--fail-on-violation"]
+        res = _in_process(argv) if name != "kerbs" else subprocess.run(   # kerbs: the real command
+            [*mca_command(), *argv], capture_output=True, text=True, timeout=120)
         assert "Traceback" not in res.stderr
         rep = json.loads((out / "report.json").read_text())
         traces = pd.read_csv(out / "traces.csv")
@@ -216,7 +230,7 @@ def test_values_beyond_any_vehicle_are_refused_not_replayed(tmp_path):
     a[200, 0] = 1e6
     path = tmp_path / "broken.csv"
     write_drive_csv(Drive(t, a, w, "broken"), path)
-    res = subprocess.run([*mca_command(), "replay", str(path), "--out", str(tmp_path / "out"), "--quiet"],
-                         capture_output=True, text=True, timeout=120)
+    res = subprocess.run([*mca_command(), "replay", str(path), "--out", str(tmp_path / "out"), "--quiet",
+                          "--no-plots"], capture_output=True, text=True, timeout=120)
     assert res.returncode == 2 and "row 202, column 'ax'" in res.stderr and "beyond any vehicle" in res.stderr
     assert not (tmp_path / "out").exists()
