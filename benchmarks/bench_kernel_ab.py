@@ -5,10 +5,11 @@
 A change may not slow the kernel by more than 5 %. The revision's package is exported with
 `git archive` into a temporary folder; each round runs one timing process per tree, in
 alternating order, each timing the adaptive and the classical engine streamed over the same
-synthetic drive at 1 kHz (benchmarks/synthetic.py), best of 3 after a warm-up, in CPU time (the kernel runs in one thread; on a shared machine the
-wall clock also counts the time the process waited for a core). The ratio
-printed is the median over the rounds of new / old ns per sample: below 1.05 is within the
-limit. Alternating the trees spreads the machine's other load over both.
+synthetic drive at 1 kHz (benchmarks/synthetic.py), best of 3 after a warm-up, in CPU time
+(the kernel runs in one thread; on a shared machine the wall clock also counts the time the
+process waited for a core). The ratio printed is the median over the rounds of new / old ns
+per sample: below 1.05 is within the limit. Alternating the trees spreads the machine's other
+load over both.
 """
 
 from __future__ import annotations

@@ -8,20 +8,20 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 
 import mca_cli.core.kernel as K
-from mca_cli.conventions import specific_force
 from mca_cli.config.geometry import Geometry
 from mca_cli.config.scalemap import ScaleMap
 from mca_cli.config.washout import WashoutConfig
+from mca_cli.conventions import specific_force
 
 BLOCK_SAMPLES = 65536
 
 
-@lru_cache(maxsize=None)
+@cache
 def _compiled_kernel():
     """The one compiled kernel of every command and algorithm (classical is the same loop with
     the high-level unit off), for the one signature kernel.ARGS: loaded from numba's cache in
@@ -106,7 +106,7 @@ class Block:
     def n(self) -> int:
         return int(self.scale.shape[0])
 
-    def rows(self, start: int, stop: int) -> "Block":
+    def rows(self, start: int, stop: int) -> Block:
         """Rows start…stop−1 (views)."""
         return Block(*(getattr(self, f)[start:stop] for f in Block.__dataclass_fields__))
 

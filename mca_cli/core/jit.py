@@ -17,7 +17,6 @@ class _NoScipy:
     def find_spec(self, name, path=None, target=None):
         if name == "scipy" or name.startswith("scipy."):
             raise ImportError("scipy is not imported with numba here")
-        return None
 
 
 def import_numba():
@@ -32,7 +31,7 @@ def import_numba():
     sys.meta_path.insert(0, blocker)
     try:
         import numba
-        import numba.np.arraymath  # noqa: F401  (where numba looks for scipy, at first compile)
+        import numba.np.arraymath
     finally:
         sys.meta_path.remove(blocker)
     return numba
