@@ -21,10 +21,14 @@ from typing import Iterator, Mapping
 import numpy as np
 
 from mca_cli.config.inputs import note_input
+from mca_cli.io.compression import open_binary
 from mca_cli.errors import InputError
 
 READ_BLOCK_BYTES = 4 << 20
 NL = b"\n"
+# a wanted column whose value is this is read when the file has it and skipped when not (the
+# default form's speed_mps); every other wanted column is required
+OPTIONAL_COLUMN = "optional"
 MISSING_CELLS = ("", "nan", "NaN", "NAN", "NA", "N/A", "null", "NULL", "None")  # what --repair-nan-gap fills
 
 
@@ -78,6 +82,8 @@ class CsvSource:
     expected: str = "a header row time,ax,ay,az,wx,wy,wz and data rows"
     profile_source: str | None = None
     header: list[str] = field(default_factory=list)
+    # the default form's missing-column message ends with this of the header (a profile to try)
+    missing_hint: object = None
 
     @property
     def src(self) -> str:
@@ -91,7 +97,7 @@ class CsvSource:
             raise InputError(str(path), None, "is a directory (expected a CSV drive log)")
         note_input(path)   # no output of this run may replace it
         try:
-            return open(path, "rb")
+            return open_binary(path)   # a compressed log decompressed as it is read (io/compression.py)
         except FileNotFoundError:
             raise InputError(str(path), None, "file not found (expected an existing CSV drive log)") from None
         except IsADirectoryError:
@@ -246,6 +252,7 @@ class CsvSource:
                 raise InputError(src, where, f"column '{name}' appears twice (columns {index[name] + 1} "
                                  f"and {i + 1}); expected unique column names")
             index.setdefault(name, i)
+        self.wanted = wanted = {c: v for c, v in wanted.items() if c in index or v != OPTIONAL_COLUMN}
         missing = [c for c in wanted if c not in index]
         if decode_error is not None and missing:
             raise decode_error
@@ -259,8 +266,9 @@ class CsvSource:
                                      f"{want} columns (for another delimiter use a profile's csv.delimiter)")
             shown = ", ".join(repr(h) for h in header[:15]) + (", ..." if len(header) > 15 else "")
             if default:
+                hint = self.missing_hint(header) if self.missing_hint is not None else ""
                 raise InputError(src, where, f"missing column '{missing[0]}'; expected columns "
-                                 f"{', '.join(wanted)} (found {shown})")
+                                 f"{', '.join(wanted)} (found {shown}){hint}")
             raise InputError(src, where, f"no column '{missing[0]}' (needed by {wanted[missing[0]]} of "
                              f"profile {self.profile_source}); found {shown}")
         return index
