@@ -28,6 +28,7 @@ def generate(out, *, geometry=None, washout=None, a_stop: float | None = None, t
     gp = Path(geometry) if geometry is not None else defaults.geometry_path()
     wp = Path(washout) if washout is not None else defaults.washout_path()
     geo, wash = load_geometry(gp), load_washout(wp)
+    check_out_file(out)   # again, now that the inputs are known: it must be none of them
     smap, derivation = write_generated_map(geo, gp, wash, wp, out, a_stop=a_stop, trigger=trigger, full=full,
                                            velocity_trigger=velocity_trigger, scale_floor=scale_floor,
                                            filter_floor=filter_floor)

@@ -26,6 +26,7 @@ def runin(drives, out, *, geometry=None, washout=None, map=None, params=None, fo
     repair = repair_from(repair_nan_gap, drop_duplicate_times)
     setup = setup_from(geometry, washout, map, params, rate_hz, "latch", force_params)
     specs = drive_specs(drives, profile)
+    check_out_file(out)   # again, now that the inputs are known: it must be none of them
     files = [s.log for s in specs]
     ds = load_drives(specs, None, setup.washout.rate_hz, repair)
     (scale, filt), records = runin_drives(setup, ds, progress=progress)

@@ -252,7 +252,7 @@ def _files(k: Keys, time: TimeSpec) -> tuple[FileSpec, ...]:
         t = _time_spec(f.section("time"), time) if f.has("time") else time
         f.reject_unknown()
         out.append(FileSpec(group, fname, t))
-    k.reject_unknown()
+    k.reject_unknown(GROUPS)
     return tuple(out)
 
 

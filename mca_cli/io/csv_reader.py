@@ -20,10 +20,14 @@ from typing import Iterator, Mapping
 
 import numpy as np
 
-from mca_cli.config.inputs import note_input
+from mca_cli.config.inputs import open_regular
 from mca_cli.errors import InputError
 
 READ_BLOCK_BYTES = 4 << 20
+# The longest line of a log: 1 MB is 50 000 cells of 20 characters, wider than any logger
+# writes. A longer line (a file with no line break) is refused as soon as it passes this,
+# instead of being gathered whole.
+MAX_LINE_BYTES = 1 << 20
 NL = b"\n"
 MISSING_CELLS = ("", "nan", "NaN", "NAN", "NA", "N/A", "null", "NULL", "None")  # what --repair-nan-gap fills
 
@@ -86,19 +90,9 @@ class CsvSource:
     # --- the file and its header ----------------------------------------------------------
 
     def _open(self):
-        path = self.path
-        if path.is_dir():
-            raise InputError(str(path), None, "is a directory (expected a CSV drive log)")
-        note_input(path)   # no output of this run may replace it
-        try:
-            return open(path, "rb")
-        except FileNotFoundError:
-            raise InputError(str(path), None, "file not found (expected an existing CSV drive log)") from None
-        except IsADirectoryError:
-            raise InputError(str(path), None, "is a directory (expected a CSV drive log)") from None
-        except OSError as err:
-            raise InputError(str(path), None, f"cannot be read ({err.strerror or err}; expected a readable "
-                             "CSV drive log)") from None
+        # a regular file, judged before reading: a device (/dev/zero) or a FIFO without a
+        # writer is refused at once; noted as an input, which no output of this run may replace
+        return open_regular(self.path, "CSV drive log")
 
     def _utf8(self) -> bool:
         return self.layout.encoding.lower().replace("-", "").replace("_", "") in ("utf8", "utf8sig")
@@ -132,17 +126,19 @@ class CsvSource:
                         data = data[3:]
             if utf8:
                 buf = rest + data
+                k = buf.find(b"\x00")   # before the lines are cut: a file of NULs has none
+                if k >= 0:
+                    raise InputError(src, f"line {line + buf[:k].count(NL)}", "contains a NUL byte: not a text "
+                                     "file (expected a UTF-8 text CSV drive log)")
                 cut = len(buf) if eof else buf.rfind(b"\n") + 1
                 if cut == 0 and not eof:
+                    self._check_line(len(buf), line)
                     rest = buf
                     continue
                 raw, rest = buf[:cut], buf[cut:]
+                self._check_line(len(rest), line + raw.count(NL))
                 if not raw:
                     return
-                k = raw.find(b"\x00")
-                if k >= 0:
-                    raise InputError(src, f"line {line + raw[:k].count(NL)}", "contains a NUL byte: not a text "
-                                     "file (expected a UTF-8 text CSV drive log)")
                 err = None
                 try:
                     text = raw.decode(enc)
@@ -162,6 +158,7 @@ class CsvSource:
                                      "text CSV file") from None
                 cut = len(buf) if eof else buf.rfind("\n") + 1
                 text, text_rest = buf[:cut], buf[cut:]
+                self._check_line(len(text_rest), line + text.count("\n"))
                 if text:
                     bad = any("\udc80" <= ch <= "\udcff" for ch in text)
                     err = None
@@ -174,6 +171,13 @@ class CsvSource:
                     line += nl
             if eof:
                 return
+
+    def _check_line(self, size: int, line: int) -> None:
+        """A line not yet ended that is already `size` bytes (or characters) long: refused
+        once it passes MAX_LINE_BYTES."""
+        if size > MAX_LINE_BYTES:
+            raise InputError(self.src, f"line {line}", f"a line longer than {MAX_LINE_BYTES >> 20} MB with no line "
+                             "break (expected a CSV drive log of lines)")
 
     def chunks(self) -> Iterator[Chunk]:
         """The wanted columns, chunk by chunk (InputError on the first problem)."""

@@ -230,6 +230,9 @@ class DriveLog:
         scan = LogScan(self.src, (t_start, t_end, n, dt_min, dt_max), notes, sums.mean,
                        mean_step_s=(t_end - t_start) / (n - 1), has_speed=has_speed)
         self._decide(scan)
+        for line in notes:   # the reading rules' warnings (rules.TimeRules.finish)
+            if line.startswith("warning: "):
+                _warn(f"{self.src}: {line[len('warning: '):]}")
         return scan
 
     def _decide(self, scan: LogScan) -> None:

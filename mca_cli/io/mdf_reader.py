@@ -59,6 +59,8 @@ class MdfSource:
     wanted: Mapping[str, str | None]      # channel names (time_column: the master)
     time_column: str = MASTER
     allow_missing: bool = False
+    # channel -> (the unit it is read in, the table of units of its kind, given by a profile?)
+    units: Mapping[str, tuple] | None = None
 
     @property
     def src(self) -> str:
@@ -73,6 +75,7 @@ class MdfSource:
         total = self.mdf.groups[self.group].channel_group.cycles_nr
         if total < 2:
             raise InputError(self.src, f"channel group {self.group}", f"expected at least 2 records, got {total}")
+        factors: dict[str, float] = {}
         for start in range(0, total, CHUNK_RECORDS):
             count = min(CHUNK_RECORDS, total - start)
             cols = {}
@@ -80,11 +83,42 @@ class MdfSource:
             for name in names:
                 index = next(i for g, i in self.mdf.channels_db[name] if g == self.group)
                 sig = self.mdf.get(name, group=self.group, index=index, record_offset=start, record_count=count)
+                if sig.samples.dtype.kind == "b":   # float() would read true as 1.0
+                    raise InputError(self.src, f"channel '{name}'", "holds bool values; expected numbers")
+                if name not in factors:
+                    factors[name] = unit_factor(self.src, name, getattr(sig, "unit", ""), (self.units or {}).get(name))
                 try:
                     cols[name] = np.asarray(sig.samples, dtype=float)
                 except (TypeError, ValueError):
                     raise InputError(self.src, f"channel '{name}'", f"holds {sig.samples.dtype} values; "
                                      "expected numbers") from None
+                if factors[name] != 1.0:
+                    cols[name] = cols[name] * factors[name]
                 master = np.asarray(sig.timestamps, dtype=float)
             cols[self.time_column] = master
             yield Chunk(cols, np.arange(start + 1, start + 1 + master.size, dtype=np.int64))
+
+
+def unit_factor(src: str, name: str, stated, expected) -> float:
+    """The factor that brings a channel from the unit its file states into the unit it is read
+    in. expected: (unit, table of units of its kind {name: factor to SI}, given by a profile)
+    or None (a channel of no known kind: taken as it is). A file that states no unit is
+    taken in the expected one. Without a profile (the default form: m/s², rad/s) a unit of
+    the right kind is converted (g, deg/s), any other refused; a profile's unit must agree
+    with the file's when the file states one the table knows."""
+    stated = str(stated or "").strip()
+    if expected is None or not stated:
+        return 1.0
+    unit, table, from_profile = expected
+    known = next((u for u in table if u == stated or u.lower() == stated.lower()), None)
+    if known is None:
+        if from_profile:
+            return 1.0   # a unit name we do not know: the profile's author said what it is
+        raise InputError(src, f"channel '{name}'", f"its unit is {stated!r} (expected {', '.join(table)}; or a "
+                         "profile that says what it is)")
+    if table[known] == table[unit]:
+        return 1.0
+    if from_profile:
+        raise InputError(src, f"channel '{name}'", f"the file states unit {stated!r}, the profile {unit!r} "
+                         "(expected them to agree: correct the profile's unit)")
+    return table[known] / table[unit]

@@ -156,6 +156,7 @@ class TimeRules:
     t_last: float = np.nan
     line_last: int = 0
     steps: StepHistogram = field(default_factory=StepHistogram)
+    whole: bool = True                  # every stamp a whole number (of seconds, as read)
 
     def add(self, t: np.ndarray, lines: np.ndarray) -> None:
         if not t.size:
@@ -180,14 +181,16 @@ class TimeRules:
                              f"time goes backwards ({tt[k + 1]:.10g} after {tt[k]:.10g} on row {ll[k]}); "
                              f"expected strictly increasing time")
         self.steps.add(dt, ll[1:], ll[:-1])
+        self.whole = self.whole and bool(np.all(t == np.floor(t)))
         self.n += t.size
         self.t_last = float(t[-1])
         self.line_last = int(lines[-1])
 
-    def finish(self) -> None:
-        """The whole-log rules: plausible step and duration, then no gap."""
+    def finish(self) -> list[str]:
+        """The whole-log rules: plausible step and duration, then no gap. Returns the warnings
+        (see milliseconds_warning)."""
         if self.n < 2:
-            return
+            return []
         k = self.steps.median_bin()
         edges = self.steps.EDGES
         low, high = float(edges[max(k - 1, 0)]), float(edges[min(k, edges.size - 1)])   # the median is in [low, high)
@@ -211,6 +214,21 @@ class TimeRules:
                              f"gap in the recording: a step of {dt:.6g} s after row {prev}, more "
                              f"than {GAP_FACTOR:g}x the median step of {median:.2g} s; expected continuous "
                              f"sampling (split the log at the gap)")
+        return self.milliseconds_warning()
+
+    def milliseconds_warning(self) -> list[str]:
+        """Whole-number stamps one apart, read as seconds, are a 1 Hz log, or the milliseconds
+        of a 1 kHz one: both are plausible when the log would last at least MIN_DURATION_S in
+        milliseconds (1000 stamps or more), and both are written this way, so the reading is
+        kept and the other named. (A 1 kHz log in ms lasting 173 s or more reads as more than
+        48 h in seconds and is refused by the duration rule.)"""
+        duration = self.t_last - self.t_first
+        if not (self.whole and self.factor == 1.0 and not self.speed_only
+                and abs(self.median_step_s - 1.0) < 0.01 and duration / 1000.0 >= MIN_DURATION_S):
+            return []
+        return [f"warning: column '{self.column}': the time stamps are whole numbers 1 apart, read as "
+                f"seconds: a 1 Hz log lasting {duration / 3600:.3g} h; if they are milliseconds (a 1 kHz log "
+                f"of {duration / 1000:.4g} s), set {self.unit_key}: ms"]
 
     @property
     def median_step_s(self) -> float:

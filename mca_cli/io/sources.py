@@ -48,11 +48,28 @@ def open_sources(f: SourceFile, layout: CsvLayout, profile, repair: Repair, cloc
         mdf = open_mdf(f.path)
         names = [c for c in f.wanted if c != f.time.column]
         groups = channel_groups(mdf, names, f.path.name, psrc)
+        units = mdf_units(profile, f.wanted)
         return [MdfSource(f.path, mdf, g, {f.time.column: "time", **{c: f.wanted[c] for c in cs}},
-                          f.time.column, allow) for g, cs in groups.items()]
+                          f.time.column, allow, units) for g, cs in groups.items()]
     expected = ("a header row time,ax,ay,az,wx,wy,wz and data rows" if profile is None
                 else f"the layout of profile {profile.source}")
     return [CsvSource(f.path, layout, f.wanted, f.time.column, parse, allow, expected, psrc)]
+
+
+def mdf_units(profile, wanted) -> dict[str, tuple]:
+    """channel -> (the unit it is read in, the units of its kind, given by a profile?) for the
+    MDF4 reader's unit check (mdf_reader.unit_factor)."""
+    from mca_cli.config.profile import ACCEL_UNITS, ANGLE_UNITS, GYRO_UNITS, SPEED_UNITS
+
+    if profile is None:
+        return {**{c: ("m/s^2", ACCEL_UNITS, False) for c in ACCEL_AXES},
+                **{c: ("rad/s", GYRO_UNITS, False) for c in RATE_AXES}}
+    out = {}
+    for spec in profile.specs():
+        table = next((t for t in (ACCEL_UNITS, GYRO_UNITS, ANGLE_UNITS, SPEED_UNITS) if spec.unit in t), None)
+        if table is not None and spec.column in wanted:
+            out.setdefault(spec.column, (spec.unit, table, True))
+    return out
 
 
 def timed(source, f: SourceFile, repair: Repair, notes: list[str], numeric_time: bool) -> Iterator[tuple]:
@@ -98,7 +115,7 @@ def timed(source, f: SourceFile, repair: Repair, notes: list[str], numeric_time:
             notes.append("--drop-duplicate-times: no duplicated time stamps found")
         if tr.n < 2:
             raise InputError(src, f"column '{col}'", "expected at least 2 rows with distinct time stamps")
-    tr.finish()
+    notes.extend(tr.finish())   # warnings, shown by DriveLog.scan
     if filler is not None:
         yield from filler.finish()
         notes.append(filler.note())

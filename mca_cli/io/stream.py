@@ -83,14 +83,16 @@ def _resampled(log: DriveLog, scan, plan, block_samples: int, out: Blocks):
     pending: list[tuple[np.ndarray, np.ndarray]] = []
     have = 0
     for piece in log.pieces(scan):
-        g, x = r.push(piece.time_s, np.hstack([piece.accel_mps2, piece.omega_radps]))
-        if g.size:
-            pending.append((g, x))
-            have += g.size
-        while have >= block_samples:
-            t, x = _take(pending, block_samples)
-            have -= block_samples
-            yield t, x[:, :3], x[:, 3:]
+        for t_raw, x_raw in _spans(piece.time_s, np.hstack([piece.accel_mps2, piece.omega_radps]),
+                                   block_samples / plan.rate_hz):
+            g, x = r.push(t_raw, x_raw)
+            if g.size:
+                pending.append((g, x))
+                have += g.size
+            while have >= block_samples:
+                t, x = _take(pending, block_samples)
+                have -= block_samples
+                yield t, x[:, :3], x[:, 3:]
     g, x = r.finish()
     if g.size:
         pending.append((g, x))
@@ -102,6 +104,21 @@ def _resampled(log: DriveLog, scan, plan, block_samples: int, out: Blocks):
     if note:   # after the reading notes, before the warnings (which pieces() appended last)
         k = next((i for i, n in enumerate(out.notes) if n.startswith("warning:")), len(out.notes))
         out.notes.insert(k, note)
+
+
+def _spans(t: np.ndarray, x: np.ndarray, span_s: float):
+    """A piece of the log cut into runs of rows spanning at most span_s each (at least one row
+    each): a slow log's chunk (a 4 MB chunk of a 1 Hz log spans a day) never becomes more
+    grid samples at once than a block. The resampler gives the same for any cut."""
+    if t.size < 2 or t[-1] - t[0] <= span_s:
+        yield t, x
+        return
+    edges = np.searchsorted(t, t[0] + span_s * np.arange(1, int((t[-1] - t[0]) / span_s) + 1), side="right")
+    start = 0
+    for stop in [*edges, t.size]:
+        if stop > start:
+            yield t[start:stop], x[start:stop]
+            start = stop
 
 
 def _engine_block() -> int:

@@ -1,0 +1,483 @@
+"""Hostile input (docs/errors.md): every reader and config loader, given what a careless user
+or an attacker might send — devices, FIFOs, alias bombs, deep nesting, files without a line
+break, outputs aimed at inputs, servers that are not Dask — ends quickly with exit 2 and one
+line, writes nothing and leaves every input as it was.
+
+The named cases run in one child process under a memory limit (RLIMIT_AS, 6 GB) with a time
+limit per case, through `mca_cli.cli.main`, so a case that would take the machine down fails
+here instead. Generated cases (hypothesis) run in this process: they are small by
+construction."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import socket
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from mca_cli.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+MEMORY_LIMIT = 6 << 30
+CASE_SECONDS = 60
+
+# The child: RLIMIT_AS first, then every case through main() with an alarm; one JSON line of
+# results per case on stdout.
+CHILD = r"""
+import io, json, os, resource, signal, sys, time
+resource.setrlimit(resource.RLIMIT_AS, (int(sys.argv[1]), int(sys.argv[1])))
+limit = int(sys.argv[2])
+from mca_cli.cli import main
+
+class Late(BaseException):
+    pass
+
+def late(signum, frame):
+    raise Late()
+
+signal.signal(signal.SIGALRM, late)
+for line in sys.stdin:
+    case = json.loads(line)
+    os.chdir(case["cwd"])
+    err, real = io.StringIO(), sys.stderr
+    sys.stderr = err
+    t0 = time.perf_counter()
+    signal.alarm(limit)
+    try:
+        code = main(case["argv"])
+    except Late:
+        code = "timeout"
+    except MemoryError:
+        code = "MemoryError"
+    finally:
+        signal.alarm(0)
+        sys.stderr = real
+    print(json.dumps({"code": code, "stderr": err.getvalue(), "s": time.perf_counter() - t0}), flush=True)
+"""
+
+
+def run_cases(cases: list[tuple[list[str], Path]]) -> list[dict]:
+    """Each (argv, cwd) through main() in one child under MEMORY_LIMIT and CASE_SECONDS each."""
+    lines = "".join(json.dumps({"argv": a, "cwd": str(c)}) + "\n" for a, c in cases)
+    env = dict(os.environ, PYTHONPATH=str(ROOT), MCA_DEBUG="")
+    got = subprocess.run([sys.executable, "-c", CHILD, str(MEMORY_LIMIT), str(CASE_SECONDS)], input=lines,
+                         capture_output=True, text=True, env=env, timeout=CASE_SECONDS * len(cases) + 60)
+    out = [json.loads(x) for x in got.stdout.splitlines() if x.startswith("{")]
+    assert len(out) == len(cases), got.stderr[-2000:]
+    return out
+
+
+def snapshot(folder: Path) -> dict[str, str]:
+    """Every file and folder under `folder`: its kind and, for a regular file, its content's hash."""
+    out = {}
+    for p in sorted(folder.rglob("*")):
+        rel = str(p.relative_to(folder))
+        if p.is_symlink():
+            out[rel] = "link:" + os.readlink(p)
+        elif p.is_fifo():
+            out[rel] = "fifo"
+        elif p.is_file():
+            out[rel] = hashlib.sha256(p.read_bytes()).hexdigest()
+        else:
+            out[rel] = "dir"
+    return out
+
+
+# --- the inputs ----------------------------------------------------------------------------------
+
+def log_text(n: int = 400, rate_hz: float = 100.0) -> str:
+    t = np.arange(n) / rate_hz
+    a = 0.5 * np.sin(2 * np.pi * 0.3 * t)
+    rows = [f"{ti:.4f},{ai:.5f},{-ai:.5f},0,{0.1 * ai:.5f},0,{0.2 * ai:.5f}" for ti, ai in zip(t, a)]
+    return "time,ax,ay,az,wx,wy,wz\n" + "\n".join(rows) + "\n"
+
+
+def bomb(levels: int = 9, width: int = 9) -> str:
+    """A "billion laughs": `levels` anchors, each a list of `width` aliases of the one before."""
+    lines = ["a0: &a0 [" + ", ".join(['"lol"'] * width) + "]"]
+    for i in range(1, levels):
+        lines.append(f"a{i}: &a{i} [" + ", ".join([f"*a{i - 1}"] * width) + "]")
+    return "\n".join(lines) + "\n"
+
+
+GEOMETRY = (ROOT / "configs" / "geometry.yaml").read_text()
+WASHOUT = (ROOT / "configs" / "washout.yaml").read_text()
+PROFILE = "name: p\ntime: {column: time, unit: s}\naccel: {x: ax, y: ay, z: az}\ngyro: {x: wx, y: wy, z: wz}\n"
+
+
+def geometry(**changes) -> str:
+    import yaml
+
+    data = yaml.safe_load(GEOMETRY)
+    for key, value in changes.items():
+        *path, last = key.split(".")
+        d = data
+        for k in path:
+            d = d[k]
+        d[last] = value
+    return yaml.safe_dump(data)
+
+
+def washout(**changes) -> str:
+    import yaml
+
+    data = yaml.safe_load(WASHOUT)
+    for key, value in changes.items():
+        section, name = key.split(".") if "." in key else (None, key)
+        (data if section is None else data.setdefault(section, {}))[name] = value
+    return yaml.safe_dump(data)
+
+
+def not_dask_server() -> int:
+    """A server on 127.0.0.1 that greets like SSH (Dask would read its banner as a length)."""
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen()
+
+    def serve():
+        while True:
+            try:
+                conn, _ = srv.accept()
+                conn.sendall(b"SSH-2.0-OpenSSH_8.9p1\r\n")
+            except OSError:
+                return
+
+    threading.Thread(target=serve, daemon=True).start()
+    return srv.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def hostile(tmp_path_factory):
+    """A folder of hostile inputs beside a valid drive, and the cases run on them (each: a
+    name, argv, the folder it runs in)."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    d = tmp_path_factory.mktemp("hostile")
+    (d / "drive.csv").write_text(log_text())
+    os.mkfifo(d / "fifo")
+    w = lambda name, text: (d / name).write_text(text) and name  # noqa: E731
+    cases: list[tuple[str, list[str]]] = []
+    add = lambda name, *argv: cases.append((name, list(argv)))  # noqa: E731
+
+    # 1: unbounded reads of configs
+    for opt in ("--geometry", "--washout", "--map", "--profile"):
+        add(f"{opt} /dev/zero", "replay", "drive.csv", "--out", "o", opt, "/dev/zero")
+        add(f"{opt} fifo", "replay", "drive.csv", "--out", "o", opt, "fifo")
+    w("list_zero.yaml", "drives:\n  - {log: drive.csv, profile: /dev/zero}\n")
+    add("drive list with a /dev/zero profile", "batch", "list_zero.yaml", "--out", "o", "--no-plots")
+    w("huge.yaml", "name: x\ndescription: '" + "x" * (5 << 20) + "'\n")
+    add("a 5 MB profile", "check", "drive.csv", "--profile", "huge.yaml")
+    # 2: alias bombs under validated keys, deep nesting
+    for key in ("name", "description", "accel.x", "csv.skip_lines", "mount", "files"):
+        *sec, last = key.split(".")
+        body = bomb() + (f"{sec[0]}:\n  {last}: *a8\n" if sec else f"{last}: *a8\n")
+        add(f"alias bomb in profile {key}", "check", "drive.csv", "--profile", w(f"bomb_{key}.yaml", PROFILE.replace(
+            f"{sec[0] if sec else last}:", f"{sec[0] if sec else last}_unused:") + body))
+    add("alias bomb in a geometry", "replay", "drive.csv", "--out", "o", "--geometry",
+        w("bomb_geo.yaml", bomb() + GEOMETRY.replace("name: generic-hexapod", "name: *a8")))
+    add("alias bomb in a map", "replay", "drive.csv", "--out", "o", "--map",
+        w("bomb_map.yaml", bomb() + "excursion: *a8\nvelocity: [0, 1]\nscale: [[1, 1]]\n"))
+    add("nested 10 000 deep", "replay", "drive.csv", "--out", "o", "--washout",
+        w("deep.yaml", "name: " + "[" * 10000 + "]" * 10000 + "\n"))
+    # 3, 4: work without bound
+    add("omct damping 1e6", "omct", "--out", "o", "--no-plots", "--washout", w("w_d6.yaml", washout(**{"tilt.damping": 1e6})))
+    add("omct damping 1e-4", "omct", "--out", "o", "--no-plots", "--washout",
+        w("w_d4.yaml", washout(**{"translation.damping": 1e-4})))
+    add("rate_hz 1e7 in the washout", "replay", "drive.csv", "--out", "o", "--washout", w("w_r7.yaml", washout(rate_hz=1e7)))
+    add("omct --amplitude-scale 1e300", "omct", "--out", "o", "--no-plots", "--amplitude-scale", "1e300")
+    # 5: logs read without bound
+    add("replay /dev/zero", "replay", "/dev/zero", "--out", "o")
+    add("replay a FIFO without writer", "replay", "fifo", "--out", "o")
+    (d / "oneline.csv").write_bytes(b"time,ax,ay,az,wx,wy,wz\n" + b"1," * (3 << 20))
+    add("a log without a line break", "replay", "oneline.csv", "--out", "o")
+    (d / "nul.csv").write_bytes(b"\0" * (3 << 20))
+    add("a log of NUL bytes", "check", "nul.csv")
+    # 9: exit 3 where 2 is promised
+    add("unit as a list", "check", "drive.csv", "--profile", w("u_list.yaml", PROFILE.replace("accel: {", "accel: {unit: [g], ")))
+    add("unit as a mapping", "check", "drive.csv", "--profile",
+        w("u_map.yaml", PROFILE.replace("gyro: {", "gyro: {unit: {a: 1}, ")))
+    n = 300
+    cols = {c: np.zeros(n) for c in ("ax", "ay", "az", "wx", "wy", "wz")}
+    arrays = [pa.array(np.arange(n) / 100.0)] + [pa.array(v) for v in cols.values()] + [pa.array(np.ones(n))]
+    pq.write_table(pa.Table.from_arrays(arrays, names=["time", *cols, "ax"]), d / "dup.parquet")
+    add("a Parquet file with a duplicated column", "check", "dup.parquet")
+    pq.write_table(pa.table({"time": np.arange(n) / 100.0, **cols, "ax": np.zeros(n, dtype=bool)}), d / "bool.parquet")
+    add("a Parquet file with a bool column", "check", "bool.parquet")
+    add("encoding idna", "check", "drive.csv", "--profile", w("e_idna.yaml", PROFILE + "csv: {encoding: idna}\n"))
+    (d / "u16.csv").write_bytes(log_text().encode("utf-16-le"))
+    add("utf-16 without a byte-order mark", "check", "u16.csv", "--profile", w("e_u16.yaml", PROFILE + "csv: {encoding: utf-16}\n"))
+    port = not_dask_server()
+    add("--scheduler to a server that is not Dask", "batch", "drive.csv", "--out", "o", "--scheduler",
+        f"tcp://127.0.0.1:{port}")
+    add("--scheduler plain tcp to another machine", "batch", "drive.csv", "--out", "o", "--scheduler",
+        "tcp://192.0.2.7:8786")
+    # 10: outputs aimed at inputs (by path, by hard link, by symlink)
+    (d / "d").mkdir()
+    (d / "d" / "traces.csv").write_text(log_text())
+    add("replay d/traces.csv --out d --format parquet", "replay", "d/traces.csv", "--out", "d", "--format", "parquet",
+        "--no-plots")
+    add("replay d/traces.csv --out d", "replay", "d/traces.csv", "--out", "d", "--no-plots")
+    add("runin x.csv --out x.csv", "runin", "drive.csv", "--out", "drive.csv")
+    os.link(d / "drive.csv", d / "hard.csv")
+    os.symlink("drive.csv", d / "soft.csv")
+    add("runin through a hard link", "runin", "drive.csv", "--out", "hard.csv")
+    add("convert through a symlink", "convert", "drive.csv", "--out", "soft.csv")
+    add("convert onto itself", "convert", "drive.csv", "--out", "drive.csv")
+    add("map generate over its geometry", "map", "generate", "--out", w("g.yaml", GEOMETRY), "--geometry", "g.yaml")
+    # 12: degenerate geometries
+    add("legs nearly horizontal", "replay", "drive.csv", "--out", "o", "--geometry",
+        w("g_flat.yaml", geometry(neutral_height=0.01, **{"actuator.min_length": 0.3})))
+    add("legs vertical and parallel", "replay", "drive.csv", "--out", "o", "--geometry", w("g_vert.yaml", geometry(
+        **{"platform_joints.radius": 1.2, "platform_joints.angles_deg": [350, 10, 110, 130, 230, 250],
+           "neutral_height": 1.25})))
+    add("a joint circle of radius 1e300", "replay", "drive.csv", "--out", "o", "--geometry",
+        w("g_huge.yaml", geometry(**{"base_joints.radius": 1e300})))
+    # 13, 15, 17, 18
+    add("a duplicated key", "check", "drive.csv", "--profile", w("dupkey.yaml", PROFILE + "accel: {x: ay}\n"))
+    lines = log_text().splitlines()
+    lines[50] = lines[50].split(",", 1)[0] + ",1_000," + ",".join(lines[50].split(",")[2:])
+    (d / "under.csv").write_text("\n".join(lines) + "\n")
+    add("a cell 1_000", "check", "under.csv")
+    lines[50] = lines[50].replace("1_000", "\u0661\u0662")
+    (d / "digits.csv").write_text("\n".join(lines) + "\n")
+    add("a cell of Arabic-Indic digits", "check", "digits.csv")
+    add("unknown key where none is expected", "check", "drive.csv", "--profile",
+        w("files_bad.yaml", PROFILE + "files: {bogus: x.csv}\n"))
+    add("--a-stop inf", "map", "generate", "--out", "m.yaml", "--a-stop", "inf")
+    add("map axes x1e300", "replay", "drive.csv", "--out", "o", "--map", w("m_huge.yaml",
+        "excursion: [0, 1e300]\nvelocity: [-1e300, 1e300]\nscale: [[1, 1], [0.5, 0.5]]\n"))
+    return d, cases
+
+
+# A few of the cases' lines, word for word where the wording is the point.
+MESSAGES = {
+    "--geometry /dev/zero": "/dev/zero: is a character device (expected a YAML file)",
+    "--profile fifo": "fifo: is a FIFO (named pipe) (expected a YAML file)",
+    "alias bomb in profile name": "expands, through its aliases (*name), to more than 250,000 values",
+    "omct damping 1e6": "key 'tilt': its slowest pole decays at",
+    "a log without a line break": "oneline.csv: line 2: a line longer than 1 MB with no line break",
+    "replay d/traces.csv --out d --format parquet": "d/traces.csv: --out: is an input of this run",
+    "runin through a hard link": "(the same file as the input drive.csv)",
+    "legs vertical and parallel": "its leg Jacobian at neutral has condition number inf",
+    "a duplicated key": "line 5: key 'accel' appears twice (first on line 3",
+    "a cell 1_000": "row 51, column 'ax': expected a number, got '1_000'",
+    "--scheduler to a server that is not Dask": "is not a Dask scheduler (it sent 'SSH-2.0-OpenSSH_'",
+    "--scheduler plain tcp to another machine": "a plain tcp:// connection to another machine",
+    "unknown key where none is expected": "unknown key (expected one of accel, gyro, orientation, speed)",
+}
+
+
+def test_every_hostile_case_ends_with_one_line_exit_2_and_touches_nothing(hostile):
+    d, cases = hostile
+    before = snapshot(d)
+    results = run_cases([(argv, d) for _, argv in cases])
+    failed = []
+    for (name, argv), r in zip(cases, results):
+        lines = [x for x in r["stderr"].splitlines() if not x.startswith("mca: warning: ")]
+        ok = (r["code"] == 2 and len(lines) == 1 and ": error: " in lines[0] and "Traceback" not in r["stderr"]
+              and "internal error" not in r["stderr"] and r["s"] < CASE_SECONDS
+              and MESSAGES.get(name, "") in r["stderr"])
+        if not ok:
+            failed.append(f"{name}: exit {r['code']} after {r['s']:.1f} s: {r['stderr'][-300:]!r}")
+    assert not failed, "\n".join(failed)
+    assert set(MESSAGES) <= {name for name, _ in cases}
+    assert snapshot(d) == before   # nothing written, nothing removed, every input as it was
+
+
+# --- valid input that looks hostile: the right result, with a warning where it is ambiguous ----------
+
+def test_exponent_floats_and_the_slow_log_warning(tmp_path, capsys):
+    """1e2 is a number in every config; whole-number stamps one apart are read as seconds, with
+    a warning naming milliseconds (a 1 kHz log of 120 s would otherwise pass as 33 h at 1 Hz)."""
+    from mca_cli.config.yamlio import read_yaml_mapping
+
+    (tmp_path / "w.yaml").write_text("a: 1e2\nb: 1.0e7\nc: -2E-3\nd: .5e1\ne: '1e2'\n")
+    assert read_yaml_mapping(tmp_path / "w.yaml") == {"a": 100.0, "b": 1e7, "c": -0.002, "d": 5.0, "e": "1e2"}
+    n = 2000
+    t = np.arange(n)
+    a = 0.3 * np.sin(2 * np.pi * t / 500)
+    np.savetxt(tmp_path / "ms.csv", np.column_stack([t, a, a, a * 0, a * 0, a * 0, a * 0]),
+               fmt=["%d"] + ["%.5g"] * 6, delimiter=",", header="time,ax,ay,az,wx,wy,wz", comments="")
+    assert main(["check", str(tmp_path / "ms.csv")]) == 0
+    err = capsys.readouterr().err
+    assert "whole numbers 1 apart, read as seconds: a 1 Hz log lasting 0.555 h" in err
+    assert "(a 1 kHz log of 1.999 s), set time.unit: ms" in err
+    np.savetxt(tmp_path / "short.csv", np.column_stack([t[:900], *[a[:900]] * 6]), fmt=["%d"] + ["%.5g"] * 6,
+               delimiter=",", header="time,ax,ay,az,wx,wy,wz", comments="")
+    assert main(["check", str(tmp_path / "short.csv")]) == 0
+    assert "whole numbers" not in capsys.readouterr().err   # in ms it would last under 1 s: no doubt
+
+
+def test_batch_folder_names_never_clash_with_the_batch_s_own_files():
+    """A drive summary.csv.csv would get the folder summary.csv, beside the summary file: it gets
+    summary.csv-2, settled before the work."""
+    from mca_cli.commands.batch import _folder_names
+
+    got = _folder_names([Path("a/summary.csv.csv"), Path("b/x.csv"), Path("c/x.csv"), Path("Summary.md.csv"),
+                         Path("report.json.csv"), Path("d/..csv")])
+    assert got == ["summary.csv-2", "x", "x-2", "Summary.md-2", "report.json-2", "drive"]
+
+
+def test_mdf4_units_are_converted_without_a_profile_and_checked_against_one(tmp_path):
+    from asammdf import MDF, Signal
+
+    from mca_cli.config.profile import load_profile
+    from mca_cli.conventions import G
+    from mca_cli.errors import InputError
+    from mca_cli.io.drive import read_drive
+
+    t = np.arange(500) / 100.0
+    a = 0.2 * np.sin(2 * np.pi * 0.5 * t)
+
+    def write(units: dict[str, str], name="d.mf4"):
+        m = MDF(version="4.10")
+        m.append([Signal(a * (i + 1), t, name=c, unit=units.get(c, "")) for i, c in enumerate(("ax", "ay", "az"))])
+        m.append([Signal(a * (i + 1), t, name=c, unit=units.get(c, "")) for i, c in enumerate(("wx", "wy", "wz"))])
+        m.save(tmp_path / name, overwrite=True)
+        m.close()
+        return tmp_path / name
+
+    got = read_drive(write({"ax": "g", "wz": "deg/s", "ay": "m/s²"}))
+    np.testing.assert_allclose(got.accel_mps2[:, 0], a * G, rtol=1e-12)
+    np.testing.assert_allclose(got.accel_mps2[:, 1], 2 * a, rtol=1e-12)
+    np.testing.assert_allclose(got.omega_radps[:, 2], 3 * a * np.pi / 180, rtol=1e-12)
+    with pytest.raises(InputError, match="channel 'ax': its unit is 'V'"):
+        read_drive(write({"ax": "V"}))
+    prof = tmp_path / "p.yaml"
+    prof.write_text("accel: {unit: m/s^2, x: ax, y: ay, z: az}\ngyro: {x: wx, y: wy, z: wz}\n")
+    with pytest.raises(InputError, match="the file states unit 'g', the profile 'm/s\\^2'"):
+        read_drive(write({"ax": "g"}), load_profile(prof))
+    prof.write_text("accel: {unit: g, x: ax, y: ay, z: az}\ngyro: {x: wx, y: wy, z: wz}\n")
+    got = read_drive(write({"ax": "g"}), load_profile(prof))
+    np.testing.assert_allclose(got.accel_mps2[:, 0], a * G, rtol=1e-12)
+
+
+def test_mdf4_duplicated_channel_names_are_refused(tmp_path):
+    from asammdf import MDF, Signal
+
+    from mca_cli.errors import InputError
+    from mca_cli.io.drive import read_drive
+
+    t = np.arange(300) / 100.0
+    m = MDF(version="4.10")
+    for _ in range(2):
+        m.append([Signal(np.zeros(t.size), t, name=c) for c in ("ax", "ay", "az", "wx", "wy", "wz")])
+    m.save(tmp_path / "two.mf4", overwrite=True)
+    m.close()
+    with pytest.raises(InputError, match="channel 'ax' appears 2 times"):
+        read_drive(tmp_path / "two.mf4")
+
+
+# --- properties -----------------------------------------------------------------------------------
+
+@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, 2**32 - 1))
+def test_every_hexapod_of_the_valid_family_passes_the_condition_check(seed):
+    """The family of tests/hexapods.py (compact rigs to full-size platforms) is accepted: the
+    bound on the leg Jacobian's condition refuses degenerate platforms only."""
+    from hexapods import random_hexapod
+
+    from mca_cli.config.geometry import MAX_CONDITION, leg_jacobian_condition
+
+    geo = random_hexapod(np.random.default_rng(seed))
+    assert leg_jacobian_condition(geo) < MAX_CONDITION / 2
+
+
+def test_the_condition_number_against_an_independent_computation():
+    """κ by the Jacobian written out here from finite differences of the leg lengths (eq. 2)."""
+    from mca_cli.config.geometry import leg_jacobian_condition, load_geometry
+    from mca_cli.core.kinematics import leg_lengths
+
+    geo = load_geometry(ROOT / "configs" / "geometry.yaml")
+    r = float(np.sqrt(np.mean(np.sum(geo.platform_joints_m ** 2, axis=1))))
+    h = 1e-6
+    cols = []
+    for k in range(6):   # a small twist: translations [m], rotations [rad] (scaled by r)
+        d = np.zeros(6)
+        d[k] = h if k < 3 else h / r
+        cols.append((leg_lengths(d[None], geo)[0] - leg_lengths(-d[None], geo)[0]) / (2 * h))
+    sv = np.linalg.svd(np.array(cols).T, compute_uv=False)
+    assert leg_jacobian_condition(geo) == pytest.approx(sv[0] / sv[-1], rel=1e-6)
+
+
+YAML_PIECES = st.sampled_from(["&a [1, 2]", "*a", "[", "]", "{", "}", ": ", "- ", "\n", "  ", "1e2", "'x'", "null",
+                               "!!python/object:os.system", "? ", "<<: *a", "~", "\t", "#", "\x00", "\xff", "x: 1",
+                               "name: n", "accel:", "unit: [g]", "x: ax", "1_000", "drives:", "kind: mca-latched-parameters",
+                               "excursion: [0, 1]", "scale: [[1, 1]]", "rate_hz: 1e9", "damping: 1e6"])
+
+
+def _loaders(tmp: Path):
+    from mca_cli.config.cost import load_cost
+    from mca_cli.config.drivelist import read_drive_list
+    from mca_cli.config.geometry import load_geometry
+    from mca_cli.config.latched import load_latched
+    from mca_cli.config.profile import load_profile
+    from mca_cli.config.scalemap import load_map
+    from mca_cli.config.washout import load_washout
+
+    geometry_file = ROOT / "configs" / "geometry.yaml"
+    return (load_profile, load_geometry, load_washout, load_map, load_cost, read_drive_list,
+            lambda p: load_latched(p, geometry_path=geometry_file))
+
+
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
+                                                                   HealthCheck.too_slow])
+@given(st.lists(YAML_PIECES, max_size=30))
+def test_generated_configs_are_loaded_or_refused_by_every_loader(tmp_path_factory, pieces):
+    """Any text as any config: loaded, or InputError (one line naming the file) — nothing else."""
+    from mca_cli.errors import InputError
+
+    d = tmp_path_factory.mktemp("gen")
+    path = d / "c.yaml"
+    path.write_bytes("".join(pieces).encode("utf-8", "surrogateescape"))
+    for load in _loaders(d):
+        try:
+            load(path)
+        except InputError as err:
+            assert str(err).startswith(str(path)) and "\n" not in str(err), err
+
+
+LOG_PIECES = st.sampled_from(["time,ax,ay,az,wx,wy,wz\n", "0,0,0,0,0,0,0\n", "0.01,1,2,3,4,5,6\n", ",", "\n",
+                              "\r\n", '"', "nan", "inf", "1e308", "-", "1_0", "\u0661", "\x00", "\xff", ";", " ",
+                              "0.02,0,0,0,0,0,0\n", "time\n", "1e-300"])
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture,
+                                                                   HealthCheck.too_slow])
+@given(st.lists(LOG_PIECES, max_size=60), st.sampled_from([".csv", ".parquet", ".mf4"]))
+def test_generated_logs_are_read_or_refused(tmp_path_factory, pieces, suffix):
+    """Any bytes as a log, of any suffix: read, or InputError naming the file — nothing else."""
+    from mca_cli.errors import InputError
+    from mca_cli.io.log import DriveLog
+
+    d = tmp_path_factory.mktemp("genlog")
+    path = d / f"g{suffix}"
+    path.write_bytes("".join(pieces).encode("utf-8", "surrogateescape"))
+    try:
+        log = DriveLog(path)
+        for _ in log.pieces(log.scan()):
+            pass
+    except InputError as err:
+        assert str(err).startswith(path.name) or str(err).startswith(str(path)), err
+        assert "\n" not in str(err)
+
+
+def _run(argv: list[str]) -> tuple[int, str]:
+    """main(argv) with its stderr captured."""
+    import contextlib
+    import io
+
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        code = main(argv)
+    return code, err.getvalue()
