@@ -5,13 +5,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from mca_cli.commands.common import Outcome, figure_style, plot_format
+from mca_cli.commands.common import Outcome
+from mca_cli.commands.options import FigureStyle, SetupOptions, check_plot_format
 
 
-def generate(out, *, geometry=None, washout=None, a_stop: float | None = None, trigger: float | None = None,
-             full: float | None = None, velocity_trigger: float | None = None, scale_floor: float | None = None,
-             filter_floor: float | None = None) -> Outcome:
-    """Derive a map for `geometry` and `washout` (default: the shipped ones) and write it to
+def generate(out: str | Path, *, setup: SetupOptions = SetupOptions(), a_stop: float | None = None,
+             trigger: float | None = None, full: float | None = None, velocity_trigger: float | None = None,
+             scale_floor: float | None = None, filter_floor: float | None = None) -> Outcome:
+    """Derive a map for setup's geometry and washout (default: the shipped ones) and write it to
     `out`; `Outcome.result` is the ScaleMap. Any of trigger, full, velocity_trigger or
     scale_floor given: the plain stopping-distance rule with those settings instead."""
     import mca_cli.config.defaults as defaults
@@ -25,8 +26,9 @@ def generate(out, *, geometry=None, washout=None, a_stop: float | None = None, t
         from mca_cli.errors import InputError
 
         raise InputError(None, "--a-stop", f"expected a positive, finite deceleration [m/s²], got {a_stop!r}")
-    gp = Path(geometry) if geometry is not None else defaults.geometry_path()
-    wp = Path(washout) if washout is not None else defaults.washout_path()
+    setup = setup.only("map generate", "geometry", "washout")
+    gp = setup.geometry if setup.geometry is not None else defaults.geometry_path()
+    wp = setup.washout if setup.washout is not None else defaults.washout_path()
     geo, wash = load_geometry(gp), load_washout(wp)
     check_out_file(out)   # again, now that the inputs are known: it must be none of them
     smap, derivation = write_generated_map(geo, gp, wash, wp, out, a_stop=a_stop, trigger=trigger, full=full,
@@ -36,22 +38,28 @@ def generate(out, *, geometry=None, washout=None, a_stop: float | None = None, t
         return Outcome(smap, f"map '{smap.name}' ({smap.excursion.size}x{smap.velocity.size}), corridor |e| = "
                              f"{smap.trigger_excursion:.3f} at rest -> {out}")
     d = derivation.to_mapping()
-    return Outcome(smap, f"map '{smap.name}': tilt limit {d['tilt_angle_limit_deg']:.2f}°, scale floor "
-                         f"{d['scale_floor']:.3f}, trigger |e| {d['trigger']:g} (full {d['full']:g}), velocity "
-                         f"trigger {d['velocity_trigger']:g}; worst case on the battery |e| "
-                         f"{d['battery_max_excursion']:.3f}, |v|/v_max {d['battery_max_velocity_ratio']:.3f} -> {out}")
+    return Outcome(smap, generate_summary(smap.name, d) + f" -> {out}")
 
 
-def show(map_file=None, out="map.png", *, dpi: int = 120, title: str | None = None) -> Outcome:
+def generate_summary(name: str, d: dict) -> str:
+    """map generate's line: every |e|, |v|/v_max and factor with 3 decimals, the tilt in degrees
+    with 2 (one format for each kind of number)."""
+    return (f"map '{name}': tilt limit {d['tilt_angle_limit_deg']:.2f}°, scale floor {d['scale_floor']:.3f}, "
+            f"trigger |e| {d['trigger']:.3f} (full {d['full']:.3f}), velocity trigger |v|/v_max "
+            f"{d['velocity_trigger']:.3f}; worst case on the battery |e| {d['battery_max_excursion']:.3f}, "
+            f"|v|/v_max {d['battery_max_velocity_ratio']:.3f}")
+
+
+def show(map_file: str | Path | None = None, out: str | Path = "map.png", *,
+         style: FigureStyle = FigureStyle()) -> Outcome:
     """Draw `map_file` (default: the shipped map) into the image `out`, whose suffix picks the
-    format, at `dpi`, with `title` above it; `Outcome.result` is the ScaleMap."""
+    format, at style's dpi, with its title above it; `Outcome.result` is the ScaleMap."""
     import mca_cli.config.defaults as defaults
     from mca_cli.config.scalemap import load_map
     from mca_cli.io.outputs import staged_file
 
     out = Path(out)
-    plot_format(out.suffix or "(no suffix)", "--out")   # one matplotlib cannot write, or none, is a usage error
-    style = figure_style(dpi, title)
+    check_plot_format(out.suffix or "(no suffix)", "--out")   # one matplotlib cannot write, or none: usage error
     smap = load_map(Path(map_file) if map_file is not None else defaults.map_path())
     from mca_cli.render.map_plot import plot_map
 
