@@ -18,7 +18,6 @@ import shutil
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
@@ -67,13 +66,13 @@ def main() -> None:
         log = Path(tmp) / "slow_1hz_40h.csv"
         rows = write_slow_log(log)
         print(f"log: {rows} rows at {RATE_HZ:g} Hz ({HOURS:g} h), {log.stat().st_size / 1e6:.1f} MB; "
-              f"load: {os.getloadavg()[0]:.2f}")
+              f"load: {os.getloadavg()[0]:.2f}", flush=True)
         for extra in ([], ["--rate-hz", "300"]):
             for _ in range(args.repeat):
                 for mca in mcas:
                     rss, wall, code = measure(mca, log, Path(tmp) / "out", extra)
                     print(f"{' '.join(extra) or 'default 100 Hz':>16}  {mca}: peak RSS {rss:7.0f} MB, "
-                          f"{wall:6.1f} s, exit {code}")
+                          f"{wall:6.1f} s, exit {code}", flush=True)
 
 
 if __name__ == "__main__":

@@ -20,9 +20,27 @@ from typing import Annotated, Optional, get_type_hints
 import typer
 
 from mca_cli import __version__
-from mca_cli.cli_options import (PLOTS, REPAIR, REPLAY_TRACES, SETUP, STYLE, TRACES, Algorithm, AlgorithmOpt,
-                                 BatchCommand, Drive, Drives, FailOn, Geometry, OptionGroup, OutDir, Profile, Quiet,
-                                 Scheduler)
+from mca_cli.cli_options import (
+    PLOTS,
+    REPAIR,
+    REPLAY_TRACES,
+    SETUP,
+    STYLE,
+    TRACES,
+    Algorithm,
+    AlgorithmOpt,
+    BatchCommand,
+    Drive,
+    Drives,
+    FailOn,
+    Geometry,
+    Insecure,
+    OptionGroup,
+    OutDir,
+    Profile,
+    Quiet,
+    Scheduler,
+)
 from mca_cli.errors import MCAError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
@@ -147,12 +165,12 @@ def compare(drive: Drive, out: OutDir, setup, repair, traces, profile: Profile =
 def tune(drives: Drives, out: Annotated[Path, typer.Option("--out", help="Tuned washout YAML to write.")],
          setup, repair, profile: Profile = None,
          cutoff_shift: Annotated[float, typer.Option("--cutoff-shift", help="Multiply the high-pass cut-offs by this before tuning.")] = 1.0,
-         scheduler: Scheduler = None, quiet: Quiet = False):
+         scheduler: Scheduler = None, insecure: Insecure = False, quiet: Quiet = False):
     """Worst-case tuning: the largest uniform classical scale that keeps every drive inside the limits."""
     from mca_cli.commands.tune import tune as run
 
     _finish(run(drives, out, setup=setup, profile=profile, repair=repair, cutoff_shift=cutoff_shift,
-                scheduler=scheduler), quiet)
+                scheduler=scheduler, insecure=insecure), quiet)
 
 
 @app.command()
@@ -165,24 +183,24 @@ def study(drives: Drives, out: OutDir, setup, repair, traces,
           optimal: Annotated[bool, typer.Option("--optimal/--no-optimal", help="The optimal-cueing bound and each MCA's "
                                                 "share of the achievable gain; --no-optimal leaves them out and saves "
                                                 "the bound's solve, the slowest part (docs/optimal.md).")] = True,
-          scheduler: Scheduler = None, quiet: Quiet = False):
+          scheduler: Scheduler = None, insecure: Insecure = False, quiet: Quiet = False):
     """Study table: classical default, classical worst-case tuned, adaptive fresh, adaptive after run-in, and the optimal bound."""
     from mca_cli.commands.study import study as run
 
     _finish(run(drives, out, setup=setup, geometries=list(geometry or ()), profile=profile, repair=repair,
-                traces=traces, optimal=optimal, progress=_Progress("study", quiet), scheduler=scheduler), quiet)
+                traces=traces, optimal=optimal, progress=_Progress("study", quiet), scheduler=scheduler, insecure=insecure), quiet)
 
 
 @app.command()
 @_options(SETUP.only("geometry", "washout", "scale_map", "rate_hz"), REPAIR)
 def regress(drives: Drives, baseline: Annotated[Path, typer.Option("--baseline", help="Baseline JSON of metrics and tolerances.")],
             setup, repair, update: Annotated[bool, typer.Option("--update", help="Rewrite the baseline from this run.")] = False,
-            profile: Profile = None, scheduler: Scheduler = None, quiet: Quiet = False):
+            profile: Profile = None, scheduler: Scheduler = None, insecure: Insecure = False, quiet: Quiet = False):
     """Regression check: replay (classical and adaptive), compare with the baseline, exit 1 on a new violation or a fidelity loss."""
     from mca_cli.commands.regress import regress as run
 
     _finish(run(drives, baseline, update=update, setup=setup, profile=profile, repair=repair,
-                progress=_Progress("regress", quiet), scheduler=scheduler), quiet)
+                progress=_Progress("regress", quiet), scheduler=scheduler, insecure=insecure), quiet)
 
 
 @app.command()
@@ -193,7 +211,7 @@ def batch(drives: Drives,
           command: Annotated[BatchCommand, typer.Option("--command", help="What to run on each drive.")] = BatchCommand.replay,
           jobs: Annotated[Optional[int], typer.Option("--jobs", "-j", min=1, help="Parallel processes (default: the number of cores).")] = None,
           algorithm: AlgorithmOpt = Algorithm.adaptive, profile: Profile = None, fail_on_violation: FailOn = False,
-          scheduler: Scheduler = None, quiet: Quiet = False):
+          scheduler: Scheduler = None, insecure: Insecure = False, quiet: Quiet = False):
     """Many drives in parallel processes (or on a Dask cluster): each drive's outputs in its own folder, a summary table.
 
     Exit 2 if any drive had bad input (the others still run and are written), 1 with
@@ -201,7 +219,8 @@ def batch(drives: Drives,
     from mca_cli.commands.batch import batch as run
 
     _finish(run(drives, out, command=command.value, jobs=jobs, algorithm=algorithm.value, setup=setup, profile=profile,
-                repair=repair, traces=traces, progress=_Progress("batch", quiet, "drives"), scheduler=scheduler),
+                repair=repair, traces=traces, progress=_Progress("batch", quiet, "drives"), scheduler=scheduler,
+                insecure=insecure),
             quiet, fail_on_violation)
 
 
@@ -360,6 +379,18 @@ def _warn(message, category, filename, lineno, file=None, line=None):
         _show_warning(message, category, filename, lineno, file, line)
 
 
+def _empty_option(args: list[str]) -> str | None:
+    """The first option given an empty value (`--out ''`, `--out=`), or None."""
+    for i, arg in enumerate(args):
+        if arg == "--":
+            return None
+        if arg.startswith("--") and arg.endswith("=") and len(arg) > 3:
+            return arg[:-1]
+        if arg.startswith("--") and "=" not in arg and i + 1 < len(args) and not args[i + 1].strip():
+            return arg
+    return None
+
+
 def _main(argv: list[str] | None = None) -> int:
     import warnings
 
@@ -373,6 +404,10 @@ def _main(argv: list[str] | None = None) -> int:
         global _show_warning
         _show_warning = warnings.showwarning
         warnings.showwarning = _warn
+    empty = _empty_option(args)
+    if empty is not None:   # Typer would read --out '' as '.', --scheduler '' as no cluster
+        sys.stderr.write(f"mca: error: {empty}: is empty (expected a value)\n")
+        return 2
     try:
         result = app(args=args, prog_name="mca", standalone_mode=False)
     except MCAError as err:

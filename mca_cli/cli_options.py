@@ -57,6 +57,9 @@ Scheduler = Annotated[Optional[str], typer.Option(
     help="Run the per-drive work on a Dask cluster: tcp://host:8786, tls://host:8786 (certificates from the "
          "Dask configuration), or 'local' for a LocalCluster on this machine. Needs the [dask] extra; drives and "
          "outputs on a file system every worker sees (docs/scaling.md).")]
+Insecure = Annotated[bool, typer.Option(
+    "--insecure", help="Accept a plain tcp:// scheduler on another machine (unencrypted: whoever reaches the "
+                       "scheduler can run code on its workers; docs/scaling.md). Default: tls:// or this machine only.")]
 Geometry = Annotated[Optional[Path], typer.Option("--geometry", help="Simulator geometry YAML (default: shipped generic hexapod).")]
 Washout = Annotated[Optional[Path], typer.Option("--washout", help="Washout parameters YAML (default: shipped car defaults).")]
 

@@ -70,7 +70,7 @@ def run_cases(cases: list[tuple[list[str], Path]]) -> list[dict]:
     lines = "".join(json.dumps({"argv": a, "cwd": str(c)}) + "\n" for a, c in cases)
     env = dict(os.environ, PYTHONPATH=str(ROOT), MCA_DEBUG="")
     got = subprocess.run([sys.executable, "-c", CHILD, str(MEMORY_LIMIT), str(CASE_SECONDS)], input=lines,
-                         capture_output=True, text=True, env=env, timeout=CASE_SECONDS * len(cases) + 60)
+                         capture_output=True, text=True, env=env, timeout=CASE_SECONDS * len(cases) + 60, check=False)
     out = [json.loads(x) for x in got.stdout.splitlines() if x.startswith("{")]
     assert len(out) == len(cases), got.stderr[-2000:]
     return out
@@ -165,9 +165,9 @@ def hostile(tmp_path_factory):
     d = tmp_path_factory.mktemp("hostile")
     (d / "drive.csv").write_text(log_text())
     os.mkfifo(d / "fifo")
-    w = lambda name, text: (d / name).write_text(text) and name  # noqa: E731
+    w = lambda name, text: (d / name).write_text(text) and name
     cases: list[tuple[str, list[str]]] = []
-    add = lambda name, *argv: cases.append((name, list(argv)))  # noqa: E731
+    add = lambda name, *argv: cases.append((name, list(argv)))
 
     # 1: unbounded reads of configs
     for opt in ("--geometry", "--washout", "--map", "--profile"):
@@ -481,3 +481,20 @@ def _run(argv: list[str]) -> tuple[int, str]:
     with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
         code = main(argv)
     return code, err.getvalue()
+
+
+def test_dask_addresses_plain_only_on_this_machine_unless_insecure():
+    pytest.importorskip("distributed")
+    from mca_cli.commands.cluster import check_address, host_port
+    from mca_cli.errors import InputError
+
+    assert host_port("tcp://[::1]:8786") == ("tcp", "::1", 8786)
+    assert host_port("10.0.0.2:8786") == ("tcp", "10.0.0.2", 8786)
+    for ok in ("tcp://127.0.0.1:8786", "localhost:8786", "tcp://[::1]:1", "tls://10.0.0.2:8786"):
+        check_address(ok, insecure=False)
+    for plain in ("tcp://10.0.0.2:8786", "sim-cluster:8786", "ucx://10.0.0.2:8786"):
+        with pytest.raises(InputError, match="plain .*:// connection to another machine"):
+            check_address(plain, insecure=False)
+        check_address(plain, insecure=True)
+    with pytest.raises(InputError, match="is empty"):
+        check_address(" ", insecure=True)

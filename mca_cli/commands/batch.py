@@ -44,7 +44,8 @@ SUMMARY_COLUMNS = ["drive", "algorithm", "status", "length_violation_samples", "
 def batch(drives: str | Path | list, out: str | Path, *, command: str = "replay", jobs: int | None = None,
           algorithm: str = DEFAULT_ALGORITHM, setup: SetupOptions = SetupOptions(),
           profile: str | Path | None = None, repair: Repair = Repair(), traces: TraceOptions = TraceOptions(),
-          progress: Progress = None, scheduler: str | None = None, security: object | None = None) -> Outcome:
+          progress: Progress = None, scheduler: str | None = None, security: object | None = None,
+          insecure: bool = False) -> Outcome:
     """`command` (replay or compare) on every drive (a folder: its *.csv) in up to `jobs`
     processes, or on the Dask cluster `scheduler` (with `security`, a distributed.Security;
     docs/scaling.md), into a folder per drive inside `out` beside summary.csv/.md. `Outcome.result`
@@ -62,7 +63,8 @@ def batch(drives: str | Path | list, out: str | Path, *, command: str = "replay"
     specs = drive_specs(drives, profile)
     files = [s.log for s in specs]
     rows = run_batch(loaded, files, out, command=command, algorithm=algorithm, profiles=[s.profile for s in specs],
-                     repair=repair, options=traces, jobs=jobs, progress=progress, scheduler=scheduler, security=security)
+                     repair=repair, options=traces, jobs=jobs, progress=progress, scheduler=scheduler, security=security,
+                     insecure=insecure)
     bad = [r for r in rows if r["status"] != "ok"]
     hit = [r for r in rows if r["status"] == "ok" and (r["length_violation_samples"] or r["velocity_violation_samples"])]
     return Outcome(rows, f"batch: {len(files)} drive(s), {len(bad)} with bad input, {len(hit)} run(s) left a limit -> {out}",
@@ -176,7 +178,8 @@ def _scratch_beside(folder: Path):
 def run_batch(setup: Setup, drives: list[Path], out_dir: Path, *, command: str = "replay",
               algorithm: str = DEFAULT_ALGORITHM, profile: Path | None = None, options: TraceOptions = TraceOptions(),
               jobs: int | None = None, progress=None, repair: Repair | None = None,
-              scheduler: str | None = None, security=None, profiles: list | None = None) -> list[dict]:
+              scheduler: str | None = None, security=None, profiles: list | None = None,
+              insecure: bool = False) -> list[dict]:
     """Every drive through `command`, in up to `jobs` local processes or, with `scheduler`,
     on a Dask cluster (executors.open_executor); returns the summary rows.
 
@@ -189,7 +192,7 @@ def run_batch(setup: Setup, drives: list[Path], out_dir: Path, *, command: str =
         stage_dir = stage.dir.absolute()
         work = [Job(i, command, Path(d).absolute(), name, algorithm, setup, pr, options, repair)
                 for i, (d, name, pr) in enumerate(zip(drives, _folder_names(drives), profs))]
-        with open_executor(scheduler, jobs, len(work), security) as ex:
+        with open_executor(scheduler, jobs, len(work), security, insecure) as ex:
             results = ex.map(run_job, [(job, stage_dir, attempts) for job in work], progress)
         rows = [r for rs in results for r in rs]
         for job in work:  # register what the tasks wrote, so the commit moves it in

@@ -140,7 +140,7 @@ def check_greeting(address: str, timeout_s: float = GREETING_S) -> None:
                 if not got:
                     break
                 head += got
-    except socket.timeout:
+    except TimeoutError:   # socket.timeout
         head = None
     except OSError as err:
         raise InputError(address, "--scheduler", f"no Dask scheduler answered ({err.strerror or err}) (expected "

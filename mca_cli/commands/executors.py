@@ -73,15 +73,16 @@ class ProcessPool:
 
 
 def open_executor(scheduler: str | None = None, jobs: int | None = 1, tasks: int | None = None,
-                  security=None):
+                  security=None, insecure: bool = False):
     """The executor for a command: a Dask cluster when `scheduler` is given (an address such
     as tcp://host:8786 or tls://host:8786, or "local" for a LocalCluster on this machine),
     else `jobs` local processes (None: one per core), inline when one process would do.
-    `security`: a distributed.Security (default: the Dask configuration's)."""
-    if scheduler:
+    `security`: a distributed.Security (default: the Dask configuration's); `insecure`: a plain
+    tcp:// scheduler on another machine is accepted (cluster.check_address)."""
+    if scheduler is not None:   # '' too: an empty address is refused, not a local run
         from mca_cli.commands.cluster import DaskExecutor
 
-        return DaskExecutor(scheduler, security=security)
+        return DaskExecutor(scheduler, security=security, insecure=insecure)
     jobs = max(1, jobs or os.cpu_count() or 1)
     if tasks is not None:
         jobs = min(jobs, tasks)

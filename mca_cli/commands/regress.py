@@ -37,7 +37,8 @@ VIOLATIONS = ("length_violation_samples", "velocity_violation_samples")
 
 def regress(drives: str | Path | list, baseline: str | Path, *, update: bool = False,
             setup: SetupOptions = SetupOptions(), profile: str | Path | None = None, repair: Repair = Repair(),
-            progress: Progress = None, scheduler: str | None = None, security: object | None = None) -> Outcome:
+            progress: Progress = None, scheduler: str | None = None, security: object | None = None,
+            insecure: bool = False) -> Outcome:
     """Replay `drives` (a folder: its logs; a drive list: a profile per drive) and check them against the `baseline` JSON, or with
     `update` rewrite it. `Outcome.result`: the changes (a list of Change), or the baseline
     document written; exit code 1 when a change fails the check. `scheduler`: the drives as
@@ -52,7 +53,7 @@ def regress(drives: str | Path | list, baseline: str | Path, *, update: bool = F
     old = None if update and not baseline.exists() else load_baseline(baseline)
     from mca_cli.commands.executors import open_executor
 
-    with open_executor(scheduler, security=security) as ex:
+    with open_executor(scheduler, security=security, insecure=insecure) as ex:
         current = measure(setup, ds, progress=progress, executor=ex)
     if update:
         doc = baseline_document(current, setup, old.get("tolerances") if old else None)

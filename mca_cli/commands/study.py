@@ -45,7 +45,8 @@ def gain_share(c_baseline: float | None, c_mca: float | None, c_optimal: float |
 def study(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = SetupOptions(),
           geometries: list[str | Path] = (), profile: str | Path | None = None, repair: Repair = Repair(),
           traces: TraceOptions = TraceOptions(), optimal: bool = True, progress: Progress = None,
-          scheduler: str | None = None, security: object | None = None) -> Outcome:
+          scheduler: str | None = None, security: object | None = None,
+          insecure: bool = False) -> Outcome:
     """The study over `drives` (a folder: its logs; a drive list: a profile per drive) into the
     folder `out`: study.json, study.md, report.html and a specific-force plot per drive.
     `Outcome.result` is the table (study.json's content).
@@ -63,7 +64,7 @@ def study(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = S
     ds = load_drives(specs, None, setups[0].washout.rate_hz, repair)
     from mca_cli.commands.executors import open_executor
 
-    with open_executor(scheduler, security=security) as ex:
+    with open_executor(scheduler, security=security, insecure=insecure) as ex:
         runs = [study_table(setup, ds, progress=progress, optimal=optimal, executor=ex) for setup in setups]
     several = len(setups) > 1
     if several:

@@ -21,7 +21,8 @@ from mca_cli.config.washout import WashoutConfig, scaled_uniformly
 
 def tune(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = SetupOptions(),
          profile: str | Path | None = None, repair: Repair = Repair(), cutoff_shift: float = 1.0,
-         scheduler: str | None = None, security: object | None = None) -> Outcome:
+         scheduler: str | None = None, security: object | None = None,
+          insecure: bool = False) -> Outcome:
     """Worst-case tune the washout over `drives` (a folder: its logs; a drive list: a profile per drive) and write it as YAML to
     `out`, headed by how it was made. `Outcome.result` is the TuneResult. `scheduler`: each
     bisection step's drives as tasks on a Dask cluster (executors.open_executor)."""
@@ -37,7 +38,7 @@ def tune(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = Se
     ds = load_drives(specs, None, setup.washout.rate_hz, repair)
     from mca_cli.commands.executors import open_executor
 
-    with open_executor(scheduler, security=security) as ex:
+    with open_executor(scheduler, security=security, insecure=insecure) as ex:
         res = worst_case_tune(setup, ds, cutoff_shift=cutoff_shift, executor=ex)
     header = (f"# Worst-case tuned classical washout written by `mca tune`: every input scale of\n"
               f"# {setup.washout_path.name} times {res.factor:.4f} (bisection, {len(res.evaluations)} trials)"

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from mca_cli.errors import InputError
 from mca_cli.config.yamlio import Keys, read_yaml_mapping, shown
+from mca_cli.errors import InputError
 
 
 @dataclass(frozen=True)
@@ -57,7 +57,7 @@ MAX_ACCELERATION_MPS2 = 1000.0
 MAX_CONDITION = 50.0
 
 
-def leg_jacobian_condition(geo: "Geometry") -> float:
+def leg_jacobian_condition(geo: Geometry) -> float:
     """κ = σ_max/σ_min of the (6, 6) map from the platform's twist (v [m/s], ω·r_p [m/s]) to
     the legs' rates at neutral, row i = [l̂_i, (s_o,i × l̂_i)/r_p]; r_p is the RMS distance of
     the platform joints from the MRP. ∞ for a singular platform."""

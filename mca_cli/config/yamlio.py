@@ -13,7 +13,6 @@ import yaml
 from mca_cli.config.inputs import read_bounded
 from mca_cli.errors import InputError
 
-
 _YAML_TYPES = {"list": "a list", "str": "a single text value", "int": "a single number",
                "float": "a single number", "bool": "a single true/false value"}
 

@@ -21,8 +21,8 @@ from typing import Iterator, Mapping
 import numpy as np
 
 from mca_cli.config.inputs import open_regular
-from mca_cli.io.compression import open_binary
 from mca_cli.errors import InputError
+from mca_cli.io.compression import open_binary
 
 READ_BLOCK_BYTES = 4 << 20
 # The longest line of a log: 1 MB is 50 000 cells of 20 characters, wider than any logger

@@ -11,8 +11,8 @@ from typing import Iterator, Mapping
 import numpy as np
 
 from mca_cli.config.inputs import open_regular
-from mca_cli.io.compression import seekable_path
 from mca_cli.errors import InputError
+from mca_cli.io.compression import seekable_path
 from mca_cli.io.csv_reader import OPTIONAL_COLUMN, Chunk
 
 BATCH_ROWS = 1 << 18
