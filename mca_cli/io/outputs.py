@@ -9,6 +9,7 @@ write again are removed, so no stale report stands beside new traces.
 from __future__ import annotations
 
 import contextvars
+import errno
 import os
 import shutil
 import signal
@@ -239,15 +240,37 @@ def staged_output(out_dir: str | Path):
         with _no_interrupt(committing=False):
             stage = Staging(Path(out_dir))
         yield stage
-    except BaseException:
+    except BaseException as err:
         if stage is not None:
             stage.discard()
+        _raise_unwritable(err, Path(out_dir), stage.dir if stage is not None else None)
         raise
     try:
         stage.commit()
-    except BaseException:
+    except BaseException as err:
         stage.discard()
+        _raise_unwritable(err, Path(out_dir), stage.dir)
         raise
+
+
+# what the file system says when an output cannot be written (not a bug of mca, nor of --out's
+# name): one line naming the output, as for bad input
+_UNWRITABLE = {errno.ENOSPC, errno.EROFS, errno.EACCES, errno.EPERM, errno.EDQUOT, errno.EFBIG}
+
+
+def _raise_unwritable(err: BaseException, out: Path, staging: Path | None) -> None:
+    """InputError naming the output (never the staging path) for a disk full, a read-only or
+    unwritable folder, a quota or file size limit; nothing, for any other error."""
+    if not isinstance(err, OSError) or err.errno not in _UNWRITABLE:
+        return
+    name = out
+    if err.filename and staging is not None:
+        try:
+            name = out / Path(os.path.abspath(err.filename)).relative_to(os.path.abspath(staging))
+        except ValueError:
+            name = out.parent if Path(os.path.abspath(err.filename)) == Path(os.path.abspath(out.parent)) else out
+    raise InputError(str(name), "--out", f"cannot be written ({err.strerror}); nothing was written "
+                     "(expected a writable location with room for the outputs)") from None
 
 
 @contextmanager
@@ -258,8 +281,9 @@ def staged_file(path: str | Path):
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}", dir=path.parent)
         os.close(fd)
-    except BaseException:
+    except BaseException as err:
         _remove_created(created)
+        _raise_unwritable(err, path, None)
         raise
     try:
         yield Path(tmp)
@@ -270,9 +294,10 @@ def staged_file(path: str | Path):
         _deliver_pending_stop()
         with _no_interrupt():
             os.replace(tmp, path)
-    except BaseException:
+    except BaseException as err:
         Path(tmp).unlink(missing_ok=True)
         _remove_created(created)
+        _raise_unwritable(err, path, None)
         raise
 
 
