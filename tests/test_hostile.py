@@ -515,3 +515,24 @@ def test_a_full_disk_names_the_output_not_the_staging_path(tmp_path):
         with staged_file(tmp_path / "x.yaml"):
             raise OSError(errno.EROFS, "Read-only file system")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_slow_log_cut_into_spans_resamples_to_the_same_bits(tmp_path):
+    """A 1 Hz log whose one chunk spans many blocks of grid samples: cut into spans of a block
+    (stream._spans) it gives, to the bit, what the whole drive resampled at once gives."""
+    from mca_cli.io.drive import read_drive
+    from mca_cli.io.resample import resample_drive
+    from mca_cli.io.stream import file_blocks
+
+    rng = np.random.default_rng(3)
+    t = np.cumsum(rng.uniform(0.9, 1.1, 600))   # irregular: the linear resampler
+    x = 0.05 * rng.standard_normal((t.size, 6))
+    np.savetxt(tmp_path / "slow.csv", np.column_stack([t, x]), fmt="%.6f", delimiter=",",
+               header="time,ax,ay,az,wx,wy,wz", comments="")
+    whole = resample_drive(read_drive(tmp_path / "slow.csv"), 100.0)
+    blocks = file_blocks(tmp_path / "slow.csv", 100.0, block_samples=777)
+    parts = list(blocks)
+    assert max(p[0].size for p in parts) == 777 and len(parts) > 70
+    np.testing.assert_array_equal(np.concatenate([p[0] for p in parts]), whole.time_s)
+    np.testing.assert_array_equal(np.vstack([p[1] for p in parts]), whole.accel_mps2)
+    np.testing.assert_array_equal(np.vstack([p[2] for p in parts]), whole.omega_radps)
