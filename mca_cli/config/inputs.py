@@ -8,7 +8,9 @@ Two guards every reader shares:
 - `note_input` records every file a run reads (configs, drive lists, profiles, logs), by
   device and inode, so that the one place outputs are staged (io/outputs.py) can refuse to
   replace or delete any of them: an output never destroys an input, whatever the path, the
-  symlink or the hard link that names it.
+  symlink or the hard link that names it. The CLI starts each command with `clear_inputs()`;
+  a program that runs several commands through the Python API in one process calls it
+  between runs (else a file one run read stays protected in the next).
 """
 
 from __future__ import annotations
