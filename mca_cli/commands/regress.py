@@ -35,7 +35,8 @@ VIOLATIONS = ("length_violation_samples", "velocity_violation_samples")
 
 def regress(drives: str | Path | list, baseline: str | Path, *, update: bool = False,
             setup: SetupOptions = SetupOptions(), profile: str | Path | None = None, repair: Repair = Repair(),
-            progress: Progress = None, scheduler: str | None = None, security: object | None = None) -> Outcome:
+            progress: Progress = None, scheduler: str | None = None, security: object | None = None,
+            insecure: bool = False) -> Outcome:
     """Replay `drives` (a folder: its logs; a drive list: a profile per drive) and check them against the `baseline` JSON, or with
     `update` rewrite it. `Outcome.result`: the changes (a list of Change), or the baseline
     document written; exit code 1 when a change fails the check. `scheduler`: the drives as
@@ -50,7 +51,8 @@ def regress(drives: str | Path | list, baseline: str | Path, *, update: bool = F
     from mca_cli.commands.executors import open_executor
     from mca_cli.io.drive_spool import scratch_folder
 
-    with scratch_folder(baseline if scheduler else None) as scratch, open_executor(scheduler, security=security) as ex:
+    with scratch_folder(baseline if scheduler else None) as scratch, \
+            open_executor(scheduler, security=security, insecure=insecure) as ex:
         ds = spool_drives(specs, setup.washout.rate_hz, repair, scratch)
         current = measure(setup, ds, progress=progress, executor=ex)
     if update:

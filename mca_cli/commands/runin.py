@@ -27,6 +27,7 @@ def runin(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = S
     setup = setup.only("runin", "geometry", "washout", "scale_map", "params", "force_params", "rate_hz").load(
         mode="latch")
     specs = drive_specs(drives, profile)
+    check_out_file(out)   # again, now that the inputs are known: it must be none of them
     files = [s.log for s in specs]
     # each log read once, block by block, as it is run
     logs = (file_blocks(s.log, setup.washout.rate_hz, profile=as_profile(s.profile), repair=repair) for s in specs)

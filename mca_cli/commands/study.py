@@ -47,7 +47,8 @@ def gain_share(c_baseline: float | None, c_mca: float | None, c_optimal: float |
 def study(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = SetupOptions(),
           geometries: list[str | Path] = (), profile: str | Path | None = None, repair: Repair = Repair(),
           traces: TraceOptions = TraceOptions(), optimal: bool = True, progress: Progress = None,
-          scheduler: str | None = None, security: object | None = None) -> Outcome:
+          scheduler: str | None = None, security: object | None = None,
+          insecure: bool = False) -> Outcome:
     """The study over `drives` (a folder: its logs; a drive list: a profile per drive) into the
     folder `out`: study.json, study.md, report.html and a specific-force plot per drive.
     `Outcome.result` is the table (study.json's content).
@@ -67,7 +68,8 @@ def study(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = S
 
     # each drive read once into a spool every run replays, each run's figure columns spooled
     # beside it (beside the output for a cluster)
-    with scratch_folder(out if scheduler else None) as scratch, open_executor(scheduler, security=security) as ex:
+    with scratch_folder(out if scheduler else None) as scratch, \
+            open_executor(scheduler, security=security, insecure=insecure) as ex:
         ds = spool_drives(specs, setups[0].washout.rate_hz, repair, scratch)
         runs = [study_table(setup, ds, progress=progress, optimal=optimal, executor=ex,
                             figures=scratch if traces.plots else None) for setup in setups]

@@ -21,7 +21,8 @@ from mca_cli.config.washout import WashoutConfig, scaled_uniformly
 
 def tune(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = SetupOptions(),
          profile: str | Path | None = None, repair: Repair = Repair(), cutoff_shift: float = 1.0,
-         scheduler: str | None = None, security: object | None = None) -> Outcome:
+         scheduler: str | None = None, security: object | None = None,
+          insecure: bool = False) -> Outcome:
     """Worst-case tune the washout over `drives` (a folder: its logs; a drive list: a profile per drive) and write it as YAML to
     `out`, headed by how it was made. `Outcome.result` is the TuneResult. `scheduler`: each
     bisection step's drives as tasks on a Dask cluster (executors.open_executor)."""
@@ -38,7 +39,8 @@ def tune(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = Se
     from mca_cli.io.drive_spool import scratch_folder
 
     # each drive read once into a spool that every trial replays (beside the output for a cluster)
-    with scratch_folder(out if scheduler else None) as scratch, open_executor(scheduler, security=security) as ex:
+    with scratch_folder(out if scheduler else None) as scratch, \
+            open_executor(scheduler, security=security, insecure=insecure) as ex:
         ds = spool_drives(specs, setup.washout.rate_hz, repair, scratch)
         res = worst_case_tune(setup, ds, cutoff_shift=cutoff_shift, executor=ex)
     header = (f"# Worst-case tuned classical washout written by `mca tune`: every input scale of\n"
