@@ -20,9 +20,10 @@ from typing import Annotated, Optional, get_type_hints
 import typer
 
 from mca_cli import __version__
-from mca_cli.cli_options import (PLOTS, REPAIR, REPLAY_TRACES, SETUP, STYLE, TRACES, Algorithm, AlgorithmOpt,
-                                 BatchCommand, Drive, Drives, FailOn, Geometry, OptionGroup, OutDir, Profile, Quiet,
-                                 Scheduler)
+from mca_cli.cli_options import (PLOT_FORMAT_HELP, PLOTS, REPAIR, REPLAY_TRACES, SETUP, STYLE, TRACES, Algorithm,
+                                 AlgorithmOpt, BatchCommand, Drive, Drives, FailOn, Geometry, OptionGroup, OutDir,
+                                 Profile, Quiet, Scheduler)
+from mca_cli.cli_progress import Progress as _Progress
 from mca_cli.errors import MCAError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
@@ -68,26 +69,6 @@ def _root(version: Annotated[bool, typer.Option("--version", callback=_version, 
     pass
 
 
-class _Progress:
-    """A one-line progress display on a terminal; silent otherwise or with --quiet."""
-
-    def __init__(self, label: str, quiet: bool, unit: str = "samples"):
-        self.label, self.unit = label, unit
-        self.on = not quiet and sys.stderr.isatty()
-        self.last = -1
-
-    def __call__(self, done: int, total: int) -> None:
-        if not self.on:
-            return
-        pct = int(100 * done / max(total, 1))
-        if pct != self.last:
-            self.last = pct
-            sys.stderr.write(f"\r{self.label}: {pct:3d}% ({done}/{total} {self.unit})")
-            if done >= total:
-                sys.stderr.write("\n")
-            sys.stderr.flush()
-
-
 def _finish(outcome, quiet: bool = False, fail_on_violation: bool = False) -> None:
     """Print what a command function did and exit with the code it asks for."""
     if outcome.details:
@@ -128,17 +109,22 @@ def runin(drives: Drives, out: Annotated[Path, typer.Option("--out", help="Latch
 @app.command()
 @_options(SETUP, REPAIR, TRACES)
 def compare(drive: Drive, out: OutDir, setup, repair, traces, profile: Profile = None,
+            also: Annotated[Optional[list[Algorithm]], typer.Option(
+                "--also", help="Also run this algorithm (repeatable): optimal adds the fidelity bound to "
+                               "the report and Figure 5; classical and adaptive always run.")] = None,
             algorithm: Annotated[Optional[list[Algorithm]], typer.Option(
-                "--algorithm", help="Also run this algorithm (repeatable): optimal adds the fidelity bound to "
-                                    "the report and Figure 5; classical and adaptive always run.")] = None,
+                "--algorithm", hidden=True, help="The former name of --also.")] = None,
             fail_on_violation: Annotated[bool, typer.Option(
                 "--fail-on-violation", help="Exit 1 when the adaptive run violates a limit.")] = False,
             quiet: Quiet = False):
     """Classical vs adaptive on one drive: Figure 5 (figure5.png), comparison.md/json, report.html and both traces."""
     from mca_cli.commands.compare import compare as run
 
+    if algorithm:   # elsewhere --algorithm chooses the one algorithm run; here both always run
+        sys.stderr.write("mca: warning: compare --algorithm is now --also (classical and adaptive always run)\n")
     _finish(run(drive, out, setup=setup, profile=profile, repair=repair, traces=traces,
-                algorithms=tuple(a.value for a in algorithm or ()), progress=_Progress(f"compare {drive.name}", quiet)),
+                algorithms=tuple(a.value for a in (also or []) + (algorithm or [])),
+                progress=_Progress(f"compare {drive.name}", quiet)),
             quiet, fail_on_violation)
 
 
@@ -170,7 +156,7 @@ def study(drives: Drives, out: OutDir, setup, repair, traces,
     from mca_cli.commands.study import study as run
 
     _finish(run(drives, out, setup=setup, geometries=list(geometry or ()), profile=profile, repair=repair,
-                traces=traces, optimal=optimal, progress=_Progress("study", quiet), scheduler=scheduler), quiet)
+                traces=traces, optimal=optimal, progress=_Progress("study", quiet, "drives"), scheduler=scheduler), quiet)
 
 
 @app.command()
@@ -182,7 +168,7 @@ def regress(drives: Drives, baseline: Annotated[Path, typer.Option("--baseline",
     from mca_cli.commands.regress import regress as run
 
     _finish(run(drives, baseline, update=update, setup=setup, profile=profile, repair=repair,
-                progress=_Progress("regress", quiet), scheduler=scheduler), quiet)
+                progress=_Progress("regress", quiet, "drives"), scheduler=scheduler), quiet)
 
 
 @app.command()
@@ -206,8 +192,7 @@ def batch(drives: Drives,
 
 
 @app.command()
-@_options(SETUP.only("geometry", "scale_map", "rate_hz"), PLOTS.only("no_plots", "plot_format", "dpi", "title", "no_html",
-                                                                     dpi=110))
+@_options(SETUP.only("geometry", "scale_map", "rate_hz"), PLOTS.only("no_plots", "plot_format", "dpi", "title", "no_html"))
 def omct(out: Annotated[Path, typer.Option("--out", help="Output directory: omct.json, omct.md, report.html, omct.png.")],
          setup, traces,
          algorithm: Annotated[Optional[list[Algorithm]], typer.Option(
@@ -259,7 +244,8 @@ def map_generate(out: Annotated[Path, typer.Option("--out", help="Map YAML to wr
                  full: Annotated[Optional[float], typer.Option(help="Predicted |e| where the factors reach their floors.")] = None,
                  velocity_trigger: Annotated[Optional[float], typer.Option(help="|v|/max_velocity where downscaling starts at any excursion (below 1).")] = None,
                  scale_floor: Annotated[Optional[float], typer.Option(help="Smallest scale factor.")] = None,
-                 filter_floor: Annotated[Optional[float], typer.Option(help="Smallest filter factor.")] = None):
+                 filter_floor: Annotated[Optional[float], typer.Option(help="Smallest filter factor.")] = None,
+                 quiet: Quiet = False):
     """Derive a scale map for a geometry and a washout: path limits, floors and trigger corridor
     from the platform's workspace and the washout's worst case (docs/algorithm.md). Giving
     --trigger, --full, --velocity-trigger or --scale-floor writes the plain stopping-distance
@@ -267,17 +253,20 @@ def map_generate(out: Annotated[Path, typer.Option("--out", help="Map YAML to wr
     from mca_cli.commands.map import generate
 
     _finish(generate(out, setup=setup, a_stop=a_stop, trigger=trigger, full=full, velocity_trigger=velocity_trigger,
-                     scale_floor=scale_floor, filter_floor=filter_floor))
+                     scale_floor=scale_floor, filter_floor=filter_floor,
+                     progress=_Progress("map generate", quiet, "settings")), quiet)
 
 
 @app.command()
-def workspace(out: OutDir, geometry: Geometry = None,
-              plot_format: Annotated[str, typer.Option("--plot-format", help="The plot's file format.")] = "png"):
+@_options(STYLE)
+def workspace(out: OutDir, style, geometry: Geometry = None,
+              plot_format: Annotated[str, typer.Option("--plot-format", metavar="SUFFIX", help=PLOT_FORMAT_HELP)] = "png",
+              quiet: Quiet = False):
     """The platform's datasheet: single-DOF excursions and velocities from neutral, and the tilt it
     holds with a stroke reserve (workspace.md, workspace.json, workspace.png)."""
     from mca_cli.commands.workspace import workspace as run
 
-    _finish(run(out, geometry=geometry, plot_format=plot_format))
+    _finish(run(out, geometry=geometry, plot_format=plot_format, style=style), quiet)
 
 
 @map_app.command("show")

@@ -52,6 +52,8 @@ Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="No progress output."
 FailOn = Annotated[bool, typer.Option("--fail-on-violation", help="Exit 1 when any actuator limit is violated.")]
 Dpi = Annotated[int, typer.Option("--dpi", min=20, max=600, help="The plots' resolution [dots per inch].")]
 Title = Annotated[Optional[str], typer.Option("--title", help="A title put before the automatic one of each plot and of report.html.")]
+PlotTitle = Annotated[Optional[str], typer.Option("--title", help="A title put before the plot's automatic one.")]
+PLOT_FORMAT_HELP = "The plots' file format: png, svg, pdf, eps, jpg, tiff, webp or gif."
 Scheduler = Annotated[Optional[str], typer.Option(
     "--scheduler", metavar="ADDRESS",
     help="Run the per-drive work on a Dask cluster: tcp://host:8786, tls://host:8786 (certificates from the "
@@ -89,8 +91,7 @@ TRACE_OPTIONS = {
     "columns": (Annotated[Optional[str], typer.Option("--columns", help="Comma-separated trace columns to write "
                                                                          "(time always).")], None),
     "no_plots": (Annotated[bool, typer.Option("--no-plots", help="Skip the plots.")], False),
-    "plot_format": (Annotated[str, typer.Option("--plot-format", metavar="SUFFIX", help="The plots' file format: png, "
-                                                "svg, pdf, eps, jpg, tiff, webp or gif.")], "png"),
+    "plot_format": (Annotated[str, typer.Option("--plot-format", metavar="SUFFIX", help=PLOT_FORMAT_HELP)], "png"),
     "dpi": (Dpi, 120),
     "title": (Title, None),
     "display_lowpass_hz": (Annotated[float, typer.Option(
@@ -158,4 +159,5 @@ REPAIR = OptionGroup("repair", REPAIR_OPTIONS, _repair)
 REPLAY_TRACES = OptionGroup("traces", TRACE_OPTIONS, _traces)
 TRACES = REPLAY_TRACES.but("actuator_plots")
 PLOTS = TRACES.only("no_plots", "plot_format", "dpi", "title", "display_lowpass_hz", "zoom_beyond", "no_html")
-STYLE = OptionGroup("style", {"dpi": (Dpi, 120), "title": (Title, None)}, _style)
+# the style of a command that draws one plot and writes no report.html (map show, workspace)
+STYLE = OptionGroup("style", {"dpi": (Dpi, 120), "title": (PlotTitle, None)}, _style)

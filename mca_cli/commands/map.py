@@ -11,10 +11,11 @@ from mca_cli.commands.options import FigureStyle, SetupOptions, check_plot_forma
 
 def generate(out: str | Path, *, setup: SetupOptions = SetupOptions(), a_stop: float | None = None,
              trigger: float | None = None, full: float | None = None, velocity_trigger: float | None = None,
-             scale_floor: float | None = None, filter_floor: float | None = None) -> Outcome:
+             scale_floor: float | None = None, filter_floor: float | None = None, progress=None) -> Outcome:
     """Derive a map for setup's geometry and washout (default: the shipped ones) and write it to
     `out`; `Outcome.result` is the ScaleMap. Any of trigger, full, velocity_trigger or
-    scale_floor given: the plain stopping-distance rule with those settings instead."""
+    scale_floor given: the plain stopping-distance rule with those settings instead. progress(done, total):
+    the derivation's search, setting by setting."""
     import mca_cli.config.defaults as defaults
     from mca_cli.commands.maptools import write_generated_map
     from mca_cli.config.geometry import load_geometry
@@ -32,7 +33,7 @@ def generate(out: str | Path, *, setup: SetupOptions = SetupOptions(), a_stop: f
     geo, wash = load_geometry(gp), load_washout(wp)
     smap, derivation = write_generated_map(geo, gp, wash, wp, out, a_stop=a_stop, trigger=trigger, full=full,
                                            velocity_trigger=velocity_trigger, scale_floor=scale_floor,
-                                           filter_floor=filter_floor)
+                                           filter_floor=filter_floor, progress=progress)
     if derivation is None:
         return Outcome(smap, f"map '{smap.name}' ({smap.excursion.size}x{smap.velocity.size}), corridor |e| = "
                              f"{smap.trigger_excursion:.3f} at rest -> {out}")

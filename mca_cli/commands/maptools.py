@@ -38,7 +38,8 @@ def write_generated_map(geometry: Geometry, geometry_path: Path, washout: Washou
         from mca_cli.core.map_derivation import derive_map
 
         smap, derivation = derive_map(geometry, washout, a_stop_mps2=settings.get("a_stop"),
-                                      filter_floor=settings.get("filter_floor") or 0.4)
+                                      filter_floor=settings.get("filter_floor") or 0.4,
+                                      progress=settings.get("progress"))
         smap = _named(smap, geometry, washout)
         data = map_to_mapping(smap, made, derivation.to_mapping())
     smap = replace(smap, geometry_sha256=made["geometry_sha256"], washout_sha256=made["washout_sha256"])

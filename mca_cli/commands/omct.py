@@ -125,7 +125,7 @@ def run(specs: list[RunSpec], progress=None) -> list[OmctRun]:
 
 def omct(out: str | Path, *, algorithm: str | list[str] | None = None, setup: SetupOptions = SetupOptions(),
          washouts: list[str | Path] = (), amplitude_scale: float | list[float] | None = None,
-         traces: TraceOptions = TraceOptions(style=FigureStyle(dpi=110)), progress: Progress = None) -> Outcome:
+         traces: TraceOptions = TraceOptions(), progress: Progress = None) -> Outcome:
     """`mca omct`: every combination of the algorithms, washouts and amplitude scales given
     (each a value or a list; defaults classical and adaptive, setup's washout (the shipped one),
     1) is one run; writes omct.json, omct.md, report.html and omct.<plot_format> into `out`.
@@ -164,7 +164,7 @@ def _listed(value, default) -> list:
 
 
 def write_omct(specs: list[RunSpec], out_dir: Path, *, plot_format: str = "png", plots: bool = True,
-               progress: Progress = None, style: FigureStyle = FigureStyle(dpi=110), html: bool = True) -> dict:
+               progress: Progress = None, style: FigureStyle = FigureStyle(), html: bool = True) -> dict:
     """Run the test for every spec and write omct.json, omct.md, report.html and
     omct.<plot_format> into out_dir (all or nothing). Returns the JSON document."""
     runs = run(specs, progress)

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from mca_cli.commands.common import Outcome
-from mca_cli.commands.options import check_plot_format
+from mca_cli.commands.options import FigureStyle, check_plot_format
 from mca_cli.core.map_derivation import TILT_RESERVE
 from mca_cli.render.tables import cell, table
 
@@ -44,9 +44,9 @@ def workspace_markdown(data: dict) -> str:
 
 
 def workspace(out: str | Path, *, geometry: str | Path | None = None, plot_format: str = "png",
-              tilt_reserve: float = TILT_RESERVE) -> Outcome:
-    """Write workspace.md, workspace.json and workspace.<plot_format> into `out`;
-    `Outcome.result` is workspace.json's content."""
+              style: FigureStyle = FigureStyle(), tilt_reserve: float = TILT_RESERVE) -> Outcome:
+    """Write workspace.md, workspace.json and workspace.<plot_format> into `out` (the plot at
+    style's dpi, its title before the automatic one); `Outcome.result` is workspace.json's content."""
     import mca_cli.config.defaults as defaults
     from mca_cli.config.geometry import load_geometry
     from mca_cli.core.workspace import workspace as compute
@@ -62,7 +62,8 @@ def workspace(out: str | Path, *, geometry: str | Path | None = None, plot_forma
     with staged_output(out) as stage:
         stage.path("workspace.json").write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
         stage.path("workspace.md").write_text(workspace_markdown(data), encoding="utf-8")
-        plot_workspace(stage.path(f"workspace.{suffix}"), ws, title=f"Workspace of {geo.name}")
+        plot_workspace(stage.path(f"workspace.{suffix}"), ws, title=style.titled(f"Workspace of {geo.name}"),
+                       dpi=style.dpi)
     t = data["dof"]
     return Outcome(data, f"{geo.name}: surge {t['surge']['negative_mm']:.0f}/+{t['surge']['positive_mm']:.0f} mm, "
                          f"heave {t['heave']['negative_mm']:.0f}/+{t['heave']['positive_mm']:.0f} mm, "

@@ -220,8 +220,10 @@ def fidelity_score(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, d
 def derive_map(geometry: Geometry, washout: WashoutConfig, *, tilt_reserve: float = TILT_RESERVE,
                tilt_speed_share: float = 0.25, instant_speed_share: float = 0.9, hold_excursion: float = 0.9,
                margin: float = 0.92, filter_floor: float = 0.4, a_stop_mps2: float | None = None,
-               source: str = "map generate") -> tuple[ScaleMap, Derivation]:
-    """The map for this geometry and washout, and how it was derived (see the module's rule)."""
+               source: str = "map generate", progress=None) -> tuple[ScaleMap, Derivation]:
+    """The map for this geometry and washout, and how it was derived (see the module's rule).
+    progress(done, total): after each setting of the path narrowing, full and velocity trigger
+    (total: those of the first 4 narrowings, grown when a narrower one is needed)."""
     held, limits0 = path_limits(geometry, washout, tilt_reserve=tilt_reserve, tilt_speed_share=tilt_speed_share,
                                 instant_speed_share=instant_speed_share, source=source)
     manoeuvres = battery(washout)
@@ -247,11 +249,15 @@ def derive_map(geometry: Geometry, washout: WashoutConfig, *, tilt_reserve: floa
     # safe trigger and the one below it are scored (a lower trigger only drops earlier).
     fidelity_set = fidelity_drives(washout)
     best = last = None
+    per_n, done = len(FULLS) * len(VELOCITY_TRIGGERS), 0
     for n in range(12):
         if n >= 4 and best is not None:
             break  # narrower paths are scored only while nothing wider is safe
         for full in FULLS:
             for vtrig in VELOCITY_TRIGGERS:
+                if progress is not None:
+                    progress(done, per_n * max(4, n + 1))
+                done += 1
                 scored = 0
                 for trigger in (t for t in TRIGGERS if t < full):
                     smap, limits, floor = candidate(trigger, vtrig, full, n)
@@ -269,6 +275,8 @@ def derive_map(geometry: Geometry, washout: WashoutConfig, *, tilt_reserve: floa
                     scored += 1
                     if scored == 2:
                         break
+    if progress is not None:
+        progress(done, done)
     if best is not None:
         return best[1], best[2]
     e, v, worst = last

@@ -75,7 +75,7 @@ def legend_label(runs: list[OmctRun], k: int) -> str:
     return runs[k].label
 
 
-def plot_bode(path: Path, runs: list[OmctRun], *, dpi: int = 110, title: str | None = None,
+def plot_bode(path: Path, runs: list[OmctRun], *, dpi: int = 120, title: str | None = None,
               also_png: Path | None = None) -> None:
     """Direct tests in the upper block, cross-coupling below; each test a gain panel over a
     phase panel; one colour per run; dashed: the linearised washout of that run's config;

@@ -9,7 +9,7 @@ import numpy as np
 from mca_cli.render.mpl import pyplot, save_figure
 
 
-def plot_workspace(path: Path, ws, *, title: str) -> None:
+def plot_workspace(path: Path, ws, *, title: str, dpi: int = 120) -> None:
     """ws: core.workspace.Workspace. Translations in mm, rotations in degrees."""
     plt = pyplot()
     fig, axes = plt.subplots(2, 2, figsize=(10, 6.5), gridspec_kw={"hspace": 0.45, "wspace": 0.3})
@@ -52,5 +52,5 @@ def plot_workspace(path: Path, ws, *, title: str) -> None:
         ax.grid(axis="x", alpha=0.3)
     fig.suptitle(title, fontsize=11)
     fig.subplots_adjust(left=0.09, right=0.97, top=0.9, bottom=0.1)
-    save_figure(fig, path)
+    save_figure(fig, path, dpi)
     plt.close(fig)
