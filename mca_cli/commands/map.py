@@ -11,10 +11,11 @@ from mca_cli.commands.options import FigureStyle, SetupOptions, check_plot_forma
 
 def generate(out: str | Path, *, setup: SetupOptions = SetupOptions(), a_stop: float | None = None,
              trigger: float | None = None, full: float | None = None, velocity_trigger: float | None = None,
-             scale_floor: float | None = None, filter_floor: float | None = None) -> Outcome:
+             scale_floor: float | None = None, filter_floor: float | None = None, progress=None) -> Outcome:
     """Derive a map for setup's geometry and washout (default: the shipped ones) and write it to
     `out`; `Outcome.result` is the ScaleMap. Any of trigger, full, velocity_trigger or
-    scale_floor given: the plain stopping-distance rule with those settings instead."""
+    scale_floor given: the plain stopping-distance rule with those settings instead. progress(done, total):
+    the derivation's search, setting by setting."""
     import mca_cli.config.defaults as defaults
     from mca_cli.commands.maptools import write_generated_map
     from mca_cli.config.geometry import load_geometry
@@ -30,17 +31,24 @@ def generate(out: str | Path, *, setup: SetupOptions = SetupOptions(), a_stop: f
     gp = setup.geometry if setup.geometry is not None else defaults.geometry_path()
     wp = setup.washout if setup.washout is not None else defaults.washout_path()
     geo, wash = load_geometry(gp), load_washout(wp)
+    check_out_file(out)   # again, now that the inputs are known: it must be none of them
     smap, derivation = write_generated_map(geo, gp, wash, wp, out, a_stop=a_stop, trigger=trigger, full=full,
                                            velocity_trigger=velocity_trigger, scale_floor=scale_floor,
-                                           filter_floor=filter_floor)
+                                           filter_floor=filter_floor, progress=progress)
     if derivation is None:
         return Outcome(smap, f"map '{smap.name}' ({smap.excursion.size}x{smap.velocity.size}), corridor |e| = "
                              f"{smap.trigger_excursion:.3f} at rest -> {out}")
     d = derivation.to_mapping()
-    return Outcome(smap, f"map '{smap.name}': tilt limit {d['tilt_angle_limit_deg']:.2f}°, scale floor "
-                         f"{d['scale_floor']:.3f}, trigger |e| {d['trigger']:g} (full {d['full']:g}), velocity "
-                         f"trigger {d['velocity_trigger']:g}; worst case on the battery |e| "
-                         f"{d['battery_max_excursion']:.3f}, |v|/v_max {d['battery_max_velocity_ratio']:.3f} -> {out}")
+    return Outcome(smap, generate_summary(smap.name, d) + f" -> {out}")
+
+
+def generate_summary(name: str, d: dict) -> str:
+    """map generate's line: every |e|, |v|/v_max and factor with 3 decimals, the tilt in degrees
+    with 2 (one format for each kind of number)."""
+    return (f"map '{name}': tilt limit {d['tilt_angle_limit_deg']:.2f}°, scale floor {d['scale_floor']:.3f}, "
+            f"trigger |e| {d['trigger']:.3f} (full {d['full']:.3f}), velocity trigger |v|/v_max "
+            f"{d['velocity_trigger']:.3f}; worst case on the battery |e| {d['battery_max_excursion']:.3f}, "
+            f"|v|/v_max {d['battery_max_velocity_ratio']:.3f}")
 
 
 def show(map_file: str | Path | None = None, out: str | Path = "map.png", *,

@@ -11,13 +11,11 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from mca_cli.commands.common import Outcome, Progress, drive_specs, load_drives
+from mca_cli.commands.common import Outcome, Progress, drive_specs, spool_drives
 from mca_cli.commands.options import Repair, SetupOptions
-from mca_cli.io.drive import Drive
 from mca_cli.errors import InputError
-from mca_cli.commands.pipeline import run
+from mca_cli.commands.pipeline import report_run
 from mca_cli.analysis.replay_report import ReplayReport
-from mca_cli.analysis.report import replay_report
 from mca_cli.config.loaded_setup import Setup
 
 ALGORITHMS = ("classical", "adaptive")
@@ -37,7 +35,8 @@ VIOLATIONS = ("length_violation_samples", "velocity_violation_samples")
 
 def regress(drives: str | Path | list, baseline: str | Path, *, update: bool = False,
             setup: SetupOptions = SetupOptions(), profile: str | Path | None = None, repair: Repair = Repair(),
-            progress: Progress = None, scheduler: str | None = None, security: object | None = None) -> Outcome:
+            progress: Progress = None, scheduler: str | None = None, security: object | None = None,
+            insecure: bool = False) -> Outcome:
     """Replay `drives` (a folder: its logs; a drive list: a profile per drive) and check them against the `baseline` JSON, or with
     `update` rewrite it. `Outcome.result`: the changes (a list of Change), or the baseline
     document written; exit code 1 when a change fails the check. `scheduler`: the drives as
@@ -48,11 +47,13 @@ def regress(drives: str | Path | list, baseline: str | Path, *, update: bool = F
     setup = setup.only("regress", "geometry", "washout", "scale_map", "rate_hz").load()
     specs = drive_specs(drives, profile)
     files = [s.log for s in specs]
-    ds = load_drives(specs, None, setup.washout.rate_hz, repair)
     old = None if update and not baseline.exists() else load_baseline(baseline)
     from mca_cli.commands.executors import open_executor
+    from mca_cli.io.drive_spool import scratch_folder
 
-    with open_executor(scheduler, security=security) as ex:
+    with scratch_folder(baseline if scheduler else None) as scratch, \
+            open_executor(scheduler, security=security, insecure=insecure) as ex:
+        ds = spool_drives(specs, setup.washout.rate_hz, repair, scratch)
         current = measure(setup, ds, progress=progress, executor=ex)
     if update:
         doc = baseline_document(current, setup, old.get("tolerances") if old else None)
@@ -78,16 +79,13 @@ def metrics(rep: ReplayReport) -> dict:
             "perceived_sf_rmse_mean_mps2": s.perceived_sf_rmse_mean}
 
 
-def measure_drive(setup: Setup, drive: Drive) -> dict:
-    """One drive's metrics per algorithm (a task of its own: drives are independent)."""
-    out = {}
-    for alg in ALGORITHMS:
-        res = run(setup, drive, adaptive=alg == "adaptive")
-        out[alg] = metrics(replay_report(res, setup.geometry, algorithm=alg, inputs={}, cost=setup.cost))
-    return out
+def measure_drive(setup: Setup, drive) -> dict:
+    """One drive's metrics per algorithm (a task of its own: drives are independent), each
+    streamed from the drive (spooled, or a Drive in memory)."""
+    return {alg: metrics(report_run(setup, drive, alg)[0]) for alg in ALGORITHMS}
 
 
-def measure(setup: Setup, drives: list[Drive], progress=None, executor=None) -> dict:
+def measure(setup: Setup, drives: list, progress=None, executor=None) -> dict:
     """Every drive's metrics, keyed by drive, the drives run by `executor` (executors.py;
     default: one after another here)."""
     from mca_cli.commands.executors import Inline
@@ -105,6 +103,7 @@ class Change:
     current: float | None
     failed: bool
     why: str
+    warning: bool = False   # not a failure, but the comparison may not mean what it says (other inputs)
 
 
 def compare_with_baseline(current: dict, baseline: dict, inputs: dict | None = None) -> list[Change]:
@@ -115,7 +114,9 @@ def compare_with_baseline(current: dict, baseline: dict, inputs: dict | None = N
     for key, was in (baseline.get("inputs") or {}).items():
         now = (inputs or {}).get(key)
         if now is not None and now != was:
-            changes.append(Change("-", "-", key, None, None, False, f"baseline made with {was}, now {now}"))
+            changes.append(Change("-", "-", key, None, None, False,
+                                  f"baseline made with {was}, now {now}: the metrics below compare different inputs",
+                                  warning=True))
     for drive, algs in current.items():
         if drive not in base:
             changes.append(Change(drive, "-", "drive", None, None, False, "not in the baseline (new drive)"))
@@ -183,8 +184,17 @@ def changes_text(changes: list[Change]) -> str:
     if not changes:
         return "no metric changed"
     lines = []
-    for c in changes:
-        mark = "FAIL" if c.failed else "ok  "
-        vals = "" if c.baseline is None and c.current is None else f": {c.baseline} -> {c.current}"
+    for c in sorted(changes, key=lambda c: not c.warning):   # the warnings first: they qualify the rest
+        mark = "FAIL" if c.failed else "WARN" if c.warning else "ok  "
+        vals = "" if c.baseline is None and c.current is None else f": {_shown(c.baseline)} -> {_shown(c.current)}"
         lines.append(f"{mark} {c.drive} [{c.algorithm}] {c.metric}{vals} ({c.why})")
     return "\n".join(lines)
+
+
+def _shown(value) -> str:
+    """A metric as the text shows it: 4 significant digits (the tolerances are coarser), counts whole."""
+    if value is None:
+        return "–"
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    return str(value)
