@@ -187,3 +187,19 @@ def test_mpc_section_and_preview_options_are_checked(tmp_path, capsys):
     drive.write_text("time,ax,ay,az,wx,wy,wz\n0,0,0,0,0,0,0\n0.01,0,0,0,0,0,0\n")
     assert main(["replay", str(drive), "--algorithm", "mpc", "--preview", "-2", "--out", str(tmp_path / "o")]) == 2
     assert "--preview" in capsys.readouterr().err and not (tmp_path / "o").exists()
+
+
+def test_study_previews_are_checked_and_tabled():
+    from mca_cli.commands.study import check_previews, configs, preview_markdown
+
+    assert check_previews([0, 1.5]) == [0.0, 1.5]
+    for bad in ([-1.0], [31.0], [1.0, 1.0]):
+        with pytest.raises(InputError, match="--preview"):
+            check_previews(bad)
+    assert configs(True, (0.0, 3.0))[-3:] == ("mpc-preview-0s", "mpc-preview-3s", "optimal")
+    totals = [{"config": "adaptive-fresh"}, {"config": "mpc-preview-1s", "cost_per_s": 12.5, "gain_share": 0.61,
+                                             "length_violation_samples": 0, "velocity_violation_samples": 0,
+                                             "real_time_factor": 2.3}]
+    md = "\n".join(preview_markdown({"totals": totals}))
+    assert "What preview is worth" in md and "| 1s | 12.5" in md and "0.61" in md and "2.30" in md
+    assert preview_markdown({"totals": totals[:1]}) == []
