@@ -27,7 +27,6 @@ from mca_cli.core.mpc_predict import Predictor
 from mca_cli.core.mpc_qp import SOLVER, build_qp, solve_qp
 from mca_cli.core.pose_partials import cues, legs_and_jacobian
 
-
 # the share of the QP's step tried, in order, until one keeps every limit: the linearisation
 # holds near the last plan, so a shorter step keeps it where the whole one did not (and the
 # plan still moves toward the optimum, step after step)

@@ -15,7 +15,6 @@ import numpy as np
 
 from mca_cli.config.mpc import MpcConfig
 
-
 LIMIT_MIDPOINT_S = 0.1   # intervals longer than this have their limits checked at the midpoint too
 
 
@@ -42,7 +41,7 @@ def block_sizes(cfg: MpcConfig, rate_hz: float) -> list[int]:
     """The interval lengths of the levels, in output samples: the controller step (a whole
     number of output samples: the controller rate is rounded to one that divides the MCA rate)
     doubled per level up to the largest not above `max_block_s`."""
-    per_step = max(1, int(round(rate_hz / cfg.controller_rate_hz)))
+    per_step = max(1, round(rate_hz / cfg.controller_rate_hz))
     sizes = [per_step]
     while sizes[-1] * 2 * (1.0 / rate_hz) <= cfg.max_block_s + 1e-12:
         sizes.append(sizes[-1] * 2)
@@ -57,7 +56,7 @@ def make_grid(cfg: MpcConfig, rate_hz: float, phase: int = 0) -> Grid:
     exactly a plan on the new grid (docs/mpc.md, "Move blocking")."""
     h = 1.0 / float(rate_hz)
     sizes = block_sizes(cfg, rate_hz)
-    horizon = max(sizes[0], int(round(cfg.horizon_s / h)))
+    horizon = max(sizes[0], round(cfg.horizon_s / h))
     final = -(-(phase + horizon) // sizes[-1]) * sizes[-1]   # the plan ends on a multiple of the largest
     lengths, pos, nominal = [], phase, phase
     for j, b in enumerate(sizes):

@@ -24,7 +24,7 @@ class Predictor:
 
     def __init__(self, cfg: MpcConfig, cost: CostConfig, h: float, per_step: int, total: int):
         self.h, self.total = h, total
-        self.known = int(round(cfg.preview_s / h))      # samples ahead known (0: only the present)
+        self.known = round(cfg.preview_s / h)      # samples ahead known (0: only the present)
         self.decay = np.exp(-np.arange(1, total + 1) * h / cfg.prediction_decay_s)
         thr = np.array(cost.thresholds)
         self.error_rate = cfg.preview_error_mps2_per_s * thr / thr[0]   # per cue, per second of lead

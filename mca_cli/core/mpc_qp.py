@@ -16,7 +16,12 @@ from mca_cli.config.cost import CostConfig
 from mca_cli.config.geometry import Geometry
 from mca_cli.config.mpc import MpcConfig
 from mca_cli.core.mpc_grid import Grid, PointMaps
-from mca_cli.core.pose_partials import GZ, euler_matrix_and_partials, legs_and_jacobian, rotation_and_partials
+from mca_cli.core.pose_partials import (
+    GZ,
+    euler_matrix_and_partials,
+    legs_and_jacobian,
+    rotation_and_partials,
+)
 
 SOLVER = "daqp"
 _INF = 1e30

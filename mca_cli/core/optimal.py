@@ -32,7 +32,12 @@ from mca_cli.config.geometry import Geometry
 from mca_cli.conventions import base_from_platform, specific_force
 from mca_cli.core.engine import Block
 from mca_cli.core.optimal_fine import FineChannel
-from mca_cli.core.optimal_settings import OptimalSettings, OptimalSolveError, SolveInfo
+from mca_cli.core.optimal_settings import (
+    DEFAULT_SETTINGS,
+    OptimalSettings,
+    OptimalSolveError,
+    SolveInfo,
+)
 from mca_cli.core.optimal_solve import solve_window
 from mca_cli.core.optimal_window import Window, fit_spline
 from mca_cli.core.pose_partials import cues, legs_and_jacobian
@@ -47,16 +52,16 @@ class OptimalCueing:
     returns the finished ones as (time, accel, omega, Block) tuples; finish() returns the rest.
     """
 
-    def __init__(self, geometry: Geometry, rate_hz: float, settings: OptimalSettings = OptimalSettings(),
+    def __init__(self, geometry: Geometry, rate_hz: float, settings: OptimalSettings = DEFAULT_SETTINGS,
                  progress=None, expected_samples: int | None = None, start_poses=None):
         """start_poses(accel, omega) → poses (n, 6): a causal MCA's poses for the next samples, in
         order (a feasible trajectory the optimisation starts from); None: start at neutral."""
         self.start_poses = start_poses
         self._start = np.empty((0, 6))
         self.geometry, self.h, self.s = geometry, 1.0 / float(rate_hz), settings
-        self.per = max(1, int(round(settings.knot_s * rate_hz)))
-        self.win_seg = max(4, int(round(settings.window_s / (self.per * self.h))))
-        self.keep_seg = max(1, min(self.win_seg - 2, int(round(settings.keep_s / (self.per * self.h)))))
+        self.per = max(1, round(settings.knot_s * rate_hz))
+        self.win_seg = max(4, round(settings.window_s / (self.per * self.h)))
+        self.keep_seg = max(1, min(self.win_seg - 2, round(settings.keep_s / (self.per * self.h))))
         self.info = SolveInfo()
         self.fine = FineChannel(settings, self.h)
         self._t = np.empty(0)
@@ -166,7 +171,7 @@ class OptimalCueing:
 
 
 def optimal_trajectory(geometry: Geometry, rate_hz: float, accel_mps2: np.ndarray, omega_radps: np.ndarray,
-                       settings: OptimalSettings = OptimalSettings(), progress=None, start_poses=None):
+                       settings: OptimalSettings = DEFAULT_SETTINGS, progress=None, start_poses=None):
     """A whole drive (arrays (n, 3), vehicle frame) → (Block of n samples, SolveInfo)."""
     n = accel_mps2.shape[0]
     oc = OptimalCueing(geometry, rate_hz, settings, progress=progress, expected_samples=n,

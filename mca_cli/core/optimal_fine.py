@@ -63,8 +63,8 @@ class FineChannel:
 
     def __init__(self, settings: OptimalSettings, h: float, tail_s: float = 2.0, blend_s: float = 0.4):
         self.s, self.h = settings, h
-        self.n_tail = max(1, int(round(tail_s / h)))
-        self.n_blend = max(1, int(round(blend_s / h)))
+        self.n_tail = max(1, round(tail_s / h))
+        self.n_blend = max(1, round(blend_s / h))
         self.tail = np.zeros((0, 3))
         self.ext = [np.zeros((0, 3))] * 3   # the previous block's solution over this block's start
 

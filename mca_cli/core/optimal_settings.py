@@ -50,6 +50,9 @@ class OptimalSettings:
     trust_rad: float = 0.1              # ... [rad]
 
 
+DEFAULT_SETTINGS = OptimalSettings()
+
+
 @dataclass
 class SolveInfo:
     """What the solver did over a drive (the report's `optimal` block)."""

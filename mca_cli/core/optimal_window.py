@@ -9,7 +9,13 @@ import scipy.sparse as sp
 from mca_cli.config.geometry import Geometry
 from mca_cli.conventions import G
 from mca_cli.core.optimal_settings import OptimalSettings
-from mca_cli.core.pose_partials import GZ, cues, euler_matrix_and_partials, legs_and_jacobian, rotation_and_partials
+from mca_cli.core.pose_partials import (
+    GZ,
+    cues,
+    euler_matrix_and_partials,
+    legs_and_jacobian,
+    rotation_and_partials,
+)
 from mca_cli.core.spline import local_basis, spline_basis
 
 
