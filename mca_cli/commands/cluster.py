@@ -131,7 +131,12 @@ def check_greeting(address: str, timeout_s: float = GREETING_S) -> None:
     if scheme != "tcp" or port is None:
         return
     try:
-        with socket.create_connection((host, port), timeout=timeout_s) as sock:
+        sock = socket.create_connection((host, port), timeout=timeout_s)
+    except OSError as err:   # refused, unreachable, or no answer within timeout_s
+        raise InputError(address, "--scheduler", f"no Dask scheduler answered ({err.strerror or err or 'timed out'}) "
+                         "(expected the address of a running scheduler, e.g. tcp://host:8786)") from None
+    try:
+        with sock:
             head = b""
             deadline = time.monotonic() + timeout_s
             while len(head) < 16 and time.monotonic() < deadline:
@@ -185,6 +190,9 @@ class DaskExecutor:
                 self.client = Client(self.cluster, security=self.security)
             else:
                 self.client = Client(self.address, security=self.security)
+        except InputError:   # check_greeting's own line (an InputError is a ValueError too)
+            self.__exit__(None, None, None)
+            raise
         except (OSError, TimeoutError, ValueError, MemoryError) as err:
             self.__exit__(None, None, None)
             raise InputError(self.address, "--scheduler", f"no Dask scheduler answered ({' '.join(str(err).split())}) "
