@@ -150,15 +150,24 @@ def _check_bounds(text: str, loader) -> None:
 def _parse(text: str):
     """The document, through libyaml when PyYAML has it (a 41 × 41 map: 0.01 s instead of
     0.25 s), bounds checked first (_check_bounds). A document libyaml refuses is parsed again
-    by the pure-Python loader, so that errors are worded the same on every installation."""
+    by the pure-Python loader, so that errors are worded the same on every installation, when
+    it is small (PURE_PYTHON_BYTES): that parser looks ahead over a nested flow collection at
+    a cost that grows with its depth squared."""
     for loader in _LOADERS:
         try:
             _check_bounds(text, loader)
             return yaml.load(text, Loader=loader)
-        except yaml.YAMLError:
-            if loader is _LOADERS[-1]:
+        except yaml.YAMLError as err:
+            if "nesting depth" in str(err):   # libyaml's own bound (1000 levels)
+                mark = getattr(err, "problem_mark", None) or getattr(err, "context_mark", None)
+                raise _Refused(mark.line + 1 if mark else 1, f"nested more than {MAX_DEPTH} levels deep "
+                               f"(expected a config of at most {MAX_DEPTH} levels of mappings and lists)") from None
+            if loader is _LOADERS[-1] or len(text) > PURE_PYTHON_BYTES:
                 raise
     return None
+
+
+PURE_PYTHON_BYTES = 8 << 10
 
 
 def file_sha256(path: str | Path) -> str:
