@@ -74,7 +74,7 @@ def write_logs(folder: Path, hours: float) -> dict[str, Path]:
 CHILD = """
 import json, resource, sys, time
 t0 = time.perf_counter()
-from mca_cli.config.loaded_setup import as_profile
+from mca_cli.config.profile import as_profile
 from mca_cli.errors import InputError
 from mca_cli.io.stream import file_blocks
 path, profile = sys.argv[1], (sys.argv[2] or None)

@@ -183,11 +183,19 @@ def test_a_cue_below_its_threshold_has_no_correlation_gain_or_delay():
     assert full["pearson"] == pytest.approx(1.0) and full["gain"] == pytest.approx(0.5) and full["delay_s"] == 0.0
 
 
-def test_no_delay_where_no_lag_correlates_positively():
+def test_no_delay_where_no_lag_correlates_at_half_or_more():
     rate = 100.0
     veh = np.linspace(-2.0, 2.0, 3000)           # monotone: ρ[k] = −1 against −veh at every lag
     m = axis_metrics(veh, -veh, rate, 0.1)
     assert m["pearson"] == pytest.approx(-1.0) and m["delay_s"] is None
+    # above threshold both, but the simulator follows the vehicle only weakly at any lag
+    rng = np.random.default_rng(3)
+    noise = np.convolve(rng.normal(size=3000), np.ones(50) / 50, mode="same") * 10
+    weak = 0.2 * veh + noise
+    r = np.corrcoef(weak, veh)[0, 1]
+    w = axis_metrics(veh, weak, rate, 0.1)
+    assert abs(w["pearson"] - r) < 1e-9 and abs(r) < 0.5 and w["delay_s"] is None
+    assert axis_metrics(veh, np.roll(veh, 30) + 0.1 * noise, rate, 0.1)["delay_s"] == pytest.approx(0.30)
 
 
 def test_fidelity_table_writes_a_dash_and_says_why():

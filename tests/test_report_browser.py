@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 
 from mca_cli.cli import main
+from mca_cli.render.timeplots import CONFIG_STYLES
 
 ROOT = Path(__file__).resolve().parents[1]
 LAP = ROOT / "sample_drives" / "monza_qss_lap.csv"
@@ -67,17 +68,18 @@ def test_replay_report_html_loads_clean_and_shows_the_first_figure(tmp_path):
     out = tmp_path / "r"
     assert main(["replay", str(LAP), "--out", str(out), "-q", "--algorithm", "classical"]) == 0
     page = out / "report.html"
-    console, img = load(page, tmp_path)
+    console, img = load(page, tmp_path, height=3600)
     assert console == []
     blue = colour_pixels(img, TRACE_BLUE)
-    # the first figure, actuators.png, follows the summary: its l1 trace is in the first screen
-    assert blue.sum() > 300, blue.sum()
+    # the first figure, actuators.png, follows the summary and the report's tables: its l1
+    # trace is on the page (~300 pixels of it at this width)
+    assert blue.sum() > 200, blue.sum()
     # the same page with the figure's data taken out shows no trace: the pixels were the figure's
     text = page.read_text(encoding="utf-8")
     stripped = tmp_path / "stripped.html"
     stripped.write_text(re.sub(r'src="data:image/png;base64,[^"]+"', 'src="data:image/png;base64,"', text),
                         encoding="utf-8")
-    _, img2 = load(stripped, tmp_path)
+    _, img2 = load(stripped, tmp_path, height=3600)
     assert colour_pixels(img2, TRACE_BLUE).sum() == 0
 
 
@@ -85,7 +87,8 @@ def test_study_report_html_loads_clean(tmp_path):
     out = tmp_path / "s"
     hw = ROOT / "sample_drives" / "comma2k19_highway.csv"
     assert main(["study", str(hw), "--out", str(out), "-q", "--plot-format", "svg", "--no-optimal"]) == 0
-    console, img = load(out / "report.html", tmp_path)
+    console, img = load(out / "report.html", tmp_path, height=3600)
     assert console == []
-    # the inline SVG's vehicle trace (black) and the configurations' colours are drawn
-    assert colour_pixels(img, (0xD6, 0x27, 0x28)).sum() > 200   # classical-default's red
+    # the inline SVG (below the study's tables): the configurations' colours are drawn
+    red = tuple(int(CONFIG_STYLES["classical-default"]["color"][k:k + 2], 16) for k in (1, 3, 5))
+    assert colour_pixels(img, red).sum() > 200   # classical-default's vermillion

@@ -63,6 +63,9 @@ def _as_1d(a, name: str) -> np.ndarray:
 # and it keeps round-off (e.g. f̂_z − K·g of a drive at rest, ~1e-15) from producing
 # meaningless gains and correlations.
 ZERO_TOL = 1e-9
+# a delay is reported where the simulator follows the vehicle at some lag: the normalised
+# cross-correlation's peak at least this (a quarter of the variance explained, ρ² = 0.25)
+DELAY_MIN_CORRELATION = 0.5
 
 
 class AxisSums:
@@ -154,8 +157,9 @@ class AxisSums:
                 pearson = max(-1.0, min(1.0, float(cov / math.sqrt(var_v * var_s))))
             gain = None if (self.vabs[i] <= ZERO_TOL or silent) else float(self.dot_sv[i] / self.dot_vv[i])
             lag, peak = delays[i]
-            # no lag at which the simulator follows the vehicle (best correlation <= 0): no delay
-            delay = None if (const or silent or not peak > 0.0) else lag / self.rate_hz
+            # no lag at which the simulator follows the vehicle: the peak of a correlation this
+            # weak is placed by the drive's shape, not by a lag (docs/fidelity.md)
+            delay = None if (const or silent or not peak >= DELAY_MIN_CORRELATION) else lag / self.rate_hz
             k = int(self.false[i])
             out.append({"rmse": float(rmse[i]), "pearson": pearson, "gain": gain, "delay_s": delay,
                         "false_cue_samples": k, "false_cue_duration_s": k / self.rate_hz})
@@ -305,7 +309,7 @@ def axis_metrics(
     - delay_s: lag of the peak of the normalised cross-correlation of the mean-removed
       signals (Pearson r over the overlap at each lag), positive = simulator lags vehicle
       (sim[n] ≈ veh[n − k]); None when either is constant or silent, or when the peak
-      correlation is not positive (at no lag does the simulator follow the vehicle).
+      correlation is below DELAY_MIN_CORRELATION (at no lag does the simulator follow the vehicle).
     - false cues: samples with |sim| > threshold and sign(sim) = −sign(veh) ≠ 0. Where
       veh is exactly 0 there is no vehicle direction to oppose and the sample is not a false
       cue; duration = samples / rate_hz [s].
@@ -474,7 +478,7 @@ def _table(fid: Fidelity, quantity: str) -> list[str]:
     if any(MISSING in (r[2], r[3], r[4]) for r in rows):
         out += ["", "–: undefined (docs/fidelity.md): on that axis the vehicle's or the simulator's cue never "
                     "exceeds its perception threshold, so there is no shape to correlate, scale or delay; a delay "
-                    "also where no lag correlates positively."]
+                    "also where no lag correlates at 0.5 or more."]
     return out
 
 

@@ -346,7 +346,7 @@ def _draw_event_actuators(ax, zoom, shown: int, first_col: int | None, identical
     extra = sorted({k for k in map(event_actuator, zoom.events) if k is not None and k != shown})
     if not extra:
         return
-    ax.plot([], [], color="#d62728", lw=1.0, label=f"l{shown}" + (" (classical = adaptive)" if identical else ""))
+    ax.plot([], [], color="0.3", lw=1.0, label=f"l{shown}, solid (the figure's actuator)")
     for k in extra:
         ax.plot(zoom.time_s, zoom.rows[:, first_col + k - 1], color="#d62728", lw=1.0, ls="--",
                 label=f"l{k}, classical (the event's actuator)")
