@@ -137,7 +137,8 @@ def factor_sentence(rep: ReplayReport) -> str:
         return f"Fixed factors (no adaptation): {factors}."
     text = f"Final latched factors: {factors} (smallest scale during the drive {cell(rep.scale_min)})."
     if rep.path_limits_acted:
-        text += (f" The map's path limits acted ({', '.join(f'{k} on {n} samples' for k, n in rep.path_limits_acted.items())}): narrower than the washout's "
+        acted = ", ".join(f"{k} on {n} samples" for k, n in rep.path_limits_acted.items())
+        text += (f" The map's path limits acted ({acted}): narrower than the washout's "
                  "own, they change the motion even while the factors stay at 1, so this run is not classical's "
                  "(docs/algorithm.md).")
     elif rep.path_limits_acted is not None:

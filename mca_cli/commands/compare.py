@@ -168,7 +168,8 @@ def comparison_markdown(c: Comparison) -> str:
               f"{c.trigger_excursion:.3f}, where the map starts to scale down an actuator at rest.", ""]
     acted = c.reports["adaptive"].path_limits_acted if "adaptive" in c.reports else None
     if acted:
-        lines += [f"The map's path limits acted on the adaptive run ({', '.join(f'{k} on {n} samples' for k, n in acted.items())}): narrower than the "
+        which = ", ".join(f"{k} on {n} samples" for k, n in acted.items())
+        lines += [f"The map's path limits acted on the adaptive run ({which}): narrower than the "
                   "washout's own, they make it differ from classical even where its factors stay at 1 "
                   "(docs/algorithm.md).", ""]
     return "\n".join(lines)
