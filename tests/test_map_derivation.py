@@ -145,9 +145,9 @@ def test_token_platform_is_named_and_impossible_one_refused(tmp_path):
     import sys
 
     res = subprocess.run([sys.executable, "-m", "mca_cli", "map", "generate", "--geometry", str(tmp_path / "tiny.yaml"),
-                          "--out", str(tmp_path / "tiny_map.yaml")], capture_output=True, text=True, timeout=300)
+                          "--out", str(tmp_path / "tiny_map.yaml"), "-q"], capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr
-    assert "token cue" in res.stderr and res.stderr.count("\n") == 1
+    assert "token cue" in res.stderr and res.stderr.count("\n") == 1   # -q: the warning alone, no progress
     assert (tmp_path / "tiny_map.yaml").exists()
     # a well-conditioned platform (legs of about 1 m) with 1 cm of stroke: it holds no tilt
     flat = hexapod_mapping(np.random.default_rng(0), stroke=0.01, base_radius=1.0, platform_ratio=0.8,

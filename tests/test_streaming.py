@@ -96,7 +96,8 @@ def test_averaged_blocks_equal_resample_drive_to_the_bit(tmp_path, log_rate, mca
     assert len(parts) > 5
     for i, want in enumerate((whole.time_s, whole.accel_mps2, whole.omega_radps)):
         np.testing.assert_array_equal(np.concatenate([p[i] for p in parts]), want)
-    assert blocks.notes == list(whole.notes) and "averaged over each" in whole.notes[-1]
+    assert blocks.notes == list(whole.notes)
+    assert "averaged over each" in [n for n in whole.notes if not n.startswith("warning:")][-1]
 
 
 def test_a_log_whose_rate_falls_after_its_first_chunk_streams_as_the_whole(tmp_path, monkeypatch):

@@ -5,13 +5,14 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from mca_cli.commands.common import Outcome
+from mca_cli.commands.common import Outcome, Progress
 from mca_cli.commands.options import FigureStyle, SetupOptions, check_plot_format
 
 
 def generate(out: str | Path, *, setup: SetupOptions = SetupOptions(), a_stop: float | None = None,
              trigger: float | None = None, full: float | None = None, velocity_trigger: float | None = None,
-             scale_floor: float | None = None, filter_floor: float | None = None, progress=None) -> Outcome:
+             scale_floor: float | None = None, filter_floor: float | None = None,
+             progress: Progress = None) -> Outcome:
     """Derive a map for setup's geometry and washout (default: the shipped ones) and write it to
     `out`; `Outcome.result` is the ScaleMap. Any of trigger, full, velocity_trigger or
     scale_floor given: the plain stopping-distance rule with those settings instead. progress(done, total):

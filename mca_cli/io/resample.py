@@ -104,7 +104,10 @@ def resample_drive(drive, rate_hz: float):
     g1, x1 = r.push(t, x)
     g2, x2 = r.finish()
     grid, xs = np.concatenate([g1, g2]), np.vstack([x1, x2])
-    return type(drive)(grid, xs[:, :3], xs[:, 3:], drive.source, drive.notes + (plan.note(),))
+    # after the reading notes, before the warnings: where the streamed reading puts it (stream.py)
+    k = next((i for i, n in enumerate(drive.notes) if n.startswith("warning:")), len(drive.notes))
+    notes = drive.notes[:k] + (plan.note(),) + drive.notes[k:]
+    return type(drive)(grid, xs[:, :3], xs[:, 3:], drive.source, notes)
 
 
 class Resampler:

@@ -409,7 +409,16 @@ class MotionWarnings:
             c.add(t, x)
 
     def warnings(self) -> list[str]:
-        return [w for c in self.checks for w in c.warnings()]
+        """Each check's warnings; a channel that the first (what no vehicle sustains: a wrong
+        unit, usually) names is not named again by the later ones."""
+        out, named = [], set()
+        for c in self.checks:
+            for w in c.warnings():
+                channels = set(w.split(":")[1].replace("channel", "").replace(" ", "").split(","))
+                if not channels & named:
+                    out.append(w)
+                    named |= channels
+        return out
 
 
 def motion_warnings() -> MotionWarnings:
