@@ -32,6 +32,7 @@ def generate(out: str | Path, *, setup: SetupOptions = SetupOptions(), a_stop: f
     gp = setup.geometry if setup.geometry is not None else defaults.geometry_path()
     wp = setup.washout if setup.washout is not None else defaults.washout_path()
     geo, wash = load_geometry(gp), load_washout(wp)
+    check_out_file(out)   # again, now that the inputs are known: it must be none of them
     smap, derivation = write_generated_map(geo, gp, wash, wp, out, a_stop=a_stop, trigger=trigger, full=full,
                                            velocity_trigger=velocity_trigger, scale_floor=scale_floor,
                                            filter_floor=filter_floor, progress=progress)
