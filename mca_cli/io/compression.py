@@ -16,6 +16,7 @@ import atexit
 import bz2
 import gzip
 import lzma
+import zlib
 import shutil
 import tempfile
 from pathlib import Path
@@ -94,7 +95,7 @@ class _Decompressed:
     def read(self, n: int = -1) -> bytes:
         try:
             return self.stream.read(n)
-        except (OSError, EOFError, lzma.LZMAError, ValueError) as err:
+        except (OSError, EOFError, lzma.LZMAError, zlib.error, ValueError) as err:
             raise self._corrupt(err) from None
         except Exception as err:   # zstandard.ZstdError is not an OSError
             if type(err).__name__ == "ZstdError":
