@@ -16,9 +16,9 @@ import atexit
 import bz2
 import gzip
 import lzma
-import zlib
 import shutil
 import tempfile
+import zlib
 from pathlib import Path
 from typing import BinaryIO
 
