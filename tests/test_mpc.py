@@ -204,3 +204,21 @@ def test_study_previews_are_checked_and_tabled():
     md = "\n".join(preview_markdown({"totals": totals}))
     assert "What preview is worth" in md and "| 1s | 12.5" in md and "0.61" in md and "2.30" in md
     assert preview_markdown({"totals": totals[:1]}) == []
+
+
+def test_the_stroke_margin_grows_with_the_lead(setup):
+    """The QP's leg-length bounds at lead s keep length_margin_m + growth·s from each limit."""
+    from mca_cli.core.mpc_grid import grid_maps
+    from mca_cli.core.mpc_qp import _limit_rows
+    from mca_cli.core.pose_partials import legs_and_jacobian
+
+    geo = setup.geometry
+    cfg = replace(FAST, length_margin_m=0.004, length_margin_growth_m_per_s=0.01)
+    limits = grid_maps(make_grid(cfg, RATE_HZ))[1]
+    q = np.zeros((limits.s.size, 6))
+    _, lo, hi = _limit_rows(limits, q, np.zeros_like(q), geo, cfg)
+    k = limits.s.size
+    length = legs_and_jacobian(q, geo)[0]
+    margin = 0.004 + 0.01 * limits.s[:, None]
+    np.testing.assert_allclose(hi[:6 * k].reshape(k, 6), geo.max_length_m - margin - length, atol=1e-12)
+    np.testing.assert_allclose(lo[:6 * k].reshape(k, 6), geo.min_length_m + margin - length, atol=1e-12)

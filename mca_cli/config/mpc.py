@@ -21,6 +21,7 @@ class MpcConfig:
     neutral_pull_m: float = 0.25         # the plan is drawn toward neutral: (position / this)² per second [m] ...
     neutral_pull_rad: float = 0.5        # ... and (angle / this)² [rad]
     length_margin_m: float = 0.006       # the QP keeps this from each stroke limit ...
+    length_margin_growth_m_per_s: float = 0.004   # ... plus this per second of lead (docs/mpc.md)
     velocity_margin: float = 0.03        # ... and this share of max_velocity (the exact check: the limits)
     preview_s: float = 0.0               # that much of the future known to the controller [s]; 0: causal
     preview_error_mps2_per_s: float = 0.0   # the preview's error grows this much per second of lead [m/s² per s]
@@ -50,6 +51,8 @@ def mpc_from_keys(k: Keys) -> MpcConfig:
         neutral_pull_m=k.number("neutral_pull_m", d.neutral_pull_m, positive=True),
         neutral_pull_rad=k.number("neutral_pull_rad", d.neutral_pull_rad, positive=True),
         length_margin_m=k.number("length_margin_m", d.length_margin_m, nonnegative=True, hi=0.1),
+        length_margin_growth_m_per_s=k.number("length_margin_growth_m_per_s", d.length_margin_growth_m_per_s,
+                                              nonnegative=True, hi=0.1),
         velocity_margin=k.number("velocity_margin", d.velocity_margin, nonnegative=True, hi=0.5),
         preview_s=k.number("preview_s", d.preview_s, nonnegative=True, hi=30.0),
         preview_error_mps2_per_s=k.number("preview_error_mps2_per_s", d.preview_error_mps2_per_s, nonnegative=True),

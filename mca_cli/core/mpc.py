@@ -24,7 +24,7 @@ from mca_cli.conventions import specific_force
 from mca_cli.core.engine import Block
 from mca_cli.core.mpc_grid import block_sizes, grid_maps, interval_means, make_grid
 from mca_cli.core.mpc_predict import Predictor
-from mca_cli.core.mpc_qp import SOLVER, build_qp, solve_qp
+from mca_cli.core.mpc_qp import SOLVER, build_qp, regularisation, solve_qp
 from mca_cli.core.pose_partials import cues, legs_and_jacobian
 
 # the share of the QP's step tried, in order, until one keeps every limit: the linearisation
@@ -132,14 +132,14 @@ class MpcCueing:
         """One controller step: predict, one QP about the last plan shifted, the exact check."""
         t0 = time.perf_counter()
         info = self.info
-        g, mid, limits, samples = self._grid(self._sample % self.top)
+        g, mid, limits, samples, const = self._grid(self._sample % self.top)
         self._extend(g.total + 1)
         veh = interval_means(g, self.predictor.predict(ahead)[:g.total])
         veh[:, :3] = specific_force(veh[:, :3])
         q0, v0 = self.plan[0][0], self.plan[1][0]
         a_prev = self.plan[2][0]
         u_ref = self._reference(g)
-        qp = build_qp(g, mid, limits, (q0, v0, a_prev), u_ref, veh, self.geo, self.cost, self.cfg)
+        qp = build_qp(g, mid, limits, (q0, v0, a_prev), u_ref, veh, self.geo, self.cost, self.cfg, const)
         du, flag, _ = solve_qp(qp)
         info.statuses[str(flag)] = info.statuses.get(str(flag), 0) + 1
         accepted = False
@@ -157,7 +157,8 @@ class MpcCueing:
         """The grid of a step at `phase` and its maps (made once per phase)."""
         if phase not in self._grids:
             g = make_grid(self.cfg, self.rate_hz, phase)
-            self._grids[phase] = (g, *grid_maps(g))
+            maps = grid_maps(g)
+            self._grids[phase] = (g, *maps, regularisation(g, maps[0], self.cost, self.cfg))
         return self._grids[phase]
 
     def _extend(self, n: int) -> None:

@@ -82,7 +82,9 @@ def _limit_rows(maps: PointMaps, q, v, geo: Geometry, cfg: MpcConfig):
     Jl = (jac[:, :, None, :] * P).reshape(6 * k, -1)
     Jv = (jac[:, :, None, :] * V + dldq[:, :, None, :] * P).reshape(6 * k, -1)
     vmax = geo.max_velocity_mps * (1.0 - cfg.velocity_margin)
-    margin = cfg.length_margin_m
+    # the margin grows with the lead: the linearisation's error does, since the plan changes
+    # most far ahead, where each step's new preview and prediction reshape it
+    margin = (cfg.length_margin_m + cfg.length_margin_growth_m_per_s * maps.s)[:, None]
     hi_l = np.maximum(geo.max_length_m - margin - length, 0.0).reshape(-1)
     lo_l = np.minimum(geo.min_length_m + margin - length, 0.0).reshape(-1)
     hi_v = np.maximum(vmax - ldot, 0.0).reshape(-1)
@@ -90,10 +92,25 @@ def _limit_rows(maps: PointMaps, q, v, geo: Geometry, cfg: MpcConfig):
     return np.vstack([Jl, Jv]), np.concatenate([lo_l, lo_v]), np.concatenate([hi_l, hi_v])
 
 
+def regularisation(grid: Grid, mid: PointMaps, cost: CostConfig, cfg: MpcConfig):
+    """The plan's regularisation as least-squares rows, the same at every step of a grid (built
+    once): the jerk between intervals, (Δu/T)²·T / scale², and the pull toward neutral,
+    (pose/scale)²·T at the midpoints. → (jerk weights (N, 6), pull weights (N, 6), rows, their Gram)."""
+    n, T = grid.n, grid.durations_s
+    jscale = np.array([cost.jerk_scale_mps3] * 3 + [cost.angular_jerk_scale_radps3] * 3)
+    wj = 1.0 / (np.sqrt(T)[:, None] * jscale)
+    D = (np.eye(n) - np.eye(n, k=-1))[:, None, :, None] * np.eye(6)[None, :, None, :] * wj[:, :, None, None]
+    pull = np.sqrt(T)[:, None] / np.array([cfg.neutral_pull_m] * 3 + [cfg.neutral_pull_rad] * 3)
+    Jp = mid.P[:, None, :, None] * np.eye(6)[None, :, None, :] * pull[:, :, None, None]
+    rows = np.vstack([D.reshape(6 * n, 6 * n), Jp.reshape(6 * n, 6 * n)])
+    return wj, pull, rows, rows.T @ rows
+
+
 def build_qp(grid: Grid, mid: PointMaps, limits: PointMaps, state, u_ref: np.ndarray, veh_mid: np.ndarray,
-             geo: Geometry, cost: CostConfig, cfg: MpcConfig) -> StepQP:
+             geo: Geometry, cost: CostConfig, cfg: MpcConfig, const) -> StepQP:
     """The step's QP. state: (q0, v0, a_prev) (6,) each; u_ref (N, 6) the reference plan;
-    veh_mid (N, 6) the predicted vehicle specific force and angular rate over each interval."""
+    veh_mid (N, 6) the predicted vehicle specific force and angular rate over each interval;
+    const: the grid's regularisation()."""
     q0, v0, a_prev = state
     n, T = grid.n, grid.durations_s
     q, v, a = mid.evaluate(q0, v0, u_ref)
@@ -103,15 +120,12 @@ def build_qp(grid: Grid, mid: PointMaps, limits: PointMaps, state, u_ref: np.nda
     wt = np.sqrt(T)[:, None] * np.sqrt(np.array(cost.weights)) / np.array(cost.thresholds)
     r_cue = np.hstack([f - veh_mid[:, :3], w - veh_mid[:, 3:]]) * wt
     J_cue = np.concatenate([Jf, Jw], axis=1) * wt[:, :, None, None]
-    jscale = np.array([cost.jerk_scale_mps3] * 3 + [cost.angular_jerk_scale_radps3] * 3)
-    wj = (1.0 / (np.sqrt(T)[:, None] * jscale))                      # (Δu/T)²·T / scale²
+    wj, pull, reg_rows, reg_gram = const
     du = np.diff(np.vstack([a_prev, u_ref]), axis=0)
-    D = (np.eye(n) - np.eye(n, k=-1))[:, None, :, None] * np.eye(6)[None, :, None, :] * wj[:, :, None, None]
-    pull = np.sqrt(T)[:, None] / np.array([cfg.neutral_pull_m] * 3 + [cfg.neutral_pull_rad] * 3)
-    Jp = mid.P[:, None, :, None] * np.eye(6)[None, :, None, :] * pull[:, :, None, None]
-    rows = np.vstack([J_cue.reshape(6 * n, 6 * n), D.reshape(6 * n, 6 * n), Jp.reshape(6 * n, 6 * n)])
-    resid = np.concatenate([r_cue.reshape(-1), (du * wj).reshape(-1), (q * pull).reshape(-1)])
-    Hu = 2.0 * rows.T @ rows
+    J_cue = J_cue.reshape(6 * n, 6 * n)
+    reg_resid = np.concatenate([(du * wj).reshape(-1), (q * pull).reshape(-1)])
+    Hu = 2.0 * (J_cue.T @ J_cue + reg_gram)
+    grad = 2.0 * (J_cue.T @ r_cue.reshape(-1) + reg_rows.T @ reg_resid)
     unit = 1.0 / np.sqrt(np.maximum(np.diag(Hu), 1e-12))   # Jacobi scaling of the step
     # false rotation in roll and pitch: |ω − ω̂| ≤ limit + slack, slack ≥ 0 at penalty·T each,
     # where it can matter (the reference beyond half the limit); elsewhere no row
@@ -136,7 +150,7 @@ def build_qp(grid: Grid, mid: PointMaps, limits: PointMaps, state, u_ref: np.nda
     H = np.zeros((6 * n + ns, 6 * n + ns))
     H[:6 * n, :6 * n] = Hu * np.outer(unit, unit)
     H[6 * n:, 6 * n:] = np.eye(ns) * SLACK_CURVATURE   # the slacks cost linearly; DAQP needs H > 0
-    fvec = np.concatenate([2.0 * (rows.T @ resid) * unit,
+    fvec = np.concatenate([grad * unit,
                            cost.false_rotation_penalty_per_radps * np.repeat(T, 2)[near] * slack_unit])
     return StepQP(H, fvec, A, bu, bl, sense, unit, 6 * n, near, A_lim.shape[0])
 
