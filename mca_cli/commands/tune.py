@@ -1,52 +1,132 @@
-"""Worst-case tuning (`mca tune`): the conventional baseline the paper argues against.
+"""`mca tune` (docs/tuning.md): the washout that gives the least cue cost over a set of drives
+and keeps every one of them inside the actuator limits.
 
-The largest uniform factor k on every classical input scale (translation, tilt, rotation)
-that keeps all given drives inside the actuator length and velocity limits, found by
-bisection. Optionally the washout high-pass cut-offs are shifted by a fixed factor first.
+- `--free scale`: the paper's worst-case tuning, the largest uniform factor k on every input
+  scale that keeps all drives inside the limits, by bisection (`worst_case_tune`).
+- By default every parameter of the tune space (configs/tune_space.yaml) is free; the search
+  (commands/tune_search.py) starts from the uniform tuning, so it can only improve on it.
+- `--algorithm adaptive` tunes the washout with the high-level unit on and writes the map
+  derived for it beside it.
+- `--holdout` scores the result on drives the search never saw.
+
+Writes the washout YAML (`out`), and beside it tune.json, tune.md and tune_convergence.png.
 """
 
 from __future__ import annotations
 
+import hashlib
+import tempfile
 from dataclasses import dataclass, replace
-
 from pathlib import Path
 
-from mca_cli.commands.common import Outcome, drive_specs, load_drives, repair_from, setup_from
-from mca_cli.io.drive import Drive
-from mca_cli.errors import InputError
+from mca_cli.commands.common import Outcome, drive_specs, repair_from, setup_from
 from mca_cli.config.loaded_setup import Setup
+from mca_cli.config.tune_space import UNIFORM_SCALE, TuneSpace, load_tune_space
 from mca_cli.config.washout import WashoutConfig, scaled_uniformly
+from mca_cli.errors import InputError
+
+ALGORITHMS = ("classical", "adaptive")
 
 
 def tune(drives, out, *, geometry=None, washout=None, profile=None, rate_hz: float | None = None,
          cutoff_shift: float = 1.0, repair_nan_gap: float | None = None, drop_duplicate_times: bool = False,
-         scheduler: str | None = None, security=None) -> Outcome:
-    """Worst-case tune the washout over `drives` (a folder: its logs; a drive list: a profile per drive) and write it as YAML to
-    `out`, headed by how it was made. `Outcome.result` is the TuneResult. `scheduler`: each
-    bisection step's drives as tasks on a Dask cluster (executors.open_executor)."""
-    import yaml
-
-    from mca_cli.config.washout import washout_to_mapping
-    from mca_cli.io.outputs import staged_file
-
-    out = Path(out)
-    setup = setup_from(geometry, washout, None, None, rate_hz)
-    specs = drive_specs(drives, profile)
-    files = [s.log for s in specs]
-    ds = load_drives(specs, None, setup.washout.rate_hz, repair_from(repair_nan_gap, drop_duplicate_times))
+         scheduler: str | None = None, security=None, algorithm: str = "classical", free=None,
+         space=None, holdout=None, evaluations: int | None = None, time_s: float | None = None, seed: int = 1,
+         jobs: int | None = 1, cost=None, objective=None, progress=None) -> Outcome:
+    """Tune the washout over `drives` (logs, folders, drive lists) and write it to `out` (YAML),
+    with the tuning report beside it. `free`: parameter names or prefixes (None: all;
+    ["scale"]: the uniform bisection). `space`: a tune-space YAML (default: the shipped one).
+    `holdout`: drives scored but not tuned on. Budget: `evaluations` candidates and/or
+    `time_s` seconds (default 400 evaluations). `cost`: the cue-cost YAML; `objective`: a cost
+    object instead (analysis/drive_score.py). `Outcome.result` is the report (tune.json)."""
     from mca_cli.commands.executors import open_executor
+    from mca_cli.io.outputs import check_out_file
 
-    with open_executor(scheduler, security=security) as ex:
-        res = worst_case_tune(setup, ds, cutoff_shift=cutoff_shift, executor=ex)
-    header = (f"# Worst-case tuned classical washout written by `mca tune`: every input scale of\n"
-              f"# {setup.washout_path.name} times {res.factor:.4f} (bisection, {len(res.evaluations)} trials)"
-              f"{f', high-pass cut-offs x {cutoff_shift:g}' if cutoff_shift != 1.0 else ''},\n"
-              f"# the largest that keeps these drives inside the limits of {setup.geometry_path.name}:\n"
-              + "".join(f"#   {p.name}\n" for p in files))
-    with staged_file(out) as tmp:
-        tmp.write_text(header + yaml.safe_dump(washout_to_mapping(res.washout), sort_keys=False,
-                                               default_flow_style=None), encoding="utf-8")
-    return Outcome(res, f"worst-case factor {res.factor:.4f} over {len(files)} drive(s) -> {out}")
+    out = check_out_file(Path(out))
+    if algorithm not in ALGORITHMS:
+        raise InputError(None, "--algorithm", f"expected one of {', '.join(ALGORITHMS)}, got {algorithm!r}")
+    _check_budget(evaluations, time_s)
+    setup = setup_from(geometry, washout, None, None, rate_hz)
+    if cutoff_shift != 1.0:
+        setup = replace(setup, washout=shifted_cutoffs(setup.washout, cutoff_shift))
+    uniform_only = list(free or []) == [UNIFORM_SCALE]
+    if UNIFORM_SCALE in (free or []) and not uniform_only:
+        raise InputError(None, "--free", f"'{UNIFORM_SCALE}' (the uniform scale) is searched alone; got {free!r}")
+    if uniform_only and algorithm == "adaptive":
+        raise InputError(None, "--free", "the uniform scale is the classical worst-case tuning: "
+                         "use it without --algorithm adaptive")
+    tspace = None if uniform_only else _space(space, free, setup.washout.rate_hz)
+    obj = objective if objective is not None else _objective(cost)
+    repair = repair_from(repair_nan_gap, drop_duplicate_times)
+    train_specs = drive_specs(drives, profile)
+    hold_specs = drive_specs(holdout, profile) if holdout else []
+    with tempfile.TemporaryDirectory(prefix="mca-tune-") as spool_dir, \
+            open_executor(scheduler, jobs, security=security) as ex:
+        train = _spooled(train_specs, setup, repair, Path(spool_dir), "train")
+        held = _spooled(hold_specs, setup, repair, Path(spool_dir), "holdout")
+        # a cluster's workers do not share this disk: they are sent the drives themselves, once per stage
+        train_x, held_x = ([d.in_memory() for d in ds] if scheduler else ds for ds in (train, held))
+        uniform = worst_case_tune(setup, train_x, executor=ex)
+        if uniform_only:
+            found = None
+            tuned = uniform.washout
+        else:
+            from mca_cli.commands.tune_search import full_tune
+
+            start = uniform.washout if algorithm == "classical" else setup.washout
+            found = full_tune(setup.geometry, start, setup.map, train_x, tspace, obj,
+                              name=f"{setup.washout.name}-tuned-{algorithm}", adaptive=algorithm == "adaptive", seed=seed,
+                              evaluations=evaluations if evaluations is not None or time_s is not None else 400,
+                              time_s=time_s, executor=ex, progress=progress)
+            tuned = found.washout
+        report = tuning_report(setup, algorithm, obj, tspace, uniform, found, tuned, train_x, held_x, ex,
+                               budget={"evaluations": evaluations, "time_s": time_s, "seed": seed})
+    _write(out, setup, algorithm, uniform, found, tuned, report, train_specs)
+    tot = report["training"]["totals"]
+    msg = (f"tuned {algorithm} washout: cue cost {_fmt(tot['after']['cost'])} (uniform worst case "
+           f"{_fmt(tot['uniform']['cost'])}, x{_fmt(report['training']['cost_ratio_to_uniform'])}), "
+           f"{tot['after']['length_violation_samples'] + tot['after']['velocity_violation_samples']} violating "
+           f"samples on {len(train_specs)} drive(s)")
+    if report["holdout"]:
+        left = report["holdout"]["left_stroke"]
+        msg += f"; held out x{_fmt(report['holdout']['cost_ratio_to_uniform'])}" + (
+            f", left the limits on {', '.join(left)}" if left else ", all inside")
+    return Outcome(report, f"{msg} -> {out}")
+
+
+def _fmt(x) -> str:
+    return "–" if x is None else f"{x:.4g}"
+
+
+def _check_budget(evaluations, time_s) -> None:
+    if evaluations is not None and (isinstance(evaluations, bool) or not isinstance(evaluations, int)
+                                    or evaluations < 2):
+        raise InputError(None, "--evaluations", f"expected a whole number >= 2, got {evaluations!r}")
+    if time_s is not None and (isinstance(time_s, bool) or not isinstance(time_s, (int, float))
+                               or not 0 < time_s < float("inf")):
+        raise InputError(None, "--time", f"expected a positive number of seconds, got {time_s!r}")
+
+
+def _space(path, free, rate_hz: float) -> TuneSpace:
+    space = load_tune_space(path).subset(list(free) if free else None)
+    space.check_rate(rate_hz)
+    return space
+
+
+def _objective(cost_path):
+    from mca_cli.analysis.cue_objective import load_objective
+
+    return load_objective(cost_path)
+
+
+def _spooled(specs, setup: Setup, repair, folder: Path, tag: str) -> list:
+    """Each drive resampled once onto the MCA grid and spooled to `folder` (io/spool.py)."""
+    from mca_cli.config.profile import as_profile
+    from mca_cli.io.spool import spool_blocks
+    from mca_cli.io.stream import file_blocks
+
+    return [spool_blocks(file_blocks(s.log, setup.washout.rate_hz, 1 << 16, profile=as_profile(s.profile),
+                                     repair=repair), folder / f"{tag}{i}.npy") for i, s in enumerate(specs)]
 
 
 @dataclass(frozen=True)
@@ -66,15 +146,14 @@ def shifted_cutoffs(cfg: WashoutConfig, shift: float) -> WashoutConfig:
                    rotation=replace(r, cutoff_hz=r.cutoff_hz * shift))
 
 
-def violates(setup: Setup, drive: Drive) -> bool:
-    """Whether the classical run of one drive leaves a limit (a task of one bisection step)."""
-    from mca_cli.commands.pipeline import run
-    from mca_cli.analysis.violations import ViolationCounter
+def violates(setup: Setup, drive) -> bool:
+    """Whether the classical run of one drive (a Drive, or spooled: io/spool.py) leaves a limit."""
+    from mca_cli.analysis.drive_score import score_drive
+    from mca_cli.io.drive import Drive
+    from mca_cli.io.spool import held
 
-    res = run(setup, drive, adaptive=False)
-    counter = ViolationCounter(setup.geometry, 1.0 / setup.washout.rate_hz)
-    counter.add(res.time_s, res.block.lengths_m, res.block.velocities_mps)
-    return counter.violated
+    drive = held(drive) if isinstance(drive, Drive) else drive
+    return not score_drive(setup.geometry, setup.washout, setup.map, drive, None).feasible
 
 
 def _first_violating(setup: Setup, washout: WashoutConfig, drives: list, names: list[str], executor) -> str | None:
@@ -85,9 +164,10 @@ def _first_violating(setup: Setup, washout: WashoutConfig, drives: list, names: 
     return next((name for name, hit in zip(names, hits) if hit), None)
 
 
-def worst_case_tune(setup: Setup, drives: list[Drive], *, cutoff_shift: float = 1.0,
+def worst_case_tune(setup: Setup, drives: list, *, cutoff_shift: float = 1.0,
                     tolerance: float = 0.005, max_factor: float = 4.0, executor=None) -> TuneResult:
-    """Bisection on k ∈ [0, max_factor] for the largest k with no violation on any drive.
+    """Bisection on k ∈ [0, max_factor] for the largest k with no violation on any drive
+    (Drives, or spooled drives: io/spool.py).
 
     k = 0 (no motion) is always feasible; feasibility is taken as monotone in k, which holds
     for this washout (the soft input limits are monotone, the tilt is rate- and angle-limited).
@@ -123,3 +203,151 @@ def worst_case_tune(setup: Setup, drives: list[Drive], *, cutoff_shift: float = 
                 hi = mid
     tuned = replace(scaled_uniformly(base, lo), name=f"{setup.washout.name}-worst-case")
     return TuneResult(lo, tuned, evaluations)
+
+
+def _score(ex, setup: Setup, configs: dict, drives: list) -> dict:
+    """{label: CandidateScore} of each (washout, adaptive, map) in `configs` over `drives`."""
+    from mca_cli.commands.tune_search import score_candidate
+
+    if not drives:
+        return {}
+    shared = ex.share(list(drives))
+    labels = list(configs)
+    scores = ex.map(score_candidate, [(setup.geometry, w, m or setup.map, shared, None if obj is None else obj,
+                                       adaptive, False) for w, adaptive, m, obj in configs.values()])
+    return dict(zip(labels, scores))
+
+
+def _totals(score) -> dict:
+    ds = score.drives
+    return {"cost": score.cost if ds else None,
+            "length_violation_samples": int(sum(d.length_samples for d in ds)),
+            "velocity_violation_samples": int(sum(d.velocity_samples for d in ds)),
+            "max_excursion": max((d.max_excursion for d in ds), default=None),
+            "sf_rmse_mean_mps2": (sum(d.sf_rmse_mps2 for d in ds) / len(ds)) if ds else None}
+
+
+def _side(scores: dict) -> dict | None:
+    """One drive set's before / uniform / after: per drive, totals, the cost ratio to the uniform tuning."""
+    if not scores:
+        return None
+    totals = {k: _totals(s) for k, s in scores.items()}
+    u, a = totals["uniform"]["cost"], totals["after"]["cost"]
+    return {"drives": [d.source for d in scores["after"].drives],
+            "per_drive": {k: [d.to_json() for d in s.drives] for k, s in scores.items()},
+            "totals": totals, "cost_ratio_to_uniform": (a / u) if u else None,
+            "left_stroke": [d.source for d in scores["after"].drives if not d.feasible]}
+
+
+def tuning_report(setup: Setup, algorithm: str, objective, space: TuneSpace | None, uniform: TuneResult, found,
+                  tuned: WashoutConfig, train: list, held: list, ex, budget: dict) -> dict:
+    """tune.json's content (docs/tuning.md): parameters before and after with their bounds, the
+    cost and violations per drive of the input washout, the uniform tuning and the tuned one,
+    on the training drives and the held-out ones, and the search's history."""
+    adaptive = algorithm == "adaptive"
+    tuned_map = found.best.smap if found is not None and adaptive else None
+    configs = {"before": (setup.washout, adaptive, None, objective), "uniform": (uniform.washout, False, None, objective),
+               "after": (tuned, adaptive, tuned_map, objective)}
+    full = load_tune_space(None)
+    shown = space if space is not None else full
+    before, after = full.values_of(setup.washout), full.values_of(tuned)
+    free = set(space.names) if space is not None else set()
+    params = [{"name": p.name, "unit": p.unit, "low": p.low, "high": p.high, "log": p.log, "free": p.name in free,
+               "before": before[p.name], "after": after[p.name],
+               "at_bound": p.at_bound(after[p.name]) if p.name in free else None} for p in shown.parameters]
+    report = {"algorithm": algorithm, "objective": getattr(objective, "describe", lambda: str(objective))(),
+              "inputs": setup.inputs(), "free": sorted(free, key=full.names.index) if free else [UNIFORM_SCALE],
+              "uniform_factor": uniform.factor, "parameters": params,
+              "at_bound": [p["name"] for p in params if p["at_bound"]],
+              "training": _side(_score(ex, setup, configs, train)),
+              "holdout": _side(_score(ex, setup, configs, held))}
+    if found is None:
+        report["search"] = {"method": "bisection of the uniform scale", "evaluations": len(uniform.evaluations)}
+        report["history"] = []
+    else:
+        import cma
+
+        s = found.search
+        report["search"] = {"method": f"CMA-ES (cma {cma.__version__}) from the uniform tuning" if not adaptive
+                            else f"CMA-ES (cma {cma.__version__}) from the input washout, a map derived per candidate",
+                            "evaluations": len(s.trials), "generations": s.trials[-1].generation,
+                            "stopped": s.stopped, "elapsed_s": round(found.elapsed_s, 2), **budget}
+        best = float("inf")
+        history = []
+        for t in s.trials:
+            if t.feasible:
+                best = min(best, t.cost)
+            history.append({"evaluation": t.index, "generation": t.generation, "cost": t.cost,
+                            "feasible": t.feasible, "best_feasible_cost": best if best < float("inf") else None})
+        report["history"] = history
+        if adaptive:
+            report["map"] = found.best.derivation
+    from mca_cli.analysis.report import json_safe
+
+    return json_safe(report)
+
+
+def _write(out: Path, setup: Setup, algorithm: str, uniform: TuneResult, found, tuned: WashoutConfig,
+           report: dict, specs) -> None:
+    """The washout YAML (and for adaptive its map, `<out>.map.yaml`), tune.json, tune.md and
+    tune_convergence.png beside it; each file staged, so a failure leaves none half-written."""
+    import json
+
+    import yaml
+
+    from mca_cli.config.washout import washout_to_mapping
+    from mca_cli.io.outputs import staged_file
+    from mca_cli.render.tune_report import plot_convergence, tune_markdown
+
+    files = "".join(f"#   {s.log.name}\n" for s in specs)
+    if found is None:
+        head = (f"# Worst-case tuned classical washout written by `mca tune`: every input scale of\n"
+                f"# {setup.washout_path.name} times {uniform.factor:.4f} (bisection, {len(uniform.evaluations)} "
+                f"trials), the largest that keeps these drives inside the limits of {setup.geometry_path.name}:\n")
+    else:
+        head = (f"# Tuned {algorithm} washout written by `mca tune` (docs/tuning.md): free parameters of\n"
+                f"# {setup.washout_path.name} searched for the least cue cost ({report['search']['method']},\n"
+                f"# {report['search']['evaluations']} evaluations, seed {report['search'].get('seed')}) with no "
+                f"limit of {setup.geometry_path.name} left on these drives:\n")
+    text = head + files + yaml.safe_dump(washout_to_mapping(tuned), sort_keys=False, default_flow_style=None)
+    folder = out.parent
+    written = []
+    try:
+        if found is not None and algorithm == "adaptive":
+            written.append(_write_map(out, setup, found, text))
+        for name, body in (("tune.json", json.dumps(report, indent=2) + "\n"), ("tune.md", tune_markdown(report))):
+            with staged_file(folder / name) as tmp:
+                tmp.write_text(body, encoding="utf-8")
+            written.append(folder / name)
+        if report["history"]:
+            with staged_file(folder / "tune_convergence.png") as tmp:
+                plot_convergence(tmp, report)
+            written.append(folder / "tune_convergence.png")
+        with staged_file(out) as tmp:
+            tmp.write_text(text, encoding="utf-8")
+    except BaseException:
+        for p in written:   # all or nothing: the washout last, and what came before it removed
+            p.unlink(missing_ok=True)
+        raise
+
+
+def _write_map(out: Path, setup: Setup, found, washout_text: str) -> Path:
+    """The map derived for the tuned washout, with the tuned washout's name and hash as its source."""
+    import yaml
+
+    from mca_cli.config.scalemap import map_to_mapping
+    from mca_cli.config.yamlio import file_sha256
+    from mca_cli.io.outputs import staged_file
+
+    path = out.with_name(out.stem + ".map.yaml")
+    made = {"geometry": setup.geometry_path.name, "geometry_sha256": file_sha256(setup.geometry_path),
+            "washout": out.name, "washout_sha256": hashlib.sha256(washout_text.encode("utf-8")).hexdigest()}
+    from mca_cli.core.map_derivation import RULE
+
+    smap = replace(found.best.smap, name=f"{setup.geometry.name}-{found.washout.name}-derived", rule=RULE)
+    with staged_file(path) as tmp:
+        tmp.write_text("# Adaptive scale map derived by `mca tune --algorithm adaptive` for the tuned washout\n"
+                       f"# {out.name} (docs/algorithm.md says how the map is derived).\n"
+                       + yaml.safe_dump(map_to_mapping(smap, made, found.best.derivation), sort_keys=False,
+                                        width=200, default_flow_style=None), encoding="utf-8")
+    return path

@@ -1,0 +1,89 @@
+"""One washout over one drive, scored as `mca tune` judges it (docs/tuning.md): the cue cost,
+and the length and velocity violations counted as the replay report counts them.
+
+A drive is read block by block (io/spool.py) and every block is reduced at once, so memory
+does not grow with the drive's length. `objective` is the cue cost: an object whose
+`accumulator(rate_hz)` returns a running sum with `add(sim_f, sim_w, veh_f, veh_w)` and
+`total()` (the drive's cost), the project's cue cost (docs/fidelity.md); None scores the
+violations only (the cost is then NaN).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from mca_cli.analysis.violations import ViolationCounter
+from mca_cli.config.geometry import Geometry
+from mca_cli.config.scalemap import ScaleMap
+from mca_cli.config.washout import WashoutConfig
+from mca_cli.conventions import specific_force
+from mca_cli.core.engine import BLOCK_SAMPLES, Engine
+
+
+@dataclass(frozen=True)
+class DriveScore:
+    """What one drive scored. max_excursion: the largest |e| (1 is the stroke's end);
+    max_velocity_ratio: the largest |v|/max_velocity; sf_rmse_mps2: the specific-force RMSE,
+    mean of x and y (docs/fidelity.md), beside the cost."""
+
+    source: str
+    cost: float
+    duration_s: float
+    length_samples: int
+    velocity_samples: int
+    max_excursion: float
+    max_velocity_ratio: float
+    sf_rmse_mps2: float
+    samples: int
+    scale_final: float = 1.0
+
+    @property
+    def feasible(self) -> bool:
+        return self.length_samples == 0 and self.velocity_samples == 0
+
+    @property
+    def overshoot(self) -> float:
+        """How far the drive left the limits, normalised: the excursion and velocity ratio
+        beyond 1 plus the share of violating samples; 0 when it kept every limit."""
+        if self.feasible:
+            return 0.0
+        share = (self.length_samples + self.velocity_samples) / max(1, self.samples)
+        return max(0.0, self.max_excursion - 1.0) + max(0.0, self.max_velocity_ratio - 1.0) + share
+
+    def to_json(self) -> dict:
+        return {"drive": self.source, "cost": self.cost, "duration_s": self.duration_s,
+                "length_violation_samples": self.length_samples, "velocity_violation_samples": self.velocity_samples,
+                "max_excursion": self.max_excursion, "max_velocity_ratio": self.max_velocity_ratio,
+                "sf_rmse_mean_mps2": self.sf_rmse_mps2, "scale_final": self.scale_final}
+
+
+def score_drive(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, drive, objective, *,
+                adaptive: bool = False, block_samples: int = BLOCK_SAMPLES) -> DriveScore:
+    """The washout (classical, or adaptive with `smap`) over `drive` (a spooled or held drive:
+    io/spool.py), from rest at factor 1."""
+    engine = Engine(geometry, washout, smap, adaptive=adaptive)
+    counter = ViolationCounter(geometry, 1.0 / washout.rate_hz)
+    cost = objective.accumulator(washout.rate_hz) if objective is not None else None
+    half, mid, vmax = 0.5 * geometry.stroke_m, geometry.mid_length_m, geometry.max_velocity_mps
+    max_e = max_v = 0.0
+    sq = np.zeros(2)
+    n = 0
+    for acc, om in drive.blocks(block_samples):
+        b = engine.step_block(acc, om)
+        t = (n + np.arange(acc.shape[0])) / washout.rate_hz
+        counter.add(t, b.lengths_m, b.velocities_mps)
+        veh_f = specific_force(acc)
+        if cost is not None:
+            cost.add(b.sim_f_mps2, b.sim_w_radps, veh_f, om)
+        max_e = max(max_e, float(np.abs(b.lengths_m - mid).max()) / half)
+        max_v = max(max_v, float(np.abs(b.velocities_mps).max()) / vmax)
+        sq += ((b.sim_f_mps2[:, :2] - veh_f[:, :2]) ** 2).sum(axis=0)
+        n += acc.shape[0]
+    v = counter.result()
+    rmse = float(np.sqrt(sq / max(n, 1)).mean())
+    if not np.isfinite(max_e):   # a non-finite pose is never a safe sample
+        max_e = max_v = float("inf")
+    return DriveScore(drive.source, float(cost.total()) if cost is not None else float("nan"), n / washout.rate_hz, int(v["length"]["samples"]),
+                      int(v["velocity"]["samples"]), max_e, max_v, rmse, n, engine.scale)

@@ -1,0 +1,99 @@
+"""The tuning report of `mca tune` (docs/tuning.md): tune.md from tune.json's content, and the
+convergence plot (every candidate's cost, the best feasible one so far, the uniform tuning)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from mca_cli.render.mpl import pyplot, save_figure
+from mca_cli.render.tables import MISSING, cell, table
+
+CONFIG_LABELS = {"before": "input washout", "uniform": "uniform worst case", "after": "tuned"}
+
+
+def _value(x) -> str:
+    return cell(x, significant=4) if x is not None else MISSING
+
+
+def _side_lines(side: dict, title: str) -> list[str]:
+    lines = [f"## {title}", "", "Totals over the drives (cue cost summed, RMSE averaged):", ""]
+    head = ["config", "cue cost", "length viol.", "velocity viol.", "max \\|e\\|", "f RMSE x,y [m/s²]"]
+    rows = [[CONFIG_LABELS[k], _value(t["cost"]), t["length_violation_samples"], t["velocity_violation_samples"],
+             cell(t["max_excursion"]), cell(t["sf_rmse_mean_mps2"])] for k, t in side["totals"].items()]
+    lines += table(head, rows)
+    ratio = side["cost_ratio_to_uniform"]
+    lines += ["", f"Tuned cue cost / uniform worst case: **{cell(ratio)}**.", "", "Per drive:", ""]
+    per = side["per_drive"]
+    rows = []
+    for i, name in enumerate(side["drives"]):
+        cells = [name]
+        for k in per:
+            d = per[k][i]
+            cells += [_value(d["cost"]), f"{d['length_violation_samples']}+{d['velocity_violation_samples']}"]
+        rows.append(cells)
+    head = ["drive"] + [f"{CONFIG_LABELS[k]} {what}" for k in per for what in ("cost", "viol.")]
+    lines += table(head, rows)
+    if side["left_stroke"]:
+        lines += ["", f"**The tuned washout leaves the limits on: {', '.join(side['left_stroke'])}.**"]
+    return lines + [""]
+
+
+def tune_markdown(report: dict) -> str:
+    """tune.md: what was searched and how, the parameters, the training and held-out results."""
+    s = report["search"]
+    lines = [f"# mca tune — {report['algorithm']}", "",
+             f"Objective: {report['objective']}, summed over the training drives; constraint: no length or "
+             f"velocity violation on any of them. Search: {s['method']}, {s['evaluations']} evaluations"
+             + (f", stopped by {s['stopped']}" if s.get("stopped") else "") + ". Uniform worst-case factor "
+             f"**{report['uniform_factor']:.4f}** (the paper's baseline).", "", "## Parameters", ""]
+    head = ["parameter", "unit", "low", "high", "input", "tuned", "free", "at bound"]
+    rows = [[p["name"], p["unit"], _value(p["low"]), _value(p["high"]), _value(p["before"]), _value(p["after"]),
+             "yes" if p["free"] else "", p["at_bound"] or ""] for p in report["parameters"]]
+    lines += table(head, rows)
+    lines += ["", ("At a bound: " + ", ".join(report["at_bound"]) + " (the space's bound, not the drives, "
+                   "stopped them: docs/tuning.md).") if report["at_bound"] else "No free parameter sits at a bound.",
+              ""]
+    lines += _side_lines(report["training"], "Training drives")
+    if report.get("holdout"):
+        lines += _side_lines(report["holdout"], "Held-out drives (not seen by the search)")
+    if report.get("map"):
+        m = report["map"]
+        lines += ["## The map derived for the tuned washout", "",
+                  f"Scale floor {m['scale_floor']}, trigger {m['trigger']} (full {m['full']}), velocity trigger "
+                  f"{m['velocity_trigger']}, tilt limit {m['tilt_angle_limit_deg']}°; battery worst case |e| "
+                  f"{m['battery_max_excursion']}, |v|/v_max {m['battery_max_velocity_ratio']}.", ""]
+    lines += ["cue cost: docs/fidelity.md; viol.: length + velocity violating samples; uniform worst case: every "
+              "input scale times the uniform factor; docs/tuning.md says how the search works.", ""]
+    return "\n".join(lines)
+
+
+def plot_convergence(path: Path, report: dict, dpi: int = 120) -> None:
+    """Every candidate's cue cost over the evaluations (feasible and not), the best feasible so
+    far, and the uniform worst-case tuning's cost for reference."""
+    plt = pyplot()
+    hist = report["history"]
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    feas = [(h["evaluation"], h["cost"]) for h in hist if h["feasible"]]
+    infeas = [(h["evaluation"], h["cost"]) for h in hist if not h["feasible"] and h["cost"] is not None]
+    if infeas:
+        ax.scatter(*zip(*infeas), s=8, color="tab:red", alpha=0.35, label="candidate leaving a limit")
+    if feas:
+        ax.scatter(*zip(*feas), s=8, color="tab:blue", alpha=0.5, label="candidate within the limits")
+    best = [(h["evaluation"], h["best_feasible_cost"]) for h in hist if h["best_feasible_cost"] is not None]
+    if best:
+        ax.step(*zip(*best), where="post", color="k", lw=1.5, label="best within the limits")
+    uniform = report["training"]["totals"]["uniform"]["cost"]
+    if uniform is not None:
+        ax.axhline(uniform, color="tab:green", ls="--", lw=1, label="uniform worst-case tuning")
+    costs = [c for _, c in feas + infeas if c is not None]
+    if costs and uniform:   # candidates far off would squash the curve that matters
+        lo = min(costs + [uniform])
+        ax.set_ylim(0.95 * lo, max(1.6 * uniform, 1.05 * lo))
+    ax.set_xlabel("evaluation")
+    ax.set_ylabel("cue cost, summed over the training drives")
+    ax.set_title(f"mca tune — {report['algorithm']}: convergence", fontsize=11)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, loc="upper right")
+    fig.tight_layout()
+    save_figure(fig, path, dpi)
+    plt.close(fig)
