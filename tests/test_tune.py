@@ -1,0 +1,262 @@
+"""`mca tune` over every washout parameter: the tune space, the spooled drives, the scorer held
+to the replay, the constrained search on an analytic problem, and the command end to end on
+short generated drives (small budgets: the full measurement is benchmarks/bench_tune.py)."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from hypothesis import given, settings, strategies as st
+
+from mca_cli.analysis.drive_score import score_drive
+from mca_cli.commands.pipeline import run
+from mca_cli.commands.tune import tune, worst_case_tune
+from mca_cli.config.loaded_setup import load_setup
+from mca_cli.config.tune_space import TUNABLE, load_tune_space, tune_space_from_mapping
+from mca_cli.config.washout import load_washout
+from mca_cli.conventions import specific_force
+from mca_cli.core.constrained_search import minimise, penalised
+from mca_cli.errors import InputError
+from mca_cli.io.drive import Drive
+from mca_cli.io.spool import held, spool_drive
+
+RATE = 100.0
+
+
+class SquaredForceError:
+    """A stand-in objective written here: Σ ((sim f − veh f)/0.17)² dt over x and y."""
+
+    class _Sum:
+        def __init__(self, rate_hz):
+            self.dt, self.total_ = 1.0 / rate_hz, 0.0
+
+        def add(self, sim_f, sim_w, veh_f, veh_w):
+            self.total_ += float((((sim_f[:, :2] - veh_f[:, :2]) / 0.17) ** 2).sum()) * self.dt
+
+        def total(self):
+            return self.total_
+
+    def accumulator(self, rate_hz):
+        return self._Sum(rate_hz)
+
+    def describe(self):
+        return "squared specific-force error"
+
+
+def racing_drive(seed: int, duration_s: float = 20.0, g_peak: float = 1.3) -> Drive:
+    """A short drive of random corners and stops (raised-cosine bumps up to g_peak), yaw following
+    the lateral acceleration at 30 m/s."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(int(duration_s * RATE)) / RATE
+    acc, om = np.zeros((t.size, 3)), np.zeros((t.size, 3))
+    k = 1.0
+    while k < duration_s - 3.0:
+        width = rng.uniform(1.0, 3.0)
+        x = (t - k) / width
+        bump = np.where(np.abs(x) < 1, 0.5 * (1 + np.cos(np.pi * x)), 0.0)
+        acc[:, rng.integers(0, 2)] += rng.choice([-1, 1]) * rng.uniform(0.3, 1.0) * g_peak * 9.80665 * bump
+        k += rng.uniform(1.0, 3.0)
+    om[:, 2] = acc[:, 1] / 30.0
+    return Drive(t, acc, om, f"racing{seed}.csv")
+
+
+def write_drive(path: Path, d: Drive) -> Path:
+    np.savetxt(path, np.column_stack([d.time_s, d.accel_mps2, d.omega_radps]), delimiter=",", fmt="%.9g",
+               header="time,ax,ay,az,wx,wy,wz", comments="")
+    return path
+
+
+@pytest.fixture(scope="module")
+def setup():
+    return load_setup()
+
+
+# --- the tune space -------------------------------------------------------------------------
+
+def test_shipped_space_has_every_tunable_parameter_with_a_unit():
+    space = load_tune_space()
+    assert space.names == TUNABLE and len(TUNABLE) == 23
+    assert all(p.unit and p.high > p.low for p in space.parameters)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.sampled_from(TUNABLE), st.floats(0.0, 1.0))
+def test_normalised_coordinates_round_trip(name, u):
+    p = next(q for q in load_tune_space().parameters if q.name == name)
+    value = p.to_value(u)
+    assert p.low - 1e-12 <= value <= p.high + 1e-12
+    assert p.to_unit(value) == pytest.approx(u, abs=1e-9)
+
+
+def test_applied_values_reach_the_washout_in_its_units(setup):
+    space = load_tune_space()
+    w = space.applied(setup.washout, {"tilt.angle_limit_deg": 25.0, "rotation.limit_degps.yaw": 40.0,
+                                      "translation.scale.y": 0.123456789, "translation.cutoff_hz": 0.8})
+    assert w.tilt.angle_limit_rad == pytest.approx(math.radians(25.0))
+    assert w.rotation.limit_radps[2] == pytest.approx(math.radians(40.0))
+    assert w.rotation.limit_radps[:2] == setup.washout.rotation.limit_radps[:2]
+    assert w.translation.scale == (0.5, 0.12346, 0.5)   # rounded to 5 digits: what is written is what was scored
+    assert w.translation.cutoff_hz == 0.8 and w.tilt.scale == setup.washout.tilt.scale
+    assert space.values_of(w)["tilt.angle_limit_deg"] == pytest.approx(25.0)
+
+
+def test_free_names_and_prefixes():
+    space = load_tune_space()
+    assert space.subset(["tilt"]).names == tuple(n for n in TUNABLE if n.startswith("tilt."))
+    assert space.subset(["rotation.scale", "tilt.cutoff_hz"]).names == (
+        "tilt.cutoff_hz", "rotation.scale.roll", "rotation.scale.pitch", "rotation.scale.yaw")
+    with pytest.raises(InputError, match="unknown parameter 'tilt.cut'"):
+        space.subset(["tilt.cut"])
+
+
+@pytest.mark.parametrize("entry, message", [
+    ({"tilt.spin": {"unit": "-", "low": 0, "high": 1}}, "not a tunable washout parameter"),
+    ({"tilt.damping": {"unit": "-", "low": 1.0, "high": 1.0}}, "expected a number above low"),
+    ({"tilt.damping": {"unit": "-", "low": 0.0, "high": 1.0}}, "expected a number > 0"),
+    ({"tilt.angle_limit_deg": {"unit": "deg", "low": 1, "high": 90}}, "expected a number <= 60"),
+    ({"translation.scale.x": {"unit": "-", "low": 0.0, "high": 1.0, "log": True}}, "logarithmic"),
+    ({"tilt.damping": {"unit": "-", "low": 0.5, "high": 2, "step": 1}}, "unknown key"),
+])
+def test_bad_space_is_refused_with_file_and_key(entry, message):
+    with pytest.raises(InputError, match=message) as err:
+        tune_space_from_mapping({"parameters": entry}, "space.yaml")
+    assert str(err.value).startswith("space.yaml: key 'parameters.")
+
+
+# --- drives and scores ----------------------------------------------------------------------
+
+def test_spooled_drive_reads_back_what_was_written(tmp_path):
+    d = racing_drive(3)
+    sp = spool_drive(d, tmp_path / "d.npy")
+    assert sp.samples == d.n
+    parts = list(sp.blocks(333))
+    np.testing.assert_array_equal(np.vstack([a for a, _ in parts]), d.accel_mps2)
+    np.testing.assert_array_equal(np.vstack([w for _, w in parts]), d.omega_radps)
+    np.testing.assert_array_equal(sp.in_memory().data, held(d).data)
+
+
+@pytest.mark.parametrize("adaptive", [False, True])
+def test_score_is_the_replay_counted_independently(setup, tmp_path, adaptive):
+    d = racing_drive(1, g_peak=1.6)
+    score = score_drive(setup.geometry, setup.washout, setup.map, spool_drive(d, tmp_path / "d.npy"),
+                        SquaredForceError(), adaptive=adaptive, block_samples=700)
+    res = run(setup, d, adaptive=adaptive)
+    g = setup.geometry
+    L, V = res.block.lengths_m, res.block.velocities_mps
+    assert score.length_samples == int(((L > g.max_length_m) | (L < g.min_length_m)).any(axis=1).sum())
+    assert score.velocity_samples == int((np.abs(V) > g.max_velocity_mps).any(axis=1).sum())
+    assert score.max_excursion == pytest.approx(np.abs(L - g.mid_length_m).max() / (0.5 * g.stroke_m), rel=1e-12)
+    f = specific_force(d.accel_mps2)
+    err = res.block.sim_f_mps2[:, :2] - f[:, :2]
+    assert score.cost == pytest.approx(((err / 0.17) ** 2).sum() / RATE, rel=1e-9)
+    assert score.sf_rmse_mps2 == pytest.approx(np.sqrt((err ** 2).mean(axis=0)).mean(), rel=1e-9)
+    assert (score.length_samples > 0) == (not adaptive)   # classical leaves the stroke on it, adaptive not
+
+
+# --- the search -------------------------------------------------------------------------------
+
+def _disc(units):
+    """min (x−0.8)² + (y−0.3)² subject to x + y ≤ 0.9: the optimum is (0.7, 0.2) on the edge."""
+    return [(float((u[0] - 0.8) ** 2 + (u[1] - 0.3) ** 2), float(max(0.0, u[0] + u[1] - 0.9))) for u in units]
+
+
+def test_search_finds_the_constrained_optimum_within_its_budget():
+    res = minimise(_disc, [0.1, 0.1], seed=3, evaluations=150)
+    assert len(res.trials) <= 150 and res.stopped in ("evaluations", "converged")
+    assert res.best.feasible
+    assert res.best.unit == pytest.approx((0.7, 0.2), abs=0.02)
+    again = minimise(_disc, [0.1, 0.1], seed=3, evaluations=150)
+    assert [t.unit for t in again.trials] == [t.unit for t in res.trials]   # reproducible
+
+
+def test_infeasible_candidates_rank_behind_the_feasible_start():
+    assert penalised(0.5, 1e-9, 2.0) > 2.0 > penalised(1.9, 0.0, 2.0)
+    assert penalised(5.0, 0.1, 2.0) < penalised(5.0, 0.2, 2.0)
+
+
+def test_time_budget_stops_the_search():
+    clock = iter(range(0, 1000, 1)).__next__   # one "second" per call
+    res = minimise(_disc, [0.1, 0.1], seed=1, evaluations=None, time_s=6, clock=clock)
+    assert res.stopped == "time" and len(res.trials) < 60
+
+
+# --- the command ---------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def drive_files(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("drives")
+    train = [write_drive(folder / f"train{i}.csv", racing_drive(10 + i)) for i in range(2)]
+    holdout = [write_drive(folder / "hard.csv", racing_drive(20, g_peak=2.2)),
+               write_drive(folder / "mild.csv", racing_drive(21, g_peak=0.6))]
+    return train, holdout
+
+
+def test_full_tuning_beats_the_uniform_one_and_keeps_every_limit(setup, drive_files, tmp_path):
+    train, holdout = drive_files
+    out = tmp_path / "tuned.yaml"
+    o = tune(train, out, objective=SquaredForceError(), evaluations=40, seed=2, holdout=holdout)
+    report = json.loads((tmp_path / "tune.json").read_text())
+    assert o.result["training"]["cost_ratio_to_uniform"] == report["training"]["cost_ratio_to_uniform"]
+    tuned = load_washout(out)
+    trained = replace(setup, washout=tuned)
+    ds = [racing_drive(10 + i) for i in range(2)]
+    costs = []
+    for d in ds:   # the written washout, replayed independently: inside every limit
+        res = run(trained, d, adaptive=False)
+        g = setup.geometry
+        assert (res.block.lengths_m <= g.max_length_m).all() and (res.block.lengths_m >= g.min_length_m).all()
+        assert (np.abs(res.block.velocities_mps) <= g.max_velocity_mps).all()
+        err = res.block.sim_f_mps2[:, :2] - specific_force(d.accel_mps2)[:, :2]
+        costs.append(((err / 0.17) ** 2).sum() / RATE)
+    tot = report["training"]["totals"]
+    assert tot["after"]["cost"] == pytest.approx(sum(costs), rel=1e-9)
+    assert tot["after"]["cost"] <= tot["uniform"]["cost"]
+    assert report["training"]["cost_ratio_to_uniform"] == pytest.approx(tot["after"]["cost"] / tot["uniform"]["cost"])
+    # the held-out drive beyond anything trained on is named; the report has all three files
+    assert "hard.csv" in report["holdout"]["left_stroke"] and "mild.csv" not in report["holdout"]["left_stroke"]
+    assert "hard.csv" in (tmp_path / "tune.md").read_text() and (tmp_path / "tune_convergence.png").stat().st_size
+    best = [h["best_feasible_cost"] for h in report["history"]]
+    assert all(b2 <= b1 for b1, b2 in zip(best, best[1:])) and best[-1] == pytest.approx(tot["after"]["cost"])
+    for p in report["parameters"]:
+        assert p["low"] <= p["after"] <= p["high"] or not p["free"]
+        assert (p["at_bound"] is not None) == (p["name"] in report["at_bound"])
+
+
+def test_free_subset_leaves_the_rest_and_is_reproducible(setup, drive_files, tmp_path):
+    train, _ = drive_files
+    outs = []
+    for k in range(2):
+        out = tmp_path / f"run{k}" / "tuned.yaml"
+        tune(train, out, objective=SquaredForceError(), evaluations=20, seed=5, free=["tilt"])
+        outs.append(out)
+    assert outs[0].read_text() == outs[1].read_text()
+    base = yaml.safe_load((Path(__file__).parents[1] / "configs" / "washout.yaml").read_text())
+    tuned = yaml.safe_load(outs[0].read_text())
+    factor = json.loads((outs[0].parent / "tune.json").read_text())["uniform_factor"]
+    # the search starts from the uniform tuning: translation and rotation keep its scales
+    assert tuned["translation"]["scale"] == pytest.approx([s * factor for s in base["translation"]["scale"]])
+    assert tuned["rotation"]["cutoff_hz"] == base["rotation"]["cutoff_hz"]
+
+
+def test_free_scale_is_the_bisection(setup, drive_files, tmp_path):
+    train, _ = drive_files
+    o = tune(train, tmp_path / "w.yaml", objective=SquaredForceError(), free=["scale"])
+    ref = worst_case_tune(setup, [held(racing_drive(10 + i)) for i in range(2)])
+    assert o.result["uniform_factor"] == ref.factor
+    assert load_washout(tmp_path / "w.yaml").tilt.scale[0] == pytest.approx(0.5 * ref.factor)
+    assert not (tmp_path / "tune_convergence.png").exists()   # no search, no convergence
+
+
+@pytest.mark.parametrize("kw, message", [({"free": ["scale", "tilt"]}, "searched alone"),
+                                         ({"evaluations": 1}, "--evaluations"), ({"time_s": -1}, "--time"),
+                                         ({"algorithm": "optimal"}, "--algorithm")])
+def test_bad_options_are_refused(drive_files, tmp_path, kw, message):
+    with pytest.raises(InputError, match=message):
+        tune(drive_files[0], tmp_path / "w.yaml", objective=SquaredForceError(), **kw)
+    assert not list(tmp_path.iterdir())
