@@ -1,15 +1,18 @@
 """The study table (`mca study`): the honest comparison over a set of drives.
 
-For each drive five rows: classical with the defaults, classical tuned for the worst case
-over the whole set (`mca tune`), adaptive fresh on each drive, adaptive after a run-in
-over the set (starting from the latched factors, adaptation still on), and the optimal-cueing
-bound (docs/optimal.md), against which each causal MCA's share of the achievable gain is given.
+For each drive the rows: classical with the defaults, classical tuned for the worst case
+over the whole set (`mca tune --free scale`), classical and adaptive with every washout
+parameter tuned over the set (`mca tune`, docs/tuning.md; when a tuning budget is given),
+adaptive fresh on each drive, adaptive after a run-in over the set (starting from the
+latched factors, adaptation still on), and the optimal-cueing bound (docs/optimal.md),
+against which each causal MCA's share of the achievable gain is given — measured from the
+fully tuned classical washout when it is in the study, the honest baseline.
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -26,16 +29,41 @@ from mca_cli.commands.tune import worst_case_tune
 from mca_cli.render.tables import MISSING, cell, degrees, formatter, table as md_table
 
 CONFIGS = ("classical-default", "classical-worst-case", "adaptive-fresh", "adaptive-after-runin")
-CAUSAL = ("classical-default", "adaptive-fresh", "adaptive-after-runin")   # measured against the bound
+TUNED = ("classical-tuned", "adaptive-tuned")   # every washout parameter tuned over the set (docs/tuning.md)
+CAUSAL = ("classical-default", "classical-worst-case", "adaptive-fresh", "adaptive-after-runin") + TUNED
 
 
-def configs(optimal: bool) -> tuple[str, ...]:
-    return CONFIGS + (("optimal",) if optimal else ())
+def configs(optimal: bool, tuned: bool = False) -> tuple[str, ...]:
+    return (CONFIGS[:2] + (TUNED if tuned else ()) + CONFIGS[2:]) + (("optimal",) if optimal else ())
+
+
+def gain_baseline(names) -> str:
+    """The honest baseline of the share of the gain: the fully tuned classical washout when the
+    study has it, else the uniform worst-case tuning."""
+    return "classical-tuned" if "classical-tuned" in names else "classical-worst-case"
+
+
+@dataclass(frozen=True)
+class StudyTuning:
+    """The full tunings of the study (commands/tune_search.py): the cue cost they minimise and
+    their budget (evaluations and/or seconds, each tuning), seeded."""
+
+    objective: object
+    evaluations: int | None = None   # None (and no time_s): tune.DEFAULT_EVALUATIONS per algorithm
+    time_s: float | None = None
+    seed: int = 1
+
+    def budget(self, algorithm: str) -> int | None:
+        from mca_cli.commands.tune import DEFAULT_EVALUATIONS
+
+        if self.evaluations is None and self.time_s is None:
+            return DEFAULT_EVALUATIONS[algorithm]
+        return self.evaluations
 
 
 def gain_share(rmse_worst: float | None, rmse_mca: float | None, rmse_optimal: float | None) -> float | None:
     """The share of the achievable improvement an MCA captures:
-    (RMSE_worst-case − RMSE_MCA) / (RMSE_worst-case − RMSE_optimal); None when the bound is
+    (RMSE_baseline − RMSE_MCA) / (RMSE_baseline − RMSE_optimal); None when the bound is
     not better than the worst case (no improvement to share)."""
     if None in (rmse_worst, rmse_mca, rmse_optimal) or rmse_worst - rmse_optimal <= 1e-12:
         return None
@@ -46,7 +74,8 @@ def study(drives, out, *, geometry=None, washout=None, map=None, profile=None, r
           no_plots: bool = False, plot_format: str = "png", dpi: int = 120, title: str | None = None,
           display_lowpass_hz: float = 2.0, zoom_beyond: float = 90.0, no_html: bool = False,
           repair_nan_gap: float | None = None, drop_duplicate_times: bool = False, progress=None,
-          optimal: bool = True, scheduler: str | None = None, security=None) -> Outcome:
+          optimal: bool = True, scheduler: str | None = None, security=None, tune_evaluations: int | None = None,
+          tune_time_s: float | None = None, cost=None, objective=None, seed: int = 1) -> Outcome:
     """The study over `drives` (a folder: its logs; a drive list: a profile per drive) into the
     folder `out`: study.json, study.md, report.html and a specific-force plot per drive.
     `Outcome.result` is the table (study.json's content).
@@ -55,7 +84,10 @@ def study(drives, out, *, geometry=None, washout=None, map=None, profile=None, r
     default; False leaves the bound out, which saves its solve time on long drives).
     geometry: one file, or a list of them (hardware sizing): the study on each platform, a
     table comparing them first in study.md, study.json {"geometries": [...], "studies": [...]}.
-    scheduler: a Dask cluster runs the independent work (executors.open_executor)."""
+    scheduler: a Dask cluster runs the independent work (executors.open_executor).
+    tune_evaluations, tune_time_s: the budget of each full tuning (docs/tuning.md; None: the
+    defaults of `mca tune`); tune_evaluations=0: no fully tuned rows. cost: the cue-cost YAML
+    they minimise (objective: a cost object instead)."""
     out = Path(out)
     options = trace_options(no_plots=no_plots, plot_format_=plot_format,
                             style=figure_style(dpi, title, display_lowpass_hz, zoom_beyond), no_html=no_html)
@@ -65,8 +97,16 @@ def study(drives, out, *, geometry=None, washout=None, map=None, profile=None, r
     ds = load_drives(specs, None, setups[0].washout.rate_hz, repair_from(repair_nan_gap, drop_duplicate_times))
     from mca_cli.commands.executors import open_executor
 
+    tuning = None
+    if tune_evaluations != 0:
+        from mca_cli.commands.tune import check_budget, objective_from
+
+        check_budget(tune_evaluations, tune_time_s)
+        tuning = StudyTuning(objective if objective is not None else objective_from(cost), tune_evaluations,
+                             tune_time_s, seed)
     with open_executor(scheduler, security=security) as ex:
-        runs = [study_table(setup, ds, progress=progress, optimal=optimal, executor=ex) for setup in setups]
+        runs = [study_table(setup, ds, progress=progress, optimal=optimal, executor=ex, tuning=tuning)
+                for setup in setups]
     several = len(setups) > 1
     if several:
         doc = {"geometries": [s.geometry_path.name for s in setups], "studies": [t for t, _ in runs]}
@@ -79,7 +119,8 @@ def study(drives, out, *, geometry=None, washout=None, map=None, profile=None, r
         tot = {r["config"]: r for r in table["totals"]}
         lines.append((f"{setup.geometry.name}: " if several else "")
                      + " | ".join(f"{k}: {tot[k]['length_violation_samples']}+{tot[k]['velocity_violation_samples']} "
-                                  f"viol., f RMSE {tot[k]['sf_rmse_mean_mps2']:.3f}" for k in configs(optimal)))
+                                  f"viol., f RMSE {tot[k]['sf_rmse_mean_mps2']:.3f}"
+                                  for k in configs(optimal, tuning is not None)))
     return Outcome(doc, "\n".join(lines) + f" -> {out}")
 
 
@@ -140,14 +181,17 @@ def _row(rep: ReplayReport) -> dict:
 
 
 def study_drive(setup: Setup, tuned_setup: Setup, tuned_factor: float, latched: tuple[float, float],
-                drive: Drive, optimal: bool = False) -> tuple[list[dict], dict]:
-    """One drive's runs (a task of its own): its table rows and its ReplayResults."""
+                drive: Drive, optimal: bool = False, full: dict | None = None) -> tuple[list[dict], dict]:
+    """One drive's runs (a task of its own): its table rows and its ReplayResults. full: the
+    fully tuned configurations, {name: (setup, adaptive)}."""
     results = {
         "classical-default": run(setup, drive, adaptive=False, start=(1.0, 1.0)),
         "classical-worst-case": run(tuned_setup, drive, adaptive=False, start=(1.0, 1.0)),
-        "adaptive-fresh": run(setup, drive, adaptive=True, start=(1.0, 1.0)),
-        "adaptive-after-runin": run(setup, drive, adaptive=True, start=latched),
     }
+    for name, (s, adaptive) in (full or {}).items():
+        results[name] = run(s, drive, adaptive=adaptive, start=(1.0, 1.0))
+    results["adaptive-fresh"] = run(setup, drive, adaptive=True, start=(1.0, 1.0))
+    results["adaptive-after-runin"] = run(setup, drive, adaptive=True, start=latched)
     if optimal:
         results["optimal"] = run_algorithm(setup, drive, "optimal")
     rows = []
@@ -159,31 +203,57 @@ def study_drive(setup: Setup, tuned_setup: Setup, tuned_factor: float, latched: 
         row["input_scale_final"] = row["scale_final"] * (tuned_factor if name == "classical-worst-case" else 1.0)
         if name == "optimal":   # no washout and no scale: the optimiser chooses the poses themselves
             row["scale_final"] = row["input_scale_final"] = None
+        if name in TUNED:       # a scale per axis and path: no one multiple of the default's
+            row["input_scale_final"] = None
         rows.append({"drive": drive.source, "config": name, **row})
     _add_gain_shares(rows)
     return rows, results
 
 
+def full_tunings(setup: Setup, drives: list[Drive], uniform, tuning: StudyTuning, executor) -> tuple[dict, dict]:
+    """The fully tuned classical and adaptive configurations over the drives: ({name: (setup,
+    adaptive)}, {name: what the tuning found, JSON-ready})."""
+    from mca_cli.commands.tune_search import full_tune
+    from mca_cli.config.tune_space import load_tune_space
+    from mca_cli.io.spool import held
+
+    space = load_tune_space()
+    ds = [held(d) for d in drives]
+    out, found = {}, {}
+    for name, adaptive, start in (("classical-tuned", False, uniform.washout), ("adaptive-tuned", True, setup.washout)):
+        res = full_tune(setup.geometry, start, setup.map, ds, space, tuning.objective, name=f"{setup.washout.name}-{name}",
+                        adaptive=adaptive, seed=tuning.seed, evaluations=tuning.budget("adaptive" if adaptive else
+                                                                                        "classical"),
+                        time_s=tuning.time_s,
+                        executor=executor)
+        smap = res.best.smap if adaptive else setup.map
+        out[name] = (replace(setup, washout=res.washout, map=smap, latched=None), adaptive)
+        found[name] = {"cost": res.best.cost, "evaluations": len(res.search.trials), "values": res.values}
+    return out, found
+
+
 def study_table(setup: Setup, drives: list[Drive], progress=None, optimal: bool = False,
-                executor=None) -> tuple[dict, dict]:
+                executor=None, tuning: StudyTuning | None = None) -> tuple[dict, dict]:
     """Returns (table, traces): table is JSON-ready; traces[drive][config] = ReplayResult.
 
     The tuning's steps and the per-drive runs are independent tasks of `executor`
-    (executors.py; default: one after another here); the run-in is sequential by nature."""
+    (executors.py; default: one after another here); the run-in is sequential by nature.
+    tuning: the fully tuned rows too (docs/tuning.md), the baseline of the share of the gain."""
     from mca_cli.commands.executors import Inline
 
     executor = executor or Inline()
     tuned = worst_case_tune(setup, drives, executor=executor)
+    full, found = full_tunings(setup, drives, tuned, tuning, executor) if tuning is not None else ({}, {})
     (lat_s, lat_f), runin_records = runin_drives(setup, drives)
     tuned_setup = replace(setup, washout=tuned.washout, latched=None)
-    per_drive = executor.map(study_drive, [(setup, tuned_setup, tuned.factor, (lat_s, lat_f), d, optimal)
+    per_drive = executor.map(study_drive, [(setup, tuned_setup, tuned.factor, (lat_s, lat_f), d, optimal, full)
                                            for d in executor.share(list(drives))], progress)
     rows, traces = [], {}
     for d, (drive_rows, results) in zip(drives, per_drive):
         rows += drive_rows
         traces[d.source] = results
     means = []
-    for name in configs(optimal):
+    for name in configs(optimal, bool(full)):
         sel = [r for r in rows if r["config"] == name]
         m = {"drive": "mean", "config": name}
         for key in sel[0]:
@@ -197,17 +267,21 @@ def study_table(setup: Setup, drives: list[Drive], progress=None, optimal: bool 
     _add_gain_shares(means)   # of the mean RMSEs (not the mean of the shares)
     table = {"drives": [d.source for d in drives], "inputs": setup.inputs(), "geometry": setup.geometry.name,
              "worst_case_factor": tuned.factor, "runin_latched": {"scale": lat_s, "filter_factor": lat_f},
-             "runin": runin_records, "rows": rows, "totals": means}
+             "runin": runin_records, "gain_baseline": gain_baseline(full), "rows": rows, "totals": means}
+    if found:
+        table["tuned"] = found
     return json_safe(table), traces
 
 
 def _add_gain_shares(rows: list[dict]) -> None:
-    """Each row's share of the achievable gain in f RMSE x,y, against the rows of the same drive."""
+    """Each row's share of the achievable gain in f RMSE x,y, against the rows of the same drive,
+    from the honest baseline (gain_baseline) to the bound."""
     by = {r["config"]: r for r in rows}
     opt = by.get("optimal")
+    base = gain_baseline(by)
     for r in rows:
-        r["gain_share"] = (gain_share(by["classical-worst-case"]["sf_rmse_mean_mps2"], r["sf_rmse_mean_mps2"],
-                                      opt["sf_rmse_mean_mps2"]) if opt is not None and r["config"] in CAUSAL else None)
+        r["gain_share"] = (gain_share(by[base]["sf_rmse_mean_mps2"], r["sf_rmse_mean_mps2"], opt["sf_rmse_mean_mps2"])
+                           if opt is not None and r["config"] in CAUSAL and r["config"] != base else None)
 
 
 def sizing_markdown(tables: list[dict]) -> str:
@@ -244,7 +318,10 @@ def study_markdown(table: dict) -> str:
     lines = [f"# mca study — {table['geometry']}" if "geometry" in table else "# mca study", "",
              f"Drives: {', '.join(table['drives'])}. Worst-case tuned classical: uniform scale factor "
              f"**{table['worst_case_factor']:.3f}** on the default washout. Run-in over the set latched scale "
-             f"**{table['runin_latched']['scale']:.3f}**, filter factor {table['runin_latched']['filter_factor']:.3f}.",
+             f"**{table['runin_latched']['scale']:.3f}**, filter factor {table['runin_latched']['filter_factor']:.3f}."
+             + (" Fully tuned (every washout parameter, docs/tuning.md): "
+                + ", ".join(f"{k} {v['evaluations']} evaluations" for k, v in table["tuned"].items())
+                + "; the share of the gain is measured from classical-tuned." if table.get("tuned") else ""),
              "", "## Totals (violations summed, metrics averaged over the drives)", ""]
     labels = [c[0] for c in COLUMNS]
     lines += md_table(["config", *labels], [[r["config"], *(f(r[k]) for _, k, f in COLUMNS)] for r in table["totals"]])
@@ -256,5 +333,6 @@ def study_markdown(table: dict) -> str:
               "f: specific force (vehicle vs simulator, platform frame); r: Pearson correlation; gain: least "
               "squares simulator ≈ gain·vehicle; false cues: time the simulator cue exceeds the perception "
               "threshold with the opposite sign (docs/fidelity.md); share of achievable gain: "
-              "(RMSE_worst-case − RMSE) / (RMSE_worst-case − RMSE_optimal) of f RMSE x,y (docs/optimal.md).", ""]
+              "(RMSE_baseline − RMSE) / (RMSE_baseline − RMSE_optimal) of f RMSE x,y, the baseline "
+              f"{table.get('gain_baseline', 'classical-worst-case')} (docs/optimal.md).", ""]
     return "\n".join(lines)

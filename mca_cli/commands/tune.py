@@ -26,6 +26,8 @@ from mca_cli.config.washout import WashoutConfig, scaled_uniformly
 from mca_cli.errors import InputError
 
 ALGORITHMS = ("classical", "adaptive")
+# the default budget in evaluations: an adaptive candidate costs a map derivation (seconds) on top
+DEFAULT_EVALUATIONS = {"classical": 400, "adaptive": 60}
 
 
 def tune(drives, out, *, geometry=None, washout=None, profile=None, rate_hz: float | None = None,
@@ -37,7 +39,7 @@ def tune(drives, out, *, geometry=None, washout=None, profile=None, rate_hz: flo
     with the tuning report beside it. `free`: parameter names or prefixes (None: all;
     ["scale"]: the uniform bisection). `space`: a tune-space YAML (default: the shipped one).
     `holdout`: drives scored but not tuned on. Budget: `evaluations` candidates and/or
-    `time_s` seconds (default 400 evaluations). `cost`: the cue-cost YAML; `objective`: a cost
+    `time_s` seconds (default DEFAULT_EVALUATIONS). `cost`: the cue-cost YAML; `objective`: a cost
     object instead (analysis/drive_score.py). `Outcome.result` is the report (tune.json)."""
     from mca_cli.commands.executors import open_executor
     from mca_cli.io.outputs import check_out_file
@@ -45,7 +47,7 @@ def tune(drives, out, *, geometry=None, washout=None, profile=None, rate_hz: flo
     out = check_out_file(Path(out))
     if algorithm not in ALGORITHMS:
         raise InputError(None, "--algorithm", f"expected one of {', '.join(ALGORITHMS)}, got {algorithm!r}")
-    _check_budget(evaluations, time_s)
+    check_budget(evaluations, time_s)
     setup = setup_from(geometry, washout, None, None, rate_hz)
     if cutoff_shift != 1.0:
         setup = replace(setup, washout=shifted_cutoffs(setup.washout, cutoff_shift))
@@ -56,7 +58,7 @@ def tune(drives, out, *, geometry=None, washout=None, profile=None, rate_hz: flo
         raise InputError(None, "--free", "the uniform scale is the classical worst-case tuning: "
                          "use it without --algorithm adaptive")
     tspace = None if uniform_only else _space(space, free, setup.washout.rate_hz)
-    obj = objective if objective is not None else _objective(cost)
+    obj = objective if objective is not None else objective_from(cost)
     repair = repair_from(repair_nan_gap, drop_duplicate_times)
     train_specs = drive_specs(drives, profile)
     hold_specs = drive_specs(holdout, profile) if holdout else []
@@ -76,7 +78,8 @@ def tune(drives, out, *, geometry=None, washout=None, profile=None, rate_hz: flo
             start = uniform.washout if algorithm == "classical" else setup.washout
             found = full_tune(setup.geometry, start, setup.map, train_x, tspace, obj,
                               name=f"{setup.washout.name}-tuned-{algorithm}", adaptive=algorithm == "adaptive", seed=seed,
-                              evaluations=evaluations if evaluations is not None or time_s is not None else 400,
+                              evaluations=(evaluations if evaluations is not None or time_s is not None
+                                           else DEFAULT_EVALUATIONS[algorithm]),
                               time_s=time_s, executor=ex, progress=progress)
             tuned = found.washout
         report = tuning_report(setup, algorithm, obj, tspace, uniform, found, tuned, train_x, held_x, ex,
@@ -98,7 +101,7 @@ def _fmt(x) -> str:
     return "–" if x is None else f"{x:.4g}"
 
 
-def _check_budget(evaluations, time_s) -> None:
+def check_budget(evaluations, time_s) -> None:
     if evaluations is not None and (isinstance(evaluations, bool) or not isinstance(evaluations, int)
                                     or evaluations < 2):
         raise InputError(None, "--evaluations", f"expected a whole number >= 2, got {evaluations!r}")
@@ -113,7 +116,7 @@ def _space(path, free, rate_hz: float) -> TuneSpace:
     return space
 
 
-def _objective(cost_path):
+def objective_from(cost_path):
     from mca_cli.analysis.cue_objective import load_objective
 
     return load_objective(cost_path)
