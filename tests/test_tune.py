@@ -17,6 +17,7 @@ from hypothesis import given, settings, strategies as st
 from mca_cli.analysis.drive_score import score_drive
 from mca_cli.commands.pipeline import run
 from mca_cli.commands.tune import tune, worst_case_tune
+from mca_cli.config.cost import DEFAULT_COST
 from mca_cli.config.loaded_setup import load_setup
 from mca_cli.config.tune_space import TUNABLE, load_tune_space, tune_space_from_mapping
 from mca_cli.config.washout import load_washout
@@ -29,24 +30,14 @@ from mca_cli.io.spool import held, spool_drive
 RATE = 100.0
 
 
-class SquaredForceError:
-    """A stand-in objective written here: Σ ((sim f − veh f)/0.17)² dt over x and y."""
-
-    class _Sum:
-        def __init__(self, rate_hz):
-            self.dt, self.total_ = 1.0 / rate_hz, 0.0
-
-        def add(self, sim_f, sim_w, veh_f, veh_w):
-            self.total_ += float((((sim_f[:, :2] - veh_f[:, :2]) / 0.17) ** 2).sum()) * self.dt
-
-        def total(self):
-            return self.total_
-
-    def accumulator(self, rate_hz):
-        return self._Sum(rate_hz)
-
-    def describe(self):
-        return "squared specific-force error"
+def cue_cost_here(res, drive: Drive) -> float:
+    """The cue cost of a replay over the whole drive (∫c dt), written again from its definition
+    (docs/fidelity.md) with the shipped configs/cost.yaml's numbers."""
+    thr = np.array([0.17, 0.17, 0.28] + list(np.radians([3.0, 3.6, 2.6])))
+    err = np.hstack([res.block.sim_f_mps2 - specific_force(drive.accel_mps2), res.block.sim_w_radps - drive.omega_radps])
+    c = ((err / thr) ** 2).sum(axis=1)
+    c += 7.0 * np.maximum(np.degrees(np.abs(err[:, 3:5])) - 6.0, 0.0).sum(axis=1)
+    return float(c.sum() / RATE)
 
 
 def racing_drive(seed: int, duration_s: float = 20.0, g_peak: float = 1.3) -> Drive:
@@ -145,16 +136,15 @@ def test_spooled_drive_reads_back_what_was_written(tmp_path):
 def test_score_is_the_replay_counted_independently(setup, tmp_path, adaptive):
     d = racing_drive(1, g_peak=1.6)
     score = score_drive(setup.geometry, setup.washout, setup.map, spool_drive(d, tmp_path / "d.npy"),
-                        SquaredForceError(), adaptive=adaptive, block_samples=700)
+                        DEFAULT_COST, adaptive=adaptive, block_samples=700)
     res = run(setup, d, adaptive=adaptive)
     g = setup.geometry
     L, V = res.block.lengths_m, res.block.velocities_mps
     assert score.length_samples == int(((L > g.max_length_m) | (L < g.min_length_m)).any(axis=1).sum())
     assert score.velocity_samples == int((np.abs(V) > g.max_velocity_mps).any(axis=1).sum())
     assert score.max_excursion == pytest.approx(np.abs(L - g.mid_length_m).max() / (0.5 * g.stroke_m), rel=1e-12)
-    f = specific_force(d.accel_mps2)
-    err = res.block.sim_f_mps2[:, :2] - f[:, :2]
-    assert score.cost == pytest.approx(((err / 0.17) ** 2).sum() / RATE, rel=1e-9)
+    err = res.block.sim_f_mps2[:, :2] - specific_force(d.accel_mps2)[:, :2]
+    assert score.cost == pytest.approx(cue_cost_here(res, d), rel=1e-9)
     assert score.sf_rmse_mps2 == pytest.approx(np.sqrt((err ** 2).mean(axis=0)).mean(), rel=1e-9)
     assert (score.length_samples > 0) == (not adaptive)   # classical leaves the stroke on it, adaptive not
 
@@ -200,7 +190,7 @@ def drive_files(tmp_path_factory):
 def test_full_tuning_beats_the_uniform_one_and_keeps_every_limit(setup, drive_files, tmp_path):
     train, holdout = drive_files
     out = tmp_path / "tuned.yaml"
-    o = tune(train, out, objective=SquaredForceError(), evaluations=40, seed=2, holdout=holdout)
+    o = tune(train, out, evaluations=40, seed=2, holdout=holdout)
     report = json.loads((tmp_path / "tune.json").read_text())
     assert o.result["training"]["cost_ratio_to_uniform"] == report["training"]["cost_ratio_to_uniform"]
     tuned = load_washout(out)
@@ -212,8 +202,7 @@ def test_full_tuning_beats_the_uniform_one_and_keeps_every_limit(setup, drive_fi
         g = setup.geometry
         assert (res.block.lengths_m <= g.max_length_m).all() and (res.block.lengths_m >= g.min_length_m).all()
         assert (np.abs(res.block.velocities_mps) <= g.max_velocity_mps).all()
-        err = res.block.sim_f_mps2[:, :2] - specific_force(d.accel_mps2)[:, :2]
-        costs.append(((err / 0.17) ** 2).sum() / RATE)
+        costs.append(cue_cost_here(res, d))
     tot = report["training"]["totals"]
     assert tot["after"]["cost"] == pytest.approx(sum(costs), rel=1e-9)
     assert tot["after"]["cost"] <= tot["uniform"]["cost"]
@@ -233,7 +222,7 @@ def test_free_subset_leaves_the_rest_and_is_reproducible(setup, drive_files, tmp
     outs = []
     for k in range(2):
         out = tmp_path / f"run{k}" / "tuned.yaml"
-        tune(train, out, objective=SquaredForceError(), evaluations=20, seed=5, free=["tilt"])
+        tune(train, out, evaluations=20, seed=5, free=["tilt"])
         outs.append(out)
     assert outs[0].read_text() == outs[1].read_text()
     base = yaml.safe_load((Path(__file__).parents[1] / "configs" / "washout.yaml").read_text())
@@ -246,7 +235,7 @@ def test_free_subset_leaves_the_rest_and_is_reproducible(setup, drive_files, tmp
 
 def test_free_scale_is_the_bisection(setup, drive_files, tmp_path):
     train, _ = drive_files
-    o = tune(train, tmp_path / "w.yaml", objective=SquaredForceError(), free=["scale"])
+    o = tune(train, tmp_path / "w.yaml", free=["scale"])
     ref = worst_case_tune(setup, [held(racing_drive(10 + i)) for i in range(2)])
     assert o.result["uniform_factor"] == ref.factor
     assert load_washout(tmp_path / "w.yaml").tilt.scale[0] == pytest.approx(0.5 * ref.factor)
@@ -258,5 +247,5 @@ def test_free_scale_is_the_bisection(setup, drive_files, tmp_path):
                                          ({"algorithm": "optimal"}, "--algorithm")])
 def test_bad_options_are_refused(drive_files, tmp_path, kw, message):
     with pytest.raises(InputError, match=message):
-        tune(drive_files[0], tmp_path / "w.yaml", objective=SquaredForceError(), **kw)
+        tune(drive_files[0], tmp_path / "w.yaml", **kw)
     assert not list(tmp_path.iterdir())

@@ -45,10 +45,9 @@ def gain_baseline(names) -> str:
 
 @dataclass(frozen=True)
 class StudyTuning:
-    """The full tunings of the study (commands/tune_search.py): the cue cost they minimise and
-    their budget (evaluations and/or seconds, each tuning), seeded."""
+    """The full tunings of the study (commands/tune_search.py): their budget (evaluations
+    and/or seconds, each tuning), seeded; they minimise the setup's cue cost."""
 
-    objective: object
     evaluations: int | None = None   # None (and no time_s): tune.DEFAULT_EVALUATIONS per algorithm
     time_s: float | None = None
     seed: int = 1
@@ -61,21 +60,22 @@ class StudyTuning:
         return self.evaluations
 
 
-def gain_share(rmse_worst: float | None, rmse_mca: float | None, rmse_optimal: float | None) -> float | None:
-    """The share of the achievable improvement an MCA captures:
-    (RMSE_baseline − RMSE_MCA) / (RMSE_baseline − RMSE_optimal); None when the bound is
-    not better than the worst case (no improvement to share)."""
-    if None in (rmse_worst, rmse_mca, rmse_optimal) or rmse_worst - rmse_optimal <= 1e-12:
+def gain_share(c_baseline: float | None, c_mca: float | None, c_optimal: float | None) -> float | None:
+    """The share of the achievable improvement an MCA captures on the cue cost:
+    (C_baseline − C_MCA) / (C_baseline − C_optimal), the baseline the fully tuned classical when
+    the study has it, else the worst-case tuned one (gain_baseline); None when the bound is not
+    better than the baseline (no improvement to share)."""
+    if None in (c_baseline, c_mca, c_optimal) or c_baseline - c_optimal <= 1e-12 * max(abs(c_baseline), 1.0):
         return None
-    return (rmse_worst - rmse_mca) / (rmse_worst - rmse_optimal)
+    return (c_baseline - c_mca) / (c_baseline - c_optimal)
 
 
 def study(drives, out, *, geometry=None, washout=None, map=None, profile=None, rate_hz: float | None = None,
           no_plots: bool = False, plot_format: str = "png", dpi: int = 120, title: str | None = None,
           display_lowpass_hz: float = 2.0, zoom_beyond: float = 90.0, no_html: bool = False,
           repair_nan_gap: float | None = None, drop_duplicate_times: bool = False, progress=None,
-          optimal: bool = True, scheduler: str | None = None, security=None, tune_evaluations: int | None = None,
-          tune_time_s: float | None = None, cost=None, objective=None, seed: int = 1) -> Outcome:
+          optimal: bool = True, scheduler: str | None = None, security=None, cost=None,
+          tune_evaluations: int | None = None, tune_time_s: float | None = None, seed: int = 1) -> Outcome:
     """The study over `drives` (a folder: its logs; a drive list: a profile per drive) into the
     folder `out`: study.json, study.md, report.html and a specific-force plot per drive.
     `Outcome.result` is the table (study.json's content).
@@ -86,24 +86,23 @@ def study(drives, out, *, geometry=None, washout=None, map=None, profile=None, r
     table comparing them first in study.md, study.json {"geometries": [...], "studies": [...]}.
     scheduler: a Dask cluster runs the independent work (executors.open_executor).
     tune_evaluations, tune_time_s: the budget of each full tuning (docs/tuning.md; None: the
-    defaults of `mca tune`); tune_evaluations=0: no fully tuned rows. cost: the cue-cost YAML
-    they minimise (objective: a cost object instead)."""
+    defaults of `mca tune`); tune_evaluations=0: no fully tuned rows. They minimise the cue cost
+    (`cost`: its YAML, default configs/cost.yaml) that every row reports."""
     out = Path(out)
     options = trace_options(no_plots=no_plots, plot_format_=plot_format,
                             style=figure_style(dpi, title, display_lowpass_hz, zoom_beyond), no_html=no_html)
     geometries = list(geometry) if isinstance(geometry, (list, tuple)) else [geometry]
-    setups = [setup_from(g, washout, map, None, rate_hz, "latch") for g in (geometries or [None])]
+    setups = [setup_from(g, washout, map, None, rate_hz, "latch", cost=cost) for g in (geometries or [None])]
     specs = drive_specs(drives, profile)
     ds = load_drives(specs, None, setups[0].washout.rate_hz, repair_from(repair_nan_gap, drop_duplicate_times))
     from mca_cli.commands.executors import open_executor
 
     tuning = None
     if tune_evaluations != 0:
-        from mca_cli.commands.tune import check_budget, objective_from
+        from mca_cli.commands.tune import check_budget
 
         check_budget(tune_evaluations, tune_time_s)
-        tuning = StudyTuning(objective if objective is not None else objective_from(cost), tune_evaluations,
-                             tune_time_s, seed)
+        tuning = StudyTuning(tune_evaluations, tune_time_s, seed)
     with open_executor(scheduler, security=security) as ex:
         runs = [study_table(setup, ds, progress=progress, optimal=optimal, executor=ex, tuning=tuning)
                 for setup in setups]
@@ -174,6 +173,7 @@ def _row(rep: ReplayReport) -> dict:
         "sf_gain_x": sf.x.gain, "sf_gain_y": sf.y.gain,
         "sf_false_cue_s": sum(sf.axis(a).false_cue_duration_s for a in "xyz"),
         "w_rmse_mean_radps": f.summary.w_rmse_mean,
+        "cost_per_s": rep.cost.per_second if rep.cost else None,
         "perceived_sf_rmse_mean_mps2": f.summary.perceived_sf_rmse_mean,
         "perceived_sf_false_cue_s": (sum(per.specific_force.axis(a).false_cue_duration_s for a in "xyz")
                                      if per else None),
@@ -196,7 +196,7 @@ def study_drive(setup: Setup, tuned_setup: Setup, tuned_factor: float, latched: 
         results["optimal"] = run_algorithm(setup, drive, "optimal")
     rows = []
     for name, res in results.items():
-        rep = replay_report(res, setup.geometry, algorithm=name, inputs={})
+        rep = replay_report(res, setup.geometry, algorithm=name, inputs={}, cost=setup.cost)
         row = _row(rep)
         # the input scale at the end relative to the default washout's: the adaptive factor,
         # times the uniform factor the worst-case tuning put into the washout itself
@@ -221,7 +221,7 @@ def full_tunings(setup: Setup, drives: list[Drive], uniform, tuning: StudyTuning
     ds = [held(d) for d in drives]
     out, found = {}, {}
     for name, adaptive, start in (("classical-tuned", False, uniform.washout), ("adaptive-tuned", True, setup.washout)):
-        res = full_tune(setup.geometry, start, setup.map, ds, space, tuning.objective, name=f"{setup.washout.name}-{name}",
+        res = full_tune(setup.geometry, start, setup.map, ds, space, setup.cost, name=f"{setup.washout.name}-{name}",
                         adaptive=adaptive, seed=tuning.seed, evaluations=tuning.budget("adaptive" if adaptive else
                                                                                         "classical"),
                         time_s=tuning.time_s,
@@ -264,7 +264,7 @@ def study_table(setup: Setup, drives: list[Drive], progress=None, optimal: bool 
         m["length_violation_samples"] = int(sum(r["length_violation_samples"] for r in sel))
         m["velocity_violation_samples"] = int(sum(r["velocity_violation_samples"] for r in sel))
         means.append(m)
-    _add_gain_shares(means)   # of the mean RMSEs (not the mean of the shares)
+    _add_gain_shares(means)   # of the mean costs (not the mean of the shares)
     table = {"drives": [d.source for d in drives], "inputs": setup.inputs(), "geometry": setup.geometry.name,
              "worst_case_factor": tuned.factor, "runin_latched": {"scale": lat_s, "filter_factor": lat_f},
              "runin": runin_records, "gain_baseline": gain_baseline(full), "rows": rows, "totals": means}
@@ -274,13 +274,13 @@ def study_table(setup: Setup, drives: list[Drive], progress=None, optimal: bool 
 
 
 def _add_gain_shares(rows: list[dict]) -> None:
-    """Each row's share of the achievable gain in f RMSE x,y, against the rows of the same drive,
+    """Each row's share of the achievable gain in cue cost, against the rows of the same drive,
     from the honest baseline (gain_baseline) to the bound."""
     by = {r["config"]: r for r in rows}
     opt = by.get("optimal")
     base = gain_baseline(by)
     for r in rows:
-        r["gain_share"] = (gain_share(by[base]["sf_rmse_mean_mps2"], r["sf_rmse_mean_mps2"], opt["sf_rmse_mean_mps2"])
+        r["gain_share"] = (gain_share(by[base]["cost_per_s"], r["cost_per_s"], opt["cost_per_s"])
                            if opt is not None and r["config"] in CAUSAL and r["config"] != base else None)
 
 
@@ -311,6 +311,7 @@ COLUMNS = [("length viol.", "length_violation_samples", formatter(None)),
            ("false cues f [s]", "sf_false_cue_s", formatter(2)),
            ("ω RMSE [deg/s]", "w_rmse_mean_radps", degrees),
            ("perceived f RMSE [m/s²]", "perceived_sf_rmse_mean_mps2", cell),
+           ("cue cost [per s]", "cost_per_s", cell),
            ("share of achievable gain", "gain_share", formatter(2))]
 
 
@@ -332,7 +333,8 @@ def study_markdown(table: dict) -> str:
               "washout's (the adaptive factor, or the worst-case tuning's uniform factor); "
               "f: specific force (vehicle vs simulator, platform frame); r: Pearson correlation; gain: least "
               "squares simulator ≈ gain·vehicle; false cues: time the simulator cue exceeds the perception "
-              "threshold with the opposite sign (docs/fidelity.md); share of achievable gain: "
-              "(RMSE_baseline − RMSE) / (RMSE_baseline − RMSE_optimal) of f RMSE x,y, the baseline "
+              "threshold with the opposite sign (docs/fidelity.md); cue cost: per second of drive, the six cues' "
+              "threshold-normalised squared errors and the false rotation (docs/fidelity.md); share of achievable "
+              "gain: (C_baseline − C) / (C_baseline − C_optimal) of the cue cost, the baseline "
               f"{table.get('gain_baseline', 'classical-worst-case')} (docs/optimal.md).", ""]
     return "\n".join(lines)

@@ -34,13 +34,13 @@ def tune(drives, out, *, geometry=None, washout=None, profile=None, rate_hz: flo
          cutoff_shift: float = 1.0, repair_nan_gap: float | None = None, drop_duplicate_times: bool = False,
          scheduler: str | None = None, security=None, algorithm: str = "classical", free=None,
          space=None, holdout=None, evaluations: int | None = None, time_s: float | None = None, seed: int = 1,
-         jobs: int | None = 1, cost=None, objective=None, progress=None) -> Outcome:
+         jobs: int | None = 1, cost=None, progress=None) -> Outcome:
     """Tune the washout over `drives` (logs, folders, drive lists) and write it to `out` (YAML),
     with the tuning report beside it. `free`: parameter names or prefixes (None: all;
     ["scale"]: the uniform bisection). `space`: a tune-space YAML (default: the shipped one).
     `holdout`: drives scored but not tuned on. Budget: `evaluations` candidates and/or
-    `time_s` seconds (default DEFAULT_EVALUATIONS). `cost`: the cue-cost YAML; `objective`: a cost
-    object instead (analysis/drive_score.py). `Outcome.result` is the report (tune.json)."""
+    `time_s` seconds (default DEFAULT_EVALUATIONS). `cost`: the cue-cost YAML (default
+    configs/cost.yaml) the search minimises. `Outcome.result` is the report (tune.json)."""
     from mca_cli.commands.executors import open_executor
     from mca_cli.io.outputs import check_out_file
 
@@ -48,7 +48,7 @@ def tune(drives, out, *, geometry=None, washout=None, profile=None, rate_hz: flo
     if algorithm not in ALGORITHMS:
         raise InputError(None, "--algorithm", f"expected one of {', '.join(ALGORITHMS)}, got {algorithm!r}")
     check_budget(evaluations, time_s)
-    setup = setup_from(geometry, washout, None, None, rate_hz)
+    setup = setup_from(geometry, washout, None, None, rate_hz, cost=cost)
     if cutoff_shift != 1.0:
         setup = replace(setup, washout=shifted_cutoffs(setup.washout, cutoff_shift))
     uniform_only = list(free or []) == [UNIFORM_SCALE]
@@ -58,7 +58,6 @@ def tune(drives, out, *, geometry=None, washout=None, profile=None, rate_hz: flo
         raise InputError(None, "--free", "the uniform scale is the classical worst-case tuning: "
                          "use it without --algorithm adaptive")
     tspace = None if uniform_only else _space(space, free, setup.washout.rate_hz)
-    obj = objective if objective is not None else objective_from(cost)
     repair = repair_from(repair_nan_gap, drop_duplicate_times)
     train_specs = drive_specs(drives, profile)
     hold_specs = drive_specs(holdout, profile) if holdout else []
@@ -76,13 +75,13 @@ def tune(drives, out, *, geometry=None, washout=None, profile=None, rate_hz: flo
             from mca_cli.commands.tune_search import full_tune
 
             start = uniform.washout if algorithm == "classical" else setup.washout
-            found = full_tune(setup.geometry, start, setup.map, train_x, tspace, obj,
+            found = full_tune(setup.geometry, start, setup.map, train_x, tspace, setup.cost,
                               name=f"{setup.washout.name}-tuned-{algorithm}", adaptive=algorithm == "adaptive", seed=seed,
                               evaluations=(evaluations if evaluations is not None or time_s is not None
                                            else DEFAULT_EVALUATIONS[algorithm]),
                               time_s=time_s, executor=ex, progress=progress)
             tuned = found.washout
-        report = tuning_report(setup, algorithm, obj, tspace, uniform, found, tuned, train_x, held_x, ex,
+        report = tuning_report(setup, algorithm, tspace, uniform, found, tuned, train_x, held_x, ex,
                                budget={"evaluations": evaluations, "time_s": time_s, "seed": seed})
     _write(out, setup, algorithm, uniform, found, tuned, report, train_specs)
     tot = report["training"]["totals"]
@@ -114,12 +113,6 @@ def _space(path, free, rate_hz: float) -> TuneSpace:
     space = load_tune_space(path).subset(list(free) if free else None)
     space.check_rate(rate_hz)
     return space
-
-
-def objective_from(cost_path):
-    from mca_cli.analysis.cue_objective import load_objective
-
-    return load_objective(cost_path)
 
 
 def _spooled(specs, setup: Setup, repair, folder: Path, tag: str) -> list:
@@ -209,21 +202,22 @@ def worst_case_tune(setup: Setup, drives: list, *, cutoff_shift: float = 1.0,
 
 
 def _score(ex, setup: Setup, configs: dict, drives: list) -> dict:
-    """{label: CandidateScore} of each (washout, adaptive, map) in `configs` over `drives`."""
+    """{label: CandidateScore} of each (washout, adaptive, map or None) in `configs` over `drives`."""
     from mca_cli.commands.tune_search import score_candidate
 
     if not drives:
         return {}
     shared = ex.share(list(drives))
     labels = list(configs)
-    scores = ex.map(score_candidate, [(setup.geometry, w, m or setup.map, shared, None if obj is None else obj,
-                                       adaptive, False) for w, adaptive, m, obj in configs.values()])
+    scores = ex.map(score_candidate, [(setup.geometry, w, m or setup.map, shared, setup.cost, adaptive, False)
+                                      for w, adaptive, m in configs.values()])
     return dict(zip(labels, scores))
 
 
 def _totals(score) -> dict:
     ds = score.drives
-    return {"cost": score.cost if ds else None,
+    duration = sum(d.duration_s for d in ds)
+    return {"cost": score.cost if ds else None, "cost_per_s": score.cost / duration if ds and duration else None,
             "length_violation_samples": int(sum(d.length_samples for d in ds)),
             "velocity_violation_samples": int(sum(d.velocity_samples for d in ds)),
             "max_excursion": max((d.max_excursion for d in ds), default=None),
@@ -242,15 +236,15 @@ def _side(scores: dict) -> dict | None:
             "left_stroke": [d.source for d in scores["after"].drives if not d.feasible]}
 
 
-def tuning_report(setup: Setup, algorithm: str, objective, space: TuneSpace | None, uniform: TuneResult, found,
+def tuning_report(setup: Setup, algorithm: str, space: TuneSpace | None, uniform: TuneResult, found,
                   tuned: WashoutConfig, train: list, held: list, ex, budget: dict) -> dict:
     """tune.json's content (docs/tuning.md): parameters before and after with their bounds, the
     cost and violations per drive of the input washout, the uniform tuning and the tuned one,
     on the training drives and the held-out ones, and the search's history."""
     adaptive = algorithm == "adaptive"
     tuned_map = found.best.smap if found is not None and adaptive else None
-    configs = {"before": (setup.washout, adaptive, None, objective), "uniform": (uniform.washout, False, None, objective),
-               "after": (tuned, adaptive, tuned_map, objective)}
+    configs = {"before": (setup.washout, adaptive, None), "uniform": (uniform.washout, False, None),
+               "after": (tuned, adaptive, tuned_map)}
     full = load_tune_space(None)
     shown = space if space is not None else full
     before, after = full.values_of(setup.washout), full.values_of(tuned)
@@ -258,7 +252,7 @@ def tuning_report(setup: Setup, algorithm: str, objective, space: TuneSpace | No
     params = [{"name": p.name, "unit": p.unit, "low": p.low, "high": p.high, "log": p.log, "free": p.name in free,
                "before": before[p.name], "after": after[p.name],
                "at_bound": p.at_bound(after[p.name]) if p.name in free else None} for p in shown.parameters]
-    report = {"algorithm": algorithm, "objective": getattr(objective, "describe", lambda: str(objective))(),
+    report = {"algorithm": algorithm, "objective": f"the cue cost {setup.cost.name} (docs/fidelity.md)",
               "inputs": setup.inputs(), "free": sorted(free, key=full.names.index) if free else [UNIFORM_SCALE],
               "uniform_factor": uniform.factor, "parameters": params,
               "at_bound": [p["name"] for p in params if p["at_bound"]],

@@ -15,6 +15,7 @@ import time
 from dataclasses import dataclass, replace
 
 from mca_cli.analysis.drive_score import DriveScore, score_drive
+from mca_cli.config.cost import CostConfig
 from mca_cli.config.geometry import Geometry
 from mca_cli.config.scalemap import ScaleMap
 from mca_cli.config.tune_space import TuneSpace
@@ -50,7 +51,7 @@ class CandidateScore:
         return self.overshoot == 0.0
 
 
-def score_candidate(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, drives, objective,
+def score_candidate(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, drives, cost: CostConfig | None,
                     adaptive: bool, derive: bool = True) -> CandidateScore:
     """One candidate over the drives (a task of its own). Adaptive: with a map derived for it
     (`derive`), or with `smap` as given."""
@@ -63,7 +64,7 @@ def score_candidate(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, 
         except InputError as err:
             return CandidateScore((), None, None, err.problem)
         derivation = found.to_mapping()
-    scores = tuple(score_drive(geometry, washout, smap, d, objective, adaptive=adaptive) for d in drives)
+    scores = tuple(score_drive(geometry, washout, smap, d, cost, adaptive=adaptive) for d in drives)
     return CandidateScore(scores, smap if adaptive else None, derivation)
 
 
@@ -81,7 +82,7 @@ class FullTune:
 
 
 def full_tune(geometry: Geometry, start: WashoutConfig, smap: ScaleMap, drives: list, space: TuneSpace,
-              objective, *, name: str = "tuned", adaptive: bool = False, seed: int = 1, evaluations: int | None = 400,
+              cost: CostConfig, *, name: str = "tuned", adaptive: bool = False, seed: int = 1, evaluations: int | None = 400,
               time_s: float | None = None, executor=None, progress=None) -> FullTune:
     """Search the free parameters of `space` from the washout `start` (feasible on the drives:
     the uniform worst-case tuning, or any washout with adaptive); `drives` spooled or held
@@ -99,7 +100,7 @@ def full_tune(geometry: Geometry, start: WashoutConfig, smap: ScaleMap, drives: 
         return space.applied(start, {p.name: p.to_value(u) for p, u in zip(space.parameters, unit)})
 
     def evaluate(units):
-        scores = executor.map(score_candidate, [(geometry, washout_at(u), smap, drives, objective, adaptive)
+        scores = executor.map(score_candidate, [(geometry, washout_at(u), smap, drives, cost, adaptive)
                                                 for u in units])
         for u, s in zip(units, scores):
             seen[tuple(float(x) for x in u)] = s

@@ -16,10 +16,13 @@ def _value(x) -> str:
 
 
 def _side_lines(side: dict, title: str) -> list[str]:
-    lines = [f"## {title}", "", "Totals over the drives (cue cost summed, RMSE averaged):", ""]
-    head = ["config", "cue cost", "length viol.", "velocity viol.", "max \\|e\\|", "f RMSE x,y [m/s²]"]
-    rows = [[CONFIG_LABELS[k], _value(t["cost"]), t["length_violation_samples"], t["velocity_violation_samples"],
-             cell(t["max_excursion"]), cell(t["sf_rmse_mean_mps2"])] for k, t in side["totals"].items()]
+    lines = [f"## {title}", "", "Totals over the drives (cue cost integrated over each drive and summed, per second "
+             "of all of them, RMSE averaged):", ""]
+    head = ["config", "cue cost", "cue cost [per s]", "length viol.", "velocity viol.", "max \\|e\\|",
+            "f RMSE x,y [m/s²]"]
+    rows = [[CONFIG_LABELS[k], _value(t["cost"]), _value(t["cost_per_s"]), t["length_violation_samples"],
+             t["velocity_violation_samples"], cell(t["max_excursion"]), cell(t["sf_rmse_mean_mps2"])]
+            for k, t in side["totals"].items()]
     lines += table(head, rows)
     ratio = side["cost_ratio_to_uniform"]
     lines += ["", f"Tuned cue cost / uniform worst case: **{cell(ratio)}**.", "", "Per drive:", ""]
@@ -29,9 +32,9 @@ def _side_lines(side: dict, title: str) -> list[str]:
         cells = [name]
         for k in per:
             d = per[k][i]
-            cells += [_value(d["cost"]), f"{d['length_violation_samples']}+{d['velocity_violation_samples']}"]
+            cells += [_value(d["cost_per_s"]), f"{d['length_violation_samples']}+{d['velocity_violation_samples']}"]
         rows.append(cells)
-    head = ["drive"] + [f"{CONFIG_LABELS[k]} {what}" for k in per for what in ("cost", "viol.")]
+    head = ["drive"] + [f"{CONFIG_LABELS[k]} {what}" for k in per for what in ("cost [per s]", "viol.")]
     lines += table(head, rows)
     if side["left_stroke"]:
         lines += ["", f"**The tuned washout leaves the limits on: {', '.join(side['left_stroke'])}.**"]
