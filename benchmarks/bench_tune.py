@@ -90,7 +90,6 @@ def write(folder: Path, drives: list[Drive]) -> list[Path]:
 def real_road(real: Path, profile: Path | None, washout: Path | None, smap: Path | None) -> dict:
     """Classical and adaptive on a real road log: cue cost and f RMSE, the adaptive MCA's loss."""
     from mca_cli.analysis.drive_score import score_drive
-    from mca_cli.commands.tune import objective_from
     from mca_cli.config.loaded_setup import load_setup
     from mca_cli.config.profile import as_profile
     from mca_cli.io.spool import held
@@ -98,8 +97,7 @@ def real_road(real: Path, profile: Path | None, washout: Path | None, smap: Path
 
     setup = load_setup(washout=washout, smap=smap)
     d = held(load_drive(real, as_profile(profile), setup.washout.rate_hz))
-    obj = objective_from(None)
-    c, a = (score_drive(setup.geometry, setup.washout, setup.map, d, obj, adaptive=x) for x in (False, True))
+    c, a = (score_drive(setup.geometry, setup.washout, setup.map, d, setup.cost, adaptive=x) for x in (False, True))
     return {"classical_inside": c.feasible, "classical_max_e": c.max_excursion, "adaptive_scale_final": a.scale_final,
             "cost_loss": a.cost / c.cost - 1.0, "rmse_loss": a.sf_rmse_mps2 / c.sf_rmse_mps2 - 1.0}
 

@@ -103,14 +103,28 @@ def _root(version: Annotated[bool, typer.Option("--version", callback=_version, 
 
 
 class _Progress:
-    """A one-line progress display on a terminal; silent otherwise or with --quiet."""
+    """A one-line progress display on a terminal; silent otherwise or with --quiet. lines: off a
+    terminal, a line on stderr at most every LINE_EVERY_S seconds (and at the end) instead."""
 
-    def __init__(self, label: str, quiet: bool, unit: str = "samples"):
+    LINE_EVERY_S = 5.0
+
+    def __init__(self, label: str, quiet: bool, unit: str = "samples", lines: bool = False):
         self.label, self.unit = label, unit
         self.on = not quiet and sys.stderr.isatty()
+        self.lines = lines and not quiet and not self.on
         self.last = -1
+        self.last_line = 0.0
 
     def __call__(self, done: int, total: int) -> None:
+        if self.lines:
+            import time
+
+            now = time.monotonic()
+            if now - self.last_line >= self.LINE_EVERY_S or done >= total:
+                self.last_line = now
+                sys.stderr.write(f"{self.label}: {done}/{total} {self.unit}\n")
+                sys.stderr.flush()
+            return
         if not self.on:
             return
         pct = int(100 * done / max(total, 1))
@@ -200,19 +214,48 @@ def compare(drive: Drive, out: Annotated[Path, typer.Option("--out", help="Outpu
             quiet, fail_on_violation)
 
 
+class TuneAlgorithm(str, Enum):
+    classical = "classical"
+    adaptive = "adaptive"
+
+
+CostOpt = Annotated[Optional[Path], typer.Option("--cost", help="Cue-cost YAML (default: shipped configs/cost.yaml).")]
+
+
 @app.command()
 def tune(drives: Annotated[list[Path], typer.Argument(help="Drives (logs, folders, drive lists) the tuning must fit.")],
-         out: Annotated[Path, typer.Option("--out", help="Tuned washout YAML to write.")],
+         out: Annotated[Path, typer.Option("--out", help="Tuned washout YAML to write (tune.md, tune.json and "
+                                                           "tune_convergence.png go beside it).")],
          geometry: Geometry = None, washout: Washout = None, profile: Profile = None, rate_hz: Rate = None,
+         algorithm: Annotated[TuneAlgorithm, typer.Option(
+             "--algorithm", help="classical, or adaptive: tuned with the high-level unit on, a map derived for "
+                                 "every candidate; writes the map beside the washout (<out>.map.yaml).")] = TuneAlgorithm.classical,
+         free: Annotated[Optional[list[str]], typer.Option(
+             "--free", metavar="NAMES", help="Comma-separated parameters (or prefixes: tilt, rotation.scale) to "
+                                             "search, the rest as the start has them; 'scale': the uniform "
+                                             "worst-case scale alone (bisection). Default: every parameter.")] = None,
+         space: Annotated[Optional[Path], typer.Option("--space", help="Tune space YAML: parameters, units, bounds "
+                                                                       "(default: shipped configs/tune_space.yaml).")] = None,
+         holdout: Annotated[Optional[list[Path]], typer.Option(
+             "--holdout", help="Drives to score the tuned washout on, not tuned on (repeat it).")] = None,
+         evaluations: Annotated[Optional[int], typer.Option(
+             "--evaluations", metavar="N", help="Budget: at most N candidates (default 400 classical, 60 adaptive).")] = None,
+         time_s: Annotated[Optional[float], typer.Option("--time", metavar="S", help="Budget: stop after S seconds.")] = None,
+         seed: Annotated[int, typer.Option("--seed", help="Seed of the search (same seed and budget: same result).")] = 1,
+         jobs: Annotated[Optional[int], typer.Option("--jobs", min=1, help="Local processes (default: one per core).")] = None,
+         cost: CostOpt = None,
          cutoff_shift: Annotated[float, typer.Option("--cutoff-shift", help="Multiply the high-pass cut-offs by this before tuning.")] = 1.0,
          quiet: Quiet = False, repair_nan_gap: RepairGap = None, drop_duplicate_times: DropDup = False,
          scheduler: Scheduler = None):
-    """Worst-case tuning: the largest uniform classical scale that keeps every drive inside the limits."""
+    """Tune the washout: the least cue cost over the drives with no limit left on any (docs/tuning.md)."""
     from mca_cli.commands.tune import tune as run
 
+    names = [n.strip() for item in free or () for n in item.split(",") if n.strip()] or None
     _finish(run(drives, out, geometry=geometry, washout=washout, profile=profile, rate_hz=rate_hz,
                 cutoff_shift=cutoff_shift, repair_nan_gap=repair_nan_gap,
-                drop_duplicate_times=drop_duplicate_times, scheduler=scheduler), quiet)
+                drop_duplicate_times=drop_duplicate_times, scheduler=scheduler, algorithm=algorithm.value,
+                free=names, space=space, holdout=holdout or None, evaluations=evaluations, time_s=time_s, seed=seed,
+                jobs=jobs, cost=cost, progress=_Progress("tune", quiet, "evaluations", lines=True)), quiet)
 
 
 @app.command()
@@ -229,15 +272,23 @@ def study(drives: Annotated[list[Path], typer.Argument(help="Drives (logs, folde
           optimal: Annotated[bool, typer.Option("--optimal/--no-optimal", help="The optimal-cueing bound and each MCA's "
                                                 "share of the achievable gain; --no-optimal leaves them out and saves "
                                                 "the bound's solve, the slowest part (docs/optimal.md).")] = True,
-          scheduler: Scheduler = None):
-    """Study table: classical default, classical worst-case tuned, adaptive fresh, adaptive after run-in, and the optimal bound."""
+          scheduler: Scheduler = None, cost: CostOpt = None,
+          tuned: Annotated[bool, typer.Option("--tuned/--no-tuned", help="The fully tuned classical and adaptive rows "
+                                              "(mca tune over the drives, docs/tuning.md), the baseline of the share "
+                                              "of the gain; --no-tuned leaves them out and saves their search.")] = True,
+          tune_evaluations: Annotated[Optional[int], typer.Option(
+              "--tune-evaluations", metavar="N", help="Budget of each full tuning (default as mca tune).")] = None,
+          tune_time: Annotated[Optional[float], typer.Option("--tune-time", metavar="S",
+                                                             help="Budget of each full tuning in seconds.")] = None):
+    """Study table: classical default, worst-case and fully tuned, adaptive fresh, after run-in and tuned, and the optimal bound."""
     from mca_cli.commands.study import study as run
 
     _finish(run(drives, out, geometry=geometry or None, washout=washout, map=map, profile=profile, rate_hz=rate_hz,
                 no_plots=no_plots, plot_format=plot_format, dpi=dpi, title=title,
                 display_lowpass_hz=display_lowpass_hz, zoom_beyond=zoom_beyond, no_html=no_html,
                 repair_nan_gap=repair_nan_gap, drop_duplicate_times=drop_duplicate_times,
-                progress=_Progress("study", quiet), optimal=optimal, scheduler=scheduler), quiet)
+                progress=_Progress("study", quiet), optimal=optimal, scheduler=scheduler, cost=cost,
+                tuned=tuned, tune_evaluations=tune_evaluations, tune_time_s=tune_time), quiet)
 
 
 @app.command()

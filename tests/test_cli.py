@@ -227,7 +227,7 @@ def test_plot_format_picks_the_plots_suffix(tmp_path, capsys):
     assert mca("replay", HIGHWAY, "--out", r, "-q", "--plot-format", "jpg") == 0
     assert (r / "actuators.jpg").read_bytes()[:2] == b"\xff\xd8" and not (r / "actuators.png").exists()
     s = tmp_path / "s"
-    assert mca("study", HIGHWAY, "--out", s, "-q", "--plot-format", "eps", "--no-optimal") == 0
+    assert mca("study", HIGHWAY, "--out", s, "-q", "--plot-format", "eps", "--no-optimal", "--no-tuned") == 0
     assert (s / "specific_force_comma2k19_highway.eps").read_bytes().startswith(b"%!PS")
     capsys.readouterr()
     assert mca("replay", HIGHWAY, "--out", tmp_path / "x", "-q", "--plot-format", "bmp") == 2
@@ -251,8 +251,9 @@ def test_repair_options_on_every_command_that_reads_drives(tmp_path, command, ca
     faulty = tmp_path / "dup.csv"
     faulty.write_text("".join(lines[:100] + [lines[99]] + lines[100:]))
     out = tmp_path / "out"
-    tail = {"batch": ["--out", out, "-j", "1", "--no-plots"], "study": ["--out", out, "--no-plots", "--no-optimal"],
-            "tune": ["--out", tmp_path / "tuned.yaml"],
+    tail = {"batch": ["--out", out, "-j", "1", "--no-plots"],
+            "study": ["--out", out, "--no-plots", "--no-optimal", "--no-tuned"],
+            "tune": ["--out", tmp_path / "tuned.yaml", "--free", "scale"],
             "regress": ["--baseline", tmp_path / "base.json", "--update"]}[command]
     capsys.readouterr()
     assert mca(command, faulty, *tail, "-q") == 2

@@ -189,9 +189,10 @@ def test_study_tune_and_regress_on_the_cluster_equal_their_local_runs(cluster, d
     picked = [str(drives / "racekeeper_mettet_r8.csv"), str(drives / "kart_40s.csv"), str(drives / "highway_20s.csv")]
     on = ["--scheduler", cluster.address]
     for where, extra in (("local", []), ("cluster", on)):
-        assert main(["tune", *picked, "--out", str(tmp_path / where / "tuned.yaml"), "-q", *extra]) == 0
-        assert main(["study", *picked, "--out", str(tmp_path / where / "study"), "-q", "--no-plots", "--no-optimal",
+        assert main(["tune", *picked, "--out", str(tmp_path / where / "tuned.yaml"), "-q", "--evaluations", "15",
                      *extra]) == 0
+        assert main(["study", *picked, "--out", str(tmp_path / where / "study"), "-q", "--no-plots", "--no-optimal",
+                     "--no-tuned", *extra]) == 0
         assert main(["regress", *picked, "--baseline", str(tmp_path / where / "base.json"), "--update", "-q",
                      *extra]) == 0
     assert tree(tmp_path / "local") == tree(tmp_path / "cluster")

@@ -50,7 +50,7 @@ def test_worst_case_factor_is_the_feasibility_edge(setup):
 
 def test_tune_command_writes_a_loadable_washout(tmp_path):
     out = tmp_path / "tuned.yaml"
-    assert main(["tune", str(SAMPLES / "monza_qss_lap.csv"), "--out", str(out), "-q"]) == 0
+    assert main(["tune", str(SAMPLES / "monza_qss_lap.csv"), "--out", str(out), "--free", "scale", "-q"]) == 0
     tuned = load_washout(out)
     base = load_washout(ROOT / "configs" / "washout.yaml")
     k = tuned.translation.scale[0] / base.translation.scale[0]
@@ -91,7 +91,7 @@ def test_study_over_the_sample_drives(setup, tmp_path):
 def test_study_command_writes_table_and_plots(tmp_path):
     out = tmp_path / "study"
     args = ["study", str(SAMPLES / "comma2k19_highway.csv"), str(SAMPLES / "racekeeper_mettet_r8.csv"),
-            "--out", str(out), "-q"]
+            "--out", str(out), "--no-tuned", "-q"]
     assert main(args) == 0
     names = sorted(p.name for p in out.iterdir())
     assert names == ["report.html", "specific_force_comma2k19_highway.png", "specific_force_racekeeper_mettet_r8.png",

@@ -75,7 +75,8 @@ def study(drives, out, *, geometry=None, washout=None, map=None, profile=None, r
           display_lowpass_hz: float = 2.0, zoom_beyond: float = 90.0, no_html: bool = False,
           repair_nan_gap: float | None = None, drop_duplicate_times: bool = False, progress=None,
           optimal: bool = True, scheduler: str | None = None, security=None, cost=None,
-          tune_evaluations: int | None = None, tune_time_s: float | None = None, seed: int = 1) -> Outcome:
+          tuned: bool = True, tune_evaluations: int | None = None, tune_time_s: float | None = None,
+          seed: int = 1) -> Outcome:
     """The study over `drives` (a folder: its logs; a drive list: a profile per drive) into the
     folder `out`: study.json, study.md, report.html and a specific-force plot per drive.
     `Outcome.result` is the table (study.json's content).
@@ -85,9 +86,9 @@ def study(drives, out, *, geometry=None, washout=None, map=None, profile=None, r
     geometry: one file, or a list of them (hardware sizing): the study on each platform, a
     table comparing them first in study.md, study.json {"geometries": [...], "studies": [...]}.
     scheduler: a Dask cluster runs the independent work (executors.open_executor).
-    tune_evaluations, tune_time_s: the budget of each full tuning (docs/tuning.md; None: the
-    defaults of `mca tune`); tune_evaluations=0: no fully tuned rows. They minimise the cue cost
-    (`cost`: its YAML, default configs/cost.yaml) that every row reports."""
+    tuned: the fully tuned classical and adaptive rows (docs/tuning.md), within the budget
+    tune_evaluations and/or tune_time_s (None: the defaults of `mca tune`), minimising the cue
+    cost (`cost`: its YAML, default configs/cost.yaml) that every row reports."""
     out = Path(out)
     options = trace_options(no_plots=no_plots, plot_format_=plot_format,
                             style=figure_style(dpi, title, display_lowpass_hz, zoom_beyond), no_html=no_html)
@@ -98,7 +99,7 @@ def study(drives, out, *, geometry=None, washout=None, map=None, profile=None, r
     from mca_cli.commands.executors import open_executor
 
     tuning = None
-    if tune_evaluations != 0:
+    if tuned:
         from mca_cli.commands.tune import check_budget
 
         check_budget(tune_evaluations, tune_time_s)

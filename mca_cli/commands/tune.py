@@ -93,7 +93,7 @@ def tune(drives, out, *, geometry=None, washout=None, profile=None, rate_hz: flo
         left = report["holdout"]["left_stroke"]
         msg += f"; held out x{_fmt(report['holdout']['cost_ratio_to_uniform'])}" + (
             f", left the limits on {', '.join(left)}" if left else ", all inside")
-    return Outcome(report, f"{msg} -> {out}")
+    return Outcome(report, f"{msg} ({report['search']['evaluations']} evaluations) -> {out}")
 
 
 def _fmt(x) -> str:
@@ -268,7 +268,7 @@ def tuning_report(setup: Setup, algorithm: str, space: TuneSpace | None, uniform
         report["search"] = {"method": f"CMA-ES (cma {cma.__version__}) from the uniform tuning" if not adaptive
                             else f"CMA-ES (cma {cma.__version__}) from the input washout, a map derived per candidate",
                             "evaluations": len(s.trials), "generations": s.trials[-1].generation,
-                            "stopped": s.stopped, "elapsed_s": round(found.elapsed_s, 2), **budget}
+                            "stopped": s.stopped, **budget}
         best = float("inf")
         history = []
         for t in s.trials:
