@@ -125,13 +125,17 @@ def test_derived_map_keeps_every_limit_on_random_hexapods(setup, test_drives):
 
 def test_wide_and_compact_platforms(setup, test_drives):
     """The two shapes the old fixed map failed on: a wide platform (1 m radius on 0.3 m of
-    stroke) and a compact rig (0.12 m of stroke)."""
+    stroke) and a compact rig (0.12 m of stroke); and a wide-spread platform with fast
+    actuators (joints spread 37° on both rings, 0.74 m/s) on a 1.6 g lap besides."""
     rng = np.random.default_rng(5)
+    lap = lap_drive(ROOT / "sample_drives" / "racelines" / "Spielberg.csv", CarLimits(mu=1.6), 100.0)
+    drives = {**test_drives, "Spielberg 1.6 g": (lap.accel_mps2, lap.omega_radps)}
     for fixed in ({"stroke": 0.3, "base_radius": 1.0, "platform_ratio": 1.0},
-                  {"stroke": 0.12, "base_radius": 0.5, "platform_ratio": 0.6}):
+                  {"stroke": 0.12, "base_radius": 0.5, "platform_ratio": 0.6},
+                  {"base_spread": 37.0, "platform_spread": 37.0, "max_velocity": 0.74}):
         geo = random_hexapod(rng, **fixed)
         smap, _ = derive_map(geo, setup.washout)
-        for name, (acc, om) in test_drives.items():
+        for name, (acc, om) in drives.items():
             block = Engine(geo, setup.washout, smap, adaptive=True).step_block(acc, om)
             assert outside(geo, block, 100.0) == (0, 0), (fixed, name)
 

@@ -249,3 +249,29 @@ def test_bad_options_are_refused(drive_files, tmp_path, kw, message):
     with pytest.raises(InputError, match=message):
         tune(drive_files[0], tmp_path / "w.yaml", **kw)
     assert not list(tmp_path.iterdir())
+
+
+def test_study_rows_of_the_full_tunings_and_their_baseline(setup):
+    from mca_cli.commands.study import StudyTuning, study_table
+
+    ds = [racing_drive(30, duration_s=12.0), racing_drive(31, duration_s=12.0, g_peak=0.8)]
+    table, traces = study_table(setup, ds, optimal=True, tuning=StudyTuning(evaluations=14, seed=3,
+                                                                                 adaptive_evaluations=2))
+    assert table["gain_baseline"] == "classical-tuned"
+    for drive in table["drives"]:
+        by = {r["config"]: r for r in table["rows"] if r["drive"] == drive}
+        assert {"classical-tuned", "adaptive-tuned"} <= set(by)
+        for name in ("classical-tuned", "adaptive-tuned"):
+            assert by[name]["length_violation_samples"] == by[name]["velocity_violation_samples"] == 0
+        base, best = by["classical-tuned"]["cost_per_s"], by["optimal"]["cost_per_s"]
+        assert by["classical-tuned"]["gain_share"] is None
+        for name in ("classical-worst-case", "adaptive-fresh", "adaptive-tuned"):
+            assert by[name]["gain_share"] == pytest.approx((base - by[name]["cost_per_s"]) / (base - best))
+    # the tuned classical row is the tuning's result: never worse than the uniform one over the set
+    tot = {r["config"]: r for r in table["totals"]}
+    dur = [d.n / RATE for d in ds]
+    cost = {k: sum(r["cost_per_s"] * t for r, t in zip([r for r in table["rows"] if r["config"] == k], dur))
+            for k in ("classical-tuned", "classical-worst-case")}
+    assert cost["classical-tuned"] <= cost["classical-worst-case"] * (1 + 1e-12)
+    assert table["tuned"]["classical-tuned"]["cost"] == pytest.approx(cost["classical-tuned"], rel=1e-9)
+    assert tot["classical-tuned"]["length_violation_samples"] == 0

@@ -51,10 +51,13 @@ class StudyTuning:
     evaluations: int | None = None   # None (and no time_s): tune.DEFAULT_EVALUATIONS per algorithm
     time_s: float | None = None
     seed: int = 1
+    adaptive_evaluations: int | None = None   # the adaptive tuning's, when not `evaluations`
 
     def budget(self, algorithm: str) -> int | None:
         from mca_cli.commands.tune import DEFAULT_EVALUATIONS
 
+        if algorithm == "adaptive" and self.adaptive_evaluations is not None:
+            return self.adaptive_evaluations
         if self.evaluations is None and self.time_s is None:
             return DEFAULT_EVALUATIONS[algorithm]
         return self.evaluations
