@@ -92,7 +92,7 @@ def real_road(real: Path, profile: Path | None, washout: Path | None, smap: Path
     from mca_cli.analysis.drive_score import score_drive
     from mca_cli.config.loaded_setup import load_setup
     from mca_cli.config.profile import as_profile
-    from mca_cli.io.spool import held
+    from mca_cli.io.drive_spool import held
     from mca_cli.io.stream import load_drive
 
     setup = load_setup(washout=washout, smap=smap)
@@ -113,7 +113,7 @@ def main() -> None:
     ap.add_argument("--profile", type=Path, default=None)
     ap.add_argument("--out", type=Path, default=None, help="keep the tunings' outputs here")
     args = ap.parse_args()
-    from mca_cli.commands.tune import tune
+    from mca_cli.commands.tune import TuneOptions, tune
 
     print(f"load: {os.getloadavg()[0]:.1f} (1 min), {os.cpu_count()} cores", flush=True)
     train, held_out = drive_sets(args.tracks)
@@ -126,8 +126,8 @@ def main() -> None:
             if not budget:
                 continue
             t0 = time.perf_counter()
-            o = tune(tf, out / algorithm / "washout.yaml", holdout=hf, algorithm=algorithm, evaluations=budget,
-                     seed=args.seed, jobs=args.jobs)
+            o = tune(tf, out / algorithm / "washout.yaml", holdout=hf,
+                     options=TuneOptions(algorithm, evaluations=budget, seed=args.seed, jobs=args.jobs))
             r = o.result
             tr, ho = r["training"], r["holdout"]
             viol = {k: sum(t["after"][f"{x}_violation_samples"] for x in ("length", "velocity"))

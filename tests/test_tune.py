@@ -16,7 +16,7 @@ from hypothesis import given, settings, strategies as st
 
 from mca_cli.analysis.drive_score import score_drive
 from mca_cli.commands.pipeline import run
-from mca_cli.commands.tune import tune, worst_case_tune
+from mca_cli.commands.tune import TuneOptions, tune, worst_case_tune
 from mca_cli.config.cost import DEFAULT_COST
 from mca_cli.config.loaded_setup import load_setup
 from mca_cli.config.tune_space import TUNABLE, load_tune_space, tune_space_from_mapping
@@ -25,7 +25,7 @@ from mca_cli.conventions import specific_force
 from mca_cli.core.constrained_search import minimise, penalised
 from mca_cli.errors import InputError
 from mca_cli.io.drive import Drive
-from mca_cli.io.spool import held, spool_drive
+from mca_cli.io.drive_spool import held, spool_drive
 
 RATE = 100.0
 
@@ -190,7 +190,7 @@ def drive_files(tmp_path_factory):
 def test_full_tuning_beats_the_uniform_one_and_keeps_every_limit(setup, drive_files, tmp_path):
     train, holdout = drive_files
     out = tmp_path / "tuned.yaml"
-    o = tune(train, out, evaluations=40, seed=2, holdout=holdout)
+    o = tune(train, out, options=TuneOptions(evaluations=40, seed=2), holdout=holdout)
     report = json.loads((tmp_path / "tune.json").read_text())
     assert o.result["training"]["cost_ratio_to_uniform"] == report["training"]["cost_ratio_to_uniform"]
     tuned = load_washout(out)
@@ -222,7 +222,7 @@ def test_free_subset_leaves_the_rest_and_is_reproducible(setup, drive_files, tmp
     outs = []
     for k in range(2):
         out = tmp_path / f"run{k}" / "tuned.yaml"
-        tune(train, out, evaluations=20, seed=5, free=["tilt"])
+        tune(train, out, options=TuneOptions(evaluations=20, seed=5, free="tilt"))
         outs.append(out)
     assert outs[0].read_text() == outs[1].read_text()
     base = yaml.safe_load((Path(__file__).parents[1] / "configs" / "washout.yaml").read_text())
@@ -235,19 +235,25 @@ def test_free_subset_leaves_the_rest_and_is_reproducible(setup, drive_files, tmp
 
 def test_free_scale_is_the_bisection(setup, drive_files, tmp_path):
     train, _ = drive_files
-    o = tune(train, tmp_path / "w.yaml", free=["scale"])
+    o = tune(train, tmp_path / "w.yaml", options=TuneOptions(free=("scale",)))
     ref = worst_case_tune(setup, [held(racing_drive(10 + i)) for i in range(2)])
     assert o.result["uniform_factor"] == ref.factor
     assert load_washout(tmp_path / "w.yaml").tilt.scale[0] == pytest.approx(0.5 * ref.factor)
     assert not (tmp_path / "tune_convergence.png").exists()   # no search, no convergence
 
 
-@pytest.mark.parametrize("kw, message", [({"free": ["scale", "tilt"]}, "searched alone"),
+@pytest.mark.parametrize("kw, message", [({"free": "scale,tilt"}, "searched alone"),
+                                         ({"free": "scale", "algorithm": "adaptive"}, "without --algorithm adaptive"),
                                          ({"evaluations": 1}, "--evaluations"), ({"time_s": -1}, "--time"),
-                                         ({"algorithm": "optimal"}, "--algorithm")])
-def test_bad_options_are_refused(drive_files, tmp_path, kw, message):
+                                         ({"algorithm": "optimal"}, "--algorithm"), ({"jobs": 0}, "--jobs")])
+def test_bad_options_are_refused(kw, message):
     with pytest.raises(InputError, match=message):
-        tune(drive_files[0], tmp_path / "w.yaml", **kw)
+        TuneOptions(**kw)
+
+
+def test_unknown_free_parameter_writes_nothing(drive_files, tmp_path):
+    with pytest.raises(InputError, match="unknown parameter 'tilt.spin'"):
+        tune(drive_files[0], tmp_path / "w.yaml", options=TuneOptions(free="tilt.spin"))
     assert not list(tmp_path.iterdir())
 
 

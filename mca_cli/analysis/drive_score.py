@@ -2,7 +2,7 @@
 (core/cue_cost.py, as every report gives it), and the length and velocity violations counted
 as the replay report counts them.
 
-A drive is read block by block (io/spool.py) and every block is reduced at once, so memory
+A drive is read block by block (io/drive_spool.py) and every block is reduced at once, so memory
 does not grow with the drive's length.
 """
 
@@ -69,7 +69,7 @@ class DriveScore:
 def score_drive(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, drive, cost: CostConfig | None, *,
                 adaptive: bool = False, block_samples: int = BLOCK_SAMPLES) -> DriveScore:
     """The washout (classical, or adaptive with `smap`) over `drive` (a spooled or held drive:
-    io/spool.py), from rest at factor 1; `cost` weighs the cue cost (None: violations only)."""
+    io/drive_spool.py), from rest at factor 1; `cost` weighs the cue cost (None: violations only)."""
     engine = Engine(geometry, washout, smap, adaptive=adaptive)
     counter = ViolationCounter(geometry, 1.0 / washout.rate_hz)
     sums = CueCostSums(cost) if cost is not None else None

@@ -18,8 +18,8 @@ from pathlib import Path
 import numpy as np
 
 from mca_cli.io.drive import Drive
-from mca_cli.commands.common import (Outcome, TraceOptions, drive_specs, figure_style, load_drives, repair_from,
-                                     setup_from, trace_options)
+from mca_cli.commands.common import Outcome, Progress, drive_specs, load_drives
+from mca_cli.commands.options import Repair, SetupOptions, TraceOptions
 from mca_cli.commands.pipeline import run, run_algorithm
 from mca_cli.commands.runin import runin_drives
 from mca_cli.analysis.replay_report import ReplayReport
@@ -53,6 +53,12 @@ class StudyTuning:
     seed: int = 1
     adaptive_evaluations: int | None = None   # the adaptive tuning's, when not `evaluations`
 
+    def __post_init__(self):
+        from mca_cli.commands.tune import check_budget
+
+        check_budget(self.evaluations, self.time_s)
+        check_budget(self.adaptive_evaluations, None)
+
     def budget(self, algorithm: str) -> int | None:
         from mca_cli.commands.tune import DEFAULT_EVALUATIONS
 
@@ -73,40 +79,30 @@ def gain_share(c_baseline: float | None, c_mca: float | None, c_optimal: float |
     return (c_baseline - c_mca) / (c_baseline - c_optimal)
 
 
-def study(drives, out, *, geometry=None, washout=None, map=None, profile=None, rate_hz: float | None = None,
-          no_plots: bool = False, plot_format: str = "png", dpi: int = 120, title: str | None = None,
-          display_lowpass_hz: float = 2.0, zoom_beyond: float = 90.0, no_html: bool = False,
-          repair_nan_gap: float | None = None, drop_duplicate_times: bool = False, progress=None,
-          optimal: bool = True, scheduler: str | None = None, security=None, cost=None,
-          tuned: bool = True, tune_evaluations: int | None = None, tune_time_s: float | None = None,
-          seed: int = 1) -> Outcome:
+def study(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = SetupOptions(),
+          geometries: list[str | Path] = (), profile: str | Path | None = None, repair: Repair = Repair(),
+          traces: TraceOptions = TraceOptions(), optimal: bool = True, progress: Progress = None,
+          scheduler: str | None = None, security: object | None = None,
+          tuning: StudyTuning | None = StudyTuning()) -> Outcome:
     """The study over `drives` (a folder: its logs; a drive list: a profile per drive) into the
     folder `out`: study.json, study.md, report.html and a specific-force plot per drive.
     `Outcome.result` is the table (study.json's content).
 
     optimal: the optimal-cueing bound and each causal MCA's share of the achievable gain (the
     default; False leaves the bound out, which saves its solve time on long drives).
-    geometry: one file, or a list of them (hardware sizing): the study on each platform, a
-    table comparing them first in study.md, study.json {"geometries": [...], "studies": [...]}.
+    geometries: several geometry files (hardware sizing; else setup.geometry): the study on
+    each platform, a table comparing them first in study.md, study.json {"geometries": [...],
+    "studies": [...]}. traces: its plots and report.html (no traces are written).
     scheduler: a Dask cluster runs the independent work (executors.open_executor).
-    tuned: the fully tuned classical and adaptive rows (docs/tuning.md), within the budget
-    tune_evaluations and/or tune_time_s (None: the defaults of `mca tune`), minimising the cue
-    cost (`cost`: its YAML, default configs/cost.yaml) that every row reports."""
+    tuning: the fully tuned classical and adaptive rows (docs/tuning.md) within its budget,
+    minimising the cue cost every row reports (setup.cost); None leaves them out."""
     out = Path(out)
-    options = trace_options(no_plots=no_plots, plot_format_=plot_format,
-                            style=figure_style(dpi, title, display_lowpass_hz, zoom_beyond), no_html=no_html)
-    geometries = list(geometry) if isinstance(geometry, (list, tuple)) else [geometry]
-    setups = [setup_from(g, washout, map, None, rate_hz, "latch", cost=cost) for g in (geometries or [None])]
+    setup = setup.only("study", "geometry", "washout", "scale_map", "rate_hz", "cost")
+    setups = [setup.with_geometry(g).load(mode="latch") for g in geometries] or [setup.load(mode="latch")]
     specs = drive_specs(drives, profile)
-    ds = load_drives(specs, None, setups[0].washout.rate_hz, repair_from(repair_nan_gap, drop_duplicate_times))
+    ds = load_drives(specs, None, setups[0].washout.rate_hz, repair)
     from mca_cli.commands.executors import open_executor
 
-    tuning = None
-    if tuned:
-        from mca_cli.commands.tune import check_budget
-
-        check_budget(tune_evaluations, tune_time_s)
-        tuning = StudyTuning(tune_evaluations, tune_time_s, seed)
     with open_executor(scheduler, security=security) as ex:
         runs = [study_table(setup, ds, progress=progress, optimal=optimal, executor=ex, tuning=tuning)
                 for setup in setups]
@@ -116,7 +112,7 @@ def study(drives, out, *, geometry=None, washout=None, map=None, profile=None, r
         md = sizing_markdown([t for t, _ in runs]) + "\n" + "\n".join(study_markdown(t) for t, _ in runs)
     else:
         doc, md = runs[0][0], study_markdown(runs[0][0])
-    write_study(setups, ds, runs, doc, md, out, options, profile)
+    write_study(setups, ds, runs, doc, md, out, traces, profile)
     lines = []
     for setup, (table, _) in zip(setups, runs):
         tot = {r["config"]: r for r in table["totals"]}
@@ -219,7 +215,7 @@ def full_tunings(setup: Setup, drives: list[Drive], uniform, tuning: StudyTuning
     adaptive)}, {name: what the tuning found, JSON-ready})."""
     from mca_cli.commands.tune_search import full_tune
     from mca_cli.config.tune_space import load_tune_space
-    from mca_cli.io.spool import held
+    from mca_cli.io.drive_spool import held
 
     space = load_tune_space()
     ds = [held(d) for d in drives]

@@ -19,7 +19,8 @@ import tempfile
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from mca_cli.commands.common import Outcome, drive_specs, repair_from, setup_from
+from mca_cli.commands.common import Outcome, Progress, drive_specs
+from mca_cli.commands.options import Repair, SetupOptions
 from mca_cli.config.loaded_setup import Setup
 from mca_cli.config.tune_space import UNIFORM_SCALE, TuneSpace, load_tune_space
 from mca_cli.config.washout import WashoutConfig, scaled_uniformly
@@ -30,39 +31,78 @@ ALGORITHMS = ("classical", "adaptive")
 DEFAULT_EVALUATIONS = {"classical": 400, "adaptive": 60}
 
 
-def tune(drives, out, *, geometry=None, washout=None, profile=None, rate_hz: float | None = None,
-         cutoff_shift: float = 1.0, repair_nan_gap: float | None = None, drop_duplicate_times: bool = False,
-         scheduler: str | None = None, security=None, algorithm: str = "classical", free=None,
-         space=None, holdout=None, evaluations: int | None = None, time_s: float | None = None, seed: int = 1,
-         jobs: int | None = 1, cost=None, progress=None) -> Outcome:
+@dataclass(frozen=True)
+class TuneOptions:
+    """What `mca tune` searches and how long (docs/tuning.md), checked when made.
+
+    algorithm : 'classical' or 'adaptive' (--algorithm)
+    free : parameter names or prefixes of the tune space (--free); None: all; ('scale',): the
+        uniform worst-case scale alone (bisection); a comma-separated string is split
+    space : a tune-space YAML (--space; default configs/tune_space.yaml)
+    evaluations, time_s : the budget (--evaluations, --time); both None: DEFAULT_EVALUATIONS
+    seed : the search's seed (--seed); jobs : local processes (--jobs; None: one per core)
+    """
+    algorithm: str = "classical"
+    free: tuple[str, ...] | None = None
+    space: Path | None = None
+    evaluations: int | None = None
+    time_s: float | None = None
+    seed: int = 1
+    jobs: int | None = 1
+
+    def __post_init__(self):
+        algorithm = getattr(self.algorithm, "value", self.algorithm)
+        if algorithm not in ALGORITHMS:
+            raise InputError(None, "--algorithm", f"expected one of {', '.join(ALGORITHMS)}, got {algorithm!r}")
+        free = self.free
+        free = tuple(n.strip() for item in ([free] if isinstance(free, str) else free or ())
+                     for n in str(item).split(",") if n.strip()) or None
+        if free and UNIFORM_SCALE in free and free != (UNIFORM_SCALE,):
+            raise InputError(None, "--free", f"'{UNIFORM_SCALE}' (the uniform scale) is searched alone; got {free!r}")
+        if free == (UNIFORM_SCALE,) and algorithm == "adaptive":
+            raise InputError(None, "--free", "the uniform scale is the classical worst-case tuning: "
+                             "use it without --algorithm adaptive")
+        check_budget(self.evaluations, self.time_s)
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise InputError(None, "--seed", f"expected a whole number >= 0, got {self.seed!r}")
+        if self.jobs is not None and (isinstance(self.jobs, bool) or not isinstance(self.jobs, int) or self.jobs < 1):
+            raise InputError(None, "--jobs", f"expected a whole number >= 1, got {self.jobs!r}")
+        object.__setattr__(self, "algorithm", algorithm)
+        object.__setattr__(self, "free", free)
+        object.__setattr__(self, "space", None if self.space is None else Path(self.space))
+
+    @property
+    def uniform_only(self) -> bool:
+        return self.free == (UNIFORM_SCALE,)
+
+    @property
+    def budget(self) -> int | None:
+        if self.evaluations is None and self.time_s is None:
+            return DEFAULT_EVALUATIONS[self.algorithm]
+        return self.evaluations
+
+
+def tune(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = SetupOptions(),
+         profile: str | Path | None = None, repair: Repair = Repair(), cutoff_shift: float = 1.0,
+         scheduler: str | None = None, security: object | None = None, options: TuneOptions = TuneOptions(),
+         holdout: str | Path | list | None = None, progress: Progress = None) -> Outcome:
     """Tune the washout over `drives` (logs, folders, drive lists) and write it to `out` (YAML),
-    with the tuning report beside it. `free`: parameter names or prefixes (None: all;
-    ["scale"]: the uniform bisection). `space`: a tune-space YAML (default: the shipped one).
-    `holdout`: drives scored but not tuned on. Budget: `evaluations` candidates and/or
-    `time_s` seconds (default DEFAULT_EVALUATIONS). `cost`: the cue-cost YAML (default
-    configs/cost.yaml) the search minimises. `Outcome.result` is the report (tune.json)."""
+    with the tuning report beside it; `options` says what is searched and within which budget,
+    `holdout` names drives scored but not tuned on; `setup.cost` is the cue cost minimised
+    (default configs/cost.yaml). `Outcome.result` is the report (tune.json's content)."""
     from mca_cli.commands.executors import open_executor
     from mca_cli.io.outputs import check_out_file
 
     out = check_out_file(Path(out))
-    if algorithm not in ALGORITHMS:
-        raise InputError(None, "--algorithm", f"expected one of {', '.join(ALGORITHMS)}, got {algorithm!r}")
-    check_budget(evaluations, time_s)
-    setup = setup_from(geometry, washout, None, None, rate_hz, cost=cost)
+    setup = setup.only("tune", "geometry", "washout", "rate_hz", "cost").load()
     if cutoff_shift != 1.0:
         setup = replace(setup, washout=shifted_cutoffs(setup.washout, cutoff_shift))
-    uniform_only = list(free or []) == [UNIFORM_SCALE]
-    if UNIFORM_SCALE in (free or []) and not uniform_only:
-        raise InputError(None, "--free", f"'{UNIFORM_SCALE}' (the uniform scale) is searched alone; got {free!r}")
-    if uniform_only and algorithm == "adaptive":
-        raise InputError(None, "--free", "the uniform scale is the classical worst-case tuning: "
-                         "use it without --algorithm adaptive")
-    tspace = None if uniform_only else _space(space, free, setup.washout.rate_hz)
-    repair = repair_from(repair_nan_gap, drop_duplicate_times)
+    algorithm, uniform_only = options.algorithm, options.uniform_only
+    tspace = None if uniform_only else _space(options.space, options.free, setup.washout.rate_hz)
     train_specs = drive_specs(drives, profile)
     hold_specs = drive_specs(holdout, profile) if holdout else []
     with tempfile.TemporaryDirectory(prefix="mca-tune-") as spool_dir, \
-            open_executor(scheduler, jobs, security=security) as ex:
+            open_executor(scheduler, options.jobs, security=security) as ex:
         train = _spooled(train_specs, setup, repair, Path(spool_dir), "train")
         held = _spooled(hold_specs, setup, repair, Path(spool_dir), "holdout")
         # a cluster's workers do not share this disk: they are sent the drives themselves, once per stage
@@ -76,13 +116,13 @@ def tune(drives, out, *, geometry=None, washout=None, profile=None, rate_hz: flo
 
             start = uniform.washout if algorithm == "classical" else setup.washout
             found = full_tune(setup.geometry, start, setup.map, train_x, tspace, setup.cost,
-                              name=f"{setup.washout.name}-tuned-{algorithm}", adaptive=algorithm == "adaptive", seed=seed,
-                              evaluations=(evaluations if evaluations is not None or time_s is not None
-                                           else DEFAULT_EVALUATIONS[algorithm]),
-                              time_s=time_s, executor=ex, progress=progress)
+                              name=f"{setup.washout.name}-tuned-{algorithm}", adaptive=algorithm == "adaptive",
+                              seed=options.seed, evaluations=options.budget, time_s=options.time_s, executor=ex,
+                              progress=progress)
             tuned = found.washout
         report = tuning_report(setup, algorithm, tspace, uniform, found, tuned, train_x, held_x, ex,
-                               budget={"evaluations": evaluations, "time_s": time_s, "seed": seed})
+                               budget={"evaluations": options.evaluations, "time_s": options.time_s,
+                                       "seed": options.seed})
     _write(out, setup, algorithm, uniform, found, tuned, report, train_specs)
     tot = report["training"]["totals"]
     msg = (f"tuned {algorithm} washout: cue cost {_fmt(tot['after']['cost'])} (uniform worst case "
@@ -116,9 +156,9 @@ def _space(path, free, rate_hz: float) -> TuneSpace:
 
 
 def _spooled(specs, setup: Setup, repair, folder: Path, tag: str) -> list:
-    """Each drive resampled once onto the MCA grid and spooled to `folder` (io/spool.py)."""
+    """Each drive resampled once onto the MCA grid and spooled to `folder` (io/drive_spool.py)."""
     from mca_cli.config.profile import as_profile
-    from mca_cli.io.spool import spool_blocks
+    from mca_cli.io.drive_spool import spool_blocks
     from mca_cli.io.stream import file_blocks
 
     return [spool_blocks(file_blocks(s.log, setup.washout.rate_hz, 1 << 16, profile=as_profile(s.profile),
@@ -143,10 +183,10 @@ def shifted_cutoffs(cfg: WashoutConfig, shift: float) -> WashoutConfig:
 
 
 def violates(setup: Setup, drive) -> bool:
-    """Whether the classical run of one drive (a Drive, or spooled: io/spool.py) leaves a limit."""
+    """Whether the classical run of one drive (a Drive, or spooled: io/drive_spool.py) leaves a limit."""
     from mca_cli.analysis.drive_score import score_drive
     from mca_cli.io.drive import Drive
-    from mca_cli.io.spool import held
+    from mca_cli.io.drive_spool import held
 
     drive = held(drive) if isinstance(drive, Drive) else drive
     return not score_drive(setup.geometry, setup.washout, setup.map, drive, None).feasible
@@ -163,7 +203,7 @@ def _first_violating(setup: Setup, washout: WashoutConfig, drives: list, names: 
 def worst_case_tune(setup: Setup, drives: list, *, cutoff_shift: float = 1.0,
                     tolerance: float = 0.005, max_factor: float = 4.0, executor=None) -> TuneResult:
     """Bisection on k ∈ [0, max_factor] for the largest k with no violation on any drive
-    (Drives, or spooled drives: io/spool.py).
+    (Drives, or spooled drives: io/drive_spool.py).
 
     k = 0 (no motion) is always feasible; feasibility is taken as monotone in k, which holds
     for this washout (the soft input limits are monotone, the tilt is rate- and angle-limited).

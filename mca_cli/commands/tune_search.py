@@ -3,7 +3,7 @@ for the least cue cost over the drive set, under zero length and velocity violat
 drive, by CMA-ES (core/constrained_search) from the uniform worst-case tuning.
 
 A candidate is scored over all training drives as one task of the executor (a process pool or
-a Dask cluster), the drives spooled once (io/spool.py). With `adaptive`, the candidate runs with
+a Dask cluster), the drives spooled once (io/drive_spool.py). With `adaptive`, the candidate runs with
 the high-level unit on and a map derived for the geometry and that candidate washout
 (core/map_derivation), so the map's guarantee holds for whatever the search returns; a
 candidate for which no safe map exists is infeasible.
@@ -86,7 +86,7 @@ def full_tune(geometry: Geometry, start: WashoutConfig, smap: ScaleMap, drives: 
               time_s: float | None = None, executor=None, progress=None) -> FullTune:
     """Search the free parameters of `space` from the washout `start` (feasible on the drives:
     the uniform worst-case tuning, or any washout with adaptive); `drives` spooled or held
-    (io/spool.py), sent to `executor` once for the whole search."""
+    (io/drive_spool.py), sent to `executor` once for the whole search."""
     from mca_cli.commands.executors import Inline
 
     executor = executor or Inline()
