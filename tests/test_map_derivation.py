@@ -186,13 +186,14 @@ def test_map_for_another_geometry_or_washout_warns_once(tmp_path, capsys):
 def test_sensitivity_on_the_sample_drives(setup):
     """Issue 10's figures: Monza keeps 0 violations and an RMSE within 2 % of the previous map's
     5.4648 m/s² (the golden baseline before the derivation); on logs where classical stays
-    inside, adaptive gives up at most 2 % of specific-force RMSE; the highway keeps >= 0.95."""
+    inside, adaptive gives up at most 2 % of specific-force RMSE and of cue cost; the highway keeps
+    >= 0.95."""
     from mca_cli.analysis.report import replay_report
 
     def report(path, adaptive):
         d = resample_drive(read_drive(ROOT / "sample_drives" / path), setup.washout.rate_hz)
         return replay_report(run(setup, d, adaptive=adaptive, start=(1.0, 1.0)), setup.geometry,
-                             algorithm="x", inputs={})
+                             algorithm="x", inputs={}, cost=setup.cost)
 
     monza = report("monza_qss_lap.csv", True)
     assert monza.violations.length.samples == monza.violations.velocity.samples == 0
@@ -201,6 +202,7 @@ def test_sensitivity_on_the_sample_drives(setup):
         c, a = report(log, False), report(log, True)
         assert c.violations.length.samples == 0
         assert a.fidelity.summary.sf_rmse_mean <= 1.02 * c.fidelity.summary.sf_rmse_mean, log
+        assert a.cost.per_second <= 1.02 * c.cost.per_second, log   # and at most 2 % of cue cost
     assert report("comma2k19_highway.csv", True).scale_final >= 0.95
 
 

@@ -31,6 +31,15 @@ ALGORITHMS = ("classical", "adaptive")
 DEFAULT_EVALUATIONS = {"classical": 400, "adaptive": 60}
 
 
+def check_budget(evaluations, time_s) -> None:
+    if evaluations is not None and (isinstance(evaluations, bool) or not isinstance(evaluations, int)
+                                    or evaluations < 2):
+        raise InputError(None, "--evaluations", f"expected a whole number >= 2, got {evaluations!r}")
+    if time_s is not None and (isinstance(time_s, bool) or not isinstance(time_s, (int, float))
+                               or not 0 < time_s < float("inf")):
+        raise InputError(None, "--time", f"expected a positive number of seconds, got {time_s!r}")
+
+
 @dataclass(frozen=True)
 class TuneOptions:
     """What `mca tune` searches and how long (docs/tuning.md), checked when made.
@@ -138,15 +147,6 @@ def tune(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = Se
 
 def _fmt(x) -> str:
     return "–" if x is None else f"{x:.4g}"
-
-
-def check_budget(evaluations, time_s) -> None:
-    if evaluations is not None and (isinstance(evaluations, bool) or not isinstance(evaluations, int)
-                                    or evaluations < 2):
-        raise InputError(None, "--evaluations", f"expected a whole number >= 2, got {evaluations!r}")
-    if time_s is not None and (isinstance(time_s, bool) or not isinstance(time_s, (int, float))
-                               or not 0 < time_s < float("inf")):
-        raise InputError(None, "--time", f"expected a positive number of seconds, got {time_s!r}")
 
 
 def _space(path, free, rate_hz: float) -> TuneSpace:
