@@ -12,7 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from mca_cli.analysis.drive_score import score_drive
 from mca_cli.commands.pipeline import run
@@ -261,7 +262,7 @@ def test_study_rows_of_the_full_tunings_and_their_baseline(setup):
     from mca_cli.commands.study import StudyTuning, study_table
 
     ds = [racing_drive(30, duration_s=12.0), racing_drive(31, duration_s=12.0, g_peak=0.8)]
-    table, traces = study_table(setup, ds, optimal=True, tuning=StudyTuning(evaluations=14, seed=3,
+    table, _ = study_table(setup, ds, optimal=True, tuning=StudyTuning(evaluations=14, seed=3,
                                                                                  adaptive_evaluations=2))
     assert table["gain_baseline"] == "classical-tuned"
     for drive in table["drives"]:

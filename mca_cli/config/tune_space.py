@@ -72,7 +72,7 @@ class TuneSpace:
     def names(self) -> tuple[str, ...]:
         return tuple(p.name for p in self.parameters)
 
-    def subset(self, free: list[str] | tuple[str, ...] | None) -> "TuneSpace":
+    def subset(self, free: list[str] | tuple[str, ...] | None) -> TuneSpace:
         """The parameters named by `free` (names or prefixes at a dot: `tilt`, `rotation.scale`);
         None: all. UNIFORM_SCALE is not a parameter of the space (tune handles it)."""
         if not free:

@@ -10,9 +10,9 @@ drive; `in_memory()` is the form to send to a cluster whose workers do not share
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator
 
 import numpy as np
 
@@ -41,7 +41,7 @@ class SpooledDrive:
             part = np.asarray(data[start:start + block_samples])
             yield part[:, :3], part[:, 3:]
 
-    def in_memory(self) -> "HeldDrive":
+    def in_memory(self) -> HeldDrive:
         data = np.load(self.path)
         return HeldDrive(self.source, self.rate_hz, self.samples, data, self.notes)
 
