@@ -261,7 +261,7 @@ def test_unknown_free_parameter_writes_nothing(drive_files, tmp_path):
 def test_study_rows_of_the_full_tunings_and_their_baseline(setup):
     from mca_cli.commands.study import StudyTuning, study_table
 
-    ds = [racing_drive(30, duration_s=12.0), racing_drive(31, duration_s=12.0, g_peak=0.8)]
+    ds = [racing_drive(30, duration_s=6.0), racing_drive(31, duration_s=6.0, g_peak=0.8)]
     table, _ = study_table(setup, ds, optimal=True, tuning=StudyTuning(evaluations=14, seed=3,
                                                                                  adaptive_evaluations=2))
     assert table["gain_baseline"] == "classical-tuned"
