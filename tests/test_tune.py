@@ -211,6 +211,7 @@ def test_full_tuning_beats_the_uniform_one_and_keeps_every_limit(setup, drive_fi
     # the held-out drive beyond anything trained on is named; the report has all three files
     assert "hard.csv" in report["holdout"]["left_stroke"] and "mild.csv" not in report["holdout"]["left_stroke"]
     assert "hard.csv" in (tmp_path / "tune.md").read_text() and (tmp_path / "tune_convergence.png").stat().st_size
+    assert report["search"]["evaluations"] == len(report["history"]) <= report["search"]["budget_evaluations"] == 40
     best = [h["best_feasible_cost"] for h in report["history"]]
     assert all(b2 <= b1 for b1, b2 in zip(best, best[1:])) and best[-1] == pytest.approx(tot["after"]["cost"])
     for p in report["parameters"]:

@@ -130,7 +130,7 @@ def tune(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = Se
                               progress=progress)
             tuned = found.washout
         report = tuning_report(setup, algorithm, tspace, uniform, found, tuned, train_x, held_x, ex,
-                               budget={"evaluations": options.evaluations, "time_s": options.time_s,
+                               budget={"budget_evaluations": options.budget, "budget_time_s": options.time_s,
                                        "seed": options.seed})
     _write(out, setup, algorithm, uniform, found, tuned, report, train_specs)
     tot = report["training"]["totals"]

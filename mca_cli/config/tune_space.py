@@ -81,8 +81,9 @@ class TuneSpace:
         for item in free:
             hits = [p for p in self.parameters if p.name == item or p.name.startswith(item + ".")]
             if not hits:
-                raise InputError(None, "--free", f"unknown parameter {item!r} (expected '{UNIFORM_SCALE}' or "
-                                 f"names or prefixes of: {', '.join(self.names)})")
+                groups = sorted({n.rsplit(".", 1)[0] for n in self.names} | {n.split(".")[0] for n in self.names})
+                raise InputError(self.source, "--free", f"unknown parameter {item!r} (expected '{UNIFORM_SCALE}', a "
+                                 f"parameter of this space or a prefix of them: {', '.join(groups)})")
             chosen += [p for p in hits if p not in chosen]
         return TuneSpace(tuple(p for p in self.parameters if p in chosen), self.source)
 

@@ -101,6 +101,8 @@ def minimise(evaluate: Evaluate, start: Sequence[float], *, seed: int = 1, evalu
         gen_time = clock() - t_gen
         if progress:
             progress(len(trials), max(total, len(trials)))
+    if progress:   # the budget's end need not fall on a whole generation: say it is done
+        progress(len(trials), len(trials))
     feasible = [t for t in trials if t.feasible] or trials[:1]
     best = min(feasible, key=lambda t: (t.cost, t.index))
     return SearchResult(tuple(trials), best, stopped)
