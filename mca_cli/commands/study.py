@@ -255,12 +255,15 @@ def study_table(setup: Setup, drives: list[Drive], progress=None, optimal: bool 
     means = []
     for name in configs(optimal, bool(full)):
         sel = [r for r in rows if r["config"] == name]
-        m = {"drive": "mean", "config": name}
+        m = {"drive": "all", "config": name}
         for key in sel[0]:
             if key in ("drive", "config"):
                 continue
             vals = [r[key] for r in sel if r[key] is not None]
             m[key] = float(np.mean(vals)) if vals else None
+        # a maximum over the drives is the largest of theirs (a mean of maxima is no excursion anyone saw)
+        excursions = [r["max_excursion"] for r in sel if r["max_excursion"] is not None]
+        m["max_excursion"] = max(excursions) if excursions else None
         m["length_violation_samples"] = int(sum(r["length_violation_samples"] for r in sel))
         m["velocity_violation_samples"] = int(sum(r["velocity_violation_samples"] for r in sel))
         means.append(m)
@@ -323,7 +326,8 @@ def study_markdown(table: dict) -> str:
              + (" Fully tuned (every washout parameter, docs/tuning.md): "
                 + ", ".join(f"{k} {v['evaluations']} evaluations" for k, v in table["tuned"].items())
                 + "; the share of the gain is measured from classical-tuned." if table.get("tuned") else ""),
-             "", "## Totals (violations summed, metrics averaged over the drives)", ""]
+             "", "## Totals (violations summed, max \\|e\\| the largest of any drive, the other metrics averaged over "
+             "the drives)", ""]
     labels = [c[0] for c in COLUMNS]
     lines += md_table(["config", *labels], [[r["config"], *(f(r[k]) for _, k, f in COLUMNS)] for r in table["totals"]])
     lines += ["", "## Per drive", "",
