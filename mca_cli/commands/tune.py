@@ -134,10 +134,14 @@ def tune(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = Se
                                        "seed": options.seed})
     _write(out, setup, algorithm, uniform, found, tuned, report, train_specs)
     tot = report["training"]["totals"]
-    msg = (f"tuned {algorithm} washout: cue cost {_fmt(tot['after']['cost'])} (uniform worst case "
-           f"{_fmt(tot['uniform']['cost'])}, x{_fmt(report['training']['cost_ratio_to_uniform'])}), "
-           f"{tot['after']['length_violation_samples'] + tot['after']['velocity_violation_samples']} violating "
-           f"samples on {len(train_specs)} drive(s)")
+    if uniform_only:
+        msg = (f"worst-case factor {uniform.factor:.4f} over {len(train_specs)} drive(s), cue cost "
+               f"{_fmt(tot['after']['cost'])}")
+    else:
+        msg = (f"tuned {algorithm} washout: cue cost {_fmt(tot['after']['cost'])} (uniform worst case "
+               f"{_fmt(tot['uniform']['cost'])}, x{_fmt(report['training']['cost_ratio_to_uniform'])}), "
+               f"{tot['after']['length_violation_samples'] + tot['after']['velocity_violation_samples']} violating "
+               f"samples on {len(train_specs)} drive(s)")
     if report["holdout"]:
         left = report["holdout"]["left_stroke"]
         msg += f"; held out x{_fmt(report['holdout']['cost_ratio_to_uniform'])}" + (
