@@ -20,7 +20,7 @@ import numpy as np
 
 from mca_cli.core.kinematics import normalised_excursion
 from mca_cli.render.overview import (FEED_SAMPLES, FIRST_VIOLATION, LARGEST_CUE_ERROR, LARGEST_EXCURSION, LATCH,
-                                     FigureData, FigureStyle, OverviewReducer, coinciding_groups, reduce_arrays)
+                                     FigureData, FigureStyle, OverviewReducer, coinciding_groups)
 
 # the factor has latched once it is below its start by more than rounding
 LATCH_TOLERANCE = 1e-9
