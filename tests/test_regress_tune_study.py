@@ -62,10 +62,24 @@ def test_tune_command_writes_a_loadable_washout(tmp_path):
     assert "times" in out.read_text().splitlines()[1]
 
 
+def spooled_run(spool, d):
+    """A study run's spooled columns read back whole, as a (block, veh_f_mps2) pair of a result."""
+    from types import SimpleNamespace
+
+    from mca_cli.commands.pipeline import spooled_block
+    from mca_cli.conventions import specific_force
+
+    return SimpleNamespace(block=spooled_block(np.vstack(list(spool.read()))), veh_f_mps2=specific_force(d.accel_mps2))
+
+
 def test_study_over_the_sample_drives(setup, tmp_path):
     files = sorted(SAMPLES.glob("*.csv"))
     ds = [drive(p.name, setup) for p in files]
-    table, traces = study_table(setup, ds)
+    # every run's lengths, factors and simulator cues, spooled while it streamed
+    table, spools = study_table(setup, ds, figures=tmp_path)
+    by_source = {d.source: d for d in ds}
+    traces = {src: {cfg: spooled_run(spool, by_source[src]) for cfg, spool in runs.items()}
+              for src, runs in spools.items()}
     totals = {r["config"]: r for r in table["totals"]}
     assert totals["classical-default"]["length_violation_samples"] > 0
     for cfg in ("classical-worst-case", "adaptive-fresh", "adaptive-after-runin"):
