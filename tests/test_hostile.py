@@ -508,12 +508,12 @@ def test_a_full_disk_names_the_output_not_the_staging_path(tmp_path):
     from mca_cli.errors import InputError
     from mca_cli.io.outputs import staged_file, staged_output
 
-    with pytest.raises(InputError, match=r"/o/traces.csv: --out: cannot be written \(No space left on device\)"):
-        with staged_output(tmp_path / "o") as stage:
-            raise OSError(errno.ENOSPC, "No space left on device", str(stage.path("traces.csv")))
-    with pytest.raises(InputError, match=r"/x.yaml: --out: cannot be written \(Read-only file system\)"):
-        with staged_file(tmp_path / "x.yaml"):
-            raise OSError(errno.EROFS, "Read-only file system")
+    full = r"/o/traces.csv: --out: cannot be written \(No space left on device\)"
+    with pytest.raises(InputError, match=full), staged_output(tmp_path / "o") as stage:
+        raise OSError(errno.ENOSPC, "No space left on device", str(stage.path("traces.csv")))
+    read_only = r"/x.yaml: --out: cannot be written \(Read-only file system\)"
+    with pytest.raises(InputError, match=read_only), staged_file(tmp_path / "x.yaml"):
+        raise OSError(errno.EROFS, "Read-only file system")
     assert list(tmp_path.iterdir()) == []
 
 
