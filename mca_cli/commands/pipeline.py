@@ -156,19 +156,41 @@ class OptimalStage:
         self.solver = self.cueing.info.as_dict()
 
 
+class MpcStage:
+    """The drive through the model-predictive cueing (core/mpc.py), step by step; it reports its
+    own progress. `latched`: the factors its report names (it runs no washout)."""
+    reports_progress = True
+
+    def __init__(self, setup: Setup, expected_samples: int, progress: Progress = None,
+                 latched: tuple[float, float] = (1.0, 1.0)):
+        from mca_cli.core.mpc import MpcCueing
+
+        self.cueing = MpcCueing(setup.geometry, setup.washout.rate_hz, setup.washout.mpc, setup.cost,
+                                progress=progress, expected_samples=expected_samples)
+        self.latched, self.solver = latched, None
+
+    def run(self, blocks: Blocks, buffers: _Buffers) -> Iterator[tuple]:
+        for t, acc, om in blocks:
+            yield from self.cueing.feed(t, acc, om)
+        yield from self.cueing.finish()
+        self.solver = self.cueing.info.as_dict()
+
+
 def engine_stage(setup: Setup, algorithm: str, *, start: tuple[float, float] | None = None,
                  expected_samples: int = 0, progress: Progress = None):
-    """The engine stage of `algorithm` (classical, adaptive or optimal)."""
+    """The engine stage of `algorithm` (classical, adaptive, optimal or mpc)."""
     if algorithm == "optimal":
         return OptimalStage(setup, expected_samples, progress, latched=start or (1.0, 1.0))
+    if algorithm == "mpc":
+        return MpcStage(setup, expected_samples, progress, latched=start or (1.0, 1.0))
     return MCAStage(setup, adaptive=algorithm == "adaptive", start=start)
 
 
 def optimal_settings(setup: Setup):
-    """The optimiser's settings for a setup: the false rotation is limited to the washout's tilt rate."""
+    """The optimiser's settings for a setup: it minimises the setup's cue cost (config/cost.py)."""
     from mca_cli.core.optimal import OptimalSettings
 
-    return OptimalSettings(false_rate_limit_radps=setup.washout.tilt.rate_limit_radps)
+    return OptimalSettings(cost=setup.cost)
 
 
 def _start_poses(setup: Setup):
@@ -218,8 +240,13 @@ def report_run(setup: Setup, drive, algorithm: str, *, start: tuple[float, float
     run_ = stream(blocks, engine_stage(setup, algorithm, start=start, expected_samples=blocks.expected_samples,
                                        progress=progress), [ReportSink(setup)], progress)
     rep = run_.results[0].report(run_.latched, algorithm=algorithm, inputs=inputs or {}, notes=notes,
-                                 solver=run_.solver)
+                                 **solver_blocks(algorithm, run_.solver))
     return rep, run_
+
+
+def solver_blocks(algorithm: str, solver: dict | None) -> dict:
+    """The report's block of what the algorithm's solver did: `optimal` or `mpc` (none else)."""
+    return {"mpc": solver} if algorithm.startswith("mpc") else {"solver": solver}
 
 
 def violated(setup: Setup, drive, *, adaptive: bool = False, start: tuple[float, float] | None = None) -> bool:
@@ -354,7 +381,8 @@ def replay_blocks(setup: Setup, blocks: Blocks, out_dir: Path, *, algorithm: str
         run_ = stream(blocks, stage_, sinks, progress)
         rep = run_.results[0].report(run_.latched, algorithm=algorithm,
                                      inputs={"drive": blocks.source, **setup.inputs()},
-                                     notes=tuple(blocks.notes) + setup.notes, solver=run_.solver)
+                                     notes=tuple(blocks.notes) + setup.notes,
+                                     **solver_blocks(algorithm, run_.solver))
         figure = run_.results[2] if plotter is not None else None
         _write_replay(stage, setup, blocks.source, rep, algorithm, figure, options, plotter, profile)
     return rep
@@ -444,7 +472,15 @@ def run(setup: Setup, drive: Drive, *, adaptive: bool, start: tuple[float, float
 
 def run_algorithm(setup: Setup, drive: Drive, algorithm: str, *, start: tuple[float, float] | None = None,
                   progress: Progress = None) -> ReplayResult:
-    """One drive through `algorithm` (classical, adaptive or optimal), whole arrays kept."""
+    """One drive through `algorithm` (classical, adaptive, optimal or mpc), whole arrays kept."""
+    if algorithm == "mpc":
+        from mca_cli.core.mpc import mpc_trajectory
+
+        block, info = mpc_trajectory(setup.geometry, setup.washout.rate_hz, drive.accel_mps2, drive.omega_radps,
+                                     setup.washout.mpc, setup.cost, progress=progress)
+        return ReplayResult(setup.washout.rate_hz, np.asarray(drive.time_s, dtype=float), block,
+                            specific_force(drive.accel_mps2), np.asarray(drive.omega_radps, dtype=float),
+                            1.0, 1.0, (1.0, 1.0), info.as_dict())
     if algorithm != "optimal":
         return run(setup, drive, adaptive=algorithm == "adaptive", start=start, progress=progress)
     from mca_cli.core.optimal import OptimalSolveError, optimal_trajectory
