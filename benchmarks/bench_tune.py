@@ -92,11 +92,10 @@ def real_road(real: Path, profile: Path | None, washout: Path | None, smap: Path
     from mca_cli.analysis.drive_score import score_drive
     from mca_cli.config.loaded_setup import load_setup
     from mca_cli.config.profile import as_profile
-    from mca_cli.io.drive_spool import held
     from mca_cli.io.stream import load_drive
 
     setup = load_setup(washout=washout, smap=smap)
-    d = held(load_drive(real, as_profile(profile), setup.washout.rate_hz))
+    d = load_drive(real, as_profile(profile), setup.washout.rate_hz)
     c, a = (score_drive(setup.geometry, setup.washout, setup.map, d, setup.cost, adaptive=x) for x in (False, True))
     return {"classical_inside": c.feasible, "classical_max_e": c.max_excursion, "adaptive_scale_final": a.scale_final,
             "cost_loss": a.cost / c.cost - 1.0, "rmse_loss": a.sf_rmse_mps2 / c.sf_rmse_mps2 - 1.0}

@@ -12,18 +12,19 @@ and only here: 0 success, 1 limits violated with --fail-on-violation (or a faili
 from __future__ import annotations
 
 import inspect
-from enum import Enum
 import os
 import sys
+from functools import lru_cache
 from pathlib import Path
 from typing import Annotated, Optional, get_type_hints
 
 import typer
 
 from mca_cli import __version__
-from mca_cli.cli_options import (PLOTS, REPAIR, REPLAY_TRACES, SETUP, STYLE, TRACES, Algorithm, AlgorithmOpt,
-                                 BatchCommand, Drive, Drives, FailOn, Geometry, OptionGroup, OutDir, Profile, Quiet,
-                                 Scheduler)
+from mca_cli.cli_options import (PLOT_FORMAT_HELP, PLOTS, REPAIR, REPLAY_TRACES, SETUP, STUDY_TUNING, STYLE, TRACES,
+                                 TUNE, Algorithm, AlgorithmOpt, BatchCommand, Drive, Drives, FailOn, Geometry, Holdout,
+                                 Insecure, OptionGroup, OutDir, Profile, Quiet, Scheduler)
+from mca_cli.cli_progress import Progress as _Progress
 from mca_cli.errors import MCAError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
@@ -69,40 +70,6 @@ def _root(version: Annotated[bool, typer.Option("--version", callback=_version, 
     pass
 
 
-class _Progress:
-    """A one-line progress display on a terminal; silent otherwise or with --quiet. lines: off a
-    terminal, a line on stderr at most every LINE_EVERY_S seconds (and at the end) instead."""
-
-    LINE_EVERY_S = 5.0
-
-    def __init__(self, label: str, quiet: bool, unit: str = "samples", lines: bool = False):
-        self.label, self.unit = label, unit
-        self.on = not quiet and sys.stderr.isatty()
-        self.lines = lines and not quiet and not self.on
-        self.last = -1
-        self.last_line = 0.0
-
-    def __call__(self, done: int, total: int) -> None:
-        if self.lines:
-            import time
-
-            now = time.monotonic()
-            if now - self.last_line >= self.LINE_EVERY_S or done >= total:
-                self.last_line = now
-                sys.stderr.write(f"{self.label}: {done}/{total} {self.unit}\n")
-                sys.stderr.flush()
-            return
-        if not self.on:
-            return
-        pct = int(100 * done / max(total, 1))
-        if pct != self.last:
-            self.last = pct
-            sys.stderr.write(f"\r{self.label}: {pct:3d}% ({done}/{total} {self.unit})")
-            if done >= total:
-                sys.stderr.write("\n")
-            sys.stderr.flush()
-
-
 def _finish(outcome, quiet: bool = False, fail_on_violation: bool = False) -> None:
     """Print what a command function did and exit with the code it asks for."""
     if outcome.details:
@@ -143,60 +110,44 @@ def runin(drives: Drives, out: Annotated[Path, typer.Option("--out", help="Latch
 @app.command()
 @_options(SETUP, REPAIR, TRACES)
 def compare(drive: Drive, out: OutDir, setup, repair, traces, profile: Profile = None,
+            also: Annotated[Optional[list[Algorithm]], typer.Option(
+                "--also", help="Also run this algorithm (repeatable): optimal adds the fidelity bound, mpc the "
+                               "model-predictive cueing, to the report and Figure 5; classical and adaptive always "
+                               "run.")] = None,
             algorithm: Annotated[Optional[list[Algorithm]], typer.Option(
-                "--algorithm", help="Also run this algorithm (repeatable): optimal adds the fidelity bound to "
-                                    "the report and Figure 5; classical and adaptive always run.")] = None,
+                "--algorithm", hidden=True, help="The former name of --also.")] = None,
             fail_on_violation: Annotated[bool, typer.Option(
                 "--fail-on-violation", help="Exit 1 when the adaptive run violates a limit.")] = False,
             quiet: Quiet = False):
     """Classical vs adaptive on one drive: Figure 5 (figure5.png), comparison.md/json, report.html and both traces."""
     from mca_cli.commands.compare import compare as run
 
+    if algorithm:   # elsewhere --algorithm chooses the one algorithm run; here both always run
+        sys.stderr.write("mca: warning: compare --algorithm is now --also (classical and adaptive always run)\n")
     _finish(run(drive, out, setup=setup, profile=profile, repair=repair, traces=traces,
-                algorithms=tuple(a.value for a in algorithm or ()), progress=_Progress(f"compare {drive.name}", quiet)),
+                algorithms=tuple(a.value for a in (also or []) + (algorithm or [])),
+                progress=_Progress(f"compare {drive.name}", quiet)),
             quiet, fail_on_violation)
 
 
-class TuneAlgorithm(str, Enum):
-    classical = "classical"
-    adaptive = "adaptive"
-
-
 @app.command()
-@_options(SETUP.only("geometry", "washout", "rate_hz", "cost"), REPAIR)
+@_options(SETUP.only("geometry", "washout", "rate_hz", "cost"), REPAIR, TUNE)
 def tune(drives: Drives, out: Annotated[Path, typer.Option("--out", help="Tuned washout YAML to write (tune.md, tune.json "
                                                                          "and tune_convergence.png go beside it).")],
-         setup, repair, profile: Profile = None,
-         algorithm: Annotated[TuneAlgorithm, typer.Option(
-             "--algorithm", help="classical, or adaptive: tuned with the high-level unit on, a map derived for "
-                                 "every candidate; writes the map beside the washout (<out>.map.yaml).")] = TuneAlgorithm.classical,
-         free: Annotated[Optional[list[str]], typer.Option(
-             "--free", metavar="NAMES", help="Comma-separated parameters (or prefixes: tilt, rotation.scale) to "
-                                             "search, the rest as the start has them; 'scale': the uniform "
-                                             "worst-case scale alone (bisection). Default: every parameter.")] = None,
-         space: Annotated[Optional[Path], typer.Option("--space", help="Tune space YAML: parameters, units, bounds "
-                                                                       "(default: shipped configs/tune_space.yaml).")] = None,
-         holdout: Annotated[Optional[list[Path]], typer.Option(
-             "--holdout", help="Drives to score the tuned washout on, not tuned on (repeat it).")] = None,
-         evaluations: Annotated[Optional[int], typer.Option(
-             "--evaluations", metavar="N", help="Budget: at most N candidates (default 400 classical, 60 adaptive).")] = None,
-         time_s: Annotated[Optional[float], typer.Option("--time", metavar="S", help="Budget: stop after S seconds.")] = None,
-         seed: Annotated[int, typer.Option("--seed", help="Seed of the search (same seed and budget: same result).")] = 1,
-         jobs: Annotated[Optional[int], typer.Option("--jobs", help="Local processes (default: one per core).")] = None,
+         setup, repair, options, profile: Profile = None, holdout: Holdout = None,
          cutoff_shift: Annotated[float, typer.Option("--cutoff-shift", help="Multiply the high-pass cut-offs by this before tuning.")] = 1.0,
-         scheduler: Scheduler = None, quiet: Quiet = False):
+         scheduler: Scheduler = None, insecure: Insecure = False, quiet: Quiet = False):
     """Tune the washout: the least cue cost over the drives with no limit left on any (docs/tuning.md)."""
-    from mca_cli.commands.tune import TuneOptions, tune as run
+    from mca_cli.commands.tune import tune as run
 
-    options = TuneOptions(algorithm.value, tuple(free or ()) or None, space, evaluations, time_s, seed, jobs)
     _finish(run(drives, out, setup=setup, profile=profile, repair=repair, cutoff_shift=cutoff_shift,
-                scheduler=scheduler, options=options, holdout=holdout or None,
-                progress=_Progress("tune", quiet, "evaluations", lines=True)), quiet)
+                scheduler=scheduler, insecure=insecure, options=options, holdout=holdout or None,
+                progress=_Progress("tune", quiet, "evaluations")), quiet)
 
 
 @app.command()
-@_options(SETUP.only("washout", "scale_map", "rate_hz", "cost"), REPAIR, PLOTS)
-def study(drives: Drives, out: OutDir, setup, repair, traces,
+@_options(SETUP.only("washout", "scale_map", "rate_hz", "cost"), REPAIR, PLOTS, STUDY_TUNING)
+def study(drives: Drives, out: OutDir, setup, repair, traces, tuning,
           geometry: Annotated[Optional[list[Path]], typer.Option(
               "--geometry", help="Simulator geometry YAML (default: shipped generic hexapod); repeat it to "
                                  "compare platforms (hardware sizing).")] = None,
@@ -204,33 +155,29 @@ def study(drives: Drives, out: OutDir, setup, repair, traces,
           optimal: Annotated[bool, typer.Option("--optimal/--no-optimal", help="The optimal-cueing bound and each MCA's "
                                                 "share of the achievable gain; --no-optimal leaves them out and saves "
                                                 "the bound's solve, the slowest part (docs/optimal.md).")] = True,
-          tuned: Annotated[bool, typer.Option("--tuned/--no-tuned", help="The fully tuned classical and adaptive rows "
-                                              "(mca tune over the drives, docs/tuning.md), the baseline of the share "
-                                              "of the gain; --no-tuned leaves them out and saves their search.")] = True,
-          tune_evaluations: Annotated[Optional[int], typer.Option(
-              "--tune-evaluations", metavar="N", help="Budget of each full tuning (default as mca tune).")] = None,
-          tune_time: Annotated[Optional[float], typer.Option("--tune-time", metavar="S",
-                                                             help="Budget of each full tuning in seconds.")] = None,
-          scheduler: Scheduler = None, quiet: Quiet = False):
+          preview: Annotated[Optional[list[float]], typer.Option(
+              "--preview", metavar="S", help="Add a model-predictive cueing row with S seconds of preview; repeat "
+                                             "it to see the worth of each preview in one table (docs/mpc.md).")] = None,
+          scheduler: Scheduler = None, insecure: Insecure = False, quiet: Quiet = False):
     """Study table: classical default, worst-case and fully tuned, adaptive fresh, after run-in and tuned, and the optimal bound."""
-    from mca_cli.commands.study import StudyTuning, study as run
+    from mca_cli.commands.study import study as run
 
-    tuning = StudyTuning(tune_evaluations, tune_time) if tuned else None
     _finish(run(drives, out, setup=setup, geometries=list(geometry or ()), profile=profile, repair=repair,
-                traces=traces, optimal=optimal, progress=_Progress("study", quiet), scheduler=scheduler,
-                tuning=tuning), quiet)
+                traces=traces, optimal=optimal, progress=_Progress("study", quiet, "drives"), scheduler=scheduler,
+                insecure=insecure, previews=tuple(preview or ()), tuning=tuning), quiet)
 
 
 @app.command()
 @_options(SETUP.only("geometry", "washout", "scale_map", "rate_hz"), REPAIR)
 def regress(drives: Drives, baseline: Annotated[Path, typer.Option("--baseline", help="Baseline JSON of metrics and tolerances.")],
             setup, repair, update: Annotated[bool, typer.Option("--update", help="Rewrite the baseline from this run.")] = False,
-            profile: Profile = None, scheduler: Scheduler = None, quiet: Quiet = False):
+            profile: Profile = None, scheduler: Scheduler = None, insecure: Insecure = False, quiet: Quiet = False):
     """Regression check: replay (classical and adaptive), compare with the baseline, exit 1 on a new violation or a fidelity loss."""
     from mca_cli.commands.regress import regress as run
 
     _finish(run(drives, baseline, update=update, setup=setup, profile=profile, repair=repair,
-                progress=_Progress("regress", quiet), scheduler=scheduler), quiet)
+                progress=_Progress("regress", quiet, "drives"), scheduler=scheduler,
+                insecure=insecure), quiet)
 
 
 @app.command()
@@ -241,7 +188,7 @@ def batch(drives: Drives,
           command: Annotated[BatchCommand, typer.Option("--command", help="What to run on each drive.")] = BatchCommand.replay,
           jobs: Annotated[Optional[int], typer.Option("--jobs", "-j", min=1, help="Parallel processes (default: the number of cores).")] = None,
           algorithm: AlgorithmOpt = Algorithm.adaptive, profile: Profile = None, fail_on_violation: FailOn = False,
-          scheduler: Scheduler = None, quiet: Quiet = False):
+          scheduler: Scheduler = None, insecure: Insecure = False, quiet: Quiet = False):
     """Many drives in parallel processes (or on a Dask cluster): each drive's outputs in its own folder, a summary table.
 
     Exit 2 if any drive had bad input (the others still run and are written), 1 with
@@ -249,17 +196,17 @@ def batch(drives: Drives,
     from mca_cli.commands.batch import batch as run
 
     _finish(run(drives, out, command=command.value, jobs=jobs, algorithm=algorithm.value, setup=setup, profile=profile,
-                repair=repair, traces=traces, progress=_Progress("batch", quiet, "drives"), scheduler=scheduler),
+                repair=repair, traces=traces, progress=_Progress("batch", quiet, "drives"), scheduler=scheduler,
+                insecure=insecure),
             quiet, fail_on_violation)
 
 
 @app.command()
-@_options(SETUP.only("geometry", "scale_map", "rate_hz"), PLOTS.only("no_plots", "plot_format", "dpi", "title", "no_html",
-                                                                     dpi=110))
+@_options(SETUP.only("geometry", "scale_map", "rate_hz"), PLOTS.only("no_plots", "plot_format", "dpi", "title", "no_html"))
 def omct(out: Annotated[Path, typer.Option("--out", help="Output directory: omct.json, omct.md, report.html, omct.png.")],
          setup, traces,
          algorithm: Annotated[Optional[list[Algorithm]], typer.Option(
-             "--algorithm", metavar="classical|adaptive|optimal",
+             "--algorithm", metavar="classical|adaptive|optimal|mpc",
              help="MCA to test; repeat to overlay several (default: classical and adaptive, within 0.1 % "
                   "of each other at the test amplitudes; optimal solves 72 offline problems, minutes).")] = None,
          washout: Annotated[Optional[list[Path]], typer.Option(
@@ -307,7 +254,8 @@ def map_generate(out: Annotated[Path, typer.Option("--out", help="Map YAML to wr
                  full: Annotated[Optional[float], typer.Option(help="Predicted |e| where the factors reach their floors.")] = None,
                  velocity_trigger: Annotated[Optional[float], typer.Option(help="|v|/max_velocity where downscaling starts at any excursion (below 1).")] = None,
                  scale_floor: Annotated[Optional[float], typer.Option(help="Smallest scale factor.")] = None,
-                 filter_floor: Annotated[Optional[float], typer.Option(help="Smallest filter factor.")] = None):
+                 filter_floor: Annotated[Optional[float], typer.Option(help="Smallest filter factor.")] = None,
+                 quiet: Quiet = False):
     """Derive a scale map for a geometry and a washout: path limits, floors and trigger corridor
     from the platform's workspace and the washout's worst case (docs/algorithm.md). Giving
     --trigger, --full, --velocity-trigger or --scale-floor writes the plain stopping-distance
@@ -315,17 +263,20 @@ def map_generate(out: Annotated[Path, typer.Option("--out", help="Map YAML to wr
     from mca_cli.commands.map import generate
 
     _finish(generate(out, setup=setup, a_stop=a_stop, trigger=trigger, full=full, velocity_trigger=velocity_trigger,
-                     scale_floor=scale_floor, filter_floor=filter_floor))
+                     scale_floor=scale_floor, filter_floor=filter_floor,
+                     progress=_Progress("map generate", quiet, "settings")), quiet)
 
 
 @app.command()
-def workspace(out: OutDir, geometry: Geometry = None,
-              plot_format: Annotated[str, typer.Option("--plot-format", help="The plot's file format.")] = "png"):
+@_options(STYLE)
+def workspace(out: OutDir, style, geometry: Geometry = None,
+              plot_format: Annotated[str, typer.Option("--plot-format", metavar="SUFFIX", help=PLOT_FORMAT_HELP)] = "png",
+              quiet: Quiet = False):
     """The platform's datasheet: single-DOF excursions and velocities from neutral, and the tilt it
     holds with a stroke reserve (workspace.md, workspace.json, workspace.png)."""
     from mca_cli.commands.workspace import workspace as run
 
-    _finish(run(out, geometry=geometry, plot_format=plot_format))
+    _finish(run(out, geometry=geometry, plot_format=plot_format, style=style), quiet)
 
 
 @map_app.command("show")
@@ -408,6 +359,25 @@ def _warn(message, category, filename, lineno, file=None, line=None):
         _show_warning(message, category, filename, lineno, file, line)
 
 
+@lru_cache(maxsize=1)
+def _command():
+    """The Click command Typer builds from `app` (about 0.15 s of introspection of every
+    command's options): built once in a process that calls main() many times (the tests)."""
+    return typer.main.get_command(app)
+
+
+def _empty_option(args: list[str]) -> str | None:
+    """The first option given an empty value (`--out ''`, `--out=`), or None."""
+    for i, arg in enumerate(args):
+        if arg == "--":
+            return None
+        if arg.startswith("--") and arg.endswith("=") and len(arg) > 3:
+            return arg[:-1]
+        if arg.startswith("--") and "=" not in arg and i + 1 < len(args) and not args[i + 1].strip():
+            return arg
+    return None
+
+
 def _main(argv: list[str] | None = None) -> int:
     import warnings
 
@@ -421,8 +391,12 @@ def _main(argv: list[str] | None = None) -> int:
         global _show_warning
         _show_warning = warnings.showwarning
         warnings.showwarning = _warn
+    empty = _empty_option(args)
+    if empty is not None:   # Typer would read --out '' as '.', --scheduler '' as no cluster
+        sys.stderr.write(f"mca: error: {empty}: is empty (expected a value)\n")
+        return 2
     try:
-        result = app(args=args, prog_name="mca", standalone_mode=False)
+        result = _command()(args=args, prog_name="mca", standalone_mode=False)
     except MCAError as err:
         sys.stderr.write(f"mca: error: {' '.join(str(err).splitlines())}\n")
         return 2

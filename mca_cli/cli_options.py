@@ -19,6 +19,7 @@ class Algorithm(str, Enum):
     classical = "classical"
     adaptive = "adaptive"
     optimal = "optimal"
+    mpc = "mpc"
 
 
 class Mode(str, Enum):
@@ -32,6 +33,11 @@ class Fmt(str, Enum):
     parquet = "parquet"
 
 
+class TuneAlgorithm(str, Enum):
+    classical = "classical"
+    adaptive = "adaptive"
+
+
 class BatchCommand(str, Enum):
     replay = "replay"
     compare = "compare"
@@ -42,7 +48,8 @@ class BatchCommand(str, Enum):
 AlgorithmOpt = Annotated[Algorithm, typer.Option(
     "--algorithm", help="adaptive (the paper's self-adapting MCA: the high-level unit scales the cues down "
                         "before a limit; the default of every command), classical (fixed scale), or optimal "
-                        "(offline trajectory optimisation within the limits: the fidelity bound, docs/optimal.md).")]
+                        "(offline trajectory optimisation within the limits: the fidelity bound, docs/optimal.md), or mpc "
+                        "(model-predictive cueing with --preview, docs/mpc.md).")]
 Drive = Annotated[Path, typer.Argument(help="Drive log: default form CSV, Parquet or MDF4, or any log with --profile.")]
 Drives = Annotated[list[Path], typer.Argument(
     help="Drives: logs, folders of logs (sorted), drive lists (YAML) with a profile per drive.")]
@@ -52,11 +59,18 @@ Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="No progress output."
 FailOn = Annotated[bool, typer.Option("--fail-on-violation", help="Exit 1 when any actuator limit is violated.")]
 Dpi = Annotated[int, typer.Option("--dpi", min=20, max=600, help="The plots' resolution [dots per inch].")]
 Title = Annotated[Optional[str], typer.Option("--title", help="A title put before the automatic one of each plot and of report.html.")]
+PlotTitle = Annotated[Optional[str], typer.Option("--title", help="A title put before the plot's automatic one.")]
+PLOT_FORMAT_HELP = "The plots' file format: png, svg, pdf, eps, jpg, tiff, webp or gif."
 Scheduler = Annotated[Optional[str], typer.Option(
     "--scheduler", metavar="ADDRESS",
     help="Run the per-drive work on a Dask cluster: tcp://host:8786, tls://host:8786 (certificates from the "
          "Dask configuration), or 'local' for a LocalCluster on this machine. Needs the [dask] extra; drives and "
          "outputs on a file system every worker sees (docs/scaling.md).")]
+Insecure = Annotated[bool, typer.Option(
+    "--insecure", help="Accept a plain tcp:// scheduler on another machine (unencrypted: whoever reaches the "
+                       "scheduler can run code on its workers; docs/scaling.md). Default: tls:// or this machine only.")]
+Holdout = Annotated[Optional[list[Path]], typer.Option(
+    "--holdout", help="Drives to score the tuned washout on, not tuned on (repeat it; docs/tuning.md).")]
 Geometry = Annotated[Optional[Path], typer.Option("--geometry", help="Simulator geometry YAML (default: shipped generic hexapod).")]
 Washout = Annotated[Optional[Path], typer.Option("--washout", help="Washout parameters YAML (default: shipped car defaults).")]
 
@@ -72,6 +86,12 @@ SETUP_OPTIONS = {
     "cost": (Annotated[Optional[Path], typer.Option("--cost", help="Cue cost YAML: thresholds and weights of the "
                                                         "cost every fidelity judgement uses (default: shipped "
                                                         "configs/cost.yaml, docs/fidelity.md).")], None),
+    "preview_s": (Annotated[Optional[float], typer.Option(
+        "--preview", metavar="S", help="--algorithm mpc: S seconds of the log's future known to the controller "
+                                       "(default 0: causal, the prediction decays toward zero; docs/mpc.md).")], None),
+    "preview_error": (Annotated[Optional[float], typer.Option(
+        "--preview-error", metavar="RATE", help="--algorithm mpc: the preview's error grows RATE m/s² (and the "
+                                                "matching rad/s) per second of lead, seeded (docs/mpc.md).")], None),
 }
 REPAIR_OPTIONS = {
     "repair_nan_gap": (Annotated[Optional[float], typer.Option(
@@ -89,8 +109,7 @@ TRACE_OPTIONS = {
     "columns": (Annotated[Optional[str], typer.Option("--columns", help="Comma-separated trace columns to write "
                                                                          "(time always).")], None),
     "no_plots": (Annotated[bool, typer.Option("--no-plots", help="Skip the plots.")], False),
-    "plot_format": (Annotated[str, typer.Option("--plot-format", metavar="SUFFIX", help="The plots' file format: png, "
-                                                "svg, pdf, eps, jpg, tiff, webp or gif.")], "png"),
+    "plot_format": (Annotated[str, typer.Option("--plot-format", metavar="SUFFIX", help=PLOT_FORMAT_HELP)], "png"),
     "dpi": (Dpi, 120),
     "title": (Title, None),
     "display_lowpass_hz": (Annotated[float, typer.Option(
@@ -105,6 +124,39 @@ TRACE_OPTIONS = {
     "actuator_plots": (Annotated[bool, typer.Option(
         "--actuator-plots", help="Also actuators_each.png: one row per actuator, its length and velocity "
                                  "against the limits.")], False),
+}
+
+# what `mca tune` searches and how long (commands/tune.TuneOptions)
+TUNE_OPTIONS = {
+    "algorithm": (Annotated[TuneAlgorithm, typer.Option(
+        "--algorithm", help="classical, or adaptive: tuned with the high-level unit on, a map derived for "
+                            "every candidate; writes the map beside the washout (<out>.map.yaml).")],
+                  TuneAlgorithm.classical),
+    "free": (Annotated[Optional[list[str]], typer.Option(
+        "--free", metavar="NAMES", help="Comma-separated parameters (or prefixes: tilt, rotation.scale) to "
+                                        "search, the rest as the start has them; 'scale': the uniform "
+                                        "worst-case scale alone (bisection). Default: every parameter.")], None),
+    "space": (Annotated[Optional[Path], typer.Option(
+        "--space", help="Tune space YAML: parameters, units, bounds (default: shipped configs/tune_space.yaml).")],
+              None),
+    "evaluations": (Annotated[Optional[int], typer.Option(
+        "--evaluations", metavar="N", help="Budget: at most N candidates (default 400 classical, 60 adaptive).")],
+                    None),
+    "time_s": (Annotated[Optional[float], typer.Option("--time", metavar="S", help="Budget: stop after S seconds.")],
+               None),
+    "seed": (Annotated[int, typer.Option("--seed", help="Seed of the search (same seed and budget: same result).")], 1),
+    "jobs": (Annotated[Optional[int], typer.Option("--jobs", help="Local processes (default: one per core).")], None),
+}
+# the study's fully tuned rows (commands/study.StudyTuning)
+STUDY_TUNING_OPTIONS = {
+    "tuned": (Annotated[bool, typer.Option(
+        "--tuned/--no-tuned", help="The fully tuned classical and adaptive rows (mca tune over the drives, "
+                                   "docs/tuning.md), the baseline of the share of the gain; --no-tuned leaves "
+                                   "them out and saves their search.")], True),
+    "tune_evaluations": (Annotated[Optional[int], typer.Option(
+        "--tune-evaluations", metavar="N", help="Budget of each full tuning (default as mca tune).")], None),
+    "tune_time": (Annotated[Optional[float], typer.Option(
+        "--tune-time", metavar="S", help="Budget of each full tuning in seconds.")], None),
 }
 
 
@@ -128,6 +180,21 @@ def _traces(values: dict):
                         zoom_beyond_s=v["zoom_beyond"])
     return TraceOptions(v["fmt"], v["decimate"], v["columns"] or (), not v["no_plots"], v["plot_format"], style,
                         not v["no_html"], v["actuator_plots"])
+
+
+def _tune(values: dict):
+    from mca_cli.commands.tune import TuneOptions
+
+    v = {k: default for k, (_, default) in TUNE_OPTIONS.items()} | values
+    return TuneOptions(getattr(v["algorithm"], "value", v["algorithm"]), tuple(v["free"] or ()) or None, v["space"],
+                       v["evaluations"], v["time_s"], v["seed"], v["jobs"])
+
+
+def _study_tuning(values: dict):
+    from mca_cli.commands.study import StudyTuning
+
+    v = {k: default for k, (_, default) in STUDY_TUNING_OPTIONS.items()} | values
+    return StudyTuning(v["tune_evaluations"], v["tune_time"]) if v["tuned"] else None
 
 
 def _style(values: dict):
@@ -158,4 +225,7 @@ REPAIR = OptionGroup("repair", REPAIR_OPTIONS, _repair)
 REPLAY_TRACES = OptionGroup("traces", TRACE_OPTIONS, _traces)
 TRACES = REPLAY_TRACES.but("actuator_plots")
 PLOTS = TRACES.only("no_plots", "plot_format", "dpi", "title", "display_lowpass_hz", "zoom_beyond", "no_html")
-STYLE = OptionGroup("style", {"dpi": (Dpi, 120), "title": (Title, None)}, _style)
+TUNE = OptionGroup("options", TUNE_OPTIONS, _tune)
+STUDY_TUNING = OptionGroup("tuning", STUDY_TUNING_OPTIONS, _study_tuning)
+# the style of a command that draws one plot and writes no report.html (map show, workspace)
+STYLE = OptionGroup("style", {"dpi": (Dpi, 120), "title": (PlotTitle, None)}, _style)

@@ -26,7 +26,8 @@ from mca_cli.conventions import specific_force
 from mca_cli.core.constrained_search import minimise, penalised
 from mca_cli.errors import InputError
 from mca_cli.io.drive import Drive
-from mca_cli.io.drive_spool import held, spool_drive
+from mca_cli.io.drive_spool import spool_drive
+from mca_cli.io.stream import drive_blocks
 
 RATE = 100.0
 
@@ -123,20 +124,10 @@ def test_bad_space_is_refused_with_file_and_key(entry, message):
 
 # --- drives and scores ----------------------------------------------------------------------
 
-def test_spooled_drive_reads_back_what_was_written(tmp_path):
-    d = racing_drive(3)
-    sp = spool_drive(d, tmp_path / "d.npy")
-    assert sp.samples == d.n
-    parts = list(sp.blocks(333))
-    np.testing.assert_array_equal(np.vstack([a for a, _ in parts]), d.accel_mps2)
-    np.testing.assert_array_equal(np.vstack([w for _, w in parts]), d.omega_radps)
-    np.testing.assert_array_equal(sp.in_memory().data, held(d).data)
-
-
 @pytest.mark.parametrize("adaptive", [False, True])
 def test_score_is_the_replay_counted_independently(setup, tmp_path, adaptive):
     d = racing_drive(1, g_peak=1.6)
-    score = score_drive(setup.geometry, setup.washout, setup.map, spool_drive(d, tmp_path / "d.npy"),
+    score = score_drive(setup.geometry, setup.washout, setup.map, spool_drive(drive_blocks(d, 700), tmp_path),
                         DEFAULT_COST, adaptive=adaptive, block_samples=700)
     res = run(setup, d, adaptive=adaptive)
     g = setup.geometry
@@ -238,7 +229,7 @@ def test_free_subset_leaves_the_rest_and_is_reproducible(setup, drive_files, tmp
 def test_free_scale_is_the_bisection(setup, drive_files, tmp_path):
     train, _ = drive_files
     o = tune(train, tmp_path / "w.yaml", options=TuneOptions(free=("scale",)))
-    ref = worst_case_tune(setup, [held(racing_drive(10 + i)) for i in range(2)])
+    ref = worst_case_tune(setup, [racing_drive(10 + i) for i in range(2)])
     assert o.result["uniform_factor"] == ref.factor
     assert load_washout(tmp_path / "w.yaml").tilt.scale[0] == pytest.approx(0.5 * ref.factor)
     assert not (tmp_path / "tune_convergence.png").exists()   # no search, no convergence

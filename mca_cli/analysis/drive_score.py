@@ -2,8 +2,8 @@
 (core/cue_cost.py, as every report gives it), and the length and velocity violations counted
 as the replay report counts them.
 
-A drive is read block by block (io/drive_spool.py) and every block is reduced at once, so memory
-does not grow with the drive's length.
+A drive is read block by block (a spooled drive: io/drive_spool.py, or an in-memory Drive on the
+MCA grid) and every block is reduced at once, so memory does not grow with the drive's length.
 """
 
 from __future__ import annotations
@@ -20,6 +20,8 @@ from mca_cli.config.washout import WashoutConfig
 from mca_cli.conventions import specific_force
 from mca_cli.core.cue_cost import CueCostSums
 from mca_cli.core.engine import BLOCK_SAMPLES, Engine
+from mca_cli.io.drive import Drive
+from mca_cli.io.stream import drive_blocks
 
 
 @dataclass(frozen=True)
@@ -68,8 +70,8 @@ class DriveScore:
 
 def score_drive(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, drive, cost: CostConfig | None, *,
                 adaptive: bool = False, block_samples: int = BLOCK_SAMPLES) -> DriveScore:
-    """The washout (classical, or adaptive with `smap`) over `drive` (a spooled or held drive:
-    io/drive_spool.py), from rest at factor 1; `cost` weighs the cue cost (None: violations only)."""
+    """The washout (classical, or adaptive with `smap`) over `drive` (spooled: io/drive_spool.py,
+    or a Drive on the MCA grid), from rest at factor 1; `cost` weighs the cue cost (None: violations only)."""
     engine = Engine(geometry, washout, smap, adaptive=adaptive)
     counter = ViolationCounter(geometry, 1.0 / washout.rate_hz)
     sums = CueCostSums(cost) if cost is not None else None
@@ -77,7 +79,8 @@ def score_drive(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, driv
     max_e = max_v = 0.0
     sq = np.zeros(2)
     n = 0
-    for acc, om in drive.blocks(block_samples):
+    blocks = drive_blocks(drive, block_samples) if isinstance(drive, Drive) else drive.blocks(block_samples)
+    for _, acc, om in blocks:
         b = engine.step_block(acc, om)
         t = (n + np.arange(acc.shape[0])) / washout.rate_hz
         counter.add(t, b.lengths_m, b.velocities_mps)

@@ -12,19 +12,23 @@ fully tuned classical washout when it is in the study, the honest baseline.
 from __future__ import annotations
 
 import json
+from contextlib import ExitStack
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
-from mca_cli.io.drive import Drive
-from mca_cli.commands.common import Outcome, Progress, drive_specs, load_drives
+from mca_cli.commands.common import Outcome, Progress, drive_specs, spool_drives
 from mca_cli.commands.options import Repair, SetupOptions, TraceOptions
-from mca_cli.commands.pipeline import run, run_algorithm
+from mca_cli.commands.pipeline import (ReportSink, SpoolSink, blocks_of, engine_stage, solver_blocks, spooled_block,
+                                       stream)
 from mca_cli.commands.runin import runin_drives
 from mca_cli.analysis.replay_report import ReplayReport
-from mca_cli.analysis.report import json_safe, replay_report
-from mca_cli.config.loaded_setup import Setup
+from mca_cli.analysis.report import json_safe
+from mca_cli.conventions import specific_force
+from mca_cli.io.drive_spool import spool_path
+from mca_cli.config.loaded_setup import MAX_PREVIEW_S, Setup, with_preview
+from mca_cli.errors import InputError
 from mca_cli.commands.tune import worst_case_tune
 from mca_cli.render.tables import MISSING, cell, degrees, formatter, table as md_table
 
@@ -33,8 +37,14 @@ TUNED = ("classical-tuned", "adaptive-tuned")   # every washout parameter tuned 
 CAUSAL = ("classical-default", "classical-worst-case", "adaptive-fresh", "adaptive-after-runin") + TUNED
 
 
-def configs(optimal: bool, tuned: bool = False) -> tuple[str, ...]:
-    return (CONFIGS[:2] + (TUNED if tuned else ()) + CONFIGS[2:]) + (("optimal",) if optimal else ())
+def mpc_config(preview_s: float) -> str:
+    """The study's name of the model-predictive cueing at a preview."""
+    return f"mpc-preview-{preview_s:g}s"
+
+
+def configs(optimal: bool, previews: tuple[float, ...] = (), tuned: bool = False) -> tuple[str, ...]:
+    return (CONFIGS[:2] + (TUNED if tuned else ()) + CONFIGS[2:] + tuple(mpc_config(p) for p in previews)
+            + (("optimal",) if optimal else ()))
 
 
 def gain_baseline(names) -> str:
@@ -83,6 +93,7 @@ def study(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = S
           geometries: list[str | Path] = (), profile: str | Path | None = None, repair: Repair = Repair(),
           traces: TraceOptions = TraceOptions(), optimal: bool = True, progress: Progress = None,
           scheduler: str | None = None, security: object | None = None,
+          insecure: bool = False, previews: tuple[float, ...] = (),
           tuning: StudyTuning | None = StudyTuning()) -> Outcome:
     """The study over `drives` (a folder: its logs; a drive list: a profile per drive) into the
     folder `out`: study.json, study.md, report.html and a specific-force plot per drive.
@@ -94,39 +105,47 @@ def study(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = S
     each platform, a table comparing them first in study.md, study.json {"geometries": [...],
     "studies": [...]}. traces: its plots and report.html (no traces are written).
     scheduler: a Dask cluster runs the independent work (executors.open_executor).
+    previews: a model-predictive cueing row per preview [s] (docs/mpc.md), side by side: the
+    worth of each preview is one table.
     tuning: the fully tuned classical and adaptive rows (docs/tuning.md) within its budget,
     minimising the cue cost every row reports (setup.cost); None leaves them out."""
     out = Path(out)
     setup = setup.only("study", "geometry", "washout", "scale_map", "rate_hz", "cost")
+    previews = tuple(check_previews(previews))
     setups = [setup.with_geometry(g).load(mode="latch") for g in geometries] or [setup.load(mode="latch")]
     specs = drive_specs(drives, profile)
-    ds = load_drives(specs, None, setups[0].washout.rate_hz, repair)
     from mca_cli.commands.executors import open_executor
+    from mca_cli.io.drive_spool import scratch_folder
 
-    with open_executor(scheduler, security=security) as ex:
-        runs = [study_table(setup, ds, progress=progress, optimal=optimal, executor=ex, tuning=tuning)
-                for setup in setups]
-    several = len(setups) > 1
-    if several:
-        doc = {"geometries": [s.geometry_path.name for s in setups], "studies": [t for t, _ in runs]}
-        md = sizing_markdown([t for t, _ in runs]) + "\n" + "\n".join(study_markdown(t) for t, _ in runs)
-    else:
-        doc, md = runs[0][0], study_markdown(runs[0][0])
-    write_study(setups, ds, runs, doc, md, out, traces, profile)
+    # each drive read once into a spool every run replays, each run's figure columns spooled
+    # beside it (beside the output for a cluster)
+    with scratch_folder(out if scheduler else None) as scratch, \
+            open_executor(scheduler, security=security, insecure=insecure) as ex:
+        ds = spool_drives(specs, setups[0].washout.rate_hz, repair, scratch)
+        runs = [study_table(setup, ds, progress=progress, optimal=optimal, executor=ex,
+                            figures=scratch if traces.plots else None, previews=previews,
+                            tuning=tuning) for setup in setups]
+        several = len(setups) > 1
+        if several:
+            doc = {"geometries": [s.geometry_path.name for s in setups], "studies": [t for t, _ in runs]}
+            md = sizing_markdown([t for t, _ in runs]) + "\n" + "\n".join(study_markdown(t) for t, _ in runs)
+        else:
+            doc, md = runs[0][0], study_markdown(runs[0][0])
+        write_study(setups, ds, runs, doc, md, out, traces, profile)
     lines = []
     for setup, (table, _) in zip(setups, runs):
         tot = {r["config"]: r for r in table["totals"]}
         lines.append((f"{setup.geometry.name}: " if several else "")
                      + " | ".join(f"{k}: {tot[k]['length_violation_samples']}+{tot[k]['velocity_violation_samples']} "
                                   f"viol., f RMSE {tot[k]['sf_rmse_mean_mps2']:.3f}"
-                                  for k in configs(optimal, tuning is not None)))
+                                  for k in configs(optimal, previews, tuning is not None)))
     return Outcome(doc, "\n".join(lines) + f" -> {out}")
 
 
-def write_study(setups: list[Setup], drives: list[Drive], runs: list[tuple[dict, dict]], doc: dict, md: str,
+def write_study(setups: list[Setup], drives: list, runs: list[tuple[dict, dict]], doc: dict, md: str,
                 out_dir: Path, options: TraceOptions = TraceOptions(), profile: Path | None = None) -> None:
     """study.json (doc), study.md (md), report.html and a specific-force figure per drive (and
-    platform, when several) in out_dir; runs: (table, traces) per setup, as study_table returns."""
+    platform, when several) in out_dir; runs: (table, spools) per setup, as study_table returns."""
     from mca_cli.commands.htmlreport import HTML_NAME, html_image, write_report_html
     from mca_cli.io.outputs import staged_output
 
@@ -137,24 +156,41 @@ def write_study(setups: list[Setup], drives: list[Drive], runs: list[tuple[dict,
         figures = []
         if options.plots:
             import mca_cli.render.timeplots as timeplots
-            from mca_cli.render.figuredata import specific_force_data
 
-            for setup, (_, traces) in zip(setups, runs):
+            for setup, (_, spools) in zip(setups, runs):
                 tag = f"_{Path(setup.geometry_path).stem}" if several else ""
                 for d in drives:
-                    res = traces[d.source]
-                    first = res[CONFIGS[0]]
-                    data = specific_force_data(first.time_s, first.rate_hz, first.veh_f_mps2, res, setup.geometry,
-                                               style, adaptive_config="adaptive-fresh")
+                    data = specific_force_figure(setup, d, spools[d.source], style)
                     path = stage.path(f"specific_force_{Path(d.source).stem}{tag}.{options.plot_format}")
                     shown, extra = html_image(path)
                     auto = f"{d.source}: vehicle vs simulator specific force ({setup.geometry.name})"
-                    timeplots.plot_specific_force(path, data, list(res), style=style, also_png=extra,
+                    timeplots.plot_specific_force(path, data, list(spools[d.source]), style=style, also_png=extra,
                                                   title=style.titled(auto))
                     figures.append((f"{d.source} on {setup.geometry.name}: vehicle vs simulator specific force, "
                                     "each configuration", shown))
         if options.html:
             write_report_html(stage.path(HTML_NAME), style.titled("mca study"), md, figures, setups, profile)
+
+
+def specific_force_figure(setup: Setup, drive, spools: dict, style):
+    """One drive's specific-force FigureData from the drive and each configuration's spooled
+    columns (study_drive), read side by side block by block."""
+    from mca_cli.render.figuredata import (PairDifferences, specific_force_finish, specific_force_reducer,
+                                           specific_force_rows)
+
+    names = list(spools)
+    blocks = blocks_of(drive)
+    red = specific_force_reducer(blocks.expected_samples, setup.washout.rate_hz, names, style,
+                                 adaptive_config="adaptive-fresh")
+    diffs = PairDifferences(names)
+    with ExitStack() as files:
+        takes = [files.enter_context(spools[n].reader()) for n in names]
+        for t, acc, _ in blocks:   # each run's rows of the drive's block, side by side
+            parts = [spooled_block(take(t.shape[0])) for take in takes]
+            red.add(t, specific_force_rows(specific_force(acc), parts, setup.geometry,
+                                           parts[names.index("adaptive-fresh")]))
+            diffs.add({n: p.sim_f_mps2 for n, p in zip(names, parts)})
+    return specific_force_finish(red, names, diffs)
 
 
 def _row(rep: ReplayReport) -> dict:
@@ -181,60 +217,69 @@ def _row(rep: ReplayReport) -> dict:
 
 
 def study_drive(setup: Setup, tuned_setup: Setup, tuned_factor: float, latched: tuple[float, float],
-                drive: Drive, optimal: bool = False, full: dict | None = None) -> tuple[list[dict], dict]:
-    """One drive's runs (a task of its own): its table rows and its ReplayResults. full: the
-    fully tuned configurations, {name: (setup, adaptive)}."""
-    results = {
-        "classical-default": run(setup, drive, adaptive=False, start=(1.0, 1.0)),
-        "classical-worst-case": run(tuned_setup, drive, adaptive=False, start=(1.0, 1.0)),
-    }
+                drive, optimal: bool = False, figures: Path | None = None,
+                previews: tuple[float, ...] = (), full: dict | None = None) -> tuple[list[dict], dict]:
+    """One drive's runs (a task of its own), each streamed from the drive (spooled, or a Drive
+    in memory): its table rows, and with `figures` (a folder) each run's figure columns
+    spooled there ({config: ColumnSpool}, for specific_force_figure). full: the fully tuned
+    configurations, {name: (setup, adaptive)}."""
+    configs_ = {"classical-default": (setup, "classical", (1.0, 1.0)),
+                "classical-worst-case": (tuned_setup, "classical", (1.0, 1.0))}
     for name, (s, adaptive) in (full or {}).items():
-        results[name] = run(s, drive, adaptive=adaptive, start=(1.0, 1.0))
-    results["adaptive-fresh"] = run(setup, drive, adaptive=True, start=(1.0, 1.0))
-    results["adaptive-after-runin"] = run(setup, drive, adaptive=True, start=latched)
+        configs_[name] = (s, "adaptive" if adaptive else "classical", (1.0, 1.0))
+    configs_["adaptive-fresh"] = (setup, "adaptive", (1.0, 1.0))
+    configs_["adaptive-after-runin"] = (setup, "adaptive", latched)
+    for p in previews:
+        configs_[mpc_config(p)] = (with_preview_setup(setup, p), "mpc", None)
     if optimal:
-        results["optimal"] = run_algorithm(setup, drive, "optimal")
+        configs_["optimal"] = (setup, "optimal", None)
+    reports, spools = {}, {}
+    for name, (s, algorithm, start) in configs_.items():
+        blocks = blocks_of(drive)
+        sinks = [ReportSink(s)] + ([SpoolSink(spool_path(figures, name))] if figures is not None else [])
+        r = stream(blocks, engine_stage(s, algorithm, start=start, expected_samples=blocks.expected_samples), sinks)
+        reports[name] = r.results[0].report(r.latched, algorithm=name, inputs={}, **solver_blocks(algorithm, r.solver))
+        if figures is not None:
+            spools[name] = r.results[1]
     rows = []
-    for name, res in results.items():
-        rep = replay_report(res, setup.geometry, algorithm=name, inputs={}, cost=setup.cost)
+    for name, rep in reports.items():
         row = _row(rep)
         # the input scale at the end relative to the default washout's: the adaptive factor,
         # times the uniform factor the worst-case tuning put into the washout itself
         row["input_scale_final"] = row["scale_final"] * (tuned_factor if name == "classical-worst-case" else 1.0)
-        if name == "optimal":   # no washout and no scale: the optimiser chooses the poses themselves
+        if name == "optimal" or name.startswith("mpc"):   # no washout and no scale: they choose the poses
             row["scale_final"] = row["input_scale_final"] = None
         if name in TUNED:       # a scale per axis and path: no one multiple of the default's
             row["input_scale_final"] = None
+        row["real_time_factor"] = rep.mpc.real_time_factor if rep.mpc else None
         rows.append({"drive": drive.source, "config": name, **row})
     _add_gain_shares(rows)
-    return rows, results
+    return rows, spools
 
 
-def full_tunings(setup: Setup, drives: list[Drive], uniform, tuning: StudyTuning, executor) -> tuple[dict, dict]:
+def full_tunings(setup: Setup, drives: list, uniform, tuning: StudyTuning, executor) -> tuple[dict, dict]:
     """The fully tuned classical and adaptive configurations over the drives: ({name: (setup,
     adaptive)}, {name: what the tuning found, JSON-ready})."""
     from mca_cli.commands.tune_search import full_tune
     from mca_cli.config.tune_space import load_tune_space
-    from mca_cli.io.drive_spool import held
 
     space = load_tune_space()
-    ds = [held(d) for d in drives]
     out, found = {}, {}
     for name, adaptive, start in (("classical-tuned", False, uniform.washout), ("adaptive-tuned", True, setup.washout)):
-        res = full_tune(setup.geometry, start, setup.map, ds, space, setup.cost, name=f"{setup.washout.name}-{name}",
-                        adaptive=adaptive, seed=tuning.seed, evaluations=tuning.budget("adaptive" if adaptive else
-                                                                                        "classical"),
-                        time_s=tuning.time_s,
-                        executor=executor)
+        res = full_tune(setup.geometry, start, setup.map, drives, space, setup.cost, name=f"{setup.washout.name}-{name}",
+                        adaptive=adaptive, seed=tuning.seed,
+                        evaluations=tuning.budget("adaptive" if adaptive else "classical"),
+                        time_s=tuning.time_s, executor=executor)
         smap = res.best.smap if adaptive else setup.map
         out[name] = (replace(setup, washout=res.washout, map=smap, latched=None), adaptive)
         found[name] = {"cost": res.best.cost, "evaluations": len(res.search.trials), "values": res.values}
     return out, found
 
 
-def study_table(setup: Setup, drives: list[Drive], progress=None, optimal: bool = False,
-                executor=None, tuning: StudyTuning | None = None) -> tuple[dict, dict]:
-    """Returns (table, traces): table is JSON-ready; traces[drive][config] = ReplayResult.
+def study_table(setup: Setup, drives: list, progress=None, optimal: bool = False, previews: tuple[float, ...] = (),
+                executor=None, figures: Path | None = None, tuning: StudyTuning | None = None) -> tuple[dict, dict]:
+    """Returns (table, spools): table is JSON-ready; spools[drive][config]: the run's figure
+    columns (with `figures`, the folder they are spooled to; else empty).
 
     The tuning's steps and the per-drive runs are independent tasks of `executor`
     (executors.py; default: one after another here); the run-in is sequential by nature.
@@ -246,14 +291,15 @@ def study_table(setup: Setup, drives: list[Drive], progress=None, optimal: bool 
     full, found = full_tunings(setup, drives, tuned, tuning, executor) if tuning is not None else ({}, {})
     (lat_s, lat_f), runin_records = runin_drives(setup, drives)
     tuned_setup = replace(setup, washout=tuned.washout, latched=None)
-    per_drive = executor.map(study_drive, [(setup, tuned_setup, tuned.factor, (lat_s, lat_f), d, optimal, full)
+    per_drive = executor.map(study_drive, [(setup, tuned_setup, tuned.factor, (lat_s, lat_f), d, optimal, figures,
+                                           previews, full)
                                            for d in executor.share(list(drives))], progress)
     rows, traces = [], {}
     for d, (drive_rows, results) in zip(drives, per_drive):
         rows += drive_rows
         traces[d.source] = results
     means = []
-    for name in configs(optimal, bool(full)):
+    for name in configs(optimal, previews, bool(full)):
         sel = [r for r in rows if r["config"] == name]
         m = {"drive": "all", "config": name}
         for key in sel[0]:
@@ -276,6 +322,23 @@ def study_table(setup: Setup, drives: list[Drive], progress=None, optimal: bool 
     return json_safe(table), traces
 
 
+def check_previews(previews) -> list[float]:
+    """The study's previews [s], checked (finite, 0 to 30 s, none twice)."""
+    out = []
+    for p in previews:
+        if isinstance(p, bool) or not isinstance(p, (int, float)) or not 0.0 <= p <= MAX_PREVIEW_S:
+            raise InputError(None, "--preview", f"expected a number from 0 to {MAX_PREVIEW_S:g}, got {p!r}")
+        if float(p) in out:
+            raise InputError(None, "--preview", f"{p:g} given twice")
+        out.append(float(p))
+    return out
+
+
+def with_preview_setup(setup: Setup, preview_s: float) -> Setup:
+    """The setup with the model-predictive cueing's preview set."""
+    return replace(setup, washout=with_preview(setup.washout, preview_s, None))
+
+
 def _add_gain_shares(rows: list[dict]) -> None:
     """Each row's share of the achievable gain in cue cost, against the rows of the same drive,
     from the honest baseline (gain_baseline) to the bound."""
@@ -284,7 +347,8 @@ def _add_gain_shares(rows: list[dict]) -> None:
     base = gain_baseline(by)
     for r in rows:
         r["gain_share"] = (gain_share(by[base]["cost_per_s"], r["cost_per_s"], opt["cost_per_s"])
-                           if opt is not None and r["config"] in CAUSAL and r["config"] != base else None)
+                           if opt is not None and r["config"] != base
+                           and (r["config"] in CAUSAL or r["config"].startswith("mpc")) else None)
 
 
 def sizing_markdown(tables: list[dict]) -> str:
@@ -318,6 +382,20 @@ COLUMNS = [("length viol.", "length_violation_samples", formatter(None)),
            ("share of achievable gain", "gain_share", formatter(2))]
 
 
+def preview_markdown(table: dict) -> list[str]:
+    """The worth of each preview: the mpc rows' mean cost, share of the achievable gain,
+    violations and real-time factor (empty without mpc rows)."""
+    tot = [r for r in table["totals"] if r["config"].startswith("mpc")]
+    if not tot:
+        return []
+    rows = [[r["config"].removeprefix("mpc-preview-"), cell(r["cost_per_s"]), formatter(2)(r["gain_share"]),
+             r["length_violation_samples"] + r["velocity_violation_samples"], formatter(2)(r["real_time_factor"])]
+            for r in tot]
+    return ["", "## What preview is worth (model-predictive cueing, docs/mpc.md)", "",
+            *md_table(["preview", "cue cost [per s]", "share of achievable gain", "violating samples",
+                       "real-time factor"], rows)]
+
+
 def study_markdown(table: dict) -> str:
     lines = [f"# mca study — {table['geometry']}" if "geometry" in table else "# mca study", "",
              f"Drives: {', '.join(table['drives'])}. Worst-case tuned classical: uniform scale factor "
@@ -330,6 +408,7 @@ def study_markdown(table: dict) -> str:
              "the drives)", ""]
     labels = [c[0] for c in COLUMNS]
     lines += md_table(["config", *labels], [[r["config"], *(f(r[k]) for _, k, f in COLUMNS)] for r in table["totals"]])
+    lines += preview_markdown(table)
     lines += ["", "## Per drive", "",
               *md_table(["drive", "config", *labels],
                         [[r["drive"], r["config"], *(f(r[k]) for _, k, f in COLUMNS)] for r in table["rows"]])]

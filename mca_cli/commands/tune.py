@@ -15,11 +15,10 @@ Writes the washout YAML (`out`), and beside it tune.json, tune.md and tune_conve
 from __future__ import annotations
 
 import hashlib
-import tempfile
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from mca_cli.commands.common import Outcome, Progress, drive_specs
+from mca_cli.commands.common import Outcome, Progress, drive_specs, spool_drives
 from mca_cli.commands.options import Repair, SetupOptions
 from mca_cli.config.loaded_setup import Setup
 from mca_cli.config.tune_space import UNIFORM_SCALE, TuneSpace, load_tune_space
@@ -93,13 +92,16 @@ class TuneOptions:
 
 def tune(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = SetupOptions(),
          profile: str | Path | None = None, repair: Repair = Repair(), cutoff_shift: float = 1.0,
-         scheduler: str | None = None, security: object | None = None, options: TuneOptions = TuneOptions(),
-         holdout: str | Path | list | None = None, progress: Progress = None) -> Outcome:
+         scheduler: str | None = None, security: object | None = None, insecure: bool = False,
+         options: TuneOptions = TuneOptions(), holdout: str | Path | list | None = None,
+         progress: Progress = None) -> Outcome:
     """Tune the washout over `drives` (logs, folders, drive lists) and write it to `out` (YAML),
     with the tuning report beside it; `options` says what is searched and within which budget,
     `holdout` names drives scored but not tuned on; `setup.cost` is the cue cost minimised
-    (default configs/cost.yaml). `Outcome.result` is the report (tune.json's content)."""
+    (default configs/cost.yaml). `Outcome.result` is the report (tune.json's content).
+    `scheduler`: the evaluations as tasks on a Dask cluster (executors.open_executor)."""
     from mca_cli.commands.executors import open_executor
+    from mca_cli.io.drive_spool import scratch_folder
     from mca_cli.io.outputs import check_out_file
 
     out = check_out_file(Path(out))
@@ -110,12 +112,12 @@ def tune(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = Se
     tspace = None if uniform_only else _space(options.space, options.free, setup.washout.rate_hz)
     train_specs = drive_specs(drives, profile)
     hold_specs = drive_specs(holdout, profile) if holdout else []
-    with tempfile.TemporaryDirectory(prefix="mca-tune-") as spool_dir, \
-            open_executor(scheduler, options.jobs, security=security) as ex:
-        train = _spooled(train_specs, setup, repair, Path(spool_dir), "train")
-        held = _spooled(hold_specs, setup, repair, Path(spool_dir), "holdout")
-        # a cluster's workers do not share this disk: they are sent the drives themselves, once per stage
-        train_x, held_x = ([d.in_memory() for d in ds] if scheduler else ds for ds in (train, held))
+    # each drive read once into a spool that every evaluation replays (beside the output for a
+    # cluster, whose workers read it there)
+    with scratch_folder(out if scheduler else None) as scratch, \
+            open_executor(scheduler, options.jobs, security=security, insecure=insecure) as ex:
+        train_x = spool_drives(train_specs, setup.washout.rate_hz, repair, scratch)
+        held_x = spool_drives(hold_specs, setup.washout.rate_hz, repair, scratch)
         uniform = worst_case_tune(setup, train_x, executor=ex)
         if uniform_only:
             found = None
@@ -159,16 +161,6 @@ def _space(path, free, rate_hz: float) -> TuneSpace:
     return space
 
 
-def _spooled(specs, setup: Setup, repair, folder: Path, tag: str) -> list:
-    """Each drive resampled once onto the MCA grid and spooled to `folder` (io/drive_spool.py)."""
-    from mca_cli.config.profile import as_profile
-    from mca_cli.io.drive_spool import spool_blocks
-    from mca_cli.io.stream import file_blocks
-
-    return [spool_blocks(file_blocks(s.log, setup.washout.rate_hz, 1 << 16, profile=as_profile(s.profile),
-                                     repair=repair), folder / f"{tag}{i}.npy") for i, s in enumerate(specs)]
-
-
 @dataclass(frozen=True)
 class TuneResult:
     factor: float                 # the largest feasible uniform scale factor found
@@ -187,13 +179,11 @@ def shifted_cutoffs(cfg: WashoutConfig, shift: float) -> WashoutConfig:
 
 
 def violates(setup: Setup, drive) -> bool:
-    """Whether the classical run of one drive (a Drive, or spooled: io/drive_spool.py) leaves a limit."""
-    from mca_cli.analysis.drive_score import score_drive
-    from mca_cli.io.drive import Drive
-    from mca_cli.io.drive_spool import held
+    """Whether the classical run of one drive (spooled, or a Drive) leaves a limit (a task of
+    one bisection step), streamed."""
+    from mca_cli.commands.pipeline import violated
 
-    drive = held(drive) if isinstance(drive, Drive) else drive
-    return not score_drive(setup.geometry, setup.washout, setup.map, drive, None).feasible
+    return violated(setup, drive, adaptive=False)
 
 
 def _first_violating(setup: Setup, washout: WashoutConfig, drives: list, names: list[str], executor) -> str | None:

@@ -1,103 +1,116 @@
-"""Drives resampled once onto the MCA grid and kept on disk, for work that replays them many
-times (`mca tune`: hundreds of candidate washouts over the same drives).
+"""Rows kept on disk instead of in memory: a drive on the MCA grid read once and replayed as
+blocks as often as a command needs (`SpooledDrive`: compare's algorithms, tune's trials,
+study's configurations), and the columns a run hands to a figure drawn after it
+(`ColumnSpool`). Memory is that of one block whatever the drive's length.
 
-A spooled drive is an (n, 6) float64 `.npy` file (accel [m/s², gravity excluded], omega
-[rad/s], vehicle frame) written block by block as the log is read, and read back memory-mapped
-block by block: neither the reading nor the replays hold more than a few blocks, whatever the
-log's length. It pickles as its path, so a task on a local process pool costs no copy of the
-drive; `in_memory()` is the form to send to a cluster whose workers do not share the disk.
+A spool is a file of float64 rows of a fixed width; reading it back in blocks of any size
+gives the rows written, bit for bit. It lives in a scratch folder of the command
+(`scratch_folder`): in the system's temporary folder, or beside the outputs when workers of
+a cluster must see it; the folder goes when the command ends, whatever happens.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+import os
+import shutil
+import tempfile
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Iterator
 
 import numpy as np
 
-from mca_cli.io.drive import Drive
 from mca_cli.io.stream import Blocks
 
+SPOOL_BLOCK = 65536   # rows per block read back (the engine's block)
 
-@dataclass(frozen=True)
+
+class ColumnSpool:
+    """Rows of `width` float64 columns appended block by block to a file, read back in blocks."""
+
+    def __init__(self, path: Path, width: int):
+        self.path, self.width, self.rows = Path(path), int(width), 0
+        self._fh = open(self.path, "wb")
+
+    def append(self, rows: np.ndarray) -> None:
+        """The next rows, (n, width)."""
+        rows = np.ascontiguousarray(rows, dtype=np.float64)
+        if rows.ndim != 2 or rows.shape[1] != self.width:
+            raise ValueError(f"expected rows of {self.width} columns, got shape {rows.shape}")
+        self._fh.write(rows.tobytes())
+        self.rows += rows.shape[0]
+
+    def close(self) -> ColumnSpool:
+        if self._fh is not None:
+            self._fh.close()
+            self._fh = None
+        return self
+
+    def __getstate__(self):   # sent to another process: the file, not the handle
+        self.close()
+        return {"path": self.path, "width": self.width, "rows": self.rows, "_fh": None}
+
+    def read(self, block_rows: int | None = None) -> Iterator[np.ndarray]:
+        """The rows written, (≤ block_rows, width) at a time (default SPOOL_BLOCK), in order."""
+        with self.reader() as take:
+            while True:
+                rows = take(block_rows or SPOOL_BLOCK)
+                if rows.shape[0] == 0:
+                    return
+                yield rows
+
+    @contextmanager
+    def reader(self):
+        """with spool.reader() as take: take(n) gives the next n rows (fewer at the end)."""
+        self.close()
+        with open(self.path, "rb") as fh:
+            yield lambda n: np.fromfile(fh, dtype=np.float64, count=n * self.width).reshape(-1, self.width)
+
+
+@dataclass
 class SpooledDrive:
-    """A drive on the MCA grid in an (n, 6) `.npy` file: columns ax ay az [m/s²], wx wy wz [rad/s]."""
-
+    """A drive on the MCA grid (time, accel, omega) spooled to disk, replayed as Blocks any
+    number of times, each replay the same rows in the same blocks. `notes`: the reading's."""
     source: str
     rate_hz: float
-    samples: int
-    path: str
-    notes: tuple[str, ...] = ()
+    spool: ColumnSpool
+    notes: tuple[str, ...]
 
     @property
-    def duration_s(self) -> float:
-        return self.samples / self.rate_hz
+    def samples(self) -> int:
+        return self.spool.rows
 
-    def blocks(self, block_samples: int) -> Iterator[tuple[np.ndarray, np.ndarray]]:
-        """(accel (m, 3), omega (m, 3)) blocks of at most block_samples, read from the map."""
-        data = np.load(self.path, mmap_mode="r")
-        for start in range(0, self.samples, block_samples):
-            part = np.asarray(data[start:start + block_samples])
-            yield part[:, :3], part[:, 3:]
-
-    def in_memory(self) -> HeldDrive:
-        data = np.load(self.path)
-        return HeldDrive(self.source, self.rate_hz, self.samples, data, self.notes)
+    def blocks(self, block_rows: int | None = None) -> Blocks:
+        """The drive as Blocks of block_rows (default SPOOL_BLOCK, the engine's), read from the spool."""
+        rows = ((r[:, 0], r[:, 1:4], r[:, 4:7]) for r in self.spool.read(block_rows))
+        return Blocks(self.source, self.rate_hz, rows, self.samples, list(self.notes))
 
 
-@dataclass(frozen=True)
-class HeldDrive:
-    """The same drive held in memory (sent whole to remote workers)."""
-
-    source: str
-    rate_hz: float
-    samples: int
-    data: np.ndarray   # (n, 6) as in SpooledDrive
-    notes: tuple[str, ...] = ()
-
-    @property
-    def duration_s(self) -> float:
-        return self.samples / self.rate_hz
-
-    def blocks(self, block_samples: int) -> Iterator[tuple[np.ndarray, np.ndarray]]:
-        for start in range(0, self.samples, block_samples):
-            part = self.data[start:start + block_samples]
-            yield part[:, :3], part[:, 3:]
+def spool_drive(blocks: Blocks, folder: Path, name: str = "drive") -> SpooledDrive:
+    """Read `blocks` (a log being read: io/stream.file_blocks) once into a spool in `folder`."""
+    spool = ColumnSpool(spool_path(folder, name), 7)
+    for t, acc, om in blocks:
+        spool.append(np.column_stack([t, acc, om]))
+    return SpooledDrive(blocks.source, blocks.rate_hz, spool.close(), tuple(blocks.notes))
 
 
-def spool_blocks(blocks: Blocks, path: Path) -> SpooledDrive:
-    """Write a drive's blocks to `path` (.npy) as they come; the file holds exactly the samples
-    read (the grid's length, `Blocks.expected_samples`, is exact for a log read through
-    io/stream.file_blocks)."""
-    from numpy.lib.format import open_memmap
-
-    path = Path(path)
-    expected = max(1, int(blocks.expected_samples))
-    out = open_memmap(path, mode="w+", dtype=np.float64, shape=(expected, 6))
-    n = 0
-    for _, acc, om in blocks:
-        m = acc.shape[0]
-        if n + m > expected:
-            raise RuntimeError(f"{blocks.source}: the stream gave more than its {expected} grid samples")
-        out[n:n + m, :3], out[n:n + m, 3:] = acc, om
-        n += m
-    out.flush()
-    del out
-    if n < expected:   # the header must say the true length
-        np.save(path, np.load(path, mmap_mode="r")[:n].copy())
-    return SpooledDrive(blocks.source, blocks.rate_hz, n, str(path), tuple(blocks.notes))
+def spool_path(folder: Path, name: str) -> Path:
+    """A new file's name in `folder` for a spool of `name`."""
+    fd, path = tempfile.mkstemp(prefix=f"{name}-", suffix=".f64", dir=folder)
+    os.close(fd)
+    return Path(path)
 
 
-def spool_drive(drive: Drive, path: Path) -> SpooledDrive:
-    """An in-memory drive (on the MCA grid) spooled to `path`."""
-    from mca_cli.io.stream import drive_blocks
-
-    return spool_blocks(drive_blocks(drive), path)
-
-
-def held(drive: Drive) -> HeldDrive:
-    """An in-memory drive (on the MCA grid) in the form the scorers read (no copy to disk)."""
-    data = np.hstack([np.asarray(drive.accel_mps2, dtype=float), np.asarray(drive.omega_radps, dtype=float)])
-    rate = 1.0 / float(drive.time_s[1] - drive.time_s[0])
-    return HeldDrive(drive.source, rate, drive.n, data, tuple(drive.notes))
+@contextmanager
+def scratch_folder(beside: Path | None = None):
+    """A folder for a command's spools, removed at the end: in the system's temporary folder,
+    or (beside given) a hidden one beside that path, on its file system."""
+    parent = None if beside is None else Path(beside).absolute().parent
+    if parent is not None and not parent.is_dir():   # nothing is made for it: the temporary folder
+        parent = None
+    folder = Path(tempfile.mkdtemp(prefix=".mca-spool-", dir=parent))
+    try:
+        yield folder
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
