@@ -29,8 +29,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))  # the reference loop
 
-import reference  # noqa: E402
-from mca_cli.core.engine import BLOCK_SAMPLES, Engine, empty_block, run_drive
+import reference
+from mca_cli.conventions import BLOCK_SAMPLES
+from mca_cli.core.engine import Engine, empty_block, run_drive
 from mca_cli.config.loaded_setup import load_setup
 from synthetic import synthetic_motion, write_synthetic_csv
 
@@ -98,7 +99,8 @@ def main() -> None:
     ap.add_argument("--skip-memory", action="store_true")
     a = ap.parse_args()
 
-    cpu = next((l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name")), platform.processor())
+    cpu = next((line.split(":", 1)[1].strip() for line in open("/proc/cpuinfo") if line.startswith("model name")),
+               platform.processor())
     print(f"machine: {os.cpu_count()} cores, {cpu}, Python {platform.python_version()}")
     setup = load_setup(rate_hz=RATE)
     n = int(a.hours * 3600 * RATE)
@@ -124,7 +126,7 @@ def main() -> None:
     res = run_drive(mk(True), np.arange(n) / RATE, acc, om)
     t_whole = time.perf_counter() - t0
     poses = res.block.pose.copy()
-    del res, acc, om
+    res = acc = om = None   # free the drive (the lambdas above are done with it)
     g = setup.geometry
     t_ik = best_of(3, lambda: (lambda t: (bare_leg_lengths(poses, g.base_joints_m, g.platform_joints_m, g.neutral_height_m), time.perf_counter() - t)[1])(time.perf_counter()))
 
@@ -146,7 +148,7 @@ def main() -> None:
     print(f"  compiled classical / compiled adaptive time   {cl_ns / ad_ns:7.2f}    target <= 1 (classical at least "
           f"as fast): {verdict(cl_ns <= ad_ns)}")
     print(f"  ratio compiled adaptive / bare IK             {t_ad / t_ik:7.2f}x   target <= 4x: {verdict(t_ad <= 4 * t_ik)}")
-    del poses
+    poses = None
 
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)

@@ -30,7 +30,11 @@ import json, sys, time
 sys.path.insert(0, sys.argv[1]); sys.path.insert(1, sys.argv[2])
 import numpy as np
 from synthetic import synthetic_motion
-from mca_cli.core.engine import BLOCK_SAMPLES, Engine, empty_block
+from mca_cli.core.engine import Engine, empty_block
+try:
+    from mca_cli.conventions import BLOCK_SAMPLES
+except ImportError:
+    from mca_cli.core.engine import BLOCK_SAMPLES
 try:
     from mca_cli.config.loaded_setup import load_setup
 except ImportError:

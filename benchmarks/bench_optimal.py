@@ -23,8 +23,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from bench import verdict  # noqa: E402
-from synthetic import write_synthetic_csv  # noqa: E402
+from bench import verdict
+from synthetic import write_synthetic_csv
 
 TARGET_S = {2.0: 20.0, 10.0: 120.0}
 

@@ -20,6 +20,7 @@ from mca_cli.core.engine import Block, empty_block
 from mca_cli.config.geometry import Geometry
 from mca_cli.core.kinematics import normalised_excursion
 from mca_cli.config.scalemap import ScaleMap
+from mca_cli.core.map_lookup import limit_paths
 from mca_cli.config.washout import WashoutConfig
 
 
@@ -78,6 +79,25 @@ def rate_follow(current, target, step_down, step_up):
     return min(target, current + step_up)
 
 
+def map_lookup(smap: ScaleMap, x, y) -> tuple[np.ndarray, np.ndarray]:
+    """The map's (scale, filter) at |e| = x, velocity toward the limit y: bilinear, clamped to
+    the axes' ends; written apart from the package's look-up (its own cell search)."""
+    out = []
+    for table in (smap.scale, smap.filter):
+        vals = []
+        for xe, yv in zip(np.atleast_1d(x), np.atleast_1d(y)):
+            xa, ya = smap.excursion, smap.velocity
+            xe, yv = min(max(xe, xa[0]), xa[-1]), min(max(yv, ya[0]), ya[-1])
+            i = min(max(int(np.searchsorted(xa, xe, side="right")) - 1, 0), len(xa) - 2)
+            j = min(max(int(np.searchsorted(ya, yv, side="right")) - 1, 0), len(ya) - 2)
+            tx, ty = (xe - xa[i]) / (xa[i + 1] - xa[i]), (yv - ya[j]) / (ya[j + 1] - ya[j])
+            lo = table[i, j] + tx * (table[i + 1, j] - table[i, j])      # a + t·(b − a): exact on a plateau
+            hi = table[i, j + 1] + tx * (table[i + 1, j + 1] - table[i, j + 1])
+            vals.append(lo + ty * (hi - lo))
+        out.append(np.array(vals))
+    return out[0], out[1]
+
+
 def replay(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, accel_mps2, omega_radps, *,
            adaptive: bool, scale: float = 1.0, filter_factor: float = 1.0) -> tuple[Block, tuple[float, float]]:
     """A drive (accel (n, 3) without gravity, omega (n, 3)) through the MCA, sample by sample.
@@ -86,7 +106,7 @@ def replay(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, accel_mps
     omega_radps = np.asarray(omega_radps, dtype=float)
     n = accel_mps2.shape[0]
     if adaptive:  # the map's path limits act with the high-level unit
-        washout = smap.limit_paths(washout)
+        washout = limit_paths(smap, washout)
     tr, ti, ro, ad = washout.translation, washout.tilt, washout.rotation, washout.adaptive
     dt = 1.0 / washout.rate_hz
     h = 0.5 * dt
@@ -171,7 +191,7 @@ def replay(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, accel_mps
         if not adaptive:
             out.critical[k] = critical_actuator(None, np.abs(e), False)
         else:
-            factor, filt = smap.lookup(np.abs(e), toward_limit(e, ldot, geometry.max_velocity_mps))
+            factor, filt = map_lookup(smap, np.abs(e), toward_limit(e, ldot, geometry.max_velocity_mps))
             out.critical[k] = critical_actuator(factor, np.abs(e), True)
             if latch:
                 s_target, c_target = min(s_target, factor.min()), min(c_target, filt.min())

@@ -13,7 +13,8 @@ import numpy as np
 import pytest
 
 from mca_cli.config import defaults
-from mca_cli.io.drive import read_drive, resample_drive
+from mca_cli.io.drive import read_drive
+from mca_cli.io.resample import resample_drive
 from mca_cli.config.geometry import load_geometry
 from mca_cli.commands.pipeline import run
 from mca_cli.commands.runin import runin_drives

@@ -35,7 +35,7 @@ def tree(path: Path) -> dict[str, bytes]:
     for f in files:
         data = f.read_bytes()
         if f.suffix == ".yaml":
-            data = b"".join(l for l in data.splitlines(keepends=True) if not l.startswith(b"created:"))
+            data = b"".join(row for row in data.splitlines(keepends=True) if not row.startswith(b"created:"))
         out[str(f.relative_to(path)) if f != path else f.name] = data
     return out
 

@@ -7,7 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mca_cli.io.drive import Drive, read_drive, resample_drive, write_drive_csv
+from mca_cli.io.drive import Drive, read_drive, write_drive_csv
+from mca_cli.io.resample import resample_drive
 from mca_cli.errors import InputError
 
 SAMPLES = Path(__file__).resolve().parents[1] / "sample_drives"

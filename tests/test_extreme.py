@@ -15,7 +15,8 @@ import pandas as pd
 import pytest
 
 from mca_cli.conventions import G
-from mca_cli.io.drive import Drive, read_drive, resample_drive, write_drive_csv
+from mca_cli.io.drive import Drive, read_drive, write_drive_csv
+from mca_cli.io.resample import resample_drive
 from mca_cli.core.engine import Engine, run_drive
 from mca_cli.analysis.report import replay_report
 from mca_cli.config.loaded_setup import load_setup

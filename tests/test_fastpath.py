@@ -6,9 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mca_cli.core import kernel as K
+from mca_cli.core.high_level import cell, safe_box
 from mca_cli.core.engine import Engine
 from mca_cli.config.loaded_setup import load_setup
+from mca_cli.core.map_lookup import lookup
 from synthetic import synthetic_motion
 
 
@@ -51,26 +52,26 @@ def test_cell_guess_equals_scan(uniform):
     xs = np.concatenate([rng.uniform(axis[0] - 0.2, axis[-1] + 0.2, 3000), axis, np.nextafter(axis, -9),
                          np.nextafter(axis, 9)])
     for x in xs:
-        assert K.cell(axis, float(x), inv) == _scan(axis, float(x))
+        assert cell(axis, float(x), inv) == _scan(axis, float(x))
 
 
 def test_safe_box_is_where_both_tables_are_one():
     """Every look-up inside the map's safe box interpolates 1.0 (to rounding) in both tables,
     and the box is the largest such box of whole cells on the shipped map."""
     smap = load_setup(rate_hz=200.0).map
-    e_safe, v_lo, v_hi = K.safe_box(smap.excursion, smap.velocity, smap.scale, smap.filter)
+    e_safe, v_lo, v_hi = safe_box(smap.excursion, smap.velocity, smap.scale, smap.filter)
     assert 0 < e_safe < 1 and v_lo < 0 < v_hi
     rng = np.random.default_rng(5)
     e = np.concatenate([rng.uniform(0, e_safe, 2000), [0.0, e_safe]])
     v = np.concatenate([rng.uniform(v_lo, v_hi, 2000), [v_lo, v_hi]])
-    s, f = smap.lookup(e, v)
+    s, f = lookup(smap, e, v)
     np.testing.assert_allclose(s, 1.0, rtol=0, atol=1e-15)
     np.testing.assert_allclose(f, 1.0, rtol=0, atol=1e-15)
     ie = np.searchsorted(smap.excursion, e_safe)
     jv = np.searchsorted(smap.velocity, [v_lo, v_hi])
     assert np.all(smap.scale[:ie + 1, jv[0]:jv[1] + 1] == 1.0)
     # no box for a map without a 1.0 corner
-    assert K.safe_box(smap.excursion, smap.velocity, 0.9 * smap.scale, smap.filter) == (-1.0, 1.0, -1.0)
+    assert safe_box(smap.excursion, smap.velocity, 0.9 * smap.scale, smap.filter) == (-1.0, 1.0, -1.0)
 
 
 @pytest.mark.parametrize("rate", [37.0, 100.0, 1000.0])

@@ -10,8 +10,9 @@ import pytest
 from scipy import signal
 
 from mca_cli.errors import InputError
-from mca_cli.analysis.fidelity import axis_metrics, fidelity, fidelity_table_md
+from mca_cli.analysis.fidelity import axis_metrics, fidelity
 from mca_cli.analysis.replay_report import Fidelity
+from mca_cli.render.report_markdown import fidelity_table_md
 
 G = 9.80665
 

@@ -426,9 +426,11 @@ def test_rotation_path_reproduces_the_high_passed_body_rate():
 
 def test_the_cached_loop_is_stale_when_a_step_module_changes():
     """numba stamps a cached function with its own file only; the loop's locator adds the step
-    modules' stamps, so an edit of filters.py alone recompiles the loop."""
+    modules' stamps (conventions.py's formulas too), so an edit of filters.py alone recompiles
+    the loop."""
     import os
 
+    from mca_cli import conventions
     from mca_cli.core import filters, high_level, kernel, kinematics
 
     class Inner:
@@ -438,7 +440,7 @@ def test_the_cached_loop_is_stale_when_a_step_module_changes():
     own, steps = kernel._StampedLocator(Inner()).get_source_stamp()
     assert own == "kernel.py's stamp"
     assert steps == tuple((os.stat(m.__file__).st_mtime, os.stat(m.__file__).st_size)
-                          for m in (filters, kinematics, high_level))
+                          for m in (conventions, filters, kinematics, high_level))
     assert kernel._StampedLocator.from_function(filters.soft_limit, filters.__file__) is None
     if kernel._cache_impl() is not None:   # this numba's cache takes the locator: it wraps numba's own
         loc = kernel._StampedLocator.from_function(kernel.run, kernel.__file__)

@@ -1,5 +1,7 @@
-"""The package's layout holds: no module imports one that imports it back (directly or
-round a loop), counting imports inside functions too."""
+"""The package's layout holds: the layers by rank (conventions/errors < config < core < io <
+analysis < render < commands < cli), no module importing one of a higher rank or one that
+imports it back (directly or round a loop), counting imports inside functions too; modules
+and functions a reader can hold."""
 
 from __future__ import annotations
 
@@ -95,9 +97,98 @@ def function_lengths() -> list[tuple[int, str]]:
     return out
 
 
-def test_no_function_over_100_lines_but_the_kernel_loop_under_150():
+# The layers, lowest first: a module may import from its own rank and the ranks below it.
+RANKS = {"mca_cli": 0, "mca_cli.__init__": 0, "mca_cli.conventions": 0, "mca_cli.errors": 0,
+         "mca_cli.config": 1, "mca_cli.core": 2, "mca_cli.io": 3, "mca_cli.analysis": 4,
+         "mca_cli.render": 5, "mca_cli.commands": 6, "mca_cli.cli": 7, "mca_cli.__main__": 7}
+LAYER_NAMES = ["conventions/errors", "config", "core", "io", "analysis", "render", "commands", "cli"]
+
+
+def rank_of(module: str) -> int | None:
+    """The rank of a package module (by its layer: the first two parts of its name)."""
+    parts = module.split(".")
+    if parts[0] != "mca_cli":
+        return None
+    return RANKS.get(".".join(parts[:2]), RANKS["mca_cli"] if len(parts) == 1 else None)
+
+
+def imports_of(source: str, module: str) -> list[tuple[int, str]]:
+    """(line, imported module) of every import in `source`, at the top, inside functions or
+    under `if TYPE_CHECKING`; relative imports resolved against `module`."""
+    out = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            out += [(node.lineno, a.name) for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                package = module.split(".")[: -node.level]
+                base = ".".join(package + ([base] if base else []))
+            # `from mca_cli import io`: the names are the modules; else the module is
+            out += [(node.lineno, f"{base}.{a.name}") for a in node.names] if base == "mca_cli" \
+                else [(node.lineno, base)]
+    return out
+
+
+def rank_violations(sources: dict[str, str]) -> list[str]:
+    """`module:line imports target` for every import of a higher-ranked package module."""
+    bad = []
+    for module, source in sources.items():
+        own = rank_of(module)
+        for line, target in imports_of(source, module):
+            theirs = rank_of(target)
+            if own is not None and theirs is not None and theirs > own:
+                bad.append(f"{module}:{line} imports {target} ({LAYER_NAMES[theirs]} above "
+                           f"{LAYER_NAMES[own]})")
+    return sorted(set(bad))
+
+
+def package_sources() -> dict[str, str]:
+    return {module_name(p): p.read_text(encoding="utf-8") for p in PACKAGE.rglob("*.py")}
+
+
+def test_every_module_has_a_rank():
+    assert [m for m in package_sources() if rank_of(m) is None] == []
+
+
+def test_the_rank_check_finds_imports_against_the_order():
+    sources = {
+        "mca_cli.core.a": "from mca_cli.io.csv_reader import Chunk\n",                 # at the top
+        "mca_cli.config.b": "def f():\n    import mca_cli.core.engine as e\n",         # in a function
+        "mca_cli.analysis.c": "if True:\n    from mca_cli.render import tables\n",     # in a block
+        "mca_cli.io.d": "from ..commands import common\n",                             # relative
+        "mca_cli.conventions": "class K:\n    def m(self):\n        from mca_cli.config import x\n",
+        "mca_cli.render.e": "from mca_cli.analysis.omct import run\nfrom mca_cli.io import log\n",  # allowed
+        "mca_cli.cli": "from mca_cli.commands.replay import replay\n",                 # allowed
+        "mca_cli.errors": "from mca_cli import __version__, conventions\n",            # allowed
+        "mca_cli.config.f": "from mca_cli import core\n",                              # a layer by name
+    }
+    bad = rank_violations(sources)
+    assert [b.split(" ")[0] for b in bad] == ["mca_cli.analysis.c:2", "mca_cli.config.b:2", "mca_cli.config.f:1",
+                                              "mca_cli.conventions:3", "mca_cli.core.a:1", "mca_cli.io.d:1"]
+
+
+def test_no_module_imports_from_a_higher_rank():
+    assert rank_violations(package_sources()) == []
+
+
+# Being split by their owners (the CLI into option objects, the optimal bound beside the MPC,
+# the replay pipeline into stages with sinks): exempt until then.
+BEING_SPLIT_MODULES = {"mca_cli.cli", "mca_cli.core.optimal"}
+BEING_SPLIT_FUNCTIONS = {"mca_cli.commands.pipeline:replay_blocks"}
+
+
+def test_no_module_over_500_lines():
+    lengths = {module_name(p): len(p.read_text(encoding="utf-8").splitlines()) for p in PACKAGE.rglob("*.py")}
+    long = sorted((n, m) for m, n in lengths.items() if n > 500 and m not in BEING_SPLIT_MODULES)
+    assert long == []
+
+
+def test_no_function_over_80_lines_but_the_kernel_loop_under_150():
     """Functions a reader can hold: the compiled per-sample loop calls its step functions."""
     lengths = dict((name, n) for n, name in function_lengths())
     assert lengths["mca_cli.core.kernel:run"] < 150
-    long = sorted((n, name) for name, n in lengths.items() if n > 100 and name != "mca_cli.core.kernel:run")
+    long = sorted((n, name) for name, n in lengths.items()
+                  if n > 80 and name != "mca_cli.core.kernel:run" and name not in BEING_SPLIT_FUNCTIONS
+                  and name.split(":")[0] not in BEING_SPLIT_MODULES)
     assert long == []

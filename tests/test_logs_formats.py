@@ -3,7 +3,6 @@ drive, and the `mca check` dry run (its sign checks against hand-made signals)."
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np

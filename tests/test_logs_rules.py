@@ -8,9 +8,8 @@ import numpy as np
 import pytest
 
 from mca_cli.cli import main
-from mca_cli.conventions import G
 from mca_cli.errors import InputError
-from mca_cli.io.drive import Drive, read_drive, write_drive_csv
+from mca_cli.io.drive import read_drive
 from mca_cli.io.repair import Repair
 from mca_cli.io.stream import file_blocks
 from synthetic import synthetic_motion

@@ -8,7 +8,6 @@ Limits are checked with leg lengths computed in these tests from the commanded p
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +24,9 @@ from mca_cli.conventions import G
 from mca_cli.core.engine import Engine
 from mca_cli.core.map_derivation import derive_map
 from mca_cli.core.washout_bounds import path_bounds
-from mca_cli.io.drive import read_drive, resample_drive
+from mca_cli.core.map_lookup import limit_paths
+from mca_cli.io.drive import read_drive
+from mca_cli.io.resample import resample_drive
 from tracklap import CarLimits, lap_drive
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -86,7 +87,7 @@ def test_map_file_round_trip_keeps_path_limits_and_provenance(setup, tmp_path):
     np.testing.assert_allclose(again.rotation_limit_radps, smap.rotation_limit_radps, atol=1e-6)
     np.testing.assert_allclose(again.translation_limit_mps2, smap.translation_limit_mps2, atol=1e-4)
     # the adaptive engine runs the washout with them, classical without
-    limited = smap.limit_paths(setup.washout)
+    limited = limit_paths(smap, setup.washout)
     assert limited.tilt.angle_limit_rad <= setup.washout.tilt.angle_limit_rad
     assert max(limited.translation.limit_mps2) <= max(setup.washout.translation.limit_mps2)
 

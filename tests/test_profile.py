@@ -10,7 +10,8 @@ import pytest
 
 from mca_cli.io.drive import read_drive
 from mca_cli.errors import InputError
-from mca_cli.config.profile import levelling_rotation, load_profile
+from mca_cli.config.profile import load_profile
+from mca_cli.conventions import rotation_onto_z
 
 ROOT = Path(__file__).resolve().parents[1]
 PROFILES = ROOT / "configs" / "profiles"
@@ -138,11 +139,12 @@ def test_levelling_recovers_a_pitched_mount(tmp_path):
     np.testing.assert_allclose(read_drive(log, plain).accel_mps2[:, 0].mean(), -G * np.sin(th), rtol=1e-6)
 
 
-def test_levelling_rotation_maps_mean_onto_z():
+def test_the_levelling_rotation_maps_the_mean_onto_z():
     rng = np.random.default_rng(3)
     for _ in range(20):
         f = rng.normal(size=(50, 3)) + rng.normal(size=3) * 3 + [0, 0, 9]
-        rot, _, mean = levelling_rotation(f)
+        mean = f.mean(axis=0)
+        rot, _ = rotation_onto_z(mean)
         np.testing.assert_allclose(rot @ rot.T, np.eye(3), atol=1e-12)
         np.testing.assert_allclose(rot @ mean, [0, 0, np.linalg.norm(mean)], atol=1e-9)
 

@@ -11,7 +11,8 @@ import pyarrow.csv as pacsv
 import pytest
 
 from mca_cli.cli import main
-from mca_cli.io.drive import read_drive, resample_drive
+from mca_cli.io.drive import read_drive
+from mca_cli.io.resample import resample_drive
 
 ROOT = Path(__file__).resolve().parents[1]
 RAW = ROOT / "tests" / "data" / "raw"

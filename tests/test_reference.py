@@ -13,7 +13,8 @@ import pytest
 from scipy import signal
 
 import reference
-from mca_cli.io.drive import read_drive, resample_drive
+from mca_cli.io.drive import read_drive
+from mca_cli.io.resample import resample_drive
 from mca_cli.core.engine import Engine
 from mca_cli.config.loaded_setup import load_setup
 from synthetic import synthetic_motion

@@ -11,7 +11,8 @@ import pytest
 import yaml
 
 from mca_cli.cli import main
-from mca_cli.io.drive import read_drive, resample_drive
+from mca_cli.io.drive import read_drive
+from mca_cli.io.resample import resample_drive
 from mca_cli.commands.pipeline import run
 from mca_cli.config.loaded_setup import load_setup
 from mca_cli.commands.study import study_table

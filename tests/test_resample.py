@@ -8,7 +8,8 @@ import json
 import numpy as np
 
 from mca_cli.cli import main
-from mca_cli.io.drive import Drive, _box_average, resample_drive, write_drive_csv
+from mca_cli.io.drive import Drive, write_drive_csv
+from mca_cli.io.resample import _box_average, resample_drive
 
 
 def test_box_average_of_a_line_is_its_centre_value():

@@ -14,6 +14,7 @@ from scipy.interpolate import RegularGridInterpolator
 from mca_cli.errors import InputError
 from mca_cli.config.geometry import geometry_from_mapping
 from mca_cli.config.scalemap import ScaleMap, generate_map, load_map, map_from_mapping
+from mca_cli.core.map_lookup import lookup, trigger_excursion
 
 E3 = [0.0, 0.5, 1.0]
 V3 = [0.0, 0.5, 1.0]
@@ -58,7 +59,7 @@ def small_map():
     (2.0, 5.0, 0.3, 0.6), (-1.0, -1.0, 1.0, 1.0), (0.75, -3.0, 0.85, 0.9), (3.0, 0.25, 0.6, 0.75),
 ])
 def test_lookup_by_hand(e, v, scale, filt):
-    s, f = small_map().lookup(np.array([e]), np.array([v]))
+    s, f = lookup(small_map(), np.array([e]), np.array([v]))
     assert s[0] == pytest.approx(scale, abs=1e-12)
     assert f[0] == pytest.approx(filt, abs=1e-12)
 
@@ -72,7 +73,7 @@ def test_lookup_matches_scipy_on_random_points():
     smap = ScaleMap("r", e_ax, v_ax, table, filt)
     e = rng.uniform(-0.3, 1.3, 500)
     v = rng.uniform(-0.8, 1.4, 500)
-    s, f = smap.lookup(e, v)
+    s, f = lookup(smap, e, v)
     pts = np.stack([np.clip(e, 0.0, 1.0), np.clip(v, -0.5, 1.0)], axis=1)
     np.testing.assert_allclose(s, RegularGridInterpolator((e_ax, v_ax), table)(pts), atol=1e-12)
     np.testing.assert_allclose(f, RegularGridInterpolator((e_ax, v_ax), filt)(pts), atol=1e-12)
@@ -95,7 +96,7 @@ def test_shipped_map_loads_and_is_valid():
     assert np.all(np.diff(smap.excursion) > 0) and np.all(np.diff(smap.velocity) > 0)
     assert np.all((smap.scale > 0) & (smap.scale <= 1)) and np.all((smap.filter > 0) & (smap.filter <= 1))
     # at rest at mid-stroke nothing is scaled down
-    s, f = smap.lookup(np.array([0.0]), np.array([0.0]))
+    s, f = lookup(smap, np.array([0.0]), np.array([0.0]))
     assert s[0] == 1.0 and f[0] == 1.0
 
 
@@ -209,7 +210,7 @@ def test_generated_map_stopping_distance_rule_by_hand():
     s, f = _at(smap, 0.7, 0.0)
     assert s == pytest.approx(0.6, abs=1e-12) and f == pytest.approx(0.7, abs=1e-12)
     # the corridor at rest starts at the trigger
-    assert smap.trigger_excursion == pytest.approx(0.5, abs=1e-3)
+    assert trigger_excursion(smap) == pytest.approx(0.5, abs=1e-3)
 
 
 def test_generate_map_rejects_bad_settings():

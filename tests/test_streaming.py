@@ -82,7 +82,8 @@ def test_streamed_replay_equals_whole(tmp_path, jitter, log_rate, monkeypatch):
 def test_averaged_blocks_equal_resample_drive_to_the_bit(tmp_path, log_rate, mca_rate, start_s, monkeypatch):
     """A log at least twice the MCA rate, box-averaged chunk by chunk (the running integral
     carried), gives exactly the whole drive's resample_drive, notes included."""
-    from mca_cli.io.drive import read_drive, resample_drive
+    from mca_cli.io.drive import read_drive
+    from mca_cli.io.resample import resample_drive
 
     d = _drive(n=int(40 * log_rate), rate=log_rate, jitter=0.2, seed=4)
     d = Drive(d.time_s + start_s, d.accel_mps2, d.omega_radps, d.source)
@@ -102,7 +103,8 @@ def test_a_log_whose_rate_falls_after_its_first_chunk_streams_as_the_whole(tmp_p
     """The first chunk at 1 kHz (averaging), the rest at 120 Hz: the whole log's mean rate is
     below twice the MCA's, so resample_drive interpolates; the stream, which knows the whole
     log's rate from its first pass, does the same to the bit."""
-    from mca_cli.io.drive import read_drive, resample_drive
+    from mca_cli.io.drive import read_drive
+    from mca_cli.io.resample import resample_drive
 
     fast = np.arange(0, 2.0, 0.001)
     slow = 2.0 + np.arange(1, 40 * 120) / 120.0
@@ -212,7 +214,8 @@ def test_envelope_keeps_extremes():
 
 
 def _stream_equals_whole(path, rate, monkeypatch, chunk_bytes):
-    from mca_cli.io.drive import read_drive, resample_drive
+    from mca_cli.io.drive import read_drive
+    from mca_cli.io.resample import resample_drive
 
     whole = resample_drive(read_drive(path), rate)
     monkeypatch.setattr("mca_cli.io.csv_reader.READ_BLOCK_BYTES", chunk_bytes)
@@ -271,7 +274,7 @@ def test_a_gap_after_the_first_chunk_is_reported_by_the_stream(tmp_path, monkeyp
 def test_step_histogram_bounds_the_median_from_below_within_a_bin():
     """The stream judges gaps by a lower bound of the whole log's median step (np.median, as
     read_drive): never above it, and within a 1 % bin of the lower middle step."""
-    from mca_cli.io.stream import StepHistogram
+    from mca_cli.io.rules import StepHistogram
 
     rng = np.random.default_rng(1)
     for _ in range(500):

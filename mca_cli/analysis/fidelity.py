@@ -24,12 +24,9 @@ import numpy as np
 
 from mca_cli.conventions import G
 from mca_cli.errors import InputError
-from mca_cli.analysis.replay_report import Fidelity
-from mca_cli.render.tables import DEG_PER_RAD, cell, table
 from mca_cli.analysis.perception import CANAL_TELBAN_2005, OTOLITH_TELBAN_2005, SosStream, canal_sos, otolith_sos
 
-__all__ = ["G", "DEFAULT_THRESHOLDS", "AxisSums", "FidelitySums", "axis_metrics", "fidelity",
-           "fidelity_table_md"]
+__all__ = ["G", "DEFAULT_THRESHOLDS", "AxisSums", "FidelitySums", "axis_metrics", "fidelity"]
 
 AXES = ("x", "y", "z")
 
@@ -377,6 +374,8 @@ class FidelitySums:
             self.p_sums.add(np.hstack([p_vf, p_vw]) - self.p_offset, np.hstack([p_sf, p_sw]) - self.p_offset)
 
     def result(self) -> dict:
+        """The metrics of everything added, as `fidelity` returns them (the fidelity block of
+        report.json)."""
         out = _by_axis(self.physical.metrics())
         summary = {
             "sf_rmse_mean": _mean_rmse(out, "specific_force", SUMMARY_SF_AXES),
@@ -445,35 +444,3 @@ def fidelity(
     sums = FidelitySums(rate_hz, thresholds=thresholds, perceived=perceived, max_delay_s=max_delay_s)
     sums.add(veh_f, veh_w, sim_f, sim_w)
     return sums.result()
-
-
-def _table(fid: Fidelity, quantity: str) -> list[str]:
-    if quantity == "specific_force":
-        title, unit, scale = "Specific force (z: f_z − g)", "m/s²", 1.0
-    else:
-        title, unit, scale = "Angular rate", "deg/s", DEG_PER_RAD
-    header = ["axis", f"RMSE [{unit}]", "Pearson r [–]", "gain [–]", "delay [ms]", "false cues [samples]",
-              "false cues [s]"]
-    blocks = [("", fid.quantity(quantity))]
-    if fid.perceived:
-        blocks.append(("perceived ", fid.perceived.specific_force if quantity == "specific_force"
-                       else fid.perceived.angular_rate))
-    rows = [[f"{label}{ax}", cell(m.rmse, scale=scale), cell(m.pearson), cell(m.gain),
-             cell(m.delay_s, 0, scale=1000.0), m.false_cue_samples, cell(m.false_cue_duration_s, 2)]
-            for label, block in blocks for ax in AXES for m in [block.axis(ax)]]
-    return [f"**{title}**", "", *table(header, rows)]
-
-
-def fidelity_table_md(fid: Fidelity) -> str:
-    """Compact Markdown tables of a report's fidelity (a :func:`fidelity` result read by
-    `Fidelity.from_json`), one row per axis.
-
-    Specific force in m/s² (z row = heave part f_z − g), rates in deg/s, delay in ms;
-    rows marked "perceived" follow when the result has them.
-    """
-    lines = _table(fid, "specific_force") + [""] + _table(fid, "angular_rate")
-    s = fid.summary
-    if s.sf_rmse_mean is not None:
-        lines += ["", f"Mean RMSE: specific force (x, y) {cell(s.sf_rmse_mean)} m/s²; "
-                      f"angular rate (x, y, z) {cell(s.w_rmse_mean, scale=DEG_PER_RAD)} deg/s."]
-    return "\n".join(lines) + "\n"

@@ -30,6 +30,8 @@ DOF_UNIT = {"accel": "m/s^2", "omega": "rad/s"}
 
 @dataclass(frozen=True)
 class OmctTest:
+    """One frequency-response test (docs/omct.md): a DOF driven by sines, one cue read back."""
+
     name: str
     dof: str          # input degree of freedom (a key of DOFS)
     input: str        # traces.csv column of the input (docs/fidelity.md)
@@ -55,6 +57,7 @@ TESTS = {t.name: t for t in (
 
 
 def input_unit(test: OmctTest) -> str:
+    """The unit of a test's input amplitude (m/s² or rad/s)."""
     return DOF_UNIT[DOFS[test.dof][0]]
 
 
@@ -156,6 +159,8 @@ def settle_time_s(washout: WashoutConfig) -> float:
 
 
 def fit_periods(omega_radps: float) -> int:
+    """Whole periods fitted at omega_radps [rad/s]: at least MIN_FIT_PERIODS and MIN_FIT_S
+    seconds."""
     period = 2.0 * math.pi / omega_radps
     return max(MIN_FIT_PERIODS, math.ceil(MIN_FIT_S / period))
 
@@ -261,6 +266,7 @@ class Cues:
     filter_factor: np.ndarray | None = None
 
     def column(self, name: str) -> np.ndarray:
+        """The (n,) cue or pose column of that traces.csv name (sim_fx…sim_wz, x…yaw)."""
         if name.startswith("sim_f"):
             return self.sim_f_mps2[:, "xyz".index(name[-1])]
         if name.startswith("sim_w"):
@@ -291,6 +297,8 @@ class OmctResult:
     linear_phase_deg: list[float] | None = None
 
     def to_dict(self) -> dict:
+        """The test's entry of omct.json: gain and phase per frequency, with the input, output and
+        units."""
         t = self.test
         out = {"input": t.input, "input_unit": input_unit(t), "output": t.output, "output_unit": t.output_unit,
                "gain_unit": f"({t.output_unit})/({input_unit(t)})", "group": t.group,
@@ -306,6 +314,9 @@ class OmctResult:
 
 @dataclass
 class OmctRun:
+    """Every test of one run (an algorithm with a washout and an amplitude scale), as omct.json
+    holds it."""
+
     label: str
     algorithm: str
     washout: WashoutConfig
@@ -316,6 +327,7 @@ class OmctRun:
     inputs: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
+        """The run's entry of omct.json."""
         return {"label": self.label, "algorithm": self.algorithm, "inputs": self.inputs,
                 "rate_hz": self.washout.rate_hz, "amplitude_scale": self.amplitude_scale,
                 "settle_s": self.settle_s, "linear_amplitudes": self.amplitudes,

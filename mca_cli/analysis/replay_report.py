@@ -55,11 +55,15 @@ class ActuatorViolations(_Part):
 
 @dataclass(frozen=True)
 class ActuatorLengthViolations(ActuatorViolations):
+    """An actuator's stroke violations; max_overshoot_m [m] beyond the stroke limit."""
+
     max_overshoot_m: float | None   # beyond the stroke limit; None: a non-finite length
 
 
 @dataclass(frozen=True)
 class ActuatorVelocityViolations(ActuatorViolations):
+    """An actuator's velocity violations; max_overshoot_mps [m/s] beyond the velocity limit."""
+
     max_overshoot_mps: float | None
 
 
@@ -73,27 +77,35 @@ class LimitViolations(_Part):
 
     @property
     def violated(self) -> bool:
+        """Whether any sample left the limit."""
         return self.samples > 0
 
 
 @dataclass(frozen=True)
 class LengthViolations(LimitViolations):
+    """The stroke violations of all six actuators and of each (report.json's violations.length)."""
+
     max_overshoot_m: float | None
     per_actuator: tuple[ActuatorLengthViolations, ...]
 
     @classmethod
     def from_json(cls, d: dict) -> LengthViolations:
+        """From report.json's violations.length."""
         return cls(d["samples"], d["duration_s"], d["first_time_s"], d["max_overshoot_m"],
                    tuple(ActuatorLengthViolations(**a) for a in d["per_actuator"]))
 
 
 @dataclass(frozen=True)
 class VelocityViolations(LimitViolations):
+    """The velocity violations of all six actuators and of each (report.json's
+    violations.velocity)."""
+
     max_overshoot_mps: float | None
     per_actuator: tuple[ActuatorVelocityViolations, ...]
 
     @classmethod
     def from_json(cls, d: dict) -> VelocityViolations:
+        """From report.json's violations.velocity."""
         return cls(d["samples"], d["duration_s"], d["first_time_s"], d["max_overshoot_mps"],
                    tuple(ActuatorVelocityViolations(**a) for a in d["per_actuator"]))
 
@@ -117,6 +129,7 @@ class Violations(_Part):
 
     @classmethod
     def from_json(cls, d: dict) -> Violations:
+        """From report.json's violations."""
         return cls(LengthViolations.from_json(d["length"]), VelocityViolations.from_json(d["velocity"]))
 
 
@@ -141,10 +154,12 @@ class AxesFidelity(_Part):
     z: AxisFidelity
 
     def axis(self, name: str) -> AxisFidelity:
+        """The metrics of axis 'x', 'y' or 'z'."""
         return getattr(self, name)
 
     @classmethod
     def from_json(cls, d: dict) -> AxesFidelity:
+        """From a block of per-axis metrics of report.json."""
         return cls(*(AxisFidelity(**d[a]) for a in "xyz"))
 
 
@@ -156,16 +171,20 @@ class CueFidelity(_Part):
 
     @classmethod
     def from_json(cls, d: dict) -> CueFidelity:
+        """From report.json's fidelity.perceived."""
         return cls(AxesFidelity.from_json(d["specific_force"]), AxesFidelity.from_json(d["angular_rate"]))
 
 
 @dataclass(frozen=True)
 class Axes(_Part):
+    """A value per axis x, y, z."""
+
     x: float
     y: float
     z: float
 
     def axis(self, name: str) -> float:
+        """The value of axis 'x', 'y' or 'z'."""
         return getattr(self, name)
 
 
@@ -177,16 +196,21 @@ class CueThresholds(_Part):
 
     @classmethod
     def from_json(cls, d: dict) -> CueThresholds:
+        """From a thresholds block of report.json."""
         return cls(Axes(**d["specific_force"]), Axes(**d["angular_rate"]))
 
 
 @dataclass(frozen=True)
 class FidelityThresholds(_Part):
+    """The perception thresholds the false cues were counted against: physical, and perceived (or
+    None)."""
+
     physical: CueThresholds
     perceived: CueThresholds | None
 
     @classmethod
     def from_json(cls, d: dict) -> FidelityThresholds:
+        """From report.json's fidelity.thresholds."""
         return cls(CueThresholds.from_json(d["physical"]),
                    None if d["perceived"] is None else CueThresholds.from_json(d["perceived"]))
 
@@ -203,6 +227,7 @@ class FidelitySummary(_Part):
 
     @classmethod
     def from_json(cls, d: dict) -> FidelitySummary:
+        """From report.json's fidelity.summary."""
         return cls(d["sf_rmse_mean"], d["w_rmse_mean"], tuple(d["sf_axes"]), tuple(d["w_axes"]),
                    d["perceived_sf_rmse_mean"], d["perceived_w_rmse_mean"])
 
@@ -223,6 +248,7 @@ class Fidelity(_Part):
 
     @classmethod
     def from_json(cls, d: dict) -> Fidelity:
+        """From report.json's fidelity."""
         return cls(AxesFidelity.from_json(d["specific_force"]), AxesFidelity.from_json(d["angular_rate"]),
                    None if d["perceived"] is None else CueFidelity.from_json(d["perceived"]),
                    FidelityThresholds.from_json(d["thresholds"]), FidelitySummary.from_json(d["summary"]))
@@ -245,6 +271,7 @@ class SolverInfo(_Part):
 
     @classmethod
     def from_json(cls, d: dict) -> SolverInfo:
+        """From report.json's optimal block."""
         return cls(**{**d, "qp_statuses": dict(d["qp_statuses"])})
 
 

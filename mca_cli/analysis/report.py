@@ -1,4 +1,5 @@
-"""report.json and report.md of a replay (docs/conventions.md): violations, excursion, factors, fidelity."""
+"""report.json of a replay (docs/conventions.md): violations, excursion, factors, fidelity; its
+Markdown is `render.report_markdown`."""
 
 from __future__ import annotations
 
@@ -7,12 +8,11 @@ import math
 import numpy as np
 
 from mca_cli.core.engine import Block, ReplayResult
-from mca_cli.analysis.fidelity import FidelitySums, fidelity_table_md
+from mca_cli.analysis.fidelity import FidelitySums
 from mca_cli.config.geometry import Geometry
 from mca_cli.core.kinematics import normalised_excursion
 from mca_cli.analysis.violations import ViolationCounter
 from mca_cli.analysis.replay_report import ReplayReport
-from mca_cli.render.tables import cell, seconds, table
 
 
 class ReportSums:
@@ -71,44 +71,6 @@ def replay_report(result: ReplayResult, geometry: Geometry, *, algorithm: str, i
     sums = ReportSums(geometry, result.rate_hz)
     sums.add(result.time_s, result.block, result.veh_f_mps2, result.veh_w_radps)
     return sums.report(result.latched, algorithm=algorithm, inputs=inputs, notes=notes, solver=result.solver)
-
-
-def _limit_sentence(kind: str, v) -> str:
-    return f"{kind} on {v.samples} samples ({seconds(v.duration_s)}, first at {seconds(v.first_time_s)})"
-
-
-def report_markdown(rep: ReplayReport, title: str, label: str | None = None) -> str:
-    """report.md; `label` names the algorithm as run (default: the report's algorithm)."""
-    v = rep.violations
-    lines = [f"# {title}", ""]
-    lines.append(f"Algorithm **{label or rep.algorithm}**, {rep.samples} samples at {rep.rate_hz:g} Hz "
-                 f"({cell(rep.duration_s, 1)} s).")
-    for key, value in rep.inputs.items():
-        lines.append(f"- {key}: `{value}`")
-    for note in rep.notes:
-        lines.append(f"- note: {note}")
-    lines.append("")
-    lines.append("**All actuators stayed inside their length and velocity limits.**" if not v.violated else
-                 f"**Limits violated:** {_limit_sentence('length', v.length)}, "
-                 f"{_limit_sentence('velocity', v.velocity)}.")
-    lines += ["", f"Largest normalised excursion |e| = {cell(rep.max_excursion)} (1 = stroke limit), "
-              f"actuator {rep.critical_actuator}. Final latched factors: scale {cell(rep.scale_final)}, "
-              f"filter {cell(rep.filter_factor_final)}.", ""]
-    if rep.optimal:
-        o = rep.optimal
-        lines += [f"Optimal cueing: solver {o.solver}, status **{o.status}**, {o.windows} window(s), "
-                  f"{o.qp_solves} QP solves (at most {o.linearisations_max} linearisations in a window), "
-                  f"{o.tightenings} tightenings after the exact check, smallest fine-part gain "
-                  f"{cell(o.fine_gain_min, 2)} (docs/optimal.md).", ""]
-    header = ["actuator", "max \\|e\\|", "length samples", "length time", "first", "overshoot [mm]",
-              "velocity samples", "velocity time", "first", "overshoot [m/s]"]
-    rows = [[i + 1, cell(rep.max_excursion_per_actuator[i]), pl.samples, seconds(pl.duration_s),
-             seconds(pl.first_time_s), cell(pl.max_overshoot_m, 1, scale=1000.0), pv.samples,
-             seconds(pv.duration_s), seconds(pv.first_time_s), cell(pv.max_overshoot_mps)]
-            for i, (pl, pv) in enumerate(zip(v.length.per_actuator, v.velocity.per_actuator))]
-    lines += ["## Violations per actuator", "", *table(header, rows)]
-    lines += ["", "## Cue fidelity", "", fidelity_table_md(rep.fidelity), ""]
-    return "\n".join(lines)
 
 
 def json_safe(obj):

@@ -94,11 +94,6 @@ def drive_specs(paths, profile=None) -> list:
     return specs([paths] if isinstance(paths, (str, Path)) else list(paths), _path(profile))
 
 
-def drive_files(paths) -> list[Path]:
-    """The drive logs of a command (see drive_specs), without their profiles."""
-    return [s.log for s in drive_specs(paths)]
-
-
 def load_drives(files: list, profile, rate_hz: float, repair) -> list:
     """Each drive on the MCA grid, streamed (the raw logs are never held whole). `files`:
     paths (read with `profile`) or drive_specs (each with its own)."""

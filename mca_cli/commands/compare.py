@@ -17,6 +17,7 @@ from mca_cli.commands.htmlreport import HTML_NAME, html_image, write_report_html
 from mca_cli.commands.pipeline import TraceOptions, run, run_algorithm
 from mca_cli.config.loaded_setup import Setup
 from mca_cli.core.kinematics import normalised_excursion
+from mca_cli.core.map_lookup import trigger_excursion
 from mca_cli.io.drive import Drive
 from mca_cli.io.outputs import staged_output
 from mca_cli.io.traces import resolve_format, write_traces
@@ -76,7 +77,7 @@ def compare_drive(setup: Setup, drive: Drive, out_dir: Path, *, options: TraceOp
     actuator = int(np.argmax(np.abs(exc_c).max(axis=0)))
     comparison = Comparison(drive.source, inputs, tuple(notes),
                             f"figure5.{options.plot_format}" if options.plots else None, actuator + 1,
-                            setup.map.trigger_excursion, {name: _summary(rep) for name, rep in reps.items()}, reps)
+                            trigger_excursion(setup.map), {name: _summary(rep) for name, rep in reps.items()}, reps)
     with staged_output(out_dir) as stage:
         fmt = resolve_format(options.fmt, classical.n, options.decimate)
         for name, r in results.items():
@@ -97,7 +98,7 @@ def compare_drive(setup: Setup, drive: Drive, out_dir: Path, *, options: TraceOp
             data = figure5_data(drive.time_s, setup.washout.rate_hz, classical.block, adaptive.block, setup.geometry,
                                 actuator, setup.start_factors[0], options.style, others=others)
             auto = f"{drive.source}: actuator {actuator + 1}, {' vs '.join(results)} ({setup.geometry.name})"
-            timeplots.plot_figure5(path, data, trigger=setup.map.trigger_excursion, actuator=actuator + 1,
+            timeplots.plot_figure5(path, data, trigger=trigger_excursion(setup.map), actuator=actuator + 1,
                                    title=options.style.titled(auto), style=options.style, also_png=extra_png)
             figures.append((f"the paper's Figure 5: actuator {actuator + 1}'s excursion, {' vs '.join(results)}, "
                             "and the adaptive factors", shown))

@@ -18,6 +18,7 @@ def generate(out, *, geometry=None, washout=None, a_stop: float | None = None, t
     from mca_cli.commands.maptools import write_generated_map
     from mca_cli.config.geometry import load_geometry
     from mca_cli.config.washout import load_washout
+    from mca_cli.core.map_lookup import trigger_excursion
     from mca_cli.io.outputs import check_out_file
 
     out = check_out_file(Path(out))
@@ -29,7 +30,7 @@ def generate(out, *, geometry=None, washout=None, a_stop: float | None = None, t
                                            filter_floor=filter_floor)
     if derivation is None:
         return Outcome(smap, f"map '{smap.name}' ({smap.excursion.size}x{smap.velocity.size}), corridor |e| = "
-                             f"{smap.trigger_excursion:.3f} at rest -> {out}")
+                             f"{trigger_excursion(smap):.3f} at rest -> {out}")
     d = derivation.to_mapping()
     return Outcome(smap, f"map '{smap.name}': tilt limit {d['tilt_angle_limit_deg']:.2f}°, scale floor "
                          f"{d['scale_floor']:.3f}, trigger |e| {d['trigger']:g} (full {d['full']:g}), velocity "

@@ -21,9 +21,10 @@ from mca_cli.commands.common import (Outcome, Progress, check_algorithm, figure_
 from mca_cli.render.style import FigureStyle
 from mca_cli.render.tables import MISSING, cell, formatter, table
 from mca_cli.config.loaded_setup import Setup
-from mca_cli.core import kernel as K
+from mca_cli.core.high_level import safe_box
 from mca_cli.core.engine import Engine, initial_state
 from mca_cli.core.kinematics import normalised_excursion
+from mca_cli.core.map_lookup import limit_paths
 from mca_cli.errors import InputError
 from mca_cli.io.outputs import check_out_dir, staged_output
 
@@ -87,10 +88,10 @@ def omct_amplitudes(setup: Setup) -> dict[str, float]:
     """The linear-range amplitudes of the tighter of the two washouts, classical's and the
     adaptive MCA's (the map's path limits applied, docs/algorithm.md), lowered where the
     platform needs it: every algorithm on a setup is tested at the same amplitudes."""
-    e_safe, v_lo, v_hi = K.safe_box(setup.map.excursion, setup.map.velocity, setup.map.scale, setup.map.filter)
+    e_safe, v_lo, v_hi = safe_box(setup.map.excursion, setup.map.velocity, setup.map.scale, setup.map.filter)
     e_neutral = float(np.max(np.abs(normalised_excursion(setup.geometry.neutral_leg_lengths_m(), setup.geometry))))
     return fit_to_platform(engine_responder(setup, adaptive=False), setup.washout,
-                           linear_amplitudes(setup.map.limit_paths(setup.washout)), e_safe - e_neutral,
+                           linear_amplitudes(limit_paths(setup.map, setup.washout)), e_safe - e_neutral,
                            min(-v_lo, v_hi))
 
 
@@ -114,7 +115,7 @@ def run(specs: list[RunSpec], progress=None) -> list[OmctRun]:
         if key not in amplitudes:
             amplitudes[key] = omct_amplitudes(spec.setup)
         # the washout as the algorithm runs it: its limits decide what `active_limits` reports
-        washout = spec.setup.map.limit_paths(spec.setup.washout) if spec.algorithm == "adaptive" else spec.setup.washout
+        washout = limit_paths(spec.setup.map, spec.setup.washout) if spec.algorithm == "adaptive" else spec.setup.washout
         r = run_omct(responder(spec.setup, spec.algorithm), washout, amplitudes[key], label=label,
                      algorithm=spec.algorithm, amplitude_scale=spec.amplitude_scale,
                      linear_model=spec.algorithm in ("classical", "adaptive"), progress=step)

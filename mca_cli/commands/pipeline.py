@@ -14,19 +14,20 @@ from typing import Callable
 
 import numpy as np
 
-from mca_cli.conventions import specific_force
+from mca_cli.conventions import BLOCK_SAMPLES, specific_force
 from mca_cli.io.drive import Drive
-from mca_cli.core.engine import BLOCK_SAMPLES, Engine, ReplayResult, empty_block, run_drive
+from mca_cli.core.engine import Engine, ReplayResult, empty_block, run_drive
 from mca_cli.io.outputs import staged_output
 from mca_cli.commands.common import TraceOptions, algorithm_label
 from mca_cli.analysis.replay_report import ReplayReport
-from mca_cli.analysis.report import ReportSums, report_markdown
+from mca_cli.analysis.report import ReportSums
 from mca_cli.config.profile import as_profile
 from mca_cli.config.loaded_setup import Setup
 from mca_cli.io.stream import Blocks, drive_blocks, file_blocks
 from mca_cli.io.traces import TraceWriter, block_columns, resolve_format
 from mca_cli.commands.htmlreport import HTML_NAME, html_image, write_report_html
 from mca_cli.render.figuredata import replay_reducer
+from mca_cli.render.report_markdown import report_markdown
 
 Progress = Callable[[int, int], None] | None
 

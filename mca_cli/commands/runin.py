@@ -17,7 +17,8 @@ def runin(drives, out, *, geometry=None, washout=None, map=None, params=None, fo
           drop_duplicate_times: bool = False, progress: Progress = None) -> Outcome:
     """Run-in over `drives` (paths; a folder stands for its logs, sorted; a drive list gives each its profile) and write the latched
     file `out`. `Outcome.result` is the mapping written (config/latched.py's form)."""
-    from mca_cli.config.latched import Latched, latched_to_mapping, write_latched
+    from mca_cli.config.latched import Latched, latched_to_mapping
+    from mca_cli.io.latched_file import write_latched
     from mca_cli.config.yamlio import file_sha256
     from mca_cli.io.outputs import check_out_file
 

@@ -12,6 +12,8 @@ _PACKAGE = Path(__file__).resolve().parents[1]
 
 
 def shipped_dir(name: str) -> Path:
+    """The shipped folder `name` (configs, maps): in the installed package or beside it in a
+    checkout."""
     for candidate in (_PACKAGE / name, _PACKAGE.parent / name):
         if candidate.is_dir():
             return candidate
@@ -19,13 +21,16 @@ def shipped_dir(name: str) -> Path:
 
 
 def geometry_path() -> Path:
+    """The shipped default geometry (configs/geometry.yaml)."""
     return shipped_dir("configs") / "geometry.yaml"
 
 
 def washout_path() -> Path:
+    """The shipped default washout (configs/washout.yaml)."""
     return shipped_dir("configs") / "washout.yaml"
 
 
 def map_path() -> Path:
+    """The shipped default scale map (maps/default.yaml)."""
     return shipped_dir("maps") / "default.yaml"
 

@@ -21,6 +21,7 @@ class DriveSpec:
 
     @property
     def name(self) -> str:
+        """The log's file name."""
         return self.log.name
 
 
@@ -64,19 +65,18 @@ def read_drive_list(path: Path, default=None) -> list[DriveSpec]:
     out = []
     for i, entry in enumerate(drives):
         where = f"key 'drives[{i}]'"
-        sub = lambda k: f"key 'drives[{i}].{k}'"  # noqa: E731
         if isinstance(entry, str):
             entry = {"log": entry}
         if not isinstance(entry, dict) or not isinstance(entry.get("log"), str) or not entry["log"].strip():
             raise InputError(str(path), where, f"expected a mapping with 'log' (and 'profile'), got {entry!r}")
         extra = [k for k in entry if k not in ("log", "profile")]
         if extra:
-            raise InputError(str(path), sub(extra[0]), "unknown key (expected 'log' and 'profile')")
+            raise InputError(str(path), f"key 'drives[{i}].{extra[0]}'", "unknown key (expected 'log' and 'profile')")
         log = base / entry["log"]
         prof = default
         if entry.get("profile") is not None:
             if not isinstance(entry["profile"], str):
-                raise InputError(str(path), sub("profile"), f"expected a profile file name, got {entry['profile']!r}")
+                raise InputError(str(path), f"key 'drives[{i}].profile'", f"expected a profile file name, got {entry['profile']!r}")
             pp = base / entry["profile"]
             if pp not in profiles:
                 profiles[pp] = load_profile(pp)

@@ -30,10 +30,12 @@ class Geometry:
 
     @property
     def stroke_m(self) -> float:
+        """Actuator stroke [m]: max_length_m − min_length_m."""
         return self.max_length_m - self.min_length_m
 
     @property
     def mid_length_m(self) -> float:
+        """Actuator length at mid-stroke [m]."""
         return 0.5 * (self.min_length_m + self.max_length_m)
 
     def neutral_leg_lengths_m(self) -> np.ndarray:
@@ -43,6 +45,8 @@ class Geometry:
 
 
 def joints_from_circle(radius_m: float, angles_deg, z_m: float) -> np.ndarray:
+    """Joints on a circle of radius_m [m] at angles_deg [deg] (from +x toward +y), height z_m [m] →
+    (k, 3)."""
     a = np.radians(np.asarray(angles_deg, dtype=float))
     return np.stack([radius_m * np.cos(a), radius_m * np.sin(a), np.full(a.shape, z_m)], axis=1)
 
@@ -80,6 +84,8 @@ def _joints(keys: Keys, key: str) -> np.ndarray:
 
 
 def geometry_from_mapping(data: dict, source: str) -> Geometry:
+    """A Geometry from a geometry YAML's mapping (docs/conventions.md), validated; `source` names it
+    in errors."""
     keys = Keys(data, source)
     name = keys.text("name", Path(source).stem)
     base = _joints(keys, "base_joints")
@@ -112,4 +118,6 @@ def geometry_from_mapping(data: dict, source: str) -> Geometry:
 
 
 def load_geometry(path: str | Path) -> Geometry:
+    """The geometry YAML file at `path`, validated (docs/conventions.md); InputError if it is not
+    valid."""
     return geometry_from_mapping(read_yaml_mapping(path), str(path))

@@ -6,7 +6,6 @@ import datetime as _dt
 from dataclasses import dataclass
 from pathlib import Path
 
-import yaml
 
 from mca_cli import __version__
 from mca_cli.errors import InputError
@@ -15,6 +14,9 @@ from mca_cli.config.yamlio import Keys, file_sha256, read_yaml_mapping
 
 @dataclass(frozen=True)
 class Latched:
+    """Latched adaptive factors (scale, filter factor in (0, 1]) and what they were made with: the
+    geometry, washout and map (by SHA-256) and the run-in drives."""
+
     scale: float
     filter_factor: float
     geometry_name: str
@@ -26,6 +28,8 @@ class Latched:
 
 
 def latched_to_mapping(lat: Latched, *, geometry_path, washout_path, map_path, drives: list[dict]) -> dict:
+    """The latched file's mapping (docs/conventions.md): the factors, the files and hashes they were
+    made with, and the run-in drives."""
     return {
         "kind": "mca-latched-parameters",
         "mca_version": __version__,
@@ -39,14 +43,6 @@ def latched_to_mapping(lat: Latched, *, geometry_path, washout_path, map_path, d
         },
         "drives": drives,
     }
-
-
-def write_latched(path: Path, data: dict) -> None:
-    from mca_cli.io.outputs import staged_file
-
-    with staged_file(path) as tmp:
-        tmp.write_text("# Latched adaptive factors written by `mca runin`; read with `mca replay --params`.\n"
-                       + yaml.safe_dump(data, sort_keys=False), encoding="utf-8")
 
 
 def load_latched(path: str | Path, *, geometry_path, force: bool = False) -> Latched:

@@ -18,6 +18,9 @@ from mca_cli.config.washout import WashoutConfig, load_washout, slow_cutoff
 
 @dataclass(frozen=True)
 class Setup:
+    """The loaded setup of a run: geometry, washout, scale map (validated, frozen), the files they
+    came from, and latched factors if `--params` gave them."""
+
     geometry: Geometry
     washout: WashoutConfig
     map: ScaleMap
@@ -29,9 +32,11 @@ class Setup:
 
     @property
     def start_factors(self) -> tuple[float, float]:
+        """(scale, filter factor) the adaptive MCA starts from: the latched ones, else (1, 1)."""
         return (self.latched.scale, self.latched.filter_factor) if self.latched else (1.0, 1.0)
 
     def inputs(self) -> dict:
+        """The input files by role (geometry, washout, map, params), as a report names them."""
         out = {"geometry": self.geometry_path.name, "washout": self.washout_path.name, "map": self.map_path.name}
         if self.latched:
             out["params"] = Path(self.latched.source).name
@@ -41,6 +46,9 @@ class Setup:
 def load_setup(geometry: Path | None = None, washout: Path | None = None, smap: Path | None = None,
                params: Path | None = None, rate_hz: float | None = None, mode: str | None = None,
                force_params: bool = False) -> Setup:
+    """The geometry, washout and map files (the shipped defaults where None), validated; the washout
+    at rate_hz if given and in `mode` (latch or restore) if given; the latched factors of `params`
+    (refused if made for another geometry, unless force_params)."""
     gp = Path(geometry) if geometry else defaults.geometry_path()
     wp = Path(washout) if washout else defaults.washout_path()
     mp = Path(smap) if smap else defaults.map_path()

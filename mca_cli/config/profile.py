@@ -3,8 +3,9 @@
 A profile is a YAML file (see docs/input-profiles.md) that names, for one kind of log, the
 CSV layout, the time column and its unit, and for each vehicle-frame channel (ax, ay, az,
 wx, wy, wz) the source column, its unit and its sign. Gravity can be removed and a tilted
-mount levelled. Loading validates everything once into the frozen objects below; applying
-a profile (``vehicle_channels``) is pure array work and is called by ``drive.read_drive``.
+mount levelled. Loading validates everything once into the frozen objects below; the
+reading pipeline applies them (``io.log.DriveLog``: the mapping in ``io.mapping``, the frames
+in ``io.frames``).
 """
 
 from __future__ import annotations
@@ -18,11 +19,8 @@ import numpy as np
 from mca_cli.conventions import G
 from mca_cli.errors import InputError
 from mca_cli.config.yamlio import Keys, read_yaml_mapping
-from mca_cli.io.csv_reader import CsvLayout
 
 AXES = ("x", "y", "z")
-ACCEL_NAMES = ("ax", "ay", "az")
-GYRO_NAMES = ("wx", "wy", "wz")
 
 # Unit name -> factor to SI, per kind of quantity. Names are matched exactly.
 TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6, "µs": 1e-6, "ns": 1e-9}
@@ -35,6 +33,24 @@ LEVEL_METHODS = ("none", "mean_gravity")
 FRAMES = ("vehicle", "earth")
 HEADING_CONVENTIONS = ("yaw", "compass")
 GROUPS = ("accel", "gyro", "speed", "orientation")   # what `files` may place in a file of its own
+
+
+@dataclass(frozen=True)
+class CsvLayout:
+    """Where the names row and the data are, and how cells are separated.
+
+    header_line : 1-based line number of the column-names row.
+    skip_lines : further 1-based line numbers to skip (e.g. a units row); blank lines are
+        always skipped.
+    decimal : the decimal mark of the numbers ('.' or ',').
+    """
+
+    header_line: int = 1
+    skip_lines: tuple[int, ...] = ()
+    delimiter: str = ","
+    quotechar: str = '"'
+    encoding: str = "utf-8"
+    decimal: str = "."
 
 
 @dataclass(frozen=True)
@@ -69,10 +85,12 @@ class ChannelSpec:
 
     @property
     def gain(self) -> float:
+        """The factor a source value is multiplied by: sign × scale × unit factor to SI."""
         return self.sign * self.scale * self.factor
 
     @property
     def source(self) -> tuple[str | None, str]:
+        """(file group or None for the log itself, column) the channel is read from."""
         return (self.file, self.column)
 
 
@@ -98,6 +116,7 @@ class Orientation:
     quaternion: tuple[ChannelSpec, ...] = ()
 
     def specs(self) -> tuple[ChannelSpec, ...]:
+        """The orientation's channels: the heading, or the four quaternion columns."""
         return ((self.heading,) if self.heading else ()) + self.quaternion
 
 
@@ -140,10 +159,6 @@ class InputProfile:
             if spec.file == file:
                 used.setdefault(spec.column, spec.key)
         return used
-
-    def time_of(self, file: str | None) -> TimeSpec:
-        fs = next((f for f in self.files if f.group == file), None)
-        return fs.time if fs else self.time
 
 
 def as_profile(profile) -> InputProfile | None:
@@ -377,28 +392,3 @@ def _channel_mapping(c: Keys, key: str, group_unit: str, units: dict[str, float]
     unit = _unit(c, "unit", table, ... if differentiate else group_unit)
     c.reject_unknown()
     return ChannelSpec(column, unit, table[unit], float(sign), scale, differentiate, key, file)
-
-
-# --- the rotations a profile applies (pure) ------------------------------------------------
-
-def levelling_rotation(specific_force: np.ndarray) -> tuple[np.ndarray, float, np.ndarray]:
-    """The smallest rotation taking the mean of specific_force (n, 3) onto +z.
-
-    Returns (R (3, 3) with R @ mean ∥ +z, rotation angle [deg], the mean (3,) [m/s²]).
-    """
-    mean_f = specific_force.mean(axis=0)
-    rot, angle = rotation_onto_z(mean_f)
-    return rot, angle, mean_f
-
-
-def rotation_onto_z(mean_f: np.ndarray) -> tuple[np.ndarray, float]:
-    """The smallest rotation taking the vector mean_f (3,) onto +z: (R (3, 3), angle [deg])."""
-    u = mean_f / np.linalg.norm(mean_f)
-    z = np.array([0.0, 0.0, 1.0])
-    axis = np.cross(u, z)
-    s, c = np.linalg.norm(axis), float(np.dot(u, z))
-    if s < 1e-12:
-        return (np.eye(3), 0.0) if c > 0 else (np.diag([1.0, -1.0, -1.0]), 180.0)
-    k = axis / s
-    kx = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + s * kx + (1 - c) * (kx @ kx), float(np.degrees(np.arctan2(s, c)))  # Rodrigues

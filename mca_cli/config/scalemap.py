@@ -4,6 +4,7 @@ Two tables over normalised actuator excursion |e| (0 at mid-stroke, 1 at the str
 limit) and normalised velocity toward the nearer limit (v / max_velocity, negative when moving
 away): the adaptive scale factor and the filter factor, each in (0, 1]. The high-level unit
 looks every actuator up every sample; the smallest value over the six is the critical one.
+The look-up and the path limits the map brings are algorithm code: `core.map_lookup`.
 """
 
 from __future__ import annotations
@@ -32,63 +33,12 @@ class ScaleMap:
     geometry_sha256: str = ""  # of the geometry file `mca map generate` derived it from, if known
     washout_sha256: str = ""   # of the washout file it was derived for, if known
     # Path limits the map derives for its geometry and washout (None: the washout's own). They
-    # act with the high-level unit: the tilt the platform can hold with a stroke reserve.
+    # act with the high-level unit (core.map_lookup.limit_paths): the tilt the platform can
+    # hold with a stroke reserve.
     tilt_angle_limit_rad: float | None = None
     tilt_rate_limit_radps: float | None = None
     translation_limit_mps2: tuple[float, float, float] | None = None  # soft limits of the translation input
     rotation_limit_radps: tuple[float, float, float] | None = None    # soft limits of the rotation input
-
-    def limit_paths(self, washout):
-        """The washout with this map's path limits applied (the tighter of the two), as the
-        adaptive MCA runs it; classical runs the washout as it is."""
-        from dataclasses import replace
-
-        tilt, trans, rot = washout.tilt, washout.translation, washout.rotation
-
-        def tighter(own, mine):
-            return own if mine is None else type(own)(np.minimum(own, mine).tolist()) if isinstance(own, tuple) \
-                else min(own, mine)
-
-        angle = tighter(tilt.angle_limit_rad, self.tilt_angle_limit_rad)
-        rate = tighter(tilt.rate_limit_radps, self.tilt_rate_limit_radps)
-        t_lim = tighter(trans.limit_mps2, self.translation_limit_mps2)
-        r_lim = tighter(rot.limit_radps, self.rotation_limit_radps)
-        if (angle, rate, t_lim, r_lim) == (tilt.angle_limit_rad, tilt.rate_limit_radps, trans.limit_mps2, rot.limit_radps):
-            return washout
-        return replace(washout, tilt=replace(tilt, angle_limit_rad=angle, rate_limit_radps=rate),
-                       translation=replace(trans, limit_mps2=t_lim), rotation=replace(rot, limit_radps=r_lim))
-
-    @property
-    def trigger_excursion(self) -> float:
-        """|e| at which downscaling starts for an actuator at rest (the corridor of Figure 5)."""
-        return corridor_excursion(self, 0.0)
-
-    def lookup(self, excursion_abs: np.ndarray, velocity_toward: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Bilinear interpolation, clamped to the table's edges → (scale, filter)."""
-        return (_bilinear(self.excursion, self.velocity, self.scale, excursion_abs, velocity_toward),
-                _bilinear(self.excursion, self.velocity, self.filter, excursion_abs, velocity_toward))
-
-
-def _bilinear(xa, ya, table, x, y):
-    x = np.clip(np.asarray(x, dtype=float), xa[0], xa[-1])
-    y = np.clip(np.asarray(y, dtype=float), ya[0], ya[-1])
-    i = np.clip(np.searchsorted(xa, x, side="right") - 1, 0, len(xa) - 2)
-    j = np.clip(np.searchsorted(ya, y, side="right") - 1, 0, len(ya) - 2)
-    tx = (x - xa[i]) / (xa[i + 1] - xa[i])
-    ty = (y - ya[j]) / (ya[j + 1] - ya[j])
-    # two linear steps, each a + t·(b − a): exact on a plateau (equal corners give their value)
-    lo = table[i, j] + tx * (table[i + 1, j] - table[i, j])
-    hi = table[i, j + 1] + tx * (table[i + 1, j + 1] - table[i, j + 1])
-    return lo + ty * (hi - lo)
-
-
-def corridor_excursion(smap: ScaleMap, velocity_toward: float) -> float:
-    """Smallest |e| where the scale falls below 1 at the given velocity (1.0 if never,
-    the axis start if already below 1 there)."""
-    e = np.linspace(smap.excursion[0], smap.excursion[-1], 2001)
-    s = _bilinear(smap.excursion, smap.velocity, smap.scale, e, np.full_like(e, velocity_toward))
-    below = np.flatnonzero(s < 1.0 - 1e-9)
-    return float(e[below[0] - 1]) if below.size and below[0] > 0 else (float(e[0]) if below.size else 1.0)
 
 
 def _axis(keys: Keys, key: str) -> np.ndarray:
@@ -134,6 +84,8 @@ def _positive_triple(keys: Keys, key: str, to_si: float) -> tuple[float, float, 
 
 
 def map_from_mapping(data: dict, source: str) -> ScaleMap:
+    """A ScaleMap from a map YAML's mapping (docs/conventions.md), validated; `source` names it in
+    errors."""
     keys = Keys(data, source)
     name = keys.text("name", Path(source).stem)
     e = _axis(keys, "excursion")
@@ -165,10 +117,14 @@ def map_from_mapping(data: dict, source: str) -> ScaleMap:
 
 
 def load_map(path: str | Path) -> ScaleMap:
+    """The scale-map YAML file at `path`, validated (docs/conventions.md); InputError if it is not
+    valid."""
     return map_from_mapping(read_yaml_mapping(path), str(path))
 
 
 def map_to_mapping(smap: ScaleMap, generated_from: dict | None = None, derivation: dict | None = None) -> dict:
+    """The map as its YAML mapping (what `map_from_mapping` reads), with where it was generated from
+    and the derivation's numbers if given."""
     out = {"name": smap.name, "rule": smap.rule}
     if generated_from:
         out["generated_from"] = generated_from

@@ -17,6 +17,9 @@ from mca_cli.config.yamlio import Keys, read_yaml_mapping
 
 @dataclass(frozen=True)
 class TranslationParams:
+    """The translation path (docs/algorithm.md): scale, soft limit [m/s²], 2nd-order high-pass
+    (cutoff_hz, damping) and a 1st-order high-pass (first_order_cutoff_hz, 0: off)."""
+
     scale: tuple[float, float, float] = (0.5, 0.5, 0.5)        # [-] per axis x, y, z
     limit_mps2: tuple[float, float, float] = (5.0, 5.0, 4.0)   # soft limit of the scaled input
     cutoff_hz: float = 0.6                                   # 2nd-order high-pass natural frequency
@@ -26,6 +29,9 @@ class TranslationParams:
 
 @dataclass(frozen=True)
 class TiltParams:
+    """Tilt coordination: scale of f_x, f_y, 2nd-order low-pass, tilt-rate and tilt-angle limits
+    [rad/s, rad]."""
+
     scale: tuple[float, float] = (0.5, 0.5)                  # [-] of f_x (pitch) and f_y (roll)
     cutoff_hz: float = 0.5                                   # 2nd-order low-pass natural frequency
     damping: float = 1.0
@@ -35,6 +41,9 @@ class TiltParams:
 
 @dataclass(frozen=True)
 class RotationParams:
+    """The rotation path: scale of the roll, pitch, yaw rates, soft limit [rad/s], 2nd-order
+    high-pass."""
+
     scale: tuple[float, float, float] = (0.5, 0.5, 0.5)      # roll, pitch, yaw rate
     limit_radps: tuple[float, float, float] = (math.radians(20.0),) * 3  # soft limit of scaled rate
     cutoff_hz: float = 0.3                                   # 2nd-order high-pass natural frequency
@@ -43,6 +52,9 @@ class RotationParams:
 
 @dataclass(frozen=True)
 class AdaptiveParams:
+    """The high-level unit: latch or restore, the paths the scale factor multiplies and whose
+    cut-offs the filter factor raises, and the factors' rates of change."""
+
     mode: str = "latch"                       # latch: keep the lowest factor; restore: follow the map
     scale_translation: bool = True            # which path inputs the scale factor multiplies
     scale_tilt: bool = True
@@ -56,6 +68,9 @@ class AdaptiveParams:
 
 @dataclass(frozen=True)
 class WashoutConfig:
+    """A washout (the classical MCA, docs/algorithm.md) at rate_hz [Hz]: its three paths and the
+    adaptive unit's settings; validated, frozen."""
+
     rate_hz: float = 100.0
     translation: TranslationParams = TranslationParams()
     tilt: TiltParams = TiltParams()
@@ -64,6 +79,7 @@ class WashoutConfig:
     name: str = "washout"
 
     def with_rate(self, rate_hz: float) -> "WashoutConfig":
+        """The same washout run at rate_hz [Hz]."""
         return replace(self, rate_hz=float(rate_hz))
 
 
@@ -83,6 +99,8 @@ def _triple(keys: Keys, key: str, n: int, default, *, positive=False, nonnegativ
 
 
 def washout_from_mapping(data: dict, source: str) -> WashoutConfig:
+    """A WashoutConfig from a washout YAML's mapping (docs/conventions.md; missing keys take the
+    defaults), validated; `source` names it in errors."""
     keys = Keys(data, source)
     d = WashoutConfig()
     name = keys.text("name", Path(source).stem)
@@ -157,6 +175,8 @@ def slow_cutoff(cfg: WashoutConfig) -> tuple[str, float] | None:
 
 
 def load_washout(path: str | Path) -> WashoutConfig:
+    """The washout YAML file at `path`, validated (docs/conventions.md); InputError if it is not
+    valid."""
     return washout_from_mapping(read_yaml_mapping(path), str(path))
 
 

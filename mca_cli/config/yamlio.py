@@ -92,12 +92,16 @@ class Keys:
         return f"key '{self.prefix}{key}'"
 
     def error(self, key: str, problem: str) -> InputError:
+        """An InputError at `key` of this file (its full key path), saying `problem`."""
         return InputError(self.source, self._where(key), problem)
 
     def has(self, key: str) -> bool:
+        """Whether the mapping has `key`."""
         return key in self.data
 
     def raw(self, key: str, default: Any = ...) -> Any:
+        """The value at `key` as it is (marked used); `default` if missing, or an error without
+        one."""
         self._used.add(key)
         if key not in self.data:
             if default is ...:
@@ -107,6 +111,7 @@ class Keys:
 
     def number(self, key: str, default: Any = ..., *, positive: bool = False,
                nonnegative: bool = False, lo: float | None = None, hi: float | None = None) -> float:
+        """The number at `key` (finite, within the bounds asked for) as a float."""
         value = self.raw(key, default)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise self.error(key, f"expected a number, got {value!r}")
@@ -124,24 +129,28 @@ class Keys:
         return value
 
     def boolean(self, key: str, default: Any = ...) -> bool:
+        """The true/false at `key`."""
         value = self.raw(key, default)
         if not isinstance(value, bool):
             raise self.error(key, f"expected true or false, got {value!r}")
         return value
 
     def choice(self, key: str, choices: tuple[str, ...], default: Any = ...) -> str:
+        """The value at `key`, one of `choices`."""
         value = self.raw(key, default)
         if value not in choices:
             raise self.error(key, f"expected one of {', '.join(choices)}, got {value!r}")
         return value
 
     def text(self, key: str, default: Any = ...) -> str:
+        """The non-empty string at `key`."""
         value = self.raw(key, default)
         if not isinstance(value, str) or not value:
             raise self.error(key, f"expected a non-empty string, got {value!r}")
         return value
 
     def section(self, key: str, default: Any = ...) -> "Keys":
+        """The mapping at `key` as Keys (its errors name the nested key path)."""
         value = self.raw(key, default)
         if not isinstance(value, dict):
             raise self.error(key, f"expected a mapping, got {type(value).__name__}")
@@ -156,4 +165,5 @@ class Keys:
 
 
 def np_isfinite(value: float) -> bool:
+    """Whether a float is finite (without importing numpy)."""
     return value == value and value not in (float("inf"), float("-inf"))

@@ -14,12 +14,12 @@ import numpy as np
 
 import mca_cli.core.kernel as K
 from mca_cli.core.jit import import_numba
-from mca_cli.conventions import specific_force
+from mca_cli.conventions import BLOCK_SAMPLES, specific_force
 from mca_cli.config.geometry import Geometry
 from mca_cli.config.scalemap import ScaleMap
 from mca_cli.config.washout import WashoutConfig
-
-BLOCK_SAMPLES = 65536
+from mca_cli.core.high_level import safe_box
+from mca_cli.core.map_lookup import limit_paths
 
 
 @lru_cache(maxsize=None)
@@ -44,8 +44,10 @@ def kernel(name: str | None = None):
 
 
 def pack_params(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, adaptive: bool) -> np.ndarray:
+    """The kernel's parameter vector (kernel.P_*) of a geometry, washout and map; adaptive: with the
+    map's path limits and the high-level unit on."""
     if adaptive:  # the high-level unit brings the map's path limits (the tilt the platform can hold)
-        washout = smap.limit_paths(washout)
+        washout = limit_paths(smap, washout)
     t, k, r, a = washout.translation, washout.tilt, washout.rotation, washout.adaptive
     p = np.zeros(K.N_PARAMS)
     two_pi = 2.0 * np.pi
@@ -74,7 +76,7 @@ def pack_params(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, adap
     p[K.P_LMID] = geometry.mid_length_m
     p[K.P_HALF] = 0.5 * geometry.stroke_m
     p[K.P_VMAX] = geometry.max_velocity_mps
-    p[K.P_SAFE_E:K.P_SAFE_E + 3] = K.safe_box(smap.excursion, smap.velocity, smap.scale, smap.filter)
+    p[K.P_SAFE_E:K.P_SAFE_E + 3] = safe_box(smap.excursion, smap.velocity, smap.scale, smap.filter)
     return p
 
 
@@ -101,6 +103,7 @@ class Block:
 
     @property
     def n(self) -> int:
+        """The number of samples."""
         return int(self.scale.shape[0])
 
     def rows(self, start: int, stop: int) -> "Block":
@@ -129,6 +132,7 @@ class Engine:
 
     @property
     def filter_factor(self) -> float:
+        """The filter factor now (the latched one in latch mode)."""
         return float(self.state[K.S_FILTER])
 
     @property
@@ -154,6 +158,7 @@ class Engine:
 
 
 def empty_block(n: int) -> Block:
+    """A Block of n samples to be filled (uninitialised arrays)."""
     return Block(np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6)), np.empty(n), np.empty(n),
                  np.empty(n, dtype=np.int64), np.empty((n, 3)), np.empty((n, 3)))
 
@@ -174,6 +179,7 @@ class ReplayResult:
 
     @property
     def n(self) -> int:
+        """The number of samples."""
         return int(self.time_s.shape[0])
 
 

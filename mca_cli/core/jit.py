@@ -26,7 +26,7 @@ def import_numba():
     sys.meta_path.insert(0, blocker)
     try:
         import numba
-        import numba.np.arraymath  # noqa: F401  (where numba looks for scipy, at first compile)
+        import numba.np.arraymath  # (where numba looks for scipy, at first compile)
     finally:
         sys.meta_path.remove(blocker)
     return numba

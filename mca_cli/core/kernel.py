@@ -17,16 +17,14 @@ from __future__ import annotations
 import math
 import os
 
-from mca_cli.conventions import G
+from mca_cli import conventions
+from mca_cli.conventions import G, body_rate
 from mca_cli.core import filters, high_level, kinematics
 from mca_cli.core.filters import (rotation_coeffs, rotation_path, tilt_coeffs, tilt_path,
                                   translation_coeffs, translation_path)
 from mca_cli.core.high_level import (NO_FACTORS, NO_LEG, SAFE_FACTORS, factor_update, in_safe_box,
                                      interpolate, leg_excursion, select_leg)
 from mca_cli.core.kinematics import leg_step, rotation_of
-# Re-exported, as the rest of the package and the tests name them (kernel.safe_box, ...).
-from mca_cli.core.filters import rotation_step, second_order_coeffs, translation_step  # noqa: F401
-from mca_cli.core.high_level import cell, safe_box  # noqa: F401
 
 # --- parameter vector layout -------------------------------------------------------------
 P_DT = 0
@@ -77,6 +75,7 @@ N_STATE = 41
 
 
 def identity(fn):
+    """The loop not compiled: the plain Python kernel."""
     return fn
 
 
@@ -140,11 +139,8 @@ def cues(rot, roll, pitch, droll, dpitch, dyaw, ap0, ap1, ap2, simf, simw, k):
     force from the platform acceleration ap [m/s²], angular rate from the Euler rates;
     returns the angular rate in the base frame. rot: `kinematics.rotation_of`."""
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = rot
-    cf, sf = math.cos(roll), math.sin(roll)
-    ct, stt = math.cos(pitch), math.sin(pitch)
-    wb0 = droll - stt * dyaw
-    wb1 = cf * dpitch + sf * ct * dyaw
-    wb2 = -sf * dpitch + cf * ct * dyaw
+    wb0, wb1, wb2 = body_rate(math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
+                              droll, dpitch, dyaw)
     simw[k, 0] = wb0
     simw[k, 1] = wb1
     simw[k, 2] = wb2
@@ -240,7 +236,7 @@ def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
     store_state(st, ts, ks, rs, fac)
 
 
-HELPERS = (filters.STEPS + kinematics.STEPS + high_level.STEPS
+HELPERS = (conventions.STEPS + filters.STEPS + kinematics.STEPS + high_level.STEPS
            + (path_inputs, path_coeffs, load_state, store_state, cues))
 # Inlined by numba into the loop before LLVM sees it: the compiled loop is then the one it was
 # with the steps written inline (bit for bit the same traces, the same speed). The others,
@@ -252,7 +248,7 @@ INLINE = (filters.second_order, filters.second_order_coeffs, filters.soft_limit,
           filters.tilt_coeffs, filters.rotation_coeffs, filters.translation_path,
           filters.tilt_path, filters.rotation_path, rotation_of, leg_step, high_level.rate_follow,
           leg_excursion, select_leg, factor_update, in_safe_box, path_inputs, load_state,
-          store_state, cues)
+          store_state, cues) + conventions.STEPS
 
 
 class _StampedLocator:
@@ -268,7 +264,7 @@ class _StampedLocator:
 
     def get_source_stamp(self):
         steps = tuple((os.stat(m.__file__).st_mtime, os.stat(m.__file__).st_size)
-                      for m in (filters, kinematics, high_level))
+                      for m in (conventions, filters, kinematics, high_level))
         return (self._inner.get_source_stamp(), steps)
 
     @classmethod

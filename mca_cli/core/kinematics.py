@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 
-from mca_cli.conventions import base_from_platform
+from mca_cli.conventions import base_from_platform, rotation_entries
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:  # a type only: the geometry's own checks need none of this module
@@ -59,14 +59,10 @@ def normalised_excursion(lengths_m: np.ndarray, geometry: Geometry) -> np.ndarra
 # --- one pose, for the kernel's loop (scalars and tuples; the same equations as above) ----
 
 def rotation_of(roll, pitch, yaw):
-    """R = Rz·Ry·Rx of one pose (conventions.base_from_platform) as its nine entries, row
+    """R = Rz·Ry·Rx of one pose (conventions.rotation_entries) as its nine entries, row
     by row."""
-    cf, sf = math.cos(roll), math.sin(roll)
-    ct, stt = math.cos(pitch), math.sin(pitch)
-    cps, sps = math.cos(yaw), math.sin(yaw)
-    return (cps * ct, cps * stt * sf - sps * cf, cps * stt * cf + sps * sf,
-            sps * ct, sps * stt * sf + cps * cf, sps * stt * cf - cps * sf,
-            -stt, ct * sf, ct * cf)
+    return rotation_entries(math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
+                            math.cos(yaw), math.sin(yaw))
 
 
 def leg_step(rot, pos, vel, omega, plat, base, h0, i):

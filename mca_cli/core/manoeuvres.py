@@ -37,95 +37,121 @@ def translation_position_response(w_radps: float, zeta: float, wb_radps: float, 
 
 def battery(washout, rate_hz: float | None = None) -> list[tuple[str, np.ndarray, np.ndarray]]:
     """[(name, accel (n, 3) [m/s²], omega (n, 3) [rad/s])] for the washout's paths."""
-    rate = float(rate_hz or washout.rate_hz)
-    t_cfg = washout.translation
-    two_pi = 2 * math.pi
-    lead = int(1.0 * rate)
+    b = _Shaper(float(rate_hz or washout.rate_hz))
+    return (_sustained(b) + _translation_reversals(b, washout.translation) + _slaloms_and_spin(b)
+            + _rate_reversals(b) + _kerbs_racing_and_crash(b))
 
-    def blank(seconds: float):
-        n = int(seconds * rate)
+
+class _Shaper:
+    """Blank inputs of a duration, and a manoeuvre padded with 1 s of rest before it and 6 s
+    after it (so the washout returns to neutral in the traces)."""
+
+    def __init__(self, rate: float):
+        self.rate = rate
+        self.lead = int(1.0 * rate)
+
+    def blank(self, seconds: float):
+        n = int(seconds * self.rate)
         return np.zeros((n, 3)), np.zeros((n, 3))
 
-    def padded(acc, om):
-        z = np.zeros((lead, 3))
-        tail = np.zeros((int(6 * rate), 3))
+    def padded(self, acc, om):
+        z = np.zeros((self.lead, 3))
+        tail = np.zeros((int(6 * self.rate), 3))
         return np.concatenate([z, acc, tail]), np.concatenate([z, om, tail])
 
+
+def _sustained(b: _Shaper) -> list:
+    """Sustained inputs far beyond the soft limits, alone and combined (braking in a corner):
+    the tilt path goes to its angle limit and stays there."""
     out = []
-    # Sustained inputs far beyond the soft limits, alone and combined (braking in a corner):
-    # the tilt path goes to its angle limit and stays there.
     for name, a in (("brake 2.5 g", (-2.5, 0, 0)), ("accelerate 1.5 g", (1.5, 0, 0)),
                     ("corner left 2.5 g", (0, 2.5, 0)), ("corner right 2.5 g", (0, -2.5, 0)),
                     ("brake and corner 1.8 g", (-1.8, 1.8, 0)), ("accelerate and corner 1.5 g", (1.5, -1.5, 0))):
-        acc, om = blank(15.0)
+        acc, om = b.blank(15.0)
         acc[:] = np.asarray(a) * G
         om[:, 2] = 0.5 * np.sign(a[1]) if a[1] else 0.0
-        out.append((name, *padded(acc, om)))
+        out.append((name, *b.padded(acc, om)))
+    return out
 
-    # Reversals timed to the translation filter's worst case (the sign of its position impulse
-    # response, reversed), at a racing car's extremes (surge 1.5 g, sway 2 g, heave 1 g: past
-    # the soft limits), each axis alone, and surge with sway at 1 g after a held corner has
-    # put the tilt at its limit.
+
+def _translation_reversals(b: _Shaper, t_cfg) -> list:
+    """Reversals timed to the translation filter's worst case (the sign of its position impulse
+    response, reversed), at a racing car's extremes (surge 1.5 g, sway 2 g, heave 1 g: past
+    the soft limits), each axis alone, and surge with sway at 1 g after a held corner has
+    put the tilt at its limit."""
+    rate, two_pi = b.rate, 2 * math.pi
+    out = []
     n_w = int(4.0 * rate)
     hp = translation_position_response(two_pi * t_cfg.cutoff_hz, t_cfg.damping,
                                        two_pi * t_cfg.first_order_cutoff_hz, rate, n_w)
     pattern = _worst_sign(hp, n_w)
     for axis, name, amp_g in ((0, "surge reversals", 1.5), (1, "sway reversals", 2.0), (2, "heave reversals", 1.0)):
-        acc, om = blank(2 * n_w / rate)
+        acc, om = b.blank(2 * n_w / rate)
         acc[:n_w, axis] = amp_g * G * pattern
         acc[n_w:, axis] = -amp_g * G * pattern
-        out.append((name, *padded(acc, om)))
-    hold_acc, hold_om = blank(6.0)
+        out.append((name, *b.padded(acc, om)))
+    hold_acc, hold_om = b.blank(6.0)
     hold_acc[:, 0], hold_acc[:, 1] = -1.5 * G, 1.5 * G
-    acc, om = blank(2 * n_w / rate)
+    acc, om = b.blank(2 * n_w / rate)
     for axis in (0, 1):
         acc[:n_w, axis] = 1.0 * G * pattern
         acc[n_w:, axis] = -1.0 * G * pattern
     out.append(("surge and sway reversals after a held corner",
-                *padded(np.concatenate([hold_acc, acc]), np.concatenate([hold_om, om]))))
+                *b.padded(np.concatenate([hold_acc, acc]), np.concatenate([hold_om, om]))))
+    return out
 
-    # Slaloms: lateral 2 g with the yaw rate of 20 m/s and some roll, at three frequencies.
+
+def _slaloms_and_spin(b: _Shaper) -> list:
+    """Slaloms: lateral 2 g with the yaw rate of 20 m/s and some roll, at three frequencies;
+    a spin: yaw 3 rad/s held, stopped abruptly."""
+    rate, two_pi = b.rate, 2 * math.pi
+    out = []
     for f_hz in (0.25, 0.5, 1.0):
-        acc, om = blank(12.0)
+        acc, om = b.blank(12.0)
         t = np.arange(acc.shape[0]) / rate
         acc[:, 1] = 2 * G * np.sin(two_pi * f_hz * t)
         om[:, 2] = acc[:, 1] / 20.0
         om[:, 0] = -0.3 * np.sin(two_pi * f_hz * t)
-        out.append((f"slalom 2 g {f_hz:g} Hz", *padded(acc, om)))
-
-    # A spin: yaw 3 rad/s held, stopped abruptly.
-    acc, om = blank(8.0)
+        out.append((f"slalom 2 g {f_hz:g} Hz", *b.padded(acc, om)))
+    acc, om = b.blank(8.0)
     om[: int(4 * rate), 2] = 3.0
-    out.append(("spin", *padded(acc, om)))
-    # Held rates far beyond the soft limit that reverse every 2 s, each axis alone (a reversal
-    # is a step of twice the limit through the high-pass), and a car's roll with its yaw in a
-    # violent slalom (0.6 and 1.5 rad/s) together.
+    out.append(("spin", *b.padded(acc, om)))
+    return out
+
+
+def _rate_reversals(b: _Shaper) -> list:
+    """Held rates far beyond the soft limit that reverse every 2 s, each axis alone (a reversal
+    is a step of twice the limit through the high-pass), and a car's roll with its yaw in a
+    violent slalom (0.6 and 1.5 rad/s) together."""
+    out = []
     for amp, name in (((2.0, 0, 0), "roll rate reversals"), ((0, 2.0, 0), "pitch rate reversals"),
                       ((0, 0, 3.0), "yaw rate reversals"), ((0.6, 0, 1.5), "roll and yaw rate reversals")):
-        acc, om = blank(8.0)
-        t = np.arange(om.shape[0]) / rate
+        acc, om = b.blank(8.0)
+        t = np.arange(om.shape[0]) / b.rate
         om[:] = np.where((t % 4.0) < 2.0, 1.0, -1.0)[:, None] * np.asarray(amp)
-        out.append((name, *padded(acc, om)))
+        out.append((name, *b.padded(acc, om)))
+    return out
 
-    # Kerbs in a 1.5 g corner: 8 Hz vertical and roll bursts of 0.4 s every second.
-    acc, om = blank(10.0)
+
+def _kerbs_racing_and_crash(b: _Shaper) -> list:
+    """Kerbs in a 1.5 g corner (8 Hz vertical and roll bursts of 0.4 s every second); racing:
+    corners and straights of random strength (to 2 g) and length, braking into the corners,
+    the yaw rate of the speed, kerbs on some corner exits, three seeded sequences; a crash
+    pulse: 10 g for 0.1 s."""
+    rate, two_pi = b.rate, 2 * math.pi
+    acc, om = b.blank(10.0)
     t = np.arange(acc.shape[0]) / rate
     burst = (t % 1.0) < 0.4
     acc[:, 1] = 1.5 * G
     acc[:, 2] = 10.0 * np.sin(two_pi * 8 * t) * burst
     om[:, 0] = 0.8 * np.sin(two_pi * 8 * t) * burst
     om[:, 2] = 1.5 * G / 25.0
-    out.append(("kerbs in a corner", *padded(acc, om)))
-
-    # Racing: corners and straights of random strength (to 2 g) and length, braking into the
-    # corners, the yaw rate of the speed, kerbs on some corner exits; three seeded sequences.
+    out = [("kerbs in a corner", *b.padded(acc, om))]
     for seed in range(3):
-        out.append((f"racing sequence {seed + 1}", *padded(*_racing(rate, np.random.default_rng(seed)))))
-
-    # A crash pulse: 10 g for 0.1 s.
-    acc, om = blank(3.0)
+        out.append((f"racing sequence {seed + 1}", *b.padded(*_racing(rate, np.random.default_rng(seed)))))
+    acc, om = b.blank(3.0)
     acc[: max(1, int(0.1 * rate)), 0] = -10 * G
-    out.append(("crash pulse", *padded(acc, om)))
+    out.append(("crash pulse", *b.padded(acc, om)))
     return out
 
 

@@ -53,7 +53,6 @@ TRIGGERS = (0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2)   # predicted |e| where down
 VELOCITY_TRIGGERS = (0.95, 0.85, 0.75, 0.65, 0.55)      # |v|/v_max where it starts at any excursion
 FULLS = (1.0, 0.9)
 SCORE_TOLERANCE = 0.002
-DWELL_S = 0.0  # a new low latches once it has held this long: jolts and sensor noise do not  # predicted |e| where the factors reach their floors
 
 
 @dataclass(frozen=True)
@@ -78,6 +77,7 @@ class Derivation:
     fidelity_score: float         # mean normalised specific-force RMSE on fidelity_drives (lower is better)
 
     def to_mapping(self) -> dict:
+        """The derivation's numbers as the map YAML's `derivation` mapping (degrees, rounded)."""
         deg = np.degrees
         return {"held_tilt_deg": round(float(deg(self.held_tilt_rad)), 3),
                 "tilt_angle_limit_deg": round(float(deg(self.tilt_angle_limit_rad)), 3),
@@ -136,6 +136,7 @@ class PathLimits:
     rotation_radps: tuple[float, float, float]     # soft limits of the rotation input
 
     def applied(self, washout: WashoutConfig) -> WashoutConfig:
+        """The washout with these path limits in place of its own."""
         return replace(washout, tilt=replace(washout.tilt, angle_limit_rad=self.tilt_angle_rad,
                                              rate_limit_radps=self.tilt_rate_radps),
                        translation=replace(washout.translation, limit_mps2=self.translation_mps2),

@@ -31,7 +31,8 @@ import numpy as np
 import scipy.sparse as sp
 
 from mca_cli.config.geometry import Geometry
-from mca_cli.conventions import G, base_from_platform, body_rate_from_euler_rate, specific_force
+from mca_cli.conventions import (G, base_from_platform, body_rate_from_euler_rate, euler_rate_entries,
+                                 rotation_entries, specific_force)
 from mca_cli.core.engine import Block
 
 SOLVER = "clarabel"
@@ -114,9 +115,8 @@ def rotation_and_partials(angles: np.ndarray) -> np.ndarray:
     (cf, ct, cp), (sf, st, sp) = np.cos(angles).T, np.sin(angles).T
     out = np.zeros((4, angles.shape[0], 3, 3))
     R, dF, dT, dP = out
-    R[:, 0, 0], R[:, 0, 1], R[:, 0, 2] = cp * ct, cp * st * sf - sp * cf, cp * st * cf + sp * sf
-    R[:, 1, 0], R[:, 1, 1], R[:, 1, 2] = sp * ct, sp * st * sf + cp * cf, sp * st * cf - cp * sf
-    R[:, 2, 0], R[:, 2, 1], R[:, 2, 2] = -st, ct * sf, ct * cf
+    (R[:, 0, 0], R[:, 0, 1], R[:, 0, 2], R[:, 1, 0], R[:, 1, 1], R[:, 1, 2],
+     R[:, 2, 0], R[:, 2, 1], R[:, 2, 2]) = rotation_entries(cf, sf, ct, st, cp, sp)
     dF[:, :, 1], dF[:, :, 2] = R[:, :, 2], -R[:, :, 1]          # R·∂Rx/∂φ: columns 1, 2 turned
     dT[:, 0, 0], dT[:, 0, 1], dT[:, 0, 2] = -cp * st, cp * ct * sf, cp * ct * cf
     dT[:, 1, 0], dT[:, 1, 1], dT[:, 1, 2] = -sp * st, sp * ct * sf, sp * ct * cf
@@ -130,7 +130,7 @@ def euler_matrix_and_partials(roll: np.ndarray, pitch: np.ndarray) -> np.ndarray
     cf, sf, ct, st = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch)
     E = np.zeros((3, roll.shape[0], 3, 3))
     E[0, :, 0, 0] = 1.0
-    E[0, :, 0, 2], E[0, :, 1, 1], E[0, :, 1, 2], E[0, :, 2, 1], E[0, :, 2, 2] = -st, cf, sf * ct, -sf, cf * ct
+    E[0, :, 0, 2], E[0, :, 1, 1], E[0, :, 1, 2], E[0, :, 2, 1], E[0, :, 2, 2] = euler_rate_entries(cf, sf, ct, st)
     E[1, :, 1, 1], E[1, :, 1, 2], E[1, :, 2, 1], E[1, :, 2, 2] = -sf, cf * ct, -cf, -sf * ct
     E[2, :, 0, 2], E[2, :, 1, 2], E[2, :, 2, 2] = -ct, -sf * st, -cf * st
     return E

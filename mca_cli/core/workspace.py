@@ -18,8 +18,6 @@ from mca_cli.core.kinematics import leg_lengths, leg_velocities
 if TYPE_CHECKING:
     from mca_cli.config.geometry import Geometry
 
-DOF_NAMES = ("surge", "sway", "heave", "roll", "pitch", "yaw")
-
 
 def excursion_along(geometry: Geometry, dof: int, q: np.ndarray) -> np.ndarray:
     """Largest |e_i| over the six legs for poses that move DOF `dof` alone to q (n,) → (n,)."""
@@ -153,6 +151,8 @@ class Workspace:
 
 
 def workspace(geometry: Geometry, *, tilt_reserve: float = 0.25) -> Workspace:
+    """The platform's datasheet (docs/algorithm.md): single-DOF excursions each way, velocities, and
+    the tilt it holds with `tilt_reserve` of the stroke kept."""
     neg = np.array([single_dof_limit(geometry, d, -1.0) for d in range(6)])
     pos = np.array([single_dof_limit(geometry, d, +1.0) for d in range(6)])
     return Workspace(neg, pos, single_dof_velocity(geometry),

@@ -20,29 +20,12 @@ from typing import Iterator, Mapping
 
 import numpy as np
 
+from mca_cli.config.profile import CsvLayout
 from mca_cli.errors import InputError
 
 READ_BLOCK_BYTES = 4 << 20
 NL = b"\n"
 MISSING_CELLS = ("", "nan", "NaN", "NAN", "NA", "N/A", "null", "NULL", "None")  # what --repair-nan-gap fills
-
-
-@dataclass(frozen=True)
-class CsvLayout:
-    """Where the names row and the data are, and how cells are separated.
-
-    header_line : 1-based line number of the column-names row.
-    skip_lines : further 1-based line numbers to skip (e.g. a units row); blank lines are
-        always skipped.
-    decimal : the decimal mark of the numbers ('.' or ',').
-    """
-
-    header_line: int = 1
-    skip_lines: tuple[int, ...] = ()
-    delimiter: str = ","
-    quotechar: str = '"'
-    encoding: str = "utf-8"
-    decimal: str = "."
 
 
 @dataclass
@@ -54,9 +37,11 @@ class Chunk:
 
     @property
     def n(self) -> int:
+        """The number of rows."""
         return int(self.lines.size)
 
     def subset(self, keep) -> "Chunk":
+        """The rows picked by `keep` (a mask or a slice)."""
         return Chunk({k: v[keep] for k, v in self.columns.items()}, self.lines[keep])
 
 
@@ -80,6 +65,7 @@ class CsvSource:
 
     @property
     def src(self) -> str:
+        """The file's name, as errors name it."""
         return self.path.name
 
     # --- the file and its header ----------------------------------------------------------
@@ -318,8 +304,27 @@ class CsvSource:
         return Chunk(cols, np.arange(line, line + n_lines, dtype=np.int64))
 
     def _exact(self, text: str, line0: int, decode_error) -> Chunk:
-        """Python's csv module on the block: the exact line and cell of any problem."""
-        src, lay = self.src, self.layout
+        """Python's csv module on the block: the exact line and cell of any problem. The first
+        problem in row order is reported: a ragged row, or the first bad cell before it."""
+        rows, lines = self._records(text, line0)
+        rows, lines, ragged = self._cut_at_ragged(rows, lines)
+        first_bad: list[tuple[int, InputError]] = []
+        columns: dict[str, np.ndarray] = {}
+        for name in self.wanted:
+            j = self._index[name]
+            values = self._exact_column(name, [r[j] if j < len(r) else "" for r in rows], lines, decode_error,
+                                        first_bad)
+            if values is not None:
+                columns[name] = values
+        if first_bad:
+            raise min(first_bad, key=lambda e: e[0])[1]
+        if ragged is not None:
+            raise ragged
+        return Chunk(columns, np.asarray(lines, dtype=np.int64))
+
+    def _records(self, text: str, line0: int) -> tuple[list[list[str]], list[int]]:
+        """The block's records that are not skipped or blank, and each one's file line."""
+        lay = self.layout
         reader = csv.reader(io.StringIO(text, newline=""), delimiter=lay.delimiter, quotechar=lay.quotechar)
         skip = set(lay.skip_lines)
         rows: list[list[str]] = []
@@ -333,75 +338,73 @@ class CsvSource:
                 rows.append(record)
                 lines.append(line)
         except csv.Error as e:
-            raise InputError(src, f"line {start}", f"not readable as CSV ({e})") from None
+            raise InputError(self.src, f"line {start}", f"not readable as CSV ({e})") from None
+        return rows, lines
+
+    def _cut_at_ragged(self, rows, lines):
+        """The rows before the first one of another width than the header, and its error."""
         width = len(self.header)
-        # the first problem in row order is reported: a ragged row, or the first bad cell before it
-        ragged = None
         for k, (record, line) in enumerate(zip(rows, lines)):
             if len(record) != width and not (len(record) > width and not any(f.strip() for f in record[width:])):
                 extra = "" if len(record) < width else " (is a decimal comma splitting numbers?)"
-                ragged = InputError(src, f"row {line}", f"expected {width} fields as in the header, got "
-                                    f"{len(record)}{extra}")
-                rows, lines = rows[:k], lines[:k]
-                break
-        first_bad: list[tuple[int, InputError]] = []
-        columns: dict[str, np.ndarray] = {}
+                return rows[:k], lines[:k], InputError(self.src, f"row {line}", f"expected {width} fields as in "
+                                                       f"the header, got {len(record)}{extra}")
+        return rows, lines, None
+
+    def _exact_column(self, name: str, cells: list[str], lines: list[int], decode_error, first_bad) -> np.ndarray | None:
+        """One column's values; None, with (row index, error) added to first_bad, if a cell is bad."""
+        src = self.src
         hint = "" if self.allow_missing else "; a short gap of missing values can be filled with --repair-nan-gap MAX_S"
-        comma = lay.decimal == ","
-        for name in self.wanted:
-            j = self._index[name]
-            cells = [r[j] if j < len(r) else "" for r in rows]
-            if name == self.time_column and self.parse_time is not None:
-                try:
-                    columns[name] = self.parse_time(cells, lines, src)
-                except InputError as err:
-                    first_bad.append((-1, err))
-                continue
-            fill = self.allow_missing and name != self.time_column
-            if fill:
-                cells = ["nan" if c.strip() in MISSING_CELLS else c for c in cells]
-            if comma:
-                cells = [c.replace(",", ".") for c in cells]
+        if name == self.time_column and self.parse_time is not None:
             try:
-                values = np.array(cells, dtype=float)
-            except ValueError:
-                values = None
+                return self.parse_time(cells, lines, src)
+            except InputError as err:
+                first_bad.append((-1, err))
+                return None
+        fill = self.allow_missing and name != self.time_column
+        if fill:
+            cells = ["nan" if c.strip() in MISSING_CELLS else c for c in cells]
+        comma = self.layout.decimal == ","
+        if comma:
+            cells = [c.replace(",", ".") for c in cells]
+        try:
+            values = np.array(cells, dtype=float)
+        except ValueError:
+            values = self._cell_by_cell(name, cells, lines, decode_error, comma, hint, first_bad)
             if values is None:
-                values = np.empty(len(cells))
-                for k, (cell, line) in enumerate(zip(cells, lines)):
-                    try:
-                        values[k] = float(cell)
-                    except ValueError:
-                        if decode_error is not None and _not_text(cell):
-                            byte = next(ord(ch) - 0xDC00 for ch in cell if "\udc80" <= ch <= "\udcff")
-                            first_bad.append((k, InputError(src, f"line {line}, column '{name}'", f"byte 0x{byte:02x} "
-                                              f"is not {lay.encoding} text; expected a UTF-8 text CSV file (re-save "
-                                              "it as UTF-8, or set csv.encoding in a profile)")))
-                            break
-                        got = "an empty cell" if not cell.strip() else repr(cell)
-                        extra = hint if (not cell.strip() and name != self.time_column) else ""
-                        if "," in cell and not comma and _is_number(cell.replace(",", ".")):
-                            extra += " (a decimal comma? set csv.decimal: \",\" in a profile)"
-                        first_bad.append((k, InputError(src, f"row {line}, column '{name}'",
-                                                        f"expected a number, got {got}{extra}")))
-                        break
-                if first_bad and first_bad[-1][1].place.endswith(f"column '{name}'"):
-                    continue
-            bad = ~np.isfinite(values)
-            if fill:
-                bad &= ~np.isnan(values)
-            if np.any(bad):
-                k = int(np.argmax(bad))
-                extra = hint if (np.isnan(values[k]) and name != self.time_column) else ""
-                first_bad.append((k, InputError(src, f"row {lines[k]}, column '{name}'",
-                                                f"expected a finite number, got {cells[k].strip()!r}{extra}")))
-                continue
-            columns[name] = values
-        if first_bad:
-            raise min(first_bad, key=lambda e: e[0])[1]
-        if ragged is not None:
-            raise ragged
-        return Chunk(columns, np.asarray(lines, dtype=np.int64))
+                return None
+        bad = ~np.isfinite(values)
+        if fill:
+            bad &= ~np.isnan(values)
+        if np.any(bad):
+            k = int(np.argmax(bad))
+            extra = hint if (np.isnan(values[k]) and name != self.time_column) else ""
+            first_bad.append((k, InputError(src, f"row {lines[k]}, column '{name}'",
+                                            f"expected a finite number, got {cells[k].strip()!r}{extra}")))
+            return None
+        return values
+
+    def _cell_by_cell(self, name, cells, lines, decode_error, comma, hint, first_bad) -> np.ndarray | None:
+        """The column parsed cell by cell, to name its first cell that is not a number."""
+        values = np.empty(len(cells))
+        for k, (cell, line) in enumerate(zip(cells, lines)):
+            try:
+                values[k] = float(cell)
+            except ValueError:
+                if decode_error is not None and _not_text(cell):
+                    byte = next(ord(ch) - 0xDC00 for ch in cell if "\udc80" <= ch <= "\udcff")
+                    first_bad.append((k, InputError(self.src, f"line {line}, column '{name}'", f"byte 0x{byte:02x} "
+                                      f"is not {self.layout.encoding} text; expected a UTF-8 text CSV file (re-save "
+                                      "it as UTF-8, or set csv.encoding in a profile)")))
+                    return None
+                got = "an empty cell" if not cell.strip() else repr(cell)
+                extra = hint if (not cell.strip() and name != self.time_column) else ""
+                if "," in cell and not comma and _is_number(cell.replace(",", ".")):
+                    extra += " (a decimal comma? set csv.decimal: \",\" in a profile)"
+                first_bad.append((k, InputError(self.src, f"row {line}, column '{name}'",
+                                                f"expected a number, got {got}{extra}")))
+                return None
+        return values
 
 
 _SURROGATE = re.compile("[\udc80-\udcff]")

@@ -49,6 +49,8 @@ class DateTimes:
         return self.from_ns(ns, lines, src, self.column)
 
     def from_ns(self, ns: np.ndarray, lines, src, column):
+        """Stamps in ns since the epoch → seconds since the clock's reference (set by the first
+        stamp read)."""
         if self.clock.ref_ns is None and ns.size:
             self.clock.ref_ns = int(ns[0]) - int(ns[0]) % 1_000_000_000
         return (ns - self.clock.ref_ns) / 1e9

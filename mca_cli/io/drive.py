@@ -19,9 +19,6 @@ import numpy as np
 from mca_cli.conventions import specific_force
 from mca_cli.io.log import DriveLog
 from mca_cli.io.repair import Repair
-from mca_cli.io.resample import _box_average, resample_drive, running_integral, window_means  # noqa: F401
-from mca_cli.io.rules import (DOWNSAMPLE_FACTOR, GAP_FACTOR, MAX_ABS_ACCEL_MPS2, MAX_ABS_RATE_RADPS,  # noqa: F401
-                              UNIFORM_JITTER)
 from mca_cli.io.sources import DEFAULT_COLUMNS
 
 if TYPE_CHECKING:
@@ -71,6 +68,7 @@ class Drive:
 
     @property
     def duration_s(self) -> float:
+        """Time from the first to the last sample [s]."""
         return float(self.time_s[-1] - self.time_s[0])
 
     @property
@@ -82,9 +80,6 @@ class Drive:
     def specific_force_mps2(self) -> np.ndarray:
         """(n, 3) [m/s²] f = a − g_vec (docs/conventions.md)."""
         return specific_force(self.accel_mps2)
-
-    def with_notes(self, *notes: str) -> "Drive":
-        return Drive(self.time_s, self.accel_mps2, self.omega_radps, self.source, self.notes + notes)
 
 
 # --- reading ------------------------------------------------------------------------------

@@ -19,6 +19,7 @@ class LowPass:
         self.zi = None
 
     def push(self, x: np.ndarray) -> np.ndarray:
+        """The next rows (n, k) filtered, the state carried to the next call."""
         from scipy.signal import sosfilt, sosfilt_zi
 
         if not x.shape[0]:

@@ -8,8 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mca_cli.conventions import G
-from mca_cli.config.profile import rotation_onto_z
+from mca_cli.conventions import G, heading_rotation, matrix_from_quaternion, rotation_onto_z
 from mca_cli.errors import InputError
 
 
@@ -19,10 +18,7 @@ def earth_to_vehicle(o, vals, src) -> np.ndarray:
         psi = vals[o.heading.key]
         if o.convention == "compass":
             psi = np.pi / 2 - psi
-        c, s = np.cos(psi), np.sin(psi)
-        rot = np.zeros((psi.size, 3, 3))
-        rot[:, 0, 0], rot[:, 0, 1], rot[:, 1, 0], rot[:, 1, 1], rot[:, 2, 2] = c, -s, s, c, 1.0
-        return rot
+        return heading_rotation(psi)
     w, x, y, z = (vals[q.key] for q in o.quaternion)
     norm = np.sqrt(w * w + x * x + y * y + z * z)
     bad = ~(np.abs(norm - 1.0) <= 0.05)
@@ -31,9 +27,7 @@ def earth_to_vehicle(o, vals, src) -> np.ndarray:
         raise InputError(src, f"quaternion columns ({o.quaternion[0].column} …)",
                          f"a quaternion of norm {norm[k]:.4g}; expected unit quaternions (w, x, y, z)")
     w, x, y, z = w / norm, x / norm, y / norm, z / norm
-    return np.stack([np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-                     np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-                     np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1)], 1)
+    return matrix_from_quaternion(w, x, y, z)
 
 
 def level_and_check_gravity(p, scan, mapper, src: str) -> None:

@@ -28,10 +28,9 @@ from typing import Iterator
 import numpy as np
 
 from mca_cli.conventions import G
-from mca_cli.config.profile import TimeSpec
+from mca_cli.config.profile import CsvLayout, TimeSpec
 from mca_cli.errors import InputError
 from mca_cli.io import rules
-from mca_cli.io.csv_reader import CsvLayout
 from mca_cli.io.datetimes import Clock
 from mca_cli.io.filtering import LowPass, check_lowpass
 from mca_cli.io.frames import level_and_check_gravity
@@ -69,6 +68,7 @@ class LogScan:
     has_speed: bool = False
 
     def grid(self, rate_hz: float) -> GridPlan:
+        """The plan that puts this log onto the grid at rate_hz."""
         t0, t1, n, lo, hi = self.plan_t
         return GridPlan(float(rate_hz), t0, t1, n, lo, hi)
 
@@ -83,10 +83,12 @@ class LogScan:
 
     @property
     def duration_s(self) -> float:
+        """Time from the log's first to its last sample [s]."""
         return self.plan_t[1] - self.plan_t[0]
 
     @property
     def samples(self) -> int:
+        """The log's samples (after the time rules and repairs)."""
         return self.plan_t[2]
 
 
@@ -206,7 +208,7 @@ class DriveLog:
         last_t = None
         has_speed = False
         self._spool = Spool()
-        for t, acc, om, speed, lines in self._spool.recording(self._rows(notes)):
+        for t, acc, _om, speed, _lines in self._spool.recording(self._rows(notes)):
             if last_t is None:
                 t_start = float(t[0])
                 dt = np.diff(t)

@@ -62,6 +62,8 @@ class Mapper:
         return v + cum
 
     def push(self, t, cols, lines):
+        """Rows (t, {(file, column): values}, lines) → (t, accel, omega, speed or None, lines) in
+        the vehicle frame; a row that needs the next one for its derivative is held back."""
         if self.p is None:
             key = next(iter(cols))[0]
             acc = np.column_stack([cols[(key, c)] for c in ACCEL_AXES])
@@ -100,6 +102,7 @@ class Mapper:
                                     lines[:m])
 
     def finish(self):
+        """The rows held back, at the end of the log."""
         if self.p is None or not self.lag or self.held is None:
             return
         t, vals, lines, hist = self.held

@@ -19,6 +19,8 @@ MASTER = "time"   # the name the master channel goes by in a profile (time.colum
 
 
 def open_mdf(path: Path):
+    """The MDF4 file at `path`, opened with asammdf (the [mdf] extra); InputError if it cannot
+    be."""
     try:
         from asammdf import MDF
     except ImportError:
@@ -60,13 +62,16 @@ class MdfSource:
 
     @property
     def src(self) -> str:
+        """The file's name, as errors name it."""
         return self.path.name
 
     @property
     def label(self) -> str:
+        """The file and channel group, as the merge note names it."""
         return f"{self.path.name} channel group {self.group}"
 
     def chunks(self) -> Iterator[Chunk]:
+        """The group's wanted channels in chunks of records."""
         names = [c for c in self.wanted if c != self.time_column]
         total = self.mdf.groups[self.group].channel_group.cycles_nr
         if total < 2:

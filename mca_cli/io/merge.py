@@ -31,10 +31,13 @@ class Follower:
             self.cols[k] = np.concatenate([self.cols[k], v]) if k in self.cols else v
 
     def covering(self, t_hi: float) -> None:
+        """Read on until the source's stamps reach t_hi [s] (or it ends)."""
         while not self.done and (self.t.size == 0 or self.t[-1] < t_hi):
             self._pull()
 
     def at(self, tp: np.ndarray) -> dict:
+        """The source's columns interpolated at stamps tp, keyed (file key, column); what is before
+        tp is dropped."""
         out = {(self.key, k): np.interp(tp, self.t, v) for k, v in self.cols.items()}
         keep = max(0, int(np.searchsorted(self.t, tp[-1], side="right")) - 1)
         self.t = self.t[keep:]

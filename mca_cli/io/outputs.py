@@ -111,6 +111,7 @@ class Staging:
         self.folders.add(Path(name))
 
     def path(self, name: str) -> Path:
+        """Where output `name` is written while staged."""
         if name not in self.names:
             self.names.append(name)
         p = self.dir / name
@@ -118,6 +119,7 @@ class Staging:
         return p
 
     def commit(self) -> None:
+        """Move every staged output into place."""
         _deliver_pending_stop()
         check_out_dir(self.out_dir)
         folders = self.folders | {Path(n).parent for n in self.names}
@@ -156,6 +158,7 @@ class Staging:
             remove_tree(self.dir)
 
     def discard(self) -> None:
+        """Remove the staged outputs; nothing of them appears."""
         remove_tree(self.dir)
         _remove_created(self.created)
 

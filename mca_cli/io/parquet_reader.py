@@ -18,6 +18,9 @@ BATCH_ROWS = 1 << 18
 
 @dataclass
 class ParquetSource:
+    """A Parquet log read in row groups: the wanted columns as floats, each row's 1-based number as
+    its place."""
+
     path: Path
     wanted: Mapping[str, str | None]
     time_column: str = "time"
@@ -27,6 +30,7 @@ class ParquetSource:
 
     @property
     def src(self) -> str:
+        """The file's name, as errors name it."""
         return self.path.name
 
     def _file(self):
@@ -43,6 +47,7 @@ class ParquetSource:
                              "expected a Parquet drive log") from None
 
     def chunks(self) -> Iterator[Chunk]:
+        """The wanted columns in chunks (a row group at a time)."""
         import pyarrow as pa
 
         f = self._file()

@@ -35,9 +35,11 @@ class Repair:
 
     @property
     def any(self) -> bool:
+        """Whether any repair is asked for."""
         return self.nan_gap_s is not None or self.drop_duplicate_times
 
     def describe(self) -> str:
+        """The repair options as given on the command line."""
         parts = []
         if self.nan_gap_s is not None:
             parts.append(f"--repair-nan-gap {self.nan_gap_s:g} s")
@@ -61,6 +63,8 @@ class GapFiller:
         self.started = False
 
     def push(self, t, chunk: Chunk):
+        """The next chunk with its bridged runs filled; yields (t, chunk) of the rows that are
+        complete."""
         if self.chunk is not None and self.chunk.n:
             t = np.concatenate([self.t, t])
             chunk = Chunk({k: np.concatenate([self.chunk.columns[k], v]) for k, v in chunk.columns.items()},
@@ -111,6 +115,7 @@ class GapFiller:
             yield t[:hold], out
 
     def finish(self):
+        """At the end of the log: a run of missing values still open is an error."""
         if self.chunk is not None and self.chunk.n:
             for name, values in self.chunk.columns.items():
                 missing = np.isnan(values)
@@ -124,6 +129,7 @@ class GapFiller:
         return iter(())
 
     def note(self) -> str:
+        """The note of what was filled."""
         if self.runs:
             return (f"--repair-nan-gap: filled {self.cells} missing value(s) in {self.runs} run(s) by "
                     f"linear interpolation (longest bridged {self.longest:.6g} s, limit {self.max_s:g} s)")

@@ -23,6 +23,7 @@ from mca_cli.io.rules import DOWNSAMPLE_FACTOR, grid_size, is_uniform
 
 
 def check_rate(rate_hz) -> float:
+    """The MCA rate as a positive float [Hz]; InputError otherwise."""
     try:
         rate = float(rate_hz)
     except (TypeError, ValueError):
@@ -48,22 +49,27 @@ class GridPlan:
 
     @property
     def step(self) -> float:
+        """The grid's step [s]."""
         return 1.0 / self.rate_hz
 
     @property
     def uniform(self) -> bool:
+        """Whether the log is already uniform at the grid's rate (it passes unchanged)."""
         return is_uniform(self.dt_min, self.dt_max, self.step)
 
     @property
     def mean_rate_hz(self) -> float:
+        """The log's mean rate [Hz]."""
         return (self.n - 1) / (self.t_end - self.t_start)
 
     @property
     def averaging(self) -> bool:
+        """Whether the log is averaged over each step (DOWNSAMPLE_FACTOR times faster or more)."""
         return not self.uniform and self.mean_rate_hz >= DOWNSAMPLE_FACTOR * self.rate_hz
 
     @property
     def samples(self) -> int:
+        """Samples on the grid."""
         return self.n if self.uniform else grid_size(self.t_end - self.t_start, self.rate_hz)
 
     def note(self) -> str | None:
@@ -79,6 +85,7 @@ class GridPlan:
         return f"resampled {self.mean_rate_hz:.1f} Hz ({kind}) -> {self.rate_hz:g} Hz, {how}"
 
     def check(self, source: str) -> None:
+        """InputError if the log cannot be put onto this grid (`source` names it)."""
         if not self.uniform and self.samples < 2:
             raise InputError(source, None, f"the drive lasts {self.t_end - self.t_start:.6g} s, shorter "
                              f"than one step at {self.rate_hz:g} Hz")
@@ -120,6 +127,7 @@ class Resampler:
         self.last = None              # the last chunk with the sample before it (linear)
 
     def push(self, t: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The next samples of the log → the grid points they complete (t, x)."""
         if not t.size:
             return t, x
         if self.plan.uniform:
@@ -140,6 +148,7 @@ class Resampler:
         return grid, _interp(grid, ta, xa)
 
     def finish(self) -> tuple[np.ndarray, np.ndarray]:
+        """The grid points left at the end of the log."""
         if self.plan.uniform:
             return np.empty(0), np.empty((0, 0))
         if self.box is not None:

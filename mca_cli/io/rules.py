@@ -54,6 +54,7 @@ def is_uniform(dt_min: float, dt_max: float, step: float) -> bool:
 
 
 def row_place(line, column: str | None = None) -> str:
+    """The place of a row (and a column) in an error message."""
     return f"row {line}" + (f", column '{column}'" if column else "")
 
 
@@ -108,6 +109,7 @@ class StepHistogram:
         self.first_dt = np.zeros(self.counts.size)
 
     def add(self, dt: np.ndarray, lines: np.ndarray | None = None, prev_lines: np.ndarray | None = None) -> None:
+        """Add time steps dt [s] (with the rows they end at, for messages)."""
         b = np.searchsorted(self.EDGES, dt, side="right")
         self.counts += np.bincount(b, minlength=self.counts.size)
         if lines is not None:
@@ -158,6 +160,7 @@ class TimeRules:
     steps: StepHistogram = field(default_factory=StepHistogram)
 
     def add(self, t: np.ndarray, lines: np.ndarray) -> None:
+        """The next time stamps t [s] and their rows, checked."""
         if not t.size:
             return
         check_finite(t, lines, self.src, self.column)
@@ -214,6 +217,7 @@ class TimeRules:
 
     @property
     def median_step_s(self) -> float:
+        """A lower bound of the log's median time step [s] (within a 1 % bin)."""
         k = self.steps.median_bin()
         return float(np.sqrt(self.steps.EDGES[max(k - 1, 0)] * self.steps.EDGES[min(k, self.steps.EDGES.size - 1)]))
 
@@ -251,6 +255,7 @@ class ChannelSums:
         self.hi = np.full(self.c, -np.inf)
 
     def add(self, x: np.ndarray) -> None:
+        """Add rows (n, k)."""
         if not x.shape[0]:
             return
         self.n += x.shape[0]
@@ -260,6 +265,7 @@ class ChannelSums:
 
     @property
     def mean(self) -> np.ndarray:
+        """The mean of every column added, (k,)."""
         return self.total / max(self.n, 1)
 
 
@@ -278,6 +284,7 @@ class Sustained:
         self.worst_t = np.zeros(c)
 
     def add(self, t: np.ndarray, x: np.ndarray) -> None:
+        """Add samples: t (n,) [s], x (n, k)."""
         if not t.size:
             return
         w = np.floor(t / SUSTAIN_S).astype(np.int64)
@@ -302,6 +309,7 @@ class Sustained:
         self.count = 0
 
     def warnings(self) -> list[str]:
+        """The warnings of the sustained values found."""
         if self.window is not None:
             self._close()
             self.window = None

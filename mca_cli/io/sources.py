@@ -13,7 +13,8 @@ import numpy as np
 
 from mca_cli.errors import InputError
 from mca_cli.io import rules
-from mca_cli.io.csv_reader import CsvLayout, CsvSource
+from mca_cli.config.profile import CsvLayout
+from mca_cli.io.csv_reader import CsvSource
 from mca_cli.io.datetimes import Clock, DateTimes
 from mca_cli.io.repair import GapFiller, Repair
 
@@ -26,6 +27,9 @@ MDF_SUFFIXES = (".mf4", ".mdf")
 
 @dataclass
 class SourceFile:
+    """A file of the log: its path, its time column, the columns wanted from it (column → channel
+    key)."""
+
     key: str                   # the resolved path, keying its columns after the merge
     path: Path
     time: object               # profile.TimeSpec
@@ -34,6 +38,8 @@ class SourceFile:
 
 
 def open_sources(f: SourceFile, layout: CsvLayout, profile, repair: Repair, clock: Clock):
+    """The readers of one file by its suffix: a CSV, a Parquet file, or an MDF4 file's channel
+    groups."""
     allow = repair.nan_gap_s is not None
     parse = DateTimes(f.time.fmt, f.time.column, clock) if f.time.fmt is not None else None
     suffix = f.path.suffix.lower()

@@ -18,6 +18,7 @@ class Spool:
         self.has_speed = False
 
     def recording(self, rows):
+        """The rows passed on unchanged, each also written to the spool file."""
         try:
             self.fh = tempfile.TemporaryFile(prefix="mca-log-")
         except OSError:
@@ -37,6 +38,7 @@ class Spool:
         self.complete = self.fh is not None
 
     def replay(self):
+        """The recorded rows read back, as (t, accel, omega, speed or None, lines)."""
         fh = self.fh
         fh.seek(0)
         while True:

@@ -17,11 +17,11 @@ from typing import Iterator
 
 import numpy as np
 
+from mca_cli.conventions import BLOCK_SAMPLES
 from mca_cli.io.drive import Drive
 from mca_cli.io.log import DriveLog
 from mca_cli.io.repair import Repair
 from mca_cli.io.resample import Resampler, check_rate
-from mca_cli.io.rules import MIN_DURATION_S, StepHistogram  # noqa: F401 (part of the streaming API)
 
 
 @dataclass
@@ -53,7 +53,7 @@ class Blocks:
 
 def drive_blocks(drive: Drive, block_samples: int | None = None) -> Blocks:
     """An in-memory drive (already on the MCA grid) as blocks (of the engine's size by default)."""
-    block_samples = block_samples or _engine_block()
+    block_samples = block_samples or BLOCK_SAMPLES
     def gen():
         for start in range(0, drive.n, block_samples):
             sl = slice(start, start + block_samples)
@@ -69,7 +69,7 @@ def file_blocks(path: Path, rate_hz: float, block_samples: int | None = None, pr
     here, so a bad log raises InputError before anything is written; `profile` is a loaded
     InputProfile (or None for the default form)."""
     rate = check_rate(rate_hz)
-    block_samples = block_samples or _engine_block()
+    block_samples = block_samples or BLOCK_SAMPLES
     log = DriveLog(path, profile, repair)
     scan = log.scan()
     plan = scan.replay_grid(rate)
@@ -102,12 +102,6 @@ def _resampled(log: DriveLog, scan, plan, block_samples: int, out: Blocks):
     if note:   # after the reading notes, before the warnings (which pieces() appended last)
         k = next((i for i, n in enumerate(out.notes) if n.startswith("warning:")), len(out.notes))
         out.notes.insert(k, note)
-
-
-def _engine_block() -> int:
-    from mca_cli.core.engine import BLOCK_SAMPLES   # (imports numba: only when blocks go to the engine)
-
-    return BLOCK_SAMPLES
 
 
 def _take(pending: list, n: int):

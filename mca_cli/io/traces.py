@@ -120,6 +120,7 @@ class TraceWriter:
         self._writer.write_table(table)
 
     def close(self) -> None:
+        """Finish the file (a CSV with its header even if no block came)."""
         if self._writer is None:  # no block: an empty file with the header
             self.write({c: np.empty(0) for c in TRACE_COLUMNS})
         self._writer.close()
@@ -145,5 +146,7 @@ def arrow_table(cols: dict[str, np.ndarray], schema):
 
 def write_traces(result: ReplayResult, path: Path, fmt: str = "csv", decimate: int = 1,
                  columns: list[str] | None = None) -> None:
+    """A whole replay's traces to `path` (docs/traces.md): CSV or Parquet, every decimate-th sample,
+    the columns asked for."""
     with TraceWriter(path, fmt, decimate, columns) as writer:
         writer.write(result_columns(result))

@@ -56,7 +56,6 @@ def plot_bode(path: Path, runs: list[OmctRun], *, dpi: int = 110, title: str | N
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.lines import Line2D
     from matplotlib.ticker import FuncFormatter
 
     plain = FuncFormatter(lambda v, _: f"{v:g}")  # 0.1, 1, 10: faster to draw than mathtext
@@ -78,43 +77,58 @@ def plot_bode(path: Path, runs: list[OmctRun], *, dpi: int = 110, title: str | N
             axes[1, col].set_visible(False)
             legend_ax = axes[0, col] if legend_ax is None else legend_ax
         for col, name in enumerate(names):
-            ga, pa = axes[0, col], axes[1, col]
-            unit, factor = display_gain(name)
-            modelled, reference, silent = set(), None, []
-            for k, run in enumerate(runs):
-                res = run.tests.get(name)
-                if res is None:
-                    continue
-                colour = COLOURS[k % len(COLOURS)]
-                gain = np.asarray(res.gain) * factor
-                phase = np.asarray(res.phase_deg, dtype=float)
-                if reference is None:
-                    reference = phase
-                else:  # every run on the first run's 360° branch
-                    phase = align_branch(phase, reference)
-                hit = np.array([bool(a) for a in res.active_limits])
-                if (res.linear_gain is not None and linear_model_key(run.washout) not in modelled
-                        and min(res.linear_gain) > 0):
-                    modelled.add(linear_model_key(run.washout))
-                    mg, mp = _model_curve(run, name, dense, phase[-1] if np.isfinite(phase[-1]) else 0.0)
-                    ga.plot(dense, mg * factor, color=colour, lw=1.0, ls="--", alpha=0.8)
-                    pa.plot(dense, mp, color=colour, lw=1.0, ls="--", alpha=0.8)
-                shown = gain > 0
-                if not shown.any():
-                    silent.append(run.label)
-                # earlier runs drawn wider, so that a run equal to a later one still shows
-                lw, ms = max(1.0, 3.0 - 0.55 * k), max(3.0, 7.5 - 1.1 * k)
-                ga.plot(freqs[shown], gain[shown], color=colour, lw=lw)
-                pa.plot(freqs, phase, color=colour, lw=lw)
-                for ax, y in ((ga, np.where(shown, gain, np.nan)), (pa, phase)):
-                    ax.plot(freqs[~hit], y[~hit], "o", color=colour, ms=ms)
-                    ax.plot(freqs[hit], y[hit], "o", mfc="white", mec=colour, ms=ms, mew=1.3)
-            if silent:  # in the corner the other runs' curve leaves free
-                drawn = [line.get_ydata() for line in ga.get_lines() if np.isfinite(line.get_ydata()).sum() > 1]
-                rising = bool(drawn) and np.nanmean(drawn[-1][-3:]) > np.nanmean(drawn[-1][:3])
-                ga.text(0.97, 0.04 if rising else 0.96, "no response:\n" + "\n".join(silent), transform=ga.transAxes,
-                        fontsize=7.5, color="0.35", ha="right", va="bottom" if rising else "top")
-            _style_axes(ga, pa, name, unit, (dense[0], dense[-1]), plain)
+            _plot_test(axes[0, col], axes[1, col], name, runs, freqs, dense, plain)
+    _legend(legend_ax, runs)
+    for p in (path, also_png):
+        if p is not None:
+            fig.savefig(p, dpi=dpi, format=Path(p).suffix.lstrip(".") or "png")
+    plt.close(fig)
+
+
+def _plot_test(ga, pa, name: str, runs: list[OmctRun], freqs, dense, plain) -> None:
+    """One test's gain panel ga over its phase panel pa, every run."""
+    unit, factor = display_gain(name)
+    modelled, reference, silent = set(), None, []
+    for k, run in enumerate(runs):
+        res = run.tests.get(name)
+        if res is None:
+            continue
+        colour = COLOURS[k % len(COLOURS)]
+        gain = np.asarray(res.gain) * factor
+        phase = np.asarray(res.phase_deg, dtype=float)
+        if reference is None:
+            reference = phase
+        else:  # every run on the first run's 360° branch
+            phase = align_branch(phase, reference)
+        hit = np.array([bool(a) for a in res.active_limits])
+        if (res.linear_gain is not None and linear_model_key(run.washout) not in modelled
+                and min(res.linear_gain) > 0):
+            modelled.add(linear_model_key(run.washout))
+            mg, mp = _model_curve(run, name, dense, phase[-1] if np.isfinite(phase[-1]) else 0.0)
+            ga.plot(dense, mg * factor, color=colour, lw=1.0, ls="--", alpha=0.8)
+            pa.plot(dense, mp, color=colour, lw=1.0, ls="--", alpha=0.8)
+        shown = gain > 0
+        if not shown.any():
+            silent.append(run.label)
+        # earlier runs drawn wider, so that a run equal to a later one still shows
+        lw, ms = max(1.0, 3.0 - 0.55 * k), max(3.0, 7.5 - 1.1 * k)
+        ga.plot(freqs[shown], gain[shown], color=colour, lw=lw)
+        pa.plot(freqs, phase, color=colour, lw=lw)
+        for ax, y in ((ga, np.where(shown, gain, np.nan)), (pa, phase)):
+            ax.plot(freqs[~hit], y[~hit], "o", color=colour, ms=ms)
+            ax.plot(freqs[hit], y[hit], "o", mfc="white", mec=colour, ms=ms, mew=1.3)
+    if silent:  # in the corner the other runs' curve leaves free
+        drawn = [line.get_ydata() for line in ga.get_lines() if np.isfinite(line.get_ydata()).sum() > 1]
+        rising = bool(drawn) and np.nanmean(drawn[-1][-3:]) > np.nanmean(drawn[-1][:3])
+        ga.text(0.97, 0.04 if rising else 0.96, "no response:\n" + "\n".join(silent), transform=ga.transAxes,
+                fontsize=7.5, color="0.35", ha="right", va="bottom" if rising else "top")
+    _style_axes(ga, pa, name, unit, (dense[0], dense[-1]), plain)
+
+
+def _legend(legend_ax, runs: list[OmctRun]) -> None:
+    """The runs' legend and the reading note in the block's free panel."""
+    from matplotlib.lines import Line2D
+
     handles = [Line2D([], [], color=COLOURS[k % len(COLOURS)], marker="o", ms=max(3.0, 7.5 - 1.1 * k),
                       lw=max(1.0, 3.0 - 0.55 * k), label=_legend_label(runs, k)) for k in range(len(runs))]
     handles += [Line2D([], [], color="0.3", ls="--", lw=1.0, label="linearised washout (config)"),
@@ -130,10 +144,6 @@ def plot_bode(path: Path, runs: list[OmctRun], *, dpi: int = 110, title: str | N
     note = ("gain: output per input; phase: the output's lead\n"
             "p, q, r: roll, pitch, yaw rate; θ, φ: platform\npitch, roll angle (pitch > 0 nose down)\n" + timing)
     legend_ax.text(0.0, 0.3, note, transform=legend_ax.transAxes, fontsize=9, va="top", color="0.25")
-    for p in (path, also_png):
-        if p is not None:
-            fig.savefig(p, dpi=dpi, format=Path(p).suffix.lstrip(".") or "png")
-    plt.close(fig)
 
 
 def _style_axes(ga, pa, name, unit, xlim, plain):

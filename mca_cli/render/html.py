@@ -37,12 +37,16 @@ details { margin: 0.4em 0; } pre { background: #f6f6f6; padding: 0.6em; overflow
 
 @dataclass(frozen=True)
 class Figure:
+    """A figure of report.html: its file, caption and whether it is embedded."""
+
     caption: str
     path: Path          # the file to embed (a browser format)
 
 
 @dataclass(frozen=True)
 class ConfigFile:
+    """A configuration file a report names: its name and SHA-256."""
+
     role: str           # geometry, washout, map, profile, params
     path: Path
     sha256: str

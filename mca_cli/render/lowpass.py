@@ -88,6 +88,7 @@ class CentredLowpass:
         self._held = 0       # samples of the first row held before the start (edge padding)
 
     def push(self, t: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The next samples → those the centred filter can give now (t, filtered, raw)."""
         rows = np.asarray(rows, dtype=float)
         if rows.ndim == 1:
             rows = rows[:, None]
@@ -101,6 +102,7 @@ class CentredLowpass:
         return self._emit()
 
     def finish(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The samples left at the end."""
         if self._rows is None:
             return np.empty(0), np.empty((0, 0)), np.empty((0, len(self.cols)))
         self._rows = np.concatenate([self._rows, np.repeat(self._rows[-1:], self.half, axis=0)])

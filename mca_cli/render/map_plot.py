@@ -14,7 +14,7 @@ def plot_map(path: Path, smap, *, dpi: int = 120, title: str | None = None) -> N
     with the trigger corridor (where the factor first falls below 1) marked; the filter
     factor beside it."""
     plt = pyplot()
-    from mca_cli.config.scalemap import corridor_excursion
+    from mca_cli.core.map_lookup import corridor_excursion
 
     fig = plt.figure(figsize=(13, 5.4))
     e, v = np.meshgrid(smap.excursion, smap.velocity, indexing="ij")

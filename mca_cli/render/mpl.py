@@ -9,6 +9,7 @@ COLOURS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b"]
 
 
 def pyplot():
+    """matplotlib.pyplot on the Agg backend (no display needed), imported when a figure is drawn."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -18,6 +19,7 @@ def pyplot():
 
 
 def save_figure(fig, path: Path, dpi: int = 120) -> None:
+    """Write `fig` to `path` in the format of its suffix at `dpi`."""
     fmt = Path(path).suffix.lstrip(".") or "png"
     # PNG: zlib level 1 instead of 6 encodes ~0.1 s faster (lossless either way; the file is
     # ~1.5x larger)

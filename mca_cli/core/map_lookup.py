@@ -1,0 +1,63 @@
+"""What the adaptive MCA does with a scale map (docs/algorithm.md): the bilinear look-up of its
+factors over whole arrays, the trigger corridor of the paper's Figure 5, and the path limits
+the map brings to the washout. The look-up interpolates with the kernel's own `bilinear`,
+so both give the same factors."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from mca_cli.config.scalemap import ScaleMap
+from mca_cli.config.washout import WashoutConfig
+from mca_cli.core.high_level import bilinear
+
+
+def _cells(axis: np.ndarray, x) -> tuple[np.ndarray, np.ndarray]:
+    """Index i and weight t of every x in a strictly increasing axis, clamped to its ends
+    (as `high_level.cell`, over arrays)."""
+    x = np.clip(np.asarray(x, dtype=float), axis[0], axis[-1])
+    i = np.clip(np.searchsorted(axis, x, side="right") - 1, 0, len(axis) - 2)
+    return i, (x - axis[i]) / (axis[i + 1] - axis[i])
+
+
+def lookup(smap: ScaleMap, excursion_abs, velocity_toward) -> tuple[np.ndarray, np.ndarray]:
+    """The map's (scale, filter) factors at |e| and normalised velocity toward the nearer
+    limit, arrays of one shape: bilinear interpolation, clamped to the table's edges."""
+    i, tx = _cells(smap.excursion, excursion_abs)
+    j, ty = _cells(smap.velocity, velocity_toward)
+    return bilinear(smap.scale, i, tx, j, ty), bilinear(smap.filter, i, tx, j, ty)
+
+
+def corridor_excursion(smap: ScaleMap, velocity_toward: float) -> float:
+    """Smallest |e| where the scale falls below 1 at the given velocity (1.0 if never,
+    the axis start if already below 1 there)."""
+    e = np.linspace(smap.excursion[0], smap.excursion[-1], 2001)
+    s = lookup(smap, e, np.full_like(e, velocity_toward))[0]
+    below = np.flatnonzero(s < 1.0 - 1e-9)
+    return float(e[below[0] - 1]) if below.size and below[0] > 0 else (float(e[0]) if below.size else 1.0)
+
+
+def trigger_excursion(smap: ScaleMap) -> float:
+    """|e| at which downscaling starts for an actuator at rest (the corridor of Figure 5)."""
+    return corridor_excursion(smap, 0.0)
+
+
+def limit_paths(smap: ScaleMap, washout: WashoutConfig) -> WashoutConfig:
+    """The washout with the map's path limits applied (the tighter of the two), as the
+    adaptive MCA runs it; classical runs the washout as it is."""
+    tilt, trans, rot = washout.tilt, washout.translation, washout.rotation
+
+    def tighter(own, mine):
+        return own if mine is None else type(own)(np.minimum(own, mine).tolist()) if isinstance(own, tuple) \
+            else min(own, mine)
+
+    angle = tighter(tilt.angle_limit_rad, smap.tilt_angle_limit_rad)
+    rate = tighter(tilt.rate_limit_radps, smap.tilt_rate_limit_radps)
+    t_lim = tighter(trans.limit_mps2, smap.translation_limit_mps2)
+    r_lim = tighter(rot.limit_radps, smap.rotation_limit_radps)
+    if (angle, rate, t_lim, r_lim) == (tilt.angle_limit_rad, tilt.rate_limit_radps, trans.limit_mps2, rot.limit_radps):
+        return washout
+    return replace(washout, tilt=replace(tilt, angle_limit_rad=angle, rate_limit_radps=rate),
+                   translation=replace(trans, limit_mps2=t_lim), rotation=replace(rot, limit_radps=r_lim))

@@ -1,0 +1,78 @@
+"""report.md of a replay and the Markdown tables of its cue fidelity (docs/conventions.md,
+docs/fidelity.md), from the typed report."""
+
+from __future__ import annotations
+
+from mca_cli.analysis.fidelity import AXES
+from mca_cli.analysis.replay_report import Fidelity, ReplayReport
+from mca_cli.render.tables import DEG_PER_RAD, cell, seconds, table
+
+
+def _table(fid: Fidelity, quantity: str) -> list[str]:
+    if quantity == "specific_force":
+        title, unit, scale = "Specific force (z: f_z − g)", "m/s²", 1.0
+    else:
+        title, unit, scale = "Angular rate", "deg/s", DEG_PER_RAD
+    header = ["axis", f"RMSE [{unit}]", "Pearson r [–]", "gain [–]", "delay [ms]", "false cues [samples]",
+              "false cues [s]"]
+    blocks = [("", fid.quantity(quantity))]
+    if fid.perceived:
+        blocks.append(("perceived ", fid.perceived.specific_force if quantity == "specific_force"
+                       else fid.perceived.angular_rate))
+    rows = [[f"{label}{ax}", cell(m.rmse, scale=scale), cell(m.pearson), cell(m.gain),
+             cell(m.delay_s, 0, scale=1000.0), m.false_cue_samples, cell(m.false_cue_duration_s, 2)]
+            for label, block in blocks for ax in AXES for m in [block.axis(ax)]]
+    return [f"**{title}**", "", *table(header, rows)]
+
+
+def fidelity_table_md(fid: Fidelity) -> str:
+    """Compact Markdown tables of a report's fidelity (a :func:`fidelity` result read by
+    `Fidelity.from_json`), one row per axis.
+
+    Specific force in m/s² (z row = heave part f_z − g), rates in deg/s, delay in ms;
+    rows marked "perceived" follow when the result has them.
+    """
+    lines = _table(fid, "specific_force") + [""] + _table(fid, "angular_rate")
+    s = fid.summary
+    if s.sf_rmse_mean is not None:
+        lines += ["", f"Mean RMSE: specific force (x, y) {cell(s.sf_rmse_mean)} m/s²; "
+                      f"angular rate (x, y, z) {cell(s.w_rmse_mean, scale=DEG_PER_RAD)} deg/s."]
+    return "\n".join(lines) + "\n"
+
+
+def _limit_sentence(kind: str, v) -> str:
+    return f"{kind} on {v.samples} samples ({seconds(v.duration_s)}, first at {seconds(v.first_time_s)})"
+
+
+def report_markdown(rep: ReplayReport, title: str, label: str | None = None) -> str:
+    """report.md; `label` names the algorithm as run (default: the report's algorithm)."""
+    v = rep.violations
+    lines = [f"# {title}", ""]
+    lines.append(f"Algorithm **{label or rep.algorithm}**, {rep.samples} samples at {rep.rate_hz:g} Hz "
+                 f"({cell(rep.duration_s, 1)} s).")
+    for key, value in rep.inputs.items():
+        lines.append(f"- {key}: `{value}`")
+    for note in rep.notes:
+        lines.append(f"- note: {note}")
+    lines.append("")
+    lines.append("**All actuators stayed inside their length and velocity limits.**" if not v.violated else
+                 f"**Limits violated:** {_limit_sentence('length', v.length)}, "
+                 f"{_limit_sentence('velocity', v.velocity)}.")
+    lines += ["", f"Largest normalised excursion |e| = {cell(rep.max_excursion)} (1 = stroke limit), "
+              f"actuator {rep.critical_actuator}. Final latched factors: scale {cell(rep.scale_final)}, "
+              f"filter {cell(rep.filter_factor_final)}.", ""]
+    if rep.optimal:
+        o = rep.optimal
+        lines += [f"Optimal cueing: solver {o.solver}, status **{o.status}**, {o.windows} window(s), "
+                  f"{o.qp_solves} QP solves (at most {o.linearisations_max} linearisations in a window), "
+                  f"{o.tightenings} tightenings after the exact check, smallest fine-part gain "
+                  f"{cell(o.fine_gain_min, 2)} (docs/optimal.md).", ""]
+    header = ["actuator", "max \\|e\\|", "length samples", "length time", "first", "overshoot [mm]",
+              "velocity samples", "velocity time", "first", "overshoot [m/s]"]
+    rows = [[i + 1, cell(rep.max_excursion_per_actuator[i]), pl.samples, seconds(pl.duration_s),
+             seconds(pl.first_time_s), cell(pl.max_overshoot_m, 1, scale=1000.0), pv.samples,
+             seconds(pv.duration_s), seconds(pv.first_time_s), cell(pv.max_overshoot_mps)]
+            for i, (pl, pv) in enumerate(zip(v.length.per_actuator, v.velocity.per_actuator))]
+    lines += ["## Violations per actuator", "", *table(header, rows)]
+    lines += ["", "## Cue fidelity", "", fidelity_table_md(rep.fidelity), ""]
+    return "\n".join(lines)
