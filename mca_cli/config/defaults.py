@@ -34,3 +34,7 @@ def map_path() -> Path:
     """The shipped default scale map (maps/default.yaml)."""
     return shipped_dir("maps") / "default.yaml"
 
+
+
+def cost_path() -> Path:
+    return shipped_dir("configs") / "cost.yaml"

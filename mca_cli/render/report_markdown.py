@@ -5,6 +5,7 @@ from __future__ import annotations
 
 from mca_cli.analysis.fidelity import AXES
 from mca_cli.analysis.replay_report import Fidelity, ReplayReport
+from mca_cli.core.cue_cost import TERMS
 from mca_cli.render.tables import DEG_PER_RAD, cell, seconds, table
 
 
@@ -74,5 +75,18 @@ def report_markdown(rep: ReplayReport, title: str, label: str | None = None) -> 
              seconds(pv.duration_s), seconds(pv.first_time_s), cell(pv.max_overshoot_mps)]
             for i, (pl, pv) in enumerate(zip(v.length.per_actuator, v.velocity.per_actuator))]
     lines += ["## Violations per actuator", "", *table(header, rows)]
-    lines += ["", "## Cue fidelity", "", fidelity_table_md(rep.fidelity), ""]
+    lines += ["", "## Cue fidelity", "", cost_line(rep), "", fidelity_table_md(rep.fidelity), ""]
     return "\n".join(lines)
+
+
+_TERM_LABELS = {"f_x": "f x", "f_y": "f y", "f_z": "f z − g", "w_x": "roll rate", "w_y": "pitch rate",
+                "w_z": "yaw rate", "false_rotation": "false rotation"}
+
+
+def cost_line(rep: ReplayReport) -> str:
+    """The cue cost per second of drive, in total and per cue (docs/fidelity.md)."""
+    c = rep.cost
+    if c is None:
+        return "Cue cost: not computed."
+    parts = ", ".join(f"{_TERM_LABELS[k]} {cell(c.per_cue[k])}" for k in TERMS)
+    return f"**Cue cost {cell(c.per_second)} per second of drive** ({parts}; docs/fidelity.md)."
