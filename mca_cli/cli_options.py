@@ -16,23 +16,31 @@ import typer
 
 
 class Algorithm(str, Enum):
+    """The --algorithm choices."""
+
     classical = "classical"
     adaptive = "adaptive"
     optimal = "optimal"
 
 
 class Mode(str, Enum):
+    """The --mode choices (the adaptive unit's latch or restore)."""
+
     latch = "latch"
     restore = "restore"
 
 
 class Fmt(str, Enum):
+    """The --format choices of the traces."""
+
     auto = "auto"
     csv = "csv"
     parquet = "parquet"
 
 
 class BatchCommand(str, Enum):
+    """The --command choices of `mca batch`."""
+
     replay = "replay"
     compare = "compare"
 
@@ -150,6 +158,7 @@ class OptionGroup:
                       self.build)
 
     def but(self, *names: str) -> OptionGroup:
+        """The group without these options."""
         return self.only(*(n for n in self.options if n not in names))
 
 

@@ -1,5 +1,6 @@
 """The code passes the project's lint (ruff, configured in pyproject.toml): no unused import
-or name, no undefined name, none of the likely bugs it knows."""
+or name, no undefined name, none of the likely bugs it knows, a docstring on every public
+class, method and function of the package."""
 
 from __future__ import annotations
 
@@ -21,8 +22,8 @@ def test_ruff_finds_nothing():
 def test_ruff_reads_the_project_rules(tmp_path):
     """The rules apply: a file with an unused import and an undefined name fails."""
     bad = tmp_path / "bad.py"
-    bad.write_text("import os\n\n\ndef f():\n    return undefined_name\n")
+    bad.write_text('"""A module."""\n\nimport os\n\n\ndef f():\n    return undefined_name\n')
     out = subprocess.run([sys.executable, "-m", "ruff", "check", "--no-cache", "--output-format", "concise",
                           "--config", str(ROOT / "pyproject.toml"), str(bad)], capture_output=True, text=True)
     assert out.returncode == 1
-    assert "F401" in out.stdout and "F821" in out.stdout
+    assert "F401" in out.stdout and "F821" in out.stdout and "D103" in out.stdout

@@ -266,6 +266,7 @@ class CostReport(_Part):
 
     @classmethod
     def from_json(cls, d: dict) -> CostReport:
+        """From report.json's cost."""
         return cls(d["per_second"], dict(d["per_cue"]), d["samples"])
 
 

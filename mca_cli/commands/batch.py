@@ -205,6 +205,8 @@ def run_batch(setup: Setup, drives: list[Path], out_dir: Path, *, command: str =
 
 
 def summary_csv(rows: list[dict]) -> str:
+    """summary.csv of a batch: one row per drive and algorithm (SUMMARY_COLUMNS), empty cells for
+    what is missing."""
     buf = io.StringIO()
     w = csv.DictWriter(buf, fieldnames=SUMMARY_COLUMNS, lineterminator="\n")
     w.writeheader()
@@ -214,6 +216,7 @@ def summary_csv(rows: list[dict]) -> str:
 
 
 def summary_markdown(rows: list[dict], command: str) -> str:
+    """summary.md of a batch run with `command`: the counts, then a row per drive and algorithm."""
     ok = [r for r in rows if r["status"] == "ok"]
     bad = [r for r in rows if r["status"] != "ok"]
     lines = [f"# mca batch ({command})", "",

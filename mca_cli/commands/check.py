@@ -52,9 +52,11 @@ class CheckResult:
 
     @property
     def warnings(self) -> list[str]:
+        """The plausibility warnings among the notes."""
         return [n for n in self.notes if n.startswith("warning:")]
 
     def text(self) -> str:
+        """What `mca check` prints: rate, duration, channel ranges and means, the notes."""
         lines = [f"{self.source}: would replay",
                  f"  samples {self.samples}, duration {self.duration_s:.3f} s",
                  f"  rate {self.mean_rate_hz:.4g} Hz (mean); steps {self.dt_min_s * 1e3:.4g} … "

@@ -67,6 +67,7 @@ class WarmKernels(WorkerPlugin):
     name = "mca-warm-kernels"   # registered again by the next run: replaced, not doubled
 
     async def setup(self, worker) -> None:
+        """Compile the kernels on `worker` (run by Dask when the worker joins)."""
         await asyncio.get_running_loop().run_in_executor(None, warm_kernels)
 
 
@@ -86,6 +87,7 @@ def _configured_tls(address: str):
 
 
 def worker_version() -> str:
+    """The mca version of the process it runs in (asked of every worker on connecting)."""
     return __version__
 
 
@@ -251,6 +253,8 @@ class DaskExecutor:
 
     def map(self, fn: Callable, calls: Iterable[Sequence], progress: Progress = None) -> list:
         # pure=False: two equal calls are two tasks (no result is shared by key)
+        """fn(*args) for every args of `calls` as cluster tasks, the results in the order of
+        `calls`; progress(done, total) as they finish."""
         futures = [self.client.submit(fn, *args, pure=False) for args in calls]
         index = {f.key: i for i, f in enumerate(futures)}
         results: list = [None] * len(futures)

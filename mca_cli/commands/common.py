@@ -40,6 +40,7 @@ class Outcome:
 
 
 def check_algorithm(algorithm: str) -> str:
+    """The algorithm's name, one of ALGORITHMS; InputError (--algorithm) otherwise."""
     if algorithm not in ALGORITHMS:
         raise InputError(None, "--algorithm", f"expected one of {', '.join(ALGORITHMS)}, got {algorithm!r}")
     return algorithm

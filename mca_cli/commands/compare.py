@@ -155,6 +155,8 @@ SPEC = [("length violations [samples]", "length_violation_samples", formatter(No
 
 
 def comparison_markdown(c: Comparison) -> str:
+    """comparison.md: the inputs and notes, a table with a column per algorithm (violations,
+    excursion, cue fidelity), and what Figure 5 shows."""
     lines = [f"# mca compare — {c.drive}", ""]
     for k, v in c.inputs.items():
         lines.append(f"- {k}: `{v}`")

@@ -30,9 +30,12 @@ class Inline:
         return None
 
     def share(self, value: Any) -> Any:
+        """`value` as the tasks receive it (itself: they run here)."""
         return value
 
     def map(self, fn: Callable, calls: Iterable[Sequence], progress: Progress = None) -> list:
+        """fn(*args) for every args of `calls`, one after another in this process; progress(done,
+        total)."""
         calls = list(calls)
         results = []
         for args in calls:
@@ -60,9 +63,12 @@ class ProcessPool:
         self.pool.shutdown(wait=True, cancel_futures=exc_type is not None)
 
     def share(self, value: Any) -> Any:
+        """`value` as the tasks receive it (pickled with each task)."""
         return value
 
     def map(self, fn: Callable, calls: Iterable[Sequence], progress: Progress = None) -> list:
+        """fn(*args) for every args of `calls` in the pool's processes, the results in the order of
+        `calls`; progress(done, total) as they finish."""
         futures = {self.pool.submit(fn, *args): i for i, args in enumerate(calls)}
         results: list = [None] * len(futures)
         for done, fut in enumerate(as_completed(futures), 1):

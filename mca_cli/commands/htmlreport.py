@@ -43,6 +43,8 @@ def html_image(path: Path) -> tuple[Path, Path | None]:
 
 def write_report_html(path: Path, title: str, markdown: str, figures: list[tuple[str, Path]],
                       setup: Setup | list[Setup], profile: Path | None = None, notes: list[str] = ()) -> None:
+    """report.html at `path`: the Markdown, the figures that exist (caption, file) and the
+    configuration files the setup(s) and profile came from."""
     page = report_html(title, markdown, [Figure(c, p) for c, p in figures if p.exists()],
                        config_files(setup, profile), list(notes))
     path.write_text(page, encoding="utf-8")

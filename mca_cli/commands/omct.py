@@ -107,6 +107,8 @@ def labels(specs: list[RunSpec]) -> list[str]:
 
 
 def run(specs: list[RunSpec], progress=None) -> list[OmctRun]:
+    """Every test of every run spec (docs/omct.md), amplitudes fitted to the platform once per
+    setup; progress(done, total)."""
     amplitudes: dict[int, dict[str, float]] = {}
     runs = []
     for k, (spec, label) in enumerate(zip(specs, labels(specs))):
@@ -194,6 +196,7 @@ def write_omct(specs: list[RunSpec], out_dir: Path, *, plot_format: str = "png",
 # --- omct.md -------------------------------------------------------------------------------
 
 def markdown(runs: list[OmctRun]) -> str:
+    """omct.md: gain and phase of each test per run."""
     lines = ["# Objective motion cueing test (frequency response)", "",
              "Gain (output per input) and phase (output's lead over the input) of each test, "
              "measured from the simulator cues; definitions in docs/omct.md.", ""]

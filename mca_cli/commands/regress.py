@@ -98,6 +98,9 @@ def measure(setup: Setup, drives: list[Drive], progress=None, executor=None) -> 
 
 @dataclass(frozen=True)
 class Change:
+    """A metric of a drive and algorithm that differs from the baseline, and whether it fails the
+    check."""
+
     drive: str
     algorithm: str
     metric: str
@@ -147,6 +150,8 @@ def compare_with_baseline(current: dict, baseline: dict, inputs: dict | None = N
 
 
 def load_baseline(path: Path) -> dict:
+    """The baseline file at `path` (written by `mca regress --update`), checked; InputError if
+    missing or not one."""
     try:
         data = json.loads(Path(path).read_text(encoding="utf-8"))
     except FileNotFoundError:
@@ -175,11 +180,14 @@ def _rounded(value, digits: int = 10):
 
 
 def baseline_document(current: dict, setup: Setup, tolerances: dict | None = None) -> dict:
+    """The baseline file's content: the inputs, the tolerances and the current metrics per drive,
+    rounded."""
     return {"kind": "mca-regress-baseline", "inputs": setup.inputs(),
             "tolerances": tolerances or DEFAULT_TOLERANCES, "drives": _rounded(current)}
 
 
 def changes_text(changes: list[Change]) -> str:
+    """The changes, one line each, FAIL or ok."""
     if not changes:
         return "no metric changed"
     lines = []

@@ -30,6 +30,7 @@ CAUSAL = ("classical-default", "adaptive-fresh", "adaptive-after-runin")   # mea
 
 
 def configs(optimal: bool) -> tuple[str, ...]:
+    """The study's configurations, the optimal bound last if asked for."""
     return CONFIGS + (("optimal",) if optimal else ())
 
 
@@ -241,6 +242,7 @@ COLUMNS = [("length viol.", "length_violation_samples", formatter(None)),
 
 
 def study_markdown(table: dict) -> str:
+    """study.md: a row per configuration, totalled over the drives, then per drive."""
     lines = [f"# mca study — {table['geometry']}" if "geometry" in table else "# mca study", "",
              f"Drives: {', '.join(table['drives'])}. Worst-case tuned classical: uniform scale factor "
              f"**{table['worst_case_factor']:.3f}** on the default washout. Run-in over the set latched scale "

@@ -52,6 +52,9 @@ def tune(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = Se
 
 @dataclass(frozen=True)
 class TuneResult:
+    """What `mca tune` found: the largest feasible uniform scale factor, the washout tuned with it,
+    and every factor tried."""
+
     factor: float                 # the largest feasible uniform scale factor found
     washout: WashoutConfig        # the tuned config (classical scales × factor)
     evaluations: list[dict]       # every factor tried: {"factor", "feasible", "worst_drive"}

@@ -30,6 +30,7 @@ def workspace_mapping(ws, geometry) -> dict:
 
 
 def workspace_markdown(data: dict) -> str:
+    """workspace.md: single-DOF excursions and velocities, the tilt held with the stroke reserve."""
     lines = [f"# Workspace of {data['geometry']}", "",
              f"Stroke {data['stroke_mm']:.0f} mm, actuator velocity limit {data['max_velocity_mps']:g} m/s. "
              "Each degree of freedom alone from the neutral pose, the others held at neutral; velocities at "

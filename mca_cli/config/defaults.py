@@ -37,4 +37,5 @@ def map_path() -> Path:
 
 
 def cost_path() -> Path:
+    """The shipped cue cost (configs/cost.yaml)."""
     return shipped_dir("configs") / "cost.yaml"

@@ -44,6 +44,7 @@ class CueCost:
     samples: int
 
     def as_dict(self) -> dict:
+        """The cost as report.json's cost block."""
         return {"per_second": self.per_second, "per_cue": dict(self.per_cue), "samples": self.samples}
 
 
@@ -64,6 +65,7 @@ class CueCostSums:
         self.n += np.shape(veh_f)[0]
 
     def finish(self) -> CueCost:
+        """The cost of everything added."""
         mean = self.sums / max(self.n, 1)
         return CueCost(float(mean.sum()), {k: float(v) for k, v in zip(TERMS, mean)}, self.n)
 

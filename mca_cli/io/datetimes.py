@@ -23,6 +23,8 @@ class DateTimes:
         self.fmt, self.column, self.clock = fmt, column, clock
 
     def __call__(self, cells, lines, src):
+        """The stamps `cells` (texts) of the rows `lines` → seconds; InputError at the first one
+        that is not a date-time of the format (None, without lines, if any is not)."""
         import pandas as pd
 
         try:

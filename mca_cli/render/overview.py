@@ -38,9 +38,11 @@ class Lowpass:
 
     @property
     def on(self) -> bool:
+        """Whether the display low-pass filters at all (more than one sample in its window)."""
         return self.samples > 1
 
     def note(self) -> str:
+        """The figure's note on the display low-pass."""
         return (f"low-passed for display (centred triangle, −3 dB at {self.cutoff_hz:.2g} Hz), raw faint; "
                 "reported numbers use the raw signal")
 
@@ -82,6 +84,7 @@ class OverviewReducer:
         self._span = [None, None]
 
     def add(self, time_s: np.ndarray, rows: np.ndarray) -> None:
+        """Add a block: time_s (n,) [s] and the figure's rows (n, k)."""
         self._take(*self._lp.push(time_s, rows))
 
     def _take(self, t, raw, filt) -> None:
@@ -96,6 +99,7 @@ class OverviewReducer:
             self._zoom.add(t, both, self._score(raw, filt))
 
     def finish(self, **extra) -> FigureData:
+        """The figure's data: the envelope, the events and zoom windows, the duration."""
         self._take(*self._lp.finish())
         t, rows = self._env.arrays()
         duration = (self._span[1] - self._span[0] + 1.0 / self.rate_hz) if self._span[0] is not None else 0.0
@@ -112,6 +116,7 @@ def reduce_arrays(time_s: np.ndarray, rows: np.ndarray, rate_hz: float, style: F
 
 
 def max_abs_difference(a: np.ndarray, b: np.ndarray) -> float:
+    """max |a − b| (0 for empty arrays)."""
     return float(np.max(np.abs(a - b))) if a.size else 0.0
 
 

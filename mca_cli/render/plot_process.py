@@ -44,6 +44,8 @@ class PlotProcess:
             pass  # the worker failed early; wait() reports why
 
     def wait(self) -> None:
+        """Wait for the plot process to finish; RuntimeError with its last error line if it
+        failed."""
         if self._proc is None:
             return
         err = self._proc.stderr.read().decode(errors="replace")
@@ -51,6 +53,7 @@ class PlotProcess:
             raise RuntimeError(f"plotting failed: {err.strip().splitlines()[-1] if err.strip() else self._proc.returncode}")
 
     def close(self) -> None:
+        """Stop the plot process if it still runs (nothing is left behind)."""
         if self._proc is None:
             return
         if self._proc.poll() is None:

@@ -42,6 +42,7 @@ def save(fig, path: Path, style: FigureStyle, also_png: Path | None = None) -> N
 
 
 def event_text(ev) -> str:
+    """How a figure's caption names an event (largest |e|, a first violation and its actuator)."""
     if ev.key == "largest_excursion":
         return f"{ev.label.replace('largest excursion', 'largest |e|')} = {ev.value:.2f} at {ev.time_s:.1f} s"
     if ev.key.endswith("violation") and ev.value >= 1:   # the code of figuredata.violation_flags

@@ -23,6 +23,9 @@ FIRST, MAX = "first", "max"
 
 @dataclass(frozen=True)
 class EventSpec:
+    """An event a figure zooms on: the score it watches, its label, FIRST (the first time) or MAX
+    (the largest)."""
+
     key: str          # what the score array is called in add()
     label: str        # how the figure names it, e.g. "first violation"
     kind: str         # FIRST or MAX
@@ -30,6 +33,8 @@ class EventSpec:
 
 @dataclass(frozen=True)
 class Event:
+    """An event found: when [s] and its score."""
+
     key: str
     label: str
     time_s: float
