@@ -1,10 +1,11 @@
-"""The docs name code that exists: every module, file and dotted Python name that README.md
-and docs/*.md cite in backticks (`io/log.py`, `drive.py`, `report.ReportSums`,
-`mca_cli.commands.replay.replay(...)`, `DriveLog.scan()`) is in the tree."""
+"""The docs name code that exists: every module, file, dotted Python name and call that
+README.md and docs/*.md cite in backticks (`io/log.py`, `drive.py`, `report.ReportSums`,
+`mca_cli.commands.replay.replay(...)`, `DriveLog.scan()`, `read_drive(path)`) is in the tree."""
 
 from __future__ import annotations
 
 import ast
+import builtins
 import re
 from functools import lru_cache
 from pathlib import Path
@@ -16,6 +17,9 @@ TREES = ("mca_cli", "tests", "benchmarks", "sample_drives", "docs", "configs")
 # a dotted name ending in one of these is a file name (report.json), not code
 FILE_SUFFIXES = {"json", "md", "csv", "png", "svg", "pdf", "html", "yaml", "yml", "parquet", "pq", "mf4", "mdf",
                  "txt", "py", "zip", "gz", "zst", "xz", "bz2", "lz4", "pem", "key"}
+# calls the docs write that are not Python: a correlation, CSS
+NOT_CODE_CALLS = {"corr", "url"}
+CALL = re.compile(r"^([A-Za-z_]\w*)\(.*\)$")
 # files of other projects the docs cite by name
 EXTERNAL_FILES = {"human_perception.py"}   # ZiGaMi/StewardPlatformEvaluation (docs/fidelity.md)
 DOTTED = re.compile(r"^([A-Za-z_]\w*(?:\.[A-Za-z_]\w*)+)(?:\(.*\))?$")
@@ -40,8 +44,8 @@ def modules() -> dict[str, Path]:
 
 @lru_cache(maxsize=None)
 def members(path: Path) -> dict[str, set[str]]:
-    """A module's top-level names, each with its members if it is a class (methods,
-    class-level and dataclass fields)."""
+    """The names a module defines (not those it imports: the docs cite a name where it lives),
+    each with its members if it is a class (methods, class-level and dataclass fields)."""
     out: dict[str, set[str]] = {}
     for node in ast.parse(path.read_text(encoding="utf-8")).body:
         if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
@@ -60,8 +64,6 @@ def members(path: Path) -> dict[str, set[str]]:
             out.update({t.id: set() for t in node.targets if isinstance(t, ast.Name)})
         elif isinstance(node, ast.AnnAssign) and isinstance(node.target, ast.Name):
             out[node.target.id] = set()
-        elif isinstance(node, (ast.Import, ast.ImportFrom)):
-            out.update({(a.asname or a.name).split(".")[0]: set() for a in node.names})
     return out
 
 
@@ -130,6 +132,23 @@ def file_problem(token: str) -> str | None:
     return f"`{token}`: no such file"
 
 
+@lru_cache(maxsize=None)
+def defined_names() -> set[str]:
+    """Every top-level name of the package and every member of its classes."""
+    out: set[str] = set()
+    for p in modules().values():
+        for name, inner in members(p).items():
+            out |= {name, *inner}
+    return out
+
+
+def call_problem(name: str) -> str | None:
+    """Why a bare call `name(...)` names nothing of the package (a builtin is fine)."""
+    if name in defined_names() or name in NOT_CODE_CALLS or hasattr(builtins, name):
+        return None
+    return f"`{name}(...)`: no function, class or method of that name in the package"
+
+
 def problems(doc: Path) -> list[str]:
     out = []
     for token in cited(doc.read_text(encoding="utf-8")):
@@ -138,6 +157,8 @@ def problems(doc: Path) -> list[str]:
             err = file_problem(token)
         elif DOTTED.match(token):
             err = dotted_problem(DOTTED.match(token).group(1))
+        elif CALL.match(token):
+            err = call_problem(CALL.match(token).group(1))
         else:
             err = None
         if err:
@@ -155,6 +176,8 @@ def test_the_checker_finds_a_missing_name_and_file():
     assert dotted_problem("mca_cli.nowhere.replay")
     assert file_problem("io/log.py") is None and file_problem("drive.py") is None
     assert file_problem("io/no_such.py") and file_problem("no_such_module.py")
+    assert call_problem("read_drive") is None and call_problem("scan") is None and call_problem("len") is None
+    assert call_problem("traces_frame_that_went")
 
 
 def test_every_cited_module_file_and_name_exists():
