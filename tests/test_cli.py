@@ -15,8 +15,9 @@ import pytest
 
 from mca_cli.config import defaults
 from mca_cli.cli import main
-from mca_cli.io.traces import TRACE_COLUMNS
+from mca_cli.core.engine import TRACE_COLUMNS
 from mca_cli.config.geometry import load_geometry
+from mca_cli.core.map_lookup import trigger_excursion
 
 ROOT = Path(__file__).resolve().parents[1]
 LAP = ROOT / "sample_drives" / "monza_qss_lap.csv"
@@ -145,7 +146,7 @@ def test_map_generate_and_show(tmp_path):
     from mca_cli.config.scalemap import load_map
 
     smap = load_map(m)
-    assert smap.trigger_excursion == pytest.approx(0.5, abs=0.03)
+    assert trigger_excursion(smap) == pytest.approx(0.5, abs=0.03)
     assert mca("map", "show", m, "--out", tmp_path / "m.png") == 0
     assert (tmp_path / "m.png").stat().st_size > 20_000
     # --velocity-trigger: at rest-level excursion (|e| = 0), the factor falls only above it

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 
+from mca_cli.conventions import G
 from mca_cli.core.engine import Block, ReplayResult
 from mca_cli.analysis.fidelity import FidelitySums
 from mca_cli.config.cost import DEFAULT_COST, CostConfig
@@ -14,6 +15,7 @@ from mca_cli.config.geometry import Geometry
 from mca_cli.core.cue_cost import CueCostSums
 from mca_cli.core.kinematics import normalised_excursion
 from mca_cli.analysis.violations import ViolationCounter
+from mca_cli.analysis.path_limits import PathLimitWatch
 from mca_cli.analysis.replay_report import ReplayReport
 
 
@@ -21,8 +23,11 @@ class ReportSums:
     """The numbers of a replay report accumulated block by block, so that a streamed drive
     gets the report of the whole; `replay_report` is this over one block."""
 
-    def __init__(self, geometry: Geometry, rate_hz: float, cost: CostConfig = DEFAULT_COST):
+    def __init__(self, geometry: Geometry, rate_hz: float, cost: CostConfig = DEFAULT_COST,
+                 paths: PathLimitWatch | None = None):
+        """paths: an adaptive run's watch of the map's path limits (analysis/path_limits.py)."""
         self.geometry, self.rate_hz = geometry, float(rate_hz)
+        self.paths = paths
         self.n = 0
         self.violations = ViolationCounter(geometry, 1.0 / rate_hz)
         self.exc_max = np.zeros(6)
@@ -41,6 +46,8 @@ class ReportSums:
         self.scale_min = min(self.scale_min, float(block.scale.min()))
         self.fidelity.add(veh_f_mps2, veh_w_radps, block.sim_f_mps2, block.sim_w_radps)
         self.cost.add(veh_f_mps2, veh_w_radps, block.sim_f_mps2, block.sim_w_radps)
+        if self.paths is not None:
+            self.paths.add(veh_f_mps2 - np.array([0.0, 0.0, G]), veh_w_radps, block.pose)
 
     def report(self, latched: tuple[float, float], *, algorithm: str, inputs: dict,
                notes: tuple[str, ...] = (), solver: dict | None = None) -> ReplayReport:
@@ -66,14 +73,18 @@ class ReportSums:
         }
         if solver is not None:
             doc["optimal"] = solver
+        if self.paths is not None:
+            doc["path_limits_acted"] = self.paths.acted()
         # the typed report holds what report.json holds: a non-finite number is None
         return ReplayReport.from_json(json_safe(doc))
 
 
 def replay_report(result: ReplayResult, geometry: Geometry, *, algorithm: str, inputs: dict,
-                  notes: tuple[str, ...] = (), cost: CostConfig = DEFAULT_COST) -> ReplayReport:
-    """The report of one replay; `inputs` names the files it was made with, `cost` weighs its cue cost."""
-    sums = ReportSums(geometry, result.rate_hz, cost)
+                  notes: tuple[str, ...] = (), cost: CostConfig = DEFAULT_COST,
+                  paths: PathLimitWatch | None = None) -> ReplayReport:
+    """The report of one replay; `inputs` names the files it was made with, `cost` weighs its cue
+    cost, `paths` watches an adaptive run's path limits (analysis/path_limits.py)."""
+    sums = ReportSums(geometry, result.rate_hz, cost, paths)
     sums.add(result.time_s, result.block, result.veh_f_mps2, result.veh_w_radps)
     return sums.report(result.latched, algorithm=algorithm, inputs=inputs, notes=notes, solver=result.solver)
 

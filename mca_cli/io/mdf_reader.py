@@ -12,6 +12,7 @@ from typing import Iterator, Mapping
 import numpy as np
 
 from mca_cli.config.inputs import open_regular
+from mca_cli.io.compression import seekable_path
 from mca_cli.errors import InputError
 from mca_cli.io.csv_reader import Chunk
 
@@ -29,7 +30,9 @@ def open_mdf(path: Path):
     # a regular file (a device or a FIFO is refused without reading it), noted as an input
     open_regular(path, "MDF4 drive log").close()
     try:
-        return MDF(path)
+        return MDF(seekable_path(path))   # a compressed file decompressed first (io/compression.py)
+    except InputError:
+        raise
     except Exception as err:  # asammdf's errors for a file that is not MDF
         raise InputError(path.name, None, f"not readable as MDF ({' '.join(str(err).split())[:200]}); "
                          "expected an ASAM MDF4 drive log") from None

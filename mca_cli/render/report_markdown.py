@@ -6,7 +6,7 @@ from __future__ import annotations
 from mca_cli.analysis.fidelity import AXES
 from mca_cli.analysis.replay_report import Fidelity, ReplayReport
 from mca_cli.core.cue_cost import TERMS
-from mca_cli.render.tables import DEG_PER_RAD, cell, seconds, table
+from mca_cli.render.tables import DEG_PER_RAD, MISSING, cell, seconds, table
 
 
 def _table(fid: Fidelity, quantity: str) -> list[str]:
@@ -23,7 +23,12 @@ def _table(fid: Fidelity, quantity: str) -> list[str]:
     rows = [[f"{label}{ax}", cell(m.rmse, scale=scale), cell(m.pearson), cell(m.gain),
              cell(m.delay_s, 0, scale=1000.0), m.false_cue_samples, cell(m.false_cue_duration_s, 2)]
             for label, block in blocks for ax in AXES for m in [block.axis(ax)]]
-    return [f"**{title}**", "", *table(header, rows)]
+    out = [f"**{title}**", "", *table(header, rows)]
+    if any(MISSING in (r[2], r[3], r[4]) for r in rows):
+        out += ["", "–: undefined (docs/fidelity.md): on that axis the vehicle's or the simulator's cue never "
+                    "exceeds its perception threshold, so there is no shape to correlate, scale or delay; a delay "
+                    "also where no lag correlates positively."]
+    return out
 
 
 def fidelity_table_md(fid: Fidelity) -> str:
@@ -60,8 +65,7 @@ def report_markdown(rep: ReplayReport, title: str, label: str | None = None) -> 
                  f"**Limits violated:** {_limit_sentence('length', v.length)}, "
                  f"{_limit_sentence('velocity', v.velocity)}.")
     lines += ["", f"Largest normalised excursion |e| = {cell(rep.max_excursion)} (1 = stroke limit), "
-              f"actuator {rep.critical_actuator}. Final latched factors: scale {cell(rep.scale_final)}, "
-              f"filter {cell(rep.filter_factor_final)}.", ""]
+              f"actuator {rep.critical_actuator}. {factor_sentence(rep)}", ""]
     if rep.optimal:
         o = rep.optimal
         lines += [f"Optimal cueing: solver {o.solver}, status **{o.status}**, {o.windows} window(s), "
@@ -77,6 +81,25 @@ def report_markdown(rep: ReplayReport, title: str, label: str | None = None) -> 
     lines += ["## Violations per actuator", "", *table(header, rows)]
     lines += ["", "## Cue fidelity", "", cost_line(rep), "", fidelity_table_md(rep.fidelity), ""]
     return "\n".join(lines)
+
+
+def factor_sentence(rep: ReplayReport) -> str:
+    """What report.md says of the factors: none for the optimal cueing (it runs no washout), fixed
+    ones for classical, the latched ones for adaptive, and whether the map's path limits acted
+    (so that an adaptive run whose factors stayed at 1 is not taken for classical)."""
+    if rep.algorithm == "optimal":
+        return "The optimal cueing runs no washout: it has no scale or filter factor."
+    factors = f"scale {cell(rep.scale_final)}, filter {cell(rep.filter_factor_final)}"
+    if rep.algorithm != "adaptive":
+        return f"Fixed factors (no adaptation): {factors}."
+    text = f"Final latched factors: {factors} (smallest scale during the drive {cell(rep.scale_min)})."
+    if rep.path_limits_acted:
+        text += (f" The map's path limits acted ({', '.join(f'{k} on {n} samples' for k, n in rep.path_limits_acted.items())}): narrower than the washout's "
+                 "own, they change the motion even while the factors stay at 1, so this run is not classical's "
+                 "(docs/algorithm.md).")
+    elif rep.path_limits_acted is not None:
+        text += " The map's path limits did not act."
+    return text
 
 
 _TERM_LABELS = {"f_x": "f x", "f_y": "f y", "f_z": "f z − g", "w_x": "roll rate", "w_y": "pitch rate",
