@@ -100,7 +100,7 @@ def function_lengths() -> list[tuple[int, str]]:
 # The layers, lowest first: a module may import from its own rank and the ranks below it.
 RANKS = {"mca_cli": 0, "mca_cli.__init__": 0, "mca_cli.conventions": 0, "mca_cli.errors": 0,
          "mca_cli.config": 1, "mca_cli.core": 2, "mca_cli.io": 3, "mca_cli.analysis": 4,
-         "mca_cli.render": 5, "mca_cli.commands": 6, "mca_cli.cli": 7, "mca_cli.cli_options": 7,
+         "mca_cli.render": 5, "mca_cli.commands": 6, "mca_cli.cli": 7, "mca_cli.cli_options": 7, "mca_cli.cli_progress": 7,
          "mca_cli.__main__": 7}
 LAYER_NAMES = ["conventions/errors", "config", "core", "io", "analysis", "render", "commands", "cli"]
 

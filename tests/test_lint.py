@@ -1,6 +1,6 @@
 """The code passes the project's lint (ruff, configured in pyproject.toml): no unused import
 or name, no undefined name, none of the likely bugs it knows, a docstring on every public
-class, method and function of the package."""
+class and function of the package."""
 
 from __future__ import annotations
 
