@@ -173,15 +173,9 @@ def test_no_module_imports_from_a_higher_rank():
     assert rank_violations(package_sources()) == []
 
 
-# Being split by their owners (the optimal bound beside the MPC, the replay pipeline into
-# stages with sinks): exempt until then.
-BEING_SPLIT_MODULES = {"mca_cli.core.optimal"}
-BEING_SPLIT_FUNCTIONS = {"mca_cli.commands.pipeline:replay_blocks"}
-
-
 def test_no_module_over_500_lines():
     lengths = {module_name(p): len(p.read_text(encoding="utf-8").splitlines()) for p in PACKAGE.rglob("*.py")}
-    long = sorted((n, m) for m, n in lengths.items() if n > 500 and m not in BEING_SPLIT_MODULES)
+    long = sorted((n, m) for m, n in lengths.items() if n > 500)
     assert long == []
 
 
@@ -190,6 +184,5 @@ def test_no_function_over_80_lines_but_the_kernel_loop_under_150():
     lengths = dict((name, n) for n, name in function_lengths())
     assert lengths["mca_cli.core.kernel:run"] < 150
     long = sorted((n, name) for name, n in lengths.items()
-                  if n > 80 and name != "mca_cli.core.kernel:run" and name not in BEING_SPLIT_FUNCTIONS
-                  and name.split(":")[0] not in BEING_SPLIT_MODULES)
+                  if n > 80 and name != "mca_cli.core.kernel:run")
     assert long == []

@@ -50,8 +50,9 @@ class ReportSums:
             self.paths.add(veh_f_mps2 - np.array([0.0, 0.0, G]), veh_w_radps, block.pose)
 
     def report(self, latched: tuple[float, float], *, algorithm: str, inputs: dict,
-               notes: tuple[str, ...] = (), solver: dict | None = None) -> ReplayReport:
-        """The report so far; `solver`: what the optimal cueing's solver did (its `optimal` block)."""
+               notes: tuple[str, ...] = (), solver: dict | None = None, mpc: dict | None = None) -> ReplayReport:
+        """The report so far; `solver`: what the optimal cueing's solver did (its `optimal` block),
+        `mpc`: what the model-predictive cueing did (its `mpc` block)."""
         scale_latched, filter_latched = latched
         per_act = self.exc_max
         doc = {
@@ -73,6 +74,8 @@ class ReportSums:
         }
         if solver is not None:
             doc["optimal"] = solver
+        if mpc is not None:
+            doc["mpc"] = mpc
         if self.paths is not None:
             doc["path_limits_acted"] = self.paths.acted()
         # the typed report holds what report.json holds: a non-finite number is None
@@ -86,7 +89,9 @@ def replay_report(result: ReplayResult, geometry: Geometry, *, algorithm: str, i
     cost, `paths` watches an adaptive run's path limits (analysis/path_limits.py)."""
     sums = ReportSums(geometry, result.rate_hz, cost, paths)
     sums.add(result.time_s, result.block, result.veh_f_mps2, result.veh_w_radps)
-    return sums.report(result.latched, algorithm=algorithm, inputs=inputs, notes=notes, solver=result.solver)
+    mpc = algorithm.startswith("mpc") and result.solver is not None
+    return sums.report(result.latched, algorithm=algorithm, inputs=inputs, notes=notes,
+                       solver=None if mpc else result.solver, mpc=result.solver if mpc else None)
 
 
 def json_safe(obj):

@@ -178,9 +178,9 @@ def _summary(rep: ReplayReport) -> dict:
             "velocity_violation_samples": v.velocity.samples,
             "first_velocity_violation_s": v.velocity.first_time_s,
             "max_excursion": rep.max_excursion,
-            # the optimal trajectory runs no washout: it has no factors
-            "scale_final": None if rep.algorithm == "optimal" else rep.scale_final,
-            "filter_factor_final": None if rep.algorithm == "optimal" else rep.filter_factor_final,
+            # the optimal trajectory and the mpc run no washout: they have no factors
+            "scale_final": None if rep.algorithm in ("optimal", "mpc") else rep.scale_final,
+            "filter_factor_final": None if rep.algorithm in ("optimal", "mpc") else rep.filter_factor_final,
             "sf_rmse_mean_mps2": fid.sf_rmse_mean, "w_rmse_mean_radps": fid.w_rmse_mean,
             "cost_per_s": rep.cost.per_second if rep.cost else None}
 
@@ -214,7 +214,8 @@ def comparison_markdown(c: Comparison) -> str:
               f"{c.trigger_excursion:.3f}, where the map starts to scale down an actuator at rest.", ""]
     acted = c.reports["adaptive"].path_limits_acted if "adaptive" in c.reports else None
     if acted:
-        lines += [f"The map's path limits acted on the adaptive run ({', '.join(f'{k} on {n} samples' for k, n in acted.items())}): narrower than the "
+        which = ", ".join(f"{k} on {n} samples" for k, n in acted.items())
+        lines += [f"The map's path limits acted on the adaptive run ({which}): narrower than the "
                   "washout's own, they make it differ from classical even where its factors stay at 1 "
                   "(docs/algorithm.md).", ""]
     return "\n".join(lines)

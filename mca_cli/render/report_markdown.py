@@ -27,7 +27,7 @@ def _table(fid: Fidelity, quantity: str) -> list[str]:
     if any(MISSING in (r[2], r[3], r[4]) for r in rows):
         out += ["", "–: undefined (docs/fidelity.md): on that axis the vehicle's or the simulator's cue never "
                     "exceeds its perception threshold, so there is no shape to correlate, scale or delay; a delay "
-                    "also where no lag correlates positively."]
+                    "also where no lag correlates at 0.5 or more."]
     return out
 
 
@@ -72,6 +72,8 @@ def report_markdown(rep: ReplayReport, title: str, label: str | None = None) -> 
                   f"{o.qp_solves} QP solves (at most {o.linearisations_max} linearisations in a window), "
                   f"{o.tightenings} tightenings after the exact check, smallest fine-part gain "
                   f"{cell(o.fine_gain_min, 2)} (docs/optimal.md).", ""]
+    if rep.mpc:
+        lines += [mpc_line(rep.mpc), ""]
     header = ["actuator", "max \\|e\\|", "length samples", "length time", "first", "overshoot [mm]",
               "velocity samples", "velocity time", "first", "overshoot [m/s]"]
     rows = [[i + 1, cell(rep.max_excursion_per_actuator[i]), pl.samples, seconds(pl.duration_s),
@@ -94,7 +96,8 @@ def factor_sentence(rep: ReplayReport) -> str:
         return f"Fixed factors (no adaptation): {factors}."
     text = f"Final latched factors: {factors} (smallest scale during the drive {cell(rep.scale_min)})."
     if rep.path_limits_acted:
-        text += (f" The map's path limits acted ({', '.join(f'{k} on {n} samples' for k, n in rep.path_limits_acted.items())}): narrower than the washout's "
+        acted = ", ".join(f"{k} on {n} samples" for k, n in rep.path_limits_acted.items())
+        text += (f" The map's path limits acted ({acted}): narrower than the washout's "
                  "own, they change the motion even while the factors stay at 1, so this run is not classical's "
                  "(docs/algorithm.md).")
     elif rep.path_limits_acted is not None:
@@ -104,6 +107,20 @@ def factor_sentence(rep: ReplayReport) -> str:
 
 _TERM_LABELS = {"f_x": "f x", "f_y": "f y", "f_z": "f z − g", "w_x": "roll rate", "w_y": "pitch rate",
                 "w_z": "yaw rate", "false_rotation": "false rotation"}
+
+
+def mpc_line(m) -> str:
+    """What the model-predictive cueing did, its preview named (docs/mpc.md)."""
+    preview = (f"preview **{m.preview_s:g} s**" + (f" with an error growing {m.preview_error_mps2_per_s:g} m/s² per "
+                                                  f"second of lead (seed {m.seed})" if m.preview_error_mps2_per_s else
+                                                  " (exact)")
+               if m.preview_s else "no preview (**causal**: the prediction decays toward zero)")
+    t = m.step_time_ms
+    rtf = "–" if m.real_time_factor is None else f"{m.real_time_factor:.2f}"
+    return (f"Model-predictive cueing: {preview}; controller {m.controller_rate_hz:g} Hz, horizon "
+            f"{m.horizon_s:g} s in {m.intervals} intervals, solver {m.solver}; {m.steps} steps, {m.fallbacks} went on "
+            f"with the last plan; step time median {t['median']:.1f} ms, p99 {t['p99']:.1f} ms, max "
+            f"{t['max']:.1f} ms; real-time factor {rtf} (docs/mpc.md).")
 
 
 def cost_line(rep: ReplayReport) -> str:
