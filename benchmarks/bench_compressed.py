@@ -22,7 +22,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_reading import run_case, write_logs  # noqa: E402
+from bench_reading import run_case, write_logs
 
 BUFFER = 1 << 20
 

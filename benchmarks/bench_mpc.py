@@ -94,7 +94,7 @@ def main() -> None:
     lines = sorted(a.tracks.glob("*.csv"))
     lines = [p for p in lines if not a.names or p.stem in a.names]
     for line in lines:
-        for kind, d in drives(line, a.seconds):
+        for _kind, d in drives(line, a.seconds):
             print(f"{d.source} ({d.time_s[-1]:.0f} s, {setup.geometry.name})", flush=True)
             for row in measure(setup, d, previews):
                 print(row, flush=True)

@@ -27,8 +27,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))  # the reference loop
 
-import reference
-from synthetic import synthetic_motion, write_synthetic_csv
+import reference  # noqa: E402
+from synthetic import synthetic_motion, write_synthetic_csv  # noqa: E402
 
 MCA = [sys.executable, "-m", "mca_cli"]
 

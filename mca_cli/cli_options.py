@@ -16,6 +16,8 @@ import typer
 
 
 class Algorithm(str, Enum):
+    """The --algorithm choices."""
+
     classical = "classical"
     adaptive = "adaptive"
     optimal = "optimal"
@@ -23,22 +25,30 @@ class Algorithm(str, Enum):
 
 
 class Mode(str, Enum):
+    """The --mode choices (the adaptive unit's latch or restore)."""
+
     latch = "latch"
     restore = "restore"
 
 
 class Fmt(str, Enum):
+    """The --format choices of the traces."""
+
     auto = "auto"
     csv = "csv"
     parquet = "parquet"
 
 
 class TuneAlgorithm(str, Enum):
+    """The --algorithm choices of `mca tune` (the washout tuned alone, or with the high-level unit on)."""
+
     classical = "classical"
     adaptive = "adaptive"
 
 
 class BatchCommand(str, Enum):
+    """The --command choices of `mca batch`."""
+
     replay = "replay"
     compare = "compare"
 
@@ -217,6 +227,7 @@ class OptionGroup:
                       self.build)
 
     def but(self, *names: str) -> OptionGroup:
+        """The group without these options."""
         return self.only(*(n for n in self.options if n not in names))
 
 

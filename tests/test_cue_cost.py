@@ -149,7 +149,7 @@ def test_report_cost_is_the_cost_of_its_traces(tmp_path):
     rep = replay.replay(ROOT / "sample_drives" / "krp_kart_essay.csv", out, algorithm="classical",
                         traces=TraceOptions(fmt="csv", plots=False, html=False)).result
     tr = pd.read_csv(out / "traces.csv")
-    cols = lambda p: tr[[f"{p}{a}" for a in "xyz"]].to_numpy()
+    cols = lambda p: tr[[f"{p}{a}" for a in "xyz"]].to_numpy()  # noqa: E731
     total, per = _by_hand(cols("veh_f"), cols("veh_w"), cols("sim_f"), cols("sim_w"), (0.17, 0.17, 0.28),
                           (3.0, 3.6, 2.6), (1, 1, 1), (1, 1, 1), 6.0, 7.0)
     doc = json.loads((out / "report.json").read_text())

@@ -14,13 +14,15 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from mca_cli.analysis.fidelity import axis_metrics, fidelity, fidelity_table_md
+from mca_cli.analysis.fidelity import axis_metrics, fidelity
 from mca_cli.analysis.replay_report import Fidelity
 from mca_cli.cli import main
 from mca_cli.config.scalemap import ScaleMap
 from mca_cli.render import timeplots
 from mca_cli.render.mpl import COLOURS
 from mca_cli.render.zoom import Event
+from mca_cli.render.report_markdown import fidelity_table_md
+from mca_cli.core.map_lookup import limit_paths
 
 ROOT = Path(__file__).resolve().parents[1]
 HIGHWAY = ROOT / "sample_drives" / "comma2k19_highway.csv"
@@ -233,7 +235,7 @@ def test_report_factor_sentences_fit_each_algorithm_and_name_the_path_limits(tmp
     md = (tmp_path / "adaptive" / "report.md").read_text()
     setup = load_setup()
     drive = load_drive(HIGHWAY, None, setup.washout.rate_hz)
-    own, path = setup.washout.translation, setup.map.limit_paths(setup.washout).translation
+    own, path = setup.washout.translation, limit_paths(setup.map, setup.washout).translation
     u = own.scale[0] * drive.accel_mps2[:, 0]
     soft = lambda x, lim: np.abs(x) / np.sqrt(1 + (x / lim) ** 2)  # noqa: E731
     want_x = int(np.sum(soft(u, path.limit_mps2[0]) < 0.98 * soft(u, own.limit_mps2[0])))
@@ -250,7 +252,7 @@ def test_report_factor_sentences_fit_each_algorithm_and_name_the_path_limits(tmp
 
 
 def test_optimal_report_names_no_factor():
-    from mca_cli.analysis.report import factor_sentence
+    from mca_cli.render.report_markdown import factor_sentence
 
     rep = SimpleNamespace(algorithm="optimal", scale_final=1.0, filter_factor_final=1.0)
     assert factor_sentence(rep) == "The optimal cueing runs no washout: it has no scale or filter factor."
@@ -315,8 +317,7 @@ def test_the_mid_stroke_height_balances_the_longest_and_shortest_leg():
         if np.any(np.hypot(d[:, 0], d[:, 1]) >= mid):
             assert h is None
             continue
-        legs = lambda hh: np.hypot(np.hypot(d[:, 0], d[:, 1]), d[:, 2] + hh)  # noqa: E731
-        ll = legs(h)
+        ll = np.hypot(np.hypot(d[:, 0], d[:, 1]), d[:, 2] + h)
         assert ll.max() - mid == pytest.approx(mid - ll.min(), abs=1e-9)
         scan = np.linspace(max(-d[:, 2].max(), 0.0), 3.0, 30001)
         worst = np.abs(np.hypot(np.hypot(d[:, 0], d[:, 1])[None, :], d[None, :, 2] + scan[:, None]) - mid).max(axis=1)

@@ -165,9 +165,9 @@ def hostile(tmp_path_factory):
     d = tmp_path_factory.mktemp("hostile")
     (d / "drive.csv").write_text(log_text())
     os.mkfifo(d / "fifo")
-    w = lambda name, text: (d / name).write_text(text) and name
+    w = lambda name, text: (d / name).write_text(text) and name  # noqa: E731
     cases: list[tuple[str, list[str]]] = []
-    add = lambda name, *argv: cases.append((name, list(argv)))
+    add = lambda name, *argv: cases.append((name, list(argv)))  # noqa: E731
 
     # 1: unbounded reads of configs
     for opt in ("--geometry", "--washout", "--map", "--profile"):
@@ -282,7 +282,7 @@ def test_every_hostile_case_ends_with_one_line_exit_2_and_touches_nothing(hostil
     before = snapshot(d)
     results = run_cases([(argv, d) for _, argv in cases])
     failed = []
-    for (name, argv), r in zip(cases, results):
+    for (name, _argv), r in zip(cases, results):
         lines = [x for x in r["stderr"].splitlines() if not x.startswith("mca: warning: ")]
         ok = (r["code"] == 2 and len(lines) == 1 and ": error: " in lines[0] and "Traceback" not in r["stderr"]
               and "internal error" not in r["stderr"] and r["s"] < CASE_SECONDS

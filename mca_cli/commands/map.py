@@ -21,6 +21,7 @@ def generate(out: str | Path, *, setup: SetupOptions = SetupOptions(), a_stop: f
     from mca_cli.commands.maptools import write_generated_map
     from mca_cli.config.geometry import load_geometry
     from mca_cli.config.washout import load_washout
+    from mca_cli.core.map_lookup import trigger_excursion
     from mca_cli.io.outputs import check_out_file
 
     out = check_out_file(Path(out))
@@ -38,7 +39,7 @@ def generate(out: str | Path, *, setup: SetupOptions = SetupOptions(), a_stop: f
                                            filter_floor=filter_floor, progress=progress)
     if derivation is None:
         return Outcome(smap, f"map '{smap.name}' ({smap.excursion.size}x{smap.velocity.size}), corridor |e| = "
-                             f"{smap.trigger_excursion:.3f} at rest -> {out}")
+                             f"{trigger_excursion(smap):.3f} at rest -> {out}")
     d = derivation.to_mapping()
     return Outcome(smap, generate_summary(smap.name, d) + f" -> {out}")
 

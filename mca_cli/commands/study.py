@@ -43,6 +43,8 @@ def mpc_config(preview_s: float) -> str:
 
 
 def configs(optimal: bool, previews: tuple[float, ...] = (), tuned: bool = False) -> tuple[str, ...]:
+    """The study's configurations: the fully tuned rows (with `tuned`), the MPC at each preview,
+    the optimal bound last if asked for."""
     return (CONFIGS[:2] + (TUNED if tuned else ()) + CONFIGS[2:] + tuple(mpc_config(p) for p in previews)
             + (("optimal",) if optimal else ()))
 
@@ -397,6 +399,7 @@ def preview_markdown(table: dict) -> list[str]:
 
 
 def study_markdown(table: dict) -> str:
+    """study.md: a row per configuration, totalled over the drives, then per drive."""
     lines = [f"# mca study — {table['geometry']}" if "geometry" in table else "# mca study", "",
              f"Drives: {', '.join(table['drives'])}. Worst-case tuned classical: uniform scale factor "
              f"**{table['worst_case_factor']:.3f}** on the default washout. Run-in over the set latched scale "

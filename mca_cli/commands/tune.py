@@ -31,6 +31,7 @@ DEFAULT_EVALUATIONS = {"classical": 400, "adaptive": 60}
 
 
 def check_budget(evaluations, time_s) -> None:
+    """A search budget checked: --evaluations a whole number >= 2, --time a positive finite number."""
     if evaluations is not None and (isinstance(evaluations, bool) or not isinstance(evaluations, int)
                                     or evaluations < 2):
         raise InputError(None, "--evaluations", f"expected a whole number >= 2, got {evaluations!r}")
@@ -163,6 +164,9 @@ def _space(path, free, rate_hz: float) -> TuneSpace:
 
 @dataclass(frozen=True)
 class TuneResult:
+    """What `mca tune` found: the largest feasible uniform scale factor, the washout tuned with it,
+    and every factor tried."""
+
     factor: float                 # the largest feasible uniform scale factor found
     washout: WashoutConfig        # the tuned config (classical scales × factor)
     evaluations: list[dict]       # every factor tried: {"factor", "feasible", "worst_drive"}

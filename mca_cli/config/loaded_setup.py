@@ -19,6 +19,9 @@ from mca_cli.config.washout import MAX_RATE_HZ, WashoutConfig, load_washout, slo
 
 @dataclass(frozen=True)
 class Setup:
+    """The loaded setup of a run: geometry, washout, scale map (validated, frozen), the files they
+    came from, and latched factors if `--params` gave them."""
+
     geometry: Geometry
     washout: WashoutConfig
     map: ScaleMap
@@ -32,9 +35,11 @@ class Setup:
 
     @property
     def start_factors(self) -> tuple[float, float]:
+        """(scale, filter factor) the adaptive MCA starts from: the latched ones, else (1, 1)."""
         return (self.latched.scale, self.latched.filter_factor) if self.latched else (1.0, 1.0)
 
     def inputs(self) -> dict:
+        """The input files by role (geometry, washout, map, params), as a report names them."""
         out = {"geometry": self.geometry_path.name, "washout": self.washout_path.name, "map": self.map_path.name}
         if self.latched:
             out["params"] = Path(self.latched.source).name

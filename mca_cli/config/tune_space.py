@@ -139,6 +139,7 @@ _MAX = {"angle_limit_deg": 60.0}
 
 
 def tune_space_from_mapping(data: dict, source: str) -> TuneSpace:
+    """The tune space of a YAML mapping (read from `source`), every entry checked."""
     keys = Keys(data, source)
     section = keys.section("parameters")
     params = []

@@ -42,6 +42,8 @@ class Trial:
 
 @dataclass(frozen=True)
 class SearchResult:
+    """What a constrained search did: its trials, the best feasible one, why it stopped."""
+
     trials: tuple[Trial, ...]   # every candidate in the order evaluated; trials[0] is the start
     best: Trial                 # the feasible candidate of least cost (the start if none beat it)
     stopped: str                # why the search ended: "evaluations", "time" or "converged"

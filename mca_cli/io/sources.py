@@ -15,7 +15,8 @@ from mca_cli.config.drivelist import log_suffix
 from mca_cli.errors import InputError
 from mca_cli.io.compression import open_binary
 from mca_cli.io import rules
-from mca_cli.io.csv_reader import OPTIONAL_COLUMN, CsvLayout, CsvSource
+from mca_cli.config.profile import CsvLayout
+from mca_cli.io.csv_reader import OPTIONAL_COLUMN, CsvSource
 from mca_cli.io.datetimes import Clock, DateTimes
 from mca_cli.io.repair import GapFiller, Repair
 
@@ -30,6 +31,9 @@ MDF_SUFFIXES = (".mf4", ".mdf")
 
 @dataclass
 class SourceFile:
+    """A file of the log: its path, its time column, the columns wanted from it (column → channel
+    key)."""
+
     key: str                   # the resolved path, keying its columns after the merge
     path: Path
     time: object               # profile.TimeSpec
@@ -38,6 +42,8 @@ class SourceFile:
 
 
 def open_sources(f: SourceFile, layout: CsvLayout, profile, repair: Repair, clock: Clock):
+    """The readers of one file by its suffix: a CSV, a Parquet file, or an MDF4 file's channel
+    groups."""
     allow = repair.nan_gap_s is not None
     parse = DateTimes(f.time.fmt, f.time.column, clock) if f.time.fmt is not None else None
     suffix = log_suffix(f.path)   # the format under a compression suffix (io/compression.py)
