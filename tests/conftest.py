@@ -15,6 +15,12 @@ def pytest_configure(config):
     workers of `-n` start: each worker and each `mca` subprocess then loads them instead of
     compiling them again side by side (docs/performance.md, "The test suite")."""
     if hasattr(config, "workerinput"):   # a worker: the controller has compiled them
+        import signal
+
+        # xdist's workers start with SIGINT ignored, and a child inherits an ignored signal:
+        # the Ctrl-C tests (test_interrupt.py) need it delivered, as in a terminal
+        if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
         return
     from mca_cli.analysis import fidelity, perception
     from mca_cli.core import engine
