@@ -18,6 +18,7 @@ from mca_cli.analysis.fidelity import axis_metrics, fidelity, fidelity_table_md
 from mca_cli.analysis.replay_report import Fidelity
 from mca_cli.cli import main
 from mca_cli.config.scalemap import ScaleMap
+from mca_cli.core.engine import Block
 from mca_cli.render import timeplots
 from mca_cli.render.mpl import COLOURS
 from mca_cli.render.zoom import Event
@@ -44,8 +45,8 @@ def test_a_zoom_event_on_another_actuator_draws_that_actuator(tmp_path):
     e[:, 4] = 0.9 * np.sin(2 * np.pi * t / 40.0)            # l5: the largest |e| overall, inside
     e[:, 1] = np.where((t > 50.0) & (t < 51.0), 1.2, 0.1)   # l2: out of its stroke at 50 s
     lengths = mid + half * e
-    block = SimpleNamespace(lengths_m=lengths, velocities_mps=np.zeros((n, 6)), scale=np.ones(n),
-                            filter_factor=np.ones(n))
+    z3 = np.zeros((n, 3))
+    block = Block(np.zeros((n, 6)), lengths, np.zeros((n, 6)), np.ones(n), np.ones(n), np.zeros(n), z3, z3)
     style = FigureStyle(zoom_beyond_s=60.0)
     data = figure5_data(t, rate, block, block, geom, 4, 1.0, style)
     violation = next(ev for z in data.zooms for ev in z.events if ev.key == "first_violation")

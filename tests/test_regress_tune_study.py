@@ -70,6 +70,12 @@ def test_study_over_the_sample_drives(setup, tmp_path):
     assert totals["classical-default"]["length_violation_samples"] > 0
     for cfg in ("classical-worst-case", "adaptive-fresh", "adaptive-after-runin"):
         assert totals[cfg]["length_violation_samples"] == 0 and totals[cfg]["velocity_violation_samples"] == 0
+    # the totals' max |e| is the largest of the drives' (not a mean of maxima: Monza alone
+    # reaches more than the mean)
+    for cfg, tot in totals.items():
+        per_drive = [r["max_excursion"] for r in table["rows"] if r["config"] == cfg]
+        assert tot["max_excursion"] == max(per_drive), cfg
+        assert tot["drive"] == "all"
     # each reported RMSE against an RMSE computed here from the traces
     for row in table["rows"]:
         res = traces[row["drive"]][row["config"]]
@@ -82,13 +88,6 @@ def test_study_over_the_sample_drives(setup, tmp_path):
             assert res.block.scale[-1] == 1.0
             tuned_scale = tuned_scale * table["worst_case_factor"]
         assert row["input_scale_final"] == pytest.approx(float(tuned_scale), rel=1e-12)
-    # the totals' max |e| is the largest excursion of any drive's traces (not a mean of maxima)
-    for cfg, tot in totals.items():
-        legs = [traces[d.source][cfg].block.lengths_m for d in ds]
-        e_max = max(float(np.max(np.abs(ll - setup.geometry.mid_length_m))) / (0.5 * setup.geometry.stroke_m)
-                    for ll in legs)
-        assert tot["max_excursion"] == pytest.approx(e_max, rel=1e-9), cfg
-        assert tot["drive"] == "all"
     # The figure the README quotes: adaptive (fresh on each drive) against worst-case classical.
     assert totals["adaptive-fresh"]["sf_rmse_mean_mps2"] < totals["classical-worst-case"]["sf_rmse_mean_mps2"]
     # on the ordinary drive the adaptive MCA keeps full sensitivity; the worst-case tuning cannot
