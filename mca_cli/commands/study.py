@@ -17,13 +17,15 @@ import numpy as np
 
 from mca_cli.commands.common import Outcome, Progress, drive_specs, spool_drives
 from mca_cli.commands.options import Repair, SetupOptions, TraceOptions
-from mca_cli.commands.pipeline import ReportSink, SpoolSink, blocks_of, engine_stage, spooled_block, stream
+from mca_cli.commands.pipeline import (ReportSink, SpoolSink, blocks_of, engine_stage, solver_blocks, spooled_block,
+                                       stream)
 from mca_cli.commands.runin import runin_drives
 from mca_cli.analysis.replay_report import ReplayReport
 from mca_cli.analysis.report import json_safe
 from mca_cli.conventions import specific_force
 from mca_cli.io.drive_spool import spool_path
-from mca_cli.config.loaded_setup import Setup
+from mca_cli.config.loaded_setup import MAX_PREVIEW_S, Setup, with_preview
+from mca_cli.errors import InputError
 from mca_cli.commands.tune import worst_case_tune
 from mca_cli.render.tables import MISSING, cell, degrees, formatter, table as md_table
 
@@ -31,8 +33,13 @@ CONFIGS = ("classical-default", "classical-worst-case", "adaptive-fresh", "adapt
 CAUSAL = ("classical-default", "adaptive-fresh", "adaptive-after-runin")   # measured against the bound
 
 
-def configs(optimal: bool) -> tuple[str, ...]:
-    return CONFIGS + (("optimal",) if optimal else ())
+def mpc_config(preview_s: float) -> str:
+    """The study's name of the model-predictive cueing at a preview."""
+    return f"mpc-preview-{preview_s:g}s"
+
+
+def configs(optimal: bool, previews: tuple[float, ...] = ()) -> tuple[str, ...]:
+    return CONFIGS + tuple(mpc_config(p) for p in previews) + (("optimal",) if optimal else ())
 
 
 def gain_share(c_baseline: float | None, c_mca: float | None, c_optimal: float | None) -> float | None:
@@ -48,7 +55,7 @@ def study(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = S
           geometries: list[str | Path] = (), profile: str | Path | None = None, repair: Repair = Repair(),
           traces: TraceOptions = TraceOptions(), optimal: bool = True, progress: Progress = None,
           scheduler: str | None = None, security: object | None = None,
-          insecure: bool = False) -> Outcome:
+          insecure: bool = False, previews: tuple[float, ...] = ()) -> Outcome:
     """The study over `drives` (a folder: its logs; a drive list: a profile per drive) into the
     folder `out`: study.json, study.md, report.html and a specific-force plot per drive.
     `Outcome.result` is the table (study.json's content).
@@ -58,9 +65,12 @@ def study(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = S
     geometries: several geometry files (hardware sizing; else setup.geometry): the study on
     each platform, a table comparing them first in study.md, study.json {"geometries": [...],
     "studies": [...]}. traces: its plots and report.html (no traces are written).
-    scheduler: a Dask cluster runs the independent work (executors.open_executor)."""
+    scheduler: a Dask cluster runs the independent work (executors.open_executor).
+    previews: a model-predictive cueing row per preview [s] (docs/mpc.md), side by side: the
+    worth of each preview is one table."""
     out = Path(out)
     setup = setup.only("study", "geometry", "washout", "scale_map", "rate_hz", "cost")
+    previews = tuple(check_previews(previews))
     setups = [setup.with_geometry(g).load(mode="latch") for g in geometries] or [setup.load(mode="latch")]
     specs = drive_specs(drives, profile)
     from mca_cli.commands.executors import open_executor
@@ -72,7 +82,7 @@ def study(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = S
             open_executor(scheduler, security=security, insecure=insecure) as ex:
         ds = spool_drives(specs, setups[0].washout.rate_hz, repair, scratch)
         runs = [study_table(setup, ds, progress=progress, optimal=optimal, executor=ex,
-                            figures=scratch if traces.plots else None) for setup in setups]
+                            figures=scratch if traces.plots else None, previews=previews) for setup in setups]
         several = len(setups) > 1
         if several:
             doc = {"geometries": [s.geometry_path.name for s in setups], "studies": [t for t, _ in runs]}
@@ -85,7 +95,7 @@ def study(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = S
         tot = {r["config"]: r for r in table["totals"]}
         lines.append((f"{setup.geometry.name}: " if several else "")
                      + " | ".join(f"{k}: {tot[k]['length_violation_samples']}+{tot[k]['velocity_violation_samples']} "
-                                  f"viol., f RMSE {tot[k]['sf_rmse_mean_mps2']:.3f}" for k in configs(optimal)))
+                                  f"viol., f RMSE {tot[k]['sf_rmse_mean_mps2']:.3f}" for k in configs(optimal, previews)))
     return Outcome(doc, "\n".join(lines) + f" -> {out}")
 
 
@@ -164,7 +174,8 @@ def _row(rep: ReplayReport) -> dict:
 
 
 def study_drive(setup: Setup, tuned_setup: Setup, tuned_factor: float, latched: tuple[float, float],
-                drive, optimal: bool = False, figures: Path | None = None) -> tuple[list[dict], dict]:
+                drive, optimal: bool = False, figures: Path | None = None,
+                previews: tuple[float, ...] = ()) -> tuple[list[dict], dict]:
     """One drive's runs (a task of its own), each streamed from the drive (spooled, or a Drive
     in memory): its table rows, and with `figures` (a folder) each run's figure columns
     spooled there ({config: ColumnSpool}, for specific_force_figure)."""
@@ -172,6 +183,8 @@ def study_drive(setup: Setup, tuned_setup: Setup, tuned_factor: float, latched: 
                 "classical-worst-case": (tuned_setup, "classical", (1.0, 1.0)),
                 "adaptive-fresh": (setup, "adaptive", (1.0, 1.0)),
                 "adaptive-after-runin": (setup, "adaptive", latched)}
+    for p in previews:
+        configs_[mpc_config(p)] = (with_preview_setup(setup, p), "mpc", None)
     if optimal:
         configs_["optimal"] = (setup, "optimal", None)
     reports, spools = {}, {}
@@ -179,7 +192,7 @@ def study_drive(setup: Setup, tuned_setup: Setup, tuned_factor: float, latched: 
         blocks = blocks_of(drive)
         sinks = [ReportSink(s)] + ([SpoolSink(spool_path(figures, name))] if figures is not None else [])
         r = stream(blocks, engine_stage(s, algorithm, start=start, expected_samples=blocks.expected_samples), sinks)
-        reports[name] = r.results[0].report(r.latched, algorithm=name, inputs={}, solver=r.solver)
+        reports[name] = r.results[0].report(r.latched, algorithm=name, inputs={}, **solver_blocks(algorithm, r.solver))
         if figures is not None:
             spools[name] = r.results[1]
     rows = []
@@ -188,14 +201,15 @@ def study_drive(setup: Setup, tuned_setup: Setup, tuned_factor: float, latched: 
         # the input scale at the end relative to the default washout's: the adaptive factor,
         # times the uniform factor the worst-case tuning put into the washout itself
         row["input_scale_final"] = row["scale_final"] * (tuned_factor if name == "classical-worst-case" else 1.0)
-        if name == "optimal":   # no washout and no scale: the optimiser chooses the poses themselves
+        if name == "optimal" or name.startswith("mpc"):   # no washout and no scale: they choose the poses
             row["scale_final"] = row["input_scale_final"] = None
+        row["real_time_factor"] = rep.mpc.real_time_factor if rep.mpc else None
         rows.append({"drive": drive.source, "config": name, **row})
     _add_gain_shares(rows)
     return rows, spools
 
 
-def study_table(setup: Setup, drives: list, progress=None, optimal: bool = False,
+def study_table(setup: Setup, drives: list, progress=None, optimal: bool = False, previews: tuple[float, ...] = (),
                 executor=None, figures: Path | None = None) -> tuple[dict, dict]:
     """Returns (table, spools): table is JSON-ready; spools[drive][config]: the run's figure
     columns (with `figures`, the folder they are spooled to; else empty).
@@ -208,14 +222,15 @@ def study_table(setup: Setup, drives: list, progress=None, optimal: bool = False
     tuned = worst_case_tune(setup, drives, executor=executor)
     (lat_s, lat_f), runin_records = runin_drives(setup, drives)
     tuned_setup = replace(setup, washout=tuned.washout, latched=None)
-    per_drive = executor.map(study_drive, [(setup, tuned_setup, tuned.factor, (lat_s, lat_f), d, optimal, figures)
+    per_drive = executor.map(study_drive, [(setup, tuned_setup, tuned.factor, (lat_s, lat_f), d, optimal, figures,
+                                           previews)
                                            for d in executor.share(list(drives))], progress)
     rows, traces = [], {}
     for d, (drive_rows, results) in zip(drives, per_drive):
         rows += drive_rows
         traces[d.source] = results
     means = []
-    for name in configs(optimal):
+    for name in configs(optimal, previews):
         sel = [r for r in rows if r["config"] == name]
         m = {"drive": "all", "config": name}
         for key in sel[0]:
@@ -236,13 +251,31 @@ def study_table(setup: Setup, drives: list, progress=None, optimal: bool = False
     return json_safe(table), traces
 
 
+def check_previews(previews) -> list[float]:
+    """The study's previews [s], checked (finite, 0 to 30 s, none twice)."""
+    out = []
+    for p in previews:
+        if isinstance(p, bool) or not isinstance(p, (int, float)) or not 0.0 <= p <= MAX_PREVIEW_S:
+            raise InputError(None, "--preview", f"expected a number from 0 to {MAX_PREVIEW_S:g}, got {p!r}")
+        if float(p) in out:
+            raise InputError(None, "--preview", f"{p:g} given twice")
+        out.append(float(p))
+    return out
+
+
+def with_preview_setup(setup: Setup, preview_s: float) -> Setup:
+    """The setup with the model-predictive cueing's preview set."""
+    return replace(setup, washout=with_preview(setup.washout, preview_s, None))
+
+
 def _add_gain_shares(rows: list[dict]) -> None:
     """Each row's share of the achievable gain in cue cost, against the rows of the same drive."""
     by = {r["config"]: r for r in rows}
     opt = by.get("optimal")
     for r in rows:
         r["gain_share"] = (gain_share(by["classical-worst-case"]["cost_per_s"], r["cost_per_s"],
-                                      opt["cost_per_s"]) if opt is not None and r["config"] in CAUSAL else None)
+                                      opt["cost_per_s"]) if opt is not None and (r["config"] in CAUSAL or r["config"].startswith("mpc"))
+                           else None)
 
 
 def sizing_markdown(tables: list[dict]) -> str:
@@ -276,6 +309,20 @@ COLUMNS = [("length viol.", "length_violation_samples", formatter(None)),
            ("share of achievable gain", "gain_share", formatter(2))]
 
 
+def preview_markdown(table: dict) -> list[str]:
+    """The worth of each preview: the mpc rows' mean cost, share of the achievable gain,
+    violations and real-time factor (empty without mpc rows)."""
+    tot = [r for r in table["totals"] if r["config"].startswith("mpc")]
+    if not tot:
+        return []
+    rows = [[r["config"].removeprefix("mpc-preview-"), cell(r["cost_per_s"]), formatter(2)(r["gain_share"]),
+             r["length_violation_samples"] + r["velocity_violation_samples"], formatter(2)(r["real_time_factor"])]
+            for r in tot]
+    return ["", "## What preview is worth (model-predictive cueing, docs/mpc.md)", "",
+            *md_table(["preview", "cue cost [per s]", "share of achievable gain", "violating samples",
+                       "real-time factor"], rows)]
+
+
 def study_markdown(table: dict) -> str:
     lines = [f"# mca study — {table['geometry']}" if "geometry" in table else "# mca study", "",
              f"Drives: {', '.join(table['drives'])}. Worst-case tuned classical: uniform scale factor "
@@ -285,6 +332,7 @@ def study_markdown(table: dict) -> str:
              "the drives)", ""]
     labels = [c[0] for c in COLUMNS]
     lines += md_table(["config", *labels], [[r["config"], *(f(r[k]) for _, k, f in COLUMNS)] for r in table["totals"]])
+    lines += preview_markdown(table)
     lines += ["", "## Per drive", "",
               *md_table(["drive", "config", *labels],
                         [[r["drive"], r["config"], *(f(r[k]) for _, k, f in COLUMNS)] for r in table["rows"]])]
