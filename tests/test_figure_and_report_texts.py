@@ -47,7 +47,7 @@ def test_a_zoom_event_on_another_actuator_draws_that_actuator(tmp_path):
     lengths = mid + half * e
     z3 = np.zeros((n, 3))
     block = Block(np.zeros((n, 6)), lengths, np.zeros((n, 6)), np.ones(n), np.ones(n), np.zeros(n), z3, z3)
-    style = FigureStyle(zoom_beyond_s=60.0)
+    style = FigureStyle(dpi=40, zoom_beyond_s=60.0)
     data = figure5_data(t, rate, block, block, geom, 4, 1.0, style)
     violation = next(ev for z in data.zooms for ev in z.events if ev.key == "first_violation")
     assert timeplots.event_actuator(violation) == 2
@@ -58,7 +58,7 @@ def test_a_zoom_event_on_another_actuator_draws_that_actuator(tmp_path):
     assert np.allclose(zoom.rows[:, col + 1], e[at, 1], atol=1e-12)       # classical l2
     assert np.allclose(zoom.rows[:, col + 6 + 1], e[at, 1], atol=1e-12)   # adaptive l2
     timeplots.plot_figure5(tmp_path / "f5.png", data, trigger=0.7, actuator=5, title="t", style=style)
-    assert (tmp_path / "f5.png").stat().st_size > 10_000
+    assert (tmp_path / "f5.png").stat().st_size > 5_000
 
 
 def test_event_lines_and_configurations_keep_distinct_styles():

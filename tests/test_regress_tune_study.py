@@ -70,8 +70,7 @@ def test_study_over_the_sample_drives(setup, tmp_path):
     assert totals["classical-default"]["length_violation_samples"] > 0
     for cfg in ("classical-worst-case", "adaptive-fresh", "adaptive-after-runin"):
         assert totals[cfg]["length_violation_samples"] == 0 and totals[cfg]["velocity_violation_samples"] == 0
-    # the totals' max |e| is the largest of the drives' (not a mean of maxima: Monza alone
-    # reaches more than the mean)
+    # the totals' max |e| is the largest of the drives' (not a mean of maxima)
     for cfg, tot in totals.items():
         per_drive = [r["max_excursion"] for r in table["rows"] if r["config"] == cfg]
         assert tot["max_excursion"] == max(per_drive), cfg
