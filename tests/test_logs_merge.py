@@ -91,7 +91,7 @@ def test_the_speed_file_feeds_the_sign_checks(tmp_path):
     _split(tmp_path / "log", 3)
     res = check(tmp_path / "log", load_profile(tmp_path / "log" / "phone.yaml"))
     assert res.corr_ax_dvdt > 0.95          # speed built from ax: dv/dt = ax
-    assert "speed" in res.channels and res.channels["speed"][0] > 0
+    assert "speed_mps" in res.channels and res.channels["speed_mps"][0] > 0   # the one speed column's name
 
 
 def test_files_that_do_not_overlap_are_refused(tmp_path):
