@@ -18,6 +18,7 @@ from mca_cli.analysis.fidelity import axis_metrics, fidelity
 from mca_cli.analysis.replay_report import Fidelity
 from mca_cli.cli import main
 from mca_cli.config.scalemap import ScaleMap
+from mca_cli.core.engine import Block
 from mca_cli.render import timeplots
 from mca_cli.render.mpl import COLOURS
 from mca_cli.render.zoom import Event
@@ -46,9 +47,9 @@ def test_a_zoom_event_on_another_actuator_draws_that_actuator(tmp_path):
     e[:, 4] = 0.9 * np.sin(2 * np.pi * t / 40.0)            # l5: the largest |e| overall, inside
     e[:, 1] = np.where((t > 50.0) & (t < 51.0), 1.2, 0.1)   # l2: out of its stroke at 50 s
     lengths = mid + half * e
-    block = SimpleNamespace(lengths_m=lengths, velocities_mps=np.zeros((n, 6)), scale=np.ones(n),
-                            filter_factor=np.ones(n))
-    style = FigureStyle(zoom_beyond_s=60.0)
+    z3 = np.zeros((n, 3))
+    block = Block(np.zeros((n, 6)), lengths, np.zeros((n, 6)), np.ones(n), np.ones(n), np.zeros(n), z3, z3)
+    style = FigureStyle(dpi=40, zoom_beyond_s=60.0)
     data = figure5_data(t, rate, block, block, geom, 4, 1.0, style)
     violation = next(ev for z in data.zooms for ev in z.events if ev.key == "first_violation")
     assert timeplots.event_actuator(violation) == 2
@@ -59,7 +60,7 @@ def test_a_zoom_event_on_another_actuator_draws_that_actuator(tmp_path):
     assert np.allclose(zoom.rows[:, col + 1], e[at, 1], atol=1e-12)       # classical l2
     assert np.allclose(zoom.rows[:, col + 6 + 1], e[at, 1], atol=1e-12)   # adaptive l2
     timeplots.plot_figure5(tmp_path / "f5.png", data, trigger=0.7, actuator=5, title="t", style=style)
-    assert (tmp_path / "f5.png").stat().st_size > 10_000
+    assert (tmp_path / "f5.png").stat().st_size > 5_000
 
 
 def test_event_lines_and_configurations_keep_distinct_styles():
