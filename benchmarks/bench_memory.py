@@ -24,8 +24,8 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from bench import run_wall  # noqa: E402
-from synthetic import write_synthetic_csv  # noqa: E402
+from bench import run_wall
+from synthetic import write_synthetic_csv
 
 MCA = [sys.executable, "-m", "mca_cli"]
 RATE = ["--rate-hz", "1000"]

@@ -21,9 +21,9 @@ from typing import Annotated, Optional, get_type_hints
 import typer
 
 from mca_cli import __version__
-from mca_cli.cli_options import (PLOT_FORMAT_HELP, PLOTS, REPAIR, REPLAY_TRACES, SETUP, STYLE, TRACES, Algorithm,
-                                 AlgorithmOpt, BatchCommand, Drive, Drives, FailOn, Geometry, Insecure, OptionGroup,
-                                 OutDir, Profile, Quiet, Scheduler)
+from mca_cli.cli_options import (PLOT_FORMAT_HELP, PLOTS, REPAIR, REPLAY_TRACES, SETUP, STUDY_TUNING, STYLE, TRACES,
+                                 TUNE, Algorithm, AlgorithmOpt, BatchCommand, Drive, Drives, FailOn, Geometry, Holdout,
+                                 Insecure, OptionGroup, OutDir, Profile, Quiet, Scheduler)
 from mca_cli.cli_progress import Progress as _Progress
 from mca_cli.errors import MCAError
 
@@ -131,21 +131,23 @@ def compare(drive: Drive, out: OutDir, setup, repair, traces, profile: Profile =
 
 
 @app.command()
-@_options(SETUP.only("geometry", "washout", "rate_hz"), REPAIR)
-def tune(drives: Drives, out: Annotated[Path, typer.Option("--out", help="Tuned washout YAML to write.")],
-         setup, repair, profile: Profile = None,
+@_options(SETUP.only("geometry", "washout", "rate_hz", "cost"), REPAIR, TUNE)
+def tune(drives: Drives, out: Annotated[Path, typer.Option("--out", help="Tuned washout YAML to write (tune.md, tune.json "
+                                                                         "and tune_convergence.png go beside it).")],
+         setup, repair, options, profile: Profile = None, holdout: Holdout = None,
          cutoff_shift: Annotated[float, typer.Option("--cutoff-shift", help="Multiply the high-pass cut-offs by this before tuning.")] = 1.0,
          scheduler: Scheduler = None, insecure: Insecure = False, quiet: Quiet = False):
-    """Worst-case tuning: the largest uniform classical scale that keeps every drive inside the limits."""
+    """Tune the washout: the least cue cost over the drives with no limit left on any (docs/tuning.md)."""
     from mca_cli.commands.tune import tune as run
 
     _finish(run(drives, out, setup=setup, profile=profile, repair=repair, cutoff_shift=cutoff_shift,
-                scheduler=scheduler, insecure=insecure), quiet)
+                scheduler=scheduler, insecure=insecure, options=options, holdout=holdout or None,
+                progress=_Progress("tune", quiet, "evaluations")), quiet)
 
 
 @app.command()
-@_options(SETUP.only("washout", "scale_map", "rate_hz", "cost"), REPAIR, PLOTS)
-def study(drives: Drives, out: OutDir, setup, repair, traces,
+@_options(SETUP.only("washout", "scale_map", "rate_hz", "cost"), REPAIR, PLOTS, STUDY_TUNING)
+def study(drives: Drives, out: OutDir, setup, repair, traces, tuning,
           geometry: Annotated[Optional[list[Path]], typer.Option(
               "--geometry", help="Simulator geometry YAML (default: shipped generic hexapod); repeat it to "
                                  "compare platforms (hardware sizing).")] = None,
@@ -157,12 +159,12 @@ def study(drives: Drives, out: OutDir, setup, repair, traces,
               "--preview", metavar="S", help="Add a model-predictive cueing row with S seconds of preview; repeat "
                                              "it to see the worth of each preview in one table (docs/mpc.md).")] = None,
           scheduler: Scheduler = None, insecure: Insecure = False, quiet: Quiet = False):
-    """Study table: classical default, classical worst-case tuned, adaptive fresh, adaptive after run-in, and the optimal bound."""
+    """Study table: classical default, worst-case and fully tuned, adaptive fresh, after run-in and tuned, and the optimal bound."""
     from mca_cli.commands.study import study as run
 
     _finish(run(drives, out, setup=setup, geometries=list(geometry or ()), profile=profile, repair=repair,
                 traces=traces, optimal=optimal, progress=_Progress("study", quiet, "drives"), scheduler=scheduler,
-                insecure=insecure, previews=tuple(preview or ())), quiet)
+                insecure=insecure, previews=tuple(preview or ()), tuning=tuning), quiet)
 
 
 @app.command()

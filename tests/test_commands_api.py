@@ -38,7 +38,7 @@ def tree(path: Path) -> dict[str, bytes]:
     for f in files:
         data = f.read_bytes()
         if f.suffix == ".yaml":
-            data = b"".join(l for l in data.splitlines(keepends=True) if not l.startswith(b"created:"))
+            data = b"".join(row for row in data.splitlines(keepends=True) if not row.startswith(b"created:"))
         out[str(f.relative_to(path)) if f != path else f.name] = data
     return out
 
@@ -65,10 +65,11 @@ CASES = {
                 lambda d, o: compare.compare(d[1], o, traces=NO_PLOTS)),
     "runin": (lambda d, o: ["runin", d[0], d[1], "--out", o / "latched.yaml"],
               lambda d, o: runin.runin([d[0], d[1]], o / "latched.yaml")),
-    "tune": (lambda d, o: ["tune", d[1], "--out", o / "tuned.yaml", "--cutoff-shift", "1.5"],
-             lambda d, o: tune.tune([d[1]], o / "tuned.yaml", cutoff_shift=1.5)),
-    "study": (lambda d, o: ["study", d[1], "--out", o, "--plot-format", "jpg"],
-              lambda d, o: study.study([d[1]], o, traces=TraceOptions(plot_format="jpg"))),
+    "tune": (lambda d, o: ["tune", d[1], "--out", o / "tuned.yaml", "--cutoff-shift", "1.5", "--evaluations", "15"],
+             lambda d, o: tune.tune([d[1]], o / "tuned.yaml", cutoff_shift=1.5,
+                                    options=tune.TuneOptions(evaluations=15))),
+    "study": (lambda d, o: ["study", d[1], "--out", o, "--plot-format", "jpg", "--no-tuned"],
+              lambda d, o: study.study([d[1]], o, traces=TraceOptions(plot_format="jpg"), tuning=None)),
     "regress-update": (lambda d, o: ["regress", d[1], "--baseline", o / "base.json", "--update"],
                        lambda d, o: regress.regress([d[1]], o / "base.json", update=True)),
     "batch": (lambda d, o: ["batch", d[0], d[1], "--out", o, "-j", "1", "--no-plots", "--command", "compare"],

@@ -14,13 +14,16 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from mca_cli.analysis.fidelity import axis_metrics, fidelity, fidelity_table_md
+from mca_cli.analysis.fidelity import axis_metrics, fidelity
 from mca_cli.analysis.replay_report import Fidelity
 from mca_cli.cli import main
 from mca_cli.config.scalemap import ScaleMap
+from mca_cli.core.engine import Block
 from mca_cli.render import timeplots
 from mca_cli.render.mpl import COLOURS
 from mca_cli.render.zoom import Event
+from mca_cli.render.report_markdown import fidelity_table_md
+from mca_cli.core.map_lookup import limit_paths
 
 ROOT = Path(__file__).resolve().parents[1]
 HIGHWAY = ROOT / "sample_drives" / "comma2k19_highway.csv"
@@ -44,9 +47,9 @@ def test_a_zoom_event_on_another_actuator_draws_that_actuator(tmp_path):
     e[:, 4] = 0.9 * np.sin(2 * np.pi * t / 40.0)            # l5: the largest |e| overall, inside
     e[:, 1] = np.where((t > 50.0) & (t < 51.0), 1.2, 0.1)   # l2: out of its stroke at 50 s
     lengths = mid + half * e
-    block = SimpleNamespace(lengths_m=lengths, velocities_mps=np.zeros((n, 6)), scale=np.ones(n),
-                            filter_factor=np.ones(n))
-    style = FigureStyle(zoom_beyond_s=60.0)
+    z3 = np.zeros((n, 3))
+    block = Block(np.zeros((n, 6)), lengths, np.zeros((n, 6)), np.ones(n), np.ones(n), np.zeros(n), z3, z3)
+    style = FigureStyle(dpi=40, zoom_beyond_s=60.0)
     data = figure5_data(t, rate, block, block, geom, 4, 1.0, style)
     violation = next(ev for z in data.zooms for ev in z.events if ev.key == "first_violation")
     assert timeplots.event_actuator(violation) == 2
@@ -57,7 +60,7 @@ def test_a_zoom_event_on_another_actuator_draws_that_actuator(tmp_path):
     assert np.allclose(zoom.rows[:, col + 1], e[at, 1], atol=1e-12)       # classical l2
     assert np.allclose(zoom.rows[:, col + 6 + 1], e[at, 1], atol=1e-12)   # adaptive l2
     timeplots.plot_figure5(tmp_path / "f5.png", data, trigger=0.7, actuator=5, title="t", style=style)
-    assert (tmp_path / "f5.png").stat().st_size > 10_000
+    assert (tmp_path / "f5.png").stat().st_size > 5_000
 
 
 def test_event_lines_and_configurations_keep_distinct_styles():
@@ -233,7 +236,7 @@ def test_report_factor_sentences_fit_each_algorithm_and_name_the_path_limits(tmp
     md = (tmp_path / "adaptive" / "report.md").read_text()
     setup = load_setup()
     drive = load_drive(HIGHWAY, None, setup.washout.rate_hz)
-    own, path = setup.washout.translation, setup.map.limit_paths(setup.washout).translation
+    own, path = setup.washout.translation, limit_paths(setup.map, setup.washout).translation
     u = own.scale[0] * drive.accel_mps2[:, 0]
     soft = lambda x, lim: np.abs(x) / np.sqrt(1 + (x / lim) ** 2)  # noqa: E731
     want_x = int(np.sum(soft(u, path.limit_mps2[0]) < 0.98 * soft(u, own.limit_mps2[0])))
@@ -250,7 +253,7 @@ def test_report_factor_sentences_fit_each_algorithm_and_name_the_path_limits(tmp
 
 
 def test_optimal_report_names_no_factor():
-    from mca_cli.analysis.report import factor_sentence
+    from mca_cli.render.report_markdown import factor_sentence
 
     rep = SimpleNamespace(algorithm="optimal", scale_final=1.0, filter_factor_final=1.0)
     assert factor_sentence(rep) == "The optimal cueing runs no washout: it has no scale or filter factor."
@@ -315,8 +318,7 @@ def test_the_mid_stroke_height_balances_the_longest_and_shortest_leg():
         if np.any(np.hypot(d[:, 0], d[:, 1]) >= mid):
             assert h is None
             continue
-        legs = lambda hh: np.hypot(np.hypot(d[:, 0], d[:, 1]), d[:, 2] + hh)  # noqa: E731
-        ll = legs(h)
+        ll = np.hypot(np.hypot(d[:, 0], d[:, 1]), d[:, 2] + h)
         assert ll.max() - mid == pytest.approx(mid - ll.min(), abs=1e-9)
         scan = np.linspace(max(-d[:, 2].max(), 0.0), 3.0, 30001)
         worst = np.abs(np.hypot(np.hypot(d[:, 0], d[:, 1])[None, :], d[None, :, 2] + scan[:, None]) - mid).max(axis=1)

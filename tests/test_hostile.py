@@ -165,9 +165,9 @@ def hostile(tmp_path_factory):
     d = tmp_path_factory.mktemp("hostile")
     (d / "drive.csv").write_text(log_text())
     os.mkfifo(d / "fifo")
-    w = lambda name, text: (d / name).write_text(text) and name
+    w = lambda name, text: (d / name).write_text(text) and name  # noqa: E731
     cases: list[tuple[str, list[str]]] = []
-    add = lambda name, *argv: cases.append((name, list(argv)))
+    add = lambda name, *argv: cases.append((name, list(argv)))  # noqa: E731
 
     # 1: unbounded reads of configs
     for opt in ("--geometry", "--washout", "--map", "--profile"):
@@ -282,7 +282,7 @@ def test_every_hostile_case_ends_with_one_line_exit_2_and_touches_nothing(hostil
     before = snapshot(d)
     results = run_cases([(argv, d) for _, argv in cases])
     failed = []
-    for (name, argv), r in zip(cases, results):
+    for (name, _argv), r in zip(cases, results):
         lines = [x for x in r["stderr"].splitlines() if not x.startswith("mca: warning: ")]
         ok = (r["code"] == 2 and len(lines) == 1 and ": error: " in lines[0] and "Traceback" not in r["stderr"]
               and "internal error" not in r["stderr"] and r["s"] < CASE_SECONDS
@@ -508,12 +508,12 @@ def test_a_full_disk_names_the_output_not_the_staging_path(tmp_path):
     from mca_cli.errors import InputError
     from mca_cli.io.outputs import staged_file, staged_output
 
-    with pytest.raises(InputError, match=r"/o/traces.csv: --out: cannot be written \(No space left on device\)"):
-        with staged_output(tmp_path / "o") as stage:
-            raise OSError(errno.ENOSPC, "No space left on device", str(stage.path("traces.csv")))
-    with pytest.raises(InputError, match=r"/x.yaml: --out: cannot be written \(Read-only file system\)"):
-        with staged_file(tmp_path / "x.yaml"):
-            raise OSError(errno.EROFS, "Read-only file system")
+    full = r"/o/traces.csv: --out: cannot be written \(No space left on device\)"
+    with pytest.raises(InputError, match=full), staged_output(tmp_path / "o") as stage:
+        raise OSError(errno.ENOSPC, "No space left on device", str(stage.path("traces.csv")))
+    read_only = r"/x.yaml: --out: cannot be written \(Read-only file system\)"
+    with pytest.raises(InputError, match=read_only), staged_file(tmp_path / "x.yaml"):
+        raise OSError(errno.EROFS, "Read-only file system")
     assert list(tmp_path.iterdir()) == []
 
 

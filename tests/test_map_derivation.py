@@ -8,7 +8,6 @@ Limits are checked with leg lengths computed in these tests from the commanded p
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +24,9 @@ from mca_cli.conventions import G
 from mca_cli.core.engine import Engine
 from mca_cli.core.map_derivation import derive_map
 from mca_cli.core.washout_bounds import path_bounds
-from mca_cli.io.drive import read_drive, resample_drive
+from mca_cli.core.map_lookup import limit_paths
+from mca_cli.io.drive import read_drive
+from mca_cli.io.resample import resample_drive
 from tracklap import CarLimits, lap_drive
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -86,7 +87,7 @@ def test_map_file_round_trip_keeps_path_limits_and_provenance(setup, tmp_path):
     np.testing.assert_allclose(again.rotation_limit_radps, smap.rotation_limit_radps, atol=1e-6)
     np.testing.assert_allclose(again.translation_limit_mps2, smap.translation_limit_mps2, atol=1e-4)
     # the adaptive engine runs the washout with them, classical without
-    limited = smap.limit_paths(setup.washout)
+    limited = limit_paths(smap, setup.washout)
     assert limited.tilt.angle_limit_rad <= setup.washout.tilt.angle_limit_rad
     assert max(limited.translation.limit_mps2) <= max(setup.washout.translation.limit_mps2)
 
@@ -125,13 +126,17 @@ def test_derived_map_keeps_every_limit_on_random_hexapods(setup, test_drives):
 
 def test_wide_and_compact_platforms(setup, test_drives):
     """The two shapes the old fixed map failed on: a wide platform (1 m radius on 0.3 m of
-    stroke) and a compact rig (0.12 m of stroke)."""
+    stroke) and a compact rig (0.12 m of stroke); and a wide-spread platform with fast
+    actuators (joints spread 37° on both rings, 0.74 m/s) on a 1.6 g lap besides."""
     rng = np.random.default_rng(5)
+    lap = lap_drive(ROOT / "sample_drives" / "racelines" / "Spielberg.csv", CarLimits(mu=1.6), 100.0)
+    drives = {**test_drives, "Spielberg 1.6 g": (lap.accel_mps2, lap.omega_radps)}
     for fixed in ({"stroke": 0.3, "base_radius": 1.0, "platform_ratio": 1.0},
-                  {"stroke": 0.12, "base_radius": 0.5, "platform_ratio": 0.6}):
+                  {"stroke": 0.12, "base_radius": 0.5, "platform_ratio": 0.6},
+                  {"base_spread": 37.0, "platform_spread": 37.0, "max_velocity": 0.74}):
         geo = random_hexapod(rng, **fixed)
         smap, _ = derive_map(geo, setup.washout)
-        for name, (acc, om) in test_drives.items():
+        for name, (acc, om) in drives.items():
             block = Engine(geo, setup.washout, smap, adaptive=True).step_block(acc, om)
             assert outside(geo, block, 100.0) == (0, 0), (fixed, name)
 
@@ -184,13 +189,14 @@ def test_map_for_another_geometry_or_washout_warns_once(tmp_path, capsys):
 def test_sensitivity_on_the_sample_drives(setup):
     """Issue 10's figures: Monza keeps 0 violations and an RMSE within 2 % of the previous map's
     5.4648 m/s² (the golden baseline before the derivation); on logs where classical stays
-    inside, adaptive gives up at most 2 % of specific-force RMSE; the highway keeps >= 0.95."""
+    inside, adaptive gives up at most 2 % of specific-force RMSE and of cue cost; the highway keeps
+    >= 0.95."""
     from mca_cli.analysis.report import replay_report
 
     def report(path, adaptive):
         d = resample_drive(read_drive(ROOT / "sample_drives" / path), setup.washout.rate_hz)
         return replay_report(run(setup, d, adaptive=adaptive, start=(1.0, 1.0)), setup.geometry,
-                             algorithm="x", inputs={})
+                             algorithm="x", inputs={}, cost=setup.cost)
 
     monza = report("monza_qss_lap.csv", True)
     assert monza.violations.length.samples == monza.violations.velocity.samples == 0
@@ -199,6 +205,7 @@ def test_sensitivity_on_the_sample_drives(setup):
         c, a = report(log, False), report(log, True)
         assert c.violations.length.samples == 0
         assert a.fidelity.summary.sf_rmse_mean <= 1.02 * c.fidelity.summary.sf_rmse_mean, log
+        assert a.cost.per_second <= 1.02 * c.cost.per_second, log   # and at most 2 % of cue cost
     assert report("comma2k19_highway.csv", True).scale_final >= 0.95
 
 

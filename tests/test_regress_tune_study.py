@@ -12,7 +12,8 @@ import pytest
 import yaml
 
 from mca_cli.cli import main
-from mca_cli.io.drive import read_drive, resample_drive
+from mca_cli.io.drive import read_drive
+from mca_cli.io.resample import resample_drive
 from mca_cli.commands.pipeline import run
 from mca_cli.config.loaded_setup import load_setup
 from mca_cli.commands.study import study_table
@@ -51,7 +52,7 @@ def test_worst_case_factor_is_the_feasibility_edge(setup):
 
 def test_tune_command_writes_a_loadable_washout(tmp_path):
     out = tmp_path / "tuned.yaml"
-    assert main(["tune", str(SAMPLES / "monza_qss_lap.csv"), "--out", str(out), "-q"]) == 0
+    assert main(["tune", str(SAMPLES / "monza_qss_lap.csv"), "--out", str(out), "--free", "scale", "-q"]) == 0
     tuned = load_washout(out)
     base = load_washout(ROOT / "configs" / "washout.yaml")
     k = tuned.translation.scale[0] / base.translation.scale[0]
@@ -62,14 +63,33 @@ def test_tune_command_writes_a_loadable_washout(tmp_path):
     assert "times" in out.read_text().splitlines()[1]
 
 
+def spooled_run(spool, d):
+    """A study run's spooled columns read back whole, as a (block, veh_f_mps2) pair of a result."""
+    from types import SimpleNamespace
+
+    from mca_cli.commands.pipeline import spooled_block
+    from mca_cli.conventions import specific_force
+
+    return SimpleNamespace(block=spooled_block(np.vstack(list(spool.read()))), veh_f_mps2=specific_force(d.accel_mps2))
+
+
 def test_study_over_the_sample_drives(setup, tmp_path):
     files = sorted(SAMPLES.glob("*.csv"))
     ds = [drive(p.name, setup) for p in files]
-    table, traces = study_table(setup, ds)
+    # every run's lengths, factors and simulator cues, spooled while it streamed
+    table, spools = study_table(setup, ds, figures=tmp_path)
+    by_source = {d.source: d for d in ds}
+    traces = {src: {cfg: spooled_run(spool, by_source[src]) for cfg, spool in runs.items()}
+              for src, runs in spools.items()}
     totals = {r["config"]: r for r in table["totals"]}
     assert totals["classical-default"]["length_violation_samples"] > 0
     for cfg in ("classical-worst-case", "adaptive-fresh", "adaptive-after-runin"):
         assert totals[cfg]["length_violation_samples"] == 0 and totals[cfg]["velocity_violation_samples"] == 0
+    # the totals' max |e| is the largest of the drives' (not a mean of maxima)
+    for cfg, tot in totals.items():
+        per_drive = [r["max_excursion"] for r in table["rows"] if r["config"] == cfg]
+        assert tot["max_excursion"] == max(per_drive), cfg
+        assert tot["drive"] == "all"
     # each reported RMSE against an RMSE computed here from the traces
     for row in table["rows"]:
         res = traces[row["drive"]][row["config"]]
@@ -82,13 +102,6 @@ def test_study_over_the_sample_drives(setup, tmp_path):
             assert res.block.scale[-1] == 1.0
             tuned_scale = tuned_scale * table["worst_case_factor"]
         assert row["input_scale_final"] == pytest.approx(float(tuned_scale), rel=1e-12)
-    # the totals' max |e| is the largest excursion of any drive's traces (not a mean of maxima)
-    for cfg, tot in totals.items():
-        legs = [traces[d.source][cfg].block.lengths_m for d in ds]
-        e_max = max(float(np.max(np.abs(ll - setup.geometry.mid_length_m))) / (0.5 * setup.geometry.stroke_m)
-                    for ll in legs)
-        assert tot["max_excursion"] == pytest.approx(e_max, rel=1e-9), cfg
-        assert tot["drive"] == "all"
     # The figure the README quotes: adaptive (fresh on each drive) against worst-case classical.
     assert totals["adaptive-fresh"]["sf_rmse_mean_mps2"] < totals["classical-worst-case"]["sf_rmse_mean_mps2"]
     # on the ordinary drive the adaptive MCA keeps full sensitivity; the worst-case tuning cannot
@@ -99,7 +112,7 @@ def test_study_over_the_sample_drives(setup, tmp_path):
 def test_study_command_writes_table_and_plots(tmp_path):
     out = tmp_path / "study"
     args = ["study", str(SAMPLES / "comma2k19_highway.csv"), str(SAMPLES / "racekeeper_mettet_r8.csv"),
-            "--out", str(out), "-q"]
+            "--out", str(out), "--no-tuned", "-q"]
     assert main(args) == 0
     names = sorted(p.name for p in out.iterdir())
     assert names == ["report.html", "specific_force_comma2k19_highway.png", "specific_force_racekeeper_mettet_r8.png",

@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from mca_cli.core.map_lookup import limit_paths
+
 ACTS = 0.02          # a soft limit acted: 2 % more off the input than the washout's own limit
 AT_LIMIT = 0.999     # a tilt limit acted: the pose within 0.1 % of it
 
@@ -36,6 +38,8 @@ class PathLimitWatch:
         self._last_tilt: np.ndarray | None = None   # (pitch, roll) of the previous sample
 
     def add(self, accel_mps2: np.ndarray, omega_radps: np.ndarray, pose: np.ndarray) -> None:
+        """The next block: the vehicle's accel (n, 3) [m/s²] and rates (n, 3) [rad/s] into the
+        washout, and the platform's pose (n, 6)."""
         if pose.shape[0] == 0:
             return
         for name, own, path, signal in (("translation", self.own.translation, self.path.translation, accel_mps2),
@@ -61,6 +65,7 @@ class PathLimitWatch:
             self._acted[name] = self._acted.get(name, 0) + k
 
     def acted(self) -> dict[str, int]:
+        """{path limit that acted: samples it acted on}, in a fixed order."""
         order = [f"{p} soft limit {a}" for p in ("translation", "rotation") for a in "xyz"] + ["tilt angle",
                                                                                                "tilt rate"]
         return {name: self._acted[name] for name in order if name in self._acted}
@@ -68,5 +73,5 @@ class PathLimitWatch:
 
 def path_limit_watch(washout, smap) -> PathLimitWatch | None:
     """The watch of an adaptive run on this washout and map, or None when the map narrows no path."""
-    narrowed = smap.limit_paths(washout)
+    narrowed = limit_paths(smap, washout)
     return None if narrowed is washout else PathLimitWatch(washout, narrowed)

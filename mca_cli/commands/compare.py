@@ -18,6 +18,7 @@ from mca_cli.commands.pipeline import (ReportSink, SpoolSink, TraceSink, blocks_
                                        stream)
 from mca_cli.config.loaded_setup import Setup
 from mca_cli.config.profile import as_profile
+from mca_cli.core.map_lookup import trigger_excursion
 from mca_cli.io.drive_spool import scratch_folder, spool_drive, spool_path
 from mca_cli.io.outputs import staged_output
 from mca_cli.io.stream import file_blocks
@@ -80,7 +81,7 @@ def compare_drive(setup: Setup, drive, out_dir: Path, *, options: TraceOptions =
         actuator = int(np.argmax(runs["classical"].results[0].exc_max))
         comparison = Comparison(inputs["drive"], inputs, notes,
                                 f"figure5.{options.plot_format}" if options.plots else None, actuator + 1,
-                                setup.map.trigger_excursion, {name: _summary(rep) for name, rep in reports.items()},
+                                trigger_excursion(setup.map), {name: _summary(rep) for name, rep in reports.items()},
                                 reports)
         stage.path("comparison.json").write_text(json.dumps(comparison.to_json(), indent=2) + "\n",
                                                  encoding="utf-8")
@@ -141,7 +142,7 @@ def _figure5(stage, setup: Setup, drive, runs: dict, actuator: int, options: Tra
     path = stage.path(f"figure5.{options.plot_format}")
     shown, extra_png = html_image(path)
     auto = f"{blocks.source}: actuator {actuator + 1}, {' vs '.join(runs)} ({setup.geometry.name})"
-    timeplots.plot_figure5(path, data, trigger=setup.map.trigger_excursion, actuator=actuator + 1,
+    timeplots.plot_figure5(path, data, trigger=trigger_excursion(setup.map), actuator=actuator + 1,
                            title=options.style.titled(auto), style=options.style, also_png=extra_png)
     return (f"actuator {actuator + 1}'s excursion, {' vs '.join(runs)}, and the adaptive factors "
             "(as the paper's Figure 5)", shown)
@@ -199,6 +200,8 @@ SPEC = [("length violations [samples]", "length_violation_samples", formatter(No
 
 
 def comparison_markdown(c: Comparison) -> str:
+    """comparison.md: the inputs and notes, a table with a column per algorithm (violations,
+    excursion, cue fidelity), and what Figure 5 shows."""
     lines = [f"# mca compare — {c.drive}", ""]
     for k, v in c.inputs.items():
         lines.append(f"- {k}: `{v}`")

@@ -33,7 +33,7 @@ import numpy as np
 
 from mca_cli.analysis.path_limits import path_limit_watch
 from mca_cli.analysis.replay_report import ReplayReport
-from mca_cli.analysis.report import ReportSums, report_markdown
+from mca_cli.analysis.report import ReportSums
 from mca_cli.analysis.violations import ViolationCounter
 from mca_cli.commands.common import algorithm_label
 from mca_cli.commands.htmlreport import HTML_NAME, html_image, write_report_html
@@ -49,6 +49,7 @@ from mca_cli.io.outputs import staged_output
 from mca_cli.io.stream import Blocks, drive_blocks, file_blocks
 from mca_cli.io.traces import TraceWriter, resolve_format
 from mca_cli.render.figuredata import replay_reducer
+from mca_cli.render.report_markdown import report_markdown
 
 Progress = Callable[[int, int], None] | None
 
@@ -66,6 +67,8 @@ class Samples:
 
 
 class Sink(Protocol):
+    """What a replay's blocks go to: `add` each block's samples, `finish` for the result."""
+
     def add(self, samples: Samples) -> None: ...
 
     def finish(self) -> Any: ...
@@ -344,6 +347,7 @@ class SpooledBlock:
 
 
 def spooled_block(rows: np.ndarray) -> SpooledBlock:
+    """The spool's rows (n, k) as a SpooledBlock of named columns (views)."""
     return SpooledBlock(**{name: rows[:, cols] for name, cols in SPOOLED.items()})
 
 

@@ -18,7 +18,8 @@ def runin(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = S
     """Run-in over `drives` (paths; a folder stands for its logs, sorted; a drive list gives each
     its profile) and write the latched file `out`. `Outcome.result` is the mapping written
     (config/latched.py's form). The run-in always latches: `setup.mode` is not an option of it."""
-    from mca_cli.config.latched import Latched, latched_to_mapping, write_latched
+    from mca_cli.config.latched import Latched, latched_to_mapping
+    from mca_cli.io.latched_file import write_latched
     from mca_cli.config.yamlio import file_sha256
     from mca_cli.io.outputs import check_out_file
 

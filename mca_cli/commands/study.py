@@ -1,16 +1,19 @@
 """The study table (`mca study`): the honest comparison over a set of drives.
 
-For each drive five rows: classical with the defaults, classical tuned for the worst case
-over the whole set (`mca tune`), adaptive fresh on each drive, adaptive after a run-in
-over the set (starting from the latched factors, adaptation still on), and the optimal-cueing
-bound (docs/optimal.md), against which each causal MCA's share of the achievable gain is given.
+For each drive the rows: classical with the defaults, classical tuned for the worst case
+over the whole set (`mca tune --free scale`), classical and adaptive with every washout
+parameter tuned over the set (`mca tune`, docs/tuning.md; when a tuning budget is given),
+adaptive fresh on each drive, adaptive after a run-in over the set (starting from the
+latched factors, adaptation still on), and the optimal-cueing bound (docs/optimal.md),
+against which each causal MCA's share of the achievable gain is given — measured from the
+fully tuned classical washout when it is in the study, the honest baseline.
 """
 
 from __future__ import annotations
 
 import json
 from contextlib import ExitStack
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +33,8 @@ from mca_cli.commands.tune import worst_case_tune
 from mca_cli.render.tables import MISSING, cell, degrees, formatter, table as md_table
 
 CONFIGS = ("classical-default", "classical-worst-case", "adaptive-fresh", "adaptive-after-runin")
-CAUSAL = ("classical-default", "adaptive-fresh", "adaptive-after-runin")   # measured against the bound
+TUNED = ("classical-tuned", "adaptive-tuned")   # every washout parameter tuned over the set (docs/tuning.md)
+CAUSAL = ("classical-default", "classical-worst-case", "adaptive-fresh", "adaptive-after-runin") + TUNED
 
 
 def mpc_config(preview_s: float) -> str:
@@ -38,14 +42,50 @@ def mpc_config(preview_s: float) -> str:
     return f"mpc-preview-{preview_s:g}s"
 
 
-def configs(optimal: bool, previews: tuple[float, ...] = ()) -> tuple[str, ...]:
-    return CONFIGS + tuple(mpc_config(p) for p in previews) + (("optimal",) if optimal else ())
+def configs(optimal: bool, previews: tuple[float, ...] = (), tuned: bool = False) -> tuple[str, ...]:
+    """The study's configurations: the fully tuned rows (with `tuned`), the MPC at each preview,
+    the optimal bound last if asked for."""
+    return (CONFIGS[:2] + (TUNED if tuned else ()) + CONFIGS[2:] + tuple(mpc_config(p) for p in previews)
+            + (("optimal",) if optimal else ()))
+
+
+def gain_baseline(names) -> str:
+    """The honest baseline of the share of the gain: the fully tuned classical washout when the
+    study has it, else the uniform worst-case tuning."""
+    return "classical-tuned" if "classical-tuned" in names else "classical-worst-case"
+
+
+@dataclass(frozen=True)
+class StudyTuning:
+    """The full tunings of the study (commands/tune_search.py): their budget (evaluations
+    and/or seconds, each tuning), seeded; they minimise the setup's cue cost."""
+
+    evaluations: int | None = None   # None (and no time_s): tune.DEFAULT_EVALUATIONS per algorithm
+    time_s: float | None = None
+    seed: int = 1
+    adaptive_evaluations: int | None = None   # the adaptive tuning's, when not `evaluations`
+
+    def __post_init__(self):
+        from mca_cli.commands.tune import check_budget
+
+        check_budget(self.evaluations, self.time_s)
+        check_budget(self.adaptive_evaluations, None)
+
+    def budget(self, algorithm: str) -> int | None:
+        from mca_cli.commands.tune import DEFAULT_EVALUATIONS
+
+        if algorithm == "adaptive" and self.adaptive_evaluations is not None:
+            return self.adaptive_evaluations
+        if self.evaluations is None and self.time_s is None:
+            return DEFAULT_EVALUATIONS[algorithm]
+        return self.evaluations
 
 
 def gain_share(c_baseline: float | None, c_mca: float | None, c_optimal: float | None) -> float | None:
     """The share of the achievable improvement an MCA captures on the cue cost:
-    (C_baseline − C_MCA) / (C_baseline − C_optimal), the baseline the worst-case tuned classical;
-    None when the bound is not better than the baseline (no improvement to share)."""
+    (C_baseline − C_MCA) / (C_baseline − C_optimal), the baseline the fully tuned classical when
+    the study has it, else the worst-case tuned one (gain_baseline); None when the bound is not
+    better than the baseline (no improvement to share)."""
     if None in (c_baseline, c_mca, c_optimal) or c_baseline - c_optimal <= 1e-12 * max(abs(c_baseline), 1.0):
         return None
     return (c_baseline - c_mca) / (c_baseline - c_optimal)
@@ -55,7 +95,8 @@ def study(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = S
           geometries: list[str | Path] = (), profile: str | Path | None = None, repair: Repair = Repair(),
           traces: TraceOptions = TraceOptions(), optimal: bool = True, progress: Progress = None,
           scheduler: str | None = None, security: object | None = None,
-          insecure: bool = False, previews: tuple[float, ...] = ()) -> Outcome:
+          insecure: bool = False, previews: tuple[float, ...] = (),
+          tuning: StudyTuning | None = StudyTuning()) -> Outcome:
     """The study over `drives` (a folder: its logs; a drive list: a profile per drive) into the
     folder `out`: study.json, study.md, report.html and a specific-force plot per drive.
     `Outcome.result` is the table (study.json's content).
@@ -67,7 +108,9 @@ def study(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = S
     "studies": [...]}. traces: its plots and report.html (no traces are written).
     scheduler: a Dask cluster runs the independent work (executors.open_executor).
     previews: a model-predictive cueing row per preview [s] (docs/mpc.md), side by side: the
-    worth of each preview is one table."""
+    worth of each preview is one table.
+    tuning: the fully tuned classical and adaptive rows (docs/tuning.md) within its budget,
+    minimising the cue cost every row reports (setup.cost); None leaves them out."""
     out = Path(out)
     setup = setup.only("study", "geometry", "washout", "scale_map", "rate_hz", "cost")
     previews = tuple(check_previews(previews))
@@ -82,7 +125,8 @@ def study(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = S
             open_executor(scheduler, security=security, insecure=insecure) as ex:
         ds = spool_drives(specs, setups[0].washout.rate_hz, repair, scratch)
         runs = [study_table(setup, ds, progress=progress, optimal=optimal, executor=ex,
-                            figures=scratch if traces.plots else None, previews=previews) for setup in setups]
+                            figures=scratch if traces.plots else None, previews=previews,
+                            tuning=tuning) for setup in setups]
         several = len(setups) > 1
         if several:
             doc = {"geometries": [s.geometry_path.name for s in setups], "studies": [t for t, _ in runs]}
@@ -95,7 +139,8 @@ def study(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = S
         tot = {r["config"]: r for r in table["totals"]}
         lines.append((f"{setup.geometry.name}: " if several else "")
                      + " | ".join(f"{k}: {tot[k]['length_violation_samples']}+{tot[k]['velocity_violation_samples']} "
-                                  f"viol., f RMSE {tot[k]['sf_rmse_mean_mps2']:.3f}" for k in configs(optimal, previews)))
+                                  f"viol., f RMSE {tot[k]['sf_rmse_mean_mps2']:.3f}"
+                                  for k in configs(optimal, previews, tuning is not None)))
     return Outcome(doc, "\n".join(lines) + f" -> {out}")
 
 
@@ -175,14 +220,17 @@ def _row(rep: ReplayReport) -> dict:
 
 def study_drive(setup: Setup, tuned_setup: Setup, tuned_factor: float, latched: tuple[float, float],
                 drive, optimal: bool = False, figures: Path | None = None,
-                previews: tuple[float, ...] = ()) -> tuple[list[dict], dict]:
+                previews: tuple[float, ...] = (), full: dict | None = None) -> tuple[list[dict], dict]:
     """One drive's runs (a task of its own), each streamed from the drive (spooled, or a Drive
     in memory): its table rows, and with `figures` (a folder) each run's figure columns
-    spooled there ({config: ColumnSpool}, for specific_force_figure)."""
+    spooled there ({config: ColumnSpool}, for specific_force_figure). full: the fully tuned
+    configurations, {name: (setup, adaptive)}."""
     configs_ = {"classical-default": (setup, "classical", (1.0, 1.0)),
-                "classical-worst-case": (tuned_setup, "classical", (1.0, 1.0)),
-                "adaptive-fresh": (setup, "adaptive", (1.0, 1.0)),
-                "adaptive-after-runin": (setup, "adaptive", latched)}
+                "classical-worst-case": (tuned_setup, "classical", (1.0, 1.0))}
+    for name, (s, adaptive) in (full or {}).items():
+        configs_[name] = (s, "adaptive" if adaptive else "classical", (1.0, 1.0))
+    configs_["adaptive-fresh"] = (setup, "adaptive", (1.0, 1.0))
+    configs_["adaptive-after-runin"] = (setup, "adaptive", latched)
     for p in previews:
         configs_[mpc_config(p)] = (with_preview_setup(setup, p), "mpc", None)
     if optimal:
@@ -203,34 +251,57 @@ def study_drive(setup: Setup, tuned_setup: Setup, tuned_factor: float, latched: 
         row["input_scale_final"] = row["scale_final"] * (tuned_factor if name == "classical-worst-case" else 1.0)
         if name == "optimal" or name.startswith("mpc"):   # no washout and no scale: they choose the poses
             row["scale_final"] = row["input_scale_final"] = None
+        if name in TUNED:       # a scale per axis and path: no one multiple of the default's
+            row["input_scale_final"] = None
         row["real_time_factor"] = rep.mpc.real_time_factor if rep.mpc else None
         rows.append({"drive": drive.source, "config": name, **row})
     _add_gain_shares(rows)
     return rows, spools
 
 
+def full_tunings(setup: Setup, drives: list, uniform, tuning: StudyTuning, executor) -> tuple[dict, dict]:
+    """The fully tuned classical and adaptive configurations over the drives: ({name: (setup,
+    adaptive)}, {name: what the tuning found, JSON-ready})."""
+    from mca_cli.commands.tune_search import full_tune
+    from mca_cli.config.tune_space import load_tune_space
+
+    space = load_tune_space()
+    out, found = {}, {}
+    for name, adaptive, start in (("classical-tuned", False, uniform.washout), ("adaptive-tuned", True, setup.washout)):
+        res = full_tune(setup.geometry, start, setup.map, drives, space, setup.cost, name=f"{setup.washout.name}-{name}",
+                        adaptive=adaptive, seed=tuning.seed,
+                        evaluations=tuning.budget("adaptive" if adaptive else "classical"),
+                        time_s=tuning.time_s, executor=executor)
+        smap = res.best.smap if adaptive else setup.map
+        out[name] = (replace(setup, washout=res.washout, map=smap, latched=None), adaptive)
+        found[name] = {"cost": res.best.cost, "evaluations": len(res.search.trials), "values": res.values}
+    return out, found
+
+
 def study_table(setup: Setup, drives: list, progress=None, optimal: bool = False, previews: tuple[float, ...] = (),
-                executor=None, figures: Path | None = None) -> tuple[dict, dict]:
+                executor=None, figures: Path | None = None, tuning: StudyTuning | None = None) -> tuple[dict, dict]:
     """Returns (table, spools): table is JSON-ready; spools[drive][config]: the run's figure
     columns (with `figures`, the folder they are spooled to; else empty).
 
     The tuning's steps and the per-drive runs are independent tasks of `executor`
-    (executors.py; default: one after another here); the run-in is sequential by nature."""
+    (executors.py; default: one after another here); the run-in is sequential by nature.
+    tuning: the fully tuned rows too (docs/tuning.md), the baseline of the share of the gain."""
     from mca_cli.commands.executors import Inline
 
     executor = executor or Inline()
     tuned = worst_case_tune(setup, drives, executor=executor)
+    full, found = full_tunings(setup, drives, tuned, tuning, executor) if tuning is not None else ({}, {})
     (lat_s, lat_f), runin_records = runin_drives(setup, drives)
     tuned_setup = replace(setup, washout=tuned.washout, latched=None)
     per_drive = executor.map(study_drive, [(setup, tuned_setup, tuned.factor, (lat_s, lat_f), d, optimal, figures,
-                                           previews)
+                                           previews, full)
                                            for d in executor.share(list(drives))], progress)
     rows, traces = [], {}
     for d, (drive_rows, results) in zip(drives, per_drive):
         rows += drive_rows
         traces[d.source] = results
     means = []
-    for name in configs(optimal, previews):
+    for name in configs(optimal, previews, bool(full)):
         sel = [r for r in rows if r["config"] == name]
         m = {"drive": "all", "config": name}
         for key in sel[0]:
@@ -247,7 +318,9 @@ def study_table(setup: Setup, drives: list, progress=None, optimal: bool = False
     _add_gain_shares(means)   # of the mean costs (not the mean of the shares)
     table = {"drives": [d.source for d in drives], "inputs": setup.inputs(), "geometry": setup.geometry.name,
              "worst_case_factor": tuned.factor, "runin_latched": {"scale": lat_s, "filter_factor": lat_f},
-             "runin": runin_records, "rows": rows, "totals": means}
+             "runin": runin_records, "gain_baseline": gain_baseline(full), "rows": rows, "totals": means}
+    if found:
+        table["tuned"] = found
     return json_safe(table), traces
 
 
@@ -269,13 +342,15 @@ def with_preview_setup(setup: Setup, preview_s: float) -> Setup:
 
 
 def _add_gain_shares(rows: list[dict]) -> None:
-    """Each row's share of the achievable gain in cue cost, against the rows of the same drive."""
+    """Each row's share of the achievable gain in cue cost, against the rows of the same drive,
+    from the honest baseline (gain_baseline) to the bound."""
     by = {r["config"]: r for r in rows}
     opt = by.get("optimal")
+    base = gain_baseline(by)
     for r in rows:
-        r["gain_share"] = (gain_share(by["classical-worst-case"]["cost_per_s"], r["cost_per_s"],
-                                      opt["cost_per_s"]) if opt is not None and (r["config"] in CAUSAL or r["config"].startswith("mpc"))
-                           else None)
+        r["gain_share"] = (gain_share(by[base]["cost_per_s"], r["cost_per_s"], opt["cost_per_s"])
+                           if opt is not None and r["config"] != base
+                           and (r["config"] in CAUSAL or r["config"].startswith("mpc")) else None)
 
 
 def sizing_markdown(tables: list[dict]) -> str:
@@ -324,10 +399,14 @@ def preview_markdown(table: dict) -> list[str]:
 
 
 def study_markdown(table: dict) -> str:
+    """study.md: a row per configuration, totalled over the drives, then per drive."""
     lines = [f"# mca study — {table['geometry']}" if "geometry" in table else "# mca study", "",
              f"Drives: {', '.join(table['drives'])}. Worst-case tuned classical: uniform scale factor "
              f"**{table['worst_case_factor']:.3f}** on the default washout. Run-in over the set latched scale "
-             f"**{table['runin_latched']['scale']:.3f}**, filter factor {table['runin_latched']['filter_factor']:.3f}.",
+             f"**{table['runin_latched']['scale']:.3f}**, filter factor {table['runin_latched']['filter_factor']:.3f}."
+             + (" Fully tuned (every washout parameter, docs/tuning.md): "
+                + ", ".join(f"{k} {v['evaluations']} evaluations" for k, v in table["tuned"].items())
+                + "; the share of the gain is measured from classical-tuned." if table.get("tuned") else ""),
              "", "## Totals (violations summed, max \\|e\\| the largest of any drive, the other metrics averaged over "
              "the drives)", ""]
     labels = [c[0] for c in COLUMNS]
@@ -342,5 +421,6 @@ def study_markdown(table: dict) -> str:
               "squares simulator ≈ gain·vehicle; false cues: time the simulator cue exceeds the perception "
               "threshold with the opposite sign (docs/fidelity.md); cue cost: per second of drive, the six cues' "
               "threshold-normalised squared errors and the false rotation (docs/fidelity.md); share of achievable "
-              "gain: (C_worst-case − C) / (C_worst-case − C_optimal) of the cue cost (docs/optimal.md).", ""]
+              "gain: (C_baseline − C) / (C_baseline − C_optimal) of the cue cost, the baseline "
+              f"{table.get('gain_baseline', 'classical-worst-case')} (docs/optimal.md).", ""]
     return "\n".join(lines)

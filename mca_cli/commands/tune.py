@@ -1,61 +1,172 @@
-"""Worst-case tuning (`mca tune`): the conventional baseline the paper argues against.
+"""`mca tune` (docs/tuning.md): the washout that gives the least cue cost over a set of drives
+and keeps every one of them inside the actuator limits.
 
-The largest uniform factor k on every classical input scale (translation, tilt, rotation)
-that keeps all given drives inside the actuator length and velocity limits, found by
-bisection. Optionally the washout high-pass cut-offs are shifted by a fixed factor first.
+- `--free scale`: the paper's worst-case tuning, the largest uniform factor k on every input
+  scale that keeps all drives inside the limits, by bisection (`worst_case_tune`).
+- By default every parameter of the tune space (configs/tune_space.yaml) is free; the search
+  (commands/tune_search.py) starts from the uniform tuning, so it can only improve on it.
+- `--algorithm adaptive` tunes the washout with the high-level unit on and writes the map
+  derived for it beside it.
+- `--holdout` scores the result on drives the search never saw.
+
+Writes the washout YAML (`out`), and beside it tune.json, tune.md and tune_convergence.png.
 """
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, replace
-
 from pathlib import Path
 
-from mca_cli.commands.common import Outcome, drive_specs, spool_drives
+from mca_cli.commands.common import Outcome, Progress, drive_specs, spool_drives
 from mca_cli.commands.options import Repair, SetupOptions
-from mca_cli.io.drive import Drive
-from mca_cli.errors import InputError
 from mca_cli.config.loaded_setup import Setup
+from mca_cli.config.tune_space import UNIFORM_SCALE, TuneSpace, load_tune_space
 from mca_cli.config.washout import WashoutConfig, scaled_uniformly
+from mca_cli.errors import InputError
+
+ALGORITHMS = ("classical", "adaptive")
+# the default budget in evaluations: an adaptive candidate costs a map derivation (seconds) on top
+DEFAULT_EVALUATIONS = {"classical": 400, "adaptive": 60}
+
+
+def check_budget(evaluations, time_s) -> None:
+    """A search budget checked: --evaluations a whole number >= 2, --time a positive finite number."""
+    if evaluations is not None and (isinstance(evaluations, bool) or not isinstance(evaluations, int)
+                                    or evaluations < 2):
+        raise InputError(None, "--evaluations", f"expected a whole number >= 2, got {evaluations!r}")
+    if time_s is not None and (isinstance(time_s, bool) or not isinstance(time_s, (int, float))
+                               or not 0 < time_s < float("inf")):
+        raise InputError(None, "--time", f"expected a positive number of seconds, got {time_s!r}")
+
+
+@dataclass(frozen=True)
+class TuneOptions:
+    """What `mca tune` searches and how long (docs/tuning.md), checked when made.
+
+    algorithm : 'classical' or 'adaptive' (--algorithm)
+    free : parameter names or prefixes of the tune space (--free); None: all; ('scale',): the
+        uniform worst-case scale alone (bisection); a comma-separated string is split
+    space : a tune-space YAML (--space; default configs/tune_space.yaml)
+    evaluations, time_s : the budget (--evaluations, --time); both None: DEFAULT_EVALUATIONS
+    seed : the search's seed (--seed); jobs : local processes (--jobs; None: one per core)
+    """
+    algorithm: str = "classical"
+    free: tuple[str, ...] | None = None
+    space: Path | None = None
+    evaluations: int | None = None
+    time_s: float | None = None
+    seed: int = 1
+    jobs: int | None = 1
+
+    def __post_init__(self):
+        algorithm = getattr(self.algorithm, "value", self.algorithm)
+        if algorithm not in ALGORITHMS:
+            raise InputError(None, "--algorithm", f"expected one of {', '.join(ALGORITHMS)}, got {algorithm!r}")
+        free = self.free
+        free = tuple(n.strip() for item in ([free] if isinstance(free, str) else free or ())
+                     for n in str(item).split(",") if n.strip()) or None
+        if free and UNIFORM_SCALE in free and free != (UNIFORM_SCALE,):
+            raise InputError(None, "--free", f"'{UNIFORM_SCALE}' (the uniform scale) is searched alone; got {free!r}")
+        if free == (UNIFORM_SCALE,) and algorithm == "adaptive":
+            raise InputError(None, "--free", "the uniform scale is the classical worst-case tuning: "
+                             "use it without --algorithm adaptive")
+        check_budget(self.evaluations, self.time_s)
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise InputError(None, "--seed", f"expected a whole number >= 0, got {self.seed!r}")
+        if self.jobs is not None and (isinstance(self.jobs, bool) or not isinstance(self.jobs, int) or self.jobs < 1):
+            raise InputError(None, "--jobs", f"expected a whole number >= 1, got {self.jobs!r}")
+        object.__setattr__(self, "algorithm", algorithm)
+        object.__setattr__(self, "free", free)
+        object.__setattr__(self, "space", None if self.space is None else Path(self.space))
+
+    @property
+    def uniform_only(self) -> bool:
+        return self.free == (UNIFORM_SCALE,)
+
+    @property
+    def budget(self) -> int | None:
+        if self.evaluations is None and self.time_s is None:
+            return DEFAULT_EVALUATIONS[self.algorithm]
+        return self.evaluations
 
 
 def tune(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = SetupOptions(),
          profile: str | Path | None = None, repair: Repair = Repair(), cutoff_shift: float = 1.0,
-         scheduler: str | None = None, security: object | None = None,
-          insecure: bool = False) -> Outcome:
-    """Worst-case tune the washout over `drives` (a folder: its logs; a drive list: a profile per drive) and write it as YAML to
-    `out`, headed by how it was made. `Outcome.result` is the TuneResult. `scheduler`: each
-    bisection step's drives as tasks on a Dask cluster (executors.open_executor)."""
-    import yaml
-
-    from mca_cli.config.washout import washout_to_mapping
-    from mca_cli.io.outputs import staged_file
-
-    out = Path(out)
-    setup = setup.only("tune", "geometry", "washout", "rate_hz").load()
-    specs = drive_specs(drives, profile)
-    files = [s.log for s in specs]
+         scheduler: str | None = None, security: object | None = None, insecure: bool = False,
+         options: TuneOptions = TuneOptions(), holdout: str | Path | list | None = None,
+         progress: Progress = None) -> Outcome:
+    """Tune the washout over `drives` (logs, folders, drive lists) and write it to `out` (YAML),
+    with the tuning report beside it; `options` says what is searched and within which budget,
+    `holdout` names drives scored but not tuned on; `setup.cost` is the cue cost minimised
+    (default configs/cost.yaml). `Outcome.result` is the report (tune.json's content).
+    `scheduler`: the evaluations as tasks on a Dask cluster (executors.open_executor)."""
     from mca_cli.commands.executors import open_executor
     from mca_cli.io.drive_spool import scratch_folder
+    from mca_cli.io.outputs import check_out_file
 
-    # each drive read once into a spool that every trial replays (beside the output for a cluster)
+    out = check_out_file(Path(out))
+    setup = setup.only("tune", "geometry", "washout", "rate_hz", "cost").load()
+    if cutoff_shift != 1.0:
+        setup = replace(setup, washout=shifted_cutoffs(setup.washout, cutoff_shift))
+    algorithm, uniform_only = options.algorithm, options.uniform_only
+    tspace = None if uniform_only else _space(options.space, options.free, setup.washout.rate_hz)
+    train_specs = drive_specs(drives, profile)
+    hold_specs = drive_specs(holdout, profile) if holdout else []
+    # each drive read once into a spool that every evaluation replays (beside the output for a
+    # cluster, whose workers read it there)
     with scratch_folder(out if scheduler else None) as scratch, \
-            open_executor(scheduler, security=security, insecure=insecure) as ex:
-        ds = spool_drives(specs, setup.washout.rate_hz, repair, scratch)
-        res = worst_case_tune(setup, ds, cutoff_shift=cutoff_shift, executor=ex)
-    header = (f"# Worst-case tuned classical washout written by `mca tune`: every input scale of\n"
-              f"# {setup.washout_path.name} times {res.factor:.4f} (bisection, {len(res.evaluations)} trials)"
-              f"{f', high-pass cut-offs x {cutoff_shift:g}' if cutoff_shift != 1.0 else ''},\n"
-              f"# the largest that keeps these drives inside the limits of {setup.geometry_path.name}:\n"
-              + "".join(f"#   {p.name}\n" for p in files))
-    with staged_file(out) as tmp:
-        tmp.write_text(header + yaml.safe_dump(washout_to_mapping(res.washout), sort_keys=False,
-                                               default_flow_style=None), encoding="utf-8")
-    return Outcome(res, f"worst-case factor {res.factor:.4f} over {len(files)} drive(s) -> {out}")
+            open_executor(scheduler, options.jobs, security=security, insecure=insecure) as ex:
+        train_x = spool_drives(train_specs, setup.washout.rate_hz, repair, scratch)
+        held_x = spool_drives(hold_specs, setup.washout.rate_hz, repair, scratch)
+        uniform = worst_case_tune(setup, train_x, executor=ex)
+        if uniform_only:
+            found = None
+            tuned = uniform.washout
+        else:
+            from mca_cli.commands.tune_search import full_tune
+
+            start = uniform.washout if algorithm == "classical" else setup.washout
+            found = full_tune(setup.geometry, start, setup.map, train_x, tspace, setup.cost,
+                              name=f"{setup.washout.name}-tuned-{algorithm}", adaptive=algorithm == "adaptive",
+                              seed=options.seed, evaluations=options.budget, time_s=options.time_s, executor=ex,
+                              progress=progress)
+            tuned = found.washout
+        report = tuning_report(setup, algorithm, tspace, uniform, found, tuned, train_x, held_x, ex,
+                               budget={"budget_evaluations": options.budget, "budget_time_s": options.time_s,
+                                       "seed": options.seed})
+    _write(out, setup, algorithm, uniform, found, tuned, report, train_specs)
+    tot = report["training"]["totals"]
+    if uniform_only:
+        msg = (f"worst-case factor {uniform.factor:.4f} over {len(train_specs)} drive(s), cue cost "
+               f"{_fmt(tot['after']['cost'])}")
+    else:
+        msg = (f"tuned {algorithm} washout: cue cost {_fmt(tot['after']['cost'])} (uniform worst case "
+               f"{_fmt(tot['uniform']['cost'])}, x{_fmt(report['training']['cost_ratio_to_uniform'])}), "
+               f"{tot['after']['length_violation_samples'] + tot['after']['velocity_violation_samples']} violating "
+               f"samples on {len(train_specs)} drive(s)")
+    if report["holdout"]:
+        left = report["holdout"]["left_stroke"]
+        msg += f"; held out x{_fmt(report['holdout']['cost_ratio_to_uniform'])}" + (
+            f", left the limits on {', '.join(left)}" if left else ", all inside")
+    return Outcome(report, f"{msg} ({report['search']['evaluations']} evaluations) -> {out}")
+
+
+def _fmt(x) -> str:
+    return "–" if x is None else f"{x:.4g}"
+
+
+def _space(path, free, rate_hz: float) -> TuneSpace:
+    space = load_tune_space(path).subset(list(free) if free else None)
+    space.check_rate(rate_hz)
+    return space
 
 
 @dataclass(frozen=True)
 class TuneResult:
+    """What `mca tune` found: the largest feasible uniform scale factor, the washout tuned with it,
+    and every factor tried."""
+
     factor: float                 # the largest feasible uniform scale factor found
     washout: WashoutConfig        # the tuned config (classical scales × factor)
     evaluations: list[dict]       # every factor tried: {"factor", "feasible", "worst_drive"}
@@ -71,7 +182,7 @@ def shifted_cutoffs(cfg: WashoutConfig, shift: float) -> WashoutConfig:
                    rotation=replace(r, cutoff_hz=r.cutoff_hz * shift))
 
 
-def violates(setup: Setup, drive: Drive) -> bool:
+def violates(setup: Setup, drive) -> bool:
     """Whether the classical run of one drive (spooled, or a Drive) leaves a limit (a task of
     one bisection step), streamed."""
     from mca_cli.commands.pipeline import violated
@@ -87,9 +198,10 @@ def _first_violating(setup: Setup, washout: WashoutConfig, drives: list, names: 
     return next((name for name, hit in zip(names, hits) if hit), None)
 
 
-def worst_case_tune(setup: Setup, drives: list[Drive], *, cutoff_shift: float = 1.0,
+def worst_case_tune(setup: Setup, drives: list, *, cutoff_shift: float = 1.0,
                     tolerance: float = 0.005, max_factor: float = 4.0, executor=None) -> TuneResult:
-    """Bisection on k ∈ [0, max_factor] for the largest k with no violation on any drive.
+    """Bisection on k ∈ [0, max_factor] for the largest k with no violation on any drive
+    (Drives, or spooled drives: io/drive_spool.py).
 
     k = 0 (no motion) is always feasible; feasibility is taken as monotone in k, which holds
     for this washout (the soft input limits are monotone, the tilt is rate- and angle-limited).
@@ -125,3 +237,152 @@ def worst_case_tune(setup: Setup, drives: list[Drive], *, cutoff_shift: float = 
                 hi = mid
     tuned = replace(scaled_uniformly(base, lo), name=f"{setup.washout.name}-worst-case")
     return TuneResult(lo, tuned, evaluations)
+
+
+def _score(ex, setup: Setup, configs: dict, drives: list) -> dict:
+    """{label: CandidateScore} of each (washout, adaptive, map or None) in `configs` over `drives`."""
+    from mca_cli.commands.tune_search import score_candidate
+
+    if not drives:
+        return {}
+    shared = ex.share(list(drives))
+    labels = list(configs)
+    scores = ex.map(score_candidate, [(setup.geometry, w, m or setup.map, shared, setup.cost, adaptive, False)
+                                      for w, adaptive, m in configs.values()])
+    return dict(zip(labels, scores))
+
+
+def _totals(score) -> dict:
+    ds = score.drives
+    duration = sum(d.duration_s for d in ds)
+    return {"cost": score.cost if ds else None, "cost_per_s": score.cost / duration if ds and duration else None,
+            "length_violation_samples": int(sum(d.length_samples for d in ds)),
+            "velocity_violation_samples": int(sum(d.velocity_samples for d in ds)),
+            "max_excursion": max((d.max_excursion for d in ds), default=None),
+            "sf_rmse_mean_mps2": (sum(d.sf_rmse_mps2 for d in ds) / len(ds)) if ds else None}
+
+
+def _side(scores: dict) -> dict | None:
+    """One drive set's before / uniform / after: per drive, totals, the cost ratio to the uniform tuning."""
+    if not scores:
+        return None
+    totals = {k: _totals(s) for k, s in scores.items()}
+    u, a = totals["uniform"]["cost"], totals["after"]["cost"]
+    return {"drives": [d.source for d in scores["after"].drives],
+            "per_drive": {k: [d.to_json() for d in s.drives] for k, s in scores.items()},
+            "totals": totals, "cost_ratio_to_uniform": (a / u) if u else None,
+            "left_stroke": [d.source for d in scores["after"].drives if not d.feasible]}
+
+
+def tuning_report(setup: Setup, algorithm: str, space: TuneSpace | None, uniform: TuneResult, found,
+                  tuned: WashoutConfig, train: list, held: list, ex, budget: dict) -> dict:
+    """tune.json's content (docs/tuning.md): parameters before and after with their bounds, the
+    cost and violations per drive of the input washout, the uniform tuning and the tuned one,
+    on the training drives and the held-out ones, and the search's history."""
+    adaptive = algorithm == "adaptive"
+    tuned_map = found.best.smap if found is not None and adaptive else None
+    configs = {"before": (setup.washout, adaptive, None), "uniform": (uniform.washout, False, None),
+               "after": (tuned, adaptive, tuned_map)}
+    full = load_tune_space(None)
+    shown = space if space is not None else full
+    before, after = full.values_of(setup.washout), full.values_of(tuned)
+    free = set(space.names) if space is not None else set()
+    params = [{"name": p.name, "unit": p.unit, "low": p.low, "high": p.high, "log": p.log, "free": p.name in free,
+               "before": before[p.name], "after": after[p.name],
+               "at_bound": p.at_bound(after[p.name]) if p.name in free else None} for p in shown.parameters]
+    report = {"algorithm": algorithm, "objective": f"the cue cost {setup.cost.name} (docs/fidelity.md)",
+              "inputs": setup.inputs(), "free": sorted(free, key=full.names.index) if free else [UNIFORM_SCALE],
+              "uniform_factor": uniform.factor, "parameters": params,
+              "at_bound": [p["name"] for p in params if p["at_bound"]],
+              "training": _side(_score(ex, setup, configs, train)),
+              "holdout": _side(_score(ex, setup, configs, held))}
+    if found is None:
+        report["search"] = {"method": "bisection of the uniform scale", "evaluations": len(uniform.evaluations)}
+        report["history"] = []
+    else:
+        import cma
+
+        s = found.search
+        report["search"] = {"method": f"CMA-ES (cma {cma.__version__}) from the uniform tuning" if not adaptive
+                            else f"CMA-ES (cma {cma.__version__}) from the input washout, a map derived per candidate",
+                            "evaluations": len(s.trials), "generations": s.trials[-1].generation,
+                            "stopped": s.stopped, **budget}
+        best = float("inf")
+        history = []
+        for t in s.trials:
+            if t.feasible:
+                best = min(best, t.cost)
+            history.append({"evaluation": t.index, "generation": t.generation, "cost": t.cost,
+                            "feasible": t.feasible, "best_feasible_cost": best if best < float("inf") else None})
+        report["history"] = history
+        if adaptive:
+            report["map"] = found.best.derivation
+    from mca_cli.analysis.report import json_safe
+
+    return json_safe(report)
+
+
+def _write(out: Path, setup: Setup, algorithm: str, uniform: TuneResult, found, tuned: WashoutConfig,
+           report: dict, specs) -> None:
+    """The washout YAML (and for adaptive its map, `<out>.map.yaml`), tune.json, tune.md and
+    tune_convergence.png beside it; each file staged, so a failure leaves none half-written."""
+    import json
+
+    import yaml
+
+    from mca_cli.config.washout import washout_to_mapping
+    from mca_cli.io.outputs import staged_file
+    from mca_cli.render.tune_report import plot_convergence, tune_markdown
+
+    files = "".join(f"#   {s.log.name}\n" for s in specs)
+    if found is None:
+        head = (f"# Worst-case tuned classical washout written by `mca tune`: every input scale of\n"
+                f"# {setup.washout_path.name} times {uniform.factor:.4f} (bisection, {len(uniform.evaluations)} "
+                f"trials), the largest that keeps these drives inside the limits of {setup.geometry_path.name}:\n")
+    else:
+        head = (f"# Tuned {algorithm} washout written by `mca tune` (docs/tuning.md): free parameters of\n"
+                f"# {setup.washout_path.name} searched for the least cue cost ({report['search']['method']},\n"
+                f"# {report['search']['evaluations']} evaluations, seed {report['search'].get('seed')}) with no "
+                f"limit of {setup.geometry_path.name} left on these drives:\n")
+    text = head + files + yaml.safe_dump(washout_to_mapping(tuned), sort_keys=False, default_flow_style=None)
+    folder = out.parent
+    written = []
+    try:
+        if found is not None and algorithm == "adaptive":
+            written.append(_write_map(out, setup, found, text))
+        for name, body in (("tune.json", json.dumps(report, indent=2) + "\n"), ("tune.md", tune_markdown(report))):
+            with staged_file(folder / name) as tmp:
+                tmp.write_text(body, encoding="utf-8")
+            written.append(folder / name)
+        if report["history"]:
+            with staged_file(folder / "tune_convergence.png") as tmp:
+                plot_convergence(tmp, report)
+            written.append(folder / "tune_convergence.png")
+        with staged_file(out) as tmp:
+            tmp.write_text(text, encoding="utf-8")
+    except BaseException:
+        for p in written:   # all or nothing: the washout last, and what came before it removed
+            p.unlink(missing_ok=True)
+        raise
+
+
+def _write_map(out: Path, setup: Setup, found, washout_text: str) -> Path:
+    """The map derived for the tuned washout, with the tuned washout's name and hash as its source."""
+    import yaml
+
+    from mca_cli.config.scalemap import map_to_mapping
+    from mca_cli.config.yamlio import file_sha256
+    from mca_cli.io.outputs import staged_file
+
+    path = out.with_name(out.stem + ".map.yaml")
+    made = {"geometry": setup.geometry_path.name, "geometry_sha256": file_sha256(setup.geometry_path),
+            "washout": out.name, "washout_sha256": hashlib.sha256(washout_text.encode("utf-8")).hexdigest()}
+    from mca_cli.core.map_derivation import RULE
+
+    smap = replace(found.best.smap, name=f"{setup.geometry.name}-{found.washout.name}-derived", rule=RULE)
+    with staged_file(path) as tmp:
+        tmp.write_text("# Adaptive scale map derived by `mca tune --algorithm adaptive` for the tuned washout\n"
+                       f"# {out.name} (docs/algorithm.md says how the map is derived).\n"
+                       + yaml.safe_dump(map_to_mapping(smap, made, found.best.derivation), sort_keys=False,
+                                        width=200, default_flow_style=None), encoding="utf-8")
+    return path

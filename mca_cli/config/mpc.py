@@ -13,6 +13,8 @@ CONTROLLER_RATE_RANGE_HZ = (20.0, 100.0)
 
 @dataclass(frozen=True)
 class MpcConfig:
+    """The model-predictive cueing's settings (the washout's `mpc` section, docs/optimal.md)."""
+
     controller_rate_hz: float = 50.0     # one QP per controller step; the output rate is the MCA rate
     horizon_s: float = 4.0               # how far each plan looks ahead [s]
     blocks_per_level: int = 2            # move blocking: this many intervals of 1, 2, 4, … controller steps ...

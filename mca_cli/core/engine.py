@@ -16,9 +16,9 @@ import mca_cli.core.kernel as K
 from mca_cli.config.geometry import Geometry
 from mca_cli.config.scalemap import ScaleMap
 from mca_cli.config.washout import WashoutConfig
-from mca_cli.conventions import specific_force
-
-BLOCK_SAMPLES = 65536
+from mca_cli.conventions import BLOCK_SAMPLES, specific_force
+from mca_cli.core.high_level import safe_box
+from mca_cli.core.map_lookup import limit_paths
 
 
 @cache
@@ -47,8 +47,10 @@ def kernel(name: str | None = None):
 
 
 def pack_params(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, adaptive: bool) -> np.ndarray:
+    """The kernel's parameter vector (kernel.P_*) of a geometry, washout and map; adaptive: with the
+    map's path limits and the high-level unit on."""
     if adaptive:  # the high-level unit brings the map's path limits (the tilt the platform can hold)
-        washout = smap.limit_paths(washout)
+        washout = limit_paths(smap, washout)
     t, k, r, a = washout.translation, washout.tilt, washout.rotation, washout.adaptive
     p = np.zeros(K.N_PARAMS)
     two_pi = 2.0 * np.pi
@@ -77,7 +79,7 @@ def pack_params(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, adap
     p[K.P_LMID] = geometry.mid_length_m
     p[K.P_HALF] = 0.5 * geometry.stroke_m
     p[K.P_VMAX] = geometry.max_velocity_mps
-    p[K.P_SAFE_E:K.P_SAFE_E + 3] = K.safe_box(smap.excursion, smap.velocity, smap.scale, smap.filter)
+    p[K.P_SAFE_E:K.P_SAFE_E + 3] = safe_box(smap.excursion, smap.velocity, smap.scale, smap.filter)
     return p
 
 
@@ -104,6 +106,7 @@ class Block:
 
     @property
     def n(self) -> int:
+        """The number of samples."""
         return int(self.scale.shape[0])
 
     def rows(self, start: int, stop: int) -> Block:
@@ -132,6 +135,7 @@ class Engine:
 
     @property
     def filter_factor(self) -> float:
+        """The filter factor now (the latched one in latch mode)."""
         return float(self.state[K.S_FILTER])
 
     @property
@@ -157,6 +161,7 @@ class Engine:
 
 
 def empty_block(n: int) -> Block:
+    """A Block of n samples to be filled (uninitialised arrays)."""
     return Block(np.empty((n, 6)), np.empty((n, 6)), np.empty((n, 6)), np.empty(n), np.empty(n),
                  np.empty(n, dtype=np.int64), np.empty((n, 3)), np.empty((n, 3)))
 
@@ -177,6 +182,7 @@ class ReplayResult:
 
     @property
     def n(self) -> int:
+        """The number of samples."""
         return int(self.time_s.shape[0])
 
     def columns(self) -> dict[str, np.ndarray]:

@@ -69,6 +69,7 @@ def event_actuator(ev) -> int | None:
 
 
 def event_text(ev) -> str:
+    """How a figure's caption names an event (largest |e|, a first violation and its actuator)."""
     if ev.key == "largest_excursion":
         return f"{ev.label.replace('largest excursion', 'largest |e|')} = {ev.value:.2f} at {ev.time_s:.1f} s"
     k = event_actuator(ev)
