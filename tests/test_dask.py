@@ -341,3 +341,46 @@ def test_a_worker_killed_mid_run_changes_nothing_in_the_outputs(cluster, drives,
     assert (out / "summary.csv").read_text() == (local_run[1] / "summary.csv").read_text()
     assert tree(out) == tree(local_run[1])
     assert sorted(p.name for p in tmp_path.iterdir()) == ["drives", "out"]
+
+
+def test_a_worker_without_mca_joining_mid_run_does_not_hold_the_batch(cluster, drives, local_run, tmp_path):
+    """A worker on which mca_cli cannot be imported joins while the batch runs (the good workers
+    held by SIGSTOP meanwhile, so it joins mid-run for sure): it cannot start (the kernel warm-up
+    plugin the batch registered does not load there), and the batch ends as the local run does."""
+    code = ("import sys; sys.modules['mca_cli'] = None; "
+            "from distributed.cli.dask_worker import main; main()")
+    log_path = tmp_path / "bad_worker.log"
+    log = open(log_path, "wb")
+    picked = [str(drives / "racekeeper_mettet_r8.csv"), str(drives / "kart_40s.csv")]
+    proc = subprocess.Popen([*mca_command(), "batch", *picked, "--out", str(tmp_path / "out"), "-q",
+                             "--scheduler", cluster.address], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    bad, stopped = None, []
+    try:
+        _wait(lambda: _running_tasks(cluster) and any(tmp_path.glob(".out.staging-*.attempts-*/drive-*")),
+              STARTUP_S, "the batch's tasks", proc)
+        for w in cluster.workers:
+            w.send_signal(signal.SIGSTOP)
+            stopped.append(w)
+        bad = subprocess.Popen([sys.executable, "-c", code, cluster.address, "--name", "nomca", "--nthreads", "1",
+                                "--no-nanny", "--no-dashboard", "--host", "127.0.0.1", "--death-timeout", "60"],
+                               stdout=log, stderr=subprocess.STDOUT, cwd=tmp_path)
+        _wait(lambda: bad.poll() is not None, STARTUP_S, "the worker without mca to give up", proc)
+        for w in stopped:
+            w.send_signal(signal.SIGCONT)
+        stopped = []
+        _, err = proc.communicate(timeout=120)
+    finally:
+        for w in stopped:
+            w.send_signal(signal.SIGCONT)
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        if bad is not None:
+            _stop([bad])
+        log.close()
+    said = log_path.read_text(errors="replace")
+    assert "Worker failed to start" in said and "mca_cli" in said, said[-2000:]
+    assert not any(i["name"] == "nomca" for i in cluster.client.scheduler_info()["workers"].values())
+    assert proc.returncode == 0, err
+    for name in ("racekeeper_mettet_r8", "kart_40s"):
+        assert tree(tmp_path / "out" / name) == tree(local_run[1] / name)

@@ -204,7 +204,11 @@ class DaskExecutor:
             raise
         try:
             self._check_workers()
-            self.client.register_plugin(WarmKernels())
+            try:
+                self.client.register_plugin(WarmKernels())
+            except Exception:   # a worker without mca that joined since the check: named in one line
+                self._check_new_workers()
+                raise
         except BaseException:
             self.__exit__(None, None, None)
             raise
@@ -275,6 +279,8 @@ class DaskExecutor:
                 except TimeoutError:
                     finished = set()
                 for fut in finished:
+                    if fut.status == "error":   # a worker without mca fails the tasks it is given:
+                        self._check_new_workers()   # that worker named in one line, not its error
                     results[index[fut.key]] = fut.result()
                     done += 1
                     if progress:
