@@ -536,3 +536,32 @@ def test_a_slow_log_cut_into_spans_resamples_to_the_same_bits(tmp_path):
     np.testing.assert_array_equal(np.concatenate([p[0] for p in parts]), whole.time_s)
     np.testing.assert_array_equal(np.vstack([p[1] for p in parts]), whole.accel_mps2)
     np.testing.assert_array_equal(np.vstack([p[2] for p in parts]), whole.omega_radps)
+
+
+def test_a_compression_bomb_is_refused_while_streaming_and_leaves_no_temporary_copy(tmp_path, capsys, monkeypatch):
+    """A 16 MiB Parquet 'log' of zeros, gzip- and zstd-compressed to a few KiB, against a cap
+    lowered to 1 MiB, once by the ceiling and once by the free temporary space: one line naming
+    the file and the limit, exit 2, and no partial copy left in the temporary folder."""
+    import gzip
+    from collections import namedtuple
+
+    import zstandard
+
+    from mca_cli.io import compression
+
+    zeros = bytes(16 << 20)
+    logs = [tmp_path / "bomb.parquet.gz", tmp_path / "bomb.mf4.zst"]
+    logs[0].write_bytes(gzip.compress(zeros))
+    logs[1].write_bytes(zstandard.ZstdCompressor().compress(zeros))
+    assert all(p.stat().st_size < 64 << 10 for p in logs)
+    usage = namedtuple("usage", "total used free")
+    for log, limit in ((logs[0], "ceiling"), (logs[1], "free space")):
+        with monkeypatch.context() as m:
+            if limit == "ceiling":
+                m.setattr(compression, "MAX_DECOMPRESSED_BYTES", 1 << 20)
+            else:
+                m.setattr(compression.shutil, "disk_usage", lambda _p: usage(4 << 20, 2 << 20, 2 << 20))
+            assert main(["check", str(log)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith(f"mca: error: {log}: decompresses to more than 1 MiB"), err
+        assert [p for p in Path(compression._TEMP[0].name).rglob("*") if p.is_file()] == []

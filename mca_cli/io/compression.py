@@ -4,7 +4,10 @@ content is not trusted) and decompressed as a stream, so memory stays flat in th
 
 CSV is read straight from the decompressing stream. Parquet and MDF4 readers need to seek, so a
 compressed one is first decompressed, streamed, into a temporary file beside the system's other
-temporary files (removed when the reading ends or the process exits).
+temporary files (removed when the reading ends or the process exits). That copy is capped, so a
+compression bomb cannot fill the disk: at most half the temporary folder's free space when the
+copy starts, and never more than MAX_DECOMPRESSED_BYTES (64 GiB), counted while streaming; past
+the cap the partial copy is removed and the log refused in one line.
 
 A compression mca does not read (lz4, zip, 7z, rar, compress .Z, lzma-alone, brotli) is named in
 one clear line, with the four it does read.
@@ -33,6 +36,8 @@ UNSUPPORTED_SUFFIXES = {".lz4": "lz4", ".zip": "zip", ".7z": "7z", ".rar": "rar"
                         ".lzma": "lzma (alone)", ".br": "brotli", ".tgz": "tar+gzip", ".tar": "tar"}
 READ = "gzip (.gz), bzip2 (.bz2), xz (.xz) and zstd (.zst)"
 COPY_BUFFER = 1 << 20   # bytes per step of a streamed copy
+MAX_DECOMPRESSED_BYTES = 64 << 30   # ceiling on a compressed Parquet or MDF4 log's temporary copy
+FREE_SPACE_SHARE = 0.5   # ... and on the share of the temporary folder's free space it may take
 
 
 def compression_of(path: Path, head: bytes) -> str | None:
@@ -138,6 +143,30 @@ def seekable_path(path: Path) -> Path:
         atexit.register(_TEMP[0].cleanup)
     name = Path(path).name
     out = Path(tempfile.mkdtemp(dir=_TEMP[0].name)) / name[: -len(Path(name).suffix)]
-    with open_binary(path) as src, open(out, "wb") as dst:
-        shutil.copyfileobj(src, dst, COPY_BUFFER)
+    cap = min(MAX_DECOMPRESSED_BYTES, int(shutil.disk_usage(out.parent).free * FREE_SPACE_SHARE))
+    try:
+        with open_binary(path) as src, open(out, "wb") as dst:
+            _capped_copy(src, dst, cap, path)
+    except BaseException:   # the cap, a corrupt stream, a full disk, Ctrl-C: no partial copy left
+        out.unlink(missing_ok=True)
+        raise
     return out
+
+
+def _capped_copy(src, dst, cap: int, path: Path) -> None:
+    written = 0
+    while chunk := src.read(COPY_BUFFER):
+        written += len(chunk)
+        if written > cap:
+            raise InputError(str(path), None, f"decompresses to more than {_size(cap)}, the limit of its temporary "
+                             f"copy (at most {FREE_SPACE_SHARE:.0%} of the free temporary space, and "
+                             f"{_size(MAX_DECOMPRESSED_BYTES)}): decompress it yourself, or convert it to CSV, "
+                             "which is read as a stream")
+        dst.write(chunk)
+
+
+def _size(n_bytes: int) -> str:
+    for unit, scale in (("GiB", 1 << 30), ("MiB", 1 << 20), ("KiB", 1 << 10)):
+        if n_bytes >= scale:
+            return f"{n_bytes / scale:.3g} {unit}"
+    return f"{n_bytes} bytes"

@@ -43,6 +43,8 @@ class ParquetSource:
         open_regular(self.path, "Parquet drive log").close()
         try:
             return pq.ParquetFile(seekable_path(self.path))   # a compressed file decompressed first
+        except InputError:   # a corrupt or too large compressed file: its own line
+            raise
         except Exception as err:  # pyarrow's errors for a file that is not Parquet
             raise InputError(self.src, None, f"not readable as Parquet ({' '.join(str(err).split())[:200]}); "
                              "expected a Parquet drive log") from None
