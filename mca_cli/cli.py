@@ -353,6 +353,10 @@ def _warn(message, category, filename, lineno, file=None, line=None):
 
     if issubclass(category, MCAWarning):
         sys.stderr.write(f"mca: warning: {' '.join(str(message).split())}\n")
+    elif issubclass(category, RuntimeWarning):   # numpy's floating-point ones: overflow, invalid value
+        sys.stderr.write(f"mca: warning: {filename.rsplit('/', 1)[-1]}:{lineno}: {' '.join(str(message).split())} "
+                         "(a computation left the finite numbers: an input at the edge of its range? "
+                         "results may hold inf or NaN)\n")
     else:
         _show_warning(message, category, filename, lineno, file, line)
 

@@ -565,3 +565,27 @@ def test_a_compression_bomb_is_refused_while_streaming_and_leaves_no_temporary_c
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith(f"mca: error: {log}: decompresses to more than 1 MiB"), err
         assert [p for p in Path(compression._TEMP[0].name).rglob("*") if p.is_file()] == []
+
+
+def test_a_numpy_runtime_warning_is_one_mca_warning_line(tmp_path, capsys, monkeypatch):
+    """A floating-point warning that still arises inside a command (here forced: an overflow and
+    an invalid value while the profile is built) reaches the user as one `mca: warning:` line
+    each, never as Python's warning text with its source line."""
+    import mca_cli.config.profile as profile_module
+
+    real = profile_module.as_profile
+
+    def overflowing(*args, **kwargs):
+        big = np.array([1e308])
+        _ = big * 10.0, np.array([np.inf]) - np.inf   # RuntimeWarning: overflow, invalid value
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(profile_module, "as_profile", overflowing)
+    drive = Path(__file__).resolve().parents[1] / "sample_drives" / "racekeeper_mettet_r8.csv"
+    with np.errstate(all="warn"):
+        assert main(["check", str(drive)]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    said = [line for line in err if "encountered" in line]
+    assert len(said) == 2 and all(line.startswith("mca: warning: test_hostile.py:") for line in said), err
+    assert "overflow encountered in multiply" in said[0] and "invalid value encountered in subtract" in said[1]
+    assert not any("RuntimeWarning" in line or "big * 10.0" in line for line in err), err
