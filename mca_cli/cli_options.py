@@ -39,6 +39,13 @@ class Fmt(str, Enum):
     parquet = "parquet"
 
 
+class TuneAlgorithm(str, Enum):
+    """The --algorithm choices of `mca tune` (the washout tuned alone, or with the high-level unit on)."""
+
+    classical = "classical"
+    adaptive = "adaptive"
+
+
 class BatchCommand(str, Enum):
     """The --command choices of `mca batch`."""
 
@@ -72,6 +79,8 @@ Scheduler = Annotated[Optional[str], typer.Option(
 Insecure = Annotated[bool, typer.Option(
     "--insecure", help="Accept a plain tcp:// scheduler on another machine (unencrypted: whoever reaches the "
                        "scheduler can run code on its workers; docs/scaling.md). Default: tls:// or this machine only.")]
+Holdout = Annotated[Optional[list[Path]], typer.Option(
+    "--holdout", help="Drives to score the tuned washout on, not tuned on (repeat it; docs/tuning.md).")]
 Geometry = Annotated[Optional[Path], typer.Option("--geometry", help="Simulator geometry YAML (default: shipped generic hexapod).")]
 Washout = Annotated[Optional[Path], typer.Option("--washout", help="Washout parameters YAML (default: shipped car defaults).")]
 
@@ -127,6 +136,39 @@ TRACE_OPTIONS = {
                                  "against the limits.")], False),
 }
 
+# what `mca tune` searches and how long (commands/tune.TuneOptions)
+TUNE_OPTIONS = {
+    "algorithm": (Annotated[TuneAlgorithm, typer.Option(
+        "--algorithm", help="classical, or adaptive: tuned with the high-level unit on, a map derived for "
+                            "every candidate; writes the map beside the washout (<out>.map.yaml).")],
+                  TuneAlgorithm.classical),
+    "free": (Annotated[Optional[list[str]], typer.Option(
+        "--free", metavar="NAMES", help="Comma-separated parameters (or prefixes: tilt, rotation.scale) to "
+                                        "search, the rest as the start has them; 'scale': the uniform "
+                                        "worst-case scale alone (bisection). Default: every parameter.")], None),
+    "space": (Annotated[Optional[Path], typer.Option(
+        "--space", help="Tune space YAML: parameters, units, bounds (default: shipped configs/tune_space.yaml).")],
+              None),
+    "evaluations": (Annotated[Optional[int], typer.Option(
+        "--evaluations", metavar="N", help="Budget: at most N candidates (default 400 classical, 60 adaptive).")],
+                    None),
+    "time_s": (Annotated[Optional[float], typer.Option("--time", metavar="S", help="Budget: stop after S seconds.")],
+               None),
+    "seed": (Annotated[int, typer.Option("--seed", help="Seed of the search (same seed and budget: same result).")], 1),
+    "jobs": (Annotated[Optional[int], typer.Option("--jobs", help="Local processes (default: one per core).")], None),
+}
+# the study's fully tuned rows (commands/study.StudyTuning)
+STUDY_TUNING_OPTIONS = {
+    "tuned": (Annotated[bool, typer.Option(
+        "--tuned/--no-tuned", help="The fully tuned classical and adaptive rows (mca tune over the drives, "
+                                   "docs/tuning.md), the baseline of the share of the gain; --no-tuned leaves "
+                                   "them out and saves their search.")], True),
+    "tune_evaluations": (Annotated[Optional[int], typer.Option(
+        "--tune-evaluations", metavar="N", help="Budget of each full tuning (default as mca tune).")], None),
+    "tune_time": (Annotated[Optional[float], typer.Option(
+        "--tune-time", metavar="S", help="Budget of each full tuning in seconds.")], None),
+}
+
 
 def _setup(values: dict):
     from mca_cli.commands.options import SetupOptions
@@ -148,6 +190,21 @@ def _traces(values: dict):
                         zoom_beyond_s=v["zoom_beyond"])
     return TraceOptions(v["fmt"], v["decimate"], v["columns"] or (), not v["no_plots"], v["plot_format"], style,
                         not v["no_html"], v["actuator_plots"])
+
+
+def _tune(values: dict):
+    from mca_cli.commands.tune import TuneOptions
+
+    v = {k: default for k, (_, default) in TUNE_OPTIONS.items()} | values
+    return TuneOptions(getattr(v["algorithm"], "value", v["algorithm"]), tuple(v["free"] or ()) or None, v["space"],
+                       v["evaluations"], v["time_s"], v["seed"], v["jobs"])
+
+
+def _study_tuning(values: dict):
+    from mca_cli.commands.study import StudyTuning
+
+    v = {k: default for k, (_, default) in STUDY_TUNING_OPTIONS.items()} | values
+    return StudyTuning(v["tune_evaluations"], v["tune_time"]) if v["tuned"] else None
 
 
 def _style(values: dict):
@@ -179,5 +236,7 @@ REPAIR = OptionGroup("repair", REPAIR_OPTIONS, _repair)
 REPLAY_TRACES = OptionGroup("traces", TRACE_OPTIONS, _traces)
 TRACES = REPLAY_TRACES.but("actuator_plots")
 PLOTS = TRACES.only("no_plots", "plot_format", "dpi", "title", "display_lowpass_hz", "zoom_beyond", "no_html")
+TUNE = OptionGroup("options", TUNE_OPTIONS, _tune)
+STUDY_TUNING = OptionGroup("tuning", STUDY_TUNING_OPTIONS, _study_tuning)
 # the style of a command that draws one plot and writes no report.html (map show, workspace)
 STYLE = OptionGroup("style", {"dpi": (Dpi, 120), "title": (PlotTitle, None)}, _style)
