@@ -555,7 +555,12 @@ def test_a_compression_bomb_is_refused_while_streaming_and_leaves_no_temporary_c
     logs[1].write_bytes(zstandard.ZstdCompressor().compress(zeros))
     assert all(p.stat().st_size < 64 << 10 for p in logs)
     usage = namedtuple("usage", "total used free")
+
+    def temporary_files() -> set[Path]:   # other reads of this process keep their copies until exit
+        return {p for t in compression._TEMP for p in Path(t.name).rglob("*") if p.is_file()}
+
     for log, limit in ((logs[0], "ceiling"), (logs[1], "free space")):
+        before = temporary_files()
         with monkeypatch.context() as m:
             if limit == "ceiling":
                 m.setattr(compression, "MAX_DECOMPRESSED_BYTES", 1 << 20)
@@ -564,7 +569,7 @@ def test_a_compression_bomb_is_refused_while_streaming_and_leaves_no_temporary_c
             assert main(["check", str(log)]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and err[0].startswith(f"mca: error: {log}: decompresses to more than 1 MiB"), err
-        assert [p for p in Path(compression._TEMP[0].name).rglob("*") if p.is_file()] == []
+        assert temporary_files() == before and compression._TEMP
 
 
 def test_a_numpy_runtime_warning_is_one_mca_warning_line(tmp_path, capsys, monkeypatch):
