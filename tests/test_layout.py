@@ -179,10 +179,7 @@ def test_no_module_over_500_lines():
     assert long == []
 
 
-def test_no_function_over_80_lines_but_the_kernel_loop_under_150():
-    """Functions a reader can hold: the compiled per-sample loop calls its step functions."""
-    lengths = dict((name, n) for n, name in function_lengths())
-    assert lengths["mca_cli.core.kernel:run"] < 150
-    long = sorted((n, name) for name, n in lengths.items()
-                  if n > 80 and name != "mca_cli.core.kernel:run")
+def test_no_function_over_80_lines():
+    """Functions a reader can hold, the compiled per-sample loop too: it calls its step functions."""
+    long = sorted((n, name) for n, name in function_lengths() if n > 80)
     assert long == []

@@ -151,32 +151,31 @@ def cues(rot, roll, pitch, droll, dpitch, dyaw, ap0, ap1, ap2, simf, simw, k):
             r20 * wb0 + r21 * wb1 + r22 * wb2)
 
 
-def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
-        pose, length, ldot, scale, ffac, crit, simf, simw):
-    """Advance the MCA over one block.
-
-    acc (n, 3) [m/s²] vehicle acceleration, gravity excluded; om (n, 3) [rad/s] body rates;
-    prm (N_PARAMS,); base, plat (6, 3) [m] joints; map_* the scale map; st (N_STATE,)
-    carried state, updated in place. Outputs (n, ...) are written in place.
-    """
-    n = acc.shape[0]
-    # Parameters are constant over a block: read once into scalars and tuples (flags as
-    # booleans) so that the loop keeps them in registers.
+def block_constants(prm, map_e, map_v):
+    """The block's constants: parameters read once into scalars and tuples (flags as
+    booleans), so that the loop keeps them in registers. Returns dt [s]; the flags (scale the
+    translation, tilt, rotation input; adapt; latch); the legs' (h0, l_mid, 1/half stroke,
+    1/v_max); the map's look-up constants; the factor's fall and rise per sample."""
     dt = prm[P_DT]
-    h = 0.5 * dt
-    inv_dt = 1.0 / dt
-    scale_t = prm[P_SCALE_ON] > 0.5
-    scale_k = prm[P_SCALE_ON + 1] > 0.5
-    scale_r = prm[P_SCALE_ON + 2] > 0.5
-    adapt = prm[P_ADAPT] > 0.5
-    latch = prm[P_LATCH] > 0.5
-    tin, kin, rin = path_inputs(prm)
-    h0, lmid, inv_half, inv_vmax = prm[P_H0], prm[P_LMID], 1.0 / prm[P_HALF], 1.0 / prm[P_VMAX]
+    flags = (prm[P_SCALE_ON] > 0.5, prm[P_SCALE_ON + 1] > 0.5, prm[P_SCALE_ON + 2] > 0.5,
+             prm[P_ADAPT] > 0.5, prm[P_LATCH] > 0.5)
+    legs = (prm[P_H0], prm[P_LMID], 1.0 / prm[P_HALF], 1.0 / prm[P_VMAX])
     lut = ((map_e.shape[0] - 1) / (map_e[map_e.shape[0] - 1] - map_e[0]),
            (map_v.shape[0] - 1) / (map_v[map_v.shape[0] - 1] - map_v[0]),
            prm[P_SAFE_E], prm[P_SAFE_E + 1], prm[P_SAFE_E + 2])
-    down = prm[P_RATE_DOWN] * dt
-    up = prm[P_RATE_UP] * dt
+    return dt, flags, legs, lut, (prm[P_RATE_DOWN] * dt, prm[P_RATE_UP] * dt)
+
+
+def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
+        pose, length, ldot, scale, ffac, crit, simf, simw):
+    """Advance the MCA over one block. acc (n, 3) [m/s²] vehicle acceleration, gravity
+    excluded; om (n, 3) [rad/s] body rates; prm (N_PARAMS,); base, plat (6, 3) [m] joints;
+    map_* the scale map; st (N_STATE,) carried state and the outputs (n, ...) written in place."""
+    n = acc.shape[0]
+    dt, (scale_t, scale_k, scale_r, adapt, latch), legs, lut, (down, up) = block_constants(prm, map_e, map_v)
+    h0, lmid, inv_half, inv_vmax = legs
+    h, inv_dt = 0.5 * dt, 1.0 / dt
+    tin, kin, rin = path_inputs(prm)
     # The carried state, read into tuples for the block and written back at its end: the
     # loop keeps it in registers instead of loading and storing the array every sample.
     ts, ks, rs, fac = load_state(st)
@@ -199,12 +198,8 @@ def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
         roll = rs[9] + ks[7]
         pitch = rs[10] + ks[6]
         yaw = rs[11]
-        pose[k, 0] = ts[0]
-        pose[k, 1] = ts[3]
-        pose[k, 2] = ts[6]
-        pose[k, 3] = roll
-        pose[k, 4] = pitch
-        pose[k, 5] = yaw
+        pose[k, 0], pose[k, 1], pose[k, 2] = ts[0], ts[3], ts[6]
+        pose[k, 3], pose[k, 4], pose[k, 5] = roll, pitch, yaw
         rot = rotation_of(roll, pitch, yaw)
         omega = cues(rot, roll, pitch, rs[12] + tilt_rate1, rs[13] + tilt_rate0, rs[14],
                      ap0, ap1, ap2, simf, simw, k)
@@ -226,17 +221,14 @@ def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
             else:
                 fac_i = interpolate(ae, toward, map_e, map_v, map_s, map_f, lut[0], lut[1])
             sel = select_leg(sel, i, ae, fac_i, adapt)
-        fmin, ffmin, ic = sel[0], sel[1], sel[4]
-        scale[k] = s
-        ffac[k] = c
-        crit[k] = ic
+        scale[k], ffac[k], crit[k] = s, c, sel[4]
         if adapt:
-            fac = factor_update(fac, fmin, ffmin, latch, down, up)
+            fac = factor_update(fac, sel[0], sel[1], latch, down, up)
     store_state(st, ts, ks, rs, fac)
 
 
 HELPERS = (conventions.STEPS + filters.STEPS + kinematics.STEPS + high_level.STEPS
-           + (path_inputs, path_coeffs, load_state, store_state, cues))
+           + (block_constants, path_inputs, path_coeffs, load_state, store_state, cues))
 # Inlined by numba into the loop before LLVM sees it: the steps of a path and of a leg, called
 # several times a sample. The three paths and the per-sample helpers around them are compiled
 # as functions of their own, which LLVM then inlines into the loop: numba's own inlining of
