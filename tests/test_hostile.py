@@ -536,3 +536,61 @@ def test_a_slow_log_cut_into_spans_resamples_to_the_same_bits(tmp_path):
     np.testing.assert_array_equal(np.concatenate([p[0] for p in parts]), whole.time_s)
     np.testing.assert_array_equal(np.vstack([p[1] for p in parts]), whole.accel_mps2)
     np.testing.assert_array_equal(np.vstack([p[2] for p in parts]), whole.omega_radps)
+
+
+def test_a_compression_bomb_is_refused_while_streaming_and_leaves_no_temporary_copy(tmp_path, capsys, monkeypatch):
+    """A 16 MiB Parquet 'log' of zeros, gzip- and zstd-compressed to a few KiB, against a cap
+    lowered to 1 MiB, once by the ceiling and once by the free temporary space: one line naming
+    the file and the limit, exit 2, and no partial copy left in the temporary folder."""
+    import gzip
+    from collections import namedtuple
+
+    import zstandard
+
+    from mca_cli.io import compression
+
+    zeros = bytes(16 << 20)
+    logs = [tmp_path / "bomb.parquet.gz", tmp_path / "bomb.mf4.zst"]
+    logs[0].write_bytes(gzip.compress(zeros))
+    logs[1].write_bytes(zstandard.ZstdCompressor().compress(zeros))
+    assert all(p.stat().st_size < 64 << 10 for p in logs)
+    usage = namedtuple("usage", "total used free")
+
+    def temporary_files() -> set[Path]:   # other reads of this process keep their copies until exit
+        return {p for t in compression._TEMP for p in Path(t.name).rglob("*") if p.is_file()}
+
+    for log, limit in ((logs[0], "ceiling"), (logs[1], "free space")):
+        before = temporary_files()
+        with monkeypatch.context() as m:
+            if limit == "ceiling":
+                m.setattr(compression, "MAX_DECOMPRESSED_BYTES", 1 << 20)
+            else:
+                m.setattr(compression.shutil, "disk_usage", lambda _p: usage(4 << 20, 2 << 20, 2 << 20))
+            assert main(["check", str(log)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith(f"mca: error: {log}: decompresses to more than 1 MiB"), err
+        assert temporary_files() == before and compression._TEMP
+
+
+def test_a_numpy_runtime_warning_is_one_mca_warning_line(tmp_path, capsys, monkeypatch):
+    """A floating-point warning that still arises inside a command (here forced: an overflow and
+    an invalid value while the profile is built) reaches the user as one `mca: warning:` line
+    each, never as Python's warning text with its source line."""
+    import mca_cli.config.profile as profile_module
+
+    real = profile_module.as_profile
+
+    def overflowing(*args, **kwargs):
+        big = np.array([1e308])
+        _ = big * 10.0, np.array([np.inf]) - np.inf   # RuntimeWarning: overflow, invalid value
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(profile_module, "as_profile", overflowing)
+    drive = Path(__file__).resolve().parents[1] / "sample_drives" / "racekeeper_mettet_r8.csv"
+    with np.errstate(all="warn"):
+        assert main(["check", str(drive)]) == 0
+    err = capsys.readouterr().err.strip().splitlines()
+    said = [line for line in err if "encountered" in line]
+    assert len(said) == 2 and all(line.startswith("mca: warning: test_hostile.py:") for line in said), err
+    assert "overflow encountered in multiply" in said[0] and "invalid value encountered in subtract" in said[1]
+    assert not any("RuntimeWarning" in line or "big * 10.0" in line for line in err), err
