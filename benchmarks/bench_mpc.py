@@ -26,14 +26,14 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "sample_drives"))
 
-from tracklap import CarLimits, lap_drive
+from tracklap import CarLimits, lap_drive  # noqa: E402  (after the sys.path insertion)
 
-from mca_cli.commands.pipeline import run, run_algorithm
-from mca_cli.commands.tune import worst_case_tune
-from mca_cli.config.loaded_setup import load_setup, with_preview
-from mca_cli.conventions import specific_force
-from mca_cli.core.cue_cost import cue_cost
-from mca_cli.io.drive import Drive
+from mca_cli.commands.pipeline import run, run_algorithm  # noqa: E402  (after the sys.path insertion)
+from mca_cli.commands.tune import worst_case_tune  # noqa: E402  (after the sys.path insertion)
+from mca_cli.config.loaded_setup import load_setup, with_preview  # noqa: E402  (after the sys.path insertion)
+from mca_cli.conventions import specific_force  # noqa: E402  (after the sys.path insertion)
+from mca_cli.core.cue_cost import cue_cost  # noqa: E402  (after the sys.path insertion)
+from mca_cli.io.drive import Drive  # noqa: E402  (after the sys.path insertion)
 
 ROAD = CarLimits(mu=0.35, accel_max_mps2=2.0, brake_max_mps2=3.0, v_max_mps=25.0)
 
@@ -58,7 +58,8 @@ def violations(block, geo) -> int:
 
 def measure(setup, d: Drive, previews):
     veh_f = specific_force(d.accel_mps2)
-    cost = lambda b: cue_cost(veh_f, d.omega_radps, b.sim_f_mps2, b.sim_w_radps, setup.cost).per_second
+    def cost(b):
+        return cue_cost(veh_f, d.omega_radps, b.sim_f_mps2, b.sim_w_radps, setup.cost).per_second
     tuned = worst_case_tune(setup, [d])
     out = {"baseline": run(replace(setup, washout=tuned.washout, latched=None), d, adaptive=False, start=(1.0, 1.0)),
            "adaptive": run(setup, d, adaptive=True, start=(1.0, 1.0)), "optimal": run_algorithm(setup, d, "optimal")}

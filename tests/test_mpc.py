@@ -35,7 +35,8 @@ def braking_turn(duration_s: float = 5.0) -> Drive:
     """A hard stop into a turn: 1 s cruise, braking at 6 m/s², then 5 m/s² to the left with the
     yaw rate of a 30 m curve, each ramped over 0.3 s (more than the platform can give)."""
     t = np.arange(int(duration_s * RATE_HZ)) / RATE_HZ
-    ramp = lambda t0: np.clip((t - t0) / 0.3, 0.0, 1.0)
+    def ramp(t0):
+        return np.clip((t - t0) / 0.3, 0.0, 1.0)
     acc = np.zeros((t.size, 3))
     om = np.zeros((t.size, 3))
     acc[:, 0] = -6.0 * (ramp(1.0) - ramp(2.5))
