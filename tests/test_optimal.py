@@ -189,12 +189,14 @@ def test_compare_and_study_show_the_bound(tmp_path, capsys):
     small.write_text(SMALL_HEXAPOD)
     out = tmp_path / "study"
     assert main(["study", str(drive), "--optimal", "--geometry", str(small), "--geometry",
-                 str(load_setup().geometry_path), "--out", str(out), "-q", "--no-plots"]) == 0
+                 str(load_setup().geometry_path), "--out", str(out), "-q", "--no-plots", "--no-tuned"]) == 0
     doc = json.loads((out / "study.json").read_text())
     assert doc["geometries"] == ["small.yaml", "geometry.yaml"]
     for table in doc["studies"]:
         rows = {r["config"]: r for r in table["rows"]}
         assert rows["optimal"]["length_violation_samples"] == rows["optimal"]["velocity_violation_samples"] == 0
+        # without the full tunings (--no-tuned) the share of the gain is from the uniform worst-case tuning
+        assert table["gain_baseline"] == "classical-worst-case"
         wc, opt = rows["classical-worst-case"]["cost_per_s"], rows["optimal"]["cost_per_s"]
         for name in ("classical-default", "adaptive-fresh"):
             assert rows[name]["gain_share"] == pytest.approx(gain_share(wc, rows[name]["cost_per_s"], opt))

@@ -86,7 +86,8 @@ def test_replay_report_html_loads_clean_and_shows_the_first_figure(tmp_path):
 def test_study_report_html_loads_clean(tmp_path):
     out = tmp_path / "s"
     hw = ROOT / "sample_drives" / "comma2k19_highway.csv"
-    assert main(["study", str(hw), "--out", str(out), "-q", "--plot-format", "svg", "--no-optimal"]) == 0
+    assert main(["study", str(hw), "--out", str(out), "-q", "--plot-format", "svg", "--no-optimal",
+                 "--no-tuned"]) == 0
     console, img = load(out / "report.html", tmp_path, height=3600)
     assert console == []
     # the inline SVG (below the study's tables): the configurations' colours are drawn
