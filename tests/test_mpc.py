@@ -26,6 +26,7 @@ from mca_cli.core.mpc_grid import block_sizes, make_grid
 from mca_cli.core.mpc_predict import Predictor
 from mca_cli.errors import InputError
 from mca_cli.io.drive import Drive
+from hexapods import leg_lengths_independent
 
 RATE_HZ = 100.0
 FAST = MpcConfig(controller_rate_hz=25.0, horizon_s=3.0)   # a light controller for the tests
@@ -45,19 +46,6 @@ def braking_turn(duration_s: float = 5.0) -> Drive:
     return Drive(t, acc, om, "braking-turn.csv")
 
 
-def independent_leg_lengths(pose: np.ndarray, geo) -> np.ndarray:
-    """|−s_u + r + R·s_o| with R = Rz·Ry·Rx written out here, not taken from the package."""
-    out = np.empty((pose.shape[0], 6))
-    for k, (x, y, z, f, t, p) in enumerate(pose):
-        rx = np.array([[1, 0, 0], [0, math.cos(f), -math.sin(f)], [0, math.sin(f), math.cos(f)]])
-        ry = np.array([[math.cos(t), 0, math.sin(t)], [0, 1, 0], [-math.sin(t), 0, math.cos(t)]])
-        rz = np.array([[math.cos(p), -math.sin(p), 0], [math.sin(p), math.cos(p), 0], [0, 0, 1]])
-        r = np.array([x, y, geo.neutral_height_m + z])
-        legs = (rz @ ry @ rx @ geo.platform_joints_m.T).T + r - geo.base_joints_m
-        out[k] = np.sqrt((legs ** 2).sum(axis=1))
-    return out
-
-
 @pytest.fixture(scope="module")
 def setup():
     s = load_setup()
@@ -74,7 +62,7 @@ def test_no_sample_leaves_a_limit_and_the_cost_is_between_the_bound_and_adaptive
     d, res = runs
     geo = setup.geometry
     b = res["mpc"].block
-    lengths = independent_leg_lengths(b.pose, geo)
+    lengths = leg_lengths_independent(geo, b.pose)
     assert lengths.min() >= geo.min_length_m and lengths.max() <= geo.max_length_m
     np.testing.assert_allclose(b.lengths_m, lengths, atol=1e-9)
     assert np.abs(b.velocities_mps).max() <= geo.max_velocity_mps

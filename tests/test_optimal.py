@@ -18,6 +18,7 @@ from mca_cli.core import optimal_solve
 from mca_cli.core.optimal_fine import zero_phase_fine
 from mca_cli.core.cue_cost import cue_cost
 from mca_cli.io.drive import Drive
+from hexapods import leg_lengths_independent
 
 RATE_HZ = 100.0
 
@@ -49,19 +50,6 @@ def gentle(setup):
     return d, run_algorithm(setup, d, "optimal")
 
 
-def independent_leg_lengths(pose: np.ndarray, geo) -> np.ndarray:
-    """|−s_u + r + R·s_o| with R = Rz·Ry·Rx written out here, not taken from the package."""
-    out = np.empty((pose.shape[0], 6))
-    for k, (x, y, z, f, t, p) in enumerate(pose):
-        rx = np.array([[1, 0, 0], [0, math.cos(f), -math.sin(f)], [0, math.sin(f), math.cos(f)]])
-        ry = np.array([[math.cos(t), 0, math.sin(t)], [0, 1, 0], [-math.sin(t), 0, math.cos(t)]])
-        rz = np.array([[math.cos(p), -math.sin(p), 0], [math.sin(p), math.cos(p), 0], [0, 0, 1]])
-        r = rz @ ry @ rx
-        legs = (r @ geo.platform_joints_m.T).T + np.array([x, y, geo.neutral_height_m + z]) - geo.base_joints_m
-        out[k] = np.sqrt((legs ** 2).sum(axis=1))
-    return out
-
-
 def test_gentle_drive_is_reproduced(gentle):
     d, res = gentle
     veh = specific_force(d.accel_mps2)
@@ -74,7 +62,7 @@ def test_gentle_drive_is_reproduced(gentle):
 def test_no_sample_leaves_a_limit_independent_ik(setup, gentle):
     geo = setup.geometry
     _, res = gentle
-    lengths = independent_leg_lengths(res.block.pose, geo)
+    lengths = leg_lengths_independent(geo, res.block.pose)
     np.testing.assert_allclose(lengths, res.block.lengths_m, atol=1e-9)
     assert lengths.min() >= geo.min_length_m and lengths.max() <= geo.max_length_m
     # the legs' speed between samples, from the independent lengths, and the reported one
@@ -228,7 +216,7 @@ def test_limits_kept_on_random_hard_drives_on_a_small_hexapod(tmp_path, seed):
         acc[:, j] = (2.0 * np.sin(2 * np.pi * f[:, None] * t + rng.uniform(0, 6, (3, 1)))).sum(axis=0)
         om[:, j] = (0.15 * np.sin(2 * np.pi * f[:, None] * t + rng.uniform(0, 6, (3, 1)))).sum(axis=0)
     res = run_algorithm(setup, Drive(t, acc, om, f"hard-{seed}.csv"), "optimal")
-    lengths = independent_leg_lengths(res.block.pose, geo)
+    lengths = leg_lengths_independent(geo, res.block.pose)
     assert lengths.min() >= geo.min_length_m and lengths.max() <= geo.max_length_m
     assert np.abs(res.block.velocities_mps).max() <= geo.max_velocity_mps
     assert np.abs(np.diff(lengths, axis=0)).max() * RATE_HZ <= geo.max_velocity_mps
@@ -275,7 +263,7 @@ def test_bound_beats_the_causal_mcas_on_a_generated_drive(setup, kind):
     def rmse_xy(res):
         return float(np.mean(np.sqrt(np.mean((res.block.sim_f_mps2[:, :2] - veh[:, :2]) ** 2, axis=0))))
 
-    lengths = independent_leg_lengths(opt.block.pose, geo)
+    lengths = leg_lengths_independent(geo, opt.block.pose)
     assert lengths.min() >= geo.min_length_m and lengths.max() <= geo.max_length_m
     assert np.abs(opt.block.velocities_mps).max() <= geo.max_velocity_mps
     assert np.abs(np.diff(lengths, axis=0)).max() * RATE_HZ <= geo.max_velocity_mps
@@ -326,5 +314,5 @@ def test_vibration_is_reproduced(setup):
     vib_rms = _band_rms(vib[:, None], 8.0, 12.0)[0]
     err_rms = _band_rms(err, 8.0, 12.0)
     assert err_rms[1] <= 0.15 * vib_rms, (err_rms, vib_rms)
-    lengths = independent_leg_lengths(res.block.pose, setup.geometry)
+    lengths = leg_lengths_independent(setup.geometry, res.block.pose)
     assert lengths.min() >= setup.geometry.min_length_m and lengths.max() <= setup.geometry.max_length_m
