@@ -211,3 +211,63 @@ def test_the_stroke_margin_grows_with_the_lead(setup):
     margin = 0.004 + 0.01 * limits.s[:, None]
     np.testing.assert_allclose(hi[:6 * k].reshape(k, 6), geo.max_length_m - margin - length, atol=1e-12)
     np.testing.assert_allclose(lo[:6 * k].reshape(k, 6), geo.min_length_m + margin - length, atol=1e-12)
+
+
+def test_the_fast_solve_is_the_full_qp(setup, monkeypatch):
+    """solve_qp (the change of variables, the limit rows given lazily) against DAQP on each
+    step's whole QP as built: the same optimal cost and every row kept, on the steps of a drive
+    that rides the limits. The cost is compared to 2e-4 of itself: within DAQP's default
+    tolerances, rows that are nearly degenerate let the optimum move that much (DAQP on the
+    whole QP at tolerances 1e-9 moves it 1.2e-4 from its own default solution on this drive)."""
+    import daqp
+
+    from mca_cli.core import mpc_qp
+
+    built = []
+    monkeypatch.setattr(M, "build_qp", lambda *a: built.append(mpc_qp.build_qp(*a)) or built[-1])
+    d = braking_turn(4.0)
+    M.mpc_trajectory(setup.geometry, RATE_HZ, d.accel_mps2, d.omega_radps, FAST, DEFAULT_COST)
+    lazy = 0
+    for qp in built[::4]:
+        x, flag, solves = mpc_qp.solve_qp_variables(qp)
+        ref, full_cost, full_flag, _ = daqp.solve(qp.H, qp.f, qp.A, qp.bu, qp.bl, qp.sense.copy())
+        assert flag >= 1 and full_flag >= 1
+        cost = 0.5 * x @ qp.H @ x + qp.f @ x
+        assert abs(cost - full_cost) <= 2e-4 * max(1.0, abs(full_cost)), (cost, full_cost)
+        nb = qp.bu.size - qp.A.shape[0]
+        rows = np.concatenate([x, qp.A @ x])
+        free = qp.sense == 0
+        assert np.all(rows[free] <= qp.bu[free] + 1e-6) and np.all(rows[free] >= qp.bl[free] - 1e-6)
+        np.testing.assert_allclose(rows[~free], qp.bu[~free], atol=1e-6)
+        lazy += solves > 1
+        assert nb == x.size
+    assert lazy > 0   # some steps needed rows beyond the screen: that path was exercised
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.integers(0, 2 ** 31 - 1))
+def test_leg_velocity_rows_are_the_derivative_of_the_leg_velocity(seed):
+    """The velocity rows' ∂l̇/∂pose (one difference of ∇l along q̇) against central differences
+    of l̇ = ∇l·q̇ coordinate by coordinate."""
+    from mca_cli.core.mpc_grid import grid_maps
+    from mca_cli.core.mpc_qp import _limit_rows
+    from mca_cli.core.pose_partials import legs_and_jacobian
+    from hexapods import random_hexapod
+
+    rng = np.random.default_rng(seed)
+    geo = random_hexapod(rng) if seed % 2 else load_setup().geometry
+    limits = grid_maps(make_grid(FAST, RATE_HZ))[1]
+    k = limits.s.size
+    q = rng.uniform(-1, 1, (k, 6)) * [0.05, 0.05, 0.03, 0.05, 0.05, 0.1]
+    v = rng.uniform(-1, 1, (k, 6)) * [0.3, 0.3, 0.2, 0.3, 0.3, 0.4]
+    A, _, _ = _limit_rows(limits, q, v, geo, FAST)
+    def ldot(qq):
+        return np.einsum("kld,kd->kl", legs_and_jacobian(qq, geo)[1], v)
+    dldq = np.empty((k, 6, 6))
+    for j in range(6):
+        e = np.zeros(6)
+        e[j] = 1e-5
+        dldq[:, :, j] = (ldot(q + e) - ldot(q - e)) / 2e-5
+    jac = legs_and_jacobian(q, geo)[1]
+    expect = (jac[:, :, None, :] * limits.V[:, None, :, None] + dldq[:, :, None, :] * limits.P[:, None, :, None])
+    np.testing.assert_allclose(A[6 * k:], expect.reshape(6 * k, -1), atol=1e-5)

@@ -32,6 +32,22 @@ from mca_cli.core.pose_partials import cues, legs_and_jacobian
 # plan still moves toward the optimum, step after step)
 STEP_FRACTIONS = (1.0, 0.5, 0.25, 0.1)
 
+_BLAS = None   # threadpoolctl's controller of the loaded BLAS libraries, made at the first step
+
+
+def _one_blas_thread():
+    """A context in which numpy's and scipy's BLAS use one thread. The controller's matrices are
+    small (~150 × 150): threads do not speed them up, and on a loaded machine a BLAS thread spins
+    waiting for a core (measured on a lap: 41 ms of CPU per step with the default threads under
+    a load of 2 on 2 cores, 6.5 ms with one)."""
+    global _BLAS
+    if _BLAS is None:
+        import scipy.linalg  # noqa: F401  (its BLAS loaded, so that the controller limits it too)
+        from threadpoolctl import ThreadpoolController
+
+        _BLAS = ThreadpoolController()
+    return _BLAS.limit(limits=1, user_api="blas")
+
 
 @dataclass
 class MpcInfo:
@@ -95,14 +111,16 @@ class MpcCueing:
         self._t = np.concatenate([self._t, np.asarray(time_s, dtype=float)])
         new = np.hstack([np.asarray(accel_mps2, float), np.asarray(omega_radps, float)])
         self._in = np.concatenate([self._in, new])
-        out = self._run(self.predictor.known + self.per_step)
+        with _one_blas_thread():
+            out = self._run(self.predictor.known + self.per_step)
         self.info.wall_s += time.perf_counter() - start
         return out
 
     def finish(self) -> list:
         """The rest of the drive (beyond its end the prediction decays as beyond the preview)."""
         start = time.perf_counter()
-        out = self._run(1)
+        with _one_blas_thread():
+            out = self._run(1)
         self.info.wall_s += time.perf_counter() - start
         return out
 

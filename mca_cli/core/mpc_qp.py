@@ -27,6 +27,9 @@ SOLVER = "daqp"
 _INF = 1e30
 _EQUALITY = 5   # DAQP's sense of an equality row
 SLACK_CURVATURE = 1e-2   # ½·this·(slack in thresholds)²: keeps the active-set iterations well conditioned
+SCREEN_ROOM_M = 0.02   # the leg-length rows given to the first solve: the reference within this of a bound
+MAX_SOLVES = 8   # solves of one QP with the rows the last solution broke added (then the step falls back)
+_ROW_TOL = 1e-7   # a row is broken beyond this (m, m/s)
 _RATE_SCREEN = 0.5   # false-rotation rows where the reference's deviation exceeds this share of the limit
 
 
@@ -73,11 +76,12 @@ def _limit_rows(maps: PointMaps, q, v, geo: Geometry, cfg: MpcConfig):
     on the step, relaxed to hold at the reference (the step 0 is always feasible)."""
     length, jac = legs_and_jacobian(q, geo)
     ldot = np.einsum("kld,kd->kl", jac, v)
-    k, eps = q.shape[0], 1e-6
-    qe = np.repeat(q[None], 6, axis=0)
-    qe[np.arange(6), :, np.arange(6)] += eps
-    jac_e = legs_and_jacobian(qe.reshape(-1, 6), geo)[1].reshape(6, k, 6, 6)
-    dldq = (np.einsum("dkle,ke->kld", jac_e, v) - ldot[:, :, None]) / eps   # ∂l̇/∂pose at fixed rate
+    k = q.shape[0]
+    # ∂l̇/∂pose at a fixed pose rate: l̇ = ∇l·q̇, so it is the Hessian of l times q̇, and (the
+    # Hessian being symmetric) the derivative of ∇l along q̇: one difference, not six
+    speed = np.maximum(np.abs(v).max(axis=1), 1e-12)[:, None]
+    step = 1e-6 / speed
+    dldq = (legs_and_jacobian(q + step * v, geo)[1] - jac) / step[:, :, None]
     P, V = maps.P[:, None, :, None], maps.V[:, None, :, None]
     Jl = (jac[:, :, None, :] * P).reshape(6 * k, -1)
     Jv = (jac[:, :, None, :] * V + dldq[:, :, None, :] * P).reshape(6 * k, -1)
@@ -156,10 +160,56 @@ def build_qp(grid: Grid, mid: PointMaps, limits: PointMaps, state, u_ref: np.nda
 
 
 def solve_qp(qp: StepQP):
-    """δu (N, 6) of the step's QP, or None; DAQP's exit flag (1: optimal) and its multipliers."""
-    import daqp
+    """δu (N, 6) of the step's QP, or None; DAQP's exit flag (1: optimal); the solves it took."""
+    x, flag, solves = solve_qp_variables(qp)
+    if x is None:
+        return None, flag, solves
+    return (x[:qp.nu] * qp.unit).reshape(-1, 6), flag, solves
 
-    x, _, flag, info = daqp.solve(qp.H, qp.f, qp.A, qp.bu, qp.bl, qp.sense)
-    if flag < 1 or not np.all(np.isfinite(x)):
-        return None, int(flag), None
-    return (np.asarray(x[:qp.nu]) * qp.unit).reshape(-1, 6), int(flag), np.asarray(info["lam"])
+
+def solve_qp_variables(qp: StepQP):
+    """The QP's optimum x (its own variables: δu / unit, then the slacks / slack_unit), or None;
+    DAQP's exit flag; the solves it took.
+
+    DAQP works on the QP's least-distance form: its setup factors H and transforms every
+    constraint row by the factor, in its own dense loops (~90 % of its time on these QPs), and
+    every iteration passes over every row. So (1) the change of variables is made here, with
+    LAPACK: H_u = L·Lᵀ, z_u = Lᵀ·x_u, the slacks scaled to unit curvature, and DAQP is given
+    H = I; the slacks come first, so that DAQP's simple bounds are theirs alone (δu is free);
+    (2) the limit rows are given lazily: first the leg lengths whose reference is within
+    SCREEN_ROOM_M of a bound, then, solve by solve, every other limit row the solution breaks.
+    A solution that keeps every row is the full QP's optimum (it is optimal for a relaxation
+    of it and feasible for it), so the screen changes the time, never the result."""
+    import daqp
+    from scipy.linalg import solve_triangular
+
+    nu, ns = qp.nu, qp.H.shape[0] - qp.nu
+    try:
+        chol = np.linalg.cholesky(qp.H[:nu, :nu])
+    except np.linalg.LinAlgError:
+        return None, -1, 0
+    root = np.sqrt(SLACK_CURVATURE)
+    f = np.concatenate([qp.f[nu:] / root, solve_triangular(chol, qp.f[:nu], lower=True, check_finite=False)])
+    nb = qp.bu.size - qp.A.shape[0]   # the simple bounds: δu's (free), then the slacks'
+    bu, bl, nl = qp.bu[nb:], qp.bl[nb:], qp.n_limit
+    keep = np.ones(qp.A.shape[0], dtype=bool)
+    keep[:nl] = False
+    lengths = nl // 2   # the limit rows: the leg lengths, then the leg velocities
+    keep[:lengths] = np.minimum(bu[:lengths], -bl[:lengths]) < SCREEN_ROOM_M
+    for solves in range(1, MAX_SOLVES + 1):
+        rows = np.flatnonzero(keep)
+        A = qp.A[rows]
+        A = np.hstack([A[:, nu:] / root, solve_triangular(chol, A[:, :nu].T, lower=True, check_finite=False).T])
+        z, _, flag, _ = daqp.solve(np.eye(nu + ns), f, A, np.concatenate([qp.bu[nu:nb] * root, bu[rows]]),
+                                   np.concatenate([qp.bl[nu:nb] * root, bl[rows]]),
+                                   np.concatenate([qp.sense[nu:nb], qp.sense[nb:][rows]]))
+        if flag < 1 or not np.all(np.isfinite(z)):
+            return None, int(flag), solves
+        x = np.concatenate([solve_triangular(chol.T, np.asarray(z[ns:]), lower=False, check_finite=False),
+                            np.asarray(z[:ns]) / root])
+        value = qp.A[:nl] @ x
+        broken = ~keep[:nl] & ((value > bu[:nl] + _ROW_TOL) | (value < bl[:nl] - _ROW_TOL))
+        if not broken.any():
+            return x, int(flag), solves
+        keep[:nl] |= broken
+    return None, -1, MAX_SOLVES
