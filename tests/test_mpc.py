@@ -205,7 +205,8 @@ def test_the_stroke_margin_grows_with_the_lead(setup):
     cfg = replace(FAST, length_margin_m=0.004, length_margin_growth_m_per_s=0.01)
     limits = grid_maps(make_grid(cfg, RATE_HZ))[1]
     q = np.zeros((limits.s.size, 6))
-    _, lo, hi = _limit_rows(limits, q, np.zeros_like(q), geo, cfg)
+    rows = _limit_rows(limits, q, np.zeros_like(q), geo, cfg)
+    lo, hi = rows.lo, rows.hi
     k = limits.s.size
     length = legs_and_jacobian(q, geo)[0]
     margin = 0.004 + 0.01 * limits.s[:, None]
@@ -230,17 +231,16 @@ def test_the_fast_solve_is_the_full_qp(setup, monkeypatch):
     lazy = 0
     for qp in built[::4]:
         x, flag, solves = mpc_qp.solve_qp_variables(qp)
-        ref, full_cost, full_flag, _ = daqp.solve(qp.H, qp.f, qp.A, qp.bu, qp.bl, qp.sense.copy())
+        H, f, A, bu, bl, sense = qp.full()
+        ref, full_cost, full_flag, _ = daqp.solve(H, f, A, bu, bl, sense.copy())
         assert flag >= 1 and full_flag >= 1
-        cost = 0.5 * x @ qp.H @ x + qp.f @ x
+        cost = 0.5 * x @ H @ x + f @ x
         assert abs(cost - full_cost) <= 2e-4 * max(1.0, abs(full_cost)), (cost, full_cost)
-        nb = qp.bu.size - qp.A.shape[0]
-        rows = np.concatenate([x, qp.A @ x])
-        free = qp.sense == 0
-        assert np.all(rows[free] <= qp.bu[free] + 1e-6) and np.all(rows[free] >= qp.bl[free] - 1e-6)
-        np.testing.assert_allclose(rows[~free], qp.bu[~free], atol=1e-6)
+        rows = np.concatenate([x, A @ x])
+        free = sense == 0
+        assert np.all(rows[free] <= bu[free] + 1e-6) and np.all(rows[free] >= bl[free] - 1e-6)
+        np.testing.assert_allclose(rows[~free], bu[~free], atol=1e-6)
         lazy += solves > 1
-        assert nb == x.size
     assert lazy > 0   # some steps needed rows beyond the screen: that path was exercised
 
 
@@ -260,7 +260,10 @@ def test_leg_velocity_rows_are_the_derivative_of_the_leg_velocity(seed):
     k = limits.s.size
     q = rng.uniform(-1, 1, (k, 6)) * [0.05, 0.05, 0.03, 0.05, 0.05, 0.1]
     v = rng.uniform(-1, 1, (k, 6)) * [0.3, 0.3, 0.2, 0.3, 0.3, 0.4]
-    A, _, _ = _limit_rows(limits, q, v, geo, FAST)
+    rows = _limit_rows(limits, q, v, geo, FAST)
+    A = rows.rows(np.arange(12 * k))
+    du = rng.standard_normal((limits.P.shape[1], 6))
+    np.testing.assert_allclose(rows.values(du), A @ du.reshape(-1), atol=1e-12)   # the two forms agree
     def ldot(qq):
         return np.einsum("kld,kd->kl", legs_and_jacobian(qq, geo)[1], v)
     dldq = np.empty((k, 6, 6))
@@ -271,3 +274,16 @@ def test_leg_velocity_rows_are_the_derivative_of_the_leg_velocity(seed):
     jac = legs_and_jacobian(q, geo)[1]
     expect = (jac[:, :, None, :] * limits.V[:, None, :, None] + dldq[:, :, None, :] * limits.P[:, None, :, None])
     np.testing.assert_allclose(A[6 * k:], expect.reshape(6 * k, -1), atol=1e-5)
+
+
+def test_leg_rates_are_the_jacobian_times_the_rate(setup):
+    """legs_and_rates (the exact check's and the report's) against legs_and_jacobian·rate."""
+    from mca_cli.core.pose_partials import legs_and_jacobian, legs_and_rates
+
+    rng = np.random.default_rng(5)
+    q = rng.uniform(-1, 1, (200, 6)) * [0.2, 0.2, 0.1, 0.3, 0.3, 0.5]
+    v = rng.uniform(-1, 1, (200, 6)) * [0.5, 0.5, 0.3, 0.5, 0.5, 0.8]
+    length, jac = legs_and_jacobian(q, setup.geometry)
+    got_length, got_rate = legs_and_rates(q, v, setup.geometry)
+    np.testing.assert_allclose(got_length, length, atol=1e-12)
+    np.testing.assert_allclose(got_rate, np.einsum("nkj,nj->nk", jac, v), atol=1e-12)

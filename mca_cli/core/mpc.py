@@ -25,7 +25,7 @@ from mca_cli.core.engine import Block
 from mca_cli.core.mpc_grid import block_sizes, grid_maps, interval_means, make_grid
 from mca_cli.core.mpc_predict import Predictor
 from mca_cli.core.mpc_qp import SOLVER, build_qp, regularisation, solve_qp
-from mca_cli.core.pose_partials import cues, legs_and_jacobian
+from mca_cli.core.pose_partials import cues, legs_and_rates
 
 # the share of the QP's step tried, in order, until one keeps every limit: the linearisation
 # holds near the last plan, so a shorter step keeps it where the whole one did not (and the
@@ -206,8 +206,7 @@ class MpcCueing:
 
     def _within_limits(self, plan) -> bool:
         """Every output sample of the horizon inside the legs' length and velocity limits (exact IK)."""
-        length, jac = legs_and_jacobian(plan[0], self.geo)
-        ldot = np.einsum("nkj,nj->nk", jac, plan[1])
+        length, ldot = legs_and_rates(plan[0], plan[1], self.geo)
         g = self.geo
         return bool(length.max() <= g.max_length_m and length.min() >= g.min_length_m
                     and np.abs(ldot).max() <= g.max_velocity_mps)
@@ -221,8 +220,7 @@ class MpcCueing:
         self.predictor.advance()
 
     def _block(self, pose, rate, acc) -> Block:
-        length, jac = legs_and_jacobian(pose, self.geo)
-        ldot = np.einsum("nkj,nj->nk", jac, rate)
+        length, ldot = legs_and_rates(pose, rate, self.geo)
         f, w = cues(pose, rate, acc)
         crit = np.argmax(np.abs(length - self.geo.mid_length_m), axis=1).astype(np.int64)
         n = pose.shape[0]

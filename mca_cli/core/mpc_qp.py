@@ -34,9 +34,43 @@ _RATE_SCREEN = 0.5   # false-rotation rows where the reference's deviation excee
 
 
 @dataclass
+class LimitRows:
+    """The linearised leg limits at K points, kept factored, since the solve needs few of the
+    rows and the values of all: the row of leg l's length at point k is jac[k, l] ⊗ P[k] (over
+    u's (interval, coordinate)), of its velocity jac[k, l] ⊗ V[k] + dldq[k, l] ⊗ P[k]; rows in
+    the order (lengths, velocities) × (point, leg); lo ≤ row·δu ≤ hi."""
+    jac: np.ndarray    # (K, 6, 6) ∂l/∂pose
+    dldq: np.ndarray   # (K, 6, 6) ∂l̇/∂pose at a fixed pose rate
+    P: np.ndarray      # (K, N) the points' pose maps (PointMaps.P)
+    V: np.ndarray      # (K, N) and rate maps
+    lo: np.ndarray     # (12K,)
+    hi: np.ndarray     # (12K,)
+
+    def rows(self, index: np.ndarray) -> np.ndarray:
+        """The rows `index` as a matrix (len(index), 6N)."""
+        k_count = self.P.shape[0]
+        velocity, rest = np.divmod(index, 6 * k_count)
+        k, leg = np.divmod(rest, 6)
+        velocity = velocity.astype(bool)
+        lead = np.where(velocity[:, None], self.V[k], self.P[k])
+        out = lead[:, :, None] * self.jac[k, leg][:, None, :]
+        out[velocity] += self.P[k[velocity]][:, :, None] * self.dldq[k[velocity], leg[velocity]][:, None, :]
+        return out.reshape(index.size, 6 * self.P.shape[1])
+
+    def values(self, du: np.ndarray) -> np.ndarray:
+        """Every row times the step du (N, 6): (12K,)."""
+        pose, rate = self.P @ du, self.V @ du
+        length = np.einsum("kld,kd->kl", self.jac, pose)
+        velocity = np.einsum("kld,kd->kl", self.jac, rate) + np.einsum("kld,kd->kl", self.dldq, pose)
+        return np.concatenate([length.reshape(-1), velocity.reshape(-1)])
+
+
+@dataclass
 class StepQP:
-    """min ½xᵀHx + fᵀx, bl ≤ [x; Ax] ≤ bu (the first rows simple bounds), `sense` per row;
-    x = [δu / unit (6N), slack / slack_unit (2N)]."""
+    """min ½xᵀHx + fᵀx over x = [δu / unit (6N), slack / slack_unit (ns)], with simple bounds
+    bl ≤ x ≤ bu (the first 6N + ns entries of bu, bl), the rows bl ≤ Ax ≤ bu (the false
+    rotation, then the terminal equalities; `sense` per entry) and the leg limits
+    lo ≤ limits.rows·δu ≤ hi."""
     H: np.ndarray
     f: np.ndarray
     A: np.ndarray
@@ -46,7 +80,19 @@ class StepQP:
     unit: np.ndarray
     nu: int
     slack_at: np.ndarray    # the (point, axis) of each slack
-    n_limit: int            # limit rows, after the simple bounds
+    limits: LimitRows
+
+    def full(self):
+        """The whole QP in DAQP's form (H, f, A, bu, bl, sense), every limit row written out
+        (after the simple bounds, before the other rows)."""
+        n = self.limits.lo.size
+        rows = self.limits.rows(np.arange(n)) * self.unit
+        nb = self.H.shape[0]
+        A = np.vstack([np.hstack([rows, np.zeros((n, nb - self.nu))]), self.A])
+        def bounds(b, lim):
+            return np.concatenate([b[:nb], lim, b[nb:]])
+        sense = np.concatenate([self.sense[:nb], np.zeros(n, dtype=np.int32), self.sense[nb:]])
+        return self.H, self.f, A, bounds(self.bu, self.limits.hi), bounds(self.bl, self.limits.lo), sense
 
 
 def _cue_jacobians(maps: PointMaps, q, v, a):
@@ -72,19 +118,15 @@ def _cue_jacobians(maps: PointMaps, q, v, a):
 
 
 def _limit_rows(maps: PointMaps, q, v, geo: Geometry, cfg: MpcConfig):
-    """Leg lengths and velocities at the points, linearised: rows (2·6K, 6N) and their bounds
-    on the step, relaxed to hold at the reference (the step 0 is always feasible)."""
+    """Leg lengths and velocities at the points, linearised (LimitRows), their bounds on the
+    step relaxed to hold at the reference (the step 0 is always feasible)."""
     length, jac = legs_and_jacobian(q, geo)
     ldot = np.einsum("kld,kd->kl", jac, v)
-    k = q.shape[0]
     # ∂l̇/∂pose at a fixed pose rate: l̇ = ∇l·q̇, so it is the Hessian of l times q̇, and (the
     # Hessian being symmetric) the derivative of ∇l along q̇: one difference, not six
     speed = np.maximum(np.abs(v).max(axis=1), 1e-12)[:, None]
     step = 1e-6 / speed
     dldq = (legs_and_jacobian(q + step * v, geo)[1] - jac) / step[:, :, None]
-    P, V = maps.P[:, None, :, None], maps.V[:, None, :, None]
-    Jl = (jac[:, :, None, :] * P).reshape(6 * k, -1)
-    Jv = (jac[:, :, None, :] * V + dldq[:, :, None, :] * P).reshape(6 * k, -1)
     vmax = geo.max_velocity_mps * (1.0 - cfg.velocity_margin)
     # the margin grows with the lead: the linearisation's error does, since the plan changes
     # most far ahead, where each step's new preview and prediction reshape it
@@ -93,7 +135,7 @@ def _limit_rows(maps: PointMaps, q, v, geo: Geometry, cfg: MpcConfig):
     lo_l = np.minimum(geo.min_length_m + margin - length, 0.0).reshape(-1)
     hi_v = np.maximum(vmax - ldot, 0.0).reshape(-1)
     lo_v = np.minimum(-vmax - ldot, 0.0).reshape(-1)
-    return np.vstack([Jl, Jv]), np.concatenate([lo_l, lo_v]), np.concatenate([hi_l, hi_v])
+    return LimitRows(jac, dldq, maps.P, maps.V, np.concatenate([lo_l, lo_v]), np.concatenate([hi_l, hi_v]))
 
 
 def regularisation(grid: Grid, mid: PointMaps, cost: CostConfig, cfg: MpcConfig):
@@ -141,14 +183,13 @@ def build_qp(grid: Grid, mid: PointMaps, limits: PointMaps, state, u_ref: np.nda
     eye = np.eye(ns) * slack_unit
     A_rate = np.block([[Jr, -eye], [-Jr, -eye]])
     bu_rate = np.concatenate([lim - dev[near], lim + dev[near]])
-    A_lim, lo_lim, hi_lim = _limit_rows(limits, *limits.evaluate(q0, v0, u_ref)[:2], geo, cfg)
+    rows = _limit_rows(limits, *limits.evaluate(q0, v0, u_ref)[:2], geo, cfg)
     # the terminal condition: at rest at the horizon's end, Σ T_j u_j = −v0
     A_end = np.kron(T[None, :], np.eye(6)) * unit
     end = -v0 - T @ u_ref
-    A = np.vstack([np.hstack([A_lim * unit, np.zeros((A_lim.shape[0], ns))]), A_rate,
-                   np.hstack([A_end, np.zeros((6, ns))])])
-    bu = np.concatenate([np.full(6 * n, _INF), np.full(ns, _INF), hi_lim, bu_rate, end])
-    bl = np.concatenate([np.full(6 * n, -_INF), np.zeros(ns), lo_lim, np.full(2 * ns, -_INF), end])
+    A = np.vstack([A_rate, np.hstack([A_end, np.zeros((6, ns))])])
+    bu = np.concatenate([np.full(6 * n, _INF), np.full(ns, _INF), bu_rate, end])
+    bl = np.concatenate([np.full(6 * n, -_INF), np.zeros(ns), np.full(2 * ns, -_INF), end])
     sense = np.zeros(bu.size, dtype=np.int32)
     sense[-6:] = _EQUALITY
     H = np.zeros((6 * n + ns, 6 * n + ns))
@@ -156,7 +197,7 @@ def build_qp(grid: Grid, mid: PointMaps, limits: PointMaps, state, u_ref: np.nda
     H[6 * n:, 6 * n:] = np.eye(ns) * SLACK_CURVATURE   # the slacks cost linearly; DAQP needs H > 0
     fvec = np.concatenate([grad * unit,
                            cost.false_rotation_penalty_per_radps * np.repeat(T, 2)[near] * slack_unit])
-    return StepQP(H, fvec, A, bu, bl, sense, unit, 6 * n, near, A_lim.shape[0])
+    return StepQP(H, fvec, A, bu, bl, sense, unit, 6 * n, near, rows)
 
 
 def solve_qp(qp: StepQP):
@@ -189,27 +230,30 @@ def solve_qp_variables(qp: StepQP):
     except np.linalg.LinAlgError:
         return None, -1, 0
     root = np.sqrt(SLACK_CURVATURE)
+    def least_distance(A):   # the rows in z = [slacks·root, Lᵀ·x_u]
+        return np.hstack([A[:, nu:] / root, solve_triangular(chol, A[:, :nu].T, lower=True, check_finite=False).T])
     f = np.concatenate([qp.f[nu:] / root, solve_triangular(chol, qp.f[:nu], lower=True, check_finite=False)])
-    nb = qp.bu.size - qp.A.shape[0]   # the simple bounds: δu's (free), then the slacks'
-    bu, bl, nl = qp.bu[nb:], qp.bl[nb:], qp.n_limit
-    keep = np.ones(qp.A.shape[0], dtype=bool)
-    keep[:nl] = False
-    lengths = nl // 2   # the limit rows: the leg lengths, then the leg velocities
-    keep[:lengths] = np.minimum(bu[:lengths], -bl[:lengths]) < SCREEN_ROOM_M
+    nb = nu + ns   # the simple bounds: δu's (free, left out), then the slacks'
+    other = least_distance(qp.A)
+    bu_s, bl_s = qp.bu[nu:nb] * root, qp.bl[nu:nb] * root
+    lim = qp.limits
+    lengths = lim.lo.size // 2   # the limit rows: the leg lengths, then the leg velocities
+    keep = np.zeros(lim.lo.size, dtype=bool)
+    keep[:lengths] = np.minimum(lim.hi[:lengths], -lim.lo[:lengths]) < SCREEN_ROOM_M
     for solves in range(1, MAX_SOLVES + 1):
         rows = np.flatnonzero(keep)
-        A = qp.A[rows]
-        A = np.hstack([A[:, nu:] / root, solve_triangular(chol, A[:, :nu].T, lower=True, check_finite=False).T])
-        z, _, flag, _ = daqp.solve(np.eye(nu + ns), f, A, np.concatenate([qp.bu[nu:nb] * root, bu[rows]]),
-                                   np.concatenate([qp.bl[nu:nb] * root, bl[rows]]),
-                                   np.concatenate([qp.sense[nu:nb], qp.sense[nb:][rows]]))
+        given = lim.rows(rows) * qp.unit
+        A = np.vstack([least_distance(np.hstack([given, np.zeros((rows.size, ns))])), other])
+        z, _, flag, _ = daqp.solve(np.eye(nb), f, A, np.concatenate([bu_s, lim.hi[rows], qp.bu[nb:]]),
+                                   np.concatenate([bl_s, lim.lo[rows], qp.bl[nb:]]),
+                                   np.concatenate([qp.sense[nu:nb], np.zeros(rows.size, np.int32), qp.sense[nb:]]))
         if flag < 1 or not np.all(np.isfinite(z)):
             return None, int(flag), solves
         x = np.concatenate([solve_triangular(chol.T, np.asarray(z[ns:]), lower=False, check_finite=False),
                             np.asarray(z[:ns]) / root])
-        value = qp.A[:nl] @ x
-        broken = ~keep[:nl] & ((value > bu[:nl] + _ROW_TOL) | (value < bl[:nl] - _ROW_TOL))
+        value = lim.values((x[:nu] * qp.unit).reshape(-1, 6))
+        broken = ~keep & ((value > lim.hi + _ROW_TOL) | (value < lim.lo - _ROW_TOL))
         if not broken.any():
             return x, int(flag), solves
-        keep[:nl] |= broken
+        keep |= broken
     return None, -1, MAX_SOLVES
