@@ -287,3 +287,22 @@ def test_leg_rates_are_the_jacobian_times_the_rate(setup):
     got_length, got_rate = legs_and_rates(q, v, setup.geometry)
     np.testing.assert_allclose(got_length, length, atol=1e-12)
     np.testing.assert_allclose(got_rate, np.einsum("nkj,nj->nk", jac, v), atol=1e-12)
+
+
+@settings(max_examples=3, deadline=None)
+@given(st.integers(0, 2 ** 31 - 1))
+def test_a_plan_riding_the_stroke_does_not_fall_back(seed):
+    """A long exact preview on a drive that asks more than the platform gives: the plans ride
+    the stroke limits. Where the reference is inside a margin the QP restores it (a slack at an
+    exact penalty) instead of only not going further, so the next plan's exact check passes:
+    on generated platforms few steps fall back (before: 0–77 of 150 on eight platforms, five
+    of them above 30), and no sample leaves a limit."""
+    from hexapods import random_hexapod
+
+    geo = random_hexapod(np.random.default_rng(seed))
+    d = braking_turn(6.0)
+    b, info = M.mpc_trajectory(geo, RATE_HZ, d.accel_mps2, d.omega_radps, replace(FAST, preview_s=3.0))
+    assert info.fallbacks <= 0.05 * info.steps, (info.fallbacks, info.steps)
+    lengths = leg_lengths_independent(geo, b.pose)
+    assert lengths.min() >= geo.min_length_m and lengths.max() <= geo.max_length_m
+    assert np.abs(b.velocities_mps).max() <= geo.max_velocity_mps

@@ -1,8 +1,9 @@
 """One step's quadratic programme of the model-predictive cueing (docs/mpc.md, "One QP per
 step"): the cue cost over the horizon, linearised about the reference plan (the last plan,
 shifted), with the leg-length and leg-velocity limits linearised at the intervals' midpoints
-and ends, the false rotation as slack variables (the cost's exact L1 penalty) and the terminal
-condition (at rest at the horizon's end). Solved by DAQP (a dual active-set solver for dense
+and ends, the false rotation as slack variables (the cost's exact L1 penalty), the stroke
+margins restored where the reference is inside one (a slack at an exact L1 penalty) and the
+terminal condition (at rest at the horizon's end). Solved by DAQP (a dual active-set solver for dense
 QPs). Pure numpy + daqp.
 """
 
@@ -30,6 +31,10 @@ SLACK_CURVATURE = 1e-2   # ½·this·(slack in thresholds)²: keeps the active-s
 SCREEN_ROOM_M = 0.02   # the leg-length rows given to the first solve: the reference within this of a bound
 MAX_SOLVES = 8   # solves of one QP with the rows the last solution broke added (then the step falls back)
 _ROW_TOL = 1e-7   # a row is broken beyond this (m, m/s)
+# a reference inside a stroke margin: the margin's bound held by a slack at this L1 penalty [cost per m]
+# (exact: the same plans for 1e3 to 1e5 on a lap and a road drive, docs/mpc.md), the slack in mm
+MARGIN_PENALTY_PER_M = 1e4
+MARGIN_SLACK_M = 1e-3
 _RATE_SCREEN = 0.5   # false-rotation rows where the reference's deviation exceeds this share of the limit
 
 
@@ -43,8 +48,10 @@ class LimitRows:
     dldq: np.ndarray   # (K, 6, 6) ∂l̇/∂pose at a fixed pose rate
     P: np.ndarray      # (K, N) the points' pose maps (PointMaps.P)
     V: np.ndarray      # (K, N) and rate maps
-    lo: np.ndarray     # (12K,)
+    lo: np.ndarray     # (12K,) the bounds, relaxed to hold at the reference
     hi: np.ndarray     # (12K,)
+    lo_margin: np.ndarray   # (12K,) the bounds that keep the margins, not relaxed
+    hi_margin: np.ndarray   # (12K,)
 
     def rows(self, index: np.ndarray) -> np.ndarray:
         """The rows `index` as a matrix (len(index), 6N)."""
@@ -67,10 +74,10 @@ class LimitRows:
 
 @dataclass
 class StepQP:
-    """min ½xᵀHx + fᵀx over x = [δu / unit (6N), slack / slack_unit (ns)], with simple bounds
-    bl ≤ x ≤ bu (the first 6N + ns entries of bu, bl), the rows bl ≤ Ax ≤ bu (the false
-    rotation, then the terminal equalities; `sense` per entry) and the leg limits
-    lo ≤ limits.rows·δu ≤ hi."""
+    """min ½xᵀHx + fᵀx over x = [δu / unit (6N), the false rotation's slacks / slack_unit (ns),
+    the margins' slacks / MARGIN_SLACK_M], with simple bounds bl ≤ x ≤ bu (the first entries
+    of bu, bl, one per variable), the rows bl ≤ Ax ≤ bu (the false rotation, the margins, the
+    terminal equalities; `sense` per entry) and the leg limits lo ≤ limits.rows·δu ≤ hi."""
     H: np.ndarray
     f: np.ndarray
     A: np.ndarray
@@ -79,7 +86,7 @@ class StepQP:
     sense: np.ndarray
     unit: np.ndarray
     nu: int
-    slack_at: np.ndarray    # the (point, axis) of each slack
+    slack_at: np.ndarray    # the (point, axis) of each false-rotation slack
     limits: LimitRows
 
     def full(self):
@@ -131,11 +138,9 @@ def _limit_rows(maps: PointMaps, q, v, geo: Geometry, cfg: MpcConfig):
     # the margin grows with the lead: the linearisation's error does, since the plan changes
     # most far ahead, where each step's new preview and prediction reshape it
     margin = (cfg.length_margin_m + cfg.length_margin_growth_m_per_s * maps.s)[:, None]
-    hi_l = np.maximum(geo.max_length_m - margin - length, 0.0).reshape(-1)
-    lo_l = np.minimum(geo.min_length_m + margin - length, 0.0).reshape(-1)
-    hi_v = np.maximum(vmax - ldot, 0.0).reshape(-1)
-    lo_v = np.minimum(-vmax - ldot, 0.0).reshape(-1)
-    return LimitRows(jac, dldq, maps.P, maps.V, np.concatenate([lo_l, lo_v]), np.concatenate([hi_l, hi_v]))
+    hi = np.concatenate([(geo.max_length_m - margin - length).reshape(-1), (vmax - ldot).reshape(-1)])
+    lo = np.concatenate([(geo.min_length_m + margin - length).reshape(-1), (-vmax - ldot).reshape(-1)])
+    return LimitRows(jac, dldq, maps.P, maps.V, np.minimum(lo, 0.0), np.maximum(hi, 0.0), lo, hi)
 
 
 def regularisation(grid: Grid, mid: PointMaps, cost: CostConfig, cfg: MpcConfig):
@@ -187,17 +192,32 @@ def build_qp(grid: Grid, mid: PointMaps, limits: PointMaps, state, u_ref: np.nda
     # the terminal condition: at rest at the horizon's end, Σ T_j u_j = −v0
     A_end = np.kron(T[None, :], np.eye(6)) * unit
     end = -v0 - T @ u_ref
-    A = np.vstack([A_rate, np.hstack([A_end, np.zeros((6, ns))])])
-    bu = np.concatenate([np.full(6 * n, _INF), np.full(ns, _INF), bu_rate, end])
-    bl = np.concatenate([np.full(6 * n, -_INF), np.zeros(ns), np.full(2 * ns, -_INF), end])
+    # where the reference is inside a margin (its bound relaxed to hold there), the margin is
+    # restored as far as the plan can: the margin's bound with a slack at an exact L1 penalty
+    band, sign = _margin_band(rows)
+    nm = band.size
+    A_band = np.hstack([rows.rows(band) * unit * sign[:, None], np.zeros((nm, ns)), -np.eye(nm) * MARGIN_SLACK_M])
+    bu_band = sign * np.where(sign > 0, rows.hi_margin[band], rows.lo_margin[band])
+    pad = np.zeros((2 * ns, nm))
+    A = np.vstack([np.hstack([A_rate, pad]), A_band, np.hstack([A_end, np.zeros((6, ns + nm))])])
+    bu = np.concatenate([np.full(6 * n, _INF), np.full(ns + nm, _INF), bu_rate, bu_band, end])
+    bl = np.concatenate([np.full(6 * n, -_INF), np.zeros(ns + nm), np.full(2 * ns + nm, -_INF), end])
     sense = np.zeros(bu.size, dtype=np.int32)
     sense[-6:] = _EQUALITY
-    H = np.zeros((6 * n + ns, 6 * n + ns))
+    H = np.zeros((6 * n + ns + nm, 6 * n + ns + nm))
     H[:6 * n, :6 * n] = Hu * np.outer(unit, unit)
-    H[6 * n:, 6 * n:] = np.eye(ns) * SLACK_CURVATURE   # the slacks cost linearly; DAQP needs H > 0
+    H[6 * n:, 6 * n:] = np.eye(ns + nm) * SLACK_CURVATURE   # the slacks cost linearly; DAQP needs H > 0
     fvec = np.concatenate([grad * unit,
-                           cost.false_rotation_penalty_per_radps * np.repeat(T, 2)[near] * slack_unit])
+                           cost.false_rotation_penalty_per_radps * np.repeat(T, 2)[near] * slack_unit,
+                           np.full(nm, MARGIN_PENALTY_PER_M * MARGIN_SLACK_M)])
     return StepQP(H, fvec, A, bu, bl, sense, unit, 6 * n, near, rows)
+
+
+def _margin_band(rows: LimitRows):
+    """The limit rows whose reference is inside the margin, and +1 / −1 for the upper / lower bound."""
+    upper = rows.hi_margin < 0.0
+    band = np.flatnonzero(upper | (rows.lo_margin > 0.0))
+    return band, np.where(upper[band], 1.0, -1.0)
 
 
 def solve_qp(qp: StepQP):
