@@ -27,6 +27,7 @@ from mca_cli.core.pose_partials import (
 SOLVER = "daqp"
 _INF = 1e30
 _EQUALITY = 5   # DAQP's sense of an equality row
+_ACTIVE, _ACTIVE_LOWER = 1, 3   # DAQP's sense of a row active at its upper, lower bound (a warm start)
 SLACK_CURVATURE = 1e-2   # ½·this·(slack in thresholds)²: keeps the active-set iterations well conditioned
 SCREEN_ROOM_M = 0.02   # the leg-length rows given to the first solve: the reference within this of a bound
 MAX_SOLVES = 8   # solves of one QP with the rows the last solution broke added (then the step falls back)
@@ -260,13 +261,17 @@ def solve_qp_variables(qp: StepQP):
     lengths = lim.lo.size // 2   # the limit rows: the leg lengths, then the leg velocities
     keep = np.zeros(lim.lo.size, dtype=bool)
     keep[:lengths] = np.minimum(lim.hi[:lengths], -lim.lo[:lengths]) < SCREEN_ROOM_M
+    # each solve after the first starts from the last one's active set (its rows are all given
+    # again), so it only adds the rows that were broken: DAQP's `sense` flags, 1 active, 3 at the lower bound
+    sense_lim = np.zeros(lim.lo.size, dtype=np.int32)
+    sense_fixed = np.concatenate([qp.sense[nu:nb], qp.sense[nb:]])
     for solves in range(1, MAX_SOLVES + 1):
         rows = np.flatnonzero(keep)
         given = lim.rows(rows) * qp.unit
         A = np.vstack([least_distance(np.hstack([given, np.zeros((rows.size, ns))])), other])
-        z, _, flag, _ = daqp.solve(np.eye(nb), f, A, np.concatenate([bu_s, lim.hi[rows], qp.bu[nb:]]),
-                                   np.concatenate([bl_s, lim.lo[rows], qp.bl[nb:]]),
-                                   np.concatenate([qp.sense[nu:nb], np.zeros(rows.size, np.int32), qp.sense[nb:]]))
+        sense = np.concatenate([sense_fixed[:ns], sense_lim[rows], sense_fixed[ns:]])
+        z, _, flag, info = daqp.solve(np.eye(nb), f, A, np.concatenate([bu_s, lim.hi[rows], qp.bu[nb:]]),
+                                      np.concatenate([bl_s, lim.lo[rows], qp.bl[nb:]]), sense)
         if flag < 1 or not np.all(np.isfinite(z)):
             return None, int(flag), solves
         x = np.concatenate([solve_triangular(chol.T, np.asarray(z[ns:]), lower=False, check_finite=False),
@@ -276,4 +281,10 @@ def solve_qp_variables(qp: StepQP):
         if not broken.any():
             return x, int(flag), solves
         keep |= broken
+        lam = np.asarray(info["lam"])
+        active = np.where(lam > 0, _ACTIVE, np.where(lam < 0, _ACTIVE_LOWER, 0)).astype(np.int32)
+        equal = sense == _EQUALITY
+        active[equal] = _EQUALITY
+        sense_lim[rows] = active[ns:ns + rows.size]
+        sense_fixed = np.concatenate([active[:ns], active[ns + rows.size:]])
     return None, -1, MAX_SOLVES
