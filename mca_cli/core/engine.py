@@ -21,19 +21,39 @@ from mca_cli.core.high_level import safe_box
 from mca_cli.core.map_lookup import limit_paths
 
 
+# nogil: the report's sums and the trace writer run beside it in other threads.
+# fastmath "contract" only: fused multiply-adds (~8 % faster), no reassociation and no
+# approximations; the plain loop agrees to ~1e-13, and the critical actuator compares
+# on a 1e-12 grid (kernel.py), so rounding does not change it.
+KERNEL_OPTIONS = {"nogil": True, "fastmath": {"contract"}, "error_model": "numpy"}
+_elsewhere = None   # the process compiling the kernel into numba's cache (start_compiling)
+
+
 @cache
 def _compiled_kernel():
     """The one compiled kernel of every command and algorithm (classical is the same loop with
     the high-level unit off), for the one signature kernel.ARGS: loaded from numba's cache in
-    a process after the first."""
+    a process after the first (or after `start_compiling`'s process)."""
     from mca_cli.core.jit import compile_loop
 
-    # nogil: the report's sums and the trace writer run beside it in other threads.
-    # fastmath "contract" only: fused multiply-adds (~8 % faster), no reassociation and no
-    # approximations; the plain loop agrees to ~1e-13, and the critical actuator compares
-    # on a 1e-12 grid (kernel.py), so rounding does not change it.
-    return K.build_kernel(lambda run: compile_loop(run, K.ARGS, K.SOURCES, nogil=True, fastmath={"contract"},
-                                                   error_model="numpy"))
+    if _elsewhere is not None:
+        _elsewhere.wait()   # then loaded from the cache (compiled here if that process failed)
+    return K.build_kernel(lambda run: compile_loop(run, K.ARGS, K.SOURCES, **KERNEL_OPTIONS),
+                          {"fastmath": KERNEL_OPTIONS["fastmath"], "error_model": KERNEL_OPTIONS["error_model"]})
+
+
+def start_compiling() -> bool:
+    """If numba's cache lacks the compiled kernel (a first command), start compiling it in a
+    second process, so that this one reads the log and prepares its other loops meanwhile;
+    the first `kernel()` then waits for it and loads the kernel. True if that process runs."""
+    global _elsewhere
+    if _elsewhere is None and os.environ.get("MCA_KERNEL", "fast") == "fast" \
+            and not _compiled_kernel.cache_info().currsize:
+        from mca_cli.core import jit
+
+        if not jit.is_cached(K.run, K.ARGS, K.SOURCES, **KERNEL_OPTIONS):
+            _elsewhere = jit.CompileElsewhere(__name__, "_compiled_kernel")
+    return _elsewhere is not None and not _compiled_kernel.cache_info().currsize
 
 
 def kernel(name: str | None = None):

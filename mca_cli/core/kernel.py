@@ -229,17 +229,15 @@ def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
 
 HELPERS = (conventions.STEPS + filters.STEPS + kinematics.STEPS + high_level.STEPS
            + (block_constants, path_inputs, path_coeffs, load_state, store_state, cues))
-# Inlined by numba into the loop before LLVM sees it: the steps of a path and of a leg, called
-# several times a sample. The three paths and the per-sample helpers around them are compiled
-# as functions of their own, which LLVM then inlines into the loop: numba's own inlining of
-# those (type inference over the whole loop again for each) doubled the compile time (about
-# 15 s against 7 s of CPU) for the same speed. Inlined by numba, `cell`, `tilt_step` and
-# `path_coeffs` make it warn (its SSA checks), and `interpolate` would need reference counts
-# of the map's arrays.
-INLINE = (filters.second_order, filters.second_order_coeffs, filters.soft_limit,
-          filters.translation_step, filters.rotation_step, filters.translation_coeffs,
-          filters.tilt_coeffs, filters.rotation_coeffs, rotation_of, leg_step, high_level.rate_follow,
-          leg_excursion, select_leg, factor_update, in_safe_box) + conventions.STEPS
+# Every step is compiled by numba as a function of its own, and LLVM inlines them into the
+# loop when it optimises it. numba's own inlining (`inline="always"`, as the leaf steps had)
+# types and lowers a step twice, once on its own and again inside its caller: the kernel took
+# about twice the compile time for no speed (docs/performance.md, "Compiling"). The steps
+# that were inlined into the loop itself keep the loop's floating-point options (fused
+# multiply-adds), the others numba's defaults, as when they were inlined into their callers:
+# the compiled loop computes to the bit what it computed before.
+IN_LOOP = (rotation_of, conventions.rotation_entries, leg_step, leg_excursion, in_safe_box, select_leg,
+           factor_update, high_level.rate_follow)
 
 
 # The loop's signature (jit.array_type): acc, om, prm, base, plat, the map's axes and tables
@@ -250,13 +248,14 @@ ARGS = (("in f8 2",) * 2 + ("in f8 1",) + ("in f8 2",) * 2 + ("in f8 1",) * 2 + 
 SOURCES = tuple(m.__file__ for m in (filters, kinematics, high_level, conventions))
 
 
-def build_kernel(jit):
-    """The MCA loop compiled with `jit` (identity for plain Python)."""
+def build_kernel(jit, loop_options=None):
+    """The MCA loop compiled with `jit` (identity for plain Python); loop_options: the loop's
+    numba options that the steps of IN_LOOP share (fastmath, error_model)."""
     if jit is not identity:
         from numba.extending import register_jitable
 
-        for fn in HELPERS:
-            register_jitable(inline="always" if fn in INLINE else "never")(fn)
+        for fn in HELPERS:   # no C callback of a step: only the loop calls them
+            register_jitable(no_cfunc_wrapper=True, **((loop_options or {}) if fn in IN_LOOP else {}))(fn)
     return jit(run)
 
 
