@@ -89,3 +89,42 @@ def test_every_command_and_algorithm_runs_the_one_kernel(tmp_path, capsys):
         assert main([*argv, "--quiet"]) == 0, capsys.readouterr().err
     for loop in (engine.kernel("fast"), fidelity._compiled_block_sums(), perception._compiled_sosfilt()):
         assert len(loop.signatures) == 1, loop.py_func.__name__
+
+
+BUILD = '''
+from mca_cli.core import jit
+
+
+def scale_into(x, y):
+    for i in range(x.shape[0]):
+        y[i] = 2.0 * x[i]
+
+
+def build():
+    return jit.compile_loop(scale_into, ("in f8 1", "out f8 1"))
+'''
+
+
+def test_a_loop_compiled_by_a_second_process_is_loaded_from_the_cache(tmp_path, monkeypatch):
+    """is_cached tells a cold cache from a warm one by its index alone, and CompileElsewhere
+    fills it from another process (what a first `mca replay` does with the kernel)."""
+    numba = jit.import_numba()
+    cache = tmp_path / "cache"
+    monkeypatch.setattr(numba.core.config, "CACHE_DIR", str(cache))
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(cache))
+    (tmp_path / "mod").mkdir()
+    (tmp_path / "mod" / "elsewhere_loop.py").write_text(BUILD)
+    monkeypatch.syspath_prepend(str(tmp_path / "mod"))
+    monkeypatch.setenv("PYTHONPATH", str(tmp_path / "mod"))
+    import elsewhere_loop as mod
+
+    assert not jit.is_cached(mod.scale_into, ("in f8 1", "out f8 1"))
+    assert not cache.exists() or not any(cache.rglob("*.nbi"))
+    assert jit.CompileElsewhere("elsewhere_loop", "build").wait()
+    assert jit.is_cached(mod.scale_into, ("in f8 1", "out f8 1"))
+    loop = mod.build()                        # loaded, not compiled: the cache's one entry
+    assert loop.stats.cache_hits and not loop.stats.cache_misses
+    y = np.empty(3)
+    loop(np.array([1.0, 2.0, 3.0]), y)
+    assert y.tolist() == [2.0, 4.0, 6.0]
+    assert not jit.CompileElsewhere("elsewhere_loop", "no_such_function").wait()

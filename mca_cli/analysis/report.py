@@ -105,3 +105,13 @@ def json_safe(obj):
     if isinstance(obj, np.generic):
         return json_safe(obj.item())
     return obj
+
+
+def compile_loops() -> None:
+    """The report's compiled loops (the one-pass sums, the perception filters) compiled, or
+    loaded from numba's cache, now: while another process compiles the kernel
+    (core/engine.start_compiling), rather than in the first block's sums."""
+    from mca_cli.analysis import fidelity, perception
+
+    fidelity._compiled_block_sums()
+    perception._compiled_sosfilt()

@@ -25,6 +25,10 @@ def replay(drive: str | Path, out: str | Path, *, algorithm: str = DEFAULT_ALGOR
     algorithm = check_algorithm(getattr(algorithm, "value", algorithm))
     check_out_dir(out)
     loaded = setup.load()
+    if algorithm != "mpc":   # a first command: the kernel compiled by a second process meanwhile
+        from mca_cli.core.engine import start_compiling
+
+        start_compiling()
     from mca_cli.commands import pipeline  # after the configs are validated: bad configs fail without the heavy imports
 
     rep = pipeline.replay_file(loaded, drive, out, algorithm=algorithm, profile=profile, repair=repair,

@@ -27,6 +27,7 @@ from mca_cli.core.map_lookup import limit_paths
 # on a 1e-12 grid (kernel.py), so rounding does not change it.
 KERNEL_OPTIONS = {"nogil": True, "fastmath": {"contract"}, "error_model": "numpy"}
 _elsewhere = None   # the process compiling the kernel into numba's cache (start_compiling)
+_looked = False     # whether start_compiling has looked into the cache
 
 
 @cache
@@ -45,12 +46,13 @@ def _compiled_kernel():
 def start_compiling() -> bool:
     """If numba's cache lacks the compiled kernel (a first command), start compiling it in a
     second process, so that this one reads the log and prepares its other loops meanwhile;
-    the first `kernel()` then waits for it and loads the kernel. True if that process runs."""
-    global _elsewhere
-    if _elsewhere is None and os.environ.get("MCA_KERNEL", "fast") == "fast" \
-            and not _compiled_kernel.cache_info().currsize:
+    the first `kernel()` then waits for it and loads the kernel. True while that process
+    may still run (the kernel not loaded yet); the cache is looked at once per process."""
+    global _elsewhere, _looked
+    if not _looked and os.environ.get("MCA_KERNEL", "fast") == "fast" and not _compiled_kernel.cache_info().currsize:
         from mca_cli.core import jit
 
+        _looked = True
         if not jit.is_cached(K.run, K.ARGS, K.SOURCES, **KERNEL_OPTIONS):
             _elsewhere = jit.CompileElsewhere(__name__, "_compiled_kernel")
     return _elsewhere is not None and not _compiled_kernel.cache_info().currsize

@@ -4,9 +4,12 @@ each loop compiled for one signature and cached on disk under a stamp of its sou
 
 from __future__ import annotations
 
+import atexit
 import hashlib
 import os
+import subprocess
 import sys
+from pathlib import Path
 
 _SOURCES: dict[object, tuple[str, ...]] = {}   # a compiled loop's function -> the files it is made of
 
@@ -60,6 +63,48 @@ def compile_loop(py_func, args: tuple[str, ...], sources=(), **options):
     _SOURCES[py_func] = (py_func.__code__.co_filename, *sources)
     sig = numba.types.void(*(array_type(a) for a in args))
     return numba.njit(sig, cache=True, **options)(py_func)
+
+
+def is_cached(py_func, args: tuple[str, ...], sources=(), **options) -> bool:
+    """Whether numba's on-disk cache holds py_func for the signature `args` as `compile_loop`
+    would load it (its sources unchanged, the same numba and processor): False when
+    `compile_loop` would compile it. Reads the cache's index only; True when this numba's
+    cache cannot be inspected (then nothing is done differently)."""
+    numba = import_numba()
+    _install_locator()
+    _SOURCES[py_func] = (py_func.__code__.co_filename, *sources)
+    sig = numba.types.void(*(array_type(a) for a in args))
+    try:
+        lazy = numba.njit(cache=True, **options)(py_func)
+        cache = lazy._cache
+        return cache._index_key(sig, lazy.targetctx.codegen()) in cache._cache_file._load_index()
+    except Exception:  # another numba's internals: behave as before
+        return True
+
+
+class CompileElsewhere:
+    """`module.function()` run by a second Python process of the same source tree, to compile
+    loops into numba's on-disk cache while this process does other work (docs/performance.md,
+    "Compiling"); `wait()` then lets `compile_loop` load them. Ended with this process if it
+    still runs (an error, an interrupt)."""
+
+    def __init__(self, module: str, function: str):
+        root = str(Path(__file__).resolve().parents[2])
+        code = f"import sys; sys.path.insert(0, {root!r}); import {module} as m; m.{function}()"
+        self._proc = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.DEVNULL,
+                                      stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        atexit.register(self.stop)
+
+    def wait(self) -> bool:
+        """Wait for it; True if it succeeded (if not, `compile_loop` compiles here)."""
+        ok = self._proc.wait() == 0
+        atexit.unregister(self.stop)
+        return ok
+
+    def stop(self) -> None:
+        if self._proc.poll() is None:
+            self._proc.kill()
+            self._proc.wait()
 
 
 def _digest(files: tuple[str, ...]) -> str:
