@@ -1,21 +1,31 @@
 """The first command's wait, a second command's compile, and the end-to-end ratio, in one run.
 
-    python benchmarks/bench_startup.py [--drive sample_drives/comma2k19_highway.csv] [--reference-samples 5000]
+    python benchmarks/bench_startup.py [--fresh-venv] [--rounds 3] [--drive sample_drives/comma2k19_highway.csv]
+                                       [--reference-samples 5000]
 
 Prints, each measured here side by side, with the machine's load before and after:
 - a cold `mca replay` of a sample drive (default outputs, an empty numba cache: the compiled
-  loops are compiled) against the same command warm (loaded from the cache): target <= 4x;
+  loops are compiled) against the same command warm (loaded from the cache), in pairs: each
+  round a cold run in a new empty cache, then the best of two warm runs in it; the ratio of
+  each round and their median, target <= 4x. Wall time (what the user waits), and the CPU
+  time of the command with every process it started (the compile and plot processes);
 - `mca compare` of the drive after it: the files of the numba cache before and after (a compile
   writes one), target: nothing compiled;
 - `mca replay` of a 10-minute 1 kHz synthetic log with every default output, at the default
   MCA rate and at 1 kHz, against the naive loop's computation (tests/reference.py, timed on the
-  log's first samples and extrapolated to the samples the replay computes): target >= 30x at 1 kHz.
+  log's first samples and extrapolated to the samples the replay computes): target >= 30x.
+
+--fresh-venv: the commands run from a new virtual environment made here with `python -m venv`
+and the project installed into it as the README says (`pip install .`), from a folder outside
+the source tree; without it, from this interpreter (`python -m mca_cli`).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import resource
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -30,13 +40,35 @@ sys.path.insert(0, str(ROOT / "tests"))  # the reference loop
 import reference  # noqa: E402
 from synthetic import synthetic_motion, write_synthetic_csv  # noqa: E402
 
-MCA = [sys.executable, "-m", "mca_cli"]
+
+def load() -> str:
+    return " ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
-def wall(args, env) -> float:
+class Runner:
+    """Runs `mca` (from this interpreter or a fresh virtual environment) and times it."""
+
+    def __init__(self, mca: list[str], cwd: Path):
+        self.mca, self.cwd = mca, cwd
+
+    def run(self, args, env) -> tuple[float, float]:
+        """(wall, CPU) seconds of one command, its child processes included."""
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t0 = time.perf_counter()
+        subprocess.run([*self.mca, *map(str, args)], env=env, check=True, stdout=subprocess.DEVNULL, cwd=self.cwd)
+        wall = time.perf_counter() - t0
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+def fresh_venv(tmp: Path) -> Runner:
+    venv = tmp / "venv"
     t0 = time.perf_counter()
-    subprocess.run([*map(str, args)], env=env, check=True, stdout=subprocess.DEVNULL, cwd=ROOT)
-    return time.perf_counter() - t0
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+    subprocess.run([str(venv / "bin" / "pip"), "install", "--quiet", str(ROOT)], check=True,
+                   stdout=subprocess.DEVNULL)
+    print(f"fresh virtual environment: python -m venv, pip install . ({time.perf_counter() - t0:.0f} s)")
+    return Runner([str(venv / "bin" / "mca")], tmp)
 
 
 def cache_files(folder: Path) -> dict[str, float]:
@@ -58,36 +90,59 @@ def reference_seconds_per_sample(rate_hz: float, samples: int) -> float:
     return best / samples
 
 
+def first_command(mca: Runner, drive: Path, tmp: Path, rounds: int) -> Path:
+    """Cold against warm replays in pairs; returns the last round's (warm) numba cache."""
+    ratios = []
+    for r in range(rounds):
+        cache = tmp / f"numba{r}"
+        env = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
+        cold = mca.run(["replay", drive, "--out", tmp / f"cold{r}", "-q"], env)
+        warm = min(mca.run(["replay", drive, "--out", tmp / f"warm{r}-{i}", "-q"], env) for i in range(2))
+        ratios.append(cold[0] / warm[0])
+        print(f"round {r + 1}: cold {cold[0]:.2f} s wall ({cold[1]:.2f} s CPU), warm {warm[0]:.2f} s "
+              f"({warm[1]:.2f} s CPU): {ratios[-1]:.2f}x", flush=True)
+    print(f"mca replay {drive.name}, default outputs, cold / warm: median {statistics.median(ratios):.2f}x "
+          f"over {rounds} rounds (min {min(ratios):.2f}, max {max(ratios):.2f}); target <= 4x")
+    return cache
+
+
+def end_to_end(mca: Runner, env, tmp: Path, reference_samples: int) -> None:
+    ten = tmp / "ten_minutes.csv"
+    n = write_synthetic_csv(ten, 600.0, 1000.0)
+    for label, rate, extra in (("the default 100 Hz", 100.0, []), ("1 kHz", 1000.0, ["--rate-hz", "1000"])):
+        runs = [mca.run(["replay", ten, "--out", tmp / f"e2e{rate:g}-{i}", "-q", *extra], env) for i in range(2)]
+        t_e2e, cpu = min(runs)
+        per = reference_seconds_per_sample(rate, reference_samples)
+        computed = int(n * rate / 1000.0)
+        naive = per * computed
+        print(f"mca replay of a 10-min 1 kHz log ({n} rows), every default output, MCA at {label} "
+              f"({computed} samples): {t_e2e:.2f} s wall ({cpu:.2f} s CPU); the naive loop's computation "
+              f"{naive:.1f} s ({per * 1e6:.0f} us/sample on {reference_samples}): {naive / t_e2e:.1f}x "
+              f"(target >= 30x)", flush=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--drive", type=Path, default=ROOT / "sample_drives" / "comma2k19_highway.csv")
     ap.add_argument("--reference-samples", type=int, default=5_000)
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--fresh-venv", action="store_true")
     a = ap.parse_args()
-    print(f"load before: {' '.join(f'{x:.2f}' for x in os.getloadavg())} ({os.cpu_count()} cores)")
+    print(f"load before: {load()} ({os.cpu_count()} cores)")
     with tempfile.TemporaryDirectory(prefix="mca-bench-startup-") as tmp:
         tmp = Path(tmp)
-        env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp / "numba"))
-        cold = wall(MCA + ["replay", a.drive, "--out", tmp / "cold", "-q"], env)
-        warm = min(wall(MCA + ["replay", a.drive, "--out", tmp / f"warm{i}", "-q"], env) for i in range(2))
-        print(f"mca replay {a.drive.name}, default outputs: cold {cold:.2f} s (compiles), warm {warm:.2f} s: "
-              f"{cold / warm:.2f}x (target <= 4x)")
-        before = cache_files(tmp / "numba")
-        t_cmp = wall(MCA + ["compare", a.drive, "--out", tmp / "compare", "-q"], env)
-        after = cache_files(tmp / "numba")
+        mca = fresh_venv(tmp) if a.fresh_venv else Runner([sys.executable, "-m", "mca_cli"], ROOT)
+        drive = a.drive.resolve()
+        cache = first_command(mca, drive, tmp, a.rounds)
+        env = dict(os.environ, NUMBA_CACHE_DIR=str(cache))
+        before = cache_files(cache)
+        t_cmp = mca.run(["compare", drive, "--out", tmp / "compare", "-q"], env)[0]
+        after = cache_files(cache)
         print(f"mca compare after it: {t_cmp:.2f} s; numba cache files {len(before)} before, {len(after)} after, "
               f"{'unchanged: compiled nothing' if after == before else 'CHANGED: it compiled'}")
-
-        ten = tmp / "ten_minutes.csv"
-        n = write_synthetic_csv(ten, 600.0, 1000.0)
-        for label, rate, extra in (("the default 100 Hz", 100.0, []), ("1 kHz", 1000.0, ["--rate-hz", "1000"])):
-            t_e2e = min(wall(MCA + ["replay", ten, "--out", tmp / f"e2e{i}", "-q", *extra], env) for i in range(2))
-            per = reference_seconds_per_sample(rate, a.reference_samples)
-            computed = int(n * rate / 1000.0)
-            naive = per * computed
-            print(f"mca replay of a 10-min 1 kHz log ({n} rows), every default output, MCA at {label} "
-                  f"({computed} samples): {t_e2e:.2f} s; the naive loop's computation {naive:.1f} s "
-                  f"({per * 1e6:.0f} us/sample on {a.reference_samples}): {naive / t_e2e:.1f}x")
-    print(f"load after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+        print(f"load: {load()}")
+        end_to_end(mca, env, tmp, a.reference_samples)
+    print(f"load after: {load()}")
 
 
 if __name__ == "__main__":
