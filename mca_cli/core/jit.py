@@ -14,26 +14,34 @@ from pathlib import Path
 _SOURCES: dict[object, tuple[str, ...]] = {}   # a compiled loop's function -> the files it is made of
 
 
-class _NoScipy:
-    """A meta-path finder that refuses scipy (see `import_numba`)."""
+_REFUSED = ("scipy", "cffi")   # what numba imports for features no loop of mca uses (import_numba)
+
+
+class _Refuse:
+    """A meta-path finder that refuses packages not imported yet (see `import_numba`)."""
+
+    def __init__(self, names: tuple[str, ...]):
+        self.names = names
 
     def find_spec(self, name, path=None, target=None):
-        if name == "scipy" or name.startswith("scipy."):
-            raise ImportError("scipy is not imported with numba here")
+        if name.split(".")[0] in self.names:
+            raise ImportError(f"{name} is not imported with numba here")
 
 
 def import_numba():
-    """numba, imported without scipy: numba imports scipy.linalg (~0.13 s) only to offer
-    np.dot and np.linalg inside compiled code, which none of mca's loops uses. scipy itself
-    stays importable afterwards."""
-    if "numba" in sys.modules or "scipy" in sys.modules:
+    """numba, imported without scipy and cffi: numba imports scipy.linalg (~0.13 s) only to
+    offer np.dot and np.linalg inside compiled code, and cffi with its C parser (~0.09 s) only
+    to call cffi functions from it, which none of mca's loops does. Both stay importable
+    afterwards; one already imported is left to numba."""
+    if "numba" in sys.modules:
         import numba
 
         return numba
-    blocker = _NoScipy()
+    blocker = _Refuse(tuple(n for n in _REFUSED if n not in sys.modules))
     sys.meta_path.insert(0, blocker)
     try:
         import numba
+        import numba.core.typing.cffi_utils   # imported by numba's first compile or cache load
         import numba.np.arraymath
     finally:
         sys.meta_path.remove(blocker)
