@@ -133,7 +133,8 @@ class CsvSource:
                     rest = buf
                     continue
                 raw, rest = buf[:cut], buf[cut:]
-                self._check_line(len(rest), line + raw.count(NL))
+                nl = raw.count(NL)   # the block's newlines, counted once
+                self._check_line(len(rest), line + nl)
                 if not raw:
                     return
                 err = None
@@ -144,7 +145,6 @@ class CsvSource:
                                      f"byte 0x{raw[e.start]:02x} is not {enc} text; expected a UTF-8 text CSV "
                                      f"file (re-save it as UTF-8, or set csv.encoding in a profile)")
                     text, raw = raw.decode(enc, errors="surrogateescape"), None
-                nl = _newlines(raw) if raw is not None else text.count("\n")
                 yield text, raw, line, err, nl
                 line += nl
             else:
@@ -435,10 +435,6 @@ _SURROGATE = re.compile("[\udc80-\udcff]")
 def _not_text(text: str) -> bool:
     """True when text holds surrogate escapes of undecodable bytes."""
     return _SURROGATE.search(text) is not None
-
-
-def _newlines(raw: bytes) -> int:
-    return int(np.count_nonzero(np.frombuffer(raw, dtype=np.uint8) == 10))
 
 
 # A number cell: what a logger writes (ASCII digits, a point, an exponent, inf, nan). Python's
