@@ -306,3 +306,21 @@ def test_a_plan_riding_the_stroke_does_not_fall_back(seed):
     lengths = leg_lengths_independent(geo, b.pose)
     assert lengths.min() >= geo.min_length_m and lengths.max() <= geo.max_length_m
     assert np.abs(b.velocities_mps).max() <= geo.max_velocity_mps
+
+
+def test_blas_threads_are_restored_after_overlapping_controllers():
+    """The one-thread BLAS limit is the process's: overlapping controllers (threads of one
+    worker) leave the default in place only when the last one ends, and it is restored then."""
+    from threadpoolctl import ThreadpoolController
+
+    def blas_threads():
+        return {m["num_threads"] for m in ThreadpoolController().info() if m["user_api"] == "blas"}
+
+    before = blas_threads()
+    first, second = M._one_blas_thread(), M._one_blas_thread()
+    first.__enter__()
+    second.__enter__()
+    first.__exit__(None, None, None)
+    assert blas_threads() == {1}          # the second controller still runs
+    second.__exit__(None, None, None)
+    assert blas_threads() == before

@@ -12,7 +12,9 @@ drive's length.
 
 from __future__ import annotations
 
+import threading
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -32,21 +34,34 @@ from mca_cli.core.pose_partials import cues, legs_and_rates
 # plan still moves toward the optimum, step after step)
 STEP_FRACTIONS = (1.0, 0.5, 0.25, 0.1)
 
-_BLAS = None   # threadpoolctl's controller of the loaded BLAS libraries, made at the first step
+_BLAS = {"controller": None, "limiter": None, "users": 0}   # threadpoolctl's, shared by the process
+_BLAS_LOCK = threading.Lock()
 
 
+@contextmanager
 def _one_blas_thread():
     """A context in which numpy's and scipy's BLAS use one thread. The controller's matrices are
     small (~150 × 150): threads do not speed them up, and on a loaded machine a BLAS thread spins
-    waiting for a core (measured on a lap: 41 ms of CPU per step with the default threads under
-    a load of 2 on 2 cores, 6.5 ms with one)."""
-    global _BLAS
-    if _BLAS is None:
-        import scipy.linalg  # noqa: F401  (its BLAS loaded, so that the controller limits it too)
-        from threadpoolctl import ThreadpoolController
+    waiting for a core (measured on a lap: 29 ms of CPU per step with the default threads, 13 ms
+    with one, docs/mpc.md). The limit is the process's, so it is counted: controllers running in
+    several threads (a dask worker's) set it once and the last one out restores it."""
+    with _BLAS_LOCK:
+        if _BLAS["users"] == 0:
+            if _BLAS["controller"] is None:
+                import scipy.linalg  # noqa: F401  (its BLAS loaded, so that the limit covers it too)
+                from threadpoolctl import ThreadpoolController
 
-        _BLAS = ThreadpoolController()
-    return _BLAS.limit(limits=1, user_api="blas")
+                _BLAS["controller"] = ThreadpoolController()
+            _BLAS["limiter"] = _BLAS["controller"].limit(limits=1, user_api="blas")
+        _BLAS["users"] += 1
+    try:
+        yield
+    finally:
+        with _BLAS_LOCK:
+            _BLAS["users"] -= 1
+            if _BLAS["users"] == 0:
+                _BLAS["limiter"].restore_original_limits()
+                _BLAS["limiter"] = None
 
 
 @dataclass
