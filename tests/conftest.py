@@ -23,8 +23,9 @@ def pytest_configure(config):
             signal.signal(signal.SIGINT, signal.default_int_handler)
         return
     from mca_cli.analysis import fidelity, perception
-    from mca_cli.core import engine
+    from mca_cli.core import engine, mpc_legs
 
     engine.kernel("fast")
     fidelity._compiled_block_sums()
     perception._compiled_sosfilt()
+    mpc_legs.compiled()

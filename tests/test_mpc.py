@@ -324,3 +324,21 @@ def test_blas_threads_are_restored_after_overlapping_controllers():
     assert blas_threads() == {1}          # the second controller still runs
     second.__exit__(None, None, None)
     assert blas_threads() == before
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.integers(0, 2 ** 31 - 1))
+def test_compiled_legs_are_the_numpy_kinematics(seed):
+    """mpc_legs.legs (compiled, the controller's) against pose_partials' numpy kinematics."""
+    from mca_cli.core.mpc_legs import legs
+    from mca_cli.core.pose_partials import legs_and_jacobian, legs_and_rates
+    from hexapods import random_hexapod
+
+    rng = np.random.default_rng(seed)
+    geo = random_hexapod(rng)
+    q = rng.uniform(-1, 1, (50, 6)) * [0.2, 0.2, 0.1, 0.3, 0.3, 0.5]
+    v = rng.uniform(-1, 1, (50, 6)) * [0.5, 0.5, 0.3, 0.5, 0.5, 0.8]
+    length, jac, ldot = legs(q, v, geo)
+    np.testing.assert_allclose(length, legs_and_jacobian(q, geo)[0], atol=1e-12)
+    np.testing.assert_allclose(jac, legs_and_jacobian(q, geo)[1], atol=1e-12)
+    np.testing.assert_allclose(ldot, legs_and_rates(q, v, geo)[1], atol=1e-12)

@@ -27,7 +27,9 @@ from mca_cli.core.engine import Block
 from mca_cli.core.mpc_grid import block_sizes, grid_maps, interval_means, make_grid
 from mca_cli.core.mpc_predict import Predictor
 from mca_cli.core.mpc_qp import SOLVER, build_qp, regularisation, solve_qp
-from mca_cli.core.pose_partials import cues, legs_and_rates
+from mca_cli.core.mpc_legs import compiled as compiled_legs
+from mca_cli.core.mpc_legs import legs
+from mca_cli.core.pose_partials import cues
 
 # the share of the QP's step tried, in order, until one keeps every limit: the linearisation
 # holds near the last plan, so a shorter step keeps it where the whole one did not (and the
@@ -106,6 +108,7 @@ class MpcCueing:
     def __init__(self, geometry: Geometry, rate_hz: float, cfg: MpcConfig = DEFAULT_MPC,
                  cost: CostConfig = DEFAULT_COST, progress=None, expected_samples: int | None = None):
         self.geo, self.cfg, self.cost = geometry, cfg, cost
+        compiled_legs()
         # the grids of the steps, by their phase within the largest interval (docs/mpc.md)
         self.rate_hz, self.top = float(rate_hz), block_sizes(cfg, rate_hz)[-1]
         self._grids: dict = {}
@@ -221,7 +224,7 @@ class MpcCueing:
 
     def _within_limits(self, plan) -> bool:
         """Every output sample of the horizon inside the legs' length and velocity limits (exact IK)."""
-        length, ldot = legs_and_rates(plan[0], plan[1], self.geo)
+        length, _, ldot = legs(plan[0], plan[1], self.geo)
         g = self.geo
         return bool(length.max() <= g.max_length_m and length.min() >= g.min_length_m
                     and np.abs(ldot).max() <= g.max_velocity_mps)
@@ -235,7 +238,7 @@ class MpcCueing:
         self.predictor.advance()
 
     def _block(self, pose, rate, acc) -> Block:
-        length, ldot = legs_and_rates(pose, rate, self.geo)
+        length, _, ldot = legs(pose, rate, self.geo)
         f, w = cues(pose, rate, acc)
         crit = np.argmax(np.abs(length - self.geo.mid_length_m), axis=1).astype(np.int64)
         n = pose.shape[0]

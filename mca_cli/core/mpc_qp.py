@@ -17,10 +17,10 @@ from mca_cli.config.cost import CostConfig
 from mca_cli.config.geometry import Geometry
 from mca_cli.config.mpc import MpcConfig
 from mca_cli.core.mpc_grid import Grid, PointMaps
+from mca_cli.core.mpc_legs import legs
 from mca_cli.core.pose_partials import (
     GZ,
     euler_matrix_and_partials,
-    legs_and_jacobian,
     rotation_and_partials,
 )
 
@@ -128,13 +128,12 @@ def _cue_jacobians(maps: PointMaps, q, v, a):
 def _limit_rows(maps: PointMaps, q, v, geo: Geometry, cfg: MpcConfig):
     """Leg lengths and velocities at the points, linearised (LimitRows), their bounds on the
     step relaxed to hold at the reference (the step 0 is always feasible)."""
-    length, jac = legs_and_jacobian(q, geo)
-    ldot = np.einsum("kld,kd->kl", jac, v)
+    length, jac, ldot = legs(q, v, geo)
     # ∂l̇/∂pose at a fixed pose rate: l̇ = ∇l·q̇, so it is the Hessian of l times q̇, and (the
     # Hessian being symmetric) the derivative of ∇l along q̇: one difference, not six
     speed = np.maximum(np.abs(v).max(axis=1), 1e-12)[:, None]
     step = 1e-6 / speed
-    dldq = (legs_and_jacobian(q + step * v, geo)[1] - jac) / step[:, :, None]
+    dldq = (legs(q + step * v, v, geo)[1] - jac) / step[:, :, None]
     vmax = geo.max_velocity_mps * (1.0 - cfg.velocity_margin)
     # the margin grows with the lead: the linearisation's error does, since the plan changes
     # most far ahead, where each step's new preview and prediction reshape it
