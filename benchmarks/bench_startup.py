@@ -8,7 +8,8 @@ Prints, each measured here side by side, with the machine's load before and afte
   loops are compiled) against the same command warm (loaded from the cache), in pairs: each
   round a cold run in a new empty cache, then the best of two warm runs in it; the ratio of
   each round and their median, target <= 4x. Wall time (what the user waits), and the CPU
-  time of the command with every process it started (the compile and plot processes);
+  time of the command with every process it started (the compile and plot processes); the
+  cold run's output files against the warm run's, byte for byte;
 - `mca compare` of the drive after it: the files of the numba cache before and after (a compile
   writes one), target: nothing compiled;
 - `mca replay` of a 10-minute 1 kHz synthetic log with every default output, at the default
@@ -18,11 +19,16 @@ Prints, each measured here side by side, with the machine's load before and afte
 --fresh-venv: the commands run from a new virtual environment made here with `python -m venv`
 and the project installed into it as the README says (`pip install .`), from a folder outside
 the source tree; without it, from this interpreter (`python -m mca_cli`).
+
+--compile-against REV: instead, the kernel's compile alone (CPU time of `engine.kernel()` in
+a fresh process with an empty numba cache, numba imported before the clock starts), this tree
+against git revision REV, alternating over --rounds rounds.
 """
 
 from __future__ import annotations
 
 import argparse
+import filecmp
 import os
 import resource
 import statistics
@@ -65,8 +71,9 @@ def fresh_venv(tmp: Path) -> Runner:
     venv = tmp / "venv"
     t0 = time.perf_counter()
     subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
-    subprocess.run([str(venv / "bin" / "pip"), "install", "--quiet", str(ROOT)], check=True,
-                   stdout=subprocess.DEVNULL)
+    pip = subprocess.run([str(venv / "bin" / "pip"), "install", "--quiet", str(ROOT)], capture_output=True, text=True)
+    if pip.returncode != 0:
+        raise SystemExit(f"pip install failed: {pip.stderr.strip()[-2000:]}")
     print(f"fresh virtual environment: python -m venv, pip install . ({time.perf_counter() - t0:.0f} s)")
     return Runner([str(venv / "bin" / "mca")], tmp)
 
@@ -99,8 +106,11 @@ def first_command(mca: Runner, drive: Path, tmp: Path, rounds: int) -> Path:
         cold = mca.run(["replay", drive, "--out", tmp / f"cold{r}", "-q"], env)
         warm = min(mca.run(["replay", drive, "--out", tmp / f"warm{r}-{i}", "-q"], env) for i in range(2))
         ratios.append(cold[0] / warm[0])
+        differ = [f.name for f in sorted((tmp / f"cold{r}").iterdir())
+                  if not filecmp.cmp(f, tmp / f"warm{r}-0" / f.name, shallow=False)]
         print(f"round {r + 1}: cold {cold[0]:.2f} s wall ({cold[1]:.2f} s CPU), warm {warm[0]:.2f} s "
-              f"({warm[1]:.2f} s CPU): {ratios[-1]:.2f}x", flush=True)
+              f"({warm[1]:.2f} s CPU): {ratios[-1]:.2f}x; outputs cold against warm: "
+              f"{'byte-identical' if not differ else 'DIFFER: ' + ', '.join(differ)}", flush=True)
     print(f"mca replay {drive.name}, default outputs, cold / warm: median {statistics.median(ratios):.2f}x "
           f"over {rounds} rounds (min {min(ratios):.2f}, max {max(ratios):.2f}); target <= 4x")
     return cache
@@ -121,14 +131,54 @@ def end_to_end(mca: Runner, env, tmp: Path, reference_samples: int) -> None:
               f"(target >= 30x)", flush=True)
 
 
+COMPILE = r"""
+import sys, time
+sys.path.insert(0, sys.argv[1])
+try:
+    from mca_cli.core.jit import import_numba
+    import_numba()
+except ImportError:
+    import numba
+from mca_cli.core import engine
+t0 = time.process_time()
+engine.kernel("fast")
+print(time.process_time() - t0)
+"""
+
+
+def compile_against(rev: str, rounds: int) -> None:
+    """The kernel's compile, this tree against `rev` (bench_kernel_ab.export), alternating."""
+    from bench_kernel_ab import export
+
+    with tempfile.TemporaryDirectory(prefix="mca-bench-compile-") as tmp:
+        old = export(rev, Path(tmp))
+        times: dict[str, list[float]] = {"new": [], "old": []}
+        for r in range(rounds):
+            order = [("new", ROOT), ("old", old)]
+            for name, tree in order if r % 2 == 0 else order[::-1]:
+                env = dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / f"numba-{name}-{r}"))
+                out = subprocess.run([sys.executable, "-c", COMPILE, str(tree)], env=env, check=True,
+                                     capture_output=True, text=True)
+                times[name].append(float(out.stdout.strip().splitlines()[-1]))
+            print(f"round {r + 1}: compile CPU new {times['new'][-1]:.2f} s, old {times['old'][-1]:.2f} s", flush=True)
+        med = {k: statistics.median(v) for k, v in times.items()}
+        print(f"the kernel's compile, median CPU over {rounds} rounds: new {med['new']:.2f} s, old {med['old']:.2f} s "
+              f"({med['new'] / med['old']:.2f})")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--drive", type=Path, default=ROOT / "sample_drives" / "comma2k19_highway.csv")
     ap.add_argument("--reference-samples", type=int, default=5_000)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--fresh-venv", action="store_true")
+    ap.add_argument("--compile-against", metavar="REV")
     a = ap.parse_args()
     print(f"load before: {load()} ({os.cpu_count()} cores)")
+    if a.compile_against:
+        compile_against(a.compile_against, a.rounds)
+        print(f"load after: {load()}")
+        return
     with tempfile.TemporaryDirectory(prefix="mca-bench-startup-") as tmp:
         tmp = Path(tmp)
         mca = fresh_venv(tmp) if a.fresh_venv else Runner([sys.executable, "-m", "mca_cli"], ROOT)

@@ -102,6 +102,12 @@ def scale_into(x, y):
 
 def build():
     return jit.compile_loop(scale_into, ("in f8 1", "out f8 1"))
+
+
+def wait_long():
+    import time
+
+    time.sleep(60)
 '''
 
 
@@ -128,3 +134,7 @@ def test_a_loop_compiled_by_a_second_process_is_loaded_from_the_cache(tmp_path, 
     loop(np.array([1.0, 2.0, 3.0]), y)
     assert y.tolist() == [2.0, 4.0, 6.0]
     assert not jit.CompileElsewhere("elsewhere_loop", "no_such_function").wait()
+    # a command that ends early (a refused log, Ctrl-C) ends the compile process with it
+    slow = jit.CompileElsewhere("elsewhere_loop", "wait_long")
+    slow.stop()
+    assert slow._proc.poll() is not None
