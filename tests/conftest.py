@@ -22,9 +22,9 @@ def pytest_configure(config):
         if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
             signal.signal(signal.SIGINT, signal.default_int_handler)
         return
-    from mca_cli.analysis import fidelity, perception
+    from mca_cli.analysis import report
     from mca_cli.core import engine
 
+    engine.start_compiling()   # on a cold cache the kernel in a second process, as a first replay does
+    report.compile_loops()
     engine.kernel("fast")
-    fidelity._compiled_block_sums()
-    perception._compiled_sosfilt()
