@@ -35,8 +35,9 @@ def _compiled_kernel():
     """The one compiled kernel of every command and algorithm (classical is the same loop with
     the high-level unit off), for the one signature kernel.ARGS: loaded from numba's cache in
     a process after the first (or after `start_compiling`'s process)."""
-    from mca_cli.core.jit import compile_loop
+    from mca_cli.core.jit import compile_loop, import_numba
 
+    import_numba()   # first, so that build_kernel's import of numba.extending imports no scipy
     if _elsewhere is not None:
         _elsewhere.wait()   # then loaded from the cache (compiled here if that process failed)
     return K.build_kernel(lambda run: compile_loop(run, K.ARGS, K.SOURCES, **KERNEL_OPTIONS),
