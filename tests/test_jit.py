@@ -138,3 +138,14 @@ def test_a_loop_compiled_by_a_second_process_is_loaded_from_the_cache(tmp_path, 
     slow = jit.CompileElsewhere("elsewhere_loop", "wait_long")
     slow.stop()
     assert slow._proc.poll() is not None
+
+
+def test_the_kernel_loads_without_scipy_or_cffi():
+    """numba offers scipy.linalg and cffi inside compiled code, which no loop uses: a process
+    that loads the kernel imports neither (jit.import_numba), whatever imports numba first."""
+    import subprocess
+
+    code = ("import sys\nfrom mca_cli.core import engine\nengine.kernel('fast')\n"
+            "print(sorted(m for m in ('scipy', 'cffi') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.strip().splitlines()[-1] == "[]"
