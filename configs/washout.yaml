@@ -24,7 +24,9 @@ rotation:                   # high-pass of the scaled body rates, Euler-rate tra
   damping: 1.0              # [-]
 
 adaptive:                   # the high-level unit (used with --algorithm adaptive)
-  mode: latch               # latch: keep the lowest factor reached; restore: return to the start value
+  mode: release             # release: latch, and give the factors back once the stored motion has settled
+  #                           (docs/algorithm.md); latch: keep the lowest factor reached (the paper);
+  #                           restore: follow the map back up (not covered by the map's guarantee)
   scale_translation: true   # the scale factor multiplies these paths' inputs (after the soft limit)
   scale_tilt: true
   scale_rotation: true
@@ -32,4 +34,4 @@ adaptive:                   # the high-level unit (used with --algorithm adaptiv
   filter_rotation: false      # raising the rotation cut-off with stored state kicks the rate back
   filter_tilt: false
   factor_rate_down_per_s: 2.0  # how fast an applied factor may fall [1/s]
-  factor_rate_up_per_s: 0.1    # how fast it may rise again in restore mode [1/s]
+  factor_rate_up_per_s: 0.1    # how fast it may rise again (release, restore) [1/s]

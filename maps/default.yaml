@@ -4,7 +4,7 @@ name: generic-hexapod-car-default-derived
 rule: 'derived for the geometry and the washout (docs/algorithm.md): the tilt the platform holds with a stroke reserve and the soft limits of what the high-level unit cannot catch as path limits; the scale
   floor where the washout''s worst case (soft limits times the L1 norms of the paths) fits the stroke; the trigger corridor calibrated on worst-case manoeuvres and chosen for fidelity. The factor is 1 while
   the predicted excursion e + v^2/(2 a_stop)/(stroke/2) stays below trigger and |v|/v_max below velocity_trigger, and falls linearly to its floor where either reaches full (resp. 1).'
-generated_from: {geometry: geometry.yaml, geometry_sha256: 7a65b918dcaf893bfcf063a74d5e7e0b765dad6a03f9503d9fb15ec7e27ed628, washout: washout.yaml, washout_sha256: 1df5e063c95fd5908539fdcb0f32d4d7ee849e4cc3d792f0c4105401f8f8fb4b}
+generated_from: {geometry: geometry.yaml, geometry_sha256: 7a65b918dcaf893bfcf063a74d5e7e0b765dad6a03f9503d9fb15ec7e27ed628, washout: washout.yaml, washout_sha256: 44747883641e8a00ecb5949b45586535b85e9fe4150be88d02e3a78635fd6bec}
 derivation:
   held_tilt_deg: 9.608
   tilt_angle_limit_deg: 9.608

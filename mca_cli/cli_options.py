@@ -25,8 +25,9 @@ class Algorithm(str, Enum):
 
 
 class Mode(str, Enum):
-    """The --mode choices (the adaptive unit's latch or restore)."""
+    """The --mode choices (the adaptive unit's release, latch or restore: docs/algorithm.md)."""
 
+    release = "release"
     latch = "latch"
     restore = "restore"
 

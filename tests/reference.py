@@ -98,6 +98,99 @@ def map_lookup(smap: ScaleMap, x, y) -> tuple[np.ndarray, np.ndarray]:
     return out[0], out[1]
 
 
+def free_response_sup(system, horizon, h):
+    """Per unit state (each of the system's states, then its previous input): the sup over the
+    free response (zero input from the next sample on, the current sample included) of every
+    state → (n_states + 1, n_states)."""
+    a, b, c, d = system
+    m = a.shape[0]
+    x = np.vstack([np.eye(m), np.zeros((1, m))])
+    u0 = np.concatenate([np.zeros(m), [1.0]])
+    sup = np.abs(x)
+    x, _ = trapezoidal_step(system, x, u0, np.zeros(m + 1), h)
+    sup = np.maximum(sup, np.abs(x))
+    for _ in range(horizon):
+        x, _ = trapezoidal_step(system, x, np.zeros(m + 1), np.zeros(m + 1), h)
+        sup = np.maximum(sup, np.abs(x))
+    return sup
+
+
+def rotation_free_sup(system, horizon, h):
+    """The rotation path's free |angle| and |rate| sup per unit z, ż, previous input, previous
+    rate (the angle the trapezoidal integral of the rate, the rate C·x + D·u)."""
+    a, b, c, d = system
+    x = np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0], [0.0, 0.0]])
+    u_prev = np.array([0.0, 0.0, 1.0, 0.0])
+    rate = np.array([0.0, 0.0, 0.0, 1.0])
+    angle = np.zeros(4)
+    sup_a, sup_r = np.zeros(4), np.abs(rate)
+    for k in range(horizon):
+        x, new_rate = trapezoidal_step(system, x, u_prev if k == 0 else np.zeros(4), np.zeros(4), h)
+        angle = angle + h * (rate + new_rate)
+        rate = new_rate
+        sup_a, sup_r = np.maximum(sup_a, np.abs(angle)), np.maximum(sup_r, np.abs(rate))
+    return sup_a, sup_r
+
+
+def release_gains(washout: WashoutConfig, smap: ScaleMap):
+    """The free-response gains of the release rule (docs/algorithm.md), from the state-space
+    filters here, the largest over five filter factors from the map's floor to 1."""
+    tr, ti, ro, ad = washout.translation, washout.tilt, washout.rotation, washout.adaptive
+    h = 0.5 / washout.rate_hz
+    two_pi = 2.0 * math.pi
+    horizon = int(60.0 * washout.rate_hz)
+    gt = np.zeros((4, 2))   # rows p, v, q, previous input; columns sup |p|, sup |v|
+    ga, gr, gk = np.zeros(4), np.zeros(4), np.zeros((3, 2))
+    for c in np.linspace(min(float(np.min(smap.filter)), 1.0), 1.0, 5):
+        c_t = c if ad.filter_translation else 1.0
+        c_r = c if ad.filter_rotation else 1.0
+        c_k = c if ad.filter_tilt else 1.0
+        sup = free_response_sup(translation_filter(two_pi * tr.cutoff_hz / c_t, tr.damping,
+                                                   two_pi * tr.first_order_cutoff_hz / c_t), horizon, h)
+        # the filter's states are (q, p, v): reorder the rows to (p, v, q, input)
+        gt = np.maximum(gt, sup[[1, 2, 0, 3]][:, 1:])
+        a, r = rotation_free_sup(rotation_filter(two_pi * ro.cutoff_hz / c_r, ro.damping), horizon, h)
+        ga, gr = np.maximum(ga, a), np.maximum(gr, r)
+        gk = np.maximum(gk, free_response_sup(tilt_filter(two_pi * ti.cutoff_hz / c_k, ti.damping), horizon, h))
+    return gt, ga, gr, gk
+
+
+def stored_motion_reference(geometry, washout, smap, gains, x_t, u_t, x_r, u_r, euler, euler_rate,
+                            x_k, u_k, tilt, target):
+    """(Δe, Δv) of the release rule: how far the free response of the filters' state can still
+    move any leg (docs/algorithm.md), from this file's state arrays."""
+    from mca_cli.core.washout_bounds import path_bounds
+
+    gt, ga, gr, gk = gains
+    states_t = np.abs(np.column_stack([x_t[:, 1], x_t[:, 2], x_t[:, 0], u_t]))   # (3 axes, 4)
+    pos, vel = states_t @ gt[:, 0], states_t @ gt[:, 1]
+    states_r = np.abs(np.column_stack([x_r[:, 0], x_r[:, 1], u_r, euler_rate]))
+    angle = np.abs(euler).sum() + (states_r @ ga).sum()
+    rate = (states_r @ gr).sum()
+    ti = washout.tilt
+    for ch in range(2):
+        st = np.abs([x_k[ch, 0], x_k[ch, 1], u_k[ch]])
+        y_sup, yd_sup = st @ gk[:, 0], st @ gk[:, 1]
+        angle += max(abs(tilt[ch]), min(ti.angle_limit_rad, math.asin(min(y_sup / G, 1.0))))
+        lagging = abs(tilt[ch] - target[ch]) > 1e-12
+        rate += ti.rate_limit_radps if lagging else min(ti.rate_limit_radps,
+                                                         yd_sup / (G * math.cos(ti.angle_limit_rad)))
+    rho = np.linalg.norm(geometry.platform_joints_m, axis=1).max()
+    rates = path_bounds(washout).rate_half(1.0)
+    turn = rates[3:].sum()
+    joint_speed = np.linalg.norm(rates[:3]) + rho * turn
+    joint = np.linalg.norm(pos) + rho * angle
+    speed = np.linalg.norm(vel) + rho * rate + rho * turn * angle + 2.0 * joint_speed / geometry.min_length_m * joint
+    return joint / (0.5 * geometry.stroke_m), speed / geometry.max_velocity_mps
+
+
+def release_slacks(smap):
+    """Half the reserve the map's battery left (0.92 for a map not derived)."""
+    e = 0.92 if smap.battery_max_excursion is None else smap.battery_max_excursion
+    v = 0.92 if smap.battery_max_velocity is None else smap.battery_max_velocity
+    return 0.5 * (1.0 - e), 0.5 * (1.0 - v)
+
+
 def replay(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, accel_mps2, omega_radps, *,
            adaptive: bool, scale: float = 1.0, filter_factor: float = 1.0) -> tuple[Block, tuple[float, float]]:
     """A drive (accel (n, 3) without gravity, omega (n, 3)) through the MCA, sample by sample.
@@ -111,7 +204,10 @@ def replay(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, accel_mps
     dt = 1.0 / washout.rate_hz
     h = 0.5 * dt
     two_pi = 2.0 * math.pi
-    latch = ad.mode == "latch"
+    latch = ad.mode in ("latch", "release")
+    release = adaptive and ad.mode == "release"
+    gains = release_gains(washout, smap) if release else None
+    slack_e, slack_v = release_slacks(smap)
     t_scale, t_limit = np.asarray(tr.scale), np.asarray(tr.limit_mps2)
     k_scale = np.asarray(ti.scale)
     r_scale, r_limit = np.asarray(ro.scale), np.asarray(ro.limit_radps)
@@ -193,6 +289,11 @@ def replay(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, accel_mps
         else:
             factor, filt = map_lookup(smap, np.abs(e), toward_limit(e, ldot, geometry.max_velocity_mps))
             out.critical[k] = critical_actuator(factor, np.abs(e), True)
+            if release and (s_target < scale or c_target < filter_factor):
+                de, dv = stored_motion_reference(geometry, washout, smap, gains, x_t, u_t, x_r, u_r, euler,
+                                                 euler_rate, x_k, u_k, tilt, target)
+                if de <= slack_e and dv <= slack_v:   # settled: released to the start values
+                    s_target, c_target = scale, filter_factor
             if latch:
                 s_target, c_target = min(s_target, factor.min()), min(c_target, filt.min())
             else:

@@ -57,6 +57,7 @@ def test_monza_lap_equals_reference(adaptive):
 
 VARIANTS = {
     "restore": dict(mode="restore", factor_rate_up_per_s=0.5),
+    "latch": dict(mode="latch"),
     "all_filters": dict(filter_translation=True, filter_rotation=True, filter_tilt=True),
     "translation_only": dict(scale_tilt=False, scale_rotation=False, filter_translation=False),
     # each flag alone: the parameter vector orders the scale flags (translation, tilt,
@@ -82,6 +83,27 @@ def test_adaptive_variants_equal_reference(variant):
     assert ref.scale.min() < 0.85
     if variant == "restore":
         assert np.any(np.diff(ref.scale) > 0)  # it came back up
+    assert_same(fast, ref, lf, lr)
+
+
+def test_release_equals_reference():
+    """The release (the default mode): a hard corner lowers the factors, the calm after it lets
+    the stored motion settle and gives them back, and a second corner lowers them again."""
+    setup = load_setup(rate_hz=100.0)
+    assert setup.washout.adaptive.mode == "release"
+    rate, n = 100.0, 3000
+    t = np.arange(n) / rate
+    acc, om = np.zeros((n, 3)), np.zeros((n, 3))
+    corner = ((t > 1) & (t < 6)) | (t > 24)
+    acc[:, 1] = 14.0 * corner * np.sin(2 * np.pi * 0.3 * t)
+    acc[:, 0] = -6.0 * ((t > 3) & (t < 5))
+    om[:, 2] = acc[:, 1] / 20.0
+    acc += np.random.default_rng(3).normal(0.0, 0.2, (n, 3))
+    fast, ref, lf, lr = both(setup, acc, om, adaptive=True, blocks=3)
+    assert ref.scale.min() < 0.9
+    rises = np.flatnonzero(np.diff(ref.scale) > 0)
+    assert rises.size and ref.scale[rises[-1] + 1] == 1.0, "released back to 1"
+    assert ref.scale[-1] < 1.0, "and lowered again by the second corner"
     assert_same(fast, ref, lf, lr)
 
 

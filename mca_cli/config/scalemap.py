@@ -39,6 +39,10 @@ class ScaleMap:
     tilt_rate_limit_radps: float | None = None
     translation_limit_mps2: tuple[float, float, float] | None = None  # soft limits of the translation input
     rotation_limit_radps: tuple[float, float, float] | None = None    # soft limits of the rotation input
+    # The largest |e| and |v|/v_max of the adaptive MCA on the derivation's battery (its
+    # `derivation`), if derived: the reserve the release of the latched factor may use.
+    battery_max_excursion: float | None = None
+    battery_max_velocity: float | None = None
 
 
 def _axis(keys: Keys, key: str) -> np.ndarray:
@@ -106,7 +110,8 @@ def map_from_mapping(data: dict, source: str) -> ScaleMap:
     filt = _table(keys, "filter", (e.size, v.size)) if keys.has("filter") else np.ones_like(scale)
     rule = keys.raw("rule", "")
     made = keys.raw("generated_from", None)
-    keys.raw("derivation", None)  # the numbers `mca map generate` derived, for the reader
+    derived = keys.raw("derivation", None)  # the numbers `mca map generate` derived, for the reader
+    battery = _battery_extremes(derived)
     tilt_angle = tilt_rate = trans_limit = rot_limit = None
     if keys.has("path_limits"):
         lim = keys.section("path_limits")
@@ -125,7 +130,19 @@ def map_from_mapping(data: dict, source: str) -> ScaleMap:
     return ScaleMap(name, e, v, scale, filt, rule, *(x if isinstance(x, str) else "" for x in sha),
                     tilt_angle_limit_rad=None if tilt_angle is None else float(tilt_angle),
                     tilt_rate_limit_radps=None if tilt_rate is None else float(tilt_rate),
-                    translation_limit_mps2=trans_limit, rotation_limit_radps=rot_limit)
+                    translation_limit_mps2=trans_limit, rotation_limit_radps=rot_limit,
+                    battery_max_excursion=battery[0], battery_max_velocity=battery[1])
+
+
+def _battery_extremes(derived) -> tuple[float | None, float | None]:
+    """The battery's largest |e| and |v|/v_max of a map's `derivation` mapping, when both are
+    numbers in [0, 1] (otherwise the map is treated as not derived: None, None)."""
+    if not isinstance(derived, dict):
+        return None, None
+    e, v = derived.get("battery_max_excursion"), derived.get("battery_max_velocity_ratio")
+    if all(isinstance(x, (int, float)) and not isinstance(x, bool) and 0.0 <= x <= 1.0 for x in (e, v)):
+        return float(e), float(v)
+    return None, None
 
 
 def load_map(path: str | Path) -> ScaleMap:

@@ -55,12 +55,17 @@ class RotationParams:
     damping: float = 1.0
 
 
+MODES = ("release", "latch", "restore")   # the high-level unit's modes (docs/algorithm.md)
+
+
 @dataclass(frozen=True)
 class AdaptiveParams:
     """The high-level unit: latch or restore, the paths the scale factor multiplies and whose
     cut-offs the filter factor raises, and the factors' rates of change."""
 
-    mode: str = "latch"                       # latch: keep the lowest factor; restore: follow the map
+    mode: str = "release"                     # release: latch, and give the factors back once the stored
+    #                                           motion has settled; latch: keep the lowest factor (the paper);
+    #                                           restore: follow the map back up (not covered by the map)
     scale_translation: bool = True            # which path inputs the scale factor multiplies
     scale_tilt: bool = True
     scale_rotation: bool = True
@@ -68,7 +73,7 @@ class AdaptiveParams:
     filter_rotation: bool = False
     filter_tilt: bool = False
     factor_rate_down_per_s: float = 2.0       # how fast an applied factor may fall [1/s]
-    factor_rate_up_per_s: float = 0.1         # how fast it may rise again (restore mode) [1/s]
+    factor_rate_up_per_s: float = 0.1         # how fast it may rise again (release, restore) [1/s]
 
 
 @dataclass(frozen=True)
@@ -148,7 +153,7 @@ def washout_from_mapping(data: dict, source: str) -> WashoutConfig:
     a = keys.section("adaptive", {})
     da = d.adaptive
     adapt = AdaptiveParams(
-        mode=a.choice("mode", ("latch", "restore"), da.mode),
+        mode=a.choice("mode", MODES, da.mode),
         scale_translation=a.boolean("scale_translation", da.scale_translation),
         scale_tilt=a.boolean("scale_tilt", da.scale_tilt),
         scale_rotation=a.boolean("scale_rotation", da.scale_rotation),

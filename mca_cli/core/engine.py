@@ -17,6 +17,7 @@ from mca_cli.config.geometry import Geometry
 from mca_cli.config.scalemap import ScaleMap
 from mca_cli.config.washout import WashoutConfig
 from mca_cli.conventions import BLOCK_SAMPLES, specific_force
+from mca_cli.core import release
 from mca_cli.core.high_level import safe_box
 from mca_cli.core.map_lookup import limit_paths
 
@@ -70,7 +71,10 @@ def pack_params(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, adap
     p[K.P_R_W] = two_pi * r.cutoff_hz
     p[K.P_R_ZETA] = r.damping
     p[K.P_ADAPT] = 1.0 if adaptive else 0.0
-    p[K.P_LATCH] = 1.0 if a.mode == "latch" else 0.0
+    p[K.P_LATCH] = 1.0 if a.mode in ("latch", "release") else 0.0
+    p[K.P_RELEASE] = 1.0 if adaptive and a.mode == "release" else 0.0
+    if p[K.P_RELEASE]:
+        p[K.P_REL:K.P_REL + release.N_CONST] = release.release_constants(geometry, washout, smap)
     p[K.P_SCALE_ON:K.P_SCALE_ON + 3] = (a.scale_translation, a.scale_tilt, a.scale_rotation)
     p[K.P_FILTER_ON:K.P_FILTER_ON + 3] = (a.filter_translation, a.filter_rotation, a.filter_tilt)
     p[K.P_RATE_DOWN] = a.factor_rate_down_per_s

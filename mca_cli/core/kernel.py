@@ -18,12 +18,13 @@ import math
 
 from mca_cli import conventions
 from mca_cli.conventions import G, body_rate
-from mca_cli.core import filters, high_level, kinematics
+from mca_cli.core import filters, high_level, kinematics, release
 from mca_cli.core.filters import (rotation_coeffs, rotation_path, tilt_coeffs, tilt_path,
                                   translation_coeffs, translation_path)
 from mca_cli.core.high_level import (NO_FACTORS, NO_LEG, SAFE_FACTORS, factor_update, in_safe_box,
                                      interpolate, leg_excursion, select_leg)
 from mca_cli.core.kinematics import leg_step, rotation_of
+from mca_cli.core.release import settled
 
 # --- parameter vector layout -------------------------------------------------------------
 P_DT = 0
@@ -52,7 +53,9 @@ P_LMID = 35        # mid-stroke length [m]
 P_HALF = 36        # half stroke [m]
 P_VMAX = 37        # [m/s]
 P_SAFE_E = 38      # 3: the map's safe box |e| ≤ e_safe, v_lo ≤ v ≤ v_hi (see safe_box)
-N_PARAMS = 41
+P_RELEASE = 41     # 1: release the latched factors once the stored motion has settled
+P_REL = 42         # release.N_CONST: release.release_constants
+N_PARAMS = P_REL + release.N_CONST
 
 # --- state vector layout -----------------------------------------------------------------
 S_T = 0            # 9: translation (p, v, q) per axis
@@ -93,6 +96,16 @@ def path_inputs(prm):
     rin = (prm[P_R_SCALE], prm[P_R_SCALE + 1], prm[P_R_SCALE + 2],
            1.0 / prm[P_R_LIMIT], 1.0 / prm[P_R_LIMIT + 1], 1.0 / prm[P_R_LIMIT + 2])
     return tin, kin, rin
+
+
+def release_inputs(prm):
+    """release.release_constants, read from the parameters into a tuple."""
+    return (prm[P_REL], prm[P_REL + 1], prm[P_REL + 2], prm[P_REL + 3], prm[P_REL + 4], prm[P_REL + 5],
+            prm[P_REL + 6], prm[P_REL + 7], prm[P_REL + 8], prm[P_REL + 9], prm[P_REL + 10], prm[P_REL + 11],
+            prm[P_REL + 12], prm[P_REL + 13], prm[P_REL + 14], prm[P_REL + 15], prm[P_REL + 16],
+            prm[P_REL + 17], prm[P_REL + 18], prm[P_REL + 19], prm[P_REL + 20], prm[P_REL + 21],
+            prm[P_REL + 22], prm[P_REL + 23], prm[P_REL + 24], prm[P_REL + 25], prm[P_REL + 26],
+            prm[P_REL + 27], prm[P_REL + 28], prm[P_REL + 29])
 
 
 def path_coeffs(prm, c, h):
@@ -158,7 +171,7 @@ def block_constants(prm, map_e, map_v):
     1/v_max); the map's look-up constants; the factor's fall and rise per sample."""
     dt = prm[P_DT]
     flags = (prm[P_SCALE_ON] > 0.5, prm[P_SCALE_ON + 1] > 0.5, prm[P_SCALE_ON + 2] > 0.5,
-             prm[P_ADAPT] > 0.5, prm[P_LATCH] > 0.5)
+             prm[P_ADAPT] > 0.5, prm[P_LATCH] > 0.5, prm[P_RELEASE] > 0.5)
     legs = (prm[P_H0], prm[P_LMID], 1.0 / prm[P_HALF], 1.0 / prm[P_VMAX])
     lut = ((map_e.shape[0] - 1) / (map_e[map_e.shape[0] - 1] - map_e[0]),
            (map_v.shape[0] - 1) / (map_v[map_v.shape[0] - 1] - map_v[0]),
@@ -172,10 +185,12 @@ def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
     excluded; om (n, 3) [rad/s] body rates; prm (N_PARAMS,); base, plat (6, 3) [m] joints;
     map_* the scale map; st (N_STATE,) carried state and the outputs (n, ...) written in place."""
     n = acc.shape[0]
-    dt, (scale_t, scale_k, scale_r, adapt, latch), legs, lut, (down, up) = block_constants(prm, map_e, map_v)
+    dt, (scale_t, scale_k, scale_r, adapt, latch, free), legs, lut, (down, up) = block_constants(prm, map_e, map_v)
     h0, lmid, inv_half, inv_vmax = legs
     h, inv_dt = 0.5 * dt, 1.0 / dt
     tin, kin, rin = path_inputs(prm)
+    rel = release_inputs(prm)
+    tilt_limits = (prm[P_K_ANGLE], prm[P_K_RATE])
     # The carried state, read into tuples for the block and written back at its end: the
     # loop keeps it in registers instead of loading and storing the array every sample.
     ts, ks, rs, fac = load_state(st)
@@ -223,12 +238,17 @@ def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
             sel = select_leg(sel, i, ae, fac_i, adapt)
         scale[k], ffac[k], crit[k] = s, c, sel[4]
         if adapt:
+            # Release: once the motion stored in the filters can add only the slack to any leg,
+            # the platform is as at rest and the latched factors go back to where the run
+            # started (docs/algorithm.md); checked only while a factor is held below them.
+            if free and (fac[2] < fac[4] or fac[3] < fac[5]) and settled(ts, ks, rs, rel, tilt_limits):
+                fac = (fac[0], fac[1], fac[4], fac[5], fac[4], fac[5])
             fac = factor_update(fac, sel[0], sel[1], latch, down, up)
     store_state(st, ts, ks, rs, fac)
 
 
-HELPERS = (conventions.STEPS + filters.STEPS + kinematics.STEPS + high_level.STEPS
-           + (block_constants, path_inputs, path_coeffs, load_state, store_state, cues))
+HELPERS = (conventions.STEPS + filters.STEPS + kinematics.STEPS + high_level.STEPS + release.STEPS
+           + (block_constants, path_inputs, release_inputs, path_coeffs, load_state, store_state, cues))
 # Inlined by numba into the loop before LLVM sees it: the steps of a path and of a leg, called
 # several times a sample. The three paths and the per-sample helpers around them are compiled
 # as functions of their own, which LLVM then inlines into the loop: numba's own inlining of
@@ -247,7 +267,7 @@ INLINE = (filters.second_order, filters.second_order_coeffs, filters.soft_limit,
 ARGS = (("in f8 2",) * 2 + ("in f8 1",) + ("in f8 2",) * 2 + ("in f8 1",) * 2 + ("in f8 2",) * 2
         + ("out f8 1",) + ("out f8 2",) * 3 + ("out f8 1",) * 2 + ("out i8 1",) + ("out f8 2",) * 2)
 # The files the compiled loop is made of: its steps, and the constants they read (G).
-SOURCES = tuple(m.__file__ for m in (filters, kinematics, high_level, conventions))
+SOURCES = tuple(m.__file__ for m in (filters, kinematics, high_level, release, conventions))
 
 
 def build_kernel(jit):

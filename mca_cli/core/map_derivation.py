@@ -279,7 +279,9 @@ def derive_map(geometry: Geometry, washout: WashoutConfig, *, tilt_reserve: floa
     if progress is not None:
         progress(done, done)
     if best is not None:
-        return best[1], best[2]
+        d = best[2]
+        return replace(best[1], battery_max_excursion=d.battery_max_excursion,
+                       battery_max_velocity=d.battery_max_speed), d
     e, v, worst = last
     raise InputError(None, source, f"no safe map: even the most cautious map reaches |e| = {e:.2f} or "
                      f"|v|/v_max = {v:.2f} on the worst-case manoeuvre '{worst}' (expected <= {margin:g})"
