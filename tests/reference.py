@@ -155,12 +155,28 @@ def release_gains(washout: WashoutConfig, smap: ScaleMap):
     return gt, ga, gr, gk
 
 
-def stored_motion_reference(geometry, washout, smap, gains, x_t, u_t, x_r, u_r, euler, euler_rate,
+def twist_bounds(geometry, tilt_rad):
+    """(largest joint speed, largest |ω|) while every leg is within max_velocity, written out
+    here: v = J·(ṙ, ω) with rows (l̂_i, R·s_o,i × l̂_i); over the 64 corners of the cube of leg
+    speeds, at the neutral attitude and the four corners of the tilt."""
+    joint = omega = 0.0
+    for roll in (0.0, -tilt_rad, tilt_rad):
+        for pitch in ((0.0,) if roll == 0.0 else (-tilt_rad, tilt_rad)):
+            rotated = geometry.platform_joints_m @ base_from_platform(roll, pitch, 0.0)[0].T
+            legs = rotated + [0.0, 0.0, geometry.neutral_height_m] - geometry.base_joints_m
+            unit = legs / np.linalg.norm(legs, axis=1)[:, None]
+            jac_inv = np.linalg.inv(np.hstack([unit, np.cross(rotated, unit)]))
+            for signs in np.ndindex(*(2,) * 6):
+                twist = jac_inv @ ((2.0 * np.array(signs) - 1.0) * geometry.max_velocity_mps)
+                speeds = np.linalg.norm(twist[:3] + np.cross(twist[3:], rotated), axis=1)
+                joint, omega = max(joint, speeds.max()), max(omega, np.linalg.norm(twist[3:]))
+    return joint, omega
+
+
+def stored_motion_reference(geometry, washout, gains, twist, x_t, u_t, x_r, u_r, euler, euler_rate,
                             x_k, u_k, tilt, target):
     """(Δe, Δv) of the release rule: how far the free response of the filters' state can still
-    move any leg (docs/algorithm.md), from this file's state arrays."""
-    from mca_cli.core.washout_bounds import path_bounds
-
+    move any leg (docs/algorithm.md), from this file's state arrays; twist: `twist_bounds`."""
     gt, ga, gr, gk = gains
     states_t = np.abs(np.column_stack([x_t[:, 1], x_t[:, 2], x_t[:, 0], u_t]))   # (3 axes, 4)
     pos, vel = states_t @ gt[:, 0], states_t @ gt[:, 1]
@@ -176,19 +192,17 @@ def stored_motion_reference(geometry, washout, smap, gains, x_t, u_t, x_r, u_r, 
         rate += ti.rate_limit_radps if lagging else min(ti.rate_limit_radps,
                                                          yd_sup / (G * math.cos(ti.angle_limit_rad)))
     rho = np.linalg.norm(geometry.platform_joints_m, axis=1).max()
-    rates = path_bounds(washout).rate_half(1.0)
-    turn = rates[3:].sum()
-    joint_speed = np.linalg.norm(rates[:3]) + rho * turn
+    joint_speed, turn = twist
     joint = np.linalg.norm(pos) + rho * angle
     speed = np.linalg.norm(vel) + rho * rate + rho * turn * angle + 2.0 * joint_speed / geometry.min_length_m * joint
     return joint / (0.5 * geometry.stroke_m), speed / geometry.max_velocity_mps
 
 
 def release_slacks(smap):
-    """Half the reserve the map's battery left (0.92 for a map not derived)."""
+    """The room between the battery's extremes (0.92 for a map not derived) and 0.96."""
     e = 0.92 if smap.battery_max_excursion is None else smap.battery_max_excursion
     v = 0.92 if smap.battery_max_velocity is None else smap.battery_max_velocity
-    return 0.5 * (1.0 - e), 0.5 * (1.0 - v)
+    return max(0.0, 0.96 - e), max(0.0, 0.96 - v)
 
 
 def replay(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, accel_mps2, omega_radps, *,
@@ -207,6 +221,7 @@ def replay(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, accel_mps
     latch = ad.mode in ("latch", "release")
     release = adaptive and ad.mode == "release"
     gains = release_gains(washout, smap) if release else None
+    twist = twist_bounds(geometry, washout.tilt.angle_limit_rad) if release else None
     slack_e, slack_v = release_slacks(smap)
     t_scale, t_limit = np.asarray(tr.scale), np.asarray(tr.limit_mps2)
     k_scale = np.asarray(ti.scale)
@@ -290,7 +305,7 @@ def replay(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, accel_mps
             factor, filt = map_lookup(smap, np.abs(e), toward_limit(e, ldot, geometry.max_velocity_mps))
             out.critical[k] = critical_actuator(factor, np.abs(e), True)
             if release and (s_target < scale or c_target < filter_factor):
-                de, dv = stored_motion_reference(geometry, washout, smap, gains, x_t, u_t, x_r, u_r, euler,
+                de, dv = stored_motion_reference(geometry, washout, gains, twist, x_t, u_t, x_r, u_r, euler,
                                                  euler_rate, x_k, u_k, tilt, target)
                 if de <= slack_e and dv <= slack_v:   # settled: released to the start values
                     s_target, c_target = scale, filter_factor

@@ -8,6 +8,7 @@ Limits are checked with leg lengths computed in these tests from the commanded p
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -15,6 +16,7 @@ import pytest
 from scipy import signal
 
 from hexapods import hexapod_mapping, leg_lengths_independent, random_hexapod, severe_drives
+from road_drives import judge, road_drives
 from mca_cli.cli import main
 from mca_cli.commands.pipeline import run
 from mca_cli.config import defaults
@@ -22,6 +24,7 @@ from mca_cli.config.scalemap import load_map, map_from_mapping, map_to_mapping
 from mca_cli.config.loaded_setup import load_setup
 from mca_cli.conventions import G
 from mca_cli.core.engine import Engine
+from mca_cli.core.manoeuvres import battery
 from mca_cli.core.map_derivation import derive_map
 from mca_cli.core.washout_bounds import path_bounds
 from mca_cli.core.map_lookup import limit_paths
@@ -105,23 +108,80 @@ def test_drives():
     acc = np.zeros((n, 3))
     acc[100:, 0], acc[100:, 1] = -2.0 * G, 2.0 * G
     out["held 2 g braking corner"] = (acc, np.zeros((n, 3)))
+    # two hard laps in a row: the factor given back between them meets the second one
+    d = lap_drive(ROOT / "sample_drives" / "racelines" / "Monza.csv", CarLimits(mu=1.3), 100.0, laps=2)
+    out["Monza 1.3 g, two laps"] = (d.accel_mps2, d.omega_radps)
     return out
 
 
-def test_derived_map_keeps_every_limit_on_random_hexapods(setup, test_drives):
-    """Hexapods of the family, each with its derived map, on drives other than the derivation's
-    battery: no sample leaves a limit; the classical washout leaves them on some."""
-    classical_out = 0
+@pytest.fixture(scope="module")
+def family(setup):
+    """{seed: (geometry, derived map, derivation)} of the random hexapods, derived once."""
+    out = {}
     for seed in DRIVE_SEEDS:
         geo = random_hexapod(np.random.default_rng(seed))
-        smap, derivation = derive_map(geo, setup.washout)
+        out[seed] = (geo, *derive_map(geo, setup.washout))
+    return out
+
+
+def test_derived_map_keeps_every_limit_on_random_hexapods(setup, test_drives, family):
+    """Hexapods of the family, each with its derived map, on drives other than the derivation's
+    battery: no sample leaves a limit, in the default mode (release) and in latch mode; the
+    classical washout leaves them on some."""
+    latch = replace(setup.washout, adaptive=replace(setup.washout.adaptive, mode="latch"))
+    classical_out = 0
+    for seed, (geo, smap, derivation) in family.items():
         for name, (acc, om) in test_drives.items():
             block = Engine(geo, setup.washout, smap, adaptive=True).step_block(acc, om)
             assert outside(geo, block, 100.0) == (0, 0), (seed, name, derivation.to_mapping())
-            assert np.all(np.diff(block.scale) <= 0.0), "latch: the factor never rises"
+            latched = Engine(geo, latch, smap, adaptive=True).step_block(acc, om)
+            assert outside(geo, latched, 100.0) == (0, 0), (seed, name, "latch")
+            assert np.all(np.diff(latched.scale) <= 0.0), "latch: the factor never rises"
             classical = Engine(geo, setup.washout, smap, adaptive=False).step_block(acc, om)
             classical_out += sum(outside(geo, classical, 100.0))
     assert classical_out > 0, "the drives must be hard enough that classical leaves a limit"
+
+
+def test_release_keeps_the_battery_within_its_rule(setup, family):
+    """The battery chained into one drive with 6 s of calm after each manoeuvre: the factor is
+    given back in the calm (release, the default) and the next manoeuvre meets it; every leg
+    stays within 96 % of the stroke and of max_velocity (docs/algorithm.md, "Release")."""
+    manoeuvres = battery(setup.washout)
+    calm = np.zeros((int(6 * setup.washout.rate_hz), 3))
+    acc = np.concatenate([x for _, a, _ in manoeuvres for x in (a, calm)])
+    om = np.concatenate([x for _, _, o in manoeuvres for x in (o, calm)])
+    released = 0
+    for seed, (geo, smap, _) in [(0, (setup.geometry, setup.map, None))] + list(family.items()):
+        block = Engine(geo, setup.washout, smap, adaptive=True).step_block(acc, om)
+        lengths = leg_lengths_independent(geo, block.pose)
+        assert np.abs(lengths - geo.mid_length_m).max() <= 0.96 * 0.5 * geo.stroke_m, seed
+        speed = np.abs(np.diff(lengths, axis=0)).max() * setup.washout.rate_hz
+        assert speed <= 0.96 * geo.max_velocity_mps, seed
+        released += bool(np.any(np.diff(block.scale) > 0))
+    assert released >= 2, "the factor must have been given back between manoeuvres"
+
+
+def test_release_gives_back_on_road_drives_of_random_hexapods(setup, family):
+    """Issue 21 on the smaller hexapods of the family, each with its derived map: on phone-recorded
+    road drives with calm moments (the highway, town and country: tests/road_drives.py) the
+    release gives back what the factor took: wherever classical keeps the drive inside, the
+    adaptive MCA (default settings) gives up at most 2 % of specific-force RMSE against the same
+    MCA with its factors held at 1 (the map's path limits alone, which on a small platform
+    compress strong vibration: docs/algorithm.md); it leaves the stroke on none."""
+    drives = {k: d for k, d in road_drives(setup.washout.rate_hz, seed=1).items() if "road speed" not in k}
+    judged = lowered = 0
+    for seed in (11, 12):   # strokes 0.22 and 0.33 m
+        geo, smap, _ = family[seed]
+        held = replace(smap, scale=np.ones_like(smap.scale), filter=np.ones_like(smap.filter))
+        rows = judge(replace(setup, geometry=geo, map=smap), drives)
+        base = {r["drive"]: r for r in judge(replace(setup, geometry=geo, map=held), drives)}
+        for r in rows:
+            assert r["e_adaptive"] < 1.0, (seed, r)
+            if r["inside"]:
+                judged += 1
+                lowered += r["scale_min"] < 1.0
+                assert r["ratio"] <= 1.02 * base[r["drive"]]["ratio"], (seed, r, base[r["drive"]])
+    assert judged >= 10 and lowered >= 3, (judged, lowered)
 
 
 def test_wide_and_compact_platforms(setup, test_drives):

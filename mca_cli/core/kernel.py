@@ -24,7 +24,7 @@ from mca_cli.core.filters import (rotation_coeffs, rotation_path, tilt_coeffs, t
 from mca_cli.core.high_level import (NO_FACTORS, NO_LEG, SAFE_FACTORS, factor_update, in_safe_box,
                                      interpolate, leg_excursion, select_leg)
 from mca_cli.core.kinematics import leg_step, rotation_of
-from mca_cli.core.release import settled
+from mca_cli.core.release import near_rest, settled
 
 # --- parameter vector layout -------------------------------------------------------------
 P_DT = 0
@@ -241,7 +241,8 @@ def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
             # Release: once the motion stored in the filters can add only the slack to any leg,
             # the platform is as at rest and the latched factors go back to where the run
             # started (docs/algorithm.md); checked only while a factor is held below them.
-            if free and (fac[2] < fac[4] or fac[3] < fac[5]) and settled(ts, ks, rs, rel, tilt_limits):
+            if (free and (fac[2] < fac[4] or fac[3] < fac[5]) and near_rest(ts, ks, rs, rel)
+                    and settled(ts, ks, rs, rel, tilt_limits)):
                 fac = (fac[0], fac[1], fac[4], fac[5], fac[4], fac[5])
             fac = factor_update(fac, sel[0], sel[1], latch, down, up)
     store_state(st, ts, ks, rs, fac)
@@ -259,7 +260,7 @@ HELPERS = (conventions.STEPS + filters.STEPS + kinematics.STEPS + high_level.STE
 INLINE = (filters.second_order, filters.second_order_coeffs, filters.soft_limit,
           filters.translation_step, filters.rotation_step, filters.translation_coeffs,
           filters.tilt_coeffs, filters.rotation_coeffs, rotation_of, leg_step, high_level.rate_follow,
-          leg_excursion, select_leg, factor_update, in_safe_box) + conventions.STEPS
+          leg_excursion, select_leg, factor_update, in_safe_box, near_rest) + conventions.STEPS
 
 
 # The loop's signature (jit.array_type): acc, om, prm, base, plat, the map's axes and tables

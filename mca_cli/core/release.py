@@ -74,6 +74,15 @@ def stored_motion(ts, ks, rs, rel, tilt):
     return joint * inv_half, speed * inv_vmax
 
 
+def near_rest(ts, ks, rs, rel):
+    """A necessary condition of `settled`, cheap enough to test every sample: the pose itself
+    (one term of the free response, whose gains on p and on the angles are ≥ 1) moves the joints
+    by no more than the excursion slack allows."""
+    p = max(abs(ts[0]), abs(ts[3]), abs(ts[6]))
+    ang = abs(rs[9]) + abs(rs[10]) + abs(rs[11]) + abs(ks[6]) + abs(ks[7])
+    return (p + rel[22] * ang) * rel[23] <= rel[27]
+
+
 def settled(ts, ks, rs, rel, tilt):
     """Whether the stored motion adds at most the slacks (rel[27], rel[28]) to every leg."""
     de, dv = stored_motion(ts, ks, rs, rel, tilt)
@@ -92,33 +101,54 @@ MARGIN = 0.92   # what a map's battery must stay within (map_derivation.derive_m
 
 
 def slacks(smap) -> tuple[float, float]:
-    """What the stored motion may add to a leg's |e| and |v|/v_max at a release: half the
-    reserve the map's battery left below the stroke and velocity limits (half stays for drives
-    between the battery's cases); for a map not derived, half of the margin a derived one keeps."""
+    """What the stored motion may add to a leg's |e| and |v|/v_max at a release: the room between
+    the map's battery extremes and 1 − (1 − MARGIN)/2, so that a drive released from a settled
+    state stays, in the battery's worst case, within half the map's margin of the limits (the
+    other half stays for drives between the battery's cases). A map not derived is taken to
+    use all of MARGIN."""
+    top = 1.0 - 0.5 * (1.0 - MARGIN)
     e = MARGIN if smap.battery_max_excursion is None else smap.battery_max_excursion
     v = MARGIN if smap.battery_max_velocity is None else smap.battery_max_velocity
-    return 0.5 * max(0.0, 1.0 - e), 0.5 * max(0.0, 1.0 - v)
+    return max(0.0, top - e), max(0.0, top - v)
+
+
+def forced_speed_bounds(geometry, tilt_rad: float) -> tuple[float, float]:
+    """(largest joint speed [m/s], largest angular speed [rad/s]) of the platform while no leg
+    exceeds max_velocity: the twist is J⁻¹·v with |v_i| ≤ v_max (v_i = l̂_i·(ṙ + ω × R·s_o,i)),
+    both convex in v, so their largest values are at the corners of that cube; evaluated at the
+    neutral attitude and at the four corners of the held tilt (the Jacobian changes little over
+    the small translations a release allows)."""
+    from itertools import product
+
+    from mca_cli.conventions import base_from_platform
+
+    corners = np.array(list(product((-1.0, 1.0), repeat=6))) * geometry.max_velocity_mps
+    joint = omega = 0.0
+    for roll, pitch in ((0.0, 0.0),) + tuple(product((-tilt_rad, tilt_rad), repeat=2)):
+        rotated = geometry.platform_joints_m @ base_from_platform(roll, pitch, 0.0)[0].T
+        legs = rotated + np.array([0.0, 0.0, geometry.neutral_height_m]) - geometry.base_joints_m
+        unit = legs / np.linalg.norm(legs, axis=1)[:, None]
+        twist = np.linalg.solve(np.hstack([unit, np.cross(rotated, unit)]), corners.T).T   # (64, 6)
+        w = twist[:, 3:]
+        speeds = np.linalg.norm(twist[:, None, :3] + np.cross(w[:, None, :], rotated[None]), axis=2)
+        joint, omega = max(joint, float(speeds.max())), max(omega, float(np.linalg.norm(w, axis=1).max()))
+    return joint, omega
 
 
 def release_constants(geometry, washout, smap) -> np.ndarray:
     """(N_CONST,) what `stored_motion` needs for this geometry, the washout as the adaptive MCA
     runs it (the map's path limits applied) and the map: the gains, ρ = the largest |s_o,i|,
-    1/(stroke/2), 1/v_max, and the couplings with the motion to come (bounded by the paths' L1
-    bounds at factor 1, washout_bounds.path_bounds): a stored attitude turns the joints' lever
-    arms, k_turn = ρ·(bound of the attitude rates), and a stored displacement turns the legs'
-    directions, k_dir = 2·(bound of a joint's speed)/min_length."""
-    from mca_cli.core.washout_bounds import path_bounds
-
+    1/(stroke/2), 1/v_max, the couplings with the motion to come (`forced_speed_bounds`): a
+    stored attitude turns the joints' lever arms, k_turn = ρ·(largest angular speed), and a
+    stored displacement turns the legs' directions, k_dir = 2·(largest joint speed)/min_length;
+    the slacks and cos(tilt limit)."""
     floor = float(np.min(smap.filter))
-    bounds = path_bounds(washout, filter_factor=1.0)
-    rates = bounds.rate_half(1.0)
     rho = float(np.max(np.linalg.norm(geometry.platform_joints_m, axis=1)))
-    turn = float(np.sum(rates[3:]))
-    joint_speed = float(np.linalg.norm(rates[:3])) + rho * turn
+    joint_speed, turn = forced_speed_bounds(geometry, washout.tilt.angle_limit_rad)
     return np.array(_gains(washout, floor) + (
         rho, 2.0 / geometry.stroke_m, 1.0 / geometry.max_velocity_mps, rho * turn,
         2.0 * joint_speed / geometry.min_length_m, *slacks(smap),
         math.cos(washout.tilt.angle_limit_rad)))
 
 
-STEPS = (_free, _tilt_free, stored_motion, settled)
+STEPS = (_free, _tilt_free, stored_motion, near_rest, settled)

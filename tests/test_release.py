@@ -1,0 +1,79 @@
+"""The release of the latched factors, the default mode (docs/algorithm.md, "Release"): ordinary
+driving keeps the sensitive tuning (issue 21), the bound it rests on holds, and the paper's
+latch stays available.
+
+The road drives are generated (tests/road_drives.py), recorded as a phone would; specific-force
+RMSE is computed from the traces there and leg lengths by hexapods.leg_lengths_independent, not
+taken from the report or the kernel. The same property on random hexapods with their derived
+maps is in tests/test_map_derivation.py, which derives them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from hexapods import leg_lengths_independent
+from mca_cli.commands.pipeline import run
+from mca_cli.config.loaded_setup import load_setup
+from mca_cli.core import kernel as K
+from mca_cli.core.engine import Engine
+from mca_cli.core.release import stored_motion
+from road_drives import judge, road_drives
+@pytest.fixture(scope="module")
+def setup():
+    s = load_setup()
+    assert s.washout.adaptive.mode == "release", "the default mode"
+    return s
+
+
+def test_road_drives_keep_the_sensitive_tuning(setup):
+    """On the shipped platform with the shipped map and default settings: wherever classical
+    keeps a phone-recorded road drive inside the stroke, the adaptive MCA gives up at most 2 %
+    of specific-force RMSE, and it leaves the stroke on none."""
+    rows = judge(setup, road_drives(setup.washout.rate_hz))
+    for r in rows:
+        assert r["e_adaptive"] < 1.0, r
+        assert not r["inside"] or r["ratio"] <= 1.02, r
+    assert sum(r["inside"] for r in rows) >= 8, "most road drives stay inside with classical"
+    assert sum(r["inside"] and r["scale_min"] < 1.0 for r in rows) >= 2, \
+        "the family must hold drives where the factor is lowered (and given back)"
+
+
+def test_latch_mode_keeps_the_papers_latch(setup):
+    """--mode latch: the factor never rises; the same drive in release mode gives it back."""
+    d = road_drives(setup.washout.rate_hz)["town and country x0.7, 50 Hz, vibration 3 m/s² 5-15 Hz"]
+    latch = replace(setup, washout=replace(setup.washout, adaptive=replace(setup.washout.adaptive, mode="latch")))
+    a_latch = run(latch, d, adaptive=True)
+    a_release = run(setup, d, adaptive=True)
+    assert a_latch.block.scale.min() < 1.0
+    assert np.all(np.diff(a_latch.block.scale) <= 0.0)
+    assert np.any(np.diff(a_release.block.scale) > 0.0) and a_release.block.scale[-1] == 1.0
+
+
+def test_stored_motion_bounds_the_free_response(setup):
+    """From states a drive leaves in the filters, the free response (no input at all from then
+    on, factors held) moves no leg further from neutral than stored_motion's Δe says, nor faster
+    than its Δv, by the independent IK."""
+    geo = setup.geometry
+    d = road_drives(setup.washout.rate_hz)["Monza at road speed (0.3 g), 50 Hz, vibration 3 m/s² 5-15 Hz"]
+    rng = np.random.default_rng(4)
+    rate = setup.washout.rate_hz
+    checked = 0
+    for stop in rng.integers(200, d.accel_mps2.shape[0], 12):
+        eng = Engine(geo, setup.washout, setup.map, adaptive=True)
+        eng.step_block(d.accel_mps2[:stop], d.omega_radps[:stop])
+        ts, ks, rs, _ = K.load_state(eng.state)
+        de, dv = stored_motion(ts, ks, rs, tuple(eng.params[K.P_REL:K.P_REL + 30]),
+                               (eng.params[K.P_K_ANGLE], eng.params[K.P_K_RATE]))
+        eng.params[K.P_ADAPT] = 0.0   # factors held where they are
+        free = eng.step_block(np.zeros((int(40 * rate), 3)), np.zeros((int(40 * rate), 3)))
+        legs = leg_lengths_independent(geo, free.pose)
+        neutral = leg_lengths_independent(geo, np.zeros((1, 6)))
+        assert np.abs(legs - neutral).max() / (0.5 * geo.stroke_m) <= de * (1 + 1e-9) + 1e-12
+        speed = np.abs(np.diff(legs, axis=0)).max() * rate / geo.max_velocity_mps
+        assert speed <= dv * (1 + 1e-9) + 1e-12
+        checked += de < 0.5
+    assert checked >= 3, "some of the states must be small enough to be near a release"
