@@ -50,11 +50,14 @@ def test_racetrack_classical_violates_adaptive_keeps_limits(setup, drives, lap):
     adaptive = run(setup, drives[lap], adaptive=True)
     assert outside_limits(classical, geo)[0] > 0, "the default washout must drive an actuator past its stroke"
     assert outside_limits(adaptive, geo) == (0, 0)
-    s = adaptive.block.scale
-    assert np.all(np.diff(s) <= 0.0), "latch mode: the applied factor never rises"
-    assert np.all(np.diff(adaptive.block.filter_factor) <= 0.0)
-    # Not by collapsing: the latched factor stays a usable cue level.
-    assert adaptive.latched[0] > 0.35
+    # Not by collapsing: the factor stays a usable cue level.
+    assert adaptive.block.scale.min() > 0.35
+    latch = replace(setup, washout=replace(setup.washout, adaptive=replace(setup.washout.adaptive, mode="latch")))
+    latched = run(latch, drives[lap], adaptive=True)
+    assert outside_limits(latched, geo) == (0, 0)
+    assert np.all(np.diff(latched.block.scale) <= 0.0), "latch mode: the applied factor never rises"
+    assert np.all(np.diff(latched.block.filter_factor) <= 0.0)
+    assert latched.latched[0] > 0.35
 
 
 def test_highway_classical_inside_and_adaptive_stays_sensitive(setup, drives):

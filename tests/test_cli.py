@@ -77,8 +77,11 @@ def test_fail_on_violation_exit_codes(tmp_path):
     assert rep["violations"]["length"]["samples"] == 0 and rep["scale_final"] < 1.0
     traces = pd.read_csv(tmp_path / "a" / "traces.csv")
     assert independent_violations(traces) == (0, 0)
-    assert np.all(np.diff(traces["scale"]) <= 0)
+    assert traces["scale"].max() <= 1.0   # release (the default): given back, never above the start
     assert traces["critical"].between(1, 6).all()
+    assert mca("replay", LAP, "--out", tmp_path / "l", "--mode", "latch", "--fail-on-violation", "-q",
+               "--no-plots") == 0
+    assert np.all(np.diff(pd.read_csv(tmp_path / "l" / "traces.csv")["scale"]) <= 0), "latch: never rises"
 
 
 def test_irregular_log_is_resampled_and_the_report_says_so(tmp_path):

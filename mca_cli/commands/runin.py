@@ -3,6 +3,7 @@ with the hashes of everything they were made with, written to a YAML file (confi
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 from mca_cli.commands.common import Outcome, Progress, drive_specs
@@ -52,6 +53,8 @@ def runin_drives(setup: Setup, drives, progress: Progress = None) -> tuple[tuple
     Returns the final latched (scale, filter factor) and a record per drive.
     """
     start = setup.start_factors
+    if setup.washout.adaptive.mode != "latch":   # the run-in is the paper's: it latches
+        setup = replace(setup, washout=replace(setup.washout, adaptive=replace(setup.washout.adaptive, mode="latch")))
     records = []
     for d in drives:
         blocks = d if isinstance(d, Blocks) else blocks_of(d)
