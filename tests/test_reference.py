@@ -89,9 +89,9 @@ def test_adaptive_variants_equal_reference(variant):
 def test_release_equals_reference():
     """The release (the default mode): a hard corner lowers the factors, the calm after it lets
     the stored motion settle and gives them back, and a second corner lowers them again."""
-    setup = load_setup(rate_hz=100.0)
+    setup = load_setup(rate_hz=50.0)
     assert setup.washout.adaptive.mode == "release"
-    rate, n = 100.0, 3000
+    rate, n = 50.0, 1500
     t = np.arange(n) / rate
     acc, om = np.zeros((n, 3)), np.zeros((n, 3))
     corner = ((t > 1) & (t < 6)) | (t > 24)
