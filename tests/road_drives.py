@@ -6,6 +6,7 @@ amplitudes and spectra and gyro noise, then put on the MCA grid as a replay read
 
 from __future__ import annotations
 
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -43,7 +44,9 @@ def as_phone(name, t, acc, om, rng, *, rate_hz, amplitude, band_hz, gyro_noise, 
     return resample_drive(Drive(tp, a, o, name), mca_rate)
 
 
+@lru_cache(maxsize=4)
 def road_drives(mca_rate: float, seed: int = 0) -> dict[str, Drive]:
+    """{name: Drive on the MCA grid} (built once per rate and seed; the drives are read-only)."""
     rng = np.random.default_rng(seed)
     sources = []
     for line, mu in (("Monza", 0.3), ("Spielberg", 0.25)):

@@ -77,3 +77,18 @@ def test_stored_motion_bounds_the_free_response(setup):
         assert speed <= dv * (1 + 1e-9) + 1e-12
         checked += de < 0.5
     assert checked >= 3, "some of the states must be small enough to be near a release"
+
+
+def test_the_slacks_come_from_the_maps_battery_extremes(setup):
+    """The shipped map carries its battery's extremes (its `derivation`), and the slacks are the
+    room between them and 0.96; a map without them is taken to use the whole margin (0.92)."""
+    from mca_cli.config.scalemap import map_from_mapping, map_to_mapping
+    from mca_cli.core.release import slacks
+
+    smap = setup.map
+    assert (smap.battery_max_excursion, smap.battery_max_velocity) == (0.9199, 0.8008)
+    assert slacks(smap) == pytest.approx((0.96 - 0.9199, 0.96 - 0.8008))
+    bare = map_from_mapping(map_to_mapping(smap), "bare.yaml")          # no derivation written
+    assert bare.battery_max_excursion is None and slacks(bare) == pytest.approx((0.04, 0.04))
+    odd = map_from_mapping(map_to_mapping(smap, derivation={"battery_max_excursion": "high"}), "odd.yaml")
+    assert odd.battery_max_velocity is None
