@@ -139,18 +139,19 @@ def path_bounds(washout: WashoutConfig, *, filter_factor: float = 1.0,
 
 def _free_translation(w_radps, zeta, wb_radps, rate_hz, n):
     """sup over the free response (zero input from the next sample on) of |p| and |v| for a unit
-    value of each state (p, v, q, previous input), the current sample included: 4 + 4 gains."""
+    value of each state (p, v, q, previous input), the current sample included: 4 + 4 gains.
+    w_radps, wb_radps: arrays of the cut-offs (one column per filter factor), the largest taken."""
     h = 0.5 / rate_hz
     ca, cb, cc = filters.second_order_coeffs(w_radps, zeta, h)
     qa, qb = (1.0 - h * wb_radps) / (1.0 + h * wb_radps), 2.0 * h / (1.0 + h * wb_radps)
     kv, kp = 2.0 * zeta * w_radps, w_radps * w_radps
-    p, v, q, u = np.eye(4)            # column j: unit state j
+    p, v, q, u = (np.repeat(row[:, None], w_radps.size, axis=1) for row in np.eye(4))   # column j: unit state j
     sup_p, sup_v = np.abs(p), np.abs(v)
     for _ in range(n):
         p, v, q, _ = filters.translation_step(p, v, q, u, 0.0, qa, qb, wb_radps, ca, cb, cc, kv, kp, h)
         u = 0.0 * u
         sup_p, sup_v = np.maximum(sup_p, np.abs(p)), np.maximum(sup_v, np.abs(v))
-    return sup_p, sup_v
+    return sup_p.max(axis=1), sup_v.max(axis=1)
 
 
 def _free_rotation(w_radps, zeta, rate_hz, n):
@@ -159,16 +160,16 @@ def _free_rotation(w_radps, zeta, rate_hz, n):
     h = 0.5 / rate_hz
     ca, cb, cc = filters.second_order_coeffs(w_radps, zeta, h)
     kv, kp = 2.0 * zeta * w_radps, w_radps * w_radps
-    z, zd, u, rate = np.eye(4)
-    angle = np.zeros(4)
-    sup_a, sup_r = np.zeros(4), np.abs(rate)
+    z, zd, u, rate = (np.repeat(row[:, None], w_radps.size, axis=1) for row in np.eye(4))
+    angle = np.zeros_like(z)
+    sup_a, sup_r = np.zeros_like(z), np.abs(rate)
     for _ in range(n):
         z, zd, new_rate = filters.rotation_step(z, zd, u, 0.0, ca, cb, cc, kv, kp, h)
         u = 0.0 * u
         angle = angle + h * (rate + new_rate)
         rate = new_rate
         sup_a, sup_r = np.maximum(sup_a, np.abs(angle)), np.maximum(sup_r, np.abs(rate))
-    return sup_a, sup_r
+    return sup_a.max(axis=1), sup_r.max(axis=1)
 
 
 def _free_tilt(w_radps, zeta, rate_hz, n):
@@ -176,15 +177,14 @@ def _free_tilt(w_radps, zeta, rate_hz, n):
     input): 3 + 3 gains."""
     h = 0.5 / rate_hz
     ca, cb, cc = filters.second_order_coeffs(w_radps, zeta, h)
-    y, yd, u = np.eye(3)
+    y, yd, u = (np.repeat(row[:, None], w_radps.size, axis=1) for row in np.eye(3))
     sup_y, sup_yd = np.abs(y), np.abs(yd)
     for _ in range(n):
-        uavg = 0.5 * u
-        yd_new = ca * yd - cb * y + cc * (w_radps * w_radps * uavg)
+        yd_new = ca * yd - cb * y + cc * (w_radps * w_radps * 0.5 * u)
         y = y + h * (yd + yd_new)
         yd, u = yd_new, 0.0 * u
         sup_y, sup_yd = np.maximum(sup_y, np.abs(y)), np.maximum(sup_yd, np.abs(yd))
-    return sup_y, sup_yd
+    return sup_y.max(axis=1), sup_yd.max(axis=1)
 
 
 def stored_motion_gains(washout: WashoutConfig, filter_factors=(1.0,)) -> np.ndarray:
@@ -196,17 +196,14 @@ def stored_motion_gains(washout: WashoutConfig, filter_factors=(1.0,)) -> np.nda
     state x is Σ_j x_j·h_j, so |·| ≤ Σ_j |x_j|·sup|h_j|."""
     t, r, k, a = washout.translation, washout.rotation, washout.tilt, washout.adaptive
     two_pi = 2.0 * math.pi
-    out = np.zeros(22)
-    for c in filter_factors:
-        ct = c if a.filter_translation else 1.0
-        cr = c if a.filter_rotation else 1.0
-        ck = c if a.filter_tilt else 1.0
-        w, wb = two_pi * t.cutoff_hz / ct, two_pi * t.first_order_cutoff_hz / ct
-        n = _samples(washout.rate_hz, min(w * t.damping, wb) if wb > 0 else w * t.damping)
-        gains = list(_free_translation(w, t.damping, wb, washout.rate_hz, n))
-        wr = two_pi * r.cutoff_hz / cr
-        gains += _free_rotation(wr, r.damping, washout.rate_hz, _samples(washout.rate_hz, wr * r.damping))
-        wk = two_pi * k.cutoff_hz / ck
-        gains += _free_tilt(wk, k.damping, washout.rate_hz, _samples(washout.rate_hz, wk * k.damping))
-        out = np.maximum(out, np.concatenate(gains))
-    return out
+    c = np.asarray(filter_factors, dtype=float)
+    one = np.ones_like(c)
+    w = two_pi * t.cutoff_hz / (c if a.filter_translation else one)
+    wb = two_pi * t.first_order_cutoff_hz / (c if a.filter_translation else one)
+    slowest = min(float(w.min()) * t.damping, float(wb.min())) if t.first_order_cutoff_hz > 0 else float(w.min()) * t.damping
+    gains = list(_free_translation(w, t.damping, wb, washout.rate_hz, _samples(washout.rate_hz, slowest)))
+    wr = two_pi * r.cutoff_hz / (c if a.filter_rotation else one)
+    gains += _free_rotation(wr, r.damping, washout.rate_hz, _samples(washout.rate_hz, float(wr.min()) * r.damping))
+    wk = two_pi * k.cutoff_hz / (c if a.filter_tilt else one)
+    gains += _free_tilt(wk, k.damping, washout.rate_hz, _samples(washout.rate_hz, float(wk.min()) * k.damping))
+    return np.concatenate(gains)
