@@ -23,8 +23,9 @@ def pytest_configure(config):
             signal.signal(signal.SIGINT, signal.default_int_handler)
         return
     from mca_cli.analysis import report
-    from mca_cli.core import engine
+    from mca_cli.core import engine, mpc_legs
 
     engine.start_compiling()   # on a cold cache the kernel in a second process, as a first replay does
     report.compile_loops()
+    mpc_legs.compiled()
     engine.kernel("fast")

@@ -205,9 +205,140 @@ def test_the_stroke_margin_grows_with_the_lead(setup):
     cfg = replace(FAST, length_margin_m=0.004, length_margin_growth_m_per_s=0.01)
     limits = grid_maps(make_grid(cfg, RATE_HZ))[1]
     q = np.zeros((limits.s.size, 6))
-    _, lo, hi = _limit_rows(limits, q, np.zeros_like(q), geo, cfg)
+    rows = _limit_rows(limits, q, np.zeros_like(q), geo, cfg)
+    lo, hi = rows.lo, rows.hi
     k = limits.s.size
     length = legs_and_jacobian(q, geo)[0]
     margin = 0.004 + 0.01 * limits.s[:, None]
     np.testing.assert_allclose(hi[:6 * k].reshape(k, 6), geo.max_length_m - margin - length, atol=1e-12)
     np.testing.assert_allclose(lo[:6 * k].reshape(k, 6), geo.min_length_m + margin - length, atol=1e-12)
+
+
+def test_the_fast_solve_is_the_full_qp(setup, monkeypatch):
+    """solve_qp (the change of variables, the limit rows given lazily) against DAQP on each
+    step's whole QP as built: the same optimal cost and every row kept, on the steps of a drive
+    that rides the limits. The cost is compared to 2e-4 of itself: within DAQP's default
+    tolerances, rows that are nearly degenerate let the optimum move that much (DAQP on the
+    whole QP at tolerances 1e-9 moves it 1.2e-4 from its own default solution on this drive)."""
+    import daqp
+
+    from mca_cli.core import mpc_qp
+
+    built = []
+    monkeypatch.setattr(M, "build_qp", lambda *a: built.append(mpc_qp.build_qp(*a)) or built[-1])
+    d = braking_turn(4.0)
+    M.mpc_trajectory(setup.geometry, RATE_HZ, d.accel_mps2, d.omega_radps, FAST, DEFAULT_COST)
+    lazy = 0
+    for qp in built[::4]:
+        x, flag, solves = mpc_qp.solve_qp_variables(qp)
+        H, f, A, bu, bl, sense = qp.full()
+        ref, full_cost, full_flag, _ = daqp.solve(H, f, A, bu, bl, sense.copy())
+        assert flag >= 1 and full_flag >= 1
+        cost = 0.5 * x @ H @ x + f @ x
+        assert abs(cost - full_cost) <= 2e-4 * max(1.0, abs(full_cost)), (cost, full_cost)
+        rows = np.concatenate([x, A @ x])
+        free = sense == 0
+        assert np.all(rows[free] <= bu[free] + 1e-6) and np.all(rows[free] >= bl[free] - 1e-6)
+        np.testing.assert_allclose(rows[~free], bu[~free], atol=1e-6)
+        lazy += solves > 1
+    assert lazy > 0   # some steps needed rows beyond the screen: that path was exercised
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.integers(0, 2 ** 31 - 1))
+def test_leg_velocity_rows_are_the_derivative_of_the_leg_velocity(seed):
+    """The velocity rows' ∂l̇/∂pose (one difference of ∇l along q̇) against central differences
+    of l̇ = ∇l·q̇ coordinate by coordinate."""
+    from mca_cli.core.mpc_grid import grid_maps
+    from mca_cli.core.mpc_qp import _limit_rows
+    from mca_cli.core.pose_partials import legs_and_jacobian
+    from hexapods import random_hexapod
+
+    rng = np.random.default_rng(seed)
+    geo = random_hexapod(rng) if seed % 2 else load_setup().geometry
+    limits = grid_maps(make_grid(FAST, RATE_HZ))[1]
+    k = limits.s.size
+    q = rng.uniform(-1, 1, (k, 6)) * [0.05, 0.05, 0.03, 0.05, 0.05, 0.1]
+    v = rng.uniform(-1, 1, (k, 6)) * [0.3, 0.3, 0.2, 0.3, 0.3, 0.4]
+    rows = _limit_rows(limits, q, v, geo, FAST)
+    A = rows.rows(np.arange(12 * k))
+    du = rng.standard_normal((limits.P.shape[1], 6))
+    np.testing.assert_allclose(rows.values(du), A @ du.reshape(-1), atol=1e-12)   # the two forms agree
+    def ldot(qq):
+        return np.einsum("kld,kd->kl", legs_and_jacobian(qq, geo)[1], v)
+    dldq = np.empty((k, 6, 6))
+    for j in range(6):
+        e = np.zeros(6)
+        e[j] = 1e-5
+        dldq[:, :, j] = (ldot(q + e) - ldot(q - e)) / 2e-5
+    jac = legs_and_jacobian(q, geo)[1]
+    expect = (jac[:, :, None, :] * limits.V[:, None, :, None] + dldq[:, :, None, :] * limits.P[:, None, :, None])
+    np.testing.assert_allclose(A[6 * k:], expect.reshape(6 * k, -1), atol=1e-5)
+
+
+def test_leg_rates_are_the_jacobian_times_the_rate(setup):
+    """legs_and_rates (the exact check's and the report's) against legs_and_jacobian·rate."""
+    from mca_cli.core.pose_partials import legs_and_jacobian, legs_and_rates
+
+    rng = np.random.default_rng(5)
+    q = rng.uniform(-1, 1, (200, 6)) * [0.2, 0.2, 0.1, 0.3, 0.3, 0.5]
+    v = rng.uniform(-1, 1, (200, 6)) * [0.5, 0.5, 0.3, 0.5, 0.5, 0.8]
+    length, jac = legs_and_jacobian(q, setup.geometry)
+    got_length, got_rate = legs_and_rates(q, v, setup.geometry)
+    np.testing.assert_allclose(got_length, length, atol=1e-12)
+    np.testing.assert_allclose(got_rate, np.einsum("nkj,nj->nk", jac, v), atol=1e-12)
+
+
+@settings(max_examples=3, deadline=None)
+@given(st.integers(0, 2 ** 31 - 1))
+def test_a_plan_riding_the_stroke_does_not_fall_back(seed):
+    """A long exact preview on a drive that asks more than the platform gives: the plans ride
+    the stroke limits. Where the reference is inside a margin the QP restores it (a slack at an
+    exact penalty) instead of only not going further, so the next plan's exact check passes:
+    on generated platforms few steps fall back (before: 0–77 of 150 on eight platforms, five
+    of them above 30), and no sample leaves a limit."""
+    from hexapods import random_hexapod
+
+    geo = random_hexapod(np.random.default_rng(seed))
+    d = braking_turn(6.0)
+    b, info = M.mpc_trajectory(geo, RATE_HZ, d.accel_mps2, d.omega_radps, replace(FAST, preview_s=3.0))
+    assert info.fallbacks <= 0.05 * info.steps, (info.fallbacks, info.steps)
+    lengths = leg_lengths_independent(geo, b.pose)
+    assert lengths.min() >= geo.min_length_m and lengths.max() <= geo.max_length_m
+    assert np.abs(b.velocities_mps).max() <= geo.max_velocity_mps
+
+
+def test_blas_threads_are_restored_after_overlapping_controllers():
+    """The one-thread BLAS limit is the process's: overlapping controllers (threads of one
+    worker) leave the default in place only when the last one ends, and it is restored then."""
+    from threadpoolctl import ThreadpoolController
+
+    def blas_threads():
+        return {m["num_threads"] for m in ThreadpoolController().info() if m["user_api"] == "blas"}
+
+    before = blas_threads()
+    first, second = M._one_blas_thread(), M._one_blas_thread()
+    first.__enter__()
+    second.__enter__()
+    first.__exit__(None, None, None)
+    assert blas_threads() == {1}          # the second controller still runs
+    second.__exit__(None, None, None)
+    assert blas_threads() == before
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.integers(0, 2 ** 31 - 1))
+def test_compiled_legs_are_the_numpy_kinematics(seed):
+    """mpc_legs.legs (compiled, the controller's) against pose_partials' numpy kinematics."""
+    from mca_cli.core.mpc_legs import legs
+    from mca_cli.core.pose_partials import legs_and_jacobian, legs_and_rates
+    from hexapods import random_hexapod
+
+    rng = np.random.default_rng(seed)
+    geo = random_hexapod(rng)
+    q = rng.uniform(-1, 1, (50, 6)) * [0.2, 0.2, 0.1, 0.3, 0.3, 0.5]
+    v = rng.uniform(-1, 1, (50, 6)) * [0.5, 0.5, 0.3, 0.5, 0.5, 0.8]
+    length, jac, ldot = legs(q, v, geo)
+    np.testing.assert_allclose(length, legs_and_jacobian(q, geo)[0], atol=1e-12)
+    np.testing.assert_allclose(jac, legs_and_jacobian(q, geo)[1], atol=1e-12)
+    np.testing.assert_allclose(ldot, legs_and_rates(q, v, geo)[1], atol=1e-12)

@@ -12,7 +12,9 @@ drive's length.
 
 from __future__ import annotations
 
+import threading
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -25,12 +27,43 @@ from mca_cli.core.engine import Block
 from mca_cli.core.mpc_grid import block_sizes, grid_maps, interval_means, make_grid
 from mca_cli.core.mpc_predict import Predictor
 from mca_cli.core.mpc_qp import SOLVER, build_qp, regularisation, solve_qp
-from mca_cli.core.pose_partials import cues, legs_and_jacobian
+from mca_cli.core.mpc_legs import compiled as compiled_legs
+from mca_cli.core.mpc_legs import legs
+from mca_cli.core.pose_partials import cues
 
 # the share of the QP's step tried, in order, until one keeps every limit: the linearisation
 # holds near the last plan, so a shorter step keeps it where the whole one did not (and the
 # plan still moves toward the optimum, step after step)
 STEP_FRACTIONS = (1.0, 0.5, 0.25, 0.1)
+
+_BLAS = {"controller": None, "limiter": None, "users": 0}   # threadpoolctl's, shared by the process
+_BLAS_LOCK = threading.Lock()
+
+
+@contextmanager
+def _one_blas_thread():
+    """A context in which numpy's and scipy's BLAS use one thread. The controller's matrices are
+    small (~150 × 150): threads do not speed them up, and on a loaded machine a BLAS thread spins
+    waiting for a core (measured on a lap: 29 ms of CPU per step with the default threads, 13 ms
+    with one, docs/mpc.md). The limit is the process's, so it is counted: controllers running in
+    several threads (a dask worker's) set it once and the last one out restores it."""
+    with _BLAS_LOCK:
+        if _BLAS["users"] == 0:
+            if _BLAS["controller"] is None:
+                import scipy.linalg  # noqa: F401  (its BLAS loaded, so that the limit covers it too)
+                from threadpoolctl import ThreadpoolController
+
+                _BLAS["controller"] = ThreadpoolController()
+            _BLAS["limiter"] = _BLAS["controller"].limit(limits=1, user_api="blas")
+        _BLAS["users"] += 1
+    try:
+        yield
+    finally:
+        with _BLAS_LOCK:
+            _BLAS["users"] -= 1
+            if _BLAS["users"] == 0:
+                _BLAS["limiter"].restore_original_limits()
+                _BLAS["limiter"] = None
 
 
 @dataclass
@@ -75,6 +108,7 @@ class MpcCueing:
     def __init__(self, geometry: Geometry, rate_hz: float, cfg: MpcConfig = DEFAULT_MPC,
                  cost: CostConfig = DEFAULT_COST, progress=None, expected_samples: int | None = None):
         self.geo, self.cfg, self.cost = geometry, cfg, cost
+        compiled_legs()
         # the grids of the steps, by their phase within the largest interval (docs/mpc.md)
         self.rate_hz, self.top = float(rate_hz), block_sizes(cfg, rate_hz)[-1]
         self._grids: dict = {}
@@ -95,14 +129,16 @@ class MpcCueing:
         self._t = np.concatenate([self._t, np.asarray(time_s, dtype=float)])
         new = np.hstack([np.asarray(accel_mps2, float), np.asarray(omega_radps, float)])
         self._in = np.concatenate([self._in, new])
-        out = self._run(self.predictor.known + self.per_step)
+        with _one_blas_thread():
+            out = self._run(self.predictor.known + self.per_step)
         self.info.wall_s += time.perf_counter() - start
         return out
 
     def finish(self) -> list:
         """The rest of the drive (beyond its end the prediction decays as beyond the preview)."""
         start = time.perf_counter()
-        out = self._run(1)
+        with _one_blas_thread():
+            out = self._run(1)
         self.info.wall_s += time.perf_counter() - start
         return out
 
@@ -188,8 +224,7 @@ class MpcCueing:
 
     def _within_limits(self, plan) -> bool:
         """Every output sample of the horizon inside the legs' length and velocity limits (exact IK)."""
-        length, jac = legs_and_jacobian(plan[0], self.geo)
-        ldot = np.einsum("nkj,nj->nk", jac, plan[1])
+        length, _, ldot = legs(plan[0], plan[1], self.geo)
         g = self.geo
         return bool(length.max() <= g.max_length_m and length.min() >= g.min_length_m
                     and np.abs(ldot).max() <= g.max_velocity_mps)
@@ -203,8 +238,7 @@ class MpcCueing:
         self.predictor.advance()
 
     def _block(self, pose, rate, acc) -> Block:
-        length, jac = legs_and_jacobian(pose, self.geo)
-        ldot = np.einsum("nkj,nj->nk", jac, rate)
+        length, _, ldot = legs(pose, rate, self.geo)
         f, w = cues(pose, rate, acc)
         crit = np.argmax(np.abs(length - self.geo.mid_length_m), axis=1).astype(np.int64)
         n = pose.shape[0]

@@ -1,8 +1,9 @@
 """One step's quadratic programme of the model-predictive cueing (docs/mpc.md, "One QP per
 step"): the cue cost over the horizon, linearised about the reference plan (the last plan,
 shifted), with the leg-length and leg-velocity limits linearised at the intervals' midpoints
-and ends, the false rotation as slack variables (the cost's exact L1 penalty) and the terminal
-condition (at rest at the horizon's end). Solved by DAQP (a dual active-set solver for dense
+and ends, the false rotation as slack variables (the cost's exact L1 penalty), the stroke
+margins restored where the reference is inside one (a slack at an exact L1 penalty) and the
+terminal condition (at rest at the horizon's end). Solved by DAQP (a dual active-set solver for dense
 QPs). Pure numpy + daqp.
 """
 
@@ -16,24 +17,68 @@ from mca_cli.config.cost import CostConfig
 from mca_cli.config.geometry import Geometry
 from mca_cli.config.mpc import MpcConfig
 from mca_cli.core.mpc_grid import Grid, PointMaps
+from mca_cli.core.mpc_legs import legs
 from mca_cli.core.pose_partials import (
     GZ,
     euler_matrix_and_partials,
-    legs_and_jacobian,
     rotation_and_partials,
 )
 
 SOLVER = "daqp"
 _INF = 1e30
 _EQUALITY = 5   # DAQP's sense of an equality row
+_ACTIVE, _ACTIVE_LOWER = 1, 3   # DAQP's sense of a row active at its upper, lower bound (a warm start)
 SLACK_CURVATURE = 1e-2   # ½·this·(slack in thresholds)²: keeps the active-set iterations well conditioned
+SCREEN_ROOM_M = 0.02   # the leg-length rows given to the first solve: the reference within this of a bound
+MAX_SOLVES = 8   # solves of one QP with the rows the last solution broke added (then the step falls back)
+_ROW_TOL = 1e-7   # a row is broken beyond this (m, m/s)
+# a reference inside a stroke margin: the margin's bound held by a slack at this L1 penalty [cost per m]
+# (exact: the same plans for 1e3 to 1e5 on a lap and a road drive, docs/mpc.md), the slack in mm
+MARGIN_PENALTY_PER_M = 1e4
+MARGIN_SLACK_M = 1e-3
 _RATE_SCREEN = 0.5   # false-rotation rows where the reference's deviation exceeds this share of the limit
 
 
 @dataclass
+class LimitRows:
+    """The linearised leg limits at K points, kept factored, since the solve needs few of the
+    rows and the values of all: the row of leg l's length at point k is jac[k, l] ⊗ P[k] (over
+    u's (interval, coordinate)), of its velocity jac[k, l] ⊗ V[k] + dldq[k, l] ⊗ P[k]; rows in
+    the order (lengths, velocities) × (point, leg); lo ≤ row·δu ≤ hi."""
+    jac: np.ndarray    # (K, 6, 6) ∂l/∂pose
+    dldq: np.ndarray   # (K, 6, 6) ∂l̇/∂pose at a fixed pose rate
+    P: np.ndarray      # (K, N) the points' pose maps (PointMaps.P)
+    V: np.ndarray      # (K, N) and rate maps
+    lo: np.ndarray     # (12K,) the bounds, relaxed to hold at the reference
+    hi: np.ndarray     # (12K,)
+    lo_margin: np.ndarray   # (12K,) the bounds that keep the margins, not relaxed
+    hi_margin: np.ndarray   # (12K,)
+
+    def rows(self, index: np.ndarray) -> np.ndarray:
+        """The rows `index` as a matrix (len(index), 6N)."""
+        k_count = self.P.shape[0]
+        velocity, rest = np.divmod(index, 6 * k_count)
+        k, leg = np.divmod(rest, 6)
+        velocity = velocity.astype(bool)
+        lead = np.where(velocity[:, None], self.V[k], self.P[k])
+        out = lead[:, :, None] * self.jac[k, leg][:, None, :]
+        out[velocity] += self.P[k[velocity]][:, :, None] * self.dldq[k[velocity], leg[velocity]][:, None, :]
+        return out.reshape(index.size, 6 * self.P.shape[1])
+
+    def values(self, du: np.ndarray) -> np.ndarray:
+        """Every row times the step du (N, 6): (12K,)."""
+        pose, rate = self.P @ du, self.V @ du
+        length = np.einsum("kld,kd->kl", self.jac, pose)
+        velocity = np.einsum("kld,kd->kl", self.jac, rate) + np.einsum("kld,kd->kl", self.dldq, pose)
+        return np.concatenate([length.reshape(-1), velocity.reshape(-1)])
+
+
+@dataclass
 class StepQP:
-    """min ½xᵀHx + fᵀx, bl ≤ [x; Ax] ≤ bu (the first rows simple bounds), `sense` per row;
-    x = [δu / unit (6N), slack / slack_unit (2N)]."""
+    """min ½xᵀHx + fᵀx over x = [δu / unit (6N), the false rotation's slacks / slack_unit (ns),
+    the margins' slacks / MARGIN_SLACK_M], with simple bounds bl ≤ x ≤ bu (the first entries
+    of bu, bl, one per variable), the rows bl ≤ Ax ≤ bu (the false rotation, the margins, the
+    terminal equalities; `sense` per entry) and the leg limits lo ≤ limits.rows·δu ≤ hi."""
     H: np.ndarray
     f: np.ndarray
     A: np.ndarray
@@ -42,8 +87,20 @@ class StepQP:
     sense: np.ndarray
     unit: np.ndarray
     nu: int
-    slack_at: np.ndarray    # the (point, axis) of each slack
-    n_limit: int            # limit rows, after the simple bounds
+    slack_at: np.ndarray    # the (point, axis) of each false-rotation slack
+    limits: LimitRows
+
+    def full(self):
+        """The whole QP in DAQP's form (H, f, A, bu, bl, sense), every limit row written out
+        (after the simple bounds, before the other rows)."""
+        n = self.limits.lo.size
+        rows = self.limits.rows(np.arange(n)) * self.unit
+        nb = self.H.shape[0]
+        A = np.vstack([np.hstack([rows, np.zeros((n, nb - self.nu))]), self.A])
+        def bounds(b, lim):
+            return np.concatenate([b[:nb], lim, b[nb:]])
+        sense = np.concatenate([self.sense[:nb], np.zeros(n, dtype=np.int32), self.sense[nb:]])
+        return self.H, self.f, A, bounds(self.bu, self.limits.hi), bounds(self.bl, self.limits.lo), sense
 
 
 def _cue_jacobians(maps: PointMaps, q, v, a):
@@ -69,27 +126,21 @@ def _cue_jacobians(maps: PointMaps, q, v, a):
 
 
 def _limit_rows(maps: PointMaps, q, v, geo: Geometry, cfg: MpcConfig):
-    """Leg lengths and velocities at the points, linearised: rows (2·6K, 6N) and their bounds
-    on the step, relaxed to hold at the reference (the step 0 is always feasible)."""
-    length, jac = legs_and_jacobian(q, geo)
-    ldot = np.einsum("kld,kd->kl", jac, v)
-    k, eps = q.shape[0], 1e-6
-    qe = np.repeat(q[None], 6, axis=0)
-    qe[np.arange(6), :, np.arange(6)] += eps
-    jac_e = legs_and_jacobian(qe.reshape(-1, 6), geo)[1].reshape(6, k, 6, 6)
-    dldq = (np.einsum("dkle,ke->kld", jac_e, v) - ldot[:, :, None]) / eps   # ∂l̇/∂pose at fixed rate
-    P, V = maps.P[:, None, :, None], maps.V[:, None, :, None]
-    Jl = (jac[:, :, None, :] * P).reshape(6 * k, -1)
-    Jv = (jac[:, :, None, :] * V + dldq[:, :, None, :] * P).reshape(6 * k, -1)
+    """Leg lengths and velocities at the points, linearised (LimitRows), their bounds on the
+    step relaxed to hold at the reference (the step 0 is always feasible)."""
+    length, jac, ldot = legs(q, v, geo)
+    # ∂l̇/∂pose at a fixed pose rate: l̇ = ∇l·q̇, so it is the Hessian of l times q̇, and (the
+    # Hessian being symmetric) the derivative of ∇l along q̇: one difference, not six
+    speed = np.maximum(np.abs(v).max(axis=1), 1e-12)[:, None]
+    step = 1e-6 / speed
+    dldq = (legs(q + step * v, v, geo)[1] - jac) / step[:, :, None]
     vmax = geo.max_velocity_mps * (1.0 - cfg.velocity_margin)
     # the margin grows with the lead: the linearisation's error does, since the plan changes
     # most far ahead, where each step's new preview and prediction reshape it
     margin = (cfg.length_margin_m + cfg.length_margin_growth_m_per_s * maps.s)[:, None]
-    hi_l = np.maximum(geo.max_length_m - margin - length, 0.0).reshape(-1)
-    lo_l = np.minimum(geo.min_length_m + margin - length, 0.0).reshape(-1)
-    hi_v = np.maximum(vmax - ldot, 0.0).reshape(-1)
-    lo_v = np.minimum(-vmax - ldot, 0.0).reshape(-1)
-    return np.vstack([Jl, Jv]), np.concatenate([lo_l, lo_v]), np.concatenate([hi_l, hi_v])
+    hi = np.concatenate([(geo.max_length_m - margin - length).reshape(-1), (vmax - ldot).reshape(-1)])
+    lo = np.concatenate([(geo.min_length_m + margin - length).reshape(-1), (-vmax - ldot).reshape(-1)])
+    return LimitRows(jac, dldq, maps.P, maps.V, np.minimum(lo, 0.0), np.maximum(hi, 0.0), lo, hi)
 
 
 def regularisation(grid: Grid, mid: PointMaps, cost: CostConfig, cfg: MpcConfig):
@@ -137,29 +188,102 @@ def build_qp(grid: Grid, mid: PointMaps, limits: PointMaps, state, u_ref: np.nda
     eye = np.eye(ns) * slack_unit
     A_rate = np.block([[Jr, -eye], [-Jr, -eye]])
     bu_rate = np.concatenate([lim - dev[near], lim + dev[near]])
-    A_lim, lo_lim, hi_lim = _limit_rows(limits, *limits.evaluate(q0, v0, u_ref)[:2], geo, cfg)
+    rows = _limit_rows(limits, *limits.evaluate(q0, v0, u_ref)[:2], geo, cfg)
     # the terminal condition: at rest at the horizon's end, Σ T_j u_j = −v0
     A_end = np.kron(T[None, :], np.eye(6)) * unit
     end = -v0 - T @ u_ref
-    A = np.vstack([np.hstack([A_lim * unit, np.zeros((A_lim.shape[0], ns))]), A_rate,
-                   np.hstack([A_end, np.zeros((6, ns))])])
-    bu = np.concatenate([np.full(6 * n, _INF), np.full(ns, _INF), hi_lim, bu_rate, end])
-    bl = np.concatenate([np.full(6 * n, -_INF), np.zeros(ns), lo_lim, np.full(2 * ns, -_INF), end])
+    # where the reference is inside a margin (its bound relaxed to hold there), the margin is
+    # restored as far as the plan can: the margin's bound with a slack at an exact L1 penalty
+    band, sign = _margin_band(rows)
+    nm = band.size
+    A_band = np.hstack([rows.rows(band) * unit * sign[:, None], np.zeros((nm, ns)), -np.eye(nm) * MARGIN_SLACK_M])
+    bu_band = sign * np.where(sign > 0, rows.hi_margin[band], rows.lo_margin[band])
+    pad = np.zeros((2 * ns, nm))
+    A = np.vstack([np.hstack([A_rate, pad]), A_band, np.hstack([A_end, np.zeros((6, ns + nm))])])
+    bu = np.concatenate([np.full(6 * n, _INF), np.full(ns + nm, _INF), bu_rate, bu_band, end])
+    bl = np.concatenate([np.full(6 * n, -_INF), np.zeros(ns + nm), np.full(2 * ns + nm, -_INF), end])
     sense = np.zeros(bu.size, dtype=np.int32)
     sense[-6:] = _EQUALITY
-    H = np.zeros((6 * n + ns, 6 * n + ns))
+    H = np.zeros((6 * n + ns + nm, 6 * n + ns + nm))
     H[:6 * n, :6 * n] = Hu * np.outer(unit, unit)
-    H[6 * n:, 6 * n:] = np.eye(ns) * SLACK_CURVATURE   # the slacks cost linearly; DAQP needs H > 0
+    H[6 * n:, 6 * n:] = np.eye(ns + nm) * SLACK_CURVATURE   # the slacks cost linearly; DAQP needs H > 0
     fvec = np.concatenate([grad * unit,
-                           cost.false_rotation_penalty_per_radps * np.repeat(T, 2)[near] * slack_unit])
-    return StepQP(H, fvec, A, bu, bl, sense, unit, 6 * n, near, A_lim.shape[0])
+                           cost.false_rotation_penalty_per_radps * np.repeat(T, 2)[near] * slack_unit,
+                           np.full(nm, MARGIN_PENALTY_PER_M * MARGIN_SLACK_M)])
+    return StepQP(H, fvec, A, bu, bl, sense, unit, 6 * n, near, rows)
+
+
+def _margin_band(rows: LimitRows):
+    """The limit rows whose reference is inside the margin, and +1 / −1 for the upper / lower bound."""
+    upper = rows.hi_margin < 0.0
+    band = np.flatnonzero(upper | (rows.lo_margin > 0.0))
+    return band, np.where(upper[band], 1.0, -1.0)
 
 
 def solve_qp(qp: StepQP):
-    """δu (N, 6) of the step's QP, or None; DAQP's exit flag (1: optimal) and its multipliers."""
-    import daqp
+    """δu (N, 6) of the step's QP, or None; DAQP's exit flag (1: optimal); the solves it took."""
+    x, flag, solves = solve_qp_variables(qp)
+    if x is None:
+        return None, flag, solves
+    return (x[:qp.nu] * qp.unit).reshape(-1, 6), flag, solves
 
-    x, _, flag, info = daqp.solve(qp.H, qp.f, qp.A, qp.bu, qp.bl, qp.sense)
-    if flag < 1 or not np.all(np.isfinite(x)):
-        return None, int(flag), None
-    return (np.asarray(x[:qp.nu]) * qp.unit).reshape(-1, 6), int(flag), np.asarray(info["lam"])
+
+def solve_qp_variables(qp: StepQP):
+    """The QP's optimum x (its own variables: δu / unit, then the slacks / slack_unit), or None;
+    DAQP's exit flag; the solves it took.
+
+    DAQP works on the QP's least-distance form: its setup factors H and transforms every
+    constraint row by the factor, in its own dense loops (~90 % of its time on these QPs), and
+    every iteration passes over every row. So (1) the change of variables is made here, with
+    LAPACK: H_u = L·Lᵀ, z_u = Lᵀ·x_u, the slacks scaled to unit curvature, and DAQP is given
+    H = I; the slacks come first, so that DAQP's simple bounds are theirs alone (δu is free);
+    (2) the limit rows are given lazily: first the leg lengths whose reference is within
+    SCREEN_ROOM_M of a bound, then, solve by solve, every other limit row the solution breaks.
+    A solution that keeps every row is the full QP's optimum (it is optimal for a relaxation
+    of it and feasible for it), so the screen changes the time, never the result."""
+    import daqp
+    from scipy.linalg import solve_triangular
+
+    nu, ns = qp.nu, qp.H.shape[0] - qp.nu
+    try:
+        chol = np.linalg.cholesky(qp.H[:nu, :nu])
+    except np.linalg.LinAlgError:
+        return None, -1, 0
+    root = np.sqrt(SLACK_CURVATURE)
+    def least_distance(A):   # the rows in z = [slacks·root, Lᵀ·x_u]
+        return np.hstack([A[:, nu:] / root, solve_triangular(chol, A[:, :nu].T, lower=True, check_finite=False).T])
+    f = np.concatenate([qp.f[nu:] / root, solve_triangular(chol, qp.f[:nu], lower=True, check_finite=False)])
+    nb = nu + ns   # the simple bounds: δu's (free, left out), then the slacks'
+    other = least_distance(qp.A)
+    bu_s, bl_s = qp.bu[nu:nb] * root, qp.bl[nu:nb] * root
+    lim = qp.limits
+    lengths = lim.lo.size // 2   # the limit rows: the leg lengths, then the leg velocities
+    keep = np.zeros(lim.lo.size, dtype=bool)
+    keep[:lengths] = np.minimum(lim.hi[:lengths], -lim.lo[:lengths]) < SCREEN_ROOM_M
+    # each solve after the first starts from the last one's active set (its rows are all given
+    # again), so it only adds the rows that were broken: DAQP's `sense` flags, 1 active, 3 at the lower bound
+    sense_lim = np.zeros(lim.lo.size, dtype=np.int32)
+    sense_fixed = np.concatenate([qp.sense[nu:nb], qp.sense[nb:]])
+    for solves in range(1, MAX_SOLVES + 1):
+        rows = np.flatnonzero(keep)
+        given = lim.rows(rows) * qp.unit
+        A = np.vstack([least_distance(np.hstack([given, np.zeros((rows.size, ns))])), other])
+        sense = np.concatenate([sense_fixed[:ns], sense_lim[rows], sense_fixed[ns:]])
+        z, _, flag, info = daqp.solve(np.eye(nb), f, A, np.concatenate([bu_s, lim.hi[rows], qp.bu[nb:]]),
+                                      np.concatenate([bl_s, lim.lo[rows], qp.bl[nb:]]), sense)
+        if flag < 1 or not np.all(np.isfinite(z)):
+            return None, int(flag), solves
+        x = np.concatenate([solve_triangular(chol.T, np.asarray(z[ns:]), lower=False, check_finite=False),
+                            np.asarray(z[:ns]) / root])
+        value = lim.values((x[:nu] * qp.unit).reshape(-1, 6))
+        broken = ~keep & ((value > lim.hi + _ROW_TOL) | (value < lim.lo - _ROW_TOL))
+        if not broken.any():
+            return x, int(flag), solves
+        keep |= broken
+        lam = np.asarray(info["lam"])
+        active = np.where(lam > 0, _ACTIVE, np.where(lam < 0, _ACTIVE_LOWER, 0)).astype(np.int32)
+        equal = sense == _EQUALITY
+        active[equal] = _EQUALITY
+        sense_lim[rows] = active[ns:ns + rows.size]
+        sense_fixed = np.concatenate([active[:ns], active[ns + rows.size:]])
+    return None, -1, MAX_SOLVES
