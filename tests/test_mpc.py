@@ -276,19 +276,6 @@ def test_leg_velocity_rows_are_the_derivative_of_the_leg_velocity(seed):
     np.testing.assert_allclose(A[6 * k:], expect.reshape(6 * k, -1), atol=1e-5)
 
 
-def test_leg_rates_are_the_jacobian_times_the_rate(setup):
-    """legs_and_rates (the exact check's and the report's) against legs_and_jacobian·rate."""
-    from mca_cli.core.pose_partials import legs_and_jacobian, legs_and_rates
-
-    rng = np.random.default_rng(5)
-    q = rng.uniform(-1, 1, (200, 6)) * [0.2, 0.2, 0.1, 0.3, 0.3, 0.5]
-    v = rng.uniform(-1, 1, (200, 6)) * [0.5, 0.5, 0.3, 0.5, 0.5, 0.8]
-    length, jac = legs_and_jacobian(q, setup.geometry)
-    got_length, got_rate = legs_and_rates(q, v, setup.geometry)
-    np.testing.assert_allclose(got_length, length, atol=1e-12)
-    np.testing.assert_allclose(got_rate, np.einsum("nkj,nj->nk", jac, v), atol=1e-12)
-
-
 @settings(max_examples=3, deadline=None)
 @given(st.integers(0, 2 ** 31 - 1))
 def test_a_plan_riding_the_stroke_does_not_fall_back(seed):
@@ -331,7 +318,7 @@ def test_blas_threads_are_restored_after_overlapping_controllers():
 def test_compiled_legs_are_the_numpy_kinematics(seed):
     """mpc_legs.legs (compiled, the controller's) against pose_partials' numpy kinematics."""
     from mca_cli.core.mpc_legs import legs
-    from mca_cli.core.pose_partials import legs_and_jacobian, legs_and_rates
+    from mca_cli.core.pose_partials import legs_and_jacobian
     from hexapods import random_hexapod
 
     rng = np.random.default_rng(seed)
@@ -341,4 +328,4 @@ def test_compiled_legs_are_the_numpy_kinematics(seed):
     length, jac, ldot = legs(q, v, geo)
     np.testing.assert_allclose(length, legs_and_jacobian(q, geo)[0], atol=1e-12)
     np.testing.assert_allclose(jac, legs_and_jacobian(q, geo)[1], atol=1e-12)
-    np.testing.assert_allclose(ldot, legs_and_rates(q, v, geo)[1], atol=1e-12)
+    np.testing.assert_allclose(ldot, np.einsum("nkj,nj->nk", legs_and_jacobian(q, geo)[1], v), atol=1e-12)

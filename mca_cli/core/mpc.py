@@ -6,8 +6,8 @@ Safety, by induction: a plan is accepted only if the exact inverse kinematics ke
 inside its length and velocity limits at every output sample of the horizon and the plan ends
 at rest (from there, holding the pose keeps every limit for ever). A step whose QP fails, or
 whose plan fails that check, goes on with the last accepted plan, shifted (it was checked the
-same way), so no sample ever leaves a limit. Pure numpy + daqp; streamed: memory flat in the
-drive's length.
+same way), so no sample ever leaves a limit. numpy, daqp and one compiled loop (mpc_legs.py);
+streamed: memory flat in the drive's length.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """The legs of many poses at once, compiled (core/jit.py): lengths, their Jacobian by the pose
 and the leg velocities of a pose rate. The same numbers as pose_partials.legs_and_jacobian and
-legs_and_rates (tests/test_mpc.py holds them to each other); the controller needs them at a
+its Jacobian times the rate (tests/test_mpc.py holds them to each other); the controller needs them at a
 few dozen points and at every output sample of a plan, every step, where numpy's overhead on
 such small arrays was most of their time (docs/mpc.md, "Real time").
 """

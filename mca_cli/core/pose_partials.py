@@ -53,24 +53,6 @@ def legs_and_jacobian(poses: np.ndarray, geometry: Geometry):
     return length, jac
 
 
-def legs_and_rates(poses: np.ndarray, rates: np.ndarray, geometry: Geometry):
-    """|l_i| and d|l_i|/dt (n, 6) each, for poses and pose rates (n, 6): the same numbers as
-    legs_and_jacobian's length and Jacobian·rate without the partial derivatives of R (the
-    leg's velocity is ṫ + ω × R·p_i, ω = R·E·Euler rate in the base frame, eq. 1–2), for the
-    exact check of every output sample of a plan."""
-    r = base_from_platform(poses[:, 3], poses[:, 4], poses[:, 5])
-    rp = r @ geometry.platform_joints_m.T                                   # (n, 3, 6)
-    legs = rp + (poses[:, :3] + np.array([0.0, 0.0, geometry.neutral_height_m]))[:, :, None]
-    legs -= geometry.base_joints_m.T
-    length = np.sqrt(np.einsum("nik,nik->nk", legs, legs))
-    omega = np.einsum("nij,nj->ni", r, body_rate_from_euler_rate(poses[:, 3], poses[:, 4], rates[:, 3:]))
-    wx, wy, wz = (omega[:, i, None] for i in range(3))
-    rx, ry, rz = rp[:, 0], rp[:, 1], rp[:, 2]
-    rate = (legs[:, 0] * (rates[:, 0, None] + wy * rz - wz * ry) + legs[:, 1] * (rates[:, 1, None] + wz * rx - wx * rz)
-            + legs[:, 2] * (rates[:, 2, None] + wx * ry - wy * rx))
-    return length, rate / length
-
-
 def cues(pose: np.ndarray, rate: np.ndarray, accel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Simulator specific force and angular rate (platform frame) of a trajectory given by its
     pose, pose rate and pose acceleration (n, 6) each: f = Rᵀ(a − g_vec), ω = E·Euler rate."""
