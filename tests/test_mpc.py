@@ -101,11 +101,15 @@ def test_report_block(runs):
 
 
 def test_a_failing_solver_keeps_the_last_plan(setup, monkeypatch):
-    """Every QP failing: every step goes on with the last plan, which is rest at neutral."""
+    """Every QP failing: every step goes on with the last plan, which is rest at neutral (and
+    the high-frequency channel moves within its reserve about it)."""
     monkeypatch.setattr(M, "solve_qp", lambda qp: (None, -1, None))
     d = braking_turn(1.5)
     b, info = M.mpc_trajectory(setup.geometry, RATE_HZ, d.accel_mps2, d.omega_radps, FAST, DEFAULT_COST)
     assert info.fallbacks == info.steps > 0
+    np.testing.assert_array_equal(b.pose[:, 3:], 0.0)
+    assert np.linalg.norm(b.pose[:, :3], axis=1).max() <= FAST.hf_stroke_share * setup.geometry.stroke_m + 1e-12
+    b, _ = M.mpc_trajectory(setup.geometry, RATE_HZ, d.accel_mps2, d.omega_radps, replace(FAST, hf_channel=False))
     np.testing.assert_array_equal(b.pose, 0.0)
 
 
@@ -329,3 +333,92 @@ def test_compiled_legs_are_the_numpy_kinematics(seed):
     np.testing.assert_allclose(length, legs_and_jacobian(q, geo)[0], atol=1e-12)
     np.testing.assert_allclose(jac, legs_and_jacobian(q, geo)[1], atol=1e-12)
     np.testing.assert_allclose(ldot, np.einsum("nkj,nj->nk", legs_and_jacobian(q, geo)[1], v), atol=1e-12)
+
+
+def vibration(duration_s: float, rms_mps2: float, seed: int) -> np.ndarray:
+    """5–20 Hz band-limited noise per axis (road texture, engine), `rms_mps2` per axis."""
+    from scipy import signal
+
+    rng = np.random.default_rng(seed)
+    sos = signal.butter(4, [5.0, 20.0], "bandpass", fs=RATE_HZ, output="sos")
+    acc = signal.sosfiltfilt(sos, rng.standard_normal((int(duration_s * RATE_HZ), 3)), axis=0)
+    return acc * rms_mps2 / acc.std(axis=0)
+
+
+def test_the_high_frequency_channel_cues_vibration_at_preview_0(setup):
+    """Vibration alone (0.3 m/s² per axis, 5–20 Hz), causal, a 25 Hz controller: the plan holds
+    each acceleration for four output samples and knows only the present, so alone it does
+    worse than no motion. The channel alone, linear and unclipped on a platform at rest (its
+    third-order washout's transfer function, simulated here by scipy), would leave cost C_hf;
+    plan + channel must get at least 3/4 of the way from no motion (C_0) to it."""
+    from scipy import signal
+
+    acc = vibration(4.0, 0.3, seed=5)
+    n, om = acc.shape[0], np.zeros_like(acc)
+    veh = specific_force(acc)
+    def cost(f):
+        return cue_cost(veh, om, f, np.zeros_like(f), DEFAULT_COST).per_second
+    c_none = cost(specific_force(np.zeros_like(acc)))
+    w = 2 * math.pi * FAST.hf_cutoff_hz
+    washout = signal.lti([1, 0, 0, 0], np.polymul([1, 2 * w, w * w], [1, w]))
+    t = np.arange(n) / RATE_HZ
+    c_hf = cost(specific_force(np.column_stack([signal.lsim(washout, acc[:, i], t)[1] for i in range(3)])))
+    assert c_hf < 0.5 * c_none   # the band lies above the cut-off
+    geo = setup.geometry
+    b, info = M.mpc_trajectory(geo, RATE_HZ, acc, om, FAST, DEFAULT_COST)
+    assert cost(b.sim_f_mps2) <= c_hf + 0.25 * (c_none - c_hf), (cost(b.sim_f_mps2), c_hf, c_none)
+    off, _ = M.mpc_trajectory(geo, RATE_HZ, acc, om, replace(FAST, hf_channel=False), DEFAULT_COST)
+    assert cost(off.sim_f_mps2) > c_none   # without the channel: worse than no motion
+    lengths = leg_lengths_independent(geo, b.pose)
+    assert lengths.min() >= geo.min_length_m and lengths.max() <= geo.max_length_m
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2 ** 31 - 1))
+def test_the_channel_bounds_hold_on_the_exact_kinematics(seed):
+    """The bounds the channel's reserve rests on (core/mpc_hf.py), on the independent inverse
+    kinematics of a generated platform at a random pose and rate: a translation x changes every
+    leg's length by at most |x|, and with |x| ≤ d and |ẋ| ≤ velocity_clip(rate) every leg's
+    velocity by at most the velocity reserve (velocities by central differences in time)."""
+    from mca_cli.core.mpc_hf import HighFrequencyChannel
+    from hexapods import random_hexapod
+
+    rng = np.random.default_rng(seed)
+    geo = random_hexapod(rng)
+    ch = HighFrequencyChannel(geo, replace(FAST, hf_stroke_share=0.05, hf_velocity_share=0.3), RATE_HZ)
+    q = rng.uniform(-1, 1, 6) * [0.3, 0.3, 0.2, 0.3, 0.3, 0.5] * geo.stroke_m
+    v = rng.uniform(-1, 1, 6) * [1.0, 1.0, 0.5, 1.5, 1.5, 1.5] * geo.max_velocity_mps
+    x = rng.standard_normal(3)
+    x *= ch.length_m * rng.uniform(0, 1) / np.linalg.norm(x)
+    speed = ch.velocity_clip(v)
+    xdot = rng.standard_normal(3)
+    xdot *= speed / np.linalg.norm(xdot)
+    h = 1e-6
+    def lengths(pose, rate, shift=np.zeros(3), shift_rate=np.zeros(3)):
+        at = [pose + tau * rate + np.r_[shift + tau * shift_rate, 0, 0, 0] for tau in (-h, 0.0, h)]
+        lg = leg_lengths_independent(geo, np.array(at))
+        return lg[1], (lg[2] - lg[0]) / (2 * h)
+    l_plan, ldot_plan = lengths(q, v)
+    l_both, ldot_both = lengths(q, v, x, xdot)
+    assert np.abs(l_both - l_plan).max() <= np.linalg.norm(x) + 1e-9
+    assert np.abs(ldot_both - ldot_plan).max() <= ch.velocity_mps + 1e-6
+
+
+@settings(max_examples=3, deadline=None)
+@given(st.integers(0, 2 ** 31 - 1))
+def test_no_sample_leaves_a_limit_with_the_channel(seed):
+    """A drive asking more than the platform gives, with strong vibration (1 m/s² per axis), on
+    generated platforms at preview 0: plans ride the limits and the channel is clipped, and no
+    sample of plan + channel leaves a limit (independent IK); the bounds alone keep it, the
+    exact check's safety net never refuses the channel."""
+    from hexapods import random_hexapod
+
+    geo = random_hexapod(np.random.default_rng(seed))
+    d = braking_turn(4.0)
+    acc = d.accel_mps2 + vibration(4.0, 1.0, seed=seed % 1000)
+    b, info = M.mpc_trajectory(geo, RATE_HZ, acc, d.omega_radps, FAST)
+    lengths = leg_lengths_independent(geo, b.pose)
+    assert lengths.min() >= geo.min_length_m and lengths.max() <= geo.max_length_m
+    assert np.abs(b.velocities_mps).max() <= geo.max_velocity_mps
+    assert np.abs(np.diff(lengths, axis=0)).max() * RATE_HZ <= geo.max_velocity_mps * 1.01
+    assert info.hf_dropped == 0 and info.hf_clipped > 0

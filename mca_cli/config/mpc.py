@@ -29,6 +29,10 @@ class MpcConfig:
     preview_error_mps2_per_s: float = 0.0   # the preview's error grows this much per second of lead [m/s² per s]
     preview_error_correlation_s: float = 1.0   # the error's correlation time [s]
     seed: int = 0                        # the preview error's random seed
+    hf_channel: bool = True              # the output-rate high-frequency channel on top of the plan (core/mpc_hf.py)
+    hf_cutoff_hz: float = 2.0            # its washout's cut-off (third order: the residual's slow part never reaches it)
+    hf_stroke_share: float = 0.005       # its excursion, this share of the stroke, reserved in the plan's stroke ...
+    hf_velocity_share: float = 0.04     # ... and its leg velocity, this share of max_velocity
 
 
 DEFAULT_MPC = MpcConfig()
@@ -61,6 +65,10 @@ def mpc_from_keys(k: Keys) -> MpcConfig:
         preview_error_correlation_s=k.number("preview_error_correlation_s", d.preview_error_correlation_s,
                                              positive=True),
         seed=int(seed),
+        hf_channel=k.boolean("hf_channel", d.hf_channel),
+        hf_cutoff_hz=k.number("hf_cutoff_hz", d.hf_cutoff_hz, lo=0.5, hi=20.0),
+        hf_stroke_share=k.number("hf_stroke_share", d.hf_stroke_share, nonnegative=True, hi=0.05),
+        hf_velocity_share=k.number("hf_velocity_share", d.hf_velocity_share, nonnegative=True, hi=0.3),
     )
     k.reject_unknown()
     return cfg

@@ -15,7 +15,7 @@ from __future__ import annotations
 import threading
 import time
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -25,6 +25,7 @@ from mca_cli.config.mpc import DEFAULT_MPC, MpcConfig
 from mca_cli.conventions import specific_force
 from mca_cli.core.engine import Block
 from mca_cli.core.mpc_grid import block_sizes, grid_maps, interval_means, make_grid
+from mca_cli.core.mpc_hf import HighFrequencyChannel, channel_reserve
 from mca_cli.core.mpc_predict import Predictor
 from mca_cli.core.mpc_qp import SOLVER, build_qp, regularisation, solve_qp
 from mca_cli.core.mpc_legs import compiled as compiled_legs
@@ -77,6 +78,8 @@ class MpcInfo:
     seed: int
     steps: int = 0
     fallbacks: int = 0           # steps that went on with the last plan, shifted
+    hf_clipped: int = 0          # output samples at which the high-frequency channel was clipped
+    hf_dropped: int = 0          # steps whose channel output the exact check refused (the plan alone)
     statuses: dict = field(default_factory=dict)
     step_times_s: list = field(default_factory=list)
     wall_s: float = 0.0          # the controller's time over the drive
@@ -92,6 +95,7 @@ class MpcInfo:
                 "intervals": self.intervals, "preview_s": self.preview_s,
                 "preview_error_mps2_per_s": self.preview_error_mps2_per_s, "seed": self.seed,
                 "steps": self.steps, "fallbacks": self.fallbacks, "qp_statuses": dict(self.statuses),
+                "hf_clipped_samples": self.hf_clipped, "hf_dropped_steps": self.hf_dropped,
                 "step_time_ms": {"median": float(np.median(times) * 1e3),
                                  "p99": float(np.percentile(times, 99) * 1e3), "max": float(times.max() * 1e3)},
                 "real_time_factor": duration / self.wall_s if self.wall_s > 0 else None}
@@ -109,6 +113,12 @@ class MpcCueing:
                  cost: CostConfig = DEFAULT_COST, progress=None, expected_samples: int | None = None):
         self.geo, self.cfg, self.cost = geometry, cfg, cost
         compiled_legs()
+        # the high-frequency channel's reserve (docs/mpc.md): the plan's exact check keeps it
+        # free and the QP's margins grow by it
+        self.reserve_m, self.reserve_mps = channel_reserve(geometry, cfg)
+        self.qp_cfg = replace(cfg, length_margin_m=cfg.length_margin_m + self.reserve_m,
+                              velocity_margin=cfg.velocity_margin + self.reserve_mps / geometry.max_velocity_mps)
+        self.channel = HighFrequencyChannel(geometry, cfg, rate_hz) if cfg.hf_channel else None
         # the grids of the steps, by their phase within the largest interval (docs/mpc.md)
         self.rate_hz, self.top = float(rate_hz), block_sizes(cfg, rate_hz)[-1]
         self._grids: dict = {}
@@ -149,9 +159,9 @@ class MpcCueing:
         while self._in.shape[0] - n_out >= need and self._in.shape[0] > n_out:
             step = min(k, self._in.shape[0] - n_out)
             self._step(self._in[n_out:])
-            poses.append(self.plan[0][:step])
-            rates.append(self.plan[1][:step])
-            accs.append(self.plan[2][:step])
+            out = self._with_channel(step, self._in[n_out:n_out + step, :3])
+            for acc_list, x in zip((poses, rates, accs), out):
+                acc_list.append(x)
             self._advance(step)
             n_out += step
         if not n_out:
@@ -175,7 +185,7 @@ class MpcCueing:
         q0, v0 = self.plan[0][0], self.plan[1][0]
         a_prev = self.plan[2][0]
         u_ref = self._reference(g)
-        qp = build_qp(g, mid, limits, (q0, v0, a_prev), u_ref, veh, self.geo, self.cost, self.cfg, const)
+        qp = build_qp(g, mid, limits, (q0, v0, a_prev), u_ref, veh, self.geo, self.cost, self.qp_cfg, const)
         du, flag, _ = solve_qp(qp)
         info.statuses[str(flag)] = info.statuses.get(str(flag), 0) + 1
         accepted = False
@@ -189,12 +199,29 @@ class MpcCueing:
         info.steps += 1
         info.step_times_s.append(time.perf_counter() - t0)
 
+    def _with_channel(self, step: int, veh_accel: np.ndarray):
+        """The plan's next `step` output samples with the high-frequency channel added; the
+        plan's alone (and the channel at rest again) if the exact check refused them, which
+        the channel's bounds rule out (docs/mpc.md): a safety net, counted."""
+        plan = [x[:step] for x in self.plan]
+        if self.channel is None:
+            return plan
+        out = self.channel.apply(self.plan[0], self.plan[1], self.plan[2], veh_accel)
+        self.info.hf_clipped = self.channel.clipped
+        length, _, ldot = legs(out[0], out[1], self.geo)
+        g = self.geo
+        if length.max() <= g.max_length_m and length.min() >= g.min_length_m and np.abs(ldot).max() <= g.max_velocity_mps:
+            return out
+        self.channel.reset()
+        self.info.hf_dropped += 1
+        return plan
+
     def _grid(self, phase: int):
         """The grid of a step at `phase` and its maps (made once per phase)."""
         if phase not in self._grids:
             g = make_grid(self.cfg, self.rate_hz, phase)
             maps = grid_maps(g)
-            self._grids[phase] = (g, *maps, regularisation(g, maps[0], self.cost, self.cfg))
+            self._grids[phase] = (g, *maps, regularisation(g, maps[0], self.cost, self.qp_cfg))
         return self._grids[phase]
 
     def _extend(self, n: int) -> None:
@@ -223,11 +250,12 @@ class MpcCueing:
         return [q, v, a]
 
     def _within_limits(self, plan) -> bool:
-        """Every output sample of the horizon inside the legs' length and velocity limits (exact IK)."""
+        """Every output sample of the horizon inside the legs' length and velocity limits less
+        the high-frequency channel's reserve (exact IK)."""
         length, _, ldot = legs(plan[0], plan[1], self.geo)
-        g = self.geo
-        return bool(length.max() <= g.max_length_m and length.min() >= g.min_length_m
-                    and np.abs(ldot).max() <= g.max_velocity_mps)
+        g, d = self.geo, self.reserve_m
+        return bool(length.max() <= g.max_length_m - d and length.min() >= g.min_length_m + d
+                    and np.abs(ldot).max() <= g.max_velocity_mps - self.reserve_mps)
 
     def _advance(self, step: int) -> None:
         """The plan `step` samples on, held at rest at its end beyond the horizon."""
