@@ -30,6 +30,7 @@ from hexapods import leg_lengths_independent
 
 RATE_HZ = 100.0
 FAST = MpcConfig(controller_rate_hz=25.0, horizon_s=3.0)   # a light controller for the tests
+FAST_HF = replace(FAST, hf_channel=True)                   # the same with the high-frequency channel
 
 
 def braking_turn(duration_s: float = 5.0) -> Drive:
@@ -102,15 +103,15 @@ def test_report_block(runs):
 
 def test_a_failing_solver_keeps_the_last_plan(setup, monkeypatch):
     """Every QP failing: every step goes on with the last plan, which is rest at neutral (and
-    the high-frequency channel moves within its reserve about it)."""
+    the high-frequency channel, where it is on, moves within its reserve about it)."""
     monkeypatch.setattr(M, "solve_qp", lambda qp: (None, -1, None))
     d = braking_turn(1.5)
     b, info = M.mpc_trajectory(setup.geometry, RATE_HZ, d.accel_mps2, d.omega_radps, FAST, DEFAULT_COST)
     assert info.fallbacks == info.steps > 0
+    np.testing.assert_array_equal(b.pose, 0.0)
+    b, _ = M.mpc_trajectory(setup.geometry, RATE_HZ, d.accel_mps2, d.omega_radps, FAST_HF)
     np.testing.assert_array_equal(b.pose[:, 3:], 0.0)
     assert np.linalg.norm(b.pose[:, :3], axis=1).max() <= FAST.hf_stroke_share * setup.geometry.stroke_m + 1e-12
-    b, _ = M.mpc_trajectory(setup.geometry, RATE_HZ, d.accel_mps2, d.omega_radps, replace(FAST, hf_channel=False))
-    np.testing.assert_array_equal(b.pose, 0.0)
 
 
 def test_streamed_in_any_blocks_is_the_whole(setup):
@@ -365,9 +366,9 @@ def test_the_high_frequency_channel_cues_vibration_at_preview_0(setup):
     c_hf = cost(specific_force(np.column_stack([signal.lsim(washout, acc[:, i], t)[1] for i in range(3)])))
     assert c_hf < 0.5 * c_none   # the band lies above the cut-off
     geo = setup.geometry
-    b, info = M.mpc_trajectory(geo, RATE_HZ, acc, om, FAST, DEFAULT_COST)
+    b, info = M.mpc_trajectory(geo, RATE_HZ, acc, om, FAST_HF, DEFAULT_COST)
     assert cost(b.sim_f_mps2) <= c_hf + 0.25 * (c_none - c_hf), (cost(b.sim_f_mps2), c_hf, c_none)
-    off, _ = M.mpc_trajectory(geo, RATE_HZ, acc, om, replace(FAST, hf_channel=False), DEFAULT_COST)
+    off, _ = M.mpc_trajectory(geo, RATE_HZ, acc, om, FAST, DEFAULT_COST)
     assert cost(off.sim_f_mps2) > c_none   # without the channel: worse than no motion
     lengths = leg_lengths_independent(geo, b.pose)
     assert lengths.min() >= geo.min_length_m and lengths.max() <= geo.max_length_m
@@ -385,7 +386,7 @@ def test_the_channel_bounds_hold_on_the_exact_kinematics(seed):
 
     rng = np.random.default_rng(seed)
     geo = random_hexapod(rng)
-    ch = HighFrequencyChannel(geo, replace(FAST, hf_stroke_share=0.05, hf_velocity_share=0.3), RATE_HZ)
+    ch = HighFrequencyChannel(geo, replace(FAST_HF, hf_stroke_share=0.05, hf_velocity_share=0.3), RATE_HZ)
     q = rng.uniform(-1, 1, 6) * [0.3, 0.3, 0.2, 0.3, 0.3, 0.5] * geo.stroke_m
     v = rng.uniform(-1, 1, 6) * [1.0, 1.0, 0.5, 1.5, 1.5, 1.5] * geo.max_velocity_mps
     x = rng.standard_normal(3)
@@ -416,7 +417,7 @@ def test_no_sample_leaves_a_limit_with_the_channel(seed):
     geo = random_hexapod(np.random.default_rng(seed))
     d = braking_turn(4.0)
     acc = d.accel_mps2 + vibration(4.0, 1.0, seed=seed % 1000)
-    b, info = M.mpc_trajectory(geo, RATE_HZ, acc, d.omega_radps, FAST)
+    b, info = M.mpc_trajectory(geo, RATE_HZ, acc, d.omega_radps, FAST_HF)
     lengths = leg_lengths_independent(geo, b.pose)
     assert lengths.min() >= geo.min_length_m and lengths.max() <= geo.max_length_m
     assert np.abs(b.velocities_mps).max() <= geo.max_velocity_mps
