@@ -93,7 +93,10 @@ SETUP_OPTIONS = {
     "params": (Annotated[Optional[Path], typer.Option("--params", help="Latched parameters from `mca runin` to start from.")], None),
     "force_params": (Annotated[bool, typer.Option("--force-params", help="Accept a latched file made for another geometry.")], False),
     "rate_hz": (Annotated[Optional[float], typer.Option("--rate-hz", help="MCA rate [Hz], overrides the washout config.")], None),
-    "mode": (Annotated[Optional[Mode], typer.Option("--mode", help="Adaptive mode, overrides the washout config.")], None),
+    "mode": (Annotated[Optional[Mode], typer.Option("--mode", help=(
+        "Adaptive mode, overrides the washout config (shipped: release). release: latch during an "
+        "event, give the factors back once the stored motion allows (covered by the map); latch: the "
+        "paper's, keep the lowest factor; restore: follow the map back up (not covered)."))], None),
     "cost": (Annotated[Optional[Path], typer.Option("--cost", help="Cue cost YAML: thresholds and weights of the "
                                                         "cost every fidelity judgement uses (default: shipped "
                                                         "configs/cost.yaml, docs/fidelity.md).")], None),

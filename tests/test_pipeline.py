@@ -91,7 +91,8 @@ def test_compare_streamed_equals_whole_arrays(tmp_path, monkeypatch):
     for name, res in (("classical", classical), ("adaptive", adaptive)):
         paths = path_limit_watch(SETUP.washout, SETUP.map) if name == "adaptive" else None
         want = replay_report(res, SETUP.geometry, algorithm=name, inputs={"drive": "synthetic.csv", **SETUP.inputs()},
-                             notes=drive.notes, cost=SETUP.cost, paths=paths)
+                             notes=drive.notes, cost=SETUP.cost, paths=paths,
+                             mode=SETUP.washout.adaptive.mode if name == "adaptive" else None)
         assert_reports_equal(c.reports[name].to_json(), want.to_json())
     assert c.reports["classical"].violated and c.reports["adaptive"].scale_final < 0.99
     exc = np.abs(classical.block.lengths_m - SETUP.geometry.mid_length_m).max(axis=0)

@@ -92,3 +92,32 @@ def test_the_slacks_come_from_the_maps_battery_extremes(setup):
     assert bare.battery_max_excursion is None and slacks(bare) == pytest.approx((0.04, 0.04))
     odd = map_from_mapping(map_to_mapping(smap, derivation={"battery_max_excursion": "high"}), "odd.yaml")
     assert odd.battery_max_velocity is None
+
+
+def test_the_report_names_the_mode_and_counts_the_releases(setup):
+    """report.json's `adaptive` block: the mode, and the stretches over which the scale factor
+    rose, counted over blocks of uneven length as a plain loop over the whole trace counts them;
+    report.md says the factors were given back (release) or latched (latch)."""
+    from mca_cli.analysis.report import ReportSums
+    from mca_cli.render.report_markdown import factor_sentence
+
+    d = road_drives(setup.washout.rate_hz)["town and country x0.7, 50 Hz, vibration 3 m/s² 5-15 Hz"]
+    res = run(setup, d, adaptive=True)
+    scale = res.block.scale
+    rises, rising = 0, False
+    for k in range(1, scale.size):
+        up = scale[k] > scale[k - 1]
+        rises += up and not rising
+        rising = up
+    assert rises >= 1
+    sums = ReportSums(setup.geometry, setup.washout.rate_hz, setup.cost, mode="release")
+    cuts = [0, 1, 2, 777, 5000, scale.size // 2, scale.size - 1, scale.size]
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        sums.add(res.time_s[a:b], res.block.rows(a, b), res.veh_f_mps2[a:b], res.veh_w_radps[a:b])
+    rep = sums.report(res.latched, algorithm="adaptive", inputs={})
+    assert rep.adaptive.mode == "release" and rep.adaptive.scale_rises == rises
+    assert rep.to_json()["adaptive"] == {"mode": "release", "scale_rises": rises}
+    assert f"rose again {rises} time" in factor_sentence(rep) and "latched" not in factor_sentence(rep)
+    latch = ReportSums(setup.geometry, setup.washout.rate_hz, setup.cost, mode="latch")
+    latch.add(res.time_s, res.block, res.veh_f_mps2, res.veh_w_radps)
+    assert "Final latched factors" in factor_sentence(latch.report(res.latched, algorithm="adaptive", inputs={}))

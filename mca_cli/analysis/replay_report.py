@@ -291,6 +291,14 @@ class SolverInfo(_Part):
         return cls(**{**d, "qp_statuses": dict(d["qp_statuses"])})
 
 
+@dataclass(frozen=True)
+class AdaptiveInfo(_Part):
+    """An adaptive run's high-level mode (latch, release or restore; docs/algorithm.md) and the
+    number of stretches over which its scale factor rose again (0 in latch mode)."""
+    mode: str
+    scale_rises: int
+
+
 # --- model-predictive cueing (docs/mpc.md) ------------------------------------------------
 
 @dataclass(frozen=True)
@@ -346,6 +354,7 @@ class ReplayReport(_Part):
     # adaptive runs on a map with path limits: {limit that acted: samples it acted on}
     # (analysis/path_limits.py); empty when none did
     path_limits_acted: dict[str, int] | None = field(default=None, metadata={"omit_if_none": True})
+    adaptive: AdaptiveInfo | None = field(default=None, metadata={"omit_if_none": True})
 
     @property
     def violated(self) -> bool:
@@ -362,7 +371,8 @@ class ReplayReport(_Part):
                    CostReport.from_json(d["cost"]) if d.get("cost") is not None else None,
                    SolverInfo.from_json(d["optimal"]) if d.get("optimal") is not None else None,
                    MpcReport.from_json(d["mpc"]) if d.get("mpc") is not None else None,
-                   dict(d["path_limits_acted"]) if d.get("path_limits_acted") is not None else None)
+                   dict(d["path_limits_acted"]) if d.get("path_limits_acted") is not None else None,
+                   AdaptiveInfo(**d["adaptive"]) if d.get("adaptive") is not None else None)
 
     def to_pandas(self):
         """The report's numbers as a one-row pandas DataFrame (so that reports concatenate).

@@ -24,10 +24,13 @@ class ReportSums:
     gets the report of the whole; `replay_report` is this over one block."""
 
     def __init__(self, geometry: Geometry, rate_hz: float, cost: CostConfig = DEFAULT_COST,
-                 paths: PathLimitWatch | None = None):
-        """paths: an adaptive run's watch of the map's path limits (analysis/path_limits.py)."""
+                 paths: PathLimitWatch | None = None, mode: str | None = None):
+        """paths: an adaptive run's watch of the map's path limits (analysis/path_limits.py);
+        mode: an adaptive run's high-level mode (latch, release, restore), named in the report
+        with the number of times the scale factor rose again."""
         self.geometry, self.rate_hz = geometry, float(rate_hz)
-        self.paths = paths
+        self.paths, self.mode = paths, mode
+        self.scale_last, self.rising, self.rises = math.nan, False, 0
         self.n = 0
         self.violations = ViolationCounter(geometry, 1.0 / rate_hz)
         self.exc_max = np.zeros(6)
@@ -44,10 +47,19 @@ class ReportSums:
         exc = np.abs(normalised_excursion(block.lengths_m, self.geometry))
         self.exc_max = np.maximum(self.exc_max, exc.max(axis=0))
         self.scale_min = min(self.scale_min, float(block.scale.min()))
+        self._count_rises(block.scale)
         self.fidelity.add(veh_f_mps2, veh_w_radps, block.sim_f_mps2, block.sim_w_radps)
         self.cost.add(veh_f_mps2, veh_w_radps, block.sim_f_mps2, block.sim_w_radps)
         if self.paths is not None:
             self.paths.add(veh_f_mps2 - np.array([0.0, 0.0, G]), veh_w_radps, block.pose)
+
+    def _count_rises(self, scale: np.ndarray) -> None:
+        """Count the stretches over which the scale factor rises (a release or a restore giving
+        the factor back), carried across blocks."""
+        rising = np.diff(scale, prepend=scale[0] if math.isnan(self.scale_last) else self.scale_last) > 0.0
+        starts = rising & ~np.concatenate(([self.rising], rising[:-1]))
+        self.rises += int(starts.sum())
+        self.scale_last, self.rising = float(scale[-1]), bool(rising[-1])
 
     def report(self, latched: tuple[float, float], *, algorithm: str, inputs: dict,
                notes: tuple[str, ...] = (), solver: dict | None = None, mpc: dict | None = None) -> ReplayReport:
@@ -78,16 +90,19 @@ class ReportSums:
             doc["mpc"] = mpc
         if self.paths is not None:
             doc["path_limits_acted"] = self.paths.acted()
+        if self.mode is not None:
+            doc["adaptive"] = {"mode": self.mode, "scale_rises": self.rises}
         # the typed report holds what report.json holds: a non-finite number is None
         return ReplayReport.from_json(json_safe(doc))
 
 
 def replay_report(result: ReplayResult, geometry: Geometry, *, algorithm: str, inputs: dict,
                   notes: tuple[str, ...] = (), cost: CostConfig = DEFAULT_COST,
-                  paths: PathLimitWatch | None = None) -> ReplayReport:
+                  paths: PathLimitWatch | None = None, mode: str | None = None) -> ReplayReport:
     """The report of one replay; `inputs` names the files it was made with, `cost` weighs its cue
-    cost, `paths` watches an adaptive run's path limits (analysis/path_limits.py)."""
-    sums = ReportSums(geometry, result.rate_hz, cost, paths)
+    cost, `paths` watches an adaptive run's path limits (analysis/path_limits.py), `mode` names
+    an adaptive run's high-level mode."""
+    sums = ReportSums(geometry, result.rate_hz, cost, paths, mode)
     sums.add(result.time_s, result.block, result.veh_f_mps2, result.veh_w_radps)
     mpc = algorithm.startswith("mpc") and result.solver is not None
     return sums.report(result.latched, algorithm=algorithm, inputs=inputs, notes=notes,

@@ -262,8 +262,8 @@ class ReportSink:
     the run is the adaptive MCA's, whose report says whether the map's path limits acted."""
 
     def __init__(self, setup: Setup, adaptive: bool = False):
-        paths = path_limit_watch(setup.washout, setup.map) if adaptive else None
-        self.sums = ReportSums(setup.geometry, setup.washout.rate_hz, setup.cost, paths)
+        paths, mode = (path_limit_watch(setup.washout, setup.map), setup.washout.adaptive.mode) if adaptive else (None, None)
+        self.sums = ReportSums(setup.geometry, setup.washout.rate_hz, setup.cost, paths, mode)
 
     def add(self, s: Samples) -> None:
         self.sums.add(s.time_s, s.block, s.veh_f_mps2, s.veh_w_radps)

@@ -93,7 +93,7 @@ def settled(ts, ks, rs, rel, tilt):
 def _gains(washout, filter_floor: float) -> tuple:
     from mca_cli.core.washout_bounds import stored_motion_gains
 
-    factors = np.linspace(min(filter_floor, 1.0), 1.0, 5)
+    factors = np.linspace(min(filter_floor, 1.0), 1.0, 33)   # the largest gain over [floor, 1], sampled finely
     return tuple(stored_motion_gains(washout, factors).tolist())
 
 

@@ -94,7 +94,16 @@ def factor_sentence(rep: ReplayReport) -> str:
     factors = f"scale {cell(rep.scale_final)}, filter {cell(rep.filter_factor_final)}"
     if rep.algorithm != "adaptive":
         return f"Fixed factors (no adaptation): {factors}."
-    text = f"Final latched factors: {factors} (smallest scale during the drive {cell(rep.scale_min)})."
+    mode = rep.adaptive.mode if rep.adaptive is not None else "latch"
+    if mode == "latch":
+        text = f"Final latched factors: {factors} (smallest scale during the drive {cell(rep.scale_min)})."
+    else:
+        given = rep.adaptive.scale_rises
+        how = ("given back once the motion stored in the filters is small enough for the map's guarantee"
+               if mode == "release" else "following the map back up (not covered by the map's guarantee)")
+        text = (f"Mode {mode} (docs/algorithm.md): the factors are lowered by the map and {how}; the "
+                f"scale factor rose again {given} time{'s' if given != 1 else ''}. "
+                f"Final factors: {factors} (smallest scale during the drive {cell(rep.scale_min)}).")
     if rep.path_limits_acted:
         acted = ", ".join(f"{k} on {n} samples" for k, n in rep.path_limits_acted.items())
         text += (f" The map's path limits acted ({acted}): narrower than the washout's "
