@@ -347,6 +347,9 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+        jit = sys.modules.get("mca_cli.core.jit")   # loaded only by a command that compiles
+        if jit is not None:   # a kernel compile the command started and no longer needs ends with it
+            jit.stop_elsewhere()
 
 
 def _warn(message, category, filename, lineno, file=None, line=None):

@@ -149,3 +149,34 @@ def test_the_kernel_loads_without_scipy_or_cffi():
             "print(sorted(m for m in ('scipy', 'cffi') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip().splitlines()[-1] == "[]"
+
+
+def test_a_refused_log_ends_the_compile_process_its_command_started(tmp_path, monkeypatch):
+    """A first replay of a bad log: refused with exit 2, and the process it started to compile
+    the kernel is ended with the command (the console script then leaves with os._exit,
+    which runs no atexit handler)."""
+    from mca_cli.cli import main
+
+    (tmp_path / "mod").mkdir()
+    (tmp_path / "mod" / "elsewhere_wait.py").write_text(BUILD)
+    monkeypatch.setenv("PYTHONPATH", str(tmp_path / "mod"))
+    started = []
+    real = jit.CompileElsewhere
+
+    def slow_compile(module, function):   # stands for the kernel's compile: still running at the error
+        started.append(real("elsewhere_wait", "wait_long"))
+        return started[-1]
+
+    monkeypatch.setattr(jit, "CompileElsewhere", slow_compile)
+    monkeypatch.setattr(jit, "is_cached", lambda *a, **k: False)          # a cold cache
+    monkeypatch.setattr(engine, "_looked", False)
+    monkeypatch.setattr(engine, "_elsewhere", None)
+    monkeypatch.setattr(engine, "_compiled_kernel", engine._compiled_kernel.__wrapped__)
+    monkeypatch.setattr(engine._compiled_kernel, "cache_info", lambda: type("I", (), {"currsize": 0})(),
+                        raising=False)
+    bad = tmp_path / "bad.csv"
+    bad.write_text("time,ax,ay,az,wx,wy,wz\n0,1,2,3,4,5,6\n0.01,1,x,3,4,5,6\n")
+    assert main(["replay", str(bad), "--out", str(tmp_path / "out"), "--no-plots"]) == 2
+    assert len(started) == 1 and started[0]._proc.poll() is not None
+    assert not (tmp_path / "out").exists()
+

@@ -90,6 +90,16 @@ def is_cached(py_func, args: tuple[str, ...], sources=(), **options) -> bool:
         return True
 
 
+_RUNNING: set = set()   # the CompileElsewhere processes not yet waited for or stopped
+
+
+def stop_elsewhere() -> None:
+    """End every compile process still running: a command that ended before it needed what
+    they compile (a refused log) leaves none behind, whatever way the process then exits."""
+    for proc in list(_RUNNING):
+        proc.stop()
+
+
 class CompileElsewhere:
     """`module.function()` run by a second Python process of the same source tree, to compile
     loops into numba's on-disk cache while this process does other work (docs/performance.md,
@@ -101,18 +111,24 @@ class CompileElsewhere:
         code = f"import sys; sys.path.insert(0, {root!r}); import {module} as m; m.{function}()"
         self._proc = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.DEVNULL,
                                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        _RUNNING.add(self)
         atexit.register(self.stop)
 
     def wait(self) -> bool:
         """Wait for it; True if it succeeded (if not, `compile_loop` compiles here)."""
         ok = self._proc.wait() == 0
-        atexit.unregister(self.stop)
+        self._forget()
         return ok
 
     def stop(self) -> None:
         if self._proc.poll() is None:
             self._proc.kill()
             self._proc.wait()
+        self._forget()
+
+    def _forget(self) -> None:
+        _RUNNING.discard(self)
+        atexit.unregister(self.stop)
 
 
 def _digest(files: tuple[str, ...]) -> str:
