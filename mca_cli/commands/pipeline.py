@@ -363,7 +363,7 @@ def replay_file(setup: Setup, path: Path, out_dir: Path, *, algorithm: str, prof
     profile, repairs): memory independent of its length. A bad log is refused by the first
     reading pass, before anything is written."""
     note_input(path)   # before the outputs are staged: none of them may replace it
-    compiling = algorithm != "mpc" and start_compiling()   # a first command: the kernel elsewhere
+    compiling = algorithm not in ("mpc", "optimal") and start_compiling()   # a first command: the kernel elsewhere
     blocks = file_blocks(path, setup.washout.rate_hz, profile=as_profile(profile), repair=repair)
     if compiling:   # and the report's loops here
         compile_loops()

@@ -25,7 +25,7 @@ def replay(drive: str | Path, out: str | Path, *, algorithm: str = DEFAULT_ALGOR
     algorithm = check_algorithm(getattr(algorithm, "value", algorithm))
     check_out_dir(out)
     loaded = setup.load()
-    if algorithm != "mpc":   # a first command: the kernel compiled by a second process meanwhile
+    if algorithm not in ("mpc", "optimal"):   # a first command: the kernel compiled by a second process meanwhile
         from mca_cli.core.engine import start_compiling
 
         start_compiling()
