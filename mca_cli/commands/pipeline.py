@@ -262,8 +262,8 @@ class ReportSink:
     the run is the adaptive MCA's, whose report says whether the map's path limits acted."""
 
     def __init__(self, setup: Setup, adaptive: bool = False):
-        paths = path_limit_watch(setup.washout, setup.map) if adaptive else None
-        self.sums = ReportSums(setup.geometry, setup.washout.rate_hz, setup.cost, paths)
+        paths, mode = (path_limit_watch(setup.washout, setup.map), setup.washout.adaptive.mode) if adaptive else (None, None)
+        self.sums = ReportSums(setup.geometry, setup.washout.rate_hz, setup.cost, paths, mode)
 
     def add(self, s: Samples) -> None:
         self.sums.add(s.time_s, s.block, s.veh_f_mps2, s.veh_w_radps)
@@ -363,7 +363,7 @@ def replay_file(setup: Setup, path: Path, out_dir: Path, *, algorithm: str, prof
     profile, repairs): memory independent of its length. A bad log is refused by the first
     reading pass, before anything is written."""
     note_input(path)   # before the outputs are staged: none of them may replace it
-    compiling = algorithm != "mpc" and start_compiling()   # a first command: the kernel elsewhere
+    compiling = algorithm not in ("mpc", "optimal") and start_compiling()   # a first command: the kernel elsewhere
     blocks = file_blocks(path, setup.washout.rate_hz, profile=as_profile(profile), repair=repair)
     if compiling:   # and the report's loops here
         compile_loops()
