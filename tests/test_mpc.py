@@ -97,6 +97,7 @@ def test_report_block(runs):
     info = runs[1]["mpc"].solver
     assert info["solver"] == "daqp" and info["controller_rate_hz"] == 25.0 and info["preview_s"] == 0.0
     assert info["steps"] == 125 and 0 <= info["fallbacks"] <= info["steps"]
+    assert info["hf_channel"] is False and info["hf_clipped_samples"] == info["hf_dropped_steps"] == 0
     t = info["step_time_ms"]
     assert 0 < t["median"] <= t["p99"] <= t["max"] and info["real_time_factor"] > 0
 

@@ -318,6 +318,9 @@ class MpcReport(_Part):
     qp_statuses: dict[str, int]
     step_time_ms: dict[str, float]
     real_time_factor: float | None
+    hf_channel: bool = False      # the high-frequency channel on top of the plan (docs/mpc.md)
+    hf_clipped_samples: int = 0   # the high-frequency channel's clipped output samples (0 when off)
+    hf_dropped_steps: int = 0     # steps whose channel output the exact check refused
 
     @classmethod
     def from_json(cls, d: dict) -> MpcReport:

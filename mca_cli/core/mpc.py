@@ -78,6 +78,7 @@ class MpcInfo:
     seed: int
     steps: int = 0
     fallbacks: int = 0           # steps that went on with the last plan, shifted
+    hf_channel: bool = False     # the high-frequency channel on top of the plan
     hf_clipped: int = 0          # output samples at which the high-frequency channel was clipped
     hf_dropped: int = 0          # steps whose channel output the exact check refused (the plan alone)
     statuses: dict = field(default_factory=dict)
@@ -95,7 +96,7 @@ class MpcInfo:
                 "intervals": self.intervals, "preview_s": self.preview_s,
                 "preview_error_mps2_per_s": self.preview_error_mps2_per_s, "seed": self.seed,
                 "steps": self.steps, "fallbacks": self.fallbacks, "qp_statuses": dict(self.statuses),
-                "hf_clipped_samples": self.hf_clipped, "hf_dropped_steps": self.hf_dropped,
+                "hf_channel": self.hf_channel, "hf_clipped_samples": self.hf_clipped, "hf_dropped_steps": self.hf_dropped,
                 "step_time_ms": {"median": float(np.median(times) * 1e3),
                                  "p99": float(np.percentile(times, 99) * 1e3), "max": float(times.max() * 1e3)},
                 "real_time_factor": duration / self.wall_s if self.wall_s > 0 else None}
@@ -126,7 +127,7 @@ class MpcCueing:
         longest = max(self._grid(p)[0].total for p in range(0, self.top, self.per_step))
         self.predictor = Predictor(cfg, cost, 1.0 / rate_hz, self.per_step, longest)
         self.info = MpcInfo(rate_hz / self.per_step, cfg.horizon_s, self._grid(0)[0].n, cfg.preview_s,
-                            cfg.preview_error_mps2_per_s, cfg.seed, rate_hz=float(rate_hz))
+                            cfg.preview_error_mps2_per_s, cfg.seed, rate_hz=float(rate_hz), hf_channel=cfg.hf_channel)
         # the accepted plan as its trajectory at every output sample of its horizon (pose,
         # rate, acceleration; (total + 1, 6) each, at rest beyond): neutral, at rest at first
         self.plan = [np.zeros((1, 6)) for _ in range(3)]

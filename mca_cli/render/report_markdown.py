@@ -126,9 +126,11 @@ def mpc_line(m) -> str:
                if m.preview_s else "no preview (**causal**: the prediction decays toward zero)")
     t = m.step_time_ms
     rtf = "–" if m.real_time_factor is None else f"{m.real_time_factor:.2f}"
+    hf = (f"; high-frequency channel on ({m.hf_clipped_samples} samples clipped to its reserve)"
+          if m.hf_channel else "")
     return (f"Model-predictive cueing: {preview}; controller {m.controller_rate_hz:g} Hz, horizon "
             f"{m.horizon_s:g} s in {m.intervals} intervals, solver {m.solver}; {m.steps} steps, {m.fallbacks} went on "
-            f"with the last plan; step time median {t['median']:.1f} ms, p99 {t['p99']:.1f} ms, max "
+            f"with the last plan{hf}; step time median {t['median']:.1f} ms, p99 {t['p99']:.1f} ms, max "
             f"{t['max']:.1f} ms; real-time factor {rtf} (docs/mpc.md).")
 
 
