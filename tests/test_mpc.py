@@ -29,8 +29,8 @@ from mca_cli.io.drive import Drive
 from hexapods import leg_lengths_independent
 
 RATE_HZ = 100.0
-FAST = MpcConfig(controller_rate_hz=25.0, horizon_s=3.0)   # a light controller for the tests
-FAST_HF = replace(FAST, hf_channel=True)                   # the same with the high-frequency channel
+FAST = MpcConfig(controller_rate_hz=25.0, horizon_s=3.0, hf_channel=False)   # a light controller, the plan alone
+FAST_HF = replace(FAST, hf_channel=True)                   # the same with the high-frequency channel (the default)
 
 
 def braking_turn(duration_s: float = 5.0) -> Drive:

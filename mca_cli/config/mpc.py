@@ -29,8 +29,8 @@ class MpcConfig:
     preview_error_mps2_per_s: float = 0.0   # the preview's error grows this much per second of lead [m/s² per s]
     preview_error_correlation_s: float = 1.0   # the error's correlation time [s]
     seed: int = 0                        # the preview error's random seed
-    hf_channel: bool = False             # an output-rate high-frequency channel on top of the plan (core/mpc_hf.py):
-                                         # off, since its reserve costs the racetrack laps 1–2 % (docs/mpc.md)
+    hf_channel: bool = True              # an output-rate high-frequency channel on top of the plan (core/mpc_hf.py):
+                                         # road drives at preview 0 gain much, racetrack laps lose 1–2 % (docs/mpc.md)
     hf_cutoff_hz: float = 2.0            # its washout's cut-off (third order: the residual's slow part never reaches it)
     hf_stroke_share: float = 0.005       # its excursion, this share of the stroke, reserved in the plan's stroke ...
     hf_velocity_share: float = 0.04     # ... and its leg velocity, this share of max_velocity
