@@ -48,9 +48,12 @@ def check_algorithm(algorithm: str) -> str:
 
 def algorithm_label(algorithm: str, setup) -> str:
     """How a run is named in its report and plot: a classical run started from latched
-    factors (--params) runs at that fixed scale, and says so."""
+    factors (--params) runs at that fixed scale, and says so; an adaptive run names its mode
+    (release, latch or restore: docs/algorithm.md)."""
     if algorithm == "classical" and setup.latched is not None:
         return f"classical from latched factors (scale {setup.latched.scale:.3f})"
+    if algorithm == "adaptive":
+        return f"adaptive ({setup.washout.adaptive.mode} mode)"
     return algorithm
 
 

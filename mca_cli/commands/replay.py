@@ -47,7 +47,7 @@ def _factor_note(rep) -> str:
         acted = ", path limits acted" if rep.path_limits_acted else ""
         if rep.adaptive is None or rep.adaptive.mode == "latch":
             return f", latched scale {rep.scale_final:.3f}{acted}"
-        return (f", {rep.adaptive.mode} mode: final scale {rep.scale_final:.3f} (lowest {rep.scale_min:.3f}, "
+        return (f", final scale {rep.scale_final:.3f} (lowest {rep.scale_min:.3f}, "
                 f"given back {rep.adaptive.scale_rises}×){acted}")
     if rep.algorithm == "classical" and rep.scale_final != 1.0:
         return f", fixed scale {rep.scale_final:.3f}"
