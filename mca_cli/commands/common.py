@@ -19,6 +19,7 @@ from mca_cli.errors import InputError
 # unless told otherwise (`--algorithm classical`).
 DEFAULT_ALGORITHM = "adaptive"
 ALGORITHMS = ("classical", "adaptive", "optimal", "mpc")   # optimal: offline, the fidelity bound (docs/optimal.md)
+KERNEL_ALGORITHMS = ("classical", "adaptive")   # the ones the compiled kernel runs (optimal and mpc do not)
 
 Progress = Callable[[int, int], None] | None
 

@@ -35,7 +35,7 @@ from mca_cli.analysis.path_limits import path_limit_watch
 from mca_cli.analysis.replay_report import ReplayReport
 from mca_cli.analysis.report import ReportSums, compile_loops
 from mca_cli.analysis.violations import ViolationCounter
-from mca_cli.commands.common import Progress, algorithm_label
+from mca_cli.commands.common import KERNEL_ALGORITHMS, Progress, algorithm_label
 from mca_cli.commands.htmlreport import HTML_NAME, html_image, write_report_html
 from mca_cli.commands.options import TraceOptions
 from mca_cli.config.inputs import note_input
@@ -363,7 +363,7 @@ def replay_file(setup: Setup, path: Path, out_dir: Path, *, algorithm: str, prof
     profile, repairs): memory independent of its length. A bad log is refused by the first
     reading pass, before anything is written."""
     note_input(path)   # before the outputs are staged: none of them may replace it
-    compiling = algorithm not in ("mpc", "optimal") and start_compiling()   # a first command: the kernel elsewhere
+    compiling = algorithm in KERNEL_ALGORITHMS and start_compiling()   # a first command: the kernel elsewhere
     blocks = file_blocks(path, setup.washout.rate_hz, profile=as_profile(profile), repair=repair)
     if compiling:   # and the report's loops here
         compile_loops()

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from mca_cli.commands.common import DEFAULT_ALGORITHM, Outcome, Progress, algorithm_label, check_algorithm
+from mca_cli.commands.common import DEFAULT_ALGORITHM, KERNEL_ALGORITHMS, Outcome, Progress, algorithm_label, check_algorithm
 from mca_cli.commands.options import Repair, SetupOptions, TraceOptions
 
 
@@ -25,7 +25,7 @@ def replay(drive: str | Path, out: str | Path, *, algorithm: str = DEFAULT_ALGOR
     algorithm = check_algorithm(getattr(algorithm, "value", algorithm))
     check_out_dir(out)
     loaded = setup.load()
-    if algorithm not in ("mpc", "optimal"):   # a first command: the kernel compiled by a second process meanwhile
+    if algorithm in KERNEL_ALGORITHMS:   # a first command: the kernel compiled by a second process meanwhile
         from mca_cli.core.engine import start_compiling
 
         start_compiling()
