@@ -88,8 +88,6 @@ class MpcInfo:
     rate_hz: float = 100.0
 
     def as_dict(self) -> dict:
-        import daqp  # noqa: F401  (its version, where it has one)
-
         times = np.array(self.step_times_s) if self.step_times_s else np.zeros(1)
         duration = self.samples / self.rate_hz
         return {"solver": SOLVER, "controller_rate_hz": self.controller_rate_hz, "horizon_s": self.horizon_s,
