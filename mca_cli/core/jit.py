@@ -66,11 +66,16 @@ def compile_loop(py_func, args: tuple[str, ...], sources=(), **options):
     functions it calls, the constants it reads); an edit of any of them recompiles it.
     Compilation is then disabled: a call of another signature is an error, not a silent
     second compile."""
+    numba, sig = _prepare(py_func, args, sources)
+    return numba.njit(sig, cache=True, **options)(py_func)
+
+
+def _prepare(py_func, args: tuple[str, ...], sources):
+    """numba and the loop's signature, with its sources registered for `SourceLocator`."""
     numba = import_numba()
     _install_locator()
     _SOURCES[py_func] = (py_func.__code__.co_filename, *sources)
-    sig = numba.types.void(*(array_type(a) for a in args))
-    return numba.njit(sig, cache=True, **options)(py_func)
+    return numba, numba.types.void(*(array_type(a) for a in args))
 
 
 def is_cached(py_func, args: tuple[str, ...], sources=(), **options) -> bool:
@@ -78,10 +83,7 @@ def is_cached(py_func, args: tuple[str, ...], sources=(), **options) -> bool:
     would load it (its sources unchanged, the same numba and processor): False when
     `compile_loop` would compile it. Reads the cache's index only; True when this numba's
     cache cannot be inspected (then nothing is done differently)."""
-    numba = import_numba()
-    _install_locator()
-    _SOURCES[py_func] = (py_func.__code__.co_filename, *sources)
-    sig = numba.types.void(*(array_type(a) for a in args))
+    numba, sig = _prepare(py_func, args, sources)
     try:
         lazy = numba.njit(cache=True, **options)(py_func)
         cache = lazy._cache
