@@ -37,6 +37,7 @@ from mca_cli.config.scalemap import ScaleMap, generate_map
 from mca_cli.config.washout import WashoutConfig
 from mca_cli.core import workspace as W
 from mca_cli.core.manoeuvres import battery, fidelity_drives
+from mca_cli.core.release import MARGIN
 from mca_cli.core.washout_bounds import path_bounds, translation_step_speed
 from mca_cli.errors import InputError
 
@@ -220,7 +221,7 @@ def fidelity_score(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, d
 
 def derive_map(geometry: Geometry, washout: WashoutConfig, *, tilt_reserve: float = TILT_RESERVE,
                tilt_speed_share: float = 0.25, instant_speed_share: float = 0.9, hold_excursion: float = 0.9,
-               margin: float = 0.92, filter_floor: float = 0.4, a_stop_mps2: float | None = None,
+               margin: float = MARGIN, filter_floor: float = 0.4, a_stop_mps2: float | None = None,
                source: str = "map generate", progress=None) -> tuple[ScaleMap, Derivation]:
     """The map for this geometry and washout, and how it was derived (see the module's rule).
     progress(done, total): after each setting of the path narrowing, full and velocity trigger

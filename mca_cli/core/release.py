@@ -97,7 +97,7 @@ def _gains(washout, filter_floor: float) -> tuple:
     return tuple(stored_motion_gains(washout, factors).tolist())
 
 
-MARGIN = 0.92   # what a map's battery must stay within (map_derivation.derive_map's margin)
+MARGIN = 0.92   # what a map's battery must stay within (map_derivation.derive_map's default margin)
 
 
 def slacks(smap) -> tuple[float, float]:
