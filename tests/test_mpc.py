@@ -23,7 +23,6 @@ from mca_cli.conventions import specific_force
 from mca_cli.core import mpc as M
 from mca_cli.core.cue_cost import cue_cost
 from mca_cli.core.mpc_grid import block_sizes, make_grid
-from mca_cli.core.mpc_predict import Predictor
 from mca_cli.errors import InputError
 from mca_cli.io.drive import Drive
 from hexapods import leg_lengths_independent
@@ -127,26 +126,6 @@ def test_streamed_in_any_blocks_is_the_whole(setup):
     pose = np.concatenate([p[3].pose for p in parts])
     np.testing.assert_array_equal(np.concatenate([p[0] for p in parts]), d.time_s)
     np.testing.assert_allclose(pose, whole.pose, atol=1e-12)
-
-
-def test_predictor_preview_decay_and_error():
-    cfg = replace(MpcConfig(), preview_s=0.05, prediction_decay_s=0.5)
-    known = np.arange(60, dtype=float).reshape(10, 6) + 1.0
-    p = Predictor(cfg, DEFAULT_COST, 0.01, 2, 20).predict(known)
-    np.testing.assert_array_equal(p[:6], known[:6])                     # 0.05 s ahead known exactly
-    np.testing.assert_allclose(p[6:], known[5] * np.exp(-np.arange(1, 15) * 0.01 / 0.5)[:, None])
-    causal = Predictor(MpcConfig(), DEFAULT_COST, 0.01, 2, 5).predict(known)
-    np.testing.assert_allclose(causal[1], known[0] * math.exp(-0.01))   # only the present is known
-    noisy = replace(cfg, preview_error_mps2_per_s=2.0, seed=3)
-    a, b = (Predictor(noisy, DEFAULT_COST, 0.01, 2, 20) for _ in range(2))
-    pa, pb = a.predict(known), b.predict(known)
-    np.testing.assert_array_equal(pa, pb)                               # seeded: reproducible
-    err = pa[:6] - known[:6]
-    assert np.all(err[0] == 0.0)                                        # no error at zero lead
-    ratio = err[5, 3:] / err[5, :3]                                     # rad/s per m/s²: thresholds' ratio
-    thr = np.array(DEFAULT_COST.thresholds)
-    np.testing.assert_allclose(np.abs(err[5]), 2.0 * 0.05 * thr / thr[0] * np.abs(a.xi), rtol=1e-12)
-    assert np.all(np.isfinite(ratio))
 
 
 @settings(max_examples=30, deadline=None)

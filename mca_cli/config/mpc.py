@@ -19,7 +19,9 @@ class MpcConfig:
     horizon_s: float = 4.0               # how far each plan looks ahead [s]
     blocks_per_level: int = 2            # move blocking: this many intervals of 1, 2, 4, … controller steps ...
     max_block_s: float = 0.4             # ... up to this length [s], repeated to the horizon
-    prediction_decay_s: float = 1.0      # beyond the preview the prediction decays toward zero so fast [s]
+    prediction_decay_s: float = 0.0      # beyond the preview the sustained level decays toward zero so fast [s]; 0: the horizon
+    prediction_level_filter: bool = True  # the deviation from a causally estimated level decays in a step (docs/mpc.md);
+                                          # false: the last known sample decays with prediction_decay_s
     neutral_pull_m: float = 0.25         # the plan is drawn toward neutral: (position / this)² per second [m] ...
     neutral_pull_rad: float = 0.5        # ... and (angle / this)² [rad]
     length_margin_m: float = 0.006       # the QP keeps this from each stroke limit ...
@@ -54,7 +56,8 @@ def mpc_from_keys(k: Keys) -> MpcConfig:
         horizon_s=k.number("horizon_s", d.horizon_s, lo=0.2, hi=30.0),
         blocks_per_level=int(blocks),
         max_block_s=k.number("max_block_s", d.max_block_s, lo=0.01, hi=5.0),
-        prediction_decay_s=k.number("prediction_decay_s", d.prediction_decay_s, positive=True),
+        prediction_decay_s=k.number("prediction_decay_s", d.prediction_decay_s, nonnegative=True),
+        prediction_level_filter=k.boolean("prediction_level_filter", d.prediction_level_filter),
         neutral_pull_m=k.number("neutral_pull_m", d.neutral_pull_m, positive=True),
         neutral_pull_rad=k.number("neutral_pull_rad", d.neutral_pull_rad, positive=True),
         length_margin_m=k.number("length_margin_m", d.length_margin_m, nonnegative=True, hi=0.1),
