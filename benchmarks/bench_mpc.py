@@ -1,7 +1,8 @@
 """Model-predictive cueing against the adaptive MCA and the optimal bound, on racetrack laps and
 road drives generated from race lines (docs/mpc.md, "Measured").
 
-    python benchmarks/bench_mpc.py --tracks DIR [--seconds 60] [--previews 0,1,3] [NAME ...]
+    python benchmarks/bench_mpc.py --tracks DIR [--seconds 60] [--previews 0,1,3]
+                                   [--variant KEY=VALUE[,KEY=VALUE...]]... [NAME ...]
 
 DIR holds race-line CSVs (sample_drives/tracklap.py's format); NAME picks some of them (default:
 all). For each line: the QSS lap of a sports car ("race") and of a road car with 5–20 Hz road
@@ -10,7 +11,10 @@ vibration ("road"), the first --seconds of each. Per drive: the cue cost per sec
 each preview and the optimal bound; each one's share of the achievable gain
 (C_baseline − C) / (C_baseline − C_optimal); the violating samples (exact IK); mpc's fallbacks,
 its step time and its real-time factor (drive duration ÷ the controller's wall time, and ÷ its
-CPU time: the machine's load shows as their ratio). State the load (`uptime`) with the numbers.
+CPU time: the machine's load shows as their ratio). Each --variant adds mpc rows at every
+preview with those keys of the washout's `mpc` section changed (e.g. the prediction before the
+level filter: `--variant prediction_level_filter=false,prediction_decay_s=1`), so a change is
+measured side by side with the defaults in one run. State the load (`uptime`) with the numbers.
 """
 
 from __future__ import annotations
@@ -56,7 +60,17 @@ def violations(block, geo) -> int:
     return int(bad.sum())
 
 
-def measure(setup, d: Drive, previews):
+def parse_variant(text: str) -> dict:
+    """'key=value,key=value' → the mpc section's changes (true/false, else numbers)."""
+    out = {}
+    for item in text.split(","):
+        key, _, value = item.partition("=")
+        v = value.strip().lower()
+        out[key.strip()] = (v == "true") if v in ("true", "false") else float(v)
+    return out
+
+
+def measure(setup, d: Drive, previews, variants=()):
     veh_f = specific_force(d.accel_mps2)
     def cost(b):
         return cue_cost(veh_f, d.omega_radps, b.sim_f_mps2, b.sim_w_radps, setup.cost).per_second
@@ -65,10 +79,13 @@ def measure(setup, d: Drive, previews):
            "adaptive": run(setup, d, adaptive=True, start=(1.0, 1.0)), "optimal": run_algorithm(setup, d, "optimal")}
     extra = {}
     for p in previews:
-        s = replace(setup, washout=with_preview(setup.washout, p, None))
-        cpu = time.process_time()
-        out[f"mpc {p:g} s"] = r = run_algorithm(s, d, "mpc")
-        extra[f"mpc {p:g} s"] = (r.solver, time.process_time() - cpu)
+        for label, changes in [("", {}), *variants]:
+            wash = with_preview(setup.washout, p, None)
+            s = replace(setup, washout=replace(wash, mpc=replace(wash.mpc, **changes)))
+            cpu = time.process_time()
+            key = f"mpc {p:g} s{label}"
+            out[key] = r = run_algorithm(s, d, "mpc")
+            extra[key] = (r.solver, time.process_time() - cpu)
     c = {k: cost(r.block) for k, r in out.items()}
     gain = c["baseline"] - c["optimal"]
     rows = []
@@ -77,7 +94,7 @@ def measure(setup, d: Drive, previews):
         rtf = "" if info is None else (f"{info[0]['real_time_factor']:.2f} (cpu {d.time_s[-1] / info[1]:.2f}), "
                                        f"{info[0]['fallbacks']}/{info[0]['steps']} fallbacks, "
                                        f"step median {info[0]['step_time_ms']['median']:.1f} ms")
-        rows.append(f"  {k:10s} cost {c[k]:9.1f}  share {(c['baseline'] - c[k]) / gain:6.0%}  "
+        rows.append(f"  {k:12s} cost {c[k]:9.1f}  share {(c['baseline'] - c[k]) / gain:6.0%}  "
                     f"violating {violations(r.block, setup.geometry)}  {rtf}")
     return rows
 
@@ -89,7 +106,9 @@ def main() -> None:
     ap.add_argument("--seconds", type=float, default=60.0)
     ap.add_argument("--previews", default="0,1,3")
     ap.add_argument("--geometry", type=Path, default=None)
+    ap.add_argument("--variant", action="append", default=[], help="KEY=VALUE[,KEY=VALUE...] of the mpc section")
     a = ap.parse_args()
+    variants = [(f" [{v}]", parse_variant(v)) for v in a.variant]
     setup = load_setup(a.geometry)
     previews = [float(p) for p in a.previews.split(",")]
     lines = sorted(a.tracks.glob("*.csv"))
@@ -97,7 +116,7 @@ def main() -> None:
     for line in lines:
         for _kind, d in drives(line, a.seconds):
             print(f"{d.source} ({d.time_s[-1]:.0f} s, {setup.geometry.name})", flush=True)
-            for row in measure(setup, d, previews):
+            for row in measure(setup, d, previews, variants):
                 print(row, flush=True)
 
 
