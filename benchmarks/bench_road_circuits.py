@@ -1,0 +1,108 @@
+"""Circuits driven continuously at road speed: the adaptive MCA's specific-force RMSE against
+classical's, on the laps that classical keeps inside the stroke (docs/algorithm.md, "What it
+does not do").
+
+    python benchmarks/bench_road_circuits.py --tracks FOLDER [--mu 0.3 0.35 0.4 0.45] [--laps 2]
+           [--modes release latch restore] [--hexapod SEED] [--phone AMPLITUDE]
+
+FOLDER holds closed race lines (`# x_m,y_m` CSVs, e.g. the TUMFTM racetrack database; the
+repository's sample_drives/racelines/ has two). Each is driven as a QSS lap
+(sample_drives/tracklap.py) by a road car (the road drives' pedals and 90 km/h top speed of
+tests/road_drives.py) at each grip level, `--laps` laps in a row with no stop between them.
+`--phone A` records the laps as a phone would (51 Hz, vibration of A m/s² at 8–20 Hz, gyro
+noise), as tests/road_drives.py does. `--hexapod SEED` replaces the shipped platform and map by
+the hexapod of that seed of the test family (tests/hexapods.py) and the map derived for it.
+
+Per lap and mode: whether classical stays inside the stroke and the largest |e| of each (leg
+lengths by the tests' independent IK), the ratio adaptive / classical of specific-force RMSE
+(mean over x, y, z, computed here from the traces), and the adaptive factor's lowest and mean
+value. Then per mode and grip level, over the laps classical keeps inside: the largest and the
+mean ratio (the target: at most 1.02).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path[:0] = [str(ROOT / "tests"), str(ROOT / "sample_drives")]
+
+from hexapods import leg_lengths_independent, random_hexapod  # noqa: E402  (after the sys.path insertion)
+from road_drives import ROAD_CAR, as_phone, sf_rmse  # noqa: E402
+from tracklap import CarLimits, lap_drive  # noqa: E402
+
+from mca_cli.config.loaded_setup import load_setup  # noqa: E402
+from mca_cli.core.engine import Engine  # noqa: E402
+from mca_cli.io.resample import resample_drive  # noqa: E402
+
+
+def laps(folder: Path, mus, n_laps: int, rate_hz: float, phone: float) -> dict:
+    """{(track, mu): Drive on the MCA grid}."""
+    rng = np.random.default_rng(0)
+    out = {}
+    for path in sorted(folder.glob("*.csv")):
+        for mu in mus:
+            d = lap_drive(path, CarLimits(mu=mu, **ROAD_CAR), 100.0, laps=n_laps)
+            if phone > 0:
+                d = as_phone(path.stem, d.time_s, d.accel_mps2, d.omega_radps, rng, rate_hz=51.0,
+                             amplitude=phone, band_hz=(8.0, 20.0), gyro_noise=0.01, mca_rate=rate_hz)
+            else:
+                d = resample_drive(d, rate_hz)
+            out[(path.stem, mu)] = d
+    return out
+
+
+def largest_excursion(geo, block) -> float:
+    lengths = leg_lengths_independent(geo, block.pose)
+    return float(np.abs(lengths - geo.mid_length_m).max() / (0.5 * geo.stroke_m))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--tracks", type=Path, default=ROOT / "sample_drives" / "racelines")
+    ap.add_argument("--mu", type=float, nargs="+", default=[0.3, 0.35, 0.4, 0.45])
+    ap.add_argument("--laps", type=int, default=2)
+    ap.add_argument("--modes", nargs="+", default=["release", "latch", "restore"])
+    ap.add_argument("--hexapod", type=int, default=None)
+    ap.add_argument("--phone", type=float, default=0.0)
+    args = ap.parse_args()
+    setup = load_setup()
+    geo, smap, washout = setup.geometry, setup.map, setup.washout
+    if args.hexapod is not None:
+        from mca_cli.core.map_derivation import derive_map
+
+        geo = random_hexapod(np.random.default_rng(args.hexapod))
+        smap, derivation = derive_map(geo, washout)
+        print(f"hexapod {args.hexapod}: stroke {geo.stroke_m:.3f} m, trigger {derivation.trigger:g}, "
+              f"velocity trigger {derivation.velocity_trigger:g}, scale floor {derivation.scale_floor:.3f}")
+    drives = laps(args.tracks, args.mu, args.laps, washout.rate_hz, args.phone)
+    classical = {k: Engine(geo, washout, smap, adaptive=False).step_block(d.accel_mps2, d.omega_radps)
+                 for k, d in drives.items()}
+    for mode in args.modes:
+        t0 = time.perf_counter()
+        w = replace(washout, adaptive=replace(washout.adaptive, mode=mode))
+        rows = []
+        for (track, mu), d in drives.items():
+            c = classical[(track, mu)]
+            a = Engine(geo, w, smap, adaptive=True).step_block(d.accel_mps2, d.omega_radps)
+            e_c = largest_excursion(geo, c)
+            ratio = sf_rmse(a, d.accel_mps2) / sf_rmse(c, d.accel_mps2)
+            rows.append((mu, e_c < 1.0, ratio))
+            print(f"{mode:8s} {track:14s} {mu:4.2f} {'inside ' if e_c < 1 else 'OUTSIDE'} |e| classical {e_c:.3f} "
+                  f"adaptive {largest_excursion(geo, a):.3f}  ratio {ratio:.4f}  factor min {a.scale.min():.3f} "
+                  f"mean {a.scale.mean():.3f}")
+        for mu in args.mu:
+            r = [x[2] for x in rows if x[0] == mu and x[1]]
+            if r:
+                print(f"{mode:8s} mu {mu:4.2f}: {len(r)} laps inside, ratio largest {max(r):.4f} mean {np.mean(r):.4f}")
+        print(f"{mode:8s} ({time.perf_counter() - t0:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()
