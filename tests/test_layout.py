@@ -82,7 +82,8 @@ def test_help_imports_no_numeric_library():
     code = ("import sys\nfrom mca_cli.cli import main\n"
             "for args in (['--help'], ['replay', '--help'], ['map', 'generate', '--help']):\n"
             "    assert main(args) == 0\n"
-            "print(sorted(m for m in ('numpy', 'pandas', 'matplotlib', 'numba', 'scipy', 'pyarrow') if m in sys.modules))")
+            "print(sorted(m for m in ('numpy', 'pandas', 'matplotlib', 'numba', 'scipy', 'pyarrow', 'pydantic')"
+            " if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip().splitlines()[-1] == "[]"
 
