@@ -40,6 +40,25 @@ class Outcome:
     details: str | None = None      # printed before the message, even with --quiet (regress)
 
 
+def loops_beside_reading(algorithm: str) -> Callable[[], None] | None:
+    """For a command about to read a log and run `algorithm`: what to load while the log's
+    first pass runs (io/scan_elsewhere): the report's compiled loops and the kernel, or, on a
+    first command, only the loops while a second process compiles the kernel
+    (core/engine.start_compiling). None for the algorithms the kernel does not run."""
+    if algorithm not in KERNEL_ALGORITHMS:
+        return None
+    from mca_cli.analysis.report import compile_loops
+    from mca_cli.core import engine
+
+    compiling = engine.start_compiling()
+
+    def load() -> None:
+        if not compiling:
+            engine.kernel()
+        compile_loops()
+    return load
+
+
 def check_algorithm(algorithm: str) -> str:
     """The algorithm's name, one of ALGORITHMS; InputError (--algorithm) otherwise."""
     if algorithm not in ALGORITHMS:

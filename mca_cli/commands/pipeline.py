@@ -33,16 +33,16 @@ import numpy as np
 
 from mca_cli.analysis.path_limits import path_limit_watch
 from mca_cli.analysis.replay_report import ReplayReport
-from mca_cli.analysis.report import ReportSums, compile_loops
+from mca_cli.analysis.report import ReportSums
 from mca_cli.analysis.violations import ViolationCounter
-from mca_cli.commands.common import KERNEL_ALGORITHMS, Progress, algorithm_label
+from mca_cli.commands.common import Progress, algorithm_label, loops_beside_reading
 from mca_cli.commands.htmlreport import HTML_NAME, html_image, write_report_html
 from mca_cli.commands.options import TraceOptions
 from mca_cli.config.inputs import note_input
 from mca_cli.config.loaded_setup import Setup
 from mca_cli.config.profile import as_profile
 from mca_cli.conventions import specific_force
-from mca_cli.core.engine import Block, Engine, ReplayResult, block_columns, empty_block, run_drive, start_compiling
+from mca_cli.core.engine import Block, Engine, ReplayResult, block_columns, empty_block, run_drive
 from mca_cli.errors import SolveError
 from mca_cli.io.drive import Drive
 from mca_cli.io.drive_spool import ColumnSpool
@@ -363,10 +363,8 @@ def replay_file(setup: Setup, path: Path, out_dir: Path, *, algorithm: str, prof
     profile, repairs): memory independent of its length. A bad log is refused by the first
     reading pass, before anything is written."""
     note_input(path)   # before the outputs are staged: none of them may replace it
-    compiling = algorithm in KERNEL_ALGORITHMS and start_compiling()   # a first command: the kernel elsewhere
-    blocks = file_blocks(path, setup.washout.rate_hz, profile=as_profile(profile), repair=repair)
-    if compiling:   # and the report's loops here
-        compile_loops()
+    blocks = file_blocks(path, setup.washout.rate_hz, profile=as_profile(profile), repair=repair,
+                         meanwhile=loops_beside_reading(algorithm))
     return replay_blocks(setup, blocks, out_dir, algorithm=algorithm, options=options, progress=progress,
                          profile=profile)
 

@@ -209,7 +209,7 @@ class DriveLog:
         n, t_start, t_end, dt_min, dt_max = 0, np.nan, np.nan, np.inf, -np.inf
         last_t = None
         has_speed = False
-        self._spool = Spool()
+        self._spool = getattr(self, "_spool", None) or Spool()
         for t, acc, _om, speed, _lines in self._spool.recording(self._rows(notes)):
             if last_t is None:
                 t_start = float(t[0])
@@ -238,6 +238,20 @@ class DriveLog:
             if line.startswith("warning: "):
                 _warn(f"{self.src}: {line[len('warning: '):]}")
         return scan
+
+    def open_spool(self) -> Spool | None:
+        """The first pass's spool file opened before the pass (scan_elsewhere forks the pass
+        after it); None if no file can be opened."""
+        self._spool = Spool()
+        return self._spool if self._spool.open() else None
+
+    def spool_state(self) -> tuple[bool, bool]:
+        """What a first pass run elsewhere left in the spool: (complete, has_speed)."""
+        return self._spool.complete, self._spool.has_speed
+
+    def adopt_spool(self, state: tuple[bool, bool]) -> None:
+        """Take over the spool a first pass elsewhere wrote into this log's open file."""
+        self._spool.complete, self._spool.has_speed = state
 
     def _decide(self, scan: LogScan) -> None:
         """The whole-log decisions after pass 1: gravity, levelling, the low-pass."""

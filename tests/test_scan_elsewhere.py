@@ -1,0 +1,98 @@
+"""A log's first pass forked beside other work (io/scan_elsewhere.py) gives what the pass run
+here gives: the same blocks, notes and warnings, the same refusal of a bad log.
+
+Each case runs in a fresh single-threaded interpreter (a pytest worker has threads, so it
+never forks): once with the pass forked, once run here, and the two are compared."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from mca_cli.io.drive import Drive, write_drive_csv
+
+SCRIPT = r"""
+import hashlib, json, os, sys, warnings
+import numpy as np
+from mca_cli.errors import InputError
+from mca_cli.io.stream import file_blocks
+
+forks = []
+real_fork = os.fork
+def counted_fork():
+    forks.append(1)
+    return real_fork()
+os.fork = counted_fork
+path, rate, forked = sys.argv[1], float(sys.argv[2]), sys.argv[3] == "1"
+ran = []
+out = {}
+with warnings.catch_warnings(record=True) as caught:
+    warnings.simplefilter("always")
+    try:
+        b = file_blocks(path, rate, meanwhile=(lambda: ran.append(os.getpid())) if forked else None)
+        parts = list(b)
+        data = np.hstack([np.concatenate([p[0] for p in parts])[:, None],
+                          np.vstack([p[1] for p in parts]), np.vstack([p[2] for p in parts])])
+        out = {"sha": hashlib.sha256(data.tobytes()).hexdigest(), "n": data.shape[0], "notes": b.notes,
+               "expected": b.expected_samples}
+    except InputError as err:
+        out = {"error": str(err), "source": err.source, "place": err.place}
+out["warnings"] = [str(w.message) for w in caught]
+out["forks"] = len(forks)
+out["meanwhile_here"] = ran == [os.getpid()]
+print(json.dumps(out))
+"""
+
+
+def _read(path: Path, rate_hz: float, forked: bool) -> dict:
+    res = subprocess.run([sys.executable, "-c", SCRIPT, str(path), str(rate_hz), "1" if forked else "0"],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    return json.loads(res.stdout.strip().splitlines()[-1])
+
+
+def _both(path: Path, rate_hz: float = 100.0) -> tuple[dict, dict]:
+    forked, here = _read(path, rate_hz, True), _read(path, rate_hz, False)
+    assert forked["forks"] == 1 and forked["meanwhile_here"], forked
+    assert here["forks"] == 0
+    forked.pop("forks"), here.pop("forks"), forked.pop("meanwhile_here"), here.pop("meanwhile_here")
+    return forked, here
+
+
+def test_a_forked_first_pass_gives_the_same_blocks_and_notes(tmp_path):
+    rng = np.random.default_rng(3)
+    n = 30_000   # 30 s at 1 kHz, a little irregular: box-averaged onto the 100 Hz grid
+    t = np.cumsum(np.full(n, 1e-3) + 1e-6 * rng.standard_normal(n))
+    t -= t[0] - 5.0   # starts at 5 s: the time shift is a note
+    acc = rng.standard_normal((n, 3))
+    om = 0.05 * rng.standard_normal((n, 3))
+    path = tmp_path / "irregular.csv"
+    write_drive_csv(Drive(t, acc, om, "x"), path)
+    forked, here = _both(path)
+    assert forked == here
+    assert forked["n"] == forked["expected"] > 2900
+    assert any("time shifted" in line for line in forked["notes"])
+
+
+def test_the_passes_warnings_are_raised_here_in_order(tmp_path):
+    n = 1200   # whole-number stamps one apart: the milliseconds warning of the time rules
+    t = np.arange(n, dtype=float)
+    path = tmp_path / "whole_seconds.csv"
+    write_drive_csv(Drive(t, 0.1 * np.ones((n, 3)), np.zeros((n, 3)), "x"), path)
+    forked, here = _both(path, rate_hz=1.0)
+    assert forked == here
+    assert any("whole numbers 1 apart" in w for w in forked["warnings"]), forked["warnings"]
+
+
+def test_a_bad_log_is_refused_the_same_way(tmp_path):
+    path = tmp_path / "bad.csv"
+    rows = [f"{k * 0.01:.2f},0.1,0.2,0.3,0,0,0" for k in range(2000)]
+    rows[1500] = "15.00,0.1,oops,0.3,0,0,0"
+    path.write_text("time,ax,ay,az,wx,wy,wz\n" + "\n".join(rows) + "\n")
+    forked, here = _both(path)
+    assert forked == here
+    assert forked["place"] == "row 1502, column 'ay'" and "oops" in forked["error"]
