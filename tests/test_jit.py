@@ -125,9 +125,12 @@ def test_a_loop_compiled_by_a_second_process_is_loaded_from_the_cache(tmp_path, 
     import elsewhere_loop as mod
 
     assert not jit.is_cached(mod.scale_into, ("in f8 1", "out f8 1"))
+    assert jit.surely_uncached(mod.scale_into)   # known without numba: no index where it would be
     assert not cache.exists() or not any(cache.rglob("*.nbi"))
     assert jit.CompileElsewhere("elsewhere_loop", "build").wait()
     assert jit.is_cached(mod.scale_into, ("in f8 1", "out f8 1"))
+    assert not jit.surely_uncached(mod.scale_into)
+    assert jit.surely_uncached(mod.scale_into, (str(tmp_path / "mod" / "elsewhere_loop.py"),))  # other stamp
     loop = mod.build()                        # loaded, not compiled: the cache's one entry
     assert loop.stats.cache_hits and not loop.stats.cache_misses
     y = np.empty(3)
@@ -169,6 +172,7 @@ def test_a_refused_log_ends_the_compile_process_its_command_started(tmp_path, mo
 
     monkeypatch.setattr(jit, "CompileElsewhere", slow_compile)
     monkeypatch.setattr(jit, "is_cached", lambda *a, **k: False)          # a cold cache
+    monkeypatch.setattr(jit, "surely_uncached", lambda *a, **k: True)
     monkeypatch.setattr(engine, "_looked", False)
     monkeypatch.setattr(engine, "_elsewhere", None)
     monkeypatch.setattr(engine, "_compiled_kernel", engine._compiled_kernel.__wrapped__)
@@ -180,3 +184,13 @@ def test_a_refused_log_ends_the_compile_process_its_command_started(tmp_path, mo
     assert len(started) == 1 and started[0]._proc.poll() is not None
     assert not (tmp_path / "out").exists()
 
+
+
+def test_the_kernels_index_is_found_where_numba_writes_it():
+    """surely_uncached names numba's index file as numba does: with the kernel loaded (the
+    tests compile it first), its index is found, so a warm command never starts a compile."""
+    import mca_cli.core.kernel as K
+
+    engine.kernel("fast")
+    assert jit.is_cached(K.run, K.ARGS, K.SOURCES, **engine.KERNEL_OPTIONS)
+    assert not jit.surely_uncached(K.run, K.SOURCES)

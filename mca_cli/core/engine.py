@@ -55,7 +55,7 @@ def start_compiling() -> bool:
         from mca_cli.core import jit
 
         _looked = True
-        if not jit.is_cached(K.run, K.ARGS, K.SOURCES, **KERNEL_OPTIONS):
+        if jit.surely_uncached(K.run, K.SOURCES) or not jit.is_cached(K.run, K.ARGS, K.SOURCES, **KERNEL_OPTIONS):
             _elsewhere = jit.CompileElsewhere(__name__, "_compiled_kernel")
     return _elsewhere is not None and not _compiled_kernel.cache_info().currsize
 

@@ -78,6 +78,24 @@ def _prepare(py_func, args: tuple[str, ...], sources):
     return numba, numba.types.void(*(array_type(a) for a in args))
 
 
+def surely_uncached(py_func, sources=()) -> bool:
+    """True when numba's cache has no index at all for py_func where `SourceLocator` puts it
+    (NUMBA_CACHE_DIR's folder of the sources' stamp, or the source folder's __pycache__):
+    known without importing numba (~0.3 s), so a first command starts its compile at once.
+    False means "maybe": `is_cached` decides (an index may be stale)."""
+    code = py_func.__code__
+    name = (f"{Path(code.co_filename).stem}.{py_func.__qualname__}-{code.co_firstlineno}"
+            f".py{sys.version_info[0]}{sys.version_info[1]}.nbi")
+    root = os.environ.get("NUMBA_CACHE_DIR")
+    if root:
+        folder = Path(root) / ("mca-" + _digest((code.co_filename, *sources))[:16])
+    else:
+        folder = Path(code.co_filename).parent / "__pycache__"
+        if not os.access(folder.parent, os.W_OK):   # numba would cache elsewhere: don't guess where
+            return False
+    return not (folder / name).exists()
+
+
 def is_cached(py_func, args: tuple[str, ...], sources=(), **options) -> bool:
     """Whether numba's on-disk cache holds py_func for the signature `args` as `compile_loop`
     would load it (its sources unchanged, the same numba and processor): False when
