@@ -41,6 +41,11 @@ FALLBACK_STYLES = [{"color": "#56B4E9", "ls": (0, (4, 1, 1, 1)), "marker": "P"},
                    {"color": "#8c564b", "ls": "-", "marker": "X"}, {"color": "#999999", "ls": "--", "marker": "*"}]
 
 
+# Titles at a fixed height: left to itself, matplotlib measures the bounding boxes of every
+# axis at each draw to lift a title above top tick labels, which none of these figures has
+# (the same pixels, ~0.04 s less a figure).
+TITLE_Y = 1.0
+
 def config_style(name: str, k: int) -> dict:
     """Plot keywords of configuration `name` (the k-th drawn): colour, dash and a sparse marker,
     each configuration's markers offset along the curve so that they do not sit on each other."""
@@ -110,7 +115,7 @@ def _layout(plt, data: FigureData, over_ratios: list[float], zoom_ratios: list[f
                 ax.tick_params(labelbottom=False)
         for c, z in enumerate(zooms):
             zaxes[0][c].set_title(f"{z.letter}: " + "\n".join(event_text(e) for e in z.events), fontsize=8,
-                                  loc="left")
+                                  loc="left", y=TITLE_Y)
             zaxes[-1][c].set_xlabel("time [s]")
             for row in zaxes:
                 row[c].set_xlim(z.start_s, z.stop_s)
@@ -218,7 +223,7 @@ def plot_actuators(path: Path, data: FigureData, geometry, *, title: str, adapti
 
     draw_lengths(over[0], t, lengths, True)
     over[0].set_ylabel("actuator length [m]")
-    over[0].set_title(title, pad=16 if data.zooms else 6)
+    over[0].set_title(title, y=TITLE_Y, pad=16 if data.zooms else 6)
     draw_vel(over[1], t, vel)
     over[1].set_ylabel(f"velocity [m/s]\n(limit ±{vmax:g})")
     if adaptive:
@@ -317,7 +322,7 @@ def plot_figure5(path: Path, data: FigureData, *, trigger: float, actuator: int,
     ax = over[0]
     draw(ax, data.time_s, data.rows, True)
     ax.set_ylabel(f"actuator {actuator} excursion e [-]\n(±1 = stroke limit)")
-    ax.set_title(title, pad=16 if data.zooms else 6)
+    ax.set_title(title, y=TITLE_Y, pad=16 if data.zooms else 6)
     axf = over[1]
     same = np.array_equal(data.rows[:, 2], data.rows[:, 3])
     axf.plot(data.time_s, data.rows[:, 2], color="k", lw=1.3, label="scale factor\n= filter factor" if same
@@ -413,7 +418,7 @@ def plot_specific_force(path: Path, data: FigureData, configs: list[str], *, tit
         draw(ax, data.time_s, data.rows, axis, axis == 0)
         ax.set_ylabel(f"{name} [m/s²]")
         ax.grid(alpha=0.3)
-    over[0].set_title(title, pad=16 if data.zooms else 6)
+    over[0].set_title(title, y=TITLE_Y, pad=16 if data.zooms else 6)
     _mark_windows(over, data.zooms)
     handles, labels = over[0].get_legend_handles_labels()
     over[0].legend(handles, labels, **LEGEND)
