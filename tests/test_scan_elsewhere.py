@@ -96,3 +96,42 @@ def test_a_bad_log_is_refused_the_same_way(tmp_path):
     forked, here = _both(path)
     assert forked == here
     assert forked["place"] == "row 1502, column 'ay'" and "oops" in forked["error"]
+
+
+CRASH = r"""
+import hashlib, json, os, sys
+import numpy as np
+from mca_cli.io import log as L
+from mca_cli.io.stream import file_blocks
+
+real_scan = L.DriveLog.scan
+parent = os.getpid()
+def scan_that_dies_in_the_child(self):
+    if os.getpid() != parent:   # the child writes rows of its own into the spool, then dies
+        junk = np.full((50_000, 8), 3.0)
+        junk[:, 0] = np.linspace(0.0, 19.0, 50_000)   # over the drive's own time
+        self._spool.fh.write(np.int64(50_000).tobytes() + np.int64(8).tobytes() + junk.tobytes())
+        self._spool.fh.flush()
+        os._exit(9)
+    return real_scan(self)
+L.DriveLog.scan = scan_that_dies_in_the_child
+path, forked = sys.argv[1], sys.argv[2] == "1"
+b = file_blocks(path, 100.0, meanwhile=(lambda: None) if forked else None)
+parts = list(b)
+data = np.hstack([np.concatenate([p[0] for p in parts])[:, None], np.vstack([p[1] for p in parts])])
+print(hashlib.sha256(data.tobytes()).hexdigest())
+"""
+
+
+def test_a_child_that_dies_mid_pass_leaves_the_pass_to_this_process(tmp_path):
+    """If the forked pass ends without a result, the command reads the log itself, into a new
+    spool: nothing the child wrote into the old one is read back."""
+    rng = np.random.default_rng(5)
+    n = 20_000
+    t = np.arange(n) / 1000.0
+    path = tmp_path / "log.csv"
+    write_drive_csv(Drive(t, rng.standard_normal((n, 3)), 0.01 * rng.standard_normal((n, 3)), "x"), path)
+    out = [subprocess.run([sys.executable, "-c", CRASH, str(path), flag], capture_output=True, text=True,
+                          timeout=120) for flag in ("1", "0")]
+    assert [r.returncode for r in out] == [0, 0], out[0].stderr
+    assert out[0].stdout == out[1].stdout

@@ -87,7 +87,8 @@ def _reap(pid: int, kill: bool) -> None:
 def _result(log, payload: bytes):
     try:
         kind, value, spool_state, caught = pickle.loads(payload)
-    except Exception:   # the child failed outside the pass (nothing sent): run it here
+    except Exception:   # the child failed outside the pass (nothing sent): run it here,
+        log.open_spool()  # into a new spool file (the child may have written part of the old one)
         return log.scan()
     for message in caught:
         warnings.warn(message, stacklevel=3)
