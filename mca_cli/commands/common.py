@@ -40,15 +40,16 @@ class Outcome:
     details: str | None = None      # printed before the message, even with --quiet (regress)
 
 
-def loops_beside_reading(algorithm: str) -> Callable[[], None] | None:
+def prepare_beside_reading(algorithm: str) -> Callable[[], None] | None:
     """For a command about to read a log and run `algorithm`: what to load while the log's
-    first pass runs (io/scan_elsewhere): the report's compiled loops and the kernel, or, on a
-    first command, only the loops while a second process compiles the kernel
+    first pass runs (io/scan_elsewhere): the report's compiled loops, the trace writer and the
+    kernel, or, on a first command, all but the kernel while a second process compiles it
     (core/engine.start_compiling). None for the algorithms the kernel does not run."""
     if algorithm not in KERNEL_ALGORITHMS:
         return None
     from mca_cli.analysis.report import compile_loops
     from mca_cli.core import engine
+    from mca_cli.io.traces import import_writer
 
     compiling = engine.start_compiling()
 
@@ -56,6 +57,7 @@ def loops_beside_reading(algorithm: str) -> Callable[[], None] | None:
         if not compiling:
             engine.kernel()
         compile_loops()
+        import_writer()
     return load
 
 

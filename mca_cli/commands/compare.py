@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from mca_cli.analysis.replay_report import ReplayReport
-from mca_cli.commands.common import Outcome, Progress, check_algorithm, loops_beside_reading
+from mca_cli.commands.common import Outcome, Progress, check_algorithm, prepare_beside_reading
 from mca_cli.commands.htmlreport import HTML_NAME, html_image, write_report_html
 from mca_cli.commands.options import Repair, SetupOptions, TraceOptions
 from mca_cli.commands.pipeline import (ReportSink, SpoolSink, TraceSink, blocks_of, engine_stage, spooled_block,
@@ -58,7 +58,7 @@ def compare_file(setup: Setup, path: Path, out_dir: Path, *, profile=None, repai
     """compare_drive of a log file: read once (a bad log is refused before anything is
     written) into a spool on the MCA grid that each algorithm's run replays."""
     blocks = file_blocks(Path(path), setup.washout.rate_hz, profile=as_profile(profile), repair=repair,
-                         meanwhile=loops_beside_reading("adaptive"))
+                         meanwhile=prepare_beside_reading("adaptive"))
     with scratch_folder() as scratch:
         drive = spool_drive(blocks, scratch)
         return compare_drive(setup, drive, out_dir, options=options, progress=progress, extra=extra,

@@ -35,7 +35,7 @@ from mca_cli.analysis.path_limits import path_limit_watch
 from mca_cli.analysis.replay_report import ReplayReport
 from mca_cli.analysis.report import ReportSums
 from mca_cli.analysis.violations import ViolationCounter
-from mca_cli.commands.common import Progress, algorithm_label, loops_beside_reading
+from mca_cli.commands.common import Progress, algorithm_label, prepare_beside_reading
 from mca_cli.commands.htmlreport import HTML_NAME, html_image, write_report_html
 from mca_cli.commands.options import TraceOptions
 from mca_cli.config.inputs import note_input
@@ -364,7 +364,7 @@ def replay_file(setup: Setup, path: Path, out_dir: Path, *, algorithm: str, prof
     reading pass, before anything is written."""
     note_input(path)   # before the outputs are staged: none of them may replace it
     blocks = file_blocks(path, setup.washout.rate_hz, profile=as_profile(profile), repair=repair,
-                         meanwhile=loops_beside_reading(algorithm))
+                         meanwhile=prepare_beside_reading(algorithm))
     return replay_blocks(setup, blocks, out_dir, algorithm=algorithm, options=options, progress=progress,
                          profile=profile)
 
