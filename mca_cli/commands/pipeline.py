@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import json
 from concurrent.futures import Future, ThreadPoolExecutor
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterator, Protocol
@@ -363,20 +363,23 @@ def replay_file(setup: Setup, path: Path, out_dir: Path, *, algorithm: str, prof
     profile, repairs): memory independent of its length. A bad log is refused by the first
     reading pass, before anything is written."""
     note_input(path)   # before the outputs are staged: none of them may replace it
-    blocks = file_blocks(path, setup.washout.rate_hz, profile=as_profile(profile), repair=repair,
-                         meanwhile=prepare_beside_reading(algorithm))
-    return replay_blocks(setup, blocks, out_dir, algorithm=algorithm, options=options, progress=progress,
-                         profile=profile)
+    with _plot_worker(options) as plotter:   # started first: it imports matplotlib while the log is read
+        blocks = file_blocks(path, setup.washout.rate_hz, profile=as_profile(profile), repair=repair,
+                             meanwhile=prepare_beside_reading(algorithm))
+        return replay_blocks(setup, blocks, out_dir, algorithm=algorithm, options=options, progress=progress,
+                             profile=profile, plotter=plotter)
 
 
 def replay_blocks(setup: Setup, blocks: Blocks, out_dir: Path, *, algorithm: str,
                   options: TraceOptions = TraceOptions(), progress: Progress = None,
-                  profile: Path | None = None) -> ReplayReport:
+                  profile: Path | None = None, plotter=False) -> ReplayReport:
     """A drive given as blocks through `algorithm` into traces, report.json, report.md,
     report.html and actuators.png in out_dir; returns the report. profile: the input profile
     the drive was read with (named in report.html). The actuator figure is drawn by a second
-    process started first (it imports matplotlib meanwhile)."""
-    with staged_output(out_dir) as stage, _plot_worker(options) as plotter:
+    process (plotter: one already started, or None without plots; by default started here
+    first, to import matplotlib meanwhile)."""
+    worker = _plot_worker(options) if plotter is False else nullcontext(plotter)
+    with staged_output(out_dir) as stage, worker as plotter:
         sinks = replay_sinks(setup, blocks, stage, algorithm, options)
         stage_ = engine_stage(setup, algorithm, start=setup.start_factors, expected_samples=blocks.expected_samples,
                               progress=progress)
