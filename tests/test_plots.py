@@ -7,6 +7,7 @@ from __future__ import annotations
 import base64
 import json
 import re
+import time
 from pathlib import Path
 
 import numpy as np
@@ -340,3 +341,24 @@ def test_nearly_coinciding_configurations_are_named_once():
     d = series["p"] - series["q"]
     assert set(near) == {"p"} and near["p"][0] == "q"
     assert near["p"][1] == pytest.approx(np.sqrt(np.mean(d ** 2))) and near["p"][2] == pytest.approx(np.abs(d).max())
+
+
+def test_the_plot_process_yields_the_cores_to_a_kernel_compile():
+    """On a first command (the kernel compiling in a second process) the plot process runs
+    at a higher niceness; otherwise at the command's own."""
+    import os
+
+    from mca_cli.render.plot_process import BEHIND_COMPILE_NICE, PlotProcess
+
+    own = os.nice(0)
+    for behind, expected in ((False, own), (True, min(own + BEHIND_COMPILE_NICE, 19))):
+        proc = PlotProcess(behind_compile=behind)
+        try:
+            for _ in range(200):   # until its first statement has run (it then imports matplotlib)
+                nice = int(open(f"/proc/{proc._proc.pid}/stat").read().rsplit(")", 1)[1].split()[16])
+                if nice == expected:
+                    break
+                time.sleep(0.01)
+            assert nice == expected, (behind, nice, expected)
+        finally:
+            proc.close()

@@ -42,7 +42,7 @@ from mca_cli.config.inputs import note_input
 from mca_cli.config.loaded_setup import Setup
 from mca_cli.config.profile import as_profile
 from mca_cli.conventions import specific_force
-from mca_cli.core.engine import Block, Engine, ReplayResult, block_columns, empty_block, run_drive
+from mca_cli.core.engine import Block, Engine, ReplayResult, block_columns, compiling, empty_block, run_drive
 from mca_cli.errors import SolveError
 from mca_cli.io.drive import Drive
 from mca_cli.io.drive_spool import ColumnSpool
@@ -415,7 +415,7 @@ def _plot_worker(options: TraceOptions):
         return
     from mca_cli.render.plot_process import PlotProcess
 
-    plotter = PlotProcess()
+    plotter = PlotProcess(behind_compile=compiling())
     try:
         yield plotter
     finally:

@@ -57,6 +57,11 @@ def start_compiling() -> bool:
         _looked = True
         if jit.surely_uncached(K.run, K.SOURCES) or not jit.is_cached(K.run, K.ARGS, K.SOURCES, **KERNEL_OPTIONS):
             _elsewhere = jit.CompileElsewhere(__name__, "_compiled_kernel")
+    return compiling()
+
+
+def compiling() -> bool:
+    """Whether `start_compiling`'s process may still be compiling the kernel (a first command)."""
     return _elsewhere is not None and not _compiled_kernel.cache_info().currsize
 
 

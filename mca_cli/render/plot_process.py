@@ -10,6 +10,9 @@ from pathlib import Path
 from mca_cli.render.mpl import pyplot
 
 
+BEHIND_COMPILE_NICE = 10   # the plot process's niceness while the kernel compiles elsewhere
+
+
 class PlotProcess:
     """A plot drawn by a second Python process, started before the replay it plots: matplotlib's
     import (~0.35 s) and the drawing (~0.4 s) then run on another core while this process
@@ -17,9 +20,13 @@ class PlotProcess:
     `wait()` returns once the file is written, or raises with the worker's error; `close()`
     ends it if it is still running (an error or an interrupt)."""
 
-    def __init__(self):
+    def __init__(self, behind_compile: bool = False):
         root = str(Path(__file__).resolve().parents[2])
-        code = f"import sys; sys.path.insert(0, {root!r}); from mca_cli.render.plot_process import _serve; _serve()"
+        # behind_compile: a first command, whose kernel a second process is compiling: this
+        # one yields the cores to it (it has seconds to import matplotlib before the data comes)
+        nice = f"import os; os.nice({BEHIND_COMPILE_NICE}); " if behind_compile else ""
+        code = (f"{nice}import sys; sys.path.insert(0, {root!r}); "
+                "from mca_cli.render.plot_process import _serve; _serve()")
         self._proc = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE,
                                       stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
 
