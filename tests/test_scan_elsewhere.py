@@ -7,13 +7,18 @@ never forks): once with the pass forked, once run here, and the two are compared
 from __future__ import annotations
 
 import json
+import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from mca_cli.io.drive import Drive, write_drive_csv
+from test_interrupt import mca_command
 
 SCRIPT = r"""
 import hashlib, json, os, sys, warnings
@@ -33,7 +38,7 @@ out = {}
 with warnings.catch_warnings(record=True) as caught:
     warnings.simplefilter("always")
     try:
-        b = file_blocks(path, rate, meanwhile=(lambda: ran.append(os.getpid())) if forked else None)
+        b = file_blocks(path, rate, meanwhile=(lambda: ran.append(os.getpid()),) if forked else ())
         parts = list(b)
         data = np.hstack([np.concatenate([p[0] for p in parts])[:, None],
                           np.vstack([p[1] for p in parts]), np.vstack([p[2] for p in parts])])
@@ -116,7 +121,7 @@ def scan_that_dies_in_the_child(self):
     return real_scan(self)
 L.DriveLog.scan = scan_that_dies_in_the_child
 path, forked = sys.argv[1], sys.argv[2] == "1"
-b = file_blocks(path, 100.0, meanwhile=(lambda: None) if forked else None)
+b = file_blocks(path, 100.0, meanwhile=(lambda: None,) if forked else ())
 parts = list(b)
 data = np.hstack([np.concatenate([p[0] for p in parts])[:, None], np.vstack([p[1] for p in parts])])
 print(hashlib.sha256(data.tobytes()).hexdigest())
@@ -135,3 +140,131 @@ def test_a_child_that_dies_mid_pass_leaves_the_pass_to_this_process(tmp_path):
                           timeout=120) for flag in ("1", "0")]
     assert [r.returncode for r in out] == [0, 0], out[0].stderr
     assert out[0].stdout == out[1].stdout
+
+
+# --- the child never outlives or confuses the command ---------------------------------------
+
+HIGHWAY = Path(__file__).resolve().parents[1] / "sample_drives" / "comma2k19_highway.csv"
+
+SLOW_PASS = r"""
+import os, sys, time
+from mca_cli.io import log as L
+
+real_scan = L.DriveLog.scan
+parent = os.getpid()
+def slow_in_the_child(self):   # the forked pass holds the log open for half a minute first
+    if os.getpid() != parent:
+        with open(self.path):
+            time.sleep(30)
+    return real_scan(self)
+L.DriveLog.scan = slow_in_the_child
+from mca_cli.cli import run
+sys.argv = ["mca", *sys.argv[1:]]
+run()
+"""
+
+
+def _holders(path: Path) -> list[int]:
+    """The processes that hold `path` open (Linux /proc)."""
+    out = []
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit():
+            continue
+        try:
+            if any(Path(fd.readlink()) == path.resolve() for fd in (proc / "fd").iterdir()):
+                out.append(int(proc.name))
+        except OSError:
+            continue
+    return out
+
+
+def _slow_replay(tmp_path: Path):
+    """`mca replay` of the highway drive whose forked first pass takes half a minute; returns
+    (the command's process, its child) once the child holds the log open."""
+    proc = subprocess.Popen([sys.executable, "-c", SLOW_PASS, "replay", str(HIGHWAY), "--out", str(tmp_path / "out"),
+                             "-q"], cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 60
+    while proc.poll() is None and time.monotonic() < deadline:
+        try:
+            kids = [int(k) for k in Path(f"/proc/{proc.pid}/task/{proc.pid}/children").read_text().split()]
+        except OSError:
+            kids = []
+        reading = [k for k in kids if k in _holders(HIGHWAY)]
+        if reading:
+            return proc, reading[0]
+        time.sleep(0.005)
+    proc.kill()
+    raise AssertionError(f"no forked first pass seen: {proc.communicate()[1]}")
+
+
+def _gone(pid: int, within_s: float) -> bool:
+    deadline = time.monotonic() + within_s
+    while time.monotonic() < deadline:
+        try:
+            state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            return True
+        if state == "Z":   # ended, waiting to be reaped by whoever is its parent now
+            return True
+        time.sleep(0.01)
+    return False
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+@pytest.mark.parametrize("after_s", [0.0, 2.0])   # while the command loads its loops, and once it waits
+def test_a_stop_sent_to_the_command_alone_ends_its_child_at_once(tmp_path, sig, code, after_s):
+    proc, child = _slow_replay(tmp_path)
+    time.sleep(after_s)
+    proc.send_signal(sig)
+    out, err = proc.communicate(timeout=20)
+    assert proc.returncode == code, err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1, err
+    assert _gone(child, within_s=5.0), "the forked first pass outlived the command"
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_killed_command_takes_its_child_with_it(tmp_path):
+    proc, child = _slow_replay(tmp_path)
+    proc.kill()
+    proc.communicate(timeout=20)
+    assert _gone(child, within_s=5.0), "the forked first pass outlived a killed command"
+
+
+def test_a_child_stopped_alone_stops_the_command(tmp_path):
+    """Ctrl-C that reaches the child only (the command missed it): the command stops as if it
+    had been interrupted, instead of reading the log itself."""
+    proc, child = _slow_replay(tmp_path)
+    os.kill(child, signal.SIGINT)
+    out, err = proc.communicate(timeout=20)
+    assert proc.returncode == 130, err
+    assert err.strip() == "mca: interrupted; no output was written"
+
+
+def test_an_ignored_sigchld_changes_nothing(tmp_path):
+    """A caller that ignores SIGCHLD (its children are reaped by the kernel) gets the replay."""
+    res = subprocess.run([*mca_command(), "replay", str(HIGHWAY), "--out", str(tmp_path / "out"), "-q",
+                          "--no-plots"], capture_output=True, text=True, timeout=120,
+                         preexec_fn=lambda: signal.signal(signal.SIGCHLD, signal.SIG_IGN))
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "out" / "report.json").exists()
+
+
+WARN_TWICE = r"""
+import sys
+from mca_cli.cli import main
+sys.exit(max(main(["replay", sys.argv[1], "--out", sys.argv[2], "-q", "--no-plots"]) for _ in range(2)))
+"""
+
+
+def test_the_passes_warnings_show_every_time_and_whatever_the_filters(tmp_path):
+    """An MCAWarning of the first pass is shown at every call of main() in one process, and
+    `-W error` does not turn it into a failure (io/log._warn raises it under "always")."""
+    n = 1200
+    path = tmp_path / "whole_seconds.csv"
+    write_drive_csv(Drive(np.arange(n, dtype=float), 0.1 * np.ones((n, 3)), np.zeros((n, 3)), "x"), path)
+    res = subprocess.run([sys.executable, "-W", "error::UserWarning", "-c", WARN_TWICE, str(path),
+                          str(tmp_path / "out")], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 2 and all(line.startswith("mca: warning: ") and "whole numbers 1 apart" in line
+                                   for line in lines), res.stderr

@@ -40,25 +40,19 @@ class Outcome:
     details: str | None = None      # printed before the message, even with --quiet (regress)
 
 
-def prepare_beside_reading(algorithm: str) -> Callable[[], None] | None:
-    """For a command about to read a log and run `algorithm`: what to load while the log's
-    first pass runs (io/scan_elsewhere): the report's compiled loops, the trace writer and the
-    kernel, or, on a first command, all but the kernel while a second process compiles it
-    (core/engine.start_compiling). None for the algorithms the kernel does not run."""
+def prepare_beside_reading(algorithm: str) -> tuple[Callable[[], None], ...]:
+    """For a command about to read a log and run `algorithm`: the steps to load while the
+    log's first pass runs (io/scan_elsewhere): the trace writer, the report's compiled loops
+    and the kernel, or, on a first command, all but the kernel while a second process
+    compiles it (core/engine.start_compiling); none for the algorithms the kernel does not run."""
     if algorithm not in KERNEL_ALGORITHMS:
-        return None
+        return ()
     from mca_cli.analysis.report import compile_loops
     from mca_cli.core import engine
     from mca_cli.io.traces import import_writer
 
-    compiling = engine.start_compiling()
-
-    def load() -> None:
-        if not compiling:
-            engine.kernel()
-        compile_loops()
-        import_writer()
-    return load
+    kernel = () if engine.start_compiling() else (engine.kernel,)
+    return (import_writer, compile_loops, *kernel)
 
 
 def check_algorithm(algorithm: str) -> str:

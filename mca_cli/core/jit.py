@@ -86,12 +86,14 @@ def surely_uncached(py_func, sources=()) -> bool:
     code = py_func.__code__
     name = (f"{Path(code.co_filename).stem}.{py_func.__qualname__}-{code.co_firstlineno}"
             f".py{sys.version_info[0]}{sys.version_info[1]}.nbi")
+    if Path(".numba_config.yaml").exists():   # numba's settings file may name another cache folder
+        return False
     root = os.environ.get("NUMBA_CACHE_DIR")
     if root:
         folder = Path(root) / ("mca-" + _digest((code.co_filename, *sources))[:16])
     else:
         folder = Path(code.co_filename).parent / "__pycache__"
-        if not os.access(folder.parent, os.W_OK):   # numba would cache elsewhere: don't guess where
+        if not os.access(folder if folder.exists() else folder.parent, os.W_OK):   # numba caches elsewhere
             return False
     return not (folder / name).exists()
 

@@ -245,6 +245,10 @@ class DriveLog:
         self._spool = Spool()
         return self._spool if self._spool.open() else None
 
+    def spool_fileno(self) -> int:
+        """The open spool file's descriptor (the forked pass writes into it)."""
+        return self._spool.fh.fileno()
+
     def spool_state(self) -> tuple[bool, bool]:
         """What a first pass run elsewhere left in the spool: (complete, has_speed)."""
         return self._spool.complete, self._spool.has_speed
@@ -252,6 +256,9 @@ class DriveLog:
     def adopt_spool(self, state: tuple[bool, bool]) -> None:
         """Take over the spool a first pass elsewhere wrote into this log's open file."""
         self._spool.complete, self._spool.has_speed = state
+        if not self._spool.complete:   # it could not be written whole: the second pass reads the log
+            self._spool.fh.close()
+            self._spool.fh = None
 
     def _decide(self, scan: LogScan) -> None:
         """The whole-log decisions after pass 1: gravity, levelling, the low-pass."""

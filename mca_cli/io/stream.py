@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterator
+from typing import Callable, Iterator, Sequence
 
 import numpy as np
 
@@ -65,15 +65,15 @@ def drive_blocks(drive: Drive, block_samples: int | None = None) -> Blocks:
 
 
 def file_blocks(path: Path, rate_hz: float, block_samples: int | None = None, profile=None,
-                repair: Repair | None = None, meanwhile: Callable[[], None] | None = None) -> Blocks:
+                repair: Repair | None = None, meanwhile: Sequence[Callable[[], None]] = ()) -> Blocks:
     """A log as blocks on the grid at rate_hz (see the module docstring). The first pass runs
     here, so a bad log raises InputError before anything is written; `profile` is a loaded
-    InputProfile (or None for the default form). meanwhile: work to do while the first pass
-    runs, in a forked child where that is safe (scan_elsewhere), else after it."""
+    InputProfile (or None for the default form). meanwhile: steps of work to do while the
+    first pass runs, in a forked child where that is safe (scan_elsewhere), else after it."""
     rate = check_rate(rate_hz)
     block_samples = block_samples or BLOCK_SAMPLES
     log = DriveLog(path, profile, repair)
-    scan = log.scan() if meanwhile is None else scan_beside(log, meanwhile)
+    scan = scan_beside(log, meanwhile) if meanwhile else log.scan()
     plan = scan.replay_grid(rate)
     out = Blocks(log.src, rate, iter(()), plan.samples, scan.notes)
     out.blocks = _resampled(log, scan, plan, block_samples, out)
