@@ -51,8 +51,13 @@ def prepare_beside_reading(algorithm: str) -> tuple[Callable[[], None], ...]:
     from mca_cli.core import engine
     from mca_cli.io.traces import import_writer
 
-    kernel = () if engine.start_compiling() else (engine.kernel,)
-    return (import_writer, compile_loops, *kernel)
+    if engine.start_compiling(precise=False):   # no index of the kernel: a second process compiles it
+        return import_writer, compile_loops
+
+    def kernel() -> None:   # the index read here, beside the pass; a stale one is compiled elsewhere
+        if not engine.start_compiling():
+            engine.kernel()
+    return kernel, import_writer, compile_loops
 
 
 def check_algorithm(algorithm: str) -> str:
