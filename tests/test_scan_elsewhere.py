@@ -268,3 +268,65 @@ def test_the_passes_warnings_show_every_time_and_whatever_the_filters(tmp_path):
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 2 and all(line.startswith("mca: warning: ") and "whole numbers 1 apart" in line
                                    for line in lines), res.stderr
+
+
+def test_a_log_the_child_reads_is_an_input_no_output_replaces(tmp_path):
+    """The inputs the forked pass records come back: `mca compare` of a log named like one of
+    its outputs, in its --out folder, is refused, and the log kept."""
+    out = tmp_path / "o"
+    out.mkdir()
+    log = out / "summary.csv"
+    log.write_bytes(HIGHWAY.read_bytes())
+    res = subprocess.run([*mca_command(), "compare", str(log), "--out", str(out), "-q", "--no-plots"],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2 and "input" in res.stderr, res.stderr
+    assert log.read_bytes() == HIGHWAY.read_bytes()
+
+
+def test_a_log_given_as_an_inherited_descriptor_is_read(tmp_path):
+    with open(HIGHWAY, "rb") as fh:
+        fd = fh.fileno()
+        res = subprocess.run([*mca_command(), "replay", f"/dev/fd/{fd}", "--out", str(tmp_path / "out"), "-q",
+                              "--no-plots"], capture_output=True, text=True, timeout=120, pass_fds=(fd,))
+    assert res.returncode == 0, res.stderr
+
+
+MANY_FILES = r"""
+import os, resource, sys
+soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+if hard != resource.RLIM_INFINITY and hard < 1200:
+    print("skip"); sys.exit(0)
+resource.setrlimit(resource.RLIMIT_NOFILE, (max(soft, 1200), hard))
+held = [os.open(os.devnull, os.O_RDONLY) for _ in range(1100)]   # the pipe's descriptors then pass 1024
+from mca_cli.cli import main
+print(main(["replay", sys.argv[1], "--out", sys.argv[2], "-q", "--no-plots"]))
+"""
+
+
+def test_a_caller_with_many_files_open_gets_the_replay(tmp_path):
+    res = subprocess.run([sys.executable, "-c", MANY_FILES, str(HIGHWAY), str(tmp_path / "out")],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    assert res.stdout.split()[-1] in ("0", "skip"), res.stdout + res.stderr
+
+
+STOP_AT_FORK = r"""
+import os, signal, sys
+real_fork = os.fork
+def fork_then_stop():   # Ctrl-C arrives right at the fork, while the stop signals are blocked
+    pid = real_fork()
+    if pid:
+        os.kill(os.getpid(), signal.SIGINT)
+    return pid
+os.fork = fork_then_stop
+from mca_cli.cli import main
+code = main(["replay", sys.argv[1], "--out", sys.argv[2], "-q", "--no-plots"])
+kids = open(f"/proc/{os.getpid()}/task/{os.getpid()}/children").read().split()
+print(code, len(kids))
+"""
+
+
+def test_a_stop_at_the_fork_still_reaps_the_child(tmp_path):
+    res = subprocess.run([sys.executable, "-c", STOP_AT_FORK, str(HIGHWAY), str(tmp_path / "out")],
+                         capture_output=True, text=True, timeout=120)
+    assert res.stdout.split() == ["130", "0"], res.stdout + res.stderr

@@ -57,7 +57,7 @@ def prepare_beside_reading(algorithm: str) -> tuple[Callable[[], None], ...]:
     def kernel() -> None:   # the index read here, beside the pass; a stale one is compiled elsewhere
         if not engine.start_compiling():
             engine.kernel()
-    return kernel, import_writer, compile_loops
+    return import_writer, kernel, compile_loops   # the shortest first: a refused log is told after it
 
 
 def check_algorithm(algorithm: str) -> str:
