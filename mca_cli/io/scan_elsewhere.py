@@ -224,19 +224,18 @@ def _result(log, payload: bytes, status: int | None):
 def _stops_here(sig: int) -> bool:
     """Whether `sig` raised here stops this command as an exception (the CLI's handler, or
     Python's KeyboardInterrupt) rather than ending the process or doing nothing."""
-    handler = signal.getsignal(sig)
-    return callable(handler) and handler is not signal.SIG_DFL and handler is not signal.SIG_IGN
+    return callable(signal.getsignal(sig))   # SIG_DFL and SIG_IGN are not
 
 
 def _warn_again(message, category, filename: str, lineno: int) -> None:
     """A warning of the child's pass raised here as the pass would have raised it: the
     MCAWarnings as io/log._warn does (every time), others at their own place, with their
     module's name and registry."""
-    with warnings.catch_warnings():
-        if issubclass(category, MCAWarning):
+    if issubclass(category, MCAWarning):
+        with warnings.catch_warnings():
             warnings.simplefilter("always", MCAWarning)
             warnings.warn_explicit(message, category, filename, lineno)
-            return
+        return
     module = next((m for m in list(sys.modules.values()) if getattr(m, "__file__", None) == filename), None)
     registry = vars(module).setdefault("__warningregistry__", {}) if module is not None else None
     warnings.warn_explicit(message, category, filename, lineno,
