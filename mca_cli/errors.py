@@ -25,9 +25,6 @@ class InputError(MCAError, ValueError):
         parts = [p for p in (source, place, problem) if p]
         super().__init__(": ".join(parts))
 
-    def __reduce__(self):   # pickled whole (a first pass in another process raises it here)
-        return type(self), (self.source, self.place, self.problem)
-
 
 class MCAWarning(UserWarning):
     """Something worth one line on stderr that does not stop the run (the CLI prints

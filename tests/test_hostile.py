@@ -594,3 +594,66 @@ def test_a_numpy_runtime_warning_is_one_mca_warning_line(tmp_path, capsys, monke
     assert len(said) == 2 and all(line.startswith("mca: warning: test_hostile.py:") for line in said), err
     assert "overflow encountered in multiply" in said[0] and "invalid value encountered in subtract" in said[1]
     assert not any("RuntimeWarning" in line or "big * 10.0" in line for line in err), err
+
+
+# --- a command among other processes: its log through a descriptor, its children ------------
+
+HIGHWAY = ROOT / "sample_drives" / "comma2k19_highway.csv"
+
+
+def _mca() -> list[str]:
+    exe = Path(sys.executable).parent / "mca"
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", "mca_cli"]
+
+
+def test_compare_of_a_log_named_like_its_output_refuses_and_keeps_it(tmp_path):
+    out = tmp_path / "o"
+    out.mkdir()
+    log = out / "summary.csv"
+    log.write_bytes(HIGHWAY.read_bytes())
+    res = subprocess.run([*_mca(), "compare", str(log), "--out", str(out), "-q", "--no-plots"],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2 and "input" in res.stderr, res.stderr
+    assert log.read_bytes() == HIGHWAY.read_bytes()
+
+
+def test_a_log_given_as_an_inherited_descriptor_is_read(tmp_path):
+    with open(HIGHWAY, "rb") as fh:
+        fd = fh.fileno()
+        res = subprocess.run([*_mca(), "replay", f"/dev/fd/{fd}", "--out", str(tmp_path / "out"), "-q",
+                              "--no-plots"], capture_output=True, text=True, timeout=120, pass_fds=(fd,))
+    assert res.returncode == 0, res.stderr
+
+
+def test_a_caller_that_ignores_sigchld_gets_the_replay(tmp_path):
+    """Its children are reaped by the kernel: the plot and compile processes are still waited for."""
+    import signal
+
+    res = subprocess.run([*_mca(), "replay", str(HIGHWAY), "--out", str(tmp_path / "out"), "-q"],
+                         capture_output=True, text=True, timeout=120,
+                         preexec_fn=lambda: signal.signal(signal.SIGCHLD, signal.SIG_IGN))
+    assert res.returncode == 0, res.stderr
+    assert (tmp_path / "out" / "actuators.png").exists()
+
+
+WARN_TWICE = r"""
+import sys
+from mca_cli.cli import main
+sys.exit(max(main(["replay", sys.argv[1], "--out", sys.argv[2], "-q", "--no-plots"]) for _ in range(2)))
+"""
+
+
+def test_a_reading_warning_shows_every_time_whatever_the_filters(tmp_path):
+    """A reading rule's warning is shown at every call of main() in one process, and `-W error`
+    does not turn it into a failure (io/log._warn raises it under "always")."""
+    from mca_cli.io.drive import Drive, write_drive_csv
+
+    n = 1200   # whole-number stamps one apart: the milliseconds warning of the time rules
+    path = tmp_path / "whole_seconds.csv"
+    write_drive_csv(Drive(np.arange(n, dtype=float), 0.1 * np.ones((n, 3)), np.zeros((n, 3)), "x"), path)
+    res = subprocess.run([sys.executable, "-W", "error::UserWarning", "-c", WARN_TWICE, str(path),
+                          str(tmp_path / "out")], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 2 and all(line.startswith("mca: warning: ") and "whole numbers 1 apart" in line
+                                   for line in lines), res.stderr

@@ -47,18 +47,11 @@ def long_drive(tmp_path_factory) -> Path:
 
 
 def _reading(proc: subprocess.Popen, path: Path) -> bool:
-    """True while the process, or a child of it (the first pass may run in a forked child,
-    io/scan_elsewhere.py), holds `path` open: it is reading that log (Linux /proc)."""
+    """True while the process holds `path` open: it is reading that log (Linux /proc)."""
     try:
-        children = Path(f"/proc/{proc.pid}/task/{proc.pid}/children").read_text().split()
+        fds = list(Path(f"/proc/{proc.pid}/fd").iterdir())
     except OSError:
-        children = []
-    fds = []
-    for pid in [proc.pid, *children]:
-        try:
-            fds += list(Path(f"/proc/{pid}/fd").iterdir())
-        except OSError:
-            continue
+        return False
     for fd in fds:
         try:
             if Path(fd.readlink()) == path.resolve():

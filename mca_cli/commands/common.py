@@ -40,26 +40,6 @@ class Outcome:
     details: str | None = None      # printed before the message, even with --quiet (regress)
 
 
-def prepare_beside_reading(algorithm: str) -> tuple[Callable[[], None], ...]:
-    """For a command about to read a log and run `algorithm`: the steps to load while the
-    log's first pass runs (io/scan_elsewhere): the trace writer, the report's compiled loops
-    and the kernel, or, on a first command, all but the kernel while a second process
-    compiles it (core/engine.start_compiling); none for the algorithms the kernel does not run."""
-    if algorithm not in KERNEL_ALGORITHMS:
-        return ()
-    from mca_cli.analysis.report import compile_loops
-    from mca_cli.core import engine
-    from mca_cli.io.traces import import_writer
-
-    if engine.start_compiling(precise=False):   # no index of the kernel: a second process compiles it
-        return import_writer, compile_loops
-
-    def kernel() -> None:   # the index read here, beside the pass; a stale one is compiled elsewhere
-        if not engine.start_compiling():
-            engine.kernel()
-    return import_writer, kernel, compile_loops   # the shortest first: a refused log is told after it
-
-
 def check_algorithm(algorithm: str) -> str:
     """The algorithm's name, one of ALGORITHMS; InputError (--algorithm) otherwise."""
     if algorithm not in ALGORITHMS:

@@ -11,13 +11,15 @@ from pathlib import Path
 import numpy as np
 
 from mca_cli.analysis.replay_report import ReplayReport
-from mca_cli.commands.common import Outcome, Progress, check_algorithm, prepare_beside_reading
+from mca_cli.analysis.report import compile_loops
+from mca_cli.commands.common import Outcome, Progress, check_algorithm
 from mca_cli.commands.htmlreport import HTML_NAME, html_image, write_report_html
 from mca_cli.commands.options import Repair, SetupOptions, TraceOptions
 from mca_cli.commands.pipeline import (ReportSink, SpoolSink, TraceSink, blocks_of, engine_stage, spooled_block,
                                        stream)
 from mca_cli.config.loaded_setup import Setup
 from mca_cli.config.profile import as_profile
+from mca_cli.core.engine import start_compiling
 from mca_cli.core.map_lookup import trigger_excursion
 from mca_cli.io.drive_spool import scratch_folder, spool_drive, spool_path
 from mca_cli.io.outputs import staged_output
@@ -57,10 +59,12 @@ def compare_file(setup: Setup, path: Path, out_dir: Path, *, profile=None, repai
                  extra: tuple[str, ...] = ()) -> Comparison:
     """compare_drive of a log file: read once (a bad log is refused before anything is
     written) into a spool on the MCA grid that each algorithm's run replays."""
-    blocks = file_blocks(Path(path), setup.washout.rate_hz, profile=as_profile(profile), repair=repair,
-                         meanwhile=prepare_beside_reading("adaptive"))
+    compiling = start_compiling()   # a first command: the kernel compiled elsewhere while the log is read
+    blocks = file_blocks(Path(path), setup.washout.rate_hz, profile=as_profile(profile), repair=repair)
     with scratch_folder() as scratch:
         drive = spool_drive(blocks, scratch)
+        if compiling:   # and the report's loops here
+            compile_loops()
         return compare_drive(setup, drive, out_dir, options=options, progress=progress, extra=extra,
                              profile=profile, scratch=scratch)
 

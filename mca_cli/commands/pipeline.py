@@ -16,8 +16,7 @@
 block into the other of two buffers (the kernel, the perception filters and pyarrow release
 the GIL), so memory is that of a few blocks whatever the drive's length. Nothing here
 prints or exits: progress goes through a callback and errors are the package's exceptions.
-`run` and `run_algorithm` keep a whole drive's arrays instead (a ReplayResult, for the tests
-and the Python API); the commands stream.
+`run` and `run_algorithm` keep a whole drive's arrays instead (a ReplayResult: tests, Python API).
 """
 
 from __future__ import annotations
@@ -33,16 +32,17 @@ import numpy as np
 
 from mca_cli.analysis.path_limits import path_limit_watch
 from mca_cli.analysis.replay_report import ReplayReport
-from mca_cli.analysis.report import ReportSums
+from mca_cli.analysis.report import ReportSums, compile_loops
 from mca_cli.analysis.violations import ViolationCounter
-from mca_cli.commands.common import Progress, algorithm_label, prepare_beside_reading
+from mca_cli.commands.common import KERNEL_ALGORITHMS, Progress, algorithm_label
 from mca_cli.commands.htmlreport import HTML_NAME, html_image, write_report_html
 from mca_cli.commands.options import TraceOptions
 from mca_cli.config.inputs import note_input
 from mca_cli.config.loaded_setup import Setup
 from mca_cli.config.profile import as_profile
 from mca_cli.conventions import specific_force
-from mca_cli.core.engine import Block, Engine, ReplayResult, block_columns, compiling, empty_block, run_drive
+from mca_cli.core.engine import (Block, Engine, ReplayResult, block_columns, compiling, empty_block, run_drive,
+                                 start_compiling)
 from mca_cli.errors import SolveError
 from mca_cli.io.drive import Drive
 from mca_cli.io.drive_spool import ColumnSpool
@@ -363,9 +363,11 @@ def replay_file(setup: Setup, path: Path, out_dir: Path, *, algorithm: str, prof
     profile, repairs): memory independent of its length. A bad log is refused by the first
     reading pass, before anything is written."""
     note_input(path)   # before the outputs are staged: none of them may replace it
+    elsewhere = algorithm in KERNEL_ALGORITHMS and start_compiling()   # a first command: the kernel elsewhere
     with _plot_worker(options) as plotter:   # started first: it imports matplotlib while the log is read
-        blocks = file_blocks(path, setup.washout.rate_hz, profile=as_profile(profile), repair=repair,
-                             meanwhile=prepare_beside_reading(algorithm))
+        blocks = file_blocks(path, setup.washout.rate_hz, profile=as_profile(profile), repair=repair)
+        if elsewhere:   # and the report's loops here
+            compile_loops()
         return replay_blocks(setup, blocks, out_dir, algorithm=algorithm, options=options, progress=progress,
                              profile=profile, plotter=plotter)
 
@@ -375,9 +377,7 @@ def replay_blocks(setup: Setup, blocks: Blocks, out_dir: Path, *, algorithm: str
                   profile: Path | None = None, plotter=False) -> ReplayReport:
     """A drive given as blocks through `algorithm` into traces, report.json, report.md,
     report.html and actuators.png in out_dir; returns the report. profile: the input profile
-    the drive was read with (named in report.html). The actuator figure is drawn by a second
-    process (plotter: one already started, or None without plots; by default started here
-    first, to import matplotlib meanwhile)."""
+    the drive was read with (named in report.html). plotter: the plot process, if started."""
     worker = _plot_worker(options) if plotter is False else nullcontext(plotter)
     with staged_output(out_dir) as stage, worker as plotter:
         sinks = replay_sinks(setup, blocks, stage, algorithm, options)

@@ -28,7 +28,7 @@ def replay(drive: str | Path, out: str | Path, *, algorithm: str = DEFAULT_ALGOR
     if algorithm in KERNEL_ALGORITHMS:   # a first command: the kernel compiled by a second process meanwhile
         from mca_cli.core.engine import start_compiling
 
-        start_compiling(precise=False)   # the cache's index is read beside the log's first pass
+        start_compiling()
     from mca_cli.commands import pipeline  # after the configs are validated: bad configs fail without the heavy imports
 
     rep = pipeline.replay_file(loaded, drive, out, algorithm=algorithm, profile=profile, repair=repair,

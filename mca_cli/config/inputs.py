@@ -110,17 +110,6 @@ def input_at(path: str | Path) -> str | None:
     return _INPUTS.get((st.st_dev, st.st_ino))
 
 
-def recorded_inputs() -> dict[tuple[int, int], str]:
-    """Every input recorded so far (a first pass run in a forked child sends them back)."""
-    return dict(_INPUTS)
-
-
-def adopt_inputs(recorded: dict[tuple[int, int], str]) -> None:
-    """Record the inputs another process of this run recorded (`recorded_inputs`)."""
-    for key, path in recorded.items():
-        _INPUTS.setdefault(key, path)
-
-
 def clear_inputs() -> None:
     """A new run begins (the CLI, at each command): the inputs of an earlier one are not its."""
     _INPUTS.clear()

@@ -45,24 +45,19 @@ def _compiled_kernel():
                           {"fastmath": KERNEL_OPTIONS["fastmath"], "error_model": KERNEL_OPTIONS["error_model"]})
 
 
-def start_compiling(precise: bool = True) -> bool:
+def start_compiling() -> bool:
     """If numba's cache lacks the compiled kernel (a first command), start compiling it in a
     second process, so that this one reads the log and prepares its other loops meanwhile;
     the first `kernel()` then waits for it and loads the kernel. True while that process
-    may still run (the kernel not loaded yet). With no index of the kernel at all the answer
-    needs no numba; an index is read (`precise`, ~0.3 s with numba's import) once per process,
-    so a command can leave that to a step beside the log's first pass."""
+    may still run (the kernel not loaded yet); the cache is looked at once per process, with
+    no numba when it holds no index of the kernel at all (`jit.surely_uncached`)."""
     global _elsewhere, _looked
     if not _looked and os.environ.get("MCA_KERNEL", "fast") == "fast" and not _compiled_kernel.cache_info().currsize:
         from mca_cli.core import jit
 
-        if jit.surely_uncached(K.run, K.SOURCES):
-            _looked = True
+        _looked = True
+        if jit.surely_uncached(K.run, K.SOURCES) or not jit.is_cached(K.run, K.ARGS, K.SOURCES, **KERNEL_OPTIONS):
             _elsewhere = jit.CompileElsewhere(__name__, "_compiled_kernel")
-        elif precise:
-            _looked = True
-            if not jit.is_cached(K.run, K.ARGS, K.SOURCES, **KERNEL_OPTIONS):
-                _elsewhere = jit.CompileElsewhere(__name__, "_compiled_kernel")
     return compiling()
 
 

@@ -209,7 +209,7 @@ class DriveLog:
         n, t_start, t_end, dt_min, dt_max = 0, np.nan, np.nan, np.inf, -np.inf
         last_t = None
         has_speed = False
-        self._spool = self.__dict__.pop("_prepared_spool", None) or Spool()   # open_spool's, once
+        self._spool = Spool()
         for t, acc, _om, speed, _lines in self._spool.recording(self._rows(notes)):
             if last_t is None:
                 t_start = float(t[0])
@@ -238,25 +238,6 @@ class DriveLog:
             if line.startswith("warning: "):
                 _warn(f"{self.src}: {line[len('warning: '):]}")
         return scan
-
-    def open_spool(self) -> Spool | None:
-        """The next first pass's spool file, opened now (scan_elsewhere forks the pass after
-        it); None if no file can be opened."""
-        spool = Spool()
-        self._prepared_spool = spool if spool.open() else None
-        return self._prepared_spool
-
-    def spool_state(self) -> tuple[bool, bool]:
-        """What a first pass run elsewhere left in the spool: (complete, has_speed)."""
-        return self._spool.complete, self._spool.has_speed
-
-    def adopt_spool(self, state: tuple[bool, bool]) -> None:
-        """Take over the spool a first pass elsewhere wrote into the file open_spool opened."""
-        self._spool = self.__dict__.pop("_prepared_spool")
-        self._spool.complete, self._spool.has_speed = state
-        if not self._spool.complete:   # it could not be written whole: the second pass reads the log
-            self._spool.fh.close()
-            self._spool.fh = None
 
     def _decide(self, scan: LogScan) -> None:
         """The whole-log decisions after pass 1: gravity, levelling, the low-pass."""

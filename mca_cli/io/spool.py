@@ -17,19 +17,12 @@ class Spool:
         self.complete = False
         self.has_speed = False
 
-    def open(self) -> bool:
-        """Open the spool file now (before recording; a forked first pass writes the file
-        this process reads back): False if it cannot be."""
-        if self.fh is None:
-            try:
-                self.fh = tempfile.TemporaryFile(prefix="mca-log-")
-            except OSError:
-                self.fh = None
-        return self.fh is not None
-
     def recording(self, rows):
         """The rows passed on unchanged, each also written to the spool file."""
-        self.open()
+        try:
+            self.fh = tempfile.TemporaryFile(prefix="mca-log-")
+        except OSError:
+            self.fh = None
         for row in rows:
             if self.fh is not None:
                 t, acc, om, speed, lines = row
@@ -43,8 +36,6 @@ class Spool:
                     self.fh = None
             yield row
         self.complete = self.fh is not None
-        if self.complete:
-            self.fh.flush()
 
     def replay(self):
         """The recorded rows read back, as (t, accel, omega, speed or None, lines)."""

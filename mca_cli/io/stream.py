@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Iterator, Sequence
+from typing import Iterator
 
 import numpy as np
 
@@ -22,7 +22,6 @@ from mca_cli.io.drive import Drive
 from mca_cli.io.log import DriveLog
 from mca_cli.io.repair import Repair
 from mca_cli.io.resample import Resampler, check_rate
-from mca_cli.io.scan_elsewhere import scan_beside
 
 
 @dataclass
@@ -65,15 +64,14 @@ def drive_blocks(drive: Drive, block_samples: int | None = None) -> Blocks:
 
 
 def file_blocks(path: Path, rate_hz: float, block_samples: int | None = None, profile=None,
-                repair: Repair | None = None, meanwhile: Sequence[Callable[[], None]] = ()) -> Blocks:
+                repair: Repair | None = None) -> Blocks:
     """A log as blocks on the grid at rate_hz (see the module docstring). The first pass runs
     here, so a bad log raises InputError before anything is written; `profile` is a loaded
-    InputProfile (or None for the default form). meanwhile: steps of work to do while the
-    first pass runs, in a forked child where that is safe (scan_elsewhere), else after it."""
+    InputProfile (or None for the default form)."""
     rate = check_rate(rate_hz)
     block_samples = block_samples or BLOCK_SAMPLES
     log = DriveLog(path, profile, repair)
-    scan = scan_beside(log, meanwhile) if meanwhile else log.scan()
+    scan = log.scan()
     plan = scan.replay_grid(rate)
     out = Blocks(log.src, rate, iter(()), plan.samples, scan.notes)
     out.blocks = _resampled(log, scan, plan, block_samples, out)

@@ -37,15 +37,6 @@ def trace_names(columns: list[str] | None = None) -> list[str]:
     return names
 
 
-def import_writer() -> None:
-    """pyarrow and its CSV writer imported now (~0.15 s), by a command while the log's first
-    pass runs in a forked child (io/scan_elsewhere.py), which imports its own copy to read
-    the log and takes it with it when it ends."""
-    import numpy.ma  # noqa: F401  (pyarrow looks for masked arrays at its first table)
-    import pyarrow
-    import pyarrow.csv  # noqa: F401
-
-
 class TraceWriter:
     """Appends blocks of trace columns to one CSV or Parquet file."""
 
