@@ -374,11 +374,11 @@ def replay_file(setup: Setup, path: Path, out_dir: Path, *, algorithm: str, prof
 
 def replay_blocks(setup: Setup, blocks: Blocks, out_dir: Path, *, algorithm: str,
                   options: TraceOptions = TraceOptions(), progress: Progress = None,
-                  profile: Path | None = None, plotter=False) -> ReplayReport:
+                  profile: Path | None = None, plotter=None) -> ReplayReport:
     """A drive given as blocks through `algorithm` into traces, report.json, report.md,
     report.html and actuators.png in out_dir; returns the report. profile: the input profile
-    the drive was read with (named in report.html). plotter: the plot process, if started."""
-    worker = _plot_worker(options) if plotter is False else nullcontext(plotter)
+    the drive was read with (named in report.html). plotter: a plot process already started."""
+    worker = _plot_worker(options) if plotter is None else nullcontext(plotter)
     with staged_output(out_dir) as stage, worker as plotter:
         sinks = replay_sinks(setup, blocks, stage, algorithm, options)
         stage_ = engine_stage(setup, algorithm, start=setup.start_factors, expected_samples=blocks.expected_samples,
