@@ -90,7 +90,7 @@ def surely_uncached(py_func, sources=()) -> bool:
         return False
     root = os.environ.get("NUMBA_CACHE_DIR")
     if root:
-        folder = Path(root) / ("mca-" + _digest((code.co_filename, *sources))[:16])
+        folder = Path(_stamped_folder(root, _digest((code.co_filename, *sources))))
     else:
         folder = Path(code.co_filename).parent / "__pycache__"
         if not os.access(folder if folder.exists() else folder.parent, os.W_OK):   # numba caches elsewhere
@@ -161,6 +161,11 @@ def _digest(files: tuple[str, ...]) -> str:
     return h.hexdigest()
 
 
+def _stamped_folder(root: str, stamp: str) -> str:
+    """The cache folder of a loop whose sources have `stamp`, under NUMBA_CACHE_DIR `root`."""
+    return os.path.join(root, "mca-" + stamp[:16])
+
+
 class SourceLocator:
     """numba's cache locator for mca's loops: the stamp is the contents of every source file
     of the loop (numba checks the function's own file only, so an edit of filters.py alone
@@ -173,7 +178,7 @@ class SourceLocator:
 
         self._inner, self._lineno = inner, py_func.__code__.co_firstlineno
         self._stamp = _digest(files)
-        self._path = (os.path.join(config.CACHE_DIR, "mca-" + self._stamp[:16]) if config.CACHE_DIR
+        self._path = (_stamped_folder(config.CACHE_DIR, self._stamp) if config.CACHE_DIR
                       else inner.get_cache_path())
 
     def ensure_cache_path(self):

@@ -46,6 +46,7 @@ FALLBACK_STYLES = [{"color": "#56B4E9", "ls": (0, (4, 1, 1, 1)), "marker": "P"},
 # (the same pixels, ~0.04 s less a figure).
 TITLE_Y = 1.0
 
+
 def config_style(name: str, k: int) -> dict:
     """Plot keywords of configuration `name` (the k-th drawn): colour, dash and a sparse marker,
     each configuration's markers offset along the curve so that they do not sit on each other."""
