@@ -14,7 +14,6 @@ from __future__ import annotations
 import json
 import os
 import subprocess
-import sys
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -22,6 +21,7 @@ import numpy as np
 import pytest
 import yaml
 
+from commandline import mca_command
 from mca_cli.config import defaults
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -30,11 +30,6 @@ GEO_TEXT = defaults.geometry_path().read_text(encoding="utf-8")
 WASH_TEXT = defaults.washout_path().read_text(encoding="utf-8")
 MAP_DATA = yaml.safe_load(defaults.map_path().read_text(encoding="utf-8"))
 
-
-def mca_command() -> list[str]:
-    """The installed console script beside this interpreter, else `python -m mca_cli`."""
-    exe = Path(sys.executable).parent / "mca"
-    return [str(exe)] if exe.exists() else [sys.executable, "-m", "mca_cli"]
 
 
 def run_mca(args, cwd: Path, timeout: float = 120) -> subprocess.CompletedProcess:

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import os
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -16,6 +15,7 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from commandline import mca_command
 from mca_cli.config import defaults
 from mca_cli.cli import main
 
@@ -190,10 +190,6 @@ def test_random_bytes_as_yaml(tmp_path, capsys, data, which):
 
 
 # --- a few through the real command ----------------------------------------------------------
-
-def mca_command() -> list[str]:
-    exe = Path(sys.executable).parent / "mca"
-    return [str(exe)] if exe.exists() else [sys.executable, "-m", "mca_cli"]
 
 
 @settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])

@@ -18,16 +18,13 @@ import pytest
 
 distributed = pytest.importorskip("distributed", reason="the [dask] extra (CI installs it with [test])")
 
+from commandline import mca_command  # noqa: E402
 from mca_cli.cli import main  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 SAMPLES = ROOT / "sample_drives"
 STARTUP_S = 60   # bound on a scheduler or worker start on a loaded 2-core machine
 
-
-def mca_command() -> list[str]:
-    exe = Path(sys.executable).parent / "mca"
-    return [str(exe)] if exe.exists() else [sys.executable, "-m", "mca_cli"]
 
 
 def _cut(src: Path, dst: Path, rows: int) -> Path:

@@ -7,13 +7,13 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
+from commandline import mca_command
 from mca_cli.conventions import G
 from mca_cli.io.drive import Drive, read_drive, write_drive_csv
 from mca_cli.io.resample import resample_drive
@@ -181,10 +181,6 @@ def test_one_hour_at_1khz_in_blocks():
 
 
 # --- through the real command ---------------------------------------------------------------
-
-def mca_command() -> list[str]:
-    exe = Path(sys.executable).parent / "mca"
-    return [str(exe)] if exe.exists() else [sys.executable, "-m", "mca_cli"]
 
 
 def _in_process(argv) -> subprocess.CompletedProcess:

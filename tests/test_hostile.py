@@ -24,6 +24,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from commandline import mca_command
 from mca_cli.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -601,17 +602,13 @@ def test_a_numpy_runtime_warning_is_one_mca_warning_line(tmp_path, capsys, monke
 HIGHWAY = ROOT / "sample_drives" / "comma2k19_highway.csv"
 
 
-def _mca() -> list[str]:
-    exe = Path(sys.executable).parent / "mca"
-    return [str(exe)] if exe.exists() else [sys.executable, "-m", "mca_cli"]
-
 
 def test_compare_of_a_log_named_like_its_output_refuses_and_keeps_it(tmp_path):
     out = tmp_path / "o"
     out.mkdir()
     log = out / "summary.csv"
     log.write_bytes(HIGHWAY.read_bytes())
-    res = subprocess.run([*_mca(), "compare", str(log), "--out", str(out), "-q", "--no-plots"],
+    res = subprocess.run([*mca_command(), "compare", str(log), "--out", str(out), "-q", "--no-plots"],
                          capture_output=True, text=True, timeout=120)
     assert res.returncode == 2 and "input" in res.stderr, res.stderr
     assert log.read_bytes() == HIGHWAY.read_bytes()
@@ -620,7 +617,7 @@ def test_compare_of_a_log_named_like_its_output_refuses_and_keeps_it(tmp_path):
 def test_a_log_given_as_an_inherited_descriptor_is_read(tmp_path):
     with open(HIGHWAY, "rb") as fh:
         fd = fh.fileno()
-        res = subprocess.run([*_mca(), "replay", f"/dev/fd/{fd}", "--out", str(tmp_path / "out"), "-q",
+        res = subprocess.run([*mca_command(), "replay", f"/dev/fd/{fd}", "--out", str(tmp_path / "out"), "-q",
                               "--no-plots"], capture_output=True, text=True, timeout=120, pass_fds=(fd,))
     assert res.returncode == 0, res.stderr
 
@@ -629,7 +626,7 @@ def test_a_caller_that_ignores_sigchld_gets_the_replay(tmp_path):
     """Its children are reaped by the kernel: the plot and compile processes are still waited for."""
     import signal
 
-    res = subprocess.run([*_mca(), "replay", str(HIGHWAY), "--out", str(tmp_path / "out"), "-q"],
+    res = subprocess.run([*mca_command(), "replay", str(HIGHWAY), "--out", str(tmp_path / "out"), "-q"],
                          capture_output=True, text=True, timeout=120,
                          preexec_fn=lambda: signal.signal(signal.SIGCHLD, signal.SIG_IGN))
     assert res.returncode == 0, res.stderr

@@ -7,22 +7,18 @@ from __future__ import annotations
 import json
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from commandline import mca_command
 from mca_cli.io.drive import Drive, write_drive_csv
 
 ROOT = Path(__file__).resolve().parents[1]
 LAP = ROOT / "sample_drives" / "monza_qss_lap.csv"
 
-
-def mca_command() -> list[str]:
-    exe = Path(sys.executable).parent / "mca"
-    return [str(exe)] if exe.exists() else [sys.executable, "-m", "mca_cli"]
 
 
 def snapshot(folder: Path) -> dict[str, bytes]:
