@@ -33,8 +33,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT / "tests"), str(ROOT / "sample_drives")]
 
-from hexapods import leg_lengths_independent, random_hexapod  # noqa: E402  (after the sys.path insertion)
-from road_drives import ROAD_CAR, as_phone, sf_rmse  # noqa: E402
+from hexapods import random_hexapod  # noqa: E402  (after the sys.path insertion)
+from road_drives import ROAD_CAR, as_phone, excursion, sf_rmse  # noqa: E402
 from tracklap import CarLimits, lap_drive  # noqa: E402
 
 from mca_cli.config.loaded_setup import load_setup  # noqa: E402
@@ -56,11 +56,6 @@ def laps(folder: Path, mus, n_laps: int, rate_hz: float, phone: float) -> dict:
                 d = resample_drive(d, rate_hz)
             out[(path.stem, mu)] = d
     return out
-
-
-def largest_excursion(geo, block) -> float:
-    lengths = leg_lengths_independent(geo, block.pose)
-    return float(np.abs(lengths - geo.mid_length_m).max() / (0.5 * geo.stroke_m))
 
 
 def main() -> None:
@@ -91,11 +86,11 @@ def main() -> None:
         for (track, mu), d in drives.items():
             c = classical[(track, mu)]
             a = Engine(geo, w, smap, adaptive=True).step_block(d.accel_mps2, d.omega_radps)
-            e_c = largest_excursion(geo, c)
+            e_c = excursion(geo, c)
             ratio = sf_rmse(a, d.accel_mps2) / sf_rmse(c, d.accel_mps2)
             rows.append((mu, e_c < 1.0, ratio))
             print(f"{mode:8s} {track:14s} {mu:4.2f} {'inside ' if e_c < 1 else 'OUTSIDE'} |e| classical {e_c:.3f} "
-                  f"adaptive {largest_excursion(geo, a):.3f}  ratio {ratio:.4f}  factor min {a.scale.min():.3f} "
+                  f"adaptive {excursion(geo, a):.3f}  ratio {ratio:.4f}  factor min {a.scale.min():.3f} "
                   f"mean {a.scale.mean():.3f}")
         for mu in args.mu:
             r = [x[2] for x in rows if x[0] == mu and x[1]]
