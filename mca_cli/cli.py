@@ -91,6 +91,9 @@ def _finish(outcome, quiet: bool = False, fail_on_violation: bool = False) -> No
 def replay(drive: Drive, out: OutDir, setup, repair, traces, algorithm: AlgorithmOpt = Algorithm.adaptive,
            profile: Profile = None, fail_on_violation: FailOn = False, quiet: Quiet = False):
     """Replay a drive: traces, report.json, report.md, report.html and actuators.png in --out."""
+    from mca_cli.commands import head_start
+
+    head_start.begin(traces.plots, algorithm.value)   # before the command's imports
     from mca_cli.commands.replay import replay as run
 
     _finish(run(drive, out, algorithm=algorithm.value, setup=setup, profile=profile, repair=repair, traces=traces,
@@ -347,6 +350,9 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+        head_start = sys.modules.get("mca_cli.commands.head_start")
+        if head_start is not None:   # a plot process started for a command that was refused
+            head_start.end()
         jit = sys.modules.get("mca_cli.core.jit")   # loaded only by a command that compiles
         if jit is not None:   # a kernel compile the command started and no longer needs ends with it
             jit.stop_elsewhere()

@@ -362,3 +362,63 @@ def test_the_plot_process_yields_the_cores_to_a_kernel_compile():
             assert nice == expected, (behind, nice, expected)
         finally:
             proc.close()
+
+
+def test_a_plot_process_started_first_yields_once_a_compile_starts():
+    """`yield_to_compile` raises a running plot process's niceness (the CLI starts it before it
+    knows whether the kernel must be compiled)."""
+    import os
+
+    from mca_cli.render.plot_process import BEHIND_COMPILE_NICE, PlotProcess
+
+    own = os.nice(0)
+    proc = PlotProcess()
+    try:
+        proc.yield_to_compile()
+        nice = int(open(f"/proc/{proc._proc.pid}/stat").read().rsplit(")", 1)[1].split()[16])
+        assert nice == min(own + BEHIND_COMPILE_NICE, 19)
+    finally:
+        proc.close()
+    proc.yield_to_compile()   # on an ended process: nothing to do, no error
+
+
+def _counted_plot_processes(monkeypatch) -> list:
+    """Every PlotProcess started from now on (the head start's and any other)."""
+    from mca_cli.render import plot_process
+
+    started = []
+    init = plot_process.PlotProcess.__init__
+
+    def counting(self, *a, **kw):
+        init(self, *a, **kw)
+        started.append(self)
+
+    monkeypatch.setattr(plot_process.PlotProcess, "__init__", counting)
+    return started
+
+
+def test_the_cli_starts_one_plot_process_before_the_command_and_the_replay_uses_it(tmp_path, monkeypatch):
+    from mca_cli.commands import head_start
+
+    started = _counted_plot_processes(monkeypatch)
+    drive = HIGHWAY
+    assert main(["replay", str(drive), "--out", str(tmp_path / "out"), "-q", "--no-html"]) == 0
+    assert len(started) == 1 and (tmp_path / "out" / "actuators.png").stat().st_size > 10_000
+    assert started[0]._proc.poll() is not None and head_start.take() is None
+    started.clear()
+    assert main(["replay", str(drive), "--out", str(tmp_path / "none"), "-q", "--no-plots"]) == 0
+    assert started == [] and not (tmp_path / "none" / "actuators.png").exists()
+
+
+def test_a_refused_command_leaves_no_plot_process_behind(tmp_path, monkeypatch):
+    """The plot process is started before the options and the configuration are checked: a
+    command refused then (exit 2) ends it."""
+    from mca_cli.commands import head_start
+
+    started = _counted_plot_processes(monkeypatch)
+    drive = HIGHWAY
+    bad = tmp_path / "washout.yaml"
+    bad.write_text("translation: {cutoff_hz: -1}\n")
+    assert main(["replay", str(drive), "--out", str(tmp_path / "out"), "--washout", str(bad), "-q"]) == 2
+    assert len(started) == 1 and started[0]._proc.poll() is not None
+    assert head_start.take() is None and not (tmp_path / "out").exists()

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import json
 from concurrent.futures import Future, ThreadPoolExecutor
-from contextlib import contextmanager, nullcontext
+from contextlib import nullcontext
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable, Iterator, Protocol
@@ -50,6 +50,7 @@ from mca_cli.io.outputs import staged_output
 from mca_cli.io.stream import Blocks, drive_blocks, file_blocks
 from mca_cli.io.traces import TraceWriter, resolve_format
 from mca_cli.render.figuredata import replay_reducer
+from mca_cli.render.plot_process import plot_worker
 from mca_cli.render.report_markdown import report_markdown
 
 
@@ -358,13 +359,18 @@ def replay(setup: Setup, drive: Drive, out_dir: Path, *, algorithm: str, options
 
 
 def replay_file(setup: Setup, path: Path, out_dir: Path, *, algorithm: str, profile=None,
-                repair=None, options: TraceOptions = TraceOptions(), progress: Progress = None) -> ReplayReport:
+                repair=None, options: TraceOptions = TraceOptions(), progress: Progress = None,
+                plotter=None) -> ReplayReport:
     """`mca replay` of a log file, streamed block by block whatever its form (default, a
     profile, repairs): memory independent of its length. A bad log is refused by the first
-    reading pass, before anything is written."""
+    reading pass, before anything is written. plotter: a plot process already started (else
+    one is started here, before the log is read: it imports matplotlib meanwhile)."""
     note_input(path)   # before the outputs are staged: none of them may replace it
-    elsewhere = algorithm in KERNEL_ALGORITHMS and start_compiling()   # a first command: the kernel elsewhere
-    with _plot_worker(options) as plotter:   # started first: it imports matplotlib while the log is read
+    worker = plot_worker(options.plots) if plotter is None else nullcontext(plotter)
+    with worker as plotter:
+        elsewhere = algorithm in KERNEL_ALGORITHMS and start_compiling()   # a first command: the kernel elsewhere
+        if elsewhere and plotter is not None:
+            plotter.yield_to_compile()
         blocks = file_blocks(path, setup.washout.rate_hz, profile=as_profile(profile), repair=repair)
         if elsewhere:   # and the report's loops here
             compile_loops()
@@ -378,7 +384,7 @@ def replay_blocks(setup: Setup, blocks: Blocks, out_dir: Path, *, algorithm: str
     """A drive given as blocks through `algorithm` into traces, report.json, report.md,
     report.html and actuators.png in out_dir; returns the report. profile: the input profile
     the drive was read with (named in report.html). plotter: a plot process already started."""
-    worker = _plot_worker(options) if plotter is None else nullcontext(plotter)
+    worker = plot_worker(options.plots, compiling()) if plotter is None else nullcontext(plotter)
     with staged_output(out_dir) as stage, worker as plotter:
         sinks = replay_sinks(setup, blocks, stage, algorithm, options)
         stage_ = engine_stage(setup, algorithm, start=setup.start_factors, expected_samples=blocks.expected_samples,
@@ -404,22 +410,6 @@ def replay_sinks(setup: Setup, blocks: Blocks, stage, algorithm: str, options: T
         sinks.append(FigureSink(reducer, lambda s: np.hstack([s.block.lengths_m, s.block.velocities_mps,
                                                               s.block.scale[:, None]])))
     return sinks
-
-
-@contextmanager
-def _plot_worker(options: TraceOptions):
-    """The plot process (None without plots). It writes into the staging folder: on any
-    failure or interrupt it is ended here, before the folder is discarded."""
-    if not options.plots:
-        yield None
-        return
-    from mca_cli.render.plot_process import PlotProcess
-
-    plotter = PlotProcess(behind_compile=compiling())
-    try:
-        yield plotter
-    finally:
-        plotter.close()
 
 
 def _write_replay(stage, setup: Setup, source: str, rep: ReplayReport, algorithm: str, figure,

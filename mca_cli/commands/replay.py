@@ -25,14 +25,20 @@ def replay(drive: str | Path, out: str | Path, *, algorithm: str = DEFAULT_ALGOR
     algorithm = check_algorithm(getattr(algorithm, "value", algorithm))
     check_out_dir(out)
     loaded = setup.load()
-    if algorithm in KERNEL_ALGORITHMS:   # a first command: the kernel compiled by a second process meanwhile
-        from mca_cli.core.engine import start_compiling
+    from mca_cli.commands import head_start
+    from mca_cli.render.plot_process import plot_worker
 
-        start_compiling()
-    from mca_cli.commands import pipeline  # after the configs are validated: bad configs fail without the heavy imports
+    # the plot process first (if the CLI has not started it): its import of matplotlib is
+    # what a replay waits for longest
+    with plot_worker(traces.plots, started=head_start.take()) as plotter:
+        if algorithm in KERNEL_ALGORITHMS:   # a first command: the kernel compiled by a second process meanwhile
+            from mca_cli.core.engine import start_compiling
 
-    rep = pipeline.replay_file(loaded, drive, out, algorithm=algorithm, profile=profile, repair=repair,
-                               options=traces, progress=progress)
+            start_compiling()
+        from mca_cli.commands import pipeline  # after the configs are validated: bad configs fail without the heavy imports
+
+        rep = pipeline.replay_file(loaded, drive, out, algorithm=algorithm, profile=profile, repair=repair,
+                                   options=traces, progress=progress, plotter=plotter)
     v = rep.violations
     message = (f"{drive.name}: {algorithm_label(algorithm, loaded)}, {rep.samples} samples, "
                f"max |e| {rep.max_excursion:.3f}, length violations {v.length.samples}, "

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import os
 import pickle
 import subprocess
 import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 from mca_cli.render.mpl import pyplot
@@ -29,6 +31,14 @@ class PlotProcess:
                 "from mca_cli.render.plot_process import _serve; _serve()")
         self._proc = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE,
                                       stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+
+    def yield_to_compile(self) -> None:
+        """Run at BEHIND_COMPILE_NICE from now on: a kernel compile started after this process
+        (a first command) needs the cores more than its import does."""
+        try:
+            os.setpriority(os.PRIO_PROCESS, self._proc.pid, min(os.nice(0) + BEHIND_COMPILE_NICE, 19))
+        except (OSError, AttributeError):   # it has ended (its error comes with wait()), or no such call here
+            pass
 
     def draw(self, fn, path: Path, *args, **kwargs) -> None:
         """fn(path, *args, **kwargs) in the worker; here, if fn cannot be sent (pickled by name)."""
@@ -69,6 +79,23 @@ class PlotProcess:
         for f in (self._proc.stdin, self._proc.stderr):
             if f is not None and not f.closed:
                 f.close()
+
+
+@contextmanager
+def plot_worker(plots: bool, behind_compile: bool = False, started: PlotProcess | None = None):
+    """A PlotProcess for as long as the block runs (None without plots): `started`, or a new
+    one. It writes into a staging folder: on any failure or interrupt it is ended here,
+    before the folder is discarded."""
+    if not plots:
+        if started is not None:
+            started.close()
+        yield None
+        return
+    plotter = started if started is not None else PlotProcess(behind_compile=behind_compile)
+    try:
+        yield plotter
+    finally:
+        plotter.close()
 
 
 def _serve() -> None:
