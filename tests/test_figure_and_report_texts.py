@@ -69,7 +69,9 @@ def test_event_lines_and_configurations_keep_distinct_styles():
     dash and marker."""
     from matplotlib.colors import to_rgb
 
-    events = list(timeplots.EVENT_STYLES.values())
+    # "lowered" is the latch in release and restore modes: never in one figure with it, drawn alike
+    assert timeplots.EVENT_STYLES["lowered"][:2] == timeplots.EVENT_STYLES["latch"][:2]
+    events = [style for key, style in timeplots.EVENT_STYLES.items() if key != "lowered"]
     colours = [to_rgb(c) for c, _, _ in events]
     assert len(set(colours)) == len(colours) and len({str(d) for _, d, _ in events}) == len(events)
     assert not set(colours) & {to_rgb(c) for c in COLOURS}

@@ -98,7 +98,7 @@ def test_compare_streamed_equals_whole_arrays(tmp_path, monkeypatch):
     exc = np.abs(classical.block.lengths_m - SETUP.geometry.mid_length_m).max(axis=0)
     assert c.figure5_actuator == int(np.argmax(exc)) + 1
     want = figure5_data(drive.time_s, RATE, classical.block, adaptive.block, SETUP.geometry, c.figure5_actuator - 1,
-                        1.0, style)
+                        1.0, style, mode=SETUP.washout.adaptive.mode)
     got = drawn["data"]
     np.testing.assert_allclose(got.rows, want.rows, rtol=0, atol=1e-12)
     assert [(e.key, e.time_s) for e in got.events] == [(e.key, e.time_s) for e in want.events]

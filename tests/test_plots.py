@@ -297,11 +297,12 @@ def test_noisy_road_log_figures_have_zooms_and_name_their_events(tmp_path):
     classical = pipeline.run(setup, drive, adaptive=False, start=(1.0, 1.0))
     adaptive = pipeline.run(setup, drive, adaptive=True)
     style = FigureStyle(zoom_beyond_s=60.0)
-    data = figure5_data(drive.time_s, 100.0, classical.block, adaptive.block, setup.geometry, 0, 1.0, style)
+    data = figure5_data(drive.time_s, 100.0, classical.block, adaptive.block, setup.geometry, 0, 1.0, style,
+                        mode=setup.washout.adaptive.mode)
     keys = {e.key for z in data.zooms for e in z.events}
-    assert {"largest_excursion", "latch"} <= keys
-    latch = next(e for e in data.events if e.key == "latch")
-    assert latch.time_s == drive.time_s[np.argmax(adaptive.block.scale < 1.0 - 1e-9)]
+    assert setup.washout.adaptive.mode == "release" and {"largest_excursion", "lowered"} <= keys
+    lowered = next(e for e in data.events if e.key == "lowered")
+    assert lowered.time_s == drive.time_s[np.argmax(adaptive.block.scale < 1.0 - 1e-9)]
     assert not data.extra["identical"]
     timeplots.plot_figure5(tmp_path / "f5.png", data, trigger=0.6, actuator=1, title="t", style=style)
     assert (tmp_path / "f5.png").stat().st_size > 20_000
@@ -422,3 +423,34 @@ def test_a_refused_command_leaves_no_plot_process_behind(tmp_path, monkeypatch):
     assert main(["replay", str(drive), "--out", str(tmp_path / "out"), "--washout", str(bad), "-q"]) == 2
     assert len(started) == 1 and started[0]._proc.poll() is not None
     assert head_start.take() is None and not (tmp_path / "out").exists()
+
+
+def test_the_factors_events_follow_the_mode():
+    """Release mode lowers the factor and gives it back: its figure marks "factor lowered" (the
+    first sample below the start) and "factor given back" (the first sample the factor rises),
+    found here from the trace itself; latch mode marks "factor latches" and nothing after it."""
+    from mca_cli.commands import pipeline
+    from mca_cli.config.loaded_setup import load_setup
+    from mca_cli.io.stream import load_drive
+    from mca_cli.render.figuredata import replay_reducer
+
+    for mode in ("release", "latch"):
+        setup = load_setup(mode=mode)
+        drive = load_drive(LAP, None, setup.washout.rate_hz)
+        run = pipeline.run(setup, drive, adaptive=True)
+        b = run.block
+        red = replay_reducer(setup.geometry, drive.n, setup.washout.rate_hz, True, 1.0, FigureStyle(), mode)
+        for a in range(0, drive.n, 4000):   # in blocks: the rise is found across their edges too
+            red.add(drive.time_s[a:a + 4000],
+                    np.hstack([b.lengths_m, b.velocities_mps, b.scale[:, None]])[a:a + 4000])
+        events = {e.key: e for e in red.finish().events}
+        first_low = int(np.argmax(b.scale < 1.0 - 1e-9))
+        rises = np.flatnonzero(np.diff(b.scale) > 1e-9) + 1
+        if mode == "release":
+            assert rises.size and set(events) >= {"lowered", "given_back"} and "latch" not in events
+            assert events["lowered"].time_s == drive.time_s[first_low]
+            assert events["given_back"].time_s == drive.time_s[rises[0]] > events["lowered"].time_s
+            assert events["lowered"].label == "factor lowered" and events["given_back"].label == "factor given back"
+        else:
+            assert rises.size == 0 and "given_back" not in events and "lowered" not in events
+            assert events["latch"].time_s == drive.time_s[first_low] and events["latch"].label == "factor latches"

@@ -184,7 +184,7 @@ def specific_force_figure(setup: Setup, drive, spools: dict, style):
     names = list(spools)
     blocks = blocks_of(drive)
     red = specific_force_reducer(blocks.expected_samples, setup.washout.rate_hz, names, style,
-                                 adaptive_config="adaptive-fresh")
+                                 adaptive_config="adaptive-fresh", mode=setup.washout.adaptive.mode)
     diffs = PairDifferences(names)
     with ExitStack() as files:
         takes = [files.enter_context(spools[n].reader()) for n in names]

@@ -19,8 +19,8 @@ from dataclasses import replace
 import numpy as np
 
 from mca_cli.core.kinematics import normalised_excursion
-from mca_cli.render.overview import (FEED_SAMPLES, FIRST_VIOLATION, LARGEST_CUE_ERROR, LARGEST_EXCURSION, LATCH,
-                                     FigureData, FigureStyle, OverviewReducer, coinciding_groups)
+from mca_cli.render.overview import (FEED_SAMPLES, FIRST_VIOLATION, GIVEN_BACK, LARGEST_CUE_ERROR, LARGEST_EXCURSION,
+                                     LATCH, LOWERED, FigureData, FigureStyle, OverviewReducer, coinciding_groups)
 
 # the factor has latched once it is below its start by more than rounding
 LATCH_TOLERANCE = 1e-9
@@ -45,30 +45,58 @@ def violation_flags(lengths_m: np.ndarray, velocities_mps: np.ndarray, geometry)
     return code
 
 
+def factor_events(mode: str) -> list:
+    """The adaptive factor's events in its mode (docs/plots.md): latch mode keeps the lowest
+    factor ("factor latches"); release and restore lower it and may give it back ("factor
+    lowered", then "factor given back", the first sample it rises)."""
+    return [LATCH] if mode == "latch" else [LOWERED, GIVEN_BACK]
+
+
+class FactorScores:
+    """The factor events' scores of a scale column that arrives block by block: below the
+    start value (latch, lowered) and above the sample before it (given back)."""
+
+    def __init__(self, start_scale: float):
+        self.start = start_scale
+        self.last: float | None = None
+
+    def __call__(self, scale: np.ndarray) -> dict[str, np.ndarray]:
+        below = (scale < self.start - LATCH_TOLERANCE).astype(float)
+        if not scale.size:
+            return {"latch": below, "lowered": below, "given_back": below}
+        before = np.concatenate([[scale[0] if self.last is None else self.last], scale[:-1]])
+        self.last = float(scale[-1])
+        return {"latch": below, "lowered": below, "given_back": (scale > before + LATCH_TOLERANCE).astype(float)}
+
+
 def replay_reducer(geometry, expected_samples: int, rate_hz: float, adaptive: bool, start_scale: float,
-                   style: FigureStyle) -> OverviewReducer:
-    """The streamed reducer of actuators.png; add rows [l1..l6, ldot1..ldot6, scale]."""
-    specs = [FIRST_VIOLATION, LARGEST_EXCURSION] + ([LATCH] if adaptive else [])
+                   style: FigureStyle, mode: str = "latch") -> OverviewReducer:
+    """The streamed reducer of actuators.png; add rows [l1..l6, ldot1..ldot6, scale]. mode:
+    the adaptive MCA's (the factor's events)."""
+    specs = [FIRST_VIOLATION, LARGEST_EXCURSION] + (factor_events(mode) if adaptive else [])
+    factor = FactorScores(start_scale)
 
     def scores(raw, filt):
         lengths, vel = raw[:, :6], raw[:, 6:12]
         return {"first_violation": violation_flags(lengths, vel, geometry),
                 "largest_excursion": np.abs(normalised_excursion(lengths, geometry)).max(axis=1),
-                "latch": (raw[:, 12] < start_scale - LATCH_TOLERANCE).astype(float)}
+                **factor(raw[:, 12])}
 
     return OverviewReducer(expected_samples, rate_hz, style, specs=specs, score_fn=scores)
 
 
 def figure5_reducer(expected_samples: int, rate_hz: float, actuator: int, start_scale: float,
-                    style: FigureStyle) -> OverviewReducer:
+                    style: FigureStyle, mode: str = "latch") -> OverviewReducer:
     """The streamed reducer of Figure 5 (actuator 0-based); add figure5_rows of each block.
-    finish(identical=classical and adaptive lengths equal on every sample, others=their names)."""
+    finish(identical=classical and adaptive lengths equal on every sample, others=their names).
+    mode: the adaptive run's (the factor's events)."""
+    factor = FactorScores(start_scale)
+
     def scores(raw, filt):
-        return {"first_violation": raw[:, 4], "largest_excursion": np.abs(raw[:, 0]),
-                "latch": (raw[:, 2] < start_scale - LATCH_TOLERANCE).astype(float)}
+        return {"first_violation": raw[:, 4], "largest_excursion": np.abs(raw[:, 0]), **factor(raw[:, 2])}
 
     specs = [replace(FIRST_VIOLATION, label="first violation (classical)"),
-             replace(LARGEST_EXCURSION, label=f"largest excursion (classical, l{actuator + 1})"), LATCH]
+             replace(LARGEST_EXCURSION, label=f"largest excursion (classical, l{actuator + 1})"), *factor_events(mode)]
     return OverviewReducer(expected_samples, rate_hz, style, specs=specs, score_fn=scores)
 
 
@@ -109,12 +137,12 @@ class Figure5Agreement:
 
 
 def figure5_data(time_s, rate_hz: float, classical, adaptive, geometry, actuator: int, start_scale: float,
-                 style: FigureStyle, others: dict | None = None) -> FigureData:
+                 style: FigureStyle, others: dict | None = None, mode: str = "latch") -> FigureData:
     """FigureData of Figure 5 from the two whole runs' blocks (and `others`: name -> block of
     more algorithms, e.g. optimal); actuator 0-based (columns: figure5_rows;
-    extra['every_e_column']: where the e of every actuator starts)."""
+    extra['every_e_column']: where the e of every actuator starts); mode: the adaptive run's."""
     others = others or {}
-    red = figure5_reducer(len(time_s), rate_hz, actuator, start_scale, style)
+    red = figure5_reducer(len(time_s), rate_hz, actuator, start_scale, style, mode)
     agree = Figure5Agreement(geometry, actuator)
     for a in range(0, len(time_s), FEED_SAMPLES):
         b = min(len(time_s), a + FEED_SAMPLES)
@@ -128,10 +156,13 @@ def figure5_data(time_s, rate_hz: float, classical, adaptive, geometry, actuator
 
 
 def specific_force_reducer(expected_samples: int, rate_hz: float, names: list[str], style: FigureStyle,
-                           adaptive_config: str | None = None, start_scale: float = 1.0) -> OverviewReducer:
+                           adaptive_config: str | None = None, start_scale: float = 1.0,
+                           mode: str = "latch") -> OverviewReducer:
     """The streamed reducer of one drive's specific-force figure, configurations `names` in
-    order; add specific_force_rows of each block, finish with specific_force_finish."""
+    order; add specific_force_rows of each block, finish with specific_force_finish. mode:
+    the adaptive configuration's (the factor's events)."""
     n_f = 3 * (1 + len(names))
+    factor = FactorScores(start_scale)
 
     def scores(raw, filt):
         veh = filt[:, :2]
@@ -139,13 +170,13 @@ def specific_force_reducer(expected_samples: int, rate_hz: float, names: list[st
         for k in range(len(names)):
             sim = filt[:, 3 + 3 * k:3 + 3 * k + 2]
             err = np.maximum(err, np.hypot(*(sim - veh).T))
-        return {"first_violation": raw[:, n_f], "largest_excursion": raw[:, n_f + 1],
-                "latch": (raw[:, n_f + 2] < start_scale - LATCH_TOLERANCE).astype(float), "largest_cue_error": err}
+        return {"first_violation": raw[:, n_f], "largest_excursion": raw[:, n_f + 1], **factor(raw[:, n_f + 2]),
+                "largest_cue_error": err}
 
     specs = [replace(FIRST_VIOLATION, label=f"first violation ({names[0]})"),
              replace(LARGEST_EXCURSION, label=f"largest excursion ({names[0]})")]
     if adaptive_config is not None:
-        specs.append(replace(LATCH, label=f"factor latches ({adaptive_config})"))
+        specs.extend(replace(e, label=f"{e.label} ({adaptive_config})") for e in factor_events(mode))
     specs.append(LARGEST_CUE_ERROR)
     return OverviewReducer(expected_samples, rate_hz, style, filtered=tuple(range(n_f)), specs=specs, score_fn=scores)
 
@@ -204,11 +235,13 @@ def specific_force_finish(reducer: OverviewReducer, names: list[str], diffs: Pai
 
 
 def specific_force_data(time_s, rate_hz: float, veh_f, results: dict, geometry, style: FigureStyle,
-                        adaptive_config: str | None = None, start_scale: float = 1.0) -> FigureData:
+                        adaptive_config: str | None = None, start_scale: float = 1.0,
+                        mode: str = "latch") -> FigureData:
     """FigureData of one drive's specific-force figure; results[config] = ReplayResult (whole),
-    adaptive_config: the configuration whose latch is an event (it starts at start_scale)."""
+    adaptive_config: the configuration whose factor's events are marked (it starts at
+    start_scale, in `mode`)."""
     names = list(results)
-    red = specific_force_reducer(len(time_s), rate_hz, names, style, adaptive_config, start_scale)
+    red = specific_force_reducer(len(time_s), rate_hz, names, style, adaptive_config, start_scale, mode)
     diffs = PairDifferences(names)
     for a in range(0, len(time_s), FEED_SAMPLES):
         b = min(len(time_s), a + FEED_SAMPLES)

@@ -26,7 +26,9 @@ FEED_SAMPLES = 65536   # whole arrays are fed in blocks of this many rows, as a 
 # the events every time figure looks for (docs/plots.md); a figure may use a subset
 FIRST_VIOLATION = EventSpec("first_violation", "first violation", "first")
 LARGEST_EXCURSION = EventSpec("largest_excursion", "largest excursion", "max")
-LATCH = EventSpec("latch", "factor latches", "first")
+LATCH = EventSpec("latch", "factor latches", "first")                 # latch mode: it stays down
+LOWERED = EventSpec("lowered", "factor lowered", "first")             # release, restore: it may come back
+GIVEN_BACK = EventSpec("given_back", "factor given back", "first")   # its first rise
 LARGEST_CUE_ERROR = EventSpec("largest_cue_error", "largest cue error", "max")
 
 

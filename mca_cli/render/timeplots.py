@@ -26,6 +26,8 @@ WINDOW_EDGE, WINDOW_FILL = "0.35", "0.55"
 EVENT_STYLES = {"first_violation": ("#e7298a", (0, (5, 2)), "1st violation"),
                 "largest_excursion": ("0.1", (0, (6, 2, 1, 2)), "largest |e|"),
                 "latch": ("#bcbd22", (0, (1, 1.2)), "latch"),
+                "lowered": ("#bcbd22", (0, (1, 1.2)), "lowered"),
+                "given_back": ("#17becf", (0, (2, 1, 2, 3)), "given back"),
                 "largest_cue_error": ("#7f7f7f", (0, (3, 1, 1, 1, 1, 1)), "largest cue error")}
 LEGEND = {"fontsize": 8, "loc": "upper left", "bbox_to_anchor": (1.005, 1.0), "borderaxespad": 0.0}
 RIGHT = 0.84   # the axes end here; the legends' column is to the right

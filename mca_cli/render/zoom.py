@@ -1,8 +1,9 @@
 """Events worth a closer look and the zoom windows around them, found in one streamed pass.
 
 The events (docs/plots.md): the first violation of a limit, the largest excursion, the moment
-the adaptive factor latches (its first drop below the value it started from) and the largest
-cue error. Each is a score per sample: a "first" event is the first sample whose score is
+the adaptive factor is lowered (its first drop below the value it started from: it latches
+there in latch mode) and given back (its first rise: release and restore modes), and the
+largest cue error. Each is a score per sample: a "first" event is the first sample whose score is
 positive, a "max" event the sample of the largest score (the first one on a tie).
 
 `ZoomTracker` sees the drive block by block and keeps, per event, only the rows within half a
