@@ -130,7 +130,10 @@ class CompileElsewhere:
 
     def __init__(self, module: str, function: str):
         root = str(Path(__file__).resolve().parents[2])
-        code = f"import sys; sys.path.insert(0, {root!r}); import {module} as m; m.{function}()"
+        # os._exit once it has returned: the cache is written, and the interpreter's teardown
+        # with numba and LLVM loaded (~0.3 s) is what the first command would wait for
+        code = (f"import os, sys; sys.path.insert(0, {root!r}); import {module} as m; m.{function}(); "
+                "sys.stdout.flush(); sys.stderr.flush(); os._exit(0)")
         self._proc = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.DEVNULL,
                                       stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         _RUNNING.add(self)

@@ -106,6 +106,11 @@ def _serve() -> None:
     except EOFError:  # the replay ended without a plot (an error): nothing to draw
         return
     _draw(jobs)
+    # the figures are written and closed: leave without the interpreter's teardown with
+    # matplotlib loaded (~0.15 s), which the replay would wait for
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(0)
 
 
 def _draw(jobs: list[tuple]) -> None:
