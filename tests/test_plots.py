@@ -162,14 +162,14 @@ def test_zooms_only_beyond_the_chosen_length():
 
 def test_reducer_filtered_columns_are_appended_and_the_raw_kept():
     rng = np.random.default_rng(5)
-    t = np.arange(3000) / 100.0
-    x = rng.normal(size=(3000, 3))
-    red = OverviewReducer(3000, 100.0, FigureStyle(lowpass_hz=2.0), filtered=(1,))
-    for a in range(0, 3000, 700):
+    t = np.arange(2000) / 100.0
+    x = rng.normal(size=(2000, 3))
+    red = OverviewReducer(2000, 100.0, FigureStyle(lowpass_hz=2.0), filtered=(1,))
+    for a in range(0, 2000, 700):
         red.add(t[a:a + 700], x[a:a + 700])
     data = red.finish()
     n = samples_for_cutoff(2.0, 100.0)
-    # 3000 samples < the envelope's 4000 points: every row kept
+    # 2000 samples < the envelope's 2204 points (two per pixel column at 120 dpi): every row kept
     np.testing.assert_array_equal(data.rows[:, :3], x)
     np.testing.assert_allclose(data.rows[:, data.col(1)], centred_lowpass(x[:, 1], n), atol=1e-12)
     assert data.col(0) == 0 and data.lowpass.on and "2 Hz" in data.lowpass.note()
@@ -454,3 +454,31 @@ def test_the_factors_events_follow_the_mode():
         else:
             assert rises.size == 0 and "given_back" not in events and "lowered" not in events
             assert events["latch"].time_s == drive.time_s[first_low] and events["latch"].label == "factor latches"
+
+
+@pytest.mark.parametrize("dpi", [60, 120, 300])
+def test_the_envelope_has_a_bucket_per_pixel_column_of_the_drawn_overview(tmp_path, monkeypatch, dpi):
+    """The overview's envelope is sized to the axes matplotlib draws (their width in pixels at
+    the figure's dpi): one min/max bucket per pixel column, at any --dpi."""
+    from mca_cli.render import timeplots
+    from mca_cli.render.figuredata import replay_reducer
+
+    from mca_cli.config.loaded_setup import load_setup
+
+    geometry = load_setup().geometry
+    style = FigureStyle(dpi=dpi)
+    n = 360_000   # an hour at 100 Hz
+    red = replay_reducer(geometry, n, 100.0, True, 1.0, style, "release")
+    t = np.arange(n) / 100.0
+    rows = np.column_stack([np.full((n, 6), geometry.mid_length_m), np.zeros((n, 6)), np.ones(n)])
+    for a in range(0, n, 65536):
+        red.add(t[a:a + 65536], rows[a:a + 65536])
+    data = red.finish()
+    drawn = {}
+    monkeypatch.setattr(timeplots, "save", lambda fig, path, style, also_png=None: drawn.update(fig=fig))
+    timeplots.plot_actuators(tmp_path / "a.png", data, geometry, title="t", adaptive=True, style=style)
+    fig = drawn["fig"]
+    width_px = fig.axes[0].get_position().width * fig.get_figwidth() * dpi
+    assert abs(style.overview_columns() - width_px) < 1.0
+    buckets = data.time_s.size // 2
+    assert style.overview_columns() * 0.9 <= buckets <= style.overview_columns()

@@ -9,6 +9,10 @@ from dataclasses import dataclass
 from mca_cli.errors import InputError
 
 DPI_RANGE = (20, 600)
+# every time figure is this wide, its overview axes span this part of it (the legends' column
+# is to the right): what the figure's envelope is sized to (overview_columns)
+FIGURE_WIDTH_IN = 12.0
+AXES_LEFT, AXES_RIGHT = 0.075, 0.84
 
 
 def _non_negative(option: str, value) -> float:
@@ -35,6 +39,11 @@ class FigureStyle:
         object.__setattr__(self, "title", title or None)
         object.__setattr__(self, "lowpass_hz", _non_negative("--display-lowpass-hz", self.lowpass_hz))
         object.__setattr__(self, "zoom_beyond_s", _non_negative("--zoom-beyond", self.zoom_beyond_s))
+
+    def overview_columns(self) -> int:
+        """The overview axes' width in pixels at this dpi: the envelope keeps a bucket's min and
+        max per pixel column (1102 at the default 120 dpi), as many as can show."""
+        return math.ceil(FIGURE_WIDTH_IN * (AXES_RIGHT - AXES_LEFT) * self.dpi)
 
     def titled(self, automatic: str) -> str:
         """A figure's or a page's title: the user's --title, if any, before the automatic one."""

@@ -18,6 +18,7 @@ import numpy as np
 
 from mca_cli.conventions import G
 from mca_cli.render.overview import FigureData, FigureStyle
+from mca_cli.render.style import AXES_LEFT, AXES_RIGHT, FIGURE_WIDTH_IN
 from mca_cli.render.mpl import COLOURS, pyplot
 
 # zoom windows: a grey frame and a faint grey fill, so that a red violation span inside one stays red
@@ -30,7 +31,7 @@ EVENT_STYLES = {"first_violation": ("#e7298a", (0, (5, 2)), "1st violation"),
                 "given_back": ("#17becf", (0, (2, 1, 2, 3)), "given back"),
                 "largest_cue_error": ("#7f7f7f", (0, (3, 1, 1, 1, 1, 1)), "largest cue error")}
 LEGEND = {"fontsize": 8, "loc": "upper left", "bbox_to_anchor": (1.005, 1.0), "borderaxespad": 0.0}
-RIGHT = 0.84   # the axes end here; the legends' column is to the right
+RIGHT = AXES_RIGHT   # the axes end here; the legends' column is to the right
 NEAR_E = 0.02  # Figure 5: adaptive within this |Δe| of classical everywhere lies on it (≈ in the legend)
 # one style per configuration, told apart by colour (Okabe-Ito: distinct also to colour-blind
 # eyes), dash and a marker of its own, so that lines lying on each other still show which is which
@@ -88,7 +89,7 @@ def event_text(ev) -> str:
     return f"{ev.label} at {ev.time_s:.1f} s"
 
 
-def _layout(plt, data: FigureData, over_ratios: list[float], zoom_ratios: list[float], *, width_in=12.0,
+def _layout(plt, data: FigureData, over_ratios: list[float], zoom_ratios: list[float], *, width_in=FIGURE_WIDTH_IN,
             row_in=1.15, note_lines=0):
     """A figure with the overview rows across the full width and, when the data has zooms, one
     column per zoom below them. Returns (fig, overview axes, zoom axes [row][col])."""
@@ -99,7 +100,7 @@ def _layout(plt, data: FigureData, over_ratios: list[float], zoom_ratios: list[f
     height = row_in * sum(ratios) + 0.6 + bottom_in
     fig = plt.figure(figsize=(width_in, height))
     gs = fig.add_gridspec(len(ratios), ncols, height_ratios=ratios, hspace=0.12, wspace=0.28,
-                          left=0.075, right=RIGHT, top=1.0 - 0.6 / height, bottom=bottom_in / height)
+                          left=AXES_LEFT, right=RIGHT, top=1.0 - 0.6 / height, bottom=bottom_in / height)
     over = []
     for i in range(len(over_ratios)):
         over.append(fig.add_subplot(gs[i, :], sharex=over[0] if over else None))
