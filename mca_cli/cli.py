@@ -123,6 +123,9 @@ def compare(drive: Drive, out: OutDir, setup, repair, traces, profile: Profile =
                 "--fail-on-violation", help="Exit 1 when the adaptive run violates a limit.")] = False,
             quiet: Quiet = False):
     """Classical vs adaptive on one drive: Figure 5 (figure5.png), comparison.md/json, report.html and both traces."""
+    from mca_cli.commands import head_start
+
+    head_start.begin(traces.plots, "adaptive")   # before the command's imports: it runs the kernel
     from mca_cli.commands.compare import compare as run
 
     if algorithm:   # elsewhere --algorithm chooses the one algorithm run; here both always run

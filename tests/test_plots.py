@@ -482,3 +482,28 @@ def test_the_envelope_has_a_bucket_per_pixel_column_of_the_drawn_overview(tmp_pa
     assert abs(style.overview_columns() - width_px) < 1.0
     buckets = data.time_s.size // 2
     assert style.overview_columns() * 0.9 <= buckets <= style.overview_columns()
+
+
+def test_compare_draws_figure5_in_the_plot_process_the_cli_started(tmp_path, monkeypatch):
+    """`mca compare` takes the plot process the CLI started before its imports and draws
+    Figure 5 there (the same file as drawn in process, by the Python API without one)."""
+    from mca_cli.commands import head_start
+    from mca_cli.commands.compare import compare_drive
+    from mca_cli.commands.options import TraceOptions
+    from mca_cli.config.loaded_setup import load_setup
+    from mca_cli.io.stream import load_drive
+    from mca_cli.render import plot_process
+
+    started = _counted_plot_processes(monkeypatch)
+    sent = []
+    draw_many = plot_process.PlotProcess.draw_many
+    monkeypatch.setattr(plot_process.PlotProcess, "draw_many",
+                        lambda self, jobs: (sent.extend(fn.__name__ for fn, *_ in jobs), draw_many(self, jobs)))
+    assert main(["compare", str(LAP), "--out", str(tmp_path / "cli"), "-q", "--no-html"]) == 0
+    assert len(started) == 1 and sent == ["plot_figure5"] and started[0]._proc.poll() is not None
+    assert head_start.take() is None
+    setup = load_setup()
+    compare_drive(setup, load_drive(LAP, None, setup.washout.rate_hz), tmp_path / "here",
+                  options=TraceOptions(html=False))
+    assert len(started) == 1   # without a plot process: drawn in this process
+    assert (tmp_path / "cli" / "figure5.png").read_bytes() == (tmp_path / "here" / "figure5.png").read_bytes()

@@ -25,6 +25,7 @@ from mca_cli.io.drive_spool import scratch_folder, spool_drive, spool_path
 from mca_cli.io.outputs import staged_output
 from mca_cli.io.stream import file_blocks
 from mca_cli.io.traces import resolve_format
+from mca_cli.render.plot_process import plot_worker
 from mca_cli.render.tables import cell, degrees, formatter, table
 
 
@@ -37,12 +38,16 @@ def compare(drive: str | Path, out: str | Path, *, setup: SetupOptions = SetupOp
     setup, profile, repair, traces: as for replay (commands/options.py)."""
     from mca_cli.io.outputs import check_out_dir
 
+    from mca_cli.commands import head_start
+
     drive, out = Path(drive), Path(out)
     check_out_dir(out)
     loaded = setup.load()
     extra = tuple(check_algorithm(getattr(a, "value", a)) for a in algorithms)
-    c = compare_file(loaded, drive, out, profile=profile, repair=repair, options=traces, progress=progress,
-                     extra=extra)
+    # Figure 5 drawn by the plot process the CLI started (it imports matplotlib while the runs go)
+    with plot_worker(traces.plots, started=head_start.take()) as plotter:
+        c = compare_file(loaded, drive, out, profile=profile, repair=repair, options=traces, progress=progress,
+                         extra=extra, plotter=plotter)
     rc, ra = c.rows["classical"], c.rows["adaptive"]
     message = (f"{drive.name}: classical {rc['length_violation_samples']} length / {rc['velocity_violation_samples']} "
                f"velocity violations, max |e| {rc['max_excursion']:.3f}; adaptive {ra['length_violation_samples']} / "
@@ -56,30 +61,35 @@ def compare(drive: str | Path, out: str | Path, *, setup: SetupOptions = SetupOp
 
 def compare_file(setup: Setup, path: Path, out_dir: Path, *, profile=None, repair: Repair | None = None,
                  options: TraceOptions = TraceOptions(), progress: Progress = None,
-                 extra: tuple[str, ...] = ()) -> Comparison:
+                 extra: tuple[str, ...] = (), plotter=None) -> Comparison:
     """compare_drive of a log file: read once (a bad log is refused before anything is
     written) into a spool on the MCA grid that each algorithm's run replays."""
     compiling = start_compiling()   # a first command: the kernel compiled elsewhere while the log is read
+    if compiling and plotter is not None:
+        plotter.yield_to_compile()
     blocks = file_blocks(Path(path), setup.washout.rate_hz, profile=as_profile(profile), repair=repair)
     with scratch_folder() as scratch:
         drive = spool_drive(blocks, scratch)
         if compiling:   # and the report's loops here
             compile_loops()
         return compare_drive(setup, drive, out_dir, options=options, progress=progress, extra=extra,
-                             profile=profile, scratch=scratch)
+                             profile=profile, scratch=scratch, plotter=plotter)
 
 
 def compare_drive(setup: Setup, drive, out_dir: Path, *, options: TraceOptions = TraceOptions(),
                   progress: Progress = None, extra: tuple[str, ...] = (), profile=None,
-                  scratch: Path | None = None) -> Comparison:
+                  scratch: Path | None = None, plotter=None) -> Comparison:
     """Classical and adaptive (and the `extra` algorithms) on one drive (a spooled drive or a
     Drive in memory), each streamed: its traces, its report, and the columns Figure 5 needs
     kept on disk in `scratch` until the critical actuator is known; then Figure 5,
     comparison.json/.md and report.html in out_dir. Returns the Comparison (`.to_json()` is
     comparison.json's content). profile: the input profile the drive was read with (named in
-    report.html)."""
+    report.html). plotter: a plot process (render/plot_process.py) that draws Figure 5; without
+    one it is drawn here."""
     names = ["classical", "adaptive", *dict.fromkeys(e for e in extra if e not in ("classical", "adaptive"))]
-    with staged_output(out_dir) as stage, (nullcontext(scratch) if scratch else scratch_folder()) as folder:
+    # the plot process (if any) is ended before the staging folder it writes into is discarded
+    with staged_output(out_dir) as stage, (nullcontext(scratch) if scratch else scratch_folder()) as folder, \
+            plot_worker(plotter is not None and options.plots, started=plotter) as plotter:
         runs, reports, notes = _compare_runs(setup, drive, names, stage, folder, options, progress)
         inputs = {"drive": reports["classical"].inputs["drive"], **setup.inputs()}
         # the figure's actuator: the largest classical excursion (the report's, exactly)
@@ -94,7 +104,9 @@ def compare_drive(setup: Setup, drive, out_dir: Path, *, options: TraceOptions =
         stage.path("comparison.md").write_text(md, encoding="utf-8")
         figures = []
         if options.plots:
-            figures.append(_figure5(stage, setup, drive, runs, actuator, options))
+            figures.append(_figure5(stage, setup, drive, runs, actuator, options, plotter))
+            if plotter is not None:
+                plotter.wait()
         if options.html:
             write_report_html(stage.path(HTML_NAME), options.style.titled(f"mca compare — {comparison.drive}"), md,
                               figures, setup, profile)
@@ -124,8 +136,10 @@ def _compare_runs(setup: Setup, drive, names: list[str], stage, folder: Path, op
     return runs, reports, notes
 
 
-def _figure5(stage, setup: Setup, drive, runs: dict, actuator: int, options: TraceOptions) -> tuple[str, Path]:
-    """figure5.<format> from the runs' spools, read side by side; (caption, file report.html embeds)."""
+def _figure5(stage, setup: Setup, drive, runs: dict, actuator: int, options: TraceOptions,
+             plotter=None) -> tuple[str, Path]:
+    """figure5.<format> from the runs' spools, read side by side, drawn by `plotter` (a plot
+    process; here without one); (caption, file report.html embeds)."""
     import mca_cli.render.timeplots as timeplots
     from mca_cli.render.figuredata import Figure5Agreement, figure5_reducer, figure5_rows
 
@@ -147,8 +161,9 @@ def _figure5(stage, setup: Setup, drive, runs: dict, actuator: int, options: Tra
     path = stage.path(f"figure5.{options.plot_format}")
     shown, extra_png = html_image(path)
     auto = f"{blocks.source}: actuator {actuator + 1}, {' vs '.join(runs)} ({setup.geometry.name})"
-    timeplots.plot_figure5(path, data, trigger=trigger_excursion(setup.map), actuator=actuator + 1,
-                           title=options.style.titled(auto), style=options.style, also_png=extra_png)
+    draw = plotter.draw if plotter is not None else (lambda fn, *a, **kw: fn(*a, **kw))
+    draw(timeplots.plot_figure5, path, data, trigger=trigger_excursion(setup.map), actuator=actuator + 1,
+         title=options.style.titled(auto), style=options.style, also_png=extra_png)
     return (f"actuator {actuator + 1}'s excursion, {' vs '.join(runs)}, and the adaptive factors "
             "(as the paper's Figure 5)", shown)
 
