@@ -99,6 +99,25 @@ def test_close_events_get_their_names_on_separate_rows(tmp_path):
     plt.close(fig)
 
 
+@pytest.mark.parametrize("width_in", [2.5, 4.0, 12.0])
+def test_an_events_name_stays_inside_its_zoom(width_in):
+    """Drawn, each event's name lies within its axes (it goes left of its line where the room to
+    the right edge is too small for it), whatever the zoom's width."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    for t in (0.2, 5.0, 8.5, 9.3, 9.9):
+        fig, ax = plt.subplots(figsize=(width_in, 2.0))
+        ax.set_xlim(0, 10)
+        timeplots._event_line(ax, Event("largest_cue_error", "largest cue error", t, 1.0), tag_row=0)
+        fig.canvas.draw()
+        box, frame = ax.texts[0].get_window_extent(), ax.get_window_extent()
+        assert frame.x0 - 0.5 <= box.x0 and box.x1 <= frame.x1 + 0.5, (width_in, t)
+        plt.close(fig)
+
+
 # --- OMCT ----------------------------------------------------------------------------------------
 
 def _run(label, gains, phases):

@@ -143,7 +143,10 @@ def _event_line(ax, ev, tag_row: int | None) -> None:
     if tag_row is not None:
         trans = mtransforms.blended_transform_factory(ax.transData, ax.transAxes)
         lo, hi = ax.get_xlim()
-        right = ev.time_s > lo + 0.75 * (hi - lo)   # near the right edge the name goes left of the line
+        # the name goes left of the line where the room to the right edge is less than its width
+        # (7 pt characters are about 0.6 of their size wide)
+        width_pt = ax.get_position().width * ax.figure.get_figwidth() * 72.0
+        right = (hi - ev.time_s) / (hi - lo) * width_pt < 0.6 * 7.0 * (len(name) + 1)
         ax.text(ev.time_s, 0.985 - 0.085 * tag_row, f"{name} " if right else f" {name}", transform=trans,
                 color=colour, fontsize=7, ha="right" if right else "left", va="top",
                 bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.7, "pad": 0.5}, zorder=5)
