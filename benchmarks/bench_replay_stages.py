@@ -95,7 +95,8 @@ def main() -> None:
                 w.write(block_columns(tt, b, specific_force(acc), om))
         t.lap(f"the trace file, {fmt} ({path.stat().st_size >> 20} MB)")
     style = TraceOptions().style
-    red = replay_reducer(setup.geometry, blocks.expected_samples, blocks.rate_hz, True, setup.start_factors[0], style)
+    red = replay_reducer(setup.geometry, blocks.expected_samples, blocks.rate_hz, True, setup.start_factors[0], style,
+                         mode=setup.washout.adaptive.mode)
     for tt, _acc, _om, b in outs:
         red.add(tt, np.hstack([b.lengths_m, b.velocities_mps, b.scale[:, None]]))
     figure = red.finish()

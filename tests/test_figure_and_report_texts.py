@@ -50,7 +50,7 @@ def test_a_zoom_event_on_another_actuator_draws_that_actuator(tmp_path):
     z3 = np.zeros((n, 3))
     block = Block(np.zeros((n, 6)), lengths, np.zeros((n, 6)), np.ones(n), np.ones(n), np.zeros(n), z3, z3)
     style = FigureStyle(dpi=40, zoom_beyond_s=60.0)
-    data = figure5_data(t, rate, block, block, geom, 4, 1.0, style)
+    data = figure5_data(t, rate, block, block, geom, 4, 1.0, style, mode="latch")
     violation = next(ev for z in data.zooms for ev in z.events if ev.key == "first_violation")
     assert timeplots.event_actuator(violation) == 2
     assert timeplots.event_text(violation) == "first violation (classical): l2 stroke at 50.0 s"

@@ -138,7 +138,8 @@ def _peak_through_the_sinks(samples: int, folder) -> int:
 
     blocks = _generated_blocks(samples)
     sinks = [pipeline.ReportSink(SETUP), pipeline.TraceSink(folder / f"t{samples}.parquet", "parquet", 50),
-             pipeline.FigureSink(replay_reducer(SETUP.geometry, samples, RATE, True, 1.0, FigureStyle()),
+             pipeline.FigureSink(replay_reducer(SETUP.geometry, samples, RATE, True, 1.0, FigureStyle(),
+                                                           mode=SETUP.washout.adaptive.mode),
                                  lambda s: np.hstack([s.block.lengths_m, s.block.velocities_mps, s.block.scale[:, None]])),
              pipeline.SpoolSink(folder / f"s{samples}.f64")]
     tracemalloc.start()

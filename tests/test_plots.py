@@ -169,7 +169,7 @@ def test_reducer_filtered_columns_are_appended_and_the_raw_kept():
         red.add(t[a:a + 700], x[a:a + 700])
     data = red.finish()
     n = samples_for_cutoff(2.0, 100.0)
-    # 2000 samples < the envelope's 2204 points (two per pixel column at 120 dpi): every row kept
+    # 2000 samples < twice the 1102 pixel columns at 120 dpi: a bucket of one row, every row kept
     np.testing.assert_array_equal(data.rows[:, :3], x)
     np.testing.assert_allclose(data.rows[:, data.col(1)], centred_lowpass(x[:, 1], n), atol=1e-12)
     assert data.col(0) == 0 and data.lowpass.on and "2 Hz" in data.lowpass.note()
@@ -439,7 +439,7 @@ def test_the_factors_events_follow_the_mode():
         drive = load_drive(LAP, None, setup.washout.rate_hz)
         run = pipeline.run(setup, drive, adaptive=True)
         b = run.block
-        red = replay_reducer(setup.geometry, drive.n, setup.washout.rate_hz, True, 1.0, FigureStyle(), mode)
+        red = replay_reducer(setup.geometry, drive.n, setup.washout.rate_hz, True, 1.0, FigureStyle(), mode=mode)
         for a in range(0, drive.n, 4000):   # in blocks: the rise is found across their edges too
             red.add(drive.time_s[a:a + 4000],
                     np.hstack([b.lengths_m, b.velocities_mps, b.scale[:, None]])[a:a + 4000])
@@ -468,7 +468,7 @@ def test_the_envelope_has_a_bucket_per_pixel_column_of_the_drawn_overview(tmp_pa
     geometry = load_setup().geometry
     style = FigureStyle(dpi=dpi)
     n = 360_000   # an hour at 100 Hz
-    red = replay_reducer(geometry, n, 100.0, True, 1.0, style, "release")
+    red = replay_reducer(geometry, n, 100.0, True, 1.0, style, mode="release")
     t = np.arange(n) / 100.0
     rows = np.column_stack([np.full((n, 6), geometry.mid_length_m), np.zeros((n, 6)), np.ones(n)])
     for a in range(0, n, 65536):
@@ -481,12 +481,13 @@ def test_the_envelope_has_a_bucket_per_pixel_column_of_the_drawn_overview(tmp_pa
     width_px = fig.axes[0].get_position().width * fig.get_figwidth() * dpi
     assert abs(style.overview_columns() - width_px) < 1.0
     buckets = data.time_s.size // 2
-    assert style.overview_columns() * 0.9 <= buckets <= style.overview_columns()
+    assert style.overview_columns() <= buckets < 2 * style.overview_columns()
 
 
 def test_compare_draws_figure5_in_the_plot_process_the_cli_started(tmp_path, monkeypatch):
     """`mca compare` takes the plot process the CLI started before its imports and draws
-    Figure 5 there (the same file as drawn in process, by the Python API without one)."""
+    Figure 5 there; the Python API's compare() starts one of its own; compare_drive without
+    one (batch) draws it in process, the same file."""
     from mca_cli.commands import head_start
     from mca_cli.commands.compare import compare_drive
     from mca_cli.commands.options import TraceOptions
@@ -507,3 +508,8 @@ def test_compare_draws_figure5_in_the_plot_process_the_cli_started(tmp_path, mon
                   options=TraceOptions(html=False))
     assert len(started) == 1   # without a plot process: drawn in this process
     assert (tmp_path / "cli" / "figure5.png").read_bytes() == (tmp_path / "here" / "figure5.png").read_bytes()
+    from mca_cli.commands.compare import compare
+
+    compare(LAP, tmp_path / "api", traces=TraceOptions(html=False))
+    assert len(started) == 2 and sent == ["plot_figure5"] * 2 and started[1]._proc.poll() is not None
+    assert (tmp_path / "api" / "figure5.png").read_bytes() == (tmp_path / "here" / "figure5.png").read_bytes()

@@ -146,7 +146,7 @@ def _figure5(stage, setup: Setup, drive, runs: dict, actuator: int, options: Tra
     spools = {name: r.results[2] for name, r in runs.items()}
     blocks = blocks_of(drive)
     red = figure5_reducer(blocks.expected_samples, setup.washout.rate_hz, actuator, setup.start_factors[0],
-                          options.style, setup.washout.adaptive.mode)
+                          options.style, mode=setup.washout.adaptive.mode)
     others = [n for n in runs if n not in ("classical", "adaptive")]
     agree = Figure5Agreement(setup.geometry, actuator)
     with ExitStack() as files:

@@ -406,7 +406,7 @@ def replay_sinks(setup: Setup, blocks: Blocks, stage, algorithm: str, options: T
              TraceSink(stage.path(f"traces.{fmt}"), fmt, options.decimate, options.columns)]
     if options.plots:
         reducer = replay_reducer(setup.geometry, blocks.expected_samples, blocks.rate_hz, algorithm == "adaptive",
-                                 setup.start_factors[0], options.style, setup.washout.adaptive.mode)
+                                 setup.start_factors[0], options.style, mode=setup.washout.adaptive.mode)
         sinks.append(FigureSink(reducer, lambda s: np.hstack([s.block.lengths_m, s.block.velocities_mps,
                                                               s.block.scale[:, None]])))
     return sinks

@@ -52,6 +52,8 @@ def start_compiling() -> bool:
     may still run (the kernel not loaded yet); the cache is looked at once per process, with
     no numba when it holds no index of the kernel at all (`jit.surely_uncached`)."""
     global _elsewhere, _looked
+    if _elsewhere is not None and _elsewhere.stopped:   # ended with an earlier command of this process
+        _elsewhere, _looked = None, False
     if not _looked and os.environ.get("MCA_KERNEL", "fast") == "fast" and not _compiled_kernel.cache_info().currsize:
         from mca_cli.core import jit
 
@@ -63,7 +65,7 @@ def start_compiling() -> bool:
 
 def compiling() -> bool:
     """Whether `start_compiling`'s process may still be compiling the kernel (a first command)."""
-    return _elsewhere is not None and not _compiled_kernel.cache_info().currsize
+    return _elsewhere is not None and not _elsewhere.stopped and not _compiled_kernel.cache_info().currsize
 
 
 def kernel(name: str | None = None):

@@ -128,6 +128,8 @@ class CompileElsewhere:
     "Compiling"); `wait()` then lets `compile_loop` load them. Ended with this process if it
     still runs (an error, an interrupt)."""
 
+    stopped = False   # ended by stop() before it finished: nothing was compiled
+
     def __init__(self, module: str, function: str):
         root = str(Path(__file__).resolve().parents[2])
         # os._exit once it has returned: the cache is written, and the interpreter's teardown
@@ -149,6 +151,7 @@ class CompileElsewhere:
         if self._proc.poll() is None:
             self._proc.kill()
             self._proc.wait()
+            self.stopped = True
         self._forget()
 
     def _forget(self) -> None:

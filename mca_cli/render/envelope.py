@@ -16,8 +16,13 @@ class EnvelopeSums:
     crossings survive exactly, their time within a bucket. bucket = 1 keeps every sample.
     """
 
-    def __init__(self, expected_samples: int, max_points: int = MAX_POINTS):
-        self.bucket = max(1, -(-int(expected_samples) // (max_points // 2)))
+    def __init__(self, expected_samples: int, max_points: int = MAX_POINTS, *, columns: int | None = None):
+        """columns: instead of max_points, at least this many buckets and fewer than twice as
+        many (a figure's pixel columns: each shows its bucket's extent)."""
+        if columns is not None:
+            self.bucket = max(1, int(expected_samples) // max(1, int(columns)))
+        else:
+            self.bucket = max(1, -(-int(expected_samples) // (max_points // 2)))
         self.t: list[np.ndarray] = []
         self.y: list[np.ndarray] = []
         self._rest_t = np.empty(0)

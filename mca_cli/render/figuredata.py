@@ -70,7 +70,7 @@ class FactorScores:
 
 
 def replay_reducer(geometry, expected_samples: int, rate_hz: float, adaptive: bool, start_scale: float,
-                   style: FigureStyle, mode: str = "latch") -> OverviewReducer:
+                   style: FigureStyle, *, mode: str) -> OverviewReducer:
     """The streamed reducer of actuators.png; add rows [l1..l6, ldot1..ldot6, scale]. mode:
     the adaptive MCA's (the factor's events)."""
     specs = [FIRST_VIOLATION, LARGEST_EXCURSION] + (factor_events(mode) if adaptive else [])
@@ -86,7 +86,7 @@ def replay_reducer(geometry, expected_samples: int, rate_hz: float, adaptive: bo
 
 
 def figure5_reducer(expected_samples: int, rate_hz: float, actuator: int, start_scale: float,
-                    style: FigureStyle, mode: str = "latch") -> OverviewReducer:
+                    style: FigureStyle, *, mode: str) -> OverviewReducer:
     """The streamed reducer of Figure 5 (actuator 0-based); add figure5_rows of each block.
     finish(identical=classical and adaptive lengths equal on every sample, others=their names).
     mode: the adaptive run's (the factor's events)."""
@@ -137,12 +137,12 @@ class Figure5Agreement:
 
 
 def figure5_data(time_s, rate_hz: float, classical, adaptive, geometry, actuator: int, start_scale: float,
-                 style: FigureStyle, others: dict | None = None, mode: str = "latch") -> FigureData:
+                 style: FigureStyle, others: dict | None = None, *, mode: str) -> FigureData:
     """FigureData of Figure 5 from the two whole runs' blocks (and `others`: name -> block of
     more algorithms, e.g. optimal); actuator 0-based (columns: figure5_rows;
     extra['every_e_column']: where the e of every actuator starts); mode: the adaptive run's."""
     others = others or {}
-    red = figure5_reducer(len(time_s), rate_hz, actuator, start_scale, style, mode)
+    red = figure5_reducer(len(time_s), rate_hz, actuator, start_scale, style, mode=mode)
     agree = Figure5Agreement(geometry, actuator)
     for a in range(0, len(time_s), FEED_SAMPLES):
         b = min(len(time_s), a + FEED_SAMPLES)
@@ -156,8 +156,8 @@ def figure5_data(time_s, rate_hz: float, classical, adaptive, geometry, actuator
 
 
 def specific_force_reducer(expected_samples: int, rate_hz: float, names: list[str], style: FigureStyle,
-                           adaptive_config: str | None = None, start_scale: float = 1.0,
-                           mode: str = "latch") -> OverviewReducer:
+                           adaptive_config: str | None = None, start_scale: float = 1.0, *,
+                           mode: str) -> OverviewReducer:
     """The streamed reducer of one drive's specific-force figure, configurations `names` in
     order; add specific_force_rows of each block, finish with specific_force_finish. mode:
     the adaptive configuration's (the factor's events)."""
@@ -235,13 +235,13 @@ def specific_force_finish(reducer: OverviewReducer, names: list[str], diffs: Pai
 
 
 def specific_force_data(time_s, rate_hz: float, veh_f, results: dict, geometry, style: FigureStyle,
-                        adaptive_config: str | None = None, start_scale: float = 1.0,
-                        mode: str = "latch") -> FigureData:
+                        adaptive_config: str | None = None, start_scale: float = 1.0, *,
+                        mode: str) -> FigureData:
     """FigureData of one drive's specific-force figure; results[config] = ReplayResult (whole),
     adaptive_config: the configuration whose factor's events are marked (it starts at
     start_scale, in `mode`)."""
     names = list(results)
-    red = specific_force_reducer(len(time_s), rate_hz, names, style, adaptive_config, start_scale, mode)
+    red = specific_force_reducer(len(time_s), rate_hz, names, style, adaptive_config, start_scale, mode=mode)
     diffs = PairDifferences(names)
     for a in range(0, len(time_s), FEED_SAMPLES):
         b = min(len(time_s), a + FEED_SAMPLES)

@@ -1,8 +1,8 @@
 """The streamed reducer behind every time figure: a drive of any length, block by block, into
 what the figure draws — a min/max envelope of the whole drive (the overview), the events and
 the full-resolution rows of the zoom windows around them, and the display low-passed copies of
-the noisy columns. Memory: the envelope's two points per pixel column of the overview (2204 at
-the default dpi) per column of rows, and a few windows.
+the noisy columns. Memory: the envelope's two to four points per pixel column of the overview
+(1102 columns at the default dpi) per column of rows, and a few windows.
 
 Rows pass the display low-pass first (render/lowpass.py, zero phase, so every column is
 delayed alike and stays on one time axis); the event scores are computed from the rows after
@@ -80,7 +80,7 @@ class OverviewReducer:
         self.lowpass = Lowpass(n, cutoff_hz_of(n, rate_hz))
         self.style, self.filtered = style, tuple(filtered)
         self._lp = CentredLowpass(n, self.filtered)
-        self._env = EnvelopeSums(expected_samples, 2 * style.overview_columns())
+        self._env = EnvelopeSums(expected_samples, columns=style.overview_columns())
         self._zoom = ZoomTracker(list(specs), rate_hz, style.zoom_width_s)
         self._score = score_fn
         self.rate_hz = float(rate_hz)

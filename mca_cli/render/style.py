@@ -41,8 +41,8 @@ class FigureStyle:
         object.__setattr__(self, "zoom_beyond_s", _non_negative("--zoom-beyond", self.zoom_beyond_s))
 
     def overview_columns(self) -> int:
-        """The overview axes' width in pixels at this dpi: the envelope keeps a bucket's min and
-        max per pixel column (1102 at the default 120 dpi), as many as can show."""
+        """The overview axes' width in pixels at this dpi (1102 at the default 120 dpi): the
+        envelope keeps at least a bucket's min and max per pixel column, as many as can show."""
         return math.ceil(FIGURE_WIDTH_IN * (AXES_RIGHT - AXES_LEFT) * self.dpi)
 
     def titled(self, automatic: str) -> str:
