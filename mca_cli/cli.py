@@ -93,7 +93,7 @@ def replay(drive: Drive, out: OutDir, setup, repair, traces, algorithm: Algorith
     """Replay a drive: traces, report.json, report.md, report.html and actuators.png in --out."""
     from mca_cli.commands import head_start
 
-    head_start.begin(traces.plots, algorithm.value)   # before the command's imports
+    head_start.begin(traces.plots)   # before the command's imports
     from mca_cli.commands.replay import replay as run
 
     _finish(run(drive, out, algorithm=algorithm.value, setup=setup, profile=profile, repair=repair, traces=traces,
@@ -125,7 +125,7 @@ def compare(drive: Drive, out: OutDir, setup, repair, traces, profile: Profile =
     """Classical vs adaptive on one drive: Figure 5 (figure5.png), comparison.md/json, report.html and both traces."""
     from mca_cli.commands import head_start
 
-    head_start.begin(traces.plots, "adaptive")   # before the command's imports: it runs the kernel
+    head_start.begin(traces.plots)   # before the command's imports
     from mca_cli.commands.compare import compare as run
 
     if algorithm:   # elsewhere --algorithm chooses the one algorithm run; here both always run

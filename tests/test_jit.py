@@ -183,13 +183,10 @@ def test_a_refused_log_ends_the_compile_process_its_command_started(tmp_path, mo
     assert main(["replay", str(bad), "--out", str(tmp_path / "out"), "--no-plots"]) == 2
     assert len(started) == 1 and started[0]._proc.poll() is not None
     assert not (tmp_path / "out").exists()
-    # the next command of this process neither waits for it nor takes it for a compile that runs
+    # the next command of this process neither waits for it nor takes it for a compile that
+    # runs: it looks into the cache again (and starts another, here ended the same way)
     assert not engine.compiling()
-    washout = tmp_path / "washout.yaml"
-    washout.write_text("translation: {cutoff_hz: -1}\n")
-    good = tmp_path / "good.csv"
-    good.write_text("time,ax,ay,az,wx,wy,wz\n" + "".join(f"{k / 100},0,0,0,0,0,0\n" for k in range(300)))
-    assert main(["replay", str(good), "--out", str(tmp_path / "out2"), "--no-plots", "--washout", str(washout)]) == 2
+    assert main(["replay", str(bad), "--out", str(tmp_path / "out2"), "--no-plots"]) == 2
     assert len(started) == 2 and started[1]._proc.poll() is not None and not engine.compiling()
 
 
