@@ -36,9 +36,8 @@ def compare(drive: str | Path, out: str | Path, *, setup: SetupOptions = SetupOp
     Comparison (`.to_json()` is comparison.json's content); `Outcome.violated`: the adaptive run left a limit.
     `algorithms`: more to run beside them (optimal: the fidelity bound, also in Figure 5);
     setup, profile, repair, traces: as for replay (commands/options.py)."""
-    from mca_cli.io.outputs import check_out_dir
-
     from mca_cli.commands import head_start
+    from mca_cli.io.outputs import check_out_dir
 
     drive, out = Path(drive), Path(out)
     check_out_dir(out)

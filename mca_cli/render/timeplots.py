@@ -31,7 +31,6 @@ EVENT_STYLES = {"first_violation": ("#e7298a", (0, (5, 2)), "1st violation"),
                 "given_back": ("#17becf", (0, (2, 1, 2, 3)), "given back"),
                 "largest_cue_error": ("#7f7f7f", (0, (3, 1, 1, 1, 1, 1)), "largest cue error")}
 LEGEND = {"fontsize": 8, "loc": "upper left", "bbox_to_anchor": (1.005, 1.0), "borderaxespad": 0.0}
-RIGHT = AXES_RIGHT   # the axes end here; the legends' column is to the right
 NEAR_E = 0.02  # Figure 5: adaptive within this |Δe| of classical everywhere lies on it (≈ in the legend)
 # one style per configuration, told apart by colour (Okabe-Ito: distinct also to colour-blind
 # eyes), dash and a marker of its own, so that lines lying on each other still show which is which
@@ -100,7 +99,7 @@ def _layout(plt, data: FigureData, over_ratios: list[float], zoom_ratios: list[f
     height = row_in * sum(ratios) + 0.6 + bottom_in
     fig = plt.figure(figsize=(width_in, height))
     gs = fig.add_gridspec(len(ratios), ncols, height_ratios=ratios, hspace=0.12, wspace=0.28,
-                          left=AXES_LEFT, right=RIGHT, top=1.0 - 0.6 / height, bottom=bottom_in / height)
+                          left=AXES_LEFT, right=AXES_RIGHT, top=1.0 - 0.6 / height, bottom=bottom_in / height)
     over = []
     for i in range(len(over_ratios)):
         over.append(fig.add_subplot(gs[i, :], sharex=over[0] if over else None))
