@@ -166,8 +166,8 @@ def test_a_refused_log_ends_the_compile_process_its_command_started(tmp_path, mo
     started = []
     real = jit.CompileElsewhere
 
-    def slow_compile(module, function):   # stands for the kernel's compile: still running at the error
-        started.append(real("elsewhere_wait", "wait_long"))
+    def slow_compile(module, function):   # stands for the kernel's compile (the loop and its steps):
+        started.append(real("elsewhere_wait", "wait_long"))   # still running at the error
         return started[-1]
 
     monkeypatch.setattr(jit, "CompileElsewhere", slow_compile)
@@ -175,19 +175,20 @@ def test_a_refused_log_ends_the_compile_process_its_command_started(tmp_path, mo
     monkeypatch.setattr(jit, "surely_uncached", lambda *a, **k: True)
     monkeypatch.setattr(engine, "_looked", False)
     monkeypatch.setattr(engine, "_elsewhere", None)
+    monkeypatch.setattr(engine, "_backwards", None)
     monkeypatch.setattr(engine, "_compiled_kernel", engine._compiled_kernel.__wrapped__)
     monkeypatch.setattr(engine._compiled_kernel, "cache_info", lambda: type("I", (), {"currsize": 0})(),
                         raising=False)
     bad = tmp_path / "bad.csv"
     bad.write_text("time,ax,ay,az,wx,wy,wz\n0,1,2,3,4,5,6\n0.01,1,x,3,4,5,6\n")
     assert main(["replay", str(bad), "--out", str(tmp_path / "out"), "--no-plots"]) == 2
-    assert len(started) == 1 and started[0]._proc.poll() is not None
+    assert len(started) == 2 and all(p._proc.poll() is not None for p in started)   # the loop's, its steps'
     assert not (tmp_path / "out").exists()
     # the next command of this process neither waits for it nor takes it for a compile that
     # runs: it looks into the cache again (and starts another, here ended the same way)
     assert not engine.compiling()
     assert main(["replay", str(bad), "--out", str(tmp_path / "out2"), "--no-plots"]) == 2
-    assert len(started) == 2 and started[1]._proc.poll() is not None and not engine.compiling()
+    assert len(started) == 4 and all(p._proc.poll() is not None for p in started) and not engine.compiling()
 
 
 

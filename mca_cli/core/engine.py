@@ -27,7 +27,10 @@ from mca_cli.core.map_lookup import limit_paths
 # approximations; the plain loop agrees to ~1e-13, and the critical actuator compares
 # on a 1e-12 grid (kernel.py), so rounding does not change it.
 KERNEL_OPTIONS = {"nogil": True, "fastmath": {"contract"}, "error_model": "numpy"}
+# The loop's floating-point options, which its steps share (kernel.step_options).
+LOOP_OPTIONS = {"fastmath": KERNEL_OPTIONS["fastmath"], "error_model": KERNEL_OPTIONS["error_model"]}
 _elsewhere = None   # the process compiling the kernel into numba's cache (start_compiling)
+_backwards = None   # the process compiling the loop's steps from its other end (kernel_steps.py)
 _looked = False     # whether start_compiling has looked into the cache
 
 
@@ -41,8 +44,9 @@ def _compiled_kernel():
     import_numba()   # first, so that build_kernel's import of numba.extending imports no scipy
     if _elsewhere is not None:
         _elsewhere.wait()   # then loaded from the cache (compiled here if that process failed)
-    return K.build_kernel(lambda run: compile_loop(run, K.ARGS, K.SOURCES, **KERNEL_OPTIONS),
-                          {"fastmath": KERNEL_OPTIONS["fastmath"], "error_model": KERNEL_OPTIONS["error_model"]})
+        if _backwards is not None:
+            _backwards.stop()   # the loop is compiled: what is left of the steps is not needed
+    return K.build_kernel(lambda run: compile_loop(run, K.ARGS, K.SOURCES, **KERNEL_OPTIONS), LOOP_OPTIONS)
 
 
 def start_compiling() -> bool:
@@ -51,16 +55,27 @@ def start_compiling() -> bool:
     the first `kernel()` then waits for it and loads the kernel. True while that process
     may still run (the kernel not loaded yet); the cache is looked at once per process, with
     no numba when it holds no index of the kernel at all (`jit.surely_uncached`)."""
-    global _elsewhere, _looked
+    global _elsewhere, _backwards, _looked
     if _elsewhere is not None and _elsewhere.stopped:   # ended with an earlier command of this process
-        _elsewhere, _looked = None, False
+        _elsewhere, _backwards, _looked = None, None, False
     if not _looked and os.environ.get("MCA_KERNEL", "fast") == "fast" and not _compiled_kernel.cache_info().currsize:
         from mca_cli.core import jit
 
         _looked = True
         if jit.surely_uncached(K.run, K.SOURCES) or not jit.is_cached(K.run, K.ARGS, K.SOURCES, **KERNEL_OPTIONS):
             _elsewhere = jit.CompileElsewhere(__name__, "_compiled_kernel")
+            # and the loop's steps from its other end, on the other core (core/kernel_steps.py)
+            _backwards = jit.CompileElsewhere("mca_cli.core.kernel_steps", "compile_backwards")
     return compiling()
+
+
+def wait_for_steps() -> None:
+    """Wait until the process compiling the loop's steps from its other end (`start_compiling`)
+    has ended. It ends where it meets the loop's compile, whose rest is the loop itself, on one
+    core: a first command compiles its other loops then, on the other core, rather than in the
+    first seconds, when the two compile processes need both."""
+    if _backwards is not None:
+        _backwards.wait()
 
 
 def compiling() -> bool:

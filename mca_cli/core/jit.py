@@ -78,6 +78,22 @@ def _prepare(py_func, args: tuple[str, ...], sources):
     return numba, numba.types.void(*(array_type(a) for a in args))
 
 
+def cache_step(step, sources=()) -> None:
+    """A function that numba compiles where a compiled loop calls it (`register_jitable` with
+    cache=True) stamped by its file and `sources` like a loop, so that a compile of it in
+    another process (`compile_signature`) is found in the cache by the loop's compile."""
+    _install_locator()
+    _SOURCES[step] = (step.__code__.co_filename, *sources)
+
+
+def compile_signature(step, sig: tuple, **options) -> None:
+    """step compiled for the numba argument types `sig` into numba's on-disk cache, as a
+    compiled loop's call of it would compile it (no Python wrapper: only compiled code calls
+    it); `cache_step` first."""
+    numba = import_numba()
+    numba.njit(sig, cache=True, no_cpython_wrapper=True, **options)(step)
+
+
 def surely_uncached(py_func, sources=()) -> bool:
     """True when numba's cache has no index at all for py_func where `SourceLocator` puts it
     (NUMBA_CACHE_DIR's folder of the sources' stamp, or the source folder's __pycache__):
@@ -104,12 +120,24 @@ def is_cached(py_func, args: tuple[str, ...], sources=(), **options) -> bool:
     `compile_loop` would compile it. Reads the cache's index only; True when this numba's
     cache cannot be inspected (then nothing is done differently)."""
     numba, sig = _prepare(py_func, args, sources)
+    held = _indexed(numba, py_func, sig, options)
+    return True if held is None else held   # not to be told: behave as before
+
+
+def holds(step, sig: tuple, **options) -> bool:
+    """Whether numba's on-disk cache holds step (`cache_step`) for the numba argument types
+    `sig`, its index read and nothing loaded; False if that cannot be told."""
+    return bool(_indexed(import_numba(), step, sig, options))
+
+
+def _indexed(numba, py_func, sig, options) -> bool | None:
+    """Whether the cache's index of py_func has `sig`; None for a numba whose cache is not so read."""
     try:
         lazy = numba.njit(cache=True, **options)(py_func)
         cache = lazy._cache
         return cache._index_key(sig, lazy.targetctx.codegen()) in cache._cache_file._load_index()
-    except Exception:  # another numba's internals: behave as before
-        return True
+    except Exception:  # another numba's internals
+        return None
 
 
 _RUNNING: set = set()   # the CompileElsewhere processes not yet waited for or stopped

@@ -253,12 +253,11 @@ HELPERS = (conventions.STEPS + filters.STEPS + kinematics.STEPS + high_level.STE
 # Every step is compiled by numba as a function of its own, and LLVM inlines them into the
 # loop when it optimises it. numba's own inlining (`inline="always"`, as the leaf steps had)
 # types and lowers a step twice, once on its own and again inside its caller: the kernel took
-# about twice the compile time for no speed (docs/performance.md, "Compiling"). The steps
-# that were inlined into the loop itself keep the loop's floating-point options (fused
-# multiply-adds), the others numba's defaults, as when they were inlined into their callers:
-# the compiled loop computes to the bit what it computed before.
-IN_LOOP = (rotation_of, conventions.rotation_entries, leg_step, leg_excursion, in_safe_box, select_leg,
-           factor_update, high_level.rate_follow)
+# about twice the compile time for no speed (docs/performance.md, "Compiling"). A step takes
+# the loop's floating-point options (fused multiply-adds, numpy's error model): numba gives a
+# function compiled from another one the options its caller has and it does not set, so a
+# step compiled from the loop has them whatever it is given, and one compiled on its own by
+# kernel_steps.py must be given them to be the same code.
 
 
 # The loop's signature (jit.array_type): acc, om, prm, base, plat, the map's axes and tables
@@ -269,14 +268,30 @@ ARGS = (("in f8 2",) * 2 + ("in f8 1",) + ("in f8 2",) * 2 + ("in f8 1",) * 2 + 
 SOURCES = tuple(m.__file__ for m in (filters, kinematics, high_level, release, conventions))
 
 
+def step_options(loop_options=None) -> dict:
+    """numba's options for a step: no C callback (only the loop calls them), and the loop's
+    floating-point options (fastmath, error_model)."""
+    return {"no_cfunc_wrapper": True, **(loop_options or {})}
+
+
+def register_steps(loop_options=None) -> None:
+    """The steps registered with numba, each compiled where the compiled loop calls it and
+    cached on disk, stamped like the loop (SOURCES): a second process can compile them beside
+    the loop's compile (core/kernel_steps.py)."""
+    from numba.extending import register_jitable
+
+    from mca_cli.core import jit
+
+    for fn in HELPERS:
+        jit.cache_step(fn, SOURCES)
+        register_jitable(cache=True, **step_options(loop_options))(fn)
+
+
 def build_kernel(jit, loop_options=None):
     """The MCA loop compiled with `jit` (identity for plain Python); loop_options: the loop's
-    numba options that the steps of IN_LOOP share (fastmath, error_model)."""
+    numba options that its steps share (fastmath, error_model)."""
     if jit is not identity:
-        from numba.extending import register_jitable
-
-        for fn in HELPERS:   # no C callback of a step: only the loop calls them
-            register_jitable(no_cfunc_wrapper=True, **((loop_options or {}) if fn in IN_LOOP else {}))(fn)
+        register_steps(loop_options)
     return jit(run)
 
 

@@ -1,0 +1,43 @@
+"""Recorded by `python -m mca_cli.core.kernel_steps` from a compile of the kernel: every step
+numba compiles for it, in the order it compiles them, as (depth, module, function, the
+argument types the loop calls it with: kernel_steps.numba_type). Depth 1: called by the loop
+itself. Not to be edited by hand."""
+
+CALLS = (
+    (1, "mca_cli.core.kernel", "block_constants", ("in f8 1", "in f8 1", "in f8 1")),
+    (1, "mca_cli.core.kernel", "path_inputs", ("in f8 1",)),
+    (1, "mca_cli.core.kernel", "release_inputs", ("in f8 1",)),
+    (1, "mca_cli.core.kernel", "load_state", ("out f8 1",)),
+    (1, "mca_cli.core.kernel", "path_coeffs", ("in f8 1", "f8", "f8")),
+    (2, "mca_cli.core.filters", "translation_coeffs", ("f8", "f8", "f8", "f8")),
+    (3, "mca_cli.core.filters", "second_order_coeffs", ("f8", "f8", "f8")),
+    (2, "mca_cli.core.filters", "tilt_coeffs", ("f8", "f8", "f8")),
+    (2, "mca_cli.core.filters", "rotation_coeffs", ("f8", "f8", "f8")),
+    (1, "mca_cli.core.filters", "translation_path", ("f8*12", "f8", "f8", "f8", "f8", "f8*6", "f8*8", "f8")),
+    (2, "mca_cli.core.filters", "soft_limit", ("f8", "f8")),
+    (2, "mca_cli.core.filters", "translation_step", ("f8", "f8", "f8", "f8", "f8", "f8", "f8", "f8", "f8", "f8", "f8", "f8", "f8", "f8")),
+    (1, "mca_cli.core.filters", "tilt_path", ("f8*8", "f8", "f8", "f8", "f8*4", "f8*4", "f8", "f8")),
+    (2, "mca_cli.core.filters", "tilt_step", ("f8", "f8", "f8", "f8", "b1", "f8", "f8", "f8", "f8", "f8", "f8", "f8", "f8")),
+    (1, "mca_cli.core.filters", "rotation_path", ("f8*15", "f8", "f8", "f8", "f8", "f8*6", "f8*5", "f8")),
+    (2, "mca_cli.core.filters", "rotation_step", ("f8", "f8", "f8", "f8", "f8", "f8", "f8", "f8", "f8", "f8")),
+    (1, "mca_cli.core.kinematics", "rotation_of", ("f8", "f8", "f8")),
+    (2, "mca_cli.conventions", "rotation_entries", ("f8", "f8", "f8", "f8", "f8", "f8")),
+    (1, "mca_cli.core.kernel", "cues", ("f8*9", "f8", "f8", "f8", "f8", "f8", "f8", "f8", "f8", "out f8 2", "out f8 2", "i8")),
+    (2, "mca_cli.conventions", "body_rate", ("f8", "f8", "f8", "f8", "f8", "f8", "f8")),
+    (3, "mca_cli.conventions", "euler_rate_entries", ("f8", "f8", "f8", "f8")),
+    (1, "mca_cli.core.kinematics", "leg_step", ("f8*9", "f8*3", "f8*3", "f8*3", "in f8 2", "in f8 2", "f8", "i8")),
+    (1, "mca_cli.core.high_level", "leg_excursion", ("f8", "f8", "f8", "f8", "f8")),
+    (1, "mca_cli.core.high_level", "in_safe_box", ("f8", "f8", "f8*5")),
+    (1, "mca_cli.core.high_level", "interpolate", ("f8", "f8", "in f8 1", "in f8 1", "in f8 2", "in f8 2", "f8", "f8")),
+    (2, "mca_cli.core.high_level", "cell", ("in f8 1", "f8", "f8")),
+    (2, "mca_cli.core.high_level", "bilinear", ("in f8 2", "i8", "f8", "i8", "f8")),
+    (1, "mca_cli.core.high_level", "select_leg", ("(f8,f8,f8,f8,i8)", "i8", "f8", "f8*3", "b1")),
+    (1, "mca_cli.core.release", "near_rest", ("f8*12", "f8*8", "f8*15", "f8*30")),
+    (1, "mca_cli.core.release", "settled", ("f8*12", "f8*8", "f8*15", "f8*30", "f8*2")),
+    (2, "mca_cli.core.release", "stored_motion", ("f8*12", "f8*8", "f8*15", "f8*30", "f8*2")),
+    (3, "mca_cli.core.release", "_free", ("f8*30", "i8", "f8", "f8", "f8", "f8")),
+    (3, "mca_cli.core.release", "_tilt_free", ("f8*30", "f8", "f8", "f8", "f8", "f8", "f8*2")),
+    (1, "mca_cli.core.high_level", "factor_update", ("f8*6", "f8", "f8", "b1", "f8", "f8")),
+    (2, "mca_cli.core.high_level", "rate_follow", ("f8", "f8", "f8", "f8")),
+    (1, "mca_cli.core.kernel", "store_state", ("out f8 1", "f8*12", "f8*8", "f8*15", "f8*6")),
+)
