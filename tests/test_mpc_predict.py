@@ -9,7 +9,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from mca_cli.config.cost import DEFAULT_COST
@@ -106,10 +106,13 @@ def test_level_filter_removes_white_noise():
 
 @settings(max_examples=40, deadline=None)
 @given(st.floats(1e-6, 1.0), st.floats(1e-6, 1.0), st.integers(2, 8))
+@example(1e-6, 1.0, 2)   # the floor
 def test_gain_is_the_riccati_fixed_point(q, r, lag):
     f = LocalLevel(lag, 0.999)
     f.g1, f.gl = np.full(6, r + q / 2), np.full(6, r + q * lag / 2)   # the variogram of (q, r)
-    np.testing.assert_allclose(f.gain(), riccati_gain(q, r), rtol=1e-6)
+    # held at least 1 − keep (the level no slower than its statistics' window): q/r below
+    # about 1e-6 has a Riccati gain under 0.001
+    np.testing.assert_allclose(f.gain(), max(riccati_gain(q, r), 1.0 - 0.999), rtol=1e-6)
 
 
 @pytest.mark.parametrize("q, r", [(0.1, 1.0), (0.1, 0.1), (1.0, 0.01)])
