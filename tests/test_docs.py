@@ -13,7 +13,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGE = ROOT / "mca_cli"
 DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
-TREES = ("mca_cli", "tests", "benchmarks", "sample_drives", "docs", "configs")
+TREES = ("mca_cli", "tests", "benchmarks", "sample_drives", "tools", "docs", "configs")
 # a dotted name ending in one of these is a file name (report.json), not code
 FILE_SUFFIXES = {"json", "md", "csv", "png", "svg", "pdf", "html", "yaml", "yml", "parquet", "pq", "mf4", "mdf",
                  "txt", "py", "zip", "gz", "zst", "xz", "bz2", "lz4", "pem", "key"}

@@ -175,7 +175,8 @@ def test_a_refused_log_ends_the_compile_process_its_command_started(tmp_path, mo
     monkeypatch.setattr(jit, "surely_uncached", lambda *a, **k: True)
     monkeypatch.setattr(engine, "_looked", False)
     monkeypatch.setattr(engine, "_elsewhere", None)
-    monkeypatch.setattr(engine, "_backwards", None)
+    monkeypatch.setattr(engine, "_steps_elsewhere", None)
+    monkeypatch.setattr(engine.os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)   # two cores: two processes
     monkeypatch.setattr(engine, "_compiled_kernel", engine._compiled_kernel.__wrapped__)
     monkeypatch.setattr(engine._compiled_kernel, "cache_info", lambda: type("I", (), {"currsize": 0})(),
                         raising=False)

@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-CHECKED = ("mca_cli", "tests", "benchmarks", "sample_drives")
+CHECKED = ("mca_cli", "tests", "benchmarks", "sample_drives", "tools")
 
 
 def test_ruff_finds_nothing():

@@ -22,15 +22,11 @@ from mca_cli.core.high_level import safe_box
 from mca_cli.core.map_lookup import limit_paths
 
 
-# nogil: the report's sums and the trace writer run beside it in other threads.
-# fastmath "contract" only: fused multiply-adds (~8 % faster), no reassociation and no
-# approximations; the plain loop agrees to ~1e-13, and the critical actuator compares
-# on a 1e-12 grid (kernel.py), so rounding does not change it.
-KERNEL_OPTIONS = {"nogil": True, "fastmath": {"contract"}, "error_model": "numpy"}
-# The loop's floating-point options, which its steps share (kernel.step_options).
-LOOP_OPTIONS = {"fastmath": KERNEL_OPTIONS["fastmath"], "error_model": KERNEL_OPTIONS["error_model"]}
+KERNEL_OPTIONS = K.KERNEL_OPTIONS   # numba's options of the compiled loop (kernel.py says why)
 _elsewhere = None   # the process compiling the kernel into numba's cache (start_compiling)
-_backwards = None   # the process compiling the loop's steps from its other end (kernel_steps.py)
+_steps_elsewhere = None   # the process compiling the loop's steps from its other end (STEPS_ELSEWHERE)
+# what that process runs (module, function): core/kernel_steps.py
+STEPS_ELSEWHERE = ("mca_cli.core.kernel_steps", "compile_backwards")
 _looked = False     # whether start_compiling has looked into the cache
 
 
@@ -44,9 +40,9 @@ def _compiled_kernel():
     import_numba()   # first, so that build_kernel's import of numba.extending imports no scipy
     if _elsewhere is not None:
         _elsewhere.wait()   # then loaded from the cache (compiled here if that process failed)
-        if _backwards is not None:
-            _backwards.stop()   # the loop is compiled: what is left of the steps is not needed
-    return K.build_kernel(lambda run: compile_loop(run, K.ARGS, K.SOURCES, **KERNEL_OPTIONS), LOOP_OPTIONS)
+        if _steps_elsewhere is not None:
+            _steps_elsewhere.stop()   # the loop is compiled: what is left of the steps is not needed
+    return K.build_kernel(lambda run: compile_loop(run, K.ARGS, K.SOURCES, **KERNEL_OPTIONS))
 
 
 def start_compiling() -> bool:
@@ -55,27 +51,47 @@ def start_compiling() -> bool:
     the first `kernel()` then waits for it and loads the kernel. True while that process
     may still run (the kernel not loaded yet); the cache is looked at once per process, with
     no numba when it holds no index of the kernel at all (`jit.surely_uncached`)."""
-    global _elsewhere, _backwards, _looked
+    global _elsewhere, _steps_elsewhere, _looked
     if _elsewhere is not None and _elsewhere.stopped:   # ended with an earlier command of this process
-        _elsewhere, _backwards, _looked = None, None, False
+        _elsewhere, _steps_elsewhere, _looked = None, None, False
     if not _looked and os.environ.get("MCA_KERNEL", "fast") == "fast" and not _compiled_kernel.cache_info().currsize:
         from mca_cli.core import jit
 
         _looked = True
         if jit.surely_uncached(K.run, K.SOURCES) or not jit.is_cached(K.run, K.ARGS, K.SOURCES, **KERNEL_OPTIONS):
             _elsewhere = jit.CompileElsewhere(__name__, "_compiled_kernel")
-            # and the loop's steps from its other end, on the other core (core/kernel_steps.py)
-            _backwards = jit.CompileElsewhere("mca_cli.core.kernel_steps", "compile_backwards")
+            _steps_elsewhere = _start_steps_elsewhere()
     return compiling()
+
+
+def _start_steps_elsewhere():
+    """The process that compiles the loop's steps from its other end (core/kernel_steps.py),
+    where a second core can run it beside the kernel's compile; None where there is none, or
+    where it could not be started (the kernel's compile then compiles every step itself)."""
+    from mca_cli.core import jit
+
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    if cores < 2:
+        return None
+    try:
+        return jit.CompileElsewhere(*STEPS_ELSEWHERE)
+    except OSError:   # no process to be had (a limit on processes, memory)
+        return None
 
 
 def wait_for_steps() -> None:
     """Wait until the process compiling the loop's steps from its other end (`start_compiling`)
     has ended. It ends where it meets the loop's compile, whose rest is the loop itself, on one
     core: a first command compiles its other loops then, on the other core, rather than in the
-    first seconds, when the two compile processes need both."""
-    if _backwards is not None:
-        _backwards.wait()
+    first seconds, when the two compile processes need both. If the kernel's compile ends
+    first, the steps' process is ended: what it compiles is not needed any more."""
+    import time
+
+    while _steps_elsewhere is not None and _steps_elsewhere.running():
+        if _elsewhere is None or not _elsewhere.running():
+            _steps_elsewhere.stop()
+            return
+        time.sleep(0.01)
 
 
 def compiling() -> bool:

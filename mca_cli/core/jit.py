@@ -78,12 +78,13 @@ def _prepare(py_func, args: tuple[str, ...], sources):
     return numba, numba.types.void(*(array_type(a) for a in args))
 
 
-def cache_step(step, sources=()) -> None:
+def cache_step(step, files: tuple[str, ...]) -> None:
     """A function that numba compiles where a compiled loop calls it (`register_jitable` with
-    cache=True) stamped by its file and `sources` like a loop, so that a compile of it in
-    another process (`compile_signature`) is found in the cache by the loop's compile."""
+    cache=True), stamped by the contents of `files` (those of its loop: one stamp, one cache
+    folder), so that a compile of it in another process (`compile_signature`) is found in the
+    cache by the loop's compile."""
     _install_locator()
-    _SOURCES[step] = (step.__code__.co_filename, *sources)
+    _SOURCES[step] = tuple(files)
 
 
 def compile_signature(step, sig: tuple, **options) -> None:
@@ -124,7 +125,7 @@ def is_cached(py_func, args: tuple[str, ...], sources=(), **options) -> bool:
     return True if held is None else held   # not to be told: behave as before
 
 
-def holds(step, sig: tuple, **options) -> bool:
+def step_is_cached(step, sig: tuple, **options) -> bool:
     """Whether numba's on-disk cache holds step (`cache_step`) for the numba argument types
     `sig`, its index read and nothing loaded; False if that cannot be told."""
     return bool(_indexed(import_numba(), step, sig, options))
@@ -174,6 +175,10 @@ class CompileElsewhere:
         ok = self._proc.wait() == 0
         self._forget()
         return ok
+
+    def running(self) -> bool:
+        """Whether it has not ended yet."""
+        return self._proc.poll() is None
 
     def stop(self) -> None:
         if self._proc.poll() is None:

@@ -5,7 +5,7 @@ The loop composes one step function per stage, each in the module of its stage:
 the pose) and `high_level.py` (the map look-up, the critical actuator, the factors).
 
 One source, two executions: `run` (= `build_kernel(identity)`) is the loop interpreted by
-Python, `build_kernel(numba.njit)` the same code compiled; the tests hold the two to each
+Python, `build_kernel` with numba's compile (core/engine.py) the same code compiled; the tests hold the two to each
 other (the compilation) and the compiled one to `reference.py`, a second implementation
 written the straightforward way (the algorithm), which is also the benchmarks' baseline.
 The state is carried in an array, read into tuples of scalars at the start of a block and
@@ -253,12 +253,19 @@ HELPERS = (conventions.STEPS + filters.STEPS + kinematics.STEPS + high_level.STE
 # Every step is compiled by numba as a function of its own, and LLVM inlines them into the
 # loop when it optimises it. numba's own inlining (`inline="always"`, as the leaf steps had)
 # types and lowers a step twice, once on its own and again inside its caller: the kernel took
-# about twice the compile time for no speed (docs/performance.md, "Compiling"). A step takes
-# the loop's floating-point options (fused multiply-adds, numpy's error model): numba gives a
-# function compiled from another one the options its caller has and it does not set, so a
-# step compiled from the loop has them whatever it is given, and one compiled on its own by
-# kernel_steps.py must be given them to be the same code.
+# about twice the compile time for no speed (docs/performance.md, "Compiling").
 
+# numba's options of the compiled loop. nogil: the report's sums and the trace writer run beside
+# it in other threads. fastmath "contract" only: fused multiply-adds (~8 % faster), no
+# reassociation and no approximations; the plain loop agrees to ~1e-13, and the critical
+# actuator compares on a 1e-12 grid, so rounding does not change it.
+LOOP_OPTIONS = {"fastmath": {"contract"}, "error_model": "numpy"}
+KERNEL_OPTIONS = {"nogil": True, **LOOP_OPTIONS}
+# Each step has the loop's floating-point options too: numba gives a function compiled from
+# another one the options it does not set itself from its caller, so a step compiled from the
+# loop would have them anyway, and one compiled on its own (kernel_steps.py) must be given them
+# to be the same code. No C callback: only compiled code calls a step.
+STEP_OPTIONS = {"no_cfunc_wrapper": True, **LOOP_OPTIONS}
 
 # The loop's signature (jit.array_type): acc, om, prm, base, plat, the map's axes and tables
 # (read-only), then the carried state and the outputs (written).
@@ -268,30 +275,24 @@ ARGS = (("in f8 2",) * 2 + ("in f8 1",) + ("in f8 2",) * 2 + ("in f8 1",) * 2 + 
 SOURCES = tuple(m.__file__ for m in (filters, kinematics, high_level, release, conventions))
 
 
-def step_options(loop_options=None) -> dict:
-    """numba's options for a step: no C callback (only the loop calls them), and the loop's
-    floating-point options (fastmath, error_model)."""
-    return {"no_cfunc_wrapper": True, **(loop_options or {})}
-
-
-def register_steps(loop_options=None) -> None:
+def register_steps() -> None:
     """The steps registered with numba, each compiled where the compiled loop calls it and
-    cached on disk, stamped like the loop (SOURCES): a second process can compile them beside
+    cached on disk under the loop's own stamp (this file, its options, and SOURCES), so that an
+    edit of any of them compiles every step again and a second process can compile them beside
     the loop's compile (core/kernel_steps.py)."""
     from numba.extending import register_jitable
 
     from mca_cli.core import jit
 
     for fn in HELPERS:
-        jit.cache_step(fn, SOURCES)
-        register_jitable(cache=True, **step_options(loop_options))(fn)
+        jit.cache_step(fn, (__file__, *SOURCES))
+        register_jitable(cache=True, **STEP_OPTIONS)(fn)
 
 
-def build_kernel(jit, loop_options=None):
-    """The MCA loop compiled with `jit` (identity for plain Python); loop_options: the loop's
-    numba options that its steps share (fastmath, error_model)."""
+def build_kernel(jit):
+    """The MCA loop compiled with `jit` (identity for plain Python)."""
     if jit is not identity:
-        register_steps(loop_options)
+        register_steps()
     return jit(run)
 
 

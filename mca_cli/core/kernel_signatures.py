@@ -1,5 +1,5 @@
-"""Recorded by `python -m mca_cli.core.kernel_steps` from a compile of the kernel: every step
-numba compiles for it, in the order it compiles them, as (depth, module, function, the
+"""Recorded by `python tools/record_kernel_signatures.py` from a compile of the kernel: every
+step numba compiles for it, in the order it compiles them, as (depth, module, function, the
 argument types the loop calls it with: kernel_steps.numba_type). Depth 1: called by the loop
 itself. Not to be edited by hand."""
 

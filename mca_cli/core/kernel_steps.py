@@ -3,29 +3,22 @@
 
 numba compiles each step where the loop first calls it, in the order of the loop's source, one
 after the other on one core; the steps are about three quarters of the kernel's compile. On a
-first command a second process runs `compile_backwards`: it compiles the steps the loop calls,
-from the last call back, each for the argument types the loop calls it with (recorded in
+first command a second compile process runs `compile_backwards`: it compiles the steps the loop
+calls, from the last call back, each for the argument types the loop calls it with (recorded in
 `kernel_signatures.py`), into numba's on-disk cache, where the loop's compile finds them
 (`kernel.register_steps` caches every step). It stops at the first step found in the cache: the
 loop's compile has come that far. The kernel is the same code either way, to the bit: a step is
-compiled once, with the loop's options (kernel.step_options), and LLVM inlines it into the loop
+compiled once, with the loop's options (kernel.STEP_OPTIONS), and LLVM inlines it into the loop
 (tests/test_kernel_steps.py).
 
-    python -m mca_cli.core.kernel_steps   # record kernel_signatures.py again
-
-after a change of the types a step is called with; tests/test_jit.py fails until then (the
-steps are then compiled by the loop's compile alone, as correct and slower).
+After a change of the types a step is called with, `python tools/record_kernel_signatures.py`
+records kernel_signatures.py again; tests/test_kernel_steps.py fails until then (the steps are
+then compiled by the loop's compile alone: as correct, and slower).
 """
 
 from __future__ import annotations
 
-import ast
 import importlib
-import os
-import subprocess
-import sys
-import tempfile
-from pathlib import Path
 
 _SCALARS = {"f8": "float64", "i8": "int64", "b1": "boolean"}
 
@@ -78,26 +71,26 @@ def _items(text: str) -> list[str]:
 def compile_backwards() -> None:
     """The steps the loop calls compiled into numba's cache from the last call back, until one
     is found there already (a second process's work on a first command)."""
-    from mca_cli.core import engine, jit
+    from mca_cli.core import jit
     from mca_cli.core import kernel as K
     from mca_cli.core.kernel_signatures import CALLS
 
     jit.import_numba()
-    K.register_steps(engine.LOOP_OPTIONS)
+    K.register_steps()
     for depth, module, name, args in reversed(CALLS):
         if depth != 1:   # compiled with the step that calls it
             continue
         step = getattr(importlib.import_module(module), name)
         sig = tuple(numba_type(a) for a in args)
-        if jit.holds(step, sig):
+        if jit.step_is_cached(step, sig):
             return
-        jit.compile_signature(step, sig, **K.step_options(engine.LOOP_OPTIONS))
+        jit.compile_signature(step, sig, **K.STEP_OPTIONS)
 
 
 def record_calls() -> list[tuple[int, str, str, tuple[str, ...]]]:
     """(depth, module, name, argument texts) of every step numba compiles for the kernel, in
-    the order it compiles them (depth 1: called by the loop itself), from a compile in this
-    process, which must find nothing in the cache (a fresh NUMBA_CACHE_DIR)."""
+    the order it compiles them (depth 1: called by the loop itself), from a compile of the
+    kernel in this process, which must find nothing in the cache (a fresh NUMBA_CACHE_DIR)."""
     from numba.core import event
 
     from mca_cli.core import engine, jit
@@ -108,8 +101,7 @@ def record_calls() -> list[tuple[int, str, str, tuple[str, ...]]]:
 
     class Calls(event.Listener):
         def on_start(self, ev):
-            disp = ev.data.get("dispatcher")
-            fn = getattr(disp, "py_func", None)
+            fn = getattr(ev.data.get("dispatcher"), "py_func", None)
             open_calls.append(fn)
             if id(fn) in steps:
                 depth = sum(1 for f in open_calls if f is not None and (id(f) in steps or f is K.run)) - 1
@@ -126,25 +118,3 @@ def record_calls() -> list[tuple[int, str, str, tuple[str, ...]]]:
     finally:
         event.unregister("numba:compile", listener)
     return calls
-
-
-def main() -> None:
-    """Write kernel_signatures.py from a compile of the kernel in a fresh process and cache."""
-    with tempfile.TemporaryDirectory() as cache:
-        env = dict(os.environ, NUMBA_CACHE_DIR=cache)
-        code = "from mca_cli.core import kernel_steps as k; print(repr(k.record_calls()))"
-        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
-    calls = ast.literal_eval(out.stdout)
-    lines = "".join(f"    {c!r},\n".replace("'", '"') for c in calls)
-    target = Path(__file__).with_name("kernel_signatures.py")
-    target.write_text(
-        '"""Recorded by `python -m mca_cli.core.kernel_steps` from a compile of the kernel: every step\n'
-        "numba compiles for it, in the order it compiles them, as (depth, module, function, the\n"
-        "argument types the loop calls it with: kernel_steps.numba_type). Depth 1: called by the loop\n"
-        'itself. Not to be edited by hand."""\n\n'
-        f"CALLS = (\n{lines})\n")
-    print(f"{target.name}: {len(calls)} calls recorded")
-
-
-if __name__ == "__main__":
-    main()
