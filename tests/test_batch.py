@@ -19,7 +19,20 @@ def rows(path: Path) -> list[dict]:
         return list(csv.DictReader(fh))
 
 
-def test_batch_replay_in_two_processes(tmp_path, capsys):
+def test_batch_replay_in_two_processes(tmp_path, capsys, monkeypatch):
+    """And the compiled loops are loaded once, here, before the pool's processes start (on a
+    first batch each would compile them, side by side)."""
+    from mca_cli.commands import batch
+    from mca_cli.core import engine
+
+    prepared = []
+    real = batch._loops_before_workers
+
+    def prepare():
+        real()
+        prepared.append(engine._compiled_kernel.cache_info().currsize)
+
+    monkeypatch.setattr(batch, "_loops_before_workers", prepare)
     bad = tmp_path / "broken.csv"
     bad.write_text("time,ax,ay,az,wx,wy,wz\n0,1,2,3,4,5,x\n")
     out = tmp_path / "out"
@@ -40,6 +53,9 @@ def test_batch_replay_in_two_processes(tmp_path, capsys):
         assert float(row["max_excursion"]) == rep["max_excursion"]
         assert float(row["sf_rmse_mean_mps2"]) == rep["fidelity"]["summary"]["sf_rmse_mean"]
     assert "Bad input" in (out / "summary.md").read_text()
+    assert prepared == [1]   # once, and the kernel is then loaded in this process
+    main(["batch", str(HIGHWAY), "--jobs", "1", "--out", str(tmp_path / "one"), "-q", "--no-plots"])
+    assert prepared == [1]   # one drive in this process: it loads them itself
 
 
 def test_batch_compare_gives_two_rows_per_drive(tmp_path):
