@@ -22,17 +22,17 @@ def rows(path: Path) -> list[dict]:
 def test_batch_replay_in_two_processes(tmp_path, capsys, monkeypatch):
     """And the compiled loops are loaded once, here, before the pool's processes start (on a
     first batch each would compile them, side by side)."""
-    from mca_cli.commands import batch
+    from mca_cli.commands import executors
     from mca_cli.core import engine
 
     prepared = []
-    real = batch._loops_before_workers
+    real = executors.loops_before_workers
 
     def prepare():
         real()
         prepared.append(engine._compiled_kernel.cache_info().currsize)
 
-    monkeypatch.setattr(batch, "_loops_before_workers", prepare)
+    monkeypatch.setattr(executors, "loops_before_workers", prepare)
     bad = tmp_path / "broken.csv"
     bad.write_text("time,ax,ay,az,wx,wy,wz\n0,1,2,3,4,5,x\n")
     out = tmp_path / "out"

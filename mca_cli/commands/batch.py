@@ -31,7 +31,7 @@ from mca_cli.analysis.replay_report import ReplayReport
 from mca_cli.io.repair import Repair
 from mca_cli.errors import InputError, MCAError
 from mca_cli.io.outputs import KNOWN_OUTPUTS, existing_parents_only, remove_tree, staged_output
-from mca_cli.commands.executors import ProcessPool, open_executor
+from mca_cli.commands.executors import open_executor
 from mca_cli.config.profile import InputProfile
 from mca_cli.config.loaded_setup import Setup
 from mca_cli.render.tables import cell, degrees, table
@@ -192,9 +192,8 @@ def run_batch(setup: Setup, drives: list[Path], out_dir: Path, *, command: str =
         stage_dir = stage.dir.absolute()
         work = [Job(i, command, Path(d).absolute(), name, algorithm, setup, pr, options, repair)
                 for i, (d, name, pr) in enumerate(zip(drives, _folder_names(drives), profs))]
-        with open_executor(scheduler, jobs, len(work), security, insecure) as ex:
-            if isinstance(ex, ProcessPool) and (command == "compare" or algorithm in KERNEL_ALGORITHMS):
-                _loops_before_workers()
+        kernel = command == "compare" or algorithm in KERNEL_ALGORITHMS
+        with open_executor(scheduler, jobs, len(work), security, insecure, kernel=kernel) as ex:
             results = ex.map(run_job, [(job, stage_dir, attempts) for job in work], progress)
         rows = [r for rs in results for r in rs]
         for job in work:  # register what the tasks wrote, so the commit moves it in
@@ -207,20 +206,6 @@ def run_batch(setup: Setup, drives: list[Path], out_dir: Path, *, command: str =
         stage.path("summary.csv").write_text(summary_csv(rows), encoding="utf-8")
         stage.path("summary.md").write_text(summary_markdown(rows, command), encoding="utf-8")
     return rows
-
-
-def _loops_before_workers() -> None:
-    """The compiled kernel and the report's loops loaded here before the pool's processes start
-    (on a first command compiled, the kernel by its two compile processes): a forked process
-    keeps them and a spawned one loads them from the cache, where on a first batch each would
-    otherwise compile them, side by side with the others."""
-    from mca_cli.analysis.report import compile_loops
-    from mca_cli.core import engine
-
-    if engine.start_compiling():
-        engine.wait_for_steps()
-    compile_loops()
-    engine.kernel()
 
 
 def summary_csv(rows: list[dict]) -> str:

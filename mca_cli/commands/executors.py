@@ -47,13 +47,16 @@ class Inline:
 
 class ProcessPool:
     """Up to `jobs` local processes; forked where the system can (they keep this process's
-    compiled kernels), spawned elsewhere (each loads them once)."""
+    compiled kernels), spawned elsewhere (each loads them once). kernel: the tasks run the
+    compiled kernel, loaded here before the processes start (`loops_before_workers`)."""
 
-    def __init__(self, jobs: int):
-        self.jobs = jobs
+    def __init__(self, jobs: int, kernel: bool = True):
+        self.jobs, self.kernel = jobs, kernel
         self.pool: ProcessPoolExecutor | None = None
 
     def __enter__(self):
+        if self.kernel:
+            loops_before_workers()
         method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
         self.pool = ProcessPoolExecutor(max_workers=self.jobs, mp_context=multiprocessing.get_context(method))
         return self
@@ -78,13 +81,28 @@ class ProcessPool:
         return results
 
 
+def loops_before_workers() -> None:
+    """The compiled kernel and the report's loops loaded in this process (on a first command
+    compiled, the kernel by its two compile processes) before a pool's processes start: a forked
+    process keeps them and a spawned one loads them from the cache, where on a first run each
+    would otherwise compile them, side by side with the others."""
+    from mca_cli.analysis.report import compile_loops
+    from mca_cli.core import engine
+
+    if engine.start_compiling():
+        engine.wait_for_steps()
+    compile_loops()
+    engine.kernel()
+
+
 def open_executor(scheduler: str | None = None, jobs: int | None = 1, tasks: int | None = None,
-                  security=None, insecure: bool = False):
+                  security=None, insecure: bool = False, kernel: bool = True):
     """The executor for a command: a Dask cluster when `scheduler` is given (an address such
     as tcp://host:8786 or tls://host:8786, or "local" for a LocalCluster on this machine),
     else `jobs` local processes (None: one per core), inline when one process would do.
     `security`: a distributed.Security (default: the Dask configuration's); `insecure`: a plain
-    tcp:// scheduler on another machine is accepted (cluster.check_address)."""
+    tcp:// scheduler on another machine is accepted (cluster.check_address); kernel: the tasks
+    run the compiled kernel (ProcessPool)."""
     if scheduler is not None:   # '' too: an empty address is refused, not a local run
         from mca_cli.commands.cluster import DaskExecutor
 
@@ -92,4 +110,4 @@ def open_executor(scheduler: str | None = None, jobs: int | None = 1, tasks: int
     jobs = max(1, jobs or os.cpu_count() or 1)
     if tasks is not None:
         jobs = min(jobs, tasks)
-    return Inline() if jobs == 1 else ProcessPool(jobs)
+    return Inline() if jobs == 1 else ProcessPool(jobs, kernel)
