@@ -25,7 +25,10 @@ def pytest_configure(config):
     from mca_cli.analysis import report
     from mca_cli.core import engine, mpc_legs
 
-    engine.start_compiling()   # on a cold cache the kernel in a second process, as a first replay does
+    # on a cold cache the kernel in two compile processes, and the other loops here once the
+    # kernel's compile is down to the loop itself, as a first replay does
+    if engine.start_compiling():
+        engine.wait_for_steps()
     report.compile_loops()
     mpc_legs.compiled()
     engine.kernel("fast")
