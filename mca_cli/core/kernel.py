@@ -261,10 +261,10 @@ HELPERS = (conventions.STEPS + filters.STEPS + kinematics.STEPS + high_level.STE
 # actuator compares on a 1e-12 grid, so rounding does not change it.
 LOOP_OPTIONS = {"fastmath": {"contract"}, "error_model": "numpy"}
 KERNEL_OPTIONS = {"nogil": True, **LOOP_OPTIONS}
-# Each step has the loop's floating-point options too: numba gives a function compiled from
-# another one the options it does not set itself from its caller, so a step compiled from the
-# loop would have them anyway, and one compiled on its own (kernel_steps.py) must be given them
-# to be the same code. No C callback: only compiled code calls a step.
+# Each step has the loop's floating-point options too: a function that numba compiles from
+# another one takes its caller's value of every such option it does not set itself, so a step
+# compiled from the loop would have them anyway, and one compiled on its own (kernel_steps.py)
+# must be given them to be the same code. No C callback: only compiled code calls a step.
 STEP_OPTIONS = {"no_cfunc_wrapper": True, **LOOP_OPTIONS}
 
 # The loop's signature (jit.array_type): acc, om, prm, base, plat, the map's axes and tables
