@@ -27,8 +27,7 @@ def pytest_configure(config):
 
     # on a cold cache the kernel in two compile processes, and the other loops here once the
     # kernel's compile is down to the loop itself, as a first replay does
-    if engine.start_compiling():
-        engine.wait_for_steps()
+    engine.start_compiling()
     report.compile_loops()
     mpc_legs.compiled()
     engine.kernel("fast")

@@ -199,5 +199,5 @@ def test_the_kernels_index_is_found_where_numba_writes_it():
     import mca_cli.core.kernel as K
 
     engine.kernel("fast")
-    assert jit.is_cached(K.run, K.ARGS, K.SOURCES, **engine.KERNEL_OPTIONS)
+    assert jit.is_cached(K.run, K.ARGS, K.SOURCES, **K.KERNEL_OPTIONS)
     assert not jit.surely_uncached(K.run, K.SOURCES)

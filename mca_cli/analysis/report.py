@@ -125,8 +125,12 @@ def json_safe(obj):
 def compile_loops() -> None:
     """The report's compiled loops (the one-pass sums, the perception filters) compiled, or
     loaded from numba's cache, now: while another process compiles the kernel
-    (core/engine.start_compiling), rather than in the first block's sums."""
+    (core/engine.start_compiling), rather than in the first block's sums. On a first command
+    they wait for the kernel's steps' compile process to end (engine.wait_for_steps): the
+    kernel's compile is then down to the loop itself, on one core, and the other is free."""
     from mca_cli.analysis import fidelity, perception
+    from mca_cli.core.engine import wait_for_steps
 
+    wait_for_steps()
     fidelity._compiled_block_sums()
     perception._compiled_sosfilt()

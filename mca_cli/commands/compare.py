@@ -19,7 +19,7 @@ from mca_cli.commands.pipeline import (ReportSink, SpoolSink, TraceSink, blocks_
                                        stream)
 from mca_cli.config.loaded_setup import Setup
 from mca_cli.config.profile import as_profile
-from mca_cli.core.engine import start_compiling, wait_for_steps
+from mca_cli.core.engine import start_compiling
 from mca_cli.core.map_lookup import trigger_excursion
 from mca_cli.io.drive_spool import scratch_folder, spool_drive, spool_path
 from mca_cli.io.outputs import staged_output
@@ -69,8 +69,7 @@ def compare_file(setup: Setup, path: Path, out_dir: Path, *, profile=None, repai
     blocks = file_blocks(Path(path), setup.washout.rate_hz, profile=as_profile(profile), repair=repair)
     with scratch_folder() as scratch:
         drive = spool_drive(blocks, scratch)
-        if compiling:   # and the report's loops here, once the kernel's compile is down to the loop
-            wait_for_steps()
+        if compiling:   # and the report's loops here
             compile_loops()
         return compare_drive(setup, drive, out_dir, options=options, progress=progress, extra=extra,
                              profile=profile, scratch=scratch, plotter=plotter)

@@ -89,8 +89,7 @@ def loops_before_workers() -> None:
     from mca_cli.analysis.report import compile_loops
     from mca_cli.core import engine
 
-    if engine.start_compiling():
-        engine.wait_for_steps()
+    engine.start_compiling()
     compile_loops()
     engine.kernel()
 

@@ -42,7 +42,7 @@ from mca_cli.config.loaded_setup import Setup
 from mca_cli.config.profile import as_profile
 from mca_cli.conventions import specific_force
 from mca_cli.core.engine import (Block, Engine, ReplayResult, block_columns, compiling, empty_block, run_drive,
-                                 start_compiling, wait_for_steps)
+                                 start_compiling)
 from mca_cli.errors import SolveError
 from mca_cli.io.drive import Drive
 from mca_cli.io.drive_spool import ColumnSpool
@@ -372,8 +372,7 @@ def replay_file(setup: Setup, path: Path, out_dir: Path, *, algorithm: str, prof
         if elsewhere and plotter is not None:
             plotter.yield_to_compile()
         blocks = file_blocks(path, setup.washout.rate_hz, profile=as_profile(profile), repair=repair)
-        if elsewhere:   # and the report's loops here, once the kernel's compile is down to the loop
-            wait_for_steps()
+        if elsewhere:   # and the report's loops here
             compile_loops()
         return replay_blocks(setup, blocks, out_dir, algorithm=algorithm, options=options, progress=progress,
                              profile=profile, plotter=plotter)

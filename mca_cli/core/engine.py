@@ -22,7 +22,6 @@ from mca_cli.core.high_level import safe_box
 from mca_cli.core.map_lookup import limit_paths
 
 
-KERNEL_OPTIONS = K.KERNEL_OPTIONS   # numba's options of the compiled loop (kernel.py says why)
 _elsewhere = None   # the process compiling the kernel into numba's cache (start_compiling)
 _steps_elsewhere = None   # the process compiling the loop's steps from its other end (STEPS_ELSEWHERE)
 # what that process runs (module, function): core/kernel_steps.py
@@ -42,7 +41,7 @@ def _compiled_kernel():
         _elsewhere.wait()   # then loaded from the cache (compiled here if that process failed)
         if _steps_elsewhere is not None:
             _steps_elsewhere.stop()   # the loop is compiled: what is left of the steps is not needed
-    return K.build_kernel(lambda run: compile_loop(run, K.ARGS, K.SOURCES, **KERNEL_OPTIONS))
+    return K.build_kernel(lambda run: compile_loop(run, K.ARGS, K.SOURCES, **K.KERNEL_OPTIONS))
 
 
 def start_compiling() -> bool:
@@ -58,7 +57,7 @@ def start_compiling() -> bool:
         from mca_cli.core import jit
 
         _looked = True
-        if jit.surely_uncached(K.run, K.SOURCES) or not jit.is_cached(K.run, K.ARGS, K.SOURCES, **KERNEL_OPTIONS):
+        if jit.surely_uncached(K.run, K.SOURCES) or not jit.is_cached(K.run, K.ARGS, K.SOURCES, **K.KERNEL_OPTIONS):
             _elsewhere = jit.CompileElsewhere(__name__, "_compiled_kernel")
             _steps_elsewhere = _start_steps_elsewhere()
     return compiling()
