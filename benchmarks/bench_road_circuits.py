@@ -3,15 +3,16 @@ classical's, on the laps that classical keeps inside the stroke (docs/algorithm.
 does not do").
 
     python benchmarks/bench_road_circuits.py --tracks FOLDER [--mu 0.3 0.35 0.4 0.45] [--laps 2]
-           [--modes release latch restore] [--hexapod SEED] [--phone AMPLITUDE]
+           [--modes restore release latch] [--hexapod SEED] [--phone AMPLITUDE]
 
 FOLDER holds closed race lines (`# x_m,y_m` CSVs, e.g. the TUMFTM racetrack database; the
 repository's sample_drives/racelines/ has two). Each is driven as a QSS lap
 (sample_drives/tracklap.py) by a road car (the road drives' pedals and 90 km/h top speed of
 tests/road_drives.py) at each grip level, `--laps` laps in a row with no stop between them.
 `--phone A` records the laps as a phone would (51 Hz, vibration of A m/s² at 8–20 Hz, gyro
-noise), as tests/road_drives.py does. `--hexapod SEED` replaces the shipped platform and map by
-the hexapod of that seed of the test family (tests/hexapods.py) and the map derived for it.
+noise), as tests/road_drives.py does. `--hexapod SEED` replaces the shipped platform by
+the hexapod of that seed of the test family (tests/hexapods.py). Each mode runs with a map
+derived for the platform in that mode (the shipped map where it was derived in it).
 
 Per lap and mode: whether classical stays inside the stroke and the largest |e| of each (leg
 lengths by the tests' independent IK), the ratio adaptive / classical of specific-force RMSE
@@ -58,30 +59,40 @@ def laps(folder: Path, mus, n_laps: int, rate_hz: float, phone: float) -> dict:
     return out
 
 
+def map_for(geo, washout, setup, shipped: bool):
+    """The map derived for this geometry in the washout's mode (the shipped map where it is that):
+    each mode is measured with the map its battery was run in."""
+    if shipped and setup.map.derived_mode == washout.adaptive.mode:
+        return setup.map
+    from mca_cli.core.map_derivation import derive_map
+
+    smap, d = derive_map(geo, washout)
+    print(f"{washout.adaptive.mode:8s} map: trigger {d.trigger:g}, velocity trigger {d.velocity_trigger:g}, "
+          f"full {d.full:g}, scale floor {d.scale_floor:.3f}")
+    return smap
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--tracks", type=Path, default=ROOT / "sample_drives" / "racelines")
     ap.add_argument("--mu", type=float, nargs="+", default=[0.3, 0.35, 0.4, 0.45])
     ap.add_argument("--laps", type=int, default=2)
-    ap.add_argument("--modes", nargs="+", default=["release", "latch", "restore"])
+    ap.add_argument("--modes", nargs="+", default=["restore", "release", "latch"])
     ap.add_argument("--hexapod", type=int, default=None)
     ap.add_argument("--phone", type=float, default=0.0)
     args = ap.parse_args()
     setup = load_setup()
-    geo, smap, washout = setup.geometry, setup.map, setup.washout
+    geo, washout = setup.geometry, setup.washout
     if args.hexapod is not None:
-        from mca_cli.core.map_derivation import derive_map
-
         geo = random_hexapod(np.random.default_rng(args.hexapod))
-        smap, derivation = derive_map(geo, washout)
-        print(f"hexapod {args.hexapod}: stroke {geo.stroke_m:.3f} m, trigger {derivation.trigger:g}, "
-              f"velocity trigger {derivation.velocity_trigger:g}, scale floor {derivation.scale_floor:.3f}")
+        print(f"hexapod {args.hexapod}: stroke {geo.stroke_m:.3f} m")
     drives = laps(args.tracks, args.mu, args.laps, washout.rate_hz, args.phone)
-    classical = {k: Engine(geo, washout, smap, adaptive=False).step_block(d.accel_mps2, d.omega_radps)
+    classical = {k: Engine(geo, washout, setup.map, adaptive=False).step_block(d.accel_mps2, d.omega_radps)
                  for k, d in drives.items()}
     for mode in args.modes:
         t0 = time.perf_counter()
         w = replace(washout, adaptive=replace(washout.adaptive, mode=mode))
+        smap = map_for(geo, w, setup, args.hexapod is None)
         rows = []
         for (track, mu), d in drives.items():
             c = classical[(track, mu)]

@@ -24,9 +24,10 @@ rotation:                   # high-pass of the scaled body rates, Euler-rate tra
   damping: 1.0              # [-]
 
 adaptive:                   # the high-level unit (used with --algorithm adaptive)
-  mode: release             # release: latch, and give the factors back once the stored motion has settled
-  #                           (docs/algorithm.md); latch: keep the lowest factor reached (the paper);
-  #                           restore: follow the map back up (not covered by the map's guarantee)
+  mode: restore             # restore: follow the map back up as the legs leave the corridor; release:
+  #                           latch, and give the factors back once the stored motion has settled;
+  #                           latch: keep the lowest factor reached (the paper). A derived map covers
+  #                           the mode it was derived in and those that give back later (docs/algorithm.md)
   scale_translation: true   # the scale factor multiplies these paths' inputs (after the soft limit)
   scale_tilt: true
   scale_rotation: true

@@ -253,7 +253,7 @@ def convert(log: Drive, out: Annotated[Path, typer.Option("--out", help="Default
 
 
 @map_app.command("generate")
-@_options(SETUP.only("geometry", "washout"))
+@_options(SETUP.only("geometry", "washout", "mode"))
 def map_generate(out: Annotated[Path, typer.Option("--out", help="Map YAML to write.")], setup,
                  a_stop: Annotated[Optional[float], typer.Option("--a-stop", help="Stopping deceleration [m/s²] (default: the geometry's max_acceleration).")] = None,
                  trigger: Annotated[Optional[float], typer.Option(help="Predicted |e| where downscaling starts.")] = None,
@@ -263,7 +263,9 @@ def map_generate(out: Annotated[Path, typer.Option("--out", help="Map YAML to wr
                  filter_floor: Annotated[Optional[float], typer.Option(help="Smallest filter factor.")] = None,
                  quiet: Quiet = False):
     """Derive a scale map for a geometry and a washout: path limits, floors and trigger corridor
-    from the platform's workspace and the washout's worst case (docs/algorithm.md). Giving
+    from the platform's workspace and the washout's worst case (docs/algorithm.md), calibrated
+    in the high-level unit's mode (--mode; the map covers that mode and those that give the
+    factor back later). Giving
     --trigger, --full, --velocity-trigger or --scale-floor writes the plain stopping-distance
     map with those settings instead."""
     from mca_cli.commands.map import generate

@@ -25,11 +25,11 @@ class Algorithm(str, Enum):
 
 
 class Mode(str, Enum):
-    """The --mode choices (the adaptive unit's release, latch or restore: docs/algorithm.md)."""
+    """The --mode choices (the adaptive unit's restore, release or latch: docs/algorithm.md)."""
 
+    restore = "restore"
     release = "release"
     latch = "latch"
-    restore = "restore"
 
 
 class Fmt(str, Enum):
@@ -94,9 +94,10 @@ SETUP_OPTIONS = {
     "force_params": (Annotated[bool, typer.Option("--force-params", help="Accept a latched file made for another geometry.")], False),
     "rate_hz": (Annotated[Optional[float], typer.Option("--rate-hz", help="MCA rate [Hz], overrides the washout config.")], None),
     "mode": (Annotated[Optional[Mode], typer.Option("--mode", help=(
-        "Adaptive mode, overrides the washout config (shipped: release). release: latch during an "
-        "event, give the factors back once the stored motion allows (covered by the map); latch: the "
-        "paper's, keep the lowest factor; restore: follow the map back up (not covered)."))], None),
+        "Adaptive mode, overrides the washout config (shipped: restore). restore: follow the map back "
+        "up as the legs leave the corridor; release: latch during an event, give the factors back once "
+        "the stored motion has settled; latch: the paper's, keep the lowest factor. A derived map covers "
+        "the mode it was derived in (the shipped one: restore) and those that give back later."))], None),
     "cost": (Annotated[Optional[Path], typer.Option("--cost", help="Cue cost YAML: thresholds and weights of the "
                                                         "cost every fidelity judgement uses (default: shipped "
                                                         "configs/cost.yaml, docs/fidelity.md).")], None),

@@ -74,10 +74,10 @@ def test_fail_on_violation_exit_codes(tmp_path):
     assert mca("replay", LAP, "--out", tmp_path / "a", "--algorithm", "adaptive", "--fail-on-violation",
                "-q", "--no-plots") == 0
     rep = json.loads((tmp_path / "a" / "report.json").read_text())
-    assert rep["violations"]["length"]["samples"] == 0 and rep["scale_final"] < 1.0
+    assert rep["violations"]["length"]["samples"] == 0 and rep["scale_min"] < 1.0
     traces = pd.read_csv(tmp_path / "a" / "traces.csv")
     assert independent_violations(traces) == (0, 0)
-    assert traces["scale"].max() <= 1.0   # release (the default): given back, never above the start
+    assert traces["scale"].max() <= 1.0   # restore (the default): given back, never above the start
     assert traces["critical"].between(1, 6).all()
     assert mca("replay", LAP, "--out", tmp_path / "l", "--mode", "latch", "--fail-on-violation", "-q",
                "--no-plots") == 0

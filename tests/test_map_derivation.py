@@ -126,7 +126,7 @@ def family(setup):
 
 def test_derived_map_keeps_every_limit_on_random_hexapods(setup, test_drives, family):
     """Hexapods of the family, each with its derived map, on drives other than the derivation's
-    battery: no sample leaves a limit, in the default mode (release) and in latch mode; the
+    battery: no sample leaves a limit, in the default mode (restore) and in latch mode; the
     classical washout leaves them on some."""
     latch = replace(setup.washout, adaptive=replace(setup.washout.adaptive, mode="latch"))
     classical_out = 0
@@ -142,10 +142,10 @@ def test_derived_map_keeps_every_limit_on_random_hexapods(setup, test_drives, fa
     assert classical_out > 0, "the drives must be hard enough that classical leaves a limit"
 
 
-def test_release_keeps_the_battery_within_its_rule(setup, family):
+def test_the_factor_given_back_keeps_the_battery_within_96_percent(setup, family):
     """The battery chained into one drive with 6 s of calm after each manoeuvre: the factor is
-    given back in the calm (release, the default) and the next manoeuvre meets it; every leg
-    stays within 96 % of the stroke and of max_velocity (docs/algorithm.md, "Release")."""
+    given back in the calm (restore, the default) and the next manoeuvre meets it; every leg
+    stays within 96 % of the stroke and of max_velocity."""
     manoeuvres = battery(setup.washout)
     calm = np.zeros((int(6 * setup.washout.rate_hz), 3))
     acc = np.concatenate([x for _, a, _ in manoeuvres for x in (a, calm)])
@@ -161,10 +161,10 @@ def test_release_keeps_the_battery_within_its_rule(setup, family):
     assert released >= 2, "the factor must have been given back between manoeuvres"
 
 
-def test_release_gives_back_on_road_drives_of_random_hexapods(setup, family):
+def test_road_drives_of_random_hexapods_keep_the_sensitive_tuning(setup, family):
     """Issue 21 on the smaller hexapods of the family, each with its derived map: on phone-recorded
     road drives with calm moments (the highway, town and country: tests/road_drives.py) the
-    release gives back what the factor took: wherever classical keeps the drive inside, the
+    default mode (restore) gives back what the factor took: wherever classical keeps the drive inside, the
     adaptive MCA (default settings) gives up at most 2 % of specific-force RMSE against the same
     MCA with its factors held at 1 (the map's path limits alone, which on a small platform
     compress strong vibration: docs/algorithm.md); it leaves the stroke on none."""
@@ -244,6 +244,71 @@ def test_map_for_another_geometry_or_washout_warns_once(tmp_path, capsys):
     assert err.count("mca: warning:") == 1 and "another washout" in err
     assert main(["replay", str(drive), "--out", str(tmp_path / "c"), "--no-plots", "--quiet"]) == 0
     assert "warning" not in capsys.readouterr().err
+
+
+def test_a_map_covers_its_own_mode_and_those_that_give_back_later(tmp_path, capsys):
+    """The shipped map records the mode its battery ran in (restore); a map derived with
+    `--mode release` records release, and a run in restore mode with it warns once, while
+    release and latch runs with it, and every run with the shipped map, do not."""
+    from mca_cli.config.loaded_setup import load_setup
+
+    assert load_setup().map.derived_mode == "restore"
+    generated = tmp_path / "release_map.yaml"
+    assert main(["map", "generate", "--mode", "release", "--out", str(generated), "-q"]) == 0
+    smap = load_map(generated)
+    assert smap.derived_mode == "release" and "mode: release" in generated.read_text()
+    capsys.readouterr()
+    drive = ROOT / "sample_drives" / "comma2k19_highway.csv"
+    for mode, warned in (("restore", True), ("release", False), ("latch", False)):
+        assert main(["replay", str(drive), "--map", str(generated), "--mode", mode, "--out", str(tmp_path / mode),
+                     "--no-plots", "--no-html", "--quiet"]) == 0
+        err = capsys.readouterr().err
+        assert err.count("mca: warning:") == int(warned), (mode, err)
+        assert not warned or "derived in release mode" in err
+    for mode in ("restore", "release", "latch"):
+        assert main(["replay", str(drive), "--mode", mode, "--out", str(tmp_path / f"s{mode}"),
+                     "--no-plots", "--no-html", "--quiet"]) == 0
+        assert "warning" not in capsys.readouterr().err
+    # a map derived before the mode was recorded was derived in release (or latch) mode
+    old = map_from_mapping(map_to_mapping(smap, derivation={"battery_max_excursion": 0.9,
+                                                            "battery_max_velocity_ratio": 0.8}), "old.yaml")
+    assert old.derived_mode == "release"
+    assert map_from_mapping(map_to_mapping(smap), "plain.yaml").derived_mode is None
+
+
+def chained_drive(rng, pieces, n_pieces=6):
+    """Pieces in a random order, each cut at a random point of its first third, mirrored in a
+    random set of axes (the rates turned as a reflection turns them), with 0-2 s of rest
+    between them: the battery's and other severe manoeuvres meeting each other's stored motion in
+    orders and phases the derivation never ran."""
+    acc, om = [], []
+    for i in rng.permutation(len(pieces))[:n_pieces]:
+        a, o = pieces[i]
+        start = int(rng.integers(0, len(a) // 3))
+        sign = rng.choice([-1.0, 1.0], 3)
+        acc.append(a[start:] * sign)
+        om.append(o[start:] * sign * np.prod(sign))   # a reflection M turns rates by det(M)·M
+        gap = np.zeros((int(rng.uniform(0.0, 2.0) * 100), 3))
+        acc.append(gap)
+        om.append(gap)
+    return np.concatenate(acc), np.concatenate(om)
+
+
+@pytest.mark.parametrize("seed", [21, 22, 23])
+def test_random_chains_of_severe_manoeuvres_keep_every_limit(setup, family, seed):
+    """The default mode (restore) gives the factor back while the platform still moves; its map
+    is calibrated on the battery alone and chained in two fixed orders. Here pieces of the battery
+    and of other severe drives (tests/hexapods.severe_drives, another seed) are chained at random
+    (`chained_drive`): on the shipped platform and the family's hexapods with their derived maps,
+    no sample leaves a limit by the independent IK."""
+    rng = np.random.default_rng(seed)
+    pieces = [(a, o) for _, a, o in battery(setup.washout)][:-2] + list(severe_drives(100.0, seed=seed).values())
+    platforms = [(setup.geometry, setup.map)] + [(g, m) for g, m, _ in family.values()]
+    for trial in range(3):
+        acc, om = chained_drive(rng, pieces)
+        for geo, smap in platforms:
+            block = Engine(geo, setup.washout, smap, adaptive=True).step_block(acc, om)
+            assert outside(geo, block, 100.0) == (0, 0), (seed, trial, geo.stroke_m)
 
 
 def test_sensitivity_on_the_sample_drives(setup):

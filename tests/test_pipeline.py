@@ -4,6 +4,8 @@ and memory does not grow with the drive's length."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import pickle
 import tracemalloc
 
@@ -94,7 +96,7 @@ def test_compare_streamed_equals_whole_arrays(tmp_path, monkeypatch):
                              notes=drive.notes, cost=SETUP.cost, paths=paths,
                              mode=SETUP.washout.adaptive.mode if name == "adaptive" else None)
         assert_reports_equal(c.reports[name].to_json(), want.to_json())
-    assert c.reports["classical"].violated and c.reports["adaptive"].scale_final < 0.99
+    assert c.reports["classical"].violated and c.reports["adaptive"].scale_min < 0.99
     exc = np.abs(classical.block.lengths_m - SETUP.geometry.mid_length_m).max(axis=0)
     assert c.figure5_actuator == int(np.argmax(exc)) + 1
     want = figure5_data(drive.time_s, RATE, classical.block, adaptive.block, SETUP.geometry, c.figure5_actuator - 1,
@@ -111,8 +113,9 @@ def test_runin_and_regress_stream_what_the_whole_drives_give(tmp_path):
     drives = [_drive(30.0, seed=5), _drive(20.0, seed=6)]
     (scale, filt), records = runin_drives(SETUP, [_spooled(d, tmp_path, 257) for d in drives])
     start = SETUP.start_factors
-    for d, rec in zip(drives, records):
-        res = pipeline.run(SETUP, d, adaptive=True, start=start)
+    latch = replace(SETUP, washout=replace(SETUP.washout, adaptive=replace(SETUP.washout.adaptive, mode="latch")))
+    for d, rec in zip(drives, records):   # the run-in latches, whatever the washout's mode
+        res = pipeline.run(latch, d, adaptive=True, start=start)
         rep = replay_report(res, SETUP.geometry, algorithm="adaptive", inputs={})
         assert rec["samples"] == d.n and rec["length_violation_samples"] == rep.violations.length.samples
         start = res.latched

@@ -300,7 +300,7 @@ def test_noisy_road_log_figures_have_zooms_and_name_their_events(tmp_path):
     data = figure5_data(drive.time_s, 100.0, classical.block, adaptive.block, setup.geometry, 0, 1.0, style,
                         mode=setup.washout.adaptive.mode)
     keys = {e.key for z in data.zooms for e in z.events}
-    assert setup.washout.adaptive.mode == "release" and {"largest_excursion", "lowered"} <= keys
+    assert setup.washout.adaptive.mode == "restore" and {"largest_excursion", "lowered"} <= keys
     lowered = next(e for e in data.events if e.key == "lowered")
     assert lowered.time_s == drive.time_s[np.argmax(adaptive.block.scale < 1.0 - 1e-9)]
     assert not data.extra["identical"]
@@ -426,15 +426,16 @@ def test_a_refused_command_leaves_no_plot_process_behind(tmp_path, monkeypatch):
 
 
 def test_the_factors_events_follow_the_mode():
-    """Release mode lowers the factor and gives it back: its figure marks "factor lowered" (the
-    first sample below the start) and "factor given back" (the first sample the factor rises),
+    """Restore and release modes lower the factor and may give it back: the figure marks "factor
+    lowered" (the first sample below the start) and "factor given back" (the first sample the factor
+    rises, if it does),
     found here from the trace itself; latch mode marks "factor latches" and nothing after it."""
     from mca_cli.commands import pipeline
     from mca_cli.config.loaded_setup import load_setup
     from mca_cli.io.stream import load_drive
     from mca_cli.render.figuredata import replay_reducer
 
-    for mode in ("release", "latch"):
+    for mode in ("restore", "release", "latch"):
         setup = load_setup(mode=mode)
         drive = load_drive(LAP, None, setup.washout.rate_hz)
         run = pipeline.run(setup, drive, adaptive=True)
@@ -446,11 +447,16 @@ def test_the_factors_events_follow_the_mode():
         events = {e.key: e for e in red.finish().events}
         first_low = int(np.argmax(b.scale < 1.0 - 1e-9))
         rises = np.flatnonzero(np.diff(b.scale) > 1e-9) + 1
-        if mode == "release":
-            assert rises.size and set(events) >= {"lowered", "given_back"} and "latch" not in events
+        if mode == "restore":
+            assert rises.size, "restore gives the factor back on the lap"
+        if mode != "latch":
+            assert "lowered" in events and "latch" not in events and events["lowered"].label == "factor lowered"
             assert events["lowered"].time_s == drive.time_s[first_low]
-            assert events["given_back"].time_s == drive.time_s[rises[0]] > events["lowered"].time_s
-            assert events["lowered"].label == "factor lowered" and events["given_back"].label == "factor given back"
+            if rises.size:
+                assert events["given_back"].time_s == drive.time_s[rises[0]] > events["lowered"].time_s
+                assert events["given_back"].label == "factor given back"
+            else:
+                assert "given_back" not in events
         else:
             assert rises.size == 0 and "given_back" not in events and "lowered" not in events
             assert events["latch"].time_s == drive.time_s[first_low] and events["latch"].label == "factor latches"

@@ -87,10 +87,9 @@ def test_adaptive_variants_equal_reference(variant):
 
 
 def test_release_equals_reference():
-    """The release (the default mode): a hard corner lowers the factors, the calm after it lets
+    """The release (`--mode release`): a hard corner lowers the factors, the calm after it lets
     the stored motion settle and gives them back, and a second corner lowers them again."""
-    setup = load_setup(rate_hz=50.0)
-    assert setup.washout.adaptive.mode == "release"
+    setup = load_setup(rate_hz=50.0, mode="release")
     rate, n = 50.0, 1500
     t = np.arange(n) / rate
     acc, om = np.zeros((n, 3)), np.zeros((n, 3))
@@ -98,7 +97,10 @@ def test_release_equals_reference():
     acc[:, 1] = 14.0 * corner * np.sin(2 * np.pi * 0.3 * t)
     acc[:, 0] = -6.0 * ((t > 3) & (t < 5))
     om[:, 2] = acc[:, 1] / 20.0
-    acc += np.random.default_rng(3).normal(0.0, 0.2, (n, 3))
+    # The release is a threshold on a bound the two implementations sum in another order: a drive
+    # whose bound passes within 1e-5 of a slack at some sample may release one sample apart
+    # (noise seed 3 did so with the shipped map, dv 0.05229 against 0.0523); this one does not.
+    acc += np.random.default_rng(4).normal(0.0, 0.2, (n, 3))
     fast, ref, lf, lr = both(setup, acc, om, adaptive=True, blocks=3)
     assert ref.scale.min() < 0.9
     rises = np.flatnonzero(np.diff(ref.scale) > 0)

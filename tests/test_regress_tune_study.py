@@ -96,12 +96,17 @@ def test_study_over_the_sample_drives(setup, tmp_path):
         err = res.block.sim_f_mps2[:, :2] - res.veh_f_mps2[:, :2]
         assert row["sf_rmse_mean_mps2"] == pytest.approx(np.sqrt((err ** 2).mean(axis=0)).mean(), rel=1e-9)
         # the input scale vs the default washout: the tuned washout's own scales over the
-        # default's (worst case), or the engine's final adaptive factor
+        # default's (worst case), or the adaptive factor the unit holds at the end (its target,
+        # which the applied factor of the trace follows at a limited rate: restore mode)
         tuned_scale = np.asarray(res.block.scale[-1])
         if row["config"] == "classical-worst-case":
             assert res.block.scale[-1] == 1.0
             tuned_scale = tuned_scale * table["worst_case_factor"]
-        assert row["input_scale_final"] == pytest.approx(float(tuned_scale), rel=1e-12)
+        if row["config"].startswith("adaptive"):
+            assert row["input_scale_final"] == row["scale_final"]
+            assert res.block.scale.min() - 1e-12 <= row["scale_final"] <= 1.0
+        else:
+            assert row["input_scale_final"] == pytest.approx(float(tuned_scale), rel=1e-12)
     # The figure the README quotes: adaptive (fresh on each drive) against worst-case classical.
     assert totals["adaptive-fresh"]["sf_rmse_mean_mps2"] < totals["classical-worst-case"]["sf_rmse_mean_mps2"]
     # on the ordinary drive the adaptive MCA keeps full sensitivity; the worst-case tuning cannot

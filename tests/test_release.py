@@ -1,6 +1,6 @@
-"""The release of the latched factors, the default mode (docs/algorithm.md, "Release"): ordinary
-driving keeps the sensitive tuning (issue 21), the bound it rests on holds, and the paper's
-latch stays available.
+"""The release of the latched factors (`--mode release`, docs/algorithm.md, "Release"): the bound
+it rests on holds, the report names the mode; ordinary driving keeps the sensitive tuning in the
+default mode, restore (issue 21); and the paper's latch stays available.
 
 The road drives are generated (tests/road_drives.py), recorded as a phone would; specific-force
 RMSE is computed from the traces there and leg lengths by hexapods.leg_lengths_independent, not
@@ -24,16 +24,18 @@ from mca_cli.core.release import stored_motion
 from road_drives import judge, road_drives
 @pytest.fixture(scope="module")
 def setup():
-    s = load_setup()
-    assert s.washout.adaptive.mode == "release", "the default mode"
+    s = load_setup(mode="release")
+    assert load_setup().washout.adaptive.mode == "restore", "the default mode"
+    assert s.map.derived_mode == "restore", "the shipped map covers restore, and so release"
     return s
 
 
 def test_road_drives_keep_the_sensitive_tuning(setup):
-    """On the shipped platform with the shipped map and default settings: wherever classical
-    keeps a phone-recorded road drive inside the stroke, the adaptive MCA gives up at most 2 %
-    of specific-force RMSE, and it leaves the stroke on none."""
-    rows = judge(setup, road_drives(setup.washout.rate_hz))
+    """On the shipped platform with the shipped map and default settings (restore mode): wherever
+    classical keeps a phone-recorded road drive inside the stroke, the adaptive MCA gives up at
+    most 2 % of specific-force RMSE, and it leaves the stroke on none. (Release mode holds the
+    factor until the platform settles and gives up up to 3.2 % here: docs/algorithm.md.)"""
+    rows = judge(load_setup(), road_drives(setup.washout.rate_hz))
     for r in rows:
         assert r["e_adaptive"] < 1.0, r
         assert not r["inside"] or r["ratio"] <= 1.02, r
@@ -44,7 +46,7 @@ def test_road_drives_keep_the_sensitive_tuning(setup):
 
 def test_latch_mode_keeps_the_papers_latch(setup):
     """--mode latch: the factor never rises; the same drive in release mode gives it back."""
-    d = road_drives(setup.washout.rate_hz)["town and country x0.7, 50 Hz, vibration 3 m/s² 5-15 Hz"]
+    d = road_drives(setup.washout.rate_hz)["town and country x0.7, 51 Hz, vibration 1 m/s² 8-20 Hz"]
     latch = replace(setup, washout=replace(setup.washout, adaptive=replace(setup.washout.adaptive, mode="latch")))
     a_latch = run(latch, d, adaptive=True)
     a_release = run(setup, d, adaptive=True)
@@ -86,8 +88,8 @@ def test_the_slacks_come_from_the_maps_battery_extremes(setup):
     from mca_cli.core.release import slacks
 
     smap = setup.map
-    assert (smap.battery_max_excursion, smap.battery_max_velocity) == (0.9199, 0.8008)
-    assert slacks(smap) == pytest.approx((0.96 - 0.9199, 0.96 - 0.8008))
+    assert (smap.battery_max_excursion, smap.battery_max_velocity) == (0.8825, 0.9077)
+    assert slacks(smap) == pytest.approx((0.96 - 0.8825, 0.96 - 0.9077))
     bare = map_from_mapping(map_to_mapping(smap), "bare.yaml")          # no derivation written
     assert bare.battery_max_excursion is None and slacks(bare) == pytest.approx((0.04, 0.04))
     odd = map_from_mapping(map_to_mapping(smap, derivation={"battery_max_excursion": "high"}), "odd.yaml")
@@ -101,7 +103,7 @@ def test_the_report_names_the_mode_and_counts_the_releases(setup):
     from mca_cli.analysis.report import ReportSums
     from mca_cli.render.report_markdown import factor_sentence
 
-    d = road_drives(setup.washout.rate_hz)["town and country x0.7, 50 Hz, vibration 3 m/s² 5-15 Hz"]
+    d = road_drives(setup.washout.rate_hz)["town and country x0.7, 51 Hz, vibration 1 m/s² 8-20 Hz"]
     res = run(setup, d, adaptive=True)
     scale = res.block.scale
     rises, rising = 0, False

@@ -69,7 +69,7 @@ def test_streamed_replay_equals_whole(tmp_path, jitter, log_rate, monkeypatch):
     rep_s = pipeline.replay_blocks(setup, blocks, tmp_path / "stream", algorithm="adaptive", options=opts)
     whole = load_drive(path, None, RATE)
     rep_w = pipeline.replay(setup, whole, tmp_path / "whole", algorithm="adaptive", options=opts)
-    assert rep_s.scale_final < 0.99
+    assert rep_s.scale_min < 0.99
     assert_reports_equal(rep_s.to_json(), rep_w.to_json())
     ts = pacsv.read_csv(tmp_path / "stream" / "traces.csv")
     tw = pacsv.read_csv(tmp_path / "whole" / "traces.csv")

@@ -3,6 +3,7 @@ map drawn as a surface (the paper's Figure 4)."""
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 from mca_cli.commands.common import Outcome, Progress
@@ -13,8 +14,8 @@ def generate(out: str | Path, *, setup: SetupOptions = SetupOptions(), a_stop: f
              trigger: float | None = None, full: float | None = None, velocity_trigger: float | None = None,
              scale_floor: float | None = None, filter_floor: float | None = None,
              progress: Progress = None) -> Outcome:
-    """Derive a map for setup's geometry and washout (default: the shipped ones) and write it to
-    `out`; `Outcome.result` is the ScaleMap. Any of trigger, full, velocity_trigger or
+    """Derive a map for setup's geometry and washout (default: the shipped ones), with its battery
+    run in setup's mode (default: the washout's), and write it to `out`; `Outcome.result` is the ScaleMap. Any of trigger, full, velocity_trigger or
     scale_floor given: the plain stopping-distance rule with those settings instead. progress(done, total):
     the derivation's search, setting by setting."""
     import mca_cli.config.defaults as defaults
@@ -29,10 +30,12 @@ def generate(out: str | Path, *, setup: SetupOptions = SetupOptions(), a_stop: f
         from mca_cli.errors import InputError
 
         raise InputError(None, "--a-stop", f"expected a positive, finite deceleration [m/s²], got {a_stop!r}")
-    setup = setup.only("map generate", "geometry", "washout")
+    setup = setup.only("map generate", "geometry", "washout", "mode")
     gp = setup.geometry if setup.geometry is not None else defaults.geometry_path()
     wp = setup.washout if setup.washout is not None else defaults.washout_path()
     geo, wash = load_geometry(gp), load_washout(wp)
+    if setup.mode is not None:   # the mode the battery runs in, and the map covers (docs/algorithm.md)
+        wash = replace(wash, adaptive=replace(wash.adaptive, mode=setup.mode))
     check_out_file(out)   # again, now that the inputs are known: it must be none of them
     smap, derivation = write_generated_map(geo, gp, wash, wp, out, a_stop=a_stop, trigger=trigger, full=full,
                                            velocity_trigger=velocity_trigger, scale_floor=scale_floor,

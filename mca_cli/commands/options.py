@@ -23,7 +23,7 @@ from mca_cli.render.style import FigureStyle
 
 __all__ = ["FigureStyle", "Repair", "SetupOptions", "TraceOptions", "check_plot_format"]
 
-MODES = ("release", "latch", "restore")
+MODES = ("restore", "release", "latch")
 TRACE_FORMATS = ("auto", "csv", "parquet")
 # SetupOptions' fields by the command-line option that sets them
 SETUP_FLAGS = {"geometry": "--geometry", "washout": "--washout", "scale_map": "--map", "params": "--params",
@@ -44,7 +44,7 @@ class SetupOptions:
     params : latched parameters from `mca runin` to start from (--params); force_params accepts
         a latched file made for another geometry
     rate_hz : the MCA rate [Hz] (--rate-hz), overriding the washout's
-    mode : 'release', 'latch' or 'restore' (--mode), overriding the washout's adaptive mode
+    mode : 'restore', 'release' or 'latch' (--mode), overriding the washout's adaptive mode
     cost : the cue cost's YAML (--cost; default configs/cost.yaml, docs/fidelity.md)
     preview_s, preview_error : --algorithm mpc's preview [s] and its error's growth [m/s² per s
         of lead] (--preview, --preview-error; docs/mpc.md), overriding the washout's `mpc` section

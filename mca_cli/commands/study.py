@@ -114,7 +114,7 @@ def study(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = S
     out = Path(out)
     setup = setup.only("study", "geometry", "washout", "scale_map", "rate_hz", "cost")
     previews = tuple(check_previews(previews))
-    # the adaptive rows in the mode a replay runs (release by default); the run-in latches
+    # the adaptive rows in the mode a replay runs (restore by default); the run-in latches
     setups = [setup.with_geometry(g).load() for g in geometries] or [setup.load()]
     specs = drive_specs(drives, profile)
     from mca_cli.commands.executors import open_executor

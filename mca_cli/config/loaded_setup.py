@@ -77,12 +77,20 @@ def load_setup(geometry: Path | None = None, washout: Path | None = None, smap: 
     the_map = load_map(mp)
     lat = load_latched(params, geometry_path=gp, force=force_params) if params else None
     cp = Path(cost) if cost else defaults.cost_path()
-    return Setup(geo, wash, the_map, gp, wp, mp, lat, _input_notes(gp, wp, mp, the_map, lat), load_cost(cp), cp)
+    notes = _input_notes(gp, wp, mp, the_map, lat, wash.adaptive.mode)
+    return Setup(geo, wash, the_map, gp, wp, mp, lat, notes, load_cost(cp), cp)
 
 
-def _input_notes(gp: Path, wp: Path, mp: Path, the_map: ScaleMap, lat: Latched | None) -> tuple[str, ...]:
+# How readily each mode gives a lowered factor back: a map's battery run in one mode covers
+# the modes that give it back no sooner (a lower factor history moves the platform no further).
+MODE_RANK = {"latch": 0, "release": 1, "restore": 2}
+
+
+def _input_notes(gp: Path, wp: Path, mp: Path, the_map: ScaleMap, lat: Latched | None,
+                 mode: str) -> tuple[str, ...]:
     """Mismatches worth a line in the report, though not an error: the map and the latched
-    factors are in normalised units, so they apply to any geometry, but were tuned on another."""
+    factors are in normalised units, so they apply to any geometry, but were tuned on another;
+    a map derived in a mode that gives the factor back later than the run's `mode`."""
     from mca_cli.config.yamlio import file_sha256
 
     notes = []
@@ -93,6 +101,11 @@ def _input_notes(gp: Path, wp: Path, mp: Path, the_map: ScaleMap, lat: Latched |
     if the_map.washout_sha256 and the_map.washout_sha256 != file_sha256(wp):
         notes.append(f"map {mp.name} was derived for another washout than {wp.name} "
                      "(its path limits, floors and corridor were not derived for these gains)")
+    derived = the_map.derived_mode
+    if derived is not None and MODE_RANK[mode] > MODE_RANK[derived]:
+        notes.append(f"map {mp.name} was derived in {derived} mode, and {mode} mode gives the factor back "
+                     f"sooner than its battery was run with (derive one for {mode} mode with mca map generate, "
+                     f"or run --mode {derived})")
     for line in notes:  # the user may mean it: a line on stderr, not an error
         warnings.warn(MCAWarning(line), stacklevel=3)
     if lat is not None:

@@ -43,6 +43,9 @@ class ScaleMap:
     # `derivation`), if derived: the reserve the release of the latched factor may use.
     battery_max_excursion: float | None = None
     battery_max_velocity: float | None = None
+    # The high-level unit's mode the battery ran in (latch, release or restore), if derived; a
+    # map derived before the mode was recorded has None and was derived in release (or latch) mode.
+    derived_mode: str | None = None
 
 
 def _axis(keys: Keys, key: str) -> np.ndarray:
@@ -131,7 +134,19 @@ def map_from_mapping(data: dict, source: str) -> ScaleMap:
                     tilt_angle_limit_rad=None if tilt_angle is None else float(tilt_angle),
                     tilt_rate_limit_radps=None if tilt_rate is None else float(tilt_rate),
                     translation_limit_mps2=trans_limit, rotation_limit_radps=rot_limit,
-                    battery_max_excursion=battery[0], battery_max_velocity=battery[1])
+                    battery_max_excursion=battery[0], battery_max_velocity=battery[1],
+                    derived_mode=_derived_mode(derived, battery))
+
+
+def _derived_mode(derived, battery) -> str | None:
+    """The mode a derived map's battery ran in: its `derivation`'s `mode`; "release" for a map
+    derived before the mode was recorded; None for a map not derived."""
+    from mca_cli.config.washout import MODES
+
+    if battery[0] is None:
+        return None
+    mode = derived.get("mode", "release")
+    return mode if mode in MODES else None
 
 
 def _battery_extremes(derived) -> tuple[float | None, float | None]:

@@ -55,17 +55,18 @@ class RotationParams:
     damping: float = 1.0
 
 
-MODES = ("release", "latch", "restore")   # the high-level unit's modes (docs/algorithm.md)
+MODES = ("restore", "release", "latch")   # the high-level unit's modes (docs/algorithm.md)
 
 
 @dataclass(frozen=True)
 class AdaptiveParams:
-    """The high-level unit: latch or restore, the paths the scale factor multiplies and whose
+    """The high-level unit: restore, release or latch, the paths the scale factor multiplies and whose
     cut-offs the filter factor raises, and the factors' rates of change."""
 
-    mode: str = "release"                     # release: latch, and give the factors back once the stored
-    #                                           motion has settled; latch: keep the lowest factor (the paper);
-    #                                           restore: follow the map back up (not covered by the map)
+    mode: str = "restore"                     # restore: follow the map back up; release: latch, and give the
+    #                                           factors back once the stored motion has settled; latch: keep
+    #                                           the lowest factor (the paper). A derived map covers its own
+    #                                           mode and those that give back later
     scale_translation: bool = True            # which path inputs the scale factor multiplies
     scale_tilt: bool = True
     scale_rotation: bool = True

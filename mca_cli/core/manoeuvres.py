@@ -4,7 +4,7 @@ Each is a vehicle motion (acceleration without gravity [m/s²] and body rates [r
 vehicle frame, at the MCA rate) that pushes a washout path to its bounds: inputs held at
 and far beyond the soft limits, reversals timed to the filters' worst case (the sign of the
 impulse response, which reaches its L1 norm: docs/algorithm.md), slaloms, spins, kerbs and a
-crash pulse, alone and combined. They are deliberately harsher than driving: a map that keeps
+crash pulse, alone and combined, and all of them chained back to back. They are deliberately harsher than driving: a map that keeps
 the platform inside on all of them has a margin on real drives.
 """
 
@@ -38,8 +38,9 @@ def translation_position_response(w_radps: float, zeta: float, wb_radps: float, 
 def battery(washout, rate_hz: float | None = None) -> list[tuple[str, np.ndarray, np.ndarray]]:
     """[(name, accel (n, 3) [m/s²], omega (n, 3) [rad/s])] for the washout's paths."""
     b = _Shaper(float(rate_hz or washout.rate_hz))
-    return (_sustained(b) + _translation_reversals(b, washout.translation) + _slaloms_and_spin(b)
-            + _rate_reversals(b) + _kerbs_racing_and_crash(b))
+    alone = (_sustained(b) + _translation_reversals(b, washout.translation) + _slaloms_and_spin(b)
+             + _rate_reversals(b) + _kerbs_racing_and_crash(b))
+    return alone + _chained(b, alone)
 
 
 class _Shaper:
@@ -49,6 +50,7 @@ class _Shaper:
     def __init__(self, rate: float):
         self.rate = rate
         self.lead = int(1.0 * rate)
+        self.tail = int(6 * rate)
 
     def blank(self, seconds: float):
         n = int(seconds * self.rate)
@@ -56,8 +58,25 @@ class _Shaper:
 
     def padded(self, acc, om):
         z = np.zeros((self.lead, 3))
-        tail = np.zeros((int(6 * self.rate), 3))
+        tail = np.zeros((self.tail, 3))
         return np.concatenate([z, acc, tail]), np.concatenate([z, om, tail])
+
+
+def _chained(b: _Shaper, alone: list) -> list:
+    """Every manoeuvre back to back, 0.5 s apart: in order, and in reverse order mirrored (left
+    and right swapped). Alone, each starts from rest; chained, each meets the motion the one
+    before stored in the filters, and a factor the map has given back meanwhile (release and
+    restore modes give it back while the platform still moves)."""
+    gap = np.zeros((int(0.5 * b.rate), 3))
+    cores = [(a[b.lead:-b.tail], o[b.lead:-b.tail]) for _, a, o in alone]
+    mirror_a, mirror_o = np.array([1.0, -1.0, 1.0]), np.array([-1.0, 1.0, -1.0])   # y → −y: roll and yaw flip
+    out = []
+    for name, seq, fa, fo in (("the battery chained", cores, 1.0, 1.0),
+                              ("the battery chained in reverse, mirrored", cores[::-1], mirror_a, mirror_o)):
+        acc = np.concatenate([x for a, _ in seq for x in (a * fa, gap)])
+        om = np.concatenate([x for _, o in seq for x in (o * fo, gap)])
+        out.append((name, *b.padded(acc, om)))
+    return out
 
 
 def _sustained(b: _Shaper) -> list:

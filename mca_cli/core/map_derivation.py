@@ -76,6 +76,7 @@ class Derivation:
     battery_worst: str            # the manoeuvre that came nearest a limit
     token: bool                   # the floor is below TOKEN_FLOOR
     fidelity_score: float         # mean normalised specific-force RMSE on fidelity_drives (lower is better)
+    mode: str = "restore"         # the high-level unit's mode the battery ran in (what the map covers)
 
     def to_mapping(self) -> dict:
         """The derivation's numbers as the map YAML's `derivation` mapping (degrees, rounded)."""
@@ -91,7 +92,7 @@ class Derivation:
                 "battery_max_excursion": round(self.battery_max_excursion, 4),
                 "battery_max_velocity_ratio": round(self.battery_max_speed, 4),
                 "battery_worst_manoeuvre": self.battery_worst, "token_cue": self.token,
-                "fidelity_score": round(self.fidelity_score, 5)}
+                "fidelity_score": round(self.fidelity_score, 5), "mode": self.mode}
 
 
 def _largest(ok, lo: float, hi: float, tol: float = 1e-4) -> float:
@@ -268,12 +269,16 @@ def derive_map(geometry: Geometry, washout: WashoutConfig, *, tilt_reserve: floa
                     if e > margin or v > margin:
                         continue
                     score = fidelity_score(geometry, washout, smap, fidelity_set)
-                    # a gain under SCORE_TOLERANCE is no reason to narrow a path or lower a trigger
-                    if best is None or score < best[0] - SCORE_TOLERANCE:
+                    # a gain under SCORE_TOLERANCE is no reason to narrow a path or lower a trigger;
+                    # within it, a floor at or above TOKEN_FLOOR is preferred to a token one
+                    token = floor < TOKEN_FLOOR
+                    if best is None or score < best[0] - SCORE_TOLERANCE or (
+                            best[2].token and not token and score <= best[0] + SCORE_TOLERANCE):
                         best = (score, smap, Derivation(
                             held, limits.tilt_angle_rad, limits.tilt_rate_radps, limits.translation_mps2,
                             limits.rotation_radps, floor, filter_floor, float(trigger), float(vtrig), float(full),
-                            floors[n][1], e, v, worst, floor < TOKEN_FLOOR, score))
+                            floors[n][1], e, v, worst, token, score,
+                            washout.adaptive.mode))
                     scored += 1
                     if scored == 2:
                         break
@@ -282,7 +287,7 @@ def derive_map(geometry: Geometry, washout: WashoutConfig, *, tilt_reserve: floa
     if best is not None:
         d = best[2]
         return replace(best[1], battery_max_excursion=d.battery_max_excursion,
-                       battery_max_velocity=d.battery_max_speed), d
+                       battery_max_velocity=d.battery_max_speed, derived_mode=d.mode), d
     e, v, worst = last
     raise InputError(None, source, f"no safe map: even the most cautious map reaches |e| = {e:.2f} or "
                      f"|v|/v_max = {v:.2f} on the worst-case manoeuvre '{worst}' (expected <= {margin:g})"

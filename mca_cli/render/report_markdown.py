@@ -100,7 +100,7 @@ def factor_sentence(rep: ReplayReport) -> str:
     else:
         given = rep.adaptive.scale_rises
         how = ("given back once the motion stored in the filters is small enough for the map's guarantee"
-               if mode == "release" else "following the map back up (not covered by the map's guarantee)")
+               if mode == "release" else "following the map back up as the legs leave its corridor")
         text = (f"Mode {mode} (docs/algorithm.md): the factors are lowered by the map and {how}; the "
                 f"scale factor rose again {given} time{'s' if given != 1 else ''}. "
                 f"Final factors: {factors} (smallest scale during the drive {cell(rep.scale_min)}).")
