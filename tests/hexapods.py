@@ -129,3 +129,21 @@ def leg_lengths_independent(geometry, poses: np.ndarray) -> np.ndarray:
     centre = poses[:, :3] + np.array([0.0, 0.0, geometry.neutral_height_m])
     joints = np.einsum("nij,kj->nki", r, geometry.platform_joints_m) + centre[:, None, :]
     return np.linalg.norm(joints - geometry.base_joints_m[None], axis=2)
+
+
+def chained_drive(rng, pieces, n_pieces: int = 6, rate_hz: float = 100.0):
+    """Pieces in a random order, each cut at a random point of its first third, mirrored in a
+    random set of axes (the rates turned as a reflection turns them), with 0-2 s of rest
+    between them: the battery's and other severe manoeuvres meeting each other's stored motion in
+    orders and phases the derivation never ran."""
+    acc, om = [], []
+    for i in rng.permutation(len(pieces))[:n_pieces]:
+        a, o = pieces[i]
+        start = int(rng.integers(0, len(a) // 3))
+        sign = rng.choice([-1.0, 1.0], 3)
+        acc.append(a[start:] * sign)
+        om.append(o[start:] * sign * np.prod(sign))   # a reflection M turns rates by det(M)·M
+        gap = np.zeros((int(rng.uniform(0.0, 2.0) * rate_hz), 3))
+        acc.append(gap)
+        om.append(gap)
+    return np.concatenate(acc), np.concatenate(om)

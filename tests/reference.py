@@ -134,14 +134,15 @@ def rotation_free_sup(system, horizon, h):
 
 def release_gains(washout: WashoutConfig, smap: ScaleMap):
     """The free-response gains of the release rule (docs/algorithm.md), from the state-space
-    filters here, the largest over five filter factors from the map's floor to 1."""
+    filters here, the largest over 33 filter factors from the map's floor to 1, as the rule says
+    (five miss the largest velocity gain per unit q by 0.3 % on the shipped washout)."""
     tr, ti, ro, ad = washout.translation, washout.tilt, washout.rotation, washout.adaptive
     h = 0.5 / washout.rate_hz
     two_pi = 2.0 * math.pi
     horizon = int(60.0 * washout.rate_hz)
     gt = np.zeros((4, 2))   # rows p, v, q, previous input; columns sup |p|, sup |v|
     ga, gr, gk = np.zeros(4), np.zeros(4), np.zeros((3, 2))
-    for c in np.linspace(min(float(np.min(smap.filter)), 1.0), 1.0, 5):
+    for c in np.linspace(min(float(np.min(smap.filter)), 1.0), 1.0, 33):
         c_t = c if ad.filter_translation else 1.0
         c_r = c if ad.filter_rotation else 1.0
         c_k = c if ad.filter_tilt else 1.0

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from hexapods import hexapod_mapping, leg_lengths_independent, random_hexapod, severe_drives
+from hexapods import chained_drive, hexapod_mapping, leg_lengths_independent, random_hexapod, severe_drives
 from road_drives import judge, road_drives
 from mca_cli.cli import main
 from mca_cli.commands.pipeline import run
@@ -28,6 +28,7 @@ from mca_cli.core.manoeuvres import battery
 from mca_cli.core.map_derivation import derive_map
 from mca_cli.core.washout_bounds import path_bounds
 from mca_cli.core.map_lookup import limit_paths
+from mca_cli.errors import InputError
 from mca_cli.io.drive import read_drive
 from mca_cli.io.resample import resample_drive
 from tracklap import CarLimits, lap_drive
@@ -125,15 +126,20 @@ def family(setup):
 
 
 def test_derived_map_keeps_every_limit_on_random_hexapods(setup, test_drives, family):
-    """Hexapods of the family, each with its derived map, on drives other than the derivation's
-    battery: no sample leaves a limit, in the default mode (restore) and in latch mode; the
+    """Hexapods of the family, each with its map derived in the default mode (restore), on drives
+    other than the derivation's battery: no sample leaves a limit, in restore mode and in the
+    modes that map covers because they give the factor back later (release, latch); the
     classical washout leaves them on some."""
-    latch = replace(setup.washout, adaptive=replace(setup.washout.adaptive, mode="latch"))
+    latch, release = (replace(setup.washout, adaptive=replace(setup.washout.adaptive, mode=m))
+                      for m in ("latch", "release"))
     classical_out = 0
     for seed, (geo, smap, derivation) in family.items():
+        assert smap.derived_mode == "restore"
         for name, (acc, om) in test_drives.items():
             block = Engine(geo, setup.washout, smap, adaptive=True).step_block(acc, om)
             assert outside(geo, block, 100.0) == (0, 0), (seed, name, derivation.to_mapping())
+            released = Engine(geo, release, smap, adaptive=True).step_block(acc, om)
+            assert outside(geo, released, 100.0) == (0, 0), (seed, name, "release")
             latched = Engine(geo, latch, smap, adaptive=True).step_block(acc, om)
             assert outside(geo, latched, 100.0) == (0, 0), (seed, name, "latch")
             assert np.all(np.diff(latched.scale) <= 0.0), "latch: the factor never rises"
@@ -143,22 +149,26 @@ def test_derived_map_keeps_every_limit_on_random_hexapods(setup, test_drives, fa
 
 
 def test_the_factor_given_back_keeps_the_battery_within_96_percent(setup, family):
-    """The battery chained into one drive with 6 s of calm after each manoeuvre: the factor is
-    given back in the calm (restore, the default) and the next manoeuvre meets it; every leg
-    stays within 96 % of the stroke and of max_velocity."""
-    manoeuvres = battery(setup.washout)
+    """The battery's manoeuvres (alone, not the derivation's 0.5 s chains) chained into one drive
+    with 6 s of calm after each: the factor is given back in the calm, by restore (the default)
+    and by release (its rule: docs/algorithm.md, "Release"), and the next manoeuvre meets it;
+    every leg stays within 96 % of the stroke and of max_velocity."""
+    manoeuvres = [m for m in battery(setup.washout) if "chained" not in m[0]]
     calm = np.zeros((int(6 * setup.washout.rate_hz), 3))
     acc = np.concatenate([x for _, a, _ in manoeuvres for x in (a, calm)])
     om = np.concatenate([x for _, _, o in manoeuvres for x in (o, calm)])
-    released = 0
-    for seed, (geo, smap, _) in [(0, (setup.geometry, setup.map, None))] + list(family.items()):
-        block = Engine(geo, setup.washout, smap, adaptive=True).step_block(acc, om)
-        lengths = leg_lengths_independent(geo, block.pose)
-        assert np.abs(lengths - geo.mid_length_m).max() <= 0.96 * 0.5 * geo.stroke_m, seed
-        speed = np.abs(np.diff(lengths, axis=0)).max() * setup.washout.rate_hz
-        assert speed <= 0.96 * geo.max_velocity_mps, seed
-        released += bool(np.any(np.diff(block.scale) > 0))
-    assert released >= 2, "the factor must have been given back between manoeuvres"
+    for mode in ("restore", "release"):
+        washout = replace(setup.washout, adaptive=replace(setup.washout.adaptive, mode=mode))
+        released = 0
+        for seed, (geo, smap, _) in [(0, (setup.geometry, setup.map, None))] + list(family.items()):
+            block = Engine(geo, washout, smap, adaptive=True).step_block(acc, om)
+            lengths = leg_lengths_independent(geo, block.pose)
+            assert np.abs(lengths - geo.mid_length_m).max() <= 0.96 * 0.5 * geo.stroke_m, (mode, seed)
+            speed = np.abs(np.diff(lengths, axis=0)).max() * setup.washout.rate_hz
+            assert speed <= 0.96 * geo.max_velocity_mps, (mode, seed)
+            low = np.flatnonzero(block.scale < 0.95)   # lowered, then all the way back to 1
+            released += int(low.size > 0 and block.scale[low[0]:].max() >= 1.0 - 1e-9)
+        assert released >= 2, (mode, "the factor must have been given back between manoeuvres")
 
 
 def test_road_drives_of_random_hexapods_keep_the_sensitive_tuning(setup, family):
@@ -276,22 +286,31 @@ def test_a_map_covers_its_own_mode_and_those_that_give_back_later(tmp_path, caps
     assert map_from_mapping(map_to_mapping(smap), "plain.yaml").derived_mode is None
 
 
-def chained_drive(rng, pieces, n_pieces=6):
-    """Pieces in a random order, each cut at a random point of its first third, mirrored in a
-    random set of axes (the rates turned as a reflection turns them), with 0-2 s of rest
-    between them: the battery's and other severe manoeuvres meeting each other's stored motion in
-    orders and phases the derivation never ran."""
-    acc, om = [], []
-    for i in rng.permutation(len(pieces))[:n_pieces]:
-        a, o = pieces[i]
-        start = int(rng.integers(0, len(a) // 3))
-        sign = rng.choice([-1.0, 1.0], 3)
-        acc.append(a[start:] * sign)
-        om.append(o[start:] * sign * np.prod(sign))   # a reflection M turns rates by det(M)·M
-        gap = np.zeros((int(rng.uniform(0.0, 2.0) * 100), 3))
-        acc.append(gap)
-        om.append(gap)
-    return np.concatenate(acc), np.concatenate(om)
+def test_a_token_floor_is_taken_only_without_an_equal_map_above_it(tmp_path):
+    """map_derivation.choose: the most faithful safe candidate, an earlier one kept within the
+    score tolerance; a token floor gives way to the first non-token candidate within the tolerance
+    of it, whatever comes after; a misspelt mode in a map's derivation, and --mode with the plain
+    rule, are errors."""
+    from types import SimpleNamespace as C
+
+    from mca_cli.core.map_derivation import SCORE_TOLERANCE as TOL, choose
+
+    def cand(score, token, name):
+        return (score, name, C(token=token))
+
+    token_a, plain_b, token_c = cand(1.0, True, "a"), cand(1.0 + 0.5 * TOL, False, "b"), cand(1.0 - 0.5 * TOL, True, "c")
+    assert choose([]) is None
+    assert choose([token_a, plain_b, token_c])[1] == "b"     # c is not better than a by the tolerance
+    assert choose([cand(1.0, False, "x"), cand(1.0 - 0.5 * TOL, False, "y")])[1] == "x"   # the earlier stays
+    assert choose([token_a, cand(1.0 + 2 * TOL, False, "far")])[1] == "a"   # a token map wins by more than TOL
+    assert choose([token_a, cand(1.0 - 2 * TOL, True, "better")])[1] == "better"
+    smap = load_map(defaults.map_path())
+    bad = map_to_mapping(smap, derivation={"battery_max_excursion": 0.9, "battery_max_velocity_ratio": 0.8,
+                                           "mode": "Restore"})
+    with pytest.raises(InputError, match="derivation.*expected mode one of restore, release, latch"):
+        map_from_mapping(bad, "bad.yaml")
+    assert main(["map", "generate", "--mode", "release", "--trigger", "0.5", "--out", str(tmp_path / "m.yaml")]) == 2
+    assert not (tmp_path / "m.yaml").exists()
 
 
 @pytest.mark.parametrize("seed", [21, 22, 23])
@@ -300,15 +319,19 @@ def test_random_chains_of_severe_manoeuvres_keep_every_limit(setup, family, seed
     is calibrated on the battery alone and chained in two fixed orders. Here pieces of the battery
     and of other severe drives (tests/hexapods.severe_drives, another seed) are chained at random
     (`chained_drive`): on the shipped platform and the family's hexapods with their derived maps,
-    no sample leaves a limit by the independent IK."""
+    in restore mode and in release mode (which the restore-derived maps cover), no sample leaves
+    a limit by the independent IK."""
     rng = np.random.default_rng(seed)
-    pieces = [(a, o) for _, a, o in battery(setup.washout)][:-2] + list(severe_drives(100.0, seed=seed).values())
+    pieces = [(a, o) for name, a, o in battery(setup.washout) if "chained" not in name]
+    pieces += list(severe_drives(100.0, seed=seed).values())
     platforms = [(setup.geometry, setup.map)] + [(g, m) for g, m, _ in family.values()]
+    modes = [replace(setup.washout, adaptive=replace(setup.washout.adaptive, mode=m)) for m in ("restore", "release")]
     for trial in range(3):
         acc, om = chained_drive(rng, pieces)
         for geo, smap in platforms:
-            block = Engine(geo, setup.washout, smap, adaptive=True).step_block(acc, om)
-            assert outside(geo, block, 100.0) == (0, 0), (seed, trial, geo.stroke_m)
+            for washout in modes:
+                block = Engine(geo, washout, smap, adaptive=True).step_block(acc, om)
+                assert outside(geo, block, 100.0) == (0, 0), (seed, trial, geo.stroke_m, washout.adaptive.mode)
 
 
 def test_sensitivity_on_the_sample_drives(setup):

@@ -97,10 +97,7 @@ def test_release_equals_reference():
     acc[:, 1] = 14.0 * corner * np.sin(2 * np.pi * 0.3 * t)
     acc[:, 0] = -6.0 * ((t > 3) & (t < 5))
     om[:, 2] = acc[:, 1] / 20.0
-    # The release is a threshold on a bound the two implementations sum in another order: a drive
-    # whose bound passes within 1e-5 of a slack at some sample may release one sample apart
-    # (noise seed 3 did so with the shipped map, dv 0.05229 against 0.0523); this one does not.
-    acc += np.random.default_rng(4).normal(0.0, 0.2, (n, 3))
+    acc += np.random.default_rng(3).normal(0.0, 0.2, (n, 3))
     fast, ref, lf, lr = both(setup, acc, om, adaptive=True, blocks=3)
     assert ref.scale.min() < 0.9
     rises = np.flatnonzero(np.diff(ref.scale) > 0)

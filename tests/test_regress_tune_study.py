@@ -102,6 +102,9 @@ def test_study_over_the_sample_drives(setup, tmp_path):
         if row["config"] == "classical-worst-case":
             assert res.block.scale[-1] == 1.0
             tuned_scale = tuned_scale * table["worst_case_factor"]
+        if row["config"] == "adaptive-fresh":   # the target the unit holds: the engine's own state
+            held = run(setup, by_source[row["drive"]], adaptive=True).latched[0]
+            assert row["input_scale_final"] == row["scale_final"] == pytest.approx(held, rel=1e-12)
         if row["config"].startswith("adaptive"):
             assert row["input_scale_final"] == row["scale_final"]
             assert res.block.scale.min() - 1e-12 <= row["scale_final"] <= 1.0

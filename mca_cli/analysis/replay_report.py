@@ -334,7 +334,8 @@ class ReplayReport(_Part):
     """One replay's report (report.json; keys in docs/conventions.md).
 
     `max_excursion*` are normalised excursions |e| (1 = the stroke limit); `critical_actuator`
-    is 1..6; `scale_final`, `filter_factor_final` the latched factors at the end, `scale_min`
+    is 1..6; `scale_final`, `filter_factor_final` the factors the high-level unit holds at the end
+    (its targets: the latched ones in latch mode; the applied factor follows them), `scale_min`
     the smallest scale factor during the drive; `cost` the cue cost (None only in a report
     written before it existed); `optimal` only for the optimal cueing."""
     algorithm: str

@@ -15,11 +15,13 @@ def generate(out: str | Path, *, setup: SetupOptions = SetupOptions(), a_stop: f
              scale_floor: float | None = None, filter_floor: float | None = None,
              progress: Progress = None) -> Outcome:
     """Derive a map for setup's geometry and washout (default: the shipped ones), with its battery
-    run in setup's mode (default: the washout's), and write it to `out`; `Outcome.result` is the ScaleMap. Any of trigger, full, velocity_trigger or
-    scale_floor given: the plain stopping-distance rule with those settings instead. progress(done, total):
-    the derivation's search, setting by setting."""
+    run in setup's mode (default: the washout's), and write it to `out`; `Outcome.result` is the
+    ScaleMap. Any of trigger, full, velocity_trigger or scale_floor given: the plain
+    stopping-distance rule with those settings instead (no mode). progress(done, total): the
+    derivation's search, setting by setting."""
     import mca_cli.config.defaults as defaults
-    from mca_cli.commands.maptools import write_generated_map
+    from mca_cli.commands.maptools import EXPLICIT, write_generated_map
+    from mca_cli.errors import InputError
     from mca_cli.config.geometry import load_geometry
     from mca_cli.config.washout import load_washout
     from mca_cli.core.map_lookup import trigger_excursion
@@ -27,13 +29,15 @@ def generate(out: str | Path, *, setup: SetupOptions = SetupOptions(), a_stop: f
 
     out = check_out_file(Path(out))
     if a_stop is not None and not 0.0 < a_stop < float("inf"):
-        from mca_cli.errors import InputError
-
         raise InputError(None, "--a-stop", f"expected a positive, finite deceleration [m/s²], got {a_stop!r}")
     setup = setup.only("map generate", "geometry", "washout", "mode")
     gp = setup.geometry if setup.geometry is not None else defaults.geometry_path()
     wp = setup.washout if setup.washout is not None else defaults.washout_path()
     geo, wash = load_geometry(gp), load_washout(wp)
+    plain = {"trigger": trigger, "full": full, "velocity_trigger": velocity_trigger, "scale_floor": scale_floor}
+    if setup.mode is not None and any(plain[k] is not None for k in EXPLICIT):
+        raise InputError(None, "--mode", "the plain rule (--trigger, --full, --velocity-trigger, --scale-floor) "
+                         "runs no battery, so it is derived for no mode; leave --mode out")
     if setup.mode is not None:   # the mode the battery runs in, and the map covers (docs/algorithm.md)
         wash = replace(wash, adaptive=replace(wash.adaptive, mode=setup.mode))
     check_out_file(out)   # again, now that the inputs are known: it must be none of them

@@ -43,8 +43,8 @@ class ScaleMap:
     # `derivation`), if derived: the reserve the release of the latched factor may use.
     battery_max_excursion: float | None = None
     battery_max_velocity: float | None = None
-    # The high-level unit's mode the battery ran in (latch, release or restore), if derived; a
-    # map derived before the mode was recorded has None and was derived in release (or latch) mode.
+    # The high-level unit's mode the battery ran in (latch, release or restore), if derived (None:
+    # not derived); a map derived before the mode was recorded counts as derived in release mode.
     derived_mode: str | None = None
 
 
@@ -115,6 +115,7 @@ def map_from_mapping(data: dict, source: str) -> ScaleMap:
     made = keys.raw("generated_from", None)
     derived = keys.raw("derivation", None)  # the numbers `mca map generate` derived, for the reader
     battery = _battery_extremes(derived)
+    derived_mode = _derived_mode(keys, derived, battery)
     tilt_angle = tilt_rate = trans_limit = rot_limit = None
     if keys.has("path_limits"):
         lim = keys.section("path_limits")
@@ -135,18 +136,21 @@ def map_from_mapping(data: dict, source: str) -> ScaleMap:
                     tilt_rate_limit_radps=None if tilt_rate is None else float(tilt_rate),
                     translation_limit_mps2=trans_limit, rotation_limit_radps=rot_limit,
                     battery_max_excursion=battery[0], battery_max_velocity=battery[1],
-                    derived_mode=_derived_mode(derived, battery))
+                    derived_mode=derived_mode)
 
 
-def _derived_mode(derived, battery) -> str | None:
+def _derived_mode(keys: Keys, derived, battery) -> str | None:
     """The mode a derived map's battery ran in: its `derivation`'s `mode`; "release" for a map
-    derived before the mode was recorded; None for a map not derived."""
+    derived before the mode was recorded; None for a map not derived. A mode that is none of
+    them is an error: it decides which runs the map warns about."""
     from mca_cli.config.washout import MODES
 
     if battery[0] is None:
         return None
     mode = derived.get("mode", "release")
-    return mode if mode in MODES else None
+    if mode not in MODES:
+        raise keys.error("derivation", f"expected mode one of {', '.join(MODES)}, got {shown(mode)}")
+    return mode
 
 
 def _battery_extremes(derived) -> tuple[float | None, float | None]:

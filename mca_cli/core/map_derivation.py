@@ -251,10 +251,10 @@ def derive_map(geometry: Geometry, washout: WashoutConfig, *, tilt_reserve: floa
     # (fidelity_drives) and the best is taken. For each setting of the other knobs the highest
     # safe trigger and the one below it are scored (a lower trigger only drops earlier).
     fidelity_set = fidelity_drives(washout)
-    best = last = None
+    safe, last = [], None
     per_n, done = len(FULLS) * len(VELOCITY_TRIGGERS), 0
     for n in range(12):
-        if n >= 4 and best is not None:
+        if n >= 4 and safe:
             break  # narrower paths are scored only while nothing wider is safe
         for full in FULLS:
             for vtrig in VELOCITY_TRIGGERS:
@@ -269,21 +269,16 @@ def derive_map(geometry: Geometry, washout: WashoutConfig, *, tilt_reserve: floa
                     if e > margin or v > margin:
                         continue
                     score = fidelity_score(geometry, washout, smap, fidelity_set)
-                    # a gain under SCORE_TOLERANCE is no reason to narrow a path or lower a trigger;
-                    # within it, a floor at or above TOKEN_FLOOR is preferred to a token one
-                    token = floor < TOKEN_FLOOR
-                    if best is None or score < best[0] - SCORE_TOLERANCE or (
-                            best[2].token and not token and score <= best[0] + SCORE_TOLERANCE):
-                        best = (score, smap, Derivation(
-                            held, limits.tilt_angle_rad, limits.tilt_rate_radps, limits.translation_mps2,
-                            limits.rotation_radps, floor, filter_floor, float(trigger), float(vtrig), float(full),
-                            floors[n][1], e, v, worst, token, score,
-                            washout.adaptive.mode))
+                    safe.append((score, smap, Derivation(
+                        held, limits.tilt_angle_rad, limits.tilt_rate_radps, limits.translation_mps2,
+                        limits.rotation_radps, floor, filter_floor, float(trigger), float(vtrig), float(full),
+                        floors[n][1], e, v, worst, floor < TOKEN_FLOOR, score, washout.adaptive.mode)))
                     scored += 1
                     if scored == 2:
                         break
     if progress is not None:
         progress(done, done)
+    best = choose(safe)
     if best is not None:
         d = best[2]
         return replace(best[1], battery_max_excursion=d.battery_max_excursion,
@@ -292,6 +287,21 @@ def derive_map(geometry: Geometry, washout: WashoutConfig, *, tilt_reserve: floa
     raise InputError(None, source, f"no safe map: even the most cautious map reaches |e| = {e:.2f} or "
                      f"|v|/v_max = {v:.2f} on the worst-case manoeuvre '{worst}' (expected <= {margin:g})"
                      + off_mid_stroke(geometry))
+
+
+def choose(safe: list) -> tuple | None:
+    """Of the safe candidates [(score, map, Derivation)] in search order (wider paths and higher
+    triggers first), the one to ship: the most faithful, where a gain under SCORE_TOLERANCE is no
+    reason to narrow a path or lower a trigger (the earlier one stays); and if its floor is a token
+    one, the first candidate with a floor at or above TOKEN_FLOOR that scores within
+    SCORE_TOLERANCE of it (the fidelity drives do not show what a token floor costs)."""
+    best = None
+    for c in safe:
+        if best is None or c[0] < best[0] - SCORE_TOLERANCE:
+            best = c
+    if best is not None and best[2].token:
+        best = next((c for c in safe if not c[2].token and c[0] <= best[0] + SCORE_TOLERANCE), best)
+    return best
 
 
 def _floor(geometry: Geometry, limited: WashoutConfig, filter_floor: float, hold_excursion: float) -> tuple[float, float]:
