@@ -256,15 +256,34 @@ def test_map_for_another_geometry_or_washout_warns_once(tmp_path, capsys):
     assert "warning" not in capsys.readouterr().err
 
 
-def test_a_map_covers_its_own_mode_and_those_that_give_back_later(tmp_path, capsys):
-    """The shipped map records the mode its battery ran in (restore); a map derived with
-    `--mode release` records release, and a run in restore mode with it warns once, while
-    release and latch runs with it, and every run with the shipped map, do not."""
-    from mca_cli.config.loaded_setup import load_setup
+def test_a_map_covers_its_own_mode_and_those_that_give_back_later(setup, family, tmp_path, capsys, monkeypatch):
+    """The shipped map and the family's record the mode their battery ran in (restore, the
+    washout's); `map generate --mode release` derives with the battery in release mode and the map
+    records it; a run in restore mode with that map warns once, while release and latch runs with
+    it, and every run with the shipped map, do not."""
+    import yaml
 
-    assert load_setup().map.derived_mode == "restore"
+    from mca_cli.core import map_derivation
+
+    assert setup.map.derived_mode == "restore" and all(m.derived_mode == "restore" for _, m, _ in family.values())
+    shipped = yaml.safe_load(defaults.map_path().read_text())
+    ran_in = []
+
+    class Found:   # the shipped map's derivation, as if its battery had run in the mode asked for
+        token, scale_floor = False, shipped["derivation"]["scale_floor"]
+
+        def to_mapping(self):
+            return dict(shipped["derivation"], mode=ran_in[-1])
+
+    def derive(geometry, washout, progress=None, **kw):   # the derivation itself: the family fixture
+        ran_in.append(washout.adaptive.mode)
+        return replace(setup.map, derived_mode=washout.adaptive.mode), Found()
+
+    monkeypatch.setattr(map_derivation, "derive_map", derive)
     generated = tmp_path / "release_map.yaml"
     assert main(["map", "generate", "--mode", "release", "--out", str(generated), "-q"]) == 0
+    monkeypatch.undo()
+    assert ran_in == ["release"]
     smap = load_map(generated)
     assert smap.derived_mode == "release" and "mode: release" in generated.read_text()
     capsys.readouterr()
