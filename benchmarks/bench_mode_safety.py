@@ -53,7 +53,7 @@ def drives(washout, tracks: Path, n_chains: int) -> dict:
     out["held 2 g braking corner"] = (acc, np.zeros((n, 3)))
     d = lap_drive(ROOT / "sample_drives" / "racelines" / "Monza.csv", CarLimits(mu=1.3), 100.0, laps=2)
     out["Monza 1.3 g, two laps"] = (d.accel_mps2, d.omega_radps)
-    alone = [m for m in battery(washout) if "chained" not in m[0]]
+    alone = battery(washout, chained=False)
     calm = np.zeros((600, 3))
     out["battery with calm gaps"] = (np.concatenate([x for _, a, _ in alone for x in (a, calm)]),
                                      np.concatenate([x for _, _, o in alone for x in (o, calm)]))

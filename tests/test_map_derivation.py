@@ -153,7 +153,7 @@ def test_the_factor_given_back_keeps_the_battery_within_96_percent(setup, family
     with 6 s of calm after each: the factor is given back in the calm, by restore (the default)
     and by release (its rule: docs/algorithm.md, "Release"), and the next manoeuvre meets it;
     every leg stays within 96 % of the stroke and of max_velocity."""
-    manoeuvres = [m for m in battery(setup.washout) if "chained" not in m[0]]
+    manoeuvres = battery(setup.washout, chained=False)
     calm = np.zeros((int(6 * setup.washout.rate_hz), 3))
     acc = np.concatenate([x for _, a, _ in manoeuvres for x in (a, calm)])
     om = np.concatenate([x for _, _, o in manoeuvres for x in (o, calm)])
@@ -341,7 +341,7 @@ def test_random_chains_of_severe_manoeuvres_keep_every_limit(setup, family, seed
     in restore mode and in release mode (which the restore-derived maps cover), no sample leaves
     a limit by the independent IK."""
     rng = np.random.default_rng(seed)
-    pieces = [(a, o) for name, a, o in battery(setup.washout) if "chained" not in name]
+    pieces = [(a, o) for _, a, o in battery(setup.washout, chained=False)]
     pieces += list(severe_drives(100.0, seed=seed).values())
     platforms = [(setup.geometry, setup.map)] + [(g, m) for g, m, _ in family.values()]
     modes = [replace(setup.washout, adaptive=replace(setup.washout.adaptive, mode=m)) for m in ("restore", "release")]

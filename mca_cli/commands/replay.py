@@ -47,8 +47,9 @@ def replay(drive: str | Path, out: str | Path, *, algorithm: str = DEFAULT_ALGOR
 
 
 def _factor_note(rep) -> str:
-    """The replay line's factors: the latched (or, in release and restore mode, final: the target the applied factor follows) scale of adaptive (and whether the map's path limits
-    acted), the fixed one of classical when it is not 1; none for the optimal cueing (no washout)."""
+    """The replay line's factors: the latched (or, in release and restore mode, final: the target
+    the applied factor follows) scale of adaptive (and whether the map's path limits acted), the
+    fixed one of classical when it is not 1; none for the optimal cueing (no washout)."""
     if rep.algorithm == "adaptive":
         acted = ", path limits acted" if rep.path_limits_acted else ""
         if rep.adaptive is None or rep.adaptive.mode == "latch":

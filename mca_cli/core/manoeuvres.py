@@ -4,8 +4,9 @@ Each is a vehicle motion (acceleration without gravity [m/s²] and body rates [r
 vehicle frame, at the MCA rate) that pushes a washout path to its bounds: inputs held at
 and far beyond the soft limits, reversals timed to the filters' worst case (the sign of the
 impulse response, which reaches its L1 norm: docs/algorithm.md), slaloms, spins, kerbs and a
-crash pulse, alone and combined, and all of them chained back to back. They are deliberately harsher than driving: a map that keeps
-the platform inside on all of them has a margin on real drives.
+crash pulse, alone and combined, and all of them chained back to back. They are deliberately
+harsher than driving: a map that keeps the platform inside on all of them has a margin on real
+drives.
 """
 
 from __future__ import annotations
@@ -35,12 +36,13 @@ def translation_position_response(w_radps: float, zeta: float, wb_radps: float, 
     return h
 
 
-def battery(washout, rate_hz: float | None = None) -> list[tuple[str, np.ndarray, np.ndarray]]:
-    """[(name, accel (n, 3) [m/s²], omega (n, 3) [rad/s])] for the washout's paths."""
+def battery(washout, rate_hz: float | None = None, chained: bool = True) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """[(name, accel (n, 3) [m/s²], omega (n, 3) [rad/s])] for the washout's paths: each
+    manoeuvre alone, then (`chained`) all of them back to back in two orders."""
     b = _Shaper(float(rate_hz or washout.rate_hz))
     alone = (_sustained(b) + _translation_reversals(b, washout.translation) + _slaloms_and_spin(b)
              + _rate_reversals(b) + _kerbs_racing_and_crash(b))
-    return alone + _chained(b, alone)
+    return alone + _chained(b, alone) if chained else alone
 
 
 class _Shaper:
