@@ -142,17 +142,22 @@ def release_gains(washout: WashoutConfig, smap: ScaleMap):
     horizon = int(60.0 * washout.rate_hz)
     gt = np.zeros((4, 2))   # rows p, v, q, previous input; columns sup |p|, sup |v|
     ga, gr, gk = np.zeros(4), np.zeros(4), np.zeros((3, 2))
+    done = set()   # (path, factor) already taken: a path the filter factor does not divide, once
     for c in np.linspace(min(float(np.min(smap.filter)), 1.0), 1.0, 33):
         c_t = c if ad.filter_translation else 1.0
         c_r = c if ad.filter_rotation else 1.0
         c_k = c if ad.filter_tilt else 1.0
-        sup = free_response_sup(translation_filter(two_pi * tr.cutoff_hz / c_t, tr.damping,
-                                                   two_pi * tr.first_order_cutoff_hz / c_t), horizon, h)
-        # the filter's states are (q, p, v): reorder the rows to (p, v, q, input)
-        gt = np.maximum(gt, sup[[1, 2, 0, 3]][:, 1:])
-        a, r = rotation_free_sup(rotation_filter(two_pi * ro.cutoff_hz / c_r, ro.damping), horizon, h)
-        ga, gr = np.maximum(ga, a), np.maximum(gr, r)
-        gk = np.maximum(gk, free_response_sup(tilt_filter(two_pi * ti.cutoff_hz / c_k, ti.damping), horizon, h))
+        if ("t", c_t) not in done:
+            sup = free_response_sup(translation_filter(two_pi * tr.cutoff_hz / c_t, tr.damping,
+                                                       two_pi * tr.first_order_cutoff_hz / c_t), horizon, h)
+            # the filter's states are (q, p, v): reorder the rows to (p, v, q, input)
+            gt = np.maximum(gt, sup[[1, 2, 0, 3]][:, 1:])
+        if ("r", c_r) not in done:
+            a, r = rotation_free_sup(rotation_filter(two_pi * ro.cutoff_hz / c_r, ro.damping), horizon, h)
+            ga, gr = np.maximum(ga, a), np.maximum(gr, r)
+        if ("k", c_k) not in done:
+            gk = np.maximum(gk, free_response_sup(tilt_filter(two_pi * ti.cutoff_hz / c_k, ti.damping), horizon, h))
+        done |= {("t", c_t), ("r", c_r), ("k", c_k)}
     return gt, ga, gr, gk
 
 
