@@ -70,7 +70,10 @@ def _chained(b: _Shaper, alone: list) -> list:
     before stored in the filters, and a factor the map has given back meanwhile (release and
     restore modes give it back while the platform still moves)."""
     gap = np.zeros((int(0.5 * b.rate), 3))
-    cores = [(a[b.lead:-b.tail], o[b.lead:-b.tail]) for _, a, o in alone]
+    # each at most its first 15 s: the longest manoeuvres (the 60 s racing sequences) are chains
+    # of corners already, and what a chain adds is how each one starts from the one before
+    cap = int(15.0 * b.rate)
+    cores = [(a[b.lead:-b.tail][:cap], o[b.lead:-b.tail][:cap]) for _, a, o in alone]
     mirror_a, mirror_o = np.array([1.0, -1.0, 1.0]), np.array([-1.0, 1.0, -1.0])   # y → −y: roll and yaw flip
     out = []
     for name, seq, fa, fo in (("the battery chained", cores, 1.0, 1.0),
