@@ -199,8 +199,8 @@ def test_compare_with_params_keeps_the_classical_baseline_unscaled(tmp_path):
 def test_reports_name_a_map_or_latched_file_made_for_other_inputs(tmp_path):
     small = tmp_path / "small.yaml"
     small.write_text(defaults.geometry_path().read_text().replace("max_velocity: 0.5", "max_velocity: 0.4"))
-    smap = tmp_path / "small_map.yaml"
-    assert mca("map", "generate", "--geometry", small, "--out", smap) == 0
+    smap = tmp_path / "small_map.yaml"   # the plain rule: it records its inputs as a derived map does
+    assert mca("map", "generate", "--geometry", small, "--out", smap, "--trigger", "0.6") == 0
     assert mca("replay", TRACK, "--map", smap, "--out", tmp_path / "a", "-q", "--no-plots") == 0
     notes = json.loads((tmp_path / "a" / "report.json").read_text())["notes"]
     assert any("small_map.yaml was generated from another geometry" in n for n in notes)
