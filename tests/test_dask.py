@@ -382,3 +382,59 @@ def test_a_worker_without_mca_joining_mid_run_does_not_hold_the_batch(cluster, d
     assert proc.returncode == 0, err
     for name in ("racekeeper_mettet_r8", "kart_40s"):
         assert tree(tmp_path / "out" / name) == tree(local_run[1] / name)
+
+
+def test_a_worker_that_leaves_during_its_check_is_dropped_and_a_silent_one_named(monkeypatch):
+    """The version check of new workers (commands/cluster.py): a worker the scheduler listed that
+    leaves before its check could run (one that failed to start) is dropped at the next poll, not
+    waited for; one the scheduler still lists that never answers ends the run with one line."""
+    from mca_cli import __version__
+    from mca_cli.commands import cluster as C
+    from mca_cli.errors import InputError
+
+    class Future:
+        def __init__(self, answer):
+            self.answer = answer
+
+        def done(self):
+            return self.answer is not None
+
+        def exception(self):
+            return None
+
+        def result(self):
+            return self.answer
+
+    class Client:
+        def __init__(self, leaves: bool):
+            self.listed, self.leaves, self.cancelled = ["good", "bad"], leaves, []
+
+        def scheduler_info(self, n_workers):
+            out = {w: {} for w in self.listed}
+            if self.leaves:
+                self.listed = ["good"]   # listed once, then gone
+            return {"workers": out}
+
+        def submit(self, fn, workers, allow_other_workers, pure):
+            return Future(__version__ if workers == ["good"] else None)
+
+        def cancel(self, futures):
+            self.cancelled += list(futures)
+
+    def wait(futures, timeout):
+        if any(not f.done() for f in futures):
+            time.sleep(timeout)
+            raise TimeoutError
+
+    monkeypatch.setattr(C, "wait", wait)
+    monkeypatch.setattr(C, "POLL_S", 0.01)
+    monkeypatch.setattr(C, "WORKER_WAIT_S", 0.2)
+    ex = C.DaskExecutor("tcp://scheduler:8786")
+    ex.client = Client(leaves=True)
+    t0 = time.monotonic()
+    ex._check_new_workers()
+    assert ex.checked == {"good"} and len(ex.client.cancelled) == 1 and time.monotonic() - t0 < 0.15
+    ex = C.DaskExecutor("tcp://scheduler:8786")
+    ex.client = Client(leaves=False)
+    with pytest.raises(InputError, match="worker bad did not answer within 0.2 s"):
+        ex._check_new_workers()

@@ -224,22 +224,37 @@ class DaskExecutor:
                              "(expected at least one running worker with mca installed)") from None
         self._check_new_workers()
 
+    def _listed_workers(self) -> set:
+        return set(self.client.scheduler_info(n_workers=-1).get("workers", {}))
+
     def _check_new_workers(self) -> None:
         """The version check on each worker not checked yet, each bounded by WORKER_WAIT_S: a worker
         without mca, with another version, or one that does not answer (a dead worker the
-        scheduler still lists) is one line."""
-        workers = [w for w in self.client.scheduler_info(n_workers=-1).get("workers", {}) if w not in self.checked]
+        scheduler still lists) is one line. A worker that leaves the scheduler while its check
+        waits is no longer one of the run's (a worker that could not start: its check could
+        never run) and is dropped."""
+        workers = [w for w in self._listed_workers() if w not in self.checked]
         if not workers:
             return
         futures = {w: self.client.submit(worker_version, workers=[w], allow_other_workers=False, pure=False)
                    for w in workers}
-        try:
-            wait(list(futures.values()), timeout=WORKER_WAIT_S)
-        except TimeoutError:
-            late = next(w for w, f in futures.items() if not f.done())
-            self.client.cancel(list(futures.values()))
-            raise InputError(self.address, "--scheduler", f"worker {late} did not answer within {WORKER_WAIT_S:g} s "
-                             "(expected every worker the scheduler lists to be running)") from None
+        deadline = time.monotonic() + WORKER_WAIT_S
+        while True:
+            waiting = [f for f in futures.values() if not f.done()]
+            if not waiting:
+                break
+            try:
+                wait(waiting, timeout=min(POLL_S, max(0.0, deadline - time.monotonic())))
+                continue
+            except TimeoutError:
+                pass
+            gone = [w for w in futures if not futures[w].done() and w not in self._listed_workers()]
+            self.client.cancel([futures.pop(w) for w in gone])
+            late = [w for w, f in futures.items() if not f.done()]
+            if late and time.monotonic() >= deadline:
+                self.client.cancel(list(futures.values()))
+                raise InputError(self.address, "--scheduler", f"worker {late[0]} did not answer within "
+                                 f"{WORKER_WAIT_S:g} s (expected every worker the scheduler lists to be running)")
         for w, fut in futures.items():
             err = fut.exception()
             if err is not None:
