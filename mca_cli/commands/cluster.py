@@ -244,7 +244,7 @@ class DaskExecutor:
             if not waiting:
                 break
             try:
-                wait(waiting, timeout=min(POLL_S, max(0.0, deadline - time.monotonic())))
+                wait(waiting, timeout=min(POLL_S, max(0.01, deadline - time.monotonic())))
                 continue
             except TimeoutError:
                 pass
