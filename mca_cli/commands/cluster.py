@@ -310,7 +310,7 @@ class DaskExecutor:
     def _watch_workers(self, alone_since: float | None) -> float | None:
         """While tasks wait: workers that joined are checked; no worker for WORKER_WAIT_S ends
         the run with one line instead of a wait for ever."""
-        if not self.client.scheduler_info(n_workers=-1).get("workers"):
+        if not self._listed_workers():
             now = time.monotonic()
             if alone_since is not None and now - alone_since > WORKER_WAIT_S:
                 raise InputError(self.address, "--scheduler", f"no worker left on the scheduler for "

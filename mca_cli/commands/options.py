@@ -16,6 +16,7 @@ from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
 from mca_cli.config.loaded_setup import Setup, load_setup
+from mca_cli.config.washout import MODES
 from mca_cli.errors import InputError
 from mca_cli.io.repair import Repair
 from mca_cli.io.outputs import PLOT_FORMATS
@@ -23,7 +24,6 @@ from mca_cli.render.style import FigureStyle
 
 __all__ = ["FigureStyle", "Repair", "SetupOptions", "TraceOptions", "check_plot_format"]
 
-MODES = ("restore", "release", "latch")
 TRACE_FORMATS = ("auto", "csv", "parquet")
 # SetupOptions' fields by the command-line option that sets them
 SETUP_FLAGS = {"geometry": "--geometry", "washout": "--washout", "scale_map": "--map", "params": "--params",

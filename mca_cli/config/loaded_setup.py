@@ -14,7 +14,7 @@ from mca_cli.config.cost import DEFAULT_COST, CostConfig, load_cost
 from mca_cli.config.geometry import Geometry, load_geometry
 from mca_cli.config.latched import Latched, load_latched
 from mca_cli.config.scalemap import ScaleMap, load_map
-from mca_cli.config.washout import MAX_RATE_HZ, WashoutConfig, load_washout, slow_cutoff
+from mca_cli.config.washout import MAX_RATE_HZ, MODE_RANK, WashoutConfig, load_washout, slow_cutoff
 
 
 @dataclass(frozen=True)
@@ -79,11 +79,6 @@ def load_setup(geometry: Path | None = None, washout: Path | None = None, smap: 
     cp = Path(cost) if cost else defaults.cost_path()
     notes = _input_notes(gp, wp, mp, the_map, lat, wash.adaptive.mode)
     return Setup(geo, wash, the_map, gp, wp, mp, lat, notes, load_cost(cp), cp)
-
-
-# How readily each mode gives a lowered factor back: a map's battery run in one mode covers
-# the modes that give it back no sooner (a lower factor history moves the platform no further).
-MODE_RANK = {"latch": 0, "release": 1, "restore": 2}
 
 
 def _input_notes(gp: Path, wp: Path, mp: Path, the_map: ScaleMap, lat: Latched | None,

@@ -56,6 +56,9 @@ class RotationParams:
 
 
 MODES = ("restore", "release", "latch")   # the high-level unit's modes (docs/algorithm.md)
+# How readily each mode gives a lowered factor back: a map's battery run in one mode covers
+# the modes that give it back no sooner (a lower factor history moves the platform no further).
+MODE_RANK = {"latch": 0, "release": 1, "restore": 2}
 
 
 @dataclass(frozen=True)
