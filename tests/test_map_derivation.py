@@ -16,7 +16,7 @@ import pytest
 from scipy import signal
 
 from hexapods import chained_drive, hexapod_mapping, leg_lengths_independent, random_hexapod, severe_drives
-from road_drives import judge, road_drives
+from road_drives import ROAD_CAR, judge, road_drives
 from mca_cli.cli import main
 from mca_cli.commands.pipeline import run
 from mca_cli.config import defaults
@@ -192,6 +192,30 @@ def test_road_drives_of_random_hexapods_keep_the_sensitive_tuning(setup, family)
                 lowered += r["scale_min"] < 1.0
                 assert r["ratio"] <= 1.02 * base[r["drive"]]["ratio"], (seed, r, base[r["drive"]])
     assert judged >= 10 and lowered >= 3, (judged, lowered)
+
+
+def test_road_laps_of_a_hexapod_whose_legs_travel_far_keep_the_sensitive_tuning(setup):
+    """Issue 21 on the family's 0.39 m-stroke hexapod (seed 8), where classical reaches 0.69–0.91 of
+    the stroke on road laps (two laps of Monza and of Spielberg in a row by a road car at 0.35 and
+    0.45 g): with the factor falling at its default rate (5 per second) the derived corridor starts
+    late enough that, on every lap classical keeps inside, the adaptive MCA gives up at most 2 % of
+    specific-force RMSE, though it lowers the factor on three of them; it leaves the stroke on
+    none. (At 2 per second the corridor started at 0.5 and these laps lost up to 4.2 %:
+    docs/algorithm.md.)"""
+    geo = random_hexapod(np.random.default_rng(8))
+    smap, _ = derive_map(geo, setup.washout)
+    drives = {}
+    for line in ("Monza", "Spielberg"):
+        for mu in (0.35, 0.45):
+            lap = lap_drive(ROOT / "sample_drives" / "racelines" / f"{line}.csv", CarLimits(mu=mu, **ROAD_CAR),
+                            100.0, laps=2)
+            drives[f"{line} {mu:g} g"] = resample_drive(lap, setup.washout.rate_hz)
+    rows = judge(replace(setup, geometry=geo, map=smap), drives)
+    for r in rows:
+        assert r["e_adaptive"] < 1.0, r
+        if r["inside"]:
+            assert r["ratio"] <= 1.02, r
+    assert sum(r["inside"] for r in rows) == 4 and sum(r["scale_min"] < 1.0 for r in rows) >= 3, rows
 
 
 def test_wide_and_compact_platforms(setup, test_drives):
