@@ -3,15 +3,16 @@ classical's, on the laps that classical keeps inside the stroke (docs/algorithm.
 does not do").
 
     python benchmarks/bench_road_circuits.py --tracks FOLDER [--mu 0.3 0.35 0.4 0.45] [--laps 2]
-           [--modes restore release latch] [--hexapod SEED] [--phone AMPLITUDE]
+           [--modes restore release latch] [--hexapod SEED …] [--phone AMPLITUDE]
 
 FOLDER holds closed race lines (`# x_m,y_m` CSVs, e.g. the TUMFTM racetrack database; the
 repository's sample_drives/racelines/ has two). Each is driven as a QSS lap
 (sample_drives/tracklap.py) by a road car (the road drives' pedals and 90 km/h top speed of
 tests/road_drives.py) at each grip level, `--laps` laps in a row with no stop between them.
 `--phone A` records the laps as a phone would (51 Hz, vibration of A m/s² at 8–20 Hz, gyro
-noise), as tests/road_drives.py does. `--hexapod SEED` replaces the shipped platform by
-the hexapod of that seed of the test family (tests/hexapods.py). Each mode runs with a map
+noise), as tests/road_drives.py does. `--hexapod SEED …` replaces the shipped platform by
+the hexapods of those seeds of the test family (tests/hexapods.py), one after the other (with
+more than one, only the summaries are printed). Each mode runs with a map
 derived for the platform in that mode (the shipped map where it was derived in it).
 
 Per lap and mode: whether classical stays inside the stroke and the largest |e| of each (leg
@@ -72,27 +73,15 @@ def map_for(geo, washout, setup, shipped: bool):
     return smap
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--tracks", type=Path, default=ROOT / "sample_drives" / "racelines")
-    ap.add_argument("--mu", type=float, nargs="+", default=[0.3, 0.35, 0.4, 0.45])
-    ap.add_argument("--laps", type=int, default=2)
-    ap.add_argument("--modes", nargs="+", default=["restore", "release", "latch"])
-    ap.add_argument("--hexapod", type=int, default=None)
-    ap.add_argument("--phone", type=float, default=0.0)
-    args = ap.parse_args()
-    setup = load_setup()
-    geo, washout = setup.geometry, setup.washout
-    if args.hexapod is not None:
-        geo = random_hexapod(np.random.default_rng(args.hexapod))
-        print(f"hexapod {args.hexapod}: stroke {geo.stroke_m:.3f} m")
-    drives = laps(args.tracks, args.mu, args.laps, washout.rate_hz, args.phone)
+def measure(label: str, geo, setup, drives: dict, modes, mus, shipped: bool, per_lap: bool) -> None:
+    """Each mode's adaptive MCA against classical on the laps, on one platform."""
+    washout = setup.washout
     classical = {k: Engine(geo, washout, setup.map, adaptive=False).step_block(d.accel_mps2, d.omega_radps)
                  for k, d in drives.items()}
-    for mode in args.modes:
+    for mode in modes:
         t0 = time.perf_counter()
         w = replace(washout, adaptive=replace(washout.adaptive, mode=mode))
-        smap = map_for(geo, w, setup, args.hexapod is None)
+        smap = map_for(geo, w, setup, shipped)
         rows = []
         for (track, mu), d in drives.items():
             c = classical[(track, mu)]
@@ -100,14 +89,36 @@ def main() -> None:
             e_c = excursion(geo, c)
             ratio = sf_rmse(a, d.accel_mps2) / sf_rmse(c, d.accel_mps2)
             rows.append((mu, e_c < 1.0, ratio))
-            print(f"{mode:8s} {track:14s} {mu:4.2f} {'inside ' if e_c < 1 else 'OUTSIDE'} |e| classical {e_c:.3f} "
-                  f"adaptive {excursion(geo, a):.3f}  ratio {ratio:.4f}  factor min {a.scale.min():.3f} "
-                  f"mean {a.scale.mean():.3f}")
-        for mu in args.mu:
+            if per_lap:
+                print(f"{mode:8s} {track:14s} {mu:4.2f} {'inside ' if e_c < 1 else 'OUTSIDE'} |e| classical {e_c:.3f} "
+                      f"adaptive {excursion(geo, a):.3f}  ratio {ratio:.4f}  factor min {a.scale.min():.3f} "
+                      f"mean {a.scale.mean():.3f}")
+        for mu in mus:
             r = [x[2] for x in rows if x[0] == mu and x[1]]
             if r:
-                print(f"{mode:8s} mu {mu:4.2f}: {len(r)} laps inside, ratio largest {max(r):.4f} mean {np.mean(r):.4f}")
-        print(f"{mode:8s} ({time.perf_counter() - t0:.0f} s)")
+                print(f"{label:10s} {mode:8s} mu {mu:4.2f}: {len(r)} laps inside, ratio largest {max(r):.4f} "
+                      f"mean {np.mean(r):.4f}")
+        print(f"{label:10s} {mode:8s} ({time.perf_counter() - t0:.0f} s)")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--tracks", type=Path, default=ROOT / "sample_drives" / "racelines")
+    ap.add_argument("--mu", type=float, nargs="+", default=[0.3, 0.35, 0.4, 0.45])
+    ap.add_argument("--laps", type=int, default=2)
+    ap.add_argument("--modes", nargs="+", default=["restore", "release", "latch"])
+    ap.add_argument("--hexapod", type=int, nargs="+", default=None, metavar="SEED")
+    ap.add_argument("--phone", type=float, default=0.0)
+    args = ap.parse_args()
+    setup = load_setup()
+    drives = laps(args.tracks, args.mu, args.laps, setup.washout.rate_hz, args.phone)
+    if args.hexapod is None:
+        measure("shipped", setup.geometry, setup, drives, args.modes, args.mu, True, True)
+        return
+    for seed in args.hexapod:
+        geo = random_hexapod(np.random.default_rng(seed))
+        print(f"hexapod {seed}: stroke {geo.stroke_m:.3f} m")
+        measure(f"seed {seed}", geo, setup, drives, args.modes, args.mu, False, len(args.hexapod) == 1)
 
 
 if __name__ == "__main__":
