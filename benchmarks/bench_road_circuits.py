@@ -3,7 +3,7 @@ classical's, on the laps that classical keeps inside the stroke (docs/algorithm.
 does not do").
 
     python benchmarks/bench_road_circuits.py --tracks FOLDER [--mu 0.3 0.35 0.4 0.45] [--laps 2]
-           [--modes restore release latch] [--hexapod SEED …] [--phone AMPLITUDE]
+           [--modes restore release latch] [--hexapod SEED …] [--phone AMPLITUDE] [--decompose]
 
 FOLDER holds closed race lines (`# x_m,y_m` CSVs, e.g. the TUMFTM racetrack database; the
 repository's sample_drives/racelines/ has two). Each is driven as a QSS lap
@@ -12,7 +12,8 @@ tests/road_drives.py) at each grip level, `--laps` laps in a row with no stop be
 `--phone A` records the laps as a phone would (51 Hz, vibration of A m/s² at 8–20 Hz, gyro
 noise), as tests/road_drives.py does. `--hexapod SEED …` replaces the shipped platform by
 the hexapods of those seeds of the test family (tests/hexapods.py), one after the other (with
-more than one, only the summaries are printed). Each mode runs with a map
+more than one, only the summaries are printed). `--decompose` also runs each map with its
+factors held at 1 (its path limits alone) and without its path limits (its factors alone). Each mode runs with a map
 derived for the platform in that mode (the shipped map where it was derived in it).
 
 Per lap and mode: whether classical stays inside the stroke and the largest |e| of each (leg
@@ -73,7 +74,19 @@ def map_for(geo, washout, setup, shipped: bool):
     return smap
 
 
-def measure(label: str, geo, setup, drives: dict, modes, mus, shipped: bool, per_lap: bool) -> None:
+def variants(smap, decompose: bool) -> dict:
+    """{name: map}: the map, and with `decompose` the map's path limits alone (its factors held at
+    1) and its factors alone (the washout's own path limits)."""
+    out = {"": smap}
+    if decompose:
+        out["paths alone"] = replace(smap, scale=np.ones_like(smap.scale), filter=np.ones_like(smap.filter))
+        out["factor alone"] = replace(smap, tilt_angle_limit_rad=None, tilt_rate_limit_radps=None,
+                                      translation_limit_mps2=None, rotation_limit_radps=None)
+    return out
+
+
+def measure(label: str, geo, setup, drives: dict, modes, mus, shipped: bool, per_lap: bool,
+            decompose: bool = False) -> None:
     """Each mode's adaptive MCA against classical on the laps, on one platform."""
     washout = setup.washout
     classical = {k: Engine(geo, washout, setup.map, adaptive=False).step_block(d.accel_mps2, d.omega_radps)
@@ -81,23 +94,23 @@ def measure(label: str, geo, setup, drives: dict, modes, mus, shipped: bool, per
     for mode in modes:
         t0 = time.perf_counter()
         w = replace(washout, adaptive=replace(washout.adaptive, mode=mode))
-        smap = map_for(geo, w, setup, shipped)
-        rows = []
-        for (track, mu), d in drives.items():
-            c = classical[(track, mu)]
-            a = Engine(geo, w, smap, adaptive=True).step_block(d.accel_mps2, d.omega_radps)
-            e_c = excursion(geo, c)
-            ratio = sf_rmse(a, d.accel_mps2) / sf_rmse(c, d.accel_mps2)
-            rows.append((mu, e_c < 1.0, ratio))
-            if per_lap:
-                print(f"{mode:8s} {track:14s} {mu:4.2f} {'inside ' if e_c < 1 else 'OUTSIDE'} |e| classical {e_c:.3f} "
-                      f"adaptive {excursion(geo, a):.3f}  ratio {ratio:.4f}  factor min {a.scale.min():.3f} "
-                      f"mean {a.scale.mean():.3f}")
-        for mu in mus:
-            r = [x[2] for x in rows if x[0] == mu and x[1]]
-            if r:
-                print(f"{label:10s} {mode:8s} mu {mu:4.2f}: {len(r)} laps inside, ratio largest {max(r):.4f} "
-                      f"mean {np.mean(r):.4f}")
+        for part, smap in variants(map_for(geo, w, setup, shipped), decompose).items():
+            rows = []
+            for (track, mu), d in drives.items():
+                c = classical[(track, mu)]
+                a = Engine(geo, w, smap, adaptive=True).step_block(d.accel_mps2, d.omega_radps)
+                e_c = excursion(geo, c)
+                ratio = sf_rmse(a, d.accel_mps2) / sf_rmse(c, d.accel_mps2)
+                rows.append((mu, e_c < 1.0, ratio))
+                if per_lap and not part:
+                    print(f"{mode:8s} {track:14s} {mu:4.2f} {'inside ' if e_c < 1 else 'OUTSIDE'} |e| classical "
+                          f"{e_c:.3f} adaptive {excursion(geo, a):.3f}  ratio {ratio:.4f}  factor min "
+                          f"{a.scale.min():.3f} mean {a.scale.mean():.3f}")
+            for mu in mus:
+                r = [x[2] for x in rows if x[0] == mu and x[1]]
+                if r:
+                    print(f"{label:10s} {mode:8s} {part:12s} mu {mu:4.2f}: {len(r)} laps inside, ratio largest "
+                          f"{max(r):.4f} mean {np.mean(r):.4f}")
         print(f"{label:10s} {mode:8s} ({time.perf_counter() - t0:.0f} s)")
 
 
@@ -109,16 +122,18 @@ def main() -> None:
     ap.add_argument("--modes", nargs="+", default=["restore", "release", "latch"])
     ap.add_argument("--hexapod", type=int, nargs="+", default=None, metavar="SEED")
     ap.add_argument("--phone", type=float, default=0.0)
+    ap.add_argument("--decompose", action="store_true")
     args = ap.parse_args()
     setup = load_setup()
     drives = laps(args.tracks, args.mu, args.laps, setup.washout.rate_hz, args.phone)
     if args.hexapod is None:
-        measure("shipped", setup.geometry, setup, drives, args.modes, args.mu, True, True)
+        measure("shipped", setup.geometry, setup, drives, args.modes, args.mu, True, True, args.decompose)
         return
     for seed in args.hexapod:
         geo = random_hexapod(np.random.default_rng(seed))
         print(f"hexapod {seed}: stroke {geo.stroke_m:.3f} m")
-        measure(f"seed {seed}", geo, setup, drives, args.modes, args.mu, False, len(args.hexapod) == 1)
+        measure(f"seed {seed}", geo, setup, drives, args.modes, args.mu, False, len(args.hexapod) == 1,
+                args.decompose)
 
 
 if __name__ == "__main__":
