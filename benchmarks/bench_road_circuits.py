@@ -2,25 +2,26 @@
 classical's, on the laps that classical keeps inside the stroke (docs/algorithm.md, "What it
 does not do").
 
-    python benchmarks/bench_road_circuits.py --tracks FOLDER [--mu 0.3 0.35 0.4 0.45] [--laps 2]
+    python benchmarks/bench_road_circuits.py [--tracks FOLDER] [--mu 0.3 0.35 0.4 0.45] [--laps 2]
            [--modes restore release latch] [--hexapod SEED …] [--phone AMPLITUDE] [--decompose]
 
-FOLDER holds closed race lines (`# x_m,y_m` CSVs, e.g. the TUMFTM racetrack database; the
-repository's sample_drives/racelines/ has two). Each is driven as a QSS lap
-(sample_drives/tracklap.py) by a road car (the road drives' pedals and 90 km/h top speed of
-tests/road_drives.py) at each grip level, `--laps` laps in a row with no stop between them.
-`--phone A` records the laps as a phone would (51 Hz, vibration of A m/s² at 8–20 Hz, gyro
-noise), as tests/road_drives.py does. `--hexapod SEED …` replaces the shipped platform by
-the hexapods of those seeds of the test family (tests/hexapods.py), one after the other (with
-more than one, only the summaries are printed). `--decompose` also runs each map with its
-factors held at 1 (its path limits alone) and without its path limits (its factors alone). Each mode runs with a map
-derived for the platform in that mode (the shipped map where it was derived in it).
+FOLDER holds closed race lines (`# x_m,y_m` CSVs, e.g. the TUMFTM racetrack database, whose ten
+circuits docs/algorithm.md measures; by default the repository's sample_drives/racelines/, two).
+Each is driven as a QSS lap (sample_drives/tracklap.py) by a road car (the road drives' pedals
+and 90 km/h top speed of tests/road_drives.py) at each grip level, `--laps` laps in a row with no
+stop between them. `--phone A` records the laps as a phone would (51 Hz, vibration of A m/s² at
+8–20 Hz, gyro noise), as tests/road_drives.py does. `--hexapod SEED …` replaces the shipped
+platform by the hexapods of those seeds of the test family (tests/hexapods.py), one after the
+other (with more than one, only the summaries are printed). Each mode runs with a map derived
+for the platform in that mode (the shipped map where it was derived in it). `--decompose` also
+runs each map with its factors held at 1 (its path limits alone) and without its path limits
+(its factors alone: no longer the map's guarantee, so the summary shows the largest |e|).
 
 Per lap and mode: whether classical stays inside the stroke and the largest |e| of each (leg
 lengths by the tests' independent IK), the ratio adaptive / classical of specific-force RMSE
 (mean over x, y, z, computed here from the traces), and the adaptive factor's lowest and mean
-value. Then per mode and grip level, over the laps classical keeps inside: the largest and the
-mean ratio (the target: at most 1.02).
+value. Then per mode, variant and grip level, over the laps classical keeps inside: the largest
+and the mean ratio (the target: at most 1.02), and the adaptive MCA's largest |e| on any lap.
 """
 
 from __future__ import annotations
@@ -99,18 +100,20 @@ def measure(label: str, geo, setup, drives: dict, modes, mus, shipped: bool, per
             for (track, mu), d in drives.items():
                 c = classical[(track, mu)]
                 a = Engine(geo, w, smap, adaptive=True).step_block(d.accel_mps2, d.omega_radps)
-                e_c = excursion(geo, c)
+                e_c, e_a = excursion(geo, c), excursion(geo, a)
                 ratio = sf_rmse(a, d.accel_mps2) / sf_rmse(c, d.accel_mps2)
-                rows.append((mu, e_c < 1.0, ratio))
+                rows.append((mu, e_c < 1.0, ratio, e_a))
                 if per_lap and not part:
                     print(f"{mode:8s} {track:14s} {mu:4.2f} {'inside ' if e_c < 1 else 'OUTSIDE'} |e| classical "
-                          f"{e_c:.3f} adaptive {excursion(geo, a):.3f}  ratio {ratio:.4f}  factor min "
+                          f"{e_c:.3f} adaptive {e_a:.3f}  ratio {ratio:.4f}  factor min "
                           f"{a.scale.min():.3f} mean {a.scale.mean():.3f}")
             for mu in mus:
                 r = [x[2] for x in rows if x[0] == mu and x[1]]
+                e = [x[3] for x in rows if x[0] == mu]
                 if r:
                     print(f"{label:10s} {mode:8s} {part:12s} mu {mu:4.2f}: {len(r)} laps inside, ratio largest "
-                          f"{max(r):.4f} mean {np.mean(r):.4f}")
+                          f"{max(r):.4f} mean {np.mean(r):.4f}; adaptive largest |e| {max(e):.3f}"
+                          + (f", {sum(x >= 1.0 for x in e)} laps outside" if max(e) >= 1.0 else ""))
         print(f"{label:10s} {mode:8s} ({time.perf_counter() - t0:.0f} s)")
 
 
@@ -127,13 +130,14 @@ def main() -> None:
     setup = load_setup()
     drives = laps(args.tracks, args.mu, args.laps, setup.washout.rate_hz, args.phone)
     if args.hexapod is None:
-        measure("shipped", setup.geometry, setup, drives, args.modes, args.mu, True, True, args.decompose)
+        measure("shipped", setup.geometry, setup, drives, args.modes, args.mu, shipped=True, per_lap=True,
+                decompose=args.decompose)
         return
     for seed in args.hexapod:
         geo = random_hexapod(np.random.default_rng(seed))
         print(f"hexapod {seed}: stroke {geo.stroke_m:.3f} m")
-        measure(f"seed {seed}", geo, setup, drives, args.modes, args.mu, False, len(args.hexapod) == 1,
-                args.decompose)
+        measure(f"seed {seed}", geo, setup, drives, args.modes, args.mu, shipped=False,
+                per_lap=len(args.hexapod) == 1, decompose=args.decompose)
 
 
 if __name__ == "__main__":

@@ -198,12 +198,13 @@ def test_road_laps_of_a_hexapod_whose_legs_travel_far_keep_the_sensitive_tuning(
     """Issue 21 on the family's 0.39 m-stroke hexapod (seed 8), where classical reaches 0.69–0.91 of
     the stroke on road laps (two laps of Monza and of Spielberg in a row by a road car at 0.35 and
     0.45 g): with the factor falling at its default rate (5 per second) the derived corridor starts
-    late enough that, on every lap classical keeps inside, the adaptive MCA gives up at most 2 % of
-    specific-force RMSE, though it lowers the factor on three of them; it leaves the stroke on
-    none. (At 2 per second the corridor started at 0.5 and these laps lost up to 4.2 %:
-    docs/algorithm.md.)"""
+    late enough (at 0.6 of the stroke or later) that, on every lap classical keeps inside, the
+    adaptive MCA gives up at most 2 % of specific-force RMSE, though it lowers the factor on at
+    least three of them; it leaves the stroke on none. (At 2 per second the corridor started at
+    0.5, and these four laps lost up to 4.2 %; on ten circuits up to 5.0 %: docs/algorithm.md.)"""
     geo = random_hexapod(np.random.default_rng(8))
-    smap, _ = derive_map(geo, setup.washout)
+    smap, derivation = derive_map(geo, setup.washout)
+    assert derivation.trigger >= 0.6, derivation.to_mapping()
     drives = {}
     for line in ("Monza", "Spielberg"):
         for mu in (0.35, 0.45):
