@@ -92,6 +92,10 @@ def test_a_folder_holds_its_compressed_logs(tmp_path):
     (None, "d.zip", "compressed with zip, which mca does not read"),
     (b"time,ax\n0,0\n", "d.csv.gz", "named .gz but not gzip-compressed"),
     ("truncated", "d.csv.gz", "gzip data is corrupt or truncated"),
+    # zstandard's stream reader ends quietly inside a frame: a cut file, and a logger's stream
+    # flushed at a row and never finished, would replay in part
+    ("truncated", "d.csv.zst", "zstd data is corrupt or truncated (the file ends inside a block of frame 1"),
+    ("unfinished", "d.csv.zst", "zstd data is corrupt or truncated (the file ends inside frame 1"),
 ])
 def test_a_compression_mca_does_not_read_is_named(tmp_path, capsys, content, name, says):
     path = tmp_path / name
@@ -100,15 +104,23 @@ def test_a_compression_mca_does_not_read_is_named(tmp_path, capsys, content, nam
 
         with zipfile.ZipFile(path, "w") as z:
             z.write(HIGHWAY, HIGHWAY.name)
-    elif content == "truncated":
+    elif content == "truncated" and name.endswith(".gz"):
         path.write_bytes(gzip.compress(HIGHWAY.read_bytes())[:20_000])
+    elif content == "truncated":
+        packed = zstandard.ZstdCompressor().compress(HIGHWAY.read_bytes())
+        path.write_bytes(packed[: int(0.99 * len(packed))])
+    elif content == "unfinished":
+        data = HIGHWAY.read_bytes()
+        stream = zstandard.ZstdCompressor().compressobj()
+        path.write_bytes(stream.compress(data[: data.index(b"\n", len(data) // 2) + 1])
+                         + stream.flush(zstandard.COMPRESSOBJ_FLUSH_BLOCK))
     else:
         path.write_bytes(content)
     out = tmp_path / "o"
     assert main(["replay", str(path), "--out", str(out), "-q"]) == 2
     err = capsys.readouterr().err
     assert says in err and err.count("\n") == 1 and "Traceback" not in err
-    assert "gzip (.gz), bzip2 (.bz2), xz (.xz) and zstd (.zst)" in err or "gzip" in says
+    assert "gzip (.gz), bzip2 (.bz2), xz (.xz) and zstd (.zst)" in err or "gzip" in says or "zstd" in says
     assert not out.exists()
 
 

@@ -94,6 +94,13 @@ class _Decompressed:
         else:
             import zstandard
 
+            # zstandard's stream reader ends quietly where the file ends inside a frame (a
+            # logger killed mid-write): the frames' structure is walked first.
+            cut = zstd_cut(raw)
+            raw.seek(0)
+            if cut is not None:
+                raw.close()
+                raise self._corrupt(cut)
             # read_across_frames: a file of several frames (appended logs) reads to its end
             self.stream = zstandard.ZstdDecompressor().stream_reader(raw, read_across_frames=True)
 
@@ -126,6 +133,53 @@ class _Decompressed:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def zstd_cut(raw: BinaryIO) -> str | None:
+    """Where a zstd file ends inside a frame ("the file ends inside frame 2 …"), or None when it
+    ends at a frame's end (or holds something the decompressor will refuse on its own). Walks the
+    frames' headers and block headers (RFC 8878, 3.1), seeking over the blocks' contents."""
+    raw.seek(0, 2)
+    size = raw.tell()
+    pos, frame = 0, 0
+    while pos < size:
+        frame += 1
+        raw.seek(pos)
+        head = raw.read(4)
+        if len(head) < 4:
+            return f"the file ends inside the magic number of frame {frame}"
+        magic = int.from_bytes(head, "little")
+        if 0x184D2A50 <= magic <= 0x184D2A5F:   # a skippable frame: its length, then its bytes
+            n = raw.read(4)
+            if len(n) < 4 or pos + 8 + int.from_bytes(n, "little") > size:
+                return f"the file ends inside skippable frame {frame}"
+            pos += 8 + int.from_bytes(n, "little")
+            continue
+        if magic != 0xFD2FB528:
+            return None   # not a frame: the decompressor names it
+        fhd = raw.read(1)
+        if not fhd:
+            return f"the file ends inside the header of frame {frame}"
+        d = fhd[0]
+        single = (d >> 5) & 1
+        fcs = (0, 2, 4, 8)[d >> 6] or single
+        pos += 5 + (1 - single) + (0, 1, 2, 4)[d & 3] + fcs
+        while True:   # the blocks: a 3-byte header (last flag, type, size), then the content
+            raw.seek(pos)
+            bh = raw.read(3)
+            if len(bh) < 3:
+                return f"the file ends inside frame {frame}, at byte {size} (a block header was expected)"
+            h = int.from_bytes(bh, "little")
+            kind, length = (h >> 1) & 3, h >> 3
+            pos += 3 + (1 if kind == 1 else length)
+            if pos > size:
+                return f"the file ends inside a block of frame {frame}, at byte {size}"
+            if h & 1:
+                break
+        pos += 4 * ((d >> 2) & 1)   # the content checksum
+        if pos > size:
+            return f"the file ends inside the checksum of frame {frame}"
+    return None
 
 
 _TEMP: list[tempfile.TemporaryDirectory] = []
