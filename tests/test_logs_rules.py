@@ -173,6 +173,20 @@ def test_a_profile_that_maps_no_channel_is_refused(tmp_path, capsys):
     assert code == 2 and "p.yaml: maps no channel" in err, err
 
 
+@pytest.mark.parametrize("mapping, key, first", [
+    ("accel: {x: ax, y: ax, z: az}", "accel.y", "accel.x"),              # a line copied, not edited
+    ("accel: {x: ax, y: ay, z: az}\ngyro: {x: wx, y: wy, z: -ay}", "gyro.z", "accel.y"),
+])
+def test_two_axes_read_from_one_column_are_refused(tmp_path, capsys, mapping, key, first):
+    t, m = _motion(300, 100.0)
+    path = _write(tmp_path / "d.csv", t, m)
+    prof = tmp_path / "p.yaml"
+    prof.write_text(mapping + "\n")
+    code, out, err = run_cli(["replay", path, "--profile", prof, "--out", tmp_path / "o", "--quiet"], capsys)
+    assert code == 2 and f"p.yaml: key '{key}'" in err and f"as {first} does" in err, err
+    assert err.count("\n") == 1 and not (tmp_path / "o").exists()
+
+
 def test_a_gyro_in_deg_per_s_read_as_rad_per_s_warns_naming_the_channel(tmp_path, capsys):
     """A yaw rate of 0.3 rad/s in corners logged in deg/s (17 deg/s) and read as rad/s."""
     n = 3000
