@@ -268,7 +268,7 @@ def test_report_factor_sentences_fit_each_algorithm_and_name_the_path_limits(tmp
     assert np.max(np.abs(a.block.lengths_m - c.block.lengths_m)) > 1e-6
     assert "adaptive (restore mode), 6000 samples" in out["adaptive"]
     assert "final scale 1.000 (lowest 1.000, given back 0×), path limits acted" in out["adaptive"]
-    assert rep["adaptive"] == {"mode": "restore", "scale_rises": 0} and "Mode restore" in md
+    assert rep["adaptive"] == {"mode": "restore", "scale_rises": 0, "scale_last": 1.0} and "Mode restore" in md
     cl = (tmp_path / "classical" / "report.md").read_text()
     assert "Fixed factors (no adaptation): scale 1.000, filter 1.000." in cl and "latched" not in cl
     assert "scale" not in out["classical"].split("velocity violations")[1]

@@ -118,7 +118,8 @@ def test_the_report_names_the_mode_and_counts_the_releases(setup):
         sums.add(res.time_s[a:b], res.block.rows(a, b), res.veh_f_mps2[a:b], res.veh_w_radps[a:b])
     rep = sums.report(res.latched, algorithm="adaptive", inputs={})
     assert rep.adaptive.mode == "release" and rep.adaptive.scale_rises == rises
-    assert rep.to_json()["adaptive"] == {"mode": "release", "scale_rises": rises}
+    assert rep.to_json()["adaptive"] == {"mode": "release", "scale_rises": rises, "scale_last": float(scale[-1])}
+    assert rep.scale_min <= rep.adaptive.scale_last
     assert f"rose again {rises} time" in factor_sentence(rep) and "latched" not in factor_sentence(rep)
     latch = ReportSums(setup.geometry, setup.washout.rate_hz, setup.cost, mode="latch")
     latch.add(res.time_s, res.block, res.veh_f_mps2, res.veh_w_radps)

@@ -293,10 +293,12 @@ class SolverInfo(_Part):
 
 @dataclass(frozen=True)
 class AdaptiveInfo(_Part):
-    """An adaptive run's high-level mode (latch, release or restore; docs/algorithm.md) and the
-    number of stretches over which its scale factor rose again (0 in latch mode)."""
+    """An adaptive run's high-level mode (latch, release or restore; docs/algorithm.md), the
+    number of stretches over which its scale factor rose again (0 in latch mode), and the applied
+    scale factor at the last sample (None in a report written before it was recorded)."""
     mode: str
     scale_rises: int
+    scale_last: float | None = None
 
 
 # --- model-predictive cueing (docs/mpc.md) ------------------------------------------------

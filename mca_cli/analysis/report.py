@@ -91,7 +91,8 @@ class ReportSums:
         if self.paths is not None:
             doc["path_limits_acted"] = self.paths.acted()
         if self.mode is not None:
-            doc["adaptive"] = {"mode": self.mode, "scale_rises": self.rises}
+            doc["adaptive"] = {"mode": self.mode, "scale_rises": self.rises,
+                               "scale_last": self.scale_last if self.n else scale_latched}
         # the typed report holds what report.json holds: a non-finite number is None
         return ReplayReport.from_json(json_safe(doc))
 

@@ -47,14 +47,16 @@ def replay(drive: str | Path, out: str | Path, *, algorithm: str = DEFAULT_ALGOR
 
 
 def _factor_note(rep) -> str:
-    """The replay line's factors: the latched (or, in release and restore mode, final: the target
-    the applied factor follows) scale of adaptive (and whether the map's path limits acted), the
-    fixed one of classical when it is not 1; none for the optimal cueing (no washout)."""
+    """The replay line's factors: the latched scale of adaptive (in release and restore mode the
+    applied one at the last sample, with the lowest, so that the two are of one trace), and whether
+    the map's path limits acted; the fixed one of classical when it is not 1; none for the optimal
+    cueing (no washout)."""
     if rep.algorithm == "adaptive":
         acted = ", path limits acted" if rep.path_limits_acted else ""
         if rep.adaptive is None or rep.adaptive.mode == "latch":
             return f", latched scale {rep.scale_final:.3f}{acted}"
-        return (f", final scale {rep.scale_final:.3f} (lowest {rep.scale_min:.3f}, "
+        last = rep.adaptive.scale_last if rep.adaptive.scale_last is not None else rep.scale_final
+        return (f", final scale {last:.3f} (lowest {rep.scale_min:.3f}, "
                 f"given back {rep.adaptive.scale_rises}×){acted}")
     if rep.algorithm == "classical" and rep.scale_final != 1.0:
         return f", fixed scale {rep.scale_final:.3f}"

@@ -101,9 +101,12 @@ def factor_sentence(rep: ReplayReport) -> str:
         given = rep.adaptive.scale_rises
         how = ("given back once the motion stored in the filters is small enough for the map's guarantee"
                if mode == "release" else "following the map back up as the legs leave its corridor")
+        last = rep.adaptive.scale_last
+        applied = f"applied scale at the end {cell(last)}, " if last is not None else ""
         text = (f"Mode {mode} (docs/algorithm.md): the factors are lowered by the map and {how}; the "
                 f"scale factor rose again {given} time{'s' if given != 1 else ''}. "
-                f"Final factors: {factors} (smallest scale during the drive {cell(rep.scale_min)}).")
+                f"Final targets (the applied factors follow them at a limited rate): {factors} "
+                f"({applied}smallest scale during the drive {cell(rep.scale_min)}).")
     if rep.path_limits_acted:
         acted = ", ".join(f"{k} on {n} samples" for k, n in rep.path_limits_acted.items())
         text += (f" The map's path limits acted ({acted}): narrower than the washout's "
