@@ -5,8 +5,9 @@ map derived for the platform in that mode, on severe drives and random chains of
     python benchmarks/bench_mode_safety.py [--modes restore release] [--seeds 1 2 3 …] [--chains 8]
            [--tracks FOLDER]
 
-Platforms: the shipped one (its own map where it was derived in the mode), three fixed shapes
-(a wide platform, a 0.12 m-stroke compact rig, a 37° wide-spread one with 0.74 m/s actuators)
+Platforms: the shipped one (its own map where it was derived in the mode), the same on 0.12 m/s
+actuators, three fixed shapes (a wide platform, a 0.12 m-stroke compact rig, a 37° wide-spread
+one with 0.74 m/s actuators)
 and the random hexapods of the test family (tests/hexapods.py) of the given seeds. Drives: the
 severe synthetic drives (tests/hexapods.severe_drives), QSS laps of 1.0–1.75 g on the race lines
 of FOLDER, two minutes at 2 g, two Monza laps in a row at 1.3 g, the battery with 6 s of calm
@@ -65,9 +66,10 @@ def drives(washout, tracks: Path, n_chains: int) -> dict:
 
 
 def platforms(setup, seeds) -> list:
-    """[(name, geometry)]: the shipped one, three fixed shapes, the family's seeds."""
+    """[(name, geometry)]: the shipped one, the same on slow (0.12 m/s) actuators, three fixed
+    shapes, the family's seeds."""
     rng = np.random.default_rng(5)
-    out = [("shipped", setup.geometry)]
+    out = [("shipped", setup.geometry), ("shipped, 0.12 m/s", replace(setup.geometry, max_velocity_mps=0.12))]
     for name, fixed in (("wide", {"stroke": 0.3, "base_radius": 1.0, "platform_ratio": 1.0}),
                         ("compact", {"stroke": 0.12, "base_radius": 0.5, "platform_ratio": 0.6}),
                         ("wide-spread fast", {"base_spread": 37.0, "platform_spread": 37.0, "max_velocity": 0.74})):

@@ -34,5 +34,5 @@ adaptive:                   # the high-level unit (used with --algorithm adaptiv
   filter_translation: true  # the filter factor divides these paths' cut-offs (faster washout)
   filter_rotation: false      # raising the rotation cut-off with stored state kicks the rate back
   filter_tilt: false
-  factor_rate_down_per_s: 5.0  # how fast an applied factor may fall [1/s]
+  factor_rate_down_per_s: 2.0  # how fast an applied factor may fall [1/s]
   factor_rate_up_per_s: 0.1    # how fast it may rise again (release, restore) [1/s]

@@ -4,7 +4,7 @@ name: generic-hexapod-car-default-derived
 rule: 'derived for the geometry and the washout (docs/algorithm.md): the tilt the platform holds with a stroke reserve and the soft limits of what the high-level unit cannot catch as path limits; the scale
   floor where the washout''s worst case (soft limits times the L1 norms of the paths) fits the stroke; the trigger corridor calibrated on worst-case manoeuvres and chosen for fidelity. The factor is 1 while
   the predicted excursion e + v^2/(2 a_stop)/(stroke/2) stays below trigger and |v|/v_max below velocity_trigger, and falls linearly to its floor where either reaches full (resp. 1).'
-generated_from: {geometry: geometry.yaml, geometry_sha256: 7a65b918dcaf893bfcf063a74d5e7e0b765dad6a03f9503d9fb15ec7e27ed628, washout: washout.yaml, washout_sha256: 03f37e414e9ac03669557f84a21400c25db6d28e1dab404de7378fb315358e78}
+generated_from: {geometry: geometry.yaml, geometry_sha256: 7a65b918dcaf893bfcf063a74d5e7e0b765dad6a03f9503d9fb15ec7e27ed628, washout: washout.yaml, washout_sha256: ae3c89040a768f562c7b7f6132bedcf846884ce7c201066e07bb98d85e4de15b}
 derivation:
   held_tilt_deg: 9.608
   tilt_angle_limit_deg: 9.608
@@ -18,10 +18,10 @@ derivation:
   velocity_trigger: 0.85
   floor_worst_case_excursion: 0.9
   battery_max_excursion: 0.8825
-  battery_max_velocity_ratio: 0.8845
+  battery_max_velocity_ratio: 0.9077
   battery_worst_manoeuvre: racing sequence 1
   token_cue: false
-  fidelity_score: 0.76742
+  fidelity_score: 0.76737
   mode: restore
 path_limits:
   tilt_angle_limit_deg: 9.6083

@@ -16,7 +16,7 @@ import pytest
 from scipy import signal
 
 from hexapods import chained_drive, hexapod_mapping, leg_lengths_independent, random_hexapod, severe_drives
-from road_drives import ROAD_CAR, judge, road_drives
+from road_drives import judge, road_drives
 from mca_cli.cli import main
 from mca_cli.commands.pipeline import run
 from mca_cli.config import defaults
@@ -194,29 +194,18 @@ def test_road_drives_of_random_hexapods_keep_the_sensitive_tuning(setup, family)
     assert judged >= 10 and lowered >= 3, (judged, lowered)
 
 
-def test_road_laps_of_a_hexapod_whose_legs_travel_far_keep_the_sensitive_tuning(setup):
-    """Issue 21 on the family's 0.39 m-stroke hexapod (seed 8), where classical reaches 0.69–0.91 of
-    the stroke on road laps (two laps of Monza and of Spielberg in a row by a road car at 0.35 and
-    0.45 g): with the factor falling at its default rate (5 per second) the derived corridor starts
-    late enough (at 0.6 of the stroke or later) that, on every lap classical keeps inside, the
-    adaptive MCA gives up at most 2 % of specific-force RMSE, though it lowers the factor on at
-    least three of them; it leaves the stroke on none. (At 2 per second the corridor started at
-    0.5, and these four laps lost up to 4.2 %; on ten circuits up to 5.0 %: docs/algorithm.md.)"""
-    geo = random_hexapod(np.random.default_rng(8))
-    smap, derivation = derive_map(geo, setup.washout)
-    assert derivation.trigger >= 0.6, derivation.to_mapping()
-    drives = {}
-    for line in ("Monza", "Spielberg"):
-        for mu in (0.35, 0.45):
-            lap = lap_drive(ROOT / "sample_drives" / "racelines" / f"{line}.csv", CarLimits(mu=mu, **ROAD_CAR),
-                            100.0, laps=2)
-            drives[f"{line} {mu:g} g"] = resample_drive(lap, setup.washout.rate_hz)
-    rows = judge(replace(setup, geometry=geo, map=smap), drives)
-    for r in rows:
-        assert r["e_adaptive"] < 1.0, r
-        if r["inside"]:
-            assert r["ratio"] <= 1.02, r
-    assert sum(r["inside"] for r in rows) == 4 and sum(r["scale_min"] < 1.0 for r in rows) >= 3, rows
+def test_slow_actuators_keep_their_velocity_on_real_drives(setup):
+    """The shipped platform on 0.12 m/s actuators (a quarter of its own), with the map derived for
+    it, on the Monza lap and the kart drive: no sample leaves a limit. A factor that falls fast on
+    a held input is nearly a step of the high-passed input, whose velocity on slow actuators is a
+    large share of max_velocity: at 5 per second instead of the default 2 these drives left
+    max_velocity by up to 17 % (docs/algorithm.md, "One loop", step 6)."""
+    geo = replace(setup.geometry, max_velocity_mps=0.12)
+    smap, _ = derive_map(geo, setup.washout)
+    for name in ("monza_qss_lap.csv", "krp_kart_essay.csv"):
+        d = resample_drive(read_drive(ROOT / "sample_drives" / name), setup.washout.rate_hz)
+        block = Engine(geo, setup.washout, smap, adaptive=True).step_block(d.accel_mps2, d.omega_radps)
+        assert outside(geo, block, setup.washout.rate_hz) == (0, 0), name
 
 
 def test_wide_and_compact_platforms(setup, test_drives):
@@ -234,6 +223,26 @@ def test_wide_and_compact_platforms(setup, test_drives):
         for name, (acc, om) in drives.items():
             block = Engine(geo, setup.washout, smap, adaptive=True).step_block(acc, om)
             assert outside(geo, block, 100.0) == (0, 0), (fixed, name)
+
+
+def test_actuators_too_slow_for_any_cue_get_no_map(setup):
+    """At 1 mm/s the derived path limits would be a tenth of a perception threshold and less, and
+    round to 0 in the map file, which the loader refuses: no map, one line that says why. At
+    1 cm/s the path limits are above those minimums, and read back from a map file as derived."""
+    from mca_cli.core.map_derivation import path_limits
+
+    slow = replace(setup.geometry, max_velocity_mps=0.001)
+    with pytest.raises(InputError, match="leave no room for a cue") as err:
+        derive_map(slow, setup.washout)
+    assert "max_velocity 0.001 m/s" in str(err.value)
+    _, lim = path_limits(replace(setup.geometry, max_velocity_mps=0.01), setup.washout, tilt_reserve=0.2,
+                         tilt_speed_share=0.25, instant_speed_share=0.9, source="test")
+    smap = replace(setup.map, tilt_rate_limit_radps=lim.tilt_rate_radps, translation_limit_mps2=lim.translation_mps2,
+                   rotation_limit_radps=lim.rotation_radps)
+    back = map_from_mapping(map_to_mapping(smap), "slow.yaml")
+    assert back.tilt_rate_limit_radps == pytest.approx(lim.tilt_rate_radps, rel=1e-3)
+    assert np.allclose(back.translation_limit_mps2, lim.translation_mps2, rtol=1e-2)
+    assert np.allclose(back.rotation_limit_radps, lim.rotation_radps, rtol=1e-2)
 
 
 def test_token_platform_is_named_and_impossible_one_refused(tmp_path):

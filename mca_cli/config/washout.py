@@ -76,7 +76,7 @@ class AdaptiveParams:
     filter_translation: bool = True           # which washout cut-offs the filter factor raises
     filter_rotation: bool = False
     filter_tilt: bool = False
-    factor_rate_down_per_s: float = 5.0       # how fast an applied factor may fall [1/s]
+    factor_rate_down_per_s: float = 2.0       # how fast an applied factor may fall [1/s]
     factor_rate_up_per_s: float = 0.1         # how fast it may rise again (release, restore) [1/s]
 
 
