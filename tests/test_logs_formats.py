@@ -183,13 +183,14 @@ def test_a_drive_list_gives_each_drive_its_own_profile(tmp_path, capsys):
 
 # --- check -------------------------------------------------------------------------------------
 
-def _speed_log(path: Path, flip_wz: bool = False):
-    """A drive whose ay = v·wz and ax = dv/dt exactly, with its speed column."""
+def _speed_log(path: Path, flip_wz: bool = False, accel_unit_mps2: float = 1.0):
+    """A drive whose ay = v·wz and ax = dv/dt exactly, with its speed column; the accelerations
+    written in units of accel_unit_mps2 (9.80665: in g)."""
     t = np.arange(0, 60.0, 0.01)
     v = 20 + 5 * np.sin(2 * np.pi * t / 15)
-    ax = np.gradient(v, t)
+    ax = np.gradient(v, t) / accel_unit_mps2
     wz = 0.2 * np.sin(2 * np.pi * t / 7)
-    ay = v * wz
+    ay = v * wz / accel_unit_mps2
     rows = np.column_stack([t, ax, ay, 0 * t, 0 * t, 0 * t, -wz if flip_wz else wz, v])
     with open(path, "w") as fh:
         fh.write("time,ax,ay,az,wx,wy,wz,v\n")
@@ -209,6 +210,23 @@ def test_check_reports_and_signs(tmp_path, capsys):
     log2, prof2 = _speed_log(tmp_path / "f.csv", flip_wz=True)
     code, out, err = run_cli(["check", log2, "--profile", prof2], capsys)
     assert code == 0 and "corr(ay, v*wz) = -1.000" in out
+
+
+def test_check_names_accelerations_logged_in_g(tmp_path, capsys):
+    """Logged in g and read as m/s², ax and ay are 1/g of the speed's dv/dt and v·wz: check warns,
+    for each, with the slope; the same log in m/s² draws no such warning, nor does the profile
+    that reads it in g."""
+    log, prof = _speed_log(tmp_path / "g.csv", accel_unit_mps2=9.80665)
+    code, out, err = run_cli(["check", log, "--profile", prof], capsys)
+    assert code == 0, err
+    assert "warning: ax is 0.102 times dv/dt" in out and "warning: ay is 0.102 times v*wz" in out
+    assert "look like they are in g" in out
+    prof.write_text(prof.read_text().replace("accel: {", "accel: {unit: g, "))
+    code, out, err = run_cli(["check", log, "--profile", prof], capsys)
+    assert code == 0 and "look like they are in g" not in out, out
+    log, prof = _speed_log(tmp_path / "m.csv")
+    code, out, err = run_cli(["check", log, "--profile", prof], capsys)
+    assert code == 0 and "look like they are in g" not in out
 
 
 def test_check_channel_statistics_by_hand(tmp_path):

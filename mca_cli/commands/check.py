@@ -12,6 +12,7 @@ import numpy as np
 
 
 from mca_cli.commands.common import Outcome
+from mca_cli.conventions import G
 from mca_cli.commands.options import Repair, SetupOptions
 from mca_cli.io.log import DriveLog
 from mca_cli.io.sources import SPEED_COLUMN
@@ -145,7 +146,31 @@ def check_log(log: Path, profile=None, repair=None, rate_hz: float = 100.0) -> C
             ax, ay, wz, v = xs.T
             res.corr_ay_vwz = _corr(ay, v * wz)
             res.corr_ax_dvdt = _corr(ax, np.gradient(v, g))
+            res.notes += _unit_warnings(((ax, np.gradient(v, g), res.corr_ax_dvdt, "ax", "dv/dt"),
+                                         (ay, v * wz, res.corr_ay_vwz, "ay", "v*wz")))
     return res
+
+
+# An accelerometer logged in g and read as m/s² follows the speed's kinematics at 1/g ≈ 0.10 of
+# their size. Between these bounds the slope is a unit, not a calibration.
+G_SLOPE = (0.05, 0.2)
+
+
+def _unit_warnings(pairs) -> list[str]:
+    """A warning when a channel that agrees in sign with the speed's kinematics (correlation at
+    least SIGN_CLEAR) is about 1/g of them in size: accelerations in g read as m/s²."""
+    out = []
+    for a, b, r, name, ref in pairs:
+        b = b - b.mean()
+        den = float((b * b).sum())
+        if r is None or r < SIGN_CLEAR or den == 0.0:
+            continue
+        slope = float(((a - a.mean()) * b).sum() / den)
+        if G_SLOPE[0] < slope < G_SLOPE[1]:
+            out.append(f"warning: {name} is {slope:.3f} times {ref} (expected near 1; 1/g = {1 / G:.3f}): the "
+                       "accelerations look like they are in g, read as m/s² (set accel.unit: g in a profile, "
+                       "docs/input-profiles.md)")
+    return out
 
 
 def _corr(a: np.ndarray, b: np.ndarray) -> float | None:
