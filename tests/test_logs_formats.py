@@ -248,3 +248,18 @@ def test_check_exit_2_when_it_would_not_replay(tmp_path, capsys):
     (tmp_path / "d.csv").write_text("time,ax,ay,az,wx,wy,wz\n0,0,0,0,0,0,0\n0.01,0,0,0,0,0,0\n")
     code, out, err = run_cli(["check", tmp_path / "d.csv"], capsys)
     assert code == 2 and "expected at least 1 s" in err and out == ""
+
+
+def test_a_cell_may_be_as_long_as_a_line(tmp_path, capsys):
+    """A logger's free-text column with a 300 kB quoted note replays (the csv module's own limit
+    is 128 kB); a 2 MB field, past the longest line a log may have, is refused in one line."""
+    rows = ["time,ax,ay,az,wx,wy,wz,note"]
+    for k in range(400):
+        rows.append(f"{k * 0.01:.2f},0.1,0.2,0,0,0,0.01," + ('"' + "x" * 300_000 + '"' if k == 5 else "n"))
+    (tmp_path / "note.csv").write_text("\n".join(rows) + "\n")
+    code, out, err = run_cli(["check", tmp_path / "note.csv"], capsys)
+    assert code == 0 and "samples 400" in out, err
+    rows[6] = "0.05,0.1,0.2,0,0,0,0.01,\"" + "x" * 2_000_000 + '"'
+    (tmp_path / "long.csv").write_text("\n".join(rows) + "\n")
+    code, out, err = run_cli(["check", tmp_path / "long.csv"], capsys)
+    assert code == 2 and "long.csv: line 7: a field longer than 1 MB" in err and err.count("\n") == 1, err

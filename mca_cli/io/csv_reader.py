@@ -30,6 +30,7 @@ READ_BLOCK_BYTES = 4 << 20
 # writes. A longer line (a file with no line break) is refused as soon as it passes this,
 # instead of being gathered whole.
 MAX_LINE_BYTES = 1 << 20
+csv.field_size_limit(max(csv.field_size_limit(), MAX_LINE_BYTES))   # a cell may be as long as a line
 NL = b"\n"
 # a wanted column whose value is this is read when the file has it and skipped when not (the
 # default form's speed_mps); every other wanted column is required
@@ -358,6 +359,9 @@ class CsvSource:
                 rows.append(record)
                 lines.append(line)
         except csv.Error as e:
+            if "field larger than field limit" in str(e):   # csv's limit, set to the longest line's
+                raise InputError(self.src, f"line {start}", f"a field longer than {MAX_LINE_BYTES >> 20} MB "
+                                 "(expected a CSV drive log of lines at most that long)") from None
             raise InputError(self.src, f"line {start}", f"not readable as CSV ({e})") from None
         return rows, lines
 
