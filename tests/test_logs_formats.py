@@ -263,3 +263,16 @@ def test_a_cell_may_be_as_long_as_a_line(tmp_path, capsys):
     (tmp_path / "long.csv").write_text("\n".join(rows) + "\n")
     code, out, err = run_cli(["check", tmp_path / "long.csv"], capsys)
     assert code == 2 and "long.csv: line 7: a field longer than 1 MB" in err and err.count("\n") == 1, err
+
+
+@pytest.mark.parametrize("units", ["s,m/s^2,m/s^2,m/s^2,rad/s,rad/s,rad/s", "[s],[g],[g],[g],[deg/s],[deg/s],[deg/s]"])
+def test_a_units_row_under_the_header_is_named_with_the_profile_key_that_skips_it(tmp_path, capsys, units):
+    rows = ["time,ax,ay,az,wx,wy,wz", units] + [f"{k * 0.01:.2f},0.1,0.2,0,0,0,0.01" for k in range(300)]
+    (tmp_path / "u.csv").write_text("\n".join(rows) + "\n")
+    code, out, err = run_cli(["check", tmp_path / "u.csv"], capsys)
+    assert code == 2 and "u.csv: row 2, column 'time': expected a number" in err, err
+    assert "skip it with csv.skip_lines: [2]" in err and err.count("\n") == 1
+    prof = tmp_path / "p.yaml"
+    prof.write_text("csv: {skip_lines: [2]}\naccel: {x: ax, y: ay, z: az}\ngyro: {x: wx, y: wy, z: wz}\n")
+    code, out, err = run_cli(["check", tmp_path / "u.csv", "--profile", prof], capsys)
+    assert code == 0 and "samples 300" in out, err

@@ -427,6 +427,9 @@ class CsvSource:
                 extra = hint if (not cell.strip() and name != self.time_column) else ""
                 if "," in cell and not comma and _is_number(cell.replace(",", ".")):
                     extra += " (a decimal comma? set csv.decimal: \",\" in a profile)"
+                elif line == self.layout.header_line + 1 and _UNIT.fullmatch(cell.strip()):
+                    extra += (f" (a row of units under the header? skip it with csv.skip_lines: [{line}] in a "
+                              "profile, docs/input-profiles.md)")
                 first_bad.append((k, InputError(self.src, f"row {line}, column '{name}'",
                                                 f"expected a number, got {got}{extra}")))
                 return None
@@ -434,6 +437,8 @@ class CsvSource:
 
 
 _SURROGATE = re.compile("[\udc80-\udcff]")
+# a unit's name as a logger writes it in the row under the header: s, m/s^2, [deg/s], (g), km/h, %
+_UNIT = re.compile(r"[\[(]?[A-Za-zµ°%][A-Za-z0-9µ°%/^*²³ .-]{0,15}[\])]?")
 
 
 def _not_text(text: str) -> bool:
