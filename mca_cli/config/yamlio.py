@@ -215,9 +215,18 @@ class Keys:
         self._used.add(key)
         if key not in self.data:
             if default is ...:
-                raise self.error(key, "missing")
+                raise self.error(key, "missing" + self._near_miss(key))
             return default
         return self.data[key]
+
+    def _near_miss(self, key: str) -> str:
+        """For a missing key: the key of this mapping that looks like a misspelling of it, if any
+        (the same letters give or take two, not a key read or known here)."""
+        import difflib
+
+        others = [str(k) for k in self.data if k not in self._used]
+        close = difflib.get_close_matches(key, others, n=1, cutoff=0.75)
+        return f" (there is a key '{close[0]}': a misspelling?)" if close else ""
 
     def number(self, key: str, default: Any = ..., *, positive: bool = False,
                nonnegative: bool = False, lo: float | None = None, hi: float | None = None) -> float:
