@@ -288,6 +288,14 @@ def test_map_for_another_geometry_or_washout_warns_once(tmp_path, capsys):
     assert err.count("mca: warning:") == 1 and "another washout" in err
     assert main(["replay", str(drive), "--out", str(tmp_path / "c"), "--no-plots", "--quiet"]) == 0
     assert "warning" not in capsys.readouterr().err
+    # the shipped files with a comment added and a value written another way: the same content,
+    # no warning (the map records the files' content hashes beside their bytes' hashes)
+    (tmp_path / "w2.yaml").write_text(defaults.washout_path().read_text().replace("scale_tilt: true", "scale_tilt: yes")
+                                      + "# tuned by hand, see the lab's notes\n")
+    (tmp_path / "g2.yaml").write_text("# our rig\n" + defaults.geometry_path().read_text())
+    assert main(["replay", str(drive), "--washout", str(tmp_path / "w2.yaml"), "--geometry", str(tmp_path / "g2.yaml"),
+                 "--out", str(tmp_path / "d"), "--no-plots", "--quiet"]) == 0
+    assert "warning" not in capsys.readouterr().err
 
 
 def test_a_map_covers_its_own_mode_and_those_that_give_back_later(setup, family, tmp_path, capsys, monkeypatch):

@@ -12,7 +12,7 @@ import yaml
 from mca_cli.config.geometry import Geometry
 from mca_cli.config.scalemap import ScaleMap, generate_map, map_to_mapping
 from mca_cli.config.washout import WashoutConfig
-from mca_cli.config.yamlio import file_sha256
+from mca_cli.config.yamlio import content_sha256, file_sha256
 from mca_cli.errors import MCAWarning
 from mca_cli.io.outputs import staged_file
 
@@ -27,7 +27,9 @@ def write_generated_map(geometry: Geometry, geometry_path: Path, washout: Washou
     """Derive the map (core/map_derivation) — or, with any of EXPLICIT given, the plain rule with
     those settings — and write it to `out`. Returns (ScaleMap, Derivation or None)."""
     made = {"geometry": Path(geometry_path).name, "geometry_sha256": file_sha256(geometry_path),
-            "washout": Path(washout_path).name, "washout_sha256": file_sha256(washout_path)}
+            "geometry_content_sha256": content_sha256(geometry_path),
+            "washout": Path(washout_path).name, "washout_sha256": file_sha256(washout_path),
+            "washout_content_sha256": content_sha256(washout_path)}
     derivation = None
     if any(settings.get(k) is not None for k in EXPLICIT):
         opts = {k: (settings.get(k) if settings.get(k) is not None else v) for k, v in PLAIN_SETTINGS.items()}
@@ -42,7 +44,8 @@ def write_generated_map(geometry: Geometry, geometry_path: Path, washout: Washou
                                       progress=settings.get("progress"))
         smap = _named(smap, geometry, washout)
         data = map_to_mapping(smap, made, derivation.to_mapping())
-    smap = replace(smap, geometry_sha256=made["geometry_sha256"], washout_sha256=made["washout_sha256"])
+    smap = replace(smap, **{k: made[k] for k in ("geometry_sha256", "washout_sha256", "geometry_content_sha256",
+                                                  "washout_content_sha256")})
     with staged_file(out) as tmp:
         tmp.write_text("# Adaptive scale map written by `mca map generate` (rows: excursion |e|, columns:\n"
                        "# velocity toward the nearer limit / max_velocity). docs/algorithm.md says how.\n"

@@ -86,14 +86,21 @@ def _input_notes(gp: Path, wp: Path, mp: Path, the_map: ScaleMap, lat: Latched |
     """Mismatches worth a line in the report, though not an error: the map and the latched
     factors are in normalised units, so they apply to any geometry, but were tuned on another;
     a map derived in a mode that gives the factor back later than the run's `mode`."""
-    from mca_cli.config.yamlio import file_sha256
+    from mca_cli.config.yamlio import content_sha256, file_sha256
+
+    def other(path: Path, file_sha: str, content_sha: str) -> bool:
+        """The map names another file than `path`: its bytes differ, and so does its content
+        where the map recorded it (a comment added is the same input)."""
+        if not file_sha or file_sha == file_sha256(path):
+            return False
+        return not content_sha or content_sha != content_sha256(path)
 
     notes = []
     geo_sha = file_sha256(gp)
-    if the_map.geometry_sha256 and the_map.geometry_sha256 != geo_sha:
+    if other(gp, the_map.geometry_sha256, the_map.geometry_content_sha256):
         notes.append(f"map {mp.name} was generated from another geometry than {gp.name} "
                      "(its corridor was not derived from this simulator's limits)")
-    if the_map.washout_sha256 and the_map.washout_sha256 != file_sha256(wp):
+    if other(wp, the_map.washout_sha256, the_map.washout_content_sha256):
         notes.append(f"map {mp.name} was derived for another washout than {wp.name} "
                      "(its path limits, floors and corridor were not derived for these gains)")
     derived = the_map.derived_mode

@@ -46,6 +46,10 @@ class ScaleMap:
     # The high-level unit's mode the battery ran in (latch, release or restore), if derived (None:
     # not derived); a map derived before the mode was recorded counts as derived in release mode.
     derived_mode: str | None = None
+    # The same two files' content hashes (yamlio.content_sha256: comments and layout aside), if
+    # recorded: a file whose bytes differ but whose content does not is the same input.
+    geometry_content_sha256: str = ""
+    washout_content_sha256: str = ""
 
 
 def _axis(keys: Keys, key: str) -> np.ndarray:
@@ -136,7 +140,9 @@ def map_from_mapping(data: dict, source: str) -> ScaleMap:
                     tilt_rate_limit_radps=None if tilt_rate is None else float(tilt_rate),
                     translation_limit_mps2=trans_limit, rotation_limit_radps=rot_limit,
                     battery_max_excursion=battery[0], battery_max_velocity=battery[1],
-                    derived_mode=derived_mode)
+                    derived_mode=derived_mode,
+                    **{k: made[k] for k in ("geometry_content_sha256", "washout_content_sha256")
+                       if isinstance(made.get(k), str)})
 
 
 def _derived_mode(keys: Keys, derived, battery) -> str | None:

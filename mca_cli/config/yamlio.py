@@ -170,6 +170,20 @@ def _parse(text: str):
 PURE_PYTHON_BYTES = 8 << 10
 
 
+def content_sha256(path: str | Path) -> str:
+    """Hex SHA-256 of a YAML file's content, its comments and layout aside: of its mapping read
+    as every config is (read_yaml_mapping), written as sorted JSON. "" for a file that does not
+    read as a mapping (its file hash is then what is compared)."""
+    import json
+
+    try:
+        data = read_yaml_mapping(path)
+    except InputError:
+        return ""
+    text = json.dumps(data, sort_keys=True, default=str, ensure_ascii=False)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
 def file_sha256(path: str | Path) -> str:
     """Hex SHA-256 of a file's bytes (recorded in latched-parameter files)."""
     digest = hashlib.sha256()
