@@ -226,7 +226,23 @@ def test_check_names_accelerations_logged_in_g(tmp_path, capsys):
     assert code == 0 and "look like they are in g" not in out, out
     log, prof = _speed_log(tmp_path / "m.csv")
     code, out, err = run_cli(["check", log, "--profile", prof], capsys)
-    assert code == 0 and "look like they are in g" not in out
+    assert code == 0 and "look like" not in out and "looks like" not in out and "warning" not in out
+    # the speed in km/h read as m/s: v and dv/dt 3.6 times too large
+    prof.write_text(prof.read_text().replace("speed: {column: v}", "speed: {column: v, scale: 3.6}"))
+    code, out, err = run_cli(["check", log, "--profile", prof], capsys)
+    assert "warning: ax is 0.278 times dv/dt" in out and "the speed looks like it is in km/h" in out, out
+
+
+def test_check_names_a_speed_beyond_any_vehicle_without_a_float_warning(tmp_path, capsys):
+    """A speed column of 1e300 (a logger's fill value): one warning that names the speed and the
+    unit key, and the sign checks undefined, not numpy's overflow warning."""
+    log, prof = _speed_log(tmp_path / "s.csv")
+    text = log.read_text().splitlines()
+    text[100] = ",".join(text[100].split(",")[:-1] + ["1e300"])
+    log.write_text("\n".join(text) + "\n")
+    code, out, err = run_cli(["check", log, "--profile", prof], capsys)
+    assert code == 0 and "warning: the speed reaches 1e+300 m/s, beyond any road or race vehicle" in out
+    assert "overflow" not in out + err and "check.py" not in out + err, out + err
 
 
 def test_check_channel_statistics_by_hand(tmp_path):

@@ -142,38 +142,55 @@ def check_log(log: Path, profile=None, repair=None, rate_hz: float = 100.0) -> C
         series.append(slow.finish())
         g = np.concatenate([s[0] for s in series])
         xs = np.vstack([s[1] for s in series])
+        lo, hi, _ = res.channels[SPEED_COLUMN]
+        if max(abs(lo), abs(hi)) > MAX_SPEED_MPS:
+            res.notes.append(f"warning: the speed reaches {max(abs(lo), abs(hi)):.4g} m/s, beyond any road or race "
+                             f"vehicle (expected at most {MAX_SPEED_MPS:g} m/s; km/h read as m/s is 3.6 times the "
+                             "speed: set speed.unit)")
         if g.size >= 3:
             ax, ay, wz, v = xs.T
-            res.corr_ay_vwz = _corr(ay, v * wz)
-            res.corr_ax_dvdt = _corr(ax, np.gradient(v, g))
-            res.notes += _unit_warnings(((ax, np.gradient(v, g), res.corr_ax_dvdt, "ax", "dv/dt"),
-                                         (ay, v * wz, res.corr_ay_vwz, "ay", "v*wz")))
+            with np.errstate(all="ignore"):   # a speed at the edge of the floats: no check, not a warning
+                res.corr_ay_vwz = _corr(ay, v * wz)
+                res.corr_ax_dvdt = _corr(ax, np.gradient(v, g))
+                res.notes += _unit_warnings(((ax, np.gradient(v, g), res.corr_ax_dvdt, "ax", "dv/dt"),
+                                             (ay, v * wz, res.corr_ay_vwz, "ay", "v*wz")))
     return res
 
 
-# An accelerometer logged in g and read as m/s² follows the speed's kinematics at 1/g ≈ 0.10 of
-# their size. Between these bounds the slope is a unit, not a calibration.
-G_SLOPE = (0.05, 0.2)
+MAX_SPEED_MPS = 150.0   # 540 km/h: above any car's top speed
+
+
+# A unit read as another makes a channel follow the speed's kinematics at a fixed ratio: 1/g for
+# accelerations logged in g, 1/3.6 for a speed in km/h (v and dv/dt both 3.6 times too large),
+# 1/2.237 for mph, and the products. Within 20 % of one of them the slope is a unit, not a
+# calibration (a mounting tilt or a tyre's slip changes it by a few per cent).
+UNIT_SLOPES = ((1 / G, "the accelerations look like they are in g, read as m/s² (set accel.unit: g"),
+               (1 / 3.6, "the speed looks like it is in km/h, read as m/s (set speed.unit: km/h"),
+               (1 / 2.23694, "the speed looks like it is in mph, read as m/s (set speed.unit: mph"),
+               (1 / (3.6 * G), "the accelerations look like g and the speed like km/h (set accel.unit: g and "
+                               "speed.unit: km/h"))
+UNIT_SLOPE_TOLERANCE = 0.2
 
 
 def _unit_warnings(pairs) -> list[str]:
     """A warning when a channel that agrees in sign with the speed's kinematics (correlation at
-    least SIGN_CLEAR) is about 1/g of them in size: accelerations in g read as m/s²."""
+    least SIGN_CLEAR) is one of UNIT_SLOPES times their size."""
     out = []
     for a, b, r, name, ref in pairs:
         b = b - b.mean()
         den = float((b * b).sum())
-        if r is None or r < SIGN_CLEAR or den == 0.0:
+        if r is None or r < SIGN_CLEAR or not den > 0.0:
             continue
         slope = float(((a - a.mean()) * b).sum() / den)
-        if G_SLOPE[0] < slope < G_SLOPE[1]:
-            out.append(f"warning: {name} is {slope:.3f} times {ref} (expected near 1; 1/g = {1 / G:.3f}): the "
-                       "accelerations look like they are in g, read as m/s² (set accel.unit: g in a profile, "
-                       "docs/input-profiles.md)")
+        for unit, says in UNIT_SLOPES:
+            if abs(slope / unit - 1.0) < UNIT_SLOPE_TOLERANCE:
+                out.append(f"warning: {name} is {slope:.3f} times {ref} (expected near 1): {says} in a profile, "
+                           "docs/input-profiles.md)")
     return out
 
 
 def _corr(a: np.ndarray, b: np.ndarray) -> float | None:
     a, b = a - a.mean(), b - b.mean()
     den = float(np.sqrt((a * a).sum() * (b * b).sum()))
-    return float((a * b).sum() / den) if den > 0 else None
+    r = float((a * b).sum() / den) if den > 0 else None
+    return r if r is not None and np.isfinite(r) else None
