@@ -75,15 +75,20 @@ MAX_AXIS = 10.0
 
 def _number_array(keys: Keys, key: str, value, ndim: int) -> np.ndarray:
     rows = value if ndim == 2 and isinstance(value, list) else [value]
-    if not all(isinstance(row, list) and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in row)
-               for row in rows):   # np.asarray would read '1' and true as numbers
-        raise keys.error(key, f"expected {'a list' if ndim == 1 else 'a list of rows'} of numbers")
+    for i, row in enumerate(rows):
+        if not isinstance(row, list):
+            raise keys.error(f"{key}[{i}]" if ndim == 2 else key,
+                             f"expected {'a list' if ndim == 1 else 'a row (a list)'} of numbers, got {shown(row)}")
+        for j, x in enumerate(row):   # np.asarray would read '1' and true as numbers
+            if not isinstance(x, (int, float)) or isinstance(x, bool) or not np.isfinite(x):
+                where = f"{key}[{i}][{j}]" if ndim == 2 else f"{key}[{j}]"
+                raise keys.error(where, f"expected a finite number, got {shown(x)}")
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         raise keys.error(key, f"expected {'a list' if ndim == 1 else 'a list of rows'} of numbers") from None
-    if arr.ndim != ndim or not np.all(np.isfinite(arr)):
-        raise keys.error(key, f"expected {'a list' if ndim == 1 else 'a list of equal-length rows'} of finite numbers")
+    if arr.ndim != ndim:
+        raise keys.error(key, f"expected {'a list' if ndim == 1 else 'a list of equal-length rows'} of numbers")
     return arr
 
 
