@@ -13,7 +13,7 @@ from mca_cli.config.geometry import Geometry
 from mca_cli.config.scalemap import ScaleMap, generate_map, map_to_mapping
 from mca_cli.config.washout import WashoutConfig
 from mca_cli.config.yamlio import content_sha256, file_sha256
-from mca_cli.errors import InputError, MCAWarning
+from mca_cli.errors import MCAWarning
 from mca_cli.io.outputs import staged_file
 
 # The plain stopping-distance rule's settings when some are given on the command line and
@@ -39,14 +39,9 @@ def write_generated_map(geometry: Geometry, geometry_path: Path, washout: Washou
     else:
         from mca_cli.core.map_derivation import derive_map
 
-        try:
-            smap, derivation = derive_map(geometry, washout, a_stop_mps2=settings.get("a_stop"),
-                                          filter_floor=settings.get("filter_floor") or 0.4,
-                                          progress=settings.get("progress"))
-        except InputError as err:   # "no safe map" is the platform's: name its file
-            if err.source is not None:
-                raise
-            raise InputError(Path(geometry_path).name, None, err.problem) from None
+        smap, derivation = derive_map(geometry, washout, a_stop_mps2=settings.get("a_stop"),
+                                      filter_floor=settings.get("filter_floor") or 0.4,
+                                      progress=settings.get("progress"))
         smap = _named(smap, geometry, washout)
         data = map_to_mapping(smap, made, derivation.to_mapping())
     smap = replace(smap, **{k: made[k] for k in ("geometry_sha256", "washout_sha256", "geometry_content_sha256",
