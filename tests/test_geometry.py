@@ -155,6 +155,21 @@ def test_error_unknown_key(tmp_path, where, key, shown):
     assert "unknown" in msg
 
 
+@pytest.mark.parametrize("present, missing, hint", [
+    ("max_lenght", "max_length", "(there is a key 'max_lenght': a misspelling?)"),   # two letters swapped
+    ("maxlength", "max_length", "(there is a key 'maxlength': a misspelling?)"),     # one dropped
+    ("min_lenght", "min_length", "(there is a key 'min_lenght': a misspelling?)"),
+    (None, "min_length", None),   # max_length is two slips from min_length: another key, no hint
+])
+def test_a_missing_key_names_a_key_one_slip_away(tmp_path, present, missing, hint):
+    data = copy.deepcopy(GOOD)
+    value = data["actuator"].pop(missing)
+    if present is not None:
+        data["actuator"][present] = value
+    msg = _expect_error(tmp_path, data, f"key 'actuator.{missing}': missing")
+    assert (hint in msg) if hint else "misspelling" not in msg, msg
+
+
 @pytest.mark.parametrize("path, shown", [
     (("neutral_height",), "neutral_height"),
     (("actuator", "min_length"), "actuator.min_length"),

@@ -234,12 +234,12 @@ class Keys:
         return self.data[key]
 
     def _near_miss(self, key: str) -> str:
-        """For a missing key: the key of this mapping that looks like a misspelling of it, if any
-        (the same letters give or take two, not a key read or known here)."""
-        import difflib
-
-        others = [str(k) for k in self.data if k not in self._used]
-        close = difflib.get_close_matches(key, others, n=1, cutoff=0.75)
+        """For a missing key: a key of this mapping one typing slip away from it (a letter added,
+        dropped, changed, or two swapped: max_lenght for max_length), not yet read here. Two
+        slips apart are more often two keys (min_length and max_length)."""
+        if len(key) < 4:
+            return ""
+        close = [str(k) for k in self.data if k not in self._used and _one_slip(key, str(k))]
         return f" (there is a key '{close[0]}': a misspelling?)" if close else ""
 
     def number(self, key: str, default: Any = ..., *, positive: bool = False,
@@ -297,6 +297,20 @@ class Keys:
             names = sorted({str(k) for k in self._used} | set(known))
             expected = f"expected one of {', '.join(names)}" if names else "expected no keys here"
             raise InputError(self.source, self._where(shown(str(unknown[0]))[1:-1]), f"unknown key ({expected})")
+
+
+def _one_slip(a: str, b: str) -> bool:
+    """Whether b is a at most one edit away: an insertion, deletion, substitution, or a swap of
+    two neighbouring characters (the optimal string alignment distance is 1)."""
+    if a == b or abs(len(a) - len(b)) > 1:
+        return False
+    if len(a) == len(b):
+        diff = [i for i in range(len(a)) if a[i] != b[i]]
+        return len(diff) == 1 or (len(diff) == 2 and diff[1] == diff[0] + 1
+                                  and a[diff[0]] == b[diff[1]] and a[diff[1]] == b[diff[0]])
+    short, long_ = (a, b) if len(a) < len(b) else (b, a)
+    i = next((i for i in range(len(short)) if short[i] != long_[i]), len(short))
+    return short[i:] == long_[i + 1:]
 
 
 def np_isfinite(value: float) -> bool:
