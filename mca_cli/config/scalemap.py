@@ -74,21 +74,32 @@ MAX_AXIS = 10.0
 
 
 def _number_array(keys: Keys, key: str, value, ndim: int) -> np.ndarray:
-    rows = value if ndim == 2 and isinstance(value, list) else [value]
+    """A list (ndim 1) or a list of rows (ndim 2) of finite numbers; a cell that is not one is
+    named by its place, key[j] or key[i][j]."""
+    what = "a list" if ndim == 1 else "a list of equal-length rows"
+    if not isinstance(value, list):
+        raise keys.error(key, f"expected {what} of numbers, got {shown(value)}")
+    rows = value if ndim == 2 else [value]
+
+    def place(i, j):
+        return f"{key}[{i}][{j}]" if ndim == 2 else f"{key}[{j}]"
+
     for i, row in enumerate(rows):
         if not isinstance(row, list):
-            raise keys.error(f"{key}[{i}]" if ndim == 2 else key,
-                             f"expected {'a list' if ndim == 1 else 'a row (a list)'} of numbers, got {shown(row)}")
+            raise keys.error(f"{key}[{i}]", f"expected a row (a list) of numbers, got {shown(row)}")
         for j, x in enumerate(row):   # np.asarray would read '1' and true as numbers
-            if not isinstance(x, (int, float)) or isinstance(x, bool) or not np.isfinite(x):
-                where = f"{key}[{i}][{j}]" if ndim == 2 else f"{key}[{j}]"
-                raise keys.error(where, f"expected a finite number, got {shown(x)}")
+            if not isinstance(x, (int, float)) or isinstance(x, bool):
+                raise keys.error(place(i, j), f"expected a finite number, got {shown(x)}")
     try:
         arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise keys.error(key, f"expected {'a list' if ndim == 1 else 'a list of rows'} of numbers") from None
+    except (TypeError, ValueError, OverflowError):   # ragged rows; an integer beyond the floats
+        raise keys.error(key, f"expected {what} of finite numbers") from None
     if arr.ndim != ndim:
-        raise keys.error(key, f"expected {'a list' if ndim == 1 else 'a list of equal-length rows'} of numbers")
+        raise keys.error(key, f"expected {what} of numbers")
+    bad = np.argwhere(~np.isfinite(arr.reshape(len(rows), -1)))
+    if bad.size:
+        i, j = (int(x) for x in bad[0])
+        raise keys.error(place(i, j), f"expected a finite number, got {shown(rows[i][j])}")
     return arr
 
 
