@@ -226,9 +226,10 @@ def test_wide_and_compact_platforms(setup, test_drives):
 
 
 def test_actuators_too_slow_for_any_cue_get_no_map(setup):
-    """At 1 mm/s the derived path limits would be a tenth of a perception threshold and less, and
-    round to 0 in the map file, which the loader refuses: no map, one line that says why. At
-    1 cm/s the path limits are above those minimums, and read back from a map file as derived."""
+    """At 1 mm/s the derived path limits would be a fifteenth of a perception threshold and less:
+    no cue, so no map, and one line that says why (at 1e-9 m/s they were written to the map file
+    as 0, which its loader refused). At 1 cm/s the path limits are above those minimums, and read
+    back from a map file as derived."""
     from mca_cli.core.map_derivation import path_limits
 
     slow = replace(setup.geometry, max_velocity_mps=0.001)

@@ -54,7 +54,11 @@ TRIGGERS = (0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2)   # predicted |e| where down
 VELOCITY_TRIGGERS = (0.95, 0.85, 0.75, 0.65, 0.55)      # |v|/v_max where it starts at any excursion
 FULLS = (1.0, 0.9)
 SCORE_TOLERANCE = 0.002
-MIN_PATH_LIMITS = (0.1, 0.01, 0.1)   # the least tilt rate [deg/s], translation [m/s^2], rotation [deg/s] limit
+# The least path limits that still give a cue: a fifteenth and less of the perception thresholds
+# (0.17 m/s², 2.6–3.6 °/s: configs/cost.yaml), and far above the 1e-4 the map file keeps.
+MIN_TILT_RATE_DEGPS = 0.1
+MIN_TRANSLATION_LIMIT_MPS2 = 0.01
+MIN_ROTATION_LIMIT_DEGPS = 0.1
 
 
 @dataclass(frozen=True)
@@ -200,16 +204,15 @@ def path_limits(geometry: Geometry, washout: WashoutConfig, *, tilt_reserve: flo
             kappa[d] = float(np.clip(room / speed, 0.0, 1.0))
     limits = PathLimits(float(tilt), float(tilt_rate), tuple(float(x) for x in kappa[:3] * np.asarray(t.limit_mps2)),
                         tuple(float(x) for x in kappa[3:] * np.asarray(washout.rotation.limit_radps)))
-    # Limits this small are no cue (a tenth of a perception threshold and less), and would be
-    # written to the map file as 0, which no loader takes.
-    slowest = min(np.degrees(limits.tilt_rate_radps) / MIN_PATH_LIMITS[0], min(limits.translation_mps2) /
-                  MIN_PATH_LIMITS[1], np.degrees(min(limits.rotation_radps)) / MIN_PATH_LIMITS[2])
-    if slowest < 1.0:
+    if (np.degrees(limits.tilt_rate_radps) < MIN_TILT_RATE_DEGPS
+            or min(limits.translation_mps2) < MIN_TRANSLATION_LIMIT_MPS2
+            or np.degrees(min(limits.rotation_radps)) < MIN_ROTATION_LIMIT_DEGPS):
         raise InputError(None, source, f"no safe map: at max_velocity {vmax:g} m/s the actuators leave no room for "
                          f"a cue (tilt rate {np.degrees(tilt_rate):.3g} deg/s, translation soft limits down to "
                          f"{min(limits.translation_mps2):.3g} m/s^2, rotation to "
                          f"{np.degrees(min(limits.rotation_radps)):.3g} deg/s; expected at least "
-                         f"{MIN_PATH_LIMITS[0]:g} deg/s, {MIN_PATH_LIMITS[1]:g} m/s^2, {MIN_PATH_LIMITS[2]:g} deg/s)")
+                         f"{MIN_TILT_RATE_DEGPS:g} deg/s, {MIN_TRANSLATION_LIMIT_MPS2:g} m/s^2, "
+                         f"{MIN_ROTATION_LIMIT_DEGPS:g} deg/s)")
     return held, limits
 
 
