@@ -371,12 +371,14 @@ def _write_map(out: Path, setup: Setup, found, washout_text: str) -> Path:
     import yaml
 
     from mca_cli.config.scalemap import map_to_mapping
-    from mca_cli.config.yamlio import file_sha256
+    from mca_cli.config.yamlio import content_sha256, file_sha256, mapping_sha256
     from mca_cli.io.outputs import staged_file
 
     path = out.with_name(out.stem + ".map.yaml")
     made = {"geometry": setup.geometry_path.name, "geometry_sha256": file_sha256(setup.geometry_path),
-            "washout": out.name, "washout_sha256": hashlib.sha256(washout_text.encode("utf-8")).hexdigest()}
+            "geometry_content_sha256": content_sha256(setup.geometry_path),
+            "washout": out.name, "washout_sha256": hashlib.sha256(washout_text.encode("utf-8")).hexdigest(),
+            "washout_content_sha256": mapping_sha256(yaml.safe_load(washout_text))}
     from mca_cli.core.map_derivation import RULE
 
     smap = replace(found.best.smap, name=f"{setup.geometry.name}-{found.washout.name}-derived", rule=RULE)

@@ -86,17 +86,13 @@ def _input_notes(gp: Path, wp: Path, mp: Path, the_map: ScaleMap, lat: Latched |
     """Mismatches worth a line in the report, though not an error: the map and the latched
     factors are in normalised units, so they apply to any geometry, but were tuned on another;
     a map derived in a mode that gives the factor back later than the run's `mode`."""
-    from mca_cli.config.yamlio import content_sha256, file_sha256
+    from mca_cli.config.yamlio import file_sha256, same_input
 
     def other(path: Path, file_sha: str, content_sha: str) -> bool:
-        """The map names another file than `path`: its bytes differ, and so does its content
-        where the map recorded it (a comment added is the same input)."""
-        if not file_sha or file_sha == file_sha256(path):
-            return False
-        return not content_sha or content_sha != content_sha256(path)
+        """The map records a file, and not this one (yamlio.same_input)."""
+        return bool(file_sha) and not same_input(path, file_sha, content_sha)
 
     notes = []
-    geo_sha = file_sha256(gp)
     if other(gp, the_map.geometry_sha256, the_map.geometry_content_sha256):
         notes.append(f"map {mp.name} was generated from another geometry than {gp.name} "
                      "(its corridor was not derived from this simulator's limits)")
@@ -111,7 +107,7 @@ def _input_notes(gp: Path, wp: Path, mp: Path, the_map: ScaleMap, lat: Latched |
     for line in notes:  # the user may mean it: a line on stderr, not an error
         warnings.warn(MCAWarning(line), stacklevel=3)
     if lat is not None:
-        if lat.geometry_sha256 != geo_sha:
+        if lat.geometry_sha256 != file_sha256(gp):
             notes.append(f"latched parameters {Path(lat.source).name} were made for another geometry "
                          "(accepted with --force-params)")
         if lat.washout_sha256 != file_sha256(wp):

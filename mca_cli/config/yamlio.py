@@ -174,14 +174,26 @@ def content_sha256(path: str | Path) -> str:
     """Hex SHA-256 of a YAML file's content, its comments and layout aside: of its mapping read
     as every config is (read_yaml_mapping), written as sorted JSON. "" for a file that does not
     read as a mapping (its file hash is then what is compared)."""
-    import json
-
     try:
-        data = read_yaml_mapping(path)
+        return mapping_sha256(read_yaml_mapping(path))
     except InputError:
         return ""
+
+
+def mapping_sha256(data: Mapping) -> str:
+    """Hex SHA-256 of a config's mapping written as sorted JSON (what content_sha256 hashes)."""
+    import json
+
     text = json.dumps(data, sort_keys=True, default=str, ensure_ascii=False)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def same_input(path: str | Path, file_sha: str, content_sha: str) -> bool:
+    """Whether the file at `path` is the one recorded by its hashes: the same bytes, or, where the
+    content's hash was recorded too, the same content (a comment added is the same input)."""
+    if file_sha == file_sha256(path):
+        return True
+    return bool(content_sha) and content_sha == content_sha256(path)
 
 
 def file_sha256(path: str | Path) -> str:
