@@ -91,7 +91,7 @@ SIGN_CLEAR = 0.5
 def sign_verdict(r: float | None, agrees: str, wrong: str) -> str:
     """What a sign check's correlation r says, in words that match its value."""
     if r is None:
-        return "undefined (a constant signal), the check cannot tell"
+        return "undefined (a constant signal, or values beyond the floats), the check cannot tell"
     if r >= SIGN_CLEAR:
         return f"consistent ({agrees}; expected near +1)"
     if r <= -SIGN_CLEAR:
@@ -150,10 +150,11 @@ def check_log(log: Path, profile=None, repair=None, rate_hz: float = 100.0) -> C
         if g.size >= 3:
             ax, ay, wz, v = xs.T
             with np.errstate(all="ignore"):   # a speed at the edge of the floats: no check, not a warning
-                res.corr_ay_vwz = _corr(ay, v * wz)
-                res.corr_ax_dvdt = _corr(ax, np.gradient(v, g))
-                res.notes += _unit_warnings(((ax, np.gradient(v, g), res.corr_ax_dvdt, "ax", "dv/dt"),
-                                             (ay, v * wz, res.corr_ay_vwz, "ay", "v*wz")))
+                dvdt, vwz = np.gradient(v, g), v * wz
+                res.corr_ay_vwz = _corr(ay, vwz)
+                res.corr_ax_dvdt = _corr(ax, dvdt)
+                res.notes += _unit_warnings(((ax, dvdt, res.corr_ax_dvdt, "ax", "dv/dt"),
+                                             (ay, vwz, res.corr_ay_vwz, "ay", "v*wz")))
     return res
 
 
