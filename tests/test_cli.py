@@ -141,6 +141,14 @@ def test_runin_then_params_replay_and_geometry_check(tmp_path, capsys):
     # ... unless forced
     assert mca("replay", HIGHWAY, "--params", lat, "--geometry", other, "--force-params", "--out",
                tmp_path / "x", "-q", "--no-plots") == 0
+    # the same geometry with a comment added is the same geometry: accepted, without a note
+    commented = tmp_path / "commented.yaml"
+    commented.write_text("# our rig, as delivered\n" + defaults.geometry_path().read_text())
+    capsys.readouterr()
+    assert mca("replay", HIGHWAY, "--params", lat, "--geometry", commented, "--out", tmp_path / "y", "-q",
+               "--no-plots") == 0
+    assert "another" not in capsys.readouterr().err
+    assert not [n for n in json.loads((tmp_path / "y" / "report.json").read_text())["notes"] if "latched" in n]
 
 
 def test_map_generate_and_show(tmp_path):

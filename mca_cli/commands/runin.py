@@ -21,7 +21,7 @@ def runin(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = S
     (config/latched.py's form). The run-in always latches: `setup.mode` is not an option of it."""
     from mca_cli.config.latched import Latched, latched_to_mapping
     from mca_cli.io.latched_file import write_latched
-    from mca_cli.config.yamlio import file_sha256
+    from mca_cli.config.yamlio import content_sha256, file_sha256
     from mca_cli.io.outputs import check_out_file
 
     out = Path(out)
@@ -37,8 +37,9 @@ def runin(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = S
     for rec, p in zip(records, files):
         rec["file"] = p.name
         rec["sha256"] = file_sha256(p)
-    lat = Latched(scale, filt, setup.geometry.name, file_sha256(setup.geometry_path),
-                  file_sha256(setup.washout_path), file_sha256(setup.map_path), tuple(p.name for p in files))
+    used = (setup.geometry_path, setup.washout_path, setup.map_path)
+    lat = Latched(scale, filt, setup.geometry.name, *(file_sha256(p) for p in used), tuple(p.name for p in files),
+                  "", *(content_sha256(p) for p in used))
     data = latched_to_mapping(lat, geometry_path=setup.geometry_path, washout_path=setup.washout_path,
                               map_path=setup.map_path, drives=records)
     write_latched(out, data)

@@ -9,13 +9,14 @@ from pathlib import Path
 
 from mca_cli import __version__
 from mca_cli.errors import InputError
-from mca_cli.config.yamlio import Keys, file_sha256, read_yaml_mapping, shown
+from mca_cli.config.yamlio import Keys, read_yaml_mapping, same_input, shown
 
 
 @dataclass(frozen=True)
 class Latched:
     """Latched adaptive factors (scale, filter factor in (0, 1]) and what they were made with: the
-    geometry, washout and map (by SHA-256) and the run-in drives."""
+    geometry, washout and map (by SHA-256 of their bytes and, where recorded, of their content:
+    yamlio.same_input) and the run-in drives."""
 
     scale: float
     filter_factor: float
@@ -25,6 +26,9 @@ class Latched:
     map_sha256: str
     drives: tuple[str, ...]
     source: str = ""
+    geometry_content_sha256: str = ""
+    washout_content_sha256: str = ""
+    map_content_sha256: str = ""
 
 
 def latched_to_mapping(lat: Latched, *, geometry_path, washout_path, map_path, drives: list[dict]) -> dict:
@@ -37,12 +41,23 @@ def latched_to_mapping(lat: Latched, *, geometry_path, washout_path, map_path, d
         "scale": round(lat.scale, 9),
         "filter_factor": round(lat.filter_factor, 9),
         "made_with": {
-            "geometry": {"file": Path(geometry_path).name, "name": lat.geometry_name, "sha256": lat.geometry_sha256},
-            "washout": {"file": Path(washout_path).name, "sha256": lat.washout_sha256},
-            "map": {"file": Path(map_path).name, "sha256": lat.map_sha256},
+            "geometry": {"file": Path(geometry_path).name, "name": lat.geometry_name, "sha256": lat.geometry_sha256,
+                         **_content(lat.geometry_content_sha256)},
+            "washout": {"file": Path(washout_path).name, "sha256": lat.washout_sha256,
+                        **_content(lat.washout_content_sha256)},
+            "map": {"file": Path(map_path).name, "sha256": lat.map_sha256, **_content(lat.map_content_sha256)},
         },
         "drives": drives,
     }
+
+
+def _content(sha: str) -> dict:
+    return {"content_sha256": sha} if sha else {}
+
+
+def _content_sha(section: Keys) -> str:
+    """A made_with entry's content_sha256 ("" when the file was written before it was recorded)."""
+    return section.text("content_sha256") if section.has("content_sha256") else ""
 
 
 def load_latched(path: str | Path, *, geometry_path, force: bool = False) -> Latched:
@@ -66,14 +81,14 @@ def load_latched(path: str | Path, *, geometry_path, force: bool = False) -> Lat
     geo = made.section("geometry")
     geo.raw("file", None)
     gname = geo.text("name", "?")
-    gsha = geo.text("sha256")
-    wsha = made.section("washout").text("sha256")
-    msha = made.section("map").text("sha256")
+    gsha, gcsha = geo.text("sha256"), _content_sha(geo)
+    wash, mp = made.section("washout"), made.section("map")
+    wsha, wcsha = wash.text("sha256"), _content_sha(wash)
+    msha, mcsha = mp.text("sha256"), _content_sha(mp)
     keys.reject_unknown()
-    actual = file_sha256(geometry_path)
-    if gsha != actual and not force:
+    if not same_input(geometry_path, gsha, gcsha) and not force:
         raise InputError(src, "key 'made_with.geometry.sha256'",
                          f"made for another geometry ('{gname}'), not for {Path(geometry_path).name}; "
                          "run `mca runin` again for this geometry, or pass --force-params")
     drives = tuple(str(d.get("file", d)) if isinstance(d, dict) else str(d) for d in drive_list)
-    return Latched(scale, filt, gname, gsha, wsha, msha, drives, src)
+    return Latched(scale, filt, gname, gsha, wsha, msha, drives, src, gcsha, wcsha, mcsha)

@@ -86,7 +86,7 @@ def _input_notes(gp: Path, wp: Path, mp: Path, the_map: ScaleMap, lat: Latched |
     """Mismatches worth a line in the report, though not an error: the map and the latched
     factors are in normalised units, so they apply to any geometry, but were tuned on another;
     a map derived in a mode that gives the factor back later than the run's `mode`."""
-    from mca_cli.config.yamlio import file_sha256, same_input
+    from mca_cli.config.yamlio import same_input
 
     def other(path: Path, file_sha: str, content_sha: str) -> bool:
         """The map records a file, and not this one (yamlio.same_input)."""
@@ -107,12 +107,12 @@ def _input_notes(gp: Path, wp: Path, mp: Path, the_map: ScaleMap, lat: Latched |
     for line in notes:  # the user may mean it: a line on stderr, not an error
         warnings.warn(MCAWarning(line), stacklevel=3)
     if lat is not None:
-        if lat.geometry_sha256 != file_sha256(gp):
+        if not same_input(gp, lat.geometry_sha256, lat.geometry_content_sha256):
             notes.append(f"latched parameters {Path(lat.source).name} were made for another geometry "
                          "(accepted with --force-params)")
-        if lat.washout_sha256 != file_sha256(wp):
+        if not same_input(wp, lat.washout_sha256, lat.washout_content_sha256):
             notes.append(f"latched parameters {Path(lat.source).name} were made with another washout than {wp.name}")
-        if lat.map_sha256 != file_sha256(mp):
+        if not same_input(mp, lat.map_sha256, lat.map_content_sha256):
             notes.append(f"latched parameters {Path(lat.source).name} were made with another map than {mp.name}")
     return tuple(notes)
 
