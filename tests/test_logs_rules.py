@@ -242,3 +242,18 @@ def test_the_first_problem_in_row_order_is_reported(tmp_path):
     path.write_text("\n".join(lines) + "\n")
     with pytest.raises(InputError, match="row 301: expected 7 fields"):
         read_drive(path)
+
+
+def test_a_log_whose_rate_changes_is_named_so_not_as_a_gap(tmp_path, capsys):
+    """60 s at 1 kHz, then 60 s at 100 Hz: 6000 steps ten times the median, which one gap is not;
+    one pause of 2 s in the same log is a gap."""
+    t = np.concatenate([np.arange(60_000) * 0.001, 60.0 + np.arange(1, 6001) * 0.01])
+    m = np.zeros((t.size, 6))
+    path = _write(tmp_path / "r.csv", t, m)
+    code, out, err = run_cli(["check", path], capsys)
+    assert code == 2 and "the time step changes: 6000 steps of 10x the median step" in err, err
+    assert "after row 60001" in err and err.count("\n") == 1
+    t2 = np.concatenate([np.arange(60_000) * 0.001, 62.0 + np.arange(60_000) * 0.001])
+    path = _write(tmp_path / "g.csv", t2, np.zeros((t2.size, 6)))
+    code, out, err = run_cli(["check", path], capsys)
+    assert code == 2 and "gap in the recording: a step of 2.001 s" in err, err

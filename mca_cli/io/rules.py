@@ -33,6 +33,9 @@ MAX_ABS_RATE_RADPS = 1000.0
 # as one sample every 10 s. A drive longer than 48 h is a wrong time unit, not a drive (a
 # millisecond log read as seconds lasts 1000 times its length: beyond 48 h after 173 s).
 MIN_STEP_S = 1e-5
+# A log with this many steps of GAP_FACTOR times its median or more changed its rate (or keeps
+# dropping out): named so, not as one gap
+RATE_CHANGE_STEPS = 100
 MAX_STEP_S = 1.0
 MAX_SPEED_STEP_S = 10.0
 MAX_DURATION_S = 48 * 3600.0
@@ -213,6 +216,13 @@ class TimeRules:
         hit = self.steps.first_at_or_above(gap_bin) if k > 0 else None
         if hit is not None:
             line, prev, dt = hit
+            long_steps = int(self.steps.counts[gap_bin:].sum())
+            if long_steps >= RATE_CHANGE_STEPS:   # not one pause: the logger's rate changed
+                raise InputError(self.src, row_place(line, self.column),
+                                 f"the time step changes: {long_steps} steps of {GAP_FACTOR:g}x the median step "
+                                 f"of {median:.2g} s or more, the first of {dt:.6g} s after row {prev} (a change of the "
+                                 "logger's rate, or repeated gaps); expected continuous sampling at one rate (split "
+                                 "the log there)")
             raise InputError(self.src, row_place(line, self.column),
                              f"gap in the recording: a step of {dt:.6g} s after row {prev}, more "
                              f"than {GAP_FACTOR:g}x the median step of {median:.2g} s; expected continuous "
