@@ -10,7 +10,7 @@ from pathlib import Path
 import yaml
 
 from mca_cli.config.geometry import Geometry
-from mca_cli.config.scalemap import ScaleMap, generate_map, map_to_mapping
+from mca_cli.config.scalemap import SOURCE_HASHES, ScaleMap, generate_map, map_to_mapping
 from mca_cli.config.washout import WashoutConfig
 from mca_cli.config.yamlio import content_sha256, file_sha256
 from mca_cli.errors import MCAWarning
@@ -44,8 +44,7 @@ def write_generated_map(geometry: Geometry, geometry_path: Path, washout: Washou
                                       progress=settings.get("progress"))
         smap = _named(smap, geometry, washout)
         data = map_to_mapping(smap, made, derivation.to_mapping())
-    smap = replace(smap, **{k: made[k] for k in ("geometry_sha256", "washout_sha256", "geometry_content_sha256",
-                                                  "washout_content_sha256")})
+    smap = replace(smap, **{k: made[k] for k in SOURCE_HASHES})
     with staged_file(out) as tmp:
         tmp.write_text("# Adaptive scale map written by `mca map generate` (rows: excursion |e|, columns:\n"
                        "# velocity toward the nearer limit / max_velocity). docs/algorithm.md says how.\n"

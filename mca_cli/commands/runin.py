@@ -37,9 +37,10 @@ def runin(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = S
     for rec, p in zip(records, files):
         rec["file"] = p.name
         rec["sha256"] = file_sha256(p)
-    used = (setup.geometry_path, setup.washout_path, setup.map_path)
-    lat = Latched(scale, filt, setup.geometry.name, *(file_sha256(p) for p in used), tuple(p.name for p in files),
-                  "", *(content_sha256(p) for p in used))
+    g, w, m = setup.geometry_path, setup.washout_path, setup.map_path
+    lat = Latched(scale, filt, setup.geometry.name, file_sha256(g), file_sha256(w), file_sha256(m),
+                  tuple(p.name for p in files), geometry_content_sha256=content_sha256(g),
+                  washout_content_sha256=content_sha256(w), map_content_sha256=content_sha256(m))
     data = latched_to_mapping(lat, geometry_path=setup.geometry_path, washout_path=setup.washout_path,
                               map_path=setup.map_path, drives=records)
     write_latched(out, data)

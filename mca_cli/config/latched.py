@@ -91,4 +91,5 @@ def load_latched(path: str | Path, *, geometry_path, force: bool = False) -> Lat
                          f"made for another geometry ('{gname}'), not for {Path(geometry_path).name}; "
                          "run `mca runin` again for this geometry, or pass --force-params")
     drives = tuple(str(d.get("file", d)) if isinstance(d, dict) else str(d) for d in drive_list)
-    return Latched(scale, filt, gname, gsha, wsha, msha, drives, src, gcsha, wcsha, mcsha)
+    return Latched(scale, filt, gname, gsha, wsha, msha, drives, src, geometry_content_sha256=gcsha,
+                   washout_content_sha256=wcsha, map_content_sha256=mcsha)

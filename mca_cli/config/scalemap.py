@@ -150,15 +150,17 @@ def map_from_mapping(data: dict, source: str) -> ScaleMap:
         raise keys.error("rule", "expected a text")
     for arr in (e, v, scale, filt):
         arr.setflags(write=False)
-    sha = [made.get(k, "") for k in ("geometry_sha256", "washout_sha256")]
-    return ScaleMap(name, e, v, scale, filt, rule, *(x if isinstance(x, str) else "" for x in sha),
+    hashes = {k: made[k] for k in SOURCE_HASHES if isinstance(made.get(k), str)}
+    return ScaleMap(name, e, v, scale, filt, rule, **hashes,
                     tilt_angle_limit_rad=None if tilt_angle is None else float(tilt_angle),
                     tilt_rate_limit_radps=None if tilt_rate is None else float(tilt_rate),
                     translation_limit_mps2=trans_limit, rotation_limit_radps=rot_limit,
                     battery_max_excursion=battery[0], battery_max_velocity=battery[1],
-                    derived_mode=derived_mode,
-                    **{k: made[k] for k in ("geometry_content_sha256", "washout_content_sha256")
-                       if isinstance(made.get(k), str)})
+                    derived_mode=derived_mode)
+
+
+# The `generated_from` hashes a ScaleMap keeps (fields of the same names): the files' bytes and content
+SOURCE_HASHES = ("geometry_sha256", "washout_sha256", "geometry_content_sha256", "washout_content_sha256")
 
 
 def _derived_mode(keys: Keys, derived, battery) -> str | None:
