@@ -6,10 +6,13 @@ from __future__ import annotations
 import json
 
 import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from mca_cli.cli import main
 from mca_cli.io.drive import Drive, write_drive_csv
 from mca_cli.io.resample import _box_average, resample_drive
+from mca_cli.io.stream import load_drive
 
 
 def test_box_average_of_a_line_is_its_centre_value():
@@ -59,3 +62,24 @@ def test_replay_of_a_1khz_log_reports_the_averaging(tmp_path):
     rep = json.loads((tmp_path / "o" / "report.json").read_text())
     assert any("anti-alias" in n for n in rep["notes"])
     assert rep["max_excursion"] < 0.02, "the vibration must not move the platform"
+
+
+@settings(max_examples=40, deadline=None)
+@given(base_s=st.sampled_from([0.0, 3.6e3, 8.64e4, 1.7e9, 2.1e9]),
+       log_hz=st.sampled_from([50.0, 100.0, 120.0, 200.0, 250.0, 400.0, 1000.0]),
+       mca_hz=st.sampled_from([50.0, 100.0, 200.0]),
+       tenths=st.integers(30, 400))
+def test_a_log_stamped_in_epoch_seconds_keeps_its_last_grid_point(tmp_path_factory, base_s, log_hz, mca_hz,
+                                                                 tenths):
+    # the stamps of a log that starts at 1.7e9 s are 2.4e-7 s apart in their last place, so the
+    # duration read from them can fall short of the drive's whole steps by that much; every rate
+    # here is a multiple of 10 Hz, so a drive of whole tenths of a second ends on both grids
+    n_log = tenths * int(log_hz) // 10
+    t = base_s + np.arange(n_log + 1) / log_hz
+    folder = tmp_path_factory.mktemp("epoch")
+    log = folder / "epoch.csv"
+    rows = [f"{v:.6f},{0.3 * np.sin(k / log_hz):.5f},0,0,0,0,0" for k, v in enumerate(t)]
+    log.write_text("time,ax,ay,az,wx,wy,wz\n" + "\n".join(rows) + "\n")
+    d = load_drive(log, None, mca_hz)
+    assert d.time_s.size == tenths * int(mca_hz) // 10 + 1, "one sample of the MCA grid per step, both ends kept"
+    assert abs(d.time_s[-1] - tenths / 10) < 1e-6

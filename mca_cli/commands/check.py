@@ -109,7 +109,7 @@ def check_log(log: Path, profile=None, repair=None, rate_hz: float = 100.0) -> C
     them (InputError when it would not replay), then the log's statistics. Writes nothing.
     Streamed: what it holds beyond a chunk is the sign checks' 10 Hz series."""
     from mca_cli.config.profile import as_profile
-    from mca_cli.io.resample import GridPlan, Resampler
+    from mca_cli.io.resample import Resampler
     from mca_cli.io.rules import ChannelSums
 
     dl = DriveLog(log, as_profile(profile), repair)
@@ -118,7 +118,7 @@ def check_log(log: Path, profile=None, repair=None, rate_hz: float = 100.0) -> C
     sums = ChannelSums(7)
     step_sum = step_sq = 0.0
     last_t = None
-    slow = Resampler(GridPlan(CHECK_RATE_HZ, *scan.plan_t[:2], scan.samples, *scan.plan_t[3:])) if scan.has_speed else None
+    slow = Resampler(scan.grid(CHECK_RATE_HZ)) if scan.has_speed else None
     series = []
     for piece in dl.pieces(scan):
         t = piece.time_s

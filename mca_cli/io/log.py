@@ -67,11 +67,12 @@ class LogScan:
     rotation: np.ndarray | None = None        # levelling rotation (3, 3)
     mean_step_s: float = 0.0
     has_speed: bool = False
+    stamp_s: float = 0.0                      # the stamps' magnitude as logged, before the shift (GridPlan)
 
     def grid(self, rate_hz: float) -> GridPlan:
         """The plan that puts this log onto the grid at rate_hz."""
         t0, t1, n, lo, hi = self.plan_t
-        return GridPlan(float(rate_hz), t0, t1, n, lo, hi)
+        return GridPlan(float(rate_hz), t0, t1, n, lo, hi, self.stamp_s)
 
     def replay_grid(self, rate_hz: float) -> GridPlan:
         """The MCA grid of a log that can be replayed: long enough, and a grid it fits."""
@@ -176,6 +177,7 @@ class DriveLog:
         if t0 is None:
             raise InputError(self.src, None, "the files do not overlap in time (expected a common stretch "
                              "of at least 2 samples)")
+        self._t_shift = t0
         self._time_note(notes, first_raw, t0, dropped, spec)
         notes.extend(mapper.notes)
 
@@ -232,7 +234,8 @@ class DriveLog:
         if n < 2:
             raise InputError(self.src, None, "expected at least 2 samples in the time every file covers")
         scan = LogScan(self.src, (t_start, t_end, n, dt_min, dt_max), notes, sums.mean,
-                       mean_step_s=(t_end - t_start) / (n - 1), has_speed=has_speed)
+                       mean_step_s=(t_end - t_start) / (n - 1), has_speed=has_speed,
+                       stamp_s=abs(self._t_shift) + max(abs(t_start), abs(t_end)))
         self._decide(scan)
         for line in notes:   # the reading rules' warnings (rules.TimeRules.finish)
             if line.startswith("warning: "):

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mca_cli.errors import InputError
-from mca_cli.io.rules import DOWNSAMPLE_FACTOR, grid_size, is_uniform
+from mca_cli.io.rules import DOWNSAMPLE_FACTOR, grid_size, is_uniform, stamp_rounding_s
 
 
 def check_rate(rate_hz) -> float:
@@ -38,7 +38,8 @@ class GridPlan:
     """How a log with these time statistics goes onto the grid at rate_hz.
 
     t_start, t_end [s] : the log's first and last stamps; n : its samples; dt_min, dt_max [s]:
-    its smallest and largest step."""
+    its smallest and largest step; stamp_s [s] : the stamps' magnitude as logged, before any
+    shift to a start at 0 (their rounding: `rules.grid_size`), 0 to take t_start and t_end's."""
 
     rate_hz: float
     t_start: float
@@ -46,6 +47,12 @@ class GridPlan:
     n: int
     dt_min: float
     dt_max: float
+    stamp_s: float = 0.0
+
+    @property
+    def stamp_magnitude_s(self) -> float:
+        """The magnitude whose rounding the stamps carry [s]."""
+        return max(self.stamp_s, abs(self.t_start), abs(self.t_end))
 
     @property
     def step(self) -> float:
@@ -70,13 +77,15 @@ class GridPlan:
     @property
     def samples(self) -> int:
         """Samples on the grid."""
-        return self.n if self.uniform else grid_size(self.t_end - self.t_start, self.rate_hz)
+        return self.n if self.uniform else grid_size(self.t_end - self.t_start, self.rate_hz,
+                                                      self.stamp_magnitude_s)
 
     def note(self) -> str | None:
         """What the report says about the resampling (None: passed unchanged)."""
         if self.uniform:
             return None
-        if (self.dt_max - self.dt_min) <= 1e-6 * (self.t_end - self.t_start) / (self.n - 1):
+        spread = self.dt_max - self.dt_min - 2.0 * stamp_rounding_s(self.stamp_magnitude_s)
+        if spread <= 1e-6 * (self.t_end - self.t_start) / (self.n - 1):
             kind = "regular"
         else:
             kind = f"irregular, {_ms(self.dt_min)}-{_ms(self.dt_max)} ms steps"
@@ -124,7 +133,7 @@ class Resampler:
 
     def __init__(self, plan: GridPlan):
         self.plan = plan
-        self.box = BoxAverage(plan.rate_hz, plan.t_start) if plan.averaging else None
+        self.box = BoxAverage(plan.rate_hz, plan.t_start, plan.stamp_magnitude_s) if plan.averaging else None
         self.k = 0                    # next grid index (linear)
         self.prev = None              # last sample (t, x) of the chunk before (linear)
         self.last = None              # the last chunk with the sample before it (linear)
@@ -215,10 +224,11 @@ class BoxAverage:
     and summed in the same order as over the whole drive. A grid point is computed once the
     log has gone past its window; the raw samples it may still need are kept (a few)."""
 
-    def __init__(self, rate_hz: float, t_start: float = 0.0):
+    def __init__(self, rate_hz: float, t_start: float = 0.0, stamp_s: float = 0.0):
         self.rate_hz = float(rate_hz)
         self.step = 1.0 / self.rate_hz
         self.t0 = float(t_start)
+        self.stamp_s = float(stamp_s)  # the stamps' magnitude as logged (GridPlan.stamp_s)
         self.t = np.empty(0)           # kept raw times, values (m, c) and integrals (m, c)
         self.x = None
         self.area = None
@@ -248,7 +258,8 @@ class BoxAverage:
     def finish(self, t_end: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The grid points left at the end of the log (its last time is the drive's end)."""
         t_end = float(self.t[-1]) if t_end is None else float(t_end)
-        return self._emit(grid_size(t_end - self.t0, self.rate_hz), t_end)
+        stamp = max(self.stamp_s, abs(self.t0), abs(t_end))
+        return self._emit(grid_size(t_end - self.t0, self.rate_hz, stamp), t_end)
 
     def _emit(self, k_stop: int, t_end: float) -> tuple[np.ndarray, np.ndarray]:
         grid = self.t0 + np.arange(self.k, k_stop) * self.step

@@ -45,10 +45,20 @@ SUSTAINED_ACCEL_MPS2 = 7.0 * G      # beyond a race car's sustained cornering, b
 SUSTAINED_RATE_RADPS = 6.0          # 344 deg/s: beyond a spinning car's yaw rate
 
 
-def grid_size(duration_s: float, rate_hz: float) -> int:
-    """Samples of the MCA grid t0 + k / rate_hz within a drive of duration_s (the last grid
-    point within a relative 1e-12 of the drive's end counts as inside it)."""
-    return int(np.floor(duration_s * rate_hz * (1 + 1e-12) + 1e-9)) + 1
+def grid_size(duration_s: float, rate_hz: float, stamp_s: float = 0.0) -> int:
+    """Samples of the MCA grid t0 + k / rate_hz within a drive of duration_s. The last grid
+    point counts as inside the drive within a relative 1e-12 of its end, or within the
+    rounding of the stamps themselves: a duration taken between stamps of magnitude stamp_s
+    (epoch seconds, 1.7e9: 2.4e-7 s apart) is known to a few units in their last place."""
+    slack = stamp_rounding_s(stamp_s) * rate_hz
+    return int(np.floor(duration_s * rate_hz * (1 + 1e-12) + 1e-9 + slack)) + 1
+
+
+def stamp_rounding_s(stamp_s: float) -> float:
+    """How far apart two readings of one time can be for stamps of magnitude stamp_s [s]:
+    four units in their last place (a step between two stamps has two roundings, and the
+    shift to a start at 0 keeps them)."""
+    return 4.0 * float(np.spacing(abs(stamp_s)))
 
 
 def is_uniform(dt_min: float, dt_max: float, step: float) -> bool:
