@@ -179,7 +179,8 @@ def test_a_loose_phone_warns_with_channel_and_time_and_a_road_drive_does_not(tmp
     pd.DataFrame({"time": t, "ax": a[:, 0], "ay": a[:, 1], "az": a[:, 2], "wx": w[:, 0], "wy": w[:, 1],
                   "wz": w[:, 2]}).to_csv(log, index=False)
     assert main(["check", str(log)]) == 0
-    out = capsys.readouterr().out
+    out, err = capsys.readouterr()
+    assert "roll rate" not in err, "check says a warning once, in its summary"
     line = next(ln for ln in out.splitlines() if "roll rate" in ln)
     assert "channel wx: roll rate 70 deg/s (0.25 s mean) at t = 12.5 s (2 window(s) beyond)" in line
     assert "56.5 deg/s" in line and "ax, ay" not in out

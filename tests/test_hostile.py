@@ -310,13 +310,15 @@ def test_exponent_floats_and_the_slow_log_warning(tmp_path, capsys):
     np.savetxt(tmp_path / "ms.csv", np.column_stack([t, a, a, a * 0, a * 0, a * 0, a * 0]),
                fmt=["%d"] + ["%.5g"] * 6, delimiter=",", header="time,ax,ay,az,wx,wy,wz", comments="")
     assert main(["check", str(tmp_path / "ms.csv")]) == 0
-    err = capsys.readouterr().err
-    assert "whole numbers 1 apart, read as seconds: a 1 Hz log lasting 0.555 h" in err
-    assert "(a 1 kHz log of 1.999 s), set time.unit: ms" in err
+    out, err = capsys.readouterr()   # check lists the warning in its summary, once
+    assert "whole numbers 1 apart, read as seconds: a 1 Hz log lasting 0.555 h" in out and "whole" not in err
+    assert "(a 1 kHz log of 1.999 s), set time.unit: ms" in out
+    assert main(["replay", str(tmp_path / "ms.csv"), "--out", str(tmp_path / "o"), "-q", "--no-plots"]) == 0
+    assert "(a 1 kHz log of 1.999 s), set time.unit: ms" in capsys.readouterr().err, "other commands say it on stderr"
     np.savetxt(tmp_path / "short.csv", np.column_stack([t[:900], *[a[:900]] * 6]), fmt=["%d"] + ["%.5g"] * 6,
                delimiter=",", header="time,ax,ay,az,wx,wy,wz", comments="")
     assert main(["check", str(tmp_path / "short.csv")]) == 0
-    assert "whole numbers" not in capsys.readouterr().err   # in ms it would last under 1 s: no doubt
+    assert "whole numbers" not in capsys.readouterr().out   # in ms it would last under 1 s: no doubt
 
 
 def test_batch_folder_names_never_clash_with_the_batch_s_own_files():

@@ -113,7 +113,7 @@ def check_log(log: Path, profile=None, repair=None, rate_hz: float = 100.0) -> C
     from mca_cli.io.rules import ChannelSums
 
     dl = DriveLog(log, as_profile(profile), repair)
-    scan = dl.scan()
+    scan = dl.scan(warn=False)   # its warnings are in the summary
     plan = scan.replay_grid(rate_hz)
     sums = ChannelSums(7)
     step_sum = step_sq = 0.0

@@ -105,6 +105,7 @@ class DriveLog:
         self.profile = profile
         self.repair = repair or Repair()
         self.src = self.path.name
+        self.announce = True   # the reading warnings on stderr too (scan(warn=...))
         p = profile
         if p is None:
             self.files = [SourceFile(str(self.path), self.path, TimeSpec(),
@@ -201,9 +202,13 @@ class DriveLog:
 
     # pass 1 -------------------------------------------------------------------------------------
 
-    def scan(self) -> LogScan:
-        """The first pass: every rule, and what the whole log decides (see the module docstring)."""
+    def scan(self, warn: bool = True) -> LogScan:
+        """The first pass: every rule, and what the whole log decides (see the module docstring).
+        Its warnings, and the second pass's, are in the scan's notes and, with `warn`, also on
+        stderr as they are found (`mca check` lists them in its summary instead, so they are
+        said once)."""
         p = self.profile
+        self.announce = warn
         notes: list[str] = []
         if self.repair.any:
             notes.append(f"repair options: {self.repair.describe()}")
@@ -237,7 +242,7 @@ class DriveLog:
                        mean_step_s=(t_end - t_start) / (n - 1), has_speed=has_speed,
                        stamp_s=abs(self._t_shift) + max(abs(t_start), abs(t_end)))
         self._decide(scan)
-        for line in notes:   # the reading rules' warnings (rules.TimeRules.finish)
+        for line in notes if warn else ():   # the reading rules' warnings (rules.TimeRules.finish)
             if line.startswith("warning: "):
                 _warn(f"{self.src}: {line[len('warning: '):]}")
         return scan
@@ -278,7 +283,8 @@ class DriveLog:
         for w in warn.warnings():
             if w not in scan.notes:
                 scan.notes.append(w)
-                _warn(f"{self.src}: {w[len('warning: '):]}")
+                if self.announce:
+                    _warn(f"{self.src}: {w[len('warning: '):]}")
 
 
 
