@@ -177,6 +177,9 @@ CASES = {
                     ["replay", "d.csv"], ["d.csv: line 32, column 'ax': byte 0xb0 is not utf-8 text"]),
     "utf16": ({"d.csv": GOOD.encode("utf-16")}, ["replay", "d.csv"], ["d.csv: line 1", "UTF-16", "expected UTF-8"]),
     "binary": ({"d.csv": bytes(range(256)) * 8}, ["replay", "d.csv"], ["d.csv: line 1", "NUL"]),
+    "utf16_no_bom": ({"d.csv": GOOD.encode("utf-16-be")}, ["replay", "d.csv"],
+                     ["d.csv: line 1", "UTF-16 text without a byte-order mark", "csv.encoding: utf-16-be"]),
+    "parquet_named_csv": ({"d.csv": b"PAR1" + bytes(300)}, ["replay", "d.csv"], ["is a Parquet file", ".parquet"]),
     "gzip": ({"d.csv": b"\x1f\x8b\x08\x00" + bytes(200)}, ["replay", "d.csv"], ["d.csv"]),
     # drive logs: paths
     "missing_drive": ({}, ["replay", "nosuch.csv"], ["nosuch.csv: file not found", "expected"]),

@@ -292,3 +292,22 @@ def test_a_units_row_under_the_header_is_named_with_the_profile_key_that_skips_i
     prof.write_text("csv: {skip_lines: [2]}\naccel: {x: ax, y: ay, z: az}\ngyro: {x: wx, y: wy, z: wz}\n")
     code, out, err = run_cli(["check", tmp_path / "u.csv", "--profile", prof], capsys)
     assert code == 0 and "samples 300" in out, err
+
+
+# --- another text encoding ------------------------------------------------------------------------
+
+@pytest.mark.parametrize("encoding", ["utf-16-le", "utf-16-be", "utf-16", "latin-1"])
+def test_a_log_in_another_encoding_reads_through_csv_encoding(tmp_path, encoding):
+    """What the refusal of a UTF-16 log without a byte-order mark advises works: the same drive
+    as its UTF-8 original, to the bit."""
+    d = _drive(800)
+    write_drive_csv(d, tmp_path / "d.csv")
+    text = (tmp_path / "d.csv").read_text(encoding="utf-8")
+    (tmp_path / "e.csv").write_bytes(text.encode(encoding))
+    (tmp_path / "p.yaml").write_text(f"csv: {{encoding: {encoding}}}\naccel: {{x: ax, y: ay, z: az}}\n"
+                                     "gyro: {x: wx, y: wy, z: wz}\n")
+    a = read_drive(tmp_path / "d.csv")
+    b = read_drive(tmp_path / "e.csv", load_profile(tmp_path / "p.yaml"))
+    np.testing.assert_array_equal(a.time_s, b.time_s)
+    np.testing.assert_array_equal(a.accel_mps2, b.accel_mps2)
+    np.testing.assert_array_equal(a.omega_radps, b.omega_radps)

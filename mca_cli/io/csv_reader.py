@@ -105,11 +105,13 @@ class CsvSource:
         rest = b""
         text_rest = ""
         first = True
+        head = b""
         while True:
             data = fh.read(READ_BLOCK_BYTES)
             eof = not data
             if first:
                 first = False
+                head = data[:_SNIFF_BYTES]
                 if not data.strip() and len(data) < READ_BLOCK_BYTES:
                     raise InputError(src, None, f"file is empty; expected {self.expected}")
                 if utf8:
@@ -127,7 +129,7 @@ class CsvSource:
                 k = buf.find(b"\x00")   # before the lines are cut: a file of NULs has none
                 if k >= 0:
                     raise InputError(src, f"line {line + buf[:k].count(NL)}", "contains a NUL byte: not a text "
-                                     "file (expected a UTF-8 text CSV drive log)")
+                                     f"file (expected a UTF-8 text CSV drive log){_binary_hint(head)}")
                 cut = len(buf) if eof else buf.rfind(b"\n") + 1
                 if cut == 0 and not eof:
                     self._check_line(len(buf), line)
@@ -461,3 +463,24 @@ def _number(text: str) -> float:
 
 def _is_number(text: str) -> bool:
     return _NUMBER.match(text) is not None
+
+
+_SNIFF_BYTES = 256   # the first bytes a binary file's kind is told from
+
+
+def _binary_hint(head: bytes) -> str:
+    """What a file with NUL bytes that was named as a CSV log looks like, from its first
+    bytes: another log format the suffix hides, or UTF-16 text without a byte-order mark
+    (ASCII in UTF-16 has a NUL in every other byte)."""
+    if head.startswith(b"PAR1"):
+        return "; it is a Parquet file (it starts with PAR1): name it .parquet"
+    if head.startswith((b"MDF     ", b"UnFinMF ")):
+        return "; it is an MDF file (it starts with MDF): name it .mf4"
+    pairs = head[: len(head) // 2 * 2]
+    if len(pairs) >= 8:
+        even, odd = pairs[0::2], pairs[1::2]
+        for zeros, other, order in ((odd, even, "le"), (even, odd, "be")):
+            if zeros.count(0) >= 0.9 * len(zeros) and other.count(0) == 0:
+                return (f"; it looks like UTF-16 text without a byte-order mark (utf-16-{order}): re-save it "
+                        f"as UTF-8, or set csv.encoding: utf-16-{order} in a profile")
+    return ""
