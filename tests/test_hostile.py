@@ -520,6 +520,22 @@ def test_a_full_disk_names_the_output_not_the_staging_path(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_out_in_a_folder_that_makes_no_folder_names_the_output(tmp_path, monkeypatch, capsys):
+    """/proc exists but makes no folder: making the staging folder there fails with "no such
+    file", which must name --out, not the staging folder."""
+    import tempfile
+
+    def no_folder(prefix="", dir=None, **_):
+        raise FileNotFoundError(2, "No such file or directory", os.path.join(dir, prefix + "abc"))
+
+    monkeypatch.setattr(tempfile, "mkdtemp", no_folder)
+    log = ROOT / "sample_drives" / "comma2k19_highway.csv"
+    assert main(["replay", str(log), "--out", str(tmp_path / "x"), "-q", "--no-plots"]) == 2
+    err = capsys.readouterr().err
+    assert f"{tmp_path / 'x'}: --out: cannot be written (no folder can be made in {tmp_path})" in err
+    assert "staging" not in err and list(tmp_path.iterdir()) == []
+
+
 def test_a_slow_log_cut_into_spans_resamples_to_the_same_bits(tmp_path):
     """A 1 Hz log whose one chunk spans many blocks of grid samples: cut into spans of a block
     (stream._spans) it gives, to the bit, what the whole drive resampled at once gives."""

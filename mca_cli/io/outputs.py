@@ -123,8 +123,13 @@ class Staging:
         self.created = _make_parents(parent) if _MAKE_PARENTS.get() else []
         try:
             self.dir = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.staging-", dir=parent))
-        except BaseException:
+        except BaseException as err:
             _remove_created(self.created)
+            if isinstance(err, FileNotFoundError) and parent.is_dir():
+                # a folder that exists but makes no folder (/proc, /sys): not "no such file"
+                # of a staging name the user never gave
+                raise InputError(str(out_dir), "--out", f"cannot be written (no folder can be made in "
+                                 f"{parent}); nothing was written ({_EXPECTED_WRITABLE})") from None
             raise
         self.names: list[str] = []
         self.folders: set[Path] = {Path(".")}   # folders of --out whose stale outputs go
@@ -273,7 +278,10 @@ def _raise_unwritable(err: BaseException, out: Path, staging: Path | None) -> No
         except ValueError:
             name = out.parent if Path(os.path.abspath(err.filename)) == Path(os.path.abspath(out.parent)) else out
     raise InputError(str(name), "--out", f"cannot be written ({err.strerror}); nothing was written "
-                     "(expected a writable location with room for the outputs)") from None
+                     f"({_EXPECTED_WRITABLE})") from None
+
+
+_EXPECTED_WRITABLE = "expected a writable location with room for the outputs"
 
 
 @contextmanager
