@@ -164,6 +164,16 @@ def test_microseconds_on_nanosecond_data_is_refused(tmp_path, capsys):
     assert code == 2 and "time step 10 s" in err and "time.unit" in err, err
 
 
+@pytest.mark.parametrize("step_s, shown", [(9.95e-6, "time step 9.95e-06 s (median) is shorter"),
+                                           (2.4e-6, "time step 2.4e-06 s (median) is shorter")])
+def test_a_step_just_below_the_shortest_is_told_apart_from_it(tmp_path, capsys, step_s, shown):
+    """A median step within a bin of 10 us reads with the digits that show it below 10 us."""
+    t = np.arange(200_000) * step_s
+    path = _write(tmp_path / "f.csv", t, np.zeros((t.size, 6)))
+    code, out, err = run_cli(["check", path], capsys)
+    assert code == 2 and shown in err and "(1e-05 s to 1 s)" in err, err
+
+
 def test_a_profile_that_maps_no_channel_is_refused(tmp_path, capsys):
     t, m = _motion(300, 100.0)
     path = _write(tmp_path / "d.csv", t, m)

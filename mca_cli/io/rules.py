@@ -213,8 +213,11 @@ class TimeRules:
         median = self.median_step_s
         lo, hi = MIN_STEP_S, MAX_SPEED_STEP_S if self.speed_only else MAX_STEP_S
         if low > hi * (1 + 1e-12) or high < lo:
+            shown = f"{median:.2g}"
+            if shown in (f"{lo:.2g}", f"{hi:.2g}"):   # within a bin of the bound: the digits that tell them apart
+                shown = f"{median:.3g}"
             raise InputError(self.src, f"column '{self.column}'",
-                             f"time step {median:.2g} s (median) is {'longer' if median > hi else 'shorter'} "
+                             f"time step {shown} s (median) is {'longer' if median > hi else 'shorter'} "
                              f"than a motion logger's ({lo:g} s to {hi:g} s)"
                              f"{_unit_hint(median, self.unit_key, self.factor, hi)}")
         duration = self.t_last - self.t_first
