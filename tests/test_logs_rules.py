@@ -168,7 +168,7 @@ def test_microseconds_on_nanosecond_data_is_refused(tmp_path, capsys):
                                            (2.4e-6, "time step 2.4e-06 s (median) is shorter")])
 def test_a_step_just_below_the_shortest_is_told_apart_from_it(tmp_path, capsys, step_s, shown):
     """A median step within a bin of 10 us reads with the digits that show it below 10 us."""
-    t = np.arange(200_000) * step_s
+    t = np.arange(20_000) * step_s
     path = _write(tmp_path / "f.csv", t, np.zeros((t.size, 6)))
     code, out, err = run_cli(["check", path], capsys)
     assert code == 2 and shown in err and "(1e-05 s to 1 s)" in err, err
