@@ -14,7 +14,9 @@ Prints, each measured here side by side, with the machine's load before and afte
   writes one), target: nothing compiled;
 - `mca replay` of a 10-minute 1 kHz synthetic log with every default output, at the default
   MCA rate and at 1 kHz, against the naive loop's computation (tests/reference.py, timed on the
-  log's first samples and extrapolated to the samples the replay computes): target >= 30x.
+  log's first samples and extrapolated to the samples the replay computes): target >= 30x;
+  beside it the floor, a process that only starts Python, imports numpy, numba and pyarrow and
+  parses the log once: what any replay of that log pays before its first sample.
 
 --fresh-venv: the commands run from a new virtual environment made here with `python -m venv`
 and the project installed into it as the README says (`pip install .`), from a folder outside
@@ -54,8 +56,27 @@ def load() -> str:
 class Runner:
     """Runs `mca` (from this interpreter or a fresh virtual environment) and times it."""
 
-    def __init__(self, mca: list[str], cwd: Path):
-        self.mca, self.cwd = mca, cwd
+    def __init__(self, mca: list[str], cwd: Path, python: str = sys.executable):
+        self.mca, self.cwd, self.python = mca, cwd, python
+
+    def floor(self, log: Path, env) -> tuple[float, float]:
+        """(wall, CPU) of a process of this interpreter that imports numpy, numba and pyarrow
+        and parses the log once, nothing else: what any replay of it pays before a sample."""
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t0 = time.perf_counter()
+        subprocess.run([self.python, "-c", FLOOR, str(log)], env=env, check=True, cwd=self.cwd)
+        wall = time.perf_counter() - t0
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+FLOOR = """
+import sys
+import numpy, pyarrow.csv
+from mca_cli.core.jit import import_numba
+import_numba()
+pyarrow.csv.read_csv(sys.argv[1])
+"""
 
     def run(self, args, env) -> tuple[float, float]:
         """(wall, CPU) seconds of one command, its child processes included."""
@@ -75,7 +96,7 @@ def fresh_venv(tmp: Path) -> Runner:
     if pip.returncode != 0:
         raise SystemExit(f"pip install failed: {pip.stderr.strip()[-2000:]}")
     print(f"fresh virtual environment: python -m venv, pip install . ({time.perf_counter() - t0:.0f} s)")
-    return Runner([str(venv / "bin" / "mca")], tmp)
+    return Runner([str(venv / "bin" / "mca")], tmp, str(venv / "bin" / "python"))
 
 
 def cache_files(folder: Path) -> dict[str, float]:
@@ -129,6 +150,10 @@ def end_to_end(mca: Runner, env, tmp: Path, reference_samples: int) -> None:
               f"({computed} samples): {t_e2e:.2f} s wall ({cpu:.2f} s CPU); the naive loop's computation "
               f"{naive:.1f} s ({per * 1e6:.0f} us/sample on {reference_samples}): {naive / t_e2e:.1f}x "
               f"(target >= 30x)", flush=True)
+        floor_wall, floor_cpu = min(mca.floor(ten, env) for _ in range(3))
+        print(f"  the floor (Python started, numpy, numba and pyarrow imported, the log parsed once, nothing "
+              f"else; best of 3): {floor_wall:.2f} s wall ({floor_cpu:.2f} s CPU): the naive loop / the floor "
+              f"{naive / floor_wall:.1f}x; 30x asks for the whole command in {naive / 30:.2f} s", flush=True)
 
 
 COMPILE = r"""

@@ -267,3 +267,19 @@ def test_a_log_whose_rate_changes_is_named_so_not_as_a_gap(tmp_path, capsys):
     path = _write(tmp_path / "g.csv", t2, np.zeros((t2.size, 6)))
     code, out, err = run_cli(["check", path], capsys)
     assert code == 2 and "gap in the recording: a step of 2.001 s" in err, err
+
+
+@pytest.mark.parametrize("opened, closed", [(2900, None), (1200, 1500), (100, 101)])
+def test_a_quote_left_open_is_refused_not_the_rows_after_it_swallowed(tmp_path, capsys, opened, closed):
+    """A stray quote in a note column made the csv reader take the lines after it as one cell:
+    the end of the log vanished (exit 0), or a gap was reported far from the cause."""
+    t, m = _motion(3000, 100.0)
+    rows = [",".join([f"{ti:.9g}"] + [f"{v:.7g}" for v in r] + ["x"]) for ti, r in zip(t, m)]
+    rows[opened] = rows[opened][:-1] + '"ok'
+    if closed is not None:
+        rows[closed] = rows[closed][:-1] + 'ok"'
+    path = tmp_path / "q.csv"
+    path.write_text(HEADER.rstrip("\n") + ",note\n" + "\n".join(rows) + "\n")
+    code, out, err = run_cli(["check", path], capsys)
+    assert code == 2 and f"q.csv: line {opened + 2}: a quoted field runs on over" in err, err
+    assert "stray quote" in err and err.count("\n") == 1

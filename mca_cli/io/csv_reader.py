@@ -356,6 +356,10 @@ class CsvSource:
         try:
             for record in reader:
                 line, start = start, line0 + reader.line_num
+                if start - line > 1:   # a quoted field with a line break: the lines after it are in it
+                    raise InputError(self.src, f"line {line}", f"a quoted field runs on over {start - line - 1} "
+                                     f"line break(s), to line {start - 1} (a stray quote?); expected one record "
+                                     "per line, each quote closed on its line")
                 if line in skip or not any(f.strip() for f in record):
                     continue
                 rows.append(record)
