@@ -329,6 +329,23 @@ def test_batch_folder_names_never_clash_with_the_batch_s_own_files():
     got = _folder_names([Path("a/summary.csv.csv"), Path("b/x.csv"), Path("c/x.csv"), Path("Summary.md.csv"),
                          Path("report.json.csv"), Path("d/..csv")])
     assert got == ["summary.csv-2", "x", "x-2", "Summary.md-2", "report.json-2", "drive"]
+    # a renamed duplicate never takes a drive's own name, nor one that differs only in case
+    got = _folder_names([Path("lap.csv"), Path("lap.txt"), Path("lap-2.csv"), Path("a/Lap.csv"), Path("x-2.csv"),
+                         Path("x.csv"), Path("b/x.csv")])
+    assert got == ["lap", "lap-2", "lap-2-2", "Lap-3", "x-2", "x", "x-3"]
+    assert len({n.lower() for n in got}) == len(got)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.sampled_from(["lap", "lap-2", "Lap", "lap-2-2", "x", "summary", "summary.csv", "report", ""]),
+                min_size=1, max_size=12),
+       st.lists(st.sampled_from([".csv", ".txt", ".parquet", ".csv.gz"]), min_size=12, max_size=12))
+def test_batch_folder_names_are_unique_whatever_the_drives_are_called(stems, suffixes):
+    from mca_cli.commands.batch import KNOWN_OUTPUTS, _folder_names
+
+    got = _folder_names([Path(f"d{i}") / (stem + suffixes[i]) for i, stem in enumerate(stems)])
+    lowered = [n.lower() for n in got]
+    assert len(set(lowered)) == len(got) and not set(lowered) & {k.lower() for k in KNOWN_OUTPUTS}
 
 
 def test_mdf4_units_are_converted_without_a_profile_and_checked_against_one(tmp_path):

@@ -156,12 +156,15 @@ def _folder_names(drives: list[Path]) -> list[str]:
     when it is the name of a file the batch writes beside them (a drive summary.csv.csv gets
     the folder summary.csv-2: the name is settled before the work, never clashes after it)."""
     taken = {name.lower() for name in KNOWN_OUTPUTS}   # lower: a case-blind file system too
-    seen: dict[str, int] = {}
     names = []
     for d in drives:
         stem = d.stem if d.stem.strip(".") else "drive"   # "..", "." or "" would not be a folder of --out
-        seen[stem] = seen.get(stem, 1 if stem.lower() in taken else 0) + 1
-        names.append(stem if seen[stem] == 1 else f"{stem}-{seen[stem]}")
+        name, k = stem, 1
+        while name.lower() in taken:   # lap.csv, lap.txt, lap-2.csv: lap, lap-2, lap-2-2
+            k += 1
+            name = f"{stem}-{k}"
+        taken.add(name.lower())
+        names.append(name)
     return names
 
 
