@@ -69,15 +69,6 @@ class Runner:
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
-
-FLOOR = """
-import sys
-import numpy, pyarrow.csv
-from mca_cli.core.jit import import_numba
-import_numba()
-pyarrow.csv.read_csv(sys.argv[1])
-"""
-
     def run(self, args, env) -> tuple[float, float]:
         """(wall, CPU) seconds of one command, its child processes included."""
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
@@ -86,6 +77,15 @@ pyarrow.csv.read_csv(sys.argv[1])
         wall = time.perf_counter() - t0
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+FLOOR = """
+import sys
+import numpy, pyarrow.csv
+from mca_cli.core.jit import import_numba
+import_numba()
+pyarrow.csv.read_csv(sys.argv[1])
+"""
 
 
 def fresh_venv(tmp: Path) -> Runner:

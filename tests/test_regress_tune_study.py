@@ -183,6 +183,30 @@ def test_regress_update_round_trip(tmp_path):
     assert main(["regress", str(SAMPLES / "racekeeper_mettet_r8.csv"), "--baseline", str(b), "-q"]) == 0
 
 
+def test_drives_that_share_a_file_name_keep_their_own_rows(tmp_path, capsys):
+    """ra/lap.csv and rb/lap.csv were one key of the baseline (the second replaced the first, so
+    a regression of the first passed) and one figure of a study."""
+    from mca_cli.io.drive import write_drive_csv
+
+    d = read_drive(SAMPLES / "racekeeper_mettet_r8.csv")
+    for folder in ("ra", "rb"):
+        (tmp_path / folder).mkdir()
+        write_drive_csv(d, tmp_path / folder / "lap.csv")
+    laps = [str(tmp_path / "ra" / "lap.csv"), str(tmp_path / "rb" / "lap.csv")]
+    b = tmp_path / "b.json"
+    assert main(["regress", *laps, "--baseline", str(b), "--update", "-q"]) == 0
+    assert sorted(json.loads(b.read_text())["drives"]) == ["ra/lap.csv", "rb/lap.csv"]
+    louder = type(d)(d.time_s, d.accel_mps2 * 4.0, d.omega_radps, d.source, d.notes)
+    write_drive_csv(louder, tmp_path / "ra" / "lap.csv")
+    capsys.readouterr()
+    assert main(["regress", *laps, "--baseline", str(b), "-q"]) == 1
+    out = capsys.readouterr().out
+    assert "FAIL ra/lap.csv" in out and "rb/lap.csv" not in out, out
+    assert main(["study", *laps, "--out", str(tmp_path / "st"), "--no-tuned", "--no-optimal", "-q"]) == 0
+    assert sorted(p.name for p in (tmp_path / "st").glob("specific_force_*")) == ["specific_force_ra_lap.png",
+                                                                                 "specific_force_rb_lap.png"]
+
+
 def test_regress_refuses_a_baseline_of_other_drives(capsys):
     assert main(["regress", str(ROOT / "tests" / "data" / "raw" / "racekeeper_mettet_r8" / "sample_output.csv"),
                  "--profile", str(ROOT / "configs" / "profiles" / "racekeeper_mettet_r8.yaml"),

@@ -84,5 +84,43 @@ def spool_drives(specs: list, rate_hz: float, repair, folder: Path) -> list:
     from mca_cli.io.drive_spool import spool_drive
     from mca_cli.io.stream import file_blocks
 
-    return [spool_drive(file_blocks(s.log, rate_hz, profile=as_profile(s.profile), repair=repair), folder)
-            for s in specs]
+    drives = [spool_drive(file_blocks(s.log, rate_hz, profile=as_profile(s.profile), repair=repair), folder)
+              for s in specs]
+    for d, label in zip(drives, drive_labels([s.log for s in specs])):
+        d.source = label   # the key of its rows, metrics and figures
+    return drives
+
+
+def drive_labels(paths: list[Path]) -> list[str]:
+    """Each drive's name in a command's tables, baselines and figure names: its file name, or
+    where drives share one, as much of their paths as tells them apart (ra/lap.csv and
+    rb/lap.csv); one file given twice is "lap.csv" and "lap.csv (2)"."""
+    import os
+
+    parts = [Path(os.path.abspath(p)).parts for p in paths]
+    labels = [p[-1] for p in parts]
+    for name in {x for x in labels if labels.count(x) > 1}:
+        group = [i for i, x in enumerate(labels) if x == name]
+        distinct = {parts[i] for i in group}
+        k = 1
+        while len({p[-k:] for p in distinct}) < len(distinct):
+            k += 1
+        for i in group:
+            labels[i] = "/".join(parts[i][-k:]).lstrip("/")
+    seen: dict[str, int] = {}
+    for i, x in enumerate(labels):
+        seen[x] = seen.get(x, 0) + 1
+        if seen[x] > 1:
+            labels[i] = f"{x} ({seen[x]})"
+    return labels
+
+
+def label_stem(label: str) -> str:
+    """A drive's label (drive_labels) as part of a file name: ra/lap.csv -> ra_lap,
+    lap.csv (2) -> lap-2."""
+    import re
+
+    again = re.fullmatch(r"(.*) \((\d+)\)", label)
+    path = Path(again.group(1) if again else label)
+    stem = "_".join([*path.parent.parts, path.stem]) if path.parent != Path(".") else path.stem
+    return f"{stem}-{again.group(2)}" if again else stem

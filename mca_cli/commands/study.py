@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mca_cli.commands.common import Outcome, Progress, drive_specs, spool_drives
+from mca_cli.commands.common import Outcome, Progress, drive_specs, label_stem, spool_drives
 from mca_cli.commands.options import Repair, SetupOptions, TraceOptions
 from mca_cli.commands.pipeline import (ReportSink, SpoolSink, blocks_of, engine_stage, solver_blocks, spooled_block,
                                        stream)
@@ -164,7 +164,7 @@ def write_study(setups: list[Setup], drives: list, runs: list[tuple[dict, dict]]
                 tag = f"_{Path(setup.geometry_path).stem}" if several else ""
                 for d in drives:
                     data = specific_force_figure(setup, d, spools[d.source], style)
-                    path = stage.path(f"specific_force_{Path(d.source).stem}{tag}.{options.plot_format}")
+                    path = stage.path(f"specific_force_{label_stem(d.source)}{tag}.{options.plot_format}")
                     shown, extra = html_image(path)
                     auto = f"{d.source}: vehicle vs simulator specific force ({setup.geometry.name})"
                     timeplots.plot_specific_force(path, data, list(spools[d.source]), style=style, also_png=extra,
