@@ -321,6 +321,27 @@ def test_exponent_floats_and_the_slow_log_warning(tmp_path, capsys):
     assert "whole numbers" not in capsys.readouterr().out   # in ms it would last under 1 s: no doubt
 
 
+@pytest.mark.parametrize("digits", [400, 5000])
+def test_an_integer_beyond_the_floats_is_one_line_in_every_config(tmp_path, capsys, digits):
+    """1 followed by 400 zeros is a YAML integer no float holds: it gave an internal error (exit 3)
+    wherever a config's number is read (5000 digits: Python's own limit on int())."""
+    import re
+
+    huge = "1" + "0" * digits
+    log = ROOT / "sample_drives" / "comma2k19_highway.csv"
+    (tmp_path / "w.yaml").write_text(re.sub(r"cutoff_hz: [0-9.]+", f"cutoff_hz: {huge}", WASHOUT, count=1))
+    (tmp_path / "g.yaml").write_text(GEOMETRY.replace("  radius: 1.2\n", f"  radius: -{huge}\n", 1))
+    (tmp_path / "p.yaml").write_text(PROFILE.replace("unit: s}", f"unit: s, offset: {huge}}}"))
+    for option, name in (("--washout", "w.yaml"), ("--geometry", "g.yaml"), ("--profile", "p.yaml")):
+        assert main(["replay", str(log), option, str(tmp_path / name), "--out", str(tmp_path / "o"), "-q"]) == 2
+        err = capsys.readouterr().err
+        assert re.search(rf"{name}: line \d+: the integer '-?1000.* is beyond every floating-point number", err), err
+        assert err.count("\n") == 1 and not (tmp_path / "o").exists()
+    (tmp_path / "iso.yaml").write_text(PROFILE.replace("unit: s}", "format: iso, offset: 5}"))
+    assert main(["check", str(log), "--profile", str(tmp_path / "iso.yaml")]) == 2
+    assert "key 'time.offset': expected 'first' with time.format" in capsys.readouterr().err
+
+
 def test_batch_folder_names_never_clash_with_the_batch_s_own_files():
     """A drive summary.csv.csv would get the folder summary.csv, beside the summary file: it gets
     summary.csv-2, settled before the work."""

@@ -342,7 +342,10 @@ def _time_spec(k: Keys, base: TimeSpec | None = None) -> TimeSpec:
     offset = k.raw("offset", "first" if base.offset is None else base.offset)
     if offset == "first":
         offset_value = None
-    elif isinstance(offset, (int, float)) and not isinstance(offset, bool) and np.isfinite(offset) and fmt is None:
+    elif isinstance(offset, (int, float)) and not isinstance(offset, bool) and np.isfinite(float(offset)):
+        if fmt is not None:
+            raise k.error("offset", f"expected 'first' with time.format (date-time stamps: the drive starts at "
+                          f"its first one), got {shown(offset)}")
         offset_value = float(offset)
     else:
         raise k.error("offset", f"expected 'first' or a number in {unit}, got {shown(offset)}")

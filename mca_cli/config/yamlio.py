@@ -99,17 +99,34 @@ class _Checked:
         return super().construct_mapping(node, deep=deep)
 
 
+def _bounded_int(loader, node):
+    """An integer, refused where no float holds it (every number of a config is used as one)."""
+    try:
+        value = yaml.SafeLoader.construct_yaml_int(loader, node)
+    except ValueError:   # more digits than Python converts (4 300)
+        value = _FLOAT_MAX * 2
+    if abs(value) > _FLOAT_MAX:
+        raise _Refused(node.start_mark.line + 1, f"the integer {shown(node.value, 24)} is beyond every "
+                       "floating-point number (expected a number of at most about 1.8e308)")
+    return value
+
+
+_FLOAT_MAX = 1.7976931348623157e308
+
+
 class _PyLoader(_Checked, yaml.SafeLoader):
     pass
 
 
 _PyLoader.add_implicit_resolver("tag:yaml.org,2002:float", _EXPONENT_FLOAT, list("-+0123456789."))
+_PyLoader.add_constructor("tag:yaml.org,2002:int", _bounded_int)
 _LOADERS = [_PyLoader]
 if getattr(yaml, "CSafeLoader", None) is not None:
     class _CLoader(_Checked, yaml.CSafeLoader):
         pass
 
     _CLoader.add_implicit_resolver("tag:yaml.org,2002:float", _EXPONENT_FLOAT, list("-+0123456789."))
+    _CLoader.add_constructor("tag:yaml.org,2002:int", _bounded_int)
     _LOADERS.insert(0, _CLoader)
 
 
