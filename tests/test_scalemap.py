@@ -152,7 +152,7 @@ def test_factor_exactly_one_is_allowed():
     (lambda d: d["scale"].__setitem__(1, 3), "key 'scale[1]': expected a row (a list) of numbers, got 3"),
     (lambda d: d["filter"][1].__setitem__(0, "high"), "key 'filter[1][0]': expected a finite number, got 'high'"),
     (lambda d: d["scale"][2].__setitem__(1, float("nan")), "key 'scale[2][1]': expected a finite number, got nan"),
-    (lambda d: d["scale"][0].__setitem__(0, 10 ** 400), "key 'scale': expected a list of equal-length rows of finite"),
+    (lambda d: d["scale"][0].__setitem__(0, 10 ** 400), "the integer '10000000000000000000... is beyond every floating-point"),
     (lambda d: d.update(velocity=[0.0, float("inf"), 1.0]), "key 'velocity[1]': expected a finite number, got inf"),
 ])
 def test_other_map_errors(tmp_path, mutate, shown):
