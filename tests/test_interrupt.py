@@ -227,3 +227,40 @@ def test_a_stop_just_after_the_staging_folder_is_made_leaves_nothing(tmp_path, m
             stage.path("report.md").write_text("x")
     assert list(tmp_path.iterdir()) == []
     assert not outputs.stopped_after_commit()
+
+
+def _group_alive(pgid: int) -> list[str]:
+    """The processes of a process group that have not ended (zombies aside)."""
+    out = subprocess.run(["ps", "-o", "pid=,stat=", "-g", str(pgid)], capture_output=True, text=True).stdout
+    return [ln for ln in out.splitlines() if ln.split() and not ln.split()[1].startswith("Z")]
+
+
+@pytest.mark.parametrize("command, sig", [("batch", signal.SIGINT), ("batch", signal.SIGTERM), ("tune", signal.SIGINT)])
+def test_ctrl_c_on_a_pool_of_processes_stops_every_worker_quietly(tmp_path, long_drive, command, sig):
+    """Ctrl-C reaches the whole process group: the forked workers printed the command's stop
+    as a traceback each (tune), and could outlive it for ever, each holding the other end of
+    its task queue (batch)."""
+    import os
+    import shutil
+
+    folder = tmp_path / "drives"
+    folder.mkdir()
+    for k in range(3):
+        shutil.copy(long_drive if command == "batch" else LAP, folder / f"d{k}.csv")
+    args = [str(folder), "--out", str(tmp_path / ("b" if command == "batch" else "t.yaml")), "--jobs", "2", "-q"]
+    proc = subprocess.Popen([*mca_command(), command, *args], cwd=tmp_path, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.monotonic() + 120
+    while proc.poll() is None and time.monotonic() < deadline and len(_group_alive(proc.pid)) < 3:
+        time.sleep(0.05)   # the command and its two workers
+    time.sleep(0.5)
+    assert proc.poll() is None, "the batch ended before it could be stopped"
+    os.killpg(proc.pid, sig)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 128 + sig, (proc.returncode, err)
+    assert "Traceback" not in err and err.count("\n") == 1, err
+    deadline = time.monotonic() + 15   # a worker's plot process ends once its worker is gone
+    while _group_alive(proc.pid) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not _group_alive(proc.pid), "processes of the batch outlived it"
+    assert [p.name for p in tmp_path.iterdir()] == ["drives"], "an output or a scratch folder was left"

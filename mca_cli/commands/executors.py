@@ -58,11 +58,23 @@ class ProcessPool:
         if self.kernel:
             loops_before_workers()
         method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
-        self.pool = ProcessPoolExecutor(max_workers=self.jobs, mp_context=multiprocessing.get_context(method))
+        self.pool = ProcessPoolExecutor(max_workers=self.jobs, mp_context=multiprocessing.get_context(method),
+                                        initializer=_worker_signals)
         return self
 
     def __exit__(self, exc_type, *exc) -> None:
-        # on an error or Ctrl-C the tasks not yet started are dropped; running ones end first
+        if exc_type is not None and not issubclass(exc_type, Exception):
+            # Ctrl-C or SIGTERM (the command's stop): the workers, which ignore SIGINT, are ended
+            # here and waited for, before the command discards what they were writing. Left to
+            # themselves, forked workers outlive the command: each holds the task queue's other
+            # end, so it never reads its end of file.
+            for proc in list((getattr(self.pool, "_processes", None) or {}).values()):
+                proc.terminate()
+            for proc in list((getattr(self.pool, "_processes", None) or {}).values()):
+                proc.join()
+            self.pool.shutdown(wait=False, cancel_futures=True)
+            return
+        # on an error the tasks not yet started are dropped; running ones end first
         self.pool.shutdown(wait=True, cancel_futures=exc_type is not None)
 
     def share(self, value: Any) -> Any:
@@ -79,6 +91,17 @@ class ProcessPool:
             if progress:
                 progress(done, len(futures))
         return results
+
+
+def _worker_signals() -> None:
+    """A pool process's signals: Ctrl-C reaches the whole process group, and the command stops
+    the workers itself (ProcessPool.__exit__), so a worker ignores SIGINT; SIGTERM ends it
+    quietly. Forked, it had the command's handlers, which raised the command's stop inside
+    the worker and printed its traceback."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def loops_before_workers() -> None:
