@@ -519,3 +519,15 @@ def test_compare_draws_figure5_in_the_plot_process_the_cli_started(tmp_path, mon
     compare(LAP, tmp_path / "api", traces=TraceOptions(html=False))
     assert len(started) == 2 and sent == ["plot_figure5"] * 2 and started[1]._proc.poll() is not None
     assert (tmp_path / "api" / "figure5.png").read_bytes() == (tmp_path / "here" / "figure5.png").read_bytes()
+
+
+def test_dollar_signs_in_a_title_or_a_file_name_are_drawn_as_written(tmp_path):
+    """matplotlib reads text between two $ as maths: '$x^$' failed the whole replay after it had
+    run (exit 3), and '$a$' would be drawn as an italic a."""
+    import shutil
+
+    log = tmp_path / "lap$x^$.csv"
+    shutil.copy(HIGHWAY, log)
+    assert main(["replay", str(log), "--out", str(tmp_path / "o"), "--title", "$x^$ and $\\b$", "-q"]) == 0
+    assert main(["compare", str(log), "--out", str(tmp_path / "c"), "-q", "--no-html"]) == 0
+    assert (tmp_path / "o" / "actuators.png").stat().st_size > 0 and (tmp_path / "c" / "figure5.png").exists()

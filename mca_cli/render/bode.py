@@ -83,7 +83,10 @@ def plot_bode(path: Path, runs: list[OmctRun], *, dpi: int = 120, title: str | N
     upper block's heading; also_png: the figure drawn there as PNG too (for report.html)."""
     import matplotlib
 
+    from mca_cli.render.mpl import plain_text
+
     matplotlib.use("Agg")
+    plain_text()
     import matplotlib.pyplot as plt
     from matplotlib.ticker import FuncFormatter
 
