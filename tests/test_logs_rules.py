@@ -186,6 +186,9 @@ def test_a_profile_that_maps_no_channel_is_refused(tmp_path, capsys):
 @pytest.mark.parametrize("mapping, key, first", [
     ("accel: {x: ax, y: ax, z: az}", "accel.y", "accel.x"),              # a line copied, not edited
     ("accel: {x: ax, y: ay, z: az}\ngyro: {x: wx, y: wy, z: -ay}", "gyro.z", "accel.y"),
+    # both groups placed in one file: one file, so one column (the files line copied, not edited)
+    ("files: {accel: d.csv, gyro: d.csv}\naccel: {x: ax, y: ay, z: az}\ngyro: {x: ax, y: ay, z: az}", "gyro.x",
+     "accel.x"),
 ])
 def test_two_axes_read_from_one_column_are_refused(tmp_path, capsys, mapping, key, first):
     t, m = _motion(300, 100.0)

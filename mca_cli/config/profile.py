@@ -218,7 +218,7 @@ def load_profile(path) -> InputProfile:
     if not any(s is not None for s in (*accel, *gyro)):
         raise InputError(src, None, "maps no channel: every vehicle channel would be 0 (expected at least "
                          "one of accel.x, accel.y, accel.z, gyro.x, gyro.y, gyro.z naming a column)")
-    _one_column_per_axis(keys, (*accel, *gyro))
+    _one_column_per_axis(keys, (*accel, *gyro), {f.group: f.name for f in files})
     if frame == "earth" and orientation is None:
         raise keys.error("frame", "frame: earth needs an 'orientation' section (a heading column or quaternion "
                          "columns) to rotate the input into the vehicle frame")
@@ -367,14 +367,16 @@ def _unit(k: Keys, key: str, table: dict[str, float], default: str) -> str:
     return unit
 
 
-def _one_column_per_axis(keys: Keys, specs) -> None:
+def _one_column_per_axis(keys: Keys, specs, file_names: dict[str, str]) -> None:
     """Two axes of the vehicle (accel and gyro) read from one column of one file is a slip of the
-    mapping: one of them would carry the other's signal (the copy of a line left unedited)."""
+    mapping: one of them would carry the other's signal (the copy of a line left unedited).
+    file_names: each group's file (`files:`), so that two groups placed in one file are one."""
     seen: dict[tuple[str, str | None], str] = {}
     for spec in specs:
         if spec is None:
             continue
-        first = seen.setdefault((spec.column, spec.file), spec.key)
+        file = file_names.get(spec.file, spec.file) if spec.file is not None else None
+        first = seen.setdefault((spec.column, file), spec.key)
         if first != spec.key:
             raise keys.error(spec.key, f"names column '{spec.column}', as {first} does: each axis needs a column "
                              "of its own (leave an axis out, or null, where the log has none)")
