@@ -76,6 +76,38 @@ def test_parquet_through_a_profile_and_its_errors(tmp_path):
         read_drive(tmp_path / "nan.parquet", load_profile(tmp_path / "p.yaml"))
 
 
+def test_parquet_integer_nanosecond_stamps_read_as_the_same_csv(tmp_path):
+    """int64 epoch nanoseconds (phones, ROS) are beyond the 2^53 a safe cast to float allows:
+    they were refused as "holds int64 values"; they read as the same digits in a CSV do."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    from mca_cli.errors import InputError
+
+    d = _drive(1500)
+    ns = 1_714_000_000_000_000_000 + np.arange(d.n, dtype=np.int64) * 10_000_000
+    cols = {"stamp": ns, "ax": d.accel_mps2[:, 0], "ay": d.accel_mps2[:, 1], "az": d.accel_mps2[:, 2],
+            "wx": d.omega_radps[:, 0], "wy": d.omega_radps[:, 1], "wz": d.omega_radps[:, 2]}
+    pq.write_table(pa.table(cols), tmp_path / "ns.parquet")
+    lines = ["stamp,ax,ay,az,wx,wy,wz"] + [",".join([str(int(ns[k]))] + [repr(float(cols[c][k])) for c in
+                                                                         ("ax", "ay", "az", "wx", "wy", "wz")])
+                                            for k in range(d.n)]
+    (tmp_path / "ns.csv").write_text("\n".join(lines) + "\n")
+    (tmp_path / "p.yaml").write_text("time: {column: stamp, unit: ns}\naccel: {x: ax, y: ay, z: az}\n"
+                                     "gyro: {x: wx, y: wy, z: wz}\n")
+    a = read_drive(tmp_path / "ns.parquet", load_profile(tmp_path / "p.yaml"))
+    b = read_drive(tmp_path / "ns.csv", load_profile(tmp_path / "p.yaml"))
+    assert a.n == b.n == d.n
+    np.testing.assert_array_equal(a.time_s, b.time_s)
+    np.testing.assert_array_equal(a.accel_mps2, b.accel_mps2)
+    # a text column: its first cell that is not a number, by its row
+    text = [f"{v:.5f}" for v in d.accel_mps2[:, 0]]
+    text[700] = "1,5"
+    pq.write_table(pa.table({**cols, "ax": text}), tmp_path / "s.parquet")
+    with pytest.raises(InputError, match=r"s.parquet: row 701, column 'ax': expected a number, got '1,5'"):
+        read_drive(tmp_path / "s.parquet", load_profile(tmp_path / "p.yaml"))
+
+
 # --- MDF4 --------------------------------------------------------------------------------------
 
 def _mdf(path: Path, groups: list[tuple[np.ndarray, dict[str, np.ndarray]]]):

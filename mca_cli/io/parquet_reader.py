@@ -11,6 +11,7 @@ from typing import Iterator, Mapping
 import numpy as np
 
 from mca_cli.config.inputs import open_regular
+from mca_cli.config.yamlio import shown
 from mca_cli.errors import InputError
 from mca_cli.io.compression import seekable_path
 from mca_cli.io.csv_reader import OPTIONAL_COLUMN, Chunk
@@ -85,13 +86,31 @@ class ParquetSource:
                     continue
                 if pa.types.is_boolean(arr.type):   # cast would read true as 1.0
                     raise InputError(self.src, f"column '{c}'", f"holds {arr.type} values; expected numbers")
+                # integers to the nearest float, as a CSV's digits are read: int64 nanosecond
+                # stamps (1.7e18) are beyond the 2^53 a "safe" cast allows
+                safe = not pa.types.is_integer(arr.type)
                 try:
-                    values = np.asarray(arr.cast(pa.float64()).to_numpy(zero_copy_only=False), dtype=float)
+                    values = np.asarray(arr.cast(pa.float64(), safe=safe).to_numpy(zero_copy_only=False), dtype=float)
                 except (pa.ArrowInvalid, pa.ArrowNotImplementedError, TypeError):
-                    raise InputError(self.src, f"column '{c}'", f"holds {arr.type} values; expected numbers") from None
+                    raise self._not_numbers(arr, c, lines) from None
                 if arr.null_count:
                     values = values.copy()
                     values[np.asarray(arr.is_null().to_numpy(zero_copy_only=False))] = np.nan
                 cols[c] = values
             row += n
             yield Chunk(cols, lines)
+
+    def _not_numbers(self, arr, column: str, lines: np.ndarray) -> InputError:
+        """The error for a column that is not numbers: its first cell that is not one, where
+        the column holds text, else its type."""
+        import pyarrow as pa
+
+        if pa.types.is_string(arr.type) or pa.types.is_large_string(arr.type):
+            for k, cell in enumerate(arr.to_pylist()):
+                try:
+                    if cell is not None:
+                        float(cell)
+                except ValueError:
+                    return InputError(self.src, f"row {lines[k]}, column '{column}'",
+                                      f"expected a number, got {shown(cell)}")
+        return InputError(self.src, f"column '{column}'", f"holds {arr.type} values; expected numbers")
