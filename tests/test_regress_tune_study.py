@@ -50,6 +50,19 @@ def test_worst_case_factor_is_the_feasibility_edge(setup):
     assert any(n_outside(run(above, d, adaptive=False), setup.geometry) > 0 for d in ds)
 
 
+def test_a_mild_drive_stops_the_uniform_factor_at_one_to_one_cueing(setup):
+    """The highway keeps inside at any scale up to 1; past 1 the simulator would cue more than
+    the vehicle felt (configs/tune_space.yaml): the factor stops where the largest scale is 1,
+    and says so, where it went to 4 (every scale 2.0, twice the input's cue cost)."""
+    res = worst_case_tune(setup, [drive("comma2k19_highway.csv", setup)])
+    w = res.washout
+    largest = max(*w.translation.scale, *w.tilt.scale, *w.rotation.scale)
+    assert res.at_cap and largest == pytest.approx(1.0)
+    assert res.factor == pytest.approx(1.0 / max(*setup.washout.translation.scale, *setup.washout.tilt.scale,
+                                                 *setup.washout.rotation.scale))
+    assert not worst_case_tune(setup, [drive("monza_qss_lap.csv", setup)]).at_cap
+
+
 def test_tune_command_writes_a_loadable_washout(tmp_path):
     out = tmp_path / "tuned.yaml"
     assert main(["tune", str(SAMPLES / "monza_qss_lap.csv"), "--out", str(out), "--free", "scale", "-q"]) == 0

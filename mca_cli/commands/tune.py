@@ -139,7 +139,8 @@ def tune(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = Se
     tot = report["training"]["totals"]
     if uniform_only:
         msg = (f"worst-case factor {uniform.factor:.4f} over {len(train_specs)} drive(s), cue cost "
-               f"{_fmt(tot['after']['cost'])}")
+               f"{_fmt(tot['after']['cost'])}" + (", the largest scale at 1 (the drives would allow more)"
+                                                  if uniform.at_cap else ""))
     else:
         msg = (f"tuned {algorithm} washout: cue cost {_fmt(tot['after']['cost'])} (uniform worst case "
                f"{_fmt(tot['uniform']['cost'])}, x{_fmt(report['training']['cost_ratio_to_uniform'])}), "
@@ -170,6 +171,7 @@ class TuneResult:
     factor: float                 # the largest feasible uniform scale factor found
     washout: WashoutConfig        # the tuned config (classical scales × factor)
     evaluations: list[dict]       # every factor tried: {"factor", "feasible", "worst_drive"}
+    at_cap: bool = False          # the factor is the cap (the largest scale at 1), not a limit's edge
 
 
 def shifted_cutoffs(cfg: WashoutConfig, shift: float) -> WashoutConfig:
@@ -199,9 +201,11 @@ def _first_violating(setup: Setup, washout: WashoutConfig, drives: list, names: 
 
 
 def worst_case_tune(setup: Setup, drives: list, *, cutoff_shift: float = 1.0,
-                    tolerance: float = 0.005, max_factor: float = 4.0, executor=None) -> TuneResult:
+                    tolerance: float = 0.005, max_factor: float | None = None, executor=None) -> TuneResult:
     """Bisection on k ∈ [0, max_factor] for the largest k with no violation on any drive
-    (Drives, or spooled drives: io/drive_spool.py).
+    (Drives, or spooled drives: io/drive_spool.py). max_factor (default) is the k that brings
+    the washout's largest scale to 1: beyond it the simulator would cue more than the vehicle
+    felt (configs/tune_space.yaml), so drives mild enough to allow more stop there.
 
     k = 0 (no motion) is always feasible; feasibility is taken as monotone in k, which holds
     for this washout (the soft input limits are monotone, the tilt is rate- and angle-limited).
@@ -222,10 +226,16 @@ def worst_case_tune(setup: Setup, drives: list, *, cutoff_shift: float = 1.0,
         evaluations.append({"factor": k, "feasible": worst is None, "worst_drive": worst})
         return worst is None
 
-    lo, hi = 0.0, 1.0
+    if max_factor is None:
+        w = setup.washout
+        largest = max((*w.translation.scale, *w.tilt.scale, *w.rotation.scale), default=0.0)
+        max_factor = 1.0 / largest if largest > 0 else 1.0
+    lo, hi = 0.0, min(1.0, max_factor)
+    at_cap = False
     while feasible(hi):
         lo = hi
         if hi >= max_factor:
+            at_cap = True
             break
         hi = min(2.0 * hi, max_factor)
     else:
@@ -236,7 +246,7 @@ def worst_case_tune(setup: Setup, drives: list, *, cutoff_shift: float = 1.0,
             else:
                 hi = mid
     tuned = replace(scaled_uniformly(base, lo), name=f"{setup.washout.name}-worst-case")
-    return TuneResult(lo, tuned, evaluations)
+    return TuneResult(lo, tuned, evaluations, at_cap)
 
 
 def _score(ex, setup: Setup, configs: dict, drives: list) -> dict:
