@@ -196,6 +196,9 @@ def hostile(tmp_path_factory):
         w("w_d4.yaml", washout(**{"translation.damping": 1e-4})))
     add("rate_hz 1e7 in the washout", "replay", "drive.csv", "--out", "o", "--washout", w("w_r7.yaml", washout(rate_hz=1e7)))
     add("omct --amplitude-scale 1e300", "omct", "--out", "o", "--no-plots", "--amplitude-scale", "1e300")
+    add("omct --amplitude-scale 1e-300", "omct", "--out", "o", "--no-plots", "--amplitude-scale", "1e-300")
+    add("tune --cutoff-shift inf", "tune", "drive.csv", "--out", "t.yaml", "--free", "scale", "--cutoff-shift", "inf")
+    add("tune --cutoff-shift 1e9", "tune", "drive.csv", "--out", "t.yaml", "--free", "scale", "--cutoff-shift", "1e9")
     # 5: logs read without bound
     add("replay /dev/zero", "replay", "/dev/zero", "--out", "o")
     add("replay a FIFO without writer", "replay", "fifo", "--out", "o")
@@ -266,6 +269,9 @@ MESSAGES = {
     "--profile fifo": "fifo: is a FIFO (named pipe) (expected a YAML file)",
     "alias bomb in profile name": "expands, through its aliases (*name), to more than 250,000 values",
     "omct damping 1e6": "key 'tilt': its slowest pole decays at",
+    "omct --amplitude-scale 1e-300": "--amplitude-scale: expected a multiple from 0.001 to 1000",
+    "tune --cutoff-shift inf": "--cutoff-shift: expected a positive finite factor, got inf",
+    "tune --cutoff-shift 1e9": "--cutoff-shift: 1e+09 puts translation.cutoff_hz at 6e+08 Hz; expected a factor",
     "a log without a line break": "oneline.csv: line 2: a line longer than 1 MB with no line break",
     "replay d/traces.csv --out d --format parquet": "d/traces.csv: --out: is an input of this run",
     "runin through a hard link": "(the same file as the input drive.csv)",

@@ -139,8 +139,8 @@ def omct(out: str | Path, *, algorithm: str | list[str] | None = None, setup: Se
     algorithms = [check_algorithm(getattr(a, "value", a)) for a in _listed(algorithm, DEFAULT_ALGORITHMS)]
     scales = [float(k) for k in _listed(amplitude_scale, (1.0,))]
     for k in scales:
-        if not (0.0 < k <= MAX_AMPLITUDE_SCALE):
-            raise InputError(None, "--amplitude-scale", f"expected a positive multiple of at most "
+        if not (MIN_AMPLITUDE_SCALE <= k <= MAX_AMPLITUDE_SCALE):
+            raise InputError(None, "--amplitude-scale", f"expected a multiple from {MIN_AMPLITUDE_SCALE:g} to "
                              f"{MAX_AMPLITUDE_SCALE:g} (of the linear-range amplitudes), got {k!r}")
     setups = [replace(setup, washout=Path(w)).load() for w in washouts] or [setup.load()]
     for s in setups:
@@ -157,7 +157,10 @@ def omct(out: str | Path, *, algorithm: str | list[str] | None = None, setup: Se
 
 
 # --amplitude-scale multiplies the linear-range amplitudes (a fraction of g or of 1 rad/s): at
-# 1000 x they pass any vehicle's motion, and far beyond, the kernel's arithmetic overflows
+# 1000 x they pass any vehicle's motion, and far beyond, the kernel's arithmetic overflows; at
+# a thousandth they are below a hundredth of every perception threshold (no cue to describe),
+# and far below, the response is the arithmetic's rounding divided by the amplitude
+MIN_AMPLITUDE_SCALE = 1e-3
 MAX_AMPLITUDE_SCALE = 1000.0
 
 

@@ -176,12 +176,20 @@ class TuneResult:
 
 def shifted_cutoffs(cfg: WashoutConfig, shift: float) -> WashoutConfig:
     """High-pass cut-offs (translation, its 1st-order corner, rotation) multiplied by `shift`."""
-    if not shift > 0:
-        raise InputError(None, "--cutoff-shift", f"expected a positive factor, got {shift:g}")
+    from mca_cli.config.washout import slow_cutoff
+
+    if not 0 < shift < float("inf"):
+        raise InputError(None, "--cutoff-shift", f"expected a positive finite factor, got {shift:g}")
     t, r = cfg.translation, cfg.rotation
-    return replace(cfg, translation=replace(t, cutoff_hz=t.cutoff_hz * shift,
-                                            first_order_cutoff_hz=t.first_order_cutoff_hz * shift),
-                   rotation=replace(r, cutoff_hz=r.cutoff_hz * shift))
+    shifted = replace(cfg, translation=replace(t, cutoff_hz=t.cutoff_hz * shift,
+                                               first_order_cutoff_hz=t.first_order_cutoff_hz * shift),
+                      rotation=replace(r, cutoff_hz=r.cutoff_hz * shift))
+    bad = slow_cutoff(shifted)   # the washout file's own rule, for the shifted cut-offs
+    if bad is not None:
+        key, hz = bad
+        raise InputError(None, "--cutoff-shift", f"{shift:g} puts {key} at {hz:g} Hz; expected a factor that "
+                         f"keeps every cut-off below rate_hz/10 = {cfg.rate_hz / 10:g} Hz")
+    return shifted
 
 
 def violates(setup: Setup, drive) -> bool:
