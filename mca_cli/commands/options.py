@@ -123,10 +123,25 @@ class TraceOptions:
         if isinstance(d, bool) or not isinstance(d, int) or d < 1:
             raise InputError(None, "--decimate", f"expected a whole number >= 1, got {d!r}")
         cols = self.columns
+        given = isinstance(cols, str) and cols.strip() != ""
         cols = (tuple(c.strip() for c in cols.split(",") if c.strip()) if isinstance(cols, str)
                 else tuple(cols or ()))
+        _check_columns(cols, given)
         if not isinstance(self.style, FigureStyle):
             raise InputError(None, "style", f"expected a FigureStyle, got {type(self.style).__name__}")
         object.__setattr__(self, "fmt", fmt)
         object.__setattr__(self, "columns", cols)
         object.__setattr__(self, "plot_format", check_plot_format(self.plot_format))
+
+
+def _check_columns(cols: tuple[str, ...], given: bool) -> None:
+    """--columns before any work: names that exist, each once, and at least one where the
+    option was given (",," named none: it would have written every column)."""
+    from mca_cli.io.traces import trace_names
+
+    if given and not cols:
+        raise InputError(None, "--columns", "names no column (expected trace column names separated by commas)")
+    twice = next((c for i, c in enumerate(cols) if c in cols[:i]), None)
+    if twice is not None:
+        raise InputError(None, "--columns", f"names column '{twice}' twice (expected each column once)")
+    trace_names(list(cols))
