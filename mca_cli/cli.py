@@ -101,7 +101,7 @@ def replay(drive: Drive, out: OutDir, setup, repair, traces, algorithm: Algorith
 
 
 @app.command()
-@_options(SETUP.but("mode", "cost"), REPAIR)
+@_options(SETUP.but("mode", "cost", "preview_s", "preview_error"), REPAIR)
 def runin(drives: Drives, out: Annotated[Path, typer.Option("--out", help="Latched parameters YAML to write.")],
           setup, repair, profile: Profile = None, quiet: Quiet = False):
     """Run-in: adaptive (latch) over the drives in sequence; write the latched factors."""

@@ -306,6 +306,7 @@ CASES = {
     "unknown_trace_column": ({"d.csv": GOOD}, ["replay", "d.csv", "--columns", "l1,warp"], ["--columns", "'warp'"]),
     "trace_column_twice": ({"d.csv": GOOD}, ["replay", "d.csv", "--columns", "l1,l1"], ["--columns: names column 'l1' twice"]),
     "trace_columns_none": ({"d.csv": GOOD}, ["replay", "d.csv", "--columns", ",,"], ["--columns: names no column"]),
+    "preview_without_mpc": ({"d.csv": GOOD}, ["compare", "d.csv", "--preview", "5"], ["--preview: is for --algorithm mpc"]),
     "out_is_a_file": ({"d.csv": GOOD, "taken": "not a folder"}, ["replay", "d.csv", "--out", "taken"],
                       ["taken: --out: is an existing file (expected a directory"]),
     "out_under_a_file": ({"d.csv": GOOD, "taken": "x"}, ["compare", "d.csv", "--out", "taken/out"],

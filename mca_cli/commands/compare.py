@@ -40,9 +40,10 @@ def compare(drive: str | Path, out: str | Path, *, setup: SetupOptions = SetupOp
     from mca_cli.io.outputs import check_out_dir
 
     drive, out = Path(drive), Path(out)
+    extra = tuple(check_algorithm(getattr(a, "value", a)) for a in algorithms)
+    setup.check_preview(extra)
     check_out_dir(out)
     loaded = setup.load()
-    extra = tuple(check_algorithm(getattr(a, "value", a)) for a in algorithms)
     # Figure 5 drawn by the plot process the CLI started (it imports matplotlib while the runs go)
     with plot_worker(traces.plots, started=head_start.take()) as plotter:
         c = compare_file(loaded, drive, out, profile=profile, repair=repair, options=traces, progress=progress,

@@ -73,6 +73,16 @@ class SetupOptions:
         return load_setup(self.geometry, self.washout, self.scale_map, self.params, self.rate_hz,
                           mode or self.mode, self.force_params, self.cost, self.preview_s, self.preview_error)
 
+    def check_preview(self, algorithms) -> None:
+        """--preview and --preview-error set the model-predictive controller's preview: given for
+        a run without --algorithm mpc they would change nothing, silently."""
+        if "mpc" in algorithms:
+            return
+        for name in ("preview_s", "preview_error"):
+            if getattr(self, name) is not None:
+                raise InputError(None, SETUP_FLAGS[name], "is for --algorithm mpc (the model-predictive "
+                                 "controller's preview), which this run does not run")
+
     def only(self, command: str, *names: str) -> SetupOptions:
         """These options, checked to set only the fields `names` the command takes: a value it
         would ignore is a usage error, not a silently different run."""

@@ -23,6 +23,7 @@ def replay(drive: str | Path, out: str | Path, *, algorithm: str = DEFAULT_ALGOR
 
     drive, out = Path(drive), Path(out)
     algorithm = check_algorithm(getattr(algorithm, "value", algorithm))
+    setup.check_preview([algorithm])
     check_out_dir(out)
     loaded = setup.load()
     from mca_cli.commands import head_start
