@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from mca_cli.cli import main
 from mca_cli.config.profile import load_profile
@@ -263,6 +265,62 @@ def test_check_names_accelerations_logged_in_g(tmp_path, capsys):
     prof.write_text(prof.read_text().replace("speed: {column: v}", "speed: {column: v, scale: 3.6}"))
     code, out, err = run_cli(["check", log, "--profile", prof], capsys)
     assert "warning: ax is 0.278 times dv/dt" in out and "the speed looks like it is in km/h" in out, out
+
+
+@pytest.mark.parametrize("change, says", [
+    ("gyro: {unit: deg/s, ", "warning: ay is 57.296 times v*wz (expected near 1): the yaw rate looks like it is in rad/s"),
+    ("speed: {unit: km/h, ", "warning: ay is 3.600 times v*wz (expected near 1): the speed looks like it is in m/s, read"),
+    ("accel: {unit: g, ", "warning: ay is 9.807 times v*wz (expected near 1): the accelerations look like they are in m/s²"),
+])
+def test_check_names_units_that_make_a_channel_too_small_or_too_large(tmp_path, capsys, change, says):
+    """The other way round from g and km/h read as m/s²: m/s² read as g, m/s as km/h, and a yaw
+    rate in rad/s read as deg/s (57 times too small: both sign checks still agree)."""
+    log, prof = _speed_log(tmp_path / "u.csv")
+    group = change.split(":")[0]
+    prof.write_text(prof.read_text().replace(f"{group}: {{", change))
+    code, out, err = run_cli(["check", log, "--profile", prof], capsys)
+    assert code == 0 and says in out, out
+    assert "gravity on" not in out
+
+
+@pytest.mark.parametrize("axis", ["ax", "ay"])
+def test_gravity_on_a_horizontal_axis_is_named(tmp_path, capsys, axis):
+    """A log with g on ax or ay (az reads 0, so the gravity rule passes) read as the default form:
+    check names the constant between the channel and the speed's kinematics; on ax, every
+    command names its mean, beyond what the drive's change of speed allows."""
+    log, prof = _speed_log(tmp_path / "g.csv")
+    rows = np.loadtxt(log, delimiter=",", skiprows=1)
+    rows[:, 1 if axis == "ax" else 2] += 9.80665
+    with open(log, "w") as fh:
+        fh.write("time,ax,ay,az,wx,wy,wz,v\n")
+        np.savetxt(fh, rows, fmt="%.10g", delimiter=",")
+    code, out, err = run_cli(["check", log, "--profile", prof], capsys)
+    ref = "dv/dt" if axis == "ax" else "v*wz"
+    assert code == 0 and f"warning: {axis} is {ref} + 9.81 m/s² (expected {ref} alone): gravity on {axis}" in out, out
+    assert ("channel ax: its mean over the 59.99 s drive is 9.81 m/s²" in out) == (axis == "ax"), out
+    code, out, err = run_cli(["replay", log, "--profile", prof, "--out", tmp_path / "o", "-q", "--no-plots"], capsys)
+    assert code == 0 and ("channel ax: its mean over the 59.99 s drive" in err) == (axis == "ax"), err
+
+
+@settings(max_examples=30, deadline=None)
+@given(seconds=st.floats(31.0, 1200.0), top_mps=st.floats(5.0, 90.0), seed=st.integers(0, 10_000))
+def test_a_drive_whose_ax_is_its_speed_s_rate_never_warns_of_its_mean(seconds, top_mps, seed):
+    """The mean of ax is the change of speed over the drive, so no drive that starts and ends at
+    any speeds up to 90 m/s warns, however it gets there (the bound: 150 m/s over the drive, and
+    never below 0.2 g); the same drive with g on ax always does."""
+    from mca_cli.io.forward_mean import ForwardMean
+
+    rng = np.random.default_rng(seed)
+    t = np.arange(0.0, seconds, 0.1)
+    knots = rng.uniform(0.0, top_mps, size=max(2, int(seconds / 20)))
+    v = np.interp(t, np.linspace(0.0, seconds, knots.size), knots)
+    x = np.zeros((t.size, 6))
+    x[:, 0] = np.gradient(v, t) + rng.normal(0.0, 1.0, t.size)   # a phone's noise on top
+    for shift, warns in ((0.0, False), (9.80665, True)):
+        check = ForwardMean()
+        for chunk in np.array_split(np.arange(t.size), 7):
+            check.add(t[chunk], x[chunk] + [shift, 0, 0, 0, 0, 0])
+        assert bool(check.warnings()) == warns
 
 
 def test_check_names_a_speed_beyond_any_vehicle_without_a_float_warning(tmp_path, capsys):

@@ -163,28 +163,44 @@ MAX_SPEED_MPS = 150.0   # 540 km/h: above any car's top speed
 
 # A unit read as another makes a channel follow the speed's kinematics at a fixed ratio: 1/g for
 # accelerations logged in g, 1/3.6 for a speed in km/h (v and dv/dt both 3.6 times too large),
-# 1/2.237 for mph, and the products. Within 20 % of one of them the slope is a unit, not a
-# calibration (a mounting tilt or a tyre's slip changes it by a few per cent).
-UNIT_SLOPES = ((1 / G, "the accelerations look like they are in g, read as m/s² (set accel.unit: g"),
-               (1 / 3.6, "the speed looks like it is in km/h, read as m/s (set speed.unit: km/h"),
-               (1 / 2.23694, "the speed looks like it is in mph, read as m/s (set speed.unit: mph"),
+# 1/2.237 for mph, and the products; their inverses for the other way round; 180/pi and pi/180
+# for a yaw rate read in the other angle unit (ay against v*wz only). Within 20 % of one of them
+# the slope is a unit, not a vehicle (real logs read right give 0.77-1.0).
+UNIT_SLOPES = ((1 / G, "the accelerations look like they are in g, read as m/s² (set accel.unit: g", "ax ay"),
+               (G, "the accelerations look like they are in m/s², read as g (set accel.unit: m/s^2", "ax ay"),
+               (1 / 3.6, "the speed looks like it is in km/h, read as m/s (set speed.unit: km/h", "ax ay"),
+               (3.6, "the speed looks like it is in m/s, read as km/h (set speed.unit: m/s", "ax ay"),
+               (1 / 2.23694, "the speed looks like it is in mph, read as m/s (set speed.unit: mph", "ax ay"),
                (1 / (3.6 * G), "the accelerations look like g and the speed like km/h (set accel.unit: g and "
-                               "speed.unit: km/h"))
+                               "speed.unit: km/h", "ax ay"),
+               (180 / np.pi, "the yaw rate looks like it is in rad/s, read as deg/s (set gyro.unit: rad/s", "ay"),
+               (np.pi / 180, "the yaw rate looks like it is in deg/s, read as rad/s (set gyro.unit: deg/s", "ay"))
 UNIT_SLOPE_TOLERANCE = 0.2
 
 
 def _unit_warnings(pairs) -> list[str]:
     """A warning when a channel that agrees in sign with the speed's kinematics (correlation at
-    least SIGN_CLEAR) is one of UNIT_SLOPES times their size."""
+    least SIGN_CLEAR) is one of UNIT_SLOPES times their size, or sits a constant beyond them
+    (the fit's intercept): gravity on a horizontal axis (more than forward_mean.FLOOR_MPS2, a
+    mount tilted 11.5°)."""
+    from mca_cli.io.forward_mean import FLOOR_MPS2
+
     out = []
     for a, b, r, name, ref in pairs:
-        b = b - b.mean()
+        b_mean = float(b.mean())
+        b = b - b_mean
         den = float((b * b).sum())
-        if r is None or r < SIGN_CLEAR or not den > 0.0:
+        clear = r is not None and r >= SIGN_CLEAR and den > 0.0
+        slope = float(((a - a.mean()) * b).sum() / den) if clear else 1.0   # too weak to fit: as read
+        offset = float(a.mean()) - slope * b_mean
+        if abs(offset) > FLOOR_MPS2:
+            out.append(f"warning: {name} is {ref} {'+' if offset > 0 else '-'} {abs(offset):.3g} m/s² (expected "
+                       f"{ref} alone): gravity on {name}, "
+                       "or a tilted mount? check the axis mapping, accel.gravity_included and accel.level")
+        if not clear:
             continue
-        slope = float(((a - a.mean()) * b).sum() / den)
-        for unit, says in UNIT_SLOPES:
-            if abs(slope / unit - 1.0) < UNIT_SLOPE_TOLERANCE:
+        for unit, says, channels in UNIT_SLOPES:
+            if name in channels.split() and abs(slope / unit - 1.0) < UNIT_SLOPE_TOLERANCE:
                 out.append(f"warning: {name} is {slope:.3f} times {ref} (expected near 1): {says} in a profile, "
                            "docs/input-profiles.md)")
     return out

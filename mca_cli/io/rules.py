@@ -476,7 +476,9 @@ def motion_warnings() -> MotionWarnings:
     """The motion checks of the six vehicle channels (ax … wz)."""
     acc_hint = "; check accel.unit (g read as m/s²?) and the mapping"
     rate_hint = "; deg/s read as rad/s? check gyro.unit"
+    from mca_cli.io.forward_mean import ForwardMean
+
     return MotionWarnings(Sustained(("ax", "ay", "az", "wx", "wy", "wz"),
                                     (SUSTAINED_ACCEL_MPS2,) * 3 + (SUSTAINED_RATE_RADPS,) * 3,
                                     ("m/s²",) * 3 + ("rad/s",) * 3, (acc_hint,) * 3 + (rate_hint,) * 3),
-                          RoadCarBody())
+                          ForwardMean(), RoadCarBody())
