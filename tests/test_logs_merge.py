@@ -5,6 +5,8 @@ error."""
 
 from __future__ import annotations
 
+import re
+
 from pathlib import Path
 
 import numpy as np
@@ -102,8 +104,11 @@ def test_files_that_do_not_overlap_are_refused(tmp_path):
     lines = g.read_text().splitlines()
     shifted = [lines[0]] + [f"{float(r.split(',')[0]) + 1e12:.0f}," + r.split(",", 1)[1] for r in lines[1:]]
     g.write_text("\n".join(shifted) + "\n")
-    with pytest.raises(InputError, match="do not overlap"):
+    with pytest.raises(InputError, match="do not overlap") as err:
         read_drive(tmp_path / "log", load_profile(tmp_path / "log" / "phone.yaml"))
+    # each file named with its span, so that two clocks show as such
+    spans = [tuple(map(float, m)) for m in re.findall(r"\.csv ([0-9.]+) … ([0-9.]+) s", str(err.value))]
+    assert len(spans) == 3 and spans[1][0] - spans[0][0] > 999, str(err.value)   # the gyro 1000 s later
 
 
 def test_a_bad_row_in_a_second_file_names_that_file(tmp_path):

@@ -160,7 +160,8 @@ class DriveLog:
         t0 = None
         first_raw = None
         dropped = 0
-        for t, cols, lines in merged(streams, notes, names):
+        spans: list = []
+        for t, cols, lines in merged(streams, notes, names, spans):
             if t0 is None:
                 first_raw = float(cols[(self.files[0].key, spec.column)][0]) if spec.fmt is None else float(t[0])
                 t0 = float(t[0]) if spec.offset is None else spec.offset * spec.factor
@@ -176,8 +177,9 @@ class DriveLog:
             yield from mapper.push(tt, cols, lines)
         yield from mapper.finish()
         if t0 is None:
-            raise InputError(self.src, None, "the files do not overlap in time (expected a common stretch "
-                             "of at least 2 samples)")
+            shown = ", ".join(f"{name} {a:.12g} … {b:.12g} s" for name, a, b in spans if a is not None)
+            raise InputError(self.src, None, f"the files do not overlap in time ({shown}); expected files on one "
+                             "clock with a common stretch of at least 2 samples")
         self._t_shift = t0
         self._time_note(notes, first_raw, t0, dropped, spec)
         notes.extend(mapper.notes)

@@ -45,13 +45,19 @@ class Follower:
         return out
 
 
-def merged(streams: list[tuple[str, Iterator]], notes: list[str], names: list[str]) -> Iterator[tuple]:
+def merged(streams: list[tuple[str, Iterator]], notes: list[str], names: list[str],
+           spans: list | None = None) -> Iterator[tuple]:
     """(t (n,), columns {(file key, column): (n,)}, lines (n,)) on the first stream's stamps,
-    within the time every stream covers."""
+    within the time every stream covers. spans: filled with each stream's (name, first stamp,
+    last stamp) once they are read, for a message when they do not overlap."""
     key0, first = streams[0]
     followers = [Follower(it, key) for key, it in streams[1:]]
     dropped = 0
+    first_t = last_t = None
     for t, chunk in first:
+        if t.size:
+            first_t = float(t[0]) if first_t is None else first_t
+            last_t = float(t[-1])
         cols = {(key0, k): v for k, v in chunk.columns.items()}
         lines = chunk.lines
         keep = np.ones(t.size, dtype=bool)
@@ -74,6 +80,9 @@ def merged(streams: list[tuple[str, Iterator]], notes: list[str], names: list[st
         while not fo.done:
             fo._pull()
             fo.t, fo.cols = fo.t[-1:], {k: v[-1:] for k, v in fo.cols.items()}
+    if spans is not None:
+        spans += [(names[0], first_t, last_t)] + [(name, fo.first, float(fo.t[-1]) if fo.t.size else None)
+                                                  for name, fo in zip(names[1:], followers)]
     if followers:
         notes.append(f"merged {', '.join(names)} on the time stamps of {names[0]} (linear interpolation)"
                      + (f"; {dropped} of its rows outside the time the other files cover dropped"
