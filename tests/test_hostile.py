@@ -564,6 +564,25 @@ def test_a_full_disk_names_the_output_not_the_staging_path(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_out_as_a_dangling_link_is_refused_before_the_work_and_long_names_are_written(tmp_path, capsys):
+    """A dangling --out link (or a loop) failed after the whole run with "File exists"; an --out
+    name near the file system's 255 bytes failed on the staging folder's longer name."""
+    log = ROOT / "sample_drives" / "comma2k19_highway.csv"
+    (tmp_path / "dangle").symlink_to(tmp_path / "nowhere" / "x")
+    (tmp_path / "loop1").symlink_to(tmp_path / "loop2")
+    (tmp_path / "loop2").symlink_to(tmp_path / "loop1")
+    for name in ("dangle", "loop1"):
+        assert main(["replay", str(log), "--out", str(tmp_path / name), "-q", "--no-plots"]) == 2
+        err = capsys.readouterr().err
+        assert f"{name}: --out: is a symbolic link that leads nowhere" in err and err.count("\n") == 1, err
+    long_dir, long_file = "日" * 80, "a" * 244 + ".csv"      # 240 and 248 bytes: legal names
+    assert main(["replay", str(log), "--out", str(tmp_path / long_dir), "-q", "--no-plots"]) == 0
+    assert (tmp_path / long_dir / "report.json").exists()
+    assert main(["convert", str(log), "--out", str(tmp_path / long_file)]) == 0
+    assert (tmp_path / long_file).stat().st_size > 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["dangle", "loop1", "loop2", long_dir, long_file])
+
+
 def test_out_in_a_folder_that_makes_no_folder_names_the_output(tmp_path, monkeypatch, capsys):
     """/proc exists but makes no folder: making the staging folder there fails with "no such
     file", which must name --out, not the staging folder."""

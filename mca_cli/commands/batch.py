@@ -30,7 +30,7 @@ from mca_cli.commands.options import SetupOptions, TraceOptions
 from mca_cli.analysis.replay_report import ReplayReport
 from mca_cli.io.repair import Repair
 from mca_cli.errors import InputError, MCAError
-from mca_cli.io.outputs import KNOWN_OUTPUTS, existing_parents_only, remove_tree, staged_output
+from mca_cli.io.outputs import KNOWN_OUTPUTS, beside_name, existing_parents_only, remove_tree, staged_output
 from mca_cli.commands.executors import open_executor
 from mca_cli.config.profile import InputProfile
 from mca_cli.config.loaded_setup import Setup
@@ -172,7 +172,7 @@ def _folder_names(drives: list[Path]) -> list[str]:
 @contextmanager
 def _scratch_beside(folder: Path):
     """A hidden folder beside `folder` (so on its file system) for the tasks' attempts."""
-    scratch = Path(tempfile.mkdtemp(prefix=f"{folder.name}.attempts-", dir=folder.parent))
+    scratch = Path(tempfile.mkdtemp(prefix=f"{beside_name(folder.name)}.attempts-", dir=folder.parent))
     try:
         yield scratch
     finally:

@@ -129,7 +129,9 @@ def write_drive_csv(drive: Drive, path, extra: Mapping[str, np.ndarray] | None =
 
 
 def _write_atomic(path: Path, names, data, fmts) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
+    from mca_cli.io.outputs import beside_name
+
+    fd, tmp = tempfile.mkstemp(prefix=f".{beside_name(path.name)}.", suffix=".tmp", dir=path.parent or ".")
     try:
         with os.fdopen(fd, "w", newline="") as fh:
             fh.write(",".join(names) + "\n")

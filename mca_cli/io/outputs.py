@@ -37,6 +37,16 @@ KNOWN_OUTPUTS = (
 KNOWN_OUTPUT_PATTERNS = tuple(f"specific_force_*.{ext}" for ext in PLOT_FORMATS)
 
 
+def beside_name(name: str) -> str:
+    """`name` as the recognisable part of a temporary name beside it (a staging folder, a file
+    written under a temporary name): cut to NAME_ROOM bytes, so that a name that is near the
+    file system's 255-byte limit itself still leaves room for the temporary's own characters."""
+    return name.encode("utf-8", "surrogateescape")[:NAME_ROOM].decode("utf-8", "ignore")
+
+
+NAME_ROOM = 200   # bytes: tempfile adds 8 random characters, mca up to ".staging-" and ".tmp.parquet"
+
+
 def check_out_dir(out_dir: str | Path, option: str = "--out") -> Path:
     """InputError unless out_dir is an existing directory or can be created as one, and
     holds no input of this run under an output's name (it would be replaced or removed).
@@ -45,6 +55,9 @@ def check_out_dir(out_dir: str | Path, option: str = "--out") -> Path:
     out_dir = Path(out_dir)
     if out_dir.exists() and not out_dir.is_dir():
         raise InputError(str(out_dir), option, "is an existing file (expected a directory for the outputs)")
+    if out_dir.is_symlink() and not out_dir.exists():   # dangling, or a loop: the outputs could not go there
+        raise InputError(str(out_dir), option, f"is a symbolic link that leads nowhere (-> {os.readlink(out_dir)}); expected a "
+                         "directory, or a free name for one")
     _check_parents(out_dir, option)
     if out_dir.is_dir():
         for path in _known_outputs(out_dir):
@@ -122,7 +135,7 @@ class Staging:
         # folder the batch removed (given up), and tempfile.mkdtemp below fails instead
         self.created = _make_parents(parent) if _MAKE_PARENTS.get() else []
         try:
-            self.dir = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.staging-", dir=parent))
+            self.dir = Path(tempfile.mkdtemp(prefix=f".{beside_name(out_dir.name)}.staging-", dir=parent))
         except BaseException as err:
             _remove_created(self.created)
             if isinstance(err, FileNotFoundError) and parent.is_dir():
@@ -290,7 +303,8 @@ def staged_file(path: str | Path):
     path = check_out_file(path)
     created = _make_parents(path.parent)
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=f".tmp{path.suffix}", dir=path.parent)
+        fd, tmp = tempfile.mkstemp(prefix=f".{beside_name(path.stem)}.", suffix=f".tmp{path.suffix[:16]}",
+                                   dir=path.parent)
         os.close(fd)
     except BaseException as err:
         _remove_created(created)
