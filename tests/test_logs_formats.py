@@ -110,6 +110,25 @@ def test_parquet_integer_nanosecond_stamps_read_as_the_same_csv(tmp_path):
         read_drive(tmp_path / "s.parquet", load_profile(tmp_path / "p.yaml"))
 
 
+def test_parquet_with_a_corrupt_data_page_names_the_file(tmp_path, capsys):
+    """The footer intact, a data page overwritten: pyarrow's "Couldn't deserialize thrift" came
+    out with no file named."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    d = _drive(5000)
+    cols = {"time": d.time_s, **{k: d.accel_mps2[:, i] for i, k in enumerate(("ax", "ay", "az"))},
+            **{k: d.omega_radps[:, i] for i, k in enumerate(("wx", "wy", "wz"))}}
+    path = tmp_path / "c.parquet"
+    pq.write_table(pa.table(cols), path, row_group_size=1000, compression="none")
+    raw = bytearray(path.read_bytes())
+    raw[4:64] = b"\xff" * 60   # the first column chunk's first page header
+    path.write_bytes(bytes(raw))
+    code, out, err = run_cli(["check", path], capsys)
+    assert code == 2 and err.startswith("mca: error: c.parquet: ") and "not readable as Parquet" in err, err
+    assert err.count("\n") == 1
+
+
 # --- MDF4 --------------------------------------------------------------------------------------
 
 def _mdf(path: Path, groups: list[tuple[np.ndarray, dict[str, np.ndarray]]]):

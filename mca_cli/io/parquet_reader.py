@@ -71,7 +71,7 @@ class ParquetSource:
         if f.metadata.num_rows < 2:
             raise InputError(self.src, None, f"expected at least 2 data rows, got {f.metadata.num_rows}")
         row = 1
-        for batch in f.iter_batches(batch_size=BATCH_ROWS, columns=list(self.wanted)):
+        for batch in self._batches(f, lambda: row):
             n = batch.num_rows
             lines = np.arange(row, row + n, dtype=np.int64)
             cols = {}
@@ -99,6 +99,22 @@ class ParquetSource:
                 cols[c] = values
             row += n
             yield Chunk(cols, lines)
+
+    def _batches(self, f, row):
+        """The file's record batches; a page that cannot be read (the footer intact, the data
+        corrupt) is one line naming the file and the row reached (row(): the next row)."""
+        import pyarrow as pa
+
+        batches = f.iter_batches(batch_size=BATCH_ROWS, columns=list(self.wanted))
+        while True:
+            try:
+                batch = next(batches)
+            except StopIteration:
+                return
+            except (pa.ArrowException, OSError) as err:
+                raise InputError(self.src, f"row {row()}", f"not readable as Parquet from here "
+                                 f"({' '.join(str(err).split())[:200]}); expected a Parquet drive log") from None
+            yield batch
 
     def _not_numbers(self, arr, column: str, lines: np.ndarray) -> InputError:
         """The error for a column that is not numbers: its first cell that is not one, where
