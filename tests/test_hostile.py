@@ -583,6 +583,25 @@ def test_out_as_a_dangling_link_is_refused_before_the_work_and_long_names_are_wr
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(["dangle", "loop1", "loop2", long_dir, long_file])
 
 
+def test_a_full_temporary_folder_is_named_with_what_to_set(tmp_path, monkeypatch, capsys):
+    """A spool is an unnamed temporary file: its ENOSPC named no file and no way out."""
+    import errno
+    import tempfile
+
+    from mca_cli.io import drive_spool
+
+    def full(self, rows):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(drive_spool.ColumnSpool, "append", full)
+    log = ROOT / "sample_drives" / "comma2k19_highway.csv"
+    assert main(["compare", str(log), "--out", str(tmp_path / "c"), "-q", "--no-plots"]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"mca: error: {tempfile.gettempdir()}: No space left on device in the temporary folder, where a "
+                   "run spools its drives (expected room for them: set TMPDIR) (no output was written)\n"), err
+    assert not (tmp_path / "c").exists()
+
+
 def test_out_in_a_folder_that_makes_no_folder_names_the_output(tmp_path, monkeypatch, capsys):
     """/proc exists but makes no folder: making the staging folder there fails with "no such
     file", which must name --out, not the staging folder."""
