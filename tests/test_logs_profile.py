@@ -68,6 +68,33 @@ def test_date_time_strings(tmp_path, fmt, spec):
         read_drive(bad, _profile(tmp_path, f"time: {{column: when, format: '{fmt}'}}\n" + FULL))
 
 
+def test_iso_stamps_across_a_change_of_summer_time_are_one_timeline(tmp_path):
+    """+01:00 then +02:00 (summer time begins at 01:00 UTC): the clock jumps an hour, the drive
+    does not; it was refused as "stamps of one form". Stamps with and without an offset still are."""
+    import datetime as dt
+
+    from mca_cli.errors import InputError
+
+    t, a, w = _truth(n=3000)
+    start = dt.datetime(2024, 3, 31, 0, 59, 45, tzinfo=dt.timezone.utc)
+    stamps = []
+    for x in t:
+        u = start + dt.timedelta(seconds=float(x))
+        hours = 1 if u < dt.datetime(2024, 3, 31, 1, tzinfo=dt.timezone.utc) else 2
+        stamps.append(u.astimezone(dt.timezone(dt.timedelta(hours=hours))).isoformat(timespec="microseconds"))
+    assert stamps[0].endswith("+01:00") and stamps[-1].endswith("+02:00")
+    rows = [",".join([s] + [f"{v:.10g}" for v in (*ai, *wi)]) for s, ai, wi in zip(stamps, a, w)]
+    log = tmp_path / "dst.csv"
+    log.write_text("when,ax,ay,az,wx,wy,wz\n" + "\n".join(rows) + "\n")
+    profile = _profile(tmp_path, "time: {column: when, format: iso}\n" + FULL)
+    d = read_drive(log, profile)
+    np.testing.assert_allclose(d.time_s, t - t[0], rtol=0, atol=2e-6)
+    rows[2000] = rows[2000].replace("+02:00", "", 1)
+    log.write_text("when,ax,ay,az,wx,wy,wz\n" + "\n".join(rows) + "\n")
+    with pytest.raises(InputError, match="expected date-time stamps of one form"):
+        read_drive(log, profile)
+
+
 def test_decimal_comma(tmp_path):
     t, a, w = _truth(n=600)
     log = _csv(tmp_path / "d.csv", ["t", "ax", "ay", "az", "wx", "wy", "wz"], [t, a, w], delimiter=";")

@@ -3,10 +3,15 @@ shared by the log's files (docs/input-profiles.md, `time.format`)."""
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 
 from mca_cli.errors import InputError
 from mca_cli.io import rules
+
+
+_OFFSET = re.compile(r"(Z|[+-]\d{2}(:?\d{2})?)$")   # an ISO 8601 stamp's UTC offset
 
 
 class Clock:
@@ -27,8 +32,16 @@ class DateTimes:
         that is not a date-time of the format (None, without lines, if any is not)."""
         import pandas as pd
 
+        fmt = "ISO8601" if self.fmt == "iso" else self.fmt
         try:
-            values = pd.to_datetime(pd.Series(cells, dtype=object), format="ISO8601" if self.fmt == "iso" else self.fmt)
+            try:
+                values = pd.to_datetime(pd.Series(cells, dtype=object), format=fmt)
+            except ValueError as err:
+                # offsets that change within the log (summer time begins: +01:00, then +02:00)
+                # are one timeline in UTC; stamps with and without an offset are not
+                if "Mixed timezones" not in str(err) or not all(_OFFSET.search(str(c).strip()) for c in cells):
+                    raise
+                values = pd.to_datetime(pd.Series(cells, dtype=object), format=fmt, utc=True)
             if values.isna().any():
                 raise ValueError("a missing stamp")
             if getattr(values.dt, "tz", None) is not None:

@@ -70,8 +70,8 @@ class ParquetSource:
                              "unique column names")
         if f.metadata.num_rows < 2:
             raise InputError(self.src, None, f"expected at least 2 data rows, got {f.metadata.num_rows}")
-        row = 1
-        for batch in self._batches(f, lambda: row):
+        row = self._row = 1
+        for batch in self._batches(f):
             n = batch.num_rows
             lines = np.arange(row, row + n, dtype=np.int64)
             cols = {}
@@ -98,11 +98,12 @@ class ParquetSource:
                     values[np.asarray(arr.is_null().to_numpy(zero_copy_only=False))] = np.nan
                 cols[c] = values
             row += n
+            self._row = row
             yield Chunk(cols, lines)
 
-    def _batches(self, f, row):
+    def _batches(self, f):
         """The file's record batches; a page that cannot be read (the footer intact, the data
-        corrupt) is one line naming the file and the row reached (row(): the next row)."""
+        corrupt) is one line naming the file and the row reached (self._row: the next row)."""
         import pyarrow as pa
 
         batches = f.iter_batches(batch_size=BATCH_ROWS, columns=list(self.wanted))
@@ -112,7 +113,7 @@ class ParquetSource:
             except StopIteration:
                 return
             except (pa.ArrowException, OSError) as err:
-                raise InputError(self.src, f"row {row()}", f"not readable as Parquet from here "
+                raise InputError(self.src, f"row {self._row}", f"not readable as Parquet from here "
                                  f"({' '.join(str(err).split())[:200]}); expected a Parquet drive log") from None
             yield batch
 
