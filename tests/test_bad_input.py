@@ -171,6 +171,8 @@ CASES = {
     "semicolons": ({"d.csv": GOOD.replace(",", ";")}, ["replay", "d.csv"],
                    ["d.csv: header (line 1)", "split by ';'", "expected comma-separated"]),
     "tabs": ({"d.csv": GOOD.replace(",", "\t")}, ["replay", "d.csv"], ["split by tab"]),
+    "comment_line": ({"d.csv": "# logger v2, 100 Hz\n" + GOOD}, ["replay", "d.csv"],
+                     ["d.csv: header (line 1): starts with '#', a comment", "set csv.header_line"]),
     "latin1": ({"d.csv": ("time,ax,ay,az,wx,wy,wz°\n" + rows()).encode("latin-1")},
                ["replay", "d.csv"], ["d.csv: line 1: byte 0xb0 is not utf-8", "expected a UTF-8"]),
     "latin1_cell": ({"d.csv": (HEADER + rows(cell=lambda k, j: "0.5°" if (k, j) == (30, 1) else None)).encode("latin-1")},

@@ -255,6 +255,10 @@ class CsvSource:
         if decode_error is not None and missing:
             raise decode_error
         if missing:
+            if header and header[0].startswith(("#", "//")):   # a logger's comment line above the names
+                raise InputError(src, where, f"starts with '{header[0][:2].rstrip()}', a comment, not column names; "
+                                 "expected the header row (set csv.header_line to the line of the column names, "
+                                 "docs/input-profiles.md)")
             if len(header) == 1 and lay.delimiter not in header[0]:
                 found = next((d for d in (";", "\t", "|", " ") if d in header[0]), None)
                 if found is not None:
