@@ -105,6 +105,13 @@ def test_decimal_comma(tmp_path):
 
     with pytest.raises(InputError, match=r"decimal comma\? set csv.decimal"):
         read_drive(log, _profile(tmp_path, "csv: {delimiter: ';'}\ntime: {column: t}\n" + FULL))
+    # 1,000 reads as a thousands separator as well as a decimal comma: both are named
+    log = _csv(tmp_path / "d.csv", ["t", "ax", "ay", "az", "wx", "wy", "wz"], [t, a, w], delimiter=";")
+    rows = log.read_text().splitlines()
+    rows[5] = ";".join([rows[5].split(";")[0]] + ["1,000"] * 6)
+    log.write_text("\n".join(rows) + "\n")
+    with pytest.raises(InputError, match=r"row 6, column 'ax': .*'1,000' \(a thousands separator, or a decimal comma"):
+        read_drive(log, _profile(tmp_path, "csv: {delimiter: ';'}\ntime: {column: t}\n" + FULL))
 
 
 @pytest.mark.parametrize("seed", range(3))

@@ -435,7 +435,10 @@ class CsvSource:
                     return None
                 got = "an empty cell" if not cell.strip() else repr(cell)
                 extra = hint if (not cell.strip() and name != self.time_column) else ""
-                if "," in cell and not comma and _is_number(cell.replace(",", ".")):
+                if "," in cell and not comma and _THOUSANDS.fullmatch(cell.strip()):
+                    extra += (" (a thousands separator, or a decimal comma? remove the separators, or for a decimal "
+                              "comma set csv.decimal: \",\" in a profile)")
+                elif "," in cell and not comma and _is_number(cell.replace(",", ".")):
                     extra += " (a decimal comma? set csv.decimal: \",\" in a profile)"
                 elif line == self.layout.header_line + 1 and _UNIT.fullmatch(cell.strip()):
                     extra += (f" (a row of units under the header? skip it with csv.skip_lines: [{line}] in a "
@@ -473,6 +476,7 @@ def _is_number(text: str) -> bool:
     return _NUMBER.match(text) is not None
 
 
+_THOUSANDS = re.compile(r"[+-]?\d{1,3}(,\d{3})+(\.\d*)?")   # 1,000 or 12,345.6: thousands, or a decimal comma
 _SNIFF_BYTES = 256   # the first bytes a binary file's kind is told from
 
 
