@@ -259,8 +259,49 @@ def test_ctrl_c_on_a_pool_of_processes_stops_every_worker_quietly(tmp_path, long
     out, err = proc.communicate(timeout=60)
     assert proc.returncode == 128 + sig, (proc.returncode, err)
     assert "Traceback" not in err and err.count("\n") == 1, err
-    deadline = time.monotonic() + 15   # a worker's plot process ends once its worker is gone
+    deadline = time.monotonic() + 2   # each worker ended its plot process before it ended
     while _group_alive(proc.pid) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert not _group_alive(proc.pid), "processes of the batch outlived it"
     assert [p.name for p in tmp_path.iterdir()] == ["drives"], "an output or a scratch folder was left"
+
+
+POOL_STOPPED_WHILE_IT_WAITS = r"""
+import time
+from mca_cli.commands.executors import ProcessPool
+
+def call(f):
+    return f()
+
+def fail():
+    raise ValueError("a task's error")
+
+def slow():
+    time.sleep(60)
+
+print("started", flush=True)
+with ProcessPool(2, kernel=False) as pool:
+    pool.map(call, [(fail,), (slow,)])
+"""
+
+
+def test_ctrl_c_while_the_pool_waits_for_its_running_tasks_after_an_error_ends_them(tmp_path):
+    """One task fails, the other runs on: the pool waits for it, and a Ctrl-C then must end the
+    workers, which ignore SIGINT (it left them running for good)."""
+    import os
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-c", POOL_STOPPED_WHILE_IT_WAITS], cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    assert proc.stdout.readline().strip() == "started"
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline and len(_group_alive(proc.pid)) < 3:
+        time.sleep(0.05)
+    time.sleep(1.0)   # the failing task has failed; the pool waits for the slow one
+    os.kill(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=20)
+    assert "KeyboardInterrupt" in err, err
+    deadline = time.monotonic() + 2
+    while _group_alive(proc.pid) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert not _group_alive(proc.pid), "a worker outlived the stopped pool"

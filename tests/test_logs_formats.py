@@ -263,6 +263,12 @@ def test_check_reports_and_signs(tmp_path, capsys):
     log2, prof2 = _speed_log(tmp_path / "f.csv", flip_wz=True)
     code, out, err = run_cli(["check", log2, "--profile", prof2], capsys)
     assert code == 0 and "corr(ay, v*wz) = -1.000" in out
+    assert "gravity on" not in out and "times v*wz" not in out, out   # a flipped sign is the sign, named above
+    # a lap of one direction (its mean ay is its net cornering) with ay flipped: not gravity either
+    lap = Path(__file__).resolve().parents[1] / "sample_drives" / "monza_qss_lap.csv"
+    prof2.write_text("accel: {x: ax, y: -ay, z: az}\ngyro: {x: wx, y: wy, z: wz}\nspeed: {column: speed_mps}\n")
+    code, out, err = run_cli(["check", lap, "--profile", prof2], capsys)
+    assert code == 0 and "corr(ay, v*wz) = -1.000" in out and "gravity on" not in out, out
 
 
 def test_check_names_accelerations_logged_in_g(tmp_path, capsys):

@@ -190,14 +190,16 @@ def _unit_warnings(pairs) -> list[str]:
         b_mean = float(b.mean())
         b = b - b_mean
         den = float((b * b).sum())
-        clear = r is not None and r >= SIGN_CLEAR and den > 0.0
-        slope = float(((a - a.mean()) * b).sum() / den) if clear else 1.0   # too weak to fit: as read
+        # the fit's intercept wherever the correlation is clear either way (a flipped sign: a
+        # slope near -1, the intercept still the constant); too weak to fit, the channels as read
+        fitted = r is not None and abs(r) >= SIGN_CLEAR and den > 0.0
+        slope = float(((a - a.mean()) * b).sum() / den) if fitted else 1.0
         offset = float(a.mean()) - slope * b_mean
         if abs(offset) > FLOOR_MPS2:
             out.append(f"warning: {name} is {ref} {'+' if offset > 0 else '-'} {abs(offset):.3g} m/s² (expected "
                        f"{ref} alone): gravity on {name}, "
                        "or a tilted mount? check the axis mapping, accel.gravity_included and accel.level")
-        if not clear:
+        if not (fitted and r >= SIGN_CLEAR):
             continue
         for unit, says, channels in UNIT_SLOPES:
             if name in channels.split() and abs(slope / unit - 1.0) < UNIT_SLOPE_TOLERANCE:

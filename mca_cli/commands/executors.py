@@ -64,18 +64,27 @@ class ProcessPool:
 
     def __exit__(self, exc_type, *exc) -> None:
         if exc_type is not None and not issubclass(exc_type, Exception):
-            # Ctrl-C or SIGTERM (the command's stop): the workers, which ignore SIGINT, are ended
-            # here and waited for, before the command discards what they were writing. Left to
-            # themselves, forked workers outlive the command: each holds the task queue's other
-            # end, so it never reads its end of file.
-            for proc in list((getattr(self.pool, "_processes", None) or {}).values()):
-                proc.terminate()
-            for proc in list((getattr(self.pool, "_processes", None) or {}).values()):
-                proc.join()
-            self.pool.shutdown(wait=False, cancel_futures=True)
+            self._end_workers()   # Ctrl-C or SIGTERM: the command's stop
             return
-        # on an error the tasks not yet started are dropped; running ones end first
-        self.pool.shutdown(wait=True, cancel_futures=exc_type is not None)
+        # on an error the tasks not yet started are dropped; running ones end first, unless
+        # the command is stopped while it waits for them
+        try:
+            self.pool.shutdown(wait=True, cancel_futures=exc_type is not None)
+        except BaseException:
+            self._end_workers()
+            raise
+
+    def _end_workers(self) -> None:
+        """The workers, which ignore SIGINT, ended here (each ends its plot process first:
+        _worker_signals) and waited for, before the command discards what they were writing.
+        Left to themselves, forked workers outlive the command: each holds the task queue's
+        other end, so it never reads its end of file."""
+        procs = list((getattr(self.pool, "_processes", None) or {}).values())
+        for proc in procs:
+            proc.terminate()
+        for proc in procs:
+            proc.join()
+        self.pool.shutdown(wait=False, cancel_futures=True)
 
     def share(self, value: Any) -> Any:
         """`value` as the tasks receive it (pickled with each task)."""
@@ -96,12 +105,21 @@ class ProcessPool:
 def _worker_signals() -> None:
     """A pool process's signals: Ctrl-C reaches the whole process group, and the command stops
     the workers itself (ProcessPool.__exit__), so a worker ignores SIGINT; SIGTERM ends it
-    quietly. Forked, it had the command's handlers, which raised the command's stop inside
-    the worker and printed its traceback."""
+    after ending its plot processes. Forked, it had the command's handlers, which raised the
+    command's stop inside the worker and printed its traceback."""
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, _end_worker)
+
+
+def _end_worker(signum, frame) -> None:
+    """SIGTERM in a pool process: its plot processes ended (a killed worker would leave them
+    drawing into a folder the command discards), then the process, at once."""
+    from mca_cli.render.plot_process import end_all
+
+    end_all()
+    os._exit(128 + signum)
 
 
 def loops_before_workers() -> None:

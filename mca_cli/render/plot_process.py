@@ -31,6 +31,7 @@ class PlotProcess:
                 "from mca_cli.render.plot_process import _serve; _serve()")
         self._proc = subprocess.Popen([sys.executable, "-c", code], stdin=subprocess.PIPE,
                                       stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        _LIVE.add(self)
 
     def yield_to_compile(self) -> None:
         """Run at BEHIND_COMPILE_NICE from now on: a kernel compile started after this process
@@ -71,6 +72,7 @@ class PlotProcess:
 
     def close(self) -> None:
         """Stop the plot process if it still runs (nothing is left behind)."""
+        _LIVE.discard(self)
         if self._proc is None:
             return
         if self._proc.poll() is None:
@@ -79,6 +81,15 @@ class PlotProcess:
         for f in (self._proc.stdin, self._proc.stderr):
             if f is not None and not f.closed:
                 f.close()
+
+
+_LIVE: set = set()   # the plot processes of this process not yet closed
+
+
+def end_all() -> None:
+    """Close every plot process of this process (a pool worker being ended)."""
+    for plotter in list(_LIVE):
+        plotter.close()
 
 
 @contextmanager
