@@ -441,15 +441,8 @@ def _main(argv: list[str] | None = None) -> int:
         sys.stderr.write(f"mca: {what}; {done}\n")
         return 128 + int(signum)
     except OSError as err:
-        import errno
-
         where = f"{err.filename}: " if getattr(err, "filename", None) else ""
         problem = " ".join(str(err.strerror or err).split())
-        if not where and err.errno in (errno.ENOSPC, errno.EDQUOT):   # an unnamed temporary file: a spool
-            import tempfile
-
-            where = f"{tempfile.gettempdir()}: "
-            problem += " in the temporary folder, where a run spools its drives (expected room for them: set TMPDIR)"
         sys.stderr.write(f"mca: error: {where}{problem} (no output was written)\n")
         return 2
     except Exception as err:  # a bug: say so in one line, keep the traceback for developers

@@ -584,22 +584,41 @@ def test_out_as_a_dangling_link_is_refused_before_the_work_and_long_names_are_wr
 
 
 def test_a_full_temporary_folder_is_named_with_what_to_set(tmp_path, monkeypatch, capsys):
-    """A spool is an unnamed temporary file: its ENOSPC named no file and no way out."""
+    """A spool's file has a temporary name: its ENOSPC named no file and no way out."""
     import errno
     import tempfile
 
+    from mca_cli.errors import InputError
     from mca_cli.io import drive_spool
 
-    def full(self, rows):
-        raise OSError(errno.ENOSPC, "No space left on device")
+    class Full:
+        def write(self, data):
+            raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(drive_spool.ColumnSpool, "append", full)
+        def close(self):
+            pass
+
+    real_init = drive_spool.ColumnSpool.__init__
+
+    def init(self, path, width):
+        real_init(self, path, width)
+        self._fh.close()
+        self._fh = Full()
+
+    monkeypatch.setattr(drive_spool.ColumnSpool, "__init__", init)
     log = ROOT / "sample_drives" / "comma2k19_highway.csv"
     assert main(["compare", str(log), "--out", str(tmp_path / "c"), "-q", "--no-plots"]) == 2
     err = capsys.readouterr().err
-    assert err == (f"mca: error: {tempfile.gettempdir()}: No space left on device in the temporary folder, where a "
-                   "run spools its drives (expected room for them: set TMPDIR) (no output was written)\n"), err
+    assert err.startswith(f"mca: error: {tempfile.gettempdir()}/") and err.count("\n") == 1, err
+    assert ": no room to spool the drives (No space left on device) (the temporary folder: set TMPDIR to one " \
+           "with room); expected room for a copy of each drive at the MCA rate" in err, err
     assert not (tmp_path / "c").exists()
+    # a spool beside the outputs (a cluster's workers must see it) is named without TMPDIR
+    (tmp_path / "elsewhere").mkdir()
+    monkeypatch.setattr(tempfile, "gettempdir", lambda: str(tmp_path / "elsewhere"))
+    spool = drive_spool.ColumnSpool(tmp_path / "beside.f64", 7)
+    with pytest.raises(InputError, match=r"^.*: no room to spool the drives \(No space left on device\); expected"):
+        spool.append(np.zeros((3, 7)))
 
 
 def test_out_in_a_folder_that_makes_no_folder_names_the_output(tmp_path, monkeypatch, capsys):

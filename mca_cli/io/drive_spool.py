@@ -11,6 +11,7 @@ a cluster must see it; the folder goes when the command ends, whatever happens.
 
 from __future__ import annotations
 
+import errno
 import os
 import shutil
 import tempfile
@@ -21,6 +22,7 @@ from typing import Iterator
 
 import numpy as np
 
+from mca_cli.errors import InputError
 from mca_cli.io.stream import Blocks
 
 SPOOL_BLOCK = 65536   # rows per block read back (the engine's block)
@@ -38,14 +40,32 @@ class ColumnSpool:
         rows = np.ascontiguousarray(rows, dtype=np.float64)
         if rows.ndim != 2 or rows.shape[1] != self.width:
             raise ValueError(f"expected rows of {self.width} columns, got shape {rows.shape}")
-        self._fh.write(rows.tobytes())
+        try:
+            self._fh.write(rows.tobytes())
+        except OSError as err:
+            raise self._no_room(err) from None
         self.rows += rows.shape[0]
 
     def close(self) -> ColumnSpool:
         if self._fh is not None:
-            self._fh.close()
-            self._fh = None
+            try:
+                self._fh.close()
+            except OSError as err:   # the buffer's last write
+                raise self._no_room(err) from None
+            finally:
+                self._fh = None
         return self
+
+    def _no_room(self, err: OSError) -> OSError:
+        """A write of the spool refused: named by its folder (the file has a temporary name)
+        and, where the folder is the system's temporary one, the variable that moves it."""
+        folder = self.path.parent
+        if err.errno not in (errno.ENOSPC, errno.EDQUOT):
+            return OSError(err.errno, err.strerror, str(folder))
+        tmp = Path(tempfile.gettempdir()).resolve()
+        where = " (the temporary folder: set TMPDIR to one with room)" if tmp in (folder.resolve(), *folder.resolve().parents) else ""
+        return InputError(str(folder), None, f"no room to spool the drives ({err.strerror}){where}; expected room for "
+                          "a copy of each drive at the MCA rate")
 
     def __getstate__(self):   # sent to another process: the file, not the handle
         self.close()
