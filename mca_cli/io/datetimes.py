@@ -32,15 +32,25 @@ class DateTimes:
         that is not a date-time of the format (None, without lines, if any is not)."""
         import pandas as pd
 
+        import warnings
+
         fmt = "ISO8601" if self.fmt == "iso" else self.fmt
         try:
-            try:
-                values = pd.to_datetime(pd.Series(cells, dtype=object), format=fmt)
-            except ValueError as err:
-                # offsets that change within the log (summer time begins: +01:00, then +02:00)
-                # are one timeline in UTC; stamps with and without an offset are not
-                if "Mixed timezones" not in str(err) or not all(_OFFSET.search(str(c).strip()) for c in cells):
-                    raise
+            # offsets that change within the log (summer time begins: +01:00, then +02:00) are
+            # one timeline in UTC; stamps with and without an offset are not. pandas 3 refuses
+            # mixed offsets ("Mixed timezones"), pandas 2 returns them as objects with a warning
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", FutureWarning)
+                try:
+                    values = pd.to_datetime(pd.Series(cells, dtype=object), format=fmt)
+                    mixed = values.dtype == object
+                except ValueError as err:
+                    if "Mixed timezones" not in str(err):
+                        raise
+                    mixed = True
+            if mixed:
+                if not all(_OFFSET.search(str(c).strip()) for c in cells):
+                    raise ValueError("stamps with and without a UTC offset")
                 values = pd.to_datetime(pd.Series(cells, dtype=object), format=fmt, utc=True)
             if values.isna().any():
                 raise ValueError("a missing stamp")
