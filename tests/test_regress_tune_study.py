@@ -218,6 +218,13 @@ def test_drives_that_share_a_file_name_keep_their_own_rows(tmp_path, capsys):
     assert main(["study", *laps, "--out", str(tmp_path / "st"), "--no-tuned", "--no-optimal", "-q"]) == 0
     assert sorted(p.name for p in (tmp_path / "st").glob("specific_force_*")) == ["specific_force_ra_lap.png",
                                                                                  "specific_force_rb_lap.png"]
+    # labels that differ but whose file names would not: each figure still its own
+    from mca_cli.commands.common import label_stem, unique_name
+
+    taken: set[str] = set()
+    stems = [unique_name(label_stem(x), taken) for x in ("lap.csv", "lap.parquet", "ra/lap.csv", "ra_lap.csv",
+                                                          "lap.csv (2)", "lap-2.csv")]
+    assert stems == ["lap", "lap-2", "ra_lap", "ra_lap-2", "lap-2-2", "lap-2-3"]
 
 
 def test_regress_refuses_a_baseline_of_other_drives(capsys):

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from mca_cli.commands.common import (DEFAULT_ALGORITHM, KERNEL_ALGORITHMS, Outcome, Progress, check_algorithm,
-                                     drive_specs)
+                                     drive_specs, unique_name)
 from mca_cli.commands.options import SetupOptions, TraceOptions
 from mca_cli.analysis.replay_report import ReplayReport
 from mca_cli.io.repair import Repair
@@ -157,16 +157,9 @@ def _folder_names(drives: list[Path]) -> list[str]:
     when it is the name of a file the batch writes beside them (a drive summary.csv.csv gets
     the folder summary.csv-2: the name is settled before the work, never clashes after it)."""
     taken = {name.lower() for name in KNOWN_OUTPUTS}   # lower: a case-blind file system too
-    names = []
-    for d in drives:
-        stem = d.stem if d.stem.strip(".") else "drive"   # "..", "." or "" would not be a folder of --out
-        name, k = stem, 1
-        while name.lower() in taken:   # lap.csv, lap.txt, lap-2.csv: lap, lap-2, lap-2-2
-            k += 1
-            name = f"{stem}-{k}"
-        taken.add(name.lower())
-        names.append(name)
-    return names
+    # lap.csv, lap.txt, lap-2.csv: lap, lap-2, lap-2-2
+    return [unique_name(d.stem if d.stem.strip(".") else "drive", taken)   # "..", "." or "": not a folder
+            for d in drives]
 
 
 @contextmanager

@@ -115,6 +115,17 @@ def drive_labels(paths: list[Path]) -> list[str]:
     return labels
 
 
+def unique_name(name: str, taken: set[str]) -> str:
+    """`name`, or name-2, name-3, ... where an earlier one took it (compared as a case-blind file
+    system would); added to `taken`."""
+    unique, k = name, 1
+    while unique.lower() in taken:
+        k += 1
+        unique = f"{name}-{k}"
+    taken.add(unique.lower())
+    return unique
+
+
 def label_stem(label: str) -> str:
     """A drive's label (drive_labels) as part of a file name: ra/lap.csv -> ra_lap,
     lap.csv (2) -> lap-2."""

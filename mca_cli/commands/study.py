@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mca_cli.commands.common import Outcome, Progress, drive_specs, label_stem, spool_drives
+from mca_cli.commands.common import Outcome, Progress, drive_specs, label_stem, spool_drives, unique_name
 from mca_cli.commands.options import Repair, SetupOptions, TraceOptions
 from mca_cli.commands.pipeline import (ReportSink, SpoolSink, blocks_of, engine_stage, solver_blocks, spooled_block,
                                        stream)
@@ -160,11 +160,13 @@ def write_study(setups: list[Setup], drives: list, runs: list[tuple[dict, dict]]
         if options.plots:
             import mca_cli.render.timeplots as timeplots
 
+            taken: set[str] = set()
             for setup, (_, spools) in zip(setups, runs):
                 tag = f"_{Path(setup.geometry_path).stem}" if several else ""
                 for d in drives:
                     data = specific_force_figure(setup, d, spools[d.source], style)
-                    path = stage.path(f"specific_force_{label_stem(d.source)}{tag}.{options.plot_format}")
+                    name = unique_name(f"specific_force_{label_stem(d.source)}{tag}", taken)
+                    path = stage.path(f"{name}.{options.plot_format}")
                     shown, extra = html_image(path)
                     auto = f"{d.source}: vehicle vs simulator specific force ({setup.geometry.name})"
                     timeplots.plot_specific_force(path, data, list(spools[d.source]), style=style, also_png=extra,
