@@ -60,7 +60,7 @@ def regress(drives: str | Path | list, baseline: str | Path, *, update: bool = F
         with staged_file(baseline) as tmp:
             tmp.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
         return Outcome(doc, f"baseline of {len(files)} drive(s) written -> {baseline}")
-    if not set(current) & set(old["drives"]):
+    if not ({*current, *(Path(d.split(" (")[0]).name for d in current)} & set(old["drives"])):
         raise InputError(str(baseline), "key 'drives'", "holds none of the drives replayed (expected a baseline "
                          "of these drives; write one with --update)")
     changes = compare_with_baseline(current, old, setup.inputs())
@@ -122,7 +122,13 @@ def compare_with_baseline(current: dict, baseline: dict, inputs: dict | None = N
                                   warning=True))
     for drive, algs in current.items():
         if drive not in base:
-            changes.append(Change(drive, "-", "drive", None, None, False, "not in the baseline (new drive)"))
+            plain = Path(drive.split(" (")[0]).name   # its file name: the key it had alone (drive_labels)
+            if plain != drive and plain in base and plain not in current:
+                changes.append(Change(drive, "-", "drive", None, None, True,
+                                      f"the baseline's {plain} is now one of drives that share the name: which one it "
+                                      "was is unknown (rewrite the baseline with --update)"))
+            else:
+                changes.append(Change(drive, "-", "drive", None, None, False, "not in the baseline (new drive)"))
             continue
         for alg, now in algs.items():
             was = base[drive].get(alg, {})
