@@ -220,8 +220,9 @@ def test_drives_that_share_a_file_name_keep_their_own_rows(tmp_path, capsys):
     assert main(["regress", laps[1], "--baseline", str(one), "--update", "-q"]) == 0
     assert list(json.loads(one.read_text())["drives"]) == ["lap.csv"]
     assert main(["regress", *laps, "--baseline", str(one), "-q"]) == 1
-    assert "FAIL ra/lap.csv [-] drive: the baseline's lap.csv is now one of drives that share the name" in \
-        capsys.readouterr().out
+    out = capsys.readouterr().out
+    for lap in ("ra/lap.csv", "rb/lap.csv"):
+        assert f"FAIL {lap} [-] drive (the baseline's lap.csv is now one of drives that share the name" in out, out
     assert main(["study", *laps, "--out", str(tmp_path / "st"), "--no-tuned", "--no-optimal", "-q"]) == 0
     assert sorted(p.name for p in (tmp_path / "st").glob("specific_force_*")) == ["specific_force_ra_lap.png",
                                                                                  "specific_force_rb_lap.png"]
