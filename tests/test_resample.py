@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mca_cli.cli import main
-from mca_cli.io.drive import Drive, write_drive_csv
+from mca_cli.io.drive import Drive, read_drive, write_drive_csv
 from mca_cli.io.resample import _box_average, resample_drive
 from mca_cli.io.stream import load_drive
 
@@ -83,3 +83,5 @@ def test_a_log_stamped_in_epoch_seconds_keeps_its_last_grid_point(tmp_path_facto
     d = load_drive(log, None, mca_hz)
     assert d.time_s.size == tenths * int(mca_hz) // 10 + 1, "one sample of the MCA grid per step, both ends kept"
     assert abs(d.time_s[-1] - tenths / 10) < 1e-6
+    whole = resample_drive(read_drive(log), mca_hz)   # the whole drive in memory: the same grid
+    assert whole.time_s.size == d.time_s.size

@@ -34,6 +34,8 @@ class Drive:
     omega_radps : (n, 3) [rad/s] body rates roll, pitch, yaw.
     source : the file (or generator) the drive came from.
     notes : processing notes for the report (resampling, gravity removal, levelling...).
+    stamp_s : [s] the magnitude of the log's stamps before they were shifted to start at 0
+        (epoch seconds: their rounding, which resampling allows for: io/rules.grid_size).
     The arrays are read-only.
     """
 
@@ -42,6 +44,7 @@ class Drive:
     omega_radps: np.ndarray
     source: str
     notes: tuple[str, ...] = ()
+    stamp_s: float = 0.0
 
     def __post_init__(self):
         t = np.array(self.time_s, dtype=float).reshape(-1)
@@ -96,7 +99,7 @@ def read_drive(path, profile: "InputProfile | None" = None, repair: Repair | Non
     t = np.concatenate([p.time_s for p in pieces])
     a = np.vstack([p.accel_mps2 for p in pieces])
     w = np.vstack([p.omega_radps for p in pieces])
-    return Drive(t, a, w, log.src, tuple(scan.notes))
+    return Drive(t, a, w, log.src, tuple(scan.notes), scan.stamp_s)
 
 
 # --- writing ------------------------------------------------------------------------------

@@ -111,7 +111,7 @@ def resample_drive(drive, rate_hz: float):
     rate = check_rate(rate_hz)
     t = drive.time_s
     dt = np.diff(t)
-    plan = GridPlan(rate, float(t[0]), float(t[-1]), t.size, float(dt.min()), float(dt.max()))
+    plan = GridPlan(rate, float(t[0]), float(t[-1]), t.size, float(dt.min()), float(dt.max()), drive.stamp_s)
     if plan.uniform:
         return drive
     plan.check(drive.source)
