@@ -125,7 +125,7 @@ def test_parquet_with_a_corrupt_data_page_names_the_file(tmp_path, capsys):
     raw[4:64] = b"\xff" * 60   # the first column chunk's first page header
     path.write_bytes(bytes(raw))
     code, out, err = run_cli(["check", path], capsys)
-    assert code == 2 and err.startswith("mca: error: c.parquet: ") and "not readable as Parquet" in err, err
+    assert code == 2 and err.startswith("mca: error: c.parquet: row 1: not readable as Parquet from here"), err
     assert err.count("\n") == 1
 
 

@@ -95,6 +95,37 @@ def test_iso_stamps_across_a_change_of_summer_time_are_one_timeline(tmp_path):
         read_drive(log, profile)
 
 
+def test_iso_stamps_that_lose_their_offset_in_a_later_block_are_refused_at_that_row(tmp_path, monkeypatch):
+    """Each block of rows is parsed on its own: offsets in the first blocks and none from a later
+    one were each accepted, an hour or two apart."""
+    import datetime as dt
+
+    from mca_cli.errors import InputError
+    from mca_cli.io import csv_reader
+
+    monkeypatch.setattr(csv_reader, "READ_BLOCK_BYTES", 4096)   # blocks of about 50 rows
+    t, a, w = _truth(n=1500)
+    start = dt.datetime(2024, 5, 1, 12, 0, 0, tzinfo=dt.timezone(dt.timedelta(hours=2)))
+    stamps = [(start + dt.timedelta(seconds=float(x))).isoformat(timespec="microseconds") for x in t]
+    stamps[1000:] = [s[:-6] for s in stamps[1000:]]   # the offset gone from row 1002 on
+    rows = [",".join([s] + [f"{v:.10g}" for v in (*ai, *wi)]) for s, ai, wi in zip(stamps, a, w)]
+    log = tmp_path / "d.csv"
+    log.write_text("when,ax,ay,az,wx,wy,wz\n" + "\n".join(rows) + "\n")
+    profile = _profile(tmp_path, "time: {column: when, format: iso}\n" + FULL)
+    with pytest.raises(InputError, match=r"(a date-time stamp without a UTC offset after stamps with one|"
+                                         r"expected date-time stamps of one form)"):
+        read_drive(log, profile)
+    # blocks of one form each, the form changing between them: named at the first row of the other
+    from mca_cli.io.datetimes import Clock, DateTimes
+
+    parse = DateTimes("iso", "when", Clock())
+    assert parse(stamps[:1000], np.arange(2, 1002), "d.csv").size == 1000
+    assert parse(stamps[1000:], None, "d.csv") is None   # the fast path hands the block to the exact one
+    with pytest.raises(InputError, match=r"d.csv: row 1002, column 'when': a date-time stamp without a UTC "
+                                         r"offset after stamps with one"):
+        parse(stamps[1000:], np.arange(1002, 1502), "d.csv")
+
+
 def test_decimal_comma(tmp_path):
     t, a, w = _truth(n=600)
     log = _csv(tmp_path / "d.csv", ["t", "ax", "ay", "az", "wx", "wy", "wz"], [t, a, w], delimiter=";")

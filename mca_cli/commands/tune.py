@@ -139,7 +139,7 @@ def tune(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = Se
     tot = report["training"]["totals"]
     if uniform_only:
         msg = (f"worst-case factor {uniform.factor:.4f} over {len(train_specs)} drive(s), cue cost "
-               f"{_fmt(tot['after']['cost'])}" + (", the largest scale at 1 (the drives would allow more)"
+               f"{_fmt(tot['after']['cost'])}" + (", the largest scale at 1 (1:1 cueing; the drives keep every limit there)"
                                                   if uniform.at_cap else ""))
     else:
         msg = (f"tuned {algorithm} washout: cue cost {_fmt(tot['after']['cost'])} (uniform worst case "

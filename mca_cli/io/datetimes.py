@@ -19,6 +19,7 @@ class Clock:
     the second, so that seconds since it in 64-bit floats keep sub-µs steps."""
 
     ref_ns: int | None = None
+    offsets: bool | None = None   # whether the stamps read so far carry a UTC offset
 
 
 class DateTimes:
@@ -54,7 +55,8 @@ class DateTimes:
                 values = pd.to_datetime(pd.Series(cells, dtype=object), format=fmt, utc=True)
             if values.isna().any():
                 raise ValueError("a missing stamp")
-            if getattr(values.dt, "tz", None) is not None:
+            aware = getattr(values.dt, "tz", None) is not None
+            if aware:
                 values = values.dt.tz_convert("UTC").dt.tz_localize(None)
             ns = values.to_numpy(dtype="datetime64[ns]").astype(np.int64)
         except (ValueError, TypeError, OverflowError):
@@ -71,6 +73,14 @@ class DateTimes:
                     raise InputError(src, rules.row_place(line, self.column), f"expected {want}, got {cell!r}") from None
             raise InputError(src, f"column '{self.column}'", "expected date-time stamps of one form "
                              "(check time.format)") from None
+        if self.clock.offsets is None:
+            self.clock.offsets = aware
+        elif aware != self.clock.offsets:   # the rows before (this file's or another's) had the other form
+            if lines is None:
+                return None
+            raise InputError(src, rules.row_place(lines[0], self.column), f"a date-time stamp "
+                             f"{'with' if aware else 'without'} a UTC offset after stamps "
+                             f"{'without' if aware else 'with'} one; expected date-time stamps of one form")
         return self.from_ns(ns, lines, src, self.column)
 
     def from_ns(self, ns: np.ndarray, lines, src, column):

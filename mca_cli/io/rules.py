@@ -213,9 +213,10 @@ class TimeRules:
         median = self.median_step_s
         lo, hi = MIN_STEP_S, MAX_SPEED_STEP_S if self.speed_only else MAX_STEP_S
         if low > hi * (1 + 1e-12) or high < lo:
-            shown = f"{median:.2g}"
-            if shown in (f"{lo:.2g}", f"{hi:.2g}"):   # within a bin of the bound: the digits that tell them apart
-                shown = f"{median:.3g}"
+            digits = 2
+            while digits < 8 and f"{median:.{digits}g}" in (f"{lo:.{digits}g}", f"{hi:.{digits}g}"):
+                digits += 1   # within a bin of the bound: the digits that tell them apart
+            shown = f"{median:.{digits}g}"
             raise InputError(self.src, f"column '{self.column}'",
                              f"time step {shown} s (median) is {'longer' if median > hi else 'shorter'} "
                              f"than a motion logger's ({lo:g} s to {hi:g} s)"
@@ -448,8 +449,9 @@ class RoadCarBody:
 
 
 class MotionWarnings:
-    """Both motion checks of the six vehicle channels (ax … wz): what no vehicle sustains
-    (`Sustained`) and what a road car's body cannot do (`RoadCarBody`)."""
+    """The motion checks of the six vehicle channels (ax … wz): what no vehicle sustains
+    (`Sustained`), a mean forward acceleration no drive has (`forward_mean.ForwardMean`) and
+    what a road car's body cannot do (`RoadCarBody`)."""
 
     def __init__(self, *checks):
         self.checks = checks
