@@ -126,12 +126,23 @@ def unique_name(name: str, taken: set[str]) -> str:
     return unique
 
 
-def label_stem(label: str) -> str:
-    """A drive's label (drive_labels) as part of a file name: ra/lap.csv -> ra_lap,
-    lap.csv (2) -> lap-2."""
+def _label_parts(label: str) -> tuple[Path, str | None]:
+    """A drive's label (drive_labels) as its path and, for a file given again, its count."""
     import re
 
     again = re.fullmatch(r"(.*) \((\d+)\)", label)
-    path = Path(again.group(1) if again else label)
+    return (Path(again.group(1)), again.group(2)) if again else (Path(label), None)
+
+
+def label_file(label: str) -> str:
+    """The file name a drive's label stands for (its label when no other drive shares it):
+    ra/lap.csv -> lap.csv, lap.csv (2) -> lap.csv."""
+    return _label_parts(label)[0].name
+
+
+def label_stem(label: str) -> str:
+    """A drive's label (drive_labels) as part of a file name: ra/lap.csv -> ra_lap,
+    lap.csv (2) -> lap-2."""
+    path, again = _label_parts(label)
     stem = "_".join([*path.parent.parts, path.stem]) if path.parent != Path(".") else path.stem
-    return f"{stem}-{again.group(2)}" if again else stem
+    return f"{stem}-{again}" if again else stem

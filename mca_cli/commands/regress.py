@@ -11,7 +11,7 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from mca_cli.commands.common import Outcome, Progress, drive_specs, spool_drives
+from mca_cli.commands.common import Outcome, Progress, drive_specs, label_file, spool_drives
 from mca_cli.commands.options import Repair, SetupOptions
 from mca_cli.errors import InputError
 from mca_cli.commands.pipeline import report_run
@@ -60,7 +60,7 @@ def regress(drives: str | Path | list, baseline: str | Path, *, update: bool = F
         with staged_file(baseline) as tmp:
             tmp.write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
         return Outcome(doc, f"baseline of {len(files)} drive(s) written -> {baseline}")
-    if not ({*current, *(Path(d.split(" (")[0]).name for d in current)} & set(old["drives"])):
+    if not ({*current, *map(label_file, current)} & set(old["drives"])):
         raise InputError(str(baseline), "key 'drives'", "holds none of the drives replayed (expected a baseline "
                          "of these drives; write one with --update)")
     changes = compare_with_baseline(current, old, setup.inputs())
@@ -122,7 +122,7 @@ def compare_with_baseline(current: dict, baseline: dict, inputs: dict | None = N
                                   warning=True))
     for drive, algs in current.items():
         if drive not in base:
-            plain = Path(drive.split(" (")[0]).name   # its file name: the key it had alone (drive_labels)
+            plain = label_file(drive)   # the key it had alone (common.drive_labels)
             if plain != drive and plain in base and plain not in current:
                 changes.append(Change(drive, "-", "drive", None, None, True,
                                       f"the baseline's {plain} is now one of drives that share the name: which one it "
