@@ -290,11 +290,12 @@ def workspace(out: OutDir, style, geometry: Geometry = None,
 @map_app.command("show")
 @_options(STYLE)
 def map_show(style, map_file: Annotated[Optional[Path], typer.Argument(help="Map YAML (default: shipped map).")] = None,
-             out: Annotated[Path, typer.Option("--out", help="Image to write (suffix picks the format).")] = Path("map.png")):
+             out: Annotated[Path, typer.Option("--out", help="Image to write (suffix picks the format).")] = Path("map.png"),
+             quiet: Quiet = False):
     """Draw a map as a surface (the paper's Figure 4) with the trigger corridor marked."""
     from mca_cli.commands.map import show
 
-    _finish(show(map_file, out, style=style))
+    _finish(show(map_file, out, style=style), quiet)
 
 
 # Typer's usage error class (click's, or the copy newer Typer vendors), found without

@@ -160,6 +160,7 @@ def test_map_generate_and_show(tmp_path):
     assert trigger_excursion(smap) == pytest.approx(0.5, abs=0.03)
     assert mca("map", "show", m, "--out", tmp_path / "m.png") == 0
     assert (tmp_path / "m.png").stat().st_size > 20_000
+    assert mca("map", "show", m, "--out", tmp_path / "q.png", "-q") == 0   # -q as every command that writes
     # --velocity-trigger: at rest-level excursion (|e| = 0), the factor falls only above it
     assert mca("map", "generate", "--out", m, "--velocity-trigger", "0.9") == 0
     smap = load_map(m)
