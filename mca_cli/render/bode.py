@@ -81,14 +81,11 @@ def plot_bode(path: Path, runs: list[OmctRun], *, dpi: int = 120, title: str | N
     phase panel; one colour per run; dashed: the linearised washout of that run's config;
     open markers: a limit or the adaptive unit acted at that frequency. title: put before the
     upper block's heading; also_png: the figure drawn there as PNG too (for report.html)."""
-    import matplotlib
-
-    from mca_cli.render.mpl import plain_text
-
-    matplotlib.use("Agg")
-    plain_text()
-    import matplotlib.pyplot as plt
     from matplotlib.ticker import FuncFormatter
+
+    from mca_cli.render.mpl import pyplot
+
+    plt = pyplot()
 
     plain = FuncFormatter(lambda v, _: f"{v:g}")  # 0.1, 1, 10: faster to draw than mathtext
 

@@ -13,18 +13,12 @@ def pyplot():
     import matplotlib
 
     matplotlib.use("Agg")
-    plain_text()
+    # every text drawn as written: a title or a drive's file name with two $ in it is not
+    # matplotlib's maths notation, which refused '$x^$' and drew '$a$' as an italic a
+    matplotlib.rcParams["text.parse_math"] = False
     import matplotlib.pyplot as plt
 
     return plt
-
-
-def plain_text() -> None:
-    """Every text drawn as written: a title or a drive's file name with two $ in it is not
-    matplotlib's maths notation, which refused '$x^$' and drew '$a$' as an italic a."""
-    import matplotlib
-
-    matplotlib.rcParams["text.parse_math"] = False
 
 
 def save_figure(fig, path: Path, dpi: int = 120) -> None:
