@@ -13,6 +13,7 @@ import numpy as np
 
 from mca_cli.commands.common import Outcome
 from mca_cli.conventions import G
+from mca_cli.io.forward_mean import FLOOR_MPS2
 from mca_cli.commands.options import Repair, SetupOptions
 from mca_cli.io.log import DriveLog
 from mca_cli.io.sources import SPEED_COLUMN
@@ -183,8 +184,6 @@ def _unit_warnings(pairs) -> list[str]:
     least SIGN_CLEAR) is one of UNIT_SLOPES times their size, or sits a constant beyond them
     (the fit's intercept): gravity on a horizontal axis (more than forward_mean.FLOOR_MPS2, a
     mount tilted 11.5°)."""
-    from mca_cli.io.forward_mean import FLOOR_MPS2
-
     out = []
     for a, b, r, name, ref in pairs:
         b_mean = float(b.mean())

@@ -64,7 +64,7 @@ class DateTimes:
                 return None
             for cell, line in zip(cells, lines):
                 try:
-                    v = pd.to_datetime(cell, format="ISO8601" if self.fmt == "iso" else self.fmt)
+                    v = pd.to_datetime(cell, format=fmt)
                     if pd.isna(v):
                         raise ValueError
                 except (ValueError, TypeError, OverflowError):
