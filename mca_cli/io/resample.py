@@ -228,7 +228,7 @@ class BoxAverage:
         self.rate_hz = float(rate_hz)
         self.step = 1.0 / self.rate_hz
         self.t0 = float(t_start)
-        self.stamp_s = float(stamp_s)  # the stamps' magnitude as logged (GridPlan.stamp_s)
+        self.stamp_s = float(stamp_s)  # the stamps' magnitude (GridPlan.stamp_magnitude_s)
         self.t = np.empty(0)           # kept raw times, values (m, c) and integrals (m, c)
         self.x = None
         self.area = None
@@ -258,8 +258,7 @@ class BoxAverage:
     def finish(self, t_end: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The grid points left at the end of the log (its last time is the drive's end)."""
         t_end = float(self.t[-1]) if t_end is None else float(t_end)
-        stamp = max(self.stamp_s, abs(self.t0), abs(t_end))
-        return self._emit(grid_size(t_end - self.t0, self.rate_hz, stamp), t_end)
+        return self._emit(grid_size(t_end - self.t0, self.rate_hz, self.stamp_s), t_end)
 
     def _emit(self, k_stop: int, t_end: float) -> tuple[np.ndarray, np.ndarray]:
         grid = self.t0 + np.arange(self.k, k_stop) * self.step
