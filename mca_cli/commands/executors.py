@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any, Callable, Iterable, Sequence
 
 from mca_cli.commands.common import Progress
@@ -63,27 +63,36 @@ class ProcessPool:
         return self
 
     def __exit__(self, exc_type, *exc) -> None:
+        procs = list((getattr(self.pool, "_processes", None) or {}).values())   # shutdown forgets them
         if exc_type is not None and not issubclass(exc_type, Exception):
-            self._end_workers()   # Ctrl-C or SIGTERM: the command's stop
+            self._end_workers(procs)   # Ctrl-C or SIGTERM: the command's stop
             return
         # on an error the tasks not yet started are dropped; running ones end first, unless
-        # the command is stopped while it waits for them
+        # the command is stopped while it waits for them. The wait is polled: a blocking one
+        # of this thread is not woken by a Ctrl-C that another of its threads received
+        manager = getattr(self.pool, "_executor_manager_thread", None)
         try:
-            self.pool.shutdown(wait=True, cancel_futures=exc_type is not None)
+            self.pool.shutdown(wait=manager is None, cancel_futures=exc_type is not None)
+            while manager is not None and manager.is_alive():
+                manager.join(POLL_S)
         except BaseException:
-            self._end_workers()
+            self._end_workers(procs)
             raise
 
-    def _end_workers(self) -> None:
+    def _end_workers(self, procs: list) -> None:
         """The workers, which ignore SIGINT, ended here (each ends its plot process first:
         _worker_signals) and waited for, before the command discards what they were writing.
         Left to themselves, forked workers outlive the command: each holds the task queue's
         other end, so it never reads its end of file."""
-        procs = list((getattr(self.pool, "_processes", None) or {}).values())
         for proc in procs:
             proc.terminate()
         for proc in procs:
-            proc.join()
+            # a forked worker can be stuck on a lock another thread of this process held when
+            # it was forked: its SIGTERM handler then never runs, and SIGKILL ends it
+            proc.join(WORKER_GRACE_S)
+            if proc.is_alive():
+                proc.kill()
+                proc.join()
         self.pool.shutdown(wait=False, cancel_futures=True)
 
     def share(self, value: Any) -> Any:
@@ -95,11 +104,19 @@ class ProcessPool:
         `calls`; progress(done, total) as they finish."""
         futures = {self.pool.submit(fn, *args): i for i, args in enumerate(calls)}
         results: list = [None] * len(futures)
-        for done, fut in enumerate(as_completed(futures), 1):
-            results[futures[fut]] = fut.result()
-            if progress:
-                progress(done, len(futures))
+        pending, done = set(futures), 0
+        while pending:   # polled, as the pool's shutdown (__exit__)
+            finished, pending = wait(pending, timeout=POLL_S, return_when=FIRST_COMPLETED)
+            for fut in finished:
+                results[futures[fut]] = fut.result()
+                done += 1
+                if progress:
+                    progress(done, len(futures))
         return results
+
+
+WORKER_GRACE_S = 2.0   # a worker's time to end its plot processes once told to stop
+POLL_S = 0.2           # how often the command's waits on its pool look for a Ctrl-C
 
 
 def _worker_signals() -> None:
@@ -109,17 +126,16 @@ def _worker_signals() -> None:
     command's stop inside the worker and printed its traceback."""
     import signal
 
+    from mca_cli.render.plot_process import end_all   # here: no import in the handler
+
+    def end_worker(signum, frame) -> None:
+        """SIGTERM: the plot processes ended (a killed worker would leave them drawing into a
+        folder the command discards), then the process, at once."""
+        end_all()
+        os._exit(128 + signum)
+
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, _end_worker)
-
-
-def _end_worker(signum, frame) -> None:
-    """SIGTERM in a pool process: its plot processes ended (a killed worker would leave them
-    drawing into a folder the command discards), then the process, at once."""
-    from mca_cli.render.plot_process import end_all
-
-    end_all()
-    os._exit(128 + signum)
+    signal.signal(signal.SIGTERM, end_worker)
 
 
 def loops_before_workers() -> None:
