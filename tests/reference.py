@@ -12,6 +12,7 @@ Nothing here is tuned for speed; use the engine for real work.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 
@@ -211,6 +212,34 @@ def release_slacks(smap):
     return max(0.0, 0.96 - e), max(0.0, 0.96 - v)
 
 
+def leg_speeds(geometry, position, velocity, attitude, attitude_rate):
+    """d|l_i|/dt (6,) of one pose and its Euler rates, as the replay's kinematics computes them."""
+    rot = base_from_platform(attitude[0], attitude[1], attitude[2])[0]
+    body = body_rate_from_euler_rate(attitude[:1], attitude[1:2], np.asarray(attitude_rate)[None, :])[0]
+    rotated = geometry.platform_joints_m @ rot.T
+    legs = rotated + position + [0.0, 0.0, geometry.neutral_height_m] - geometry.base_joints_m
+    return np.sum(legs * (velocity + np.cross(rot @ body, rotated)), axis=1) / np.linalg.norm(legs, axis=1)
+
+
+def budget_share(geometry, position, velocity, euler, euler_rate, tilt, floor_tilt, full_tilt, dt, budget):
+    """The share in [0, 1] of the tilt's change beyond the map's rate (floor_tilt, toward full_tilt)
+    that keeps every leg's speed within budget: the speeds at the pose with the tilt where it was,
+    the tilt's part of them linear in its rate (taken by differences of leg_speeds)."""
+    attitude = euler + np.array([tilt[1], tilt[0], 0.0])
+
+    def speeds(tilt_rate):
+        return leg_speeds(geometry, position, velocity, attitude, euler_rate + np.array([tilt_rate[1], tilt_rate[0], 0.0]))
+
+    at_floor = speeds((floor_tilt - tilt) / dt)
+    rest = speeds((full_tilt - tilt) / dt) - at_floor
+    if not np.any(full_tilt != floor_tilt):
+        return 0.0
+    room = np.where(rest > 0, budget - at_floor, np.where(rest < 0, budget + at_floor, np.inf))
+    with np.errstate(divide="ignore"):
+        share = np.where(rest != 0, room / np.abs(rest), np.inf)
+    return float(np.clip(share.min(), 0.0, 1.0))
+
+
 def replay(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, accel_mps2, omega_radps, *,
            adaptive: bool, scale: float = 1.0, filter_factor: float = 1.0) -> tuple[Block, tuple[float, float]]:
     """A drive (accel (n, 3) without gravity, omega (n, 3)) through the MCA, sample by sample.
@@ -218,8 +247,12 @@ def replay(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, accel_mps
     accel_mps2 = np.asarray(accel_mps2, dtype=float)
     omega_radps = np.asarray(omega_radps, dtype=float)
     n = accel_mps2.shape[0]
+    own_tilt_rate = washout.tilt.rate_limit_radps
     if adaptive:  # the map's path limits act with the high-level unit
         washout = limit_paths(smap, washout)
+    budget = None   # the tilt's speed budget [m/s], where the map's tilt rate is tighter than the washout's
+    if adaptive and smap.tilt_speed_budget is not None and own_tilt_rate > washout.tilt.rate_limit_radps:
+        budget = smap.tilt_speed_budget * geometry.max_velocity_mps
     tr, ti, ro, ad = washout.translation, washout.tilt, washout.rotation, washout.adaptive
     dt = 1.0 / washout.rate_hz
     h = 0.5 * dt
@@ -227,6 +260,8 @@ def replay(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, accel_mps
     latch = ad.mode in ("latch", "release")
     release = adaptive and ad.mode == "release"
     gains = release_gains(washout, smap) if release else None
+    bound_washout = washout if budget is None else replace(washout, tilt=replace(washout.tilt,
+                                                                                rate_limit_radps=own_tilt_rate))
     twist = twist_bounds(geometry, washout.tilt.angle_limit_rad) if release else None
     slack_e, slack_v = release_slacks(smap)
     t_scale, t_limit = np.asarray(tr.scale), np.asarray(tr.limit_mps2)
@@ -261,17 +296,6 @@ def replay(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, accel_mps
         u_t = u
         position, velocity = x_t[:, 1], x_t[:, 2]
 
-        # Tilt coordination: low-passed scaled f_x, f_y → pitch −asin(f_x/g), roll asin(f_y/g).
-        u = s_k * k_scale * acc[:2]
-        x_k, low = trapezoidal_step(tilt_filter(two_pi * ti.cutoff_hz / c_k, ti.damping), x_k, u_k, u, h)
-        u_k = u
-        target = np.arcsin(np.clip(low / G, -1.0, 1.0)) * tilt_sign
-        target = np.clip(target, -ti.angle_limit_rad, ti.angle_limit_rad)
-        step = ti.rate_limit_radps * dt
-        new_tilt = tilt + np.clip(target - tilt, -step, step)
-        tilt_rate = (new_tilt - tilt) / dt
-        tilt = new_tilt
-
         # Rotational path: high-passed scaled body rates → Euler rates → angles.
         u = s_r * soft_limit(r_scale * om, r_limit)
         x_r, w_hp = trapezoidal_step(rotation_filter(two_pi * ro.cutoff_hz / c_r, ro.damping), x_r, u_r, u, h)
@@ -283,6 +307,21 @@ def replay(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, accel_mps
                          qs / math.cos(theta)])
         euler = euler + h * (euler_rate + rate)
         euler_rate = rate
+
+        # Tilt coordination: low-passed scaled f_x, f_y → pitch −asin(f_x/g), roll asin(f_y/g).
+        u = s_k * k_scale * acc[:2]
+        x_k, low = trapezoidal_step(tilt_filter(two_pi * ti.cutoff_hz / c_k, ti.damping), x_k, u_k, u, h)
+        u_k = u
+        target = np.arcsin(np.clip(low / G, -1.0, 1.0)) * tilt_sign
+        target = np.clip(target, -ti.angle_limit_rad, ti.angle_limit_rad)
+        step = ti.rate_limit_radps * dt
+        new_tilt = tilt + np.clip(target - tilt, -step, step)
+        if budget is not None:
+            full = tilt + np.clip(target - tilt, -own_tilt_rate * dt, own_tilt_rate * dt)
+            new_tilt = new_tilt + budget_share(geometry, position, velocity, euler, rate, tilt, new_tilt, full,
+                                               dt, budget) * (full - new_tilt)
+        tilt_rate = (new_tilt - tilt) / dt
+        tilt = new_tilt
 
         # Pose, the simulator's cues and the kinematics reference model (eq. 1–2).
         attitude = euler + np.array([tilt[1], tilt[0], 0.0])
@@ -311,7 +350,7 @@ def replay(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, accel_mps
             factor, filt = map_lookup(smap, np.abs(e), toward_limit(e, ldot, geometry.max_velocity_mps))
             out.critical[k] = critical_actuator(factor, np.abs(e), True)
             if release and (s_target < scale or c_target < filter_factor):
-                de, dv = stored_motion_reference(geometry, washout, gains, twist, x_t, u_t, x_r, u_r, euler,
+                de, dv = stored_motion_reference(geometry, bound_washout, gains, twist, x_t, u_t, x_r, u_r, euler,
                                                  euler_rate, x_k, u_k, tilt, target)
                 if de <= slack_e and dv <= slack_v:   # settled: released to the start values
                     s_target, c_target = scale, filter_factor

@@ -106,6 +106,23 @@ def test_release_equals_reference():
     assert_same(fast, ref, lf, lr)
 
 
+@pytest.mark.parametrize("mode", ["restore", "release"])
+def test_tilt_speed_budget_equals_reference(mode):
+    """A map that holds the tilt rate to 2 °/s with a budget of half of max_velocity: the tilt moves
+    faster where the legs allow it (the reference takes the tilt's share of the legs' speed by
+    differences of its own kinematics), and the release bounds the tilt at the washout's rate."""
+    setup = load_setup(mode=mode)
+    setup = replace(setup, map=replace(setup.map, tilt_rate_limit_radps=np.radians(2.0), tilt_speed_budget=0.5))
+    m = synthetic_motion(0, 2000, 100.0, seed=12)
+    m[:, 1:3] *= 2.0
+    fast, ref, lf, lr = both(setup, m[:, 1:4], m[:, 4:7], adaptive=True, blocks=2)
+    held = Engine(setup.geometry, setup.washout, replace(setup.map, tilt_speed_budget=None),
+                  adaptive=True).step_block(m[:, 1:4], m[:, 4:7])
+    assert np.abs(ref.pose[:, 3:5] - held.pose[:, 3:5]).max() > np.radians(1.0), "the budget acted"
+    assert ref.scale.min() < 0.9
+    assert_same(fast, ref, lf, lr)
+
+
 def test_classical_with_latched_factors_equals_reference():
     """Replay with run-in factors and adaptation off (`mca replay --params`)."""
     setup = load_setup(rate_hz=200.0)

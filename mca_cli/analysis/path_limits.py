@@ -10,7 +10,10 @@ limits that changed the motion. A path acted when
 - the tilt angle or rate: the platform's pitch or roll reaches 0.999 of the narrower limit (of
   the angle, or of its rate between samples), where the washout's own limit is higher. The
   pose also holds the rotation path's (washed-out) angle, so this reads the tilt limiter's
-  clip from the pose, as the OMCT does (analysis/omct.py).
+  clip from the pose, as the OMCT does (analysis/omct.py). With the map's tilt speed budget the
+  tilt may move faster than the map's rate, up to the washout's, where the legs allow it: its
+  rate acted where it is at least the map's and below the washout's (a tilt that follows its
+  target there unhindered counts too).
 """
 
 from __future__ import annotations
@@ -31,8 +34,8 @@ class PathLimitWatch:
     """add(accel (n, 3) [m/s², gravity excluded], omega (n, 3) [rad/s], pose (n, 6)) block by
     block; acted() -> {name of a path limit that acted: the samples it acted on}, in a fixed order."""
 
-    def __init__(self, washout, path_washout):
-        self.own, self.path = washout, path_washout
+    def __init__(self, washout, path_washout, tilt_budget: bool = False):
+        self.own, self.path, self.tilt_budget = washout, path_washout, tilt_budget
         self.rate_hz = float(washout.rate_hz)
         self._acted: dict[str, int] = {}
         self._last_tilt: np.ndarray | None = None   # (pitch, roll) of the previous sample
@@ -56,7 +59,10 @@ class PathLimitWatch:
         if self.path.tilt.rate_limit_radps < self.own.tilt.rate_limit_radps:
             seq = tilt if self._last_tilt is None else np.vstack([self._last_tilt, tilt])
             rate = np.abs(np.diff(seq, axis=0)).max(axis=1) * self.rate_hz
-            self._count("tilt rate", rate >= AT_LIMIT * self.path.tilt.rate_limit_radps)
+            held = rate >= AT_LIMIT * self.path.tilt.rate_limit_radps
+            if self.tilt_budget:
+                held &= rate < AT_LIMIT * self.own.tilt.rate_limit_radps
+            self._count("tilt rate", held)
         self._last_tilt = tilt[-1:].copy()
 
     def _count(self, name: str, hits: np.ndarray) -> None:
@@ -74,4 +80,4 @@ class PathLimitWatch:
 def path_limit_watch(washout, smap) -> PathLimitWatch | None:
     """The watch of an adaptive run on this washout and map, or None when the map narrows no path."""
     narrowed = limit_paths(smap, washout)
-    return None if narrowed is washout else PathLimitWatch(washout, narrowed)
+    return None if narrowed is washout else PathLimitWatch(washout, narrowed, smap.tilt_speed_budget is not None)

@@ -39,6 +39,9 @@ class ScaleMap:
     tilt_rate_limit_radps: float | None = None
     translation_limit_mps2: tuple[float, float, float] | None = None  # soft limits of the translation input
     rotation_limit_radps: tuple[float, float, float] | None = None    # soft limits of the rotation input
+    # The leg speed, as a share of max_velocity, that the tilt may fill beyond its rate limit, up
+    # to the washout's own (core/kernel.tilt_within_budget; None: the rate limit holds).
+    tilt_speed_budget: float | None = None
     # The largest |e| and |v|/v_max of the adaptive MCA on the derivation's battery (its
     # `derivation`), if derived: the reserve the release of the latched factor may use.
     battery_max_excursion: float | None = None
@@ -136,13 +139,15 @@ def map_from_mapping(data: dict, source: str) -> ScaleMap:
     derived = keys.raw("derivation", None)  # the numbers `mca map generate` derived, for the reader
     battery = _battery_extremes(derived)
     derived_mode = _derived_mode(keys, derived, battery)
-    tilt_angle = tilt_rate = trans_limit = rot_limit = None
+    tilt_angle = tilt_rate = trans_limit = rot_limit = tilt_budget = None
     if keys.has("path_limits"):
         lim = keys.section("path_limits")
         tilt_angle = np.radians(lim.number("tilt_angle_limit_deg", positive=True, hi=60.0))
         tilt_rate = np.radians(lim.number("tilt_rate_limit_degps", positive=True))
         trans_limit = _positive_triple(lim, "translation_limit_mps2", 1.0)
         rot_limit = _positive_triple(lim, "rotation_limit_degps", np.pi / 180)
+        if lim.has("tilt_speed_budget"):
+            tilt_budget = lim.number("tilt_speed_budget", positive=True, hi=1.0)
         lim.reject_unknown()
     keys.reject_unknown()
     made = made if isinstance(made, dict) else {}
@@ -155,6 +160,7 @@ def map_from_mapping(data: dict, source: str) -> ScaleMap:
                     tilt_angle_limit_rad=None if tilt_angle is None else float(tilt_angle),
                     tilt_rate_limit_radps=None if tilt_rate is None else float(tilt_rate),
                     translation_limit_mps2=trans_limit, rotation_limit_radps=rot_limit,
+                    tilt_speed_budget=None if tilt_budget is None else float(tilt_budget),
                     battery_max_excursion=battery[0], battery_max_velocity=battery[1],
                     derived_mode=derived_mode)
 
@@ -207,6 +213,8 @@ def map_to_mapping(smap: ScaleMap, generated_from: dict | None = None, derivatio
                               "tilt_rate_limit_degps": round(float(np.degrees(smap.tilt_rate_limit_radps)), 4),
                               "translation_limit_mps2": [round(float(x), 4) for x in smap.translation_limit_mps2],
                               "rotation_limit_degps": [round(float(np.degrees(x)), 4) for x in smap.rotation_limit_radps]}
+        if smap.tilt_speed_budget is not None:
+            out["path_limits"]["tilt_speed_budget"] = round(float(smap.tilt_speed_budget), 4)
     out |= {
            "excursion": [round(float(x), 6) for x in smap.excursion],
            "velocity": [round(float(x), 6) for x in smap.velocity],

@@ -111,6 +111,7 @@ def kernel(name: str | None = None):
 def pack_params(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, adaptive: bool) -> np.ndarray:
     """The kernel's parameter vector (kernel.P_*) of a geometry, washout and map; adaptive: with the
     map's path limits and the high-level unit on."""
+    own_tilt_rate = washout.tilt.rate_limit_radps
     if adaptive:  # the high-level unit brings the map's path limits (the tilt the platform can hold)
         washout = limit_paths(smap, washout)
     t, k, r, a = washout.translation, washout.tilt, washout.rotation, washout.adaptive
@@ -144,6 +145,9 @@ def pack_params(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, adap
     p[K.P_LMID] = geometry.mid_length_m
     p[K.P_HALF] = 0.5 * geometry.stroke_m
     p[K.P_VMAX] = geometry.max_velocity_mps
+    if adaptive and smap.tilt_speed_budget is not None and own_tilt_rate > k.rate_limit_radps:
+        p[K.P_K_RATE_MAX] = own_tilt_rate
+        p[K.P_K_BUDGET] = smap.tilt_speed_budget * geometry.max_velocity_mps
     p[K.P_SAFE_E:K.P_SAFE_E + 3] = safe_box(smap.excursion, smap.velocity, smap.scale, smap.filter)
     return p
 

@@ -23,7 +23,7 @@ from mca_cli.core.filters import (rotation_coeffs, rotation_path, tilt_coeffs, t
                                   translation_coeffs, translation_path)
 from mca_cli.core.high_level import (NO_FACTORS, NO_LEG, SAFE_FACTORS, factor_update, in_safe_box,
                                      interpolate, leg_excursion, select_leg)
-from mca_cli.core.kinematics import leg_step, rotation_of
+from mca_cli.core.kinematics import leg_speed_tilt_gains, leg_step, rotation_of
 from mca_cli.core.release import near_rest, settled
 
 # --- parameter vector layout -------------------------------------------------------------
@@ -55,7 +55,9 @@ P_VMAX = 37        # [m/s]
 P_SAFE_E = 38      # 3: the map's safe box |e| ≤ e_safe, v_lo ≤ v ≤ v_hi (see safe_box)
 P_RELEASE = 41     # 1: release the latched factors once the stored motion has settled
 P_REL = 42         # release.N_CONST: release.release_constants
-N_PARAMS = P_REL + release.N_CONST
+P_K_RATE_MAX = P_REL + release.N_CONST  # the washout's own tilt-rate limit [rad/s] (≥ P_K_RATE)
+P_K_BUDGET = P_K_RATE_MAX + 1  # leg speed the tilt may fill beyond P_K_RATE [m/s] (0: off)
+N_PARAMS = P_K_BUDGET + 1
 
 # --- state vector layout -----------------------------------------------------------------
 S_T = 0            # 9: translation (p, v, q) per axis
@@ -146,6 +148,38 @@ def store_state(st, ts, ks, rs, fac):
         st[S_SCALE + i] = fac[i]
 
 
+def tilt_within_budget(ts, rs, prev0, prev1, full0, full1, step, budget, inv_dt, plat, base, h0):
+    """This sample's tilt angles (pitch, roll): the change toward full0, full1 (the washout's own
+    rate limit) clipped to the map's rate limit (step [rad]), plus the largest share alpha in
+    [0, 1] of the rest that keeps every leg's speed within budget [m/s], the speed of the other
+    paths taken at this sample's pose with the tilt where it was (docs/algorithm.md, "The tilt's
+    speed budget")."""
+    d0 = min(max(full0 - prev0, -step), step)
+    d1 = min(max(full1 - prev1, -step), step)
+    x0, x1 = full0 - prev0 - d0, full1 - prev1 - d1
+    if x0 == 0.0 and x1 == 0.0:
+        return prev0 + d0, prev1 + d1
+    roll, pitch = rs[9] + prev1, rs[10] + prev0
+    cr, sr = math.cos(roll), math.sin(roll)
+    rot = rotation_of(roll, pitch, rs[11])
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = rot
+    wb0, wb1, wb2 = body_rate(cr, sr, math.cos(pitch), math.sin(pitch), rs[12], rs[13], rs[14])
+    omega = (r00 * wb0 + r01 * wb1 + r02 * wb2, r10 * wb0 + r11 * wb1 + r12 * wb2,
+             r20 * wb0 + r21 * wb1 + r22 * wb2)
+    pos, vel = (ts[0], ts[3], ts[6]), (ts[1], ts[4], ts[7])
+    alpha = 1.0
+    for i in range(6):
+        speed, gp, gr = leg_speed_tilt_gains(rot, pos, vel, omega, cr, sr, plat, base, h0, i)
+        v = speed + (gp * d0 + gr * d1) * inv_dt      # with the tilt at the map's rate
+        slope = (gp * x0 + gr * x1) * inv_dt          # what the rest of the change adds
+        if slope > 0.0:
+            alpha = min(alpha, (budget - v) / slope)
+        elif slope < 0.0:
+            alpha = min(alpha, (budget + v) / -slope)
+    alpha = max(alpha, 0.0)
+    return prev0 + d0 + alpha * x0, prev1 + d1 + alpha * x1
+
+
 def cues(rot, roll, pitch, droll, dpitch, dyaw, ap0, ap1, ap2, simf, simw, k):
     """The simulator's cues of the pose into row k of simf, simw (platform frame): specific
     force from the platform acceleration ap [m/s²], angular rate from the Euler rates;
@@ -190,7 +224,12 @@ def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
     h, inv_dt = 0.5 * dt, 1.0 / dt
     tin, kin, rin = path_inputs(prm)
     rel = release_inputs(prm)
-    tilt_limits = (prm[P_K_ANGLE], prm[P_K_RATE])
+    # The tilt's speed budget: beyond the map's rate limit (kin), up to the washout's own (kin_max),
+    # as far as the legs' speed allows (`tilt_within_budget`); the release's bound of the tilt's
+    # free motion then takes the washout's rate.
+    budget = prm[P_K_BUDGET]
+    kin_max = (kin[0], kin[1], kin[2], prm[P_K_RATE_MAX] * dt)
+    tilt_limits = (prm[P_K_ANGLE], prm[P_K_RATE_MAX] if budget > 0.0 else prm[P_K_RATE])
     # The carried state, read into tuples for the block and written back at its end: the
     # loop keeps it in registers instead of loading and storing the array every sample.
     ts, ks, rs, fac = load_state(st)
@@ -205,9 +244,17 @@ def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
             tco, kco, rco = path_coeffs(prm, c, h)
         ts, ap0, ap1, ap2 = translation_path(ts, acc[k, 0], acc[k, 1], acc[k, 2],
                                              s if scale_t else 1.0, tin, tco, h)
-        ks, tilt_rate0, tilt_rate1 = tilt_path(ks, acc[k, 0], acc[k, 1], s if scale_k else 1.0,
-                                               kin, kco, h, inv_dt)
         rs = rotation_path(rs, om[k, 0], om[k, 1], om[k, 2], s if scale_r else 1.0, rin, rco, h)
+        if budget > 0.0:
+            prev0, prev1 = ks[6], ks[7]
+            ks = tilt_path(ks, acc[k, 0], acc[k, 1], s if scale_k else 1.0, kin_max, kco, h, inv_dt)[0]
+            a0, a1 = tilt_within_budget(ts, rs, prev0, prev1, ks[6], ks[7], kin[3], budget, inv_dt,
+                                        plat, base, h0)
+            ks = (ks[0], ks[1], ks[2], ks[3], ks[4], ks[5], a0, a1)
+            tilt_rate0, tilt_rate1 = (a0 - prev0) * inv_dt, (a1 - prev1) * inv_dt
+        else:
+            ks, tilt_rate0, tilt_rate1 = tilt_path(ks, acc[k, 0], acc[k, 1], s if scale_k else 1.0,
+                                                   kin, kco, h, inv_dt)
 
         # Pose = translation + rotation + tilt; simulator cues from it.
         roll = rs[9] + ks[7]
@@ -249,7 +296,8 @@ def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
 
 
 HELPERS = (conventions.STEPS + filters.STEPS + kinematics.STEPS + high_level.STEPS + release.STEPS
-           + (block_constants, path_inputs, release_inputs, path_coeffs, load_state, store_state, cues))
+           + (block_constants, path_inputs, release_inputs, path_coeffs, load_state, store_state, cues,
+              tilt_within_budget))
 # Every step is compiled by numba as a function of its own, and LLVM inlines them into the
 # loop when it optimises it. numba's own inlining (`inline="always"`, as the leaf steps had)
 # types and lowers a step twice, once on its own and again inside its caller: the kernel took

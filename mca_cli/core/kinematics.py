@@ -87,4 +87,26 @@ def leg_step(rot, pos, vel, omega, plat, base, h0, i):
     return li, (leg0 * jv0 + leg1 * jv1 + leg2 * jv2) / li
 
 
-STEPS = (rotation_of, leg_step)
+def leg_speed_tilt_gains(rot, pos, vel, omega, cr, sr, plat, base, h0, i):
+    """Leg i's speed d|l_i|/dt [m/s] (eq. 2) and its gains per unit tilt pitch and roll rate
+    [m/rad]: v = l̂·(ṙ + ω × R·s_o,i) = l̂·ṙ + ω·(R·s_o,i × l̂), with ω per unit Euler rate the
+    columns of R·E (conventions.body_rate): roll R[:, 0], pitch cos φ·R[:, 1] − sin φ·R[:, 2]."""
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = rot
+    px, py, pz = plat[i, 0], plat[i, 1], plat[i, 2]
+    q0 = r00 * px + r01 * py + r02 * pz
+    q1 = r10 * px + r11 * py + r12 * pz
+    q2 = r20 * px + r21 * py + r22 * pz
+    l0 = q0 + pos[0] - base[i, 0]
+    l1 = q1 + pos[1] - base[i, 1]
+    l2 = q2 + pos[2] + h0 - base[i, 2]
+    inv = 1.0 / math.sqrt(l0 * l0 + l1 * l1 + l2 * l2)
+    m0 = (q1 * l2 - q2 * l1) * inv
+    m1 = (q2 * l0 - q0 * l2) * inv
+    m2 = (q0 * l1 - q1 * l0) * inv
+    speed = (l0 * vel[0] + l1 * vel[1] + l2 * vel[2]) * inv + omega[0] * m0 + omega[1] * m1 + omega[2] * m2
+    gain_roll = r00 * m0 + r10 * m1 + r20 * m2
+    gain_pitch = cr * (r01 * m0 + r11 * m1 + r21 * m2) - sr * (r02 * m0 + r12 * m1 + r22 * m2)
+    return speed, gain_pitch, gain_roll
+
+
+STEPS = (rotation_of, leg_step, leg_speed_tilt_gains)

@@ -37,6 +37,7 @@ from mca_cli.config.scalemap import ScaleMap, generate_map
 from mca_cli.config.washout import WashoutConfig
 from mca_cli.core import workspace as W
 from mca_cli.core.manoeuvres import battery, fidelity_drives
+from mca_cli.core.map_lookup import velocity_trigger
 from mca_cli.core.release import MARGIN
 from mca_cli.core.washout_bounds import path_bounds, translation_step_speed
 from mca_cli.errors import InputError
@@ -256,7 +257,8 @@ def derive_map(geometry: Geometry, washout: WashoutConfig, *, tilt_reserve: floa
             raise InputError(None, source, f"no safe map: at a factor of {MIN_FLOOR:g} the washout's worst case "
                              f"still reaches |e| = {floors[n][1]:.2f} on this platform (expected <= "
                              f"{hold_excursion:g}); reduce the washout's soft limits or gains" + off_mid_stroke(geometry))
-        return _map(geometry, trigger, vtrig, full, floor, filter_floor, limits, a_stop_mps2), limits, floor
+        smap = _map(geometry, trigger, vtrig, full, floor, filter_floor, limits, a_stop_mps2)
+        return with_tilt_budget(smap, washout), limits, floor
 
     # Of the maps that keep the battery within the margin, the most faithful one: three knobs
     # trade cue for safety (the trigger and where the factors reach their floors, the velocity
@@ -332,6 +334,20 @@ def _floor(geometry: Geometry, limited: WashoutConfig, filter_floor: float, hold
     floor = _largest(fits, 0.0, 1.0)
     th, rh = bounds.pose_half(max(floor, MIN_FLOOR))
     return floor, W.box_excursion(geometry, th, rh)
+
+
+# The share of the map's velocity trigger that the tilt may fill beyond its rate limit: the tilt's
+# extra speed alone never takes a leg at mid-stroke into the velocity corridor (it would lower the
+# factor for the tilt's own sake), as instant_speed_share keeps a share of max_velocity free.
+TILT_BUDGET_SHARE = 0.9
+
+
+def with_tilt_budget(smap: ScaleMap, washout: WashoutConfig) -> ScaleMap:
+    """The map with its tilt speed budget (docs/algorithm.md, "The tilt's speed budget"), where
+    its tilt rate limit is tighter than the washout's; as it is elsewhere."""
+    if smap.tilt_rate_limit_radps is None or smap.tilt_rate_limit_radps >= washout.tilt.rate_limit_radps:
+        return smap
+    return replace(smap, tilt_speed_budget=TILT_BUDGET_SHARE * velocity_trigger(smap))
 
 
 def _map(geometry, trigger, vtrig, full, floor, filter_floor, limits: PathLimits, a_stop) -> ScaleMap:

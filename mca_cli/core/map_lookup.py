@@ -39,6 +39,19 @@ def corridor_excursion(smap: ScaleMap, velocity_toward: float) -> float:
     return float(e[below[0] - 1]) if below.size and below[0] > 0 else (float(e[0]) if below.size else 1.0)
 
 
+def velocity_trigger(smap: ScaleMap) -> float:
+    """The largest |v|/v_max, toward the nearer limit and away from it, up to which a leg at
+    mid-stroke keeps both factors at 1 (on a grid of 0.001; 1.0 if it does to the limit)."""
+    v = np.linspace(0.0, 1.0, 1001)
+    last = 1000
+    for sign in (1.0, -1.0):
+        scale, filt = lookup(smap, np.zeros_like(v), sign * v)
+        below = np.flatnonzero((scale < 1.0) | (filt < 1.0))
+        if below.size:
+            last = min(last, max(int(below[0]) - 1, 0))
+    return float(v[last])
+
+
 def trigger_excursion(smap: ScaleMap) -> float:
     """|e| at which downscaling starts for an actuator at rest (the corridor of Figure 5)."""
     return corridor_excursion(smap, 0.0)

@@ -1,0 +1,156 @@
+"""The tilt's speed budget (docs/algorithm.md, "The tilt's speed budget"): where a derived map holds
+the tilt rate below the washout's, the tilt moves faster, up to the washout's rate, as far as every
+leg's speed stays within the budget; classical and maps without a budget are unchanged.
+
+The platforms are the hexapods of the test family (tests/hexapods.py) whose map the derivation
+gives a tighter tilt rate than the washout's, found by the test from seed 300 on (no seed that a
+benchmark or another test uses)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hexapods import leg_lengths_independent, random_hexapod, severe_drives
+from road_drives import ROAD_CAR, sf_rmse
+from mca_cli.config.loaded_setup import load_setup
+from mca_cli.config.scalemap import generate_map, map_from_mapping, map_to_mapping
+from mca_cli.core.engine import Engine
+from mca_cli.core.map_derivation import TILT_BUDGET_SHARE, TILT_RESERVE, path_limits, with_tilt_budget
+from mca_cli.core.map_lookup import lookup, velocity_trigger
+from mca_cli.errors import InputError
+from tracklap import CarLimits, lap_drive
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def bound_platforms(washout, count: int):
+    """[(seed, geometry, map)]: the first `count` family hexapods from seed 300 whose derived tilt
+    rate is at most 0.8 of the washout's, each with the plain map rule, the derivation's path limits and
+    its tilt budget."""
+    out, seed = [], 300
+    while len(out) < count:
+        geo = random_hexapod(np.random.default_rng(seed))
+        seed += 1
+        try:
+            _, limits = path_limits(geo, washout, tilt_reserve=TILT_RESERVE, tilt_speed_share=0.25,
+                                    instant_speed_share=0.9, source="test")
+        except InputError:
+            continue
+        if limits.tilt_rate_radps >= 0.8 * washout.tilt.rate_limit_radps:
+            continue
+        smap = replace(generate_map(geo, trigger=0.7, velocity_trigger=0.85, scale_floor=0.3),
+                       tilt_angle_limit_rad=limits.tilt_angle_rad, tilt_rate_limit_radps=limits.tilt_rate_radps,
+                       translation_limit_mps2=limits.translation_mps2, rotation_limit_radps=limits.rotation_radps)
+        out.append((seed - 1, geo, with_tilt_budget(smap, washout)))
+    return out
+
+
+@pytest.fixture(scope="module")
+def setup():
+    return load_setup()
+
+
+@pytest.fixture(scope="module")
+def platforms(setup):
+    return bound_platforms(setup.washout, 3)
+
+
+def test_the_budget_is_a_share_of_the_maps_velocity_trigger(setup, platforms):
+    """The budget is 0.9 of the velocity at which a leg at mid-stroke first lowers a factor, read
+    from the map's own tables here; a map whose tilt rate is the washout's gets none."""
+    for _, _, smap in platforms:
+        v = np.linspace(0.0, 1.0, 100001)
+        s_toward, f_toward = lookup(smap, np.zeros_like(v), v)
+        s_away, f_away = lookup(smap, np.zeros_like(v), -v)
+        first = v[np.flatnonzero((s_toward < 1) | (f_toward < 1) | (s_away < 1) | (f_away < 1))[0]]
+        assert abs(velocity_trigger(smap) - first) <= 1.5e-3
+        assert smap.tilt_speed_budget == pytest.approx(TILT_BUDGET_SHARE * velocity_trigger(smap))
+    assert with_tilt_budget(setup.map, setup.washout).tilt_speed_budget is None   # shipped: 6 °/s both
+
+
+def test_map_file_keeps_the_budget_and_refuses_a_bad_one(platforms):
+    smap = platforms[0][2]
+    data = map_to_mapping(smap)
+    assert map_from_mapping(data, "m.yaml").tilt_speed_budget == pytest.approx(smap.tilt_speed_budget, abs=1e-4)
+    for bad in (0.0, 1.5, "fast"):
+        data["path_limits"]["tilt_speed_budget"] = bad
+        with pytest.raises(InputError, match="tilt_speed_budget"):
+            map_from_mapping(data, "m.yaml")
+
+
+def drives(rate_hz: float) -> dict:
+    """A road lap at 0.45 g, a racing lap at 1.2 g and the severe synthetic drives."""
+    out = {}
+    for name, limits in (("Spielberg road 0.45 g", CarLimits(mu=0.45, **ROAD_CAR)), ("Monza 1.2 g", CarLimits(mu=1.2))):
+        line = name.split()[0]
+        d = lap_drive(ROOT / "sample_drives" / "racelines" / f"{line}.csv", limits, rate_hz)
+        out[name] = (d.accel_mps2, d.omega_radps)
+    return out | severe_drives(rate_hz, seed=4)
+
+
+def tilt_gains(geo, poses: np.ndarray) -> np.ndarray:
+    """(n, 6, 2) ∂|l_i|/∂(roll, pitch) [m/rad] at the poses: central differences of the test's own
+    leg lengths (a leg's speed is Σ ∂|l_i|/∂q_j · q̇_j over the pose coordinates q)."""
+    out = np.empty((poses.shape[0], 6, 2))
+    for j, axis in enumerate((3, 4)):
+        up, down = poses.copy(), poses.copy()
+        up[:, axis] += 1e-6
+        down[:, axis] -= 1e-6
+        out[:, :, j] = (leg_lengths_independent(geo, up) - leg_lengths_independent(geo, down)) / 2e-6
+    return out
+
+
+def test_the_tilt_is_faster_only_within_the_budget(setup, platforms):
+    """With the rotation path off, the pose's roll and pitch are the tilt's. Its rate never passes
+    the washout's. Where it passes the map's, the part beyond the map's rate (the rate clipped to
+    the map's is what the tilt would have done without a budget) takes no leg's speed past the
+    budget, unless that leg was already beyond it without that part and it brings the leg back;
+    up to the one sample's change of pose the budget is taken at. And it does pass the map's."""
+    washout = replace(setup.washout, rotation=replace(setup.washout.rotation, scale=(0.0, 0.0, 0.0)))
+    rate_hz = washout.rate_hz
+    faster = 0
+    for seed, geo, smap in platforms:
+        budget = smap.tilt_speed_budget * geo.max_velocity_mps
+        for name, (acc, om) in drives(rate_hz).items():
+            b = Engine(geo, washout, smap, adaptive=True).step_block(acc, om)
+            rate = np.diff(np.vstack([np.zeros((1, 2)), b.pose[:, [3, 4]]]), axis=0) * rate_hz   # roll, pitch
+            assert np.abs(rate).max() <= washout.tilt.rate_limit_radps + 1e-9, (seed, name)
+            fast = np.flatnonzero((np.abs(rate) > smap.tilt_rate_limit_radps + 1e-9).any(axis=1))
+            faster += fast.size
+            if not fast.size:
+                continue
+            extra = rate[fast] - np.clip(rate[fast], -smap.tilt_rate_limit_radps, smap.tilt_rate_limit_radps)
+            speed = b.velocities_mps[fast]
+            without = speed - np.einsum("nij,nj->ni", tilt_gains(geo, b.pose[fast]), extra)
+            allowed = np.maximum(budget, np.abs(without)) + 0.01 * geo.max_velocity_mps
+            assert np.all(np.abs(speed) <= allowed), (seed, name, float(np.max(np.abs(speed) - allowed)))
+    assert faster > 1000
+
+
+def test_the_budget_gives_back_what_the_tilt_rate_limit_took(setup, platforms):
+    """Issue 21 on platforms whose tilt rate the map holds below the washout's: on road laps that
+    classical keeps inside, the map's path limits alone (its factors held at 1) cost, with the
+    budget, within 0.2 % of specific-force RMSE what they cost with the washout's own tilt rate
+    (the rest is the held tilt's angle and the narrowed soft limits), and more without it."""
+    judged = 0
+    for line in ("Spielberg", "Monza"):
+        d = lap_drive(ROOT / "sample_drives" / "racelines" / f"{line}.csv", CarLimits(mu=0.4, **ROAD_CAR),
+                      setup.washout.rate_hz, laps=2)
+        for seed, geo, smap in platforms:
+            held = replace(smap, scale=np.ones_like(smap.scale), filter=np.ones_like(smap.filter))
+            classical = Engine(geo, setup.washout, smap, adaptive=False).step_block(d.accel_mps2, d.omega_radps)
+            if np.abs(classical.lengths_m - geo.mid_length_m).max() >= 0.5 * geo.stroke_m:
+                continue
+            judged += 1
+            ratio = {}
+            for label, m in (("budget", held), ("rate limit", replace(held, tilt_speed_budget=None)),
+                             ("washout's rate", replace(held, tilt_speed_budget=None, tilt_rate_limit_radps=None))):
+                b = Engine(geo, setup.washout, m, adaptive=True).step_block(d.accel_mps2, d.omega_radps)
+                ratio[label] = sf_rmse(b, d.accel_mps2) / sf_rmse(classical, d.accel_mps2)
+            assert ratio["budget"] <= ratio["washout's rate"] + 0.002, (line, seed, ratio)
+            assert ratio["rate limit"] > ratio["budget"] + 0.005, (line, seed, ratio)
+    assert judged >= 4
