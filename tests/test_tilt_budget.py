@@ -154,3 +154,23 @@ def test_the_budget_gives_back_what_the_tilt_rate_limit_took(setup, platforms):
             assert ratio["budget"] <= ratio["washout's rate"] + 0.002, (line, seed, ratio)
             assert ratio["rate limit"] > ratio["budget"] + 0.005, (line, seed, ratio)
     assert judged >= 4
+
+
+def test_the_report_counts_the_tilt_rate_held_between_the_two_rates(setup, platforms):
+    """The report's path-limit watch (analysis/path_limits.py) reads the tilt rate from the pose:
+    with a budget, a tilt at the washout's own rate was not held by the map, one between the
+    map's rate and the washout's was; without a budget, both are at or beyond the map's limit."""
+    from mca_cli.analysis.path_limits import path_limit_watch
+
+    smap = platforms[0][2]
+    map_rate, own_rate = smap.tilt_rate_limit_radps, setup.washout.tilt.rate_limit_radps
+    dt = 1.0 / setup.washout.rate_hz
+    pitch = np.concatenate([np.arange(0, 11) * own_rate * dt,                   # from 0, 10 moves at 6 °/s
+                            10 * own_rate * dt + np.arange(1, 21) * 0.5 * (map_rate + own_rate) * dt])
+    pose = np.zeros((pitch.size, 6))
+    pose[:, 4] = pitch
+    zeros = np.zeros((pitch.size, 3))
+    for m, held in ((smap, 20), (replace(smap, tilt_speed_budget=None), 30)):
+        watch = path_limit_watch(setup.washout, m)
+        watch.add(zeros, zeros, pose)
+        assert watch.acted().get("tilt rate") == held
