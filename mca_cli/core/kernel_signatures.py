@@ -26,6 +26,7 @@ CALLS = (
     (2, "mca_cli.conventions", "body_rate", ("f8", "f8", "f8", "f8", "f8", "f8", "f8")),
     (3, "mca_cli.conventions", "euler_rate_entries", ("f8", "f8", "f8", "f8")),
     (2, "mca_cli.core.kinematics", "leg_speed_tilt_gains", ("f8*9", "f8*3", "f8*3", "f8*3", "f8", "f8", "in f8 2", "in f8 2", "f8", "i8")),
+    (3, "mca_cli.core.kinematics", "joint_and_leg", ("f8*9", "f8*3", "in f8 2", "in f8 2", "f8", "i8")),
     (1, "mca_cli.core.kernel", "cues", ("f8*9", "f8", "f8", "f8", "f8", "f8", "f8", "f8", "f8", "out f8 2", "out f8 2", "i8")),
     (1, "mca_cli.core.kinematics", "leg_step", ("f8*9", "f8*3", "f8*3", "f8*3", "in f8 2", "in f8 2", "f8", "i8")),
     (1, "mca_cli.core.high_level", "leg_excursion", ("f8", "f8", "f8", "f8", "f8")),

@@ -65,21 +65,24 @@ def rotation_of(roll, pitch, yaw):
                             math.cos(yaw), math.sin(yaw))
 
 
+def joint_and_leg(rot, pos, plat, base, h0, i):
+    """R·s_o,i and l_i = −s_u,i + r_IS + R·s_o,i (eq. 1) of leg i of one pose [m], base frame."""
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = rot
+    px, py, pz = plat[i, 0], plat[i, 1], plat[i, 2]
+    q0 = r00 * px + r01 * py + r02 * pz
+    q1 = r10 * px + r11 * py + r12 * pz
+    q2 = r20 * px + r21 * py + r22 * pz
+    return q0, q1, q2, q0 + pos[0] - base[i, 0], q1 + pos[1] - base[i, 1], q2 + pos[2] + h0 - base[i, 2]
+
+
 def leg_step(rot, pos, vel, omega, plat, base, h0, i):
     """(|l_i|, d|l_i|/dt) of leg i of one pose (eq. 1–2).
 
     rot: `rotation_of`; pos, vel: the MRP's displacement [m] and velocity [m/s]; omega: the
     platform's angular velocity in the base frame [rad/s]; plat, base (6, 3) the joints [m];
     h0 the neutral height [m]."""
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = rot
     wx, wy, wz = omega
-    px, py, pz = plat[i, 0], plat[i, 1], plat[i, 2]
-    rs0 = r00 * px + r01 * py + r02 * pz
-    rs1 = r10 * px + r11 * py + r12 * pz
-    rs2 = r20 * px + r21 * py + r22 * pz
-    leg0 = rs0 + pos[0] - base[i, 0]
-    leg1 = rs1 + pos[1] - base[i, 1]
-    leg2 = rs2 + pos[2] + h0 - base[i, 2]
+    rs0, rs1, rs2, leg0, leg1, leg2 = joint_and_leg(rot, pos, plat, base, h0, i)
     li = math.sqrt(leg0 * leg0 + leg1 * leg1 + leg2 * leg2)
     jv0 = vel[0] + wy * rs2 - wz * rs1
     jv1 = vel[1] + wz * rs0 - wx * rs2
@@ -92,13 +95,7 @@ def leg_speed_tilt_gains(rot, pos, vel, omega, cr, sr, plat, base, h0, i):
     [m/rad]: v = l̂·(ṙ + ω × R·s_o,i) = l̂·ṙ + ω·(R·s_o,i × l̂), with ω per unit Euler rate the
     columns of R·E (conventions.body_rate): roll R[:, 0], pitch cos φ·R[:, 1] − sin φ·R[:, 2]."""
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = rot
-    px, py, pz = plat[i, 0], plat[i, 1], plat[i, 2]
-    q0 = r00 * px + r01 * py + r02 * pz
-    q1 = r10 * px + r11 * py + r12 * pz
-    q2 = r20 * px + r21 * py + r22 * pz
-    l0 = q0 + pos[0] - base[i, 0]
-    l1 = q1 + pos[1] - base[i, 1]
-    l2 = q2 + pos[2] + h0 - base[i, 2]
+    q0, q1, q2, l0, l1, l2 = joint_and_leg(rot, pos, plat, base, h0, i)
     inv = 1.0 / math.sqrt(l0 * l0 + l1 * l1 + l2 * l2)
     m0 = (q1 * l2 - q2 * l1) * inv
     m1 = (q2 * l0 - q0 * l2) * inv
@@ -109,4 +106,4 @@ def leg_speed_tilt_gains(rot, pos, vel, omega, cr, sr, plat, base, h0, i):
     return speed, gain_pitch, gain_roll
 
 
-STEPS = (rotation_of, leg_step, leg_speed_tilt_gains)
+STEPS = (rotation_of, joint_and_leg, leg_step, leg_speed_tilt_gains)
