@@ -18,17 +18,18 @@ derivation:
   full: 1.0
   velocity_trigger: 0.85
   floor_worst_case_excursion: 0.9
-  battery_max_excursion: 0.8825
-  battery_max_velocity_ratio: 0.9077
+  battery_max_excursion: 0.8868
+  battery_max_velocity_ratio: 0.9118
   battery_worst_manoeuvre: racing sequence 1
   token_cue: false
-  fidelity_score: 0.76737
+  fidelity_score: 0.76561
   mode: restore
 path_limits:
   tilt_angle_limit_deg: 9.6083
   tilt_rate_limit_degps: 6.0
   translation_limit_mps2: [3.6125, 3.6125, 2.89]
   rotation_limit_degps: [10.4201, 11.2193, 13.0716]
+  tilt_angle_at_full_scale_deg: 10.0
 excursion: [0.0, 0.025, 0.05, 0.075, 0.1, 0.125, 0.15, 0.175, 0.2, 0.225, 0.25, 0.275, 0.3, 0.325, 0.35, 0.375, 0.4, 0.425, 0.45, 0.475, 0.5, 0.525, 0.55, 0.575, 0.6, 0.625, 0.65, 0.675, 0.7, 0.725, 0.75,
   0.775, 0.8, 0.825, 0.85, 0.875, 0.9, 0.925, 0.95, 0.975, 1.0]
 velocity: [-1.0, -0.95, -0.9, -0.85, -0.8, -0.75, -0.7, -0.65, -0.6, -0.55, -0.5, -0.45, -0.4, -0.35, -0.3, -0.25, -0.2, -0.15, -0.1, -0.05, 0.0, 0.05, 0.1, 0.15, 0.2, 0.25, 0.3, 0.35, 0.4, 0.45, 0.5, 0.55,

@@ -260,9 +260,14 @@ def replay(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, accel_mps
     latch = ad.mode in ("latch", "release")
     release = adaptive and ad.mode == "release"
     gains = release_gains(washout, smap) if release else None
-    bound_washout = washout if budget is None else replace(washout, tilt=replace(washout.tilt,
-                                                                                rate_limit_radps=own_tilt_rate))
-    twist = twist_bounds(geometry, washout.tilt.angle_limit_rad) if release else None
+    top_angle = washout.tilt.angle_limit_rad
+    if adaptive and smap.tilt_angle_at_full_scale_rad is not None:
+        top_angle = max(top_angle, smap.tilt_angle_at_full_scale_rad)
+    scale_floor = min(float(np.min(smap.scale)), 1.0 - 1e-6)   # a map that never lowers it: the top angle
+    # the release's bounds take the fastest and largest tilt the run may have
+    bound_washout = replace(washout, tilt=replace(washout.tilt, angle_limit_rad=top_angle,
+                                                  rate_limit_radps=own_tilt_rate if budget else washout.tilt.rate_limit_radps))
+    twist = twist_bounds(geometry, top_angle) if release else None
     slack_e, slack_v = release_slacks(smap)
     t_scale, t_limit = np.asarray(tr.scale), np.asarray(tr.limit_mps2)
     k_scale = np.asarray(ti.scale)
@@ -313,7 +318,10 @@ def replay(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, accel_mps
         x_k, low = trapezoidal_step(tilt_filter(two_pi * ti.cutoff_hz / c_k, ti.damping), x_k, u_k, u, h)
         u_k = u
         target = np.arcsin(np.clip(low / G, -1.0, 1.0)) * tilt_sign
-        target = np.clip(target, -ti.angle_limit_rad, ti.angle_limit_rad)
+        angle_limit = ti.angle_limit_rad   # grows with the factor where the map lets it (docs/algorithm.md)
+        if top_angle > angle_limit:
+            angle_limit += (top_angle - angle_limit) * min(max((s - scale_floor) / (1.0 - scale_floor), 0.0), 1.0)
+        target = np.clip(target, -angle_limit, angle_limit)
         step = ti.rate_limit_radps * dt
         new_tilt = tilt + np.clip(target - tilt, -step, step)
         if budget is not None:

@@ -123,6 +123,23 @@ def test_tilt_speed_budget_equals_reference(mode):
     assert_same(fast, ref, lf, lr)
 
 
+@pytest.mark.parametrize("mode", ["restore", "release"])
+def test_tilt_angle_growing_with_the_factor_equals_reference(mode):
+    """A map that holds the tilt to 6° at its floor and lets it grow to the washout's 10° at a
+    factor of 1: the angle limit follows the factor, and the release bounds the tilt at 10°."""
+    setup = load_setup(mode=mode)
+    setup = replace(setup, map=replace(setup.map, tilt_angle_limit_rad=np.radians(6.0),
+                                       tilt_angle_at_full_scale_rad=np.radians(10.0)))
+    m = synthetic_motion(0, 2000, 100.0, seed=13)
+    m[:, 1:3] *= 2.5
+    fast, ref, lf, lr = both(setup, m[:, 1:4], m[:, 4:7], adaptive=True, blocks=2)
+    held = Engine(setup.geometry, setup.washout, replace(setup.map, tilt_angle_at_full_scale_rad=None),
+                  adaptive=True).step_block(m[:, 1:4], m[:, 4:7])
+    assert np.abs(ref.pose[:, 3:5] - held.pose[:, 3:5]).max() > np.radians(1.0), "the angle grew"
+    assert ref.scale.min() < 0.9
+    assert_same(fast, ref, lf, lr)
+
+
 def test_classical_with_latched_factors_equals_reference():
     """Replay with run-in factors and adaptation off (`mca replay --params`)."""
     setup = load_setup(rate_hz=200.0)

@@ -120,7 +120,11 @@ def test_study_over_the_sample_drives(setup, tmp_path):
             assert row["input_scale_final"] == row["scale_final"] == pytest.approx(held, rel=1e-12)
         if row["config"].startswith("adaptive"):
             assert row["input_scale_final"] == row["scale_final"]
-            assert res.block.scale.min() - 1e-12 <= row["scale_final"] <= 1.0
+            # the held target is one the run applied, or one the factor was still falling to when
+            # the drive ended (it falls at a limited rate)
+            falling = res.block.scale[-1] < res.block.scale[-2]
+            assert res.block.scale.min() - 1e-12 <= row["scale_final"] <= 1.0 or (
+                falling and row["scale_final"] < res.block.scale[-1])
         else:
             assert row["input_scale_final"] == pytest.approx(float(tuned_scale), rel=1e-12)
     # The figure the README quotes: adaptive (fresh on each drive) against worst-case classical.

@@ -13,14 +13,15 @@ limits that changed the motion. A path acted when
   clip from the pose, as the OMCT does (analysis/omct.py). With the map's tilt speed budget the
   tilt may move faster than the map's rate, up to the washout's, where the legs allow it: its
   rate acted where it is at least the map's and below the washout's (a tilt that follows its
-  target there unhindered counts too).
+  target there unhindered counts too). Where the map lets the tilt angle grow with the factor, the
+  angle acted where the pose reaches the limit at the sample's factor, below the washout's own.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from mca_cli.core.map_lookup import limit_paths
+from mca_cli.core.map_lookup import limit_paths, tilt_growth_floor
 
 ACTS = 0.02          # a soft limit acted: 2 % more off the input than the washout's own limit
 AT_LIMIT = 0.999     # a tilt limit acted: the pose within 0.1 % of it
@@ -34,15 +35,18 @@ class PathLimitWatch:
     """add(accel (n, 3) [m/s², gravity excluded], omega (n, 3) [rad/s], pose (n, 6)) block by
     block; acted() -> {name of a path limit that acted: the samples it acted on}, in a fixed order."""
 
-    def __init__(self, washout, path_washout, tilt_budget: bool = False):
+    def __init__(self, washout, path_washout, tilt_budget: bool = False, tilt_growth: tuple | None = None):
         self.own, self.path, self.tilt_budget = washout, path_washout, tilt_budget
+        self.tilt_growth = tilt_growth   # (angle at a factor of 1 [rad], the map's scale floor)
         self.rate_hz = float(washout.rate_hz)
         self._acted: dict[str, int] = {}
         self._last_tilt: np.ndarray | None = None   # (pitch, roll) of the previous sample
 
-    def add(self, accel_mps2: np.ndarray, omega_radps: np.ndarray, pose: np.ndarray) -> None:
+    def add(self, accel_mps2: np.ndarray, omega_radps: np.ndarray, pose: np.ndarray,
+            scale: np.ndarray | None = None) -> None:
         """The next block: the vehicle's accel (n, 3) [m/s²] and rates (n, 3) [rad/s] into the
-        washout, and the platform's pose (n, 6)."""
+        washout, the platform's pose (n, 6) and the applied scale factor (n,), which sets the tilt
+        angle limit where it grows with the factor."""
         if pose.shape[0] == 0:
             return
         for name, own, path, signal in (("translation", self.own.translation, self.path.translation, accel_mps2),
@@ -55,7 +59,13 @@ class PathLimitWatch:
                             _soft(u, path_lim[axis]) < (1.0 - ACTS) * _soft(u, own_lim[axis]))
         tilt = pose[:, [4, 3]]
         if self.path.tilt.angle_limit_rad < self.own.tilt.angle_limit_rad:
-            self._count("tilt angle", np.abs(tilt).max(axis=1) >= AT_LIMIT * self.path.tilt.angle_limit_rad)
+            limit = np.full(pose.shape[0], self.path.tilt.angle_limit_rad)
+            if self.tilt_growth is not None and scale is not None:
+                top, floor = self.tilt_growth
+                limit = limit + (min(top, self.own.tilt.angle_limit_rad) - limit) * np.clip(
+                    (scale - floor) / max(1.0 - floor, 1e-9), 0.0, 1.0)
+            self._count("tilt angle", (np.abs(tilt).max(axis=1) >= AT_LIMIT * limit)
+                        & (limit < AT_LIMIT * self.own.tilt.angle_limit_rad))
         if self.path.tilt.rate_limit_radps < self.own.tilt.rate_limit_radps:
             seq = tilt if self._last_tilt is None else np.vstack([self._last_tilt, tilt])
             rate = np.abs(np.diff(seq, axis=0)).max(axis=1) * self.rate_hz
@@ -80,4 +90,7 @@ class PathLimitWatch:
 def path_limit_watch(washout, smap) -> PathLimitWatch | None:
     """The watch of an adaptive run on this washout and map, or None when the map narrows no path."""
     narrowed = limit_paths(smap, washout)
-    return None if narrowed is washout else PathLimitWatch(washout, narrowed, smap.tilt_speed_budget is not None)
+    growth = None if smap.tilt_angle_at_full_scale_rad is None else (smap.tilt_angle_at_full_scale_rad,
+                                                                       tilt_growth_floor(smap))
+    return None if narrowed is washout else PathLimitWatch(washout, narrowed, smap.tilt_speed_budget is not None,
+                                                           growth)

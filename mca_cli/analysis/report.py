@@ -51,7 +51,7 @@ class ReportSums:
         self.fidelity.add(veh_f_mps2, veh_w_radps, block.sim_f_mps2, block.sim_w_radps)
         self.cost.add(veh_f_mps2, veh_w_radps, block.sim_f_mps2, block.sim_w_radps)
         if self.paths is not None:
-            self.paths.add(veh_f_mps2 - np.array([0.0, 0.0, G]), veh_w_radps, block.pose)
+            self.paths.add(veh_f_mps2 - np.array([0.0, 0.0, G]), veh_w_radps, block.pose, block.scale)
 
     def _count_rises(self, scale: np.ndarray) -> None:
         """Count the stretches over which the scale factor rises (a release or a restore giving

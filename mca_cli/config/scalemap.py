@@ -42,6 +42,9 @@ class ScaleMap:
     # The leg speed, as a share of max_velocity, that the tilt may fill beyond its rate limit, up
     # to the washout's own (core/kernel.tilt_within_budget; None: the rate limit holds).
     tilt_speed_budget: float | None = None
+    # The tilt angle limit at a factor of 1, above tilt_angle_limit_rad, which holds at the map's
+    # scale floor; in between it is linear in the factor (None: tilt_angle_limit_rad throughout).
+    tilt_angle_at_full_scale_rad: float | None = None
     # The largest |e| and |v|/v_max of the adaptive MCA on the derivation's battery (its
     # `derivation`), if derived: the reserve the release of the latched factor may use.
     battery_max_excursion: float | None = None
@@ -139,7 +142,7 @@ def map_from_mapping(data: dict, source: str) -> ScaleMap:
     derived = keys.raw("derivation", None)  # the numbers `mca map generate` derived, for the reader
     battery = _battery_extremes(derived)
     derived_mode = _derived_mode(keys, derived, battery)
-    tilt_angle = tilt_rate = trans_limit = rot_limit = tilt_budget = None
+    tilt_angle = tilt_rate = trans_limit = rot_limit = tilt_budget = tilt_full = None
     if keys.has("path_limits"):
         lim = keys.section("path_limits")
         tilt_angle = np.radians(lim.number("tilt_angle_limit_deg", positive=True, hi=60.0))
@@ -148,6 +151,8 @@ def map_from_mapping(data: dict, source: str) -> ScaleMap:
         rot_limit = _positive_triple(lim, "rotation_limit_degps", np.pi / 180)
         if lim.has("tilt_speed_budget"):
             tilt_budget = lim.number("tilt_speed_budget", positive=True, hi=1.0)
+        if lim.has("tilt_angle_at_full_scale_deg"):
+            tilt_full = np.radians(lim.number("tilt_angle_at_full_scale_deg", lo=float(np.degrees(tilt_angle)), hi=60.0))
         lim.reject_unknown()
     keys.reject_unknown()
     made = made if isinstance(made, dict) else {}
@@ -161,6 +166,7 @@ def map_from_mapping(data: dict, source: str) -> ScaleMap:
                     tilt_rate_limit_radps=None if tilt_rate is None else float(tilt_rate),
                     translation_limit_mps2=trans_limit, rotation_limit_radps=rot_limit,
                     tilt_speed_budget=None if tilt_budget is None else float(tilt_budget),
+                    tilt_angle_at_full_scale_rad=None if tilt_full is None else float(tilt_full),
                     battery_max_excursion=battery[0], battery_max_velocity=battery[1],
                     derived_mode=derived_mode)
 
@@ -215,6 +221,8 @@ def map_to_mapping(smap: ScaleMap, generated_from: dict | None = None, derivatio
                               "rotation_limit_degps": [round(float(np.degrees(x)), 4) for x in smap.rotation_limit_radps]}
         if smap.tilt_speed_budget is not None:
             out["path_limits"]["tilt_speed_budget"] = round(float(smap.tilt_speed_budget), 4)
+        if smap.tilt_angle_at_full_scale_rad is not None:
+            out["path_limits"]["tilt_angle_at_full_scale_deg"] = round(float(np.degrees(smap.tilt_angle_at_full_scale_rad)), 4)
     out |= {
            "excursion": [round(float(x), 6) for x in smap.excursion],
            "velocity": [round(float(x), 6) for x in smap.velocity],

@@ -7,7 +7,7 @@ on. State is carried from block to block (and, for run-in, from drive to drive).
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import cache
 
 import numpy as np
@@ -19,7 +19,7 @@ from mca_cli.config.washout import WashoutConfig
 from mca_cli.conventions import BLOCK_SAMPLES, specific_force
 from mca_cli.core import release
 from mca_cli.core.high_level import safe_box
-from mca_cli.core.map_lookup import limit_paths
+from mca_cli.core.map_lookup import limit_paths, tilt_growth_floor
 
 
 _elsewhere = None   # the process compiling the kernel into numba's cache (start_compiling)
@@ -114,6 +114,9 @@ def pack_params(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, adap
     own_tilt_rate = washout.tilt.rate_limit_radps
     if adaptive:  # the high-level unit brings the map's path limits (the tilt the platform can hold)
         washout = limit_paths(smap, washout)
+    tilt_grows = adaptive and smap.tilt_angle_at_full_scale_rad is not None
+    top_angle = max(washout.tilt.angle_limit_rad, smap.tilt_angle_at_full_scale_rad) if tilt_grows \
+        else washout.tilt.angle_limit_rad
     t, k, r, a = washout.translation, washout.tilt, washout.rotation, washout.adaptive
     p = np.zeros(K.N_PARAMS)
     two_pi = 2.0 * np.pi
@@ -136,7 +139,9 @@ def pack_params(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, adap
     p[K.P_LATCH] = 1.0 if a.mode in ("latch", "release") else 0.0
     p[K.P_RELEASE] = 1.0 if adaptive and a.mode == "release" else 0.0
     if p[K.P_RELEASE]:
-        p[K.P_REL:K.P_REL + release.N_CONST] = release.release_constants(geometry, washout, smap)
+        # the stored motion's bounds take the largest tilt the run may hold
+        p[K.P_REL:K.P_REL + release.N_CONST] = release.release_constants(
+            geometry, replace(washout, tilt=replace(k, angle_limit_rad=top_angle)), smap)
     p[K.P_SCALE_ON:K.P_SCALE_ON + 3] = (a.scale_translation, a.scale_tilt, a.scale_rotation)
     p[K.P_FILTER_ON:K.P_FILTER_ON + 3] = (a.filter_translation, a.filter_rotation, a.filter_tilt)
     p[K.P_RATE_DOWN] = a.factor_rate_down_per_s
@@ -148,6 +153,9 @@ def pack_params(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, adap
     if adaptive and smap.tilt_speed_budget is not None and own_tilt_rate > k.rate_limit_radps:
         p[K.P_K_RATE_MAX] = own_tilt_rate
         p[K.P_K_BUDGET] = smap.tilt_speed_budget * geometry.max_velocity_mps
+    if top_angle > k.angle_limit_rad:
+        p[K.P_K_ANGLE_MAX] = top_angle
+        p[K.P_K_FLOOR] = tilt_growth_floor(smap)
     p[K.P_SAFE_E:K.P_SAFE_E + 3] = safe_box(smap.excursion, smap.velocity, smap.scale, smap.filter)
     return p
 

@@ -57,7 +57,9 @@ P_RELEASE = 41     # 1: release the latched factors once the stored motion has s
 P_REL = 42         # release.N_CONST: release.release_constants
 P_K_RATE_MAX = P_REL + release.N_CONST  # the washout's own tilt-rate limit [rad/s] (≥ P_K_RATE)
 P_K_BUDGET = P_K_RATE_MAX + 1  # leg speed the tilt may fill beyond P_K_RATE [m/s] (0: off)
-N_PARAMS = P_K_BUDGET + 1
+P_K_ANGLE_MAX = P_K_BUDGET + 1  # the tilt angle limit at a factor of 1 [rad] (0: P_K_ANGLE throughout)
+P_K_FLOOR = P_K_ANGLE_MAX + 1  # the factor at and below which the tilt angle limit is P_K_ANGLE
+N_PARAMS = P_K_FLOOR + 1
 
 # --- state vector layout -----------------------------------------------------------------
 S_T = 0            # 9: translation (p, v, q) per axis
@@ -180,6 +182,23 @@ def tilt_within_budget(ts, rs, prev0, prev1, full0, full1, step, budget, inv_dt,
     return prev0 + d0 + alpha * x0, prev1 + d1 + alpha * x1
 
 
+def tilt_of_sample(ks, ts, rs, f0, f1, s, s_k, kin, kin_max, kco, h, inv_dt, budget, growth, plat, base, h0):
+    """The tilt path's step of one sample (`filters.tilt_path`) with the room the map gives it:
+    the angle limit grown with the factor s (growth: see `run`), and the rate beyond the map's,
+    up to kin_max's, within the legs' speed budget [m/s] (`tilt_within_budget`; 0: off). Returns
+    the new ks and the two angles' rates (pitch, roll) [rad/s]."""
+    if growth[0] > 0.0:
+        amax = growth[1] + growth[0] * min(max((s - growth[2]) * growth[3], 0.0), 1.0)
+        kin = (kin[0], kin[1], amax, kin[3])
+        kin_max = (kin_max[0], kin_max[1], amax, kin_max[3])
+    if budget <= 0.0:
+        return tilt_path(ks, f0, f1, s_k, kin, kco, h, inv_dt)
+    prev0, prev1 = ks[6], ks[7]
+    ks = tilt_path(ks, f0, f1, s_k, kin_max, kco, h, inv_dt)[0]
+    a0, a1 = tilt_within_budget(ts, rs, prev0, prev1, ks[6], ks[7], kin[3], budget, inv_dt, plat, base, h0)
+    return (ks[0], ks[1], ks[2], ks[3], ks[4], ks[5], a0, a1), (a0 - prev0) * inv_dt, (a1 - prev1) * inv_dt
+
+
 def cues(rot, roll, pitch, droll, dpitch, dyaw, ap0, ap1, ap2, simf, simw, k):
     """The simulator's cues of the pose into row k of simf, simw (platform frame): specific
     force from the platform acceleration ap [m/s²], angular rate from the Euler rates;
@@ -229,7 +248,12 @@ def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
     # free motion then takes the washout's rate.
     budget = prm[P_K_BUDGET]
     kin_max = (kin[0], kin[1], kin[2], prm[P_K_RATE_MAX] * dt)
-    tilt_limits = (prm[P_K_ANGLE], prm[P_K_RATE_MAX] if budget > 0.0 else prm[P_K_RATE])
+    # The tilt angle limit that grows with the factor (docs/algorithm.md, "The tilt's angle above
+    # the held tilt"): (growth [rad], the held angle, the factor where it is held, 1/(1 − that)).
+    growth = (prm[P_K_ANGLE_MAX] - prm[P_K_ANGLE] if prm[P_K_ANGLE_MAX] > 0.0 else 0.0, prm[P_K_ANGLE],
+              prm[P_K_FLOOR], 1.0 / (1.0 - prm[P_K_FLOOR]))   # P_K_FLOOR < 1: map_lookup.tilt_growth_floor
+    tilt_limits = (prm[P_K_ANGLE_MAX] if growth[0] > 0.0 else prm[P_K_ANGLE],
+                   prm[P_K_RATE_MAX] if budget > 0.0 else prm[P_K_RATE])
     # The carried state, read into tuples for the block and written back at its end: the
     # loop keeps it in registers instead of loading and storing the array every sample.
     ts, ks, rs, fac = load_state(st)
@@ -245,16 +269,8 @@ def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
         ts, ap0, ap1, ap2 = translation_path(ts, acc[k, 0], acc[k, 1], acc[k, 2],
                                              s if scale_t else 1.0, tin, tco, h)
         rs = rotation_path(rs, om[k, 0], om[k, 1], om[k, 2], s if scale_r else 1.0, rin, rco, h)
-        if budget > 0.0:
-            prev0, prev1 = ks[6], ks[7]
-            ks = tilt_path(ks, acc[k, 0], acc[k, 1], s if scale_k else 1.0, kin_max, kco, h, inv_dt)[0]
-            a0, a1 = tilt_within_budget(ts, rs, prev0, prev1, ks[6], ks[7], kin[3], budget, inv_dt,
-                                        plat, base, h0)
-            ks = (ks[0], ks[1], ks[2], ks[3], ks[4], ks[5], a0, a1)
-            tilt_rate0, tilt_rate1 = (a0 - prev0) * inv_dt, (a1 - prev1) * inv_dt
-        else:
-            ks, tilt_rate0, tilt_rate1 = tilt_path(ks, acc[k, 0], acc[k, 1], s if scale_k else 1.0,
-                                                   kin, kco, h, inv_dt)
+        ks, tilt_rate0, tilt_rate1 = tilt_of_sample(ks, ts, rs, acc[k, 0], acc[k, 1], s, s if scale_k else 1.0,
+                                                    kin, kin_max, kco, h, inv_dt, budget, growth, plat, base, h0)
 
         # Pose = translation + rotation + tilt; simulator cues from it.
         roll = rs[9] + ks[7]
@@ -297,7 +313,7 @@ def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
 
 HELPERS = (conventions.STEPS + filters.STEPS + kinematics.STEPS + high_level.STEPS + release.STEPS
            + (block_constants, path_inputs, release_inputs, path_coeffs, load_state, store_state, cues,
-              tilt_within_budget))
+              tilt_within_budget, tilt_of_sample))
 # Every step is compiled by numba as a function of its own, and LLVM inlines them into the
 # loop when it optimises it. numba's own inlining (`inline="always"`, as the leaf steps had)
 # types and lowers a step twice, once on its own and again inside its caller: the kernel took

@@ -258,7 +258,7 @@ def derive_map(geometry: Geometry, washout: WashoutConfig, *, tilt_reserve: floa
                              f"still reaches |e| = {floors[n][1]:.2f} on this platform (expected <= "
                              f"{hold_excursion:g}); reduce the washout's soft limits or gains" + off_mid_stroke(geometry))
         smap = _map(geometry, trigger, vtrig, full, floor, filter_floor, limits, a_stop_mps2)
-        return with_tilt_budget(smap, washout), limits, floor
+        return with_tilt_room(smap, washout), limits, floor
 
     # Of the maps that keep the battery within the margin, the most faithful one: three knobs
     # trade cue for safety (the trigger and where the factors reach their floors, the velocity
@@ -342,12 +342,15 @@ def _floor(geometry: Geometry, limited: WashoutConfig, filter_floor: float, hold
 TILT_BUDGET_SHARE = 0.9
 
 
-def with_tilt_budget(smap: ScaleMap, washout: WashoutConfig) -> ScaleMap:
-    """The map with its tilt speed budget (docs/algorithm.md, "The tilt's speed budget"), where
-    its tilt rate limit is tighter than the washout's; as it is elsewhere."""
-    if smap.tilt_rate_limit_radps is None or smap.tilt_rate_limit_radps >= washout.tilt.rate_limit_radps:
-        return smap
-    return replace(smap, tilt_speed_budget=TILT_BUDGET_SHARE * velocity_trigger(smap))
+def with_tilt_room(smap: ScaleMap, washout: WashoutConfig) -> ScaleMap:
+    """The map with the room its tilt gets above the path limits while the factor is high
+    (docs/algorithm.md): the speed budget where its tilt rate is below the washout's, and the
+    washout's tilt angle at a factor of 1 where the held tilt is below it."""
+    if smap.tilt_rate_limit_radps is not None and smap.tilt_rate_limit_radps < washout.tilt.rate_limit_radps:
+        smap = replace(smap, tilt_speed_budget=TILT_BUDGET_SHARE * velocity_trigger(smap))
+    if smap.tilt_angle_limit_rad is not None and smap.tilt_angle_limit_rad < washout.tilt.angle_limit_rad:
+        smap = replace(smap, tilt_angle_at_full_scale_rad=washout.tilt.angle_limit_rad)
+    return smap
 
 
 def _map(geometry, trigger, vtrig, full, floor, filter_floor, limits: PathLimits, a_stop) -> ScaleMap:

@@ -52,6 +52,13 @@ def velocity_trigger(smap: ScaleMap) -> float:
     return float(v[last])
 
 
+def tilt_growth_floor(smap: ScaleMap) -> float:
+    """The factor at and below which the tilt angle limit is the map's held tilt, where it grows
+    with the factor (ScaleMap.tilt_angle_at_full_scale_rad): the map's scale floor, and for a map
+    whose factor never falls, just below 1 (the limit is then the one at a factor of 1)."""
+    return min(float(np.min(smap.scale)), 1.0 - 1e-6)
+
+
 def trigger_excursion(smap: ScaleMap) -> float:
     """|e| at which downscaling starts for an actuator at rest (the corridor of Figure 5)."""
     return corridor_excursion(smap, 0.0)

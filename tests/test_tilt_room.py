@@ -1,10 +1,13 @@
-"""The tilt's speed budget (docs/algorithm.md, "The tilt's speed budget"): where a derived map holds
-the tilt rate below the washout's, the tilt moves faster, up to the washout's rate, as far as every
-leg's speed stays within the budget; classical and maps without a budget are unchanged.
+"""The tilt's room above the map's path limits while the factor is high (docs/algorithm.md, "The
+tilt's speed budget" and "The tilt's angle above the held tilt"): where a derived map holds the
+tilt rate below the washout's, the tilt moves faster, up to the washout's rate, as far as every
+leg's speed stays within the budget; where it holds the tilt angle below the washout's, the angle
+limit grows with the factor from the held tilt at the map's floor to the washout's at 1. Classical
+and maps without them are unchanged.
 
-The platforms are the hexapods of the test family (tests/hexapods.py) whose map the derivation
-gives a tighter tilt rate than the washout's, found by the test from seed 300 on (no seed that a
-benchmark or another test uses)."""
+The platforms are the hexapods of the test family (tests/hexapods.py) whose derived tilt rate is at
+most 0.8 of the washout's, or whose held tilt is at most 0.9 of its angle, found by the test from
+seed 300 on (no seed that a benchmark or another test uses)."""
 
 from __future__ import annotations
 
@@ -19,17 +22,18 @@ from road_drives import ROAD_CAR, sf_rmse
 from mca_cli.config.loaded_setup import load_setup
 from mca_cli.config.scalemap import generate_map, map_from_mapping, map_to_mapping
 from mca_cli.core.engine import Engine
-from mca_cli.core.map_derivation import TILT_BUDGET_SHARE, TILT_RESERVE, path_limits, with_tilt_budget
-from mca_cli.core.map_lookup import lookup, velocity_trigger
+from mca_cli.core.map_derivation import TILT_BUDGET_SHARE, TILT_RESERVE, path_limits, with_tilt_room
+from mca_cli.core.map_lookup import lookup, tilt_growth_floor, velocity_trigger
 from mca_cli.errors import InputError
 from tracklap import CarLimits, lap_drive
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def bound_platforms(washout, count: int):
+def bound_platforms(washout, count: int, bound: str = "rate"):
     """[(seed, geometry, map)]: the first `count` family hexapods from seed 300 whose derived tilt
-    rate is at most 0.8 of the washout's, each with the plain map rule, the derivation's path limits and
+    rate (bound "rate") is at most 0.8 of the washout's, or whose held tilt (bound "angle") is at most
+    0.9 of its angle, each with the plain map rule, the derivation's path limits and
     its tilt budget."""
     out, seed = [], 300
     while len(out) < count:
@@ -40,12 +44,14 @@ def bound_platforms(washout, count: int):
                                     instant_speed_share=0.9, source="test")
         except InputError:
             continue
-        if limits.tilt_rate_radps >= 0.8 * washout.tilt.rate_limit_radps:
+        if bound == "rate" and limits.tilt_rate_radps >= 0.8 * washout.tilt.rate_limit_radps:
+            continue
+        if bound == "angle" and limits.tilt_angle_rad >= 0.9 * washout.tilt.angle_limit_rad:
             continue
         smap = replace(generate_map(geo, trigger=0.7, velocity_trigger=0.85, scale_floor=0.3),
                        tilt_angle_limit_rad=limits.tilt_angle_rad, tilt_rate_limit_radps=limits.tilt_rate_radps,
                        translation_limit_mps2=limits.translation_mps2, rotation_limit_radps=limits.rotation_radps)
-        out.append((seed - 1, geo, with_tilt_budget(smap, washout)))
+        out.append((seed - 1, geo, with_tilt_room(smap, washout)))
     return out
 
 
@@ -59,6 +65,11 @@ def platforms(setup):
     return bound_platforms(setup.washout, 3)
 
 
+@pytest.fixture(scope="module")
+def angle_platforms(setup):
+    return bound_platforms(setup.washout, 3, bound="angle")
+
+
 def test_the_budget_is_a_share_of_the_maps_velocity_trigger(setup, platforms):
     """The budget is 0.9 of the velocity at which a leg at mid-stroke first lowers a factor, read
     from the map's own tables here; a map whose tilt rate is the washout's gets none."""
@@ -69,7 +80,7 @@ def test_the_budget_is_a_share_of_the_maps_velocity_trigger(setup, platforms):
         first = v[np.flatnonzero((s_toward < 1) | (f_toward < 1) | (s_away < 1) | (f_away < 1))[0]]
         assert abs(velocity_trigger(smap) - first) <= 1.5e-3
         assert smap.tilt_speed_budget == pytest.approx(TILT_BUDGET_SHARE * velocity_trigger(smap))
-    assert with_tilt_budget(setup.map, setup.washout).tilt_speed_budget is None   # shipped: 6 °/s both
+    assert with_tilt_room(setup.map, setup.washout).tilt_speed_budget is None   # shipped: 6 °/s both
 
 
 def test_map_file_keeps_the_budget_and_refuses_a_bad_one(platforms):
@@ -149,6 +160,7 @@ def test_the_budget_gives_back_what_the_tilt_rate_limit_took(setup, platforms):
             ratio = {}
             for label, m in (("budget", held), ("rate limit", replace(held, tilt_speed_budget=None)),
                              ("washout's rate", replace(held, tilt_speed_budget=None, tilt_rate_limit_radps=None))):
+                m = replace(m, tilt_angle_at_full_scale_rad=None, tilt_angle_limit_rad=None)   # the rate alone
                 b = Engine(geo, setup.washout, m, adaptive=True).step_block(d.accel_mps2, d.omega_radps)
                 ratio[label] = sf_rmse(b, d.accel_mps2) / sf_rmse(classical, d.accel_mps2)
             assert ratio["budget"] <= ratio["washout's rate"] + 0.002, (line, seed, ratio)
@@ -174,3 +186,51 @@ def test_the_report_counts_the_tilt_rate_held_between_the_two_rates(setup, platf
         watch = path_limit_watch(setup.washout, m)
         watch.add(zeros, zeros, pose)
         assert watch.acted().get("tilt rate") == held
+
+
+def test_the_tilt_angle_grows_with_the_factor(setup, angle_platforms):
+    """With the rotation path off, the pose's roll and pitch are the tilt's: at every sample within
+    the limit at that sample's factor (the held tilt at the map's floor, the washout's angle at 1,
+    linear between) or coming back to it at least at the map's rate where the limit fell, and
+    beyond the held tilt on many samples."""
+    washout = replace(setup.washout, rotation=replace(setup.washout.rotation, scale=(0.0, 0.0, 0.0)))
+    beyond = 0
+    for seed, geo, smap in angle_platforms:
+        held, top = smap.tilt_angle_limit_rad, smap.tilt_angle_at_full_scale_rad
+        assert top == washout.tilt.angle_limit_rad > held
+        floor = tilt_growth_floor(smap)
+        for name, (acc, om) in drives(washout.rate_hz).items():
+            b = Engine(geo, washout, smap, adaptive=True).step_block(acc, om)
+            limit = held + (top - held) * np.clip((b.scale - floor) / (1.0 - floor), 0.0, 1.0)
+            tilt = np.abs(b.pose[:, 3:5])
+            # a tilt above a limit that fell comes back at least at the map's rate
+            back = np.vstack([np.zeros((1, 2)), tilt[:-1]]) - smap.tilt_rate_limit_radps / washout.rate_hz
+            over = tilt - np.maximum(limit[:, None], back)
+            assert np.all(over <= 1e-12), (seed, name, float(over.max()))
+            beyond += int(np.count_nonzero(tilt.max(axis=1) > held + np.radians(0.2)))
+    assert beyond > 1000
+
+
+def test_the_angle_gives_back_what_the_held_tilt_took(setup, angle_platforms):
+    """On road laps that classical keeps inside, the map's path limits alone (its factors held at
+    1) cost, with the tilt's room, within 0.2 % of specific-force RMSE what they cost with the
+    washout's own tilt angle and rate (the rest is the narrowed soft limits), and more without it."""
+    judged = 0
+    for line in ("Spielberg", "Monza"):
+        d = lap_drive(ROOT / "sample_drives" / "racelines" / f"{line}.csv", CarLimits(mu=0.3, **ROAD_CAR),
+                      setup.washout.rate_hz, laps=2)
+        for seed, geo, smap in angle_platforms:
+            held = replace(smap, scale=np.ones_like(smap.scale), filter=np.ones_like(smap.filter))
+            classical = Engine(geo, setup.washout, smap, adaptive=False).step_block(d.accel_mps2, d.omega_radps)
+            if np.abs(classical.lengths_m - geo.mid_length_m).max() >= 0.5 * geo.stroke_m:
+                continue
+            judged += 1
+            ratio = {}
+            for label, m in (("room", held), ("held tilt", replace(held, tilt_angle_at_full_scale_rad=None)),
+                             ("washout's tilt", replace(held, tilt_speed_budget=None, tilt_rate_limit_radps=None,
+                                                        tilt_angle_limit_rad=None, tilt_angle_at_full_scale_rad=None))):
+                b = Engine(geo, setup.washout, m, adaptive=True).step_block(d.accel_mps2, d.omega_radps)
+                ratio[label] = sf_rmse(b, d.accel_mps2) / sf_rmse(classical, d.accel_mps2)
+            assert ratio["room"] <= ratio["washout's tilt"] + 0.002, (line, seed, ratio)
+            assert ratio["held tilt"] > ratio["room"] + 0.002, (line, seed, ratio)
+    assert judged >= 3
