@@ -234,3 +234,18 @@ def test_the_angle_gives_back_what_the_held_tilt_took(setup, angle_platforms):
             assert ratio["room"] <= ratio["washout's tilt"] + 0.002, (line, seed, ratio)
             assert ratio["held tilt"] > ratio["room"] + 0.002, (line, seed, ratio)
     assert judged >= 3
+
+
+def test_map_generate_names_the_tilts_room(platforms):
+    """`mca map generate`'s line names the angle at a factor of 1 and the speed budget, each kind of
+    number in its one format (degrees with 2 decimals, |v|/v_max with 3)."""
+    from mca_cli.commands.map import generate_summary
+
+    smap = replace(platforms[0][2], tilt_angle_limit_rad=np.radians(8.4), tilt_angle_at_full_scale_rad=np.radians(10.0))
+    d = {"tilt_angle_limit_deg": 8.4, "scale_floor": 0.1, "trigger": 0.7, "full": 1.0,
+         "velocity_trigger": 0.95, "battery_max_excursion": 0.9, "battery_max_velocity_ratio": 0.9}
+    text = generate_summary("m", d, smap)
+    assert "tilt limit 8.40° at the floor, 10.00° at a factor of 1" in text
+    assert f"tilt rate {np.degrees(smap.tilt_rate_limit_radps):.2f}°/s" in text
+    assert f"within |v|/v_max {smap.tilt_speed_budget:.3f}" in text
+    assert "at a factor of 1" not in generate_summary("m", d)

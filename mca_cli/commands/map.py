@@ -48,13 +48,22 @@ def generate(out: str | Path, *, setup: SetupOptions = SetupOptions(), a_stop: f
         return Outcome(smap, f"map '{smap.name}' ({smap.excursion.size}x{smap.velocity.size}), corridor |e| = "
                              f"{trigger_excursion(smap):.3f} at rest -> {out}")
     d = derivation.to_mapping()
-    return Outcome(smap, generate_summary(smap.name, d) + f" -> {out}")
+    return Outcome(smap, generate_summary(smap.name, d, smap) + f" -> {out}")
 
 
-def generate_summary(name: str, d: dict) -> str:
+def generate_summary(name: str, d: dict, smap=None) -> str:
     """map generate's line: every |e|, |v|/v_max and factor with 3 decimals, the tilt in degrees
-    with 2 (one format for each kind of number)."""
-    return (f"map '{name}': tilt limit {d['tilt_angle_limit_deg']:.2f}°, scale floor {d['scale_floor']:.3f}, "
+    with 2 (one format for each kind of number); with the map, the tilt's room above its path
+    limits where it has some (docs/algorithm.md)."""
+    from math import degrees
+
+    tilt = f"tilt limit {d['tilt_angle_limit_deg']:.2f}°"
+    if smap is not None and smap.tilt_angle_at_full_scale_rad is not None:
+        tilt += f" at the floor, {degrees(smap.tilt_angle_at_full_scale_rad):.2f}° at a factor of 1"
+    if smap is not None and smap.tilt_speed_budget is not None:
+        tilt += (f", tilt rate {degrees(smap.tilt_rate_limit_radps):.2f}°/s and faster while the legs stay "
+                 f"within |v|/v_max {smap.tilt_speed_budget:.3f}")
+    return (f"map '{name}': {tilt}, scale floor {d['scale_floor']:.3f}, "
             f"trigger |e| {d['trigger']:.3f} (full {d['full']:.3f}), velocity trigger |v|/v_max "
             f"{d['velocity_trigger']:.3f}; worst case on the battery |e| {d['battery_max_excursion']:.3f}, "
             f"|v|/v_max {d['battery_max_velocity_ratio']:.3f}")
