@@ -249,3 +249,21 @@ def test_map_generate_names_the_tilts_room(platforms):
     assert f"tilt rate {np.degrees(smap.tilt_rate_limit_radps):.2f}°/s" in text
     assert f"within |v|/v_max {smap.tilt_speed_budget:.3f}" in text
     assert "at a factor of 1" not in generate_summary("m", d)
+
+
+def test_the_report_counts_the_tilt_angle_held_at_the_samples_limit(setup, angle_platforms):
+    """With the angle growing with the factor, the report's watch counts a tilt at the limit of its
+    sample's factor, below the washout's own: at the floor the held tilt is the map's doing, at a
+    factor of 1 the washout's 10° is not; without the growth, both count."""
+    from mca_cli.analysis.path_limits import path_limit_watch
+
+    smap = angle_platforms[0][2]
+    floor, held = tilt_growth_floor(smap), smap.tilt_angle_limit_rad
+    pose = np.zeros((20, 6))
+    pose[:10, 4], pose[10:, 4] = held, setup.washout.tilt.angle_limit_rad
+    scale = np.r_[np.full(10, floor), np.ones(10)]
+    zeros = np.zeros((20, 3))
+    for m, counted in ((smap, 10), (replace(smap, tilt_angle_at_full_scale_rad=None), 20)):
+        watch = path_limit_watch(setup.washout, m)
+        watch.add(zeros, zeros, pose, scale)
+        assert watch.acted().get("tilt angle") == counted
