@@ -182,17 +182,33 @@ def tilt_within_budget(ts, rs, prev0, prev1, full0, full1, step, budget, inv_dt,
     return prev0 + d0 + alpha * x0, prev1 + d1 + alpha * x1
 
 
-def tilt_of_sample(ks, ts, rs, f0, f1, s, s_k, kin, kin_max, kco, h, inv_dt, budget, growth, plat, base, h0):
-    """The tilt path's step of one sample (`filters.tilt_path`) with the room the map gives it:
-    the angle limit grown with the factor s (growth: see `run`), and the rate beyond the map's,
-    up to kin_max's, within the legs' speed budget [m/s] (`tilt_within_budget`; 0: off). Returns
+def tilt_room(prm, kin, dt):
+    """The room the map gives the tilt above its path limits (docs/algorithm.md): the speed budget
+    [m/s] beyond the map's rate limit (kin), up to the washout's own (kin_max), as far as the legs'
+    speed allows (`tilt_within_budget`; 0: off); the angle limit growing with the factor, growth =
+    (growth [rad], the held angle, the factor where it is held, 1/(1 − that)) (`grown_tilt_limits`;
+    0 growth: off); and the tilt's (angle, rate) limits the release bounds its free motion with,
+    the largest the run may have."""
+    budget = prm[P_K_BUDGET]
+    kin_max = (kin[0], kin[1], kin[2], prm[P_K_RATE_MAX] * dt)
+    growth = (prm[P_K_ANGLE_MAX] - prm[P_K_ANGLE] if prm[P_K_ANGLE_MAX] > 0.0 else 0.0, prm[P_K_ANGLE],
+              prm[P_K_FLOOR], 1.0 / (1.0 - prm[P_K_FLOOR]))   # P_K_FLOOR < 1: map_lookup.tilt_growth_floor
+    tilt_limits = (prm[P_K_ANGLE_MAX] if growth[0] > 0.0 else prm[P_K_ANGLE],
+                   prm[P_K_RATE_MAX] if budget > 0.0 else prm[P_K_RATE])
+    return budget, kin_max, growth, tilt_limits
+
+
+def grown_tilt_limits(kin, kin_max, s, growth):
+    """The tilt path's inputs (`path_inputs`) with the angle limit grown with the factor s:
+    growth = (growth [rad], the held angle, the factor where it is held, 1/(1 − that)); see `run`."""
+    amax = growth[1] + growth[0] * min(max((s - growth[2]) * growth[3], 0.0), 1.0)
+    return (kin[0], kin[1], amax, kin[3]), (kin_max[0], kin_max[1], amax, kin_max[3])
+
+
+def tilt_with_budget(ks, ts, rs, f0, f1, s_k, kin, kin_max, kco, h, inv_dt, budget, plat, base, h0):
+    """The tilt path's step of one sample (`filters.tilt_path`) with the rate beyond the map's
+    (kin), up to kin_max's, within the legs' speed budget [m/s] (`tilt_within_budget`). Returns
     the new ks and the two angles' rates (pitch, roll) [rad/s]."""
-    if growth[0] > 0.0:
-        amax = growth[1] + growth[0] * min(max((s - growth[2]) * growth[3], 0.0), 1.0)
-        kin = (kin[0], kin[1], amax, kin[3])
-        kin_max = (kin_max[0], kin_max[1], amax, kin_max[3])
-    if budget <= 0.0:
-        return tilt_path(ks, f0, f1, s_k, kin, kco, h, inv_dt)
     prev0, prev1 = ks[6], ks[7]
     ks = tilt_path(ks, f0, f1, s_k, kin_max, kco, h, inv_dt)[0]
     a0, a1 = tilt_within_budget(ts, rs, prev0, prev1, ks[6], ks[7], kin[3], budget, inv_dt, plat, base, h0)
@@ -243,17 +259,7 @@ def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
     h, inv_dt = 0.5 * dt, 1.0 / dt
     tin, kin, rin = path_inputs(prm)
     rel = release_inputs(prm)
-    # The tilt's speed budget: beyond the map's rate limit (kin), up to the washout's own (kin_max),
-    # as far as the legs' speed allows (`tilt_within_budget`); the release's bound of the tilt's
-    # free motion then takes the washout's rate.
-    budget = prm[P_K_BUDGET]
-    kin_max = (kin[0], kin[1], kin[2], prm[P_K_RATE_MAX] * dt)
-    # The tilt angle limit that grows with the factor (docs/algorithm.md, "The tilt's angle above
-    # the held tilt"): (growth [rad], the held angle, the factor where it is held, 1/(1 − that)).
-    growth = (prm[P_K_ANGLE_MAX] - prm[P_K_ANGLE] if prm[P_K_ANGLE_MAX] > 0.0 else 0.0, prm[P_K_ANGLE],
-              prm[P_K_FLOOR], 1.0 / (1.0 - prm[P_K_FLOOR]))   # P_K_FLOOR < 1: map_lookup.tilt_growth_floor
-    tilt_limits = (prm[P_K_ANGLE_MAX] if growth[0] > 0.0 else prm[P_K_ANGLE],
-                   prm[P_K_RATE_MAX] if budget > 0.0 else prm[P_K_RATE])
+    budget, kin_max, growth, tilt_limits = tilt_room(prm, kin, dt)
     # The carried state, read into tuples for the block and written back at its end: the
     # loop keeps it in registers instead of loading and storing the array every sample.
     ts, ks, rs, fac = load_state(st)
@@ -269,8 +275,13 @@ def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
         ts, ap0, ap1, ap2 = translation_path(ts, acc[k, 0], acc[k, 1], acc[k, 2],
                                              s if scale_t else 1.0, tin, tco, h)
         rs = rotation_path(rs, om[k, 0], om[k, 1], om[k, 2], s if scale_r else 1.0, rin, rco, h)
-        ks, tilt_rate0, tilt_rate1 = tilt_of_sample(ks, ts, rs, acc[k, 0], acc[k, 1], s, s if scale_k else 1.0,
-                                                    kin, kin_max, kco, h, inv_dt, budget, growth, plat, base, h0)
+        kin_s, kin_max_s = grown_tilt_limits(kin, kin_max, s, growth) if growth[0] > 0.0 else (kin, kin_max)
+        if budget > 0.0:
+            ks, tilt_rate0, tilt_rate1 = tilt_with_budget(ks, ts, rs, acc[k, 0], acc[k, 1], s if scale_k else 1.0,
+                                                          kin_s, kin_max_s, kco, h, inv_dt, budget, plat, base, h0)
+        else:
+            ks, tilt_rate0, tilt_rate1 = tilt_path(ks, acc[k, 0], acc[k, 1], s if scale_k else 1.0,
+                                                   kin_s, kco, h, inv_dt)
 
         # Pose = translation + rotation + tilt; simulator cues from it.
         roll = rs[9] + ks[7]
@@ -313,7 +324,7 @@ def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
 
 HELPERS = (conventions.STEPS + filters.STEPS + kinematics.STEPS + high_level.STEPS + release.STEPS
            + (block_constants, path_inputs, release_inputs, path_coeffs, load_state, store_state, cues,
-              tilt_within_budget, tilt_of_sample))
+              tilt_within_budget, tilt_room, grown_tilt_limits, tilt_with_budget))
 # Every step is compiled by numba as a function of its own, and LLVM inlines them into the
 # loop when it optimises it. numba's own inlining (`inline="always"`, as the leaf steps had)
 # types and lowers a step twice, once on its own and again inside its caller: the kernel took
