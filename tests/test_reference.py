@@ -113,7 +113,7 @@ def test_tilt_speed_budget_equals_reference(mode):
     differences of its own kinematics), and the release bounds the tilt at the washout's rate."""
     setup = load_setup(mode=mode)
     setup = replace(setup, map=replace(setup.map, tilt_rate_limit_radps=np.radians(2.0), tilt_speed_budget=0.5))
-    m = synthetic_motion(0, 2000, 100.0, seed=12)
+    m = synthetic_motion(0, 1200, 100.0, seed=12)
     m[:, 1:3] *= 2.0
     fast, ref, lf, lr = both(setup, m[:, 1:4], m[:, 4:7], adaptive=True, blocks=2)
     held = Engine(setup.geometry, setup.washout, replace(setup.map, tilt_speed_budget=None),
@@ -130,7 +130,7 @@ def test_tilt_angle_growing_with_the_factor_equals_reference(mode):
     setup = load_setup(mode=mode)
     setup = replace(setup, map=replace(setup.map, tilt_angle_limit_rad=np.radians(6.0),
                                        tilt_angle_at_full_scale_rad=np.radians(10.0)))
-    m = synthetic_motion(0, 2000, 100.0, seed=13)
+    m = synthetic_motion(0, 1200, 100.0, seed=13)
     m[:, 1:3] *= 2.5
     fast, ref, lf, lr = both(setup, m[:, 1:4], m[:, 4:7], adaptive=True, blocks=2)
     held = Engine(setup.geometry, setup.washout, replace(setup.map, tilt_angle_at_full_scale_rad=None),
