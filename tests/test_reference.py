@@ -106,36 +106,32 @@ def test_release_equals_reference():
     assert_same(fast, ref, lf, lr)
 
 
-@pytest.mark.parametrize("mode", ["restore", "release"])
-def test_tilt_speed_budget_equals_reference(mode):
-    """A map that holds the tilt rate to 2 °/s with a budget of half of max_velocity: the tilt moves
-    faster where the legs allow it (the reference takes the tilt's share of the legs' speed by
-    differences of its own kinematics), and the release bounds the tilt at the washout's rate."""
-    setup = load_setup(mode=mode)
-    setup = replace(setup, map=replace(setup.map, tilt_rate_limit_radps=np.radians(2.0), tilt_speed_budget=0.5))
-    m = synthetic_motion(0, 1200, 100.0, seed=12)
-    m[:, 1:3] *= 2.0
-    fast, ref, lf, lr = both(setup, m[:, 1:4], m[:, 4:7], adaptive=True, blocks=2)
-    held = Engine(setup.geometry, setup.washout, replace(setup.map, tilt_speed_budget=None),
-                  adaptive=True).step_block(m[:, 1:4], m[:, 4:7])
-    assert np.abs(ref.pose[:, 3:5] - held.pose[:, 3:5]).max() > np.radians(1.0), "the budget acted"
-    assert ref.scale.min() < 0.9
-    assert_same(fast, ref, lf, lr)
+# The tilt's room above the map's path limits (docs/algorithm.md): (the map's fields, the field
+# that takes the room away, the drive's seed and gain).
+TILT_ROOM = {
+    # the rate held to 2 °/s with a budget of half of max_velocity: the tilt moves faster where the
+    # legs allow it (the reference takes the tilt's share of the legs' speed by differences of its
+    # own kinematics); the release bounds the tilt at the washout's rate
+    "speed budget": (dict(tilt_rate_limit_radps=np.radians(2.0), tilt_speed_budget=0.5), "tilt_speed_budget", 12, 2.0),
+    # the angle held to 6° at the floor, growing to the washout's 10° at a factor of 1; the release
+    # bounds the tilt at 10°
+    "growing angle": (dict(tilt_angle_limit_rad=np.radians(6.0), tilt_angle_at_full_scale_rad=np.radians(10.0)),
+                      "tilt_angle_at_full_scale_rad", 13, 2.5),
+}
 
 
 @pytest.mark.parametrize("mode", ["restore", "release"])
-def test_tilt_angle_growing_with_the_factor_equals_reference(mode):
-    """A map that holds the tilt to 6° at its floor and lets it grow to the washout's 10° at a
-    factor of 1: the angle limit follows the factor, and the release bounds the tilt at 10°."""
+@pytest.mark.parametrize("room", TILT_ROOM)
+def test_tilt_room_equals_reference(room, mode):
+    fields, key, seed, gain = TILT_ROOM[room]
     setup = load_setup(mode=mode)
-    setup = replace(setup, map=replace(setup.map, tilt_angle_limit_rad=np.radians(6.0),
-                                       tilt_angle_at_full_scale_rad=np.radians(10.0)))
-    m = synthetic_motion(0, 1200, 100.0, seed=13)
-    m[:, 1:3] *= 2.5
+    setup = replace(setup, map=replace(setup.map, **fields))
+    m = synthetic_motion(0, 1200, 100.0, seed=seed)
+    m[:, 1:3] *= gain
     fast, ref, lf, lr = both(setup, m[:, 1:4], m[:, 4:7], adaptive=True, blocks=2)
-    held = Engine(setup.geometry, setup.washout, replace(setup.map, tilt_angle_at_full_scale_rad=None),
+    held = Engine(setup.geometry, setup.washout, replace(setup.map, **{key: None}),
                   adaptive=True).step_block(m[:, 1:4], m[:, 4:7])
-    assert np.abs(ref.pose[:, 3:5] - held.pose[:, 3:5]).max() > np.radians(1.0), "the angle grew"
+    assert np.abs(ref.pose[:, 3:5] - held.pose[:, 3:5]).max() > np.radians(1.0), "the room acted"
     assert ref.scale.min() < 0.9
     assert_same(fast, ref, lf, lr)
 

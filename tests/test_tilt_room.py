@@ -142,30 +142,44 @@ def test_the_tilt_is_faster_only_within_the_budget(setup, platforms):
     assert faster > 1000
 
 
-def test_the_budget_gives_back_what_the_tilt_rate_limit_took(setup, platforms):
-    """Issue 21 on platforms whose tilt rate the map holds below the washout's: on road laps that
-    classical keeps inside, the map's path limits alone (its factors held at 1) cost, with the
-    budget, within 0.2 % of specific-force RMSE what they cost with the washout's own tilt rate
-    (the rest is the held tilt's angle and the narrowed soft limits), and more without it."""
-    judged = 0
+def path_limit_ratios(setup, platforms, mu: float, variants) -> list:
+    """[(lap, seed, {label: ratio})]: on two laps of Spielberg and of Monza at grip mu with the road
+    car, on each platform where classical keeps the laps inside, the specific-force RMSE of the
+    map's path limits alone (its factors held at 1) against classical's, for each variant
+    (label, function of the held map → the map to run)."""
+    out = []
     for line in ("Spielberg", "Monza"):
-        d = lap_drive(ROOT / "sample_drives" / "racelines" / f"{line}.csv", CarLimits(mu=0.4, **ROAD_CAR),
+        d = lap_drive(ROOT / "sample_drives" / "racelines" / f"{line}.csv", CarLimits(mu=mu, **ROAD_CAR),
                       setup.washout.rate_hz, laps=2)
         for seed, geo, smap in platforms:
             held = replace(smap, scale=np.ones_like(smap.scale), filter=np.ones_like(smap.filter))
             classical = Engine(geo, setup.washout, smap, adaptive=False).step_block(d.accel_mps2, d.omega_radps)
             if np.abs(classical.lengths_m - geo.mid_length_m).max() >= 0.5 * geo.stroke_m:
                 continue
-            judged += 1
             ratio = {}
-            for label, m in (("budget", held), ("rate limit", replace(held, tilt_speed_budget=None)),
-                             ("washout's rate", replace(held, tilt_speed_budget=None, tilt_rate_limit_radps=None))):
-                m = replace(m, tilt_angle_at_full_scale_rad=None, tilt_angle_limit_rad=None)   # the rate alone
-                b = Engine(geo, setup.washout, m, adaptive=True).step_block(d.accel_mps2, d.omega_radps)
+            for label, variant in variants:
+                b = Engine(geo, setup.washout, variant(held), adaptive=True).step_block(d.accel_mps2, d.omega_radps)
                 ratio[label] = sf_rmse(b, d.accel_mps2) / sf_rmse(classical, d.accel_mps2)
-            assert ratio["budget"] <= ratio["washout's rate"] + 0.002, (line, seed, ratio)
-            assert ratio["rate limit"] > ratio["budget"] + 0.005, (line, seed, ratio)
-    assert judged >= 4
+            out.append((line, seed, ratio))
+    return out
+
+
+def test_the_budget_gives_back_what_the_tilt_rate_limit_took(setup, platforms):
+    """Issue 21 on platforms whose tilt rate the map holds below the washout's: on road laps that
+    classical keeps inside, the map's path limits alone (its factors held at 1) cost, with the
+    budget, within 0.2 % of specific-force RMSE what they cost with the washout's own tilt rate
+    (the rest is the held tilt's angle and the narrowed soft limits), and more without it."""
+    def rate_alone(m):   # the angle as the washout's, to see the rate alone
+        return replace(m, tilt_angle_at_full_scale_rad=None, tilt_angle_limit_rad=None)
+
+    rows = path_limit_ratios(setup, platforms, 0.4, (
+        ("budget", rate_alone),
+        ("rate limit", lambda m: rate_alone(replace(m, tilt_speed_budget=None))),
+        ("washout's rate", lambda m: rate_alone(replace(m, tilt_speed_budget=None, tilt_rate_limit_radps=None)))))
+    for line, seed, ratio in rows:
+        assert ratio["budget"] <= ratio["washout's rate"] + 0.002, (line, seed, ratio)
+        assert ratio["rate limit"] > ratio["budget"] + 0.005, (line, seed, ratio)
+    assert len(rows) >= 4
 
 
 def test_the_report_counts_the_tilt_rate_held_between_the_two_rates(setup, platforms):
@@ -215,25 +229,15 @@ def test_the_angle_gives_back_what_the_held_tilt_took(setup, angle_platforms):
     """On road laps that classical keeps inside, the map's path limits alone (its factors held at
     1) cost, with the tilt's room, within 0.2 % of specific-force RMSE what they cost with the
     washout's own tilt angle and rate (the rest is the narrowed soft limits), and more without it."""
-    judged = 0
-    for line in ("Spielberg", "Monza"):
-        d = lap_drive(ROOT / "sample_drives" / "racelines" / f"{line}.csv", CarLimits(mu=0.3, **ROAD_CAR),
-                      setup.washout.rate_hz, laps=2)
-        for seed, geo, smap in angle_platforms:
-            held = replace(smap, scale=np.ones_like(smap.scale), filter=np.ones_like(smap.filter))
-            classical = Engine(geo, setup.washout, smap, adaptive=False).step_block(d.accel_mps2, d.omega_radps)
-            if np.abs(classical.lengths_m - geo.mid_length_m).max() >= 0.5 * geo.stroke_m:
-                continue
-            judged += 1
-            ratio = {}
-            for label, m in (("room", held), ("held tilt", replace(held, tilt_angle_at_full_scale_rad=None)),
-                             ("washout's tilt", replace(held, tilt_speed_budget=None, tilt_rate_limit_radps=None,
-                                                        tilt_angle_limit_rad=None, tilt_angle_at_full_scale_rad=None))):
-                b = Engine(geo, setup.washout, m, adaptive=True).step_block(d.accel_mps2, d.omega_radps)
-                ratio[label] = sf_rmse(b, d.accel_mps2) / sf_rmse(classical, d.accel_mps2)
-            assert ratio["room"] <= ratio["washout's tilt"] + 0.002, (line, seed, ratio)
-            assert ratio["held tilt"] > ratio["room"] + 0.002, (line, seed, ratio)
-    assert judged >= 3
+    rows = path_limit_ratios(setup, angle_platforms, 0.3, (
+        ("room", lambda m: m),
+        ("held tilt", lambda m: replace(m, tilt_angle_at_full_scale_rad=None)),
+        ("washout's tilt", lambda m: replace(m, tilt_speed_budget=None, tilt_rate_limit_radps=None,
+                                             tilt_angle_limit_rad=None, tilt_angle_at_full_scale_rad=None))))
+    for line, seed, ratio in rows:
+        assert ratio["room"] <= ratio["washout's tilt"] + 0.002, (line, seed, ratio)
+        assert ratio["held tilt"] > ratio["room"] + 0.002, (line, seed, ratio)
+    assert len(rows) >= 3
 
 
 def test_map_generate_names_the_tilts_room(platforms):
