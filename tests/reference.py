@@ -247,7 +247,7 @@ def replay(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, accel_mps
     accel_mps2 = np.asarray(accel_mps2, dtype=float)
     omega_radps = np.asarray(omega_radps, dtype=float)
     n = accel_mps2.shape[0]
-    own_tilt_rate = washout.tilt.rate_limit_radps
+    own_tilt_rate, own_tilt_angle = washout.tilt.rate_limit_radps, washout.tilt.angle_limit_rad
     if adaptive:  # the map's path limits act with the high-level unit
         washout = limit_paths(smap, washout)
     budget = None   # the tilt's speed budget [m/s], where the map's tilt rate is tighter than the washout's
@@ -260,9 +260,9 @@ def replay(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, accel_mps
     latch = ad.mode in ("latch", "release")
     release = adaptive and ad.mode == "release"
     gains = release_gains(washout, smap) if release else None
-    top_angle = washout.tilt.angle_limit_rad
+    top_angle = washout.tilt.angle_limit_rad   # at a factor of 1: the map's, at most the washout's own
     if adaptive and smap.tilt_angle_at_full_scale_rad is not None:
-        top_angle = max(top_angle, smap.tilt_angle_at_full_scale_rad)
+        top_angle = max(top_angle, min(own_tilt_angle, smap.tilt_angle_at_full_scale_rad))
     scale_floor = min(float(np.min(smap.scale)), 1.0 - 1e-6)   # a map that never lowers it: the top angle
     # the release's bounds take the fastest and largest tilt the run may have
     bound_washout = replace(washout, tilt=replace(washout.tilt, angle_limit_rad=top_angle,

@@ -22,7 +22,7 @@ from road_drives import ROAD_CAR, sf_rmse
 from mca_cli.config.loaded_setup import load_setup
 from mca_cli.config.scalemap import generate_map, map_from_mapping, map_to_mapping
 from mca_cli.core.engine import Engine
-from mca_cli.core.map_derivation import TILT_BUDGET_SHARE, TILT_RESERVE, path_limits, with_tilt_room
+from mca_cli.core.map_derivation import TILT_RESERVE, path_limits, with_tilt_room
 from mca_cli.core.map_lookup import lookup, tilt_growth_floor, velocity_trigger
 from mca_cli.errors import InputError
 from tracklap import CarLimits, lap_drive
@@ -79,7 +79,7 @@ def test_the_budget_is_a_share_of_the_maps_velocity_trigger(setup, platforms):
         s_away, f_away = lookup(smap, np.zeros_like(v), -v)
         first = v[np.flatnonzero((s_toward < 1) | (f_toward < 1) | (s_away < 1) | (f_away < 1))[0]]
         assert abs(velocity_trigger(smap) - first) <= 1.5e-3
-        assert smap.tilt_speed_budget == pytest.approx(TILT_BUDGET_SHARE * velocity_trigger(smap))
+        assert abs(smap.tilt_speed_budget - 0.9 * first) <= 1.5e-3   # the share the docs give
     assert with_tilt_room(setup.map, setup.washout).tilt_speed_budget is None   # shipped: 6 °/s both
 
 
@@ -271,3 +271,29 @@ def test_the_report_counts_the_tilt_angle_held_at_the_samples_limit(setup, angle
         watch = path_limit_watch(setup.washout, m)
         watch.add(zeros, zeros, pose, scale)
         assert watch.acted().get("tilt angle") == counted
+
+
+def test_the_angle_never_grows_past_the_washout_in_use(setup):
+    """A map derived for a 10° washout, run with a washout that allows 6°: the adaptive tilt stays
+    within 6° at a factor of 1 (the map's angle at full scale is capped by the washout in use),
+    as classical's does."""
+    washout = replace(setup.washout, tilt=replace(setup.washout.tilt, angle_limit_rad=np.radians(6.0)),
+                      rotation=replace(setup.washout.rotation, scale=(0.0, 0.0, 0.0)))
+    assert setup.map.tilt_angle_at_full_scale_rad == pytest.approx(np.radians(10.0))
+    acc = np.zeros((1500, 3))
+    acc[100:, 0] = 4.0   # a held surge: the tilt's target is beyond 6°
+    b = Engine(setup.geometry, washout, setup.map, adaptive=True).step_block(acc, np.zeros_like(acc))
+    assert b.scale.min() == 1.0
+    assert np.abs(b.pose[:, 4]).max() == pytest.approx(np.radians(6.0), abs=1e-12)
+
+
+def test_map_file_keeps_the_angle_at_full_scale_and_refuses_one_below_the_held_tilt(setup):
+    data = map_to_mapping(setup.map)
+    assert data["path_limits"]["tilt_angle_at_full_scale_deg"] == 10.0
+    back = map_from_mapping(data, "m.yaml")
+    assert back.tilt_angle_at_full_scale_rad == pytest.approx(np.radians(10.0))
+    data["path_limits"]["tilt_angle_limit_deg"] = data["path_limits"]["tilt_angle_at_full_scale_deg"] = 0.549
+    assert map_from_mapping(data, "m.yaml").tilt_angle_at_full_scale_rad == pytest.approx(np.radians(0.549))
+    data["path_limits"]["tilt_angle_at_full_scale_deg"] = 0.5
+    with pytest.raises(InputError, match="tilt_angle_at_full_scale_deg"):
+        map_from_mapping(data, "m.yaml")

@@ -145,14 +145,15 @@ def map_from_mapping(data: dict, source: str) -> ScaleMap:
     tilt_angle = tilt_rate = trans_limit = rot_limit = tilt_budget = tilt_full = None
     if keys.has("path_limits"):
         lim = keys.section("path_limits")
-        tilt_angle = np.radians(lim.number("tilt_angle_limit_deg", positive=True, hi=60.0))
+        tilt_angle_deg = lim.number("tilt_angle_limit_deg", positive=True, hi=60.0)
+        tilt_angle = np.radians(tilt_angle_deg)
         tilt_rate = np.radians(lim.number("tilt_rate_limit_degps", positive=True))
         trans_limit = _positive_triple(lim, "translation_limit_mps2", 1.0)
         rot_limit = _positive_triple(lim, "rotation_limit_degps", np.pi / 180)
         if lim.has("tilt_speed_budget"):
             tilt_budget = lim.number("tilt_speed_budget", positive=True, hi=1.0)
         if lim.has("tilt_angle_at_full_scale_deg"):
-            tilt_full = np.radians(lim.number("tilt_angle_at_full_scale_deg", lo=float(np.degrees(tilt_angle)), hi=60.0))
+            tilt_full = np.radians(lim.number("tilt_angle_at_full_scale_deg", lo=tilt_angle_deg, hi=60.0))
         lim.reject_unknown()
     keys.reject_unknown()
     made = made if isinstance(made, dict) else {}

@@ -111,12 +111,13 @@ def kernel(name: str | None = None):
 def pack_params(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, adaptive: bool) -> np.ndarray:
     """The kernel's parameter vector (kernel.P_*) of a geometry, washout and map; adaptive: with the
     map's path limits and the high-level unit on."""
-    own_tilt_rate = washout.tilt.rate_limit_radps
+    own_tilt_rate, own_tilt_angle = washout.tilt.rate_limit_radps, washout.tilt.angle_limit_rad
     if adaptive:  # the high-level unit brings the map's path limits (the tilt the platform can hold)
         washout = limit_paths(smap, washout)
-    tilt_grows = adaptive and smap.tilt_angle_at_full_scale_rad is not None
-    top_angle = max(washout.tilt.angle_limit_rad, smap.tilt_angle_at_full_scale_rad) if tilt_grows \
-        else washout.tilt.angle_limit_rad
+    # the tilt angle at a factor of 1 (docs/algorithm.md): the map's, never above this washout's own
+    top_angle = washout.tilt.angle_limit_rad
+    if adaptive and smap.tilt_angle_at_full_scale_rad is not None:
+        top_angle = max(top_angle, min(own_tilt_angle, smap.tilt_angle_at_full_scale_rad))
     t, k, r, a = washout.translation, washout.tilt, washout.rotation, washout.adaptive
     p = np.zeros(K.N_PARAMS)
     two_pi = 2.0 * np.pi
