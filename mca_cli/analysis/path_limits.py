@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mca_cli.core.map_lookup import limit_paths, tilt_growth_floor
+from mca_cli.core.map_lookup import limit_paths, tilt_room_on
 
 ACTS = 0.02          # a soft limit acted: 2 % more off the input than the washout's own limit
 AT_LIMIT = 0.999     # a tilt limit acted: the pose within 0.1 % of it
@@ -37,7 +37,7 @@ class PathLimitWatch:
 
     def __init__(self, washout, path_washout, tilt_budget: bool = False, tilt_growth: tuple | None = None):
         self.own, self.path, self.tilt_budget = washout, path_washout, tilt_budget
-        self.tilt_growth = tilt_growth   # (angle at a factor of 1 [rad], the map's scale floor)
+        self.tilt_growth = tilt_growth   # map_lookup.tilt_room_on's (held, at a factor of 1, floor)
         self.rate_hz = float(washout.rate_hz)
         self._acted: dict[str, int] = {}
         self._last_tilt: np.ndarray | None = None   # (pitch, roll) of the previous sample
@@ -61,9 +61,8 @@ class PathLimitWatch:
         if self.path.tilt.angle_limit_rad < self.own.tilt.angle_limit_rad:
             limit = np.full(pose.shape[0], self.path.tilt.angle_limit_rad)
             if self.tilt_growth is not None and scale is not None:
-                top, floor = self.tilt_growth
-                limit = limit + (min(top, self.own.tilt.angle_limit_rad) - limit) * np.clip(
-                    (scale - floor) / max(1.0 - floor, 1e-9), 0.0, 1.0)
+                held, top, floor = self.tilt_growth
+                limit = held + (top - held) * np.clip((scale - floor) / (1.0 - floor), 0.0, 1.0)
             self._count("tilt angle", (np.abs(tilt).max(axis=1) >= AT_LIMIT * limit)
                         & (limit < AT_LIMIT * self.own.tilt.angle_limit_rad))
         if self.path.tilt.rate_limit_radps < self.own.tilt.rate_limit_radps:
@@ -90,7 +89,5 @@ class PathLimitWatch:
 def path_limit_watch(washout, smap) -> PathLimitWatch | None:
     """The watch of an adaptive run on this washout and map, or None when the map narrows no path."""
     narrowed = limit_paths(smap, washout)
-    growth = None if smap.tilt_angle_at_full_scale_rad is None else (smap.tilt_angle_at_full_scale_rad,
-                                                                       tilt_growth_floor(smap))
-    return None if narrowed is washout else PathLimitWatch(washout, narrowed, smap.tilt_speed_budget is not None,
-                                                           growth)
+    budget, growth = tilt_room_on(smap, washout)
+    return None if narrowed is washout else PathLimitWatch(washout, narrowed, budget is not None, growth)

@@ -19,7 +19,7 @@ from mca_cli.config.washout import WashoutConfig
 from mca_cli.conventions import BLOCK_SAMPLES, specific_force
 from mca_cli.core import release
 from mca_cli.core.high_level import safe_box
-from mca_cli.core.map_lookup import limit_paths, tilt_growth_floor
+from mca_cli.core.map_lookup import limit_paths, tilt_room_on
 
 
 _elsewhere = None   # the process compiling the kernel into numba's cache (start_compiling)
@@ -111,13 +111,11 @@ def kernel(name: str | None = None):
 def pack_params(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, adaptive: bool) -> np.ndarray:
     """The kernel's parameter vector (kernel.P_*) of a geometry, washout and map; adaptive: with the
     map's path limits and the high-level unit on."""
-    own_tilt_rate, own_tilt_angle = washout.tilt.rate_limit_radps, washout.tilt.angle_limit_rad
+    own_tilt_rate = washout.tilt.rate_limit_radps
+    budget, growth = tilt_room_on(smap, washout) if adaptive else (None, None)
     if adaptive:  # the high-level unit brings the map's path limits (the tilt the platform can hold)
         washout = limit_paths(smap, washout)
-    # the tilt angle at a factor of 1 (docs/algorithm.md): the map's, never above this washout's own
-    top_angle = washout.tilt.angle_limit_rad
-    if adaptive and smap.tilt_angle_at_full_scale_rad is not None:
-        top_angle = max(top_angle, min(own_tilt_angle, smap.tilt_angle_at_full_scale_rad))
+    top_angle = washout.tilt.angle_limit_rad if growth is None else growth[1]   # the largest the tilt holds
     t, k, r, a = washout.translation, washout.tilt, washout.rotation, washout.adaptive
     p = np.zeros(K.N_PARAMS)
     two_pi = 2.0 * np.pi
@@ -151,12 +149,11 @@ def pack_params(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, adap
     p[K.P_LMID] = geometry.mid_length_m
     p[K.P_HALF] = 0.5 * geometry.stroke_m
     p[K.P_VMAX] = geometry.max_velocity_mps
-    if adaptive and smap.tilt_speed_budget is not None and own_tilt_rate > k.rate_limit_radps:
+    if budget is not None:
         p[K.P_K_RATE_MAX] = own_tilt_rate
-        p[K.P_K_BUDGET] = smap.tilt_speed_budget * geometry.max_velocity_mps
-    if top_angle > k.angle_limit_rad:
-        p[K.P_K_ANGLE_MAX] = top_angle
-        p[K.P_K_FLOOR] = tilt_growth_floor(smap)
+        p[K.P_K_BUDGET] = budget * geometry.max_velocity_mps
+    if growth is not None:
+        p[K.P_K_ANGLE_MAX], p[K.P_K_FLOOR] = growth[1], growth[2]
     p[K.P_SAFE_E:K.P_SAFE_E + 3] = safe_box(smap.excursion, smap.velocity, smap.scale, smap.filter)
     return p
 

@@ -52,6 +52,22 @@ def velocity_trigger(smap: ScaleMap) -> float:
     return float(v[last])
 
 
+def tilt_room_on(smap: ScaleMap, washout: WashoutConfig) -> tuple[float | None, tuple[float, float, float] | None]:
+    """The room the adaptive MCA's tilt gets above the map's path limits on this washout (its own,
+    not yet limited; docs/algorithm.md): the speed budget (a share of max_velocity) where the map's
+    tilt rate is below the washout's, else None; and the growing angle limit as (the held angle,
+    the angle at a factor of 1: the map's, at most the washout's, the factor at and below which
+    the held angle holds) where that angle is above the held one, else None."""
+    limited = limit_paths(smap, washout).tilt
+    budget = smap.tilt_speed_budget if washout.tilt.rate_limit_radps > limited.rate_limit_radps else None
+    growth = None
+    if smap.tilt_angle_at_full_scale_rad is not None:
+        top = min(washout.tilt.angle_limit_rad, smap.tilt_angle_at_full_scale_rad)
+        if top > limited.angle_limit_rad:
+            growth = (limited.angle_limit_rad, top, tilt_growth_floor(smap))
+    return budget, growth
+
+
 def tilt_growth_floor(smap: ScaleMap) -> float:
     """The factor at and below which the tilt angle limit is the map's held tilt, where it grows
     with the factor (ScaleMap.tilt_angle_at_full_scale_rad): the map's scale floor, and for a map
