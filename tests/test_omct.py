@@ -18,7 +18,7 @@ import yaml
 from scipy import signal
 
 from mca_cli.config import defaults
-from mca_cli.analysis.omct import (FREQUENCIES_RADPS, TESTS, fit_sinusoid, linear_amplitudes, principal_phase_deg,
+from mca_cli.analysis.omct import (FREQUENCIES_RADPS, TESTS, Cues, SineInput, active_limits, fit_sinusoid, linear_amplitudes, principal_phase_deg,
                                    run_omct, soft_limit_acting_ratio, soft_limit_gain, washout_response, wrap_deg)
 from mca_cli.cli import main
 from mca_cli.commands.omct import RunSpec, engine_responder, run, omct_amplitudes
@@ -26,6 +26,7 @@ from mca_cli.config.geometry import load_geometry
 from mca_cli.config.scalemap import generate_map
 from mca_cli.config.loaded_setup import load_setup
 from mca_cli.config.washout import RotationParams, TiltParams, TranslationParams, WashoutConfig
+from mca_cli.core.map_lookup import limit_paths, tilt_room_on
 
 ROOT = Path(__file__).resolve().parents[1]
 G = 9.80665
@@ -238,6 +239,33 @@ def test_gain_falls_where_limits_act(shipped):
     assert hit.sum() >= 3 and min(a.scale_min) < 0.9
     assert np.all(np.asarray(a.gain)[hit] < np.asarray(c.gain)[hit])
     assert np.allclose(np.asarray(a.gain)[~hit], np.asarray(c.gain)[~hit], rtol=1e-12)
+
+
+def test_tilt_angle_counts_as_active_only_at_the_limit_of_its_factor(shipped):
+    """The shipped map lets the tilt angle grow from its held 9.61° at the scale floor to 10° at a
+    factor of 1: a pitch of 9.8° (by hand) is at the limit only where the factor is low enough
+    for the limit to be below it (here the floor); at a factor of 1 it is not, and before the
+    growth was known to the OMCT every tilt above the held angle counted."""
+    held, top, floor = tilt_room_on(shipped.map, shipped.washout)[1]
+    assert math.degrees(held) < 9.8 < math.degrees(top)
+    n = 50
+    sig = SineInput(np.arange(n) / 100.0, np.zeros((n, 3)), np.zeros((n, 3)), 0)
+    pose = np.zeros((n, 6))
+    pose[:, 4] = math.radians(9.8)
+    zeros = np.zeros((n, 6))
+    washout = limit_paths(shipped.map, shipped.washout)
+
+    def acted(scale, growth):
+        cues = Cues(pose, np.zeros((n, 3)), np.zeros((n, 3)), zeros, zeros, np.full(n, scale), np.ones(n))
+        return "tilt_angle" in active_limits(sig, cues, "surge", washout, growth)
+
+    growth = (held, top, floor)
+    assert not acted(1.0, growth)
+    assert acted(floor, growth)
+    # the limit at a factor s is held + (top − held)(s − floor)/(1 − floor), reached within 0.1 %
+    s_at = floor + (1.0 - floor) * (math.radians(9.8) / 0.999 - held) / (top - held)
+    assert acted(s_at - 1e-3, growth) and not acted(s_at + 1e-2, growth)
+    assert acted(1.0, None)
 
 
 def test_optimal_cueing_reproduces_small_sinusoids(shipped):

@@ -17,6 +17,7 @@ import numpy as np
 
 from mca_cli.conventions import G
 from mca_cli.config.washout import WashoutConfig
+from mca_cli.core.map_lookup import grown_tilt_angle_rad
 
 # The OMCT's twelve frequencies, log-spaced at 0.2 decade from 0.1 rad/s.
 FREQUENCIES_RADPS = tuple(round(10.0 ** (-1.0 + 0.2 * k), 3) for k in range(12))
@@ -379,14 +380,17 @@ class OmctRun:
                 "tests": {name: r.to_dict() for name, r in self.tests.items()}}
 
 
-def active_limits(sig: SineInput, cues: Cues, dof: str, washout: WashoutConfig | None) -> list[str]:
+def active_limits(sig: SineInput, cues: Cues, dof: str, washout: WashoutConfig | None,
+                  tilt_growth: tuple[float, float, float] | None = None) -> list[str]:
     """Which nonlinear parts acted on this replay: soft_limit (the scaled input large enough for
     the limit to lower the fundamental by more than SOFT_LIMIT_ACTS, 2 %), tilt_rate / tilt_angle (surge, sway: the pose's tilt within 0.1 % of the limit),
     stroke / velocity (an actuator beyond ±1 of its excursion or velocity), adaptive (a factor
-    below its start). washout None: an algorithm without one (only the actuator limits)."""
+    below its start). washout None: an algorithm without one (only the actuator limits).
+    tilt_growth: where the map lets the tilt angle grow with the factor (map_lookup.tilt_room_on),
+    the angle limit is the one at each sample's factor."""
     active = []
     if washout is not None:
-        active += _washout_limits(sig, cues, dof, washout)
+        active += _washout_limits(sig, cues, dof, washout, tilt_growth)
     if np.max(np.abs(cues.excursion)) > 1.0:
         active.append("stroke")
     if np.max(np.abs(cues.velocity_ratio)) > 1.0:
@@ -396,7 +400,7 @@ def active_limits(sig: SineInput, cues: Cues, dof: str, washout: WashoutConfig |
     return active
 
 
-def _washout_limits(sig: SineInput, cues: Cues, dof: str, washout: WashoutConfig) -> list[str]:
+def _washout_limits(sig: SineInput, cues: Cues, dof: str, washout: WashoutConfig, tilt_growth) -> list[str]:
     kind, axis = DOFS[dof]
     t, k, r = washout.translation, washout.tilt, washout.rotation
     peak = float(np.max(np.abs((sig.accel_mps2 if kind == "accel" else sig.omega_radps)[:, axis])))
@@ -408,16 +412,21 @@ def _washout_limits(sig: SineInput, cues: Cues, dof: str, washout: WashoutConfig
         tilt = cues.pose[:, 4 if dof == "surge" else 3]
         if np.max(np.abs(np.diff(tilt))) * washout.rate_hz >= 0.999 * k.rate_limit_radps:
             active.append("tilt_rate")
-        if np.max(np.abs(tilt)) >= 0.999 * k.angle_limit_rad:
+        angle_limit = k.angle_limit_rad
+        if tilt_growth is not None and cues.scale is not None:
+            angle_limit = grown_tilt_angle_rad(tilt_growth, cues.scale)
+        if np.any(np.abs(tilt) >= 0.999 * angle_limit):
             active.append("tilt_angle")
     return active
 
 
 def run_omct(respond: Responder, washout: WashoutConfig, amplitudes: dict[str, float], *,
              label: str, algorithm: str, amplitude_scale: float = 1.0, linear_model: bool = True,
-             frequencies_radps=FREQUENCIES_RADPS, tests=tuple(TESTS), progress=None) -> OmctRun:
+             frequencies_radps=FREQUENCIES_RADPS, tests=tuple(TESTS), progress=None,
+             tilt_growth: tuple[float, float, float] | None = None) -> OmctRun:
     """Every test at every frequency: one replay per (input degree of freedom, frequency), each
-    from the neutral pose at rest, fitted on whole periods after settle_time_s."""
+    from the neutral pose at rest, fitted on whole periods after settle_time_s. tilt_growth: as
+    `active_limits`."""
     freqs = [float(w) for w in frequencies_radps]
     settle = settle_time_s(washout)
     chosen = [TESTS[name] for name in tests]
@@ -431,7 +440,7 @@ def run_omct(respond: Responder, washout: WashoutConfig, amplitudes: dict[str, f
             sig = sine_input(dof, amp, w, washout.rate_hz, settle)
             cues = respond(sig.accel_mps2, sig.omega_radps)
             window = slice(sig.fit_start, None)
-            active = active_limits(sig, cues, dof, washout if linear_model else None)
+            active = active_limits(sig, cues, dof, washout if linear_model else None, tilt_growth)
             for t in chosen:
                 if t.dof != dof:
                     continue

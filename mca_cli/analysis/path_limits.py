@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mca_cli.core.map_lookup import limit_paths, tilt_room_on
+from mca_cli.core.map_lookup import grown_tilt_angle_rad, limit_paths, tilt_room_on
 
 ACTS = 0.02          # a soft limit acted: 2 % more off the input than the washout's own limit
 AT_LIMIT = 0.999     # a tilt limit acted: the pose within 0.1 % of it
@@ -61,8 +61,7 @@ class PathLimitWatch:
         if self.path.tilt.angle_limit_rad < self.own.tilt.angle_limit_rad:
             limit = np.full(pose.shape[0], self.path.tilt.angle_limit_rad)
             if self.tilt_growth is not None and scale is not None:
-                held, top, floor = self.tilt_growth
-                limit = held + (top - held) * np.clip((scale - floor) / (1.0 - floor), 0.0, 1.0)
+                limit = grown_tilt_angle_rad(self.tilt_growth, scale)
             self._count("tilt angle", (np.abs(tilt).max(axis=1) >= AT_LIMIT * limit)
                         & (limit < AT_LIMIT * self.own.tilt.angle_limit_rad))
         if self.path.tilt.rate_limit_radps < self.own.tilt.rate_limit_radps:

@@ -24,7 +24,7 @@ from mca_cli.config.loaded_setup import Setup
 from mca_cli.core.high_level import safe_box
 from mca_cli.core.engine import Engine, initial_state
 from mca_cli.core.kinematics import normalised_excursion
-from mca_cli.core.map_lookup import limit_paths
+from mca_cli.core.map_lookup import limit_paths, tilt_room_on
 from mca_cli.errors import InputError
 from mca_cli.io.outputs import check_out_dir, staged_output
 
@@ -118,10 +118,13 @@ def run(specs: list[RunSpec], progress=None) -> list[OmctRun]:
         if key not in amplitudes:
             amplitudes[key] = omct_amplitudes(spec.setup)
         # the washout as the algorithm runs it: its limits decide what `active_limits` reports
-        washout = limit_paths(spec.setup.map, spec.setup.washout) if spec.algorithm == "adaptive" else spec.setup.washout
+        # (with the tilt angle that grows with the factor where the map has it)
+        adaptive = spec.algorithm == "adaptive"
+        washout = limit_paths(spec.setup.map, spec.setup.washout) if adaptive else spec.setup.washout
+        growth = tilt_room_on(spec.setup.map, spec.setup.washout)[1] if adaptive else None
         r = run_omct(responder(spec.setup, spec.algorithm), washout, amplitudes[key], label=label,
                      algorithm=spec.algorithm, amplitude_scale=spec.amplitude_scale,
-                     linear_model=spec.algorithm in ("classical", "adaptive"), progress=step)
+                     linear_model=spec.algorithm in ("classical", "adaptive"), progress=step, tilt_growth=growth)
         r.inputs = spec.setup.inputs()
         runs.append(r)
     return runs

@@ -68,6 +68,14 @@ def tilt_room_on(smap: ScaleMap, washout: WashoutConfig) -> tuple[float | None, 
     return budget, growth
 
 
+def grown_tilt_angle_rad(growth: tuple[float, float, float], scale) -> np.ndarray:
+    """The tilt angle limit [rad] at each applied scale factor, for `tilt_room_on`'s growth
+    (held, at a factor of 1, floor): the held angle at and below the floor, linear to the angle
+    at a factor of 1 (the kernel's `grown_tilt_limits`, over arrays)."""
+    held, top, floor = growth
+    return held + (top - held) * np.clip((np.asarray(scale, dtype=float) - floor) / (1.0 - floor), 0.0, 1.0)
+
+
 def tilt_growth_floor(smap: ScaleMap) -> float:
     """The factor at and below which the tilt angle limit is the map's held tilt, where it grows
     with the factor (ScaleMap.tilt_angle_at_full_scale_rad): the map's scale floor, and for a map
