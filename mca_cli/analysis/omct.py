@@ -385,7 +385,7 @@ def active_limits(sig: SineInput, cues: Cues, dof: str, washout: WashoutConfig |
     """Which nonlinear parts acted on this replay: soft_limit (the scaled input large enough for
     the limit to lower the fundamental by more than SOFT_LIMIT_ACTS, 2 %), tilt_rate / tilt_angle (surge, sway: the pose's tilt within 0.1 % of the limit),
     stroke / velocity (an actuator beyond ±1 of its excursion or velocity), adaptive (a factor
-    below its start). washout None: an algorithm without one (only the actuator limits).
+    below its start in the fitted periods). washout None: an algorithm without one (only the actuator limits).
     tilt_growth: where the map lets the tilt angle grow with the factor (map_lookup.tilt_room_on),
     the angle limit is the one at each sample's factor."""
     active = []
@@ -395,7 +395,8 @@ def active_limits(sig: SineInput, cues: Cues, dof: str, washout: WashoutConfig |
         active.append("stroke")
     if np.max(np.abs(cues.velocity_ratio)) > 1.0:
         active.append("velocity")
-    if cues.scale is not None and (np.min(cues.scale) < cues.scale[0] or np.min(cues.filter_factor) < cues.filter_factor[0]):
+    fit = slice(sig.fit_start, None)   # a factor lowered by the start from rest and back by then bends nothing
+    if cues.scale is not None and (min(cues.scale[fit]) < cues.scale[0] or min(cues.filter_factor[fit]) < cues.filter_factor[0]):
         active.append("adaptive")
     return active
 
@@ -412,10 +413,8 @@ def _washout_limits(sig: SineInput, cues: Cues, dof: str, washout: WashoutConfig
         tilt = cues.pose[:, 4 if dof == "surge" else 3]
         if np.max(np.abs(np.diff(tilt))) * washout.rate_hz >= 0.999 * k.rate_limit_radps:
             active.append("tilt_rate")
-        angle_limit = k.angle_limit_rad
-        if tilt_growth is not None and cues.scale is not None:
-            angle_limit = grown_tilt_angle_rad(tilt_growth, cues.scale)
-        if np.any(np.abs(tilt) >= 0.999 * angle_limit):
+        grows = tilt_growth is not None and cues.scale is not None
+        if np.any(np.abs(tilt) >= 0.999 * (grown_tilt_angle_rad(tilt_growth, cues.scale) if grows else k.angle_limit_rad)):
             active.append("tilt_angle")
     return active
 
