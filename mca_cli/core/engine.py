@@ -13,6 +13,7 @@ from functools import cache
 import numpy as np
 
 import mca_cli.core.kernel as K
+from mca_cli.core.exit_reach import exit_coefficients
 from mca_cli.config.geometry import Geometry
 from mca_cli.config.scalemap import ScaleMap
 from mca_cli.config.washout import WashoutConfig
@@ -154,6 +155,10 @@ def pack_params(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, adap
         p[K.P_K_BUDGET] = budget * geometry.max_velocity_mps
     if growth is not None:
         p[K.P_K_ANGLE_MAX], p[K.P_K_FLOOR] = growth[1], growth[2]
+    if adaptive and smap.exit_reach:
+        p[K.P_EXIT] = 1.0
+        p[K.P_EXIT_C:K.P_EXIT_C + 3 * K.N_EXIT] = exit_coefficients(
+            two_pi * t.cutoff_hz, t.damping, two_pi * t.first_order_cutoff_hz)
     p[K.P_SAFE_E:K.P_SAFE_E + 3] = safe_box(smap.excursion, smap.velocity, smap.scale, smap.filter)
     return p
 

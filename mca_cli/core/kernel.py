@@ -18,7 +18,8 @@ import math
 
 from mca_cli import conventions
 from mca_cli.conventions import G, body_rate
-from mca_cli.core import filters, high_level, kinematics, release
+from mca_cli.core import exit_reach, filters, high_level, kinematics, release
+from mca_cli.core.exit_reach import N_EXIT, exit_bound, leg_exit_excursion
 from mca_cli.core.filters import (rotation_coeffs, rotation_path, tilt_coeffs, tilt_path,
                                   translation_coeffs, translation_path)
 from mca_cli.core.high_level import (NO_FACTORS, NO_LEG, SAFE_FACTORS, factor_update, in_safe_box,
@@ -59,7 +60,9 @@ P_K_RATE_MAX = P_REL + release.N_CONST  # the washout's own tilt-rate limit [rad
 P_K_BUDGET = P_K_RATE_MAX + 1  # leg speed the tilt may fill beyond P_K_RATE [m/s] (0: off)
 P_K_ANGLE_MAX = P_K_BUDGET + 1  # the tilt angle limit at a factor of 1 [rad] (0: P_K_ANGLE throughout)
 P_K_FLOOR = P_K_ANGLE_MAX + 1  # the factor at and below which the tilt angle limit is P_K_ANGLE
-N_PARAMS = P_K_FLOOR + 1
+P_EXIT = P_K_FLOOR + 1   # 1: the map's trigger reads the exit's reach (core/exit_reach.py)
+P_EXIT_C = P_EXIT + 1    # 3·N_EXIT: exit_reach.exit_coefficients
+N_PARAMS = P_EXIT_C + 3 * N_EXIT
 
 # --- state vector layout -----------------------------------------------------------------
 S_T = 0            # 9: translation (p, v, q) per axis
@@ -236,11 +239,11 @@ def cues(rot, roll, pitch, droll, dpitch, dyaw, ap0, ap1, ap2, simf, simw, k):
 def block_constants(prm, map_e, map_v):
     """The block's constants: parameters read once into scalars and tuples (flags as
     booleans), so that the loop keeps them in registers. Returns dt [s]; the flags (scale the
-    translation, tilt, rotation input; adapt; latch); the legs' (h0, l_mid, 1/half stroke,
+    translation, tilt, rotation input; adapt; latch; release; the exit's reach); the legs' (h0, l_mid, 1/half stroke,
     1/v_max); the map's look-up constants; the factor's fall and rise per sample."""
     dt = prm[P_DT]
     flags = (prm[P_SCALE_ON] > 0.5, prm[P_SCALE_ON + 1] > 0.5, prm[P_SCALE_ON + 2] > 0.5,
-             prm[P_ADAPT] > 0.5, prm[P_LATCH] > 0.5, prm[P_RELEASE] > 0.5)
+             prm[P_ADAPT] > 0.5, prm[P_LATCH] > 0.5, prm[P_RELEASE] > 0.5, prm[P_ADAPT] > 0.5 and prm[P_EXIT] > 0.5)
     legs = (prm[P_H0], prm[P_LMID], 1.0 / prm[P_HALF], 1.0 / prm[P_VMAX])
     lut = ((map_e.shape[0] - 1) / (map_e[map_e.shape[0] - 1] - map_e[0]),
            (map_v.shape[0] - 1) / (map_v[map_v.shape[0] - 1] - map_v[0]),
@@ -254,12 +257,13 @@ def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
     excluded; om (n, 3) [rad/s] body rates; prm (N_PARAMS,); base, plat (6, 3) [m] joints;
     map_* the scale map; st (N_STATE,) carried state and the outputs (n, ...) written in place."""
     n = acc.shape[0]
-    dt, (scale_t, scale_k, scale_r, adapt, latch, free), legs, lut, (down, up) = block_constants(prm, map_e, map_v)
+    dt, (scale_t, scale_k, scale_r, adapt, latch, free, exits), legs, lut, (down, up) = block_constants(prm, map_e, map_v)
     h0, lmid, inv_half, inv_vmax = legs
     h, inv_dt = 0.5 * dt, 1.0 / dt
     tin, kin, rin = path_inputs(prm)
     rel = release_inputs(prm)
     budget, kin_max, growth, tilt_limits = tilt_room(prm, kin, dt)
+    reach, ct = 0.0, 1.0   # a bound of what the exit adds to any |e|; the translation's filter factor
     # The carried state, read into tuples for the block and written back at its end: the
     # loop keeps it in registers instead of loading and storing the array every sample.
     ts, ks, rs, fac = load_state(st)
@@ -295,20 +299,27 @@ def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
 
         # Kinematics reference model (eq. 1–2) and the high-level unit.
         pos, vel = (ts[0], ts[3], ts[6]), (ts[1], ts[4], ts[7])
+        if exits:
+            ct = c if prm[P_FILTER_ON] > 0.5 else 1.0
+            reach = exit_bound(prm, P_EXIT_C, ts, ct) * inv_half
         sel = NO_LEG
         for i in range(6):
             li, ld = leg_step(rot, pos, vel, omega, plat, base, h0, i)
             length[k, i] = li
             ldot[k, i] = ld
             ae, toward = leg_excursion(li, ld, lmid, inv_half, inv_vmax)
+            # the map reads the exit's reach where its bound could leave the safe box
+            ae_map = ae
+            if exits and not in_safe_box(ae + reach, toward, lut):
+                ae_map = leg_exit_excursion(rot, pos, plat, base, h0, i, prm, P_EXIT_C, ts, ct, lmid, inv_half)
             # The look-up called here, not from a step function: numba passes the map's
             # arrays on to a call in a branch only with reference counting (2× the time).
             if not adapt:
                 fac_i = NO_FACTORS
-            elif in_safe_box(ae, toward, lut):
+            elif in_safe_box(ae_map, toward, lut):
                 fac_i = SAFE_FACTORS
             else:
-                fac_i = interpolate(ae, toward, map_e, map_v, map_s, map_f, lut[0], lut[1])
+                fac_i = interpolate(ae_map, toward, map_e, map_v, map_s, map_f, lut[0], lut[1])
             sel = select_leg(sel, i, ae, fac_i, adapt)
         scale[k], ffac[k], crit[k] = s, c, sel[4]
         if adapt:
@@ -322,7 +333,7 @@ def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
     store_state(st, ts, ks, rs, fac)
 
 
-HELPERS = (conventions.STEPS + filters.STEPS + kinematics.STEPS + high_level.STEPS + release.STEPS
+HELPERS = (conventions.STEPS + filters.STEPS + kinematics.STEPS + high_level.STEPS + release.STEPS + exit_reach.STEPS
            + (block_constants, path_inputs, release_inputs, path_coeffs, load_state, store_state, cues,
               tilt_within_budget, tilt_room, grown_tilt_limits, tilt_with_budget))
 # Every step is compiled by numba as a function of its own, and LLVM inlines them into the
@@ -347,7 +358,7 @@ STEP_OPTIONS = {"no_cfunc_wrapper": True, **LOOP_OPTIONS}
 ARGS = (("in f8 2",) * 2 + ("in f8 1",) + ("in f8 2",) * 2 + ("in f8 1",) * 2 + ("in f8 2",) * 2
         + ("out f8 1",) + ("out f8 2",) * 3 + ("out f8 1",) * 2 + ("out i8 1",) + ("out f8 2",) * 2)
 # The files the compiled loop is made of: its steps, and the constants they read (G).
-SOURCES = tuple(m.__file__ for m in (filters, kinematics, high_level, release, conventions))
+SOURCES = tuple(m.__file__ for m in (filters, kinematics, high_level, release, exit_reach, conventions))
 
 
 def register_steps() -> None:

@@ -47,7 +47,9 @@ RULE = ("derived for the geometry and the washout (docs/algorithm.md): the tilt 
         "floor where the washout's worst case (soft limits times the L1 norms of the paths) fits the stroke; "
         "the trigger corridor calibrated on worst-case manoeuvres and chosen for fidelity. The factor is 1 "
         "while the predicted excursion e + v^2/(2 a_stop)/(stroke/2) stays below trigger and |v|/v_max below "
-        "velocity_trigger, and falls linearly to its floor where either reaches full (resp. 1).")
+        "velocity_trigger, and falls linearly to its floor where either reaches full (resp. 1); e is the larger "
+        "of the leg's |e| and the exit's reach, the |e| the translation path's stored motion would take it to "
+        "if its input vanished (exit_reach).")
 TILT_RESERVE = 0.2   # of every leg's half-stroke kept free of the held tilt
 TOKEN_FLOOR = 0.1    # below this scale floor the platform can give only a token cue
 MIN_FLOOR = 0.02     # below this no map is offered: 2 % of the cue is no cue
@@ -358,4 +360,5 @@ def _map(geometry, trigger, vtrig, full, floor, filter_floor, limits: PathLimits
                         velocity_trigger=float(vtrig), scale_floor=max(floor, 1e-6),
                         filter_floor=filter_floor)
     return replace(smap, tilt_angle_limit_rad=limits.tilt_angle_rad, tilt_rate_limit_radps=limits.tilt_rate_radps,
-                   translation_limit_mps2=limits.translation_mps2, rotation_limit_radps=limits.rotation_radps)
+                   translation_limit_mps2=limits.translation_mps2, rotation_limit_radps=limits.rotation_radps,
+                   exit_reach=True)
