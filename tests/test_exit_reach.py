@@ -117,3 +117,21 @@ def test_only_the_adaptive_mca_with_such_a_map_reads_it():
         assert first_on.size and (not first_off.size or first_on[0] < first_off[0])
         assert first_on[0] / rate < 9.0, "lowered while the corner is still held"
         assert math.isclose(a.scale[0], 1.0)
+
+
+@pytest.mark.parametrize("mode, reads", [("restore", True), ("release", False), ("latch", False)])
+def test_maps_derived_in_restore_mode_read_it(monkeypatch, mode, reads):
+    """The derivation writes the key for restore, the default, only: derived in release and latch
+    mode with it, the slow actuators' race laps left max_velocity (docs/algorithm.md). A quiet
+    battery and fidelity set stand in for the real ones, so that the first candidate passes."""
+    from mca_cli.core import map_derivation
+
+    setup = load_setup()
+    t = np.arange(200) / setup.washout.rate_hz
+    gentle = np.stack([np.sin(t), np.cos(t), 0.0 * t], axis=1)
+    quiet = [("race", gentle, np.zeros_like(gentle)), ("road", gentle, np.zeros_like(gentle))]
+    monkeypatch.setattr(map_derivation, "battery", lambda washout: quiet)
+    monkeypatch.setattr(map_derivation, "fidelity_drives", lambda washout: quiet)
+    washout = replace(setup.washout, adaptive=replace(setup.washout.adaptive, mode=mode))
+    smap, derivation = map_derivation.derive_map(setup.geometry, washout)
+    assert smap.exit_reach is reads and derivation.mode == mode

@@ -248,6 +248,9 @@ def derive_map(geometry: Geometry, washout: WashoutConfig, *, tilt_reserve: floa
                                 instant_speed_share=instant_speed_share, source=source)
     manoeuvres = battery(washout)
     floors = {}
+    # the exit's reach in restore mode only: with it, maps derived in release and latch mode let the slow
+    # actuators' race laps leave max_velocity (docs/algorithm.md, "The exit's reach")
+    exits = washout.adaptive.mode == "restore"
 
     def candidate(trigger, vtrig, full, n):
         """The map of a trigger pair with the instant paths narrowed n times by 15 %."""
@@ -259,7 +262,7 @@ def derive_map(geometry: Geometry, washout: WashoutConfig, *, tilt_reserve: floa
             raise InputError(None, source, f"no safe map: at a factor of {MIN_FLOOR:g} the washout's worst case "
                              f"still reaches |e| = {floors[n][1]:.2f} on this platform (expected <= "
                              f"{hold_excursion:g}); reduce the washout's soft limits or gains" + off_mid_stroke(geometry))
-        smap = _map(geometry, trigger, vtrig, full, floor, filter_floor, limits, a_stop_mps2)
+        smap = _map(geometry, trigger, vtrig, full, floor, filter_floor, limits, a_stop_mps2, exits)
         return with_tilt_room(smap, washout), limits, floor
 
     # Of the maps that keep the battery within the margin, the most faithful one: three knobs
@@ -355,10 +358,10 @@ def with_tilt_room(smap: ScaleMap, washout: WashoutConfig) -> ScaleMap:
     return smap
 
 
-def _map(geometry, trigger, vtrig, full, floor, filter_floor, limits: PathLimits, a_stop) -> ScaleMap:
+def _map(geometry, trigger, vtrig, full, floor, filter_floor, limits: PathLimits, a_stop, exits: bool) -> ScaleMap:
     smap = generate_map(geometry, a_stop_mps2=a_stop, trigger=float(trigger), full=float(full),
                         velocity_trigger=float(vtrig), scale_floor=max(floor, 1e-6),
                         filter_floor=filter_floor)
     return replace(smap, tilt_angle_limit_rad=limits.tilt_angle_rad, tilt_rate_limit_radps=limits.tilt_rate_radps,
                    translation_limit_mps2=limits.translation_mps2, rotation_limit_radps=limits.rotation_radps,
-                   exit_reach=True)
+                   exit_reach=exits)
