@@ -17,7 +17,7 @@ from mca_cli.config.loaded_setup import load_setup
 from mca_cli.config.scalemap import map_from_mapping, map_to_mapping
 from mca_cli.core import kernel as K
 from mca_cli.core.engine import Engine, pack_params
-from mca_cli.core.exit_reach import EXIT_TIMES, N_EXIT, _offsets, exit_bound, exit_coefficients, leg_exit_excursion
+from mca_cli.core.exit_reach import EXIT_TIMES, N_EXIT, exit_coefficients, exit_offsets, leg_exit_excursion
 from mca_cli.core.kinematics import rotation_of
 from mca_cli.errors import InputError
 
@@ -34,9 +34,11 @@ def test_free_response_is_the_filters_at_their_own_cut_offs(seed):
     p, v, q = rng.normal(0.0, 0.2, 3)
     ts = (p, v, q) + (0.0,) * 9
     a_c = np.array([[0.0, 1.0, 0.0], [-(w / c) ** 2, -2.0 * zeta * w / c, -wb / c], [0.0, 0.0, -wb / c]])
+    offsets = np.zeros((N_EXIT, 3))
+    exit_offsets(coeffs, 0, ts, c, offsets)
     for k, t in enumerate(EXIT_TIMES):
         direct = (expm(a_c * (c * t / w)) @ np.array([p, v, q]))[0] - p
-        assert _offsets(coeffs, 0, k, ts, c)[0] == pytest.approx(direct, abs=1e-12)
+        assert offsets[k, 0] == pytest.approx(direct, abs=1e-12)
     assert len(coeffs) == 3 * N_EXIT
 
 
@@ -71,15 +73,16 @@ def test_predicted_reach_is_where_the_legs_go_once_the_input_ends(seed):
         engine.step_block(acc[:n_hold], np.zeros((n_hold, 3)))
         ts = K.load_state(engine.state)[0]
         pos = (ts[0], ts[3], ts[6])
-        predicted = np.array([leg_exit_excursion(rotation_of(0.0, 0.0, 0.0), pos, plat, base, h0, i, prm, K.P_EXIT_C,
-                                                 ts, 1.0, lmid, inv_half) for i in range(6)])
+        offsets = np.zeros((N_EXIT, 3))
+        bound = exit_offsets(prm, K.P_EXIT_C, ts, 1.0, offsets) * inv_half
+        predicted = np.array([leg_exit_excursion(rotation_of(0.0, 0.0, 0.0), pos, plat, base, h0, i, offsets,
+                                                 lmid, inv_half) for i in range(6)])
         after = engine.step_block(acc[n_hold:], np.zeros((len(acc) - n_hold, 3)))
         e = (leg_lengths_independent(geo, after.pose) - lmid) * inv_half
         now = (leg_lengths_independent(geo, np.array([[*pos, 0.0, 0.0, 0.0]]))[0] - lmid) * inv_half
         simulated = np.maximum(np.abs(e).max(axis=0), np.abs(now))
         np.testing.assert_allclose(predicted, simulated, atol=0.01, err_msg=f"held {hold:.1f} s, {u}")
         # the bound the kernel skips by holds over every leg
-        bound = exit_bound(prm, K.P_EXIT_C, ts, 1.0) * inv_half
         assert np.all(predicted <= np.abs(now) + bound + 1e-12)
 
 

@@ -203,6 +203,7 @@ class Engine:
         self.geometry, self.washout, self.map, self.adaptive = geometry, washout, smap, adaptive
         self.params = pack_params(geometry, washout, smap, adaptive)
         self.state = initial_state(scale, filter_factor)
+        self._exit_offsets = np.zeros((K.N_EXIT, 3))   # the kernel's room for the exit's free response
         self._run = kernel(kernel_name)
         self._arrays = tuple(np.ascontiguousarray(a, dtype=float) for a in (
             geometry.base_joints_m, geometry.platform_joints_m,
@@ -236,7 +237,7 @@ class Engine:
         base, plat, me, mv, ms, mf = self._arrays
         self._run(acc, om, self.params, base, plat, me, mv, ms, mf, self.state,
                   out.pose, out.lengths_m, out.velocities_mps, out.scale, out.filter_factor,
-                  out.critical, out.sim_f_mps2, out.sim_w_radps)
+                  out.critical, out.sim_f_mps2, out.sim_w_radps, self._exit_offsets)
         return out
 
 

@@ -13,7 +13,7 @@ sampled at EXIT_TIMES, the legs' lengths at the pose so moved (the attitude as i
 The free response at a filter factor c is the one at c = 1, slowed by c: with all cut-offs
 divided by c, p(t) = a(t/c)·p + c·b(t/c)·v + c·d(t/c)·q (a, b, d the first row of exp(A·τ) at
 c = 1), so the coefficients are computed once per washout, in numpy, and the kernel's loop only
-multiplies (`exit_bound`, `leg_exit_excursion`, plain Python that numba compiles where the
+multiplies (`exit_offsets`, `leg_exit_excursion`, plain Python that numba compiles where the
 loop calls them: kernel.build_kernel).
 """
 
@@ -56,37 +56,35 @@ def exit_coefficients(w_radps: float, zeta: float, wb_radps: float) -> np.ndarra
     return np.concatenate(rows)
 
 
-def _offsets(prm, at, k, ts, ct):
-    """The change of each axis's position (x, y, z) [m] at the k-th time of the free response of
-    the translation path's state ts (the kernel's tuple) at filter factor ct, from the coefficients
-    prm[at:at + 3·N_EXIT] (`exit_coefficients`)."""
-    a, b, d = prm[at + 3 * k], prm[at + 3 * k + 1] * ct, prm[at + 3 * k + 2] * ct
-    return (a * ts[0] + b * ts[1] + d * ts[2], a * ts[3] + b * ts[4] + d * ts[5],
-            a * ts[6] + b * ts[7] + d * ts[8])
-
-
-def exit_bound(prm, at, ts, ct):
-    """The largest Σ|Δp| [m] over the times of the free response (`_offsets`): no leg's length
-    changes by more over the exit (|l̂| = 1), so a leg whose |e| plus this stays in the map's safe
-    box needs no more."""
-    bound = 0.0
+def exit_offsets(prm, at, ts, ct, out):
+    """Fill out (N_EXIT, 3) with the change of each axis's position [m] at each time of the free
+    response of the translation path's state ts (the kernel's tuple) at filter factor ct, from
+    the coefficients prm[at:at + 3·N_EXIT] (`exit_coefficients`). Returns the largest |Δp| [m]:
+    no leg's length changes by more over the exit (the triangle inequality), so a leg whose |e|
+    plus this stays in the map's safe box needs no more."""
+    largest = 0.0
     for k in range(N_EXIT):
-        d0, d1, d2 = _offsets(prm, at, k, ts, ct)
-        bound = max(bound, abs(d0) + abs(d1) + abs(d2))
-    return bound
+        a, b, d = prm[at + 3 * k], prm[at + 3 * k + 1] * ct, prm[at + 3 * k + 2] * ct
+        d0 = a * ts[0] + b * ts[1] + d * ts[2]
+        d1 = a * ts[3] + b * ts[4] + d * ts[5]
+        d2 = a * ts[6] + b * ts[7] + d * ts[8]
+        out[k, 0], out[k, 1], out[k, 2] = d0, d1, d2
+        largest = max(largest, d0 * d0 + d1 * d1 + d2 * d2)
+    return math.sqrt(largest)
 
 
-def leg_exit_excursion(rot, pos, plat, base, h0, i, prm, at, ts, ct, lmid, inv_half):
-    """Leg i's largest |e| now and over the exit's free response: its length |l_i + Δp_k| with the
-    attitude as it is (rot: `kinematics.rotation_of`, pos the MRP's displacement [m]). Exact, not
-    linearised: a corner's exit moves a small platform by a share of its legs' length."""
+def leg_exit_excursion(rot, pos, plat, base, h0, i, offsets, lmid, inv_half):
+    """Leg i's largest |e| now and over the exit's free response (`exit_offsets`): its length
+    |l_i + Δp_k| with the attitude as it is (rot: `kinematics.rotation_of`, pos the MRP's
+    displacement [m]). Exact, not linearised: a corner's exit moves a small platform by a share of
+    its legs' length. The largest |length − l_mid| is at the longest or the shortest length."""
     _, _, _, l0, l1, l2 = joint_and_leg(rot, pos, plat, base, h0, i)
-    reach = abs((math.sqrt(l0 * l0 + l1 * l1 + l2 * l2) - lmid) * inv_half)
+    longest = shortest = l0 * l0 + l1 * l1 + l2 * l2
     for k in range(N_EXIT):
-        d0, d1, d2 = _offsets(prm, at, k, ts, ct)
-        x0, x1, x2 = l0 + d0, l1 + d1, l2 + d2
-        reach = max(reach, abs((math.sqrt(x0 * x0 + x1 * x1 + x2 * x2) - lmid) * inv_half))
-    return reach
+        x0, x1, x2 = l0 + offsets[k, 0], l1 + offsets[k, 1], l2 + offsets[k, 2]
+        sq = x0 * x0 + x1 * x1 + x2 * x2
+        longest, shortest = max(longest, sq), min(shortest, sq)
+    return max(math.sqrt(longest) - lmid, lmid - math.sqrt(shortest)) * inv_half
 
 
-STEPS = (_offsets, exit_bound, leg_exit_excursion)
+STEPS = (exit_offsets, leg_exit_excursion)

@@ -19,7 +19,7 @@ import math
 from mca_cli import conventions
 from mca_cli.conventions import G, body_rate
 from mca_cli.core import exit_reach, filters, high_level, kinematics, release
-from mca_cli.core.exit_reach import N_EXIT, exit_bound, leg_exit_excursion
+from mca_cli.core.exit_reach import N_EXIT, exit_offsets, leg_exit_excursion
 from mca_cli.core.filters import (rotation_coeffs, rotation_path, tilt_coeffs, tilt_path,
                                   translation_coeffs, translation_path)
 from mca_cli.core.high_level import (NO_FACTORS, NO_LEG, SAFE_FACTORS, factor_update, in_safe_box,
@@ -252,10 +252,11 @@ def block_constants(prm, map_e, map_v):
 
 
 def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
-        pose, length, ldot, scale, ffac, crit, simf, simw):
+        pose, length, ldot, scale, ffac, crit, simf, simw, offsets):
     """Advance the MCA over one block. acc (n, 3) [m/s²] vehicle acceleration, gravity
     excluded; om (n, 3) [rad/s] body rates; prm (N_PARAMS,); base, plat (6, 3) [m] joints;
-    map_* the scale map; st (N_STATE,) carried state and the outputs (n, ...) written in place."""
+    map_* the scale map; st (N_STATE,) carried state and the outputs (n, ...) written in place;
+    offsets (N_EXIT, 3) room for the exit's free response (`exit_reach.exit_offsets`)."""
     n = acc.shape[0]
     dt, (scale_t, scale_k, scale_r, adapt, latch, free, exits), legs, lut, (down, up) = block_constants(prm, map_e, map_v)
     h0, lmid, inv_half, inv_vmax = legs
@@ -263,7 +264,7 @@ def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
     tin, kin, rin = path_inputs(prm)
     rel = release_inputs(prm)
     budget, kin_max, growth, tilt_limits = tilt_room(prm, kin, dt)
-    reach, ct = 0.0, 1.0   # a bound of what the exit adds to any |e|; the translation's filter factor
+    reach = 0.0   # a bound of what the exit adds to any leg's |e| (exit_reach.exit_offsets)
     # The carried state, read into tuples for the block and written back at its end: the
     # loop keeps it in registers instead of loading and storing the array every sample.
     ts, ks, rs, fac = load_state(st)
@@ -300,8 +301,7 @@ def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
         # Kinematics reference model (eq. 1–2) and the high-level unit.
         pos, vel = (ts[0], ts[3], ts[6]), (ts[1], ts[4], ts[7])
         if exits:
-            ct = c if prm[P_FILTER_ON] > 0.5 else 1.0
-            reach = exit_bound(prm, P_EXIT_C, ts, ct) * inv_half
+            reach = exit_offsets(prm, P_EXIT_C, ts, c if prm[P_FILTER_ON] > 0.5 else 1.0, offsets) * inv_half
         sel = NO_LEG
         for i in range(6):
             li, ld = leg_step(rot, pos, vel, omega, plat, base, h0, i)
@@ -311,7 +311,7 @@ def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
             # the map reads the exit's reach where its bound could leave the safe box
             ae_map = ae
             if exits and not in_safe_box(ae + reach, toward, lut):
-                ae_map = leg_exit_excursion(rot, pos, plat, base, h0, i, prm, P_EXIT_C, ts, ct, lmid, inv_half)
+                ae_map = leg_exit_excursion(rot, pos, plat, base, h0, i, offsets, lmid, inv_half)
             # The look-up called here, not from a step function: numba passes the map's
             # arrays on to a call in a branch only with reference counting (2× the time).
             if not adapt:
@@ -354,9 +354,9 @@ KERNEL_OPTIONS = {"nogil": True, **LOOP_OPTIONS}
 STEP_OPTIONS = {"no_cfunc_wrapper": True, **LOOP_OPTIONS}
 
 # The loop's signature (jit.array_type): acc, om, prm, base, plat, the map's axes and tables
-# (read-only), then the carried state and the outputs (written).
+# (read-only), then the carried state, the outputs and the exit's room (written).
 ARGS = (("in f8 2",) * 2 + ("in f8 1",) + ("in f8 2",) * 2 + ("in f8 1",) * 2 + ("in f8 2",) * 2
-        + ("out f8 1",) + ("out f8 2",) * 3 + ("out f8 1",) * 2 + ("out i8 1",) + ("out f8 2",) * 2)
+        + ("out f8 1",) + ("out f8 2",) * 3 + ("out f8 1",) * 2 + ("out i8 1",) + ("out f8 2",) * 3)
 # The files the compiled loop is made of: its steps, and the constants they read (G).
 SOURCES = tuple(m.__file__ for m in (filters, kinematics, high_level, release, exit_reach, conventions))
 
