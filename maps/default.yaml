@@ -3,8 +3,8 @@
 name: generic-hexapod-car-default-derived
 rule: 'derived for the geometry and the washout (docs/algorithm.md): the tilt the platform holds with a stroke reserve and the soft limits of what the high-level unit cannot catch as path limits; the scale
   floor where the washout''s worst case (soft limits times the L1 norms of the paths) fits the stroke; the trigger corridor calibrated on worst-case manoeuvres and chosen for fidelity. The factor is 1 while
-  the predicted excursion e + v^2/(2 a_stop)/(stroke/2) stays below trigger and |v|/v_max below velocity_trigger, and falls linearly to its floor where either reaches full (resp. 1); e is the larger of
-  the leg''s |e| and the exit''s reach, the |e| the translation path''s stored motion would take it to if its input vanished (exit_reach).'
+  the predicted excursion e + v^2/(2 a_stop)/(stroke/2) stays below trigger and |v|/v_max below velocity_trigger, and falls linearly to its floor where either reaches full (resp. 1). With exit_reach, e
+  is the larger of the leg''s |e| and the |e| the translation path''s stored motion would take it to if its input vanished, and v is taken toward the limit on that side.'
 generated_from: {geometry: geometry.yaml, geometry_sha256: 7a65b918dcaf893bfcf063a74d5e7e0b765dad6a03f9503d9fb15ec7e27ed628, geometry_content_sha256: f5cf9254664e910b1a54e01aa99e97cdd4a8d549b56d7a50bdf9049fcff8d734,
   washout: washout.yaml, washout_sha256: ae3c89040a768f562c7b7f6132bedcf846884ce7c201066e07bb98d85e4de15b, washout_content_sha256: 6cef0d2350c3e81f47338de19137ddec946e813f3bbb5efc6d5b68481d7a681b}
 derivation:
@@ -19,11 +19,11 @@ derivation:
   full: 1.0
   velocity_trigger: 0.75
   floor_worst_case_excursion: 0.9
-  battery_max_excursion: 0.8959
+  battery_max_excursion: 0.8924
   battery_max_velocity_ratio: 0.9156
   battery_worst_manoeuvre: racing sequence 1
   token_cue: false
-  fidelity_score: 0.7645
+  fidelity_score: 0.76456
   mode: restore
 path_limits:
   tilt_angle_limit_deg: 9.6083

@@ -242,19 +242,20 @@ def budget_share(geometry, position, velocity, euler, euler_rate, tilt, floor_ti
 
 
 def exit_reach(system, x_t, legs, lengths, geometry, w_radps) -> np.ndarray:
-    """Each leg's largest |e| now and over the free response of the translation states x_t
-    (q, p, v per axis) with the input gone: exp(A·t)·x at the times EXIT_TIMES/w of the factor-1
-    filter stretched by the filter factor c (t = c·EXIT_TIMES/w, w the cut-off at c = 1), by
-    scipy in the filter's own time (the kernel scales the states instead); the legs' lengths
-    with the MRP so moved and the attitude as it is."""
+    """Each leg's e of the largest |e| now and over the free response of the translation states
+    x_t (q, p, v per axis) with the input gone, with its sign: exp(A·t)·x at the times
+    EXIT_TIMES/w of the factor-1 filter, at the filter factor c at t = c·EXIT_TIMES/w (w the
+    cut-off at c = 1; faster for c < 1), by scipy in the filter's own time (the kernel scales the
+    states instead); the legs' lengths with the MRP so moved and the attitude as it is."""
     from scipy.linalg import expm
 
     a = system[0]
     c = w_radps / math.sqrt(-a[2, 1])   # the filter factor: the cut-off in use is w/c
-    reach = np.abs(normalised_excursion(lengths, geometry))
+    reach = normalised_excursion(lengths, geometry)
     for t in EXIT_TIMES:
         dp = (expm(a * (c * t / w_radps)) @ x_t.T).T[:, 1] - x_t[:, 1]
-        reach = np.maximum(reach, np.abs(normalised_excursion(np.linalg.norm(legs + dp, axis=1), geometry)))
+        e = normalised_excursion(np.linalg.norm(legs + dp, axis=1), geometry)
+        reach = np.where(np.abs(e) > np.abs(reach), e, reach)
     return reach
 
 
@@ -373,10 +374,10 @@ def replay(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, accel_mps
         if not adaptive:
             out.critical[k] = critical_actuator(None, np.abs(e), False)
         else:
-            looked_up = np.abs(e)   # the exit's reach where the map reads it (core/exit_reach.py)
+            looked_up = e   # the exit's reach where the map reads it (core/exit_reach.py), the velocity toward its side
             if smap.exit_reach:
                 looked_up = exit_reach(system, x_t, legs, lengths, geometry, two_pi * tr.cutoff_hz)
-            factor, filt = map_lookup(smap, looked_up, toward_limit(e, ldot, geometry.max_velocity_mps))
+            factor, filt = map_lookup(smap, np.abs(looked_up), toward_limit(looked_up, ldot, geometry.max_velocity_mps))
             out.critical[k] = critical_actuator(factor, np.abs(e), True)
             if release and (s_target < scale or c_target < filter_factor):
                 de, dv = stored_motion_reference(geometry, bound_washout, gains, twist, x_t, u_t, x_r, u_r, euler,

@@ -75,13 +75,19 @@ def test_predicted_reach_is_where_the_legs_go_once_the_input_ends(seed):
         pos = (ts[0], ts[3], ts[6])
         offsets = np.zeros((N_EXIT, 3))
         bound = exit_offsets(prm, K.P_EXIT_C, ts, 1.0, offsets) * inv_half
-        predicted = np.array([leg_exit_excursion(rotation_of(0.0, 0.0, 0.0), pos, plat, base, h0, i, offsets,
-                                                 lmid, inv_half) for i in range(6)])
+        signed = np.array([leg_exit_excursion(rotation_of(0.0, 0.0, 0.0), pos, plat, base, h0, i, offsets,
+                                              lmid, inv_half) for i in range(6)])
+        predicted = np.abs(signed)
         after = engine.step_block(acc[n_hold:], np.zeros((len(acc) - n_hold, 3)))
         e = (leg_lengths_independent(geo, after.pose) - lmid) * inv_half
         now = (leg_lengths_independent(geo, np.array([[*pos, 0.0, 0.0, 0.0]]))[0] - lmid) * inv_half
         simulated = np.maximum(np.abs(e).max(axis=0), np.abs(now))
         np.testing.assert_allclose(predicted, simulated, atol=0.01, err_msg=f"held {hold:.1f} s, {u}")
+        # and on the side the simulated legs go to (where the two sides are not within the tolerance)
+        sides = np.vstack([e, now[None, :]])
+        far = sides[np.argmax(np.abs(sides), axis=0), np.arange(6)]
+        clear = np.abs(np.abs(sides.max(axis=0)) - np.abs(sides.min(axis=0))) > 0.02
+        assert np.all(np.sign(signed[clear]) == np.sign(far[clear]))
         # the bound the kernel skips by holds over every leg
         assert np.all(predicted <= np.abs(now) + bound + 1e-12)
 

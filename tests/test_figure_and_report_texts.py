@@ -357,3 +357,7 @@ def test_map_generate_summary_writes_each_kind_of_number_one_way():
     assert "trigger |e| 0.700 (full 1.000)" in text and "velocity trigger |v|/v_max 0.950" in text
     numbers = re.findall(r"(?<![\w.])\d+\.\d+", text.replace("9.77°", ""))
     assert numbers and all(len(x.split(".")[1]) == 3 for x in numbers), numbers
+    from mca_cli.config.loaded_setup import load_setup
+
+    shipped = load_setup().map   # it reads the exit's reach, and its line says so
+    assert "(full 1.000; each leg's |e| or its exit's reach)" in generate_summary("m", d, shipped)

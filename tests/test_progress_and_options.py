@@ -98,7 +98,7 @@ def test_map_generate_reports_its_search(tmp_path, capsys, monkeypatch):
     assert main(["map", "generate", "--out", str(tmp_path / "m.yaml")]) == 0
     captured = capsys.readouterr()
     assert calls == [0, 1, 2, 3] and captured.err.splitlines()[-1] == "map generate: 100% (3/3 settings)"
-    assert "trigger |e| 0.700 (full 1.000)" in captured.out
+    assert "trigger |e| 0.700 (full 1.000; each leg's |e| or its exit's reach)" in captured.out
 
 
 # --- options ------------------------------------------------------------------------------------

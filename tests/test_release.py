@@ -88,8 +88,8 @@ def test_the_slacks_come_from_the_maps_battery_extremes(setup):
     from mca_cli.core.release import slacks
 
     smap = setup.map
-    assert (smap.battery_max_excursion, smap.battery_max_velocity) == (0.8959, 0.9156)
-    assert slacks(smap) == pytest.approx((0.96 - 0.8959, 0.96 - 0.9156))
+    assert (smap.battery_max_excursion, smap.battery_max_velocity) == (0.8924, 0.9156)
+    assert slacks(smap) == pytest.approx((0.96 - 0.8924, 0.96 - 0.9156))
     bare = map_from_mapping(map_to_mapping(smap), "bare.yaml")          # no derivation written
     assert bare.battery_max_excursion is None and slacks(bare) == pytest.approx((0.04, 0.04))
     odd = map_from_mapping(map_to_mapping(smap, derivation={"battery_max_excursion": "high"}), "odd.yaml")

@@ -274,3 +274,22 @@ def test_study_rows_of_the_full_tunings_and_their_baseline(setup):
     assert cost["classical-tuned"] <= cost["classical-worst-case"] * (1 + 1e-12)
     assert table["tuned"]["classical-tuned"]["cost"] == pytest.approx(cost["classical-tuned"], rel=1e-9)
     assert tot["classical-tuned"]["length_violation_samples"] == 0
+
+
+def test_the_tune_report_names_the_maps_tilt_room_and_exit_reach():
+    """tune.md's line on the map derived for an adaptive tuning says what the derivation's numbers
+    do not: the tilt angle at a factor of 1, the tilt's speed budget and the exit's reach."""
+    from mca_cli.render.tune_report import tune_markdown
+
+    side = {"totals": {}, "cost_ratio_to_uniform": 0.8, "per_drive": {}, "drives": [], "left_stroke": []}
+    derived = {"scale_floor": 0.107, "trigger": 0.7, "full": 1.0, "velocity_trigger": 0.75,
+               "tilt_angle_limit_deg": 9.608, "battery_max_excursion": 0.896, "battery_max_velocity_ratio": 0.916}
+    report = {"search": {"method": "CMA-ES", "evaluations": 2}, "algorithm": "adaptive", "objective": "cue cost",
+              "uniform_factor": 0.45, "parameters": [], "at_bound": [], "training": side}
+    room = dict(derived, tilt_angle_at_full_scale_deg=10.0, tilt_speed_budget=0.55, exit_reach=True)
+    text = tune_markdown(dict(report, map=room))
+    assert "tilt limit 9.608° at the floor, 10.0° at a factor of 1, its rate beyond the limit within |v|/v_max 0.550" in text
+    assert "each leg looked up with its exit's reach" in text
+    plain = tune_markdown(dict(report, map=dict(derived, tilt_angle_at_full_scale_deg=None, tilt_speed_budget=None,
+                                                exit_reach=False)))
+    assert "tilt limit 9.608°;" in plain and "exit's reach" not in plain

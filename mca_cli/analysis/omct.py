@@ -396,7 +396,7 @@ def active_limits(sig: SineInput, cues: Cues, dof: str, washout: WashoutConfig |
     if np.max(np.abs(cues.velocity_ratio)) > 1.0:
         active.append("velocity")
     fit = slice(sig.fit_start, None)   # a factor lowered by the start from rest and back by then bends nothing
-    if cues.scale is not None and (min(cues.scale[fit]) < cues.scale[0] or min(cues.filter_factor[fit]) < cues.filter_factor[0]):
+    if cues.scale is not None and (np.min(cues.scale[fit]) < cues.scale[0] or np.min(cues.filter_factor[fit]) < cues.filter_factor[0]):
         active.append("adaptive")
     return active
 

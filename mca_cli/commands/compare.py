@@ -97,7 +97,7 @@ def compare_drive(setup: Setup, drive, out_dir: Path, *, options: TraceOptions =
         comparison = Comparison(inputs["drive"], inputs, notes,
                                 f"figure5.{options.plot_format}" if options.plots else None, actuator + 1,
                                 trigger_excursion(setup.map), {name: _summary(rep) for name, rep in reports.items()},
-                                reports)
+                                reports, setup.map.exit_reach)
         stage.path("comparison.json").write_text(json.dumps(comparison.to_json(), indent=2) + "\n",
                                                  encoding="utf-8")
         md = comparison_markdown(comparison)
@@ -181,6 +181,7 @@ class Comparison:
     trigger_excursion: float
     rows: dict[str, dict]
     reports: dict[str, ReplayReport]
+    exit_reach: bool = False   # the map looks the legs up with the exit's reach (docs/algorithm.md)
 
     def to_json(self) -> dict:
         """comparison.json's content."""
@@ -231,7 +232,10 @@ def comparison_markdown(c: Comparison) -> str:
     lines += ["", *table(["", *names], [[label, *(fmt(c.rows[n][key]) for n in names)] for label, key, fmt in SPEC])]
     lines += ["", f"Figure 5 ({c.figure5_file or 'not drawn: --no-plots'}) shows actuator {c.figure5_actuator}, "
               f"the one with the largest classical excursion; the dashed corridor is |e| = "
-              f"{c.trigger_excursion:.3f}, where the map starts to scale down an actuator at rest.", ""]
+              f"{c.trigger_excursion:.3f}, where the map starts to scale down an actuator at rest"
+              + (" (the map reads the exit's reach too: where the motion stored in the washout would carry "
+                 "an actuator past it, the factor falls before the actuator gets there; docs/algorithm.md)"
+                 if c.exit_reach else "") + ".", ""]
     acted = c.reports["adaptive"].path_limits_acted if "adaptive" in c.reports else None
     if acted:
         which = ", ".join(f"{k} on {n} samples" for k, n in acted.items())

@@ -54,7 +54,7 @@ def generate(out: str | Path, *, setup: SetupOptions = SetupOptions(), a_stop: f
 def generate_summary(name: str, d: dict, smap=None) -> str:
     """map generate's line: every |e|, |v|/v_max and factor with 3 decimals, the tilt in degrees
     with 2 (one format for each kind of number); with the map, the tilt's room above its path
-    limits where it has some (docs/algorithm.md)."""
+    limits where it has some and the exit's reach where it reads it (docs/algorithm.md)."""
     from math import degrees
 
     tilt = f"tilt limit {d['tilt_angle_limit_deg']:.2f}°"
@@ -63,8 +63,9 @@ def generate_summary(name: str, d: dict, smap=None) -> str:
     if smap is not None and smap.tilt_speed_budget is not None:
         tilt += (f", tilt rate {degrees(smap.tilt_rate_limit_radps):.2f}°/s and faster while the legs stay "
                  f"within |v|/v_max {smap.tilt_speed_budget:.3f}")
+    reach = "; each leg's |e| or its exit's reach" if smap is not None and smap.exit_reach else ""
     return (f"map '{name}': {tilt}, scale floor {d['scale_floor']:.3f}, "
-            f"trigger |e| {d['trigger']:.3f} (full {d['full']:.3f}), velocity trigger |v|/v_max "
+            f"trigger |e| {d['trigger']:.3f} (full {d['full']:.3f}{reach}), velocity trigger |v|/v_max "
             f"{d['velocity_trigger']:.3f}; worst case on the battery |e| {d['battery_max_excursion']:.3f}, "
             f"|v|/v_max {d['battery_max_velocity_ratio']:.3f}")
 

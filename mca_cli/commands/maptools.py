@@ -60,6 +60,6 @@ def write_generated_map(geometry: Geometry, geometry_path: Path, washout: Washou
 
 
 def _named(smap: ScaleMap, geometry: Geometry, washout: WashoutConfig) -> ScaleMap:
-    from mca_cli.core.map_derivation import RULE
+    from mca_cli.core.map_derivation import rule_of
 
-    return replace(smap, name=f"{geometry.name}-{washout.name}-derived", rule=RULE)
+    return replace(smap, name=f"{geometry.name}-{washout.name}-derived", rule=rule_of(smap))

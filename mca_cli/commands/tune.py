@@ -15,6 +15,7 @@ Writes the washout YAML (`out`), and beside it tune.json, tune.md and tune_conve
 from __future__ import annotations
 
 import hashlib
+import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -334,7 +335,10 @@ def tuning_report(setup: Setup, algorithm: str, space: TuneSpace | None, uniform
                             "feasible": t.feasible, "best_feasible_cost": best if best < float("inf") else None})
         report["history"] = history
         if adaptive:
-            report["map"] = found.best.derivation
+            smap = found.best.smap   # and what the derivation's numbers do not say: the tilt's room, the exit's reach
+            top = None if smap.tilt_angle_at_full_scale_rad is None else round(math.degrees(smap.tilt_angle_at_full_scale_rad), 3)
+            report["map"] = {**found.best.derivation, "tilt_angle_at_full_scale_deg": top,
+                             "tilt_speed_budget": smap.tilt_speed_budget, "exit_reach": smap.exit_reach}
     from mca_cli.analysis.report import json_safe
 
     return json_safe(report)
@@ -397,9 +401,10 @@ def _write_map(out: Path, setup: Setup, found, washout_text: str) -> Path:
             "geometry_content_sha256": content_sha256(setup.geometry_path),
             "washout": out.name, "washout_sha256": hashlib.sha256(washout_text.encode("utf-8")).hexdigest(),
             "washout_content_sha256": mapping_sha256(yaml.safe_load(washout_text))}
-    from mca_cli.core.map_derivation import RULE
+    from mca_cli.core.map_derivation import rule_of
 
-    smap = replace(found.best.smap, name=f"{setup.geometry.name}-{found.washout.name}-derived", rule=RULE)
+    smap = replace(found.best.smap, name=f"{setup.geometry.name}-{found.washout.name}-derived",
+                   rule=rule_of(found.best.smap))
     with staged_file(path) as tmp:
         tmp.write_text("# Adaptive scale map derived by `mca tune --algorithm adaptive` for the tuned washout\n"
                        f"# {out.name} (docs/algorithm.md says how the map is derived).\n"

@@ -13,7 +13,7 @@ sampled at EXIT_TIMES, the legs' lengths at the pose so moved (the attitude as i
 The free response at a filter factor c is the one at c = 1, slowed by c: with all cut-offs
 divided by c, p(t) = a(t/c)·p + c·b(t/c)·v + c·d(t/c)·q (a, b, d the first row of exp(A·τ) at
 c = 1), so the coefficients are computed once per washout, in numpy, and the kernel's loop only
-multiplies (`exit_offsets`, `leg_exit_excursion`, plain Python that numba compiles where the
+multiplies (`exit_offsets`, `exit_look_up`, plain Python that numba compiles where the
 loop calls them: kernel.build_kernel).
 """
 
@@ -23,6 +23,7 @@ import math
 
 import numpy as np
 
+from mca_cli.core.high_level import in_safe_box
 from mca_cli.core.kinematics import joint_and_leg
 
 # The times [× 1/ω, ω the translation cut-off at c = 1] the free response is sampled at: dense
@@ -74,17 +75,31 @@ def exit_offsets(prm, at, ts, ct, out):
 
 
 def leg_exit_excursion(rot, pos, plat, base, h0, i, offsets, lmid, inv_half):
-    """Leg i's largest |e| now and over the exit's free response (`exit_offsets`): its length
-    |l_i + Δp_k| with the attitude as it is (rot: `kinematics.rotation_of`, pos the MRP's
-    displacement [m]). Exact, not linearised: a corner's exit moves a small platform by a share of
-    its legs' length. The largest |length − l_mid| is at the longest or the shortest length."""
+    """Leg i's e of the largest |e| now and over the exit's free response (`exit_offsets`), with its
+    sign (the side of mid-stroke it is on): its length |l_i + Δp_k| with the attitude as it is
+    (rot: `kinematics.rotation_of`, pos the MRP's displacement [m]). Exact, not linearised: a
+    corner's exit moves a small platform by a share of its legs' length. The largest
+    |length − l_mid| is at the longest or the shortest length."""
     _, _, _, l0, l1, l2 = joint_and_leg(rot, pos, plat, base, h0, i)
     longest = shortest = l0 * l0 + l1 * l1 + l2 * l2
     for k in range(N_EXIT):
         x0, x1, x2 = l0 + offsets[k, 0], l1 + offsets[k, 1], l2 + offsets[k, 2]
         sq = x0 * x0 + x1 * x1 + x2 * x2
         longest, shortest = max(longest, sq), min(shortest, sq)
-    return max(math.sqrt(longest) - lmid, lmid - math.sqrt(shortest)) * inv_half
+    out, back = (math.sqrt(longest) - lmid) * inv_half, (math.sqrt(shortest) - lmid) * inv_half
+    return out if out >= -back else back
 
 
-STEPS = (exit_offsets, leg_exit_excursion)
+def exit_look_up(rot, pos, plat, base, h0, i, offsets, reach, ae, toward, ld, lmid, inv_half, inv_vmax, lut):
+    """Where the map looks leg i up, (|e|, v toward the nearer limit / v_max): at the largest |e| now
+    and over the exit (`leg_exit_excursion`), its velocity taken toward the limit of that side, so a
+    leg the exit carries past mid-stroke is seen moving toward or away from the limit it goes to.
+    A leg whose |e| plus the exit's bound `reach` stays in the safe box (lut: high_level's look-up
+    constants) with either sign of its velocity keeps (ae, toward): the look-up gives 1 for both."""
+    if in_safe_box(ae + reach, toward, lut) and in_safe_box(ae + reach, -toward, lut):
+        return ae, toward
+    e = leg_exit_excursion(rot, pos, plat, base, h0, i, offsets, lmid, inv_half)
+    return abs(e), (ld * inv_vmax if e >= 0.0 else -ld * inv_vmax)
+
+
+STEPS = (exit_offsets, leg_exit_excursion, exit_look_up)

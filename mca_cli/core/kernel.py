@@ -19,7 +19,7 @@ import math
 from mca_cli import conventions
 from mca_cli.conventions import G, body_rate
 from mca_cli.core import exit_reach, filters, high_level, kinematics, release
-from mca_cli.core.exit_reach import N_EXIT, exit_offsets, leg_exit_excursion
+from mca_cli.core.exit_reach import N_EXIT, exit_look_up, exit_offsets
 from mca_cli.core.filters import (rotation_coeffs, rotation_path, tilt_coeffs, tilt_path,
                                   translation_coeffs, translation_path)
 from mca_cli.core.high_level import (NO_FACTORS, NO_LEG, SAFE_FACTORS, factor_update, in_safe_box,
@@ -308,18 +308,18 @@ def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
             length[k, i] = li
             ldot[k, i] = ld
             ae, toward = leg_excursion(li, ld, lmid, inv_half, inv_vmax)
-            # the map reads the exit's reach where its bound could leave the safe box
-            ae_map = ae
-            if exits and not in_safe_box(ae + reach, toward, lut):
-                ae_map = leg_exit_excursion(rot, pos, plat, base, h0, i, offsets, lmid, inv_half)
+            ae_map, toward_map = ae, toward   # the map reads the exit's reach where it could matter
+            if exits:
+                ae_map, toward_map = exit_look_up(rot, pos, plat, base, h0, i, offsets, reach, ae, toward, ld,
+                                                  lmid, inv_half, inv_vmax, lut)
             # The look-up called here, not from a step function: numba passes the map's
             # arrays on to a call in a branch only with reference counting (2× the time).
             if not adapt:
                 fac_i = NO_FACTORS
-            elif in_safe_box(ae_map, toward, lut):
+            elif in_safe_box(ae_map, toward_map, lut):
                 fac_i = SAFE_FACTORS
             else:
-                fac_i = interpolate(ae_map, toward, map_e, map_v, map_s, map_f, lut[0], lut[1])
+                fac_i = interpolate(ae_map, toward_map, map_e, map_v, map_s, map_f, lut[0], lut[1])
             sel = select_leg(sel, i, ae, fac_i, adapt)
         scale[k], ffac[k], crit[k] = s, c, sel[4]
         if adapt:

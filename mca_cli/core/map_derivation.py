@@ -47,9 +47,14 @@ RULE = ("derived for the geometry and the washout (docs/algorithm.md): the tilt 
         "floor where the washout's worst case (soft limits times the L1 norms of the paths) fits the stroke; "
         "the trigger corridor calibrated on worst-case manoeuvres and chosen for fidelity. The factor is 1 "
         "while the predicted excursion e + v^2/(2 a_stop)/(stroke/2) stays below trigger and |v|/v_max below "
-        "velocity_trigger, and falls linearly to its floor where either reaches full (resp. 1); e is the larger "
-        "of the leg's |e| and the exit's reach, the |e| the translation path's stored motion would take it to "
-        "if its input vanished (exit_reach).")
+        "velocity_trigger, and falls linearly to its floor where either reaches full (resp. 1).")
+REACH_RULE = (" With exit_reach, e is the larger of the leg's |e| and the |e| the translation path's stored motion "
+              "would take it to if its input vanished, and v is taken toward the limit on that side.")
+
+
+def rule_of(smap: ScaleMap) -> str:
+    """The rule text of a derived map: RULE, and what the exit's reach changes where it has it."""
+    return RULE + (REACH_RULE if smap.exit_reach else "")
 TILT_RESERVE = 0.2   # of every leg's half-stroke kept free of the held tilt
 TOKEN_FLOOR = 0.1    # below this scale floor the platform can give only a token cue
 MIN_FLOOR = 0.02     # below this no map is offered: 2 % of the cue is no cue

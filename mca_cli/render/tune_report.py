@@ -61,10 +61,16 @@ def tune_markdown(report: dict) -> str:
         lines += _side_lines(report["holdout"], "Held-out drives (not seen by the search)")
     if report.get("map"):
         m = report["map"]
+        tilt = f"tilt limit {m['tilt_angle_limit_deg']}°"
+        if m.get("tilt_angle_at_full_scale_deg") is not None:
+            tilt += f" at the floor, {m['tilt_angle_at_full_scale_deg']}° at a factor of 1"
+        if m.get("tilt_speed_budget") is not None:
+            tilt += f", its rate beyond the limit within |v|/v_max {m['tilt_speed_budget']:.3f}"
+        reach = "; each leg looked up with its exit's reach" if m.get("exit_reach") else ""
         lines += ["## The map derived for the tuned washout", "",
                   f"Scale floor {m['scale_floor']}, trigger {m['trigger']} (full {m['full']}), velocity trigger "
-                  f"{m['velocity_trigger']}, tilt limit {m['tilt_angle_limit_deg']}°; battery worst case |e| "
-                  f"{m['battery_max_excursion']}, |v|/v_max {m['battery_max_velocity_ratio']}.", ""]
+                  f"{m['velocity_trigger']}, {tilt}{reach}; battery worst case |e| "
+                  f"{m['battery_max_excursion']}, |v|/v_max {m['battery_max_velocity_ratio']} (docs/algorithm.md).", ""]
     lines += ["cue cost: docs/fidelity.md; viol.: length + velocity violating samples; uniform worst case: every "
               "input scale times the uniform factor; docs/tuning.md says how the search works.", ""]
     return "\n".join(lines)
