@@ -241,19 +241,33 @@ def budget_share(geometry, position, velocity, euler, euler_rate, tilt, floor_ti
     return float(np.clip(share.min(), 0.0, 1.0))
 
 
+_EXIT_FLOWS: dict = {}
+
+
+def _exit_flows(a: np.ndarray, c: float, w_radps: float) -> np.ndarray:
+    """exp(A·t) at the times t = c·EXIT_TIMES/w, (N_EXIT, 3, 3), by scipy; kept per filter (the
+    factor stays at one value for long stretches of a drive)."""
+    from scipy.linalg import expm
+
+    key = a.tobytes()
+    if key not in _EXIT_FLOWS:
+        if len(_EXIT_FLOWS) > 4096:
+            _EXIT_FLOWS.clear()
+        _EXIT_FLOWS[key] = expm(a[None, :, :] * (c * np.asarray(EXIT_TIMES) / w_radps)[:, None, None])
+    return _EXIT_FLOWS[key]
+
+
 def exit_reach(system, x_t, legs, lengths, geometry, w_radps) -> np.ndarray:
     """Each leg's e of the largest |e| now and over the free response of the translation states
     x_t (q, p, v per axis) with the input gone, with its sign: exp(A·t)·x at the times
     EXIT_TIMES/w of the factor-1 filter, at the filter factor c at t = c·EXIT_TIMES/w (w the
     cut-off at c = 1; faster for c < 1), by scipy in the filter's own time (the kernel scales the
     states instead); the legs' lengths with the MRP so moved and the attitude as it is."""
-    from scipy.linalg import expm
-
     a = system[0]
     c = w_radps / math.sqrt(-a[2, 1])   # the filter factor: the cut-off in use is w/c
     reach = normalised_excursion(lengths, geometry)
-    for t in EXIT_TIMES:
-        dp = (expm(a * (c * t / w_radps)) @ x_t.T).T[:, 1] - x_t[:, 1]
+    for flow in _exit_flows(a, c, w_radps):
+        dp = (flow @ x_t.T).T[:, 1] - x_t[:, 1]
         e = normalised_excursion(np.linalg.norm(legs + dp, axis=1), geometry)
         reach = np.where(np.abs(e) > np.abs(reach), e, reach)
     return reach
