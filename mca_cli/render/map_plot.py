@@ -86,6 +86,9 @@ def plot_map(path: Path, smap, *, dpi: int = 120, title: str | None = None) -> N
     vel = np.asarray(smap.velocity)[inner]
     scale, filt = smap.scale[:, inner], smap.filter[:, inner]
     note = _edge_note(smap, inner)
+    if getattr(smap, "exit_reach", False):   # what the excursion axis is for such a map
+        note = ((note + " ") if note else "") + ("Each leg is looked up at the larger of its |e| and its exit's "
+                                                 "reach (docs/algorithm.md).")
     fig = plt.figure(figsize=(13, 5.6 if note else 5.4))
     e, v = np.meshgrid(smap.excursion, vel, indexing="ij")
     vlabel = "velocity toward limit v/v_max [-]"
