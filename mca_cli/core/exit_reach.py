@@ -20,6 +20,7 @@ loop calls them: kernel.build_kernel).
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 
@@ -48,13 +49,16 @@ def _expm(m: np.ndarray) -> np.ndarray:
     return out
 
 
+@lru_cache(maxsize=64)
 def exit_coefficients(w_radps: float, zeta: float, wb_radps: float) -> np.ndarray:
     """(N_EXIT·3,) the rows (a − 1, b, d) of the translation path's free response at c = 1,
     p(τ_k) − p = (a − 1)·p + b·v + d·q, for its cut-off w, damping zeta and first-order corner wb
     [rad/s] (states as the kernel's: q̇ = −wb·q, p̈ = −wb·q − w²·p − 2ζw·ṗ once the input is 0)."""
     a = np.array([[0.0, 1.0, 0.0], [-w_radps ** 2, -2.0 * zeta * w_radps, -wb_radps], [0.0, 0.0, -wb_radps]])
     rows = [_expm(a * (t / w_radps))[0] - (1.0, 0.0, 0.0) for t in EXIT_TIMES]
-    return np.concatenate(rows)
+    out = np.concatenate(rows)
+    out.setflags(write=False)   # kept per washout (lru_cache): copied into each engine's parameters
+    return out
 
 
 def exit_offsets(prm, at, ts, ct, out):

@@ -50,11 +50,6 @@ RULE = ("derived for the geometry and the washout (docs/algorithm.md): the tilt 
         "velocity_trigger, and falls linearly to its floor where either reaches full (resp. 1).")
 REACH_RULE = (" With exit_reach, e is the larger of the leg's |e| and the |e| the translation path's stored motion "
               "would take it to if its input vanished, and v is taken toward the limit on that side.")
-
-
-def rule_of(smap: ScaleMap) -> str:
-    """The rule text of a derived map: RULE, and what the exit's reach changes where it has it."""
-    return RULE + (REACH_RULE if smap.exit_reach else "")
 TILT_RESERVE = 0.2   # of every leg's half-stroke kept free of the held tilt
 TOKEN_FLOOR = 0.1    # below this scale floor the platform can give only a token cue
 MIN_FLOOR = 0.02     # below this no map is offered: 2 % of the cue is no cue
@@ -67,6 +62,11 @@ SCORE_TOLERANCE = 0.002
 MIN_TILT_RATE_DEGPS = 0.1
 MIN_TRANSLATION_LIMIT_MPS2 = 0.01
 MIN_ROTATION_LIMIT_DEGPS = 0.1
+
+
+def rule_of(smap: ScaleMap) -> str:
+    """The rule text of a derived map: RULE, and what the exit's reach changes where it has it."""
+    return RULE + (REACH_RULE if smap.exit_reach else "")
 
 
 @dataclass(frozen=True)
