@@ -10,8 +10,8 @@ reads, per leg, the larger of its excursion and the largest excursion of the fre
 the translation path's present state (position, velocity, first-order state; the input gone),
 sampled at EXIT_TIMES, the legs' lengths at the pose so moved (the attitude as it is).
 
-The free response at a filter factor c is the one at c = 1, slowed by c: with all cut-offs
-divided by c, p(t) = a(t/c)·p + c·b(t/c)·v + c·d(t/c)·q (a, b, d the first row of exp(A·τ) at
+The free response at a filter factor c is the one at c = 1 with its time scaled by c (faster for
+c < 1): with all cut-offs divided by c, p(t) = a(t/c)·p + c·b(t/c)·v + c·d(t/c)·q (a, b, d the first row of exp(A·τ) at
 c = 1), so the coefficients are computed once per washout, in numpy, and the kernel's loop only
 multiplies (`exit_offsets`, `exit_look_up`, plain Python that numba compiles where the
 loop calls them: kernel.build_kernel).
@@ -28,8 +28,8 @@ from mca_cli.core.high_level import in_safe_box
 from mca_cli.core.kinematics import joint_and_leg
 
 # The times [× 1/ω, ω the translation cut-off at c = 1] the free response is sampled at: dense
-# around its extreme (1–2.5/ω for the damping of a washout), out to where the first-order corner
-# has brought the position back.
+# where its extreme lies (1–4/ω in the tests' held inputs, damping 1), out to where the first-order
+# corner has brought the position back.
 EXIT_TIMES = (0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 2.5, 3.0, 4.0, 6.0, 9.0)
 N_EXIT = len(EXIT_TIMES)
 
