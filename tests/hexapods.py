@@ -147,3 +147,33 @@ def chained_drive(rng, pieces, n_pieces: int = 6, rate_hz: float = 100.0):
         acc.append(gap)
         om.append(gap)
     return np.concatenate(acc), np.concatenate(om)
+
+
+def outside(geo, block, rate_hz):
+    """(length, velocity) samples of a block outside the geometry's limits, from the pose: lengths
+    by the independent IK, velocities by differences of those lengths."""
+    lengths = leg_lengths_independent(geo, block.pose)
+    n_len = int(np.count_nonzero(((lengths > geo.max_length_m) | (lengths < geo.min_length_m)).any(axis=1)))
+    speed = np.abs(np.diff(lengths, axis=0)) * rate_hz
+    n_vel = int(np.count_nonzero((speed > geo.max_velocity_mps).any(axis=1)))
+    return n_len, n_vel
+
+
+def unseen_drives(root) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """{name: (acc, om)} at 100 Hz: drives other than the map derivation's battery, for checking a
+    derived map's limits (the severe drives, two hard QSS laps of the repository root's race
+    lines, two minutes of a held 2 g braking corner, two Monza laps in a row at 1.3 g)."""
+    from tracklap import CarLimits, lap_drive   # sample_drives/, on the tests' path
+
+    out = severe_drives(100.0, seed=7)
+    for line, mu in (("Spielberg", 1.75), ("Monza", 1.0)):
+        d = lap_drive(root / "sample_drives" / "racelines" / f"{line}.csv", CarLimits(mu=mu), 100.0)
+        out[f"{line} {mu:g} g"] = (d.accel_mps2, d.omega_radps)
+    n = 120 * 100  # inputs held at the soft limits for two minutes: braking in a 2 g corner
+    acc = np.zeros((n, 3))
+    acc[100:, 0], acc[100:, 1] = -2.0 * G, 2.0 * G
+    out["held 2 g braking corner"] = (acc, np.zeros((n, 3)))
+    # two hard laps in a row: the factor given back between them meets the second one
+    d = lap_drive(root / "sample_drives" / "racelines" / "Monza.csv", CarLimits(mu=1.3), 100.0, laps=2)
+    out["Monza 1.3 g, two laps"] = (d.accel_mps2, d.omega_radps)
+    return out

@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from hexapods import chained_drive, hexapod_mapping, leg_lengths_independent, random_hexapod, severe_drives
+from hexapods import (chained_drive, hexapod_mapping, leg_lengths_independent, outside, random_hexapod, severe_drives,
+                      unseen_drives)
 from road_drives import judge, road_drives
 from mca_cli.cli import main
 from mca_cli.commands.pipeline import run
@@ -31,7 +32,6 @@ from mca_cli.core.map_lookup import limit_paths
 from mca_cli.errors import InputError
 from mca_cli.io.drive import read_drive
 from mca_cli.io.resample import resample_drive
-from tracklap import CarLimits, lap_drive
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -41,14 +41,6 @@ def setup():
     return load_setup()
 
 
-def outside(geo, block, rate_hz):
-    """(length, velocity) samples outside the limits, from the pose: lengths by the independent
-    IK, velocities by central differences of those lengths."""
-    lengths = leg_lengths_independent(geo, block.pose)
-    n_len = int(np.count_nonzero(((lengths > geo.max_length_m) | (lengths < geo.min_length_m)).any(axis=1)))
-    speed = np.abs(np.diff(lengths, axis=0)) * rate_hz
-    n_vel = int(np.count_nonzero((speed > geo.max_velocity_mps).any(axis=1)))
-    return n_len, n_vel
 
 
 def test_translation_bound_is_reached_by_its_worst_input(setup):
@@ -101,18 +93,7 @@ DRIVE_SEEDS = [11, 12, 13]
 
 @pytest.fixture(scope="module")
 def test_drives():
-    out = severe_drives(100.0, seed=7)
-    for line, mu in (("Spielberg", 1.75), ("Monza", 1.0)):
-        d = lap_drive(ROOT / "sample_drives" / "racelines" / f"{line}.csv", CarLimits(mu=mu), 100.0)
-        out[f"{line} {mu:g} g"] = (d.accel_mps2, d.omega_radps)
-    n = 120 * 100  # inputs held at the soft limits for two minutes: braking in a 2 g corner
-    acc = np.zeros((n, 3))
-    acc[100:, 0], acc[100:, 1] = -2.0 * G, 2.0 * G
-    out["held 2 g braking corner"] = (acc, np.zeros((n, 3)))
-    # two hard laps in a row: the factor given back between them meets the second one
-    d = lap_drive(ROOT / "sample_drives" / "racelines" / "Monza.csv", CarLimits(mu=1.3), 100.0, laps=2)
-    out["Monza 1.3 g, two laps"] = (d.accel_mps2, d.omega_radps)
-    return out
+    return unseen_drives(ROOT)
 
 
 @pytest.fixture(scope="module")
@@ -194,35 +175,8 @@ def test_road_drives_of_random_hexapods_keep_the_sensitive_tuning(setup, family)
     assert judged >= 10 and lowered >= 3, (judged, lowered)
 
 
-def test_slow_actuators_keep_their_velocity_on_real_drives(setup):
-    """The shipped platform on 0.12 m/s actuators (a quarter of its own), with the map derived for
-    it, on the Monza lap and the kart drive: no sample leaves a limit. A factor that falls fast on
-    a held input is nearly a step of the high-passed input, whose velocity on slow actuators is a
-    large share of max_velocity: at 5 per second instead of the default 2 these drives left
-    max_velocity by up to 17 % (docs/algorithm.md, "One loop", step 6)."""
-    geo = replace(setup.geometry, max_velocity_mps=0.12)
-    smap, _ = derive_map(geo, setup.washout)
-    for name in ("monza_qss_lap.csv", "krp_kart_essay.csv"):
-        d = resample_drive(read_drive(ROOT / "sample_drives" / name), setup.washout.rate_hz)
-        block = Engine(geo, setup.washout, smap, adaptive=True).step_block(d.accel_mps2, d.omega_radps)
-        assert outside(geo, block, setup.washout.rate_hz) == (0, 0), name
 
 
-def test_wide_and_compact_platforms(setup, test_drives):
-    """The two shapes the old fixed map failed on: a wide platform (1 m radius on 0.3 m of
-    stroke) and a compact rig (0.12 m of stroke); and a wide-spread platform with fast
-    actuators (joints spread 37° on both rings, 0.74 m/s) on a 1.6 g lap besides."""
-    rng = np.random.default_rng(5)
-    lap = lap_drive(ROOT / "sample_drives" / "racelines" / "Spielberg.csv", CarLimits(mu=1.6), 100.0)
-    drives = {**test_drives, "Spielberg 1.6 g": (lap.accel_mps2, lap.omega_radps)}
-    for fixed in ({"stroke": 0.3, "base_radius": 1.0, "platform_ratio": 1.0},
-                  {"stroke": 0.12, "base_radius": 0.5, "platform_ratio": 0.6},
-                  {"base_spread": 37.0, "platform_spread": 37.0, "max_velocity": 0.74}):
-        geo = random_hexapod(rng, **fixed)
-        smap, _ = derive_map(geo, setup.washout)
-        for name, (acc, om) in drives.items():
-            block = Engine(geo, setup.washout, smap, adaptive=True).step_block(acc, om)
-            assert outside(geo, block, 100.0) == (0, 0), (fixed, name)
 
 
 def test_actuators_too_slow_for_any_cue_get_no_map(setup):
@@ -246,28 +200,6 @@ def test_actuators_too_slow_for_any_cue_get_no_map(setup):
     assert np.allclose(back.rotation_limit_radps, lim.rotation_radps, rtol=1e-2)
 
 
-def test_token_platform_is_named_and_impossible_one_refused(tmp_path):
-    import yaml
-
-    tiny = hexapod_mapping(np.random.default_rng(0), stroke=0.1, max_velocity=0.3, base_radius=1.0, platform_ratio=0.8)
-    (tmp_path / "tiny.yaml").write_text(yaml.safe_dump(tiny))
-    import subprocess
-    import sys
-
-    res = subprocess.run([sys.executable, "-m", "mca_cli", "map", "generate", "--geometry", str(tmp_path / "tiny.yaml"),
-                          "--out", str(tmp_path / "tiny_map.yaml"), "-q"], capture_output=True, text=True, timeout=300)
-    assert res.returncode == 0, res.stderr
-    assert "token cue" in res.stderr and res.stderr.count("\n") == 1   # -q: the warning alone, no progress
-    assert (tmp_path / "tiny_map.yaml").exists()
-    # a well-conditioned platform (legs of about 1 m) with 1 cm of stroke: it holds no tilt
-    flat = hexapod_mapping(np.random.default_rng(0), stroke=0.01, base_radius=1.0, platform_ratio=0.8,
-                           leg_over_stroke=100)
-    (tmp_path / "flat.yaml").write_text(yaml.safe_dump(flat))
-    res = subprocess.run([sys.executable, "-m", "mca_cli", "map", "generate", "--geometry", str(tmp_path / "flat.yaml"),
-                          "--out", str(tmp_path / "flat_map.yaml")], capture_output=True, text=True, timeout=300)
-    assert res.returncode == 2
-    assert res.stderr.startswith("mca: error:") and "no safe map" in res.stderr and res.stderr.count("\n") == 1
-    assert not (tmp_path / "flat_map.yaml").exists()
 
 
 def test_map_for_another_geometry_or_washout_warns_once(tmp_path, capsys):
