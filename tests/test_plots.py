@@ -531,3 +531,25 @@ def test_dollar_signs_in_a_title_or_a_file_name_are_drawn_as_written(tmp_path):
     assert main(["replay", str(log), "--out", str(tmp_path / "o"), "--title", "$x^$ and $\\b$", "-q"]) == 0
     assert main(["compare", str(log), "--out", str(tmp_path / "c"), "-q", "--no-html"]) == 0
     assert (tmp_path / "o" / "actuators.png").stat().st_size > 0 and (tmp_path / "c" / "figure5.png").exists()
+
+
+def test_the_velocity_limit_is_labelled_to_three_digits(tmp_path, monkeypatch):
+    """A geometry given with many digits (max_velocity 0.36927667 m/s) is labelled as the limit
+    lines are annotated: to three significant digits, ±0.369."""
+    from dataclasses import replace
+
+    from mca_cli.config.loaded_setup import load_setup
+    from mca_cli.render import timeplots
+    from mca_cli.render.figuredata import replay_reducer
+
+    geometry = replace(load_setup().geometry, max_velocity_mps=0.36927667307297224)
+    style = FigureStyle(dpi=40)
+    n = 2000
+    red = replay_reducer(geometry, n, 100.0, True, 1.0, style, mode="restore")
+    red.add(np.arange(n) / 100.0, np.column_stack([np.full((n, 6), geometry.mid_length_m), np.zeros((n, 6)), np.ones(n)]))
+    data = red.finish()
+    drawn = {}
+    monkeypatch.setattr(timeplots, "save", lambda fig, path, style, also_png=None: drawn.update(fig=fig))
+    timeplots.plot_actuators(tmp_path / "a.png", data, geometry, title="t", adaptive=True, style=style)
+    labels = [ax.get_ylabel() for ax in drawn["fig"].axes]
+    assert "velocity [m/s]\n(limit ±0.369)" in labels, labels

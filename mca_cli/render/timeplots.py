@@ -231,7 +231,7 @@ def plot_actuators(path: Path, data: FigureData, geometry, *, title: str, adapti
     over[0].set_ylabel("actuator length [m]")
     over[0].set_title(title, y=TITLE_Y, pad=16 if data.zooms else 6)
     draw_vel(over[1], t, vel)
-    over[1].set_ylabel(f"velocity [m/s]\n(limit ±{vmax:g})")
+    over[1].set_ylabel(f"velocity [m/s]\n(limit ±{vmax:.3g})")
     if adaptive:
         over[2].plot(t, y[:, 12], color="k", lw=1.2, label="scale factor")
         over[2].set_ylim(0, 1.05)
@@ -278,7 +278,7 @@ def plot_actuator_multiples(path: Path, data: FigureData, geometry, report, *, t
         _ylim_with(axv, y[:, 6:12], -vmax, vmax)
         axv.set_ylabel(f"l̇{i + 1} [m/s]")
         axv.set_title(f"l̇{i + 1}: max |v| {float(np.nanmax(np.abs(vi))) if vi.size else 0.0:.2f} m/s, "
-                      f"{vv[i].samples} samples over ±{vmax:g} m/s", fontsize=8, loc="left")
+                      f"{vv[i].samples} samples over ±{vmax:.3g} m/s", fontsize=8, loc="left")
         for ax in (axl, axv):
             ax.grid(alpha=0.3)
     for ax in axes[-1]:
