@@ -16,6 +16,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from mca_cli.analysis.drive_score import score_drive
+from mca_cli.cli import main
 from mca_cli.commands.pipeline import run
 from mca_cli.commands.tune import TuneOptions, tune, worst_case_tune
 from mca_cli.config.cost import DEFAULT_COST
@@ -106,6 +107,10 @@ def test_free_names_and_prefixes():
         "tilt.cutoff_hz", "rotation.scale.roll", "rotation.scale.pitch", "rotation.scale.yaw")
     with pytest.raises(InputError, match="unknown parameter 'tilt.cut'"):
         space.subset(["tilt.cut"])
+    # a name nearly right is answered with the names meant, and every name is listed
+    with pytest.raises(InputError, match="did you mean tilt.rate_limit_degps") as err:
+        space.subset(["tilt.rate_limit"])
+    assert all(name in str(err.value) for name in TUNABLE) and err.value.source is None
 
 
 @pytest.mark.parametrize("entry, message", [
@@ -293,3 +298,51 @@ def test_the_tune_report_names_the_maps_tilt_room_and_exit_reach():
     plain = tune_markdown(dict(report, map=dict(derived, tilt_angle_at_full_scale_deg=None, tilt_speed_budget=None,
                                                 exit_reach=False)))
     assert "tilt limit 9.608°;" in plain and "exit's reach" not in plain
+
+
+def test_the_report_says_which_washout_and_how_to_replay_it(setup, drive_files, tmp_path, capsys):
+    """tune.md names the washout it describes and the replay that uses it; that replay, run as
+    written, costs what tune.md says the tuned washout costs on the drive."""
+    train, _ = drive_files
+    out = tmp_path / "a.yaml"
+    o = tune(train[:1], out, options=TuneOptions(evaluations=15, seed=3, free="tilt.scale"))
+    md = (tmp_path / "tune.md").read_text()
+    assert md.startswith("# mca tune — classical: a.yaml")
+    command = "mca replay DRIVE.csv --algorithm classical --washout a.yaml"
+    assert command in md and "replay with: mca replay DRIVE --algorithm classical --washout " + str(out) in o.message
+    argv = command.split()[1:]
+    argv[1] = str(train[0])
+    argv[argv.index("a.yaml")] = str(out)
+    assert main(argv + ["--out", str(tmp_path / "r"), "-q"]) == 0
+    assert "derived for another washout" not in capsys.readouterr().err   # classical reads no map
+    replayed = json.loads((tmp_path / "r" / "report.json").read_text())["cost"]["per_second"]
+    written = o.result["training"]["per_drive"]["after"][0]["cost_per_s"]
+    assert replayed == pytest.approx(written, rel=1e-9)
+
+
+def test_a_budget_that_beats_nothing_says_so(drive_files, tmp_path):
+    """A budget too small for the search to find anything better than its start: the washout is
+    written (it is the start, feasible) with a warning, and tune.md says so in bold."""
+    from mca_cli.errors import MCAWarning
+
+    with pytest.warns(MCAWarning, match="no candidate beat the start"):
+        o = tune(drive_files[0][:1], tmp_path / "w.yaml", options=TuneOptions(evaluations=2, free="tilt.scale"))
+    assert o.result["search"]["improved"] is False
+    assert "**No candidate beat the start" in (tmp_path / "tune.md").read_text()
+
+
+@pytest.mark.parametrize("where", ["tuned", "tuned/", "tuned.txt"])
+def test_out_must_name_a_yaml_file(drive_files, tmp_path, where):
+    with pytest.raises(InputError, match="ending in .yaml"):
+        tune(drive_files[0], str(tmp_path / where), options=TuneOptions(free="scale"))
+    assert not list(tmp_path.iterdir())
+
+
+def test_a_held_out_drive_the_search_sees_is_refused(drive_files, tmp_path):
+    train, _ = drive_files
+    link = tmp_path / "same.csv"
+    link.symlink_to(train[0])
+    for held in (train[0], link):
+        with pytest.raises(InputError, match="is also a training drive"):
+            tune(train, tmp_path / "w.yaml", options=TuneOptions(free="scale"), holdout=[held])
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["same.csv"]

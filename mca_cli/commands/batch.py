@@ -61,7 +61,7 @@ def batch(drives: str | Path | list, out: str | Path, *, command: str = "replay"
     setup.check_preview([algorithm] if command == "replay" else [])
     out = Path(out)
     check_out_dir(out)
-    loaded = setup.load()
+    loaded = setup.load(uses_map=not (command == "replay" and algorithm == "classical"))
     specs = drive_specs(drives, profile)
     files = [s.log for s in specs]
     rows = run_batch(loaded, files, out, command=command, algorithm=algorithm, profiles=[s.profile for s in specs],

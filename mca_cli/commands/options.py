@@ -68,10 +68,12 @@ class SetupOptions:
             raise InputError(None, "--mode", f"expected one of {', '.join(MODES)}, got {mode!r}")
         object.__setattr__(self, "mode", mode)
 
-    def load(self, *, mode: str | None = None) -> Setup:
-        """The loaded, validated setup; `mode`: forced by the command (run-in latches)."""
+    def load(self, *, mode: str | None = None, uses_map: bool = True) -> Setup:
+        """The loaded, validated setup; `mode`: forced by the command (run-in latches); uses_map
+        False: the run reads nothing of the map (classical), so no warning on whether it fits."""
         return load_setup(self.geometry, self.washout, self.scale_map, self.params, self.rate_hz,
-                          mode or self.mode, self.force_params, self.cost, self.preview_s, self.preview_error)
+                          mode or self.mode, self.force_params, self.cost, self.preview_s, self.preview_error,
+                          uses_map=uses_map)
 
     def check_preview(self, algorithms) -> None:
         """--preview and --preview-error set the model-predictive controller's preview: given for

@@ -25,7 +25,7 @@ def replay(drive: str | Path, out: str | Path, *, algorithm: str = DEFAULT_ALGOR
     algorithm = check_algorithm(getattr(algorithm, "value", algorithm))
     setup.check_preview([algorithm])
     check_out_dir(out)
-    loaded = setup.load()
+    loaded = setup.load(uses_map=algorithm != "classical")
     from mca_cli.commands import head_start
     from mca_cli.render.plot_process import plot_worker
 

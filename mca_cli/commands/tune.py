@@ -106,14 +106,15 @@ def tune(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = Se
     from mca_cli.io.drive_spool import scratch_folder
     from mca_cli.io.outputs import check_out_file
 
-    out = check_out_file(Path(out))
-    setup = setup.only("tune", "geometry", "washout", "rate_hz", "cost").load()
+    out = check_out_file(_washout_file(out))
+    setup = setup.only("tune", "geometry", "washout", "rate_hz", "cost").load(uses_map=options.algorithm == "adaptive")
     if cutoff_shift != 1.0:
         setup = replace(setup, washout=shifted_cutoffs(setup.washout, cutoff_shift))
     algorithm, uniform_only = options.algorithm, options.uniform_only
     tspace = None if uniform_only else _space(options.space, options.free, setup.washout.rate_hz)
     train_specs = drive_specs(drives, profile)
     hold_specs = drive_specs(holdout, profile) if holdout else []
+    _refuse_seen(train_specs, hold_specs)
     # each drive read once into a spool that every evaluation replays (beside the output for a
     # cluster, whose workers read it there)
     with scratch_folder(out if scheduler else None) as scratch, \
@@ -136,7 +137,10 @@ def tune(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = Se
         report = tuning_report(setup, algorithm, tspace, uniform, found, tuned, train_x, held_x, ex,
                                budget={"budget_evaluations": options.budget, "budget_time_s": options.time_s,
                                        "seed": options.seed})
+    report["washout_file"] = out.name
+    report["replay"] = replay_command(Path(out.name), algorithm, "DRIVE.csv")
     _write(out, setup, algorithm, uniform, found, tuned, report, train_specs)
+    _warn_unimproved(report)
     tot = report["training"]["totals"]
     if uniform_only:
         msg = (f"worst-case factor {uniform.factor:.4f} over {len(train_specs)} drive(s), cue cost "
@@ -151,7 +155,59 @@ def tune(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = Se
         left = report["holdout"]["left_stroke"]
         msg += f"; held out x{_fmt(report['holdout']['cost_ratio_to_uniform'])}" + (
             f", left the limits on {', '.join(left)}" if left else ", all inside")
-    return Outcome(report, f"{msg} ({report['search']['evaluations']} evaluations) -> {out}")
+    return Outcome(report, f"{msg} ({report['search']['evaluations']} evaluations) -> {out}; replay with: "
+                   + replay_command(out, algorithm, "DRIVE"))
+
+
+def replay_command(out: Path, algorithm: str, drive: str) -> str:
+    """The `mca replay` of a drive with the washout `mca tune` wrote (and for adaptive its map)."""
+    if algorithm == "adaptive":
+        return f"mca replay {drive} --washout {out} --map {map_file(out)}"
+    return f"mca replay {drive} --algorithm classical --washout {out}"
+
+
+def map_file(out: Path) -> Path:
+    """Where `mca tune --algorithm adaptive` writes the map derived for the washout `out`."""
+    return out.with_name(out.stem + ".map.yaml")
+
+
+def _washout_file(out) -> Path:
+    """--out as the tuned washout's file: a YAML file name (a folder, or a name without the suffix,
+    would take the washout and put the reports beside it in the folder above)."""
+    if Path(out).suffix.lower() not in (".yaml", ".yml") or str(out).endswith(("/", "\\")):
+        raise InputError(str(out), "--out", "expected the tuned washout's file name, ending in .yaml (tune.md, "
+                         "tune.json and tune_convergence.png are written beside it)")
+    return Path(out)
+
+
+def _refuse_seen(train: list, held: list) -> None:
+    """InputError when a held-out drive is also a training drive (the same file, by any path):
+    its score would not say how the washout does on a drive the search did not see."""
+    def key(p: Path):
+        st = p.stat()
+        return st.st_dev, st.st_ino
+
+    seen = {key(s.log) for s in train}
+    for s in held:
+        if key(s.log) in seen:
+            raise InputError(str(s.log), "--holdout", "is also a training drive (expected drives the search "
+                             "does not see, so that their scores show how the washout does on new ones)")
+
+
+def _warn_unimproved(report: dict) -> None:
+    """A warning when the search's budget gave no candidate better than its start: the washout
+    written is the start (the uniform tuning for classical, the input washout for adaptive)."""
+    import warnings
+
+    from mca_cli.errors import MCAWarning
+
+    s, hist = report["search"], report["history"]
+    if not hist or s.get("improved", True):
+        return
+    ran = "no whole generation of the search" if not s.get("generations") else f"{s['generations']} generation(s)"
+    warnings.warn(MCAWarning(f"the budget ran {ran} ({s['evaluations']} evaluations) and no candidate "
+                             "beat the start: the washout written is the start; raise --evaluations or --time"),
+                  stacklevel=2)
 
 
 def _fmt(x) -> str:
@@ -325,7 +381,7 @@ def tuning_report(setup: Setup, algorithm: str, space: TuneSpace | None, uniform
         report["search"] = {"method": f"CMA-ES (cma {cma.__version__}) from the uniform tuning" if not adaptive
                             else f"CMA-ES (cma {cma.__version__}) from the input washout, a map derived per candidate",
                             "evaluations": len(s.trials), "generations": s.trials[-1].generation,
-                            "stopped": s.stopped, **budget}
+                            "improved": s.best.unit != s.trials[0].unit, "stopped": s.stopped, **budget}
         best = float("inf")
         history = []
         for t in s.trials:
@@ -396,7 +452,7 @@ def _write_map(out: Path, setup: Setup, found, washout_text: str) -> Path:
     from mca_cli.config.yamlio import content_sha256, file_sha256, mapping_sha256
     from mca_cli.io.outputs import staged_file
 
-    path = out.with_name(out.stem + ".map.yaml")
+    path = map_file(out)
     made = {"geometry": setup.geometry_path.name, "geometry_sha256": file_sha256(setup.geometry_path),
             "geometry_content_sha256": content_sha256(setup.geometry_path),
             "washout": out.name, "washout_sha256": hashlib.sha256(washout_text.encode("utf-8")).hexdigest(),

@@ -51,10 +51,12 @@ class Setup:
 def load_setup(geometry: Path | None = None, washout: Path | None = None, smap: Path | None = None,
                params: Path | None = None, rate_hz: float | None = None, mode: str | None = None,
                force_params: bool = False, cost: Path | None = None, preview_s: float | None = None,
-               preview_error: float | None = None) -> Setup:
+               preview_error: float | None = None, uses_map: bool = True) -> Setup:
     """Every file of a run loaded and validated; None: the shipped default (the cost: configs/cost.yaml).
     preview_s, preview_error: the model-predictive cueing's preview [s] and its error's growth
-    [m/s² per s of lead] (--preview, --preview-error), overriding the washout's `mpc` section."""
+    [m/s² per s of lead] (--preview, --preview-error), overriding the washout's `mpc` section.
+    uses_map: False for a run that reads nothing of the map (classical): no note on whether the
+    map fits the geometry and washout, which would warn of what the run does not use."""
     gp = Path(geometry) if geometry else defaults.geometry_path()
     wp = Path(washout) if washout else defaults.washout_path()
     mp = Path(smap) if smap else defaults.map_path()
@@ -77,21 +79,13 @@ def load_setup(geometry: Path | None = None, washout: Path | None = None, smap: 
     the_map = load_map(mp)
     lat = load_latched(params, geometry_path=gp, force=force_params) if params else None
     cp = Path(cost) if cost else defaults.cost_path()
-    notes = _input_notes(gp, wp, mp, the_map, lat, wash.adaptive.mode)
+    notes = _input_notes(gp, wp, mp, the_map if uses_map else None, lat, wash.adaptive.mode)
     return Setup(geo, wash, the_map, gp, wp, mp, lat, notes, load_cost(cp), cp)
 
 
-def _input_notes(gp: Path, wp: Path, mp: Path, the_map: ScaleMap, lat: Latched | None,
-                 mode: str) -> tuple[str, ...]:
-    """Mismatches worth a line in the report, though not an error: the map and the latched
-    factors are in normalised units, so they apply to any geometry, but were tuned on another;
-    a map derived in a mode that gives the factor back later than the run's `mode`."""
-    from mca_cli.config.yamlio import same_input
-
-    def other(path: Path, file_sha: str, content_sha: str) -> bool:
-        """The map records a file, and not this one (yamlio.same_input)."""
-        return bool(file_sha) and not same_input(path, file_sha, content_sha)
-
+def _map_notes(gp: Path, wp: Path, mp: Path, the_map: ScaleMap, mode: str, other) -> list[str]:
+    """The map's lines of `_input_notes`; other(path, file_sha, content_sha): the map records a
+    file, and not this one."""
     notes = []
     if other(gp, the_map.geometry_sha256, the_map.geometry_content_sha256):
         notes.append(f"map {mp.name} was generated from another geometry than {gp.name} "
@@ -104,6 +98,22 @@ def _input_notes(gp: Path, wp: Path, mp: Path, the_map: ScaleMap, lat: Latched |
         notes.append(f"map {mp.name} was derived in {derived} mode, and {mode} mode gives the factor back "
                      f"sooner than its battery was run with (derive one for {mode} mode with mca map generate, "
                      f"or run --mode {derived})")
+    return notes
+
+
+def _input_notes(gp: Path, wp: Path, mp: Path, the_map: ScaleMap | None, lat: Latched | None,
+                 mode: str) -> tuple[str, ...]:
+    """Mismatches worth a line in the report, though not an error: the map and the latched
+    factors are in normalised units, so they apply to any geometry, but were tuned on another;
+    a map derived in a mode that gives the factor back later than the run's `mode`. the_map None:
+    the run does not use the map (no note on it)."""
+    from mca_cli.config.yamlio import same_input
+
+    def other(path: Path, file_sha: str, content_sha: str) -> bool:
+        """The map records a file, and not this one (yamlio.same_input)."""
+        return bool(file_sha) and not same_input(path, file_sha, content_sha)
+
+    notes = [] if the_map is None else _map_notes(gp, wp, mp, the_map, mode, other)
     for line in notes:  # the user may mean it: a line on stderr, not an error
         warnings.warn(MCAWarning(line), stacklevel=3)
     if lat is not None:

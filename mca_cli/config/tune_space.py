@@ -81,11 +81,20 @@ class TuneSpace:
         for item in free:
             hits = [p for p in self.parameters if p.name == item or p.name.startswith(item + ".")]
             if not hits:
-                groups = sorted({n.rsplit(".", 1)[0] for n in self.names} | {n.split(".")[0] for n in self.names})
-                raise InputError(self.source, "--free", f"unknown parameter {item!r} (expected '{UNIFORM_SCALE}', a "
-                                 f"parameter of this space or a prefix of them: {', '.join(groups)})")
+                raise InputError(None, "--free", self._unknown(item))
             chosen += [p for p in hits if p not in chosen]
         return TuneSpace(tuple(p for p in self.parameters if p in chosen), self.source)
+
+    def _unknown(self, item: str) -> str:
+        """What --free says of a name that is neither a parameter nor a prefix of them: the nearest
+        names, and every name it takes."""
+        import difflib
+
+        groups = sorted({n.rsplit(".", 1)[0] for n in self.names} | {n.split(".")[0] for n in self.names})
+        near = difflib.get_close_matches(item, list(self.names) + groups, n=3, cutoff=0.6)
+        return (f"unknown parameter {item!r}" + (f"; did you mean {' or '.join(near)}?" if near else "")
+                + f" (expected '{UNIFORM_SCALE}', a parameter of the tune space: {', '.join(self.names)}; or a "
+                f"prefix of them at a dot: {', '.join(groups)})")
 
     def values_of(self, washout: WashoutConfig) -> dict[str, float]:
         """The space's parameters as the washout has them (YAML units)."""

@@ -15,12 +15,19 @@ def _value(x) -> str:
     return cell(x, significant=4) if x is not None else MISSING
 
 
-def _side_lines(side: dict, title: str) -> list[str]:
+def _labels(report: dict) -> dict:
+    """The configurations' names; with adaptive, the uniform worst case is the classical one."""
+    if report["algorithm"] == "adaptive":
+        return {**CONFIG_LABELS, "uniform": "uniform worst case (classical)"}
+    return CONFIG_LABELS
+
+
+def _side_lines(side: dict, title: str, labels: dict) -> list[str]:
     lines = [f"## {title}", "", "Totals over the drives (cue cost integrated over each drive and summed, per second "
              "of all of them, RMSE averaged):", ""]
     head = ["config", "cue cost", "cue cost [per s]", "length viol.", "velocity viol.", "max \\|e\\|",
             "f RMSE x,y [m/s²]"]
-    rows = [[CONFIG_LABELS[k], _value(t["cost"]), _value(t["cost_per_s"]), t["length_violation_samples"],
+    rows = [[labels[k], _value(t["cost"]), _value(t["cost_per_s"]), t["length_violation_samples"],
              t["velocity_violation_samples"], cell(t["max_excursion"]), cell(t["sf_rmse_mean_mps2"])]
             for k, t in side["totals"].items()]
     lines += table(head, rows)
@@ -34,7 +41,7 @@ def _side_lines(side: dict, title: str) -> list[str]:
             d = per[k][i]
             cells += [_value(d["cost_per_s"]), f"{d['length_violation_samples']}+{d['velocity_violation_samples']}"]
         rows.append(cells)
-    head = ["drive"] + [f"{CONFIG_LABELS[k]} {what}" for k in per for what in ("cost [per s]", "viol.")]
+    head = ["drive"] + [f"{labels[k]} {what}" for k in per for what in ("cost [per s]", "viol.")]
     lines += table(head, rows)
     if side["left_stroke"]:
         lines += ["", f"**The tuned washout leaves the limits on: {', '.join(side['left_stroke'])}.**"]
@@ -44,7 +51,9 @@ def _side_lines(side: dict, title: str) -> list[str]:
 def tune_markdown(report: dict) -> str:
     """tune.md: what was searched and how, the parameters, the training and held-out results."""
     s = report["search"]
-    lines = [f"# mca tune — {report['algorithm']}", "",
+    labels = _labels(report)
+    where = f": {report['washout_file']}" if report.get("washout_file") else ""
+    lines = [f"# mca tune — {report['algorithm']}{where}", "",
              f"Objective: {report['objective']}, summed over the training drives; constraint: no length or "
              f"velocity violation on any of them. Search: {s['method']}, {s['evaluations']} evaluations"
              + (f", stopped by {s['stopped']}" if s.get("stopped") else "") + ". Uniform worst-case factor "
@@ -53,12 +62,13 @@ def tune_markdown(report: dict) -> str:
     rows = [[p["name"], p["unit"], _value(p["low"]), _value(p["high"]), _value(p["before"]), _value(p["after"]),
              "yes" if p["free"] else "", p["at_bound"] or ""] for p in report["parameters"]]
     lines += table(head, rows)
-    lines += ["", ("At a bound: " + ", ".join(report["at_bound"]) + " (the space's bound, not the drives, "
-                   "stopped them: docs/tuning.md).") if report["at_bound"] else "No free parameter sits at a bound.",
-              ""]
-    lines += _side_lines(report["training"], "Training drives")
+    lines += ["", _bound_note(report), ""]
+    if s.get("improved") is False:
+        lines += [f"**No candidate beat the start in {s['evaluations']} evaluations: the washout written is the "
+                  "start. Raise --evaluations or --time.**", ""]
+    lines += _side_lines(report["training"], "Training drives", labels)
     if report.get("holdout"):
-        lines += _side_lines(report["holdout"], "Held-out drives (not seen by the search)")
+        lines += _side_lines(report["holdout"], "Held-out drives (not seen by the search)", labels)
     if report.get("map"):
         m = report["map"]
         tilt = f"tilt limit {m['tilt_angle_limit_deg']}°"
@@ -71,9 +81,31 @@ def tune_markdown(report: dict) -> str:
                   f"Scale floor {m['scale_floor']}, trigger {m['trigger']} (full {m['full']}), velocity trigger "
                   f"{m['velocity_trigger']}, {tilt}{reach}; battery worst case |e| "
                   f"{m['battery_max_excursion']}, |v|/v_max {m['battery_max_velocity_ratio']} (docs/algorithm.md).", ""]
-    lines += ["cue cost: docs/fidelity.md; viol.: length + velocity violating samples; uniform worst case: every "
-              "input scale times the uniform factor; docs/tuning.md says how the search works.", ""]
+    if report.get("replay"):
+        lines += ["## Using it", "", "Replay a drive with the tuned washout (from this folder):", "",
+                  f"    {report['replay']}", ""]
+    lines += ["cue cost: docs/fidelity.md; viol.: length + velocity violating samples; max \\|e\\|: the largest "
+              "actuator excursion, 1 at the stroke's end; uniform worst case: every input scale times the uniform "
+              "factor; docs/tuning.md says how the search works.", ""]
     return "\n".join(lines)
+
+
+def _bound_note(report: dict) -> str:
+    """Which free parameters the space's bounds stopped; a scale at a lower bound of 0 is that cue
+    switched off (no bound to widen)."""
+    if not report["at_bound"]:
+        return "No free parameter sits at a bound."
+    low = {p["name"]: p["low"] for p in report["parameters"]}
+    off = [n for n in report["at_bound"] if low.get(n) == 0 and ".scale" in n and
+           next(p["at_bound"] for p in report["parameters"] if p["name"] == n) == "low"]
+    rest = [n for n in report["at_bound"] if n not in off]
+    parts = []
+    if rest:
+        parts.append("At a bound: " + ", ".join(rest) + " (the space's bound, not the drives, stopped them: "
+                     "docs/tuning.md).")
+    if off:
+        parts.append("At a scale of 0 (that cue switched off): " + ", ".join(off) + ".")
+    return " ".join(parts)
 
 
 def plot_convergence(path: Path, report: dict, dpi: int = 120) -> None:
