@@ -346,3 +346,32 @@ def test_a_held_out_drive_the_search_sees_is_refused(drive_files, tmp_path):
         with pytest.raises(InputError, match="is also a training drive"):
             tune(train, tmp_path / "w.yaml", options=TuneOptions(free="scale"), holdout=[held])
     assert sorted(p.name for p in tmp_path.iterdir()) == ["same.csv"]
+
+
+def test_a_scale_at_zero_is_named_as_its_cue_switched_off():
+    """tune.md's bound note: a scale at its lower bound of 0 cannot be widened (the cue is off);
+    another parameter at a bound is one the space's bound stopped."""
+    from mca_cli.render.tune_report import _bound_note
+
+    params = [{"name": "rotation.scale.yaw", "low": 0.0, "at_bound": "low"},
+              {"name": "tilt.rate_limit_degps", "low": 1.0, "at_bound": "high"},
+              {"name": "translation.scale.x", "low": 0.0, "at_bound": None}]
+    note = _bound_note({"at_bound": ["rotation.scale.yaw", "tilt.rate_limit_degps"], "parameters": params})
+    assert note == ("At a bound: tilt.rate_limit_degps (the space's bound, not the drives, stopped them: "
+                    "docs/tuning.md). At a scale of 0 (that cue switched off): rotation.scale.yaw.")
+    assert _bound_note({"at_bound": [], "parameters": params}) == "No free parameter sits at a bound."
+
+
+def test_the_convergence_plot_says_how_many_candidates_it_leaves_off(tmp_path, monkeypatch):
+    """Candidates far above the uniform tuning are left off the plot's range, and counted on it."""
+    from mca_cli.render import tune_report
+
+    hist = [{"evaluation": i, "generation": i // 3, "cost": c, "feasible": True, "best_feasible_cost": 100.0}
+            for i, c in enumerate([100.0, 120.0, 5000.0, 9000.0, 110.0])]
+    report = {"algorithm": "classical", "history": hist, "training": {"totals": {"uniform": {"cost": 100.0}}}}
+    drawn = {}
+    monkeypatch.setattr(tune_report, "save_figure", lambda fig, path, dpi: drawn.update(fig=fig))
+    tune_report.plot_convergence(tmp_path / "c.png", report)
+    ax = drawn["fig"].axes[0]
+    assert ax.get_ylim()[1] == pytest.approx(160.0)
+    assert [t.get_text() for t in ax.texts] == ["2 candidate(s) above 160, off the plot"]

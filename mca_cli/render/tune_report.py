@@ -124,12 +124,18 @@ def plot_convergence(path: Path, report: dict, dpi: int = 120) -> None:
     if best:
         ax.step(*zip(*best), where="post", color="k", lw=1.5, label="best within the limits")
     uniform = report["training"]["totals"]["uniform"]["cost"]
-    if uniform is not None:
-        ax.axhline(uniform, color="tab:green", ls="--", lw=1, label="uniform worst-case tuning")
+    if uniform is not None:   # drawn over the best line: a search that beat nothing shows both
+        ax.axhline(uniform, color="tab:green", ls=(0, (5, 4)), lw=1.6, zorder=3,
+                   label="uniform worst-case tuning" + (" (classical)" if report["algorithm"] == "adaptive" else ""))
     costs = [c for _, c in feas + infeas if c is not None]
     if costs and uniform:   # candidates far off would squash the curve that matters
         lo = min(costs + [uniform])
-        ax.set_ylim(0.95 * lo, max(1.6 * uniform, 1.05 * lo))
+        top = max(1.6 * uniform, 1.05 * lo)
+        ax.set_ylim(0.95 * lo, min(top, 1.05 * max(costs + [uniform])))
+        above = sum(c > top for c in costs)
+        if above:   # say so rather than drop them silently
+            ax.text(0.01, 0.98, f"{above} candidate(s) above {top:.4g}, off the plot", transform=ax.transAxes,
+                    fontsize=8, va="top")
     ax.set_xlabel("evaluation")
     ax.set_ylabel("cue cost, summed over the training drives")
     ax.set_title(f"mca tune — {report['algorithm']}: convergence", fontsize=11)
