@@ -229,6 +229,10 @@ def test_free_subset_leaves_the_rest_and_is_reproducible(setup, drive_files, tmp
     # the search starts from the uniform tuning: translation and rotation keep its scales
     assert tuned["translation"]["scale"] == pytest.approx([s * factor for s in base["translation"]["scale"]])
     assert tuned["rotation"]["cutoff_hz"] == base["rotation"]["cutoff_hz"]
+    # and tune.json lists every parameter, the fixed ones with the values written
+    params = {p["name"]: p for p in json.loads((outs[0].parent / "tune.json").read_text())["parameters"]}
+    assert set(params) == set(TUNABLE) and not params["rotation.scale.roll"]["free"]
+    assert params["rotation.scale.roll"]["after"] == pytest.approx(tuned["rotation"]["scale"][0])
 
 
 def test_free_scale_is_the_bisection(setup, drive_files, tmp_path):

@@ -359,7 +359,9 @@ def tuning_report(setup: Setup, algorithm: str, space: TuneSpace | None, uniform
     configs = {"before": (setup.washout, adaptive, None), "uniform": (uniform.washout, False, None),
                "after": (tuned, adaptive, tuned_map)}
     full = load_tune_space(None)
-    shown = space if space is not None else full
+    # every parameter, free or not: the search starts from the uniform tuning, so a parameter
+    # left out of --free may still differ from the input washout (its scales)
+    shown = full
     before, after = full.values_of(setup.washout), full.values_of(tuned)
     free = set(space.names) if space is not None else set()
     params = [{"name": p.name, "unit": p.unit, "low": p.low, "high": p.high, "log": p.log, "free": p.name in free,
