@@ -361,3 +361,21 @@ def test_map_generate_summary_writes_each_kind_of_number_one_way():
 
     shipped = load_setup().map   # it reads the exit's reach, and its line says so
     assert "(full 1.000; each leg's |e| or its exit's reach)" in generate_summary("m", d, shipped)
+
+
+def test_compare_and_replay_name_one_final_scale(tmp_path, capsys):
+    """`mca compare` and `mca replay` of one drive print the adaptive factor the same way: the one
+    applied at the last sample (the trace's last scale), with the lowest and the rises; compare.md
+    labels its number as the target the applied factor follows."""
+    import pandas as pd
+
+    monza = ROOT / "sample_drives" / "monza_qss_lap.csv"
+    assert main(["compare", str(monza), "--out", str(tmp_path / "c"), "--no-plots", "--no-html"]) == 0
+    compared = capsys.readouterr().out
+    assert main(["replay", str(monza), "--out", str(tmp_path / "r"), "--no-plots", "--no-html"]) == 0
+    replayed = capsys.readouterr().out
+    scale = pd.read_csv(tmp_path / "c" / "adaptive_traces.csv")["scale"]
+    rises = int(np.count_nonzero((np.diff(scale) > 0) & ~(np.diff(np.r_[scale[0], scale[:-1]]) > 0)))
+    note = f"final scale {scale.iloc[-1]:.3f} (lowest {scale.min():.3f}, given back {rises}×)"
+    assert note in compared and note in replayed, (note, compared, replayed)
+    assert "| final scale factor, target [-] |" in (tmp_path / "c" / "comparison.md").read_text()

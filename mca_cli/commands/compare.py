@@ -12,7 +12,7 @@ import numpy as np
 
 from mca_cli.analysis.replay_report import ReplayReport
 from mca_cli.analysis.report import compile_loops
-from mca_cli.commands.common import Outcome, Progress, check_algorithm
+from mca_cli.commands.common import Outcome, Progress, check_algorithm, factor_note
 from mca_cli.commands.htmlreport import HTML_NAME, html_image, write_report_html
 from mca_cli.commands.options import Repair, SetupOptions, TraceOptions
 from mca_cli.commands.pipeline import (ReportSink, SpoolSink, TraceSink, blocks_of, engine_stage, spooled_block,
@@ -51,7 +51,7 @@ def compare(drive: str | Path, out: str | Path, *, setup: SetupOptions = SetupOp
     rc, ra = c.rows["classical"], c.rows["adaptive"]
     message = (f"{drive.name}: classical {rc['length_violation_samples']} length / {rc['velocity_violation_samples']} "
                f"velocity violations, max |e| {rc['max_excursion']:.3f}; adaptive {ra['length_violation_samples']} / "
-               f"{ra['velocity_violation_samples']}, max |e| {ra['max_excursion']:.3f}, scale {ra['scale_final']:.3f}"
+               f"{ra['velocity_violation_samples']}, max |e| {ra['max_excursion']:.3f}{factor_note(c.reports['adaptive'])}"
                + "".join(f"; {name} {r['length_violation_samples']} / {r['velocity_violation_samples']}, "
                          f"max |e| {r['max_excursion']:.3f}" for name, r in c.rows.items()
                          if name not in ("classical", "adaptive"))
@@ -213,7 +213,7 @@ SPEC = [("length violations [samples]", "length_violation_samples", formatter(No
         ("velocity violations [samples]", "velocity_violation_samples", formatter(None)),
         ("first velocity violation [s]", "first_velocity_violation_s", formatter(2)),
         ("largest excursion \\|e\\| [-]", "max_excursion", cell),
-        ("final scale factor [-]", "scale_final", cell),
+        ("final scale factor, target [-]", "scale_final", cell),
         ("final filter factor [-]", "filter_factor_final", cell),
         ("specific force RMSE x,y [m/s²]", "sf_rmse_mean_mps2", cell),
         ("angular rate RMSE [deg/s]", "w_rmse_mean_radps", degrees),

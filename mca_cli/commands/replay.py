@@ -5,7 +5,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from mca_cli.commands.common import DEFAULT_ALGORITHM, KERNEL_ALGORITHMS, Outcome, Progress, algorithm_label, check_algorithm
+from mca_cli.commands.common import (DEFAULT_ALGORITHM, KERNEL_ALGORITHMS, Outcome, Progress, algorithm_label,
+                                     check_algorithm, factor_note)
 from mca_cli.commands.options import Repair, SetupOptions, TraceOptions
 
 
@@ -43,22 +44,5 @@ def replay(drive: str | Path, out: str | Path, *, algorithm: str = DEFAULT_ALGOR
     v = rep.violations
     message = (f"{drive.name}: {algorithm_label(algorithm, loaded)}, {rep.samples} samples, "
                f"max |e| {rep.max_excursion:.3f}, length violations {v.length.samples}, "
-               f"velocity violations {v.velocity.samples}{_factor_note(rep)} -> {out}")
+               f"velocity violations {v.velocity.samples}{factor_note(rep)} -> {out}")
     return Outcome(rep, message, violated=rep.violated)
-
-
-def _factor_note(rep) -> str:
-    """The replay line's factors: the latched scale of adaptive (in release and restore mode the
-    applied one at the last sample, with the lowest, so that the two are of one trace), and whether
-    the map's path limits acted; the fixed one of classical when it is not 1; none for the optimal
-    cueing (no washout)."""
-    if rep.algorithm == "adaptive":
-        acted = ", path limits acted" if rep.path_limits_acted else ""
-        if rep.adaptive is None or rep.adaptive.mode == "latch":
-            return f", latched scale {rep.scale_final:.3f}{acted}"
-        last = rep.adaptive.scale_last if rep.adaptive.scale_last is not None else rep.scale_final
-        return (f", final scale {last:.3f} (lowest {rep.scale_min:.3f}, "
-                f"given back {rep.adaptive.scale_rises}×){acted}")
-    if rep.algorithm == "classical" and rep.scale_final != 1.0:
-        return f", fixed scale {rep.scale_final:.3f}"
-    return ""
