@@ -26,8 +26,10 @@ SHORT = ROOT / "sample_drives" / "racekeeper_mettet_r8.csv"
 RAW = ROOT / "tests" / "data" / "raw" / "racekeeper_mettet_r8" / "sample_output.csv"
 RAW_PROFILE = ROOT / "configs" / "profiles" / "racekeeper_mettet_r8.yaml"
 
-WRITERS = {".gz": lambda b: gzip.compress(b), ".bz2": lambda b: bz2.compress(b), ".xz": lambda b: lzma.compress(b),
-           # two zstd frames, as an appended log has
+WRITERS = {".gz": lambda b: gzip.compress(b),
+           # two streams or frames, as an appended log has (xz: with the format's stream padding between)
+           ".bz2": lambda b: bz2.compress(b[: len(b) // 2]) + bz2.compress(b[len(b) // 2:]),
+           ".xz": lambda b: lzma.compress(b[: len(b) // 2]) + b"\0" * 4 + lzma.compress(b[len(b) // 2:]),
            ".zst": lambda b: (zstandard.ZstdCompressor().compress(b[: len(b) // 2])
                               + zstandard.ZstdCompressor().compress(b[len(b) // 2:]))}
 
@@ -43,7 +45,7 @@ def _without_drive_name(report: dict) -> dict:
     return {**report, "inputs": {k: v for k, v in report["inputs"].items() if k != "drive"}}
 
 
-@pytest.mark.parametrize("suffix", [".gz", ".zst"])
+@pytest.mark.parametrize("suffix", [".gz", ".bz2", ".xz", ".zst"])
 def test_a_compressed_log_replays_exactly_like_the_plain_file(tmp_path, suffix):
     plain_out, packed_out = tmp_path / "plain", tmp_path / "packed"
     packed = compressed(SHORT, tmp_path, suffix)
@@ -95,6 +97,9 @@ def test_a_folder_holds_its_compressed_logs(tmp_path):
     # zstandard's stream reader ends quietly inside a frame: a cut file, and a logger's stream
     # flushed at a row and never finished, would replay in part
     ("truncated", "d.csv.zst", "zstd data is corrupt or truncated (the file ends inside a block of frame 1"),
+    # bytes after the last stream that are not a stream: refused, not dropped (a damaged appended log)
+    ("trailing", "d.csv.bz2", "bzip2 stream ends at byte"), ("trailing", "d.csv.xz", "xz stream ends at byte"),
+    ("truncated", "d.csv.bz2", "the file ends inside a bzip2 stream"),
     ("unfinished", "d.csv.zst", "zstd data is corrupt or truncated (the file ends inside frame 1"),
 ])
 def test_a_compression_mca_does_not_read_is_named(tmp_path, capsys, content, name, says):
@@ -106,6 +111,11 @@ def test_a_compression_mca_does_not_read_is_named(tmp_path, capsys, content, nam
             z.write(HIGHWAY, HIGHWAY.name)
     elif content == "truncated" and name.endswith(".gz"):
         path.write_bytes(gzip.compress(HIGHWAY.read_bytes())[:20_000])
+    elif content == "truncated" and name.endswith(".bz2"):
+        path.write_bytes(bz2.compress(HIGHWAY.read_bytes())[:20_000])
+    elif content == "trailing":
+        pack = bz2.compress if name.endswith(".bz2") else lzma.compress
+        path.write_bytes(pack(HIGHWAY.read_bytes()) + b"t_s,ax\n1,2\n")
     elif content == "truncated":
         packed = zstandard.ZstdCompressor().compress(HIGHWAY.read_bytes())
         path.write_bytes(packed[: int(0.99 * len(packed))])
@@ -120,7 +130,9 @@ def test_a_compression_mca_does_not_read_is_named(tmp_path, capsys, content, nam
     assert main(["replay", str(path), "--out", str(out), "-q"]) == 2
     err = capsys.readouterr().err
     assert says in err and err.count("\n") == 1 and "Traceback" not in err
-    assert "gzip (.gz), bzip2 (.bz2), xz (.xz) and zstd (.zst)" in err or "gzip" in says or "zstd" in says
+    # a compression not read names the four read; a damaged file of one of them names its own
+    assert "gzip (.gz), bzip2 (.bz2), xz (.xz) and zstd (.zst)" in err or any(
+        kind in says for kind in ("gzip", "bzip2", "xz", "zstd"))
     assert not out.exists()
 
 

@@ -87,10 +87,8 @@ class _Decompressed:
         self.path, self.raw, self.kind = path, raw, kind
         if kind == "gzip":
             self.stream = gzip.GzipFile(fileobj=raw, mode="rb")
-        elif kind == "bzip2":
-            self.stream = bz2.BZ2File(raw, mode="rb")
-        elif kind == "xz":
-            self.stream = lzma.LZMAFile(raw, mode="rb")
+        elif kind in ("bzip2", "xz"):
+            self.stream = _Streams(raw, kind)
         else:
             import zstandard
 
@@ -133,6 +131,71 @@ class _Decompressed:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+class _Streams:
+    """The bzip2 or xz streams of a file one after the other, decompressed as read, as BZ2File and
+    LZMAFile read them, except that bytes after a stream that are not another stream are refused,
+    not dropped: a log appended to a compressed one, or a second stream damaged in a copy, would
+    otherwise lose its end without a word. The xz format's stream padding (zero bytes) is allowed.
+    Errors are ValueError and EOFError (_Decompressed names the file)."""
+
+    def __init__(self, raw: BinaryIO, kind: str):
+        self.raw, self.kind = raw, kind
+        self.magic = b"BZh" if kind == "bzip2" else b"\xfd7zXZ\x00"
+        self.dec = self._new()
+        self.pending = b""   # compressed bytes read from the file, not yet given to a decompressor
+        self.fed = 0         # compressed bytes given to the decompressors, less what they gave back
+        self.ended = False
+
+    def _new(self):
+        return bz2.BZ2Decompressor() if self.kind == "bzip2" else lzma.LZMADecompressor(lzma.FORMAT_XZ)
+
+    def _fill(self, k: int) -> bool:
+        """At least k bytes pending, if the file has them."""
+        while len(self.pending) < k:
+            data = self.raw.read(COPY_BUFFER)
+            if not data:
+                return False
+            self.pending += data
+        return True
+
+    def read(self, n: int = -1) -> bytes:
+        out = bytearray()
+        while not self.ended and (n < 0 or len(out) < n):
+            if self.dec.eof:
+                self._next_stream()
+                continue
+            data = b""
+            if self.dec.needs_input:
+                if not self.pending and not self._fill(1):
+                    raise EOFError(f"the file ends inside a {self.kind} stream")
+                data, self.pending = self.pending, b""
+                self.fed += len(data)
+            out += self.dec.decompress(data, -1 if n < 0 else n - len(out))
+        return bytes(out)
+
+    def _next_stream(self) -> None:
+        """After a stream's end: the end of the file, or another stream (xz: after its padding)."""
+        rest = self.dec.unused_data
+        self.pending, self.fed = rest + self.pending, self.fed - len(rest)
+        while True:
+            if self.kind == "xz":
+                stripped = self.pending.lstrip(b"\0")
+                self.fed, self.pending = self.fed + len(self.pending) - len(stripped), stripped
+            if self.pending or not self._fill(1):
+                break
+        if not self.pending:
+            self.ended = True
+            return
+        self._fill(len(self.magic))
+        if not self.pending.startswith(self.magic):
+            raise ValueError(f"its {self.kind} stream ends at byte {self.fed} and is followed by bytes that are "
+                             f"not another {self.kind} stream; expected nothing, or appended {self.kind} streams")
+        self.dec = self._new()
+
+    def close(self) -> None:
+        self.ended = True
 
 
 def zstd_cut(raw: BinaryIO) -> str | None:
