@@ -233,3 +233,27 @@ def test_a_header_no_shipped_profile_fits_says_so(tmp_path, capsys):
     log.write_bytes(gzip.compress(b"stamp,accX,accY\n0,1,2\n0.1,1,2\n"))
     assert main(["check", str(log)]) == 2
     assert "none of the shipped profiles fits this header: write one, docs/input-profiles.md" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("kind", ["xlsx", "xls", "ods"])
+def test_a_spreadsheet_is_named_with_what_to_do(tmp_path, capsys, kind):
+    """An Excel or OpenDocument workbook (a zip, or an OLE2 file, inside) is named as a spreadsheet
+    with the way out (save the sheet as CSV), not as a zip to decompress or a text that is not UTF-8."""
+    import zipfile
+
+    path = tmp_path / f"lap.{kind}"
+    if kind == "xls":
+        path.write_bytes(b"\xd0\xcf\x11\xe0\xa1\xb1\x1a\xe1" + bytes(504))
+    else:
+        with zipfile.ZipFile(path, "w") as z:
+            if kind == "ods":
+                z.writestr("mimetype", "application/vnd.oasis.opendocument.spreadsheet")
+                z.writestr("content.xml", "<x/>")
+            else:
+                z.writestr("[Content_Types].xml", "<x/>")
+                z.writestr("xl/workbook.xml", "<w/>")
+    out = tmp_path / "o"
+    assert main(["replay", str(path), "--out", str(out), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert f"lap.{kind}: is an " in err and "save the sheet with the log as CSV" in err and err.count("\n") == 1
+    assert not out.exists()

@@ -42,10 +42,14 @@ FREE_SPACE_SHARE = 0.5   # ... and on the share of the temporary folder's free s
 
 def compression_of(path: Path, head: bytes) -> str | None:
     """The compression of a file from its first bytes (None: not compressed); InputError for one
-    that is recognised but not read."""
+    that is recognised but not read, and for a spreadsheet workbook (a zip or OLE2 file inside)."""
     for magic, name in MAGIC:
         if head.startswith(magic):
             return name
+    book = spreadsheet_of(path, head)
+    if book is not None:
+        raise InputError(str(path), None, f"is {book}, which mca does not read: save the sheet with the log "
+                         "as CSV (File > Save As > CSV UTF-8) and replay that")
     for magic, name in UNSUPPORTED_MAGIC:
         if head.startswith(magic):
             raise _unsupported(path, name)
@@ -55,6 +59,34 @@ def compression_of(path: Path, head: bytes) -> str | None:
     if suffix in COMPRESSION_SUFFIXES:
         raise InputError(str(path), None, f"named {suffix} but not {COMPRESSION_SUFFIXES[suffix]}-compressed "
                          "(its first bytes are not that format's)")
+    return None
+
+
+OLE2_MAGIC = b"\xd0\xcf\x11\xe0\xa1\xb1\x1a\xe1"   # Excel 97–2003 (.xls) and other OLE2 files
+
+
+def spreadsheet_of(path: Path, head: bytes) -> str | None:
+    """What kind of spreadsheet workbook the file is (an Excel .xlsx or .xls, an OpenDocument
+    .ods), from its first bytes and, for a zip, its member names; None if it is none."""
+    if head.startswith(OLE2_MAGIC):
+        return "an Excel 97–2003 workbook (.xls) or another OLE2 document"
+    if not head.startswith(b"PK\x03\x04"):
+        return None
+    import zipfile
+
+    try:
+        with zipfile.ZipFile(path) as z:
+            names = set(z.namelist())
+            kind = ""
+            if "mimetype" in names:   # its first bytes only: a member is never decompressed whole here
+                with z.open("mimetype") as m:
+                    kind = m.read(80).decode("ascii", "replace")
+    except (OSError, zipfile.BadZipFile, KeyError, RuntimeError):
+        return None
+    if "[Content_Types].xml" in names and any(n.startswith("xl/") for n in names):
+        return "an Excel workbook (.xlsx)"
+    if "opendocument.spreadsheet" in kind:
+        return "an OpenDocument spreadsheet (.ods)"
     return None
 
 
