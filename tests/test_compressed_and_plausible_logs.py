@@ -100,6 +100,9 @@ def test_a_folder_holds_its_compressed_logs(tmp_path):
     # bytes after the last stream that are not a stream: refused, not dropped (a damaged appended log)
     ("trailing", "d.csv.bz2", "bzip2 stream ends at byte"), ("trailing", "d.csv.xz", "xz stream ends at byte"),
     ("truncated", "d.csv.bz2", "the file ends inside a bzip2 stream"),
+    ("second cut", "d.csv.bz2", "the file ends inside a bzip2 stream"),
+    ("second cut", "d.csv.xz", "the file ends inside an xz stream's header"),
+    ("odd padding", "d.csv.xz", "followed by 3 zero bytes, not a whole stream padding"),
     ("unfinished", "d.csv.zst", "zstd data is corrupt or truncated (the file ends inside frame 1"),
 ])
 def test_a_compression_mca_does_not_read_is_named(tmp_path, capsys, content, name, says):
@@ -113,6 +116,13 @@ def test_a_compression_mca_does_not_read_is_named(tmp_path, capsys, content, nam
         path.write_bytes(gzip.compress(HIGHWAY.read_bytes())[:20_000])
     elif content == "truncated" and name.endswith(".bz2"):
         path.write_bytes(bz2.compress(HIGHWAY.read_bytes())[:20_000])
+    elif content == "second cut":   # an appended log whose copy stopped in its second stream (xz: in its header)
+        data = HIGHWAY.read_bytes()
+        pack = bz2.compress if name.endswith(".bz2") else lzma.compress
+        second = pack(data[len(data) // 2:])
+        path.write_bytes(pack(data[: len(data) // 2]) + (second[:-30] if name.endswith(".bz2") else second[:4]))
+    elif content == "odd padding":
+        path.write_bytes(lzma.compress(HIGHWAY.read_bytes()) + b"\0" * 3)
     elif content == "trailing":
         pack = bz2.compress if name.endswith(".bz2") else lzma.compress
         path.write_bytes(pack(HIGHWAY.read_bytes()) + b"t_s,ax\n1,2\n")
@@ -132,7 +142,8 @@ def test_a_compression_mca_does_not_read_is_named(tmp_path, capsys, content, nam
     assert says in err and err.count("\n") == 1 and "Traceback" not in err
     # a compression not read names the four read; a damaged file of one of them names its own
     assert "gzip (.gz), bzip2 (.bz2), xz (.xz) and zstd (.zst)" in err or any(
-        kind in says for kind in ("gzip", "bzip2", "xz", "zstd"))
+        f"{kind} data is corrupt or truncated" in err or f"not {kind}-compressed" in err
+        for kind in ("gzip", "bzip2", "xz", "zstd"))
     assert not out.exists()
 
 

@@ -41,8 +41,6 @@ def setup():
     return load_setup()
 
 
-
-
 def test_translation_bound_is_reached_by_its_worst_input(setup):
     """|x| ≤ L·Σ|h|, and the input sign(h) reversed reaches it: the bound is exact."""
     w = setup.washout
@@ -175,10 +173,6 @@ def test_road_drives_of_random_hexapods_keep_the_sensitive_tuning(setup, family)
     assert judged >= 10 and lowered >= 3, (judged, lowered)
 
 
-
-
-
-
 def test_actuators_too_slow_for_any_cue_get_no_map(setup):
     """At 1 mm/s the derived path limits would be a fifteenth of a perception threshold and less:
     no cue, so no map, and one line that says why (at 1e-9 m/s they were written to the map file
@@ -198,8 +192,6 @@ def test_actuators_too_slow_for_any_cue_get_no_map(setup):
     assert back.tilt_rate_limit_radps == pytest.approx(lim.tilt_rate_radps, rel=1e-3)
     assert np.allclose(back.translation_limit_mps2, lim.translation_mps2, rtol=1e-2)
     assert np.allclose(back.rotation_limit_radps, lim.rotation_radps, rtol=1e-2)
-
-
 
 
 def test_map_for_another_geometry_or_washout_warns_once(tmp_path, capsys):

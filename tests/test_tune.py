@@ -335,10 +335,15 @@ def test_a_budget_that_beats_nothing_says_so(drive_files, tmp_path):
     assert "**No candidate beat the start" in (tmp_path / "tune.md").read_text()
 
 
-@pytest.mark.parametrize("where", ["tuned", "tuned/", "tuned.txt"])
-def test_out_must_name_a_yaml_file(drive_files, tmp_path, where):
+@pytest.mark.parametrize("where", ["tuned", "tuned.txt", "tuned.yaml/"])
+def test_out_must_name_a_yaml_file(drive_files, tmp_path, capsys, where):
+    """--out names the washout's file: a folder (a trailing slash, as typed), a name without the
+    suffix or another one is refused in one line, through the command line too, and nothing is written."""
     with pytest.raises(InputError, match="ending in .yaml"):
-        tune(drive_files[0], str(tmp_path / where), options=TuneOptions(free="scale"))
+        tune(drive_files[0], str(tmp_path) + "/" + where, options=TuneOptions(free="scale"))
+    assert main(["tune", str(drive_files[0][0]), "--out", str(tmp_path) + "/" + where, "--free", "scale"]) == 2
+    err = capsys.readouterr().err
+    assert "ending in .yaml" in err and err.count("\n") == 1
     assert not list(tmp_path.iterdir())
 
 
@@ -362,7 +367,7 @@ def test_a_scale_at_zero_is_named_as_its_cue_switched_off():
               {"name": "translation.scale.x", "low": 0.0, "at_bound": None}]
     note = _bound_note({"at_bound": ["rotation.scale.yaw", "tilt.rate_limit_degps"], "parameters": params})
     assert note == ("At a bound: tilt.rate_limit_degps (the space's bound, not the drives, stopped them: "
-                    "docs/tuning.md). At a scale of 0 (that cue switched off): rotation.scale.yaw.")
+                    "docs/tuning.md). At or near a scale of 0 (that cue switched off, or nearly): rotation.scale.yaw.")
     assert _bound_note({"at_bound": [], "parameters": params}) == "No free parameter sits at a bound."
 
 
@@ -379,3 +384,31 @@ def test_the_convergence_plot_says_how_many_candidates_it_leaves_off(tmp_path, m
     ax = drawn["fig"].axes[0]
     assert ax.get_ylim()[1] == pytest.approx(160.0)
     assert [t.get_text() for t in ax.texts] == ["2 candidate(s) above 160, off the plot"]
+
+
+def test_the_report_shows_the_searched_spaces_bounds_and_the_replay_its_inputs(setup, drive_files, tmp_path):
+    """With --space, each free parameter is shown with that space's bounds (and at a bound by them);
+    with a geometry and cost other than the shipped ones, the replay line names both."""
+    import shutil
+
+    from mca_cli.commands.options import SetupOptions
+    from mca_cli.config import defaults
+
+    space = yaml.safe_load((Path(__file__).parents[1] / "configs" / "tune_space.yaml").read_text())
+    space["parameters"]["tilt.scale.x"].update(low=0.05, high=0.06)
+    (tmp_path / "space.yaml").write_text(yaml.safe_dump(space))
+    geometry, cost = tmp_path / "lab geometry.yaml", tmp_path / "cost.yaml"
+    shutil.copy(defaults.geometry_path(), geometry)
+    shutil.copy(defaults.cost_path(), cost)
+    o = tune(drive_files[0][:1], tmp_path / "out" / "w.yaml", setup=SetupOptions(geometry=geometry, cost=cost),
+             options=TuneOptions(evaluations=15, free="tilt.scale.x", space=tmp_path / "space.yaml"))
+    p = next(p for p in o.result["parameters"] if p["name"] == "tilt.scale.x")
+    assert (p["low"], p["high"], p["free"]) == (0.05, 0.06, True) and 0.05 <= p["after"] <= 0.06 and p["at_bound"]
+    assert o.result["replay"] == (f"mca replay DRIVE.csv --algorithm classical --washout w.yaml "
+                                  f"--geometry '{geometry}' --cost {cost}")
+
+
+def test_a_missing_training_drive_is_named_by_the_reader(drive_files, tmp_path):
+    with pytest.raises(InputError, match="not found"):
+        tune([tmp_path / "nowhere.csv"], tmp_path / "w.yaml", options=TuneOptions(free="scale"),
+             holdout=[drive_files[1][0]])

@@ -24,8 +24,8 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
-from mca_cli.commands.common import (DEFAULT_ALGORITHM, KERNEL_ALGORITHMS, Outcome, Progress, check_algorithm,
-                                     drive_specs, unique_name)
+from mca_cli.commands.common import (DEFAULT_ALGORITHM, KERNEL_ALGORITHMS, MAP_ALGORITHMS, Outcome, Progress,
+                                     check_algorithm, drive_specs, unique_name)
 from mca_cli.commands.options import SetupOptions, TraceOptions
 from mca_cli.analysis.replay_report import ReplayReport
 from mca_cli.io.repair import Repair
@@ -61,7 +61,7 @@ def batch(drives: str | Path | list, out: str | Path, *, command: str = "replay"
     setup.check_preview([algorithm] if command == "replay" else [])
     out = Path(out)
     check_out_dir(out)
-    loaded = setup.load(uses_map=not (command == "replay" and algorithm == "classical"))
+    loaded = setup.load(uses_map=command == "compare" or algorithm in MAP_ALGORITHMS)
     specs = drive_specs(drives, profile)
     files = [s.log for s in specs]
     rows = run_batch(loaded, files, out, command=command, algorithm=algorithm, profiles=[s.profile for s in specs],

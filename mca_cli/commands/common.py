@@ -19,6 +19,9 @@ from mca_cli.errors import InputError
 # unless told otherwise (`--algorithm classical`).
 DEFAULT_ALGORITHM = "adaptive"
 ALGORITHMS = ("classical", "adaptive", "optimal", "mpc")   # optimal: offline, the fidelity bound (docs/optimal.md)
+# the algorithms that read the scale map (adaptive: its factors and path limits; optimal: its start
+# poses); classical and mpc read nothing of it, so a map that does not fit them is no warning
+MAP_ALGORITHMS = ("adaptive", "optimal")
 KERNEL_ALGORITHMS = ("classical", "adaptive")   # the ones the compiled kernel runs (optimal and mpc do not)
 
 Progress = Callable[[int, int], None] | None

@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from mca_cli.commands.common import (DEFAULT_ALGORITHM, KERNEL_ALGORITHMS, Outcome, Progress, algorithm_label,
-                                     check_algorithm, factor_note)
+                                     MAP_ALGORITHMS, check_algorithm, factor_note)
 from mca_cli.commands.options import Repair, SetupOptions, TraceOptions
 
 
@@ -26,7 +26,7 @@ def replay(drive: str | Path, out: str | Path, *, algorithm: str = DEFAULT_ALGOR
     algorithm = check_algorithm(getattr(algorithm, "value", algorithm))
     setup.check_preview([algorithm])
     check_out_dir(out)
-    loaded = setup.load(uses_map=algorithm != "classical")
+    loaded = setup.load(uses_map=algorithm in MAP_ALGORITHMS)
     from mca_cli.commands import head_start
     from mca_cli.render.plot_process import plot_worker
 

@@ -138,7 +138,7 @@ def tune(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = Se
                                budget={"budget_evaluations": options.budget, "budget_time_s": options.time_s,
                                        "seed": options.seed})
     report["washout_file"] = out.name
-    report["replay"] = replay_command(Path(out.name), algorithm, "DRIVE.csv")
+    report["replay"] = replay_command(Path(out.name), algorithm, "DRIVE.csv", setup)
     _write(out, setup, algorithm, uniform, found, tuned, report, train_specs)
     _warn_unimproved(report)
     tot = report["training"]["totals"]
@@ -156,14 +156,23 @@ def tune(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = Se
         msg += f"; held out x{_fmt(report['holdout']['cost_ratio_to_uniform'])}" + (
             f", left the limits on {', '.join(left)}" if left else ", all inside")
     return Outcome(report, f"{msg} ({report['search']['evaluations']} evaluations) -> {out}; replay with: "
-                   + replay_command(out, algorithm, "DRIVE"))
+                   + replay_command(out, algorithm, "DRIVE", setup))
 
 
-def replay_command(out: Path, algorithm: str, drive: str) -> str:
-    """The `mca replay` of a drive with the washout `mca tune` wrote (and for adaptive its map)."""
-    if algorithm == "adaptive":
-        return f"mca replay {drive} --washout {out} --map {map_file(out)}"
-    return f"mca replay {drive} --algorithm classical --washout {out}"
+def replay_command(out: Path, algorithm: str, drive: str, setup: Setup) -> str:
+    """The `mca replay` of a drive with the washout `mca tune` wrote (and for adaptive its map), on
+    the geometry and with the cue cost the tuning used where they are not the shipped ones."""
+    import shlex
+
+    from mca_cli.config import defaults
+
+    words = ["mca", "replay", drive] + ([] if algorithm == "adaptive" else ["--algorithm", "classical"])
+    words += ["--washout", str(out)] + (["--map", str(map_file(out))] if algorithm == "adaptive" else [])
+    for flag, path, shipped in (("--geometry", setup.geometry_path, defaults.geometry_path()),
+                                ("--cost", setup.cost_path, defaults.cost_path())):
+        if path is not None and Path(path).resolve() != Path(shipped).resolve():
+            words += [flag, str(path)]
+    return " ".join(shlex.quote(w) for w in words)
 
 
 def map_file(out: Path) -> Path:
@@ -182,12 +191,18 @@ def _washout_file(out) -> Path:
 
 def _refuse_seen(train: list, held: list) -> None:
     """InputError when a held-out drive is also a training drive (the same file, by any path):
-    its score would not say how the washout does on a drive the search did not see."""
+    its score would not say how the washout does on a drive the search did not see. A file that
+    cannot be looked at is left to the reader, which names it."""
     def key(p: Path):
-        st = p.stat()
+        try:
+            st = p.stat()
+        except OSError:
+            return None
         return st.st_dev, st.st_ino
 
-    seen = {key(s.log) for s in train}
+    if not held:
+        return
+    seen = {key(s.log) for s in train} - {None}
     for s in held:
         if key(s.log) in seen:
             raise InputError(str(s.log), "--holdout", "is also a training drive (expected drives the search "
@@ -359,14 +374,16 @@ def tuning_report(setup: Setup, algorithm: str, space: TuneSpace | None, uniform
     configs = {"before": (setup.washout, adaptive, None), "uniform": (uniform.washout, False, None),
                "after": (tuned, adaptive, tuned_map)}
     full = load_tune_space(None)
-    # every parameter, free or not: the search starts from the uniform tuning, so a parameter
-    # left out of --free may still differ from the input washout (its scales)
-    shown = full
+    # every parameter, free or not (the search starts from the uniform tuning, so a parameter left
+    # out of --free may still differ from the input washout: its scales), each with the bounds of
+    # the space searched (--space) where it was searched
+    searched = {p.name: p for p in space.parameters} if space is not None else {}
+    shown = [searched.get(p.name, p) for p in full.parameters]
     before, after = full.values_of(setup.washout), full.values_of(tuned)
-    free = set(space.names) if space is not None else set()
+    free = set(searched)
     params = [{"name": p.name, "unit": p.unit, "low": p.low, "high": p.high, "log": p.log, "free": p.name in free,
                "before": before[p.name], "after": after[p.name],
-               "at_bound": p.at_bound(after[p.name]) if p.name in free else None} for p in shown.parameters]
+               "at_bound": p.at_bound(after[p.name]) if p.name in free else None} for p in shown]
     report = {"algorithm": algorithm, "objective": f"the cue cost {setup.cost.name} (docs/fidelity.md)",
               "inputs": setup.inputs(), "free": sorted(free, key=full.names.index) if free else [UNIFORM_SCALE],
               "uniform_factor": uniform.factor, "parameters": params,

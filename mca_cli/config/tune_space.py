@@ -81,7 +81,9 @@ class TuneSpace:
         for item in free:
             hits = [p for p in self.parameters if p.name == item or p.name.startswith(item + ".")]
             if not hits:
-                raise InputError(None, "--free", self._unknown(item))
+                # the space named where it is not the shipped one (--space): its names are what count
+                shipped = self.source == str(load_tune_space_path())
+                raise InputError(None if shipped else self.source, "--free", self._unknown(item))
             chosen += [p for p in hits if p not in chosen]
         return TuneSpace(tuple(p for p in self.parameters if p in chosen), self.source)
 
@@ -177,9 +179,14 @@ def tune_space_from_mapping(data: dict, source: str) -> TuneSpace:
     return TuneSpace(tuple(sorted(params, key=lambda p: order[p.name])), source)
 
 
-def load_tune_space(path: str | Path | None = None) -> TuneSpace:
-    """The space of a YAML file, or the shipped configs/tune_space.yaml."""
+def load_tune_space_path() -> Path:
+    """The shipped configs/tune_space.yaml."""
     from mca_cli.config.defaults import shipped_dir
 
-    path = Path(path) if path is not None else shipped_dir("configs") / "tune_space.yaml"
+    return shipped_dir("configs") / "tune_space.yaml"
+
+
+def load_tune_space(path: str | Path | None = None) -> TuneSpace:
+    """The space of a YAML file, or the shipped configs/tune_space.yaml."""
+    path = Path(path) if path is not None else load_tune_space_path()
     return tune_space_from_mapping(read_yaml_mapping(path), str(path))

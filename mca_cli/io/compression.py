@@ -201,28 +201,37 @@ class _Streams:
             data = b""
             if self.dec.needs_input:
                 if not self.pending and not self._fill(1):
-                    raise EOFError(f"the file ends inside a {self.kind} stream")
+                    raise EOFError(f"the file ends inside {'an' if self.kind == 'xz' else 'a'} {self.kind} stream")
                 data, self.pending = self.pending, b""
                 self.fed += len(data)
             out += self.dec.decompress(data, -1 if n < 0 else n - len(out))
         return bytes(out)
 
     def _next_stream(self) -> None:
-        """After a stream's end: the end of the file, or another stream (xz: after its padding)."""
+        """After a stream's end: the end of the file, or another stream (xz: after its padding,
+        zero bytes in fours)."""
         rest = self.dec.unused_data
         self.pending, self.fed = rest + self.pending, self.fed - len(rest)
+        end, padding = self.fed, 0
         while True:
             if self.kind == "xz":
                 stripped = self.pending.lstrip(b"\0")
-                self.fed, self.pending = self.fed + len(self.pending) - len(stripped), stripped
+                padding += len(self.pending) - len(stripped)
+                self.pending = stripped
             if self.pending or not self._fill(1):
                 break
+        self.fed += padding
+        what = f"{'an' if self.kind == 'xz' else 'a'} {self.kind} stream"
+        if padding % 4:
+            raise ValueError(f"its {self.kind} stream ends at byte {end} and is followed by {padding} zero bytes, "
+                             "not a whole stream padding (expected zero bytes in fours)")
         if not self.pending:
             self.ended = True
             return
-        self._fill(len(self.magic))
+        if not self._fill(len(self.magic)) and self.magic.startswith(self.pending):
+            raise EOFError(f"the file ends inside {what}'s header, at byte {self.fed + len(self.pending)}")
         if not self.pending.startswith(self.magic):
-            raise ValueError(f"its {self.kind} stream ends at byte {self.fed} and is followed by bytes that are "
+            raise ValueError(f"its {self.kind} stream ends at byte {end} and is followed by bytes that are "
                              f"not another {self.kind} stream; expected nothing, or appended {self.kind} streams")
         self.dec = self._new()
 

@@ -104,7 +104,7 @@ def _bound_note(report: dict) -> str:
         parts.append("At a bound: " + ", ".join(rest) + " (the space's bound, not the drives, stopped them: "
                      "docs/tuning.md).")
     if off:
-        parts.append("At a scale of 0 (that cue switched off): " + ", ".join(off) + ".")
+        parts.append("At or near a scale of 0 (that cue switched off, or nearly): " + ", ".join(off) + ".")
     return " ".join(parts)
 
 
