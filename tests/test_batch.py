@@ -170,3 +170,25 @@ def test_a_task_of_a_batch_given_up_writes_nothing(tmp_path):
     with existing_parents_only(), pytest.raises(FileNotFoundError):   # as inside a task
         Staging(tmp_path / "scratch-gone" / "attempt")
     assert [p.name for p in tmp_path.iterdir()] == ["stage"]
+
+
+def test_a_second_batch_clears_the_folders_of_drives_it_does_not_have(tmp_path):
+    """Batch A and B, then A alone into the same --out: B's outputs go with the summary that named
+    them, and its folder with them unless something else was put in it; a folder no summary
+    named (another command's --out inside) is left as it is."""
+    out = tmp_path / "out"
+    assert main(["batch", str(HIGHWAY), str(TRACK), "--jobs", "1", "--out", str(out), "-q", "--no-plots",
+                 "--algorithm", "classical"]) == 0
+    assert [r["folder"] for r in rows(out / "summary.csv")] == ["comma2k19_highway", "racekeeper_mettet_r8"]
+    assert main(["replay", str(TRACK), "--out", str(out / "mine"), "-q", "--no-plots", "--algorithm", "classical"]) == 0
+    assert main(["batch", str(HIGHWAY), "--jobs", "1", "--out", str(out), "-q", "--no-plots",
+                 "--algorithm", "classical"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["comma2k19_highway", "mine", "summary.csv", "summary.md"]
+    assert (out / "mine" / "report.json").is_file()
+    # a file of the user's in an earlier drive's folder keeps the folder (and itself)
+    assert main(["batch", str(TRACK), "--jobs", "1", "--out", str(out), "-q", "--no-plots",
+                 "--algorithm", "classical"]) == 0
+    (out / "racekeeper_mettet_r8" / "notes.txt").write_text("mine")
+    assert main(["batch", str(HIGHWAY), "--jobs", "1", "--out", str(out), "-q", "--no-plots",
+                 "--algorithm", "classical"]) == 0
+    assert [p.name for p in (out / "racekeeper_mettet_r8").iterdir()] == ["notes.txt"]

@@ -37,7 +37,7 @@ from mca_cli.config.loaded_setup import Setup
 from mca_cli.render.tables import cell, degrees, table
 
 COMMANDS = ("replay", "compare")
-SUMMARY_COLUMNS = ["drive", "algorithm", "status", "length_violation_samples", "velocity_violation_samples",
+SUMMARY_COLUMNS = ["drive", "folder", "algorithm", "status", "length_violation_samples", "velocity_violation_samples",
                    "first_violation_s", "max_excursion", "scale_final", "filter_factor_final",
                    "sf_rmse_mean_mps2", "w_rmse_mean_radps", "perceived_sf_rmse_mean_mps2", "cost_per_s", "error"]
 
@@ -143,13 +143,13 @@ def _run_drive(job: Job, out: Path, progress) -> list[dict]:
         if job.command == "replay":
             rep = pipeline.replay_file(job.setup, job.drive, out, algorithm=job.algorithm, profile=job.profile,
                                        repair=job.repair, options=job.options, progress=progress)
-            return [_row(name, job.algorithm, rep)]
+            return [{**_row(name, job.algorithm, rep), "folder": job.folder}]
         c = compare_file(job.setup, job.drive, out, profile=job.profile, repair=job.repair, options=job.options,
                          progress=progress)
-        return [_row(name, alg, rep) for alg, rep in c.reports.items()]
+        return [{**_row(name, alg, rep), "folder": job.folder} for alg, rep in c.reports.items()]
     except MCAError as err:
-        return [{**{k: None for k in SUMMARY_COLUMNS}, "drive": name, "algorithm": job.algorithm,
-                 "status": "bad input", "error": str(err)}]
+        return [{**{k: None for k in SUMMARY_COLUMNS}, "drive": name, "folder": job.folder,
+                 "algorithm": job.algorithm, "status": "bad input", "error": str(err)}]
 
 
 def _folder_names(drives: list[Path]) -> list[str]:
@@ -185,10 +185,12 @@ def run_batch(setup: Setup, drives: list[Path], out_dir: Path, *, command: str =
 
     prof = as_profile(profile)
     profs = [as_profile(p) for p in profiles] if profiles is not None else [prof] * len(drives)
+    folders = _folder_names(drives)
+    earlier = [f for f in earlier_folders(out_dir) if f not in folders]
     with staged_output(out_dir) as stage, _scratch_beside(stage.dir.absolute()) as attempts:
         stage_dir = stage.dir.absolute()
         work = [Job(i, command, Path(d).absolute(), name, algorithm, setup, pr, options, repair)
-                for i, (d, name, pr) in enumerate(zip(drives, _folder_names(drives), profs))]
+                for i, (d, name, pr) in enumerate(zip(drives, folders, profs))]
         kernel = command == "compare" or algorithm in KERNEL_ALGORITHMS
         with open_executor(scheduler, jobs, len(work), security, insecure, kernel=kernel) as ex:
             results = ex.map(run_job, [(job, stage_dir, attempts) for job in work], progress)
@@ -200,9 +202,32 @@ def run_batch(setup: Setup, drives: list[Path], out_dir: Path, *, command: str =
                 for f in sorted(done.rglob("*")):
                     if f.is_file():
                         stage.path(str(f.relative_to(stage.dir)))
+        for folder in earlier:   # an earlier batch's drives this one does not have: their outputs go
+            stage.claim_folder(folder)
         stage.path("summary.csv").write_text(summary_csv(rows), encoding="utf-8")
         stage.path("summary.md").write_text(summary_markdown(rows, command), encoding="utf-8")
+    for folder in earlier:   # and the folder with them, unless something else was put in it
+        try:
+            (Path(out_dir) / folder).rmdir()
+        except OSError:
+            pass
     return rows
+
+
+def earlier_folders(out_dir: Path) -> list[str]:
+    """The drive folders an earlier batch into `out_dir` wrote, as its summary.csv names them (none
+    when there is no summary, or one this package did not write: only a folder it names, a plain
+    name of a folder there, is ever cleared)."""
+    path = Path(out_dir) / "summary.csv"
+    try:
+        if not path.is_file() or path.stat().st_size > (4 << 20):
+            return []
+        rows = list(csv.DictReader(io.StringIO(path.read_text(encoding="utf-8"))))
+    except (OSError, UnicodeDecodeError, csv.Error):
+        return []
+    names = {r.get("folder") or "" for r in rows}
+    return sorted(n for n in names if n and n == Path(n).name and not n.startswith(".")
+                  and (Path(out_dir) / n).is_dir() and not (Path(out_dir) / n).is_symlink())
 
 
 def summary_csv(rows: list[dict]) -> str:
