@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -286,6 +287,17 @@ def test_check_names_accelerations_logged_in_g(tmp_path, capsys):
     log, prof = _speed_log(tmp_path / "m.csv")
     code, out, err = run_cli(["check", log, "--profile", prof], capsys)
     assert code == 0 and "look like" not in out and "looks like" not in out and "warning" not in out
+    # a real phone log in g: its accelerations lag and are filtered against the speed's (slope 0.74
+    # read right), so in g its slope is 0.74/g, not 1/g: still named
+    hw = Path(__file__).resolve().parents[1] / "sample_drives" / "comma2k19_highway.csv"
+    frame = pd.read_csv(hw)
+    for c in ("ax", "ay", "az"):
+        frame[c] = frame[c] / 9.80665
+    frame.to_csv(tmp_path / "hw_g.csv", index=False)
+    code, out, err = run_cli(["check", tmp_path / "hw_g.csv"], capsys)
+    assert "ax is 0.07" in out and "look like they are in g" in out, out
+    code, out, err = run_cli(["check", hw], capsys)
+    assert "look like" not in out and "looks like" not in out, out
     # the speed in km/h read as m/s: v and dv/dt 3.6 times too large
     prof.write_text(prof.read_text().replace("speed: {column: v}", "speed: {column: v, scale: 3.6}"))
     code, out, err = run_cli(["check", log, "--profile", prof], capsys)

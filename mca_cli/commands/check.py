@@ -165,8 +165,10 @@ MAX_SPEED_MPS = 150.0   # 540 km/h: above any car's top speed
 # A unit read as another makes a channel follow the speed's kinematics at a fixed ratio: 1/g for
 # accelerations logged in g, 1/3.6 for a speed in km/h (v and dv/dt both 3.6 times too large),
 # 1/2.237 for mph, and the products; their inverses for the other way round; 180/pi and pi/180
-# for a yaw rate read in the other angle unit (ay against v*wz only). Within 20 % of one of them
-# the slope is a unit, not a vehicle (real logs read right give 0.77-1.0).
+# for a yaw rate read in the other angle unit (ay against v*wz only). Real logs read right give
+# 0.74-1.0 (the comma2k19 highway 0.74: a phone's filtered, lagging accelerations against the
+# speed's), so a unit mistake gives that band times the unit's ratio: a slope within
+# UNIT_SLOPE_BAND of a ratio is a unit, not a vehicle.
 UNIT_SLOPES = ((1 / G, "the accelerations look like they are in g, read as m/s² (set accel.unit: g", "ax ay"),
                (G, "the accelerations look like they are in m/s², read as g (set accel.unit: m/s^2", "ax ay"),
                (1 / 3.6, "the speed looks like it is in km/h, read as m/s (set speed.unit: km/h", "ax ay"),
@@ -176,7 +178,7 @@ UNIT_SLOPES = ((1 / G, "the accelerations look like they are in g, read as m/s²
                                "speed.unit: km/h", "ax ay"),
                (180 / np.pi, "the yaw rate looks like it is in rad/s, read as deg/s (set gyro.unit: rad/s", "ay"),
                (np.pi / 180, "the yaw rate looks like it is in deg/s, read as rad/s (set gyro.unit: deg/s", "ay"))
-UNIT_SLOPE_TOLERANCE = 0.2
+UNIT_SLOPE_BAND = (0.65, 1.2)
 
 
 def _unit_warnings(pairs) -> list[str]:
@@ -201,7 +203,7 @@ def _unit_warnings(pairs) -> list[str]:
         if not (fitted and r >= SIGN_CLEAR):
             continue
         for unit, says, channels in UNIT_SLOPES:
-            if name in channels.split() and abs(slope / unit - 1.0) < UNIT_SLOPE_TOLERANCE:
+            if name in channels.split() and UNIT_SLOPE_BAND[0] < slope / unit < UNIT_SLOPE_BAND[1]:
                 out.append(f"warning: {name} is {slope:.3f} times {ref} (expected near 1): {says} in a profile, "
                            "docs/input-profiles.md)")
     return out
