@@ -192,3 +192,17 @@ def test_a_second_batch_clears_the_folders_of_drives_it_does_not_have(tmp_path):
     assert main(["batch", str(HIGHWAY), "--jobs", "1", "--out", str(out), "-q", "--no-plots",
                  "--algorithm", "classical"]) == 0
     assert [p.name for p in (out / "racekeeper_mettet_r8").iterdir()] == ["notes.txt"]
+
+
+def test_two_logs_of_one_name_are_two_drives_in_the_summary(tmp_path):
+    """seg1/lap.csv and seg2/lap.csv get the folders lap and lap-2: summary.md counts two drives
+    and names each row's folder."""
+    for seg in ("seg1", "seg2"):
+        (tmp_path / seg).mkdir()
+        (tmp_path / seg / "lap.csv").write_bytes(TRACK.read_bytes())
+    out = tmp_path / "out"
+    assert main(["batch", str(tmp_path / "seg1" / "lap.csv"), str(tmp_path / "seg2" / "lap.csv"), "--jobs", "1",
+                 "--out", str(out), "-q", "--no-plots", "--algorithm", "classical"]) == 0
+    md = (out / "summary.md").read_text()
+    assert "2 drive(s); 0 with bad input" in md and "| lap.csv (lap) |" in md and "| lap.csv (lap-2) |" in md
+    assert [r["folder"] for r in rows(out / "summary.csv")] == ["lap", "lap-2"]

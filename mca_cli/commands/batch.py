@@ -245,13 +245,21 @@ def summary_markdown(rows: list[dict], command: str) -> str:
     """summary.md of a batch run with `command`: the counts, then a row per drive and algorithm."""
     ok = [r for r in rows if r["status"] == "ok"]
     bad = [r for r in rows if r["status"] != "ok"]
+    # drives are told apart by their folders: two logs of one name (seg1/lap.csv, seg2/lap.csv) get two
+    names = {}
+    for r in rows:
+        names.setdefault(r["drive"], set()).add(r.get("folder") or r["drive"])
+
+    def shown(r):
+        return f"{r['drive']} ({r['folder']})" if len(names[r["drive"]]) > 1 else r["drive"]
+
     lines = [f"# mca batch ({command})", "",
-             f"{len({r['drive'] for r in rows})} drive(s); {len(bad)} with bad input; "
+             f"{len({r.get('folder') or r['drive'] for r in rows})} drive(s); {len(bad)} with bad input; "
              f"{sum(1 for r in ok if r['length_violation_samples'] or r['velocity_violation_samples'])} "
              "run(s) left a limit.", ""]
-    lines += table(["drive", "algorithm", "length viol.", "velocity viol.", "first [s]", "max \\|e\\|", "scale",
-                    "filter", "f RMSE x,y [m/s²]", "ω RMSE [deg/s]", "cue cost [per s]"],
-                   [[r["drive"], r["algorithm"], r["length_violation_samples"], r["velocity_violation_samples"],
+    lines += table(["drive", "algorithm", "length viol.", "velocity viol.", "first [s]", "max \\|e\\|",
+                    "scale (target)", "filter", "f RMSE x,y [m/s²]", "ω RMSE [deg/s]", "cue cost [per s]"],
+                   [[shown(r), r["algorithm"], r["length_violation_samples"], r["velocity_violation_samples"],
                      cell(r["first_violation_s"], 2), cell(r["max_excursion"]), cell(r["scale_final"]),
                      cell(r["filter_factor_final"]), cell(r["sf_rmse_mean_mps2"]), degrees(r["w_rmse_mean_radps"]),
                      cell(r.get("cost_per_s"))]
