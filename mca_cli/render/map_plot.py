@@ -36,6 +36,22 @@ def corridor_curve(smap) -> tuple[np.ndarray, np.ndarray]:
     return out, np.asarray(smap.velocity, dtype=float)
 
 
+def corridor_line(e_c: np.ndarray, v: np.ndarray, e0: float) -> tuple[np.ndarray, np.ndarray]:
+    """The corridor as drawn through its columns' points (`corridor_curve`): where a column whose
+    factor is below 1 from the axis start e0 on (beyond the velocity trigger) neighbours one whose
+    factor falls at an excursion, the interpolated map is below 1 everywhere between them, so its
+    edge runs along the latter column's velocity down to e0: a step, not a diagonal."""
+    pe, pv = [float(e_c[0])], [float(v[0])]
+    for j in range(1, len(v)):
+        before, here = e_c[j - 1] <= e0, e_c[j] <= e0
+        if before != here:
+            pe.append(e0)
+            pv.append(float(v[j] if before else v[j - 1]))
+        pe.append(float(e_c[j]))
+        pv.append(float(v[j]))
+    return np.asarray(pe), np.asarray(pv)
+
+
 def inner_columns(smap) -> np.ndarray:
     """The velocity columns strictly inside the velocity limit (|v/v_max| < 1): at the limit itself
     a map holds its floor, a wall that would hide the region that matters. All columns when
@@ -92,7 +108,7 @@ def plot_map(path: Path, smap, *, dpi: int = 120, title: str | None = None) -> N
     fig = plt.figure(figsize=(13, 5.6 if note else 5.4))
     e, v = np.meshgrid(smap.excursion, vel, indexing="ij")
     vlabel = "velocity toward limit v/v_max [-]"
-    corridor_e, corridor_v = (a[inner] for a in corridor_curve(smap))
+    corridor_e, corridor_v = corridor_line(*(a[inner] for a in corridor_curve(smap)), float(smap.excursion[0]))
 
     ax = fig.add_subplot(1, 2, 1, projection="3d")
     ax.plot_surface(e, v, scale, cmap="viridis", edgecolor="k", linewidth=0.2, alpha=0.85, vmin=0, vmax=1)
