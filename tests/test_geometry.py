@@ -194,3 +194,26 @@ def test_error_missing_file(tmp_path):
     with pytest.raises(InputError) as err:
         load_geometry(tmp_path / "nope.yaml")
     assert "nope.yaml" in str(err.value)
+
+
+def test_a_neutral_pose_far_off_mid_stroke_warns_with_the_height_that_centres_it(tmp_path):
+    """max_length typed as 145 (for 1.45): the neutral legs sit at the bottom of a 144 m stroke.
+    Still a platform, so not refused, but warned with the legs' e and the neutral height that puts
+    them at mid-stroke (computed here from the joints); the shipped geometry draws no warning."""
+    import warnings
+
+    from mca_cli.errors import MCAWarning
+
+    data = copy.deepcopy(GOOD)
+    data["actuator"]["max_length"] = 145.0
+    with pytest.warns(MCAWarning, match=r"at neutral the legs are at e -1\.00 … -1\.00 of their half-stroke") as rec:
+        geo = load_geometry(_write(tmp_path, data))
+    mid = 0.5 * (1.05 + 145.0)
+    reach = np.hypot(*(geo.platform_joints_m[:, :2] - geo.base_joints_m[:, :2]).T)
+    height = float(np.sqrt(mid ** 2 - reach[0] ** 2))   # every leg has the same reach here (symmetric)
+    assert np.allclose(reach, reach[0]) and f"neutral_height {height:.4f} m puts the legs at mid-stroke" in str(
+        rec[0].message)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", MCAWarning)
+        load_geometry(SHIPPED)
+        load_geometry(_write(tmp_path, GOOD, "good.yaml"))

@@ -156,7 +156,9 @@ def _peak_through_the_sinks(samples: int, folder) -> int:
 def test_memory_through_the_sinks_does_not_grow_with_the_drive(tmp_path):
     """A drive 16 times longer through the report, the traces, the figure and a spool: the peak
     of what numpy holds stays that of a few blocks (~10 MB, give or take the sink threads'
-    overlap), where holding the longer drive's engine output alone would take 100 MB more."""
+    overlap), where holding the longer drive's engine output alone would take 100 MB more. Each
+    the least of two runs: how many blocks wait between the threads at the peak depends on the
+    machine's other load (a loaded run once held 4 MB more), a growth with the drive shows in both."""
     _peak_through_the_sinks(8192, tmp_path)   # compiled kernels and imports out of the count
-    short, long = _peak_through_the_sinks(20_000, tmp_path), _peak_through_the_sinks(320_000, tmp_path)
+    short, long = (min(_peak_through_the_sinks(n, tmp_path) for _ in range(2)) for n in (20_000, 320_000))
     assert long < 1.5 * short and long - short < 8e6, (short, long)

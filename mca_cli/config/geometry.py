@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from mca_cli.config.yamlio import Keys, read_yaml_mapping, shown
-from mca_cli.errors import InputError
+from mca_cli.errors import InputError, MCAWarning
 
 
 @dataclass(frozen=True)
@@ -174,6 +175,12 @@ def geometry_from_mapping(data: dict, source: str) -> Geometry:
             f"neutral pose unreachable: leg {i + 1} is {legs[i]:.4f} m, expected within "
             f"min_length {lmin:g} and max_length {lmax:g} m" + mid_stroke_advice(geo),
         )
+    e = (legs - geo.mid_length_m) / (0.5 * (lmax - lmin))
+    if np.max(np.abs(e)) > OFF_MID_WARN:   # a working platform, but one side of its stroke mostly lost
+        warnings.warn(MCAWarning(
+            f"{source}: at neutral the legs are at e {e.min():+.2f} … {e.max():+.2f} of their half-stroke, more than "
+            f"{OFF_MID_WARN:g} off mid-stroke (a typo in the lengths or neutral_height?)" + mid_stroke_advice(geo)),
+            stacklevel=3)
     kappa = leg_jacobian_condition(geo)
     if not kappa <= MAX_CONDITION:
         raise InputError(source, None,
@@ -181,6 +188,9 @@ def geometry_from_mapping(data: dict, source: str) -> Geometry:
                          f"{kappa:.3g} (expected at most {MAX_CONDITION:g}; legs nearly in one plane or parallel, "
                          "docs/conventions.md)")
     return geo
+
+
+OFF_MID_WARN = 0.5   # |e| of a neutral leg beyond which half its travel on one side is gone: warned
 
 
 def load_geometry(path: str | Path) -> Geometry:
