@@ -7,7 +7,11 @@ import csv
 import json
 from pathlib import Path
 
+import pytest
+
 from mca_cli.cli import main
+from mca_cli.config.drivelist import drive_specs
+from mca_cli.errors import InputError
 
 ROOT = Path(__file__).resolve().parents[1]
 HIGHWAY = ROOT / "sample_drives" / "comma2k19_highway.csv"
@@ -206,3 +210,21 @@ def test_two_logs_of_one_name_are_two_drives_in_the_summary(tmp_path):
     md = (out / "summary.md").read_text()
     assert "2 drive(s); 0 with bad input" in md and "| lap.csv (lap) |" in md and "| lap.csv (lap-2) |" in md
     assert [r["folder"] for r in rows(out / "summary.csv")] == ["lap", "lap-2"]
+
+
+def test_a_batch_into_its_drives_folder_runs_again(tmp_path):
+    """`mca batch logs --out logs`, twice: the second reads the logs again, not the summary.csv or a
+    replay's traces.csv the first left there (mca's own outputs are no drives of a folder); a
+    folder of nothing but those holds no drive log, and says so."""
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    (logs / "lap.csv").write_bytes(TRACK.read_bytes())
+    for _ in range(2):
+        assert main(["batch", str(logs), "--jobs", "1", "--out", str(logs), "-q", "--no-plots",
+                     "--algorithm", "classical"]) == 0
+        assert [r["drive"] for r in rows(logs / "summary.csv")] == ["lap.csv"]
+    only = tmp_path / "only"
+    only.mkdir()
+    (only / "traces.csv").write_bytes((logs / "lap" / "traces.csv").read_bytes())
+    with pytest.raises(InputError, match="folder holds no drive log .*not mca's own traces.csv"):
+        drive_specs([only])

@@ -13,6 +13,11 @@ DRIVE_LIST_SUFFIXES = (".yaml", ".yml")
 LOG_SUFFIXES = (".csv", ".txt", ".parquet", ".pq", ".mf4", ".mdf")
 # a log may be compressed whole: its own suffix stands before one of these (io/compression.py)
 COMPRESSION_SUFFIXES = {".gz": "gzip", ".bz2": "bzip2", ".xz": "xz", ".zst": "zstd"}
+# The files of a log's form that commands of this package write into --out (io/outputs.py's
+# KNOWN_OUTPUTS holds them): a folder of drives is not read for them, so that a batch into the
+# drives' own folder does not take its summary or a replay's traces for a drive the next time.
+OUTPUT_LOGS = ("traces.csv", "traces.parquet", "classical_traces.csv", "adaptive_traces.csv",
+               "classical_traces.parquet", "adaptive_traces.parquet", "summary.csv")
 
 
 def log_suffix(path: Path) -> str:
@@ -48,10 +53,12 @@ def drive_specs(paths: list[Path], profile: Path | None = None) -> list[DriveSpe
     for p in paths:
         p = Path(p)
         if p.is_dir():
-            found = sorted(f for f in p.iterdir() if f.is_file() and log_suffix(f) in LOG_SUFFIXES)
+            found = sorted(f for f in p.iterdir() if f.is_file() and log_suffix(f) in LOG_SUFFIXES
+                           and f.name.lower() not in OUTPUT_LOGS)
             if not found:
                 raise InputError(str(p), None, f"folder holds no drive log ({', '.join('*' + s for s in LOG_SUFFIXES)}, "
-                                 f"also compressed: {', '.join(COMPRESSION_SUFFIXES)})")
+                                 f"also compressed: {', '.join(COMPRESSION_SUFFIXES)}; not mca's own "
+                                 f"{', '.join(OUTPUT_LOGS)})")
             out += [DriveSpec(f, default) for f in found]
         elif p.suffix.lower() in DRIVE_LIST_SUFFIXES:
             out += read_drive_list(p, default)

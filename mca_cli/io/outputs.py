@@ -19,6 +19,7 @@ import uuid
 from contextlib import contextmanager
 from pathlib import Path
 
+from mca_cli.config.drivelist import OUTPUT_LOGS
 from mca_cli.config.inputs import input_at
 from mca_cli.errors import InputError
 
@@ -26,10 +27,8 @@ from mca_cli.errors import InputError
 # The plot formats (--plot-format): what matplotlib's Agg, PDF, PS and SVG backends write,
 # by file suffix, listed so that the CLI checks the option without importing matplotlib.
 PLOT_FORMATS = ("png", "svg", "svgz", "pdf", "ps", "eps", "jpg", "jpeg", "tif", "tiff", "webp", "gif")
-KNOWN_OUTPUTS = (
-    "traces.csv", "traces.parquet", "report.json", "report.md",
-    "classical_traces.csv", "adaptive_traces.csv", "classical_traces.parquet", "adaptive_traces.parquet",
-    "comparison.json", "comparison.md", "study.json", "study.md", "summary.csv", "summary.md",
+KNOWN_OUTPUTS = OUTPUT_LOGS + (
+    "report.json", "report.md", "comparison.json", "comparison.md", "study.json", "study.md", "summary.md",
     "omct.json", "omct.md", "report.html",
 ) + tuple(f"{name}.{ext}" for name in ("actuators", "actuators_each", "figure5", "specific_force", "omct")
           for ext in PLOT_FORMATS)
