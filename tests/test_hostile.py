@@ -199,6 +199,7 @@ def hostile(tmp_path_factory):
     add("omct --amplitude-scale 1e-300", "omct", "--out", "o", "--no-plots", "--amplitude-scale", "1e-300")
     add("tune --cutoff-shift inf", "tune", "drive.csv", "--out", "t.yaml", "--free", "scale", "--cutoff-shift", "inf")
     add("tune --cutoff-shift 1e9", "tune", "drive.csv", "--out", "t.yaml", "--free", "scale", "--cutoff-shift", "1e9")
+    add("tune --cutoff-shift 1e-9", "tune", "drive.csv", "--out", "t.yaml", "--free", "scale", "--cutoff-shift", "1e-9")
     # 5: logs read without bound
     add("replay /dev/zero", "replay", "/dev/zero", "--out", "o")
     add("replay a FIFO without writer", "replay", "fifo", "--out", "o")
@@ -272,6 +273,7 @@ MESSAGES = {
     "omct --amplitude-scale 1e-300": "--amplitude-scale: expected a multiple from 0.001 to 1000",
     "tune --cutoff-shift inf": "--cutoff-shift: expected a positive finite factor, got inf",
     "tune --cutoff-shift 1e9": "--cutoff-shift: 1e+09 puts translation.cutoff_hz at 6e+08 Hz; expected a factor",
+    "tune --cutoff-shift 1e-9": "--cutoff-shift: 1e-09 slows translation.first_order_cutoff_hz's filter to a decay of",
     "a log without a line break": "oneline.csv: line 2: a line longer than 1 MB with no line break",
     "replay d/traces.csv --out d --format parquet": "d/traces.csv: --out: is an input of this run",
     "runin through a hard link": "(the same file as the input drive.csv)",

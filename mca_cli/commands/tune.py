@@ -261,6 +261,16 @@ def shifted_cutoffs(cfg: WashoutConfig, shift: float) -> WashoutConfig:
         key, hz = bad
         raise InputError(None, "--cutoff-shift", f"{shift:g} puts {key} at {hz:g} Hz; expected a factor that "
                          f"keeps every cut-off below rate_hz/10 = {cfg.rate_hz / 10:g} Hz")
+    # and the other way: cut-offs so low that the platform would not come back within a drive
+    # (mca omct's rule for a washout it can test: its slowest pole settles within MAX_SETTLE_S)
+    from mca_cli.analysis.omct import MAX_SETTLE_S, SETTLE_TIME_CONSTANTS, slowest_pole
+
+    key, rate = slowest_pole(shifted)
+    if SETTLE_TIME_CONSTANTS / rate > MAX_SETTLE_S:
+        raise InputError(None, "--cutoff-shift", f"{shift:g} slows {key}'s filter to a decay of {rate:.3g} 1/s: "
+                         f"the platform would take {SETTLE_TIME_CONSTANTS / rate:.3g} s to wash out (expected a "
+                         f"factor that keeps every pole's decay at or above {SETTLE_TIME_CONSTANTS / MAX_SETTLE_S:g} "
+                         f"1/s, settling within {MAX_SETTLE_S:g} s)")
     return shifted
 
 
