@@ -3,6 +3,7 @@ drive, and the `mca check` dry run (its sign checks against hand-made signals)."
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -438,3 +439,62 @@ def test_a_log_in_another_encoding_reads_through_csv_encoding(tmp_path, encoding
     np.testing.assert_array_equal(a.time_s, b.time_s)
     np.testing.assert_array_equal(a.accel_mps2, b.accel_mps2)
     np.testing.assert_array_equal(a.omega_radps, b.omega_radps)
+
+
+def test_replay_names_a_log_in_g_and_a_wrong_sign_as_check_does(tmp_path, capsys):
+    """The sign and unit checks of `mca check` run in every replay of a log with a speed channel:
+    a log in g and one with ay flipped each replay with the warning on stderr and in report.json;
+    the log read right draws none."""
+    lap = Path(__file__).resolve().parents[1] / "sample_drives" / "monza_qss_lap.csv"
+    frame = pd.read_csv(lap)
+    in_g, flipped = frame.copy(), frame.copy()
+    for c in ("ax", "ay", "az"):
+        in_g[c] = in_g[c] / 9.80665
+    flipped["ay"] = -flipped["ay"]
+    cases = {"g.csv": (in_g, "ax is 0.102 times dv/dt (expected near 1): the accelerations look like they are in g"),
+             "flip.csv": (flipped, "corr(ay, v*wz) = -1.000: one of ay, wz has the wrong sign"),
+             "right.csv": (frame, None)}
+    for name, (data, says) in cases.items():
+        data.to_csv(tmp_path / name, index=False)
+        code, out, err = run_cli(["replay", tmp_path / name, "--out", tmp_path / name[:-4], "--no-plots",
+                                  "--algorithm", "classical"], capsys)
+        notes = json.loads((tmp_path / name[:-4] / "report.json").read_text())["notes"]
+        assert code == 0
+        if says is None:
+            assert "warning" not in err and not [n for n in notes if "dv/dt" in n or "v*wz" in n], (err, notes)
+        else:
+            assert f"mca: warning: {name}: {says}" in err and any(says in n for n in notes), (err, notes)
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.lists(st.integers(1, 400), min_size=1, max_size=12), st.integers(0, 2 ** 32 - 1))
+def test_the_checks_streamed_equal_the_whole_series(cuts, seed):
+    """The speed checks accumulated piece by piece, however the log is cut, give the correlations
+    and fits of np.gradient and np.corrcoef over the whole 10 Hz series."""
+    from mca_cli.io.resample import GridPlan
+    from mca_cli.io.speed_checks import SpeedChecks
+
+    rng = np.random.default_rng(seed)
+    n = 1500
+    t = np.arange(n) / 10.0
+    v = 20 + np.cumsum(rng.normal(0, 0.3, n))
+    wz = rng.normal(0, 0.1, n)
+    ax = np.gradient(v, t) * rng.uniform(0.5, 1.0) + rng.normal(0, 0.5, n)
+    ay = v * wz * rng.uniform(-1.0, 1.0) + rng.normal(0, 0.5, n)
+    x = np.column_stack([ax, ay, wz, v])
+
+    class Scan:   # a log already on the checks' 10 Hz grid
+        def grid(self, rate_hz):
+            return GridPlan(rate_hz, 0.0, t[-1], n, 0.1, 0.1, 0.1)
+
+    checks = SpeedChecks(Scan())
+    edges = np.unique(np.clip(np.cumsum(cuts), 0, n))
+    for a, b in zip(np.r_[0, edges], np.r_[edges, n]):
+        checks.push(t[a:b], x[a:b])
+    checks.finish()
+    r_ay, r_ax, _ = checks.results()
+    dvdt = np.gradient(v, t)
+    assert r_ax == pytest.approx(np.corrcoef(ax, dvdt)[0, 1], abs=1e-9)
+    assert r_ay == pytest.approx(np.corrcoef(ay, v * wz)[0, 1], abs=1e-9)
+    slope = np.polyfit(dvdt, ax, 1)[0]
+    assert checks.ax_dvdt.fit(r_ax)[1] == pytest.approx(slope if abs(r_ax) >= 0.5 else 1.0, rel=1e-9)

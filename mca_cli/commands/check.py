@@ -12,13 +12,11 @@ import numpy as np
 
 
 from mca_cli.commands.common import Outcome
-from mca_cli.conventions import G
-from mca_cli.io.forward_mean import FLOOR_MPS2
 from mca_cli.commands.options import Repair, SetupOptions
 from mca_cli.io.log import DriveLog
 from mca_cli.io.sources import SPEED_COLUMN
+from mca_cli.io.speed_checks import SIGN_CLEAR, SpeedChecks
 
-CHECK_RATE_HZ = 10.0    # the sign checks compare signals averaged to this rate (vibration out)
 
 
 def check(log: str | Path, *, profile: str | Path | None = None, setup: SetupOptions = SetupOptions(),
@@ -84,9 +82,6 @@ class CheckResult:
         return "\n".join(lines)
 
 
-# a sign check's correlation reads as agreement from +0.5, as a wrong sign from −0.5; between,
-# the log has too little of the manoeuvre (or too much noise) for the check to tell
-SIGN_CLEAR = 0.5
 
 
 def sign_verdict(r: float | None, agrees: str, wrong: str) -> str:
@@ -110,7 +105,6 @@ def check_log(log: Path, profile=None, repair=None, rate_hz: float = 100.0) -> C
     them (InputError when it would not replay), then the log's statistics. Writes nothing.
     Streamed: what it holds beyond a chunk is the sign checks' 10 Hz series."""
     from mca_cli.config.profile import as_profile
-    from mca_cli.io.resample import Resampler
     from mca_cli.io.rules import ChannelSums
 
     dl = DriveLog(log, as_profile(profile), repair)
@@ -119,8 +113,7 @@ def check_log(log: Path, profile=None, repair=None, rate_hz: float = 100.0) -> C
     sums = ChannelSums(7)
     step_sum = step_sq = 0.0
     last_t = None
-    slow = Resampler(scan.grid(CHECK_RATE_HZ)) if scan.has_speed else None
-    series = []
+    checks = SpeedChecks(scan) if scan.has_speed else None
     for piece in dl.pieces(scan):
         t = piece.time_s
         dt = np.diff(t if last_t is None else np.concatenate([[last_t], t]))
@@ -130,8 +123,8 @@ def check_log(log: Path, profile=None, repair=None, rate_hz: float = 100.0) -> C
         v = piece.speed_mps if piece.speed_mps is not None else np.zeros(t.size)
         x = np.column_stack([piece.accel_mps2, piece.omega_radps, v])
         sums.add(x)
-        if slow is not None:
-            series.append(slow.push(t, x[:, [0, 1, 5, 6]]))
+        if checks is not None:
+            checks.push(t, x[:, [0, 1, 5, 6]])
     n_steps = scan.samples - 1
     mean_dt = step_sum / n_steps
     res = CheckResult(dl.src, scan.samples, scan.duration_s, n_steps / scan.duration_s, scan.plan_t[3],
@@ -139,78 +132,18 @@ def check_log(log: Path, profile=None, repair=None, rate_hz: float = 100.0) -> C
                       plan.note(), notes=list(scan.notes))
     names = CHANNELS + ((SPEED_COLUMN,) if scan.has_speed else ())
     res.channels = {n: (float(sums.lo[i]), float(sums.hi[i]), float(sums.mean[i])) for i, n in enumerate(names)}
-    if slow is not None:
-        series.append(slow.finish())
-        g = np.concatenate([s[0] for s in series])
-        xs = np.vstack([s[1] for s in series])
+    if checks is not None:
+        checks.finish()
         lo, hi, _ = res.channels[SPEED_COLUMN]
         if max(abs(lo), abs(hi)) > MAX_SPEED_MPS:
             res.notes.append(f"warning: the speed reaches {max(abs(lo), abs(hi)):.4g} m/s, beyond any road or race "
                              f"vehicle (expected at most {MAX_SPEED_MPS:g} m/s; km/h read as m/s is 3.6 times the "
                              "speed: set speed.unit)")
-        if g.size >= 3:
-            ax, ay, wz, v = xs.T
-            with np.errstate(all="ignore"):   # a speed at the edge of the floats: no check, not a warning
-                dvdt, vwz = np.gradient(v, g), v * wz
-                res.corr_ay_vwz = _corr(ay, vwz)
-                res.corr_ax_dvdt = _corr(ax, dvdt)
-                res.notes += _unit_warnings(((ax, dvdt, res.corr_ax_dvdt, "ax", "dv/dt"),
-                                             (ay, vwz, res.corr_ay_vwz, "ay", "v*wz")))
+        res.corr_ay_vwz, res.corr_ax_dvdt, warned = checks.results()
+        res.notes += warned
     return res
 
 
 MAX_SPEED_MPS = 150.0   # 540 km/h: above any car's top speed
 
 
-# A unit read as another makes a channel follow the speed's kinematics at a fixed ratio: 1/g for
-# accelerations logged in g, 1/3.6 for a speed in km/h (v and dv/dt both 3.6 times too large),
-# 1/2.237 for mph, and the products; their inverses for the other way round; 180/pi and pi/180
-# for a yaw rate read in the other angle unit (ay against v*wz only). Real logs read right give
-# 0.74-1.0 (the comma2k19 highway 0.74: a phone's filtered, lagging accelerations against the
-# speed's), so a unit mistake gives that band times the unit's ratio: a slope within
-# UNIT_SLOPE_BAND of a ratio is a unit, not a vehicle.
-UNIT_SLOPES = ((1 / G, "the accelerations look like they are in g, read as m/s² (set accel.unit: g", "ax ay"),
-               (G, "the accelerations look like they are in m/s², read as g (set accel.unit: m/s^2", "ax ay"),
-               (1 / 3.6, "the speed looks like it is in km/h, read as m/s (set speed.unit: km/h", "ax ay"),
-               (3.6, "the speed looks like it is in m/s, read as km/h (set speed.unit: m/s", "ax ay"),
-               (1 / 2.23694, "the speed looks like it is in mph, read as m/s (set speed.unit: mph", "ax ay"),
-               (1 / (3.6 * G), "the accelerations look like g and the speed like km/h (set accel.unit: g and "
-                               "speed.unit: km/h", "ax ay"),
-               (180 / np.pi, "the yaw rate looks like it is in rad/s, read as deg/s (set gyro.unit: rad/s", "ay"),
-               (np.pi / 180, "the yaw rate looks like it is in deg/s, read as rad/s (set gyro.unit: deg/s", "ay"))
-UNIT_SLOPE_BAND = (0.65, 1.2)
-
-
-def _unit_warnings(pairs) -> list[str]:
-    """A warning when a channel that agrees in sign with the speed's kinematics (correlation at
-    least SIGN_CLEAR) is one of UNIT_SLOPES times their size, or sits a constant beyond them
-    (the fit's intercept): gravity on a horizontal axis (more than forward_mean.FLOOR_MPS2, a
-    mount tilted 11.5°)."""
-    out = []
-    for a, b, r, name, ref in pairs:
-        b_mean = float(b.mean())
-        b = b - b_mean
-        den = float((b * b).sum())
-        # the fit's intercept wherever the correlation is clear either way (a flipped sign: a
-        # slope near -1, the intercept still the constant); too weak to fit, the channels as read
-        fitted = r is not None and abs(r) >= SIGN_CLEAR and den > 0.0
-        slope = float(((a - a.mean()) * b).sum() / den) if fitted else 1.0
-        offset = float(a.mean()) - slope * b_mean
-        if abs(offset) > FLOOR_MPS2:
-            out.append(f"warning: {name} is {ref} {'+' if offset > 0 else '-'} {abs(offset):.3g} m/s² (expected "
-                       f"{ref} alone): gravity on {name}, "
-                       "or a tilted mount? check the axis mapping, accel.gravity_included and accel.level")
-        if not (fitted and r >= SIGN_CLEAR):
-            continue
-        for unit, says, channels in UNIT_SLOPES:
-            if name in channels.split() and UNIT_SLOPE_BAND[0] < slope / unit < UNIT_SLOPE_BAND[1]:
-                out.append(f"warning: {name} is {slope:.3f} times {ref} (expected near 1): {says} in a profile, "
-                           "docs/input-profiles.md)")
-    return out
-
-
-def _corr(a: np.ndarray, b: np.ndarray) -> float | None:
-    a, b = a - a.mean(), b - b.mean()
-    den = float(np.sqrt((a * a).sum() * (b * b).sum()))
-    r = float((a * b).sum() / den) if den > 0 else None
-    return r if r is not None and np.isfinite(r) else None

@@ -246,7 +246,7 @@ class DriveLog:
         self._decide(scan)
         for line in notes if warn else ():   # the reading rules' warnings (rules.TimeRules.finish)
             if line.startswith("warning: "):
-                _warn(f"{self.src}: {line[len('warning: '):]}")
+                warn_line(f"{self.src}: {line[len('warning: '):]}")
         return scan
 
     def _decide(self, scan: LogScan) -> None:
@@ -286,11 +286,11 @@ class DriveLog:
             if w not in scan.notes:
                 scan.notes.append(w)
                 if self.announce:
-                    _warn(f"{self.src}: {w[len('warning: '):]}")
+                    warn_line(f"{self.src}: {w[len('warning: '):]}")
 
 
 
-def _warn(text: str) -> None:
+def warn_line(text: str) -> None:
     """One line on stderr through the CLI (`mca: warning: ...`), every time it is raised."""
     import warnings
 

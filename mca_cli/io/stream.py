@@ -19,9 +19,10 @@ import numpy as np
 
 from mca_cli.conventions import BLOCK_SAMPLES
 from mca_cli.io.drive import Drive
-from mca_cli.io.log import DriveLog
+from mca_cli.io.log import DriveLog, warn_line
 from mca_cli.io.repair import Repair
 from mca_cli.io.resample import Resampler, check_rate
+from mca_cli.io.speed_checks import SpeedChecks
 
 
 @dataclass
@@ -82,7 +83,12 @@ def _resampled(log: DriveLog, scan, plan, block_samples: int, out: Blocks):
     r = Resampler(plan)
     pending: list[tuple[np.ndarray, np.ndarray]] = []
     have = 0
+    # a log with a speed channel: the sign and unit checks of `mca check`, as the replay reads it
+    checks = SpeedChecks(scan) if scan.has_speed else None
     for piece in log.pieces(scan):
+        if checks is not None:
+            checks.push(piece.time_s, np.column_stack([piece.accel_mps2[:, :2], piece.omega_radps[:, 2],
+                                                       piece.speed_mps]))
         for t_raw, x_raw in _spans(piece.time_s, np.hstack([piece.accel_mps2, piece.omega_radps]),
                                    block_samples / plan.rate_hz):
             g, x = r.push(t_raw, x_raw)
@@ -97,6 +103,13 @@ def _resampled(log: DriveLog, scan, plan, block_samples: int, out: Blocks):
     if g.size:
         pending.append((g, x))
         have += g.size
+    if checks is not None:   # before the last block: its warnings are the report's with the others
+        checks.finish()
+        for w in checks.results()[2] + checks.sign_warnings():
+            if w not in out.notes:
+                out.notes.append(w)
+                if log.announce:
+                    warn_line(f"{log.src}: {w[len('warning: '):]}")
     if have:
         t, x = _take(pending, have)
         yield t, x[:, :3], x[:, 3:]
