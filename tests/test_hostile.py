@@ -775,3 +775,21 @@ def test_a_reading_warning_shows_every_time_whatever_the_filters(tmp_path):
     lines = res.stderr.strip().splitlines()
     assert len(lines) == 2 and all(line.startswith("mca: warning: ") and "whole numbers 1 apart" in line
                                    for line in lines), res.stderr
+
+
+@pytest.mark.parametrize("option, given, says", [
+    ("--map", "configs/geometry.yaml", "is a geometry file, not a scale map (expected a scale map file, with excursion"),
+    ("--washout", "maps/default.yaml", "is a scale map file, not a washout (expected a washout file"),
+    ("--geometry", "configs/washout.yaml", "is a washout file, not a geometry (expected a geometry file"),
+    ("--profile", "configs/cost.yaml", "is a cue cost file, not an input profile (expected an input profile file"),
+    ("--cost", "configs/profiles/comma2k19_highway.yaml", "is an input profile file, not a cue cost"),
+])
+def test_a_config_of_another_kind_is_named_as_what_it_is(tmp_path, option, given, says):
+    """A config given for the wrong option (a geometry as --map) is named as the kind it is, in one
+    line, instead of the first key its reader misses."""
+    root = Path(__file__).resolve().parents[1]
+    res = subprocess.run([*mca_command(), "replay", str(root / "sample_drives" / "monza_qss_lap.csv"), option,
+                          str(root / given), "--out", str(tmp_path / "o"), "-q"], capture_output=True, text=True,
+                         timeout=120)
+    assert res.returncode == 2 and says in res.stderr and res.stderr.count("\n") == 1, res.stderr
+    assert not (tmp_path / "o").exists()

@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-from mca_cli.config.yamlio import Keys, read_yaml_mapping
+from mca_cli.config.yamlio import Keys, read_config
 
 _DEG = math.pi / 180.0
 
@@ -87,4 +87,4 @@ def cost_from_mapping(data: dict, source: str) -> CostConfig:
 
 def load_cost(path: str | Path) -> CostConfig:
     """The cost YAML at `path`, validated (InputError: file, key, what was expected)."""
-    return cost_from_mapping(read_yaml_mapping(path), str(path))
+    return cost_from_mapping(read_config(path, "cue cost"), str(path))

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mca_cli.config.yamlio import Keys, read_yaml_mapping, shown
+from mca_cli.config.yamlio import Keys, read_config, shown
 from mca_cli.errors import InputError, MCAWarning
 
 
@@ -196,4 +196,4 @@ OFF_MID_WARN = 0.5   # |e| of a neutral leg beyond which half its travel on one 
 def load_geometry(path: str | Path) -> Geometry:
     """The geometry YAML file at `path`, validated (docs/conventions.md); InputError if it is not
     valid."""
-    return geometry_from_mapping(read_yaml_mapping(path), str(path))
+    return geometry_from_mapping(read_config(path, "geometry"), str(path))

@@ -19,7 +19,7 @@ import numpy as np
 
 from mca_cli.conventions import G
 from mca_cli.errors import InputError
-from mca_cli.config.yamlio import Keys, read_yaml_mapping, shown
+from mca_cli.config.yamlio import Keys, read_config, shown
 
 AXES = ("x", "y", "z")
 
@@ -173,7 +173,7 @@ def load_profile(path) -> InputProfile:
     """Read and validate a profile YAML file; InputError naming file and key on any problem."""
     path = Path(path)
     src = str(path)
-    keys = Keys(read_yaml_mapping(path), src)
+    keys = Keys(read_config(path, "input profile"), src)
     name = keys.text("name", path.stem)
     description = keys.raw("description", "")
     if not isinstance(description, str):

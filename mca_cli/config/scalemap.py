@@ -16,7 +16,7 @@ import numpy as np
 
 from mca_cli.errors import InputError
 from mca_cli.config.geometry import Geometry
-from mca_cli.config.yamlio import Keys, read_yaml_mapping, shown
+from mca_cli.config.yamlio import Keys, read_config, shown
 
 
 @dataclass(frozen=True)
@@ -208,7 +208,7 @@ def _battery_extremes(derived) -> tuple[float | None, float | None]:
 def load_map(path: str | Path) -> ScaleMap:
     """The scale-map YAML file at `path`, validated (docs/conventions.md); InputError if it is not
     valid."""
-    return map_from_mapping(read_yaml_mapping(path), str(path))
+    return map_from_mapping(read_config(path, "scale map"), str(path))
 
 
 def map_to_mapping(smap: ScaleMap, generated_from: dict | None = None, derivation: dict | None = None) -> dict:

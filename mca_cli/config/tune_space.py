@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from mca_cli.config.washout import WashoutConfig, washout_from_mapping, washout_to_mapping
-from mca_cli.config.yamlio import Keys, read_yaml_mapping
+from mca_cli.config.yamlio import Keys, read_config
 from mca_cli.errors import InputError
 
 SIGNIFICANT = 5          # digits a tuned value keeps (a tenth of the search's resolution, tolx 1e-4)
@@ -189,4 +189,4 @@ def load_tune_space_path() -> Path:
 def load_tune_space(path: str | Path | None = None) -> TuneSpace:
     """The space of a YAML file, or the shipped configs/tune_space.yaml."""
     path = Path(path) if path is not None else load_tune_space_path()
-    return tune_space_from_mapping(read_yaml_mapping(path), str(path))
+    return tune_space_from_mapping(read_config(path, "tune space"), str(path))

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from mca_cli.config.mpc import DEFAULT_MPC, MpcConfig, mpc_from_keys, mpc_to_mapping
-from mca_cli.config.yamlio import Keys, read_yaml_mapping, shown
+from mca_cli.config.yamlio import Keys, read_config, shown
 
 # The fastest MCA rate (--rate-hz or rate_hz): 100 kHz, the fastest motion logger's rate
 # (io/rules.MIN_STEP_S); every sample costs memory and time, so a rate is capped at load.
@@ -193,7 +193,7 @@ def slow_cutoff(cfg: WashoutConfig) -> tuple[str, float] | None:
 def load_washout(path: str | Path) -> WashoutConfig:
     """The washout YAML file at `path`, validated (docs/conventions.md); InputError if it is not
     valid."""
-    return washout_from_mapping(read_yaml_mapping(path), str(path))
+    return washout_from_mapping(read_config(path, "washout"), str(path))
 
 
 def _degrees(rad: float) -> float:

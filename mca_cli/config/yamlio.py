@@ -24,6 +24,37 @@ MAX_DEPTH = 32                 # nesting of mappings and lists; the deepest ship
 MAX_NODES = 250_000            # values with every alias expanded ("billion laughs" is 1e9); a 201 x 201 map has 81 000
 
 
+# What each kind of config file holds at its top level, all of these keys (docs/conventions.md):
+# a file given for one kind that has another's keys, and not its own, is named as what it is.
+CONFIG_KINDS = {"geometry": ("base_joints", "platform_joints", "actuator"),
+                "washout": ("translation", "tilt", "rotation"),
+                "scale map": ("excursion", "velocity", "scale", "filter"),
+                "input profile": ("accel", "gyro"),
+                "cue cost": ("thresholds", "weights"),
+                "tune space": ("parameters",),
+                "drive list": ("drives",)}
+
+
+def read_config(path: str | Path, kind: str) -> dict[str, Any]:
+    """`read_yaml_mapping` of a file that should be a config of `kind` (a CONFIG_KINDS name):
+    InputError when it holds another kind's keys and not its own (a geometry given as --map)."""
+    data = read_yaml_mapping(path)
+    own = CONFIG_KINDS[kind]
+    if not any(k in data for k in own):
+        other = next((name for name, keys in CONFIG_KINDS.items()
+                      if name != kind and all(k in data for k in keys)), None)
+        if data.get("kind") == "mca-latched-parameters":
+            other = "latched parameters"
+        if other is not None:
+            raise InputError(str(path), None, f"is {_article(other)} {other} file, not {_article(kind)} {kind} "
+                             f"(expected {_article(kind)} {kind} file, with {', '.join(own)})")
+    return data
+
+
+def _article(word: str) -> str:
+    return "an" if word[0] in "aeiou" else "a"
+
+
 def read_yaml_mapping(path: str | Path) -> dict[str, Any]:
     """The top-level mapping of a YAML file; InputError for a missing, unreadable or non-mapping
     file, a file that is not a regular one (a device, a FIFO), over MAX_CONFIG_BYTES, nested
