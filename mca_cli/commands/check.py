@@ -10,7 +10,6 @@ from pathlib import Path
 
 import numpy as np
 
-
 from mca_cli.commands.common import Outcome
 from mca_cli.commands.options import Repair, SetupOptions
 from mca_cli.io.log import DriveLog
@@ -103,7 +102,7 @@ def _shown(r: float | None) -> str:
 def check_log(log: Path, profile=None, repair=None, rate_hz: float = 100.0) -> CheckResult:
     """The dry run of `mca check`: every reading rule, as a replay at rate_hz would apply
     them (InputError when it would not replay), then the log's statistics. Writes nothing.
-    Streamed: what it holds beyond a chunk is the sign checks' 10 Hz series."""
+    Streamed: the sign checks are co-moments (io/speed_checks.py), memory flat in the log's length."""
     from mca_cli.config.profile import as_profile
     from mca_cli.io.rules import ChannelSums
 

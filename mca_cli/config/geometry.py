@@ -44,6 +44,10 @@ class Geometry:
         r_is = np.array([0.0, 0.0, self.neutral_height_m])
         return np.linalg.norm(self.platform_joints_m + r_is - self.base_joints_m, axis=1)
 
+    def neutral_excursions(self) -> np.ndarray:
+        """Each leg's e at neutral: (|l_i| − mid-stroke) / half the stroke (0 at mid-stroke, ±1 at an end)."""
+        return (self.neutral_leg_lengths_m() - self.mid_length_m) / (0.5 * self.stroke_m)
+
 
 # Bounds of a geometry (docs/conventions.md). Beyond them no driving simulator is built, and
 # the squares of the kinematics would overflow long before: joints and legs within 1 km,
@@ -175,7 +179,7 @@ def geometry_from_mapping(data: dict, source: str) -> Geometry:
             f"neutral pose unreachable: leg {i + 1} is {legs[i]:.4f} m, expected within "
             f"min_length {lmin:g} and max_length {lmax:g} m" + mid_stroke_advice(geo),
         )
-    e = (legs - geo.mid_length_m) / (0.5 * (lmax - lmin))
+    e = geo.neutral_excursions()
     if np.max(np.abs(e)) > OFF_MID_WARN:   # a working platform, but one side of its stroke mostly lost
         warnings.warn(MCAWarning(
             f"{source}: at neutral the legs are at e {e.min():+.2f} … {e.max():+.2f} of their half-stroke, more than "

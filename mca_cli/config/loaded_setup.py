@@ -83,14 +83,20 @@ def load_setup(geometry: Path | None = None, washout: Path | None = None, smap: 
     return Setup(geo, wash, the_map, gp, wp, mp, lat, notes, load_cost(cp), cp)
 
 
-def _map_notes(gp: Path, wp: Path, mp: Path, the_map: ScaleMap, mode: str, other) -> list[str]:
-    """The map's lines of `_input_notes`; other(path, file_sha, content_sha): the map records a
-    file, and not this one."""
+def _other(path: Path, file_sha: str, content_sha: str) -> bool:
+    """A file is recorded (by its hashes), and not this one (yamlio.same_input)."""
+    from mca_cli.config.yamlio import same_input
+
+    return bool(file_sha) and not same_input(path, file_sha, content_sha)
+
+
+def _map_notes(gp: Path, wp: Path, mp: Path, the_map: ScaleMap, mode: str) -> list[str]:
+    """The map's lines of `_input_notes`."""
     notes = []
-    if other(gp, the_map.geometry_sha256, the_map.geometry_content_sha256):
+    if _other(gp, the_map.geometry_sha256, the_map.geometry_content_sha256):
         notes.append(f"map {mp.name} was generated from another geometry than {gp.name} "
                      "(its corridor was not derived from this simulator's limits)")
-    if other(wp, the_map.washout_sha256, the_map.washout_content_sha256):
+    if _other(wp, the_map.washout_sha256, the_map.washout_content_sha256):
         notes.append(f"map {mp.name} was derived for another washout than {wp.name} "
                      "(its path limits, floors and corridor were not derived for these gains)")
     derived = the_map.derived_mode
@@ -109,11 +115,7 @@ def _input_notes(gp: Path, wp: Path, mp: Path, the_map: ScaleMap | None, lat: La
     the run does not use the map (no note on it)."""
     from mca_cli.config.yamlio import same_input
 
-    def other(path: Path, file_sha: str, content_sha: str) -> bool:
-        """The map records a file, and not this one (yamlio.same_input)."""
-        return bool(file_sha) and not same_input(path, file_sha, content_sha)
-
-    notes = [] if the_map is None else _map_notes(gp, wp, mp, the_map, mode, other)
+    notes = [] if the_map is None else _map_notes(gp, wp, mp, the_map, mode)
     for line in notes:  # the user may mean it: a line on stderr, not an error
         warnings.warn(MCAWarning(line), stacklevel=3)
     if lat is not None:

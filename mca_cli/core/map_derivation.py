@@ -171,7 +171,7 @@ OFF_MID_STROKE = 0.05   # neutral legs further than this |e| from mid-stroke was
 def off_mid_stroke(geometry: Geometry) -> str:
     """For a "no safe map" message: when the neutral legs are off mid-stroke (stroke lost on one
     side), how far, and the neutral height that centres them; else nothing."""
-    e = (geometry.neutral_leg_lengths_m() - geometry.mid_length_m) / (0.5 * geometry.stroke_m)
+    e = geometry.neutral_excursions()
     if np.max(np.abs(e)) <= OFF_MID_STROKE:
         return ""
     return (f"; at neutral the legs are off mid-stroke (e {e.min():+.2f} … {e.max():+.2f})"

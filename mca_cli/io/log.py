@@ -283,10 +283,14 @@ class DriveLog:
             warn.add(t, np.hstack([acc, om]))
             yield Piece(t, acc, om, speed, lines)
         for w in warn.warnings():
-            if w not in scan.notes:
-                scan.notes.append(w)
-                if self.announce:
-                    warn_line(f"{self.src}: {w[len('warning: '):]}")
+            self.add_warning(scan.notes, w)
+
+    def add_warning(self, notes: list[str], w: str) -> None:
+        """A reading warning ("warning: …") into `notes` once, and on stderr where this log announces."""
+        if w not in notes:
+            notes.append(w)
+            if self.announce:
+                warn_line(f"{self.src}: {w[len('warning: '):]}")
 
 
 

@@ -145,14 +145,15 @@ class SpeedChecks:
             r_ay, r_ax = self.ay_vwz.corr(), self.ax_dvdt.corr()
             return r_ay, r_ax, unit_warnings(((self.ax_dvdt, r_ax, "ax", "dv/dt"), (self.ay_vwz, r_ay, "ay", "v*wz")))
 
-    def sign_warnings(self) -> list[str]:
-        """The wrong signs, as warnings (a replay's; `mca check` prints its verdicts instead)."""
-        r_ay, r_ax, _ = self.results()
-        out = []
-        if r_ay is not None and r_ay <= -SIGN_CLEAR:
-            out.append(f"warning: corr(ay, v*wz) = {r_ay:+.3f}: one of ay, wz has the wrong sign (expected near +1; "
-                       "mca check shows the sign checks, docs/input-profiles.md)")
-        if r_ax is not None and r_ax <= -SIGN_CLEAR:
-            out.append(f"warning: corr(ax, dv/dt) = {r_ax:+.3f}: ax has the wrong sign (expected near +1; mca check "
-                       "shows the sign checks, docs/input-profiles.md)")
-        return out
+
+def sign_warnings(r_ay: float | None, r_ax: float | None) -> list[str]:
+    """The wrong signs among the correlations (`SpeedChecks.results`), as warnings: a replay's
+    (`mca check` prints its verdicts instead)."""
+    out = []
+    if r_ay is not None and r_ay <= -SIGN_CLEAR:
+        out.append(f"warning: corr(ay, v*wz) = {r_ay:+.3f}: one of ay, wz has the wrong sign (expected near +1; "
+                   "mca check shows the sign checks, docs/input-profiles.md)")
+    if r_ax is not None and r_ax <= -SIGN_CLEAR:
+        out.append(f"warning: corr(ax, dv/dt) = {r_ax:+.3f}: ax has the wrong sign (expected near +1; mca check "
+                   "shows the sign checks, docs/input-profiles.md)")
+    return out

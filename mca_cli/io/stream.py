@@ -19,10 +19,10 @@ import numpy as np
 
 from mca_cli.conventions import BLOCK_SAMPLES
 from mca_cli.io.drive import Drive
-from mca_cli.io.log import DriveLog, warn_line
+from mca_cli.io.log import DriveLog
 from mca_cli.io.repair import Repair
 from mca_cli.io.resample import Resampler, check_rate
-from mca_cli.io.speed_checks import SpeedChecks
+from mca_cli.io.speed_checks import SpeedChecks, sign_warnings
 
 
 @dataclass
@@ -105,11 +105,9 @@ def _resampled(log: DriveLog, scan, plan, block_samples: int, out: Blocks):
         have += g.size
     if checks is not None:   # before the last block: its warnings are the report's with the others
         checks.finish()
-        for w in checks.results()[2] + checks.sign_warnings():
-            if w not in out.notes:
-                out.notes.append(w)
-                if log.announce:
-                    warn_line(f"{log.src}: {w[len('warning: '):]}")
+        r_ay, r_ax, warned = checks.results()
+        for w in warned + sign_warnings(r_ay, r_ax):
+            log.add_warning(out.notes, w)
     if have:
         t, x = _take(pending, have)
         yield t, x[:, :3], x[:, 3:]

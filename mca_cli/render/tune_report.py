@@ -95,9 +95,8 @@ def _bound_note(report: dict) -> str:
     switched off (no bound to widen)."""
     if not report["at_bound"]:
         return "No free parameter sits at a bound."
-    low = {p["name"]: p["low"] for p in report["parameters"]}
-    off = [n for n in report["at_bound"] if low.get(n) == 0 and ".scale" in n and
-           next(p["at_bound"] for p in report["parameters"] if p["name"] == n) == "low"]
+    by = {p["name"]: p for p in report["parameters"]}
+    off = [n for n in report["at_bound"] if ".scale" in n and by[n]["low"] == 0 and by[n]["at_bound"] == "low"]
     rest = [n for n in report["at_bound"] if n not in off]
     parts = []
     if rest:
