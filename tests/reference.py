@@ -111,8 +111,10 @@ def free_response_sup(system, horizon, h):
     sup = np.abs(x)
     x, _ = trapezoidal_step(system, x, u0, np.zeros(m + 1), h)
     sup = np.maximum(sup, np.abs(x))
+    # without input a step is linear in the state: its matrix is the step of each unit state
+    step, _ = trapezoidal_step(system, np.eye(m), np.zeros(m), np.zeros(m), h)
     for _ in range(horizon):
-        x, _ = trapezoidal_step(system, x, np.zeros(m + 1), np.zeros(m + 1), h)
+        x = x @ step
         sup = np.maximum(sup, np.abs(x))
     return sup
 

@@ -44,14 +44,18 @@ def assert_same(fast, ref, latched_fast, latched_ref):
 
 @pytest.mark.parametrize("adaptive", [True, False])
 def test_monza_lap_equals_reference(adaptive):
-    """The whole Monza lap: classical leaves the stroke, adaptive latches (issue 3); the shipped map
-    reads the exit's reach."""
+    """The Monza lap's first 40 s: in the first chicane classical leaves the stroke (at 13.9 s)
+    and the adaptive MCA lowers its factor to its lowest of the lap and gives it back, every
+    actuator critical in turn; the shipped map reads the exit's reach. (The reference takes
+    1.5 ms a sample: the whole lap took 35 s.)"""
     setup = load_setup()
     assert setup.map.exit_reach
     d = resample_drive(read_drive(ROOT / "sample_drives" / "monza_qss_lap.csv"), setup.washout.rate_hz)
-    fast, ref, lf, lr = both(setup, d.accel_mps2, d.omega_radps, adaptive=adaptive, blocks=3)
+    acc, om = d.accel_mps2[:4000], d.omega_radps[:4000]
+    fast, ref, lf, lr = both(setup, acc, om, adaptive=adaptive, blocks=3)
     if adaptive:
-        assert ref.scale.min() < 0.5 and np.unique(ref.critical).size > 1  # the unit acted
+        assert ref.scale.min() < 0.5 and np.unique(ref.critical).size == 6  # the unit acted
+        assert np.any(np.diff(ref.scale) > 0), "and gave the factor back"
     else:
         assert np.abs(ref.lengths_m - setup.geometry.mid_length_m).max() > 0.5 * setup.geometry.stroke_m
     assert_same(fast, ref, lf, lr)
