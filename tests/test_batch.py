@@ -228,3 +228,18 @@ def test_a_batch_into_its_drives_folder_runs_again(tmp_path):
     (only / "traces.csv").write_bytes((logs / "lap" / "traces.csv").read_bytes())
     with pytest.raises(InputError, match="folder holds no drive log .*not mca's own traces.csv"):
         drive_specs([only])
+
+
+def test_a_folder_of_a_data_set_skips_its_notes(tmp_path):
+    """A data set's README.txt and SOURCE.txt beside its logs are not drives of the folder (a text
+    log may end in .txt too, and one named so is read); named on their own they are read."""
+    logs = tmp_path / "data"
+    logs.mkdir()
+    (logs / "lap.txt").write_bytes(TRACK.read_bytes())
+    for note in ("SOURCE.txt", "README.txt", "licence.TXT", "Readme.md.txt"):
+        (logs / note).write_text("Recorded on a phone at 100 Hz; licence CC BY 4.0.\n")
+    assert [s.log.name for s in drive_specs([logs])] == ["lap.txt"]
+    assert [s.log.name for s in drive_specs([logs / "SOURCE.txt"])] == ["SOURCE.txt"]
+    (logs / "lap.txt").unlink()
+    with pytest.raises(InputError, match="folder holds no drive log .*nor a README.txt"):
+        drive_specs([logs])

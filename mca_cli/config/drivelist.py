@@ -18,6 +18,19 @@ COMPRESSION_SUFFIXES = {".gz": "gzip", ".bz2": "bzip2", ".xz": "xz", ".zst": "zs
 # drives' own folder does not take its summary or a replay's traces for a drive the next time.
 OUTPUT_LOGS = ("traces.csv", "traces.parquet", "classical_traces.csv", "adaptive_traces.csv",
                "classical_traces.parquet", "adaptive_traces.parquet", "summary.csv")
+# A data set's own notes beside its logs (README.txt, SOURCE.txt, LICENSE.txt): a folder of
+# drives is not read for them, as a text log may also end in .txt; named on its own, one is read.
+NOTE_STEMS = ("readme", "source", "sources", "license", "licence", "notice", "copying", "authors",
+              "changelog", "changes", "citation", "manifest")
+
+
+def in_drive_folder(path: Path) -> bool:
+    """Whether a file in a folder of drives is read as a drive: a log's suffix (compressed or
+    not), and neither one of mca's own outputs nor a data set's note."""
+    name = path.name.lower()
+    if log_suffix(path) not in LOG_SUFFIXES or name in OUTPUT_LOGS:
+        return False
+    return not (log_suffix(path) == ".txt" and name.split(".")[0] in NOTE_STEMS)
 
 
 def log_suffix(path: Path) -> str:
@@ -53,12 +66,11 @@ def drive_specs(paths: list[Path], profile: Path | None = None) -> list[DriveSpe
     for p in paths:
         p = Path(p)
         if p.is_dir():
-            found = sorted(f for f in p.iterdir() if f.is_file() and log_suffix(f) in LOG_SUFFIXES
-                           and f.name.lower() not in OUTPUT_LOGS)
+            found = sorted(f for f in p.iterdir() if f.is_file() and in_drive_folder(f))
             if not found:
                 raise InputError(str(p), None, f"folder holds no drive log ({', '.join('*' + s for s in LOG_SUFFIXES)}, "
                                  f"also compressed: {', '.join(COMPRESSION_SUFFIXES)}; not mca's own "
-                                 f"{', '.join(OUTPUT_LOGS)})")
+                                 f"{', '.join(OUTPUT_LOGS)}, nor a README.txt or other note)")
             out += [DriveSpec(f, default) for f in found]
         elif p.suffix.lower() in DRIVE_LIST_SUFFIXES:
             out += read_drive_list(p, default)
