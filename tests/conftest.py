@@ -31,3 +31,19 @@ def pytest_configure(config):
     report.compile_loops()
     mpc_legs.compiled()
     engine.kernel("fast")
+
+
+# The test files that take longest, longest first (measured with --durations=0 on 2 workers):
+# with `--dist loadfile` a file is one unit of work, handed out in collection order, so the long
+# ones go first and the short ones fill the other worker's time at the end, rather than one long
+# file running alone after everything else (longest-first scheduling). A file not named keeps
+# its place after these; a stale order only costs time, never a test.
+LONGEST_FIRST = ("test_dask.py", "test_map_derivation.py", "test_map_derivation_platforms.py",
+                 "test_reference.py", "test_plots.py", "test_interrupt.py", "test_adaptive_drives.py",
+                 "test_hostile.py", "test_omct.py", "test_kernel_steps.py", "test_cli.py", "test_tune.py",
+                 "test_streaming.py", "test_bad_input.py", "test_bad_input_fuzz.py", "test_extreme.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))   # stable: a file's own order kept
