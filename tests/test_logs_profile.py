@@ -48,6 +48,57 @@ def test_time_units_and_scale(tmp_path, unit, factor, scale):
     np.testing.assert_allclose(d.accel_mps2, a, rtol=1e-9, atol=1e-9)
 
 
+@pytest.mark.parametrize("unit, per_s, step", [("ms", 1000, 32), ("us", 10**6, 31_250), ("ns", 10**9, 10_000_000)])
+def test_epoch_stamps_in_a_unit_of_their_own_keep_their_steps_exact(tmp_path, unit, per_s, step):
+    """Epoch stamps in ms or µs differ in their own unit before they are scaled to seconds: a
+    32 ms step is read as 0.032 s (it was read as 0.0320000648 s, the rounding of 1.7e9 s in
+    64-bit floats), and `mca convert` writes it so; ns beyond 2^53 keep their 256 ns."""
+    n = 400
+    raw = 1_714_000_123 * per_s + 456 * per_s // 1000 + step * np.arange(n, dtype=np.int64)
+    t, a, w = _truth(n=n)
+    rows = [",".join([str(int(r))] + [f"{v:.10g}" for v in (*ai, *wi)]) for r, ai, wi in zip(raw, a, w)]
+    log = tmp_path / "epoch.csv"
+    log.write_text("stamp,ax,ay,az,wx,wy,wz\n" + "\n".join(rows) + "\n")
+    prof = _profile(tmp_path, f"time: {{column: stamp, unit: {unit}}}\n" + FULL)
+    d = read_drive(log, prof)
+    exact = np.arange(n) * (step / per_s)
+    np.testing.assert_allclose(d.time_s, exact, rtol=0, atol=3e-7 if unit == "ns" else 1e-12)
+    assert any(f"first stamp {raw[0]:.15g} {unit} subtracted" in note for note in d.notes)
+    if unit == "ms":
+        from mca_cli.cli import main
+
+        assert main(["convert", str(log), "--profile", str(tmp_path / "p.yaml"), "--out", str(tmp_path / "o.csv"),
+                     "-q"]) == 0
+        times = [line.split(",")[0] for line in (tmp_path / "o.csv").read_text().splitlines()[1:5]]
+        assert times == ["0", "0.032", "0.064", "0.096"]
+
+
+def test_files_on_one_clock_in_two_units_share_its_origin(tmp_path):
+    """An accelerometer stamped in epoch ms and a gyro file in epoch s on the same clock: the
+    merge sees them where they are (the gyro's half-second lead dropped), as when both are in s."""
+    n = 600
+    t_ms = 1_714_000_000_000 + 10 * np.arange(n, dtype=np.int64)
+    t_s = (t_ms - 500) / 1000.0
+    _, a, w = _truth(n=n)
+
+    def write(name, stamps, cols, fmt):
+        rows = [",".join([fmt(x)] + [f"{v:.10g}" for v in c]) for x, c in zip(stamps, cols)]
+        (tmp_path / name).write_text("t,x,y,z\n" + "\n".join(rows) + "\n")
+
+    write("acc.csv", t_ms, a, lambda x: str(int(x)))
+    write("gyro.csv", t_s, w, lambda x: f"{x:.3f}")
+    write("acc_s.csv", t_ms / 1000.0, a, lambda x: f"{x:.3f}")
+    body = "accel: {x: x, y: y, z: z}\ngyro: {x: x, y: y, z: z}\n"
+    mixed = _profile(tmp_path, "files: {accel: {file: acc.csv, time: {column: t, unit: ms}}, gyro: gyro.csv}\n"
+                     "time: {column: t, unit: s}\n" + body)
+    d = read_drive(tmp_path / "acc.csv", mixed)
+    same = _profile(tmp_path, "files: {accel: acc_s.csv, gyro: gyro.csv}\ntime: {column: t, unit: s}\n" + body)
+    e = read_drive(tmp_path / "acc_s.csv", same)
+    assert d.n == e.n and d.n < n
+    np.testing.assert_allclose(d.time_s, e.time_s, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(d.omega_radps, e.omega_radps, rtol=0, atol=1e-5)   # e: stamps parsed as 1.7e9 s
+
+
 @pytest.mark.parametrize("fmt, spec", [("iso", "%Y-%m-%dT%H:%M:%S.%f"), ("%d.%m.%Y %H:%M:%S.%f", "%d.%m.%Y %H:%M:%S.%f")])
 def test_date_time_strings(tmp_path, fmt, spec):
     import datetime as dt

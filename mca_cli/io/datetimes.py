@@ -16,10 +16,30 @@ _OFFSET = re.compile(r"(Z|[+-]\d{2}(:?\d{2})?)$")   # an ISO 8601 stamp's UTC of
 
 class Clock:
     """The reference of a log's date-time stamps, shared by its files: the first stamp read, to
-    the second, so that seconds since it in 64-bit floats keep sub-µs steps."""
+    the second, so that seconds since it in 64-bit floats keep sub-µs steps. Numeric stamps in
+    a unit other than seconds have one too (`seconds_since`)."""
 
     ref_ns: int | None = None
     offsets: bool | None = None   # whether the stamps read so far carry a UTC offset
+    ref_s: float | None = None    # numeric stamps: the whole second subtracted (seconds_since)
+
+    def seconds_since(self, raw: np.ndarray, factor: float) -> np.ndarray:
+        """Numeric stamps raw (in a unit of factor seconds) as seconds since the clock's whole
+        second: the one at or before the first stamp of the log read, where that stamp is in a
+        unit other than seconds. Epoch milliseconds scaled to seconds first keep steps only to
+        2.4e-7 s (a 32 ms step read as 0.0320000648 s); their difference in milliseconds first
+        is exact. A log whose first file is stamped in seconds is read as it always was."""
+        if self.ref_s is None and raw.size:
+            first = float(raw[0]) * factor
+            self.ref_s = float(np.floor(first)) if factor != 1.0 and np.isfinite(first) else 0.0
+        if not self.ref_s:
+            return raw * factor
+        per_s = round(1.0 / factor)
+        whole = int(self.ref_s) * per_s            # the whole second in the stamps' unit
+        if abs(per_s * factor - 1.0) <= 1e-12 and float(whole) == whole:
+            # two stamps as read differ exactly (Sterbenz) where they lie within a factor of 2
+            return (raw - float(whole)) * factor
+        return raw * factor - self.ref_s
 
 
 class DateTimes:

@@ -153,7 +153,7 @@ class DriveLog:
         clock = Clock()
         for f in self.files:
             for source in open_sources(f, layout, p, self.repair, clock):
-                streams.append((f.key, timed(source, f, self.repair, notes, f.time.fmt is None)))
+                streams.append((f.key, timed(source, f, self.repair, notes, f.time.fmt is None, clock)))
                 names.append(getattr(source, "label", source.src))
         mapper = self._mapper = Mapper(p, self.group_key, self.src)
         spec = self.files[0].time
@@ -164,7 +164,8 @@ class DriveLog:
         for t, cols, lines in merged(streams, notes, names, spans):
             if t0 is None:
                 first_raw = float(cols[(self.files[0].key, spec.column)][0]) if spec.fmt is None else float(t[0])
-                t0 = float(t[0]) if spec.offset is None else spec.offset * spec.factor
+                t0 = (float(t[0]) if spec.offset is None
+                      else float(clock.seconds_since(np.array([spec.offset]), spec.factor)[0]))
             tt = t - t0
             if spec.offset is not None:
                 keep = tt >= 0
@@ -177,11 +178,12 @@ class DriveLog:
             yield from mapper.push(tt, cols, lines)
         yield from mapper.finish()
         if t0 is None:
-            shown = ", ".join(f"{name} {a:.12g} … {b:.12g} s" for name, a, b in spans if a is not None)
+            o = clock.ref_s or 0.0   # the stamps as logged
+            shown = ", ".join(f"{name} {a + o:.12g} … {b + o:.12g} s" for name, a, b in spans if a is not None)
             raise InputError(self.src, None, f"the files do not overlap in time ({shown}); expected files on one "
                              "clock with a common stretch of at least 2 samples")
-        self._t_shift = t0
-        self._time_note(notes, first_raw, t0, dropped, spec)
+        self._t_shift = t0 + (clock.ref_s or 0.0)   # the shift of the stamps as logged
+        self._time_note(notes, first_raw, self._t_shift, dropped, spec)
         notes.extend(mapper.notes)
 
     def _time_note(self, notes, first_raw, t0, dropped, spec):

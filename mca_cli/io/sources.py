@@ -85,9 +85,10 @@ def mdf_units(profile, wanted) -> dict[str, tuple]:
     return out
 
 
-def timed(source, f: SourceFile, repair: Repair, notes: list[str], numeric_time: bool) -> Iterator[tuple]:
+def timed(source, f: SourceFile, repair: Repair, notes: list[str], numeric_time: bool,
+          clock: Clock) -> Iterator[tuple]:
     """(t [s] (n,), Chunk) of one source, through the duplicate-time repair, the time rules
-    and the NaN-gap repair."""
+    and the NaN-gap repair; numeric stamps as seconds since the clock's origin."""
     col = f.time.column
     src = source.src
     tr = rules.TimeRules(src, col, speed_only=f.speed_only, factor=f.time.factor if numeric_time else 1.0)
@@ -106,7 +107,7 @@ def timed(source, f: SourceFile, repair: Repair, notes: list[str], numeric_time:
                 raw = chunk.columns[col]
             if raw.size:
                 last = raw[-1]
-        t = raw * f.time.factor if numeric_time else raw
+        t = clock.seconds_since(raw, f.time.factor) if numeric_time else raw
         tr.add(t, chunk.lines)
         if filler is None:
             for name, v in chunk.columns.items():
