@@ -415,3 +415,26 @@ def test_no_sample_leaves_a_limit_with_the_channel(seed):
     assert np.abs(b.velocities_mps).max() <= geo.max_velocity_mps
     assert np.abs(np.diff(lengths, axis=0)).max() * RATE_HZ <= geo.max_velocity_mps * 1.01
     assert info.hf_dropped == 0 and info.hf_clipped > 0
+
+
+def test_compare_also_mpc_is_the_mpc_replay(tmp_path):
+    """`mca compare --also mpc` runs the controller beside classical and adaptive (it failed on
+    the report's solver block) and its row is what `mca replay --algorithm mpc` reports."""
+    import json
+
+    from mca_cli.io.drive import write_drive_csv
+
+    drive = tmp_path / "turn.csv"
+    write_drive_csv(braking_turn(3.0), drive)
+    washout = tmp_path / "w.yaml"
+    washout.write_text("mpc: {controller_rate_hz: 25, horizon_s: 3.0, hf_channel: false}\n")
+    assert main(["compare", str(drive), "--also", "mpc", "--washout", str(washout), "--out", str(tmp_path / "c"),
+                 "-q", "--no-plots"]) == 0
+    rows = json.loads((tmp_path / "c" / "comparison.json").read_text())["rows"]
+    assert list(rows) == ["classical", "adaptive", "mpc"]
+    assert main(["replay", str(drive), "--algorithm", "mpc", "--washout", str(washout), "--out", str(tmp_path / "r"),
+                 "-q", "--no-plots"]) == 0
+    replayed = json.loads((tmp_path / "r" / "report.json").read_text())
+    assert rows["mpc"]["cost_per_s"] == pytest.approx(replayed["cost"]["per_second"], rel=1e-12)
+    assert rows["mpc"]["length_violation_samples"] == rows["mpc"]["velocity_violation_samples"] == 0
+    assert "mpc" in replayed and replayed["mpc"]["horizon_s"] == 3.0

@@ -15,8 +15,8 @@ from mca_cli.analysis.report import compile_loops
 from mca_cli.commands.common import Outcome, Progress, check_algorithm, factor_note
 from mca_cli.commands.htmlreport import HTML_NAME, html_image, write_report_html
 from mca_cli.commands.options import Repair, SetupOptions, TraceOptions
-from mca_cli.commands.pipeline import (ReportSink, SpoolSink, TraceSink, blocks_of, engine_stage, spooled_block,
-                                       stream)
+from mca_cli.commands.pipeline import (ReportSink, SpoolSink, TraceSink, blocks_of, engine_stage, solver_blocks,
+                                       spooled_block, stream)
 from mca_cli.config.loaded_setup import Setup
 from mca_cli.config.profile import as_profile
 from mca_cli.core.engine import start_compiling
@@ -132,7 +132,7 @@ def _compare_runs(setup: Setup, drive, names: list[str], stage, folder: Path, op
         notes = tuple(blocks.notes) + setup.notes
         r = runs[name]
         reports[name] = r.results[0].report(r.latched, algorithm=name, inputs={"drive": blocks.source, **setup.inputs()},
-                                            notes=notes, solver=r.solver)
+                                            notes=notes, **solver_blocks(name, r.solver))
     return runs, reports, notes
 
 
