@@ -95,6 +95,33 @@ def test_false_cues_counted_by_hand():
     assert m["false_cue_samples"] == 4
     assert m["false_cue_duration_s"] == pytest.approx(0.4)
     assert isinstance(m["false_cue_samples"], int)
+    # a vehicle within 1e-9 of 0 (round-off) has no direction either; 1e-6 has one
+    m = axis_metrics(np.array([1e-12, -3e-12, 1e-6]), np.array([-0.5, 0.5, -0.5]), 10.0, threshold=0.1)
+    assert m["false_cue_samples"] == 1
+
+
+def test_a_drive_without_heave_has_no_perceived_heave_false_cue():
+    """The otolith model's output of a drive with no heave (f_z = g throughout) is its round-off,
+    about 1e-12 of either sign, not a direction: the simulator's heave, however large, opposes
+    nothing there (3408 perceived false cues on Monza before); a vehicle's real heave still counts."""
+    from mca_cli.analysis.perception import OTOLITH_TELBAN_2005, SosStream, otolith_sos
+
+    n, rate = 3000, 100.0
+    t = np.arange(n) / rate
+    f = np.zeros((n, 3))
+    f[:, 0] = 3.0 * np.sin(2 * np.pi * 0.2 * t)
+    f[:, 2] = 9.80665
+    w = np.zeros((n, 3))
+    sim_f = f.copy()
+    sim_f[:, 2] += 1.5 * np.sin(2 * np.pi * 0.5 * t)    # a heave cue the vehicle does not have
+    perceived_z = SosStream(otolith_sos(rate))(f)[:, 2] - OTOLITH_TELBAN_2005.gain * 9.80665
+    assert 0 < np.abs(perceived_z).max() < 1e-9     # round-off, as the rule assumes
+    fid = fidelity(f, w, sim_f, w, rate, perceived=True)
+    assert fid["specific_force"]["z"]["false_cue_samples"] == 0
+    assert fid["perceived"]["specific_force"]["z"]["false_cue_samples"] == 0
+    f[:, 2] += 0.5 * np.sin(2 * np.pi * 0.5 * t + np.pi)   # now the vehicle heaves against the cue
+    fid = fidelity(f, w, sim_f, w, rate, perceived=True)
+    assert fid["perceived"]["specific_force"]["z"]["false_cue_samples"] > 0
 
 
 def test_bad_inputs_raise():

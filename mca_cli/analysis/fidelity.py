@@ -224,7 +224,9 @@ def block_sums(veh, sim, shift_v, shift_s, thr, sums, v, s):
             smin = min(smin, b)
             smax = max(smax, b)
             vabs = max(vabs, abs(a))
-            if abs(b) > th and ((b > 0.0 and a < 0.0) or (b < 0.0 and a > 0.0)):
+            # a vehicle within ZERO_TOL of 0 has no direction to oppose: a perceived heave of a
+            # drive with no heave is the otolith's round-off (1e-12), not a direction
+            if abs(b) > th and ((b > 0.0 and a < -ZERO_TOL) or (b < 0.0 and a > ZERO_TOL)):
                 false += 1
             x = a - shv
             y = b - shs
@@ -308,9 +310,9 @@ def axis_metrics(
       signals (Pearson r over the overlap at each lag), positive = simulator lags vehicle
       (sim[n] ≈ veh[n − k]); None when either is constant or silent, or when the peak
       correlation is below DELAY_MIN_CORRELATION (at no lag does the simulator follow the vehicle).
-    - false cues: samples with |sim| > threshold and sign(sim) = −sign(veh) ≠ 0. Where
-      veh is exactly 0 there is no vehicle direction to oppose and the sample is not a false
-      cue; duration = samples / rate_hz [s].
+    - false cues: samples with |sim| > threshold and sign(sim) = −sign(veh), |veh| > ZERO_TOL.
+      Where veh is within ZERO_TOL of 0 there is no vehicle direction to oppose and the sample
+      is not a false cue; duration = samples / rate_hz [s].
     """
     veh = _as_1d(vehicle, "vehicle")
     sim = _as_1d(simulator, "simulator")
