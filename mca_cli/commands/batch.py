@@ -58,7 +58,7 @@ def batch(drives: str | Path | list, out: str | Path, *, command: str = "replay"
     if command not in COMMANDS:
         raise InputError(None, "--command", f"expected one of {', '.join(COMMANDS)}, got {command!r}")
     algorithm = check_algorithm(getattr(algorithm, "value", algorithm))
-    setup.check_preview([algorithm] if command == "replay" else [])
+    setup.check_for([algorithm] if command == "replay" else ["classical", "adaptive"])
     out = Path(out)
     check_out_dir(out)
     loaded = setup.load(uses_map=command == "compare" or algorithm in MAP_ALGORITHMS)

@@ -41,7 +41,7 @@ def compare(drive: str | Path, out: str | Path, *, setup: SetupOptions = SetupOp
 
     drive, out = Path(drive), Path(out)
     extra = tuple(check_algorithm(getattr(a, "value", a)) for a in algorithms)
-    setup.check_preview(extra)
+    setup.check_for(["classical", "adaptive", *extra])
     check_out_dir(out)
     loaded = setup.load()
     # Figure 5 drawn by the plot process the CLI started (it imports matplotlib while the runs go)

@@ -70,20 +70,31 @@ class SetupOptions:
 
     def load(self, *, mode: str | None = None, uses_map: bool = True) -> Setup:
         """The loaded, validated setup; `mode`: forced by the command (run-in latches); uses_map
-        False: the run reads nothing of the map (classical), so no warning on whether it fits."""
-        return load_setup(self.geometry, self.washout, self.scale_map, self.params, self.rate_hz,
-                          mode or self.mode, self.force_params, self.cost, self.preview_s, self.preview_error,
-                          uses_map=uses_map)
+        False: the run reads nothing of the map (classical), so no warning on whether it fits.
+        --preview-error with no preview (none given, and none in the washout's mpc section) would
+        change nothing, silently: refused."""
+        setup = load_setup(self.geometry, self.washout, self.scale_map, self.params, self.rate_hz,
+                           mode or self.mode, self.force_params, self.cost, self.preview_s, self.preview_error,
+                           uses_map=uses_map)
+        if self.preview_error is not None and setup.washout.mpc.preview_s == 0.0:
+            raise InputError(None, "--preview-error", "is the growth of a preview's error, and this run has no "
+                             "preview (expected --preview S with S > 0, or preview_s in the washout's mpc section)")
+        return setup
 
-    def check_preview(self, algorithms) -> None:
-        """--preview and --preview-error set the model-predictive controller's preview: given for
-        a run without --algorithm mpc they would change nothing, silently."""
-        if "mpc" in algorithms:
-            return
-        for name in ("preview_s", "preview_error"):
-            if getattr(self, name) is not None:
-                raise InputError(None, SETUP_FLAGS[name], "is for --algorithm mpc (the model-predictive "
-                                 "controller's preview), which this run does not run")
+    def check_for(self, algorithms) -> None:
+        """The options that apply to none of the algorithms run would change nothing, silently:
+        --preview and --preview-error are the model-predictive controller's (mpc); --params,
+        --force-params and --mode set the washout's factors, which mpc and optimal do not run."""
+        if "mpc" not in algorithms:
+            for name in ("preview_s", "preview_error"):
+                if getattr(self, name) is not None:
+                    raise InputError(None, SETUP_FLAGS[name], "is for --algorithm mpc (the model-predictive "
+                                     "controller's preview), which this run does not run")
+        if all(a in ("mpc", "optimal") for a in algorithms):
+            for name in ("params", "force_params", "mode"):
+                if getattr(self, name) not in (None, False):
+                    raise InputError(None, SETUP_FLAGS[name], f"sets the washout's factors (classical, adaptive); "
+                                     f"--algorithm {'/'.join(algorithms)} runs no washout")
 
     def only(self, command: str, *names: str) -> SetupOptions:
         """These options, checked to set only the fields `names` the command takes: a value it

@@ -143,4 +143,8 @@ def with_preview(wash: WashoutConfig, preview_s: float | None, preview_error: fl
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0.0 <= value <= hi:
             raise InputError(None, option, f"expected a number from 0 to {hi:g}, got {value!r}")
         changes[key] = float(value)
+    if changes.get("preview_s", 0.0) > wash.mpc.horizon_s:
+        raise InputError(None, "--preview", f"{preview_s:g} s is beyond the controller's horizon of "
+                         f"{wash.mpc.horizon_s:g} s (the washout's mpc.horizon_s), and a plan sees no further: "
+                         f"expected at most {wash.mpc.horizon_s:g} s, or a washout with a longer horizon_s")
     return replace(wash, mpc=replace(wash.mpc, **changes)) if changes else wash

@@ -74,6 +74,9 @@ def mpc_from_keys(k: Keys) -> MpcConfig:
         hf_stroke_share=k.number("hf_stroke_share", d.hf_stroke_share, nonnegative=True, hi=0.05),
         hf_velocity_share=k.number("hf_velocity_share", d.hf_velocity_share, nonnegative=True, hi=0.3),
     )
+    if cfg.preview_s > cfg.horizon_s:
+        raise k.error("preview_s", f"{cfg.preview_s:g} s is beyond horizon_s {cfg.horizon_s:g} s, and a plan sees "
+                      "no further (expected at most horizon_s)")
     k.reject_unknown()
     return cfg
 
