@@ -303,6 +303,8 @@ def test_optimal_report_names_no_factor():
 
     rep = SimpleNamespace(algorithm="optimal", scale_final=1.0, filter_factor_final=1.0)
     assert factor_sentence(rep) == "The optimal cueing runs no washout: it has no scale or filter factor."
+    rep = SimpleNamespace(algorithm="mpc", scale_final=1.0, filter_factor_final=1.0)
+    assert factor_sentence(rep) == "The model-predictive cueing runs no washout: it has no scale or filter factor."
 
 
 # --- mca check's sign checks ---------------------------------------------------------------------

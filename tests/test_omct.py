@@ -283,6 +283,13 @@ def test_optimal_cueing_reproduces_small_sinusoids(shipped):
         assert np.allclose(o.gain, 1.0, atol=0.05) and np.all(np.abs(wrap_deg(o.phase_deg)) < 5.0), (name, o.gain)
         assert np.all(np.abs(np.asarray(o.gain) - 1) < np.abs(np.asarray(c.gain) - 1)), name
         assert o.linear_gain is None and o.scale_min == [None, None] and not any(o.active_limits)
+    # omct.md says of it what is true of an algorithm without a washout
+    from mca_cli.commands.omct import markdown
+
+    md = markdown([opt])
+    assert "No actuator limit acted." in md and "the response is the linear one" not in md
+    assert "slowest pole of the washout, which this algorithm does not run" in md
+    assert "the response is the linear one" in markdown([classical])
 
 
 # --- any washout, any platform --------------------------------------------------------------

@@ -211,7 +211,9 @@ def markdown(runs: list[OmctRun]) -> str:
         lines += [f"## {r.label}", "",
                   f"Algorithm `{r.algorithm}`; inputs " + ", ".join(f"{k} `{v}`" for k, v in r.inputs.items())
                   + f"; MCA rate {r.washout.rate_hz:g} Hz; each frequency replayed from rest, fitted after "
-                  f"{r.settle_s:.1f} s (12 time constants of the slowest washout pole) on whole periods.", ""]
+                  f"{r.settle_s:.1f} s (12 time constants of the slowest pole of the washout"
+                  + (", which this algorithm does not run" if r.algorithm in ("mpc", "optimal") else "")
+                  + ") on whole periods.", ""]
         lines += ["Input amplitudes: " + ", ".join(
             f"{dof} {_amp(dof, a * r.amplitude_scale)}" for dof, a in r.amplitudes.items())
             + (f" ({r.amplitude_scale:g} x the linear-range amplitudes)" if r.amplitude_scale != 1 else "")
@@ -264,6 +266,8 @@ def _limits(r: OmctRun) -> list[str]:
             freqs = [f"{w:.3g}" for w, a in zip(t.frequency_radps, t.active_limits) if a]
             rows.append(f"- {n}: {', '.join(sorted(hit))} at ω = {', '.join(freqs)} rad/s")
     if not rows:
+        if r.algorithm in ("mpc", "optimal"):   # no linear model: nothing to say it is the linear one
+            return ["No actuator limit acted.", ""]
         return ["No soft limit, tilt limit, actuator limit or adaptive factor acted: the response is "
                 "the linear one.", ""]
     return ["### Where limits acted (a describing function there, not the linear response)", "", *rows, ""]

@@ -86,11 +86,14 @@ def report_markdown(rep: ReplayReport, title: str, label: str | None = None) -> 
 
 
 def factor_sentence(rep: ReplayReport) -> str:
-    """What report.md says of the factors: none for the optimal cueing (it runs no washout), fixed
-    ones for classical, the latched ones for adaptive, and whether the map's path limits acted
-    (so that an adaptive run whose factors stayed at 1 is not taken for classical)."""
+    """What report.md says of the factors: none for the optimal and the model-predictive cueing
+    (they run no washout), fixed ones for classical, the latched ones for adaptive, and whether
+    the map's path limits acted (so that an adaptive run whose factors stayed at 1 is not taken
+    for classical)."""
     if rep.algorithm == "optimal":
         return "The optimal cueing runs no washout: it has no scale or filter factor."
+    if rep.algorithm.startswith("mpc"):
+        return "The model-predictive cueing runs no washout: it has no scale or filter factor."
     factors = f"scale {cell(rep.scale_final)}, filter {cell(rep.filter_factor_final)}"
     if rep.algorithm != "adaptive":
         return f"Fixed factors (no adaptation): {factors}."
