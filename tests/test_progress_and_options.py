@@ -156,3 +156,20 @@ def test_compare_also_runs_optimal_either_way(tmp_path, capsys, option, monkeypa
     assert main(["compare", str(SHORT), "--out", str(tmp_path / "o"), option, "optimal"]) == 0
     assert seen["algorithms"] == ("optimal",)
     assert ("is now --also" in capsys.readouterr().err) == (option == "--algorithm")
+
+
+def test_runin_progress_counts_the_samples_of_every_drive(tmp_path):
+    """A run-in over two drives reports its progress over both: it ended at the last drive's own
+    count (11480/11480 of 21215 samples on Monza then Spielberg)."""
+    from mca_cli.commands.options import SetupOptions
+    from mca_cli.commands.runin import runin
+    from mca_cli.io.stream import file_blocks
+
+    second = ROOT / "sample_drives" / "krp_kart_essay.csv"
+    calls = []
+    runin([SHORT, second], tmp_path / "l.yaml", setup=SetupOptions(), progress=lambda done, total: calls.append((done, total)))
+    rate = 100.0
+    total = sum(file_blocks(p, rate).expected_samples for p in (SHORT, second))
+    assert calls[-1] == (total, total) and {t for _, t in calls} == {total}
+    assert [d for d, _ in calls] == sorted(d for d, _ in calls)
+    assert calls[0][0] <= file_blocks(SHORT, rate).expected_samples < total   # the first drive's, then on

@@ -31,8 +31,9 @@ def runin(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = S
     specs = drive_specs(drives, profile)
     check_out_file(out)   # again, now that the inputs are known: it must be none of them
     files = [s.log for s in specs]
-    # each log read once, block by block, as it is run
-    logs = (file_blocks(s.log, setup.washout.rate_hz, profile=as_profile(s.profile), repair=repair) for s in specs)
+    # every log's first pass before any is run (a bad one is named before minutes of run-in, and
+    # the progress counts the samples of them all); each then streamed block by block as it is run
+    logs = [file_blocks(s.log, setup.washout.rate_hz, profile=as_profile(s.profile), repair=repair) for s in specs]
     (scale, filt), records = runin_drives(setup, logs, progress=progress)
     for rec, p in zip(records, files):
         rec["file"] = p.name
@@ -58,9 +59,13 @@ def runin_drives(setup: Setup, drives, progress: Progress = None) -> tuple[tuple
     if setup.washout.adaptive.mode != "latch":   # the run-in is the paper's: it latches
         setup = replace(setup, washout=replace(setup.washout, adaptive=replace(setup.washout.adaptive, mode="latch")))
     records = []
-    for d in drives:
-        blocks = d if isinstance(d, Blocks) else blocks_of(d)
-        run_ = stream(blocks, MCAStage(setup, adaptive=True, start=start), [ViolationSink(setup)], progress)
+    drives = [d if isinstance(d, Blocks) else blocks_of(d) for d in drives]
+    total, before = sum(b.expected_samples for b in drives), 0
+    for blocks in drives:
+        # the progress over all the drives, not each drive's own
+        each = None if progress is None else (lambda done, _, at=before: progress(at + done, total))
+        run_ = stream(blocks, MCAStage(setup, adaptive=True, start=start), [ViolationSink(setup)], each)
+        before += blocks.expected_samples
         v = run_.results[0].result()
         records.append({"file": blocks.source, "samples": run_.samples, "scale_after": round(run_.latched[0], 9),
                         "filter_factor_after": round(run_.latched[1], 9),
