@@ -256,3 +256,34 @@ def test_baseline_written_rounded_so_last_bit_changes_do_not_rewrite_it(setup):
     assert nudged != current
     assert baseline_document(nudged, setup) == baseline_document(current, setup)
     assert baseline_document(current, setup)["drives"] == current   # the shipped file is written so
+
+
+def test_regress_holds_the_cue_cost_and_tells_an_input_edited_under_its_name(tmp_path, capsys):
+    """The baseline holds each drive's cue cost (the one number of fidelity, docs/fidelity.md)
+    with a tolerance, and the inputs' contents: a washout edited in place is named as other
+    contents (it was taken for the baseline's), as a renamed one is named by its name."""
+    drive = SAMPLES / "racekeeper_mettet_r8.csv"
+    shipped = yaml.safe_load((ROOT / "configs" / "washout.yaml").read_text())
+    (tmp_path / "a").mkdir()
+    washout = tmp_path / "a" / "washout.yaml"
+    washout.write_text(yaml.safe_dump(shipped))
+    b = tmp_path / "b.json"
+    assert main(["regress", str(drive), "--baseline", str(b), "--update", "--washout", str(washout), "-q"]) == 0
+    doc = json.loads(b.read_text())
+    cost = doc["drives"]["racekeeper_mettet_r8.csv"]["classical"]["cost_per_s"]
+    report = tmp_path / "r"
+    assert main(["replay", str(drive), "--algorithm", "classical", "--washout", str(washout), "--out", str(report),
+                 "-q", "--no-plots"]) == 0
+    assert cost == pytest.approx(json.loads((report / "report.json").read_text())["cost"]["per_second"], rel=1e-9)
+    assert set(doc["input_contents_sha256"]) == {"geometry", "washout", "map", "cost"}
+    # the same file re-read: no change at all
+    capsys.readouterr()
+    assert main(["regress", str(drive), "--baseline", str(b), "--washout", str(washout)]) == 0
+    assert "no metric changed" in capsys.readouterr().out
+    # a worse washout under the same name: its cost fails, and the edit is named
+    shipped["tilt"]["scale"] = [0.3, 0.3]
+    washout.write_text(yaml.safe_dump(shipped))
+    assert main(["regress", str(drive), "--baseline", str(b), "--washout", str(washout)]) == 1
+    out = capsys.readouterr().out
+    assert "washout (baseline made with washout.yaml of other contents (sha256" in out, out
+    assert re.search(r"FAIL racekeeper_mettet_r8\.csv \[classical\] cost_per_s: [\d.]+ -> [\d.]+ \(worse by", out), out

@@ -26,10 +26,11 @@ DEFAULT_TOLERANCES = {
     "perceived_sf_rmse_mean_mps2": {"abs": 0.005, "rel": 0.02},
     "max_excursion": {"abs": 0.02, "rel": 0.0},
     "scale_final": {"abs": 0.02, "rel": 0.0},
+    "cost_per_s": {"abs": 0.2, "rel": 0.02},   # the cue cost (docs/fidelity.md), per second of drive
 }
 # How each metric worsens: +1 when larger is worse, -1 when smaller is worse.
 DIRECTION = {"sf_rmse_mean_mps2": 1, "w_rmse_mean_radps": 1, "perceived_sf_rmse_mean_mps2": 1,
-             "max_excursion": 1, "scale_final": -1}
+             "max_excursion": 1, "scale_final": -1, "cost_per_s": 1}
 VIOLATIONS = ("length_violation_samples", "velocity_violation_samples")
 
 
@@ -63,7 +64,7 @@ def regress(drives: str | Path | list, baseline: str | Path, *, update: bool = F
     if not ({*current, *map(label_file, current)} & set(old["drives"])):
         raise InputError(str(baseline), "key 'drives'", "holds none of the drives replayed (expected a baseline "
                          "of these drives; write one with --update)")
-    changes = compare_with_baseline(current, old, setup.inputs())
+    changes = compare_with_baseline(current, old, setup.inputs(), input_contents(setup))
     failed = [c for c in changes if c.failed]
     summary = f"regress: {len(files)} drive(s), {len(changes)} change(s), {len(failed)} failing"
     return Outcome(changes, "", exit_code=1 if failed else 0, details=f"{changes_text(changes)}\n{summary}")
@@ -76,7 +77,8 @@ def metrics(rep: ReplayReport) -> dict:
             "velocity_violation_samples": v.velocity.samples,
             "max_excursion": rep.max_excursion, "scale_final": rep.scale_final,
             "sf_rmse_mean_mps2": s.sf_rmse_mean, "w_rmse_mean_radps": s.w_rmse_mean,
-            "perceived_sf_rmse_mean_mps2": s.perceived_sf_rmse_mean}
+            "perceived_sf_rmse_mean_mps2": s.perceived_sf_rmse_mean,
+            "cost_per_s": rep.cost.per_second if rep.cost is not None else None}
 
 
 def measure_drive(setup: Setup, drive) -> dict:
@@ -109,17 +111,27 @@ class Change:
     warning: bool = False   # not a failure, but the comparison may not mean what it says (other inputs)
 
 
-def compare_with_baseline(current: dict, baseline: dict, inputs: dict | None = None) -> list[Change]:
-    """Every metric that moved, with whether it fails the check (`inputs`: the files used now)."""
+def compare_with_baseline(current: dict, baseline: dict, inputs: dict | None = None,
+                          contents: dict | None = None) -> list[Change]:
+    """Every metric that moved, with whether it fails the check (`inputs`: the files used now by
+    name, `contents`: their contents' hashes, `input_contents`)."""
     tol = {**DEFAULT_TOLERANCES, **baseline.get("tolerances", {})}
     base = baseline["drives"]
+    current = _rounded(current)   # as a baseline holds them: an unchanged drive has no change
     changes = []
+    hashes = baseline.get("input_contents_sha256") or {}
     for key, was in (baseline.get("inputs") or {}).items():
         now = (inputs or {}).get(key)
+        was_sha, now_sha = hashes.get(key), (contents or {}).get(key)
+        other = was_sha is not None and now_sha is not None and was_sha != now_sha
         if now is not None and now != was:
             changes.append(Change("-", "-", key, None, None, False,
                                   f"baseline made with {was}, now {now}: the metrics below compare different inputs",
                                   warning=True))
+        elif now is not None and other:   # the same name, edited (a washout tuned in place)
+            changes.append(Change("-", "-", key, None, None, False,
+                                  f"baseline made with {was} of other contents (sha256 {was_sha[:12]}…, now "
+                                  f"{now_sha[:12]}…): the metrics below compare different inputs", warning=True))
     for drive, algs in current.items():
         if drive not in base:
             plain = label_file(drive)   # the key it had alone (common.drive_labels)
@@ -189,8 +201,20 @@ def _rounded(value, digits: int = 10):
 def baseline_document(current: dict, setup: Setup, tolerances: dict | None = None) -> dict:
     """The baseline file's content: the inputs, the tolerances and the current metrics per drive,
     rounded."""
-    return {"kind": "mca-regress-baseline", "inputs": setup.inputs(),
-            "tolerances": tolerances or DEFAULT_TOLERANCES, "drives": _rounded(current)}
+    return {"kind": "mca-regress-baseline", "inputs": setup.inputs(), "input_contents_sha256": input_contents(setup),
+            "tolerances": {**DEFAULT_TOLERANCES, **(tolerances or {})}, "drives": _rounded(current)}
+
+
+def input_contents(setup: Setup) -> dict:
+    """The SHA-256 of each input's content by role (config/yamlio.content_sha256: comments and
+    layout aside), so that a file edited under its own name is told from the one the baseline
+    was made with."""
+    from mca_cli.config.yamlio import content_sha256
+
+    paths = {"geometry": setup.geometry_path, "washout": setup.washout_path, "map": setup.map_path}
+    if setup.cost_path is not None:
+        paths["cost"] = setup.cost_path
+    return {role: content_sha256(path) for role, path in paths.items()}
 
 
 def changes_text(changes: list[Change]) -> str:
