@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import re
+from dataclasses import replace
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -404,3 +405,21 @@ def test_compare_and_replay_name_one_final_scale(tmp_path, capsys):
     note = f"final scale {scale.iloc[-1]:.3f} (lowest {scale.min():.3f}, given back {rises}×)"
     assert note in compared and note in replayed, (note, compared, replayed)
     assert "| final scale factor, target [-] |" in (tmp_path / "c" / "comparison.md").read_text()
+
+
+def test_a_run_is_named_with_what_sets_it_apart():
+    """The line, report and plot title of a run say what sets it apart from a fresh one: the
+    run-in factors an adaptive run starts from, the preview of an mpc run (both were titled as
+    the plain run: 'adaptive (restore mode)', 'mpc')."""
+    from mca_cli.commands.common import algorithm_label
+    from mca_cli.config.latched import Latched
+    from mca_cli.config.loaded_setup import load_setup, with_preview
+
+    setup = load_setup()
+    assert algorithm_label("adaptive", setup) == "adaptive (restore mode)"
+    assert algorithm_label("mpc", setup) == "mpc (causal)"
+    ran_in = replace(setup, latched=Latched(0.448, 0.629, "generic-hexapod", "", "", "", ()))
+    assert algorithm_label("adaptive", ran_in) == "adaptive (restore mode, from run-in factors 0.448 / 0.629)"
+    assert algorithm_label("classical", ran_in) == "classical from latched factors (scale 0.448)"
+    previewed = replace(setup, washout=with_preview(setup.washout, 1.5, 2.0))
+    assert algorithm_label("mpc", previewed) == "mpc (preview 1.5 s, its error 2 m/s² per s)"

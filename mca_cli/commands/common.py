@@ -53,11 +53,20 @@ def check_algorithm(algorithm: str) -> str:
 def algorithm_label(algorithm: str, setup) -> str:
     """How a run is named in its report and plot: a classical run started from latched
     factors (--params) runs at that fixed scale, and says so; an adaptive run names its mode
-    (release, latch or restore: docs/algorithm.md)."""
+    (release, latch or restore: docs/algorithm.md), and the factors it starts from when they
+    are a run-in's; mpc names its preview."""
     if algorithm == "classical" and setup.latched is not None:
         return f"classical from latched factors (scale {setup.latched.scale:.3f})"
     if algorithm == "adaptive":
-        return f"adaptive ({setup.washout.adaptive.mode} mode)"
+        start = ("" if setup.latched is None else
+                 f", from run-in factors {setup.latched.scale:.3f} / {setup.latched.filter_factor:.3f}")
+        return f"adaptive ({setup.washout.adaptive.mode} mode{start})"
+    if algorithm.startswith("mpc"):
+        m = setup.washout.mpc
+        preview = f"preview {m.preview_s:g} s" if m.preview_s > 0 else "causal"
+        error = (f", its error {m.preview_error_mps2_per_s:g} m/s² per s"
+                 if m.preview_s > 0 and m.preview_error_mps2_per_s else "")
+        return f"{algorithm} ({preview}{error})"
     return algorithm
 
 

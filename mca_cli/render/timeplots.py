@@ -180,9 +180,10 @@ def _shade(ax, t, mask, colour, label):
 def _limits(ax, lo, hi, unit, *, annotate=True, x0=None):
     for lim, txt in ((hi, "max"), (lo, "min")):
         ax.axhline(lim, color="k", lw=1.4)
-        if annotate:   # inside the panel, next to its line: below max, above min
+        if annotate:   # next to its line on the side no trace within the limits reaches: above max, below min
             ax.annotate(f"{txt} {lim:.3g} {unit}", (0.0, lim), xycoords=("axes fraction", "data"),
-                        xytext=(3, -10 if txt == "max" else 3), textcoords="offset points", fontsize=8)
+                        xytext=(3, 2 if txt == "max" else -9), textcoords="offset points", fontsize=7,
+                        bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.7, "pad": 0.3})
 
 
 def _ylim_with(ax, values: np.ndarray, lo: float, hi: float, pad=0.06):
