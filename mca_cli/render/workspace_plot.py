@@ -33,8 +33,8 @@ def plot_workspace(path: Path, ws, *, title: str, dpi: int = 120) -> None:
         ax.set_title("reach from neutral, one DOF at a time (− / +)", fontsize=10)
         ax.grid(axis="x", alpha=0.3)
     tilt = np.degrees(ws.held_tilt_rad)
-    for x in (tilt, -tilt):
-        axes[0, 1].axvline(x, color="tab:green", ls="--", lw=1)
+    # across the roll and pitch rows only (y 0 and 1): the held tilt is theirs, not yaw's
+    axes[0, 1].vlines([tilt, -tilt], -0.45, 1.45, colors="tab:green", linestyles="--", lw=1)
     axes[0, 1].text(0.5, 1.0, f"dashed: roll and pitch together held with {ws.tilt_reserve:.0%} stroke reserve, "
                     f"±{tilt:.1f}°", transform=axes[0, 1].transAxes, ha="center", va="bottom", fontsize=8,
                     color="tab:green")
