@@ -417,3 +417,18 @@ def test_bad_options_exit_2_with_one_line_and_write_nothing(tmp_path, capsys, ar
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and words in err
     assert not out.exists() and not list(tmp_path.iterdir())
+
+
+def test_each_algorithm_keeps_its_colour_in_any_overlay():
+    """omct.png colours a run by its algorithm, in whatever order and company the runs come
+    (classical was blue alone and red beside mpc); runs of one algorithm are told apart."""
+    from types import SimpleNamespace
+
+    from mca_cli.render.bode import run_colour
+
+    runs = lambda *names: [SimpleNamespace(algorithm=n) for n in names]   # noqa: E731
+    alone = run_colour(runs("classical"), 0)
+    assert run_colour(runs("mpc", "classical"), 1) == alone == run_colour(runs("adaptive", "classical"), 1)
+    assert run_colour(runs("adaptive", "classical"), 0) == run_colour(runs("adaptive"), 0) != alone
+    two = runs("classical", "classical")
+    assert run_colour(two, 0) != run_colour(two, 1)

@@ -114,6 +114,20 @@ def plot_bode(path: Path, runs: list[OmctRun], *, dpi: int = 120, title: str | N
     plt.close(fig)
 
 
+# one colour per algorithm, the same in every omct.png (classical was blue alone and red beside
+# mpc), and Figure 5's: classical red, adaptive blue, optimal its pink
+ALGORITHM_COLOURS = {"classical": "#d62728", "adaptive": "#1f77b4", "mpc": "#2ca02c", "optimal": "#CC79A7"}
+
+
+def run_colour(runs: list[OmctRun], k: int) -> str:
+    """Run k's colour: its algorithm's where every run is of another algorithm, else the k-th
+    (several washouts of one algorithm side by side)."""
+    algorithms = [r.algorithm for r in runs]
+    if len(set(algorithms)) == len(algorithms) and algorithms[k] in ALGORITHM_COLOURS:
+        return ALGORITHM_COLOURS[algorithms[k]]
+    return COLOURS[k % len(COLOURS)]
+
+
 def _plot_test(ga, pa, name: str, runs: list[OmctRun], freqs, dense, plain) -> None:
     """One test's gain panel ga over its phase panel pa, every run."""
     unit, factor = display_gain(name)
@@ -122,7 +136,7 @@ def _plot_test(ga, pa, name: str, runs: list[OmctRun], freqs, dense, plain) -> N
         res = run.tests.get(name)
         if res is None:
             continue
-        colour = COLOURS[k % len(COLOURS)]
+        colour = run_colour(runs, k)
         gain = np.asarray(res.gain) * factor
         phase = np.asarray(res.phase_deg, dtype=float)
         hit = np.array([bool(a) for a in res.active_limits])
@@ -154,9 +168,10 @@ def _legend(legend_ax, runs: list[OmctRun]) -> None:
     """The runs' legend and the reading note in the block's free panel."""
     from matplotlib.lines import Line2D
 
-    handles = [Line2D([], [], color=COLOURS[k % len(COLOURS)], marker="o", ms=max(3.0, 7.5 - 1.1 * k),
+    handles = [Line2D([], [], color=run_colour(runs, k), marker="o", ms=max(3.0, 7.5 - 1.1 * k),
                       lw=max(1.0, 3.0 - 0.55 * k), label=legend_label(runs, k)) for k in range(len(runs))]
-    handles += [Line2D([], [], color="0.3", ls="--", lw=1.0, label="linearised washout (config)"),
+    handles += [Line2D([], [], color="0.3", ls="--", lw=1.0,
+                       label="dashed, in the run's colour: the linearised\nwashout of its config"),
                 Line2D([], [], color="0.3", ls="", marker="o", mfc="white", mec="0.3", ms=5,
                        label="a limit bent the response (omct.json:\nactive_limits; soft limit: > 2 % gain)")]
     legend_ax.set_visible(True)
