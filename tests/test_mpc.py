@@ -180,6 +180,24 @@ def test_study_previews_are_checked_and_tabled():
     assert preview_markdown({"totals": totals[:1]}) == []
 
 
+def test_study_refuses_a_preview_beyond_the_horizon_before_any_run(tmp_path, capsys, monkeypatch):
+    """`mca study --preview 6` with the default 4 s horizon: one line and exit 2 before a drive is
+    read or a tuning runs (it was raised from a task after minutes of tuning)."""
+    from mca_cli.commands import study
+
+    def no_work(*args, **kwargs):
+        raise AssertionError("reached the runs")
+
+    monkeypatch.setattr(study, "study_table", no_work)
+    monkeypatch.setattr(study, "spool_drives", no_work)
+    drive = tmp_path / "d.csv"
+    drive.write_text("time,ax,ay,az,wx,wy,wz\n0,0,0,0,0,0,0\n0.01,0,0,0,0,0,0\n")
+    assert main(["study", str(drive), "--preview", "1", "--preview", "6", "--out", str(tmp_path / "s")]) == 2
+    err = capsys.readouterr().err
+    assert "--preview: 6 s is beyond the controller's horizon of 4 s" in err and err.count("\n") == 1
+    assert not (tmp_path / "s").exists()
+
+
 def test_the_stroke_margin_grows_with_the_lead(setup):
     """The QP's leg-length bounds at lead s keep length_margin_m + growth·s from each limit."""
     from mca_cli.core.mpc_grid import grid_maps

@@ -159,17 +159,19 @@ def test_compare_also_runs_optimal_either_way(tmp_path, capsys, option, monkeypa
 
 
 def test_runin_progress_counts_the_samples_of_every_drive(tmp_path):
-    """A run-in over two drives reports its progress over both: it ended at the last drive's own
-    count (11480/11480 of 21215 samples on Monza then Spielberg)."""
+    """A run-in over two drives counts the samples of the drives run so far: it ended at the last
+    drive's own count (11480/11480 of 21215 samples on Monza then Spielberg); each log is read
+    only as it is run (one spool file open at a time)."""
     from mca_cli.commands.options import SetupOptions
     from mca_cli.commands.runin import runin
+    from mca_cli.config.loaded_setup import load_setup
     from mca_cli.io.stream import file_blocks
 
     second = ROOT / "sample_drives" / "krp_kart_essay.csv"
     calls = []
     runin([SHORT, second], tmp_path / "l.yaml", setup=SetupOptions(), progress=lambda done, total: calls.append((done, total)))
-    rate = 100.0
-    total = sum(file_blocks(p, rate).expected_samples for p in (SHORT, second))
-    assert calls[-1] == (total, total) and {t for _, t in calls} == {total}
+    rate = load_setup().washout.rate_hz
+    first, total = file_blocks(SHORT, rate).expected_samples, sum(file_blocks(p, rate).expected_samples for p in (SHORT, second))
+    assert calls[-1] == (total, total)
+    assert {t for _, t in calls} == {first, total}
     assert [d for d, _ in calls] == sorted(d for d, _ in calls)
-    assert calls[0][0] <= file_blocks(SHORT, rate).expected_samples < total   # the first drive's, then on

@@ -31,9 +31,9 @@ def runin(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = S
     specs = drive_specs(drives, profile)
     check_out_file(out)   # again, now that the inputs are known: it must be none of them
     files = [s.log for s in specs]
-    # every log's first pass before any is run (a bad one is named before minutes of run-in, and
-    # the progress counts the samples of them all); each then streamed block by block as it is run
-    logs = [file_blocks(s.log, setup.washout.rate_hz, profile=as_profile(s.profile), repair=repair) for s in specs]
+    # each log read once, block by block, as it is run: a first pass of every log up front would
+    # hold a spool file of each open at once (a few hundred logs exhaust the open files)
+    logs = (file_blocks(s.log, setup.washout.rate_hz, profile=as_profile(s.profile), repair=repair) for s in specs)
     (scale, filt), records = runin_drives(setup, logs, progress=progress)
     for rec, p in zip(records, files):
         rec["file"] = p.name
@@ -59,13 +59,14 @@ def runin_drives(setup: Setup, drives, progress: Progress = None) -> tuple[tuple
     if setup.washout.adaptive.mode != "latch":   # the run-in is the paper's: it latches
         setup = replace(setup, washout=replace(setup.washout, adaptive=replace(setup.washout.adaptive, mode="latch")))
     records = []
-    drives = [d if isinstance(d, Blocks) else blocks_of(d) for d in drives]
-    total, before = sum(b.expected_samples for b in drives), 0
-    for blocks in drives:
-        # the progress over all the drives, not each drive's own
-        each = None if progress is None else (lambda done, _, at=before: progress(at + done, total))
+    before = 0
+    for d in drives:
+        blocks = d if isinstance(d, Blocks) else blocks_of(d)
+        # the samples of the drives run so far and this one's (it ended at the last drive's own
+        # count); the drives after it are not read yet
+        each = None if progress is None else (lambda done, total, at=before: progress(at + done, at + total))
         run_ = stream(blocks, MCAStage(setup, adaptive=True, start=start), [ViolationSink(setup)], each)
-        before += blocks.expected_samples
+        before += run_.samples
         v = run_.results[0].result()
         records.append({"file": blocks.source, "samples": run_.samples, "scale_after": round(run_.latched[0], 9),
                         "filter_factor_after": round(run_.latched[1], 9),

@@ -116,6 +116,9 @@ def study(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = S
     previews = tuple(check_previews(previews))
     # the adaptive rows in the mode a replay runs (restore by default); the run-in latches
     setups = [setup.with_geometry(g).load() for g in geometries] or [setup.load()]
+    for s in setups:   # a preview beyond the horizon refused now, not after the tunings
+        for p in previews:
+            with_preview_setup(s, p)
     specs = drive_specs(drives, profile)
     from mca_cli.commands.executors import open_executor
     from mca_cli.io.drive_spool import scratch_folder
