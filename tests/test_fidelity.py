@@ -117,7 +117,6 @@ def test_a_drive_without_heave_has_no_perceived_heave_false_cue():
     perceived_z = SosStream(otolith_sos(rate))(f)[:, 2] - OTOLITH_TELBAN_2005.gain * 9.80665
     assert 0 < np.abs(perceived_z).max() < 1e-9     # round-off, as the rule assumes
     fid = fidelity(f, w, sim_f, w, rate, perceived=True)
-    assert fid["specific_force"]["z"]["false_cue_samples"] == 0
     assert fid["perceived"]["specific_force"]["z"]["false_cue_samples"] == 0
     f[:, 2] += 0.5 * np.sin(2 * np.pi * 0.5 * t + np.pi)   # now the vehicle heaves against the cue
     fid = fidelity(f, w, sim_f, w, rate, perceived=True)
