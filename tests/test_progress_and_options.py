@@ -159,9 +159,9 @@ def test_compare_also_runs_optimal_either_way(tmp_path, capsys, option, monkeypa
 
 
 def test_runin_progress_counts_the_samples_of_every_drive(tmp_path):
-    """A run-in over two drives counts the samples of the drives run so far: it ended at the last
-    drive's own count (11480/11480 of 21215 samples on Monza then Spielberg); each log is read
-    only as it is run (one spool file open at a time)."""
+    """A run-in over two drives reports its progress over both, the drives not read yet at the
+    mean length of those read: it ended at the first drive's own count (11480/11480 of 21215
+    samples on Monza then Spielberg); each log is read only as it is run (one spool open)."""
     from mca_cli.commands.options import SetupOptions
     from mca_cli.commands.runin import runin
     from mca_cli.config.loaded_setup import load_setup
@@ -173,5 +173,6 @@ def test_runin_progress_counts_the_samples_of_every_drive(tmp_path):
     rate = load_setup().washout.rate_hz
     first, total = file_blocks(SHORT, rate).expected_samples, sum(file_blocks(p, rate).expected_samples for p in (SHORT, second))
     assert calls[-1] == (total, total)
-    assert {t for _, t in calls} == {first, total}
+    assert all(d < t for d, t in calls if d <= first), calls   # no 100 % at the first drive's end
+    assert {t for d, t in calls if d <= first} == {2 * first}   # the second drive at the first's length
     assert [d for d, _ in calls] == sorted(d for d, _ in calls)

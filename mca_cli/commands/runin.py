@@ -34,7 +34,7 @@ def runin(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = S
     # each log read once, block by block, as it is run: a first pass of every log up front would
     # hold a spool file of each open at once (a few hundred logs exhaust the open files)
     logs = (file_blocks(s.log, setup.washout.rate_hz, profile=as_profile(s.profile), repair=repair) for s in specs)
-    (scale, filt), records = runin_drives(setup, logs, progress=progress)
+    (scale, filt), records = runin_drives(setup, logs, progress=progress, count=len(specs))
     for rec, p in zip(records, files):
         rec["file"] = p.name
         rec["sha256"] = file_sha256(p)
@@ -49,9 +49,11 @@ def runin(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = S
                          f"filter factor {filt:.3f} -> {out}")
 
 
-def runin_drives(setup: Setup, drives, progress: Progress = None) -> tuple[tuple[float, float], list[dict]]:
+def runin_drives(setup: Setup, drives, progress: Progress = None,
+                 count: int | None = None) -> tuple[tuple[float, float], list[dict]]:
     """Drives in sequence through the adaptive MCA in latch mode, latched state carried across;
     each drive streamed (Blocks, a spooled drive or a Drive in memory: pipeline.blocks_of).
+    count: how many drives there are (default: len(drives)), for the progress over all of them.
 
     Returns the final latched (scale, filter factor) and a record per drive.
     """
@@ -59,12 +61,15 @@ def runin_drives(setup: Setup, drives, progress: Progress = None) -> tuple[tuple
     if setup.washout.adaptive.mode != "latch":   # the run-in is the paper's: it latches
         setup = replace(setup, washout=replace(setup.washout, adaptive=replace(setup.washout.adaptive, mode="latch")))
     records = []
+    count = count if count is not None else len(drives)
     before = 0
-    for d in drives:
+    for k, d in enumerate(drives):
         blocks = d if isinstance(d, Blocks) else blocks_of(d)
-        # the samples of the drives run so far and this one's (it ended at the last drive's own
-        # count); the drives after it are not read yet
-        each = None if progress is None else (lambda done, total, at=before: progress(at + done, at + total))
+        # the progress over every drive (it ended at the first drive's own count): the drives not
+        # read yet counted at the mean length of those read, exact once the last one is read
+        rest = round((before + blocks.expected_samples) / (k + 1) * (count - k - 1))
+        each = None if progress is None else (lambda done, total, at=before, rest=rest:
+                                              progress(at + done, at + total + rest))
         run_ = stream(blocks, MCAStage(setup, adaptive=True, start=start), [ViolationSink(setup)], each)
         before += run_.samples
         v = run_.results[0].result()
