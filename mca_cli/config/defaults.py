@@ -39,3 +39,8 @@ def map_path() -> Path:
 def cost_path() -> Path:
     """The shipped cue cost (configs/cost.yaml)."""
     return shipped_dir("configs") / "cost.yaml"
+
+
+def tune_space_path() -> Path:
+    """The shipped tune space (configs/tune_space.yaml)."""
+    return shipped_dir("configs") / "tune_space.yaml"

@@ -14,6 +14,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from mca_cli.config.defaults import tune_space_path
 from mca_cli.config.washout import WashoutConfig, washout_from_mapping, washout_to_mapping
 from mca_cli.config.yamlio import Keys, read_config
 from mca_cli.errors import InputError
@@ -82,7 +83,7 @@ class TuneSpace:
             hits = [p for p in self.parameters if p.name == item or p.name.startswith(item + ".")]
             if not hits:
                 # the space named where it is not the shipped one (--space): its names are what count
-                shipped = self.source == str(load_tune_space_path())
+                shipped = self.source == str(tune_space_path())
                 raise InputError(None if shipped else self.source, "--free", self._unknown(item))
             chosen += [p for p in hits if p not in chosen]
         return TuneSpace(tuple(p for p in self.parameters if p in chosen), self.source)
@@ -179,14 +180,7 @@ def tune_space_from_mapping(data: dict, source: str) -> TuneSpace:
     return TuneSpace(tuple(sorted(params, key=lambda p: order[p.name])), source)
 
 
-def load_tune_space_path() -> Path:
-    """The shipped configs/tune_space.yaml."""
-    from mca_cli.config.defaults import shipped_dir
-
-    return shipped_dir("configs") / "tune_space.yaml"
-
-
 def load_tune_space(path: str | Path | None = None) -> TuneSpace:
     """The space of a YAML file, or the shipped configs/tune_space.yaml."""
-    path = Path(path) if path is not None else load_tune_space_path()
+    path = Path(path) if path is not None else tune_space_path()
     return tune_space_from_mapping(read_config(path, "tune space"), str(path))
