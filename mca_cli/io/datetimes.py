@@ -23,6 +23,11 @@ class Clock:
     offsets: bool | None = None   # whether the stamps read so far carry a UTC offset
     ref_s: float | None = None    # numeric stamps: the whole second subtracted (seconds_since)
 
+    @property
+    def origin_s(self) -> float:
+        """The seconds subtracted from numeric stamps as logged (0 until one is read)."""
+        return self.ref_s or 0.0
+
     def seconds_since(self, raw: np.ndarray, factor: float) -> np.ndarray:
         """Numeric stamps raw (in a unit of factor seconds) as seconds since the clock's whole
         second: the one at or before the first stamp of the log read, where that stamp is in a

@@ -178,25 +178,27 @@ class DriveLog:
             yield from mapper.push(tt, cols, lines)
         yield from mapper.finish()
         if t0 is None:
-            o = clock.ref_s or 0.0   # the stamps as logged
+            o = clock.origin_s   # the stamps as logged
             shown = ", ".join(f"{name} {a + o:.12g} … {b + o:.12g} s" for name, a, b in spans if a is not None)
             raise InputError(self.src, None, f"the files do not overlap in time ({shown}); expected files on one "
                              "clock with a common stretch of at least 2 samples")
-        self._t_shift = t0 + (clock.ref_s or 0.0)   # the shift of the stamps as logged
+        self._t_shift = t0 + clock.origin_s   # the shift of the stamps as logged
         self._time_note(notes, first_raw, self._t_shift, dropped, spec)
         notes.extend(mapper.notes)
 
-    def _time_note(self, notes, first_raw, t0, dropped, spec):
+    def _time_note(self, notes, first_raw, shift, dropped, spec):
+        """The note on how the time stamps were shifted (shift [s]: what was subtracted from them
+        as logged) or cut (time.offset)."""
         p = self.profile
         if p is None:
-            if t0 != 0:
-                notes.append(f"time shifted by {-t0:+.6g} s so the drive starts at 0")
+            if shift != 0:
+                notes.append(f"time shifted by {-shift:+.6g} s so the drive starts at 0")
             return
         if spec.fmt is not None:
             notes.append(f"time from column '{spec.column}' (date-time, {spec.fmt}): the first stamp is the "
                          f"drive's start")
         elif spec.offset is None:
-            if t0 != 0:
+            if shift != 0:
                 unit = spec.unit if spec.scale == 1 else f"{spec.unit} x {spec.scale:g}"
                 notes.append(f"time from column '{spec.column}' [{unit}]: first stamp "
                              f"{first_raw:.15g} {spec.unit} subtracted so the drive starts at 0")
