@@ -17,7 +17,6 @@ from mca_cli.io.sources import SPEED_COLUMN
 from mca_cli.io.speed_checks import SIGN_CLEAR, SpeedChecks
 
 
-
 def check(log: str | Path, *, profile: str | Path | None = None, setup: SetupOptions = SetupOptions(),
           repair: Repair = Repair()) -> Outcome:
     """`mca check`; `Outcome.result` is the CheckResult, its text the details printed. The log
@@ -79,8 +78,6 @@ class CheckResult:
                          "profile's 'speed', gives corr(ay, v*wz) and corr(ax, dv/dt))")
         lines += [f"  {w}" for w in self.warnings]
         return "\n".join(lines)
-
-
 
 
 def sign_verdict(r: float | None, agrees: str, wrong: str) -> str:

@@ -175,6 +175,7 @@ class _Streams:
     def __init__(self, raw: BinaryIO, kind: str):
         self.raw, self.kind = raw, kind
         self.magic = b"BZh" if kind == "bzip2" else b"\xfd7zXZ\x00"
+        self.what = f"{'an' if kind == 'xz' else 'a'} {kind} stream"   # as messages name one
         self.dec = self._new()
         self.pending = b""   # compressed bytes read from the file, not yet given to a decompressor
         self.fed = 0         # compressed bytes given to the decompressors, less what they gave back
@@ -201,7 +202,7 @@ class _Streams:
             data = b""
             if self.dec.needs_input:
                 if not self.pending and not self._fill(1):
-                    raise EOFError(f"the file ends inside {'an' if self.kind == 'xz' else 'a'} {self.kind} stream")
+                    raise EOFError(f"the file ends inside {self.what}")
                 data, self.pending = self.pending, b""
                 self.fed += len(data)
             out += self.dec.decompress(data, -1 if n < 0 else n - len(out))
@@ -221,7 +222,6 @@ class _Streams:
             if self.pending or not self._fill(1):
                 break
         self.fed += padding
-        what = f"{'an' if self.kind == 'xz' else 'a'} {self.kind} stream"
         if padding % 4:
             raise ValueError(f"its {self.kind} stream ends at byte {end} and is followed by {padding} zero bytes, "
                              "not a whole stream padding (expected zero bytes in fours)")
@@ -229,7 +229,7 @@ class _Streams:
             self.ended = True
             return
         if not self._fill(len(self.magic)) and self.magic.startswith(self.pending):
-            raise EOFError(f"the file ends inside {what}'s header, at byte {self.fed + len(self.pending)}")
+            raise EOFError(f"the file ends inside {self.what}'s header, at byte {self.fed + len(self.pending)}")
         if not self.pending.startswith(self.magic):
             raise ValueError(f"its {self.kind} stream ends at byte {end} and is followed by bytes that are "
                              f"not another {self.kind} stream; expected nothing, or appended {self.kind} streams")

@@ -297,7 +297,6 @@ class DriveLog:
                 warn_line(f"{self.src}: {w[len('warning: '):]}")
 
 
-
 def warn_line(text: str) -> None:
     """One line on stderr through the CLI (`mca: warning: ...`), every time it is raised."""
     import warnings
