@@ -243,3 +243,17 @@ def test_a_folder_of_a_data_set_skips_its_notes(tmp_path):
     (logs / "lap.txt").unlink()
     with pytest.raises(InputError, match="folder holds no drive log .*nor a README.txt"):
         drive_specs([logs])
+
+
+def test_a_folder_skips_the_traces_of_every_algorithm_compare_runs(tmp_path):
+    """compare writes `<algorithm>_traces.csv|parquet` for each run (`--also optimal`, `--also mpc`
+    included): none of them is a drive of the folder it was written into."""
+    from mca_cli.commands.common import ALGORITHMS
+
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    (logs / "lap.csv").write_bytes(TRACK.read_bytes())
+    for name in ALGORITHMS:
+        for fmt in ("csv", "parquet"):
+            (logs / f"{name}_traces.{fmt}").write_bytes(TRACK.read_bytes())
+    assert [s.log.name for s in drive_specs([logs])] == ["lap.csv"]

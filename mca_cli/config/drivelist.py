@@ -16,8 +16,11 @@ COMPRESSION_SUFFIXES = {".gz": "gzip", ".bz2": "bzip2", ".xz": "xz", ".zst": "zs
 # The files of a log's form that commands of this package write into --out (io/outputs.py's
 # KNOWN_OUTPUTS holds them): a folder of drives is not read for them, so that a batch into the
 # drives' own folder does not take its summary or a replay's traces for a drive the next time.
-OUTPUT_LOGS = ("traces.csv", "traces.parquet", "classical_traces.csv", "adaptive_traces.csv",
-               "classical_traces.parquet", "adaptive_traces.parquet", "summary.csv")
+# compare writes one trace file per algorithm it runs (commands/common.ALGORITHMS; a test holds
+# the two lists together).
+TRACE_ALGORITHMS = ("classical", "adaptive", "optimal", "mpc")
+OUTPUT_LOGS = ("traces.csv", "traces.parquet", "summary.csv") + tuple(
+    f"{name}_traces.{fmt}" for name in TRACE_ALGORITHMS for fmt in ("csv", "parquet"))
 # A data set's own notes beside its logs (README.txt, SOURCE.txt, LICENSE.txt): a folder of
 # drives is not read for them, as a text log may also end in .txt; named on its own, one is read.
 NOTE_STEMS = ("readme", "source", "sources", "license", "licence", "notice", "copying", "authors",
