@@ -75,7 +75,8 @@ def test_epoch_stamps_in_a_unit_of_their_own_keep_their_steps_exact(tmp_path, un
 
 def test_files_on_one_clock_in_two_units_share_its_origin(tmp_path):
     """An accelerometer stamped in epoch ms and a gyro file in epoch s on the same clock: the
-    merge sees them where they are (the gyro's half-second lead dropped), as when both are in s."""
+    merge sees them where they are (the gyro's half-second lead dropped), as when both are in s, and
+    the ms stamps keep their exact steps."""
     n = 600
     t_ms = 1_714_000_000_000 + 10 * np.arange(n, dtype=np.int64)
     t_s = (t_ms - 500) / 1000.0
@@ -96,6 +97,8 @@ def test_files_on_one_clock_in_two_units_share_its_origin(tmp_path):
     e = read_drive(tmp_path / "acc_s.csv", same)
     assert d.n == e.n and d.n < n
     np.testing.assert_allclose(d.time_s, e.time_s, rtol=0, atol=1e-6)
+    # the ms stamps differenced in ms: steps of exactly 10 ms (scaled to s first, they were off by 2e-7 s)
+    np.testing.assert_allclose(np.diff(d.time_s), 0.01, rtol=0, atol=1e-12)
     np.testing.assert_allclose(d.omega_radps, e.omega_radps, rtol=0, atol=1e-5)   # e: stamps parsed as 1.7e9 s
 
 
