@@ -423,3 +423,23 @@ def test_a_run_is_named_with_what_sets_it_apart():
     assert algorithm_label("classical", ran_in) == "classical from latched factors (scale 0.448)"
     previewed = replace(setup, washout=with_preview(setup.washout, 1.5, 2.0))
     assert algorithm_label("mpc", previewed) == "mpc (preview 1.5 s, its error 2 m/s² per s)"
+
+
+@pytest.mark.parametrize("entries, height_in", [(1, 4.0), (3, 2.5), (5, 3.5)])
+def test_a_zoom_legend_sits_below_the_curves(entries, height_in):
+    """legend_below puts the legend on a band under the lowest curve: its drawn box (by the
+    renderer, not the band's own estimate) ends below every line's smallest value."""
+    from matplotlib.figure import Figure
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    fig = Figure(figsize=(6.0, height_in))
+    FigureCanvasAgg(fig)
+    ax = fig.add_axes([0.1, 0.1, 0.8, 0.8])
+    t = np.linspace(0.0, 10.0, 200)
+    for k in range(entries):
+        ax.plot(t, -1.3 + 0.1 * k + 0.5 * np.sin(t) ** 2, label=f"curve {k}")
+    timeplots.legend_below(ax, -1.3, 1.3, fontsize=7)
+    fig.canvas.draw()
+    box = ax.get_legend().get_window_extent().transformed(ax.transData.inverted())
+    assert box.y1 < -1.3 and box.y0 >= ax.get_ylim()[0]
+    assert min(ax.get_yticks()) >= -1.3

@@ -368,8 +368,22 @@ def _draw_event_actuators(ax, zoom, shown: int, first_col: int | None, identical
                     label=f"l{k}, adaptive")
     drawn = zoom.rows[:, [first_col + k - 1 for k in extra] + [first_col + 5 + k for k in extra]]
     lim = max(abs(ax.get_ylim()[0]), float(np.nanmax(np.abs(drawn))) * 1.05 if drawn.size else 0.0)
-    ax.set_ylim(-lim, lim)
-    ax.legend(fontsize=7, loc="lower left", framealpha=0.85)
+    legend_below(ax, -lim, lim, fontsize=7)
+
+
+def legend_below(ax, lo: float, hi: float, *, fontsize: float) -> None:
+    """The axes' legend in its lower left corner, on a band added below lo: with the y range
+    [lo, hi] alone it covered the curves there (a run at the −1 stroke limit). The band is the
+    legend's height in points (its entries at matplotlib's default spacing and padding) over the
+    axes' height."""
+    entries = len(ax.get_legend_handles_labels()[1])
+    legend_pt = fontsize * (1.5 * entries + 0.8)     # entry 1 em + spacing 0.5 em; padding 2 × 0.4 em
+    axes_pt = ax.get_position().height * ax.figure.get_figheight() * 72.0
+    band = min(0.5, legend_pt / axes_pt + 0.02)
+    ticks = [y for y in ax.get_yticks() if lo - 1e-9 <= y <= hi + 1e-9]
+    ax.set_ylim((lo - band * hi) / (1.0 - band), hi)   # lo then sits at the band's top
+    ax.set_yticks(ticks)                               # none on the band: it holds no data
+    ax.legend(fontsize=fontsize, loc="lower left", framealpha=0.85, borderaxespad=0.3)
 
 
 # --- study ----------------------------------------------------------------------------------
