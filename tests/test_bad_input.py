@@ -31,7 +31,6 @@ WASH_TEXT = defaults.washout_path().read_text(encoding="utf-8")
 MAP_DATA = yaml.safe_load(defaults.map_path().read_text(encoding="utf-8"))
 
 
-
 def run_mca(args, cwd: Path, timeout: float = 120) -> subprocess.CompletedProcess:
     env = dict(os.environ)
     env.pop("MCA_DEBUG", None)

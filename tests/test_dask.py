@@ -26,7 +26,6 @@ SAMPLES = ROOT / "sample_drives"
 STARTUP_S = 60   # bound on a scheduler or worker start on a loaded 2-core machine
 
 
-
 def _cut(src: Path, dst: Path, rows: int) -> Path:
     """The header and the first `rows` rows of a sample drive (short drives keep CI fast)."""
     with open(src) as fh:

@@ -723,7 +723,6 @@ def test_a_numpy_runtime_warning_is_one_mca_warning_line(tmp_path, capsys, monke
 HIGHWAY = ROOT / "sample_drives" / "comma2k19_highway.csv"
 
 
-
 def test_compare_of_a_log_named_like_its_output_refuses_and_keeps_it(tmp_path):
     out = tmp_path / "o"
     out.mkdir()

@@ -20,7 +20,6 @@ ROOT = Path(__file__).resolve().parents[1]
 LAP = ROOT / "sample_drives" / "monza_qss_lap.csv"
 
 
-
 def snapshot(folder: Path) -> dict[str, bytes]:
     """Every entry below folder, hidden ones included, with file bytes."""
     if not folder.exists():

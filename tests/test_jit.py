@@ -192,7 +192,6 @@ def test_a_refused_log_ends_the_compile_process_its_command_started(tmp_path, mo
     assert len(started) == 4 and all(p._proc.poll() is not None for p in started) and not engine.compiling()
 
 
-
 def test_the_kernels_index_is_found_where_numba_writes_it():
     """surely_uncached names numba's index file as numba does: with the kernel loaded (the
     tests compile it first), its index is found, so a warm command never starts a compile."""

@@ -35,7 +35,6 @@ def map_path() -> Path:
     return shipped_dir("maps") / "default.yaml"
 
 
-
 def cost_path() -> Path:
     """The shipped cue cost (configs/cost.yaml)."""
     return shipped_dir("configs") / "cost.yaml"

@@ -129,7 +129,6 @@ def _input_notes(gp: Path, wp: Path, mp: Path, the_map: ScaleMap | None, lat: La
     return tuple(notes)
 
 
-
 MAX_PREVIEW_S = 30.0
 
 

@@ -305,7 +305,6 @@ def block_columns(time_s: np.ndarray, b: Block, veh_f: np.ndarray, veh_w: np.nda
     return cols
 
 
-
 def run_drive(engine: Engine, time_s: np.ndarray, accel_mps2: np.ndarray, omega_radps: np.ndarray,
               block_samples: int = BLOCK_SAMPLES, progress=None) -> ReplayResult:
     """A uniformly sampled drive through `engine`, in blocks; progress(done, total) if given.

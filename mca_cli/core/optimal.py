@@ -169,7 +169,6 @@ class OptimalCueing:
         return Block(pose, length, ldot, np.ones(n), np.ones(n), crit, f, w)
 
 
-
 def optimal_trajectory(geometry: Geometry, rate_hz: float, accel_mps2: np.ndarray, omega_radps: np.ndarray,
                        settings: OptimalSettings = DEFAULT_SETTINGS, progress=None, start_poses=None):
     """A whole drive (arrays (n, 3), vehicle frame) → (Block of n samples, SolveInfo)."""

@@ -98,7 +98,6 @@ class FineChannel:
         self.ext = [g * z for z in ext]
 
 
-
 def _fade(n: int, h: float, span_s: float = 0.5):
     """β(t) = 1 − smoothstep(t / span) and its first two time derivatives over n samples."""
     span = max(min(span_s, n * h), h)

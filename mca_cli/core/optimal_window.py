@@ -287,7 +287,6 @@ class Window:
                 length > self.geometry.mid_length_m, near)
 
 
-
 def fit_spline(win: Window, poses: np.ndarray, known: np.ndarray) -> np.ndarray:
     """The control points after the `known` first ones whose spline is closest (least squares) to
     poses (n, 6) at the window's samples."""

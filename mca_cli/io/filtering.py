@@ -30,7 +30,6 @@ class LowPass:
         return y
 
 
-
 def check_lowpass(p, scan) -> None:
     """The profile's corners below the log's Nyquist frequency; a note for each filter."""
     rate = 1.0 / scan.mean_step_s
