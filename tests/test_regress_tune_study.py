@@ -184,7 +184,8 @@ def test_regress_fails_on_fidelity_loss_alone(tmp_path, capsys):
     assert main(["regress", str(SAMPLES / "comma2k19_highway.csv"), "--baseline", str(BASELINE),
                  "--washout", str(weak), "-q"]) == 1
     out = capsys.readouterr().out
-    assert "sf_rmse_mean_mps2" in out and "FAIL" in out and "new violation" not in out
+    assert re.search(r"^FAIL comma2k19_highway\.csv \[\w+\] sf_rmse_mean_mps2", out, re.M), out
+    assert "new violation" not in out
     # the other washout file is a warning, listed first; values at 4 significant digits
     lines = [ln for ln in out.splitlines() if ln.startswith(("FAIL", "WARN", "ok"))]
     assert lines[0].startswith("WARN - [-] washout") and "weak.yaml" in lines[0]
@@ -237,6 +238,20 @@ def test_drives_that_share_a_file_name_keep_their_own_rows(tmp_path, capsys):
     stems = [unique_name(label_stem(x), taken) for x in ("lap.csv", "lap.parquet", "ra/lap.csv", "ra_lap.csv",
                                                           "lap.csv (2)", "lap-2.csv")]
     assert stems == ["lap", "lap-2", "ra_lap", "ra_lap-2", "lap-2-2", "lap-2-3"]
+
+
+def test_regress_fails_on_a_drive_of_the_baseline_not_given(tmp_path, capsys):
+    """A CI line that lost a drive checks less than its baseline holds: that drive fails, named,
+    while the drives given pass."""
+    b = tmp_path / "b.json"
+    both = [str(SAMPLES / "racekeeper_mettet_r8.csv"), str(SAMPLES / "comma2k19_highway.csv")]
+    assert main(["regress", *both, "--baseline", str(b), "--update", "-q"]) == 0
+    capsys.readouterr()
+    assert main(["regress", both[0], "--baseline", str(b), "-q"]) == 1
+    lines = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith(("FAIL", "WARN", "ok"))]
+    assert lines == ["FAIL comma2k19_highway.csv [-] drive (in the baseline but not replayed: give every drive of "
+                     "the baseline, or rewrite it with --update)"], lines
+    assert main(["regress", *both, "--baseline", str(b), "-q"]) == 0
 
 
 def test_regress_refuses_a_baseline_of_other_drives(capsys):

@@ -164,7 +164,10 @@ def compare_with_baseline(current: dict, baseline: dict, inputs: dict | None = N
                                           "better" if worse < 0 else f"worse within tolerance {allowed:.4g}"))
     for drive in base:
         if drive not in current:
-            changes.append(Change(drive, "-", "drive", None, None, False, "in the baseline but not replayed"))
+            # a CI line that lost a drive would otherwise pass while it checks less than the baseline holds
+            changes.append(Change(drive, "-", "drive", None, None, True,
+                                  "in the baseline but not replayed: give every drive of the baseline, or rewrite "
+                                  "it with --update"))
     return changes
 
 
