@@ -156,7 +156,8 @@ TUNE_OPTIONS = {
               None),
     "evaluations": (Annotated[Optional[int], typer.Option(
         "--evaluations", metavar="N", help="Budget: at most N candidates, the start and whole generations of the "
-        "search (CMA-ES: 4 + 3 ln n a generation for n free parameters, 13 for all); default 400 classical, 60 adaptive.")],
+        "search (CMA-ES: 4 + 3 ln n a generation for n free parameters, 13 for all, so at least 14); default 400 "
+        "classical, 60 adaptive.")],
                     None),
     "time_s": (Annotated[Optional[float], typer.Option("--time", metavar="S", help="Budget: stop after S seconds.")],
                None),

@@ -330,9 +330,24 @@ def test_a_budget_that_beats_nothing_says_so(drive_files, tmp_path):
     from mca_cli.errors import MCAWarning
 
     with pytest.warns(MCAWarning, match="no candidate beat the start"):
-        o = tune(drive_files[0][:1], tmp_path / "w.yaml", options=TuneOptions(evaluations=2, free="tilt.scale"))
+        o = tune(drive_files[0][:1], tmp_path / "w.yaml", options=TuneOptions(time_s=1e-6, free="tilt.scale"))
     assert o.result["search"]["improved"] is False
     assert "**No candidate beat the start" in (tmp_path / "tune.md").read_text()
+
+
+@pytest.mark.parametrize("free, least", [("tilt.scale", 7), (None, 14)])
+def test_a_budget_below_one_generation_is_refused(drive_files, tmp_path, capsys, free, least):
+    """--evaluations that hold the start but not one whole generation (CMA-ES's 4 + 3 ln n for n
+    free parameters: 6 for 2, 13 for the shipped space's 23) would score only the start: refused
+    in one line that names the least budget, before any drive is replayed; that least one runs."""
+    args = ["tune", str(drive_files[0][0]), "--out", str(tmp_path / "w.yaml")] + (["--free", free] if free else [])
+    assert main(args + ["--evaluations", str(least - 1)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.endswith(f"so give at least {least}") and len(err.splitlines()) == 1, err
+    assert not list(tmp_path.iterdir())
+    if free:
+        assert main(args + ["--evaluations", str(least), "-q"]) == 0
+        assert json.loads((tmp_path / "tune.json").read_text())["search"]["evaluations"] == least
 
 
 @pytest.mark.parametrize("where", ["tuned", "tuned.txt", "tuned.yaml/"])
@@ -412,3 +427,12 @@ def test_a_missing_training_drive_is_named_by_the_reader(drive_files, tmp_path):
     with pytest.raises(InputError, match="not found"):
         tune([tmp_path / "nowhere.csv"], tmp_path / "w.yaml", options=TuneOptions(free="scale"),
              holdout=[drive_files[1][0]])
+
+
+def test_study_refuses_a_tuning_budget_below_one_generation(drive_files, tmp_path, capsys):
+    """mca study --tune-evaluations 13: refused before any row is run, named as study's option."""
+    assert main(["study", str(drive_files[0][0]), "--tune-evaluations", "13", "--out", str(tmp_path / "s")]) == 2
+    assert capsys.readouterr().err.strip() == ("mca: error: --tune-evaluations: 13 would score only the start: a "
+                                               "generation of the search is 13 candidates for 23 free parameter(s), "
+                                               "so give at least 14")
+    assert not (tmp_path / "s").exists()

@@ -119,6 +119,13 @@ def study(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = S
     for s in setups:   # a preview beyond the horizon refused now, not after the tunings
         for p in previews:
             with_preview_setup(s, p)
+    if tuning is not None:   # and a budget that would tune nothing
+        from mca_cli.commands.tune import check_budget_searches
+        from mca_cli.config.tune_space import load_tune_space
+
+        n_free = len(load_tune_space().parameters)
+        for algorithm in ("classical", "adaptive"):
+            check_budget_searches(tuning.budget(algorithm), n_free, "--tune-evaluations")
     specs = drive_specs(drives, profile)
     from mca_cli.commands.executors import open_executor
     from mca_cli.io.drive_spool import scratch_folder

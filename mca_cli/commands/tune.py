@@ -41,6 +41,17 @@ def check_budget(evaluations, time_s) -> None:
         raise InputError(None, "--time", f"expected a positive number of seconds, got {time_s!r}")
 
 
+def check_budget_searches(evaluations: int | None, n_free: int, option: str = "--evaluations") -> None:
+    """A budget in evaluations that holds the start and at least one generation: a smaller one
+    would only score the start (the search runs whole generations)."""
+    from mca_cli.core.constrained_search import generation_size
+
+    need = 1 + generation_size(n_free)
+    if evaluations is not None and evaluations < need:
+        raise InputError(None, option, f"{evaluations} would score only the start: a generation of the "
+                         f"search is {need - 1} candidates for {n_free} free parameter(s), so give at least {need}")
+
+
 @dataclass(frozen=True)
 class TuneOptions:
     """What `mca tune` searches and how long (docs/tuning.md), checked when made.
@@ -112,6 +123,8 @@ def tune(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = Se
         setup = replace(setup, washout=shifted_cutoffs(setup.washout, cutoff_shift))
     algorithm, uniform_only = options.algorithm, options.uniform_only
     tspace = None if uniform_only else _space(options.space, options.free, setup.washout.rate_hz)
+    if tspace is not None:
+        check_budget_searches(options.evaluations, len(tspace.parameters))
     train_specs = drive_specs(drives, profile)
     hold_specs = drive_specs(holdout, profile) if holdout else []
     _refuse_seen(train_specs, hold_specs)

@@ -15,6 +15,7 @@ the same result on any executor (a budget in seconds stops after however many fi
 
 from __future__ import annotations
 
+import math
 import time
 import warnings
 from collections.abc import Callable, Sequence
@@ -59,6 +60,12 @@ def penalised(cost: float, overshoot: float, reference: float) -> float:
     return base + scale * (0.01 + min(overshoot, 1e6))
 
 
+def generation_size(n_parameters: int) -> int:
+    """Candidates per generation for n free parameters: CMA-ES's default population,
+    4 + floor(3 ln n) (13 for 21 to 29 parameters)."""
+    return 4 + int(3.0 * math.log(max(int(n_parameters), 1)))
+
+
 def minimise(evaluate: Evaluate, start: Sequence[float], *, seed: int = 1, evaluations: int | None = 400,
              time_s: float | None = None, sigma0: float = 0.2, popsize: int | None = None,
              progress: Callable[[int, int], None] | None = None,
@@ -79,9 +86,8 @@ def minimise(evaluate: Evaluate, start: Sequence[float], *, seed: int = 1, evalu
     total = evaluations if evaluations is not None else 0
     if progress:
         progress(1, total or 1)
-    opts = {"bounds": [0.0, 1.0], "seed": int(seed) + 1, "verbose": -9, "tolx": 1e-4, "tolfun": 1e-9}
-    if popsize:
-        opts["popsize"] = int(popsize)
+    opts = {"bounds": [0.0, 1.0], "seed": int(seed) + 1, "verbose": -9, "tolx": 1e-4, "tolfun": 1e-9,
+            "popsize": int(popsize or generation_size(x0.size))}
     es = cma.CMAEvolutionStrategy(x0.tolist(), sigma0, opts)
     stopped, generation, gen_time = "converged", 0, 0.0
     while not es.stop():
