@@ -65,7 +65,8 @@ Drive = Annotated[Path, typer.Argument(help="Drive log: default form CSV, Parque
 Drives = Annotated[list[Path], typer.Argument(
     help="Drives: logs, folders of logs (sorted), drive lists (YAML) with a profile per drive.")]
 OutDir = Annotated[Path, typer.Option("--out", help="Output directory.")]
-Profile = Annotated[Optional[Path], typer.Option("--profile", help="Input profile YAML mapping the log onto the default form.")]
+Profile = Annotated[Optional[Path], typer.Option("--profile", help="Input profile YAML mapping the log onto the default form, "
+                                                 "or a shipped profile's name (e.g. krp_kart_essay).")]
 Quiet = Annotated[bool, typer.Option("--quiet", "-q", help="No progress output.")]
 FailOn = Annotated[bool, typer.Option("--fail-on-violation", help="Exit 1 when any actuator limit is violated.")]
 Dpi = Annotated[int, typer.Option("--dpi", min=20, max=600, help="The plots' resolution [dots per inch].")]

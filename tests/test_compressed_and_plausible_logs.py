@@ -235,8 +235,26 @@ def test_a_raw_log_names_the_shipped_profile_that_fits_it(capsys, name):
     log = next((ROOT / "tests" / "data" / "raw" / name).glob("*.csv"))
     assert main(["check", str(log)]) == 2
     err = capsys.readouterr().err
-    assert f"--profile F: the shipped one that fits this log is configs/profiles/{name}.yaml" in err
+    assert (f"--profile F: the shipped one that fits this log is --profile {name} (configs/profiles/{name}.yaml)"
+            in err)
     assert err.count("\n") == 1
+
+
+def test_a_shipped_profile_is_named_from_any_folder(tmp_path, monkeypatch, capsys):
+    """--profile NAME reads the shipped profile of that name from any working folder (the hint's
+    own words work as typed); a file of that name there wins; a name that is neither is one line
+    that lists the shipped names."""
+    log = next((ROOT / "tests" / "data" / "raw" / "krp_kart_essay").glob("*.csv"))
+    monkeypatch.chdir(tmp_path)
+    assert main(["check", str(log), "--profile", "krp_kart_essay"]) == 0
+    assert "krp_kart_essay" in capsys.readouterr().out
+    assert main(["check", str(log), "--profile", "krp_kart"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "nor the name of a shipped profile (comma2k19_highway, default, " in err, err
+    # a file of that name here (it does not fit the log, which the shipped one read above): it is read
+    (tmp_path / "krp_kart_essay").write_text("accel: {x: {column: nope}}\n")
+    assert main(["check", str(log), "--profile", "krp_kart_essay"]) == 2
+    assert "no column 'time'" in capsys.readouterr().err
 
 
 def test_a_header_no_shipped_profile_fits_says_so(tmp_path, capsys):

@@ -86,7 +86,7 @@ def drive_specs(paths: list[Path], profile: Path | None = None) -> list[DriveSpe
 
 def read_drive_list(path: Path, default=None) -> list[DriveSpec]:
     """A drive list file; InputError naming the file and the entry on any problem."""
-    from mca_cli.config.profile import load_profile
+    from mca_cli.config.profile import load_profile, profile_file
     from mca_cli.config.yamlio import read_yaml_mapping, shown
 
     data = read_yaml_mapping(path)
@@ -114,7 +114,7 @@ def read_drive_list(path: Path, default=None) -> list[DriveSpec]:
         if entry.get("profile") is not None:
             if not isinstance(entry["profile"], str):
                 raise InputError(str(path), f"key 'drives[{i}].profile'", f"expected a profile file name, got {shown(entry['profile'])}")
-            pp = base / entry["profile"]
+            pp = profile_file(entry["profile"], base)
             if pp not in profiles:
                 profiles[pp] = load_profile(pp)
             prof = profiles[pp]

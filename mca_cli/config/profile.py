@@ -162,11 +162,33 @@ class InputProfile:
         return used
 
 
+def shipped_profiles() -> dict[str, Path]:
+    """The shipped profiles (configs/profiles/) by name: the file's stem."""
+    from mca_cli.config.defaults import shipped_dir
+
+    return {p.stem: p for p in sorted(shipped_dir("configs").joinpath("profiles").glob("*.yaml"))}
+
+
+def profile_file(profile, base: Path | None = None) -> Path:
+    """The file a --profile value (or a drive list's `profile`, relative to `base`) names: a path,
+    or the bare name of a shipped profile (`krp_kart_essay`) where no file of that name is there,
+    so that the shipped ones need no install path."""
+    path = Path(profile)
+    where = base / path if base is not None else path
+    if where.exists() or len(path.parts) != 1 or path.suffix:
+        return where
+    shipped = shipped_profiles()
+    if path.name in shipped:
+        return shipped[path.name]
+    raise InputError(str(where), None, "file not found, nor the name of a shipped profile ("
+                     + ", ".join(shipped) + ")")
+
+
 def as_profile(profile) -> InputProfile | None:
-    """A profile path loaded (None and loaded profiles pass through)."""
+    """A profile path or shipped name loaded (None and loaded profiles pass through)."""
     if profile is None or isinstance(profile, InputProfile):
         return profile
-    return load_profile(profile)
+    return load_profile(profile_file(profile))
 
 
 def load_profile(path) -> InputProfile:

@@ -145,8 +145,7 @@ def fitting_profiles(path: Path, header: list[str]) -> list[Path]:
     from the log itself is in its header row, found where each profile says (csv.header_line,
     its delimiter and encoding). `header`: the first line's names (CSV) or the columns (Parquet).
     The default form's own profile is left out: a header that fits it needs no profile."""
-    from mca_cli.config.defaults import shipped_dir
-    from mca_cli.config.profile import load_profile
+    from mca_cli.config.profile import load_profile, shipped_profiles
 
     try:
         with open_binary(path) as fh:
@@ -154,7 +153,7 @@ def fitting_profiles(path: Path, header: list[str]) -> list[Path]:
     except (OSError, InputError):
         head = b""
     out = []
-    for shipped in sorted(shipped_dir("configs").joinpath("profiles").glob("*.yaml")):
+    for shipped in shipped_profiles().values():
         try:
             prof = load_profile(shipped)
         except (InputError, OSError):   # a shipped file that does not load is no suggestion
@@ -184,6 +183,6 @@ def profile_hint(path: Path, header: list[str]) -> str:
     if fits:
         return ("; a raw log? read it through an input profile, --profile F: the shipped "
                 + ("one that fits this log is " if len(fits) == 1 else "ones that fit this log are ")
-                + ", ".join(f"configs/profiles/{p.name}" for p in fits))
+                + ", ".join(f"--profile {p.stem} (configs/profiles/{p.name})" for p in fits))
     return ("; a raw log? read it through an input profile, --profile F (none of the shipped profiles fits "
             "this header: write one, docs/input-profiles.md)")
