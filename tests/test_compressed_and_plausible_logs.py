@@ -251,6 +251,9 @@ def test_a_shipped_profile_is_named_from_any_folder(tmp_path, monkeypatch, capsy
     assert main(["check", str(log), "--profile", "krp_kart"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "nor the name of a shipped profile (comma2k19_highway, default, " in err, err
+    listed = tmp_path / "drives.yaml"   # a drive list names it alike
+    listed.write_text(f"drives:\n  - {{log: '{log}', profile: krp_kart_essay}}\n")
+    assert main(["batch", str(listed), "--out", str(tmp_path / "b"), "--jobs", "1", "-q", "--no-plots"]) == 0
     # a file of that name here (it does not fit the log, which the shipped one read above): it is read
     (tmp_path / "krp_kart_essay").write_text("accel: {x: {column: nope}}\n")
     assert main(["check", str(log), "--profile", "krp_kart_essay"]) == 2
