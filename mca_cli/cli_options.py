@@ -103,10 +103,10 @@ SETUP_OPTIONS = {
                                                         "cost every fidelity judgement uses (default: shipped "
                                                         "configs/cost.yaml, docs/fidelity.md).")], None),
     "preview_s": (Annotated[Optional[float], typer.Option(
-        "--preview", metavar="S", help="--algorithm mpc: S seconds of the log's future known to the controller "
+        "--preview", metavar="S", help="mpc (--algorithm mpc; compare: --also mpc): S seconds of the log's future known to the controller "
                                        "(default 0: causal, the prediction decays toward zero; docs/mpc.md).")], None),
     "preview_error": (Annotated[Optional[float], typer.Option(
-        "--preview-error", metavar="RATE", help="--algorithm mpc: the preview's error grows RATE m/s² (and the "
+        "--preview-error", metavar="RATE", help="mpc: the preview's error grows RATE m/s² (and the "
                                                 "matching rad/s) per second of lead, seeded (docs/mpc.md).")], None),
 }
 REPAIR_OPTIONS = {

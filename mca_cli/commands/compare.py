@@ -21,6 +21,7 @@ from mca_cli.config.loaded_setup import Setup
 from mca_cli.config.profile import as_profile
 from mca_cli.core.engine import start_compiling
 from mca_cli.core.map_lookup import trigger_excursion
+from mca_cli.errors import InputError
 from mca_cli.io.drive_spool import scratch_folder, spool_drive, spool_path
 from mca_cli.io.outputs import staged_output
 from mca_cli.io.stream import file_blocks
@@ -41,6 +42,9 @@ def compare(drive: str | Path, out: str | Path, *, setup: SetupOptions = SetupOp
 
     drive, out = Path(drive), Path(out)
     extra = tuple(check_algorithm(getattr(a, "value", a)) for a in algorithms)
+    both = [a for a in extra if a in ("classical", "adaptive")]
+    if both:   # accepted, it changed nothing: a user who meant another algorithm would not know
+        raise InputError(None, "--also", f"{both[0]} always runs in compare; --also adds optimal or mpc")
     setup.check_for(["classical", "adaptive", *extra])
     check_out_dir(out)
     loaded = setup.load()

@@ -88,8 +88,8 @@ class SetupOptions:
         if "mpc" not in algorithms:
             for name in ("preview_s", "preview_error"):
                 if getattr(self, name) is not None:
-                    raise InputError(None, SETUP_FLAGS[name], "is for --algorithm mpc (the model-predictive "
-                                     "controller's preview), which this run does not run")
+                    raise InputError(None, SETUP_FLAGS[name], "is for the model-predictive controller's preview "
+                                     "(--algorithm mpc; compare: --also mpc), which this run does not run")
         if all(a in ("mpc", "optimal") for a in algorithms):
             for name in ("params", "force_params", "mode"):
                 if getattr(self, name) not in (None, False):
