@@ -60,19 +60,19 @@ class StudyTuning:
     """The full tunings of the study (commands/tune_search.py): their budget (evaluations
     and/or seconds, each tuning), seeded; they minimise the setup's cue cost."""
 
-    evaluations: int | None = None   # None (and no time_s): tune.DEFAULT_EVALUATIONS per algorithm
+    evaluations: int | None = None   # None (and no time_s): tune_budget.DEFAULT_EVALUATIONS per algorithm
     time_s: float | None = None
     seed: int = 1
     adaptive_evaluations: int | None = None   # the adaptive tuning's, when not `evaluations`
 
     def __post_init__(self):
-        from mca_cli.commands.tune import check_budget
+        from mca_cli.commands.tune_budget import check_budget
 
         check_budget(self.evaluations, self.time_s)
         check_budget(self.adaptive_evaluations, None)
 
     def budget(self, algorithm: str) -> int | None:
-        from mca_cli.commands.tune import DEFAULT_EVALUATIONS
+        from mca_cli.commands.tune_budget import DEFAULT_EVALUATIONS
 
         if algorithm == "adaptive" and self.adaptive_evaluations is not None:
             return self.adaptive_evaluations
@@ -120,7 +120,7 @@ def study(drives: str | Path | list, out: str | Path, *, setup: SetupOptions = S
         for p in previews:
             with_preview_setup(s, p)
     if tuning is not None:   # and a budget that would tune nothing
-        from mca_cli.commands.tune import check_budget_searches
+        from mca_cli.commands.tune_budget import check_budget_searches
         from mca_cli.config.tune_space import load_tune_space
 
         n_free = len(load_tune_space().parameters)
