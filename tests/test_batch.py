@@ -236,7 +236,7 @@ def test_a_folder_of_a_data_set_skips_its_notes(tmp_path):
     logs = tmp_path / "data"
     logs.mkdir()
     (logs / "lap.txt").write_bytes(TRACK.read_bytes())
-    for note in ("SOURCE.txt", "README.txt", "licence.TXT", "Readme.md.txt"):
+    for note in ("SOURCE.txt", "README.txt", "licence.TXT", "Readme.md.txt", "notes.txt"):
         (logs / note).write_text("Recorded on a phone at 100 Hz; licence CC BY 4.0.\n")
     assert [s.log.name for s in drive_specs([logs])] == ["lap.txt"]
     assert [s.log.name for s in drive_specs([logs / "SOURCE.txt"])] == ["SOURCE.txt"]

@@ -24,7 +24,7 @@ OUTPUT_LOGS = ("traces.csv", "traces.parquet", "summary.csv") + tuple(
 # A data set's own notes beside its logs (README.txt, SOURCE.txt, LICENSE.txt): a folder of
 # drives is not read for them, as a text log may also end in .txt; named on its own, one is read.
 NOTE_STEMS = ("readme", "source", "sources", "license", "licence", "notice", "copying", "authors",
-              "changelog", "changes", "citation", "manifest")
+              "changelog", "changes", "citation", "manifest", "notes", "note")
 
 
 def in_drive_folder(path: Path) -> bool:
