@@ -138,8 +138,9 @@ def compare(drive: Drive, out: OutDir, setup, repair, traces, profile: Profile =
 
 @app.command()
 @_options(SETUP.only("geometry", "washout", "rate_hz", "cost"), REPAIR, TUNE)
-def tune(drives: Drives, out: Annotated[str, typer.Option("--out", help="Tuned washout YAML to write (tune.md, tune.json "
-                                                                         "and tune_convergence.png go beside it).")],
+def tune(drives: Drives, out: Annotated[str, typer.Option("--out", metavar="PATH", help="Tuned washout YAML to write (its "
+                                                                         "<name>.tune.md, .tune.json and .tune_convergence.png "
+                                                                         "go beside it).")],
          setup, repair, options, profile: Profile = None, holdout: Holdout = None,
          cutoff_shift: Annotated[float, typer.Option("--cutoff-shift", help="Multiply the high-pass cut-offs by this before tuning.")] = 1.0,
          scheduler: Scheduler = None, insecure: Insecure = False, quiet: Quiet = False):

@@ -188,7 +188,7 @@ def test_full_tuning_beats_the_uniform_one_and_keeps_every_limit(setup, drive_fi
     train, holdout = drive_files
     out = tmp_path / "tuned.yaml"
     o = tune(train, out, options=TuneOptions(evaluations=40, seed=2), holdout=holdout)
-    report = json.loads((tmp_path / "tune.json").read_text())
+    report = json.loads((tmp_path / "tuned.tune.json").read_text())
     assert o.result["training"]["cost_ratio_to_uniform"] == report["training"]["cost_ratio_to_uniform"]
     tuned = load_washout(out)
     trained = replace(setup, washout=tuned)
@@ -206,7 +206,7 @@ def test_full_tuning_beats_the_uniform_one_and_keeps_every_limit(setup, drive_fi
     assert report["training"]["cost_ratio_to_uniform"] == pytest.approx(tot["after"]["cost"] / tot["uniform"]["cost"])
     # the held-out drive beyond anything trained on is named; the report has all three files
     assert "hard.csv" in report["holdout"]["left_stroke"] and "mild.csv" not in report["holdout"]["left_stroke"]
-    assert "hard.csv" in (tmp_path / "tune.md").read_text() and (tmp_path / "tune_convergence.png").stat().st_size
+    assert "hard.csv" in (tmp_path / "tuned.tune.md").read_text() and (tmp_path / "tuned.tune_convergence.png").stat().st_size
     assert report["search"]["evaluations"] == len(report["history"]) <= report["search"]["budget_evaluations"] == 40
     best = [h["best_feasible_cost"] for h in report["history"]]
     assert all(b2 <= b1 for b1, b2 in zip(best, best[1:])) and best[-1] == pytest.approx(tot["after"]["cost"])
@@ -225,12 +225,12 @@ def test_free_subset_leaves_the_rest_and_is_reproducible(setup, drive_files, tmp
     assert outs[0].read_text() == outs[1].read_text()
     base = yaml.safe_load((Path(__file__).parents[1] / "configs" / "washout.yaml").read_text())
     tuned = yaml.safe_load(outs[0].read_text())
-    factor = json.loads((outs[0].parent / "tune.json").read_text())["uniform_factor"]
+    factor = json.loads((outs[0].parent / "tuned.tune.json").read_text())["uniform_factor"]
     # the search starts from the uniform tuning: translation and rotation keep its scales
     assert tuned["translation"]["scale"] == pytest.approx([s * factor for s in base["translation"]["scale"]])
     assert tuned["rotation"]["cutoff_hz"] == base["rotation"]["cutoff_hz"]
     # and tune.json lists every parameter, the fixed ones with the values written
-    params = {p["name"]: p for p in json.loads((outs[0].parent / "tune.json").read_text())["parameters"]}
+    params = {p["name"]: p for p in json.loads((outs[0].parent / "tuned.tune.json").read_text())["parameters"]}
     assert set(params) == set(TUNABLE) and not params["rotation.scale.roll"]["free"]
     assert params["rotation.scale.roll"]["after"] == pytest.approx(tuned["rotation"]["scale"][0])
 
@@ -241,7 +241,13 @@ def test_free_scale_is_the_bisection(setup, drive_files, tmp_path):
     ref = worst_case_tune(setup, [racing_drive(10 + i) for i in range(2)])
     assert o.result["uniform_factor"] == ref.factor
     assert load_washout(tmp_path / "w.yaml").tilt.scale[0] == pytest.approx(0.5 * ref.factor)
-    assert not (tmp_path / "tune_convergence.png").exists()   # no search, no convergence
+    assert (tmp_path / "w.tune.md").exists() and not (tmp_path / "w.tune_convergence.png").exists()  # no search
+    # a second tuning into the same folder keeps its own reports beside its own washout
+    tune(train[:1], tmp_path / "other.yaml", options=TuneOptions(free=("scale",)))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["other.tune.json", "other.tune.md", "other.yaml",
+                                                           "w.tune.json", "w.tune.md", "w.yaml"]
+    assert "other.yaml" in (tmp_path / "other.tune.md").read_text()
+    assert "other.yaml" not in (tmp_path / "w.tune.md").read_text()
 
 
 @pytest.mark.parametrize("kw, message", [({"free": "scale,tilt"}, "searched alone"),
@@ -310,7 +316,7 @@ def test_the_report_says_which_washout_and_how_to_replay_it(setup, drive_files, 
     train, _ = drive_files
     out = tmp_path / "a.yaml"
     o = tune(train[:1], out, options=TuneOptions(evaluations=15, seed=3, free="tilt.scale"))
-    md = (tmp_path / "tune.md").read_text()
+    md = (tmp_path / "a.tune.md").read_text()
     assert md.startswith("# mca tune — classical: a.yaml")
     command = "mca replay DRIVE.csv --algorithm classical --washout a.yaml"
     assert command in md and "replay with: mca replay DRIVE --algorithm classical --washout " + str(out) in o.message
@@ -332,7 +338,7 @@ def test_a_budget_that_beats_nothing_says_so(drive_files, tmp_path):
     with pytest.warns(MCAWarning, match="no candidate beat the start"):
         o = tune(drive_files[0][:1], tmp_path / "w.yaml", options=TuneOptions(time_s=1e-6, free="tilt.scale"))
     assert o.result["search"]["improved"] is False
-    assert "**No candidate beat the start" in (tmp_path / "tune.md").read_text()
+    assert "**No candidate beat the start" in (tmp_path / "w.tune.md").read_text()
 
 
 @pytest.mark.parametrize("free, least", [("tilt.scale", 7), (None, 14)])
@@ -347,7 +353,7 @@ def test_a_budget_below_one_generation_is_refused(drive_files, tmp_path, capsys,
     assert not list(tmp_path.iterdir())
     if free:
         assert main(args + ["--evaluations", str(least), "-q"]) == 0
-        assert json.loads((tmp_path / "tune.json").read_text())["search"]["evaluations"] == least
+        assert json.loads((tmp_path / "w.tune.json").read_text())["search"]["evaluations"] == least
 
 
 @pytest.mark.parametrize("where", ["tuned", "tuned.txt", "tuned.yaml/"])

@@ -9,7 +9,7 @@ and keeps every one of them inside the actuator limits.
   derived for it beside it.
 - `--holdout` scores the result on drives the search never saw.
 
-Writes the washout YAML (`out`), and beside it tune.json, tune.md and tune_convergence.png.
+Writes the washout YAML (`out`), and beside it `<stem>.tune.json`, `.tune.md` and `.tune_convergence.png`.
 """
 
 from __future__ import annotations
@@ -169,12 +169,19 @@ def map_file(out: Path) -> Path:
     return out.with_name(out.stem + ".map.yaml")
 
 
+def report_file(out: Path, report: str) -> Path:
+    """Where the tuning report `report` ("tune.json", "tune.md", "tune_convergence.png") of the
+    washout `out` is written:
+    `<stem>.tune.md` beside `<stem>.yaml`, so that tunings into one folder keep their own."""
+    return out.with_name(f"{out.stem}.{report}")
+
+
 def _washout_file(out) -> Path:
     """--out as the tuned washout's file: a YAML file name (a folder, or a name without the suffix,
     would take the washout and put the reports beside it in the folder above)."""
     if Path(out).suffix.lower() not in (".yaml", ".yml") or str(out).endswith(("/", "\\")):
-        raise InputError(str(out), "--out", "expected the tuned washout's file name, ending in .yaml (tune.md, "
-                         "tune.json and tune_convergence.png are written beside it)")
+        raise InputError(str(out), "--out", "expected the tuned washout's file name, ending in .yaml (its "
+                         "<name>.tune.md, .tune.json and .tune_convergence.png are written beside it)")
     return Path(out)
 
 
@@ -420,8 +427,8 @@ def tuning_report(setup: Setup, algorithm: str, space: TuneSpace | None, uniform
 
 def _write(out: Path, setup: Setup, algorithm: str, uniform: TuneResult, found, tuned: WashoutConfig,
            report: dict, specs) -> None:
-    """The washout YAML (and for adaptive its map, `<out>.map.yaml`), tune.json, tune.md and
-    tune_convergence.png beside it; each file staged, so a failure leaves none half-written."""
+    """The washout YAML (and for adaptive its map, `<stem>.map.yaml`), `<stem>.tune.json`, `.tune.md`
+    and `.tune_convergence.png` beside it; each file staged, so a failure leaves none half-written."""
     import json
 
     import yaml
@@ -441,19 +448,18 @@ def _write(out: Path, setup: Setup, algorithm: str, uniform: TuneResult, found, 
                 f"# {report['search']['evaluations']} evaluations, seed {report['search'].get('seed')}) with no "
                 f"limit of {setup.geometry_path.name} left on these drives:\n")
     text = head + files + yaml.safe_dump(washout_to_mapping(tuned), sort_keys=False, default_flow_style=None)
-    folder = out.parent
     written = []
     try:
         if found is not None and algorithm == "adaptive":
             written.append(_write_map(out, setup, found, text))
         for name, body in (("tune.json", json.dumps(report, indent=2) + "\n"), ("tune.md", tune_markdown(report))):
-            with staged_file(folder / name) as tmp:
+            with staged_file(report_file(out, name)) as tmp:
                 tmp.write_text(body, encoding="utf-8")
-            written.append(folder / name)
+            written.append(report_file(out, name))
         if report["history"]:
-            with staged_file(folder / "tune_convergence.png") as tmp:
+            with staged_file(report_file(out, "tune_convergence.png")) as tmp:
                 plot_convergence(tmp, report)
-            written.append(folder / "tune_convergence.png")
+            written.append(report_file(out, "tune_convergence.png"))
         with staged_file(out) as tmp:
             tmp.write_text(text, encoding="utf-8")
     except BaseException:
