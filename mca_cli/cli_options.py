@@ -72,7 +72,9 @@ FailOn = Annotated[bool, typer.Option("--fail-on-violation", help="Exit 1 when a
 Dpi = Annotated[int, typer.Option("--dpi", min=20, max=600, help="The plots' resolution [dots per inch].")]
 Title = Annotated[Optional[str], typer.Option("--title", help="A title put before the automatic one of each plot and of report.html.")]
 PlotTitle = Annotated[Optional[str], typer.Option("--title", help="A title put before the plot's automatic one.")]
-PLOT_FORMAT_HELP = "The plots' file format: png, svg, pdf, eps, jpg, tiff, webp or gif."
+# io/outputs.PLOT_FORMATS, written out: importing it here would load io/ for `mca --help` (a test
+# holds the two equal)
+PLOT_FORMAT_HELP = "The plots' file format: png, svg, svgz, pdf, ps, eps, jpg, jpeg, tif, tiff, webp or gif."
 Scheduler = Annotated[Optional[str], typer.Option(
     "--scheduler", metavar="ADDRESS",
     help="Run the per-drive work on a Dask cluster: tcp://host:8786, tls://host:8786 (certificates from the "
@@ -113,10 +115,10 @@ REPAIR_OPTIONS = {
     "repair_nan_gap": (Annotated[Optional[float], typer.Option(
         "--repair-nan-gap", metavar="MAX_S",
         help="Fill runs of missing (NaN/empty) cells bridging at most MAX_S seconds by linear interpolation "
-             "(noted in the report). Default: every missing cell is an error.")], None),
+             "(noted in the report; check and convert print it). Default: every missing cell is an error.")], None),
     "drop_duplicate_times": (Annotated[bool, typer.Option(
         "--drop-duplicate-times", help="Drop rows repeating the previous time stamp, keeping the first "
-                                       "(noted in the report). Default: a duplicated stamp is an error.")], False),
+                                       "(noted in the report; check and convert print it). Default: a duplicated stamp is an error.")], False),
 }
 TRACE_OPTIONS = {
     "fmt": (Annotated[Fmt, typer.Option("--format", help="Trace file format; auto: CSV up to 100 000 written rows, "

@@ -275,3 +275,26 @@ def test_repair_options_on_every_command_that_reads_drives(tmp_path, command, ca
     if command == "batch":
         rep = json.loads((out / "dup" / "report.json").read_text())
         assert any("duplicate" in n for n in rep["notes"])
+
+
+def test_the_plot_format_help_lists_every_format_accepted():
+    """--plot-format's help is written out (the CLI's options load nothing of io/): it lists
+    exactly the formats the option accepts."""
+    import re
+
+    from mca_cli.cli_options import PLOT_FORMAT_HELP
+    from mca_cli.io.outputs import PLOT_FORMATS
+
+    listed = re.findall(r"[a-z]+", PLOT_FORMAT_HELP.split(":", 1)[1].replace(" or ", ", "))
+    assert tuple(listed) == PLOT_FORMATS
+
+
+def test_convert_says_what_a_repair_filled(tmp_path, capsys):
+    """convert writes no report: the repair's note (what it filled) is printed with its line."""
+    d = pd.read_csv(ROOT / "sample_drives" / "racekeeper_mettet_r8.csv")
+    d.iloc[100:103, 1] = np.nan
+    d.to_csv(tmp_path / "gap.csv", index=False)
+    assert main(["convert", str(tmp_path / "gap.csv"), "--repair-nan-gap", "0.5", "--out", str(tmp_path / "o.csv")]) == 0
+    out = capsys.readouterr().out
+    assert "\n  note: --repair-nan-gap: filled 3 missing value(s) in 1 run(s)" in out, out
+    assert not pd.read_csv(tmp_path / "o.csv").isna().any().any()

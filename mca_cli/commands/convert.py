@@ -19,7 +19,9 @@ def convert(log: str | Path, out: str | Path, *, profile: str | Path | None = No
             repair: Repair = Repair()) -> Outcome:
     """Write `log` in the default form to `out`; `Outcome.result`: rows, columns, notes."""
     got = convert_log(Path(log), Path(out), profile, repair)
-    return Outcome(got, f"{Path(log).name}: {got['rows']} rows ({', '.join(got['columns'])}) -> {out}")
+    # what the reading did to the log (a repair, a levelling) is in no file beside it: said here, as check does
+    notes = "".join(f"\n  note: {n}" for n in got["notes"])
+    return Outcome(got, f"{Path(log).name}: {got['rows']} rows ({', '.join(got['columns'])}) -> {out}{notes}")
 
 
 def convert_log(log: Path, out: Path, profile=None, repair=None) -> dict:
