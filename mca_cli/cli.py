@@ -261,14 +261,14 @@ def map_generate(out: Annotated[Path, typer.Option("--out", help="Map YAML to wr
                  full: Annotated[Optional[float], typer.Option(help="Predicted |e| where the factors reach their floors.")] = None,
                  velocity_trigger: Annotated[Optional[float], typer.Option(help="|v|/max_velocity where downscaling starts at any excursion (below 1).")] = None,
                  scale_floor: Annotated[Optional[float], typer.Option(help="Smallest scale factor.")] = None,
-                 filter_floor: Annotated[Optional[float], typer.Option(help="Smallest filter factor.")] = None,
+                 filter_floor: Annotated[Optional[float], typer.Option(help="Smallest filter factor (derived maps too: their floor is found at it; default 0.4).")] = None,
                  quiet: Quiet = False):
     """Derive a scale map for a geometry and a washout: path limits, floors and trigger corridor
     from the platform's workspace and the washout's worst case (docs/algorithm.md), calibrated
     in the high-level unit's mode (--mode; the map covers that mode and those that give the
     factor back later). Giving
     --trigger, --full, --velocity-trigger or --scale-floor writes the plain stopping-distance
-    map with those settings instead."""
+    map with those settings instead; --a-stop and --filter-floor apply to both."""
     from mca_cli.commands.map import generate
 
     _finish(generate(out, setup=setup, a_stop=a_stop, trigger=trigger, full=full, velocity_trigger=velocity_trigger,
