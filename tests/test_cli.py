@@ -298,3 +298,20 @@ def test_convert_says_what_a_repair_filled(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "\n  note: --repair-nan-gap: filled 3 missing value(s) in 1 run(s)" in out, out
     assert not pd.read_csv(tmp_path / "o.csv").isna().any().any()
+
+
+def test_a_thinned_or_cut_trace_file_is_named_so_in_the_report(tmp_path):
+    """--decimate and --columns write less than the run: report.md and report.json say so, and
+    the trace file is what they say."""
+    out = tmp_path / "r"
+    assert main(["replay", str(ROOT / "sample_drives" / "racekeeper_mettet_r8.csv"), "--decimate", "10",
+                 "--columns", "l1,l2,scale", "--out", str(out), "-q", "--no-plots"]) == 0
+    notes = json.loads((out / "report.json").read_text())["notes"]
+    assert "traces.csv holds every 10th sample (--decimate 10)" in notes
+    assert "traces.csv holds the columns time, l1, l2, scale (--columns)" in notes
+    assert "- note: traces.csv holds every 10th sample" in (out / "report.md").read_text()
+    t = pd.read_csv(out / "traces.csv")
+    assert list(t.columns) == ["time", "l1", "l2", "scale"] and np.allclose(np.diff(t["time"]), 0.1)
+    assert main(["replay", str(ROOT / "sample_drives" / "racekeeper_mettet_r8.csv"), "--out", str(tmp_path / "w"),
+                 "-q", "--no-plots"]) == 0
+    assert not any("holds" in n for n in json.loads((tmp_path / "w" / "report.json").read_text())["notes"])

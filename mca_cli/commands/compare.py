@@ -133,7 +133,7 @@ def _compare_runs(setup: Setup, drive, names: list[str], stage, folder: Path, op
         start = (1.0, 1.0) if name in ("classical", "optimal") else None
         runs[name] = stream(blocks, engine_stage(setup, name, start=start, expected_samples=blocks.expected_samples,
                                                  progress=progress), sinks, progress)
-        notes = tuple(blocks.notes) + setup.notes
+        notes = tuple(blocks.notes) + setup.notes + options.notes(f"each *_traces.{fmt}")
         r = runs[name]
         reports[name] = r.results[0].report(r.latched, algorithm=name, inputs={"drive": blocks.source, **setup.inputs()},
                                             notes=notes, **solver_blocks(name, r.solver))

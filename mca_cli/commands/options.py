@@ -156,6 +156,16 @@ class TraceOptions:
         object.__setattr__(self, "columns", cols)
         object.__setattr__(self, "plot_format", check_plot_format(self.plot_format))
 
+    def notes(self, trace_file: str) -> tuple[str, ...]:
+        """The report's lines on a trace file that holds less than the whole run: a reader of the
+        file alone would take a thinned or cut file for the run."""
+        out = []
+        if self.decimate > 1:
+            out.append(f"{trace_file} holds every {self.decimate}th sample (--decimate {self.decimate})")
+        if self.columns:
+            out.append(f"{trace_file} holds the columns time, {', '.join(self.columns)} (--columns)")
+        return tuple(out)
+
 
 def _check_columns(cols: tuple[str, ...], given: bool) -> None:
     """--columns before any work: names that exist, each once, and at least one where the

@@ -387,12 +387,13 @@ def replay_blocks(setup: Setup, blocks: Blocks, out_dir: Path, *, algorithm: str
     worker = plot_worker(options.plots, compiling()) if plotter is None else nullcontext(plotter)
     with staged_output(out_dir) as stage, worker as plotter:
         sinks = replay_sinks(setup, blocks, stage, algorithm, options)
+        trace_name = f"traces.{resolve_format(options.fmt, blocks.expected_samples, options.decimate)}"
         stage_ = engine_stage(setup, algorithm, start=setup.start_factors, expected_samples=blocks.expected_samples,
                               progress=progress)
         run_ = stream(blocks, stage_, sinks, progress)
         rep = run_.results[0].report(run_.latched, algorithm=algorithm,
                                      inputs={"drive": blocks.source, **setup.inputs()},
-                                     notes=tuple(blocks.notes) + setup.notes,
+                                     notes=tuple(blocks.notes) + setup.notes + options.notes(trace_name),
                                      **solver_blocks(algorithm, run_.solver))
         figure = run_.results[2] if plotter is not None else None
         _write_replay(stage, setup, blocks.source, rep, algorithm, figure, options, plotter, profile)
