@@ -26,8 +26,8 @@ WINDOW_EDGE, WINDOW_FILL = "0.35", "0.55"
 # each event's line in its zoom: a colour and a dash of its own (none is a data line's), and a tag
 EVENT_STYLES = {"first_violation": ("#e7298a", (0, (5, 2)), "1st violation"),
                 "largest_excursion": ("0.1", (0, (6, 2, 1, 2)), "largest |e|"),
-                "latch": ("#bcbd22", (0, (1, 1.2)), "latch"),
-                "lowered": ("#bcbd22", (0, (1, 1.2)), "lowered"),
+                "latch": ("#8c8c00", (0, (1, 1.2)), "latch"),      # a dark olive: its tag legible on white
+                "lowered": ("#8c8c00", (0, (1, 1.2)), "lowered"),
                 "given_back": ("#17becf", (0, (2, 1, 2, 3)), "given back"),
                 "largest_cue_error": ("#7f7f7f", (0, (3, 1, 1, 1, 1, 1)), "largest cue error")}
 LEGEND = {"fontsize": 8, "loc": "upper left", "bbox_to_anchor": (1.005, 1.0), "borderaxespad": 0.0}
@@ -342,24 +342,25 @@ def plot_figure5(path: Path, data: FigureData, *, trigger: float, actuator: int,
     for a in over:
         a.grid(alpha=0.3)
         a.legend(**LEGEND)
+    several = []
     for c, z in enumerate(data.zooms):
         draw(zaxes[0][c], z.time_s, z.rows, False)
-        _draw_event_actuators(zaxes[0][c], z, actuator, data.extra.get("every_e_column"), identical)
-    if data.zooms:
-        zaxes[0][0].set_ylabel(f"actuator {actuator} e [-]")
+        several.append(_draw_event_actuators(zaxes[0][c], z, actuator, data.extra.get("every_e_column"), identical))
+    if data.zooms:   # a panel that holds another actuator's e too: its legend names them
+        zaxes[0][0].set_ylabel("e [-]" if several[0] else f"actuator {actuator} e [-]")
     save(fig, path, style, also_png)
     plt.close(fig)
 
 
-def _draw_event_actuators(ax, zoom, shown: int, first_col: int | None, identical: bool) -> None:
+def _draw_event_actuators(ax, zoom, shown: int, first_col: int | None, identical: bool) -> bool:
     """In a Figure 5 zoom whose event is on another actuator than the one drawn: that actuator's
-    e too (dashed, classical red, adaptive blue), named in a legend of the zoom."""
+    e too (dashed, classical red, adaptive blue), named in a legend of the zoom; whether it did."""
     if first_col is None:
-        return
+        return False
     extra = sorted({k for k in map(event_actuator, zoom.events) if k is not None and k != shown})
     if not extra:
-        return
-    ax.plot([], [], color="0.3", lw=1.0, label=f"l{shown}, solid (the figure's actuator)")
+        return False
+    ax.plot([], [], color="0.3", lw=1.0, label=f"l{shown}: the solid lines (the figure's actuator)")
     for k in extra:
         ax.plot(zoom.time_s, zoom.rows[:, first_col + k - 1], color="#d62728", lw=1.0, ls="--",
                 label=f"l{k}, classical (the event's actuator)")
@@ -369,6 +370,7 @@ def _draw_event_actuators(ax, zoom, shown: int, first_col: int | None, identical
     drawn = zoom.rows[:, [first_col + k - 1 for k in extra] + [first_col + 5 + k for k in extra]]
     lim = max(abs(ax.get_ylim()[0]), float(np.nanmax(np.abs(drawn))) * 1.05 if drawn.size else 0.0)
     legend_below(ax, -lim, lim, fontsize=7)
+    return True
 
 
 def legend_below(ax, lo: float, hi: float, *, fontsize: float) -> None:
