@@ -272,6 +272,11 @@ def test_study_rows_of_the_full_tunings_and_their_baseline(setup):
     table, _ = study_table(setup, ds, optimal=True, tuning=StudyTuning(evaluations=14, seed=3,
                                                                                  adaptive_evaluations=2))
     assert table["gain_baseline"] == "classical-tuned"
+    # a budget of 2 scores the start alone (1 evaluation): study.md says the row is its start's
+    from mca_cli.commands.study import study_markdown
+
+    assert table["tuned"]["adaptive-tuned"]["improved"] is False
+    assert "adaptive-tuned 1 evaluation (no candidate beat its start: the row is the start)" in study_markdown(table)
     for drive in table["drives"]:
         by = {r["config"]: r for r in table["rows"] if r["drive"] == drive}
         assert {"classical-tuned", "adaptive-tuned"} <= set(by)

@@ -287,7 +287,8 @@ def full_tunings(setup: Setup, drives: list, uniform, tuning: StudyTuning, execu
                         time_s=tuning.time_s, executor=executor)
         smap = res.best.smap if adaptive else setup.map
         out[name] = (replace(setup, washout=res.washout, map=smap, latched=None), adaptive)
-        found[name] = {"cost": res.best.cost, "evaluations": len(res.search.trials), "values": res.values}
+        found[name] = {"cost": res.best.cost, "evaluations": len(res.search.trials), "values": res.values,
+                       "improved": res.search.best.unit != res.search.trials[0].unit}
     return out, found
 
 
@@ -418,7 +419,9 @@ def study_markdown(table: dict) -> str:
              f"**{table['worst_case_factor']:.3f}** on the default washout. Run-in over the set latched scale "
              f"**{table['runin_latched']['scale']:.3f}**, filter factor {table['runin_latched']['filter_factor']:.3f}."
              + (" Fully tuned (every washout parameter, docs/tuning.md): "
-                + ", ".join(f"{k} {v['evaluations']} evaluations" for k, v in table["tuned"].items())
+                + ", ".join(f"{k} {v['evaluations']} evaluation{'' if v['evaluations'] == 1 else 's'}"
+                            + ("" if v.get("improved", True) else " (no candidate beat its start: the row is the start)")
+                            for k, v in table["tuned"].items())
                 + "; the share of the gain is measured from classical-tuned." if table.get("tuned") else ""),
              "", "## Totals (violations summed, max \\|e\\| the largest of any drive, the other metrics averaged over "
              "the drives)", ""]
