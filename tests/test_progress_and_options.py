@@ -123,7 +123,7 @@ def test_every_plotting_command_takes_dpi_and_title_with_one_default():
 def test_workspace_takes_quiet_and_lists_the_plot_formats(tmp_path, capsys):
     params = _params("workspace")
     assert {"quiet", "dpi", "title", "plot_format"} <= set(params)
-    assert "png, svg, pdf, eps, jpg, tiff, webp or gif" in params["plot_format"].help
+    assert "png, svg, svgz, pdf, ps, eps, jpg, jpeg, tif, tiff, webp or gif" in params["plot_format"].help
     assert main(["workspace", "--out", str(tmp_path / "w"), "--dpi", "40", "--title", "Lab", "-q"]) == 0
     assert capsys.readouterr().out == ""
     png = (tmp_path / "w" / "workspace.png").read_bytes()
