@@ -302,3 +302,58 @@ def test_regress_holds_the_cue_cost_and_tells_an_input_edited_under_its_name(tmp
     out = capsys.readouterr().out
     assert "washout (baseline made with washout.yaml of other contents (sha256" in out, out
     assert re.search(r"FAIL racekeeper_mettet_r8\.csv \[classical\] cost_per_s: [\d.]+ -> [\d.]+ \(worse by", out), out
+
+
+def _baseline_with(tmp_path, edit) -> Path:
+    doc = json.loads(BASELINE.read_text())
+    text = edit(doc) if callable(edit) else edit
+    out = tmp_path / "b.json"
+    out.write_text(text if isinstance(text, str) else json.dumps(doc))
+    return out
+
+
+HOSTILE_BASELINES = {
+    "string metric": (lambda d: d["drives"]["comma2k19_highway.csv"]["adaptive"].update(max_excursion="big"),
+                      "drives.comma2k19_highway.csv.adaptive.max_excursion': expected a finite number, got 'big'"),
+    "NaN metric": (lambda d: json.dumps(d).replace('"cost_per_s": 11.74609901', '"cost_per_s": NaN'),
+                   "NaN is not a number of a baseline"),
+    "negative count": (lambda d: d["drives"]["comma2k19_highway.csv"]["classical"].update(
+        length_violation_samples=-5), "length_violation_samples': expected a whole number >= 0, got -5"),
+    "negative tolerance": (lambda d: d["tolerances"]["max_excursion"].update(abs=-1),
+                           "tolerances.max_excursion.abs': expected a number >= 0, got -1"),
+    "other kind": (lambda d: d.update(kind="other"), "key 'kind': expected 'mca-regress-baseline', got 'other'"),
+    "key twice": (lambda d: json.dumps(d).replace('"kind": ', '"inputs": {}, "kind": ', 1)
+                  if '"inputs"' in json.dumps(d) else None, "key 'inputs' given twice"),
+    "deep nesting": ("[" * 100000 + "]" * 100000, "not a JSON baseline"),
+    "huge integer": ('{"drives": {}, "x": ' + "9" * 5000 + "}", "not a JSON baseline"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(HOSTILE_BASELINES))
+def test_a_hostile_baseline_is_one_line_and_exit_2(tmp_path, capsys, case):
+    """Whatever a baseline file holds, regress answers in one line with exit 2 (before, a string
+    metric, a deep nesting or a huge integer was an internal error, and a NaN, a negative count or
+    tolerance, another kind or a key given twice passed)."""
+    edit, expected = HOSTILE_BASELINES[case]
+    b = _baseline_with(tmp_path, edit)
+    assert main(["regress", str(SAMPLES / "comma2k19_highway.csv"), "--baseline", str(b), "-q"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and expected in err and len(err) < 400, err
+
+
+def test_a_baseline_that_is_no_file_is_refused_at_once(tmp_path, capsys):
+    """/dev/zero (read without end before) and a FIFO (waited on for a writer) are refused before
+    they are opened; a baseline past 64 MB is refused unread."""
+    import os
+
+    fifo = tmp_path / "fifo.json"
+    os.mkfifo(fifo)
+    for path, words in (("/dev/zero", "is a character device"), (str(fifo), "is a FIFO")):
+        assert main(["regress", str(SAMPLES / "comma2k19_highway.csv"), "--baseline", path, "-q"]) == 2
+        err = capsys.readouterr().err
+        assert words in err and err.count("\n") == 1, err
+    big = tmp_path / "big.json"
+    with open(big, "wb") as fh:
+        fh.truncate(65 << 20)
+    assert main(["regress", str(SAMPLES / "comma2k19_highway.csv"), "--baseline", str(big), "-q"]) == 2
+    assert "larger than any regress baseline (expected at most 64 MB)" in capsys.readouterr().err

@@ -8,6 +8,7 @@ tolerance; `--update` rewrites the baseline from the current run.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -171,22 +172,87 @@ def compare_with_baseline(current: dict, baseline: dict, inputs: dict | None = N
     return changes
 
 
+MAX_BASELINE_BYTES = 64_000_000   # some 50 000 drives: a file past it is not one regress wrote
+KIND = "mca-regress-baseline"
+
+
 def load_baseline(path: Path) -> dict:
-    """The baseline file at `path` (written by `mca regress --update`), checked; InputError if
+    """The baseline file at `path` (written by `mca regress --update`), checked: a regular file of
+    at most MAX_BASELINE_BYTES, strict JSON (no NaN, no key twice), every metric a finite number
+    (the violation counts whole and >= 0) and every tolerance finite and >= 0; InputError if
     missing or not one."""
+    from mca_cli.config.inputs import read_bounded
+
+    if not Path(path).exists():
+        raise InputError(str(path), None, "baseline not found (create it with --update)")
+    raw = read_bounded(path, "regress baseline", MAX_BASELINE_BYTES)
     try:
-        data = json.loads(Path(path).read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(str(path), None, "baseline not found (create it with --update)") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as err:
-        raise InputError(str(path), None, f"not a JSON baseline ({err})") from None
+        data = json.loads(raw.decode("utf-8"), object_pairs_hook=_no_twice, parse_constant=_no_constant)
+    except (ValueError, UnicodeDecodeError, RecursionError) as err:   # JSONDecodeError is a ValueError
+        raise InputError(str(path), None, f"not a JSON baseline ({str(err)[:120]})") from None
     if not isinstance(data, dict) or not isinstance(data.get("drives"), dict):
         raise InputError(str(path), "key 'drives'", "expected a baseline written by `mca regress --update`")
-    for key, value in data.get("tolerances", {}).items():
+    if data.get("kind", KIND) != KIND:
+        raise InputError(str(path), "key 'kind'", f"expected {KIND!r}, got {_short(data['kind'])}")
+    tolerances = data.get("tolerances", {})
+    if not isinstance(tolerances, dict):
+        raise InputError(str(path), "key 'tolerances'", "expected a mapping of metric to abs/rel")
+    for key, value in tolerances.items():
         if key not in DEFAULT_TOLERANCES or not isinstance(value, dict) or set(value) - {"abs", "rel"}:
             raise InputError(str(path), f"key 'tolerances.{key}'",
                              f"expected one of {', '.join(DEFAULT_TOLERANCES)} with abs/rel numbers")
+        for part, x in value.items():
+            if not _finite(x) or x < 0:
+                raise InputError(str(path), f"key 'tolerances.{key}.{part}'", f"expected a number >= 0, got {_short(x)}")
+    for section in ("inputs", "input_contents_sha256"):
+        got = data.get(section, {})
+        if not isinstance(got, dict) or not all(isinstance(v, str) for v in got.values()):
+            raise InputError(str(path), f"key '{section}'", "expected a mapping of role to file name or hash")
+    for drive, algs in data["drives"].items():
+        _check_drive(path, drive, algs)
     return data
+
+
+def _check_drive(path, drive: str, algs) -> None:
+    """One drive's metrics per algorithm: counts whole and >= 0, the others finite (or null)."""
+    if not isinstance(algs, dict):
+        raise InputError(str(path), f"key 'drives.{drive}'", "expected a mapping of algorithm to metrics")
+    for alg, metrics in algs.items():
+        where = f"key 'drives.{drive}.{alg}'"
+        if not isinstance(metrics, dict):
+            raise InputError(str(path), where, "expected a mapping of metric to value")
+        for key in VIOLATIONS:
+            x = metrics.get(key, 0)
+            if isinstance(x, bool) or not isinstance(x, int) or x < 0:
+                raise InputError(str(path), f"{where[:-1]}.{key}'", f"expected a whole number >= 0, got {_short(x)}")
+        for key in DIRECTION:
+            x = metrics.get(key)
+            if x is not None and not _finite(x):
+                raise InputError(str(path), f"{where[:-1]}.{key}'", f"expected a finite number, got {_short(x)}")
+
+
+def _finite(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def _short(x) -> str:
+    """A value as a message shows it: cut, so that a hostile file does not fill the terminal."""
+    text = repr(x)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _no_twice(pairs: list) -> dict:
+    """A JSON object whose keys are unique (json keeps the last of a repeated key, silently)."""
+    out = {}
+    for key, value in pairs:
+        if key in out:
+            raise ValueError(f"key {key!r} given twice")
+        out[key] = value
+    return out
+
+
+def _no_constant(name: str):
+    raise ValueError(f"{name} is not a number of a baseline")
 
 
 def _rounded(value, digits: int = 10):
