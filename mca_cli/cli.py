@@ -335,6 +335,8 @@ def run() -> None:
     code = main()
     if "distributed" in sys.modules:
         sys.exit(code)
+    if "mca_cli.io.compression" in sys.modules:   # os._exit skips atexit: the temporaries go now
+        sys.modules["mca_cli.io.compression"].remove_temporaries()
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(code)

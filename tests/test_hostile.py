@@ -671,10 +671,10 @@ def test_a_compression_bomb_is_refused_while_streaming_and_leaves_no_temporary_c
 
     from mca_cli.io import compression
 
-    zeros = bytes(16 << 20)
+    zeros = bytes(16 << 20)   # after each format's magic: a bomb passes the first block's check
     logs = [tmp_path / "bomb.parquet.gz", tmp_path / "bomb.mf4.zst"]
-    logs[0].write_bytes(gzip.compress(zeros))
-    logs[1].write_bytes(zstandard.ZstdCompressor().compress(zeros))
+    logs[0].write_bytes(gzip.compress(b"PAR1" + zeros))
+    logs[1].write_bytes(zstandard.ZstdCompressor().compress(b"MDF     4.10    " + zeros))
     assert all(p.stat().st_size < 64 << 10 for p in logs)
     usage = namedtuple("usage", "total used free")
 
@@ -792,3 +792,46 @@ def test_a_config_of_another_kind_is_named_as_what_it_is(tmp_path, option, given
                          timeout=120)
     assert res.returncode == 2 and says in res.stderr and res.stderr.count("\n") == 1, res.stderr
     assert not (tmp_path / "o").exists()
+
+
+def test_a_compressed_file_of_another_format_is_refused_at_its_first_block(tmp_path, capsys):
+    """A .parquet.gz that holds a CSV (or 1 GiB of zeros) is refused from its first decompressed
+    block: before, the whole content was decompressed into the temporary folder (10 GiB of zeros
+    took 43 s and stayed there) and then pyarrow refused it."""
+    import gzip
+
+    csv_gz = tmp_path / "csv.parquet.gz"
+    csv_gz.write_bytes(gzip.compress(b"time,ax,ay,az,wx,wy,wz\n0,0,0,0,0,0,0\n"))
+    zeros = tmp_path / "zeros.mf4.gz"
+    with gzip.open(zeros, "wb", compresslevel=1) as fh:
+        for _ in range(64):
+            fh.write(bytes(16 << 20))
+    for log, what in ((csv_gz, "Parquet"), (zeros, "MDF4")):
+        assert main(["check", str(log)]) == 2
+        err = capsys.readouterr().err.strip()
+        assert err == (f"mca: error: {log}: decompressed, it does not start as {what} does "
+                       f"({b'PAR1' if what == 'Parquet' else b'MDF '!r}); expected a compressed {what} drive log"), err
+
+
+def test_the_command_line_leaves_no_temporary_copy(tmp_path):
+    """`mca` ends its process with os._exit (which skips atexit): the decompressed copy of a
+    compressed Parquet log is removed all the same, on success and on a refusal."""
+    import gzip
+    import subprocess
+    import sys
+
+    import pandas as pd
+
+    good = tmp_path / "good.parquet"
+    n = 500
+    pd.DataFrame({"time": np.arange(n) / 100.0, **{c: np.zeros(n) for c in ("ax", "ay", "wx", "wy", "wz")},
+                  "az": np.zeros(n)}).to_parquet(good)
+    (tmp_path / "good.parquet.gz").write_bytes(gzip.compress(good.read_bytes()))
+    (tmp_path / "bad.parquet.gz").write_bytes(gzip.compress(b"PAR1 but no more"))
+    temp = tmp_path / "tmp"
+    temp.mkdir()
+    for log, code in (("good.parquet.gz", 0), ("bad.parquet.gz", 2)):
+        done = subprocess.run([sys.executable, "-m", "mca_cli", "check", str(tmp_path / log)], capture_output=True,
+                              text=True, env={**os.environ, "TMPDIR": str(temp)})
+        assert done.returncode == code, done.stderr
+        assert list(temp.iterdir()) == [], list(temp.rglob("*"))

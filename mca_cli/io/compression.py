@@ -289,31 +289,49 @@ def zstd_cut(raw: BinaryIO) -> str | None:
 _TEMP: list[tempfile.TemporaryDirectory] = []
 
 
-def seekable_path(path: Path) -> Path:
+def temporary_folder() -> Path:
+    """This process's own temporary folder (decompressed copies, and what a reader library
+    writes while it reads): removed by remove_temporaries, which the command line calls before
+    it ends the process (os._exit skips atexit), and at exit otherwise."""
+    if not _TEMP:
+        _TEMP.append(tempfile.TemporaryDirectory(prefix="mca-decompressed-"))
+        atexit.register(remove_temporaries)
+    return Path(_TEMP[0].name)
+
+
+def remove_temporaries() -> None:
+    """The temporary folder removed with all it holds."""
+    while _TEMP:
+        _TEMP.pop().cleanup()
+
+
+def seekable_path(path: Path, magic: bytes = b"", what: str = "") -> Path:
     """A path a seeking reader (Parquet, MDF4) can open: the file itself if it is not compressed,
-    else its content decompressed, streamed, into a temporary file (removed at exit)."""
+    else its content decompressed, streamed, into a temporary file. `magic`: the bytes the
+    content must start with (`what` names the format): checked on the first block, so that a
+    compressed file of something else is refused before it is decompressed whole."""
     with open(path, "rb") as fh:
         kind = compression_of(path, fh.read(8))
     if kind is None:
         return Path(path)
-    if not _TEMP:
-        _TEMP.append(tempfile.TemporaryDirectory(prefix="mca-decompressed-"))
-        atexit.register(_TEMP[0].cleanup)
     name = Path(path).name
-    out = Path(tempfile.mkdtemp(dir=_TEMP[0].name)) / name[: -len(Path(name).suffix)]
+    out = Path(tempfile.mkdtemp(dir=temporary_folder())) / name[: -len(Path(name).suffix)]
     cap = min(MAX_DECOMPRESSED_BYTES, int(shutil.disk_usage(out.parent).free * FREE_SPACE_SHARE))
     try:
         with open_binary(path) as src, open(out, "wb") as dst:
-            _capped_copy(src, dst, cap, path)
+            _capped_copy(src, dst, cap, path, magic, what)
     except BaseException:   # the cap, a corrupt stream, a full disk, Ctrl-C: no partial copy left
-        out.unlink(missing_ok=True)
+        shutil.rmtree(out.parent, ignore_errors=True)
         raise
     return out
 
 
-def _capped_copy(src, dst, cap: int, path: Path) -> None:
+def _capped_copy(src, dst, cap: int, path: Path, magic: bytes = b"", what: str = "") -> None:
     written = 0
     while chunk := src.read(COPY_BUFFER):
+        if written == 0 and magic and not chunk.startswith(magic[:len(chunk)]):
+            raise InputError(str(path), None, f"decompressed, it does not start as {what} does ({magic!r}); "
+                             f"expected a compressed {what} drive log")
         written += len(chunk)
         if written > cap:
             raise InputError(str(path), None, f"decompresses to more than {_size(cap)}, the limit of its temporary "

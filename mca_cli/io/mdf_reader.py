@@ -5,6 +5,8 @@ their own time stamps (`merge.merged`). Each row's place is its 1-based record n
 
 from __future__ import annotations
 
+import re
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator, Mapping
@@ -13,7 +15,7 @@ import numpy as np
 
 from mca_cli.config.inputs import open_regular
 from mca_cli.errors import InputError
-from mca_cli.io.compression import seekable_path
+from mca_cli.io.compression import seekable_path, temporary_folder
 from mca_cli.io.csv_reader import Chunk
 
 CHUNK_RECORDS = 1 << 18
@@ -30,12 +32,17 @@ def open_mdf(path: Path):
     # a regular file (a device or a FIFO is refused without reading it), noted as an input
     open_regular(path, "MDF4 drive log").close()
     try:
-        return MDF(seekable_path(path))   # a compressed file decompressed first (io/compression.py)
+        # a compressed file decompressed first (io/compression.py); what asammdf writes while it
+        # reads (temporary files, a copy of a file it cannot map) goes into mca's own temporary
+        # folder, removed when the command ends
+        tempfile.tempdir = str(temporary_folder())
+        return MDF(seekable_path(path, b"MDF ", "MDF4"))
     except InputError:
         raise
     except Exception as err:  # asammdf's errors for a file that is not MDF
-        raise InputError(path.name, None, f"not readable as MDF ({' '.join(str(err).split())[:200]}); "
-                         "expected an ASAM MDF4 drive log") from None
+        # asammdf names the file by its memory map's repr ('<mmap.mmap closed=False, …>')
+        why = re.sub(r"'?<mmap\.mmap[^>]*>'?", "the file", " ".join(str(err).split()))[:200]
+        raise InputError(path.name, None, f"not readable as MDF ({why}); expected an ASAM MDF4 drive log") from None
 
 
 def channel_groups(mdf, names, src: str, profile_source: str | None) -> dict[int, list[str]]:

@@ -43,7 +43,8 @@ class ParquetSource:
         # a regular file (a device or a FIFO is refused without reading it), noted as an input
         open_regular(self.path, "Parquet drive log").close()
         try:
-            return pq.ParquetFile(seekable_path(self.path))   # a compressed file decompressed first
+            # a compressed file decompressed first
+            return pq.ParquetFile(seekable_path(self.path, b"PAR1", "Parquet"))
         except InputError:   # a corrupt or too large compressed file: its own line
             raise
         except Exception as err:  # pyarrow's errors for a file that is not Parquet
