@@ -514,3 +514,16 @@ def test_repair_options_are_recorded_on_a_clean_log_too(tmp_path):
     assert main(["replay", str(log), "--drop-duplicate-times", "--out", str(out), "-q", "--no-plots"]) == 0
     notes = json.loads((out / "report.json").read_text())["notes"]
     assert any("repair options: --drop-duplicate-times" in n for n in notes)
+
+
+@pytest.mark.parametrize("written, why", [("1:30", "is a base-60 number in YAML 1.1"),
+                                          ("0_6", "groups digits with '_'"), ("1_000.5", "groups digits with '_'"),
+                                          ("010", "has a leading zero (an octal number in YAML 1.1)")])
+def test_a_yaml_1_1_number_form_is_refused_not_reread(tmp_path, written, why):
+    """YAML 1.1 reads 1:30 as 90, 0_6 as 6 and 010 as 8, silently (a geometry's max_velocity of
+    1:30 was a 90 m/s actuator in the datasheet): each is one line naming the file and line."""
+    (tmp_path / "g.yaml").write_text(geo_with("max_velocity: 0.5 ", f"max_velocity: {written} "))
+    got = main_in(["workspace", "--geometry", "g.yaml", "--out", "w"], tmp_path)
+    assert got.returncode == 2 and got.stderr.count("\n") == 1, got.stderr
+    assert "g.yaml: line " in got.stderr and f"{written} {why}" in got.stderr, got.stderr
+    assert not (tmp_path / "w").exists()

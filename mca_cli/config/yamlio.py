@@ -130,8 +130,32 @@ class _Checked:
         return super().construct_mapping(node, deep=deep)
 
 
+# YAML 1.1 number forms that read as another number than the one written, silently: base 60
+# (1:30 is 90), digits grouped by underscores (0_6 is 6, a slip for 0.6 as likely as not) and a
+# leading zero (010 is octal 8). YAML 1.2 and every other reader take them otherwise or refuse them.
+_OCTAL_INT = re.compile(r"^[-+]?0[0-9]+$")
+
+
+def _unambiguous(node, kind: str) -> None:
+    text = node.value
+    why = ("is a base-60 number in YAML 1.1" if ":" in text else "groups digits with '_' (YAML 1.1 drops them)"
+           if "_" in text else "has a leading zero (an octal number in YAML 1.1)" if kind == "int"
+           and _OCTAL_INT.match(text) else None)
+    if why is not None:
+        raise _Refused(node.start_mark.line + 1, f"{text} {why}: write the number plainly (e.g. 90, 0.6, 10), "
+                       "or quote it if it is text")
+
+
+def _plain_float(loader, node):
+    """A float written plainly (see _unambiguous)."""
+    _unambiguous(node, "float")
+    return yaml.SafeLoader.construct_yaml_float(loader, node)
+
+
 def _bounded_int(loader, node):
-    """An integer, refused where no float holds it (every number of a config is used as one)."""
+    """An integer written plainly (see _unambiguous), refused where no float holds it (every
+    number of a config is used as one)."""
+    _unambiguous(node, "int")
     try:
         value = yaml.SafeLoader.construct_yaml_int(loader, node)
     except ValueError:   # more digits than Python converts (4 300)
@@ -151,6 +175,7 @@ class _PyLoader(_Checked, yaml.SafeLoader):
 
 _PyLoader.add_implicit_resolver("tag:yaml.org,2002:float", _EXPONENT_FLOAT, list("-+0123456789."))
 _PyLoader.add_constructor("tag:yaml.org,2002:int", _bounded_int)
+_PyLoader.add_constructor("tag:yaml.org,2002:float", _plain_float)
 _LOADERS = [_PyLoader]
 if getattr(yaml, "CSafeLoader", None) is not None:
     class _CLoader(_Checked, yaml.CSafeLoader):
@@ -158,6 +183,7 @@ if getattr(yaml, "CSafeLoader", None) is not None:
 
     _CLoader.add_implicit_resolver("tag:yaml.org,2002:float", _EXPONENT_FLOAT, list("-+0123456789."))
     _CLoader.add_constructor("tag:yaml.org,2002:int", _bounded_int)
+    _CLoader.add_constructor("tag:yaml.org,2002:float", _plain_float)
     _LOADERS.insert(0, _CLoader)
 
 
