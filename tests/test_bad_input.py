@@ -527,3 +527,14 @@ def test_a_yaml_1_1_number_form_is_refused_not_reread(tmp_path, written, why):
     assert got.returncode == 2 and got.stderr.count("\n") == 1, got.stderr
     assert "g.yaml: line " in got.stderr and f"{written} {why}" in got.stderr, got.stderr
     assert not (tmp_path / "w").exists()
+
+
+@pytest.mark.parametrize("hz", ["0.05", "1e-8", "1e-300"])
+def test_a_low_pass_corner_that_removes_the_motion_is_refused(tmp_path, hz):
+    """accel.lowpass_hz of 1e-8 made the filter's design singular (an internal error): below
+    0.1 Hz a corner is one line naming the key."""
+    (tmp_path / "d.csv").write_text(GOOD)
+    (tmp_path / "p.yaml").write_text(f"accel: {{x: ax, y: ay, z: az, lowpass_hz: {hz}}}\ngyro: {{x: wx, y: wy, z: wz}}\n")
+    got = main_in(["check", "d.csv", "--profile", "p.yaml"], tmp_path)
+    assert got.returncode == 2 and got.stderr.count("\n") == 1, got.stderr
+    assert "key 'accel.lowpass_hz'" in got.stderr and "expected a corner of at least 0.1 Hz" in got.stderr, got.stderr

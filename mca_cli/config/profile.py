@@ -268,10 +268,20 @@ def load_profile(path) -> InputProfile:
                         lowpass_hz=(acc_lp, gyro_lp))
 
 
+# Below this corner an input low-pass removes the motion cues themselves (a tilt's sustained
+# cue builds over seconds); it is for vibration, some hertz and up. Far below it the filter's
+# design is singular besides.
+MIN_LOWPASS_HZ = 0.1
+
+
 def _lowpass(k: Keys) -> float | None:
     if not k.has("lowpass_hz"):
         return None
-    return k.number("lowpass_hz", positive=True)
+    hz = k.number("lowpass_hz", positive=True)
+    if hz < MIN_LOWPASS_HZ:
+        raise k.error("lowpass_hz", f"{hz:g} Hz would remove the motion itself (expected a corner of at least "
+                      f"{MIN_LOWPASS_HZ:g} Hz: the low-pass is for vibration, some hertz and up)")
+    return hz
 
 
 def _files(k: Keys, time: TimeSpec) -> tuple[FileSpec, ...]:
