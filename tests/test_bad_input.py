@@ -538,3 +538,16 @@ def test_a_low_pass_corner_that_removes_the_motion_is_refused(tmp_path, hz):
     got = main_in(["check", "d.csv", "--profile", "p.yaml"], tmp_path)
     assert got.returncode == 2 and got.stderr.count("\n") == 1, got.stderr
     assert "key 'accel.lowpass_hz'" in got.stderr and "expected a corner of at least 0.1 Hz" in got.stderr, got.stderr
+
+
+def test_a_huge_cell_is_shown_cut(tmp_path):
+    """A cell of 500 000 digits (inside the line limit) is named cut to 80 characters: the error
+    line echoed it whole, 500 kB on stderr."""
+    head, first, *rest = GOOD.splitlines()
+    cells = first.split(",")
+    (tmp_path / "d.csv").write_text("\n".join([head, ",".join([cells[0], "1" * 500_000, *cells[2:]]), *rest]) + "\n")
+    (tmp_path / "e.csv").write_text("\n".join([head, ",".join([cells[0], "x" * 500_000, *cells[2:]]), *rest]) + "\n")
+    for name in ("d.csv", "e.csv"):
+        got = main_in(["check", name], tmp_path)
+        assert got.returncode == 2 and got.stderr.count("\n") == 1 and len(got.stderr) < 400, got.stderr[:300]
+        assert "row 2, column 'ax'" in got.stderr and ("'111111" in got.stderr or "'xxxxxx" in got.stderr)

@@ -22,6 +22,7 @@ import numpy as np
 
 from mca_cli.config.inputs import open_regular
 from mca_cli.config.profile import CsvLayout
+from mca_cli.config.yamlio import shown   # a cell as a message shows it: cut at 80 characters
 from mca_cli.errors import InputError
 from mca_cli.io.compression import open_binary
 
@@ -416,7 +417,7 @@ class CsvSource:
             k = int(np.argmax(bad))
             extra = hint if (np.isnan(values[k]) and name != self.time_column) else ""
             first_bad.append((k, InputError(src, f"row {lines[k]}, column '{name}'",
-                                            f"expected a finite number, got {cells[k].strip()!r}{extra}")))
+                                            f"expected a finite number, got {shown(cells[k].strip())}{extra}")))
             return None
         return values
 
@@ -433,7 +434,7 @@ class CsvSource:
                                       f"is not {self.layout.encoding} text; expected a UTF-8 text CSV file (re-save "
                                       "it as UTF-8, or set csv.encoding in a profile)")))
                     return None
-                got = "an empty cell" if not cell.strip() else repr(cell)
+                got = "an empty cell" if not cell.strip() else shown(cell)
                 extra = hint if (not cell.strip() and name != self.time_column) else ""
                 if "," in cell and not comma and _THOUSANDS.fullmatch(cell.strip()):
                     extra += (" (a thousands separator, or a decimal comma? remove the separators, or for a decimal "

@@ -7,6 +7,7 @@ import re
 
 import numpy as np
 
+from mca_cli.config.yamlio import shown
 from mca_cli.errors import InputError
 from mca_cli.io import rules
 
@@ -95,7 +96,7 @@ class DateTimes:
                 except (ValueError, TypeError, OverflowError):
                     want = "an ISO 8601 date-time such as 2024-05-01T12:00:00.125" if self.fmt == "iso" \
                         else f"a date-time in time.format {self.fmt!r}"
-                    raise InputError(src, rules.row_place(line, self.column), f"expected {want}, got {cell!r}") from None
+                    raise InputError(src, rules.row_place(line, self.column), f"expected {want}, got {shown(cell)}") from None
             raise InputError(src, f"column '{self.column}'", "expected date-time stamps of one form "
                              "(check time.format)") from None
         if self.clock.offsets is None:
