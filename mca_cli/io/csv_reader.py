@@ -39,6 +39,28 @@ OPTIONAL_COLUMN = "optional"
 MISSING_CELLS = ("", "nan", "NaN", "NAN", "NA", "N/A", "null", "NULL", "None")  # what --repair-nan-gap fills
 
 
+def _without_empty_lines(raw: bytes) -> tuple[bytes, np.ndarray | None]:
+    """The block without its empty lines ("\n" or "\r\n" alone), and the indices of the lines
+    kept (None: there were none to drop). The exact parser skips them one record at a time
+    (a microsecond each: 4 GiB of blank lines took an hour); here they go at numpy's speed."""
+    if b"\n\n" not in raw and b"\n\r\n" not in raw and not raw.startswith((b"\n", b"\r\n")):
+        return raw, None   # the usual block: a byte search, no copy
+    arr = np.frombuffer(raw, dtype=np.uint8)
+    nl = np.flatnonzero(arr == 10)
+    length = np.diff(nl, prepend=-1) - 1            # the bytes of each line before its "\n"
+    cr = (length == 1) & (arr[np.maximum(nl - 1, 0)] == 13)
+    empty = (length == 0) | cr
+    if not empty.any():
+        return raw, None
+    keep = np.ones(arr.size, dtype=bool)
+    keep[nl[empty]] = False
+    keep[nl[cr] - 1] = False
+    kept = np.flatnonzero(~empty)
+    if arr.size > nl[-1] + 1:                        # a last line without its "\n"
+        kept = np.append(kept, nl.size)
+    return arr[keep].tobytes(), kept.astype(np.int64)
+
+
 @dataclass
 class Chunk:
     """Consecutive rows of a log: column -> (n,) float values, and each row's place (file line)."""
@@ -296,6 +318,11 @@ class CsvSource:
         last = line + n_lines - 1
         if any(line <= s <= last for s in lay.skip_lines):
             return None
+        raw, kept = _without_empty_lines(raw)
+        lines = np.arange(line, line + n_lines, dtype=np.int64) if kept is None else line + kept
+        n_lines = lines.size
+        if not n_lines:   # nothing but empty lines
+            return Chunk({c: np.empty(0) for c in self.wanted}, lines)
         names = [h if self._index.get(h) == i else f"\x00{i}" for i, h in enumerate(self.header)]
         types = {c: (pa.string() if (c == self.time_column and self.parse_time is not None) else pa.float64())
                  for c in self.wanted}
@@ -329,7 +356,7 @@ class CsvSource:
                 if not np.all(np.isfinite(values)):   # the exact parser quotes the cell
                     return None
                 cols[c] = values
-        return Chunk(cols, np.arange(line, line + n_lines, dtype=np.int64))
+        return Chunk(cols, lines)
 
     def _exact(self, text: str, line0: int, decode_error) -> Chunk:
         """Python's csv module on the block: the exact line and cell of any problem. The first
