@@ -582,3 +582,20 @@ def test_empty_lines_keep_every_row_s_place(tmp_path, seed):
     (tmp_path / "gaps.csv").write_text(nl.join(fixed[:1] + sum(([""] * 2 + [r] for r in fixed[1:]), [])) + nl)
     a, b = read_drive(tmp_path / "gaps.csv"), read_drive(tmp_path / "plain.csv")
     assert np.array_equal(a.time_s, b.time_s) and np.array_equal(a.accel_mps2, b.accel_mps2)
+
+
+def test_a_100_khz_log_of_rounded_stamps_is_read(tmp_path):
+    """A 100 kHz log whose stamps are k·1e-5 s in floating point, late in a long log (here from
+    1000 s): most steps are 1e-5 s less 3e-14, and the median's bin ended just below the 1e-5 s
+    bound, so the log was refused as too fast (only past 50 M samples from 0 s)."""
+    import pandas as pd
+
+    from mca_cli.io.drive import read_drive
+
+    n = 200_000
+    t = 1000.0 + np.arange(n) * 1e-5
+    assert (np.diff(t) < 1e-5).mean() > 0.5
+    pd.DataFrame({"time": t, **{c: np.zeros(n) for c in ("ax", "ay", "az", "wx", "wy", "wz")}}).to_parquet(
+        tmp_path / "fast.parquet")
+    d = read_drive(tmp_path / "fast.parquet")
+    assert d.n == n and abs(d.time_s[-1] - d.time_s[0] - (n - 1) * 1e-5) < 1e-6

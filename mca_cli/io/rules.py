@@ -212,7 +212,9 @@ class TimeRules:
         low, high = float(edges[max(k - 1, 0)]), float(edges[min(k, edges.size - 1)])   # the median is in [low, high)
         median = self.median_step_s
         lo, hi = MIN_STEP_S, MAX_SPEED_STEP_S if self.speed_only else MAX_STEP_S
-        if low > hi * (1 + 1e-12) or high < lo:
+        # a millionth of the bound is the clock's rounding: 100 kHz stamps of a long log (t = k·1e-5
+        # in floating point) differ by 1e-5 ± 1e-13, and their median's bin may end just below 1e-5
+        if low > hi * (1 + 1e-6) or high < lo * (1 - 1e-6):
             digits = 2
             while digits < 8 and f"{median:.{digits}g}" in (f"{lo:.{digits}g}", f"{hi:.{digits}g}"):
                 digits += 1   # within a bin of the bound: the digits that tell them apart
