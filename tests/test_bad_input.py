@@ -599,3 +599,15 @@ def test_a_100_khz_log_of_rounded_stamps_is_read(tmp_path):
         tmp_path / "fast.parquet")
     d = read_drive(tmp_path / "fast.parquet")
     assert d.n == n and abs(d.time_s[-1] - d.time_s[0] - (n - 1) * 1e-5) < 1e-6
+
+
+@pytest.mark.parametrize("key, value, bound", [("max_acceleration: 5.0", "1e-300", ">= 0.01"),
+                                               ("max_velocity: 0.5", "1e-9", ">= 0.001")])
+def test_an_actuator_slower_than_any_is_refused(tmp_path, key, value, bound):
+    """max_acceleration 1e-300 was accepted, and map generate derived a map from a stopping
+    distance of light-years: below 0.01 m/s² (and 1 mm/s) a geometry is one line."""
+    name = key.split(":")[0]
+    (tmp_path / "g.yaml").write_text(geo_with(key, f"{name}: {value}"))
+    got = main_in(["workspace", "--geometry", "g.yaml", "--out", "w"], tmp_path)
+    assert got.returncode == 2 and got.stderr.count("\n") == 1, got.stderr
+    assert f"key 'actuator.{name}': expected a number {bound}" in got.stderr, got.stderr

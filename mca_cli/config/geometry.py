@@ -55,6 +55,10 @@ class Geometry:
 MAX_SIZE_M = 1000.0
 MAX_VELOCITY_MPS = 100.0
 MAX_ACCELERATION_MPS2 = 1000.0
+# and at least 1 mm/s and 0.01 m/s²: a slower actuator moves no platform, and a stopping distance
+# v²/(2a) of kilometres makes every predicted excursion of the map a nonsense
+MIN_VELOCITY_MPS = 1e-3
+MIN_ACCELERATION_MPS2 = 1e-2
 # The leg Jacobian at neutral (d|l|/dt from the platform's twist, rotations scaled by the
 # platform joints' radius): its condition number κ is how much more leg force, and leg
 # accuracy, the platform's weakest direction needs than its strongest. Built hexapods have κ
@@ -159,8 +163,8 @@ def geometry_from_mapping(data: dict, source: str) -> Geometry:
     act = keys.section("actuator")
     lmin = act.number("min_length", positive=True, hi=MAX_SIZE_M)
     lmax = act.number("max_length", positive=True, hi=MAX_SIZE_M)
-    vmax = act.number("max_velocity", positive=True, hi=MAX_VELOCITY_MPS)
-    amax = act.number("max_acceleration", 5.0, positive=True, hi=MAX_ACCELERATION_MPS2)
+    vmax = act.number("max_velocity", positive=True, lo=MIN_VELOCITY_MPS, hi=MAX_VELOCITY_MPS)
+    amax = act.number("max_acceleration", 5.0, positive=True, lo=MIN_ACCELERATION_MPS2, hi=MAX_ACCELERATION_MPS2)
     act.reject_unknown()
     keys.reject_unknown()
     if lmin >= lmax:
