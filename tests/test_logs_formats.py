@@ -498,3 +498,20 @@ def test_the_checks_streamed_equal_the_whole_series(cuts, seed):
     assert r_ay == pytest.approx(np.corrcoef(ay, v * wz)[0, 1], abs=1e-9)
     slope = np.polyfit(dvdt, ax, 1)[0]
     assert checks.ax_dvdt.fit(r_ax)[1] == pytest.approx(slope if abs(r_ax) >= 0.5 else 1.0, rel=1e-9)
+
+
+@pytest.mark.parametrize("flag", [np.array([True, False]), np.array([1, 0], dtype=np.uint8)])
+def test_mdf4_flag_channel_mapped_to_a_channel_is_refused(tmp_path, flag):
+    """A true/false channel (asammdf gives a bool back as a 1-bit uint8) is no acceleration."""
+    from mca_cli.errors import InputError
+
+    d = _drive()
+    chans = {n: d.accel_mps2[:, i] for i, n in enumerate(("ax", "ay", "az"))}
+    chans.update({n: d.omega_radps[:, i] for i, n in enumerate(("wx", "wy", "wz"))})
+    chans["ax"] = np.resize(flag, d.n).astype(bool) if flag.dtype == bool else np.resize(flag, d.n)
+    path = _mdf(tmp_path / "f.mf4", [(d.time_s, chans)])
+    if flag.dtype != bool:   # a uint8 of 0/1 is a number (an 8-bit channel), read as one
+        assert read_drive(path).n == d.n
+        return
+    with pytest.raises(InputError, match="channel 'ax': holds bool values"):
+        read_drive(path)

@@ -98,8 +98,10 @@ class MdfSource:
             for name in names:
                 index = next(i for g, i in self.mdf.channels_db[name] if g == self.group)
                 sig = self.mdf.get(name, group=self.group, index=index, record_offset=start, record_count=count)
-                if sig.samples.dtype.kind == "b":   # float() would read true as 1.0
-                    raise InputError(self.src, f"channel '{name}'", "holds bool values; expected numbers")
+                # float() would read true as 1.0; asammdf gives a 1-bit flag back as uint8 0/1
+                if sig.samples.dtype.kind == "b" or getattr(sig, "bit_count", 8) == 1:
+                    raise InputError(self.src, f"channel '{name}'", "holds bool values (a 1-bit flag); "
+                                     "expected numbers")
                 if name not in factors:
                     factors[name] = unit_factor(self.src, name, getattr(sig, "unit", ""), (self.units or {}).get(name))
                 try:
