@@ -199,6 +199,9 @@ def test_regress_update_round_trip(tmp_path):
     doc = json.loads(b.read_text())
     assert set(doc["drives"]["racekeeper_mettet_r8.csv"]) == {"classical", "adaptive"}
     assert main(["regress", str(SAMPLES / "racekeeper_mettet_r8.csv"), "--baseline", str(b), "-q"]) == 0
+    # an update over an existing baseline (read, then rewritten: it is no input of the run)
+    assert main(["regress", str(SAMPLES / "racekeeper_mettet_r8.csv"), "--baseline", str(b), "--update", "-q"]) == 0
+    assert json.loads(b.read_text()) == doc
 
 
 def test_drives_that_share_a_file_name_keep_their_own_rows(tmp_path, capsys):

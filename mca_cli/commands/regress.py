@@ -185,7 +185,7 @@ def load_baseline(path: Path) -> dict:
 
     if not Path(path).exists():
         raise InputError(str(path), None, "baseline not found (create it with --update)")
-    raw = read_bounded(path, "regress baseline", MAX_BASELINE_BYTES)
+    raw = read_bounded(path, "regress baseline", MAX_BASELINE_BYTES, record=False)   # --update rewrites it
     try:
         data = json.loads(raw.decode("utf-8"), object_pairs_hook=_no_twice, parse_constant=_no_constant)
     except (ValueError, UnicodeDecodeError, RecursionError) as err:   # JSONDecodeError is a ValueError

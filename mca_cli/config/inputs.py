@@ -34,10 +34,11 @@ def _kind(mode: int) -> str | None:
     return None if stat.S_ISREG(mode) else "not a regular file"
 
 
-def open_regular(path: str | Path, expected: str, max_bytes: int | None = None):
+def open_regular(path: str | Path, expected: str, max_bytes: int | None = None, *, record: bool = True):
     """A binary file object of the regular file at `path`; InputError (naming `path` and what
     was `expected`, e.g. "a YAML file") for a missing or unreadable file, a directory, a device,
-    a FIFO or a socket, or a file over `max_bytes`. The file is recorded as an input."""
+    a FIFO or a socket, or a file over `max_bytes`. The file is recorded as an input (not with
+    `record` False: a file the run may rewrite, as `regress --update` its baseline)."""
     src = str(path)
     try:
         st = os.stat(path)
@@ -67,7 +68,8 @@ def open_regular(path: str | Path, expected: str, max_bytes: int | None = None):
         raise InputError(src, None, f"is {kind} (expected {expected_article(expected)})")
     if hasattr(os, "set_blocking"):
         os.set_blocking(fd, True)
-    note_input(path, st)
+    if record:
+        note_input(path, st)
     return fh
 
 
@@ -78,10 +80,11 @@ def expected_article(expected: str) -> str:
         ("an " if expected[:1].lower() in "aeiou" else "a ") + expected
 
 
-def read_bounded(path: str | Path, expected: str, max_bytes: int) -> bytes:
-    """The bytes of a regular file of at most max_bytes (see open_regular); a file that grows
-    past the limit while it is read is refused too, after reading max_bytes + 1 bytes."""
-    with open_regular(path, expected, max_bytes) as fh:
+def read_bounded(path: str | Path, expected: str, max_bytes: int, *, record: bool = True) -> bytes:
+    """The bytes of a regular file of at most max_bytes (see open_regular, and its `record`); a
+    file that grows past the limit while it is read is refused too, after reading max_bytes + 1
+    bytes."""
+    with open_regular(path, expected, max_bytes, record=record) as fh:
         raw = fh.read(max_bytes + 1)
     if len(raw) > max_bytes:
         raise InputError(str(path), None, f"is larger than any {expected} (expected at most "
