@@ -815,7 +815,8 @@ def test_a_compressed_file_of_another_format_is_refused_at_its_first_block(tmp_p
 
 def test_the_command_line_leaves_no_temporary_copy(tmp_path):
     """`mca` ends its process with os._exit (which skips atexit): the decompressed copy of a
-    compressed Parquet log is removed all the same, on success and on a refusal."""
+    compressed Parquet log is removed all the same, on success and on a refusal, and in a
+    batch's worker processes."""
     import gzip
     import subprocess
     import sys
@@ -835,3 +836,13 @@ def test_the_command_line_leaves_no_temporary_copy(tmp_path):
                               text=True, env={**os.environ, "TMPDIR": str(temp)})
         assert done.returncode == code, done.stderr
         assert list(temp.iterdir()) == [], list(temp.rglob("*"))
+    # a batch's worker processes end without atexit: their copies go too
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    for k in range(3):
+        (logs / f"l{k}.parquet.gz").write_bytes((tmp_path / "good.parquet.gz").read_bytes())
+    done = subprocess.run([sys.executable, "-m", "mca_cli", "batch", str(logs), "--out", str(tmp_path / "b"),
+                           "--jobs", "2", "-q", "--no-plots"], capture_output=True, text=True,
+                          env={**os.environ, "TMPDIR": str(temp)})
+    assert done.returncode == 0, done.stderr
+    assert list(temp.iterdir()) == [], list(temp.rglob("*"))

@@ -292,10 +292,15 @@ _TEMP: list[tempfile.TemporaryDirectory] = []
 def temporary_folder() -> Path:
     """This process's own temporary folder (decompressed copies, and what a reader library
     writes while it reads): removed by remove_temporaries, which the command line calls before
-    it ends the process (os._exit skips atexit), and at exit otherwise."""
+    it ends the process (os._exit skips atexit), at exit otherwise, and in a pool's worker
+    process when the worker ends."""
     if not _TEMP:
+        import multiprocessing.util
+
         _TEMP.append(tempfile.TemporaryDirectory(prefix="mca-decompressed-"))
         atexit.register(remove_temporaries)
+        # a worker of a process pool ends without atexit, after running these finalizers
+        multiprocessing.util.Finalize(None, remove_temporaries, exitpriority=10)
     return Path(_TEMP[0].name)
 
 
