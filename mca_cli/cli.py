@@ -130,6 +130,8 @@ def compare(drive: Drive, out: OutDir, setup, repair, traces, profile: Profile =
 
     if algorithm:   # elsewhere --algorithm chooses the one algorithm run; here both always run
         sys.stderr.write("mca: warning: compare --algorithm is now --also (classical and adaptive always run)\n")
+        # the former option's classical or adaptive named what runs anyway: kept working, as before
+        algorithm = [a for a in algorithm if a.value not in ("classical", "adaptive")]
     _finish(run(drive, out, setup=setup, profile=profile, repair=repair, traces=traces,
                 algorithms=tuple(a.value for a in (also or []) + (algorithm or [])),
                 progress=_Progress(f"compare {drive.name}", quiet)),

@@ -517,7 +517,7 @@ def test_repair_options_are_recorded_on_a_clean_log_too(tmp_path):
 
 
 @pytest.mark.parametrize("written, why", [("1:30", "is a base-60 number in YAML 1.1"),
-                                          ("0_6", "groups digits with '_'"), ("1_000.5", "groups digits with '_'"),
+                                          ("0_6", "groups digits with '_'"), ("1_0.5", "groups digits with '_'"),
                                           ("010", "has a leading zero (an octal number in YAML 1.1)")])
 def test_a_yaml_1_1_number_form_is_refused_not_reread(tmp_path, written, why):
     """YAML 1.1 reads 1:30 as 90, 0_6 as 6 and 010 as 8, silently (a geometry's max_velocity of
@@ -527,6 +527,15 @@ def test_a_yaml_1_1_number_form_is_refused_not_reread(tmp_path, written, why):
     assert got.returncode == 2 and got.stderr.count("\n") == 1, got.stderr
     assert "g.yaml: line " in got.stderr and f"{written} {why}" in got.stderr, got.stderr
     assert not (tmp_path / "w").exists()
+
+
+@pytest.mark.parametrize("written, value", [("1_000", 1000.0), ("12_500.5", 12500.5), ("1_000_000", 1e6)])
+def test_thousands_grouped_as_in_python_are_read_as_written(tmp_path, written, value):
+    """1_000 is what it says (YAML 1.1 reads it so too): only other groupings are refused."""
+    from mca_cli.config.yamlio import read_yaml_mapping
+
+    (tmp_path / "c.yaml").write_text(f"x: {written}\n")
+    assert read_yaml_mapping(tmp_path / "c.yaml") == {"x": value}
 
 
 @pytest.mark.parametrize("hz", ["0.05", "1e-8", "1e-300"])
@@ -554,7 +563,7 @@ def test_a_huge_cell_is_shown_cut(tmp_path):
 
 
 @pytest.mark.parametrize("seed", range(4))
-def test_empty_lines_keep_every_row_s_place(tmp_path, seed):
+def test_empty_lines_keep_every_row_s_place(tmp_path, monkeypatch, seed):
     """Empty lines ("\\n" and "\\r\\n", runs of them, a block of nothing else) are dropped at numpy's
     speed before the fast parser (16 M of them took 12 s, 1.3 s now): the drive read is the one
     without them, and a row named in an error is still its line in the file."""
@@ -568,13 +577,20 @@ def test_empty_lines_keep_every_row_s_place(tmp_path, seed):
             row = row.replace(row.split(",")[0], "0.0001", 1)   # time goes back here
             where = len(out) + 1
         out.append(row)
-    out += [""] * int(rng.integers(0, 70000))
+    out += [""] * int(rng.integers(70000, 200000))   # blocks of nothing else at the end
     nl = "\r\n" if seed % 2 else "\n"
     (tmp_path / "gaps.csv").write_text(nl.join(out) + nl)
     (tmp_path / "plain.csv").write_text(HEADER + "\n".join(body) + "\n")
+    # blocks of 64 kB, so that runs of empty lines fill whole blocks; every block the fast parser's
+    from mca_cli.io import csv_reader
+
+    monkeypatch.setattr(csv_reader, "READ_BLOCK_BYTES", 64 << 10)
+    fast, exact = csv_reader.CsvSource._fast, []
+    monkeypatch.setattr(csv_reader.CsvSource, "_exact", lambda self, *a: exact.append(a) or None)
     got = main_in(["check", "gaps.csv"], tmp_path)
     assert got.returncode == 2 and f"gaps.csv: row {where}, column 'time': time goes backwards" in got.stderr, \
         (where, got.stderr)
+    assert not exact and fast is csv_reader.CsvSource._fast
     from mca_cli.io.drive import read_drive
 
     fixed = [r for r in out if r]   # the same log with its bad row restored, empty lines kept
@@ -611,3 +627,12 @@ def test_an_actuator_slower_than_any_is_refused(tmp_path, key, value, bound):
     got = main_in(["workspace", "--geometry", "g.yaml", "--out", "w"], tmp_path)
     assert got.returncode == 2 and got.stderr.count("\n") == 1, got.stderr
     assert f"key 'actuator.{name}': expected a number {bound}" in got.stderr, got.stderr
+
+
+def test_compare_s_former_algorithm_option_still_names_what_runs_anyway(tmp_path):
+    """`compare --algorithm adaptive` (the former name of --also) ran with a warning; the --also
+    refusal must not turn it into an error naming an option that was not typed."""
+    (tmp_path / "d.csv").write_text(GOOD)
+    got = main_in(["compare", "d.csv", "--algorithm", "adaptive", "--out", "c", "-q", "--no-plots"], tmp_path)
+    assert got.returncode == 0 and "compare --algorithm is now --also" in got.stderr, got.stderr
+    assert "--also:" not in got.stderr

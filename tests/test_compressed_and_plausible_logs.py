@@ -251,6 +251,13 @@ def test_a_shipped_profile_is_named_from_any_folder(tmp_path, monkeypatch, capsy
     assert main(["check", str(log), "--profile", "krp_kart"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "nor the name of a shipped profile (comma2k19_highway, default, " in err, err
+    # a replay by name: its report.html hashes the shipped file (it looked for ./krp_kart_essay)
+    assert main(["replay", str(log), "--profile", "krp_kart_essay", "--out", "r", "-q", "--no-plots"]) == 0
+    assert "krp_kart_essay.yaml" in (tmp_path / "r" / "report.html").read_text()
+    (tmp_path / "krp_kart_essay").mkdir()   # a folder of that name here is no profile file
+    assert main(["check", str(log), "--profile", "krp_kart_essay"]) == 0
+    (tmp_path / "krp_kart_essay").rmdir()
+    capsys.readouterr()
     listed = tmp_path / "drives.yaml"   # a drive list names it alike
     listed.write_text(f"drives:\n  - {{log: '{log}', profile: krp_kart_essay}}\n")
     assert main(["batch", str(listed), "--out", str(tmp_path / "b"), "--jobs", "1", "-q", "--no-plots"]) == 0

@@ -806,11 +806,17 @@ def test_a_compressed_file_of_another_format_is_refused_at_its_first_block(tmp_p
     with gzip.open(zeros, "wb", compresslevel=1) as fh:
         for _ in range(64):
             fh.write(bytes(16 << 20))
+    unfinished = tmp_path / "crash.mf4.gz"   # a logger's unfinalised file passes the first block
+    unfinished.write_bytes(gzip.compress(b"UnFinMF 4.10    " + bytes(4096)))
+    assert main(["check", str(unfinished)]) == 2
+    err = capsys.readouterr().err
+    assert "not readable as MDF" in err and "does not start as" not in err, err
     for log, what in ((csv_gz, "Parquet"), (zeros, "MDF4")):
         assert main(["check", str(log)]) == 2
         err = capsys.readouterr().err.strip()
         assert err == (f"mca: error: {log}: decompressed, it does not start as {what} does "
-                       f"({b'PAR1' if what == 'Parquet' else b'MDF '!r}); expected a compressed {what} drive log"), err
+                       f"({repr(b'PAR1') if what == 'Parquet' else repr(b'MDF ') + ' or ' + repr(b'UnFinMF ')}); "
+                       f"expected a compressed {what} drive log"), err
 
 
 def test_the_command_line_leaves_no_temporary_copy(tmp_path):

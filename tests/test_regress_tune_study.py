@@ -360,3 +360,13 @@ def test_a_baseline_that_is_no_file_is_refused_at_once(tmp_path, capsys):
         fh.truncate(65 << 20)
     assert main(["regress", str(SAMPLES / "comma2k19_highway.csv"), "--baseline", str(big), "-q"]) == 2
     assert "larger than any regress baseline (expected at most 64 MB)" in capsys.readouterr().err
+
+
+def test_update_rewrites_a_baseline_it_cannot_read(tmp_path, capsys):
+    """The strict reading's errors point to --update: it rewrites such a file (with a warning and
+    the default tolerances) instead of refusing it too."""
+    b = tmp_path / "b.json"
+    b.write_text('{"drives": {"x.csv": {"adaptive": {"cost_per_s": NaN}}}}')
+    assert main(["regress", str(SAMPLES / "racekeeper_mettet_r8.csv"), "--baseline", str(b), "--update", "-q"]) == 0
+    assert "NaN is not a number of a baseline); rewritten with the default tolerances" in capsys.readouterr().err
+    assert list(json.loads(b.read_text())["drives"]) == ["racekeeper_mettet_r8.csv"]

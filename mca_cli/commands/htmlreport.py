@@ -20,8 +20,10 @@ def config_files(setups: Setup | list[Setup], profile: Path | None = None) -> li
         files += [("geometry", setup.geometry_path), ("washout", setup.washout_path), ("map", setup.map_path)]
         if setup.latched is not None:
             files.append(("params", Path(setup.latched.source)))
-    if isinstance(profile, (str, Path)):   # a profile file (not one built in code)
-        files.append(("profile", Path(profile)))
+    if isinstance(profile, (str, Path)):   # a profile file (not one built in code), or a shipped one's name
+        from mca_cli.config.profile import profile_file
+
+        files.append(("profile", profile_file(profile)))
     seen, out = set(), []
     for role, p in files:
         key = Path(p).resolve()

@@ -49,7 +49,7 @@ def regress(drives: str | Path | list, baseline: str | Path, *, update: bool = F
     setup = setup.only("regress", "geometry", "washout", "scale_map", "rate_hz").load()
     specs = drive_specs(drives, profile)
     files = [s.log for s in specs]
-    old = None if update and not baseline.exists() else load_baseline(baseline)
+    old = _old_for_update(baseline) if update else load_baseline(baseline)
     from mca_cli.commands.executors import open_executor
     from mca_cli.io.drive_spool import scratch_folder
 
@@ -69,6 +69,24 @@ def regress(drives: str | Path | list, baseline: str | Path, *, update: bool = F
     failed = [c for c in changes if c.failed]
     summary = f"regress: {len(files)} drive(s), {len(changes)} change(s), {len(failed)} failing"
     return Outcome(changes, "", exit_code=1 if failed else 0, details=f"{changes_text(changes)}\n{summary}")
+
+
+def _old_for_update(baseline: Path) -> dict | None:
+    """The baseline --update replaces, for its tolerances: None when there is none, or when it is
+    not one regress can read (the update is the way out its error names), with a warning."""
+    import warnings
+
+    from mca_cli.errors import MCAWarning
+
+    if not baseline.exists():
+        return None
+    if not baseline.is_file():   # a folder, a device, a FIFO: refused, not written over
+        return load_baseline(baseline)
+    try:
+        return load_baseline(baseline)
+    except InputError as err:
+        warnings.warn(MCAWarning(f"{err}; rewritten with the default tolerances"), stacklevel=2)
+        return None
 
 
 def metrics(rep: ReplayReport) -> dict:
@@ -163,8 +181,9 @@ def compare_with_baseline(current: dict, baseline: dict, inputs: dict | None = N
                 elif abs(c - b) > 1e-9:
                     changes.append(Change(drive, alg, key, b, c, False,
                                           "better" if worse < 0 else f"worse within tolerance {allowed:.4g}"))
+    shared = {label_file(d) for d in current}   # a baseline drive now one of drives that share its name
     for drive in base:
-        if drive not in current:
+        if drive not in current and drive not in shared:
             # a CI line that lost a drive would otherwise pass while it checks less than the baseline holds
             changes.append(Change(drive, "-", "drive", None, None, True,
                                   "in the baseline but not replayed: give every drive of the baseline, or rewrite "

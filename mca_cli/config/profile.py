@@ -171,11 +171,12 @@ def shipped_profiles() -> dict[str, Path]:
 
 def profile_file(profile, base: Path | None = None) -> Path:
     """The file a --profile value (or a drive list's `profile`, relative to `base`) names: a path,
-    or the bare name of a shipped profile (`krp_kart_essay`) where no file of that name is there,
-    so that the shipped ones need no install path."""
+    or the bare name of a shipped profile (`krp_kart_essay`) where nothing but a folder of that
+    name is there (a FIFO or a device stays itself, to be refused as such), so that the shipped
+    ones need no install path."""
     path = Path(profile)
     where = base / path if base is not None else path
-    if where.exists() or len(path.parts) != 1 or path.suffix:
+    if (where.exists() and not where.is_dir()) or len(path.parts) != 1 or path.suffix:
         return where
     shipped = shipped_profiles()
     if path.name in shipped:

@@ -131,16 +131,18 @@ class _Checked:
 
 
 # YAML 1.1 number forms that read as another number than the one written, silently: base 60
-# (1:30 is 90), digits grouped by underscores (0_6 is 6, a slip for 0.6 as likely as not) and a
-# leading zero (010 is octal 8). YAML 1.2 and every other reader take them otherwise or refuse them.
+# (1:30 is 90), digits grouped by underscores other than in thousands (0_6 is 6, a slip for 0.6
+# as likely as not) and a leading zero (010 is octal 8). YAML 1.2 and every other reader take them otherwise or refuse them.
 _OCTAL_INT = re.compile(r"^[-+]?0[0-9]+$")
+# thousands grouped as in Python (1_000, 12_500.5): what is written is what YAML 1.1 reads
+_THOUSANDS = re.compile(r"^[-+]?[1-9][0-9]{0,2}(?:_[0-9]{3})+(?:\.[0-9]*)?(?:[eE][-+]?[0-9]+)?$")
 
 
 def _unambiguous(node, kind: str) -> None:
     text = node.value
     why = ("is a base-60 number in YAML 1.1" if ":" in text else "groups digits with '_' (YAML 1.1 drops them)"
-           if "_" in text else "has a leading zero (an octal number in YAML 1.1)" if kind == "int"
-           and _OCTAL_INT.match(text) else None)
+           if "_" in text and not _THOUSANDS.match(text) else "has a leading zero (an octal number in YAML 1.1)"
+           if kind == "int" and _OCTAL_INT.match(text) else None)
     if why is not None:
         raise _Refused(node.start_mark.line + 1, f"{text} {why}: write the number plainly (e.g. 90, 0.6, 10), "
                        "or quote it if it is text")

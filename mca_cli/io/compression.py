@@ -310,11 +310,12 @@ def remove_temporaries() -> None:
         _TEMP.pop().cleanup()
 
 
-def seekable_path(path: Path, magic: bytes = b"", what: str = "") -> Path:
+def seekable_path(path: Path, magic: bytes | tuple[bytes, ...] = (), what: str = "") -> Path:
     """A path a seeking reader (Parquet, MDF4) can open: the file itself if it is not compressed,
     else its content decompressed, streamed, into a temporary file. `magic`: the bytes the
     content must start with (`what` names the format): checked on the first block, so that a
-    compressed file of something else is refused before it is decompressed whole."""
+    compressed file of something else is refused before it is decompressed whole (a tuple: any
+    of them)."""
     with open(path, "rb") as fh:
         kind = compression_of(path, fh.read(8))
     if kind is None:
@@ -331,11 +332,13 @@ def seekable_path(path: Path, magic: bytes = b"", what: str = "") -> Path:
     return out
 
 
-def _capped_copy(src, dst, cap: int, path: Path, magic: bytes = b"", what: str = "") -> None:
+def _capped_copy(src, dst, cap: int, path: Path, magic: bytes | tuple[bytes, ...] = (), what: str = "") -> None:
+    magics = (magic,) if isinstance(magic, bytes) else tuple(magic)
     written = 0
     while chunk := src.read(COPY_BUFFER):
-        if written == 0 and magic and not chunk.startswith(magic[:len(chunk)]):
-            raise InputError(str(path), None, f"decompressed, it does not start as {what} does ({magic!r}); "
+        if written == 0 and magics and not any(chunk.startswith(m[:len(chunk)]) for m in magics):
+            shown = " or ".join(repr(m) for m in magics)
+            raise InputError(str(path), None, f"decompressed, it does not start as {what} does ({shown}); "
                              f"expected a compressed {what} drive log")
         written += len(chunk)
         if written > cap:

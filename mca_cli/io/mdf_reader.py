@@ -22,6 +22,10 @@ CHUNK_RECORDS = 1 << 18
 MASTER = "time"   # the name the master channel goes by in a profile (time.column)
 
 
+# the first bytes of an MDF file: finalised, or left unfinalised by a logger that lost power
+# (asammdf reads both)
+MDF_MAGICS = (b"MDF ", b"UnFinMF ")
+
 def open_mdf(path: Path):
     """The MDF4 file at `path`, opened with asammdf (the [mdf] extra); InputError if it cannot
     be."""
@@ -36,7 +40,7 @@ def open_mdf(path: Path):
         # reads (temporary files, a copy of a file it cannot map) goes into mca's own temporary
         # folder, removed when the command ends
         tempfile.tempdir = str(temporary_folder())
-        return MDF(seekable_path(path, b"MDF ", "MDF4"))
+        return MDF(seekable_path(path, MDF_MAGICS, "MDF4"))
     except InputError:
         raise
     except Exception as err:  # asammdf's errors for a file that is not MDF
