@@ -2,8 +2,9 @@
 
 The file is read in blocks of whole lines (READ_BLOCK_BYTES), so memory does not grow with
 the log. A block is parsed by pyarrow when it is plainly clean (no quote character, no
-blank or skipped line, every cell a number); any other block is parsed by Python's csv
-module, which finds the exact line and cell of a problem. Both give the same floats (both
+skipped line, every cell a number; its empty lines dropped first, io/csv_bytes.py); any
+other block is parsed by Python's csv module, which finds the exact line and cell of a
+problem. Both give the same floats (both
 round correctly). Row numbers in messages are line numbers of the file as an editor shows
 them (the header of a default-form file is line 1).
 """
@@ -25,6 +26,7 @@ from mca_cli.config.profile import CsvLayout
 from mca_cli.config.yamlio import shown   # a cell as a message shows it: cut at 80 characters
 from mca_cli.errors import InputError
 from mca_cli.io.compression import open_binary
+from mca_cli.io.csv_bytes import binary_hint, without_empty_lines
 
 READ_BLOCK_BYTES = 4 << 20
 # The longest line of a log: 1 MB is 50 000 cells of 20 characters, wider than any logger
@@ -37,28 +39,6 @@ NL = b"\n"
 # default form's speed_mps); every other wanted column is required
 OPTIONAL_COLUMN = "optional"
 MISSING_CELLS = ("", "nan", "NaN", "NAN", "NA", "N/A", "null", "NULL", "None")  # what --repair-nan-gap fills
-
-
-def _without_empty_lines(raw: bytes) -> tuple[bytes, np.ndarray | None]:
-    """The block without its empty lines ("\n" or "\r\n" alone), and the indices of the lines
-    kept (None: there were none to drop). The exact parser skips them one record at a time
-    (a microsecond each: 4 GiB of blank lines took an hour); here they go at numpy's speed."""
-    if b"\n\n" not in raw and b"\n\r\n" not in raw and not raw.startswith((b"\n", b"\r\n")):
-        return raw, None   # the usual block: a byte search, no copy
-    arr = np.frombuffer(raw, dtype=np.uint8)
-    nl = np.flatnonzero(arr == 10)
-    length = np.diff(nl, prepend=-1) - 1            # the bytes of each line before its "\n"
-    cr = (length == 1) & (arr[np.maximum(nl - 1, 0)] == 13)
-    empty = (length == 0) | cr
-    if not empty.any():
-        return raw, None
-    keep = np.ones(arr.size, dtype=bool)
-    keep[nl[empty]] = False
-    keep[nl[cr] - 1] = False
-    kept = np.flatnonzero(~empty)
-    if arr.size > nl[-1] + 1:                        # a last line without its "\n"
-        kept = np.append(kept, nl.size)
-    return arr[keep].tobytes(), kept.astype(np.int64)
 
 
 @dataclass
@@ -152,7 +132,7 @@ class CsvSource:
                 k = buf.find(b"\x00")   # before the lines are cut: a file of NULs has none
                 if k >= 0:
                     raise InputError(src, f"line {line + buf[:k].count(NL)}", "contains a NUL byte: not a text "
-                                     f"file (expected a UTF-8 text CSV drive log){_binary_hint(head)}")
+                                     f"file (expected a UTF-8 text CSV drive log){binary_hint(head)}")
                 cut = len(buf) if eof else buf.rfind(b"\n") + 1
                 if cut == 0 and not eof:
                     self._check_line(len(buf), line)
@@ -318,7 +298,7 @@ class CsvSource:
         last = line + n_lines - 1
         if any(line <= s <= last for s in lay.skip_lines):
             return None
-        raw, kept = _without_empty_lines(raw)
+        raw, kept = without_empty_lines(raw)
         lines = np.arange(line, line + n_lines, dtype=np.int64) if kept is None else line + kept
         n_lines = lines.size
         if not n_lines:   # nothing but empty lines
@@ -506,21 +486,3 @@ def _is_number(text: str) -> bool:
 
 _THOUSANDS = re.compile(r"[+-]?\d{1,3}(,\d{3})+(\.\d*)?")   # 1,000 or 12,345.6: thousands, or a decimal comma
 _SNIFF_BYTES = 256   # the first bytes a binary file's kind is told from
-
-
-def _binary_hint(head: bytes) -> str:
-    """What a file with NUL bytes that was named as a CSV log looks like, from its first
-    bytes: another log format the suffix hides, or UTF-16 text without a byte-order mark
-    (ASCII in UTF-16 has a NUL in every other byte)."""
-    if head.startswith(b"PAR1"):
-        return "; it is a Parquet file (it starts with PAR1): name it .parquet"
-    if head.startswith((b"MDF     ", b"UnFinMF ")):
-        return "; it is an MDF file (it starts with MDF): name it .mf4"
-    pairs = head[: len(head) // 2 * 2]
-    if len(pairs) >= 8:
-        even, odd = pairs[0::2], pairs[1::2]
-        for zeros, other, order in ((odd, even, "le"), (even, odd, "be")):
-            if zeros.count(0) >= 0.9 * len(zeros) and other.count(0) == 0:
-                return (f"; it looks like UTF-16 text without a byte-order mark (utf-16-{order}): re-save it "
-                        f"as UTF-8, or set csv.encoding: utf-16-{order} in a profile")
-    return ""

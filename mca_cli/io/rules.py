@@ -172,6 +172,10 @@ class TimeRules:
     line_last: int = 0
     steps: StepHistogram = field(default_factory=StepHistogram)
     whole: bool = True                  # every stamp a whole number (of seconds, as read)
+    # steps below the shortest plausible one by more than the clock's rounding (a millionth),
+    # counted exactly: the histogram's 1 % bin that holds 1e-5 s less 3e-14 (100 kHz stamps
+    # k·1e-5 s in floating point, late in a long log) holds 9.95e-6 s too
+    short_steps: int = 0
 
     def add(self, t: np.ndarray, lines: np.ndarray) -> None:
         """The next time stamps t [s] and their rows, checked."""
@@ -197,6 +201,7 @@ class TimeRules:
                              f"time goes backwards ({tt[k + 1]:.10g} after {tt[k]:.10g} on row {ll[k]}); "
                              f"expected strictly increasing time")
         self.steps.add(dt, ll[1:], ll[:-1])
+        self.short_steps += int(np.count_nonzero(dt < MIN_STEP_S * (1 - 1e-6)))
         self.whole = self.whole and bool(np.all(t == np.floor(t)))
         self.n += t.size
         self.t_last = float(t[-1])
@@ -209,12 +214,13 @@ class TimeRules:
             return []
         k = self.steps.median_bin()
         edges = self.steps.EDGES
-        low, high = float(edges[max(k - 1, 0)]), float(edges[min(k, edges.size - 1)])   # the median is in [low, high)
+        low = float(edges[max(k - 1, 0)])   # the median is at or above it
         median = self.median_step_s
         lo, hi = MIN_STEP_S, MAX_SPEED_STEP_S if self.speed_only else MAX_STEP_S
-        # a millionth of the bound is the clock's rounding: 100 kHz stamps of a long log (t = k·1e-5
-        # in floating point) differ by 1e-5 ± 1e-13, and their median's bin may end just below 1e-5
-        if low > hi * (1 + 1e-6) or high < lo * (1 - 1e-6):
+        # below the shortest step: the median step (the lower middle one of the n - 1) shorter
+        # than it by more than the clock's rounding, counted exactly (the 1 % bins cannot tell)
+        too_short = self.short_steps > (self.n - 2) // 2
+        if low > hi * (1 + 1e-12) or too_short:
             digits = 2
             while digits < 8 and f"{median:.{digits}g}" in (f"{lo:.{digits}g}", f"{hi:.{digits}g}"):
                 digits += 1   # within a bin of the bound: the digits that tell them apart
