@@ -132,7 +132,8 @@ class _Checked:
 
 # YAML 1.1 number forms that read as another number than the one written, silently: base 60
 # (1:30 is 90), digits grouped by underscores other than in thousands (0_6 is 6, a slip for 0.6
-# as likely as not) and a leading zero (010 is octal 8). YAML 1.2 and every other reader take them otherwise or refuse them.
+# as likely as not) and a leading zero (010 is octal 8). YAML 1.2 and every other reader take
+# them otherwise or refuse them.
 _OCTAL_INT = re.compile(r"^[-+]?0[0-9]+$")
 # thousands grouped as in Python (1_000, 12_500.5): what is written is what YAML 1.1 reads
 _THOUSANDS = re.compile(r"^[-+]?[1-9][0-9]{0,2}(?:_[0-9]{3})+(?:\.[0-9]*)?(?:[eE][-+]?[0-9]+)?$")
