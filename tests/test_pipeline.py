@@ -158,7 +158,9 @@ def test_memory_through_the_sinks_does_not_grow_with_the_drive(tmp_path):
     of what numpy holds stays that of a few blocks (~10 MB, give or take the sink threads'
     overlap), where holding the longer drive's engine output alone would take 100 MB more. Each
     the least of two runs: how many blocks wait between the threads at the peak depends on the
-    machine's other load (a loaded run once held 4 MB more), a growth with the drive shows in both."""
+    machine's other load (a loaded run once held 4 MB more), a growth with the drive shows in both.
+    The bound is on the difference: a ratio of 1.5 failed twice in loaded CI runs at 1.50 and 1.53
+    (7.2 against 11.0 MB), a block or two of overlap, where the drive's growth is 100 MB."""
     _peak_through_the_sinks(8192, tmp_path)   # compiled kernels and imports out of the count
     short, long = (min(_peak_through_the_sinks(n, tmp_path) for _ in range(2)) for n in (20_000, 320_000))
-    assert long < 1.5 * short and long - short < 8e6, (short, long)
+    assert long - short < 8e6, (short, long)
