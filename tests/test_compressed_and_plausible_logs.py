@@ -296,3 +296,23 @@ def test_a_spreadsheet_is_named_with_what_to_do(tmp_path, capsys, kind):
     err = capsys.readouterr().err
     assert f"lap.{kind}: is an " in err and "save the sheet with the log as CSV" in err and err.count("\n") == 1
     assert not out.exists()
+
+
+def test_a_zstd_frame_of_a_window_beyond_the_decoder_s_limit_says_so(tmp_path, capsys):
+    """`zstd --long=31` of a stream (no content size): a 2 GiB window, which the decoder refuses
+    to allocate; named as that and what to do, not as corrupt data."""
+    import io
+
+    import zstandard
+
+    data = ("time,ax,ay,az,wx,wy,wz\n" + "".join(f"{k / 100:.2f},0,0,0,0,0,0\n" for k in range(500))).encode()
+    params = zstandard.ZstdCompressionParameters.from_level(3, window_log=31, enable_ldm=True, write_content_size=False)
+    buf = io.BytesIO()
+    with zstandard.ZstdCompressor(compression_params=params).stream_writer(buf, closefd=False) as w:
+        w.write(data)
+    log = tmp_path / "long.csv.zst"
+    log.write_bytes(buf.getvalue())
+    assert main(["check", str(log)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "zstd frame made with a window larger than mca decodes" in err, err
+    assert "corrupt" not in err and "zstd -d --long=31" in err

@@ -150,6 +150,10 @@ class _Decompressed:
         return len(data)
 
     def _corrupt(self, err) -> InputError:
+        if "too much memory" in str(err):   # zstd: a window beyond the decoder's default limit (--long=31)
+            return InputError(str(self.path), None, f"{self.kind} frame made with a window larger than mca "
+                              f"decodes ({err}): decompress it first (zstd -d --long=31), or recompress it "
+                              "without --long")
         return InputError(str(self.path), None, f"{self.kind} data is corrupt or truncated ({err})")
 
     def close(self) -> None:
