@@ -257,3 +257,15 @@ def test_a_folder_skips_the_traces_of_every_algorithm_compare_runs(tmp_path):
         for fmt in ("csv", "parquet"):
             (logs / f"{name}_traces.{fmt}").write_bytes(TRACK.read_bytes())
     assert [s.log.name for s in drive_specs([logs])] == ["lap.csv"]
+
+
+def test_a_batch_of_many_bad_drives_names_twenty_and_counts_the_rest(tmp_path, capsys):
+    """A drive list of 30 missing files: 20 lines name their drives, one says how many more and
+    where each is; summary.csv has a row for each of the 30."""
+    (tmp_path / "list.yaml").write_text("drives:\n" + "".join(f"  - missing_{k}.csv\n" for k in range(30)))
+    assert main(["batch", str(tmp_path / "list.yaml"), "--out", str(tmp_path / "o"), "--jobs", "1", "-q",
+                 "--no-plots"]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 21 and all("file not found" in ln for ln in err[:20]), err
+    assert err[20] == f"mca: error: ... and 10 more drive(s) with bad input: each is a row of {tmp_path / 'o' / 'summary.csv'}"
+    assert len(rows(tmp_path / "o" / "summary.csv")) == 30

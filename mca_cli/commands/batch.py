@@ -41,6 +41,8 @@ SUMMARY_COLUMNS = ["drive", "folder", "algorithm", "status", "length_violation_s
                    "first_violation_s", "max_excursion", "scale_final", "filter_factor_final",
                    "sf_rmse_mean_mps2", "w_rmse_mean_radps", "perceived_sf_rmse_mean_mps2", "cost_per_s", "error"]
 
+SHOWN_ERRORS = 20   # the bad drives a batch names on stderr; summary.csv holds every one
+
 
 def batch(drives: str | Path | list, out: str | Path, *, command: str = "replay", jobs: int | None = None,
           algorithm: str = DEFAULT_ALGORITHM, setup: SetupOptions = SetupOptions(),
@@ -69,8 +71,13 @@ def batch(drives: str | Path | list, out: str | Path, *, command: str = "replay"
                      insecure=insecure)
     bad = [r for r in rows if r["status"] != "ok"]
     hit = [r for r in rows if r["status"] == "ok" and (r["length_violation_samples"] or r["velocity_violation_samples"])]
+    # each bad drive's line, up to SHOWN_ERRORS: a list of 10 000 missing files printed 10 000 lines
+    errors = tuple(r["error"] for r in bad[:SHOWN_ERRORS])
+    if len(bad) > SHOWN_ERRORS:
+        errors += (f"... and {len(bad) - SHOWN_ERRORS} more drive(s) with bad input: each is a row of "
+                   f"{out / 'summary.csv'}",)
     return Outcome(rows, f"batch: {len(files)} drive(s), {len(bad)} with bad input, {len(hit)} run(s) left a limit -> {out}",
-                   violated=bool(hit), exit_code=2 if bad else 0, errors=tuple(r["error"] for r in bad))
+                   violated=bool(hit), exit_code=2 if bad else 0, errors=errors)
 
 
 @dataclass(frozen=True)
