@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from mca_cli.analysis.omct import OmctRun, display_gain, linear_model_key, principal_phase_deg, washout_response
+from mca_cli.render.mpl import ALGORITHM_COLOURS
 
 COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf"]
 TITLES = {
@@ -114,13 +115,9 @@ def plot_bode(path: Path, runs: list[OmctRun], *, dpi: int = 120, title: str | N
     plt.close(fig)
 
 
-# one colour per algorithm, the same in every omct.png (classical was blue alone and red beside
-# mpc), and Figure 5's: classical red, adaptive blue, optimal its pink
-ALGORITHM_COLOURS = {"classical": "#d62728", "adaptive": "#1f77b4", "mpc": "#2ca02c", "optimal": "#CC79A7"}
-
-
 def run_colour(runs: list[OmctRun], k: int) -> str:
-    """Run k's colour: its algorithm's where every run is of another algorithm, else the k-th
+    """Run k's colour: its algorithm's where every run is of another algorithm (the same in every
+    omct.png and as in Figure 5: classical was blue alone and red beside mpc), else the k-th
     (several washouts of one algorithm side by side)."""
     algorithms = [r.algorithm for r in runs]
     if len(set(algorithms)) == len(algorithms) and algorithms[k] in ALGORITHM_COLOURS:

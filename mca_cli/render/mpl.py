@@ -6,6 +6,9 @@ from __future__ import annotations
 from pathlib import Path
 
 COLOURS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b"]
+# one colour per algorithm in every figure that sets algorithms side by side (Figure 5, omct.png):
+# classical red, adaptive blue, mpc green, optimal pink
+ALGORITHM_COLOURS = {"classical": "#d62728", "adaptive": "#1f77b4", "mpc": "#2ca02c", "optimal": "#CC79A7"}
 
 
 def pyplot():

@@ -19,7 +19,7 @@ import numpy as np
 from mca_cli.conventions import G
 from mca_cli.render.overview import FigureData, FigureStyle
 from mca_cli.render.style import AXES_LEFT, AXES_RIGHT, FIGURE_WIDTH_IN
-from mca_cli.render.mpl import COLOURS, pyplot
+from mca_cli.render.mpl import ALGORITHM_COLOURS, COLOURS, pyplot
 
 # zoom windows: a grey frame and a faint grey fill, so that a red violation span inside one stays red
 WINDOW_EDGE, WINDOW_FILL = "0.35", "0.55"
@@ -38,7 +38,7 @@ CONFIG_STYLES = {"classical-default": {"color": "#D55E00", "ls": "-", "marker": 
                  "classical-worst-case": {"color": "#E69F00", "ls": (0, (6, 3)), "marker": "s"},
                  "adaptive-fresh": {"color": "#0072B2", "ls": "-", "marker": "^"},
                  "adaptive-after-runin": {"color": "#009E73", "ls": (0, (1.5, 1.5)), "marker": "v"},
-                 "optimal": {"color": "#CC79A7", "ls": "-.", "marker": "D"}}
+                 "optimal": {"color": ALGORITHM_COLOURS["optimal"], "ls": "-.", "marker": "D"}}
 FALLBACK_STYLES = [{"color": "#56B4E9", "ls": (0, (4, 1, 1, 1)), "marker": "P"},
                    {"color": "#8c564b", "ls": "-", "marker": "X"}, {"color": "#999999", "ls": "--", "marker": "*"}]
 
@@ -308,14 +308,14 @@ def plot_figure5(path: Path, data: FigureData, *, trigger: float, actuator: int,
     others = data.extra.get("others") or []
 
     def draw(ax, tt, rows, labels):
-        ax.plot(tt, rows[:, 0], color="#d62728", lw=2.2 if identical else 1.0,
+        ax.plot(tt, rows[:, 0], color=ALGORITHM_COLOURS["classical"], lw=2.2 if identical else 1.0,
                 label=("classical = adaptive\n(identical: the factor\nnever dropped)" if identical else "classical")
                 if labels else None)
         if not identical:
             near = data.extra.get("max_abs_de")
             label = ("adaptive" if near is None or near > NEAR_E else
                      f"adaptive\n(≈ classical: |Δe| ≤ {near:.2g},\ndrawn over it)")
-            ax.plot(tt, rows[:, 1], color="#1f77b4", lw=1.2, label=label if labels else None)
+            ax.plot(tt, rows[:, 1], color=ALGORITHM_COLOURS["adaptive"], lw=1.2, label=label if labels else None)
         for k, name in enumerate(others):   # more algorithms (optimal: the fidelity bound)
             ax.plot(tt, rows[:, 5 + k], lw=1.1, label=name if labels else None, **config_style(name, k))
         for sgn in (1, -1):
@@ -362,10 +362,10 @@ def _draw_event_actuators(ax, zoom, shown: int, first_col: int | None, identical
         return False
     ax.plot([], [], color="0.3", lw=1.0, label=f"l{shown}: the solid lines (the figure's actuator)")
     for k in extra:
-        ax.plot(zoom.time_s, zoom.rows[:, first_col + k - 1], color="#d62728", lw=1.0, ls="--",
+        ax.plot(zoom.time_s, zoom.rows[:, first_col + k - 1], color=ALGORITHM_COLOURS["classical"], lw=1.0, ls="--",
                 label=f"l{k}, classical (the event's actuator)")
         if not identical:
-            ax.plot(zoom.time_s, zoom.rows[:, first_col + 6 + k - 1], color="#1f77b4", lw=1.0, ls="--",
+            ax.plot(zoom.time_s, zoom.rows[:, first_col + 6 + k - 1], color=ALGORITHM_COLOURS["adaptive"], lw=1.0, ls="--",
                     label=f"l{k}, adaptive")
     drawn = zoom.rows[:, [first_col + k - 1 for k in extra] + [first_col + 5 + k for k in extra]]
     lim = max(abs(ax.get_ylim()[0]), float(np.nanmax(np.abs(drawn))) * 1.05 if drawn.size else 0.0)
