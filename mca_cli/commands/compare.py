@@ -12,7 +12,7 @@ import numpy as np
 
 from mca_cli.analysis.replay_report import ReplayReport
 from mca_cli.analysis.report import compile_loops
-from mca_cli.commands.common import Outcome, Progress, check_algorithm, factor_note
+from mca_cli.commands.common import KERNEL_ALGORITHMS, Outcome, Progress, check_algorithm, factor_note
 from mca_cli.commands.htmlreport import HTML_NAME, html_image, write_report_html
 from mca_cli.commands.options import Repair, SetupOptions, TraceOptions
 from mca_cli.commands.pipeline import (ReportSink, SpoolSink, TraceSink, blocks_of, engine_stage, solver_blocks,
@@ -42,7 +42,7 @@ def compare(drive: str | Path, out: str | Path, *, setup: SetupOptions = SetupOp
 
     drive, out = Path(drive), Path(out)
     extra = tuple(check_algorithm(getattr(a, "value", a)) for a in algorithms)
-    both = [a for a in extra if a in ("classical", "adaptive")]
+    both = [a for a in extra if a in KERNEL_ALGORITHMS]
     if both:   # accepted, it changed nothing: a user who meant another algorithm would not know
         raise InputError(None, "--also", f"{both[0]} always runs in compare; --also adds optimal or mpc")
     setup.check_for(["classical", "adaptive", *extra])
@@ -58,7 +58,7 @@ def compare(drive: str | Path, out: str | Path, *, setup: SetupOptions = SetupOp
                f"{ra['velocity_violation_samples']}, max |e| {ra['max_excursion']:.3f}{factor_note(c.reports['adaptive'])}"
                + "".join(f"; {name} {r['length_violation_samples']} / {r['velocity_violation_samples']}, "
                          f"max |e| {r['max_excursion']:.3f}" for name, r in c.rows.items()
-                         if name not in ("classical", "adaptive"))
+                         if name not in KERNEL_ALGORITHMS)
                + f" -> {out}")
     return Outcome(c, message, violated=c.reports["adaptive"].violated)
 
@@ -90,7 +90,7 @@ def compare_drive(setup: Setup, drive, out_dir: Path, *, options: TraceOptions =
     comparison.json's content). profile: the input profile the drive was read with (named in
     report.html). plotter: a plot process (render/plot_process.py) that draws Figure 5; without
     one it is drawn here."""
-    names = ["classical", "adaptive", *dict.fromkeys(e for e in extra if e not in ("classical", "adaptive"))]
+    names = ["classical", "adaptive", *dict.fromkeys(e for e in extra if e not in KERNEL_ALGORITHMS)]
     # the plot process (if any) is ended before the staging folder it writes into is discarded
     with staged_output(out_dir) as stage, (nullcontext(scratch) if scratch else scratch_folder()) as folder, \
             plot_worker(plotter is not None and options.plots, started=plotter) as plotter:
@@ -151,7 +151,7 @@ def _figure5(stage, setup: Setup, drive, runs: dict, actuator: int, options: Tra
     blocks = blocks_of(drive)
     red = figure5_reducer(blocks.expected_samples, setup.washout.rate_hz, actuator, setup.start_factors[0],
                           options.style, mode=setup.washout.adaptive.mode)
-    others = [n for n in runs if n not in ("classical", "adaptive")]
+    others = [n for n in runs if n not in KERNEL_ALGORITHMS]
     agree = Figure5Agreement(setup.geometry, actuator)
     with ExitStack() as files:
         takes = {n: files.enter_context(spools[n].reader()) for n in runs}

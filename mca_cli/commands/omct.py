@@ -16,7 +16,7 @@ import numpy as np
 from mca_cli.analysis.omct import (Cues, OmctRun, Responder, display_gain, fit_to_platform, linear_amplitudes,
                                    run_omct, wrap_deg, work_problem)
 from mca_cli.analysis.report import json_safe
-from mca_cli.commands.common import Outcome, Progress, check_algorithm
+from mca_cli.commands.common import KERNEL_ALGORITHMS, Outcome, Progress, check_algorithm
 from mca_cli.commands.options import SetupOptions, TraceOptions
 from mca_cli.render.style import FigureStyle
 from mca_cli.render.tables import MISSING, cell, formatter, table
@@ -78,7 +78,7 @@ def optimal_responder(setup: Setup, algorithm: str = "optimal") -> Responder:
 
 def responder(setup: Setup, algorithm: str) -> Responder:
     """The algorithm as a function of the test signal (a new algorithm is one entry here)."""
-    if algorithm in ("classical", "adaptive"):
+    if algorithm in KERNEL_ALGORITHMS:
         return engine_responder(setup, adaptive=algorithm == "adaptive")
     if algorithm in ("optimal", "mpc"):
         return optimal_responder(setup, algorithm)
@@ -124,7 +124,7 @@ def run(specs: list[RunSpec], progress=None) -> list[OmctRun]:
         growth = tilt_room_on(spec.setup.map, spec.setup.washout)[1] if adaptive else None
         r = run_omct(responder(spec.setup, spec.algorithm), washout, amplitudes[key], label=label,
                      algorithm=spec.algorithm, amplitude_scale=spec.amplitude_scale,
-                     linear_model=spec.algorithm in ("classical", "adaptive"), progress=step, tilt_growth=growth)
+                     linear_model=spec.algorithm in KERNEL_ALGORITHMS, progress=step, tilt_growth=growth)
         r.inputs = spec.setup.inputs()
         runs.append(r)
     return runs
@@ -212,7 +212,7 @@ def markdown(runs: list[OmctRun]) -> str:
                   f"Algorithm `{r.algorithm}`; inputs " + ", ".join(f"{k} `{v}`" for k, v in r.inputs.items())
                   + f"; MCA rate {r.washout.rate_hz:g} Hz; each frequency replayed from rest, fitted after "
                   f"{r.settle_s:.1f} s (12 time constants of the slowest pole of the washout"
-                  + (", which this algorithm does not run" if r.algorithm in ("mpc", "optimal") else "")
+                  + (", which this algorithm does not run" if r.algorithm not in KERNEL_ALGORITHMS else "")
                   + ") on whole periods.", ""]
         lines += ["Input amplitudes: " + ", ".join(
             f"{dof} {_amp(dof, a * r.amplitude_scale)}" for dof, a in r.amplitudes.items())
@@ -266,7 +266,7 @@ def _limits(r: OmctRun) -> list[str]:
             freqs = [f"{w:.3g}" for w, a in zip(t.frequency_radps, t.active_limits) if a]
             rows.append(f"- {n}: {', '.join(sorted(hit))} at ω = {', '.join(freqs)} rad/s")
     if not rows:
-        if r.algorithm in ("mpc", "optimal"):   # no linear model: nothing to say it is the linear one
+        if r.algorithm not in KERNEL_ALGORITHMS:   # no linear model: nothing to say it is the linear one
             return ["No actuator limit acted.", ""]
         return ["No soft limit, tilt limit, actuator limit or adaptive factor acted: the response is "
                 "the linear one.", ""]

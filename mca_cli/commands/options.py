@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass, fields, replace
 from pathlib import Path
 
+from mca_cli.commands.common import KERNEL_ALGORITHMS
 from mca_cli.config.loaded_setup import Setup, load_setup
 from mca_cli.config.washout import MODES
 from mca_cli.errors import InputError
@@ -90,7 +91,7 @@ class SetupOptions:
                 if getattr(self, name) is not None:
                     raise InputError(None, SETUP_FLAGS[name], "is for the model-predictive controller's preview "
                                      "(--algorithm mpc; compare: --also mpc), which this run does not run")
-        if all(a in ("mpc", "optimal") for a in algorithms):
+        if not any(a in KERNEL_ALGORITHMS for a in algorithms):
             for name in ("params", "force_params", "mode"):
                 if getattr(self, name) not in (None, False):
                     raise InputError(None, SETUP_FLAGS[name], f"sets the washout's factors (classical, adaptive); "

@@ -14,6 +14,7 @@ from pathlib import Path
 
 from mca_cli.commands.common import Outcome, Progress, drive_specs, label_file, spool_drives
 from mca_cli.commands.options import Repair, SetupOptions
+from mca_cli.config.yamlio import shown
 from mca_cli.errors import InputError
 from mca_cli.commands.pipeline import report_run
 from mca_cli.analysis.replay_report import ReplayReport
@@ -212,7 +213,7 @@ def load_baseline(path: Path) -> dict:
     if not isinstance(data, dict) or not isinstance(data.get("drives"), dict):
         raise InputError(str(path), "key 'drives'", "expected a baseline written by `mca regress --update`")
     if data.get("kind", KIND) != KIND:
-        raise InputError(str(path), "key 'kind'", f"expected {KIND!r}, got {_short(data['kind'])}")
+        raise InputError(str(path), "key 'kind'", f"expected {KIND!r}, got {shown(data['kind'])}")
     tolerances = data.get("tolerances", {})
     if not isinstance(tolerances, dict):
         raise InputError(str(path), "key 'tolerances'", "expected a mapping of metric to abs/rel")
@@ -222,7 +223,7 @@ def load_baseline(path: Path) -> dict:
                              f"expected one of {', '.join(DEFAULT_TOLERANCES)} with abs/rel numbers")
         for part, x in value.items():
             if not _finite(x) or x < 0:
-                raise InputError(str(path), f"key 'tolerances.{key}.{part}'", f"expected a number >= 0, got {_short(x)}")
+                raise InputError(str(path), f"key 'tolerances.{key}.{part}'", f"expected a number >= 0, got {shown(x)}")
     for section in ("inputs", "input_contents_sha256"):
         got = data.get(section, {})
         if not isinstance(got, dict) or not all(isinstance(v, str) for v in got.values()):
@@ -243,21 +244,15 @@ def _check_drive(path, drive: str, algs) -> None:
         for key in VIOLATIONS:
             x = metrics.get(key, 0)
             if isinstance(x, bool) or not isinstance(x, int) or x < 0:
-                raise InputError(str(path), f"{where[:-1]}.{key}'", f"expected a whole number >= 0, got {_short(x)}")
+                raise InputError(str(path), f"{where[:-1]}.{key}'", f"expected a whole number >= 0, got {shown(x)}")
         for key in DIRECTION:
             x = metrics.get(key)
             if x is not None and not _finite(x):
-                raise InputError(str(path), f"{where[:-1]}.{key}'", f"expected a finite number, got {_short(x)}")
+                raise InputError(str(path), f"{where[:-1]}.{key}'", f"expected a finite number, got {shown(x)}")
 
 
 def _finite(x) -> bool:
     return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-
-
-def _short(x) -> str:
-    """A value as a message shows it: cut, so that a hostile file does not fill the terminal."""
-    text = repr(x)
-    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _no_twice(pairs: list) -> dict:
