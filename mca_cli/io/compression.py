@@ -314,12 +314,11 @@ def remove_temporaries() -> None:
         _TEMP.pop().cleanup()
 
 
-def seekable_path(path: Path, magic: bytes | tuple[bytes, ...] = (), what: str = "") -> Path:
+def seekable_path(path: Path, magics: tuple[bytes, ...] = (), what: str = "") -> Path:
     """A path a seeking reader (Parquet, MDF4) can open: the file itself if it is not compressed,
-    else its content decompressed, streamed, into a temporary file. `magic`: the bytes the
-    content must start with (`what` names the format): checked on the first block, so that a
-    compressed file of something else is refused before it is decompressed whole (a tuple: any
-    of them)."""
+    else its content decompressed, streamed, into a temporary file. `magics`: the bytes the
+    content may start with, any of them (`what` names the format): checked on the first block,
+    so that a compressed file of something else is refused before it is decompressed whole."""
     with open(path, "rb") as fh:
         kind = compression_of(path, fh.read(8))
     if kind is None:
@@ -329,15 +328,14 @@ def seekable_path(path: Path, magic: bytes | tuple[bytes, ...] = (), what: str =
     cap = min(MAX_DECOMPRESSED_BYTES, int(shutil.disk_usage(out.parent).free * FREE_SPACE_SHARE))
     try:
         with open_binary(path) as src, open(out, "wb") as dst:
-            _capped_copy(src, dst, cap, path, magic, what)
+            _capped_copy(src, dst, cap, path, magics, what)
     except BaseException:   # the cap, a corrupt stream, a full disk, Ctrl-C: no partial copy left
         shutil.rmtree(out.parent, ignore_errors=True)
         raise
     return out
 
 
-def _capped_copy(src, dst, cap: int, path: Path, magic: bytes | tuple[bytes, ...] = (), what: str = "") -> None:
-    magics = (magic,) if isinstance(magic, bytes) else tuple(magic)
+def _capped_copy(src, dst, cap: int, path: Path, magics: tuple[bytes, ...] = (), what: str = "") -> None:
     written = 0
     while chunk := src.read(COPY_BUFFER):
         if written == 0 and magics and not any(chunk.startswith(m[:len(chunk)]) for m in magics):

@@ -44,7 +44,7 @@ class ParquetSource:
         open_regular(self.path, "Parquet drive log").close()
         try:
             # a compressed file decompressed first
-            return pq.ParquetFile(seekable_path(self.path, b"PAR1", "Parquet"))
+            return pq.ParquetFile(seekable_path(self.path, (b"PAR1",), "Parquet"))
         except InputError:   # a corrupt or too large compressed file: its own line
             raise
         except Exception as err:  # pyarrow's errors for a file that is not Parquet
