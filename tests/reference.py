@@ -325,7 +325,7 @@ def replay(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, accel_mps
         c_k = c if ad.filter_tilt else 1.0
         c_r = c if ad.filter_rotation else 1.0
         s_t = s if ad.scale_translation else 1.0
-        s_k = s if ad.scale_tilt else 1.0
+        s_k = s if ad.scale_tilt and smap.scale_tilt else 1.0
         s_r = s if ad.scale_rotation else 1.0
         acc, om = accel_mps2[k], omega_radps[k]
 

@@ -181,3 +181,21 @@ def test_reference_filters_are_the_bilinear_transform(name):
         x, out = reference.trapezoidal_step(system, x, prev, u[k:k + 1], dt / 2)
         y[k], prev = out[0], u[k:k + 1]
     np.testing.assert_allclose(y, _tustin_filter(num, den, u, dt), rtol=0, atol=1e-9 * np.abs(u).max())
+
+
+def test_a_map_that_leaves_the_tilt_equals_reference():
+    """A map derived for the factor leaving the tilt alone (scale_tilt false: docs/algorithm.md, "The
+    tilt, scaled or not") runs as the washout's own flag does, in the compiled loop and in the reference."""
+    setup = load_setup(rate_hz=200.0)
+    m = synthetic_motion(0, 3000, 200.0, seed=11)
+    m[:, 1:3] *= 2.5
+    m[:, 4:7] *= 3.0
+    alone = replace(setup, map=replace(setup.map, scale_tilt=False))
+    fast, ref, lf, lr = both(alone, m[:, 1:4], m[:, 4:7], adaptive=True, start=(0.9, 0.95))
+    assert ref.scale.min() < 0.85
+    assert_same(fast, ref, lf, lr)
+    flag = replace(setup, washout=replace(setup.washout, adaptive=replace(setup.washout.adaptive, scale_tilt=False)))
+    by_flag, _, _, _ = both(flag, m[:, 1:4], m[:, 4:7], adaptive=True, start=(0.9, 0.95))
+    scaled, _, _, _ = both(setup, m[:, 1:4], m[:, 4:7], adaptive=True, start=(0.9, 0.95))
+    np.testing.assert_allclose(by_flag["pose"], fast["pose"], rtol=0, atol=1e-12)
+    assert np.abs(scaled["pose"][:, 3:5] - fast["pose"][:, 3:5]).max() > 1e-3   # the tilt differs

@@ -48,6 +48,9 @@ class ScaleMap:
     # The adaptive MCA looks each leg up at the larger of its |e| and the exit's reach: the largest
     # |e| of the translation path's free response if its input vanished (core/exit_reach.py).
     exit_reach: bool = False
+    # Whether the scale factor may scale the tilt's input (with the washout's own adaptive.scale_tilt):
+    # False where the map was derived for the factor leaving the tilt to its path limits.
+    scale_tilt: bool = True
     # The largest |e| and |v|/v_max of the adaptive MCA on the derivation's battery (its
     # `derivation`), if derived: the reserve the release of the latched factor may use.
     battery_max_excursion: float | None = None
@@ -147,6 +150,7 @@ def map_from_mapping(data: dict, source: str) -> ScaleMap:
     derived_mode = _derived_mode(keys, derived, battery)
     tilt_angle = tilt_rate = trans_limit = rot_limit = tilt_budget = tilt_full = None
     exit_reach = keys.boolean("exit_reach", False)
+    scale_tilt = keys.boolean("scale_tilt", True)
     if keys.has("path_limits"):
         lim = keys.section("path_limits")
         tilt_angle_deg = lim.number("tilt_angle_limit_deg", positive=True, hi=60.0)
@@ -172,7 +176,7 @@ def map_from_mapping(data: dict, source: str) -> ScaleMap:
                     translation_limit_mps2=trans_limit, rotation_limit_radps=rot_limit,
                     tilt_speed_budget=None if tilt_budget is None else float(tilt_budget),
                     tilt_angle_at_full_scale_rad=None if tilt_full is None else float(tilt_full),
-                    exit_reach=exit_reach, battery_max_excursion=battery[0], battery_max_velocity=battery[1],
+                    exit_reach=exit_reach, scale_tilt=scale_tilt, battery_max_excursion=battery[0], battery_max_velocity=battery[1],
                     derived_mode=derived_mode)
 
 
@@ -230,6 +234,8 @@ def map_to_mapping(smap: ScaleMap, generated_from: dict | None = None, derivatio
             out["path_limits"]["tilt_angle_at_full_scale_deg"] = round(float(np.degrees(smap.tilt_angle_at_full_scale_rad)), 4)
     if smap.exit_reach:
         out["exit_reach"] = True
+    if not smap.scale_tilt:
+        out["scale_tilt"] = False
     out |= {
            "excursion": [round(float(x), 6) for x in smap.excursion],
            "velocity": [round(float(x), 6) for x in smap.velocity],

@@ -232,3 +232,69 @@ def fidelity_drives(washout, rate_hz: float | None = None) -> list[tuple[str, np
     om += rng.normal(0, 0.02, (n, 3))
     out.append(("road", acc, om))
     return out
+
+
+def _road_bends(rate: float, rng: np.random.Generator, peak_g: float, seconds: float = 90.0) -> np.ndarray:
+    """Lateral and longitudinal acceleration of winding roads: sums of slow sines (bends at
+    0.02–0.15 Hz, speed changes at 0.01–0.08 Hz), peaks peak_g and 0.8 peak_g."""
+    n = int(seconds * rate)
+    t = np.arange(n) / rate
+    acc = np.zeros((n, 3))
+    for axis, (lo, hi, k), share in ((1, (0.02, 0.15, 6), 1.0), (0, (0.01, 0.08, 4), 0.8)):
+        for f, a, ph in zip(rng.uniform(lo, hi, k), rng.uniform(0.3, 1.0, k), rng.uniform(0, 2 * math.pi, k)):
+            acc[:, axis] += a * np.sin(2 * math.pi * f * t + ph)
+        acc[:, axis] *= share * peak_g * G / np.abs(acc[:, axis]).max()
+    return acc
+
+
+def _road_corners(rate: float, rng: np.random.Generator, peak_g: float, seconds: float = 120.0) -> np.ndarray:
+    """Corners of a road drive: accelerate on a straight (2–8 s, up to 0.3 g), brake (1–3 s, up to
+    0.8 peak_g), hold a corner (2–8 s, 0.3–1 peak_g either way), edges smoothed over 0.6 s."""
+    segments = []
+    while sum(d for d, _, _ in segments) < seconds:
+        segments += [(rng.uniform(2, 8), 0.0, rng.uniform(0.05, 0.3)),
+                     (rng.uniform(1, 3), 0.0, -rng.uniform(0.2, 0.8) * peak_g),
+                     (rng.uniform(2, 8), rng.choice([-1, 1]) * rng.uniform(0.3, 1.0) * peak_g, 0.0)]
+    n = int(sum(d for d, _, _ in segments) * rate)
+    acc, i = np.zeros((n, 3)), 0
+    for dur, lat, lon in segments:
+        m = min(int(dur * rate), n - i)
+        acc[i:i + m, 1], acc[i:i + m, 0] = lat * G, lon * G
+        i += m
+    k = max(1, int(0.6 * rate))
+    for a in range(2):
+        acc[:, a] = np.convolve(acc[:, a], np.ones(k) / k, mode="same")
+    return acc
+
+
+def _vibration(rng: np.random.Generator, n: int, rate: float, peak_mps2: float, band_hz: tuple) -> np.ndarray:
+    """Band-limited noise on three axes with peaks ±peak_mps2 (a car body's and a phone's)."""
+    f = np.fft.rfftfreq(n, 1.0 / rate)
+    keep = (f > band_hz[0]) & (f < min(band_hz[1], 0.45 * rate))
+    out = np.empty((n, 3))
+    for a in range(3):
+        v = np.fft.irfft(np.fft.rfft(rng.standard_normal(n)) * keep, n)
+        out[:, a] = peak_mps2 * v / np.abs(v).max()
+    return out
+
+
+def ordinary_drives(washout, rate_hz: float | None = None) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """Ordinary driving, to measure what the adaptive MCA gives up against classical where
+    classical needs no help (not safety, not the fidelity score): winding roads and corners of a
+    road car at 0.35 and 0.45 g, two seeds each, smooth (a vehicle model's log) and with the
+    vibration of a recorded one (4–25 Hz, peaks 3 m/s², gyro noise 0.02 rad/s); yaw rate at 20 m/s.
+    Seeds apart from the battery's and the fidelity drives'."""
+    rate = float(rate_hz or washout.rate_hz)
+    out = []
+    for kind, shape in (("winding road", _road_bends), ("road corners", _road_corners)):
+        for peak in (0.35, 0.45):
+            for seed in range(2):
+                acc = shape(rate, np.random.default_rng(300 + seed), peak)
+                om = np.zeros_like(acc)
+                om[:, 2] = acc[:, 1] / 20.0
+                out.append((f"{kind} {peak:g} g {seed}", acc, om))
+                rng = np.random.default_rng(400 + seed)
+                out.append((f"{kind} {peak:g} g {seed}, vibration",
+                            acc + _vibration(rng, len(acc), rate, 3.0, (4.0, 25.0)),
+                            om + rng.normal(0.0, 0.02, om.shape)))
+    return out

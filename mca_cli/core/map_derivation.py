@@ -22,6 +22,12 @@ The rule (docs/algorithm.md, "How the map is derived"):
    velocity trigger, with which the adaptive MCA keeps every leg within `margin` of the stroke
    and of max_velocity on every manoeuvre.
 
+4. **The tilt, scaled or not.** The paper's factor scales the tilt's input too. Where the map so
+   derived gives up more than `ORDINARY_LOSS` of classical's specific-force RMSE on ordinary
+   driving that classical keeps inside (core/manoeuvres.ordinary_drives), a map is derived for
+   the factor leaving the tilt alone (its path limits bound it whatever the factor), and it is
+   taken if it gives up less by more than `LOSS_TOLERANCE`.
+
 A floor below `TOKEN_FLOOR` names the platform as one that can give only a token cue; no
 safe map exists when the floor falls below `MIN_FLOOR` or no trigger passes the battery.
 """
@@ -35,8 +41,9 @@ import numpy as np
 from mca_cli.config.geometry import Geometry, mid_stroke_advice
 from mca_cli.config.scalemap import ScaleMap, generate_map
 from mca_cli.config.washout import WashoutConfig
+from mca_cli.conventions import G
 from mca_cli.core import workspace as W
-from mca_cli.core.manoeuvres import battery, fidelity_drives
+from mca_cli.core.manoeuvres import battery, fidelity_drives, ordinary_drives
 from mca_cli.core.map_lookup import velocity_trigger
 from mca_cli.core.release import MARGIN
 from mca_cli.core.washout_bounds import path_bounds, translation_step_speed
@@ -48,6 +55,8 @@ RULE = ("derived for the geometry and the washout (docs/algorithm.md): the tilt 
         "the trigger corridor calibrated on worst-case manoeuvres and chosen for fidelity. The factor is 1 "
         "while the predicted excursion e + v^2/(2 a_stop)/(stroke/2) stays below trigger and |v|/v_max below "
         "velocity_trigger, and falls linearly to its floor where either reaches full (resp. 1).")
+TILT_RULE = (" The factor leaves the tilt's input alone (scale_tilt false): the tilt path limits bound it, and "
+             "ordinary driving gives up less of classical's cue so.")
 REACH_RULE = (" With exit_reach, e is the larger of the leg's |e| and the |e| the translation path's stored motion "
               "would take it to if its input vanished, and v is taken toward the limit on that side.")
 TILT_RESERVE = 0.2   # of every leg's half-stroke kept free of the held tilt
@@ -57,6 +66,10 @@ TRIGGERS = (0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2)   # predicted |e| where down
 VELOCITY_TRIGGERS = (0.95, 0.85, 0.75, 0.65, 0.55)      # |v|/v_max where it starts at any excursion
 FULLS = (1.0, 0.9)
 SCORE_TOLERANCE = 0.002
+# What the adaptive MCA may give up of classical's specific-force RMSE on a drive classical keeps
+# inside (a share: 2 %), and a difference of loss that is no reason to leave the paper's scaled tilt.
+ORDINARY_LOSS = 0.02
+LOSS_TOLERANCE = 0.002
 # The least path limits that still give a cue: a fifteenth and less of the perception thresholds
 # (0.17 m/s², 2.6–3.6 °/s: configs/cost.yaml), and far above the 1e-4 the map file keeps.
 MIN_TILT_RATE_DEGPS = 0.1
@@ -66,7 +79,7 @@ MIN_ROTATION_LIMIT_DEGPS = 0.1
 
 def rule_of(smap: ScaleMap) -> str:
     """The rule text of a derived map: RULE, and what the exit's reach changes where it has it."""
-    return RULE + (REACH_RULE if smap.exit_reach else "")
+    return RULE + (REACH_RULE if smap.exit_reach else "") + ("" if smap.scale_tilt else TILT_RULE)
 
 
 @dataclass(frozen=True)
@@ -90,6 +103,8 @@ class Derivation:
     token: bool                   # the floor is below TOKEN_FLOOR
     fidelity_score: float         # mean normalised specific-force RMSE on fidelity_drives (lower is better)
     mode: str = "restore"         # the high-level unit's mode the battery ran in (what the map covers)
+    ordinary_loss: float = 0.0    # the largest share of classical's SF RMSE given up on ordinary_drives it keeps inside
+    scale_tilt: bool = True       # the factor scales the tilt's input (False: the tilt path limits alone bound it)
 
     def to_mapping(self) -> dict:
         """The derivation's numbers as the map YAML's `derivation` mapping (degrees, rounded)."""
@@ -105,7 +120,8 @@ class Derivation:
                 "battery_max_excursion": round(self.battery_max_excursion, 4),
                 "battery_max_velocity_ratio": round(self.battery_max_speed, 4),
                 "battery_worst_manoeuvre": self.battery_worst, "token_cue": self.token,
-                "fidelity_score": round(self.fidelity_score, 5), "mode": self.mode}
+                "fidelity_score": round(self.fidelity_score, 5), "mode": self.mode,
+                "ordinary_loss": round(self.ordinary_loss, 4), "scale_tilt": self.scale_tilt}
 
 
 def _largest(ok, lo: float, hi: float, tol: float = 1e-4) -> float:
@@ -254,13 +270,61 @@ def fidelity_score(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, d
     return total / weights
 
 
-def derive_map(geometry: Geometry, washout: WashoutConfig, *, tilt_reserve: float = TILT_RESERVE,
-               tilt_speed_share: float = 0.25, instant_speed_share: float = 0.9, hold_excursion: float = 0.9,
-               margin: float = MARGIN, filter_floor: float = 0.4, a_stop_mps2: float | None = None,
-               source: str = "map generate", progress=None) -> tuple[ScaleMap, Derivation]:
-    """The map for this geometry and washout, and how it was derived (see the module's rule).
-    progress(done, total): after each setting of the path narrowing, full and velocity trigger
-    (total: those of the first 4 narrowings, grown when a narrower one is needed)."""
+def ordinary_loss(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, drives) -> float:
+    """The largest share of classical's specific-force RMSE (mean of x, y, z) that the adaptive MCA
+    gives up on the drives that classical keeps within the stroke and max_velocity (0 if none:
+    it may gain, a negative share)."""
+    from mca_cli.core.engine import Engine
+
+    half, mid, vmax = 0.5 * geometry.stroke_m, geometry.mid_length_m, geometry.max_velocity_mps
+    gravity = np.array([0.0, 0.0, G])
+    losses = []
+    for _, acc, om in drives:
+        rmse = []
+        for adaptive in (False, True):
+            b = Engine(geometry, washout, smap, adaptive=adaptive).step_block(acc, om)
+            if not adaptive and (np.abs(b.lengths_m - mid).max() > half or np.abs(b.velocities_mps).max() > vmax):
+                break
+            rmse.append(float(np.mean(np.sqrt(np.mean((b.sim_f_mps2 - acc - gravity) ** 2, axis=0)))))
+        if len(rmse) == 2:
+            losses.append(rmse[1] / rmse[0] - 1.0)
+    return max(losses, default=0.0)
+
+
+def derive_map(geometry: Geometry, washout: WashoutConfig, *, progress=None, **settings) -> tuple[ScaleMap, Derivation]:
+    """The map for this geometry and washout, and how it was derived (see the module's rule; the
+    settings are _derive's). progress(done, total): after each setting of the path narrowing, full
+    and velocity trigger (total: those of the first 4 narrowings, grown when a narrower one is
+    needed, and those of the map with the tilt left alone when it is derived)."""
+    seen = [0]
+
+    def first(done, total):
+        seen[0] = total
+        if progress is not None:
+            progress(done, total)
+
+    smap, d = _derive(geometry, washout, progress=first, **settings)
+    drives = ordinary_drives(washout)
+    d = replace(d, ordinary_loss=ordinary_loss(geometry, washout, smap, drives), scale_tilt=washout.adaptive.scale_tilt)
+    if not washout.adaptive.scale_tilt or d.ordinary_loss <= ORDINARY_LOSS:
+        return smap, d
+    alone = replace(washout, adaptive=replace(washout.adaptive, scale_tilt=False))
+    try:
+        smap2, d2 = _derive(geometry, alone, **settings, progress=None if progress is None else
+                            lambda done, total: progress(seen[0] + done, seen[0] + total))
+    except InputError:
+        return smap, d
+    loss2 = ordinary_loss(geometry, alone, smap2, drives)
+    if loss2 < d.ordinary_loss - LOSS_TOLERANCE and (d.token or not d2.token):
+        return replace(smap2, scale_tilt=False), replace(d2, ordinary_loss=loss2, scale_tilt=False)
+    return smap, d
+
+
+def _derive(geometry: Geometry, washout: WashoutConfig, *, tilt_reserve: float = TILT_RESERVE,
+            tilt_speed_share: float = 0.25, instant_speed_share: float = 0.9, hold_excursion: float = 0.9,
+            margin: float = MARGIN, filter_floor: float = 0.4, a_stop_mps2: float | None = None,
+            source: str = "map generate", progress=None) -> tuple[ScaleMap, Derivation]:
+    """The map for this geometry and this washout's flags as they are (steps 1–3 of the rule)."""
     held, limits0 = path_limits(geometry, washout, tilt_reserve=tilt_reserve, tilt_speed_share=tilt_speed_share,
                                 instant_speed_share=instant_speed_share, source=source)
     manoeuvres = battery(washout)

@@ -1,0 +1,120 @@
+"""The map's derivation, "The tilt, scaled or not" (docs/algorithm.md, step 6): where the map
+derived for the paper's scaled tilt gives up more than 2 % of classical's specific-force RMSE on
+ordinary driving, the factor leaves the tilt to its path limits if that gives up less.
+
+Losses and limits are computed here from the commanded pose (hexapods.leg_lengths_independent)
+and the specific force written out (road_drives.sf_rmse), not with the derivation's own code.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hexapods import leg_lengths_independent, outside, random_hexapod, unseen_drives
+from road_drives import ROAD_CAR, sf_rmse
+from mca_cli.config.loaded_setup import load_setup
+from mca_cli.config.scalemap import map_from_mapping, map_to_mapping
+from mca_cli.core import map_derivation as M
+from mca_cli.core.engine import Engine
+from mca_cli.core.manoeuvres import ordinary_drives
+from mca_cli.io.resample import resample_drive
+from tracklap import CarLimits, lap_drive
+
+ROOT = Path(__file__).resolve().parents[1]
+SLOW = 20   # a 0.35 m-stroke hexapod of the family on slow actuators: its corridor is bound by max_velocity
+
+
+@pytest.fixture(scope="module")
+def setup():
+    return load_setup()
+
+
+@pytest.fixture(scope="module")
+def test_drives():
+    return unseen_drives(ROOT)
+
+
+@pytest.fixture(scope="module")
+def slow(setup):
+    """The slow platform, its map as derived, and the map the paper's scaled tilt gets (steps 1–5)."""
+    geo = random_hexapod(np.random.default_rng(SLOW))
+    scaled = M._derive(geo, setup.washout)
+    return geo, M.derive_map(geo, setup.washout), scaled
+
+
+def losses(geo, washout, smap, drives) -> list[float]:
+    """adaptive / classical − 1 of specific-force RMSE on the drives classical keeps inside."""
+    out = []
+    for acc, om in drives:
+        c = Engine(geo, washout, smap, adaptive=False).step_block(acc, om)
+        lengths = leg_lengths_independent(geo, c.pose)
+        speed = np.abs(np.diff(lengths, axis=0)).max() * washout.rate_hz
+        if np.abs(lengths - geo.mid_length_m).max() < 0.5 * geo.stroke_m and speed < 0.99 * geo.max_velocity_mps:
+            a = Engine(geo, washout, smap, adaptive=True).step_block(acc, om)
+            out.append(sf_rmse(a, acc) / sf_rmse(c, acc) - 1.0)
+    return out
+
+
+def test_map_file_keeps_whether_the_factor_scales_the_tilt(setup):
+    data = map_to_mapping(setup.map)
+    assert "scale_tilt" not in data and map_from_mapping(data, "m.yaml").scale_tilt
+    data = map_to_mapping(replace(setup.map, scale_tilt=False))
+    assert data["scale_tilt"] is False and not map_from_mapping(data, "m.yaml").scale_tilt
+
+
+def test_shipped_platform_keeps_the_papers_scaled_tilt(setup):
+    """The shipped map scales the tilt, and its ordinary loss, recomputed here, is within 2 %."""
+    assert setup.map.scale_tilt
+    found = losses(setup.geometry, setup.washout, setup.map, [(a, o) for _, a, o in ordinary_drives(setup.washout)])
+    assert len(found) == 16 and max(found) <= M.ORDINARY_LOSS
+    assert max(found) == pytest.approx(M.ordinary_loss(setup.geometry, setup.washout, setup.map,
+                                                       ordinary_drives(setup.washout)), abs=2e-3)
+
+
+def test_slow_platform_leaves_the_tilt_and_gives_up_less(setup, slow):
+    """On the slow platform the scaled tilt gives up more than 2 % of classical's cue on ordinary
+    driving; the map derived leaves the tilt alone and gives up less, by the measure written here."""
+    geo, (smap, d), (s_map, s_d) = slow
+    drives = [(a, o) for _, a, o in ordinary_drives(setup.washout)]
+    alone = replace(setup.washout, adaptive=replace(setup.washout.adaptive, scale_tilt=False))
+    scaled_loss, chosen_loss = max(losses(geo, setup.washout, s_map, drives)), max(losses(geo, alone, smap, drives))
+    assert scaled_loss > M.ORDINARY_LOSS
+    assert not smap.scale_tilt and not d.scale_tilt and s_map.scale_tilt
+    assert chosen_loss < scaled_loss - M.LOSS_TOLERANCE
+    assert d.ordinary_loss == pytest.approx(chosen_loss, abs=2e-3)
+    assert "scale_tilt false" in M.rule_of(smap) and d.to_mapping()["scale_tilt"] is False
+    # the map runs unscaled with the washout's flag on: the flag of the map decides
+    by_map = Engine(geo, setup.washout, smap, adaptive=True).step_block(*drives[2])
+    by_flag = Engine(geo, alone, smap, adaptive=True).step_block(*drives[2])
+    np.testing.assert_array_equal(by_map.pose, by_flag.pose)
+
+
+def test_slow_platform_keeps_ordinary_laps_within_2_percent(setup, slow):
+    """Issue 21, item 5, on laps the derivation never ran: the two sample race lines driven by a road
+    car at 0.35 and 0.45 g, two laps each. Where classical keeps a lap inside, the chosen map gives up
+    at most 2 %; the scaled tilt gave up more on at least one (4.6 % on the TUMFTM circuits)."""
+    geo, (smap, _), (s_map, _) = slow
+    laps = []
+    for line in ("Monza", "Spielberg"):
+        for mu in (0.35, 0.45):
+            d = resample_drive(lap_drive(ROOT / "sample_drives" / "racelines" / f"{line}.csv",
+                                         CarLimits(mu=mu, **ROAD_CAR), 100.0, laps=2), setup.washout.rate_hz)
+            laps.append((d.accel_mps2, d.omega_radps))
+    chosen = losses(geo, setup.washout, smap, laps)
+    assert len(chosen) >= 3 and max(chosen) <= 0.02, chosen
+    assert max(losses(geo, setup.washout, s_map, laps)) > 0.02
+
+
+@pytest.mark.parametrize("mode", ["restore", "release", "latch"])
+def test_a_map_that_leaves_the_tilt_keeps_every_limit(setup, slow, test_drives, mode):
+    """The chosen map on drives other than its battery (severe drives, hard laps, a held 2 g
+    corner), in the mode it was derived in and those that give the factor back later."""
+    geo, (smap, _), _ = slow
+    washout = replace(setup.washout, adaptive=replace(setup.washout.adaptive, mode=mode))
+    for name, (acc, om) in test_drives.items():
+        block = Engine(geo, washout, smap, adaptive=True).step_block(acc, om)
+        assert outside(geo, block, 100.0) == (0, 0), (mode, name)
