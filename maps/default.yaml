@@ -25,6 +25,8 @@ derivation:
   token_cue: false
   fidelity_score: 0.76456
   mode: restore
+  ordinary_loss: 0.0107
+  scale_tilt: true
 path_limits:
   tilt_angle_limit_deg: 9.6083
   tilt_rate_limit_degps: 6.0
