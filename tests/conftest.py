@@ -38,7 +38,7 @@ def pytest_configure(config):
 # ones go first and the short ones fill the other worker's time at the end, rather than one long
 # file running alone after everything else (longest-first scheduling). A file not named keeps
 # its place after these; a stale order only costs time, never a test.
-LONGEST_FIRST = ("test_dask.py", "test_map_derivation.py", "test_map_derivation_platforms.py",
+LONGEST_FIRST = ("test_dask.py", "test_map_derivation.py", "test_map_derivation_platforms.py", "test_tilt_choice.py",
                  "test_reference.py", "test_plots.py", "test_interrupt.py", "test_adaptive_drives.py",
                  "test_hostile.py", "test_omct.py", "test_kernel_steps.py", "test_cli.py", "test_tune.py",
                  "test_streaming.py", "test_bad_input.py", "test_bad_input_fuzz.py", "test_extreme.py")

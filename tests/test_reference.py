@@ -184,8 +184,9 @@ def test_reference_filters_are_the_bilinear_transform(name):
 
 
 def test_a_map_that_leaves_the_tilt_equals_reference():
-    """A map derived for the factor leaving the tilt alone (scale_tilt false: docs/algorithm.md, "The
-    tilt, scaled or not") runs as the washout's own flag does, in the compiled loop and in the reference."""
+    """A map derived for the factor leaving the tilt alone (scale_tilt false: docs/algorithm.md, the
+    map derivation's step 6) runs as the washout's own flag does, in the compiled loop and in the
+    reference."""
     setup = load_setup(rate_hz=200.0)
     m = synthetic_motion(0, 3000, 200.0, seed=11)
     m[:, 1:3] *= 2.5

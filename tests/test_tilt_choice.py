@@ -1,6 +1,7 @@
-"""The map's derivation, "The tilt, scaled or not" (docs/algorithm.md, step 6): where the map
-derived for the paper's scaled tilt gives up more than 2 % of classical's specific-force RMSE on
-ordinary driving, the factor leaves the tilt to its path limits if that gives up less.
+"""Step 6 of the map's derivation (docs/algorithm.md, "How `mca map generate` derives the map"):
+where the map chosen for fidelity gives up more than 2 % of classical's specific-force RMSE on
+ordinary driving, the candidates with the tilt left to its path limits join in, and the most
+faithful within 2 % is taken.
 
 Losses and limits are computed here from the commanded pose (hexapods.leg_lengths_independent)
 and the specific force written out (road_drives.sf_rmse), not with the derivation's own code.
@@ -21,6 +22,7 @@ from mca_cli.config.scalemap import map_from_mapping, map_to_mapping
 from mca_cli.core import map_derivation as M
 from mca_cli.core.engine import Engine
 from mca_cli.core.manoeuvres import ordinary_drives
+from mca_cli.core.ordinary_loss import LOSS_TOLERANCE, ORDINARY_LOSS, ordinary_driving, ordinary_loss
 from mca_cli.io.resample import resample_drive
 from tracklap import CarLimits, lap_drive
 
@@ -40,10 +42,21 @@ def test_drives():
 
 @pytest.fixture(scope="module")
 def slow(setup):
-    """The slow platform, its map as derived, and the map the paper's scaled tilt gets (steps 1–5)."""
+    """The slow platform, its map as derived, and the map the paper's scaled tilt gets by fidelity
+    alone (steps 1–5)."""
     geo = random_hexapod(np.random.default_rng(SLOW))
-    scaled = M._derive(geo, setup.washout)
-    return geo, M.derive_map(geo, setup.washout), scaled
+    searched, search = [], M._safe_candidates
+
+    def kept(geometry, washout, **kw):   # the derivation's own search, kept (it takes most of the time)
+        searched.append((washout.adaptive.scale_tilt, search(geometry, washout, **kw)))
+        return searched[-1][1]
+
+    M._safe_candidates = kept
+    try:
+        derived = M.derive_map(geo, setup.washout)
+    finally:
+        M._safe_candidates = search
+    return geo, derived, M.choose(next(found for flag, found in searched if flag))[1:]
 
 
 def losses(geo, washout, smap, drives) -> list[float]:
@@ -70,23 +83,28 @@ def test_shipped_platform_keeps_the_papers_scaled_tilt(setup):
     """The shipped map scales the tilt, and its ordinary loss, recomputed here, is within 2 %."""
     assert setup.map.scale_tilt
     found = losses(setup.geometry, setup.washout, setup.map, [(a, o) for _, a, o in ordinary_drives(setup.washout)])
-    assert len(found) == 16 and max(found) <= M.ORDINARY_LOSS
-    assert max(found) == pytest.approx(M.ordinary_loss(setup.geometry, setup.washout, setup.map,
-                                                       ordinary_drives(setup.washout)), abs=2e-3)
+    assert len(found) == 16 and max(found) <= ORDINARY_LOSS
+    ordinary = ordinary_driving(setup.geometry, setup.washout, setup.map)
+    assert max(found) == pytest.approx(ordinary_loss(setup.geometry, setup.washout, setup.map, ordinary), abs=2e-3)
 
 
 def test_slow_platform_leaves_the_tilt_and_gives_up_less(setup, slow):
-    """On the slow platform the scaled tilt gives up more than 2 % of classical's cue on ordinary
-    driving; the map derived leaves the tilt alone and gives up less, by the measure written here."""
+    """On the slow platform the most faithful map with the paper's scaled tilt gives up more than 2 %
+    of classical's cue on ordinary driving; the map derived leaves the tilt alone and gives up at
+    most 2 %, by the measure written here."""
     geo, (smap, d), (s_map, s_d) = slow
     drives = [(a, o) for _, a, o in ordinary_drives(setup.washout)]
     alone = replace(setup.washout, adaptive=replace(setup.washout.adaptive, scale_tilt=False))
     scaled_loss, chosen_loss = max(losses(geo, setup.washout, s_map, drives)), max(losses(geo, alone, smap, drives))
-    assert scaled_loss > M.ORDINARY_LOSS
+    assert scaled_loss > ORDINARY_LOSS + LOSS_TOLERANCE
     assert not smap.scale_tilt and not d.scale_tilt and s_map.scale_tilt
-    assert chosen_loss < scaled_loss - M.LOSS_TOLERANCE
+    assert chosen_loss <= ORDINARY_LOSS + 1e-3
     assert d.ordinary_loss == pytest.approx(chosen_loss, abs=2e-3)
     assert "scale_tilt false" in M.rule_of(smap) and d.to_mapping()["scale_tilt"] is False
+    from mca_cli.commands.map import generate_summary
+
+    assert f"not scaled by the factor (ordinary driving then gives up {100 * d.ordinary_loss:.1f} %" in \
+        generate_summary("m", d.to_mapping(), smap)
     # the map runs unscaled with the washout's flag on: the flag of the map decides
     by_map = Engine(geo, setup.washout, smap, adaptive=True).step_block(*drives[2])
     by_flag = Engine(geo, alone, smap, adaptive=True).step_block(*drives[2])
@@ -118,3 +136,38 @@ def test_a_map_that_leaves_the_tilt_keeps_every_limit(setup, slow, test_drives, 
     for name, (acc, om) in test_drives.items():
         block = Engine(geo, washout, smap, adaptive=True).step_block(acc, om)
         assert outside(geo, block, 100.0) == (0, 0), (mode, name)
+
+
+def _candidates(base_map, base_d, scale_tilt: bool, rows) -> list[tuple]:
+    """Stand-in safe candidates: rows of (fidelity score, ordinary loss, token floor)."""
+    return [(score, replace(base_map, name=f"{scale_tilt}-{i}"),
+             replace(base_d, fidelity_score=score, token=token, scale_tilt=scale_tilt))
+            for i, (score, _, token) in enumerate(rows)]
+
+
+@pytest.mark.parametrize("scaled_rows, alone_rows, expected", [
+    # the most faithful scaled map is within the bound: the tilt is not looked at again
+    ([(0.760, 0.019, False), (0.770, 0.001, False)], [(0.700, 0.0, False)], "True-0"),
+    # it is not: the most faithful of those within the bound, of either flag (scaled first on a tie)
+    ([(0.760, 0.030, False), (0.770, 0.015, False)], [(0.765, 0.010, False), (0.7715, 0.0, False)], "False-0"),
+    ([(0.760, 0.030, False), (0.765, 0.015, False)], [(0.766, 0.010, False)], "True-1"),
+    # none within: the least loss, if clearly less, and a token floor not for one above it
+    ([(0.760, 0.030, False)], [(0.765, 0.025, False), (0.770, 0.021, True)], "False-0"),
+    ([(0.760, 0.030, False)], [(0.765, 0.0295, False)], "True-0"),
+])
+def test_the_choice_holds_ordinary_driving_to_its_bound(setup, monkeypatch, scaled_rows, alone_rows, expected):
+    """derive_map's rule of step 6 on stand-in candidates and losses (the search and the drives stubbed)."""
+    base_d = M.Derivation(0.1, 0.1, 0.1, (1.0, 1.0, 1.0), (1.0, 1.0, 1.0), 0.3, 0.4, 0.7, 0.9, 1.0, 0.5,
+                          0.9, 0.9, "", False, 0.0)
+    losses = {}
+    for flag, rows in ((True, scaled_rows), (False, alone_rows)):
+        for c, row in zip(_candidates(setup.map, base_d, flag, rows), rows):
+            losses[c[1].name] = row[1]
+    monkeypatch.setattr(M, "_safe_candidates", lambda geometry, washout, **kw: _candidates(
+        setup.map, base_d, washout.adaptive.scale_tilt, scaled_rows if washout.adaptive.scale_tilt else alone_rows))
+    monkeypatch.setattr(M, "ordinary_driving", lambda *a: None)
+    monkeypatch.setattr(M, "ordinary_loss", lambda geometry, washout, smap, ordinary: (
+        losses[smap.name] if washout.adaptive.scale_tilt == smap.name.startswith("True") else float("nan")))
+    smap, d = M.derive_map(setup.geometry, setup.washout)
+    assert smap.name == expected and smap.scale_tilt == expected.startswith("True") == d.scale_tilt
+    assert d.ordinary_loss == losses[expected]

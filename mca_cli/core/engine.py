@@ -142,7 +142,7 @@ def pack_params(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, adap
         # the stored motion's bounds take the largest tilt the run may hold
         p[K.P_REL:K.P_REL + release.N_CONST] = release.release_constants(
             geometry, replace(washout, tilt=replace(k, angle_limit_rad=top_angle)), smap)
-    # a map may leave the tilt to its path limits (docs/algorithm.md, "The tilt, scaled or not")
+    # a map may leave the tilt to its path limits (docs/algorithm.md, the map derivation's step 6)
     p[K.P_SCALE_ON:K.P_SCALE_ON + 3] = (a.scale_translation, a.scale_tilt and smap.scale_tilt, a.scale_rotation)
     p[K.P_FILTER_ON:K.P_FILTER_ON + 3] = (a.filter_translation, a.filter_rotation, a.filter_tilt)
     p[K.P_RATE_DOWN] = a.factor_rate_down_per_s

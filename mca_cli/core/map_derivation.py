@@ -22,11 +22,12 @@ The rule (docs/algorithm.md, "How the map is derived"):
    velocity trigger, with which the adaptive MCA keeps every leg within `margin` of the stroke
    and of max_velocity on every manoeuvre.
 
-4. **The tilt, scaled or not.** The paper's factor scales the tilt's input too. Where the map so
-   derived gives up more than `ORDINARY_LOSS` of classical's specific-force RMSE on ordinary
-   driving that classical keeps inside (core/manoeuvres.ordinary_drives), a map is derived for
-   the factor leaving the tilt alone (its path limits bound it whatever the factor), and it is
-   taken if it gives up less by more than `LOSS_TOLERANCE`.
+4. **Ordinary driving, and the tilt scaled or not** (docs/algorithm.md's step 6). The paper's factor scales the tilt's input
+   too. Where the map so chosen gives up more than `ORDINARY_LOSS` of classical's specific-force
+   RMSE on ordinary driving that classical keeps inside (core/ordinary_loss), the candidates for
+   the factor leaving the tilt alone (its path limits bound it whatever the factor) join the safe
+   ones, and the most faithful of those within ORDINARY_LOSS is taken; if none is, the one that
+   gives up least, where that is less by more than `LOSS_TOLERANCE`.
 
 A floor below `TOKEN_FLOOR` names the platform as one that can give only a token cue; no
 safe map exists when the floor falls below `MIN_FLOOR` or no trigger passes the battery.
@@ -41,9 +42,9 @@ import numpy as np
 from mca_cli.config.geometry import Geometry, mid_stroke_advice
 from mca_cli.config.scalemap import ScaleMap, generate_map
 from mca_cli.config.washout import WashoutConfig
-from mca_cli.conventions import G
 from mca_cli.core import workspace as W
-from mca_cli.core.manoeuvres import battery, fidelity_drives, ordinary_drives
+from mca_cli.core.manoeuvres import battery, fidelity_drives
+from mca_cli.core.ordinary_loss import LOSS_TOLERANCE, ORDINARY_LOSS, ordinary_driving, ordinary_loss
 from mca_cli.core.map_lookup import velocity_trigger
 from mca_cli.core.release import MARGIN
 from mca_cli.core.washout_bounds import path_bounds, translation_step_speed
@@ -66,10 +67,6 @@ TRIGGERS = (0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3, 0.2)   # predicted |e| where down
 VELOCITY_TRIGGERS = (0.95, 0.85, 0.75, 0.65, 0.55)      # |v|/v_max where it starts at any excursion
 FULLS = (1.0, 0.9)
 SCORE_TOLERANCE = 0.002
-# What the adaptive MCA may give up of classical's specific-force RMSE on a drive classical keeps
-# inside (a share: 2 %), and a difference of loss that is no reason to leave the paper's scaled tilt.
-ORDINARY_LOSS = 0.02
-LOSS_TOLERANCE = 0.002
 # The least path limits that still give a cue: a fifteenth and less of the perception thresholds
 # (0.17 m/s², 2.6–3.6 °/s: configs/cost.yaml), and far above the 1e-4 the map file keeps.
 MIN_TILT_RATE_DEGPS = 0.1
@@ -270,61 +267,61 @@ def fidelity_score(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, d
     return total / weights
 
 
-def ordinary_loss(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, drives) -> float:
-    """The largest share of classical's specific-force RMSE (mean of x, y, z) that the adaptive MCA
-    gives up on the drives that classical keeps within the stroke and max_velocity (0 if none:
-    it may gain, a negative share)."""
-    from mca_cli.core.engine import Engine
-
-    half, mid, vmax = 0.5 * geometry.stroke_m, geometry.mid_length_m, geometry.max_velocity_mps
-    gravity = np.array([0.0, 0.0, G])
-    losses = []
-    for _, acc, om in drives:
-        rmse = []
-        for adaptive in (False, True):
-            b = Engine(geometry, washout, smap, adaptive=adaptive).step_block(acc, om)
-            if not adaptive and (np.abs(b.lengths_m - mid).max() > half or np.abs(b.velocities_mps).max() > vmax):
-                break
-            rmse.append(float(np.mean(np.sqrt(np.mean((b.sim_f_mps2 - acc - gravity) ** 2, axis=0)))))
-        if len(rmse) == 2:
-            losses.append(rmse[1] / rmse[0] - 1.0)
-    return max(losses, default=0.0)
-
-
 def derive_map(geometry: Geometry, washout: WashoutConfig, *, progress=None, **settings) -> tuple[ScaleMap, Derivation]:
     """The map for this geometry and washout, and how it was derived (see the module's rule; the
-    settings are _derive's). progress(done, total): after each setting of the path narrowing, full
-    and velocity trigger (total: those of the first 4 narrowings, grown when a narrower one is
-    needed, and those of the map with the tilt left alone when it is derived)."""
-    seen = [0]
+    settings are _safe_candidates'). progress(done, total): after each setting of the path
+    narrowing, full and velocity trigger (total: those of the first 4 narrowings, grown when a
+    narrower one is needed), then, where step 4 runs, those of the tilt left alone and each
+    candidate's ordinary drives."""
+    span = [0, 0]   # the phases done before this one, and this one's total so far
 
-    def first(done, total):
-        seen[0] = total
+    def counted(done, total):
+        span[1] = total
         if progress is not None:
-            progress(done, total)
+            progress(span[0] + done, span[0] + total)
 
-    smap, d = _derive(geometry, washout, progress=first, **settings)
-    drives = ordinary_drives(washout)
-    d = replace(d, ordinary_loss=ordinary_loss(geometry, washout, smap, drives), scale_tilt=washout.adaptive.scale_tilt)
-    if not washout.adaptive.scale_tilt or d.ordinary_loss <= ORDINARY_LOSS:
-        return smap, d
+    safe = _safe_candidates(geometry, washout, progress=counted, **settings)
+    best = choose(safe)
+    ordinary = ordinary_driving(geometry, washout, best[1])
+    best_loss = ordinary_loss(geometry, washout, best[1], ordinary)
+    if not washout.adaptive.scale_tilt or best_loss <= ORDINARY_LOSS:
+        return _taken(best, best_loss)
+    # step 4: the candidates of both tilt flags, held to the ordinary-driving bound where any meets it
     alone = replace(washout, adaptive=replace(washout.adaptive, scale_tilt=False))
+    span[0], span[1] = span[0] + span[1], 0
     try:
-        smap2, d2 = _derive(geometry, alone, **settings, progress=None if progress is None else
-                            lambda done, total: progress(seen[0] + done, seen[0] + total))
+        safe = safe + _safe_candidates(geometry, alone, progress=counted, **settings)
     except InputError:
-        return smap, d
-    loss2 = ordinary_loss(geometry, alone, smap2, drives)
-    if loss2 < d.ordinary_loss - LOSS_TOLERANCE and (d.token or not d2.token):
-        return replace(smap2, scale_tilt=False), replace(d2, ordinary_loss=loss2, scale_tilt=False)
-    return smap, d
+        pass
+    span[0] += span[1]
+    losses = []
+    for i, c in enumerate(safe):
+        counted(i, len(safe))
+        losses.append(ordinary_loss(geometry, washout if c[2].scale_tilt else alone, c[1], ordinary))
+    counted(len(safe), len(safe))
+    within = [(*c[:2], replace(c[2], ordinary_loss=loss)) for c, loss in zip(safe, losses) if loss <= ORDINARY_LOSS]
+    if within:
+        pick = choose(within)
+        return _taken(pick, pick[2].ordinary_loss)
+    # none meets it: the least loss, if clearly less (a token floor not taken for one above it)
+    i = min((i for i, c in enumerate(safe) if best[2].token or not c[2].token), key=losses.__getitem__)
+    return _taken(safe[i], losses[i]) if losses[i] < best_loss - LOSS_TOLERANCE else _taken(best, best_loss)
 
 
-def _derive(geometry: Geometry, washout: WashoutConfig, *, tilt_reserve: float = TILT_RESERVE,
-            tilt_speed_share: float = 0.25, instant_speed_share: float = 0.9, hold_excursion: float = 0.9,
-            margin: float = MARGIN, filter_floor: float = 0.4, a_stop_mps2: float | None = None,
-            source: str = "map generate", progress=None) -> tuple[ScaleMap, Derivation]:
-    """The map for this geometry and this washout's flags as they are (steps 1–3 of the rule)."""
+def _taken(candidate: tuple, loss: float) -> tuple[ScaleMap, Derivation]:
+    """The map and derivation of a chosen candidate (score, map, Derivation), with its ordinary loss."""
+    _, smap, d = candidate
+    return (replace(smap, battery_max_excursion=d.battery_max_excursion, battery_max_velocity=d.battery_max_speed,
+                    derived_mode=d.mode, scale_tilt=d.scale_tilt), replace(d, ordinary_loss=loss))
+
+
+def _safe_candidates(geometry: Geometry, washout: WashoutConfig, *, tilt_reserve: float = TILT_RESERVE,
+                     tilt_speed_share: float = 0.25, instant_speed_share: float = 0.9, hold_excursion: float = 0.9,
+                     margin: float = MARGIN, filter_floor: float = 0.4, a_stop_mps2: float | None = None,
+                     source: str = "map generate", progress=None) -> list[tuple]:
+    """The candidate maps for this geometry and this washout's flags as they are that keep the
+    battery within the margin (steps 1–3 of the rule), [(fidelity score, map, Derivation)] in
+    search order; InputError if there are none."""
     held, limits0 = path_limits(geometry, washout, tilt_reserve=tilt_reserve, tilt_speed_share=tilt_speed_share,
                                 instant_speed_share=instant_speed_share, source=source)
     manoeuvres = battery(washout)
@@ -375,17 +372,15 @@ def _derive(geometry: Geometry, washout: WashoutConfig, *, tilt_reserve: float =
                     safe.append((score, smap, Derivation(
                         held, limits.tilt_angle_rad, limits.tilt_rate_radps, limits.translation_mps2,
                         limits.rotation_radps, floor, filter_floor, float(trigger), float(vtrig), float(full),
-                        floors[n][1], e, v, worst, floor < TOKEN_FLOOR, score, washout.adaptive.mode)))
+                        floors[n][1], e, v, worst, floor < TOKEN_FLOOR, score, washout.adaptive.mode,
+                        scale_tilt=washout.adaptive.scale_tilt)))
                     scored += 1
                     if scored == 2:
                         break
     if progress is not None:
         progress(done, done)
-    best = choose(safe)
-    if best is not None:
-        d = best[2]
-        return replace(best[1], battery_max_excursion=d.battery_max_excursion,
-                       battery_max_velocity=d.battery_max_speed, derived_mode=d.mode), d
+    if safe:
+        return safe
     e, v, worst = last
     raise InputError(None, source, f"no safe map: even the most cautious map reaches |e| = {e:.2f} or "
                      f"|v|/v_max = {v:.2f} on the worst-case manoeuvre '{worst}' (expected <= {margin:g})"
