@@ -195,8 +195,10 @@ def test_a_map_that_leaves_the_tilt_equals_reference():
     fast, ref, lf, lr = both(alone, m[:, 1:4], m[:, 4:7], adaptive=True, start=(0.9, 0.95))
     assert ref.scale.min() < 0.85
     assert_same(fast, ref, lf, lr)
-    flag = replace(setup, washout=replace(setup.washout, adaptive=replace(setup.washout.adaptive, scale_tilt=False)))
-    by_flag, _, _, _ = both(flag, m[:, 1:4], m[:, 4:7], adaptive=True, start=(0.9, 0.95))
-    scaled, _, _, _ = both(setup, m[:, 1:4], m[:, 4:7], adaptive=True, start=(0.9, 0.95))
-    np.testing.assert_allclose(by_flag["pose"], fast["pose"], rtol=0, atol=1e-12)
-    assert np.abs(scaled["pose"][:, 3:5] - fast["pose"][:, 3:5]).max() > 1e-3   # the tilt differs
+    flag = replace(setup.washout, adaptive=replace(setup.washout.adaptive, scale_tilt=False))
+    by_flag = Engine(setup.geometry, flag, setup.map, adaptive=True, scale=0.9, filter_factor=0.95).step_block(
+        m[:, 1:4], m[:, 4:7])
+    scaled = Engine(setup.geometry, setup.washout, setup.map, adaptive=True, scale=0.9, filter_factor=0.95).step_block(
+        m[:, 1:4], m[:, 4:7])
+    np.testing.assert_array_equal(by_flag.pose, fast["pose"])
+    assert np.abs(scaled.pose[:, 3:5] - fast["pose"][:, 3:5]).max() > 1e-3   # the tilt differs

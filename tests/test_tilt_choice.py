@@ -21,6 +21,7 @@ from mca_cli.config.loaded_setup import load_setup
 from mca_cli.config.scalemap import map_from_mapping, map_to_mapping
 from mca_cli.core import map_derivation as M
 from mca_cli.core.engine import Engine
+from mca_cli.errors import InputError
 from mca_cli.core.manoeuvres import ordinary_drives
 from mca_cli.core.ordinary_loss import LOSS_TOLERANCE, ORDINARY_LOSS, ordinary_driving, ordinary_loss
 from mca_cli.io.resample import resample_drive
@@ -86,6 +87,11 @@ def test_shipped_platform_keeps_the_papers_scaled_tilt(setup):
     assert len(found) == 16 and max(found) <= ORDINARY_LOSS
     ordinary = ordinary_driving(setup.geometry, setup.washout, setup.map)
     assert max(found) == pytest.approx(ordinary_loss(setup.geometry, setup.washout, setup.map, ordinary), abs=2e-3)
+    # a run that stops at the first drive past a bound says so, and no more than the whole run
+    stopped = ordinary_loss(setup.geometry, setup.washout, setup.map, ordinary, stop_above=0.005)
+    assert 0.005 < stopped <= max(found) + 2e-3
+    assert ordinary_loss(setup.geometry, setup.washout, setup.map, ordinary, stop_above=0.02) == pytest.approx(
+        max(found), abs=2e-3)
 
 
 def test_slow_platform_leaves_the_tilt_and_gives_up_less(setup, slow):
@@ -103,12 +109,22 @@ def test_slow_platform_leaves_the_tilt_and_gives_up_less(setup, slow):
     assert "scale_tilt false" in M.rule_of(smap) and d.to_mapping()["scale_tilt"] is False
     from mca_cli.commands.map import generate_summary
 
-    assert f"not scaled by the factor (ordinary driving then gives up {100 * d.ordinary_loss:.1f} %" in \
+    assert f"not scaled by the factor (ordinary driving gives up {100 * d.ordinary_loss:.1f} % of classical's" in \
         generate_summary("m", d.to_mapping(), smap)
-    # the map runs unscaled with the washout's flag on: the flag of the map decides
-    by_map = Engine(geo, setup.washout, smap, adaptive=True).step_block(*drives[2])
-    by_flag = Engine(geo, alone, smap, adaptive=True).step_block(*drives[2])
+
+
+def test_the_maps_flag_decides_whether_the_factor_scales_the_tilt(setup, slow, test_drives):
+    """The slow platform's map on a hard lap, with the washout's flag on: as with the flag off, and
+    not as the same table with the tilt scaled (the factor falls there)."""
+    geo, (smap, _), _ = slow
+    acc, om = test_drives["Monza 1 g"]
+    alone = replace(setup.washout, adaptive=replace(setup.washout.adaptive, scale_tilt=False))
+    by_map = Engine(geo, setup.washout, smap, adaptive=True).step_block(acc, om)
+    by_flag = Engine(geo, alone, smap, adaptive=True).step_block(acc, om)
+    scaled = Engine(geo, setup.washout, replace(smap, scale_tilt=True), adaptive=True).step_block(acc, om)
+    assert by_map.scale.min() < 0.9
     np.testing.assert_array_equal(by_map.pose, by_flag.pose)
+    assert np.abs(by_map.pose[:, 3:5] - scaled.pose[:, 3:5]).max() > 1e-3
 
 
 def test_slow_platform_keeps_ordinary_laps_within_2_percent(setup, slow):
@@ -154,20 +170,56 @@ def _candidates(base_map, base_d, scale_tilt: bool, rows) -> list[tuple]:
     # none within: the least loss, if clearly less, and a token floor not for one above it
     ([(0.760, 0.030, False)], [(0.765, 0.025, False), (0.770, 0.021, True)], "False-0"),
     ([(0.760, 0.030, False)], [(0.765, 0.0295, False)], "True-0"),
+    # a token floor within the bound is not taken for a map above it, nor is a token floor least
+    ([(0.760, 0.030, False)], [(0.700, 0.010, True), (0.765, 0.019, False)], "False-1"),
+    ([(0.760, 0.030, False)], [(0.700, 0.021, True), (0.765, 0.025, False)], "False-1"),
+    # no safe map with the tilt left alone: the scaled ones alone
+    ([(0.760, 0.030, False), (0.770, 0.015, False)], None, "True-1"),
 ])
 def test_the_choice_holds_ordinary_driving_to_its_bound(setup, monkeypatch, scaled_rows, alone_rows, expected):
     """derive_map's rule of step 6 on stand-in candidates and losses (the search and the drives stubbed)."""
     base_d = M.Derivation(0.1, 0.1, 0.1, (1.0, 1.0, 1.0), (1.0, 1.0, 1.0), 0.3, 0.4, 0.7, 0.9, 1.0, 0.5,
                           0.9, 0.9, "", False, 0.0)
     losses = {}
-    for flag, rows in ((True, scaled_rows), (False, alone_rows)):
+    for flag, rows in ((True, scaled_rows), (False, alone_rows or [])):
         for c, row in zip(_candidates(setup.map, base_d, flag, rows), rows):
             losses[c[1].name] = row[1]
-    monkeypatch.setattr(M, "_safe_candidates", lambda geometry, washout, **kw: _candidates(
-        setup.map, base_d, washout.adaptive.scale_tilt, scaled_rows if washout.adaptive.scale_tilt else alone_rows))
+
+    def search(geometry, washout, **kw):
+        if not washout.adaptive.scale_tilt and alone_rows is None:
+            raise InputError(None, "map generate", "no safe map")
+        return _candidates(setup.map, base_d, washout.adaptive.scale_tilt,
+                           scaled_rows if washout.adaptive.scale_tilt else alone_rows)
+
+    monkeypatch.setattr(M, "_safe_candidates", search)
     monkeypatch.setattr(M, "ordinary_driving", lambda *a: None)
-    monkeypatch.setattr(M, "ordinary_loss", lambda geometry, washout, smap, ordinary: (
+    monkeypatch.setattr(M, "ordinary_loss", lambda geometry, washout, smap, ordinary, stop_above=np.inf: (
         losses[smap.name] if washout.adaptive.scale_tilt == smap.name.startswith("True") else float("nan")))
-    smap, d = M.derive_map(setup.geometry, setup.washout)
+    calls = []
+    smap, d = M.derive_map(setup.geometry, setup.washout, progress=lambda done, total: calls.append((done, total)))
     assert smap.name == expected and smap.scale_tilt == expected.startswith("True") == d.scale_tilt
     assert d.ordinary_loss == losses[expected]
+    # the progress ends once, at the end (a bar that reaches its total stops drawing)
+    assert calls[-1][0] == calls[-1][1] and all(done < total for done, total in calls[:-1])
+    assert [done for done, _ in calls] == sorted(done for done, _ in calls)
+
+
+def test_a_washout_that_leaves_the_tilt_is_held_to_the_bound_by_its_own_candidates(setup, monkeypatch):
+    """A washout whose own adaptive.scale_tilt is false: no second search; of its candidates the
+    most faithful within 2 %."""
+    base_d = M.Derivation(0.1, 0.1, 0.1, (1.0, 1.0, 1.0), (1.0, 1.0, 1.0), 0.3, 0.4, 0.7, 0.9, 1.0, 0.5,
+                          0.9, 0.9, "", False, 0.0)
+    rows = [(0.760, 0.030, False), (0.765, 0.025, False), (0.770, 0.012, False)]
+    searched = []
+
+    def search(geometry, washout, **kw):
+        searched.append(washout.adaptive.scale_tilt)
+        return _candidates(setup.map, base_d, False, rows)
+
+    monkeypatch.setattr(M, "_safe_candidates", search)
+    monkeypatch.setattr(M, "ordinary_driving", lambda *a: None)
+    monkeypatch.setattr(M, "ordinary_loss", lambda geometry, washout, smap, ordinary, stop_above=np.inf:
+                        rows[int(smap.name[-1])][1])
+    alone = replace(setup.washout, adaptive=replace(setup.washout.adaptive, scale_tilt=False))
+    smap, d = M.derive_map(setup.geometry, alone)
+    assert searched == [False] and smap.name == "False-2" and d.ordinary_loss == 0.012 and not smap.scale_tilt

@@ -315,8 +315,7 @@ def test_the_tune_report_names_the_maps_tilt_room_and_exit_reach():
     assert "tilt limit 9.608°;" in plain and "exit's reach" not in plain
     alone = tune_markdown(dict(report, map=dict(derived, tilt_angle_at_full_scale_deg=None, tilt_speed_budget=None,
                                                 exit_reach=False, scale_tilt=False, ordinary_loss=0.0181)))
-    assert ("tilt limit 9.608°, not scaled by the factor (ordinary driving then gives up 1.8 % of classical's cue, "
-            "less than with it scaled);") in alone
+    assert "tilt limit 9.608°, not scaled by the factor (ordinary driving gives up 1.8 % of classical's cue);" in alone
 
 
 def test_the_report_says_which_washout_and_how_to_replay_it(setup, drive_files, tmp_path, capsys):

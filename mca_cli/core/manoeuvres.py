@@ -271,7 +271,9 @@ def _vibration(rng: np.random.Generator, n: int, rate: float, peak_mps2: float, 
     """Band-limited noise on three axes with peaks ±peak_mps2 (a car body's and a phone's)."""
     f = np.fft.rfftfreq(n, 1.0 / rate)
     keep = (f > band_hz[0]) & (f < min(band_hz[1], 0.45 * rate))
-    out = np.empty((n, 3))
+    out = np.zeros((n, 3))
+    if not keep.any():   # a rate too low to carry the band
+        return out
     for a in range(3):
         v = np.fft.irfft(np.fft.rfft(rng.standard_normal(n)) * keep, n)
         out[:, a] = peak_mps2 * v / np.abs(v).max()

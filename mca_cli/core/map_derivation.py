@@ -22,12 +22,13 @@ The rule (docs/algorithm.md, "How the map is derived"):
    velocity trigger, with which the adaptive MCA keeps every leg within `margin` of the stroke
    and of max_velocity on every manoeuvre.
 
-4. **Ordinary driving, and the tilt scaled or not** (docs/algorithm.md's step 6). The paper's factor scales the tilt's input
-   too. Where the map so chosen gives up more than `ORDINARY_LOSS` of classical's specific-force
-   RMSE on ordinary driving that classical keeps inside (core/ordinary_loss), the candidates for
-   the factor leaving the tilt alone (its path limits bound it whatever the factor) join the safe
-   ones, and the most faithful of those within ORDINARY_LOSS is taken; if none is, the one that
-   gives up least, where that is less by more than `LOSS_TOLERANCE`.
+4. **Ordinary driving, and the tilt scaled or not** (docs/algorithm.md's step 6). Where the map
+   so chosen gives up more than `ORDINARY_LOSS` of classical's specific-force RMSE on ordinary
+   driving that classical keeps inside (core/ordinary_loss), the candidates for the factor leaving
+   the tilt alone (its path limits bound it whatever the factor) join the safe ones where the
+   washout scales the tilt (the paper's factor does), and the most faithful of them within
+   ORDINARY_LOSS is taken; if none is, the one that gives up least, where that is less by more
+   than `LOSS_TOLERANCE`.
 
 A floor below `TOKEN_FLOOR` names the platform as one that can give only a token cue; no
 safe map exists when the floor falls below `MIN_FLOOR` or no trigger passes the battery.
@@ -56,8 +57,7 @@ RULE = ("derived for the geometry and the washout (docs/algorithm.md): the tilt 
         "the trigger corridor calibrated on worst-case manoeuvres and chosen for fidelity. The factor is 1 "
         "while the predicted excursion e + v^2/(2 a_stop)/(stroke/2) stays below trigger and |v|/v_max below "
         "velocity_trigger, and falls linearly to its floor where either reaches full (resp. 1).")
-TILT_RULE = (" The factor leaves the tilt's input alone (scale_tilt false): the tilt path limits bound it, and "
-             "ordinary driving gives up less of classical's cue so.")
+TILT_RULE = " The factor leaves the tilt's input alone (scale_tilt false): the tilt path limits bound it."
 REACH_RULE = (" With exit_reach, e is the larger of the leg's |e| and the |e| the translation path's stored motion "
               "would take it to if its input vanished, and v is taken toward the limit on that side.")
 TILT_RESERVE = 0.2   # of every leg's half-stroke kept free of the held tilt
@@ -100,7 +100,8 @@ class Derivation:
     token: bool                   # the floor is below TOKEN_FLOOR
     fidelity_score: float         # mean normalised specific-force RMSE on fidelity_drives (lower is better)
     mode: str = "restore"         # the high-level unit's mode the battery ran in (what the map covers)
-    ordinary_loss: float = 0.0    # the largest share of classical's SF RMSE given up on ordinary_drives it keeps inside
+    ordinary_loss: float | None = None  # the largest share of classical's SF RMSE given up on the ordinary
+    #                                     drives it keeps inside (None: classical keeps none inside)
     scale_tilt: bool = True       # the factor scales the tilt's input (False: the tilt path limits alone bound it)
 
     def to_mapping(self) -> dict:
@@ -118,7 +119,8 @@ class Derivation:
                 "battery_max_velocity_ratio": round(self.battery_max_speed, 4),
                 "battery_worst_manoeuvre": self.battery_worst, "token_cue": self.token,
                 "fidelity_score": round(self.fidelity_score, 5), "mode": self.mode,
-                "ordinary_loss": round(self.ordinary_loss, 4), "scale_tilt": self.scale_tilt}
+                "ordinary_loss": None if self.ordinary_loss is None else round(self.ordinary_loss, 4),
+                "scale_tilt": self.scale_tilt}
 
 
 def _largest(ok, lo: float, hi: float, tol: float = 1e-4) -> float:
@@ -271,44 +273,63 @@ def derive_map(geometry: Geometry, washout: WashoutConfig, *, progress=None, **s
     """The map for this geometry and washout, and how it was derived (see the module's rule; the
     settings are _safe_candidates'). progress(done, total): after each setting of the path
     narrowing, full and velocity trigger (total: those of the first 4 narrowings, grown when a
-    narrower one is needed), then, where step 4 runs, those of the tilt left alone and each
-    candidate's ordinary drives."""
+    narrower one is needed), then, where step 6 runs, those of the tilt left alone and one for
+    each candidate run on the ordinary drives; done reaches total once, as it returns."""
     span = [0, 0]   # the phases done before this one, and this one's total so far
 
-    def counted(done, total):
+    def counted(done, total):   # one more always to come, so that a phase's end is not the end
         span[1] = total
         if progress is not None:
-            progress(span[0] + done, span[0] + total)
+            progress(span[0] + done, span[0] + total + 1)
 
-    safe = _safe_candidates(geometry, washout, progress=counted, **settings)
+    def finish(found):
+        if progress is not None:
+            progress(span[0] + span[1] + 1, span[0] + span[1] + 1)
+        return found
+
+    floors = {}   # the scale floors do not depend on the tilt flag: one bisection per narrowing
+    safe = _safe_candidates(geometry, washout, progress=counted, floors=floors, **settings)
     best = choose(safe)
     ordinary = ordinary_driving(geometry, washout, best[1])
     best_loss = ordinary_loss(geometry, washout, best[1], ordinary)
-    if not washout.adaptive.scale_tilt or best_loss <= ORDINARY_LOSS:
-        return _taken(best, best_loss)
-    # step 4: the candidates of both tilt flags, held to the ordinary-driving bound where any meets it
+    # in restore mode only, as the exit's reach: a release-derived map of slow actuators that step 6
+    # took passed the battery but left max_velocity on race laps (docs/algorithm.md, step 6)
+    if best_loss is None or best_loss <= ORDINARY_LOSS or washout.adaptive.mode != "restore":
+        return finish(_taken(best, best_loss))
+    # step 6 (docs/algorithm.md): the safe candidates, with those of the tilt left alone where the
+    # washout scales it, held to the ordinary-driving bound where any meets it
     alone = replace(washout, adaptive=replace(washout.adaptive, scale_tilt=False))
+    if washout.adaptive.scale_tilt:
+        span[0], span[1] = span[0] + span[1], 0
+        try:
+            safe = safe + _safe_candidates(geometry, alone, progress=counted, floors=floors, **settings)
+        except InputError:
+            pass
     span[0], span[1] = span[0] + span[1], 0
-    try:
-        safe = safe + _safe_candidates(geometry, alone, progress=counted, **settings)
-    except InputError:
-        pass
-    span[0] += span[1]
-    losses = []
-    for i, c in enumerate(safe):
+    allowed = [i for i, c in enumerate(safe) if best[2].token or not c[2].token]   # no token floor for one above it
+
+    def loss_of(i, stop_above=float("inf")):
         counted(i, len(safe))
-        losses.append(ordinary_loss(geometry, washout if c[2].scale_tilt else alone, c[1], ordinary))
+        c = safe[i]
+        return best_loss if c is best else ordinary_loss(geometry, washout if c[2].scale_tilt else alone, c[1],
+                                                         ordinary, stop_above)
+
+    # a candidate's run stops at the first drive past the bound: it is not within, whatever the rest
+    losses = {i: loss_of(i, ORDINARY_LOSS) for i in allowed}
+    within = [(*safe[i][:2], replace(safe[i][2], ordinary_loss=losses[i])) for i in allowed
+              if losses[i] <= ORDINARY_LOSS]
     counted(len(safe), len(safe))
-    within = [(*c[:2], replace(c[2], ordinary_loss=loss)) for c, loss in zip(safe, losses) if loss <= ORDINARY_LOSS]
     if within:
         pick = choose(within)
-        return _taken(pick, pick[2].ordinary_loss)
-    # none meets it: the least loss, if clearly less (a token floor not taken for one above it)
-    i = min((i for i, c in enumerate(safe) if best[2].token or not c[2].token), key=losses.__getitem__)
-    return _taken(safe[i], losses[i]) if losses[i] < best_loss - LOSS_TOLERANCE else _taken(best, best_loss)
+        return finish(_taken(pick, pick[2].ordinary_loss))
+    # none meets it: the least loss (each run over every drive now), if clearly less
+    span[0], span[1] = span[0] + len(safe), 0
+    losses = {i: loss_of(i) for i in allowed}
+    i = min(allowed, key=losses.__getitem__)
+    return finish(_taken(safe[i], losses[i]) if losses[i] < best_loss - LOSS_TOLERANCE else _taken(best, best_loss))
 
 
-def _taken(candidate: tuple, loss: float) -> tuple[ScaleMap, Derivation]:
+def _taken(candidate: tuple, loss: float | None) -> tuple[ScaleMap, Derivation]:
     """The map and derivation of a chosen candidate (score, map, Derivation), with its ordinary loss."""
     _, smap, d = candidate
     return (replace(smap, battery_max_excursion=d.battery_max_excursion, battery_max_velocity=d.battery_max_speed,
@@ -318,14 +339,15 @@ def _taken(candidate: tuple, loss: float) -> tuple[ScaleMap, Derivation]:
 def _safe_candidates(geometry: Geometry, washout: WashoutConfig, *, tilt_reserve: float = TILT_RESERVE,
                      tilt_speed_share: float = 0.25, instant_speed_share: float = 0.9, hold_excursion: float = 0.9,
                      margin: float = MARGIN, filter_floor: float = 0.4, a_stop_mps2: float | None = None,
-                     source: str = "map generate", progress=None) -> list[tuple]:
+                     source: str = "map generate", progress=None, floors: dict | None = None) -> list[tuple]:
     """The candidate maps for this geometry and this washout's flags as they are that keep the
     battery within the margin (steps 1–3 of the rule), [(fidelity score, map, Derivation)] in
-    search order; InputError if there are none."""
+    search order; InputError if there are none. floors: {narrowings: (floor, its box's |e|)},
+    filled as found (shared by searches that differ in the tilt flag alone)."""
     held, limits0 = path_limits(geometry, washout, tilt_reserve=tilt_reserve, tilt_speed_share=tilt_speed_share,
                                 instant_speed_share=instant_speed_share, source=source)
     manoeuvres = battery(washout)
-    floors = {}
+    floors = {} if floors is None else floors
     # the exit's reach in restore mode only: with it, maps derived in release and latch mode let the slow
     # actuators' race laps leave max_velocity (docs/algorithm.md, "The exit's reach")
     exits = washout.adaptive.mode == "restore"

@@ -6,7 +6,7 @@ max_velocity. The map's derivation holds its candidates to ORDINARY_LOSS where i
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -17,7 +17,7 @@ from mca_cli.conventions import G
 from mca_cli.core.manoeuvres import ordinary_drives
 
 # The most the adaptive MCA may give up of classical's specific-force RMSE on a drive classical
-# keeps inside (2 %), and a difference of loss that is no reason to leave the paper's scaled tilt.
+# keeps inside (2 %), and a difference of loss that is no reason to leave the most faithful map.
 ORDINARY_LOSS = 0.02
 LOSS_TOLERANCE = 0.002
 
@@ -26,10 +26,13 @@ LOSS_TOLERANCE = 0.002
 class OrdinaryDriving:
     """The drives, and classical's specific-force RMSE on each (None where classical leaves a
     limit: the drive is not ordinary for this platform). Classical runs no map and no factor, so
-    one set serves every candidate map of a washout and either tilt flag."""
+    one set serves every candidate map of a washout and either tilt flag. `order`: the drives'
+    indices in the order they are run, the last one to pass a bound first (the next candidate
+    mostly passes it on the same drive)."""
 
     drives: list
     classical_rmse: list
+    order: list = field(default_factory=list)
 
 
 def _sf_rmse(block, acc: np.ndarray) -> float:
@@ -49,18 +52,25 @@ def ordinary_driving(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap)
         b = Engine(geometry, washout, smap, adaptive=False).step_block(acc, om)
         inside = np.abs(b.lengths_m - mid).max() <= half and np.abs(b.velocities_mps).max() <= vmax
         rmse.append(_sf_rmse(b, acc) if inside else None)
-    return OrdinaryDriving(drives, rmse)
+    return OrdinaryDriving(drives, rmse, [i for i, r in enumerate(rmse) if r is not None])
 
 
-def ordinary_loss(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, ordinary: OrdinaryDriving) -> float:
+def ordinary_loss(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, ordinary: OrdinaryDriving,
+                  stop_above: float = float("inf")) -> float | None:
     """The largest share of classical's RMSE that the adaptive MCA with this map gives up on the
-    ordinary drives classical keeps inside (0 if there are none; negative where it gains)."""
+    ordinary drives classical keeps inside (negative where it gains; None if there are none).
+    Once one passes stop_above, that one's share is returned (the largest is at least that)."""
     from mca_cli.core.engine import Engine, initial_state
 
     engine = Engine(geometry, washout, smap, adaptive=True)
-    losses = []
-    for (_, acc, om), classical in zip(ordinary.drives, ordinary.classical_rmse):
-        if classical is not None:
-            engine.state = initial_state()
-            losses.append(_sf_rmse(engine.step_block(acc, om), acc) / classical - 1.0)
-    return max(losses, default=0.0)
+    worst = None
+    for i in list(ordinary.order):
+        _, acc, om = ordinary.drives[i]
+        engine.state = initial_state()
+        loss = _sf_rmse(engine.step_block(acc, om), acc) / ordinary.classical_rmse[i] - 1.0
+        worst = loss if worst is None else max(worst, loss)
+        if loss > stop_above:
+            ordinary.order.remove(i)
+            ordinary.order.insert(0, i)
+            break
+    return worst

@@ -77,8 +77,9 @@ def tune_markdown(report: dict) -> str:
         if m.get("tilt_speed_budget") is not None:
             tilt += f", its rate beyond the limit within |v|/v_max {m['tilt_speed_budget']:.3f}"
         if m.get("scale_tilt") is False:
-            tilt += (f", not scaled by the factor (ordinary driving then gives up {100 * m['ordinary_loss']:.1f} % "
-                     "of classical's cue, less than with it scaled)")
+            loss = m.get("ordinary_loss")
+            tilt += ", not scaled by the factor" + ("" if loss is None else
+                                                     f" (ordinary driving gives up {100 * loss:.1f} % of classical's cue)")
         reach = "; each leg looked up with its exit's reach" if m.get("exit_reach") else ""
         lines += ["## The map derived for the tuned washout", "",
                   f"Scale floor {m['scale_floor']}, trigger {m['trigger']} (full {m['full']}), velocity trigger "
