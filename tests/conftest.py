@@ -4,6 +4,8 @@ benchmarks/ and the lap model in sample_drives/ (the reference loop is tests/ref
 import sys
 from pathlib import Path
 
+import pytest
+
 _ROOT = Path(__file__).resolve().parents[1]
 for folder in ("benchmarks", "sample_drives"):
     if str(_ROOT / folder) not in sys.path:
@@ -47,3 +49,12 @@ LONGEST_FIRST = ("test_dask.py", "test_map_derivation.py", "test_map_derivation_
 def pytest_collection_modifyitems(config, items):
     rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
     items.sort(key=lambda item: rank.get(item.path.name, len(rank)))   # stable: a file's own order kept
+
+
+@pytest.fixture(scope="session")
+def test_drives():
+    """Drives other than the map derivation's battery, for checking a derived map's limits
+    (hexapods.unseen_drives), built once per test worker."""
+    from hexapods import unseen_drives
+
+    return unseen_drives(_ROOT)

@@ -15,8 +15,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from hexapods import (chained_drive, hexapod_mapping, leg_lengths_independent, outside, random_hexapod, severe_drives,
-                      unseen_drives)
+from hexapods import (chained_drive, hexapod_mapping, leg_lengths_independent, outside, random_hexapod, severe_drives)
 from road_drives import judge, road_drives
 from mca_cli.cli import main
 from mca_cli.commands.pipeline import run
@@ -87,11 +86,6 @@ def test_map_file_round_trip_keeps_path_limits_and_provenance(setup, tmp_path):
 
 
 DRIVE_SEEDS = [11, 12, 13]
-
-
-@pytest.fixture(scope="module")
-def test_drives():
-    return unseen_drives(ROOT)
 
 
 @pytest.fixture(scope="module")

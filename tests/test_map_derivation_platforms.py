@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hexapods import hexapod_mapping, outside, random_hexapod, unseen_drives
+from hexapods import hexapod_mapping, outside, random_hexapod
 from mca_cli.config.loaded_setup import load_setup
 from mca_cli.core.engine import Engine
 from mca_cli.core.map_derivation import derive_map
@@ -28,11 +28,6 @@ ROOT = Path(__file__).resolve().parents[1]
 @pytest.fixture(scope="module")
 def setup():
     return load_setup()
-
-
-@pytest.fixture(scope="module")
-def test_drives():
-    return unseen_drives(ROOT)
 
 
 def test_slow_actuators_keep_their_velocity_on_real_drives(setup):

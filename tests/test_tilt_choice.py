@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hexapods import leg_lengths_independent, outside, random_hexapod, unseen_drives
+from hexapods import leg_lengths_independent, outside, random_hexapod
 from road_drives import ROAD_CAR, sf_rmse
 from mca_cli.config.loaded_setup import load_setup
 from mca_cli.config.scalemap import map_from_mapping, map_to_mapping
@@ -34,11 +34,6 @@ SLOW = 20   # a 0.35 m-stroke hexapod of the family on slow actuators: its corri
 @pytest.fixture(scope="module")
 def setup():
     return load_setup()
-
-
-@pytest.fixture(scope="module")
-def test_drives():
-    return unseen_drives(ROOT)
 
 
 @pytest.fixture(scope="module")
