@@ -43,13 +43,15 @@ def _sf_rmse(block, acc: np.ndarray) -> float:
 def ordinary_driving(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap) -> OrdinaryDriving:
     """The ordinary drives at the washout's rate with classical's run of each (`smap` only
     completes the engine: classical does not read it)."""
-    from mca_cli.core.engine import Engine
+    from mca_cli.core.engine import Engine, initial_state
 
     drives = ordinary_drives(washout)
     half, mid, vmax = 0.5 * geometry.stroke_m, geometry.mid_length_m, geometry.max_velocity_mps
+    engine = Engine(geometry, washout, smap, adaptive=False)
     rmse = []
     for _, acc, om in drives:
-        b = Engine(geometry, washout, smap, adaptive=False).step_block(acc, om)
+        engine.state = initial_state()
+        b = engine.step_block(acc, om)
         inside = np.abs(b.lengths_m - mid).max() <= half and np.abs(b.velocities_mps).max() <= vmax
         rmse.append(_sf_rmse(b, acc) if inside else None)
     return OrdinaryDriving(drives, rmse, [i for i, r in enumerate(rmse) if r is not None])
