@@ -165,6 +165,8 @@ def _candidates(base_map, base_d, scale_tilt: bool, rows) -> list[tuple]:
     # none within: the least loss, if clearly less, and a token floor not for one above it
     ([(0.760, 0.030, False)], [(0.765, 0.025, False), (0.770, 0.021, True)], "False-0"),
     ([(0.760, 0.030, False)], [(0.765, 0.0295, False)], "True-0"),
+    ([(0.760, 0.030, False)], [(0.765, 0.027, False), (0.766, 0.022, False), (0.767, 0.022, False),
+                               (0.768, 0.024, False)], "False-1"),   # the least, the first of equals
     # a token floor within the bound is not taken for a map above it, nor is a token floor least
     ([(0.760, 0.030, False)], [(0.700, 0.010, True), (0.765, 0.019, False)], "False-1"),
     ([(0.760, 0.030, False)], [(0.700, 0.021, True), (0.765, 0.025, False)], "False-1"),
@@ -188,8 +190,15 @@ def test_the_choice_holds_ordinary_driving_to_its_bound(setup, monkeypatch, scal
 
     monkeypatch.setattr(M, "_safe_candidates", search)
     monkeypatch.setattr(M, "ordinary_driving", lambda *a: None)
-    monkeypatch.setattr(M, "ordinary_loss", lambda geometry, washout, smap, ordinary, stop_above=np.inf: (
-        losses[smap.name] if washout.adaptive.scale_tilt == smap.name.startswith("True") else float("nan")))
+
+    def loss(geometry, washout, smap, ordinary, stop_above=np.inf):
+        """The stand-in loss; a run that passes stop_above stops there, with a share above it (as
+        the drives' runs do: the largest so far)."""
+        if washout.adaptive.scale_tilt != smap.name.startswith("True"):
+            return float("nan")
+        return min(losses[smap.name], stop_above + 1e-4)
+
+    monkeypatch.setattr(M, "ordinary_loss", loss)
     calls = []
     smap, d = M.derive_map(setup.geometry, setup.washout, progress=lambda done, total: calls.append((done, total)))
     assert smap.name == expected and smap.scale_tilt == expected.startswith("True") == d.scale_tilt

@@ -322,11 +322,16 @@ def derive_map(geometry: Geometry, washout: WashoutConfig, *, progress=None, **s
     if within:
         pick = choose(within)
         return finish(_taken(pick, pick[2].ordinary_loss))
-    # none meets it: the least loss (each run over every drive now), if clearly less
+    # none meets it: the least loss, if clearly less. The loss is a largest over drives, so a run
+    # stops once a drive passes the least found so far (or what the least must beat): that one
+    # cannot be the least, and the candidate kept is the one a full run of every candidate keeps
     span[0], span[1] = span[0] + len(safe), 0
-    losses = {i: loss_of(i) for i in allowed}
-    i = min(allowed, key=losses.__getitem__)
-    return finish(_taken(safe[i], losses[i]) if losses[i] < best_loss - LOSS_TOLERANCE else _taken(best, best_loss))
+    pick, least = None, best_loss - LOSS_TOLERANCE
+    for i in allowed:
+        loss = loss_of(i, least)
+        if loss < least:
+            pick, least = i, loss
+    return finish(_taken(safe[pick], least) if pick is not None else _taken(best, best_loss))
 
 
 def _taken(candidate: tuple, loss: float | None) -> tuple[ScaleMap, Derivation]:
