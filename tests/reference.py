@@ -267,12 +267,10 @@ def exit_reach(system, x_t, legs, lengths, geometry, w_radps) -> np.ndarray:
     states instead); the legs' lengths with the MRP so moved and the attitude as it is."""
     a = system[0]
     c = w_radps / math.sqrt(-a[2, 1])   # the filter factor: the cut-off in use is w/c
-    reach = normalised_excursion(lengths, geometry)
-    for flow in _exit_flows(a, c, w_radps):
-        dp = (flow @ x_t.T).T[:, 1] - x_t[:, 1]
-        e = normalised_excursion(np.linalg.norm(legs + dp, axis=1), geometry)
-        reach = np.where(np.abs(e) > np.abs(reach), e, reach)
-    return reach
+    moved = np.einsum("kij,aj->kai", _exit_flows(a, c, w_radps), x_t)[:, :, 1] - x_t[:, 1]   # (time, axis)
+    e = np.concatenate([normalised_excursion(lengths, geometry)[None, :],
+                        normalised_excursion(np.linalg.norm(legs[None, :, :] + moved[:, None, :], axis=2), geometry)])
+    return e[np.argmax(np.abs(e), axis=0), np.arange(e.shape[1])]   # the first of the largest, now first
 
 
 def replay(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, accel_mps2, omega_radps, *,
