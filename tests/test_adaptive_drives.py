@@ -98,22 +98,6 @@ def test_runin_then_classical_replay_with_latched_factors_inside_limits(setup, d
         assert np.all(res.block.scale == scale)
 
 
-def test_smaller_generated_hexapod_keeps_limits(tmp_path, setup, drives):
-    """A smaller hexapod with the map derived for it: adaptive keeps every limit on every drive."""
-    geo_file = tmp_path / "small.yaml"
-    geo_file.write_text(
-        "name: small-hexapod\n"
-        "base_joints: {radius: 0.7, angles_deg: [345, 15, 105, 135, 225, 255], z: 0.0}\n"
-        "platform_joints: {radius: 0.45, angles_deg: [305, 55, 65, 175, 185, 295], z: 0.0}\n"
-        "neutral_height: 0.62\n"
-        "actuator: {min_length: 0.62, max_length: 0.86, max_velocity: 0.35, max_acceleration: 4.0}\n")
-    geo = load_geometry(geo_file)
-    small = replace(setup, geometry=geo, map=derive_map(geo, setup.washout)[0])
-    for name, d in drives.items():
-        res = run(small, d, adaptive=True)
-        assert outside_limits(res, geo) == (0, 0), name
-
-
 def test_shipped_map_is_what_generate_writes(setup):
     """maps/default.yaml is what the derivation gives for the default geometry and washout."""
     smap, derivation = derive_map(load_geometry(defaults.geometry_path()), setup.washout)

@@ -121,6 +121,21 @@ def test_derived_map_keeps_every_limit_on_random_hexapods(setup, test_drives, fa
     assert classical_out > 0, "the drives must be hard enough that classical leaves a limit"
 
 
+def test_the_sample_logs_keep_every_limit_on_random_hexapods(setup, family):
+    """The recorded and lap logs of sample_drives/ (a kart, a road car on a track and on a
+    highway, race laps) on each hexapod of the family with its map (seed 11's has 0.22 m of
+    stroke): no sample leaves a limit; classical leaves one on some."""
+    classical_out = 0
+    for path in sorted((ROOT / "sample_drives").glob("*.csv")):
+        d = resample_drive(read_drive(path), setup.washout.rate_hz)
+        for seed, (geo, smap, _) in family.items():
+            block = Engine(geo, setup.washout, smap, adaptive=True).step_block(d.accel_mps2, d.omega_radps)
+            assert outside(geo, block, setup.washout.rate_hz) == (0, 0), (seed, path.name)
+            classical = Engine(geo, setup.washout, smap, adaptive=False).step_block(d.accel_mps2, d.omega_radps)
+            classical_out += sum(outside(geo, classical, setup.washout.rate_hz))
+    assert classical_out > 0
+
+
 def test_the_factor_given_back_keeps_the_battery_within_96_percent(setup, family):
     """The battery's manoeuvres (alone, not the derivation's 0.5 s chains) chained into one drive
     with 6 s of calm after each: the factor is given back in the calm, by restore (the default)
