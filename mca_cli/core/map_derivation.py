@@ -324,10 +324,15 @@ def derive_map(geometry: Geometry, washout: WashoutConfig, *, progress=None, **s
         return finish(_taken(pick, pick[2].ordinary_loss))
     # none meets it: the least loss, if clearly less. The loss is a largest over drives, so a run
     # stops once a drive passes the least found so far (or what the least must beat): that one
-    # cannot be the least, and the candidate kept is the one a full run of every candidate keeps
+    # cannot be the least, and the candidate kept is the one a full run of every candidate keeps.
+    # A share the first pass stopped at is a lower bound of the candidate's loss: at or above the
+    # least found, the candidate need not run again.
     span[0], span[1] = span[0] + len(safe), 0
     pick, least = None, best_loss - LOSS_TOLERANCE
     for i in allowed:
+        if losses[i] >= least:
+            counted(i, len(safe))
+            continue
         loss = loss_of(i, least)
         if loss < least:
             pick, least = i, loss
