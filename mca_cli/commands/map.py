@@ -8,6 +8,7 @@ from pathlib import Path
 
 from mca_cli.commands.common import Outcome, Progress
 from mca_cli.commands.options import FigureStyle, SetupOptions, check_plot_format
+from mca_cli.render.tune_report import tilt_left_alone
 
 
 def generate(out: str | Path, *, setup: SetupOptions = SetupOptions(), a_stop: float | None = None,
@@ -65,15 +66,11 @@ def generate_summary(name: str, d: dict, smap=None) -> str:
                  f"within |v|/v_max {smap.tilt_speed_budget:.3f}")
     reach = "; each leg's |e| or its exit's reach" if smap is not None and smap.exit_reach else ""
     if smap is not None and not smap.scale_tilt:
-        tilt += ", not scaled by the factor" + _loss_note(d.get("ordinary_loss"))
+        tilt += tilt_left_alone(d.get("ordinary_loss"))
     return (f"map '{name}': {tilt}, scale floor {d['scale_floor']:.3f}, "
             f"trigger |e| {d['trigger']:.3f} (full {d['full']:.3f}{reach}), velocity trigger |v|/v_max "
             f"{d['velocity_trigger']:.3f}; worst case on the battery |e| {d['battery_max_excursion']:.3f}, "
             f"|v|/v_max {d['battery_max_velocity_ratio']:.3f}")
-
-
-def _loss_note(loss) -> str:
-    return "" if loss is None else f" (ordinary driving gives up {100 * loss:.1f} % of classical's cue)"
 
 
 def show(map_file: str | Path | None = None, out: str | Path = "map.png", *,

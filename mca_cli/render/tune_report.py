@@ -11,6 +11,13 @@ from mca_cli.render.tables import MISSING, cell, table
 CONFIG_LABELS = {"before": "input washout", "uniform": "uniform worst case", "after": "tuned"}
 
 
+def tilt_left_alone(ordinary_loss: float | None) -> str:
+    """The words for a map whose factor leaves the tilt alone (step 6 of the map's derivation,
+    docs/algorithm.md), with what ordinary driving gives up where it was measured."""
+    return ", not scaled by the factor" + ("" if ordinary_loss is None else
+                                           f" (ordinary driving gives up {100 * ordinary_loss:.1f} % of classical's cue)")
+
+
 def _value(x) -> str:
     return cell(x, significant=4) if x is not None else MISSING
 
@@ -77,9 +84,7 @@ def tune_markdown(report: dict) -> str:
         if m.get("tilt_speed_budget") is not None:
             tilt += f", its rate beyond the limit within |v|/v_max {m['tilt_speed_budget']:.3f}"
         if m.get("scale_tilt") is False:
-            loss = m.get("ordinary_loss")
-            tilt += ", not scaled by the factor" + ("" if loss is None else
-                                                     f" (ordinary driving gives up {100 * loss:.1f} % of classical's cue)")
+            tilt += tilt_left_alone(m.get("ordinary_loss"))
         reach = "; each leg looked up with its exit's reach" if m.get("exit_reach") else ""
         lines += ["## The map derived for the tuned washout", "",
                   f"Scale floor {m['scale_floor']}, trigger {m['trigger']} (full {m['full']}), velocity trigger "
