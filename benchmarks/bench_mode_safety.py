@@ -3,7 +3,7 @@ map derived for the platform in that mode, on severe drives and random chains of
 (docs/algorithm.md, "Measured: the three modes").
 
     python benchmarks/bench_mode_safety.py [--modes restore release] [--seeds 1 2 3 …] [--chains 8]
-           [--tracks FOLDER]
+           [--tracks FOLDER] [--maps-in MODE]
 
 Platforms: the shipped one (its own map where it was derived in the mode), the same on 0.12 m/s
 actuators, three fixed shapes (a wide platform, a 0.12 m-stroke compact rig, a 37° wide-spread
@@ -13,7 +13,8 @@ severe synthetic drives (tests/hexapods.severe_drives), QSS laps of 1.0–1.75 g
 of FOLDER, two minutes at 2 g, two Monza laps in a row at 1.3 g, the battery with 6 s of calm
 after each manoeuvre, and `--chains` random chains of battery and severe pieces (cut, mirrored,
 reordered: tests/hexapods.chained_drive, seed 2). Per platform and mode: the largest |e| and
-|v|/v_max by the tests' independent IK; at the end, how many runs left a limit.
+|v|/v_max by the tests' independent IK; at the end, how many runs left a limit. `--maps-in MODE`
+runs every mode with the maps derived in MODE (restore: whether its maps cover the later modes).
 """
 
 from __future__ import annotations
@@ -83,6 +84,8 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4, 5, 6, 7, 8, 11, 12, 13, 20, 30, 31, 32, 40, 41])
     ap.add_argument("--chains", type=int, default=8)
     ap.add_argument("--tracks", type=Path, default=ROOT / "sample_drives" / "racelines")
+    ap.add_argument("--maps-in", choices=["restore", "release", "latch"], default=None,
+                    help="derive every map in this mode, whatever mode runs (default: the mode that runs)")
     args = ap.parse_args()
     setup = load_setup()
     runs = drives(setup.washout, args.tracks, args.chains)
@@ -91,11 +94,12 @@ def main() -> None:
         washout = replace(setup.washout, adaptive=replace(setup.washout.adaptive, mode=mode))
         over = total = 0
         t0 = time.perf_counter()
+        derive_in = replace(setup.washout, adaptive=replace(setup.washout.adaptive, mode=args.maps_in or mode))
         for name, geo in plats:
-            if name == "shipped" and setup.map.derived_mode == mode:
+            if name == "shipped" and setup.map.derived_mode == derive_in.adaptive.mode:
                 smap, corridor = setup.map, "shipped map"
             else:
-                smap, d = derive_map(geo, washout)
+                smap, d = derive_map(geo, derive_in)
                 corridor = f"trigger {d.trigger:g}, velocity trigger {d.velocity_trigger:g}, floor {d.scale_floor:.3f}"
             worst_e = worst_v = 0.0
             for drive, (acc, om) in runs.items():

@@ -260,6 +260,8 @@ def test_a_map_covers_its_own_mode_and_those_that_give_back_later(setup, family,
     assert main(["map", "generate", "--mode", "release", "--out", str(generated), "-q"]) == 0
     monkeypatch.undo()
     assert ran_in == ["release"]
+    err = capsys.readouterr().err   # one line: the restore map, the default, is the one measured safe in every mode
+    assert err.count("\n") == 1 and err.startswith("mca: warning: a map derived in release mode has left")
     smap = load_map(generated)
     assert smap.derived_mode == "release" and "mode: release" in generated.read_text()
     capsys.readouterr()

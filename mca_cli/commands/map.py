@@ -48,6 +48,18 @@ def generate(out: str | Path, *, setup: SetupOptions = SetupOptions(), a_stop: f
     if derivation is None:
         return Outcome(smap, f"map '{smap.name}' ({smap.excursion.size}x{smap.velocity.size}), corridor |e| = "
                              f"{trigger_excursion(smap):.3f} at rest -> {out}")
+    if smap.derived_mode != "restore":
+        import warnings
+
+        from mca_cli.errors import MCAWarning
+
+        # measured (docs/algorithm.md, "Measured: the three modes"): the safety benchmark's maps
+        # derived in release or latch mode left a limit on 1-3 of its 462 runs; the restore maps,
+        # run in all three modes, on none
+        warnings.warn(MCAWarning(
+            f"a map derived in {smap.derived_mode} mode has left the stroke or max_velocity on hard drives of the "
+            "safety benchmark where the map derived in restore mode (the default) kept every limit, in restore, "
+            "release and latch mode alike (docs/algorithm.md)"), stacklevel=2)
     d = derivation.to_mapping()
     return Outcome(smap, generate_summary(smap.name, d, smap) + f" -> {out}")
 
