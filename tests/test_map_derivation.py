@@ -262,6 +262,7 @@ def test_a_map_covers_its_own_mode_and_those_that_give_back_later(setup, family,
     assert ran_in == ["release"]
     err = capsys.readouterr().err   # one line: the restore map, the default, is the one measured safe in every mode
     assert err.count("\n") == 1 and err.startswith("mca: warning: a map derived in release mode has left")
+    assert "derive it with --mode restore" in err
     smap = load_map(generated)
     assert smap.derived_mode == "release" and "mode: release" in generated.read_text()
     capsys.readouterr()
@@ -379,3 +380,14 @@ def test_a_jolt_does_not_latch_the_factor(setup):
     om[k:k + 5, 0] += 2.0
     res = run(setup, Drive(t, acc, om, "jolt"), adaptive=True, start=(1.0, 1.0))
     assert res.latched[0] == 1.0
+
+
+def test_a_map_that_gives_up_more_than_the_bound_is_named_so(setup):
+    """map generate's warning for a derived map whose ordinary driving gives up more than 2 %
+    (no safe candidate gave up less), and none within the bound or for a map without the measure."""
+    from mca_cli.commands.map import derivation_warnings
+
+    assert derivation_warnings(setup.map, {"ordinary_loss": 0.0107}) == []
+    assert derivation_warnings(setup.map, {"ordinary_loss": None}) == []
+    (line,) = derivation_warnings(setup.map, {"ordinary_loss": 0.0541})
+    assert line.startswith("on ordinary driving this map gives up 5.4 % of classical's") and "at most 2 %" in line

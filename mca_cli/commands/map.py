@@ -48,20 +48,35 @@ def generate(out: str | Path, *, setup: SetupOptions = SetupOptions(), a_stop: f
     if derivation is None:
         return Outcome(smap, f"map '{smap.name}' ({smap.excursion.size}x{smap.velocity.size}), corridor |e| = "
                              f"{trigger_excursion(smap):.3f} at rest -> {out}")
+    import warnings
+
+    from mca_cli.errors import MCAWarning
+
+    d = derivation.to_mapping()
+    for line in derivation_warnings(smap, d):
+        warnings.warn(MCAWarning(line), stacklevel=2)
+    return Outcome(smap, generate_summary(smap.name, d, smap) + f" -> {out}")
+
+
+def derivation_warnings(smap, d: dict) -> list[str]:
+    """What a derived map's user should know though it was written: a map derived in release or
+    latch mode, which the safety benchmark found less safe than restore's; a map that gives up more
+    than the ordinary-driving bound, where no safe one gives up less (docs/algorithm.md)."""
+    from mca_cli.core.ordinary_loss import ORDINARY_LOSS
+
     if smap.derived_mode != "restore":
-        import warnings
-
-        from mca_cli.errors import MCAWarning
-
         # measured (docs/algorithm.md, "Measured: the three modes"): the safety benchmark's maps
         # derived in release or latch mode left a limit on 1-3 of its 462 runs; the restore maps,
         # run in all three modes, on none
-        warnings.warn(MCAWarning(
-            f"a map derived in {smap.derived_mode} mode has left the stroke or max_velocity on hard drives of the "
-            "safety benchmark where the map derived in restore mode (the default) kept every limit, in restore, "
-            "release and latch mode alike (docs/algorithm.md)"), stacklevel=2)
-    d = derivation.to_mapping()
-    return Outcome(smap, generate_summary(smap.name, d, smap) + f" -> {out}")
+        return [f"a map derived in {smap.derived_mode} mode has left the stroke or max_velocity on hard drives of "
+                "the safety benchmark where the map derived in restore mode kept every limit, in restore, release "
+                "and latch mode alike; derive it with --mode restore (docs/algorithm.md)"]
+    loss = d.get("ordinary_loss")
+    if loss is not None and loss > ORDINARY_LOSS:
+        return [f"on ordinary driving this map gives up {100 * loss:.1f} % of classical's specific-force cue: no "
+                f"safe map for this platform and washout gives up at most {100 * ORDINARY_LOSS:g} % "
+                "(docs/algorithm.md, the map derivation's step 6)"]
+    return []
 
 
 def generate_summary(name: str, d: dict, smap=None) -> str:

@@ -62,4 +62,5 @@ def write_generated_map(geometry: Geometry, geometry_path: Path, washout: Washou
 def _named(smap: ScaleMap, geometry: Geometry, washout: WashoutConfig) -> ScaleMap:
     from mca_cli.core.map_derivation import rule_of
 
-    return replace(smap, name=f"{geometry.name}-{washout.name}-derived", rule=rule_of(smap))
+    mode = "" if washout.adaptive.mode == "restore" else f"-{washout.adaptive.mode}"   # the default's name alone
+    return replace(smap, name=f"{geometry.name}-{washout.name}{mode}-derived", rule=rule_of(smap))
