@@ -62,5 +62,6 @@ def write_generated_map(geometry: Geometry, geometry_path: Path, washout: Washou
 def _named(smap: ScaleMap, geometry: Geometry, washout: WashoutConfig) -> ScaleMap:
     from mca_cli.core.map_derivation import rule_of
 
-    mode = "" if washout.adaptive.mode == "restore" else f"-{washout.adaptive.mode}"   # the default's name alone
+    # a map derived in release or latch mode says so in its name (restore, the default, does not)
+    mode = "" if washout.adaptive.mode == "restore" else f"-{washout.adaptive.mode}"
     return replace(smap, name=f"{geometry.name}-{washout.name}{mode}-derived", rule=rule_of(smap))

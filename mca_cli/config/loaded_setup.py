@@ -96,11 +96,11 @@ def _map_notes(gp: Path, wp: Path, mp: Path, the_map: ScaleMap, mode: str) -> li
     if _other(gp, the_map.geometry_sha256, the_map.geometry_content_sha256):
         notes.append(f"map {mp.name} was generated from another geometry than {gp.name} "
                      "(its corridor was not derived from this simulator's limits; derive one with "
-                     f"mca map generate --geometry {gp.name} --out MAP and run with --map MAP)")
+                     f"mca map generate --geometry {gp.name} (and the run's --washout) --out MAP, and run with --map MAP)")
     if _other(wp, the_map.washout_sha256, the_map.washout_content_sha256):
         notes.append(f"map {mp.name} was derived for another washout than {wp.name} "
                      "(its path limits, floors and corridor were not derived for these gains; derive one with "
-                     f"mca map generate --washout {wp.name} --out MAP and run with --map MAP)")
+                     f"mca map generate --washout {wp.name} (and the run's --geometry) --out MAP, and run with --map MAP)")
     derived = the_map.derived_mode
     if derived is not None and MODE_RANK[mode] > MODE_RANK[derived]:
         notes.append(f"map {mp.name} was derived in {derived} mode, and {mode} mode gives the factor back "
