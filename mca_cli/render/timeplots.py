@@ -247,7 +247,7 @@ def plot_actuators(path: Path, data: FigureData, geometry, *, title: str, adapti
         draw_vel(zaxes[1][c], z.time_s, z.rows[:, 6:12])
     if data.zooms:
         zaxes[0][0].set_ylabel("length [m]")
-        zaxes[1][0].set_ylabel("velocity [m/s]")
+        zaxes[1][0].set_ylabel(f"velocity [m/s]\n(limit ±{vmax:.3g})")
     save(fig, path, style, also_png)
     plt.close(fig)
 
