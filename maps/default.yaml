@@ -23,7 +23,7 @@ derivation:
   battery_max_velocity_ratio: 0.9156
   battery_worst_manoeuvre: racing sequence 1
   token_cue: false
-  fidelity_score: 0.76456
+  fidelity_score: 0.76457
   mode: restore
   ordinary_loss: 0.0107
   scale_tilt: true

@@ -159,6 +159,13 @@ def outside(geo, block, rate_hz):
     return n_len, n_vel
 
 
+def two_sample_part(velocities: np.ndarray, vmax: float) -> int:
+    """The samples at which some leg's speed is off the mean of its two neighbours by more than 2 %
+    of max_velocity: an alternation from sample to sample (or a kink of the input's own)."""
+    v = np.asarray(velocities)
+    return int(np.count_nonzero(np.abs(v[1:-1] - 0.5 * (v[:-2] + v[2:])).max(axis=1) > 0.02 * vmax))
+
+
 def unseen_drives(root) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """{name: (acc, om)} at 100 Hz: drives other than the map derivation's battery, for checking a
     derived map's limits (the severe drives, two hard QSS laps of the repository root's race

@@ -22,7 +22,7 @@ from mca_cli.config.geometry import Geometry
 from mca_cli.core.exit_reach import EXIT_TIMES
 from mca_cli.core.kinematics import normalised_excursion
 from mca_cli.config.scalemap import ScaleMap
-from mca_cli.core.map_lookup import limit_paths
+from mca_cli.core.map_lookup import TILT_LIMIT_LAG_S, limit_paths
 from mca_cli.config.washout import WashoutConfig
 
 
@@ -317,6 +317,9 @@ def replay(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, accel_mps
     euler_rate = np.zeros(3)         # their previous rates [rad/s]
     s, c = scale, filter_factor      # applied factors
     s_target, c_target = scale, filter_factor
+    # The tilt angle limit grows with the applied factor through a first-order lag of time constant
+    # TILT_LIMIT_LAG_S: dx/dt = (s − x)/τ, exact for s held over the sample.
+    s_tilt, lag_share = scale, 1.0 - math.exp(-dt / TILT_LIMIT_LAG_S)
 
     for k in range(n):
         c_t = c if ad.filter_translation else 1.0
@@ -353,7 +356,8 @@ def replay(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, accel_mps
         target = np.arcsin(np.clip(low / G, -1.0, 1.0)) * tilt_sign
         angle_limit = ti.angle_limit_rad   # grows with the factor where the map lets it (docs/algorithm.md)
         if top_angle > angle_limit:
-            angle_limit += (top_angle - angle_limit) * min(max((s - scale_floor) / (1.0 - scale_floor), 0.0), 1.0)
+            s_tilt = s - (s - s_tilt) * (1.0 - lag_share)
+            angle_limit += (top_angle - angle_limit) * min(max((s_tilt - scale_floor) / (1.0 - scale_floor), 0.0), 1.0)
         target = np.clip(target, -angle_limit, angle_limit)
         step = ti.rate_limit_radps * dt
         new_tilt = tilt + np.clip(target - tilt, -step, step)

@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from hexapods import (chained_drive, hexapod_mapping, leg_lengths_independent, outside, random_hexapod, severe_drives)
+from hexapods import (chained_drive, hexapod_mapping, leg_lengths_independent, outside, random_hexapod, severe_drives,
+                      two_sample_part)
 from road_drives import judge, road_drives
 from mca_cli.cli import main
 from mca_cli.commands.pipeline import run
@@ -124,7 +125,8 @@ def test_derived_map_keeps_every_limit_on_random_hexapods(setup, test_drives, fa
 def test_the_sample_logs_keep_every_limit_on_random_hexapods(setup, family):
     """The recorded and lap logs of sample_drives/ (a kart, a road car on a track and on a
     highway, race laps) on each hexapod of the family with its map (seed 11's has 0.22 m of
-    stroke): no sample leaves a limit; classical leaves one on some."""
+    stroke): no sample leaves a limit, and the legs' speeds alternate from sample to sample no
+    more than classical's; classical leaves a limit on some."""
     classical_out = 0
     for path in sorted((ROOT / "sample_drives").glob("*.csv")):
         d = resample_drive(read_drive(path), setup.washout.rate_hz)
@@ -133,6 +135,8 @@ def test_the_sample_logs_keep_every_limit_on_random_hexapods(setup, family):
             assert outside(geo, block, setup.washout.rate_hz) == (0, 0), (seed, path.name)
             classical = Engine(geo, setup.washout, smap, adaptive=False).step_block(d.accel_mps2, d.omega_radps)
             classical_out += sum(outside(geo, classical, setup.washout.rate_hz))
+            alternating = [two_sample_part(b.velocities_mps, geo.max_velocity_mps) for b in (block, classical)]
+            assert alternating[0] <= 1.1 * alternating[1] + 10, (seed, path.name, alternating)
     assert classical_out > 0
 
 

@@ -16,14 +16,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy.signal import lfilter
 
-from hexapods import leg_lengths_independent, random_hexapod, severe_drives
+from hexapods import leg_lengths_independent, outside, random_hexapod, severe_drives, two_sample_part
 from road_drives import ROAD_CAR, sf_rmse
 from mca_cli.config.loaded_setup import load_setup
 from mca_cli.config.scalemap import generate_map, map_from_mapping, map_to_mapping
 from mca_cli.core.engine import Engine
 from mca_cli.core.map_derivation import TILT_RESERVE, path_limits, with_tilt_room
-from mca_cli.core.map_lookup import lookup, tilt_growth_floor, velocity_trigger
+from mca_cli.core.map_lookup import TILT_LIMIT_LAG_S, lookup, tilt_growth_floor, velocity_trigger
 from mca_cli.errors import InputError
 from tracklap import CarLimits, lap_drive
 
@@ -204,9 +205,9 @@ def test_the_report_counts_the_tilt_rate_held_between_the_two_rates(setup, platf
 
 def test_the_tilt_angle_grows_with_the_factor(setup, angle_platforms):
     """With the rotation path off, the pose's roll and pitch are the tilt's: at every sample within
-    the limit at that sample's factor (the held tilt at the map's floor, the washout's angle at 1,
-    linear between) or coming back to it at least at the map's rate where the limit fell, and
-    beyond the held tilt on many samples."""
+    the limit at that sample's factor lagged by TILT_LIMIT_LAG_S (the held tilt at the map's floor,
+    the washout's angle at 1, linear between) or coming back to it at least at the map's rate where
+    the limit fell, and beyond the held tilt on many samples."""
     washout = replace(setup.washout, rotation=replace(setup.washout.rotation, scale=(0.0, 0.0, 0.0)))
     beyond = 0
     for seed, geo, smap in angle_platforms:
@@ -215,7 +216,10 @@ def test_the_tilt_angle_grows_with_the_factor(setup, angle_platforms):
         floor = tilt_growth_floor(smap)
         for name, (acc, om) in drives(washout.rate_hz).items():
             b = Engine(geo, washout, smap, adaptive=True).step_block(acc, om)
-            limit = held + (top - held) * np.clip((b.scale - floor) / (1.0 - floor), 0.0, 1.0)
+            # the lag dx/dt = (s − x)/τ, exact for s held over a sample, by scipy's filter
+            a1 = np.exp(-1.0 / (washout.rate_hz * TILT_LIMIT_LAG_S))
+            lagged = lfilter([1.0 - a1], [1.0, -a1], b.scale, zi=[a1 * b.scale[0]])[0]
+            limit = held + (top - held) * np.clip((lagged - floor) / (1.0 - floor), 0.0, 1.0)
             tilt = np.abs(b.pose[:, 3:5])
             # a tilt above a limit that fell comes back at least at the map's rate
             back = np.vstack([np.zeros((1, 2)), tilt[:-1]]) - smap.tilt_rate_limit_radps / washout.rate_hz
@@ -263,10 +267,11 @@ def test_the_report_counts_the_tilt_angle_held_at_the_samples_limit(setup, angle
 
     smap = angle_platforms[0][2]
     floor, held = tilt_growth_floor(smap), smap.tilt_angle_limit_rad
-    pose = np.zeros((20, 6))
-    pose[:10, 4], pose[10:, 4] = held, setup.washout.tilt.angle_limit_rad
-    scale = np.r_[np.full(10, floor), np.ones(10)]
-    zeros = np.zeros((20, 3))
+    # the factor at the floor, then at 1, the tilt level until the lagged factor has reached 1 too
+    pose = np.zeros((120, 6))
+    pose[:10, 4], pose[110:, 4] = held, setup.washout.tilt.angle_limit_rad
+    scale = np.r_[np.full(10, floor), np.ones(110)]
+    zeros = np.zeros((120, 3))
     for m, counted in ((smap, 10), (replace(smap, tilt_angle_at_full_scale_rad=None), 20)):
         watch = path_limit_watch(setup.washout, m)
         watch.add(zeros, zeros, pose, scale)
@@ -297,3 +302,37 @@ def test_map_file_keeps_the_angle_at_full_scale_and_refuses_one_below_the_held_t
     data["path_limits"]["tilt_angle_at_full_scale_deg"] = 0.5
     with pytest.raises(InputError, match="tilt_angle_at_full_scale_deg"):
         map_from_mapping(data, "m.yaml")
+
+
+def test_the_factor_and_a_tilt_at_its_grown_limit_do_not_alternate(setup):
+    """A rig whose tilt sits at the angle limit that grows with the factor (short, slow actuators:
+    tests/data/short_stroke_rig.yaml, with its derived map), on the sample race laps and the kart:
+    its legs' speeds alternate from sample to sample no more than classical's, which has no factor
+    (the laps' own kinks). With the angle limit following the applied factor without the lag
+    (the kernel's lag share 1), a factor that falls moves the tilt, the legs and the map's target
+    at once, and they alternate on several times as many samples."""
+    import mca_cli.core.kernel as K
+    from mca_cli.config.geometry import load_geometry
+    from mca_cli.config.scalemap import load_map
+    from mca_cli.io.drive import read_drive
+    from mca_cli.io.resample import resample_drive
+
+    geo = load_geometry(ROOT / "tests" / "data" / "short_stroke_rig.yaml")
+    smap = load_map(ROOT / "tests" / "data" / "short_stroke_rig_map.yaml")
+    assert smap.tilt_angle_at_full_scale_rad > smap.tilt_angle_limit_rad   # the limit grows
+    vmax, lowered = geo.max_velocity_mps, 0
+    for name in ("monza_qss_lap.csv", "spielberg_qss_lap.csv", "krp_kart_essay.csv"):
+        d = resample_drive(read_drive(ROOT / "sample_drives" / name), setup.washout.rate_hz)
+        classical = Engine(geo, setup.washout, smap, adaptive=False).step_block(d.accel_mps2, d.omega_radps)
+        lagged = Engine(geo, setup.washout, smap, adaptive=True)
+        unlagged = Engine(geo, setup.washout, smap, adaptive=True)
+        assert 0.0 < lagged.params[K.P_K_LAG] < 1.0
+        unlagged.params[K.P_K_LAG] = 1.0
+        b = lagged.step_block(d.accel_mps2, d.omega_radps)
+        lowered += b.scale.min() < 0.6
+        base = two_sample_part(classical.velocities_mps, vmax)
+        assert two_sample_part(b.velocities_mps, vmax) <= 1.1 * base + 10, name
+        u = unlagged.step_block(d.accel_mps2, d.omega_radps)
+        assert two_sample_part(u.velocities_mps, vmax) > 3 * base, name
+        assert outside(geo, b, setup.washout.rate_hz) == (0, 0), name
+    assert lowered == 3

@@ -17,7 +17,7 @@ import numpy as np
 
 from mca_cli.conventions import G
 from mca_cli.config.washout import WashoutConfig
-from mca_cli.core.map_lookup import grown_tilt_angle_rad
+from mca_cli.core.map_lookup import grown_tilt_angle_rad, lagged_factor
 
 # The OMCT's twelve frequencies, log-spaced at 0.2 decade from 0.1 rad/s.
 FREQUENCIES_RADPS = tuple(round(10.0 ** (-1.0 + 0.2 * k), 3) for k in range(12))
@@ -414,7 +414,8 @@ def _washout_limits(sig: SineInput, cues: Cues, dof: str, washout: WashoutConfig
         if np.max(np.abs(np.diff(tilt))) * washout.rate_hz >= 0.999 * k.rate_limit_radps:
             active.append("tilt_rate")
         grows = tilt_growth is not None and cues.scale is not None
-        if np.any(np.abs(tilt) >= 0.999 * (grown_tilt_angle_rad(tilt_growth, cues.scale) if grows else k.angle_limit_rad)):
+        limit = grown_tilt_angle_rad(tilt_growth, lagged_factor(cues.scale, washout.rate_hz)[0]) if grows else k.angle_limit_rad
+        if np.any(np.abs(tilt) >= 0.999 * limit):
             active.append("tilt_angle")
     return active
 

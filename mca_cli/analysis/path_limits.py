@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from mca_cli.core.map_lookup import grown_tilt_angle_rad, limit_paths, tilt_room_on
+from mca_cli.core.map_lookup import grown_tilt_angle_rad, lagged_factor, limit_paths, tilt_room_on
 
 ACTS = 0.02          # a soft limit acted: 2 % more off the input than the washout's own limit
 AT_LIMIT = 0.999     # a tilt limit acted: the pose within 0.1 % of it
@@ -41,6 +41,7 @@ class PathLimitWatch:
         self.rate_hz = float(washout.rate_hz)
         self._acted: dict[str, int] = {}
         self._last_tilt: np.ndarray | None = None   # (pitch, roll) of the previous sample
+        self._lagged: float | None = None   # the factor the tilt angle limit grows with, after the last block
 
     def add(self, accel_mps2: np.ndarray, omega_radps: np.ndarray, pose: np.ndarray,
             scale: np.ndarray | None = None) -> None:
@@ -61,7 +62,8 @@ class PathLimitWatch:
         if self.path.tilt.angle_limit_rad < self.own.tilt.angle_limit_rad:
             limit = np.full(pose.shape[0], self.path.tilt.angle_limit_rad)
             if self.tilt_growth is not None and scale is not None:
-                limit = grown_tilt_angle_rad(self.tilt_growth, scale)
+                lagged, self._lagged = lagged_factor(scale, self.rate_hz, self._lagged)
+                limit = grown_tilt_angle_rad(self.tilt_growth, lagged)
             self._count("tilt angle", (np.abs(tilt).max(axis=1) >= AT_LIMIT * limit)
                         & (limit < AT_LIMIT * self.own.tilt.angle_limit_rad))
         if self.path.tilt.rate_limit_radps < self.own.tilt.rate_limit_radps:

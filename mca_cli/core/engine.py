@@ -20,7 +20,7 @@ from mca_cli.config.washout import WashoutConfig
 from mca_cli.conventions import BLOCK_SAMPLES, specific_force
 from mca_cli.core import release
 from mca_cli.core.high_level import safe_box
-from mca_cli.core.map_lookup import limit_paths, tilt_room_on
+from mca_cli.core.map_lookup import limit_paths, tilt_limit_lag_share, tilt_room_on
 
 
 _elsewhere = None   # the process compiling the kernel into numba's cache (start_compiling)
@@ -156,6 +156,7 @@ def pack_params(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, adap
         p[K.P_K_BUDGET] = budget * geometry.max_velocity_mps
     if growth is not None:
         p[K.P_K_ANGLE_MAX], p[K.P_K_FLOOR] = growth[1], growth[2]
+        p[K.P_K_LAG] = tilt_limit_lag_share(washout.rate_hz)
     if adaptive and smap.exit_reach:
         p[K.P_EXIT] = 1.0
         p[K.P_EXIT_C:K.P_EXIT_C + 3 * K.N_EXIT] = exit_coefficients(
@@ -167,7 +168,7 @@ def pack_params(geometry: Geometry, washout: WashoutConfig, smap: ScaleMap, adap
 def initial_state(scale: float = 1.0, filter_factor: float = 1.0) -> np.ndarray:
     """The platform at neutral and at rest, factors at their starting values."""
     st = np.zeros(K.N_STATE)
-    st[[K.S_SCALE, K.S_SCALE_TGT, K.S_SCALE_BASE]] = scale
+    st[[K.S_SCALE, K.S_SCALE_TGT, K.S_SCALE_BASE, K.S_K_FACTOR]] = scale
     st[[K.S_FILTER, K.S_FILTER_TGT, K.S_FILTER_BASE]] = filter_factor
     return st
 

@@ -62,7 +62,9 @@ P_K_ANGLE_MAX = P_K_BUDGET + 1  # the tilt angle limit at a factor of 1 [rad] (0
 P_K_FLOOR = P_K_ANGLE_MAX + 1  # the factor at and below which the tilt angle limit is P_K_ANGLE
 P_EXIT = P_K_FLOOR + 1   # 1: the map's trigger reads the exit's reach (core/exit_reach.py)
 P_EXIT_C = P_EXIT + 1    # 3·N_EXIT: exit_reach.exit_coefficients
-N_PARAMS = P_EXIT_C + 3 * N_EXIT
+P_K_LAG = P_EXIT_C + 3 * N_EXIT  # the share of the way to the applied factor that the factor the tilt
+#                                angle limit grows with moves per sample (map_lookup.tilt_limit_lag_share)
+N_PARAMS = P_K_LAG + 1
 
 # --- state vector layout -----------------------------------------------------------------
 S_T = 0            # 9: translation (p, v, q) per axis
@@ -80,7 +82,11 @@ S_SCALE_TGT = 37   # latched / target scale factor
 S_FILTER_TGT = 38
 S_SCALE_BASE = 39  # the factors the run started from (restore returns to these)
 S_FILTER_BASE = 40
-N_STATE = 41
+S_K_FACTOR = 41    # the factor the tilt angle limit grows with: the applied one, lagged (P_K_LAG)
+# The lag: a tilt held at the grown limit moves as the factor does, the legs' speed with it, and
+# the map's target with that at the next sample; without it the factor and the tilt alternate
+# from sample to sample (docs/algorithm.md, "The tilt's angle above the held tilt").
+N_STATE = 42
 
 
 def identity(fn):
@@ -128,7 +134,9 @@ def path_coeffs(prm, c, h):
 
 def load_state(st):
     """The carried state as the loop's tuples: translation (S_T…, 12), tilt (S_K…, 8),
-    rotation (S_R…, 15), factors (S_SCALE…, 6)."""
+    rotation (S_R…, 15), factors (S_SCALE…, 6). Read into tuples for the block and written back
+    at its end (`store_state`): the loop keeps them in registers instead of loading and storing
+    the array every sample."""
     ts = (st[S_T], st[S_T + 1], st[S_T + 2], st[S_T + 3], st[S_T + 4], st[S_T + 5], st[S_T + 6],
           st[S_T + 7], st[S_T + 8], st[S_T_U], st[S_T_U + 1], st[S_T_U + 2])
     ks = (st[S_K], st[S_K + 1], st[S_K + 2], st[S_K + 3], st[S_K_U], st[S_K_U + 1],
@@ -202,8 +210,9 @@ def tilt_room(prm, kin, dt):
 
 
 def grown_tilt_limits(kin, kin_max, s, growth):
-    """The tilt path's inputs (`path_inputs`) with the angle limit grown with the factor s:
-    growth = (growth [rad], the held angle, the factor where it is held, 1/(1 − that)); see `run`."""
+    """The tilt path's inputs (`path_inputs`) with the angle limit grown with the factor s (the
+    applied one, lagged: `run`): growth = (growth [rad], the held angle, the factor where it is
+    held, 1/(1 − that))."""
     amax = growth[1] + growth[0] * min(max((s - growth[2]) * growth[3], 0.0), 1.0)
     return (kin[0], kin[1], amax, kin[3]), (kin_max[0], kin_max[1], amax, kin_max[3])
 
@@ -265,13 +274,11 @@ def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
     rel = release_inputs(prm)
     budget, kin_max, growth, tilt_limits = tilt_room(prm, kin, dt)
     reach = 0.0   # a bound of what the exit adds to any leg's |e| (exit_reach.exit_offsets)
-    # The carried state, read into tuples for the block and written back at its end: the
-    # loop keeps it in registers instead of loading and storing the array every sample.
     ts, ks, rs, fac = load_state(st)
-    # The filters' coefficients change only with the filter factor c: computed before the
-    # first sample and again only after c has changed.
+    # The filters' coefficients change only with the filter factor c: recomputed when it has.
     c_coef = fac[1]
     tco, kco, rco = path_coeffs(prm, c_coef, h)
+    grows, lag, s_tilt = growth[0] > 0.0, prm[P_K_LAG], st[S_K_FACTOR]
     for k in range(n):
         s, c = fac[0], fac[1]
         if c != c_coef:
@@ -280,7 +287,10 @@ def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
         ts, ap0, ap1, ap2 = translation_path(ts, acc[k, 0], acc[k, 1], acc[k, 2],
                                              s if scale_t else 1.0, tin, tco, h)
         rs = rotation_path(rs, om[k, 0], om[k, 1], om[k, 2], s if scale_r else 1.0, rin, rco, h)
-        kin_s, kin_max_s = grown_tilt_limits(kin, kin_max, s, growth) if growth[0] > 0.0 else (kin, kin_max)
+        kin_s, kin_max_s = kin, kin_max
+        if grows:
+            s_tilt += lag * (s - s_tilt)
+            kin_s, kin_max_s = grown_tilt_limits(kin, kin_max, s_tilt, growth)
         if budget > 0.0:
             ks, tilt_rate0, tilt_rate1 = tilt_with_budget(ks, ts, rs, acc[k, 0], acc[k, 1], s if scale_k else 1.0,
                                                           kin_s, kin_max_s, kco, h, inv_dt, budget, plat, base, h0)
@@ -289,9 +299,7 @@ def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
                                                    kin_s, kco, h, inv_dt)
 
         # Pose = translation + rotation + tilt; simulator cues from it.
-        roll = rs[9] + ks[7]
-        pitch = rs[10] + ks[6]
-        yaw = rs[11]
+        roll, pitch, yaw = rs[9] + ks[7], rs[10] + ks[6], rs[11]
         pose[k, 0], pose[k, 1], pose[k, 2] = ts[0], ts[3], ts[6]
         pose[k, 3], pose[k, 4], pose[k, 5] = roll, pitch, yaw
         rot = rotation_of(roll, pitch, yaw)
@@ -323,14 +331,14 @@ def run(acc, om, prm, base, plat, map_e, map_v, map_s, map_f, st,
             sel = select_leg(sel, i, ae, fac_i, adapt)
         scale[k], ffac[k], crit[k] = s, c, sel[4]
         if adapt:
-            # Release: once the motion stored in the filters can add only the slack to any leg,
-            # the platform is as at rest and the latched factors go back to where the run
-            # started (docs/algorithm.md); checked only while a factor is held below them.
+            # Release: the latched factors go back to where the run started once the stored motion
+            # can add only the slack to any leg (docs/algorithm.md); checked while one is held below.
             if (free and (fac[2] < fac[4] or fac[3] < fac[5]) and near_rest(ts, ks, rs, rel)
                     and settled(ts, ks, rs, rel, tilt_limits)):
                 fac = (fac[0], fac[1], fac[4], fac[5], fac[4], fac[5])
             fac = factor_update(fac, sel[0], sel[1], latch, down, up)
     store_state(st, ts, ks, rs, fac)
+    st[S_K_FACTOR] = s_tilt
 
 
 HELPERS = (conventions.STEPS + filters.STEPS + kinematics.STEPS + high_level.STEPS + release.STEPS + exit_reach.STEPS

@@ -69,11 +69,39 @@ def tilt_room_on(smap: ScaleMap, washout: WashoutConfig) -> tuple[float | None, 
 
 
 def grown_tilt_angle_rad(growth: tuple[float, float, float], scale) -> np.ndarray:
-    """The tilt angle limit [rad] at each applied scale factor, for `tilt_room_on`'s growth
-    (held, at a factor of 1, floor): the held angle at and below the floor, linear to the angle
-    at a factor of 1 (the kernel's `grown_tilt_limits`, over arrays)."""
+    """The tilt angle limit [rad] at each factor it grows with (`lagged_factor` of the applied
+    one), for `tilt_room_on`'s growth (held, at a factor of 1, floor): the held angle at and below
+    the floor, linear to the angle at a factor of 1 (the kernel's `grown_tilt_limits`, over arrays)."""
     held, top, floor = growth
     return held + (top - held) * np.clip((np.asarray(scale, dtype=float) - floor) / (1.0 - floor), 0.0, 1.0)
+
+
+# The time constant [s] of the lag through which the tilt angle limit follows the applied factor
+# (the kernel's S_K_FACTOR; docs/algorithm.md, "The tilt's angle above the held tilt"). At the
+# factor's fastest fall (factor_rate_down_per_s, 2 per second by default) the limit lags it by
+# 0.1 of a factor. Measured: 0.02 s leaves the factor and the tilt alternating on some platforms,
+# 0.32 s (the tilt low-pass's own time constant) moves some derived maps' corridors earlier.
+TILT_LIMIT_LAG_S = 0.05
+
+
+def tilt_limit_lag_share(rate_hz: float) -> float:
+    """The share of the way to the applied factor that the lagged factor moves per sample: the
+    exact first-order lag of TILT_LIMIT_LAG_S at the sample rate [Hz]."""
+    return float(-np.expm1(-1.0 / (rate_hz * TILT_LIMIT_LAG_S)))
+
+
+def lagged_factor(scale, rate_hz: float, start: float | None = None) -> tuple[np.ndarray, float]:
+    """The factor the tilt angle limit grows with at each sample of an applied scale trace, as the
+    kernel lags it, and its last value (the start of the next block). start: its value before the
+    first sample (None: the first applied factor, as a run from `engine.initial_state` has)."""
+    share = tilt_limit_lag_share(rate_hz)
+    values = np.asarray(scale, dtype=float).tolist()
+    x = float(values[0] if start is None and values else start if start is not None else 1.0)
+    out = np.empty(len(values))
+    for k, v in enumerate(values):   # a plain loop: a block's worth, once per block
+        x += share * (v - x)
+        out[k] = x
+    return out, x
 
 
 def tilt_growth_floor(smap: ScaleMap) -> float:
