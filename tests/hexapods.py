@@ -159,11 +159,12 @@ def outside(geo, block, rate_hz):
     return n_len, n_vel
 
 
-def two_sample_part(velocities: np.ndarray, vmax: float) -> int:
-    """The samples at which some leg's speed is off the mean of its two neighbours by more than 2 %
-    of max_velocity: an alternation from sample to sample (or a kink of the input's own)."""
-    v = np.asarray(velocities)
-    return int(np.count_nonzero(np.abs(v[1:-1] - 0.5 * (v[:-2] + v[2:])).max(axis=1) > 0.02 * vmax))
+def two_sample_part(geo, block, rate_hz) -> int:
+    """The samples at which some leg's speed (by `leg_lengths_independent`, between samples) is off
+    the mean of its two neighbours by more than 2 % of max_velocity: an alternation from sample to
+    sample (or a kink of the input's own)."""
+    v = np.diff(leg_lengths_independent(geo, block.pose), axis=0) * rate_hz
+    return int(np.count_nonzero(np.abs(v[1:-1] - 0.5 * (v[:-2] + v[2:])).max(axis=1) > 0.02 * geo.max_velocity_mps))
 
 
 def unseen_drives(root) -> dict[str, tuple[np.ndarray, np.ndarray]]:

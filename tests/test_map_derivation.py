@@ -135,7 +135,7 @@ def test_the_sample_logs_keep_every_limit_on_random_hexapods(setup, family):
             assert outside(geo, block, setup.washout.rate_hz) == (0, 0), (seed, path.name)
             classical = Engine(geo, setup.washout, smap, adaptive=False).step_block(d.accel_mps2, d.omega_radps)
             classical_out += sum(outside(geo, classical, setup.washout.rate_hz))
-            alternating = [two_sample_part(b.velocities_mps, geo.max_velocity_mps) for b in (block, classical)]
+            alternating = [two_sample_part(geo, b, setup.washout.rate_hz) for b in (block, classical)]
             assert alternating[0] <= 1.1 * alternating[1] + 10, (seed, path.name, alternating)
     assert classical_out > 0
 

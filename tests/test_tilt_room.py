@@ -209,7 +209,7 @@ def test_the_tilt_angle_grows_with_the_factor(setup, angle_platforms):
     the washout's angle at 1, linear between) or coming back to it at least at the map's rate where
     the limit fell, and beyond the held tilt on many samples."""
     washout = replace(setup.washout, rotation=replace(setup.washout.rotation, scale=(0.0, 0.0, 0.0)))
-    beyond = 0
+    beyond = lagging = 0
     for seed, geo, smap in angle_platforms:
         held, top = smap.tilt_angle_limit_rad, smap.tilt_angle_at_full_scale_rad
         assert top == washout.tilt.angle_limit_rad > held
@@ -225,8 +225,11 @@ def test_the_tilt_angle_grows_with_the_factor(setup, angle_platforms):
             back = np.vstack([np.zeros((1, 2)), tilt[:-1]]) - smap.tilt_rate_limit_radps / washout.rate_hz
             over = tilt - np.maximum(limit[:, None], back)
             assert np.all(over <= 1e-12), (seed, name, float(over.max()))
+            unlagged = held + (top - held) * np.clip((b.scale - floor) / (1.0 - floor), 0.0, 1.0)
+            lagging += int(np.count_nonzero(tilt - np.maximum(unlagged[:, None], back) > 1e-6))
             beyond += int(np.count_nonzero(tilt.max(axis=1) > held + np.radians(0.2)))
     assert beyond > 1000
+    assert lagging > 0, "the lag must hold the limit above the applied factor's while it falls"
 
 
 def test_the_angle_gives_back_what_the_held_tilt_took(setup, angle_platforms):
@@ -263,7 +266,7 @@ def test_the_report_counts_the_tilt_angle_held_at_the_samples_limit(setup, angle
     """With the angle growing with the factor, the report's watch counts a tilt at the limit of its
     sample's factor, below the washout's own: at the floor the held tilt is the map's doing, at a
     factor of 1 the washout's 10° is not; without the growth, both count."""
-    from mca_cli.analysis.path_limits import path_limit_watch
+    from mca_cli.analysis.path_limits import AT_LIMIT, path_limit_watch
 
     smap = angle_platforms[0][2]
     floor, held = tilt_growth_floor(smap), smap.tilt_angle_limit_rad
@@ -276,6 +279,27 @@ def test_the_report_counts_the_tilt_angle_held_at_the_samples_limit(setup, angle
         watch = path_limit_watch(setup.washout, m)
         watch.add(zeros, zeros, pose, scale)
         assert watch.acted().get("tilt angle") == counted
+    # a factor falling from 1 to the floor, the tilt at the limit of the applied factor: below the
+    # lagged limit while the lag holds it higher, so counted only where the two are within 0.1 %;
+    # the same streamed in blocks of any length
+    top, rate = smap.tilt_angle_at_full_scale_rad, setup.washout.rate_hz
+    scale = np.r_[np.ones(20), np.linspace(1.0, floor, 50), np.full(60, floor)]
+    applied_limit = held + (top - held) * np.clip((scale - floor) / (1.0 - floor), 0.0, 1.0)
+    a1 = np.exp(-1.0 / (rate * TILT_LIMIT_LAG_S))
+    lagged = lfilter([1.0 - a1], [1.0, -a1], scale, zi=[a1])[0]
+    lagged_limit = held + (top - held) * np.clip((lagged - floor) / (1.0 - floor), 0.0, 1.0)
+    expected = int(np.count_nonzero((applied_limit >= AT_LIMIT * lagged_limit)
+                                    & (lagged_limit < AT_LIMIT * setup.washout.tilt.angle_limit_rad)))
+    pose = np.zeros((scale.size, 6))
+    pose[:, 4] = applied_limit
+    zeros = np.zeros((scale.size, 3))
+    unlagged = int(np.count_nonzero(applied_limit < AT_LIMIT * setup.washout.tilt.angle_limit_rad))
+    assert 0 < expected < unlagged - 10   # the lag holds the limit above the tilt on some samples
+    for cuts in ([], [7, 41, 42, 90], list(range(1, scale.size))):
+        watch = path_limit_watch(setup.washout, smap)
+        for part in np.split(np.arange(scale.size), cuts):
+            watch.add(zeros[part], zeros[part], pose[part], scale[part])
+        assert watch.acted().get("tilt angle") == expected, cuts
 
 
 def test_the_angle_never_grows_past_the_washout_in_use(setup):
@@ -320,7 +344,7 @@ def test_the_factor_and_a_tilt_at_its_grown_limit_do_not_alternate(setup):
     geo = load_geometry(ROOT / "tests" / "data" / "short_stroke_rig.yaml")
     smap = load_map(ROOT / "tests" / "data" / "short_stroke_rig_map.yaml")
     assert smap.tilt_angle_at_full_scale_rad > smap.tilt_angle_limit_rad   # the limit grows
-    vmax, lowered = geo.max_velocity_mps, 0
+    rate, lowered = setup.washout.rate_hz, 0
     for name in ("monza_qss_lap.csv", "spielberg_qss_lap.csv", "krp_kart_essay.csv"):
         d = resample_drive(read_drive(ROOT / "sample_drives" / name), setup.washout.rate_hz)
         classical = Engine(geo, setup.washout, smap, adaptive=False).step_block(d.accel_mps2, d.omega_radps)
@@ -330,9 +354,9 @@ def test_the_factor_and_a_tilt_at_its_grown_limit_do_not_alternate(setup):
         unlagged.params[K.P_K_LAG] = 1.0
         b = lagged.step_block(d.accel_mps2, d.omega_radps)
         lowered += b.scale.min() < 0.6
-        base = two_sample_part(classical.velocities_mps, vmax)
-        assert two_sample_part(b.velocities_mps, vmax) <= 1.1 * base + 10, name
+        base = two_sample_part(geo, classical, rate)
+        assert two_sample_part(geo, b, rate) <= 1.1 * base + 10, name
         u = unlagged.step_block(d.accel_mps2, d.omega_radps)
-        assert two_sample_part(u.velocities_mps, vmax) > 3 * base, name
+        assert two_sample_part(geo, u, rate) > 3 * base, name
         assert outside(geo, b, setup.washout.rate_hz) == (0, 0), name
     assert lowered == 3

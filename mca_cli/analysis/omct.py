@@ -387,7 +387,7 @@ def active_limits(sig: SineInput, cues: Cues, dof: str, washout: WashoutConfig |
     stroke / velocity (an actuator beyond ±1 of its excursion or velocity), adaptive (a factor
     below its start in the fitted periods). washout None: an algorithm without one (only the actuator limits).
     tilt_growth: where the map lets the tilt angle grow with the factor (map_lookup.tilt_room_on),
-    the angle limit is the one at each sample's factor."""
+    the angle limit is the one at each sample's factor, lagged as the kernel lags it."""
     active = []
     if washout is not None:
         active += _washout_limits(sig, cues, dof, washout, tilt_growth)

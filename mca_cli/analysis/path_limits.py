@@ -14,7 +14,8 @@ limits that changed the motion. A path acted when
   tilt may move faster than the map's rate, up to the washout's, where the legs allow it: its
   rate acted where it is at least the map's and below the washout's (a tilt that follows its
   target there unhindered counts too). Where the map lets the tilt angle grow with the factor, the
-  angle acted where the pose reaches the limit at the sample's factor, below the washout's own.
+  angle acted where the pose reaches the limit at the sample's lagged factor (as the kernel lags
+  it: map_lookup.lagged_factor), below the washout's own.
 """
 
 from __future__ import annotations
@@ -64,6 +65,8 @@ class PathLimitWatch:
             if self.tilt_growth is not None and scale is not None:
                 lagged, self._lagged = lagged_factor(scale, self.rate_hz, self._lagged)
                 limit = grown_tilt_angle_rad(self.tilt_growth, lagged)
+            else:   # no factors this block: the lag starts again from the next block's first one
+                self._lagged = None
             self._count("tilt angle", (np.abs(tilt).max(axis=1) >= AT_LIMIT * limit)
                         & (limit < AT_LIMIT * self.own.tilt.angle_limit_rad))
         if self.path.tilt.rate_limit_radps < self.own.tilt.rate_limit_radps:

@@ -1,5 +1,8 @@
 # The shipped joints on short, slow actuators (0.3 m of stroke at 0.35 m/s): a rig whose tilt
-# often sits at the angle limit that grows with the factor (tests/test_tilt_room.py).
+# often sits at the angle limit that grows with the factor (tests/test_tilt_room.py). Its map,
+# short_stroke_rig_map.yaml, is a derivation kept as a fixture; derive it again after a change of
+# the derivation or the shipped washout: mca map generate --geometry tests/data/short_stroke_rig.yaml
+# --out tests/data/short_stroke_rig_map.yaml
 name: short-stroke-rig
 base_joints:
   radius: 1.2
