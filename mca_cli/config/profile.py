@@ -240,7 +240,8 @@ def load_profile(path) -> InputProfile:
 
     if not any(s is not None for s in (*accel, *gyro)):
         raise InputError(src, None, "maps no channel: every vehicle channel would be 0 (expected at least "
-                         "one of accel.x, accel.y, accel.z, gyro.x, gyro.y, gyro.z naming a column)")
+                         "one of accel.x, accel.y, accel.z, gyro.x, gyro.y, gyro.z naming a column; a profile names "
+                         "every channel it reads: start from a copy of configs/profiles/default.yaml)")
     _one_column_per_axis(keys, (*accel, *gyro), {f.group: f.name for f in files})
     if frame == "earth" and orientation is None:
         raise keys.error("frame", "frame: earth needs an 'orientation' section (a heading column or quaternion "

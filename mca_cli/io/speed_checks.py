@@ -92,8 +92,8 @@ def unit_warnings(pairs) -> list[str]:
             continue
         for unit, says, channels in UNIT_SLOPES:
             if name in channels.split() and UNIT_SLOPE_BAND[0] < slope / unit < UNIT_SLOPE_BAND[1]:
-                out.append(f"warning: {name} is {slope:.3f} times {ref} (expected near 1): {says} in a profile, "
-                           "docs/input-profiles.md)")
+                out.append(f"warning: {name} is {slope:.3f} times {ref} (expected near 1): {says} in a profile: "
+                           "a copy of configs/profiles/default.yaml with that key changed, docs/input-profiles.md)")
     return out
 
 
