@@ -287,6 +287,7 @@ def test_report_factor_sentences_fit_each_algorithm_and_name_the_path_limits(tmp
     want_x = int(np.sum(soft(u, path.limit_mps2[0]) < 0.98 * soft(u, own.limit_mps2[0])))
     assert rep["scale_final"] == 1.0 and rep["path_limits_acted"]["translation soft limit x"] == want_x > 0
     assert f"translation soft limit x on {want_x} samples" in md and "is not classical's" in md
+    assert "the map never lowered the factors" in md and "rose again" not in md   # its scale stayed at 1
     a = run(setup, drive, adaptive=True)
     c = run(setup, drive, adaptive=False, start=(1.0, 1.0))
     assert np.max(np.abs(a.block.lengths_m - c.block.lengths_m)) > 1e-6

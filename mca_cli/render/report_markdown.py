@@ -98,7 +98,10 @@ def factor_sentence(rep: ReplayReport) -> str:
     if rep.algorithm != "adaptive":
         return f"Fixed factors (no adaptation): {factors}."
     mode = rep.adaptive.mode if rep.adaptive is not None else "latch"
-    if mode == "latch":
+    if rep.scale_min is not None and rep.scale_min >= 1.0 and (rep.filter_factor_final or 1.0) >= 1.0:
+        text = (f"Mode {mode} (docs/algorithm.md): the map never lowered the factors (no leg reached its "
+                f"corridor): {factors} throughout.")
+    elif mode == "latch":
         text = f"Final latched factors: {factors} (smallest scale during the drive {cell(rep.scale_min)})."
     else:
         given = rep.adaptive.scale_rises
