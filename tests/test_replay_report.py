@@ -146,3 +146,52 @@ def test_a_replay_result_to_pandas_is_its_traces(written, tmp_path):
     write_traces(res, tmp_path / "t.csv")
     back = pd.read_csv(tmp_path / "t.csv")
     pd.testing.assert_frame_equal(back, df, check_exact=False, rtol=1e-12, check_dtype=False)   # a column of 0s reads as int
+
+
+def test_leg_acceleration_is_the_velocity_change_between_samples_from_rest():
+    """Hand-computed: leg 3 ramps up at 2 m/s² for 0.5 s (at 100 Hz: 0.02 m/s per sample) and then
+    stops at once (a step of −1 m/s over one sample: 100 m/s²); against a max_acceleration of
+    5 m/s², one sample is above it (the stop) and the first sample's change from rest is 0.02 m/s.
+    The same streamed in blocks of any length."""
+    from mca_cli.analysis.report import ReportSums
+    from mca_cli.config.loaded_setup import load_setup
+    from mca_cli.core.engine import empty_block
+
+    geo = load_setup().geometry
+    assert geo.max_acceleration_mps2 == 5.0
+    n, rate = 80, 100.0
+    time_s = np.arange(n) / rate
+    v = np.zeros((n, 6))
+    v[:50, 2] = 0.02 * np.arange(1, 51)        # 0.02 … 1.0 m/s
+    block = empty_block(n)
+    for name in ("pose", "lengths_m", "sim_f_mps2", "sim_w_radps"):
+        getattr(block, name)[:] = 0.0
+    block.lengths_m[:] = geo.mid_length_m
+    block.velocities_mps[:] = v
+    block.scale[:], block.filter_factor[:], block.critical[:] = 1.0, 1.0, 0
+    zeros = np.zeros((n, 3))
+    for cuts in ([], [1, 49, 50, 51], list(range(1, n))):
+        sums = ReportSums(geo, rate)
+        for part in np.split(np.arange(n), cuts):
+            sums.add(time_s[part], block.rows(part[0], part[-1] + 1), zeros[part], zeros[part])
+        a = sums.report((1.0, 1.0), algorithm="classical", inputs={}).leg_acceleration
+        assert a.max_mps2 == pytest.approx(100.0) and a.max_time_s == pytest.approx(0.50), cuts
+        assert a.limit_mps2 == 5.0 and a.samples_over == 1, cuts
+
+
+def test_the_report_names_the_leg_acceleration(written):
+    """report.json carries it, equal to the velocity columns' change in traces.csv (written and
+    read back), and report.md has its sentence."""
+    import pandas as pd
+
+    rep, path = written
+    doc = json.loads(path.read_text())
+    traces = pd.read_csv(path.parent / "traces.csv", comment="#")
+    cols = [c for c in traces.columns if c.startswith("ldot")]
+    assert len(cols) == 6
+    v = np.vstack([np.zeros((1, 6)), traces[cols].to_numpy()])
+    acc = np.abs(np.diff(v, axis=0)).max(axis=1) * doc["rate_hz"]
+    a = doc["leg_acceleration"]
+    assert a["max_mps2"] == pytest.approx(acc.max(), rel=1e-6)
+    assert a["samples_over"] == int(np.count_nonzero(acc > a["limit_mps2"])) > 0
+    assert "Largest leg acceleration" in (path.parent / "report.md").read_text()

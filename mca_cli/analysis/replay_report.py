@@ -292,6 +292,18 @@ class SolverInfo(_Part):
 
 
 @dataclass(frozen=True)
+class LegAcceleration(_Part):
+    """The legs' acceleration, from their velocity's change between samples (the platform starts at
+    rest): the largest [m/s²] and when [s], the geometry's max_acceleration [m/s²] (which only
+    `mca map generate` uses, as the stopping deceleration; not a violation), and the samples at
+    which some leg's exceeds it."""
+    max_mps2: float
+    max_time_s: float | None
+    limit_mps2: float
+    samples_over: int
+
+
+@dataclass(frozen=True)
 class AdaptiveInfo(_Part):
     """An adaptive run's high-level mode (latch, release or restore; docs/algorithm.md), the
     number of stretches over which its scale factor rose again (0 in latch mode), and the applied
@@ -361,6 +373,8 @@ class ReplayReport(_Part):
     # (analysis/path_limits.py); empty when none did
     path_limits_acted: dict[str, int] | None = field(default=None, metadata={"omit_if_none": True})
     adaptive: AdaptiveInfo | None = field(default=None, metadata={"omit_if_none": True})
+    # None only in a report written before it was recorded
+    leg_acceleration: LegAcceleration | None = field(default=None, metadata={"omit_if_none": True})
 
     @property
     def violated(self) -> bool:
@@ -378,7 +392,8 @@ class ReplayReport(_Part):
                    SolverInfo.from_json(d["optimal"]) if d.get("optimal") is not None else None,
                    MpcReport.from_json(d["mpc"]) if d.get("mpc") is not None else None,
                    dict(d["path_limits_acted"]) if d.get("path_limits_acted") is not None else None,
-                   AdaptiveInfo(**d["adaptive"]) if d.get("adaptive") is not None else None)
+                   AdaptiveInfo(**d["adaptive"]) if d.get("adaptive") is not None else None,
+                   LegAcceleration(**d["leg_acceleration"]) if d.get("leg_acceleration") is not None else None)
 
     def to_pandas(self):
         """The report's numbers as a one-row pandas DataFrame (so that reports concatenate).

@@ -34,6 +34,8 @@ class ReportSums:
         self.n = 0
         self.violations = ViolationCounter(geometry, 1.0 / rate_hz)
         self.exc_max = np.zeros(6)
+        self.v_last = np.zeros(6)   # the legs' velocity before the block: at rest before the first
+        self.acc_max, self.acc_max_time, self.acc_over = 0.0, None, 0
         self.scale_min = math.inf
         self.fidelity = FidelitySums(rate_hz)
         self.cost = CueCostSums(cost)
@@ -47,11 +49,22 @@ class ReportSums:
         exc = np.abs(normalised_excursion(block.lengths_m, self.geometry))
         self.exc_max = np.maximum(self.exc_max, exc.max(axis=0))
         self.scale_min = min(self.scale_min, float(block.scale.min()))
+        self._leg_acceleration(time_s, block.velocities_mps)
         self._count_rises(block.scale)
         self.fidelity.add(veh_f_mps2, veh_w_radps, block.sim_f_mps2, block.sim_w_radps)
         self.cost.add(veh_f_mps2, veh_w_radps, block.sim_f_mps2, block.sim_w_radps)
         if self.paths is not None:
             self.paths.add(veh_f_mps2 - np.array([0.0, 0.0, G]), veh_w_radps, block.pose, block.scale)
+
+    def _leg_acceleration(self, time_s: np.ndarray, velocities_mps: np.ndarray) -> None:
+        """The largest leg acceleration, from each sample's velocity change, and the samples at which
+        some leg's exceeds the geometry's max_acceleration, carried across blocks."""
+        acc = np.abs(np.diff(velocities_mps, axis=0, prepend=self.v_last[None, :])).max(axis=1) * self.rate_hz
+        k = int(np.argmax(acc))
+        if acc[k] > self.acc_max:
+            self.acc_max, self.acc_max_time = float(acc[k]), float(time_s[k])
+        self.acc_over += int(np.count_nonzero(acc > self.geometry.max_acceleration_mps2))
+        self.v_last = velocities_mps[-1].copy()
 
     def _count_rises(self, scale: np.ndarray) -> None:
         """Count the stretches over which the scale factor rises (a release or a restore giving
@@ -93,6 +106,8 @@ class ReportSums:
         if self.mode is not None:
             doc["adaptive"] = {"mode": self.mode, "scale_rises": self.rises,
                                "scale_last": self.scale_last if self.n else scale_latched}
+        doc["leg_acceleration"] = {"max_mps2": self.acc_max, "max_time_s": self.acc_max_time,
+                                   "limit_mps2": self.geometry.max_acceleration_mps2, "samples_over": self.acc_over}
         # the typed report holds what report.json holds: a non-finite number is None
         return ReplayReport.from_json(json_safe(doc))
 

@@ -66,6 +66,8 @@ def report_markdown(rep: ReplayReport, title: str, label: str | None = None) -> 
                  f"{_limit_sentence('velocity', v.velocity)}.")
     lines += ["", f"Largest normalised excursion |e| = {cell(rep.max_excursion)} (1 = stroke limit), "
               f"actuator {rep.critical_actuator}. {factor_sentence(rep)}", ""]
+    if rep.leg_acceleration is not None:
+        lines += [acceleration_sentence(rep.leg_acceleration), ""]
     if rep.optimal:
         o = rep.optimal
         lines += [f"Optimal cueing: solver {o.solver}, status **{o.status}**, {o.windows} window(s), "
@@ -83,6 +85,17 @@ def report_markdown(rep: ReplayReport, title: str, label: str | None = None) -> 
     lines += ["## Violations per actuator", "", *table(header, rows)]
     lines += ["", "## Cue fidelity", "", cost_line(rep), "", fidelity_table_md(rep.fidelity), ""]
     return "\n".join(lines)
+
+
+def acceleration_sentence(a) -> str:
+    """The legs' acceleration (analysis/replay_report.LegAcceleration) in one sentence."""
+    when = f" at {cell(a.max_time_s, 2)} s" if a.max_time_s is not None else ""
+    over = (f"above it on {a.samples_over} sample{'s' if a.samples_over != 1 else ''}" if a.samples_over
+            else "never above it")
+    return (f"Largest leg acceleration {cell(a.max_mps2, 2)} m/s²{when}, from the velocity's change between "
+            f"samples, against the geometry's max_acceleration {cell(a.limit_mps2, 2)} m/s²: {over} (not counted "
+            "as a violation: the geometry's value is the stopping deceleration `mca map generate` plans with; "
+            "a velocity step of the tilt's rate limit or a log's vibration shows here).")
 
 
 def factor_sentence(rep: ReplayReport) -> str:
@@ -105,11 +118,12 @@ def factor_sentence(rep: ReplayReport) -> str:
         text = f"Final latched factors: {factors} (smallest scale during the drive {cell(rep.scale_min)})."
     else:
         given = rep.adaptive.scale_rises
-        how = ("given back once the motion stored in the filters is small enough for the map's guarantee"
-               if mode == "release" else "following the map back up as the legs leave its corridor")
+        how = ("the map lowers the factors, and they are given back once the motion stored in the filters is "
+               "small enough for the map's guarantee" if mode == "release" else
+               "the map lowers the factors, and they follow it back up as the legs leave its corridor")
         last = rep.adaptive.scale_last
         applied = f"applied scale at the end {cell(last)}, " if last is not None else ""
-        text = (f"Mode {mode} (docs/algorithm.md): the factors are lowered by the map and {how}; the "
+        text = (f"Mode {mode} (docs/algorithm.md): {how}; the "
                 f"scale factor rose again {given} time{'s' if given != 1 else ''}. "
                 f"Final targets (the applied factors follow them at a limited rate): {factors} "
                 f"({applied}smallest scale during the drive {cell(rep.scale_min)}).")
