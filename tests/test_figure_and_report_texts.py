@@ -405,7 +405,10 @@ def test_compare_and_replay_name_one_final_scale(tmp_path, capsys):
     rises = int(np.count_nonzero((np.diff(scale) > 0) & ~(np.diff(np.r_[scale[0], scale[:-1]]) > 0)))
     note = f"final scale {scale.iloc[-1]:.3f} (lowest {scale.min():.3f}, given back {rises}×)"
     assert note in compared and note in replayed, (note, compared, replayed)
-    assert "| final scale factor, target [-] |" in (tmp_path / "c" / "comparison.md").read_text()
+    md = (tmp_path / "c" / "comparison.md").read_text()
+    assert "| final scale factor, target [-] |" in md
+    applied = next(line for line in md.splitlines() if line.startswith("| scale factor applied at the end [-] |"))
+    assert f"| {scale.iloc[-1]:.3f} |" in applied   # the adaptive column: the trace's last scale
 
 
 def test_a_run_is_named_with_what_sets_it_apart():

@@ -205,6 +205,11 @@ def _summary(rep: ReplayReport) -> dict:
             "max_excursion": rep.max_excursion,
             # the optimal trajectory and the mpc run no washout: they have no factors
             "scale_final": None if rep.algorithm in ("optimal", "mpc") else rep.scale_final,
+            # the applied factor at the last sample (the terminal line's final scale): a restore or
+            # release run's follows the target at a limited rate
+            "scale_last": (None if rep.algorithm in ("optimal", "mpc") else
+                           rep.adaptive.scale_last if rep.adaptive is not None and rep.adaptive.scale_last is not None
+                           else rep.scale_final),
             "filter_factor_final": None if rep.algorithm in ("optimal", "mpc") else rep.filter_factor_final,
             "sf_rmse_mean_mps2": fid.sf_rmse_mean, "w_rmse_mean_radps": fid.w_rmse_mean,
             "cost_per_s": rep.cost.per_second if rep.cost else None}
@@ -218,6 +223,7 @@ SPEC = [("length violations [samples]", "length_violation_samples", formatter(No
         ("first velocity violation [s]", "first_velocity_violation_s", formatter(2)),
         ("largest excursion \\|e\\| [-]", "max_excursion", cell),
         ("final scale factor, target [-]", "scale_final", cell),
+        ("scale factor applied at the end [-]", "scale_last", cell),
         ("final filter factor [-]", "filter_factor_final", cell),
         ("specific force RMSE x,y [m/s²]", "sf_rmse_mean_mps2", cell),
         ("angular rate RMSE [deg/s]", "w_rmse_mean_radps", degrees),
