@@ -407,6 +407,7 @@ def test_compare_and_replay_name_one_final_scale(tmp_path, capsys):
     assert note in compared and note in replayed, (note, compared, replayed)
     md = (tmp_path / "c" / "comparison.md").read_text()
     assert "| final scale factor, target [-] |" in md
+    assert "Classical left the actuators' limits: its cue fidelity is that of motion" in md   # adaptive keeps them
     applied = next(line for line in md.splitlines() if line.startswith("| scale factor applied at the end [-] |"))
     assert f"| {scale.iloc[-1]:.3f} |" in applied   # the adaptive column: the trace's last scale
 
