@@ -302,7 +302,7 @@ def test_noisy_road_log_figures_have_zooms_and_name_their_events(tmp_path):
     keys = {e.key for z in data.zooms for e in z.events}
     assert setup.washout.adaptive.mode == "restore" and {"largest_excursion", "lowered"} <= keys
     lowered = next(e for e in data.events if e.key == "lowered")
-    assert lowered.time_s == drive.time_s[np.argmax(adaptive.block.scale < 1.0 - 1e-9)]
+    assert lowered.time_s == drive.time_s[np.argmax(adaptive.block.scale < 1.0 - 0.005)]   # visibly lowered
     assert not data.extra["identical"]
     timeplots.plot_figure5(tmp_path / "f5.png", data, trigger=0.6, actuator=1, title="t", style=style)
     assert (tmp_path / "f5.png").stat().st_size > 20_000
@@ -446,12 +446,13 @@ def test_the_factors_events_follow_the_mode():
                     np.hstack([b.lengths_m, b.velocities_mps, b.scale[:, None]])[a:a + 4000])
         events = {e.key: e for e in red.finish().events}
         first_low = int(np.argmax(b.scale < 1.0 - 1e-9))
-        rises = np.flatnonzero(np.diff(b.scale) > 1e-9) + 1
+        first_visible = int(np.argmax(b.scale < 1.0 - 0.005))   # a drop one can see on the 0–1 axis
+        rises = np.flatnonzero((np.diff(b.scale) > 1e-9) & (b.scale[:-1] < 1.0 - 0.005)) + 1
         if mode == "restore":
             assert rises.size, "restore gives the factor back on the lap"
         if mode != "latch":
             assert "lowered" in events and "latch" not in events and events["lowered"].label == "factor lowered"
-            assert events["lowered"].time_s == drive.time_s[first_low]
+            assert events["lowered"].time_s == drive.time_s[first_visible]
             if rises.size:
                 assert events["given_back"].time_s == drive.time_s[rises[0]] > events["lowered"].time_s
                 assert events["given_back"].label == "factor given back"

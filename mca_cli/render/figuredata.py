@@ -24,6 +24,10 @@ from mca_cli.render.overview import (FEED_SAMPLES, FIRST_VIOLATION, GIVEN_BACK, 
 
 # the factor has latched once it is below its start by more than rounding
 LATCH_TOLERANCE = 1e-9
+# a release or restore factor is "lowered" once it is below its start by more than this: the
+# first drop a reader can see on the factor's 0–1 axis (a map's corridor edge lowers it by
+# 1e-5 long before); it is "given back" where it rises from a factor so lowered
+VISIBLY_LOWERED = 0.005
 # configurations coincide when their simulator specific force never differs by more than this
 # on any sample and axis: 1 mm/s², some 50 times below the smallest perception threshold
 COINCIDE_MPS2 = 1e-3
@@ -54,7 +58,8 @@ def factor_events(mode: str) -> list:
 
 class FactorScores:
     """The factor events' scores of a scale column that arrives block by block: below the
-    start value (latch, lowered) and above the sample before it (given back)."""
+    start value (latch; lowered: visibly) and above the sample before it, that one visibly lowered
+    (given back)."""
 
     def __init__(self, start_scale: float):
         self.start = start_scale
@@ -62,11 +67,13 @@ class FactorScores:
 
     def __call__(self, scale: np.ndarray) -> dict[str, np.ndarray]:
         below = (scale < self.start - LATCH_TOLERANCE).astype(float)
+        lowered = (scale < self.start - VISIBLY_LOWERED).astype(float)
         if not scale.size:
-            return {"latch": below, "lowered": below, "given_back": below}
+            return {"latch": below, "lowered": lowered, "given_back": lowered}
         before = np.concatenate([[scale[0] if self.last is None else self.last], scale[:-1]])
         self.last = float(scale[-1])
-        return {"latch": below, "lowered": below, "given_back": (scale > before + LATCH_TOLERANCE).astype(float)}
+        back = (scale > before + LATCH_TOLERANCE) & (before < self.start - VISIBLY_LOWERED)
+        return {"latch": below, "lowered": lowered, "given_back": back.astype(float)}
 
 
 def replay_reducer(geometry, expected_samples: int, rate_hz: float, adaptive: bool, start_scale: float,
