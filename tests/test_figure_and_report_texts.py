@@ -171,7 +171,8 @@ def test_the_corridor_steps_down_at_the_velocity_trigger():
     """Beyond the velocity trigger the factor is below 1 at every excursion, and the interpolated
     map between that column and the last one below the trigger too: the corridor drawn runs along
     the trigger's velocity down to |e| = 0, not diagonally to the next column (the shipped map:
-    velocity trigger 0.75, corridor at 0.63 there)."""
+    velocity trigger 0.75, corridor at 0.63 there), and ends there: beyond it the axis |e| = 0 is no
+    edge of the region at 1."""
     from mca_cli.config import defaults
     from mca_cli.config.scalemap import load_map
     from mca_cli.core.map_lookup import lookup
@@ -180,14 +181,14 @@ def test_the_corridor_steps_down_at_the_velocity_trigger():
     smap = load_map(defaults.map_path())
     e, v = corridor_line(*corridor_curve(smap), 0.0)
     k = int(np.flatnonzero(np.isclose(v, 0.75))[0])
-    assert e[k] > 0.5 and (e[k + 1], v[k + 1]) == (0.0, 0.75) and (e[k + 2], v[k + 2]) == (0.0, 0.8)
+    assert e[k] > 0.5 and (e[k + 1], v[k + 1]) == (0.0, 0.75) and k + 2 == e.size
     # the map itself: below 1 just above 0.75 at any excursion under the corridor, 1 just below
     es = np.linspace(0.0, e[k] - 0.01, 50)
     assert (lookup(smap, es, np.full_like(es, 0.751))[0] < 1.0).all()
     assert (lookup(smap, es, np.full_like(es, 0.749))[0] == 1.0).all()
     # and on the side away from the limit the same at -0.75
     j = int(np.flatnonzero(np.isclose(v, -0.75) & (e > 0.5))[0])
-    assert (e[j - 1], v[j - 1]) == (0.0, -0.75) and (e[j - 2], v[j - 2]) == (0.0, -0.8)
+    assert (e[j - 1], v[j - 1]) == (0.0, -0.75) and j - 1 == 0 and np.isfinite(e).all()
 
 
 def test_map_show_draws_inside_the_velocity_limit_and_says_so(tmp_path):

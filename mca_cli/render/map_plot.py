@@ -40,15 +40,24 @@ def corridor_line(e_c: np.ndarray, v: np.ndarray, e0: float) -> tuple[np.ndarray
     """The corridor as drawn through its columns' points (`corridor_curve`): where a column whose
     factor is below 1 from the axis start e0 on (beyond the velocity trigger) neighbours one whose
     factor falls at an excursion, the interpolated map is below 1 everywhere between them, so its
-    edge runs along the latter column's velocity down to e0: a step, not a diagonal."""
-    pe, pv = [float(e_c[0])], [float(v[0])]
-    for j in range(1, len(v)):
-        before, here = e_c[j - 1] <= e0, e_c[j] <= e0
-        if before != here:
+    edge runs along the latter column's velocity down to e0: a step, not a diagonal. Columns below
+    1 from e0 on have no corridor (the axis is no edge of the region at 1): the line ends at the
+    step, and separate stretches are parted by NaN."""
+    pe, pv = [], []
+    for j in range(len(v)):
+        here, before = e_c[j] > e0, j > 0 and e_c[j - 1] > e0
+        if here and j > 0 and not before:   # the edge steps up from e0 along this column's velocity
+            if pe:
+                pe.append(np.nan)
+                pv.append(np.nan)
             pe.append(e0)
-            pv.append(float(v[j] if before else v[j - 1]))
-        pe.append(float(e_c[j]))
-        pv.append(float(v[j]))
+            pv.append(float(v[j]))
+        if here:
+            pe.append(float(e_c[j]))
+            pv.append(float(v[j]))
+        elif before:                         # and down to e0 along the last one's
+            pe.append(e0)
+            pv.append(float(v[j - 1]))
     return np.asarray(pe), np.asarray(pv)
 
 
