@@ -96,7 +96,7 @@ def lagged_factor(scale, rate_hz: float, start: float | None = None) -> tuple[np
     first sample (None: the first applied factor, as a run from `engine.initial_state` has)."""
     share = tilt_limit_lag_share(rate_hz)
     values = np.asarray(scale, dtype=float).tolist()
-    x = float(values[0] if start is None and values else start if start is not None else 1.0)
+    x = float(start) if start is not None else values[0] if values else 1.0
     out = np.empty(len(values))
     for k, v in enumerate(values):   # a plain loop: a block's worth, once per block
         x += share * (v - x)
