@@ -409,6 +409,10 @@ def test_compare_and_replay_name_one_final_scale(tmp_path, capsys):
     md = (tmp_path / "c" / "comparison.md").read_text()
     assert "| final scale factor, target [-] |" in md
     assert "Classical left the actuators' limits: its cue fidelity is that of motion" in md   # adaptive keeps them
+    rows = json.loads((tmp_path / "c" / "comparison.json").read_text())["rows"]
+    acc = json.loads((tmp_path / "r" / "report.json").read_text())["leg_acceleration"]["max_mps2"]
+    assert rows["adaptive"]["max_leg_acceleration_mps2"] == acc > 0   # the replay's own
+    assert f"| largest leg acceleration [m/s²] (between samples) | {rows['classical']['max_leg_acceleration_mps2']:.2f} |" in md
     applied = next(line for line in md.splitlines() if line.startswith("| scale factor applied at the end [-] |"))
     assert f"| {scale.iloc[-1]:.3f} |" in applied   # the adaptive column: the trace's last scale
 

@@ -203,6 +203,7 @@ def _summary(rep: ReplayReport) -> dict:
             "velocity_violation_samples": v.velocity.samples,
             "first_velocity_violation_s": v.velocity.first_time_s,
             "max_excursion": rep.max_excursion,
+            "max_leg_acceleration_mps2": rep.leg_acceleration.max_mps2 if rep.leg_acceleration else None,
             # the optimal trajectory and the mpc run no washout: they have no factors
             "scale_final": None if rep.algorithm in ("optimal", "mpc") else rep.scale_final,
             # the applied factor at the last sample (the terminal line's final scale): a restore or
@@ -222,6 +223,7 @@ SPEC = [("length violations [samples]", "length_violation_samples", formatter(No
         ("velocity violations [samples]", "velocity_violation_samples", formatter(None)),
         ("first velocity violation [s]", "first_velocity_violation_s", formatter(2)),
         ("largest excursion \\|e\\| [-]", "max_excursion", cell),
+        ("largest leg acceleration [m/s²] (between samples)", "max_leg_acceleration_mps2", formatter(2)),
         ("final scale factor, target [-]", "scale_final", cell),
         ("scale factor applied at the end [-]", "scale_last", cell),
         ("final filter factor [-]", "filter_factor_final", cell),
