@@ -360,3 +360,23 @@ def test_the_factor_and_a_tilt_at_its_grown_limit_do_not_alternate(setup):
         assert two_sample_part(geo, u, rate) > 3 * base, name
         assert outside(geo, b, setup.washout.rate_hz) == (0, 0), name
     assert lowered == 3
+
+
+@pytest.mark.parametrize("rate_hz", [1.0, 10.0, 100.0, 1000.0, 10000.0])
+def test_the_lagged_factor_is_the_kernels_recursion(rate_hz):
+    """map_lookup.lagged_factor, computed in chunks at once, against the recursion sample by sample
+    (x += share·(s − x), as the kernel runs it) on random traces of many lengths, with the value it
+    carries to the next block."""
+    from mca_cli.core.map_lookup import lagged_factor, tilt_limit_lag_share
+
+    share, rng = tilt_limit_lag_share(rate_hz), np.random.default_rng(int(rate_hz))
+    for n in (1, 2, 63, 64, 65, 700, 8193):
+        s = rng.uniform(0.05, 1.0, n)
+        got, last = lagged_factor(s, rate_hz, 0.7)
+        x, want = 0.7, np.empty(n)
+        for k in range(n):
+            x += share * (s[k] - x)
+            want[k] = x
+        assert np.max(np.abs(got - want)) < 1e-12 and abs(last - x) < 1e-12, (n, float(np.max(np.abs(got - want))))
+    assert lagged_factor(np.empty(0), rate_hz, 0.3)[1] == 0.3
+    assert lagged_factor([0.5, 0.4], rate_hz)[0][0] == pytest.approx(0.5, abs=1e-15)   # starts at its first factor

@@ -92,16 +92,33 @@ def tilt_limit_lag_share(rate_hz: float) -> float:
 
 def lagged_factor(scale, rate_hz: float, start: float | None = None) -> tuple[np.ndarray, float]:
     """The factor the tilt angle limit grows with at each sample of an applied scale trace, as the
-    kernel lags it, and its last value (the start of the next block). start: its value before the
-    first sample (None: the first applied factor, as a run from `engine.initial_state` has)."""
+    kernel lags it (x_k = x_(k-1) + share·(s_k − x_(k-1))), and its last value (the start of the
+    next block). start: its value before the first sample (None: the first applied factor, as a
+    run from `engine.initial_state` has)."""
+    s = np.asarray(scale, dtype=float).ravel()
+    x0 = float(start) if start is not None else float(s[0]) if s.size else 1.0
+    if not s.size:
+        return np.empty(0), x0
     share = tilt_limit_lag_share(rate_hz)
-    values = np.asarray(scale, dtype=float).tolist()
-    x = float(start) if start is not None else values[0] if values else 1.0
-    out = np.empty(len(values))
-    for k, v in enumerate(values):   # a plain loop: a block's worth, once per block
-        x += share * (v - x)
-        out[k] = x
-    return out, x
+    a = 1.0 - share
+    if a <= 0.0:
+        return s.copy(), float(s[-1])
+    # In chunks of m samples, all at once: each chunk's response from 0, share·a^k·Σ s_j·a^(−j)
+    # (m short enough that a^(−m) stays below e^600 at any rate), then the chunks' starts carried
+    # from one to the next, the start's part a^(k+1)·x added.
+    m = int(min(LAG_CHUNK, max(1.0, 600.0 / -np.log(a))))
+    k = np.arange(m)
+    chunks = np.concatenate([s, np.zeros(-s.size % m)]).reshape(-1, m)
+    zero_start = share * a ** k * np.cumsum(chunks * a ** -k, axis=1)
+    starts, x, am = np.empty(chunks.shape[0]), x0, a ** m
+    for c, end in enumerate(zero_start[:, -1].tolist()):   # one step per chunk, not per sample
+        starts[c] = x
+        x = am * x + end
+    out = (zero_start + a ** (k + 1) * starts[:, None]).ravel()[:s.size]
+    return out, float(out[-1])
+
+
+LAG_CHUNK = 64
 
 
 def tilt_growth_floor(smap: ScaleMap) -> float:
