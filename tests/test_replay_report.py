@@ -195,3 +195,19 @@ def test_the_report_names_the_leg_acceleration(written):
     assert a["max_mps2"] == pytest.approx(acc.max(), rel=1e-6)
     assert a["samples_over"] == int(np.count_nonzero(acc > a["limit_mps2"])) > 0
     assert "Largest leg acceleration" in (path.parent / "report.md").read_text()
+
+
+def test_report_md_names_the_axes_whose_cue_is_all_but_absent(written):
+    """report.md says which axes the simulator gives almost none of (|gain| below 0.05), read
+    from report.json's own gains, in each of the two tables."""
+    rep, path = written
+    doc = json.loads(path.read_text())["fidelity"]
+    md = (path.parent / "report.md").read_text()
+    for quantity, title in (("specific_force", "**Specific force"), ("angular_rate", "**Angular rate")):
+        faint = [ax for ax in "xyz" if doc[quantity][ax]["gain"] is not None and abs(doc[quantity][ax]["gain"]) < 0.05]
+        part = md.split(title)[1].split("**")[1] if title in md else ""
+        line = next((t for t in part.splitlines() if "gives almost none of this cue" in t), None)
+        assert (line is not None) == bool(faint), (quantity, faint, line)
+        if faint:
+            assert line.startswith(", ".join(faint) + ":"), line
+    assert "gives almost none of this cue" in md   # the kart's classical run has such an axis

@@ -28,7 +28,16 @@ def _table(fid: Fidelity, quantity: str) -> list[str]:
         out += ["", "–: undefined (docs/fidelity.md): on that axis the vehicle's or the simulator's cue never "
                     "exceeds its perception threshold, so there is no shape to correlate, scale or delay; a delay "
                     "also where no lag correlates at 0.5 or more."]
+    faint = [ax for ax in AXES for m in [fid.quantity(quantity).axis(ax)] if m.gain is not None and abs(m.gain) < FAINT_GAIN]
+    if faint:
+        out += ["", f"{', '.join(faint)}: the simulator gives almost none of this cue (|gain| below {FAINT_GAIN:g}): a "
+                    "platform cannot hold a sustained rotation, nor more sustained horizontal force than its tilt "
+                    "gives, so what it cues of them is their onsets (docs/fidelity.md)."]
     return out
+
+
+# |gain| below this: the simulator gives next to none of the vehicle's cue on that axis
+FAINT_GAIN = 0.05
 
 
 def fidelity_table_md(fid: Fidelity) -> str:
