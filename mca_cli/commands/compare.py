@@ -248,9 +248,10 @@ def comparison_markdown(c: Comparison) -> str:
               + (" (the map reads the exit's reach too: where the motion stored in the washout would carry "
                  "an actuator past it, the factor falls before the actuator gets there; docs/algorithm.md)"
                  if c.exit_reach else "") + ".", ""]
-    out = [n for n in names if c.reports[n].violated]
-    if out:
-        lines += [f"{' and '.join(out).capitalize()} left the actuators' limits: {'its' if len(out) == 1 else 'their'} "
+    violating = [n for n in names if c.reports[n].violated]
+    if violating:
+        lines += [f"{' and '.join(violating).capitalize()} left the actuators' limits: "
+                  f"{'its' if len(violating) == 1 else 'their'} "
                   "cue fidelity is that of motion the platform cannot make, and not comparable with that of a "
                   "run that keeps every limit.", ""]
     acted = c.reports["adaptive"].path_limits_acted if "adaptive" in c.reports else None

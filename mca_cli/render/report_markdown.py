@@ -120,7 +120,8 @@ def factor_sentence(rep: ReplayReport) -> str:
     if rep.algorithm != "adaptive":
         return f"Fixed factors (no adaptation): {factors}."
     mode = rep.adaptive.mode if rep.adaptive is not None else "latch"
-    if rep.scale_min is not None and rep.scale_min >= 1.0 and (rep.filter_factor_final or 1.0) >= 1.0:
+    never_lowered = rep.filter_factor_final is None or rep.filter_factor_final >= 1.0
+    if rep.scale_min is not None and rep.scale_min >= 1.0 and never_lowered:
         text = (f"Mode {mode} (docs/algorithm.md): the map never lowered the factors (no leg reached its "
                 f"corridor): {factors} throughout.")
     elif mode == "latch":
